@@ -1,0 +1,46 @@
+//! # vrm_core — the Visual Roadmap's algorithms
+//!
+//! The data every stage shares and the algorithms of the paper
+//! *Visual Generalized Coordinates*: no IO framework, no async, no CLI.
+//!
+//! Key types:
+//! - [`RgbImage`]: a decoded camera image (8-bit RGB, row-major).
+//! - [`BitMask`]: a bit-packed binary mask (robot foreground or obstacle), rows word-aligned.
+//! - [`FrameSet`]: one [`View`] per camera at one instant, with optional [`JointState`] and
+//!   [`TrackedPoint`]s.
+//!
+//! ```
+//! use vrm_core::{BitMask, RgbImage};
+//!
+//! let mut image = RgbImage::new(4, 4);
+//! image.put(1, 2, [255, 0, 0]);
+//! let robot = BitMask::from_fn(4, 4, |x, y| image.get(x, y) != Some([0, 0, 0]));
+//! let obstacle = BitMask::from_fn(4, 4, |x, _| x == 1);
+//! assert!(robot.overlaps(&obstacle));
+//! assert_eq!(robot.count(), 1);
+//! ```
+
+pub mod frame;
+pub mod image;
+pub mod mask;
+
+pub use frame::{FrameSet, JointState, TrackedPoint, View};
+pub use image::RgbImage;
+pub use mask::BitMask;
+
+/// Errors of the core algorithms.
+#[derive(Debug, thiserror::Error)]
+pub enum CoreError {
+    /// Pixel data does not match the stated image size.
+    #[error("image data for {width}x{height} RGB needs {expected} bytes, got {actual}")]
+    ImageSize {
+        /// Stated width.
+        width: u32,
+        /// Stated height.
+        height: u32,
+        /// Bytes needed.
+        expected: usize,
+        /// Bytes given.
+        actual: usize,
+    },
+}

@@ -1,0 +1,1 @@
+//! MCAP reading and writing (filled in by the MCAP work).

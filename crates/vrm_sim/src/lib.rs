@@ -1,0 +1,1 @@
+//! Simulated robots (filled in by the simulator work).
