@@ -20,9 +20,14 @@
 //! assert_eq!(robot.count(), 1);
 //! ```
 
+pub mod dimension;
+pub mod features;
 pub mod frame;
 pub mod image;
+pub mod knn;
 pub mod mask;
+pub mod preprocess;
+pub mod roadmap;
 
 pub use frame::{FrameSet, JointState, TrackedPoint, View};
 pub use image::RgbImage;

@@ -1,0 +1,10 @@
+//! One module per subcommand. Each has an `Args` (clap) and a `run` returning `anyhow`.
+
+pub mod simulate;
+
+/// What every subcommand may need from the global options.
+#[derive(Debug, Clone, Copy)]
+pub struct Context {
+    /// No progress bars, errors only.
+    pub quiet: bool,
+}

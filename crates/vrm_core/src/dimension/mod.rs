@@ -1,0 +1,279 @@
+//! Intrinsic dimension by local PCA: the paper's scree plot of residual variance.
+//!
+//! For a sample of points `i`, the neighbourhood `{x_i} ∪ kNN(i)` (`m = k + 1` points,
+//! from a [`KnnGraph`]'s directed lists) is centred on its mean and its `m × m` Gram
+//! matrix diagonalised ([`symmetric_eigen`], Jacobi): the eigenvalues `λ_1 ≥ λ_2 ≥ …` are
+//! the local principal variances (times `m`). The residual of dimension `d` is the
+//! fraction of variance the first `d` components leave unexplained,
+//! `r(d) = Σ_{j > d} λ_j / Σ_j λ_j`, averaged over the sampled points ([`Scree`];
+//! neighbourhoods without variance are skipped).
+//!
+//! On a `d`-dimensional manifold sampled densely enough, `r(d)` is small (only curvature
+//! and noise remain) while `r(d − 1)` keeps a whole tangent direction's share. The
+//! estimate ([`estimate_dof`]) is, by [`DofRule`]:
+//! - `Threshold(t)` (default `t = 0.1`): the smallest `d` with `r(d) < t`;
+//! - `Elbow`: the `d` with the largest drop ratio `r(d − 1) / r(d)` (`r(0) = 1`).
+//!
+//! ```
+//! use vrm_core::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
+//! use vrm_core::features::FeatureMatrix;
+//! use vrm_core::knn::{exact_l2, ExactOptions};
+//!
+//! // A circle in R^3: one degree of freedom.
+//! let rows: Vec<Vec<f32>> = (0..400)
+//!     .map(|i| {
+//!         let t = i as f32 * std::f32::consts::TAU / 400.0;
+//!         vec![t.cos(), t.sin(), 0.3 * (t.cos() + t.sin())]
+//!     })
+//!     .collect();
+//! let x = FeatureMatrix::from_rows(&rows).unwrap();
+//! let g = exact_l2(&x, 10, &ExactOptions::default()).unwrap();
+//! let scree = local_pca_scree(&x, &g, &ScreeOptions::default()).unwrap();
+//! assert!(scree.residual[0] < 0.01);
+//! assert_eq!(estimate_dof(&scree, DofRule::default()), 1);
+//! ```
+
+mod jacobi;
+
+use rayon::prelude::*;
+
+use crate::features::hash::hash3;
+use crate::features::FeatureMatrix;
+use crate::knn::KnnGraph;
+
+pub use jacobi::{symmetric_eigen, SymmetricEigen};
+
+/// Errors of the dimension estimate.
+#[derive(Debug, thiserror::Error)]
+pub enum DimensionError {
+    /// Sizes disagree.
+    #[error("shape: {0}")]
+    Shape(String),
+    /// A value is NaN or infinite.
+    #[error("matrix has a value that is not finite")]
+    NotFinite,
+}
+
+/// Options of [`local_pca_scree`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ScreeOptions {
+    /// Points sampled (default 500; all when there are fewer).
+    pub samples: usize,
+    /// Neighbours used per point, at most the graph's `k` (0 = all of them; default 0).
+    pub neighbors: usize,
+    /// Largest dimension `D_max` reported (default 10).
+    pub max_dim: usize,
+    /// Seed of the sample (default 0).
+    pub seed: u64,
+}
+
+impl Default for ScreeOptions {
+    fn default() -> Self {
+        Self {
+            samples: 500,
+            neighbors: 0,
+            max_dim: 10,
+            seed: 0,
+        }
+    }
+}
+
+/// The averaged local-PCA residuals.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Scree {
+    /// `residual[d − 1] = r(d)` for `d = 1..=max_dim` (capped at the neighbourhood size).
+    pub residual: Vec<f64>,
+    /// Neighbourhoods averaged (sampled points with nonzero local variance).
+    pub used: usize,
+    /// Neighbourhood size `m` (point + neighbours).
+    pub neighborhood: usize,
+}
+
+/// How [`estimate_dof`] reads the scree.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum DofRule {
+    /// Smallest `d` with `r(d) < t`.
+    Threshold(f64),
+    /// Largest `r(d − 1) / r(d)`.
+    Elbow,
+}
+
+impl Default for DofRule {
+    fn default() -> Self {
+        Self::Threshold(0.1)
+    }
+}
+
+/// The scree of `features` with neighbourhoods from `graph` (built on these features).
+pub fn local_pca_scree(features: &FeatureMatrix, graph: &KnnGraph, options: &ScreeOptions) -> Result<Scree, DimensionError> {
+    if graph.len() != features.n || features.data.len() != features.n * features.dim {
+        return Err(DimensionError::Shape(format!(
+            "graph of {} nodes, features {}x{} ({} values)",
+            graph.len(),
+            features.n,
+            features.dim,
+            features.data.len()
+        )));
+    }
+    let n = features.n;
+    let mut sample: Vec<usize> = (0..n).collect();
+    if options.samples < n {
+        sample.sort_by_key(|&i| (hash3(options.seed, i as u64, 0), i));
+        sample.truncate(options.samples);
+        sample.sort_unstable();
+    }
+    let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
+    let m = kk + 1;
+    let max_dim = options.max_dim.min(m);
+    let dim = features.dim;
+    let per_point: Vec<Option<Vec<f64>>> = sample
+        .par_iter()
+        .map_init(
+            || (vec![0.0f64; m * dim], vec![0.0f64; m * m]),
+            |(local, gram), &i| -> Result<Option<Vec<f64>>, DimensionError> {
+                let ids: Vec<usize> = std::iter::once(i).chain(graph.knn_ids(i).iter().take(kk).map(|&j| j as usize)).collect();
+                let mm = ids.len();
+                if mm < 2 {
+                    return Ok(None);
+                }
+                let mut mean = vec![0.0f64; dim];
+                for &j in &ids {
+                    for (s, &v) in mean.iter_mut().zip(features.row(j)) {
+                        *s += f64::from(v);
+                    }
+                }
+                for s in &mut mean {
+                    *s /= mm as f64;
+                }
+                for (r, &j) in ids.iter().enumerate() {
+                    for ((o, &v), mu) in local[r * dim..(r + 1) * dim].iter_mut().zip(features.row(j)).zip(&mean) {
+                        *o = f64::from(v) - mu;
+                    }
+                }
+                for a in 0..mm {
+                    for b in a..mm {
+                        let ra = &local[a * dim..(a + 1) * dim];
+                        let rb = &local[b * dim..(b + 1) * dim];
+                        let d: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+                        gram[a * mm + b] = d;
+                        gram[b * mm + a] = d;
+                    }
+                }
+                let eig = symmetric_eigen(&gram[..mm * mm], mm)?;
+                let vals: Vec<f64> = eig.values.iter().map(|v| v.max(0.0)).collect();
+                let total: f64 = vals.iter().sum();
+                if total <= 0.0 {
+                    return Ok(None);
+                }
+                let mut res = Vec::with_capacity(max_dim);
+                let mut left = total;
+                for d in 0..max_dim {
+                    left -= vals.get(d).copied().unwrap_or(0.0);
+                    res.push((left / total).max(0.0));
+                }
+                Ok(Some(res))
+            },
+        )
+        .collect::<Result<_, _>>()?;
+    let mut residual = vec![0.0f64; max_dim];
+    let mut used = 0;
+    for r in per_point.into_iter().flatten() {
+        used += 1;
+        for (s, v) in residual.iter_mut().zip(r) {
+            *s += v;
+        }
+    }
+    if used > 0 {
+        for s in &mut residual {
+            *s /= used as f64;
+        }
+    }
+    Ok(Scree {
+        residual,
+        used,
+        neighborhood: m,
+    })
+}
+
+/// The number of degrees of freedom the scree indicates (see the module docs); `0` for
+/// an empty scree, `max_dim` when no `d` meets the threshold.
+#[must_use]
+pub fn estimate_dof(scree: &Scree, rule: DofRule) -> usize {
+    let r = &scree.residual;
+    if r.is_empty() {
+        return 0;
+    }
+    match rule {
+        DofRule::Threshold(t) => r.iter().position(|&v| v < t).map_or(r.len(), |p| p + 1),
+        DofRule::Elbow => {
+            let mut best = (1, f64::NEG_INFINITY);
+            let mut prev = 1.0f64;
+            for (d, &v) in r.iter().enumerate() {
+                let ratio = prev / v.max(1e-12);
+                if ratio > best.1 {
+                    best = (d + 1, ratio);
+                }
+                prev = v.max(1e-12);
+            }
+            best.0
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::hash::{normal, uniform};
+    use crate::knn::{exact_l2, ExactOptions};
+
+    /// `n` points of a `d`-torus embedded nonlinearly in R^50: the torus's flat
+    /// coordinates `(cos θ_j, sin θ_j)` through a fixed random linear map, then `tanh`.
+    fn torus(n: usize, d: usize, seed: u64) -> FeatureMatrix {
+        let amb = 50;
+        let a: Vec<f64> = (0..amb * 2 * d).map(|t| normal(seed, 999, t as u64) / (2.0 * d as f64).sqrt()).collect();
+        let mut data = Vec::with_capacity(n * amb);
+        for i in 0..n {
+            let mut u = Vec::with_capacity(2 * d);
+            for j in 0..d {
+                let th = uniform(seed, i as u64, j as u64) * std::f64::consts::TAU;
+                u.push(th.cos());
+                u.push(th.sin());
+            }
+            for r in 0..amb {
+                let y: f64 = (0..2 * d).map(|c| a[r * 2 * d + c] * u[c]).sum();
+                data.push((0.8 * y).tanh() as f32);
+            }
+        }
+        FeatureMatrix::new(n, amb, data).unwrap()
+    }
+
+    fn dof(n: usize, d: usize, k: usize) -> (usize, usize, Scree) {
+        let x = torus(n, d, 7);
+        let g = exact_l2(&x, k, &ExactOptions::default()).unwrap();
+        let s = local_pca_scree(&x, &g, &ScreeOptions { samples: 300, ..Default::default() }).unwrap();
+        (estimate_dof(&s, DofRule::default()), estimate_dof(&s, DofRule::Elbow), s)
+    }
+
+    #[test]
+    fn two_torus_has_two_dof() {
+        let (t, e, s) = dof(3000, 2, 15);
+        eprintln!("2-torus scree: {:?}", s.residual);
+        assert_eq!((t, e), (2, 2), "{:?}", s.residual);
+    }
+
+    #[test]
+    fn three_torus_has_three_dof() {
+        let (t, e, s) = dof(12000, 3, 25);
+        eprintln!("3-torus scree: {:?}", s.residual);
+        assert_eq!((t, e), (3, 3), "{:?}", s.residual);
+    }
+
+    #[test]
+    fn rules_on_a_hand_made_scree() {
+        let s = Scree { residual: vec![0.6, 0.3, 0.05, 0.04], used: 1, neighborhood: 5 };
+        assert_eq!(estimate_dof(&s, DofRule::Threshold(0.1)), 3);
+        assert_eq!(estimate_dof(&s, DofRule::Threshold(0.01)), 4);
+        assert_eq!(estimate_dof(&s, DofRule::Elbow), 3);
+        assert_eq!(estimate_dof(&Scree { residual: vec![], used: 0, neighborhood: 0 }, DofRule::Elbow), 0);
+    }
+}

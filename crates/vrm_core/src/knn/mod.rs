@@ -1,0 +1,581 @@
+//! The k-nearest-neighbour graph of the Visual Roadmap.
+//!
+//! Nodes `i` and `j` are joined when either is among the other's `k` nearest (the
+//! paper's §"Visual Roadmap"); the edge weight is their distance. [`KnnGraph`] keeps both
+//! the symmetric adjacency (CSR, neighbour lists sorted by index) and every node's
+//! directed k-NN list (ids + distances, ascending, exact ties broken by the smaller
+//! index), which is what [incremental insertion](KnnGraph::insert_l2) updates.
+//!
+//! Builders:
+//! - [`exact_l2`]: exact, for vector metrics (`img-l2`, `rp-l2`, `itp-l2`): a blocked GEMM
+//!   `‖a‖² + ‖b‖² − 2a·b` in f32 with SIMD micro-kernels ([`Isa`]), zero-block skipping
+//!   for sparse foreground images, the pair symmetry exploited. Neighbours are ranked by
+//!   `max(0, ·)` of that expression (a pair's value does not depend on the blocking, so
+//!   exact ties are real ties); the reported distances (edge weights) are then
+//!   recomputed directly as `‖a − b‖`, free of the identity's cancellation error. Two
+//!   neighbours closer in distance than that error (`≈ 1e-7 · (‖a‖² + ‖b‖²)` in squared
+//!   distance) may be listed in either order.
+//! - [`brute_force`]: exact for any symmetric distance `d(i, j)` (the `joint` metric,
+//!   `st-hausdorff`'s exact mode): `n(n−1)/2` evaluations.
+//! - [`rerank`]: candidates from a cheap embedding's exact k-NN, re-ranked by the real
+//!   distance (`st-hausdorff`); [`recall`] measures it against an exact graph.
+//! - [`nn_descent`]: approximate, for very large `n` (seeded, deterministic).
+//!
+//! ```
+//! use vrm_core::features::FeatureMatrix;
+//! use vrm_core::knn::{exact_l2, ExactOptions};
+//!
+//! // Six points on a line: 0, 1, 2, 10, 11, 12.
+//! let x = FeatureMatrix::new(6, 1, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]).unwrap();
+//! let g = exact_l2(&x, 1, &ExactOptions::default()).unwrap();
+//! assert_eq!(g.neighbors(0), &[1]);
+//! assert_eq!(g.neighbors(1), &[0, 2]); // 1's nearest is 0 (tie with 2, smaller index)
+//! assert_eq!(g.edge_count(), 4);
+//! assert_eq!(g.connected_components().count, 2);
+//! let nn = g.knn(3).next().unwrap();
+//! assert_eq!((nn.id, nn.dist), (4, 1.0));
+//! ```
+
+mod brute;
+mod descent;
+mod exact;
+pub mod kernel;
+mod rerank;
+mod topk;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::features::FeatureMatrix;
+
+pub use brute::brute_force;
+pub use descent::{nn_descent, NnDescentOptions};
+pub use exact::KC;
+pub use kernel::Isa;
+pub use rerank::{recall, rerank};
+
+use topk::{TopK, EMPTY};
+
+/// Errors of the k-NN builders.
+#[derive(Debug, thiserror::Error)]
+pub enum KnnError {
+    /// `k` must be at least 1.
+    #[error("k must be at least 1")]
+    ZeroK,
+    /// More than `u32::MAX - 1` points.
+    #[error("{0} points: at most u32::MAX - 1 are supported")]
+    TooManyPoints(usize),
+    /// The feature matrix's data does not have `n * dim` values.
+    #[error("feature matrix {n}x{dim} has {actual} values")]
+    Shape {
+        /// Rows.
+        n: usize,
+        /// Columns.
+        dim: usize,
+        /// Values present.
+        actual: usize,
+    },
+    /// A feature value is NaN or infinite.
+    #[error("feature {row}:{col} is not finite")]
+    NotFinite {
+        /// Row of the value.
+        row: usize,
+        /// Column of the value.
+        col: usize,
+    },
+    /// The requested kernel does not run on this CPU.
+    #[error("kernel {0:?} is not available on this CPU")]
+    KernelUnavailable(Isa),
+    /// Incremental insertion with an incompatible graph or feature matrix.
+    #[error("cannot insert: {0}")]
+    Insert(String),
+    /// A distance evaluated to NaN.
+    #[error("distance of {0} and {1} is NaN")]
+    NanDistance(usize, usize),
+}
+
+/// Options of [`exact_l2`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExactOptions {
+    /// The micro-kernel; `None` (default) picks the best one of this CPU ([`Isa::detect`]).
+    pub isa: Option<Isa>,
+    /// Skip packed micro-panels that are all zero (default true; exact either way).
+    pub skip_zero_blocks: bool,
+    /// Check that every value is finite first (default true).
+    pub check_finite: bool,
+}
+
+impl Default for ExactOptions {
+    fn default() -> Self {
+        Self {
+            isa: None,
+            skip_zero_blocks: true,
+            check_finite: true,
+        }
+    }
+}
+
+/// How the directed lists' keys relate to distances.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum KeyKind {
+    /// Keys are squared L2 distances from the GEMM kernel; distance = `sqrt(key)`.
+    SquaredL2,
+    /// Keys are the distances.
+    Distance,
+}
+
+/// One entry of a directed k-NN list.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Neighbor {
+    /// Node index.
+    pub id: u32,
+    /// Distance.
+    pub dist: f32,
+}
+
+/// Connected components of a graph.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Components {
+    /// Number of components.
+    pub count: usize,
+    /// Component of each node; components are numbered by their smallest node.
+    pub labels: Vec<u32>,
+}
+
+impl Components {
+    /// Sizes of the components, by label.
+    #[must_use]
+    pub fn sizes(&self) -> Vec<usize> {
+        let mut s = vec![0; self.count];
+        for &l in &self.labels {
+            s[l as usize] += 1;
+        }
+        s
+    }
+}
+
+/// The symmetric k-NN graph, with each node's directed k-NN list.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KnnGraph {
+    n: usize,
+    k: usize,
+    key_kind: KeyKind,
+    /// Directed lists, `n × k`, ascending `(key, id)`; empty slots `(inf, u32::MAX)` last.
+    knn_keys: Vec<f32>,
+    knn_ids: Vec<u32>,
+    /// Distances of the directed entries (for L2: recomputed directly, not from the key).
+    knn_dist: Vec<f32>,
+    /// CSR of the symmetric adjacency.
+    offsets: Vec<usize>,
+    adj: Vec<u32>,
+    weights: Vec<f32>,
+}
+
+impl KnnGraph {
+    /// A graph from directed lists; for [`KeyKind::SquaredL2`] pass the features so the
+    /// distances are recomputed directly.
+    fn from_topk(top: TopK, n: usize, key_kind: KeyKind, x: Option<&FeatureMatrix>) -> Self {
+        let mut g = Self {
+            n,
+            k: top.k,
+            key_kind,
+            knn_keys: top.keys,
+            knn_ids: top.ids,
+            knn_dist: Vec::new(),
+            offsets: Vec::new(),
+            adj: Vec::new(),
+            weights: Vec::new(),
+        };
+        g.compute_distances(x, None);
+        g.symmetrise();
+        g
+    }
+
+    /// Fills `knn_dist`; entries whose `(row, id)` appear in `previous` are reused.
+    fn compute_distances(&mut self, x: Option<&FeatureMatrix>, previous: Option<(&[u32], &[f32])>) {
+        let k = self.k;
+        let mut dist = vec![f32::INFINITY; self.knn_ids.len()];
+        if k == 0 {
+            self.knn_dist = dist;
+            return;
+        }
+        let ids = &self.knn_ids;
+        let keys = &self.knn_keys;
+        let kind = self.key_kind;
+        dist.par_chunks_mut(k).enumerate().for_each(|(i, row)| {
+            for t in 0..k {
+                let j = ids[i * k + t];
+                if j == EMPTY {
+                    continue;
+                }
+                let old = previous.and_then(|(pid, pd)| {
+                    let b = i * k;
+                    (b + k <= pid.len())
+                        .then(|| (0..k).find(|&s| pid[b + s] == j).map(|s| pd[b + s]))
+                        .flatten()
+                });
+                row[t] = match (old, kind, x) {
+                    (Some(d), _, _) => d,
+                    (None, KeyKind::SquaredL2, Some(x)) => kernel::l2_direct(x.row(i), x.row(j as usize)),
+                    (None, KeyKind::SquaredL2, None) => keys[i * k + t].sqrt(),
+                    (None, KeyKind::Distance, _) => keys[i * k + t],
+                };
+            }
+        });
+        self.knn_dist = dist;
+    }
+
+    /// Rebuilds the CSR adjacency from the directed lists (`O(n·k)`).
+    fn symmetrise(&mut self) {
+        let (n, k) = (self.n, self.k);
+        let mut deg = vec![0usize; n + 1];
+        for i in 0..n {
+            for &j in &self.knn_ids[i * k..(i + 1) * k] {
+                if j != EMPTY {
+                    deg[i] += 1;
+                    deg[j as usize] += 1;
+                }
+            }
+        }
+        // Exclusive prefix sum -> slot starts.
+        let mut start = vec![0usize; n + 1];
+        for i in 0..n {
+            start[i + 1] = start[i] + deg[i];
+        }
+        let mut fill = start.clone();
+        let total = start[n];
+        let mut pairs = vec![(0u32, 0.0f32); total];
+        for i in 0..n {
+            for t in 0..k {
+                let j = self.knn_ids[i * k + t];
+                if j == EMPTY {
+                    continue;
+                }
+                let w = self.knn_dist[i * k + t];
+                pairs[fill[i]] = (j, w);
+                fill[i] += 1;
+                let ju = j as usize;
+                pairs[fill[ju]] = (i as u32, w);
+                fill[ju] += 1;
+            }
+        }
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut adj = Vec::with_capacity(total);
+        let mut weights = Vec::with_capacity(total);
+        offsets.push(0);
+        for i in 0..n {
+            let seg = &mut pairs[start[i]..start[i + 1]];
+            seg.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+            let mut last = EMPTY;
+            for &(j, w) in seg.iter() {
+                if j != last {
+                    adj.push(j);
+                    weights.push(w);
+                    last = j;
+                }
+            }
+            offsets.push(adj.len());
+        }
+        self.offsets = offsets;
+        self.adj = adj;
+        self.weights = weights;
+    }
+
+    /// Number of nodes.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// True for a graph without nodes.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// The `k` it was built with.
+    #[must_use]
+    pub fn k(&self) -> usize {
+        self.k
+    }
+
+    /// How the directed lists' keys relate to distances.
+    #[must_use]
+    pub fn key_kind(&self) -> KeyKind {
+        self.key_kind
+    }
+
+    /// Neighbours of `i` in the symmetric graph, ascending by index.
+    #[must_use]
+    pub fn neighbors(&self, i: usize) -> &[u32] {
+        &self.adj[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// Edge weights (distances) of `i`'s neighbours, aligned with [`neighbors`](Self::neighbors).
+    #[must_use]
+    pub fn weights(&self, i: usize) -> &[f32] {
+        &self.weights[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// `(neighbour, weight)` pairs of `i` in the symmetric graph.
+    pub fn edges_of(&self, i: usize) -> impl Iterator<Item = (u32, f32)> + '_ {
+        self.neighbors(i).iter().copied().zip(self.weights(i).iter().copied())
+    }
+
+    /// Degree of `i` in the symmetric graph.
+    #[must_use]
+    pub fn degree(&self, i: usize) -> usize {
+        self.offsets[i + 1] - self.offsets[i]
+    }
+
+    /// Number of undirected edges.
+    #[must_use]
+    pub fn edge_count(&self) -> usize {
+        self.adj.len() / 2
+    }
+
+    /// Every undirected edge once, as `(i, j, weight)` with `i < j`.
+    pub fn edges(&self) -> impl Iterator<Item = (u32, u32, f32)> + '_ {
+        (0..self.n).flat_map(move |i| {
+            self.edges_of(i)
+                .filter(move |&(j, _)| (j as usize) > i)
+                .map(move |(j, w)| (i as u32, j, w))
+        })
+    }
+
+    /// The CSR arrays `(offsets, neighbours, weights)`.
+    #[must_use]
+    pub fn csr(&self) -> (&[usize], &[u32], &[f32]) {
+        (&self.offsets, &self.adj, &self.weights)
+    }
+
+    /// `i`'s directed k-NN list, nearest first (`min(k, n − 1)` entries for exact graphs).
+    pub fn knn(&self, i: usize) -> impl Iterator<Item = Neighbor> + '_ {
+        let k = self.k;
+        self.knn_ids[i * k..(i + 1) * k]
+            .iter()
+            .zip(&self.knn_dist[i * k..(i + 1) * k])
+            .take_while(|(&id, _)| id != EMPTY)
+            .map(|(&id, &dist)| Neighbor { id, dist })
+    }
+
+    /// The ids of `i`'s directed k-NN list, nearest first.
+    #[must_use]
+    pub fn knn_ids(&self, i: usize) -> &[u32] {
+        let row = &self.knn_ids[i * self.k..(i + 1) * self.k];
+        let len = row.iter().position(|&id| id == EMPTY).unwrap_or(row.len());
+        &row[..len]
+    }
+
+    /// Connected components (union–find over the edges).
+    #[must_use]
+    pub fn connected_components(&self) -> Components {
+        let n = self.n;
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(parent: &mut [u32], mut x: u32) -> u32 {
+            while parent[x as usize] != x {
+                let p = parent[x as usize];
+                parent[x as usize] = parent[p as usize];
+                x = p;
+            }
+            x
+        }
+        for i in 0..n {
+            for &j in self.neighbors(i) {
+                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
+                if a != b {
+                    // The smaller root wins, so a root is its component's smallest node.
+                    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                    parent[hi as usize] = lo;
+                }
+            }
+        }
+        let mut labels = vec![u32::MAX; n];
+        let mut count = 0usize;
+        for i in 0..n {
+            let r = find(&mut parent, i as u32) as usize;
+            if labels[r] == u32::MAX {
+                labels[r] = count as u32;
+                count += 1;
+            }
+            labels[i] = labels[r];
+        }
+        Components { count, labels }
+    }
+
+    /// Adds the rows `[self.len(), features.n)` of `features` (whose first `self.len()`
+    /// rows must be the points the graph was built on) to a graph built by [`exact_l2`]:
+    /// the new points' k-NN against all points, existing lists updated where a new
+    /// point enters their top `k`, then the adjacency re-symmetrised. The result equals
+    /// [`exact_l2`] on all rows (same kernel, same options), bit for bit.
+    pub fn insert_l2(
+        &mut self,
+        features: &FeatureMatrix,
+        options: &ExactOptions,
+    ) -> Result<(), KnnError> {
+        if self.key_kind != KeyKind::SquaredL2 {
+            return Err(KnnError::Insert("the graph was not built by exact_l2".into()));
+        }
+        if features.n < self.n {
+            return Err(KnnError::Insert(format!(
+                "{} feature rows for a graph of {} nodes",
+                features.n, self.n
+            )));
+        }
+        check(features, options.check_finite)?;
+        if features.n == self.n {
+            return Ok(());
+        }
+        let isa = pick_isa(options)?;
+        let p = exact::Prepared::new(
+            &features.data,
+            features.n,
+            features.dim,
+            isa,
+            options.skip_zero_blocks,
+        );
+        let fresh = exact::insert(&p, self.k, self.n);
+        self.merge_new(fresh, features.n, Some(features));
+        Ok(())
+    }
+
+    /// Adds nodes `[self.len(), n_new)` to a graph built by [`brute_force`] with the same
+    /// symmetric distance `dist`; the result equals [`brute_force`] on all `n_new` nodes.
+    pub fn insert_with<F>(&mut self, n_new: usize, dist: F) -> Result<(), KnnError>
+    where
+        F: Fn(usize, usize) -> f32 + Sync,
+    {
+        if self.key_kind != KeyKind::Distance {
+            return Err(KnnError::Insert("the graph was not built by brute_force".into()));
+        }
+        if n_new < self.n {
+            return Err(KnnError::Insert(format!("{n_new} < {} nodes", self.n)));
+        }
+        if n_new >= u32::MAX as usize {
+            return Err(KnnError::TooManyPoints(n_new));
+        }
+        if n_new == self.n {
+            return Ok(());
+        }
+        let fresh = brute::insert_topk(self.n, n_new, self.k, &dist)?;
+        self.merge_new(fresh, n_new, None);
+        Ok(())
+    }
+
+    fn merge_new(&mut self, fresh: TopK, n_new: usize, x: Option<&FeatureMatrix>) {
+        let old_ids = self.knn_ids.clone();
+        let old_dist = std::mem::take(&mut self.knn_dist);
+        let mut top = TopK {
+            k: self.k,
+            keys: std::mem::take(&mut self.knn_keys),
+            ids: std::mem::take(&mut self.knn_ids),
+        };
+        top.grow(n_new);
+        top.merge(&fresh);
+        self.knn_keys = top.keys;
+        self.knn_ids = top.ids;
+        self.n = n_new;
+        self.compute_distances(x, Some((&old_ids, &old_dist)));
+        self.symmetrise();
+    }
+}
+
+pub(crate) fn pick_isa(options: &ExactOptions) -> Result<Isa, KnnError> {
+    match options.isa {
+        None => Ok(Isa::detect()),
+        Some(isa) if isa.is_available() => Ok(isa),
+        Some(isa) => Err(KnnError::KernelUnavailable(isa)),
+    }
+}
+
+fn check(x: &FeatureMatrix, finite: bool) -> Result<(), KnnError> {
+    if x.data.len() != x.n.saturating_mul(x.dim) {
+        return Err(KnnError::Shape {
+            n: x.n,
+            dim: x.dim,
+            actual: x.data.len(),
+        });
+    }
+    if x.n >= u32::MAX as usize {
+        return Err(KnnError::TooManyPoints(x.n));
+    }
+    if finite {
+        if let Some(pos) = x.data.iter().position(|v| !v.is_finite()) {
+            return Err(KnnError::NotFinite {
+                row: pos / x.dim.max(1),
+                col: pos % x.dim.max(1),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Exact symmetric k-NN graph of the rows of `features` under L2.
+///
+/// `k ≥ 1`; with `k ≥ n − 1` every node lists all others. Cost `n²·dim` multiply-adds
+/// (halved by symmetry, less for sparse rows), memory `features + O(threads · n · k)`.
+pub fn exact_l2(
+    features: &FeatureMatrix,
+    k: usize,
+    options: &ExactOptions,
+) -> Result<KnnGraph, KnnError> {
+    if k == 0 {
+        return Err(KnnError::ZeroK);
+    }
+    check(features, options.check_finite)?;
+    let isa = pick_isa(options)?;
+    let p = exact::Prepared::new(
+        &features.data,
+        features.n,
+        features.dim,
+        isa,
+        options.skip_zero_blocks,
+    );
+    let top = exact::build(&p, k);
+    Ok(KnnGraph::from_topk(top, features.n, KeyKind::SquaredL2, Some(features)))
+}
+
+/// The `k` nearest rows of `features` to `query` under L2 among those `allowed` accepts,
+/// nearest first, ties by index (for attaching start/goal images and visual IK).
+/// Squared distances use the same expression as [`exact_l2`].
+pub fn query_l2(
+    features: &FeatureMatrix,
+    query: &[f32],
+    k: usize,
+    allowed: impl Fn(usize) -> bool + Sync,
+) -> Result<Vec<Neighbor>, KnnError> {
+    if k == 0 {
+        return Err(KnnError::ZeroK);
+    }
+    check(features, false)?;
+    if query.len() != features.dim {
+        return Err(KnnError::Shape {
+            n: 1,
+            dim: features.dim,
+            actual: query.len(),
+        });
+    }
+    let isa = Isa::detect();
+    let nq = kernel::norm_sq(isa, query);
+    let mut top = TopK::new(1, k);
+    for i in 0..features.n {
+        if !allowed(i) {
+            continue;
+        }
+        let row = features.row(i);
+        let d2 = (nq + kernel::norm_sq(isa, row) - 2.0 * kernel::dot(isa, query, row)).max(0.0);
+        top.push(0, d2, i as u32);
+    }
+    let (_, ids) = top.row(0);
+    Ok(ids
+        .iter()
+        .take_while(|&&id| id != EMPTY)
+        .map(|&id| Neighbor {
+            id,
+            dist: kernel::l2_direct(query, features.row(id as usize)),
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,76 @@
+//! Candidate generation + exact re-ranking, and recall against an exact graph.
+
+use rayon::prelude::*;
+
+use super::topk::{TopK, EMPTY};
+use super::{KeyKind, KnnError, KnnGraph};
+
+/// Re-ranks candidates by the real distance: node `i`'s candidates are its neighbours in
+/// `candidates` (the symmetric adjacency of a cheap embedding's k-NN graph built with
+/// `k = C`), each scored by `dist(min(i, j), max(i, j))`; the `k` best are kept.
+///
+/// The result is approximate (a true neighbour missing from the candidates is missed);
+/// measure it with [`recall`]. Cost `n · C'` distance evaluations (`C'` ≈ the candidate
+/// graph's mean degree, between `C` and `2C`).
+pub fn rerank<F>(candidates: &KnnGraph, k: usize, dist: F) -> Result<KnnGraph, KnnError>
+where
+    F: Fn(usize, usize) -> f32 + Sync,
+{
+    if k == 0 {
+        return Err(KnnError::ZeroK);
+    }
+    let n = candidates.len();
+    let mut top = TopK::new(n, k);
+    let results: Vec<Result<(), KnnError>> = top
+        .keys
+        .par_chunks_mut(k)
+        .zip(top.ids.par_chunks_mut(k))
+        .enumerate()
+        .map(|(i, (keys, ids))| {
+            let mut row = TopK {
+                k,
+                keys: keys.to_vec(),
+                ids: ids.to_vec(),
+            };
+            for &j in candidates.neighbors(i) {
+                let j = j as usize;
+                if j == i {
+                    continue;
+                }
+                let d = if i < j { dist(i, j) } else { dist(j, i) };
+                if d.is_nan() {
+                    return Err(KnnError::NanDistance(i, j));
+                }
+                row.push(0, d, j as u32);
+            }
+            keys.copy_from_slice(&row.keys);
+            ids.copy_from_slice(&row.ids);
+            Ok(())
+        })
+        .collect();
+    results.into_iter().collect::<Result<Vec<()>, _>>()?;
+    Ok(KnnGraph::from_topk(top, n, KeyKind::Distance, None))
+}
+
+/// Recall of `approx`'s directed lists against `exact`'s: the fraction of exact
+/// neighbour ids (over all nodes) that `approx` also lists for the same node.
+/// 1.0 when `exact` has no entries. Both graphs must have the same nodes.
+#[must_use]
+pub fn recall(approx: &KnnGraph, exact: &KnnGraph) -> f64 {
+    let n = approx.len().min(exact.len());
+    let (mut hit, mut total) = (0usize, 0usize);
+    for i in 0..n {
+        let a = approx.knn_ids(i);
+        for &j in exact.knn_ids(i) {
+            if j != EMPTY {
+                total += 1;
+                hit += usize::from(a.contains(&j));
+            }
+        }
+    }
+    if total == 0 {
+        1.0
+    } else {
+        hit as f64 / total as f64
+    }
+}

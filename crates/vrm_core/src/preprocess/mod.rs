@@ -1,0 +1,867 @@
+//! Preprocessing: from camera views to working-resolution foreground images and masks.
+//!
+//! Per view, the [`Preprocessor`]
+//! 1. resizes the image to the working resolution (default 100×100) by exact area
+//!    averaging ([`resize_area`]);
+//! 2. compares it with that camera's background model (given images of the empty scene,
+//!    or the per-pixel median of sampled frames: [`BackgroundModel`], [`BackgroundSet`],
+//!    [`BackgroundEstimator`], [`BackgroundSetEstimator`]);
+//! 3. thresholds the colour distance into a [`BitMask`] and cleans it up (small
+//!    components removed, pinholes filled: [`ForegroundParams`]);
+//! 4. writes the foreground RGB image — a pixel is non-zero iff it belongs to the robot,
+//!    as the paper's Visual Roadmap assumes ([`foreground_image`]);
+//! 5. optionally splits the mask into one mask per configured link colour
+//!    ([`segment_links`]).
+//!
+//! The per-frame work takes `&self` and keeps its working memory in a thread-local, so
+//! callers can run it over frames with rayon ([`Preprocessor::process_all`] does).
+//! Obstacle images go through [`Preprocessor::obstacle_mask`], which subtracts at the
+//! camera's resolution when it can and downscales conservatively.
+//!
+//! ```
+//! use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
+//! use vrm_core::{FrameSet, RgbImage, View};
+//!
+//! // The empty scene, and a frame with a 40x80 red "robot" in it, at 200x200.
+//! let background = RgbImage::filled(200, 200, [90, 90, 100]);
+//! let mut image = background.clone();
+//! for y in 40..120 {
+//!     for x in 60..100 {
+//!         image.put(x, y, [220, 40, 30]);
+//!     }
+//! }
+//! let backgrounds = BackgroundSet::new().with("front", BackgroundModel::from_image(background));
+//! let pre = Preprocessor::new(PreprocessConfig::default(), backgrounds)?;
+//!
+//! let view = View { camera: "front".into(), stamp_ns: 7, image, tracked_points: None };
+//! let frames = FrameSet { time_ns: 7, views: vec![view], joints: None };
+//! let out = pre.process(&frames)?;
+//!
+//! let front = &out.views[0];
+//! assert_eq!((front.mask.width(), front.mask.height()), (100, 100));
+//! assert_eq!(front.mask.count(), 20 * 40); // the rectangle at half resolution
+//! assert_eq!(front.foreground.get(0, 0), Some([0, 0, 0]));
+//! assert_eq!(front.foreground.get(40, 30), Some([220, 40, 30]));
+//! # Ok::<(), vrm_core::preprocess::PreprocessError>(())
+//! ```
+
+mod background;
+mod mask;
+mod resize;
+mod segment;
+
+use std::borrow::Cow;
+use std::cell::RefCell;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub use background::{
+    BackgroundEstimator, BackgroundModel, BackgroundSet, BackgroundSetEstimator,
+    DEFAULT_MAX_SAMPLES,
+};
+pub use mask::{
+    foreground_image, foreground_mask, foreground_mask_with, ColorDistance, Connectivity,
+    ForegroundParams, ForegroundScratch,
+};
+pub use resize::{resize_area, resize_mask, MaskResize};
+pub use segment::{segment_links, LinkColor};
+
+use crate::frame::{FrameSet, JointState, TrackedPoint, View};
+use crate::image::RgbImage;
+use crate::mask::BitMask;
+
+/// Errors of preprocessing.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PreprocessError {
+    /// A view's camera has no background model.
+    #[error("no background model for camera `{camera}`")]
+    MissingBackground {
+        /// The camera.
+        camera: String,
+    },
+    /// A view's image size differs from the size its camera's background was made from.
+    #[error(
+        "camera `{camera}`: image is {width}x{height}, but its background model is for \
+         {expected_width}x{expected_height} images"
+    )]
+    SizeMismatch {
+        /// The camera.
+        camera: String,
+        /// Width the background model was made from.
+        expected_width: u32,
+        /// Height the background model was made from.
+        expected_height: u32,
+        /// Width of the offending image.
+        width: u32,
+        /// Height of the offending image.
+        height: u32,
+    },
+    /// Two images (or an image and a mask) that must have one size do not.
+    #[error("image is {width}x{height}, expected {expected_width}x{expected_height}")]
+    ImageSize {
+        /// Expected width.
+        expected_width: u32,
+        /// Expected height.
+        expected_height: u32,
+        /// Actual width.
+        width: u32,
+        /// Actual height.
+        height: u32,
+    },
+    /// The configuration or a background model cannot be used.
+    #[error("invalid preprocessing configuration: {0}")]
+    InvalidConfig(String),
+}
+
+/// Preprocessing parameters. Every field has a default, so a config file needs only the
+/// fields it changes (unknown fields are rejected).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PreprocessConfig {
+    /// Working width per view, pixels; default 100.
+    pub width: u32,
+    /// Working height per view, pixels; default 100.
+    pub height: u32,
+    /// Foreground threshold and clean-up; defaults in [`ForegroundParams`].
+    pub foreground: ForegroundParams,
+    /// Link colours for link segmentation; default none (no link masks).
+    pub links: Vec<LinkColor>,
+    /// Largest Euclidean RGB distance from a link colour for a pixel to be assigned to
+    /// that link; default 60.
+    pub link_tolerance: u16,
+    /// Frames a background estimator keeps per camera; default
+    /// [`DEFAULT_MAX_SAMPLES`] (128).
+    pub background_samples: usize,
+}
+
+impl Default for PreprocessConfig {
+    fn default() -> Self {
+        Self {
+            width: 100,
+            height: 100,
+            foreground: ForegroundParams::default(),
+            links: Vec::new(),
+            link_tolerance: 60,
+            background_samples: DEFAULT_MAX_SAMPLES,
+        }
+    }
+}
+
+impl PreprocessConfig {
+    /// Checks the parameters (non-zero working resolution, at least 2 background samples).
+    pub fn validate(&self) -> Result<(), PreprocessError> {
+        if self.width == 0 || self.height == 0 {
+            return Err(PreprocessError::InvalidConfig(format!(
+                "working resolution must be non-zero, got {}x{}",
+                self.width, self.height
+            )));
+        }
+        if self.background_samples < 2 {
+            return Err(PreprocessError::InvalidConfig(format!(
+                "background_samples must be at least 2, got {}",
+                self.background_samples
+            )));
+        }
+        Ok(())
+    }
+
+    /// A per-camera background estimator at this working resolution, keeping
+    /// `background_samples` frames and ignoring samples within `link_tolerance` of a
+    /// configured link colour (see [`BackgroundEstimator::finish_excluding`]).
+    #[must_use]
+    pub fn background_estimator(&self) -> BackgroundSetEstimator {
+        let colors = self.links.iter().map(|l| l.rgb).collect();
+        BackgroundSetEstimator::new(self.width, self.height, self.background_samples)
+            .excluding(colors, self.link_tolerance)
+    }
+}
+
+/// One view after preprocessing, at the working resolution.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcessedView {
+    /// Camera name.
+    pub camera: String,
+    /// Header stamp of the source image, nanoseconds.
+    pub stamp_ns: i64,
+    /// Foreground RGB: the resized image on the mask (black lifted to `[1, 1, 1]`),
+    /// zero elsewhere.
+    pub foreground: RgbImage,
+    /// Foreground (robot) mask.
+    pub mask: BitMask,
+    /// One mask per configured link colour, in configuration order; empty when no link
+    /// colours are configured.
+    pub links: Vec<BitMask>,
+    /// Tracked points rescaled to the working resolution (`u * width / source_width`,
+    /// same for `v`), when the source view had them.
+    pub tracked_points: Option<Vec<TrackedPoint>>,
+}
+
+/// A frame set after preprocessing: views in the source's camera order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcessedFrameSet {
+    /// The frame set's time, nanoseconds.
+    pub time_ns: i64,
+    /// Processed views, in the source frame set's order.
+    pub views: Vec<ProcessedView>,
+    /// Joint state, copied from the source.
+    pub joints: Option<JointState>,
+}
+
+impl ProcessedFrameSet {
+    /// The processed view of the named camera.
+    #[must_use]
+    pub fn view(&self, camera: &str) -> Option<&ProcessedView> {
+        self.views.iter().find(|v| v.camera == camera)
+    }
+
+    /// Camera names in view order.
+    pub fn cameras(&self) -> impl Iterator<Item = &str> {
+        self.views.iter().map(|v| v.camera.as_str())
+    }
+}
+
+/// A camera's background as the preprocessor uses it.
+#[derive(Debug, Clone)]
+struct CameraBackground {
+    /// At the working resolution.
+    working: RgbImage,
+    /// As given (kept when larger than the working resolution, for obstacle masks).
+    model: BackgroundModel,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<ForegroundScratch> = RefCell::new(ForegroundScratch::default());
+}
+
+/// Turns frame sets into working-resolution foreground images and masks (see the module
+/// docs). `Send + Sync`: share one across threads.
+#[derive(Debug, Clone)]
+pub struct Preprocessor {
+    config: PreprocessConfig,
+    backgrounds: std::collections::BTreeMap<String, CameraBackground>,
+}
+
+impl Preprocessor {
+    /// A preprocessor with one background model per camera; the models are resized to
+    /// the working resolution here, once.
+    pub fn new(
+        config: PreprocessConfig,
+        backgrounds: BackgroundSet,
+    ) -> Result<Self, PreprocessError> {
+        config.validate()?;
+        let mut map = std::collections::BTreeMap::new();
+        for (camera, model) in backgrounds.iter() {
+            let (sw, sh) = model.source_size();
+            let img = model.image();
+            if sw == 0 || sh == 0 || img.width() == 0 || img.height() == 0 {
+                return Err(PreprocessError::InvalidConfig(format!(
+                    "background model of camera `{camera}` is empty ({}x{} from {sw}x{sh} images)",
+                    img.width(),
+                    img.height()
+                )));
+            }
+            let working = resize_area(img, config.width, config.height);
+            map.insert(
+                camera.to_owned(),
+                CameraBackground {
+                    working,
+                    model: model.clone(),
+                },
+            );
+        }
+        Ok(Self {
+            config,
+            backgrounds: map,
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &PreprocessConfig {
+        &self.config
+    }
+
+    /// The background of `camera` at the working resolution.
+    #[must_use]
+    pub fn working_background(&self, camera: &str) -> Option<&RgbImage> {
+        self.backgrounds.get(camera).map(|b| &b.working)
+    }
+
+    /// Cameras with a background model, sorted.
+    pub fn cameras(&self) -> impl Iterator<Item = &str> {
+        self.backgrounds.keys().map(String::as_str)
+    }
+
+    /// Processes every view of a frame set, keeping the camera order.
+    pub fn process(&self, frames: &FrameSet) -> Result<ProcessedFrameSet, PreprocessError> {
+        let views = frames
+            .views
+            .iter()
+            .map(|v| self.process_view(v))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(ProcessedFrameSet {
+            time_ns: frames.time_ns,
+            views,
+            joints: frames.joints.clone(),
+        })
+    }
+
+    /// Processes many frame sets in parallel (rayon); the first error wins.
+    pub fn process_all(
+        &self,
+        frames: &[FrameSet],
+    ) -> Result<Vec<ProcessedFrameSet>, PreprocessError> {
+        frames.par_iter().map(|f| self.process(f)).collect()
+    }
+
+    /// Processes one view.
+    pub fn process_view(&self, view: &View) -> Result<ProcessedView, PreprocessError> {
+        let (bg, small) = self.working_image(&view.camera, &view.image)?;
+        let params = &self.config.foreground;
+        let (mask, foreground) =
+            with_scratch(|s| mask::foreground_with(&small, &bg.working, params, s))?;
+        let links = if self.config.links.is_empty() {
+            Vec::new()
+        } else {
+            segment_links(
+                &small,
+                &mask,
+                &self.config.links,
+                self.config.link_tolerance,
+            )?
+        };
+        let (sx, sy) = (
+            self.config.width as f32 / view.image.width() as f32,
+            self.config.height as f32 / view.image.height() as f32,
+        );
+        let tracked_points = view.tracked_points.as_ref().map(|pts| {
+            pts.iter()
+                .map(|p| TrackedPoint {
+                    u: p.u * sx,
+                    v: p.v * sy,
+                    ..*p
+                })
+                .collect()
+        });
+        Ok(ProcessedView {
+            camera: view.camera.clone(),
+            stamp_ns: view.stamp_ns,
+            foreground,
+            mask,
+            links,
+            tracked_points,
+        })
+    }
+
+    /// The foreground mask of `image` (a camera image of `camera`) at the working
+    /// resolution: the same as [`ProcessedView::mask`].
+    pub fn foreground_mask(
+        &self,
+        camera: &str,
+        image: &RgbImage,
+    ) -> Result<BitMask, PreprocessError> {
+        let (bg, small) = self.working_image(camera, image)?;
+        let params = &self.config.foreground;
+        with_scratch(|s| foreground_mask_with(&small, &bg.working, params, s))
+    }
+
+    /// The obstacle mask of an obstacle image of `camera` (the scene with the obstacle
+    /// and without the robot) at the working resolution.
+    ///
+    /// When the camera's background model is at the camera's resolution, the
+    /// subtraction runs there and the mask is downscaled with [`MaskResize::Any`], so a
+    /// working-resolution pixel is an obstacle when any part of it is — conservative for
+    /// collision checking. Otherwise (e.g. an estimated background, kept only at the
+    /// working resolution) it is computed like a robot mask.
+    pub fn obstacle_mask(
+        &self,
+        camera: &str,
+        image: &RgbImage,
+    ) -> Result<BitMask, PreprocessError> {
+        let bg = self.background(camera, image)?;
+        let full = bg.model.image();
+        if full.width() == image.width() && full.height() == image.height() {
+            let params = &self.config.foreground;
+            let m = with_scratch(|s| foreground_mask_with(image, full, params, s))?;
+            Ok(resize_mask(
+                &m,
+                self.config.width,
+                self.config.height,
+                MaskResize::Any,
+            ))
+        } else {
+            self.foreground_mask(camera, image)
+        }
+    }
+
+    fn background(
+        &self,
+        camera: &str,
+        image: &RgbImage,
+    ) -> Result<&CameraBackground, PreprocessError> {
+        let bg =
+            self.backgrounds
+                .get(camera)
+                .ok_or_else(|| PreprocessError::MissingBackground {
+                    camera: camera.to_owned(),
+                })?;
+        let (sw, sh) = bg.model.source_size();
+        if (image.width(), image.height()) != (sw, sh) {
+            return Err(PreprocessError::SizeMismatch {
+                camera: camera.to_owned(),
+                expected_width: sw,
+                expected_height: sh,
+                width: image.width(),
+                height: image.height(),
+            });
+        }
+        Ok(bg)
+    }
+
+    fn working_image<'a>(
+        &self,
+        camera: &str,
+        image: &'a RgbImage,
+    ) -> Result<(&CameraBackground, Cow<'a, RgbImage>), PreprocessError> {
+        let bg = self.background(camera, image)?;
+        let (w, h) = (self.config.width, self.config.height);
+        let small = if image.width() == w && image.height() == h {
+            Cow::Borrowed(image)
+        } else {
+            Cow::Owned(resize_area(image, w, h))
+        };
+        Ok((bg, small))
+    }
+}
+
+/// Runs `f` with this thread's scratch memory (a fresh one if it is already in use).
+fn with_scratch<T>(f: impl FnOnce(&mut ForegroundScratch) -> T) -> T {
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut s) => f(&mut s),
+        Err(_) => f(&mut ForegroundScratch::default()),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mask::tests::{add_noise, shape, textured, XorShift, ROBOT};
+    use super::*;
+
+    fn view(camera: &str, image: RgbImage) -> View {
+        View {
+            camera: camera.into(),
+            stamp_ns: 5,
+            image,
+            tracked_points: None,
+        }
+    }
+
+    /// The shape of the mask tests at 3x scale, drawn on a textured 300x300 background.
+    fn scene300() -> (RgbImage, RgbImage, BitMask) {
+        let bg = textured(300, 300);
+        let truth = BitMask::from_fn(300, 300, |x, y| {
+            shape(x / 3, y / 3) && shape((x + 1) / 3, (y + 1) / 3)
+        });
+        let mut img = bg.clone();
+        for y in 0..300 {
+            for x in 0..300 {
+                if truth.get(x, y) {
+                    img.put(x, y, ROBOT);
+                }
+            }
+        }
+        (bg, img, truth)
+    }
+
+    #[test]
+    fn downscaled_pipeline_iou() {
+        let (bg, img, truth300) = scene300();
+        let set = BackgroundSet::new().with("cam", BackgroundModel::from_image(bg.clone()));
+        let pre = Preprocessor::new(PreprocessConfig::default(), set).unwrap();
+        let maj = resize_mask(&truth300, 100, 100, MaskResize::Majority);
+        let any = resize_mask(&truth300, 100, 100, MaskResize::Any);
+        let clean = pre.foreground_mask("cam", &img).unwrap();
+        let mut rng = XorShift(99);
+        let mut noisy = img.clone();
+        add_noise(&mut noisy, 3.0, &mut rng);
+        let mut noisy_bg = bg.clone();
+        add_noise(&mut noisy_bg, 3.0, &mut rng);
+        let set = BackgroundSet::new().with("cam", BackgroundModel::from_image(noisy_bg));
+        let pre_noisy = Preprocessor::new(PreprocessConfig::default(), set).unwrap();
+        let noisy_mask = pre_noisy.foreground_mask("cam", &noisy).unwrap();
+        let ious = [
+            clean.iou(&maj),
+            clean.iou(&any),
+            noisy_mask.iou(&maj),
+            noisy_mask.iou(&any),
+        ];
+        println!(
+            "300->100 pipeline IoU: clean vs majority {:.4}, vs any {:.4}; sigma 3 vs majority {:.4}, vs any {:.4}",
+            ious[0], ious[1], ious[2], ious[3]
+        );
+        // Blended boundary pixels are foreground when the robot covers roughly >15% of them:
+        // between the majority and any-coverage truths.
+        assert!(maj.intersection_count(&clean) == maj.count());
+        assert!(any.intersection_count(&clean) == clean.count());
+        assert!(ious.iter().all(|&v| v >= 0.9), "{ious:?}");
+        // Obstacle masks are conservative: they contain every covered pixel.
+        let obstacle = pre.obstacle_mask("cam", &img).unwrap();
+        assert_eq!(obstacle, any);
+    }
+
+    #[test]
+    fn process_keeps_camera_order_and_fields() {
+        let bg = textured(100, 100);
+        let truth = BitMask::from_fn(100, 100, shape);
+        let mut img = bg.clone();
+        for y in 0..100 {
+            for x in 0..100 {
+                if truth.get(x, y) {
+                    img.put(x, y, ROBOT);
+                }
+            }
+        }
+        let big_bg = textured(200, 100);
+        let set = BackgroundSet::new()
+            .with("zeta", BackgroundModel::from_image(bg.clone()))
+            .with("alpha", BackgroundModel::from_image(big_bg.clone()));
+        let config = PreprocessConfig {
+            links: vec![LinkColor {
+                name: "arm".into(),
+                rgb: ROBOT,
+            }],
+            ..PreprocessConfig::default()
+        };
+        let pre = Preprocessor::new(config, set).unwrap();
+        let mut v0 = view("zeta", img.clone());
+        v0.tracked_points = Some(vec![TrackedPoint {
+            link: 1,
+            u: 50.0,
+            v: 20.0,
+            visible: true,
+        }]);
+        let mut v1 = view("alpha", big_bg.clone());
+        v1.tracked_points = Some(vec![TrackedPoint {
+            link: 0,
+            u: 150.0,
+            v: 20.0,
+            visible: false,
+        }]);
+        let joints = Some(JointState {
+            names: vec!["j".into()],
+            positions: vec![0.5],
+        });
+        let frames = FrameSet {
+            time_ns: 11,
+            views: vec![v0, v1],
+            joints: joints.clone(),
+        };
+        let out = pre.process(&frames).unwrap();
+        assert_eq!(out.cameras().collect::<Vec<_>>(), ["zeta", "alpha"]);
+        assert_eq!(out.time_ns, 11);
+        assert_eq!(out.joints, joints);
+        let z = out.view("zeta").unwrap();
+        assert_eq!(z.mask, truth);
+        assert_eq!(z.links, vec![truth.clone()]);
+        assert_eq!(z.foreground, foreground_image(&img, &truth).unwrap());
+        assert_eq!(
+            z.tracked_points.as_ref().unwrap()[0],
+            TrackedPoint {
+                link: 1,
+                u: 50.0,
+                v: 20.0,
+                visible: true
+            }
+        );
+        let a = out.view("alpha").unwrap();
+        assert!(a.mask.is_empty());
+        assert_eq!(a.foreground, RgbImage::new(100, 100));
+        assert_eq!(a.links, vec![BitMask::new(100, 100)]);
+        assert_eq!(
+            a.tracked_points.as_ref().unwrap()[0],
+            TrackedPoint {
+                link: 0,
+                u: 75.0,
+                v: 20.0,
+                visible: false
+            }
+        );
+        // Parallel processing gives the same result.
+        let all = pre.process_all(&[frames.clone(), frames]).unwrap();
+        assert_eq!(all[0], out);
+        assert_eq!(all[1], out);
+    }
+
+    #[test]
+    fn errors_name_the_camera() {
+        let set =
+            BackgroundSet::new().with("left", BackgroundModel::from_image(RgbImage::new(64, 48)));
+        let pre = Preprocessor::new(PreprocessConfig::default(), set).unwrap();
+        let frames = FrameSet {
+            time_ns: 0,
+            views: vec![
+                view("left", RgbImage::new(64, 48)),
+                view("right", RgbImage::new(64, 48)),
+            ],
+            joints: None,
+        };
+        let err = pre.process(&frames).unwrap_err();
+        assert_eq!(
+            err,
+            PreprocessError::MissingBackground {
+                camera: "right".into()
+            }
+        );
+        assert_eq!(err.to_string(), "no background model for camera `right`");
+        let err = pre
+            .process_view(&view("left", RgbImage::new(640, 480)))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "camera `left`: image is 640x480, but its background model is for 64x48 images"
+        );
+        assert!(pre
+            .obstacle_mask("left", &RgbImage::new(1, 1))
+            .unwrap_err()
+            .to_string()
+            .contains("`left`"));
+        // Invalid configurations and empty backgrounds.
+        let zero = PreprocessConfig {
+            width: 0,
+            ..PreprocessConfig::default()
+        };
+        assert!(Preprocessor::new(zero, BackgroundSet::new())
+            .unwrap_err()
+            .to_string()
+            .contains("0x100"));
+        let empty =
+            BackgroundSet::new().with("void", BackgroundModel::from_image(RgbImage::new(0, 0)));
+        let err = Preprocessor::new(PreprocessConfig::default(), empty)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`void`"), "{err}");
+    }
+
+    #[test]
+    fn estimated_background_end_to_end() {
+        // Estimate the background from frames where a blob moves, then segment a new frame.
+        let (w, h) = (200, 200);
+        let bg = textured(w, h);
+        let config = PreprocessConfig::default();
+        let mut est = config.background_estimator();
+        for f in 0..40u32 {
+            let mut img = bg.clone();
+            for y in 0..30 {
+                for x in 0..30 {
+                    img.put((f * 5 + x) % w, (f * 3 + y) % h, ROBOT);
+                }
+            }
+            let frames = FrameSet {
+                time_ns: i64::from(f),
+                views: vec![view("cam", img)],
+                joints: None,
+            };
+            est.push(&frames).unwrap();
+        }
+        let set = est.finish();
+        let pre = Preprocessor::new(config, set).unwrap();
+        assert_eq!(
+            pre.working_background("cam"),
+            Some(&resize_area(&bg, 100, 100))
+        );
+        let mut img = bg.clone();
+        for y in 50..90 {
+            for x in 20..120 {
+                img.put(x, y, [10, 220, 240]);
+            }
+        }
+        let m = pre.foreground_mask("cam", &img).unwrap();
+        assert_eq!(
+            m,
+            BitMask::from_fn(100, 100, |x, y| (10..60).contains(&x)
+                && (25..45).contains(&y))
+        );
+        // The obstacle path falls back to the working resolution for estimated models.
+        assert_eq!(pre.obstacle_mask("cam", &img).unwrap(), m);
+    }
+
+    #[test]
+    fn config_defaults_and_partial_deserialization() {
+        use serde::de::value::{Error, MapDeserializer};
+        let c = PreprocessConfig::default();
+        assert_eq!(
+            (c.width, c.height, c.link_tolerance, c.background_samples),
+            (100, 100, 60, 128)
+        );
+        let f = ForegroundParams::default();
+        assert_eq!((f.threshold, f.min_component, f.max_hole), (20, 5, 5));
+        assert_eq!(
+            (f.distance, f.connectivity),
+            (ColorDistance::MaxChannel, Connectivity::Eight)
+        );
+        let partial: ForegroundParams = ForegroundParams::deserialize(
+            MapDeserializer::<_, Error>::new([("threshold", 30u32), ("max_hole", 0)].into_iter()),
+        )
+        .unwrap();
+        assert_eq!(
+            partial,
+            ForegroundParams {
+                threshold: 30,
+                max_hole: 0,
+                ..f
+            }
+        );
+        let typo = ForegroundParams::deserialize(MapDeserializer::<_, Error>::new(
+            [("treshold", 30u32)].into_iter(),
+        ));
+        assert!(typo.is_err());
+    }
+
+    fn assert_send_sync<T: Send + Sync>() {}
+
+    #[test]
+    fn preprocessor_is_send_sync() {
+        assert_send_sync::<Preprocessor>();
+        assert_send_sync::<ProcessedFrameSet>();
+        assert_send_sync::<BackgroundSetEstimator>();
+    }
+
+    /// Throughput probe (not a benchmark; prints, asserts nothing about time):
+    /// `cargo test --release -p vrm_core preprocess::tests::throughput_probe -- --ignored --nocapture`
+    #[test]
+    #[ignore = "timing probe; run explicitly"]
+    fn throughput_probe() {
+        use std::time::Instant;
+        let mut rng = XorShift(1234);
+        let bg = textured(100, 100);
+        let truth = BitMask::from_fn(100, 100, shape);
+        let frames: Vec<FrameSet> = (0..256)
+            .map(|i| {
+                let mut img = bg.clone();
+                for y in 0..100 {
+                    for x in 0..100 {
+                        if truth.get((x + i) % 100, y) {
+                            img.put(x, y, ROBOT);
+                        }
+                    }
+                }
+                add_noise(&mut img, 3.0, &mut rng);
+                FrameSet {
+                    time_ns: i64::from(i),
+                    views: vec![view("a", img.clone()), view("b", img)],
+                    joints: None,
+                }
+            })
+            .collect();
+        let set = BackgroundSet::new()
+            .with("a", BackgroundModel::from_image(bg.clone()))
+            .with("b", BackgroundModel::from_image(bg.clone()));
+        let pre = Preprocessor::new(PreprocessConfig::default(), set.clone()).unwrap();
+        let views = (frames.len() * 2) as f64;
+        // Best of several batches: robust to other processes sharing the cores.
+        let best = |f: &mut dyn FnMut()| {
+            (0..15)
+                .map(|_| {
+                    let t = Instant::now();
+                    f();
+                    t.elapsed().as_secs_f64() * 1e6 / views
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let us = best(&mut || {
+            for f in &frames {
+                std::hint::black_box(pre.process(f).unwrap());
+            }
+        });
+        println!("100x100 process (mask + foreground RGB), 1 thread: {us:.2} us/view ({:.0} two-view sets/s)", 1e6 / (2.0 * us));
+        let us = best(&mut || {
+            std::hint::black_box(pre.process_all(&frames).unwrap());
+        });
+        println!(
+            "100x100 process_all, rayon ({} threads): {us:.2} us/view ({:.0} two-view sets/s)",
+            rayon::current_num_threads(),
+            1e6 / (2.0 * us)
+        );
+        let mut scratch = ForegroundScratch::default();
+        let stages = [
+            (
+                "threshold only",
+                ForegroundParams {
+                    min_component: 0,
+                    max_hole: 0,
+                    ..Default::default()
+                },
+            ),
+            (
+                "threshold + small components",
+                ForegroundParams {
+                    max_hole: 0,
+                    ..Default::default()
+                },
+            ),
+            (
+                "threshold + components + holes",
+                ForegroundParams::default(),
+            ),
+            (
+                "euclidean, full clean-up",
+                ForegroundParams {
+                    distance: ColorDistance::Euclidean,
+                    ..Default::default()
+                },
+            ),
+        ];
+        for (name, params) in stages {
+            let us = best(&mut || {
+                for f in &frames {
+                    for v in &f.views {
+                        std::hint::black_box(
+                            foreground_mask_with(&v.image, &bg, &params, &mut scratch).unwrap(),
+                        );
+                    }
+                }
+            });
+            println!("  foreground_mask_with, {name}: {us:.2} us/view");
+        }
+        let links = PreprocessConfig {
+            links: vec![
+                LinkColor {
+                    name: "a".into(),
+                    rgb: ROBOT,
+                },
+                LinkColor {
+                    name: "b".into(),
+                    rgb: [30, 60, 230],
+                },
+            ],
+            ..PreprocessConfig::default()
+        };
+        let pre_links = Preprocessor::new(links, set).unwrap();
+        let us = best(&mut || {
+            for f in &frames {
+                std::hint::black_box(pre_links.process(f).unwrap());
+            }
+        });
+        println!("100x100 process with 2 link masks, 1 thread: {us:.2} us/view");
+        // Resize from 640x480.
+        let big = textured(640, 480);
+        let n = 200;
+        let t = Instant::now();
+        for _ in 0..n {
+            std::hint::black_box(resize_area(&big, 100, 100));
+        }
+        let us = t.elapsed().as_secs_f64() * 1e6 / f64::from(n);
+        println!("resize_area 640x480 -> 100x100: {us:.1} us");
+        let big_set = BackgroundSet::new().with("a", BackgroundModel::from_image(big.clone()));
+        let pre_big = Preprocessor::new(PreprocessConfig::default(), big_set).unwrap();
+        let v = view("a", big);
+        let t = Instant::now();
+        for _ in 0..n {
+            std::hint::black_box(pre_big.process_view(&v).unwrap());
+        }
+        let us = t.elapsed().as_secs_f64() * 1e6 / f64::from(n);
+        println!("process_view 640x480 -> 100x100: {us:.1} us/view");
+    }
+}

@@ -1,0 +1,385 @@
+//! Resizing to the working resolution by exact area averaging (box filter with
+//! fractional pixel coverage), for RGB images and for bit masks.
+//!
+//! # The filter
+//! Source pixel `j` of an axis of length `src` covers `[j, j + 1)`; destination pixel `i`
+//! of length `dst` covers `[i * src / dst, (i + 1) * src / dst)` of the same axis. A
+//! destination pixel is the coverage-weighted mean of the source pixels under it. Both
+//! axes are scaled by `src * dst`, so every coverage weight is an integer and the whole
+//! computation is exact integer arithmetic; the final mean is rounded to nearest with
+//! halves rounded up. Consequences:
+//! - equal sizes are the identity (a copy);
+//! - integer ratios are plain block means (4×4 → 2×2 averages 2×2 blocks);
+//! - non-integer ratios weight the boundary pixels by their fractional coverage
+//!   (3 → 2: output 0 is `(2·p0 + p1) / 3`, output 1 is `(p1 + 2·p2) / 3`);
+//! - **upscaling** (along either axis, independently) integrates the piecewise-constant
+//!   source: it is nearest-neighbour where a destination pixel lies inside one source
+//!   pixel and a coverage-weighted blend where it straddles two (2 → 3: `p0`,
+//!   `(p0 + p1) / 2`, `p1`). Integer upscaling is exact pixel replication.
+//!
+//! The filter is separable: per output row, a vertical pass accumulates the covered source
+//! rows into a row buffer (contiguous, vectorised), then a horizontal pass applies the
+//! column weights. The sums are integers held exactly in floating point (f32 below 2^24,
+//! else f64), so the result is that of exact integer arithmetic. Allocation is per call
+//! (one row buffer and the weight tables), never per pixel.
+
+use crate::image::RgbImage;
+use crate::mask::BitMask;
+use serde::{Deserialize, Serialize};
+
+/// Coverage weights of one axis: destination pixel `i` takes source pixels
+/// `first[i] .. first[i] + (offsets[i + 1] - offsets[i])` with weights
+/// `weights[offsets[i] .. offsets[i + 1]]`; the weights of every destination pixel sum to
+/// `src` (the source length).
+#[derive(Debug, Clone)]
+struct AxisWeights {
+    first: Vec<u32>,
+    offsets: Vec<u32>,
+    weights: Vec<u32>,
+}
+
+impl AxisWeights {
+    /// Weights for resampling an axis of `src` pixels to `dst` pixels (`src, dst > 0`).
+    fn new(src: u32, dst: u32) -> Self {
+        let (s, d) = (u64::from(src), u64::from(dst));
+        let mut first = Vec::with_capacity(dst as usize);
+        let mut offsets = Vec::with_capacity(dst as usize + 1);
+        let mut weights = Vec::new();
+        offsets.push(0);
+        for i in 0..d {
+            // Destination pixel i covers [i*s, (i+1)*s) in units of 1/d source pixels;
+            // source pixel j covers [j*d, (j+1)*d).
+            let lo = i * s;
+            let hi = (i + 1) * s;
+            let j0 = lo / d;
+            let j1 = hi.div_ceil(d); // exclusive
+            first.push(j0 as u32);
+            for j in j0..j1 {
+                let a = lo.max(j * d);
+                let b = hi.min((j + 1) * d);
+                weights.push(b.saturating_sub(a) as u32);
+            }
+            offsets.push(weights.len() as u32);
+        }
+        Self {
+            first,
+            offsets,
+            weights,
+        }
+    }
+
+    /// `(first source index, weights)` of destination pixel `i`.
+    fn taps(&self, i: usize) -> (usize, &[u32]) {
+        let a = self.offsets[i] as usize;
+        let b = self.offsets[i + 1] as usize;
+        (self.first[i] as usize, &self.weights[a..b])
+    }
+}
+
+/// Resizes `src` to `width × height` by exact area averaging (see the module docs).
+///
+/// Equal sizes return a copy. An empty source (zero width or height) gives a black
+/// image of the requested size; a zero requested size gives an empty image.
+#[must_use]
+pub fn resize_area(src: &RgbImage, width: u32, height: u32) -> RgbImage {
+    let (sw, sh) = (src.width(), src.height());
+    if sw == width && sh == height {
+        return src.clone();
+    }
+    let mut out = RgbImage::new(width, height);
+    if sw == 0 || sh == 0 || width == 0 || height == 0 {
+        return out;
+    }
+    let xw = AxisWeights::new(sw, width);
+    let yw = AxisWeights::new(sh, height);
+    // The vertical sums are integers up to 255 * src_height: exact in f32 below 2^24.
+    if 255 * u64::from(sh) < 1 << 24 {
+        area_kernel::<f32>(src, &xw, &yw, &mut out);
+    } else {
+        area_kernel::<f64>(src, &xw, &yw, &mut out);
+    }
+    out
+}
+
+/// Accumulator of the vertical pass: holds integers exactly (see [`resize_area`]).
+trait Acc: Copy + Default + std::ops::AddAssign + std::ops::Mul<Output = Self> + Into<f64> {
+    fn from_u8(v: u8) -> Self;
+    fn from_weight(w: u32) -> Self;
+}
+
+impl Acc for f32 {
+    fn from_u8(v: u8) -> Self {
+        f32::from(v)
+    }
+    fn from_weight(w: u32) -> Self {
+        w as f32
+    }
+}
+
+impl Acc for f64 {
+    fn from_u8(v: u8) -> Self {
+        f64::from(v)
+    }
+    fn from_weight(w: u32) -> Self {
+        f64::from(w)
+    }
+}
+
+/// Per output row: a vertical pass accumulates the covered source rows (contiguous,
+/// vectorises), then a horizontal pass applies the column weights in f64. Every value is
+/// an integer held exactly (vertical sums below 2^24 in f32, or f64; horizontal sums at
+/// most 255 * src_width * src_height, below 2^53), so the result equals the exact
+/// integer computation.
+fn area_kernel<A: Acc>(src: &RgbImage, xw: &AxisWeights, yw: &AxisWeights, out: &mut RgbImage) {
+    let (sw, sh) = (src.width(), src.height());
+    let total = f64::from(sw) * f64::from(sh);
+    let half = (u64::from(sw) * u64::from(sh) / 2) as f64;
+    let raw = src.as_raw();
+    let src_row_len = sw as usize * 3;
+    let dst_row_len = out.width() as usize * 3;
+    let mut vacc = vec![A::default(); src_row_len];
+    for (oy, out_row) in out.as_raw_mut().chunks_exact_mut(dst_row_len).enumerate() {
+        let (j0, wys) = yw.taps(oy);
+        for (k, &wy) in wys.iter().enumerate() {
+            let j = j0 + k;
+            let row = &raw[j * src_row_len..(j + 1) * src_row_len];
+            let wy = A::from_weight(wy);
+            if k == 0 {
+                for (a, &p) in vacc.iter_mut().zip(row) {
+                    *a = wy * A::from_u8(p);
+                }
+            } else {
+                for (a, &p) in vacc.iter_mut().zip(row) {
+                    *a += wy * A::from_u8(p);
+                }
+            }
+        }
+        for (ox, px) in out_row.chunks_exact_mut(3).enumerate() {
+            let (i0, wxs) = xw.taps(ox);
+            let taps = &vacc[i0 * 3..(i0 + wxs.len()) * 3];
+            let (mut r, mut g, mut b) = (0f64, 0f64, 0f64);
+            for (p, &w) in taps.chunks_exact(3).zip(wxs) {
+                let w = f64::from(w);
+                r += w * p[0].into();
+                g += w * p[1].into();
+                b += w * p[2].into();
+            }
+            px[0] = rounded_mean(r, half, total);
+            px[1] = rounded_mean(g, half, total);
+            px[2] = rounded_mean(b, half, total);
+        }
+    }
+}
+
+/// `floor((sum + half) / total)` for an integral `sum <= 255 * total` and
+/// `half = floor(total / 2)`: round to nearest, halves up. One f64 division is exact
+/// here: the operands are integers below 2^53, an integral quotient is represented
+/// exactly, and a non-integral one is at least `1 / total` away from the next integer,
+/// far more than the division's rounding error.
+fn rounded_mean(sum: f64, half: f64, total: f64) -> u8 {
+    ((sum + half) / total) as u8
+}
+
+/// How a resized mask pixel is decided from the source pixels it covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaskResize {
+    /// Set when any covered source pixel (coverage > 0) is set. Conservative for
+    /// obstacles: a downscaled obstacle never loses a collision. The default.
+    #[default]
+    Any,
+    /// Set when set source pixels cover at least half of the destination pixel's area
+    /// (ties set).
+    Majority,
+}
+
+/// Resizes a mask to `width × height` with the same coverage geometry as
+/// [`resize_area`], deciding each pixel by `rule`. Equal sizes return a copy; an empty
+/// source gives an empty (all false) mask of the requested size.
+#[must_use]
+pub fn resize_mask(src: &BitMask, width: u32, height: u32, rule: MaskResize) -> BitMask {
+    let (sw, sh) = (src.width(), src.height());
+    if sw == width && sh == height {
+        return src.clone();
+    }
+    let mut words = vec![0u64; width.div_ceil(64) as usize * height as usize];
+    if sw == 0 || sh == 0 || width == 0 || height == 0 {
+        return BitMask::new(width, height);
+    }
+    let xw = AxisWeights::new(sw, width);
+    let yw = AxisWeights::new(sh, height);
+    let total = u64::from(sw) * u64::from(sh);
+    let wpr = width.div_ceil(64) as usize;
+    for oy in 0..height as usize {
+        let (j0, wys) = yw.taps(oy);
+        for ox in 0..width as usize {
+            let (i0, wxs) = xw.taps(ox);
+            let mut area = 0u64;
+            for (dy, &wy) in wys.iter().enumerate() {
+                let y = (j0 + dy) as u32;
+                for (dx, &wx) in wxs.iter().enumerate() {
+                    if wx > 0 && wy > 0 && src.get((i0 + dx) as u32, y) {
+                        area += u64::from(wx) * u64::from(wy);
+                    }
+                }
+            }
+            let set = match rule {
+                MaskResize::Any => area > 0,
+                MaskResize::Majority => 2 * area >= total,
+            };
+            if set {
+                words[oy * wpr + ox / 64] |= 1 << (ox % 64);
+            }
+        }
+    }
+    BitMask::from_words(width, height, words).unwrap_or_else(|| BitMask::new(width, height))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gray(width: u32, height: u32, values: &[u8]) -> RgbImage {
+        let data = values.iter().flat_map(|&v| [v, v, v]).collect();
+        RgbImage::from_raw(width, height, data).unwrap()
+    }
+
+    fn values(img: &RgbImage) -> Vec<u8> {
+        img.as_raw().chunks_exact(3).map(|p| p[0]).collect()
+    }
+
+    #[test]
+    fn axis_weights_by_hand() {
+        // 3 -> 2: output 0 covers [0, 1.5): p0 fully, p1 half; in units of 1/2 pixel: 2, 1.
+        let w = AxisWeights::new(3, 2);
+        assert_eq!(w.taps(0), (0, &[2, 1][..]));
+        assert_eq!(w.taps(1), (1, &[1, 2][..]));
+        // 2 -> 3: output pixel 1 covers [2/3, 4/3): a third of p0 and a third of p1.
+        let w = AxisWeights::new(2, 3);
+        assert_eq!(w.taps(0), (0, &[2][..]));
+        assert_eq!(w.taps(1), (0, &[1, 1][..]));
+        assert_eq!(w.taps(2), (1, &[2][..]));
+    }
+
+    #[test]
+    fn downscale_4x4_to_2x2_block_means() {
+        #[rustfmt::skip]
+        let img = gray(4, 4, &[
+            0, 4, 10, 20,
+            8, 12, 30, 40,
+            100, 100, 1, 2,
+            100, 100, 3, 5,
+        ]);
+        let out = resize_area(&img, 2, 2);
+        // (0+4+8+12)/4 = 6, (10+20+30+40)/4 = 25, 100, (1+2+3+5)/4 = 2.75 -> 3.
+        assert_eq!(values(&out), vec![6, 25, 100, 3]);
+        // Channels are independent.
+        let mut rgb = RgbImage::new(4, 4);
+        for y in 0..4 {
+            for x in 0..4 {
+                rgb.put(x, y, [x as u8 * 10, y as u8 * 20, 7]);
+            }
+        }
+        let out = resize_area(&rgb, 2, 2);
+        assert_eq!(out.get(0, 0), Some([5, 10, 7]));
+        assert_eq!(out.get(1, 1), Some([25, 50, 7]));
+    }
+
+    #[test]
+    fn downscale_3x3_to_2x2_fractional_coverage() {
+        // Output (0,0) covers [0,1.5)^2: weights 1, .5 per axis -> p00*1 + p01*.5 + p10*.5 +
+        // p11*.25 over area 2.25, i.e. (4 p00 + 2 p01 + 2 p10 + p11) / 9.
+        #[rustfmt::skip]
+        let img = gray(3, 3, &[
+            90, 0, 9,
+            0, 0, 0,
+            18, 0, 180,
+        ]);
+        let out = resize_area(&img, 2, 2);
+        // (4*90)/9 = 40; (4*9)/9 = 4; (4*18)/9 = 8; (4*180)/9 = 80.
+        assert_eq!(values(&out), vec![40, 4, 8, 80]);
+        // The centre pixel contributes a quarter of its area to every output: 1/9 weight.
+        let img = gray(3, 3, &[0, 0, 0, 0, 90, 0, 0, 0, 0]);
+        assert_eq!(values(&resize_area(&img, 2, 2)), vec![10, 10, 10, 10]);
+        // Edge-middle pixel: weight 2/9 in the two outputs it touches.
+        let img = gray(3, 3, &[0, 90, 0, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(values(&resize_area(&img, 2, 2)), vec![20, 20, 0, 0]);
+        // A corner pixel lies under one output only, with weight 4/9.
+        let img = gray(3, 3, &[0, 0, 0, 0, 0, 0, 0, 0, 81]);
+        assert_eq!(values(&resize_area(&img, 2, 2)), vec![0, 0, 0, 36]);
+        // Rounding: halves round up, (4 + 5) / 2 = 4.5 -> 5.
+        let img = gray(2, 1, &[4, 5]);
+        assert_eq!(values(&resize_area(&img, 1, 1)), vec![5]);
+    }
+
+    #[test]
+    fn identity_and_constant_images() {
+        let mut img = RgbImage::new(5, 3);
+        for (i, b) in img.as_raw_mut().iter_mut().enumerate() {
+            *b = (i * 37 % 256) as u8;
+        }
+        assert_eq!(resize_area(&img, 5, 3), img);
+        let flat = RgbImage::filled(37, 23, [12, 200, 99]);
+        assert_eq!(
+            resize_area(&flat, 10, 7),
+            RgbImage::filled(10, 7, [12, 200, 99])
+        );
+        assert_eq!(
+            resize_area(&flat, 100, 51),
+            RgbImage::filled(100, 51, [12, 200, 99])
+        );
+    }
+
+    #[test]
+    fn upscaling_replicates_and_blends() {
+        let img = gray(2, 2, &[10, 20, 30, 40]);
+        assert_eq!(
+            values(&resize_area(&img, 4, 4)),
+            vec![10, 10, 20, 20, 10, 10, 20, 20, 30, 30, 40, 40, 30, 30, 40, 40]
+        );
+        let img = gray(2, 1, &[10, 21]);
+        // 2 -> 3: p0, (p0 + p1)/2 = 15.5 -> 16, p1.
+        assert_eq!(values(&resize_area(&img, 3, 1)), vec![10, 16, 21]);
+        // Mixed: downscale x (4 -> 2), upscale y (1 -> 2).
+        let img = gray(4, 1, &[0, 10, 20, 40]);
+        assert_eq!(values(&resize_area(&img, 2, 2)), vec![5, 30, 5, 30]);
+    }
+
+    #[test]
+    fn empty_sizes() {
+        assert_eq!(resize_area(&RgbImage::new(0, 0), 2, 2), RgbImage::new(2, 2));
+        assert_eq!(resize_area(&RgbImage::new(3, 3), 0, 4).pixel_count(), 0);
+        assert_eq!(
+            resize_mask(&BitMask::new(0, 3), 2, 2, MaskResize::Any),
+            BitMask::new(2, 2)
+        );
+    }
+
+    #[test]
+    fn mask_resize_any_and_majority() {
+        // 4x4 -> 2x2: top-left block has 1 of 4 set, top-right 2 of 4, bottom-left 3, none.
+        let m = BitMask::from_fn(4, 4, |x, y| {
+            matches!((x, y), (0, 0) | (2, 0) | (3, 0) | (0, 2) | (1, 2) | (0, 3))
+        });
+        let any = resize_mask(&m, 2, 2, MaskResize::Any);
+        assert_eq!(any, BitMask::from_fn(2, 2, |x, y| !(x == 1 && y == 1)));
+        let maj = resize_mask(&m, 2, 2, MaskResize::Majority);
+        assert_eq!(
+            maj,
+            BitMask::from_fn(2, 2, |x, y| (x, y) == (1, 0) || (x, y) == (0, 1))
+        );
+        // 3x3 -> 2x2 with only the centre set: it touches all four outputs (any), but covers
+        // only 1/9 of each (majority: none).
+        let c = BitMask::from_fn(3, 3, |x, y| x == 1 && y == 1);
+        assert_eq!(resize_mask(&c, 2, 2, MaskResize::Any).count(), 4);
+        assert_eq!(resize_mask(&c, 2, 2, MaskResize::Majority).count(), 0);
+        // Upscaling a mask replicates it; identity is a copy; word boundaries are handled.
+        let s = BitMask::from_fn(50, 2, |x, y| (x + y) % 2 == 0);
+        let big = resize_mask(&s, 100, 4, MaskResize::Majority);
+        assert_eq!(
+            big,
+            BitMask::from_fn(100, 4, |x, y| (x / 2 + y / 2) % 2 == 0)
+        );
+        assert_eq!(resize_mask(&s, 50, 2, MaskResize::Any), s);
+    }
+}

@@ -1,0 +1,476 @@
+//! Message decoders: images of every supported schema to [`RgbImage`], joint states, tracked
+//! points.
+//!
+//! Pixel encodings of raw images: `rgb8`, `bgr8`, `rgba8`, `bgra8`, `mono8`, `mono16`, and the
+//! OpenCV aliases `8UC1` (= mono8), `8UC3` (= bgr8, OpenCV's channel order), `8UC4`
+//! (= bgra8), `16UC1` (= mono16). `step` (bytes per row, row padding) is honoured (0 means
+//! tightly packed); `mono16` honours `is_bigendian` and is reduced to 8 bits by `>> 8` (the
+//! high byte), then replicated to grey RGB. Alpha is dropped. Compressed images (`png`,
+//! `jpeg`) are recognised by their magic bytes (the `format` string is only a fallback) and
+//! decoded with the png / image crates; 16-bit PNGs are stripped to 8 bits, grey and palette
+//! PNGs are expanded to RGB.
+
+use std::io::Cursor;
+
+use prost::Message as _;
+use vrm_core::{JointState, RgbImage, TrackedPoint};
+
+use crate::cdr;
+use crate::json::{base64_decode, JsonCompressedImage, JsonJointState, JsonRawImage, TrackedPointsMessage};
+use crate::schema::protobuf as pb;
+use crate::schema::MessageKind;
+
+/// A message that could not be decoded: the field and the reason.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("field `{field}`: {reason}")]
+pub struct DecodeError {
+    /// Field (or `message`).
+    pub field: String,
+    /// Why.
+    pub reason: String,
+}
+
+fn err(field: impl Into<String>, reason: impl Into<String>) -> DecodeError {
+    DecodeError {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+impl From<cdr::CdrError> for DecodeError {
+    fn from(e: cdr::CdrError) -> Self {
+        err(e.field, format!("{} (byte {})", e.reason, e.offset))
+    }
+}
+
+/// Where an image's pixels are, before (expensive) pixel decoding.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ImagePayload<'a> {
+    /// Uncompressed pixels.
+    Raw {
+        /// Columns.
+        width: u32,
+        /// Rows.
+        height: u32,
+        /// Pixel encoding.
+        encoding: String,
+        /// Bytes per row (0 = packed).
+        step: u32,
+        /// Multi-byte pixels big-endian.
+        big_endian: bool,
+        /// Pixels.
+        data: std::borrow::Cow<'a, [u8]>,
+    },
+    /// Compressed (png / jpeg).
+    Compressed {
+        /// The `format` field.
+        format: String,
+        /// The bytes.
+        data: std::borrow::Cow<'a, [u8]>,
+    },
+}
+
+/// An image message with its header parsed and its pixels not yet decoded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ImageMessage<'a> {
+    /// Header / timestamp stamp, ns (0 when absent).
+    pub stamp_ns: i64,
+    /// Frame id.
+    pub frame_id: String,
+    /// Pixels.
+    pub payload: ImagePayload<'a>,
+}
+
+fn time_field(t: Option<pb::Timestamp>) -> Result<i64, DecodeError> {
+    match t {
+        None => Ok(0),
+        Some(t) => t.to_ns().ok_or_else(|| err("timestamp", "out of range")),
+    }
+}
+
+/// Parses an image message of `kind` (no pixel decoding).
+pub fn parse_image(kind: MessageKind, data: &[u8]) -> Result<ImageMessage<'_>, DecodeError> {
+    use std::borrow::Cow;
+    match kind {
+        MessageKind::FoxgloveRawImageProtobuf => {
+            let m = pb::RawImage::decode(data).map_err(|e| err("message", format!("protobuf: {e}")))?;
+            Ok(ImageMessage {
+                stamp_ns: time_field(m.timestamp)?,
+                frame_id: m.frame_id,
+                payload: ImagePayload::Raw {
+                    width: m.width,
+                    height: m.height,
+                    encoding: m.encoding,
+                    step: m.step,
+                    big_endian: false,
+                    data: Cow::Owned(m.data),
+                },
+            })
+        }
+        MessageKind::FoxgloveCompressedImageProtobuf => {
+            let m = pb::CompressedImage::decode(data).map_err(|e| err("message", format!("protobuf: {e}")))?;
+            Ok(ImageMessage {
+                stamp_ns: time_field(m.timestamp)?,
+                frame_id: m.frame_id,
+                payload: ImagePayload::Compressed {
+                    format: m.format,
+                    data: Cow::Owned(m.data),
+                },
+            })
+        }
+        MessageKind::FoxgloveRawImageJson => {
+            let m: JsonRawImage = serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
+            let pixels = base64_decode(&m.data).map_err(|e| err("data", e))?;
+            Ok(ImageMessage {
+                stamp_ns: m.timestamp.map_or(Some(0), |t| t.to_ns()).ok_or_else(|| err("timestamp", "out of range"))?,
+                frame_id: m.frame_id,
+                payload: ImagePayload::Raw {
+                    width: m.width,
+                    height: m.height,
+                    encoding: m.encoding,
+                    step: m.step,
+                    big_endian: false,
+                    data: Cow::Owned(pixels),
+                },
+            })
+        }
+        MessageKind::FoxgloveCompressedImageJson => {
+            let m: JsonCompressedImage =
+                serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
+            let bytes = base64_decode(&m.data).map_err(|e| err("data", e))?;
+            Ok(ImageMessage {
+                stamp_ns: m.timestamp.map_or(Some(0), |t| t.to_ns()).ok_or_else(|| err("timestamp", "out of range"))?,
+                frame_id: m.frame_id,
+                payload: ImagePayload::Compressed {
+                    format: m.format,
+                    data: Cow::Owned(bytes),
+                },
+            })
+        }
+        MessageKind::Ros2Image => {
+            let m = cdr::Image::decode(data)?;
+            Ok(ImageMessage {
+                stamp_ns: m.header.stamp.to_ns(),
+                frame_id: m.header.frame_id.to_owned(),
+                payload: ImagePayload::Raw {
+                    width: m.width,
+                    height: m.height,
+                    encoding: m.encoding.to_owned(),
+                    step: m.step,
+                    big_endian: m.is_bigendian != 0,
+                    data: Cow::Borrowed(m.data),
+                },
+            })
+        }
+        MessageKind::Ros2CompressedImage => {
+            let m = cdr::CompressedImage::decode(data)?;
+            Ok(ImageMessage {
+                stamp_ns: m.header.stamp.to_ns(),
+                frame_id: m.header.frame_id.to_owned(),
+                payload: ImagePayload::Compressed {
+                    format: m.format.to_owned(),
+                    data: Cow::Borrowed(m.data),
+                },
+            })
+        }
+        _ => Err(err("message", format!("{kind:?} is not an image schema"))),
+    }
+}
+
+/// Canonical pixel encodings of raw images.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PixelEncoding {
+    /// R, G, B bytes.
+    Rgb8,
+    /// B, G, R bytes.
+    Bgr8,
+    /// R, G, B, A bytes.
+    Rgba8,
+    /// B, G, R, A bytes.
+    Bgra8,
+    /// One grey byte.
+    Mono8,
+    /// One 16-bit grey value.
+    Mono16,
+}
+
+impl PixelEncoding {
+    /// Parses an encoding name (with the OpenCV aliases).
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s.trim().to_ascii_lowercase().as_str() {
+            "rgb8" => Self::Rgb8,
+            "bgr8" | "8uc3" => Self::Bgr8,
+            "rgba8" => Self::Rgba8,
+            "bgra8" | "8uc4" => Self::Bgra8,
+            "mono8" | "8uc1" => Self::Mono8,
+            "mono16" | "16uc1" => Self::Mono16,
+            _ => return None,
+        })
+    }
+
+    /// Bytes per pixel.
+    #[must_use]
+    pub fn bytes_per_pixel(self) -> usize {
+        match self {
+            Self::Rgb8 | Self::Bgr8 => 3,
+            Self::Rgba8 | Self::Bgra8 => 4,
+            Self::Mono8 => 1,
+            Self::Mono16 => 2,
+        }
+    }
+}
+
+/// Converts raw pixels to RGB (see the module docs for the rules).
+pub fn raw_to_rgb(
+    width: u32,
+    height: u32,
+    encoding: &str,
+    step: u32,
+    big_endian: bool,
+    data: &[u8],
+) -> Result<RgbImage, DecodeError> {
+    let enc = PixelEncoding::parse(encoding)
+        .ok_or_else(|| err("encoding", format!("unsupported pixel encoding {encoding:?}")))?;
+    let (w, h) = (width as usize, height as usize);
+    if w == 0 || h == 0 {
+        return Err(err("width", format!("empty image {width}x{height}")));
+    }
+    let row = w
+        .checked_mul(enc.bytes_per_pixel())
+        .ok_or_else(|| err("width", "too large"))?;
+    let step = if step == 0 { row } else { step as usize };
+    if step < row {
+        return Err(err("step", format!("{step} is less than width*bytes_per_pixel = {row}")));
+    }
+    let needed = step
+        .checked_mul(h - 1)
+        .and_then(|x| x.checked_add(row))
+        .ok_or_else(|| err("height", "too large"))?;
+    if data.len() < needed {
+        return Err(err("data", format!("{} bytes, {width}x{height} {encoding} with step {step} needs {needed}", data.len())));
+    }
+    let mut out = Vec::with_capacity(w * h * 3);
+    for y in 0..h {
+        let r = &data[y * step..y * step + row];
+        match enc {
+            PixelEncoding::Rgb8 => out.extend_from_slice(r),
+            PixelEncoding::Bgr8 => r.chunks_exact(3).for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
+            PixelEncoding::Rgba8 => r.chunks_exact(4).for_each(|p| out.extend_from_slice(&p[..3])),
+            PixelEncoding::Bgra8 => r.chunks_exact(4).for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
+            PixelEncoding::Mono8 => r.iter().for_each(|&g| out.extend_from_slice(&[g, g, g])),
+            PixelEncoding::Mono16 => r.chunks_exact(2).for_each(|p| {
+                let g = if big_endian { p[0] } else { p[1] };
+                out.extend_from_slice(&[g, g, g]);
+            }),
+        }
+    }
+    RgbImage::from_raw(width, height, out).map_err(|e| err("data", e.to_string()))
+}
+
+/// Compressed image container, from magic bytes (falling back to the format string).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CompressedFormat {
+    /// PNG.
+    Png,
+    /// JPEG.
+    Jpeg,
+}
+
+fn sniff(format: &str, data: &[u8]) -> Result<CompressedFormat, DecodeError> {
+    if data.starts_with(b"\x89PNG\r\n\x1a\n") {
+        return Ok(CompressedFormat::Png);
+    }
+    if data.starts_with(&[0xFF, 0xD8]) {
+        return Ok(CompressedFormat::Jpeg);
+    }
+    let f = format.to_ascii_lowercase();
+    if f.contains("png") {
+        Ok(CompressedFormat::Png)
+    } else if f.contains("jpeg") || f.contains("jpg") {
+        Ok(CompressedFormat::Jpeg)
+    } else {
+        Err(err("format", format!("unsupported compressed format {format:?}")))
+    }
+}
+
+/// Width and height of a compressed image from its header only.
+pub fn compressed_dimensions(format: &str, data: &[u8]) -> Result<(u32, u32), DecodeError> {
+    match sniff(format, data)? {
+        CompressedFormat::Png => {
+            let mut dec = png::Decoder::new(Cursor::new(data));
+            let info = dec.read_header_info().map_err(|e| err("data", format!("PNG: {e}")))?;
+            Ok((info.width, info.height))
+        }
+        CompressedFormat::Jpeg => image::ImageReader::with_format(Cursor::new(data), image::ImageFormat::Jpeg)
+            .into_dimensions()
+            .map_err(|e| err("data", format!("JPEG: {e}"))),
+    }
+}
+
+/// Decodes a compressed image to RGB.
+pub fn decode_compressed(format: &str, data: &[u8]) -> Result<RgbImage, DecodeError> {
+    match sniff(format, data)? {
+        CompressedFormat::Png => decode_png(data),
+        CompressedFormat::Jpeg => {
+            let img = image::load_from_memory_with_format(data, image::ImageFormat::Jpeg)
+                .map_err(|e| err("data", format!("JPEG: {e}")))?;
+            let rgb = img.to_rgb8();
+            let (w, h) = rgb.dimensions();
+            RgbImage::from_raw(w, h, rgb.into_raw()).map_err(|e| err("data", e.to_string()))
+        }
+    }
+}
+
+fn decode_png(data: &[u8]) -> Result<RgbImage, DecodeError> {
+    let perr = |e: png::DecodingError| err("data", format!("PNG: {e}"));
+    let mut dec = png::Decoder::new(Cursor::new(data));
+    dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+    let mut reader = dec.read_info().map_err(perr)?;
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| err("data", "PNG: image too large"))?;
+    let mut buf = vec![0; size];
+    let info = reader.next_frame(&mut buf).map_err(perr)?;
+    buf.truncate(info.buffer_size());
+    let (w, h) = (info.width, info.height);
+    let n = w as usize * h as usize;
+    let rgb = match info.color_type {
+        png::ColorType::Rgb => buf,
+        png::ColorType::Rgba => buf.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+        png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g]).collect(),
+        png::ColorType::GrayscaleAlpha => buf.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
+        png::ColorType::Indexed => return Err(err("data", "PNG: palette not expanded")),
+    };
+    if rgb.len() != n * 3 {
+        return Err(err("data", format!("PNG: {} bytes for {w}x{h}", rgb.len())));
+    }
+    RgbImage::from_raw(w, h, rgb).map_err(|e| err("data", e.to_string()))
+}
+
+impl ImagePayload<'_> {
+    /// Decodes the pixels.
+    pub fn to_rgb(&self) -> Result<RgbImage, DecodeError> {
+        match self {
+            ImagePayload::Raw {
+                width,
+                height,
+                encoding,
+                step,
+                big_endian,
+                data,
+            } => raw_to_rgb(*width, *height, encoding, *step, *big_endian, data),
+            ImagePayload::Compressed { format, data } => decode_compressed(format, data),
+        }
+    }
+
+    /// Width and height without decoding compressed pixels.
+    pub fn dimensions(&self) -> Result<(u32, u32), DecodeError> {
+        match self {
+            ImagePayload::Raw { width, height, .. } => Ok((*width, *height)),
+            ImagePayload::Compressed { format, data } => compressed_dimensions(format, data),
+        }
+    }
+
+    /// The pixel encoding (raw) or compressed format (`png` / `jpeg`), for display.
+    #[must_use]
+    pub fn encoding_name(&self) -> String {
+        match self {
+            ImagePayload::Raw { encoding, .. } => encoding.clone(),
+            ImagePayload::Compressed { format, data } => match sniff(format, data) {
+                Ok(CompressedFormat::Png) => "png".into(),
+                Ok(CompressedFormat::Jpeg) => "jpeg".into(),
+                Err(_) => format.clone(),
+            },
+        }
+    }
+}
+
+/// Decodes a joint state (ROS 2 CDR or JSON); returns its stamp (ns, 0 when absent).
+pub fn decode_joint_state(kind: MessageKind, data: &[u8]) -> Result<(i64, JointState), DecodeError> {
+    let (stamp, names, positions) = match kind {
+        MessageKind::Ros2JointState => {
+            let m = cdr::JointState::decode(data)?;
+            (
+                m.header.stamp.to_ns(),
+                m.name.into_iter().map(str::to_owned).collect::<Vec<_>>(),
+                m.position,
+            )
+        }
+        MessageKind::JointStateJson => {
+            let m: JsonJointState = serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
+            (m.stamp_ns(), m.name, m.position)
+        }
+        _ => return Err(err("message", format!("{kind:?} is not a joint state schema"))),
+    };
+    if names.len() != positions.len() {
+        return Err(err("position", format!("{} names but {} positions", names.len(), positions.len())));
+    }
+    Ok((stamp, JointState { names, positions }))
+}
+
+/// Decodes a `vrm.TrackedPoints` message: (stamp ns, camera, points).
+pub fn decode_tracked_points(data: &[u8]) -> Result<(i64, String, Vec<TrackedPoint>), DecodeError> {
+    let m: TrackedPointsMessage = serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
+    let stamp = m.timestamp.to_ns().ok_or_else(|| err("timestamp", "out of range"))?;
+    let points = m.to_points();
+    Ok((stamp, m.camera, points))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn encodings_to_rgb() {
+        // 2x1 images, pixel 0 = (10, 20, 30), pixel 1 = (40, 50, 60)
+        let cases: &[(&str, Vec<u8>, [u8; 6])] = &[
+            ("rgb8", vec![10, 20, 30, 40, 50, 60], [10, 20, 30, 40, 50, 60]),
+            ("bgr8", vec![30, 20, 10, 60, 50, 40], [10, 20, 30, 40, 50, 60]),
+            ("8UC3", vec![30, 20, 10, 60, 50, 40], [10, 20, 30, 40, 50, 60]),
+            ("rgba8", vec![10, 20, 30, 255, 40, 50, 60, 0], [10, 20, 30, 40, 50, 60]),
+            ("bgra8", vec![30, 20, 10, 255, 60, 50, 40, 0], [10, 20, 30, 40, 50, 60]),
+            ("8UC4", vec![30, 20, 10, 255, 60, 50, 40, 0], [10, 20, 30, 40, 50, 60]),
+            ("mono8", vec![7, 9], [7, 7, 7, 9, 9, 9]),
+            ("8UC1", vec![7, 9], [7, 7, 7, 9, 9, 9]),
+            ("mono16", vec![0x34, 0x12, 0xFF, 0xAB], [0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB]),
+            ("16UC1", vec![0x34, 0x12, 0xFF, 0xAB], [0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB]),
+        ];
+        for (enc, data, want) in cases {
+            let img = raw_to_rgb(2, 1, enc, 0, false, data).unwrap();
+            assert_eq!(img.as_raw(), want, "{enc}");
+        }
+        let be = raw_to_rgb(2, 1, "mono16", 4, true, &[0x12, 0x34, 0xAB, 0xFF]).unwrap();
+        assert_eq!(be.as_raw(), &[0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB]);
+    }
+
+    #[test]
+    fn step_padding_is_honoured() {
+        // 1x2 rgb8 with 2 bytes of padding per row
+        let data = [1, 2, 3, 0xEE, 0xEE, 4, 5, 6, 0xEE, 0xEE];
+        let img = raw_to_rgb(1, 2, "rgb8", 5, false, &data).unwrap();
+        assert_eq!(img.as_raw(), &[1, 2, 3, 4, 5, 6]);
+        assert!(raw_to_rgb(1, 2, "rgb8", 2, false, &data).is_err());
+        assert!(raw_to_rgb(1, 3, "rgb8", 5, false, &data).is_err());
+        assert!(raw_to_rgb(1, 1, "yuv422", 0, false, &data).is_err());
+    }
+
+    #[test]
+    fn png_and_jpeg() {
+        let mut img = RgbImage::new(4, 3);
+        img.put(1, 2, [200, 10, 30]);
+        let png = crate::writer::encode_png(&img).unwrap();
+        assert_eq!(decode_compressed("", &png).unwrap(), img);
+        assert_eq!(compressed_dimensions("png", &png).unwrap(), (4, 3));
+        let mut jpg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpg, 100)
+            .encode(&RgbImage::filled(8, 8, [100, 150, 200]).into_raw(), 8, 8, image::ExtendedColorType::Rgb8)
+            .unwrap();
+        let back = decode_compressed("jpeg", &jpg).unwrap();
+        assert_eq!((back.width(), back.height()), (8, 8));
+        let p = back.get(3, 3).unwrap();
+        assert!(p.iter().zip([100u8, 150, 200]).all(|(a, b)| a.abs_diff(b) <= 3), "{p:?}");
+        assert!(decode_compressed("png", &png[..png.len() / 2]).is_err());
+        assert!(decode_compressed("webp", b"RIFF....").is_err());
+    }
+}

@@ -1,0 +1,122 @@
+//! Errors of writing and reading recordings. Messages name the file, topic, time (ns) and
+//! field where they are known.
+
+/// An error while writing a recording.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The MCAP writer failed.
+    #[error("writing MCAP ({context}): {source}")]
+    Mcap {
+        /// What was being written (topic, record).
+        context: String,
+        /// The mcap crate's error.
+        #[source]
+        source: mcap::McapError,
+    },
+    /// An image could not be encoded.
+    #[error("encoding the image of topic {topic} at {stamp_ns} ns: {reason}")]
+    Encode {
+        /// Topic.
+        topic: String,
+        /// Image stamp.
+        stamp_ns: i64,
+        /// Why.
+        reason: String,
+    },
+    /// A time cannot be represented in the field of the message format.
+    #[error("topic {topic}: time {stamp_ns} ns does not fit field `{field}`")]
+    Time {
+        /// Topic.
+        topic: String,
+        /// The time.
+        stamp_ns: i64,
+        /// The field (`log_time`, `header.stamp.sec`, ...).
+        field: &'static str,
+    },
+    /// A camera name that cannot form a topic.
+    #[error("camera name {0:?} is not a valid topic segment (empty, or contains '/' or whitespace)")]
+    CameraName(String),
+    /// `finish` was already called.
+    #[error("the recording writer was already finished")]
+    Finished,
+}
+
+/// An error while reading a recording. Each names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum IngestError {
+    /// Reading the file failed.
+    #[error("{file}: I/O error: {source}")]
+    Io {
+        /// File.
+        file: String,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a readable MCAP at some record.
+    #[error("{file}: invalid MCAP at byte {offset}: {reason}")]
+    Format {
+        /// File.
+        file: String,
+        /// Byte offset of the record.
+        offset: u64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A chunk failed its CRC or could not be decompressed or parsed.
+    #[error("{file}: chunk {index} at byte {offset} is corrupt: {reason} (set skip_bad_chunks to skip it)")]
+    BadChunk {
+        /// File.
+        file: String,
+        /// Chunk number, counting from 0 in file order.
+        index: usize,
+        /// Byte offset of the chunk record.
+        offset: u64,
+        /// What is wrong (CRC mismatch, ...).
+        reason: String,
+    },
+    /// Nothing to read: no messages, no image topic, or no complete frame set.
+    #[error("{file}: {reason}")]
+    Empty {
+        /// File.
+        file: String,
+        /// What is missing.
+        reason: String,
+    },
+    /// A requested topic does not exist or carries no image schema vrm reads.
+    #[error("{file}: topic {topic}: {reason}")]
+    Topic {
+        /// File.
+        file: String,
+        /// Topic.
+        topic: String,
+        /// Why.
+        reason: String,
+    },
+    /// An image's size differs from the earlier images of its topic.
+    #[error("{file}: topic {topic} at {time_ns} ns: image size changed from {old_width}x{old_height} to {width}x{height}")]
+    SizeChange {
+        /// File.
+        file: String,
+        /// Topic.
+        topic: String,
+        /// Stamp of the offending image.
+        time_ns: i64,
+        /// Earlier width.
+        old_width: u32,
+        /// Earlier height.
+        old_height: u32,
+        /// New width.
+        width: u32,
+        /// New height.
+        height: u32,
+    },
+    /// An option has an invalid value.
+    #[error("invalid option {option}: {reason}")]
+    Option {
+        /// Option name.
+        option: &'static str,
+        /// Why.
+        reason: String,
+    },
+}

@@ -1,0 +1,825 @@
+//! Streaming message reading with bounded memory (independent of recording length), on the
+//! mcap crate's sans-io readers.
+//!
+//! - **Indexed** when the file has a summary with chunk indexes: only the chunks that hold a
+//!   selected topic and overlap the time range are read (one chunk at a time, merged in log
+//!   time order when chunks overlap).
+//! - **Linear** when there is no summary, the file is truncated or still growing: records are
+//!   read front to back. A truncated file delivers every complete chunk's messages, then one
+//!   [`Diagnostic`] (code `truncated`) naming the byte offset where the incomplete record
+//!   starts.
+//!
+//! A chunk whose CRC does not match (or that fails to decompress) is an
+//! [`IngestError::BadChunk`] naming its index and offset, or — with
+//! [`ReadOptions::skip_bad_chunks`] — skipped, counted and reported as a diagnostic.
+//! Nothing here panics on malformed input.
+
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::io::{Read, Seek, SeekFrom};
+use std::sync::Arc;
+
+use mcap::records::{ChunkIndex, Record};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions, SummaryReadEvent};
+use serde::Serialize;
+
+use crate::error::IngestError;
+use crate::schema::MessageKind;
+
+/// Options of [`MessageStream`].
+#[derive(Clone, Debug)]
+pub struct ReadOptions {
+    /// Topics to read; `None` reads every topic.
+    pub topics: Option<Vec<String>>,
+    /// Earliest log time (inclusive), ns.
+    pub start_ns: Option<i64>,
+    /// Latest log time (exclusive), ns.
+    pub end_ns: Option<i64>,
+    /// Skip (and count) chunks with a bad CRC instead of failing.
+    pub skip_bad_chunks: bool,
+    /// Read linearly even when a summary exists.
+    pub force_linear: bool,
+    /// Largest record (and decompressed chunk) accepted, bytes; guards against corrupt
+    /// lengths. Default 256 MiB.
+    pub record_length_limit: usize,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        Self {
+            topics: None,
+            start_ns: None,
+            end_ns: None,
+            skip_bad_chunks: false,
+            force_linear: false,
+            record_length_limit: 256 << 20,
+        }
+    }
+}
+
+/// How a file is being read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReadMode {
+    /// Through the summary's chunk indexes.
+    Indexed,
+    /// Front to back.
+    Linear,
+}
+
+/// Something the reader noticed that is not an error (a truncated file, a skipped chunk).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Diagnostic {
+    /// Stable code: `truncated`, `bad_chunk_skipped`, `bad_summary`.
+    pub code: &'static str,
+    /// Byte offset it refers to.
+    pub offset: Option<u64>,
+    /// Human-readable message (names the file).
+    pub message: String,
+}
+
+/// A channel of the recording.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct ChannelInfo {
+    /// Channel id.
+    pub id: u16,
+    /// Topic.
+    pub topic: String,
+    /// Schema name (empty when the channel has no schema).
+    pub schema_name: String,
+    /// Schema encoding.
+    pub schema_encoding: String,
+    /// Message encoding.
+    pub message_encoding: String,
+    /// What vrm reads it as, `None` for unknown schemas.
+    pub kind: Option<MessageKind>,
+}
+
+/// One message, owned.
+#[derive(Clone, Debug)]
+pub struct RawMessage {
+    /// Its channel.
+    pub channel: Arc<ChannelInfo>,
+    /// Sequence number.
+    pub sequence: u32,
+    /// Log time, ns.
+    pub log_time: u64,
+    /// Publish time, ns.
+    pub publish_time: u64,
+    /// Serialized message.
+    pub data: Vec<u8>,
+}
+
+#[derive(Clone, Debug)]
+struct SchemaInfo {
+    name: String,
+    encoding: String,
+}
+
+struct Indexed {
+    chunks: Vec<(usize, ChunkIndex)>,
+    next: usize,
+    heap: BinaryHeap<HeapItem>,
+    order: u64,
+}
+
+struct HeapItem {
+    log_time: u64,
+    order: u64,
+    msg: RawMessage,
+}
+impl PartialEq for HeapItem {
+    fn eq(&self, o: &Self) -> bool {
+        (self.log_time, self.order) == (o.log_time, o.order)
+    }
+}
+impl Eq for HeapItem {}
+impl PartialOrd for HeapItem {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for HeapItem {
+    // Min-heap on (log_time, order).
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        (o.log_time, o.order).cmp(&(self.log_time, self.order))
+    }
+}
+
+struct Linear {
+    reader: LinearReader,
+    offset: u64,
+    chunk_count: usize,
+    pending: std::collections::VecDeque<RawMessage>,
+    done: bool,
+}
+
+enum Mode {
+    Indexed(Indexed),
+    Linear(Box<Linear>),
+}
+
+/// Streams the messages of a recording, in log-time order (indexed) or file order (linear;
+/// each chunk's messages sorted by log time).
+pub struct MessageStream<R: Read + Seek> {
+    source: R,
+    file: String,
+    file_size: u64,
+    options: ReadOptions,
+    mode: Mode,
+    schemas: HashMap<u16, SchemaInfo>,
+    channels: BTreeMap<u16, Arc<ChannelInfo>>,
+    metadata: Vec<(String, BTreeMap<String, String>)>,
+    diagnostics: Vec<Diagnostic>,
+    bytes_read: u64,
+    skipped_chunks: usize,
+    failed: bool,
+    buf: Vec<u8>,
+    ends_with_magic: bool,
+}
+
+impl<R: Read + Seek> std::fmt::Debug for MessageStream<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MessageStream")
+            .field("file", &self.file)
+            .field("mode", &self.mode())
+            .finish_non_exhaustive()
+    }
+}
+
+const READ_SIZE: usize = 1 << 20;
+
+fn record_name(op: u8) -> &'static str {
+    match op {
+        0x01 => "header",
+        0x02 => "footer",
+        0x03 => "schema",
+        0x04 => "channel",
+        0x05 => "message",
+        0x06 => "chunk",
+        0x0C => "metadata",
+        _ => "record",
+    }
+}
+
+impl MessageStream<std::fs::File> {
+    /// Opens a file.
+    pub fn open(path: impl AsRef<std::path::Path>, options: ReadOptions) -> Result<Self, IngestError> {
+        let path = path.as_ref();
+        let file = std::fs::File::open(path).map_err(|source| IngestError::Io {
+            file: path.display().to_string(),
+            source,
+        })?;
+        Self::new(file, path.display().to_string(), options)
+    }
+}
+
+impl<R: Read + Seek> MessageStream<R> {
+    /// Reads from any seekable source; `name` is used in messages (a path, or `<memory>`).
+    pub fn new(mut source: R, name: impl Into<String>, options: ReadOptions) -> Result<Self, IngestError> {
+        let file = name.into();
+        let io = |source| IngestError::Io {
+            file: file.clone(),
+            source,
+        };
+        let file_size = source.seek(SeekFrom::End(0)).map_err(io)?;
+        source.seek(SeekFrom::Start(0)).map_err(io)?;
+        let mut stream = Self {
+            source,
+            file,
+            file_size,
+            options,
+            mode: Mode::Indexed(Indexed {
+                chunks: Vec::new(),
+                next: 0,
+                heap: BinaryHeap::new(),
+                order: 0,
+            }),
+            schemas: HashMap::new(),
+            channels: BTreeMap::new(),
+            metadata: Vec::new(),
+            diagnostics: Vec::new(),
+            bytes_read: 0,
+            skipped_chunks: 0,
+            failed: false,
+            buf: Vec::new(),
+            ends_with_magic: false,
+        };
+        stream.ends_with_magic = stream.check_end_magic();
+        let summary = if stream.options.force_linear {
+            None
+        } else {
+            stream.read_summary()
+        };
+        match summary {
+            Some(summary) if !summary.chunk_indexes.is_empty() => stream.init_indexed(summary)?,
+            _ => stream.init_linear()?,
+        }
+        Ok(stream)
+    }
+
+    fn check_end_magic(&mut self) -> bool {
+        if self.file_size < 16 {
+            return false;
+        }
+        let mut tail = [0u8; 8];
+        let ok = self.source.seek(SeekFrom::End(-8)).is_ok() && self.source.read_exact(&mut tail).is_ok();
+        let _ = self.source.seek(SeekFrom::Start(0));
+        ok && tail == *mcap::MAGIC
+    }
+
+    fn io_err(&self, source: std::io::Error) -> IngestError {
+        IngestError::Io {
+            file: self.file.clone(),
+            source,
+        }
+    }
+
+    /// The summary, or `None` when absent or unreadable (then the file is read linearly).
+    fn read_summary(&mut self) -> Option<mcap::Summary> {
+        let mut reader = mcap::sans_io::SummaryReader::new_with_options(
+            mcap::sans_io::SummaryReaderOptions::default()
+                .with_file_size(self.file_size)
+                .with_record_length_limit(self.options.record_length_limit),
+        );
+        while let Some(event) = reader.next_event() {
+            match event {
+                Ok(SummaryReadEvent::ReadRequest(n)) => {
+                    let n = n.min(self.options.record_length_limit);
+                    let buf = reader.insert(n);
+                    let read = self.source.read(buf).ok()?;
+                    self.bytes_read += read as u64;
+                    reader.notify_read(read);
+                }
+                Ok(SummaryReadEvent::SeekRequest(to)) => {
+                    let pos = self.source.seek(to).ok()?;
+                    reader.notify_seeked(pos);
+                }
+                Err(_) => return None,
+            }
+        }
+        reader.finish()
+    }
+
+    fn add_channel(&mut self, id: u16, topic: &str, schema_id: u16, message_encoding: &str) {
+        let schema = self.schemas.get(&schema_id).cloned().unwrap_or(SchemaInfo {
+            name: String::new(),
+            encoding: String::new(),
+        });
+        let kind = MessageKind::classify(&schema.name, message_encoding);
+        self.channels.insert(
+            id,
+            Arc::new(ChannelInfo {
+                id,
+                topic: topic.to_owned(),
+                schema_name: schema.name,
+                schema_encoding: schema.encoding,
+                message_encoding: message_encoding.to_owned(),
+                kind,
+            }),
+        );
+    }
+
+    fn selected(&self, channel_id: u16) -> Option<Arc<ChannelInfo>> {
+        let ch = self.channels.get(&channel_id)?;
+        match &self.options.topics {
+            Some(topics) if !topics.iter().any(|t| *t == ch.topic) => None,
+            _ => Some(Arc::clone(ch)),
+        }
+    }
+
+    fn in_range(&self, log_time: u64) -> bool {
+        let t = i64::try_from(log_time).unwrap_or(i64::MAX);
+        self.options.start_ns.is_none_or(|s| t >= s) && self.options.end_ns.is_none_or(|e| t < e)
+    }
+
+    fn range_overlaps(&self, start: u64, end: u64) -> bool {
+        let s = i64::try_from(start).unwrap_or(i64::MAX);
+        let e = i64::try_from(end).unwrap_or(i64::MAX);
+        self.options.start_ns.is_none_or(|lo| e >= lo) && self.options.end_ns.is_none_or(|hi| s < hi)
+    }
+
+    fn init_indexed(&mut self, summary: mcap::Summary) -> Result<(), IngestError> {
+        for (id, s) in &summary.schemas {
+            self.schemas.insert(
+                *id,
+                SchemaInfo {
+                    name: s.name.clone(),
+                    encoding: s.encoding.clone(),
+                },
+            );
+        }
+        let mut chans: Vec<_> = summary.channels.values().cloned().collect();
+        chans.sort_by_key(|c| c.id);
+        for c in chans {
+            let schema_id = c.schema.as_ref().map_or(0, |s| s.id);
+            self.add_channel(c.id, &c.topic, schema_id, &c.message_encoding);
+        }
+        // Metadata records, through their index.
+        for index in &summary.metadata_indexes {
+            if let Some(Record::Metadata(m)) = self.read_record_at(index.offset, index.length)? {
+                self.metadata.push((m.name, m.metadata));
+            }
+        }
+        let mut all: Vec<ChunkIndex> = summary.chunk_indexes.clone();
+        all.sort_by_key(|c| c.chunk_start_offset);
+        let selected_ids: Option<Vec<u16>> = self.options.topics.as_ref().map(|_| {
+            self.channels
+                .keys()
+                .copied()
+                .filter(|id| self.selected(*id).is_some())
+                .collect()
+        });
+        let mut chunks: Vec<(usize, ChunkIndex)> = all
+            .into_iter()
+            .enumerate()
+            .filter(|(_, c)| self.range_overlaps(c.message_start_time, c.message_end_time))
+            .filter(|(_, c)| match &selected_ids {
+                None => true,
+                Some(ids) => {
+                    c.message_index_offsets.is_empty()
+                        || ids.iter().any(|id| c.message_index_offsets.contains_key(id))
+                }
+            })
+            .collect();
+        chunks.sort_by_key(|(i, c)| (c.message_start_time, *i));
+        self.mode = Mode::Indexed(Indexed {
+            chunks,
+            next: 0,
+            heap: BinaryHeap::new(),
+            order: 0,
+        });
+        Ok(())
+    }
+
+    fn init_linear(&mut self) -> Result<(), IngestError> {
+        self.source.seek(SeekFrom::Start(0)).map_err(|e| self.io_err(e))?;
+        let reader = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_emit_chunks(true)
+                .with_record_length_limit(self.options.record_length_limit),
+        );
+        self.mode = Mode::Linear(Box::new(Linear {
+            reader,
+            offset: 8,
+            chunk_count: 0,
+            pending: std::collections::VecDeque::new(),
+            done: false,
+        }));
+        Ok(())
+    }
+
+    /// Reads the bytes of one whole record at `offset` (opcode, length, body) into `self.buf`.
+    fn read_raw_at(&mut self, offset: u64, length: u64) -> Result<(), IngestError> {
+        let bad = |reason: String| IngestError::Format {
+            file: self.file.clone(),
+            offset,
+            reason,
+        };
+        if length < 9 || offset.saturating_add(length) > self.file_size {
+            return Err(bad(format!("index points outside the file (length {length})")));
+        }
+        let len = usize::try_from(length)
+            .ok()
+            .filter(|&l| l <= self.options.record_length_limit.saturating_add(9))
+            .ok_or_else(|| bad(format!("record length {length} exceeds the limit")))?;
+        self.source.seek(SeekFrom::Start(offset)).map_err(|e| self.io_err(e))?;
+        self.buf.clear();
+        self.buf.resize(len, 0);
+        let mut buf = std::mem::take(&mut self.buf);
+        let r = self.source.read_exact(&mut buf);
+        self.buf = buf;
+        r.map_err(|e| self.io_err(e))?;
+        self.bytes_read += length;
+        let mut lb = [0u8; 8];
+        lb.copy_from_slice(&self.buf[1..9]);
+        let body_len = u64::from_le_bytes(lb);
+        if body_len != length - 9 {
+            return Err(bad(format!(
+                "{} record length {body_len} does not match its index ({})",
+                record_name(self.buf[0]),
+                length - 9
+            )));
+        }
+        Ok(())
+    }
+
+    /// Reads and parses one whole record at `offset`.
+    fn read_record_at(&mut self, offset: u64, length: u64) -> Result<Option<Record<'static>>, IngestError> {
+        self.read_raw_at(offset, length)?;
+        let op = self.buf[0];
+        mcap::parse_record(op, &self.buf[9..])
+            .map(|r| Some(r.into_owned()))
+            .map_err(|e| IngestError::Format {
+                file: self.file.clone(),
+                offset,
+                reason: format!("{} record: {e}", record_name(op)),
+            })
+    }
+
+    /// Decodes a chunk's messages (selected topics, in range), sorted by log time; handles
+    /// schema/channel records inside. `record` is the whole chunk record (opcode, length,
+    /// body). The CRC is checked before anything is returned, and every length is checked
+    /// against [`ReadOptions::record_length_limit`].
+    fn chunk_messages(&mut self, record: &[u8], index: usize, offset: u64) -> Result<Vec<RawMessage>, IngestError> {
+        let mut out = Vec::new();
+        let fail = |reason: String| IngestError::BadChunk {
+            file: self.file.clone(),
+            index,
+            offset,
+            reason,
+        };
+        let mut reader = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_skip_start_magic(true)
+                .with_skip_end_magic(true)
+                .with_prevalidate_chunk_crcs(true)
+                .with_record_length_limit(self.options.record_length_limit),
+        );
+        let mut input = record;
+        let mut records = Vec::new();
+        while let Some(event) = reader.next_event() {
+            match event.map_err(|e| fail(e.to_string()))? {
+                LinearReadEvent::ReadRequest(n) => {
+                    let k = n.min(input.len());
+                    reader.insert(k).copy_from_slice(&input[..k]);
+                    reader.notify_read(k);
+                    input = &input[k..];
+                }
+                LinearReadEvent::Record { opcode, data } => {
+                    let r = mcap::parse_record(opcode, data)
+                        .map_err(|e| fail(format!("{} record: {e}", record_name(opcode))))?;
+                    records.push(r.into_owned());
+                }
+            }
+        }
+        for r in records {
+            match r {
+                Record::Schema { header, .. } => {
+                    self.schemas.entry(header.id).or_insert(SchemaInfo {
+                        name: header.name,
+                        encoding: header.encoding,
+                    });
+                }
+                Record::Channel(c) if !self.channels.contains_key(&c.id) => {
+                    self.add_channel(c.id, &c.topic, c.schema_id, &c.message_encoding);
+                }
+                Record::Message { header, data } => {
+                    if !self.in_range(header.log_time) {
+                        continue;
+                    }
+                    if let Some(channel) = self.selected(header.channel_id) {
+                        out.push(RawMessage {
+                            channel,
+                            sequence: header.sequence,
+                            log_time: header.log_time,
+                            publish_time: header.publish_time,
+                            data: data.into_owned(),
+                        });
+                    }
+                }
+                _ => {}
+            }
+        }
+        out.sort_by_key(|m| m.log_time);
+        Ok(out)
+    }
+
+    fn skip_or_fail(&mut self, err: IngestError) -> Result<(), IngestError> {
+        match err {
+            IngestError::BadChunk { index, offset, reason, .. } if self.options.skip_bad_chunks => {
+                self.skipped_chunks += 1;
+                self.diagnostics.push(Diagnostic {
+                    code: "bad_chunk_skipped",
+                    offset: Some(offset),
+                    message: format!("{}: skipped corrupt chunk {index} at byte {offset}: {reason}", self.file),
+                });
+                Ok(())
+            }
+            e => Err(e),
+        }
+    }
+
+    fn next_indexed(&mut self) -> Option<Result<RawMessage, IngestError>> {
+        loop {
+            let Mode::Indexed(ix) = &mut self.mode else {
+                return None;
+            };
+            let load = match ix.chunks.get(ix.next) {
+                None => false,
+                Some((_, c)) => ix.heap.peek().is_none_or(|top| c.message_start_time <= top.log_time),
+            };
+            if !load {
+                return ix.heap.pop().map(|item| Ok(item.msg));
+            }
+            let (index, chunk) = ix.chunks[ix.next].clone();
+            ix.next += 1;
+            let offset = chunk.chunk_start_offset;
+            let result = self
+                .read_raw_at(offset, chunk.chunk_length)
+                .map_err(|e| match e {
+                    IngestError::Format { reason, .. } => IngestError::BadChunk {
+                        file: self.file.clone(),
+                        index,
+                        offset,
+                        reason,
+                    },
+                    e => e,
+                })
+                .and_then(|()| {
+                    if self.buf.first() != Some(&0x06) {
+                        return Err(IngestError::BadChunk {
+                            file: self.file.clone(),
+                            index,
+                            offset,
+                            reason: "chunk index does not point at a chunk record".into(),
+                        });
+                    }
+                    let record = std::mem::take(&mut self.buf);
+                    let r = self.chunk_messages(&record, index, offset);
+                    self.buf = record;
+                    r
+                });
+            match result {
+                Ok(msgs) => {
+                    let Mode::Indexed(ix) = &mut self.mode else {
+                        return None;
+                    };
+                    for msg in msgs {
+                        ix.order += 1;
+                        ix.heap.push(HeapItem {
+                            log_time: msg.log_time,
+                            order: ix.order,
+                            msg,
+                        });
+                    }
+                }
+                Err(e) => {
+                    if let Err(e) = self.skip_or_fail(e) {
+                        return Some(Err(e));
+                    }
+                }
+            }
+        }
+    }
+
+    fn next_linear(&mut self) -> Option<Result<RawMessage, IngestError>> {
+        loop {
+            let Mode::Linear(lin) = &mut self.mode else {
+                return None;
+            };
+            if let Some(m) = lin.pending.pop_front() {
+                return Some(Ok(m));
+            }
+            if lin.done {
+                return None;
+            }
+            let record_offset = lin.offset;
+            let event = match lin.reader.next_event() {
+                None => {
+                    lin.done = true;
+                    return None;
+                }
+                Some(e) => e,
+            };
+            let (opcode, data) = match event {
+                Ok(LinearReadEvent::ReadRequest(n)) => {
+                    let buf = lin.reader.insert(n.clamp(1, READ_SIZE));
+                    match self.source.read(buf) {
+                        Ok(read) => {
+                            self.bytes_read += read as u64;
+                            lin.reader.notify_read(read);
+                        }
+                        Err(e) => {
+                            lin.done = true;
+                            return Some(Err(IngestError::Io {
+                                file: self.file.clone(),
+                                source: e,
+                            }));
+                        }
+                    }
+                    continue;
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    lin.offset += 9 + data.len() as u64;
+                    let mut record = Vec::with_capacity(data.len() + 9);
+                    record.push(opcode);
+                    record.extend_from_slice(&(data.len() as u64).to_le_bytes());
+                    record.extend_from_slice(data);
+                    (opcode, record)
+                }
+                Err(mcap::McapError::UnexpectedEof) => {
+                    lin.done = true;
+                    let chunks = lin.chunk_count;
+                    let tail = self.file_size.saturating_sub(record_offset);
+                    self.diagnostics.push(Diagnostic {
+                        code: "truncated",
+                        offset: Some(record_offset),
+                        message: format!(
+                            "{}: file is truncated (or still being written): it ends inside the record at byte {record_offset} \
+                             ({tail} bytes ignored); the {chunks} complete chunks before it were read",
+                            self.file
+                        ),
+                    });
+                    return None;
+                }
+                Err(e) => {
+                    lin.done = true;
+                    return Some(Err(IngestError::Format {
+                        file: self.file.clone(),
+                        offset: record_offset,
+                        reason: e.to_string(),
+                    }));
+                }
+            };
+            if opcode == 0x06 {
+                let index = lin.chunk_count;
+                lin.chunk_count += 1;
+                match self.chunk_messages(&data, index, record_offset) {
+                    Ok(msgs) => {
+                        if let Mode::Linear(lin) = &mut self.mode {
+                            lin.pending.extend(msgs);
+                        }
+                    }
+                    Err(e) => {
+                        if let Err(e) = self.skip_or_fail(e) {
+                            self.failed = true;
+                            return Some(Err(e));
+                        }
+                    }
+                }
+                continue;
+            }
+            let record = match mcap::parse_record(opcode, &data[9..]) {
+                Ok(r) => r,
+                Err(e) => {
+                    lin.done = true;
+                    return Some(Err(IngestError::Format {
+                        file: self.file.clone(),
+                        offset: record_offset,
+                        reason: format!("{} record: {e}", record_name(opcode)),
+                    }));
+                }
+            };
+            match record {
+                Record::Schema { header, .. } => {
+                    self.schemas.entry(header.id).or_insert(SchemaInfo {
+                        name: header.name,
+                        encoding: header.encoding,
+                    });
+                }
+                Record::Channel(c) if !self.channels.contains_key(&c.id) => {
+                    self.add_channel(c.id, &c.topic, c.schema_id, &c.message_encoding);
+                }
+                Record::Message { header, data } => {
+                    if !self.in_range(header.log_time) {
+                        continue;
+                    }
+                    if let Some(channel) = self.selected(header.channel_id) {
+                        return Some(Ok(RawMessage {
+                            channel,
+                            sequence: header.sequence,
+                            log_time: header.log_time,
+                            publish_time: header.publish_time,
+                            data: data.into_owned(),
+                        }));
+                    }
+                }
+                Record::Metadata(m) => self.metadata.push((m.name, m.metadata)),
+                Record::DataEnd(_) | Record::Footer(_) => {
+                    let end = if let Mode::Linear(lin) = &mut self.mode {
+                        lin.done = true;
+                        lin.offset
+                    } else {
+                        0
+                    };
+                    if !self.ends_with_magic {
+                        self.diagnostics.push(Diagnostic {
+                            code: "truncated",
+                            offset: Some(end),
+                            message: format!(
+                                "{}: file is truncated after the data section (which ends at byte {end}): every message \
+                                 was read, but the summary and index are missing or incomplete",
+                                self.file
+                            ),
+                        });
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// How the file is read.
+    #[must_use]
+    pub fn mode(&self) -> ReadMode {
+        match self.mode {
+            Mode::Indexed(_) => ReadMode::Indexed,
+            Mode::Linear(_) => ReadMode::Linear,
+        }
+    }
+
+    /// The file name used in messages.
+    #[must_use]
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// Channels known so far (all of them in indexed mode; those seen so far in linear mode).
+    pub fn channels(&self) -> impl Iterator<Item = &Arc<ChannelInfo>> {
+        self.channels.values()
+    }
+
+    /// Metadata records seen so far (all of them in indexed mode).
+    #[must_use]
+    pub fn metadata(&self) -> &[(String, BTreeMap<String, String>)] {
+        &self.metadata
+    }
+
+    /// Diagnostics so far (truncation, skipped chunks).
+    #[must_use]
+    pub fn diagnostics(&self) -> &[Diagnostic] {
+        &self.diagnostics
+    }
+
+    /// Chunks skipped because they were corrupt.
+    #[must_use]
+    pub fn skipped_chunks(&self) -> usize {
+        self.skipped_chunks
+    }
+
+    /// Bytes read from the source so far.
+    #[must_use]
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+
+    /// Size of the source in bytes.
+    #[must_use]
+    pub fn total_bytes(&self) -> u64 {
+        self.file_size
+    }
+
+    /// Whether the stream has a summary-derived view of all channels up front.
+    #[must_use]
+    pub fn has_summary(&self) -> bool {
+        matches!(self.mode, Mode::Indexed(_))
+    }
+}
+
+impl<R: Read + Seek> Iterator for MessageStream<R> {
+    type Item = Result<RawMessage, IngestError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        let item = match self.mode {
+            Mode::Indexed(_) => self.next_indexed(),
+            Mode::Linear(_) => self.next_linear(),
+        };
+        if matches!(item, Some(Err(_))) {
+            self.failed = true;
+        }
+        item
+    }
+}

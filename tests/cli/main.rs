@@ -1,0 +1,4 @@
+//! End-to-end tests: the `vrm` binary on simulated and bundled recordings.
+
+mod common;
+mod simulate;

@@ -1,0 +1,90 @@
+//! `vrm simulate`: determinism, the outputs it writes, and its errors.
+
+use crate::common::{arg, repo, vrm_err, vrm_ok};
+
+#[test]
+fn same_seed_gives_byte_identical_recordings() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.mcap");
+    let b = dir.path().join("b.mcap");
+    let c = dir.path().join("c.mcap");
+    for (path, seed) in [(&a, "7"), (&b, "7"), (&c, "8")] {
+        vrm_ok(&["-q", "simulate", "planar2", "--samples", "40", "--seed", seed, "--out", arg(path)]);
+    }
+    let (a, b, c) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap(), std::fs::read(c).unwrap());
+    assert!(a.len() > 1000, "recording is suspiciously small: {} bytes", a.len());
+    assert_eq!(a, b, "same scenario and seed must give the same bytes");
+    assert_ne!(a, c, "another seed must give other poses");
+}
+
+#[test]
+fn crs_recording_with_every_output_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |tag: &str| {
+        let p = |name: &str| dir.path().join(format!("{tag}-{name}.mcap"));
+        let out = vrm_ok(&[
+            "-q", "simulate", "crs_a465", "--samples", "12", "--seed", "3", "--json",
+            "--out", arg(&p("rec")), "--background", arg(&p("bg")),
+            "--obstacles", arg(&p("obs")), "--queries", arg(&p("q")), "--query-count", "2",
+        ]);
+        let summary: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let files: Vec<Vec<u8>> =
+            ["rec", "bg", "obs", "q"].iter().map(|n| std::fs::read(p(n)).unwrap()).collect();
+        (summary, files)
+    };
+    let (summary, first) = run("x");
+    let (_, second) = run("y");
+    assert_eq!(first, second);
+    assert_eq!(summary["cameras"], serde_json::json!(["front", "side"]));
+    let counts: Vec<(String, u64)> = summary["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| (f["role"].as_str().unwrap().to_string(), f["frame_sets"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(
+        counts,
+        [("roadmap", 12), ("background", 1), ("obstacles", 1), ("queries", 2)]
+            .map(|(r, n)| (r.to_string(), n))
+    );
+}
+
+#[test]
+fn unknown_scenario_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.mcap");
+    let err = vrm_err(&["simulate", "planar9", "--out", arg(&out)]);
+    assert!(err.contains("planar9"), "{err}");
+    assert!(err.contains("planar2") && err.contains("crs_a465"), "should list the known ones: {err}");
+    assert!(!out.exists(), "no output on error");
+}
+
+#[test]
+fn invalid_toml_names_the_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.toml");
+    std::fs::write(&bad, "name = \"x\"\n[robot\nkind = \"planar\"\n").unwrap();
+    let err = vrm_err(&["simulate", arg(&bad), "--out", arg(&dir.path().join("x.mcap"))]);
+    assert!(err.contains("broken.toml"), "{err}");
+    assert!(err.contains("line 2"), "{err}");
+}
+
+#[test]
+fn a_camera_that_sees_nothing_of_the_robot_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join("recordings/scenarios/planar2.toml")).unwrap();
+    // Move the camera's view 50 m away from the arm.
+    let moved = text.replace("center = [0.0, 0.0]\nview_width_m", "center = [50.0, 50.0]\nview_width_m");
+    assert_ne!(moved, text, "the test must actually move the camera");
+    let path = dir.path().join("blind.toml");
+    std::fs::write(&path, moved).unwrap();
+    let err = vrm_err(&["simulate", arg(&path), "--out", arg(&dir.path().join("x.mcap"))]);
+    assert!(err.contains("top"), "the camera's name: {err}");
+}
+
+#[test]
+fn zero_samples_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = vrm_err(&["simulate", "planar2", "--samples", "0", "--out", arg(&dir.path().join("x.mcap"))]);
+    assert!(err.contains("--samples"), "{err}");
+}
