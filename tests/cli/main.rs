@@ -1,4 +1,6 @@
 //! End-to-end tests: the `vrm` binary on simulated and bundled recordings.
 
 mod common;
+mod ingest;
+mod inspect;
 mod simulate;

@@ -88,3 +88,31 @@ fn zero_samples_is_refused() {
     let err = vrm_err(&["simulate", "planar2", "--samples", "0", "--out", arg(&dir.path().join("x.mcap"))]);
     assert!(err.contains("--samples"), "{err}");
 }
+
+#[test]
+fn recordings_regenerate_byte_for_byte() {
+    // The commands of recordings/README.md (and recordings/regenerate.sh).
+    let dir = tempfile::tempdir().unwrap();
+    for scenario in ["planar2", "crs_a465"] {
+        let p = |name: &str| dir.path().join(format!("{scenario}-{name}.mcap"));
+        vrm_ok(&[
+            "-q", "simulate", scenario, "--samples", "2000", "--seed", "1",
+            "--out", arg(&p("roadmap")), "--background", arg(&p("background")),
+            "--obstacles", arg(&p("obstacles")), "--queries", arg(&p("queries")),
+            "--query-count", "6",
+        ]);
+        for name in ["roadmap", "background", "obstacles", "queries"] {
+            let committed = repo().join(format!("recordings/{scenario}/{name}.mcap"));
+            let committed = std::fs::read(&committed)
+                .unwrap_or_else(|e| panic!("{}: {e}", committed.display()));
+            let fresh = std::fs::read(p(name)).unwrap();
+            assert!(
+                committed == fresh,
+                "recordings/{scenario}/{name}.mcap differs from what its command writes now \
+                 ({} vs {} bytes): run recordings/regenerate.sh and commit",
+                committed.len(),
+                fresh.len()
+            );
+        }
+    }
+}

@@ -29,6 +29,10 @@ struct Cli {
 enum Command {
     /// Simulate one of the paper's robots and write MCAP recordings with ground truth.
     Simulate(cmd::simulate::Args),
+    /// Describe a recording: topics, schemas, cameras, frame sets, joints, time span.
+    Inspect(cmd::inspect::Args),
+    /// Measure throughput of the pipeline's stages on this machine.
+    Bench(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +41,8 @@ fn main() -> ExitCode {
     let ctx = cmd::Context { quiet: cli.quiet };
     let result = match cli.command {
         Command::Simulate(args) => cmd::simulate::run(&ctx, &args),
+        Command::Inspect(args) => cmd::inspect::run(&ctx, &args),
+        Command::Bench(args) => cmd::bench::run(&ctx, &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

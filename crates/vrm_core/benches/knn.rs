@@ -48,7 +48,7 @@ fn arm_image(i: usize, side: u32) -> RgbImage {
     let s = side as f32;
     let c = [s / 2.0, s / 2.0];
     let lens = [0.2 * s, 0.15 * s, 0.1 * s];
-    let r = 0.025 * s + 0.5;
+    let r = 0.035 * s + 0.5;
     let colours = [[220u8, 80, 60], [70, 200, 90], [60, 90, 230]];
     let mut pts = vec![c];
     let mut angle = 0.0f32;

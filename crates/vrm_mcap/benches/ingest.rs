@@ -58,7 +58,12 @@ fn decode_and_sync_2000_sets(bencher: divan::Bencher) {
     bencher
         .counter(divan::counter::ItemsCount::new(SETS))
         .bench(|| {
-            let r = FrameSetReader::new(Cursor::new(bytes.as_slice()), "bench", IngestOptions::default()).unwrap();
+            let r = FrameSetReader::new(
+                Cursor::new(bytes.as_slice()),
+                "bench",
+                IngestOptions::default(),
+            )
+            .unwrap();
             let mut n = 0;
             for s in r {
                 divan::black_box(s.unwrap());
@@ -70,5 +75,7 @@ fn decode_and_sync_2000_sets(bencher: divan::Bencher) {
 
 #[divan::bench(sample_count = 5)]
 fn write_2000_sets(bencher: divan::Bencher) {
-    bencher.counter(divan::counter::ItemsCount::new(SETS)).bench(recording);
+    bencher
+        .counter(divan::counter::ItemsCount::new(SETS))
+        .bench(recording);
 }

@@ -116,14 +116,25 @@ impl<'a> CdrReader<'a> {
             reason,
         };
         if data.len() < 4 {
-            return Err(err(format!("message is {} bytes, shorter than the 4-byte header", data.len())));
+            return Err(err(format!(
+                "message is {} bytes, shorter than the 4-byte header",
+                data.len()
+            )));
         }
         let little = match (data[0], data[1]) {
             (0x00, 0x01) => true,
             (0x00, 0x00) => false,
-            (a, b) => return Err(err(format!("unsupported encapsulation kind {a:#04x}{b:02x}"))),
+            (a, b) => {
+                return Err(err(format!(
+                    "unsupported encapsulation kind {a:#04x}{b:02x}"
+                )))
+            }
         };
-        Ok(Self { data, pos: 4, little })
+        Ok(Self {
+            data,
+            pos: 4,
+            little,
+        })
     }
 
     fn fail(&self, field: &'static str, reason: impl Into<String>) -> CdrError {
@@ -143,7 +154,10 @@ impl<'a> CdrReader<'a> {
             .ok_or_else(|| {
                 self.fail(
                     field,
-                    format!("needs {n} bytes, message has {} left", self.data.len().saturating_sub(start)),
+                    format!(
+                        "needs {n} bytes, message has {} left",
+                        self.data.len().saturating_sub(start)
+                    ),
                 )
             })?;
         self.pos = end;

@@ -34,7 +34,9 @@ pub enum WriteError {
         field: &'static str,
     },
     /// A camera name that cannot form a topic.
-    #[error("camera name {0:?} is not a valid topic segment (empty, or contains '/' or whitespace)")]
+    #[error(
+        "camera name {0:?} is not a valid topic segment (empty, or contains '/' or whitespace)"
+    )]
     CameraName(String),
     /// `finish` was already called.
     #[error("the recording writer was already finished")]

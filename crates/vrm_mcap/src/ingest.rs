@@ -35,6 +35,9 @@ pub struct IngestStats {
     pub first_decode_error: BTreeMap<String, String>,
     /// Messages of schemas vrm does not read, per topic.
     pub unknown_schema: BTreeMap<String, u64>,
+    /// Messages of image topics that are not cameras of the sync (not selected, or first seen
+    /// after the camera set was fixed when reading linearly), per topic.
+    pub ignored_image_topics: BTreeMap<String, u64>,
     /// Corrupt chunks skipped.
     pub skipped_chunks: usize,
     /// Reader diagnostics (truncation, skipped chunks).
@@ -72,9 +75,20 @@ struct Camera {
 }
 
 enum Decoded {
-    Image { cam: usize, stamp: i64, result: Result<RgbImage, DecodeError> },
-    Joints { stamp: i64, result: Result<JointState, DecodeError> },
-    Points { cam: Option<usize>, stamp: i64, result: Result<Vec<TrackedPoint>, DecodeError> },
+    Image {
+        cam: usize,
+        stamp: i64,
+        result: Result<RgbImage, DecodeError>,
+    },
+    Joints {
+        stamp: i64,
+        result: Result<JointState, DecodeError>,
+    },
+    Points {
+        cam: Option<usize>,
+        stamp: i64,
+        result: Result<Vec<TrackedPoint>, DecodeError>,
+    },
     Unknown,
     Ignored,
 }
@@ -86,8 +100,18 @@ const WARMUP_MESSAGES: usize = 256;
 const MAX_BATCH_BYTES: usize = 32 << 20;
 
 /// Streams frame sets from a recording: an iterator of `Result<FrameSet, IngestError>` in time
-/// order, with [`stats`](Self::stats) at the end. Memory is bounded by the decode batch, the
-/// per-stream sync buffers and one chunk.
+/// order, with [`stats`](Self::stats) at the end. Memory is bounded by the decode batch (64
+/// messages or 32 MiB), the per-stream sync buffers and one chunk.
+///
+/// The camera set (and the default tolerance) is fixed after the first 256 messages: from the
+/// summary's channels when the file has one, else from the channels seen so far. With
+/// explicit [`SyncOptions::cameras`] only those topics, their `/<camera>/tracked_points` and
+/// the joint topic (default `/joint_states`) are read. Image and joint messages whose header
+/// stamp is 0 use their log time.
+///
+/// Errors end the stream: a corrupt chunk (unless skipped), an image whose size changes
+/// within a topic, a recording with nothing to sync. Undecodable messages are skipped and
+/// counted in [`IngestStats::undecodable`].
 pub struct FrameSetReader<R: Read + Seek> {
     stream: MessageStream<R>,
     options: IngestOptions,
@@ -105,13 +129,18 @@ pub struct FrameSetReader<R: Read + Seek> {
 
 impl<R: Read + Seek> std::fmt::Debug for FrameSetReader<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FrameSetReader").field("stats", &self.stats).finish_non_exhaustive()
+        f.debug_struct("FrameSetReader")
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
     }
 }
 
 impl FrameSetReader<std::fs::File> {
     /// Opens a recording file.
-    pub fn open(path: impl AsRef<std::path::Path>, options: IngestOptions) -> Result<Self, IngestError> {
+    pub fn open(
+        path: impl AsRef<std::path::Path>,
+        options: IngestOptions,
+    ) -> Result<Self, IngestError> {
         let stream = MessageStream::open(path, Self::read_options(&options))?;
         Ok(Self::from_stream(stream, options))
     }
@@ -119,7 +148,11 @@ impl FrameSetReader<std::fs::File> {
 
 impl<R: Read + Seek> FrameSetReader<R> {
     /// Reads from any seekable source (`name` is used in messages).
-    pub fn new(source: R, name: impl Into<String>, options: IngestOptions) -> Result<Self, IngestError> {
+    pub fn new(
+        source: R,
+        name: impl Into<String>,
+        options: IngestOptions,
+    ) -> Result<Self, IngestError> {
         let stream = MessageStream::new(source, name, Self::read_options(&options))?;
         Ok(Self::from_stream(stream, options))
     }
@@ -202,7 +235,10 @@ impl<R: Read + Seek> FrameSetReader<R> {
     /// Fixes cameras, joint topic and tolerance from the channels and warm-up messages.
     fn start_sync(&mut self) -> Result<(), IngestError> {
         let channels: Vec<Arc<ChannelInfo>> = self.stream.channels().cloned().collect();
-        let image_topics: Vec<&Arc<ChannelInfo>> = channels.iter().filter(|c| c.kind.is_some_and(|k| k.is_image())).collect();
+        let image_topics: Vec<&Arc<ChannelInfo>> = channels
+            .iter()
+            .filter(|c| c.kind.is_some_and(|k| k.is_image()))
+            .collect();
         let topics: Vec<String> = match &self.options.sync.cameras {
             Some(cams) => {
                 for t in cams {
@@ -242,14 +278,27 @@ impl<R: Read + Seek> FrameSetReader<R> {
             } else {
                 let list: Vec<String> = channels
                     .iter()
-                    .map(|c| format!("{} ({})", c.topic, if c.schema_name.is_empty() { "no schema" } else { &c.schema_name }))
+                    .map(|c| {
+                        format!(
+                            "{} ({})",
+                            c.topic,
+                            if c.schema_name.is_empty() {
+                                "no schema"
+                            } else {
+                                &c.schema_name
+                            }
+                        )
+                    })
                     .collect();
                 format!(
                     "no image topic (foxglove.RawImage / foxglove.CompressedImage / sensor_msgs/msg/Image / sensor_msgs/msg/CompressedImage); topics: [{}]",
                     list.join(", ")
                 )
             };
-            return Err(IngestError::Empty { file: self.file(), reason });
+            return Err(IngestError::Empty {
+                file: self.file(),
+                reason,
+            });
         }
         self.cameras = topics
             .iter()
@@ -259,20 +308,30 @@ impl<R: Read + Seek> FrameSetReader<R> {
                 size: None,
             })
             .collect();
-        let mut joint_topics: Vec<&Arc<ChannelInfo>> =
-            channels.iter().filter(|c| c.kind.is_some_and(|k| k.is_joint_state())).collect();
+        let mut joint_topics: Vec<&Arc<ChannelInfo>> = channels
+            .iter()
+            .filter(|c| c.kind.is_some_and(|k| k.is_joint_state()))
+            .collect();
         joint_topics.sort_by(|a, b| a.topic.cmp(&b.topic));
         self.joint_topic = match &self.options.sync.joint_topic {
             Some(t) => Some(t.clone()),
             None => joint_topics.first().map(|c| c.topic.clone()),
         };
-        let has_joints = self
-            .joint_topic
-            .as_ref()
-            .is_some_and(|t| channels.iter().any(|c| c.topic == *t && c.kind.is_some_and(|k| k.is_joint_state())));
+        let has_joints = self.joint_topic.as_ref().is_some_and(|t| {
+            channels
+                .iter()
+                .any(|c| c.topic == *t && c.kind.is_some_and(|k| k.is_joint_state()))
+        });
         let mut has_points = vec![false; self.cameras.len()];
-        for c in channels.iter().filter(|c| c.kind == Some(crate::schema::MessageKind::TrackedPointsJson)) {
-            let name = c.topic.trim_start_matches('/').strip_suffix("/tracked_points").unwrap_or("");
+        for c in channels
+            .iter()
+            .filter(|c| c.kind == Some(crate::schema::MessageKind::TrackedPointsJson))
+        {
+            let name = c
+                .topic
+                .trim_start_matches('/')
+                .strip_suffix("/tracked_points")
+                .unwrap_or("");
             if let Some(i) = self.cameras.iter().position(|cam| cam.name == name) {
                 has_points[i] = true;
                 self.points_topics.insert(c.topic.clone(), i);
@@ -302,13 +361,21 @@ impl<R: Read + Seek> FrameSetReader<R> {
             }
         };
         let names = self.cameras.iter().map(|c| c.name.clone()).collect();
-        self.syncer = Some(Syncer::new(names, tolerance, has_joints, has_points, &self.options.sync));
+        self.syncer = Some(Syncer::new(
+            names,
+            tolerance,
+            has_joints,
+            has_points,
+            &self.options.sync,
+        ));
         Ok(())
     }
 
     fn classify(&self, m: &RawMessage) -> (Option<usize>, u8) {
         // (camera index, class): 0 image, 1 joints, 2 points, 3 unknown, 4 ignored
-        let Some(kind) = m.channel.kind else { return (None, 3) };
+        let Some(kind) = m.channel.kind else {
+            return (None, 3);
+        };
         if kind.is_image() {
             return match self.cameras.iter().position(|c| c.topic == m.channel.topic) {
                 Some(i) => (Some(i), 0),
@@ -316,7 +383,11 @@ impl<R: Read + Seek> FrameSetReader<R> {
             };
         }
         if kind.is_joint_state() {
-            return if self.joint_topic.as_deref() == Some(m.channel.topic.as_str()) { (None, 1) } else { (None, 4) };
+            return if self.joint_topic.as_deref() == Some(m.channel.topic.as_str()) {
+                (None, 1)
+            } else {
+                (None, 4)
+            };
         }
         match self.points_topics.get(&m.channel.topic) {
             Some(&i) => (Some(i), 2),
@@ -343,8 +414,21 @@ impl<R: Read + Seek> FrameSetReader<R> {
         for (m, d) in batch.iter().zip(decoded) {
             let topic = &m.channel.topic;
             match d {
-                Decoded::Unknown => *self.stats.unknown_schema.entry(topic.clone()).or_insert(0) += 1,
-                Decoded::Ignored => {}
+                Decoded::Unknown => {
+                    *self.stats.unknown_schema.entry(topic.clone()).or_insert(0) += 1
+                }
+                Decoded::Ignored => {
+                    if m.channel
+                        .kind
+                        .is_some_and(crate::schema::MessageKind::is_image)
+                    {
+                        *self
+                            .stats
+                            .ignored_image_topics
+                            .entry(topic.clone())
+                            .or_insert(0) += 1;
+                    }
+                }
                 Decoded::Image { cam, stamp, result } => match result {
                     Err(e) => self.undecodable(topic, stamp, &e),
                     Ok(img) => {
@@ -399,7 +483,11 @@ impl<R: Read + Seek> FrameSetReader<R> {
         let batch_size = self.options.sync.decode_batch.max(1);
         let mut batch = Vec::with_capacity(batch_size);
         let mut end = false;
-        let want = if self.syncer.is_none() { WARMUP_MESSAGES } else { batch_size };
+        let want = if self.syncer.is_none() {
+            WARMUP_MESSAGES
+        } else {
+            batch_size
+        };
         let mut bytes = 0usize;
         while batch.len() < want && bytes < MAX_BATCH_BYTES {
             match self.stream.next() {
@@ -422,7 +510,8 @@ impl<R: Read + Seek> FrameSetReader<R> {
             if !self.any_message {
                 return Err(IngestError::Empty {
                     file: self.file(),
-                    reason: "empty recording: no messages (in the selected topics and time range)".into(),
+                    reason: "empty recording: no messages (in the selected topics and time range)"
+                        .into(),
                 });
             }
         }
@@ -445,7 +534,11 @@ impl<R: Read + Seek> FrameSetReader<R> {
                 let reason = if images == 0 {
                     format!(
                         "no decodable image on the camera topics [{}] (undecodable: {:?})",
-                        self.cameras.iter().map(|c| c.topic.as_str()).collect::<Vec<_>>().join(", "),
+                        self.cameras
+                            .iter()
+                            .map(|c| c.topic.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", "),
                         self.stats.undecodable
                     )
                 } else {
@@ -454,7 +547,10 @@ impl<R: Read + Seek> FrameSetReader<R> {
                         images, st.dropped_sets, st.dropped_by_reason
                     )
                 };
-                return Err(IngestError::Empty { file: self.file(), reason });
+                return Err(IngestError::Empty {
+                    file: self.file(),
+                    reason,
+                });
             }
         }
         self.refresh_stats();
@@ -471,7 +567,9 @@ fn stamp_or_log(stamp: i64, log_time: u64) -> i64 {
 }
 
 fn decode_one(m: &RawMessage, cam: Option<usize>, class: u8) -> Decoded {
-    let Some(kind) = m.channel.kind else { return Decoded::Unknown };
+    let Some(kind) = m.channel.kind else {
+        return Decoded::Unknown;
+    };
     match (class, cam) {
         (0, Some(cam)) => match decode::parse_image(kind, &m.data) {
             Err(e) => Decoded::Image {

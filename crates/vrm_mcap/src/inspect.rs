@@ -222,7 +222,11 @@ fn inspect_stream<R: Read + Seek>(
         t.sort_by(|a, b| a.topic.cmp(&b.topic));
         t
     };
-    let unknown_schema_topics = topics.iter().filter(|t| t.kind.is_none()).map(|t| t.topic.clone()).collect();
+    let unknown_schema_topics = topics
+        .iter()
+        .filter(|t| t.kind.is_none())
+        .map(|t| t.topic.clone())
+        .collect();
     let mut diagnostics = stream.diagnostics().to_vec();
     diagnostics.extend(extra_diags);
     Ok(Inspection {
@@ -266,7 +270,11 @@ struct State {
 }
 
 impl State {
-    fn new<R: Read + Seek>(stream: &MessageStream<R>, warmup: &[RawMessage], sync: &SyncOptions) -> Self {
+    fn new<R: Read + Seek>(
+        stream: &MessageStream<R>,
+        warmup: &[RawMessage],
+        sync: &SyncOptions,
+    ) -> Self {
         let channels: Vec<_> = stream.channels().cloned().collect();
         let mut topics: Vec<String> = match &sync.cameras {
             Some(c) => c.clone(),
@@ -305,8 +313,15 @@ impl State {
         let has_joints = joint_topic.as_ref().is_some_and(|t| joints.contains(t));
         let mut points = BTreeMap::new();
         let mut has_points = vec![false; cams.len()];
-        for c in channels.iter().filter(|c| c.kind == Some(MessageKind::TrackedPointsJson)) {
-            let name = c.topic.trim_start_matches('/').strip_suffix("/tracked_points").unwrap_or("");
+        for c in channels
+            .iter()
+            .filter(|c| c.kind == Some(MessageKind::TrackedPointsJson))
+        {
+            let name = c
+                .topic
+                .trim_start_matches('/')
+                .strip_suffix("/tracked_points")
+                .unwrap_or("");
             if let Some(i) = cams.iter().position(|cam| cam.info.name == name) {
                 has_points[i] = true;
                 points.insert(c.topic.clone(), i);

@@ -13,7 +13,7 @@
 //! - [`inspect()`](inspect::inspect) → [`Inspection`]: what `vrm inspect` prints.
 //!
 //! Modules by job: [`schema`] (protobuf descriptors, ROS 2 definitions, JSON Schemas),
-//! [`cdr`], [`json`], [`decode`], [`writer`], [`reader`], [`sync`], [`ingest`], [`inspect`].
+//! [`cdr`], [`json`], [`decode`], [`writer`], [`reader`], [`sync`], [`ingest`], [`inspect`](mod@inspect).
 //!
 //! ## Recording layout (what [`RecordingWriter`] writes)
 //!
@@ -93,6 +93,6 @@ pub use reader::{ChannelInfo, Diagnostic, MessageStream, RawMessage, ReadMode, R
 pub use schema::MessageKind;
 pub use sync::{SyncOptions, SyncStats};
 pub use writer::{
-    image_topic, tracked_points_topic, ChunkCompression, ImageFormat, RecordingWriter, WriterOptions,
-    JOINT_STATES_TOPIC, RECORDING_METADATA,
+    image_topic, tracked_points_topic, ChunkCompression, ImageFormat, RecordingWriter,
+    WriterOptions, JOINT_STATES_TOPIC, RECORDING_METADATA,
 };

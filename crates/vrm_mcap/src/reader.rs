@@ -203,7 +203,10 @@ fn record_name(op: u8) -> &'static str {
 
 impl MessageStream<std::fs::File> {
     /// Opens a file.
-    pub fn open(path: impl AsRef<std::path::Path>, options: ReadOptions) -> Result<Self, IngestError> {
+    pub fn open(
+        path: impl AsRef<std::path::Path>,
+        options: ReadOptions,
+    ) -> Result<Self, IngestError> {
         let path = path.as_ref();
         let file = std::fs::File::open(path).map_err(|source| IngestError::Io {
             file: path.display().to_string(),
@@ -215,7 +218,11 @@ impl MessageStream<std::fs::File> {
 
 impl<R: Read + Seek> MessageStream<R> {
     /// Reads from any seekable source; `name` is used in messages (a path, or `<memory>`).
-    pub fn new(mut source: R, name: impl Into<String>, options: ReadOptions) -> Result<Self, IngestError> {
+    pub fn new(
+        mut source: R,
+        name: impl Into<String>,
+        options: ReadOptions,
+    ) -> Result<Self, IngestError> {
         let file = name.into();
         let io = |source| IngestError::Io {
             file: file.clone(),
@@ -262,7 +269,8 @@ impl<R: Read + Seek> MessageStream<R> {
             return false;
         }
         let mut tail = [0u8; 8];
-        let ok = self.source.seek(SeekFrom::End(-8)).is_ok() && self.source.read_exact(&mut tail).is_ok();
+        let ok = self.source.seek(SeekFrom::End(-8)).is_ok()
+            && self.source.read_exact(&mut tail).is_ok();
         let _ = self.source.seek(SeekFrom::Start(0));
         ok && tail == *mcap::MAGIC
     }
@@ -335,7 +343,8 @@ impl<R: Read + Seek> MessageStream<R> {
     fn range_overlaps(&self, start: u64, end: u64) -> bool {
         let s = i64::try_from(start).unwrap_or(i64::MAX);
         let e = i64::try_from(end).unwrap_or(i64::MAX);
-        self.options.start_ns.is_none_or(|lo| e >= lo) && self.options.end_ns.is_none_or(|hi| s < hi)
+        self.options.start_ns.is_none_or(|lo| e >= lo)
+            && self.options.end_ns.is_none_or(|hi| s < hi)
     }
 
     fn init_indexed(&mut self, summary: mcap::Summary) -> Result<(), IngestError> {
@@ -377,7 +386,9 @@ impl<R: Read + Seek> MessageStream<R> {
                 None => true,
                 Some(ids) => {
                     c.message_index_offsets.is_empty()
-                        || ids.iter().any(|id| c.message_index_offsets.contains_key(id))
+                        || ids
+                            .iter()
+                            .any(|id| c.message_index_offsets.contains_key(id))
                 }
             })
             .collect();
@@ -392,7 +403,9 @@ impl<R: Read + Seek> MessageStream<R> {
     }
 
     fn init_linear(&mut self) -> Result<(), IngestError> {
-        self.source.seek(SeekFrom::Start(0)).map_err(|e| self.io_err(e))?;
+        self.source
+            .seek(SeekFrom::Start(0))
+            .map_err(|e| self.io_err(e))?;
         let reader = LinearReader::new_with_options(
             LinearReaderOptions::default()
                 .with_emit_chunks(true)
@@ -416,13 +429,17 @@ impl<R: Read + Seek> MessageStream<R> {
             reason,
         };
         if length < 9 || offset.saturating_add(length) > self.file_size {
-            return Err(bad(format!("index points outside the file (length {length})")));
+            return Err(bad(format!(
+                "index points outside the file (length {length})"
+            )));
         }
         let len = usize::try_from(length)
             .ok()
             .filter(|&l| l <= self.options.record_length_limit.saturating_add(9))
             .ok_or_else(|| bad(format!("record length {length} exceeds the limit")))?;
-        self.source.seek(SeekFrom::Start(offset)).map_err(|e| self.io_err(e))?;
+        self.source
+            .seek(SeekFrom::Start(offset))
+            .map_err(|e| self.io_err(e))?;
         self.buf.clear();
         self.buf.resize(len, 0);
         let mut buf = std::mem::take(&mut self.buf);
@@ -444,7 +461,11 @@ impl<R: Read + Seek> MessageStream<R> {
     }
 
     /// Reads and parses one whole record at `offset`.
-    fn read_record_at(&mut self, offset: u64, length: u64) -> Result<Option<Record<'static>>, IngestError> {
+    fn read_record_at(
+        &mut self,
+        offset: u64,
+        length: u64,
+    ) -> Result<Option<Record<'static>>, IngestError> {
         self.read_raw_at(offset, length)?;
         let op = self.buf[0];
         mcap::parse_record(op, &self.buf[9..])
@@ -460,7 +481,12 @@ impl<R: Read + Seek> MessageStream<R> {
     /// schema/channel records inside. `record` is the whole chunk record (opcode, length,
     /// body). The CRC is checked before anything is returned, and every length is checked
     /// against [`ReadOptions::record_length_limit`].
-    fn chunk_messages(&mut self, record: &[u8], index: usize, offset: u64) -> Result<Vec<RawMessage>, IngestError> {
+    fn chunk_messages(
+        &mut self,
+        record: &[u8],
+        index: usize,
+        offset: u64,
+    ) -> Result<Vec<RawMessage>, IngestError> {
         let mut out = Vec::new();
         let fail = |reason: String| IngestError::BadChunk {
             file: self.file.clone(),
@@ -526,12 +552,20 @@ impl<R: Read + Seek> MessageStream<R> {
 
     fn skip_or_fail(&mut self, err: IngestError) -> Result<(), IngestError> {
         match err {
-            IngestError::BadChunk { index, offset, reason, .. } if self.options.skip_bad_chunks => {
+            IngestError::BadChunk {
+                index,
+                offset,
+                reason,
+                ..
+            } if self.options.skip_bad_chunks => {
                 self.skipped_chunks += 1;
                 self.diagnostics.push(Diagnostic {
                     code: "bad_chunk_skipped",
                     offset: Some(offset),
-                    message: format!("{}: skipped corrupt chunk {index} at byte {offset}: {reason}", self.file),
+                    message: format!(
+                        "{}: skipped corrupt chunk {index} at byte {offset}: {reason}",
+                        self.file
+                    ),
                 });
                 Ok(())
             }
@@ -546,7 +580,10 @@ impl<R: Read + Seek> MessageStream<R> {
             };
             let load = match ix.chunks.get(ix.next) {
                 None => false,
-                Some((_, c)) => ix.heap.peek().is_none_or(|top| c.message_start_time <= top.log_time),
+                Some((_, c)) => ix
+                    .heap
+                    .peek()
+                    .is_none_or(|top| c.message_start_time <= top.log_time),
             };
             if !load {
                 return ix.heap.pop().map(|item| Ok(item.msg));
@@ -650,16 +687,22 @@ impl<R: Read + Seek> MessageStream<R> {
                 Err(mcap::McapError::UnexpectedEof) => {
                     lin.done = true;
                     let chunks = lin.chunk_count;
-                    let tail = self.file_size.saturating_sub(record_offset);
-                    self.diagnostics.push(Diagnostic {
-                        code: "truncated",
-                        offset: Some(record_offset),
-                        message: format!(
-                            "{}: file is truncated (or still being written): it ends inside the record at byte {record_offset} \
-                             ({tail} bytes ignored); the {chunks} complete chunks before it were read",
-                            self.file
-                        ),
-                    });
+                    self.truncated(record_offset, chunks, "it ends inside the record");
+                    return None;
+                }
+                Err(mcap::McapError::RecordTooLarge { len, .. })
+                    if record_offset.saturating_add(9).saturating_add(len) > self.file_size =>
+                {
+                    // A record longer than what is left of the file: the file was cut, or the
+                    // writer is still filling in this chunk (mcap writes u64::MAX until then).
+                    lin.done = true;
+                    let chunks = lin.chunk_count;
+                    let what = if len == u64::MAX {
+                        "its last chunk is still being written (length not yet filled in), starting"
+                    } else {
+                        "it ends inside the record"
+                    };
+                    self.truncated(record_offset, chunks, what);
                     return None;
                 }
                 Err(e) => {
@@ -747,6 +790,19 @@ impl<R: Read + Seek> MessageStream<R> {
                 _ => {}
             }
         }
+    }
+
+    fn truncated(&mut self, offset: u64, chunks: usize, what: &str) {
+        let tail = self.file_size.saturating_sub(offset);
+        self.diagnostics.push(Diagnostic {
+            code: "truncated",
+            offset: Some(offset),
+            message: format!(
+                "{}: file is truncated (or still being written): {what} at byte {offset} \
+                 ({tail} bytes ignored); the {chunks} complete chunks before it were read",
+                self.file
+            ),
+        });
     }
 
     /// How the file is read.

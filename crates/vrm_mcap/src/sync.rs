@@ -83,7 +83,11 @@ pub struct SyncStats {
 pub fn default_tolerance(stamps: &[i64]) -> i64 {
     let mut s = stamps.to_vec();
     s.sort_unstable();
-    let mut d: Vec<i64> = s.windows(2).map(|w| w[1].saturating_sub(w[0])).filter(|&d| d > 0).collect();
+    let mut d: Vec<i64> = s
+        .windows(2)
+        .map(|w| w[1].saturating_sub(w[0]))
+        .filter(|&d| d > 0)
+        .collect();
     if d.is_empty() {
         return 0;
     }
@@ -117,7 +121,9 @@ pub struct Syncer {
 
 impl std::fmt::Debug for Syncer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Syncer").field("stats", &self.stats).finish_non_exhaustive()
+        f.debug_struct("Syncer")
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
     }
 }
 
@@ -140,7 +146,13 @@ impl Syncer {
     /// A syncer for `cameras` (view order). `has_joints` / `has_points[c]` say whether the
     /// recording has those streams (then they are attached, and required per the options).
     #[must_use]
-    pub fn new(cameras: Vec<String>, tolerance_ns: i64, has_joints: bool, has_points: Vec<bool>, options: &SyncOptions) -> Self {
+    pub fn new(
+        cameras: Vec<String>,
+        tolerance_ns: i64,
+        has_joints: bool,
+        has_points: Vec<bool>,
+        options: &SyncOptions,
+    ) -> Self {
         let n = cameras.len();
         let mut has_points = has_points;
         has_points.resize(n, false);
@@ -226,11 +238,18 @@ impl Syncer {
 
     fn run(&mut self, ended: bool, out: &mut VecDeque<FrameSet>) {
         loop {
-            let Some(t0) = self.queues.iter().filter_map(|q| q.front().map(|i| i.stamp)).min() else {
+            let Some(t0) = self
+                .queues
+                .iter()
+                .filter_map(|q| q.front().map(|i| i.stamp))
+                .min()
+            else {
                 return;
             };
             let full = self.queues.iter().any(|q| q.len() >= self.max_buffer);
-            let horizon = t0.saturating_add(self.tol.saturating_mul(2)).saturating_add(self.window);
+            let horizon = t0
+                .saturating_add(self.tol.saturating_mul(2))
+                .saturating_add(self.window);
             let passed = self.latest.iter().all(|&l| l >= horizon);
             if !(ended || full || passed) {
                 return;
@@ -252,7 +271,13 @@ impl Syncer {
         let picked: Vec<Option<Img>> = self
             .queues
             .iter_mut()
-            .map(|q| if q.front().is_some_and(|i| i.stamp <= limit) { q.pop_front() } else { None })
+            .map(|q| {
+                if q.front().is_some_and(|i| i.stamp <= limit) {
+                    q.pop_front()
+                } else {
+                    None
+                }
+            })
             .collect();
         let prune = t0.saturating_sub(self.tol);
         while self.joints.len() > 1 && self.joints.get(1).is_some_and(|j| j.0 < prune) {
@@ -296,7 +321,8 @@ impl Syncer {
                     Some(i) => Some(self.points[c][i].1.clone()),
                     None => {
                         if self.require_points {
-                            reasons.push(format!("no tracked points for camera {}", self.cameras[c]));
+                            reasons
+                                .push(format!("no tracked points for camera {}", self.cameras[c]));
                         }
                         None
                     }

@@ -169,7 +169,8 @@ pub fn encode_png(image: &RgbImage) -> Result<Vec<u8>, String> {
     enc.set_depth(png::BitDepth::Eight);
     enc.set_compression(png::Compression::Fast);
     let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(image.as_raw()).map_err(|e| e.to_string())?;
+    w.write_image_data(image.as_raw())
+        .map_err(|e| e.to_string())?;
     w.finish().map_err(|e| e.to_string())?;
     Ok(out)
 }
@@ -177,11 +178,14 @@ pub fn encode_png(image: &RgbImage) -> Result<Vec<u8>, String> {
 fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError> {
     let topic = || image_topic(&view.camera);
     let img = &view.image;
-    let step = img.width().checked_mul(3).ok_or_else(|| WriteError::Encode {
-        topic: topic(),
-        stamp_ns: view.stamp_ns,
-        reason: "width too large".into(),
-    })?;
+    let step = img
+        .width()
+        .checked_mul(3)
+        .ok_or_else(|| WriteError::Encode {
+            topic: topic(),
+            stamp_ns: view.stamp_ns,
+            reason: "width too large".into(),
+        })?;
     Ok(match format {
         ImageFormat::FoxgloveCompressedPng => {
             let data = encode_png(img).map_err(|reason| WriteError::Encode {
@@ -437,7 +441,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
         };
         let id = self
             .mcap()?
-            .add_channel(schema, JOINT_STATES_TOPIC, schema::MESSAGE_CDR, &BTreeMap::new())
+            .add_channel(
+                schema,
+                JOINT_STATES_TOPIC,
+                schema::MESSAGE_CDR,
+                &BTreeMap::new(),
+            )
             .map_err(mcap_err(format!("channel {JOINT_STATES_TOPIC}")))?;
         self.joint_channel = Some(id);
         Ok(id)
@@ -520,7 +529,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
 /// The foxglove JSON form of a compressed image (used by tests and tools writing JSON).
 #[must_use]
-pub fn foxglove_compressed_image_json(camera: &str, stamp_ns: i64, format: &str, data: &[u8]) -> String {
+pub fn foxglove_compressed_image_json(
+    camera: &str,
+    stamp_ns: i64,
+    format: &str,
+    data: &[u8],
+) -> String {
     serde_json::json!({
         "timestamp": crate::json::JsonTime::from_ns(stamp_ns),
         "frame_id": camera,

@@ -21,17 +21,20 @@ fn repo() -> PathBuf {
 }
 
 fn python() -> PathBuf {
+    let hint = format!(
+        "create the venv with\n  python3 -m venv {0}/.venv && {0}/.venv/bin/pip install -r {0}/python/requirements.txt",
+        repo().display()
+    );
     if let Some(p) = std::env::var_os("VRM_PYTHON") {
         let p = PathBuf::from(p);
-        assert!(p.exists(), "VRM_PYTHON={} does not exist", p.display());
+        assert!(p.exists(), "VRM_PYTHON={} does not exist; set it to a Python with python/requirements.txt, or {hint}", p.display());
         return p;
     }
     let p = repo().join(".venv/bin/python");
     assert!(
         p.exists(),
-        "no Python for the independent-reader test: set VRM_PYTHON, or create the venv with\n  \
-         python3 -m venv {0}/.venv && {0}/.venv/bin/pip install -r {0}/python/requirements.txt",
-        repo().display()
+        "no Python for the independent-reader test (VRM_PYTHON unset, {} missing): {hint}",
+        p.display()
     );
     p
 }
@@ -63,16 +66,26 @@ fn python_mcap_reads_what_we_write() {
         let path = dir.path().join(format!("{format:?}.mcap"));
         std::fs::write(&path, write_format(&sets, format)).unwrap();
         let v = read_check(&path);
-        let ctx = format!("{format:?}: {}", serde_json::to_string(&v["channels"]).unwrap());
+        let ctx = format!(
+            "{format:?}: {}",
+            serde_json::to_string(&v["channels"]).unwrap()
+        );
 
         assert_eq!(v["header"]["library"], vrm_mcap::writer::LIBRARY, "{ctx}");
         let (schema, schema_enc, msg_enc) = match format {
-            ImageFormat::FoxgloveCompressedPng => ("foxglove.CompressedImage", "protobuf", "protobuf"),
+            ImageFormat::FoxgloveCompressedPng => {
+                ("foxglove.CompressedImage", "protobuf", "protobuf")
+            }
             ImageFormat::FoxgloveRaw => ("foxglove.RawImage", "protobuf", "protobuf"),
             ImageFormat::Ros2Image => ("sensor_msgs/msg/Image", "ros2msg", "cdr"),
         };
         let chans = v["channels"].as_array().unwrap();
-        let find = |topic: &str| chans.iter().find(|c| c["topic"] == topic).unwrap_or_else(|| panic!("{topic} missing: {ctx}"));
+        let find = |topic: &str| {
+            chans
+                .iter()
+                .find(|c| c["topic"] == topic)
+                .unwrap_or_else(|| panic!("{topic} missing: {ctx}"))
+        };
         for cam in ["left", "right"] {
             let c = find(&format!("/{cam}/image"));
             assert_eq!(c["schema_name"], schema, "{ctx}");
@@ -96,7 +109,12 @@ fn python_mcap_reads_what_we_write() {
             assert_eq!(imgs.len(), 3);
             for (k, img) in imgs.iter().enumerate() {
                 let want = pattern(6, 4, k as i64, c);
-                let px: Vec<u8> = img["pixels"].as_array().unwrap().iter().map(|p| p.as_u64().unwrap() as u8).collect();
+                let px: Vec<u8> = img["pixels"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|p| p.as_u64().unwrap() as u8)
+                    .collect();
                 assert_eq!(px, want.as_raw(), "{format:?} {cam} frame {k} pixels");
                 assert_eq!(img["width"], 6);
                 assert_eq!(img["height"], 4);
@@ -122,9 +140,19 @@ fn python_mcap_reads_what_we_write() {
         assert_eq!(js.len(), 3);
         for (k, j) in js.iter().enumerate() {
             let want = sets[k].joints.as_ref().unwrap();
-            let names: Vec<&str> = j["name"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+            let names: Vec<&str> = j["name"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|n| n.as_str().unwrap())
+                .collect();
             assert_eq!(names, want.names);
-            let pos: Vec<f64> = j["position"].as_array().unwrap().iter().map(|p| p.as_f64().unwrap()).collect();
+            let pos: Vec<f64> = j["position"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| p.as_f64().unwrap())
+                .collect();
             assert_eq!(pos, want.positions);
             assert_eq!(j["velocity"].as_array().unwrap().len(), 0);
             assert_eq!(j["effort"].as_array().unwrap().len(), 0);
@@ -132,7 +160,9 @@ fn python_mcap_reads_what_we_write() {
         }
 
         // Tracked points (JSON with a JSON Schema).
-        let tp = v["tracked_points"]["/right/tracked_points"].as_array().unwrap();
+        let tp = v["tracked_points"]["/right/tracked_points"]
+            .as_array()
+            .unwrap();
         assert_eq!(tp[0]["schema"]["title"], "vrm.TrackedPoints");
         let m = &tp[1]["message"];
         assert_eq!(m["camera"], "right");
@@ -166,11 +196,18 @@ fn committed_fixtures_match_the_script() {
         .arg(dir.path())
         .output()
         .expect("running python");
-    assert!(out.status.success(), "make_fixtures.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "make_fixtures.py failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let fixtures = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
     for name in ["expected.json", "ros2.mcap", "foxglove.mcap"] {
         let a = std::fs::read(dir.path().join(name)).unwrap();
         let b = std::fs::read(fixtures.join(name)).unwrap();
-        assert!(a == b, "tests/fixtures/{name} differs from what python/make_fixtures.py writes: regenerate it");
+        assert!(
+            a == b,
+            "tests/fixtures/{name} differs from what python/make_fixtures.py writes: regenerate it"
+        );
     }
 }

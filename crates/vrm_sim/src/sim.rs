@@ -295,6 +295,15 @@ impl Simulator {
         self.scenario.robot.link_colors()
     }
 
+    /// Every colour the robot is drawn with: the moving links' colours (in link order)
+    /// followed by those of static parts such as a SCARA's base disc. Background
+    /// estimation needs all of them to keep never-uncovered robot pixels out of the
+    /// background.
+    #[must_use]
+    pub fn robot_colors(&self) -> Vec<[u8; 3]> {
+        self.scenario.robot.all_colors()
+    }
+
     /// `(width, height)` of camera `camera`; `(0, 0)` for an unknown index.
     #[must_use]
     pub fn resolution(&self, camera: usize) -> (u32, u32) {

@@ -1,6 +1,9 @@
 //! One module per subcommand. Each has an `Args` (clap) and a `run` returning `anyhow`.
 
+pub mod bench;
+pub mod inspect;
 pub mod simulate;
+pub mod source;
 
 /// What every subcommand may need from the global options.
 #[derive(Debug, Clone, Copy)]

@@ -250,16 +250,27 @@ fn static_frame_set(views: Vec<vrm_sim::RenderedView>) -> FrameSet {
 }
 
 fn metadata(sim: &Simulator, args: &Args, scenario_toml: &str, role: &str) -> BTreeMap<String, String> {
-    BTreeMap::from([
+    let mut meta = BTreeMap::from([
         ("role".to_string(), role.to_string()),
         ("scenario".to_string(), sim.scenario().name.clone()),
         ("scenario_toml".to_string(), scenario_toml.to_string()),
         ("seed".to_string(), args.seed.to_string()),
-        ("samples".to_string(), args.samples.to_string()),
         ("generator".to_string(), format!("vrm {}", env!("CARGO_PKG_VERSION"))),
         ("joints".to_string(), sim.joint_names().join(",")),
         ("cameras".to_string(), sim.camera_names().join(",")),
-    ])
+    ]);
+    // Ground truth a user would otherwise configure: the robot's colours (moving links in
+    // link order, then static parts), for link segmentation and background estimation.
+    if let Ok(colors) = serde_json::to_string(&sim.link_colors()) {
+        meta.insert("link_colors".to_string(), colors);
+    }
+    if let Ok(colors) = serde_json::to_string(&sim.robot_colors()) {
+        meta.insert("robot_colors".to_string(), colors);
+    }
+    if role == "roadmap" {
+        meta.insert("samples".to_string(), args.samples.to_string());
+    }
+    meta
 }
 
 fn write_recording(

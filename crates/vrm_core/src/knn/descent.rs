@@ -185,5 +185,5 @@ pub fn nn_descent(
             break;
         }
     }
-    Ok(KnnGraph::from_topk(top, n, KeyKind::SquaredL2, Some(features)))
+    Ok(KnnGraph::from_topk(top, n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
 }

@@ -30,31 +30,250 @@ use super::topk::TopK;
 /// Coordinates per packed chunk (the `k` depth of one micro-kernel call).
 pub const KC: usize = 256;
 
-/// The data of an exact L2 search: rows, their squared norms, the kernel.
+/// Coordinates per zero-skipping unit inside a chunk (`KC / SUB` flags per panel).
+pub const SUB: usize = 64;
+
+/// The data of an exact L2 search: rows, their squared norms, the kernel, and the order
+/// in which rows are blocked (`order[position] = row`).
 pub(crate) struct Prepared<'a> {
     pub(crate) x: &'a [f32],
     pub(crate) n: usize,
     pub(crate) dim: usize,
+    /// Squared norms by row.
     pub(crate) norms: Vec<f32>,
     pub(crate) isa: Isa,
-    pub(crate) skip_zero: bool,
+    /// Row at each blocking position (identity unless reordered for locality).
+    pub(crate) order: Vec<u32>,
+    /// Chunks of `KC` coordinates.
+    nchunks: usize,
+    /// `u64` words of sub-chunk bits per row.
+    words: usize,
+    /// Per row, the nonzero sub-chunks (all set without zero skipping).
+    row_bits: Vec<u64>,
+    /// Nonzero sub-chunk masks of the `MR`-row panels, `[panel · nchunks + chunk]`.
+    a_masks: Vec<u8>,
+    /// The same for the `NR`-row panels.
+    b_masks: Vec<u8>,
+    /// Sparse data: every panel's nonzero sub-chunks packed once (`None`: pack per tile).
+    packed: Option<(Packed, Packed)>,
+    /// Dense data: all `NR` panels packed once, `[panel · dim · NR + k · NR + lane]`
+    /// (`A` blocks are then packed once per block by each worker).
+    dense_b: Option<Vec<f32>>,
 }
+
+/// All panels of one width packed once, nonzero sub-chunks only: sub-chunk `g` of panel
+/// `p` is `data[index[p · nsub + g] · SUB · w ..][..SUB · w]` (`k`-major, `w` lanes), so a
+/// run of consecutive nonzero sub-chunks is contiguous.
+struct Packed {
+    index: Vec<u32>,
+    data: Vec<f32>,
+}
+
+const ABSENT: u32 = u32::MAX;
 
 impl<'a> Prepared<'a> {
     pub(crate) fn new(x: &'a [f32], n: usize, dim: usize, isa: Isa, skip_zero: bool) -> Self {
-        let norms = if dim == 0 {
-            vec![0.0; n]
-        } else {
-            x.par_chunks_exact(dim).map(|r| kernel::norm_sq(isa, r)).collect()
-        };
-        Self {
+        let nsub = dim.div_ceil(SUB);
+        let words = nsub.div_ceil(64);
+        // Per row, bit g set when coordinates [g·SUB, (g+1)·SUB) are not all zero.
+        let mut row_bits = vec![0u64; n * words];
+        if dim > 0 && words > 0 {
+            row_bits.par_chunks_mut(words).enumerate().for_each(|(i, bits)| {
+                for (g, sub) in x[i * dim..(i + 1) * dim].chunks(SUB).enumerate() {
+                    let any = sub.iter().fold(0u32, |acc, v| acc | (v.to_bits() & 0x7FFF_FFFF));
+                    if !skip_zero || any != 0 {
+                        bits[g / 64] |= 1 << (g % 64);
+                    }
+                }
+            });
+        }
+        let mut p = Self {
             x,
             n,
             dim,
-            norms,
+            norms: Vec::new(),
             isa,
-            skip_zero,
+            order: (0..n as u32).collect(),
+            nchunks: dim.div_ceil(KC),
+            words,
+            row_bits,
+            a_masks: Vec::new(),
+            b_masks: Vec::new(),
+            packed: None,
+            dense_b: None,
+        };
+        // Skipping zero sub-chunks leaves a multiply-add chain unchanged (adding ±0).
+        p.norms = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut acc = 0.0f32;
+                for (ka, kb) in p.subs(i, i) {
+                    acc = kernel::norm_sq_from(isa, &p.row(i)[ka..kb], acc);
+                }
+                acc
+            })
+            .collect();
+        p.compute_masks();
+        p
+    }
+
+    /// Coordinate ranges `[ka, kb)` of the sub-chunks nonzero in row `i` or row `j`.
+    fn subs(&self, i: usize, j: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let w = self.words;
+        let (bi, bj) = (&self.row_bits[i * w..(i + 1) * w], &self.row_bits[j * w..(j + 1) * w]);
+        let dim = self.dim;
+        bi.iter().zip(bj).enumerate().flat_map(move |(wi, (&a, &b))| {
+            let mut m = a | b;
+            std::iter::from_fn(move || {
+                if m == 0 {
+                    return None;
+                }
+                let t = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let g = wi * 64 + t;
+                Some((g * SUB, ((g + 1) * SUB).min(dim)))
+            })
+        })
+    }
+
+    /// Blocks rows in a locality order (similar rows together, so that zero panels are
+    /// frequent); exact, the pairs and their values are unchanged.
+    pub(crate) fn reorder_for_locality(&mut self) {
+        self.order = super::order::locality_order(self.x, self.n, self.dim);
+        self.compute_masks();
+    }
+
+    /// The panels' nonzero sub-chunk masks, from the rows' bits.
+    fn compute_masks(&mut self) {
+        let nc = self.nchunks;
+        let per_chunk = KC / SUB;
+        let masks = |w: usize| -> Vec<u8> {
+            let panels = self.n.div_ceil(w);
+            let mut m = vec![0u8; panels * nc];
+            if nc == 0 {
+                return m;
+            }
+            m.par_chunks_mut(nc).enumerate().for_each(|(pi, row)| {
+                for pos in pi * w..((pi + 1) * w).min(self.n) {
+                    let r = self.order[pos] as usize;
+                    let bits = &self.row_bits[r * self.words..(r + 1) * self.words];
+                    for (c, out) in row.iter_mut().enumerate() {
+                        let g = c * per_chunk;
+                        *out |= ((bits[g / 64] >> (g % 64)) & ((1 << per_chunk) - 1)) as u8;
+                    }
+                }
+            });
+            m
+        };
+        self.a_masks = masks(self.isa.mr());
+        self.b_masks = masks(self.isa.nr());
+        self.packed = None;
+        self.dense_b = None;
+    }
+
+    /// Pre-packs: sparse data as [`prepack_if_sparse`](Self::prepack_if_sparse), anything
+    /// else as a full copy in `NR`-panel layout (one copy of the features).
+    pub(crate) fn prepack(&mut self) {
+        self.prepack_if_sparse();
+        if self.packed.is_some() || self.dim == 0 {
+            return;
         }
+        let (nr, dim) = (self.isa.nr(), self.dim);
+        let panels = self.n.div_ceil(nr);
+        let mut data = vec![0.0f32; panels * dim * nr];
+        data.par_chunks_mut(dim * nr).enumerate().for_each(|(pi, out)| {
+            for r in 0..nr {
+                let pos = pi * nr + r;
+                if pos >= self.n {
+                    break;
+                }
+                let row = self.order[pos] as usize;
+                for (k, &v) in self.x[row * dim..(row + 1) * dim].iter().enumerate() {
+                    out[k * nr + r] = v;
+                }
+            }
+        });
+        self.dense_b = Some(data);
+    }
+
+    /// Packs every panel once when the packed copies are small (each at most half the
+    /// features: sparse data), so that tiles need no packing.
+    pub(crate) fn prepack_if_sparse(&mut self) {
+        let nsub = self.dim.div_ceil(SUB);
+        let count = |w: usize| -> (usize, Vec<u64>) {
+            let panels = self.n.div_ceil(w);
+            let bits: Vec<u64> = (0..panels)
+                .into_par_iter()
+                .flat_map_iter(|pi| {
+                    let mut acc = vec![0u64; self.words];
+                    for pos in pi * w..((pi + 1) * w).min(self.n) {
+                        let r = self.order[pos] as usize;
+                        for (a, b) in acc.iter_mut().zip(&self.row_bits[r * self.words..(r + 1) * self.words]) {
+                            *a |= b;
+                        }
+                    }
+                    acc
+                })
+                .collect();
+            let subs = bits.iter().map(|b| b.count_ones() as usize).sum();
+            (subs, bits)
+        };
+        let (mr, nr) = (self.isa.mr(), self.isa.nr());
+        let (sa, bits_a) = count(mr);
+        let (sb, bits_b) = count(nr);
+        let limit = self.x.len() / 2;
+        if nsub == 0 || sa * SUB * mr > limit || sb * SUB * nr > limit {
+            return;
+        }
+        let build = |w: usize, bits: &[u64], subs: usize| -> Packed {
+            let panels = self.n.div_ceil(w);
+            let mut index = vec![ABSENT; panels * nsub];
+            let mut next = 0u32;
+            for pi in 0..panels {
+                for g in 0..nsub {
+                    if bits[pi * self.words + g / 64] >> (g % 64) & 1 == 1 {
+                        index[pi * nsub + g] = next;
+                        next += 1;
+                    }
+                }
+            }
+            let mut data = vec![0.0f32; subs * SUB * w];
+            // Panels own disjoint, increasing ranges of `data`: split it by panel.
+            let mut parts: Vec<(usize, &mut [f32])> = Vec::with_capacity(panels);
+            let mut rest: &mut [f32] = &mut data;
+            for pi in 0..panels {
+                let cnt = (0..self.words).map(|t| bits[pi * self.words + t].count_ones() as usize).sum::<usize>();
+                let (head, tail) = rest.split_at_mut(cnt * SUB * w);
+                parts.push((pi, head));
+                rest = tail;
+            }
+            parts.into_par_iter().for_each(|(pi, dst)| {
+                let mut slot = 0;
+                for g in 0..nsub {
+                    if index[pi * nsub + g] == ABSENT {
+                        continue;
+                    }
+                    let (ka, kb) = (g * SUB, ((g + 1) * SUB).min(self.dim));
+                    let out = &mut dst[slot * SUB * w..(slot + 1) * SUB * w];
+                    for r in 0..w {
+                        let pos = pi * w + r;
+                        if pos >= self.n {
+                            continue;
+                        }
+                        let row = self.order[pos] as usize;
+                        let src = &self.x[row * self.dim + ka..row * self.dim + kb];
+                        for (kk, &v) in src.iter().enumerate() {
+                            out[kk * w + r] = v;
+                        }
+                    }
+                    slot += 1;
+                }
+            });
+            Packed { index, data }
+        };
+        let a = build(mr, &bits_a, sa);
+        let b = build(nr, &bits_b, sb);
+        self.packed = Some((a, b));
     }
 
     fn row(&self, i: usize) -> &[f32] {
@@ -65,6 +284,29 @@ impl<'a> Prepared<'a> {
     pub(crate) fn d2(&self, i: usize, j: usize) -> f32 {
         let dot = kernel::dot(self.isa, self.row(i), self.row(j));
         (self.norms[i] + self.norms[j] - 2.0 * dot).max(0.0)
+    }
+
+    /// `‖x_i − x_j‖` computed directly over the sub-chunks nonzero in either row
+    /// (16 f32 partial sums, then f64): the accurate edge weight.
+    pub(crate) fn direct(&self, i: usize, j: usize) -> f32 {
+        const L: usize = 16;
+        let (a, b) = (self.row(i), self.row(j));
+        let mut acc = [0.0f32; L];
+        let mut tail = 0.0f64;
+        for (ka, kb) in self.subs(i, j) {
+            let (ca, cb) = (a[ka..kb].chunks_exact(L), b[ka..kb].chunks_exact(L));
+            for (&x, &y) in ca.remainder().iter().zip(cb.remainder()) {
+                let d = f64::from(x) - f64::from(y);
+                tail += d * d;
+            }
+            for (x, y) in ca.zip(cb) {
+                for t in 0..L {
+                    let d = x[t] - y[t];
+                    acc[t] += d * d;
+                }
+            }
+        }
+        (acc.iter().map(|&v| f64::from(v)).sum::<f64>() + tail).sqrt() as f32
     }
 }
 
@@ -88,10 +330,14 @@ struct Scratch {
     s: usize,
     ap: Vec<f32>,
     bp: Vec<f32>,
-    a_nz: Vec<bool>,
-    b_nz: Vec<bool>,
+    /// Per panel, bit `t` set when coordinates `[t·SUB, (t+1)·SUB)` of the chunk are not
+    /// all zero.
+    a_nz: Vec<u8>,
+    b_nz: Vec<u8>,
     c: Vec<f32>,
     thr_b: Vec<f32>,
+    /// The current `A` block packed for all coordinates (dense pre-packing only).
+    ablock: Vec<f32>,
 }
 
 impl Scratch {
@@ -101,76 +347,230 @@ impl Scratch {
             s,
             ap: vec![0.0; s * KC],
             bp: vec![0.0; s * KC],
-            a_nz: vec![false; s / isa.mr()],
-            b_nz: vec![false; s / isa.nr()],
+            a_nz: vec![0; s / isa.mr()],
+            b_nz: vec![0; s / isa.nr()],
             c: vec![0.0; s * s],
             thr_b: vec![0.0; s],
+            ablock: Vec::new(),
         }
     }
 }
 
-/// Packs rows `[r0, r1)` (at most `S`), coordinates `[k0, k0 + kc)`, into micro-panels of
-/// `w` rows: `out[p·kc·w + k·w + r]`; rows past `r1` are zero. Returns the panel count and
-/// sets `nz[p]` when panel `p` has a nonzero value.
-#[allow(clippy::too_many_arguments)]
-fn pack(
-    x: &[f32],
-    dim: usize,
-    r0: usize,
-    r1: usize,
-    k0: usize,
-    kc: usize,
-    w: usize,
-    out: &mut [f32],
-    nz: &mut [bool],
-) -> usize {
-    let panels = (r1 - r0).div_ceil(w);
-    for p in 0..panels {
-        let dst = &mut out[p * kc * w..(p + 1) * kc * w];
-        let mut any = false;
-        for r in 0..w {
-            let row = r0 + p * w + r;
-            if row < r1 {
-                let src = &x[row * dim + k0..row * dim + k0 + kc];
-                for (k, &v) in src.iter().enumerate() {
-                    dst[k * w + r] = v;
-                    any |= v != 0.0;
-                }
-            } else {
-                for k in 0..kc {
-                    dst[k * w + r] = 0.0;
+/// Packs the panel of `w` positions from `pos0`, coordinates `[k0, k0 + kc)`, into
+/// `dst[k·w + r]` — only the sub-chunks set in `mask` (the others are never read);
+/// positions past `n` are zero.
+fn pack_panel(p: &Prepared<'_>, pos0: usize, k0: usize, kc: usize, w: usize, mask: u8, dst: &mut [f32]) {
+    let (x, dim) = (p.x, p.dim);
+    for r in 0..w {
+        let pos = pos0 + r;
+        let src = (pos < p.n).then(|| {
+            let row = p.order[pos] as usize;
+            &x[row * dim + k0..row * dim + k0 + kc]
+        });
+        let mut t = 0;
+        while t * SUB < kc {
+            if mask >> t & 1 == 1 {
+                let (ka, kb) = (t * SUB, ((t + 1) * SUB).min(kc));
+                match src {
+                    Some(src) => {
+                        for (kk, &v) in src[ka..kb].iter().enumerate() {
+                            dst[(ka + kk) * w + r] = v;
+                        }
+                    }
+                    None => {
+                        for kk in ka..kb {
+                            dst[kk * w + r] = 0.0;
+                        }
+                    }
                 }
             }
+            t += 1;
         }
-        nz[p] = any;
     }
-    panels
 }
 
-/// Dot products of rows `[a0, a1)` with rows `[b0, b1)` into `s.c` (row stride `S`).
+/// Dot products of positions `[a0, a1)` with `[b0, b1)` into `s.c` (row stride `S`).
+/// Both ranges start on a block boundary.
 fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mut Scratch) {
-    let (mr, nr, st) = (p.isa.mr(), p.isa.nr(), s.s);
+    if let Some((pa, pb)) = &p.packed {
+        return dot_tile_prepacked(p, pa, pb, a0, a1, b0, b1, s);
+    }
+    if let Some(bd) = &p.dense_b {
+        return dot_tile_dense(p, bd, a0, a1, b0, b1, s);
+    }
+    let (mr, nr, st, nc) = (p.isa.mr(), p.isa.nr(), s.s, p.nchunks);
     s.c.fill(0.0);
-    let mut k0 = 0;
-    while k0 < p.dim {
+    let (ia0, ia1) = (a0 / mr, a1.div_ceil(mr));
+    let (jb0, jb1) = (b0 / nr, b1.div_ceil(nr));
+    for chunk in 0..nc {
+        let k0 = chunk * KC;
         let kc = KC.min(p.dim - k0);
-        let pa = pack(p.x, p.dim, a0, a1, k0, kc, mr, &mut s.ap, &mut s.a_nz);
-        let pb = pack(p.x, p.dim, b0, b1, k0, kc, nr, &mut s.bp, &mut s.b_nz);
-        for jp in 0..pb {
-            if p.skip_zero && !s.b_nz[jp] {
+        let nsub = kc.div_ceil(SUB);
+        let full = ((1u16 << nsub) - 1) as u8;
+        let a_union = (ia0..ia1).fold(0u8, |m, ip| m | p.a_masks[ip * nc + chunk]);
+        let b_union = (jb0..jb1).fold(0u8, |m, jp| m | p.b_masks[jp * nc + chunk]);
+        if a_union & b_union == 0 {
+            continue;
+        }
+        for ip in ia0..ia1 {
+            let need = p.a_masks[ip * nc + chunk] & b_union;
+            let l = ip - ia0;
+            s.a_nz[l] = need;
+            if need != 0 {
+                pack_panel(p, ip * mr, k0, kc, mr, need, &mut s.ap[l * kc * mr..(l + 1) * kc * mr]);
+            }
+        }
+        for jp in jb0..jb1 {
+            let need = p.b_masks[jp * nc + chunk] & a_union;
+            let l = jp - jb0;
+            s.b_nz[l] = need;
+            if need != 0 {
+                pack_panel(p, jp * nr, k0, kc, nr, need, &mut s.bp[l * kc * nr..(l + 1) * kc * nr]);
+            }
+        }
+        for jl in 0..jb1 - jb0 {
+            let bm = s.b_nz[jl];
+            if bm == 0 {
                 continue;
             }
-            let bpan = &s.bp[jp * kc * nr..(jp + 1) * kc * nr];
-            for ip in 0..pa {
-                if p.skip_zero && !s.a_nz[ip] {
+            let bpan = &s.bp[jl * kc * nr..(jl + 1) * kc * nr];
+            for il in 0..ia1 - ia0 {
+                let m = bm & s.a_nz[il];
+                if m == 0 {
                     continue;
                 }
-                let apan = &s.ap[ip * kc * mr..(ip + 1) * kc * mr];
-                let c = &mut s.c[ip * mr * st + jp * nr..];
+                let apan = &s.ap[il * kc * mr..(il + 1) * kc * mr];
+                let c = &mut s.c[il * mr * st + jl * nr..];
+                if m == full {
+                    kernel::micro(p.isa, kc, apan, bpan, c, st);
+                    continue;
+                }
+                // Runs of consecutive sub-chunks nonzero on both sides: one call each.
+                let mut t = 0;
+                while t < nsub {
+                    if m >> t & 1 == 0 {
+                        t += 1;
+                        continue;
+                    }
+                    let start = t;
+                    while t < nsub && m >> t & 1 == 1 {
+                        t += 1;
+                    }
+                    let (ka, kb) = (start * SUB, (t * SUB).min(kc));
+                    kernel::micro(p.isa, kb - ka, &apan[ka * mr..kb * mr], &bpan[ka * nr..kb * nr], c, st);
+                }
+            }
+        }
+    }
+}
+
+/// Packs positions `[a0, a1)` for all coordinates into `s.ablock` (`MR` panels).
+fn pack_a_block(p: &Prepared<'_>, a0: usize, a1: usize, s: &mut Scratch) {
+    let (mr, dim) = (p.isa.mr(), p.dim);
+    let panels = (a1 - a0).div_ceil(mr);
+    s.ablock.resize(s.s / mr * dim * mr, 0.0);
+    for pi in 0..panels {
+        let out = &mut s.ablock[pi * dim * mr..(pi + 1) * dim * mr];
+        for r in 0..mr {
+            let pos = a0 + pi * mr + r;
+            if pos < a1 {
+                let row = p.order[pos] as usize;
+                for (k, &v) in p.x[row * dim..(row + 1) * dim].iter().enumerate() {
+                    out[k * mr + r] = v;
+                }
+            } else {
+                for k in 0..dim {
+                    out[k * mr + r] = 0.0;
+                }
+            }
+        }
+    }
+}
+
+/// [`dot_tile`] with the `A` block in `s.ablock` and all `B` panels pre-packed.
+fn dot_tile_dense(p: &Prepared<'_>, bd: &[f32], a0: usize, a1: usize, b0: usize, b1: usize, s: &mut Scratch) {
+    let (mr, nr, st, dim) = (p.isa.mr(), p.isa.nr(), s.s, p.dim);
+    s.c.fill(0.0);
+    let (na, nb) = ((a1 - a0).div_ceil(mr), (b1 - b0).div_ceil(nr));
+    let (ia0, jb0, nc) = (a0 / mr, b0 / nr, p.nchunks);
+    let mut k0 = 0;
+    while k0 < dim {
+        let kc = KC.min(dim - k0);
+        let chunk = k0 / KC;
+        for jl in 0..nb {
+            let jp = jb0 + jl;
+            let bm = p.b_masks[jp * nc + chunk];
+            if bm == 0 {
+                continue;
+            }
+            let bpan = &bd[jp * dim * nr + k0 * nr..jp * dim * nr + (k0 + kc) * nr];
+            for il in 0..na {
+                if bm & p.a_masks[(ia0 + il) * nc + chunk] == 0 {
+                    continue;
+                }
+                let apan = &s.ablock[il * dim * mr + k0 * mr..il * dim * mr + (k0 + kc) * mr];
+                let c = &mut s.c[il * mr * st + jl * nr..];
                 kernel::micro(p.isa, kc, apan, bpan, c, st);
             }
         }
         k0 += kc;
+    }
+}
+
+/// [`dot_tile`] on pre-packed panels.
+#[allow(clippy::too_many_arguments)]
+fn dot_tile_prepacked(
+    p: &Prepared<'_>,
+    pa: &Packed,
+    pb: &Packed,
+    a0: usize,
+    a1: usize,
+    b0: usize,
+    b1: usize,
+    s: &mut Scratch,
+) {
+    let (mr, nr, st, nc) = (p.isa.mr(), p.isa.nr(), s.s, p.nchunks);
+    let nsub = p.dim.div_ceil(SUB);
+    let per_chunk = KC / SUB;
+    s.c.fill(0.0);
+    let (ia0, ia1) = (a0 / mr, a1.div_ceil(mr));
+    let (jb0, jb1) = (b0 / nr, b1.div_ceil(nr));
+    for chunk in 0..nc {
+        let a_union = (ia0..ia1).fold(0u8, |m, ip| m | p.a_masks[ip * nc + chunk]);
+        let b_union = (jb0..jb1).fold(0u8, |m, jp| m | p.b_masks[jp * nc + chunk]);
+        if a_union & b_union == 0 {
+            continue;
+        }
+        for jp in jb0..jb1 {
+            let bm = p.b_masks[jp * nc + chunk] & a_union;
+            if bm == 0 {
+                continue;
+            }
+            for ip in ia0..ia1 {
+                let m = bm & p.a_masks[ip * nc + chunk];
+                if m == 0 {
+                    continue;
+                }
+                let c = &mut s.c[(ip - ia0) * mr * st + (jp - jb0) * nr..];
+                let mut t = 0;
+                while t < per_chunk {
+                    if m >> t & 1 == 0 {
+                        t += 1;
+                        continue;
+                    }
+                    let start = t;
+                    while t < per_chunk && m >> t & 1 == 1 {
+                        t += 1;
+                    }
+                    let g = chunk * per_chunk + start;
+                    let (ka, kb) = (g * SUB, ((chunk * per_chunk + t) * SUB).min(p.dim));
+                    let ai = pa.index[ip * nsub + g] as usize * SUB * mr;
+                    let bi = pb.index[jp * nsub + g] as usize * SUB * nr;
+                    let len = kb - ka;
+                    kernel::micro(p.isa, len, &pa.data[ai..ai + len * mr], &pb.data[bi..bi + len * nr], c, st);
+                }
+            }
+        }
     }
 }
 
@@ -191,9 +591,10 @@ fn run(p: &Prepared<'_>, k: usize, mode: Mode) -> TopK {
         Mode::Symmetric => 0,
         Mode::Insert { n_old } => n_old,
     };
-    // Row blocks ("A" side) in processing order; the first covers from `first_a`.
+    // Row blocks ("A" side, aligned on blocks) in processing order; positions before
+    // `first_a` are skipped by the visit.
     let mut a_blocks: Vec<(usize, usize)> = Vec::new();
-    let mut a0 = first_a;
+    let mut a0 = first_a / st * st;
     while a0 < n {
         let a1 = (a0 + st).min(n);
         a_blocks.push((a0, a1));
@@ -215,6 +616,9 @@ fn run(p: &Prepared<'_>, k: usize, mode: Mode) -> TopK {
                     Mode::Symmetric => a0 / st,
                     Mode::Insert { .. } => 0,
                 };
+                if p.dense_b.is_some() {
+                    pack_a_block(p, a0, a1, &mut s);
+                }
                 for bj in bj0..nblocks {
                     let b0 = bj * st;
                     let b1 = (b0 + st).min(n);
@@ -246,33 +650,42 @@ fn visit_tile(
 ) {
     let st = s.s;
     let nb = b1 - b0;
+    let order = &p.order;
     for (jj, t) in s.thr_b[..nb].iter_mut().enumerate() {
-        *t = top.worst(b0 + jj);
+        *t = top.worst(order[b0 + jj] as usize);
     }
-    let update_b = |i: usize, j: usize| match mode {
-        Mode::Symmetric => j > i,
-        Mode::Insert { n_old } => j < n_old,
+    let first_a = match mode {
+        Mode::Symmetric => 0,
+        Mode::Insert { n_old } => n_old,
     };
-    for i in a0..a1 {
-        let ci = &s.c[(i - a0) * st..(i - a0) * st + nb];
+    for pi in a0.max(first_a)..a1 {
+        let i = order[pi] as usize;
+        let ci = &s.c[(pi - a0) * st..(pi - a0) * st + nb];
         let ni = p.norms[i];
         let mut thr_i = top.worst(i);
-        let (jlo, consider_all) = match mode {
-            // Only j > i in the symmetric build (the diagonal tile holds both halves).
-            Mode::Symmetric => ((i + 1).max(b0), false),
-            Mode::Insert { .. } => (b0, true),
+        // Symmetric: only positions pj > pi (the diagonal tile holds both halves).
+        let jlo = match mode {
+            Mode::Symmetric => (pi + 1).max(b0),
+            Mode::Insert { .. } => b0,
         };
-        for j in jlo..b1 {
-            let jj = j - b0;
-            if consider_all && j == i {
-                continue;
-            }
+        for (pj, &j) in order.iter().enumerate().take(b1).skip(jlo) {
+            let jj = pj - b0;
+            let j = j as usize;
+            let update_j = match mode {
+                Mode::Symmetric => true,
+                Mode::Insert { n_old } => {
+                    if j == i {
+                        continue;
+                    }
+                    j < n_old
+                }
+            };
             let d2 = (ni + p.norms[j] - 2.0 * ci[jj]).max(0.0);
             if d2 <= thr_i {
                 top.push(i, d2, j as u32);
                 thr_i = top.worst(i);
             }
-            if d2 <= s.thr_b[jj] && update_b(i, j) {
+            if update_j && d2 <= s.thr_b[jj] {
                 top.push(j, d2, i as u32);
                 s.thr_b[jj] = top.worst(j);
             }
@@ -289,4 +702,56 @@ pub(crate) fn build(p: &Prepared<'_>, k: usize) -> TopK {
 /// the new rows (to be merged into the old lists).
 pub(crate) fn insert(p: &Prepared<'_>, k: usize, n_old: usize) -> TopK {
     run(p, k, Mode::Insert { n_old })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::hash::uniform;
+
+    /// Sparse rows of 12 kinds (in random order), each kind nonzero on its own 3 runs.
+    fn sparse(n: usize, dim: usize) -> Vec<f32> {
+        let mut x = vec![0.0f32; n * dim];
+        for i in 0..n {
+            let kind = (uniform(3, i as u64, 0) * 12.0) as u64;
+            for run in 0..3 {
+                let start = (uniform(1, kind, run) * dim as f64) as usize;
+                for c in start..(start + 50).min(dim) {
+                    x[i * dim + c] = (uniform(2, i as u64, c as u64) * 4.0).floor() as f32;
+                }
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn prepacked_reordered_and_plain_paths_agree_bit_for_bit() {
+        let (n, dim) = (700, 1000);
+        let x = sparse(n, dim);
+        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+            if !isa.is_available() {
+                continue;
+            }
+            let plain = Prepared::new(&x, n, dim, isa, false);
+            assert!(plain.packed.is_none());
+            let mut fast = Prepared::new(&x, n, dim, isa, true);
+            fast.reorder_for_locality();
+            fast.prepack_if_sparse();
+            assert!(fast.packed.is_some(), "{isa:?}: sparse data should be pre-packed");
+            let (a, b) = (build(&plain, 7), build(&fast, 7));
+            assert_eq!(a.ids, b.ids, "{isa:?}");
+            assert_eq!(a.keys, b.keys, "{isa:?}");
+            let mut tiles = Prepared::new(&x, n, dim, isa, true);
+            tiles.reorder_for_locality();
+            let c = build(&tiles, 7);
+            assert_eq!(a.ids, c.ids, "{isa:?}");
+            assert_eq!(a.keys, c.keys, "{isa:?}");
+            let mut dense = Prepared::new(&x, n, dim, isa, false);
+            dense.prepack();
+            assert!(dense.dense_b.is_some());
+            let d = build(&dense, 7);
+            assert_eq!(a.ids, d.ids, "{isa:?}");
+            assert_eq!(a.keys, d.keys, "{isa:?}");
+        }
+    }
 }

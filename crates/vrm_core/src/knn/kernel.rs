@@ -128,14 +128,19 @@ pub(crate) fn micro(isa: Isa, kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], 
 
 /// `‖a‖²` as the same multiply-add chain the ISA's micro-kernel uses for a dot product.
 pub(crate) fn norm_sq(isa: Isa, a: &[f32]) -> f32 {
+    norm_sq_from(isa, a, 0.0)
+}
+
+/// The chain of [`norm_sq`] continued from `acc`.
+pub(crate) fn norm_sq_from(isa: Isa, a: &[f32], acc: f32) -> f32 {
     match isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 | Isa::Avx2 if std::arch::is_x86_feature_detected!("fma") => {
             // SAFETY: FMA is supported (checked above); the function only reads `a`.
-            unsafe { x86::norm_sq_fma(a) }
+            unsafe { x86::norm_sq_fma(a, acc) }
         }
         _ => {
-            let mut acc = 0.0f32;
+            let mut acc = acc;
             for &x in a {
                 acc += x * x;
             }
@@ -208,7 +213,10 @@ fn micro_portable(kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) 
     }
 }
 
+// The AVX-512 intrinsics and `target_feature(enable = "avx512f")` are stable since Rust
+// 1.89 (the workspace's `rust-version` says 1.85: building the crate needs 1.89).
 #[cfg(target_arch = "x86_64")]
+#[allow(clippy::incompatible_msrv)]
 mod x86 {
     use std::arch::x86_64::{
         __m256, __m512, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps,
@@ -307,8 +315,8 @@ mod x86 {
     /// # Safety
     /// The CPU supports FMA.
     #[target_feature(enable = "fma")]
-    pub(super) unsafe fn norm_sq_fma(a: &[f32]) -> f32 {
-        let mut acc = 0.0f32;
+    pub(super) unsafe fn norm_sq_fma(a: &[f32], acc: f32) -> f32 {
+        let mut acc = acc;
         for &x in a {
             acc = x.mul_add(x, acc);
         }

@@ -40,6 +40,7 @@ mod brute;
 mod descent;
 mod exact;
 pub mod kernel;
+mod order;
 mod rerank;
 mod topk;
 
@@ -103,6 +104,9 @@ pub struct ExactOptions {
     pub skip_zero_blocks: bool,
     /// Check that every value is finite first (default true).
     pub check_finite: bool,
+    /// Block rows in a locality order so that zero panels are frequent (default
+    /// [`Reorder::Auto`]); never changes the result.
+    pub reorder: Reorder,
 }
 
 impl Default for ExactOptions {
@@ -111,9 +115,25 @@ impl Default for ExactOptions {
             isa: None,
             skip_zero_blocks: true,
             check_finite: true,
+            reorder: Reorder::Auto,
         }
     }
 }
+
+/// Whether [`exact_l2`] blocks rows in a locality order.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Reorder {
+    /// When zero-block skipping is on and at least half of the values are zero.
+    #[default]
+    Auto,
+    /// Always.
+    Always,
+    /// Never (input order).
+    Never,
+}
+
+/// The direct distance of two rows (edge weights of L2 graphs).
+type DirectFn<'a> = dyn Fn(usize, usize) -> f32 + Sync + 'a;
 
 /// How the directed lists' keys relate to distances.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -174,7 +194,7 @@ pub struct KnnGraph {
 impl KnnGraph {
     /// A graph from directed lists; for [`KeyKind::SquaredL2`] pass the features so the
     /// distances are recomputed directly.
-    fn from_topk(top: TopK, n: usize, key_kind: KeyKind, x: Option<&FeatureMatrix>) -> Self {
+    fn from_topk(top: TopK, n: usize, key_kind: KeyKind, x: Option<&DirectFn<'_>>) -> Self {
         let mut g = Self {
             n,
             k: top.k,
@@ -192,7 +212,7 @@ impl KnnGraph {
     }
 
     /// Fills `knn_dist`; entries whose `(row, id)` appear in `previous` are reused.
-    fn compute_distances(&mut self, x: Option<&FeatureMatrix>, previous: Option<(&[u32], &[f32])>) {
+    fn compute_distances(&mut self, x: Option<&DirectFn<'_>>, previous: Option<(&[u32], &[f32])>) {
         let k = self.k;
         let mut dist = vec![f32::INFINITY; self.knn_ids.len()];
         if k == 0 {
@@ -216,7 +236,7 @@ impl KnnGraph {
                 });
                 row[t] = match (old, kind, x) {
                     (Some(d), _, _) => d,
-                    (None, KeyKind::SquaredL2, Some(x)) => kernel::l2_direct(x.row(i), x.row(j as usize)),
+                    (None, KeyKind::SquaredL2, Some(direct)) => direct(i, j as usize),
                     (None, KeyKind::SquaredL2, None) => keys[i * k + t].sqrt(),
                     (None, KeyKind::Distance, _) => keys[i * k + t],
                 };
@@ -427,15 +447,16 @@ impl KnnGraph {
             return Ok(());
         }
         let isa = pick_isa(options)?;
-        let p = exact::Prepared::new(
+        let mut p = exact::Prepared::new(
             &features.data,
             features.n,
             features.dim,
             isa,
             options.skip_zero_blocks,
         );
+        p.prepack();
         let fresh = exact::insert(&p, self.k, self.n);
-        self.merge_new(fresh, features.n, Some(features));
+        self.merge_new(fresh, features.n, Some(&|i, j| p.direct(i, j)));
         Ok(())
     }
 
@@ -462,7 +483,7 @@ impl KnnGraph {
         Ok(())
     }
 
-    fn merge_new(&mut self, fresh: TopK, n_new: usize, x: Option<&FeatureMatrix>) {
+    fn merge_new(&mut self, fresh: TopK, n_new: usize, x: Option<&DirectFn<'_>>) {
         let old_ids = self.knn_ids.clone();
         let old_dist = std::mem::take(&mut self.knn_dist);
         let mut top = TopK {
@@ -524,15 +545,28 @@ pub fn exact_l2(
     }
     check(features, options.check_finite)?;
     let isa = pick_isa(options)?;
-    let p = exact::Prepared::new(
+    let mut p = exact::Prepared::new(
         &features.data,
         features.n,
         features.dim,
         isa,
         options.skip_zero_blocks,
     );
+    let reorder = match options.reorder {
+        Reorder::Never => false,
+        Reorder::Always => true,
+        Reorder::Auto => {
+            options.skip_zero_blocks
+                && features.n > 2 * exact::block_size(isa)
+                && 2 * features.data.par_iter().filter(|&&v| v == 0.0).count() >= features.data.len()
+        }
+    };
+    if reorder {
+        p.reorder_for_locality();
+    }
+    p.prepack();
     let top = exact::build(&p, k);
-    Ok(KnnGraph::from_topk(top, features.n, KeyKind::SquaredL2, Some(features)))
+    Ok(KnnGraph::from_topk(top, features.n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
 }
 
 /// The `k` nearest rows of `features` to `query` under L2 among those `allowed` accepts,

@@ -71,9 +71,9 @@ fn assert_symmetric_csr(g: &KnnGraph) {
         }
     }
     let mut edges = 0;
-    for i in 0..n {
+    for (i, w) in want.iter().enumerate() {
         let got: Vec<u32> = g.neighbors(i).to_vec();
-        assert_eq!(got, want[i].iter().copied().collect::<Vec<_>>(), "adjacency of {i}");
+        assert_eq!(got, w.iter().copied().collect::<Vec<_>>(), "adjacency of {i}");
         edges += got.len();
         for (j, w) in g.edges_of(i) {
             let back = g.edges_of(j as usize).find(|e| e.0 == i as u32).map(|e| e.1);
@@ -108,10 +108,10 @@ fn exact_l2_equals_naive_on_integer_data_with_ties_every_kernel() {
         for k in [1, 4, n.saturating_sub(1).max(1), n + 3] {
             let want = naive_l2(&x, k);
             for isa in isas() {
-                for skip in [true, false] {
-                    let opts = ExactOptions { isa: Some(isa), skip_zero_blocks: skip, ..Default::default() };
+                for (skip, reorder) in [(true, Reorder::Auto), (false, Reorder::Never), (true, Reorder::Always)] {
+                    let opts = ExactOptions { isa: Some(isa), skip_zero_blocks: skip, reorder, ..Default::default() };
                     let g = exact_l2(&x, k, &opts).unwrap();
-                    assert_same_ids(&g, &want, &format!("n={n} dim={dim} k={k} {isa:?} skip={skip}"));
+                    assert_same_ids(&g, &want, &format!("n={n} dim={dim} k={k} {isa:?} skip={skip} {reorder:?}"));
                 }
             }
         }
@@ -136,6 +136,10 @@ fn exact_l2_equals_naive_on_float_and_sparse_data() {
         for isa in isas() {
             let g = exact_l2(&x, k, &ExactOptions { isa: Some(isa), ..Default::default() }).unwrap();
             assert_same_distances(&g, &want, d, 1e-4, &format!("n={n} dim={dim} {isa:?}"));
+            // Reordering only changes the blocking: identical graph.
+            let r = exact_l2(&x, k, &ExactOptions { isa: Some(isa), reorder: Reorder::Always, ..Default::default() }).unwrap();
+            let nr = exact_l2(&x, k, &ExactOptions { isa: Some(isa), reorder: Reorder::Never, ..Default::default() }).unwrap();
+            assert_eq!(r, nr);
         }
     }
 }
@@ -348,6 +352,17 @@ fn incremental_insertion_equals_rebuild_l2() {
             assert_eq!(g, full, "{isa:?} {splits:?}");
         }
     }
+}
+
+#[test]
+fn incremental_insertion_equals_rebuild_on_reordered_sparse_images() {
+    let a = arm(900, 24, 4);
+    let x = img_l2_features(&a.images, ViewWeighting::Concatenate).unwrap();
+    let full = exact_l2(&x, 6, &ExactOptions { reorder: Reorder::Always, ..Default::default() }).unwrap();
+    let first = FeatureMatrix { n: 550, dim: x.dim, data: x.data[..550 * x.dim].to_vec() };
+    let mut g = exact_l2(&first, 6, &ExactOptions::default()).unwrap();
+    g.insert_l2(&x, &ExactOptions::default()).unwrap();
+    assert_eq!(g, full);
 }
 
 #[test]

@@ -13,9 +13,16 @@
 //! The estimate is the lower median (element `(n - 1) / 2` of the sorted values) of each
 //! channel of each pixel over the kept frames, so it is always a value that was observed.
 //! A pixel covered by the robot in fewer than half of the kept frames gets its exact
-//! background value. Pixels the robot always covers (a static base) become background,
-//! which removes them from every foreground image — they carry no configuration
-//! information.
+//! background value. When the link colours are known,
+//! [`BackgroundEstimator::finish_excluding`] takes each pixel's median only over the
+//! frames where it is not robot-coloured, which also recovers pixels the robot covers in
+//! most frames. Pixels the robot covers in *every* kept frame (a static base) have no
+//! observable background: they are recorded in the model's *always-robot* mask
+//! ([`BackgroundModel::always_robot`]), and the [`Preprocessor`](super::Preprocessor)
+//! decides them by link colour instead (list static parts' colours among the link
+//! colours for that). Without link colours such pixels become background and are missing
+//! from every mask (they carry no configuration information, but the mask is then not
+//! the whole robot).
 //!
 //! Memory is `max_samples × width × height × 3` bytes (the kept frames themselves; 3.8 MB
 //! for the default 128 samples at 100×100), which is less than per-pixel 256-bin
@@ -27,10 +34,11 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::resize::resize_area;
+use super::resize::{resize_area, resize_mask, MaskResize};
 use super::PreprocessError;
 use crate::frame::FrameSet;
 use crate::image::RgbImage;
+use crate::mask::BitMask;
 
 /// Default bound on the frames a [`BackgroundEstimator`] keeps.
 pub const DEFAULT_MAX_SAMPLES: usize = 128;
@@ -40,11 +48,19 @@ pub const DEFAULT_MAX_SAMPLES: usize = 128;
 /// `image` may be at any resolution (the [`Preprocessor`](super::Preprocessor) resizes it
 /// to the working resolution once); `source_width × source_height` is the size of the
 /// camera images it was made from, which every processed view of that camera must have.
+///
+/// An estimated model may also carry an *always-robot* mask (same size as `image`): the
+/// pixels that showed a link colour in every sampled frame, where the true background
+/// was never seen (see [`BackgroundEstimator::always_robot`]). The
+/// [`Preprocessor`](super::Preprocessor) decides those pixels by link colour instead of
+/// by background difference, and never reports them as obstacle.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct BackgroundModel {
     image: RgbImage,
     source_width: u32,
     source_height: u32,
+    #[serde(default)]
+    always_robot: Option<BitMask>,
 }
 
 impl BackgroundModel {
@@ -56,6 +72,7 @@ impl BackgroundModel {
             image,
             source_width,
             source_height,
+            always_robot: None,
         }
     }
 
@@ -67,6 +84,7 @@ impl BackgroundModel {
             image,
             source_width,
             source_height,
+            always_robot: None,
         }
     }
 
@@ -119,7 +137,26 @@ impl BackgroundModel {
             image: resize_area(&self.image, width, height),
             source_width: self.source_width,
             source_height: self.source_height,
+            always_robot: self
+                .always_robot
+                .as_ref()
+                .map(|m| resize_mask(m, width, height, MaskResize::Majority)),
         }
+    }
+
+    /// The same model with an always-robot mask (ignored unless its size is the image's;
+    /// an empty mask is dropped).
+    #[must_use]
+    pub fn with_always_robot(mut self, mask: BitMask) -> Self {
+        let fits = mask.width() == self.image.width() && mask.height() == self.image.height();
+        self.always_robot = (fits && !mask.is_empty()).then_some(mask);
+        self
+    }
+
+    /// Pixels where the true background was never seen (robot-coloured in every sample).
+    #[must_use]
+    pub fn always_robot(&self) -> Option<&BitMask> {
+        self.always_robot.as_ref()
     }
 }
 
@@ -307,33 +344,43 @@ impl BackgroundEstimator {
     /// colour in `robot_colors` — the known link colours. Pixels the robot covers in most
     /// frames then still get the true background, as long as it is visible in at least
     /// one kept frame; a pixel that shows a robot colour in every kept frame falls back to
-    /// the plain median. With no colours this is [`finish`](Self::finish).
+    /// the plain median (and is in [`always_robot`](Self::always_robot)). With no colours
+    /// this is [`finish`](Self::finish).
     #[must_use]
     pub fn finish_excluding(&self, robot_colors: &[[u8; 3]], tolerance: u16) -> Option<RgbImage> {
         if robot_colors.is_empty() {
             return self.finish();
         }
+        self.excluding(robot_colors, tolerance)
+            .map(|(image, _)| image)
+    }
+
+    /// The pixels that are within `tolerance` of one of `robot_colors` in every kept
+    /// frame: where the background was never seen. `None` when no frame was pushed.
+    #[must_use]
+    pub fn always_robot(&self, robot_colors: &[[u8; 3]], tolerance: u16) -> Option<BitMask> {
+        if robot_colors.is_empty() {
+            return (self.pushed > 0).then(|| BitMask::new(self.width, self.height));
+        }
+        self.excluding(robot_colors, tolerance)
+            .map(|(_, mask)| mask)
+    }
+
+    fn excluding(&self, robot_colors: &[[u8; 3]], tolerance: u16) -> Option<(RgbImage, BitMask)> {
         if self.pushed == 0 {
             return None;
         }
-        let frame_len = self.width as usize * self.height as usize * 3;
+        let width = self.width as usize;
+        let frame_len = width * self.height as usize * 3;
         let n = self.kept();
-        let tol2 = u32::from(tolerance) * u32::from(tolerance);
         let mut data = vec![0u8; frame_len];
+        let mut always = BitMask::new(self.width, self.height);
         let mut columns = [vec![0u8; n], vec![0u8; n], vec![0u8; n]];
         for (p, out) in data.chunks_exact_mut(3).enumerate() {
             let mut m = 0;
             for k in 0..n {
                 let px = &self.samples[k * frame_len + 3 * p..k * frame_len + 3 * p + 3];
-                let robot = robot_colors.iter().any(|c| {
-                    let d: u32 = px
-                        .iter()
-                        .zip(c)
-                        .map(|(&a, &b)| u32::from(a.abs_diff(b)).pow(2))
-                        .sum();
-                    d <= tol2
-                });
-                if !robot {
+                if !is_robot_colored(px, robot_colors, tolerance) {
                     for (col, &v) in columns.iter_mut().zip(px) {
                         col[m] = v;
                     }
@@ -342,6 +389,7 @@ impl BackgroundEstimator {
             }
             if m == 0 {
                 // Robot-coloured in every frame: the plain median.
+                always.set((p % width) as u32, (p / width) as u32, true);
                 for k in 0..n {
                     let px = &self.samples[k * frame_len + 3 * p..k * frame_len + 3 * p + 3];
                     for (col, &v) in columns.iter_mut().zip(px) {
@@ -355,8 +403,22 @@ impl BackgroundEstimator {
                 *o = *median;
             }
         }
-        RgbImage::from_raw(self.width, self.height, data).ok()
+        let image = RgbImage::from_raw(self.width, self.height, data).ok()?;
+        Some((image, always))
     }
+}
+
+/// True when `px` is within `tolerance` (Euclidean RGB, inclusive) of one of `colors`.
+pub(crate) fn is_robot_colored(px: &[u8], colors: &[[u8; 3]], tolerance: u16) -> bool {
+    let tol2 = u32::from(tolerance) * u32::from(tolerance);
+    colors.iter().any(|c| {
+        let d: u32 = px
+            .iter()
+            .zip(c)
+            .map(|(&a, &b)| u32::from(a.abs_diff(b)).pow(2))
+            .sum();
+        d <= tol2
+    })
 }
 
 /// One [`BackgroundEstimator`] per camera, fed whole frame sets: each view is resized to
@@ -433,8 +495,14 @@ impl BackgroundSetEstimator {
     pub fn finish(&self) -> BackgroundSet {
         let mut set = BackgroundSet::new();
         for (camera, (w, h, est)) in &self.cameras {
-            if let Some(image) = est.finish_excluding(&self.robot_colors, self.tolerance) {
-                set.insert(camera.clone(), BackgroundModel::from_parts(image, *w, *h));
+            if self.robot_colors.is_empty() {
+                if let Some(image) = est.finish() {
+                    set.insert(camera.clone(), BackgroundModel::from_parts(image, *w, *h));
+                }
+            } else if let Some((image, always)) = est.excluding(&self.robot_colors, self.tolerance)
+            {
+                let model = BackgroundModel::from_parts(image, *w, *h).with_always_robot(always);
+                set.insert(camera.clone(), model);
             }
         }
         set
@@ -529,7 +597,11 @@ mod tests {
             est.push(&img).unwrap();
         }
         let plain = est.finish().unwrap();
-        assert_ne!(plain.get(0, 0), bg.get(0, 0), "plain median is fooled at column 0");
+        assert_ne!(
+            plain.get(0, 0),
+            bg.get(0, 0),
+            "plain median is fooled at column 0"
+        );
         let ex = est.finish_excluding(&robot, 30).unwrap();
         for y in 0..4 {
             for x in 0..8 {
@@ -538,6 +610,16 @@ mod tests {
             }
         }
         assert_eq!(est.finish_excluding(&[], 30), est.finish());
+        let always = est.always_robot(&robot, 30).unwrap();
+        assert_eq!(always, BitMask::from_fn(8, 4, |x, _| x == 1));
+        let model = BackgroundModel::from_image(ex).with_always_robot(always.clone());
+        assert_eq!(model.always_robot(), Some(&always));
+        assert_eq!(
+            model.resized(16, 8).always_robot().map(BitMask::count),
+            Some(16)
+        );
+        let dropped = BackgroundModel::from_image(bg).with_always_robot(BitMask::new(8, 4));
+        assert!(dropped.always_robot().is_none());
     }
 
     #[test]

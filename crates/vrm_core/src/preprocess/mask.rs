@@ -36,6 +36,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::background::is_robot_colored;
 use super::PreprocessError;
 use crate::image::RgbImage;
 use crate::mask::BitMask;
@@ -127,11 +128,54 @@ pub fn foreground_mask_with(
     params: &ForegroundParams,
     scratch: &mut ForegroundScratch,
 ) -> Result<BitMask, PreprocessError> {
+    foreground_mask_full(image, background, params, None, scratch)
+}
+
+/// Pixels whose background was never seen: decided by colour (robot iff within
+/// `tolerance` of a link colour) instead of by difference to the background.
+pub(crate) struct ColorOverride<'a> {
+    pub(crate) pixels: &'a BitMask,
+    pub(crate) colors: &'a [[u8; 3]],
+    pub(crate) tolerance: u16,
+}
+
+/// The foreground mask with an optional [`ColorOverride`], applied before the clean-up.
+pub(crate) fn foreground_mask_full(
+    image: &RgbImage,
+    background: &RgbImage,
+    params: &ForegroundParams,
+    color_override: Option<&ColorOverride<'_>>,
+    scratch: &mut ForegroundScratch,
+) -> Result<BitMask, PreprocessError> {
     let (w, h) = (image.width(), image.height());
     if background.width() != w || background.height() != h {
         return Err(size_error(background.width(), background.height(), w, h));
     }
     let mut words = threshold(image, background, params, &mut scratch.exceed);
+    if let Some(ov) = color_override {
+        if ov.pixels.width() == w && ov.pixels.height() == h {
+            let wpr = w.div_ceil(64) as usize;
+            let raw = image.as_raw();
+            for y in 0..h as usize {
+                for (wi, &word) in ov.pixels.row(y as u32).iter().enumerate() {
+                    let mut bits = word;
+                    while bits != 0 {
+                        let bit = bits.trailing_zeros();
+                        bits &= bits - 1;
+                        let x = wi * 64 + bit as usize;
+                        let i = 3 * (y * w as usize + x);
+                        let robot = is_robot_colored(&raw[i..i + 3], ov.colors, ov.tolerance);
+                        let word = &mut words[y * wpr + wi];
+                        if robot {
+                            *word |= 1 << bit;
+                        } else {
+                            *word &= !(1 << bit);
+                        }
+                    }
+                }
+            }
+        }
+    }
     let (w, h) = (w as usize, h as usize);
     if params.min_component > 1 {
         // Remove foreground components of fewer than `min_component` pixels.
@@ -168,9 +212,10 @@ pub(crate) fn foreground_with(
     image: &RgbImage,
     background: &RgbImage,
     params: &ForegroundParams,
+    color_override: Option<&ColorOverride<'_>>,
     scratch: &mut ForegroundScratch,
 ) -> Result<(BitMask, RgbImage), PreprocessError> {
-    let mask = foreground_mask_with(image, background, params, scratch)?;
+    let mask = foreground_mask_full(image, background, params, color_override, scratch)?;
     let out = foreground_image(image, &mask)?;
     Ok((mask, out))
 }
@@ -928,6 +973,7 @@ pub(crate) mod tests {
             &img,
             &bg,
             &ForegroundParams::default(),
+            None,
             &mut ForegroundScratch::default(),
         )
         .unwrap();

@@ -228,6 +228,8 @@ struct CameraBackground {
     working: RgbImage,
     /// As given (kept when larger than the working resolution, for obstacle masks).
     model: BackgroundModel,
+    /// The model's always-robot pixels at the working resolution.
+    always_robot: Option<BitMask>,
 }
 
 thread_local! {
@@ -239,6 +241,7 @@ thread_local! {
 #[derive(Debug, Clone)]
 pub struct Preprocessor {
     config: PreprocessConfig,
+    link_colors: Vec<[u8; 3]>,
     backgrounds: std::collections::BTreeMap<String, CameraBackground>,
 }
 
@@ -262,16 +265,22 @@ impl Preprocessor {
                 )));
             }
             let working = resize_area(img, config.width, config.height);
+            let always_robot = model
+                .always_robot()
+                .map(|m| resize_mask(m, config.width, config.height, MaskResize::Majority));
             map.insert(
                 camera.to_owned(),
                 CameraBackground {
                     working,
                     model: model.clone(),
+                    always_robot,
                 },
             );
         }
+        let link_colors = config.links.iter().map(|l| l.rgb).collect();
         Ok(Self {
             config,
+            link_colors,
             backgrounds: map,
         })
     }
@@ -319,8 +328,9 @@ impl Preprocessor {
     pub fn process_view(&self, view: &View) -> Result<ProcessedView, PreprocessError> {
         let (bg, small) = self.working_image(&view.camera, &view.image)?;
         let params = &self.config.foreground;
+        let ov = self.color_override(bg);
         let (mask, foreground) =
-            with_scratch(|s| mask::foreground_with(&small, &bg.working, params, s))?;
+            with_scratch(|s| mask::foreground_with(&small, &bg.working, params, ov.as_ref(), s))?;
         let links = if self.config.links.is_empty() {
             Vec::new()
         } else {
@@ -363,7 +373,20 @@ impl Preprocessor {
     ) -> Result<BitMask, PreprocessError> {
         let (bg, small) = self.working_image(camera, image)?;
         let params = &self.config.foreground;
-        with_scratch(|s| foreground_mask_with(&small, &bg.working, params, s))
+        let ov = self.color_override(bg);
+        with_scratch(|s| mask::foreground_mask_full(&small, &bg.working, params, ov.as_ref(), s))
+    }
+
+    /// Always-robot pixels are decided by link colour, when both are known.
+    fn color_override<'a>(&'a self, bg: &'a CameraBackground) -> Option<mask::ColorOverride<'a>> {
+        match (&bg.always_robot, self.link_colors.is_empty()) {
+            (Some(pixels), false) => Some(mask::ColorOverride {
+                pixels,
+                colors: &self.link_colors,
+                tolerance: self.config.link_tolerance,
+            }),
+            _ => None,
+        }
     }
 
     /// The obstacle mask of an obstacle image of `camera` (the scene with the obstacle
@@ -373,7 +396,9 @@ impl Preprocessor {
     /// subtraction runs there and the mask is downscaled with [`MaskResize::Any`], so a
     /// working-resolution pixel is an obstacle when any part of it is — conservative for
     /// collision checking. Otherwise (e.g. an estimated background, kept only at the
-    /// working resolution) it is computed like a robot mask.
+    /// working resolution) it is computed at the working resolution. Pixels of the
+    /// model's always-robot mask are never obstacle: their background is unknown and the
+    /// robot occupies them anyway.
     pub fn obstacle_mask(
         &self,
         camera: &str,
@@ -381,18 +406,21 @@ impl Preprocessor {
     ) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
-        if full.width() == image.width() && full.height() == image.height() {
-            let params = &self.config.foreground;
+        let params = &self.config.foreground;
+        let mut mask = if full.width() == image.width() && full.height() == image.height() {
             let m = with_scratch(|s| foreground_mask_with(image, full, params, s))?;
-            Ok(resize_mask(
-                &m,
-                self.config.width,
-                self.config.height,
-                MaskResize::Any,
-            ))
+            resize_mask(&m, self.config.width, self.config.height, MaskResize::Any)
         } else {
-            self.foreground_mask(camera, image)
+            let (_, small) = self.working_image(camera, image)?;
+            with_scratch(|s| foreground_mask_with(&small, &bg.working, params, s))?
+        };
+        if let Some(always) = &bg.always_robot {
+            let cleared = BitMask::from_fn(mask.width(), mask.height(), |x, y| {
+                mask.get(x, y) && !always.get(x, y)
+            });
+            mask = cleared;
         }
+        Ok(mask)
     }
 
     fn background(
@@ -685,6 +713,89 @@ mod tests {
         );
         // The obstacle path falls back to the working resolution for estimated models.
         assert_eq!(pre.obstacle_mask("cam", &img).unwrap(), m);
+    }
+
+    #[test]
+    fn always_covered_base_is_kept_by_link_colour() {
+        // A static base (a link colour) covers a block in every frame; a blob of another
+        // link colour moves. The plain median would absorb the base into the background.
+        let bg = textured(100, 100);
+        let base = [35u8, 35, 40];
+        let arm = [230u8, 120, 30];
+        let in_base = |x: u32, y: u32| (45..55).contains(&x) && (80..95).contains(&y);
+        let config = PreprocessConfig {
+            links: vec![
+                LinkColor {
+                    name: "base".into(),
+                    rgb: base,
+                },
+                LinkColor {
+                    name: "arm".into(),
+                    rgb: arm,
+                },
+            ],
+            link_tolerance: 30,
+            ..PreprocessConfig::default()
+        };
+        let mut est = config.background_estimator();
+        for f in 0..30u32 {
+            let mut img = bg.clone();
+            for y in 0..100 {
+                for x in 0..100 {
+                    if in_base(x, y) {
+                        img.put(x, y, base);
+                    } else if (f * 3..f * 3 + 12).contains(&x) && (20..40).contains(&y) {
+                        img.put(x, y, arm);
+                    }
+                }
+            }
+            let frames = FrameSet {
+                time_ns: 0,
+                views: vec![view("cam", img)],
+                joints: None,
+            };
+            est.push(&frames).unwrap();
+        }
+        let set = est.finish();
+        let model = set.get("cam").unwrap();
+        assert_eq!(
+            model.always_robot(),
+            Some(&BitMask::from_fn(100, 100, in_base))
+        );
+        let pre = Preprocessor::new(config, set).unwrap();
+        // A new frame: base plus the arm somewhere else.
+        let in_arm = |x: u32, y: u32| (60..90).contains(&x) && (50..58).contains(&y);
+        let mut img = bg.clone();
+        for y in 0..100 {
+            for x in 0..100 {
+                if in_base(x, y) {
+                    img.put(x, y, base);
+                } else if in_arm(x, y) {
+                    img.put(x, y, arm);
+                }
+            }
+        }
+        let out = pre.process_view(&view("cam", img)).unwrap();
+        assert_eq!(
+            out.mask,
+            BitMask::from_fn(100, 100, |x, y| in_base(x, y) || in_arm(x, y))
+        );
+        assert_eq!(out.links[0], BitMask::from_fn(100, 100, in_base));
+        assert_eq!(out.links[1], BitMask::from_fn(100, 100, in_arm));
+        // An obstacle image (no robot) shows the true background at the base: not an
+        // obstacle there, but the real obstacle is found.
+        let mut obstacle = bg.clone();
+        for y in 5..15 {
+            for x in 5..15 {
+                obstacle.put(x, y, [250, 250, 250]);
+            }
+        }
+        let m = pre.obstacle_mask("cam", &obstacle).unwrap();
+        assert_eq!(
+            m,
+            BitMask::from_fn(100, 100, |x, y| (5..15).contains(&x)
+                && (5..15).contains(&y))
+        );
     }
 
     #[test]

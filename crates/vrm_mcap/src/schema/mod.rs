@@ -126,7 +126,10 @@ mod tests {
             MessageKind::classify("foxglove.CompressedImage", "json"),
             Some(MessageKind::FoxgloveCompressedImageJson)
         );
-        assert_eq!(MessageKind::classify("sensor_msgs/msg/Imagery", "cdr"), None);
+        assert_eq!(
+            MessageKind::classify("sensor_msgs/msg/Imagery", "cdr"),
+            None
+        );
         assert_eq!(MessageKind::classify("foxglove.RawImage", "cdr"), None);
     }
 }

@@ -181,7 +181,10 @@ pub fn raw_image_descriptor_set() -> FileDescriptorSet {
         ..Default::default()
     };
     FileDescriptorSet {
-        file: vec![timestamp_file(), foxglove_file("foxglove/RawImage.proto", message)],
+        file: vec![
+            timestamp_file(),
+            foxglove_file("foxglove/RawImage.proto", message),
+        ],
     }
 }
 

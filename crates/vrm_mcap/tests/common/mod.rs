@@ -6,7 +6,8 @@ use std::io::Cursor;
 
 use vrm_core::{FrameSet, JointState, RgbImage, TrackedPoint, View};
 use vrm_mcap::{
-    FrameSetReader, ImageFormat, IngestError, IngestOptions, IngestStats, RecordingWriter, WriterOptions,
+    FrameSetReader, ImageFormat, IngestError, IngestOptions, IngestStats, RecordingWriter,
+    WriterOptions,
 };
 
 pub const T0: i64 = 1_700_000_000_000_000_000;
@@ -33,7 +34,14 @@ pub fn pattern(w: u32, h: u32, k: i64, c: usize) -> RgbImage {
 }
 
 /// `n` frame sets over `cams`, 100 ms apart; optional joints and tracked points.
-pub fn frame_sets(n: i64, cams: &[&str], w: u32, h: u32, joints: bool, points: bool) -> Vec<FrameSet> {
+pub fn frame_sets(
+    n: i64,
+    cams: &[&str],
+    w: u32,
+    h: u32,
+    joints: bool,
+    points: bool,
+) -> Vec<FrameSet> {
     (0..n)
         .map(|k| {
             let t = T0 + k * DT;
@@ -98,7 +106,10 @@ pub fn write_format(sets: &[FrameSet], format: ImageFormat) -> Vec<u8> {
     )
 }
 
-pub fn read_with(bytes: &[u8], options: IngestOptions) -> Result<(Vec<FrameSet>, IngestStats), IngestError> {
+pub fn read_with(
+    bytes: &[u8],
+    options: IngestOptions,
+) -> Result<(Vec<FrameSet>, IngestStats), IngestError> {
     let mut r = FrameSetReader::new(Cursor::new(bytes.to_vec()), "test.mcap", options)?;
     let sets = r.by_ref().collect::<Result<Vec<_>, _>>()?;
     Ok((sets, r.stats().clone()))
@@ -118,7 +129,11 @@ pub struct RawTopic {
     pub message_encoding: String,
 }
 
-pub fn raw_recording(topics: &[RawTopic], messages: &[(usize, u64, Vec<u8>)], chunk_size: Option<u64>) -> Vec<u8> {
+pub fn raw_recording(
+    topics: &[RawTopic],
+    messages: &[(usize, u64, Vec<u8>)],
+    chunk_size: Option<u64>,
+) -> Vec<u8> {
     let mut w = mcap::WriteOptions::new()
         .compression(None)
         .chunk_size(chunk_size)
@@ -130,9 +145,11 @@ pub fn raw_recording(topics: &[RawTopic], messages: &[(usize, u64, Vec<u8>)], ch
             let sid = if t.schema_name.is_empty() {
                 0
             } else {
-                w.add_schema(&t.schema_name, &t.schema_encoding, &t.schema_data).unwrap()
+                w.add_schema(&t.schema_name, &t.schema_encoding, &t.schema_data)
+                    .unwrap()
             };
-            w.add_channel(sid, &t.topic, &t.message_encoding, &BTreeMap::new()).unwrap()
+            w.add_channel(sid, &t.topic, &t.message_encoding, &BTreeMap::new())
+                .unwrap()
         })
         .collect();
     for (i, (ti, t, data)) in messages.iter().enumerate() {

@@ -1,0 +1,123 @@
+//! `vrm inspect`: what a recording holds and how its cameras sync into frame sets.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use vrm_mcap::{InspectOptions, Inspection};
+
+use crate::cmd::source::RecordingArgs;
+use crate::cmd::Context;
+use crate::output::{print_json, print_line};
+use crate::progress;
+
+/// Arguments of `vrm inspect`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The recording (MCAP).
+    pub recording: PathBuf,
+    #[command(flatten)]
+    pub source: RecordingArgs,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `vrm inspect`.
+pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
+    let ingest = args.source.ingest_options()?;
+    let options = InspectOptions {
+        read: ingest.read,
+        sync: ingest.sync,
+    };
+    let size = std::fs::metadata(&args.recording)
+        .with_context(|| format!("reading {}", args.recording.display()))?
+        .len();
+    let bar = progress::bytes(ctx.quiet, size, "inspecting");
+    let result = vrm_mcap::inspect(&args.recording, &options, &mut |read, _total| bar.set_position(read));
+    bar.finish_and_clear();
+    let inspection = result?;
+    for d in &inspection.diagnostics {
+        tracing::warn!("{}", d.message);
+    }
+    if args.json {
+        print_json(&inspection)
+    } else {
+        print_line(render(&inspection).trim_end())
+    }
+}
+
+/// The human-readable report.
+fn render(i: &Inspection) -> String {
+    let mut s = String::new();
+    let mode = match i.mode {
+        vrm_mcap::ReadMode::Indexed => "indexed",
+        vrm_mcap::ReadMode::Linear => "linear (no usable summary)",
+    };
+    let _ = writeln!(s, "{}  {} bytes, read {mode}", i.file, i.file_size);
+    if let Some(t) = &i.time_span {
+        let _ = writeln!(s, "time      {} .. {} ns ({:.3} s)", t.start_ns, t.end_ns, t.duration_s);
+    }
+    let _ = writeln!(s, "\ntopics");
+    for t in &i.topics {
+        let kind = if t.kind.is_some() { "" } else { "  (unknown schema, skipped)" };
+        let _ = writeln!(
+            s,
+            "  {:<28} {:<32} {}/{}  {} messages{kind}",
+            t.topic, t.schema_name, t.schema_encoding, t.message_encoding, t.message_count
+        );
+    }
+    let _ = writeln!(s, "\ncameras");
+    for c in &i.cameras {
+        let mut extra = String::new();
+        if c.undecodable > 0 {
+            let _ = write!(extra, ", {} undecodable", c.undecodable);
+        }
+        if c.size_changes > 0 {
+            let _ = write!(extra, ", {} with another size", c.size_changes);
+        }
+        let _ = writeln!(
+            s,
+            "  {:<12} {:<24} {}x{} {}  {} frames{extra}",
+            c.name, c.topic, c.width, c.height, c.encoding, c.frames
+        );
+    }
+    let sync = &i.sync;
+    let _ = writeln!(
+        s,
+        "\nframe sets  {} complete, {} dropped (tolerance {:.3} ms)",
+        sync.complete_sets,
+        sync.dropped_sets,
+        sync.tolerance_ns as f64 / 1e6
+    );
+    for (reason, n) in &sync.dropped_by_reason {
+        let _ = writeln!(s, "  dropped: {reason}: {n}");
+    }
+    match &i.joint_topic {
+        Some(topic) => {
+            let _ = writeln!(s, "joints      {} on {topic}: {}", i.joint_names.len(), i.joint_names.join(", "));
+        }
+        None => {
+            let _ = writeln!(s, "joints      none recorded");
+        }
+    }
+    if !i.unknown_schema_topics.is_empty() {
+        let _ = writeln!(s, "skipped     {} (unknown schemas)", i.unknown_schema_topics.join(", "));
+    }
+    for m in &i.metadata {
+        let keys: Vec<String> = m
+            .metadata
+            .iter()
+            .filter(|(k, _)| k.as_str() != "scenario_toml")
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        let _ = writeln!(s, "metadata    {}: {}", m.name, keys.join(" "));
+    }
+    if i.skipped_chunks > 0 {
+        let _ = writeln!(s, "skipped     {} corrupt chunks", i.skipped_chunks);
+    }
+    for d in &i.diagnostics {
+        let _ = writeln!(s, "warning     {}", d.message);
+    }
+    s
+}
