@@ -1,4 +1,5 @@
 //! End-to-end tests: the `vrm` binary on simulated and bundled recordings.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure is a panic
 
 mod common;
 mod ingest;

@@ -116,3 +116,39 @@ fn recordings_regenerate_byte_for_byte() {
         }
     }
 }
+
+#[test]
+fn every_image_format_carries_the_same_pixels() {
+    use vrm_mcap::{FrameSetReader, IngestOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let mut decoded = Vec::new();
+    for (format, schema) in [
+        ("png", "foxglove.CompressedImage"),
+        ("raw", "foxglove.RawImage"),
+        ("ros2", "sensor_msgs/msg/Image"),
+    ] {
+        let path = dir.path().join(format!("{format}.mcap"));
+        vrm_ok(&[
+            "-q", "simulate", "crs_a465", "--samples", "5", "--seed", "2",
+            "--image-format", format, "--out", arg(&path),
+        ]);
+        let out = vrm_ok(&["-q", "inspect", arg(&path), "--json"]);
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let image_topic = v["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["topic"] == "/front/image")
+            .unwrap()
+            .clone();
+        assert_eq!(image_topic["schema_name"], schema, "{format}");
+        let frames: Vec<_> = FrameSetReader::open(&path, IngestOptions::default())
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!(frames.len(), 5);
+        decoded.push(frames);
+    }
+    assert_eq!(decoded[0], decoded[1], "png and raw decode to the same frame sets");
+    assert_eq!(decoded[0], decoded[2], "png and ROS 2 Image decode to the same frame sets");
+}

@@ -37,10 +37,21 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let result = vrm_mcap::inspect(&args.recording, &options, &mut |read, _total| bar.set_position(read));
     bar.finish_and_clear();
     let inspection = result?;
-    for d in &inspection.diagnostics {
-        tracing::warn!("{}", d.message);
+    if inspection.topics.is_empty() {
+        let why = inspection
+            .diagnostics
+            .first()
+            .map_or_else(String::new, |d| format!(" ({})", d.message));
+        anyhow::bail!(
+            "{}: the recording holds no messages{why}",
+            args.recording.display()
+        );
     }
     if args.json {
+        // The report carries the diagnostics; repeat them on stderr for a reader of logs.
+        for d in &inspection.diagnostics {
+            tracing::warn!("{}", d.message);
+        }
         print_json(&inspection)
     } else {
         print_line(render(&inspection).trim_end())

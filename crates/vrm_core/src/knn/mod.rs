@@ -53,7 +53,7 @@ pub use brute::brute_force;
 pub use descent::{nn_descent, NnDescentOptions};
 pub use exact::KC;
 pub use kernel::Isa;
-pub use rerank::{recall, rerank};
+pub use rerank::{recall, rerank, st_hausdorff, StMode};
 
 use topk::{TopK, EMPTY};
 
@@ -90,6 +90,9 @@ pub enum KnnError {
     /// Incremental insertion with an incompatible graph or feature matrix.
     #[error("cannot insert: {0}")]
     Insert(String),
+    /// Features of a non-vector metric are inconsistent.
+    #[error("features: {0}")]
+    Features(#[from] crate::features::FeatureError),
     /// A distance evaluated to NaN.
     #[error("distance of {0} and {1} is NaN")]
     NanDistance(usize, usize),

@@ -3,7 +3,34 @@
 use rayon::prelude::*;
 
 use super::topk::{TopK, EMPTY};
-use super::{KeyKind, KnnError, KnnGraph};
+use super::{brute_force, exact_l2, ExactOptions, KeyKind, KnnError, KnnGraph};
+use crate::features::{st_distance, st_embedding, StFeatures};
+
+/// How [`st_hausdorff`] builds the graph.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum StMode {
+    /// Every pair (`n(n−1)/2` Hausdorff sums).
+    Exact,
+    /// Candidates from the exact L2 k-NN (`k = candidates`) of [`st_embedding`], re-ranked
+    /// by [`st_distance`].
+    Rerank {
+        /// Candidates per node `C` (≥ `k`; 4–8 × `k` gives recall ≥ 0.99 on the tests' arm).
+        candidates: usize,
+    },
+}
+
+/// The `st-hausdorff` k-NN graph of `features` (see [`StMode`]).
+pub fn st_hausdorff(features: &[StFeatures], k: usize, mode: StMode) -> Result<KnnGraph, KnnError> {
+    let dist = |i: usize, j: usize| st_distance(&features[i], &features[j]);
+    match mode {
+        StMode::Exact => brute_force(features.len(), k, dist),
+        StMode::Rerank { candidates } => {
+            let emb = st_embedding(features)?;
+            let cand = exact_l2(&emb, candidates.max(k), &ExactOptions::default())?;
+            rerank(&cand, k, dist)
+        }
+    }
+}
 
 /// Re-ranks candidates by the real distance: node `i`'s candidates are its neighbours in
 /// `candidates` (the symmetric adjacency of a cheap embedding's k-NN graph built with

@@ -324,6 +324,9 @@ fn st_hausdorff_rerank_recall() {
         report.push((c, recall(&approx, &exact)));
     }
     eprintln!("st-hausdorff rerank recall (n=600, k=10): {report:?}");
+    assert_eq!(st_hausdorff(&st, k, StMode::Exact).unwrap(), exact);
+    let conv = st_hausdorff(&st, k, StMode::Rerank { candidates: 80 }).unwrap();
+    assert!((recall(&conv, &exact) - report[2].1).abs() < 1e-12);
     assert!(report.windows(2).all(|w| w[1].1 >= w[0].1 - 1e-9));
     assert!(report[2].1 > 0.85, "{report:?}");
     // Candidates from rp-l2 of the foreground instead.
