@@ -31,6 +31,8 @@ enum Command {
     Simulate(cmd::simulate::Args),
     /// Describe a recording: topics, schemas, cameras, frame sets, joints, time span.
     Inspect(cmd::inspect::Args),
+    /// Build a Visual Roadmap (k-NN graph over the frame sets) from a recording.
+    Build(cmd::build::Args),
     /// Measure throughput of the pipeline's stages on this machine.
     Bench(cmd::bench::Args),
 }
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => cmd::simulate::run(&ctx, &args),
         Command::Inspect(args) => cmd::inspect::run(&ctx, &args),
+        Command::Build(args) => cmd::build::run(&ctx, &args),
         Command::Bench(args) => cmd::bench::run(&ctx, &args),
     };
     match result {

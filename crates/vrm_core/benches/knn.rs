@@ -4,7 +4,9 @@
 //! - `VRM_BENCH_N` points (default 2000; the paper's setting is 20000),
 //! - `VRM_BENCH_SIDE` image side (default 100: 100×100×3 = 30000 dims per view),
 //! - `VRM_BENCH_RP_DIM` random-projection dimension (default 2000),
-//! - `VRM_BENCH_K` neighbours (default 10).
+//! - `VRM_BENCH_K` neighbours (default 10),
+//! - `VRM_BENCH_THICK` the synthetic arm's link half-width in ‰ of the side (default 35:
+//!   3.7 % of the pixels are foreground).
 //!
 //! Benches:
 //! - `rp_project`: images → sparse random projection (the `rp-l2` features);
@@ -26,7 +28,10 @@ use vrm_core::knn::{exact_l2, ExactOptions, Isa};
 use vrm_core::RgbImage;
 
 fn env(name: &str, default: usize) -> usize {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 fn n() -> usize {
@@ -41,6 +46,10 @@ fn rp_dim() -> usize {
 fn k() -> usize {
     env("VRM_BENCH_K", 10)
 }
+/// Link half-width as a fraction of the side, per mille (`VRM_BENCH_THICK`, default 35).
+fn thickness() -> f32 {
+    env("VRM_BENCH_THICK", 35) as f32 / 1000.0
+}
 
 /// A planar 3-link arm at random joint angles, drawn as thick coloured segments on a
 /// black (background-subtracted) image.
@@ -48,7 +57,7 @@ fn arm_image(i: usize, side: u32) -> RgbImage {
     let s = side as f32;
     let c = [s / 2.0, s / 2.0];
     let lens = [0.2 * s, 0.15 * s, 0.1 * s];
-    let r = 0.035 * s + 0.5;
+    let r = thickness() * s + 0.5;
     let colours = [[220u8, 80, 60], [70, 200, 90], [60, 90, 230]];
     let mut pts = vec![c];
     let mut angle = 0.0f32;
@@ -82,18 +91,25 @@ fn arm_image(i: usize, side: u32) -> RgbImage {
 fn img_features(n: usize, side: u32) -> FeatureMatrix {
     let dim = (side * side * 3) as usize;
     let mut m = FeatureMatrix::zeros(n, dim);
-    m.data.par_chunks_exact_mut(dim).enumerate().for_each(|(i, row)| {
-        image_vector(&[arm_image(i, side)], &[1.0], row).unwrap();
-    });
+    m.data
+        .par_chunks_exact_mut(dim)
+        .enumerate()
+        .for_each(|(i, row)| {
+            image_vector(&[arm_image(i, side)], &[1.0], row).unwrap();
+        });
     m
 }
 
 fn rp_features(n: usize, side: u32, dim: usize) -> FeatureMatrix {
     let rp = RandomProjection::new((side * side * 3) as usize, &RpConfig::with_dim(dim)).unwrap();
     let mut m = FeatureMatrix::zeros(n, dim);
-    m.data.par_chunks_exact_mut(dim).enumerate().for_each(|(i, row)| {
-        rp.project_views(&[arm_image(i, side)], &[1.0], row).unwrap();
-    });
+    m.data
+        .par_chunks_exact_mut(dim)
+        .enumerate()
+        .for_each(|(i, row)| {
+            rp.project_views(&[arm_image(i, side)], &[1.0], row)
+                .unwrap();
+        });
     m
 }
 
@@ -113,12 +129,17 @@ fn rp_project(b: Bencher) {
     let images: Vec<RgbImage> = (0..n).into_par_iter().map(|i| arm_image(i, side)).collect();
     b.bench(|| {
         let t = Instant::now();
-        let rp = RandomProjection::new((side * side * 3) as usize, &RpConfig::with_dim(dim)).unwrap();
+        let rp =
+            RandomProjection::new((side * side * 3) as usize, &RpConfig::with_dim(dim)).unwrap();
         let gen = t.elapsed().as_secs_f64();
         let mut m = FeatureMatrix::zeros(n, dim);
-        m.data.par_chunks_exact_mut(dim).zip(images.par_iter()).for_each(|(row, img)| {
-            rp.project_views(std::slice::from_ref(img), &[1.0], row).unwrap();
-        });
+        m.data
+            .par_chunks_exact_mut(dim)
+            .zip(images.par_iter())
+            .for_each(|(row, img)| {
+                rp.project_views(std::slice::from_ref(img), &[1.0], row)
+                    .unwrap();
+            });
         eprintln!(
             "[rp_project] n={n} D={} -> {dim}: matrix {gen:.3} s ({} nonzeros), total {:.3} s",
             side * side * 3,
@@ -163,8 +184,14 @@ fn img_knn(b: Bencher) {
 fn kernel_dense(b: Bencher) {
     let (n, dim) = (n(), rp_dim());
     let mut x = FeatureMatrix::zeros(n, dim);
-    x.data.par_iter_mut().enumerate().for_each(|(t, v)| *v = uniform(7, t as u64, 0) as f32);
-    let opts = ExactOptions { skip_zero_blocks: false, ..Default::default() };
+    x.data
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(t, v)| *v = uniform(7, t as u64, 0) as f32);
+    let opts = ExactOptions {
+        skip_zero_blocks: false,
+        ..Default::default()
+    };
     b.bench(|| {
         let t = Instant::now();
         let g = exact_l2(&x, k(), &opts).unwrap();
@@ -175,4 +202,25 @@ fn kernel_dense(b: Bencher) {
 
 fn main() {
     divan::main();
+}
+
+/// Approximate k-NN (NN-descent) on the rp-l2 features, with its recall against the
+/// exact graph (computed outside the timing).
+#[divan::bench(sample_count = 1, sample_size = 1)]
+fn rp_nn_descent(b: Bencher) {
+    let (n, dim) = (n(), rp_dim());
+    let x = rp_features(n, side(), dim);
+    let exact = exact_l2(&x, k(), &ExactOptions::default()).unwrap();
+    b.bench(|| {
+        let t = Instant::now();
+        let g = vrm_core::knn::nn_descent(&x, k(), &vrm_core::knn::NnDescentOptions::default())
+            .unwrap();
+        eprintln!(
+            "[rp_nn_descent] n={n} dim={dim} k={}: {:.3} s, recall {:.4}",
+            k(),
+            t.elapsed().as_secs_f64(),
+            vrm_core::knn::recall(&g, &exact)
+        );
+        g
+    });
 }

@@ -28,6 +28,7 @@ pub mod knn;
 pub mod mask;
 pub mod preprocess;
 pub mod roadmap;
+pub mod search;
 
 pub use frame::{FrameSet, JointState, TrackedPoint, View};
 pub use image::RgbImage;

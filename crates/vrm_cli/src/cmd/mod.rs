@@ -1,7 +1,9 @@
 //! One module per subcommand. Each has an `Args` (clap) and a `run` returning `anyhow`.
 
 pub mod bench;
+pub mod build;
 pub mod inspect;
+pub mod pipeline;
 pub mod simulate;
 pub mod source;
 

@@ -221,7 +221,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     }
 }
 
-fn parse_resolution(text: &str) -> Result<(u32, u32), String> {
+pub fn parse_resolution(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("expected WIDTHxHEIGHT, e.g. 100x100, got {text:?}"))?;

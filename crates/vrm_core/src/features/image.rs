@@ -46,7 +46,8 @@ pub(crate) fn view_weights(views: &[RgbImage], weighting: ViewWeighting) -> Vec<
     match weighting {
         ViewWeighting::Concatenate => vec![1.0; views.len()],
         ViewWeighting::EqualArea => {
-            let mean = views.iter().map(|v| v.pixel_count() as f64).sum::<f64>() / views.len().max(1) as f64;
+            let mean = views.iter().map(|v| v.pixel_count() as f64).sum::<f64>()
+                / views.len().max(1) as f64;
             views
                 .iter()
                 .map(|v| {
@@ -70,7 +71,11 @@ pub fn views_dim(views: &[RgbImage]) -> usize {
 
 /// Writes one sample's vector (`byte / 255 · weight_v`, views concatenated) into `out`
 /// (`out.len() == views_dim(views)`, `weights.len() == views.len()`).
-pub fn image_vector(views: &[RgbImage], weights: &[f32], out: &mut [f32]) -> Result<(), FeatureError> {
+pub fn image_vector(
+    views: &[RgbImage],
+    weights: &[f32],
+    out: &mut [f32],
+) -> Result<(), FeatureError> {
     let dim = views_dim(views);
     if out.len() != dim || weights.len() != views.len() {
         return Err(FeatureError::InputDim {

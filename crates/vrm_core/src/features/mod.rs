@@ -47,11 +47,13 @@ mod shi_tomasi;
 use serde::{Deserialize, Serialize};
 
 pub use hausdorff::{hausdorff, st_distance, st_embedding, st_features, StFeatures};
-pub use image::{img_l2_features, image_vector, views_dim};
+pub use image::{image_vector, img_l2_features, views_dim};
 pub use itp::itp_features;
 pub use joint::{circular_distance, joint_distance, joint_features};
 pub use projection::{rp_l2_features, ProjectionKind, RandomProjection, RpConfig, SparseDensity};
-pub use shi_tomasi::{good_features_to_track, grey_from_rgb, min_eigenvalue_map, GreyImage, ShiTomasiParams};
+pub use shi_tomasi::{
+    good_features_to_track, grey_from_rgb, min_eigenvalue_map, GreyImage, ShiTomasiParams,
+};
 
 /// Errors of the feature extractors.
 #[derive(Debug, thiserror::Error)]
@@ -204,7 +206,13 @@ pub enum Metric {
 
 impl Metric {
     /// Every metric, in Table I's order.
-    pub const ALL: [Self; 5] = [Self::ImgL2, Self::RpL2, Self::Joint, Self::ItpL2, Self::StHausdorff];
+    pub const ALL: [Self; 5] = [
+        Self::ImgL2,
+        Self::RpL2,
+        Self::Joint,
+        Self::ItpL2,
+        Self::StHausdorff,
+    ];
 
     /// The short name: `img-l2`, `rp-l2`, `joint`, `itp-l2`, `st-hausdorff`.
     #[must_use]
@@ -237,7 +245,11 @@ impl std::str::FromStr for Metric {
         Self::ALL
             .into_iter()
             .find(|m| m.name() == s)
-            .ok_or_else(|| FeatureError::Parameter(format!("unknown metric {s:?} (img-l2, rp-l2, joint, itp-l2, st-hausdorff)")))
+            .ok_or_else(|| {
+                FeatureError::Parameter(format!(
+                    "unknown metric {s:?} (img-l2, rp-l2, joint, itp-l2, st-hausdorff)"
+                ))
+            })
     }
 }
 

@@ -69,14 +69,21 @@ impl RpConfig {
     /// The default configuration with another output dimension.
     #[must_use]
     pub fn with_dim(dim: usize) -> Self {
-        Self { dim, ..Self::default() }
+        Self {
+            dim,
+            ..Self::default()
+        }
     }
 }
 
 #[derive(Clone, Debug)]
 enum Storage {
     /// Nonzeros of input coordinate `i`: `cols[ptr[i]..ptr[i+1]]`, values `vals[..]`.
-    Sparse { ptr: Vec<usize>, cols: Vec<u32>, vals: Vec<f32> },
+    Sparse {
+        ptr: Vec<usize>,
+        cols: Vec<u32>,
+        vals: Vec<f32>,
+    },
     /// Row-major `D × k`.
     Dense(Vec<f32>),
 }
@@ -114,7 +121,9 @@ impl RandomProjection {
                     SparseDensity::Achlioptas => 3.0,
                     SparseDensity::Fixed(s) if s >= 1.0 && s.is_finite() => s,
                     SparseDensity::Fixed(s) => {
-                        return Err(FeatureError::Parameter(format!("sparsity s = {s} (need s >= 1)")))
+                        return Err(FeatureError::Parameter(format!(
+                            "sparsity s = {s} (need s >= 1)"
+                        )))
                     }
                 };
                 let p = 1.0 / s;
@@ -215,7 +224,12 @@ impl RandomProjection {
 
     /// Projects the concatenated vector of `views` (as [`super::image_vector`] with
     /// `weights`) without building it: only nonzero bytes are visited.
-    pub fn project_views(&self, views: &[RgbImage], weights: &[f32], out: &mut [f32]) -> Result<(), FeatureError> {
+    pub fn project_views(
+        &self,
+        views: &[RgbImage],
+        weights: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), FeatureError> {
         self.check(super::views_dim(views), out.len())?;
         out.fill(0.0);
         let mut off = 0;
@@ -297,7 +311,10 @@ mod tests {
     use crate::features::img_l2_features;
 
     fn sq(a: &[f32], b: &[f32]) -> f64 {
-        a.iter().zip(b).map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2)).sum()
+        a.iter()
+            .zip(b)
+            .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
+            .sum()
     }
 
     /// Synthetic "foreground" vectors: a random ~15 % of coordinates nonzero.
@@ -315,7 +332,15 @@ mod tests {
 
     fn mean_rel_error(kind: ProjectionKind, d: usize) -> f64 {
         let x = sparse_vectors(40, d, 5);
-        let rp = RandomProjection::new(d, &RpConfig { dim: 2000, kind, seed: 11 }).unwrap();
+        let rp = RandomProjection::new(
+            d,
+            &RpConfig {
+                dim: 2000,
+                kind,
+                seed: 11,
+            },
+        )
+        .unwrap();
         let y = rp.project_matrix(&x).unwrap();
         let (mut sum, mut count) = (0.0, 0);
         for i in 0..x.n {
@@ -347,14 +372,26 @@ mod tests {
         let rp = RandomProjection::new(d, &RpConfig::default()).unwrap();
         let expected = d as f64 * 2000.0 / (d as f64).sqrt();
         let got = rp.nonzeros() as f64;
-        assert!((got - expected).abs() < 0.05 * expected, "{got} vs {expected}");
+        assert!(
+            (got - expected).abs() < 0.05 * expected,
+            "{got} vs {expected}"
+        );
         let again = RandomProjection::new(d, &RpConfig::default()).unwrap();
-        let x: Vec<f32> = (0..d).map(|i| if i % 7 == 0 { (i % 13) as f32 } else { 0.0 }).collect();
+        let x: Vec<f32> = (0..d)
+            .map(|i| if i % 7 == 0 { (i % 13) as f32 } else { 0.0 })
+            .collect();
         let (mut a, mut b) = (vec![0.0; 2000], vec![0.0; 2000]);
         rp.project(&x, &mut a).unwrap();
         again.project(&x, &mut b).unwrap();
         assert_eq!(a, b);
-        let other = RandomProjection::new(d, &RpConfig { seed: 1, ..RpConfig::default() }).unwrap();
+        let other = RandomProjection::new(
+            d,
+            &RpConfig {
+                seed: 1,
+                ..RpConfig::default()
+            },
+        )
+        .unwrap();
         other.project(&x, &mut b).unwrap();
         assert_ne!(a, b);
     }

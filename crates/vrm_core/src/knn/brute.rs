@@ -88,7 +88,12 @@ where
 }
 
 /// Lists for new nodes `[n_old, n_new)` against all nodes, plus the old nodes' candidates.
-pub(crate) fn insert_topk<F>(n_old: usize, n_new: usize, k: usize, dist: &F) -> Result<TopK, KnnError>
+pub(crate) fn insert_topk<F>(
+    n_old: usize,
+    n_new: usize,
+    k: usize,
+    dist: &F,
+) -> Result<TopK, KnnError>
 where
     F: Fn(usize, usize) -> f32 + Sync,
 {

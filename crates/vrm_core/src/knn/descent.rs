@@ -6,15 +6,16 @@
 //! likely a neighbour"), offering each computed pair to both ends. It stops after
 //! `max_iterations` or when fewer than `delta · n · k` list entries changed. Distances
 //! are computed in parallel per chunk of nodes and applied in node order, so the result
-//! is the same for every thread count.
+//! is the same for every thread count. Distances are computed directly (vectorised,
+//! zero sub-chunks skipped), not by the GEMM identity.
 
 use rayon::prelude::*;
 
 use super::exact::Prepared;
 use super::topk::{TopK, EMPTY};
 use super::{check, pick_isa, ExactOptions, KeyKind, KnnError, KnnGraph};
-use crate::features::FeatureMatrix;
 use crate::features::hash::hash3;
+use crate::features::FeatureMatrix;
 
 /// Options of [`nn_descent`].
 #[derive(Clone, Debug, PartialEq)]
@@ -86,7 +87,11 @@ pub fn nn_descent(
     }
     let isa = pick_isa(&options.exact)?;
     let p = Prepared::new(&features.data, n, features.dim, isa, false);
-    let sample = if options.sample == 0 { k } else { options.sample };
+    let sample = if options.sample == 0 {
+        k
+    } else {
+        options.sample
+    };
     let mut top = TopK::new(n, k);
     let mut flags = vec![true; n * k];
     for i in 0..n {
@@ -95,7 +100,15 @@ pub fn nn_descent(
         while filled < k {
             let j = (hash3(options.seed, i as u64, c) % n as u64) as usize;
             c += 1;
-            if j != i && push_flagged(&mut top, &mut flags, i, p.d2(i.min(j), i.max(j)), j as u32) {
+            if j != i
+                && push_flagged(
+                    &mut top,
+                    &mut flags,
+                    i,
+                    p.direct_sq_f32(i.min(j), i.max(j)),
+                    j as u32,
+                )
+            {
                 filled += 1;
             }
         }
@@ -145,7 +158,10 @@ pub fn nn_descent(
             }
         }
         for i in 0..n {
-            let (a, b) = (std::mem::take(&mut rev_new[i]), std::mem::take(&mut rev_old[i]));
+            let (a, b) = (
+                std::mem::take(&mut rev_new[i]),
+                std::mem::take(&mut rev_old[i]),
+            );
             new_lists[i].extend(a);
             new_lists[i].sort_unstable();
             new_lists[i].dedup();
@@ -167,7 +183,7 @@ pub fn nn_descent(
                         for &v in nw[x + 1..].iter().chain(od.iter()) {
                             if u != v {
                                 let (lo, hi) = (u.min(v), u.max(v));
-                                out.push((lo, hi, p.d2(lo as usize, hi as usize)));
+                                out.push((lo, hi, p.direct_sq_f32(lo as usize, hi as usize)));
                             }
                         }
                     }
@@ -185,5 +201,10 @@ pub fn nn_descent(
             break;
         }
     }
-    Ok(KnnGraph::from_topk(top, n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
+    Ok(KnnGraph::from_topk(
+        top,
+        n,
+        KeyKind::SquaredL2,
+        Some(&|i, j| p.direct(i, j)),
+    ))
 }

@@ -1,24 +1,36 @@
 //! Exact k-NN for L2 vectors: blocked GEMM `‖a‖² + ‖b‖² − 2a·b`, bounded top-k per row.
 //!
 //! Blocking (GotoBLAS-style, sized for a 48 KiB L1 / 2 MiB L2 core):
-//! - the points are cut into square blocks of `S` rows (`S` = the largest multiple of
-//!   `lcm(MR, NR)` not above 256, so row and column blocks coincide and the symmetric
+//! - the points are cut into square blocks of `S` positions (`S` = the largest multiple
+//!   of `lcm(MR, NR)` not above 256, so row and column blocks coincide and the symmetric
 //!   build only visits tiles `J ≥ I`);
-//! - for a tile `(I, J)` the dot products are reduced over the dimension in chunks of
-//!   [`KC`] coordinates: both blocks' chunks are packed into micro-panels (`MR` resp. `NR`
-//!   points interleaved per coordinate), and a micro-panel that is entirely zero (for
-//!   foreground images, most of them) is skipped — exactly, since its products are all 0;
-//! - the micro-kernel ([`super::kernel`]) runs with the `NR` micro-panel of `B` held in L1
-//!   and `A`'s chunk in L2;
+//! - a tile's dot products are reduced over the dimension in chunks of [`KC`]
+//!   coordinates; the micro-kernel ([`super::kernel`]) runs with a `kc × NR` panel of `B`
+//!   in L1 and `A`'s chunk in L2;
+//! - zero skipping: each row has a bit per [`SUB`] coordinates that are not all zero; a
+//!   pair of micro-panels multiplies only the sub-chunks nonzero on both sides (exact:
+//!   the skipped products are all 0, and adding ±0 leaves a multiply-add chain unchanged);
 //! - each finished tile is turned into squared distances (clamped at 0) and offered to
-//!   the rows' top-k lists through a per-tile threshold (no allocation, one compare for
-//!   the usual reject).
+//!   both rows' top-k lists through per-tile thresholds (one compare for the usual reject,
+//!   no allocation).
+//!
+//! Three schedules, chosen by [`Prepared::prepack`]:
+//! - *sparse* (foreground images: each packed copy below half the features): every
+//!   `MR`- and `NR`-panel's nonzero sub-chunks are packed once; tiles need no packing;
+//! - *dense*: the `NR` panels are packed once in two phases of half the column blocks
+//!   (the copy stays at half the features' size); each worker packs an `A` block once and
+//!   runs it against the phase's column blocks;
+//! - per tile (the fallback when nothing was pre-packed): both blocks packed per chunk.
+//!
+//! Rows may be blocked in a locality order ([`super::order`]) so that similar images
+//! share panels and zero sub-chunks are frequent; it changes nothing in the result.
 //!
 //! Parallelism: one worker per rayon thread pulls row blocks from an atomic counter
-//! (largest first) and keeps its own top-k lists for all rows (`n·k` pairs per thread, so
-//! both ends of a pair computed once can be updated); the lists are merged at the end.
-//! The result does not depend on the thread count or schedule: every pair's squared
-//! distance is one fixed multiply-add chain and the order `(distance, index)` is total.
+//! (largest work first) and keeps its own top-k lists for all rows (`n·k` pairs per
+//! thread, so both ends of a pair computed once can be updated); the lists are merged at
+//! the end. The result does not depend on the thread count, the schedule or the order:
+//! every pair's squared distance is one fixed multiply-add chain and the order
+//! `(distance, index)` is total.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -56,9 +68,9 @@ pub(crate) struct Prepared<'a> {
     b_masks: Vec<u8>,
     /// Sparse data: every panel's nonzero sub-chunks packed once (`None`: pack per tile).
     packed: Option<(Packed, Packed)>,
-    /// Dense data: all `NR` panels packed once, `[panel · dim · NR + k · NR + lane]`
-    /// (`A` blocks are then packed once per block by each worker).
-    dense_b: Option<Vec<f32>>,
+    /// Dense data: each worker packs one `B` block at a time (for all coordinates) and
+    /// reads the `A` rows in place.
+    dense: bool,
 }
 
 /// All panels of one width packed once, nonzero sub-chunks only: sub-chunk `g` of panel
@@ -78,14 +90,19 @@ impl<'a> Prepared<'a> {
         // Per row, bit g set when coordinates [g·SUB, (g+1)·SUB) are not all zero.
         let mut row_bits = vec![0u64; n * words];
         if dim > 0 && words > 0 {
-            row_bits.par_chunks_mut(words).enumerate().for_each(|(i, bits)| {
-                for (g, sub) in x[i * dim..(i + 1) * dim].chunks(SUB).enumerate() {
-                    let any = sub.iter().fold(0u32, |acc, v| acc | (v.to_bits() & 0x7FFF_FFFF));
-                    if !skip_zero || any != 0 {
-                        bits[g / 64] |= 1 << (g % 64);
+            row_bits
+                .par_chunks_mut(words)
+                .enumerate()
+                .for_each(|(i, bits)| {
+                    for (g, sub) in x[i * dim..(i + 1) * dim].chunks(SUB).enumerate() {
+                        let any = sub
+                            .iter()
+                            .fold(0u32, |acc, v| acc | (v.to_bits() & 0x7FFF_FFFF));
+                        if !skip_zero || any != 0 {
+                            bits[g / 64] |= 1 << (g % 64);
+                        }
                     }
-                }
-            });
+                });
         }
         let mut p = Self {
             x,
@@ -100,7 +117,7 @@ impl<'a> Prepared<'a> {
             a_masks: Vec::new(),
             b_masks: Vec::new(),
             packed: None,
-            dense_b: None,
+            dense: false,
         };
         // Skipping zero sub-chunks leaves a multiply-add chain unchanged (adding ±0).
         p.norms = (0..n)
@@ -120,20 +137,26 @@ impl<'a> Prepared<'a> {
     /// Coordinate ranges `[ka, kb)` of the sub-chunks nonzero in row `i` or row `j`.
     fn subs(&self, i: usize, j: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
         let w = self.words;
-        let (bi, bj) = (&self.row_bits[i * w..(i + 1) * w], &self.row_bits[j * w..(j + 1) * w]);
+        let (bi, bj) = (
+            &self.row_bits[i * w..(i + 1) * w],
+            &self.row_bits[j * w..(j + 1) * w],
+        );
         let dim = self.dim;
-        bi.iter().zip(bj).enumerate().flat_map(move |(wi, (&a, &b))| {
-            let mut m = a | b;
-            std::iter::from_fn(move || {
-                if m == 0 {
-                    return None;
-                }
-                let t = m.trailing_zeros() as usize;
-                m &= m - 1;
-                let g = wi * 64 + t;
-                Some((g * SUB, ((g + 1) * SUB).min(dim)))
+        bi.iter()
+            .zip(bj)
+            .enumerate()
+            .flat_map(move |(wi, (&a, &b))| {
+                let mut m = a | b;
+                std::iter::from_fn(move || {
+                    if m == 0 {
+                        return None;
+                    }
+                    let t = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let g = wi * 64 + t;
+                    Some((g * SUB, ((g + 1) * SUB).min(dim)))
+                })
             })
-        })
     }
 
     /// Blocks rows in a locality order (similar rows together, so that zero panels are
@@ -168,32 +191,15 @@ impl<'a> Prepared<'a> {
         self.a_masks = masks(self.isa.mr());
         self.b_masks = masks(self.isa.nr());
         self.packed = None;
-        self.dense_b = None;
+        self.dense = false;
     }
 
-    /// Pre-packs: sparse data as [`prepack_if_sparse`](Self::prepack_if_sparse), anything
-    /// else as a full copy in `NR`-panel layout (one copy of the features).
+    /// Chooses the tile schedule: sparse data pre-packed once
+    /// ([`prepack_if_sparse`](Self::prepack_if_sparse)), anything else with `B` blocks
+    /// packed per worker and `A` rows read in place (no copy of the features).
     pub(crate) fn prepack(&mut self) {
         self.prepack_if_sparse();
-        if self.packed.is_some() || self.dim == 0 {
-            return;
-        }
-        let (nr, dim) = (self.isa.nr(), self.dim);
-        let panels = self.n.div_ceil(nr);
-        let mut data = vec![0.0f32; panels * dim * nr];
-        data.par_chunks_mut(dim * nr).enumerate().for_each(|(pi, out)| {
-            for r in 0..nr {
-                let pos = pi * nr + r;
-                if pos >= self.n {
-                    break;
-                }
-                let row = self.order[pos] as usize;
-                for (k, &v) in self.x[row * dim..(row + 1) * dim].iter().enumerate() {
-                    out[k * nr + r] = v;
-                }
-            }
-        });
-        self.dense_b = Some(data);
+        self.dense = self.packed.is_none() && self.dim > 0;
     }
 
     /// Packs every panel once when the packed copies are small (each at most half the
@@ -208,7 +214,10 @@ impl<'a> Prepared<'a> {
                     let mut acc = vec![0u64; self.words];
                     for pos in pi * w..((pi + 1) * w).min(self.n) {
                         let r = self.order[pos] as usize;
-                        for (a, b) in acc.iter_mut().zip(&self.row_bits[r * self.words..(r + 1) * self.words]) {
+                        for (a, b) in acc
+                            .iter_mut()
+                            .zip(&self.row_bits[r * self.words..(r + 1) * self.words])
+                        {
                             *a |= b;
                         }
                     }
@@ -242,7 +251,9 @@ impl<'a> Prepared<'a> {
             let mut parts: Vec<(usize, &mut [f32])> = Vec::with_capacity(panels);
             let mut rest: &mut [f32] = &mut data;
             for pi in 0..panels {
-                let cnt = (0..self.words).map(|t| bits[pi * self.words + t].count_ones() as usize).sum::<usize>();
+                let cnt = (0..self.words)
+                    .map(|t| bits[pi * self.words + t].count_ones() as usize)
+                    .sum::<usize>();
                 let (head, tail) = rest.split_at_mut(cnt * SUB * w);
                 parts.push((pi, head));
                 rest = tail;
@@ -280,15 +291,19 @@ impl<'a> Prepared<'a> {
         &self.x[i * self.dim..(i + 1) * self.dim]
     }
 
-    /// Squared distance of rows `i` and `j`, the same value the blocked kernel produces.
-    pub(crate) fn d2(&self, i: usize, j: usize) -> f32 {
-        let dot = kernel::dot(self.isa, self.row(i), self.row(j));
-        (self.norms[i] + self.norms[j] - 2.0 * dot).max(0.0)
-    }
-
     /// `‖x_i − x_j‖` computed directly over the sub-chunks nonzero in either row
     /// (16 f32 partial sums, then f64): the accurate edge weight.
     pub(crate) fn direct(&self, i: usize, j: usize) -> f32 {
+        self.direct_sq(i, j).sqrt() as f32
+    }
+
+    /// [`direct_sq`](Self::direct_sq) rounded to f32 (NN-descent's keys).
+    pub(crate) fn direct_sq_f32(&self, i: usize, j: usize) -> f32 {
+        self.direct_sq(i, j) as f32
+    }
+
+    /// `‖x_i − x_j‖²` computed directly (see [`direct`](Self::direct)), in f64.
+    pub(crate) fn direct_sq(&self, i: usize, j: usize) -> f64 {
         const L: usize = 16;
         let (a, b) = (self.row(i), self.row(j));
         let mut acc = [0.0f32; L];
@@ -306,7 +321,7 @@ impl<'a> Prepared<'a> {
                 }
             }
         }
-        (acc.iter().map(|&v| f64::from(v)).sum::<f64>() + tail).sqrt() as f32
+        acc.iter().map(|&v| f64::from(v)).sum::<f64>() + tail
     }
 }
 
@@ -336,7 +351,7 @@ struct Scratch {
     b_nz: Vec<u8>,
     c: Vec<f32>,
     thr_b: Vec<f32>,
-    /// The current `A` block packed for all coordinates (dense pre-packing only).
+    /// The current `A` block packed for all coordinates (dense schedule only).
     ablock: Vec<f32>,
 }
 
@@ -359,7 +374,15 @@ impl Scratch {
 /// Packs the panel of `w` positions from `pos0`, coordinates `[k0, k0 + kc)`, into
 /// `dst[k·w + r]` — only the sub-chunks set in `mask` (the others are never read);
 /// positions past `n` are zero.
-fn pack_panel(p: &Prepared<'_>, pos0: usize, k0: usize, kc: usize, w: usize, mask: u8, dst: &mut [f32]) {
+fn pack_panel(
+    p: &Prepared<'_>,
+    pos0: usize,
+    k0: usize,
+    kc: usize,
+    w: usize,
+    mask: u8,
+    dst: &mut [f32],
+) {
     let (x, dim) = (p.x, p.dim);
     for r in 0..w {
         let pos = pos0 + r;
@@ -395,9 +418,6 @@ fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mu
     if let Some((pa, pb)) = &p.packed {
         return dot_tile_prepacked(p, pa, pb, a0, a1, b0, b1, s);
     }
-    if let Some(bd) = &p.dense_b {
-        return dot_tile_dense(p, bd, a0, a1, b0, b1, s);
-    }
     let (mr, nr, st, nc) = (p.isa.mr(), p.isa.nr(), s.s, p.nchunks);
     s.c.fill(0.0);
     let (ia0, ia1) = (a0 / mr, a1.div_ceil(mr));
@@ -417,7 +437,15 @@ fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mu
             let l = ip - ia0;
             s.a_nz[l] = need;
             if need != 0 {
-                pack_panel(p, ip * mr, k0, kc, mr, need, &mut s.ap[l * kc * mr..(l + 1) * kc * mr]);
+                pack_panel(
+                    p,
+                    ip * mr,
+                    k0,
+                    kc,
+                    mr,
+                    need,
+                    &mut s.ap[l * kc * mr..(l + 1) * kc * mr],
+                );
             }
         }
         for jp in jb0..jb1 {
@@ -425,7 +453,15 @@ fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mu
             let l = jp - jb0;
             s.b_nz[l] = need;
             if need != 0 {
-                pack_panel(p, jp * nr, k0, kc, nr, need, &mut s.bp[l * kc * nr..(l + 1) * kc * nr]);
+                pack_panel(
+                    p,
+                    jp * nr,
+                    k0,
+                    kc,
+                    nr,
+                    need,
+                    &mut s.bp[l * kc * nr..(l + 1) * kc * nr],
+                );
             }
         }
         for jl in 0..jb1 - jb0 {
@@ -457,14 +493,22 @@ fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mu
                         t += 1;
                     }
                     let (ka, kb) = (start * SUB, (t * SUB).min(kc));
-                    kernel::micro(p.isa, kb - ka, &apan[ka * mr..kb * mr], &bpan[ka * nr..kb * nr], c, st);
+                    kernel::micro(
+                        p.isa,
+                        kb - ka,
+                        &apan[ka * mr..kb * mr],
+                        &bpan[ka * nr..kb * nr],
+                        c,
+                        st,
+                    );
                 }
             }
         }
     }
 }
 
-/// Packs positions `[a0, a1)` for all coordinates into `s.ablock` (`MR` panels).
+/// Packs positions `[a0, a1)` for all coordinates into `s.ablock` (`MR` panels,
+/// `[panel · dim · MR + k · MR + lane]`, positions past `a1` zero).
 fn pack_a_block(p: &Prepared<'_>, a0: usize, a1: usize, s: &mut Scratch) {
     let (mr, dim) = (p.isa.mr(), p.dim);
     let panels = (a1 - a0).div_ceil(mr);
@@ -487,23 +531,59 @@ fn pack_a_block(p: &Prepared<'_>, a0: usize, a1: usize, s: &mut Scratch) {
     }
 }
 
-/// [`dot_tile`] with the `A` block in `s.ablock` and all `B` panels pre-packed.
-fn dot_tile_dense(p: &Prepared<'_>, bd: &[f32], a0: usize, a1: usize, b0: usize, b1: usize, s: &mut Scratch) {
+/// The `NR` panels of positions `[b0, b1)` for all coordinates:
+/// `[(panel − b0/NR) · dim · NR + k · NR + lane]`, positions past `b1` zero.
+fn pack_b_range(p: &Prepared<'_>, b0: usize, b1: usize) -> Vec<f32> {
+    let (nr, dim) = (p.isa.nr(), p.dim);
+    let panels = (b1 - b0).div_ceil(nr);
+    let mut data = vec![0.0f32; panels * dim * nr];
+    data.par_chunks_mut(dim * nr)
+        .enumerate()
+        .for_each(|(pi, out)| {
+            for r in 0..nr {
+                let pos = b0 + pi * nr + r;
+                if pos >= b1 {
+                    break;
+                }
+                let row = p.order[pos] as usize;
+                for (k, &v) in p.x[row * dim..(row + 1) * dim].iter().enumerate() {
+                    out[k * nr + r] = v;
+                }
+            }
+        });
+    data
+}
+
+/// [`dot_tile`] with the `A` block in `s.ablock` and the `B` panels in `bd`, which
+/// holds the panels from position `bd0` on.
+#[allow(clippy::too_many_arguments)]
+fn dot_tile_dense(
+    p: &Prepared<'_>,
+    bd: &[f32],
+    bd0: usize,
+    a0: usize,
+    a1: usize,
+    b0: usize,
+    b1: usize,
+    s: &mut Scratch,
+) {
     let (mr, nr, st, dim) = (p.isa.mr(), p.isa.nr(), s.s, p.dim);
     s.c.fill(0.0);
     let (na, nb) = ((a1 - a0).div_ceil(mr), (b1 - b0).div_ceil(nr));
     let (ia0, jb0, nc) = (a0 / mr, b0 / nr, p.nchunks);
+    let base = (b0 - bd0) / nr;
     let mut k0 = 0;
     while k0 < dim {
         let kc = KC.min(dim - k0);
         let chunk = k0 / KC;
+        // B micro-panel (kc × NR, 32 KiB) in L1, the A block's chunk from L2.
         for jl in 0..nb {
-            let jp = jb0 + jl;
-            let bm = p.b_masks[jp * nc + chunk];
+            let bm = p.b_masks[(jb0 + jl) * nc + chunk];
             if bm == 0 {
                 continue;
             }
-            let bpan = &bd[jp * dim * nr + k0 * nr..jp * dim * nr + (k0 + kc) * nr];
+            let off = (base + jl) * dim * nr;
+            let bpan = &bd[off + k0 * nr..off + (k0 + kc) * nr];
             for il in 0..na {
                 if bm & p.a_masks[(ia0 + il) * nc + chunk] == 0 {
                     continue;
@@ -567,7 +647,14 @@ fn dot_tile_prepacked(
                     let ai = pa.index[ip * nsub + g] as usize * SUB * mr;
                     let bi = pb.index[jp * nsub + g] as usize * SUB * nr;
                     let len = kb - ka;
-                    kernel::micro(p.isa, len, &pa.data[ai..ai + len * mr], &pb.data[bi..bi + len * nr], c, st);
+                    kernel::micro(
+                        p.isa,
+                        len,
+                        &pa.data[ai..ai + len * mr],
+                        &pb.data[bi..bi + len * nr],
+                        c,
+                        st,
+                    );
                 }
             }
         }
@@ -601,6 +688,9 @@ fn run(p: &Prepared<'_>, k: usize, mode: Mode) -> TopK {
         a0 = a1;
     }
     let next = AtomicUsize::new(0);
+    if p.dense {
+        return run_dense(p, k, mode, &a_blocks);
+    }
     let workers = rayon::current_num_threads().clamp(1, a_blocks.len().max(1));
     let states: Vec<TopK> = (0..workers)
         .into_par_iter()
@@ -616,9 +706,6 @@ fn run(p: &Prepared<'_>, k: usize, mode: Mode) -> TopK {
                     Mode::Symmetric => a0 / st,
                     Mode::Insert { .. } => 0,
                 };
-                if p.dense_b.is_some() {
-                    pack_a_block(p, a0, a1, &mut s);
-                }
                 for bj in bj0..nblocks {
                     let b0 = bj * st;
                     let b1 = (b0 + st).min(n);
@@ -635,6 +722,62 @@ fn run(p: &Prepared<'_>, k: usize, mode: Mode) -> TopK {
         top.merge(&other);
     }
     top
+}
+
+/// The dense schedule. The `B` panels are packed once, in two phases of half the column
+/// blocks each (the packed copy stays at half the features' size); within a phase each
+/// worker takes an `A` block (largest work first), packs it once, and runs it against the
+/// phase's column blocks (`J ≥ I` in the symmetric build).
+fn run_dense(p: &Prepared<'_>, k: usize, mode: Mode, a_blocks: &[(usize, usize)]) -> TopK {
+    let n = p.n;
+    let st = block_size(p.isa);
+    let nblocks = n.div_ceil(st);
+    let half = nblocks.div_ceil(2).max(1);
+    let mut total: Option<TopK> = None;
+    let mut j_lo = 0;
+    while j_lo < nblocks {
+        let j_hi = (j_lo + half).min(nblocks);
+        let (bd0, bd1) = (j_lo * st, (j_hi * st).min(n));
+        let bd = pack_b_range(p, bd0, bd1);
+        let next = AtomicUsize::new(0);
+        let workers = rayon::current_num_threads().clamp(1, a_blocks.len().max(1));
+        let states: Vec<TopK> = (0..workers)
+            .into_par_iter()
+            .map(|_| {
+                let mut top = TopK::new(n, k);
+                let mut s = Scratch::new(p.isa);
+                loop {
+                    let t = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&(a0, a1)) = a_blocks.get(t) else {
+                        break;
+                    };
+                    let bj0 = match mode {
+                        Mode::Symmetric => (a0 / st).max(j_lo),
+                        Mode::Insert { .. } => j_lo,
+                    };
+                    if bj0 >= j_hi {
+                        continue;
+                    }
+                    pack_a_block(p, a0, a1, &mut s);
+                    for bj in bj0..j_hi {
+                        let b0 = bj * st;
+                        let b1 = (b0 + st).min(n);
+                        dot_tile_dense(p, &bd, bd0, a0, a1, b0, b1, &mut s);
+                        visit_tile(p, mode, a0, a1, b0, b1, &mut s, &mut top);
+                    }
+                }
+                top
+            })
+            .collect();
+        for st in states {
+            match total.as_mut() {
+                None => total = Some(st),
+                Some(t) => t.merge(&st),
+            }
+        }
+        j_lo = j_hi;
+    }
+    total.unwrap_or_else(|| TopK::new(n, k))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -737,7 +880,10 @@ mod tests {
             let mut fast = Prepared::new(&x, n, dim, isa, true);
             fast.reorder_for_locality();
             fast.prepack_if_sparse();
-            assert!(fast.packed.is_some(), "{isa:?}: sparse data should be pre-packed");
+            assert!(
+                fast.packed.is_some(),
+                "{isa:?}: sparse data should be pre-packed"
+            );
             let (a, b) = (build(&plain, 7), build(&fast, 7));
             assert_eq!(a.ids, b.ids, "{isa:?}");
             assert_eq!(a.keys, b.keys, "{isa:?}");
@@ -748,7 +894,7 @@ mod tests {
             assert_eq!(a.keys, c.keys, "{isa:?}");
             let mut dense = Prepared::new(&x, n, dim, isa, false);
             dense.prepack();
-            assert!(dense.dense_b.is_some());
+            assert!(dense.dense);
             let d = build(&dense, 7);
             assert_eq!(a.ids, d.ids, "{isa:?}");
             assert_eq!(a.keys, d.keys, "{isa:?}");

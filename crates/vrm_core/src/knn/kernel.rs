@@ -5,7 +5,7 @@
 //! `kc` groups of `NR` values, `c` is a row-major tile with leading dimension `ldc`.
 //! Each element of `C` is one sequential fused multiply-add chain over `k` (the kernel
 //! loads `C`, chains, stores), so a dot product's value does not depend on the tiling: it
-//! is the same chain as [`norm_sq`] of the same ISA. That makes the distance of a pair
+//! is the same chain as `norm_sq` of the same ISA. That makes the distance of a pair
 //! bit-identical whatever block it is computed in (rebuild = incremental insertion, and
 //! a duplicate point is at distance exactly 0).
 //!
@@ -104,8 +104,14 @@ const PORTABLE_NR: usize = 16;
 #[inline]
 pub(crate) fn micro(isa: Isa, kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) {
     let (mr, nr) = (isa.mr(), isa.nr());
-    assert!(ap.len() >= kc * mr && bp.len() >= kc * nr, "packed panel too short");
-    assert!(ldc >= nr && c.len() >= (mr - 1) * ldc + nr, "C tile too short");
+    assert!(
+        ap.len() >= kc * mr && bp.len() >= kc * nr,
+        "packed panel too short"
+    );
+    assert!(
+        ldc >= nr && c.len() >= (mr - 1) * ldc + nr,
+        "C tile too short"
+    );
     match isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 if std::arch::is_x86_feature_detected!("avx512f") => {
@@ -181,12 +187,13 @@ pub(crate) fn l2_direct(a: &[f32], b: &[f32]) -> f32 {
             acc[t] += d * d;
         }
     }
-    let mut total: f64 = acc.iter().map(|&v| f64::from(v)).sum();
+    let mut tail = 0.0f64;
     for (&x, &y) in ra.iter().zip(rb) {
         let d = f64::from(x) - f64::from(y);
-        total += d * d;
+        tail += d * d;
     }
-    total.sqrt() as f32
+    // The same association as the blocked path's direct distance (bit-identical).
+    (acc.iter().map(|&v| f64::from(v)).sum::<f64>() + tail).sqrt() as f32
 }
 
 fn micro_portable(kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) {
@@ -362,15 +369,23 @@ mod tests {
             let (mr, nr) = (isa.mr(), isa.nr());
             let kc = 37;
             // Small integers: every product and partial sum is exact in f32.
-            let ap: Vec<f32> = (0..kc * mr).map(|i| ((i * 7 + 3) % 11) as f32 - 5.0).collect();
-            let bp: Vec<f32> = (0..kc * nr).map(|i| ((i * 5 + 1) % 13) as f32 - 6.0).collect();
+            let ap: Vec<f32> = (0..kc * mr)
+                .map(|i| ((i * 7 + 3) % 11) as f32 - 5.0)
+                .collect();
+            let bp: Vec<f32> = (0..kc * nr)
+                .map(|i| ((i * 5 + 1) % 13) as f32 - 6.0)
+                .collect();
             let ldc = nr + 3;
             let mut c = vec![1.0f32; mr * ldc];
             micro(isa, kc, &ap, &bp, &mut c, ldc);
             let want = naive(kc, mr, nr, &ap, &bp);
             for r in 0..mr {
                 for col in 0..nr {
-                    assert_eq!(f64::from(c[r * ldc + col]), want[r * nr + col] + 1.0, "{isa:?}");
+                    assert_eq!(
+                        f64::from(c[r * ldc + col]),
+                        want[r * nr + col] + 1.0,
+                        "{isa:?}"
+                    );
                 }
                 for pad in nr..ldc {
                     assert_eq!(c[r * ldc + pad], 1.0, "{isa:?} wrote outside the tile");
@@ -385,7 +400,11 @@ mod tests {
                 let a: Vec<f32> = (0..kc).map(|k| ap[k * mr + r]).collect();
                 for col in 0..nr {
                     let b: Vec<f32> = (0..kc).map(|k| bp[k * nr + col]).collect();
-                    assert_eq!(c[r * nr + col].to_bits(), dot(isa, &a, &b).to_bits(), "{isa:?}");
+                    assert_eq!(
+                        c[r * nr + col].to_bits(),
+                        dot(isa, &a, &b).to_bits(),
+                        "{isa:?}"
+                    );
                 }
                 assert_eq!(norm_sq(isa, &a).to_bits(), dot(isa, &a, &a).to_bits());
             }

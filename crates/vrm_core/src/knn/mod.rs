@@ -20,6 +20,15 @@
 //! - [`rerank`]: candidates from a cheap embedding's exact k-NN, re-ranked by the real
 //!   distance (`st-hausdorff`); [`recall`] measures it against an exact graph.
 //! - [`nn_descent`]: approximate, for very large `n` (seeded, deterministic).
+//! - [`st_hausdorff`]: the `st-hausdorff` graph, exact or re-ranked ([`StMode`]).
+//! - [`KnnGraph::insert_l2`] / [`KnnGraph::insert_with`]: incremental insertion, equal
+//!   to a rebuild.
+//!
+//! Measured on the 2-core AVX-512 development machine (`benches/knn.rs`, n = 20 000,
+//! k = 10): rp-l2 features (2 000 dims) → graph 4.1–4.3 s (≈ 390 GFLOP/s counted as
+//! `2n²D/t`, ≈ 200 GFLOP/s executed: symmetry halves the work); img-l2 foreground
+//! vectors (30 000 dims, 3.7 % nonzero) 8.7 s, 14.3 s at 10 % nonzero; peak memory
+//! 1.3–1.6 × the features.
 //!
 //! ```
 //! use vrm_core::features::FeatureMatrix;
@@ -41,6 +50,7 @@ mod descent;
 mod exact;
 pub mod kernel;
 mod order;
+mod parts;
 mod rerank;
 mod topk;
 
@@ -53,7 +63,7 @@ pub use brute::brute_force;
 pub use descent::{nn_descent, NnDescentOptions};
 pub use exact::KC;
 pub use kernel::Isa;
-pub use rerank::{recall, rerank, st_hausdorff, StMode};
+pub use rerank::{recall, rerank, sampled_recall, st_hausdorff, StMode};
 
 use topk::{TopK, EMPTY};
 
@@ -134,6 +144,9 @@ pub enum Reorder {
     /// Never (input order).
     Never,
 }
+
+/// Insertions of at most this many rows scan directly instead of blocking.
+const DIRECT_INSERT_MAX: usize = 8;
 
 /// The direct distance of two rows (edge weights of L2 graphs).
 type DirectFn<'a> = dyn Fn(usize, usize) -> f32 + Sync + 'a;
@@ -342,7 +355,10 @@ impl KnnGraph {
 
     /// `(neighbour, weight)` pairs of `i` in the symmetric graph.
     pub fn edges_of(&self, i: usize) -> impl Iterator<Item = (u32, f32)> + '_ {
-        self.neighbors(i).iter().copied().zip(self.weights(i).iter().copied())
+        self.neighbors(i)
+            .iter()
+            .copied()
+            .zip(self.weights(i).iter().copied())
     }
 
     /// Degree of `i` in the symmetric graph.
@@ -437,7 +453,9 @@ impl KnnGraph {
         options: &ExactOptions,
     ) -> Result<(), KnnError> {
         if self.key_kind != KeyKind::SquaredL2 {
-            return Err(KnnError::Insert("the graph was not built by exact_l2".into()));
+            return Err(KnnError::Insert(
+                "the graph was not built by exact_l2".into(),
+            ));
         }
         if features.n < self.n {
             return Err(KnnError::Insert(format!(
@@ -450,6 +468,10 @@ impl KnnGraph {
             return Ok(());
         }
         let isa = pick_isa(options)?;
+        if features.n - self.n <= DIRECT_INSERT_MAX {
+            self.insert_direct(features, isa);
+            return Ok(());
+        }
         let mut p = exact::Prepared::new(
             &features.data,
             features.n,
@@ -463,6 +485,37 @@ impl KnnGraph {
         Ok(())
     }
 
+    /// A few new rows: scanned against all rows without blocking or packing, with the
+    /// kernel's own chains (so the result is still the rebuild's, bit for bit).
+    fn insert_direct(&mut self, features: &FeatureMatrix, isa: Isa) {
+        let (n_old, n_new, k) = (self.n, features.n, self.k);
+        let norms: Vec<f32> = (0..n_new)
+            .into_par_iter()
+            .map(|j| kernel::norm_sq(isa, features.row(j)))
+            .collect();
+        let mut fresh = TopK::new(n_new, k);
+        for i in n_old..n_new {
+            let xi = features.row(i);
+            let cand: Vec<(u32, f32)> = (0..n_new)
+                .into_par_iter()
+                .filter(|&j| j < n_old || j > i)
+                .map(|j| {
+                    let dot = kernel::dot(isa, xi, features.row(j));
+                    (j as u32, (norms[i] + norms[j] - 2.0 * dot).max(0.0))
+                })
+                .collect();
+            for (j, d2) in cand {
+                fresh.push(i, d2, j);
+                fresh.push(j as usize, d2, i as u32);
+            }
+        }
+        self.merge_new(
+            fresh,
+            n_new,
+            Some(&|i, j| kernel::l2_direct(features.row(i), features.row(j))),
+        );
+    }
+
     /// Adds nodes `[self.len(), n_new)` to a graph built by [`brute_force`] with the same
     /// symmetric distance `dist`; the result equals [`brute_force`] on all `n_new` nodes.
     pub fn insert_with<F>(&mut self, n_new: usize, dist: F) -> Result<(), KnnError>
@@ -470,7 +523,9 @@ impl KnnGraph {
         F: Fn(usize, usize) -> f32 + Sync,
     {
         if self.key_kind != KeyKind::Distance {
-            return Err(KnnError::Insert("the graph was not built by brute_force".into()));
+            return Err(KnnError::Insert(
+                "the graph was not built by brute_force".into(),
+            ));
         }
         if n_new < self.n {
             return Err(KnnError::Insert(format!("{n_new} < {} nodes", self.n)));
@@ -561,7 +616,8 @@ pub fn exact_l2(
         Reorder::Auto => {
             options.skip_zero_blocks
                 && features.n > 2 * exact::block_size(isa)
-                && 2 * features.data.par_iter().filter(|&&v| v == 0.0).count() >= features.data.len()
+                && 2 * features.data.par_iter().filter(|&&v| v == 0.0).count()
+                    >= features.data.len()
         }
     };
     if reorder {
@@ -569,7 +625,12 @@ pub fn exact_l2(
     }
     p.prepack();
     let top = exact::build(&p, k);
-    Ok(KnnGraph::from_topk(top, features.n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
+    Ok(KnnGraph::from_topk(
+        top,
+        features.n,
+        KeyKind::SquaredL2,
+        Some(&|i, j| p.direct(i, j)),
+    ))
 }
 
 /// The `k` nearest rows of `features` to `query` under L2 among those `allowed` accepts,

@@ -101,3 +101,41 @@ pub fn recall(approx: &KnnGraph, exact: &KnnGraph) -> f64 {
         hit as f64 / total as f64
     }
 }
+
+/// Recall of `approx` estimated on a seeded sample of `sample` nodes (all when fewer):
+/// each sampled node's exact k-NN is found by scanning all nodes with `dist` (symmetric,
+/// evaluated as `dist(min, max)`), ties by index. Cost `sample · n` evaluations, so it
+/// works on real data where the exact graph is too expensive.
+pub fn sampled_recall<F>(approx: &KnnGraph, sample: usize, seed: u64, dist: F) -> f64
+where
+    F: Fn(usize, usize) -> f32 + Sync,
+{
+    let n = approx.len();
+    let k = approx.k();
+    let mut nodes: Vec<usize> = (0..n).collect();
+    if sample < n {
+        nodes.sort_by_key(|&i| (crate::features::hash::hash3(seed, i as u64, 1), i));
+        nodes.truncate(sample);
+    }
+    let (hit, total) = nodes
+        .par_iter()
+        .map(|&i| {
+            let mut row = TopK::new(1, k);
+            for j in (0..n).filter(|&j| j != i) {
+                let d = if i < j { dist(i, j) } else { dist(j, i) };
+                if !d.is_nan() {
+                    row.push(0, d, j as u32);
+                }
+            }
+            let a = approx.knn_ids(i);
+            let exact: Vec<u32> = row.ids.iter().copied().filter(|&j| j != EMPTY).collect();
+            let hit = exact.iter().filter(|j| a.contains(j)).count();
+            (hit, exact.len())
+        })
+        .reduce(|| (0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+    if total == 0 {
+        1.0
+    } else {
+        hit as f64 / total as f64
+    }
+}

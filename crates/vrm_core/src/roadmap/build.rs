@@ -1,0 +1,482 @@
+//! Building a roadmap from preprocessed frame sets: features per metric as the frames
+//! stream in (a random projection is applied frame by frame, so the full-size image
+//! vectors of `rp-l2` never exist all at once), then the k-NN graph and the intrinsic
+//! dimension.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
+use crate::features::{
+    image_vector, joint_distance, st_embedding, st_features, FeatureMatrix, Metric, RandomProjection,
+    RpConfig, ShiTomasiParams, StFeatures, ViewWeighting,
+};
+use crate::knn::{brute_force, exact_l2, st_hausdorff, ExactOptions, StMode};
+use crate::preprocess::{PreprocessConfig, ProcessedFrameSet};
+use crate::roadmap::model::{
+    BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore,
+};
+
+/// Errors building a roadmap; each names the frame (time) or parameter at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// A frame set does not fit the ones before it.
+    #[error("frame set at {time_ns} ns: {what}")]
+    Frame {
+        /// The frame set's time.
+        time_ns: i64,
+        /// What is wrong.
+        what: String,
+    },
+    /// The metric needs data the recording does not have, or a parameter is invalid.
+    #[error("{0}")]
+    Invalid(String),
+    /// Too few frame sets for a graph.
+    #[error("a roadmap needs at least 2 frame sets, got {0}")]
+    TooFew(usize),
+    /// Feature extraction failed.
+    #[error(transparent)]
+    Features(#[from] crate::features::FeatureError),
+    /// The k-NN graph failed.
+    #[error(transparent)]
+    Knn(#[from] crate::knn::KnnError),
+    /// The dimension estimate failed.
+    #[error(transparent)]
+    Dimension(#[from] crate::dimension::DimensionError),
+}
+
+/// What to build.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BuildOptions {
+    /// The metric (default `rp-l2`).
+    pub metric: Metric,
+    /// Neighbours per node (default 10).
+    pub k: usize,
+    /// How views are weighed (default plain concatenation).
+    pub view_weighting: ViewWeighting,
+    /// Random projection of `rp-l2` (default sparse, 2,000 dimensions).
+    pub rp: RpConfig,
+    /// Shi-Tomasi parameters of `st-hausdorff`.
+    pub shi_tomasi: ShiTomasiParams,
+    /// `st-hausdorff` candidates per node from its embedding (0 = exact brute force;
+    /// default 8·k).
+    pub st_candidates: usize,
+    /// The intrinsic-dimension estimate (scree sample and size).
+    pub scree: ScreeOptions,
+    /// How the estimated DOF is read off the scree.
+    pub dof_rule: DofRule,
+    /// For the image metrics (`img-l2`, `rp-l2`, `st-hausdorff`), the scree is computed
+    /// on the foregrounds area-averaged to this many pixels per side and view (default
+    /// 5; 0 = on the metric's own vectors). Images of a moving edge form a manifold that
+    /// is nowhere differentiable (the L2 distance grows as the square root of the
+    /// motion, Donoho & Grimes 2005), so the local PCA of raw foregrounds sees no tangent
+    /// plane and reports far too many dimensions (6 for the planar 2-link arm); smoothed
+    /// at the scale of a neighbourhood the manifold is smooth and its dimension shows.
+    /// The roadmap's neighbourhoods stay those of the metric.
+    pub dimension_resolution: u32,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        Self {
+            metric: Metric::RpL2,
+            k: 10,
+            view_weighting: ViewWeighting::default(),
+            rp: RpConfig::default(),
+            shi_tomasi: ShiTomasiParams::default(),
+            st_candidates: 80,
+            scree: ScreeOptions::default(),
+            dof_rule: DofRule::default(),
+            dimension_resolution: 5,
+        }
+    }
+}
+
+/// Time spent in each stage, milliseconds.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BuildTimings {
+    /// Storing foregrounds and extracting features as frames arrive.
+    pub features_ms: f64,
+    /// The k-NN graph.
+    pub knn_ms: f64,
+    /// The intrinsic-dimension estimate.
+    pub dimension_ms: f64,
+}
+
+/// Accumulates preprocessed frame sets, then builds the [`Roadmap`].
+#[derive(Debug)]
+pub struct RoadmapBuilder {
+    options: BuildOptions,
+    preprocess: PreprocessConfig,
+    cameras: Option<Vec<CameraView>>,
+    views: Vec<ViewStore>,
+    tracked: Vec<TrackedStore>,
+    has_tracked: Option<bool>,
+    nodes: Vec<Node>,
+    joint_names: Option<Vec<String>>,
+    projection: Option<RandomProjection>,
+    weights: Vec<f32>,
+    rows: Vec<f32>,
+    dim: usize,
+    st: Vec<StFeatures>,
+    timings: BuildTimings,
+}
+
+impl RoadmapBuilder {
+    /// A builder for frames preprocessed with `preprocess`.
+    pub fn new(options: BuildOptions, preprocess: PreprocessConfig) -> Result<Self, BuildError> {
+        if options.k == 0 {
+            return Err(BuildError::Invalid("k must be at least 1".into()));
+        }
+        if options.metric == Metric::StHausdorff && options.st_candidates != 0 && options.st_candidates < options.k {
+            return Err(BuildError::Invalid(format!(
+                "st-hausdorff needs at least k = {} candidates, got {}",
+                options.k, options.st_candidates
+            )));
+        }
+        Ok(Self {
+            options,
+            preprocess,
+            cameras: None,
+            views: Vec::new(),
+            tracked: Vec::new(),
+            has_tracked: None,
+            nodes: Vec::new(),
+            joint_names: None,
+            projection: None,
+            weights: Vec::new(),
+            rows: Vec::new(),
+            dim: 0,
+            st: Vec::new(),
+            timings: BuildTimings::default(),
+        })
+    }
+
+    /// Frame sets added so far.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// True when nothing was added.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    fn init(&mut self, first: &ProcessedFrameSet) -> Result<(), BuildError> {
+        let cameras: Vec<CameraView> = first
+            .views
+            .iter()
+            .map(|v| CameraView {
+                name: v.camera.clone(),
+                width: v.foreground.width(),
+                height: v.foreground.height(),
+            })
+            .collect();
+        if cameras.is_empty() {
+            return Err(BuildError::Frame {
+                time_ns: first.time_ns,
+                what: "no views".into(),
+            });
+        }
+        self.views = cameras.iter().map(|c| ViewStore::new(c.width, c.height)).collect();
+        self.tracked = cameras.iter().map(|_| TrackedStore::new()).collect();
+        let pixels: Vec<usize> = cameras.iter().map(|c| c.width as usize * c.height as usize).collect();
+        let mean = pixels.iter().sum::<usize>() as f32 / pixels.len() as f32;
+        self.weights = pixels
+            .iter()
+            .map(|&p| match self.options.view_weighting {
+                ViewWeighting::Concatenate => 1.0,
+                ViewWeighting::EqualArea => (mean / p as f32).sqrt(),
+            })
+            .collect();
+        let input_dim: usize = pixels.iter().map(|p| p * 3).sum();
+        match self.options.metric {
+            Metric::RpL2 => {
+                let rp = RandomProjection::new(input_dim, &self.options.rp)?;
+                self.dim = rp.output_dim();
+                self.projection = Some(rp);
+            }
+            Metric::Joint => {
+                let names = first.joints.as_ref().map(|j| j.names.clone()).ok_or_else(|| {
+                    BuildError::Invalid("the joint metric needs joint states; the recording has none".into())
+                })?;
+                self.dim = names.len();
+            }
+            Metric::ItpL2 => {
+                let count: usize = first
+                    .views
+                    .iter()
+                    .map(|v| v.tracked_points.as_ref().map_or(0, Vec::len))
+                    .sum();
+                if count == 0 {
+                    return Err(BuildError::Invalid(
+                        "the itp-l2 metric needs tracked points; the recording has none".into(),
+                    ));
+                }
+                self.dim = 2 * count;
+            }
+            Metric::ImgL2 | Metric::StHausdorff => {}
+        }
+        self.joint_names = first.joints.as_ref().map(|j| j.names.clone());
+        self.has_tracked = Some(first.views.iter().all(|v| v.tracked_points.is_some()));
+        self.cameras = Some(cameras);
+        Ok(())
+    }
+
+    fn check(&self, fs: &ProcessedFrameSet) -> Result<(), BuildError> {
+        let bad = |what: String| BuildError::Frame {
+            time_ns: fs.time_ns,
+            what,
+        };
+        let cameras = self.cameras.as_deref().unwrap_or_default();
+        if fs.views.len() != cameras.len() {
+            return Err(bad(format!("{} views, the roadmap has {}", fs.views.len(), cameras.len())));
+        }
+        for (v, c) in fs.views.iter().zip(cameras) {
+            if v.camera != c.name || (v.foreground.width(), v.foreground.height()) != (c.width, c.height) {
+                return Err(bad(format!(
+                    "view {} {}x{} where the roadmap has {} {}x{}",
+                    v.camera,
+                    v.foreground.width(),
+                    v.foreground.height(),
+                    c.name,
+                    c.width,
+                    c.height
+                )));
+            }
+        }
+        match (&self.joint_names, &fs.joints) {
+            (Some(names), Some(j)) if &j.names != names || j.positions.len() != names.len() => {
+                Err(bad(format!("joints [{}], the roadmap has [{}]", j.names.join(", "), names.join(", "))))
+            }
+            (Some(_), None) => Err(bad("no joint state, earlier frame sets had one".into())),
+            (None, Some(_)) => Err(bad("a joint state, earlier frame sets had none".into())),
+            _ => Ok(()),
+        }
+    }
+
+    /// Adds frame sets (features of a batch are extracted in parallel).
+    pub fn push(&mut self, frames: &[ProcessedFrameSet]) -> Result<(), BuildError> {
+        let Some(first) = frames.first() else {
+            return Ok(());
+        };
+        let start = Instant::now();
+        if self.cameras.is_none() {
+            self.init(first)?;
+        }
+        for fs in frames {
+            self.check(fs)?;
+            if self.options.metric == Metric::ItpL2 {
+                let count: usize = fs.views.iter().map(|v| v.tracked_points.as_ref().map_or(0, Vec::len)).sum();
+                if 2 * count != self.dim {
+                    return Err(BuildError::Frame {
+                        time_ns: fs.time_ns,
+                        what: format!("{count} tracked points, earlier frame sets had {}", self.dim / 2),
+                    });
+                }
+            }
+        }
+        // Features of the batch, in parallel.
+        let metric = self.options.metric;
+        let dim = self.dim;
+        let weights = &self.weights;
+        let projection = self.projection.as_ref();
+        let st_params = &self.options.shi_tomasi;
+        match metric {
+            Metric::RpL2 => {
+                let rp = projection.ok_or_else(|| BuildError::Invalid("projection missing".into()))?;
+                let mut rows = vec![0.0f32; frames.len() * dim];
+                rows.par_chunks_exact_mut(dim.max(1))
+                    .zip(frames.par_iter())
+                    .try_for_each(|(row, fs)| {
+                        let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
+                        rp.project_views(&images, weights, row)
+                    })?;
+                self.rows.extend_from_slice(&rows);
+            }
+            Metric::Joint => {
+                for fs in frames {
+                    if let Some(j) = &fs.joints {
+                        self.rows.extend(j.positions.iter().map(|&p| p as f32));
+                    }
+                }
+            }
+            Metric::ItpL2 => {
+                for fs in frames {
+                    for v in &fs.views {
+                        for p in v.tracked_points.iter().flatten() {
+                            self.rows.push(p.u);
+                            self.rows.push(p.v);
+                        }
+                    }
+                }
+            }
+            Metric::StHausdorff => {
+                let feats = frames
+                    .par_iter()
+                    .map(|fs| {
+                        let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
+                        let links: Vec<Vec<_>> = if fs.views.iter().all(|v| !v.links.is_empty()) {
+                            fs.views.iter().map(|v| v.links.clone()).collect()
+                        } else {
+                            Vec::new()
+                        };
+                        st_features(&images, &links, st_params)
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                self.st.extend(feats);
+            }
+            Metric::ImgL2 => {}
+        }
+        for fs in frames {
+            for ((store, tracked), v) in self.views.iter_mut().zip(&mut self.tracked).zip(&fs.views) {
+                store.push(&v.foreground, &v.mask).ok_or_else(|| BuildError::Frame {
+                    time_ns: fs.time_ns,
+                    what: format!("camera {}: mask and image sizes differ", v.camera),
+                })?;
+                tracked.push(v.tracked_points.as_deref().unwrap_or_default());
+            }
+            self.nodes.push(Node {
+                time_ns: fs.time_ns,
+                joints: fs.joints.as_ref().map(|j| j.positions.clone()),
+            });
+        }
+        self.timings.features_ms += start.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+
+    /// Builds the graph and the dimension estimate. `source` and `background` describe
+    /// the input for the roadmap's parameters.
+    pub fn finish(self, source: &str, background: &str) -> Result<(Roadmap, BuildTimings), BuildError> {
+        let n = self.nodes.len();
+        if n < 2 {
+            return Err(BuildError::TooFew(n));
+        }
+        let mut timings = self.timings.clone();
+        let options = &self.options;
+        let start = Instant::now();
+        let (features, st, graph) = match options.metric {
+            Metric::ImgL2 => {
+                let x = self.image_features()?;
+                let g = exact_l2(&x, options.k, &ExactOptions::default())?;
+                (x, None, g)
+            }
+            Metric::RpL2 | Metric::ItpL2 => {
+                let x = FeatureMatrix::new(n, self.dim, self.rows.clone())?;
+                let g = exact_l2(&x, options.k, &ExactOptions::default())?;
+                (x, None, g)
+            }
+            Metric::Joint => {
+                let x = FeatureMatrix::new(n, self.dim, self.rows.clone())?;
+                let g = brute_force(n, options.k, |i, j| joint_distance(x.row(i), x.row(j)))?;
+                (x, None, g)
+            }
+            Metric::StHausdorff => {
+                let mode = if options.st_candidates == 0 {
+                    StMode::Exact
+                } else {
+                    StMode::Rerank {
+                        candidates: options.st_candidates,
+                    }
+                };
+                let g = st_hausdorff(&self.st, options.k, mode)?;
+                let emb = st_embedding(&self.st)?;
+                (emb, Some(self.st.clone()), g)
+            }
+        };
+        timings.knn_ms = start.elapsed().as_secs_f64() * 1e3;
+        let start = Instant::now();
+        let dim_features = match options.metric {
+            Metric::ImgL2 | Metric::RpL2 | Metric::StHausdorff if options.dimension_resolution > 0 => {
+                self.smooth_features(options.dimension_resolution)?
+            }
+            _ => features.clone(),
+        };
+        let scree = local_pca_scree(&dim_features, &graph, &options.scree)?;
+        let estimated_dof = estimate_dof(&scree, options.dof_rule);
+        timings.dimension_ms = start.elapsed().as_secs_f64() * 1e3;
+        let dimension = DimensionEstimate {
+            residual: scree.residual.clone(),
+            estimated_dof,
+            neighborhoods: scree.used,
+        };
+        let params = BuildParams {
+            metric: options.metric,
+            k: options.k,
+            cameras: self.cameras.clone().unwrap_or_default(),
+            preprocess: self.preprocess.clone(),
+            view_weighting: options.view_weighting,
+            rp: options.rp,
+            shi_tomasi: options.shi_tomasi,
+            st_candidates: options.st_candidates,
+            source: source.to_string(),
+            background: background.to_string(),
+            generator: format!("vrm_core {}", env!("CARGO_PKG_VERSION")),
+        };
+        // img-l2's vectors are the foregrounds themselves: not stored twice.
+        let stored = if options.metric == Metric::ImgL2 {
+            FeatureMatrix::default()
+        } else {
+            features
+        };
+        let roadmap = Roadmap {
+            params,
+            joint_names: self.joint_names.clone().unwrap_or_default(),
+            nodes: self.nodes,
+            views: self.views,
+            tracked: (self.has_tracked == Some(true)).then_some(self.tracked),
+            features: stored,
+            st,
+            graph,
+            dimension: Some(dimension),
+        };
+        Ok((roadmap, timings))
+    }
+
+    /// The foregrounds area-averaged down to `side × side` pixels per view: the vectors
+    /// the intrinsic dimension is estimated on for image metrics (see
+    /// [`BuildOptions::dimension_resolution`]).
+    fn smooth_features(&self, side: u32) -> Result<FeatureMatrix, BuildError> {
+        let n = self.nodes.len();
+        let sizes: Vec<(u32, u32)> = self
+            .views
+            .iter()
+            .map(|v| (side.min(v.width()), side.min(v.height())))
+            .collect();
+        let dim: usize = sizes.iter().map(|(w, h)| *w as usize * *h as usize * 3).sum();
+        let mut x = FeatureMatrix::zeros(n, dim);
+        x.data
+            .par_chunks_exact_mut(dim.max(1))
+            .enumerate()
+            .try_for_each(|(i, row)| {
+                let images: Vec<_> = self
+                    .views
+                    .iter()
+                    .zip(&sizes)
+                    .map(|(v, &(w, h))| crate::preprocess::resize_area(&v.foreground(i), w, h))
+                    .collect();
+                image_vector(&images, &self.weights, row)
+            })?;
+        Ok(x)
+    }
+
+    /// The `img-l2` vectors of every node, from the stored foregrounds.
+    fn image_features(&self) -> Result<FeatureMatrix, BuildError> {
+        let n = self.nodes.len();
+        let dim: usize = self.views.iter().map(|v| v.width() as usize * v.height() as usize * 3).sum();
+        let mut x = FeatureMatrix::zeros(n, dim);
+        x.data
+            .par_chunks_exact_mut(dim.max(1))
+            .enumerate()
+            .try_for_each(|(i, row)| {
+                let images: Vec<_> = self.views.iter().map(|v| v.foreground(i)).collect();
+                image_vector(&images, &self.weights, row)
+            })?;
+        Ok(x)
+    }
+}
+
