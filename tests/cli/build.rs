@@ -243,3 +243,40 @@ fn bad_build_input_is_a_clear_error() {
     assert!(err.contains("joint states"), "{err}");
     assert!(!out.exists(), "no roadmap is written on error");
 }
+
+#[test]
+fn inserting_frame_sets_equals_rebuilding() {
+    use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
+    use vrm_core::roadmap::{BuildOptions, RoadmapBuilder};
+    use vrm_mcap::{FrameSetReader, IngestOptions};
+
+    let read = |path: &str| -> Vec<vrm_core::FrameSet> {
+        FrameSetReader::open(crate::common::repo().join(path), IngestOptions::default())
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap()
+    };
+    let mut backgrounds = BackgroundSet::new();
+    for view in &read("recordings/crs_a465/background.mcap")[0].views {
+        backgrounds.insert(view.camera.clone(), BackgroundModel::from_image(view.image.clone()));
+    }
+    let config = PreprocessConfig::default();
+    let pre = Preprocessor::new(config.clone(), backgrounds).unwrap();
+    let frames = pre.process_all(&read("recordings/crs_a465/roadmap.mcap")[..600]).unwrap();
+    for metric in ["rp-l2", "img-l2", "itp-l2", "joint"] {
+        let options = BuildOptions { metric: metric.parse().unwrap(), k: 8, ..BuildOptions::default() };
+        let mut all = RoadmapBuilder::new(options.clone(), config.clone()).unwrap();
+        all.push(&frames).unwrap();
+        let (rebuilt, _) = all.finish("rec", "bg").unwrap();
+        let mut part = RoadmapBuilder::new(options, config.clone()).unwrap();
+        part.push(&frames[..450]).unwrap();
+        let (mut grown, _) = part.finish("rec", "bg").unwrap();
+        grown.insert(&frames[450..451]).unwrap();
+        grown.insert(&frames[451..]).unwrap();
+        assert_eq!(grown.len(), 600);
+        assert!(grown.graph == rebuilt.graph, "{metric}: inserted graph differs from the rebuilt one");
+        assert!(grown.features == rebuilt.features, "{metric}: features differ");
+        assert!(grown.views == rebuilt.views && grown.nodes == rebuilt.nodes, "{metric}: nodes differ");
+        assert!(grown.tracked == rebuilt.tracked, "{metric}: tracked points differ");
+    }
+}

@@ -13,6 +13,7 @@ use crate::features::{
     image_vector, joint_distance, st_embedding, st_features, FeatureMatrix, Metric, RandomProjection,
     RpConfig, ShiTomasiParams, StFeatures, ViewWeighting,
 };
+use crate::features::st_distance;
 use crate::knn::{brute_force, exact_l2, st_hausdorff, ExactOptions, StMode};
 use crate::preprocess::{PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
@@ -480,3 +481,97 @@ impl RoadmapBuilder {
     }
 }
 
+
+impl Roadmap {
+    /// Adds frame sets to the roadmap without rebuilding it (the live service grows its
+    /// roadmap this way): their features are extracted as [`RoadmapBuilder`] does, their
+    /// k-NN lists are computed against every node, existing lists are updated where a new
+    /// node enters them, and the adjacency is re-symmetrised. For the exact metrics
+    /// (`img-l2`, `rp-l2`, `itp-l2`, `joint`, and `st-hausdorff` built with 0 candidates)
+    /// the result equals a rebuild on all frame sets. The dimension estimate is kept.
+    pub fn insert(&mut self, frames: &[ProcessedFrameSet]) -> Result<(), BuildError> {
+        let Some(first) = frames.first() else {
+            return Ok(());
+        };
+        let options = BuildOptions {
+            metric: self.params.metric,
+            k: self.params.k,
+            view_weighting: self.params.view_weighting,
+            rp: self.params.rp,
+            shi_tomasi: self.params.shi_tomasi,
+            st_candidates: self.params.st_candidates,
+            ..BuildOptions::default()
+        };
+        let mut fresh = RoadmapBuilder::new(options, self.params.preprocess.clone())?;
+        fresh.push(frames)?;
+        let bad = |what: String| BuildError::Frame {
+            time_ns: first.time_ns,
+            what,
+        };
+        if fresh.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
+            return Err(bad("the frame sets' cameras or sizes differ from the roadmap's".into()));
+        }
+        if fresh.joint_names.clone().unwrap_or_default() != self.joint_names {
+            return Err(bad("the frame sets' joints differ from the roadmap's".into()));
+        }
+        let metric = self.params.metric;
+        if matches!(metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint) && fresh.dim != self.features.dim {
+            return Err(bad(format!(
+                "{} feature dimensions, the roadmap has {}",
+                fresh.dim, self.features.dim
+            )));
+        }
+        let tracked_ok = self.tracked.is_some() == (fresh.has_tracked == Some(true));
+        for (store, new) in self.views.iter_mut().zip(&fresh.views) {
+            store
+                .append(new)
+                .ok_or_else(|| bad("view sizes differ from the roadmap's".into()))?;
+        }
+        if let Some(stores) = &mut self.tracked {
+            for (store, new) in stores.iter_mut().zip(&fresh.tracked) {
+                store.append(new);
+            }
+        }
+        if !tracked_ok {
+            // Tracked points only for some nodes would misalign the stores: drop them.
+            self.tracked = None;
+        }
+        let n_new = self.nodes.len() + fresh.nodes.len();
+        self.nodes.extend(fresh.nodes.iter().cloned());
+        match metric {
+            Metric::RpL2 | Metric::ItpL2 => {
+                for row in fresh.rows.chunks_exact(fresh.dim.max(1)) {
+                    self.features.push_row(row)?;
+                }
+                self.graph.insert_l2(&self.features, &ExactOptions::default())?;
+            }
+            Metric::ImgL2 => {
+                // The vectors are the stored foregrounds, exactly as the build made them.
+                let all = RoadmapBuilder {
+                    views: self.views.clone(),
+                    nodes: self.nodes.clone(),
+                    weights: fresh.weights.clone(),
+                    ..fresh
+                };
+                let x = all.image_features()?;
+                self.graph.insert_l2(&x, &ExactOptions::default())?;
+            }
+            Metric::Joint => {
+                for row in fresh.rows.chunks_exact(fresh.dim.max(1)) {
+                    self.features.push_row(row)?;
+                }
+                let x = &self.features;
+                self.graph
+                    .insert_with(n_new, |i, j| joint_distance(x.row(i), x.row(j)))?;
+            }
+            Metric::StHausdorff => {
+                let st = self.st.get_or_insert_with(Vec::new);
+                st.extend(fresh.st.iter().cloned());
+                let st = &*st;
+                self.graph.insert_with(n_new, |i, j| st_distance(&st[i], &st[j]))?;
+                self.features = st_embedding(st)?;
+            }
+        }
+        Ok(())
+    }
+}

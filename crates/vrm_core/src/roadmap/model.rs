@@ -202,6 +202,20 @@ impl ViewStore {
         img
     }
 
+    /// Appends every node of `other` (a store of the same size).
+    #[must_use]
+    pub fn append(&mut self, other: &Self) -> Option<()> {
+        if (other.width, other.height) != (self.width, self.height) {
+            return None;
+        }
+        let base = self.colors.len() as u64;
+        self.masks.extend_from_slice(&other.masks);
+        self.colors.extend_from_slice(&other.colors);
+        self.color_offsets
+            .extend(other.color_offsets.iter().skip(1).map(|o| o + base));
+        Some(())
+    }
+
     fn encode(&self, e: &mut Encoder) {
         e.u32(self.width);
         e.u32(self.height);
@@ -284,6 +298,13 @@ impl TrackedStore {
     #[must_use]
     pub fn points(&self, i: usize) -> &[TrackedPoint] {
         &self.points[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// Appends every node of `other`.
+    pub fn append(&mut self, other: &Self) {
+        let base = self.points.len() as u64;
+        self.points.extend_from_slice(&other.points);
+        self.offsets.extend(other.offsets.iter().skip(1).map(|o| o + base));
     }
 
     fn encode(&self, e: &mut Encoder) {
