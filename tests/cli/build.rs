@@ -223,6 +223,25 @@ fn save_and_load_give_the_same_roadmap_and_damage_is_reported() {
 }
 
 #[test]
+fn approximate_and_reranked_graphs_report_their_recall() {
+    let dir = tempfile::tempdir().unwrap();
+    let exact = build("recordings/planar2/roadmap.mcap", "recordings/planar2/background.mcap", "rp-l2", &dir.path().join("e.vrm"));
+    assert!(exact["recall"].is_null(), "{exact}");
+    let out = vrm_ok(&[
+        "-q", "build", "recordings/planar2/roadmap.mcap", "--background", "recordings/planar2/background.mcap",
+        "--approximate", "--out", arg(&dir.path().join("a.vrm")), "--json",
+    ]);
+    let approx: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let recall = approx["recall"].as_f64().unwrap();
+    eprintln!("planar2 rp-l2 NN-descent recall {recall:.4}");
+    assert!(recall > 0.95 && recall <= 1.0, "{approx}");
+    let st = build("recordings/planar2/roadmap.mcap", "recordings/planar2/background.mcap", "st-hausdorff", &dir.path().join("s.vrm"));
+    let recall = st["recall"].as_f64().unwrap();
+    eprintln!("planar2 st-hausdorff re-ranking recall {recall:.4}");
+    assert!(recall > 0.9 && recall <= 1.0, "{st}");
+}
+
+#[test]
 fn bad_build_input_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x.vrm");
@@ -279,4 +298,23 @@ fn inserting_frame_sets_equals_rebuilding() {
         assert!(grown.views == rebuilt.views && grown.nodes == rebuilt.nodes, "{metric}: nodes differ");
         assert!(grown.tracked == rebuilt.tracked, "{metric}: tracked points differ");
     }
+}
+
+#[test]
+fn inspect_describes_a_roadmap_file_and_rejects_other_versions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("crs.vrm");
+    build("recordings/crs_a465/roadmap.mcap", "recordings/crs_a465/background.mcap", "rp-l2", &out);
+    let text = vrm_ok(&["-q", "inspect", arg(&out), "--json"]);
+    let info: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    assert_eq!(info["nodes"], 2000);
+    assert_eq!(info["estimated_dof"], 3);
+    assert_eq!(info["params"]["metric"], "RpL2");
+    assert_eq!(info["joint_names"], serde_json::json!(["waist", "shoulder", "elbow"]));
+    let mut bytes = std::fs::read(&out).unwrap();
+    bytes[8] = 99; // format version 99
+    let other = dir.path().join("future.vrm");
+    std::fs::write(&other, &bytes).unwrap();
+    let err = vrm_err(&["-q", "inspect", arg(&other)]);
+    assert!(err.contains("future.vrm") && err.contains("version 99"), "{err}");
 }

@@ -29,7 +29,7 @@ struct Cli {
 enum Command {
     /// Simulate one of the paper's robots and write MCAP recordings with ground truth.
     Simulate(cmd::simulate::Args),
-    /// Describe a recording: topics, schemas, cameras, frame sets, joints, time span.
+    /// Describe a recording (topics, schemas, cameras, frame sets, joints, time span) or a roadmap file.
     Inspect(cmd::inspect::Args),
     /// Build a Visual Roadmap (k-NN graph over the frame sets) from a recording.
     Build(cmd::build::Args),

@@ -36,3 +36,15 @@ fn target(quiet: bool) -> ProgressDrawTarget {
         ProgressDrawTarget::stderr()
     }
 }
+
+/// A spinner for a stage of unknown length (ticks on its own until finished).
+pub fn spinner(quiet: bool, what: &str) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(None, target(quiet));
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>12} {spinner} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    bar.set_prefix(what.to_string());
+    bar.enable_steady_tick(std::time::Duration::from_millis(120));
+    bar
+}

@@ -51,6 +51,10 @@ pub struct Args {
     /// (0: exact brute force over all pairs).
     #[arg(long, default_value_t = 80)]
     pub st_candidates: usize,
+    /// An approximate k-NN graph (NN-descent) for the L2 metrics, for very large
+    /// recordings; its recall is estimated and reported.
+    #[arg(long)]
+    pub approximate: bool,
     /// The roadmap file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -85,6 +89,8 @@ struct Summary {
     largest_component: usize,
     estimated_dof: Option<usize>,
     residual_variance: Vec<f64>,
+    /// Recall of an approximate graph (sampled against brute force); null when exact.
+    recall: Option<f64>,
     dropped_frame_sets: u64,
     timings_ms: Timings,
 }
@@ -117,6 +123,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             },
         },
         st_candidates: args.st_candidates,
+        approximate: args.approximate,
         ..BuildOptions::default()
     };
     let started = Instant::now();
@@ -129,12 +136,15 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         builder.push(batch).map_err(anyhow::Error::from)
     })?;
     let read_ms = ms(started);
-    let (roadmap, timings) = builder
-        .finish(&args.recording.display().to_string(), &args.background.to_string())
-        .with_context(|| format!("building the roadmap of {}", args.recording.display()))?;
+    let spinner = crate::progress::spinner(ctx.quiet, "k-NN graph");
+    let built = builder.finish(&args.recording.display().to_string(), &args.background.to_string());
+    spinner.finish_and_clear();
+    let (roadmap, report) =
+        built.with_context(|| format!("building the roadmap of {}", args.recording.display()))?;
     let started = Instant::now();
     roadmap.save(&args.out)?;
     let save_ms = ms(started);
+    let timings = &report.timings;
     let components = roadmap.graph.connected_components();
     let summary = Summary {
         roadmap: args.out.display().to_string(),
@@ -148,6 +158,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         largest_component: components.sizes().into_iter().max().unwrap_or(0),
         estimated_dof: roadmap.dimension.as_ref().map(|d| d.estimated_dof),
         residual_variance: roadmap.dimension.as_ref().map(|d| d.residual.clone()).unwrap_or_default(),
+        recall: report.recall,
         dropped_frame_sets: stats.sync.dropped_sets,
         timings_ms: Timings {
             background: background_ms,
@@ -178,6 +189,13 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     if let Some(dof) = summary.estimated_dof {
         let scree: Vec<String> = summary.residual_variance.iter().map(|r| format!("{r:.3}")).collect();
         print_line(&format!("estimated DOF {dof} (local-PCA residual variance by d: {})", scree.join(" ")))?;
+    }
+    if let Some(recall) = summary.recall {
+        print_line(&format!(
+            "approximate graph: recall {recall:.4} of the true {} nearest neighbours ({} sampled nodes)",
+            summary.k,
+            vrm_core::roadmap::RECALL_SAMPLE
+        ))?;
     }
     if summary.dropped_frame_sets > 0 {
         print_line(&format!("{} incomplete frame sets dropped (see vrm inspect)", summary.dropped_frame_sets))?;

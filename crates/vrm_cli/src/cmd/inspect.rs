@@ -25,6 +25,9 @@ pub struct Args {
 
 /// Runs `vrm inspect`.
 pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
+    if is_roadmap(&args.recording) {
+        return inspect_roadmap(args);
+    }
     let ingest = args.source.ingest_options()?;
     let options = InspectOptions {
         read: ingest.read,
@@ -131,4 +134,82 @@ fn render(i: &Inspection) -> String {
         let _ = writeln!(s, "warning     {}", d.message);
     }
     s
+}
+
+/// True when the file starts with the roadmap file magic.
+fn is_roadmap(path: &std::path::Path) -> bool {
+    use std::io::Read as _;
+    let mut magic = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut magic))
+        .is_ok_and(|()| &magic == b"VRMROADM")
+}
+
+#[derive(Debug, serde::Serialize)]
+struct RoadmapInfo {
+    file: String,
+    bytes: u64,
+    format_version: u32,
+    nodes: usize,
+    edges: usize,
+    components: usize,
+    largest_component: usize,
+    params: vrm_core::roadmap::BuildParams,
+    joint_names: Vec<String>,
+    estimated_dof: Option<usize>,
+    residual_variance: Vec<f64>,
+    tracked_points: bool,
+    time_span_ns: Option<(i64, i64)>,
+}
+
+/// `vrm inspect robot.vrm`: what a roadmap file holds.
+fn inspect_roadmap(args: &Args) -> anyhow::Result<()> {
+    let roadmap = vrm_core::roadmap::Roadmap::load(&args.recording)?;
+    let components = roadmap.graph.connected_components();
+    let info = RoadmapInfo {
+        file: args.recording.display().to_string(),
+        bytes: std::fs::metadata(&args.recording).map(|m| m.len()).unwrap_or(0),
+        format_version: vrm_core::roadmap::FORMAT_VERSION,
+        nodes: roadmap.len(),
+        edges: roadmap.graph.edge_count(),
+        components: components.count,
+        largest_component: components.sizes().into_iter().max().unwrap_or(0),
+        joint_names: roadmap.joint_names.clone(),
+        estimated_dof: roadmap.dimension.as_ref().map(|d| d.estimated_dof),
+        residual_variance: roadmap.dimension.as_ref().map(|d| d.residual.clone()).unwrap_or_default(),
+        tracked_points: roadmap.tracked.is_some(),
+        time_span_ns: roadmap
+            .nodes
+            .first()
+            .zip(roadmap.nodes.last())
+            .map(|(a, b)| (a.time_ns, b.time_ns)),
+        params: roadmap.params.clone(),
+    };
+    if args.json {
+        return print_json(&info);
+    }
+    let p = &info.params;
+    let cameras: Vec<String> = p.cameras.iter().map(|c| format!("{} {}x{}", c.name, c.width, c.height)).collect();
+    let mut s = String::new();
+    let _ = writeln!(s, "{}  {} bytes, vrm roadmap format {}", info.file, info.bytes, info.format_version);
+    let _ = writeln!(
+        s,
+        "graph       {} nodes, {} edges, {} components (largest {}), metric {} k={}{}",
+        info.nodes,
+        info.edges,
+        info.components,
+        info.largest_component,
+        p.metric,
+        p.k,
+        if p.approximate { " (approximate)" } else { "" }
+    );
+    let _ = writeln!(s, "cameras     {}", cameras.join(", "));
+    if let Some(dof) = info.estimated_dof {
+        let scree: Vec<String> = info.residual_variance.iter().map(|r| format!("{r:.3}")).collect();
+        let _ = writeln!(s, "DOF         {dof} (residual variance by d: {})", scree.join(" "));
+    }
+    let joints = if info.joint_names.is_empty() { "none".to_string() } else { info.joint_names.join(", ") };
+    let _ = writeln!(s, "joints      {joints}");
+    let _ = writeln!(s, "source      {} (background: {})", p.source, p.background);
+    print_line(s.trim_end())
 }

@@ -14,7 +14,10 @@ use crate::features::{
     RpConfig, ShiTomasiParams, StFeatures, ViewWeighting,
 };
 use crate::features::st_distance;
-use crate::knn::{brute_force, exact_l2, st_hausdorff, ExactOptions, StMode};
+use crate::knn::{
+    brute_force, exact_l2, nn_descent, sampled_recall, st_hausdorff, ExactOptions, KnnGraph, NnDescentOptions,
+    StMode,
+};
 use crate::preprocess::{PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
     BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore,
@@ -77,6 +80,9 @@ pub struct BuildOptions {
     /// at the scale of a neighbourhood the manifold is smooth and its dimension shows.
     /// The roadmap's neighbourhoods stay those of the metric.
     pub dimension_resolution: u32,
+    /// For the L2 metrics, an approximate graph by NN-descent (seeded, deterministic)
+    /// instead of the exact one: for very large roadmaps (default false).
+    pub approximate: bool,
 }
 
 impl Default for BuildOptions {
@@ -91,6 +97,7 @@ impl Default for BuildOptions {
             scree: ScreeOptions::default(),
             dof_rule: DofRule::default(),
             dimension_resolution: 5,
+            approximate: false,
         }
     }
 }
@@ -105,6 +112,20 @@ pub struct BuildTimings {
     /// The intrinsic-dimension estimate.
     pub dimension_ms: f64,
 }
+
+/// What a build measured besides the roadmap.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BuildReport {
+    /// Time per stage.
+    pub timings: BuildTimings,
+    /// For an approximate graph (NN-descent, or `st-hausdorff` re-ranking): the fraction
+    /// of true k nearest neighbours it lists, estimated on [`RECALL_SAMPLE`] nodes
+    /// against a brute-force scan. `None` for exact graphs.
+    pub recall: Option<f64>,
+}
+
+/// Nodes whose exact neighbours are found to estimate an approximate graph's recall.
+pub const RECALL_SAMPLE: usize = 200;
 
 /// Accumulates preprocessed frame sets, then builds the [`Roadmap`].
 #[derive(Debug)]
@@ -352,7 +373,7 @@ impl RoadmapBuilder {
 
     /// Builds the graph and the dimension estimate. `source` and `background` describe
     /// the input for the roadmap's parameters.
-    pub fn finish(self, source: &str, background: &str) -> Result<(Roadmap, BuildTimings), BuildError> {
+    pub fn finish(self, source: &str, background: &str) -> Result<(Roadmap, BuildReport), BuildError> {
         let n = self.nodes.len();
         if n < 2 {
             return Err(BuildError::TooFew(n));
@@ -363,12 +384,12 @@ impl RoadmapBuilder {
         let (features, st, graph) = match options.metric {
             Metric::ImgL2 => {
                 let x = self.image_features()?;
-                let g = exact_l2(&x, options.k, &ExactOptions::default())?;
+                let g = l2_graph(&x, options)?;
                 (x, None, g)
             }
             Metric::RpL2 | Metric::ItpL2 => {
                 let x = FeatureMatrix::new(n, self.dim, self.rows.clone())?;
-                let g = exact_l2(&x, options.k, &ExactOptions::default())?;
+                let g = l2_graph(&x, options)?;
                 (x, None, g)
             }
             Metric::Joint => {
@@ -390,6 +411,19 @@ impl RoadmapBuilder {
             }
         };
         timings.knn_ms = start.elapsed().as_secs_f64() * 1e3;
+        let recall = match options.metric {
+            Metric::ImgL2 | Metric::RpL2 | Metric::ItpL2 if options.approximate => {
+                let x = &features;
+                Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| {
+                    x.row(i).iter().zip(x.row(j)).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt()
+                }))
+            }
+            Metric::StHausdorff if options.st_candidates > 0 => {
+                let st = &self.st;
+                Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| st_distance(&st[i], &st[j])))
+            }
+            _ => None,
+        };
         let start = Instant::now();
         let dim_features = match options.metric {
             Metric::ImgL2 | Metric::RpL2 | Metric::StHausdorff if options.dimension_resolution > 0 => {
@@ -414,6 +448,7 @@ impl RoadmapBuilder {
             rp: options.rp,
             shi_tomasi: options.shi_tomasi,
             st_candidates: options.st_candidates,
+            approximate: options.approximate,
             source: source.to_string(),
             background: background.to_string(),
             generator: format!("vrm_core {}", env!("CARGO_PKG_VERSION")),
@@ -435,7 +470,7 @@ impl RoadmapBuilder {
             graph,
             dimension: Some(dimension),
         };
-        Ok((roadmap, timings))
+        Ok((roadmap, BuildReport { timings, recall }))
     }
 
     /// The foregrounds area-averaged down to `side × side` pixels per view: the vectors
@@ -482,6 +517,15 @@ impl RoadmapBuilder {
 }
 
 
+/// The exact (or, when asked, NN-descent) L2 k-NN graph.
+fn l2_graph(x: &FeatureMatrix, options: &BuildOptions) -> Result<KnnGraph, BuildError> {
+    Ok(if options.approximate {
+        nn_descent(x, options.k, &NnDescentOptions::default())?
+    } else {
+        exact_l2(x, options.k, &ExactOptions::default())?
+    })
+}
+
 impl Roadmap {
     /// Adds frame sets to the roadmap without rebuilding it (the live service grows its
     /// roadmap this way): their features are extracted as [`RoadmapBuilder`] does, their
@@ -500,6 +544,7 @@ impl Roadmap {
             rp: self.params.rp,
             shi_tomasi: self.params.shi_tomasi,
             st_candidates: self.params.st_candidates,
+            approximate: self.params.approximate,
             ..BuildOptions::default()
         };
         let mut fresh = RoadmapBuilder::new(options, self.params.preprocess.clone())?;

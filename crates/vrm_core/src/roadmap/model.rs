@@ -46,6 +46,9 @@ pub struct BuildParams {
     pub shi_tomasi: ShiTomasiParams,
     /// Candidates per node for `st-hausdorff` (0 = exact brute force).
     pub st_candidates: usize,
+    /// Whether the L2 graph is NN-descent's approximation.
+    #[serde(default)]
+    pub approximate: bool,
     /// The recording the roadmap was built from.
     pub source: String,
     /// Where the background came from (`recording <path>`, `median`, ...).
