@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The demo on the bundled recordings: what the CRS A465 and planar recordings hold and
-# how their cameras sync into frame sets. (Building the roadmap and planning on it join
-# here as `vrm build` and `vrm plan` land.)
+# The demo on the bundled recordings: what the CRS A465 and planar recordings hold, how
+# their cameras sync into frame sets, and the Visual Roadmap built from them (planning on
+# it joins here as `vrm plan` lands).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build -q --locked -p vrm_cli
@@ -12,5 +12,16 @@ for rec in recordings/crs_a465/roadmap.mcap recordings/crs_a465/obstacles.mcap \
   "$vrm" inspect "$rec"
   echo
 done
+out="${TMPDIR:-/tmp}/vrm-demo"
+mkdir -p "$out"
+echo "== vrm build recordings/crs_a465/roadmap.mcap (two views, joint manifold)"
+"$vrm" build recordings/crs_a465/roadmap.mcap --metric rp-l2 --k 10 \
+  --background recordings/crs_a465/background.mcap --out "$out/crs_a465.vrm"
+echo
+echo "== vrm build recordings/planar2/roadmap.mcap (the torus)"
+"$vrm" build recordings/planar2/roadmap.mcap --metric img-l2 --k 10 --out "$out/planar2.vrm"
+echo
+"$vrm" inspect "$out/crs_a465.vrm"
+echo
 echo "== vrm bench (throughput of rendering and of decode + sync + masks on this machine)"
 "$vrm" bench --frames 2000 --repeat 2

@@ -91,6 +91,9 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     if args.json {
         return print_json(&results);
     }
+    if cfg!(debug_assertions) {
+        print_line("(a debug build: `cargo run --release -p vrm_cli -- bench` measures the real speed)")?;
+    }
     for m in &results {
         print_line(&format!(
             "{:<52} {:>10.0} frame sets/s (best of {}, median {:.0}; {} frames, {} threads)",

@@ -373,7 +373,7 @@ impl RoadmapBuilder {
 
     /// Builds the graph and the dimension estimate. `source` and `background` describe
     /// the input for the roadmap's parameters.
-    pub fn finish(self, source: &str, background: &str) -> Result<(Roadmap, BuildReport), BuildError> {
+    pub fn finish(mut self, source: &str, background: &str) -> Result<(Roadmap, BuildReport), BuildError> {
         let n = self.nodes.len();
         if n < 2 {
             return Err(BuildError::TooFew(n));
@@ -388,12 +388,12 @@ impl RoadmapBuilder {
                 (x, None, g)
             }
             Metric::RpL2 | Metric::ItpL2 => {
-                let x = FeatureMatrix::new(n, self.dim, self.rows.clone())?;
+                let x = FeatureMatrix::new(n, self.dim, std::mem::take(&mut self.rows))?;
                 let g = l2_graph(&x, options)?;
                 (x, None, g)
             }
             Metric::Joint => {
-                let x = FeatureMatrix::new(n, self.dim, self.rows.clone())?;
+                let x = FeatureMatrix::new(n, self.dim, std::mem::take(&mut self.rows))?;
                 let g = brute_force(n, options.k, |i, j| joint_distance(x.row(i), x.row(j)))?;
                 (x, None, g)
             }

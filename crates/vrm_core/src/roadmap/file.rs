@@ -94,36 +94,104 @@ pub struct Section {
     pub data: Vec<u8>,
 }
 
+/// The content of a section being written: bytes, or a matrix of `f32` encoded on the
+/// fly (as [`codec::Encoder`](super::codec::Encoder) would: rows, dim, then the values
+/// count-prefixed) so that the roadmap's largest array is never copied to be saved.
+#[derive(Debug, Clone, Copy)]
+pub enum Body<'a> {
+    /// Bytes as they are.
+    Bytes(&'a [u8]),
+    /// `rows × dim` values, row-major.
+    Matrix {
+        /// Rows.
+        rows: usize,
+        /// Values per row.
+        dim: usize,
+        /// The values.
+        values: &'a [f32],
+    },
+}
+
+impl Body<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Self::Bytes(b) => b.len(),
+            Self::Matrix { values, .. } => 24 + 4 * values.len(),
+        }
+    }
+
+    fn write(&self, put: &mut dyn FnMut(&[u8]) -> std::io::Result<()>) -> std::io::Result<()> {
+        match self {
+            Self::Bytes(b) => put(b),
+            Self::Matrix { rows, dim, values } => {
+                put(&(*rows as u64).to_le_bytes())?;
+                put(&(*dim as u64).to_le_bytes())?;
+                put(&(values.len() as u64).to_le_bytes())?;
+                let mut buf = Vec::with_capacity(64 * 1024);
+                for chunk in values.chunks(16 * 1024) {
+                    buf.clear();
+                    for v in chunk {
+                        buf.extend_from_slice(&v.to_le_bytes());
+                    }
+                    put(&buf)?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
 /// Encodes sections into the file layout.
 #[must_use]
 pub fn encode(version: u32, sections: &[Section]) -> Vec<u8> {
+    let bodies: Vec<([u8; 4], Body<'_>)> = sections.iter().map(|s| (s.tag, Body::Bytes(&s.data))).collect();
+    let mut out = Vec::new();
+    // Writing into a Vec cannot fail.
+    let _ = write_to(&mut out, version, &bodies);
+    out
+}
+
+/// Writes the file layout to `out`, section by section (no copy of the whole file is
+/// made), computing the checksum as it goes.
+pub fn write_to(out: &mut impl Write, version: u32, sections: &[([u8; 4], Body<'_>)]) -> std::io::Result<()> {
     let dir_end = HEADER + DIR_ENTRY * sections.len();
     let mut offsets = Vec::with_capacity(sections.len());
     let mut at = align8(dir_end);
-    for s in sections {
+    for (_, body) in sections {
         offsets.push(at);
-        at = align8(at + s.data.len());
+        at = align8(at + body.len());
     }
-    let mut out = Vec::with_capacity(at + TRAILER);
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&version.to_le_bytes());
-    out.extend_from_slice(&(sections.len() as u32).to_le_bytes());
-    for (s, &off) in sections.iter().zip(&offsets) {
-        out.extend_from_slice(&s.tag);
-        out.extend_from_slice(&0u32.to_le_bytes());
-        out.extend_from_slice(&(off as u64).to_le_bytes());
-        out.extend_from_slice(&(s.data.len() as u64).to_le_bytes());
+    let mut head = Vec::with_capacity(dir_end);
+    head.extend_from_slice(MAGIC);
+    head.extend_from_slice(&version.to_le_bytes());
+    head.extend_from_slice(&(sections.len() as u32).to_le_bytes());
+    for ((tag, body), &off) in sections.iter().zip(&offsets) {
+        head.extend_from_slice(tag);
+        head.extend_from_slice(&0u32.to_le_bytes());
+        head.extend_from_slice(&(off as u64).to_le_bytes());
+        head.extend_from_slice(&(body.len() as u64).to_le_bytes());
     }
-    for (s, &off) in sections.iter().zip(&offsets) {
-        out.resize(off, 0);
-        out.extend_from_slice(&s.data);
+    let mut crc = Crc32::new();
+    // The checksum covers everything after the magic.
+    out.write_all(&head)?;
+    crc.update(&head[MAGIC.len()..]);
+    let mut put = |bytes: &[u8]| -> std::io::Result<()> {
+        crc.update(bytes);
+        out.write_all(bytes)
+    };
+    let mut written = dir_end;
+    let zeros = [0u8; 8];
+    for ((_, body), &off) in sections.iter().zip(&offsets) {
+        put(&zeros[..off - written])?;
+        body.write(&mut put)?;
+        written = off + body.len();
     }
-    out.resize(at, 0);
-    let crc = crc32(&out[8..]);
-    out.extend_from_slice(&crc.to_le_bytes());
-    out.extend_from_slice(&0u32.to_le_bytes());
-    out.extend_from_slice(END_MAGIC);
-    out
+    put(&zeros[..at - written])?;
+    let mut trailer = Vec::with_capacity(TRAILER);
+    trailer.extend_from_slice(&crc.finish().to_le_bytes());
+    trailer.extend_from_slice(&0u32.to_le_bytes());
+    trailer.extend_from_slice(END_MAGIC);
+    out.write_all(&trailer)
 }
 
 /// Decodes a file's bytes into its sections, checking magic, version, length and checksum.
@@ -199,11 +267,16 @@ pub fn decode(path: &Path, bytes: &[u8], version: u32) -> Result<Vec<Section>, R
 
 /// Writes the sections to `path` atomically.
 pub fn write(path: &Path, version: u32, sections: &[Section]) -> Result<(), RoadmapFileError> {
+    let bodies: Vec<([u8; 4], Body<'_>)> = sections.iter().map(|s| (s.tag, Body::Bytes(&s.data))).collect();
+    write_bodies(path, version, &bodies)
+}
+
+/// Writes sections given as [`Body`]s to `path` atomically.
+pub fn write_bodies(path: &Path, version: u32, sections: &[([u8; 4], Body<'_>)]) -> Result<(), RoadmapFileError> {
     let io = |source| RoadmapFileError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let bytes = encode(version, sections);
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -214,8 +287,9 @@ pub fn write(path: &Path, version: u32, sections: &[Section]) -> Result<(), Road
     );
     let temp = dir.join(format!(".{name}.partial-{}", std::process::id()));
     let result = (|| {
-        let mut file = std::fs::File::create(&temp)?;
-        file.write_all(&bytes)?;
+        let mut file = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&temp)?);
+        write_to(&mut file, version, sections)?;
+        let file = file.into_inner().map_err(std::io::IntoInnerError::into_error)?;
         file.sync_all()?;
         std::fs::rename(&temp, path)
     })();
@@ -259,8 +333,43 @@ fn u64_at(b: &[u8], at: usize) -> u64 {
 /// CRC-32 (IEEE 802.3, reflected, as zlib), slicing by 8.
 #[must_use]
 pub fn crc32(data: &[u8]) -> u32 {
+    let mut crc = Crc32::new();
+    crc.update(data);
+    crc.finish()
+}
+
+/// A running CRC-32 over data given piece by piece.
+#[derive(Debug, Clone, Copy)]
+pub struct Crc32(u32);
+
+impl Default for Crc32 {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Crc32 {
+    /// The CRC of nothing yet.
+    #[must_use]
+    pub fn new() -> Self {
+        Self(!0)
+    }
+
+    /// The CRC of everything given so far.
+    #[must_use]
+    pub fn finish(self) -> u32 {
+        !self.0
+    }
+
+    /// Adds `data`.
+    pub fn update(&mut self, data: &[u8]) {
+        self.0 = crc_update(self.0, data);
+    }
+}
+
+fn crc_update(state: u32, data: &[u8]) -> u32 {
     let tables = crc_tables();
-    let mut crc = !0u32;
+    let mut crc = state;
     let mut chunks = data.chunks_exact(8);
     for c in &mut chunks {
         let lo = crc ^ u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
@@ -277,7 +386,7 @@ pub fn crc32(data: &[u8]) -> u32 {
     for &b in chunks.remainder() {
         crc = tables[0][((crc ^ u32::from(b)) & 0xff) as usize] ^ (crc >> 8);
     }
-    !crc
+    crc
 }
 
 fn crc_tables() -> &'static [[u32; 256]; 8] {
@@ -319,6 +428,12 @@ mod tests {
         assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
         assert_eq!(crc32(b""), 0);
         assert_eq!(crc32(b"The quick brown fox jumps over the lazy dog"), 0x414F_A339);
+        // Piece by piece gives the same as at once.
+        let mut c = Crc32::new();
+        for part in [&b"The quick brown fox"[..], b" jumps over", b" the lazy dog"] {
+            c.update(part);
+        }
+        assert_eq!(c.finish(), 0x414F_A339);
     }
 
     #[test]

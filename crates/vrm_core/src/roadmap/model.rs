@@ -400,6 +400,11 @@ impl Roadmap {
     /// Encodes the roadmap as file sections.
     #[must_use]
     pub fn to_sections(&self) -> Vec<Section> {
+        self.sections_but_features(true)
+    }
+
+    /// Every section; the features (`FEAT`, the largest) only when `with_features`.
+    fn sections_but_features(&self, with_features: bool) -> Vec<Section> {
         let header = Header {
             params: self.params.clone(),
             joint_names: self.joint_names.clone(),
@@ -434,11 +439,13 @@ impl Roadmap {
             }
             sections.push(Section { tag: *b"TRCK", data: e.finish() });
         }
-        let mut e = Encoder::new();
-        e.len(self.features.n);
-        e.len(self.features.dim);
-        e.f32s(&self.features.data);
-        sections.push(Section { tag: *b"FEAT", data: e.finish() });
+        if with_features {
+            let mut e = Encoder::new();
+            e.len(self.features.n);
+            e.len(self.features.dim);
+            e.f32s(&self.features.data);
+            sections.push(Section { tag: *b"FEAT", data: e.finish() });
+        }
         if let Some(st) = &self.st {
             let mut e = Encoder::new();
             e.len(st.len());
@@ -595,9 +602,30 @@ impl Roadmap {
         })
     }
 
-    /// Writes the roadmap to `path` atomically.
+    /// Writes the roadmap to `path` atomically. The bytes are those of
+    /// [`to_sections`](Self::to_sections), but the features are encoded as they are
+    /// written, not copied first.
     pub fn save(&self, path: &Path) -> Result<(), RoadmapFileError> {
-        file::write(path, FORMAT_VERSION, &self.to_sections())
+        let sections = self.sections_but_features(false);
+        let mut bodies: Vec<([u8; 4], file::Body<'_>)> =
+            sections.iter().map(|s| (s.tag, file::Body::Bytes(&s.data))).collect();
+        // FEAT goes where to_sections puts it: after TRCK (if any), before STFT and GRPH.
+        let at = bodies
+            .iter()
+            .position(|(tag, _)| tag == b"STFT" || tag == b"GRPH")
+            .unwrap_or(bodies.len());
+        bodies.insert(
+            at,
+            (
+                *b"FEAT",
+                file::Body::Matrix {
+                    rows: self.features.n,
+                    dim: self.features.dim,
+                    values: &self.features.data,
+                },
+            ),
+        );
+        file::write_bodies(path, FORMAT_VERSION, &bodies)
     }
 
     /// Reads a roadmap file, checking its version and checksum.
