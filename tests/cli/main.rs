@@ -3,6 +3,7 @@
 
 mod build;
 mod common;
+mod ik;
 mod ingest;
 mod inspect;
 mod simulate;

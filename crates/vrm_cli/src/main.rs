@@ -33,6 +33,8 @@ enum Command {
     Inspect(cmd::inspect::Args),
     /// Build a Visual Roadmap (k-NN graph over the frame sets) from a recording.
     Build(cmd::build::Args),
+    /// Visual inverse kinematics: locate query images on a roadmap (nearest nodes, weights, joints).
+    Ik(cmd::ik::Args),
     /// Measure throughput of the pipeline's stages on this machine.
     Bench(cmd::bench::Args),
 }
@@ -45,6 +47,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cmd::simulate::run(&ctx, &args),
         Command::Inspect(args) => cmd::inspect::run(&ctx, &args),
         Command::Build(args) => cmd::build::run(&ctx, &args),
+        Command::Ik(args) => cmd::ik::run(&ctx, &args),
         Command::Bench(args) => cmd::bench::run(&ctx, &args),
     };
     match result {

@@ -23,9 +23,11 @@
 pub mod dimension;
 pub mod features;
 pub mod frame;
+pub mod ik;
 pub mod image;
 pub mod knn;
 pub mod mask;
+pub mod plan;
 pub mod preprocess;
 pub mod roadmap;
 pub mod search;

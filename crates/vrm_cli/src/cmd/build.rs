@@ -129,7 +129,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let backgrounds = pipeline::backgrounds(ctx.quiet, &args.recording, &args.background, &config, &ingest)?;
     let background_ms = ms(started);
-    let pre = Preprocessor::new(config.clone(), backgrounds)?;
+    let pre = Preprocessor::new(config.clone(), backgrounds.clone())?;
     let mut builder = RoadmapBuilder::new(options, config)?;
     let started = Instant::now();
     let stats = pipeline::for_each_batch(ctx.quiet, &args.recording, &ingest, &pre, |batch| {
@@ -139,8 +139,10 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let spinner = crate::progress::spinner(ctx.quiet, "k-NN graph");
     let built = builder.finish(&args.recording.display().to_string(), &args.background.to_string());
     spinner.finish_and_clear();
-    let (roadmap, report) =
+    let (mut roadmap, report) =
         built.with_context(|| format!("building the roadmap of {}", args.recording.display()))?;
+    // Queries (start, goal, obstacles, IK) are preprocessed against the same backgrounds.
+    roadmap.backgrounds = backgrounds;
     let started = Instant::now();
     roadmap.save(&args.out)?;
     let save_ms = ms(started);

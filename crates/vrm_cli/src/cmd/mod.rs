@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod build;
+pub mod ik;
 pub mod inspect;
 pub mod pipeline;
 pub mod simulate;

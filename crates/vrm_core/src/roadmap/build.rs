@@ -18,7 +18,7 @@ use crate::knn::{
     brute_force, exact_l2, nn_descent, sampled_recall, st_hausdorff, ExactOptions, KnnGraph, NnDescentOptions,
     StMode,
 };
-use crate::preprocess::{PreprocessConfig, ProcessedFrameSet};
+use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
     BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore,
 };
@@ -469,6 +469,7 @@ impl RoadmapBuilder {
             st,
             graph,
             dimension: Some(dimension),
+            backgrounds: BackgroundSet::new(),
         };
         Ok((roadmap, BuildReport { timings, recall }))
     }
@@ -526,7 +527,136 @@ fn l2_graph(x: &FeatureMatrix, options: &BuildOptions) -> Result<KnnGraph, Build
     })
 }
 
+/// A query frame set (start, goal, an IK query) under the roadmap's metric.
+#[derive(Clone, Debug, PartialEq)]
+pub enum QueryFeatures {
+    /// `rp-l2`, `itp-l2` or `joint`: the vector the roadmap's features are rows of.
+    Vector(Vec<f32>),
+    /// `img-l2`: the foreground image vector (the nodes' are made from their stores).
+    Image(Vec<f32>),
+    /// `st-hausdorff`: the Shi-Tomasi point sets.
+    Shapes(StFeatures),
+}
+
 impl Roadmap {
+    /// The options the roadmap was built with (scree options at their defaults).
+    #[must_use]
+    pub fn build_options(&self) -> BuildOptions {
+        BuildOptions {
+            metric: self.params.metric,
+            k: self.params.k,
+            view_weighting: self.params.view_weighting,
+            rp: self.params.rp,
+            shi_tomasi: self.params.shi_tomasi,
+            st_candidates: self.params.st_candidates,
+            approximate: self.params.approximate,
+            ..BuildOptions::default()
+        }
+    }
+
+    /// The features of a preprocessed query frame set, extracted exactly as the
+    /// roadmap's own frames were. Its cameras and sizes must be the roadmap's.
+    pub fn query_features(&self, query: &ProcessedFrameSet) -> Result<QueryFeatures, BuildError> {
+        let mut one = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
+        one.push(std::slice::from_ref(query))?;
+        if one.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
+            let found: Vec<String> = query
+                .views
+                .iter()
+                .map(|v| format!("{} {}x{}", v.camera, v.foreground.width(), v.foreground.height()))
+                .collect();
+            let want: Vec<String> = self
+                .params
+                .cameras
+                .iter()
+                .map(|c| format!("{} {}x{}", c.name, c.width, c.height))
+                .collect();
+            return Err(BuildError::Frame {
+                time_ns: query.time_ns,
+                what: format!("views [{}], the roadmap has [{}]", found.join(", "), want.join(", ")),
+            });
+        }
+        Ok(match self.params.metric {
+            Metric::ImgL2 => QueryFeatures::Image(one.image_features()?.data),
+            Metric::RpL2 | Metric::ItpL2 | Metric::Joint => {
+                if one.rows.len() != self.features.dim {
+                    return Err(BuildError::Frame {
+                        time_ns: query.time_ns,
+                        what: format!("{} feature values, the roadmap has {}", one.rows.len(), self.features.dim),
+                    });
+                }
+                QueryFeatures::Vector(one.rows)
+            }
+            Metric::StHausdorff => QueryFeatures::Shapes(one.st.into_iter().next().unwrap_or_default()),
+        })
+    }
+
+    /// The vector of node `i` that the query's vector is compared with (`None` for
+    /// `st-hausdorff`, which has no vectors).
+    #[must_use]
+    pub fn node_vector(&self, i: usize) -> Option<Vec<f32>> {
+        match self.params.metric {
+            Metric::ImgL2 => {
+                let images = self.foregrounds(i);
+                let mut out = vec![0.0; images.iter().map(|v| v.as_raw().len()).sum()];
+                image_vector(&images, &self.view_weights(), &mut out).ok()?;
+                Some(out)
+            }
+            Metric::StHausdorff => None,
+            _ => (i < self.features.n).then(|| self.features.row(i).to_vec()),
+        }
+    }
+
+    fn view_weights(&self) -> Vec<f32> {
+        let pixels: Vec<f32> = self.params.cameras.iter().map(|c| (c.width * c.height) as f32).collect();
+        let mean = pixels.iter().sum::<f32>() / pixels.len().max(1) as f32;
+        pixels
+            .iter()
+            .map(|&p| match self.params.view_weighting {
+                ViewWeighting::Concatenate => 1.0,
+                ViewWeighting::EqualArea => (mean / p).sqrt(),
+            })
+            .collect()
+    }
+
+    /// The metric's distance from a query to node `i`.
+    #[must_use]
+    pub fn query_distance(&self, query: &QueryFeatures, i: usize) -> f32 {
+        let l2 = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
+        match query {
+            QueryFeatures::Vector(q) if self.params.metric == Metric::Joint => joint_distance(q, self.features.row(i)),
+            QueryFeatures::Vector(q) => l2(q, self.features.row(i)),
+            QueryFeatures::Image(q) => self.node_vector(i).map_or(f32::INFINITY, |x| l2(q, &x)),
+            QueryFeatures::Shapes(q) => self
+                .st
+                .as_ref()
+                .and_then(|st| st.get(i))
+                .map_or(f32::INFINITY, |s| st_distance(q, s)),
+        }
+    }
+
+    /// The `k` nearest nodes to a query among those `allowed` admits, nearest first
+    /// (ties by index).
+    #[must_use]
+    pub fn nearest(
+        &self,
+        query: &QueryFeatures,
+        k: usize,
+        allowed: impl Fn(usize) -> bool + Sync,
+    ) -> Vec<crate::knn::Neighbor> {
+        let mut all: Vec<crate::knn::Neighbor> = (0..self.len())
+            .into_par_iter()
+            .filter(|&i| allowed(i))
+            .map(|i| crate::knn::Neighbor {
+                id: i as u32,
+                dist: self.query_distance(query, i),
+            })
+            .collect();
+        all.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id)));
+        all.truncate(k);
+        all
+    }
+
     /// Adds frame sets to the roadmap without rebuilding it (the live service grows its
     /// roadmap this way): their features are extracted as [`RoadmapBuilder`] does, their
     /// k-NN lists are computed against every node, existing lists are updated where a new
@@ -537,17 +667,7 @@ impl Roadmap {
         let Some(first) = frames.first() else {
             return Ok(());
         };
-        let options = BuildOptions {
-            metric: self.params.metric,
-            k: self.params.k,
-            view_weighting: self.params.view_weighting,
-            rp: self.params.rp,
-            shi_tomasi: self.params.shi_tomasi,
-            st_candidates: self.params.st_candidates,
-            approximate: self.params.approximate,
-            ..BuildOptions::default()
-        };
-        let mut fresh = RoadmapBuilder::new(options, self.params.preprocess.clone())?;
+        let mut fresh = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
         fresh.push(frames)?;
         let bad = |what: String| BuildError::Frame {
             time_ns: first.time_ns,

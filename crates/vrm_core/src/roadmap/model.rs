@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::features::{FeatureMatrix, Metric, RpConfig, ShiTomasiParams, StFeatures, ViewWeighting};
 use crate::knn::{KeyKind, KnnGraph};
-use crate::preprocess::PreprocessConfig;
+use crate::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
 use crate::roadmap::codec::{DecodeError, Decoder, Encoder};
 use crate::roadmap::file::{self, RoadmapFileError, Section};
 use crate::{BitMask, RgbImage, TrackedPoint};
@@ -367,6 +367,9 @@ pub struct Roadmap {
     pub graph: KnnGraph,
     /// The estimated number of degrees of freedom.
     pub dimension: Option<DimensionEstimate>,
+    /// The background model of every camera, so that query images (start, goal,
+    /// obstacles, IK) are preprocessed exactly as the roadmap's frames were.
+    pub backgrounds: BackgroundSet,
 }
 
 /// The JSON header section.
@@ -458,6 +461,20 @@ impl Roadmap {
             }
             sections.push(Section { tag: *b"STFT", data: e.finish() });
         }
+        let mut e = Encoder::new();
+        e.len(self.backgrounds.len());
+        for (camera, model) in self.backgrounds.iter() {
+            let img = model.image();
+            let (sw, sh) = model.source_size();
+            e.bytes(camera.as_bytes());
+            e.u32(img.width());
+            e.u32(img.height());
+            e.u32(sw);
+            e.u32(sh);
+            e.bytes(img.as_raw());
+            e.u64s(model.always_robot().map_or(&[][..], BitMask::words));
+        }
+        sections.push(Section { tag: *b"BGND", data: e.finish() });
         let mut e = Encoder::new();
         let (keys, ids, dist) = self.graph.directed_parts();
         e.len(self.graph.len());
@@ -573,6 +590,28 @@ impl Roadmap {
             }
         };
 
+        let mut backgrounds = BackgroundSet::new();
+        if let Some(data) = find(b"BGND") {
+            let mut d = Decoder::new(data);
+            let count = d.len("cameras").map_err(de("BGND"))?;
+            for _ in 0..count {
+                let name = String::from_utf8(d.bytes("camera").map_err(de("BGND"))?.to_vec())
+                    .map_err(|_| err("BGND", "camera name is not UTF-8".into()))?;
+                let (w, h) = (d.u32("width").map_err(de("BGND"))?, d.u32("height").map_err(de("BGND"))?);
+                let (sw, sh) = (d.u32("source width").map_err(de("BGND"))?, d.u32("source height").map_err(de("BGND"))?);
+                let raw = d.bytes("image").map_err(de("BGND"))?.to_vec();
+                let image = RgbImage::from_raw(w, h, raw).map_err(|e| err("BGND", format!("camera {name}: {e}")))?;
+                let words = d.u64s("always-robot mask").map_err(de("BGND"))?;
+                let mut model = BackgroundModel::from_parts(image, sw, sh);
+                if !words.is_empty() {
+                    let mask = BitMask::from_words(w, h, words)
+                        .ok_or_else(|| err("BGND", format!("camera {name}: always-robot mask does not fit {w}x{h}")))?;
+                    model = model.with_always_robot(mask);
+                }
+                backgrounds.insert(name, model);
+            }
+        }
+
         let mut d = Decoder::new(need(b"GRPH")?);
         let gn = d.len("nodes").map_err(de("GRPH"))?;
         let k = d.len("k").map_err(de("GRPH"))?;
@@ -599,6 +638,7 @@ impl Roadmap {
             st,
             graph,
             dimension: header.dimension,
+            backgrounds,
         })
     }
 

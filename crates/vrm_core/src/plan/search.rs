@@ -1,0 +1,512 @@
+//! The planner: shortest paths on the free roadmap between an attached start and goal,
+//! with edges validated lazily (LazyPRM, the default) or eagerly.
+//!
+//! - **Lazy**: Dijkstra over free nodes, skipping edges known to be invalid; the edges
+//!   of the candidate path are validated in order (until the first invalid one), each
+//!   result is cached, and the search is repeated until a path whose every edge is valid
+//!   is found, or none remains. The result is a shortest path among valid edges, the
+//!   same cost as the eager search.
+//! - **Eager**: every edge between free nodes is validated first (in parallel), then one
+//!   Dijkstra; for evaluating local planners.
+//!
+//! Start and goal are either roadmap nodes or external poses attached to given
+//! `(roadmap node, edge weight)` lists (the caller finds the k nearest nodes); the
+//! attachment edges are checked by the caller's closure `attach_ok(endpoint, node)` (its
+//! local planner for query images). Attachments to colliding nodes are skipped.
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashMap};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::local::MotionValidator;
+use super::validity::{masks_collide, NodeStatus, ObstacleSet};
+use super::PlanError;
+use crate::roadmap::Roadmap;
+use crate::BitMask;
+
+/// Which end of a query.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Endpoint {
+    /// The start.
+    Start,
+    /// The goal.
+    Goal,
+}
+
+/// One end of a query.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Terminal {
+    /// A roadmap node.
+    Node(usize),
+    /// An external pose attached to roadmap nodes.
+    Attached {
+        /// `(roadmap node, edge weight)` pairs, typically its k nearest nodes.
+        attach: Vec<(usize, f32)>,
+        /// Its masks, one per view, checked against the obstacles (multi-view rule);
+        /// `None` when the caller has checked it is free.
+        masks: Option<Vec<BitMask>>,
+    },
+}
+
+impl Terminal {
+    /// An external pose attached to `attach`, already known to be free.
+    #[must_use]
+    pub fn attached(attach: Vec<(usize, f32)>) -> Self {
+        Self::Attached { attach, masks: None }
+    }
+}
+
+/// A planning query.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Query {
+    /// Where the path starts.
+    pub start: Terminal,
+    /// Where it ends.
+    pub goal: Terminal,
+}
+
+/// How edges are validated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Validation {
+    /// Only the edges of candidate shortest paths (LazyPRM).
+    #[default]
+    Lazy,
+    /// Every edge between free nodes, before searching.
+    Eager,
+}
+
+/// The outcome of a query; not finding a path is a status, not an error. Serialised as
+/// [`as_str`](Self::as_str) (`"found"`, `"no_path"`, ...).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    /// A path was found.
+    Found,
+    /// Start and goal are attached but no path of safe edges joins them.
+    NoPath,
+    /// The start pose collides.
+    StartInCollision,
+    /// The goal pose collides.
+    GoalInCollision,
+    /// No attachment edge of the start is usable (all to colliding nodes or rejected).
+    StartNotAttached,
+    /// No attachment edge of the goal is usable.
+    GoalNotAttached,
+}
+
+impl PlanStatus {
+    /// The snake-case name of the plan output (`found`, `no_path`, ...).
+    #[must_use]
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Found => "found",
+            Self::NoPath => "no_path",
+            Self::StartInCollision => "start_in_collision",
+            Self::GoalInCollision => "goal_in_collision",
+            Self::StartNotAttached => "start_not_attached",
+            Self::GoalNotAttached => "goal_not_attached",
+        }
+    }
+}
+
+/// Time spent, microseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanTimings {
+    /// Checking start and goal and their attachment edges.
+    pub attach_us: f64,
+    /// Dijkstra searches.
+    pub search_us: f64,
+    /// Validating roadmap edges.
+    pub validate_us: f64,
+}
+
+/// The result of a query.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// What happened.
+    pub status: PlanStatus,
+    /// Roadmap nodes from the start's neighbour (or the start node) to the goal's;
+    /// empty unless [`PlanStatus::Found`].
+    pub path: Vec<usize>,
+    /// Sum of the edge weights along the path, attachment edges included (0 unless found).
+    pub cost: f64,
+    /// Roadmap edges the validator was asked about (cache hits not counted).
+    pub edges_validated: usize,
+    /// Of those, the ones found unsafe.
+    pub edges_rejected: usize,
+    /// Attachment edges checked by `attach_ok`.
+    pub attachments_checked: usize,
+    /// Of those, the ones rejected.
+    pub attachments_rejected: usize,
+    /// Dijkstra searches run.
+    pub searches: usize,
+    /// Time spent.
+    pub timings: PlanTimings,
+}
+
+impl Plan {
+    fn status(status: PlanStatus) -> Self {
+        Self {
+            status,
+            path: Vec::new(),
+            cost: 0.0,
+            edges_validated: 0,
+            edges_rejected: 0,
+            attachments_checked: 0,
+            attachments_rejected: 0,
+            searches: 0,
+            timings: PlanTimings::default(),
+        }
+    }
+}
+
+/// Validity of roadmap edges already validated, keyed by `(min, max)` node; valid only
+/// for one obstacle set and validator (clear it when either changes).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct EdgeCache {
+    known: HashMap<(u32, u32), bool>,
+}
+
+impl EdgeCache {
+    /// An empty cache.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The cached validity of the edge `(u, v)`.
+    #[must_use]
+    pub fn get(&self, u: usize, v: usize) -> Option<bool> {
+        self.known.get(&key(u, v)).copied()
+    }
+
+    /// Records the validity of the edge `(u, v)`.
+    pub fn insert(&mut self, u: usize, v: usize, safe: bool) {
+        self.known.insert(key(u, v), safe);
+    }
+
+    /// Edges cached.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.known.len()
+    }
+
+    /// True when nothing is cached.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.known.is_empty()
+    }
+
+    /// Forgets everything (after the obstacles or the validator changed).
+    pub fn clear(&mut self) {
+        self.known.clear();
+    }
+}
+
+fn key(u: usize, v: usize) -> (u32, u32) {
+    let (a, b) = if u < v { (u, v) } else { (v, u) };
+    (a as u32, b as u32)
+}
+
+/// A planner over one roadmap, its node statuses (from the validity checker), the
+/// obstacles and a motion validator.
+#[derive(Clone, Copy)]
+pub struct Planner<'a> {
+    /// The roadmap.
+    pub roadmap: &'a Roadmap,
+    /// Every node's status against `obstacles`.
+    pub statuses: &'a [NodeStatus],
+    /// The obstacles.
+    pub obstacles: &'a ObstacleSet,
+    /// The local planner for roadmap edges.
+    pub validator: &'a dyn MotionValidator,
+    /// Lazy (default) or eager edge validation.
+    pub mode: Validation,
+}
+
+impl std::fmt::Debug for Planner<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Planner")
+            .field("validator", &self.validator.name())
+            .field("mode", &self.mode)
+            .finish_non_exhaustive()
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+struct Entry {
+    dist: f64,
+    node: u32,
+}
+
+impl Eq for Entry {}
+
+impl Ord for Entry {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .dist
+            .total_cmp(&self.dist)
+            .then_with(|| other.node.cmp(&self.node))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Planner<'_> {
+    /// Answers `query` with a fresh [`EdgeCache`].
+    pub fn plan(&self, query: &Query, attach_ok: &dyn Fn(Endpoint, usize) -> bool) -> Result<Plan, PlanError> {
+        self.plan_cached(query, attach_ok, &mut EdgeCache::new())
+    }
+
+    /// Answers `query`, reusing and extending `cache` (valid for this planner's
+    /// obstacles and validator).
+    pub fn plan_cached(
+        &self,
+        query: &Query,
+        attach_ok: &dyn Fn(Endpoint, usize) -> bool,
+        cache: &mut EdgeCache,
+    ) -> Result<Plan, PlanError> {
+        let roadmap = self.roadmap;
+        let n = roadmap.len();
+        if self.statuses.len() != n || roadmap.graph.len() != n {
+            return Err(PlanError::Length {
+                what: "node statuses",
+                expected: n,
+                actual: self.statuses.len(),
+            });
+        }
+        super::validity::check_masks(roadmap, self.obstacles.masks())?;
+        let t0 = Instant::now();
+        let mut plan = Plan::status(PlanStatus::Found);
+        let start = self.terminal(&query.start, Endpoint::Start, attach_ok, &mut plan)?;
+        let goal = match start {
+            Ok(_) => self.terminal(&query.goal, Endpoint::Goal, attach_ok, &mut plan)?,
+            Err(_) => Ok(Vec::new()),
+        };
+        plan.timings.attach_us = t0.elapsed().as_secs_f64() * 1e6;
+        let (start, goal) = match (start, goal) {
+            (Ok(s), Ok(g)) => (s, g),
+            (Err(status), _) | (_, Err(status)) => {
+                plan.status = status;
+                return Ok(plan);
+            }
+        };
+        let mut goal_cost = vec![f64::INFINITY; n];
+        for &(g, w) in &goal {
+            goal_cost[g] = goal_cost[g].min(w);
+        }
+
+        let eager_ok = if self.mode == Validation::Eager {
+            let t = Instant::now();
+            let (offsets, adj, _) = roadmap.graph.csr();
+            let results: Vec<Result<bool, PlanError>> = (0..adj.len())
+                .into_par_iter()
+                .map(|slot| {
+                    let u = offsets.partition_point(|&o| o <= slot) - 1;
+                    let v = adj[slot] as usize;
+                    if u > v || !self.statuses[u].is_free() || !self.statuses[v].is_free() {
+                        return Ok(false);
+                    }
+                    self.validator.is_safe(roadmap, self.obstacles, u, v)
+                })
+                .collect();
+            let mut ok = vec![false; adj.len()];
+            for (slot, r) in results.into_iter().enumerate() {
+                let u = offsets.partition_point(|&o| o <= slot) - 1;
+                let v = adj[slot] as usize;
+                if u > v || !self.statuses[u].is_free() || !self.statuses[v].is_free() {
+                    continue;
+                }
+                let safe = r?;
+                plan.edges_validated += 1;
+                plan.edges_rejected += usize::from(!safe);
+                cache.insert(u, v, safe);
+            }
+            // Mirror into both directions' slots.
+            for u in 0..n {
+                for (idx, (v, _)) in roadmap.graph.edges_of(u).enumerate() {
+                    ok[offsets[u] + idx] = cache.get(u, v as usize) == Some(true);
+                }
+            }
+            plan.timings.validate_us += t.elapsed().as_secs_f64() * 1e6;
+            Some(ok)
+        } else {
+            None
+        };
+
+        loop {
+            let t = Instant::now();
+            let found = self.dijkstra(&start, &goal_cost, |u, slot, v| match &eager_ok {
+                Some(ok) => ok[slot],
+                None => cache.get(u, v) != Some(false),
+            });
+            plan.searches += 1;
+            plan.timings.search_us += t.elapsed().as_secs_f64() * 1e6;
+            let Some((path, cost)) = found else {
+                plan.status = PlanStatus::NoPath;
+                return Ok(plan);
+            };
+            if eager_ok.is_some() {
+                return Ok(found_plan(plan, path, cost));
+            }
+            let t = Instant::now();
+            let mut all_ok = true;
+            for e in path.windows(2) {
+                let (u, v) = (e[0], e[1]);
+                if let Some(safe) = cache.get(u, v) {
+                    if safe {
+                        continue;
+                    }
+                }
+                let safe = self.validator.is_safe(roadmap, self.obstacles, u, v)?;
+                plan.edges_validated += 1;
+                cache.insert(u, v, safe);
+                if !safe {
+                    plan.edges_rejected += 1;
+                    all_ok = false;
+                    break;
+                }
+            }
+            plan.timings.validate_us += t.elapsed().as_secs_f64() * 1e6;
+            if all_ok {
+                return Ok(found_plan(plan, path, cost));
+            }
+        }
+    }
+
+    /// The usable `(node, weight)` attachments of a terminal, or the failure status.
+    fn terminal(
+        &self,
+        t: &Terminal,
+        end: Endpoint,
+        attach_ok: &dyn Fn(Endpoint, usize) -> bool,
+        plan: &mut Plan,
+    ) -> Result<Result<Vec<(usize, f64)>, PlanStatus>, PlanError> {
+        let n = self.roadmap.len();
+        let (in_collision, not_attached) = match end {
+            Endpoint::Start => (PlanStatus::StartInCollision, PlanStatus::StartNotAttached),
+            Endpoint::Goal => (PlanStatus::GoalInCollision, PlanStatus::GoalNotAttached),
+        };
+        match t {
+            Terminal::Node(i) => {
+                if *i >= n {
+                    return Err(PlanError::NodeOutOfRange { node: *i, len: n });
+                }
+                if self.statuses[*i].is_free() {
+                    Ok(Ok(vec![(*i, 0.0)]))
+                } else {
+                    Ok(Err(in_collision))
+                }
+            }
+            Terminal::Attached { attach, masks } => {
+                if let Some(m) = masks {
+                    super::validity::check_masks(self.roadmap, m)?;
+                    if masks_collide(m, self.obstacles) {
+                        return Ok(Err(in_collision));
+                    }
+                }
+                let mut out = Vec::with_capacity(attach.len());
+                for &(node, w) in attach {
+                    if node >= n {
+                        return Err(PlanError::NodeOutOfRange { node, len: n });
+                    }
+                    if !(w.is_finite() && w >= 0.0) {
+                        return Err(PlanError::Weight { node, weight: w });
+                    }
+                    if !self.statuses[node].is_free() {
+                        continue;
+                    }
+                    plan.attachments_checked += 1;
+                    if attach_ok(end, node) {
+                        out.push((node, f64::from(w)));
+                    } else {
+                        plan.attachments_rejected += 1;
+                    }
+                }
+                if out.is_empty() {
+                    Ok(Err(not_attached))
+                } else {
+                    Ok(Ok(out))
+                }
+            }
+        }
+    }
+
+    /// Multi-source Dijkstra from the start attachments over free nodes and admitted
+    /// edges (`edge_ok(u, csr slot, v)`), to the cheapest `dist + goal_cost`.
+    fn dijkstra(
+        &self,
+        start: &[(usize, f64)],
+        goal_cost: &[f64],
+        edge_ok: impl Fn(usize, usize, usize) -> bool,
+    ) -> Option<(Vec<usize>, f64)> {
+        let graph = &self.roadmap.graph;
+        let n = graph.len();
+        let (offsets, _, _) = graph.csr();
+        let mut dist = vec![f64::INFINITY; n];
+        let mut prev = vec![u32::MAX; n];
+        let mut heap = BinaryHeap::new();
+        for &(s, w) in start {
+            if w < dist[s] {
+                dist[s] = w;
+                heap.push(Entry { dist: w, node: s as u32 });
+            }
+        }
+        let mut best = (f64::INFINITY, usize::MAX);
+        while let Some(Entry { dist: d, node }) = heap.pop() {
+            if d >= best.0 {
+                break;
+            }
+            let u = node as usize;
+            if d > dist[u] {
+                continue;
+            }
+            let total = d + goal_cost[u];
+            if total < best.0 {
+                best = (total, u);
+            }
+            for (idx, (v, w)) in graph.edges_of(u).enumerate() {
+                let vu = v as usize;
+                if !self.statuses[vu].is_free() || !edge_ok(u, offsets[u] + idx, vu) {
+                    continue;
+                }
+                let nd = d + f64::from(w);
+                if nd < dist[vu] {
+                    dist[vu] = nd;
+                    prev[vu] = node;
+                    heap.push(Entry { dist: nd, node: v });
+                }
+            }
+        }
+        if best.1 == usize::MAX {
+            return None;
+        }
+        let mut path = vec![best.1];
+        let mut at = best.1;
+        while prev[at] != u32::MAX {
+            at = prev[at] as usize;
+            path.push(at);
+            if path.len() > n {
+                return None;
+            }
+        }
+        path.reverse();
+        Some((path, best.0))
+    }
+}
+
+fn found_plan(mut plan: Plan, path: Vec<usize>, cost: f64) -> Plan {
+    plan.status = PlanStatus::Found;
+    plan.path = path;
+    plan.cost = cost;
+    plan
+}

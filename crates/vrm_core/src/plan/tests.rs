@@ -1,0 +1,546 @@
+use std::time::Instant;
+
+use super::*;
+use crate::features::{FeatureMatrix, Metric, StFeatures};
+use crate::knn::{exact_l2, ExactOptions};
+use crate::preprocess::{PreprocessConfig, ProcessedFrameSet, ProcessedView};
+use crate::roadmap::{BuildOptions, Node, Roadmap, RoadmapBuilder, TrackedStore, ViewStore};
+use crate::{BitMask, JointState, RgbImage, TrackedPoint};
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: u32) -> u32 {
+        (self.next() % u64::from(n.max(1))) as u32
+    }
+}
+
+/// A 2-node roadmap from the builder (so that fields added to `Roadmap` get their
+/// builder defaults); the tests then replace its views, nodes and graph.
+fn base_roadmap(views: &[(u32, u32)]) -> Roadmap {
+    let frame = |t: i64| ProcessedFrameSet {
+        time_ns: t,
+        views: views
+            .iter()
+            .enumerate()
+            .map(|(v, &(w, h))| ProcessedView {
+                camera: format!("cam{v}"),
+                stamp_ns: t,
+                foreground: RgbImage::new(w, h),
+                mask: BitMask::new(w, h),
+                links: Vec::new(),
+                tracked_points: None,
+            })
+            .collect(),
+        joints: Some(JointState { names: vec!["j".into()], positions: vec![t as f64 * 0.1] }),
+    };
+    let options = BuildOptions { metric: Metric::Joint, k: 1, ..BuildOptions::default() };
+    let mut b = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
+    b.push(&[frame(0), frame(1)]).unwrap();
+    b.finish("test", "test").unwrap().0
+}
+
+/// A roadmap of `masks[i][v]` (node-major) whose graph is the exact k-NN graph of `x`.
+fn roadmap(masks: &[Vec<BitMask>], x: FeatureMatrix, k: usize) -> Roadmap {
+    let views = masks[0].len();
+    let sizes: Vec<(u32, u32)> = masks[0].iter().map(|m| (m.width(), m.height())).collect();
+    let mut stores: Vec<ViewStore> = sizes.iter().map(|&(w, h)| ViewStore::new(w, h)).collect();
+    for node in masks {
+        for (s, m) in stores.iter_mut().zip(node) {
+            let mut fg = RgbImage::new(m.width(), m.height());
+            for y in 0..m.height() {
+                for x in 0..m.width() {
+                    if m.get(x, y) {
+                        // A texture, so that Shi-Tomasi finds corners.
+                        fg.put(x, y, if (x / 2 + y / 2) % 2 == 0 { [250, 200, 10] } else { [40, 60, 200] });
+                    }
+                }
+            }
+            s.push(&fg, m).unwrap();
+        }
+    }
+    assert_eq!(stores.len(), views);
+    let mut r = base_roadmap(&sizes);
+    assert_eq!(r.params.cameras.len(), views);
+    r.graph = exact_l2(&x, k, &ExactOptions::default()).unwrap();
+    r.nodes = (0..masks.len() as i64).map(|t| Node { time_ns: t, joints: None }).collect();
+    r.joint_names = Vec::new();
+    r.views = stores;
+    r.tracked = None;
+    r.features = x;
+    r.st = None;
+    r.params.k = k;
+    r
+}
+
+fn line(n: usize) -> FeatureMatrix {
+    FeatureMatrix::new(n, 1, (0..n).map(|i| i as f32).collect()).unwrap()
+}
+
+fn pixel(w: u32, h: u32, px: u32, py: u32) -> BitMask {
+    BitMask::from_fn(w, h, |x, y| x == px && y == py)
+}
+
+fn rect(w: u32, h: u32, x0: u32, y0: u32, x1: u32, y1: u32) -> BitMask {
+    BitMask::from_fn(w, h, |x, y| (x0..=x1).contains(&x) && (y0..=y1).contains(&y))
+}
+
+#[test]
+fn collision_needs_overlap_in_every_view() {
+    // View 0 obstacle: column 4; view 1 obstacle: row 4.
+    let obstacles = vec![BitMask::from_fn(8, 8, |x, _| x == 4), BitMask::from_fn(8, 8, |_, y| y == 4)];
+    let masks = vec![
+        vec![pixel(8, 8, 4, 0), pixel(8, 8, 0, 0)], // overlaps view 0 only: free
+        vec![pixel(8, 8, 4, 0), pixel(8, 8, 0, 4)], // overlaps both: collides
+        vec![pixel(8, 8, 0, 0), pixel(8, 8, 0, 4)], // overlaps view 1 only: free
+        vec![pixel(8, 8, 0, 0), pixel(8, 8, 0, 0)], // neither: free
+    ];
+    let r = roadmap(&masks, line(4), 1);
+    let o = ObstacleSet::for_roadmap(&r, obstacles.clone()).unwrap();
+    let s = check_nodes(&r, &o).unwrap();
+    use NodeStatus::{Collides, Free};
+    assert_eq!(s, vec![Free, Collides, Free, Free]);
+    let c = ValidityChecker::new(&r, o).unwrap();
+    assert_eq!(c.statuses(), &s[..]);
+    assert_eq!(c.free_count(), 3);
+
+    // A single-view roadmap: overlap in its only view is a collision.
+    let single: Vec<Vec<BitMask>> = masks.iter().map(|m| vec![m[0].clone()]).collect();
+    let r1 = roadmap(&single, line(4), 1);
+    let o1 = ObstacleSet::for_roadmap(&r1, vec![obstacles[0].clone()]).unwrap();
+    assert_eq!(check_nodes(&r1, &o1).unwrap(), vec![Collides, Collides, Free, Free]);
+}
+
+#[test]
+fn empty_obstacle_view_means_nothing_collides() {
+    let masks = vec![vec![rect(8, 8, 0, 0, 7, 7), rect(8, 8, 0, 0, 7, 7)]; 3];
+    let r = roadmap(&masks, line(3), 1);
+    let o = ObstacleSet::for_roadmap(&r, vec![rect(8, 8, 2, 2, 3, 3), BitMask::new(8, 8)]).unwrap();
+    assert!(o.is_clear());
+    assert_eq!(o.bounding_box(0), Some(PixelBox { x0: 2, y0: 2, x1: 3, y1: 3 }));
+    assert_eq!(o.bounding_box(1), None);
+    assert!(check_nodes(&r, &o).unwrap().iter().all(|s| s.is_free()));
+    // With both views seeing it, every node collides.
+    let o = ObstacleSet::for_roadmap(&r, vec![rect(8, 8, 2, 2, 3, 3), rect(8, 8, 5, 5, 5, 5)]).unwrap();
+    assert!(check_nodes(&r, &o).unwrap().iter().all(|s| !s.is_free()));
+}
+
+#[test]
+fn obstacle_of_wrong_size_names_the_camera() {
+    let masks = vec![vec![pixel(8, 8, 0, 0), pixel(9, 8, 0, 0)]; 2];
+    let r = roadmap(&masks, line(2), 1);
+    let e = ObstacleSet::for_roadmap(&r, vec![BitMask::new(8, 8), BitMask::new(8, 8)]).unwrap_err();
+    assert!(e.to_string().contains("cam1"), "{e}");
+    let e = ObstacleSet::for_roadmap(&r, vec![BitMask::new(8, 8)]).unwrap_err();
+    assert!(matches!(e, PlanError::ViewCount { expected: 2, actual: 1, .. }));
+}
+
+fn random_rect(rng: &mut Rng, w: u32, h: u32, max: u32) -> BitMask {
+    let x0 = rng.below(w);
+    let y0 = rng.below(h);
+    let x1 = (x0 + rng.below(max)).min(w - 1);
+    let y1 = (y0 + rng.below(max)).min(h - 1);
+    let mut m = rect(w, h, x0, y0, x1, y1);
+    // Speckle, so masks are not just rectangles.
+    for _ in 0..3 {
+        m.set(rng.below(w), rng.below(h), true);
+    }
+    m
+}
+
+#[test]
+fn incremental_update_equals_full_recheck_on_random_masks() {
+    let (w, h) = (130, 23); // three words per row, the last partial
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let n = 300;
+    let masks: Vec<Vec<BitMask>> = (0..n)
+        .map(|i| {
+            (0..2)
+                .map(|_| if i % 17 == 0 { BitMask::new(w, h) } else { random_rect(&mut rng, w, h, 20) })
+                .collect()
+        })
+        .collect();
+    let r = roadmap(&masks, line(n), 2);
+    let mut obstacles = vec![random_rect(&mut rng, w, h, 30), random_rect(&mut rng, w, h, 30)];
+    let mut checker = ValidityChecker::new(&r, ObstacleSet::for_roadmap(&r, obstacles.clone()).unwrap()).unwrap();
+    let mut partial = 0;
+    for round in 0..60 {
+        // Change one or both views: add, remove, move a blob, or clear the view.
+        #[allow(clippy::needless_range_loop)]
+        for v in 0..2 {
+            if round % 3 == v {
+                continue;
+            }
+            match rng.below(4) {
+                0 => obstacles[v].union_with(&random_rect(&mut rng, w, h, 8)),
+                1 => {
+                    let hole = random_rect(&mut rng, w, h, 12);
+                    obstacles[v] = BitMask::from_fn(w, h, |x, y| obstacles[v].get(x, y) && !hole.get(x, y));
+                }
+                2 => obstacles[v] = random_rect(&mut rng, w, h, 25),
+                _ => obstacles[v] = if round % 5 == 0 { BitMask::new(w, h) } else { random_rect(&mut rng, w, h, 6) },
+            }
+        }
+        let new = ObstacleSet::for_roadmap(&r, obstacles.clone()).unwrap();
+        let full = check_nodes(&r, &new).unwrap();
+        let report = checker.update(&r, new).unwrap();
+        assert_eq!(checker.statuses(), &full[..], "round {round}");
+        assert!(report.rechecked <= n && report.changed <= report.rechecked);
+        if report.rechecked < n {
+            partial += 1;
+        }
+        // Brute force by pixels, independent of the word code.
+        for (i, node) in masks.iter().enumerate() {
+            let collides = node.iter().zip(&obstacles).all(|(m, o)| m.overlaps(o));
+            assert_eq!(full[i].is_free(), !collides, "round {round} node {i}");
+        }
+    }
+    assert!(partial > 10, "updates should usually recheck a subset ({partial})");
+}
+
+/// Five nodes on a line, k = 2; node i's mask is column 2i (10x3 image).
+fn five_line() -> Roadmap {
+    let masks: Vec<Vec<BitMask>> = (0..5).map(|i| vec![BitMask::from_fn(10, 3, |x, _| x == 2 * i)]).collect();
+    roadmap(&masks, line(5), 2)
+}
+
+#[test]
+fn lts_swept_mask_is_the_union_of_common_neighbours() {
+    let r = five_line();
+    // k = 2 lists: 0:{1,2} 1:{0,2} 2:{1,3} 3:{2,4} 4:{3,2}; symmetric:
+    assert_eq!(r.graph.neighbors(0), &[1, 2]);
+    assert_eq!(r.graph.neighbors(1), &[0, 2]);
+    assert_eq!(r.graph.neighbors(2), &[0, 1, 3, 4]);
+    assert_eq!(r.graph.neighbors(3), &[2, 4]);
+    assert_eq!(r.graph.neighbors(4), &[2, 3]);
+    // X^(1,2) = {1, 2} ∪ {0}; X^(2,3) = {2, 3} ∪ {4}; X^(0,1) = {0, 1} ∪ {2}.
+    assert_eq!(Lts::support(&r, 1, 2), vec![1, 2, 0]);
+    assert_eq!(Lts::support(&r, 2, 3), vec![2, 3, 4]);
+    assert_eq!(Lts::support(&r, 0, 1), vec![0, 1, 2]);
+    let mut out = swept_buffers(&r);
+    Lts.swept(&r, 1, 2, &mut out).unwrap();
+    assert_eq!(out[0], BitMask::from_fn(10, 3, |x, _| x == 0 || x == 2 || x == 4));
+    Lts.swept(&r, 2, 3, &mut out).unwrap();
+    assert_eq!(out[0], BitMask::from_fn(10, 3, |x, _| x == 4 || x == 6 || x == 8));
+    // None's swept image is the endpoints only.
+    NoneValidator.swept(&r, 2, 3, &mut out).unwrap();
+    assert_eq!(out[0], BitMask::from_fn(10, 3, |x, _| x == 4 || x == 6));
+    // An obstacle on column 8 (node 4 collides) makes LTS reject (2, 3), not None.
+    let o = ObstacleSet::for_roadmap(&r, vec![BitMask::from_fn(10, 3, |x, y| x == 8 && y == 1)]).unwrap();
+    assert!(!Lts.is_safe(&r, &o, 2, 3).unwrap());
+    assert!(Lts.is_safe(&r, &o, 0, 1).unwrap());
+    assert!(NoneValidator.is_safe(&r, &o, 2, 3).unwrap());
+    assert!(Lts.swept(&r, 2, 9, &mut out).is_err());
+    // Buffers of the wrong size are an error; swept images that do not fit are unsafe.
+    assert!(Lts.swept(&r, 2, 3, &mut [BitMask::new(9, 3)]).is_err());
+    assert!(!edge_is_safe(&[BitMask::new(9, 3)], &ObstacleSet::empty(&r)));
+    assert!(edge_is_safe(&[BitMask::new(10, 3)], &ObstacleSet::empty(&r)));
+    let names: Vec<String> = ["none", "lts", "itp", "jnst"]
+        .iter()
+        .filter_map(|n| validator_by_name(n, 1.0).map(|v| v.name().to_string()))
+        .collect();
+    assert_eq!(names, ["none", "lts", "itp", "jnst"]);
+    assert!(validator_by_name("gold", 1.0).is_none());
+}
+
+#[test]
+fn none_never_rejects_free_endpoints_but_the_union_can_collide() {
+    // u is freed by view 1, v by view 0; their union overlaps the obstacle in both views.
+    let obstacle = vec![pixel(8, 8, 3, 3), pixel(8, 8, 3, 3)];
+    let masks = vec![
+        vec![pixel(8, 8, 3, 3), pixel(8, 8, 0, 0)],
+        vec![pixel(8, 8, 0, 0), pixel(8, 8, 3, 3)],
+    ];
+    let r = roadmap(&masks, line(2), 1);
+    let o = ObstacleSet::for_roadmap(&r, obstacle).unwrap();
+    assert!(check_nodes(&r, &o).unwrap().iter().all(|s| s.is_free()));
+    assert!(NoneValidator.is_safe(&r, &o, 0, 1).unwrap());
+    let mut out = swept_buffers(&r);
+    NoneValidator.swept(&r, 0, 1, &mut out).unwrap();
+    assert!(!edge_is_safe(&out, &o));
+    assert!(!Lts.is_safe(&r, &o, 0, 1).unwrap());
+}
+
+#[test]
+fn itp_draws_segments_between_tracked_points() {
+    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 17, 17)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    let mut out = swept_buffers(&r);
+    assert!(matches!(Itp::default().swept(&r, 0, 1, &mut out), Err(PlanError::Missing { .. })));
+    let tp = |u: f32, v: f32| TrackedPoint { link: 0, u, v, visible: true };
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5), tp(2.5, 17.5)]);
+    store.push(&[tp(17.5, 17.5), tp(10.5, 17.5)]);
+    r.tracked = Some(vec![store]);
+    Itp { radius: 0.5 }.swept(&r, 0, 1, &mut out).unwrap();
+    let m = &out[0];
+    for k in 2..=17 {
+        assert!(m.get(k, k), "diagonal pixel {k}");
+    }
+    for x in 2..=10 {
+        assert!(m.get(x, 17), "bottom pixel {x}");
+    }
+    assert!(!m.get(17, 2) && !m.get(11, 17) && !m.get(5, 10) && !m.get(3, 2));
+    assert_eq!(m.count(), 16 + 9 - 1 + 1); // (2,17) is counted once; the endpoints' masks are on the lines
+    // Radius 1 thickens it: (3, 2) is 0.71 px from the diagonal.
+    Itp::default().swept(&r, 0, 1, &mut out).unwrap();
+    assert!(out[0].get(3, 2) && !out[0].get(4, 2));
+    // The obstacle at (9, 9) is hit by ITP but not by the endpoints.
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 9, 9)]).unwrap();
+    assert!(!Itp::default().is_safe(&r, &o, 0, 1).unwrap());
+    assert!(NoneValidator.is_safe(&r, &o, 0, 1).unwrap());
+}
+
+#[test]
+fn jnst_joins_each_feature_to_the_nearest_of_the_other_node() {
+    let masks = vec![vec![BitMask::new(20, 20)], vec![BitMask::new(20, 20)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    r.st = Some(vec![
+        StFeatures { sets: vec![vec![[2.5, 2.5]]], penalties: vec![28.0] },
+        StFeatures { sets: vec![vec![[2.5, 12.5], [15.5, 2.5]]], penalties: vec![28.0] },
+    ]);
+    let mut out = swept_buffers(&r);
+    let jnst = Jnst::new(0.5);
+    jnst.swept(&r, 0, 1, &mut out).unwrap();
+    let m = &out[0];
+    // (2.5,2.5) -> nearest (2.5,12.5): column 2, rows 2..=12.
+    for y in 2..=12 {
+        assert!(m.get(2, y), "vertical {y}");
+    }
+    // (15.5,2.5) -> nearest (2.5,2.5): row 2, columns 2..=15.
+    for x in 2..=15 {
+        assert!(m.get(x, 2), "horizontal {x}");
+    }
+    // (2.5,12.5) and (15.5,2.5) are not joined to each other.
+    assert!(!m.get(9, 7) && !m.get(16, 2) && !m.get(2, 13));
+    assert_eq!(m.count(), 11 + 14 - 1);
+
+    // Without `st`, features come from the foregrounds; the swept image holds both masks.
+    let masks = vec![vec![rect(24, 24, 3, 3, 10, 10)], vec![rect(24, 24, 8, 8, 16, 16)]];
+    let r = roadmap(&masks, line(2), 1);
+    let mut out = swept_buffers(&r);
+    Jnst::default().swept(&r, 0, 1, &mut out).unwrap();
+    let mut both = masks[0][0].clone();
+    both.union_with(&masks[1][0]);
+    assert_eq!(out[0].intersection_count(&both), both.count());
+    let pre = Jnst::precompute(&r, 1.0).unwrap();
+    let mut again = swept_buffers(&r);
+    pre.swept(&r, 0, 1, &mut again).unwrap();
+    assert_eq!(again, out);
+}
+
+/// The 3x3 unit grid under k = 2: exactly the 12 grid edges (see `search` tests).
+fn grid() -> Roadmap {
+    let pts: Vec<f32> = (0..9).flat_map(|i| [(i % 3) as f32, (i / 3) as f32]).collect();
+    let masks: Vec<Vec<BitMask>> = (0..9).map(|i| vec![pixel(3, 3, i % 3, i / 3)]).collect();
+    let r = roadmap(&masks, FeatureMatrix::new(9, 2, pts).unwrap(), 2);
+    assert_eq!(r.graph.edge_count(), 12);
+    r
+}
+
+fn yes(_: Endpoint, _: usize) -> bool {
+    true
+}
+
+#[test]
+fn lazy_search_goes_around_an_invalid_edge_and_equals_eager() {
+    let r = grid();
+    let o = ObstacleSet::empty(&r);
+    let statuses = check_nodes(&r, &o).unwrap();
+    let v = FnValidator::new("gold", |u, v| (u.min(v), u.max(v)) != (1, 2));
+    let q = Query { start: Terminal::Node(0), goal: Terminal::Node(2) };
+    let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &v, mode: Validation::Lazy };
+    let lazy = planner.plan(&q, &yes).unwrap();
+    assert_eq!(lazy.status, PlanStatus::Found);
+    assert!((lazy.cost - 4.0).abs() < 1e-6, "{}", lazy.cost);
+    assert!(lazy.path.windows(2).all(|e| (e[0].min(e[1]), e[0].max(e[1])) != (1, 2)));
+    assert_eq!((lazy.path[0], *lazy.path.last().unwrap(), lazy.path.len()), (0, 2, 5));
+    assert_eq!(lazy.edges_rejected, 1);
+    assert!(lazy.searches >= 2);
+    assert_eq!(lazy.edges_validated, lazy.edges_rejected + lazy.path.len() - 1 + extra_valid(&lazy));
+    let eager = Planner { mode: Validation::Eager, ..planner }.plan(&q, &yes).unwrap();
+    assert_eq!(eager.status, PlanStatus::Found);
+    assert_eq!(eager.path, lazy.path);
+    assert!((eager.cost - lazy.cost).abs() < 1e-9);
+    assert_eq!((eager.edges_validated, eager.edges_rejected), (12, 1));
+    assert_eq!(eager.searches, 1);
+}
+
+/// Valid edges validated on rejected candidate paths (before their first invalid edge).
+fn extra_valid(p: &Plan) -> usize {
+    p.edges_validated - p.edges_rejected - (p.path.len() - 1)
+}
+
+#[test]
+fn lazy_equals_eager_on_random_graphs_with_attachments() {
+    let mut rng = Rng(12345);
+    let (mut found, mut detours) = (0, 0);
+    for trial in 0..20 {
+        let n = 40;
+        let pts: Vec<f32> = (0..2 * n).map(|_| (rng.below(10_000) as f32) / 100.0).collect();
+        let masks: Vec<Vec<BitMask>> = (0..n).map(|i| vec![pixel(8, 8, (i % 8) as u32, (i / 8) as u32 % 8)]).collect();
+        let r = roadmap(&masks, FeatureMatrix::new(n, 2, pts).unwrap(), 4);
+        // A few colliding nodes, and a deterministic "gold standard" rejecting ~25 % of edges.
+        let o = ObstacleSet::for_roadmap(&r, vec![BitMask::from_fn(8, 8, |x, y| x == 3 && y < 2)]).unwrap();
+        let statuses = check_nodes(&r, &o).unwrap();
+        let seed = rng.next();
+        let v = FnValidator::new("hash", move |a, b| {
+            let (a, b) = (a.min(b) as u64, a.max(b) as u64);
+            !(a.wrapping_mul(0x9e37_79b9).wrapping_add(b.wrapping_mul(0x85eb_ca6b)) ^ seed).is_multiple_of(4)
+        });
+        let q = Query {
+            start: Terminal::attached(vec![(rng.below(n as u32) as usize, 0.5), (rng.below(n as u32) as usize, 0.25)]),
+            goal: Terminal::attached(vec![(rng.below(n as u32) as usize, 0.75)]),
+        };
+        let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &v, mode: Validation::Lazy };
+        let lazy = planner.plan(&q, &yes).unwrap();
+        let eager = Planner { mode: Validation::Eager, ..planner }.plan(&q, &yes).unwrap();
+        assert_eq!(lazy.status, eager.status, "trial {trial}");
+        if lazy.status == PlanStatus::Found {
+            assert!((lazy.cost - eager.cost).abs() < 1e-6, "trial {trial}: {} vs {}", lazy.cost, eager.cost);
+            for p in [&lazy, &eager] {
+                assert!(p.path.iter().all(|&i| statuses[i].is_free()));
+                let mut cost = 0.0;
+                for e in p.path.windows(2) {
+                    let w = r.graph.edges_of(e[0]).find(|&(j, _)| j as usize == e[1]).map(|(_, w)| f64::from(w));
+                    cost += w.unwrap();
+                    assert!(v.is_safe(&r, &o, e[0], e[1]).unwrap());
+                }
+                let first = match &q.start {
+                    Terminal::Attached { attach, .. } => attach.iter().filter(|a| a.0 == p.path[0]).map(|a| f64::from(a.1)).fold(f64::INFINITY, f64::min),
+                    Terminal::Node(_) => 0.0,
+                };
+                let last = match &q.goal {
+                    Terminal::Attached { attach, .. } => attach.iter().filter(|a| a.0 == *p.path.last().unwrap()).map(|a| f64::from(a.1)).fold(f64::INFINITY, f64::min),
+                    Terminal::Node(_) => 0.0,
+                };
+                assert!((first + cost + last - p.cost).abs() < 1e-6, "trial {trial}");
+            }
+            assert!(lazy.edges_validated <= eager.edges_validated);
+            found += 1;
+            detours += usize::from(lazy.edges_rejected > 0);
+        }
+    }
+    assert!(found >= 5 && detours >= 2, "found {found}, with rejected edges {detours}");
+}
+
+#[test]
+fn no_path_when_the_only_way_collides() {
+    // A chain 0-1-2-3-4 (k = 1); node 2 collides.
+    let masks: Vec<Vec<BitMask>> = (0..5).map(|i| vec![pixel(5, 1, i, 0)]).collect();
+    let r = roadmap(&masks, line(5), 1);
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(5, 1, 2, 0)]).unwrap();
+    let statuses = check_nodes(&r, &o).unwrap();
+    let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &Lts, mode: Validation::Lazy };
+    let q = Query { start: Terminal::Node(0), goal: Terminal::Node(4) };
+    let p = planner.plan(&q, &yes).unwrap();
+    assert_eq!(p.status, PlanStatus::NoPath);
+    assert!(p.path.is_empty());
+    assert_eq!(p.status.as_str(), "no_path");
+    assert_eq!(serde_json::to_string(&p.status).unwrap(), "\"no_path\"");
+    // 0 to 1 is fine, with the attachment weights in the cost.
+    let q = Query { start: Terminal::attached(vec![(0, 0.5)]), goal: Terminal::attached(vec![(1, 0.25), (2, 0.0)]) };
+    let p = planner.plan(&q, &yes).unwrap();
+    assert_eq!((p.status, p.path.clone()), (PlanStatus::Found, vec![0, 1]));
+    assert!((p.cost - 1.75).abs() < 1e-9);
+    // An invalid edge (0, 1) under a validator leaves no path either.
+    let v = FnValidator::new("never", |_, _| false);
+    let p = Planner { validator: &v, ..planner }.plan(&q, &yes).unwrap();
+    assert_eq!((p.status, p.edges_validated, p.edges_rejected), (PlanStatus::NoPath, 1, 1));
+}
+
+#[test]
+fn start_and_goal_in_collision_or_not_attached() {
+    let masks: Vec<Vec<BitMask>> = (0..5).map(|i| vec![pixel(5, 2, i, 0)]).collect();
+    let r = roadmap(&masks, line(5), 1);
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(5, 2, 2, 0)]).unwrap();
+    let statuses = check_nodes(&r, &o).unwrap();
+    let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &NoneValidator, mode: Validation::Lazy };
+    let run = |start: Terminal, goal: Terminal| planner.plan(&Query { start, goal }, &yes).unwrap().status;
+    assert_eq!(run(Terminal::Node(2), Terminal::Node(0)), PlanStatus::StartInCollision);
+    assert_eq!(run(Terminal::Node(0), Terminal::Node(2)), PlanStatus::GoalInCollision);
+    // An external start image on the obstacle.
+    let hit = Terminal::Attached { attach: vec![(0, 1.0)], masks: Some(vec![pixel(5, 2, 2, 0)]) };
+    assert_eq!(run(hit, Terminal::Node(1)), PlanStatus::StartInCollision);
+    let ok = Terminal::Attached { attach: vec![(0, 1.0)], masks: Some(vec![pixel(5, 2, 2, 1)]) };
+    assert_eq!(run(ok, Terminal::Node(1)), PlanStatus::Found);
+    // Attached only to a colliding node, or every attachment rejected.
+    assert_eq!(run(Terminal::attached(vec![(2, 1.0)]), Terminal::Node(1)), PlanStatus::StartNotAttached);
+    let q = Query { start: Terminal::Node(0), goal: Terminal::attached(vec![(1, 1.0), (3, 1.0)]) };
+    let p = planner.plan(&q, &|end, _| end == Endpoint::Start).unwrap();
+    assert_eq!((p.status, p.attachments_checked, p.attachments_rejected), (PlanStatus::GoalNotAttached, 2, 2));
+    // Bad input is an error, not a status.
+    assert!(planner.plan(&Query { start: Terminal::Node(9), goal: Terminal::Node(0) }, &yes).is_err());
+    assert!(planner.plan(&Query { start: Terminal::attached(vec![(0, -1.0)]), goal: Terminal::Node(0) }, &yes).is_err());
+}
+
+/// Throughput of the validity checker at the paper's scale (run with `--ignored
+/// --nocapture`; prints timings, asserts nothing about time).
+#[test]
+#[ignore = "throughput probe"]
+fn probe_obstacle_update_20k_nodes_two_views() {
+    let (n, w, h) = (20_000usize, 100u32, 100u32);
+    let mut rng = Rng(7);
+    let t = Instant::now();
+    let mut stores = vec![ViewStore::new(w, h), ViewStore::new(w, h)];
+    let fg = RgbImage::new(w, h);
+    for _ in 0..n {
+        for s in &mut stores {
+            // An "arm": a thick random segment from near the base.
+            let mut m = BitMask::new(w, h);
+            let (bx, by) = (45.0 + rng.below(10) as f32, 80.0 + rng.below(10) as f32);
+            let (ex, ey) = (rng.below(w) as f32 + 0.5, rng.below(h) as f32 + 0.5);
+            draw_segment(&mut m, [bx, by], [ex, ey], 3.0);
+            s.push(&fg, &m).unwrap();
+        }
+    }
+    // Foregrounds are not needed here; masks only (colours are checked only for sizes).
+    let x = FeatureMatrix::new(n, 1, (0..n).map(|i| i as f32).collect()).unwrap();
+    let graph = exact_l2(&x, 1, &ExactOptions::default()).unwrap();
+    let mut r = roadmap(&vec![vec![BitMask::new(w, h), BitMask::new(w, h)]; 2], line(2), 1);
+    r.views = stores;
+    r.nodes = (0..n as i64).map(|t| Node { time_ns: t, joints: None }).collect();
+    r.graph = graph;
+    println!("setup {:.1} s", t.elapsed().as_secs_f64());
+
+    let obstacle = |cx: u32, cy: u32, side: u32| rect(w, h, cx, cy, cx + side, cy + side);
+    let first = ObstacleSet::for_roadmap(&r, vec![obstacle(20, 20, 12), obstacle(60, 30, 12)]).unwrap();
+    let t = Instant::now();
+    let mut checker = ValidityChecker::new(&r, first.clone()).unwrap();
+    println!("ValidityChecker::new (boxes + full check): {:.2} ms", t.elapsed().as_secs_f64() * 1e3);
+    for _ in 0..3 {
+        let t = Instant::now();
+        let s = check_nodes(&r, &first).unwrap();
+        println!(
+            "check_nodes full: {:.2} ms ({} free of {n})",
+            t.elapsed().as_secs_f64() * 1e3,
+            s.iter().filter(|s| s.is_free()).count()
+        );
+    }
+    for step in 1..=5u32 {
+        let moved = ObstacleSet::for_roadmap(&r, vec![obstacle(20 + step, 20, 12), obstacle(60, 30 + step, 12)]).unwrap();
+        let t = Instant::now();
+        let rep = checker.update(&r, moved).unwrap();
+        println!(
+            "update (obstacles moved 1 px): {:.2} ms, rechecked {}, changed {}",
+            t.elapsed().as_secs_f64() * 1e3,
+            rep.rechecked,
+            rep.changed
+        );
+    }
+    let big = ObstacleSet::for_roadmap(&r, vec![obstacle(0, 0, 60), obstacle(30, 30, 60)]).unwrap();
+    let t = Instant::now();
+    let rep = checker.update(&r, big).unwrap();
+    println!(
+        "update (large new obstacles): {:.2} ms, rechecked {}, changed {}",
+        t.elapsed().as_secs_f64() * 1e3,
+        rep.rechecked,
+        rep.changed
+    );
+}

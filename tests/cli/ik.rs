@@ -1,0 +1,110 @@
+//! `vrm ik`: visual inverse kinematics judged by the simulator's joints.
+
+use crate::common::{arg, vrm_err, vrm_ok};
+
+/// The CRS A465 with its wrist fixed has a kinematic symmetry: waist + 180°, shoulder and
+/// elbow negated give the same arm in space, so no camera can tell the two poses apart
+/// (the paper's visual-distinguishability caveat). Errors on it are taken to the nearer
+/// of the two.
+fn crs_mirror(q: &[f64]) -> Vec<f64> {
+    vec![q[0] + std::f64::consts::PI, -q[1], -q[2]]
+}
+
+/// Median over queries and joints of the absolute joint error, degrees; with `mirror`,
+/// each query's error is the smaller of that to its pose and to the mirrored pose.
+fn median_error(
+    roadmap: &std::path::Path,
+    queries: &std::path::Path,
+    truth: &[Vec<f64>],
+    mirror: Option<fn(&[f64]) -> Vec<f64>>,
+) -> f64 {
+    let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
+    let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), truth.len(), "one JSON object per query");
+    let mut errors = Vec::new();
+    for (line, q) in lines.iter().zip(truth) {
+        let weights: f64 = line["neighbors"].as_array().unwrap().iter().map(|n| n["weight"].as_f64().unwrap()).sum();
+        assert!((weights - 1.0).abs() < 1e-9, "weights sum to 1: {line}");
+        let est: Vec<f64> =
+            line["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let err = |t: &[f64]| -> Vec<f64> {
+            est.iter().zip(t).map(|(e, t)| vrm_core::features::circular_distance(*e, *t).to_degrees()).collect()
+        };
+        let direct = err(q);
+        let chosen = match mirror {
+            Some(m) => {
+                let other = err(&m(q));
+                if other.iter().sum::<f64>() < direct.iter().sum::<f64>() { other } else { direct }
+            }
+            None => direct,
+        };
+        errors.extend(chosen);
+    }
+    errors.sort_by(f64::total_cmp);
+    errors[errors.len() / 2]
+}
+
+fn simulate_queries(scenario: &str, dir: &std::path::Path, n: usize) -> (std::path::PathBuf, Vec<Vec<f64>>) {
+    let path = dir.join(format!("{scenario}-{n}-queries.mcap"));
+    vrm_ok(&["-q", "simulate", scenario, "--samples", &n.to_string(), "--seed", "77", "--out", arg(&path)]);
+    let truth = vrm_mcap::FrameSetReader::open(&path, vrm_mcap::IngestOptions::default())
+        .unwrap()
+        .map(|fs| fs.unwrap().joints.unwrap().positions)
+        .collect();
+    (path, truth)
+}
+
+#[test]
+fn visual_ik_recovers_the_joints_of_new_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    // (scenario, metric, bound on the median error in degrees at 2,000 nodes)
+    for (scenario, metric, bound, n) in
+        [("planar2", "rp-l2", 2.0, 200), ("planar2", "img-l2", 2.0, 40), ("crs_a465", "rp-l2", 5.0, 200)]
+    {
+        let roadmap = dir.path().join(format!("{scenario}-{metric}.vrm"));
+        vrm_ok(&[
+            "-q", "build", &format!("recordings/{scenario}/roadmap.mcap"), "--metric", metric,
+            "--background", &format!("recordings/{scenario}/background.mcap"), "--out", arg(&roadmap),
+        ]);
+        let (queries, truth) = simulate_queries(scenario, dir.path(), n);
+        let mirror = (scenario == "crs_a465").then_some(crs_mirror as fn(&[f64]) -> Vec<f64>);
+        let median = median_error(&roadmap, &queries, &truth, mirror);
+        if mirror.is_some() {
+            let raw = median_error(&roadmap, &queries, &truth, None);
+            eprintln!("{scenario} {metric}: median joint error {raw:.2} deg against the recorded pose alone");
+        }
+        eprintln!("{scenario} {metric}: median joint error {median:.2} deg over {n} new poses (2,000 nodes)");
+        if median > bound {
+            failures.push(format!("{scenario} {metric}: median error {median:.2} > {bound} deg"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn queries_from_other_cameras_are_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let roadmap = dir.path().join("p2.vrm");
+    vrm_ok(&["-q", "build", "recordings/planar2/roadmap.mcap", "--out", arg(&roadmap)]);
+    let err = vrm_err(&["-q", "ik", arg(&roadmap), "recordings/crs_a465/queries.mcap"]);
+    assert!(err.contains("crs_a465/queries.mcap"), "{err}");
+    assert!(err.contains("front") || err.contains("camera"), "{err}");
+}
+
+/// The target at the paper's size: n = 20,000 planar2 nodes, median error ≤ 2°.
+/// Slow in a debug build: `cargo test --release -p vrm_cli --test cli ik_at_20000 -- --ignored`.
+#[test]
+#[ignore]
+fn ik_at_20000_nodes_is_within_two_degrees() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("p2-20k.mcap");
+    let bg = dir.path().join("p2-20k-bg.mcap");
+    vrm_ok(&["-q", "simulate", "planar2", "--samples", "20000", "--seed", "3", "--out", arg(&rec), "--background", arg(&bg)]);
+    let roadmap = dir.path().join("p2-20k.vrm");
+    vrm_ok(&["-q", "build", arg(&rec), "--metric", "rp-l2", "--background", arg(&bg), "--out", arg(&roadmap)]);
+    let (queries, truth) = simulate_queries("planar2", dir.path(), 200);
+    let median = median_error(&roadmap, &queries, &truth, None);
+    eprintln!("planar2 rp-l2 n=20000: median joint error {median:.3} deg");
+    assert!(median <= 2.0, "median error {median:.3} > 2 deg");
+}
