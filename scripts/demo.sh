@@ -23,5 +23,8 @@ echo "== vrm build recordings/planar2/roadmap.mcap (the torus)"
 echo
 "$vrm" inspect "$out/crs_a465.vrm"
 echo
+echo "== vrm ik: locate the bundled query images on the planar roadmap (true joints known)"
+"$vrm" ik "$out/planar2.vrm" recordings/planar2/queries.mcap
+echo
 echo "== vrm bench (throughput of rendering and of decode + sync + masks on this machine)"
 "$vrm" bench --frames 2000 --repeat 2
