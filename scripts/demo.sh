@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The demo on the bundled recordings: what the CRS A465 and planar recordings hold, how
-# their cameras sync into frame sets, and the Visual Roadmap built from them (planning on
-# it joins here as `vrm plan` lands).
+# their cameras sync into frame sets, the Visual Roadmap built from them, a plan around
+# the bundled obstacles between two bundled query images, and visual IK.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build -q --locked -p vrm_cli
@@ -22,6 +22,12 @@ echo "== vrm build recordings/planar2/roadmap.mcap (the torus)"
 "$vrm" build recordings/planar2/roadmap.mcap --metric img-l2 --k 10 --out "$out/planar2.vrm"
 echo
 "$vrm" inspect "$out/crs_a465.vrm"
+echo
+echo "== vrm plan: around the bundled obstacles between two bundled query images (CRS A465)"
+"$vrm" plan "$out/crs_a465.vrm" --obstacles recordings/crs_a465/obstacles.mcap \
+  --start recordings/crs_a465/queries.mcap --start-index 0 \
+  --goal recordings/crs_a465/queries.mcap --goal-index 1 --local-planner lts \
+  --out-path "$out/crs_a465-path.mcap"
 echo
 echo "== vrm ik: locate the bundled query images on the planar roadmap (true joints known)"
 "$vrm" ik "$out/planar2.vrm" recordings/planar2/queries.mcap

@@ -6,4 +6,5 @@ mod common;
 mod ik;
 mod ingest;
 mod inspect;
+mod plan;
 mod simulate;

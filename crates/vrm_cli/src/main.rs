@@ -35,6 +35,8 @@ enum Command {
     Build(cmd::build::Args),
     /// Visual inverse kinematics: locate query images on a roadmap (nearest nodes, weights, joints).
     Ik(cmd::ik::Args),
+    /// Plan a collision-free motion between a start and a goal image around obstacles.
+    Plan(cmd::plan::Args),
     /// Measure throughput of the pipeline's stages on this machine.
     Bench(cmd::bench::Args),
 }
@@ -48,6 +50,7 @@ fn main() -> ExitCode {
         Command::Inspect(args) => cmd::inspect::run(&ctx, &args),
         Command::Build(args) => cmd::build::run(&ctx, &args),
         Command::Ik(args) => cmd::ik::run(&ctx, &args),
+        Command::Plan(args) => cmd::plan::run(&ctx, &args),
         Command::Bench(args) => cmd::bench::run(&ctx, &args),
     };
     match result {

@@ -217,6 +217,43 @@ impl BitMask {
         bbox
     }
 
+    /// The mask grown by `r` pixels in every direction (a `(2r+1)²` square): the set of
+    /// pixels within Chebyshev distance `r` of a set pixel. Obstacle masks are grown so
+    /// that contact closer than the pixel grid can resolve still shows as overlap.
+    #[must_use]
+    pub fn dilated(&self, r: u32) -> Self {
+        if r == 0 || self.is_empty() {
+            return self.clone();
+        }
+        // Horizontal pass on each row's bits, then vertical pass over rows.
+        let mut horizontal = Self::new(self.width, self.height);
+        for y in 0..self.height {
+            for x in 0..self.width {
+                if self.get(x, y) {
+                    let x0 = x.saturating_sub(r);
+                    let x1 = (x + r).min(self.width - 1);
+                    for xx in x0..=x1 {
+                        horizontal.set(xx, y, true);
+                    }
+                }
+            }
+        }
+        let mut out = Self::new(self.width, self.height);
+        let w = self.words_per_row as usize;
+        for y in 0..self.height {
+            let y0 = y.saturating_sub(r);
+            let y1 = (y + r).min(self.height - 1);
+            for yy in y0..=y1 {
+                let src = yy as usize * w;
+                let dst = y as usize * w;
+                for i in 0..w {
+                    out.words[dst + i] |= horizontal.words[src + i];
+                }
+            }
+        }
+        out
+    }
+
     fn same_size(&self, other: &Self) -> bool {
         self.width == other.width && self.height == other.height
     }
@@ -252,6 +289,20 @@ mod tests {
         let c = BitMask::from_fn(10, 10, |x, _| x >= 5);
         assert!(!a.overlaps(&c));
         assert!(!a.overlaps(&BitMask::new(11, 10)));
+    }
+
+    #[test]
+    fn dilation_by_hand() {
+        let mut m = BitMask::new(70, 5);
+        m.set(0, 0, true);
+        m.set(65, 2, true);
+        let d = m.dilated(1);
+        // (0,0) grows to its 2x2 corner, (65,2) to a 3x3 square across the word boundary.
+        assert_eq!(d.count(), 4 + 9);
+        assert!(d.get(1, 1) && !d.get(2, 0) && d.get(64, 1) && d.get(66, 3) && !d.get(67, 2));
+        assert_eq!(m.dilated(0), m);
+        let big = m.dilated(100);
+        assert_eq!(big.count(), 70 * 5);
     }
 
     #[test]

@@ -5,6 +5,7 @@ pub mod build;
 pub mod ik;
 pub mod inspect;
 pub mod pipeline;
+pub mod plan;
 pub mod simulate;
 pub mod source;
 
