@@ -19,6 +19,12 @@ fn build(scenario: &str, out: &std::path::Path) {
 /// (nodes the images call free that collide in truth, colliding nodes called free as a
 /// fraction of the free ones in truth = false-collision rate)
 fn node_truth(scenario: &str, roadmap: &Roadmap) -> (usize, f64) {
+    node_truth_with(scenario, roadmap, None)
+}
+
+/// Like [`node_truth`]; with `only_view`, the other views' obstacles are made to cover the
+/// whole image, so a node collides iff it overlaps the obstacle in that one view.
+fn node_truth_with(scenario: &str, roadmap: &Roadmap, only_view: Option<usize>) -> (usize, f64) {
     let sim = Simulator::builtin(scenario).unwrap();
     let pre = Preprocessor::new(roadmap.params.preprocess.clone(), roadmap.backgrounds.clone()).unwrap();
     let mut options = IngestOptions::default();
@@ -33,7 +39,14 @@ fn node_truth(scenario: &str, roadmap: &Roadmap) -> (usize, f64) {
         .cameras
         .iter()
         // The margin of `vrm plan` (1 px).
-        .map(|c| pre.obstacle_mask(&c.name, &scene.view(&c.name).unwrap().image).unwrap().dilated(1))
+        .enumerate()
+        .map(|(v, c)| {
+            let mask = pre.obstacle_mask(&c.name, &scene.view(&c.name).unwrap().image).unwrap().dilated(1);
+            match only_view {
+                Some(keep) if keep != v => vrm_core::BitMask::from_fn(c.width, c.height, |_, _| true),
+                _ => mask,
+            }
+        })
         .collect();
     let checker = ValidityChecker::new(roadmap, ObstacleSet::for_roadmap(roadmap, masks).unwrap()).unwrap();
     let (mut missed, mut false_collisions, mut truly_free) = (0, 0, 0);
@@ -65,6 +78,13 @@ fn no_node_the_images_call_free_collides() {
             100.0 * false_rate
         );
         assert_eq!(missed, 0, "{scenario}: the Visual Collision Theorem says free images are free poses");
+        if roadmap.params.cameras.len() > 1 {
+            for (v, camera) in roadmap.params.cameras.iter().enumerate() {
+                let (missed, rate) = node_truth_with(scenario, &roadmap, Some(v));
+                eprintln!("{scenario}: with the {} view alone: {missed} missed, false-collision rate {:.1} %", camera.name, 100.0 * rate);
+                assert_eq!(missed, 0, "{scenario}: one view is enough for the theorem");
+            }
+        }
     }
 }
 
