@@ -6,8 +6,6 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 use vrm_core::features::circular_distance;
-use vrm_core::preprocess::Preprocessor;
-use vrm_core::roadmap::Roadmap;
 use vrm_mcap::FrameSetReader;
 
 use crate::cmd::source::RecordingArgs;
@@ -56,13 +54,7 @@ struct Located {
 /// Runs `vrm ik`.
 pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
-    let roadmap = Roadmap::load(&args.roadmap)?;
-    anyhow::ensure!(
-        !roadmap.backgrounds.is_empty(),
-        "{}: the roadmap holds no background models to preprocess queries with; rebuild it with this vrm",
-        args.roadmap.display()
-    );
-    let pre = Preprocessor::new(roadmap.params.preprocess.clone(), roadmap.backgrounds.clone())?;
+    let (roadmap, pre) = crate::cmd::pipeline::roadmap_for_queries(&args.roadmap)?;
     let mut ingest = args.source.ingest_options()?;
     ingest.sync.require_joints = false;
     ingest.sync.require_tracked_points = false;

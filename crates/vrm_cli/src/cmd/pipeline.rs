@@ -181,3 +181,16 @@ pub fn for_each_batch(
     bar.finish_and_clear();
     Ok(reader.stats().clone())
 }
+
+/// A roadmap file and the preprocessor its queries (start, goal, obstacles, IK) go
+/// through: the roadmap's own preprocessing and background models.
+pub fn roadmap_for_queries(path: &Path) -> anyhow::Result<(vrm_core::roadmap::Roadmap, Preprocessor)> {
+    let roadmap = vrm_core::roadmap::Roadmap::load(path)?;
+    anyhow::ensure!(
+        !roadmap.backgrounds.is_empty(),
+        "{}: the roadmap holds no background models to preprocess queries with; rebuild it with this vrm",
+        path.display()
+    );
+    let pre = Preprocessor::new(roadmap.params.preprocess.clone(), roadmap.backgrounds.clone())?;
+    Ok((roadmap, pre))
+}

@@ -93,16 +93,10 @@ struct Output {
 /// Runs `vrm plan`.
 pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
-    let roadmap = Roadmap::load(&args.roadmap)?;
-    anyhow::ensure!(
-        !roadmap.backgrounds.is_empty(),
-        "{}: the roadmap holds no background models; rebuild it with this vrm",
-        args.roadmap.display()
-    );
+    let (roadmap, pre) = crate::cmd::pipeline::roadmap_for_queries(&args.roadmap)?;
     let validator = validator_by_name(&args.local_planner, 1.0).with_context(|| {
         format!("unknown local planner {:?} (none, lts, itp, jnst)", args.local_planner)
     })?;
-    let pre = Preprocessor::new(roadmap.params.preprocess.clone(), roadmap.backgrounds.clone())?;
 
     let started = Instant::now();
     let scene = nth_frame_set(&args.obstacles, 0)?;

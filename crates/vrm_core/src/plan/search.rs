@@ -14,7 +14,6 @@
 //! attachment edges are checked by the caller's closure `attach_ok(endpoint, node)` (its
 //! local planner for query images). Attachments to colliding nodes are skipped.
 
-use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
 use std::time::Instant;
 
@@ -238,28 +237,7 @@ impl std::fmt::Debug for Planner<'_> {
     }
 }
 
-#[derive(Clone, Copy, PartialEq)]
-struct Entry {
-    dist: f64,
-    node: u32,
-}
-
-impl Eq for Entry {}
-
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .dist
-            .total_cmp(&self.dist)
-            .then_with(|| other.node.cmp(&self.node))
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
+use crate::search::HeapEntry as Entry;
 
 impl Planner<'_> {
     /// Answers `query` with a fresh [`EdgeCache`].

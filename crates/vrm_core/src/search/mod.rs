@@ -33,11 +33,14 @@ pub struct ShortestPaths {
     pub prev: Vec<u32>,
 }
 
+/// A Dijkstra queue entry: a min-heap on distance, ties by node index (deterministic).
 #[derive(Clone, Copy, PartialEq)]
-struct Entry {
-    dist: f64,
-    node: u32,
+pub(crate) struct HeapEntry {
+    pub(crate) dist: f64,
+    pub(crate) node: u32,
 }
+
+use HeapEntry as Entry;
 
 impl Eq for Entry {}
 
