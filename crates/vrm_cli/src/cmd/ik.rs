@@ -58,17 +58,18 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let mut ingest = args.source.ingest_options()?;
     ingest.sync.require_joints = false;
     ingest.sync.require_tracked_points = false;
-    let reader = FrameSetReader::open(&args.queries, ingest)?;
-    let mut count = 0;
-    for (index, fs) in reader.enumerate() {
-        let fs = fs.with_context(|| format!("reading {}", args.queries.display()))?;
-        let processed = pre
-            .process(&fs)
-            .with_context(|| format!("{}: query {index} at {} ns", args.queries.display(), fs.time_ns))?;
-        let features = roadmap
-            .query_features(&processed)
-            .with_context(|| format!("{}: query {index}", args.queries.display()))?;
-        let estimate = vrm_core::ik::locate(&roadmap, &features, args.k);
+    let frames = FrameSetReader::open(&args.queries, ingest)?
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("reading {}", args.queries.display()))?;
+    anyhow::ensure!(!frames.is_empty(), "{}: no complete query frame set", args.queries.display());
+    let processed = pre
+        .process_all(&frames)
+        .with_context(|| format!("{}: preprocessing the queries", args.queries.display()))?;
+    let features = roadmap
+        .query_features_all(&processed)
+        .with_context(|| format!("{}: the queries do not fit the roadmap", args.queries.display()))?;
+    for (index, (fs, features)) in frames.iter().zip(&features).enumerate() {
+        let estimate = vrm_core::ik::locate(&roadmap, features, args.k);
         let truth = fs.joints.as_ref().filter(|j| j.names == roadmap.joint_names);
         let max_error_deg = estimate.joints.as_ref().zip(truth).map(|(est, t)| {
             est.iter()
@@ -113,8 +114,6 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
             let error = max_error_deg.map_or_else(String::new, |e| format!("  (max error {e:.2}°)"));
             print_line(&format!("query {index} at {} ns: {joints}{error}  nodes {}", fs.time_ns, near.join(" ")))?;
         }
-        count += 1;
     }
-    anyhow::ensure!(count > 0, "{}: no complete query frame set", args.queries.display());
     Ok(())
 }

@@ -557,8 +557,18 @@ impl Roadmap {
     /// The features of a preprocessed query frame set, extracted exactly as the
     /// roadmap's own frames were. Its cameras and sizes must be the roadmap's.
     pub fn query_features(&self, query: &ProcessedFrameSet) -> Result<QueryFeatures, BuildError> {
+        let mut all = self.query_features_all(std::slice::from_ref(query))?;
+        all.pop().ok_or(BuildError::TooFew(0))
+    }
+
+    /// [`query_features`](Self::query_features) of many queries at once (the random
+    /// projection is made once for all of them).
+    pub fn query_features_all(&self, queries: &[ProcessedFrameSet]) -> Result<Vec<QueryFeatures>, BuildError> {
+        let Some(query) = queries.first() else {
+            return Ok(Vec::new());
+        };
         let mut one = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        one.push(std::slice::from_ref(query))?;
+        one.push(queries)?;
         if one.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
             let found: Vec<String> = query
                 .views
@@ -577,17 +587,23 @@ impl Roadmap {
             });
         }
         Ok(match self.params.metric {
-            Metric::ImgL2 => QueryFeatures::Image(one.image_features()?.data),
+            Metric::ImgL2 => {
+                let x = one.image_features()?;
+                (0..x.n).map(|i| QueryFeatures::Image(x.row(i).to_vec())).collect()
+            }
             Metric::RpL2 | Metric::ItpL2 | Metric::Joint => {
-                if one.rows.len() != self.features.dim {
+                if one.dim != self.features.dim {
                     return Err(BuildError::Frame {
                         time_ns: query.time_ns,
-                        what: format!("{} feature values, the roadmap has {}", one.rows.len(), self.features.dim),
+                        what: format!("{} feature values, the roadmap has {}", one.dim, self.features.dim),
                     });
                 }
-                QueryFeatures::Vector(one.rows)
+                one.rows
+                    .chunks_exact(one.dim.max(1))
+                    .map(|r| QueryFeatures::Vector(r.to_vec()))
+                    .collect()
             }
-            Metric::StHausdorff => QueryFeatures::Shapes(one.st.into_iter().next().unwrap_or_default()),
+            Metric::StHausdorff => one.st.into_iter().map(QueryFeatures::Shapes).collect(),
         })
     }
 
