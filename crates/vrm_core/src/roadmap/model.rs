@@ -442,13 +442,6 @@ impl Roadmap {
             }
             sections.push(Section { tag: *b"TRCK", data: e.finish() });
         }
-        if with_features {
-            let mut e = Encoder::new();
-            e.len(self.features.n);
-            e.len(self.features.dim);
-            e.f32s(&self.features.data);
-            sections.push(Section { tag: *b"FEAT", data: e.finish() });
-        }
         if let Some(st) = &self.st {
             let mut e = Encoder::new();
             e.len(st.len());
@@ -487,6 +480,14 @@ impl Roadmap {
         e.u32s(ids);
         e.f32s(dist);
         sections.push(Section { tag: *b"GRPH", data: e.finish() });
+        // The features, the largest section, go last (`save` streams them).
+        if with_features {
+            let mut e = Encoder::new();
+            e.len(self.features.n);
+            e.len(self.features.dim);
+            e.f32s(&self.features.data);
+            sections.push(Section { tag: *b"FEAT", data: e.finish() });
+        }
         sections
     }
 
@@ -649,22 +650,15 @@ impl Roadmap {
         let sections = self.sections_but_features(false);
         let mut bodies: Vec<([u8; 4], file::Body<'_>)> =
             sections.iter().map(|s| (s.tag, file::Body::Bytes(&s.data))).collect();
-        // FEAT goes where to_sections puts it: after TRCK (if any), before STFT and GRPH.
-        let at = bodies
-            .iter()
-            .position(|(tag, _)| tag == b"STFT" || tag == b"GRPH")
-            .unwrap_or(bodies.len());
-        bodies.insert(
-            at,
-            (
-                *b"FEAT",
-                file::Body::Matrix {
-                    rows: self.features.n,
-                    dim: self.features.dim,
-                    values: &self.features.data,
-                },
-            ),
-        );
+        // FEAT goes last, where to_sections puts it.
+        bodies.push((
+            *b"FEAT",
+            file::Body::Matrix {
+                rows: self.features.n,
+                dim: self.features.dim,
+                values: &self.features.data,
+            },
+        ));
         file::write_bodies(path, FORMAT_VERSION, &bodies)
     }
 
