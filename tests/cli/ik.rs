@@ -10,13 +10,16 @@ fn crs_mirror(q: &[f64]) -> Vec<f64> {
     vec![q[0] + std::f64::consts::PI, -q[1], -q[2]]
 }
 
+/// Maps a pose to the pose the cameras cannot tell from it.
+type Mirror = fn(&[f64]) -> Vec<f64>;
+
 /// Median over queries and joints of the absolute joint error, degrees; with `mirror`,
 /// each query's error is the smaller of that to its pose and to the mirrored pose.
 fn median_error(
     roadmap: &std::path::Path,
     queries: &std::path::Path,
     truth: &[Vec<f64>],
-    mirror: Option<fn(&[f64]) -> Vec<f64>>,
+    mirror: Option<Mirror>,
 ) -> f64 {
     let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
     let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
@@ -68,7 +71,7 @@ fn visual_ik_recovers_the_joints_of_new_images() {
             "--background", &format!("recordings/{scenario}/background.mcap"), "--out", arg(&roadmap),
         ]);
         let (queries, truth) = simulate_queries(scenario, dir.path(), n);
-        let mirror = (scenario == "crs_a465").then_some(crs_mirror as fn(&[f64]) -> Vec<f64>);
+        let mirror = (scenario == "crs_a465").then_some(crs_mirror as Mirror);
         let median = median_error(&roadmap, &queries, &truth, mirror);
         if mirror.is_some() {
             let raw = median_error(&roadmap, &queries, &truth, None);

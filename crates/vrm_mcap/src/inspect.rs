@@ -171,7 +171,7 @@ fn inspect_stream<R: Read + Seek>(
                 Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
             });
             n += 1;
-            if n % 256 == 0 {
+            if n.is_multiple_of(256) {
                 progress(stream.bytes_read(), stream.total_bytes());
             }
         }

@@ -64,7 +64,7 @@ pub fn background(spec: &BackgroundSpec, camera: usize, width: u32, height: u32,
             let c = match spec.kind {
                 BackgroundKind::Stripes => pick(tx, 0, 0),
                 _ => {
-                    let split = mix_seed(seed, u64::from(tx) * 7919 + u64::from(ty) * 104_729) % 3 == 0;
+                    let split = mix_seed(seed, u64::from(tx) * 7919 + u64::from(ty) * 104_729).is_multiple_of(3);
                     if split && x % tile >= tile / 2 {
                         pick(tx, ty, 1)
                     } else {

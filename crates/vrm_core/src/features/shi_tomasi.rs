@@ -358,7 +358,7 @@ mod tests {
     #[test]
     fn min_distance_max_corners_and_mask() {
         // A checkerboard of 4-pixel squares: many equally strong corners 4 px apart.
-        let g = image(40, 40, |x, y| ((x as u32 / 4) + (y as u32 / 4)) % 2 == 0);
+        let g = image(40, 40, |x, y| ((x as u32 / 4) + (y as u32 / 4)).is_multiple_of(2));
         let all = good_features_to_track(
             &g,
             None,

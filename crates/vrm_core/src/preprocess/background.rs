@@ -269,7 +269,7 @@ impl BackgroundEstimator {
         }
         let index = self.pushed;
         self.pushed += 1;
-        if index % self.stride != 0 {
+        if !index.is_multiple_of(self.stride) {
             return Ok(());
         }
         let frame_len = image.as_raw().len();
@@ -285,7 +285,7 @@ impl BackgroundEstimator {
             }
             self.samples.truncate(write * frame_len);
             self.stride *= 2;
-            if index % self.stride != 0 {
+            if !index.is_multiple_of(self.stride) {
                 return Ok(());
             }
         }
@@ -480,7 +480,7 @@ impl BackgroundSetEstimator {
             }
             // Skip the resize for frames the stride will not keep.
             let est = &mut entry.2;
-            if est.pushed % est.stride != 0 {
+            if !est.pushed.is_multiple_of(est.stride) {
                 est.pushed += 1;
                 continue;
             }
