@@ -206,16 +206,8 @@ impl RoadmapBuilder {
         }
         self.views = cameras.iter().map(|c| ViewStore::new(c.width, c.height)).collect();
         self.tracked = cameras.iter().map(|_| TrackedStore::new()).collect();
-        let pixels: Vec<usize> = cameras.iter().map(|c| c.width as usize * c.height as usize).collect();
-        let mean = pixels.iter().sum::<usize>() as f32 / pixels.len() as f32;
-        self.weights = pixels
-            .iter()
-            .map(|&p| match self.options.view_weighting {
-                ViewWeighting::Concatenate => 1.0,
-                ViewWeighting::EqualArea => (mean / p as f32).sqrt(),
-            })
-            .collect();
-        let input_dim: usize = pixels.iter().map(|p| p * 3).sum();
+        self.weights = view_weights(&cameras, self.options.view_weighting);
+        let input_dim: usize = cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum();
         match self.options.metric {
             Metric::RpL2 => {
                 let rp = RandomProjection::new(input_dim, &self.options.rp)?;
@@ -518,6 +510,20 @@ impl RoadmapBuilder {
 }
 
 
+/// Per-view scale of the image vectors (see [`ViewWeighting`]); the builder and query
+/// featuring share it so that a query's vector matches the nodes' exactly.
+fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> Vec<f32> {
+    let pixels: Vec<usize> = cameras.iter().map(|c| c.width as usize * c.height as usize).collect();
+    let mean = pixels.iter().sum::<usize>() as f32 / pixels.len().max(1) as f32;
+    pixels
+        .iter()
+        .map(|&p| match weighting {
+            ViewWeighting::Concatenate => 1.0,
+            ViewWeighting::EqualArea => (mean / p as f32).sqrt(),
+        })
+        .collect()
+}
+
 /// The exact (or, when asked, NN-descent) L2 k-NN graph.
 fn l2_graph(x: &FeatureMatrix, options: &BuildOptions) -> Result<KnnGraph, BuildError> {
     Ok(if options.approximate {
@@ -624,15 +630,7 @@ impl Roadmap {
     }
 
     fn view_weights(&self) -> Vec<f32> {
-        let pixels: Vec<f32> = self.params.cameras.iter().map(|c| (c.width * c.height) as f32).collect();
-        let mean = pixels.iter().sum::<f32>() / pixels.len().max(1) as f32;
-        pixels
-            .iter()
-            .map(|&p| match self.params.view_weighting {
-                ViewWeighting::Concatenate => 1.0,
-                ViewWeighting::EqualArea => (mean / p).sqrt(),
-            })
-            .collect()
+        view_weights(&self.params.cameras, self.params.view_weighting)
     }
 
     /// The metric's distance from a query to node `i`.
