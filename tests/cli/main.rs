@@ -3,6 +3,7 @@
 
 mod build;
 mod common;
+mod eval;
 mod ik;
 mod ingest;
 mod inspect;

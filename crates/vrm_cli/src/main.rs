@@ -37,6 +37,8 @@ enum Command {
     Ik(cmd::ik::Args),
     /// Plan a collision-free motion between a start and a goal image around obstacles.
     Plan(cmd::plan::Args),
+    /// Measure the method against a simulator's ground truth (plans on random start/goal pairs).
+    Eval(cmd::eval::Args),
     /// Measure throughput of the pipeline's stages on this machine.
     Bench(cmd::bench::Args),
 }
@@ -51,6 +53,7 @@ fn main() -> ExitCode {
         Command::Build(args) => cmd::build::run(&ctx, &args),
         Command::Ik(args) => cmd::ik::run(&ctx, &args),
         Command::Plan(args) => cmd::plan::run(&ctx, &args),
+        Command::Eval(args) => cmd::eval::run(&ctx, &args),
         Command::Bench(args) => cmd::bench::run(&ctx, &args),
     };
     match result {

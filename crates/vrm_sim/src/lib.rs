@@ -15,6 +15,8 @@
 //! - [`Simulator`]: validates a scenario and renders [`SimFrame`]s of
 //!   [`RenderedView`]s (image, robot mask, obstacle mask, [`vrm_core::TrackedPoint`]s);
 //!   [`Simulator::collides`] and [`Simulator::edge_is_safe`] are the ground truth.
+//! - [`JointGrid`]: a reference planner on the true geometry (a joint-space grid whose
+//!   free cells are labelled by connected component), to judge plans made from images.
 //! - [`SimError`]: every failure, naming the file, field or camera.
 //!
 //! Rendering has no anti-aliasing (a pixel is inside a shape iff its centre is), so
@@ -58,6 +60,7 @@ pub mod error;
 pub mod math;
 pub mod obstacles;
 pub mod raster;
+pub mod reference;
 pub mod robot;
 pub mod scenario;
 pub mod sim;
@@ -66,6 +69,7 @@ pub mod truth;
 
 pub use bench::render_throughput;
 pub use error::SimError;
+pub use reference::JointGrid;
 pub use robot::{Body2, Body3, Joint, JointKind, Pose, Robot};
 pub use scenario::{CameraSpec, ObstacleSpec, RobotSpec, Scenario};
 pub use sim::{check_samples, Frames, RenderedView, Scene, SimFrame, Simulator};

@@ -331,6 +331,12 @@ impl Robot {
         [base.trans, t1.trans, t2.trans, t4.trans, t6.trans, tip]
     }
 
+    /// The shoulder's rotation axis (DH z1) of a CRS configuration, a unit vector.
+    fn crs_shoulder_axis(&self, c: &CrsSpec, q: &[f64]) -> V3 {
+        let th = self.crs_joint_angles(q).unwrap_or([0.0; 6]);
+        Iso3::dh(th[0], c.d1, 0.0, -std::f64::consts::FRAC_PI_2).z_axis()
+    }
+
     /// The pose at configuration `q` (one value per moving joint).
     #[must_use]
     pub fn pose(&self, q: &[f64]) -> Pose {
@@ -401,6 +407,20 @@ impl Robot {
                         link: Some(i as u16),
                     });
                     points.extend(self.fractions().map(|f| (i as u16, *a + (*b - *a) * f)));
+                    // The marker belongs to the upper arm: its body and its tracked points
+                    // (along its axis) follow the arm's.
+                    if let (1, Some(d)) = (i, &spec.decal) {
+                        let side = self.crs_shoulder_axis(spec, q) * d.offset;
+                        let (da, db) = (*a + (*b - *a) * d.along[0] + side, *a + (*b - *a) * d.along[1] + side);
+                        bodies.push(Body3 {
+                            a: da,
+                            b: db,
+                            r: d.radius,
+                            color: d.color,
+                            link: Some(1),
+                        });
+                        points.extend(self.fractions().map(|f| (1u16, da + (db - da) * f)));
+                    }
                 }
                 Pose::Spatial { bodies, points }
             }

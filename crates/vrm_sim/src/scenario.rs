@@ -230,6 +230,28 @@ pub struct CrsSpec {
     pub links: Vec<CrsLinkSpec>,
     /// The six joints: waist, shoulder, elbow, wrist yaw, wrist pitch, wrist roll.
     pub joints: Vec<CrsJointSpec>,
+    /// An asymmetric marker on one side of the upper arm. With the wrist fixed, the
+    /// configurations `(waist, shoulder, elbow)` and `(waist + 180°, -shoulder, -elbow)`
+    /// put the arm in the same place, so no camera tells them apart; a marker on one
+    /// side of the upper arm (along the shoulder axis) shows which side faces the
+    /// camera, as the paper suggests for such symmetries.
+    #[serde(default)]
+    pub decal: Option<CrsDecalSpec>,
+}
+
+/// The marker on the CRS A465's upper arm: a capsule beside it, parallel to it, fixed to
+/// the upper arm (it moves, collides and occludes with it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CrsDecalSpec {
+    /// Where it starts and ends along the upper arm, as fractions of its length.
+    pub along: [f64; 2],
+    /// Distance of its axis from the upper arm's axis, along the shoulder axis, metres.
+    pub offset: f64,
+    /// Capsule radius, metres.
+    pub radius: f64,
+    /// Flat colour.
+    pub color: [u8; 3],
 }
 
 /// One of the CRS A465's drawn links.
@@ -489,6 +511,11 @@ impl RobotSpec {
                 colors.push(d.color);
             }
         }
+        if let Self::CrsA465(c) = self {
+            if let Some(d) = &c.decal {
+                colors.push(d.color);
+            }
+        }
         colors
     }
 }
@@ -722,6 +749,16 @@ impl Scenario {
                 }
                 for (i, l) in c.links.iter().enumerate() {
                     positive(format!("robot.links[{i}].radius"), l.radius)?;
+                }
+                if let Some(d) = &c.decal {
+                    positive("robot.decal.radius".into(), d.radius)?;
+                    let [a, b] = d.along;
+                    if !(a.is_finite() && b.is_finite() && (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b) && a <= b) {
+                        return Err(self.invalid("robot.decal.along", "must be fractions 0 <= from <= to <= 1"));
+                    }
+                    if !d.offset.is_finite() {
+                        return Err(self.invalid("robot.decal.offset", "must be a number of metres"));
+                    }
                 }
                 if c.joints.len() != 6 {
                     return Err(self.invalid(

@@ -3,7 +3,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use vrm_sim::{ObstacleSpec, Scenario, Scene, SimError, Simulator};
+use vrm_sim::{ObstacleSpec, Pose, Scenario, Scene, SimError, Simulator};
 
 fn close(a: [f64; 3], b: [f64; 3]) -> bool {
     a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9)
@@ -114,9 +114,15 @@ fn planar_projection_of_the_tip_by_hand() {
 fn tracked_points_land_on_their_links() {
     for name in Scenario::builtin_names() {
         let sim = Simulator::builtin(name).unwrap();
-        let colors = sim.link_colors();
         let (mut visible, mut total) = (0usize, 0usize);
         for frame in sim.frames(60, 3) {
+            // Colours of each link's bodies (a link may have a marker of its own colour).
+            let link_colors = |link: u16| -> Vec<[u8; 3]> {
+                match sim.pose(&frame.joints) {
+                    Pose::Planar { bodies, .. } => bodies.iter().filter(|b| b.link == Some(link)).map(|b| b.color).collect(),
+                    Pose::Spatial { bodies, .. } => bodies.iter().filter(|b| b.link == Some(link)).map(|b| b.color).collect(),
+                }
+            };
             for view in &frame.views {
                 for p in &view.tracked_points {
                     total += 1;
@@ -126,7 +132,7 @@ fn tracked_points_land_on_their_links() {
                     if p.visible {
                         visible += 1;
                         let px = view.image.get(p.u.floor() as u32, p.v.floor() as u32).unwrap();
-                        assert_eq!(px, colors[usize::from(p.link)], "{name} camera {} {p:?}", view.camera);
+                        assert!(link_colors(p.link).contains(&px), "{name} camera {} {p:?}: {px:?}", view.camera);
                     }
                 }
             }
@@ -370,7 +376,8 @@ fn frame_set_conversion() {
     assert_eq!(set.cameras().collect::<Vec<_>>(), ["front", "side"]);
     assert_eq!(set.views[1].stamp_ns, t);
     assert_eq!(set.joints.as_ref().unwrap().positions, frame.joints);
-    assert_eq!(set.views[0].tracked_points.as_ref().unwrap().len(), 16);
+    // Four points on each of the four links, and four on the upper arm's marker.
+    assert_eq!(set.views[0].tracked_points.as_ref().unwrap().len(), 20);
 }
 
 #[test]

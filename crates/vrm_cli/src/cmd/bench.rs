@@ -3,19 +3,28 @@
 //! - `render`: the simulator (images, masks and tracked points of every camera).
 //! - `ingest`: a two-camera 100×100 PNG recording (the CRS A465 sample's format) read from
 //!   memory: decode + sync + foreground masks, end to end.
+//! - `plan`: on a simulated CRS A465 roadmap of `--nodes` nodes (two 100×100 views, rp-l2):
+//!   the obstacle check of every node (full, and the incremental update after the obstacle
+//!   moves), and plan queries (featurise start and goal images, attach them, lazy LTS,
+//!   search).
 
 use std::io::Cursor;
 use std::time::Instant;
 
 use anyhow::Context as _;
 use rayon::prelude::*;
+use vrm_core::plan::{
+    check_nodes, validator_by_name, EdgeCache, ObstacleSet, PlanError, PlanStatus, Planner, PoseImage,
+    SweepOptions, Validation, ValidityChecker,
+};
 use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
-use vrm_core::FrameSet;
+use vrm_core::roadmap::BuildOptions;
+use vrm_core::{BitMask, FrameSet};
 use vrm_mcap::writer::{RecordingWriter, WriterOptions};
 use vrm_mcap::{FrameSetReader, IngestOptions};
 use vrm_sim::Simulator;
 
-use crate::cmd::Context;
+use crate::cmd::{simulated, Context};
 use crate::output::{print_json, print_line};
 
 /// Arguments of `vrm bench`.
@@ -27,6 +36,12 @@ pub struct Args {
     /// Frame sets per measurement.
     #[arg(long, default_value_t = 4000)]
     pub frames: usize,
+    /// Roadmap nodes for the `plan` stage.
+    #[arg(long, default_value_t = 20_000)]
+    pub nodes: usize,
+    /// Plan queries (random free start/goal pairs) for the `plan` stage.
+    #[arg(long, default_value_t = 20)]
+    pub queries: usize,
     /// Repetitions; the best is reported (least disturbed by other work on the machine).
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
@@ -44,6 +59,8 @@ pub enum Stage {
     Render,
     /// Decode + sync + foreground masks of a two-camera PNG recording.
     Ingest,
+    /// Obstacle checks and plan queries on a simulated CRS A465 roadmap.
+    Plan,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -56,7 +73,7 @@ struct Measurement {
 }
 
 /// Runs `vrm bench`.
-pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
+pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.frames > 0, "--frames must be at least 1");
     anyhow::ensure!(args.repeat > 0, "--repeat must be at least 1");
     let mut results = Vec::new();
@@ -88,8 +105,13 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
             rates,
         ));
     }
+    let timings = if matches!(args.stage, Stage::All | Stage::Plan) {
+        plan_timings(ctx, args)?
+    } else {
+        Vec::new()
+    };
     if args.json {
-        return print_json(&results);
+        return print_json(&serde_json::json!({ "throughput": results, "latency": timings }));
     }
     if cfg!(debug_assertions) {
         print_line("(a debug build: `cargo run --release -p vrm_cli -- bench` measures the real speed)")?;
@@ -100,7 +122,136 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
             m.name, m.best_per_s, args.repeat, m.median_per_s, m.frames, m.threads
         ))?;
     }
+    for t in &timings {
+        print_line(&format!(
+            "{:<52} {:>10.2} ms (median of {}, best {:.2}, worst {:.2}; {} threads)",
+            t.name, t.median_ms, t.runs, t.best_ms, t.worst_ms, t.threads
+        ))?;
+    }
     Ok(())
+}
+
+#[derive(Debug, serde::Serialize)]
+struct Latency {
+    name: String,
+    runs: usize,
+    threads: usize,
+    best_ms: f64,
+    median_ms: f64,
+    worst_ms: f64,
+}
+
+fn latency(name: String, mut ms: Vec<f64>) -> Latency {
+    ms.sort_by(f64::total_cmp);
+    Latency {
+        name,
+        runs: ms.len(),
+        threads: rayon::current_num_threads(),
+        best_ms: ms.first().copied().unwrap_or(0.0),
+        median_ms: ms.get(ms.len() / 2).copied().unwrap_or(0.0),
+        worst_ms: ms.last().copied().unwrap_or(0.0),
+    }
+}
+
+fn elapsed_ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}
+
+/// Obstacle checks and plan queries on a simulated CRS A465 roadmap of `args.nodes` nodes.
+fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
+    anyhow::ensure!(args.nodes >= 2, "--nodes must be at least 2");
+    anyhow::ensure!(args.queries > 0, "--queries must be at least 1");
+    let sim = Simulator::builtin("crs_a465")?;
+    let (roadmap, pre) = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
+    let n = roadmap.len();
+    let views = roadmap.views.len();
+    let masks = simulated::obstacle_masks(&sim, &pre, 1)?;
+    let obstacles = ObstacleSet::for_roadmap(&roadmap, masks.clone())?;
+    // The same obstacles moved one pixel to the right in every view.
+    let moved = ObstacleSet::for_roadmap(
+        &roadmap,
+        masks
+            .iter()
+            .map(|m| BitMask::from_fn(m.width(), m.height(), |x, y| x > 0 && m.get(x - 1, y)))
+            .collect(),
+    )?;
+    let runs = args.repeat.max(5);
+    let mut full = Vec::new();
+    let mut fresh = Vec::new();
+    let mut update = Vec::new();
+    for _ in 0..runs {
+        let t = Instant::now();
+        let statuses = check_nodes(&roadmap, &obstacles)?;
+        full.push(elapsed_ms(t));
+        anyhow::ensure!(statuses.len() == n, "checked {} of {n} nodes", statuses.len());
+        let t = Instant::now();
+        let mut checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
+        fresh.push(elapsed_ms(t));
+        let t = Instant::now();
+        checker.update(&roadmap, moved.clone())?;
+        update.push(elapsed_ms(t));
+    }
+    let checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
+
+    // Plan queries between rendered images of random poses that are free in the images
+    // (a query whose start collides is answered before any search).
+    let names = sim.joint_names();
+    let frames: Vec<FrameSet> = sim
+        .sample_configurations(200 * args.queries, 0x000b_e9c4)
+        .into_iter()
+        .enumerate()
+        .map(|(i, q)| sim.render_frame(i, q, 7).to_frame_set(sim.frame_time_ns(0, i), &names))
+        .filter(|fs| {
+            pre.process(fs)
+                .ok()
+                .and_then(|p| PoseImage::new(&roadmap, &p).ok())
+                .is_some_and(|pose| !pose.collides(&obstacles))
+        })
+        .take(2 * args.queries)
+        .collect();
+    anyhow::ensure!(frames.len() == 2 * args.queries, "too few free poses for {} queries", args.queries);
+    let validator = validator_by_name("lts", SweepOptions::default()).context("the lts local planner")?;
+    let planner = Planner {
+        roadmap: &roadmap,
+        statuses: checker.statuses(),
+        obstacles: &obstacles,
+        validator: validator.as_ref(),
+        mode: Validation::Lazy,
+    };
+    let mut query_ms = Vec::with_capacity(args.queries);
+    let (mut featurise_ms, mut attach_ms, mut search_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let mut found = 0;
+    for pair in frames.chunks_exact(2) {
+        let t = Instant::now();
+        let processed = pair.iter().map(|fs| pre.process(fs)).collect::<Result<Vec<_>, _>>()?;
+        let features = roadmap.query_features_all(&processed)?;
+        featurise_ms.push(elapsed_ms(t));
+        let ta = Instant::now();
+        let near = roadmap.nearest_all(&features, roadmap.params.k, |i| checker.is_free(i));
+        let ends = processed
+            .iter()
+            .zip(near)
+            .map(|(p, n)| Ok(PoseImage::new(&roadmap, p)?.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect())))
+            .collect::<Result<Vec<_>, PlanError>>()?;
+        attach_ms.push(elapsed_ms(ta));
+        let ts = Instant::now();
+        let plan = planner.plan_poses(&ends[0], &ends[1], &mut EdgeCache::new())?;
+        search_ms.push(elapsed_ms(ts));
+        query_ms.push(elapsed_ms(t));
+        found += usize::from(plan.status == PlanStatus::Found);
+    }
+    Ok(vec![
+        latency(format!("obstacle check, full ({n} nodes x {views} views)"), full),
+        latency(format!("obstacle check, new checker ({n} x {views})"), fresh),
+        latency(format!("obstacle update after a 1 px move ({n} x {views})"), update),
+        latency(
+            format!("plan query, lazy lts ({n} nodes, {found}/{} found)", args.queries),
+            query_ms,
+        ),
+        latency("  of which: preprocess + featurise start, goal".into(), featurise_ms),
+        latency("  of which: k nearest free nodes, pose images".into(), attach_ms),
+        latency("  of which: attachment checks + lazy lts search".into(), search_ms),
+    ])
 }
 
 fn measurement(name: String, frames: usize, threads: usize, mut rates: Vec<f64>) -> Measurement {

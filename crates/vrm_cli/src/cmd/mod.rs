@@ -2,11 +2,13 @@
 
 pub mod bench;
 pub mod build;
+pub mod eval;
 pub mod ik;
 pub mod inspect;
 pub mod pipeline;
 pub mod plan;
 pub mod simulate;
+pub mod simulated;
 pub mod source;
 
 /// What every subcommand may need from the global options.

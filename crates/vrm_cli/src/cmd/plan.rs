@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use vrm_core::plan::{
-    masks_collide, validator_by_name, Endpoint, ObstacleSet, PlanStatus, Planner, Query, Terminal,
-    Validation, ValidityChecker,
+    robot_half_width, validator_by_name, EdgeCache, SweepOptions, ObstacleSet, PlanStatus, Planner, PoseImage, Validation,
+    ValidityChecker,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
@@ -54,6 +54,15 @@ pub struct Args {
     /// grid still shows as overlap (the Visual Collision Theorem at pixel resolution).
     #[arg(long, default_value_t = 1)]
     pub margin_px: u32,
+    /// Half-thickness in pixels of the strokes ITP and JNST draw (default: the robot's
+    /// half-thickness in the roadmap's images).
+    #[arg(long)]
+    pub sweep_radius: Option<f32>,
+    /// ITP: the largest turn of a link in the image, degrees, that its straight-line
+    /// sweep is trusted for; in a view where a link turns more, that view cannot prove
+    /// the edge safe.
+    #[arg(long, default_value_t = 30.0)]
+    pub max_turn_deg: f64,
     /// Roadmap nodes the start and the goal are attached to.
     #[arg(long, default_value_t = 10)]
     pub k: usize,
@@ -82,6 +91,7 @@ struct JointsOut {
 struct Output {
     status: &'static str,
     local_planner: String,
+    sweep_radius_px: f32,
     cost: f64,
     path: Vec<PathNode>,
     colliding_nodes: usize,
@@ -94,7 +104,17 @@ struct Output {
 pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
     let (roadmap, pre) = crate::cmd::pipeline::roadmap_for_queries(&args.roadmap)?;
-    let validator = validator_by_name(&args.local_planner, 1.0).with_context(|| {
+    if let Some(r) = args.sweep_radius {
+        anyhow::ensure!(r.is_finite() && r >= 0.0, "--sweep-radius must be a non-negative number of pixels");
+    }
+    let radius = args.sweep_radius.unwrap_or_else(|| robot_half_width(&roadmap, 200));
+    let validator = validator_by_name(
+        &args.local_planner,
+        SweepOptions {
+            radius,
+            max_turn: (args.max_turn_deg as f32).to_radians(),
+        },
+    ).with_context(|| {
         format!("unknown local planner {:?} (none, lts, itp, jnst)", args.local_planner)
     })?;
 
@@ -112,49 +132,22 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let start = processed(&pre, &nth_frame_set(&args.start, args.start_index)?, &args.start)?;
     let goal = processed(&pre, &nth_frame_set(&args.goal, args.goal_index)?, &args.goal)?;
-    let free = |i: usize| checker.is_free(i);
-    let terminal = |q: &ProcessedFrameSet, path: &Path| -> anyhow::Result<(Terminal, Vec<BitMask>)> {
-        let features = roadmap
-            .query_features(q)
-            .with_context(|| format!("{}: the image does not fit the roadmap", path.display()))?;
-        let near = roadmap.nearest(&features, args.k, free);
-        let masks: Vec<BitMask> = q.views.iter().map(|v| v.mask.clone()).collect();
-        let attach = near.iter().map(|n| (n.id as usize, n.dist)).collect();
-        Ok((
-            Terminal::Attached {
-                attach,
-                masks: Some(masks.clone()),
-            },
-            masks,
-        ))
-    };
-    let (start_terminal, start_masks) = terminal(&start, &args.start)?;
-    let (goal_terminal, goal_masks) = terminal(&goal, &args.goal)?;
+    // Each image is checked against the roadmap's cameras first (the error names its
+    // file), then both are featured and located in one pass.
+    let fit = |path: &Path| format!("{}: the image does not fit the roadmap", path.display());
+    let start_pose = PoseImage::new(&roadmap, &start).with_context(|| fit(&args.start))?;
+    let goal_pose = PoseImage::new(&roadmap, &goal).with_context(|| fit(&args.goal))?;
+    let features = roadmap
+        .query_features_all(&[start, goal])
+        .with_context(|| format!("{} and {}: featuring the images", args.start.display(), args.goal.display()))?;
+    let mut near = roadmap
+        .nearest_all(&features, args.k, |i| checker.is_free(i))
+        .into_iter()
+        .map(|n| n.iter().map(|x| (x.id as usize, x.dist)).collect::<Vec<_>>());
+    let start = start_pose.attach_to(near.next().unwrap_or_default());
+    let goal = goal_pose.attach_to(near.next().unwrap_or_default());
     let featurise_ms = ms(started);
 
-    // An attachment edge (external pose to a node) is checked by the superimposition of
-    // the two images: unsafe only if it overlaps the obstacle in every view. `none`
-    // checks only the endpoints, as for roadmap edges.
-    let check_attachments = args.local_planner != "none";
-    let attach_ok = |end: Endpoint, node: usize| -> bool {
-        if !check_attachments {
-            return true;
-        }
-        let external = match end {
-            Endpoint::Start => &start_masks,
-            Endpoint::Goal => &goal_masks,
-        };
-        let swept: Vec<BitMask> = external
-            .iter()
-            .zip(&roadmap.views)
-            .map(|(m, store)| {
-                let mut u = m.clone();
-                u.union_with(&store.mask(node));
-                u
-            })
-            .collect();
-        !masks_collide(&swept, &obstacles)
-    };
     let planner = Planner {
         roadmap: &roadmap,
         statuses: checker.statuses(),
@@ -162,11 +155,7 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         validator: validator.as_ref(),
         mode: if args.eager { Validation::Eager } else { Validation::Lazy },
     };
-    let query = Query {
-        start: start_terminal,
-        goal: goal_terminal,
-    };
-    let plan = planner.plan(&query, &attach_ok)?;
+    let plan = planner.plan_poses(&start, &goal, &mut EdgeCache::new())?;
     let colliding = roadmap.len() - checker.free_count();
 
     if let Some(out) = &args.out_path {
@@ -177,6 +166,7 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let output = Output {
         status: plan.status.as_str(),
         local_planner: args.local_planner.clone(),
+        sweep_radius_px: radius,
         cost: plan.cost,
         path: plan
             .path

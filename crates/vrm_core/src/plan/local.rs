@@ -11,17 +11,25 @@
 //! |------------------|----------------------------------------------------------------|
 //! | [`NoneValidator`]| `u ∪ v` (but see its docs: it only checks the endpoints)       |
 //! | [`Lts`]          | union of the masks of `X^(u,v) = {u, v} ∪ (N(u) ∩ N(v))`       |
-//! | [`Itp`]          | `u ∪ v` plus the segments joining corresponding tracked points |
-//! | [`Jnst`]         | `u ∪ v` plus, per link, each Shi-Tomasi feature joined to the nearest one of the other node, both ways |
+//! | [`Itp`]          | `u ∪ v` plus, per link, the convex hull of its tracked points in `u` and in `v`, grown by the link's half-width |
+//! | [`Jnst`]         | `u ∪ v` plus, per link, each Shi-Tomasi feature joined to the nearest one of the other node, both ways, as strokes of the link's half-width |
 //! | [`FnValidator`]  | none: a closure answers safe / unsafe (e.g. the simulator's gold standard) |
+//!
+//! The same validators check the edges that attach an external start or goal image
+//! ([`PoseImage`]) to roadmap nodes ([`MotionValidator::pose_edge_is_safe`]).
+//!
+//! The strokes of ITP and JNST are as thick as the robot is in the image
+//! ([`robot_half_width`]): a link is a body, not the line through its points, and every
+//! pose between `u` and `v` covers the band around that line.
 
 use rayon::prelude::*;
 
+use super::pose::PoseImage;
 use super::validity::{masks_collide, ObstacleSet};
 use super::PlanError;
 use crate::features::{st_features, ShiTomasiParams, StFeatures};
 use crate::roadmap::Roadmap;
-use crate::BitMask;
+use crate::{BitMask, TrackedPoint};
 
 /// A local planner: decides whether the edge `(u, v)` of a roadmap is safe.
 pub trait MotionValidator: Sync {
@@ -40,17 +48,54 @@ pub trait MotionValidator: Sync {
         self.swept(roadmap, u, v, &mut out)?;
         Ok(edge_is_safe(&out, obstacles))
     }
+
+    /// Fills `out` with the swept image of the attachment edge from the external `pose`
+    /// to roadmap node `node`. The default is the superimposition `pose ∪ node`.
+    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        start_pose_swept(roadmap, pose, node, out)
+    }
+
+    /// True when the attachment edge `pose`–`node` is safe against `obstacles`. The
+    /// default builds [`swept_to_pose`](Self::swept_to_pose) and applies [`edge_is_safe`].
+    fn pose_edge_is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+        let mut out = swept_buffers(roadmap);
+        self.swept_to_pose(roadmap, pose, node, &mut out)?;
+        Ok(edge_is_safe(&out, obstacles))
+    }
 }
 
-/// The image validators by name: `none`, `lts`, `itp` and `jnst` (segments of
-/// half-thickness `radius` pixels for the last two); `None` for another name.
+/// How the image validators draw their sweeps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepOptions {
+    /// Half-thickness of the strokes of ITP and JNST, pixels (typically
+    /// [`robot_half_width`]).
+    pub radius: f32,
+    /// ITP: the largest turn of a link in the image, radians, that its straight-line
+    /// sweep is trusted for (see [`Itp`]).
+    pub max_turn: f32,
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        Self {
+            radius: 1.0,
+            max_turn: Itp::new(1.0).max_turn,
+        }
+    }
+}
+
+/// The image validators by name: `none`, `lts`, `itp` and `jnst`; `None` for another
+/// name.
 #[must_use]
-pub fn validator_by_name(name: &str, radius: f32) -> Option<Box<dyn MotionValidator>> {
+pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn MotionValidator>> {
     match name {
         "none" => Some(Box::new(NoneValidator)),
         "lts" => Some(Box::new(Lts)),
-        "itp" => Some(Box::new(Itp { radius })),
-        "jnst" => Some(Box::new(Jnst::new(radius))),
+        "itp" => Some(Box::new(Itp {
+            max_turn: sweep.max_turn,
+            ..Itp::new(sweep.radius)
+        })),
+        "jnst" => Some(Box::new(Jnst::new(sweep.radius))),
         _ => None,
     }
 }
@@ -99,11 +144,42 @@ fn start_swept(roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Re
     Ok(())
 }
 
+/// Checks `node`, the pose and the buffers; sets the buffers to `pose ∪ node`.
+fn start_pose_swept(roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+    check_node(roadmap, node)?;
+    for (what, len) in [("swept buffers", out.len()), ("pose masks", pose.masks.len())] {
+        if len != roadmap.views.len() {
+            return Err(PlanError::ViewCount {
+                what,
+                expected: roadmap.views.len(),
+                actual: len,
+            });
+        }
+    }
+    for (vi, ((m, view), p)) in out.iter_mut().zip(&roadmap.views).zip(&pose.masks).enumerate() {
+        let expected = (view.width(), view.height());
+        for actual in [(m.width(), m.height()), (p.width(), p.height())] {
+            if actual != expected {
+                return Err(PlanError::MaskSize {
+                    camera: super::validity::camera_name(roadmap, vi),
+                    expected,
+                    actual,
+                });
+            }
+        }
+        let words = or_words(p.words(), view.mask_words(node));
+        *m = BitMask::from_words(view.width(), view.height(), words)
+            .unwrap_or_else(|| BitMask::new(view.width(), view.height()));
+    }
+    Ok(())
+}
+
 fn or_words(a: &[u64], b: &[u64]) -> Vec<u64> {
     a.iter().zip(b).map(|(x, y)| x | y).collect()
 }
 
-pub(crate) fn check_node(roadmap: &Roadmap, i: usize) -> Result<(), PlanError> {
+/// An error unless `i` is a node of the roadmap, its graph and every view.
+pub fn check_node(roadmap: &Roadmap, i: usize) -> Result<(), PlanError> {
     if i >= roadmap.len() || i >= roadmap.graph.len() || roadmap.views.iter().any(|v| i >= v.len()) {
         return Err(PlanError::NodeOutOfRange {
             node: i,
@@ -141,6 +217,13 @@ impl MotionValidator for NoneValidator {
             !masks_collide(&masks, obstacles)
         };
         Ok(node_free(u) && node_free(v))
+    }
+
+    /// Attachment edges are not checked either (the pose has its own status, and the
+    /// planner attaches only to free nodes).
+    fn pose_edge_is_safe(&self, roadmap: &Roadmap, _obstacles: &ObstacleSet, _pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+        check_node(roadmap, node)?;
+        Ok(true)
     }
 }
 
@@ -188,17 +271,40 @@ impl MotionValidator for Lts {
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         start_swept(roadmap, u, v, out)?;
         let support = Self::support(roadmap, u, v);
-        for (m, view) in out.iter_mut().zip(&roadmap.views) {
-            let mut words = m.words().to_vec();
-            for &q in &support[2..] {
-                for (w, x) in words.iter_mut().zip(view.mask_words(q)) {
-                    *w |= x;
-                }
-            }
-            *m = BitMask::from_words(view.width(), view.height(), words)
-                .unwrap_or_else(|| BitMask::new(view.width(), view.height()));
-        }
+        or_node_masks(roadmap, &support[2..], out);
         Ok(())
+    }
+
+    /// The pose's neighbourhood is the nodes it is attached to, so `X^(pose, node)` is
+    /// `{pose, node}` plus the attached nodes that are neighbours of `node`.
+    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        start_pose_swept(roadmap, pose, node, out)?;
+        let common: Vec<usize> = if node < roadmap.graph.len() {
+            let neighbours = roadmap.graph.neighbors(node);
+            pose.near
+                .iter()
+                .map(|&(q, _)| q)
+                .filter(|&q| q != node && neighbours.binary_search(&(q as u32)).is_ok())
+                .collect()
+        } else {
+            Vec::new()
+        };
+        or_node_masks(roadmap, &common, out);
+        Ok(())
+    }
+}
+
+/// ORs the masks of `nodes` (in range; others skipped) into `out`, view by view.
+fn or_node_masks(roadmap: &Roadmap, nodes: &[usize], out: &mut [BitMask]) {
+    for (m, view) in out.iter_mut().zip(&roadmap.views) {
+        let mut words = m.words().to_vec();
+        for &q in nodes.iter().filter(|&&q| q < view.len()) {
+            for (w, x) in words.iter_mut().zip(view.mask_words(q)) {
+                *w |= x;
+            }
+        }
+        *m = BitMask::from_words(view.width(), view.height(), words)
+            .unwrap_or_else(|| BitMask::new(view.width(), view.height()));
     }
 }
 
@@ -242,19 +348,243 @@ pub fn draw_segment(mask: &mut BitMask, a: [f32; 2], b: [f32; 2], radius: f32) {
     }
 }
 
-/// Ideal tracked points: per view, `u ∪ v` plus the segment joining each pair of
-/// corresponding tracked points (same index) of `u` and `v`, drawn with
-/// [`draw_segment`] at [`radius`](Self::radius). Points are ideal (tracked through
-/// occlusion), so the `visible` flag is ignored; needs `roadmap.tracked`.
+/// Sets every pixel of `mask` whose centre lies in the convex hull of `points` or
+/// within `max(radius, 0.5)` pixels of it (coordinates as [`draw_segment`]). One point
+/// draws a disc, two a stroke. Non-finite points are skipped.
+pub fn fill_hull(mask: &mut BitMask, points: &[[f32; 2]], radius: f32) {
+    let hull = convex_hull(points.iter().copied().filter(|p| p[0].is_finite() && p[1].is_finite()).collect());
+    match hull.len() {
+        0 => return,
+        1 => return draw_segment(mask, hull[0], hull[0], radius),
+        _ => {}
+    }
+    for (i, &a) in hull.iter().enumerate() {
+        draw_segment(mask, a, hull[(i + 1) % hull.len()], radius);
+    }
+    if hull.len() < 3 {
+        return;
+    }
+    let (w, h) = (mask.width() as f32, mask.height() as f32);
+    let fold = |f: fn(f32, f32) -> f32, axis: usize| hull.iter().map(|p| p[axis]).reduce(f).unwrap_or(0.0);
+    let x0 = (fold(f32::min, 0) - 0.5).floor().max(0.0);
+    let x1 = (fold(f32::max, 0) - 0.5).ceil().min(w - 1.0);
+    let y0 = (fold(f32::min, 1) - 0.5).floor().max(0.0);
+    let y1 = (fold(f32::max, 1) - 0.5).ceil().min(h - 1.0);
+    if x1 < x0 || y1 < y0 {
+        return;
+    }
+    for y in y0 as u32..=y1 as u32 {
+        let py = y as f32 + 0.5;
+        for x in x0 as u32..=x1 as u32 {
+            let px = x as f32 + 0.5;
+            let inside = hull.iter().enumerate().all(|(i, a)| {
+                let b = hull[(i + 1) % hull.len()];
+                (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]) >= 0.0
+            });
+            if inside {
+                mask.set(x, y, true);
+            }
+        }
+    }
+}
+
+/// Andrew's monotone chain: the hull counter-clockwise (in x-right, y-down pixel
+/// coordinates: positive cross products), without repeated or collinear points.
+fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: [f32; 2], a: [f32; 2], b: [f32; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    let mut hull: Vec<[f32; 2]> = Vec::with_capacity(2 * pts.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f32; 2]>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// The robot's half-thickness in the images, pixels: per view, twice the mean distance
+/// of a foreground pixel to the background (for a band of half-width `w` that mean is
+/// `w / 2`) over up to `samples` nodes spread over the roadmap, the largest over the
+/// views; at least 0.5. This is the stroke radius of [`Itp`] and [`Jnst`]: the links are
+/// bodies of this thickness around their tracked points and features.
+#[must_use]
+pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
+    let n = roadmap.len();
+    let picks: Vec<usize> = if n == 0 || samples == 0 {
+        Vec::new()
+    } else {
+        let step = (n / samples.min(n)).max(1);
+        (0..n).step_by(step).take(samples).collect()
+    };
+    let mut best = 0.5f32;
+    for view in &roadmap.views {
+        let (sum, count) = picks
+            .par_iter()
+            .filter(|&&i| i < view.len())
+            .map(|&i| {
+                let d = inside_distance(&view.mask(i));
+                (d.iter().map(|&x| f64::from(x)).sum::<f64>(), d.iter().filter(|&&x| x > 0.0).count())
+            })
+            .reduce(|| (0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        if count > 0 {
+            best = best.max((2.0 * sum / count as f64) as f32);
+        }
+    }
+    best
+}
+
+/// For every pixel of `mask`, its distance to the nearest pixel outside it (chamfer
+/// 1/√2, the image border counting as outside) less half a pixel, 0 off the mask.
+fn inside_distance(mask: &BitMask) -> Vec<f32> {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let mut d: Vec<f32> = (0..w * h)
+        .map(|i| if mask.get((i % w) as u32, (i / w) as u32) { f32::INFINITY } else { 0.0 })
+        .collect();
+    let diag = std::f32::consts::SQRT_2;
+    let at = |d: &[f32], x: isize, y: isize| -> f32 {
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+            0.0
+        } else {
+            d[y as usize * w + x as usize]
+        }
+    };
+    for y in 0..h as isize {
+        for x in 0..w as isize {
+            let i = y as usize * w + x as usize;
+            if d[i] > 0.0 {
+                let m = (at(&d, x - 1, y) + 1.0)
+                    .min(at(&d, x, y - 1) + 1.0)
+                    .min(at(&d, x - 1, y - 1) + diag)
+                    .min(at(&d, x + 1, y - 1) + diag);
+                d[i] = d[i].min(m);
+            }
+        }
+    }
+    for y in (0..h as isize).rev() {
+        for x in (0..w as isize).rev() {
+            let i = y as usize * w + x as usize;
+            if d[i] > 0.0 {
+                let m = (at(&d, x + 1, y) + 1.0)
+                    .min(at(&d, x, y + 1) + 1.0)
+                    .min(at(&d, x + 1, y + 1) + diag)
+                    .min(at(&d, x - 1, y + 1) + diag);
+                d[i] = d[i].min(m);
+            }
+        }
+    }
+    d.iter().map(|&x| if x > 0.0 { x - 0.5 } else { 0.0 }).collect()
+}
+
+/// Ideal tracked points: per view, `u ∪ v` plus, for every link, the convex hull of
+/// that link's tracked points in `u` and in `v`, grown by [`radius`](Self::radius). As the
+/// points move from their place in `u` to their place in `v`, the link between them
+/// stays inside that hull; the growth covers the link's body around its points.
+///
+/// That holds while the points move on nearly straight lines, i.e. while no link turns
+/// much in the image. A link whose direction (from its first tracked point to any other
+/// of its points) turns by more than [`max_turn`](Self::max_turn) between `u` and `v`
+/// breaks it: two poses can
+/// look alike while the motion between them swings a link through half a turn (a planar
+/// arm folded over itself, seen from above). In such a view the sweep is unknown, so the
+/// view's swept image is the whole image: that view cannot prove the edge safe, and the
+/// other views decide (the every-view rule).
+///
+/// Points are ideal (tracked through occlusion), so the `visible` flag is ignored; needs
+/// `roadmap.tracked` (and, for an attachment edge, the pose's tracked points; without
+/// them the attachment edge is checked by superimposition).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Itp {
-    /// Half-thickness of the drawn segments, pixels (default 1).
+    /// Half-thickness of the link bodies, pixels (see [`robot_half_width`]).
     pub radius: f32,
+    /// Largest turn of a link in the image, radians, that the straight-line sweep is
+    /// trusted for (default 30°).
+    pub max_turn: f32,
+    /// Point pairs closer than this in the image, pixels, have no reliable direction and
+    /// are not tested for turning (default 3).
+    pub min_link_px: f32,
+    /// Largest fraction of a link's points that may change visibility between `u` and
+    /// `v` (default 0.3; 1 disables the test). A link that turns its other side to the
+    /// camera hides the points it showed, with no turn in the image.
+    pub max_visibility_flips: f32,
 }
 
 impl Default for Itp {
     fn default() -> Self {
-        Self { radius: 1.0 }
+        Self::new(1.0)
+    }
+}
+
+impl Itp {
+    /// ITP with strokes of half-thickness `radius` pixels and the default turn limit.
+    #[must_use]
+    pub fn new(radius: f32) -> Self {
+        Self {
+            radius,
+            max_turn: 30f32.to_radians(),
+            min_link_px: 3.0,
+            max_visibility_flips: 0.3,
+        }
+    }
+
+    /// Draws the sweep of one view into `mask` (which holds `u ∪ v`): per link (points
+    /// grouped by `link`, matched by index between the two poses), the hull of its
+    /// points in both poses; the whole image when a link turns too far.
+    fn sweep(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint]) {
+        let mut links: Vec<u16> = a.iter().map(|p| p.link).collect();
+        links.sort_unstable();
+        links.dedup();
+        let mut hull_points: Vec<[f32; 2]> = Vec::new();
+        for link in links {
+            hull_points.clear();
+            let mut anchor: Option<(&TrackedPoint, &TrackedPoint)> = None;
+            let (mut count, mut flips) = (0usize, 0usize);
+            for (p, q) in a.iter().zip(b) {
+                if p.link != link || q.link != link {
+                    continue;
+                }
+                count += 1;
+                flips += usize::from(p.visible != q.visible);
+                hull_points.push([p.u, p.v]);
+                hull_points.push([q.u, q.v]);
+                let Some((pa, qa)) = anchor else {
+                    anchor = Some((p, q));
+                    continue;
+                };
+                // The link is rigid: the vector from its first point to any other turns
+                // with it (in the image, up to foreshortening).
+                let du = [p.u - pa.u, p.v - pa.v];
+                let dv = [q.u - qa.u, q.v - qa.v];
+                let (lu, lv) = (du[0].hypot(du[1]), dv[0].hypot(dv[1]));
+                if lu >= self.min_link_px && lv >= self.min_link_px {
+                    let cos = ((du[0] * dv[0] + du[1] * dv[1]) / (lu * lv)).clamp(-1.0, 1.0);
+                    if cos.acos() > self.max_turn {
+                        *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
+                        return;
+                    }
+                }
+            }
+            if self.max_visibility_flips < 1.0 && flips as f32 > self.max_visibility_flips * count as f32 {
+                // Most of the link's points went out of sight or came into it: the link
+                // turned its other side to the camera, which no image shows as a turn.
+                *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
+                return;
+            }
+            fill_hull(mask, &hull_points, self.radius);
+        }
     }
 }
 
@@ -276,8 +606,19 @@ impl MotionValidator for Itp {
         }
         start_swept(roadmap, u, v, out)?;
         for (m, t) in out.iter_mut().zip(tracked) {
-            for (p, q) in t.points(u).iter().zip(t.points(v)) {
-                draw_segment(m, [p.u, p.v], [q.u, q.v], self.radius);
+            self.sweep(m, t.points(u), t.points(v));
+        }
+        Ok(())
+    }
+
+    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        start_pose_swept(roadmap, pose, node, out)?;
+        let (Some(tracked), Some(own)) = (roadmap.tracked.as_ref(), pose.tracked.as_ref()) else {
+            return Ok(());
+        };
+        for ((m, t), p) in out.iter_mut().zip(tracked).zip(own) {
+            if node < t.len() {
+                self.sweep(m, p, t.points(node));
             }
         }
         Ok(())
@@ -285,8 +626,8 @@ impl MotionValidator for Itp {
 }
 
 /// Join of nearest Shi-Tomasi features: per view and link, each feature of `u` joined
-/// to the nearest feature of the same link in `v` and vice versa, the segments drawn
-/// with [`draw_segment`] at [`radius`](Self::radius), plus `u ∪ v`.
+/// to the nearest feature of the same link in `v` and vice versa, the joins drawn
+/// as strokes of half-thickness [`radius`](Self::radius), plus `u ∪ v`.
 ///
 /// Features come from, in order: [`precompute`](Self::precompute)d ones; the roadmap's
 /// `st` (its point sets are view-major, `sets / views` links per view); else they are
@@ -294,7 +635,7 @@ impl MotionValidator for Itp {
 /// parameters, the whole foreground as one link (the roadmap keeps no link masks).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Jnst {
-    /// Half-thickness of the drawn segments, pixels (default 1).
+    /// Half-thickness of the strokes, pixels (see [`robot_half_width`]).
     pub radius: f32,
     features: Option<Vec<StFeatures>>,
 }
@@ -309,7 +650,7 @@ impl Default for Jnst {
 }
 
 impl Jnst {
-    /// A JNST validator drawing segments of half-thickness `radius` pixels, features
+    /// A JNST validator drawing strokes of half-thickness `radius` pixels, features
     /// from the roadmap (or computed per call).
     #[must_use]
     pub fn new(radius: f32) -> Self {
@@ -344,6 +685,30 @@ impl Jnst {
         }
         compute_features(roadmap, i, &roadmap.params.shi_tomasi)
     }
+
+    /// Draws the joins between two feature sets, view by view and link by link.
+    fn join(&self, out: &mut [BitMask], fu: &StFeatures, fv: &StFeatures) {
+        let views = out.len();
+        if views == 0 {
+            return;
+        }
+        let links = fu.sets.len().max(fv.sets.len()) / views;
+        let empty: Vec<[f32; 2]> = Vec::new();
+        for (vi, m) in out.iter_mut().enumerate() {
+            for l in 0..links {
+                let s = vi * links + l;
+                let a = fu.sets.get(s).unwrap_or(&empty);
+                let b = fv.sets.get(s).unwrap_or(&empty);
+                for (from, to) in [(a, b), (b, a)] {
+                    for &p in from {
+                        if let Some(q) = nearest(p, to) {
+                            draw_segment(m, p, q, self.radius);
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 fn compute_features(roadmap: &Roadmap, i: usize, params: &ShiTomasiParams) -> Result<StFeatures, PlanError> {
@@ -368,26 +733,14 @@ impl MotionValidator for Jnst {
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         start_swept(roadmap, u, v, out)?;
         let (fu, fv) = (self.features_of(roadmap, u)?, self.features_of(roadmap, v)?);
-        let views = roadmap.views.len();
-        if views == 0 {
-            return Ok(());
-        }
-        let links = fu.sets.len().max(fv.sets.len()) / views;
-        let empty: Vec<[f32; 2]> = Vec::new();
-        for (vi, m) in out.iter_mut().enumerate() {
-            for l in 0..links {
-                let s = vi * links + l;
-                let a = fu.sets.get(s).unwrap_or(&empty);
-                let b = fv.sets.get(s).unwrap_or(&empty);
-                for (from, to) in [(a, b), (b, a)] {
-                    for &p in from {
-                        if let Some(q) = nearest(p, to) {
-                            draw_segment(m, p, q, self.radius);
-                        }
-                    }
-                }
-            }
-        }
+        self.join(out, &fu, &fv);
+        Ok(())
+    }
+
+    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        start_pose_swept(roadmap, pose, node, out)?;
+        let fv = self.features_of(roadmap, node)?;
+        self.join(out, &pose.st, &fv);
         Ok(())
     }
 }

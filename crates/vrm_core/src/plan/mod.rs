@@ -10,6 +10,8 @@
 //!   [`MotionValidator`]: [`NoneValidator`], [`Lts`], [`Itp`], [`Jnst`], and
 //!   [`FnValidator`] for a closure from outside (the simulator's gold standard). An edge
 //!   is **unsafe only if its swept image overlaps the obstacle in every view**.
+//! - [`pose`]: [`PoseImage`], a start or goal image attached to its nearest nodes; its
+//!   attachment edges are checked by the same validators.
 //! - [`search`]: the [`Planner`]: lazy (LazyPRM, default) or eager edge validation,
 //!   start and goal attached to roadmap nodes, a [`PlanStatus`] (not finding a path is a
 //!   status, not an error).
@@ -41,6 +43,7 @@
 //! ```
 
 pub mod local;
+pub mod pose;
 pub mod search;
 pub mod validity;
 
@@ -48,9 +51,10 @@ pub mod validity;
 mod tests;
 
 pub use local::{
-    draw_segment, edge_is_safe, swept_buffers, validator_by_name, FnValidator, Itp, Jnst, Lts, MotionValidator,
-    NoneValidator,
+    check_node, draw_segment, edge_is_safe, fill_hull, robot_half_width, swept_buffers, validator_by_name, SweepOptions, FnValidator, Itp,
+    Jnst, Lts, MotionValidator, NoneValidator,
 };
+pub use pose::PoseImage;
 pub use search::{
     EdgeCache, Endpoint, Plan, PlanStatus, PlanTimings, Planner, Query, Terminal, Validation,
 };
@@ -125,4 +129,12 @@ pub enum PlanError {
     /// Computing Shi-Tomasi features failed.
     #[error("Shi-Tomasi features: {0}")]
     Features(String),
+    /// A query frame set has no image of one of the roadmap's cameras.
+    #[error("the frame set at {time_ns} ns has no image of camera {camera}")]
+    MissingView {
+        /// The roadmap camera without an image.
+        camera: String,
+        /// The frame set's time.
+        time_ns: i64,
+    },
 }

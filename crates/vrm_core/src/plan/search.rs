@@ -2,8 +2,8 @@
 //! with edges validated lazily (LazyPRM, the default) or eagerly.
 //!
 //! - **Lazy**: Dijkstra over free nodes, skipping edges known to be invalid; the edges
-//!   of the candidate path are validated in order (until the first invalid one), each
-//!   result is cached, and the search is repeated until a path whose every edge is valid
+//!   of the candidate path not yet known are validated (in parallel), each result is
+//!   cached, and the search is repeated until a path whose every edge is valid
 //!   is found, or none remains. The result is a shortest path among valid edges, the
 //!   same cost as the eager search.
 //! - **Eager**: every edge between free nodes is validated first (in parallel), then one
@@ -336,24 +336,25 @@ impl Planner<'_> {
             if eager_ok.is_some() {
                 return Ok(found_plan(plan, path, cost));
             }
+            // Every edge of the candidate path not yet known is validated (in parallel):
+            // one search then learns all of the path's invalid edges, not just the first.
             let t = Instant::now();
-            let mut all_ok = true;
-            for e in path.windows(2) {
-                let (u, v) = (e[0], e[1]);
-                if let Some(safe) = cache.get(u, v) {
-                    if safe {
-                        continue;
-                    }
-                }
-                let safe = self.validator.is_safe(roadmap, self.obstacles, u, v)?;
+            let unknown: Vec<(usize, usize)> = path
+                .windows(2)
+                .map(|e| (e[0], e[1]))
+                .filter(|&(u, v)| cache.get(u, v).is_none())
+                .collect();
+            let results: Vec<Result<bool, PlanError>> = unknown
+                .par_iter()
+                .map(|&(u, v)| self.validator.is_safe(roadmap, self.obstacles, u, v))
+                .collect();
+            for (&(u, v), safe) in unknown.iter().zip(results) {
+                let safe = safe?;
                 plan.edges_validated += 1;
+                plan.edges_rejected += usize::from(!safe);
                 cache.insert(u, v, safe);
-                if !safe {
-                    plan.edges_rejected += 1;
-                    all_ok = false;
-                    break;
-                }
             }
+            let all_ok = path.windows(2).all(|e| cache.get(e[0], e[1]) == Some(true));
             plan.timings.validate_us += t.elapsed().as_secs_f64() * 1e6;
             if all_ok {
                 return Ok(found_plan(plan, path, cost));

@@ -243,10 +243,10 @@ fn lts_swept_mask_is_the_union_of_common_neighbours() {
     assert!(edge_is_safe(&[BitMask::new(10, 3)], &ObstacleSet::empty(&r)));
     let names: Vec<String> = ["none", "lts", "itp", "jnst"]
         .iter()
-        .filter_map(|n| validator_by_name(n, 1.0).map(|v| v.name().to_string()))
+        .filter_map(|n| validator_by_name(n, SweepOptions::default()).map(|v| v.name().to_string()))
         .collect();
     assert_eq!(names, ["none", "lts", "itp", "jnst"]);
-    assert!(validator_by_name("gold", 1.0).is_none());
+    assert!(validator_by_name("gold", SweepOptions::default()).is_none());
 }
 
 #[test]
@@ -268,33 +268,207 @@ fn none_never_rejects_free_endpoints_but_the_union_can_collide() {
 }
 
 #[test]
-fn itp_draws_segments_between_tracked_points() {
-    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 17, 17)]];
+fn itp_sweeps_the_hull_of_each_links_points() {
+    // A link of two points translated 10 px to the right: its sweep is the rectangle
+    // between its two positions.
+    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 12, 8)]];
     let mut r = roadmap(&masks, line(2), 1);
     let mut out = swept_buffers(&r);
     assert!(matches!(Itp::default().swept(&r, 0, 1, &mut out), Err(PlanError::Missing { .. })));
-    let tp = |u: f32, v: f32| TrackedPoint { link: 0, u, v, visible: true };
+    let tp = |link: u16, u: f32, v: f32| TrackedPoint { link, u, v, visible: true };
     let mut store = TrackedStore::new();
-    store.push(&[tp(2.5, 2.5), tp(2.5, 17.5)]);
-    store.push(&[tp(17.5, 17.5), tp(10.5, 17.5)]);
+    store.push(&[tp(0, 2.5, 2.5), tp(0, 2.5, 8.5)]);
+    store.push(&[tp(0, 12.5, 2.5), tp(0, 12.5, 8.5)]);
     r.tracked = Some(vec![store]);
-    Itp { radius: 0.5 }.swept(&r, 0, 1, &mut out).unwrap();
-    let m = &out[0];
-    for k in 2..=17 {
-        assert!(m.get(k, k), "diagonal pixel {k}");
-    }
-    for x in 2..=10 {
-        assert!(m.get(x, 17), "bottom pixel {x}");
-    }
-    assert!(!m.get(17, 2) && !m.get(11, 17) && !m.get(5, 10) && !m.get(3, 2));
-    assert_eq!(m.count(), 16 + 9 - 1 + 1); // (2,17) is counted once; the endpoints' masks are on the lines
-    // Radius 1 thickens it: (3, 2) is 0.71 px from the diagonal.
-    Itp::default().swept(&r, 0, 1, &mut out).unwrap();
-    assert!(out[0].get(3, 2) && !out[0].get(4, 2));
-    // The obstacle at (9, 9) is hit by ITP but not by the endpoints.
-    let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 9, 9)]).unwrap();
+    Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
+    // Pixel centres x + 0.5 in [2.5, 12.5], y + 0.5 in [2.5, 8.5]: 11 x 7 pixels.
+    assert_eq!(out[0], BitMask::from_fn(20, 20, |x, y| (2..=12).contains(&x) && (2..=8).contains(&y)));
+    // Radius 1 grows it by one pixel on each side (corners stay round).
+    Itp::new(1.0).swept(&r, 0, 1, &mut out).unwrap();
+    assert!(out[0].get(1, 5) && out[0].get(13, 5) && out[0].get(7, 1) && out[0].get(7, 9));
+    assert!(!out[0].get(0, 5) && !out[0].get(1, 1) && !out[0].get(14, 5));
+    // The obstacle at (7, 5) is hit by ITP but by neither endpoint.
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 7, 5)]).unwrap();
     assert!(!Itp::default().is_safe(&r, &o, 0, 1).unwrap());
     assert!(NoneValidator.is_safe(&r, &o, 0, 1).unwrap());
+    // Two links are two hulls, not one: the gap between them stays free.
+    let mut store = TrackedStore::new();
+    store.push(&[tp(0, 2.5, 2.5), tp(0, 2.5, 4.5), tp(1, 2.5, 14.5), tp(1, 2.5, 16.5)]);
+    store.push(&[tp(0, 6.5, 2.5), tp(0, 6.5, 4.5), tp(1, 6.5, 14.5), tp(1, 6.5, 16.5)]);
+    r.tracked = Some(vec![store]);
+    Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
+    assert!(out[0].get(4, 3) && out[0].get(4, 15) && !out[0].get(4, 9));
+}
+
+#[test]
+fn itp_cannot_bound_a_link_that_turns_or_shows_its_other_side() {
+    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 12, 2)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    let tp = |u: f32, v: f32, visible: bool| TrackedPoint { link: 0, u, v, visible };
+    // The link turns 90 degrees: (0, 6) becomes (6, 0).
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5, true), tp(2.5, 8.5, true)]);
+    store.push(&[tp(12.5, 2.5, true), tp(18.5, 2.5, true)]);
+    r.tracked = Some(vec![store]);
+    let mut out = swept_buffers(&r);
+    Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
+    assert_eq!(out[0].count(), 400, "the view cannot bound the sweep");
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 19, 19)]).unwrap();
+    assert!(!Itp::new(0.5).is_safe(&r, &o, 0, 1).unwrap());
+    // Trusting turns up to 100 degrees, the hull is drawn instead.
+    let lenient = Itp { max_turn: 100f32.to_radians(), ..Itp::new(0.5) };
+    lenient.swept(&r, 0, 1, &mut out).unwrap();
+    assert!(out[0].count() < 200 && lenient.is_safe(&r, &o, 0, 1).unwrap());
+    // Both points go out of sight while the link only translates: it turned its back.
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5, true), tp(2.5, 8.5, true)]);
+    store.push(&[tp(12.5, 2.5, false), tp(12.5, 8.5, false)]);
+    r.tracked = Some(vec![store]);
+    Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
+    assert_eq!(out[0].count(), 400);
+    let blind = Itp { max_visibility_flips: 1.0, ..Itp::new(0.5) };
+    blind.swept(&r, 0, 1, &mut out).unwrap();
+    assert_eq!(out[0].count(), 11 * 7);
+    // A second view that sees the edge clear of the obstacle proves it safe anyway.
+    let two = vec![
+        vec![pixel(20, 20, 2, 2), pixel(20, 20, 0, 0)],
+        vec![pixel(20, 20, 12, 2), pixel(20, 20, 1, 0)],
+    ];
+    let mut r2 = roadmap(&two, line(2), 1);
+    let mut front = TrackedStore::new();
+    front.push(&[tp(2.5, 2.5, true), tp(2.5, 8.5, true)]);
+    front.push(&[tp(12.5, 2.5, true), tp(18.5, 2.5, true)]);
+    let mut side = TrackedStore::new();
+    side.push(&[tp(0.5, 0.5, true), tp(0.5, 6.5, true)]);
+    side.push(&[tp(1.5, 0.5, true), tp(1.5, 6.5, true)]);
+    r2.tracked = Some(vec![front, side]);
+    let o2 = ObstacleSet::for_roadmap(&r2, vec![pixel(20, 20, 19, 19), pixel(20, 20, 19, 19)]).unwrap();
+    assert!(Itp::new(0.5).is_safe(&r2, &o2, 0, 1).unwrap());
+}
+
+#[test]
+fn fill_hull_fills_points_strokes_and_polygons() {
+    let mut m = BitMask::new(12, 12);
+    fill_hull(&mut m, &[[5.5, 5.5]], 0.5);
+    assert_eq!(m, pixel(12, 12, 5, 5));
+    let mut m = BitMask::new(12, 12);
+    fill_hull(&mut m, &[[1.5, 1.5], [9.5, 1.5], [5.5, 1.5]], 0.5);
+    assert_eq!(m, BitMask::from_fn(12, 12, |x, y| y == 1 && (1..=9).contains(&x)));
+    // A triangle with its vertices in any order, duplicates and a non-finite point.
+    let mut m = BitMask::new(12, 12);
+    fill_hull(&mut m, &[[10.5, 1.5], [1.5, 1.5], [f32::NAN, 0.0], [1.5, 10.5], [1.5, 1.5]], 0.5);
+    assert_eq!(m, BitMask::from_fn(12, 12, |x, y| x >= 1 && y >= 1 && x + y <= 11));
+    let mut m = BitMask::new(12, 12);
+    fill_hull(&mut m, &[], 3.0);
+    assert!(m.is_empty());
+}
+
+#[test]
+fn robot_half_width_of_a_band_is_its_half_height() {
+    // Every node is a horizontal band 5 px tall (half-width 2.5) across a 40 px image.
+    let masks: Vec<Vec<BitMask>> = (0..4)
+        .map(|i| vec![BitMask::from_fn(40, 20, |_, y| (2 + 3 * i..7 + 3 * i).contains(&y))])
+        .collect();
+    let r = roadmap(&masks, line(4), 1);
+    let w = robot_half_width(&r, 10);
+    assert!((2.2..=2.7).contains(&w), "half-width {w}");
+    // Nothing to measure: the minimum.
+    let empty: Vec<Vec<BitMask>> = (0..2).map(|_| vec![BitMask::new(8, 8)]).collect();
+    assert!((robot_half_width(&roadmap(&empty, line(2), 1), 10) - 0.5).abs() < 1e-6);
+}
+
+fn processed(camera: &str, mask: BitMask, points: Option<Vec<TrackedPoint>>) -> ProcessedFrameSet {
+    let (w, h) = (mask.width(), mask.height());
+    let mut foreground = RgbImage::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            if mask.get(x, y) {
+                foreground.put(x, y, [200, 40, 40]);
+            }
+        }
+    }
+    ProcessedFrameSet {
+        time_ns: 5,
+        views: vec![ProcessedView {
+            camera: camera.into(),
+            stamp_ns: 5,
+            foreground,
+            mask,
+            links: Vec::new(),
+            tracked_points: points,
+        }],
+        joints: Some(JointState { names: vec!["j".into()], positions: vec![0.25] }),
+    }
+}
+
+#[test]
+fn pose_images_check_cameras_and_plan_through_their_attachments() {
+    // Five nodes on row 0 of a 5x2 image; the obstacle is node 2's pixel.
+    let masks: Vec<Vec<BitMask>> = (0..5).map(|i| vec![pixel(5, 2, i, 0)]).collect();
+    let r = roadmap(&masks, line(5), 1);
+    let camera = r.params.cameras[0].name.clone();
+    assert!(matches!(
+        PoseImage::new(&r, &processed("elsewhere", pixel(5, 2, 0, 1), None)),
+        Err(PlanError::MissingView { ref camera, time_ns: 5 }) if camera == "cam0"
+    ));
+    let err = PoseImage::new(&r, &processed(&camera, pixel(6, 2, 0, 1), None)).unwrap_err();
+    assert!(err.to_string().contains("cam0") && err.to_string().contains("6x2"), "{err}");
+
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(5, 2, 2, 0)]).unwrap();
+    let statuses = check_nodes(&r, &o).unwrap();
+    let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &Lts, mode: Validation::Lazy };
+    let start = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 0, 1), None)).unwrap().attach_to(vec![(0, 1.0)]);
+    assert_eq!(start.joints.as_deref(), Some(&[0.25][..]));
+    assert!(!start.collides(&o));
+    let goal = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 1, 1), None)).unwrap().attach_to(vec![(1, 0.5)]);
+    let p = planner.plan_poses(&start, &goal, &mut EdgeCache::new()).unwrap();
+    assert_eq!((p.status, p.path.clone()), (PlanStatus::Found, vec![0, 1]));
+    // A start on the obstacle, or attached only through the obstacle.
+    let on = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 2, 0), None)).unwrap().attach_to(vec![(0, 1.0)]);
+    assert_eq!(planner.plan_poses(&on, &goal, &mut EdgeCache::new()).unwrap().status, PlanStatus::StartInCollision);
+    let across = PoseImage::new(&r, &processed(&camera, BitMask::from_fn(5, 2, |x, y| y == 1 && x <= 3), None))
+        .unwrap()
+        .attach_to(vec![(3, 1.0)]);
+    let o_row1 = ObstacleSet::for_roadmap(&r, vec![pixel(5, 2, 3, 1)]).unwrap();
+    assert!(!Lts.pose_edge_is_safe(&r, &o_row1, &across, 3).unwrap());
+    assert!(NoneValidator.pose_edge_is_safe(&r, &o_row1, &across, 3).unwrap());
+}
+
+#[test]
+fn lts_attachment_support_is_the_attached_neighbours_of_the_node() {
+    let r = five_line();
+    let camera = r.params.cameras[0].name.clone();
+    // A pose attached to nodes 1 and 3 (both neighbours of node 2) and 4 (also one).
+    let pose = PoseImage::new(&r, &processed(&camera, BitMask::from_fn(10, 3, |x, y| x == 5 && y == 0), None))
+        .unwrap()
+        .attach_to(vec![(1, 1.0), (3, 1.0), (0, 2.0)]);
+    let mut out = swept_buffers(&r);
+    Lts.swept_to_pose(&r, &pose, 2, &mut out).unwrap();
+    // pose (column 5, row 0) + node 2 (column 4) + common: 1 (column 2) and 3 (column 6),
+    // and 0 (column 0), a neighbour of 2 as well.
+    let want = BitMask::from_fn(10, 3, |x, y| matches!(x, 0 | 2 | 4 | 6) || (x == 5 && y == 0));
+    assert_eq!(out[0], want);
+    // Node 4's neighbours are 2 and 3: only 3 is attached.
+    Lts.swept_to_pose(&r, &pose, 4, &mut out).unwrap();
+    assert_eq!(out[0], BitMask::from_fn(10, 3, |x, y| matches!(x, 6 | 8) || (x == 5 && y == 0)));
+}
+
+#[test]
+fn itp_attachment_uses_the_poses_tracked_points_when_it_has_them() {
+    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 12, 8)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    let tp = |u: f32, v: f32| TrackedPoint { link: 0, u, v, visible: true };
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5), tp(2.5, 8.5)]);
+    store.push(&[tp(12.5, 2.5), tp(12.5, 8.5)]);
+    r.tracked = Some(vec![store]);
+    let camera = r.params.cameras[0].name.clone();
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 7, 5)]).unwrap();
+    let with = PoseImage::new(&r, &processed(&camera, pixel(20, 20, 2, 2), Some(vec![tp(2.5, 2.5), tp(2.5, 8.5)]))).unwrap();
+    assert!(!Itp::new(0.5).pose_edge_is_safe(&r, &o, &with, 1).unwrap());
+    // Without tracked points: the superimposition only.
+    let without = PoseImage::new(&r, &processed(&camera, pixel(20, 20, 2, 2), None)).unwrap();
+    assert!(Itp::new(0.5).pose_edge_is_safe(&r, &o, &without, 1).unwrap());
 }
 
 #[test]

@@ -210,7 +210,10 @@ impl RoadmapBuilder {
         let input_dim: usize = cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum();
         match self.options.metric {
             Metric::RpL2 => {
-                let rp = RandomProjection::new(input_dim, &self.options.rp)?;
+                let rp = match self.projection.take() {
+                    Some(rp) if rp.input_dim() == input_dim => rp,
+                    _ => RandomProjection::new(input_dim, &self.options.rp)?,
+                };
                 self.dim = rp.output_dim();
                 self.projection = Some(rp);
             }
@@ -462,6 +465,7 @@ impl RoadmapBuilder {
             graph,
             dimension: Some(dimension),
             backgrounds: BackgroundSet::new(),
+            projection: super::model::ProjectionCache(self.projection.take().map(Into::into).unwrap_or_default()),
         };
         Ok((roadmap, BuildReport { timings, recall }))
     }
@@ -574,6 +578,7 @@ impl Roadmap {
             return Ok(Vec::new());
         };
         let mut one = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
+        one.projection = self.cached_projection()?;
         one.push(queries)?;
         if one.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
             let found: Vec<String> = query
@@ -611,6 +616,22 @@ impl Roadmap {
             }
             Metric::StHausdorff => one.st.into_iter().map(QueryFeatures::Shapes).collect(),
         })
+    }
+
+    /// The roadmap's random projection (`rp-l2`; `None` for other metrics), made on the
+    /// first call and kept: queries then skip regenerating it.
+    fn cached_projection(&self) -> Result<Option<RandomProjection>, BuildError> {
+        if self.params.metric != Metric::RpL2 {
+            return Ok(None);
+        }
+        if let Some(rp) = self.projection.0.get() {
+            return Ok(Some(rp.clone()));
+        }
+        let input_dim: usize = self.params.cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum();
+        let rp = RandomProjection::new(input_dim, &self.params.rp)?;
+        // Another thread may have made it meanwhile: the same projection either way.
+        let _ = self.projection.0.set(rp.clone());
+        Ok(Some(rp))
     }
 
     /// The vector of node `i` that the query's vector is compared with (`None` for
@@ -658,17 +679,57 @@ impl Roadmap {
         k: usize,
         allowed: impl Fn(usize) -> bool + Sync,
     ) -> Vec<crate::knn::Neighbor> {
-        let mut all: Vec<crate::knn::Neighbor> = (0..self.len())
+        self.nearest_all(std::slice::from_ref(query), k, allowed)
+            .pop()
+            .unwrap_or_default()
+    }
+
+    /// [`nearest`](Self::nearest) for many queries in one pass over the nodes (each
+    /// node's vector is read once for all of them).
+    #[must_use]
+    pub fn nearest_all(
+        &self,
+        queries: &[QueryFeatures],
+        k: usize,
+        allowed: impl Fn(usize) -> bool + Sync,
+    ) -> Vec<Vec<crate::knn::Neighbor>> {
+        let per_node: Vec<(u32, Vec<f32>)> = (0..self.len())
             .into_par_iter()
             .filter(|&i| allowed(i))
-            .map(|i| crate::knn::Neighbor {
-                id: i as u32,
-                dist: self.query_distance(query, i),
-            })
+            .map(|i| (i as u32, self.query_distances(queries, i)))
             .collect();
-        all.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id)));
-        all.truncate(k);
-        all
+        (0..queries.len())
+            .map(|q| {
+                let mut all: Vec<crate::knn::Neighbor> = per_node
+                    .iter()
+                    .map(|(id, d)| crate::knn::Neighbor { id: *id, dist: d[q] })
+                    .collect();
+                let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id));
+                if k < all.len() {
+                    all.select_nth_unstable_by(k, order);
+                    all.truncate(k);
+                }
+                all.sort_by(order);
+                all
+            })
+            .collect()
+    }
+
+    /// The metric's distances from each query to node `i`.
+    fn query_distances(&self, queries: &[QueryFeatures], i: usize) -> Vec<f32> {
+        if self.params.metric == Metric::ImgL2 {
+            // The node's image vector is made once for all queries.
+            let x = self.node_vector(i);
+            let l2 = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
+            return queries
+                .iter()
+                .map(|q| match (q, &x) {
+                    (QueryFeatures::Image(q), Some(x)) => l2(q, x),
+                    _ => f32::INFINITY,
+                })
+                .collect();
+        }
+        queries.iter().map(|q| self.query_distance(q, i)).collect()
     }
 
     /// Adds frame sets to the roadmap without rebuilding it (the live service grows its
@@ -682,6 +743,7 @@ impl Roadmap {
             return Ok(());
         };
         let mut fresh = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
+        fresh.projection = self.cached_projection()?;
         fresh.push(frames)?;
         let bad = |what: String| BuildError::Frame {
             time_ns: first.time_ns,

@@ -370,6 +370,19 @@ pub struct Roadmap {
     /// The background model of every camera, so that query images (start, goal,
     /// obstacles, IK) are preprocessed exactly as the roadmap's frames were.
     pub backgrounds: BackgroundSet,
+    /// The `rp-l2` projection, made once on the first query and kept (it is a function
+    /// of the parameters, so it is neither saved nor compared).
+    pub(crate) projection: ProjectionCache,
+}
+
+/// A lazily made random projection; every cache equals every other.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ProjectionCache(pub(crate) std::sync::OnceLock<crate::features::RandomProjection>);
+
+impl PartialEq for ProjectionCache {
+    fn eq(&self, _other: &Self) -> bool {
+        true
+    }
 }
 
 /// The JSON header section.
@@ -640,6 +653,7 @@ impl Roadmap {
             graph,
             dimension: header.dimension,
             backgrounds,
+            projection: ProjectionCache::default(),
         })
     }
 

@@ -1,0 +1,453 @@
+//! `vrm eval`: measures the method against the simulator's ground truth.
+//!
+//! `vrm eval plan SCENARIO` builds a roadmap from simulated images (the same pipeline as
+//! `vrm simulate` + `vrm build`, in memory), places the scenario's obstacles, draws
+//! random free start and goal poses, renders them, and plans between their images with
+//! each local planner. It reports, per local planner: the success rate on the pairs a
+//! joint-space reference planner on the true geometry can join ([`vrm_sim::JointGrid`]),
+//! and the fraction of returned paths that are collision-free by the gold standard
+//! (every edge, attachment edges from the true start and to the true goal included,
+//! interpolated in joint space at 1°).
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use rayon::prelude::*;
+use vrm_core::features::Metric;
+use vrm_core::plan::{
+    check_node, edge_is_safe, robot_half_width, swept_buffers, validator_by_name, EdgeCache, SweepOptions, MotionValidator,
+    ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, Validation, ValidityChecker,
+};
+use vrm_core::preprocess::ProcessedFrameSet;
+use vrm_core::roadmap::{BuildOptions, Roadmap};
+use vrm_core::BitMask;
+use vrm_sim::{JointGrid, Scenario, Simulator};
+
+use crate::cmd::{simulated, Context};
+use crate::output::{print_json, print_line};
+
+/// Arguments of `vrm eval`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub what: What,
+}
+
+/// What to evaluate.
+#[derive(Debug, clap::Subcommand)]
+pub enum What {
+    /// Plans between random start and goal images on a simulated scenario with obstacles,
+    /// judged by a joint-space planner and the gold-standard edge check on the true geometry.
+    Plan(PlanArgs),
+}
+
+/// Arguments of `vrm eval plan`.
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    /// A built-in scenario (planar2, planar3, scara, mobile, crs_a465) or a scenario file.
+    pub scenario: String,
+    /// Roadmap nodes (simulated frame sets).
+    #[arg(long, default_value_t = 5000)]
+    pub samples: usize,
+    /// Random start/goal pairs.
+    #[arg(long, default_value_t = 50)]
+    pub pairs: usize,
+    /// Seed of the roadmap's frames; the pairs use a stream derived from it.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The roadmap's metric.
+    #[arg(long, default_value = "rp-l2")]
+    pub metric: Metric,
+    /// Neighbours per node, and nodes the start and goal are attached to.
+    #[arg(long, default_value_t = 10)]
+    pub k: usize,
+    /// Local planners to compare: none, lts, itp, jnst, and gold (the simulator's
+    /// gold standard on the nodes' recorded joints: the best the roadmap allows).
+    #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst,gold")]
+    pub local_planners: Vec<String>,
+    /// Cell size of the reference planner's joint-space grid, degrees.
+    #[arg(long, default_value_t = 3.0)]
+    pub grid_deg: f64,
+    /// Obstacle mask margin, pixels (as `vrm plan`).
+    #[arg(long, default_value_t = 1)]
+    pub margin_px: u32,
+    /// Stroke half-thickness of ITP and JNST, pixels (default: the robot's, as `vrm plan`).
+    #[arg(long)]
+    pub sweep_radius: Option<f32>,
+    /// ITP: the largest turn of a link in the image, degrees, its straight-line sweep is
+    /// trusted for (as `vrm plan`).
+    #[arg(long, default_value_t = 30.0)]
+    pub max_turn_deg: f64,
+    /// Validate every edge before searching instead of lazily.
+    #[arg(long)]
+    pub eager: bool,
+    /// Print the report as one JSON object (with every pair's outcome).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The gold-standard step, radians (the paper's 1°).
+const GOLD_STEP: f64 = 0.017_453_292_519_943_295;
+
+#[derive(Debug, serde::Serialize)]
+struct PairOutcome {
+    pair: usize,
+    solvable: bool,
+    status: &'static str,
+    path_nodes: usize,
+    cost: f64,
+    /// Edges of the path (attachment edges included) the gold standard rejects.
+    unsafe_edges: usize,
+    /// Their places along the path: 0 = the start's attachment edge, `path_nodes` = the goal's.
+    unsafe_edges_at: Vec<usize>,
+    /// Path nodes that collide in truth.
+    colliding_nodes: usize,
+    /// Roadmap edges validated, rejected, and graph searches run.
+    edges_validated: usize,
+    edges_rejected: usize,
+    searches: usize,
+    plan_ms: f64,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct PlannerReport {
+    local_planner: String,
+    /// Found paths among the solvable pairs.
+    found_solvable: usize,
+    /// `found_solvable / solvable`.
+    success_rate: f64,
+    /// Paths returned for pairs the reference planner cannot join.
+    found_unsolvable: usize,
+    /// Returned paths (all pairs).
+    found: usize,
+    /// Returned paths whose every node and edge is collision-free in truth.
+    collision_free: usize,
+    /// `collision_free / found` (1 when nothing was found).
+    collision_free_rate: f64,
+    statuses: BTreeMap<&'static str, usize>,
+    mean_plan_ms: f64,
+    pairs: Vec<PairOutcome>,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct Report {
+    scenario: String,
+    samples: usize,
+    seed: u64,
+    metric: String,
+    k: usize,
+    cameras: Vec<String>,
+    sweep_radius_px: f32,
+    margin_px: u32,
+    /// Roadmap nodes whose images overlap the obstacles in every view.
+    colliding_nodes: usize,
+    /// Nodes called free that collide in truth (the Visual Collision Theorem says 0).
+    missed_collisions: usize,
+    /// Truly free nodes called colliding, as a fraction of the truly free nodes.
+    false_collision_rate: f64,
+    grid_cells: Vec<usize>,
+    grid_components: usize,
+    pairs: usize,
+    /// Pairs the reference planner joins.
+    solvable: usize,
+    planners: Vec<PlannerReport>,
+    timings_ms: BTreeMap<&'static str, f64>,
+}
+
+/// Runs `vrm eval`.
+pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
+    match &args.what {
+        What::Plan(a) => run_plan(ctx, a),
+    }
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}
+
+fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.k > 0, "--k must be at least 1");
+    anyhow::ensure!(args.pairs > 0, "--pairs must be at least 1");
+    anyhow::ensure!(args.samples >= 2, "--samples must be at least 2");
+    for name in &args.local_planners {
+        anyhow::ensure!(
+            name == "gold" || validator_by_name(name, SweepOptions::default()).is_some(),
+            "unknown local planner {name:?} (none, lts, itp, jnst, gold)"
+        );
+    }
+    let scenario = Scenario::resolve(&args.scenario)?;
+    let sim = Simulator::new(scenario)?;
+    anyhow::ensure!(
+        !sim.obstacles().is_empty(),
+        "scenario {}: has no obstacles to plan around",
+        sim.scenario().name
+    );
+    let mut timings = BTreeMap::new();
+
+    // The roadmap, as `vrm simulate --background` + `vrm build --background`.
+    let started = Instant::now();
+    let options = BuildOptions {
+        metric: args.metric,
+        k: args.k,
+        ..BuildOptions::default()
+    };
+    let (roadmap, pre) = simulated::roadmap(ctx.quiet, &sim, args.samples, args.seed, options)?;
+    timings.insert("roadmap", ms(started));
+
+    // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`.
+    let started = Instant::now();
+    let masks = simulated::obstacle_masks(&sim, &pre, args.margin_px)?;
+    let obstacles = ObstacleSet::for_roadmap(&roadmap, masks)?;
+    let checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
+    timings.insert("obstacles", ms(started));
+    let truth: Vec<bool> = roadmap
+        .nodes
+        .par_iter()
+        .map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q)))
+        .collect();
+    let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
+    let truly_free = truth.iter().filter(|&&c| !c).count();
+    let false_collisions = (0..roadmap.len()).filter(|&i| !checker.is_free(i) && !truth[i]).count();
+
+    // The reference planner on the true geometry.
+    let started = Instant::now();
+    let spinner = crate::progress::spinner(ctx.quiet, "reference grid");
+    let grid = JointGrid::new(&sim, args.grid_deg.to_radians())?;
+    spinner.finish_and_clear();
+    timings.insert("reference_grid", ms(started));
+
+    // Start and goal poses: free in truth, rendered and preprocessed like any query.
+    let started = Instant::now();
+    let poses = free_poses(&sim, 2 * args.pairs, args.seed)?;
+    let joint_names = sim.joint_names();
+    let processed: Vec<ProcessedFrameSet> = poses
+        .par_iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let frame = sim.render_frame(i, q.clone(), args.seed ^ 0x05ee_d0f9_a125);
+            let fs = frame.to_frame_set(sim.frame_time_ns(0, i), &joint_names);
+            pre.process(&fs).with_context(|| format!("query pose {i}"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let features = roadmap.query_features_all(&processed)?;
+    let near = roadmap.nearest_all(&features, args.k, |i| checker.is_free(i));
+    let images: Vec<PoseImage> = processed
+        .iter()
+        .zip(near)
+        .map(|(p, n)| Ok(PoseImage::new(&roadmap, p)?.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect())))
+        .collect::<Result<_, PlanError>>()?;
+    let solvable: Vec<bool> = (0..args.pairs)
+        .into_par_iter()
+        .map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1]))
+        .collect();
+    timings.insert("queries", ms(started));
+
+    let radius = args.sweep_radius.unwrap_or_else(|| robot_half_width(&roadmap, 200));
+    let sweep = SweepOptions {
+        radius,
+        max_turn: (args.max_turn_deg as f32).to_radians(),
+    };
+    let started = Instant::now();
+    let mut planners = Vec::new();
+    for name in &args.local_planners {
+        let validator: Box<dyn MotionValidator> = if name == "gold" {
+            Box::new(Gold { sim: &sim })
+        } else {
+            validator_by_name(name, sweep).with_context(|| format!("unknown local planner {name:?}"))?
+        };
+        let planner = Planner {
+            roadmap: &roadmap,
+            statuses: checker.statuses(),
+            obstacles: &obstacles,
+            validator: validator.as_ref(),
+            mode: if args.eager { Validation::Eager } else { Validation::Lazy },
+        };
+        let bar = crate::progress::bar(ctx.quiet, args.pairs as u64, &format!("plans ({name})"));
+        let mut cache = EdgeCache::new();
+        let mut outcomes = Vec::with_capacity(args.pairs);
+        for p in 0..args.pairs {
+            let t = Instant::now();
+            let plan = planner.plan_poses(&images[2 * p], &images[2 * p + 1], &mut cache)?;
+            let plan_ms = ms(t);
+            let (mut unsafe_edges_at, mut colliding_nodes) = (Vec::new(), 0);
+            if plan.status == PlanStatus::Found {
+                let mut chain: Vec<&[f64]> = vec![&poses[2 * p]];
+                for &n in &plan.path {
+                    let q = roadmap.nodes[n].joints.as_deref().context("roadmap node without joints")?;
+                    colliding_nodes += usize::from(sim.collides(q));
+                    chain.push(q);
+                }
+                chain.push(&poses[2 * p + 1]);
+                unsafe_edges_at = (0..chain.len() - 1)
+                    .filter(|&e| !sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP))
+                    .collect();
+            }
+            outcomes.push(PairOutcome {
+                pair: p,
+                solvable: solvable[p],
+                status: plan.status.as_str(),
+                path_nodes: plan.path.len(),
+                cost: plan.cost,
+                unsafe_edges: unsafe_edges_at.len(),
+                unsafe_edges_at,
+                colliding_nodes,
+                edges_validated: plan.edges_validated,
+                edges_rejected: plan.edges_rejected,
+                searches: plan.searches,
+                plan_ms,
+            });
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        planners.push(planner_report(name, outcomes));
+    }
+    timings.insert("plans", ms(started));
+
+    let report = Report {
+        scenario: sim.scenario().name.clone(),
+        samples: args.samples,
+        seed: args.seed,
+        metric: args.metric.to_string(),
+        k: args.k,
+        cameras: sim.camera_names(),
+        sweep_radius_px: radius,
+        margin_px: args.margin_px,
+        colliding_nodes: roadmap.len() - checker.free_count(),
+        missed_collisions: missed,
+        false_collision_rate: if truly_free == 0 { 0.0 } else { false_collisions as f64 / truly_free as f64 },
+        grid_cells: grid.dims().to_vec(),
+        grid_components: grid.components(),
+        pairs: args.pairs,
+        solvable: solvable.iter().filter(|&&s| s).count(),
+        planners,
+        timings_ms: timings,
+    };
+    if args.json {
+        return print_json(&report);
+    }
+    print_text(&report)
+}
+
+fn planner_report(name: &str, pairs: Vec<PairOutcome>) -> PlannerReport {
+    let solvable = pairs.iter().filter(|p| p.solvable).count();
+    let found_of = |f: &dyn Fn(&PairOutcome) -> bool| pairs.iter().filter(|p| p.status == "found" && f(p)).count();
+    let found_solvable = found_of(&|p| p.solvable);
+    let found_unsolvable = found_of(&|p| !p.solvable);
+    let found = found_of(&|_| true);
+    let collision_free = found_of(&|p| p.unsafe_edges == 0 && p.colliding_nodes == 0);
+    let mut statuses = BTreeMap::new();
+    for p in &pairs {
+        *statuses.entry(p.status).or_insert(0) += 1;
+    }
+    PlannerReport {
+        local_planner: name.to_string(),
+        found_solvable,
+        success_rate: if solvable == 0 { 0.0 } else { found_solvable as f64 / solvable as f64 },
+        found_unsolvable,
+        found,
+        collision_free,
+        collision_free_rate: if found == 0 { 1.0 } else { collision_free as f64 / found as f64 },
+        statuses,
+        mean_plan_ms: pairs.iter().map(|p| p.plan_ms).sum::<f64>() / pairs.len().max(1) as f64,
+        pairs,
+    }
+}
+
+fn print_text(r: &Report) -> anyhow::Result<()> {
+    print_line(&format!(
+        "{}: {} nodes ({} k={}, cameras [{}]), {} collide with the obstacles ({} missed in truth, false-collision rate {:.1} %)",
+        r.scenario,
+        r.samples,
+        r.metric,
+        r.k,
+        r.cameras.join(", "),
+        r.colliding_nodes,
+        r.missed_collisions,
+        100.0 * r.false_collision_rate
+    ))?;
+    print_line(&format!(
+        "reference grid {:?} cells, {} components; {} of {} random pairs solvable in truth; stroke radius {:.2} px",
+        r.grid_cells, r.grid_components, r.solvable, r.pairs, r.sweep_radius_px
+    ))?;
+    print_line("local planner   success (solvable)   found unsolvable   collision-free paths   mean plan")?;
+    for p in &r.planners {
+        print_line(&format!(
+            "{:<15} {:>3}/{:<3} = {:>5.1} %   {:>16}   {:>3}/{:<3} = {:>5.1} %   {:>7.1} ms",
+            p.local_planner,
+            p.found_solvable,
+            r.solvable,
+            100.0 * p.success_rate,
+            p.found_unsolvable,
+            p.collision_free,
+            p.found,
+            100.0 * p.collision_free_rate,
+            p.mean_plan_ms
+        ))?;
+    }
+    Ok(())
+}
+
+/// `count` configurations that are free in truth, from a sample stream derived from
+/// `seed` (so the pairs differ from the roadmap's frames).
+fn free_poses(sim: &Simulator, count: usize, seed: u64) -> anyhow::Result<Vec<Vec<f64>>> {
+    let draw = count.saturating_mul(200).max(1000);
+    let poses: Vec<Vec<f64>> = sim
+        .sample_configurations(draw, seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x000e_7a19_a125)
+        .into_iter()
+        .filter(|q| !sim.collides(q) && sim.robot().above_floor(q))
+        .take(count)
+        .collect();
+    anyhow::ensure!(
+        poses.len() == count,
+        "scenario {}: only {} free poses in {draw} samples",
+        sim.scenario().name,
+        poses.len()
+    );
+    Ok(poses)
+}
+
+/// The simulator's gold standard as a local planner: an edge is safe when every pose
+/// interpolated in joint space at 1° between the two nodes' recorded joints is free
+/// (attachment edges: from the pose's recorded joints).
+struct Gold<'a> {
+    sim: &'a Simulator,
+}
+
+impl MotionValidator for Gold<'_> {
+    fn name(&self) -> &str {
+        "gold"
+    }
+
+    fn swept(&self, _roadmap: &Roadmap, _u: usize, _v: usize, _out: &mut [BitMask]) -> Result<(), PlanError> {
+        Err(PlanError::NoSweptImage {
+            validator: "gold".into(),
+        })
+    }
+
+    fn is_safe(&self, roadmap: &Roadmap, _obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
+        check_node(roadmap, u)?;
+        check_node(roadmap, v)?;
+        let missing = PlanError::Missing {
+            validator: "gold",
+            what: "joint states",
+        };
+        match (&roadmap.nodes[u].joints, &roadmap.nodes[v].joints) {
+            (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
+            _ => Err(missing),
+        }
+    }
+
+    fn pose_edge_is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+        check_node(roadmap, node)?;
+        match (&pose.joints, &roadmap.nodes[node].joints) {
+            (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
+            _ => {
+                // Without joints, the superimposition of the two images.
+                let mut out = swept_buffers(roadmap);
+                self.swept_to_pose(roadmap, pose, node, &mut out)?;
+                Ok(edge_is_safe(&out, obstacles))
+            }
+        }
+    }
+}

@@ -1,0 +1,130 @@
+//! External poses: a start or goal *image* (not a roadmap node) and the edges that attach
+//! it to its nearest roadmap nodes.
+//!
+//! A [`PoseImage`] is a preprocessed query frame set reordered to the roadmap's views:
+//! its masks (for its own collision status and for swept images), its tracked points
+//! when the source had them (ITP), its Shi-Tomasi features (JNST), and the roadmap nodes
+//! it is attached to. Every [`MotionValidator`](super::MotionValidator) checks an
+//! attachment edge pose → node with
+//! [`pose_edge_is_safe`](super::MotionValidator::pose_edge_is_safe), by the same rule as
+//! a roadmap edge.
+
+use super::search::{EdgeCache, Endpoint, Plan, Planner, Query, Terminal};
+use super::validity::{camera_name, masks_collide, ObstacleSet};
+use super::PlanError;
+use crate::features::{st_features, StFeatures};
+use crate::preprocess::ProcessedFrameSet;
+use crate::roadmap::Roadmap;
+use crate::{BitMask, RgbImage, TrackedPoint};
+
+/// A start or goal image prepared for planning on one roadmap.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseImage {
+    /// Foreground masks, one per roadmap view (the roadmap's camera order).
+    pub masks: Vec<BitMask>,
+    /// Foreground RGB per view (for Shi-Tomasi features).
+    pub foregrounds: Vec<RgbImage>,
+    /// Tracked points per view at the working resolution, when every view had them.
+    pub tracked: Option<Vec<Vec<TrackedPoint>>>,
+    /// Shi-Tomasi features, extracted as the roadmap's nodes' (per link when the roadmap
+    /// keeps per-link features, else the whole foreground as one set).
+    pub st: StFeatures,
+    /// `(roadmap node, edge weight)`: the nodes it is attached to, nearest first (empty
+    /// until [`attach_to`](Self::attach_to)).
+    pub near: Vec<(usize, f32)>,
+    /// The joint positions recorded with the image, if any (planning never needs them;
+    /// an evaluation's ground truth may).
+    pub joints: Option<Vec<f64>>,
+}
+
+impl PoseImage {
+    /// Prepares a preprocessed frame set for `roadmap`: its views are matched to the
+    /// roadmap's cameras by name and must have their sizes. The error names the camera.
+    pub fn new(roadmap: &Roadmap, query: &ProcessedFrameSet) -> Result<Self, PlanError> {
+        let mut masks = Vec::with_capacity(roadmap.views.len());
+        let mut foregrounds = Vec::with_capacity(roadmap.views.len());
+        let mut tracked = Vec::with_capacity(roadmap.views.len());
+        let mut links = Vec::with_capacity(roadmap.views.len());
+        for (vi, store) in roadmap.views.iter().enumerate() {
+            let camera = camera_name(roadmap, vi);
+            let view = query.view(&camera).ok_or_else(|| PlanError::MissingView {
+                camera: camera.clone(),
+                time_ns: query.time_ns,
+            })?;
+            let expected = (store.width(), store.height());
+            let actual = (view.mask.width(), view.mask.height());
+            if actual != expected {
+                return Err(PlanError::MaskSize {
+                    camera,
+                    expected,
+                    actual,
+                });
+            }
+            masks.push(view.mask.clone());
+            foregrounds.push(view.foreground.clone());
+            tracked.push(view.tracked_points.clone());
+            links.push(view.links.clone());
+        }
+        let tracked: Option<Vec<Vec<TrackedPoint>>> = tracked.into_iter().collect();
+        let per_link = roadmap.st.is_some() && links.iter().all(|l| !l.is_empty());
+        let links = if per_link { links } else { Vec::new() };
+        let st = st_features(&foregrounds, &links, &roadmap.params.shi_tomasi)
+            .map_err(|e| PlanError::Features(e.to_string()))?;
+        Ok(Self {
+            masks,
+            foregrounds,
+            tracked,
+            st,
+            near: Vec::new(),
+            joints: query.joints.as_ref().map(|j| j.positions.clone()),
+        })
+    }
+
+    /// Sets the nodes the pose is attached to: `(roadmap node, edge weight)`.
+    #[must_use]
+    pub fn attach_to(mut self, near: Vec<(usize, f32)>) -> Self {
+        self.near = near;
+        self
+    }
+
+    /// True when the pose itself collides (overlaps the obstacle in every view).
+    #[must_use]
+    pub fn collides(&self, obstacles: &ObstacleSet) -> bool {
+        masks_collide(&self.masks, obstacles)
+    }
+}
+
+impl PoseImage {
+    /// The pose as a query end: attached to [`near`](Self::near), its masks checked
+    /// against the obstacles by the planner.
+    #[must_use]
+    pub fn terminal(&self) -> Terminal {
+        Terminal::Attached {
+            attach: self.near.clone(),
+            masks: Some(self.masks.clone()),
+        }
+    }
+}
+
+impl Planner<'_> {
+    /// Plans from the image `start` to the image `goal`: both checked against the
+    /// obstacles, their attachment edges checked by the planner's validator
+    /// ([`MotionValidator::pose_edge_is_safe`]; an edge it cannot check is not used),
+    /// then the search of [`plan_cached`](Self::plan_cached).
+    pub fn plan_poses(&self, start: &PoseImage, goal: &PoseImage, cache: &mut EdgeCache) -> Result<Plan, PlanError> {
+        let attach_ok = |end: Endpoint, node: usize| {
+            let pose = match end {
+                Endpoint::Start => start,
+                Endpoint::Goal => goal,
+            };
+            self.validator
+                .pose_edge_is_safe(self.roadmap, self.obstacles, pose, node)
+                .unwrap_or(false)
+        };
+        let query = Query {
+            start: start.terminal(),
+            goal: goal.terminal(),
+        };
+        self.plan_cached(&query, &attach_ok, cache)
+    }
+}
