@@ -32,5 +32,8 @@ echo
 echo "== vrm ik: locate the bundled query images on the planar roadmap (true joints known)"
 "$vrm" ik "$out/planar2.vrm" recordings/planar2/queries.mcap
 echo
-echo "== vrm bench (throughput of rendering and of decode + sync + masks on this machine)"
-"$vrm" bench --frames 2000 --repeat 2
+echo "== vrm eval plan: 20 random start/goal images on planar2, judged by the true geometry"
+"$vrm" eval plan planar2 --samples 3000 --pairs 20 --local-planners none,lts,itp,jnst,gold
+echo
+echo "== vrm bench (rendering, decode + sync + masks, obstacle checks and plan queries on this machine)"
+"$vrm" bench --frames 2000 --repeat 2 --nodes 5000 --queries 5

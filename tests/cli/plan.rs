@@ -1,5 +1,6 @@
-//! `vrm plan` and the validity checker, judged by the simulator's exact geometry (the
-//! gold-standard check of path edges is reported, not yet asserted: see issue 5).
+//! `vrm plan` and the validity checker, judged by the simulator's exact geometry. On the
+//! bundled 2,000-node roadmap the gold-standard check of the path edges is reported;
+//! `tests/cli/eval.rs` asserts it over random pairs (`vrm eval plan`).
 
 use vrm_core::plan::{ObstacleSet, ValidityChecker};
 use vrm_core::preprocess::Preprocessor;
@@ -163,4 +164,17 @@ fn bad_plan_input_is_a_status_or_a_clear_error() {
     assert!(err.contains("rrt"), "{err}");
     let err = vrm_err(&["-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q, "--goal", q, "--goal-index", "99"]);
     assert!(err.contains("99"), "{err}");
+    // A limited joint the roadmap does not have: the error lists the roadmap's joints.
+    let err = vrm_err(&["-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q, "--goal", q, "--limited-joints", "waist,wrist9"]);
+    assert!(err.contains("wrist9") && err.contains("waist, shoulder, elbow"), "{err}");
+    // Declared limits and an ITP stroke radius are accepted and reported.
+    let out = vrm_ok(&[
+        "-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q,
+        "--goal", q, "--goal-index", "1", "--local-planner", "itp", "--limited-joints", "waist,shoulder,elbow",
+        "--sweep-radius", "2.5", "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["sweep_radius_px"], 2.5, "{v}");
+    let err = vrm_err(&["-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q, "--goal", q, "--sweep-radius=-1"]);
+    assert!(err.contains("--sweep-radius"), "{err}");
 }

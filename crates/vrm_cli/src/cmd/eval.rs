@@ -16,13 +16,13 @@ use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
 use vrm_core::plan::{
-    check_node, edge_is_safe, robot_half_width, swept_buffers, validator_by_name, EdgeCache, SweepOptions, MotionValidator,
+    check_node, edge_is_safe, robot_half_width, swept_buffers, validator_by_name, EdgeCache, JointLimitGuard, SweepOptions, MotionValidator,
     ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, Validation, ValidityChecker,
 };
 use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_core::BitMask;
-use vrm_sim::{JointGrid, Scenario, Simulator};
+use vrm_sim::{JointGrid, JointKind, Scenario, Simulator};
 
 use crate::cmd::{simulated, Context};
 use crate::output::{print_json, print_line};
@@ -72,13 +72,17 @@ pub struct PlanArgs {
     /// Obstacle mask margin, pixels (as `vrm plan`).
     #[arg(long, default_value_t = 1)]
     pub margin_px: u32,
-    /// Stroke half-thickness of ITP and JNST, pixels (default: the robot's, as `vrm plan`).
+    /// ITP: half-thickness of the link bodies, pixels (default: the robot's, as `vrm plan`).
     #[arg(long)]
     pub sweep_radius: Option<f32>,
     /// ITP: the largest turn of a link in the image, degrees, its straight-line sweep is
     /// trusted for (as `vrm plan`).
     #[arg(long, default_value_t = 30.0)]
     pub max_turn_deg: f64,
+    /// Do not tell the image local planners which joints have limits (by default they
+    /// are told, as a URDF's limit tags would: see `vrm plan --limited-joints`).
+    #[arg(long)]
+    pub no_joint_limits: bool,
     /// Validate every edge before searching instead of lazily.
     #[arg(long)]
     pub eager: bool,
@@ -140,6 +144,8 @@ struct Report {
     cameras: Vec<String>,
     sweep_radius_px: f32,
     margin_px: u32,
+    /// Whether the image local planners were told which joints have limits.
+    joint_limits_declared: bool,
     /// Roadmap nodes whose images overlap the obstacles in every view.
     colliding_nodes: usize,
     /// Nodes called free that collide in truth (the Visual Collision Theorem says 0).
@@ -247,20 +253,28 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     let sweep = SweepOptions {
         radius,
         max_turn: (args.max_turn_deg as f32).to_radians(),
+        ..SweepOptions::default()
     };
+    let limited: Vec<bool> = sim.joints().iter().map(|j| !matches!(j.kind, JointKind::Continuous)).collect();
     let started = Instant::now();
     let mut planners = Vec::new();
     for name in &args.local_planners {
-        let validator: Box<dyn MotionValidator> = if name == "gold" {
+        let image: Box<dyn MotionValidator> = if name == "gold" {
             Box::new(Gold { sim: &sim })
         } else {
             validator_by_name(name, sweep).with_context(|| format!("unknown local planner {name:?}"))?
+        };
+        let guarded = JointLimitGuard::new(image.as_ref(), limited.clone());
+        let validator: &dyn MotionValidator = if name == "gold" || args.no_joint_limits {
+            image.as_ref()
+        } else {
+            &guarded
         };
         let planner = Planner {
             roadmap: &roadmap,
             statuses: checker.statuses(),
             obstacles: &obstacles,
-            validator: validator.as_ref(),
+            validator,
             mode: if args.eager { Validation::Eager } else { Validation::Lazy },
         };
         let bar = crate::progress::bar(ctx.quiet, args.pairs as u64, &format!("plans ({name})"));
@@ -313,6 +327,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         cameras: sim.camera_names(),
         sweep_radius_px: radius,
         margin_px: args.margin_px,
+        joint_limits_declared: !args.no_joint_limits,
         colliding_nodes: roadmap.len() - checker.free_count(),
         missed_collisions: missed,
         false_collision_rate: if truly_free == 0 { 0.0 } else { false_collisions as f64 / truly_free as f64 },

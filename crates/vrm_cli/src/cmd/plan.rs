@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use vrm_core::plan::{
-    robot_half_width, validator_by_name, EdgeCache, SweepOptions, ObstacleSet, PlanStatus, Planner, PoseImage, Validation,
+    robot_half_width, validator_by_name, EdgeCache, JointLimitGuard, MotionValidator, SweepOptions, ObstacleSet, PlanStatus, Planner, PoseImage, Validation,
     ValidityChecker,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
@@ -54,8 +54,8 @@ pub struct Args {
     /// grid still shows as overlap (the Visual Collision Theorem at pixel resolution).
     #[arg(long, default_value_t = 1)]
     pub margin_px: u32,
-    /// Half-thickness in pixels of the strokes ITP and JNST draw (default: the robot's
-    /// half-thickness in the roadmap's images).
+    /// ITP: half-thickness in pixels of the link bodies around their tracked points
+    /// (default: the robot's half-thickness in the roadmap's images).
     #[arg(long)]
     pub sweep_radius: Option<f32>,
     /// ITP: the largest turn of a link in the image, degrees, that its straight-line
@@ -63,6 +63,12 @@ pub struct Args {
     /// the edge safe.
     #[arg(long, default_value_t = 30.0)]
     pub max_turn_deg: f64,
+    /// Joints with limits (comma-separated names, as in the roadmap's joint states): an
+    /// edge along which such a joint would turn more than half a turn is rejected, since
+    /// the robot goes the long way round inside its limits, not the way the images show.
+    /// Needs joint states in the roadmap.
+    #[arg(long, value_delimiter = ',')]
+    pub limited_joints: Vec<String>,
     /// Roadmap nodes the start and the goal are attached to.
     #[arg(long, default_value_t = 10)]
     pub k: usize,
@@ -113,10 +119,22 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         SweepOptions {
             radius,
             max_turn: (args.max_turn_deg as f32).to_radians(),
+            ..SweepOptions::default()
         },
     ).with_context(|| {
         format!("unknown local planner {:?} (none, lts, itp, jnst)", args.local_planner)
     })?;
+
+    let limited: Vec<bool> = roadmap.joint_names.iter().map(|n| args.limited_joints.contains(n)).collect();
+    if let Some(unknown) = args.limited_joints.iter().find(|n| !roadmap.joint_names.contains(n)) {
+        anyhow::bail!(
+            "--limited-joints: {}: the roadmap has no joint {unknown:?} (its joints: {})",
+            args.roadmap.display(),
+            if roadmap.joint_names.is_empty() { "none".to_string() } else { roadmap.joint_names.join(", ") }
+        );
+    }
+    let guarded = JointLimitGuard::new(validator.as_ref(), limited);
+    let validator: &dyn MotionValidator = if args.limited_joints.is_empty() { validator.as_ref() } else { &guarded };
 
     let started = Instant::now();
     let scene = nth_frame_set(&args.obstacles, 0)?;
@@ -152,7 +170,7 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         roadmap: &roadmap,
         statuses: checker.statuses(),
         obstacles: &obstacles,
-        validator: validator.as_ref(),
+        validator,
         mode: if args.eager { Validation::Eager } else { Validation::Lazy },
     };
     let plan = planner.plan_poses(&start, &goal, &mut EdgeCache::new())?;

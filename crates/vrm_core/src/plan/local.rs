@@ -18,9 +18,10 @@
 //! The same validators check the edges that attach an external start or goal image
 //! ([`PoseImage`]) to roadmap nodes ([`MotionValidator::pose_edge_is_safe`]).
 //!
-//! The strokes of ITP and JNST are as thick as the robot is in the image
-//! ([`robot_half_width`]): a link is a body, not the line through its points, and every
-//! pose between `u` and `v` covers the band around that line.
+//! ITP's hulls are grown by the robot's half-thickness in the image
+//! ([`robot_half_width`]): its tracked points lie on the links' axes, and a link is a
+//! body around them. JNST's features lie on the silhouette's boundary, so its joins stay
+//! thin (1 px).
 
 use rayon::prelude::*;
 
@@ -28,6 +29,7 @@ use super::pose::PoseImage;
 use super::validity::{masks_collide, ObstacleSet};
 use super::PlanError;
 use crate::features::{st_features, ShiTomasiParams, StFeatures};
+use crate::preprocess::segment_links;
 use crate::roadmap::Roadmap;
 use crate::{BitMask, TrackedPoint};
 
@@ -67,9 +69,13 @@ pub trait MotionValidator: Sync {
 /// How the image validators draw their sweeps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SweepOptions {
-    /// Half-thickness of the strokes of ITP and JNST, pixels (typically
-    /// [`robot_half_width`]).
+    /// ITP: half-thickness of the link bodies around their tracked points, pixels
+    /// (typically [`robot_half_width`]: tracked points lie on the links' axes).
     pub radius: f32,
+    /// JNST: half-thickness of the joins, pixels (default 1: Shi-Tomasi features are
+    /// corners on the silhouette's boundary, so a thicker stroke would spill outside
+    /// the body).
+    pub jnst_radius: f32,
     /// ITP: the largest turn of a link in the image, radians, that its straight-line
     /// sweep is trusted for (see [`Itp`]).
     pub max_turn: f32,
@@ -79,6 +85,7 @@ impl Default for SweepOptions {
     fn default() -> Self {
         Self {
             radius: 1.0,
+            jnst_radius: 1.0,
             max_turn: Itp::new(1.0).max_turn,
         }
     }
@@ -95,7 +102,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
             max_turn: sweep.max_turn,
             ..Itp::new(sweep.radius)
         })),
-        "jnst" => Some(Box::new(Jnst::new(sweep.radius))),
+        "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
         _ => None,
     }
 }
@@ -388,6 +395,27 @@ pub fn fill_hull(mask: &mut BitMask, points: &[[f32; 2]], radius: f32) {
     }
 }
 
+/// Twice the signed area of the triangle `a b c` (its sign is the triangle's
+/// orientation).
+fn signed_area(a: [f32; 2], b: [f32; 2], c: [f32; 2]) -> f32 {
+    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+}
+
+/// Indices of three points of `pts` spanning the largest-ish triangle: the first point,
+/// the point farthest from it, and the point farthest from the line through both;
+/// `None` for fewer than three points.
+fn orientation_triangle(pts: &[[f32; 2]]) -> Option<[usize; 3]> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let d2 = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+    let i1 = (1..pts.len()).max_by(|&i, &j| d2(pts[0], pts[i]).total_cmp(&d2(pts[0], pts[j])))?;
+    let i2 = (1..pts.len())
+        .filter(|&i| i != i1)
+        .max_by(|&i, &j| signed_area(pts[0], pts[i1], pts[i]).abs().total_cmp(&signed_area(pts[0], pts[i1], pts[j]).abs()))?;
+    Some([0, i1, i2])
+}
+
 /// Andrew's monotone chain: the hull counter-clockwise (in x-right, y-down pixel
 /// coordinates: positive cross products), without repeated or collinear points.
 fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
@@ -501,7 +529,9 @@ fn inside_distance(mask: &BitMask) -> Vec<f32> {
 /// look alike while the motion between them swings a link through half a turn (a planar
 /// arm folded over itself, seen from above). In such a view the sweep is unknown, so the
 /// view's swept image is the whole image: that view cannot prove the edge safe, and the
-/// other views decide (the every-view rule).
+/// other views decide (the every-view rule). The same holds when a link turns over out
+/// of the image plane: the polygon of its points is mirrored (its signed area changes
+/// sign), or most of its points change visibility.
 ///
 /// Points are ideal (tracked through occlusion), so the `visible` flag is ignored; needs
 /// `roadmap.tracked` (and, for an attachment edge, the pose's tracked points; without
@@ -520,6 +550,10 @@ pub struct Itp {
     /// `v` (default 0.3; 1 disables the test). A link that turns its other side to the
     /// camera hides the points it showed, with no turn in the image.
     pub max_visibility_flips: f32,
+    /// A link whose points span a triangle of at least this doubled area (px², in both
+    /// poses) whose orientation is mirrored between `u` and `v` has turned over out of
+    /// the image plane (default 4; points on one line span none and are not tested).
+    pub min_flip_area_px: f32,
 }
 
 impl Default for Itp {
@@ -537,6 +571,7 @@ impl Itp {
             max_turn: 30f32.to_radians(),
             min_link_px: 3.0,
             max_visibility_flips: 0.3,
+            min_flip_area_px: 4.0,
         }
     }
 
@@ -575,6 +610,24 @@ impl Itp {
                         *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
                         return;
                     }
+                }
+            }
+            // A motion in the image plane keeps the orientation of the link's points; only
+            // a turn out of the image plane through edge-on mirrors it. The orientation is
+            // that of the triangle of three of them: the first, the one farthest from it,
+            // and the one farthest from the line through those two (chosen in `u`, the
+            // same points in `v`).
+            let (pu, pv): (Vec<[f32; 2]>, Vec<[f32; 2]>) = a
+                .iter()
+                .zip(b)
+                .filter(|(p, q)| p.link == link && q.link == link)
+                .map(|(p, q)| ([p.u, p.v], [q.u, q.v]))
+                .unzip();
+            if let Some([i0, i1, i2]) = orientation_triangle(&pu) {
+                let (area_u, area_v) = (signed_area(pu[i0], pu[i1], pu[i2]), signed_area(pv[i0], pv[i1], pv[i2]));
+                if area_u.abs() >= self.min_flip_area_px && area_v.abs() >= self.min_flip_area_px && (area_u > 0.0) != (area_v > 0.0) {
+                    *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
+                    return;
                 }
             }
             if self.max_visibility_flips < 1.0 && flips as f32 > self.max_visibility_flips * count as f32 {
@@ -632,7 +685,9 @@ impl MotionValidator for Itp {
 /// Features come from, in order: [`precompute`](Self::precompute)d ones; the roadmap's
 /// `st` (its point sets are view-major, `sets / views` links per view); else they are
 /// computed per call from each view's foreground with the roadmap's Shi-Tomasi
-/// parameters, the whole foreground as one link (the roadmap keeps no link masks).
+/// parameters, per link when the roadmap's preprocessing has link colours (the link
+/// masks are re-segmented from the stored foreground), else the whole foreground as
+/// one link.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Jnst {
     /// Half-thickness of the strokes, pixels (see [`robot_half_width`]).
@@ -711,8 +766,24 @@ impl Jnst {
     }
 }
 
+/// Node `i`'s Shi-Tomasi features for JNST: per link when the roadmap's preprocessing
+/// knows link colours (its link masks are re-segmented from the stored foreground, as
+/// the preprocessor segmented them), else the whole foreground as one set.
 fn compute_features(roadmap: &Roadmap, i: usize, params: &ShiTomasiParams) -> Result<StFeatures, PlanError> {
-    st_features(&roadmap.foregrounds(i), &[], params).map_err(|e| PlanError::Features(e.to_string()))
+    let images = roadmap.foregrounds(i);
+    let config = &roadmap.params.preprocess;
+    let links: Vec<Vec<BitMask>> = if config.links.is_empty() {
+        Vec::new()
+    } else {
+        roadmap
+            .views
+            .iter()
+            .zip(&images)
+            .map(|(view, image)| segment_links(image, &view.mask(i), &config.links, config.link_tolerance))
+            .collect::<Result<_, _>>()
+            .map_err(|e| PlanError::Features(e.to_string()))?
+    };
+    st_features(&images, &links, params).map_err(|e| PlanError::Features(e.to_string()))
 }
 
 fn nearest(p: [f32; 2], set: &[[f32; 2]]) -> Option<[f32; 2]> {
@@ -784,5 +855,70 @@ impl MotionValidator for FnValidator {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
         Ok((self.f)(u, v))
+    }
+}
+
+/// Joints with limits, declared by the user (a URDF's `<limit>` tags, no geometry):
+/// such a joint moves between two poses along the straight line between its values,
+/// never the other way round. An image shows a revolute joint only modulo a full turn,
+/// so when two poses differ by more than half a turn in a limited joint, the motion the
+/// images suggest (the short way) is not the one the robot makes (the long way, inside
+/// its limits): no image validator can vouch for that edge. [`JointLimitGuard`] rejects
+/// it and asks its inner validator about every other edge.
+pub struct JointLimitGuard<'a> {
+    inner: &'a dyn MotionValidator,
+    limited: Vec<bool>,
+}
+
+impl<'a> JointLimitGuard<'a> {
+    /// Guards `inner` with `limited[j]` = joint `j` (the roadmap's joint order) has limits.
+    #[must_use]
+    pub fn new(inner: &'a dyn MotionValidator, limited: Vec<bool>) -> Self {
+        Self { inner, limited }
+    }
+
+    /// True when the joint motion from `a` to `b` is the one the images show: every
+    /// limited joint moves less than half a turn. Unknown joints pass.
+    #[must_use]
+    pub fn moves_the_short_way(&self, a: Option<&[f64]>, b: Option<&[f64]>) -> bool {
+        let (Some(a), Some(b)) = (a, b) else {
+            return true;
+        };
+        a.iter()
+            .zip(b)
+            .zip(&self.limited)
+            .all(|((x, y), &limited)| !limited || (x - y).abs() <= std::f64::consts::PI)
+    }
+}
+
+impl MotionValidator for JointLimitGuard<'_> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        self.inner.swept(roadmap, u, v, out)
+    }
+
+    fn is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
+        check_node(roadmap, u)?;
+        check_node(roadmap, v)?;
+        let joints = |i: usize| roadmap.nodes[i].joints.as_deref();
+        if !self.moves_the_short_way(joints(u), joints(v)) {
+            return Ok(false);
+        }
+        self.inner.is_safe(roadmap, obstacles, u, v)
+    }
+
+    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        self.inner.swept_to_pose(roadmap, pose, node, out)
+    }
+
+    fn pose_edge_is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+        check_node(roadmap, node)?;
+        if !self.moves_the_short_way(pose.joints.as_deref(), roadmap.nodes[node].joints.as_deref()) {
+            return Ok(false);
+        }
+        self.inner.pose_edge_is_safe(roadmap, obstacles, pose, node)
     }
 }

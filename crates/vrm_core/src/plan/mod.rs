@@ -51,7 +51,7 @@ pub mod validity;
 mod tests;
 
 pub use local::{
-    check_node, draw_segment, edge_is_safe, fill_hull, robot_half_width, swept_buffers, validator_by_name, SweepOptions, FnValidator, Itp,
+    check_node, draw_segment, edge_is_safe, fill_hull, JointLimitGuard, robot_half_width, swept_buffers, validator_by_name, SweepOptions, FnValidator, Itp,
     Jnst, Lts, MotionValidator, NoneValidator,
 };
 pub use pose::PoseImage;

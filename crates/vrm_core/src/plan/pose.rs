@@ -26,8 +26,8 @@ pub struct PoseImage {
     pub foregrounds: Vec<RgbImage>,
     /// Tracked points per view at the working resolution, when every view had them.
     pub tracked: Option<Vec<Vec<TrackedPoint>>>,
-    /// Shi-Tomasi features, extracted as the roadmap's nodes' (per link when the roadmap
-    /// keeps per-link features, else the whole foreground as one set).
+    /// Shi-Tomasi features, extracted as the roadmap's nodes' (per link when link
+    /// colours are known, else the whole foreground as one set).
     pub st: StFeatures,
     /// `(roadmap node, edge weight)`: the nodes it is attached to, nearest first (empty
     /// until [`attach_to`](Self::attach_to)).
@@ -66,7 +66,9 @@ impl PoseImage {
             links.push(view.links.clone());
         }
         let tracked: Option<Vec<Vec<TrackedPoint>>> = tracked.into_iter().collect();
-        let per_link = roadmap.st.is_some() && links.iter().all(|l| !l.is_empty());
+        // As the nodes' features (the roadmap's `st`, or JNST's own): per link when the
+        // views have link masks, i.e. the preprocessing knows link colours.
+        let per_link = links.iter().all(|l| !l.is_empty());
         let links = if per_link { links } else { Vec::new() };
         let st = st_features(&foregrounds, &links, &roadmap.params.shi_tomasi)
             .map_err(|e| PlanError::Features(e.to_string()))?;

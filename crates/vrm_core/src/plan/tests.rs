@@ -718,3 +718,56 @@ fn probe_obstacle_update_20k_nodes_two_views() {
         rep.changed
     );
 }
+
+#[test]
+fn itp_cannot_bound_a_link_that_turns_over() {
+    // Three points of a link, the third 1.2 px off the line through the others; between
+    // u and v the link moves down and is mirrored (it turned over out of the image
+    // plane): the turn of any point pair stays below 30 degrees, the orientation flips.
+    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 2, 8)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    let tp = |u: f32, v: f32| TrackedPoint { link: 0, u, v, visible: true };
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5), tp(14.5, 2.5), tp(8.5, 3.7)]);
+    store.push(&[tp(2.5, 8.5), tp(14.5, 8.5), tp(8.5, 7.3)]);
+    r.tracked = Some(vec![store]);
+    let mut out = swept_buffers(&r);
+    Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
+    assert_eq!(out[0].count(), 400);
+    // Below the area threshold the flip is not trusted as a signal: the hull is drawn.
+    let lax = Itp { min_flip_area_px: 100.0, ..Itp::new(0.5) };
+    lax.swept(&r, 0, 1, &mut out).unwrap();
+    assert!(out[0].count() < 150 && out[0].get(8, 5));
+    // The same motion without the mirror (a translation) keeps the hull.
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5), tp(14.5, 2.5), tp(8.5, 3.7)]);
+    store.push(&[tp(2.5, 8.5), tp(14.5, 8.5), tp(8.5, 9.7)]);
+    r.tracked = Some(vec![store]);
+    Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
+    assert!(out[0].count() < 150);
+}
+
+#[test]
+fn joint_limit_guard_rejects_edges_that_go_the_long_way_round() {
+    let masks: Vec<Vec<BitMask>> = (0..3).map(|i| vec![pixel(5, 2, i, 0)]).collect();
+    let mut r = roadmap(&masks, line(3), 1);
+    r.nodes[0].joints = Some(vec![3.0]);
+    r.nodes[1].joints = Some(vec![-3.0]);
+    r.nodes[2].joints = Some(vec![2.0]);
+    let o = ObstacleSet::empty(&r);
+    let limited = JointLimitGuard::new(&NoneValidator, vec![true]);
+    let free = JointLimitGuard::new(&NoneValidator, vec![false]);
+    // 3.0 -> -3.0: the images show 0.28 rad across pi; inside limits it is 6 rad.
+    assert!(!limited.is_safe(&r, &o, 0, 1).unwrap());
+    assert!(free.is_safe(&r, &o, 0, 1).unwrap());
+    assert!(limited.is_safe(&r, &o, 0, 2).unwrap());
+    assert_eq!(limited.name(), "none");
+    // Attachment edges use the pose's recorded joints.
+    let camera = r.params.cameras[0].name.clone();
+    let mut pose = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 4, 1), None)).unwrap();
+    pose.joints = Some(vec![-2.9]);
+    assert!(!limited.pose_edge_is_safe(&r, &o, &pose, 0).unwrap());
+    assert!(limited.pose_edge_is_safe(&r, &o, &pose, 1).unwrap());
+    pose.joints = None;
+    assert!(limited.pose_edge_is_safe(&r, &o, &pose, 0).unwrap());
+}
