@@ -6,4 +6,5 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 VRM_PYTHON="$("$root/scripts/python-env.sh")"
 export VRM_PYTHON
-cargo test --workspace --locked "$@"
+# --no-fail-fast: a failing test binary does not hide the results of the ones after it.
+cargo test --workspace --locked --no-fail-fast "$@"

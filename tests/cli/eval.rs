@@ -71,3 +71,30 @@ fn eval_plan_rejects_bad_arguments() {
     let err = vrm_err(&["-q", "eval", "plan", "planar2", "--grid-deg", "0.001"]);
     assert!(err.contains("cells"), "{err}");
 }
+
+/// The evaluation at the paper's size: 50 random pairs per scenario on 20,000-node
+/// roadmaps; ITP's returned paths are at least 99 % collision-free by the gold standard.
+/// Slow in a debug build (minutes):
+/// `cargo test --release -p vrm_cli --test cli eval_at_20000 -- --ignored --nocapture`.
+#[test]
+#[ignore = "minutes: the full evaluation"]
+fn eval_at_20000_nodes_itp_paths_are_collision_free() {
+    for scenario in ["planar3", "scara", "crs_a465"] {
+        let out = vrm_ok(&[
+            "-q", "eval", "plan", scenario, "--samples", "20000", "--pairs", "50", "--local-planners", "itp,gold",
+            "--json",
+        ]);
+        let r: Value = serde_json::from_str(out.trim()).unwrap();
+        let (itp, gold) = (planner(&r, "itp"), planner(&r, "gold"));
+        eprintln!(
+            "{scenario}: {} solvable; itp found {} ({} collision-free), gold found {}",
+            count(&r, "solvable"),
+            count(itp, "found"),
+            count(itp, "collision_free"),
+            count(gold, "found")
+        );
+        assert_eq!(count(&r, "missed_collisions"), 0);
+        assert!(count(itp, "found") > 0);
+        assert!(count(itp, "collision_free") as f64 >= 0.99 * count(itp, "found") as f64, "{scenario}: {itp}");
+    }
+}

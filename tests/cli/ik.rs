@@ -3,9 +3,10 @@
 use crate::common::{arg, vrm_err, vrm_ok};
 
 /// The CRS A465 with its wrist fixed has a kinematic symmetry: waist + 180°, shoulder and
-/// elbow negated give the same arm in space, so no camera can tell the two poses apart
-/// (the paper's visual-distinguishability caveat). Errors on it are taken to the nearer
-/// of the two.
+/// elbow negated give the same arm in space (the paper's visual-distinguishability
+/// caveat). The scenario's marker on the upper arm breaks it; the error modulo the
+/// symmetry is reported beside the error against the recorded pose, to show how much of
+/// the error is left of it.
 fn crs_mirror(q: &[f64]) -> Vec<f64> {
     vec![q[0] + std::f64::consts::PI, -q[1], -q[2]]
 }
@@ -61,9 +62,10 @@ fn simulate_queries(scenario: &str, dir: &std::path::Path, n: usize) -> (std::pa
 fn visual_ik_recovers_the_joints_of_new_images() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
-    // (scenario, metric, bound on the median error in degrees at 2,000 nodes)
+    // (scenario, metric, bound on the median error in degrees at 2,000 nodes, against
+    // the recorded pose)
     for (scenario, metric, bound, n) in
-        [("planar2", "rp-l2", 2.0, 200), ("planar2", "img-l2", 2.0, 40), ("crs_a465", "rp-l2", 5.0, 200)]
+        [("planar2", "rp-l2", 2.0, 200), ("planar2", "img-l2", 2.0, 40), ("crs_a465", "rp-l2", 8.0, 200)]
     {
         let roadmap = dir.path().join(format!("{scenario}-{metric}.vrm"));
         vrm_ok(&[
@@ -71,11 +73,10 @@ fn visual_ik_recovers_the_joints_of_new_images() {
             "--background", &format!("recordings/{scenario}/background.mcap"), "--out", arg(&roadmap),
         ]);
         let (queries, truth) = simulate_queries(scenario, dir.path(), n);
-        let mirror = (scenario == "crs_a465").then_some(crs_mirror as Mirror);
-        let median = median_error(&roadmap, &queries, &truth, mirror);
-        if mirror.is_some() {
-            let raw = median_error(&roadmap, &queries, &truth, None);
-            eprintln!("{scenario} {metric}: median joint error {raw:.2} deg against the recorded pose alone");
+        let median = median_error(&roadmap, &queries, &truth, None);
+        if scenario == "crs_a465" {
+            let modulo = median_error(&roadmap, &queries, &truth, Some(crs_mirror as Mirror));
+            eprintln!("{scenario} {metric}: median joint error {modulo:.2} deg modulo the mirror symmetry");
         }
         eprintln!("{scenario} {metric}: median joint error {median:.2} deg over {n} new poses (2,000 nodes)");
         if median > bound {

@@ -86,6 +86,15 @@ enum Storage {
     },
     /// Row-major `D × k`.
     Dense(Vec<f32>),
+    /// Nothing stored: each input coordinate's entries are generated when it is used
+    /// (the same counter-based values in the same order, so the same results to the
+    /// bit). For a few query images, whose few nonzero pixels touch a few rows.
+    OnTheFly {
+        /// Sparse: entry probability `1/s` and magnitude; `None` for Gaussian.
+        sparse: Option<(f64, f32)>,
+        /// `1/sqrt(k)` (Gaussian).
+        inv_sqrt_k: f64,
+    },
 }
 
 /// A `D → k` random projection (see the module docs).
@@ -97,6 +106,30 @@ pub struct RandomProjection {
 }
 
 impl RandomProjection {
+    /// The projection of `input_dim`-vectors with nothing stored: entries are generated
+    /// as they are used. Projecting gives exactly what [`new`](Self::new)'s does, at the
+    /// cost of `k` generated values per nonzero input coordinate, and creating it costs
+    /// nothing; for projecting a few vectors (query images).
+    pub fn on_the_fly(input_dim: usize, config: &RpConfig) -> Result<Self, FeatureError> {
+        let k = config.dim;
+        if k == 0 || k > u32::MAX as usize {
+            return Err(FeatureError::Parameter(format!("projection dimension {k}")));
+        }
+        let inv_sqrt_k = 1.0 / (k as f64).sqrt();
+        let sparse = match config.kind {
+            ProjectionKind::Gaussian => None,
+            ProjectionKind::Sparse(density) => {
+                let s = sparse_s(density, input_dim)?;
+                Some((1.0 / s, (s.sqrt() * inv_sqrt_k) as f32))
+            }
+        };
+        Ok(Self {
+            input_dim,
+            config: *config,
+            storage: Storage::OnTheFly { sparse, inv_sqrt_k },
+        })
+    }
+
     /// Generates the projection of `input_dim`-vectors.
     pub fn new(input_dim: usize, config: &RpConfig) -> Result<Self, FeatureError> {
         let k = config.dim;
@@ -116,16 +149,7 @@ impl RandomProjection {
                 Storage::Dense(m)
             }
             ProjectionKind::Sparse(density) => {
-                let s = match density {
-                    SparseDensity::SqrtDim => (input_dim as f64).sqrt().max(1.0),
-                    SparseDensity::Achlioptas => 3.0,
-                    SparseDensity::Fixed(s) if s >= 1.0 && s.is_finite() => s,
-                    SparseDensity::Fixed(s) => {
-                        return Err(FeatureError::Parameter(format!(
-                            "sparsity s = {s} (need s >= 1)"
-                        )))
-                    }
-                };
+                let s = sparse_s(density, input_dim)?;
                 let p = 1.0 / s;
                 let value = (s.sqrt() * inv_sqrt_k) as f32;
                 let rows: Vec<(Vec<u32>, Vec<f32>)> = (0..input_dim)
@@ -188,6 +212,7 @@ impl RandomProjection {
         match &self.storage {
             Storage::Sparse { vals, .. } => vals.len(),
             Storage::Dense(m) => m.len(),
+            Storage::OnTheFly { .. } => 0,
         }
     }
 
@@ -205,6 +230,21 @@ impl RandomProjection {
             Storage::Dense(m) => {
                 for (o, &r) in out.iter_mut().zip(&m[i * k..(i + 1) * k]) {
                     *o += value * r;
+                }
+            }
+            &Storage::OnTheFly { sparse: Some((p, magnitude)), .. } => {
+                let seed = self.config.seed;
+                for (j, o) in out.iter_mut().enumerate() {
+                    let u = uniform(seed, i as u64, j as u64);
+                    if u < p {
+                        *o += value * if u < 0.5 * p { magnitude } else { -magnitude };
+                    }
+                }
+            }
+            &Storage::OnTheFly { sparse: None, inv_sqrt_k } => {
+                let seed = self.config.seed;
+                for (j, o) in out.iter_mut().enumerate() {
+                    *o += value * (normal(seed, i as u64, j as u64) * inv_sqrt_k) as f32;
                 }
             }
         }
@@ -287,6 +327,16 @@ impl RandomProjection {
     }
 }
 
+/// The sparse projection's `s` (entries nonzero with probability `1/s`).
+fn sparse_s(density: SparseDensity, input_dim: usize) -> Result<f64, FeatureError> {
+    match density {
+        SparseDensity::SqrtDim => Ok((input_dim as f64).sqrt().max(1.0)),
+        SparseDensity::Achlioptas => Ok(3.0),
+        SparseDensity::Fixed(s) if s >= 1.0 && s.is_finite() => Ok(s),
+        SparseDensity::Fixed(s) => Err(FeatureError::Parameter(format!("sparsity s = {s} (need s >= 1)"))),
+    }
+}
+
 /// The `rp-l2` features: the random projection of each sample's `img-l2` vector,
 /// computed from the images directly (the `D`-vectors are never materialised).
 pub fn rp_l2_features<S: AsRef<[RgbImage]> + Sync>(
@@ -315,6 +365,22 @@ mod tests {
             .zip(b)
             .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
             .sum()
+    }
+
+    #[test]
+    fn on_the_fly_projection_equals_the_stored_one_to_the_bit() {
+        let d = 900;
+        let x = sparse_vectors(6, d, 11);
+        for kind in [ProjectionKind::Gaussian, ProjectionKind::Sparse(SparseDensity::SqrtDim), ProjectionKind::Sparse(SparseDensity::Achlioptas)] {
+            let config = RpConfig { dim: 64, kind, seed: 5 };
+            let stored = RandomProjection::new(d, &config).unwrap();
+            let lazy = RandomProjection::on_the_fly(d, &config).unwrap();
+            assert_eq!(lazy.nonzeros(), 0);
+            let (a, b) = (stored.project_matrix(&x).unwrap(), lazy.project_matrix(&x).unwrap());
+            assert_eq!(a.data, b.data, "{kind:?}");
+        }
+        let bad = RpConfig { kind: ProjectionKind::Sparse(SparseDensity::Fixed(0.5)), ..RpConfig::default() };
+        assert!(RandomProjection::on_the_fly(d, &bad).is_err());
     }
 
     /// Synthetic "foreground" vectors: a random ~15 % of coordinates nonzero.

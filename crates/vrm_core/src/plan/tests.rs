@@ -1,5 +1,3 @@
-use std::time::Instant;
-
 use super::*;
 use crate::features::{FeatureMatrix, Metric, StFeatures};
 use crate::knn::{exact_l2, ExactOptions};
@@ -652,71 +650,6 @@ fn start_and_goal_in_collision_or_not_attached() {
     // Bad input is an error, not a status.
     assert!(planner.plan(&Query { start: Terminal::Node(9), goal: Terminal::Node(0) }, &yes).is_err());
     assert!(planner.plan(&Query { start: Terminal::attached(vec![(0, -1.0)]), goal: Terminal::Node(0) }, &yes).is_err());
-}
-
-/// Throughput of the validity checker at the paper's scale (run with `--ignored
-/// --nocapture`; prints timings, asserts nothing about time).
-#[test]
-#[ignore = "throughput probe"]
-fn probe_obstacle_update_20k_nodes_two_views() {
-    let (n, w, h) = (20_000usize, 100u32, 100u32);
-    let mut rng = Rng(7);
-    let t = Instant::now();
-    let mut stores = vec![ViewStore::new(w, h), ViewStore::new(w, h)];
-    let fg = RgbImage::new(w, h);
-    for _ in 0..n {
-        for s in &mut stores {
-            // An "arm": a thick random segment from near the base.
-            let mut m = BitMask::new(w, h);
-            let (bx, by) = (45.0 + rng.below(10) as f32, 80.0 + rng.below(10) as f32);
-            let (ex, ey) = (rng.below(w) as f32 + 0.5, rng.below(h) as f32 + 0.5);
-            draw_segment(&mut m, [bx, by], [ex, ey], 3.0);
-            s.push(&fg, &m).unwrap();
-        }
-    }
-    // Foregrounds are not needed here; masks only (colours are checked only for sizes).
-    let x = FeatureMatrix::new(n, 1, (0..n).map(|i| i as f32).collect()).unwrap();
-    let graph = exact_l2(&x, 1, &ExactOptions::default()).unwrap();
-    let mut r = roadmap(&vec![vec![BitMask::new(w, h), BitMask::new(w, h)]; 2], line(2), 1);
-    r.views = stores;
-    r.nodes = (0..n as i64).map(|t| Node { time_ns: t, joints: None }).collect();
-    r.graph = graph;
-    println!("setup {:.1} s", t.elapsed().as_secs_f64());
-
-    let obstacle = |cx: u32, cy: u32, side: u32| rect(w, h, cx, cy, cx + side, cy + side);
-    let first = ObstacleSet::for_roadmap(&r, vec![obstacle(20, 20, 12), obstacle(60, 30, 12)]).unwrap();
-    let t = Instant::now();
-    let mut checker = ValidityChecker::new(&r, first.clone()).unwrap();
-    println!("ValidityChecker::new (boxes + full check): {:.2} ms", t.elapsed().as_secs_f64() * 1e3);
-    for _ in 0..3 {
-        let t = Instant::now();
-        let s = check_nodes(&r, &first).unwrap();
-        println!(
-            "check_nodes full: {:.2} ms ({} free of {n})",
-            t.elapsed().as_secs_f64() * 1e3,
-            s.iter().filter(|s| s.is_free()).count()
-        );
-    }
-    for step in 1..=5u32 {
-        let moved = ObstacleSet::for_roadmap(&r, vec![obstacle(20 + step, 20, 12), obstacle(60, 30 + step, 12)]).unwrap();
-        let t = Instant::now();
-        let rep = checker.update(&r, moved).unwrap();
-        println!(
-            "update (obstacles moved 1 px): {:.2} ms, rechecked {}, changed {}",
-            t.elapsed().as_secs_f64() * 1e3,
-            rep.rechecked,
-            rep.changed
-        );
-    }
-    let big = ObstacleSet::for_roadmap(&r, vec![obstacle(0, 0, 60), obstacle(30, 30, 60)]).unwrap();
-    let t = Instant::now();
-    let rep = checker.update(&r, big).unwrap();
-    println!(
-        "update (large new obstacles): {:.2} ms, rechecked {}, changed {}",
-        t.elapsed().as_secs_f64() * 1e3,
-        rep.rechecked,
-        rep.changed
-    );
 }
 
 #[test]

@@ -548,6 +548,9 @@ pub enum QueryFeatures {
     Shapes(StFeatures),
 }
 
+/// Up to this many query frame sets are projected with entries generated on the fly.
+const QUERIES_ON_THE_FLY: usize = 16;
+
 impl Roadmap {
     /// The options the roadmap was built with (scree options at their defaults).
     #[must_use]
@@ -578,7 +581,8 @@ impl Roadmap {
             return Ok(Vec::new());
         };
         let mut one = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        one.projection = self.cached_projection()?;
+        // A few queries touch a few rows of the projection; many are cheaper with it made.
+        one.projection = self.cached_projection(queries.len() > QUERIES_ON_THE_FLY)?;
         one.push(queries)?;
         if one.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
             let found: Vec<String> = query
@@ -618,9 +622,11 @@ impl Roadmap {
         })
     }
 
-    /// The roadmap's random projection (`rp-l2`; `None` for other metrics), made on the
-    /// first call and kept: queries then skip regenerating it.
-    fn cached_projection(&self) -> Result<Option<RandomProjection>, BuildError> {
+    /// The roadmap's random projection (`rp-l2`; `None` for other metrics). The one the
+    /// build made is kept; a loaded roadmap has none, and then `bulk` work (inserting
+    /// frames) makes it and keeps it, while a few queries use one that generates its
+    /// entries as it goes (the same values, nothing to make first).
+    fn cached_projection(&self, bulk: bool) -> Result<Option<RandomProjection>, BuildError> {
         if self.params.metric != Metric::RpL2 {
             return Ok(None);
         }
@@ -628,6 +634,9 @@ impl Roadmap {
             return Ok(Some(rp.clone()));
         }
         let input_dim: usize = self.params.cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum();
+        if !bulk {
+            return Ok(Some(RandomProjection::on_the_fly(input_dim, &self.params.rp)?));
+        }
         let rp = RandomProjection::new(input_dim, &self.params.rp)?;
         // Another thread may have made it meanwhile: the same projection either way.
         let _ = self.projection.0.set(rp.clone());
@@ -743,7 +752,7 @@ impl Roadmap {
             return Ok(());
         };
         let mut fresh = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        fresh.projection = self.cached_projection()?;
+        fresh.projection = self.cached_projection(true)?;
         fresh.push(frames)?;
         let bad = |what: String| BuildError::Frame {
             time_ns: first.time_ns,
