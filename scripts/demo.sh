@@ -27,7 +27,7 @@ echo "== vrm plan: around the bundled obstacles between two bundled query images
 "$vrm" plan "$out/crs_a465.vrm" --obstacles recordings/crs_a465/obstacles.mcap \
   --start recordings/crs_a465/queries.mcap --start-index 0 \
   --goal recordings/crs_a465/queries.mcap --goal-index 1 --local-planner lts \
-  --out-path "$out/crs_a465-path.mcap"
+  --limited-joints waist,shoulder,elbow --out-path "$out/crs_a465-path.mcap"
 echo
 echo "== vrm ik: locate the bundled query images on the planar roadmap (true joints known)"
 "$vrm" ik "$out/planar2.vrm" recordings/planar2/queries.mcap
