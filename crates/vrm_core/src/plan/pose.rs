@@ -111,22 +111,34 @@ impl PoseImage {
 impl Planner<'_> {
     /// Plans from the image `start` to the image `goal`: both checked against the
     /// obstacles, their attachment edges checked by the planner's validator
-    /// ([`MotionValidator::pose_edge_is_safe`]; an edge it cannot check is not used),
-    /// then the search of [`plan_cached`](Self::plan_cached).
+    /// ([`MotionValidator::pose_edge_is_safe`]), then the search of
+    /// [`plan_cached`](Self::plan_cached). An attachment edge the validator cannot check
+    /// (e.g. the pose does not fit the roadmap) is an error, not a rejected edge.
     pub fn plan_poses(&self, start: &PoseImage, goal: &PoseImage, cache: &mut EdgeCache) -> Result<Plan, PlanError> {
+        let failure: std::sync::Mutex<Option<PlanError>> = std::sync::Mutex::new(None);
         let attach_ok = |end: Endpoint, node: usize| {
             let pose = match end {
                 Endpoint::Start => start,
                 Endpoint::Goal => goal,
             };
-            self.validator
-                .pose_edge_is_safe(self.roadmap, self.obstacles, pose, node)
-                .unwrap_or(false)
+            match self.validator.pose_edge_is_safe(self.roadmap, self.obstacles, pose, node) {
+                Ok(safe) => safe,
+                Err(e) => {
+                    if let Ok(mut slot) = failure.lock() {
+                        slot.get_or_insert(e);
+                    }
+                    false
+                }
+            }
         };
         let query = Query {
             start: start.terminal(),
             goal: goal.terminal(),
         };
-        self.plan_cached(&query, &attach_ok, cache)
+        let plan = self.plan_cached(&query, &attach_ok, cache)?;
+        match failure.into_inner().ok().flatten() {
+            Some(e) => Err(e),
+            None => Ok(plan),
+        }
     }
 }

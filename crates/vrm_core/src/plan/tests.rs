@@ -430,6 +430,22 @@ fn pose_images_check_cameras_and_plan_through_their_attachments() {
     let o_row1 = ObstacleSet::for_roadmap(&r, vec![pixel(5, 2, 3, 1)]).unwrap();
     assert!(!Lts.pose_edge_is_safe(&r, &o_row1, &across, 3).unwrap());
     assert!(NoneValidator.pose_edge_is_safe(&r, &o_row1, &across, 3).unwrap());
+    // An attachment edge the validator cannot check is an error, not a rejected edge.
+    struct CannotAttach;
+    impl MotionValidator for CannotAttach {
+        fn name(&self) -> &str {
+            "cannot-attach"
+        }
+        fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+            NoneValidator.swept(roadmap, u, v, out)
+        }
+        fn pose_edge_is_safe(&self, _: &Roadmap, _: &ObstacleSet, _: &PoseImage, _: usize) -> Result<bool, PlanError> {
+            Err(PlanError::NoSweptImage { validator: "cannot-attach".into() })
+        }
+    }
+    let failing = Planner { validator: &CannotAttach, ..planner };
+    let err = failing.plan_poses(&start, &goal, &mut EdgeCache::new()).unwrap_err();
+    assert!(err.to_string().contains("cannot-attach"), "{err}");
 }
 
 #[test]
