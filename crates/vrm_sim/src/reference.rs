@@ -333,7 +333,7 @@ mod tests {
     }
 
     #[test]
-    fn a_wall_the_arm_cannot_pass_splits_the_torus() {
+    fn one_wall_leaves_the_long_way_round() {
         // The wall covers x in [0.30, 2.0] at y = 0. planar2's upper arm has some
         // length l1 and the whole arm reaches past 0.30 when stretched: the shoulder
         // cannot sweep through angle 0 with the elbow straight, but it can fold the
