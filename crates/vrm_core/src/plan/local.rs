@@ -12,7 +12,7 @@
 //! | [`NoneValidator`]| `u ∪ v` (but see its docs: it only checks the endpoints)       |
 //! | [`Lts`]          | union of the masks of `X^(u,v) = {u, v} ∪ (N(u) ∩ N(v))`       |
 //! | [`Itp`]          | `u ∪ v` plus, per link, the convex hull of its tracked points in `u` and in `v`, grown by the link's half-width |
-//! | [`Jnst`]         | `u ∪ v` plus, per link, each Shi-Tomasi feature joined to the nearest one of the other node, both ways, as strokes of the link's half-width |
+//! | [`Jnst`]         | `u ∪ v` plus, per link, each Shi-Tomasi feature joined to the nearest one of the other node, both ways |
 //! | [`FnValidator`]  | none: a closure answers safe / unsafe (e.g. the simulator's gold standard) |
 //!
 //! The same validators check the edges that attach an external start or goal image
@@ -26,11 +26,11 @@
 use rayon::prelude::*;
 
 use super::pose::PoseImage;
-use super::validity::{masks_collide, ObstacleSet};
+use super::validity::{check_view_masks, masks_collide, ObstacleSet};
 use super::PlanError;
 use crate::features::{st_features, ShiTomasiParams, StFeatures};
 use crate::preprocess::segment_links;
-use crate::roadmap::Roadmap;
+use crate::roadmap::{Roadmap, ViewStore};
 use crate::{BitMask, TrackedPoint};
 
 /// A local planner: decides whether the edge `(u, v)` of a roadmap is safe.
@@ -125,28 +125,13 @@ pub fn edge_is_safe(swept: &[BitMask], obstacles: &ObstacleSet) -> bool {
     !masks_collide(swept, obstacles)
 }
 
-/// Checks `u`, `v` and the buffers, clears the buffers and ORs `u`'s and `v`'s masks in.
+/// Checks `u`, `v` and the buffers, and sets the buffers to `u ∪ v`.
 fn start_swept(roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
     check_node(roadmap, u)?;
     check_node(roadmap, v)?;
-    if out.len() != roadmap.views.len() {
-        return Err(PlanError::ViewCount {
-            what: "swept buffers",
-            expected: roadmap.views.len(),
-            actual: out.len(),
-        });
-    }
-    for (vi, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
-        if (m.width(), m.height()) != (view.width(), view.height()) {
-            return Err(PlanError::MaskSize {
-                camera: super::validity::camera_name(roadmap, vi),
-                expected: (view.width(), view.height()),
-                actual: (m.width(), m.height()),
-            });
-        }
-        let words = or_words(view.mask_words(u), view.mask_words(v));
-        *m = BitMask::from_words(view.width(), view.height(), words)
-            .unwrap_or_else(|| BitMask::new(view.width(), view.height()));
+    check_view_masks(roadmap, "swept buffers", out)?;
+    for (m, view) in out.iter_mut().zip(&roadmap.views) {
+        *m = union_mask(view, view.mask_words(u), view.mask_words(v));
     }
     Ok(())
 }
@@ -154,31 +139,18 @@ fn start_swept(roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Re
 /// Checks `node`, the pose and the buffers; sets the buffers to `pose ∪ node`.
 fn start_pose_swept(roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
     check_node(roadmap, node)?;
-    for (what, len) in [("swept buffers", out.len()), ("pose masks", pose.masks.len())] {
-        if len != roadmap.views.len() {
-            return Err(PlanError::ViewCount {
-                what,
-                expected: roadmap.views.len(),
-                actual: len,
-            });
-        }
-    }
-    for (vi, ((m, view), p)) in out.iter_mut().zip(&roadmap.views).zip(&pose.masks).enumerate() {
-        let expected = (view.width(), view.height());
-        for actual in [(m.width(), m.height()), (p.width(), p.height())] {
-            if actual != expected {
-                return Err(PlanError::MaskSize {
-                    camera: super::validity::camera_name(roadmap, vi),
-                    expected,
-                    actual,
-                });
-            }
-        }
-        let words = or_words(p.words(), view.mask_words(node));
-        *m = BitMask::from_words(view.width(), view.height(), words)
-            .unwrap_or_else(|| BitMask::new(view.width(), view.height()));
+    check_view_masks(roadmap, "swept buffers", out)?;
+    check_view_masks(roadmap, "pose masks", &pose.masks)?;
+    for ((m, view), p) in out.iter_mut().zip(&roadmap.views).zip(&pose.masks) {
+        *m = union_mask(view, p.words(), view.mask_words(node));
     }
     Ok(())
+}
+
+/// The mask of `view`'s size whose words are `a | b`.
+fn union_mask(view: &ViewStore, a: &[u64], b: &[u64]) -> BitMask {
+    BitMask::from_words(view.width(), view.height(), or_words(a, b))
+        .unwrap_or_else(|| BitMask::new(view.width(), view.height()))
 }
 
 fn or_words(a: &[u64], b: &[u64]) -> Vec<u64> {
@@ -384,10 +356,10 @@ pub fn fill_hull(mask: &mut BitMask, points: &[[f32; 2]], radius: f32) {
         let py = y as f32 + 0.5;
         for x in x0 as u32..=x1 as u32 {
             let px = x as f32 + 0.5;
-            let inside = hull.iter().enumerate().all(|(i, a)| {
-                let b = hull[(i + 1) % hull.len()];
-                (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]) >= 0.0
-            });
+            let inside = hull
+                .iter()
+                .enumerate()
+                .all(|(i, &a)| signed_area(a, hull[(i + 1) % hull.len()], [px, py]) >= 0.0);
             if inside {
                 mask.set(x, y, true);
             }
@@ -424,7 +396,6 @@ fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
     if pts.len() < 3 {
         return pts;
     }
-    let cross = |o: [f32; 2], a: [f32; 2], b: [f32; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
     let mut hull: Vec<[f32; 2]> = Vec::with_capacity(2 * pts.len());
     for pass in 0..2 {
         let start = hull.len();
@@ -434,7 +405,7 @@ fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
             Box::new(pts.iter().rev())
         };
         for &p in iter {
-            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+            while hull.len() >= start + 2 && signed_area(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
                 hull.pop();
             }
             hull.push(p);
@@ -447,8 +418,8 @@ fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
 /// The robot's half-thickness in the images, pixels: per view, twice the mean distance
 /// of a foreground pixel to the background (for a band of half-width `w` that mean is
 /// `w / 2`) over up to `samples` nodes spread over the roadmap, the largest over the
-/// views; at least 0.5. This is the stroke radius of [`Itp`] and [`Jnst`]: the links are
-/// bodies of this thickness around their tracked points and features.
+/// views; at least 0.5. This is the growth of [`Itp`]'s hulls: the links are bodies of
+/// this thickness around their tracked points.
 #[must_use]
 pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
     let n = roadmap.len();
@@ -525,15 +496,15 @@ fn inside_distance(mask: &BitMask) -> Vec<f32> {
 /// That holds while the points move on nearly straight lines, i.e. while no link turns
 /// much in the image. A link whose direction (from its first tracked point to any other
 /// of its points) turns by more than [`max_turn`](Self::max_turn) between `u` and `v`
-/// breaks it: two poses can
-/// look alike while the motion between them swings a link through half a turn (a planar
-/// arm folded over itself, seen from above). In such a view the sweep is unknown, so the
-/// view's swept image is the whole image: that view cannot prove the edge safe, and the
-/// other views decide (the every-view rule). The same holds when a link turns over out
-/// of the image plane: the polygon of its points is mirrored (its signed area changes
-/// sign), or most of its points change visibility.
+/// breaks it: two poses can look alike while the motion between them swings a link
+/// through half a turn (a planar arm folded over itself, seen from above). In such a
+/// view the sweep is unknown, so the view's swept image is the whole image: that view
+/// cannot prove the edge safe, and the other views decide (the every-view rule). The
+/// same holds when a link turns over out of the image plane: a triangle of its points is
+/// mirrored, or most of its points change visibility.
 ///
-/// Points are ideal (tracked through occlusion), so the `visible` flag is ignored; needs
+/// Points are ideal (tracked through occlusion: their positions are used whether or not
+/// they are seen; the `visible` flag only feeds the visibility test); needs
 /// `roadmap.tracked` (and, for an attachment edge, the pose's tracked points; without
 /// them the attachment edge is checked by superimposition).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -577,67 +548,59 @@ impl Itp {
 
     /// Draws the sweep of one view into `mask` (which holds `u ∪ v`): per link (points
     /// grouped by `link`, matched by index between the two poses), the hull of its
-    /// points in both poses; the whole image when a link turns too far.
+    /// points in both poses; the whole image when a link cannot be bounded that way.
     fn sweep(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint]) {
         let mut links: Vec<u16> = a.iter().map(|p| p.link).collect();
         links.sort_unstable();
         links.dedup();
-        let mut hull_points: Vec<[f32; 2]> = Vec::new();
         for link in links {
-            hull_points.clear();
-            let mut anchor: Option<(&TrackedPoint, &TrackedPoint)> = None;
-            let (mut count, mut flips) = (0usize, 0usize);
-            for (p, q) in a.iter().zip(b) {
-                if p.link != link || q.link != link {
-                    continue;
-                }
-                count += 1;
-                flips += usize::from(p.visible != q.visible);
-                hull_points.push([p.u, p.v]);
-                hull_points.push([q.u, q.v]);
-                let Some((pa, qa)) = anchor else {
-                    anchor = Some((p, q));
-                    continue;
-                };
-                // The link is rigid: the vector from its first point to any other turns
-                // with it (in the image, up to foreshortening).
-                let du = [p.u - pa.u, p.v - pa.v];
-                let dv = [q.u - qa.u, q.v - qa.v];
-                let (lu, lv) = (du[0].hypot(du[1]), dv[0].hypot(dv[1]));
-                if lu >= self.min_link_px && lv >= self.min_link_px {
-                    let cos = ((du[0] * dv[0] + du[1] * dv[1]) / (lu * lv)).clamp(-1.0, 1.0);
-                    if cos.acos() > self.max_turn {
-                        *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
-                        return;
-                    }
-                }
-            }
-            // A motion in the image plane keeps the orientation of the link's points; only
-            // a turn out of the image plane through edge-on mirrors it. The orientation is
-            // that of the triangle of three of them: the first, the one farthest from it,
-            // and the one farthest from the line through those two (chosen in `u`, the
-            // same points in `v`).
-            let (pu, pv): (Vec<[f32; 2]>, Vec<[f32; 2]>) = a
-                .iter()
-                .zip(b)
-                .filter(|(p, q)| p.link == link && q.link == link)
-                .map(|(p, q)| ([p.u, p.v], [q.u, q.v]))
-                .unzip();
-            if let Some([i0, i1, i2]) = orientation_triangle(&pu) {
-                let (area_u, area_v) = (signed_area(pu[i0], pu[i1], pu[i2]), signed_area(pv[i0], pv[i1], pv[i2]));
-                if area_u.abs() >= self.min_flip_area_px && area_v.abs() >= self.min_flip_area_px && (area_u > 0.0) != (area_v > 0.0) {
-                    *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
-                    return;
-                }
-            }
-            if self.max_visibility_flips < 1.0 && flips as f32 > self.max_visibility_flips * count as f32 {
-                // Most of the link's points went out of sight or came into it: the link
-                // turned its other side to the camera, which no image shows as a turn.
+            let pairs: Vec<(&TrackedPoint, &TrackedPoint)> =
+                a.iter().zip(b).filter(|(p, q)| p.link == link && q.link == link).collect();
+            if !self.sweep_is_bounded(&pairs) {
                 *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
                 return;
             }
+            let hull_points: Vec<[f32; 2]> = pairs.iter().flat_map(|(p, q)| [[p.u, p.v], [q.u, q.v]]).collect();
             fill_hull(mask, &hull_points, self.radius);
         }
+    }
+
+    /// False when one link's points, `(in u, in v)`, move in a way the hull of their
+    /// positions does not bound: the link turns too far in the image, turns over out of
+    /// it, or shows its other side.
+    fn sweep_is_bounded(&self, pairs: &[(&TrackedPoint, &TrackedPoint)]) -> bool {
+        let Some(&(pa, qa)) = pairs.first() else {
+            return true;
+        };
+        // The link is rigid: the vector from its first point to any other turns with it
+        // (in the image, up to foreshortening).
+        for &(p, q) in &pairs[1..] {
+            let du = [p.u - pa.u, p.v - pa.v];
+            let dv = [q.u - qa.u, q.v - qa.v];
+            let (lu, lv) = (du[0].hypot(du[1]), dv[0].hypot(dv[1]));
+            if lu >= self.min_link_px && lv >= self.min_link_px {
+                let cos = ((du[0] * dv[0] + du[1] * dv[1]) / (lu * lv)).clamp(-1.0, 1.0);
+                if cos.acos() > self.max_turn {
+                    return false;
+                }
+            }
+        }
+        // A motion in the image plane keeps the orientation of the link's points; only a
+        // turn out of the image plane through edge-on mirrors it. The orientation is that
+        // of the triangle of three of them: the first, the one farthest from it, and the
+        // one farthest from the line through those two (chosen in `u`, the same points
+        // in `v`).
+        let (pu, pv): (Vec<[f32; 2]>, Vec<[f32; 2]>) = pairs.iter().map(|(p, q)| ([p.u, p.v], [q.u, q.v])).unzip();
+        if let Some([i0, i1, i2]) = orientation_triangle(&pu) {
+            let (area_u, area_v) = (signed_area(pu[i0], pu[i1], pu[i2]), signed_area(pv[i0], pv[i1], pv[i2]));
+            if area_u.abs() >= self.min_flip_area_px && area_v.abs() >= self.min_flip_area_px && (area_u > 0.0) != (area_v > 0.0) {
+                return false;
+            }
+        }
+        // Most of the link's points went out of sight or came into it: the link turned
+        // its other side to the camera, which no image shows as a turn.
+        let flips = pairs.iter().filter(|(p, q)| p.visible != q.visible).count();
+        !(self.max_visibility_flips < 1.0 && flips as f32 > self.max_visibility_flips * pairs.len() as f32)
     }
 }
 
@@ -690,7 +653,8 @@ impl MotionValidator for Itp {
 /// one link.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Jnst {
-    /// Half-thickness of the strokes, pixels (see [`robot_half_width`]).
+    /// Half-thickness of the strokes, pixels (default 1: the features lie on the
+    /// silhouette's boundary).
     pub radius: f32,
     features: Option<Vec<StFeatures>>,
 }

@@ -223,9 +223,15 @@ impl ObstacleSet {
 
 /// Checks that `masks` holds one mask per view of `roadmap`, each of its view's size.
 pub(crate) fn check_masks(roadmap: &Roadmap, masks: &[BitMask]) -> Result<(), PlanError> {
+    check_view_masks(roadmap, "obstacle masks", masks)
+}
+
+/// An error unless `masks` (called `what` in the error) has one mask per roadmap view,
+/// each of its view's size.
+pub(crate) fn check_view_masks(roadmap: &Roadmap, what: &'static str, masks: &[BitMask]) -> Result<(), PlanError> {
     if masks.len() != roadmap.views.len() {
         return Err(PlanError::ViewCount {
-            what: "obstacle masks",
+            what,
             expected: roadmap.views.len(),
             actual: masks.len(),
         });
