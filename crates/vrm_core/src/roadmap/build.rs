@@ -207,7 +207,7 @@ impl RoadmapBuilder {
         self.views = cameras.iter().map(|c| ViewStore::new(c.width, c.height)).collect();
         self.tracked = cameras.iter().map(|_| TrackedStore::new()).collect();
         self.weights = view_weights(&cameras, self.options.view_weighting);
-        let input_dim: usize = cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum();
+        let input_dim = image_dim(&cameras);
         match self.options.metric {
             Metric::RpL2 => {
                 let rp = match self.projection.take() {
@@ -548,6 +548,11 @@ pub enum QueryFeatures {
     Shapes(StFeatures),
 }
 
+/// Values of the foreground RGB of every view together: the random projection's input.
+fn image_dim(cameras: &[CameraView]) -> usize {
+    cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum()
+}
+
 /// Up to this many query frame sets are projected with entries generated on the fly.
 const QUERIES_ON_THE_FLY: usize = 16;
 
@@ -633,7 +638,7 @@ impl Roadmap {
         if let Some(rp) = self.projection.0.get() {
             return Ok(Some(rp.clone()));
         }
-        let input_dim: usize = self.params.cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum();
+        let input_dim = image_dim(&self.params.cameras);
         if !bulk {
             return Ok(Some(RandomProjection::on_the_fly(input_dim, &self.params.rp)?));
         }
