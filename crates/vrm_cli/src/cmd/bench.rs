@@ -17,7 +17,7 @@ use vrm_core::plan::{
     check_nodes, validator_by_name, EdgeCache, ObstacleSet, PlanError, PlanStatus, Planner, PoseImage,
     SweepOptions, Validation, ValidityChecker,
 };
-use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
+use vrm_core::preprocess::{BackgroundSet, PreprocessConfig, Preprocessor};
 use vrm_core::roadmap::BuildOptions;
 use vrm_core::{BitMask, FrameSet};
 use vrm_mcap::writer::{RecordingWriter, WriterOptions};
@@ -282,11 +282,7 @@ fn crs_recording(frames: usize) -> anyhow::Result<(Vec<u8>, BackgroundSet)> {
         }
         writer.finish()?;
     }
-    let mut backgrounds = BackgroundSet::new();
-    for view in sim.render_background() {
-        backgrounds.insert(view.camera, BackgroundModel::from_image(view.image));
-    }
-    Ok((bytes, backgrounds))
+    Ok((bytes, simulated::backgrounds(&sim)))
 }
 
 /// Frame sets per second through decode + sync + foreground masks.

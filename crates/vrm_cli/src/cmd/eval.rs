@@ -16,7 +16,7 @@ use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
 use vrm_core::plan::{
-    check_node, edge_is_safe, robot_half_width, swept_buffers, validator_by_name, EdgeCache, JointLimitGuard, SweepOptions, MotionValidator,
+    check_node, edge_is_safe, swept_buffers, validator_by_name, EdgeCache, JointLimitGuard, SweepOptions, MotionValidator,
     ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, Validation, ValidityChecker,
 };
 use vrm_core::preprocess::ProcessedFrameSet;
@@ -24,6 +24,7 @@ use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_core::BitMask;
 use vrm_sim::{JointGrid, JointKind, Scenario, Simulator};
 
+use crate::cmd::plan::SweepArgs;
 use crate::cmd::{simulated, Context};
 use crate::output::{print_json, print_line};
 
@@ -69,16 +70,8 @@ pub struct PlanArgs {
     /// Cell size of the reference planner's joint-space grid, degrees.
     #[arg(long, default_value_t = 3.0)]
     pub grid_deg: f64,
-    /// Obstacle mask margin, pixels (as `vrm plan`).
-    #[arg(long, default_value_t = 1)]
-    pub margin_px: u32,
-    /// ITP: half-thickness of the link bodies, pixels (default: the robot's, as `vrm plan`).
-    #[arg(long)]
-    pub sweep_radius: Option<f32>,
-    /// ITP: the largest turn of a link in the image, degrees, its straight-line sweep is
-    /// trusted for (as `vrm plan`).
-    #[arg(long, default_value_t = 30.0)]
-    pub max_turn_deg: f64,
+    #[command(flatten)]
+    pub sweep: SweepArgs,
     /// Do not tell the image local planners which joints have limits (by default they
     /// are told, as a URDF's limit tags would: see `vrm plan --limited-joints`).
     #[arg(long)]
@@ -203,7 +196,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
 
     // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`.
     let started = Instant::now();
-    let masks = simulated::obstacle_masks(&sim, &pre, args.margin_px)?;
+    let masks = simulated::obstacle_masks(&sim, &pre, args.sweep.margin_px)?;
     let obstacles = ObstacleSet::for_roadmap(&roadmap, masks)?;
     let checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
     timings.insert("obstacles", ms(started));
@@ -249,12 +242,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         .collect();
     timings.insert("queries", ms(started));
 
-    let radius = args.sweep_radius.unwrap_or_else(|| robot_half_width(&roadmap, 200));
-    let sweep = SweepOptions {
-        radius,
-        max_turn: (args.max_turn_deg as f32).to_radians(),
-        ..SweepOptions::default()
-    };
+    let sweep = args.sweep.options(&roadmap)?;
     let limited: Vec<bool> = sim.joints().iter().map(|j| !matches!(j.kind, JointKind::Continuous)).collect();
     let started = Instant::now();
     let mut planners = Vec::new();
@@ -325,8 +313,8 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         metric: args.metric.to_string(),
         k: args.k,
         cameras: sim.camera_names(),
-        sweep_radius_px: radius,
-        margin_px: args.margin_px,
+        sweep_radius_px: sweep.radius,
+        margin_px: args.sweep.margin_px,
         joint_limits_declared: !args.no_joint_limits,
         colliding_nodes: roadmap.len() - checker.free_count(),
         missed_collisions: missed,

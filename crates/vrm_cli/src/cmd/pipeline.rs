@@ -63,14 +63,19 @@ pub fn declared_link_colors(path: &Path, ingest: &IngestOptions) -> anyhow::Resu
     let colors: Vec<[u8; 3]> = serde_json::from_str(text).with_context(|| {
         format!("{}: metadata robot_colors is not a list of [r, g, b]: {text}", path.display())
     })?;
-    Ok(colors
+    Ok(link_colors(colors))
+}
+
+/// Robot colours as link colours named `link0`, `link1`, ...
+pub fn link_colors(colors: Vec<[u8; 3]>) -> Vec<LinkColor> {
+    colors
         .into_iter()
         .enumerate()
         .map(|(i, rgb)| LinkColor {
             name: format!("link{i}"),
             rgb,
         })
-        .collect())
+        .collect()
 }
 
 /// Parses `r,g,b;r,g,b;...` into link colours.

@@ -50,19 +50,8 @@ pub struct Args {
     /// Validate every edge first instead of only those on candidate paths.
     #[arg(long)]
     pub eager: bool,
-    /// Grow the obstacle masks by this many pixels, so that contact finer than the pixel
-    /// grid still shows as overlap (the Visual Collision Theorem at pixel resolution).
-    #[arg(long, default_value_t = 1)]
-    pub margin_px: u32,
-    /// ITP: half-thickness in pixels of the link bodies around their tracked points
-    /// (default: the robot's half-thickness in the roadmap's images).
-    #[arg(long)]
-    pub sweep_radius: Option<f32>,
-    /// ITP: the largest turn of a link in the image, degrees, that its straight-line
-    /// sweep is trusted for; in a view where a link turns more, that view cannot prove
-    /// the edge safe.
-    #[arg(long, default_value_t = 30.0)]
-    pub max_turn_deg: f64,
+    #[command(flatten)]
+    pub sweep: SweepArgs,
     /// Joints with limits (comma-separated names, as in the roadmap's joint states): an
     /// edge along which such a joint would turn more than half a turn is rejected, since
     /// the robot goes the long way round inside its limits, not the way the images show.
@@ -78,6 +67,39 @@ pub struct Args {
     /// Print the result as one JSON object (DESIGN.md §4).
     #[arg(long)]
     pub json: bool,
+}
+
+/// How obstacles are grown and edges swept (shared by `vrm plan` and `vrm eval plan`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// Grow the obstacle masks by this many pixels, so that contact finer than the pixel
+    /// grid still shows as overlap (the Visual Collision Theorem at pixel resolution).
+    #[arg(long, default_value_t = 1)]
+    pub margin_px: u32,
+    /// ITP: half-thickness in pixels of the link bodies around their tracked points
+    /// (default: the robot's half-thickness in the roadmap's images).
+    #[arg(long)]
+    pub sweep_radius: Option<f32>,
+    /// ITP: the largest turn of a link in the image, degrees, that its straight-line
+    /// sweep is trusted for; in a view where a link turns more, that view cannot prove
+    /// the edge safe.
+    #[arg(long, default_value_t = 30.0)]
+    pub max_turn_deg: f64,
+}
+
+impl SweepArgs {
+    /// The local planners' sweep options for `roadmap` (ITP's radius defaults to the
+    /// robot's half-thickness in its images).
+    pub fn options(&self, roadmap: &Roadmap) -> anyhow::Result<SweepOptions> {
+        if let Some(r) = self.sweep_radius {
+            anyhow::ensure!(r.is_finite() && r >= 0.0, "--sweep-radius must be a non-negative number of pixels");
+        }
+        Ok(SweepOptions {
+            radius: self.sweep_radius.unwrap_or_else(|| robot_half_width(roadmap, 200)),
+            max_turn: (self.max_turn_deg as f32).to_radians(),
+            ..SweepOptions::default()
+        })
+    }
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -110,18 +132,8 @@ struct Output {
 pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
     let (roadmap, pre) = crate::cmd::pipeline::roadmap_for_queries(&args.roadmap)?;
-    if let Some(r) = args.sweep_radius {
-        anyhow::ensure!(r.is_finite() && r >= 0.0, "--sweep-radius must be a non-negative number of pixels");
-    }
-    let radius = args.sweep_radius.unwrap_or_else(|| robot_half_width(&roadmap, 200));
-    let validator = validator_by_name(
-        &args.local_planner,
-        SweepOptions {
-            radius,
-            max_turn: (args.max_turn_deg as f32).to_radians(),
-            ..SweepOptions::default()
-        },
-    ).with_context(|| {
+    let sweep = args.sweep.options(&roadmap)?;
+    let validator = validator_by_name(&args.local_planner, sweep).with_context(|| {
         format!("unknown local planner {:?} (none, lts, itp, jnst)", args.local_planner)
     })?;
 
@@ -140,7 +152,7 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let scene = nth_frame_set(&args.obstacles, 0)?;
     let masks = obstacle_masks(&roadmap, &pre, &scene, &args.obstacles)?
         .into_iter()
-        .map(|m| m.dilated(args.margin_px))
+        .map(|m| m.dilated(args.sweep.margin_px))
         .collect();
     let obstacles = ObstacleSet::for_roadmap(&roadmap, masks)
         .with_context(|| format!("{}: obstacle images do not fit the roadmap", args.obstacles.display()))?;
@@ -184,7 +196,7 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let output = Output {
         status: plan.status.as_str(),
         local_planner: args.local_planner.clone(),
-        sweep_radius_px: radius,
+        sweep_radius_px: sweep.radius,
         cost: plan.cost,
         path: plan
             .path

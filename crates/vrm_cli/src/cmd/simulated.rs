@@ -5,12 +5,12 @@
 
 use anyhow::Context as _;
 use rayon::prelude::*;
-use vrm_core::preprocess::{BackgroundModel, BackgroundSet, LinkColor, PreprocessConfig, Preprocessor};
+use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
 use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
 use vrm_core::BitMask;
 use vrm_sim::Simulator;
 
-use crate::cmd::pipeline::BATCH;
+use crate::cmd::pipeline::{self, BATCH};
 
 /// The roadmap of `samples` simulated frame sets (stream `seed`), with the simulator's
 /// empty scene as the background and its robot colours declared (as a simulated
@@ -22,25 +22,11 @@ pub fn roadmap(
     seed: u64,
     options: BuildOptions,
 ) -> anyhow::Result<(Roadmap, Preprocessor)> {
-    let links: Vec<LinkColor> = sim
-        .robot_colors()
-        .into_iter()
-        .enumerate()
-        .map(|(i, rgb)| LinkColor {
-            name: format!("link{i}"),
-            rgb,
-        })
-        .collect();
     let config = PreprocessConfig {
-        links,
+        links: pipeline::link_colors(sim.robot_colors()),
         ..PreprocessConfig::default()
     };
-    let mut backgrounds = BackgroundSet::new();
-    for view in sim.render_background() {
-        if let Some(model) = BackgroundModel::median_of(std::slice::from_ref(&view.image))? {
-            backgrounds.insert(view.camera, model);
-        }
-    }
+    let backgrounds = backgrounds(sim);
     let pre = Preprocessor::new(config.clone(), backgrounds.clone())?;
     let mut builder = RoadmapBuilder::new(options, config)?;
     let joint_names = sim.joint_names();
@@ -67,6 +53,15 @@ pub fn roadmap(
     spinner.finish_and_clear();
     roadmap.backgrounds = backgrounds;
     Ok((roadmap, pre))
+}
+
+/// The background model of every camera: its image of the empty scene.
+pub fn backgrounds(sim: &Simulator) -> BackgroundSet {
+    let mut set = BackgroundSet::new();
+    for view in sim.render_background() {
+        set.insert(view.camera, BackgroundModel::from_image(view.image));
+    }
+    set
 }
 
 /// The scenario's obstacles as `vrm plan` sees them: each camera's obstacle image
