@@ -11,8 +11,18 @@ use crate::common::{arg, vrm_err, vrm_ok};
 
 fn build(recording: &str, background: &str, metric: &str, out: &Path) -> serde_json::Value {
     let text = vrm_ok(&[
-        "-q", "build", recording, "--metric", metric, "--k", "10", "--background", background,
-        "--out", arg(out), "--json",
+        "-q",
+        "build",
+        recording,
+        "--metric",
+        metric,
+        "--k",
+        "10",
+        "--background",
+        background,
+        "--out",
+        arg(out),
+        "--json",
     ]);
     serde_json::from_str(text.trim()).expect("build --json prints one JSON object")
 }
@@ -75,10 +85,12 @@ impl TorusGeodesics {
     fn points(&self, q: &[f64]) -> Vec<[f64; 3]> {
         let fk = self.sim.forward_kinematics(q);
         fk.windows(2)
-            .flat_map(|w| (1..=8).map(move |s| {
-                let t = f64::from(s) / 8.0;
-                [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1]), 0.0]
-            }))
+            .flat_map(|w| {
+                (1..=8).map(move |s| {
+                    let t = f64::from(s) / 8.0;
+                    [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1]), 0.0]
+                })
+            })
             .collect()
     }
 
@@ -107,10 +119,8 @@ impl TorusGeodesics {
                 continue;
             }
             for &(di, dj) in &moves {
-                let n = (
-                    (c.0 as i64 + di).rem_euclid(g as i64) as usize,
-                    (c.1 as i64 + dj).rem_euclid(g as i64) as usize,
-                );
+                let n =
+                    ((c.0 as i64 + di).rem_euclid(g as i64) as usize, (c.1 as i64 + dj).rem_euclid(g as i64) as usize);
                 let nd = d + self.step_cost(c, n);
                 if nd < dist[id(n)] {
                     dist[id(n)] = nd;
@@ -146,12 +156,7 @@ fn the_planar2_roadmap_has_the_structure_of_the_torus() {
     let geodesics = TorusGeodesics::planar2(96);
     for metric in ["joint", "itp-l2", "st-hausdorff", "img-l2", "rp-l2"] {
         let out = dir.path().join(format!("{metric}.vrm"));
-        let summary = build(
-            "recordings/planar2/roadmap.mcap",
-            "recordings/planar2/background.mcap",
-            metric,
-            &out,
-        );
+        let summary = build("recordings/planar2/roadmap.mcap", "recordings/planar2/background.mcap", metric, &out);
         assert_eq!(summary["nodes"], 2000);
         assert_eq!(summary["components"], 1, "{metric}: {summary}");
         assert_eq!(summary["estimated_dof"], 2, "{metric}: {summary}");
@@ -181,17 +186,21 @@ fn estimated_dof_of_planar3_and_crs_a465_is_three() {
     let rec = dir.path().join("planar3.mcap");
     let bg = dir.path().join("planar3-bg.mcap");
     vrm_ok(&[
-        "-q", "simulate", "planar3", "--samples", "2000", "--seed", "1",
-        "--out", arg(&rec), "--background", arg(&bg),
+        "-q",
+        "simulate",
+        "planar3",
+        "--samples",
+        "2000",
+        "--seed",
+        "1",
+        "--out",
+        arg(&rec),
+        "--background",
+        arg(&bg),
     ]);
     let p3 = build(arg(&rec), arg(&bg), "rp-l2", &dir.path().join("p3.vrm"));
     assert_eq!(p3["estimated_dof"], 3, "{p3}");
-    let crs = build(
-        "recordings/crs_a465/roadmap.mcap",
-        "median",
-        "rp-l2",
-        &dir.path().join("crs.vrm"),
-    );
+    let crs = build("recordings/crs_a465/roadmap.mcap", "median", "rp-l2", &dir.path().join("crs.vrm"));
     assert_eq!(crs["estimated_dof"], 3, "{crs}");
     assert_eq!(crs["cameras"], serde_json::json!(["front", "side"]));
 }
@@ -227,17 +236,34 @@ fn save_and_load_give_the_same_roadmap_and_damage_is_reported() {
 #[test]
 fn approximate_and_reranked_graphs_report_their_recall() {
     let dir = tempfile::tempdir().unwrap();
-    let exact = build("recordings/planar2/roadmap.mcap", "recordings/planar2/background.mcap", "rp-l2", &dir.path().join("e.vrm"));
+    let exact = build(
+        "recordings/planar2/roadmap.mcap",
+        "recordings/planar2/background.mcap",
+        "rp-l2",
+        &dir.path().join("e.vrm"),
+    );
     assert!(exact["recall"].is_null(), "{exact}");
     let out = vrm_ok(&[
-        "-q", "build", "recordings/planar2/roadmap.mcap", "--background", "recordings/planar2/background.mcap",
-        "--approximate", "--out", arg(&dir.path().join("a.vrm")), "--json",
+        "-q",
+        "build",
+        "recordings/planar2/roadmap.mcap",
+        "--background",
+        "recordings/planar2/background.mcap",
+        "--approximate",
+        "--out",
+        arg(&dir.path().join("a.vrm")),
+        "--json",
     ]);
     let approx: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let recall = approx["recall"].as_f64().unwrap();
     eprintln!("planar2 rp-l2 NN-descent recall {recall:.4}");
     assert!(recall > 0.95 && recall <= 1.0, "{approx}");
-    let st = build("recordings/planar2/roadmap.mcap", "recordings/planar2/background.mcap", "st-hausdorff", &dir.path().join("s.vrm"));
+    let st = build(
+        "recordings/planar2/roadmap.mcap",
+        "recordings/planar2/background.mcap",
+        "st-hausdorff",
+        &dir.path().join("s.vrm"),
+    );
     let recall = st["recall"].as_f64().unwrap();
     eprintln!("planar2 st-hausdorff re-ranking recall {recall:.4}");
     assert!(recall > 0.9 && recall <= 1.0, "{st}");
@@ -253,13 +279,23 @@ fn bad_build_input_is_a_clear_error() {
     assert!(err.contains('k'), "{err}");
     // The obstacle scene is a single frame set without joints: no roadmap.
     let err = vrm_err(&[
-        "build", "recordings/planar2/obstacles.mcap", "--background",
-        "recordings/planar2/background.mcap", "--out", arg(&out),
+        "build",
+        "recordings/planar2/obstacles.mcap",
+        "--background",
+        "recordings/planar2/background.mcap",
+        "--out",
+        arg(&out),
     ]);
     assert!(err.contains("at least 2 frame sets"), "{err}");
     let err = vrm_err(&[
-        "build", "recordings/planar2/obstacles.mcap", "--metric", "joint", "--background",
-        "recordings/planar2/background.mcap", "--out", arg(&out),
+        "build",
+        "recordings/planar2/obstacles.mcap",
+        "--metric",
+        "joint",
+        "--background",
+        "recordings/planar2/background.mcap",
+        "--out",
+        arg(&out),
     ]);
     assert!(err.contains("joint states"), "{err}");
     assert!(!out.exists(), "no roadmap is written on error");

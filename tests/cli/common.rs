@@ -10,11 +10,7 @@ pub fn repo() -> PathBuf {
 
 /// Runs `vrm` with the given arguments (quiet progress) and returns its output.
 pub fn vrm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vrm"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .expect("running the vrm binary")
+    Command::new(env!("CARGO_BIN_EXE_vrm")).args(args).current_dir(repo()).output().expect("running the vrm binary")
 }
 
 /// Runs `vrm` and asserts it succeeded; returns stdout.

@@ -21,8 +21,17 @@ fn count(v: &Value, key: &str) -> u64 {
 #[test]
 fn eval_plan_judges_paths_by_the_gold_standard() {
     let out = vrm_ok(&[
-        "-q", "eval", "plan", "planar2", "--samples", "1500", "--pairs", "12", "--local-planners",
-        "none,itp,gold", "--json",
+        "-q",
+        "eval",
+        "plan",
+        "planar2",
+        "--samples",
+        "1500",
+        "--pairs",
+        "12",
+        "--local-planners",
+        "none,itp,gold",
+        "--json",
     ]);
     let r: Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(count(&r, "pairs"), 12);
@@ -81,7 +90,16 @@ fn eval_plan_rejects_bad_arguments() {
 fn eval_at_20000_nodes_itp_paths_are_collision_free() {
     for scenario in ["planar3", "scara", "crs_a465"] {
         let out = vrm_ok(&[
-            "-q", "eval", "plan", scenario, "--samples", "20000", "--pairs", "50", "--local-planners", "itp,gold",
+            "-q",
+            "eval",
+            "plan",
+            scenario,
+            "--samples",
+            "20000",
+            "--pairs",
+            "50",
+            "--local-planners",
+            "itp,gold",
             "--json",
         ]);
         let r: Value = serde_json::from_str(out.trim()).unwrap();

@@ -38,7 +38,11 @@ fn median_error(
         let chosen = match mirror {
             Some(m) => {
                 let other = err(&m(q));
-                if other.iter().sum::<f64>() < direct.iter().sum::<f64>() { other } else { direct }
+                if other.iter().sum::<f64>() < direct.iter().sum::<f64>() {
+                    other
+                } else {
+                    direct
+                }
             }
             None => direct,
         };
@@ -69,8 +73,15 @@ fn visual_ik_recovers_the_joints_of_new_images() {
     {
         let roadmap = dir.path().join(format!("{scenario}-{metric}.vrm"));
         vrm_ok(&[
-            "-q", "build", &format!("recordings/{scenario}/roadmap.mcap"), "--metric", metric,
-            "--background", &format!("recordings/{scenario}/background.mcap"), "--out", arg(&roadmap),
+            "-q",
+            "build",
+            &format!("recordings/{scenario}/roadmap.mcap"),
+            "--metric",
+            metric,
+            "--background",
+            &format!("recordings/{scenario}/background.mcap"),
+            "--out",
+            arg(&roadmap),
         ]);
         let (queries, truth) = simulate_queries(scenario, dir.path(), n);
         let median = median_error(&roadmap, &queries, &truth, None);
@@ -104,7 +115,19 @@ fn ik_at_20000_nodes_is_within_two_degrees() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("p2-20k.mcap");
     let bg = dir.path().join("p2-20k-bg.mcap");
-    vrm_ok(&["-q", "simulate", "planar2", "--samples", "20000", "--seed", "3", "--out", arg(&rec), "--background", arg(&bg)]);
+    vrm_ok(&[
+        "-q",
+        "simulate",
+        "planar2",
+        "--samples",
+        "20000",
+        "--seed",
+        "3",
+        "--out",
+        arg(&rec),
+        "--background",
+        arg(&bg),
+    ]);
     let roadmap = dir.path().join("p2-20k.vrm");
     vrm_ok(&["-q", "build", arg(&rec), "--metric", "rp-l2", "--background", arg(&bg), "--out", arg(&roadmap)]);
     let (queries, truth) = simulate_queries("planar2", dir.path(), 200);

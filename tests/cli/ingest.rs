@@ -117,8 +117,19 @@ fn foreground_masks_match_on_every_other_scenario() {
         let rec = dir.path().join(format!("{scenario}-{noise}.mcap"));
         let bg = dir.path().join(format!("{scenario}-{noise}-bg.mcap"));
         crate::common::vrm_ok(&[
-            "-q", "simulate", scenario, "--samples", "300", "--seed", "5", "--noise", noise,
-            "--out", crate::common::arg(&rec), "--background", crate::common::arg(&bg),
+            "-q",
+            "simulate",
+            scenario,
+            "--samples",
+            "300",
+            "--seed",
+            "5",
+            "--noise",
+            noise,
+            "--out",
+            crate::common::arg(&rec),
+            "--background",
+            crate::common::arg(&bg),
         ]);
         let frames = read_all(&rec);
         assert_eq!(frames.len(), 300);

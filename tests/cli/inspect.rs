@@ -26,8 +26,13 @@ fn describes_the_bundled_crs_recording() {
         .collect();
     assert_eq!(
         cameras,
-        [("front", 100, 100, "png", 2000), ("side", 100, 100, "png", 2000)]
-            .map(|(n, w, h, e, f)| (n.to_string(), w, h, e.to_string(), f))
+        [("front", 100, 100, "png", 2000), ("side", 100, 100, "png", 2000)].map(|(n, w, h, e, f)| (
+            n.to_string(),
+            w,
+            h,
+            e.to_string(),
+            f
+        ))
     );
     assert_eq!(v["sync"]["complete_sets"], 2000);
     assert_eq!(v["sync"]["dropped_sets"], 0);

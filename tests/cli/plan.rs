@@ -12,8 +12,15 @@ use crate::common::{arg, repo, vrm_err, vrm_ok};
 
 fn build(scenario: &str, out: &std::path::Path) {
     vrm_ok(&[
-        "-q", "build", &format!("recordings/{scenario}/roadmap.mcap"), "--metric", "rp-l2",
-        "--background", &format!("recordings/{scenario}/background.mcap"), "--out", arg(out),
+        "-q",
+        "build",
+        &format!("recordings/{scenario}/roadmap.mcap"),
+        "--metric",
+        "rp-l2",
+        "--background",
+        &format!("recordings/{scenario}/background.mcap"),
+        "--out",
+        arg(out),
     ]);
 }
 
@@ -82,7 +89,11 @@ fn no_node_the_images_call_free_collides() {
         if roadmap.params.cameras.len() > 1 {
             for (v, camera) in roadmap.params.cameras.iter().enumerate() {
                 let (missed, rate) = node_truth_with(scenario, &roadmap, Some(v));
-                eprintln!("{scenario}: with the {} view alone: {missed} missed, false-collision rate {:.1} %", camera.name, 100.0 * rate);
+                eprintln!(
+                    "{scenario}: with the {} view alone: {missed} missed, false-collision rate {:.1} %",
+                    camera.name,
+                    100.0 * rate
+                );
                 assert_eq!(missed, 0, "{scenario}: one view is enough for the theorem");
             }
         }
@@ -101,9 +112,22 @@ fn plans_between_the_bundled_queries_pass_only_free_nodes() {
     for (s, g) in [(0, 1), (2, 3), (4, 5)] {
         for planner in ["lts", "itp"] {
             let out = vrm_ok(&[
-                "-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap",
-                "--start", queries, "--start-index", &s.to_string(), "--goal", queries,
-                "--goal-index", &g.to_string(), "--local-planner", planner, "--json",
+                "-q",
+                "plan",
+                arg(&roadmap_path),
+                "--obstacles",
+                "recordings/crs_a465/obstacles.mcap",
+                "--start",
+                queries,
+                "--start-index",
+                &s.to_string(),
+                "--goal",
+                queries,
+                "--goal-index",
+                &g.to_string(),
+                "--local-planner",
+                planner,
+                "--json",
             ]);
             let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
             for key in ["status", "local_planner", "cost", "path", "timings_ms"] {
@@ -114,15 +138,13 @@ fn plans_between_the_bundled_queries_pass_only_free_nodes() {
                 continue;
             }
             found += 1;
-            let nodes: Vec<usize> = v["path"].as_array().unwrap().iter().map(|p| p["node"].as_u64().unwrap() as usize).collect();
+            let nodes: Vec<usize> =
+                v["path"].as_array().unwrap().iter().map(|p| p["node"].as_u64().unwrap() as usize).collect();
             let joints: Vec<Vec<f64>> = nodes.iter().map(|&n| roadmap.nodes[n].joints.clone().unwrap()).collect();
             for q in &joints {
                 assert!(!sim.collides(q), "({s}, {g}) {planner}: a path node collides");
             }
-            let unsafe_edges = joints
-                .windows(2)
-                .filter(|w| !sim.edge_is_safe(&w[0], &w[1], 1f64.to_radians()))
-                .count();
+            let unsafe_edges = joints.windows(2).filter(|w| !sim.edge_is_safe(&w[0], &w[1], 1f64.to_radians())).count();
             eprintln!(
                 "queries ({s}, {g}) with {planner}: {} nodes, {unsafe_edges} of {} edges unsafe by the gold standard",
                 nodes.len(),
@@ -147,34 +169,116 @@ fn bad_plan_input_is_a_status_or_a_clear_error() {
         .find(|&i| sim.collides(roadmap.nodes[i].joints.as_ref().unwrap()))
         .expect("some sampled pose collides");
     let out = vrm_ok(&[
-        "-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap",
-        "--start", "recordings/crs_a465/roadmap.mcap", "--start-index", &colliding.to_string(),
-        "--goal", q, "--goal-index", "1", "--json",
+        "-q",
+        "plan",
+        arg(&roadmap_path),
+        "--obstacles",
+        "recordings/crs_a465/obstacles.mcap",
+        "--start",
+        "recordings/crs_a465/roadmap.mcap",
+        "--start-index",
+        &colliding.to_string(),
+        "--goal",
+        q,
+        "--goal-index",
+        "1",
+        "--json",
     ]);
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["status"], "start_in_collision", "{v}");
     // Obstacle images of another robot's cameras.
     let err = vrm_err(&[
-        "-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/planar2/obstacles.mcap",
-        "--start", q, "--goal", q, "--goal-index", "1",
+        "-q",
+        "plan",
+        arg(&roadmap_path),
+        "--obstacles",
+        "recordings/planar2/obstacles.mcap",
+        "--start",
+        q,
+        "--goal",
+        q,
+        "--goal-index",
+        "1",
     ]);
     assert!(err.contains("planar2/obstacles.mcap") && err.contains("front"), "{err}");
     // An unknown local planner, and a goal index past the end.
-    let err = vrm_err(&["-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q, "--goal", q, "--local-planner", "rrt"]);
+    let err = vrm_err(&[
+        "-q",
+        "plan",
+        arg(&roadmap_path),
+        "--obstacles",
+        "recordings/crs_a465/obstacles.mcap",
+        "--start",
+        q,
+        "--goal",
+        q,
+        "--local-planner",
+        "rrt",
+    ]);
     assert!(err.contains("rrt"), "{err}");
-    let err = vrm_err(&["-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q, "--goal", q, "--goal-index", "99"]);
+    let err = vrm_err(&[
+        "-q",
+        "plan",
+        arg(&roadmap_path),
+        "--obstacles",
+        "recordings/crs_a465/obstacles.mcap",
+        "--start",
+        q,
+        "--goal",
+        q,
+        "--goal-index",
+        "99",
+    ]);
     assert!(err.contains("99"), "{err}");
     // A limited joint the roadmap does not have: the error lists the roadmap's joints.
-    let err = vrm_err(&["-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q, "--goal", q, "--limited-joints", "waist,wrist9"]);
+    let err = vrm_err(&[
+        "-q",
+        "plan",
+        arg(&roadmap_path),
+        "--obstacles",
+        "recordings/crs_a465/obstacles.mcap",
+        "--start",
+        q,
+        "--goal",
+        q,
+        "--limited-joints",
+        "waist,wrist9",
+    ]);
     assert!(err.contains("wrist9") && err.contains("waist, shoulder, elbow"), "{err}");
     // Declared limits and an ITP stroke radius are accepted and reported.
     let out = vrm_ok(&[
-        "-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q,
-        "--goal", q, "--goal-index", "1", "--local-planner", "itp", "--limited-joints", "waist,shoulder,elbow",
-        "--sweep-radius", "2.5", "--json",
+        "-q",
+        "plan",
+        arg(&roadmap_path),
+        "--obstacles",
+        "recordings/crs_a465/obstacles.mcap",
+        "--start",
+        q,
+        "--goal",
+        q,
+        "--goal-index",
+        "1",
+        "--local-planner",
+        "itp",
+        "--limited-joints",
+        "waist,shoulder,elbow",
+        "--sweep-radius",
+        "2.5",
+        "--json",
     ]);
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["sweep_radius_px"], 2.5, "{v}");
-    let err = vrm_err(&["-q", "plan", arg(&roadmap_path), "--obstacles", "recordings/crs_a465/obstacles.mcap", "--start", q, "--goal", q, "--sweep-radius=-1"]);
+    let err = vrm_err(&[
+        "-q",
+        "plan",
+        arg(&roadmap_path),
+        "--obstacles",
+        "recordings/crs_a465/obstacles.mcap",
+        "--start",
+        q,
+        "--goal",
+        q,
+        "--sweep-radius=-1",
+    ]);
     assert!(err.contains("--sweep-radius"), "{err}");
 }

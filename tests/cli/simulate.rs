@@ -23,13 +23,27 @@ fn crs_recording_with_every_output_is_deterministic() {
     let run = |tag: &str| {
         let p = |name: &str| dir.path().join(format!("{tag}-{name}.mcap"));
         let out = vrm_ok(&[
-            "-q", "simulate", "crs_a465", "--samples", "12", "--seed", "3", "--json",
-            "--out", arg(&p("rec")), "--background", arg(&p("bg")),
-            "--obstacles", arg(&p("obs")), "--queries", arg(&p("q")), "--query-count", "2",
+            "-q",
+            "simulate",
+            "crs_a465",
+            "--samples",
+            "12",
+            "--seed",
+            "3",
+            "--json",
+            "--out",
+            arg(&p("rec")),
+            "--background",
+            arg(&p("bg")),
+            "--obstacles",
+            arg(&p("obs")),
+            "--queries",
+            arg(&p("q")),
+            "--query-count",
+            "2",
         ]);
         let summary: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-        let files: Vec<Vec<u8>> =
-            ["rec", "bg", "obs", "q"].iter().map(|n| std::fs::read(p(n)).unwrap()).collect();
+        let files: Vec<Vec<u8>> = ["rec", "bg", "obs", "q"].iter().map(|n| std::fs::read(p(n)).unwrap()).collect();
         (summary, files)
     };
     let (summary, first) = run("x");
@@ -44,8 +58,7 @@ fn crs_recording_with_every_output_is_deterministic() {
         .collect();
     assert_eq!(
         counts,
-        [("roadmap", 12), ("background", 1), ("obstacles", 1), ("queries", 2)]
-            .map(|(r, n)| (r.to_string(), n))
+        [("roadmap", 12), ("background", 1), ("obstacles", 1), ("queries", 2)].map(|(r, n)| (r.to_string(), n))
     );
 }
 
@@ -96,15 +109,27 @@ fn recordings_regenerate_byte_for_byte() {
     for scenario in ["planar2", "crs_a465"] {
         let p = |name: &str| dir.path().join(format!("{scenario}-{name}.mcap"));
         vrm_ok(&[
-            "-q", "simulate", scenario, "--samples", "2000", "--seed", "1",
-            "--out", arg(&p("roadmap")), "--background", arg(&p("background")),
-            "--obstacles", arg(&p("obstacles")), "--queries", arg(&p("queries")),
-            "--query-count", "6",
+            "-q",
+            "simulate",
+            scenario,
+            "--samples",
+            "2000",
+            "--seed",
+            "1",
+            "--out",
+            arg(&p("roadmap")),
+            "--background",
+            arg(&p("background")),
+            "--obstacles",
+            arg(&p("obstacles")),
+            "--queries",
+            arg(&p("queries")),
+            "--query-count",
+            "6",
         ]);
         for name in ["roadmap", "background", "obstacles", "queries"] {
             let committed = repo().join(format!("recordings/{scenario}/{name}.mcap"));
-            let committed = std::fs::read(&committed)
-                .unwrap_or_else(|e| panic!("{}: {e}", committed.display()));
+            let committed = std::fs::read(&committed).unwrap_or_else(|e| panic!("{}: {e}", committed.display()));
             let fresh = std::fs::read(p(name)).unwrap();
             assert!(
                 committed == fresh,
@@ -122,30 +147,30 @@ fn every_image_format_carries_the_same_pixels() {
     use vrm_mcap::{FrameSetReader, IngestOptions};
     let dir = tempfile::tempdir().unwrap();
     let mut decoded = Vec::new();
-    for (format, schema) in [
-        ("png", "foxglove.CompressedImage"),
-        ("raw", "foxglove.RawImage"),
-        ("ros2", "sensor_msgs/msg/Image"),
-    ] {
+    for (format, schema) in
+        [("png", "foxglove.CompressedImage"), ("raw", "foxglove.RawImage"), ("ros2", "sensor_msgs/msg/Image")]
+    {
         let path = dir.path().join(format!("{format}.mcap"));
         vrm_ok(&[
-            "-q", "simulate", "crs_a465", "--samples", "5", "--seed", "2",
-            "--image-format", format, "--out", arg(&path),
+            "-q",
+            "simulate",
+            "crs_a465",
+            "--samples",
+            "5",
+            "--seed",
+            "2",
+            "--image-format",
+            format,
+            "--out",
+            arg(&path),
         ]);
         let out = vrm_ok(&["-q", "inspect", arg(&path), "--json"]);
         let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-        let image_topic = v["topics"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|t| t["topic"] == "/front/image")
-            .unwrap()
-            .clone();
+        let image_topic =
+            v["topics"].as_array().unwrap().iter().find(|t| t["topic"] == "/front/image").unwrap().clone();
         assert_eq!(image_topic["schema_name"], schema, "{format}");
-        let frames: Vec<_> = FrameSetReader::open(&path, IngestOptions::default())
-            .unwrap()
-            .collect::<Result<_, _>>()
-            .unwrap();
+        let frames: Vec<_> =
+            FrameSetReader::open(&path, IngestOptions::default()).unwrap().collect::<Result<_, _>>().unwrap();
         assert_eq!(frames.len(), 5);
         decoded.push(frames);
     }

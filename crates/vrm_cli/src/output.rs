@@ -8,9 +8,7 @@ use anyhow::Context as _;
 /// True when the error chain ends in a broken pipe (e.g. `vrm inspect ... | head`).
 pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
     err.chain().any(|cause| {
-        cause
-            .downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        cause.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
     })
 }
 
@@ -38,10 +36,7 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Creates the temporary file beside `dest`.
     pub fn create(dest: &Path) -> anyhow::Result<Self> {
-        let dir = dest
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or_else(|| Path::new("."));
+        let dir = dest.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| Path::new("."));
         if !dir.is_dir() {
             anyhow::bail!("output folder {} does not exist", dir.display());
         }
@@ -53,13 +48,9 @@ impl AtomicFile {
             use std::os::unix::fs::PermissionsExt as _;
             builder.permissions(std::fs::Permissions::from_mode(0o644));
         }
-        let temp = builder
-            .tempfile_in(dir)
-            .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
-        Ok(Self {
-            dest: dest.to_path_buf(),
-            file: std::io::BufWriter::new(temp),
-        })
+        let temp =
+            builder.tempfile_in(dir).with_context(|| format!("creating a temporary file in {}", dir.display()))?;
+        Ok(Self { dest: dest.to_path_buf(), file: std::io::BufWriter::new(temp) })
     }
 
     /// The writer to fill.
@@ -75,9 +66,7 @@ impl AtomicFile {
             .into_inner()
             .map_err(std::io::IntoInnerError::into_error)
             .with_context(|| format!("writing {}", dest.display()))?;
-        temp.as_file()
-            .sync_all()
-            .with_context(|| format!("syncing {}", dest.display()))?;
+        temp.as_file().sync_all().with_context(|| format!("syncing {}", dest.display()))?;
         temp.persist(&dest)
             .map_err(|e| e.error)
             .with_context(|| format!("moving the finished file to {}", dest.display()))?;

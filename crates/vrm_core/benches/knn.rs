@@ -28,10 +28,7 @@ use vrm_core::knn::{exact_l2, ExactOptions, Isa};
 use vrm_core::RgbImage;
 
 fn env(name: &str, default: usize) -> usize {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
 fn n() -> usize {
@@ -91,25 +88,18 @@ fn arm_image(i: usize, side: u32) -> RgbImage {
 fn img_features(n: usize, side: u32) -> FeatureMatrix {
     let dim = (side * side * 3) as usize;
     let mut m = FeatureMatrix::zeros(n, dim);
-    m.data
-        .par_chunks_exact_mut(dim)
-        .enumerate()
-        .for_each(|(i, row)| {
-            image_vector(&[arm_image(i, side)], &[1.0], row).unwrap();
-        });
+    m.data.par_chunks_exact_mut(dim).enumerate().for_each(|(i, row)| {
+        image_vector(&[arm_image(i, side)], &[1.0], row).unwrap();
+    });
     m
 }
 
 fn rp_features(n: usize, side: u32, dim: usize) -> FeatureMatrix {
     let rp = RandomProjection::new((side * side * 3) as usize, &RpConfig::with_dim(dim)).unwrap();
     let mut m = FeatureMatrix::zeros(n, dim);
-    m.data
-        .par_chunks_exact_mut(dim)
-        .enumerate()
-        .for_each(|(i, row)| {
-            rp.project_views(&[arm_image(i, side)], &[1.0], row)
-                .unwrap();
-        });
+    m.data.par_chunks_exact_mut(dim).enumerate().for_each(|(i, row)| {
+        rp.project_views(&[arm_image(i, side)], &[1.0], row).unwrap();
+    });
     m
 }
 
@@ -129,17 +119,12 @@ fn rp_project(b: Bencher) {
     let images: Vec<RgbImage> = (0..n).into_par_iter().map(|i| arm_image(i, side)).collect();
     b.bench(|| {
         let t = Instant::now();
-        let rp =
-            RandomProjection::new((side * side * 3) as usize, &RpConfig::with_dim(dim)).unwrap();
+        let rp = RandomProjection::new((side * side * 3) as usize, &RpConfig::with_dim(dim)).unwrap();
         let gen = t.elapsed().as_secs_f64();
         let mut m = FeatureMatrix::zeros(n, dim);
-        m.data
-            .par_chunks_exact_mut(dim)
-            .zip(images.par_iter())
-            .for_each(|(row, img)| {
-                rp.project_views(std::slice::from_ref(img), &[1.0], row)
-                    .unwrap();
-            });
+        m.data.par_chunks_exact_mut(dim).zip(images.par_iter()).for_each(|(row, img)| {
+            rp.project_views(std::slice::from_ref(img), &[1.0], row).unwrap();
+        });
         eprintln!(
             "[rp_project] n={n} D={} -> {dim}: matrix {gen:.3} s ({} nonzeros), total {:.3} s",
             side * side * 3,
@@ -184,14 +169,8 @@ fn img_knn(b: Bencher) {
 fn kernel_dense(b: Bencher) {
     let (n, dim) = (n(), rp_dim());
     let mut x = FeatureMatrix::zeros(n, dim);
-    x.data
-        .par_iter_mut()
-        .enumerate()
-        .for_each(|(t, v)| *v = uniform(7, t as u64, 0) as f32);
-    let opts = ExactOptions {
-        skip_zero_blocks: false,
-        ..Default::default()
-    };
+    x.data.par_iter_mut().enumerate().for_each(|(t, v)| *v = uniform(7, t as u64, 0) as f32);
+    let opts = ExactOptions { skip_zero_blocks: false, ..Default::default() };
     b.bench(|| {
         let t = Instant::now();
         let g = exact_l2(&x, k(), &opts).unwrap();
@@ -213,8 +192,7 @@ fn rp_nn_descent(b: Bencher) {
     let exact = exact_l2(&x, k(), &ExactOptions::default()).unwrap();
     b.bench(|| {
         let t = Instant::now();
-        let g = vrm_core::knn::nn_descent(&x, k(), &vrm_core::knn::NnDescentOptions::default())
-            .unwrap();
+        let g = vrm_core::knn::nn_descent(&x, k(), &vrm_core::knn::NnDescentOptions::default()).unwrap();
         eprintln!(
             "[rp_nn_descent] n={n} dim={dim} k={}: {:.3} s, recall {:.4}",
             k(),

@@ -88,7 +88,9 @@ fn roadmap() -> &'static Roadmap {
 }
 
 fn obstacles(dx: u32) -> ObstacleSet {
-    let rect = |x0: u32, y0: u32, s: u32| BitMask::from_fn(SIDE, SIDE, |x, y| (x0..x0 + s).contains(&x) && (y0..y0 + s).contains(&y));
+    let rect = |x0: u32, y0: u32, s: u32| {
+        BitMask::from_fn(SIDE, SIDE, |x, y| (x0..x0 + s).contains(&x) && (y0..y0 + s).contains(&y))
+    };
     ObstacleSet::for_roadmap(roadmap(), vec![rect(20 + dx, 20, 12), rect(60, 30 + dx, 12)]).unwrap()
 }
 
@@ -108,12 +110,10 @@ fn checker_new(bencher: Bencher) {
 fn update_after_1px_move(bencher: Bencher) {
     let r = roadmap();
     let (a, b) = (obstacles(0), obstacles(1));
-    bencher
-        .with_inputs(|| ValidityChecker::new(r, a.clone()).unwrap())
-        .bench_local_values(|mut checker| {
-            checker.update(r, b.clone()).unwrap();
-            checker
-        });
+    bencher.with_inputs(|| ValidityChecker::new(r, a.clone()).unwrap()).bench_local_values(|mut checker| {
+        checker.update(r, b.clone()).unwrap();
+        checker
+    });
 }
 
 fn main() {

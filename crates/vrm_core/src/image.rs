@@ -17,10 +17,7 @@ pub struct RgbImage {
 
 impl std::fmt::Debug for RgbImage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RgbImage")
-            .field("width", &self.width)
-            .field("height", &self.height)
-            .finish_non_exhaustive()
+        f.debug_struct("RgbImage").field("width", &self.width).field("height", &self.height).finish_non_exhaustive()
     }
 }
 
@@ -28,11 +25,7 @@ impl RgbImage {
     /// A black image of the given size.
     #[must_use]
     pub fn new(width: u32, height: u32) -> Self {
-        Self {
-            width,
-            height,
-            data: vec![0; width as usize * height as usize * 3],
-        }
+        Self { width, height, data: vec![0; width as usize * height as usize * 3] }
     }
 
     /// An image filled with one colour.
@@ -49,12 +42,7 @@ impl RgbImage {
     pub fn from_raw(width: u32, height: u32, data: Vec<u8>) -> Result<Self, CoreError> {
         let expected = width as usize * height as usize * 3;
         if data.len() != expected {
-            return Err(CoreError::ImageSize {
-                width,
-                height,
-                expected,
-                actual: data.len(),
-            });
+            return Err(CoreError::ImageSize { width, height, expected, actual: data.len() });
         }
         Ok(Self { width, height, data })
     }

@@ -30,12 +30,7 @@ impl BitMask {
     #[must_use]
     pub fn new(width: u32, height: u32) -> Self {
         let words_per_row = width.div_ceil(64);
-        Self {
-            width,
-            height,
-            words_per_row,
-            words: vec![0; words_per_row as usize * height as usize],
-        }
+        Self { width, height, words_per_row, words: vec![0; words_per_row as usize * height as usize] }
     }
 
     /// Builds a mask from a predicate over `(x, y)`.
@@ -91,12 +86,7 @@ impl BitMask {
         if words.len() != words_per_row as usize * height as usize {
             return None;
         }
-        let mask = Self {
-            width,
-            height,
-            words_per_row,
-            words,
-        };
+        let mask = Self { width, height, words_per_row, words };
         let tail = width % 64;
         if tail != 0 && height > 0 {
             let bad = !((1u64 << tail) - 1);
@@ -154,11 +144,7 @@ impl BitMask {
         if !self.same_size(other) {
             return 0;
         }
-        self.words
-            .iter()
-            .zip(&other.words)
-            .map(|(a, b)| (a & b).count_ones() as usize)
-            .sum()
+        self.words.iter().zip(&other.words).map(|(a, b)| (a & b).count_ones() as usize).sum()
     }
 
     /// Number of bits set in either mask (0 for masks of different sizes).
@@ -167,11 +153,7 @@ impl BitMask {
         if !self.same_size(other) {
             return 0;
         }
-        self.words
-            .iter()
-            .zip(&other.words)
-            .map(|(a, b)| (a | b).count_ones() as usize)
-            .sum()
+        self.words.iter().zip(&other.words).map(|(a, b)| (a | b).count_ones() as usize).sum()
     }
 
     /// Intersection over union; 1.0 for two empty masks, 0.0 for different sizes.

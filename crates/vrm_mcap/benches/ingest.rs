@@ -33,12 +33,7 @@ fn recording() -> Vec<u8> {
             FrameSet {
                 time_ns: t,
                 views: (0..2)
-                    .map(|c| View {
-                        camera: format!("cam{c}"),
-                        stamp_ns: t,
-                        image: image(k, c),
-                        tracked_points: None,
-                    })
+                    .map(|c| View { camera: format!("cam{c}"), stamp_ns: t, image: image(k, c), tracked_points: None })
                     .collect(),
                 joints: Some(JointState {
                     names: vec!["j1".into(), "j2".into(), "j3".into()],
@@ -55,27 +50,18 @@ fn recording() -> Vec<u8> {
 #[divan::bench(sample_count = 10)]
 fn decode_and_sync_2000_sets(bencher: divan::Bencher) {
     let bytes = recording();
-    bencher
-        .counter(divan::counter::ItemsCount::new(SETS))
-        .bench(|| {
-            let r = FrameSetReader::new(
-                Cursor::new(bytes.as_slice()),
-                "bench",
-                IngestOptions::default(),
-            )
-            .unwrap();
-            let mut n = 0;
-            for s in r {
-                divan::black_box(s.unwrap());
-                n += 1;
-            }
-            assert_eq!(n, SETS);
-        });
+    bencher.counter(divan::counter::ItemsCount::new(SETS)).bench(|| {
+        let r = FrameSetReader::new(Cursor::new(bytes.as_slice()), "bench", IngestOptions::default()).unwrap();
+        let mut n = 0;
+        for s in r {
+            divan::black_box(s.unwrap());
+            n += 1;
+        }
+        assert_eq!(n, SETS);
+    });
 }
 
 #[divan::bench(sample_count = 5)]
 fn write_2000_sets(bencher: divan::Bencher) {
-    bencher
-        .counter(divan::counter::ItemsCount::new(SETS))
-        .bench(recording);
+    bencher.counter(divan::counter::ItemsCount::new(SETS)).bench(recording);
 }

@@ -8,12 +8,7 @@
 //! `generate` writes two 100×100 cameras of noisy images (≈ 60 kB of PNG per frame set) with
 //! joint states; `read` streams every frame set and prints the count, the rate and the peak
 //! resident set size (`VmHWM`).
-#![allow(
-    missing_docs,
-    clippy::unwrap_used,
-    clippy::expect_used,
-    clippy::print_stdout
-)]
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
 
 use std::io::BufWriter;
 use std::time::Instant;

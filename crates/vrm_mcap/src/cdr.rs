@@ -110,56 +110,28 @@ pub struct CdrReader<'a> {
 impl<'a> CdrReader<'a> {
     /// Checks the encapsulation header.
     pub fn new(data: &'a [u8]) -> Result<Self, CdrError> {
-        let err = |reason: String| CdrError {
-            field: "encapsulation",
-            offset: 0,
-            reason,
-        };
+        let err = |reason: String| CdrError { field: "encapsulation", offset: 0, reason };
         if data.len() < 4 {
-            return Err(err(format!(
-                "message is {} bytes, shorter than the 4-byte header",
-                data.len()
-            )));
+            return Err(err(format!("message is {} bytes, shorter than the 4-byte header", data.len())));
         }
         let little = match (data[0], data[1]) {
             (0x00, 0x01) => true,
             (0x00, 0x00) => false,
-            (a, b) => {
-                return Err(err(format!(
-                    "unsupported encapsulation kind {a:#04x}{b:02x}"
-                )))
-            }
+            (a, b) => return Err(err(format!("unsupported encapsulation kind {a:#04x}{b:02x}"))),
         };
-        Ok(Self {
-            data,
-            pos: 4,
-            little,
-        })
+        Ok(Self { data, pos: 4, little })
     }
 
     fn fail(&self, field: &'static str, reason: impl Into<String>) -> CdrError {
-        CdrError {
-            field,
-            offset: self.pos,
-            reason: reason.into(),
-        }
+        CdrError { field, offset: self.pos, reason: reason.into() }
     }
 
     fn take(&mut self, n: usize, align: usize, field: &'static str) -> Result<&'a [u8], CdrError> {
         let rel = self.pos - 4;
         let start = self.pos + (align - rel % align) % align;
-        let end = start
-            .checked_add(n)
-            .filter(|&e| e <= self.data.len())
-            .ok_or_else(|| {
-                self.fail(
-                    field,
-                    format!(
-                        "needs {n} bytes, message has {} left",
-                        self.data.len().saturating_sub(start)
-                    ),
-                )
-            })?;
+        let end = start.checked_add(n).filter(|&e| e <= self.data.len()).ok_or_else(|| {
+            self.fail(field, format!("needs {n} bytes, message has {} left", self.data.len().saturating_sub(start)))
+        })?;
         self.pos = end;
         Ok(&self.data[start..end])
     }
@@ -229,10 +201,7 @@ impl<'a> CdrReader<'a> {
         let sec = self.i32("header.stamp.sec")?;
         let nanosec = self.u32("header.stamp.nanosec")?;
         let frame_id = self.string("header.frame_id")?;
-        Ok(Header {
-            stamp: Time { sec, nanosec },
-            frame_id,
-        })
+        Ok(Header { stamp: Time { sec, nanosec }, frame_id })
     }
 }
 
@@ -344,11 +313,7 @@ impl<'a> CompressedImage<'a> {
     /// Decodes from CDR.
     pub fn decode(data: &'a [u8]) -> Result<Self, CdrError> {
         let mut r = CdrReader::new(data)?;
-        Ok(Self {
-            header: r.header()?,
-            format: r.string("format")?,
-            data: r.bytes("data")?,
-        })
+        Ok(Self { header: r.header()?, format: r.string("format")?, data: r.bytes("data")? })
     }
 }
 
@@ -406,10 +371,7 @@ mod tests {
     #[test]
     fn joint_state_layout_and_round_trip() {
         let js = JointState {
-            header: Header {
-                stamp: Time { sec: 1, nanosec: 2 },
-                frame_id: "",
-            },
+            header: Header { stamp: Time { sec: 1, nanosec: 2 }, frame_id: "" },
             name: vec!["j1", "j2"],
             position: vec![0.5, -1.25],
             velocity: vec![],
@@ -423,20 +385,14 @@ mod tests {
         let back = JointState::decode(&bytes).unwrap();
         assert_eq!(back, js);
         // float64 aligned to 8 relative to the end of the encapsulation header
-        let pos_off = bytes
-            .windows(8)
-            .position(|w| w == 0.5f64.to_le_bytes())
-            .unwrap();
+        let pos_off = bytes.windows(8).position(|w| w == 0.5f64.to_le_bytes()).unwrap();
         assert_eq!((pos_off - 4) % 8, 0);
     }
 
     #[test]
     fn image_round_trip_and_truncation() {
         let img = Image {
-            header: Header {
-                stamp: Time::from_ns(1_700_000_000_123_456_789).unwrap(),
-                frame_id: "cam",
-            },
+            header: Header { stamp: Time::from_ns(1_700_000_000_123_456_789).unwrap(), frame_id: "cam" },
             height: 1,
             width: 2,
             encoding: "rgb8",

@@ -16,9 +16,7 @@ use prost::Message as _;
 use vrm_core::{JointState, RgbImage, TrackedPoint};
 
 use crate::cdr;
-use crate::json::{
-    base64_decode, JsonCompressedImage, JsonJointState, JsonRawImage, TrackedPointsMessage,
-};
+use crate::json::{base64_decode, JsonCompressedImage, JsonJointState, JsonRawImage, TrackedPointsMessage};
 use crate::schema::protobuf as pb;
 use crate::schema::MessageKind;
 
@@ -33,10 +31,7 @@ pub struct DecodeError {
 }
 
 fn err(field: impl Into<String>, reason: impl Into<String>) -> DecodeError {
-    DecodeError {
-        field: field.into(),
-        reason: reason.into(),
-    }
+    DecodeError { field: field.into(), reason: reason.into() }
 }
 
 impl From<cdr::CdrError> for DecodeError {
@@ -95,8 +90,7 @@ pub fn parse_image(kind: MessageKind, data: &[u8]) -> Result<ImageMessage<'_>, D
     use std::borrow::Cow;
     match kind {
         MessageKind::FoxgloveRawImageProtobuf => {
-            let m =
-                pb::RawImage::decode(data).map_err(|e| err("message", format!("protobuf: {e}")))?;
+            let m = pb::RawImage::decode(data).map_err(|e| err("message", format!("protobuf: {e}")))?;
             Ok(ImageMessage {
                 stamp_ns: time_field(m.timestamp)?,
                 frame_id: m.frame_id,
@@ -111,26 +105,18 @@ pub fn parse_image(kind: MessageKind, data: &[u8]) -> Result<ImageMessage<'_>, D
             })
         }
         MessageKind::FoxgloveCompressedImageProtobuf => {
-            let m = pb::CompressedImage::decode(data)
-                .map_err(|e| err("message", format!("protobuf: {e}")))?;
+            let m = pb::CompressedImage::decode(data).map_err(|e| err("message", format!("protobuf: {e}")))?;
             Ok(ImageMessage {
                 stamp_ns: time_field(m.timestamp)?,
                 frame_id: m.frame_id,
-                payload: ImagePayload::Compressed {
-                    format: m.format,
-                    data: Cow::Owned(m.data),
-                },
+                payload: ImagePayload::Compressed { format: m.format, data: Cow::Owned(m.data) },
             })
         }
         MessageKind::FoxgloveRawImageJson => {
-            let m: JsonRawImage =
-                serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
+            let m: JsonRawImage = serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
             let pixels = base64_decode(&m.data).map_err(|e| err("data", e))?;
             Ok(ImageMessage {
-                stamp_ns: m
-                    .timestamp
-                    .map_or(Some(0), |t| t.to_ns())
-                    .ok_or_else(|| err("timestamp", "out of range"))?,
+                stamp_ns: m.timestamp.map_or(Some(0), |t| t.to_ns()).ok_or_else(|| err("timestamp", "out of range"))?,
                 frame_id: m.frame_id,
                 payload: ImagePayload::Raw {
                     width: m.width,
@@ -147,15 +133,9 @@ pub fn parse_image(kind: MessageKind, data: &[u8]) -> Result<ImageMessage<'_>, D
                 serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
             let bytes = base64_decode(&m.data).map_err(|e| err("data", e))?;
             Ok(ImageMessage {
-                stamp_ns: m
-                    .timestamp
-                    .map_or(Some(0), |t| t.to_ns())
-                    .ok_or_else(|| err("timestamp", "out of range"))?,
+                stamp_ns: m.timestamp.map_or(Some(0), |t| t.to_ns()).ok_or_else(|| err("timestamp", "out of range"))?,
                 frame_id: m.frame_id,
-                payload: ImagePayload::Compressed {
-                    format: m.format,
-                    data: Cow::Owned(bytes),
-                },
+                payload: ImagePayload::Compressed { format: m.format, data: Cow::Owned(bytes) },
             })
         }
         MessageKind::Ros2Image => {
@@ -178,10 +158,7 @@ pub fn parse_image(kind: MessageKind, data: &[u8]) -> Result<ImageMessage<'_>, D
             Ok(ImageMessage {
                 stamp_ns: m.header.stamp.to_ns(),
                 frame_id: m.header.frame_id.to_owned(),
-                payload: ImagePayload::Compressed {
-                    format: m.format.to_owned(),
-                    data: Cow::Borrowed(m.data),
-                },
+                payload: ImagePayload::Compressed { format: m.format.to_owned(), data: Cow::Borrowed(m.data) },
             })
         }
         _ => Err(err("message", format!("{kind:?} is not an image schema"))),
@@ -241,37 +218,22 @@ pub fn raw_to_rgb(
     big_endian: bool,
     data: &[u8],
 ) -> Result<RgbImage, DecodeError> {
-    let enc = PixelEncoding::parse(encoding).ok_or_else(|| {
-        err(
-            "encoding",
-            format!("unsupported pixel encoding {encoding:?}"),
-        )
-    })?;
+    let enc = PixelEncoding::parse(encoding)
+        .ok_or_else(|| err("encoding", format!("unsupported pixel encoding {encoding:?}")))?;
     let (w, h) = (width as usize, height as usize);
     if w == 0 || h == 0 {
         return Err(err("width", format!("empty image {width}x{height}")));
     }
-    let row = w
-        .checked_mul(enc.bytes_per_pixel())
-        .ok_or_else(|| err("width", "too large"))?;
+    let row = w.checked_mul(enc.bytes_per_pixel()).ok_or_else(|| err("width", "too large"))?;
     let step = if step == 0 { row } else { step as usize };
     if step < row {
-        return Err(err(
-            "step",
-            format!("{step} is less than width*bytes_per_pixel = {row}"),
-        ));
+        return Err(err("step", format!("{step} is less than width*bytes_per_pixel = {row}")));
     }
-    let needed = step
-        .checked_mul(h - 1)
-        .and_then(|x| x.checked_add(row))
-        .ok_or_else(|| err("height", "too large"))?;
+    let needed = step.checked_mul(h - 1).and_then(|x| x.checked_add(row)).ok_or_else(|| err("height", "too large"))?;
     if data.len() < needed {
         return Err(err(
             "data",
-            format!(
-                "{} bytes, {width}x{height} {encoding} with step {step} needs {needed}",
-                data.len()
-            ),
+            format!("{} bytes, {width}x{height} {encoding} with step {step} needs {needed}", data.len()),
         ));
     }
     let mut out = Vec::with_capacity(w * h * 3);
@@ -279,15 +241,9 @@ pub fn raw_to_rgb(
         let r = &data[y * step..y * step + row];
         match enc {
             PixelEncoding::Rgb8 => out.extend_from_slice(r),
-            PixelEncoding::Bgr8 => r
-                .chunks_exact(3)
-                .for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
-            PixelEncoding::Rgba8 => r
-                .chunks_exact(4)
-                .for_each(|p| out.extend_from_slice(&p[..3])),
-            PixelEncoding::Bgra8 => r
-                .chunks_exact(4)
-                .for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
+            PixelEncoding::Bgr8 => r.chunks_exact(3).for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
+            PixelEncoding::Rgba8 => r.chunks_exact(4).for_each(|p| out.extend_from_slice(&p[..3])),
+            PixelEncoding::Bgra8 => r.chunks_exact(4).for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
             PixelEncoding::Mono8 => r.iter().for_each(|&g| out.extend_from_slice(&[g, g, g])),
             PixelEncoding::Mono16 => r.chunks_exact(2).for_each(|p| {
                 let g = if big_endian { p[0] } else { p[1] };
@@ -320,10 +276,7 @@ fn sniff(format: &str, data: &[u8]) -> Result<CompressedFormat, DecodeError> {
     } else if f.contains("jpeg") || f.contains("jpg") {
         Ok(CompressedFormat::Jpeg)
     } else {
-        Err(err(
-            "format",
-            format!("unsupported compressed format {format:?}"),
-        ))
+        Err(err("format", format!("unsupported compressed format {format:?}")))
     }
 }
 
@@ -332,16 +285,12 @@ pub fn compressed_dimensions(format: &str, data: &[u8]) -> Result<(u32, u32), De
     match sniff(format, data)? {
         CompressedFormat::Png => {
             let mut dec = png::Decoder::new(Cursor::new(data));
-            let info = dec
-                .read_header_info()
-                .map_err(|e| err("data", format!("PNG: {e}")))?;
+            let info = dec.read_header_info().map_err(|e| err("data", format!("PNG: {e}")))?;
             Ok((info.width, info.height))
         }
-        CompressedFormat::Jpeg => {
-            image::ImageReader::with_format(Cursor::new(data), image::ImageFormat::Jpeg)
-                .into_dimensions()
-                .map_err(|e| err("data", format!("JPEG: {e}")))
-        }
+        CompressedFormat::Jpeg => image::ImageReader::with_format(Cursor::new(data), image::ImageFormat::Jpeg)
+            .into_dimensions()
+            .map_err(|e| err("data", format!("JPEG: {e}"))),
     }
 }
 
@@ -364,9 +313,7 @@ fn decode_png(data: &[u8]) -> Result<RgbImage, DecodeError> {
     let mut dec = png::Decoder::new(Cursor::new(data));
     dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
     let mut reader = dec.read_info().map_err(perr)?;
-    let size = reader
-        .output_buffer_size()
-        .ok_or_else(|| err("data", "PNG: image too large"))?;
+    let size = reader.output_buffer_size().ok_or_else(|| err("data", "PNG: image too large"))?;
     let mut buf = vec![0; size];
     let info = reader.next_frame(&mut buf).map_err(perr)?;
     buf.truncate(info.buffer_size());
@@ -374,15 +321,9 @@ fn decode_png(data: &[u8]) -> Result<RgbImage, DecodeError> {
     let n = w as usize * h as usize;
     let rgb = match info.color_type {
         png::ColorType::Rgb => buf,
-        png::ColorType::Rgba => buf
-            .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect(),
+        png::ColorType::Rgba => buf.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
         png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g]).collect(),
-        png::ColorType::GrayscaleAlpha => buf
-            .chunks_exact(2)
-            .flat_map(|p| [p[0], p[0], p[0]])
-            .collect(),
+        png::ColorType::GrayscaleAlpha => buf.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
         png::ColorType::Indexed => return Err(err("data", "PNG: palette not expanded")),
     };
     if rgb.len() != n * 3 {
@@ -395,14 +336,9 @@ impl ImagePayload<'_> {
     /// Decodes the pixels.
     pub fn to_rgb(&self) -> Result<RgbImage, DecodeError> {
         match self {
-            ImagePayload::Raw {
-                width,
-                height,
-                encoding,
-                step,
-                big_endian,
-                data,
-            } => raw_to_rgb(*width, *height, encoding, *step, *big_endian, data),
+            ImagePayload::Raw { width, height, encoding, step, big_endian, data } => {
+                raw_to_rgb(*width, *height, encoding, *step, *big_endian, data)
+            }
             ImagePayload::Compressed { format, data } => decode_compressed(format, data),
         }
     }
@@ -430,48 +366,28 @@ impl ImagePayload<'_> {
 }
 
 /// Decodes a joint state (ROS 2 CDR or JSON); returns its stamp (ns, 0 when absent).
-pub fn decode_joint_state(
-    kind: MessageKind,
-    data: &[u8],
-) -> Result<(i64, JointState), DecodeError> {
+pub fn decode_joint_state(kind: MessageKind, data: &[u8]) -> Result<(i64, JointState), DecodeError> {
     let (stamp, names, positions) = match kind {
         MessageKind::Ros2JointState => {
             let m = cdr::JointState::decode(data)?;
-            (
-                m.header.stamp.to_ns(),
-                m.name.into_iter().map(str::to_owned).collect::<Vec<_>>(),
-                m.position,
-            )
+            (m.header.stamp.to_ns(), m.name.into_iter().map(str::to_owned).collect::<Vec<_>>(), m.position)
         }
         MessageKind::JointStateJson => {
-            let m: JsonJointState =
-                serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
+            let m: JsonJointState = serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
             (m.stamp_ns(), m.name, m.position)
         }
-        _ => {
-            return Err(err(
-                "message",
-                format!("{kind:?} is not a joint state schema"),
-            ))
-        }
+        _ => return Err(err("message", format!("{kind:?} is not a joint state schema"))),
     };
     if names.len() != positions.len() {
-        return Err(err(
-            "position",
-            format!("{} names but {} positions", names.len(), positions.len()),
-        ));
+        return Err(err("position", format!("{} names but {} positions", names.len(), positions.len())));
     }
     Ok((stamp, JointState { names, positions }))
 }
 
 /// Decodes a `vrm.TrackedPoints` message: (stamp ns, camera, points).
 pub fn decode_tracked_points(data: &[u8]) -> Result<(i64, String, Vec<TrackedPoint>), DecodeError> {
-    let m: TrackedPointsMessage =
-        serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
-    let stamp = m
-        .timestamp
-        .to_ns()
-        .ok_or_else(|| err("timestamp", "out of range"))?;
+    let m: TrackedPointsMessage = serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
+    let stamp = m.timestamp.to_ns().ok_or_else(|| err("timestamp", "out of range"))?;
     let points = m.to_points();
     Ok((stamp, m.camera, points))
 }
@@ -484,48 +400,16 @@ mod tests {
     fn encodings_to_rgb() {
         // 2x1 images, pixel 0 = (10, 20, 30), pixel 1 = (40, 50, 60)
         let cases: &[(&str, Vec<u8>, [u8; 6])] = &[
-            (
-                "rgb8",
-                vec![10, 20, 30, 40, 50, 60],
-                [10, 20, 30, 40, 50, 60],
-            ),
-            (
-                "bgr8",
-                vec![30, 20, 10, 60, 50, 40],
-                [10, 20, 30, 40, 50, 60],
-            ),
-            (
-                "8UC3",
-                vec![30, 20, 10, 60, 50, 40],
-                [10, 20, 30, 40, 50, 60],
-            ),
-            (
-                "rgba8",
-                vec![10, 20, 30, 255, 40, 50, 60, 0],
-                [10, 20, 30, 40, 50, 60],
-            ),
-            (
-                "bgra8",
-                vec![30, 20, 10, 255, 60, 50, 40, 0],
-                [10, 20, 30, 40, 50, 60],
-            ),
-            (
-                "8UC4",
-                vec![30, 20, 10, 255, 60, 50, 40, 0],
-                [10, 20, 30, 40, 50, 60],
-            ),
+            ("rgb8", vec![10, 20, 30, 40, 50, 60], [10, 20, 30, 40, 50, 60]),
+            ("bgr8", vec![30, 20, 10, 60, 50, 40], [10, 20, 30, 40, 50, 60]),
+            ("8UC3", vec![30, 20, 10, 60, 50, 40], [10, 20, 30, 40, 50, 60]),
+            ("rgba8", vec![10, 20, 30, 255, 40, 50, 60, 0], [10, 20, 30, 40, 50, 60]),
+            ("bgra8", vec![30, 20, 10, 255, 60, 50, 40, 0], [10, 20, 30, 40, 50, 60]),
+            ("8UC4", vec![30, 20, 10, 255, 60, 50, 40, 0], [10, 20, 30, 40, 50, 60]),
             ("mono8", vec![7, 9], [7, 7, 7, 9, 9, 9]),
             ("8UC1", vec![7, 9], [7, 7, 7, 9, 9, 9]),
-            (
-                "mono16",
-                vec![0x34, 0x12, 0xFF, 0xAB],
-                [0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB],
-            ),
-            (
-                "16UC1",
-                vec![0x34, 0x12, 0xFF, 0xAB],
-                [0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB],
-            ),
+            ("mono16", vec![0x34, 0x12, 0xFF, 0xAB], [0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB]),
+            ("16UC1", vec![0x34, 0x12, 0xFF, 0xAB], [0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB]),
         ];
         for (enc, data, want) in cases {
             let img = raw_to_rgb(2, 1, enc, 0, false, data).unwrap();
@@ -555,22 +439,12 @@ mod tests {
         assert_eq!(compressed_dimensions("png", &png).unwrap(), (4, 3));
         let mut jpg = Vec::new();
         image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpg, 100)
-            .encode(
-                &RgbImage::filled(8, 8, [100, 150, 200]).into_raw(),
-                8,
-                8,
-                image::ExtendedColorType::Rgb8,
-            )
+            .encode(&RgbImage::filled(8, 8, [100, 150, 200]).into_raw(), 8, 8, image::ExtendedColorType::Rgb8)
             .unwrap();
         let back = decode_compressed("jpeg", &jpg).unwrap();
         assert_eq!((back.width(), back.height()), (8, 8));
         let p = back.get(3, 3).unwrap();
-        assert!(
-            p.iter()
-                .zip([100u8, 150, 200])
-                .all(|(a, b)| a.abs_diff(b) <= 3),
-            "{p:?}"
-        );
+        assert!(p.iter().zip([100u8, 150, 200]).all(|(a, b)| a.abs_diff(b) <= 3), "{p:?}");
         assert!(decode_compressed("png", &png[..png.len() / 2]).is_err());
         assert!(decode_compressed("webp", b"RIFF....").is_err());
     }

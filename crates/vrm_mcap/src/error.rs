@@ -34,9 +34,7 @@ pub enum WriteError {
         field: &'static str,
     },
     /// A camera name that cannot form a topic.
-    #[error(
-        "camera name {0:?} is not a valid topic segment (empty, or contains '/' or whitespace)"
-    )]
+    #[error("camera name {0:?} is not a valid topic segment (empty, or contains '/' or whitespace)")]
     CameraName(String),
     /// `finish` was already called.
     #[error("the recording writer was already finished")]
@@ -96,7 +94,9 @@ pub enum IngestError {
         reason: String,
     },
     /// An image's size differs from the earlier images of its topic.
-    #[error("{file}: topic {topic} at {time_ns} ns: image size changed from {old_width}x{old_height} to {width}x{height}")]
+    #[error(
+        "{file}: topic {topic} at {time_ns} ns: image size changed from {old_width}x{old_height} to {width}x{height}"
+    )]
     SizeChange {
         /// File.
         file: String,

@@ -75,20 +75,9 @@ struct Camera {
 }
 
 enum Decoded {
-    Image {
-        cam: usize,
-        stamp: i64,
-        result: Result<RgbImage, DecodeError>,
-    },
-    Joints {
-        stamp: i64,
-        result: Result<JointState, DecodeError>,
-    },
-    Points {
-        cam: Option<usize>,
-        stamp: i64,
-        result: Result<Vec<TrackedPoint>, DecodeError>,
-    },
+    Image { cam: usize, stamp: i64, result: Result<RgbImage, DecodeError> },
+    Joints { stamp: i64, result: Result<JointState, DecodeError> },
+    Points { cam: Option<usize>, stamp: i64, result: Result<Vec<TrackedPoint>, DecodeError> },
     Unknown,
     Ignored,
 }
@@ -129,18 +118,13 @@ pub struct FrameSetReader<R: Read + Seek> {
 
 impl<R: Read + Seek> std::fmt::Debug for FrameSetReader<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FrameSetReader")
-            .field("stats", &self.stats)
-            .finish_non_exhaustive()
+        f.debug_struct("FrameSetReader").field("stats", &self.stats).finish_non_exhaustive()
     }
 }
 
 impl FrameSetReader<std::fs::File> {
     /// Opens a recording file.
-    pub fn open(
-        path: impl AsRef<std::path::Path>,
-        options: IngestOptions,
-    ) -> Result<Self, IngestError> {
+    pub fn open(path: impl AsRef<std::path::Path>, options: IngestOptions) -> Result<Self, IngestError> {
         let stream = MessageStream::open(path, Self::read_options(&options))?;
         Ok(Self::from_stream(stream, options))
     }
@@ -148,11 +132,7 @@ impl FrameSetReader<std::fs::File> {
 
 impl<R: Read + Seek> FrameSetReader<R> {
     /// Reads from any seekable source (`name` is used in messages).
-    pub fn new(
-        source: R,
-        name: impl Into<String>,
-        options: IngestOptions,
-    ) -> Result<Self, IngestError> {
+    pub fn new(source: R, name: impl Into<String>, options: IngestOptions) -> Result<Self, IngestError> {
         let stream = MessageStream::new(source, name, Self::read_options(&options))?;
         Ok(Self::from_stream(stream, options))
     }
@@ -167,11 +147,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
                     topics.push(format!("/{}/tracked_points", camera_name(c)));
                 }
                 topics.push(
-                    options
-                        .sync
-                        .joint_topic
-                        .clone()
-                        .unwrap_or_else(|| crate::writer::JOINT_STATES_TOPIC.to_owned()),
+                    options.sync.joint_topic.clone().unwrap_or_else(|| crate::writer::JOINT_STATES_TOPIC.to_owned()),
                 );
                 read.topics = Some(topics);
             }
@@ -180,11 +156,8 @@ impl<R: Read + Seek> FrameSetReader<R> {
     }
 
     fn from_stream(stream: MessageStream<R>, options: IngestOptions) -> Self {
-        let stats = IngestStats {
-            mode: Some(stream.mode()),
-            total_bytes: stream.total_bytes(),
-            ..IngestStats::default()
-        };
+        let stats =
+            IngestStats { mode: Some(stream.mode()), total_bytes: stream.total_bytes(), ..IngestStats::default() };
         Self {
             stream,
             options,
@@ -235,10 +208,8 @@ impl<R: Read + Seek> FrameSetReader<R> {
     /// Fixes cameras, joint topic and tolerance from the channels and warm-up messages.
     fn start_sync(&mut self) -> Result<(), IngestError> {
         let channels: Vec<Arc<ChannelInfo>> = self.stream.channels().cloned().collect();
-        let image_topics: Vec<&Arc<ChannelInfo>> = channels
-            .iter()
-            .filter(|c| c.kind.is_some_and(|k| k.is_image()))
-            .collect();
+        let image_topics: Vec<&Arc<ChannelInfo>> =
+            channels.iter().filter(|c| c.kind.is_some_and(|k| k.is_image())).collect();
         let topics: Vec<String> = match &self.options.sync.cameras {
             Some(cams) => {
                 for t in cams {
@@ -279,15 +250,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
                 let list: Vec<String> = channels
                     .iter()
                     .map(|c| {
-                        format!(
-                            "{} ({})",
-                            c.topic,
-                            if c.schema_name.is_empty() {
-                                "no schema"
-                            } else {
-                                &c.schema_name
-                            }
-                        )
+                        format!("{} ({})", c.topic, if c.schema_name.is_empty() { "no schema" } else { &c.schema_name })
                     })
                     .collect();
                 format!(
@@ -295,43 +258,23 @@ impl<R: Read + Seek> FrameSetReader<R> {
                     list.join(", ")
                 )
             };
-            return Err(IngestError::Empty {
-                file: self.file(),
-                reason,
-            });
+            return Err(IngestError::Empty { file: self.file(), reason });
         }
-        self.cameras = topics
-            .iter()
-            .map(|t| Camera {
-                topic: t.clone(),
-                name: camera_name(t),
-                size: None,
-            })
-            .collect();
-        let mut joint_topics: Vec<&Arc<ChannelInfo>> = channels
-            .iter()
-            .filter(|c| c.kind.is_some_and(|k| k.is_joint_state()))
-            .collect();
+        self.cameras = topics.iter().map(|t| Camera { topic: t.clone(), name: camera_name(t), size: None }).collect();
+        let mut joint_topics: Vec<&Arc<ChannelInfo>> =
+            channels.iter().filter(|c| c.kind.is_some_and(|k| k.is_joint_state())).collect();
         joint_topics.sort_by(|a, b| a.topic.cmp(&b.topic));
         self.joint_topic = match &self.options.sync.joint_topic {
             Some(t) => Some(t.clone()),
             None => joint_topics.first().map(|c| c.topic.clone()),
         };
-        let has_joints = self.joint_topic.as_ref().is_some_and(|t| {
-            channels
-                .iter()
-                .any(|c| c.topic == *t && c.kind.is_some_and(|k| k.is_joint_state()))
-        });
+        let has_joints = self
+            .joint_topic
+            .as_ref()
+            .is_some_and(|t| channels.iter().any(|c| c.topic == *t && c.kind.is_some_and(|k| k.is_joint_state())));
         let mut has_points = vec![false; self.cameras.len()];
-        for c in channels
-            .iter()
-            .filter(|c| c.kind == Some(crate::schema::MessageKind::TrackedPointsJson))
-        {
-            let name = c
-                .topic
-                .trim_start_matches('/')
-                .strip_suffix("/tracked_points")
-                .unwrap_or("");
+        for c in channels.iter().filter(|c| c.kind == Some(crate::schema::MessageKind::TrackedPointsJson)) {
+            let name = c.topic.trim_start_matches('/').strip_suffix("/tracked_points").unwrap_or("");
             if let Some(i) = self.cameras.iter().position(|cam| cam.name == name) {
                 has_points[i] = true;
                 self.points_topics.insert(c.topic.clone(), i);
@@ -339,10 +282,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
         }
         let tolerance = match self.options.sync.tolerance_ns {
             Some(t) if t < 0 => {
-                return Err(IngestError::Option {
-                    option: "tolerance_ns",
-                    reason: format!("{t} is negative"),
-                })
+                return Err(IngestError::Option { option: "tolerance_ns", reason: format!("{t} is negative") })
             }
             Some(t) => t,
             None => {
@@ -361,13 +301,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
             }
         };
         let names = self.cameras.iter().map(|c| c.name.clone()).collect();
-        self.syncer = Some(Syncer::new(
-            names,
-            tolerance,
-            has_joints,
-            has_points,
-            &self.options.sync,
-        ));
+        self.syncer = Some(Syncer::new(names, tolerance, has_joints, has_points, &self.options.sync));
         Ok(())
     }
 
@@ -383,11 +317,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
             };
         }
         if kind.is_joint_state() {
-            return if self.joint_topic.as_deref() == Some(m.channel.topic.as_str()) {
-                (None, 1)
-            } else {
-                (None, 4)
-            };
+            return if self.joint_topic.as_deref() == Some(m.channel.topic.as_str()) { (None, 1) } else { (None, 4) };
         }
         match self.points_topics.get(&m.channel.topic) {
             Some(&i) => (Some(i), 2),
@@ -406,27 +336,15 @@ impl<R: Read + Seek> FrameSetReader<R> {
 
     fn process(&mut self, batch: Vec<RawMessage>) -> Result<(), IngestError> {
         let classes: Vec<(Option<usize>, u8)> = batch.iter().map(|m| self.classify(m)).collect();
-        let decoded: Vec<Decoded> = batch
-            .par_iter()
-            .zip(classes.par_iter())
-            .map(|(m, &(cam, class))| decode_one(m, cam, class))
-            .collect();
+        let decoded: Vec<Decoded> =
+            batch.par_iter().zip(classes.par_iter()).map(|(m, &(cam, class))| decode_one(m, cam, class)).collect();
         for (m, d) in batch.iter().zip(decoded) {
             let topic = &m.channel.topic;
             match d {
-                Decoded::Unknown => {
-                    *self.stats.unknown_schema.entry(topic.clone()).or_insert(0) += 1
-                }
+                Decoded::Unknown => *self.stats.unknown_schema.entry(topic.clone()).or_insert(0) += 1,
                 Decoded::Ignored => {
-                    if m.channel
-                        .kind
-                        .is_some_and(crate::schema::MessageKind::is_image)
-                    {
-                        *self
-                            .stats
-                            .ignored_image_topics
-                            .entry(topic.clone())
-                            .or_insert(0) += 1;
+                    if m.channel.kind.is_some_and(crate::schema::MessageKind::is_image) {
+                        *self.stats.ignored_image_topics.entry(topic.clone()).or_insert(0) += 1;
                     }
                 }
                 Decoded::Image { cam, stamp, result } => match result {
@@ -483,11 +401,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
         let batch_size = self.options.sync.decode_batch.max(1);
         let mut batch = Vec::with_capacity(batch_size);
         let mut end = false;
-        let want = if self.syncer.is_none() {
-            WARMUP_MESSAGES
-        } else {
-            batch_size
-        };
+        let want = if self.syncer.is_none() { WARMUP_MESSAGES } else { batch_size };
         let mut bytes = 0usize;
         while batch.len() < want && bytes < MAX_BATCH_BYTES {
             match self.stream.next() {
@@ -510,8 +424,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
             if !self.any_message {
                 return Err(IngestError::Empty {
                     file: self.file(),
-                    reason: "empty recording: no messages (in the selected topics and time range)"
-                        .into(),
+                    reason: "empty recording: no messages (in the selected topics and time range)".into(),
                 });
             }
         }
@@ -534,11 +447,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
                 let reason = if images == 0 {
                     format!(
                         "no decodable image on the camera topics [{}] (undecodable: {:?})",
-                        self.cameras
-                            .iter()
-                            .map(|c| c.topic.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", "),
+                        self.cameras.iter().map(|c| c.topic.as_str()).collect::<Vec<_>>().join(", "),
                         self.stats.undecodable
                     )
                 } else {
@@ -547,10 +456,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
                         images, st.dropped_sets, st.dropped_by_reason
                     )
                 };
-                return Err(IngestError::Empty {
-                    file: self.file(),
-                    reason,
-                });
+                return Err(IngestError::Empty { file: self.file(), reason });
             }
         }
         self.refresh_stats();
@@ -572,38 +478,18 @@ fn decode_one(m: &RawMessage, cam: Option<usize>, class: u8) -> Decoded {
     };
     match (class, cam) {
         (0, Some(cam)) => match decode::parse_image(kind, &m.data) {
-            Err(e) => Decoded::Image {
-                cam,
-                stamp: stamp_or_log(0, m.log_time),
-                result: Err(e),
-            },
-            Ok(img) => Decoded::Image {
-                cam,
-                stamp: stamp_or_log(img.stamp_ns, m.log_time),
-                result: img.payload.to_rgb(),
-            },
+            Err(e) => Decoded::Image { cam, stamp: stamp_or_log(0, m.log_time), result: Err(e) },
+            Ok(img) => {
+                Decoded::Image { cam, stamp: stamp_or_log(img.stamp_ns, m.log_time), result: img.payload.to_rgb() }
+            }
         },
         (1, _) => match decode::decode_joint_state(kind, &m.data) {
-            Ok((stamp, js)) => Decoded::Joints {
-                stamp: stamp_or_log(stamp, m.log_time),
-                result: Ok(js),
-            },
-            Err(e) => Decoded::Joints {
-                stamp: stamp_or_log(0, m.log_time),
-                result: Err(e),
-            },
+            Ok((stamp, js)) => Decoded::Joints { stamp: stamp_or_log(stamp, m.log_time), result: Ok(js) },
+            Err(e) => Decoded::Joints { stamp: stamp_or_log(0, m.log_time), result: Err(e) },
         },
         (2, cam) => match decode::decode_tracked_points(&m.data) {
-            Ok((stamp, _, p)) => Decoded::Points {
-                cam,
-                stamp: stamp_or_log(stamp, m.log_time),
-                result: Ok(p),
-            },
-            Err(e) => Decoded::Points {
-                cam,
-                stamp: stamp_or_log(0, m.log_time),
-                result: Err(e),
-            },
+            Ok((stamp, _, p)) => Decoded::Points { cam, stamp: stamp_or_log(stamp, m.log_time), result: Ok(p) },
+            Err(e) => Decoded::Points { cam, stamp: stamp_or_log(0, m.log_time), result: Err(e) },
         },
         (3, _) => Decoded::Unknown,
         _ => Decoded::Ignored,

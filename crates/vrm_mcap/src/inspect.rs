@@ -222,11 +222,7 @@ fn inspect_stream<R: Read + Seek>(
         t.sort_by(|a, b| a.topic.cmp(&b.topic));
         t
     };
-    let unknown_schema_topics = topics
-        .iter()
-        .filter(|t| t.kind.is_none())
-        .map(|t| t.topic.clone())
-        .collect();
+    let unknown_schema_topics = topics.iter().filter(|t| t.kind.is_none()).map(|t| t.topic.clone()).collect();
     let mut diagnostics = stream.diagnostics().to_vec();
     diagnostics.extend(extra_diags);
     Ok(Inspection {
@@ -241,20 +237,13 @@ fn inspect_stream<R: Read + Seek>(
         time_span: span.map(|(a, b)| {
             let a = i64::try_from(a).unwrap_or(i64::MAX);
             let b = i64::try_from(b).unwrap_or(i64::MAX);
-            TimeSpan {
-                start_ns: a,
-                end_ns: b,
-                duration_s: (b - a) as f64 * 1e-9,
-            }
+            TimeSpan { start_ns: a, end_ns: b, duration_s: (b - a) as f64 * 1e-9 }
         }),
         unknown_schema_topics,
         metadata: stream
             .metadata()
             .iter()
-            .map(|(name, metadata)| MetadataRecord {
-                name: name.clone(),
-                metadata: metadata.clone(),
-            })
+            .map(|(name, metadata)| MetadataRecord { name: name.clone(), metadata: metadata.clone() })
             .collect(),
         diagnostics,
         skipped_chunks: stream.skipped_chunks(),
@@ -270,19 +259,13 @@ struct State {
 }
 
 impl State {
-    fn new<R: Read + Seek>(
-        stream: &MessageStream<R>,
-        warmup: &[RawMessage],
-        sync: &SyncOptions,
-    ) -> Self {
+    fn new<R: Read + Seek>(stream: &MessageStream<R>, warmup: &[RawMessage], sync: &SyncOptions) -> Self {
         let channels: Vec<_> = stream.channels().cloned().collect();
         let mut topics: Vec<String> = match &sync.cameras {
             Some(c) => c.clone(),
-            None => channels
-                .iter()
-                .filter(|c| c.kind.is_some_and(MessageKind::is_image))
-                .map(|c| c.topic.clone())
-                .collect(),
+            None => {
+                channels.iter().filter(|c| c.kind.is_some_and(MessageKind::is_image)).map(|c| c.topic.clone()).collect()
+            }
         };
         if sync.cameras.is_none() {
             topics.sort();
@@ -313,15 +296,8 @@ impl State {
         let has_joints = joint_topic.as_ref().is_some_and(|t| joints.contains(t));
         let mut points = BTreeMap::new();
         let mut has_points = vec![false; cams.len()];
-        for c in channels
-            .iter()
-            .filter(|c| c.kind == Some(MessageKind::TrackedPointsJson))
-        {
-            let name = c
-                .topic
-                .trim_start_matches('/')
-                .strip_suffix("/tracked_points")
-                .unwrap_or("");
+        for c in channels.iter().filter(|c| c.kind == Some(MessageKind::TrackedPointsJson)) {
+            let name = c.topic.trim_start_matches('/').strip_suffix("/tracked_points").unwrap_or("");
             if let Some(i) = cams.iter().position(|cam| cam.info.name == name) {
                 has_points[i] = true;
                 points.insert(c.topic.clone(), i);
@@ -343,13 +319,7 @@ impl State {
             let names = cams.iter().map(|c| c.info.name.clone()).collect();
             Syncer::new(names, tol, has_joints, has_points, sync)
         });
-        Self {
-            cams,
-            joint_topic: if has_joints { joint_topic } else { None },
-            joint_names: Vec::new(),
-            points,
-            syncer,
-        }
+        Self { cams, joint_topic: if has_joints { joint_topic } else { None }, joint_names: Vec::new(), points, syncer }
     }
 
     fn feed(&mut self, m: &RawMessage, diags: &mut Vec<Diagnostic>, file: &str) {

@@ -24,10 +24,7 @@ impl JsonTime {
     /// From nanoseconds.
     #[must_use]
     pub fn from_ns(ns: i64) -> Self {
-        Self {
-            sec: ns.div_euclid(1_000_000_000),
-            nsec: ns.rem_euclid(1_000_000_000),
-        }
+        Self { sec: ns.div_euclid(1_000_000_000), nsec: ns.rem_euclid(1_000_000_000) }
     }
     /// To nanoseconds, `None` on overflow.
     #[must_use]
@@ -67,30 +64,14 @@ impl TrackedPointsMessage {
         Self {
             timestamp: JsonTime::from_ns(stamp_ns),
             camera: camera.to_owned(),
-            points: points
-                .iter()
-                .map(|p| JsonPoint {
-                    link: p.link,
-                    u: p.u,
-                    v: p.v,
-                    visible: p.visible,
-                })
-                .collect(),
+            points: points.iter().map(|p| JsonPoint { link: p.link, u: p.u, v: p.v, visible: p.visible }).collect(),
         }
     }
 
     /// The points as core types.
     #[must_use]
     pub fn to_points(&self) -> Vec<TrackedPoint> {
-        self.points
-            .iter()
-            .map(|p| TrackedPoint {
-                link: p.link,
-                u: p.u,
-                v: p.v,
-                visible: p.visible,
-            })
-            .collect()
+        self.points.iter().map(|p| TrackedPoint { link: p.link, u: p.u, v: p.v, visible: p.visible }).collect()
     }
 }
 
@@ -175,11 +156,7 @@ impl JsonJointState {
     #[must_use]
     pub fn stamp_ns(&self) -> i64 {
         if let Some(h) = &self.header {
-            return h
-                .stamp
-                .sec
-                .saturating_mul(1_000_000_000)
-                .saturating_add(h.stamp.nanosec);
+            return h.stamp.sec.saturating_mul(1_000_000_000).saturating_add(h.stamp.nanosec);
         }
         self.timestamp.and_then(JsonTime::to_ns).unwrap_or(0)
     }
@@ -256,10 +233,8 @@ mod tests {
         )
         .unwrap();
         assert_eq!(a.stamp_ns(), 1_000_000_005);
-        let b: JsonJointState = serde_json::from_str(
-            r#"{"timestamp":{"sec":2,"nsec":0},"names":["a"],"positions":[1.0]}"#,
-        )
-        .unwrap();
+        let b: JsonJointState =
+            serde_json::from_str(r#"{"timestamp":{"sec":2,"nsec":0},"names":["a"],"positions":[1.0]}"#).unwrap();
         assert_eq!(b.stamp_ns(), 2_000_000_000);
     }
 }

@@ -93,6 +93,6 @@ pub use reader::{ChannelInfo, Diagnostic, MessageStream, RawMessage, ReadMode, R
 pub use schema::MessageKind;
 pub use sync::{SyncOptions, SyncStats};
 pub use writer::{
-    image_topic, tracked_points_topic, ChunkCompression, ImageFormat, RecordingWriter,
-    WriterOptions, JOINT_STATES_TOPIC, RECORDING_METADATA,
+    image_topic, tracked_points_topic, ChunkCompression, ImageFormat, RecordingWriter, WriterOptions,
+    JOINT_STATES_TOPIC, RECORDING_METADATA,
 };

@@ -179,10 +179,7 @@ pub struct MessageStream<R: Read + Seek> {
 
 impl<R: Read + Seek> std::fmt::Debug for MessageStream<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MessageStream")
-            .field("file", &self.file)
-            .field("mode", &self.mode())
-            .finish_non_exhaustive()
+        f.debug_struct("MessageStream").field("file", &self.file).field("mode", &self.mode()).finish_non_exhaustive()
     }
 }
 
@@ -203,31 +200,19 @@ fn record_name(op: u8) -> &'static str {
 
 impl MessageStream<std::fs::File> {
     /// Opens a file.
-    pub fn open(
-        path: impl AsRef<std::path::Path>,
-        options: ReadOptions,
-    ) -> Result<Self, IngestError> {
+    pub fn open(path: impl AsRef<std::path::Path>, options: ReadOptions) -> Result<Self, IngestError> {
         let path = path.as_ref();
-        let file = std::fs::File::open(path).map_err(|source| IngestError::Io {
-            file: path.display().to_string(),
-            source,
-        })?;
+        let file =
+            std::fs::File::open(path).map_err(|source| IngestError::Io { file: path.display().to_string(), source })?;
         Self::new(file, path.display().to_string(), options)
     }
 }
 
 impl<R: Read + Seek> MessageStream<R> {
     /// Reads from any seekable source; `name` is used in messages (a path, or `<memory>`).
-    pub fn new(
-        mut source: R,
-        name: impl Into<String>,
-        options: ReadOptions,
-    ) -> Result<Self, IngestError> {
+    pub fn new(mut source: R, name: impl Into<String>, options: ReadOptions) -> Result<Self, IngestError> {
         let file = name.into();
-        let io = |source| IngestError::Io {
-            file: file.clone(),
-            source,
-        };
+        let io = |source| IngestError::Io { file: file.clone(), source };
         let file_size = source.seek(SeekFrom::End(0)).map_err(io)?;
         source.seek(SeekFrom::Start(0)).map_err(io)?;
         let mut stream = Self {
@@ -235,12 +220,7 @@ impl<R: Read + Seek> MessageStream<R> {
             file,
             file_size,
             options,
-            mode: Mode::Indexed(Indexed {
-                chunks: Vec::new(),
-                next: 0,
-                heap: BinaryHeap::new(),
-                order: 0,
-            }),
+            mode: Mode::Indexed(Indexed { chunks: Vec::new(), next: 0, heap: BinaryHeap::new(), order: 0 }),
             schemas: HashMap::new(),
             channels: BTreeMap::new(),
             metadata: Vec::new(),
@@ -252,11 +232,7 @@ impl<R: Read + Seek> MessageStream<R> {
             ends_with_magic: false,
         };
         stream.ends_with_magic = stream.check_end_magic();
-        let summary = if stream.options.force_linear {
-            None
-        } else {
-            stream.read_summary()
-        };
+        let summary = if stream.options.force_linear { None } else { stream.read_summary() };
         match summary {
             Some(summary) if !summary.chunk_indexes.is_empty() => stream.init_indexed(summary)?,
             _ => stream.init_linear()?,
@@ -269,17 +245,13 @@ impl<R: Read + Seek> MessageStream<R> {
             return false;
         }
         let mut tail = [0u8; 8];
-        let ok = self.source.seek(SeekFrom::End(-8)).is_ok()
-            && self.source.read_exact(&mut tail).is_ok();
+        let ok = self.source.seek(SeekFrom::End(-8)).is_ok() && self.source.read_exact(&mut tail).is_ok();
         let _ = self.source.seek(SeekFrom::Start(0));
         ok && tail == *mcap::MAGIC
     }
 
     fn io_err(&self, source: std::io::Error) -> IngestError {
-        IngestError::Io {
-            file: self.file.clone(),
-            source,
-        }
+        IngestError::Io { file: self.file.clone(), source }
     }
 
     /// The summary, or `None` when absent or unreadable (then the file is read linearly).
@@ -309,10 +281,11 @@ impl<R: Read + Seek> MessageStream<R> {
     }
 
     fn add_channel(&mut self, id: u16, topic: &str, schema_id: u16, message_encoding: &str) {
-        let schema = self.schemas.get(&schema_id).cloned().unwrap_or(SchemaInfo {
-            name: String::new(),
-            encoding: String::new(),
-        });
+        let schema = self
+            .schemas
+            .get(&schema_id)
+            .cloned()
+            .unwrap_or(SchemaInfo { name: String::new(), encoding: String::new() });
         let kind = MessageKind::classify(&schema.name, message_encoding);
         self.channels.insert(
             id,
@@ -343,19 +316,12 @@ impl<R: Read + Seek> MessageStream<R> {
     fn range_overlaps(&self, start: u64, end: u64) -> bool {
         let s = i64::try_from(start).unwrap_or(i64::MAX);
         let e = i64::try_from(end).unwrap_or(i64::MAX);
-        self.options.start_ns.is_none_or(|lo| e >= lo)
-            && self.options.end_ns.is_none_or(|hi| s < hi)
+        self.options.start_ns.is_none_or(|lo| e >= lo) && self.options.end_ns.is_none_or(|hi| s < hi)
     }
 
     fn init_indexed(&mut self, summary: mcap::Summary) -> Result<(), IngestError> {
         for (id, s) in &summary.schemas {
-            self.schemas.insert(
-                *id,
-                SchemaInfo {
-                    name: s.name.clone(),
-                    encoding: s.encoding.clone(),
-                },
-            );
+            self.schemas.insert(*id, SchemaInfo { name: s.name.clone(), encoding: s.encoding.clone() });
         }
         let mut chans: Vec<_> = summary.channels.values().cloned().collect();
         chans.sort_by_key(|c| c.id);
@@ -371,13 +337,11 @@ impl<R: Read + Seek> MessageStream<R> {
         }
         let mut all: Vec<ChunkIndex> = summary.chunk_indexes.clone();
         all.sort_by_key(|c| c.chunk_start_offset);
-        let selected_ids: Option<Vec<u16>> = self.options.topics.as_ref().map(|_| {
-            self.channels
-                .keys()
-                .copied()
-                .filter(|id| self.selected(*id).is_some())
-                .collect()
-        });
+        let selected_ids: Option<Vec<u16>> = self
+            .options
+            .topics
+            .as_ref()
+            .map(|_| self.channels.keys().copied().filter(|id| self.selected(*id).is_some()).collect());
         let mut chunks: Vec<(usize, ChunkIndex)> = all
             .into_iter()
             .enumerate()
@@ -385,27 +349,17 @@ impl<R: Read + Seek> MessageStream<R> {
             .filter(|(_, c)| match &selected_ids {
                 None => true,
                 Some(ids) => {
-                    c.message_index_offsets.is_empty()
-                        || ids
-                            .iter()
-                            .any(|id| c.message_index_offsets.contains_key(id))
+                    c.message_index_offsets.is_empty() || ids.iter().any(|id| c.message_index_offsets.contains_key(id))
                 }
             })
             .collect();
         chunks.sort_by_key(|(i, c)| (c.message_start_time, *i));
-        self.mode = Mode::Indexed(Indexed {
-            chunks,
-            next: 0,
-            heap: BinaryHeap::new(),
-            order: 0,
-        });
+        self.mode = Mode::Indexed(Indexed { chunks, next: 0, heap: BinaryHeap::new(), order: 0 });
         Ok(())
     }
 
     fn init_linear(&mut self) -> Result<(), IngestError> {
-        self.source
-            .seek(SeekFrom::Start(0))
-            .map_err(|e| self.io_err(e))?;
+        self.source.seek(SeekFrom::Start(0)).map_err(|e| self.io_err(e))?;
         let reader = LinearReader::new_with_options(
             LinearReaderOptions::default()
                 .with_emit_chunks(true)
@@ -423,23 +377,15 @@ impl<R: Read + Seek> MessageStream<R> {
 
     /// Reads the bytes of one whole record at `offset` (opcode, length, body) into `self.buf`.
     fn read_raw_at(&mut self, offset: u64, length: u64) -> Result<(), IngestError> {
-        let bad = |reason: String| IngestError::Format {
-            file: self.file.clone(),
-            offset,
-            reason,
-        };
+        let bad = |reason: String| IngestError::Format { file: self.file.clone(), offset, reason };
         if length < 9 || offset.saturating_add(length) > self.file_size {
-            return Err(bad(format!(
-                "index points outside the file (length {length})"
-            )));
+            return Err(bad(format!("index points outside the file (length {length})")));
         }
         let len = usize::try_from(length)
             .ok()
             .filter(|&l| l <= self.options.record_length_limit.saturating_add(9))
             .ok_or_else(|| bad(format!("record length {length} exceeds the limit")))?;
-        self.source
-            .seek(SeekFrom::Start(offset))
-            .map_err(|e| self.io_err(e))?;
+        self.source.seek(SeekFrom::Start(offset)).map_err(|e| self.io_err(e))?;
         self.buf.clear();
         self.buf.resize(len, 0);
         let mut buf = std::mem::take(&mut self.buf);
@@ -461,39 +407,23 @@ impl<R: Read + Seek> MessageStream<R> {
     }
 
     /// Reads and parses one whole record at `offset`.
-    fn read_record_at(
-        &mut self,
-        offset: u64,
-        length: u64,
-    ) -> Result<Option<Record<'static>>, IngestError> {
+    fn read_record_at(&mut self, offset: u64, length: u64) -> Result<Option<Record<'static>>, IngestError> {
         self.read_raw_at(offset, length)?;
         let op = self.buf[0];
-        mcap::parse_record(op, &self.buf[9..])
-            .map(|r| Some(r.into_owned()))
-            .map_err(|e| IngestError::Format {
-                file: self.file.clone(),
-                offset,
-                reason: format!("{} record: {e}", record_name(op)),
-            })
+        mcap::parse_record(op, &self.buf[9..]).map(|r| Some(r.into_owned())).map_err(|e| IngestError::Format {
+            file: self.file.clone(),
+            offset,
+            reason: format!("{} record: {e}", record_name(op)),
+        })
     }
 
     /// Decodes a chunk's messages (selected topics, in range), sorted by log time; handles
     /// schema/channel records inside. `record` is the whole chunk record (opcode, length,
     /// body). The CRC is checked before anything is returned, and every length is checked
     /// against [`ReadOptions::record_length_limit`].
-    fn chunk_messages(
-        &mut self,
-        record: &[u8],
-        index: usize,
-        offset: u64,
-    ) -> Result<Vec<RawMessage>, IngestError> {
+    fn chunk_messages(&mut self, record: &[u8], index: usize, offset: u64) -> Result<Vec<RawMessage>, IngestError> {
         let mut out = Vec::new();
-        let fail = |reason: String| IngestError::BadChunk {
-            file: self.file.clone(),
-            index,
-            offset,
-            reason,
-        };
+        let fail = |reason: String| IngestError::BadChunk { file: self.file.clone(), index, offset, reason };
         let mut reader = LinearReader::new_with_options(
             LinearReaderOptions::default()
                 .with_skip_start_magic(true)
@@ -521,10 +451,9 @@ impl<R: Read + Seek> MessageStream<R> {
         for r in records {
             match r {
                 Record::Schema { header, .. } => {
-                    self.schemas.entry(header.id).or_insert(SchemaInfo {
-                        name: header.name,
-                        encoding: header.encoding,
-                    });
+                    self.schemas
+                        .entry(header.id)
+                        .or_insert(SchemaInfo { name: header.name, encoding: header.encoding });
                 }
                 Record::Channel(c) if !self.channels.contains_key(&c.id) => {
                     self.add_channel(c.id, &c.topic, c.schema_id, &c.message_encoding);
@@ -552,20 +481,12 @@ impl<R: Read + Seek> MessageStream<R> {
 
     fn skip_or_fail(&mut self, err: IngestError) -> Result<(), IngestError> {
         match err {
-            IngestError::BadChunk {
-                index,
-                offset,
-                reason,
-                ..
-            } if self.options.skip_bad_chunks => {
+            IngestError::BadChunk { index, offset, reason, .. } if self.options.skip_bad_chunks => {
                 self.skipped_chunks += 1;
                 self.diagnostics.push(Diagnostic {
                     code: "bad_chunk_skipped",
                     offset: Some(offset),
-                    message: format!(
-                        "{}: skipped corrupt chunk {index} at byte {offset}: {reason}",
-                        self.file
-                    ),
+                    message: format!("{}: skipped corrupt chunk {index} at byte {offset}: {reason}", self.file),
                 });
                 Ok(())
             }
@@ -580,10 +501,7 @@ impl<R: Read + Seek> MessageStream<R> {
             };
             let load = match ix.chunks.get(ix.next) {
                 None => false,
-                Some((_, c)) => ix
-                    .heap
-                    .peek()
-                    .is_none_or(|top| c.message_start_time <= top.log_time),
+                Some((_, c)) => ix.heap.peek().is_none_or(|top| c.message_start_time <= top.log_time),
             };
             if !load {
                 return ix.heap.pop().map(|item| Ok(item.msg));
@@ -594,12 +512,9 @@ impl<R: Read + Seek> MessageStream<R> {
             let result = self
                 .read_raw_at(offset, chunk.chunk_length)
                 .map_err(|e| match e {
-                    IngestError::Format { reason, .. } => IngestError::BadChunk {
-                        file: self.file.clone(),
-                        index,
-                        offset,
-                        reason,
-                    },
+                    IngestError::Format { reason, .. } => {
+                        IngestError::BadChunk { file: self.file.clone(), index, offset, reason }
+                    }
                     e => e,
                 })
                 .and_then(|()| {
@@ -623,11 +538,7 @@ impl<R: Read + Seek> MessageStream<R> {
                     };
                     for msg in msgs {
                         ix.order += 1;
-                        ix.heap.push(HeapItem {
-                            log_time: msg.log_time,
-                            order: ix.order,
-                            msg,
-                        });
+                        ix.heap.push(HeapItem { log_time: msg.log_time, order: ix.order, msg });
                     }
                 }
                 Err(e) => {
@@ -668,10 +579,7 @@ impl<R: Read + Seek> MessageStream<R> {
                         }
                         Err(e) => {
                             lin.done = true;
-                            return Some(Err(IngestError::Io {
-                                file: self.file.clone(),
-                                source: e,
-                            }));
+                            return Some(Err(IngestError::Io { file: self.file.clone(), source: e }));
                         }
                     }
                     continue;
@@ -745,10 +653,9 @@ impl<R: Read + Seek> MessageStream<R> {
             };
             match record {
                 Record::Schema { header, .. } => {
-                    self.schemas.entry(header.id).or_insert(SchemaInfo {
-                        name: header.name,
-                        encoding: header.encoding,
-                    });
+                    self.schemas
+                        .entry(header.id)
+                        .or_insert(SchemaInfo { name: header.name, encoding: header.encoding });
                 }
                 Record::Channel(c) if !self.channels.contains_key(&c.id) => {
                     self.add_channel(c.id, &c.topic, c.schema_id, &c.message_encoding);

@@ -83,11 +83,7 @@ pub struct SyncStats {
 pub fn default_tolerance(stamps: &[i64]) -> i64 {
     let mut s = stamps.to_vec();
     s.sort_unstable();
-    let mut d: Vec<i64> = s
-        .windows(2)
-        .map(|w| w[1].saturating_sub(w[0]))
-        .filter(|&d| d > 0)
-        .collect();
+    let mut d: Vec<i64> = s.windows(2).map(|w| w[1].saturating_sub(w[0])).filter(|&d| d > 0).collect();
     if d.is_empty() {
         return 0;
     }
@@ -121,9 +117,7 @@ pub struct Syncer {
 
 impl std::fmt::Debug for Syncer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Syncer")
-            .field("stats", &self.stats)
-            .finish_non_exhaustive()
+        f.debug_struct("Syncer").field("stats", &self.stats).finish_non_exhaustive()
     }
 }
 
@@ -157,11 +151,7 @@ impl Syncer {
         let mut has_points = has_points;
         has_points.resize(n, false);
         Self {
-            stats: SyncStats {
-                cameras: cameras.clone(),
-                tolerance_ns,
-                ..SyncStats::default()
-            },
+            stats: SyncStats { cameras: cameras.clone(), tolerance_ns, ..SyncStats::default() },
             cameras,
             tol: tolerance_ns.max(0),
             window: options.reorder_window_ns.max(0),
@@ -238,18 +228,11 @@ impl Syncer {
 
     fn run(&mut self, ended: bool, out: &mut VecDeque<FrameSet>) {
         loop {
-            let Some(t0) = self
-                .queues
-                .iter()
-                .filter_map(|q| q.front().map(|i| i.stamp))
-                .min()
-            else {
+            let Some(t0) = self.queues.iter().filter_map(|q| q.front().map(|i| i.stamp)).min() else {
                 return;
             };
             let full = self.queues.iter().any(|q| q.len() >= self.max_buffer);
-            let horizon = t0
-                .saturating_add(self.tol.saturating_mul(2))
-                .saturating_add(self.window);
+            let horizon = t0.saturating_add(self.tol.saturating_mul(2)).saturating_add(self.window);
             let passed = self.latest.iter().all(|&l| l >= horizon);
             if !(ended || full || passed) {
                 return;
@@ -271,13 +254,7 @@ impl Syncer {
         let picked: Vec<Option<Img>> = self
             .queues
             .iter_mut()
-            .map(|q| {
-                if q.front().is_some_and(|i| i.stamp <= limit) {
-                    q.pop_front()
-                } else {
-                    None
-                }
-            })
+            .map(|q| if q.front().is_some_and(|i| i.stamp <= limit) { q.pop_front() } else { None })
             .collect();
         let prune = t0.saturating_sub(self.tol);
         while self.joints.len() > 1 && self.joints.get(1).is_some_and(|j| j.0 < prune) {
@@ -321,8 +298,7 @@ impl Syncer {
                     Some(i) => Some(self.points[c][i].1.clone()),
                     None => {
                         if self.require_points {
-                            reasons
-                                .push(format!("no tracked points for camera {}", self.cameras[c]));
+                            reasons.push(format!("no tracked points for camera {}", self.cameras[c]));
                         }
                         None
                     }
@@ -342,11 +318,7 @@ impl Syncer {
             return;
         }
         self.stats.complete_sets += 1;
-        out.push_back(FrameSet {
-            time_ns,
-            views: out_views,
-            joints,
-        });
+        out.push_back(FrameSet { time_ns, views: out_views, joints });
     }
 }
 
@@ -355,10 +327,7 @@ mod tests {
     use super::*;
 
     fn js(x: f64) -> JointState {
-        JointState {
-            names: vec!["j".into()],
-            positions: vec![x],
-        }
+        JointState { names: vec!["j".into()], positions: vec![x] }
     }
 
     #[test]
@@ -369,10 +338,7 @@ mod tests {
 
     #[test]
     fn jitter_and_missing_camera() {
-        let opts = SyncOptions {
-            reorder_window_ns: 0,
-            ..SyncOptions::default()
-        };
+        let opts = SyncOptions { reorder_window_ns: 0, ..SyncOptions::default() };
         let mut s = Syncer::new(vec!["a".into(), "b".into()], 50, true, vec![], &opts);
         let mut out = VecDeque::new();
         for k in 0..10i64 {

@@ -147,11 +147,7 @@ fn mcap_err(context: impl Into<String>) -> impl FnOnce(mcap::McapError) -> Write
 }
 
 fn log_time(topic: impl FnOnce() -> String, stamp_ns: i64) -> Result<u64, WriteError> {
-    u64::try_from(stamp_ns).map_err(|_| WriteError::Time {
-        topic: topic(),
-        stamp_ns,
-        field: "log_time",
-    })
+    u64::try_from(stamp_ns).map_err(|_| WriteError::Time { topic: topic(), stamp_ns, field: "log_time" })
 }
 
 fn check_camera(name: &str) -> Result<(), WriteError> {
@@ -169,8 +165,7 @@ pub fn encode_png(image: &RgbImage) -> Result<Vec<u8>, String> {
     enc.set_depth(png::BitDepth::Eight);
     enc.set_compression(png::Compression::Fast);
     let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(image.as_raw())
-        .map_err(|e| e.to_string())?;
+    w.write_image_data(image.as_raw()).map_err(|e| e.to_string())?;
     w.finish().map_err(|e| e.to_string())?;
     Ok(out)
 }
@@ -178,14 +173,11 @@ pub fn encode_png(image: &RgbImage) -> Result<Vec<u8>, String> {
 fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError> {
     let topic = || image_topic(&view.camera);
     let img = &view.image;
-    let step = img
-        .width()
-        .checked_mul(3)
-        .ok_or_else(|| WriteError::Encode {
-            topic: topic(),
-            stamp_ns: view.stamp_ns,
-            reason: "width too large".into(),
-        })?;
+    let step = img.width().checked_mul(3).ok_or_else(|| WriteError::Encode {
+        topic: topic(),
+        stamp_ns: view.stamp_ns,
+        reason: "width too large".into(),
+    })?;
     Ok(match format {
         ImageFormat::FoxgloveCompressedPng => {
             let data = encode_png(img).map_err(|reason| WriteError::Encode {
@@ -218,10 +210,7 @@ fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError>
                 field: "header.stamp.sec",
             })?;
             cdr::Image {
-                header: cdr::Header {
-                    stamp,
-                    frame_id: &view.camera,
-                },
+                header: cdr::Header { stamp, frame_id: &view.camera },
                 height: img.height(),
                 width: img.width(),
                 encoding: "rgb8",
@@ -251,12 +240,7 @@ fn encode_set(set: &FrameSet, format: ImageFormat) -> Result<EncodedSet, WriteEr
                 })?)
             }
         };
-        views.push(EncodedView {
-            camera: view.camera.clone(),
-            log_time,
-            image,
-            points,
-        });
+        views.push(EncodedView { camera: view.camera.clone(), log_time, image, points });
     }
     let joints = match &set.joints {
         None => None,
@@ -269,10 +253,7 @@ fn encode_set(set: &FrameSet, format: ImageFormat) -> Result<EncodedSet, WriteEr
                 field: "header.stamp.sec",
             })?;
             let msg = cdr::JointState {
-                header: cdr::Header {
-                    stamp,
-                    frame_id: "",
-                },
+                header: cdr::Header { stamp, frame_id: "" },
                 name: js.names.iter().map(String::as_str).collect(),
                 position: js.positions.clone(),
                 velocity: Vec::new(),
@@ -326,18 +307,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
     }
 
     /// Writes a metadata record with string key/values (scenario, seed, role, ...).
-    pub fn write_metadata(
-        &mut self,
-        name: &str,
-        metadata: BTreeMap<String, String>,
-    ) -> Result<(), WriteError> {
-        let record = mcap::records::Metadata {
-            name: name.to_owned(),
-            metadata,
-        };
-        self.mcap()?
-            .write_metadata(&record)
-            .map_err(mcap_err(format!("metadata {name}")))
+    pub fn write_metadata(&mut self, name: &str, metadata: BTreeMap<String, String>) -> Result<(), WriteError> {
+        let record = mcap::records::Metadata { name: name.to_owned(), metadata };
+        self.mcap()?.write_metadata(&record).map_err(mcap_err(format!("metadata {name}")))
     }
 
     fn image_schema_id(&mut self) -> Result<u16, WriteError> {
@@ -345,26 +317,15 @@ impl<W: Write + Seek> RecordingWriter<W> {
             return Ok(id);
         }
         let (name, encoding, data) = match self.options.image_format {
-            ImageFormat::FoxgloveCompressedPng => (
-                pb::COMPRESSED_IMAGE_NAME,
-                schema::ENCODING_PROTOBUF,
-                pb::compressed_image_schema_data(),
-            ),
-            ImageFormat::FoxgloveRaw => (
-                pb::RAW_IMAGE_NAME,
-                schema::ENCODING_PROTOBUF,
-                pb::raw_image_schema_data(),
-            ),
-            ImageFormat::Ros2Image => (
-                ros2::IMAGE_NAME,
-                schema::ENCODING_ROS2MSG,
-                ros2::image_definition().into_bytes(),
-            ),
+            ImageFormat::FoxgloveCompressedPng => {
+                (pb::COMPRESSED_IMAGE_NAME, schema::ENCODING_PROTOBUF, pb::compressed_image_schema_data())
+            }
+            ImageFormat::FoxgloveRaw => (pb::RAW_IMAGE_NAME, schema::ENCODING_PROTOBUF, pb::raw_image_schema_data()),
+            ImageFormat::Ros2Image => {
+                (ros2::IMAGE_NAME, schema::ENCODING_ROS2MSG, ros2::image_definition().into_bytes())
+            }
         };
-        let id = self
-            .mcap()?
-            .add_schema(name, encoding, &data)
-            .map_err(mcap_err(format!("schema {name}")))?;
+        let id = self.mcap()?.add_schema(name, encoding, &data).map_err(mcap_err(format!("schema {name}")))?;
         self.image_schema = Some(id);
         Ok(id)
     }
@@ -384,11 +345,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .mcap()?
             .add_channel(schema, &topic, encoding, &BTreeMap::new())
             .map_err(mcap_err(format!("channel {topic}")))?;
-        self.cameras.push(CameraChannels {
-            name: camera.to_owned(),
-            image,
-            tracked: None,
-        });
+        self.cameras.push(CameraChannels { name: camera.to_owned(), image, tracked: None });
         Ok(self.cameras.len() - 1)
     }
 
@@ -441,12 +398,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         };
         let id = self
             .mcap()?
-            .add_channel(
-                schema,
-                JOINT_STATES_TOPIC,
-                schema::MESSAGE_CDR,
-                &BTreeMap::new(),
-            )
+            .add_channel(schema, JOINT_STATES_TOPIC, schema::MESSAGE_CDR, &BTreeMap::new())
             .map_err(mcap_err(format!("channel {JOINT_STATES_TOPIC}")))?;
         self.joint_channel = Some(id);
         Ok(id)
@@ -462,18 +414,11 @@ impl<W: Write + Seek> RecordingWriter<W> {
         let seq = self.sequences.entry(channel_id).or_insert(0);
         let sequence = *seq;
         *seq = seq.wrapping_add(1);
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence,
-            log_time,
-            publish_time: log_time,
-        };
-        self.mcap()?
-            .write_to_known_channel(&header, data)
-            .map_err(|source| WriteError::Mcap {
-                context: format!("message on {} at {log_time} ns", topic()),
-                source,
-            })?;
+        let header = mcap::records::MessageHeader { channel_id, sequence, log_time, publish_time: log_time };
+        self.mcap()?.write_to_known_channel(&header, data).map_err(|source| WriteError::Mcap {
+            context: format!("message on {} at {log_time} ns", topic()),
+            source,
+        })?;
         self.messages += 1;
         Ok(())
     }
@@ -485,9 +430,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             self.write_message(ch, view.log_time, &view.image, || image_topic(&view.camera))?;
             if let Some(points) = view.points {
                 let ch = self.tracked_channel(ci)?;
-                self.write_message(ch, view.log_time, &points, || {
-                    tracked_points_topic(&view.camera)
-                })?;
+                self.write_message(ch, view.log_time, &points, || tracked_points_topic(&view.camera))?;
             }
         }
         if let Some((t, data)) = set.joints {
@@ -508,10 +451,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
     pub fn write_frame_sets(&mut self, sets: &[FrameSet]) -> Result<(), WriteError> {
         let format = self.options.image_format;
         for batch in sets.chunks(self.options.batch_size.max(1)) {
-            let encoded: Vec<EncodedSet> = batch
-                .par_iter()
-                .map(|s| encode_set(s, format))
-                .collect::<Result<_, _>>()?;
+            let encoded: Vec<EncodedSet> = batch.par_iter().map(|s| encode_set(s, format)).collect::<Result<_, _>>()?;
             for e in encoded {
                 self.write_encoded(e)?;
             }
@@ -529,12 +469,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
 /// The foxglove JSON form of a compressed image (used by tests and tools writing JSON).
 #[must_use]
-pub fn foxglove_compressed_image_json(
-    camera: &str,
-    stamp_ns: i64,
-    format: &str,
-    data: &[u8],
-) -> String {
+pub fn foxglove_compressed_image_json(camera: &str, stamp_ns: i64, format: &str, data: &[u8]) -> String {
     serde_json::json!({
         "timestamp": crate::json::JsonTime::from_ns(stamp_ns),
         "frame_id": camera,

@@ -38,11 +38,7 @@ fn raw_bytes(img: &RgbImage, encoding: &str, pad: usize, big_endian: bool) -> (V
                 "mono8" | "8UC1" => out.push(grey),
                 "mono16" | "16UC1" => {
                     let v = u16::from(grey) << 8 | 0x5A;
-                    out.extend_from_slice(&if big_endian {
-                        v.to_be_bytes()
-                    } else {
-                        v.to_le_bytes()
-                    });
+                    out.extend_from_slice(&if big_endian { v.to_be_bytes() } else { v.to_le_bytes() });
                 }
                 _ => unreachable!(),
             }
@@ -54,8 +50,7 @@ fn raw_bytes(img: &RgbImage, encoding: &str, pad: usize, big_endian: bool) -> (V
 }
 
 fn expected_rgb(img: &RgbImage, encoding: &str) -> RgbImage {
-    if encoding.starts_with("mono") || encoding.starts_with("8UC1") || encoding.starts_with("16UC1")
-    {
+    if encoding.starts_with("mono") || encoding.starts_with("8UC1") || encoding.starts_with("16UC1") {
         let mut out = RgbImage::new(img.width(), img.height());
         for y in 0..img.height() {
             for x in 0..img.width() {
@@ -82,14 +77,10 @@ fn topic(name: &str, schema: &str, schema_enc: &str, data: Vec<u8>, msg_enc: &st
 fn decode_all(bytes: &[u8]) -> Vec<RgbImage> {
     let (sets, stats) = read(bytes);
     assert!(stats.undecodable.is_empty(), "{:?}", stats.undecodable);
-    sets.into_iter()
-        .map(|s| s.views.into_iter().next().unwrap().image)
-        .collect()
+    sets.into_iter().map(|s| s.views.into_iter().next().unwrap().image).collect()
 }
 
-const ENCODINGS: [&str; 10] = [
-    "rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "8UC1", "8UC3", "8UC4", "16UC1",
-];
+const ENCODINGS: [&str; 10] = ["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "8UC1", "8UC3", "8UC4", "16UC1"];
 
 #[test]
 fn foxglove_raw_image_protobuf_every_encoding() {
@@ -110,21 +101,11 @@ fn foxglove_raw_image_protobuf_every_encoding() {
                     (0, (T0 + k * DT) as u64, m.encode_to_vec())
                 })
                 .collect();
-            let t = topic(
-                "/cam/image",
-                pb::RAW_IMAGE_NAME,
-                "protobuf",
-                pb::raw_image_schema_data(),
-                "protobuf",
-            );
+            let t = topic("/cam/image", pb::RAW_IMAGE_NAME, "protobuf", pb::raw_image_schema_data(), "protobuf");
             let imgs = decode_all(&raw_recording(&[t], &msgs, None));
             assert_eq!(imgs.len(), 3, "{enc}");
             for (k, img) in imgs.iter().enumerate() {
-                assert_eq!(
-                    *img,
-                    expected_rgb(&truth(k as i64), enc),
-                    "{enc} pad {pad} frame {k}"
-                );
+                assert_eq!(*img, expected_rgb(&truth(k as i64), enc), "{enc} pad {pad} frame {k}");
             }
         }
     }
@@ -138,10 +119,7 @@ fn ros2_image_every_encoding_and_endianness() {
                 .map(|k| {
                     let (data, step) = raw_bytes(&truth(k), enc, pad, be);
                     let m = cdr::Image {
-                        header: cdr::Header {
-                            stamp: cdr::Time::from_ns(T0 + k * DT).unwrap(),
-                            frame_id: "cam",
-                        },
+                        header: cdr::Header { stamp: cdr::Time::from_ns(T0 + k * DT).unwrap(), frame_id: "cam" },
                         height: H,
                         width: W,
                         encoding: enc,
@@ -153,23 +131,13 @@ fn ros2_image_every_encoding_and_endianness() {
                     (0, (T0 + k * DT + 5_000_000) as u64, m.encode())
                 })
                 .collect();
-            let t = topic(
-                "/cam/image",
-                ros2::IMAGE_NAME,
-                "ros2msg",
-                ros2::image_definition().into_bytes(),
-                "cdr",
-            );
+            let t = topic("/cam/image", ros2::IMAGE_NAME, "ros2msg", ros2::image_definition().into_bytes(), "cdr");
             let bytes = raw_recording(&[t], &msgs, None);
             let (sets, _) = read(&bytes);
             assert_eq!(sets.len(), 3);
             for (k, s) in sets.iter().enumerate() {
                 assert_eq!(s.time_ns, T0 + k as i64 * DT, "header stamp, not log time");
-                assert_eq!(
-                    s.views[0].image,
-                    expected_rgb(&truth(k as i64), enc),
-                    "{enc} pad {pad} be {be} frame {k}"
-                );
+                assert_eq!(s.views[0].image, expected_rgb(&truth(k as i64), enc), "{enc} pad {pad} be {be} frame {k}");
             }
         }
     }
@@ -182,12 +150,7 @@ fn png(img: &RgbImage) -> Vec<u8> {
 fn jpeg(img: &RgbImage) -> Vec<u8> {
     let mut out = Vec::new();
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 100)
-        .encode(
-            img.as_raw(),
-            img.width(),
-            img.height(),
-            image::ExtendedColorType::Rgb8,
-        )
+        .encode(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgb8)
         .unwrap();
     out
 }
@@ -195,10 +158,7 @@ fn jpeg(img: &RgbImage) -> Vec<u8> {
 fn close(a: &RgbImage, b: &RgbImage, tol: u8) -> bool {
     a.width() == b.width()
         && a.height() == b.height()
-        && a.as_raw()
-            .iter()
-            .zip(b.as_raw())
-            .all(|(x, y)| x.abs_diff(*y) <= tol)
+        && a.as_raw().iter().zip(b.as_raw()).all(|(x, y)| x.abs_diff(*y) <= tol)
 }
 
 /// A smooth image (JPEG is lossy: compare a flat-ish image with a tolerance).
@@ -242,10 +202,7 @@ fn compressed_images_every_schema() {
             .map(|k| {
                 let data = enc(&img(k));
                 let m = cdr::CompressedImage {
-                    header: cdr::Header {
-                        stamp: cdr::Time::from_ns(stamp(k)).unwrap(),
-                        frame_id: "cam",
-                    },
+                    header: cdr::Header { stamp: cdr::Time::from_ns(stamp(k)).unwrap(), frame_id: "cam" },
                     format,
                     data: &data,
                 };
@@ -263,16 +220,7 @@ fn compressed_images_every_schema() {
                 ),
                 fox_pb,
             ),
-            (
-                topic(
-                    "/cam/image",
-                    pb::COMPRESSED_IMAGE_NAME,
-                    "jsonschema",
-                    b"{}".to_vec(),
-                    "json",
-                ),
-                fox_json,
-            ),
+            (topic("/cam/image", pb::COMPRESSED_IMAGE_NAME, "jsonschema", b"{}".to_vec(), "json"), fox_json),
             (
                 topic(
                     "/cam/image/compressed",
@@ -289,11 +237,7 @@ fn compressed_images_every_schema() {
             let imgs = decode_all(&raw_recording(&[t], &msgs, None));
             assert_eq!(imgs.len(), 3, "{label}");
             for (k, got) in imgs.iter().enumerate() {
-                assert!(
-                    close(got, &img(k as i64), tol),
-                    "{label} frame {k}: {:?}",
-                    &got.as_raw()[..6]
-                );
+                assert!(close(got, &img(k as i64), tol), "{label} frame {k}: {:?}", &got.as_raw()[..6]);
             }
         }
     }
@@ -313,13 +257,7 @@ fn foxglove_raw_image_json() {
                 (0, (T0 + k * DT) as u64, v.to_string().into_bytes())
             })
             .collect();
-        let t = topic(
-            "/cam/image",
-            pb::RAW_IMAGE_NAME,
-            "jsonschema",
-            b"{}".to_vec(),
-            "json",
-        );
+        let t = topic("/cam/image", pb::RAW_IMAGE_NAME, "jsonschema", b"{}".to_vec(), "json");
         let imgs = decode_all(&raw_recording(&[t], &msgs, None));
         for (k, img) in imgs.iter().enumerate() {
             assert_eq!(*img, expected_rgb(&truth(k as i64), enc), "{enc}");
@@ -329,20 +267,8 @@ fn foxglove_raw_image_json() {
 
 #[test]
 fn json_joint_states_are_attached() {
-    let img_topic = topic(
-        "/cam/image",
-        pb::RAW_IMAGE_NAME,
-        "protobuf",
-        pb::raw_image_schema_data(),
-        "protobuf",
-    );
-    let js_topic = topic(
-        "/joints",
-        "sensor_msgs/msg/JointState",
-        "jsonschema",
-        b"{}".to_vec(),
-        "json",
-    );
+    let img_topic = topic("/cam/image", pb::RAW_IMAGE_NAME, "protobuf", pb::raw_image_schema_data(), "protobuf");
+    let js_topic = topic("/joints", "sensor_msgs/msg/JointState", "jsonschema", b"{}".to_vec(), "json");
     let mut msgs = Vec::new();
     for k in 0..3i64 {
         let t = T0 + k * DT;
@@ -380,10 +306,7 @@ fn fixtures() -> PathBuf {
 fn python_written_fixtures_decode_to_known_pixels() {
     let expected: serde_json::Value =
         serde_json::from_slice(&std::fs::read(fixtures().join("expected.json")).unwrap()).unwrap();
-    let (w, h) = (
-        expected["width"].as_u64().unwrap() as u32,
-        expected["height"].as_u64().unwrap() as u32,
-    );
+    let (w, h) = (expected["width"].as_u64().unwrap() as u32, expected["height"].as_u64().unwrap() as u32);
     let t0 = expected["t0"].as_i64().unwrap();
     let dt = expected["dt"].as_i64().unwrap();
     let mut checked = 0;
@@ -393,18 +316,14 @@ fn python_written_fixtures_decode_to_known_pixels() {
             .unwrap()
             .keys()
             .filter(|t| {
-                (file == "ros2.mcap")
-                    != ["/raw/image", "/bgra/image", "/compressed/image"].contains(&t.as_str())
+                (file == "ros2.mcap") != ["/raw/image", "/bgra/image", "/compressed/image"].contains(&t.as_str())
             })
             .cloned()
             .collect();
         let mut reader = FrameSetReader::open(
             fixtures().join(file),
             IngestOptions {
-                sync: SyncOptions {
-                    cameras: Some(topics.clone()),
-                    ..SyncOptions::default()
-                },
+                sync: SyncOptions { cameras: Some(topics.clone()), ..SyncOptions::default() },
                 ..IngestOptions::default()
             },
         )
@@ -421,23 +340,14 @@ fn python_written_fixtures_decode_to_known_pixels() {
                     .map(|v| v.as_u64().unwrap() as u8)
                     .collect();
                 assert_eq!((view.image.width(), view.image.height()), (w, h));
-                assert_eq!(
-                    view.image.as_raw(),
-                    want.as_slice(),
-                    "{file} {topic} frame {k}"
-                );
+                assert_eq!(view.image.as_raw(), want.as_slice(), "{file} {topic} frame {k}");
                 checked += 1;
             }
             if file == "ros2.mcap" {
                 let j = s.joints.as_ref().expect("joint state");
                 let want = &expected["joints"][k];
                 assert_eq!(j.names, ["j1", "j2", "j3"]);
-                let pos: Vec<f64> = want["positions"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|p| p.as_f64().unwrap())
-                    .collect();
+                let pos: Vec<f64> = want["positions"].as_array().unwrap().iter().map(|p| p.as_f64().unwrap()).collect();
                 assert_eq!(j.positions, pos);
             } else {
                 assert!(s.joints.is_none());

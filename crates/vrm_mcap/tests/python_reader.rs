@@ -27,7 +27,11 @@ fn python() -> PathBuf {
     );
     if let Some(p) = std::env::var_os("VRM_PYTHON") {
         let p = PathBuf::from(p);
-        assert!(p.exists(), "VRM_PYTHON={} does not exist; set it to a Python with python/requirements.txt, or {hint}", p.display());
+        assert!(
+            p.exists(),
+            "VRM_PYTHON={} does not exist; set it to a Python with python/requirements.txt, or {hint}",
+            p.display()
+        );
         return p;
     }
     let p = repo().join(".venv/bin/python");
@@ -46,11 +50,7 @@ fn read_check(path: &std::path::Path) -> Value {
         .arg("3")
         .output()
         .expect("running python");
-    assert!(
-        out.status.success(),
-        "read_check.py failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "read_check.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).expect("read_check.py output is JSON")
 }
 
@@ -58,33 +58,21 @@ fn read_check(path: &std::path::Path) -> Value {
 fn python_mcap_reads_what_we_write() {
     let dir = tempfile::tempdir().unwrap();
     let sets = frame_sets(5, &["left", "right"], 6, 4, true, true);
-    for format in [
-        ImageFormat::FoxgloveCompressedPng,
-        ImageFormat::FoxgloveRaw,
-        ImageFormat::Ros2Image,
-    ] {
+    for format in [ImageFormat::FoxgloveCompressedPng, ImageFormat::FoxgloveRaw, ImageFormat::Ros2Image] {
         let path = dir.path().join(format!("{format:?}.mcap"));
         std::fs::write(&path, write_format(&sets, format)).unwrap();
         let v = read_check(&path);
-        let ctx = format!(
-            "{format:?}: {}",
-            serde_json::to_string(&v["channels"]).unwrap()
-        );
+        let ctx = format!("{format:?}: {}", serde_json::to_string(&v["channels"]).unwrap());
 
         assert_eq!(v["header"]["library"], vrm_mcap::writer::LIBRARY, "{ctx}");
         let (schema, schema_enc, msg_enc) = match format {
-            ImageFormat::FoxgloveCompressedPng => {
-                ("foxglove.CompressedImage", "protobuf", "protobuf")
-            }
+            ImageFormat::FoxgloveCompressedPng => ("foxglove.CompressedImage", "protobuf", "protobuf"),
             ImageFormat::FoxgloveRaw => ("foxglove.RawImage", "protobuf", "protobuf"),
             ImageFormat::Ros2Image => ("sensor_msgs/msg/Image", "ros2msg", "cdr"),
         };
         let chans = v["channels"].as_array().unwrap();
         let find = |topic: &str| {
-            chans
-                .iter()
-                .find(|c| c["topic"] == topic)
-                .unwrap_or_else(|| panic!("{topic} missing: {ctx}"))
+            chans.iter().find(|c| c["topic"] == topic).unwrap_or_else(|| panic!("{topic} missing: {ctx}"))
         };
         for cam in ["left", "right"] {
             let c = find(&format!("/{cam}/image"));
@@ -109,12 +97,7 @@ fn python_mcap_reads_what_we_write() {
             assert_eq!(imgs.len(), 3);
             for (k, img) in imgs.iter().enumerate() {
                 let want = pattern(6, 4, k as i64, c);
-                let px: Vec<u8> = img["pixels"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|p| p.as_u64().unwrap() as u8)
-                    .collect();
+                let px: Vec<u8> = img["pixels"].as_array().unwrap().iter().map(|p| p.as_u64().unwrap() as u8).collect();
                 assert_eq!(px, want.as_raw(), "{format:?} {cam} frame {k} pixels");
                 assert_eq!(img["width"], 6);
                 assert_eq!(img["height"], 4);
@@ -140,19 +123,9 @@ fn python_mcap_reads_what_we_write() {
         assert_eq!(js.len(), 3);
         for (k, j) in js.iter().enumerate() {
             let want = sets[k].joints.as_ref().unwrap();
-            let names: Vec<&str> = j["name"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|n| n.as_str().unwrap())
-                .collect();
+            let names: Vec<&str> = j["name"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
             assert_eq!(names, want.names);
-            let pos: Vec<f64> = j["position"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|p| p.as_f64().unwrap())
-                .collect();
+            let pos: Vec<f64> = j["position"].as_array().unwrap().iter().map(|p| p.as_f64().unwrap()).collect();
             assert_eq!(pos, want.positions);
             assert_eq!(j["velocity"].as_array().unwrap().len(), 0);
             assert_eq!(j["effort"].as_array().unwrap().len(), 0);
@@ -160,9 +133,7 @@ fn python_mcap_reads_what_we_write() {
         }
 
         // Tracked points (JSON with a JSON Schema).
-        let tp = v["tracked_points"]["/right/tracked_points"]
-            .as_array()
-            .unwrap();
+        let tp = v["tracked_points"]["/right/tracked_points"].as_array().unwrap();
         assert_eq!(tp[0]["schema"]["title"], "vrm.TrackedPoints");
         let m = &tp[1]["message"];
         assert_eq!(m["camera"], "right");
@@ -196,18 +167,11 @@ fn committed_fixtures_match_the_script() {
         .arg(dir.path())
         .output()
         .expect("running python");
-    assert!(
-        out.status.success(),
-        "make_fixtures.py failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "make_fixtures.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
     let fixtures = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
     for name in ["expected.json", "ros2.mcap", "foxglove.mcap"] {
         let a = std::fs::read(dir.path().join(name)).unwrap();
         let b = std::fs::read(fixtures.join(name)).unwrap();
-        assert!(
-            a == b,
-            "tests/fixtures/{name} differs from what python/make_fixtures.py writes: regenerate it"
-        );
+        assert!(a == b, "tests/fixtures/{name} differs from what python/make_fixtures.py writes: regenerate it");
     }
 }

@@ -12,17 +12,12 @@ use prost::Message as _;
 use vrm_mcap::cdr;
 use vrm_mcap::schema::{protobuf as pb, ros2};
 use vrm_mcap::{
-    inspect_reader, ChunkCompression, FrameSetReader, ImageFormat, IngestError, IngestOptions,
-    InspectOptions, MessageStream, ReadMode, ReadOptions, SyncOptions, WriterOptions,
+    inspect_reader, ChunkCompression, FrameSetReader, ImageFormat, IngestError, IngestOptions, InspectOptions,
+    MessageStream, ReadMode, ReadOptions, SyncOptions, WriterOptions,
 };
 
 fn small_chunks(format: ImageFormat, compression: ChunkCompression) -> WriterOptions {
-    WriterOptions {
-        image_format: format,
-        compression,
-        chunk_size: 2048,
-        ..WriterOptions::default()
-    }
+    WriterOptions { image_format: format, compression, chunk_size: 2048, ..WriterOptions::default() }
 }
 
 /// Messages per chunk of a complete file, in file order, with chunk (start, end) offsets.
@@ -33,11 +28,7 @@ fn chunk_table(bytes: &[u8]) -> Vec<(u64, u64, usize)> {
     idx.iter()
         .map(|c| {
             let n = summary.stream_chunk(bytes, c).unwrap().count();
-            (
-                c.chunk_start_offset,
-                c.chunk_start_offset + c.chunk_length,
-                n,
-            )
+            (c.chunk_start_offset, c.chunk_start_offset + c.chunk_length, n)
         })
         .collect()
 }
@@ -45,25 +36,12 @@ fn chunk_table(bytes: &[u8]) -> Vec<(u64, u64, usize)> {
 #[test]
 fn truncated_file_delivers_complete_chunks_and_one_warning() {
     let sets = frame_sets(30, &["a", "b"], 8, 8, true, false);
-    let full = write(
-        &sets,
-        small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Zstd),
-    );
+    let full = write(&sets, small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Zstd));
     let table = chunk_table(&full);
     assert!(table.len() > 5, "want many chunks, got {}", table.len());
-    for cut in [
-        table[2].1 + 3,
-        (table[4].0 + table[4].1) / 2,
-        table[table.len() - 1].1 + 1,
-        full.len() as u64 - 20,
-    ] {
+    for cut in [table[2].1 + 3, (table[4].0 + table[4].1) / 2, table[table.len() - 1].1 + 1, full.len() as u64 - 20] {
         let data = &full[..cut as usize];
-        let mut s = MessageStream::new(
-            Cursor::new(data.to_vec()),
-            "cut.mcap",
-            ReadOptions::default(),
-        )
-        .unwrap();
+        let mut s = MessageStream::new(Cursor::new(data.to_vec()), "cut.mcap", ReadOptions::default()).unwrap();
         assert_eq!(s.mode(), ReadMode::Linear);
         let n = s.by_ref().collect::<Result<Vec<_>, _>>().unwrap().len();
         let complete: usize = table.iter().filter(|c| c.1 <= cut).map(|c| c.2).sum();
@@ -72,21 +50,9 @@ fn truncated_file_delivers_complete_chunks_and_one_warning() {
         assert_eq!(d.len(), 1, "{d:?}");
         assert_eq!(d[0].code, "truncated");
         let off = d[0].offset.unwrap();
-        let last_complete_end = table
-            .iter()
-            .filter(|c| c.1 <= cut)
-            .map(|c| c.1)
-            .max()
-            .unwrap_or(8);
-        assert!(
-            off >= last_complete_end && off <= cut,
-            "offset {off} in [{last_complete_end}, {cut}]"
-        );
-        assert!(
-            d[0].message.contains(&format!("byte {off}")) && d[0].message.contains("cut.mcap"),
-            "{}",
-            d[0].message
-        );
+        let last_complete_end = table.iter().filter(|c| c.1 <= cut).map(|c| c.1).max().unwrap_or(8);
+        assert!(off >= last_complete_end && off <= cut, "offset {off} in [{last_complete_end}, {cut}]");
+        assert!(d[0].message.contains(&format!("byte {off}")) && d[0].message.contains("cut.mcap"), "{}", d[0].message);
 
         // Frame sets too: the diagnostic is in the stats.
         let (fs, stats) = read(data);
@@ -118,54 +84,29 @@ fn corrupt_chunk_crc_is_named_and_can_be_skipped() {
         let table = chunk_table(&full);
         let (bad, offset) = corrupt_chunk(&full, 3);
         for force_linear in [false, true] {
-            let read_opts = ReadOptions {
-                force_linear,
-                ..ReadOptions::default()
-            };
-            let err = read_with(
-                &bad,
-                IngestOptions {
-                    read: read_opts.clone(),
-                    ..IngestOptions::default()
-                },
-            )
-            .unwrap_err();
+            let read_opts = ReadOptions { force_linear, ..ReadOptions::default() };
+            let err =
+                read_with(&bad, IngestOptions { read: read_opts.clone(), ..IngestOptions::default() }).unwrap_err();
             let msg = err.to_string();
             assert!(
                 matches!(err, IngestError::BadChunk { index: 3, .. }),
                 "{compression:?} linear={force_linear}: {msg}"
             );
-            assert!(
-                msg.contains("chunk 3") && msg.contains(&format!("byte {offset}")),
-                "{msg}"
-            );
+            assert!(msg.contains("chunk 3") && msg.contains(&format!("byte {offset}")), "{msg}");
             if compression == ChunkCompression::None {
                 assert!(msg.contains("CRC"), "{msg}");
             }
             // skip option
             let (fs, stats) = read_with(
                 &bad,
-                IngestOptions {
-                    read: ReadOptions {
-                        skip_bad_chunks: true,
-                        ..read_opts
-                    },
-                    ..IngestOptions::default()
-                },
+                IngestOptions { read: ReadOptions { skip_bad_chunks: true, ..read_opts }, ..IngestOptions::default() },
             )
             .unwrap();
             assert_eq!(stats.skipped_chunks, 1);
-            assert!(stats
-                .diagnostics
-                .iter()
-                .any(|d| d.code == "bad_chunk_skipped" && d.offset == Some(offset)));
+            assert!(stats.diagnostics.iter().any(|d| d.code == "bad_chunk_skipped" && d.offset == Some(offset)));
             let total_msgs: usize = table.iter().map(|c| c.2).sum();
             assert_eq!(total_msgs, 60);
-            assert!(
-                fs.len() < 30 && fs.len() >= 30 - table[3].2,
-                "{} sets",
-                fs.len()
-            );
+            assert!(fs.len() < 30 && fs.len() >= 30 - table[3].2, "{} sets", fs.len());
             for f in &fs {
                 let k = ((f.time_ns - T0) / DT) as usize;
                 assert_eq!(f, &sets[k]);
@@ -187,10 +128,7 @@ fn image_topic_ros(name: &str) -> RawTopic {
 fn ros_image(t: i64, w: u32, h: u32, fill: u8) -> Vec<u8> {
     let data = vec![fill; (w * h * 3) as usize];
     cdr::Image {
-        header: cdr::Header {
-            stamp: cdr::Time::from_ns(t).unwrap(),
-            frame_id: "cam",
-        },
+        header: cdr::Header { stamp: cdr::Time::from_ns(t).unwrap(), frame_id: "cam" },
         height: h,
         width: w,
         encoding: "rgb8",
@@ -233,19 +171,9 @@ fn unknown_schemas_are_skipped_and_counted() {
     assert_eq!(fs.len(), 5);
     assert_eq!(stats.unknown_schema.get("/lidar/points"), Some(&10));
     assert_eq!(stats.unknown_schema.get("/odd"), Some(&5));
-    let ins = inspect_reader(
-        Cursor::new(bytes),
-        "mem",
-        &InspectOptions::default(),
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let ins = inspect_reader(Cursor::new(bytes), "mem", &InspectOptions::default(), &mut |_, _| {}).unwrap();
     assert_eq!(ins.unknown_schema_topics, vec!["/lidar/points", "/odd"]);
-    let lidar = ins
-        .topics
-        .iter()
-        .find(|t| t.topic == "/lidar/points")
-        .unwrap();
+    let lidar = ins.topics.iter().find(|t| t.topic == "/lidar/points").unwrap();
     assert_eq!(lidar.message_count, 10);
     assert_eq!(lidar.schema_name, "sensor_msgs/msg/PointCloud2");
     assert!(lidar.kind.is_none());
@@ -260,41 +188,18 @@ fn size_change_within_a_topic_is_an_error_naming_topic_and_time() {
         msgs.push((0, t as u64, ros_image(t, w, 2, 1)));
     }
     let bytes = raw_recording(&[image_topic_ros("/cam/image")], &msgs, None);
-    let mut r = FrameSetReader::new(
-        Cursor::new(bytes.clone()),
-        "sz.mcap",
-        IngestOptions::default(),
-    )
-    .unwrap();
+    let mut r = FrameSetReader::new(Cursor::new(bytes.clone()), "sz.mcap", IngestOptions::default()).unwrap();
     let results: Vec<_> = r.by_ref().collect();
-    let err = results
-        .iter()
-        .find_map(|r| r.as_ref().err())
-        .expect("an error");
+    let err = results.iter().find_map(|r| r.as_ref().err()).expect("an error");
     let msg = err.to_string();
     let t4 = T0 + 4 * DT;
+    assert!(matches!(err, IngestError::SizeChange { time_ns, .. } if *time_ns == t4), "{msg}");
     assert!(
-        matches!(err, IngestError::SizeChange { time_ns, .. } if *time_ns == t4),
+        msg.contains("/cam/image") && msg.contains(&t4.to_string()) && msg.contains("4x2") && msg.contains("5x2"),
         "{msg}"
     );
-    assert!(
-        msg.contains("/cam/image")
-            && msg.contains(&t4.to_string())
-            && msg.contains("4x2")
-            && msg.contains("5x2"),
-        "{msg}"
-    );
-    assert!(
-        results.last().unwrap().is_err(),
-        "the error ends the stream"
-    );
-    let ins = inspect_reader(
-        Cursor::new(bytes),
-        "sz.mcap",
-        &InspectOptions::default(),
-        &mut |_, _| {},
-    )
-    .unwrap();
+    assert!(results.last().unwrap().is_err(), "the error ends the stream");
+    let ins = inspect_reader(Cursor::new(bytes), "sz.mcap", &InspectOptions::default(), &mut |_, _| {}).unwrap();
     assert_eq!(ins.cameras[0].size_changes, 1);
     assert!(ins.diagnostics.iter().any(|d| d.code == "size_change"));
 }
@@ -330,9 +235,7 @@ fn undecodable_images_are_skipped_and_counted() {
     assert_eq!(stats.undecodable.get("/cam/image"), Some(&3));
     let first = &stats.first_decode_error["/cam/image"];
     assert!(
-        first.contains("/cam/image")
-            && first.contains(&(T0 + 3 * DT).to_string())
-            && first.contains("field `data`"),
+        first.contains("/cam/image") && first.contains(&(T0 + 3 * DT).to_string()) && first.contains("field `data`"),
         "{first}"
     );
     for f in &fs {
@@ -371,10 +274,7 @@ fn empty_recordings_are_clear_errors() {
     let only_joints = raw_recording(&[js], &[(0, 5, data)], None);
     let e = read_with(&only_joints, IngestOptions::default()).unwrap_err();
     let m = e.to_string();
-    assert!(
-        m.contains("no image topic") && m.contains("/joint_states"),
-        "{m}"
-    );
+    assert!(m.contains("no image topic") && m.contains("/joint_states"), "{m}");
     // not an MCAP at all
     let e = read_with(b"hello world, not an mcap", IngestOptions::default()).unwrap_err();
     assert!(e.to_string().contains("test.mcap"), "{e}");
@@ -386,10 +286,7 @@ fn empty_recordings_are_clear_errors() {
     let e = read_with(
         &write_format(&sets, ImageFormat::FoxgloveRaw),
         IngestOptions {
-            sync: SyncOptions {
-                cameras: Some(vec!["/nope/image".into()]),
-                ..SyncOptions::default()
-            },
+            sync: SyncOptions { cameras: Some(vec!["/nope/image".into()]), ..SyncOptions::default() },
             ..IngestOptions::default()
         },
     )
@@ -405,9 +302,7 @@ fn sync_with_jittered_stamps_and_missing_camera_counts_by_reason() {
     let mut sets = frame_sets(n, &["a", "b", "c"], 4, 4, true, false);
     let mut lcg = 12345u64;
     let mut jitter = || {
-        lcg = lcg
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((lcg >> 33) % 41) as i64 * 1_000_000 - 20_000_000
     };
     for s in &mut sets {
@@ -435,21 +330,12 @@ fn sync_with_jittered_stamps_and_missing_camera_counts_by_reason() {
     let bytes = write_format(&writer_input, ImageFormat::FoxgloveCompressedPng);
     let (fs, stats) = read(&bytes);
     let tol = stats.sync.tolerance_ns;
-    assert!(
-        (45_000_000..=55_000_000).contains(&tol),
-        "half the median interval (~100 ms): {tol}"
-    );
+    assert!((45_000_000..=55_000_000).contains(&tol), "half the median interval (~100 ms): {tol}");
     assert_eq!(fs, expected);
     assert_eq!(stats.sync.complete_sets, 36);
     assert_eq!(stats.sync.dropped_sets, 4);
-    assert_eq!(
-        stats.sync.dropped_by_reason.get("missing camera b"),
-        Some(&2)
-    );
-    assert_eq!(
-        stats.sync.dropped_by_reason.get("missing camera c"),
-        Some(&1)
-    );
+    assert_eq!(stats.sync.dropped_by_reason.get("missing camera b"), Some(&2));
+    assert_eq!(stats.sync.dropped_by_reason.get("missing camera c"), Some(&1));
     assert_eq!(stats.sync.dropped_by_reason.get("no joint state"), Some(&1));
     assert_eq!(stats.sync.images.get("b"), Some(&38));
 
@@ -457,41 +343,25 @@ fn sync_with_jittered_stamps_and_missing_camera_counts_by_reason() {
     let (fs2, st2) = read_with(
         &bytes,
         IngestOptions {
-            sync: SyncOptions {
-                cameras: Some(vec!["/c/image".into(), "/a/image".into()]),
-                ..SyncOptions::default()
-            },
+            sync: SyncOptions { cameras: Some(vec!["/c/image".into(), "/a/image".into()]), ..SyncOptions::default() },
             ..IngestOptions::default()
         },
     )
     .unwrap();
     assert_eq!(st2.sync.cameras, ["c", "a"]);
-    assert!(
-        st2.ignored_image_topics.is_empty(),
-        "unselected topics are not even read (indexed)"
-    );
+    assert!(st2.ignored_image_topics.is_empty(), "unselected topics are not even read (indexed)");
     assert_eq!(fs2.len(), 38);
-    assert!(fs2
-        .iter()
-        .all(|f| f.views[0].camera == "c" && f.time_ns == f.views[0].stamp_ns));
+    assert!(fs2.iter().all(|f| f.views[0].camera == "c" && f.time_ns == f.views[0].stamp_ns));
 
     // inspection agrees, without decoding pixels; progress is reported
     let size = bytes.len() as u64;
     let mut calls = Vec::new();
-    let ins = inspect_reader(
-        Cursor::new(bytes),
-        "sync.mcap",
-        &InspectOptions::default(),
-        &mut |read, total| {
-            calls.push((read, total));
-        },
-    )
+    let ins = inspect_reader(Cursor::new(bytes), "sync.mcap", &InspectOptions::default(), &mut |read, total| {
+        calls.push((read, total));
+    })
     .unwrap();
     assert!(!calls.is_empty());
-    assert!(
-        calls.iter().all(|&(r, t)| t == size && r <= t && r > 0),
-        "{calls:?}"
-    );
+    assert!(calls.iter().all(|&(r, t)| t == size && r <= t && r > 0), "{calls:?}");
     assert!(calls.windows(2).all(|w| w[0].0 <= w[1].0));
     assert_eq!(ins.sync.complete_sets, 36);
     assert_eq!(ins.sync.dropped_by_reason, stats.sync.dropped_by_reason);
@@ -508,10 +378,7 @@ fn sync_with_jittered_stamps_and_missing_camera_counts_by_reason() {
 #[test]
 fn time_range_and_topic_selection_use_the_index() {
     let sets = frame_sets(50, &["a", "b"], 8, 8, true, false);
-    let bytes = write(
-        &sets,
-        small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Zstd),
-    );
+    let bytes = write(&sets, small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Zstd));
     let opts = ReadOptions {
         start_ns: Some(T0 + 10 * DT),
         end_ns: Some(T0 + 20 * DT),
@@ -524,20 +391,11 @@ fn time_range_and_topic_selection_use_the_index() {
     assert_eq!(msgs.len(), 10);
     assert!(msgs.iter().all(|m| m.channel.topic == "/a/image"));
     assert!(msgs.windows(2).all(|w| w[0].log_time <= w[1].log_time));
-    assert!(
-        s.bytes_read() < bytes.len() as u64 / 2,
-        "read {} of {}",
-        s.bytes_read(),
-        bytes.len()
-    );
+    assert!(s.bytes_read() < bytes.len() as u64 / 2, "read {} of {}", s.bytes_read(), bytes.len());
     let (fs, _) = read_with(
         &bytes,
         IngestOptions {
-            read: ReadOptions {
-                start_ns: Some(T0 + 10 * DT),
-                end_ns: Some(T0 + 20 * DT),
-                ..ReadOptions::default()
-            },
+            read: ReadOptions { start_ns: Some(T0 + 10 * DT), end_ns: Some(T0 + 20 * DT), ..ReadOptions::default() },
             ..IngestOptions::default()
         },
     )
@@ -549,18 +407,9 @@ fn time_range_and_topic_selection_use_the_index() {
 fn fuzz_byte_flips_and_truncations_never_panic() {
     let sets = frame_sets(6, &["a", "b"], 6, 6, true, true);
     let bases = [
-        write(
-            &sets,
-            small_chunks(ImageFormat::FoxgloveCompressedPng, ChunkCompression::Zstd),
-        ),
-        write(
-            &sets,
-            small_chunks(ImageFormat::Ros2Image, ChunkCompression::None),
-        ),
-        write(
-            &sets,
-            small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Lz4),
-        ),
+        write(&sets, small_chunks(ImageFormat::FoxgloveCompressedPng, ChunkCompression::Zstd)),
+        write(&sets, small_chunks(ImageFormat::Ros2Image, ChunkCompression::None)),
+        write(&sets, small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Lz4)),
     ];
     let mut rng = 0x9E37_79B9_7F4A_7C15u64;
     let mut next = move || {
@@ -588,18 +437,11 @@ fn fuzz_byte_flips_and_truncations_never_panic() {
         let result = std::panic::catch_unwind(|| {
             for skip in [false, true] {
                 for force_linear in [false, true] {
-                    let read = ReadOptions {
-                        skip_bad_chunks: skip,
-                        force_linear,
-                        ..ReadOptions::default()
-                    };
+                    let read = ReadOptions { skip_bad_chunks: skip, force_linear, ..ReadOptions::default() };
                     if let Ok(r) = FrameSetReader::new(
                         Cursor::new(data.clone()),
                         "fuzz",
-                        IngestOptions {
-                            read: read.clone(),
-                            ..IngestOptions::default()
-                        },
+                        IngestOptions { read: read.clone(), ..IngestOptions::default() },
                     ) {
                         for item in r {
                             let _ = item;
@@ -608,20 +450,13 @@ fn fuzz_byte_flips_and_truncations_never_panic() {
                     let _ = inspect_reader(
                         Cursor::new(data.clone()),
                         "fuzz",
-                        &InspectOptions {
-                            read,
-                            ..InspectOptions::default()
-                        },
+                        &InspectOptions { read, ..InspectOptions::default() },
                         &mut |_, _| {},
                     );
                 }
             }
         });
-        assert!(
-            result.is_ok(),
-            "variant {v} (kind {kind}, {} bytes) panicked",
-            data.len()
-        );
+        assert!(result.is_ok(), "variant {v} (kind {kind}, {} bytes) panicked", data.len());
     }
     assert_eq!(variants, 360);
 }
@@ -632,11 +467,8 @@ fn a_recording_still_being_written_is_read_linearly() {
     let path = dir.path().join("growing.mcap");
     let sets = frame_sets(40, &["a", "b"], 8, 8, true, false);
     let file = std::fs::File::create(&path).unwrap();
-    let mut w = vrm_mcap::RecordingWriter::new(
-        file,
-        small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Zstd),
-    )
-    .unwrap();
+    let mut w =
+        vrm_mcap::RecordingWriter::new(file, small_chunks(ImageFormat::FoxgloveRaw, ChunkCompression::Zstd)).unwrap();
     w.write_frame_sets(&sets[..30]).unwrap();
     // The writer is still open: complete chunks are on disk, no summary yet.
     let mut r = FrameSetReader::open(&path, IngestOptions::default()).unwrap();
@@ -645,9 +477,7 @@ fn a_recording_still_being_written_is_read_linearly() {
     assert!(got.len() >= 20 && got.len() <= 30, "{}", got.len());
     assert_eq!(got[..], sets[..got.len()]);
     assert_eq!(r.stats().diagnostics.len(), 1);
-    assert!(r.stats().diagnostics[0]
-        .message
-        .contains("still being written"));
+    assert!(r.stats().diagnostics[0].message.contains("still being written"));
     w.write_frame_sets(&sets[30..]).unwrap();
     w.finish().unwrap();
     let (all, stats) = read(&std::fs::read(&path).unwrap());
@@ -687,7 +517,8 @@ fn fuzz_message_decoders_never_panic() {
             effort: vec![],
         }
         .encode(),
-        br#"{"timestamp":{"sec":1,"nsec":2},"camera":"a","points":[{"link":1,"u":1.0,"v":2.0,"visible":true}]}"#.to_vec(),
+        br#"{"timestamp":{"sec":1,"nsec":2},"camera":"a","points":[{"link":1,"u":1.0,"v":2.0,"visible":true}]}"#
+            .to_vec(),
     ];
     let mut rng = 7u64;
     let mut next = move || {

@@ -8,33 +8,20 @@ use std::io::Cursor;
 
 use common::*;
 use vrm_mcap::{
-    ChunkCompression, ImageFormat, MessageKind, MessageStream, ReadOptions, RecordingWriter,
-    WriterOptions,
+    ChunkCompression, ImageFormat, MessageKind, MessageStream, ReadOptions, RecordingWriter, WriterOptions,
 };
 
-const FORMATS: [ImageFormat; 3] = [
-    ImageFormat::FoxgloveCompressedPng,
-    ImageFormat::FoxgloveRaw,
-    ImageFormat::Ros2Image,
-];
+const FORMATS: [ImageFormat; 3] =
+    [ImageFormat::FoxgloveCompressedPng, ImageFormat::FoxgloveRaw, ImageFormat::Ros2Image];
 
 #[test]
 fn round_trip_every_format_and_compression() {
     let sets = frame_sets(12, &["left", "right"], 9, 7, true, true);
     for format in FORMATS {
-        for compression in [
-            ChunkCompression::Zstd,
-            ChunkCompression::Lz4,
-            ChunkCompression::None,
-        ] {
+        for compression in [ChunkCompression::Zstd, ChunkCompression::Lz4, ChunkCompression::None] {
             let bytes = write(
                 &sets,
-                WriterOptions {
-                    image_format: format,
-                    compression,
-                    chunk_size: 4096,
-                    ..WriterOptions::default()
-                },
+                WriterOptions { image_format: format, compression, chunk_size: 4096, ..WriterOptions::default() },
             );
             let (read, stats) = read(&bytes);
             assert_eq!(read, sets, "{format:?} {compression:?}");
@@ -66,10 +53,7 @@ fn deterministic_bytes() {
         // one by one == batched (parallel encoding does not change bytes)
         let mut w = RecordingWriter::new(
             Cursor::new(Vec::new()),
-            WriterOptions {
-                image_format: format,
-                ..WriterOptions::default()
-            },
+            WriterOptions { image_format: format, ..WriterOptions::default() },
         )
         .unwrap();
         w.write_metadata(
@@ -93,61 +77,32 @@ fn layout_topics_schemas_metadata() {
     let sets = frame_sets(3, &["front", "side"], 4, 3, true, true);
     for format in FORMATS {
         let bytes = write_format(&sets, format);
-        let mut stream =
-            MessageStream::new(Cursor::new(bytes), "mem", ReadOptions::default()).unwrap();
+        let mut stream = MessageStream::new(Cursor::new(bytes), "mem", ReadOptions::default()).unwrap();
         let n = stream.by_ref().count();
         assert_eq!(n, 3 * (2 + 2 + 1));
         let mut chans: Vec<_> = stream
             .channels()
-            .map(|c| {
-                (
-                    c.topic.clone(),
-                    c.schema_name.clone(),
-                    c.schema_encoding.clone(),
-                    c.message_encoding.clone(),
-                )
-            })
+            .map(|c| (c.topic.clone(), c.schema_name.clone(), c.schema_encoding.clone(), c.message_encoding.clone()))
             .collect();
         chans.sort();
         let (img_schema, img_enc, msg_enc) = match format {
-            ImageFormat::FoxgloveCompressedPng => {
-                ("foxglove.CompressedImage", "protobuf", "protobuf")
-            }
+            ImageFormat::FoxgloveCompressedPng => ("foxglove.CompressedImage", "protobuf", "protobuf"),
             ImageFormat::FoxgloveRaw => ("foxglove.RawImage", "protobuf", "protobuf"),
             ImageFormat::Ros2Image => ("sensor_msgs/msg/Image", "ros2msg", "cdr"),
         };
-        let s = |a: &str, b: &str, c: &str, d: &str| {
-            (a.to_owned(), b.to_owned(), c.to_owned(), d.to_owned())
-        };
+        let s = |a: &str, b: &str, c: &str, d: &str| (a.to_owned(), b.to_owned(), c.to_owned(), d.to_owned());
         assert_eq!(
             chans,
             vec![
                 s("/front/image", img_schema, img_enc, msg_enc),
-                s(
-                    "/front/tracked_points",
-                    "vrm.TrackedPoints",
-                    "jsonschema",
-                    "json"
-                ),
-                s(
-                    "/joint_states",
-                    "sensor_msgs/msg/JointState",
-                    "ros2msg",
-                    "cdr"
-                ),
+                s("/front/tracked_points", "vrm.TrackedPoints", "jsonschema", "json"),
+                s("/joint_states", "sensor_msgs/msg/JointState", "ros2msg", "cdr"),
                 s("/side/image", img_schema, img_enc, msg_enc),
-                s(
-                    "/side/tracked_points",
-                    "vrm.TrackedPoints",
-                    "jsonschema",
-                    "json"
-                ),
+                s("/side/tracked_points", "vrm.TrackedPoints", "jsonschema", "json"),
             ]
         );
         assert!(stream.channels().all(|c| c.kind.is_some()));
-        assert!(stream
-            .channels()
-            .any(|c| c.kind == Some(MessageKind::TrackedPointsJson)));
+        assert!(stream.channels().any(|c| c.kind == Some(MessageKind::TrackedPointsJson)));
         let md = stream.metadata();
         assert_eq!(md.len(), 1);
         assert_eq!(md[0].0, "vrm.recording");
@@ -165,8 +120,5 @@ fn rejects_bad_camera_names_and_negative_times() {
     let mut sets = frame_sets(1, &["a"], 2, 2, false, false);
     sets[0].views[0].stamp_ns = -5;
     let e = w.write_frame_set(&sets[0]).unwrap_err();
-    assert!(
-        e.to_string().contains("/a/image") && e.to_string().contains("-5"),
-        "{e}"
-    );
+    assert!(e.to_string().contains("/a/image") && e.to_string().contains("-5"), "{e}");
 }

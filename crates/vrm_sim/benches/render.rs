@@ -36,10 +36,7 @@ fn parallel(bencher: Bencher, name: &str) {
     let sim = sim(name);
     let qs = sim.sample_configurations(BATCH, 2);
     bencher.counter(ItemsCount::new(BATCH)).bench_local(|| {
-        qs.par_iter()
-            .enumerate()
-            .map(|(i, q)| sim.render(q, Scene::Robot, i as u64))
-            .collect::<Vec<_>>()
+        qs.par_iter().enumerate().map(|(i, q)| sim.render(q, Scene::Robot, i as u64)).collect::<Vec<_>>()
     });
 }
 
@@ -77,7 +74,5 @@ fn mobile_frame(bencher: Bencher) {
 #[divan::bench(args = ["planar2", "crs_a465"])]
 fn frames_iterator(bencher: Bencher, name: &str) {
     let sim = sim(name);
-    bencher
-        .counter(ItemsCount::new(BATCH))
-        .bench_local(|| sim.frames(BATCH, 3).count());
+    bencher.counter(ItemsCount::new(BATCH)).bench_local(|| sim.frames(BATCH, 3).count());
 }

@@ -99,16 +99,8 @@ impl PinholeCamera {
         let right = forward.cross(V3::from_array(s.up)).normalized();
         let down = forward.cross(right);
         let focal_px = f64::from(s.height) * 0.5 / (s.fov_y_deg.to_radians() * 0.5).tan();
-        let mut cam = Self {
-            width: s.width,
-            height: s.height,
-            position,
-            forward,
-            right,
-            down,
-            focal_px,
-            rays: Vec::new(),
-        };
+        let mut cam =
+            Self { width: s.width, height: s.height, position, forward, right, down, focal_px, rays: Vec::new() };
         let mut rays = Vec::with_capacity(s.width as usize * s.height as usize);
         for y in 0..s.height {
             for x in 0..s.width {

@@ -17,11 +17,7 @@ use crate::obstacles::{Shape2, Solid3};
 pub fn point_segment_dist2(p: V2, a: V2, b: V2) -> f64 {
     let ab = b - a;
     let l2 = ab.norm2();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if l2 > 0.0 { ((p - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
     (a + ab * t - p).norm2()
 }
 
@@ -113,11 +109,7 @@ pub fn shapes_intersect(s: &Shape2, t: &Shape2) -> bool {
 pub fn point_segment_dist3(p: V3, a: V3, b: V3) -> f64 {
     let ab = b - a;
     let l2 = ab.norm2();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if l2 > 0.0 { ((p - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
     (a + ab * t - p).norm()
 }
 
@@ -204,7 +196,9 @@ mod tests {
         assert!(shapes_intersect(&link, &Shape2::Disc { c: v(1.15, 0.0), r: 0.1 }));
         // Beyond the round end: the distance is to the end point, not the line.
         assert!(!shapes_intersect(&link, &Shape2::Disc { c: v(1.12, 0.12), r: 0.1 }));
-        let sq = |x0: f64, y0: f64, s: f64| Shape2::Polygon(vec![v(x0, y0), v(x0 + s, y0), v(x0 + s, y0 + s), v(x0, y0 + s)]);
+        let sq = |x0: f64, y0: f64, s: f64| {
+            Shape2::Polygon(vec![v(x0, y0), v(x0 + s, y0), v(x0 + s, y0 + s), v(x0, y0 + s)])
+        };
         assert!(shapes_intersect(&link, &sq(0.4, -0.1, 0.2))); // axis crosses the square
         assert!(shapes_intersect(&link, &sq(0.4, 0.04, 0.2))); // within the radius
         assert!(!shapes_intersect(&link, &sq(0.4, 0.06, 0.2)));
@@ -221,7 +215,8 @@ mod tests {
         assert!(capsule_hits_solid(a, b, 0.05, &sphere(0.5, 0.14, 0.0, 0.1)));
         assert!(!capsule_hits_solid(a, b, 0.05, &sphere(0.5, 0.16, 0.0, 0.1)));
         assert!(!capsule_hits_solid(a, b, 0.05, &sphere(1.2, 0.0, 0.0, 0.1)));
-        let bx = |x: f64, y: f64, z: f64, yaw: f64| Solid3::Box { c: V3::new(x, y, z), half: V3::new(0.1, 0.1, 0.1), yaw };
+        let bx =
+            |x: f64, y: f64, z: f64, yaw: f64| Solid3::Box { c: V3::new(x, y, z), half: V3::new(0.1, 0.1, 0.1), yaw };
         assert!(capsule_hits_solid(a, b, 0.05, &bx(0.5, 0.0, 0.0, 0.0)));
         // Box above the segment: gap 0.3 - 0.1 = 0.2 from the axis.
         assert!(!capsule_hits_solid(a, b, 0.05, &bx(0.5, 0.0, 0.3, 0.0)));

@@ -95,11 +95,7 @@ impl V3 {
     /// Cross product.
     #[must_use]
     pub fn cross(self, o: Self) -> Self {
-        Self::new(
-            self.y * o.z - self.z * o.y,
-            self.z * o.x - self.x * o.z,
-            self.x * o.y - self.y * o.x,
-        )
+        Self::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
     }
     /// Squared length.
     #[must_use]
@@ -167,10 +163,8 @@ pub struct Iso3 {
 
 impl Iso3 {
     /// The identity transform.
-    pub const IDENTITY: Self = Self {
-        rot: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        trans: V3::new(0.0, 0.0, 0.0),
-    };
+    pub const IDENTITY: Self =
+        Self { rot: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], trans: V3::new(0.0, 0.0, 0.0) };
 
     /// The standard Denavit–Hartenberg link transform `Rz(theta) Tz(d) Tx(a) Rx(alpha)`.
     #[must_use]
@@ -178,11 +172,7 @@ impl Iso3 {
         let (st, ct) = theta.sin_cos();
         let (sa, ca) = alpha.sin_cos();
         Self {
-            rot: [
-                [ct, -st * ca, st * sa],
-                [st, ct * ca, -ct * sa],
-                [0.0, sa, ca],
-            ],
+            rot: [[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]],
             trans: V3::new(a * ct, a * st, d),
         }
     }
@@ -196,10 +186,7 @@ impl Iso3 {
                 *cell = (0..3).map(|k| self.rot[i][k] * o.rot[k][j]).sum();
             }
         }
-        Self {
-            rot,
-            trans: self.apply(o.trans),
-        }
+        Self { rot, trans: self.apply(o.trans) }
     }
 
     /// Transforms a point.

@@ -43,10 +43,9 @@ impl Shape2 {
     #[must_use]
     pub fn bbox(&self) -> (V2, V2) {
         match self {
-            Self::Capsule { a, b, r } => (
-                V2::new(a.x.min(b.x) - r, a.y.min(b.y) - r),
-                V2::new(a.x.max(b.x) + r, a.y.max(b.y) + r),
-            ),
+            Self::Capsule { a, b, r } => {
+                (V2::new(a.x.min(b.x) - r, a.y.min(b.y) - r), V2::new(a.x.max(b.x) + r, a.y.max(b.y) + r))
+            }
             Self::Disc { c, r } => (V2::new(c.x - r, c.y - r), V2::new(c.x + r, c.y + r)),
             Self::Polygon(v) => {
                 let mut lo = V2::new(f64::INFINITY, f64::INFINITY);
@@ -143,10 +142,7 @@ impl Solid3 {
                 let e = V3::new(ex, ey, half.z);
                 (*c - e, *c + e)
             }
-            Self::Cylinder { c, r, z0, z1 } => (
-                V3::new(c.x - r, c.y - r, *z0),
-                V3::new(c.x + r, c.y + r, *z1),
-            ),
+            Self::Cylinder { c, r, z0, z1 } => (V3::new(c.x - r, c.y - r, *z0), V3::new(c.x + r, c.y + r, *z1)),
         }
     }
 
@@ -373,30 +369,16 @@ impl Obstacle {
     #[must_use]
     pub fn from_spec(spec: &ObstacleSpec) -> Option<Self> {
         Some(match spec {
-            ObstacleSpec::Disc { center, radius, color } => Self::Planar {
-                shape: Shape2::Disc {
-                    c: V2::from_array(*center),
-                    r: *radius,
-                },
-                color: *color,
-            },
-            ObstacleSpec::Polygon { vertices, color } => Self::Planar {
-                shape: Shape2::Polygon(convex_ccw(vertices)?),
-                color: *color,
-            },
-            ObstacleSpec::Sphere { center, radius, color } => Self::Spatial {
-                solid: Solid3::Sphere {
-                    c: V3::from_array(*center),
-                    r: *radius,
-                },
-                color: *color,
-            },
-            ObstacleSpec::Box {
-                center,
-                size,
-                yaw_deg,
-                color,
-            } => Self::Spatial {
+            ObstacleSpec::Disc { center, radius, color } => {
+                Self::Planar { shape: Shape2::Disc { c: V2::from_array(*center), r: *radius }, color: *color }
+            }
+            ObstacleSpec::Polygon { vertices, color } => {
+                Self::Planar { shape: Shape2::Polygon(convex_ccw(vertices)?), color: *color }
+            }
+            ObstacleSpec::Sphere { center, radius, color } => {
+                Self::Spatial { solid: Solid3::Sphere { c: V3::from_array(*center), r: *radius }, color: *color }
+            }
+            ObstacleSpec::Box { center, size, yaw_deg, color } => Self::Spatial {
                 solid: Solid3::Box {
                     c: V3::from_array(*center),
                     half: V3::from_array(*size) * 0.5,
@@ -404,19 +386,8 @@ impl Obstacle {
                 },
                 color: *color,
             },
-            ObstacleSpec::Cylinder {
-                center,
-                radius,
-                z_min,
-                z_max,
-                color,
-            } => Self::Spatial {
-                solid: Solid3::Cylinder {
-                    c: V2::from_array(*center),
-                    r: *radius,
-                    z0: *z_min,
-                    z1: *z_max,
-                },
+            ObstacleSpec::Cylinder { center, radius, z_min, z_max, color } => Self::Spatial {
+                solid: Solid3::Cylinder { c: V2::from_array(*center), r: *radius, z0: *z_min, z1: *z_max },
                 color: *color,
             },
         })
@@ -443,11 +414,7 @@ mod tests {
         let rd = V3::new(1.0, 0.0, 0.0);
         let s = Solid3::Sphere { c: V3::default(), r: 1.0 };
         assert!((s.ray(ro, rd).unwrap() - 4.0).abs() < 1e-12);
-        let b = Solid3::Box {
-            c: V3::default(),
-            half: V3::new(1.0, 1.0, 1.0),
-            yaw: std::f64::consts::FRAC_PI_4,
-        };
+        let b = Solid3::Box { c: V3::default(), half: V3::new(1.0, 1.0, 1.0), yaw: std::f64::consts::FRAC_PI_4 };
         assert!((b.ray(ro, rd).unwrap() - (5.0 - 2f64.sqrt())).abs() < 1e-12);
         let c = Solid3::Cylinder { c: V2::default(), r: 0.5, z0: -1.0, z1: 1.0 };
         assert!((c.ray(ro, rd).unwrap() - 4.5).abs() < 1e-12);

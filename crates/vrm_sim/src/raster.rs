@@ -99,7 +99,12 @@ pub fn cast_bodies(cam: &PinholeCamera, bodies: &[Body3], depth: &mut [f64], own
 
 /// Ray casts the solids over `image`, returning their depth buffer and setting `mask`.
 #[must_use]
-pub fn cast_solids(cam: &PinholeCamera, solids: &[(Solid3, [u8; 3])], image: &mut RgbImage, mask: &mut BitMask) -> Vec<f64> {
+pub fn cast_solids(
+    cam: &PinholeCamera,
+    solids: &[(Solid3, [u8; 3])],
+    image: &mut RgbImage,
+    mask: &mut BitMask,
+) -> Vec<f64> {
     let (w, h) = (cam.width, cam.height);
     let mut depth = vec![f64::INFINITY; w as usize * h as usize];
     let data = image.as_raw_mut();

@@ -70,20 +70,8 @@ impl<'a> JointGrid<'a> {
                 })
             }
         };
-        let mut grid = Self {
-            sim,
-            dims,
-            lo,
-            step,
-            wrap,
-            label: Vec::new(),
-            resolution,
-            components: 0,
-        };
-        let free: Vec<bool> = (0..total)
-            .into_par_iter()
-            .map(|i| grid.pose_is_valid(&grid.centre(i)))
-            .collect();
+        let mut grid = Self { sim, dims, lo, step, wrap, label: Vec::new(), resolution, components: 0 };
+        let free: Vec<bool> = (0..total).into_par_iter().map(|i| grid.pose_is_valid(&grid.centre(i))).collect();
         // For each free cell, which of its "+1" neighbours it joins (bit d).
         let joins: Vec<u32> = (0..total)
             .into_par_iter()
@@ -170,13 +158,7 @@ impl<'a> JointGrid<'a> {
             return None;
         }
         let home: Vec<i64> = (0..self.dims.len())
-            .map(|d| {
-                if self.step[d] > 0.0 {
-                    ((q[d] - self.lo[d]) / self.step[d]).floor() as i64
-                } else {
-                    0
-                }
-            })
+            .map(|d| if self.step[d] > 0.0 { ((q[d] - self.lo[d]) / self.step[d]).floor() as i64 } else { 0 })
             .collect();
         let mut candidates: Vec<(f64, usize)> = Vec::new();
         let around = 3usize.pow(self.dims.len() as u32);
@@ -199,13 +181,8 @@ impl<'a> JointGrid<'a> {
                 continue;
             }
             let c = self.centre(i);
-            let travel: f64 = self
-                .sim
-                .joints()
-                .iter()
-                .zip(q.iter().zip(&c))
-                .map(|(j, (&x, &y))| j.kind.travel(x, y).powi(2))
-                .sum();
+            let travel: f64 =
+                self.sim.joints().iter().zip(q.iter().zip(&c)).map(|(j, (&x, &y))| j.kind.travel(x, y).powi(2)).sum();
             candidates.push((travel, i));
         }
         candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -246,11 +223,7 @@ impl<'a> JointGrid<'a> {
     }
 
     fn centre(&self, i: usize) -> Vec<f64> {
-        self.coords(i)
-            .iter()
-            .enumerate()
-            .map(|(d, &c)| self.lo[d] + (c as f64 + 0.5) * self.step[d])
-            .collect()
+        self.coords(i).iter().enumerate().map(|(d, &c)| self.lo[d] + (c as f64 + 0.5) * self.step[d]).collect()
     }
 
     /// The neighbour one cell up along joint `d` (wrapping for continuous joints).
@@ -273,10 +246,7 @@ struct UnionFind {
 
 impl UnionFind {
     fn new(n: usize) -> Self {
-        Self {
-            parent: (0..n).collect(),
-            size: vec![1; n],
-        }
+        Self { parent: (0..n).collect(), size: vec![1; n] }
     }
 
     fn find(&mut self, mut i: usize) -> usize {

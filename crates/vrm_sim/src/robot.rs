@@ -158,10 +158,7 @@ pub struct Robot {
 }
 
 fn deg_limits(l: [f64; 2]) -> JointKind {
-    JointKind::Revolute {
-        min: l[0].to_radians(),
-        max: l[1].to_radians(),
-    }
+    JointKind::Revolute { min: l[0].to_radians(), max: l[1].to_radians() }
 }
 
 impl Robot {
@@ -190,17 +187,11 @@ impl Robot {
                 let mut joints = vec![
                     Joint {
                         name: names[0].clone(),
-                        kind: JointKind::Prismatic {
-                            min: m.x_limits[0],
-                            max: m.x_limits[1],
-                        },
+                        kind: JointKind::Prismatic { min: m.x_limits[0], max: m.x_limits[1] },
                     },
                     Joint {
                         name: names[1].clone(),
-                        kind: JointKind::Prismatic {
-                            min: m.y_limits[0],
-                            max: m.y_limits[1],
-                        },
+                        kind: JointKind::Prismatic { min: m.y_limits[0], max: m.y_limits[1] },
                     },
                 ];
                 if m.rotates {
@@ -219,21 +210,14 @@ impl Robot {
                         Some(f) => map[i] = Err(f.to_radians()),
                         None => {
                             map[i] = Ok(joints.len());
-                            joints.push(Joint {
-                                name: j.name.clone(),
-                                kind: deg_limits(j.limits_deg),
-                            });
+                            joints.push(Joint { name: j.name.clone(), kind: deg_limits(j.limits_deg) });
                         }
                     }
                 }
                 (joints, Model::Crs { spec: c.clone(), map })
             }
         };
-        Self {
-            joints,
-            model,
-            points_per_link,
-        }
+        Self { joints, model, points_per_link }
     }
 
     /// The moving joints, in configuration order.
@@ -306,20 +290,13 @@ impl Robot {
     }
 
     fn mobile_frame(&self, m: &MobileSpec, q: &[f64]) -> (V2, f64) {
-        let heading = if m.rotates {
-            self.q(q, 2)
-        } else {
-            m.heading_deg.to_radians()
-        };
+        let heading = if m.rotates { self.q(q, 2) } else { m.heading_deg.to_radians() };
         (V2::new(self.q(q, 0), self.q(q, 1)), heading)
     }
 
     fn crs_points(&self, c: &CrsSpec, q: &[f64]) -> [V3; 6] {
         let th = self.crs_joint_angles(q).unwrap_or([0.0; 6]);
-        let base = Iso3 {
-            trans: V3::from_array(c.base),
-            ..Iso3::IDENTITY
-        };
+        let base = Iso3 { trans: V3::from_array(c.base), ..Iso3::IDENTITY };
         let h = std::f64::consts::FRAC_PI_2;
         let t1 = base.compose(&Iso3::dh(th[0], c.d1, 0.0, -h));
         let t2 = t1.compose(&Iso3::dh(th[1] - h, 0.0, c.a2, 0.0));
@@ -345,11 +322,7 @@ impl Robot {
                 let pts = self.arm_points(a, q);
                 let mut bodies = Vec::with_capacity(a.links.len() + 1);
                 if let Some(d) = &a.base_disc {
-                    bodies.push(Body2 {
-                        shape: Shape2::Disc { c: pts[0], r: d.radius },
-                        color: d.color,
-                        link: None,
-                    });
+                    bodies.push(Body2 { shape: Shape2::Disc { c: pts[0], r: d.radius }, color: d.color, link: None });
                 }
                 let mut points = Vec::with_capacity(a.links.len() * self.points_per_link);
                 for (i, l) in a.links.iter().enumerate() {
@@ -372,16 +345,8 @@ impl Robot {
                 };
                 let front = hl - m.marker_length;
                 let bodies = vec![
-                    Body2 {
-                        shape: rect(-hl, hl),
-                        color: m.body_color,
-                        link: Some(0),
-                    },
-                    Body2 {
-                        shape: rect(front, hl),
-                        color: m.marker_color,
-                        link: Some(1),
-                    },
+                    Body2 { shape: rect(-hl, hl), color: m.body_color, link: Some(0) },
+                    Body2 { shape: rect(front, hl), color: m.marker_color, link: Some(1) },
                 ];
                 let mut points = Vec::with_capacity(2 * self.points_per_link);
                 // Body points along the centre line behind the marker, inset from the ends;
@@ -399,26 +364,14 @@ impl Robot {
                 let mut bodies = Vec::with_capacity(4);
                 let mut points = Vec::with_capacity(4 * self.points_per_link);
                 for (i, ((a, b), l)) in segs.iter().zip(&spec.links).enumerate() {
-                    bodies.push(Body3 {
-                        a: *a,
-                        b: *b,
-                        r: l.radius,
-                        color: l.color,
-                        link: Some(i as u16),
-                    });
+                    bodies.push(Body3 { a: *a, b: *b, r: l.radius, color: l.color, link: Some(i as u16) });
                     points.extend(self.fractions().map(|f| (i as u16, *a + (*b - *a) * f)));
                     // The marker belongs to the upper arm: its body and its tracked points
                     // (along its axis) follow the arm's.
                     if let (1, Some(d)) = (i, &spec.decal) {
                         let side = self.crs_shoulder_axis(spec, q) * d.offset;
                         let (da, db) = (*a + (*b - *a) * d.along[0] + side, *a + (*b - *a) * d.along[1] + side);
-                        bodies.push(Body3 {
-                            a: da,
-                            b: db,
-                            r: d.radius,
-                            color: d.color,
-                            link: Some(1),
-                        });
+                        bodies.push(Body3 { a: da, b: db, r: d.radius, color: d.color, link: Some(1) });
                         points.extend(self.fractions().map(|f| (1u16, da + (db - da) * f)));
                     }
                 }
@@ -439,10 +392,7 @@ impl Robot {
         }
         let floor = spec.base[2];
         match self.pose(q) {
-            Pose::Spatial { bodies, .. } => bodies
-                .iter()
-                .skip(1)
-                .all(|b| b.a.z.min(b.b.z) - b.r >= floor),
+            Pose::Spatial { bodies, .. } => bodies.iter().skip(1).all(|b| b.a.z.min(b.b.z) - b.r >= floor),
             Pose::Planar { .. } => true,
         }
     }

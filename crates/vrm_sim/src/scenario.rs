@@ -530,10 +530,7 @@ impl Scenario {
             .iter()
             .find(|(n, _)| *n == name)
             .map(|(_, t)| *t)
-            .ok_or_else(|| SimError::UnknownScenario {
-                name: name.to_owned(),
-                known: BUILTIN_NAMES.join(", "),
-            })?;
+            .ok_or_else(|| SimError::UnknownScenario { name: name.to_owned(), known: BUILTIN_NAMES.join(", ") })?;
         Self::from_toml_str(text, &format!("builtin:{name}"))
     }
 
@@ -548,10 +545,8 @@ impl Scenario {
     /// # Errors
     /// [`SimError::Toml`] (with line and column) or [`SimError::Invalid`].
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SimError> {
-        let mut scenario: Self = toml::from_str(text).map_err(|e| SimError::Toml {
-            origin: origin.to_owned(),
-            message: e.to_string().trim_end().to_owned(),
-        })?;
+        let mut scenario: Self = toml::from_str(text)
+            .map_err(|e| SimError::Toml { origin: origin.to_owned(), message: e.to_string().trim_end().to_owned() })?;
         scenario.source = text.to_owned();
         scenario.origin = origin.to_owned();
         scenario.validate()?;
@@ -563,10 +558,8 @@ impl Scenario {
     /// # Errors
     /// [`SimError::Io`], [`SimError::Toml`] or [`SimError::Invalid`].
     pub fn load(path: &Path) -> Result<Self, SimError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| SimError::Io { path: path.display().to_string(), source })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -599,10 +592,7 @@ impl Scenario {
     /// # Errors
     /// [`SimError::Toml`] if serialization fails.
     pub fn to_toml(&self) -> Result<String, SimError> {
-        toml::to_string(self).map_err(|e| SimError::Toml {
-            origin: self.origin.clone(),
-            message: e.to_string(),
-        })
+        toml::to_string(self).map_err(|e| SimError::Toml { origin: self.origin.clone(), message: e.to_string() })
     }
 
     /// Where the scenario came from (a path or `builtin:<name>`).
@@ -634,11 +624,7 @@ impl Scenario {
     }
 
     fn invalid(&self, field: impl Into<String>, message: impl Into<String>) -> SimError {
-        SimError::Invalid {
-            origin: self.origin.clone(),
-            field: field.into(),
-            message: message.into(),
-        }
+        SimError::Invalid { origin: self.origin.clone(), field: field.into(), message: message.into() }
     }
 
     /// Checks every value (not the camera visibility, which `Simulator::new` checks).
@@ -669,10 +655,7 @@ impl Scenario {
             return Err(self.invalid("noise_sigma", format!("must be >= 0, got {}", self.noise_sigma)));
         }
         if !(self.frame_interval_ms.is_finite() && self.frame_interval_ms > 0.0) {
-            return Err(self.invalid(
-                "frame_interval_ms",
-                format!("must be positive, got {}", self.frame_interval_ms),
-            ));
+            return Err(self.invalid("frame_interval_ms", format!("must be positive, got {}", self.frame_interval_ms)));
         }
         if self.tracked_points_per_link == 0 || self.tracked_points_per_link > 64 {
             return Err(self.invalid("tracked_points_per_link", "must be between 1 and 64"));
@@ -717,10 +700,9 @@ impl Scenario {
                 if let Some(names) = &m.joint_names {
                     let want = if m.rotates { 3 } else { 2 };
                     if names.len() != want {
-                        return Err(self.invalid(
-                            "robot.joint_names",
-                            format!("expected {want} names, got {}", names.len()),
-                        ));
+                        return Err(
+                            self.invalid("robot.joint_names", format!("expected {want} names, got {}", names.len()))
+                        );
                     }
                 }
                 if m.body_color == m.marker_color {
@@ -753,7 +735,12 @@ impl Scenario {
                 if let Some(d) = &c.decal {
                     positive("robot.decal.radius".into(), d.radius)?;
                     let [a, b] = d.along;
-                    if !(a.is_finite() && b.is_finite() && (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b) && a <= b) {
+                    if !(a.is_finite()
+                        && b.is_finite()
+                        && (0.0..=1.0).contains(&a)
+                        && (0.0..=1.0).contains(&b)
+                        && a <= b)
+                    {
                         return Err(self.invalid("robot.decal.along", "must be fractions 0 <= from <= to <= 1"));
                     }
                     if !d.offset.is_finite() {
@@ -761,10 +748,9 @@ impl Scenario {
                     }
                 }
                 if c.joints.len() != 6 {
-                    return Err(self.invalid(
-                        "robot.joints",
-                        format!("the CRS A465 has 6 joints, got {}", c.joints.len()),
-                    ));
+                    return Err(
+                        self.invalid("robot.joints", format!("the CRS A465 has 6 joints, got {}", c.joints.len()))
+                    );
                 }
                 for (i, j) in c.joints.iter().enumerate() {
                     limits(format!("robot.joints[{i}].limits_deg"), j.limits_deg)?;
@@ -804,25 +790,20 @@ impl Scenario {
             match cam {
                 CameraSpec::Orthographic(o) => {
                     if spatial {
-                        return Err(self.invalid(
-                            field("projection"),
-                            "3-D robots need perspective cameras",
-                        ));
+                        return Err(self.invalid(field("projection"), "3-D robots need perspective cameras"));
                     }
                     positive(field("view_width_m"), o.view_width_m)?;
                 }
                 CameraSpec::Perspective(p) => {
                     if !spatial {
-                        return Err(self.invalid(
-                            field("projection"),
-                            "planar scenes use orthographic top-down cameras",
-                        ));
+                        return Err(
+                            self.invalid(field("projection"), "planar scenes use orthographic top-down cameras")
+                        );
                     }
                     if !(p.fov_y_deg > 0.0 && p.fov_y_deg < 179.0) {
-                        return Err(self.invalid(
-                            field("fov_y_deg"),
-                            format!("must be in (0, 179), got {}", p.fov_y_deg),
-                        ));
+                        return Err(
+                            self.invalid(field("fov_y_deg"), format!("must be in (0, 179), got {}", p.fov_y_deg))
+                        );
                     }
                     let pos = crate::math::V3::from_array(p.position);
                     let fwd = crate::math::V3::from_array(p.look_at) - pos;
@@ -867,10 +848,7 @@ impl Scenario {
                         return Err(self.invalid(f("vertices"), "a polygon needs at least 3 vertices"));
                     }
                     if crate::obstacles::convex_ccw(vertices).is_none() {
-                        return Err(self.invalid(
-                            f("vertices"),
-                            "the polygon is not convex (or is degenerate)",
-                        ));
+                        return Err(self.invalid(f("vertices"), "the polygon is not convex (or is degenerate)"));
                     }
                 }
                 ObstacleSpec::Box { size, .. } => {
@@ -878,9 +856,7 @@ impl Scenario {
                         positive(format!("obstacles[{i}].size[{k}]"), *s)?;
                     }
                 }
-                ObstacleSpec::Cylinder {
-                    radius, z_min, z_max, ..
-                } => {
+                ObstacleSpec::Cylinder { radius, z_min, z_max, .. } => {
                     positive(f("radius"), *radius)?;
                     positive(f("z_max - z_min"), z_max - z_min)?;
                 }

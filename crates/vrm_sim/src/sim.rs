@@ -73,10 +73,7 @@ impl SimFrame {
                     tracked_points: Some(v.tracked_points.clone()),
                 })
                 .collect(),
-            joints: Some(JointState {
-                names: joint_names.to_vec(),
-                positions: self.joints.clone(),
-            }),
+            joints: Some(JointState { names: joint_names.to_vec(), positions: self.joints.clone() }),
         }
     }
 }
@@ -168,28 +165,11 @@ impl Simulator {
                         depth = cast_solids(c, &colored, &mut with, &mut mask);
                     }
                 }
-                Layers {
-                    background: bg,
-                    with_obstacles: with,
-                    obstacle_mask: mask,
-                    obstacle_depth: depth,
-                }
+                Layers { background: bg, with_obstacles: with, obstacle_mask: mask, obstacle_depth: depth }
             })
             .collect();
-        let noise = if scenario.noise_sigma > 0.0 {
-            Normal::new(0.0, scenario.noise_sigma).ok()
-        } else {
-            None
-        };
-        let sim = Self {
-            scenario,
-            robot,
-            cameras,
-            obstacles,
-            solids,
-            layers,
-            noise,
-        };
+        let noise = if scenario.noise_sigma > 0.0 { Normal::new(0.0, scenario.noise_sigma).ok() } else { None };
+        let sim = Self { scenario, robot, cameras, obstacles, solids, layers, noise };
         sim.check_cameras_see_robot()?;
         Ok(sim)
     }
@@ -346,9 +326,7 @@ impl Simulator {
     /// A configuration sampled like [`Simulator::sample_configuration`] that does not
     /// collide with the scenario's obstacles; `None` after 10,000 failed attempts.
     pub fn sample_free_configuration(&self, rng: &mut impl Rng) -> Option<Vec<f64>> {
-        (0..FREE_ATTEMPTS)
-            .map(|_| self.sample_configuration(rng))
-            .find(|q| !self.collides(q))
+        (0..FREE_ATTEMPTS).map(|_| self.sample_configuration(rng)).find(|q| !self.collides(q))
     }
 
     /// Key points of the kinematic chain in world coordinates (see
@@ -382,9 +360,9 @@ impl Simulator {
                     Obstacle::Spatial { .. } => false,
                 })
             }),
-            Pose::Spatial { bodies, .. } => bodies
-                .iter()
-                .any(|b| self.solids.iter().any(|s| capsule_hits_solid(b.a, b.b, b.r, s))),
+            Pose::Spatial { bodies, .. } => {
+                bodies.iter().any(|b| self.solids.iter().any(|s| capsule_hits_solid(b.a, b.b, b.r, s)))
+            }
         }
     }
 
@@ -403,9 +381,7 @@ impl Simulator {
     pub fn first_collision_on_edge(&self, a: &[f64], b: &[f64], resolution: f64) -> Option<f64> {
         let joints = self.robot.joints();
         let n = edge_steps(joints, a, b, resolution);
-        (0..=n)
-            .map(|i| i as f64 / n as f64)
-            .find(|&t| self.collides(&interpolate(joints, a, b, t)))
+        (0..=n).map(|i| i as f64 / n as f64).find(|&t| self.collides(&interpolate(joints, a, b, t)))
     }
 
     /// The configuration a fraction `t` of the way from `a` to `b` (as the edge check
@@ -453,17 +429,9 @@ impl Simulator {
                 let (w, h) = cam.resolution();
                 RenderedView {
                     camera: name,
-                    image: if obstacles {
-                        layer.with_obstacles.clone()
-                    } else {
-                        layer.background.clone()
-                    },
+                    image: if obstacles { layer.with_obstacles.clone() } else { layer.background.clone() },
                     robot_mask: BitMask::new(w, h),
-                    obstacle_mask: if obstacles {
-                        layer.obstacle_mask.clone()
-                    } else {
-                        BitMask::new(w, h)
-                    },
+                    obstacle_mask: if obstacles { layer.obstacle_mask.clone() } else { BitMask::new(w, h) },
                     tracked_points: Vec::new(),
                 }
             })
@@ -475,11 +443,7 @@ impl Simulator {
         let layer = &self.layers[ci];
         let (w, h) = cam.resolution();
         let with_obstacles = scene == Scene::RobotAndObstacles;
-        let mut image = if with_obstacles {
-            layer.with_obstacles.clone()
-        } else {
-            layer.background.clone()
-        };
+        let mut image = if with_obstacles { layer.with_obstacles.clone() } else { layer.background.clone() };
         let mut robot_mask = BitMask::new(w, h);
         let tracked_points = match (cam, pose) {
             (Camera::Ortho(c), Pose::Planar { bodies, points }) => {
@@ -490,11 +454,7 @@ impl Simulator {
             }
             (Camera::Pinhole(c), Pose::Spatial { bodies, points }) => {
                 let n = w as usize * h as usize;
-                let mut depth = if with_obstacles {
-                    layer.obstacle_depth.clone()
-                } else {
-                    vec![f64::INFINITY; n]
-                };
+                let mut depth = if with_obstacles { layer.obstacle_depth.clone() } else { vec![f64::INFINITY; n] };
                 let mut owner = vec![0u16; n];
                 cast_bodies(c, bodies, &mut depth, &mut owner);
                 paint_owners(w, bodies, &owner, &mut image, &mut robot_mask);
@@ -585,11 +545,7 @@ impl Simulator {
             })?);
         }
         let qseed = mix_seed(seed, QUERY_SALT);
-        Ok(qs
-            .into_par_iter()
-            .enumerate()
-            .map(|(i, q)| self.render_frame(i, q, qseed))
-            .collect())
+        Ok(qs.into_par_iter().enumerate().map(|(i, q)| self.render_frame(i, q, qseed)).collect())
     }
 }
 
@@ -641,9 +597,8 @@ impl Iterator for Frames<'_> {
         if self.ready.is_empty() && self.next < self.total {
             let n = self.batch.min(self.total - self.next);
             let start = self.next;
-            let qs: Vec<(usize, Vec<f64>)> = (0..n)
-                .map(|k| (start + k, self.sim.sample_configuration(&mut self.rng)))
-                .collect();
+            let qs: Vec<(usize, Vec<f64>)> =
+                (0..n).map(|k| (start + k, self.sim.sample_configuration(&mut self.rng))).collect();
             self.next += n;
             let sim = self.sim;
             let seed = self.seed;

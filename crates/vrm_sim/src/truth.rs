@@ -32,12 +32,7 @@ pub fn tracked_points_2d(cam: &OrthoCamera, bodies: &[Body2], points: &[(u16, V2
                 let centre = cam.unproject(u.floor() + 0.5, v.floor() + 0.5);
                 link_at(centre) == Some(link)
             };
-            TrackedPoint {
-                link,
-                u: u as f32,
-                v: v as f32,
-                visible,
-            }
+            TrackedPoint { link, u: u as f32, v: v as f32, visible }
         })
         .collect()
 }
@@ -88,16 +83,8 @@ pub fn tracked_points_3d(
 /// rounded up, at least 1.
 #[must_use]
 pub fn edge_steps(joints: &[Joint], a: &[f64], b: &[f64], resolution: f64) -> usize {
-    let travel = joints
-        .iter()
-        .zip(a.iter().zip(b))
-        .map(|(j, (x, y))| j.kind.travel(*x, *y))
-        .fold(0.0f64, f64::max);
-    let res = if resolution.is_finite() && resolution > 0.0 {
-        resolution
-    } else {
-        1f64.to_radians()
-    };
+    let travel = joints.iter().zip(a.iter().zip(b)).map(|(j, (x, y))| j.kind.travel(*x, *y)).fold(0.0f64, f64::max);
+    let res = if resolution.is_finite() && resolution > 0.0 { resolution } else { 1f64.to_radians() };
     ((travel / res).ceil() as usize).max(1)
 }
 
@@ -105,9 +92,5 @@ pub fn edge_steps(joints: &[Joint], a: &[f64], b: &[f64], resolution: f64) -> us
 /// for fully rotating joints, linearly otherwise.
 #[must_use]
 pub fn interpolate(joints: &[Joint], a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
-    joints
-        .iter()
-        .zip(a.iter().zip(b))
-        .map(|(j, (x, y))| j.kind.interpolate(*x, *y, t))
-        .collect()
+    joints.iter().zip(a.iter().zip(b)).map(|(j, (x, y))| j.kind.interpolate(*x, *y, t)).collect()
 }

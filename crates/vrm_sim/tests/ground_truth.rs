@@ -38,13 +38,7 @@ fn crs_forward_kinematics_by_hand() {
     let fk = sim.forward_kinematics(&[0.0, FRAC_PI_2, 0.0]);
     assert_points(
         &fk[1..],
-        &[
-            [0.0, 0.0, 0.330],
-            [0.305, 0.0, 0.330],
-            [0.635, 0.0, 0.330],
-            [0.711, 0.0, 0.330],
-            [0.771, 0.0, 0.330],
-        ],
+        &[[0.0, 0.0, 0.330], [0.305, 0.0, 0.330], [0.635, 0.0, 0.330], [0.711, 0.0, 0.330], [0.771, 0.0, 0.330]],
     );
     // Waist +90 degrees turns that about +z onto +y.
     let fk = sim.forward_kinematics(&[FRAC_PI_2, FRAC_PI_2, 0.0]);
@@ -119,8 +113,12 @@ fn tracked_points_land_on_their_links() {
             // Colours of each link's bodies (a link may have a marker of its own colour).
             let link_colors = |link: u16| -> Vec<[u8; 3]> {
                 match sim.pose(&frame.joints) {
-                    Pose::Planar { bodies, .. } => bodies.iter().filter(|b| b.link == Some(link)).map(|b| b.color).collect(),
-                    Pose::Spatial { bodies, .. } => bodies.iter().filter(|b| b.link == Some(link)).map(|b| b.color).collect(),
+                    Pose::Planar { bodies, .. } => {
+                        bodies.iter().filter(|b| b.link == Some(link)).map(|b| b.color).collect()
+                    }
+                    Pose::Spatial { bodies, .. } => {
+                        bodies.iter().filter(|b| b.link == Some(link)).map(|b| b.color).collect()
+                    }
                 }
             };
             for view in &frame.views {
@@ -168,10 +166,7 @@ const YELLOW: [u8; 3] = [240, 200, 20];
 
 #[test]
 fn planar_collision_by_hand() {
-    let sim = with_obstacles(
-        "planar2",
-        vec![ObstacleSpec::Disc { center: [0.3, 0.0], radius: 0.05, color: YELLOW }],
-    );
+    let sim = with_obstacles("planar2", vec![ObstacleSpec::Disc { center: [0.3, 0.0], radius: 0.05, color: YELLOW }]);
     assert!(sim.collides(&[0.0, 0.0])); // link 1 passes through the disc centre
     assert!(sim.collides(&[0.0, 2.5])); // still link 1
     assert!(!sim.collides(&[PI, 0.0])); // pointing away
@@ -183,10 +178,7 @@ fn planar_collision_by_hand() {
     // Link 2 alone: link 1 up, link 2 folded to sweep the disc at (0.3, 0)? Put a polygon.
     let sim = with_obstacles(
         "planar2",
-        vec![ObstacleSpec::Polygon {
-            vertices: vec![[0.1, 0.4], [0.2, 0.4], [0.2, 0.5], [0.1, 0.5]],
-            color: YELLOW,
-        }],
+        vec![ObstacleSpec::Polygon { vertices: vec![[0.1, 0.4], [0.2, 0.4], [0.2, 0.5], [0.1, 0.5]], color: YELLOW }],
     );
     assert!(sim.collides(&[FRAC_PI_2, -FRAC_PI_2])); // link 2 along y = 0.45 from x = 0
     assert!(!sim.collides(&[FRAC_PI_2, FRAC_PI_2])); // link 2 towards -x
@@ -199,7 +191,7 @@ fn crs_collision_by_hand() {
     let sim = with_obstacles("crs_a465", vec![sphere]);
     assert!(sim.collides(&[0.0, 0.0, 0.0])); // the vertical forearm passes through it
     assert!(!sim.collides(&[0.0, FRAC_PI_2, 0.0])); // arm horizontal at z = 0.33
-    // Sphere beside the vertical arm: axis distance 0.15, radii 0.042 + 0.05 = 0.092.
+                                                    // Sphere beside the vertical arm: axis distance 0.15, radii 0.042 + 0.05 = 0.092.
     let beside = |d: f64| ObstacleSpec::Sphere { center: [d, 0.0, 0.8], radius: 0.05, color: YELLOW };
     assert!(with_obstacles("crs_a465", vec![beside(0.091)]).collides(&[0.0; 3]));
     assert!(!with_obstacles("crs_a465", vec![beside(0.093)]).collides(&[0.0; 3]));
@@ -230,10 +222,7 @@ fn crs_collision_by_hand() {
 #[test]
 fn gold_standard_edge_check() {
     let deg = 1f64.to_radians();
-    let sim = with_obstacles(
-        "planar2",
-        vec![ObstacleSpec::Disc { center: [0.6, 0.0], radius: 0.05, color: YELLOW }],
-    );
+    let sim = with_obstacles("planar2", vec![ObstacleSpec::Disc { center: [0.6, 0.0], radius: 0.05, color: YELLOW }]);
     let (a, b) = ([-0.5, 0.0], [0.5, 0.0]);
     assert!(!sim.collides(&a) && !sim.collides(&b));
     assert!(!sim.edge_is_safe(&a, &b, deg), "the edge sweeps through the disc");
@@ -246,18 +235,12 @@ fn gold_standard_edge_check() {
     let mid = sim.interpolate(&a, &b, 0.5);
     assert!((mid[0].abs() - PI).abs() < 1e-9, "{mid:?}");
     // Joints with limits interpolate linearly: from -100 to +100 degrees through 0.
-    let sim = with_obstacles(
-        "scara",
-        vec![ObstacleSpec::Disc { center: [0.3, 0.0], radius: 0.03, color: YELLOW }],
-    );
+    let sim = with_obstacles("scara", vec![ObstacleSpec::Disc { center: [0.3, 0.0], radius: 0.03, color: YELLOW }]);
     let (a, b) = ([-100f64.to_radians(), 0.0], [100f64.to_radians(), 0.0]);
     assert!(!sim.collides(&a) && !sim.collides(&b));
     assert!(!sim.edge_is_safe(&a, &b, deg));
     // A coarse resolution can step over a thin obstacle; the 1 degree one does not.
-    let sim = with_obstacles(
-        "planar2",
-        vec![ObstacleSpec::Disc { center: [0.79, 0.0], radius: 0.002, color: YELLOW }],
-    );
+    let sim = with_obstacles("planar2", vec![ObstacleSpec::Disc { center: [0.79, 0.0], radius: 0.002, color: YELLOW }]);
     let (a, b) = ([-0.2, 0.0], [0.2, 0.0]);
     assert!(!sim.edge_is_safe(&a, &b, deg));
     assert!(sim.edge_is_safe(&a, &b, 0.4 - 1e-9) || sim.collides(&[0.0, 0.0]));
@@ -529,7 +512,9 @@ fn obstacle_layers_match_brute_force() {
                         (Obstacle::Planar { shape, .. }, Camera::Ortho(c)) => {
                             shape.contains(c.unproject(f64::from(x) + 0.5, f64::from(y) + 0.5))
                         }
-                        (Obstacle::Spatial { solid, .. }, Camera::Pinhole(c)) => solid.ray(c.position, c.pixel_ray(x, y)).is_some(),
+                        (Obstacle::Spatial { solid, .. }, Camera::Pinhole(c)) => {
+                            solid.ray(c.position, c.pixel_ray(x, y)).is_some()
+                        }
                         _ => false,
                     });
                     assert_eq!(view.obstacle_mask.get(x, y), hit, "{name}/{} {x},{y}", view.camera);
@@ -542,9 +527,11 @@ fn obstacle_layers_match_brute_force() {
 #[test]
 fn variants_mobile_without_rotation_and_crs_six_dof() {
     let text = Scenario::builtin("mobile").unwrap().toml_text().to_owned();
-    let t = text
-        .replacen("rotates = true", "rotates = false\nheading_deg = 90.0", 1)
-        .replacen("joint_names = [\"x\", \"y\", \"theta\"]\n", "", 1);
+    let t = text.replacen("rotates = true", "rotates = false\nheading_deg = 90.0", 1).replacen(
+        "joint_names = [\"x\", \"y\", \"theta\"]\n",
+        "",
+        1,
+    );
     let sim = Simulator::new(Scenario::from_toml_str(&t, "m.toml").unwrap()).unwrap();
     assert_eq!(sim.joint_names(), ["x", "y"]);
     // Heading fixed at 90 degrees: the front is +y of the centre.

@@ -14,8 +14,8 @@ use std::time::Instant;
 use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::plan::{
-    check_nodes, validator_by_name, EdgeCache, ObstacleSet, PlanError, PlanStatus, Planner, PoseImage,
-    SweepOptions, Validation, ValidityChecker,
+    check_nodes, validator_by_name, EdgeCache, ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions,
+    Validation, ValidityChecker,
 };
 use vrm_core::preprocess::{BackgroundSet, PreprocessConfig, Preprocessor};
 use vrm_core::roadmap::BuildOptions;
@@ -81,9 +81,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         for scenario in ["planar2", "crs_a465"] {
             let sim = Simulator::builtin(scenario)?;
             for parallel in [false, true] {
-                let rates: Vec<f64> = (0..args.repeat)
-                    .map(|_| vrm_sim::render_throughput(&sim, args.frames, parallel))
-                    .collect();
+                let rates: Vec<f64> =
+                    (0..args.repeat).map(|_| vrm_sim::render_throughput(&sim, args.frames, parallel)).collect();
                 results.push(measurement(
                     format!("render {scenario} ({} views)", sim.camera_names().len()),
                     args.frames,
@@ -105,11 +104,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             rates,
         ));
     }
-    let timings = if matches!(args.stage, Stage::All | Stage::Plan) {
-        plan_timings(ctx, args)?
-    } else {
-        Vec::new()
-    };
+    let timings = if matches!(args.stage, Stage::All | Stage::Plan) { plan_timings(ctx, args)? } else { Vec::new() };
     if args.json {
         return print_json(&serde_json::json!({ "throughput": results, "latency": timings }));
     }
@@ -170,10 +165,7 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     // The same obstacles moved one pixel to the right in every view.
     let moved = ObstacleSet::for_roadmap(
         &roadmap,
-        masks
-            .iter()
-            .map(|m| BitMask::from_fn(m.width(), m.height(), |x, y| x > 0 && m.get(x - 1, y)))
-            .collect(),
+        masks.iter().map(|m| BitMask::from_fn(m.width(), m.height(), |x, y| x > 0 && m.get(x - 1, y))).collect(),
     )?;
     let runs = args.repeat.max(5);
     let mut full = Vec::new();
@@ -231,7 +223,9 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         let ends = processed
             .iter()
             .zip(near)
-            .map(|(p, n)| Ok(PoseImage::new(&roadmap, p)?.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect())))
+            .map(|(p, n)| {
+                Ok(PoseImage::new(&roadmap, p)?.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect()))
+            })
             .collect::<Result<Vec<_>, PlanError>>()?;
         attach_ms.push(elapsed_ms(ta));
         let ts = Instant::now();
@@ -244,10 +238,7 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         latency(format!("obstacle check, full ({n} nodes x {views} views)"), full),
         latency(format!("obstacle check, new checker ({n} x {views})"), fresh),
         latency(format!("obstacle update after a 1 px move ({n} x {views})"), update),
-        latency(
-            format!("plan query, lazy lts ({n} nodes, {found}/{} found)", args.queries),
-            query_ms,
-        ),
+        latency(format!("plan query, lazy lts ({n} nodes, {found}/{} found)", args.queries), query_ms),
         latency("  of which: preprocess + featurise start, goal".into(), featurise_ms),
         latency("  of which: k nearest free nodes, pose images".into(), attach_ms),
         latency("  of which: attachment checks + lazy lts search".into(), search_ms),
@@ -274,10 +265,8 @@ fn crs_recording(frames: usize) -> anyhow::Result<(Vec<u8>, BackgroundSet)> {
         let mut writer = RecordingWriter::new(Cursor::new(&mut bytes), WriterOptions::default())?;
         let all: Vec<_> = sim.frames(frames, 1).collect();
         for chunk in all.chunks(256) {
-            let sets: Vec<FrameSet> = chunk
-                .iter()
-                .map(|f| f.to_frame_set(sim.frame_time_ns(0, f.index), &names))
-                .collect();
+            let sets: Vec<FrameSet> =
+                chunk.iter().map(|f| f.to_frame_set(sim.frame_time_ns(0, f.index), &names)).collect();
             writer.write_frame_sets(&sets)?;
         }
         writer.finish()?;
@@ -293,10 +282,7 @@ fn ingest_rate(bytes: &[u8], backgrounds: &BackgroundSet, frames: usize) -> anyh
     let mut batch = Vec::with_capacity(256);
     let mut masked = 0usize;
     let mut flush = |batch: &mut Vec<FrameSet>| -> anyhow::Result<()> {
-        let done = batch
-            .par_iter()
-            .map(|fs| pre.process(fs).map(|p| p.views.len()))
-            .collect::<Result<Vec<_>, _>>()?;
+        let done = batch.par_iter().map(|fs| pre.process(fs).map(|p| p.views.len())).collect::<Result<Vec<_>, _>>()?;
         masked += done.len();
         batch.clear();
         Ok(())

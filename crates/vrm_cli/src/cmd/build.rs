@@ -104,23 +104,15 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         "none" => Vec::new(),
         text => pipeline::parse_link_colors(text)?,
     };
-    let config = PreprocessConfig {
-        width: args.resolution.0,
-        height: args.resolution.1,
-        links,
-        ..PreprocessConfig::default()
-    };
+    let config =
+        PreprocessConfig { width: args.resolution.0, height: args.resolution.1, links, ..PreprocessConfig::default() };
     let options = BuildOptions {
         metric: args.metric,
         k: args.k,
         rp: RpConfig {
             dim: args.rp_dim,
             seed: args.rp_seed,
-            kind: if args.rp_gaussian {
-                ProjectionKind::Gaussian
-            } else {
-                RpConfig::default().kind
-            },
+            kind: if args.rp_gaussian { ProjectionKind::Gaussian } else { RpConfig::default().kind },
         },
         st_candidates: args.st_candidates,
         approximate: args.approximate,

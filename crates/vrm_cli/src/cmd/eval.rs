@@ -16,8 +16,8 @@ use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
 use vrm_core::plan::{
-    check_node, edge_is_safe, swept_buffers, validator_by_name, EdgeCache, JointLimitGuard, SweepOptions, MotionValidator,
-    ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, Validation, ValidityChecker,
+    check_node, edge_is_safe, swept_buffers, validator_by_name, EdgeCache, JointLimitGuard, MotionValidator,
+    ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions, Validation, ValidityChecker,
 };
 use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_core::roadmap::{BuildOptions, Roadmap};
@@ -177,20 +177,12 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     }
     let scenario = Scenario::resolve(&args.scenario)?;
     let sim = Simulator::new(scenario)?;
-    anyhow::ensure!(
-        !sim.obstacles().is_empty(),
-        "scenario {}: has no obstacles to plan around",
-        sim.scenario().name
-    );
+    anyhow::ensure!(!sim.obstacles().is_empty(), "scenario {}: has no obstacles to plan around", sim.scenario().name);
     let mut timings = BTreeMap::new();
 
     // The roadmap, as `vrm simulate --background` + `vrm build --background`.
     let started = Instant::now();
-    let options = BuildOptions {
-        metric: args.metric,
-        k: args.k,
-        ..BuildOptions::default()
-    };
+    let options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
     let (roadmap, pre) = simulated::roadmap(ctx.quiet, &sim, args.samples, args.seed, options)?;
     timings.insert("roadmap", ms(started));
 
@@ -200,11 +192,8 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     let obstacles = ObstacleSet::for_roadmap(&roadmap, masks)?;
     let checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
     timings.insert("obstacles", ms(started));
-    let truth: Vec<bool> = roadmap
-        .nodes
-        .par_iter()
-        .map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q)))
-        .collect();
+    let truth: Vec<bool> =
+        roadmap.nodes.par_iter().map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q))).collect();
     let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
     let truly_free = truth.iter().filter(|&&c| !c).count();
     let false_collisions = (0..roadmap.len()).filter(|&i| !checker.is_free(i) && !truth[i]).count();
@@ -236,10 +225,8 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         .zip(near)
         .map(|(p, n)| Ok(PoseImage::new(&roadmap, p)?.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect())))
         .collect::<Result<_, PlanError>>()?;
-    let solvable: Vec<bool> = (0..args.pairs)
-        .into_par_iter()
-        .map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1]))
-        .collect();
+    let solvable: Vec<bool> =
+        (0..args.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
     timings.insert("queries", ms(started));
 
     let sweep = args.sweep.options(&roadmap)?;
@@ -253,11 +240,8 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             validator_by_name(name, sweep).with_context(|| format!("unknown local planner {name:?}"))?
         };
         let guarded = JointLimitGuard::new(image.as_ref(), limited.clone());
-        let validator: &dyn MotionValidator = if name == "gold" || args.no_joint_limits {
-            image.as_ref()
-        } else {
-            &guarded
-        };
+        let validator: &dyn MotionValidator =
+            if name == "gold" || args.no_joint_limits { image.as_ref() } else { &guarded };
         let planner = Planner {
             roadmap: &roadmap,
             statuses: checker.statuses(),
@@ -281,9 +265,8 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
                     chain.push(q);
                 }
                 chain.push(&poses[2 * p + 1]);
-                unsafe_edges_at = (0..chain.len() - 1)
-                    .filter(|&e| !sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP))
-                    .collect();
+                unsafe_edges_at =
+                    (0..chain.len() - 1).filter(|&e| !sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP)).collect();
             }
             outcomes.push(PairOutcome {
                 pair: p,
@@ -423,25 +406,26 @@ impl MotionValidator for Gold<'_> {
     }
 
     fn swept(&self, _roadmap: &Roadmap, _u: usize, _v: usize, _out: &mut [BitMask]) -> Result<(), PlanError> {
-        Err(PlanError::NoSweptImage {
-            validator: "gold".into(),
-        })
+        Err(PlanError::NoSweptImage { validator: "gold".into() })
     }
 
     fn is_safe(&self, roadmap: &Roadmap, _obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
-        let missing = PlanError::Missing {
-            validator: "gold",
-            what: "joint states",
-        };
+        let missing = PlanError::Missing { validator: "gold", what: "joint states" };
         match (&roadmap.nodes[u].joints, &roadmap.nodes[v].joints) {
             (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
             _ => Err(missing),
         }
     }
 
-    fn pose_edge_is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+    fn pose_edge_is_safe(
+        &self,
+        roadmap: &Roadmap,
+        obstacles: &ObstacleSet,
+        pose: &PoseImage,
+        node: usize,
+    ) -> Result<bool, PlanError> {
         check_node(roadmap, node)?;
         match (&pose.joints, &roadmap.nodes[node].joints) {
             (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),

@@ -62,9 +62,8 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         .collect::<Result<Vec<_>, _>>()
         .with_context(|| format!("reading {}", args.queries.display()))?;
     anyhow::ensure!(!frames.is_empty(), "{}: no complete query frame set", args.queries.display());
-    let processed = pre
-        .process_all(&frames)
-        .with_context(|| format!("{}: preprocessing the queries", args.queries.display()))?;
+    let processed =
+        pre.process_all(&frames).with_context(|| format!("{}: preprocessing the queries", args.queries.display()))?;
     let features = roadmap
         .query_features_all(&processed)
         .with_context(|| format!("{}: the queries do not fit the roadmap", args.queries.display()))?;
@@ -72,42 +71,24 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         let estimate = vrm_core::ik::locate(&roadmap, features, args.k);
         let truth = fs.joints.as_ref().filter(|j| j.names == roadmap.joint_names);
         let max_error_deg = estimate.joints.as_ref().zip(truth).map(|(est, t)| {
-            est.iter()
-                .zip(&t.positions)
-                .map(|(a, b)| circular_distance(*a, *b).to_degrees())
-                .fold(0.0, f64::max)
+            est.iter().zip(&t.positions).map(|(a, b)| circular_distance(*a, *b).to_degrees()).fold(0.0, f64::max)
         });
         let located = Located {
             query: index,
             time_ns: fs.time_ns,
-            neighbors: estimate
-                .neighbors
-                .iter()
-                .map(|w| Neighbor { node: w.node, weight: w.weight })
-                .collect(),
-            joints: estimate.joints.map(|positions| Joints {
-                names: roadmap.joint_names.clone(),
-                positions,
-            }),
+            neighbors: estimate.neighbors.iter().map(|w| Neighbor { node: w.node, weight: w.weight }).collect(),
+            joints: estimate.joints.map(|positions| Joints { names: roadmap.joint_names.clone(), positions }),
             max_error_deg,
         };
         if args.json {
             print_json(&located)?;
         } else {
-            let near: Vec<String> = located
-                .neighbors
-                .iter()
-                .map(|n| format!("{}:{:.2}", n.node, n.weight))
-                .collect();
+            let near: Vec<String> = located.neighbors.iter().map(|n| format!("{}:{:.2}", n.node, n.weight)).collect();
             let joints = located.joints.as_ref().map_or_else(
                 || "no joints".to_string(),
                 |j| {
-                    let deg: Vec<String> = j
-                        .names
-                        .iter()
-                        .zip(&j.positions)
-                        .map(|(n, p)| format!("{n}={:.1}°", p.to_degrees()))
-                        .collect();
+                    let deg: Vec<String> =
+                        j.names.iter().zip(&j.positions).map(|(n, p)| format!("{n}={:.1}°", p.to_degrees())).collect();
                     deg.join(" ")
                 },
             );

@@ -29,26 +29,16 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         return inspect_roadmap(args);
     }
     let ingest = args.source.ingest_options()?;
-    let options = InspectOptions {
-        read: ingest.read,
-        sync: ingest.sync,
-    };
-    let size = std::fs::metadata(&args.recording)
-        .with_context(|| format!("reading {}", args.recording.display()))?
-        .len();
+    let options = InspectOptions { read: ingest.read, sync: ingest.sync };
+    let size =
+        std::fs::metadata(&args.recording).with_context(|| format!("reading {}", args.recording.display()))?.len();
     let bar = progress::bytes(ctx.quiet, size, "inspecting");
     let result = vrm_mcap::inspect(&args.recording, &options, &mut |read, _total| bar.set_position(read));
     bar.finish_and_clear();
     let inspection = result?;
     if inspection.topics.is_empty() {
-        let why = inspection
-            .diagnostics
-            .first()
-            .map_or_else(String::new, |d| format!(" ({})", d.message));
-        anyhow::bail!(
-            "{}: the recording holds no messages{why}",
-            args.recording.display()
-        );
+        let why = inspection.diagnostics.first().map_or_else(String::new, |d| format!(" ({})", d.message));
+        anyhow::bail!("{}: the recording holds no messages{why}", args.recording.display());
     }
     if args.json {
         // The report carries the diagnostics; repeat them on stderr for a reader of logs.
@@ -119,12 +109,8 @@ fn render(i: &Inspection) -> String {
         let _ = writeln!(s, "skipped     {} (unknown schemas)", i.unknown_schema_topics.join(", "));
     }
     for m in &i.metadata {
-        let keys: Vec<String> = m
-            .metadata
-            .iter()
-            .filter(|(k, _)| k.as_str() != "scenario_toml")
-            .map(|(k, v)| format!("{k}={v}"))
-            .collect();
+        let keys: Vec<String> =
+            m.metadata.iter().filter(|(k, _)| k.as_str() != "scenario_toml").map(|(k, v)| format!("{k}={v}")).collect();
         let _ = writeln!(s, "metadata    {}: {}", m.name, keys.join(" "));
     }
     if i.skipped_chunks > 0 {
@@ -140,9 +126,7 @@ fn render(i: &Inspection) -> String {
 fn is_roadmap(path: &std::path::Path) -> bool {
     use std::io::Read as _;
     let mut magic = [0u8; 8];
-    std::fs::File::open(path)
-        .and_then(|mut f| f.read_exact(&mut magic))
-        .is_ok_and(|()| &magic == b"VRMROADM")
+    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok_and(|()| &magic == b"VRMROADM")
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -178,11 +162,7 @@ fn inspect_roadmap(args: &Args) -> anyhow::Result<()> {
         estimated_dof: roadmap.dimension.as_ref().map(|d| d.estimated_dof),
         residual_variance: roadmap.dimension.as_ref().map(|d| d.residual.clone()).unwrap_or_default(),
         tracked_points: roadmap.tracked.is_some(),
-        time_span_ns: roadmap
-            .nodes
-            .first()
-            .zip(roadmap.nodes.last())
-            .map(|(a, b)| (a.time_ns, b.time_ns)),
+        time_span_ns: roadmap.nodes.first().zip(roadmap.nodes.last()).map(|(a, b)| (a.time_ns, b.time_ns)),
         params: roadmap.params.clone(),
     };
     if args.json {

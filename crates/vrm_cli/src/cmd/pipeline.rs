@@ -29,11 +29,7 @@ pub enum BackgroundSource {
 impl std::str::FromStr for BackgroundSource {
     type Err = std::convert::Infallible;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Ok(if s == "median" {
-            Self::Median
-        } else {
-            Self::Recording(s.into())
-        })
+        Ok(if s == "median" { Self::Median } else { Self::Recording(s.into()) })
     }
 }
 
@@ -60,22 +56,14 @@ pub fn declared_link_colors(path: &Path, ingest: &IngestOptions) -> anyhow::Resu
     let Some(text) = meta.and_then(|m| m.get("robot_colors").or_else(|| m.get("link_colors"))) else {
         return Ok(Vec::new());
     };
-    let colors: Vec<[u8; 3]> = serde_json::from_str(text).with_context(|| {
-        format!("{}: metadata robot_colors is not a list of [r, g, b]: {text}", path.display())
-    })?;
+    let colors: Vec<[u8; 3]> = serde_json::from_str(text)
+        .with_context(|| format!("{}: metadata robot_colors is not a list of [r, g, b]: {text}", path.display()))?;
     Ok(link_colors(colors))
 }
 
 /// Robot colours as link colours named `link0`, `link1`, ...
 pub fn link_colors(colors: Vec<[u8; 3]>) -> Vec<LinkColor> {
-    colors
-        .into_iter()
-        .enumerate()
-        .map(|(i, rgb)| LinkColor {
-            name: format!("link{i}"),
-            rgb,
-        })
-        .collect()
+    colors.into_iter().enumerate().map(|(i, rgb)| LinkColor { name: format!("link{i}"), rgb }).collect()
 }
 
 /// Parses `r,g,b;r,g,b;...` into link colours.
@@ -89,13 +77,9 @@ pub fn parse_link_colors(text: &str) -> anyhow::Result<Vec<LinkColor>> {
                 .map(|v| v.trim().parse::<u8>())
                 .collect::<Result<_, _>>()
                 .with_context(|| format!("link colour {part:?}: expected r,g,b with values 0-255"))?;
-            let rgb: [u8; 3] = values
-                .try_into()
-                .map_err(|_| anyhow::anyhow!("link colour {part:?}: expected three values r,g,b"))?;
-            Ok(LinkColor {
-                name: format!("link{i}"),
-                rgb,
-            })
+            let rgb: [u8; 3] =
+                values.try_into().map_err(|_| anyhow::anyhow!("link colour {part:?}: expected three values r,g,b"))?;
+            Ok(LinkColor { name: format!("link{i}"), rgb })
         })
         .collect()
 }
@@ -168,8 +152,7 @@ pub fn for_each_batch(
         let processed = batch
             .par_iter()
             .map(|fs| {
-                pre.process(fs)
-                    .with_context(|| format!("{}: frame set at {} ns", recording.display(), fs.time_ns))
+                pre.process(fs).with_context(|| format!("{}: frame set at {} ns", recording.display(), fs.time_ns))
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
         batch.clear();

@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use vrm_core::plan::{
-    robot_half_width, validator_by_name, EdgeCache, JointLimitGuard, MotionValidator, SweepOptions, ObstacleSet, PlanStatus, Planner, PoseImage, Validation,
-    ValidityChecker,
+    robot_half_width, validator_by_name, EdgeCache, JointLimitGuard, MotionValidator, ObstacleSet, PlanStatus, Planner,
+    PoseImage, SweepOptions, Validation, ValidityChecker,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
@@ -133,9 +133,8 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
     let (roadmap, pre) = crate::cmd::pipeline::roadmap_for_queries(&args.roadmap)?;
     let sweep = args.sweep.options(&roadmap)?;
-    let validator = validator_by_name(&args.local_planner, sweep).with_context(|| {
-        format!("unknown local planner {:?} (none, lts, itp, jnst)", args.local_planner)
-    })?;
+    let validator = validator_by_name(&args.local_planner, sweep)
+        .with_context(|| format!("unknown local planner {:?} (none, lts, itp, jnst)", args.local_planner))?;
 
     let limited: Vec<bool> = roadmap.joint_names.iter().map(|n| args.limited_joints.contains(n)).collect();
     if let Some(unknown) = args.limited_joints.iter().find(|n| !roadmap.joint_names.contains(n)) {
@@ -204,10 +203,10 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
             .map(|&node| PathNode {
                 node,
                 time_ns: roadmap.nodes[node].time_ns,
-                joints: roadmap.nodes[node].joints.clone().map(|positions| JointsOut {
-                    names: roadmap.joint_names.clone(),
-                    positions,
-                }),
+                joints: roadmap.nodes[node]
+                    .joints
+                    .clone()
+                    .map(|positions| JointsOut { names: roadmap.joint_names.clone(), positions }),
             })
             .collect(),
         colliding_nodes: colliding,
@@ -269,12 +268,16 @@ fn nth_frame_set(path: &Path, index: usize) -> anyhow::Result<FrameSet> {
 }
 
 fn processed(pre: &Preprocessor, fs: &FrameSet, path: &Path) -> anyhow::Result<ProcessedFrameSet> {
-    pre.process(fs)
-        .with_context(|| format!("{}: frame set at {} ns", path.display(), fs.time_ns))
+    pre.process(fs).with_context(|| format!("{}: frame set at {} ns", path.display(), fs.time_ns))
 }
 
 /// One obstacle mask per roadmap view, in the roadmap's camera order.
-fn obstacle_masks(roadmap: &Roadmap, pre: &Preprocessor, scene: &FrameSet, path: &Path) -> anyhow::Result<Vec<BitMask>> {
+fn obstacle_masks(
+    roadmap: &Roadmap,
+    pre: &Preprocessor,
+    scene: &FrameSet,
+    path: &Path,
+) -> anyhow::Result<Vec<BitMask>> {
     let have: Vec<&str> = scene.cameras().collect();
     roadmap
         .params
@@ -284,8 +287,7 @@ fn obstacle_masks(roadmap: &Roadmap, pre: &Preprocessor, scene: &FrameSet, path:
             let view = scene.view(&c.name).with_context(|| {
                 format!("{}: no image of camera {} (it has {})", path.display(), c.name, have.join(", "))
             })?;
-            pre.obstacle_mask(&c.name, &view.image)
-                .with_context(|| format!("{}: camera {}", path.display(), c.name))
+            pre.obstacle_mask(&c.name, &view.image).with_context(|| format!("{}: camera {}", path.display(), c.name))
         })
         .collect()
 }
@@ -306,10 +308,8 @@ fn write_path(roadmap: &Roadmap, pre: &Preprocessor, path: &[usize], out: &Path)
                 .map(|(c, store)| {
                     let fg = store.foreground(node);
                     let mask = store.mask(node);
-                    let mut image = pre
-                        .working_background(&c.name)
-                        .cloned()
-                        .unwrap_or_else(|| RgbImage::new(c.width, c.height));
+                    let mut image =
+                        pre.working_background(&c.name).cloned().unwrap_or_else(|| RgbImage::new(c.width, c.height));
                     for y in 0..c.height {
                         for x in 0..c.width {
                             if mask.get(x, y) {
@@ -319,18 +319,13 @@ fn write_path(roadmap: &Roadmap, pre: &Preprocessor, path: &[usize], out: &Path)
                             }
                         }
                     }
-                    View {
-                        camera: c.name.clone(),
-                        stamp_ns: time_ns,
-                        image,
-                        tracked_points: None,
-                    }
+                    View { camera: c.name.clone(), stamp_ns: time_ns, image, tracked_points: None }
                 })
                 .collect();
-            let joints = roadmap.nodes[node].joints.clone().map(|positions| JointState {
-                names: roadmap.joint_names.clone(),
-                positions,
-            });
+            let joints = roadmap.nodes[node]
+                .joints
+                .clone()
+                .map(|positions| JointState { names: roadmap.joint_names.clone(), positions });
             writer.write_frame_set(&FrameSet { time_ns, views, joints })?;
         }
         writer.finish()?;

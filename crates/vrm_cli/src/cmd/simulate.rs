@@ -123,14 +123,10 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         scenario.toml_text().to_string()
     };
     let name = scenario.name.clone();
-    let sim = Simulator::new(scenario)
-        .with_context(|| format!("setting up scenario {}", args.scenario))?;
+    let sim = Simulator::new(scenario).with_context(|| format!("setting up scenario {}", args.scenario))?;
     let started = Instant::now();
     let joint_names = sim.joint_names();
-    let options = WriterOptions {
-        image_format: args.image_format.into(),
-        ..WriterOptions::default()
-    };
+    let options = WriterOptions { image_format: args.image_format.into(), ..WriterOptions::default() };
     let mut files = Vec::new();
 
     let bar = progress::bar(ctx.quiet, args.samples as u64, "rendering");
@@ -143,10 +139,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             if batch.is_empty() {
                 break;
             }
-            let sets: Vec<FrameSet> = batch
-                .iter()
-                .map(|f| f.to_frame_set(sim.frame_time_ns(EPOCH_NS, f.index), &joint_names))
-                .collect();
+            let sets: Vec<FrameSet> =
+                batch.iter().map(|f| f.to_frame_set(sim.frame_time_ns(EPOCH_NS, f.index), &joint_names)).collect();
             writer.write_frame_sets(&sets)?;
             count += sets.len();
             bar.inc(sets.len() as u64);
@@ -183,10 +177,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             .queries(args.query_count, args.seed)
             .with_context(|| format!("sampling {} collision-free query poses", args.query_count))?;
         let n = write_recording(path, options.clone(), &meta("queries"), |writer| {
-            let sets: Vec<FrameSet> = queries
-                .iter()
-                .map(|f| f.to_frame_set(sim.frame_time_ns(EPOCH_NS, f.index), &joint_names))
-                .collect();
+            let sets: Vec<FrameSet> =
+                queries.iter().map(|f| f.to_frame_set(sim.frame_time_ns(EPOCH_NS, f.index), &joint_names)).collect();
             writer.write_frame_sets(&sets)?;
             Ok(sets.len())
         })?;
@@ -205,10 +197,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         print_json(&result)
     } else {
         for f in &result.files {
-            print_line(&format!(
-                "{:>10}  {:>6} frame sets  {:>9} bytes  {}",
-                f.role, f.frame_sets, f.bytes, f.path
-            ))?;
+            print_line(&format!("{:>10}  {:>6} frame sets  {:>9} bytes  {}", f.role, f.frame_sets, f.bytes, f.path))?;
         }
         print_line(&format!(
             "scenario {} (seed {}), cameras [{}], joints [{}], {:.1} s",
@@ -222,9 +211,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
 }
 
 pub fn parse_resolution(text: &str) -> Result<(u32, u32), String> {
-    let (w, h) = text
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("expected WIDTHxHEIGHT, e.g. 100x100, got {text:?}"))?;
+    let (w, h) =
+        text.split_once(['x', 'X']).ok_or_else(|| format!("expected WIDTHxHEIGHT, e.g. 100x100, got {text:?}"))?;
     let parse = |s: &str| s.trim().parse::<u32>().ok().filter(|&v| (1..=8192).contains(&v));
     match (parse(w), parse(h)) {
         (Some(w), Some(h)) => Ok((w, h)),
@@ -238,12 +226,7 @@ fn static_frame_set(views: Vec<vrm_sim::RenderedView>) -> FrameSet {
         time_ns: EPOCH_NS,
         views: views
             .into_iter()
-            .map(|v| vrm_core::View {
-                camera: v.camera,
-                stamp_ns: EPOCH_NS,
-                image: v.image,
-                tracked_points: None,
-            })
+            .map(|v| vrm_core::View { camera: v.camera, stamp_ns: EPOCH_NS, image: v.image, tracked_points: None })
             .collect(),
         joints: None,
     }
@@ -285,9 +268,7 @@ fn write_recording(
             .with_context(|| format!("starting recording {}", path.display()))?;
         writer.write_metadata("vrm.recording", metadata.clone())?;
         let count = fill(&mut writer).with_context(|| format!("writing {}", path.display()))?;
-        writer
-            .finish()
-            .with_context(|| format!("finishing {}", path.display()))?;
+        writer.finish().with_context(|| format!("finishing {}", path.display()))?;
         count
     };
     file.commit()?;
@@ -295,13 +276,6 @@ fn write_recording(
 }
 
 fn summary(role: &'static str, path: &Path, frame_sets: usize) -> anyhow::Result<FileSummary> {
-    let bytes = std::fs::metadata(path)
-        .with_context(|| format!("reading the size of {}", path.display()))?
-        .len();
-    Ok(FileSummary {
-        role,
-        path: path.display().to_string(),
-        frame_sets,
-        bytes,
-    })
+    let bytes = std::fs::metadata(path).with_context(|| format!("reading the size of {}", path.display()))?.len();
+    Ok(FileSummary { role, path: path.display().to_string(), frame_sets, bytes })
 }

@@ -22,10 +22,7 @@ pub fn roadmap(
     seed: u64,
     options: BuildOptions,
 ) -> anyhow::Result<(Roadmap, Preprocessor)> {
-    let config = PreprocessConfig {
-        links: pipeline::link_colors(sim.robot_colors()),
-        ..PreprocessConfig::default()
-    };
+    let config = PreprocessConfig { links: pipeline::link_colors(sim.robot_colors()), ..PreprocessConfig::default() };
     let backgrounds = backgrounds(sim);
     let pre = Preprocessor::new(config.clone(), backgrounds.clone())?;
     let mut builder = RoadmapBuilder::new(options, config)?;

@@ -21,10 +21,7 @@ pub struct SymmetricEigen {
 /// formulation) until the off-diagonal mass is below `1e-15` of the total (≤ 100 sweeps).
 pub fn symmetric_eigen(a: &[f64], m: usize) -> Result<SymmetricEigen, DimensionError> {
     if a.len() != m * m {
-        return Err(DimensionError::Shape(format!(
-            "{} values for a {m}x{m} matrix",
-            a.len()
-        )));
+        return Err(DimensionError::Shape(format!("{} values for a {m}x{m} matrix", a.len())));
     }
     if a.iter().any(|v| !v.is_finite()) {
         return Err(DimensionError::NotFinite);
@@ -93,12 +90,7 @@ pub fn symmetric_eigen(a: &[f64], m: usize) -> Result<SymmetricEigen, DimensionE
             vectors[r * m + c] = v[r * m + i];
         }
     }
-    Ok(SymmetricEigen {
-        m,
-        values,
-        vectors,
-        sweeps,
-    })
+    Ok(SymmetricEigen { m, values, vectors, sweeps })
 }
 
 #[cfg(test)]
@@ -113,11 +105,7 @@ mod tests {
     fn two_by_two_by_hand() {
         // [[2, 1], [1, 2]]: eigenvalues 3 (1, 1)/√2 and 1 (1, −1)/√2.
         let e = symmetric_eigen(&[2.0, 1.0, 1.0, 2.0], 2).unwrap();
-        assert!(
-            close(e.values[0], 3.0) && close(e.values[1], 1.0),
-            "{:?}",
-            e.values
-        );
+        assert!(close(e.values[0], 3.0) && close(e.values[1], 1.0), "{:?}", e.values);
         let h = std::f64::consts::FRAC_1_SQRT_2;
         assert!(close(e.vectors[0].abs(), h) && close(e.vectors[2].abs(), h));
         assert!(close(e.vectors[0] * e.vectors[2], 0.5)); // same sign: (1, 1)
@@ -156,13 +144,9 @@ mod tests {
         // A = V Λ Vᵀ and VᵀV = I.
         for r in 0..m {
             for c in 0..m {
-                let rec: f64 = (0..m)
-                    .map(|t| e.vectors[r * m + t] * e.values[t] * e.vectors[c * m + t])
-                    .sum();
+                let rec: f64 = (0..m).map(|t| e.vectors[r * m + t] * e.values[t] * e.vectors[c * m + t]).sum();
                 assert!((rec - a[r * m + c]).abs() < 1e-10, "{r},{c}");
-                let dot: f64 = (0..m)
-                    .map(|t| e.vectors[t * m + r] * e.vectors[t * m + c])
-                    .sum();
+                let dot: f64 = (0..m).map(|t| e.vectors[t * m + r] * e.vectors[t * m + c]).sum();
                 assert!((dot - f64::from(u8::from(r == c))).abs() < 1e-10);
             }
         }

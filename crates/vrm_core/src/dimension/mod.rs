@@ -69,12 +69,7 @@ pub struct ScreeOptions {
 
 impl Default for ScreeOptions {
     fn default() -> Self {
-        Self {
-            samples: 500,
-            neighbors: 0,
-            max_dim: 10,
-            seed: 0,
-        }
+        Self { samples: 500, neighbors: 0, max_dim: 10, seed: 0 }
     }
 }
 
@@ -126,11 +121,7 @@ pub fn local_pca_scree(
         sample.truncate(options.samples);
         sample.sort_unstable();
     }
-    let kk = if options.neighbors == 0 {
-        graph.k()
-    } else {
-        options.neighbors.min(graph.k())
-    };
+    let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
     let m = kk + 1;
     let max_dim = options.max_dim.min(m);
     let dim = features.dim;
@@ -139,9 +130,8 @@ pub fn local_pca_scree(
         .map_init(
             || (vec![0.0f64; m * dim], vec![0.0f64; m * m]),
             |(local, gram), &i| -> Result<Option<Vec<f64>>, DimensionError> {
-                let ids: Vec<usize> = std::iter::once(i)
-                    .chain(graph.knn_ids(i).iter().take(kk).map(|&j| j as usize))
-                    .collect();
+                let ids: Vec<usize> =
+                    std::iter::once(i).chain(graph.knn_ids(i).iter().take(kk).map(|&j| j as usize)).collect();
                 let mm = ids.len();
                 if mm < 2 {
                     return Ok(None);
@@ -156,11 +146,7 @@ pub fn local_pca_scree(
                     *s /= mm as f64;
                 }
                 for (r, &j) in ids.iter().enumerate() {
-                    for ((o, &v), mu) in local[r * dim..(r + 1) * dim]
-                        .iter_mut()
-                        .zip(features.row(j))
-                        .zip(&mean)
-                    {
+                    for ((o, &v), mu) in local[r * dim..(r + 1) * dim].iter_mut().zip(features.row(j)).zip(&mean) {
                         *o = f64::from(v) - mu;
                     }
                 }
@@ -202,11 +188,7 @@ pub fn local_pca_scree(
             *s /= used as f64;
         }
     }
-    Ok(Scree {
-        residual,
-        used,
-        neighborhood: m,
-    })
+    Ok(Scree { residual, used, neighborhood: m })
 }
 
 /// The number of degrees of freedom the scree indicates (see the module docs); `0` for
@@ -244,9 +226,7 @@ mod tests {
     /// coordinates `(cos θ_j, sin θ_j)` through a fixed random linear map, then `tanh`.
     fn torus(n: usize, d: usize, seed: u64) -> FeatureMatrix {
         let amb = 50;
-        let a: Vec<f64> = (0..amb * 2 * d)
-            .map(|t| normal(seed, 999, t as u64) / (2.0 * d as f64).sqrt())
-            .collect();
+        let a: Vec<f64> = (0..amb * 2 * d).map(|t| normal(seed, 999, t as u64) / (2.0 * d as f64).sqrt()).collect();
         let mut data = Vec::with_capacity(n * amb);
         for i in 0..n {
             let mut u = Vec::with_capacity(2 * d);
@@ -266,20 +246,8 @@ mod tests {
     fn dof(n: usize, d: usize, k: usize) -> (usize, usize, Scree) {
         let x = torus(n, d, 7);
         let g = exact_l2(&x, k, &ExactOptions::default()).unwrap();
-        let s = local_pca_scree(
-            &x,
-            &g,
-            &ScreeOptions {
-                samples: 300,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        (
-            estimate_dof(&s, DofRule::default()),
-            estimate_dof(&s, DofRule::Elbow),
-            s,
-        )
+        let s = local_pca_scree(&x, &g, &ScreeOptions { samples: 300, ..Default::default() }).unwrap();
+        (estimate_dof(&s, DofRule::default()), estimate_dof(&s, DofRule::Elbow), s)
     }
 
     #[test]
@@ -308,8 +276,7 @@ mod tests {
             let mut ang = 0.0;
             for (l, len) in lens.iter().enumerate().take(dof) {
                 // Limited joint ranges keep the links apart (no self-overlap).
-                ang += (uniform(17, i as u64, l as u64) - 0.5)
-                    * if l == 0 { std::f64::consts::TAU } else { 2.0 };
+                ang += (uniform(17, i as u64, l as u64) - 0.5) * if l == 0 { std::f64::consts::TAU } else { 2.0 };
                 let p = pts[l];
                 pts.push((p.0 + len * ang.cos(), p.1 + len * ang.sin()));
             }
@@ -320,8 +287,7 @@ mod tests {
                     for w in pts.windows(2) {
                         let (a, b) = (w[0], w[1]);
                         let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-                        let t = (((px - a.0) * dx + (py - a.1) * dy) / (dx * dx + dy * dy))
-                            .clamp(0.0, 1.0);
+                        let t = (((px - a.0) * dx + (py - a.1) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
                         let d = (px - a.0 - t * dx).hypot(py - a.1 - t * dy);
                         v = v.max((r + 0.5 - d).clamp(0.0, 1.0));
                     }
@@ -337,46 +303,19 @@ mod tests {
         for (dof, n) in [(1, 800), (2, 5000), (3, 15000)] {
             let x = arm_images(n, dof, 32);
             let g = exact_l2(&x, 12, &ExactOptions::default()).unwrap();
-            let s = local_pca_scree(
-                &x,
-                &g,
-                &ScreeOptions {
-                    samples: 300,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+            let s = local_pca_scree(&x, &g, &ScreeOptions { samples: 300, ..Default::default() }).unwrap();
             eprintln!("{dof}-link arm images scree: {:?}", &s.residual[..5]);
             assert_eq!(estimate_dof(&s, DofRule::Elbow), dof, "{:?}", s.residual);
-            assert_eq!(
-                estimate_dof(&s, DofRule::default()),
-                dof,
-                "{:?}",
-                s.residual
-            );
+            assert_eq!(estimate_dof(&s, DofRule::default()), dof, "{:?}", s.residual);
         }
     }
 
     #[test]
     fn rules_on_a_hand_made_scree() {
-        let s = Scree {
-            residual: vec![0.6, 0.3, 0.05, 0.04],
-            used: 1,
-            neighborhood: 5,
-        };
+        let s = Scree { residual: vec![0.6, 0.3, 0.05, 0.04], used: 1, neighborhood: 5 };
         assert_eq!(estimate_dof(&s, DofRule::Threshold(0.1)), 3);
         assert_eq!(estimate_dof(&s, DofRule::Threshold(0.01)), 4);
         assert_eq!(estimate_dof(&s, DofRule::Elbow), 3);
-        assert_eq!(
-            estimate_dof(
-                &Scree {
-                    residual: vec![],
-                    used: 0,
-                    neighborhood: 0
-                },
-                DofRule::Elbow
-            ),
-            0
-        );
+        assert_eq!(estimate_dof(&Scree { residual: vec![], used: 0, neighborhood: 0 }, DofRule::Elbow), 0);
     }
 }

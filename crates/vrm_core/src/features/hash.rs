@@ -15,9 +15,7 @@ fn mix(mut z: u64) -> u64 {
 pub fn hash3(seed: u64, a: u64, b: u64) -> u64 {
     let h = mix(seed.wrapping_add(0x9E37_79B9_7F4A_7C15));
     let h = mix(h ^ a.wrapping_mul(0xD6E8_FEB8_6659_FD93));
-    mix(h ^ b
-        .wrapping_mul(0xA076_1D64_78BD_642F)
-        .wrapping_add(0x2545_F491_4F6C_DD1D))
+    mix(h ^ b.wrapping_mul(0xA076_1D64_78BD_642F).wrapping_add(0x2545_F491_4F6C_DD1D))
 }
 
 /// A uniform number in `[0, 1)` from `(seed, a, b)` (53 random bits).
@@ -48,10 +46,7 @@ mod tests {
         let z: Vec<f64> = (0..n).map(|i| normal(7, 1, i)).collect();
         let mean = z.iter().sum::<f64>() / n as f64;
         let var = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!(
-            mean.abs() < 0.02 && (var - 1.0).abs() < 0.02,
-            "{mean} {var}"
-        );
+        assert!(mean.abs() < 0.02 && (var - 1.0).abs() < 0.02, "{mean} {var}");
         assert_ne!(hash3(1, 2, 3), hash3(1, 3, 2));
     }
 }

@@ -61,9 +61,7 @@ pub fn st_features(
         let diag = (view.width() as f32).hypot(view.height() as f32);
         let fg;
         let masks: &[BitMask] = if links.is_empty() {
-            fg = [BitMask::from_fn(view.width(), view.height(), |x, y| {
-                view.get(x, y) != Some([0, 0, 0])
-            })];
+            fg = [BitMask::from_fn(view.width(), view.height(), |x, y| view.get(x, y) != Some([0, 0, 0]))];
             &fg
         } else {
             &links[v]
@@ -132,8 +130,7 @@ pub fn st_embedding(features: &[StFeatures]) -> Result<FeatureMatrix, FeatureErr
                 data.extend_from_slice(&[v; 6]);
                 continue;
             }
-            let (mut lo, mut hi, mut sum) =
-                ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2], [0.0f64; 2]);
+            let (mut lo, mut hi, mut sum) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2], [0.0f64; 2]);
             for p in pts {
                 for c in 0..2 {
                     lo[c] = lo[c].min(p[c]);
@@ -142,14 +139,7 @@ pub fn st_embedding(features: &[StFeatures]) -> Result<FeatureMatrix, FeatureErr
                 }
             }
             let m = pts.len() as f64;
-            data.extend_from_slice(&[
-                lo[0],
-                lo[1],
-                hi[0],
-                hi[1],
-                (sum[0] / m) as f32,
-                (sum[1] / m) as f32,
-            ]);
+            data.extend_from_slice(&[lo[0], lo[1], hi[0], hi[1], (sum[0] / m) as f32, (sum[1] / m) as f32]);
         }
     }
     FeatureMatrix::new(features.len(), dim, data)
@@ -176,14 +166,8 @@ mod tests {
 
     #[test]
     fn st_distance_sums_links_with_empty_penalty() {
-        let a = StFeatures {
-            sets: vec![vec![[0.0, 0.0]], vec![], vec![]],
-            penalties: vec![50.0; 3],
-        };
-        let b = StFeatures {
-            sets: vec![vec![[3.0, 4.0]], vec![[1.0, 1.0]], vec![]],
-            penalties: vec![50.0; 3],
-        };
+        let a = StFeatures { sets: vec![vec![[0.0, 0.0]], vec![], vec![]], penalties: vec![50.0; 3] };
+        let b = StFeatures { sets: vec![vec![[3.0, 4.0]], vec![[1.0, 1.0]], vec![]], penalties: vec![50.0; 3] };
         assert_eq!(st_distance(&a, &b), 5.0 + 50.0 + 0.0);
         assert_eq!(st_distance(&a, &b), st_distance(&b, &a));
         let e = st_embedding(&[a, b]).unwrap();
@@ -205,29 +189,14 @@ mod tests {
             }
         }
         let l0 = BitMask::from_fn(40, 40, |x, y| (5..15).contains(&x) && (5..15).contains(&y));
-        let l1 = BitMask::from_fn(40, 40, |x, y| {
-            (20..35).contains(&x) && (25..35).contains(&y)
-        });
-        let params = ShiTomasiParams {
-            max_corners: 4,
-            quality_level: 0.1,
-            min_distance: 3.0,
-            block_size: 3,
-        };
+        let l1 = BitMask::from_fn(40, 40, |x, y| (20..35).contains(&x) && (25..35).contains(&y));
+        let params = ShiTomasiParams { max_corners: 4, quality_level: 0.1, min_distance: 3.0, block_size: 3 };
         let f = st_features(&[img.clone()], &[vec![l0, l1]], &params).unwrap();
         assert_eq!(f.sets.len(), 2);
         assert_eq!(f.sets[0].len(), 4);
         assert!(f.sets[0].iter().all(|p| p[0] < 17.0 && p[1] < 17.0));
         assert!(f.sets[1].iter().all(|p| p[0] > 18.0 && p[1] > 23.0));
-        let whole = st_features(
-            &[img],
-            &[],
-            &ShiTomasiParams {
-                max_corners: 0,
-                ..params
-            },
-        )
-        .unwrap();
+        let whole = st_features(&[img], &[], &ShiTomasiParams { max_corners: 0, ..params }).unwrap();
         assert_eq!(whole.sets.len(), 1);
         assert!(whole.sets[0].len() >= 8, "{:?}", whole.sets[0]);
     }

@@ -27,13 +27,7 @@ pub(crate) fn layout<S: AsRef<[RgbImage]>>(
             if (a.width(), a.height()) != (b.width(), b.height()) {
                 return Err(FeatureError::Inconsistent {
                     sample: s,
-                    what: format!(
-                        "view {v} is {}x{}, expected {}x{}",
-                        a.width(),
-                        a.height(),
-                        b.width(),
-                        b.height()
-                    ),
+                    what: format!("view {v} is {}x{}, expected {}x{}", a.width(), a.height(), b.width(), b.height()),
                 });
             }
         }
@@ -46,8 +40,7 @@ pub(crate) fn view_weights(views: &[RgbImage], weighting: ViewWeighting) -> Vec<
     match weighting {
         ViewWeighting::Concatenate => vec![1.0; views.len()],
         ViewWeighting::EqualArea => {
-            let mean = views.iter().map(|v| v.pixel_count() as f64).sum::<f64>()
-                / views.len().max(1) as f64;
+            let mean = views.iter().map(|v| v.pixel_count() as f64).sum::<f64>() / views.len().max(1) as f64;
             views
                 .iter()
                 .map(|v| {
@@ -71,17 +64,10 @@ pub fn views_dim(views: &[RgbImage]) -> usize {
 
 /// Writes one sample's vector (`byte / 255 · weight_v`, views concatenated) into `out`
 /// (`out.len() == views_dim(views)`, `weights.len() == views.len()`).
-pub fn image_vector(
-    views: &[RgbImage],
-    weights: &[f32],
-    out: &mut [f32],
-) -> Result<(), FeatureError> {
+pub fn image_vector(views: &[RgbImage], weights: &[f32], out: &mut [f32]) -> Result<(), FeatureError> {
     let dim = views_dim(views);
     if out.len() != dim || weights.len() != views.len() {
-        return Err(FeatureError::InputDim {
-            expected: dim,
-            actual: out.len(),
-        });
+        return Err(FeatureError::InputDim { expected: dim, actual: out.len() });
     }
     let mut off = 0;
     for (view, &w) in views.iter().zip(weights) {

@@ -20,12 +20,7 @@ where
     let mut data = Vec::with_capacity(samples.len() * dim);
     for (s, views) in samples.iter().enumerate() {
         let views = views.as_ref();
-        if views.len() != counts.len()
-            || views
-                .iter()
-                .zip(&counts)
-                .any(|(v, &c)| v.as_ref().len() != c)
-        {
+        if views.len() != counts.len() || views.iter().zip(&counts).any(|(v, &c)| v.as_ref().len() != c) {
             return Err(FeatureError::Inconsistent {
                 sample: s,
                 what: format!("tracked points per view differ from {counts:?}"),
@@ -44,24 +39,13 @@ mod tests {
     use super::*;
 
     fn tp(link: u16, u: f32, v: f32) -> TrackedPoint {
-        TrackedPoint {
-            link,
-            u,
-            v,
-            visible: link != 1,
-        }
+        TrackedPoint { link, u, v, visible: link != 1 }
     }
 
     #[test]
     fn concatenates_views_and_points() {
-        let s0 = vec![
-            vec![tp(0, 1.0, 2.0), tp(1, 3.0, 4.0)],
-            vec![tp(0, 5.0, 6.0)],
-        ];
-        let s1 = vec![
-            vec![tp(0, 0.0, 0.0), tp(1, 0.0, 1.0)],
-            vec![tp(0, 2.0, 2.0)],
-        ];
+        let s0 = vec![vec![tp(0, 1.0, 2.0), tp(1, 3.0, 4.0)], vec![tp(0, 5.0, 6.0)]];
+        let s1 = vec![vec![tp(0, 0.0, 0.0), tp(1, 0.0, 1.0)], vec![tp(0, 2.0, 2.0)]];
         let m = itp_features(&[s0, s1]).unwrap();
         assert_eq!((m.n, m.dim), (2, 6));
         assert_eq!(m.row(0), &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);

@@ -14,10 +14,7 @@ pub fn circular_distance(a: f64, b: f64) -> f64 {
 /// returned as f32. Symmetric bit for bit.
 #[must_use]
 pub fn joint_distance(a: &[f32], b: &[f32]) -> f32 {
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| circular_distance(f64::from(x), f64::from(y)))
-        .sum::<f64>() as f32
+    a.iter().zip(b).map(|(&x, &y)| circular_distance(f64::from(x), f64::from(y))).sum::<f64>() as f32
 }
 
 /// The `joint` features: one row of joint positions per sample, in the first sample's
@@ -42,10 +39,7 @@ pub fn joint_features(states: &[JointState]) -> Result<FeatureMatrix, FeatureErr
         }
         for name in &first.names {
             let Some(idx) = st.names.iter().position(|n| n == name) else {
-                return Err(FeatureError::Inconsistent {
-                    sample: s,
-                    what: format!("no joint {name:?}"),
-                });
+                return Err(FeatureError::Inconsistent { sample: s, what: format!("no joint {name:?}") });
             };
             data.push(st.positions.get(idx).copied().unwrap_or(0.0) as f32);
         }
@@ -71,27 +65,15 @@ mod tests {
 
     #[test]
     fn features_reorder_by_name() {
-        let a = JointState {
-            names: vec!["a".into(), "b".into()],
-            positions: vec![1.0, 2.0],
-        };
-        let b = JointState {
-            names: vec!["b".into(), "a".into()],
-            positions: vec![4.0, 3.0],
-        };
+        let a = JointState { names: vec!["a".into(), "b".into()], positions: vec![1.0, 2.0] };
+        let b = JointState { names: vec!["b".into(), "a".into()], positions: vec![4.0, 3.0] };
         let m = joint_features(&[a, b]).unwrap();
         assert_eq!(m.data, vec![1.0, 2.0, 3.0, 4.0]);
-        let c = JointState {
-            names: vec!["a".into(), "c".into()],
-            positions: vec![0.0, 0.0],
-        };
+        let c = JointState { names: vec!["a".into(), "c".into()], positions: vec![0.0, 0.0] };
         assert!(joint_features(&[m_state(), c]).is_err());
     }
 
     fn m_state() -> JointState {
-        JointState {
-            names: vec!["a".into(), "b".into()],
-            positions: vec![0.0, 0.0],
-        }
+        JointState { names: vec!["a".into(), "b".into()], positions: vec![0.0, 0.0] }
     }
 }

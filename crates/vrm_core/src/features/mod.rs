@@ -51,9 +51,7 @@ pub use image::{image_vector, img_l2_features, views_dim};
 pub use itp::itp_features;
 pub use joint::{circular_distance, joint_distance, joint_features};
 pub use projection::{rp_l2_features, ProjectionKind, RandomProjection, RpConfig, SparseDensity};
-pub use shi_tomasi::{
-    good_features_to_track, grey_from_rgb, min_eigenvalue_map, GreyImage, ShiTomasiParams,
-};
+pub use shi_tomasi::{good_features_to_track, grey_from_rgb, min_eigenvalue_map, GreyImage, ShiTomasiParams};
 
 /// Errors of the feature extractors.
 #[derive(Debug, thiserror::Error)]
@@ -104,11 +102,7 @@ impl FeatureMatrix {
     /// Wraps row-major data; fails when `data.len() != n * dim`.
     pub fn new(n: usize, dim: usize, data: Vec<f32>) -> Result<Self, FeatureError> {
         if Some(data.len()) != n.checked_mul(dim) {
-            return Err(FeatureError::Shape {
-                n,
-                dim,
-                actual: data.len(),
-            });
+            return Err(FeatureError::Shape { n, dim, actual: data.len() });
         }
         Ok(Self { n, dim, data })
     }
@@ -116,11 +110,7 @@ impl FeatureMatrix {
     /// An `n × dim` matrix of zeros.
     #[must_use]
     pub fn zeros(n: usize, dim: usize) -> Self {
-        Self {
-            n,
-            dim,
-            data: vec![0.0; n * dim],
-        }
+        Self { n, dim, data: vec![0.0; n * dim] }
     }
 
     /// Stacks rows of equal length.
@@ -137,11 +127,7 @@ impl FeatureMatrix {
             }
             data.extend_from_slice(r);
         }
-        Ok(Self {
-            n: rows.len(),
-            dim,
-            data,
-        })
+        Ok(Self { n: rows.len(), dim, data })
     }
 
     /// Row `i` (panics when `i >= n`).
@@ -162,10 +148,7 @@ impl FeatureMatrix {
             self.dim = row.len();
         }
         if row.len() != self.dim {
-            return Err(FeatureError::InputDim {
-                expected: self.dim,
-                actual: row.len(),
-            });
+            return Err(FeatureError::InputDim { expected: self.dim, actual: row.len() });
         }
         self.data.extend_from_slice(row);
         self.n += 1;
@@ -206,13 +189,7 @@ pub enum Metric {
 
 impl Metric {
     /// Every metric, in Table I's order.
-    pub const ALL: [Self; 5] = [
-        Self::ImgL2,
-        Self::RpL2,
-        Self::Joint,
-        Self::ItpL2,
-        Self::StHausdorff,
-    ];
+    pub const ALL: [Self; 5] = [Self::ImgL2, Self::RpL2, Self::Joint, Self::ItpL2, Self::StHausdorff];
 
     /// The short name: `img-l2`, `rp-l2`, `joint`, `itp-l2`, `st-hausdorff`.
     #[must_use]
@@ -242,14 +219,9 @@ impl std::fmt::Display for Metric {
 impl std::str::FromStr for Metric {
     type Err = FeatureError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| {
-                FeatureError::Parameter(format!(
-                    "unknown metric {s:?} (img-l2, rp-l2, joint, itp-l2, st-hausdorff)"
-                ))
-            })
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            FeatureError::Parameter(format!("unknown metric {s:?} (img-l2, rp-l2, joint, itp-l2, st-hausdorff)"))
+        })
     }
 }
 

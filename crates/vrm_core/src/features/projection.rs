@@ -57,11 +57,7 @@ pub struct RpConfig {
 
 impl Default for RpConfig {
     fn default() -> Self {
-        Self {
-            dim: 2000,
-            kind: ProjectionKind::Sparse(SparseDensity::SqrtDim),
-            seed: 0,
-        }
+        Self { dim: 2000, kind: ProjectionKind::Sparse(SparseDensity::SqrtDim), seed: 0 }
     }
 }
 
@@ -69,21 +65,14 @@ impl RpConfig {
     /// The default configuration with another output dimension.
     #[must_use]
     pub fn with_dim(dim: usize) -> Self {
-        Self {
-            dim,
-            ..Self::default()
-        }
+        Self { dim, ..Self::default() }
     }
 }
 
 #[derive(Clone, Debug)]
 enum Storage {
     /// Nonzeros of input coordinate `i`: `cols[ptr[i]..ptr[i+1]]`, values `vals[..]`.
-    Sparse {
-        ptr: Vec<usize>,
-        cols: Vec<u32>,
-        vals: Vec<f32>,
-    },
+    Sparse { ptr: Vec<usize>, cols: Vec<u32>, vals: Vec<f32> },
     /// Row-major `D × k`.
     Dense(Vec<f32>),
     /// Nothing stored: each input coordinate's entries are generated when it is used
@@ -123,11 +112,7 @@ impl RandomProjection {
                 Some((1.0 / s, (s.sqrt() * inv_sqrt_k) as f32))
             }
         };
-        Ok(Self {
-            input_dim,
-            config: *config,
-            storage: Storage::OnTheFly { sparse, inv_sqrt_k },
-        })
+        Ok(Self { input_dim, config: *config, storage: Storage::OnTheFly { sparse, inv_sqrt_k } })
     }
 
     /// Generates the projection of `input_dim`-vectors.
@@ -181,11 +166,7 @@ impl RandomProjection {
                 Storage::Sparse { ptr, cols, vals }
             }
         };
-        Ok(Self {
-            input_dim,
-            config: *config,
-            storage,
-        })
+        Ok(Self { input_dim, config: *config, storage })
     }
 
     /// Input dimension `D`.
@@ -264,12 +245,7 @@ impl RandomProjection {
 
     /// Projects the concatenated vector of `views` (as [`super::image_vector`] with
     /// `weights`) without building it: only nonzero bytes are visited.
-    pub fn project_views(
-        &self,
-        views: &[RgbImage],
-        weights: &[f32],
-        out: &mut [f32],
-    ) -> Result<(), FeatureError> {
+    pub fn project_views(&self, views: &[RgbImage], weights: &[f32], out: &mut [f32]) -> Result<(), FeatureError> {
         self.check(super::views_dim(views), out.len())?;
         out.fill(0.0);
         let mut off = 0;
@@ -312,16 +288,10 @@ impl RandomProjection {
 
     fn check(&self, input: usize, output: usize) -> Result<(), FeatureError> {
         if input != self.input_dim {
-            return Err(FeatureError::InputDim {
-                expected: self.input_dim,
-                actual: input,
-            });
+            return Err(FeatureError::InputDim { expected: self.input_dim, actual: input });
         }
         if output != self.config.dim {
-            return Err(FeatureError::InputDim {
-                expected: self.config.dim,
-                actual: output,
-            });
+            return Err(FeatureError::InputDim { expected: self.config.dim, actual: output });
         }
         Ok(())
     }
@@ -361,17 +331,18 @@ mod tests {
     use crate::features::img_l2_features;
 
     fn sq(a: &[f32], b: &[f32]) -> f64 {
-        a.iter()
-            .zip(b)
-            .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
-            .sum()
+        a.iter().zip(b).map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2)).sum()
     }
 
     #[test]
     fn on_the_fly_projection_equals_the_stored_one_to_the_bit() {
         let d = 900;
         let x = sparse_vectors(6, d, 11);
-        for kind in [ProjectionKind::Gaussian, ProjectionKind::Sparse(SparseDensity::SqrtDim), ProjectionKind::Sparse(SparseDensity::Achlioptas)] {
+        for kind in [
+            ProjectionKind::Gaussian,
+            ProjectionKind::Sparse(SparseDensity::SqrtDim),
+            ProjectionKind::Sparse(SparseDensity::Achlioptas),
+        ] {
             let config = RpConfig { dim: 64, kind, seed: 5 };
             let stored = RandomProjection::new(d, &config).unwrap();
             let lazy = RandomProjection::on_the_fly(d, &config).unwrap();
@@ -398,15 +369,7 @@ mod tests {
 
     fn mean_rel_error(kind: ProjectionKind, d: usize) -> f64 {
         let x = sparse_vectors(40, d, 5);
-        let rp = RandomProjection::new(
-            d,
-            &RpConfig {
-                dim: 2000,
-                kind,
-                seed: 11,
-            },
-        )
-        .unwrap();
+        let rp = RandomProjection::new(d, &RpConfig { dim: 2000, kind, seed: 11 }).unwrap();
         let y = rp.project_matrix(&x).unwrap();
         let (mut sum, mut count) = (0.0, 0);
         for i in 0..x.n {
@@ -438,26 +401,14 @@ mod tests {
         let rp = RandomProjection::new(d, &RpConfig::default()).unwrap();
         let expected = d as f64 * 2000.0 / (d as f64).sqrt();
         let got = rp.nonzeros() as f64;
-        assert!(
-            (got - expected).abs() < 0.05 * expected,
-            "{got} vs {expected}"
-        );
+        assert!((got - expected).abs() < 0.05 * expected, "{got} vs {expected}");
         let again = RandomProjection::new(d, &RpConfig::default()).unwrap();
-        let x: Vec<f32> = (0..d)
-            .map(|i| if i % 7 == 0 { (i % 13) as f32 } else { 0.0 })
-            .collect();
+        let x: Vec<f32> = (0..d).map(|i| if i % 7 == 0 { (i % 13) as f32 } else { 0.0 }).collect();
         let (mut a, mut b) = (vec![0.0; 2000], vec![0.0; 2000]);
         rp.project(&x, &mut a).unwrap();
         again.project(&x, &mut b).unwrap();
         assert_eq!(a, b);
-        let other = RandomProjection::new(
-            d,
-            &RpConfig {
-                seed: 1,
-                ..RpConfig::default()
-            },
-        )
-        .unwrap();
+        let other = RandomProjection::new(d, &RpConfig { seed: 1, ..RpConfig::default() }).unwrap();
         other.project(&x, &mut b).unwrap();
         assert_ne!(a, b);
     }

@@ -29,11 +29,7 @@ impl GreyImage {
     /// A black image.
     #[must_use]
     pub fn new(width: u32, height: u32) -> Self {
-        Self {
-            width,
-            height,
-            data: vec![0.0; width as usize * height as usize],
-        }
+        Self { width, height, data: vec![0.0; width as usize * height as usize] }
     }
 
     #[inline]
@@ -52,11 +48,7 @@ pub fn grey_from_rgb(image: &RgbImage) -> GreyImage {
         .chunks_exact(3)
         .map(|p| 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]))
         .collect();
-    GreyImage {
-        width: image.width(),
-        height: image.height(),
-        data,
-    }
+    GreyImage { width: image.width(), height: image.height(), data }
 }
 
 /// Parameters of [`good_features_to_track`] (OpenCV's names and meaning).
@@ -74,12 +66,7 @@ pub struct ShiTomasiParams {
 
 impl Default for ShiTomasiParams {
     fn default() -> Self {
-        Self {
-            max_corners: 32,
-            quality_level: 0.01,
-            min_distance: 3.0,
-            block_size: 3,
-        }
+        Self { max_corners: 32, quality_level: 0.01, min_distance: 3.0, block_size: 3 }
     }
 }
 
@@ -145,11 +132,7 @@ pub fn min_eigenvalue_map(grey: &GreyImage, block_size: usize) -> Vec<f32> {
 /// Shi-Tomasi corners of `grey` inside `mask` (all pixels when `None`; a mask of another
 /// size selects nothing). See the module docs.
 #[must_use]
-pub fn good_features_to_track(
-    grey: &GreyImage,
-    mask: Option<&BitMask>,
-    params: &ShiTomasiParams,
-) -> Vec<[f32; 2]> {
+pub fn good_features_to_track(grey: &GreyImage, mask: Option<&BitMask>, params: &ShiTomasiParams) -> Vec<[f32; 2]> {
     let (w, h) = (grey.width as usize, grey.height as usize);
     if w < 3 || h < 3 {
         return Vec::new();
@@ -204,11 +187,7 @@ pub fn good_features_to_track(
         }
     }
     cands.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-    let limit = if params.max_corners == 0 {
-        usize::MAX
-    } else {
-        params.max_corners
-    };
+    let limit = if params.max_corners == 0 { usize::MAX } else { params.max_corners };
     let md = params.min_distance.max(0.0);
     let md2 = md * md;
     // Grid of accepted corners with cells of side min_distance.
@@ -248,11 +227,7 @@ pub fn good_features_to_track(
 /// Shi-Tomasi corners of one link: the grey image restricted to `link` (zero outside
 /// it), candidates in `link` dilated by one pixel (so the link's silhouette edges and
 /// corners count); computed on the dilated mask's bounding box plus a margin.
-pub(crate) fn link_corners(
-    grey: &GreyImage,
-    link: &BitMask,
-    params: &ShiTomasiParams,
-) -> Vec<[f32; 2]> {
+pub(crate) fn link_corners(grey: &GreyImage, link: &BitMask, params: &ShiTomasiParams) -> Vec<[f32; 2]> {
     let dil = dilate(link);
     let Some((x0, y0, x1, y1)) = dil.bounding_box() else {
         return Vec::new();
@@ -315,22 +290,14 @@ mod tests {
     }
 
     fn near(pts: &[[f32; 2]], want: [f32; 2], tol: f32) -> bool {
-        pts.iter()
-            .any(|p| (p[0] - want[0]).hypot(p[1] - want[1]) <= tol)
+        pts.iter().any(|p| (p[0] - want[0]).hypot(p[1] - want[1]) <= tol)
     }
 
     #[test]
     fn rectangle_corners_within_one_pixel() {
         // Pixels 10..=29 x 15..=34: geometric corners at (10,15), (30,15), (10,35), (30,35).
-        let g = image(48, 48, |x, y| {
-            (10.0..30.0).contains(&x) && (15.0..35.0).contains(&y)
-        });
-        let params = ShiTomasiParams {
-            max_corners: 4,
-            quality_level: 0.1,
-            min_distance: 5.0,
-            block_size: 3,
-        };
+        let g = image(48, 48, |x, y| (10.0..30.0).contains(&x) && (15.0..35.0).contains(&y));
+        let params = ShiTomasiParams { max_corners: 4, quality_level: 0.1, min_distance: 5.0, block_size: 3 };
         let pts = good_features_to_track(&g, None, &params);
         assert_eq!(pts.len(), 4, "{pts:?}");
         for c in [[10.0, 15.0], [30.0, 15.0], [10.0, 35.0], [30.0, 35.0]] {
@@ -342,12 +309,7 @@ mod tests {
     fn triangle_vertices_found() {
         // Right triangle with vertices (8, 8), (40, 8), (8, 40).
         let g = image(50, 50, |x, y| x >= 8.0 && y >= 8.0 && x + y <= 48.0);
-        let params = ShiTomasiParams {
-            max_corners: 3,
-            quality_level: 0.05,
-            min_distance: 6.0,
-            block_size: 3,
-        };
+        let params = ShiTomasiParams { max_corners: 3, quality_level: 0.05, min_distance: 6.0, block_size: 3 };
         let pts = good_features_to_track(&g, None, &params);
         assert_eq!(pts.len(), 3, "{pts:?}");
         for c in [[8.0, 8.0], [40.0, 8.0], [8.0, 40.0]] {
@@ -362,18 +324,10 @@ mod tests {
         let all = good_features_to_track(
             &g,
             None,
-            &ShiTomasiParams {
-                max_corners: 0,
-                min_distance: 0.0,
-                ..Default::default()
-            },
+            &ShiTomasiParams { max_corners: 0, min_distance: 0.0, ..Default::default() },
         );
         for md in [5.0f32, 9.0] {
-            let params = ShiTomasiParams {
-                max_corners: 0,
-                min_distance: md,
-                ..Default::default()
-            };
+            let params = ShiTomasiParams { max_corners: 0, min_distance: md, ..Default::default() };
             let pts = good_features_to_track(&g, None, &params);
             assert!(!pts.is_empty() && pts.len() < all.len());
             for (i, a) in pts.iter().enumerate() {
@@ -382,24 +336,10 @@ mod tests {
                 }
             }
         }
-        let capped = good_features_to_track(
-            &g,
-            None,
-            &ShiTomasiParams {
-                max_corners: 7,
-                ..Default::default()
-            },
-        );
+        let capped = good_features_to_track(&g, None, &ShiTomasiParams { max_corners: 7, ..Default::default() });
         assert_eq!(capped.len(), 7);
         let mask = BitMask::from_fn(40, 40, |x, _| x < 20);
-        let left = good_features_to_track(
-            &g,
-            Some(&mask),
-            &ShiTomasiParams {
-                max_corners: 0,
-                ..Default::default()
-            },
-        );
+        let left = good_features_to_track(&g, Some(&mask), &ShiTomasiParams { max_corners: 0, ..Default::default() });
         assert!(!left.is_empty() && left.iter().all(|p| p[0] < 20.0));
     }
 
@@ -407,18 +347,9 @@ mod tests {
     fn link_restriction_finds_the_link_silhouette() {
         // Two touching "links" of equal intensity: without restriction their common
         // boundary is invisible; restricted to link 1 its own 4 corners appear.
-        let g = image(60, 30, |x, y| {
-            (5.0..55.0).contains(&x) && (10.0..20.0).contains(&y)
-        });
-        let link1 = BitMask::from_fn(60, 30, |x, y| {
-            (30..55).contains(&x) && (10..20).contains(&y)
-        });
-        let params = ShiTomasiParams {
-            max_corners: 4,
-            quality_level: 0.1,
-            min_distance: 4.0,
-            block_size: 3,
-        };
+        let g = image(60, 30, |x, y| (5.0..55.0).contains(&x) && (10.0..20.0).contains(&y));
+        let link1 = BitMask::from_fn(60, 30, |x, y| (30..55).contains(&x) && (10..20).contains(&y));
+        let params = ShiTomasiParams { max_corners: 4, quality_level: 0.1, min_distance: 4.0, block_size: 3 };
         let pts = link_corners(&g, &link1, &params);
         assert_eq!(pts.len(), 4, "{pts:?}");
         for c in [[30.0, 10.0], [55.0, 10.0], [30.0, 20.0], [55.0, 20.0]] {

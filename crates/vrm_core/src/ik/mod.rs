@@ -53,10 +53,7 @@ pub fn locate(roadmap: &Roadmap, query: &QueryFeatures, k: usize) -> IkEstimate 
     let near = roadmap.nearest(query, k.max(1), |_| true);
     let weights: Vec<f64> = match query {
         QueryFeatures::Vector(q) | QueryFeatures::Image(q) => {
-            let nodes: Vec<Vec<f32>> = near
-                .iter()
-                .filter_map(|n| roadmap.node_vector(n.id as usize))
-                .collect();
+            let nodes: Vec<Vec<f32>> = near.iter().filter_map(|n| roadmap.node_vector(n.id as usize)).collect();
             if nodes.len() == near.len() {
                 lle_weights(q, &nodes, 1e-3)
             } else {
@@ -68,11 +65,7 @@ pub fn locate(roadmap: &Roadmap, query: &QueryFeatures, k: usize) -> IkEstimate 
     let neighbors: Vec<Weighted> = near
         .iter()
         .zip(&weights)
-        .map(|(n, &weight)| Weighted {
-            node: n.id as usize,
-            weight,
-            distance: n.dist,
-        })
+        .map(|(n, &weight)| Weighted { node: n.id as usize, weight, distance: n.dist })
         .collect();
     let joints = neighbors
         .iter()
@@ -92,7 +85,11 @@ pub fn locate(roadmap: &Roadmap, query: &QueryFeatures, k: usize) -> IkEstimate 
                         .iter()
                         .zip(&per_node[0])
                         .any(|(a, b)| crate::features::circular_distance(*a, *b) > ALIAS_RADIUS);
-                    if far { 0.0 } else { w }
+                    if far {
+                        0.0
+                    } else {
+                        w
+                    }
                 })
                 .collect();
             let total: f64 = branch.iter().sum();
@@ -129,10 +126,7 @@ pub fn lle_weights(x: &[f32], nodes: &[Vec<f32>], reg: f64) -> Vec<f64> {
     if m == 0 {
         return Vec::new();
     }
-    let diffs: Vec<Vec<f64>> = nodes
-        .iter()
-        .map(|n| x.iter().zip(n).map(|(a, b)| f64::from(a - b)).collect())
-        .collect();
+    let diffs: Vec<Vec<f64>> = nodes.iter().map(|n| x.iter().zip(n).map(|(a, b)| f64::from(a - b)).collect()).collect();
     let mut c = vec![0.0f64; m * m];
     for a in 0..m {
         for b in a..m {
@@ -190,10 +184,7 @@ fn solve(a: &mut [f64], mut b: Vec<f64>, m: usize) -> Option<Vec<f64>> {
 /// The weighted circular mean of angles (radians), in `(-π, π]`.
 #[must_use]
 pub fn circular_mean(angles: &[f64], weights: &[f64]) -> f64 {
-    let (s, c) = angles
-        .iter()
-        .zip(weights)
-        .fold((0.0, 0.0), |(s, c), (a, w)| (s + w * a.sin(), c + w * a.cos()));
+    let (s, c) = angles.iter().zip(weights).fold((0.0, 0.0), |(s, c), (a, w)| (s + w * a.sin(), c + w * a.cos()));
     s.atan2(c)
 }
 

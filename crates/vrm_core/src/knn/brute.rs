@@ -12,14 +12,7 @@ const ROWS: usize = 64;
 
 /// Pairs `(i, j)` with `i` in `[first_row, n)` and `j` in `j_start(i)..n` for which
 /// `take(i, j)` is `Some(update_j)`; each pair updates `i`, and `j` when `update_j`.
-fn run<F, S, T>(
-    n: usize,
-    first_row: usize,
-    k: usize,
-    dist: &F,
-    j_start: S,
-    take: T,
-) -> Result<TopK, KnnError>
+fn run<F, S, T>(n: usize, first_row: usize, k: usize, dist: &F, j_start: S, take: T) -> Result<TopK, KnnError>
 where
     F: Fn(usize, usize) -> f32 + Sync,
     S: Fn(usize) -> usize + Sync,
@@ -88,12 +81,7 @@ where
 }
 
 /// Lists for new nodes `[n_old, n_new)` against all nodes, plus the old nodes' candidates.
-pub(crate) fn insert_topk<F>(
-    n_old: usize,
-    n_new: usize,
-    k: usize,
-    dist: &F,
-) -> Result<TopK, KnnError>
+pub(crate) fn insert_topk<F>(n_old: usize, n_new: usize, k: usize, dist: &F) -> Result<TopK, KnnError>
 where
     F: Fn(usize, usize) -> f32 + Sync,
 {

@@ -34,13 +34,7 @@ pub struct NnDescentOptions {
 
 impl Default for NnDescentOptions {
     fn default() -> Self {
-        Self {
-            seed: 0,
-            max_iterations: 12,
-            sample: 0,
-            delta: 0.001,
-            exact: ExactOptions::default(),
-        }
+        Self { seed: 0, max_iterations: 12, sample: 0, delta: 0.001, exact: ExactOptions::default() }
     }
 }
 
@@ -72,11 +66,7 @@ fn push_flagged(top: &mut TopK, flags: &mut [bool], row: usize, key: f32, id: u3
 
 /// Approximate symmetric k-NN graph of `features` under L2 (see the module docs).
 /// With `k ≥ n − 1` it is exact (every list holds all other nodes).
-pub fn nn_descent(
-    features: &FeatureMatrix,
-    k: usize,
-    options: &NnDescentOptions,
-) -> Result<KnnGraph, KnnError> {
+pub fn nn_descent(features: &FeatureMatrix, k: usize, options: &NnDescentOptions) -> Result<KnnGraph, KnnError> {
     if k == 0 {
         return Err(KnnError::ZeroK);
     }
@@ -87,11 +77,7 @@ pub fn nn_descent(
     }
     let isa = pick_isa(&options.exact)?;
     let p = Prepared::new(&features.data, n, features.dim, isa, false);
-    let sample = if options.sample == 0 {
-        k
-    } else {
-        options.sample
-    };
+    let sample = if options.sample == 0 { k } else { options.sample };
     let mut top = TopK::new(n, k);
     let mut flags = vec![true; n * k];
     for i in 0..n {
@@ -100,15 +86,7 @@ pub fn nn_descent(
         while filled < k {
             let j = (hash3(options.seed, i as u64, c) % n as u64) as usize;
             c += 1;
-            if j != i
-                && push_flagged(
-                    &mut top,
-                    &mut flags,
-                    i,
-                    p.direct_sq_f32(i.min(j), i.max(j)),
-                    j as u32,
-                )
-            {
+            if j != i && push_flagged(&mut top, &mut flags, i, p.direct_sq_f32(i.min(j), i.max(j)), j as u32) {
                 filled += 1;
             }
         }
@@ -158,10 +136,7 @@ pub fn nn_descent(
             }
         }
         for i in 0..n {
-            let (a, b) = (
-                std::mem::take(&mut rev_new[i]),
-                std::mem::take(&mut rev_old[i]),
-            );
+            let (a, b) = (std::mem::take(&mut rev_new[i]), std::mem::take(&mut rev_old[i]));
             new_lists[i].extend(a);
             new_lists[i].sort_unstable();
             new_lists[i].dedup();
@@ -201,10 +176,5 @@ pub fn nn_descent(
             break;
         }
     }
-    Ok(KnnGraph::from_topk(
-        top,
-        n,
-        KeyKind::SquaredL2,
-        Some(&|i, j| p.direct(i, j)),
-    ))
+    Ok(KnnGraph::from_topk(top, n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
 }

@@ -90,19 +90,14 @@ impl<'a> Prepared<'a> {
         // Per row, bit g set when coordinates [g·SUB, (g+1)·SUB) are not all zero.
         let mut row_bits = vec![0u64; n * words];
         if dim > 0 && words > 0 {
-            row_bits
-                .par_chunks_mut(words)
-                .enumerate()
-                .for_each(|(i, bits)| {
-                    for (g, sub) in x[i * dim..(i + 1) * dim].chunks(SUB).enumerate() {
-                        let any = sub
-                            .iter()
-                            .fold(0u32, |acc, v| acc | (v.to_bits() & 0x7FFF_FFFF));
-                        if !skip_zero || any != 0 {
-                            bits[g / 64] |= 1 << (g % 64);
-                        }
+            row_bits.par_chunks_mut(words).enumerate().for_each(|(i, bits)| {
+                for (g, sub) in x[i * dim..(i + 1) * dim].chunks(SUB).enumerate() {
+                    let any = sub.iter().fold(0u32, |acc, v| acc | (v.to_bits() & 0x7FFF_FFFF));
+                    if !skip_zero || any != 0 {
+                        bits[g / 64] |= 1 << (g % 64);
                     }
-                });
+                }
+            });
         }
         let mut p = Self {
             x,
@@ -137,26 +132,20 @@ impl<'a> Prepared<'a> {
     /// Coordinate ranges `[ka, kb)` of the sub-chunks nonzero in row `i` or row `j`.
     fn subs(&self, i: usize, j: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
         let w = self.words;
-        let (bi, bj) = (
-            &self.row_bits[i * w..(i + 1) * w],
-            &self.row_bits[j * w..(j + 1) * w],
-        );
+        let (bi, bj) = (&self.row_bits[i * w..(i + 1) * w], &self.row_bits[j * w..(j + 1) * w]);
         let dim = self.dim;
-        bi.iter()
-            .zip(bj)
-            .enumerate()
-            .flat_map(move |(wi, (&a, &b))| {
-                let mut m = a | b;
-                std::iter::from_fn(move || {
-                    if m == 0 {
-                        return None;
-                    }
-                    let t = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let g = wi * 64 + t;
-                    Some((g * SUB, ((g + 1) * SUB).min(dim)))
-                })
+        bi.iter().zip(bj).enumerate().flat_map(move |(wi, (&a, &b))| {
+            let mut m = a | b;
+            std::iter::from_fn(move || {
+                if m == 0 {
+                    return None;
+                }
+                let t = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let g = wi * 64 + t;
+                Some((g * SUB, ((g + 1) * SUB).min(dim)))
             })
+        })
     }
 
     /// Blocks rows in a locality order (similar rows together, so that zero panels are
@@ -214,10 +203,7 @@ impl<'a> Prepared<'a> {
                     let mut acc = vec![0u64; self.words];
                     for pos in pi * w..((pi + 1) * w).min(self.n) {
                         let r = self.order[pos] as usize;
-                        for (a, b) in acc
-                            .iter_mut()
-                            .zip(&self.row_bits[r * self.words..(r + 1) * self.words])
-                        {
+                        for (a, b) in acc.iter_mut().zip(&self.row_bits[r * self.words..(r + 1) * self.words]) {
                             *a |= b;
                         }
                     }
@@ -251,9 +237,7 @@ impl<'a> Prepared<'a> {
             let mut parts: Vec<(usize, &mut [f32])> = Vec::with_capacity(panels);
             let mut rest: &mut [f32] = &mut data;
             for pi in 0..panels {
-                let cnt = (0..self.words)
-                    .map(|t| bits[pi * self.words + t].count_ones() as usize)
-                    .sum::<usize>();
+                let cnt = (0..self.words).map(|t| bits[pi * self.words + t].count_ones() as usize).sum::<usize>();
                 let (head, tail) = rest.split_at_mut(cnt * SUB * w);
                 parts.push((pi, head));
                 rest = tail;
@@ -374,15 +358,7 @@ impl Scratch {
 /// Packs the panel of `w` positions from `pos0`, coordinates `[k0, k0 + kc)`, into
 /// `dst[k·w + r]` — only the sub-chunks set in `mask` (the others are never read);
 /// positions past `n` are zero.
-fn pack_panel(
-    p: &Prepared<'_>,
-    pos0: usize,
-    k0: usize,
-    kc: usize,
-    w: usize,
-    mask: u8,
-    dst: &mut [f32],
-) {
+fn pack_panel(p: &Prepared<'_>, pos0: usize, k0: usize, kc: usize, w: usize, mask: u8, dst: &mut [f32]) {
     let (x, dim) = (p.x, p.dim);
     for r in 0..w {
         let pos = pos0 + r;
@@ -437,15 +413,7 @@ fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mu
             let l = ip - ia0;
             s.a_nz[l] = need;
             if need != 0 {
-                pack_panel(
-                    p,
-                    ip * mr,
-                    k0,
-                    kc,
-                    mr,
-                    need,
-                    &mut s.ap[l * kc * mr..(l + 1) * kc * mr],
-                );
+                pack_panel(p, ip * mr, k0, kc, mr, need, &mut s.ap[l * kc * mr..(l + 1) * kc * mr]);
             }
         }
         for jp in jb0..jb1 {
@@ -453,15 +421,7 @@ fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mu
             let l = jp - jb0;
             s.b_nz[l] = need;
             if need != 0 {
-                pack_panel(
-                    p,
-                    jp * nr,
-                    k0,
-                    kc,
-                    nr,
-                    need,
-                    &mut s.bp[l * kc * nr..(l + 1) * kc * nr],
-                );
+                pack_panel(p, jp * nr, k0, kc, nr, need, &mut s.bp[l * kc * nr..(l + 1) * kc * nr]);
             }
         }
         for jl in 0..jb1 - jb0 {
@@ -493,14 +453,7 @@ fn dot_tile(p: &Prepared<'_>, a0: usize, a1: usize, b0: usize, b1: usize, s: &mu
                         t += 1;
                     }
                     let (ka, kb) = (start * SUB, (t * SUB).min(kc));
-                    kernel::micro(
-                        p.isa,
-                        kb - ka,
-                        &apan[ka * mr..kb * mr],
-                        &bpan[ka * nr..kb * nr],
-                        c,
-                        st,
-                    );
+                    kernel::micro(p.isa, kb - ka, &apan[ka * mr..kb * mr], &bpan[ka * nr..kb * nr], c, st);
                 }
             }
         }
@@ -537,20 +490,18 @@ fn pack_b_range(p: &Prepared<'_>, b0: usize, b1: usize) -> Vec<f32> {
     let (nr, dim) = (p.isa.nr(), p.dim);
     let panels = (b1 - b0).div_ceil(nr);
     let mut data = vec![0.0f32; panels * dim * nr];
-    data.par_chunks_mut(dim * nr)
-        .enumerate()
-        .for_each(|(pi, out)| {
-            for r in 0..nr {
-                let pos = b0 + pi * nr + r;
-                if pos >= b1 {
-                    break;
-                }
-                let row = p.order[pos] as usize;
-                for (k, &v) in p.x[row * dim..(row + 1) * dim].iter().enumerate() {
-                    out[k * nr + r] = v;
-                }
+    data.par_chunks_mut(dim * nr).enumerate().for_each(|(pi, out)| {
+        for r in 0..nr {
+            let pos = b0 + pi * nr + r;
+            if pos >= b1 {
+                break;
             }
-        });
+            let row = p.order[pos] as usize;
+            for (k, &v) in p.x[row * dim..(row + 1) * dim].iter().enumerate() {
+                out[k * nr + r] = v;
+            }
+        }
+    });
     data
 }
 
@@ -647,14 +598,7 @@ fn dot_tile_prepacked(
                     let ai = pa.index[ip * nsub + g] as usize * SUB * mr;
                     let bi = pb.index[jp * nsub + g] as usize * SUB * nr;
                     let len = kb - ka;
-                    kernel::micro(
-                        p.isa,
-                        len,
-                        &pa.data[ai..ai + len * mr],
-                        &pb.data[bi..bi + len * nr],
-                        c,
-                        st,
-                    );
+                    kernel::micro(p.isa, len, &pa.data[ai..ai + len * mr], &pb.data[bi..bi + len * nr], c, st);
                 }
             }
         }
@@ -880,10 +824,7 @@ mod tests {
             let mut fast = Prepared::new(&x, n, dim, isa, true);
             fast.reorder_for_locality();
             fast.prepack_if_sparse();
-            assert!(
-                fast.packed.is_some(),
-                "{isa:?}: sparse data should be pre-packed"
-            );
+            assert!(fast.packed.is_some(), "{isa:?}: sparse data should be pre-packed");
             let (a, b) = (build(&plain, 7), build(&fast, 7));
             assert_eq!(a.ids, b.ids, "{isa:?}");
             assert_eq!(a.keys, b.keys, "{isa:?}");

@@ -36,9 +36,7 @@ impl Isa {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 return Self::Avx512;
             }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
                 return Self::Avx2;
             }
         }
@@ -51,10 +49,7 @@ impl Isa {
         match self {
             Self::Portable => true,
             #[cfg(target_arch = "x86_64")]
-            Self::Avx2 => {
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
+            Self::Avx2 => std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
             #[cfg(target_arch = "x86_64")]
             Self::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
             #[cfg(not(target_arch = "x86_64"))]
@@ -104,14 +99,8 @@ const PORTABLE_NR: usize = 16;
 #[inline]
 pub(crate) fn micro(isa: Isa, kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) {
     let (mr, nr) = (isa.mr(), isa.nr());
-    assert!(
-        ap.len() >= kc * mr && bp.len() >= kc * nr,
-        "packed panel too short"
-    );
-    assert!(
-        ldc >= nr && c.len() >= (mr - 1) * ldc + nr,
-        "C tile too short"
-    );
+    assert!(ap.len() >= kc * mr && bp.len() >= kc * nr, "packed panel too short");
+    assert!(ldc >= nr && c.len() >= (mr - 1) * ldc + nr, "C tile too short");
     match isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 if std::arch::is_x86_feature_detected!("avx512f") => {
@@ -121,10 +110,7 @@ pub(crate) fn micro(isa: Isa, kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], 
             unsafe { x86::micro_avx512(kc, ap.as_ptr(), bp.as_ptr(), c.as_mut_ptr(), ldc) }
         }
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma") =>
-        {
+        Isa::Avx2 if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") => {
             // SAFETY: AVX2 and FMA are supported (checked above); lengths checked above.
             unsafe { x86::micro_avx2(kc, ap.as_ptr(), bp.as_ptr(), c.as_mut_ptr(), ldc) }
         }
@@ -203,10 +189,7 @@ fn micro_portable(kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) 
     for (r, row) in acc.iter_mut().enumerate() {
         row.copy_from_slice(&c[r * ldc..r * ldc + NR]);
     }
-    for (a, b) in ap[..kc * MR]
-        .chunks_exact(MR)
-        .zip(bp[..kc * NR].chunks_exact(NR))
-    {
+    for (a, b) in ap[..kc * MR].chunks_exact(MR).zip(bp[..kc * NR].chunks_exact(NR)) {
         let a: &[f32; MR] = a.try_into().unwrap_or(&[0.0; MR]);
         let b: &[f32; NR] = b.try_into().unwrap_or(&[0.0; NR]);
         for (row, &ar) in acc.iter_mut().zip(a) {
@@ -226,8 +209,8 @@ fn micro_portable(kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) 
 #[allow(clippy::incompatible_msrv)]
 mod x86 {
     use std::arch::x86_64::{
-        __m256, __m512, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps,
-        _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_storeu_ps,
+        __m256, __m512, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps, _mm512_fmadd_ps,
+        _mm512_loadu_ps, _mm512_set1_ps, _mm512_storeu_ps,
     };
 
     /// 8×32 AVX-512 micro-kernel.
@@ -236,13 +219,7 @@ mod x86 {
     /// The CPU supports AVX-512F; `ap` is readable for `kc * 8` floats, `bp` for
     /// `kc * 32`, `c` readable and writable at `r * ldc + 0..32` for `r < 8`.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn micro_avx512(
-        kc: usize,
-        ap: *const f32,
-        bp: *const f32,
-        c: *mut f32,
-        ldc: usize,
-    ) {
+    pub(super) unsafe fn micro_avx512(kc: usize, ap: *const f32, bp: *const f32, c: *mut f32, ldc: usize) {
         const MR: usize = 8;
         // SAFETY (all blocks below): every offset is inside the ranges stated in the
         // function's contract; unaligned loads and stores are used throughout.
@@ -280,13 +257,7 @@ mod x86 {
     /// The CPU supports AVX2 and FMA; `ap` is readable for `kc * 6` floats, `bp` for
     /// `kc * 16`, `c` readable and writable at `r * ldc + 0..16` for `r < 6`.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn micro_avx2(
-        kc: usize,
-        ap: *const f32,
-        bp: *const f32,
-        c: *mut f32,
-        ldc: usize,
-    ) {
+    pub(super) unsafe fn micro_avx2(kc: usize, ap: *const f32, bp: *const f32, c: *mut f32, ldc: usize) {
         const MR: usize = 6;
         // SAFETY (all blocks below): offsets within the contract's ranges; unaligned access.
         let mut acc: [[__m256; 2]; MR] = unsafe {
@@ -369,23 +340,15 @@ mod tests {
             let (mr, nr) = (isa.mr(), isa.nr());
             let kc = 37;
             // Small integers: every product and partial sum is exact in f32.
-            let ap: Vec<f32> = (0..kc * mr)
-                .map(|i| ((i * 7 + 3) % 11) as f32 - 5.0)
-                .collect();
-            let bp: Vec<f32> = (0..kc * nr)
-                .map(|i| ((i * 5 + 1) % 13) as f32 - 6.0)
-                .collect();
+            let ap: Vec<f32> = (0..kc * mr).map(|i| ((i * 7 + 3) % 11) as f32 - 5.0).collect();
+            let bp: Vec<f32> = (0..kc * nr).map(|i| ((i * 5 + 1) % 13) as f32 - 6.0).collect();
             let ldc = nr + 3;
             let mut c = vec![1.0f32; mr * ldc];
             micro(isa, kc, &ap, &bp, &mut c, ldc);
             let want = naive(kc, mr, nr, &ap, &bp);
             for r in 0..mr {
                 for col in 0..nr {
-                    assert_eq!(
-                        f64::from(c[r * ldc + col]),
-                        want[r * nr + col] + 1.0,
-                        "{isa:?}"
-                    );
+                    assert_eq!(f64::from(c[r * ldc + col]), want[r * nr + col] + 1.0, "{isa:?}");
                 }
                 for pad in nr..ldc {
                     assert_eq!(c[r * ldc + pad], 1.0, "{isa:?} wrote outside the tile");
@@ -400,11 +363,7 @@ mod tests {
                 let a: Vec<f32> = (0..kc).map(|k| ap[k * mr + r]).collect();
                 for col in 0..nr {
                     let b: Vec<f32> = (0..kc).map(|k| bp[k * nr + col]).collect();
-                    assert_eq!(
-                        c[r * nr + col].to_bits(),
-                        dot(isa, &a, &b).to_bits(),
-                        "{isa:?}"
-                    );
+                    assert_eq!(c[r * nr + col].to_bits(), dot(isa, &a, &b).to_bits(), "{isa:?}");
                 }
                 assert_eq!(norm_sq(isa, &a).to_bits(), dot(isa, &a, &a).to_bits());
             }

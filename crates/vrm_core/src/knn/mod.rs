@@ -124,12 +124,7 @@ pub struct ExactOptions {
 
 impl Default for ExactOptions {
     fn default() -> Self {
-        Self {
-            isa: None,
-            skip_zero_blocks: true,
-            check_finite: true,
-            reorder: Reorder::Auto,
-        }
+        Self { isa: None, skip_zero_blocks: true, check_finite: true, reorder: Reorder::Auto }
     }
 }
 
@@ -246,9 +241,7 @@ impl KnnGraph {
                 }
                 let old = previous.and_then(|(pid, pd)| {
                     let b = i * k;
-                    (b + k <= pid.len())
-                        .then(|| (0..k).find(|&s| pid[b + s] == j).map(|s| pd[b + s]))
-                        .flatten()
+                    (b + k <= pid.len()).then(|| (0..k).find(|&s| pid[b + s] == j).map(|s| pd[b + s])).flatten()
                 });
                 row[t] = match (old, kind, x) {
                     (Some(d), _, _) => d,
@@ -355,10 +348,7 @@ impl KnnGraph {
 
     /// `(neighbour, weight)` pairs of `i` in the symmetric graph.
     pub fn edges_of(&self, i: usize) -> impl Iterator<Item = (u32, f32)> + '_ {
-        self.neighbors(i)
-            .iter()
-            .copied()
-            .zip(self.weights(i).iter().copied())
+        self.neighbors(i).iter().copied().zip(self.weights(i).iter().copied())
     }
 
     /// Degree of `i` in the symmetric graph.
@@ -376,9 +366,7 @@ impl KnnGraph {
     /// Every undirected edge once, as `(i, j, weight)` with `i < j`.
     pub fn edges(&self) -> impl Iterator<Item = (u32, u32, f32)> + '_ {
         (0..self.n).flat_map(move |i| {
-            self.edges_of(i)
-                .filter(move |&(j, _)| (j as usize) > i)
-                .map(move |(j, w)| (i as u32, j, w))
+            self.edges_of(i).filter(move |&(j, _)| (j as usize) > i).map(move |(j, w)| (i as u32, j, w))
         })
     }
 
@@ -447,21 +435,12 @@ impl KnnGraph {
     /// the new points' k-NN against all points, existing lists updated where a new
     /// point enters their top `k`, then the adjacency re-symmetrised. The result equals
     /// [`exact_l2`] on all rows (same kernel, same options), bit for bit.
-    pub fn insert_l2(
-        &mut self,
-        features: &FeatureMatrix,
-        options: &ExactOptions,
-    ) -> Result<(), KnnError> {
+    pub fn insert_l2(&mut self, features: &FeatureMatrix, options: &ExactOptions) -> Result<(), KnnError> {
         if self.key_kind != KeyKind::SquaredL2 {
-            return Err(KnnError::Insert(
-                "the graph was not built by exact_l2".into(),
-            ));
+            return Err(KnnError::Insert("the graph was not built by exact_l2".into()));
         }
         if features.n < self.n {
-            return Err(KnnError::Insert(format!(
-                "{} feature rows for a graph of {} nodes",
-                features.n, self.n
-            )));
+            return Err(KnnError::Insert(format!("{} feature rows for a graph of {} nodes", features.n, self.n)));
         }
         check(features, options.check_finite)?;
         if features.n == self.n {
@@ -472,13 +451,7 @@ impl KnnGraph {
             self.insert_direct(features, isa);
             return Ok(());
         }
-        let mut p = exact::Prepared::new(
-            &features.data,
-            features.n,
-            features.dim,
-            isa,
-            options.skip_zero_blocks,
-        );
+        let mut p = exact::Prepared::new(&features.data, features.n, features.dim, isa, options.skip_zero_blocks);
         p.prepack();
         let fresh = exact::insert(&p, self.k, self.n);
         self.merge_new(fresh, features.n, Some(&|i, j| p.direct(i, j)));
@@ -489,10 +462,7 @@ impl KnnGraph {
     /// kernel's own chains (so the result is still the rebuild's, bit for bit).
     fn insert_direct(&mut self, features: &FeatureMatrix, isa: Isa) {
         let (n_old, n_new, k) = (self.n, features.n, self.k);
-        let norms: Vec<f32> = (0..n_new)
-            .into_par_iter()
-            .map(|j| kernel::norm_sq(isa, features.row(j)))
-            .collect();
+        let norms: Vec<f32> = (0..n_new).into_par_iter().map(|j| kernel::norm_sq(isa, features.row(j))).collect();
         let mut fresh = TopK::new(n_new, k);
         for i in n_old..n_new {
             let xi = features.row(i);
@@ -509,11 +479,7 @@ impl KnnGraph {
                 fresh.push(j as usize, d2, i as u32);
             }
         }
-        self.merge_new(
-            fresh,
-            n_new,
-            Some(&|i, j| kernel::l2_direct(features.row(i), features.row(j))),
-        );
+        self.merge_new(fresh, n_new, Some(&|i, j| kernel::l2_direct(features.row(i), features.row(j))));
     }
 
     /// Adds nodes `[self.len(), n_new)` to a graph built by [`brute_force`] with the same
@@ -523,9 +489,7 @@ impl KnnGraph {
         F: Fn(usize, usize) -> f32 + Sync,
     {
         if self.key_kind != KeyKind::Distance {
-            return Err(KnnError::Insert(
-                "the graph was not built by brute_force".into(),
-            ));
+            return Err(KnnError::Insert("the graph was not built by brute_force".into()));
         }
         if n_new < self.n {
             return Err(KnnError::Insert(format!("{n_new} < {} nodes", self.n)));
@@ -544,11 +508,8 @@ impl KnnGraph {
     fn merge_new(&mut self, fresh: TopK, n_new: usize, x: Option<&DirectFn<'_>>) {
         let old_ids = self.knn_ids.clone();
         let old_dist = std::mem::take(&mut self.knn_dist);
-        let mut top = TopK {
-            k: self.k,
-            keys: std::mem::take(&mut self.knn_keys),
-            ids: std::mem::take(&mut self.knn_ids),
-        };
+        let mut top =
+            TopK { k: self.k, keys: std::mem::take(&mut self.knn_keys), ids: std::mem::take(&mut self.knn_ids) };
         top.grow(n_new);
         top.merge(&fresh);
         self.knn_keys = top.keys;
@@ -569,21 +530,14 @@ pub(crate) fn pick_isa(options: &ExactOptions) -> Result<Isa, KnnError> {
 
 fn check(x: &FeatureMatrix, finite: bool) -> Result<(), KnnError> {
     if x.data.len() != x.n.saturating_mul(x.dim) {
-        return Err(KnnError::Shape {
-            n: x.n,
-            dim: x.dim,
-            actual: x.data.len(),
-        });
+        return Err(KnnError::Shape { n: x.n, dim: x.dim, actual: x.data.len() });
     }
     if x.n >= u32::MAX as usize {
         return Err(KnnError::TooManyPoints(x.n));
     }
     if finite {
         if let Some(pos) = x.data.iter().position(|v| !v.is_finite()) {
-            return Err(KnnError::NotFinite {
-                row: pos / x.dim.max(1),
-                col: pos % x.dim.max(1),
-            });
+            return Err(KnnError::NotFinite { row: pos / x.dim.max(1), col: pos % x.dim.max(1) });
         }
     }
     Ok(())
@@ -593,31 +547,20 @@ fn check(x: &FeatureMatrix, finite: bool) -> Result<(), KnnError> {
 ///
 /// `k ≥ 1`; with `k ≥ n − 1` every node lists all others. Cost `n²·dim` multiply-adds
 /// (halved by symmetry, less for sparse rows), memory `features + O(threads · n · k)`.
-pub fn exact_l2(
-    features: &FeatureMatrix,
-    k: usize,
-    options: &ExactOptions,
-) -> Result<KnnGraph, KnnError> {
+pub fn exact_l2(features: &FeatureMatrix, k: usize, options: &ExactOptions) -> Result<KnnGraph, KnnError> {
     if k == 0 {
         return Err(KnnError::ZeroK);
     }
     check(features, options.check_finite)?;
     let isa = pick_isa(options)?;
-    let mut p = exact::Prepared::new(
-        &features.data,
-        features.n,
-        features.dim,
-        isa,
-        options.skip_zero_blocks,
-    );
+    let mut p = exact::Prepared::new(&features.data, features.n, features.dim, isa, options.skip_zero_blocks);
     let reorder = match options.reorder {
         Reorder::Never => false,
         Reorder::Always => true,
         Reorder::Auto => {
             options.skip_zero_blocks
                 && features.n > 2 * exact::block_size(isa)
-                && 2 * features.data.par_iter().filter(|&&v| v == 0.0).count()
-                    >= features.data.len()
+                && 2 * features.data.par_iter().filter(|&&v| v == 0.0).count() >= features.data.len()
         }
     };
     if reorder {
@@ -625,12 +568,7 @@ pub fn exact_l2(
     }
     p.prepack();
     let top = exact::build(&p, k);
-    Ok(KnnGraph::from_topk(
-        top,
-        features.n,
-        KeyKind::SquaredL2,
-        Some(&|i, j| p.direct(i, j)),
-    ))
+    Ok(KnnGraph::from_topk(top, features.n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
 }
 
 /// The `k` nearest rows of `features` to `query` under L2 among those `allowed` accepts,
@@ -647,11 +585,7 @@ pub fn query_l2(
     }
     check(features, false)?;
     if query.len() != features.dim {
-        return Err(KnnError::Shape {
-            n: 1,
-            dim: features.dim,
-            actual: query.len(),
-        });
+        return Err(KnnError::Shape { n: 1, dim: features.dim, actual: query.len() });
     }
     let isa = Isa::detect();
     let nq = kernel::norm_sq(isa, query);
@@ -668,10 +602,7 @@ pub fn query_l2(
     Ok(ids
         .iter()
         .take_while(|&&id| id != EMPTY)
-        .map(|&id| Neighbor {
-            id,
-            dist: kernel::l2_direct(query, features.row(id as usize)),
-        })
+        .map(|&id| Neighbor { id, dist: kernel::l2_direct(query, features.row(id as usize)) })
         .collect())
 }
 

@@ -68,29 +68,12 @@ mod tests {
         let x = FeatureMatrix::new(7, 2, (0..14).map(|v| (v * v % 11) as f32).collect()).unwrap();
         let g = exact_l2(&x, 3, &ExactOptions::default()).unwrap();
         let (keys, ids, dist) = g.directed_parts();
-        let back = KnnGraph::from_directed(
-            g.len(),
-            g.k(),
-            g.key_kind(),
-            keys.to_vec(),
-            ids.to_vec(),
-            dist.to_vec(),
-        )
-        .unwrap();
+        let back =
+            KnnGraph::from_directed(g.len(), g.k(), g.key_kind(), keys.to_vec(), ids.to_vec(), dist.to_vec()).unwrap();
         assert_eq!(back, g);
         let mut bad = ids.to_vec();
         bad[0] = 99;
-        assert!(
-            KnnGraph::from_directed(7, 3, g.key_kind(), keys.to_vec(), bad, dist.to_vec()).is_err()
-        );
-        assert!(KnnGraph::from_directed(
-            7,
-            2,
-            g.key_kind(),
-            keys.to_vec(),
-            ids.to_vec(),
-            dist.to_vec()
-        )
-        .is_err());
+        assert!(KnnGraph::from_directed(7, 3, g.key_kind(), keys.to_vec(), bad, dist.to_vec()).is_err());
+        assert!(KnnGraph::from_directed(7, 2, g.key_kind(), keys.to_vec(), ids.to_vec(), dist.to_vec()).is_err());
     }
 }

@@ -54,11 +54,7 @@ where
         .zip(top.ids.par_chunks_mut(k))
         .enumerate()
         .map(|(i, (keys, ids))| {
-            let mut row = TopK {
-                k,
-                keys: keys.to_vec(),
-                ids: ids.to_vec(),
-            };
+            let mut row = TopK { k, keys: keys.to_vec(), ids: ids.to_vec() };
             for &j in candidates.neighbors(i) {
                 let j = j as usize;
                 if j == i {

@@ -3,8 +3,8 @@
 use super::*;
 use crate::features::hash::uniform;
 use crate::features::{
-    img_l2_features, itp_features, joint_distance, rp_l2_features, st_distance, st_embedding,
-    st_features, RpConfig, ShiTomasiParams, StFeatures, ViewWeighting,
+    img_l2_features, itp_features, joint_distance, rp_l2_features, st_distance, st_embedding, st_features, RpConfig,
+    ShiTomasiParams, StFeatures, ViewWeighting,
 };
 use crate::{BitMask, RgbImage, TrackedPoint};
 
@@ -12,10 +12,7 @@ use crate::{BitMask, RgbImage, TrackedPoint};
 fn naive(n: usize, k: usize, d: impl Fn(usize, usize) -> f64) -> Vec<Vec<(u32, f64)>> {
     (0..n)
         .map(|i| {
-            let mut all: Vec<(u32, f64)> = (0..n)
-                .filter(|&j| j != i)
-                .map(|j| (j as u32, d(i, j)))
-                .collect();
+            let mut all: Vec<(u32, f64)> = (0..n).filter(|&j| j != i).map(|j| (j as u32, d(i, j))).collect();
             all.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
             all.truncate(k);
             all
@@ -25,12 +22,7 @@ fn naive(n: usize, k: usize, d: impl Fn(usize, usize) -> f64) -> Vec<Vec<(u32, f
 
 fn naive_l2(x: &FeatureMatrix, k: usize) -> Vec<Vec<(u32, f64)>> {
     naive(x.n, k, |i, j| {
-        x.row(i)
-            .iter()
-            .zip(x.row(j))
-            .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
-            .sum::<f64>()
-            .sqrt()
+        x.row(i).iter().zip(x.row(j)).map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2)).sum::<f64>().sqrt()
     })
 }
 
@@ -42,12 +34,7 @@ fn assert_same_ids(g: &KnnGraph, want: &[Vec<(u32, f64)>], what: &str) {
         let exp: Vec<u32> = w.iter().map(|e| e.0).collect();
         assert_eq!(got, exp, "{what}: node {i}");
         for (nb, e) in g.knn(i).zip(w) {
-            assert!(
-                (f64::from(nb.dist) - e.1).abs() <= 1e-5 * (1.0 + e.1),
-                "{what}: node {i}: {} vs {}",
-                nb.dist,
-                e.1
-            );
+            assert!((f64::from(nb.dist) - e.1).abs() <= 1e-5 * (1.0 + e.1), "{what}: node {i}: {} vs {}", nb.dist, e.1);
         }
     }
     assert_symmetric_csr(g);
@@ -67,19 +54,9 @@ fn assert_same_distances(
         assert_eq!(got.len(), w.len(), "{what}: node {i}");
         for (nb, e) in got.iter().zip(w) {
             let scale = 1.0 + e.1;
-            assert!(
-                (f64::from(nb.dist) - e.1).abs() <= tol * scale,
-                "{what}: node {i}: {} vs {}",
-                nb.dist,
-                e.1
-            );
+            assert!((f64::from(nb.dist) - e.1).abs() <= tol * scale, "{what}: node {i}: {} vs {}", nb.dist, e.1);
             let real = d(i, nb.id as usize);
-            assert!(
-                (real - e.1).abs() <= tol * scale,
-                "{what}: node {i} lists {} at {real}, slot {}",
-                nb.id,
-                e.1
-            );
+            assert!((real - e.1).abs() <= tol * scale, "{what}: node {i} lists {} at {real}, slot {}", nb.id, e.1);
         }
     }
     assert_symmetric_csr(g);
@@ -97,17 +74,10 @@ fn assert_symmetric_csr(g: &KnnGraph) {
     let mut edges = 0;
     for (i, w) in want.iter().enumerate() {
         let got: Vec<u32> = g.neighbors(i).to_vec();
-        assert_eq!(
-            got,
-            w.iter().copied().collect::<Vec<_>>(),
-            "adjacency of {i}"
-        );
+        assert_eq!(got, w.iter().copied().collect::<Vec<_>>(), "adjacency of {i}");
         edges += got.len();
         for (j, w) in g.edges_of(i) {
-            let back = g
-                .edges_of(j as usize)
-                .find(|e| e.0 == i as u32)
-                .map(|e| e.1);
+            let back = g.edges_of(j as usize).find(|e| e.0 == i as u32).map(|e| e.1);
             assert_eq!(back, Some(w), "weight of {i}-{j} not symmetric");
         }
     }
@@ -117,60 +87,32 @@ fn assert_symmetric_csr(g: &KnnGraph) {
 
 /// Integer-valued features (every f32 operation exact), values in `0..levels`.
 fn int_matrix(n: usize, dim: usize, levels: u64, seed: u64) -> FeatureMatrix {
-    let data = (0..n * dim)
-        .map(|t| (uniform(seed, t as u64, 0) * levels as f64).floor() as f32)
-        .collect();
+    let data = (0..n * dim).map(|t| (uniform(seed, t as u64, 0) * levels as f64).floor() as f32).collect();
     FeatureMatrix::new(n, dim, data).unwrap()
 }
 
 fn float_matrix(n: usize, dim: usize, seed: u64) -> FeatureMatrix {
-    let data = (0..n * dim)
-        .map(|t| (uniform(seed, t as u64, 1) * 2.0 - 1.0) as f32)
-        .collect();
+    let data = (0..n * dim).map(|t| (uniform(seed, t as u64, 1) * 2.0 - 1.0) as f32).collect();
     FeatureMatrix::new(n, dim, data).unwrap()
 }
 
 fn isas() -> Vec<Isa> {
-    [Isa::Portable, Isa::Avx2, Isa::Avx512]
-        .into_iter()
-        .filter(|i| i.is_available())
-        .collect()
+    [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().filter(|i| i.is_available()).collect()
 }
 
 #[test]
 fn exact_l2_equals_naive_on_integer_data_with_ties_every_kernel() {
     // Sizes not multiples of any block (256, 240), a dimension spanning two KC chunks,
     // few levels so duplicates and exact ties abound, k from 1 to beyond n - 1.
-    for &(n, dim, levels) in &[
-        (1, 3, 4),
-        (2, 1, 2),
-        (7, 5, 2),
-        (37, 3, 3),
-        (300, 17, 3),
-        (517, 300, 2),
-        (260, 1, 5),
-    ] {
+    for &(n, dim, levels) in &[(1, 3, 4), (2, 1, 2), (7, 5, 2), (37, 3, 3), (300, 17, 3), (517, 300, 2), (260, 1, 5)] {
         let x = int_matrix(n, dim, levels, n as u64);
         for k in [1, 4, n.saturating_sub(1).max(1), n + 3] {
             let want = naive_l2(&x, k);
             for isa in isas() {
-                for (skip, reorder) in [
-                    (true, Reorder::Auto),
-                    (false, Reorder::Never),
-                    (true, Reorder::Always),
-                ] {
-                    let opts = ExactOptions {
-                        isa: Some(isa),
-                        skip_zero_blocks: skip,
-                        reorder,
-                        ..Default::default()
-                    };
+                for (skip, reorder) in [(true, Reorder::Auto), (false, Reorder::Never), (true, Reorder::Always)] {
+                    let opts = ExactOptions { isa: Some(isa), skip_zero_blocks: skip, reorder, ..Default::default() };
                     let g = exact_l2(&x, k, &opts).unwrap();
-                    assert_same_ids(
-                        &g,
-                        &want,
-                        &format!("n={n} dim={dim} k={k} {isa:?} skip={skip} {reorder:?}"),
-                    );
+                    assert_same_ids(&g, &want, &format!("n={n} dim={dim} k={k} {isa:?} skip={skip} {reorder:?}"));
                 }
             }
         }
@@ -193,49 +135,20 @@ fn exact_l2_equals_naive_on_float_and_sparse_data() {
         let want = naive_l2(&x, k);
         let d = |i: usize, j: usize| want_dist(&x, i, j);
         for isa in isas() {
-            let g = exact_l2(
-                &x,
-                k,
-                &ExactOptions {
-                    isa: Some(isa),
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+            let g = exact_l2(&x, k, &ExactOptions { isa: Some(isa), ..Default::default() }).unwrap();
             assert_same_distances(&g, &want, d, 1e-4, &format!("n={n} dim={dim} {isa:?}"));
             // Reordering only changes the blocking: identical graph.
-            let r = exact_l2(
-                &x,
-                k,
-                &ExactOptions {
-                    isa: Some(isa),
-                    reorder: Reorder::Always,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
-            let nr = exact_l2(
-                &x,
-                k,
-                &ExactOptions {
-                    isa: Some(isa),
-                    reorder: Reorder::Never,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+            let r = exact_l2(&x, k, &ExactOptions { isa: Some(isa), reorder: Reorder::Always, ..Default::default() })
+                .unwrap();
+            let nr = exact_l2(&x, k, &ExactOptions { isa: Some(isa), reorder: Reorder::Never, ..Default::default() })
+                .unwrap();
             assert_eq!(r, nr);
         }
     }
 }
 
 fn want_dist(x: &FeatureMatrix, i: usize, j: usize) -> f64 {
-    x.row(i)
-        .iter()
-        .zip(x.row(j))
-        .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
-        .sum::<f64>()
-        .sqrt()
+    x.row(i).iter().zip(x.row(j)).map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2)).sum::<f64>().sqrt()
 }
 
 #[test]
@@ -246,21 +159,9 @@ fn duplicates_are_at_distance_exactly_zero() {
     rows.push(base.row(7).to_vec());
     let x = FeatureMatrix::from_rows(&rows).unwrap();
     for isa in isas() {
-        let g = exact_l2(
-            &x,
-            3,
-            &ExactOptions {
-                isa: Some(isa),
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let g = exact_l2(&x, 3, &ExactOptions { isa: Some(isa), ..Default::default() }).unwrap();
         let nb: Vec<Neighbor> = g.knn(7).collect();
-        assert_eq!(
-            (nb[0].id, nb[0].dist, nb[1].id, nb[1].dist),
-            (50, 0.0, 51, 0.0),
-            "{isa:?}"
-        );
+        assert_eq!((nb[0].id, nb[0].dist, nb[1].id, nb[1].dist), (50, 0.0, 51, 0.0), "{isa:?}");
         assert_eq!(g.knn(51).next().map(|n| (n.id, n.dist)), Some((7, 0.0)));
     }
 }
@@ -268,14 +169,8 @@ fn duplicates_are_at_distance_exactly_zero() {
 #[test]
 fn result_does_not_depend_on_thread_count() {
     let x = float_matrix(700, 40, 4);
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
-    let three = rayon::ThreadPoolBuilder::new()
-        .num_threads(3)
-        .build()
-        .unwrap();
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
     let a = one.install(|| exact_l2(&x, 8, &ExactOptions::default()).unwrap());
     let b = three.install(|| exact_l2(&x, 8, &ExactOptions::default()).unwrap());
     assert_eq!(a, b);
@@ -288,32 +183,16 @@ fn result_does_not_depend_on_thread_count() {
 #[test]
 fn errors_and_trivial_sizes() {
     let x = float_matrix(5, 2, 1);
-    assert!(matches!(
-        exact_l2(&x, 0, &ExactOptions::default()),
-        Err(KnnError::ZeroK)
-    ));
-    let bad = FeatureMatrix {
-        n: 3,
-        dim: 2,
-        data: vec![0.0; 5],
-    };
-    assert!(matches!(
-        exact_l2(&bad, 1, &ExactOptions::default()),
-        Err(KnnError::Shape { .. })
-    ));
+    assert!(matches!(exact_l2(&x, 0, &ExactOptions::default()), Err(KnnError::ZeroK)));
+    let bad = FeatureMatrix { n: 3, dim: 2, data: vec![0.0; 5] };
+    assert!(matches!(exact_l2(&bad, 1, &ExactOptions::default()), Err(KnnError::Shape { .. })));
     let nan = FeatureMatrix::new(2, 1, vec![0.0, f32::NAN]).unwrap();
-    assert!(matches!(
-        exact_l2(&nan, 1, &ExactOptions::default()),
-        Err(KnnError::NotFinite { row: 1, col: 0 })
-    ));
+    assert!(matches!(exact_l2(&nan, 1, &ExactOptions::default()), Err(KnnError::NotFinite { row: 1, col: 0 })));
     let empty = exact_l2(&FeatureMatrix::zeros(0, 4), 3, &ExactOptions::default()).unwrap();
     assert!(empty.is_empty() && empty.edge_count() == 0);
     let zero_dim = exact_l2(&FeatureMatrix::zeros(4, 0), 2, &ExactOptions::default()).unwrap();
     assert_eq!(zero_dim.knn_ids(3), &[0, 1]);
-    assert!(matches!(
-        brute_force(3, 1, |_, _| f32::NAN),
-        Err(KnnError::NanDistance(..))
-    ));
+    assert!(matches!(brute_force(3, 1, |_, _| f32::NAN), Err(KnnError::NanDistance(..))));
 }
 
 #[test]
@@ -321,10 +200,7 @@ fn components_of_separated_clusters() {
     let mut rows = Vec::new();
     for c in 0..3 {
         for t in 0..20 {
-            rows.push(vec![
-                c as f32 * 1000.0 + t as f32 * 0.1,
-                (t % 3) as f32 * 0.1,
-            ]);
+            rows.push(vec![c as f32 * 1000.0 + t as f32 * 0.1, (t % 3) as f32 * 0.1]);
         }
     }
     let x = FeatureMatrix::from_rows(&rows).unwrap();
@@ -344,12 +220,7 @@ fn query_matches_naive_and_respects_filter() {
     let mut all: Vec<(f64, u32)> = (0..200)
         .filter(|i| i % 2 == 1)
         .map(|i| {
-            let d = x
-                .row(i)
-                .iter()
-                .zip(&q)
-                .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
-                .sum::<f64>();
+            let d = x.row(i).iter().zip(&q).map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2)).sum::<f64>();
             (d.sqrt(), i as u32)
         })
         .collect();
@@ -372,18 +243,9 @@ struct Arm {
 }
 
 fn arm(n: usize, size: u32, seed: u64) -> Arm {
-    let mut out = Arm {
-        images: vec![],
-        links: vec![],
-        points: vec![],
-        joints: vec![],
-    };
+    let mut out = Arm { images: vec![], links: vec![], points: vec![], joints: vec![] };
     let c = size as f32 / 2.0;
-    let (l1, l2, r) = (
-        size as f32 * 0.25,
-        size as f32 * 0.2,
-        size as f32 * 0.04 + 1.0,
-    );
+    let (l1, l2, r) = (size as f32 * 0.25, size as f32 * 0.2, size as f32 * 0.04 + 1.0);
     for i in 0..n {
         let q1 = (uniform(seed, i as u64, 0) * std::f64::consts::TAU) as f32;
         let q2 = ((uniform(seed, i as u64, 1) - 0.5) * 5.0) as f32;
@@ -395,12 +257,8 @@ fn arm(n: usize, size: u32, seed: u64) -> Arm {
             let t = (((x - a[0]) * dx + (y - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
             (x - a[0] - t * dx).hypot(y - a[1] - t * dy) <= r
         };
-        let m1 = BitMask::from_fn(size, size, |x, y| {
-            seg(p0, p1, x as f32 + 0.5, y as f32 + 0.5)
-        });
-        let m2 = BitMask::from_fn(size, size, |x, y| {
-            !m1.get(x, y) && seg(p1, p2, x as f32 + 0.5, y as f32 + 0.5)
-        });
+        let m1 = BitMask::from_fn(size, size, |x, y| seg(p0, p1, x as f32 + 0.5, y as f32 + 0.5));
+        let m2 = BitMask::from_fn(size, size, |x, y| !m1.get(x, y) && seg(p1, p2, x as f32 + 0.5, y as f32 + 0.5));
         let mut img = RgbImage::new(size, size);
         for y in 0..size {
             for x in 0..size {
@@ -411,12 +269,7 @@ fn arm(n: usize, size: u32, seed: u64) -> Arm {
                 }
             }
         }
-        let tp = |link: u16, p: [f32; 2]| TrackedPoint {
-            link,
-            u: p[0],
-            v: p[1],
-            visible: true,
-        };
+        let tp = |link: u16, p: [f32; 2]| TrackedPoint { link, u: p[0], v: p[1], visible: true };
         out.images.push(vec![img]);
         out.links.push(vec![vec![m1, m2]]);
         out.points.push(vec![vec![tp(0, p1), tp(1, p2)]]);
@@ -432,69 +285,29 @@ fn every_metric_exact_equals_naive() {
     // img-l2
     let x = img_l2_features(&a.images, ViewWeighting::Concatenate).unwrap();
     let g = exact_l2(&x, k, &ExactOptions::default()).unwrap();
-    assert_same_distances(
-        &g,
-        &naive_l2(&x, k),
-        |i, j| want_dist(&x, i, j),
-        1e-4,
-        "img-l2",
-    );
+    assert_same_distances(&g, &naive_l2(&x, k), |i, j| want_dist(&x, i, j), 1e-4, "img-l2");
     // rp-l2
-    let x = rp_l2_features(
-        &a.images,
-        ViewWeighting::Concatenate,
-        &RpConfig::with_dim(200),
-    )
-    .unwrap();
+    let x = rp_l2_features(&a.images, ViewWeighting::Concatenate, &RpConfig::with_dim(200)).unwrap();
     let g = exact_l2(&x, k, &ExactOptions::default()).unwrap();
-    assert_same_distances(
-        &g,
-        &naive_l2(&x, k),
-        |i, j| want_dist(&x, i, j),
-        1e-4,
-        "rp-l2",
-    );
+    assert_same_distances(&g, &naive_l2(&x, k), |i, j| want_dist(&x, i, j), 1e-4, "rp-l2");
     // itp-l2
     let x = itp_features(&a.points).unwrap();
     let g = exact_l2(&x, k, &ExactOptions::default()).unwrap();
-    assert_same_distances(
-        &g,
-        &naive_l2(&x, k),
-        |i, j| want_dist(&x, i, j),
-        1e-4,
-        "itp-l2",
-    );
+    assert_same_distances(&g, &naive_l2(&x, k), |i, j| want_dist(&x, i, j), 1e-4, "itp-l2");
     // joint
     let jd = |i: usize, j: usize| joint_distance(&a.joints[i], &a.joints[j]);
     let g = brute_force(a.joints.len(), k, jd).unwrap();
-    assert_same_ids(
-        &g,
-        &naive(a.joints.len(), k, |i, j| f64::from(jd(i.min(j), i.max(j)))),
-        "joint",
-    );
+    assert_same_ids(&g, &naive(a.joints.len(), k, |i, j| f64::from(jd(i.min(j), i.max(j)))), "joint");
     // st-hausdorff, exact mode
     let st = st_set(&a);
     let sd = |i: usize, j: usize| st_distance(&st[i], &st[j]);
     let g = brute_force(st.len(), k, sd).unwrap();
-    assert_same_ids(
-        &g,
-        &naive(st.len(), k, |i, j| f64::from(sd(i.min(j), i.max(j)))),
-        "st-hausdorff",
-    );
+    assert_same_ids(&g, &naive(st.len(), k, |i, j| f64::from(sd(i.min(j), i.max(j)))), "st-hausdorff");
 }
 
 fn st_set(a: &Arm) -> Vec<StFeatures> {
-    let params = ShiTomasiParams {
-        max_corners: 8,
-        quality_level: 0.05,
-        min_distance: 2.0,
-        block_size: 3,
-    };
-    a.images
-        .iter()
-        .zip(&a.links)
-        .map(|(v, l)| st_features(v, l, &params).unwrap())
-        .collect()
+    let params = ShiTomasiParams { max_corners: 8, quality_level: 0.05, min_distance: 2.0, block_size: 3 };
+    a.images.iter().zip(&a.links).map(|(v, l)| st_features(v, l, &params).unwrap()).collect()
 }
 
 #[test]
@@ -515,12 +328,7 @@ fn st_hausdorff_rerank_recall() {
     assert_eq!(st_hausdorff(&st, k, StMode::Exact).unwrap(), exact);
     // The sampled estimate: exact on the exact graph, close to the full recall otherwise.
     assert_eq!(sampled_recall(&exact, 50, 1, sd), 1.0);
-    let c20 = rerank(
-        &exact_l2(&emb, 20, &ExactOptions::default()).unwrap(),
-        k,
-        sd,
-    )
-    .unwrap();
+    let c20 = rerank(&exact_l2(&emb, 20, &ExactOptions::default()).unwrap(), k, sd).unwrap();
     let est = sampled_recall(&c20, 200, 1, sd);
     assert!((est - report[0].1).abs() < 0.05, "{est} vs {}", report[0].1);
     let conv = st_hausdorff(&st, k, StMode::Rerank { candidates: 80 }).unwrap();
@@ -528,12 +336,7 @@ fn st_hausdorff_rerank_recall() {
     assert!(report.windows(2).all(|w| w[1].1 >= w[0].1 - 1e-9));
     assert!(report[2].1 > 0.85, "{report:?}");
     // Candidates from rp-l2 of the foreground instead.
-    let rp = rp_l2_features(
-        &a.images,
-        ViewWeighting::Concatenate,
-        &RpConfig::with_dim(256),
-    )
-    .unwrap();
+    let rp = rp_l2_features(&a.images, ViewWeighting::Concatenate, &RpConfig::with_dim(256)).unwrap();
     let cand = exact_l2(&rp, 80, &ExactOptions::default()).unwrap();
     let r = recall(&rerank(&cand, k, sd).unwrap(), &exact);
     eprintln!("st-hausdorff rerank recall with rp-l2 candidates (C=80): {r}");
@@ -546,10 +349,7 @@ fn st_hausdorff_rerank_recall() {
 fn incremental_insertion_equals_rebuild_l2() {
     let x = float_matrix(620, 48, 8);
     for isa in isas() {
-        let opts = ExactOptions {
-            isa: Some(isa),
-            ..Default::default()
-        };
+        let opts = ExactOptions { isa: Some(isa), ..Default::default() };
         let full = exact_l2(&x, 7, &opts).unwrap();
         for splits in [
             vec![1, 620],
@@ -558,18 +358,10 @@ fn incremental_insertion_equals_rebuild_l2() {
             vec![256, 512, 620],
             vec![2, 3, 9, 16, 17, 600, 601, 603, 611, 619, 620],
         ] {
-            let first = FeatureMatrix {
-                n: splits[0],
-                dim: x.dim,
-                data: x.data[..splits[0] * x.dim].to_vec(),
-            };
+            let first = FeatureMatrix { n: splits[0], dim: x.dim, data: x.data[..splits[0] * x.dim].to_vec() };
             let mut g = exact_l2(&first, 7, &opts).unwrap();
             for &s in &splits[1..] {
-                let part = FeatureMatrix {
-                    n: s,
-                    dim: x.dim,
-                    data: x.data[..s * x.dim].to_vec(),
-                };
+                let part = FeatureMatrix { n: s, dim: x.dim, data: x.data[..s * x.dim].to_vec() };
                 g.insert_l2(&part, &opts).unwrap();
             }
             assert_eq!(g, full, "{isa:?} {splits:?}");
@@ -581,36 +373,16 @@ fn incremental_insertion_equals_rebuild_l2() {
 fn incremental_insertion_equals_rebuild_on_reordered_sparse_images() {
     let a = arm(900, 24, 4);
     let x = img_l2_features(&a.images, ViewWeighting::Concatenate).unwrap();
-    let full = exact_l2(
-        &x,
-        6,
-        &ExactOptions {
-            reorder: Reorder::Always,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let first = FeatureMatrix {
-        n: 550,
-        dim: x.dim,
-        data: x.data[..550 * x.dim].to_vec(),
-    };
+    let full = exact_l2(&x, 6, &ExactOptions { reorder: Reorder::Always, ..Default::default() }).unwrap();
+    let first = FeatureMatrix { n: 550, dim: x.dim, data: x.data[..550 * x.dim].to_vec() };
     let mut g = exact_l2(&first, 6, &ExactOptions::default()).unwrap();
     g.insert_l2(&x, &ExactOptions::default()).unwrap();
     assert_eq!(g, full);
     // One image at a time (the direct path).
-    let first = FeatureMatrix {
-        n: 890,
-        dim: x.dim,
-        data: x.data[..890 * x.dim].to_vec(),
-    };
+    let first = FeatureMatrix { n: 890, dim: x.dim, data: x.data[..890 * x.dim].to_vec() };
     let mut g = exact_l2(&first, 6, &ExactOptions::default()).unwrap();
     for s in 891..=900 {
-        let part = FeatureMatrix {
-            n: s,
-            dim: x.dim,
-            data: x.data[..s * x.dim].to_vec(),
-        };
+        let part = FeatureMatrix { n: s, dim: x.dim, data: x.data[..s * x.dim].to_vec() };
         g.insert_l2(&part, &ExactOptions::default()).unwrap();
     }
     assert_eq!(g, full);
@@ -627,12 +399,8 @@ fn incremental_insertion_equals_rebuild_brute() {
     assert_eq!(g, full);
     let mut l2 = exact_l2(&float_matrix(3, 2, 1), 2, &ExactOptions::default()).unwrap();
     assert!(l2.insert_with(5, jd).is_err());
-    assert!(g
-        .insert_l2(&float_matrix(300, 2, 1), &ExactOptions::default())
-        .is_err());
-    assert!(l2
-        .insert_l2(&float_matrix(2, 2, 1), &ExactOptions::default())
-        .is_err());
+    assert!(g.insert_l2(&float_matrix(300, 2, 1), &ExactOptions::default()).is_err());
+    assert!(l2.insert_l2(&float_matrix(2, 2, 1), &ExactOptions::default()).is_err());
 }
 
 // ---- approximate -----------------------------------------------------------------
@@ -643,9 +411,7 @@ fn nn_descent_recall_and_determinism() {
     let n = 3000;
     let rows: Vec<Vec<f32>> = (0..n)
         .map(|i| {
-            let t: Vec<f64> = (0..3)
-                .map(|c| uniform(21, i as u64, c) * std::f64::consts::TAU)
-                .collect();
+            let t: Vec<f64> = (0..3).map(|c| uniform(21, i as u64, c) * std::f64::consts::TAU).collect();
             (0..24)
                 .map(|d| {
                     let a = t[d % 3] * (1 + d / 8) as f64;
@@ -656,10 +422,7 @@ fn nn_descent_recall_and_determinism() {
         .collect();
     let x = FeatureMatrix::from_rows(&rows).unwrap();
     let exact = exact_l2(&x, 10, &ExactOptions::default()).unwrap();
-    let opts = NnDescentOptions {
-        seed: 5,
-        ..Default::default()
-    };
+    let opts = NnDescentOptions { seed: 5, ..Default::default() };
     let approx = nn_descent(&x, 10, &opts).unwrap();
     let r = recall(&approx, &exact);
     eprintln!("nn-descent recall (n={n}, k=10, 24-d): {r}");
@@ -668,8 +431,5 @@ fn nn_descent_recall_and_determinism() {
     assert_symmetric_csr(&approx);
     // k >= n - 1: exact.
     let small = float_matrix(6, 3, 2);
-    assert_eq!(
-        nn_descent(&small, 9, &opts).unwrap(),
-        exact_l2(&small, 9, &ExactOptions::default()).unwrap()
-    );
+    assert_eq!(nn_descent(&small, 9, &opts).unwrap(), exact_l2(&small, 9, &ExactOptions::default()).unwrap());
 }

@@ -21,11 +21,7 @@ fn less(ka: f32, ia: u32, kb: f32, ib: u32) -> bool {
 
 impl TopK {
     pub(crate) fn new(rows: usize, k: usize) -> Self {
-        Self {
-            k,
-            keys: vec![f32::INFINITY; rows * k],
-            ids: vec![EMPTY; rows * k],
-        }
+        Self { k, keys: vec![f32::INFINITY; rows * k], ids: vec![EMPTY; rows * k] }
     }
 
     pub(crate) fn rows(&self) -> usize {

@@ -53,13 +53,25 @@ pub trait MotionValidator: Sync {
 
     /// Fills `out` with the swept image of the attachment edge from the external `pose`
     /// to roadmap node `node`. The default is the superimposition `pose ∪ node`.
-    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)
     }
 
     /// True when the attachment edge `pose`–`node` is safe against `obstacles`. The
     /// default builds [`swept_to_pose`](Self::swept_to_pose) and applies [`edge_is_safe`].
-    fn pose_edge_is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+    fn pose_edge_is_safe(
+        &self,
+        roadmap: &Roadmap,
+        obstacles: &ObstacleSet,
+        pose: &PoseImage,
+        node: usize,
+    ) -> Result<bool, PlanError> {
         let mut out = swept_buffers(roadmap);
         self.swept_to_pose(roadmap, pose, node, &mut out)?;
         Ok(edge_is_safe(&out, obstacles))
@@ -83,11 +95,7 @@ pub struct SweepOptions {
 
 impl Default for SweepOptions {
     fn default() -> Self {
-        Self {
-            radius: 1.0,
-            jnst_radius: 1.0,
-            max_turn: Itp::new(1.0).max_turn,
-        }
+        Self { radius: 1.0, jnst_radius: 1.0, max_turn: Itp::new(1.0).max_turn }
     }
 }
 
@@ -98,10 +106,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
     match name {
         "none" => Some(Box::new(NoneValidator)),
         "lts" => Some(Box::new(Lts)),
-        "itp" => Some(Box::new(Itp {
-            max_turn: sweep.max_turn,
-            ..Itp::new(sweep.radius)
-        })),
+        "itp" => Some(Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) })),
         "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
         _ => None,
     }
@@ -110,11 +115,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
 /// One empty mask per view of `roadmap`, the buffers [`MotionValidator::swept`] fills.
 #[must_use]
 pub fn swept_buffers(roadmap: &Roadmap) -> Vec<BitMask> {
-    roadmap
-        .views
-        .iter()
-        .map(|v| BitMask::new(v.width(), v.height()))
-        .collect()
+    roadmap.views.iter().map(|v| BitMask::new(v.width(), v.height())).collect()
 }
 
 /// True unless the swept image overlaps the obstacle in every view (see the
@@ -160,10 +161,7 @@ fn or_words(a: &[u64], b: &[u64]) -> Vec<u64> {
 /// An error unless `i` is a node of the roadmap, its graph and every view.
 pub fn check_node(roadmap: &Roadmap, i: usize) -> Result<(), PlanError> {
     if i >= roadmap.len() || i >= roadmap.graph.len() || roadmap.views.iter().any(|v| i >= v.len()) {
-        return Err(PlanError::NodeOutOfRange {
-            node: i,
-            len: roadmap.len(),
-        });
+        return Err(PlanError::NodeOutOfRange { node: i, len: roadmap.len() });
     }
     Ok(())
 }
@@ -200,7 +198,13 @@ impl MotionValidator for NoneValidator {
 
     /// Attachment edges are not checked either (the pose has its own status, and the
     /// planner attaches only to free nodes).
-    fn pose_edge_is_safe(&self, roadmap: &Roadmap, _obstacles: &ObstacleSet, _pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+    fn pose_edge_is_safe(
+        &self,
+        roadmap: &Roadmap,
+        _obstacles: &ObstacleSet,
+        _pose: &PoseImage,
+        node: usize,
+    ) -> Result<bool, PlanError> {
         check_node(roadmap, node)?;
         Ok(true)
     }
@@ -256,7 +260,13 @@ impl MotionValidator for Lts {
 
     /// The pose's neighbourhood is the nodes it is attached to, so `X^(pose, node)` is
     /// `{pose, node}` plus the attached nodes that are neighbours of `node`.
-    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
         let common: Vec<usize> = if node < roadmap.graph.len() {
             let neighbours = roadmap.graph.neighbors(node);
@@ -314,11 +324,7 @@ pub fn draw_segment(mask: &mut BitMask, a: [f32; 2], b: [f32; 2], radius: f32) {
         let py = y as f32 + 0.5;
         for x in x0 as u32..=x1 as u32 {
             let px = x as f32 + 0.5;
-            let t = if len2 > 0.0 {
-                (((px - a[0]) * dx + (py - a[1]) * dy) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
+            let t = if len2 > 0.0 { (((px - a[0]) * dx + (py - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
             let (ex, ey) = (a[0] + t * dx - px, a[1] + t * dy - py);
             if ex * ex + ey * ey <= r2 {
                 mask.set(x, y, true);
@@ -356,10 +362,8 @@ pub fn fill_hull(mask: &mut BitMask, points: &[[f32; 2]], radius: f32) {
         let py = y as f32 + 0.5;
         for x in x0 as u32..=x1 as u32 {
             let px = x as f32 + 0.5;
-            let inside = hull
-                .iter()
-                .enumerate()
-                .all(|(i, &a)| signed_area(a, hull[(i + 1) % hull.len()], [px, py]) >= 0.0);
+            let inside =
+                hull.iter().enumerate().all(|(i, &a)| signed_area(a, hull[(i + 1) % hull.len()], [px, py]) >= 0.0);
             if inside {
                 mask.set(x, y, true);
             }
@@ -382,9 +386,9 @@ fn orientation_triangle(pts: &[[f32; 2]]) -> Option<[usize; 3]> {
     }
     let d2 = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
     let i1 = (1..pts.len()).max_by(|&i, &j| d2(pts[0], pts[i]).total_cmp(&d2(pts[0], pts[j])))?;
-    let i2 = (1..pts.len())
-        .filter(|&i| i != i1)
-        .max_by(|&i, &j| signed_area(pts[0], pts[i1], pts[i]).abs().total_cmp(&signed_area(pts[0], pts[i1], pts[j]).abs()))?;
+    let i2 = (1..pts.len()).filter(|&i| i != i1).max_by(|&i, &j| {
+        signed_area(pts[0], pts[i1], pts[i]).abs().total_cmp(&signed_area(pts[0], pts[i1], pts[j]).abs())
+    })?;
     Some([0, i1, i2])
 }
 
@@ -399,11 +403,8 @@ fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
     let mut hull: Vec<[f32; 2]> = Vec::with_capacity(2 * pts.len());
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f32; 2]>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
+        let iter: Box<dyn Iterator<Item = &[f32; 2]>> =
+            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
         for &p in iter {
             while hull.len() >= start + 2 && signed_area(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
                 hull.pop();
@@ -450,9 +451,8 @@ pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
 /// 1/√2, the image border counting as outside) less half a pixel, 0 off the mask.
 fn inside_distance(mask: &BitMask) -> Vec<f32> {
     let (w, h) = (mask.width() as usize, mask.height() as usize);
-    let mut d: Vec<f32> = (0..w * h)
-        .map(|i| if mask.get((i % w) as u32, (i / w) as u32) { f32::INFINITY } else { 0.0 })
-        .collect();
+    let mut d: Vec<f32> =
+        (0..w * h).map(|i| if mask.get((i % w) as u32, (i / w) as u32) { f32::INFINITY } else { 0.0 }).collect();
     let diag = std::f32::consts::SQRT_2;
     let at = |d: &[f32], x: isize, y: isize| -> f32 {
         if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
@@ -593,7 +593,10 @@ impl Itp {
         let (pu, pv): (Vec<[f32; 2]>, Vec<[f32; 2]>) = pairs.iter().map(|(p, q)| ([p.u, p.v], [q.u, q.v])).unzip();
         if let Some([i0, i1, i2]) = orientation_triangle(&pu) {
             let (area_u, area_v) = (signed_area(pu[i0], pu[i1], pu[i2]), signed_area(pv[i0], pv[i1], pv[i2]));
-            if area_u.abs() >= self.min_flip_area_px && area_v.abs() >= self.min_flip_area_px && (area_u > 0.0) != (area_v > 0.0) {
+            if area_u.abs() >= self.min_flip_area_px
+                && area_v.abs() >= self.min_flip_area_px
+                && (area_u > 0.0) != (area_v > 0.0)
+            {
                 return false;
             }
         }
@@ -610,15 +613,10 @@ impl MotionValidator for Itp {
     }
 
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
-        let tracked = roadmap.tracked.as_ref().ok_or(PlanError::Missing {
-            validator: "itp",
-            what: "tracked points",
-        })?;
+        let tracked =
+            roadmap.tracked.as_ref().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
         if tracked.len() != roadmap.views.len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
-            return Err(PlanError::Missing {
-                validator: "itp",
-                what: "tracked points for every view and node",
-            });
+            return Err(PlanError::Missing { validator: "itp", what: "tracked points for every view and node" });
         }
         start_swept(roadmap, u, v, out)?;
         for (m, t) in out.iter_mut().zip(tracked) {
@@ -627,7 +625,13 @@ impl MotionValidator for Itp {
         Ok(())
     }
 
-    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
         let (Some(tracked), Some(own)) = (roadmap.tracked.as_ref(), pose.tracked.as_ref()) else {
             return Ok(());
@@ -661,10 +665,7 @@ pub struct Jnst {
 
 impl Default for Jnst {
     fn default() -> Self {
-        Self {
-            radius: 1.0,
-            features: None,
-        }
+        Self { radius: 1.0, features: None }
     }
 }
 
@@ -689,10 +690,7 @@ impl Jnst {
                     .collect::<Result<Vec<_>, _>>()?
             }
         };
-        Ok(Self {
-            radius,
-            features: Some(features),
-        })
+        Ok(Self { radius, features: Some(features) })
     }
 
     fn features_of(&self, roadmap: &Roadmap, i: usize) -> Result<StFeatures, PlanError> {
@@ -751,13 +749,11 @@ fn compute_features(roadmap: &Roadmap, i: usize, params: &ShiTomasiParams) -> Re
 }
 
 fn nearest(p: [f32; 2], set: &[[f32; 2]]) -> Option<[f32; 2]> {
-    set.iter()
-        .copied()
-        .min_by(|a, b| {
-            let da = (a[0] - p[0]).powi(2) + (a[1] - p[1]).powi(2);
-            let db = (b[0] - p[0]).powi(2) + (b[1] - p[1]).powi(2);
-            da.total_cmp(&db)
-        })
+    set.iter().copied().min_by(|a, b| {
+        let da = (a[0] - p[0]).powi(2) + (a[1] - p[1]).powi(2);
+        let db = (b[0] - p[0]).powi(2) + (b[1] - p[1]).powi(2);
+        da.total_cmp(&db)
+    })
 }
 
 impl MotionValidator for Jnst {
@@ -772,7 +768,13 @@ impl MotionValidator for Jnst {
         Ok(())
     }
 
-    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
         let fv = self.features_of(roadmap, node)?;
         self.join(out, &pose.st, &fv);
@@ -797,10 +799,7 @@ impl std::fmt::Debug for FnValidator {
 impl FnValidator {
     /// A validator named `name` that calls `f(u, v)`: true = safe.
     pub fn new(name: impl Into<String>, f: impl Fn(usize, usize) -> bool + Send + Sync + 'static) -> Self {
-        Self {
-            name: name.into(),
-            f: Box::new(f),
-        }
+        Self { name: name.into(), f: Box::new(f) }
     }
 }
 
@@ -810,9 +809,7 @@ impl MotionValidator for FnValidator {
     }
 
     fn swept(&self, _roadmap: &Roadmap, _u: usize, _v: usize, _out: &mut [BitMask]) -> Result<(), PlanError> {
-        Err(PlanError::NoSweptImage {
-            validator: self.name.clone(),
-        })
+        Err(PlanError::NoSweptImage { validator: self.name.clone() })
     }
 
     fn is_safe(&self, roadmap: &Roadmap, _obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
@@ -848,10 +845,7 @@ impl<'a> JointLimitGuard<'a> {
         let (Some(a), Some(b)) = (a, b) else {
             return true;
         };
-        a.iter()
-            .zip(b)
-            .zip(&self.limited)
-            .all(|((x, y), &limited)| !limited || (x - y).abs() <= std::f64::consts::PI)
+        a.iter().zip(b).zip(&self.limited).all(|((x, y), &limited)| !limited || (x - y).abs() <= std::f64::consts::PI)
     }
 }
 
@@ -874,11 +868,23 @@ impl MotionValidator for JointLimitGuard<'_> {
         self.inner.is_safe(roadmap, obstacles, u, v)
     }
 
-    fn swept_to_pose(&self, roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
         self.inner.swept_to_pose(roadmap, pose, node, out)
     }
 
-    fn pose_edge_is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, pose: &PoseImage, node: usize) -> Result<bool, PlanError> {
+    fn pose_edge_is_safe(
+        &self,
+        roadmap: &Roadmap,
+        obstacles: &ObstacleSet,
+        pose: &PoseImage,
+        node: usize,
+    ) -> Result<bool, PlanError> {
         check_node(roadmap, node)?;
         if !self.moves_the_short_way(pose.joints.as_deref(), roadmap.nodes[node].joints.as_deref()) {
             return Ok(false);

@@ -51,13 +51,11 @@ pub mod validity;
 mod tests;
 
 pub use local::{
-    check_node, draw_segment, edge_is_safe, fill_hull, JointLimitGuard, robot_half_width, swept_buffers, validator_by_name, SweepOptions, FnValidator, Itp,
-    Jnst, Lts, MotionValidator, NoneValidator,
+    check_node, draw_segment, edge_is_safe, fill_hull, robot_half_width, swept_buffers, validator_by_name, FnValidator,
+    Itp, Jnst, JointLimitGuard, Lts, MotionValidator, NoneValidator, SweepOptions,
 };
 pub use pose::PoseImage;
-pub use search::{
-    EdgeCache, Endpoint, Plan, PlanStatus, PlanTimings, Planner, Query, Terminal, Validation,
-};
+pub use search::{EdgeCache, Endpoint, Plan, PlanStatus, PlanTimings, Planner, Query, Terminal, Validation};
 pub use validity::{
     check_nodes, masks_collide, NodeBoxes, NodeStatus, ObstacleSet, PixelBox, UpdateReport, ValidityChecker,
 };

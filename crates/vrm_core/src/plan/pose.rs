@@ -47,18 +47,13 @@ impl PoseImage {
         let mut links = Vec::with_capacity(roadmap.views.len());
         for (vi, store) in roadmap.views.iter().enumerate() {
             let camera = camera_name(roadmap, vi);
-            let view = query.view(&camera).ok_or_else(|| PlanError::MissingView {
-                camera: camera.clone(),
-                time_ns: query.time_ns,
-            })?;
+            let view = query
+                .view(&camera)
+                .ok_or_else(|| PlanError::MissingView { camera: camera.clone(), time_ns: query.time_ns })?;
             let expected = (store.width(), store.height());
             let actual = (view.mask.width(), view.mask.height());
             if actual != expected {
-                return Err(PlanError::MaskSize {
-                    camera,
-                    expected,
-                    actual,
-                });
+                return Err(PlanError::MaskSize { camera, expected, actual });
             }
             masks.push(view.mask.clone());
             foregrounds.push(view.foreground.clone());
@@ -101,10 +96,7 @@ impl PoseImage {
     /// against the obstacles by the planner.
     #[must_use]
     pub fn terminal(&self) -> Terminal {
-        Terminal::Attached {
-            attach: self.near.clone(),
-            masks: Some(self.masks.clone()),
-        }
+        Terminal::Attached { attach: self.near.clone(), masks: Some(self.masks.clone()) }
     }
 }
 
@@ -131,10 +123,7 @@ impl Planner<'_> {
                 }
             }
         };
-        let query = Query {
-            start: start.terminal(),
-            goal: goal.terminal(),
-        };
+        let query = Query { start: start.terminal(), goal: goal.terminal() };
         let plan = self.plan_cached(&query, &attach_ok, cache)?;
         match failure.into_inner().ok().flatten() {
             Some(e) => Err(e),

@@ -256,11 +256,7 @@ impl Planner<'_> {
         let roadmap = self.roadmap;
         let n = roadmap.len();
         if self.statuses.len() != n || roadmap.graph.len() != n {
-            return Err(PlanError::Length {
-                what: "node statuses",
-                expected: n,
-                actual: self.statuses.len(),
-            });
+            return Err(PlanError::Length { what: "node statuses", expected: n, actual: self.statuses.len() });
         }
         super::validity::check_masks(roadmap, self.obstacles.masks())?;
         let t0 = Instant::now();
@@ -339,15 +335,10 @@ impl Planner<'_> {
             // Every edge of the candidate path not yet known is validated (in parallel):
             // one search then learns all of the path's invalid edges, not just the first.
             let t = Instant::now();
-            let unknown: Vec<(usize, usize)> = path
-                .windows(2)
-                .map(|e| (e[0], e[1]))
-                .filter(|&(u, v)| cache.get(u, v).is_none())
-                .collect();
-            let results: Vec<Result<bool, PlanError>> = unknown
-                .par_iter()
-                .map(|&(u, v)| self.validator.is_safe(roadmap, self.obstacles, u, v))
-                .collect();
+            let unknown: Vec<(usize, usize)> =
+                path.windows(2).map(|e| (e[0], e[1])).filter(|&(u, v)| cache.get(u, v).is_none()).collect();
+            let results: Vec<Result<bool, PlanError>> =
+                unknown.par_iter().map(|&(u, v)| self.validator.is_safe(roadmap, self.obstacles, u, v)).collect();
             for (&(u, v), safe) in unknown.iter().zip(results) {
                 let safe = safe?;
                 plan.edges_validated += 1;

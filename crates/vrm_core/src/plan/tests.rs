@@ -159,9 +159,7 @@ fn incremental_update_equals_full_recheck_on_random_masks() {
     let n = 300;
     let masks: Vec<Vec<BitMask>> = (0..n)
         .map(|i| {
-            (0..2)
-                .map(|_| if i % 17 == 0 { BitMask::new(w, h) } else { random_rect(&mut rng, w, h, 20) })
-                .collect()
+            (0..2).map(|_| if i % 17 == 0 { BitMask::new(w, h) } else { random_rect(&mut rng, w, h, 20) }).collect()
         })
         .collect();
     let r = roadmap(&masks, line(n), 2);
@@ -251,10 +249,7 @@ fn lts_swept_mask_is_the_union_of_common_neighbours() {
 fn none_never_rejects_free_endpoints_but_the_union_can_collide() {
     // u is freed by view 1, v by view 0; their union overlaps the obstacle in both views.
     let obstacle = vec![pixel(8, 8, 3, 3), pixel(8, 8, 3, 3)];
-    let masks = vec![
-        vec![pixel(8, 8, 3, 3), pixel(8, 8, 0, 0)],
-        vec![pixel(8, 8, 0, 0), pixel(8, 8, 3, 3)],
-    ];
+    let masks = vec![vec![pixel(8, 8, 3, 3), pixel(8, 8, 0, 0)], vec![pixel(8, 8, 0, 0), pixel(8, 8, 3, 3)]];
     let r = roadmap(&masks, line(2), 1);
     let o = ObstacleSet::for_roadmap(&r, obstacle).unwrap();
     assert!(check_nodes(&r, &o).unwrap().iter().all(|s| s.is_free()));
@@ -328,10 +323,7 @@ fn itp_cannot_bound_a_link_that_turns_or_shows_its_other_side() {
     blind.swept(&r, 0, 1, &mut out).unwrap();
     assert_eq!(out[0].count(), 11 * 7);
     // A second view that sees the edge clear of the obstacle proves it safe anyway.
-    let two = vec![
-        vec![pixel(20, 20, 2, 2), pixel(20, 20, 0, 0)],
-        vec![pixel(20, 20, 12, 2), pixel(20, 20, 1, 0)],
-    ];
+    let two = vec![vec![pixel(20, 20, 2, 2), pixel(20, 20, 0, 0)], vec![pixel(20, 20, 12, 2), pixel(20, 20, 1, 0)]];
     let mut r2 = roadmap(&two, line(2), 1);
     let mut front = TrackedStore::new();
     front.push(&[tp(2.5, 2.5, true), tp(2.5, 8.5, true)]);
@@ -364,9 +356,8 @@ fn fill_hull_fills_points_strokes_and_polygons() {
 #[test]
 fn robot_half_width_of_a_band_is_its_half_height() {
     // Every node is a horizontal band 5 px tall (half-width 2.5) across a 40 px image.
-    let masks: Vec<Vec<BitMask>> = (0..4)
-        .map(|i| vec![BitMask::from_fn(40, 20, |_, y| (2 + 3 * i..7 + 3 * i).contains(&y))])
-        .collect();
+    let masks: Vec<Vec<BitMask>> =
+        (0..4).map(|i| vec![BitMask::from_fn(40, 20, |_, y| (2 + 3 * i..7 + 3 * i).contains(&y))]).collect();
     let r = roadmap(&masks, line(4), 1);
     let w = robot_half_width(&r, 10);
     assert!((2.2..=2.7).contains(&w), "half-width {w}");
@@ -478,7 +469,8 @@ fn itp_attachment_uses_the_poses_tracked_points_when_it_has_them() {
     r.tracked = Some(vec![store]);
     let camera = r.params.cameras[0].name.clone();
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 7, 5)]).unwrap();
-    let with = PoseImage::new(&r, &processed(&camera, pixel(20, 20, 2, 2), Some(vec![tp(2.5, 2.5), tp(2.5, 8.5)]))).unwrap();
+    let with =
+        PoseImage::new(&r, &processed(&camera, pixel(20, 20, 2, 2), Some(vec![tp(2.5, 2.5), tp(2.5, 8.5)]))).unwrap();
     assert!(!Itp::new(0.5).pose_edge_is_safe(&r, &o, &with, 1).unwrap());
     // Without tracked points: the superimposition only.
     let without = PoseImage::new(&r, &processed(&camera, pixel(20, 20, 2, 2), None)).unwrap();
@@ -586,7 +578,8 @@ fn lazy_equals_eager_on_random_graphs_with_attachments() {
             start: Terminal::attached(vec![(rng.below(n as u32) as usize, 0.5), (rng.below(n as u32) as usize, 0.25)]),
             goal: Terminal::attached(vec![(rng.below(n as u32) as usize, 0.75)]),
         };
-        let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &v, mode: Validation::Lazy };
+        let planner =
+            Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &v, mode: Validation::Lazy };
         let lazy = planner.plan(&q, &yes).unwrap();
         let eager = Planner { mode: Validation::Eager, ..planner }.plan(&q, &yes).unwrap();
         assert_eq!(lazy.status, eager.status, "trial {trial}");
@@ -601,11 +594,17 @@ fn lazy_equals_eager_on_random_graphs_with_attachments() {
                     assert!(v.is_safe(&r, &o, e[0], e[1]).unwrap());
                 }
                 let first = match &q.start {
-                    Terminal::Attached { attach, .. } => attach.iter().filter(|a| a.0 == p.path[0]).map(|a| f64::from(a.1)).fold(f64::INFINITY, f64::min),
+                    Terminal::Attached { attach, .. } => {
+                        attach.iter().filter(|a| a.0 == p.path[0]).map(|a| f64::from(a.1)).fold(f64::INFINITY, f64::min)
+                    }
                     Terminal::Node(_) => 0.0,
                 };
                 let last = match &q.goal {
-                    Terminal::Attached { attach, .. } => attach.iter().filter(|a| a.0 == *p.path.last().unwrap()).map(|a| f64::from(a.1)).fold(f64::INFINITY, f64::min),
+                    Terminal::Attached { attach, .. } => attach
+                        .iter()
+                        .filter(|a| a.0 == *p.path.last().unwrap())
+                        .map(|a| f64::from(a.1))
+                        .fold(f64::INFINITY, f64::min),
                     Terminal::Node(_) => 0.0,
                 };
                 assert!((first + cost + last - p.cost).abs() < 1e-6, "trial {trial}");
@@ -649,7 +648,8 @@ fn start_and_goal_in_collision_or_not_attached() {
     let r = roadmap(&masks, line(5), 1);
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(5, 2, 2, 0)]).unwrap();
     let statuses = check_nodes(&r, &o).unwrap();
-    let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &NoneValidator, mode: Validation::Lazy };
+    let planner =
+        Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &NoneValidator, mode: Validation::Lazy };
     let run = |start: Terminal, goal: Terminal| planner.plan(&Query { start, goal }, &yes).unwrap().status;
     assert_eq!(run(Terminal::Node(2), Terminal::Node(0)), PlanStatus::StartInCollision);
     assert_eq!(run(Terminal::Node(0), Terminal::Node(2)), PlanStatus::GoalInCollision);
@@ -665,7 +665,9 @@ fn start_and_goal_in_collision_or_not_attached() {
     assert_eq!((p.status, p.attachments_checked, p.attachments_rejected), (PlanStatus::GoalNotAttached, 2, 2));
     // Bad input is an error, not a status.
     assert!(planner.plan(&Query { start: Terminal::Node(9), goal: Terminal::Node(0) }, &yes).is_err());
-    assert!(planner.plan(&Query { start: Terminal::attached(vec![(0, -1.0)]), goal: Terminal::Node(0) }, &yes).is_err());
+    assert!(planner
+        .plan(&Query { start: Terminal::attached(vec![(0, -1.0)]), goal: Terminal::Node(0) }, &yes)
+        .is_err());
 }
 
 #[test]

@@ -72,12 +72,7 @@ impl PixelBox {
                 let y = y as u32;
                 b = Some(match b {
                     None => Self { x0: lo, y0: y, x1: hi, y1: y },
-                    Some(p) => Self {
-                        x0: p.x0.min(lo),
-                        y0: p.y0,
-                        x1: p.x1.max(hi),
-                        y1: y,
-                    },
+                    Some(p) => Self { x0: p.x0.min(lo), y0: p.y0, x1: p.x1.max(hi), y1: y },
                 });
             }
         }
@@ -135,13 +130,7 @@ impl ObstacleSet {
     /// No obstacle in any view of `roadmap` (every node is free).
     #[must_use]
     pub fn empty(roadmap: &Roadmap) -> Self {
-        Self::from_masks(
-            roadmap
-                .views
-                .iter()
-                .map(|v| BitMask::new(v.width(), v.height()))
-                .collect(),
-        )
+        Self::from_masks(roadmap.views.iter().map(|v| BitMask::new(v.width(), v.height())).collect())
     }
 
     /// Number of views.
@@ -199,7 +188,9 @@ impl ObstacleSet {
                 }
                 let wpr = a.words_per_row() as usize;
                 let mut bbox: Option<PixelBox> = None;
-                for (y, (ra, rb)) in a.words().chunks_exact(wpr.max(1)).zip(b.words().chunks_exact(wpr.max(1))).enumerate() {
+                for (y, (ra, rb)) in
+                    a.words().chunks_exact(wpr.max(1)).zip(b.words().chunks_exact(wpr.max(1))).enumerate()
+                {
                     for (wi, (&x, &z)) in ra.iter().zip(rb).enumerate() {
                         let d = x ^ z;
                         if d == 0 {
@@ -230,11 +221,7 @@ pub(crate) fn check_masks(roadmap: &Roadmap, masks: &[BitMask]) -> Result<(), Pl
 /// each of its view's size.
 pub(crate) fn check_view_masks(roadmap: &Roadmap, what: &'static str, masks: &[BitMask]) -> Result<(), PlanError> {
     if masks.len() != roadmap.views.len() {
-        return Err(PlanError::ViewCount {
-            what,
-            expected: roadmap.views.len(),
-            actual: masks.len(),
-        });
+        return Err(PlanError::ViewCount { what, expected: roadmap.views.len(), actual: masks.len() });
     }
     for (v, (m, view)) in masks.iter().zip(&roadmap.views).enumerate() {
         if (m.width(), m.height()) != (view.width(), view.height()) {
@@ -250,11 +237,7 @@ pub(crate) fn check_view_masks(roadmap: &Roadmap, what: &'static str, masks: &[B
 
 /// The name of view `v`'s camera (`view {v}` when the parameters do not name it).
 pub(crate) fn camera_name(roadmap: &Roadmap, v: usize) -> String {
-    roadmap
-        .params
-        .cameras
-        .get(v)
-        .map_or_else(|| format!("view {v}"), |c| c.name.clone())
+    roadmap.params.cameras.get(v).map_or_else(|| format!("view {v}"), |c| c.name.clone())
 }
 
 /// Whether a roadmap node is free or collides with the obstacles.
@@ -282,19 +265,18 @@ impl NodeStatus {
 #[must_use]
 pub fn masks_collide(masks: &[BitMask], obstacles: &ObstacleSet) -> bool {
     let fits = masks.len() == obstacles.len()
-        && masks
-            .iter()
-            .zip(&obstacles.masks)
-            .all(|(m, o)| (m.width(), m.height()) == (o.width(), o.height()));
+        && masks.iter().zip(&obstacles.masks).all(|(m, o)| (m.width(), m.height()) == (o.width(), o.height()));
     if !fits {
         return true;
     }
     if obstacles.is_clear() {
         return false;
     }
-    masks.iter().zip(&obstacles.masks).zip(&obstacles.boxes).all(|((m, o), b)| {
-        b.is_some_and(|b| overlaps_in(m.words(), o.words(), o.words_per_row() as usize, &b))
-    })
+    masks
+        .iter()
+        .zip(&obstacles.masks)
+        .zip(&obstacles.boxes)
+        .all(|((m, o), b)| b.is_some_and(|b| overlaps_in(m.words(), o.words(), o.words_per_row() as usize, &b)))
 }
 
 /// True when node `i` of `roadmap` collides with `obstacles` (whose view count and sizes
@@ -313,12 +295,7 @@ fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, boxes: Option<&Node
                 _ => return false,
             }
         }
-        overlaps_in(
-            view.mask_words(i),
-            obstacles.masks[v].words(),
-            obstacles.masks[v].words_per_row() as usize,
-            &ob,
-        )
+        overlaps_in(view.mask_words(i), obstacles.masks[v].words(), obstacles.masks[v].words_per_row() as usize, &ob)
     })
 }
 
@@ -326,10 +303,7 @@ fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, boxes: Option<&Node
 /// [module docs](self)); `O(n)`, in parallel.
 pub fn check_nodes(roadmap: &Roadmap, obstacles: &ObstacleSet) -> Result<Vec<NodeStatus>, PlanError> {
     check_masks(roadmap, &obstacles.masks)?;
-    Ok((0..roadmap.len())
-        .into_par_iter()
-        .map(|i| status(node_collides(roadmap, obstacles, None, i)))
-        .collect())
+    Ok((0..roadmap.len()).into_par_iter().map(|i| status(node_collides(roadmap, obstacles, None, i))).collect())
 }
 
 fn status(collides: bool) -> NodeStatus {
@@ -413,11 +387,7 @@ impl ValidityChecker {
             .into_par_iter()
             .map(|i| status(node_collides(roadmap, &obstacles, Some(&boxes), i)))
             .collect();
-        Ok(Self {
-            obstacles,
-            boxes,
-            statuses,
-        })
+        Ok(Self { obstacles, boxes, statuses })
     }
 
     /// Replaces the obstacles by `obstacles`, rechecking only the nodes whose mask box
@@ -439,9 +409,10 @@ impl ValidityChecker {
             .par_iter_mut()
             .enumerate()
             .map(|(i, s)| {
-                let touched = changed.iter().enumerate().any(|(v, c)| {
-                    c.is_some_and(|c| boxes.get(i, v).is_some_and(|b| b.intersects(&c)))
-                });
+                let touched = changed
+                    .iter()
+                    .enumerate()
+                    .any(|(v, c)| c.is_some_and(|c| boxes.get(i, v).is_some_and(|b| b.intersects(&c))));
                 if !touched {
                     return (0, 0);
                 }
@@ -452,10 +423,7 @@ impl ValidityChecker {
             })
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         self.obstacles = obstacles;
-        Ok(UpdateReport {
-            rechecked,
-            changed: flipped,
-        })
+        Ok(UpdateReport { rechecked, changed: flipped })
     }
 
     /// Every node's status.

@@ -68,24 +68,14 @@ impl BackgroundModel {
     #[must_use]
     pub fn from_image(image: RgbImage) -> Self {
         let (source_width, source_height) = (image.width(), image.height());
-        Self {
-            image,
-            source_width,
-            source_height,
-            always_robot: None,
-        }
+        Self { image, source_width, source_height, always_robot: None }
     }
 
     /// A model whose image was already resized (e.g. to the working resolution) from
     /// camera images of `source_width × source_height`.
     #[must_use]
     pub fn from_parts(image: RgbImage, source_width: u32, source_height: u32) -> Self {
-        Self {
-            image,
-            source_width,
-            source_height,
-            always_robot: None,
-        }
+        Self { image, source_width, source_height, always_robot: None }
     }
 
     /// The per-pixel, per-channel lower median of several images of the empty scene
@@ -137,10 +127,7 @@ impl BackgroundModel {
             image: resize_area(&self.image, width, height),
             source_width: self.source_width,
             source_height: self.source_height,
-            always_robot: self
-                .always_robot
-                .as_ref()
-                .map(|m| resize_mask(m, width, height, MaskResize::Majority)),
+            always_robot: self.always_robot.as_ref().map(|m| resize_mask(m, width, height, MaskResize::Majority)),
         }
     }
 
@@ -243,14 +230,7 @@ impl BackgroundEstimator {
     /// An estimator keeping at most `max_samples` frames (at least 2).
     #[must_use]
     pub fn new(max_samples: usize) -> Self {
-        Self {
-            max_samples: max_samples.max(2),
-            stride: 1,
-            pushed: 0,
-            width: 0,
-            height: 0,
-            samples: Vec::new(),
-        }
+        Self { max_samples: max_samples.max(2), stride: 1, pushed: 0, width: 0, height: 0, samples: Vec::new() }
     }
 
     /// Offers one frame. Fails (and ignores the frame) when its size differs from the
@@ -279,8 +259,7 @@ impl BackgroundEstimator {
             let kept = self.samples.len() / frame_len;
             let mut write = 0;
             for pos in (0..kept).step_by(2) {
-                self.samples
-                    .copy_within(pos * frame_len..(pos + 1) * frame_len, write * frame_len);
+                self.samples.copy_within(pos * frame_len..(pos + 1) * frame_len, write * frame_len);
                 write += 1;
             }
             self.samples.truncate(write * frame_len);
@@ -351,8 +330,7 @@ impl BackgroundEstimator {
         if robot_colors.is_empty() {
             return self.finish();
         }
-        self.excluding(robot_colors, tolerance)
-            .map(|(image, _)| image)
+        self.excluding(robot_colors, tolerance).map(|(image, _)| image)
     }
 
     /// The pixels that are within `tolerance` of one of `robot_colors` in every kept
@@ -362,8 +340,7 @@ impl BackgroundEstimator {
         if robot_colors.is_empty() {
             return (self.pushed > 0).then(|| BitMask::new(self.width, self.height));
         }
-        self.excluding(robot_colors, tolerance)
-            .map(|(_, mask)| mask)
+        self.excluding(robot_colors, tolerance).map(|(_, mask)| mask)
     }
 
     fn excluding(&self, robot_colors: &[[u8; 3]], tolerance: u16) -> Option<(RgbImage, BitMask)> {
@@ -412,11 +389,7 @@ impl BackgroundEstimator {
 pub(crate) fn is_robot_colored(px: &[u8], colors: &[[u8; 3]], tolerance: u16) -> bool {
     let tol2 = u32::from(tolerance) * u32::from(tolerance);
     colors.iter().any(|c| {
-        let d: u32 = px
-            .iter()
-            .zip(c)
-            .map(|(&a, &b)| u32::from(a.abs_diff(b)).pow(2))
-            .sum();
+        let d: u32 = px.iter().zip(c).map(|(&a, &b)| u32::from(a.abs_diff(b)).pow(2)).sum();
         d <= tol2
     })
 }
@@ -439,14 +412,7 @@ impl BackgroundSetEstimator {
     /// `max_samples` frames.
     #[must_use]
     pub fn new(width: u32, height: u32, max_samples: usize) -> Self {
-        Self {
-            width,
-            height,
-            max_samples,
-            robot_colors: Vec::new(),
-            tolerance: 0,
-            cameras: BTreeMap::new(),
-        }
+        Self { width, height, max_samples, robot_colors: Vec::new(), tolerance: 0, cameras: BTreeMap::new() }
     }
 
     /// The same estimator, ignoring samples within `tolerance` of any of `robot_colors`
@@ -499,8 +465,7 @@ impl BackgroundSetEstimator {
                 if let Some(image) = est.finish() {
                     set.insert(camera.clone(), BackgroundModel::from_parts(image, *w, *h));
                 }
-            } else if let Some((image, always)) = est.excluding(&self.robot_colors, self.tolerance)
-            {
+            } else if let Some((image, always)) = est.excluding(&self.robot_colors, self.tolerance) {
                 let model = BackgroundModel::from_parts(image, *w, *h).with_always_robot(always);
                 set.insert(camera.clone(), model);
             }
@@ -520,11 +485,7 @@ mod tests {
         for y in 0..h {
             for x in 0..w {
                 let tile = ((x / 4 + y / 4) % 2) as u8;
-                img.put(
-                    x,
-                    y,
-                    [40 + 100 * tile, (x * 7 % 256) as u8, (y * 13 % 200) as u8],
-                );
+                img.put(x, y, [40 + 100 * tile, (x * 7 % 256) as u8, (y * 13 % 200) as u8]);
             }
         }
         img
@@ -550,10 +511,7 @@ mod tests {
             }
             est.push(&img).unwrap();
         }
-        assert!(
-            covered.iter().all(|&c| 2 * c < frames),
-            "blob must be a minority"
-        );
+        assert!(covered.iter().all(|&c| 2 * c < frames), "blob must be a minority");
         assert!(covered.iter().any(|&c| c > 0));
         assert_eq!(est.kept(), 24);
         assert_eq!(est.finish().unwrap(), bg);
@@ -563,8 +521,7 @@ mod tests {
     fn doubling_stride_keeps_multiples_and_median_by_hand() {
         let mut est = BackgroundEstimator::new(4);
         for i in 0..10u8 {
-            est.push(&RgbImage::filled(2, 1, [i, 10 * i, 255 - i]))
-                .unwrap();
+            est.push(&RgbImage::filled(2, 1, [i, 10 * i, 255 - i])).unwrap();
         }
         // Kept: 0,1,2,3 -> (full at 4) 0,2,4 -> 0,2,4,6 -> (full at 8) 0,4,8.
         assert_eq!(est.pushed(), 10);
@@ -597,11 +554,7 @@ mod tests {
             est.push(&img).unwrap();
         }
         let plain = est.finish().unwrap();
-        assert_ne!(
-            plain.get(0, 0),
-            bg.get(0, 0),
-            "plain median is fooled at column 0"
-        );
+        assert_ne!(plain.get(0, 0), bg.get(0, 0), "plain median is fooled at column 0");
         let ex = est.finish_excluding(&robot, 30).unwrap();
         for y in 0..4 {
             for x in 0..8 {
@@ -614,10 +567,7 @@ mod tests {
         assert_eq!(always, BitMask::from_fn(8, 4, |x, _| x == 1));
         let model = BackgroundModel::from_image(ex).with_always_robot(always.clone());
         assert_eq!(model.always_robot(), Some(&always));
-        assert_eq!(
-            model.resized(16, 8).always_robot().map(BitMask::count),
-            Some(16)
-        );
+        assert_eq!(model.resized(16, 8).always_robot().map(BitMask::count), Some(16));
         let dropped = BackgroundModel::from_image(bg).with_always_robot(BitMask::new(8, 4));
         assert!(dropped.always_robot().is_none());
     }
@@ -627,19 +577,13 @@ mod tests {
         let mut est = BackgroundEstimator::new(8);
         est.push(&RgbImage::new(4, 4)).unwrap();
         let err = est.push(&RgbImage::new(4, 5)).unwrap_err();
-        assert!(
-            err.to_string().contains("4x5") && err.to_string().contains("4x4"),
-            "{err}"
-        );
+        assert!(err.to_string().contains("4x5") && err.to_string().contains("4x4"), "{err}");
         assert_eq!(est.pushed(), 1);
     }
 
     #[test]
     fn median_and_mean_of_given_images() {
-        let imgs: Vec<_> = [10u8, 200, 12, 11, 13]
-            .iter()
-            .map(|&v| RgbImage::filled(3, 2, [v, v / 2, 1]))
-            .collect();
+        let imgs: Vec<_> = [10u8, 200, 12, 11, 13].iter().map(|&v| RgbImage::filled(3, 2, [v, v / 2, 1])).collect();
         let med = BackgroundModel::median_of(&imgs).unwrap().unwrap();
         assert_eq!(med.image(), &RgbImage::filled(3, 2, [12, 6, 1]));
         assert_eq!(med.source_size(), (3, 2));
@@ -660,12 +604,7 @@ mod tests {
             let frames = FrameSet {
                 time_ns: i64::from(t),
                 views: vec![
-                    View {
-                        camera: "left".into(),
-                        stamp_ns: 0,
-                        image: img,
-                        tracked_points: None,
-                    },
+                    View { camera: "left".into(), stamp_ns: 0, image: img, tracked_points: None },
                     View {
                         camera: "right".into(),
                         stamp_ns: 0,
@@ -685,18 +624,10 @@ mod tests {
         assert_eq!(set.get("right").unwrap().source_size(), (6, 3));
         let bad = FrameSet {
             time_ns: 9,
-            views: vec![View {
-                camera: "right".into(),
-                stamp_ns: 0,
-                image: RgbImage::new(6, 4),
-                tracked_points: None,
-            }],
+            views: vec![View { camera: "right".into(), stamp_ns: 0, image: RgbImage::new(6, 4), tracked_points: None }],
             joints: None,
         };
         let err = est.push(&bad).unwrap_err().to_string();
-        assert!(
-            err.contains("`right`") && err.contains("6x4") && err.contains("6x3"),
-            "{err}"
-        );
+        assert!(err.contains("`right`") && err.contains("6x4") && err.contains("6x3"), "{err}");
     }
 }

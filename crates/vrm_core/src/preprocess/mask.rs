@@ -180,28 +180,12 @@ pub(crate) fn foreground_mask_full(
     if params.min_component > 1 {
         // Remove foreground components of fewer than `min_component` pixels.
         let eight = params.connectivity == Connectivity::Eight;
-        scratch.runs.prune(
-            &mut words,
-            w,
-            h,
-            false,
-            eight,
-            params.min_component as usize,
-            false,
-        );
+        scratch.runs.prune(&mut words, w, h, false, eight, params.min_component as usize, false);
     }
     if params.max_hole > 0 {
         // Fill background components of at most `max_hole` pixels off the border.
         let eight = params.connectivity.dual() == Connectivity::Eight;
-        scratch.runs.prune(
-            &mut words,
-            w,
-            h,
-            true,
-            eight,
-            params.max_hole as usize + 1,
-            true,
-        );
+        scratch.runs.prune(&mut words, w, h, true, eight, params.max_hole as usize + 1, true);
     }
     Ok(BitMask::from_words(image.width(), image.height(), words)
         .unwrap_or_else(|| BitMask::new(image.width(), image.height())))
@@ -255,28 +239,13 @@ fn copy_nonzero(out: &mut [u8], px: &[u8]) {
     }
 }
 
-fn size_error(
-    expected_width: u32,
-    expected_height: u32,
-    width: u32,
-    height: u32,
-) -> PreprocessError {
-    PreprocessError::ImageSize {
-        expected_width,
-        expected_height,
-        width,
-        height,
-    }
+fn size_error(expected_width: u32, expected_height: u32, width: u32, height: u32) -> PreprocessError {
+    PreprocessError::ImageSize { expected_width, expected_height, width, height }
 }
 
 /// The raw foreground bits (before clean-up), packed row-major with word-aligned rows.
 /// Sizes are checked by the caller.
-fn threshold(
-    image: &RgbImage,
-    background: &RgbImage,
-    params: &ForegroundParams,
-    exceed: &mut Vec<u8>,
-) -> Vec<u64> {
+fn threshold(image: &RgbImage, background: &RgbImage, params: &ForegroundParams, exceed: &mut Vec<u8>) -> Vec<u64> {
     let w = image.width() as usize;
     let h = image.height() as usize;
     let wpr = w.div_ceil(64);
@@ -425,8 +394,7 @@ impl Runs {
         self.border.clear();
         for r in &self.runs {
             self.size.push(r.x1 - r.x0);
-            self.border
-                .push(r.y == 0 || r.y as usize + 1 == h || r.x0 == 0 || r.x1 as usize == w);
+            self.border.push(r.y == 0 || r.y as usize + 1 == h || r.x0 == 0 || r.x1 as usize == w);
         }
         // Reach: runs [a0, a1) and [b0, b1) in consecutive rows touch when they overlap
         // (4-connectivity) or overlap after growing by one pixel (8-connectivity).
@@ -462,11 +430,7 @@ impl Runs {
         self.runs.clear();
         self.row_start.clear();
         let tail = w % 64;
-        let last_valid = if tail == 0 {
-            u64::MAX
-        } else {
-            (1u64 << tail) - 1
-        };
+        let last_valid = if tail == 0 { u64::MAX } else { (1u64 << tail) - 1 };
         for y in 0..h {
             self.row_start.push(self.runs.len() as u32);
             let mut open: Option<(u32, u32)> = None;
@@ -486,28 +450,16 @@ impl Runs {
                     open = match open {
                         Some((a, b)) if b == x0 => Some((a, x1)),
                         Some((a, b)) => {
-                            self.runs.push(Run {
-                                y: y as u32,
-                                x0: a,
-                                x1: b,
-                            });
+                            self.runs.push(Run { y: y as u32, x0: a, x1: b });
                             Some((x0, x1))
                         }
                         None => Some((x0, x1)),
                     };
-                    v = if s + len >= 64 {
-                        0
-                    } else {
-                        v & (u64::MAX << (s + len))
-                    };
+                    v = if s + len >= 64 { 0 } else { v & (u64::MAX << (s + len)) };
                 }
             }
             if let Some((a, b)) = open {
-                self.runs.push(Run {
-                    y: y as u32,
-                    x0: a,
-                    x1: b,
-                });
+                self.runs.push(Run { y: y as u32, x0: a, x1: b });
             }
         }
         self.row_start.push(self.runs.len() as u32);
@@ -543,11 +495,7 @@ fn fill_range(row: &mut [u64], x0: usize, x1: usize, value: bool) {
         let wi = x / 64;
         let lo = x % 64;
         let hi = (x1 - wi * 64).min(64);
-        let bits = if hi - lo == 64 {
-            u64::MAX
-        } else {
-            ((1u64 << (hi - lo)) - 1) << lo
-        };
+        let bits = if hi - lo == 64 { u64::MAX } else { ((1u64 << (hi - lo)) - 1) << lo };
         if value {
             row[wi] |= bits;
         } else {
@@ -589,9 +537,7 @@ pub(crate) mod tests {
     /// Adds rounded Gaussian noise of `sigma` to every channel, clamped to 0..=255.
     pub(crate) fn add_noise(img: &mut RgbImage, sigma: f64, rng: &mut XorShift) {
         for b in img.as_raw_mut() {
-            *b = (f64::from(*b) + sigma * rng.gauss())
-                .round()
-                .clamp(0.0, 255.0) as u8;
+            *b = (f64::from(*b) + sigma * rng.gauss()).round().clamp(0.0, 255.0) as u8;
         }
     }
 
@@ -640,13 +586,8 @@ pub(crate) mod tests {
     /// Reference clean-up: full BFS labelling of every component, pixel by pixel.
     fn reference_cleanup(m: &BitMask, params: &ForegroundParams) -> BitMask {
         let (w, h) = (m.width() as usize, m.height() as usize);
-        let mut px: Vec<bool> = (0..w * h)
-            .map(|i| m.get((i % w) as u32, (i / w) as u32))
-            .collect();
-        let pass = |px: &mut Vec<bool>,
-                    class: bool,
-                    eight: bool,
-                    flip_if: &dyn Fn(usize, bool) -> bool| {
+        let mut px: Vec<bool> = (0..w * h).map(|i| m.get((i % w) as u32, (i / w) as u32)).collect();
+        let pass = |px: &mut Vec<bool>, class: bool, eight: bool, flip_if: &dyn Fn(usize, bool) -> bool| {
             let mut comp = vec![usize::MAX; w * h];
             let mut members: Vec<Vec<usize>> = Vec::new();
             let mut border = Vec::new();
@@ -696,9 +637,7 @@ pub(crate) mod tests {
         let min = params.min_component as usize;
         pass(&mut px, true, eight, &|n, _| n < min);
         let max_hole = params.max_hole as usize;
-        pass(&mut px, false, !eight, &|n, touches| {
-            n <= max_hole && !touches
-        });
+        pass(&mut px, false, !eight, &|n, touches| n <= max_hole && !touches);
         BitMask::from_fn(w as u32, h as u32, |x, y| px[y as usize * w + x as usize])
     }
 
@@ -707,25 +646,12 @@ pub(crate) mod tests {
         let mut rng = XorShift(0xdead_beef);
         let mut scratch = ForegroundScratch::default();
         let mut checked = 0;
-        for &(w, h) in &[
-            (100, 100),
-            (70, 9),
-            (130, 17),
-            (64, 5),
-            (1, 7),
-            (9, 1),
-            (128, 3),
-        ] {
+        for &(w, h) in &[(100, 100), (70, 9), (130, 17), (64, 5), (1, 7), (9, 1), (128, 3)] {
             for density in [5u64, 30, 50, 70, 95] {
                 for (min_component, max_hole) in [(5, 5), (2, 0), (0, 3), (12, 40), (1, 1)] {
                     for connectivity in [Connectivity::Eight, Connectivity::Four] {
                         let raw = BitMask::from_fn(w, h, |_, _| rng.next_u64() % 100 < density);
-                        let params = ForegroundParams {
-                            min_component,
-                            max_hole,
-                            connectivity,
-                            ..Default::default()
-                        };
+                        let params = ForegroundParams { min_component, max_hole, connectivity, ..Default::default() };
                         // Encode the raw mask as an image against a black background.
                         let mut img = RgbImage::new(w, h);
                         for y in 0..h {
@@ -748,11 +674,7 @@ pub(crate) mod tests {
     }
 
     fn no_cleanup() -> ForegroundParams {
-        ForegroundParams {
-            min_component: 0,
-            max_hole: 0,
-            ..ForegroundParams::default()
-        }
+        ForegroundParams { min_component: 0, max_hole: 0, ..ForegroundParams::default() }
     }
 
     #[test]
@@ -763,10 +685,7 @@ pub(crate) mod tests {
         for params in [
             ForegroundParams::default(),
             no_cleanup(),
-            ForegroundParams {
-                distance: ColorDistance::Euclidean,
-                ..ForegroundParams::default()
-            },
+            ForegroundParams { distance: ColorDistance::Euclidean, ..ForegroundParams::default() },
         ] {
             let m = foreground_mask(&img, &bg, &params).unwrap();
             assert_eq!(m.iou(&truth), 1.0, "{params:?}");
@@ -787,14 +706,11 @@ pub(crate) mod tests {
             let mut img = draw(&clean_bg, &truth, ROBOT);
             add_noise(&mut img, 3.0, &mut rng);
             let raw = foreground_mask_with(&img, &bg, &no_cleanup(), &mut scratch).unwrap();
-            let m = foreground_mask_with(&img, &bg, &ForegroundParams::default(), &mut scratch)
-                .unwrap();
+            let m = foreground_mask_with(&img, &bg, &ForegroundParams::default(), &mut scratch).unwrap();
             worst_raw = worst_raw.min(raw.iou(&truth));
             worst = worst.min(m.iou(&truth));
         }
-        println!(
-            "sigma 3 on frame and background: worst IoU raw {worst_raw:.5}, cleaned {worst:.5}"
-        );
+        println!("sigma 3 on frame and background: worst IoU raw {worst_raw:.5}, cleaned {worst:.5}");
         assert!(worst >= 0.95 && worst_raw >= 0.95, "{worst_raw} {worst}");
         assert!(worst >= worst_raw);
     }
@@ -822,15 +738,7 @@ pub(crate) mod tests {
         let truth = BitMask::from_fn(40, 30, |x, y| (10..25).contains(&x) && (8..20).contains(&y));
         let mut img = draw(&bg, &truth, ROBOT);
         // Isolated noise pixels and a 2x2 speck (4 < 5 pixels) far from the shape.
-        for (x, y) in [
-            (2, 2),
-            (35, 5),
-            (30, 25),
-            (36, 26),
-            (37, 26),
-            (36, 27),
-            (37, 27),
-        ] {
+        for (x, y) in [(2, 2), (35, 5), (30, 25), (36, 26), (37, 26), (36, 27), (37, 27)] {
             img.put(x, y, [255, 255, 255]);
         }
         // A diagonal pair is one 8-connected component of 2 pixels: removed too.
@@ -838,15 +746,7 @@ pub(crate) mod tests {
         img.put(4, 27, [0, 0, 255]);
         // Pinholes inside the shape: background colour restored at single pixels and a
         // 5-pixel plus-shaped hole (== max_hole).
-        for (x, y) in [
-            (12, 10),
-            (20, 17),
-            (17, 13),
-            (16, 13),
-            (18, 13),
-            (17, 12),
-            (17, 14),
-        ] {
+        for (x, y) in [(12, 10), (20, 17), (17, 13), (16, 13), (18, 13), (17, 12), (17, 14)] {
             img.put(x, y, bg.get(x, y).unwrap());
         }
         let raw = foreground_mask(&img, &bg, &no_cleanup()).unwrap();
@@ -897,38 +797,19 @@ pub(crate) mod tests {
         // the outline: with 8-connected foreground the centre is a hole and gets filled.
         let bg = RgbImage::new(9, 9);
         let mut img = bg.clone();
-        for (x, y) in [
-            (4, 2),
-            (3, 3),
-            (5, 3),
-            (2, 4),
-            (6, 4),
-            (3, 5),
-            (5, 5),
-            (4, 6),
-        ] {
+        for (x, y) in [(4, 2), (3, 3), (5, 3), (2, 4), (6, 4), (3, 5), (5, 5), (4, 6)] {
             img.put(x, y, [99, 99, 99]);
         }
-        let fill = ForegroundParams {
-            min_component: 0,
-            max_hole: 5,
-            ..Default::default()
-        };
+        let fill = ForegroundParams { min_component: 0, max_hole: 5, ..Default::default() };
         let m = foreground_mask(&img, &bg, &fill).unwrap();
         // Inside: (4,3), (3,4), (4,4), (5,4), (4,5): a 4-connected hole of 5 pixels.
         assert_eq!(m.count(), 8 + 5);
         // With 4-connected foreground the diamond's corners do not join: the inside leaks
         // (8-connected background) and nothing is filled.
-        let four = ForegroundParams {
-            connectivity: Connectivity::Four,
-            ..fill
-        };
+        let four = ForegroundParams { connectivity: Connectivity::Four, ..fill };
         assert_eq!(foreground_mask(&img, &bg, &four).unwrap().count(), 8);
         // And with 4-connectivity the outline's pixels are 8 separate components: removed.
-        let prune = ForegroundParams {
-            min_component: 2,
-            ..four
-        };
+        let prune = ForegroundParams { min_component: 2, ..four };
         assert_eq!(foreground_mask(&img, &bg, &prune).unwrap().count(), 0);
     }
 
@@ -939,20 +820,10 @@ pub(crate) mod tests {
         img.put(0, 0, [120, 100, 100]); // max 20, euclid 20
         img.put(1, 0, [121, 100, 100]); // max 21
         img.put(2, 0, [115, 115, 100]); // max 15, euclid 21.2
-        let p = ForegroundParams {
-            min_component: 0,
-            max_hole: 0,
-            ..Default::default()
-        };
+        let p = ForegroundParams { min_component: 0, max_hole: 0, ..Default::default() };
         let m = foreground_mask(&img, &bg, &p).unwrap();
-        assert_eq!(
-            (m.get(0, 0), m.get(1, 0), m.get(2, 0)),
-            (false, true, false)
-        );
-        let e = ForegroundParams {
-            distance: ColorDistance::Euclidean,
-            ..p
-        };
+        assert_eq!((m.get(0, 0), m.get(1, 0), m.get(2, 0)), (false, true, false));
+        let e = ForegroundParams { distance: ColorDistance::Euclidean, ..p };
         let m = foreground_mask(&img, &bg, &e).unwrap();
         assert_eq!((m.get(0, 0), m.get(1, 0), m.get(2, 0)), (false, true, true));
     }
@@ -969,24 +840,14 @@ pub(crate) mod tests {
                 }
             }
         }
-        let (mask, fg) = foreground_with(
-            &img,
-            &bg,
-            &ForegroundParams::default(),
-            None,
-            &mut ForegroundScratch::default(),
-        )
-        .unwrap();
+        let (mask, fg) =
+            foreground_with(&img, &bg, &ForegroundParams::default(), None, &mut ForegroundScratch::default()).unwrap();
         assert_eq!(mask, truth);
         let from_mask = foreground_image(&img, &mask).unwrap();
         assert_eq!(from_mask, fg);
         for y in 0..50 {
             for x in 0..70 {
-                let want = if truth.get(x, y) {
-                    img.get(x, y)
-                } else {
-                    Some([0, 0, 0])
-                };
+                let want = if truth.get(x, y) { img.get(x, y) } else { Some([0, 0, 0]) };
                 assert_eq!(fg.get(x, y), want, "({x}, {y})");
             }
         }
@@ -1000,13 +861,8 @@ pub(crate) mod tests {
 
     #[test]
     fn size_mismatch_is_an_error() {
-        let err = foreground_mask(
-            &RgbImage::new(4, 3),
-            &RgbImage::new(4, 4),
-            &Default::default(),
-        )
-        .unwrap_err()
-        .to_string();
+        let err =
+            foreground_mask(&RgbImage::new(4, 3), &RgbImage::new(4, 4), &Default::default()).unwrap_err().to_string();
         assert!(err.contains("4x3") && err.contains("4x4"), "{err}");
     }
 }

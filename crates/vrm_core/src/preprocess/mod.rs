@@ -57,12 +57,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use background::{
-    BackgroundEstimator, BackgroundModel, BackgroundSet, BackgroundSetEstimator,
-    DEFAULT_MAX_SAMPLES,
+    BackgroundEstimator, BackgroundModel, BackgroundSet, BackgroundSetEstimator, DEFAULT_MAX_SAMPLES,
 };
 pub use mask::{
-    foreground_image, foreground_mask, foreground_mask_with, ColorDistance, Connectivity,
-    ForegroundParams, ForegroundScratch,
+    foreground_image, foreground_mask, foreground_mask_with, ColorDistance, Connectivity, ForegroundParams,
+    ForegroundScratch,
 };
 pub use resize::{resize_area, resize_mask, MaskResize};
 pub use segment::{segment_links, LinkColor};
@@ -248,10 +247,7 @@ pub struct Preprocessor {
 impl Preprocessor {
     /// A preprocessor with one background model per camera; the models are resized to
     /// the working resolution here, once.
-    pub fn new(
-        config: PreprocessConfig,
-        backgrounds: BackgroundSet,
-    ) -> Result<Self, PreprocessError> {
+    pub fn new(config: PreprocessConfig, backgrounds: BackgroundSet) -> Result<Self, PreprocessError> {
         config.validate()?;
         let mut map = std::collections::BTreeMap::new();
         for (camera, model) in backgrounds.iter() {
@@ -265,24 +261,12 @@ impl Preprocessor {
                 )));
             }
             let working = resize_area(img, config.width, config.height);
-            let always_robot = model
-                .always_robot()
-                .map(|m| resize_mask(m, config.width, config.height, MaskResize::Majority));
-            map.insert(
-                camera.to_owned(),
-                CameraBackground {
-                    working,
-                    model: model.clone(),
-                    always_robot,
-                },
-            );
+            let always_robot =
+                model.always_robot().map(|m| resize_mask(m, config.width, config.height, MaskResize::Majority));
+            map.insert(camera.to_owned(), CameraBackground { working, model: model.clone(), always_robot });
         }
         let link_colors = config.links.iter().map(|l| l.rgb).collect();
-        Ok(Self {
-            config,
-            link_colors,
-            backgrounds: map,
-        })
+        Ok(Self { config, link_colors, backgrounds: map })
     }
 
     /// The configuration.
@@ -304,23 +288,12 @@ impl Preprocessor {
 
     /// Processes every view of a frame set, keeping the camera order.
     pub fn process(&self, frames: &FrameSet) -> Result<ProcessedFrameSet, PreprocessError> {
-        let views = frames
-            .views
-            .iter()
-            .map(|v| self.process_view(v))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(ProcessedFrameSet {
-            time_ns: frames.time_ns,
-            views,
-            joints: frames.joints.clone(),
-        })
+        let views = frames.views.iter().map(|v| self.process_view(v)).collect::<Result<Vec<_>, _>>()?;
+        Ok(ProcessedFrameSet { time_ns: frames.time_ns, views, joints: frames.joints.clone() })
     }
 
     /// Processes many frame sets in parallel (rayon); the first error wins.
-    pub fn process_all(
-        &self,
-        frames: &[FrameSet],
-    ) -> Result<Vec<ProcessedFrameSet>, PreprocessError> {
+    pub fn process_all(&self, frames: &[FrameSet]) -> Result<Vec<ProcessedFrameSet>, PreprocessError> {
         frames.par_iter().map(|f| self.process(f)).collect()
     }
 
@@ -329,31 +302,20 @@ impl Preprocessor {
         let (bg, small) = self.working_image(&view.camera, &view.image)?;
         let params = &self.config.foreground;
         let ov = self.color_override(bg);
-        let (mask, foreground) =
-            with_scratch(|s| mask::foreground_with(&small, &bg.working, params, ov.as_ref(), s))?;
+        let (mask, foreground) = with_scratch(|s| mask::foreground_with(&small, &bg.working, params, ov.as_ref(), s))?;
         let links = if self.config.links.is_empty() {
             Vec::new()
         } else {
-            segment_links(
-                &small,
-                &mask,
-                &self.config.links,
-                self.config.link_tolerance,
-            )?
+            segment_links(&small, &mask, &self.config.links, self.config.link_tolerance)?
         };
         let (sx, sy) = (
             self.config.width as f32 / view.image.width() as f32,
             self.config.height as f32 / view.image.height() as f32,
         );
-        let tracked_points = view.tracked_points.as_ref().map(|pts| {
-            pts.iter()
-                .map(|p| TrackedPoint {
-                    u: p.u * sx,
-                    v: p.v * sy,
-                    ..*p
-                })
-                .collect()
-        });
+        let tracked_points = view
+            .tracked_points
+            .as_ref()
+            .map(|pts| pts.iter().map(|p| TrackedPoint { u: p.u * sx, v: p.v * sy, ..*p }).collect());
         Ok(ProcessedView {
             camera: view.camera.clone(),
             stamp_ns: view.stamp_ns,
@@ -366,11 +328,7 @@ impl Preprocessor {
 
     /// The foreground mask of `image` (a camera image of `camera`) at the working
     /// resolution: the same as [`ProcessedView::mask`].
-    pub fn foreground_mask(
-        &self,
-        camera: &str,
-        image: &RgbImage,
-    ) -> Result<BitMask, PreprocessError> {
+    pub fn foreground_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let (bg, small) = self.working_image(camera, image)?;
         let params = &self.config.foreground;
         let ov = self.color_override(bg);
@@ -380,11 +338,9 @@ impl Preprocessor {
     /// Always-robot pixels are decided by link colour, when both are known.
     fn color_override<'a>(&'a self, bg: &'a CameraBackground) -> Option<mask::ColorOverride<'a>> {
         match (&bg.always_robot, self.link_colors.is_empty()) {
-            (Some(pixels), false) => Some(mask::ColorOverride {
-                pixels,
-                colors: &self.link_colors,
-                tolerance: self.config.link_tolerance,
-            }),
+            (Some(pixels), false) => {
+                Some(mask::ColorOverride { pixels, colors: &self.link_colors, tolerance: self.config.link_tolerance })
+            }
             _ => None,
         }
     }
@@ -399,11 +355,7 @@ impl Preprocessor {
     /// working resolution) it is computed at the working resolution. Pixels of the
     /// model's always-robot mask are never obstacle: their background is unknown and the
     /// robot occupies them anyway.
-    pub fn obstacle_mask(
-        &self,
-        camera: &str,
-        image: &RgbImage,
-    ) -> Result<BitMask, PreprocessError> {
+    pub fn obstacle_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
         let params = &self.config.foreground;
@@ -415,25 +367,17 @@ impl Preprocessor {
             with_scratch(|s| foreground_mask_with(&small, &bg.working, params, s))?
         };
         if let Some(always) = &bg.always_robot {
-            let cleared = BitMask::from_fn(mask.width(), mask.height(), |x, y| {
-                mask.get(x, y) && !always.get(x, y)
-            });
+            let cleared = BitMask::from_fn(mask.width(), mask.height(), |x, y| mask.get(x, y) && !always.get(x, y));
             mask = cleared;
         }
         Ok(mask)
     }
 
-    fn background(
-        &self,
-        camera: &str,
-        image: &RgbImage,
-    ) -> Result<&CameraBackground, PreprocessError> {
-        let bg =
-            self.backgrounds
-                .get(camera)
-                .ok_or_else(|| PreprocessError::MissingBackground {
-                    camera: camera.to_owned(),
-                })?;
+    fn background(&self, camera: &str, image: &RgbImage) -> Result<&CameraBackground, PreprocessError> {
+        let bg = self
+            .backgrounds
+            .get(camera)
+            .ok_or_else(|| PreprocessError::MissingBackground { camera: camera.to_owned() })?;
         let (sw, sh) = bg.model.source_size();
         if (image.width(), image.height()) != (sw, sh) {
             return Err(PreprocessError::SizeMismatch {
@@ -477,20 +421,13 @@ mod tests {
     use super::*;
 
     fn view(camera: &str, image: RgbImage) -> View {
-        View {
-            camera: camera.into(),
-            stamp_ns: 5,
-            image,
-            tracked_points: None,
-        }
+        View { camera: camera.into(), stamp_ns: 5, image, tracked_points: None }
     }
 
     /// The shape of the mask tests at 3x scale, drawn on a textured 300x300 background.
     fn scene300() -> (RgbImage, RgbImage, BitMask) {
         let bg = textured(300, 300);
-        let truth = BitMask::from_fn(300, 300, |x, y| {
-            shape(x / 3, y / 3) && shape((x + 1) / 3, (y + 1) / 3)
-        });
+        let truth = BitMask::from_fn(300, 300, |x, y| shape(x / 3, y / 3) && shape((x + 1) / 3, (y + 1) / 3));
         let mut img = bg.clone();
         for y in 0..300 {
             for x in 0..300 {
@@ -518,12 +455,7 @@ mod tests {
         let set = BackgroundSet::new().with("cam", BackgroundModel::from_image(noisy_bg));
         let pre_noisy = Preprocessor::new(PreprocessConfig::default(), set).unwrap();
         let noisy_mask = pre_noisy.foreground_mask("cam", &noisy).unwrap();
-        let ious = [
-            clean.iou(&maj),
-            clean.iou(&any),
-            noisy_mask.iou(&maj),
-            noisy_mask.iou(&any),
-        ];
+        let ious = [clean.iou(&maj), clean.iou(&any), noisy_mask.iou(&maj), noisy_mask.iou(&any)];
         println!(
             "300->100 pipeline IoU: clean vs majority {:.4}, vs any {:.4}; sigma 3 vs majority {:.4}, vs any {:.4}",
             ious[0], ious[1], ious[2], ious[3]
@@ -555,36 +487,16 @@ mod tests {
             .with("zeta", BackgroundModel::from_image(bg.clone()))
             .with("alpha", BackgroundModel::from_image(big_bg.clone()));
         let config = PreprocessConfig {
-            links: vec![LinkColor {
-                name: "arm".into(),
-                rgb: ROBOT,
-            }],
+            links: vec![LinkColor { name: "arm".into(), rgb: ROBOT }],
             ..PreprocessConfig::default()
         };
         let pre = Preprocessor::new(config, set).unwrap();
         let mut v0 = view("zeta", img.clone());
-        v0.tracked_points = Some(vec![TrackedPoint {
-            link: 1,
-            u: 50.0,
-            v: 20.0,
-            visible: true,
-        }]);
+        v0.tracked_points = Some(vec![TrackedPoint { link: 1, u: 50.0, v: 20.0, visible: true }]);
         let mut v1 = view("alpha", big_bg.clone());
-        v1.tracked_points = Some(vec![TrackedPoint {
-            link: 0,
-            u: 150.0,
-            v: 20.0,
-            visible: false,
-        }]);
-        let joints = Some(JointState {
-            names: vec!["j".into()],
-            positions: vec![0.5],
-        });
-        let frames = FrameSet {
-            time_ns: 11,
-            views: vec![v0, v1],
-            joints: joints.clone(),
-        };
+        v1.tracked_points = Some(vec![TrackedPoint { link: 0, u: 150.0, v: 20.0, visible: false }]);
+        let joints = Some(JointState { names: vec!["j".into()], positions: vec![0.5] });
+        let frames = FrameSet { time_ns: 11, views: vec![v0, v1], joints: joints.clone() };
         let out = pre.process(&frames).unwrap();
         assert_eq!(out.cameras().collect::<Vec<_>>(), ["zeta", "alpha"]);
         assert_eq!(out.time_ns, 11);
@@ -593,28 +505,12 @@ mod tests {
         assert_eq!(z.mask, truth);
         assert_eq!(z.links, vec![truth.clone()]);
         assert_eq!(z.foreground, foreground_image(&img, &truth).unwrap());
-        assert_eq!(
-            z.tracked_points.as_ref().unwrap()[0],
-            TrackedPoint {
-                link: 1,
-                u: 50.0,
-                v: 20.0,
-                visible: true
-            }
-        );
+        assert_eq!(z.tracked_points.as_ref().unwrap()[0], TrackedPoint { link: 1, u: 50.0, v: 20.0, visible: true });
         let a = out.view("alpha").unwrap();
         assert!(a.mask.is_empty());
         assert_eq!(a.foreground, RgbImage::new(100, 100));
         assert_eq!(a.links, vec![BitMask::new(100, 100)]);
-        assert_eq!(
-            a.tracked_points.as_ref().unwrap()[0],
-            TrackedPoint {
-                link: 0,
-                u: 75.0,
-                v: 20.0,
-                visible: false
-            }
-        );
+        assert_eq!(a.tracked_points.as_ref().unwrap()[0], TrackedPoint { link: 0, u: 75.0, v: 20.0, visible: false });
         // Parallel processing gives the same result.
         let all = pre.process_all(&[frames.clone(), frames]).unwrap();
         assert_eq!(all[0], out);
@@ -623,52 +519,24 @@ mod tests {
 
     #[test]
     fn errors_name_the_camera() {
-        let set =
-            BackgroundSet::new().with("left", BackgroundModel::from_image(RgbImage::new(64, 48)));
+        let set = BackgroundSet::new().with("left", BackgroundModel::from_image(RgbImage::new(64, 48)));
         let pre = Preprocessor::new(PreprocessConfig::default(), set).unwrap();
         let frames = FrameSet {
             time_ns: 0,
-            views: vec![
-                view("left", RgbImage::new(64, 48)),
-                view("right", RgbImage::new(64, 48)),
-            ],
+            views: vec![view("left", RgbImage::new(64, 48)), view("right", RgbImage::new(64, 48))],
             joints: None,
         };
         let err = pre.process(&frames).unwrap_err();
-        assert_eq!(
-            err,
-            PreprocessError::MissingBackground {
-                camera: "right".into()
-            }
-        );
+        assert_eq!(err, PreprocessError::MissingBackground { camera: "right".into() });
         assert_eq!(err.to_string(), "no background model for camera `right`");
-        let err = pre
-            .process_view(&view("left", RgbImage::new(640, 480)))
-            .unwrap_err()
-            .to_string();
-        assert_eq!(
-            err,
-            "camera `left`: image is 640x480, but its background model is for 64x48 images"
-        );
-        assert!(pre
-            .obstacle_mask("left", &RgbImage::new(1, 1))
-            .unwrap_err()
-            .to_string()
-            .contains("`left`"));
+        let err = pre.process_view(&view("left", RgbImage::new(640, 480))).unwrap_err().to_string();
+        assert_eq!(err, "camera `left`: image is 640x480, but its background model is for 64x48 images");
+        assert!(pre.obstacle_mask("left", &RgbImage::new(1, 1)).unwrap_err().to_string().contains("`left`"));
         // Invalid configurations and empty backgrounds.
-        let zero = PreprocessConfig {
-            width: 0,
-            ..PreprocessConfig::default()
-        };
-        assert!(Preprocessor::new(zero, BackgroundSet::new())
-            .unwrap_err()
-            .to_string()
-            .contains("0x100"));
-        let empty =
-            BackgroundSet::new().with("void", BackgroundModel::from_image(RgbImage::new(0, 0)));
-        let err = Preprocessor::new(PreprocessConfig::default(), empty)
-            .unwrap_err()
-            .to_string();
+        let zero = PreprocessConfig { width: 0, ..PreprocessConfig::default() };
+        assert!(Preprocessor::new(zero, BackgroundSet::new()).unwrap_err().to_string().contains("0x100"));
+        let empty = BackgroundSet::new().with("void", BackgroundModel::from_image(RgbImage::new(0, 0)));
+        let err = Preprocessor::new(PreprocessConfig::default(), empty).unwrap_err().to_string();
         assert!(err.contains("`void`"), "{err}");
     }
 
@@ -686,19 +554,12 @@ mod tests {
                     img.put((f * 5 + x) % w, (f * 3 + y) % h, ROBOT);
                 }
             }
-            let frames = FrameSet {
-                time_ns: i64::from(f),
-                views: vec![view("cam", img)],
-                joints: None,
-            };
+            let frames = FrameSet { time_ns: i64::from(f), views: vec![view("cam", img)], joints: None };
             est.push(&frames).unwrap();
         }
         let set = est.finish();
         let pre = Preprocessor::new(config, set).unwrap();
-        assert_eq!(
-            pre.working_background("cam"),
-            Some(&resize_area(&bg, 100, 100))
-        );
+        assert_eq!(pre.working_background("cam"), Some(&resize_area(&bg, 100, 100)));
         let mut img = bg.clone();
         for y in 50..90 {
             for x in 20..120 {
@@ -706,11 +567,7 @@ mod tests {
             }
         }
         let m = pre.foreground_mask("cam", &img).unwrap();
-        assert_eq!(
-            m,
-            BitMask::from_fn(100, 100, |x, y| (10..60).contains(&x)
-                && (25..45).contains(&y))
-        );
+        assert_eq!(m, BitMask::from_fn(100, 100, |x, y| (10..60).contains(&x) && (25..45).contains(&y)));
         // The obstacle path falls back to the working resolution for estimated models.
         assert_eq!(pre.obstacle_mask("cam", &img).unwrap(), m);
     }
@@ -724,16 +581,7 @@ mod tests {
         let arm = [230u8, 120, 30];
         let in_base = |x: u32, y: u32| (45..55).contains(&x) && (80..95).contains(&y);
         let config = PreprocessConfig {
-            links: vec![
-                LinkColor {
-                    name: "base".into(),
-                    rgb: base,
-                },
-                LinkColor {
-                    name: "arm".into(),
-                    rgb: arm,
-                },
-            ],
+            links: vec![LinkColor { name: "base".into(), rgb: base }, LinkColor { name: "arm".into(), rgb: arm }],
             link_tolerance: 30,
             ..PreprocessConfig::default()
         };
@@ -749,19 +597,12 @@ mod tests {
                     }
                 }
             }
-            let frames = FrameSet {
-                time_ns: 0,
-                views: vec![view("cam", img)],
-                joints: None,
-            };
+            let frames = FrameSet { time_ns: 0, views: vec![view("cam", img)], joints: None };
             est.push(&frames).unwrap();
         }
         let set = est.finish();
         let model = set.get("cam").unwrap();
-        assert_eq!(
-            model.always_robot(),
-            Some(&BitMask::from_fn(100, 100, in_base))
-        );
+        assert_eq!(model.always_robot(), Some(&BitMask::from_fn(100, 100, in_base)));
         let pre = Preprocessor::new(config, set).unwrap();
         // A new frame: base plus the arm somewhere else.
         let in_arm = |x: u32, y: u32| (60..90).contains(&x) && (50..58).contains(&y);
@@ -776,10 +617,7 @@ mod tests {
             }
         }
         let out = pre.process_view(&view("cam", img)).unwrap();
-        assert_eq!(
-            out.mask,
-            BitMask::from_fn(100, 100, |x, y| in_base(x, y) || in_arm(x, y))
-        );
+        assert_eq!(out.mask, BitMask::from_fn(100, 100, |x, y| in_base(x, y) || in_arm(x, y)));
         assert_eq!(out.links[0], BitMask::from_fn(100, 100, in_base));
         assert_eq!(out.links[1], BitMask::from_fn(100, 100, in_arm));
         // An obstacle image (no robot) shows the true background at the base: not an
@@ -791,42 +629,23 @@ mod tests {
             }
         }
         let m = pre.obstacle_mask("cam", &obstacle).unwrap();
-        assert_eq!(
-            m,
-            BitMask::from_fn(100, 100, |x, y| (5..15).contains(&x)
-                && (5..15).contains(&y))
-        );
+        assert_eq!(m, BitMask::from_fn(100, 100, |x, y| (5..15).contains(&x) && (5..15).contains(&y)));
     }
 
     #[test]
     fn config_defaults_and_partial_deserialization() {
         use serde::de::value::{Error, MapDeserializer};
         let c = PreprocessConfig::default();
-        assert_eq!(
-            (c.width, c.height, c.link_tolerance, c.background_samples),
-            (100, 100, 60, 128)
-        );
+        assert_eq!((c.width, c.height, c.link_tolerance, c.background_samples), (100, 100, 60, 128));
         let f = ForegroundParams::default();
         assert_eq!((f.threshold, f.min_component, f.max_hole), (20, 5, 5));
-        assert_eq!(
-            (f.distance, f.connectivity),
-            (ColorDistance::MaxChannel, Connectivity::Eight)
-        );
-        let partial: ForegroundParams = ForegroundParams::deserialize(
-            MapDeserializer::<_, Error>::new([("threshold", 30u32), ("max_hole", 0)].into_iter()),
-        )
+        assert_eq!((f.distance, f.connectivity), (ColorDistance::MaxChannel, Connectivity::Eight));
+        let partial: ForegroundParams = ForegroundParams::deserialize(MapDeserializer::<_, Error>::new(
+            [("threshold", 30u32), ("max_hole", 0)].into_iter(),
+        ))
         .unwrap();
-        assert_eq!(
-            partial,
-            ForegroundParams {
-                threshold: 30,
-                max_hole: 0,
-                ..f
-            }
-        );
-        let typo = ForegroundParams::deserialize(MapDeserializer::<_, Error>::new(
-            [("treshold", 30u32)].into_iter(),
-        ));
+        assert_eq!(partial, ForegroundParams { threshold: 30, max_hole: 0, ..f });
+        let typo = ForegroundParams::deserialize(MapDeserializer::<_, Error>::new([("treshold", 30u32)].into_iter()));
         assert!(typo.is_err());
     }
 
@@ -859,11 +678,7 @@ mod tests {
                     }
                 }
                 add_noise(&mut img, 3.0, &mut rng);
-                FrameSet {
-                    time_ns: i64::from(i),
-                    views: vec![view("a", img.clone()), view("b", img)],
-                    joints: None,
-                }
+                FrameSet { time_ns: i64::from(i), views: vec![view("a", img.clone()), view("b", img)], joints: None }
             })
             .collect();
         let set = BackgroundSet::new()
@@ -886,7 +701,10 @@ mod tests {
                 std::hint::black_box(pre.process(f).unwrap());
             }
         });
-        println!("100x100 process (mask + foreground RGB), 1 thread: {us:.2} us/view ({:.0} two-view sets/s)", 1e6 / (2.0 * us));
+        println!(
+            "100x100 process (mask + foreground RGB), 1 thread: {us:.2} us/view ({:.0} two-view sets/s)",
+            1e6 / (2.0 * us)
+        );
         let us = best(&mut || {
             std::hint::black_box(pre.process_all(&frames).unwrap());
         });
@@ -897,56 +715,23 @@ mod tests {
         );
         let mut scratch = ForegroundScratch::default();
         let stages = [
-            (
-                "threshold only",
-                ForegroundParams {
-                    min_component: 0,
-                    max_hole: 0,
-                    ..Default::default()
-                },
-            ),
-            (
-                "threshold + small components",
-                ForegroundParams {
-                    max_hole: 0,
-                    ..Default::default()
-                },
-            ),
-            (
-                "threshold + components + holes",
-                ForegroundParams::default(),
-            ),
-            (
-                "euclidean, full clean-up",
-                ForegroundParams {
-                    distance: ColorDistance::Euclidean,
-                    ..Default::default()
-                },
-            ),
+            ("threshold only", ForegroundParams { min_component: 0, max_hole: 0, ..Default::default() }),
+            ("threshold + small components", ForegroundParams { max_hole: 0, ..Default::default() }),
+            ("threshold + components + holes", ForegroundParams::default()),
+            ("euclidean, full clean-up", ForegroundParams { distance: ColorDistance::Euclidean, ..Default::default() }),
         ];
         for (name, params) in stages {
             let us = best(&mut || {
                 for f in &frames {
                     for v in &f.views {
-                        std::hint::black_box(
-                            foreground_mask_with(&v.image, &bg, &params, &mut scratch).unwrap(),
-                        );
+                        std::hint::black_box(foreground_mask_with(&v.image, &bg, &params, &mut scratch).unwrap());
                     }
                 }
             });
             println!("  foreground_mask_with, {name}: {us:.2} us/view");
         }
         let links = PreprocessConfig {
-            links: vec![
-                LinkColor {
-                    name: "a".into(),
-                    rgb: ROBOT,
-                },
-                LinkColor {
-                    name: "b".into(),
-                    rgb: [30, 60, 230],
-                },
-            ],
+            links: vec![LinkColor { name: "a".into(), rgb: ROBOT }, LinkColor { name: "b".into(), rgb: [30, 60, 230] }],
             ..PreprocessConfig::default()
         };
         let pre_links = Preprocessor::new(links, set).unwrap();

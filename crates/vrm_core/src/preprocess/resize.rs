@@ -61,11 +61,7 @@ impl AxisWeights {
             }
             offsets.push(weights.len() as u32);
         }
-        Self {
-            first,
-            offsets,
-            weights,
-        }
+        Self { first, offsets, weights }
     }
 
     /// `(first source index, weights)` of destination pixel `i`.
@@ -320,14 +316,8 @@ mod tests {
         }
         assert_eq!(resize_area(&img, 5, 3), img);
         let flat = RgbImage::filled(37, 23, [12, 200, 99]);
-        assert_eq!(
-            resize_area(&flat, 10, 7),
-            RgbImage::filled(10, 7, [12, 200, 99])
-        );
-        assert_eq!(
-            resize_area(&flat, 100, 51),
-            RgbImage::filled(100, 51, [12, 200, 99])
-        );
+        assert_eq!(resize_area(&flat, 10, 7), RgbImage::filled(10, 7, [12, 200, 99]));
+        assert_eq!(resize_area(&flat, 100, 51), RgbImage::filled(100, 51, [12, 200, 99]));
     }
 
     #[test]
@@ -349,25 +339,17 @@ mod tests {
     fn empty_sizes() {
         assert_eq!(resize_area(&RgbImage::new(0, 0), 2, 2), RgbImage::new(2, 2));
         assert_eq!(resize_area(&RgbImage::new(3, 3), 0, 4).pixel_count(), 0);
-        assert_eq!(
-            resize_mask(&BitMask::new(0, 3), 2, 2, MaskResize::Any),
-            BitMask::new(2, 2)
-        );
+        assert_eq!(resize_mask(&BitMask::new(0, 3), 2, 2, MaskResize::Any), BitMask::new(2, 2));
     }
 
     #[test]
     fn mask_resize_any_and_majority() {
         // 4x4 -> 2x2: top-left block has 1 of 4 set, top-right 2 of 4, bottom-left 3, none.
-        let m = BitMask::from_fn(4, 4, |x, y| {
-            matches!((x, y), (0, 0) | (2, 0) | (3, 0) | (0, 2) | (1, 2) | (0, 3))
-        });
+        let m = BitMask::from_fn(4, 4, |x, y| matches!((x, y), (0, 0) | (2, 0) | (3, 0) | (0, 2) | (1, 2) | (0, 3)));
         let any = resize_mask(&m, 2, 2, MaskResize::Any);
         assert_eq!(any, BitMask::from_fn(2, 2, |x, y| !(x == 1 && y == 1)));
         let maj = resize_mask(&m, 2, 2, MaskResize::Majority);
-        assert_eq!(
-            maj,
-            BitMask::from_fn(2, 2, |x, y| (x, y) == (1, 0) || (x, y) == (0, 1))
-        );
+        assert_eq!(maj, BitMask::from_fn(2, 2, |x, y| (x, y) == (1, 0) || (x, y) == (0, 1)));
         // 3x3 -> 2x2 with only the centre set: it touches all four outputs (any), but covers
         // only 1/9 of each (majority: none).
         let c = BitMask::from_fn(3, 3, |x, y| x == 1 && y == 1);
@@ -376,10 +358,7 @@ mod tests {
         // Upscaling a mask replicates it; identity is a copy; word boundaries are handled.
         let s = BitMask::from_fn(50, 2, |x, y| (x + y) % 2 == 0);
         let big = resize_mask(&s, 100, 4, MaskResize::Majority);
-        assert_eq!(
-            big,
-            BitMask::from_fn(100, 4, |x, y| (x / 2 + y / 2) % 2 == 0)
-        );
+        assert_eq!(big, BitMask::from_fn(100, 4, |x, y| (x / 2 + y / 2) % 2 == 0));
         assert_eq!(resize_mask(&s, 50, 2, MaskResize::Any), s);
     }
 }

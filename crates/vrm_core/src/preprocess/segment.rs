@@ -77,10 +77,7 @@ pub fn segment_links(
             }
         }
     }
-    Ok(words
-        .into_iter()
-        .map(|ws| BitMask::from_words(w, h, ws).unwrap_or_else(|| BitMask::new(w, h)))
-        .collect())
+    Ok(words.into_iter().map(|ws| BitMask::from_words(w, h, ws).unwrap_or_else(|| BitMask::new(w, h))).collect())
 }
 
 #[cfg(test)]
@@ -91,23 +88,15 @@ mod tests {
 
     fn links() -> Vec<LinkColor> {
         vec![
-            LinkColor {
-                name: "upper".into(),
-                rgb: [220, 40, 30],
-            },
-            LinkColor {
-                name: "fore".into(),
-                rgb: [30, 60, 230],
-            },
+            LinkColor { name: "upper".into(), rgb: [220, 40, 30] },
+            LinkColor { name: "fore".into(), rgb: [30, 60, 230] },
         ]
     }
 
     #[test]
     fn two_links_give_the_drawn_shapes() {
         let bg = textured(100, 100);
-        let upper = BitMask::from_fn(100, 100, |x, y| {
-            (10..60).contains(&x) && (45..55).contains(&y)
-        });
+        let upper = BitMask::from_fn(100, 100, |x, y| (10..60).contains(&x) && (45..55).contains(&y));
         let fore = BitMask::from_fn(100, 100, |x, y| {
             let (dx, dy) = (f64::from(x) - 70.0, f64::from(y) - 40.0);
             dx * dx + dy * dy <= 144.0 && !upper.get(x, y)

@@ -9,19 +9,16 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
-use crate::features::{
-    image_vector, joint_distance, st_embedding, st_features, FeatureMatrix, Metric, RandomProjection,
-    RpConfig, ShiTomasiParams, StFeatures, ViewWeighting,
-};
 use crate::features::st_distance;
+use crate::features::{
+    image_vector, joint_distance, st_embedding, st_features, FeatureMatrix, Metric, RandomProjection, RpConfig,
+    ShiTomasiParams, StFeatures, ViewWeighting,
+};
 use crate::knn::{
-    brute_force, exact_l2, nn_descent, sampled_recall, st_hausdorff, ExactOptions, KnnGraph, NnDescentOptions,
-    StMode,
+    brute_force, exact_l2, nn_descent, sampled_recall, st_hausdorff, ExactOptions, KnnGraph, NnDescentOptions, StMode,
 };
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
-use crate::roadmap::model::{
-    BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore,
-};
+use crate::roadmap::model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore};
 
 /// Errors building a roadmap; each names the frame (time) or parameter at fault.
 #[derive(Debug, thiserror::Error)]
@@ -192,17 +189,10 @@ impl RoadmapBuilder {
         let cameras: Vec<CameraView> = first
             .views
             .iter()
-            .map(|v| CameraView {
-                name: v.camera.clone(),
-                width: v.foreground.width(),
-                height: v.foreground.height(),
-            })
+            .map(|v| CameraView { name: v.camera.clone(), width: v.foreground.width(), height: v.foreground.height() })
             .collect();
         if cameras.is_empty() {
-            return Err(BuildError::Frame {
-                time_ns: first.time_ns,
-                what: "no views".into(),
-            });
+            return Err(BuildError::Frame { time_ns: first.time_ns, what: "no views".into() });
         }
         self.views = cameras.iter().map(|c| ViewStore::new(c.width, c.height)).collect();
         self.tracked = cameras.iter().map(|_| TrackedStore::new()).collect();
@@ -224,11 +214,7 @@ impl RoadmapBuilder {
                 self.dim = names.len();
             }
             Metric::ItpL2 => {
-                let count: usize = first
-                    .views
-                    .iter()
-                    .map(|v| v.tracked_points.as_ref().map_or(0, Vec::len))
-                    .sum();
+                let count: usize = first.views.iter().map(|v| v.tracked_points.as_ref().map_or(0, Vec::len)).sum();
                 if count == 0 {
                     return Err(BuildError::Invalid(
                         "the itp-l2 metric needs tracked points; the recording has none".into(),
@@ -245,10 +231,7 @@ impl RoadmapBuilder {
     }
 
     fn check(&self, fs: &ProcessedFrameSet) -> Result<(), BuildError> {
-        let bad = |what: String| BuildError::Frame {
-            time_ns: fs.time_ns,
-            what,
-        };
+        let bad = |what: String| BuildError::Frame { time_ns: fs.time_ns, what };
         let cameras = self.cameras.as_deref().unwrap_or_default();
         if fs.views.len() != cameras.len() {
             return Err(bad(format!("{} views, the roadmap has {}", fs.views.len(), cameras.len())));
@@ -307,12 +290,10 @@ impl RoadmapBuilder {
             Metric::RpL2 => {
                 let rp = projection.ok_or_else(|| BuildError::Invalid("projection missing".into()))?;
                 let mut rows = vec![0.0f32; frames.len() * dim];
-                rows.par_chunks_exact_mut(dim.max(1))
-                    .zip(frames.par_iter())
-                    .try_for_each(|(row, fs)| {
-                        let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
-                        rp.project_views(&images, weights, row)
-                    })?;
+                rows.par_chunks_exact_mut(dim.max(1)).zip(frames.par_iter()).try_for_each(|(row, fs)| {
+                    let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
+                    rp.project_views(&images, weights, row)
+                })?;
                 self.rows.extend_from_slice(&rows);
             }
             Metric::Joint => {
@@ -357,10 +338,7 @@ impl RoadmapBuilder {
                 })?;
                 tracked.push(v.tracked_points.as_deref().unwrap_or_default());
             }
-            self.nodes.push(Node {
-                time_ns: fs.time_ns,
-                joints: fs.joints.as_ref().map(|j| j.positions.clone()),
-            });
+            self.nodes.push(Node { time_ns: fs.time_ns, joints: fs.joints.as_ref().map(|j| j.positions.clone()) });
         }
         self.timings.features_ms += start.elapsed().as_secs_f64() * 1e3;
         Ok(())
@@ -396,9 +374,7 @@ impl RoadmapBuilder {
                 let mode = if options.st_candidates == 0 {
                     StMode::Exact
                 } else {
-                    StMode::Rerank {
-                        candidates: options.st_candidates,
-                    }
+                    StMode::Rerank { candidates: options.st_candidates }
                 };
                 let g = st_hausdorff(&self.st, options.k, mode)?;
                 let emb = st_embedding(&self.st)?;
@@ -429,11 +405,8 @@ impl RoadmapBuilder {
         let scree = local_pca_scree(&dim_features, &graph, &options.scree)?;
         let estimated_dof = estimate_dof(&scree, options.dof_rule);
         timings.dimension_ms = start.elapsed().as_secs_f64() * 1e3;
-        let dimension = DimensionEstimate {
-            residual: scree.residual.clone(),
-            estimated_dof,
-            neighborhoods: scree.used,
-        };
+        let dimension =
+            DimensionEstimate { residual: scree.residual.clone(), estimated_dof, neighborhoods: scree.used };
         let params = BuildParams {
             metric: options.metric,
             k: options.k,
@@ -449,11 +422,7 @@ impl RoadmapBuilder {
             generator: format!("vrm_core {}", env!("CARGO_PKG_VERSION")),
         };
         // img-l2's vectors are the foregrounds themselves: not stored twice.
-        let stored = if options.metric == Metric::ImgL2 {
-            FeatureMatrix::default()
-        } else {
-            features
-        };
+        let stored = if options.metric == Metric::ImgL2 { FeatureMatrix::default() } else { features };
         let roadmap = Roadmap {
             params,
             joint_names: self.joint_names.clone().unwrap_or_default(),
@@ -475,25 +444,18 @@ impl RoadmapBuilder {
     /// [`BuildOptions::dimension_resolution`]).
     fn smooth_features(&self, side: u32) -> Result<FeatureMatrix, BuildError> {
         let n = self.nodes.len();
-        let sizes: Vec<(u32, u32)> = self
-            .views
-            .iter()
-            .map(|v| (side.min(v.width()), side.min(v.height())))
-            .collect();
+        let sizes: Vec<(u32, u32)> = self.views.iter().map(|v| (side.min(v.width()), side.min(v.height()))).collect();
         let dim: usize = sizes.iter().map(|(w, h)| *w as usize * *h as usize * 3).sum();
         let mut x = FeatureMatrix::zeros(n, dim);
-        x.data
-            .par_chunks_exact_mut(dim.max(1))
-            .enumerate()
-            .try_for_each(|(i, row)| {
-                let images: Vec<_> = self
-                    .views
-                    .iter()
-                    .zip(&sizes)
-                    .map(|(v, &(w, h))| crate::preprocess::resize_area(&v.foreground(i), w, h))
-                    .collect();
-                image_vector(&images, &self.weights, row)
-            })?;
+        x.data.par_chunks_exact_mut(dim.max(1)).enumerate().try_for_each(|(i, row)| {
+            let images: Vec<_> = self
+                .views
+                .iter()
+                .zip(&sizes)
+                .map(|(v, &(w, h))| crate::preprocess::resize_area(&v.foreground(i), w, h))
+                .collect();
+            image_vector(&images, &self.weights, row)
+        })?;
         Ok(x)
     }
 
@@ -502,17 +464,13 @@ impl RoadmapBuilder {
         let n = self.nodes.len();
         let dim: usize = self.views.iter().map(|v| v.width() as usize * v.height() as usize * 3).sum();
         let mut x = FeatureMatrix::zeros(n, dim);
-        x.data
-            .par_chunks_exact_mut(dim.max(1))
-            .enumerate()
-            .try_for_each(|(i, row)| {
-                let images: Vec<_> = self.views.iter().map(|v| v.foreground(i)).collect();
-                image_vector(&images, &self.weights, row)
-            })?;
+        x.data.par_chunks_exact_mut(dim.max(1)).enumerate().try_for_each(|(i, row)| {
+            let images: Vec<_> = self.views.iter().map(|v| v.foreground(i)).collect();
+            image_vector(&images, &self.weights, row)
+        })?;
         Ok(x)
     }
 }
-
 
 /// Per-view scale of the image vectors (see [`ViewWeighting`]); the builder and query
 /// featuring share it so that a query's vector matches the nodes' exactly.
@@ -595,12 +553,8 @@ impl Roadmap {
                 .iter()
                 .map(|v| format!("{} {}x{}", v.camera, v.foreground.width(), v.foreground.height()))
                 .collect();
-            let want: Vec<String> = self
-                .params
-                .cameras
-                .iter()
-                .map(|c| format!("{} {}x{}", c.name, c.width, c.height))
-                .collect();
+            let want: Vec<String> =
+                self.params.cameras.iter().map(|c| format!("{} {}x{}", c.name, c.width, c.height)).collect();
             return Err(BuildError::Frame {
                 time_ns: query.time_ns,
                 what: format!("views [{}], the roadmap has [{}]", found.join(", "), want.join(", ")),
@@ -618,10 +572,7 @@ impl Roadmap {
                         what: format!("{} feature values, the roadmap has {}", one.dim, self.features.dim),
                     });
                 }
-                one.rows
-                    .chunks_exact(one.dim.max(1))
-                    .map(|r| QueryFeatures::Vector(r.to_vec()))
-                    .collect()
+                one.rows.chunks_exact(one.dim.max(1)).map(|r| QueryFeatures::Vector(r.to_vec())).collect()
             }
             Metric::StHausdorff => one.st.into_iter().map(QueryFeatures::Shapes).collect(),
         })
@@ -676,11 +627,9 @@ impl Roadmap {
             QueryFeatures::Vector(q) if self.params.metric == Metric::Joint => joint_distance(q, self.features.row(i)),
             QueryFeatures::Vector(q) => l2(q, self.features.row(i)),
             QueryFeatures::Image(q) => self.node_vector(i).map_or(f32::INFINITY, |x| l2(q, &x)),
-            QueryFeatures::Shapes(q) => self
-                .st
-                .as_ref()
-                .and_then(|st| st.get(i))
-                .map_or(f32::INFINITY, |s| st_distance(q, s)),
+            QueryFeatures::Shapes(q) => {
+                self.st.as_ref().and_then(|st| st.get(i)).map_or(f32::INFINITY, |s| st_distance(q, s))
+            }
         }
     }
 
@@ -693,9 +642,7 @@ impl Roadmap {
         k: usize,
         allowed: impl Fn(usize) -> bool + Sync,
     ) -> Vec<crate::knn::Neighbor> {
-        self.nearest_all(std::slice::from_ref(query), k, allowed)
-            .pop()
-            .unwrap_or_default()
+        self.nearest_all(std::slice::from_ref(query), k, allowed).pop().unwrap_or_default()
     }
 
     /// [`nearest`](Self::nearest) for many queries in one pass over the nodes (each
@@ -714,11 +661,11 @@ impl Roadmap {
             .collect();
         (0..queries.len())
             .map(|q| {
-                let mut all: Vec<crate::knn::Neighbor> = per_node
-                    .iter()
-                    .map(|(id, d)| crate::knn::Neighbor { id: *id, dist: d[q] })
-                    .collect();
-                let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id));
+                let mut all: Vec<crate::knn::Neighbor> =
+                    per_node.iter().map(|(id, d)| crate::knn::Neighbor { id: *id, dist: d[q] }).collect();
+                let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| {
+                    a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id))
+                };
                 if k < all.len() {
                     all.select_nth_unstable_by(k, order);
                     all.truncate(k);
@@ -759,10 +706,7 @@ impl Roadmap {
         let mut fresh = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
         fresh.projection = self.cached_projection(true)?;
         fresh.push(frames)?;
-        let bad = |what: String| BuildError::Frame {
-            time_ns: first.time_ns,
-            what,
-        };
+        let bad = |what: String| BuildError::Frame { time_ns: first.time_ns, what };
         if fresh.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
             return Err(bad("the frame sets' cameras or sizes differ from the roadmap's".into()));
         }
@@ -771,16 +715,11 @@ impl Roadmap {
         }
         let metric = self.params.metric;
         if matches!(metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint) && fresh.dim != self.features.dim {
-            return Err(bad(format!(
-                "{} feature dimensions, the roadmap has {}",
-                fresh.dim, self.features.dim
-            )));
+            return Err(bad(format!("{} feature dimensions, the roadmap has {}", fresh.dim, self.features.dim)));
         }
         let tracked_ok = self.tracked.is_some() == (fresh.has_tracked == Some(true));
         for (store, new) in self.views.iter_mut().zip(&fresh.views) {
-            store
-                .append(new)
-                .ok_or_else(|| bad("view sizes differ from the roadmap's".into()))?;
+            store.append(new).ok_or_else(|| bad("view sizes differ from the roadmap's".into()))?;
         }
         if let Some(stores) = &mut self.tracked {
             for (store, new) in stores.iter_mut().zip(&fresh.tracked) {
@@ -816,8 +755,7 @@ impl Roadmap {
                     self.features.push_row(row)?;
                 }
                 let x = &self.features;
-                self.graph
-                    .insert_with(n_new, |i, j| joint_distance(x.row(i), x.row(j)))?;
+                self.graph.insert_with(n_new, |i, j| joint_distance(x.row(i), x.row(j)))?;
             }
             Metric::StHausdorff => {
                 let st = self.st.get_or_insert_with(Vec::new);

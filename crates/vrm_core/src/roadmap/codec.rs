@@ -128,12 +128,7 @@ impl<'a> Decoder<'a> {
     }
 
     fn take(&mut self, n: u64, what: &'static str) -> Result<&'a [u8], DecodeError> {
-        let err = DecodeError {
-            what,
-            needed: n,
-            at: self.at,
-            len: self.data.len(),
-        };
+        let err = DecodeError { what, needed: n, at: self.at, len: self.data.len() };
         let n = usize::try_from(n).map_err(|_| err.clone())?;
         let end = self.at.checked_add(n).filter(|&e| e <= self.data.len()).ok_or(err)?;
         let out = &self.data[self.at..end];
@@ -166,12 +161,7 @@ impl<'a> Decoder<'a> {
     pub fn len(&mut self, what: &'static str) -> Result<usize, DecodeError> {
         let at = self.at;
         let v = self.u64(what)?;
-        usize::try_from(v).map_err(|_| DecodeError {
-            what,
-            needed: v,
-            at,
-            len: self.data.len(),
-        })
+        usize::try_from(v).map_err(|_| DecodeError { what, needed: v, at, len: self.data.len() })
     }
 
     /// Raw bytes with their length first.

@@ -197,29 +197,19 @@ pub fn write_to(out: &mut impl Write, version: u32, sections: &[([u8; 4], Body<'
 /// Decodes a file's bytes into its sections, checking magic, version, length and checksum.
 pub fn decode(path: &Path, bytes: &[u8], version: u32) -> Result<Vec<Section>, RoadmapFileError> {
     let len = bytes.len() as u64;
-    let truncated = |what: &str| RoadmapFileError::Truncated {
-        path: path.to_path_buf(),
-        len,
-        what: what.to_string(),
-    };
+    let truncated = |what: &str| RoadmapFileError::Truncated { path: path.to_path_buf(), len, what: what.to_string() };
     if bytes.len() < 8 || &bytes[..8] != MAGIC {
         if bytes.len() < 8 && MAGIC.starts_with(bytes) && !bytes.is_empty() {
             return Err(truncated("the header is incomplete"));
         }
-        return Err(RoadmapFileError::NotARoadmap {
-            path: path.to_path_buf(),
-        });
+        return Err(RoadmapFileError::NotARoadmap { path: path.to_path_buf() });
     }
     if bytes.len() < HEADER {
         return Err(truncated("the header is incomplete"));
     }
     let found = u32_at(bytes, 8);
     if found != version {
-        return Err(RoadmapFileError::Version {
-            path: path.to_path_buf(),
-            found,
-            expected: version,
-        });
+        return Err(RoadmapFileError::Version { path: path.to_path_buf(), found, expected: version });
     }
     if bytes.len() < HEADER + TRAILER || &bytes[bytes.len() - 8..] != END_MAGIC {
         return Err(truncated("the end marker is missing"));
@@ -228,11 +218,7 @@ pub fn decode(path: &Path, bytes: &[u8], version: u32) -> Result<Vec<Section>, R
     let stored = u32_at(bytes, bytes.len() - TRAILER);
     let computed = crc32(&body[8..]);
     if computed != stored {
-        return Err(RoadmapFileError::Checksum {
-            path: path.to_path_buf(),
-            found: computed,
-            stored,
-        });
+        return Err(RoadmapFileError::Checksum { path: path.to_path_buf(), found: computed, stored });
     }
     let count = u32_at(bytes, 12) as usize;
     let dir_end = count
@@ -257,10 +243,7 @@ pub fn decode(path: &Path, bytes: &[u8], version: u32) -> Result<Vec<Section>, R
                 tag: tag_name(tag),
                 what: format!("offset {off} + length {n} lies outside the file"),
             })?;
-        sections.push(Section {
-            tag,
-            data: bytes[range].to_vec(),
-        });
+        sections.push(Section { tag, data: bytes[range].to_vec() });
     }
     Ok(sections)
 }
@@ -273,18 +256,9 @@ pub fn write(path: &Path, version: u32, sections: &[Section]) -> Result<(), Road
 
 /// Writes sections given as [`Body`]s to `path` atomically.
 pub fn write_bodies(path: &Path, version: u32, sections: &[([u8; 4], Body<'_>)]) -> Result<(), RoadmapFileError> {
-    let io = |source| RoadmapFileError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or_else(|| Path::new("."));
-    let name = path.file_name().map_or_else(
-        || "roadmap".into(),
-        |n| n.to_string_lossy().into_owned(),
-    );
+    let io = |source| RoadmapFileError::Io { path: path.to_path_buf(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| Path::new("."));
+    let name = path.file_name().map_or_else(|| "roadmap".into(), |n| n.to_string_lossy().into_owned());
     let temp = dir.join(format!(".{name}.partial-{}", std::process::id()));
     let result = (|| {
         let mut file = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&temp)?);
@@ -301,10 +275,7 @@ pub fn write_bodies(path: &Path, version: u32, sections: &[([u8; 4], Body<'_>)])
 
 /// Reads and checks a roadmap file.
 pub fn read(path: &Path, version: u32) -> Result<Vec<Section>, RoadmapFileError> {
-    let bytes = std::fs::read(path).map_err(|source| RoadmapFileError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| RoadmapFileError::Io { path: path.to_path_buf(), source })?;
     decode(path, &bytes, version)
 }
 

@@ -14,6 +14,4 @@ mod model;
 
 pub use build::{BuildError, BuildOptions, BuildReport, BuildTimings, QueryFeatures, RoadmapBuilder, RECALL_SAMPLE};
 pub use file::{RoadmapFileError, Section};
-pub use model::{
-    BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore, FORMAT_VERSION,
-};
+pub use model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore, FORMAT_VERSION};

@@ -214,8 +214,7 @@ impl ViewStore {
         let base = self.colors.len() as u64;
         self.masks.extend_from_slice(&other.masks);
         self.colors.extend_from_slice(&other.colors);
-        self.color_offsets
-            .extend(other.color_offsets.iter().skip(1).map(|o| o + base));
+        self.color_offsets.extend(other.color_offsets.iter().skip(1).map(|o| o + base));
         Some(())
     }
 
@@ -273,10 +272,7 @@ impl TrackedStore {
     /// An empty store.
     #[must_use]
     pub fn new() -> Self {
-        Self {
-            offsets: vec![0],
-            points: Vec::new(),
-        }
+        Self { offsets: vec![0], points: Vec::new() }
     }
 
     /// Appends one node's points.
@@ -334,12 +330,7 @@ impl TrackedStore {
         let points = tags
             .iter()
             .zip(u.iter().zip(&v))
-            .map(|(&t, (&u, &v))| TrackedPoint {
-                link: (t & 0xffff) as u16,
-                u,
-                v,
-                visible: t >> 16 & 1 == 1,
-            })
+            .map(|(&t, (&u, &v))| TrackedPoint { link: (t & 0xffff) as u16, u, v, visible: t >> 16 & 1 == 1 })
             .collect();
         Ok(Self { offsets, points })
     }
@@ -427,10 +418,7 @@ impl Roadmap {
             dimension: self.dimension.clone(),
             nodes: self.nodes.len(),
         };
-        let mut sections = vec![Section {
-            tag: *b"HEAD",
-            data: serde_json::to_vec(&header).unwrap_or_default(),
-        }];
+        let mut sections = vec![Section { tag: *b"HEAD", data: serde_json::to_vec(&header).unwrap_or_default() }];
         let mut e = Encoder::new();
         e.i64s(&self.nodes.iter().map(|n| n.time_ns).collect::<Vec<_>>());
         let dof = self.joint_names.len();
@@ -536,10 +524,7 @@ impl Roadmap {
         let nodes = times
             .iter()
             .enumerate()
-            .map(|(i, &time_ns)| Node {
-                time_ns,
-                joints: joints.as_ref().map(|j| j[i * dof..(i + 1) * dof].to_vec()),
-            })
+            .map(|(i, &time_ns)| Node { time_ns, joints: joints.as_ref().map(|j| j[i * dof..(i + 1) * dof].to_vec()) })
             .collect();
 
         let mut d = Decoder::new(need(b"VIEW")?);
@@ -551,7 +536,10 @@ impl Roadmap {
         for c in &header.params.cameras {
             let v = ViewStore::decode(&mut d, n).map_err(|e| err("VIEW", format!("camera {}: {e}", c.name)))?;
             if (v.width, v.height) != (c.width, c.height) {
-                return Err(err("VIEW", format!("camera {}: {}x{} masks for a {}x{} camera", c.name, v.width, v.height, c.width, c.height)));
+                return Err(err(
+                    "VIEW",
+                    format!("camera {}: {}x{} masks for a {}x{} camera", c.name, v.width, v.height, c.width, c.height),
+                ));
             }
             views.push(v);
         }
@@ -612,7 +600,8 @@ impl Roadmap {
                 let name = String::from_utf8(d.bytes("camera").map_err(de("BGND"))?.to_vec())
                     .map_err(|_| err("BGND", "camera name is not UTF-8".into()))?;
                 let (w, h) = (d.u32("width").map_err(de("BGND"))?, d.u32("height").map_err(de("BGND"))?);
-                let (sw, sh) = (d.u32("source width").map_err(de("BGND"))?, d.u32("source height").map_err(de("BGND"))?);
+                let (sw, sh) =
+                    (d.u32("source width").map_err(de("BGND"))?, d.u32("source height").map_err(de("BGND"))?);
                 let raw = d.bytes("image").map_err(de("BGND"))?.to_vec();
                 let image = RgbImage::from_raw(w, h, raw).map_err(|e| err("BGND", format!("camera {name}: {e}")))?;
                 let words = d.u64s("always-robot mask").map_err(de("BGND"))?;
@@ -667,11 +656,7 @@ impl Roadmap {
         // FEAT goes last, where to_sections puts it.
         bodies.push((
             *b"FEAT",
-            file::Body::Matrix {
-                rows: self.features.n,
-                dim: self.features.dim,
-                values: &self.features.data,
-            },
+            file::Body::Matrix { rows: self.features.n, dim: self.features.dim, values: &self.features.data },
         ));
         file::write_bodies(path, FORMAT_VERSION, &bodies)
     }

@@ -47,10 +47,7 @@ impl Eq for Entry {}
 impl Ord for Entry {
     fn cmp(&self, other: &Self) -> Ordering {
         // Min-heap on distance; ties by node index for determinism.
-        other
-            .dist
-            .total_cmp(&self.dist)
-            .then_with(|| other.node.cmp(&self.node))
+        other.dist.total_cmp(&self.dist).then_with(|| other.node.cmp(&self.node))
     }
 }
 
@@ -71,10 +68,7 @@ pub fn dijkstra(graph: &KnnGraph, source: usize, allowed: impl Fn(usize) -> bool
     }
     let mut heap = BinaryHeap::new();
     dist[source] = 0.0;
-    heap.push(Entry {
-        dist: 0.0,
-        node: source as u32,
-    });
+    heap.push(Entry { dist: 0.0, node: source as u32 });
     while let Some(Entry { dist: d, node }) = heap.pop() {
         let u = node as usize;
         if d > dist[u] {

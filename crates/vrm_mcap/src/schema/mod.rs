@@ -114,22 +114,13 @@ mod tests {
 
     #[test]
     fn classify_known_and_unknown() {
-        assert_eq!(
-            MessageKind::classify("sensor_msgs/msg/Image", "cdr"),
-            Some(MessageKind::Ros2Image)
-        );
-        assert_eq!(
-            MessageKind::classify("sensor_msgs/Image", "cdr"),
-            Some(MessageKind::Ros2Image)
-        );
+        assert_eq!(MessageKind::classify("sensor_msgs/msg/Image", "cdr"), Some(MessageKind::Ros2Image));
+        assert_eq!(MessageKind::classify("sensor_msgs/Image", "cdr"), Some(MessageKind::Ros2Image));
         assert_eq!(
             MessageKind::classify("foxglove.CompressedImage", "json"),
             Some(MessageKind::FoxgloveCompressedImageJson)
         );
-        assert_eq!(
-            MessageKind::classify("sensor_msgs/msg/Imagery", "cdr"),
-            None
-        );
+        assert_eq!(MessageKind::classify("sensor_msgs/msg/Imagery", "cdr"), None);
         assert_eq!(MessageKind::classify("foxglove.RawImage", "cdr"), None);
     }
 }

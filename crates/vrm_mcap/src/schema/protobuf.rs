@@ -36,9 +36,7 @@ impl Timestamp {
     /// To nanoseconds, `None` on overflow.
     #[must_use]
     pub fn to_ns(self) -> Option<i64> {
-        self.seconds
-            .checked_mul(1_000_000_000)?
-            .checked_add(i64::from(self.nanos))
+        self.seconds.checked_mul(1_000_000_000)?.checked_add(i64::from(self.nanos))
     }
 }
 
@@ -119,10 +117,7 @@ fn timestamp_file() -> FileDescriptorProto {
         package: Some("google.protobuf".to_owned()),
         message_type: vec![DescriptorProto {
             name: Some("Timestamp".to_owned()),
-            field: vec![
-                field("seconds", 1, Type::Int64, None),
-                field("nanos", 2, Type::Int32, None),
-            ],
+            field: vec![field("seconds", 1, Type::Int64, None), field("nanos", 2, Type::Int32, None)],
             ..Default::default()
         }],
         syntax: Some("proto3".to_owned()),
@@ -156,12 +151,7 @@ pub fn compressed_image_descriptor_set() -> FileDescriptorSet {
         ],
         ..Default::default()
     };
-    FileDescriptorSet {
-        file: vec![
-            timestamp_file(),
-            foxglove_file("foxglove/CompressedImage.proto", message),
-        ],
-    }
+    FileDescriptorSet { file: vec![timestamp_file(), foxglove_file("foxglove/CompressedImage.proto", message)] }
 }
 
 /// The `FileDescriptorSet` of `foxglove.RawImage` (with `google/protobuf/timestamp.proto`).
@@ -180,12 +170,7 @@ pub fn raw_image_descriptor_set() -> FileDescriptorSet {
         ],
         ..Default::default()
     };
-    FileDescriptorSet {
-        file: vec![
-            timestamp_file(),
-            foxglove_file("foxglove/RawImage.proto", message),
-        ],
-    }
+    FileDescriptorSet { file: vec![timestamp_file(), foxglove_file("foxglove/RawImage.proto", message)] }
 }
 
 /// Binary schema data of `foxglove.CompressedImage`.

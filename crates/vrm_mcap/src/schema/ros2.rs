@@ -9,8 +9,7 @@ pub const COMPRESSED_IMAGE_NAME: &str = "sensor_msgs/msg/CompressedImage";
 /// Schema name of ROS 2 joint states.
 pub const JOINT_STATE_NAME: &str = "sensor_msgs/msg/JointState";
 
-const SEPARATOR: &str =
-    "================================================================================";
+const SEPARATOR: &str = "================================================================================";
 
 const HEADER_MSG: &str = "\
 # Standard metadata for higher-level stamped data types.

@@ -5,10 +5,7 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 
 use vrm_core::{FrameSet, JointState, RgbImage, TrackedPoint, View};
-use vrm_mcap::{
-    FrameSetReader, ImageFormat, IngestError, IngestOptions, IngestStats, RecordingWriter,
-    WriterOptions,
-};
+use vrm_mcap::{FrameSetReader, ImageFormat, IngestError, IngestOptions, IngestStats, RecordingWriter, WriterOptions};
 
 pub const T0: i64 = 1_700_000_000_000_000_000;
 pub const DT: i64 = 100_000_000;
@@ -19,29 +16,14 @@ pub fn pattern(w: u32, h: u32, k: i64, c: usize) -> RgbImage {
     for y in 0..h {
         for x in 0..w {
             let k = k as u32;
-            img.put(
-                x,
-                y,
-                [
-                    (x * 7 + k * 3 + c as u32 * 50) as u8,
-                    (y * 11 + k) as u8,
-                    ((x + y) * 5 + k * 13) as u8,
-                ],
-            );
+            img.put(x, y, [(x * 7 + k * 3 + c as u32 * 50) as u8, (y * 11 + k) as u8, ((x + y) * 5 + k * 13) as u8]);
         }
     }
     img
 }
 
 /// `n` frame sets over `cams`, 100 ms apart; optional joints and tracked points.
-pub fn frame_sets(
-    n: i64,
-    cams: &[&str],
-    w: u32,
-    h: u32,
-    joints: bool,
-    points: bool,
-) -> Vec<FrameSet> {
+pub fn frame_sets(n: i64, cams: &[&str], w: u32, h: u32, joints: bool, points: bool) -> Vec<FrameSet> {
     (0..n)
         .map(|k| {
             let t = T0 + k * DT;
@@ -56,18 +38,8 @@ pub fn frame_sets(
                         image: pattern(w, h, k, c),
                         tracked_points: points.then(|| {
                             vec![
-                                TrackedPoint {
-                                    link: 0,
-                                    u: 1.5 + k as f32,
-                                    v: 2.25,
-                                    visible: true,
-                                },
-                                TrackedPoint {
-                                    link: 2,
-                                    u: 0.125,
-                                    v: c as f32 + 0.5,
-                                    visible: false,
-                                },
+                                TrackedPoint { link: 0, u: 1.5 + k as f32, v: 2.25, visible: true },
+                                TrackedPoint { link: 2, u: 0.125, v: c as f32 + 0.5, visible: false },
                             ]
                         }),
                     })
@@ -97,19 +69,10 @@ pub fn write(sets: &[FrameSet], options: WriterOptions) -> Vec<u8> {
 }
 
 pub fn write_format(sets: &[FrameSet], format: ImageFormat) -> Vec<u8> {
-    write(
-        sets,
-        WriterOptions {
-            image_format: format,
-            ..WriterOptions::default()
-        },
-    )
+    write(sets, WriterOptions { image_format: format, ..WriterOptions::default() })
 }
 
-pub fn read_with(
-    bytes: &[u8],
-    options: IngestOptions,
-) -> Result<(Vec<FrameSet>, IngestStats), IngestError> {
+pub fn read_with(bytes: &[u8], options: IngestOptions) -> Result<(Vec<FrameSet>, IngestStats), IngestError> {
     let mut r = FrameSetReader::new(Cursor::new(bytes.to_vec()), "test.mcap", options)?;
     let sets = r.by_ref().collect::<Result<Vec<_>, _>>()?;
     Ok((sets, r.stats().clone()))
@@ -129,37 +92,23 @@ pub struct RawTopic {
     pub message_encoding: String,
 }
 
-pub fn raw_recording(
-    topics: &[RawTopic],
-    messages: &[(usize, u64, Vec<u8>)],
-    chunk_size: Option<u64>,
-) -> Vec<u8> {
-    let mut w = mcap::WriteOptions::new()
-        .compression(None)
-        .chunk_size(chunk_size)
-        .create(Cursor::new(Vec::new()))
-        .unwrap();
+pub fn raw_recording(topics: &[RawTopic], messages: &[(usize, u64, Vec<u8>)], chunk_size: Option<u64>) -> Vec<u8> {
+    let mut w =
+        mcap::WriteOptions::new().compression(None).chunk_size(chunk_size).create(Cursor::new(Vec::new())).unwrap();
     let ids: Vec<u16> = topics
         .iter()
         .map(|t| {
             let sid = if t.schema_name.is_empty() {
                 0
             } else {
-                w.add_schema(&t.schema_name, &t.schema_encoding, &t.schema_data)
-                    .unwrap()
+                w.add_schema(&t.schema_name, &t.schema_encoding, &t.schema_data).unwrap()
             };
-            w.add_channel(sid, &t.topic, &t.message_encoding, &BTreeMap::new())
-                .unwrap()
+            w.add_channel(sid, &t.topic, &t.message_encoding, &BTreeMap::new()).unwrap()
         })
         .collect();
     for (i, (ti, t, data)) in messages.iter().enumerate() {
         w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ids[*ti],
-                sequence: i as u32,
-                log_time: *t,
-                publish_time: *t,
-            },
+            &mcap::records::MessageHeader { channel_id: ids[*ti], sequence: i as u32, log_time: *t, publish_time: *t },
             data,
         )
         .unwrap();
