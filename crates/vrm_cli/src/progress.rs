@@ -46,3 +46,62 @@ pub fn spinner(quiet: bool, what: &str) -> ProgressBar {
     bar.enable_steady_tick(std::time::Duration::from_millis(120));
     bar
 }
+
+/// Progress bars as a pipeline observer: a byte bar while the source is read (a count
+/// bar when the source knows only its length in frame sets), a spinner for the graph.
+pub struct ProgressObserver {
+    quiet: bool,
+    total: Option<u64>,
+    expected: Option<u64>,
+    bar: std::sync::Mutex<Option<ProgressBar>>,
+}
+
+impl ProgressObserver {
+    /// Bars for a source of `total_bytes` bytes, or `expected` frame sets (either may be
+    /// unknown); nothing with `quiet`.
+    pub fn new(quiet: bool, total_bytes: Option<u64>, expected: Option<u64>) -> Self {
+        Self { quiet, total: total_bytes, expected, bar: std::sync::Mutex::new(None) }
+    }
+
+    fn set(&self, bar: Option<ProgressBar>) {
+        let mut slot = self.bar.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(old) = slot.take() {
+            old.finish_and_clear();
+        }
+        *slot = bar;
+    }
+}
+
+impl vrm_pipeline::Observer for ProgressObserver {
+    fn stage_started(&self, stage: vrm_pipeline::Stage) {
+        let what = match stage {
+            vrm_pipeline::Stage::Background => "background",
+            vrm_pipeline::Stage::Reading => "reading",
+            vrm_pipeline::Stage::Graph => {
+                self.set(Some(spinner(self.quiet, "k-NN graph")));
+                return;
+            }
+        };
+        let bar = match (self.total, self.expected) {
+            (Some(total), _) => bytes(self.quiet, total, what),
+            (None, Some(n)) => bar(self.quiet, n, what),
+            (None, None) => spinner(self.quiet, what),
+        };
+        self.set(Some(bar));
+    }
+
+    fn stage_finished(&self, _stage: vrm_pipeline::Stage) {
+        self.set(None);
+    }
+
+    fn frame_sets_preprocessed(&self, event: &vrm_pipeline::FrameSetsPreprocessed<'_>) {
+        let slot = self.bar.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(bar) = slot.as_ref() {
+            if self.total.is_some() {
+                bar.set_position(event.progress.bytes_read);
+            } else {
+                bar.set_position(event.progress.frame_sets);
+            }
+        }
+    }
+}

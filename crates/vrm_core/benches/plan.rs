@@ -83,7 +83,7 @@ fn roadmap() -> &'static Roadmap {
         for chunk in frames.chunks(1024) {
             builder.push(chunk).unwrap();
         }
-        builder.finish("bench", "bench").unwrap().0
+        builder.finish("bench", "bench", Default::default()).unwrap().0
     })
 }
 

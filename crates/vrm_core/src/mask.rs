@@ -169,6 +169,36 @@ impl BitMask {
         self.intersection_count(other) as f64 / union as f64
     }
 
+    /// The words, row-major, for code in this crate that fills a mask of the right size
+    /// in place (so that no fallible construction can stand in an empty mask).
+    pub(crate) fn words_mut(&mut self) -> &mut [u64] {
+        &mut self.words
+    }
+
+    /// Sets this mask to `a | b`, two word slices of this mask's size. Fails (mask
+    /// unchanged) when a slice has another length.
+    pub fn set_union_of_words(&mut self, a: &[u64], b: &[u64]) -> Result<(), MaskWordsError> {
+        if a.len() != self.words.len() || b.len() != self.words.len() {
+            return Err(MaskWordsError { expected: self.words.len(), actual: a.len().max(b.len()) });
+        }
+        for ((w, x), y) in self.words.iter_mut().zip(a).zip(b) {
+            *w = x | y;
+        }
+        Ok(())
+    }
+
+    /// ORs `words` (a word slice of this mask's size) into this mask. Fails (mask
+    /// unchanged) when the slice has another length.
+    pub fn or_words(&mut self, words: &[u64]) -> Result<(), MaskWordsError> {
+        if words.len() != self.words.len() {
+            return Err(MaskWordsError { expected: self.words.len(), actual: words.len() });
+        }
+        for (w, x) in self.words.iter_mut().zip(words) {
+            *w |= x;
+        }
+        Ok(())
+    }
+
     /// Sets every bit that is set in `other` (no-op for different sizes).
     pub fn union_with(&mut self, other: &Self) {
         if self.same_size(other) {
@@ -297,4 +327,14 @@ mod tests {
         words[1] = 1 << 10; // column 74 of a 70-wide mask
         assert!(BitMask::from_words(70, 2, words).is_none());
     }
+}
+
+/// A word slice does not have the length of the mask it is combined with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("mask words: {actual} words given, the mask has {expected}")]
+pub struct MaskWordsError {
+    /// The mask's word count.
+    pub expected: usize,
+    /// The slice's length.
+    pub actual: usize,
 }

@@ -13,15 +13,13 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use rayon::prelude::*;
-use vrm_core::plan::{
-    check_nodes, validator_by_name, EdgeCache, ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions,
-    Validation, ValidityChecker,
-};
+use vrm_core::plan::{check_nodes, ObstacleSet, PlanStatus, PoseImage, ValidityChecker};
 use vrm_core::preprocess::{BackgroundSet, PreprocessConfig, Preprocessor};
 use vrm_core::roadmap::BuildOptions;
 use vrm_core::{BitMask, FrameSet};
 use vrm_mcap::writer::{RecordingWriter, WriterOptions};
 use vrm_mcap::{FrameSetReader, IngestOptions};
+use vrm_pipeline::{elapsed_ms, PlanQuery, PlanState, Pose, ServiceOptions};
 use vrm_sim::Simulator;
 
 use crate::cmd::{simulated, Context};
@@ -148,23 +146,22 @@ fn latency(name: String, mut ms: Vec<f64>) -> Latency {
     }
 }
 
-fn elapsed_ms(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64() * 1e3
-}
-
 /// Obstacle checks and plan queries on a simulated CRS A465 roadmap of `args.nodes` nodes.
 fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     anyhow::ensure!(args.nodes >= 2, "--nodes must be at least 2");
     anyhow::ensure!(args.queries > 0, "--queries must be at least 1");
     let sim = Simulator::builtin("crs_a465")?;
-    let (roadmap, pre) = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
+    let roadmap = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
+    let options = ServiceOptions { k: roadmap.params.k, ..ServiceOptions::default() };
+    let mut state = PlanState::new(roadmap, options)?;
+    let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the CRS A465 obstacle images")?;
+    let roadmap = state.roadmap();
     let n = roadmap.len();
     let views = roadmap.views.len();
-    let masks = simulated::obstacle_masks(&sim, &pre, 1)?;
-    let obstacles = ObstacleSet::for_roadmap(&roadmap, masks.clone())?;
+    let obstacles = ObstacleSet::for_roadmap(roadmap, masks.clone())?;
     // The same obstacles moved one pixel to the right in every view.
     let moved = ObstacleSet::for_roadmap(
-        &roadmap,
+        roadmap,
         masks.iter().map(|m| BitMask::from_fn(m.width(), m.height(), |x, y| x > 0 && m.get(x - 1, y))).collect(),
     )?;
     let runs = args.repeat.max(5);
@@ -173,17 +170,17 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     let mut update = Vec::new();
     for _ in 0..runs {
         let t = Instant::now();
-        let statuses = check_nodes(&roadmap, &obstacles)?;
+        let statuses = check_nodes(roadmap, &obstacles)?;
         full.push(elapsed_ms(t));
         anyhow::ensure!(statuses.len() == n, "checked {} of {n} nodes", statuses.len());
         let t = Instant::now();
-        let mut checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
+        let mut checker = ValidityChecker::new(roadmap, obstacles.clone())?;
         fresh.push(elapsed_ms(t));
         let t = Instant::now();
-        checker.update(&roadmap, moved.clone())?;
+        checker.update(roadmap, moved.clone())?;
         update.push(elapsed_ms(t));
     }
-    let checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
+    state.set_obstacle_masks(masks)?;
 
     // Plan queries between rendered images of random poses that are free in the images
     // (a query whose start collides is answered before any search).
@@ -194,54 +191,39 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         .enumerate()
         .map(|(i, q)| sim.render_frame(i, q, 7).to_frame_set(sim.frame_time_ns(0, i), &names))
         .filter(|fs| {
-            pre.process(fs)
+            state
+                .preprocessor()
+                .process(fs)
                 .ok()
-                .and_then(|p| PoseImage::new(&roadmap, &p).ok())
-                .is_some_and(|pose| !pose.collides(&obstacles))
+                .and_then(|p| PoseImage::new(state.roadmap(), &p).ok())
+                .is_some_and(|pose| !pose.collides(state.checker().obstacles()))
         })
         .take(2 * args.queries)
         .collect();
     anyhow::ensure!(frames.len() == 2 * args.queries, "too few free poses for {} queries", args.queries);
-    let validator = validator_by_name("lts", SweepOptions::default()).context("the lts local planner")?;
-    let planner = Planner {
-        roadmap: &roadmap,
-        statuses: checker.statuses(),
-        obstacles: &obstacles,
-        validator: validator.as_ref(),
-        mode: Validation::Lazy,
-    };
     let mut query_ms = Vec::with_capacity(args.queries);
     let (mut featurise_ms, mut attach_ms, mut search_ms) = (Vec::new(), Vec::new(), Vec::new());
     let mut found = 0;
     for pair in frames.chunks_exact(2) {
         let t = Instant::now();
-        let processed = pair.iter().map(|fs| pre.process(fs)).collect::<Result<Vec<_>, _>>()?;
-        let features = roadmap.query_features_all(&processed)?;
-        featurise_ms.push(elapsed_ms(t));
-        let ta = Instant::now();
-        let near = roadmap.nearest_all(&features, roadmap.params.k, |i| checker.is_free(i));
-        let ends = processed
-            .iter()
-            .zip(near)
-            .map(|(p, n)| {
-                Ok(PoseImage::new(&roadmap, p)?.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect()))
-            })
-            .collect::<Result<Vec<_>, PlanError>>()?;
-        attach_ms.push(elapsed_ms(ta));
-        let ts = Instant::now();
-        let plan = planner.plan_poses(&ends[0], &ends[1], &mut EdgeCache::new())?;
-        search_ms.push(elapsed_ms(ts));
+        let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
+        let response = state.plan(&query)?;
         query_ms.push(elapsed_ms(t));
-        found += usize::from(plan.status == PlanStatus::Found);
+        let part = |key: &str| response.timings_ms.get(key).copied().unwrap_or(0.0);
+        featurise_ms.push(part("featurise"));
+        attach_ms.push(part("attach"));
+        search_ms.push(part("search") + part("validate"));
+        found += usize::from(response.status == PlanStatus::Found);
     }
+    let n = state.roadmap().len();
     Ok(vec![
         latency(format!("obstacle check, full ({n} nodes x {views} views)"), full),
         latency(format!("obstacle check, new checker ({n} x {views})"), fresh),
         latency(format!("obstacle update after a 1 px move ({n} x {views})"), update),
         latency(format!("plan query, lazy lts ({n} nodes, {found}/{} found)", args.queries), query_ms),
-        latency("  of which: preprocess + featurise start, goal".into(), featurise_ms),
-        latency("  of which: k nearest free nodes, pose images".into(), attach_ms),
-        latency("  of which: attachment checks + lazy lts search".into(), search_ms),
+        latency("  of which: preprocess, featurise, k nearest free nodes, pose images".into(), featurise_ms),
+        latency("  of which: attachment checks".into(), attach_ms),
+        latency("  of which: lazy lts search and validation".into(), search_ms),
     ])
 }
 

@@ -5,15 +5,16 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Context as _;
 use vrm_core::features::{Metric, ProjectionKind, RpConfig};
-use vrm_core::preprocess::{PreprocessConfig, Preprocessor};
-use vrm_core::roadmap::{BuildOptions, RoadmapBuilder};
+use vrm_core::preprocess::PreprocessConfig;
+use vrm_core::roadmap::BuildOptions;
+use vrm_pipeline::{build_roadmap, elapsed_ms, BuildConfig, FrameSetSource as _, McapSource, Observers};
 
 use crate::cmd::pipeline::{self, BackgroundSource};
 use crate::cmd::source::RecordingArgs;
 use crate::cmd::Context;
 use crate::output::{print_json, print_line};
+use crate::progress::ProgressObserver;
 
 /// Arguments of `vrm build`.
 #[derive(Debug, clap::Args)]
@@ -95,16 +96,15 @@ struct Summary {
     timings_ms: Timings,
 }
 
-/// Runs `vrm build`.
-pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
-    let total = Instant::now();
-    let ingest = args.source.ingest_options()?;
+/// The build configuration these arguments ask for, with the source's declared link
+/// colours for `--link-colors auto`.
+fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
     let links = match args.link_colors.as_str() {
-        "auto" => pipeline::declared_link_colors(&args.recording, &ingest)?,
+        "auto" => source.info().link_colors.clone(),
         "none" => Vec::new(),
         text => pipeline::parse_link_colors(text)?,
     };
-    let config =
+    let preprocess =
         PreprocessConfig { width: args.resolution.0, height: args.resolution.1, links, ..PreprocessConfig::default() };
     let options = BuildOptions {
         metric: args.metric,
@@ -118,51 +118,48 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         approximate: args.approximate,
         ..BuildOptions::default()
     };
+    Ok(BuildConfig { options, preprocess })
+}
+
+/// Runs `vrm build`.
+pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
+    let total = Instant::now();
+    let ingest = args.source.ingest_options()?;
+    // The recording is opened once: its metadata (link colours) and frames in one pass.
+    let mut source = McapSource::open(&args.recording, ingest.clone())?;
+    let config = config(args, &source)?;
     let started = Instant::now();
-    let backgrounds = pipeline::backgrounds(ctx.quiet, &args.recording, &args.background, &config, &ingest)?;
-    let background_ms = ms(started);
-    let pre = Preprocessor::new(config.clone(), backgrounds.clone())?;
-    let mut builder = RoadmapBuilder::new(options, config)?;
+    let background = args.background.resolve(&ingest)?;
+    let background_file_ms = elapsed_ms(started);
+    let progress = ProgressObserver::new(ctx.quiet, source.progress().total_bytes, None);
+    let observers = Observers::new().with(std::sync::Arc::new(progress));
+    let built = build_roadmap(&mut source, background, &config, &observers)?;
     let started = Instant::now();
-    let stats = pipeline::for_each_batch(ctx.quiet, &args.recording, &ingest, &pre, |batch| {
-        builder.push(batch).map_err(anyhow::Error::from)
-    })?;
-    let read_ms = ms(started);
-    let spinner = crate::progress::spinner(ctx.quiet, "k-NN graph");
-    let built = builder.finish(&args.recording.display().to_string(), &args.background.to_string());
-    spinner.finish_and_clear();
-    let (mut roadmap, report) =
-        built.with_context(|| format!("building the roadmap of {}", args.recording.display()))?;
-    // Queries (start, goal, obstacles, IK) are preprocessed against the same backgrounds.
-    roadmap.backgrounds = backgrounds;
-    let started = Instant::now();
-    roadmap.save(&args.out)?;
-    let save_ms = ms(started);
-    let timings = &report.timings;
-    let components = roadmap.graph.connected_components();
+    built.roadmap.save(&args.out)?;
+    let save_ms = elapsed_ms(started);
+    let s = &built.summary;
     let summary = Summary {
         roadmap: args.out.display().to_string(),
         bytes: std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0),
-        metric: args.metric.to_string(),
-        k: args.k,
-        cameras: roadmap.params.cameras.iter().map(|c| c.name.clone()).collect(),
-        nodes: roadmap.len(),
-        edges: roadmap.graph.edge_count(),
-        components: components.count,
-        largest_component: components.sizes().into_iter().max().unwrap_or(0),
-        estimated_dof: roadmap.dimension.as_ref().map(|d| d.estimated_dof),
-        residual_variance: roadmap.dimension.as_ref().map(|d| d.residual.clone()).unwrap_or_default(),
-        recall: report.recall,
-        dropped_frame_sets: stats.sync.dropped_sets,
+        metric: s.metric.clone(),
+        k: s.k,
+        cameras: s.cameras.clone(),
+        nodes: s.nodes,
+        edges: s.edges,
+        components: s.components,
+        largest_component: s.largest_component,
+        estimated_dof: s.estimated_dof,
+        residual_variance: s.residual_variance.clone(),
+        recall: s.recall,
+        dropped_frame_sets: s.dropped_frame_sets,
         timings_ms: Timings {
-            background: background_ms,
-            // The features are extracted while the frames stream in.
-            read_and_preprocess: (read_ms - timings.features_ms).max(0.0),
-            features: timings.features_ms,
-            knn: timings.knn_ms,
-            dimension: timings.dimension_ms,
+            background: background_file_ms + s.timings_ms.background,
+            read_and_preprocess: s.timings_ms.read_and_preprocess,
+            features: s.timings_ms.features,
+            knn: s.timings_ms.knn,
+            dimension: s.timings_ms.dimension,
             save: save_ms,
-            total: ms(total),
+            total: elapsed_ms(total),
         },
     };
     if args.json {
@@ -198,8 +195,4 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         "time: background {:.0} ms, read+preprocess {:.0} ms, features {:.0} ms, k-NN {:.0} ms, dimension {:.0} ms, save {:.0} ms, total {:.0} ms",
         t.background, t.read_and_preprocess, t.features, t.knn, t.dimension, t.save, t.total
     ))
-}
-
-fn ms(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64() * 1e3
 }

@@ -16,12 +16,13 @@ use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
 use vrm_core::plan::{
-    check_node, edge_is_safe, swept_buffers, validator_by_name, EdgeCache, JointLimitGuard, MotionValidator,
-    ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions, Validation, ValidityChecker,
+    check_node, edge_is_safe, swept_buffers, validator_by_name, EdgeCache, MotionValidator, ObstacleSet, PlanError,
+    PlanStatus, Planner, PoseImage, SweepOptions, Validation,
 };
 use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_core::BitMask;
+use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions};
 use vrm_sim::{JointGrid, JointKind, Scenario, Simulator};
 
 use crate::cmd::plan::SweepArgs;
@@ -91,7 +92,7 @@ const GOLD_STEP: f64 = 0.017_453_292_519_943_295;
 struct PairOutcome {
     pair: usize,
     solvable: bool,
-    status: &'static str,
+    status: PlanStatus,
     path_nodes: usize,
     cost: f64,
     /// Edges of the path (attachment edges included) the gold standard rejects.
@@ -122,7 +123,7 @@ struct PlannerReport {
     collision_free: usize,
     /// `collision_free / found` (1 when nothing was found).
     collision_free_rate: f64,
-    statuses: BTreeMap<&'static str, usize>,
+    statuses: BTreeMap<PlanStatus, usize>,
     mean_plan_ms: f64,
     pairs: Vec<PairOutcome>,
 }
@@ -161,10 +162,6 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     }
 }
 
-fn ms(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64() * 1e3
-}
-
 fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
     anyhow::ensure!(args.pairs > 0, "--pairs must be at least 1");
@@ -183,15 +180,30 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     // The roadmap, as `vrm simulate --background` + `vrm build --background`.
     let started = Instant::now();
     let options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
-    let (roadmap, pre) = simulated::roadmap(ctx.quiet, &sim, args.samples, args.seed, options)?;
-    timings.insert("roadmap", ms(started));
+    let roadmap = simulated::roadmap(ctx.quiet, &sim, args.samples, args.seed, options)?;
+    timings.insert("roadmap", elapsed_ms(started));
 
-    // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`.
+    // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`. The image
+    // local planners are told which joints have limits, as a URDF's limit tags would.
     let started = Instant::now();
-    let masks = simulated::obstacle_masks(&sim, &pre, args.sweep.margin_px)?;
-    let obstacles = ObstacleSet::for_roadmap(&roadmap, masks)?;
-    let checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
-    timings.insert("obstacles", ms(started));
+    let limited_joints = if args.no_joint_limits {
+        Vec::new()
+    } else {
+        sim.joints().iter().filter(|j| !matches!(j.kind, JointKind::Continuous)).map(|j| j.name.clone()).collect()
+    };
+    let service_options = ServiceOptions {
+        local_planner: "lts".into(),
+        sweep: args.sweep.settings()?,
+        limited_joints,
+        k: args.k,
+        validation: if args.eager { Validation::Eager } else { Validation::Lazy },
+    };
+    let mut state = PlanState::new(roadmap, service_options)?;
+    let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the scenario's obstacle images")?;
+    state.set_obstacle_masks(masks)?;
+    timings.insert("obstacles", elapsed_ms(started));
+    let roadmap = state.roadmap();
+    let checker = state.checker();
     let truth: Vec<bool> =
         roadmap.nodes.par_iter().map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q))).collect();
     let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
@@ -203,12 +215,13 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     let spinner = crate::progress::spinner(ctx.quiet, "reference grid");
     let grid = JointGrid::new(&sim, args.grid_deg.to_radians())?;
     spinner.finish_and_clear();
-    timings.insert("reference_grid", ms(started));
+    timings.insert("reference_grid", elapsed_ms(started));
 
     // Start and goal poses: free in truth, rendered and preprocessed like any query.
     let started = Instant::now();
     let poses = free_poses(&sim, 2 * args.pairs, args.seed)?;
     let joint_names = sim.joint_names();
+    let pre = state.preprocessor();
     let processed: Vec<ProcessedFrameSet> = poses
         .par_iter()
         .enumerate()
@@ -218,76 +231,27 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             pre.process(&fs).with_context(|| format!("query pose {i}"))
         })
         .collect::<anyhow::Result<_>>()?;
-    let features = roadmap.query_features_all(&processed)?;
-    let near = roadmap.nearest_all(&features, args.k, |i| checker.is_free(i));
-    let images: Vec<PoseImage> = processed
-        .iter()
-        .zip(near)
-        .map(|(p, n)| Ok(PoseImage::new(&roadmap, p)?.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect())))
-        .collect::<Result<_, PlanError>>()?;
+    let names: Vec<String> = (0..processed.len()).map(|i| format!("query pose {i}")).collect();
+    let images = state.pose_images(&processed, &names, args.k)?;
     let solvable: Vec<bool> =
         (0..args.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
-    timings.insert("queries", ms(started));
+    timings.insert("queries", elapsed_ms(started));
 
-    let sweep = args.sweep.options(&roadmap)?;
-    let limited: Vec<bool> = sim.joints().iter().map(|j| !matches!(j.kind, JointKind::Continuous)).collect();
+    let mode = state.options().validation;
+    let judge = Judge { sim: &sim, roadmap, poses: &poses, solvable: &solvable, quiet: ctx.quiet };
     let started = Instant::now();
     let mut planners = Vec::new();
     for name in &args.local_planners {
-        let image: Box<dyn MotionValidator> = if name == "gold" {
-            Box::new(Gold { sim: &sim })
+        let outcomes = if name == "gold" {
+            let gold = Gold { sim: &sim };
+            judge.pairs(name, &state.planner(&gold, mode), &images)?
         } else {
-            validator_by_name(name, sweep).with_context(|| format!("unknown local planner {name:?}"))?
+            state
+                .with_validator(Some(name), |validator| judge.pairs(name, &state.planner(validator, mode), &images))??
         };
-        let guarded = JointLimitGuard::new(image.as_ref(), limited.clone());
-        let validator: &dyn MotionValidator =
-            if name == "gold" || args.no_joint_limits { image.as_ref() } else { &guarded };
-        let planner = Planner {
-            roadmap: &roadmap,
-            statuses: checker.statuses(),
-            obstacles: &obstacles,
-            validator,
-            mode: if args.eager { Validation::Eager } else { Validation::Lazy },
-        };
-        let bar = crate::progress::bar(ctx.quiet, args.pairs as u64, &format!("plans ({name})"));
-        let mut cache = EdgeCache::new();
-        let mut outcomes = Vec::with_capacity(args.pairs);
-        for p in 0..args.pairs {
-            let t = Instant::now();
-            let plan = planner.plan_poses(&images[2 * p], &images[2 * p + 1], &mut cache)?;
-            let plan_ms = ms(t);
-            let (mut unsafe_edges_at, mut colliding_nodes) = (Vec::new(), 0);
-            if plan.status == PlanStatus::Found {
-                let mut chain: Vec<&[f64]> = vec![&poses[2 * p]];
-                for &n in &plan.path {
-                    let q = roadmap.nodes[n].joints.as_deref().context("roadmap node without joints")?;
-                    colliding_nodes += usize::from(sim.collides(q));
-                    chain.push(q);
-                }
-                chain.push(&poses[2 * p + 1]);
-                unsafe_edges_at =
-                    (0..chain.len() - 1).filter(|&e| !sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP)).collect();
-            }
-            outcomes.push(PairOutcome {
-                pair: p,
-                solvable: solvable[p],
-                status: plan.status.as_str(),
-                path_nodes: plan.path.len(),
-                cost: plan.cost,
-                unsafe_edges: unsafe_edges_at.len(),
-                unsafe_edges_at,
-                colliding_nodes,
-                edges_validated: plan.edges_validated,
-                edges_rejected: plan.edges_rejected,
-                searches: plan.searches,
-                plan_ms,
-            });
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
         planners.push(planner_report(name, outcomes));
     }
-    timings.insert("plans", ms(started));
+    timings.insert("plans", elapsed_ms(started));
 
     let report = Report {
         scenario: sim.scenario().name.clone(),
@@ -296,7 +260,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         metric: args.metric.to_string(),
         k: args.k,
         cameras: sim.camera_names(),
-        sweep_radius_px: sweep.radius,
+        sweep_radius_px: state.sweep().radius,
         margin_px: args.sweep.margin_px,
         joint_limits_declared: !args.no_joint_limits,
         colliding_nodes: roadmap.len() - checker.free_count(),
@@ -315,9 +279,63 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     print_text(&report)
 }
 
+/// Plans every pair with one planner and judges the paths by the gold standard.
+struct Judge<'a> {
+    sim: &'a Simulator,
+    roadmap: &'a Roadmap,
+    poses: &'a [Vec<f64>],
+    solvable: &'a [bool],
+    quiet: bool,
+}
+
+impl Judge<'_> {
+    fn pairs(&self, name: &str, planner: &Planner<'_>, images: &[PoseImage]) -> anyhow::Result<Vec<PairOutcome>> {
+        let pairs = self.solvable.len();
+        let bar = crate::progress::bar(self.quiet, pairs as u64, &format!("plans ({name})"));
+        let mut cache = EdgeCache::new();
+        let mut outcomes = Vec::with_capacity(pairs);
+        for p in 0..pairs {
+            let t = Instant::now();
+            let plan = planner.plan_poses(&images[2 * p], &images[2 * p + 1], &mut cache)?;
+            let plan_ms = elapsed_ms(t);
+            let (mut unsafe_edges_at, mut colliding_nodes) = (Vec::new(), 0);
+            if plan.status == PlanStatus::Found {
+                let mut chain: Vec<&[f64]> = vec![&self.poses[2 * p]];
+                for &n in &plan.path {
+                    let q = self.roadmap.nodes[n].joints.as_deref().context("roadmap node without joints")?;
+                    colliding_nodes += usize::from(self.sim.collides(q));
+                    chain.push(q);
+                }
+                chain.push(&self.poses[2 * p + 1]);
+                unsafe_edges_at = (0..chain.len() - 1)
+                    .filter(|&e| !self.sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP))
+                    .collect();
+            }
+            outcomes.push(PairOutcome {
+                pair: p,
+                solvable: self.solvable[p],
+                status: plan.status,
+                path_nodes: plan.path.len(),
+                cost: plan.cost,
+                unsafe_edges: unsafe_edges_at.len(),
+                unsafe_edges_at,
+                colliding_nodes,
+                edges_validated: plan.edges_validated,
+                edges_rejected: plan.edges_rejected,
+                searches: plan.searches,
+                plan_ms,
+            });
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        Ok(outcomes)
+    }
+}
+
 fn planner_report(name: &str, pairs: Vec<PairOutcome>) -> PlannerReport {
     let solvable = pairs.iter().filter(|p| p.solvable).count();
-    let found_of = |f: &dyn Fn(&PairOutcome) -> bool| pairs.iter().filter(|p| p.status == "found" && f(p)).count();
+    let found_of =
+        |f: &dyn Fn(&PairOutcome) -> bool| pairs.iter().filter(|p| p.status == PlanStatus::Found && f(p)).count();
     let found_solvable = found_of(&|p| p.solvable);
     let found_unsolvable = found_of(&|p| !p.solvable);
     let found = found_of(&|_| true);

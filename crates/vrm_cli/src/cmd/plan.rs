@@ -6,20 +6,17 @@
 //! start and goal are checked, attached to their k nearest free nodes through the local
 //! planner, and a shortest path is searched with lazy edge validation (LazyPRM).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context as _;
-use vrm_core::plan::{
-    robot_half_width, validator_by_name, EdgeCache, JointLimitGuard, MotionValidator, ObstacleSet, PlanStatus, Planner,
-    PoseImage, SweepOptions, Validation, ValidityChecker,
-};
-use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
+use vrm_core::plan::{PlanStatus, Validation};
+use vrm_core::preprocess::Preprocessor;
 use vrm_core::roadmap::Roadmap;
-use vrm_core::{BitMask, FrameSet, JointState, RgbImage, View};
+use vrm_core::{FrameSet, JointState, RgbImage, View};
 use vrm_mcap::writer::{RecordingWriter, WriterOptions};
-use vrm_mcap::{FrameSetReader, IngestOptions};
+use vrm_mcap::IngestOptions;
+use vrm_pipeline::{elapsed_ms, McapSource, PlanQuery, PlanService, Pose, ServiceOptions, SweepSettings};
 
 use crate::cmd::Context;
 use crate::output::{print_json, print_line, AtomicFile};
@@ -88,154 +85,74 @@ pub struct SweepArgs {
 }
 
 impl SweepArgs {
-    /// The local planners' sweep options for `roadmap` (ITP's radius defaults to the
-    /// robot's half-thickness in its images).
-    pub fn options(&self, roadmap: &Roadmap) -> anyhow::Result<SweepOptions> {
+    /// The pipeline's sweep settings (ITP's radius defaults to the robot's half-thickness
+    /// in the roadmap's images).
+    pub fn settings(&self) -> anyhow::Result<SweepSettings> {
         if let Some(r) = self.sweep_radius {
             anyhow::ensure!(r.is_finite() && r >= 0.0, "--sweep-radius must be a non-negative number of pixels");
         }
-        Ok(SweepOptions {
-            radius: self.sweep_radius.unwrap_or_else(|| robot_half_width(roadmap, 200)),
-            max_turn: (self.max_turn_deg as f32).to_radians(),
-            ..SweepOptions::default()
-        })
+        anyhow::ensure!(
+            self.max_turn_deg.is_finite() && self.max_turn_deg >= 0.0,
+            "--max-turn-deg must be a non-negative number of degrees"
+        );
+        Ok(SweepSettings { margin_px: self.margin_px, radius_px: self.sweep_radius, max_turn_deg: self.max_turn_deg })
     }
-}
-
-#[derive(Debug, serde::Serialize)]
-struct PathNode {
-    node: usize,
-    time_ns: i64,
-    joints: Option<JointsOut>,
-}
-
-#[derive(Debug, serde::Serialize)]
-struct JointsOut {
-    names: Vec<String>,
-    positions: Vec<f64>,
-}
-
-#[derive(Debug, serde::Serialize)]
-struct Output {
-    status: &'static str,
-    local_planner: String,
-    sweep_radius_px: f32,
-    cost: f64,
-    path: Vec<PathNode>,
-    colliding_nodes: usize,
-    edges_validated: usize,
-    edges_rejected: usize,
-    timings_ms: BTreeMap<&'static str, f64>,
 }
 
 /// Runs `vrm plan`.
 pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
-    let (roadmap, pre) = crate::cmd::pipeline::roadmap_for_queries(&args.roadmap)?;
-    let sweep = args.sweep.options(&roadmap)?;
-    let validator = validator_by_name(&args.local_planner, sweep)
-        .with_context(|| format!("unknown local planner {:?} (none, lts, itp, jnst)", args.local_planner))?;
-
-    let limited: Vec<bool> = roadmap.joint_names.iter().map(|n| args.limited_joints.contains(n)).collect();
-    if let Some(unknown) = args.limited_joints.iter().find(|n| !roadmap.joint_names.contains(n)) {
-        anyhow::bail!(
-            "--limited-joints: {}: the roadmap has no joint {unknown:?} (its joints: {})",
-            args.roadmap.display(),
-            if roadmap.joint_names.is_empty() { "none".to_string() } else { roadmap.joint_names.join(", ") }
-        );
-    }
-    let guarded = JointLimitGuard::new(validator.as_ref(), limited);
-    let validator: &dyn MotionValidator = if args.limited_joints.is_empty() { validator.as_ref() } else { &guarded };
-
-    let started = Instant::now();
-    let scene = nth_frame_set(&args.obstacles, 0)?;
-    let masks = obstacle_masks(&roadmap, &pre, &scene, &args.obstacles)?
-        .into_iter()
-        .map(|m| m.dilated(args.sweep.margin_px))
-        .collect();
-    let obstacles = ObstacleSet::for_roadmap(&roadmap, masks)
-        .with_context(|| format!("{}: obstacle images do not fit the roadmap", args.obstacles.display()))?;
-    let checker = ValidityChecker::new(&roadmap, obstacles.clone())?;
-    let obstacles_ms = ms(started);
-
-    let started = Instant::now();
-    let start = processed(&pre, &nth_frame_set(&args.start, args.start_index)?, &args.start)?;
-    let goal = processed(&pre, &nth_frame_set(&args.goal, args.goal_index)?, &args.goal)?;
-    // Each image is checked against the roadmap's cameras first (the error names its
-    // file), then both are featured and located in one pass.
-    let fit = |path: &Path| format!("{}: the image does not fit the roadmap", path.display());
-    let start_pose = PoseImage::new(&roadmap, &start).with_context(|| fit(&args.start))?;
-    let goal_pose = PoseImage::new(&roadmap, &goal).with_context(|| fit(&args.goal))?;
-    let features = roadmap
-        .query_features_all(&[start, goal])
-        .with_context(|| format!("{} and {}: featuring the images", args.start.display(), args.goal.display()))?;
-    let mut near = roadmap
-        .nearest_all(&features, args.k, |i| checker.is_free(i))
-        .into_iter()
-        .map(|n| n.iter().map(|x| (x.id as usize, x.dist)).collect::<Vec<_>>());
-    let start = start_pose.attach_to(near.next().unwrap_or_default());
-    let goal = goal_pose.attach_to(near.next().unwrap_or_default());
-    let featurise_ms = ms(started);
-
-    let planner = Planner {
-        roadmap: &roadmap,
-        statuses: checker.statuses(),
-        obstacles: &obstacles,
-        validator,
-        mode: if args.eager { Validation::Eager } else { Validation::Lazy },
+    let options = ServiceOptions {
+        local_planner: args.local_planner.clone(),
+        sweep: args.sweep.settings()?,
+        limited_joints: args.limited_joints.clone(),
+        k: args.k,
+        validation: if args.eager { Validation::Eager } else { Validation::Lazy },
     };
-    let plan = planner.plan_poses(&start, &goal, &mut EdgeCache::new())?;
-    let colliding = roadmap.len() - checker.free_count();
+    let service = PlanService::open(&args.roadmap, options)
+        .with_context(|| format!("{}: the roadmap cannot answer this plan", args.roadmap.display()))?;
+
+    let started = Instant::now();
+    let scene = McapSource::read_nth(&args.obstacles, 0, IngestOptions::default())?;
+    let update = service.set_obstacles(&scene, &args.obstacles.display().to_string())?;
+    let obstacles_ms = elapsed_ms(started);
+
+    let start = McapSource::read_nth(&args.start, args.start_index, IngestOptions::default())?;
+    let goal = McapSource::read_nth(&args.goal, args.goal_index, IngestOptions::default())?;
+    let query = PlanQuery::new(Pose::Images(start), Pose::Images(goal));
+    let mut response = service.plan(&query).with_context(|| {
+        format!(
+            "planning from {} (frame set {}) to {} (frame set {})",
+            args.start.display(),
+            args.start_index,
+            args.goal.display(),
+            args.goal_index
+        )
+    })?;
+    response.timings_ms.insert("obstacles".into(), obstacles_ms);
 
     if let Some(out) = &args.out_path {
-        if plan.status == PlanStatus::Found {
-            write_path(&roadmap, &pre, &plan.path, out)?;
+        if response.status == PlanStatus::Found {
+            let path: Vec<usize> = response.path.iter().map(|p| p.node).collect();
+            service.with_state(|s| write_path(s.roadmap(), s.preprocessor(), &path, out))?;
         }
     }
-    let output = Output {
-        status: plan.status.as_str(),
-        local_planner: args.local_planner.clone(),
-        sweep_radius_px: sweep.radius,
-        cost: plan.cost,
-        path: plan
-            .path
-            .iter()
-            .map(|&node| PathNode {
-                node,
-                time_ns: roadmap.nodes[node].time_ns,
-                joints: roadmap.nodes[node]
-                    .joints
-                    .clone()
-                    .map(|positions| JointsOut { names: roadmap.joint_names.clone(), positions }),
-            })
-            .collect(),
-        colliding_nodes: colliding,
-        edges_validated: plan.edges_validated,
-        edges_rejected: plan.edges_rejected,
-        timings_ms: BTreeMap::from([
-            ("obstacles", obstacles_ms),
-            ("featurise", featurise_ms),
-            ("attach", plan.timings.attach_us / 1e3),
-            ("search", plan.timings.search_us / 1e3),
-            ("validate", plan.timings.validate_us / 1e3),
-        ]),
-    };
     if args.json {
-        return print_json(&output);
+        return print_json(&response);
     }
     print_line(&format!(
         "{}: {} ({} local planner), {} of {} nodes collide, {} edges validated ({} rejected)",
         args.roadmap.display(),
-        output.status,
-        output.local_planner,
-        output.colliding_nodes,
-        roadmap.len(),
-        output.edges_validated,
-        output.edges_rejected
+        response.status.as_str(),
+        response.local_planner,
+        update.colliding_nodes,
+        update.colliding_nodes + update.free_nodes,
+        response.edges_validated,
+        response.edges_rejected
     ))?;
-    if plan.status == PlanStatus::Found {
-        print_line(&format!("path of {} nodes, cost {:.3}:", output.path.len(), output.cost))?;
-        for p in &output.path {
+    if response.status == PlanStatus::Found {
+        print_line(&format!("path of {} nodes, cost {:.3}:", response.path.len(), response.cost))?;
+        for p in &response.path {
             let joints = p.joints.as_ref().map_or_else(String::new, |j| {
                 let deg: Vec<String> = j.positions.iter().map(|v| format!("{:.1}°", v.to_degrees())).collect();
                 format!("  [{}]", deg.join(", "))
@@ -244,52 +161,6 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
-}
-
-fn ms(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64() * 1e3
-}
-
-/// Frame set `index` of a recording (no joints or tracked points required).
-fn nth_frame_set(path: &Path, index: usize) -> anyhow::Result<FrameSet> {
-    let mut options = IngestOptions::default();
-    options.sync.require_joints = false;
-    options.sync.require_tracked_points = false;
-    let reader = FrameSetReader::open(path, options)?;
-    let mut count = 0;
-    for fs in reader {
-        let fs = fs.with_context(|| format!("reading {}", path.display()))?;
-        if count == index {
-            return Ok(fs);
-        }
-        count += 1;
-    }
-    anyhow::bail!("{}: has {count} frame sets, no frame set {index}", path.display())
-}
-
-fn processed(pre: &Preprocessor, fs: &FrameSet, path: &Path) -> anyhow::Result<ProcessedFrameSet> {
-    pre.process(fs).with_context(|| format!("{}: frame set at {} ns", path.display(), fs.time_ns))
-}
-
-/// One obstacle mask per roadmap view, in the roadmap's camera order.
-fn obstacle_masks(
-    roadmap: &Roadmap,
-    pre: &Preprocessor,
-    scene: &FrameSet,
-    path: &Path,
-) -> anyhow::Result<Vec<BitMask>> {
-    let have: Vec<&str> = scene.cameras().collect();
-    roadmap
-        .params
-        .cameras
-        .iter()
-        .map(|c| {
-            let view = scene.view(&c.name).with_context(|| {
-                format!("{}: no image of camera {} (it has {})", path.display(), c.name, have.join(", "))
-            })?;
-            pre.obstacle_mask(&c.name, &view.image).with_context(|| format!("{}: camera {}", path.display(), c.name))
-        })
-        .collect()
 }
 
 /// The path's images: each node's foreground over its camera's background.
@@ -307,7 +178,7 @@ fn write_path(roadmap: &Roadmap, pre: &Preprocessor, path: &[usize], out: &Path)
                 .zip(&roadmap.views)
                 .map(|(c, store)| {
                     let fg = store.foreground(node);
-                    let mask = store.mask(node);
+                    let mask = store.mask(node).with_context(|| format!("path node {node} is not in the roadmap"))?;
                     let mut image =
                         pre.working_background(&c.name).cloned().unwrap_or_else(|| RgbImage::new(c.width, c.height));
                     for y in 0..c.height {
@@ -319,9 +190,9 @@ fn write_path(roadmap: &Roadmap, pre: &Preprocessor, path: &[usize], out: &Path)
                             }
                         }
                     }
-                    View { camera: c.name.clone(), stamp_ns: time_ns, image, tracked_points: None }
+                    Ok(View { camera: c.name.clone(), stamp_ns: time_ns, image, tracked_points: None })
                 })
-                .collect();
+                .collect::<anyhow::Result<_>>()?;
             let joints = roadmap.nodes[node]
                 .joints
                 .clone()

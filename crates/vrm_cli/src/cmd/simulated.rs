@@ -1,55 +1,84 @@
-//! Roadmaps and obstacle scenes made in memory from a simulator, for the commands that
-//! measure the method (`vrm eval`, `vrm bench plan`): the same pipeline as
-//! `vrm simulate --background --obstacles` followed by `vrm build --background` and
-//! `vrm plan --obstacles`, without the files.
+//! The simulator as a pipeline source, for the commands that measure the method
+//! (`vrm eval`, `vrm bench plan`): roadmaps and obstacle scenes made in memory by the
+//! same flow as `vrm simulate --background --obstacles` followed by
+//! `vrm build --background` and `vrm plan --obstacles`, without the files.
 
-use anyhow::Context as _;
-use rayon::prelude::*;
-use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
-use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
-use vrm_core::BitMask;
+use std::sync::Arc;
+
+use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
+use vrm_core::roadmap::{BuildOptions, Roadmap};
+use vrm_core::{FrameSet, View};
+use vrm_pipeline::{
+    build_roadmap, link_colors, Background, BuildConfig, FrameSetSource, Observers, SourceError, SourceInfo,
+    SourceProgress, BATCH,
+};
 use vrm_sim::Simulator;
 
-use crate::cmd::pipeline::{self, BATCH};
+use crate::progress::ProgressObserver;
+
+/// `samples` simulated frame sets of stream `seed`, as a source that declares the
+/// robot's colours (as a simulated recording's metadata does).
+pub struct SimSource<'a> {
+    sim: &'a Simulator,
+    frames: vrm_sim::Frames<'a>,
+    joint_names: Vec<String>,
+    info: SourceInfo,
+    delivered: u64,
+}
+
+impl<'a> SimSource<'a> {
+    /// The source of `samples` frame sets of `sim` from `seed`.
+    pub fn new(sim: &'a Simulator, samples: usize, seed: u64) -> Self {
+        let info = SourceInfo {
+            name: format!("simulated {}", sim.scenario().name),
+            cameras: sim.camera_names(),
+            joint_names: sim.joint_names(),
+            link_colors: link_colors(sim.robot_colors()),
+            expected_frame_sets: Some(samples as u64),
+        };
+        Self {
+            sim,
+            frames: sim.frames(samples, seed).batch_size(BATCH),
+            joint_names: sim.joint_names(),
+            info,
+            delivered: 0,
+        }
+    }
+}
+
+impl FrameSetSource for SimSource<'_> {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    fn next_frame_set(&mut self) -> Option<Result<FrameSet, SourceError>> {
+        let frame = self.frames.next()?;
+        self.delivered += 1;
+        Some(Ok(frame.to_frame_set(self.sim.frame_time_ns(0, frame.index), &self.joint_names)))
+    }
+
+    fn progress(&self) -> SourceProgress {
+        SourceProgress { frame_sets: self.delivered, bytes_read: 0, total_bytes: None }
+    }
+}
 
 /// The roadmap of `samples` simulated frame sets (stream `seed`), with the simulator's
-/// empty scene as the background and its robot colours declared (as a simulated
-/// recording's metadata declares them), and the preprocessor its queries go through.
+/// empty scene as the background and its robot colours declared.
 pub fn roadmap(
     quiet: bool,
     sim: &Simulator,
     samples: usize,
     seed: u64,
     options: BuildOptions,
-) -> anyhow::Result<(Roadmap, Preprocessor)> {
-    let config = PreprocessConfig { links: pipeline::link_colors(sim.robot_colors()), ..PreprocessConfig::default() };
-    let backgrounds = backgrounds(sim);
-    let pre = Preprocessor::new(config.clone(), backgrounds.clone())?;
-    let mut builder = RoadmapBuilder::new(options, config)?;
-    let joint_names = sim.joint_names();
-    let bar = crate::progress::bar(quiet, samples as u64, "simulating");
-    let mut frames = sim.frames(samples, seed).batch_size(BATCH);
-    loop {
-        let batch: Vec<_> = frames.by_ref().take(BATCH).collect();
-        if batch.is_empty() {
-            break;
-        }
-        let processed = batch
-            .par_iter()
-            .map(|f| {
-                let fs = f.to_frame_set(sim.frame_time_ns(0, f.index), &joint_names);
-                pre.process(&fs).with_context(|| format!("simulated frame {}", f.index))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        builder.push(&processed)?;
-        bar.inc(batch.len() as u64);
-    }
-    bar.finish_and_clear();
-    let spinner = crate::progress::spinner(quiet, "k-NN graph");
-    let (mut roadmap, _) = builder.finish(&format!("simulated {}", sim.scenario().name), "simulated empty scene")?;
-    spinner.finish_and_clear();
-    roadmap.backgrounds = backgrounds;
-    Ok((roadmap, pre))
+) -> anyhow::Result<Roadmap> {
+    let mut source = SimSource::new(sim, samples, seed);
+    let config = BuildConfig {
+        options,
+        preprocess: PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() },
+    };
+    let background = Background::Models { models: backgrounds(sim), description: "simulated empty scene".into() };
+    let observers = Observers::new().with(Arc::new(ProgressObserver::new(quiet, None, Some(samples as u64))));
+    Ok(build_roadmap(&mut source, background, &config, &observers)?.roadmap)
 }
 
 /// The background model of every camera: its image of the empty scene.
@@ -61,15 +90,13 @@ pub fn backgrounds(sim: &Simulator) -> BackgroundSet {
     set
 }
 
-/// The scenario's obstacles as `vrm plan` sees them: each camera's obstacle image
-/// through background subtraction, grown by `margin_px`.
-pub fn obstacle_masks(sim: &Simulator, pre: &Preprocessor, margin_px: u32) -> anyhow::Result<Vec<BitMask>> {
-    sim.render_obstacles()
+/// The scenario's obstacles as the cameras see them (without the robot): the frame set
+/// `vrm plan --obstacles` reads from `vrm simulate --obstacles`.
+pub fn obstacle_scene(sim: &Simulator) -> FrameSet {
+    let views = sim
+        .render_obstacles()
         .into_iter()
-        .map(|view| {
-            pre.obstacle_mask(&view.camera, &view.image)
-                .map(|m| m.dilated(margin_px))
-                .with_context(|| format!("obstacle image of camera {}", view.camera))
-        })
-        .collect()
+        .map(|v| View { camera: v.camera, stamp_ns: 0, image: v.image, tracked_points: None })
+        .collect();
+    FrameSet { time_ns: 0, views, joints: None }
 }

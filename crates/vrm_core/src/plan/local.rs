@@ -30,7 +30,7 @@ use super::validity::{check_view_masks, masks_collide, ObstacleSet};
 use super::PlanError;
 use crate::features::{st_features, ShiTomasiParams, StFeatures};
 use crate::preprocess::segment_links;
-use crate::roadmap::{Roadmap, ViewStore};
+use crate::roadmap::Roadmap;
 use crate::{BitMask, TrackedPoint};
 
 /// A local planner: decides whether the edge `(u, v)` of a roadmap is safe.
@@ -131,8 +131,8 @@ fn start_swept(roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Re
     check_node(roadmap, u)?;
     check_node(roadmap, v)?;
     check_view_masks(roadmap, "swept buffers", out)?;
-    for (m, view) in out.iter_mut().zip(&roadmap.views) {
-        *m = union_mask(view, view.mask_words(u), view.mask_words(v));
+    for (v_index, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
+        m.set_union_of_words(view.mask_words(u), view.mask_words(v)).map_err(|e| mask_error(roadmap, v_index, e))?;
     }
     Ok(())
 }
@@ -142,20 +142,16 @@ fn start_pose_swept(roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut 
     check_node(roadmap, node)?;
     check_view_masks(roadmap, "swept buffers", out)?;
     check_view_masks(roadmap, "pose masks", &pose.masks)?;
-    for ((m, view), p) in out.iter_mut().zip(&roadmap.views).zip(&pose.masks) {
-        *m = union_mask(view, p.words(), view.mask_words(node));
+    for (v_index, ((m, view), p)) in out.iter_mut().zip(&roadmap.views).zip(&pose.masks).enumerate() {
+        m.set_union_of_words(p.words(), view.mask_words(node)).map_err(|e| mask_error(roadmap, v_index, e))?;
     }
     Ok(())
 }
 
-/// The mask of `view`'s size whose words are `a | b`.
-fn union_mask(view: &ViewStore, a: &[u64], b: &[u64]) -> BitMask {
-    BitMask::from_words(view.width(), view.height(), or_words(a, b))
-        .unwrap_or_else(|| BitMask::new(view.width(), view.height()))
-}
-
-fn or_words(a: &[u64], b: &[u64]) -> Vec<u64> {
-    a.iter().zip(b).map(|(x, y)| x | y).collect()
+/// A swept buffer that cannot be combined with a node's mask: an error, never a
+/// silently empty (collision-free) sweep.
+fn mask_error(roadmap: &Roadmap, view: usize, e: crate::mask::MaskWordsError) -> PlanError {
+    PlanError::MaskWords { camera: super::validity::camera_name(roadmap, view), expected: e.expected, actual: e.actual }
 }
 
 /// An error unless `i` is a node of the roadmap, its graph and every view.
@@ -189,11 +185,15 @@ impl MotionValidator for NoneValidator {
     fn is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
-        let node_free = |i: usize| {
-            let masks: Vec<BitMask> = roadmap.views.iter().map(|view| view.mask(i)).collect();
-            !masks_collide(&masks, obstacles)
+        let node_free = |i: usize| -> Result<bool, PlanError> {
+            let masks = roadmap
+                .views
+                .iter()
+                .map(|view| view.mask(i).ok_or(PlanError::NodeOutOfRange { node: i, len: view.len() }))
+                .collect::<Result<Vec<BitMask>, _>>()?;
+            Ok(!masks_collide(&masks, obstacles))
         };
-        Ok(node_free(u) && node_free(v))
+        Ok(node_free(u)? && node_free(v)?)
     }
 
     /// Attachment edges are not checked either (the pose has its own status, and the
@@ -254,7 +254,7 @@ impl MotionValidator for Lts {
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         start_swept(roadmap, u, v, out)?;
         let support = Self::support(roadmap, u, v);
-        or_node_masks(roadmap, &support[2..], out);
+        or_node_masks(roadmap, &support[2..], out)?;
         Ok(())
     }
 
@@ -278,23 +278,23 @@ impl MotionValidator for Lts {
         } else {
             Vec::new()
         };
-        or_node_masks(roadmap, &common, out);
+        or_node_masks(roadmap, &common, out)?;
         Ok(())
     }
 }
 
-/// ORs the masks of `nodes` (in range; others skipped) into `out`, view by view.
-fn or_node_masks(roadmap: &Roadmap, nodes: &[usize], out: &mut [BitMask]) {
-    for (m, view) in out.iter_mut().zip(&roadmap.views) {
-        let mut words = m.words().to_vec();
-        for &q in nodes.iter().filter(|&&q| q < view.len()) {
-            for (w, x) in words.iter_mut().zip(view.mask_words(q)) {
-                *w |= x;
-            }
-        }
-        *m = BitMask::from_words(view.width(), view.height(), words)
-            .unwrap_or_else(|| BitMask::new(view.width(), view.height()));
+/// ORs the masks of `nodes` into `out`, view by view, in place; a node out of range is
+/// an error.
+fn or_node_masks(roadmap: &Roadmap, nodes: &[usize], out: &mut [BitMask]) -> Result<(), PlanError> {
+    for &q in nodes {
+        check_node(roadmap, q)?;
     }
+    for (v_index, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
+        for &q in nodes {
+            m.or_words(view.mask_words(q)).map_err(|e| mask_error(roadmap, v_index, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// Sets every pixel of `mask` whose centre `(x + 0.5, y + 0.5)` lies within
@@ -436,7 +436,7 @@ pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
             .par_iter()
             .filter(|&&i| i < view.len())
             .map(|&i| {
-                let d = inside_distance(&view.mask(i));
+                let d = view.mask(i).map(|m| inside_distance(&m)).unwrap_or_default();
                 (d.iter().map(|&x| f64::from(x)).sum::<f64>(), d.iter().filter(|&&x| x > 0.0).count())
             })
             .reduce(|| (0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
@@ -741,11 +741,13 @@ fn compute_features(roadmap: &Roadmap, i: usize, params: &ShiTomasiParams) -> Re
             .views
             .iter()
             .zip(&images)
-            .map(|(view, image)| segment_links(image, &view.mask(i), &config.links, config.link_tolerance))
-            .collect::<Result<_, _>>()
-            .map_err(|e| PlanError::Features(e.to_string()))?
+            .map(|(view, image)| {
+                let mask = view.mask(i).ok_or(PlanError::NodeOutOfRange { node: i, len: view.len() })?;
+                segment_links(image, &mask, &config.links, config.link_tolerance).map_err(PlanError::Links)
+            })
+            .collect::<Result<_, _>>()?
     };
-    st_features(&images, &links, params).map_err(|e| PlanError::Features(e.to_string()))
+    st_features(&images, &links, params).map_err(PlanError::Features)
 }
 
 fn nearest(p: [f32; 2], set: &[[f32; 2]]) -> Option<[f32; 2]> {

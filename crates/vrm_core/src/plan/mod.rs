@@ -125,8 +125,22 @@ pub enum PlanError {
         validator: String,
     },
     /// Computing Shi-Tomasi features failed.
-    #[error("Shi-Tomasi features: {0}")]
-    Features(String),
+    #[error("Shi-Tomasi features")]
+    Features(#[source] crate::features::FeatureError),
+    /// Segmenting a node's links (for per-link features) failed.
+    #[error("link segmentation")]
+    Links(#[source] crate::preprocess::PreprocessError),
+    /// A swept buffer and a node's mask do not have the same size (fails closed: the
+    /// edge is not judged on an empty sweep).
+    #[error("camera {camera}: swept buffer of {expected} words, node mask of {actual}")]
+    MaskWords {
+        /// The camera.
+        camera: String,
+        /// Words of the buffer.
+        expected: usize,
+        /// Words of the mask.
+        actual: usize,
+    },
     /// A query frame set has no image of one of the roadmap's cameras.
     #[error("the frame set at {time_ns} ns has no image of camera {camera}")]
     MissingView {

@@ -65,8 +65,7 @@ impl PoseImage {
         // views have link masks, i.e. the preprocessing knows link colours.
         let per_link = links.iter().all(|l| !l.is_empty());
         let links = if per_link { links } else { Vec::new() };
-        let st = st_features(&foregrounds, &links, &roadmap.params.shi_tomasi)
-            .map_err(|e| PlanError::Features(e.to_string()))?;
+        let st = st_features(&foregrounds, &links, &roadmap.params.shi_tomasi).map_err(PlanError::Features)?;
         Ok(Self {
             masks,
             foregrounds,
@@ -107,6 +106,18 @@ impl Planner<'_> {
     /// [`plan_cached`](Self::plan_cached). An attachment edge the validator cannot check
     /// (e.g. the pose does not fit the roadmap) is an error, not a rejected edge.
     pub fn plan_poses(&self, start: &PoseImage, goal: &PoseImage, cache: &mut EdgeCache) -> Result<Plan, PlanError> {
+        self.plan_poses_until(start, goal, cache, None)
+    }
+
+    /// [`plan_poses`](Self::plan_poses) with a deadline: past it, the plan's status is
+    /// [`PlanStatus::Timeout`](super::PlanStatus::Timeout).
+    pub fn plan_poses_until(
+        &self,
+        start: &PoseImage,
+        goal: &PoseImage,
+        cache: &mut EdgeCache,
+        deadline: Option<std::time::Instant>,
+    ) -> Result<Plan, PlanError> {
         let failure: std::sync::Mutex<Option<PlanError>> = std::sync::Mutex::new(None);
         let attach_ok = |end: Endpoint, node: usize| {
             let pose = match end {
@@ -124,7 +135,7 @@ impl Planner<'_> {
             }
         };
         let query = Query { start: start.terminal(), goal: goal.terminal() };
-        let plan = self.plan_cached(&query, &attach_ok, cache)?;
+        let plan = self.plan_until(&query, &attach_ok, cache, deadline)?;
         match failure.into_inner().ok().flatten() {
             Some(e) => Err(e),
             None => Ok(plan),

@@ -96,6 +96,22 @@ pub enum PlanStatus {
     StartNotAttached,
     /// No attachment edge of the goal is usable.
     GoalNotAttached,
+    /// The deadline passed before the search ended (OMPL's termination condition):
+    /// not an error, and no path.
+    Timeout,
+}
+
+/// Ordered by name (as the JSON shows them), not by declaration.
+impl PartialOrd for PlanStatus {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for PlanStatus {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.as_str().cmp(other.as_str())
+    }
 }
 
 impl PlanStatus {
@@ -109,6 +125,7 @@ impl PlanStatus {
             Self::GoalInCollision => "goal_in_collision",
             Self::StartNotAttached => "start_not_attached",
             Self::GoalNotAttached => "goal_not_attached",
+            Self::Timeout => "timeout",
         }
     }
 }
@@ -253,6 +270,26 @@ impl Planner<'_> {
         attach_ok: &dyn Fn(Endpoint, usize) -> bool,
         cache: &mut EdgeCache,
     ) -> Result<Plan, PlanError> {
+        self.plan_until(query, attach_ok, cache, None)
+    }
+
+    /// Answers `query` as [`plan_cached`](Self::plan_cached) does, giving up with
+    /// [`PlanStatus::Timeout`] once `deadline` has passed (checked between attachment
+    /// checks, searches and validation rounds).
+    pub fn plan_until(
+        &self,
+        query: &Query,
+        attach_ok: &dyn Fn(Endpoint, usize) -> bool,
+        cache: &mut EdgeCache,
+        deadline: Option<Instant>,
+    ) -> Result<Plan, PlanError> {
+        let expired = || deadline.is_some_and(|d| Instant::now() >= d);
+        let timed_out = |mut plan: Plan| {
+            plan.status = PlanStatus::Timeout;
+            plan.path.clear();
+            plan.cost = 0.0;
+            Ok(plan)
+        };
         let roadmap = self.roadmap;
         let n = roadmap.len();
         if self.statuses.len() != n || roadmap.graph.len() != n {
@@ -267,6 +304,9 @@ impl Planner<'_> {
             Err(_) => Ok(Vec::new()),
         };
         plan.timings.attach_us = t0.elapsed().as_secs_f64() * 1e6;
+        if expired() {
+            return timed_out(plan);
+        }
         let (start, goal) = match (start, goal) {
             (Ok(s), Ok(g)) => (s, g),
             (Err(status), _) | (_, Err(status)) => {
@@ -318,6 +358,9 @@ impl Planner<'_> {
         };
 
         loop {
+            if expired() {
+                return timed_out(plan);
+            }
             let t = Instant::now();
             let found = self.dijkstra(&start, &goal_cost, |u, slot, v| match &eager_ok {
                 Some(ok) => ok[slot],

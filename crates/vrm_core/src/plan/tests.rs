@@ -41,7 +41,7 @@ fn base_roadmap(views: &[(u32, u32)]) -> Roadmap {
     let options = BuildOptions { metric: Metric::Joint, k: 1, ..BuildOptions::default() };
     let mut b = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
     b.push(&[frame(0), frame(1)]).unwrap();
-    b.finish("test", "test").unwrap().0
+    b.finish("test", "test", Default::default()).unwrap().0
 }
 
 /// A roadmap of `masks[i][v]` (node-major) whose graph is the exact k-NN graph of `x`.

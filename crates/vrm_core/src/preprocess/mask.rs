@@ -187,8 +187,18 @@ pub(crate) fn foreground_mask_full(
         let eight = params.connectivity.dual() == Connectivity::Eight;
         scratch.runs.prune(&mut words, w, h, true, eight, params.max_hole as usize + 1, true);
     }
-    Ok(BitMask::from_words(image.width(), image.height(), words)
-        .unwrap_or_else(|| BitMask::new(image.width(), image.height())))
+    let mut mask = BitMask::new(image.width(), image.height());
+    if mask.words().len() != words.len() {
+        return Err(PreprocessError::InvalidConfig(format!(
+            "foreground mask of a {}x{} image: {} words, expected {}",
+            image.width(),
+            image.height(),
+            words.len(),
+            mask.words().len()
+        )));
+    }
+    mask.words_mut().copy_from_slice(&words);
+    Ok(mask)
 }
 
 /// The foreground mask and the foreground RGB image.

@@ -228,7 +228,10 @@ pub fn resize_mask(src: &BitMask, width: u32, height: u32, rule: MaskResize) -> 
             }
         }
     }
-    BitMask::from_words(width, height, words).unwrap_or_else(|| BitMask::new(width, height))
+    // Filled in place: `words` was laid out for exactly this size.
+    let mut mask = BitMask::new(width, height);
+    mask.words_mut().copy_from_slice(&words);
+    mask
 }
 
 #[cfg(test)]

@@ -77,7 +77,15 @@ pub fn segment_links(
             }
         }
     }
-    Ok(words.into_iter().map(|ws| BitMask::from_words(w, h, ws).unwrap_or_else(|| BitMask::new(w, h))).collect())
+    Ok(words
+        .into_iter()
+        .map(|ws| {
+            // Filled in place: the words were laid out for exactly this size.
+            let mut mask = BitMask::new(w, h);
+            mask.words_mut().copy_from_slice(&ws);
+            mask
+        })
+        .collect())
 }
 
 #[cfg(test)]

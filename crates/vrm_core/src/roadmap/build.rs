@@ -345,8 +345,15 @@ impl RoadmapBuilder {
     }
 
     /// Builds the graph and the dimension estimate. `source` and `background` describe
-    /// the input for the roadmap's parameters.
-    pub fn finish(mut self, source: &str, background: &str) -> Result<(Roadmap, BuildReport), BuildError> {
+    /// the input for the roadmap's parameters; `backgrounds` are the models the frames
+    /// were preprocessed with, kept in the roadmap so that its queries (start, goal,
+    /// obstacles, IK) are preprocessed the same way: the roadmap comes back complete.
+    pub fn finish(
+        mut self,
+        source: &str,
+        background: &str,
+        backgrounds: BackgroundSet,
+    ) -> Result<(Roadmap, BuildReport), BuildError> {
         let n = self.nodes.len();
         if n < 2 {
             return Err(BuildError::TooFew(n));
@@ -433,7 +440,7 @@ impl RoadmapBuilder {
             st,
             graph,
             dimension: Some(dimension),
-            backgrounds: BackgroundSet::new(),
+            backgrounds,
             projection: super::model::ProjectionCache(self.projection.take().map(Into::into).unwrap_or_default()),
         };
         Ok((roadmap, BuildReport { timings, recall }))

@@ -171,11 +171,13 @@ impl ViewStore {
         &self.masks[i * self.words_per_mask..(i + 1) * self.words_per_mask]
     }
 
-    /// The mask of node `i`.
+    /// The mask of node `i` (`None` out of range).
     #[must_use]
-    pub fn mask(&self, i: usize) -> BitMask {
-        BitMask::from_words(self.width, self.height, self.mask_words(i).to_vec())
-            .unwrap_or_else(|| BitMask::new(self.width, self.height))
+    pub fn mask(&self, i: usize) -> Option<BitMask> {
+        let words = self.masks.get(i * self.words_per_mask..(i + 1) * self.words_per_mask)?;
+        let mut mask = BitMask::new(self.width, self.height);
+        mask.words_mut().copy_from_slice(words);
+        Some(mask)
     }
 
     /// The foreground image of node `i` (zero off the mask).
@@ -184,7 +186,9 @@ impl ViewStore {
         let mut img = RgbImage::new(self.width, self.height);
         let start = self.color_offsets[i] as usize;
         let colors = &self.colors[start..self.color_offsets[i + 1] as usize];
-        let mask = self.mask(i);
+        let Some(mask) = self.mask(i) else {
+            return img;
+        };
         let mut c = 0;
         let w = self.width as usize;
         let raw = img.as_raw_mut();

@@ -1,0 +1,745 @@
+//! The plan service: a loaded roadmap, its preprocessor, the current obstacles and
+//! validity checker, answering plan and IK requests from several threads at once.
+//!
+//! Every request is answered against one consistent state (a read lock held for the
+//! whole request); obstacle updates and insertions compute their new state beside the
+//! current one and swap it in under a short write lock, so plans keep being answered
+//! while obstacles change. Each answer says which obstacle state answered it
+//! ([`PlanResponse::obstacles_version`]).
+//!
+//! Planning follows OMPL's split: the metric (the roadmap's), the validity checker
+//! ([`ValidityChecker`]: a node collides only if it overlaps the obstacle in every view),
+//! the motion validator (a local planner by name, guarded by the declared joint limits)
+//! and the planner (lazy or eager [`Planner`], with a deadline).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, PoisonError, RwLock, RwLockReadGuard};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use vrm_core::features::circular_distance;
+use vrm_core::plan::{
+    robot_half_width, validator_by_name, EdgeCache, Endpoint, JointLimitGuard, MotionValidator, ObstacleSet, Plan,
+    PlanError, Planner, PoseImage, Query, SweepOptions, Terminal, Validation, ValidityChecker,
+};
+use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
+use vrm_core::roadmap::Roadmap;
+use vrm_core::{BitMask, FrameSet};
+
+use crate::error::PipelineError;
+use crate::observer::{FrameSetsInserted, Observer, Observers, ObstaclesApplied, PlanAnswered, PoseLocated};
+use crate::wire::{IkResult, Joints, Neighbor, PathNode, PlanQuery, PlanRequest, PlanResponse, Pose};
+
+/// How obstacles are grown and edges swept.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SweepSettings {
+    /// Grow the obstacle masks by this many pixels, so that contact finer than the
+    /// pixel grid still shows as overlap (default 1).
+    pub margin_px: u32,
+    /// ITP: half-thickness of the link bodies around their tracked points, pixels;
+    /// default the robot's half-thickness in the roadmap's images.
+    pub radius_px: Option<f32>,
+    /// ITP: the largest turn of a link in the image, degrees, that its straight-line
+    /// sweep is trusted for (default 30).
+    pub max_turn_deg: f64,
+}
+
+impl Default for SweepSettings {
+    fn default() -> Self {
+        Self { margin_px: 1, radius_px: None, max_turn_deg: 30.0 }
+    }
+}
+
+impl SweepSettings {
+    /// The local planners' sweep options on `roadmap`.
+    pub fn options(&self, roadmap: &Roadmap) -> Result<SweepOptions, PipelineError> {
+        if let Some(r) = self.radius_px {
+            if !(r.is_finite() && r >= 0.0) {
+                return Err(PipelineError::Invalid("the sweep radius must be a non-negative number of pixels".into()));
+            }
+        }
+        if !(self.max_turn_deg.is_finite() && self.max_turn_deg >= 0.0) {
+            return Err(PipelineError::Invalid("the largest turn must be a non-negative number of degrees".into()));
+        }
+        Ok(SweepOptions {
+            radius: self.radius_px.unwrap_or_else(|| robot_half_width(roadmap, 200)),
+            max_turn: (self.max_turn_deg as f32).to_radians(),
+            ..SweepOptions::default()
+        })
+    }
+}
+
+/// How the service plans.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServiceOptions {
+    /// The local planner of requests that name none (`none`, `lts`, `itp`, `jnst`).
+    pub local_planner: String,
+    /// Obstacle margin and sweep parameters.
+    pub sweep: SweepSettings,
+    /// Joints with limits (the roadmap's names): an edge along which such a joint would
+    /// turn more than half a turn is refused (the robot goes the long way round).
+    pub limited_joints: Vec<String>,
+    /// Roadmap nodes a start or goal image is attached to.
+    pub k: usize,
+    /// Lazy (default) or eager edge validation.
+    pub validation: Validation,
+}
+
+impl Default for ServiceOptions {
+    fn default() -> Self {
+        Self {
+            local_planner: "lts".into(),
+            sweep: SweepSettings::default(),
+            limited_joints: Vec::new(),
+            k: 10,
+            validation: Validation::Lazy,
+        }
+    }
+}
+
+/// What an obstacle update did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ObstacleUpdate {
+    /// The new obstacle state's version.
+    pub version: u64,
+    /// Nodes rechecked (only those whose mask box touches the changed region).
+    pub rechecked: usize,
+    /// Nodes whose status changed.
+    pub changed: usize,
+    /// Free nodes now.
+    pub free_nodes: usize,
+    /// Colliding nodes now.
+    pub colliding_nodes: usize,
+    /// Time to make the masks, milliseconds.
+    pub masks_ms: f64,
+    /// Time to check the nodes, milliseconds.
+    pub check_ms: f64,
+}
+
+/// What an insertion did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct InsertReport {
+    /// The first new node.
+    pub first_node: usize,
+    /// New nodes.
+    pub count: usize,
+    /// Nodes now.
+    pub nodes: usize,
+}
+
+/// The service's counters.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ServiceStatus {
+    /// Roadmap nodes.
+    pub nodes: usize,
+    /// Roadmap edges.
+    pub edges: usize,
+    /// Nodes free of the current obstacles.
+    pub free_nodes: usize,
+    /// The obstacle state's version.
+    pub obstacles_version: u64,
+    /// Plan requests answered (errors included).
+    pub plans_answered: u64,
+    /// Plan requests that failed with an error.
+    pub plan_errors: u64,
+    /// Queries located.
+    pub poses_located: u64,
+    /// Frame sets inserted.
+    pub frame_sets_inserted: u64,
+}
+
+/// One consistent state: the roadmap, its preprocessor and the obstacles' validity
+/// checker. Read it through [`PlanService::with_state`], or own one directly for
+/// single-threaded use (evaluation, benchmarks).
+#[derive(Debug, Clone)]
+pub struct PlanState {
+    roadmap: Roadmap,
+    pre: Preprocessor,
+    checker: ValidityChecker,
+    sweep: SweepOptions,
+    limited: Vec<bool>,
+    options: ServiceOptions,
+    version: u64,
+}
+
+/// A start or goal resolved against the roadmap.
+enum Resolved {
+    Image(PoseImage),
+    Node(usize),
+}
+
+impl PlanState {
+    /// The state of `roadmap` without obstacles.
+    pub fn new(roadmap: Roadmap, options: ServiceOptions) -> Result<Self, PipelineError> {
+        if roadmap.backgrounds.is_empty() {
+            return Err(PipelineError::NoBackgrounds { roadmap: roadmap.params.source.clone() });
+        }
+        if options.k == 0 {
+            return Err(PipelineError::Invalid("k (nodes a start or goal is attached to) must be at least 1".into()));
+        }
+        validator_by_name(&options.local_planner, SweepOptions::default())
+            .ok_or_else(|| PipelineError::UnknownPlanner { name: options.local_planner.clone() })?;
+        if let Some(unknown) = options.limited_joints.iter().find(|n| !roadmap.joint_names.contains(n)) {
+            return Err(PipelineError::UnknownJoint { joint: unknown.clone(), have: roadmap.joint_names.clone() });
+        }
+        let limited = roadmap.joint_names.iter().map(|n| options.limited_joints.contains(n)).collect();
+        let sweep = options.sweep.options(&roadmap)?;
+        let pre = Preprocessor::new(roadmap.params.preprocess.clone(), roadmap.backgrounds.clone()).map_err(
+            PipelineError::preprocess(format!("{}: the roadmap's background models", roadmap.params.source)),
+        )?;
+        let checker = ValidityChecker::new(&roadmap, ObstacleSet::empty(&roadmap))
+            .map_err(PipelineError::plan("checking the roadmap's nodes"))?;
+        Ok(Self { roadmap, pre, checker, sweep, limited, options, version: 0 })
+    }
+
+    /// The roadmap.
+    #[must_use]
+    pub fn roadmap(&self) -> &Roadmap {
+        &self.roadmap
+    }
+
+    /// The preprocessor its queries go through (the roadmap's own backgrounds).
+    #[must_use]
+    pub fn preprocessor(&self) -> &Preprocessor {
+        &self.pre
+    }
+
+    /// The validity checker of the current obstacles.
+    #[must_use]
+    pub fn checker(&self) -> &ValidityChecker {
+        &self.checker
+    }
+
+    /// The local planners' sweep options.
+    #[must_use]
+    pub fn sweep(&self) -> SweepOptions {
+        self.sweep
+    }
+
+    /// The options.
+    #[must_use]
+    pub fn options(&self) -> &ServiceOptions {
+        &self.options
+    }
+
+    /// The obstacle state's version.
+    #[must_use]
+    pub fn obstacles_version(&self) -> u64 {
+        self.version
+    }
+
+    /// The obstacle masks of `scene` (images of the obstacles without the robot), one
+    /// per roadmap view in camera order, grown by the margin. A camera without an image,
+    /// or an image that cannot be made a mask, is an error naming `what` and the camera.
+    pub fn obstacle_masks(&self, scene: &FrameSet, what: &str) -> Result<Vec<BitMask>, PipelineError> {
+        let have: Vec<String> = scene.cameras().map(str::to_owned).collect();
+        self.roadmap
+            .params
+            .cameras
+            .iter()
+            .map(|c| {
+                let view = scene.view(&c.name).ok_or_else(|| PipelineError::MissingCamera {
+                    what: what.to_owned(),
+                    camera: c.name.clone(),
+                    have: have.clone(),
+                })?;
+                let mask = self
+                    .pre
+                    .obstacle_mask(&c.name, &view.image)
+                    .map_err(PipelineError::preprocess(format!("{what}: camera {}", c.name)))?;
+                Ok(mask.dilated(self.options.sweep.margin_px))
+            })
+            .collect()
+    }
+
+    /// Replaces the obstacles by `masks` (one per view), rechecking only the nodes
+    /// whose box touches the changed region; returns what the update rechecked.
+    pub fn set_obstacle_masks(&mut self, masks: Vec<BitMask>) -> Result<vrm_core::plan::UpdateReport, PipelineError> {
+        let obstacles = ObstacleSet::for_roadmap(&self.roadmap, masks)
+            .map_err(PipelineError::plan("the obstacle masks do not fit the roadmap"))?;
+        let report =
+            self.checker.update(&self.roadmap, obstacles).map_err(PipelineError::plan("updating the obstacles"))?;
+        self.version += 1;
+        Ok(report)
+    }
+
+    /// Preprocesses query frame sets (`what[i]` names each in errors).
+    pub fn preprocess(&self, frames: &[FrameSet], what: &[String]) -> Result<Vec<ProcessedFrameSet>, PipelineError> {
+        frames
+            .iter()
+            .enumerate()
+            .map(|(i, fs)| {
+                let name = what.get(i).map_or_else(|| format!("query {i}"), Clone::clone);
+                self.pre
+                    .process(fs)
+                    .map_err(PipelineError::preprocess(format!("{name}: frame set at {} ns", fs.time_ns)))
+            })
+            .collect()
+    }
+
+    /// Start or goal images as poses attached to their `k` nearest free nodes: each is
+    /// checked against the roadmap's cameras first (the error names `what[i]`), then all
+    /// are featured and located in one pass.
+    pub fn pose_images(
+        &self,
+        processed: &[ProcessedFrameSet],
+        what: &[String],
+        k: usize,
+    ) -> Result<Vec<PoseImage>, PipelineError> {
+        let name = |i: usize| what.get(i).map_or_else(|| format!("query {i}"), Clone::clone);
+        let poses = processed
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                PoseImage::new(&self.roadmap, p)
+                    .map_err(PipelineError::plan(format!("{}: the image does not fit the roadmap", name(i))))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let features = self.roadmap.query_features_all(processed).map_err(|source| PipelineError::Query {
+            what: format!("{}: featuring the images", (0..processed.len()).map(name).collect::<Vec<_>>().join(" and ")),
+            source,
+        })?;
+        let near = self.roadmap.nearest_all(&features, k, |i| self.checker.is_free(i));
+        Ok(poses
+            .into_iter()
+            .zip(near)
+            .map(|(pose, n)| pose.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect()))
+            .collect())
+    }
+
+    /// The planner of `validator` over this state.
+    #[must_use]
+    pub fn planner<'a>(&'a self, validator: &'a dyn MotionValidator, mode: Validation) -> Planner<'a> {
+        Planner {
+            roadmap: &self.roadmap,
+            statuses: self.checker.statuses(),
+            obstacles: self.checker.obstacles(),
+            validator,
+            mode,
+        }
+    }
+
+    /// The motion validator named `name` (the service's default for `None`), guarded by
+    /// the declared joint limits; `f` runs with it.
+    pub fn with_validator<R>(
+        &self,
+        name: Option<&str>,
+        f: impl FnOnce(&dyn MotionValidator) -> R,
+    ) -> Result<R, PipelineError> {
+        let name = name.unwrap_or(&self.options.local_planner);
+        let image =
+            validator_by_name(name, self.sweep).ok_or_else(|| PipelineError::UnknownPlanner { name: name.into() })?;
+        if self.options.limited_joints.is_empty() {
+            return Ok(f(image.as_ref()));
+        }
+        let guarded = JointLimitGuard::new(image.as_ref(), self.limited.clone());
+        Ok(f(&guarded))
+    }
+
+    fn nearest_joint_node(&self, q: &[f64], what: &str) -> Result<usize, PipelineError> {
+        if self.roadmap.joint_names.len() != q.len() {
+            return Err(PipelineError::Invalid(format!(
+                "{what}: {} joint positions, the roadmap has {} joints ({})",
+                q.len(),
+                self.roadmap.joint_names.len(),
+                self.roadmap.joint_names.join(", ")
+            )));
+        }
+        let mut best: Option<(f64, usize)> = None;
+        for (i, node) in self.roadmap.nodes.iter().enumerate() {
+            let Some(joints) = &node.joints else { continue };
+            let d: f64 = joints.iter().zip(q).map(|(a, b)| circular_distance(*a, *b).powi(2)).sum();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, i));
+            }
+        }
+        best.map(|(_, i)| i)
+            .ok_or_else(|| PipelineError::Invalid(format!("{what}: the roadmap's nodes have no joints")))
+    }
+
+    /// Answers `query` (see the [module docs](self)).
+    pub fn plan(&self, query: &PlanQuery) -> Result<PlanResponse, PipelineError> {
+        let started = Instant::now();
+        let mut resolved = Vec::with_capacity(2);
+        let mut images = Vec::new();
+        let mut image_names = Vec::new();
+        for (pose, what) in [(&query.start, "start"), (&query.goal, "goal")] {
+            match pose {
+                Pose::Node(i) => {
+                    if *i >= self.roadmap.len() {
+                        return Err(PipelineError::plan(what)(PlanError::NodeOutOfRange {
+                            node: *i,
+                            len: self.roadmap.len(),
+                        }));
+                    }
+                    resolved.push(Some(*i));
+                }
+                Pose::Joints(q) => resolved.push(Some(self.nearest_joint_node(q, what)?)),
+                Pose::Images(fs) => {
+                    resolved.push(None);
+                    images.push(fs.clone());
+                    image_names.push(what.to_string());
+                }
+            }
+        }
+        let processed = self.preprocess(&images, &image_names)?;
+        let mut poses = self.pose_images(&processed, &image_names, self.options.k)?.into_iter();
+        let ends: Vec<Resolved> = resolved
+            .into_iter()
+            .map(|r| match r {
+                Some(i) => Ok(Resolved::Node(i)),
+                None => poses.next().map(Resolved::Image).ok_or_else(|| PipelineError::Invalid("pose images".into())),
+            })
+            .collect::<Result<_, _>>()?;
+        let featurise_ms = started.elapsed().as_secs_f64() * 1e3;
+        let [start, goal] = <[Resolved; 2]>::try_from(ends).map_err(|_| PipelineError::Invalid("two poses".into()))?;
+        let name = query.local_planner.as_deref().unwrap_or(&self.options.local_planner).to_owned();
+        let plan = self.with_validator(Some(&name), |validator| {
+            plan_between(&self.planner(validator, self.options.validation), validator, &start, &goal, query.deadline)
+        })??;
+        let mut timings = BTreeMap::from([
+            ("featurise".to_string(), featurise_ms),
+            ("attach".to_string(), plan.timings.attach_us / 1e3),
+            ("search".to_string(), plan.timings.search_us / 1e3),
+            ("validate".to_string(), plan.timings.validate_us / 1e3),
+        ]);
+        timings.insert("total".into(), started.elapsed().as_secs_f64() * 1e3);
+        Ok(self.response(&plan, name, timings, query.id.clone()))
+    }
+
+    /// The wire answer of `plan`.
+    #[must_use]
+    pub fn response(
+        &self,
+        plan: &Plan,
+        local_planner: String,
+        timings_ms: BTreeMap<String, f64>,
+        id: Option<String>,
+    ) -> PlanResponse {
+        PlanResponse {
+            status: plan.status,
+            local_planner,
+            sweep_radius_px: self.sweep.radius,
+            cost: plan.cost,
+            path: plan.path.iter().filter_map(|&node| self.path_node(node)).collect(),
+            colliding_nodes: self.roadmap.len() - self.checker.free_count(),
+            edges_validated: plan.edges_validated,
+            edges_rejected: plan.edges_rejected,
+            timings_ms,
+            id,
+            obstacles_version: self.version,
+        }
+    }
+
+    fn path_node(&self, node: usize) -> Option<PathNode> {
+        let n = self.roadmap.nodes.get(node)?;
+        Some(PathNode {
+            node,
+            time_ns: n.time_ns,
+            joints: n.joints.clone().map(|positions| Joints { names: self.roadmap.joint_names.clone(), positions }),
+        })
+    }
+
+    /// Locates query frame sets on the roadmap (visual IK on the local chart of `k`
+    /// nodes); `what` names the queries in errors.
+    pub fn locate(
+        &self,
+        frames: &[FrameSet],
+        k: usize,
+        what: &str,
+    ) -> Result<Vec<(ProcessedFrameSet, IkResult)>, PipelineError> {
+        if k == 0 {
+            return Err(PipelineError::Invalid("k (nodes of the local chart) must be at least 1".into()));
+        }
+        let processed = self
+            .pre
+            .process_all(frames)
+            .map_err(PipelineError::preprocess(format!("{what}: preprocessing the queries")))?;
+        let features = self.roadmap.query_features_all(&processed).map_err(|source| PipelineError::Query {
+            what: format!("{what}: the queries do not fit the roadmap"),
+            source,
+        })?;
+        Ok(frames
+            .iter()
+            .zip(processed)
+            .zip(&features)
+            .enumerate()
+            .map(|(index, ((fs, p), features))| {
+                let estimate = vrm_core::ik::locate(&self.roadmap, features, k);
+                let truth = fs.joints.as_ref().filter(|j| j.names == self.roadmap.joint_names);
+                let max_error_deg = estimate.joints.as_ref().zip(truth).map(|(est, t)| {
+                    est.iter()
+                        .zip(&t.positions)
+                        .map(|(a, b)| circular_distance(*a, *b).to_degrees())
+                        .fold(0.0, f64::max)
+                });
+                let result = IkResult {
+                    query: index,
+                    time_ns: fs.time_ns,
+                    neighbors: estimate.neighbors.iter().map(|w| Neighbor { node: w.node, weight: w.weight }).collect(),
+                    joints: estimate
+                        .joints
+                        .map(|positions| Joints { names: self.roadmap.joint_names.clone(), positions }),
+                    max_error_deg,
+                };
+                (p, result)
+            })
+            .collect())
+    }
+}
+
+/// Plans between two resolved ends with `validator` (attachment edges of images
+/// checked by it; errors it raises while attaching are returned, not swallowed).
+fn plan_between(
+    planner: &Planner<'_>,
+    validator: &dyn MotionValidator,
+    start: &Resolved,
+    goal: &Resolved,
+    deadline: Option<Instant>,
+) -> Result<Plan, PipelineError> {
+    let terminal = |r: &Resolved| match r {
+        Resolved::Image(p) => p.terminal(),
+        Resolved::Node(i) => Terminal::Node(*i),
+    };
+    let failure: Mutex<Option<PlanError>> = Mutex::new(None);
+    let attach_ok = |end: Endpoint, node: usize| {
+        let pose = match (end, start, goal) {
+            (Endpoint::Start, Resolved::Image(p), _) | (Endpoint::Goal, _, Resolved::Image(p)) => p,
+            _ => return true,
+        };
+        match validator.pose_edge_is_safe(planner.roadmap, planner.obstacles, pose, node) {
+            Ok(safe) => safe,
+            Err(e) => {
+                failure.lock().unwrap_or_else(PoisonError::into_inner).get_or_insert(e);
+                false
+            }
+        }
+    };
+    let query = Query { start: terminal(start), goal: terminal(goal) };
+    let plan = planner
+        .plan_until(&query, &attach_ok, &mut EdgeCache::new(), deadline)
+        .map_err(PipelineError::plan("planning"))?;
+    match failure.into_inner().unwrap_or_else(PoisonError::into_inner) {
+        Some(e) => Err(PipelineError::plan("checking an attachment edge")(e)),
+        None => Ok(plan),
+    }
+}
+
+/// The plan service (see the [module docs](self)). `Send + Sync`: share it in an `Arc`.
+#[derive(Debug)]
+pub struct PlanService {
+    state: RwLock<PlanState>,
+    /// Serialises the writers (obstacle updates, insertions) so that each computes its
+    /// new state from the latest one.
+    writer: Mutex<()>,
+    observers: Observers,
+    plans: AtomicU64,
+    plan_errors: AtomicU64,
+    located: AtomicU64,
+    inserted: AtomicU64,
+}
+
+impl PlanService {
+    /// A service over `roadmap`, without obstacles.
+    pub fn new(roadmap: Roadmap, options: ServiceOptions) -> Result<Self, PipelineError> {
+        Ok(Self::from_state(PlanState::new(roadmap, options)?))
+    }
+
+    /// A service over a roadmap file.
+    pub fn open(path: &Path, options: ServiceOptions) -> Result<Self, PipelineError> {
+        let roadmap = Roadmap::load(path)?;
+        if roadmap.backgrounds.is_empty() {
+            return Err(PipelineError::NoBackgrounds { roadmap: path.display().to_string() });
+        }
+        Self::new(roadmap, options)
+    }
+
+    /// A service over `state`.
+    #[must_use]
+    pub fn from_state(state: PlanState) -> Self {
+        Self {
+            state: RwLock::new(state),
+            writer: Mutex::new(()),
+            observers: Observers::new(),
+            plans: AtomicU64::new(0),
+            plan_errors: AtomicU64::new(0),
+            located: AtomicU64::new(0),
+            inserted: AtomicU64::new(0),
+        }
+    }
+
+    /// The same service, reporting to `observers`.
+    #[must_use]
+    pub fn with_observers(mut self, observers: Observers) -> Self {
+        self.observers = observers;
+        self
+    }
+
+    fn read(&self) -> RwLockReadGuard<'_, PlanState> {
+        self.state.read().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Runs `f` on the current state (a read lock is held meanwhile).
+    pub fn with_state<R>(&self, f: impl FnOnce(&PlanState) -> R) -> R {
+        f(&self.read())
+    }
+
+    /// Applies obstacle images (`what` names them in errors): masks by background
+    /// subtraction, grown by the margin, and an incremental validity update.
+    pub fn set_obstacles(&self, scene: &FrameSet, what: &str) -> Result<ObstacleUpdate, PipelineError> {
+        let started = Instant::now();
+        let masks = self.read().obstacle_masks(scene, what)?;
+        let masks_ms = started.elapsed().as_secs_f64() * 1e3;
+        let mut update = self.apply_masks(masks, Some(scene))?;
+        update.masks_ms = masks_ms;
+        Ok(update)
+    }
+
+    /// Applies obstacle masks (one per roadmap view, already grown).
+    pub fn set_obstacle_masks(&self, masks: Vec<BitMask>) -> Result<ObstacleUpdate, PipelineError> {
+        self.apply_masks(masks, None)
+    }
+
+    fn apply_masks(&self, masks: Vec<BitMask>, images: Option<&FrameSet>) -> Result<ObstacleUpdate, PipelineError> {
+        let _writer = self.writer.lock().unwrap_or_else(PoisonError::into_inner);
+        let started = Instant::now();
+        // The new checker is made beside the current one: plans go on meanwhile.
+        let (checker, report) = {
+            let state = self.read();
+            let obstacles = ObstacleSet::for_roadmap(&state.roadmap, masks)
+                .map_err(PipelineError::plan("the obstacle masks do not fit the roadmap"))?;
+            let mut checker = state.checker.clone();
+            let report =
+                checker.update(&state.roadmap, obstacles).map_err(PipelineError::plan("updating the obstacles"))?;
+            (checker, report)
+        };
+        {
+            let mut state = self.state.write().unwrap_or_else(PoisonError::into_inner);
+            state.checker = checker;
+            state.version += 1;
+        }
+        let check_ms = started.elapsed().as_secs_f64() * 1e3;
+        let state = self.read();
+        self.observers.obstacles_applied(&ObstaclesApplied {
+            roadmap: &state.roadmap,
+            images,
+            masks: state.checker.obstacles().masks(),
+            statuses: state.checker.statuses(),
+            update: Some(report),
+            version: state.version,
+        });
+        let free = state.checker.free_count();
+        Ok(ObstacleUpdate {
+            version: state.version,
+            rechecked: report.rechecked,
+            changed: report.changed,
+            free_nodes: free,
+            colliding_nodes: state.roadmap.len() - free,
+            masks_ms: 0.0,
+            check_ms,
+        })
+    }
+
+    /// Answers `query` against the current state.
+    pub fn plan(&self, query: &PlanQuery) -> Result<PlanResponse, PipelineError> {
+        let state = self.read();
+        let answer = state.plan(query);
+        self.plans.fetch_add(1, Ordering::Relaxed);
+        match &answer {
+            Ok(response) => self.observers.plan_answered(&PlanAnswered {
+                roadmap: &state.roadmap,
+                statuses: state.checker.statuses(),
+                query,
+                response,
+            }),
+            Err(_) => {
+                self.plan_errors.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        answer
+    }
+
+    /// Answers a wire request (its deadline counts from now).
+    pub fn plan_request(&self, request: PlanRequest) -> Result<PlanResponse, PipelineError> {
+        let query = request.into_query(Instant::now());
+        match query {
+            Ok(q) => self.plan(&q),
+            Err(e) => {
+                self.plans.fetch_add(1, Ordering::Relaxed);
+                self.plan_errors.fetch_add(1, Ordering::Relaxed);
+                Err(e)
+            }
+        }
+    }
+
+    /// Locates query frame sets (visual IK on the local chart of `k` nodes).
+    pub fn locate(&self, frames: &[FrameSet], k: usize, what: &str) -> Result<Vec<IkResult>, PipelineError> {
+        let state = self.read();
+        let located = state.locate(frames, k, what)?;
+        self.located.fetch_add(located.len() as u64, Ordering::Relaxed);
+        Ok(located
+            .into_iter()
+            .map(|(query, result)| {
+                self.observers.pose_located(&PoseLocated { roadmap: &state.roadmap, query: &query, result: &result });
+                result
+            })
+            .collect())
+    }
+
+    /// Inserts frame sets into the roadmap (its k-NN graph updated as a rebuild would
+    /// make it) and rechecks the nodes against the current obstacles.
+    pub fn insert(&self, frames: &[FrameSet], what: &str) -> Result<InsertReport, PipelineError> {
+        if frames.is_empty() {
+            let nodes = self.read().roadmap.len();
+            return Ok(InsertReport { first_node: nodes, count: 0, nodes });
+        }
+        let _writer = self.writer.lock().unwrap_or_else(PoisonError::into_inner);
+        let processed = {
+            let state = self.read();
+            let names: Vec<String> = (0..frames.len()).map(|i| format!("{what}: frame set {i}")).collect();
+            state.preprocess(frames, &names)?
+        };
+        let mut state = self.state.write().unwrap_or_else(PoisonError::into_inner);
+        let first_node = state.roadmap.len();
+        state
+            .roadmap
+            .insert(&processed)
+            .map_err(|source| PipelineError::Build { source_name: what.to_owned(), source })?;
+        let obstacles = state.checker.obstacles().clone();
+        state.checker =
+            ValidityChecker::new(&state.roadmap, obstacles).map_err(PipelineError::plan("checking the new nodes"))?;
+        let nodes = state.roadmap.len();
+        self.inserted.fetch_add(frames.len() as u64, Ordering::Relaxed);
+        self.observers.frame_sets_inserted(&FrameSetsInserted {
+            roadmap: &state.roadmap,
+            first_node,
+            count: nodes - first_node,
+        });
+        Ok(InsertReport { first_node, count: nodes - first_node, nodes })
+    }
+
+    /// Saves the roadmap (atomically: temp file and rename).
+    pub fn save(&self, path: &Path) -> Result<(), PipelineError> {
+        Ok(self.read().roadmap.save(path)?)
+    }
+
+    /// The counters.
+    #[must_use]
+    pub fn status(&self) -> ServiceStatus {
+        let state = self.read();
+        ServiceStatus {
+            nodes: state.roadmap.len(),
+            edges: state.roadmap.graph.edge_count(),
+            free_nodes: state.checker.free_count(),
+            obstacles_version: state.version,
+            plans_answered: self.plans.load(Ordering::Relaxed),
+            plan_errors: self.plan_errors.load(Ordering::Relaxed),
+            poses_located: self.located.load(Ordering::Relaxed),
+            frame_sets_inserted: self.inserted.load(Ordering::Relaxed),
+        }
+    }
+}

@@ -1,0 +1,293 @@
+//! The wire types: plan requests and responses and IK results, as `vrm plan --json`,
+//! `vrm ik --json` and the live service (zenoh) exchange them. The JSON of
+//! [`PlanResponse`] and [`IkResult`] is DESIGN.md §4 (more fields may be added; these
+//! keep their names and meaning); a golden test pins each.
+
+use std::collections::BTreeMap;
+
+use base64::Engine as _;
+use serde::{Deserialize, Serialize};
+use vrm_core::plan::PlanStatus;
+use vrm_core::{FrameSet, View};
+
+use crate::error::PipelineError;
+
+/// Joint names and positions (radians).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Joints {
+    /// Names, as in the recording's joint states.
+    pub names: Vec<String>,
+    /// Positions, radians.
+    pub positions: Vec<f64>,
+}
+
+/// One roadmap node of a path.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PathNode {
+    /// The node.
+    pub node: usize,
+    /// The time of its frame set in the recording, nanoseconds.
+    pub time_ns: i64,
+    /// Its recorded joints; `null` when the recording had no joint states.
+    pub joints: Option<Joints>,
+}
+
+/// The answer to a plan request (DESIGN.md §4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanResponse {
+    /// `found`, `no_path`, `start_in_collision`, `goal_in_collision`,
+    /// `start_not_attached`, `goal_not_attached` or `timeout`.
+    pub status: PlanStatus,
+    /// The local planner that checked the edges.
+    pub local_planner: String,
+    /// ITP's stroke radius, pixels.
+    pub sweep_radius_px: f32,
+    /// Sum of the edge weights along the path (0 without a path).
+    pub cost: f64,
+    /// Roadmap nodes from the start's neighbour to the goal's.
+    pub path: Vec<PathNode>,
+    /// Roadmap nodes that collide with the current obstacles.
+    pub colliding_nodes: usize,
+    /// Roadmap edges the local planner checked.
+    pub edges_validated: usize,
+    /// Of those, the ones it rejected.
+    pub edges_rejected: usize,
+    /// Time per stage, milliseconds (`featurise`, `attach`, `search`, `validate`, ...).
+    pub timings_ms: BTreeMap<String, f64>,
+    /// The request's id, echoed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub id: Option<String>,
+    /// Which obstacle state answered (it counts obstacle updates, from 0).
+    #[serde(default)]
+    pub obstacles_version: u64,
+}
+
+/// A neighbour of a located pose and its interpolation weight.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Neighbor {
+    /// The roadmap node.
+    pub node: usize,
+    /// Its weight on the local chart (the weights sum to 1).
+    pub weight: f64,
+}
+
+/// Visual inverse kinematics of one query frame set (DESIGN.md §4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IkResult {
+    /// The query's index in its recording.
+    pub query: usize,
+    /// The query frame set's time, nanoseconds.
+    pub time_ns: i64,
+    /// Its nearest nodes and their weights.
+    pub neighbors: Vec<Neighbor>,
+    /// The estimated joints; `null` when the roadmap has no joints.
+    pub joints: Option<Joints>,
+    /// When the query carries its true joints: the largest joint error, degrees.
+    pub max_error_deg: Option<f64>,
+}
+
+/// The pixel format of a [`WireImage`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageEncoding {
+    /// Packed RGB, 3 bytes a pixel, rows without padding (`width` and `height` given).
+    Rgb8,
+    /// A PNG file.
+    Png,
+    /// A JPEG file.
+    Jpeg,
+}
+
+/// One camera's image in a request: base64 in JSON.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WireImage {
+    /// The camera, as the roadmap names it (e.g. `front`).
+    pub camera: String,
+    /// Its stamp, nanoseconds.
+    #[serde(default)]
+    pub stamp_ns: i64,
+    /// The pixel format.
+    pub encoding: ImageEncoding,
+    /// Width in pixels (`rgb8`; ignored for files, which carry their own).
+    #[serde(default)]
+    pub width: u32,
+    /// Height in pixels (`rgb8`).
+    #[serde(default)]
+    pub height: u32,
+    /// The bytes.
+    #[serde(with = "base64_bytes")]
+    pub data: Vec<u8>,
+}
+
+impl WireImage {
+    /// A packed RGB image.
+    #[must_use]
+    pub fn rgb8(camera: impl Into<String>, stamp_ns: i64, image: &vrm_core::RgbImage) -> Self {
+        Self {
+            camera: camera.into(),
+            stamp_ns,
+            encoding: ImageEncoding::Rgb8,
+            width: image.width(),
+            height: image.height(),
+            data: image.as_raw().to_vec(),
+        }
+    }
+
+    /// Decodes the pixels.
+    pub fn decode(&self) -> Result<vrm_core::RgbImage, PipelineError> {
+        let err = |source| PipelineError::WireImage { camera: self.camera.clone(), source };
+        match self.encoding {
+            ImageEncoding::Rgb8 => {
+                vrm_mcap::decode::raw_to_rgb(self.width, self.height, "rgb8", self.width * 3, false, &self.data)
+                    .map_err(err)
+            }
+            ImageEncoding::Png => vrm_mcap::decode::decode_compressed("png", &self.data).map_err(err),
+            ImageEncoding::Jpeg => vrm_mcap::decode::decode_compressed("jpeg", &self.data).map_err(err),
+        }
+    }
+}
+
+/// A start or goal on the wire.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum PoseSpec {
+    /// A roadmap node.
+    Node {
+        /// The node.
+        node: usize,
+    },
+    /// Images of the pose, one per roadmap camera.
+    Images {
+        /// The images.
+        images: Vec<WireImage>,
+    },
+    /// Joint positions (radians, in the roadmap's joint order): the pose is the roadmap
+    /// node nearest in joint space (a colliding one gives `start_in_collision` /
+    /// `goal_in_collision`).
+    Joints {
+        /// The positions.
+        positions: Vec<f64>,
+    },
+}
+
+/// A plan request on the wire.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanRequest {
+    /// Where the path starts.
+    pub start: PoseSpec,
+    /// Where it ends.
+    pub goal: PoseSpec,
+    /// The local planner (`none`, `lts`, `itp`, `jnst`); the service's default when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub local_planner: Option<String>,
+    /// A deadline, milliseconds from receipt; past it the status is `timeout`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timeout_ms: Option<f64>,
+    /// An id echoed in the response.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub id: Option<String>,
+}
+
+/// A start or goal in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Pose {
+    /// A frame set of the pose (one image per roadmap camera).
+    Images(FrameSet),
+    /// A roadmap node.
+    Node(usize),
+    /// Joint positions: the roadmap node nearest in joint space.
+    Joints(Vec<f64>),
+}
+
+/// A plan request in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanQuery {
+    /// Where the path starts.
+    pub start: Pose,
+    /// Where it ends.
+    pub goal: Pose,
+    /// The local planner; the service's default when `None`.
+    pub local_planner: Option<String>,
+    /// Past this instant the answer is `timeout`.
+    pub deadline: Option<std::time::Instant>,
+    /// An id echoed in the response.
+    pub id: Option<String>,
+}
+
+impl PlanQuery {
+    /// A query between two poses with the service's defaults.
+    #[must_use]
+    pub fn new(start: Pose, goal: Pose) -> Self {
+        Self { start, goal, local_planner: None, deadline: None, id: None }
+    }
+}
+
+impl PoseSpec {
+    /// The pose in memory (images decoded).
+    pub fn into_pose(self) -> Result<Pose, PipelineError> {
+        Ok(match self {
+            Self::Node { node } => Pose::Node(node),
+            Self::Joints { positions } => Pose::Joints(positions),
+            Self::Images { images } => {
+                if images.is_empty() {
+                    return Err(PipelineError::Invalid("a pose given as images needs at least one image".into()));
+                }
+                let time_ns = images.iter().map(|i| i.stamp_ns).min().unwrap_or(0);
+                let views = images
+                    .iter()
+                    .map(|i| {
+                        Ok(View {
+                            camera: i.camera.clone(),
+                            stamp_ns: i.stamp_ns,
+                            image: i.decode()?,
+                            tracked_points: None,
+                        })
+                    })
+                    .collect::<Result<_, PipelineError>>()?;
+                Pose::Images(FrameSet { time_ns, views, joints: None })
+            }
+        })
+    }
+}
+
+impl PlanRequest {
+    /// The query in memory; the deadline counts from `received`.
+    pub fn into_query(self, received: std::time::Instant) -> Result<PlanQuery, PipelineError> {
+        let deadline = match self.timeout_ms {
+            None => None,
+            Some(ms) if ms.is_finite() && ms >= 0.0 => Some(received + std::time::Duration::from_secs_f64(ms / 1e3)),
+            Some(ms) => {
+                return Err(PipelineError::Invalid(format!("timeout_ms must be a non-negative number, got {ms}")))
+            }
+        };
+        Ok(PlanQuery {
+            start: self.start.into_pose()?,
+            goal: self.goal.into_pose()?,
+            local_planner: self.local_planner,
+            deadline,
+            id: self.id,
+        })
+    }
+}
+
+/// Base64 (standard alphabet, padded) for byte fields.
+mod base64_bytes {
+    use base64::engine::general_purpose::STANDARD;
+    use base64::Engine as _;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(bytes: &[u8], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&STANDARD.encode(bytes))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
+        let text = String::deserialize(d)?;
+        STANDARD.decode(text.as_bytes()).map_err(serde::de::Error::custom)
+    }
+}
+
+/// Encodes bytes as the wire's base64.
+#[must_use]
+pub fn encode_base64(bytes: &[u8]) -> String {
+    base64::engine::general_purpose::STANDARD.encode(bytes)
+}
