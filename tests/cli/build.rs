@@ -324,10 +324,10 @@ fn inserting_frame_sets_equals_rebuilding() {
         let options = BuildOptions { metric: metric.parse().unwrap(), k: 8, ..BuildOptions::default() };
         let mut all = RoadmapBuilder::new(options.clone(), config.clone()).unwrap();
         all.push(&frames).unwrap();
-        let (rebuilt, _) = all.finish("rec", "bg").unwrap();
+        let (rebuilt, _) = all.finish("rec", "bg", Default::default()).unwrap();
         let mut part = RoadmapBuilder::new(options, config.clone()).unwrap();
         part.push(&frames[..450]).unwrap();
-        let (mut grown, _) = part.finish("rec", "bg").unwrap();
+        let (mut grown, _) = part.finish("rec", "bg", Default::default()).unwrap();
         grown.insert(&frames[450..451]).unwrap();
         grown.insert(&frames[451..]).unwrap();
         assert_eq!(grown.len(), 600);

@@ -291,3 +291,129 @@ mod base64_bytes {
 pub fn encode_base64(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(bytes)
 }
+
+#[cfg(test)]
+mod tests {
+    //! Golden JSON: the contract of DESIGN.md §4 cannot drift without failing here.
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    #[test]
+    fn plan_response_golden() {
+        let response = PlanResponse {
+            status: PlanStatus::Found,
+            local_planner: "lts".into(),
+            sweep_radius_px: 1.5,
+            cost: 12.75,
+            path: vec![
+                PathNode {
+                    node: 1742,
+                    time_ns: 1_700_000_000_123_456_789,
+                    joints: Some(Joints { names: vec!["j1".into(), "j2".into()], positions: vec![0.125, -1.5] }),
+                },
+                PathNode { node: 3, time_ns: 5, joints: None },
+            ],
+            colliding_nodes: 7,
+            edges_validated: 4,
+            edges_rejected: 1,
+            timings_ms: BTreeMap::from([("attach".into(), 0.5), ("search".into(), 1.25)]),
+            id: None,
+            obstacles_version: 2,
+        };
+        let golden = r#"{"status":"found","local_planner":"lts","sweep_radius_px":1.5,"cost":12.75,"path":[{"node":1742,"time_ns":1700000000123456789,"joints":{"names":["j1","j2"],"positions":[0.125,-1.5]}},{"node":3,"time_ns":5,"joints":null}],"colliding_nodes":7,"edges_validated":4,"edges_rejected":1,"timings_ms":{"attach":0.5,"search":1.25},"obstacles_version":2}"#;
+        assert_eq!(serde_json::to_string(&response).unwrap(), golden);
+        assert_eq!(serde_json::from_str::<PlanResponse>(golden).unwrap(), response);
+        for (status, name) in [
+            (PlanStatus::NoPath, "no_path"),
+            (PlanStatus::StartInCollision, "start_in_collision"),
+            (PlanStatus::GoalInCollision, "goal_in_collision"),
+            (PlanStatus::StartNotAttached, "start_not_attached"),
+            (PlanStatus::GoalNotAttached, "goal_not_attached"),
+            (PlanStatus::Timeout, "timeout"),
+        ] {
+            assert_eq!(serde_json::to_value(status).unwrap(), name);
+            assert_eq!(status.as_str(), name);
+        }
+    }
+
+    #[test]
+    fn ik_result_golden() {
+        let result = IkResult {
+            query: 0,
+            time_ns: 1_700_000_000_123_456_789,
+            neighbors: vec![Neighbor { node: 17, weight: 0.625 }, Neighbor { node: 912, weight: 0.375 }],
+            joints: Some(Joints { names: vec!["j1".into(), "j2".into()], positions: vec![0.5, 1.125] }),
+            max_error_deg: None,
+        };
+        let golden = r#"{"query":0,"time_ns":1700000000123456789,"neighbors":[{"node":17,"weight":0.625},{"node":912,"weight":0.375}],"joints":{"names":["j1","j2"],"positions":[0.5,1.125]},"max_error_deg":null}"#;
+        assert_eq!(serde_json::to_string(&result).unwrap(), golden);
+        assert_eq!(serde_json::from_str::<IkResult>(golden).unwrap(), result);
+    }
+
+    #[test]
+    fn plan_request_golden_and_decoding() {
+        let request = PlanRequest {
+            start: PoseSpec::Images {
+                images: vec![WireImage {
+                    camera: "top".into(),
+                    stamp_ns: 7,
+                    encoding: ImageEncoding::Rgb8,
+                    width: 2,
+                    height: 1,
+                    data: vec![1, 2, 3, 4, 5, 6],
+                }],
+            },
+            goal: PoseSpec::Node { node: 9 },
+            local_planner: Some("itp".into()),
+            timeout_ms: Some(50.0),
+            id: Some("r1".into()),
+        };
+        let golden = r#"{"start":{"kind":"images","images":[{"camera":"top","stamp_ns":7,"encoding":"rgb8","width":2,"height":1,"data":"AQIDBAUG"}]},"goal":{"kind":"node","node":9},"local_planner":"itp","timeout_ms":50.0,"id":"r1"}"#;
+        assert_eq!(serde_json::to_string(&request).unwrap(), golden);
+        assert_eq!(serde_json::from_str::<PlanRequest>(golden).unwrap(), request);
+        // Optional fields may be left out; joints are a pose too.
+        let minimal: PlanRequest = serde_json::from_str(
+            r#"{"start":{"kind":"joints","positions":[0.5,1.0]},"goal":{"kind":"node","node":2}}"#,
+        )
+        .unwrap();
+        assert_eq!(minimal.start, PoseSpec::Joints { positions: vec![0.5, 1.0] });
+        assert_eq!((minimal.local_planner, minimal.timeout_ms, minimal.id), (None, None, None));
+
+        let received = std::time::Instant::now();
+        let query = request.into_query(received).unwrap();
+        let Pose::Images(fs) = &query.start else { panic!("start is images") };
+        assert_eq!(fs.views[0].image.get(1, 0), Some([4, 5, 6]));
+        assert_eq!(query.goal, Pose::Node(9));
+        assert_eq!(query.deadline, Some(received + std::time::Duration::from_millis(50)));
+    }
+
+    #[test]
+    fn bad_wire_images_and_timeouts_are_errors_naming_the_field() {
+        let short = WireImage {
+            camera: "front".into(),
+            stamp_ns: 0,
+            encoding: ImageEncoding::Rgb8,
+            width: 4,
+            height: 4,
+            data: vec![0; 5],
+        };
+        let err = short.decode().unwrap_err();
+        assert!(err.to_string().contains("front"), "{err}");
+        let png = WireImage { encoding: ImageEncoding::Png, ..short };
+        assert!(png.decode().is_err());
+        let request = PlanRequest {
+            start: PoseSpec::Node { node: 0 },
+            goal: PoseSpec::Node { node: 1 },
+            local_planner: None,
+            timeout_ms: Some(-1.0),
+            id: None,
+        };
+        let err = request.into_query(std::time::Instant::now()).unwrap_err().to_string();
+        assert!(err.contains("timeout_ms"), "{err}");
+        let bad: Result<PlanRequest, _> = serde_json::from_str(
+            r#"{"start":{"kind":"images","images":[{"camera":"a","encoding":"rgb8","data":"***"}]},"goal":{"kind":"node","node":1}}"#,
+        );
+        assert!(bad.is_err());
+    }
+}

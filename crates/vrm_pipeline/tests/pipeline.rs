@@ -1,0 +1,358 @@
+//! The pipeline end to end on simulated recordings: one pass over the source, the
+//! observers' events, the plan service under concurrent obstacle updates, deadlines.
+
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use vrm_core::plan::PlanStatus;
+use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
+use vrm_core::roadmap::{BuildOptions, Roadmap};
+use vrm_core::{FrameSet, View};
+use vrm_mcap::writer::{RecordingWriter, WriterOptions};
+use vrm_pipeline::{
+    build_roadmap, link_colors, median_background, Background, BuildConfig, FrameSetSource, FrameSetsPreprocessed,
+    McapSource, NoObserver, Observer, ObstaclesApplied, PlanAnswered, PlanQuery, PlanService, PlanState, Pose,
+    RoadmapBuilt, ServiceOptions, Stage, VecSource,
+};
+use vrm_sim::Simulator;
+
+fn frames(sim: &Simulator, n: usize, seed: u64) -> Vec<FrameSet> {
+    let names = sim.joint_names();
+    sim.frames(n, seed).map(|f| f.to_frame_set(sim.frame_time_ns(0, f.index), &names)).collect()
+}
+
+/// A recording of `sets` declaring `robot_colors` in its metadata, as `vrm simulate` does.
+fn write_recording(path: &std::path::Path, sets: &[FrameSet], robot_colors: &[[u8; 3]]) {
+    let file = std::fs::File::create(path).unwrap();
+    let mut w = RecordingWriter::new(std::io::BufWriter::new(file), WriterOptions::default()).unwrap();
+    let colors = serde_json::to_string(robot_colors).unwrap();
+    w.write_metadata(vrm_mcap::writer::RECORDING_METADATA, [("robot_colors".to_string(), colors)].into()).unwrap();
+    w.write_frame_sets(sets).unwrap();
+    w.finish().unwrap();
+}
+
+fn backgrounds(sim: &Simulator) -> BackgroundSet {
+    let mut set = BackgroundSet::new();
+    for v in sim.render_background() {
+        set.insert(v.camera, BackgroundModel::from_image(v.image));
+    }
+    set
+}
+
+fn scene(views: Vec<vrm_sim::RenderedView>) -> FrameSet {
+    let views = views.into_iter().map(|v| View { camera: v.camera, stamp_ns: 0, image: v.image, tracked_points: None });
+    FrameSet { time_ns: 0, views: views.collect(), joints: None }
+}
+
+fn planar2_roadmap(n: usize) -> (Simulator, Roadmap) {
+    let sim = Simulator::builtin("planar2").unwrap();
+    let config = BuildConfig {
+        options: BuildOptions { k: 10, ..BuildOptions::default() },
+        preprocess: PreprocessConfig { links: link_colors(sim.robot_colors()), ..PreprocessConfig::default() },
+    };
+    let mut source = VecSource::new("simulated planar2", frames(&sim, n, 3));
+    let background = Background::Models { models: backgrounds(&sim), description: "simulated empty scene".into() };
+    let built = build_roadmap(&mut source, background, &config, &NoObserver).unwrap();
+    (sim, built.roadmap)
+}
+
+/// Records every event, in order.
+#[derive(Default)]
+struct Recorder(Mutex<Vec<String>>);
+
+impl Recorder {
+    fn push(&self, s: String) {
+        self.0.lock().unwrap().push(s);
+    }
+    fn events(&self) -> Vec<String> {
+        self.0.lock().unwrap().clone()
+    }
+}
+
+impl Observer for Recorder {
+    fn source_opened(&self, info: &vrm_pipeline::SourceInfo) {
+        self.push(format!("source {}", info.name));
+    }
+    fn stage_started(&self, stage: Stage) {
+        self.push(format!("start {stage:?}"));
+    }
+    fn stage_finished(&self, stage: Stage) {
+        self.push(format!("end {stage:?}"));
+    }
+    fn background_ready(&self, b: &BackgroundSet) {
+        self.push(format!("background {}", b.len()));
+    }
+    fn frame_sets_preprocessed(&self, e: &FrameSetsPreprocessed<'_>) {
+        assert_eq!(e.raw.len(), e.processed.len());
+        self.push(format!("batch {} {}", e.first_index, e.processed.len()));
+    }
+    fn roadmap_built(&self, e: &RoadmapBuilt<'_>) {
+        self.push(format!("built {} {} {:?}", e.roadmap.len(), e.summary.edges, e.summary.estimated_dof));
+    }
+    fn obstacles_applied(&self, e: &ObstaclesApplied<'_>) {
+        let colliding = e.statuses.iter().filter(|s| !s.is_free()).count();
+        self.push(format!("obstacles v{} {} colliding", e.version, colliding));
+    }
+    fn plan_answered(&self, e: &PlanAnswered<'_>) {
+        self.push(format!("plan {} {}", e.response.status.as_str(), e.response.path.len()));
+    }
+}
+
+#[test]
+fn build_reads_the_recording_once_and_equals_the_two_pass_build() {
+    let sim = Simulator::builtin("crs_a465").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("crs.mcap");
+    let sets = frames(&sim, 300, 5);
+    write_recording(&path, &sets, &sim.robot_colors());
+    let size = std::fs::metadata(&path).unwrap().len();
+    let config = BuildConfig {
+        options: BuildOptions { k: 8, ..BuildOptions::default() },
+        preprocess: PreprocessConfig { links: link_colors(sim.robot_colors()), ..PreprocessConfig::default() },
+    };
+
+    // One pass: the median is estimated from the frames buffered on the way.
+    let mut source = McapSource::open(&path, Default::default()).unwrap();
+    assert_eq!(source.info().link_colors, link_colors(sim.robot_colors()), "metadata read from the same open");
+    let recorder = Recorder::default();
+    let one = build_roadmap(&mut source, Background::median(), &config, &recorder).unwrap();
+    let read = source.progress().bytes_read;
+    assert!(read <= size, "read {read} bytes of a {size}-byte file: more than one pass");
+    assert!(read * 10 >= size * 9, "read only {read} of {size} bytes");
+    assert_eq!(one.summary.background_frame_sets, Some(300));
+    assert!(!one.roadmap.backgrounds.is_empty(), "the roadmap comes back with its backgrounds");
+
+    // Two passes, as before: the median of a first full read, then the build.
+    let mut estimator = config.preprocess.background_estimator();
+    for fs in &sets {
+        estimator.push(fs).unwrap();
+    }
+    let models = estimator.finish();
+    let mut again = McapSource::open(&path, Default::default()).unwrap();
+    let two =
+        build_roadmap(&mut again, Background::Models { models, description: "median".into() }, &config, &NoObserver)
+            .unwrap();
+    assert_eq!(one.roadmap, two.roadmap, "one pass builds what two passes built");
+
+    // The observer saw the stages in order, with the counts the summary reports.
+    let events = recorder.events();
+    let expected_head = [
+        format!("source {}", path.display()),
+        "start Background".to_string(),
+        "end Background".to_string(),
+        "background 2".to_string(),
+        "start Reading".to_string(),
+        "batch 0 256".to_string(),
+        "batch 256 44".to_string(),
+        "end Reading".to_string(),
+        "start Graph".to_string(),
+        "end Graph".to_string(),
+        format!("built 300 {} {:?}", one.summary.edges, one.summary.estimated_dof),
+    ];
+    assert_eq!(events, expected_head);
+    assert_eq!(one.summary.nodes, 300);
+    assert_eq!(one.summary.edges, one.roadmap.graph.edge_count());
+}
+
+#[test]
+fn a_small_median_buffer_takes_the_background_from_the_first_frames() {
+    let sim = Simulator::builtin("planar2").unwrap();
+    let sets = frames(&sim, 120, 9);
+    let config = BuildConfig::default();
+    let frame_bytes: usize = sets[0].views.iter().map(|v| v.image.as_raw().len()).sum();
+    let mut source = VecSource::new("planar2", sets.clone());
+    let built = build_roadmap(&mut source, Background::Median { buffer_bytes: 40 * frame_bytes }, &config, &NoObserver)
+        .unwrap();
+    assert_eq!(built.summary.background_frame_sets, Some(40));
+    assert_eq!(built.roadmap.len(), 120, "every frame set is still a node");
+    let mut estimator = config.preprocess.background_estimator();
+    for fs in &sets[..40] {
+        estimator.push(fs).unwrap();
+    }
+    assert_eq!(built.roadmap.backgrounds, estimator.finish());
+}
+
+#[test]
+fn a_background_recording_without_images_is_an_error_naming_it() {
+    let mut empty = VecSource::new("empty.mcap", Vec::new());
+    let err = median_background(&mut empty).unwrap_err().to_string();
+    assert!(err.contains("empty.mcap") && err.contains("no images"), "{err}");
+}
+
+fn obstacle_scene(sim: &Simulator) -> FrameSet {
+    scene(sim.render_obstacles())
+}
+
+/// Rendered images of poses that are free in truth.
+fn free_pose_images(sim: &Simulator, count: usize, seed: u64) -> Vec<FrameSet> {
+    let names = sim.joint_names();
+    sim.sample_configurations(50 * count, seed)
+        .into_iter()
+        .filter(|q| !sim.collides(q))
+        .take(count)
+        .enumerate()
+        .map(|(i, q)| sim.render_frame(i, q, seed).to_frame_set(0, &names))
+        .collect()
+}
+
+#[test]
+fn plans_avoid_the_obstacles_and_report_them_to_observers() {
+    let (sim, roadmap) = planar2_roadmap(1500);
+    let recorder = Arc::new(Recorder::default());
+    let service = PlanService::new(roadmap, ServiceOptions::default())
+        .unwrap()
+        .with_observers(vrm_pipeline::Observers::new().with(recorder.clone()));
+    let update = service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    assert!(update.colliding_nodes > 0 && update.free_nodes > 0, "{update:?}");
+    let poses = free_pose_images(&sim, 6, 11);
+    let mut found = 0;
+    for pair in poses.chunks_exact(2) {
+        let r = service.plan(&PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()))).unwrap();
+        assert_eq!(r.obstacles_version, 1);
+        if r.status == PlanStatus::Found {
+            found += 1;
+            for p in &r.path {
+                let q = p.joints.as_ref().unwrap();
+                assert!(!sim.collides(&q.positions), "path node {} collides in truth", p.node);
+            }
+        }
+    }
+    assert!(found >= 2, "found {found} of 3");
+    let events = recorder.events();
+    assert_eq!(events[0], format!("obstacles v1 {} colliding", update.colliding_nodes));
+    assert_eq!(events.len(), 4, "{events:?}");
+    assert!(events[1..].iter().all(|e| e.starts_with("plan ")), "{events:?}");
+    assert_eq!(service.status().plans_answered, 3);
+}
+
+#[test]
+fn a_deadline_shorter_than_the_search_is_a_timeout_not_an_error() {
+    let (sim, roadmap) = planar2_roadmap(800);
+    let service = PlanService::new(roadmap, ServiceOptions::default()).unwrap();
+    service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    let (start, goal) = (Pose::Node(0), Pose::Node(400));
+    let free = |i: usize| service.with_state(|s| s.checker().is_free(i));
+    assert!(free(0) && free(400), "the test's nodes must be free");
+    let unbounded = service.plan(&PlanQuery::new(start.clone(), goal.clone())).unwrap();
+    assert_ne!(unbounded.status, PlanStatus::Timeout);
+    let query = PlanQuery { deadline: Some(Instant::now()), ..PlanQuery::new(start, goal) };
+    let timed = service.plan(&query).unwrap();
+    assert_eq!(timed.status, PlanStatus::Timeout);
+    assert!(timed.path.is_empty());
+    assert_eq!(serde_json::to_value(&timed).unwrap()["status"], "timeout");
+}
+
+#[test]
+fn concurrent_plans_each_answer_one_consistent_obstacle_state() {
+    let (sim, roadmap) = planar2_roadmap(1200);
+    // Obstacle states: none, the scenario's, and the scenario's shifted by a few pixels.
+    let base = obstacle_scene(&sim);
+    let shifted = |dx: u32| {
+        let mut s = base.clone();
+        for v in &mut s.views {
+            let src = v.image.clone();
+            for y in 0..src.height() {
+                for x in 0..src.width() {
+                    let from = x.saturating_sub(dx);
+                    if let Some(rgb) = src.get(from, y) {
+                        v.image.put(x, y, rgb);
+                    }
+                }
+            }
+        }
+        s
+    };
+    let scenes = [base.clone(), shifted(6), shifted(12), base];
+    let poses = free_pose_images(&sim, 8, 23);
+    let queries: Vec<PlanQuery> =
+        poses.chunks_exact(2).map(|p| PlanQuery::new(Pose::Images(p[0].clone()), Pose::Images(p[1].clone()))).collect();
+
+    // The single-threaded answers in every obstacle state (version v = after v updates).
+    let mut reference = PlanState::new(roadmap.clone(), ServiceOptions::default()).unwrap();
+    let mut expected = vec![queries.iter().map(|q| reference.plan(q).unwrap()).collect::<Vec<_>>()];
+    for s in &scenes {
+        let masks = reference.obstacle_masks(s, "scene").unwrap();
+        reference.set_obstacle_masks(masks).unwrap();
+        expected.push(queries.iter().map(|q| reference.plan(q).unwrap()).collect());
+    }
+
+    let service = Arc::new(PlanService::new(roadmap, ServiceOptions::default()).unwrap());
+    let answers: Vec<(usize, vrm_pipeline::PlanResponse)> = std::thread::scope(|scope| {
+        let writer = {
+            let service = service.clone();
+            let scenes = &scenes;
+            scope.spawn(move || {
+                for s in scenes {
+                    service.set_obstacles(s, "scene").unwrap();
+                }
+            })
+        };
+        let planners: Vec<_> = (0..3)
+            .map(|t| {
+                let service = service.clone();
+                let queries = &queries;
+                scope.spawn(move || {
+                    let mut out = Vec::new();
+                    for round in 0..4 {
+                        let qi = (t + round) % queries.len();
+                        out.push((qi, service.plan(&queries[qi]).unwrap()));
+                    }
+                    out
+                })
+            })
+            .collect();
+        writer.join().unwrap();
+        planners.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(answers.len(), 12);
+    for (qi, answer) in &answers {
+        let v = answer.obstacles_version as usize;
+        let want = &expected[v][*qi];
+        assert_eq!(answer.status, want.status, "query {qi} in obstacle state {v}");
+        assert_eq!(answer.path, want.path, "query {qi} in obstacle state {v}");
+        assert_eq!(answer.colliding_nodes, want.colliding_nodes, "query {qi} in obstacle state {v}");
+    }
+    // The states differ, so the test can tell them apart.
+    assert!(expected.windows(2).any(|w| w[0][0].colliding_nodes != w[1][0].colliding_nodes));
+    assert_eq!(service.status().obstacles_version, 4);
+}
+
+#[test]
+fn inserted_frame_sets_grow_the_roadmap_as_a_rebuild_would() {
+    let sim = Simulator::builtin("planar2").unwrap();
+    let all = frames(&sim, 500, 31);
+    let config = BuildConfig {
+        options: BuildOptions { k: 8, ..BuildOptions::default() },
+        preprocess: PreprocessConfig::default(),
+    };
+    let models = backgrounds(&sim);
+    let build = |sets: Vec<FrameSet>| {
+        let mut source = VecSource::new("planar2", sets);
+        let bg = Background::Models { models: models.clone(), description: "empty".into() };
+        build_roadmap(&mut source, bg, &config, &NoObserver).unwrap().roadmap
+    };
+    let service = PlanService::new(build(all[..400].to_vec()), ServiceOptions::default()).unwrap();
+    let report = service.insert(&all[400..], "live").unwrap();
+    assert_eq!((report.first_node, report.count, report.nodes), (400, 100, 500));
+    let full = build(all);
+    service.with_state(|s| {
+        assert_eq!(s.roadmap().graph, full.graph, "insertion equals a rebuild");
+        assert_eq!(s.checker().statuses().len(), 500);
+    });
+}
+
+#[test]
+fn a_scene_without_a_roadmap_camera_is_an_error_naming_it() {
+    let (_sim, roadmap) = planar2_roadmap(200);
+    let service = PlanService::new(roadmap, ServiceOptions::default()).unwrap();
+    let empty = FrameSet { time_ns: 0, views: Vec::new(), joints: None };
+    let err = service.set_obstacles(&empty, "obs.mcap").unwrap_err().to_string();
+    assert!(err.contains("obs.mcap") && err.contains("top"), "{err}");
+    let err = PlanService::new(
+        service.with_state(|s| s.roadmap().clone()),
+        ServiceOptions { local_planner: "rrt".into(), ..ServiceOptions::default() },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("rrt"), "{err}");
+}
