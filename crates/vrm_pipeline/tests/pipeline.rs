@@ -1,5 +1,6 @@
 //! The pipeline end to end on simulated recordings: one pass over the source, the
 //! observers' events, the plan service under concurrent obstacle updates, deadlines.
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions: a failure is a panic
 
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
