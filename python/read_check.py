@@ -52,7 +52,12 @@ def main():
         header = reader.get_header()
         out["header"] = {"library": header.library, "profile": header.profile}
         summary = reader.get_summary()
-        counts = summary.statistics.channel_message_counts
+        stats_counts = summary.statistics.channel_message_counts
+        # Counted by the reader's own iteration over every message, not taken from the
+        # statistics record our writer stored.
+        counts = {}
+        for _schema, channel, _message in reader.iter_messages():
+            counts[channel.id] = counts.get(channel.id, 0) + 1
         chans = []
         for cid, ch in sorted(summary.channels.items()):
             sc = summary.schemas.get(ch.schema_id)
@@ -63,6 +68,7 @@ def main():
                     "schema_encoding": sc.encoding if sc else "",
                     "message_encoding": ch.message_encoding,
                     "count": counts.get(cid, 0),
+                    "stats_count": stats_counts.get(cid, 0),
                 }
             )
         out["channels"] = chans

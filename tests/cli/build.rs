@@ -258,6 +258,22 @@ fn approximate_and_reranked_graphs_report_their_recall() {
     let recall = approx["recall"].as_f64().unwrap();
     eprintln!("planar2 rp-l2 NN-descent recall {recall:.4}");
     assert!(recall > 0.95 && recall <= 1.0, "{approx}");
+    // Independently of the binary's sampled estimate: the share of the exact graph's
+    // edges that the approximate graph has, read from the two roadmap files.
+    let e = Roadmap::load(&dir.path().join("e.vrm")).unwrap();
+    let a = Roadmap::load(&dir.path().join("a.vrm")).unwrap();
+    assert_eq!(e.len(), a.len());
+    let (mut kept, mut total) = (0usize, 0usize);
+    for i in 0..e.len() {
+        let approx_neighbours = a.graph.neighbors(i);
+        total += e.graph.neighbors(i).len();
+        kept += e.graph.neighbors(i).iter().filter(|j| approx_neighbours.contains(j)).count();
+    }
+    assert!(total >= e.len() * 10, "the exact graph has at least k edges per node");
+    let edge_recall = kept as f64 / total as f64;
+    eprintln!("planar2 rp-l2 NN-descent: {kept} of {total} exact edge ends kept ({edge_recall:.4})");
+    assert!(edge_recall > 0.95, "{edge_recall}");
+    assert!((edge_recall - recall).abs() < 0.05, "estimate {recall} against {edge_recall}");
     let st = build(
         "recordings/planar2/roadmap.mcap",
         "recordings/planar2/background.mcap",
@@ -276,7 +292,7 @@ fn bad_build_input_is_a_clear_error() {
     let err = vrm_err(&["build", "recordings/planar2/roadmap.mcap", "--metric", "l7", "--out", arg(&out)]);
     assert!(err.contains("l7"), "{err}");
     let err = vrm_err(&["build", "recordings/planar2/roadmap.mcap", "--k", "0", "--out", arg(&out)]);
-    assert!(err.contains('k'), "{err}");
+    assert!(err.contains("k must be at least 1"), "{err}");
     // The obstacle scene is a single frame set without joints: no roadmap.
     let err = vrm_err(&[
         "build",

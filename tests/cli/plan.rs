@@ -86,6 +86,11 @@ fn no_node_the_images_call_free_collides() {
             100.0 * false_rate
         );
         assert_eq!(missed, 0, "{scenario}: the Visual Collision Theorem says free images are free poses");
+        // A checker that called every node colliding would pass the line above: the
+        // false collisions are bounded too (measured: planar2 1.5 %, crs_a465 29.8 %, where
+        // the bundled cylinder stands between the side camera and the column).
+        let ceiling = if scenario == "planar2" { 0.05 } else { 0.35 };
+        assert!(false_rate < ceiling, "{scenario}: false-collision rate {false_rate} above {ceiling}");
         if roadmap.params.cameras.len() > 1 {
             for (v, camera) in roadmap.params.cameras.iter().enumerate() {
                 let (missed, rate) = node_truth_with(scenario, &roadmap, Some(v));
@@ -95,6 +100,9 @@ fn no_node_the_images_call_free_collides() {
                     100.0 * rate
                 );
                 assert_eq!(missed, 0, "{scenario}: one view is enough for the theorem");
+                // Colliding in every view implies colliding in this one: the multi-view
+                // rule never calls more nodes colliding than a single view does.
+                assert!(false_rate <= rate, "{scenario}: every view {false_rate} > {} alone {rate}", camera.name);
             }
         }
     }

@@ -259,6 +259,7 @@ fn foxglove_raw_image_json() {
             .collect();
         let t = topic("/cam/image", pb::RAW_IMAGE_NAME, "jsonschema", b"{}".to_vec(), "json");
         let imgs = decode_all(&raw_recording(&[t], &msgs, None));
+        assert_eq!(imgs.len(), msgs.len(), "{enc}: every message decodes");
         for (k, img) in imgs.iter().enumerate() {
             assert_eq!(*img, expected_rgb(&truth(k as i64), enc), "{enc}");
         }

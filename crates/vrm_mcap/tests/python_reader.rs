@@ -79,7 +79,10 @@ fn python_mcap_reads_what_we_write() {
             assert_eq!(c["schema_name"], schema, "{ctx}");
             assert_eq!(c["schema_encoding"], schema_enc, "{ctx}");
             assert_eq!(c["message_encoding"], msg_enc, "{ctx}");
+            // Counted by the Python reader's own iteration; the statistics our writer
+            // stored agree with it.
             assert_eq!(c["count"], 5, "{ctx}");
+            assert_eq!(c["stats_count"], c["count"], "{ctx}");
             let t = find(&format!("/{cam}/tracked_points"));
             assert_eq!(t["schema_name"], "vrm.TrackedPoints");
             assert_eq!(t["schema_encoding"], "jsonschema");

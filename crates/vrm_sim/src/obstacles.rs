@@ -402,7 +402,17 @@ mod tests {
     fn convexity_check() {
         let sq = [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]]; // clockwise
         let v = convex_ccw(&sq).unwrap();
-        assert!(v[0].cross(v[1]) >= 0.0 || (v[1] - v[0]).cross(v[2] - v[1]) > 0.0);
+        // Counter-clockwise now: every turn is to the left, and the signed area is +1.
+        assert_eq!(v.len(), 4);
+        for i in 0..4 {
+            assert!((v[(i + 1) % 4] - v[i]).cross(v[(i + 2) % 4] - v[(i + 1) % 4]) > 0.0, "{v:?}");
+        }
+        let area: f64 = (0..4).map(|i| v[i].cross(v[(i + 1) % 4])).sum::<f64>() * 0.5;
+        assert!((area - 1.0).abs() < 1e-12, "{area}");
+        // An already counter-clockwise square is kept as given.
+        let ccw: Vec<[f64; 2]> = sq.iter().rev().copied().collect();
+        let kept = convex_ccw(&ccw).unwrap();
+        assert!(kept.iter().zip(&ccw).all(|(a, b)| a.x == b[0] && a.y == b[1]), "{kept:?}");
         let dart = [[0.0, 0.0], [2.0, 1.0], [0.0, 2.0], [0.5, 1.0]];
         assert!(convex_ccw(&dart).is_none());
         assert!(convex_ccw(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]).is_none());

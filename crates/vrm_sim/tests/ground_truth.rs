@@ -243,7 +243,10 @@ fn gold_standard_edge_check() {
     let sim = with_obstacles("planar2", vec![ObstacleSpec::Disc { center: [0.79, 0.0], radius: 0.002, color: YELLOW }]);
     let (a, b) = ([-0.2, 0.0], [0.2, 0.0]);
     assert!(!sim.edge_is_safe(&a, &b, deg));
-    assert!(sim.edge_is_safe(&a, &b, 0.4 - 1e-9) || sim.collides(&[0.0, 0.0]));
+    // Stepping the whole 0.4 rad at once checks only the two free ends and misses the
+    // disc between them, which the pose half-way hits.
+    assert!(sim.collides(&[0.0, 0.0]));
+    assert!(sim.edge_is_safe(&a, &b, 0.4 + 1e-9));
 }
 
 #[test]

@@ -118,6 +118,7 @@ mod tests {
         let a = [2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0];
         let e = symmetric_eigen(&a, 3).unwrap();
         let r2 = 2f64.sqrt();
+        assert_eq!(e.values.len(), 3, "{:?}", e.values);
         for (got, want) in e.values.iter().zip([2.0 + r2, 2.0, 2.0 - r2]) {
             assert!(close(*got, want), "{:?}", e.values);
         }

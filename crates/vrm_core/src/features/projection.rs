@@ -426,6 +426,8 @@ mod tests {
             let direct = rp_l2_features(&samples, w, &cfg).unwrap();
             let rp = RandomProjection::new(x.dim, &cfg).unwrap();
             let via = rp.project_matrix(&x).unwrap();
+            assert_eq!((direct.n, direct.dim), (1, 50));
+            assert_eq!(direct.data.len(), via.data.len());
             for (a, b) in direct.data.iter().zip(&via.data) {
                 assert!((a - b).abs() < 1e-5);
             }

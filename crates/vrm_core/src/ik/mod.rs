@@ -198,6 +198,7 @@ mod tests {
         let (a, b, c) = (vec![0.0f32, 0.0], vec![1.0, 0.0], vec![0.0, 1.0]);
         let x = [0.3f32, 0.5];
         let w = lle_weights(&x, &[a, b, c], 1e-9);
+        assert_eq!(w.len(), 3, "{w:?}");
         for (got, want) in w.iter().zip([0.2, 0.3, 0.5]) {
             assert!((got - want).abs() < 1e-4, "{w:?}");
         }

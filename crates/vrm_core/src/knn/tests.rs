@@ -97,7 +97,10 @@ fn float_matrix(n: usize, dim: usize, seed: u64) -> FeatureMatrix {
 }
 
 fn isas() -> Vec<Isa> {
-    [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().filter(|i| i.is_available()).collect()
+    let isas: Vec<Isa> = [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().filter(|i| i.is_available()).collect();
+    // The portable kernel runs everywhere: a loop over the kernels never runs empty.
+    assert!(isas.contains(&Isa::Portable), "{isas:?}");
+    isas
 }
 
 #[test]

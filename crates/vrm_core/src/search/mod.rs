@@ -185,4 +185,19 @@ mod tests {
         assert!((r - 0.6).abs() < 1e-12);
         assert_eq!(spearman(&[1.0, 1.0], &[1.0, 2.0]), None);
     }
+
+    #[test]
+    fn spearman_ties_take_average_ranks() {
+        // Tied values share the mean of the ranks they span.
+        assert_eq!(ranks(&[2.0, 1.0, 2.0, 2.0]), vec![3.0, 1.0, 3.0, 3.0]);
+        assert_eq!(ranks(&[5.0, 5.0, 1.0, 1.0]), vec![3.5, 3.5, 1.5, 1.5]);
+        // Ranks (1, 2.5, 2.5, 4) vs (1, 2, 3, 4): Pearson on the ranks is 4.5 / √(4.5·5) = 3/√10.
+        let r = spearman(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert!((r - 3.0 / 10f64.sqrt()).abs() < 1e-12, "{r}");
+        // Ranks (3.5, 3.5, 1.5, 1.5) vs (4, 3, 2, 1): 4 / √(4·5) = 2/√5.
+        let r = spearman(&[5.0, 5.0, 1.0, 1.0], &[4.0, 3.0, 2.0, 1.0]).unwrap();
+        assert!((r - 2.0 / 5f64.sqrt()).abs() < 1e-12, "{r}");
+        // Without the average ranks (ties broken by position) the first would be 1.
+        assert!(spearman(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 3.0, 4.0]).unwrap() < 0.99);
+    }
 }
