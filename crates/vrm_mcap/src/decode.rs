@@ -294,6 +294,149 @@ pub fn compressed_dimensions(format: &str, data: &[u8]) -> Result<(u32, u32), De
     }
 }
 
+/// What a JPEG is decoded for: the size it is used at, and how much larger than that the
+/// decoded image must be when the DCT scales do not hit that size exactly.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct JpegTarget {
+    /// The working size `(width, height)` the image is used at.
+    pub working_size: (u32, u32),
+    /// The decoded image is at least this many times the working size (in both dimensions)
+    /// unless a DCT scale gives exactly the working size; 0 counts as 1.
+    pub oversampling: u32,
+}
+
+/// The JPEG DCT scale denominator (1, 2, 4 or 8) for a `width × height` image decoded for
+/// `target`: the `d` whose size ([`jpeg_scaled_size`]) is exactly the working size, else the
+/// largest `d` whose size is at least `oversampling ×` the working size in both dimensions, else
+/// 1 (also when `target` is `None`).
+#[must_use]
+pub fn jpeg_scale_denominator(width: u32, height: u32, target: Option<JpegTarget>) -> u32 {
+    let Some(t) = target else {
+        return 1;
+    };
+    let (ww, wh) = t.working_size;
+    if let Some(d) = [8u32, 4, 2].into_iter().find(|&d| jpeg_scaled_size(width, height, d) == (ww, wh)) {
+        return d;
+    }
+    let k = t.oversampling.max(1);
+    let (mw, mh) = (ww.saturating_mul(k), wh.saturating_mul(k));
+    [8u32, 4, 2].into_iter().find(|&d| width.div_ceil(d) >= mw && height.div_ceil(d) >= mh).unwrap_or(1)
+}
+
+/// The size a `width × height` JPEG decodes to at denominator `d`: `ceil(width / d) ×
+/// ceil(height / d)` (what the DCT scaling of libjpeg and `jpeg-decoder` produces).
+#[must_use]
+pub fn jpeg_scaled_size(width: u32, height: u32, d: u32) -> (u32, u32) {
+    let d = d.max(1);
+    (width.div_ceil(d), height.div_ceil(d))
+}
+
+/// Frame header of a JPEG: (width, height, components, precision), from its SOF marker.
+fn jpeg_frame_header(data: &[u8]) -> Option<(u32, u32, u8, u8)> {
+    if !data.starts_with(&[0xFF, 0xD8]) {
+        return None;
+    }
+    let mut i = 2usize;
+    loop {
+        // Skip fill bytes, then read the marker.
+        while *data.get(i)? != 0xFF {
+            i += 1;
+        }
+        while *data.get(i)? == 0xFF {
+            i += 1;
+        }
+        let marker = *data.get(i)?;
+        i += 1;
+        match marker {
+            0xD8 | 0x01 | 0xD0..=0xD7 => continue,
+            0xD9 | 0xDA => return None,
+            _ => {}
+        }
+        let len = usize::from(u16::from_be_bytes([*data.get(i)?, *data.get(i + 1)?]));
+        let is_sof = matches!(marker, 0xC0..=0xCF) && !matches!(marker, 0xC4 | 0xC8 | 0xCC);
+        if is_sof {
+            let precision = *data.get(i + 2)?;
+            let height = u16::from_be_bytes([*data.get(i + 3)?, *data.get(i + 4)?]);
+            let width = u16::from_be_bytes([*data.get(i + 5)?, *data.get(i + 6)?]);
+            let components = *data.get(i + 7)?;
+            // Baseline, extended or progressive Huffman DCT only (not lossless or arithmetic).
+            let dct = matches!(marker, 0xC0..=0xC2);
+            return dct.then_some((u32::from(width), u32::from(height), components, precision));
+        }
+        i = i.checked_add(len)?;
+    }
+}
+
+/// A decoded image and the size of the image it was decoded from (they differ when a JPEG
+/// was decoded at a reduced DCT scale).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ScaledImage {
+    /// The pixels.
+    pub image: RgbImage,
+    /// Width and height of the encoded image.
+    pub source_size: (u32, u32),
+}
+
+/// Decodes a compressed image for `target` (see [`ImagePayload::to_rgb_scaled`]).
+pub fn decode_compressed_scaled(
+    format: &str,
+    data: &[u8],
+    target: Option<JpegTarget>,
+) -> Result<ScaledImage, DecodeError> {
+    if target.is_none() || sniff(format, data)? != CompressedFormat::Jpeg {
+        let image = decode_compressed(format, data)?;
+        let source_size = (image.width(), image.height());
+        return Ok(ScaledImage { image, source_size });
+    }
+    let Some((w, h, components, precision)) = jpeg_frame_header(data) else {
+        // Not a DCT JPEG we can scale (lossless, arithmetic, odd header): decode in full.
+        let image = decode_compressed(format, data)?;
+        let source_size = (image.width(), image.height());
+        let d = jpeg_scale_denominator(source_size.0, source_size.1, target);
+        let (tw, th) = jpeg_scaled_size(source_size.0, source_size.1, d);
+        let image = if d == 1 { image } else { vrm_core::preprocess::resize_area(&image, tw, th) };
+        return Ok(ScaledImage { image, source_size });
+    };
+    let d = jpeg_scale_denominator(w, h, target);
+    let target = jpeg_scaled_size(w, h, d);
+    if d > 1 && precision == 8 && (components == 1 || components == 3) {
+        if let Some(image) = jpeg_decode_dct_scaled(data, target, components) {
+            return Ok(ScaledImage { image, source_size: (w, h) });
+        }
+    }
+    // Full decode, then the exact area average to the same size the DCT scaling gives, so a
+    // camera's frames always have one size.
+    let image = decode_compressed(format, data)?;
+    if (image.width(), image.height()) != (w, h) {
+        return Err(err("data", format!("JPEG: header says {w}x{h}, decoded {}x{}", image.width(), image.height())));
+    }
+    let image = if d == 1 { image } else { vrm_core::preprocess::resize_area(&image, target.0, target.1) };
+    Ok(ScaledImage { image, source_size: (w, h) })
+}
+
+/// `jpeg-decoder` with DCT scaling to exactly `target`; `None` when it fails or gives
+/// another size (the caller falls back to a full decode). Panics inside the decoder on
+/// malformed data are caught and treated as failures.
+fn jpeg_decode_dct_scaled(data: &[u8], target: (u32, u32), components: u8) -> Option<RgbImage> {
+    let (tw, th) = (u16::try_from(target.0).ok()?, u16::try_from(target.1).ok()?);
+    let run = || -> Option<RgbImage> {
+        let mut dec = jpeg_decoder::Decoder::new(data);
+        let (ow, oh) = dec.scale(tw, th).ok()?;
+        if (ow, oh) != (tw, th) {
+            return None;
+        }
+        let pixels = dec.decode().ok()?;
+        let n = usize::from(ow) * usize::from(oh);
+        let rgb = match components {
+            3 if pixels.len() == 3 * n => pixels,
+            1 if pixels.len() == n => pixels.iter().flat_map(|&g| [g, g, g]).collect(),
+            _ => return None,
+        };
+        RgbImage::from_raw(u32::from(ow), u32::from(oh), rgb).ok()
+    };
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)).ok().flatten()
+}
+
 /// Decodes a compressed image to RGB.
 pub fn decode_compressed(format: &str, data: &[u8]) -> Result<RgbImage, DecodeError> {
     match sniff(format, data)? {
@@ -340,6 +483,20 @@ impl ImagePayload<'_> {
                 raw_to_rgb(*width, *height, encoding, *step, *big_endian, data)
             }
             ImagePayload::Compressed { format, data } => decode_compressed(format, data),
+        }
+    }
+
+    /// Decodes the pixels for `target`: a JPEG is decoded at the DCT scale (1, 1/2, 1/4 or 1/8;
+    /// sizes rounded up) [`jpeg_scale_denominator`] chooses; PNG and raw pixels are decoded in
+    /// full, as is everything when `target` is `None`.
+    pub fn to_rgb_scaled(&self, target: Option<JpegTarget>) -> Result<ScaledImage, DecodeError> {
+        match self {
+            ImagePayload::Compressed { format, data } => decode_compressed_scaled(format, data, target),
+            ImagePayload::Raw { .. } => {
+                let image = self.to_rgb()?;
+                let source_size = (image.width(), image.height());
+                Ok(ScaledImage { image, source_size })
+            }
         }
     }
 

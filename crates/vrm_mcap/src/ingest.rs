@@ -6,20 +6,87 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 use serde::Serialize;
-use vrm_core::{FrameSet, JointState, RgbImage, TrackedPoint};
+use vrm_core::{FrameSet, JointState, TrackedPoint};
 
 use crate::decode::{self, DecodeError};
 use crate::error::IngestError;
-use crate::reader::{ChannelInfo, Diagnostic, MessageStream, RawMessage, ReadMode, ReadOptions};
-use crate::sync::{default_tolerance, SyncOptions, SyncStats, Syncer};
+use crate::reader::{ChannelInfo, Diagnostic, MessageStream, Poll, RawMessage, ReadMode, ReadOptions};
+use crate::sync::{plan_sync, SyncOptions, SyncPlan, SyncStats, Syncer};
 
 /// Options of [`FrameSetReader`].
 #[derive(Clone, Debug, Default)]
 pub struct IngestOptions {
-    /// Reading (topics are chosen from the sync options; time range, bad chunks).
+    /// Reading (topics are chosen from the sync options; time range, bad chunks, follow).
     pub read: ReadOptions,
     /// Camera selection and sync.
     pub sync: SyncOptions,
+    /// Pixel decoding (JPEG at a reduced scale).
+    pub decode: DecodeOptions,
+}
+
+/// How images are decoded.
+///
+/// With a working size (the size the images are used at, e.g. the preprocessing's working
+/// resolution), a JPEG image is decoded at one of its DCT scales 1, 1/2, 1/4, 1/8 (sizes
+/// rounded up, as libjpeg does) instead of in full: the scale that gives exactly the working
+/// size when there is one (640×480 used at 320×240 or 160×120), else the smallest whose size is
+/// at least [`oversampling`](Self::oversampling) times the working size in both dimensions
+/// ([`decode::jpeg_scale_denominator`]) — much cheaper than a full decode followed by
+/// averaging down. PNG and raw images are always decoded in full.
+///
+/// Accuracy: a DCT-scaled image is as good as the exact area average of the full image to the
+/// same size, but when that size is not the working size, the preprocessing's second resize
+/// (e.g. 160×120 → 100×100) blurs edges a little more than one resize from the full image. With
+/// 640×480 JPEG (q90) of thin links used at 100×100, the mask IoU against the truth was 0.862
+/// with full decoding, 0.859 with `oversampling` 2 (decoded at 320×240), 0.840 with 1 (160×120;
+/// a full decode averaged to 160×120 first gives 0.836 too); see `tests/rigs.rs`.
+///
+/// The frame sets then carry the smaller images, and everything about them agrees with that
+/// size: tracked points are rescaled to the decoded image's pixels (`u · decoded_width /
+/// camera_width`, same for `v`), and a background model made from frames read with the same
+/// options records the decoded size as its source size (vrm_core's preprocessor also accepts
+/// a camera's images at a DCT scale of its background model's size, and the other way round).
+/// [`IngestStats::image_sizes`] gives both sizes per camera.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DecodeOptions {
+    /// Working size `(width, height)` of every camera; `None` decodes in full.
+    pub working_size: Option<(u32, u32)>,
+    /// Working size per camera name (as in the frame sets), overriding
+    /// [`working_size`](Self::working_size).
+    pub camera_working_size: BTreeMap<String, (u32, u32)>,
+    /// How many times the working size a JPEG is decoded at, at least, when no DCT scale gives
+    /// it exactly; default 1 (fastest).
+    pub oversampling: u32,
+}
+
+impl Default for DecodeOptions {
+    fn default() -> Self {
+        Self { working_size: None, camera_working_size: BTreeMap::new(), oversampling: 1 }
+    }
+}
+
+impl DecodeOptions {
+    /// Every camera used at `width × height`.
+    #[must_use]
+    pub fn working_size(width: u32, height: u32) -> Self {
+        Self { working_size: Some((width, height)), ..Self::default() }
+    }
+
+    /// What camera `name`'s JPEG images are decoded for (`None`: in full).
+    #[must_use]
+    pub fn target(&self, name: &str) -> Option<decode::JpegTarget> {
+        let working_size = self.camera_working_size.get(name).copied().or(self.working_size)?;
+        Some(decode::JpegTarget { working_size, oversampling: self.oversampling })
+    }
+}
+
+/// A camera's image sizes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct ImageSizes {
+    /// Width and height of the camera's (encoded) images.
+    pub source: (u32, u32),
+    /// Width and height of the decoded images in the frame sets.
+    pub decoded: (u32, u32),
 }
 
 /// What an ingest saw, available at the end (and during) the stream.
@@ -38,9 +105,11 @@ pub struct IngestStats {
     /// Messages of image topics that are not cameras of the sync (not selected, or first seen
     /// after the camera set was fixed when reading linearly), per topic.
     pub ignored_image_topics: BTreeMap<String, u64>,
+    /// Image sizes per camera (encoded and decoded; see [`DecodeOptions`]).
+    pub image_sizes: BTreeMap<String, ImageSizes>,
     /// Corrupt chunks skipped.
     pub skipped_chunks: usize,
-    /// Reader diagnostics (truncation, skipped chunks).
+    /// Reader diagnostics (truncation, skipped chunks, cameras that appeared too late).
     pub diagnostics: Vec<Diagnostic>,
     /// Bytes read so far.
     pub bytes_read: u64,
@@ -71,32 +140,109 @@ pub fn camera_name(topic: &str) -> String {
 struct Camera {
     topic: String,
     name: String,
-    size: Option<(u32, u32)>,
+    /// What to decode JPEG for.
+    target: Option<decode::JpegTarget>,
+    /// (source, decoded) size of the first image.
+    size: Option<ImageSizes>,
 }
 
 enum Decoded {
-    Image { cam: usize, stamp: i64, result: Result<RgbImage, DecodeError> },
+    Image { cam: usize, stamp: i64, result: Result<decode::ScaledImage, DecodeError> },
     Joints { stamp: i64, result: Result<JointState, DecodeError> },
     Points { cam: Option<usize>, stamp: i64, result: Result<Vec<TrackedPoint>, DecodeError> },
     Unknown,
     Ignored,
 }
 
-/// Messages read before the camera set and the tolerance are fixed.
+/// Messages read before the camera set and the tolerance are fixed, at least (see
+/// [`Warmup::ready`]).
 const WARMUP_MESSAGES: usize = 256;
+/// Images per camera the warm-up waits for (within its bounds) to measure frame intervals.
+const WARMUP_IMAGES: usize = 4;
+/// Bounds of the warm-up.
+const WARMUP_MAX_MESSAGES: usize = 4096;
+const WARMUP_MAX_BYTES: usize = 64 << 20;
+
+/// The first messages of a recording, held until the camera set, the anchor and the tolerance
+/// can be fixed.
+#[derive(Default)]
+pub(crate) struct Warmup {
+    pub(crate) messages: Vec<RawMessage>,
+    bytes: usize,
+    images: BTreeMap<String, usize>,
+}
+
+impl Warmup {
+    pub(crate) fn push(&mut self, m: RawMessage) {
+        self.bytes += m.data.len();
+        if m.channel.kind.is_some_and(crate::schema::MessageKind::is_image) {
+            *self.images.entry(m.channel.topic.clone()).or_insert(0) += 1;
+        }
+        self.messages.push(m);
+    }
+
+    /// Whether to stop warming up: after [`WARMUP_MESSAGES`] once every camera topic (`cameras`,
+    /// or every image channel known so far) has [`WARMUP_IMAGES`] images; when following and no
+    /// new message is available yet (`pending`), once each has two; always at 4096 messages
+    /// or 64 MiB. (The end of the input ends it too.)
+    pub(crate) fn ready<R: Read + Seek>(
+        &self,
+        stream: &MessageStream<R>,
+        cameras: Option<&[String]>,
+        pending: bool,
+    ) -> bool {
+        if self.messages.len() >= WARMUP_MAX_MESSAGES || self.bytes >= WARMUP_MAX_BYTES {
+            return true;
+        }
+        let count = |t: &str| self.images.get(t).copied().unwrap_or(0);
+        let min = match cameras {
+            Some(c) => c.iter().map(|t| count(t)).min(),
+            None => stream.channels().filter(|c| c.kind.is_some_and(|k| k.is_image())).map(|c| count(&c.topic)).min(),
+        };
+        let Some(min) = min else {
+            return false;
+        };
+        (self.messages.len() >= WARMUP_MESSAGES && min >= WARMUP_IMAGES) || (pending && min >= 2)
+    }
+
+    /// The anchor and tolerance for `topics` (view order) from the warm-up's image stamps.
+    pub(crate) fn plan(&self, topics: &[String], options: &SyncOptions) -> SyncPlan {
+        let stamps: Vec<Vec<i64>> = topics
+            .iter()
+            .map(|t| {
+                self.messages
+                    .iter()
+                    .filter(|m| m.channel.topic == *t)
+                    .filter_map(|m| {
+                        let img = decode::parse_image(m.channel.kind?, &m.data).ok()?;
+                        Some(stamp_or_log(img.stamp_ns, m.log_time))
+                    })
+                    .collect()
+            })
+            .collect();
+        plan_sync(&stamps, options)
+    }
+}
 
 /// Encoded bytes per decode batch (bounds memory with large images).
 const MAX_BATCH_BYTES: usize = 32 << 20;
 
 /// Streams frame sets from a recording: an iterator of `Result<FrameSet, IngestError>` in time
 /// order, with [`stats`](Self::stats) at the end. Memory is bounded by the decode batch (64
-/// messages or 32 MiB), the per-stream sync buffers and one chunk.
+/// messages or 32 MiB), the per-stream sync buffers, the warm-up and one chunk.
 ///
-/// The camera set (and the default tolerance) is fixed after the first 256 messages: from the
-/// summary's channels when the file has one, else from the channels seen so far. With
-/// explicit [`SyncOptions::cameras`] only those topics, their `/<camera>/tracked_points` and
-/// the joint topic (default `/joint_states`) are read. Image and joint messages whose header
-/// stamp is 0 use their log time.
+/// The camera set is every image topic of the recording (from the summary's channels, or —
+/// read linearly — from a first pass over the file's channel records; when following a
+/// growing file, the channels seen during the warm-up) or [`SyncOptions::cameras`]. The anchor
+/// camera and the default tolerance ([`crate::sync`]) are fixed after a warm-up of the first
+/// messages ([`WARMUP_MESSAGES`] and more, until every camera has a few images; at most 4096
+/// messages or 64 MiB). With explicit [`SyncOptions::cameras`] only those topics, their
+/// `/<camera>/tracked_points` and the joint topic (default `/joint_states`) are read. Image
+/// and joint messages whose header stamp is 0 use their log time. JPEG images may be decoded
+/// at a reduced scale ([`DecodeOptions`]).
+///
+/// Following a growing file ([`ReadOptions::follow`]), frame sets come out as soon as they are
+/// decided, and the iterator waits for more data (until the footer or a quiet period).
 ///
 /// Errors end the stream: a corrupt chunk (unless skipped), an image whose size changes
 /// within a topic, a recording with nothing to sync. Undecodable messages are skipped and
@@ -108,9 +254,10 @@ pub struct FrameSetReader<R: Read + Seek> {
     joint_topic: Option<String>,
     points_topics: BTreeMap<String, usize>,
     syncer: Option<Syncer>,
-    warmup: Vec<RawMessage>,
+    warmup: Warmup,
     out: VecDeque<FrameSet>,
     stats: IngestStats,
+    extra_diagnostics: Vec<Diagnostic>,
     ended: bool,
     failed: bool,
     any_message: bool,
@@ -165,9 +312,10 @@ impl<R: Read + Seek> FrameSetReader<R> {
             joint_topic: None,
             points_topics: BTreeMap::new(),
             syncer: None,
-            warmup: Vec::new(),
+            warmup: Warmup::default(),
             out: VecDeque::new(),
             stats,
+            extra_diagnostics: Vec::new(),
             ended: false,
             failed: false,
             any_message: false,
@@ -198,8 +346,15 @@ impl<R: Read + Seek> FrameSetReader<R> {
 
     fn refresh_stats(&mut self) {
         self.stats.diagnostics = self.stream.diagnostics().to_vec();
+        self.stats.diagnostics.extend(self.extra_diagnostics.iter().cloned());
         self.stats.skipped_chunks = self.stream.skipped_chunks();
         self.stats.bytes_read = self.stream.bytes_read();
+        self.stats.total_bytes = self.stream.total_bytes();
+        for c in &self.cameras {
+            if let Some(sizes) = c.size {
+                self.stats.image_sizes.insert(c.name.clone(), sizes);
+            }
+        }
         if let Some(s) = &self.syncer {
             self.stats.sync = s.stats().clone();
         }
@@ -260,7 +415,13 @@ impl<R: Read + Seek> FrameSetReader<R> {
             };
             return Err(IngestError::Empty { file: self.file(), reason });
         }
-        self.cameras = topics.iter().map(|t| Camera { topic: t.clone(), name: camera_name(t), size: None }).collect();
+        self.cameras = topics
+            .iter()
+            .map(|t| {
+                let name = camera_name(t);
+                Camera { topic: t.clone(), target: self.options.decode.target(&name), name, size: None }
+            })
+            .collect();
         let mut joint_topics: Vec<&Arc<ChannelInfo>> =
             channels.iter().filter(|c| c.kind.is_some_and(|k| k.is_joint_state())).collect();
         joint_topics.sort_by(|a, b| a.topic.cmp(&b.topic));
@@ -280,28 +441,12 @@ impl<R: Read + Seek> FrameSetReader<R> {
                 self.points_topics.insert(c.topic.clone(), i);
             }
         }
-        let tolerance = match self.options.sync.tolerance_ns {
-            Some(t) if t < 0 => {
-                return Err(IngestError::Option { option: "tolerance_ns", reason: format!("{t} is negative") })
-            }
-            Some(t) => t,
-            None => {
-                let first = &self.cameras[0].topic;
-                let stamps: Vec<i64> = self
-                    .warmup
-                    .iter()
-                    .filter(|m| m.channel.topic == *first)
-                    .filter_map(|m| {
-                        let kind = m.channel.kind?;
-                        let img = decode::parse_image(kind, &m.data).ok()?;
-                        Some(stamp_or_log(img.stamp_ns, m.log_time))
-                    })
-                    .collect();
-                default_tolerance(&stamps)
-            }
-        };
+        if let Some(t) = self.options.sync.tolerance_ns.filter(|t| *t < 0) {
+            return Err(IngestError::Option { option: "tolerance_ns", reason: format!("{t} is negative") });
+        }
+        let plan = self.warmup.plan(&topics, &self.options.sync);
         let names = self.cameras.iter().map(|c| c.name.clone()).collect();
-        self.syncer = Some(Syncer::new(names, tolerance, has_joints, has_points, &self.options.sync));
+        self.syncer = Some(Syncer::with_plan(names, &plan, has_joints, has_points, &self.options.sync));
         Ok(())
     }
 
@@ -335,35 +480,64 @@ impl<R: Read + Seek> FrameSetReader<R> {
     }
 
     fn process(&mut self, batch: Vec<RawMessage>) -> Result<(), IngestError> {
-        let classes: Vec<(Option<usize>, u8)> = batch.iter().map(|m| self.classify(m)).collect();
-        let decoded: Vec<Decoded> =
-            batch.par_iter().zip(classes.par_iter()).map(|(m, &(cam, class))| decode_one(m, cam, class)).collect();
+        let jobs: Vec<(Option<usize>, u8, Option<decode::JpegTarget>)> = batch
+            .iter()
+            .map(|m| {
+                let (cam, class) = self.classify(m);
+                (cam, class, cam.and_then(|c| self.cameras.get(c)).and_then(|c| c.target))
+            })
+            .collect();
+        let decoded: Vec<Decoded> = batch
+            .par_iter()
+            .zip(jobs.par_iter())
+            .map(|(m, &(cam, class, target))| decode_one(m, cam, class, target))
+            .collect();
         for (m, d) in batch.iter().zip(decoded) {
             let topic = &m.channel.topic;
             match d {
                 Decoded::Unknown => *self.stats.unknown_schema.entry(topic.clone()).or_insert(0) += 1,
                 Decoded::Ignored => {
                     if m.channel.kind.is_some_and(crate::schema::MessageKind::is_image) {
-                        *self.stats.ignored_image_topics.entry(topic.clone()).or_insert(0) += 1;
+                        let n = self.stats.ignored_image_topics.entry(topic.clone()).or_insert(0);
+                        *n += 1;
+                        if *n == 1 && self.options.sync.cameras.is_none() {
+                            self.extra_diagnostics.push(Diagnostic {
+                                code: "late_camera",
+                                offset: None,
+                                message: format!(
+                                    "{}: image topic {topic} first appeared after the camera set was fixed \
+                                     (at {} ns); its images are ignored (name every camera with the camera \
+                                     option to wait for it)",
+                                    self.stream.file(),
+                                    m.log_time
+                                ),
+                            });
+                        }
                     }
                 }
                 Decoded::Image { cam, stamp, result } => match result {
                     Err(e) => self.undecodable(topic, stamp, &e),
-                    Ok(img) => {
-                        let size = (img.width(), img.height());
+                    Ok(scaled) => {
+                        let img = scaled.image;
+                        let sizes = ImageSizes { source: scaled.source_size, decoded: (img.width(), img.height()) };
                         let camera = &mut self.cameras[cam];
                         match camera.size {
-                            None => camera.size = Some(size),
-                            Some(old) if old != size => {
+                            None => camera.size = Some(sizes),
+                            Some(old) if old != sizes => {
+                                let (old, new) = if old.source == sizes.source {
+                                    (old.decoded, sizes.decoded)
+                                } else {
+                                    (old.source, sizes.source)
+                                };
                                 return Err(IngestError::SizeChange {
                                     file: self.stream.file().to_owned(),
                                     topic: topic.clone(),
                                     time_ns: stamp,
                                     old_width: old.0,
                                     old_height: old.1,
-                                    width: size.0,
-                                    height: size.1,
-                                })
+                                    width: new.0,
+                                    height: new.1,
+                                });
                             }
                             Some(_) => {}
                         }
@@ -397,74 +571,145 @@ impl<R: Read + Seek> FrameSetReader<R> {
         Ok(())
     }
 
-    fn step(&mut self) -> Result<(), IngestError> {
-        let batch_size = self.options.sync.decode_batch.max(1);
-        let mut batch = Vec::with_capacity(batch_size);
-        let mut end = false;
-        let want = if self.syncer.is_none() { WARMUP_MESSAGES } else { batch_size };
-        let mut bytes = 0usize;
-        while batch.len() < want && bytes < MAX_BATCH_BYTES {
-            match self.stream.next() {
-                None => {
-                    end = true;
-                    break;
-                }
-                Some(Err(e)) => return Err(e),
-                Some(Ok(m)) => {
-                    self.any_message = true;
-                    bytes += m.data.len();
-                    batch.push(m);
-                }
-            }
-        }
-        if self.syncer.is_none() {
-            self.warmup = batch;
-            self.start_sync()?;
-            batch = std::mem::take(&mut self.warmup);
-            if !self.any_message {
-                return Err(IngestError::Empty {
-                    file: self.file(),
-                    reason: "empty recording: no messages (in the selected topics and time range)".into(),
-                });
-            }
-        }
-        // Decode in bounded sub-batches.
+    /// Decodes `batch` in bounded sub-batches.
+    fn process_all(&mut self, batch: Vec<RawMessage>) -> Result<(), IngestError> {
+        let size = self.options.sync.decode_batch.max(1);
         let mut rest = batch;
         while !rest.is_empty() {
-            let tail = rest.split_off(rest.len().min(batch_size));
+            let tail = rest.split_off(rest.len().min(size));
             self.process(rest)?;
             rest = tail;
         }
+        Ok(())
+    }
+
+    /// Reads the warm-up, fixes the sync, and processes the warm-up's messages.
+    fn warm_up(&mut self) -> Result<(), IngestError> {
+        let cameras = self.options.sync.cameras.clone();
+        let mut end = false;
+        loop {
+            match self.stream.poll_message()? {
+                Poll::Message(m) => {
+                    self.any_message = true;
+                    self.warmup.push(m);
+                    if self.warmup.ready(&self.stream, cameras.as_deref(), false) {
+                        break;
+                    }
+                }
+                Poll::End => {
+                    end = true;
+                    break;
+                }
+                Poll::Pending => {
+                    if self.warmup.ready(&self.stream, cameras.as_deref(), true) {
+                        break;
+                    }
+                    self.stream.wait();
+                }
+            }
+        }
+        self.start_sync()?;
+        if !self.any_message {
+            return Err(IngestError::Empty {
+                file: self.file(),
+                reason: "empty recording: no messages (in the selected topics and time range)".into(),
+            });
+        }
+        let batch = std::mem::take(&mut self.warmup.messages);
+        self.warmup = Warmup::default();
+        self.process_all(batch)?;
         if end {
-            self.ended = true;
-            if let Some(s) = self.syncer.as_mut() {
-                s.finish(&mut self.out);
-            }
-            self.refresh_stats();
-            let st = &self.stats.sync;
-            if st.complete_sets == 0 {
-                let images: u64 = st.images.values().sum();
-                let reason = if images == 0 {
-                    format!(
-                        "no decodable image on the camera topics [{}] (undecodable: {:?})",
-                        self.cameras.iter().map(|c| c.topic.as_str()).collect::<Vec<_>>().join(", "),
-                        self.stats.undecodable
-                    )
-                } else {
-                    format!(
-                        "no complete frame set: {} images, {} incomplete sets dropped ({:?})",
-                        images, st.dropped_sets, st.dropped_by_reason
-                    )
-                };
-                return Err(IngestError::Empty { file: self.file(), reason });
-            }
+            self.end()?;
         }
         self.refresh_stats();
         Ok(())
     }
+
+    fn step(&mut self) -> Result<(), IngestError> {
+        if self.syncer.is_none() {
+            return self.warm_up();
+        }
+        let batch_size = self.options.sync.decode_batch.max(1);
+        let mut batch = Vec::with_capacity(batch_size);
+        let mut end = false;
+        let mut bytes = 0usize;
+        while batch.len() < batch_size && bytes < MAX_BATCH_BYTES {
+            match self.stream.poll_message()? {
+                Poll::Message(m) => {
+                    bytes += m.data.len();
+                    batch.push(m);
+                }
+                Poll::End => {
+                    end = true;
+                    break;
+                }
+                Poll::Pending => {
+                    // Following: decode what there is before waiting for more.
+                    if !batch.is_empty() {
+                        break;
+                    }
+                    self.stream.wait();
+                }
+            }
+        }
+        self.process_all(batch)?;
+        if end {
+            self.end()?;
+        }
+        self.refresh_stats();
+        Ok(())
+    }
+
+    /// The input ended: decides what is buffered; an error when not one set came out.
+    fn end(&mut self) -> Result<(), IngestError> {
+        self.ended = true;
+        if let Some(s) = self.syncer.as_mut() {
+            s.finish(&mut self.out);
+        }
+        self.refresh_stats();
+        let st = &self.stats.sync;
+        if st.complete_sets == 0 {
+            let images: u64 = st.images.values().sum();
+            let reason = if images == 0 {
+                format!(
+                    "no decodable image on the camera topics [{}] (undecodable: {:?})",
+                    self.cameras.iter().map(|c| c.topic.as_str()).collect::<Vec<_>>().join(", "),
+                    self.stats.undecodable
+                )
+            } else {
+                format!(
+                    "no complete frame set: {} images, {} incomplete sets dropped ({:?}), tolerance {:.3} ms",
+                    images,
+                    st.dropped_sets,
+                    st.dropped_by_reason,
+                    st.tolerance_ns as f64 / 1e6
+                )
+            };
+            return Err(IngestError::Empty { file: self.file(), reason });
+        }
+        Ok(())
+    }
+
+    /// Tracked points in the decoded image's pixels (see [`DecodeOptions`]).
+    fn rescale_points(&self, fs: &mut FrameSet) {
+        for (view, cam) in fs.views.iter_mut().zip(&self.cameras) {
+            let (Some(points), Some(sizes)) = (view.tracked_points.as_mut(), cam.size) else {
+                continue;
+            };
+            if sizes.source == sizes.decoded || sizes.source.0 == 0 || sizes.source.1 == 0 {
+                continue;
+            }
+            let sx = sizes.decoded.0 as f32 / sizes.source.0 as f32;
+            let sy = sizes.decoded.1 as f32 / sizes.source.1 as f32;
+            for p in points.iter_mut() {
+                p.u *= sx;
+                p.v *= sy;
+            }
+        }
+    }
 }
 
-fn stamp_or_log(stamp: i64, log_time: u64) -> i64 {
+pub(crate) fn stamp_or_log(stamp: i64, log_time: u64) -> i64 {
     if stamp == 0 {
         i64::try_from(log_time).unwrap_or(i64::MAX)
     } else {
@@ -472,16 +717,18 @@ fn stamp_or_log(stamp: i64, log_time: u64) -> i64 {
     }
 }
 
-fn decode_one(m: &RawMessage, cam: Option<usize>, class: u8) -> Decoded {
+fn decode_one(m: &RawMessage, cam: Option<usize>, class: u8, target: Option<decode::JpegTarget>) -> Decoded {
     let Some(kind) = m.channel.kind else {
         return Decoded::Unknown;
     };
     match (class, cam) {
         (0, Some(cam)) => match decode::parse_image(kind, &m.data) {
             Err(e) => Decoded::Image { cam, stamp: stamp_or_log(0, m.log_time), result: Err(e) },
-            Ok(img) => {
-                Decoded::Image { cam, stamp: stamp_or_log(img.stamp_ns, m.log_time), result: img.payload.to_rgb() }
-            }
+            Ok(img) => Decoded::Image {
+                cam,
+                stamp: stamp_or_log(img.stamp_ns, m.log_time),
+                result: img.payload.to_rgb_scaled(target),
+            },
         },
         (1, _) => match decode::decode_joint_state(kind, &m.data) {
             Ok((stamp, js)) => Decoded::Joints { stamp: stamp_or_log(stamp, m.log_time), result: Ok(js) },
@@ -501,7 +748,8 @@ impl<R: Read + Seek> Iterator for FrameSetReader<R> {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
-            if let Some(fs) = self.out.pop_front() {
+            if let Some(mut fs) = self.out.pop_front() {
+                self.rescale_points(&mut fs);
                 return Some(Ok(fs));
             }
             if self.ended || self.failed {

@@ -1,6 +1,9 @@
 //! Inspection for `vrm inspect`: what a recording holds and how it would sync, without
 //! decoding pixels (image sizes come from headers). The result is `serde::Serialize` for
-//! `--json`.
+//! `--json`. The sync report is the [`FrameSetReader`](crate::FrameSetReader)'s: same camera
+//! set, warm-up, anchor and tolerance ([`SyncStats::tolerance_ns`],
+//! [`SyncStats::tolerance_source`]). With [`ReadOptions::follow`] it follows a file that is
+//! still being written until its footer or a quiet period.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::io::{Read, Seek};
@@ -10,10 +13,10 @@ use vrm_core::RgbImage;
 
 use crate::decode;
 use crate::error::IngestError;
-use crate::ingest::camera_name;
+use crate::ingest::{camera_name, stamp_or_log, Warmup};
 use crate::reader::{Diagnostic, MessageStream, RawMessage, ReadMode, ReadOptions};
 use crate::schema::MessageKind;
-use crate::sync::{default_tolerance, SyncOptions, SyncStats, Syncer};
+use crate::sync::{SyncOptions, SyncStats, Syncer};
 
 /// Options of [`inspect`].
 #[derive(Clone, Debug, Default)]
@@ -138,14 +141,6 @@ struct Cam {
     info: CameraInfo,
 }
 
-fn stamp_or_log(stamp: i64, log: u64) -> i64 {
-    if stamp == 0 {
-        i64::try_from(log).unwrap_or(i64::MAX)
-    } else {
-        stamp
-    }
-}
-
 fn inspect_stream<R: Read + Seek>(
     mut stream: MessageStream<R>,
     options: &InspectOptions,
@@ -153,7 +148,7 @@ fn inspect_stream<R: Read + Seek>(
 ) -> Result<Inspection, IngestError> {
     let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
     let mut span: Option<(u64, u64)> = None;
-    let mut warmup: Vec<RawMessage> = Vec::new();
+    let mut warmup = Warmup::default();
     let mut state: Option<State> = None;
     let mut extra_diags = Vec::new();
     let mut n = 0u64;
@@ -185,9 +180,9 @@ fn inspect_stream<R: Read + Seek>(
                 if let Some(m) = msg {
                     warmup.push(m);
                 }
-                if warmup.len() >= 256 || end {
+                if end || warmup.ready(&stream, options.sync.cameras.as_deref(), false) {
                     let mut st = State::new(&stream, &warmup, &options.sync);
-                    for m in warmup.drain(..) {
+                    for m in std::mem::take(&mut warmup.messages) {
                         st.feed(&m, &mut extra_diags, stream.file());
                     }
                     state = Some(st);
@@ -259,7 +254,7 @@ struct State {
 }
 
 impl State {
-    fn new<R: Read + Seek>(stream: &MessageStream<R>, warmup: &[RawMessage], sync: &SyncOptions) -> Self {
+    fn new<R: Read + Seek>(stream: &MessageStream<R>, warmup: &Warmup, sync: &SyncOptions) -> Self {
         let channels: Vec<_> = stream.channels().cloned().collect();
         let mut topics: Vec<String> = match &sync.cameras {
             Some(c) => c.clone(),
@@ -304,20 +299,9 @@ impl State {
             }
         }
         let syncer = (!cams.is_empty()).then(|| {
-            let tol = sync.tolerance_ns.unwrap_or_else(|| {
-                let first = &cams[0].info.topic;
-                let stamps: Vec<i64> = warmup
-                    .iter()
-                    .filter(|m| m.channel.topic == *first)
-                    .filter_map(|m| {
-                        let img = decode::parse_image(m.channel.kind?, &m.data).ok()?;
-                        Some(stamp_or_log(img.stamp_ns, m.log_time))
-                    })
-                    .collect();
-                default_tolerance(&stamps)
-            });
+            let plan = warmup.plan(&topics, sync);
             let names = cams.iter().map(|c| c.info.name.clone()).collect();
-            Syncer::new(names, tol, has_joints, has_points, sync)
+            Syncer::with_plan(names, &plan, has_joints, has_points, sync)
         });
         Self { cams, joint_topic: if has_joints { joint_topic } else { None }, joint_names: Vec::new(), points, syncer }
     }

@@ -5,11 +5,13 @@
 //! Key types:
 //! - [`RecordingWriter`] with [`WriterOptions`] / [`ImageFormat`]: writes frame sets as a
 //!   chunked, compressed, indexed MCAP file, deterministically (same input ⇒ same bytes).
-//! - [`FrameSetReader`] with [`IngestOptions`] ([`ReadOptions`] + [`SyncOptions`]): streams
-//!   a recording as an iterator of `Result<FrameSet, IngestError>` in time order, with bounded
-//!   memory, parallel decoding and [`IngestStats`] at the end.
-//! - [`MessageStream`]: the raw message layer (indexed or linear reading, truncation and
-//!   corrupt-chunk handling, [`Diagnostic`]s).
+//! - [`FrameSetReader`] with [`IngestOptions`] ([`ReadOptions`] + [`SyncOptions`] +
+//!   [`DecodeOptions`]): streams a recording as an iterator of `Result<FrameSet, IngestError>`
+//!   in time order, with bounded memory, parallel decoding (JPEG at the DCT scale the images are
+//!   used at) and [`IngestStats`] at the end.
+//! - [`MessageStream`]: the raw message layer (indexed or linear reading, following a file
+//!   that is still being written ([`FollowOptions`]), truncation and corrupt-chunk handling,
+//!   [`Diagnostic`]s).
 //! - [`inspect()`](inspect::inspect) → [`Inspection`]: what `vrm inspect` prints.
 //!
 //! Modules by job: [`schema`] (protobuf descriptors, ROS 2 definitions, JSON Schemas),
@@ -19,7 +21,7 @@
 //!
 //! | topic | schema | schema encoding | message encoding |
 //! |---|---|---|---|
-//! | `/<camera>/image` | `foxglove.CompressedImage` (PNG; default), `foxglove.RawImage` (rgb8) or `sensor_msgs/msg/Image` (rgb8) | `protobuf` / `ros2msg` | `protobuf` / `cdr` |
+//! | `/<camera>/image` | `foxglove.CompressedImage` (PNG, the default, or JPEG), `foxglove.RawImage` (rgb8), `sensor_msgs/msg/Image` (rgb8) or `sensor_msgs/msg/CompressedImage` (JPEG) | `protobuf` / `ros2msg` | `protobuf` / `cdr` |
 //! | `/<camera>/tracked_points` | `vrm.TrackedPoints` ([schema](schema::json)) | `jsonschema` | `json` |
 //! | `/joint_states` | `sensor_msgs/msg/JointState` | `ros2msg` | `cdr` |
 //!
@@ -33,7 +35,10 @@
 //! `data`), `sensor_msgs/msg/Image` / `sensor_msgs/msg/CompressedImage` in CDR; pixel
 //! encodings and rules in [`decode`]. Joint states: `sensor_msgs/msg/JointState` in CDR or
 //! JSON ([`json`]). Tracked points: `vrm.TrackedPoints`. Other schemas are skipped and counted
-//! per topic. Sync rules in [`sync`].
+//! per topic. Sync rules in [`sync`]: each set is anchored on the slowest camera and takes the
+//! nearest image of every other camera within the tolerance; the default tolerance is half the
+//! anchor's frame interval, or 50 ms ([`DEFAULT_FALLBACK_TOLERANCE_NS`]) for one-shot captures
+//! that have no interval to measure.
 //!
 //! ## Example
 //!
@@ -87,12 +92,12 @@ pub mod sync;
 pub mod writer;
 
 pub use error::{IngestError, WriteError};
-pub use ingest::{camera_name, FrameSetReader, IngestOptions, IngestStats};
+pub use ingest::{camera_name, DecodeOptions, FrameSetReader, ImageSizes, IngestOptions, IngestStats};
 pub use inspect::{inspect, inspect_reader, InspectOptions, Inspection};
-pub use reader::{ChannelInfo, Diagnostic, MessageStream, RawMessage, ReadMode, ReadOptions};
+pub use reader::{ChannelInfo, Diagnostic, FollowOptions, MessageStream, Poll, RawMessage, ReadMode, ReadOptions};
 pub use schema::MessageKind;
-pub use sync::{SyncOptions, SyncStats};
+pub use sync::{SyncOptions, SyncStats, ToleranceSource, DEFAULT_FALLBACK_TOLERANCE_NS};
 pub use writer::{
     image_topic, tracked_points_topic, ChunkCompression, ImageFormat, RecordingWriter, WriterOptions,
-    JOINT_STATES_TOPIC, RECORDING_METADATA,
+    DEFAULT_JPEG_QUALITY, JOINT_STATES_TOPIC, RECORDING_METADATA,
 };

@@ -7,7 +7,18 @@
 //! - **Linear** when there is no summary, the file is truncated or still growing: records are
 //!   read front to back. A truncated file delivers every complete chunk's messages, then one
 //!   [`Diagnostic`] (code `truncated`) naming the byte offset where the incomplete record
-//!   starts.
+//!   starts. Before the first message, one quick pass over the file registers every schema and
+//!   channel (decompressing chunks, decoding no message), so [`MessageStream::channels`] is
+//!   complete from the start, as with a summary.
+//! - **Following** ([`ReadOptions::follow`]) a file that is still being written: read linearly
+//!   to the end, wait ([`FollowOptions::poll_interval`]), continue from the last complete record
+//!   when the file has grown — a record still being written (a chunk whose length or header the
+//!   writer has not filled in yet, or that is cut short) is read again once it is complete. It
+//!   stops at the footer (the writer finished), or when the file has not grown for
+//!   [`FollowOptions::quiet_period`] (default 5 s; then with a `truncated` diagnostic when it
+//!   ends inside a record). A file that already has a summary when it is opened is complete and
+//!   read indexed. [`MessageStream::poll_message`] says when no message is available yet, for
+//!   callers that want to act on what they have before waiting.
 //!
 //! A chunk whose CRC does not match (or that fails to decompress) is an
 //! [`IngestError::BadChunk`] naming its index and offset, or — with
@@ -17,6 +28,7 @@
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use mcap::records::{ChunkIndex, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions, SummaryReadEvent};
@@ -41,6 +53,39 @@ pub struct ReadOptions {
     /// Largest record (and decompressed chunk) accepted, bytes; guards against corrupt
     /// lengths. Default 256 MiB.
     pub record_length_limit: usize,
+    /// Follow a file that is still being written (see the [module docs](self)); `None` reads
+    /// what is there.
+    pub follow: Option<FollowOptions>,
+}
+
+/// How a growing file is followed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FollowOptions {
+    /// Wait between looks at a file that has no new data; default 50 ms.
+    pub poll_interval: Duration,
+    /// Stop when the file has not grown for this long (and has no footer yet); default 5 s.
+    pub quiet_period: Duration,
+}
+
+/// Default [`FollowOptions::quiet_period`]: 5 s.
+pub const DEFAULT_QUIET_PERIOD: Duration = Duration::from_secs(5);
+
+impl Default for FollowOptions {
+    fn default() -> Self {
+        Self { poll_interval: Duration::from_millis(50), quiet_period: DEFAULT_QUIET_PERIOD }
+    }
+}
+
+/// What [`MessageStream::poll_message`] found.
+#[derive(Debug)]
+pub enum Poll {
+    /// The next message.
+    Message(RawMessage),
+    /// Following a growing file: no new message yet (call again after
+    /// [`MessageStream::wait`]).
+    Pending,
+    /// No more messages.
+    End,
 }
 
 impl Default for ReadOptions {
@@ -52,6 +97,7 @@ impl Default for ReadOptions {
             skip_bad_chunks: false,
             force_linear: false,
             record_length_limit: 256 << 20,
+            follow: None,
         }
     }
 }
@@ -151,6 +197,11 @@ struct Linear {
     chunk_count: usize,
     pending: std::collections::VecDeque<RawMessage>,
     done: bool,
+    /// Following: the reader stopped at the end of the data; resume from `offset`.
+    rewind: bool,
+    /// Following: file size at the last look, and when it last grew.
+    seen_size: u64,
+    last_growth: Instant,
 }
 
 enum Mode {
@@ -358,21 +409,77 @@ impl<R: Read + Seek> MessageStream<R> {
         Ok(())
     }
 
-    fn init_linear(&mut self) -> Result<(), IngestError> {
-        self.source.seek(SeekFrom::Start(0)).map_err(|e| self.io_err(e))?;
-        let reader = LinearReader::new_with_options(
+    fn linear_reader(&self, skip_magic: bool) -> LinearReader {
+        LinearReader::new_with_options(
             LinearReaderOptions::default()
                 .with_emit_chunks(true)
+                .with_skip_start_magic(skip_magic)
                 .with_record_length_limit(self.options.record_length_limit),
-        );
+        )
+    }
+
+    fn init_linear(&mut self) -> Result<(), IngestError> {
+        if self.options.follow.is_none() {
+            self.scan_channels();
+        }
+        self.source.seek(SeekFrom::Start(0)).map_err(|e| self.io_err(e))?;
+        let reader = self.linear_reader(false);
         self.mode = Mode::Linear(Box::new(Linear {
             reader,
             offset: 8,
             chunk_count: 0,
             pending: std::collections::VecDeque::new(),
             done: false,
+            rewind: false,
+            seen_size: self.file_size,
+            last_growth: Instant::now(),
         }));
         Ok(())
+    }
+
+    /// One pass over the whole file registering schemas and channels (inside chunks too),
+    /// decoding no message; stops quietly at the first problem (the real pass reports it).
+    fn scan_channels(&mut self) {
+        if self.source.seek(SeekFrom::Start(0)).is_err() {
+            return;
+        }
+        let mut reader = LinearReader::new_with_options(
+            LinearReaderOptions::default().with_record_length_limit(self.options.record_length_limit),
+        );
+        let mut found: Vec<Record<'static>> = Vec::new();
+        while let Some(event) = reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(n)) => {
+                    let buf = reader.insert(n.clamp(1, READ_SIZE));
+                    match self.source.read(buf) {
+                        Ok(read) => reader.notify_read(read),
+                        Err(_) => break,
+                    }
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    if opcode == 0x03 || opcode == 0x04 {
+                        match mcap::parse_record(opcode, data) {
+                            Ok(r) => found.push(r.into_owned()),
+                            Err(_) => break,
+                        }
+                    }
+                }
+                Err(_) => break,
+            }
+        }
+        for r in found {
+            match r {
+                Record::Schema { header, .. } => {
+                    self.schemas
+                        .entry(header.id)
+                        .or_insert(SchemaInfo { name: header.name, encoding: header.encoding });
+                }
+                Record::Channel(c) if !self.channels.contains_key(&c.id) => {
+                    self.add_channel(c.id, &c.topic, c.schema_id, &c.message_encoding);
+                }
+                _ => {}
+            }
+        }
     }
 
     /// Reads the bytes of one whole record at `offset` (opcode, length, body) into `self.buf`.
@@ -550,22 +657,75 @@ impl<R: Read + Seek> MessageStream<R> {
         }
     }
 
-    fn next_linear(&mut self) -> Option<Result<RawMessage, IngestError>> {
+    /// Following: after the reader reached the end of the data, resume from the last complete
+    /// record if the file has grown (`Ok(true)`), else say whether to keep waiting.
+    fn resume(&mut self) -> Result<Option<Poll>, IngestError> {
+        let Some(follow) = self.options.follow else {
+            return Ok(None);
+        };
+        let size = self.source.seek(SeekFrom::End(0)).map_err(|e| self.io_err(e))?;
+        let Mode::Linear(lin) = &mut self.mode else {
+            return Ok(None);
+        };
+        if size <= lin.seen_size {
+            if lin.last_growth.elapsed() < follow.quiet_period {
+                return Ok(Some(Poll::Pending));
+            }
+            // Quiet for too long: what is there is all there is.
+            lin.done = true;
+            let (offset, chunks) = (lin.offset, lin.chunk_count);
+            if offset < size {
+                let secs = follow.quiet_period.as_secs_f64();
+                self.truncated(offset, chunks, &format!("the file stopped growing ({secs:.1} s without new data)"));
+            }
+            return Ok(Some(Poll::End));
+        }
+        lin.seen_size = size;
+        lin.last_growth = Instant::now();
+        self.file_size = size;
+        let offset = lin.offset;
+        let skip = offset > 8;
+        self.source.seek(SeekFrom::Start(if skip { offset } else { 0 })).map_err(|e| self.io_err(e))?;
+        let reader = self.linear_reader(skip);
+        if let Mode::Linear(lin) = &mut self.mode {
+            lin.reader = reader;
+            lin.rewind = false;
+        }
+        Ok(None)
+    }
+
+    /// Following: the data ends inside (or at) the record at the current offset — wait.
+    fn wait_for_more(&mut self) -> Option<Poll> {
+        self.options.follow?;
+        if let Mode::Linear(lin) = &mut self.mode {
+            lin.rewind = true;
+        }
+        Some(Poll::Pending)
+    }
+
+    fn poll_linear(&mut self) -> Result<Poll, IngestError> {
         loop {
             let Mode::Linear(lin) = &mut self.mode else {
-                return None;
+                return Ok(Poll::End);
             };
             if let Some(m) = lin.pending.pop_front() {
-                return Some(Ok(m));
+                return Ok(Poll::Message(m));
             }
             if lin.done {
-                return None;
+                return Ok(Poll::End);
+            }
+            if lin.rewind {
+                if let Some(p) = self.resume()? {
+                    return Ok(p);
+                }
+                continue;
             }
             let record_offset = lin.offset;
+            let following = self.options.follow.is_some();
             let event = match lin.reader.next_event() {
                 None => {
                     lin.done = true;
-                    return None;
+                    return Ok(Poll::End);
                 }
                 Some(e) => e,
             };
@@ -573,13 +733,18 @@ impl<R: Read + Seek> MessageStream<R> {
                 Ok(LinearReadEvent::ReadRequest(n)) => {
                     let buf = lin.reader.insert(n.clamp(1, READ_SIZE));
                     match self.source.read(buf) {
+                        Ok(0) if following => {
+                            if let Some(p) = self.wait_for_more() {
+                                return Ok(p);
+                            }
+                        }
                         Ok(read) => {
                             self.bytes_read += read as u64;
                             lin.reader.notify_read(read);
                         }
                         Err(e) => {
                             lin.done = true;
-                            return Some(Err(IngestError::Io { file: self.file.clone(), source: e }));
+                            return Err(IngestError::Io { file: self.file.clone(), source: e });
                         }
                     }
                     continue;
@@ -596,13 +761,19 @@ impl<R: Read + Seek> MessageStream<R> {
                     lin.done = true;
                     let chunks = lin.chunk_count;
                     self.truncated(record_offset, chunks, "it ends inside the record");
-                    return None;
+                    return Ok(Poll::End);
                 }
                 Err(mcap::McapError::RecordTooLarge { len, .. })
                     if record_offset.saturating_add(9).saturating_add(len) > self.file_size =>
                 {
+                    if let Some(p) = self.wait_for_more() {
+                        return Ok(p);
+                    }
                     // A record longer than what is left of the file: the file was cut, or the
                     // writer is still filling in this chunk (mcap writes u64::MAX until then).
+                    let Mode::Linear(lin) = &mut self.mode else {
+                        return Ok(Poll::End);
+                    };
                     lin.done = true;
                     let chunks = lin.chunk_count;
                     let what = if len == u64::MAX {
@@ -611,31 +782,42 @@ impl<R: Read + Seek> MessageStream<R> {
                         "it ends inside the record"
                     };
                     self.truncated(record_offset, chunks, what);
-                    return None;
+                    return Ok(Poll::End);
                 }
                 Err(e) => {
                     lin.done = true;
-                    return Some(Err(IngestError::Format {
+                    return Err(IngestError::Format {
                         file: self.file.clone(),
                         offset: record_offset,
                         reason: e.to_string(),
-                    }));
+                    });
                 }
             };
             if opcode == 0x06 {
                 let index = lin.chunk_count;
-                lin.chunk_count += 1;
                 match self.chunk_messages(&data, index, record_offset) {
                     Ok(msgs) => {
                         if let Mode::Linear(lin) = &mut self.mode {
+                            lin.chunk_count += 1;
                             lin.pending.extend(msgs);
                         }
                     }
                     Err(e) => {
-                        if let Err(e) = self.skip_or_fail(e) {
-                            self.failed = true;
-                            return Some(Err(e));
+                        // Following, the last chunk of the file may still be being filled in
+                        // (its header is written after its length): read it again later.
+                        let at_end = record_offset.saturating_add(data.len() as u64) >= self.current_size();
+                        if following && at_end {
+                            if let Mode::Linear(lin) = &mut self.mode {
+                                lin.offset = record_offset;
+                            }
+                            if let Some(p) = self.wait_for_more() {
+                                return Ok(p);
+                            }
                         }
+                        if let Mode::Linear(lin) = &mut self.mode {
+                            lin.chunk_count += 1;
+                        }
+                        self.skip_or_fail(e)?;
                     }
                 }
                 continue;
@@ -644,11 +826,11 @@ impl<R: Read + Seek> MessageStream<R> {
                 Ok(r) => r,
                 Err(e) => {
                     lin.done = true;
-                    return Some(Err(IngestError::Format {
+                    return Err(IngestError::Format {
                         file: self.file.clone(),
                         offset: record_offset,
                         reason: format!("{} record: {e}", record_name(opcode)),
-                    }));
+                    });
                 }
             };
             match record {
@@ -665,7 +847,7 @@ impl<R: Read + Seek> MessageStream<R> {
                         continue;
                     }
                     if let Some(channel) = self.selected(header.channel_id) {
-                        return Some(Ok(RawMessage {
+                        return Ok(Poll::Message(RawMessage {
                             channel,
                             sequence: header.sequence,
                             log_time: header.log_time,
@@ -682,7 +864,9 @@ impl<R: Read + Seek> MessageStream<R> {
                     } else {
                         0
                     };
-                    if !self.ends_with_magic {
+                    // Following, the writer writes the summary and footer after this: not a truncation.
+                    let complete = self.ends_with_magic || following;
+                    if !complete {
                         self.diagnostics.push(Diagnostic {
                             code: "truncated",
                             offset: Some(end),
@@ -697,6 +881,17 @@ impl<R: Read + Seek> MessageStream<R> {
                 _ => {}
             }
         }
+    }
+
+    /// The source's current size (it grows while following), without moving the read position
+    /// for good.
+    fn current_size(&mut self) -> u64 {
+        let Ok(pos) = self.source.stream_position() else {
+            return self.file_size;
+        };
+        let size = self.source.seek(SeekFrom::End(0)).unwrap_or(self.file_size);
+        let _ = self.source.seek(SeekFrom::Start(pos));
+        size
     }
 
     fn truncated(&mut self, offset: u64, chunks: usize, what: &str) {
@@ -762,6 +957,39 @@ impl<R: Read + Seek> MessageStream<R> {
         self.file_size
     }
 
+    /// The next message, or [`Poll::Pending`] when following a growing file that has no new
+    /// message yet (then [`wait`](Self::wait) and call again), or [`Poll::End`]. After an
+    /// error, [`Poll::End`].
+    pub fn poll_message(&mut self) -> Result<Poll, IngestError> {
+        if self.failed {
+            return Ok(Poll::End);
+        }
+        let item = match self.mode {
+            Mode::Indexed(_) => match self.next_indexed() {
+                None => Ok(Poll::End),
+                Some(r) => r.map(Poll::Message),
+            },
+            Mode::Linear(_) => self.poll_linear(),
+        };
+        if item.is_err() {
+            self.failed = true;
+        }
+        item
+    }
+
+    /// Sleeps one [`FollowOptions::poll_interval`] (nothing when not following).
+    pub fn wait(&self) {
+        if let Some(f) = self.options.follow {
+            std::thread::sleep(f.poll_interval);
+        }
+    }
+
+    /// True when following a growing file (follow asked for, and the file had no summary).
+    #[must_use]
+    pub fn is_following(&self) -> bool {
+        self.options.follow.is_some() && matches!(self.mode, Mode::Linear(_))
+    }
+
     /// Whether the stream has a summary-derived view of all channels up front.
     #[must_use]
     pub fn has_summary(&self) -> bool {
@@ -772,17 +1000,16 @@ impl<R: Read + Seek> MessageStream<R> {
 impl<R: Read + Seek> Iterator for MessageStream<R> {
     type Item = Result<RawMessage, IngestError>;
 
+    /// The next message; when following a growing file, waits for it (see
+    /// [`poll_message`](MessageStream::poll_message) to act on what is there first).
     fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
+        loop {
+            match self.poll_message() {
+                Ok(Poll::Message(m)) => return Some(Ok(m)),
+                Ok(Poll::End) => return None,
+                Ok(Poll::Pending) => self.wait(),
+                Err(e) => return Some(Err(e)),
+            }
         }
-        let item = match self.mode {
-            Mode::Indexed(_) => self.next_indexed(),
-            Mode::Linear(_) => self.next_linear(),
-        };
-        if matches!(item, Some(Err(_))) {
-            self.failed = true;
-        }
-        item
     }
 }

@@ -57,7 +57,15 @@ pub enum ImageFormat {
     FoxgloveRaw,
     /// ROS 2 `sensor_msgs/msg/Image`, `rgb8`, cdr.
     Ros2Image,
+    /// `foxglove.CompressedImage`, JPEG (baseline, 4:2:0) at this quality (1–100), protobuf.
+    FoxgloveCompressedJpeg(u8),
+    /// ROS 2 `sensor_msgs/msg/CompressedImage`, JPEG at this quality (1–100), cdr: what a
+    /// ROS 2 camera driver's `image_transport` publishes.
+    Ros2CompressedJpeg(u8),
 }
+
+/// JPEG quality of the JPEG [`ImageFormat`]s when no other is asked for.
+pub const DEFAULT_JPEG_QUALITY: u8 = 90;
 
 /// Chunk compression.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -157,6 +165,15 @@ fn check_camera(name: &str) -> Result<(), WriteError> {
     Ok(())
 }
 
+/// Encodes an RGB image as JPEG at `quality` (1–100; the `image` crate's encoder).
+pub fn encode_jpeg(image: &RgbImage, quality: u8) -> Result<Vec<u8>, String> {
+    let mut out = Vec::with_capacity(image.pixel_count() / 4 + 1024);
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality.clamp(1, 100))
+        .encode(image.as_raw(), image.width(), image.height(), image::ExtendedColorType::Rgb8)
+        .map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
 /// Encodes an RGB image as PNG (8-bit RGB, fast deterministic compression).
 pub fn encode_png(image: &RgbImage) -> Result<Vec<u8>, String> {
     let mut out = Vec::with_capacity(image.pixel_count() + 1024);
@@ -192,6 +209,34 @@ fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError>
                 format: "png".into(),
             }
             .encode_to_vec()
+        }
+        ImageFormat::FoxgloveCompressedJpeg(quality) => {
+            let data = encode_jpeg(img, quality).map_err(|reason| WriteError::Encode {
+                topic: topic(),
+                stamp_ns: view.stamp_ns,
+                reason,
+            })?;
+            pb::CompressedImage {
+                timestamp: Some(pb::Timestamp::from_ns(view.stamp_ns)),
+                frame_id: view.camera.clone(),
+                data,
+                format: "jpeg".into(),
+            }
+            .encode_to_vec()
+        }
+        ImageFormat::Ros2CompressedJpeg(quality) => {
+            let stamp = cdr::Time::from_ns(view.stamp_ns).ok_or_else(|| WriteError::Time {
+                topic: topic(),
+                stamp_ns: view.stamp_ns,
+                field: "header.stamp.sec",
+            })?;
+            let data = encode_jpeg(img, quality).map_err(|reason| WriteError::Encode {
+                topic: topic(),
+                stamp_ns: view.stamp_ns,
+                reason,
+            })?;
+            cdr::CompressedImage { header: cdr::Header { stamp, frame_id: &view.camera }, format: "jpeg", data: &data }
+                .encode()
         }
         ImageFormat::FoxgloveRaw => pb::RawImage {
             timestamp: Some(pb::Timestamp::from_ns(view.stamp_ns)),
@@ -317,9 +362,14 @@ impl<W: Write + Seek> RecordingWriter<W> {
             return Ok(id);
         }
         let (name, encoding, data) = match self.options.image_format {
-            ImageFormat::FoxgloveCompressedPng => {
+            ImageFormat::FoxgloveCompressedPng | ImageFormat::FoxgloveCompressedJpeg(_) => {
                 (pb::COMPRESSED_IMAGE_NAME, schema::ENCODING_PROTOBUF, pb::compressed_image_schema_data())
             }
+            ImageFormat::Ros2CompressedJpeg(_) => (
+                ros2::COMPRESSED_IMAGE_NAME,
+                schema::ENCODING_ROS2MSG,
+                ros2::compressed_image_definition().into_bytes(),
+            ),
             ImageFormat::FoxgloveRaw => (pb::RAW_IMAGE_NAME, schema::ENCODING_PROTOBUF, pb::raw_image_schema_data()),
             ImageFormat::Ros2Image => {
                 (ros2::IMAGE_NAME, schema::ENCODING_ROS2MSG, ros2::image_definition().into_bytes())
@@ -337,7 +387,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         check_camera(camera)?;
         let schema = self.image_schema_id()?;
         let encoding = match self.options.image_format {
-            ImageFormat::Ros2Image => schema::MESSAGE_CDR,
+            ImageFormat::Ros2Image | ImageFormat::Ros2CompressedJpeg(_) => schema::MESSAGE_CDR,
             _ => schema::MESSAGE_PROTOBUF,
         };
         let topic = image_topic(camera);
@@ -438,6 +488,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
             self.write_message(ch, t, &data, || JOINT_STATES_TOPIC.to_owned())?;
         }
         Ok(())
+    }
+
+    /// Ends the current chunk and flushes the underlying writer, so that a reader following
+    /// the growing file sees every message written so far.
+    pub fn flush(&mut self) -> Result<(), WriteError> {
+        self.mcap()?.flush().map_err(mcap_err("flush"))
     }
 
     /// Writes one frame set: an image per view, its tracked points, the joint state.

@@ -69,6 +69,8 @@ fn python_mcap_reads_what_we_write() {
             ImageFormat::FoxgloveCompressedPng => ("foxglove.CompressedImage", "protobuf", "protobuf"),
             ImageFormat::FoxgloveRaw => ("foxglove.RawImage", "protobuf", "protobuf"),
             ImageFormat::Ros2Image => ("sensor_msgs/msg/Image", "ros2msg", "cdr"),
+            // Lossy: not in this pixel-exact check.
+            ImageFormat::FoxgloveCompressedJpeg(_) | ImageFormat::Ros2CompressedJpeg(_) => continue,
         };
         let chans = v["channels"].as_array().unwrap();
         let find = |topic: &str| {

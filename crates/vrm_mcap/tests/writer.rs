@@ -75,7 +75,8 @@ fn deterministic_bytes() {
 #[test]
 fn layout_topics_schemas_metadata() {
     let sets = frame_sets(3, &["front", "side"], 4, 3, true, true);
-    for format in FORMATS {
+    let jpeg = [ImageFormat::FoxgloveCompressedJpeg(90), ImageFormat::Ros2CompressedJpeg(90)];
+    for format in FORMATS.into_iter().chain(jpeg) {
         let bytes = write_format(&sets, format);
         let mut stream = MessageStream::new(Cursor::new(bytes), "mem", ReadOptions::default()).unwrap();
         let n = stream.by_ref().count();
@@ -89,6 +90,8 @@ fn layout_topics_schemas_metadata() {
             ImageFormat::FoxgloveCompressedPng => ("foxglove.CompressedImage", "protobuf", "protobuf"),
             ImageFormat::FoxgloveRaw => ("foxglove.RawImage", "protobuf", "protobuf"),
             ImageFormat::Ros2Image => ("sensor_msgs/msg/Image", "ros2msg", "cdr"),
+            ImageFormat::FoxgloveCompressedJpeg(_) => ("foxglove.CompressedImage", "protobuf", "protobuf"),
+            ImageFormat::Ros2CompressedJpeg(_) => ("sensor_msgs/msg/CompressedImage", "ros2msg", "cdr"),
         };
         let s = |a: &str, b: &str, c: &str, d: &str| (a.to_owned(), b.to_owned(), c.to_owned(), d.to_owned());
         assert_eq!(

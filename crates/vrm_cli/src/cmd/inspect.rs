@@ -30,6 +30,13 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     }
     let ingest = args.source.ingest_options()?;
     let options = InspectOptions { read: ingest.read, sync: ingest.sync };
+    if args.source.follow {
+        tracing::info!(
+            "following {} until its footer, or {} s without new data",
+            args.recording.display(),
+            args.source.quiet_s
+        );
+    }
     let size =
         std::fs::metadata(&args.recording).with_context(|| format!("reading {}", args.recording.display()))?.len();
     let bar = progress::bytes(ctx.quiet, size, "inspecting");
@@ -89,13 +96,23 @@ fn render(i: &Inspection) -> String {
     let sync = &i.sync;
     let _ = writeln!(
         s,
-        "\nframe sets  {} complete, {} dropped (tolerance {:.3} ms)",
+        "\nframe sets  {} complete, {} dropped (tolerance {:.3} ms: {}; anchored on camera {})",
         sync.complete_sets,
         sync.dropped_sets,
-        sync.tolerance_ns as f64 / 1e6
+        sync.tolerance_ns as f64 / 1e6,
+        sync.tolerance_source,
+        sync.anchor
     );
+    if !sync.frame_interval_ns.is_empty() {
+        let intervals: Vec<String> =
+            sync.frame_interval_ns.iter().map(|(c, ns)| format!("{c} {:.3} ms", *ns as f64 / 1e6)).collect();
+        let _ = writeln!(s, "  frame interval (median): {}", intervals.join(", "));
+    }
     for (reason, n) in &sync.dropped_by_reason {
         let _ = writeln!(s, "  dropped: {reason}: {n}");
+    }
+    for (camera, n) in &sync.unpaired {
+        let _ = writeln!(s, "  unpaired images of camera {camera}: {n}");
     }
     match &i.joint_topic {
         Some(topic) => {

@@ -1,7 +1,7 @@
 //! Options shared by every subcommand that reads a recording: which cameras, how to sync
 //! them, which time range, and what to do with corrupt chunks.
 
-use vrm_mcap::{IngestOptions, ReadOptions, SyncOptions};
+use vrm_mcap::{DecodeOptions, FollowOptions, IngestOptions, ReadOptions, SyncOptions};
 
 /// How to read a recording (flattened into each subcommand's arguments).
 #[derive(Debug, Clone, clap::Args)]
@@ -9,7 +9,9 @@ pub struct RecordingArgs {
     /// Camera image topics, in view order (comma separated); default: every image topic.
     #[arg(long, value_delimiter = ',')]
     pub cameras: Option<Vec<String>>,
-    /// Frame-set grouping tolerance in milliseconds; default: half the median frame interval.
+    /// Frame-set grouping tolerance in milliseconds; default: half the median frame interval
+    /// of the slowest camera (the one every set is anchored on), or 50 ms when no camera has
+    /// two images to measure it from (a one-shot capture).
     #[arg(long)]
     pub tolerance_ms: Option<f64>,
     /// Read only messages logged at or after this time (ns since the epoch).
@@ -25,6 +27,17 @@ pub struct RecordingArgs {
     /// the recording has joint states).
     #[arg(long)]
     pub allow_missing_joints: bool,
+    /// Follow a recording that is still being written: read to its end, wait for more, and
+    /// stop at its footer or after --quiet-s seconds without new data.
+    #[arg(long)]
+    pub follow: bool,
+    /// With --follow: stop after this many seconds without new data.
+    #[arg(long, default_value_t = 5.0, requires = "follow")]
+    pub quiet_s: f64,
+    /// Decode JPEG images in full even when they are used at a half, quarter or eighth of
+    /// their size (by default they are decoded at that scale, which is faster).
+    #[arg(long)]
+    pub full_decode: bool,
 }
 
 impl RecordingArgs {
@@ -40,11 +53,23 @@ impl RecordingArgs {
                 anyhow::bail!("--start-ns {start} must be before --end-ns {end}");
             }
         }
+        let follow = if self.follow {
+            if !(self.quiet_s.is_finite() && self.quiet_s > 0.0) {
+                anyhow::bail!("--quiet-s must be a positive number of seconds, got {}", self.quiet_s);
+            }
+            Some(FollowOptions {
+                quiet_period: std::time::Duration::from_secs_f64(self.quiet_s),
+                ..FollowOptions::default()
+            })
+        } else {
+            None
+        };
         Ok(IngestOptions {
             read: ReadOptions {
                 start_ns: self.start_ns,
                 end_ns: self.end_ns,
                 skip_bad_chunks: self.skip_bad_chunks,
+                follow,
                 ..ReadOptions::default()
             },
             sync: SyncOptions {
@@ -53,6 +78,18 @@ impl RecordingArgs {
                 require_joints: !self.allow_missing_joints,
                 ..SyncOptions::default()
             },
+            decode: DecodeOptions::default(),
         })
+    }
+
+    /// The reader options for images used at `working_size` (width, height; the
+    /// preprocessing's working resolution): JPEG is decoded at the DCT scale that size allows,
+    /// unless --full-decode.
+    pub fn ingest_options_at(&self, working_size: (u32, u32)) -> anyhow::Result<IngestOptions> {
+        let mut options = self.ingest_options()?;
+        if !self.full_decode {
+            options.decode = DecodeOptions::working_size(working_size.0, working_size.1);
+        }
+        Ok(options)
     }
 }

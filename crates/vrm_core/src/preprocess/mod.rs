@@ -79,7 +79,8 @@ pub enum PreprocessError {
         /// The camera.
         camera: String,
     },
-    /// A view's image size differs from the size its camera's background was made from.
+    /// A view's image size differs from the size its camera's background was made from (and
+    /// neither is the other at a JPEG DCT scale of 1/2, 1/4 or 1/8).
     #[error(
         "camera `{camera}`: image is {width}x{height}, but its background model is for \
          {expected_width}x{expected_height} images"
@@ -379,7 +380,7 @@ impl Preprocessor {
             .get(camera)
             .ok_or_else(|| PreprocessError::MissingBackground { camera: camera.to_owned() })?;
         let (sw, sh) = bg.model.source_size();
-        if (image.width(), image.height()) != (sw, sh) {
+        if !same_camera_size((image.width(), image.height()), (sw, sh)) {
             return Err(PreprocessError::SizeMismatch {
                 camera: camera.to_owned(),
                 expected_width: sw,
@@ -405,6 +406,15 @@ impl Preprocessor {
         };
         Ok((bg, small))
     }
+}
+
+/// True when sizes `a` and `b` are equal, or one is the other scaled by 1/2, 1/4 or 1/8 with
+/// sizes rounded up: a JPEG decoded at a DCT scale (as `vrm_mcap` does for a working size)
+/// still matches a background model made from full-size images of that camera, and the
+/// other way round.
+fn same_camera_size(a: (u32, u32), b: (u32, u32)) -> bool {
+    let scaled = |s: (u32, u32), d: u32| (s.0.div_ceil(d), s.1.div_ceil(d));
+    a == b || [2, 4, 8].into_iter().any(|d| scaled(a, d) == b || scaled(b, d) == a)
 }
 
 /// Runs `f` with this thread's scratch memory (a fresh one if it is already in use).
@@ -630,6 +640,39 @@ mod tests {
         }
         let m = pre.obstacle_mask("cam", &obstacle).unwrap();
         assert_eq!(m, BitMask::from_fn(100, 100, |x, y| (5..15).contains(&x) && (5..15).contains(&y)));
+    }
+
+    #[test]
+    fn dct_scaled_images_match_a_full_size_background_and_back() {
+        assert!(same_camera_size((640, 480), (160, 120)));
+        assert!(same_camera_size((81, 61), (645, 485)));
+        assert!(!same_camera_size((640, 480), (100, 100)));
+        // A half-size image of a 200x200 camera (with a 40x80 block) against the full-size
+        // background, and a full-size one against a half-size background: the same mask.
+        let bg = textured(200, 200);
+        let mut img = bg.clone();
+        for y in 40..120 {
+            for x in 60..100 {
+                img.put(x, y, ROBOT);
+            }
+        }
+        let half = |i: &RgbImage| resize_area(i, 100, 100);
+        let full_bg = Preprocessor::new(
+            PreprocessConfig::default(),
+            BackgroundSet::new().with("cam", BackgroundModel::from_image(bg.clone())),
+        )
+        .unwrap();
+        let half_bg = Preprocessor::new(
+            PreprocessConfig::default(),
+            BackgroundSet::new().with("cam", BackgroundModel::from_image(half(&bg))),
+        )
+        .unwrap();
+        let want = BitMask::from_fn(100, 100, |x, y| (30..50).contains(&x) && (20..60).contains(&y));
+        assert_eq!(full_bg.foreground_mask("cam", &half(&img)).unwrap(), want);
+        assert_eq!(half_bg.foreground_mask("cam", &img).unwrap(), want);
+        assert_eq!(full_bg.obstacle_mask("cam", &half(&img)).unwrap(), want);
+        let other = RgbImage::new(150, 150);
+        assert!(matches!(full_bg.foreground_mask("cam", &other), Err(PreprocessError::SizeMismatch { .. })));
     }
 
     #[test]
