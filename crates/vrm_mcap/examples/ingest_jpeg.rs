@@ -9,7 +9,9 @@
 //! cargo run --release -p vrm_mcap --example ingest_jpeg -- /tmp/crs_jpeg.mcap /tmp/crs_bg_jpeg.mcap crs_a465
 //! ```
 //!
-//! Prints wall-clock times (best of `--runs`, default 3) and IoUs; asserts nothing about time.
+//! Prints wall-clock and CPU times (best of `--runs`, default 3; CPU time divided by the
+//! cores is what an idle machine's wall clock would be) and IoUs; asserts nothing about time.
+//! `--no-iou` skips the IoU part.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;
@@ -18,6 +20,14 @@ use rayon::prelude::*;
 use vrm_core::preprocess::{resize_mask, BackgroundModel, BackgroundSet, MaskResize, PreprocessConfig, Preprocessor};
 use vrm_core::FrameSet;
 use vrm_mcap::{DecodeOptions, FrameSetReader, IngestOptions};
+
+/// CPU seconds (user + system) of this process so far, from /proc (Linux); 0 elsewhere.
+fn cpu_s() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let fields: Vec<&str> = stat.rsplit_once(')').map_or("", |(_, r)| r).split_whitespace().collect();
+    let tick = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (tick(11) + tick(12)) / 100.0
+}
 
 fn options(scaled: bool, config: &PreprocessConfig) -> IngestOptions {
     let decode =
@@ -50,15 +60,20 @@ fn main() {
         let label = if scaled { "DCT-scaled" } else { "full decode" };
         let mut best_ingest = f64::INFINITY;
         let mut best_total = f64::INFINITY;
+        let mut cpu_ingest = f64::INFINITY;
+        let mut cpu_total = f64::INFINITY;
         let mut sets = 0;
         let mut size = None;
         for _ in 0..runs {
             let t = Instant::now();
+            let c = cpu_s();
             let mut r = FrameSetReader::open(rec, opts.clone()).unwrap();
             sets = r.by_ref().map(|f| drop(f.unwrap())).count();
             best_ingest = best_ingest.min(t.elapsed().as_secs_f64());
+            cpu_ingest = cpu_ingest.min(cpu_s() - c);
             size = r.stats().image_sizes.values().next().copied();
             let t = Instant::now();
+            let c = cpu_s();
             let pre = Preprocessor::new(config.clone(), background(bg, &opts)).unwrap();
             let mut batch: Vec<FrameSet> = Vec::with_capacity(256);
             let mut n = 0usize;
@@ -75,11 +90,16 @@ fn main() {
             flush(&mut batch);
             assert_eq!(n, sets);
             best_total = best_total.min(t.elapsed().as_secs_f64());
+            cpu_total = cpu_total.min(cpu_s() - c);
         }
         println!(
-            "{label:>12}: {sets} sets, images {size:?}; ingest (read+decode+sync) {best_ingest:.3} s, \
-             + background + preprocessing {best_total:.3} s (best of {runs})"
+            "{label:>12}: {sets} sets, images {size:?}; ingest (read+decode+sync) {best_ingest:.3} s wall \
+             ({cpu_ingest:.2} s CPU), + background + preprocessing {best_total:.3} s wall ({cpu_total:.2} s CPU) \
+             (best of {runs})"
         );
+        if args.iter().any(|a| a == "--no-iou") {
+            continue;
+        }
         // Mask IoU against the truth on every 10th set.
         let first = FrameSetReader::open(rec, opts.clone()).unwrap().next().unwrap().unwrap();
         let (w, h) = size.map_or((0, 0), |s| s.source);

@@ -3,8 +3,11 @@
 //! ROS 2 camera rig:
 //!
 //! ```text
-//! cargo run --release -p vrm_mcap --example transcode -- IN.mcap OUT.mcap ros2-jpeg [QUALITY]
+//! cargo run --release -p vrm_mcap --example transcode -- IN.mcap OUT.mcap ros2-jpeg [QUALITY] [--offset-ms CAMERA=MS]...
 //! ```
+//!
+//! `--offset-ms side=6` shifts every stamp of camera `side` by 6 ms, as a real camera that is
+//! not triggered with the others would be (e.g. to make one-shot captures with jittered stamps).
 //!
 //! Formats: `png`, `raw`, `ros2` (rgb8), `jpeg` (foxglove.CompressedImage), `ros2-jpeg`
 //! (sensor_msgs/msg/CompressedImage); JPEG quality 1–100, default 90. Frame sets are read
@@ -16,9 +19,18 @@ use std::io::BufWriter;
 use vrm_mcap::{FrameSetReader, ImageFormat, IngestOptions, RecordingWriter, WriterOptions, DEFAULT_JPEG_QUALITY};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut offsets = std::collections::BTreeMap::new();
+    while let Some(i) = args.iter().position(|a| a == "--offset-ms") {
+        let spec = args.get(i + 1).ok_or("--offset-ms needs CAMERA=MS")?.clone();
+        let (cam, ms) = spec.split_once('=').ok_or("--offset-ms needs CAMERA=MS")?;
+        offsets.insert(cam.to_owned(), (ms.parse::<f64>()? * 1e6).round() as i64);
+        args.drain(i..i + 2);
+    }
     if args.len() < 3 {
-        return Err("usage: transcode IN.mcap OUT.mcap png|raw|ros2|jpeg|ros2-jpeg [QUALITY]".into());
+        return Err(
+            "usage: transcode IN.mcap OUT.mcap png|raw|ros2|jpeg|ros2-jpeg [QUALITY] [--offset-ms CAMERA=MS]".into()
+        );
     }
     let quality = args.get(3).map(|q| q.parse::<u8>()).transpose()?.unwrap_or(DEFAULT_JPEG_QUALITY);
     let image_format = match args[2].as_str() {
@@ -41,7 +53,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut batch = Vec::with_capacity(256);
     let mut count = 0usize;
     for fs in reader.by_ref() {
-        batch.push(fs?);
+        let mut fs = fs?;
+        for v in &mut fs.views {
+            v.stamp_ns += offsets.get(&v.camera).copied().unwrap_or(0);
+        }
+        batch.push(fs);
         if batch.len() == 256 {
             writer.write_frame_sets(&batch)?;
             count += batch.len();

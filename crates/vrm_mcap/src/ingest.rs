@@ -24,6 +24,17 @@ pub struct IngestOptions {
     pub decode: DecodeOptions,
 }
 
+impl IngestOptions {
+    /// The same options for images used at `width × height` (the preprocessing's working
+    /// resolution): sets [`DecodeOptions::working_size`], so JPEG is decoded at the DCT scale
+    /// that size allows (unless [`DecodeOptions::full_decode`]).
+    #[must_use]
+    pub fn at_working_size(mut self, width: u32, height: u32) -> Self {
+        self.decode.working_size = Some((width, height));
+        self
+    }
+}
+
 /// How images are decoded.
 ///
 /// With a working size (the size the images are used at, e.g. the preprocessing's working
@@ -57,11 +68,13 @@ pub struct DecodeOptions {
     /// How many times the working size a JPEG is decoded at, at least, when no DCT scale gives
     /// it exactly; default 1 (fastest).
     pub oversampling: u32,
+    /// Decode every image in full, whatever the working size.
+    pub full_decode: bool,
 }
 
 impl Default for DecodeOptions {
     fn default() -> Self {
-        Self { working_size: None, camera_working_size: BTreeMap::new(), oversampling: 1 }
+        Self { working_size: None, camera_working_size: BTreeMap::new(), oversampling: 1, full_decode: false }
     }
 }
 
@@ -75,6 +88,9 @@ impl DecodeOptions {
     /// What camera `name`'s JPEG images are decoded for (`None`: in full).
     #[must_use]
     pub fn target(&self, name: &str) -> Option<decode::JpegTarget> {
+        if self.full_decode {
+            return None;
+        }
         let working_size = self.camera_working_size.get(name).copied().or(self.working_size)?;
         Some(decode::JpegTarget { working_size, oversampling: self.oversampling })
     }

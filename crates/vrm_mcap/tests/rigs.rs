@@ -153,20 +153,25 @@ fn a_camera_first_seen_after_the_warm_up_is_found_when_reading_linearly() {
 
 /// Writes `sets` to `file` in parts, flushing after each and waiting (bounded) until `ready(i)`
 /// says the reader has consumed enough of part `i`; true when every wait was satisfied.
-fn write_in_parts(
-    file: std::fs::File,
+/// Without `flush`, each pause leaves a chunk half written (its length still the writer's
+/// placeholder) at the end of the file.
+fn write_in_parts<W: std::io::Write + std::io::Seek>(
+    file: W,
     sets: Vec<FrameSet>,
     parts: usize,
     options: WriterOptions,
+    flush: bool,
     progress: &mpsc::Receiver<usize>,
     needed: impl Fn(usize) -> usize,
 ) -> bool {
-    let mut w = RecordingWriter::new(std::io::BufWriter::new(file), options).unwrap();
+    let mut w = RecordingWriter::new(file, options).unwrap();
     let per = sets.len().div_ceil(parts);
     let mut ok = true;
     for (i, part) in sets.chunks(per).enumerate() {
         w.write_frame_sets(part).unwrap();
-        w.flush().unwrap();
+        if flush {
+            w.flush().unwrap();
+        }
         if i + 1 < parts {
             // Guard against a reader that does not follow: give up after a minute (then the
             // test fails on `ok`), never wait on time otherwise.
@@ -202,9 +207,10 @@ fn a_file_grown_while_the_follow_reader_reads_it_is_read_whole() {
     let (tx, rx) = mpsc::channel();
     let to_write = sets.clone();
     // Part i holds sets 30i..30i+30; the writer adds part i+1 only once the reader has
-    // delivered 20 sets of part i: the reader must be reading a file that is still growing.
+    // delivered 15 sets of part i: the reader must be reading a file that is still growing.
+    // Unbuffered and not flushed: every pause leaves a chunk in progress at the end of the file.
     let options = WriterOptions { chunk_size: 4096, ..WriterOptions::default() };
-    let writer = std::thread::spawn(move || write_in_parts(file, to_write, 3, options, &rx, |i| 30 * i + 20));
+    let writer = std::thread::spawn(move || write_in_parts(file, to_write, 3, options, false, &rx, |i| 30 * i + 15));
     let mut reader = FrameSetReader::open(&path, IngestOptions { read: follow(), ..IngestOptions::default() }).unwrap();
     let mut got = Vec::new();
     for fs in reader.by_ref() {
@@ -231,7 +237,8 @@ fn a_file_grown_while_inspect_follows_it_is_read_whole() {
     // 3 parts of 100 sets (300 messages each); inspect reports progress every 256 messages:
     // the writer waits for the first report before part 2 and the second before part 3.
     let options = WriterOptions { chunk_size: 8192, ..WriterOptions::default() };
-    let writer = std::thread::spawn(move || write_in_parts(file, to_write, 3, options, &rx, |i| i + 1));
+    let file = std::io::BufWriter::new(file);
+    let writer = std::thread::spawn(move || write_in_parts(file, to_write, 3, options, true, &rx, |i| i + 1));
     let options = InspectOptions { read: follow(), ..InspectOptions::default() };
     let mut calls = 0usize;
     let ins = vrm_mcap::inspect(&path, &options, &mut |_, _| {
@@ -317,6 +324,13 @@ fn jpeg_is_decoded_at_the_dct_scale_of_the_working_size() {
         decode.camera_working_size.insert("jpg".into(), (320, 240));
         let (got, _) = read_with(&bytes, IngestOptions { decode, ..Default::default() }).unwrap();
         assert_eq!(got[0].views[0].image.width(), 320);
+        // The pipeline's call, and the opt-out.
+        let (got, _) = read_with(&bytes, IngestOptions::default().at_working_size(100, 100)).unwrap();
+        assert_eq!(got[0].views[0].image.width(), 160);
+        let mut full = IngestOptions::default().at_working_size(100, 100);
+        full.decode.full_decode = true;
+        let (got, _) = read_with(&bytes, full).unwrap();
+        assert_eq!(got[0].views[0].image.width(), 640);
     }
     // PNG is decoded in full whatever the working size.
     let bytes = write(&sets, jpeg(ImageFormat::FoxgloveCompressedPng));

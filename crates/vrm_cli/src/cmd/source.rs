@@ -78,18 +78,8 @@ impl RecordingArgs {
                 require_joints: !self.allow_missing_joints,
                 ..SyncOptions::default()
             },
-            decode: DecodeOptions::default(),
+            // The caller sets the working size (`IngestOptions::at_working_size`).
+            decode: DecodeOptions { full_decode: self.full_decode, ..DecodeOptions::default() },
         })
-    }
-
-    /// The reader options for images used at `working_size` (width, height; the
-    /// preprocessing's working resolution): JPEG is decoded at the DCT scale that size allows,
-    /// unless --full-decode.
-    pub fn ingest_options_at(&self, working_size: (u32, u32)) -> anyhow::Result<IngestOptions> {
-        let mut options = self.ingest_options()?;
-        if !self.full_decode {
-            options.decode = DecodeOptions::working_size(working_size.0, working_size.1);
-        }
-        Ok(options)
     }
 }
