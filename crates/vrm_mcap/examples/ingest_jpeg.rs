@@ -11,7 +11,8 @@
 //!
 //! Prints wall-clock and CPU times (best of `--runs`, default 3; CPU time divided by the
 //! cores is what an idle machine's wall clock would be) and IoUs; asserts nothing about time.
-//! `--no-iou` skips the IoU part.
+//! `--no-iou` skips the IoU part; `--oversampling N` is [`DecodeOptions::oversampling`];
+//! `--only-scaled` skips the full decode.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;
@@ -29,9 +30,12 @@ fn cpu_s() -> f64 {
     (tick(11) + tick(12)) / 100.0
 }
 
-fn options(scaled: bool, config: &PreprocessConfig) -> IngestOptions {
-    let decode =
-        if scaled { DecodeOptions::working_size(config.width, config.height) } else { DecodeOptions::default() };
+fn options(scaled: bool, oversampling: u32, config: &PreprocessConfig) -> IngestOptions {
+    let decode = if scaled {
+        DecodeOptions { oversampling, ..DecodeOptions::working_size(config.width, config.height) }
+    } else {
+        DecodeOptions::default()
+    };
     IngestOptions { decode, ..IngestOptions::default() }
 }
 
@@ -52,11 +56,16 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     assert!(args.len() >= 3, "usage: ingest_jpeg REC.mcap BACKGROUND.mcap SCENARIO [--runs N]");
     let runs: usize = args.iter().position(|a| a == "--runs").map_or(3, |i| args[i + 1].parse().unwrap());
+    let oversampling: u32 = args.iter().position(|a| a == "--oversampling").map_or(1, |i| args[i + 1].parse().unwrap());
+    let only_scaled = args.iter().any(|a| a == "--only-scaled");
     let (rec, bg, scenario) = (&args[0], &args[1], &args[2]);
     let config = PreprocessConfig::default();
     println!("{rec}: working size {}x{}, rayon threads {}", config.width, config.height, rayon::current_num_threads());
     for scaled in [false, true] {
-        let opts = options(scaled, &config);
+        if only_scaled && !scaled {
+            continue;
+        }
+        let opts = options(scaled, oversampling, &config);
         let label = if scaled { "DCT-scaled" } else { "full decode" };
         let mut best_ingest = f64::INFINITY;
         let mut best_total = f64::INFINITY;

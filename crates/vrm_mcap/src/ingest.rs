@@ -50,7 +50,12 @@ impl IngestOptions {
 /// (e.g. 160×120 → 100×100) blurs edges a little more than one resize from the full image. With
 /// 640×480 JPEG (q90) of thin links used at 100×100, the mask IoU against the truth was 0.862
 /// with full decoding, 0.859 with `oversampling` 2 (decoded at 320×240), 0.840 with 1 (160×120;
-/// a full decode averaged to 160×120 first gives 0.836 too); see `tests/rigs.rs`.
+/// a full decode averaged to 160×120 first gives 0.836 too); see `tests/rigs.rs`. On two
+/// 640×480 crs_a465 cameras (`examples/ingest_jpeg.rs`): 0.916 full, 0.915 at 320×240, 0.900 at
+/// 160×120. Speed: `jpeg-decoder` (the maintained decoder with DCT scaling; zune-jpeg, which
+/// the `image` crate uses for full decodes, has none) decodes at 1/4 in about 70 % of the CPU
+/// time of a full zune-jpeg decode, at 1/2 in about the same: oversampling 2 buys the accuracy
+/// back but no speed.
 ///
 /// The frame sets then carry the smaller images, and everything about them agrees with that
 /// size: tracked points are rescaled to the decoded image's pixels (`u · decoded_width /
