@@ -256,7 +256,7 @@ const MAX_BATCH_BYTES: usize = 32 << 20;
 /// read linearly — from a first pass over the file's channel records; when following a
 /// growing file, the channels seen during the warm-up) or [`SyncOptions::cameras`]. The anchor
 /// camera and the default tolerance ([`crate::sync`]) are fixed after a warm-up of the first
-/// messages ([`WARMUP_MESSAGES`] and more, until every camera has a few images; at most 4096
+/// messages (256 and more, until every camera has a few images; at most 4096
 /// messages or 64 MiB). With explicit [`SyncOptions::cameras`] only those topics, their
 /// `/<camera>/tracked_points` and the joint topic (default `/joint_states`) are read. Image
 /// and joint messages whose header stamp is 0 use their log time. JPEG images may be decoded
