@@ -50,7 +50,12 @@ impl IngestOptions {
 /// (e.g. 160×120 → 100×100) blurs edges a little more than one resize from the full image. With
 /// 640×480 JPEG (q90) of thin links used at 100×100, the mask IoU against the truth was 0.862
 /// with full decoding, 0.859 with `oversampling` 2 (decoded at 320×240), 0.840 with 1 (160×120;
-/// a full decode averaged to 160×120 first gives 0.836 too); see `tests/rigs.rs`.
+/// a full decode averaged to 160×120 first gives 0.836 too); see `tests/rigs.rs`. On two
+/// 640×480 crs_a465 cameras (`examples/ingest_jpeg.rs`): 0.916 full, 0.915 at 320×240, 0.900 at
+/// 160×120. Speed: `jpeg-decoder` (the maintained decoder with DCT scaling; zune-jpeg, which
+/// the `image` crate uses for full decodes, has none) decodes at 1/4 in about 70 % of the CPU
+/// time of a full zune-jpeg decode, at 1/2 in about the same: oversampling 2 buys the accuracy
+/// back but no speed.
 ///
 /// The frame sets then carry the smaller images, and everything about them agrees with that
 /// size: tracked points are rescaled to the decoded image's pixels (`u · decoded_width /
@@ -251,7 +256,7 @@ const MAX_BATCH_BYTES: usize = 32 << 20;
 /// read linearly — from a first pass over the file's channel records; when following a
 /// growing file, the channels seen during the warm-up) or [`SyncOptions::cameras`]. The anchor
 /// camera and the default tolerance ([`crate::sync`]) are fixed after a warm-up of the first
-/// messages ([`WARMUP_MESSAGES`] and more, until every camera has a few images; at most 4096
+/// messages (256 and more, until every camera has a few images; at most 4096
 /// messages or 64 MiB). With explicit [`SyncOptions::cameras`] only those topics, their
 /// `/<camera>/tracked_points` and the joint topic (default `/joint_states`) are read. Image
 /// and joint messages whose header stamp is 0 use their log time. JPEG images may be decoded
