@@ -8,4 +8,5 @@ mod ik;
 mod ingest;
 mod inspect;
 mod plan;
+mod rigs;
 mod simulate;

@@ -51,6 +51,9 @@ pub struct Args {
     /// Image message type on `/<camera>/image`.
     #[arg(long, value_enum, default_value_t = ImageFormatArg::Png)]
     pub image_format: ImageFormatArg,
+    /// JPEG quality (1-100) of `--image-format jpeg` and `ros2-jpeg`.
+    #[arg(long, default_value_t = vrm_mcap::writer::DEFAULT_JPEG_QUALITY, value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub jpeg_quality: u8,
     /// Override the scenario's pixel noise (standard deviation, in 8-bit levels).
     #[arg(long)]
     pub noise: Option<f64>,
@@ -71,14 +74,21 @@ pub enum ImageFormatArg {
     Raw,
     /// ROS 2 `sensor_msgs/msg/Image` (CDR), rgb8.
     Ros2,
+    /// `foxglove.CompressedImage` (protobuf), JPEG at `--jpeg-quality`.
+    Jpeg,
+    /// ROS 2 `sensor_msgs/msg/CompressedImage` (CDR), JPEG at `--jpeg-quality`.
+    Ros2Jpeg,
 }
 
-impl From<ImageFormatArg> for ImageFormat {
-    fn from(value: ImageFormatArg) -> Self {
-        match value {
+impl ImageFormatArg {
+    /// The writer's image format (JPEG at `quality`).
+    pub fn format(self, quality: u8) -> ImageFormat {
+        match self {
             ImageFormatArg::Png => ImageFormat::FoxgloveCompressedPng,
             ImageFormatArg::Raw => ImageFormat::FoxgloveRaw,
             ImageFormatArg::Ros2 => ImageFormat::Ros2Image,
+            ImageFormatArg::Jpeg => ImageFormat::FoxgloveCompressedJpeg(quality),
+            ImageFormatArg::Ros2Jpeg => ImageFormat::Ros2CompressedJpeg(quality),
         }
     }
 }
@@ -126,7 +136,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let sim = Simulator::new(scenario).with_context(|| format!("setting up scenario {}", args.scenario))?;
     let started = Instant::now();
     let joint_names = sim.joint_names();
-    let options = WriterOptions { image_format: args.image_format.into(), ..WriterOptions::default() };
+    let options = WriterOptions { image_format: args.image_format.format(args.jpeg_quality), ..WriterOptions::default() };
     let mut files = Vec::new();
 
     let bar = progress::bar(ctx.quiet, args.samples as u64, "rendering");
