@@ -1,0 +1,80 @@
+//! # vrm_rerun — Visual Roadmaps in the Rerun viewer
+//!
+//! Logs what only vrm knows — foreground and obstacle masks, the roadmap as a manifold, which
+//! nodes the obstacles remove, planned paths, the scree plot behind the DOF estimate — to a
+//! [Rerun](https://rerun.io) recording (`.rrd` file, spawned viewer or gRPC connection).
+//!
+//! Key types:
+//! - [`RoadmapLogger`]: logging functions on vrm_core's types (`FrameSet`/`ProcessedFrameSet`,
+//!   `BitMask`, `Roadmap`, `NodeStatus`, paths as `&[usize]`) under the entity paths below.
+//! - [`RerunOutput`]: the `--rerun-save FILE.rrd` / `--rerun-spawn` / `--rerun-connect [URL]`
+//!   flags every command flattens; `vrm view` uses Rerun's own [`rerun::clap::RerunArgs`].
+//! - [`Embedding`]: the deterministic 3-D embedding of the roadmap (see [`embed`]).
+//! - [`blueprint::layout`]: the viewer layout, sent from Rust.
+//!
+//! ## Entity paths and timelines
+//!
+//! Timelines: `frame` (sequence: the frame-set index in the recording; for roadmap nodes the
+//! node index, nodes being in recording order), `time` (timestamp: the recording's own time of
+//! the frame set), `path_step` (sequence: the step along a planned path). Everything not on a
+//! timeline below is static. `<cam>` is the camera name with characters other than letters,
+//! digits, `-` and `_` replaced by `_` ([`paths::camera_part`]).
+//!
+//! | entity | archetype | timeline | what |
+//! |---|---|---|---|
+//! | `cameras` | AnnotationContext | static | mask classes: 0 none (transparent), 1 robot, 2 obstacle |
+//! | `cameras/<cam>/image` | Image (RGB) | `frame`, `time` | the camera image at the working resolution (a roadmap node: its foreground over the background) |
+//! | `cameras/<cam>/foreground` | SegmentationImage | `frame`, `time` | the robot's foreground mask (class 1) |
+//! | `cameras/<cam>/obstacle` | SegmentationImage | static | the obstacle mask (class 2) |
+//! | `roadmap` | AnnotationContext | static | node classes: 1 free, 2 colliding (black), 3 start, 4 goal, 5 path |
+//! | `roadmap/nodes` | Points3D | static | every node at its [`Embedding`] position, class by status |
+//! | `roadmap/edges` | LineStrips3D | static | the graph's edges; thinned above [`LogOptions::max_edges`] (said in `roadmap/info`) |
+//! | `roadmap/path` | LineStrips3D | static | the planned path through the embedding |
+//! | `roadmap/path_cursor` | Points3D | `path_step` | the node at the current path step |
+//! | `roadmap/graph` | GraphNodes + GraphEdges | static | the graph itself, roadmaps of at most [`LogOptions::max_graph_nodes`] nodes |
+//! | `roadmap/info` | TextDocument | static | sizes, metric, cameras, embedding, edge thinning, estimated DOF |
+//! | `dimension/scree` | BarChart | static | local-PCA residual variance for d = 1, 2, ... |
+//! | `dimension/estimated_dof` | BarChart | static | one bar at the estimated number of degrees of freedom |
+//! | `stats/build`, `stats/plan`, `stats/ik` | TextDocument | static | build / plan / IK statistics |
+//! | `path` | AnnotationContext | static | the mask classes again |
+//! | `path/<cam>/image` | Image (RGB) | `path_step` | the path node's foreground over the background |
+//! | `path/<cam>/obstacle` | SegmentationImage | static | the obstacle mask over the path's images |
+//!
+//! Large roadmaps stay usable: images are logged for at most about [`LogOptions::max_images`]
+//! frame sets or nodes (an even stride), edges are thinned to each node's nearest few, and
+//! the graph view is only made for small roadmaps. [`RoadmapLogger::finish`] flushes the
+//! stream; when the last handle is dropped the `.rrd` footer is written.
+//!
+//! ## Example
+//!
+//! ```no_run
+//! use vrm_rerun::{LogOptions, RoadmapLogger};
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let roadmap = vrm_core::roadmap::Roadmap::load(std::path::Path::new("robot.vrm"))?;
+//! let rec = rerun::RecordingStreamBuilder::new(vrm_rerun::APPLICATION_ID).save("robot.rrd")?;
+//! let logger = RoadmapLogger::new(rec, LogOptions::default());
+//! let cameras: Vec<String> = roadmap.params.cameras.iter().map(|c| c.name.clone()).collect();
+//! logger.log_cameras(&cameras)?;
+//! logger.send_blueprint(false)?;
+//! let drawn = logger.log_roadmap(&roadmap)?;
+//! println!("{} nodes, {} of {} edges drawn", drawn.nodes, drawn.edges_shown, drawn.edges);
+//! logger.log_node_images(&roadmap, &vrm_rerun::sample_indices(roadmap.len(), 300))?;
+//! logger.finish()?; // flushed; the .rrd is complete
+//! # Ok(())
+//! # }
+//! ```
+
+pub mod args;
+pub mod blueprint;
+pub mod embed;
+mod error;
+pub mod logger;
+pub mod paths;
+
+pub use args::{RerunOutput, APPLICATION_ID};
+pub use embed::Embedding;
+pub use error::RerunError;
+pub use logger::{frame_sampled, sample_indices, LogOptions, RoadmapLogged, RoadmapLogger};
+/// The rerun SDK this crate logs with (so that `vrm_cli` needs no dependency of its own).
+pub use rerun;
