@@ -46,8 +46,10 @@ def summarise_value(component: str, value):
     if component.endswith(":text"):
         return value[0] if value else None
     if component.endswith(":values") and component.startswith("BarChart"):
+        # A tensor: {"shape": [n], "buffer": <union of typed lists>}.
         v = value[0] if value else None
-        return {"len": len(v["buffer"][1]) if isinstance(v, dict) and "buffer" in v else None}
+        shape = v.get("shape") if isinstance(v, dict) else None
+        return {"len": int(shape[0]) if shape else None}
     if component.endswith(":format"):
         f = value[0] if value else None
         return {"width": f["width"], "height": f["height"]} if f else None

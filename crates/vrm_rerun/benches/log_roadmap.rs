@@ -78,7 +78,7 @@ fn roadmap() -> &'static Roadmap {
                 batch.clear();
             }
         }
-        let (mut roadmap, _) = builder.finish("bench", "none").unwrap();
+        let (mut roadmap, _) = builder.finish("bench", "none", vrm_core::preprocess::BackgroundSet::new()).unwrap();
         let dim = 2000;
         let data: Vec<f32> = (0..N * dim).map(|j| unit(j as u64 ^ 0xABCD) as f32).collect();
         roadmap.features = FeatureMatrix::new(N, dim, data).unwrap();

@@ -73,7 +73,10 @@ impl RerunOutput {
                 .map_err(|source| RerunError::Open { output: url.clone(), source });
         }
         if self.rerun_spawn {
-            return builder.spawn().map(Some).map_err(|source| RerunError::Open { output: "spawned viewer".into(), source });
+            return builder
+                .spawn()
+                .map(Some)
+                .map_err(|source| RerunError::Open { output: "spawned viewer".into(), source });
         }
         Ok(None)
     }

@@ -13,8 +13,8 @@
 //! ```
 
 use rerun::blueprint::{
-    BarChartView, Blueprint, ContainerLike, GraphView, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView,
-    TimePanel, Vertical,
+    BarChartView, Blueprint, ContainerLike, GraphView, Horizontal, Spatial2DView, Spatial3DView, Tabs,
+    TextDocumentView, TimePanel, Vertical,
 };
 
 use crate::paths;
@@ -40,6 +40,7 @@ pub fn layout(cameras: &[String], with_path: bool) -> Blueprint {
         format!("+ {}", paths::ROADMAP_EDGES),
         format!("+ {}", paths::ROADMAP_PATH),
         format!("+ {}", paths::ROADMAP_PATH_CURSOR),
+        format!("+ {}", paths::ROADMAP_LOCATED),
     ]);
     let scree = BarChartView::new("scree (estimated DOF in orange)").with_origin(paths::DIMENSION);
     let docs = Tabs::new([

@@ -73,11 +73,8 @@ impl Embedding {
 /// Every node's foreground masks averaged over cells of at most `MASK_CELLS`² per view.
 fn mask_vectors(roadmap: &Roadmap) -> FeatureMatrix {
     let n = roadmap.len();
-    let grids: Vec<(u32, u32)> = roadmap
-        .views
-        .iter()
-        .map(|v| (v.width().clamp(1, MASK_CELLS), v.height().clamp(1, MASK_CELLS)))
-        .collect();
+    let grids: Vec<(u32, u32)> =
+        roadmap.views.iter().map(|v| (v.width().clamp(1, MASK_CELLS), v.height().clamp(1, MASK_CELLS))).collect();
     let dim: usize = grids.iter().map(|&(gx, gy)| (gx * gy) as usize).sum();
     let mut out = FeatureMatrix::zeros(n, dim);
     for i in 0..n {
@@ -159,7 +156,8 @@ fn jacobi(mut a: Vec<Vec<f64>>) -> (Vec<f64>, Vec<Vec<f64>>) {
     let k = a.len();
     let mut q: Vec<Vec<f64>> = (0..k).map(|i| (0..k).map(|j| f64::from(u8::from(i == j))).collect()).collect();
     for _ in 0..50 {
-        let off: f64 = (0..k).flat_map(|i| (0..k).filter(move |&j| j != i).map(move |j| (i, j))).map(|(i, j)| a[i][j].abs()).sum();
+        let off: f64 =
+            (0..k).flat_map(|i| (0..k).filter(move |&j| j != i).map(move |j| (i, j))).map(|(i, j)| a[i][j].abs()).sum();
         if off < 1e-300 {
             break;
         }
@@ -255,8 +253,9 @@ fn principal_3d<'a>(n: usize, dim: usize, row: impl Fn(usize) -> &'a [f32] + Syn
     v.truncate(k_used);
     // Rayleigh–Ritz: B = (Xv)ᵀ(Xv) / m, rotate v by B's eigenvectors.
     let y = apply(&v);
-    let b: Vec<Vec<f64>> =
-        (0..k_used).map(|i| (0..k_used).map(|j| y[i].iter().zip(&y[j]).map(|(a, c)| a * c).sum::<f64>() / m as f64).collect()).collect();
+    let b: Vec<Vec<f64>> = (0..k_used)
+        .map(|i| (0..k_used).map(|j| y[i].iter().zip(&y[j]).map(|(a, c)| a * c).sum::<f64>() / m as f64).collect())
+        .collect();
     let (values, vectors) = jacobi(b);
     let mut axes: Vec<Vec<f64>> = vectors
         .iter()
@@ -282,7 +281,8 @@ fn principal_3d<'a>(n: usize, dim: usize, row: impl Fn(usize) -> &'a [f32] + Syn
     }
     let scale = if variances[0] > 0.0 { 1.0 / variances[0].sqrt() } else { 1.0 };
     let axes_f32: Vec<Vec<f32>> = axes.iter().map(|a| a.iter().map(|&x| (x * scale) as f32).collect()).collect();
-    let offsets: Vec<f32> = axes.iter().map(|a| (a.iter().zip(&mean).map(|(x, mu)| x * mu).sum::<f64>() * scale) as f32).collect();
+    let offsets: Vec<f32> =
+        axes.iter().map(|a| (a.iter().zip(&mean).map(|(x, mu)| x * mu).sum::<f64>() * scale) as f32).collect();
     let positions = (0..n)
         .map(|i| {
             let r = row(i);
@@ -313,7 +313,8 @@ mod tests {
         for a in [-1.0f32, 1.0] {
             for b in [-1.0f32, 1.0] {
                 for c in [-1.0f32, 1.0] {
-                    let r: Vec<f32> = (0..5).map(|j| 3.0 * a * e1[j] + 2.0 * b * e2[j] + 0.5 * c * e3[j] + 7.0).collect();
+                    let r: Vec<f32> =
+                        (0..5).map(|j| 3.0 * a * e1[j] + 2.0 * b * e2[j] + 0.5 * c * e3[j] + 7.0).collect();
                     rows.push(r);
                 }
             }

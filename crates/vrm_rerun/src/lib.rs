@@ -5,6 +5,8 @@
 //! [Rerun](https://rerun.io) recording (`.rrd` file, spawned viewer or gRPC connection).
 //!
 //! Key types:
+//! - [`RerunObserver`]: a [`vrm_pipeline::Observer`] that logs the pipeline's stage events
+//!   (frame sets preprocessed, roadmap built, obstacles applied, plan answered, pose located).
 //! - [`RoadmapLogger`]: logging functions on vrm_core's types (`FrameSet`/`ProcessedFrameSet`,
 //!   `BitMask`, `Roadmap`, `NodeStatus`, paths as `&[usize]`) under the entity paths below.
 //! - [`RerunOutput`]: the `--rerun-save FILE.rrd` / `--rerun-spawn` / `--rerun-connect [URL]`
@@ -31,6 +33,7 @@
 //! | `roadmap/edges` | LineStrips3D | static | the graph's edges; thinned above [`LogOptions::max_edges`] (said in `roadmap/info`) |
 //! | `roadmap/path` | LineStrips3D | static | the planned path through the embedding |
 //! | `roadmap/path_cursor` | Points3D | `path_step` | the node at the current path step |
+//! | `roadmap/located` | Points3D | static | poses located by visual IK, at the weighted mean of their neighbours' positions |
 //! | `roadmap/graph` | GraphNodes + GraphEdges | static | the graph itself, roadmaps of at most [`LogOptions::max_graph_nodes`] nodes |
 //! | `roadmap/info` | TextDocument | static | sizes, metric, cameras, embedding, edge thinning, estimated DOF |
 //! | `dimension/scree` | BarChart | static | local-PCA residual variance for d = 1, 2, ... |
@@ -45,7 +48,28 @@
 //! the graph view is only made for small roadmaps. [`RoadmapLogger::finish`] flushes the
 //! stream; when the last handle is dropped the `.rrd` footer is written.
 //!
-//! ## Example
+//! ## Examples
+//!
+//! As an observer of the pipeline (what `vrm build --rerun-save build.rrd` does):
+//!
+//! ```no_run
+//! use std::sync::Arc;
+//! use vrm_pipeline::{build_roadmap, Background, BuildConfig, McapSource, Observers};
+//! use vrm_rerun::{LogOptions, RerunObserver};
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let rec = rerun::RecordingStreamBuilder::new(vrm_rerun::APPLICATION_ID).save("build.rrd")?;
+//! let rerun = Arc::new(RerunObserver::new(rec, LogOptions::default(), false));
+//! let observers = Observers::new().with(rerun.clone());
+//! let mut source = McapSource::open("robot.mcap", Default::default())?;
+//! let built = build_roadmap(&mut source, Background::median(), &BuildConfig::default(), &observers)?;
+//! rerun.finish()?; // flushed, the .rrd footer written
+//! # let _ = built;
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! On vrm_core's types directly:
 //!
 //! ```no_run
 //! use vrm_rerun::{LogOptions, RoadmapLogger};
@@ -70,11 +94,13 @@ pub mod blueprint;
 pub mod embed;
 mod error;
 pub mod logger;
+pub mod observer;
 pub mod paths;
 
 pub use args::{RerunOutput, APPLICATION_ID};
 pub use embed::Embedding;
 pub use error::RerunError;
 pub use logger::{frame_sampled, sample_indices, LogOptions, RoadmapLogged, RoadmapLogger};
+pub use observer::RerunObserver;
 /// The rerun SDK this crate logs with (so that `vrm_cli` needs no dependency of its own).
 pub use rerun;

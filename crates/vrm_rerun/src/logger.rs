@@ -99,6 +99,8 @@ struct State {
     obstacles: Vec<BitMask>,
     /// Backgrounds at the working resolution, per view (for node images).
     backgrounds: Vec<Option<RgbImage>>,
+    /// Located poses: embedding position and label.
+    located: Vec<([f32; 3], String)>,
 }
 
 /// Logs vrm's data to one Rerun recording. `&self` methods, safe to share between threads
@@ -236,7 +238,8 @@ impl RoadmapLogger {
         for parent in [paths::CAMERAS, paths::PATH] {
             self.rec.log_static(parent, &masks).map_err(log_err(parent))?;
         }
-        let nodes = AnnotationContext::new(NODE_COLORS.map(|(id, label, [r, g, b])| (id, label, Rgba32::from_rgb(r, g, b))));
+        let nodes =
+            AnnotationContext::new(NODE_COLORS.map(|(id, label, [r, g, b])| (id, label, Rgba32::from_rgb(r, g, b))));
         self.rec.log_static(paths::ROADMAP, &nodes).map_err(log_err(paths::ROADMAP))
     }
 
@@ -257,7 +260,12 @@ impl RoadmapLogger {
     /// Logs frame set `index` of a recording at its own time: per camera the image (the raw
     /// image resized to the working resolution when `raw` is given, else the foreground)
     /// and the foreground mask. Cameras not declared by [`Self::log_cameras`] are skipped.
-    pub fn log_frame_set(&self, index: u64, raw: Option<&FrameSet>, processed: &ProcessedFrameSet) -> Result<(), RerunError> {
+    pub fn log_frame_set(
+        &self,
+        index: u64,
+        raw: Option<&FrameSet>,
+        processed: &ProcessedFrameSet,
+    ) -> Result<(), RerunError> {
         self.set_frame_time(index, processed.time_ns);
         for view in &processed.views {
             let Some(part) = self.camera_part_of(&view.camera) else { continue };
@@ -281,7 +289,11 @@ impl RoadmapLogger {
     pub fn log_obstacles(&self, masks: &[BitMask]) -> Result<(), RerunError> {
         let parts: Vec<String> = self.state().cameras.iter().map(|(_, p)| p.clone()).collect();
         if masks.len() != parts.len() {
-            return Err(RerunError::Shape { what: "obstacle masks (one per camera)", expected: parts.len(), actual: masks.len() });
+            return Err(RerunError::Shape {
+                what: "obstacle masks (one per camera)",
+                expected: parts.len(),
+                actual: masks.len(),
+            });
         }
         for (part, mask) in parts.iter().zip(masks) {
             let seg = mask_segmentation(mask, mask_class::OBSTACLE);
@@ -308,6 +320,7 @@ impl RoadmapLogger {
             let mut st = self.state();
             st.colliding = vec![false; n];
             st.path.clear();
+            st.located.clear();
             st.backgrounds = roadmap
                 .params
                 .cameras
@@ -412,7 +425,13 @@ impl RoadmapLogger {
             ("metric".to_owned(), format!("{:?}, k = {}", roadmap.params.metric, roadmap.params.k)),
             (
                 "cameras".to_owned(),
-                roadmap.params.cameras.iter().map(|c| format!("{} ({}×{})", c.name, c.width, c.height)).collect::<Vec<_>>().join(", "),
+                roadmap
+                    .params
+                    .cameras
+                    .iter()
+                    .map(|c| format!("{} ({}×{})", c.name, c.width, c.height))
+                    .collect::<Vec<_>>()
+                    .join(", "),
             ),
             (
                 "embedding".to_owned(),
@@ -425,7 +444,10 @@ impl RoadmapLogger {
         if let Some(dim) = &roadmap.dimension {
             rows.push(("estimated DOF".to_owned(), dim.estimated_dof.to_string()));
         }
-        rows.push(("graph view".to_owned(), if graph { "yes".to_owned() } else { format!("no (more than {} nodes)", self.options.max_graph_nodes) }));
+        rows.push((
+            "graph view".to_owned(),
+            if graph { "yes".to_owned() } else { format!("no (more than {} nodes)", self.options.max_graph_nodes) },
+        ));
         let md = format!("# Roadmap\n\n{}", markdown_table(&rows));
         let e = paths::ROADMAP_INFO;
         self.rec.log_static(e, &TextDocument::from_markdown(md)).map_err(log_err(e))?;
@@ -462,7 +484,13 @@ impl RoadmapLogger {
         let classes = Self::classes(&st);
         let radii: Vec<rerun::Radius> = classes
             .iter()
-            .map(|&c| rerun::Radius::new_ui_points(if c == node_class::FREE || c == node_class::COLLIDING { 2.0 } else { 4.0 }))
+            .map(|&c| {
+                rerun::Radius::new_ui_points(if c == node_class::FREE || c == node_class::COLLIDING {
+                    2.0
+                } else {
+                    4.0
+                })
+            })
             .collect();
         let e = paths::ROADMAP_NODES;
         self.rec
@@ -484,6 +512,52 @@ impl RoadmapLogger {
             self.rec.log_static(e, &GraphNodes::new(ids).with_colors(colors)).map_err(log_err(e))?;
         }
         Ok(())
+    }
+
+    /// Nodes of the roadmap logged last (`None` before any).
+    #[must_use]
+    pub fn logged_nodes(&self) -> Option<usize> {
+        self.state().embedding.as_ref().map(|e| e.positions.len())
+    }
+
+    /// Logs a located pose (visual IK) at the weighted mean of its neighbours' embedding
+    /// positions, with `label`; every pose located so far stays in `roadmap/located`.
+    pub fn log_located(&self, neighbors: &[(usize, f64)], label: &str) -> Result<(), RerunError> {
+        let (positions, labels) = {
+            let mut st = self.state();
+            let Some(emb) = &st.embedding else {
+                return Err(RerunError::Shape { what: "roadmap logged before a located pose", expected: 1, actual: 0 });
+            };
+            let mut p = [0.0f64; 3];
+            let mut total = 0.0;
+            for &(node, w) in neighbors {
+                let Some(q) = emb.positions.get(node) else {
+                    return Err(RerunError::PathNode { step: 0, node, nodes: emb.positions.len() });
+                };
+                for (a, &b) in p.iter_mut().zip(q) {
+                    *a += w * f64::from(b);
+                }
+                total += w;
+            }
+            if total > 0.0 {
+                let at = p.map(|a| (a / total) as f32);
+                st.located.push((at, label.to_owned()));
+            }
+            (
+                st.located.iter().map(|l| l.0).collect::<Vec<_>>(),
+                st.located.iter().map(|l| l.1.clone()).collect::<Vec<_>>(),
+            )
+        };
+        let e = paths::ROADMAP_LOCATED;
+        self.rec
+            .log_static(
+                e,
+                &Points3D::new(positions)
+                    .with_labels(labels)
+                    .with_colors([Rgba32::from_rgb(200, 0, 200)])
+                    .with_radii([rerun::Radius::new_ui_points(5.0)]),
+            )
+            .map_err(log_err(e))
     }
 
     fn graph_logged(&self) -> bool {
@@ -515,7 +589,11 @@ impl RoadmapLogger {
             (st.cameras.iter().map(|(_, p)| p.clone()).collect::<Vec<_>>(), st.backgrounds.clone())
         };
         if parts.len() != roadmap.views.len() {
-            return Err(RerunError::Shape { what: "cameras (roadmap views)", expected: roadmap.views.len(), actual: parts.len() });
+            return Err(RerunError::Shape {
+                what: "cameras (roadmap views)",
+                expected: roadmap.views.len(),
+                actual: parts.len(),
+            });
         }
         for &i in nodes {
             let Some(node) = roadmap.nodes.get(i) else {
@@ -523,10 +601,7 @@ impl RoadmapLogger {
             };
             self.set_frame_time(i as u64, node.time_ns);
             for (v, (view, part)) in roadmap.views.iter().zip(&parts).enumerate() {
-                if i >= view.len() {
-                    continue;
-                }
-                let mask = view.mask(i);
+                let Some(mask) = view.mask(i) else { continue };
                 let img = composite(&view.foreground(i), &mask, backgrounds.get(v).and_then(Option::as_ref));
                 let e = paths::camera_image(part);
                 self.rec.log(e.as_str(), &rgb_image(&img)).map_err(log_err(&e))?;
@@ -553,6 +628,13 @@ impl RoadmapLogger {
                 return Err(RerunError::Shape { what: "roadmap logged before its path", expected: 1, actual: 0 });
             };
             let positions: Vec<[f32; 3]> = path.iter().filter_map(|&i| emb.positions.get(i).copied()).collect();
+            if positions.len() != path.len() {
+                return Err(RerunError::Shape {
+                    what: "roadmap logged last (its nodes) for this path",
+                    expected: roadmap.len(),
+                    actual: emb.positions.len(),
+                });
+            }
             (positions, st.cameras.iter().map(|(_, p)| p.clone()).collect::<Vec<_>>(), st.backgrounds.clone())
         };
         let e = paths::ROADMAP_PATH;
@@ -570,13 +652,15 @@ impl RoadmapLogger {
             self.rec.set_time_sequence(paths::PATH_STEP, step as i64);
             let e = paths::ROADMAP_PATH_CURSOR;
             self.rec
-                .log(e, &Points3D::new([positions[step]]).with_radii([rerun::Radius::new_ui_points(7.0)]).with_class_ids([node_class::PATH]))
+                .log(
+                    e,
+                    &Points3D::new([positions[step]])
+                        .with_radii([rerun::Radius::new_ui_points(7.0)])
+                        .with_class_ids([node_class::PATH]),
+                )
                 .map_err(log_err(e))?;
             for (v, (view, part)) in roadmap.views.iter().zip(&parts).enumerate() {
-                if node >= view.len() {
-                    continue;
-                }
-                let mask = view.mask(node);
+                let Some(mask) = view.mask(node) else { continue };
                 let img = composite(&view.foreground(node), &mask, backgrounds.get(v).and_then(Option::as_ref));
                 let e = paths::path_image(part);
                 self.rec.log(e.as_str(), &rgb_image(&img)).map_err(log_err(&e))?;
@@ -596,13 +680,11 @@ impl RoadmapLogger {
         self.log_markdown(entity, &format!("# {title}\n\n{}", markdown_table(rows)))
     }
 
-    /// Flushes everything to the sink and closes this handle of the stream. When it was the
-    /// last handle, the output is complete (an `.rrd` file gets its footer).
-    pub fn finish(self) -> Result<(), RerunError> {
+    /// Flushes everything to the sink and completes file outputs (an `.rrd` file gets its
+    /// footer now; streaming sinks stay open until the stream is dropped). Log nothing after.
+    pub fn finish(&self) -> Result<(), RerunError> {
         let flushed = self.rec.flush_blocking().map_err(RerunError::Flush);
-        // File sinks write their footer when finalised; streaming sinks stay as they are.
         self.rec.finalize_deferred_sinks();
-        drop(self.rec);
         flushed
     }
 }

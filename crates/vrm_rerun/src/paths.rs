@@ -20,6 +20,8 @@ pub const ROADMAP_EDGES: &str = "roadmap/edges";
 pub const ROADMAP_PATH: &str = "roadmap/path";
 /// Points3D on [`PATH_STEP`]: the node at the current path step.
 pub const ROADMAP_PATH_CURSOR: &str = "roadmap/path_cursor";
+/// Points3D: poses located by visual IK, at the weighted mean of their neighbours.
+pub const ROADMAP_LOCATED: &str = "roadmap/located";
 /// GraphNodes + GraphEdges: the graph itself, for small roadmaps only.
 pub const ROADMAP_GRAPH: &str = "roadmap/graph";
 /// TextDocument (markdown): sizes, metric, embedding, and whether edges were thinned.

@@ -12,11 +12,11 @@ use std::process::Command;
 
 use serde_json::Value;
 use vrm_core::plan::{check_nodes, NodeStatus, ObstacleSet};
+use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_core::preprocess::{BackgroundModel, BackgroundSet, LinkColor, PreprocessConfig, Preprocessor};
 use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
 use vrm_core::search::{dijkstra, path_to};
 use vrm_core::{BitMask, FrameSet};
-use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_rerun::logger::node_class;
 use vrm_rerun::{LogOptions, RoadmapLogger};
 use vrm_sim::Simulator;
@@ -38,7 +38,8 @@ fn python() -> PathBuf {
 }
 
 fn rrd_check(path: &Path) -> Value {
-    let out = Command::new(python()).arg(repo().join("python/rrd_check.py")).arg(path).output().expect("running python");
+    let out =
+        Command::new(python()).arg(repo().join("python/rrd_check.py")).arg(path).output().expect("running python");
     assert!(out.status.success(), "rrd_check.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).expect("rrd_check.py prints JSON")
 }
@@ -54,7 +55,12 @@ struct Scene {
 /// A simulated CRS A465 roadmap (two cameras), its obstacles and a path between free nodes.
 fn scene(samples: usize) -> Scene {
     let sim = Simulator::builtin("crs_a465").unwrap();
-    let links = sim.robot_colors().into_iter().enumerate().map(|(i, rgb)| LinkColor { name: format!("link{i}"), rgb }).collect();
+    let links = sim
+        .robot_colors()
+        .into_iter()
+        .enumerate()
+        .map(|(i, rgb)| LinkColor { name: format!("link{i}"), rgb })
+        .collect();
     let config = PreprocessConfig { links, ..PreprocessConfig::default() };
     let mut backgrounds = BackgroundSet::new();
     for view in sim.render_background() {
@@ -71,8 +77,7 @@ fn scene(samples: usize) -> Scene {
         builder.push(std::slice::from_ref(&p)).unwrap();
         frames.push((fs, p));
     }
-    let (mut roadmap, _) = builder.finish("simulated", "simulated empty scene").unwrap();
-    roadmap.backgrounds = backgrounds;
+    let (roadmap, _) = builder.finish("simulated", "simulated empty scene", backgrounds).unwrap();
     let obstacles: Vec<BitMask> = roadmap
         .params
         .cameras
@@ -97,7 +102,11 @@ fn scene(samples: usize) -> Scene {
 
 fn entity<'a>(v: &'a Value, path: &str) -> &'a Value {
     let e = &v["entities"][path];
-    assert!(!e.is_null(), "entity {path} missing from the .rrd; entities: {:?}", v["entities"].as_object().map(|o| o.keys().collect::<Vec<_>>()));
+    assert!(
+        !e.is_null(),
+        "entity {path} missing from the .rrd; entities: {:?}",
+        v["entities"].as_object().map(|o| o.keys().collect::<Vec<_>>())
+    );
     e
 }
 
@@ -131,7 +140,9 @@ fn rrd_reads_back_with_rerun_sdk() {
         logger.log_statuses(&s.statuses).unwrap();
         logger.log_path(&s.roadmap, &s.path).unwrap();
         logger.log_node_images(&s.roadmap, &node_images).unwrap();
-        logger.log_table(vrm_rerun::paths::STATS_BUILD, "Build", &[("nodes".into(), s.roadmap.len().to_string())]).unwrap();
+        logger
+            .log_table(vrm_rerun::paths::STATS_BUILD, "Build", &[("nodes".into(), s.roadmap.len().to_string())])
+            .unwrap();
         logger.finish().unwrap();
     }
     let v = rrd_check(&file);

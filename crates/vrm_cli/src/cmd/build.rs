@@ -64,6 +64,8 @@ pub struct Args {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rerun: vrm_rerun::RerunOutput,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -132,8 +134,12 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let background = args.background.resolve(&ingest)?;
     let background_file_ms = elapsed_ms(started);
     let progress = ProgressObserver::new(ctx.quiet, source.progress().total_bytes, None);
-    let observers = Observers::new().with(std::sync::Arc::new(progress));
+    let mut observers = Observers::new().with(std::sync::Arc::new(progress));
+    let rerun = vrm_rerun::RerunObserver::attach(&args.rerun, "vrm build", false, &mut observers)?;
     let built = build_roadmap(&mut source, background, &config, &observers)?;
+    if let Some(rerun) = rerun {
+        rerun.finish()?;
+    }
     let started = Instant::now();
     built.roadmap.save(&args.out)?;
     let save_ms = elapsed_ms(started);

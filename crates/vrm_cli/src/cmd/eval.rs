@@ -83,6 +83,8 @@ pub struct PlanArgs {
     /// Print the report as one JSON object (with every pair's outcome).
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rerun: vrm_rerun::RerunOutput,
 }
 
 /// The gold-standard step, radians (the paper's 1°).
@@ -204,6 +206,12 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     timings.insert("obstacles", elapsed_ms(started));
     let roadmap = state.roadmap();
     let checker = state.checker();
+    if let Some(rerun) = vrm_rerun::RerunObserver::from_output(&args.rerun, "vrm eval plan", false)? {
+        rerun.log_roadmap(roadmap, true)?;
+        rerun.logger().log_obstacles(checker.obstacles().masks())?;
+        rerun.logger().log_statuses(checker.statuses())?;
+        rerun.finish()?;
+    }
     let truth: Vec<bool> =
         roadmap.nodes.par_iter().map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q))).collect();
     let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();

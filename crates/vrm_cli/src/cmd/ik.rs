@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use vrm_pipeline::{McapSource, PlanService, ServiceOptions};
+use vrm_pipeline::{McapSource, Observers, PlanService, ServiceOptions};
 
 use crate::cmd::source::RecordingArgs;
 use crate::cmd::Context;
@@ -26,16 +26,24 @@ pub struct Args {
     /// One JSON object per query, one per line.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rerun: vrm_rerun::RerunOutput,
 }
 
 /// Runs `vrm ik`.
 pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
+    let mut observers = Observers::new();
+    let rerun = vrm_rerun::RerunObserver::attach(&args.rerun, "vrm ik", false, &mut observers)?;
     let service = PlanService::open(&args.roadmap, ServiceOptions::default())
-        .with_context(|| format!("{}: the roadmap cannot locate poses", args.roadmap.display()))?;
+        .with_context(|| format!("{}: the roadmap cannot locate poses", args.roadmap.display()))?
+        .with_observers(observers);
     let frames = McapSource::read_all(&args.queries, args.source.ingest_options()?)?;
     anyhow::ensure!(!frames.is_empty(), "{}: no complete query frame set", args.queries.display());
     let located = service.locate(&frames, args.k, &args.queries.display().to_string())?;
+    if let Some(rerun) = rerun {
+        rerun.finish()?;
+    }
     for result in &located {
         if args.json {
             print_json(result)?;

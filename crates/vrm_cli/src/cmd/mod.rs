@@ -10,6 +10,7 @@ pub mod plan;
 pub mod simulate;
 pub mod simulated;
 pub mod source;
+pub mod view;
 
 /// What every subcommand may need from the global options.
 #[derive(Debug, Clone, Copy)]

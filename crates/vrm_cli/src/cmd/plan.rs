@@ -16,7 +16,7 @@ use vrm_core::roadmap::Roadmap;
 use vrm_core::{FrameSet, JointState, RgbImage, View};
 use vrm_mcap::writer::{RecordingWriter, WriterOptions};
 use vrm_mcap::IngestOptions;
-use vrm_pipeline::{elapsed_ms, McapSource, PlanQuery, PlanService, Pose, ServiceOptions, SweepSettings};
+use vrm_pipeline::{elapsed_ms, McapSource, Observers, PlanQuery, PlanService, Pose, ServiceOptions, SweepSettings};
 
 use crate::cmd::Context;
 use crate::output::{print_json, print_line, AtomicFile};
@@ -64,6 +64,8 @@ pub struct Args {
     /// Print the result as one JSON object (DESIGN.md §4).
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rerun: vrm_rerun::RerunOutput,
 }
 
 /// How obstacles are grown and edges swept (shared by `vrm plan` and `vrm eval plan`).
@@ -109,8 +111,11 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         k: args.k,
         validation: if args.eager { Validation::Eager } else { Validation::Lazy },
     };
+    let mut observers = Observers::new();
+    let rerun = vrm_rerun::RerunObserver::attach(&args.rerun, "vrm plan", true, &mut observers)?;
     let service = PlanService::open(&args.roadmap, options)
-        .with_context(|| format!("{}: the roadmap cannot answer this plan", args.roadmap.display()))?;
+        .with_context(|| format!("{}: the roadmap cannot answer this plan", args.roadmap.display()))?
+        .with_observers(observers);
 
     let started = Instant::now();
     let scene = McapSource::read_nth(&args.obstacles, 0, IngestOptions::default())?;
@@ -136,6 +141,9 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
             let path: Vec<usize> = response.path.iter().map(|p| p.node).collect();
             service.with_state(|s| write_path(s.roadmap(), s.preprocessor(), &path, out))?;
         }
+    }
+    if let Some(rerun) = rerun {
+        rerun.finish()?;
     }
     if args.json {
         return print_json(&response);
