@@ -25,8 +25,8 @@
 //! | entity | archetype | timeline | what |
 //! |---|---|---|---|
 //! | `cameras` | AnnotationContext | static | mask classes: 0 none (transparent), 1 robot, 2 obstacle |
-//! | `cameras/<cam>/image` | Image (RGB) | `frame`, `time` | the camera image at the working resolution (a roadmap node: its foreground over the background) |
-//! | `cameras/<cam>/foreground` | SegmentationImage | `frame`, `time` | the robot's foreground mask (class 1) |
+//! | `cameras/<cam>/image` | Image (RGB) | `frame`, `time`; `path_step` | the camera image at the working resolution (a roadmap node: its foreground over the background); on `path_step` the path's nodes |
+//! | `cameras/<cam>/foreground` | SegmentationImage | `frame`, `time`; `path_step` | the robot's foreground mask (class 1) |
 //! | `cameras/<cam>/obstacle` | SegmentationImage | static | the obstacle mask (class 2) |
 //! | `roadmap` | AnnotationContext | static | node classes: 1 free, 2 colliding (black), 3 start, 4 goal, 5 path |
 //! | `roadmap/nodes` | Points3D | static | every node at its [`Embedding`] position, class by status |

@@ -367,8 +367,8 @@ impl RoadmapLogger {
             .log_static(
                 e,
                 &LineStrips3D::new(strips)
-                    .with_colors([Rgba32::from_unmultiplied_rgba(150, 150, 150, 110)])
-                    .with_radii([rerun::Radius::new_ui_points(0.4)]),
+                    .with_colors([Rgba32::from_unmultiplied_rgba(150, 150, 150, 40)])
+                    .with_radii([rerun::Radius::new_ui_points(0.3)]),
             )
             .map_err(log_err(e))?;
 
@@ -616,7 +616,8 @@ impl RoadmapLogger {
     /// Logs a path of roadmap nodes: the polyline on the embedding (`roadmap/path`, static),
     /// the start / goal / path classes on `roadmap/nodes`, and on the `path_step` timeline
     /// the cursor on the embedding and each camera's image of the node at that step
-    /// (`path/<camera>/image`). An empty path clears the polyline.
+    /// (`path/<camera>/image`, and `cameras/<camera>/image` + `foreground`, so the camera
+    /// views show the path with its masks). An empty path clears the polyline.
     pub fn log_path(&self, roadmap: &Roadmap, path: &[usize]) -> Result<(), RerunError> {
         if let Some((step, &node)) = path.iter().enumerate().find(|(_, &v)| v >= roadmap.len()) {
             return Err(RerunError::PathNode { step, node, nodes: roadmap.len() });
@@ -643,7 +644,7 @@ impl RoadmapLogger {
                 e,
                 &LineStrips3D::new([positions.clone()])
                     .with_colors([Rgba32::from_rgb(255, 170, 0)])
-                    .with_radii([rerun::Radius::new_ui_points(2.5)]),
+                    .with_radii([rerun::Radius::new_ui_points(4.0)]),
             )
             .map_err(log_err(e))?;
         self.log_nodes(self.graph_logged())?;
@@ -664,6 +665,11 @@ impl RoadmapLogger {
                 let img = composite(&view.foreground(node), &mask, backgrounds.get(v).and_then(Option::as_ref));
                 let e = paths::path_image(part);
                 self.rec.log(e.as_str(), &rgb_image(&img)).map_err(log_err(&e))?;
+                // The camera views too, with the masks over the image, on this timeline.
+                let e = paths::camera_image(part);
+                self.rec.log(e.as_str(), &rgb_image(&img)).map_err(log_err(&e))?;
+                let e = paths::camera_foreground(part);
+                self.rec.log(e.as_str(), &mask_segmentation(&mask, mask_class::ROBOT)).map_err(log_err(&e))?;
             }
         }
         self.rec.reset_time();
