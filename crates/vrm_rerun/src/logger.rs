@@ -181,10 +181,10 @@ pub fn sample_indices(n: usize, count: usize) -> Vec<usize> {
 pub fn frame_sampled(index: u64, expected: Option<u64>, max: usize) -> bool {
     let max = max.max(1) as u64;
     match expected {
-        Some(n) if n > max => index % n.div_ceil(max) == 0,
+        Some(n) if n > max => index.is_multiple_of(n.div_ceil(max)),
         Some(_) => true,
         None if index < max => true,
-        None => index % (index / max + 1).next_power_of_two() == 0,
+        None => index.is_multiple_of((index / max + 1).next_power_of_two()),
     }
 }
 

@@ -54,6 +54,10 @@ pub struct Args {
     /// The local planner that checks the edges of a planned path: none, lts, itp or jnst.
     #[arg(long, default_value = "lts")]
     pub local_planner: String,
+    /// Joints with limits (comma-separated, the roadmap's names): edges along which such a
+    /// joint would turn more than half a turn are refused, as in `vrm plan`.
+    #[arg(long, value_delimiter = ',')]
+    pub limited_joints: Vec<String>,
     /// Building a recording's roadmap: the metric.
     #[arg(long, default_value = "rp-l2")]
     pub metric: Metric,
@@ -111,7 +115,11 @@ fn view(ctx: &Context, args: &Args, rerun: &Arc<RerunObserver>) -> anyhow::Resul
         build_roadmap(&mut source, background, &config, &observers)?.roadmap
     };
     let nodes = roadmap.len();
-    let options = ServiceOptions { local_planner: args.local_planner.clone(), ..ServiceOptions::default() };
+    let options = ServiceOptions {
+        local_planner: args.local_planner.clone(),
+        limited_joints: args.limited_joints.clone(),
+        ..ServiceOptions::default()
+    };
     let service = PlanService::new(roadmap, options)
         .with_context(|| format!("{}: the roadmap cannot answer plans", args.input.display()))?
         .with_observers(Observers::new().with(rerun.clone()));
