@@ -7,6 +7,11 @@
 //! real `rp-l2` roadmap. Measured: the embedding, nodes, (thinned) edges, scree and info,
 //! plus 300 sampled node images per view, into Rerun's in-memory sink and into an `.rrd`
 //! file (flushed, footer written).
+//!
+//! Run: `cargo bench -p vrm_rerun --bench log_roadmap` (or `--profile dev` to reuse the test
+//! build). Measured on the 2-core development machine, shared with other builds, dev profile
+//! (dependencies at opt-level 2): embedding 1.11 s, everything into memory 1.06 s, into an
+//! `.rrd` file 1.11 s (median of 3; 113,878 edges, 40,000 drawn).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::sync::OnceLock;
