@@ -126,7 +126,8 @@ fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
 /// Runs `vrm build`.
 pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let total = Instant::now();
-    let ingest = args.source.ingest_options()?;
+    // JPEG frames are decoded at the DCT scale the working resolution allows.
+    let ingest = args.source.ingest_options()?.at_working_size(args.resolution.0, args.resolution.1);
     // The recording is opened once: its metadata (link colours) and frames in one pass.
     let mut source = McapSource::open(&args.recording, ingest.clone())?;
     let config = config(args, &source)?;

@@ -15,7 +15,6 @@ use vrm_core::preprocess::Preprocessor;
 use vrm_core::roadmap::Roadmap;
 use vrm_core::{FrameSet, JointState, RgbImage, View};
 use vrm_mcap::writer::{RecordingWriter, WriterOptions};
-use vrm_mcap::IngestOptions;
 use vrm_pipeline::{elapsed_ms, McapSource, Observers, PlanQuery, PlanService, Pose, ServiceOptions, SweepSettings};
 
 use crate::cmd::Context;
@@ -64,6 +63,8 @@ pub struct Args {
     /// Print the result as one JSON object (DESIGN.md §4).
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub query: crate::cmd::source::QueryArgs,
     #[command(flatten)]
     pub rerun: vrm_rerun::RerunOutput,
 }
@@ -117,13 +118,16 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         .with_context(|| format!("{}: the roadmap cannot answer this plan", args.roadmap.display()))?
         .with_observers(observers);
 
+    let (width, height) =
+        service.with_state(|s| (s.roadmap().params.preprocess.width, s.roadmap().params.preprocess.height));
+    let ingest = args.query.ingest_options(width, height)?;
     let started = Instant::now();
-    let scene = McapSource::read_nth(&args.obstacles, 0, IngestOptions::default())?;
+    let scene = McapSource::read_nth(&args.obstacles, 0, ingest.clone())?;
     let update = service.set_obstacles(&scene, &args.obstacles.display().to_string())?;
     let obstacles_ms = elapsed_ms(started);
 
-    let start = McapSource::read_nth(&args.start, args.start_index, IngestOptions::default())?;
-    let goal = McapSource::read_nth(&args.goal, args.goal_index, IngestOptions::default())?;
+    let start = McapSource::read_nth(&args.start, args.start_index, ingest.clone())?;
+    let goal = McapSource::read_nth(&args.goal, args.goal_index, ingest)?;
     let query = PlanQuery::new(Pose::Images(start), Pose::Images(goal));
     let mut response = service.plan(&query).with_context(|| {
         format!(

@@ -83,3 +83,36 @@ impl RecordingArgs {
         })
     }
 }
+
+/// How to read the one-shot query recordings of `vrm plan` (obstacles, start, goal): their
+/// cameras are the roadmap's, and their images are decoded at its working size.
+#[derive(Debug, Clone, clap::Args)]
+pub struct QueryArgs {
+    /// Frame-set grouping tolerance of the obstacle, start and goal recordings, in
+    /// milliseconds; default: half their median frame interval, or 50 ms for a one-shot
+    /// capture (one image per camera).
+    #[arg(long)]
+    pub tolerance_ms: Option<f64>,
+    /// Decode JPEG query images in full instead of at the roadmap's working scale.
+    #[arg(long)]
+    pub full_decode: bool,
+}
+
+impl QueryArgs {
+    /// The reader options for query recordings of a roadmap whose working size is
+    /// `width × height`.
+    pub fn ingest_options(&self, width: u32, height: u32) -> anyhow::Result<IngestOptions> {
+        let recording = RecordingArgs {
+            cameras: None,
+            tolerance_ms: self.tolerance_ms,
+            start_ns: None,
+            end_ns: None,
+            skip_bad_chunks: false,
+            allow_missing_joints: true,
+            follow: false,
+            quiet_s: 5.0,
+            full_decode: self.full_decode,
+        };
+        Ok(recording.ingest_options()?.at_working_size(width, height))
+    }
+}
