@@ -41,6 +41,8 @@ enum Command {
     Eval(cmd::eval::Args),
     /// Measure throughput of the pipeline's stages on this machine.
     Bench(cmd::bench::Args),
+    /// The live service over zenoh: learn from camera streams, watch obstacles, answer plan requests, publish paths.
+    Serve(cmd::serve::Args),
 }
 
 fn main() -> ExitCode {
@@ -55,6 +57,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => cmd::plan::run(&ctx, &args),
         Command::Eval(args) => cmd::eval::run(&ctx, &args),
         Command::Bench(args) => cmd::bench::run(&ctx, &args),
+        Command::Serve(args) => cmd::serve::run(&ctx, &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -459,6 +459,13 @@ impl<W: Write + Seek> RecordingWriter<W> {
         Ok(())
     }
 
+    /// Ends the current chunk and flushes the underlying writer, so that every message
+    /// written so far is in the file (a journal that must survive the process being killed:
+    /// a reader of the unfinished file gets these messages, see [`crate::reader`]).
+    pub fn flush(&mut self) -> Result<(), WriteError> {
+        self.mcap()?.flush().map_err(mcap_err("flush"))
+    }
+
     /// Writes the summary, indexes and footer, and returns the underlying writer.
     pub fn finish(mut self) -> Result<W, WriteError> {
         let mut mcap = self.mcap.take().ok_or(WriteError::Finished)?;

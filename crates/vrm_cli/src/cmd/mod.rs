@@ -7,6 +7,7 @@ pub mod ik;
 pub mod inspect;
 pub mod pipeline;
 pub mod plan;
+pub mod serve;
 pub mod simulate;
 pub mod simulated;
 pub mod source;

@@ -1,0 +1,850 @@
+//! [`VrmService`]: the live service. One zenoh session; the subscribers feed bounded queues,
+//! std threads do the work (sync + journal, insertion + checkpoints, obstacles, planners), and
+//! the plan service answers from several threads at once while frame sets are inserted.
+//!
+//! ```text
+//! camera/joint keys ─callback─> sample queue ─> ZenohSource (decode, sync) ─> journal ─> frame-set queue ─> learner (insert, checkpoint)
+//! vrm/<r>/obstacles/* ─callback─> obstacle queue ─> obstacle thread ─> PlanService::set_obstacles
+//! vrm/<r>/plan (queryable) ─callback─> plan queue (full: reply_err) ─> planner threads ─> reply / reply_err
+//!                                                                      └─ PathPublisher (Observer) ─> vrm/<r>/path, vrm/<r>/path/joint_trajectory
+//! status task ─> vrm/<r>/status (also a queryable), liveliness token vrm/<r>/alive
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, PoisonError, RwLock};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use vrm_core::roadmap::{BuildOptions, Roadmap};
+use vrm_core::{FrameSet, View};
+use vrm_mcap::IngestOptions;
+use vrm_pipeline::{
+    build_roadmap, median_background, Background, BuildConfig, FrameSetSource, McapSource, NoObserver, Observer,
+    Observers, PlanAnswered, PlanRequest, PlanService, ServiceOptions, VecSource,
+};
+use zenoh::bytes::Encoding;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::query::{Query, Queryable};
+use zenoh::{Session, Wait};
+
+use crate::config::{ConfigError, ServeConfig};
+use crate::journal::{Checkpoint, CheckpointState, Journal, JournalError, JournalWriter};
+use crate::keys::{ImagePayloadFormat, KeyError, Keys};
+use crate::source::{decode_image, sample_queue, Input, SyncSettings, ZenohSource};
+use crate::status::{inc, Counters, Status, SyncStatus};
+use crate::trajectory::{JointTrajectory, TrajectoryTiming};
+
+/// A failure to start (or stop) the service.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The configuration.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A key.
+    #[error(transparent)]
+    Key(#[from] KeyError),
+    /// A zenoh operation.
+    #[error("zenoh: {what}")]
+    Zenoh {
+        /// What was being done.
+        what: String,
+        /// zenoh's reason.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// The roadmap or the first build.
+    #[error("roadmap {path}")]
+    Pipeline {
+        /// The roadmap file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: vrm_pipeline::PipelineError,
+    },
+    /// The journal.
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    /// Serve mode needs a roadmap.
+    #[error("roadmap {0}: no such file (serve mode needs a roadmap; set roadmap.learn = true to learn one)")]
+    NoRoadmap(PathBuf),
+    /// A thread could not be started.
+    #[error("starting the {what} thread")]
+    Thread {
+        /// Which.
+        what: &'static str,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+fn zerr(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> ServeError {
+    let what = what.into();
+    move |source| ServeError::Zenoh { what, source }
+}
+
+/// State shared by the service's threads.
+struct Shared {
+    config: ServeConfig,
+    keys: Keys,
+    counters: Arc<Counters>,
+    plan: RwLock<Option<Arc<PlanService>>>,
+    initial: AtomicUsize,
+    sync: Arc<Mutex<SyncStatus>>,
+    stopped: AtomicBool,
+}
+
+impl Shared {
+    fn plan_service(&self) -> Option<Arc<PlanService>> {
+        self.plan.read().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    fn status(&self) -> Status {
+        let (counts, malformed, last_errors) = self.counters.snapshot();
+        let mut status = Status {
+            robot: self.keys.robot().to_owned(),
+            mode: if self.config.roadmap.learn { "learn" } else { "serve" }.into(),
+            state: "learning".into(),
+            initial_frame_sets: self.initial.load(Ordering::Relaxed),
+            counts,
+            sync: self.sync.lock().unwrap_or_else(PoisonError::into_inner).clone(),
+            malformed,
+            last_errors,
+            ..Status::default()
+        };
+        if let Some(plan) = self.plan_service() {
+            let s = plan.status();
+            status.state = "ready".into();
+            status.nodes = s.nodes;
+            status.edges = s.edges;
+            status.free_nodes = s.free_nodes;
+            status.obstacles_version = s.obstacles_version;
+        }
+        if self.stopped.load(Ordering::Relaxed) {
+            status.state = "stopped".into();
+        }
+        status
+    }
+}
+
+/// Publishes every found path (an [`Observer`] of the plan service): the JSON on
+/// `vrm/<robot>/path`, and a JointTrajectory CDR on `vrm/<robot>/path/joint_trajectory` when the
+/// path's nodes have joints.
+pub struct PathPublisher {
+    path: Publisher<'static>,
+    trajectory: Publisher<'static>,
+    timing: TrajectoryTiming,
+    counters: Arc<Counters>,
+}
+
+impl std::fmt::Debug for PathPublisher {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PathPublisher").field("path", self.path.key_expr()).finish_non_exhaustive()
+    }
+}
+
+impl PathPublisher {
+    /// The trajectory of a response, when its path has joints.
+    pub fn trajectory(
+        response: &vrm_pipeline::PlanResponse,
+        timing: TrajectoryTiming,
+    ) -> Option<Result<JointTrajectory, crate::trajectory::TrajectoryError>> {
+        let first = response.path.first()?.joints.as_ref()?;
+        let names = first.names.clone();
+        let mut waypoints = Vec::with_capacity(response.path.len());
+        for node in &response.path {
+            match &node.joints {
+                Some(j) if j.names == names => waypoints.push(j.positions.clone()),
+                _ => return Some(Err(crate::trajectory::TrajectoryError::NoJoints { node: node.node })),
+            }
+        }
+        Some(JointTrajectory::timed(names, waypoints, timing))
+    }
+}
+
+impl Observer for PathPublisher {
+    fn plan_answered(&self, event: &PlanAnswered<'_>) {
+        let response = event.response;
+        if response.status != vrm_core::plan::PlanStatus::Found {
+            return;
+        }
+        match serde_json::to_vec(response) {
+            Ok(json) => match self.path.put(json).encoding(Encoding::APPLICATION_JSON).wait() {
+                Ok(()) => inc(&self.counters.paths_published),
+                Err(e) => {
+                    inc(&self.counters.publish_errors);
+                    self.counters.error(format!("publishing on {}: {e}", self.path.key_expr()));
+                }
+            },
+            Err(e) => self.counters.error(format!("path JSON: {e}")),
+        }
+        let Some(trajectory) = Self::trajectory(response, self.timing) else { return };
+        match trajectory.and_then(|t| t.encode()) {
+            Ok(cdr) => match self.trajectory.put(cdr).encoding(Encoding::APPLICATION_CDR).wait() {
+                Ok(()) => inc(&self.counters.trajectories_published),
+                Err(e) => {
+                    inc(&self.counters.publish_errors);
+                    self.counters.error(format!("publishing on {}: {e}", self.trajectory.key_expr()));
+                }
+            },
+            Err(e) => self.counters.error(format!("joint trajectory of the path: {e}")),
+        }
+    }
+}
+
+/// The running service (see the [module docs](self)). Dropping it without
+/// [`close`](Self::close) stops the zenoh entities but does not write a final checkpoint.
+pub struct VrmService {
+    shared: Arc<Shared>,
+    session: Session,
+    subscribers: Vec<Subscriber<()>>,
+    queryables: Vec<Queryable<()>>,
+    token: Option<zenoh::liveliness::LivelinessToken>,
+    threads: Vec<(&'static str, JoinHandle<()>)>,
+    status_task: Option<tokio::task::JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for VrmService {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VrmService").field("robot", &self.shared.keys.robot()).finish_non_exhaustive()
+    }
+}
+
+fn spawn(what: &'static str, f: impl FnOnce() + Send + 'static) -> Result<(&'static str, JoinHandle<()>), ServeError> {
+    std::thread::Builder::new()
+        .name(format!("vrm-{what}"))
+        .spawn(f)
+        .map(|h| (what, h))
+        .map_err(|source| ServeError::Thread { what, source })
+}
+
+/// What the learner starts from.
+struct LearnStart {
+    journal: Journal,
+    writer: JournalWriter,
+    replay: Vec<FrameSet>,
+    covered: u64,
+    checkpoint: Checkpoint,
+}
+
+fn ingest_options(config: &ServeConfig) -> IngestOptions {
+    let mut o = IngestOptions::default();
+    o.sync.tolerance_ns = Some((config.sync.tolerance_ms * 1e6) as i64);
+    o.sync.require_joints = config.joints.is_some();
+    o.sync.require_tracked_points = false;
+    o
+}
+
+impl VrmService {
+    /// Starts the service: opens the zenoh session (the configuration's, with the secure
+    /// defaults), loads the roadmap or prepares learning (journal replay), declares every
+    /// entity and starts the threads. Must run inside a multi-thread tokio runtime.
+    pub async fn start(config: ServeConfig) -> Result<Self, ServeError> {
+        config.validate()?;
+        let keys = Keys::new(&config.robot)?;
+        let zconfig = config.zenoh_config()?;
+        let session = zenoh::open(zconfig).await.map_err(zerr("opening the session"))?;
+        let counters = Arc::new(Counters::default());
+        let file = config.roadmap.file.clone();
+        let roadmap = if file.exists() {
+            Some(Roadmap::load(&file).map_err(|e| ServeError::Pipeline { path: file.clone(), source: e.into() })?)
+        } else if config.roadmap.learn {
+            None
+        } else {
+            return Err(ServeError::NoRoadmap(file));
+        };
+
+        // Learn mode: the journal, what the roadmap file already holds, what to replay.
+        let learn = if config.roadmap.learn {
+            let journal = Journal::open(&config.journal_dir())?;
+            let nodes = roadmap.as_ref().map(Roadmap::len);
+            let checkpoint = match journal.checkpoint()? {
+                Some(c) => c,
+                None => {
+                    if !journal.files()?.is_empty() && nodes.is_some() {
+                        return Err(JournalError::Checkpoint {
+                            path: journal.dir().to_path_buf(),
+                            reason: "journal files without a checkpoint beside an existing roadmap: cannot tell which frame sets the roadmap holds".into(),
+                        }
+                        .into());
+                    }
+                    let state = CheckpointState { covered: 0, nodes: nodes.unwrap_or(0) };
+                    let c = Checkpoint { current: state, previous: state };
+                    journal.write_checkpoint(&c)?;
+                    c
+                }
+            };
+            let covered = checkpoint.covered(nodes, journal.dir())?;
+            let (replay, next) = journal.replay(covered, &ingest_options(&config))?;
+            let writer = journal.create(next)?;
+            let checkpoint =
+                Checkpoint { current: CheckpointState { covered, nodes: nodes.unwrap_or(0) }, ..checkpoint };
+            counters.frame_sets_replayed.store(replay.len() as u64, Ordering::Relaxed);
+            Some(LearnStart { journal, writer, replay: replay.into_iter().map(|r| r.1).collect(), covered, checkpoint })
+        } else {
+            None
+        };
+
+        let path_pub = session.declare_publisher(keys.path()?).await.map_err(zerr("declaring the path publisher"))?;
+        let traj_pub = session
+            .declare_publisher(keys.joint_trajectory()?)
+            .await
+            .map_err(zerr("declaring the joint trajectory publisher"))?;
+        let publisher = Arc::new(PathPublisher {
+            path: path_pub,
+            trajectory: traj_pub,
+            timing: config.trajectory,
+            counters: Arc::clone(&counters),
+        });
+        let shared = Arc::new(Shared {
+            keys: keys.clone(),
+            counters: Arc::clone(&counters),
+            plan: RwLock::new(None),
+            initial: AtomicUsize::new(0),
+            sync: Arc::default(),
+            stopped: AtomicBool::new(false),
+            config: config.clone(),
+        });
+        if let Some(roadmap) = roadmap {
+            let service = make_service(roadmap, &publisher)
+                .map_err(|source| ServeError::Pipeline { path: file.clone(), source })?;
+            *shared.plan.write().unwrap_or_else(PoisonError::into_inner) = Some(service);
+        }
+
+        let mut threads = Vec::new();
+        let mut subscribers = Vec::new();
+        let mut queryables = Vec::new();
+        let handle = tokio::runtime::Handle::current();
+
+        // Obstacles.
+        let (obs_tx, obs_rx) = flume::bounded::<(String, String, Vec<u8>)>(config.queues.obstacles);
+        {
+            let shared2 = Arc::clone(&shared);
+            threads.push(spawn("obstacles", move || obstacle_loop(&shared2, &obs_rx))?);
+            let keys2 = keys.clone();
+            let counters2 = Arc::clone(&counters);
+            let block = Duration::from_millis(config.queues.block_ms);
+            let sub = session
+                .declare_subscriber(keys.obstacles_all()?)
+                .callback(move |sample| {
+                    let key = sample.key_expr().as_str().to_owned();
+                    inc(&counters2.obstacles_received);
+                    let Some(camera) = keys2.obstacle_camera(&key).map(str::to_owned) else { return };
+                    let payload = sample.payload().to_bytes().into_owned();
+                    if obs_tx.send_timeout((camera, key, payload), block).is_err() {
+                        inc(&counters2.obstacles_dropped_queue_full);
+                    }
+                })
+                .await
+                .map_err(zerr("declaring the obstacle subscriber"))?;
+            subscribers.push(sub);
+        }
+
+        // Plans.
+        let (plan_tx, plan_rx) = flume::bounded::<Query>(config.queues.plans);
+        for _ in 0..config.queues.planners {
+            let shared2 = Arc::clone(&shared);
+            let rx = plan_rx.clone();
+            threads.push(spawn("planner", move || planner_loop(&shared2, &rx))?);
+        }
+        {
+            let counters2 = Arc::clone(&counters);
+            let handle2 = handle.clone();
+            let q = session
+                .declare_queryable(keys.plan()?)
+                .callback(move |query| {
+                    inc(&counters2.plans_received);
+                    if let Err(flume::TrySendError::Full(query)) = plan_tx.try_send(query) {
+                        inc(&counters2.plans_refused_busy);
+                        let msg =
+                            format!("busy: {} plan requests are queued; try again", plan_tx.capacity().unwrap_or(0));
+                        handle2.spawn(async move {
+                            let _ = query.reply_err(msg).await;
+                        });
+                    }
+                })
+                .await
+                .map_err(zerr("declaring the plan queryable"))?;
+            queryables.push(q);
+        }
+
+        // Status: a queryable and a periodic publication.
+        {
+            let shared2 = Arc::clone(&shared);
+            let handle2 = handle.clone();
+            let status_key = keys.status()?;
+            let q = session
+                .declare_queryable(status_key.clone())
+                .callback(move |query| {
+                    let json = serde_json::to_vec(&shared2.status()).unwrap_or_default();
+                    let key = query.key_expr().clone();
+                    handle2.spawn(async move {
+                        let _ = query.reply(key, json).encoding(Encoding::APPLICATION_JSON).await;
+                    });
+                })
+                .await
+                .map_err(zerr("declaring the status queryable"))?;
+            queryables.push(q);
+        }
+        let status_pub =
+            session.declare_publisher(keys.status()?).await.map_err(zerr("declaring the status publisher"))?;
+        let shared2 = Arc::clone(&shared);
+        let period = Duration::from_millis(config.status_period_ms.max(10));
+        let status_task = handle.spawn(async move {
+            let mut tick = tokio::time::interval(period);
+            while !shared2.stopped.load(Ordering::Relaxed) {
+                tick.tick().await;
+                let json = serde_json::to_vec(&shared2.status()).unwrap_or_default();
+                if status_pub.put(json).encoding(Encoding::APPLICATION_JSON).await.is_err() {
+                    inc(&shared2.counters.publish_errors);
+                }
+            }
+        });
+
+        // Learning: cameras and joints -> sync -> journal -> insertion.
+        if let Some(start) = learn {
+            let (queue, rx) = sample_queue(
+                config.queues.samples,
+                Duration::from_millis(config.queues.block_ms),
+                Arc::clone(&counters),
+            );
+            let cameras: Vec<(String, ImagePayloadFormat)> =
+                config.cameras.iter().map(|c| (c.name.clone(), c.format)).collect();
+            let settings = SyncSettings {
+                cameras,
+                has_joints: config.joints.is_some(),
+                tolerance_ns: (config.sync.tolerance_ms * 1e6) as i64,
+                reorder_window_ns: (config.sync.reorder_window_ms * 1e6) as i64,
+                idle: Duration::from_millis(config.sync.idle_flush_ms.max(1)),
+            };
+            let source = ZenohSource::new(format!("zenoh vrm/{}", keys.robot()), rx, settings, Arc::clone(&counters));
+            let source = source.with_shared_sync_status(Arc::clone(&shared.sync));
+            let (set_tx, set_rx) = flume::bounded::<FrameSet>(config.queues.frame_sets);
+            let rotate = Arc::new(AtomicBool::new(false));
+            let LearnStart { journal, writer, replay, covered, checkpoint } = start;
+            {
+                let shared2 = Arc::clone(&shared);
+                let rotate2 = Arc::clone(&rotate);
+                let journal2 = journal.clone();
+                threads
+                    .push(spawn("ingest", move || ingest_loop(&shared2, source, journal2, writer, &rotate2, &set_tx))?);
+            }
+            {
+                let shared2 = Arc::clone(&shared);
+                let publisher2 = Arc::clone(&publisher);
+                let learner = Learner {
+                    shared: shared2,
+                    journal,
+                    rotate,
+                    seq: covered,
+                    checkpoint,
+                    publisher: publisher2,
+                    last_checkpoint: Instant::now(),
+                    since_checkpoint: 0,
+                    pending: Vec::new(),
+                };
+                threads.push(spawn("learner", move || learner.run(replay, &set_rx))?);
+            }
+            for i in 0..config.cameras.len() {
+                let key = config.camera_key(i)?;
+                let q = queue.clone();
+                let counters2 = Arc::clone(&counters);
+                let sub = session
+                    .declare_subscriber(key.clone())
+                    .callback(move |sample| {
+                        inc(&counters2.images_received);
+                        let key = sample.key_expr().as_str().to_owned();
+                        q.push(Input::Image { camera: i, key, payload: sample.payload().to_bytes().into_owned() });
+                    })
+                    .await
+                    .map_err(zerr(format!("declaring the camera subscriber on {key}")))?;
+                subscribers.push(sub);
+            }
+            if let Some(key) = config.joints_key()? {
+                let q = queue.clone();
+                let counters2 = Arc::clone(&counters);
+                let sub = session
+                    .declare_subscriber(key.clone())
+                    .callback(move |sample| {
+                        inc(&counters2.joint_states_received);
+                        let key = sample.key_expr().as_str().to_owned();
+                        q.push(Input::Joints { key, payload: sample.payload().to_bytes().into_owned() });
+                    })
+                    .await
+                    .map_err(zerr(format!("declaring the joint-state subscriber on {key}")))?;
+                subscribers.push(sub);
+            }
+            drop(queue);
+        }
+
+        let token = session
+            .liveliness()
+            .declare_token(keys.liveliness()?)
+            .await
+            .map_err(zerr("declaring the liveliness token"))?;
+        Ok(Self {
+            shared,
+            session,
+            subscribers,
+            queryables,
+            token: Some(token),
+            threads,
+            status_task: Some(status_task),
+        })
+    }
+
+    /// The current status.
+    #[must_use]
+    pub fn status(&self) -> Status {
+        self.shared.status()
+    }
+
+    /// The plan service, once there is a roadmap.
+    #[must_use]
+    pub fn plan_service(&self) -> Option<Arc<PlanService>> {
+        self.shared.plan_service()
+    }
+
+    /// The zenoh session.
+    #[must_use]
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// The key expressions.
+    #[must_use]
+    pub fn keys(&self) -> &Keys {
+        &self.shared.keys
+    }
+
+    /// Stops: undeclares the subscribers (the queued frame sets are still journaled and
+    /// inserted), writes a final checkpoint in learn mode, joins the threads, closes the
+    /// session.
+    pub async fn close(mut self) -> Result<Status, ServeError> {
+        if let Some(t) = self.token.take() {
+            t.undeclare().await.map_err(zerr("undeclaring the liveliness token"))?;
+        }
+        for s in self.subscribers.drain(..) {
+            s.undeclare().await.map_err(zerr("undeclaring a subscriber"))?;
+        }
+        for q in self.queryables.drain(..) {
+            q.undeclare().await.map_err(zerr("undeclaring a queryable"))?;
+        }
+        if let Some(t) = self.status_task.take() {
+            t.abort();
+        }
+        let threads = std::mem::take(&mut self.threads);
+        tokio::task::spawn_blocking(move || {
+            for (what, t) in threads {
+                if t.join().is_err() {
+                    tracing::error!("the {what} thread panicked");
+                }
+            }
+        })
+        .await
+        .map_err(|e| ServeError::Zenoh { what: "joining the threads".into(), source: Box::new(e) })?;
+        self.shared.stopped.store(true, Ordering::Relaxed);
+        let status = self.shared.status();
+        self.session.close().await.map_err(zerr("closing the session"))?;
+        Ok(status)
+    }
+}
+
+fn make_service(
+    roadmap: Roadmap,
+    publisher: &Arc<PathPublisher>,
+) -> Result<Arc<PlanService>, vrm_pipeline::PipelineError> {
+    let observer: Arc<dyn Observer> = Arc::clone(publisher) as Arc<dyn Observer>;
+    let service = PlanService::new(roadmap, ServiceOptions::default())?.with_observers(Observers::new().with(observer));
+    Ok(Arc::new(service))
+}
+
+/// Answers plan queries until the queryable is gone.
+fn planner_loop(shared: &Shared, rx: &flume::Receiver<Query>) {
+    while let Ok(query) = rx.recv() {
+        let answer = answer_plan(shared, &query);
+        let sent = match answer {
+            Ok(json) => query.reply(query.key_expr().clone(), json).encoding(Encoding::APPLICATION_JSON).wait(),
+            Err(message) => {
+                inc(&shared.counters.plans_failed);
+                shared.counters.error(message.clone());
+                query.reply_err(message).encoding(Encoding::TEXT_PLAIN).wait()
+            }
+        };
+        if let Err(e) = sent {
+            inc(&shared.counters.publish_errors);
+            shared.counters.error(format!("replying on {}: {e}", query.key_expr()));
+        }
+    }
+}
+
+fn answer_plan(shared: &Shared, query: &Query) -> Result<Vec<u8>, String> {
+    let key = query.key_expr().as_str().to_owned();
+    let Some(payload) = query.payload() else {
+        shared.counters.malformed(&key, format!("{key}: a plan query without a payload"));
+        return Err(format!("{key}: the query needs a PlanRequest JSON payload"));
+    };
+    let bytes = payload.to_bytes();
+    let request: PlanRequest = match serde_json::from_slice(&bytes) {
+        Ok(r) => r,
+        Err(e) => {
+            let msg = format!("{key}: the payload ({} bytes) is not a PlanRequest JSON: {e}", bytes.len());
+            shared.counters.malformed(&key, msg.clone());
+            return Err(msg);
+        }
+    };
+    let Some(service) = shared.plan_service() else {
+        return Err(format!(
+            "{key}: no roadmap yet: learning, {} of {} initial frame sets received",
+            shared.initial.load(Ordering::Relaxed),
+            shared.config.roadmap.initial_frame_sets
+        ));
+    };
+    let response = service.plan_request(request).map_err(|e| {
+        let mut msg = format!("{key}: {e}");
+        let mut cause = std::error::Error::source(&e);
+        while let Some(c) = cause {
+            msg.push_str(&format!(": {c}"));
+            cause = c.source();
+        }
+        msg
+    })?;
+    inc(&shared.counters.plans_answered);
+    serde_json::to_vec(&response).map_err(|e| format!("{key}: encoding the response: {e}"))
+}
+
+/// Applies obstacle images: the latest per camera; once every camera has one, they are
+/// applied (again at every new image).
+fn obstacle_loop(shared: &Shared, rx: &flume::Receiver<(String, String, Vec<u8>)>) {
+    let cameras: BTreeMap<String, ImagePayloadFormat> =
+        shared.config.cameras.iter().map(|c| (c.name.clone(), c.format)).collect();
+    let mut latest: BTreeMap<String, View> = BTreeMap::new();
+    let mut pending = false;
+    loop {
+        match rx.recv_timeout(Duration::from_millis(200)) {
+            Ok((camera, key, payload)) => {
+                let Some(&format) = cameras.get(&camera) else {
+                    shared.counters.malformed(&key, format!("{key}: no camera named {camera:?} is configured"));
+                    continue;
+                };
+                match decode_image(format, &payload) {
+                    Ok((stamp_ns, image)) => {
+                        latest.insert(camera.clone(), View { camera, stamp_ns, image, tracked_points: None });
+                        pending = true;
+                    }
+                    Err(e) => {
+                        shared
+                            .counters
+                            .malformed(&key, format!("{key}: {format:?} payload of {} bytes: {e}", payload.len()));
+                        continue;
+                    }
+                }
+            }
+            Err(flume::RecvTimeoutError::Timeout) => {}
+            Err(flume::RecvTimeoutError::Disconnected) => return,
+        }
+        if !pending || latest.len() < cameras.len() {
+            continue;
+        }
+        let Some(service) = shared.plan_service() else { continue };
+        let views: Vec<View> = shared.config.cameras.iter().filter_map(|c| latest.get(&c.name).cloned()).collect();
+        let time_ns = views.iter().map(|v| v.stamp_ns).max().unwrap_or(0);
+        let scene = FrameSet { time_ns, views, joints: None };
+        let what =
+            format!("obstacle images on {}", shared.keys.obstacles_all().map(|k| k.to_string()).unwrap_or_default());
+        match service.set_obstacles(&scene, &what) {
+            Ok(_) => inc(&shared.counters.obstacles_applied),
+            Err(e) => shared.counters.error(format!("{what}: {e}")),
+        }
+        pending = false;
+    }
+}
+
+/// Sync, journal, hand on.
+fn ingest_loop(
+    shared: &Shared,
+    mut source: ZenohSource,
+    journal: Journal,
+    mut writer: JournalWriter,
+    rotate: &AtomicBool,
+    tx: &flume::Sender<FrameSet>,
+) {
+    while let Some(item) = source.next_frame_set() {
+        let fs = match item {
+            Ok(fs) => fs,
+            Err(e) => {
+                shared.counters.error(format!("live source: {e}"));
+                continue;
+            }
+        };
+        if rotate.swap(false, Ordering::AcqRel) {
+            let next = writer.next_seq();
+            let old = writer.path().to_path_buf();
+            match journal.create(next) {
+                Ok(new) => {
+                    let previous = std::mem::replace(&mut writer, new);
+                    if let Err(e) = previous.finish() {
+                        shared.counters.error(format!("closing journal {}: {e}", old.display()));
+                    }
+                }
+                Err(e) => shared.counters.error(format!("rotating the journal: {e}")),
+            }
+        }
+        match writer.append(&fs) {
+            Ok(_) => inc(&shared.counters.frame_sets_journaled),
+            Err(e) => shared.counters.error(format!("{e}")),
+        }
+        if tx.send(fs).is_err() {
+            break;
+        }
+    }
+    if let Err(e) = writer.finish() {
+        shared.counters.error(format!("closing the journal: {e}"));
+    }
+}
+
+struct Learner {
+    shared: Arc<Shared>,
+    journal: Journal,
+    rotate: Arc<AtomicBool>,
+    /// Journal number of the next frame set to insert.
+    seq: u64,
+    checkpoint: Checkpoint,
+    publisher: Arc<PathPublisher>,
+    last_checkpoint: Instant,
+    since_checkpoint: u64,
+    pending: Vec<FrameSet>,
+}
+
+impl Learner {
+    fn run(mut self, replay: Vec<FrameSet>, rx: &flume::Receiver<FrameSet>) {
+        let batch = self.shared.config.roadmap.insert_batch;
+        for chunk in replay.chunks(batch) {
+            self.take(chunk.to_vec());
+        }
+        loop {
+            match rx.recv_timeout(Duration::from_millis(200)) {
+                Ok(first) => {
+                    let mut sets = vec![first];
+                    sets.extend(rx.try_iter().take(batch - 1));
+                    self.take(sets);
+                }
+                Err(flume::RecvTimeoutError::Timeout) => {}
+                Err(flume::RecvTimeoutError::Disconnected) => break,
+            }
+            self.maybe_checkpoint(false);
+        }
+        self.maybe_checkpoint(true);
+    }
+
+    fn take(&mut self, sets: Vec<FrameSet>) {
+        let n = sets.len() as u64;
+        match self.shared.plan_service() {
+            Some(service) => {
+                let what = format!("live frame sets {}..{}", self.seq, self.seq + n);
+                match service.insert(&sets, &what) {
+                    Ok(_) => {
+                        self.shared.counters.frame_sets_inserted.fetch_add(n, Ordering::Relaxed);
+                    }
+                    Err(_) => {
+                        // One at a time, so that one bad frame set does not lose the others.
+                        for (i, fs) in sets.iter().enumerate() {
+                            let what = format!("live frame set {}", self.seq + i as u64);
+                            match service.insert(std::slice::from_ref(fs), &what) {
+                                Ok(_) => inc(&self.shared.counters.frame_sets_inserted),
+                                Err(e) => {
+                                    inc(&self.shared.counters.frame_sets_rejected);
+                                    self.shared.counters.error(format!("{what}: {e}"));
+                                }
+                            }
+                        }
+                    }
+                }
+                self.seq += n;
+                self.since_checkpoint += n;
+            }
+            None => {
+                self.pending.extend(sets);
+                self.seq += n;
+                self.shared.initial.store(self.pending.len(), Ordering::Relaxed);
+                if self.pending.len() >= self.shared.config.roadmap.initial_frame_sets {
+                    self.first_build();
+                }
+            }
+        }
+    }
+
+    fn first_build(&mut self) {
+        let config = &self.shared.config.roadmap;
+        let sets = std::mem::take(&mut self.pending);
+        let count = sets.len() as u64;
+        let background = if config.background == "median" {
+            Ok(Background::median())
+        } else {
+            McapSource::open(&config.background, McapSource::query_options(IngestOptions::default()))
+                .and_then(|mut s| median_background(&mut s))
+                .map(|models| Background::Models { models, description: format!("recording {}", config.background) })
+        };
+        let metric = config
+            .metric
+            .parse::<vrm_core::features::Metric>()
+            .map_err(|e| vrm_pipeline::PipelineError::Invalid(format!("roadmap.metric: {e}")));
+        let built = background.and_then(|background| {
+            let options = BuildOptions { metric: metric?, k: config.k, ..BuildOptions::default() };
+            let build = BuildConfig { options, ..BuildConfig::default() };
+            let mut source = VecSource::new(format!("live vrm/{}", self.shared.keys.robot()), sets.clone());
+            build_roadmap(&mut source as &mut dyn FrameSetSource, background, &build, &NoObserver)
+        });
+        match built.and_then(|b| make_service(b.roadmap, &self.publisher)) {
+            Ok(service) => {
+                *self.shared.plan.write().unwrap_or_else(PoisonError::into_inner) = Some(service);
+                self.shared.counters.frame_sets_inserted.fetch_add(count, Ordering::Relaxed);
+                self.since_checkpoint += count;
+                self.maybe_checkpoint(true);
+            }
+            Err(e) => {
+                self.shared.counters.error(format!("the first build of {count} frame sets: {e}"));
+                // Keep them: the next frame sets retry the build with more.
+                self.pending = sets;
+            }
+        }
+    }
+
+    fn maybe_checkpoint(&mut self, force: bool) {
+        if self.since_checkpoint == 0 {
+            return;
+        }
+        let config = &self.shared.config.roadmap;
+        let due = force
+            || self.since_checkpoint >= config.checkpoint_every_sets
+            || self.last_checkpoint.elapsed().as_secs_f64() >= config.checkpoint_every_s;
+        if !due {
+            return;
+        }
+        let Some(service) = self.shared.plan_service() else { return };
+        let nodes = service.status().nodes;
+        let next =
+            Checkpoint { current: CheckpointState { covered: self.seq, nodes }, previous: self.checkpoint.current };
+        let file = config.file.clone();
+        let result = self
+            .journal
+            .write_checkpoint(&next)
+            .map_err(|e| e.to_string())
+            .and_then(|()| service.save(&file).map_err(|e| format!("saving {}: {e}", file.display())));
+        match result {
+            Ok(()) => {
+                self.checkpoint = next;
+                self.since_checkpoint = 0;
+                self.last_checkpoint = Instant::now();
+                inc(&self.shared.counters.checkpoints);
+                self.rotate.store(true, Ordering::Release);
+                if let Err(e) = self.journal.prune(self.seq) {
+                    self.shared.counters.error(format!("pruning the journal: {e}"));
+                }
+            }
+            Err(e) => self.shared.counters.error(format!("checkpoint: {e}")),
+        }
+    }
+}

@@ -1,0 +1,272 @@
+//! The zenoh subscriber as a [`FrameSetSource`]: samples of the camera and joint-state keys
+//! arrive on a bounded queue (filled by the subscribers' callbacks, see
+//! [`SampleQueue::push`]), are decoded with `vrm_mcap`'s decoders (in parallel batches) and
+//! grouped into frame sets by `vrm_mcap`'s streaming [`Syncer`].
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::Duration;
+
+use rayon::prelude::*;
+use vrm_core::{FrameSet, JointState, RgbImage};
+use vrm_mcap::decode::{decode_joint_state, parse_image};
+use vrm_mcap::sync::{SyncOptions, Syncer};
+use vrm_mcap::MessageKind;
+use vrm_pipeline::{FrameSetSource, SourceError, SourceInfo, SourceProgress};
+
+use crate::keys::ImagePayloadFormat;
+use crate::status::{inc, Counters, SyncStatus};
+
+/// One received sample.
+#[derive(Clone, Debug)]
+pub enum Input {
+    /// An image of camera `camera` (index in view order).
+    Image {
+        /// Camera index.
+        camera: usize,
+        /// The key it arrived on.
+        key: String,
+        /// The payload.
+        payload: Vec<u8>,
+    },
+    /// A joint state.
+    Joints {
+        /// The key it arrived on.
+        key: String,
+        /// The payload.
+        payload: Vec<u8>,
+    },
+}
+
+/// The producer side of the bounded sample queue.
+#[derive(Clone, Debug)]
+pub struct SampleQueue {
+    tx: flume::Sender<Input>,
+    block: Duration,
+    counters: Arc<Counters>,
+}
+
+impl SampleQueue {
+    /// Enqueues `input`. A full queue holds the caller (the zenoh receive thread of the
+    /// publisher's link: backpressure) up to the configured time, then the sample is dropped
+    /// and counted (`samples_dropped_queue_full`). Returns whether it was queued.
+    pub fn push(&self, input: Input) -> bool {
+        match self.tx.try_send(input) {
+            Ok(()) => true,
+            Err(flume::TrySendError::Full(input)) => match self.tx.send_timeout(input, self.block) {
+                Ok(()) => true,
+                Err(_) => {
+                    inc(&self.counters.samples_dropped_queue_full);
+                    false
+                }
+            },
+            Err(flume::TrySendError::Disconnected(_)) => false,
+        }
+    }
+}
+
+/// A bounded sample queue of `capacity` and its [`SampleQueue`] producer.
+#[must_use]
+pub fn sample_queue(
+    capacity: usize,
+    block: Duration,
+    counters: Arc<Counters>,
+) -> (SampleQueue, flume::Receiver<Input>) {
+    let (tx, rx) = flume::bounded(capacity.max(1));
+    (SampleQueue { tx, block, counters }, rx)
+}
+
+/// Decodes an image payload of `format`: (stamp ns, RGB image).
+pub fn decode_image(format: ImagePayloadFormat, payload: &[u8]) -> Result<(i64, RgbImage), String> {
+    let msg = parse_image(format.message_kind(), payload).map_err(|e| e.to_string())?;
+    let image = msg.payload.to_rgb().map_err(|e| e.to_string())?;
+    Ok((msg.stamp_ns, image))
+}
+
+/// Decodes a ROS 2 `sensor_msgs/msg/JointState` CDR payload: (stamp ns, joints).
+pub fn decode_joints(payload: &[u8]) -> Result<(i64, JointState), String> {
+    decode_joint_state(MessageKind::Ros2JointState, payload).map_err(|e| e.to_string())
+}
+
+enum Decoded {
+    Image(usize, i64, RgbImage),
+    Joints(i64, JointState),
+    Bad,
+}
+
+/// How the live streams are synchronised.
+#[derive(Clone, Debug)]
+pub struct SyncSettings {
+    /// Camera names and payload formats, in view order.
+    pub cameras: Vec<(String, ImagePayloadFormat)>,
+    /// Joint states are attached (and required).
+    pub has_joints: bool,
+    /// Images of one set are at most this far apart, ns.
+    pub tolerance_ns: i64,
+    /// How far stamps may arrive out of order across cameras, ns.
+    pub reorder_window_ns: i64,
+    /// With no sample for this long, buffered images are decided.
+    pub idle: Duration,
+}
+
+/// The live source (see the [module docs](self)).
+pub struct ZenohSource {
+    rx: flume::Receiver<Input>,
+    syncer: Syncer,
+    out: VecDeque<FrameSet>,
+    formats: Vec<ImagePayloadFormat>,
+    info: SourceInfo,
+    counters: Arc<Counters>,
+    idle: Duration,
+    buffered: bool,
+    delivered: u64,
+    batch: usize,
+    shared: Arc<std::sync::Mutex<SyncStatus>>,
+}
+
+impl std::fmt::Debug for ZenohSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZenohSource")
+            .field("info", &self.info)
+            .field("delivered", &self.delivered)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ZenohSource {
+    /// A source named `name` over the queue `rx` (see [`SyncSettings`]).
+    #[must_use]
+    pub fn new(name: String, rx: flume::Receiver<Input>, settings: SyncSettings, counters: Arc<Counters>) -> Self {
+        let SyncSettings { cameras, has_joints, tolerance_ns, reorder_window_ns, idle } = settings;
+        let options = SyncOptions { reorder_window_ns, require_joints: has_joints, ..SyncOptions::default() };
+        let names: Vec<String> = cameras.iter().map(|c| c.0.clone()).collect();
+        let syncer = Syncer::new(names.clone(), tolerance_ns, has_joints, vec![], &options);
+        Self {
+            rx,
+            syncer,
+            out: VecDeque::new(),
+            formats: cameras.iter().map(|c| c.1).collect(),
+            info: SourceInfo { name, cameras: names, ..SourceInfo::default() },
+            counters,
+            idle,
+            buffered: false,
+            delivered: 0,
+            batch: 64,
+            shared: Arc::default(),
+        }
+    }
+
+    /// The same source, keeping its sync counts in `shared` (readable from other threads
+    /// while the source runs).
+    #[must_use]
+    pub fn with_shared_sync_status(mut self, shared: Arc<std::sync::Mutex<SyncStatus>>) -> Self {
+        self.shared = shared;
+        self
+    }
+
+    fn publish_sync_status(&self) {
+        let status = self.sync_status();
+        *self.shared.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = status;
+    }
+
+    /// The sync's drop counts so far.
+    #[must_use]
+    pub fn sync_status(&self) -> SyncStatus {
+        let s = self.syncer.stats();
+        SyncStatus {
+            dropped_sets: s.dropped_sets,
+            dropped_by_reason: s.dropped_by_reason.clone(),
+            late: s.late.clone(),
+        }
+    }
+
+    fn decode_batch(&self, inputs: Vec<Input>) -> Vec<Decoded> {
+        inputs
+            .into_par_iter()
+            .map(|input| match input {
+                Input::Image { camera, key, payload } => {
+                    let Some(&format) = self.formats.get(camera) else { return Decoded::Bad };
+                    match decode_image(format, &payload) {
+                        Ok((stamp, image)) => Decoded::Image(camera, stamp, image),
+                        Err(e) => {
+                            self.counters
+                                .malformed(&key, format!("{key}: {format:?} payload of {} bytes: {e}", payload.len()));
+                            Decoded::Bad
+                        }
+                    }
+                }
+                Input::Joints { key, payload } => match decode_joints(&payload) {
+                    Ok((stamp, joints)) => Decoded::Joints(stamp, joints),
+                    Err(e) => {
+                        self.counters
+                            .malformed(&key, format!("{key}: JointState payload of {} bytes: {e}", payload.len()));
+                        Decoded::Bad
+                    }
+                },
+            })
+            .collect()
+    }
+}
+
+impl FrameSetSource for ZenohSource {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    fn next_frame_set(&mut self) -> Option<Result<FrameSet, SourceError>> {
+        loop {
+            if let Some(fs) = self.out.pop_front() {
+                self.delivered += 1;
+                inc(&self.counters.frame_sets_synced);
+                if self.info.joint_names.is_empty() {
+                    if let Some(j) = &fs.joints {
+                        self.info.joint_names.clone_from(&j.names);
+                    }
+                }
+                return Some(Ok(fs));
+            }
+            let first = match self.rx.recv_timeout(self.idle) {
+                Ok(input) => input,
+                Err(flume::RecvTimeoutError::Timeout) => {
+                    if self.buffered {
+                        self.syncer.finish(&mut self.out);
+                        self.buffered = false;
+                        self.publish_sync_status();
+                    }
+                    continue;
+                }
+                Err(flume::RecvTimeoutError::Disconnected) => {
+                    self.syncer.finish(&mut self.out);
+                    self.publish_sync_status();
+                    if self.out.is_empty() {
+                        return None;
+                    }
+                    continue;
+                }
+            };
+            let mut inputs = vec![first];
+            inputs.extend(self.rx.try_iter().take(self.batch - 1));
+            for d in self.decode_batch(inputs) {
+                match d {
+                    Decoded::Image(camera, stamp, image) => {
+                        self.syncer.push_image(camera, stamp, image);
+                        self.buffered = true;
+                    }
+                    Decoded::Joints(stamp, joints) => self.syncer.push_joints(stamp, joints),
+                    Decoded::Bad => {}
+                }
+            }
+            self.syncer.poll(&mut self.out);
+            self.publish_sync_status();
+        }
+    }
+
+    fn progress(&self) -> SourceProgress {
+        SourceProgress { frame_sets: self.delivered, bytes_read: 0, total_bytes: None }
+    }
+
+    fn dropped(&self) -> u64 {
+        let s = self.syncer.stats();
+        s.dropped_sets + s.late.values().sum::<u64>()
+    }
+}
