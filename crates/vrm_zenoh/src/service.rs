@@ -569,7 +569,6 @@ fn planner_loop(shared: &Shared, rx: &flume::Receiver<Query>) {
             Ok(json) => query.reply(query.key_expr().clone(), json).encoding(Encoding::APPLICATION_JSON).wait(),
             Err(message) => {
                 inc(&shared.counters.plans_failed);
-                shared.counters.error(message.clone());
                 query.reply_err(message).encoding(Encoding::TEXT_PLAIN).wait()
             }
         };
@@ -596,6 +595,7 @@ fn answer_plan(shared: &Shared, query: &Query) -> Result<Vec<u8>, String> {
         }
     };
     let Some(service) = shared.plan_service() else {
+        shared.counters.error(format!("{key}: a plan request before the first build"));
         return Err(format!(
             "{key}: no roadmap yet: learning, {} of {} initial frame sets received",
             shared.initial.load(Ordering::Relaxed),
@@ -609,6 +609,7 @@ fn answer_plan(shared: &Shared, query: &Query) -> Result<Vec<u8>, String> {
             msg.push_str(&format!(": {c}"));
             cause = c.source();
         }
+        shared.counters.error(msg.clone());
         msg
     })?;
     inc(&shared.counters.plans_answered);

@@ -74,7 +74,12 @@ async fn sigkill_while_learning_then_restart_recovers_every_frame_set() {
     let mut child = spawn_child(&config);
     let robot = client_retrying(port).await;
     publish_sets(&robot, &sets).await;
-    let before = wait_status(&robot, "70 journaled frame sets", |s| s.count("frame_sets_journaled") == 70).await;
+    // Killed once every frame set is journaled and the first build is checkpointed: the
+    // frame sets after it are in the journal only.
+    let before = wait_status(&robot, "70 journaled frame sets and the first checkpoint", |s| {
+        s.count("frame_sets_journaled") == 70 && s.count("checkpoints") == 1
+    })
+    .await;
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     robot.close().await.unwrap();

@@ -99,25 +99,6 @@ async fn an_obstacle_makes_the_next_plan_avoid_it_and_paths_are_published_in_bot
     let service = VrmService::start(serve_config(port, &file, false)).await.unwrap();
     let controller = client(port, &[]).await.unwrap();
 
-    // Ground truth: which nodes the scenario's obstacles hit.
-    let collides: Vec<bool> = sets.iter().map(|fs| sim.collides(&fs.joints.as_ref().unwrap().positions)).collect();
-    // A pair of free nodes whose unobstructed shortest path goes through the obstacle.
-    let mut chosen = None;
-    'search: for a in 0..sets.len() {
-        for b in (a + 1..sets.len()).rev() {
-            if collides[a] || collides[b] {
-                continue;
-            }
-            let r = service.plan_service().unwrap().plan_request(serde_json::from_slice(&node_request(a, b)).unwrap());
-            let r = r.unwrap();
-            if r.status == PlanStatus::Found && r.path.iter().any(|n| collides[n.node]) {
-                chosen = Some((a, b));
-                break 'search;
-            }
-        }
-    }
-    let (a, b) = chosen.expect("some shortest path crosses the obstacle");
-
     // The obstacle image, as a camera would publish it.
     let obstacle = sim.render_obstacles();
     let scene = vrm_core::FrameSet {
@@ -138,6 +119,32 @@ async fn an_obstacle_makes_the_next_plan_avoid_it_and_paths_are_published_in_bot
     wait_matching(&publisher).await;
     publisher.put(images[0].clone()).await.unwrap();
     wait_for("the obstacle applied", || service.status().count("obstacles_applied") == 1).await;
+
+    // Ground truth: which nodes the scenario's obstacles hit.
+    let collides: Vec<bool> = sets.iter().map(|fs| sim.collides(&fs.joints.as_ref().unwrap().positions)).collect();
+    let free: Vec<bool> =
+        service.plan_service().unwrap().with_state(|s| (0..sets.len()).map(|i| s.checker().is_free(i)).collect());
+    assert!(collides.iter().zip(&free).all(|(c, f)| !(*c && *f)), "a node that truly collides was judged free");
+    // Two nodes joined around the obstacle whose shortest path without it goes through it
+    // (found with in-test plan services on the same roadmap, not the live one).
+    let unobstructed = vrm_pipeline::PlanService::new(rm.clone(), Default::default()).unwrap();
+    let obstructed = vrm_pipeline::PlanService::new(rm, Default::default()).unwrap();
+    obstructed.set_obstacles(&scene, "test obstacle").unwrap();
+    let mut chosen = None;
+    'search: for a in (0..sets.len()).filter(|&i| free[i]) {
+        for b in (a + 1..sets.len()).rev().filter(|&i| free[i]) {
+            let request = || serde_json::from_slice(&node_request(a, b)).unwrap();
+            let r = unobstructed.plan_request(request()).unwrap();
+            if r.status == PlanStatus::Found
+                && r.path.iter().any(|n| collides[n.node])
+                && obstructed.plan_request(request()).unwrap().status == PlanStatus::Found
+            {
+                chosen = Some((a, b));
+                break 'search;
+            }
+        }
+    }
+    let (a, b) = chosen.expect("some shortest path crosses the obstacle");
 
     let paths = controller.declare_subscriber(format!("vrm/{ROBOT}/path")).await.unwrap();
     let trajectories = controller.declare_subscriber(format!("vrm/{ROBOT}/path/joint_trajectory")).await.unwrap();
@@ -199,9 +206,13 @@ async fn malformed_payloads_are_counted_and_answered_and_the_service_keeps_servi
     wait_matching(&joints).await;
     image.put(vec![0u8, 1, 0, 0, 9, 9]).await.unwrap();
     joints.put(b"not cdr".to_vec()).await.unwrap();
-    wait_for("two malformed samples", || service.status().malformed.values().sum::<u64>() == 2).await;
+    wait_for("the malformed image and joint state", || {
+        let s = service.status();
+        s.malformed.contains_key("top/image") && s.malformed.contains_key("joint_states")
+    })
+    .await;
     let status = service.status();
-    assert_eq!(status.malformed.get("top/image"), Some(&1));
+    assert_eq!(status.malformed.get("top/image"), Some(&1), "{status:?}");
     assert_eq!(status.malformed.get("joint_states"), Some(&1));
     // An obstacle image that does not decode: counted too.
     let obstacle = controller.declare_publisher(format!("vrm/{ROBOT}/obstacles/top")).await.unwrap();
