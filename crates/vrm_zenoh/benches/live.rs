@@ -36,10 +36,10 @@ fn main() {
     rt.block_on(async {
         // Plan round trip.
         let dir = tempfile::tempdir().unwrap();
-        let port = port();
+        let port = common::port();
         let service = VrmService::start(serve_config(port, &cache, false)).await.unwrap();
-        let client = client(port, &[]).await.unwrap();
-        let querier = client.declare_querier(format!("vrm/{ROBOT}/plan")).await.unwrap();
+        let session = client(port, &[]).await.unwrap();
+        let querier = session.declare_querier(format!("vrm/{ROBOT}/plan")).await.unwrap();
         let listener = querier.matching_listener().await.unwrap();
         if !querier.matching_status().await.unwrap().matching() {
             while !listener.recv_async().await.unwrap().matching() {}
@@ -52,8 +52,15 @@ fn main() {
         };
         let mut ms = Vec::new();
         let mut found = 0;
+        let mut stages: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
         for i in 0..plans {
-            let r = PlanRequest { start: pose(2 * i), goal: pose(2 * i + 1), local_planner: None, timeout_ms: None, id: None };
+            let r = PlanRequest {
+                start: pose(2 * i),
+                goal: pose(2 * i + 1),
+                local_planner: None,
+                timeout_ms: None,
+                id: None,
+            };
             let payload = serde_json::to_vec(&r).unwrap();
             let t = Instant::now();
             let replies = querier.get().payload(payload).await.unwrap();
@@ -63,6 +70,9 @@ fn main() {
             let v: serde_json::Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
             if v["status"] == "found" {
                 found += 1;
+            }
+            for (stage, t) in v["timings_ms"].as_object().unwrap() {
+                stages.entry(stage.clone()).or_default().push(t.as_f64().unwrap());
             }
             ms.push(elapsed);
         }
@@ -75,13 +85,16 @@ fn main() {
             "plan round trip, n = {n}: median {:.1} ms, p90 {p90:.1} ms over {plans} requests ({found} found)",
             median(&mut ms)
         );
-        client.close().await.unwrap();
+        let service_side: Vec<String> =
+            stages.iter_mut().map(|(stage, t)| format!("{stage} {:.1}", median(t))).collect();
+        println!("  in the service (median ms): {}", service_side.join(", "));
+        session.close().await.unwrap();
         service.close().await.unwrap();
 
         // Ingest.
         let file = dir.path().join("learn.vrm");
         std::fs::copy(&cache, &file).unwrap();
-        let port = port();
+        let port = common::port();
         let mut config = serve_config(port, &file, true);
         config.roadmap.checkpoint_every_sets = u64::MAX;
         config.roadmap.insert_batch = 256;
@@ -91,12 +104,18 @@ fn main() {
         let t = Instant::now();
         publish_sets(&robot, &sets).await;
         let published = t.elapsed().as_secs_f64();
-        wait_for("every frame set inserted", || service.status().count("frame_sets_inserted") == ingest as u64).await;
+        // Until every frame set is in, or 90 s: the rate is what got in by then.
+        while service.status().count("frame_sets_inserted") < ingest as u64 && t.elapsed().as_secs_f64() < 90.0 {
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        }
         let total = t.elapsed().as_secs_f64();
         let status = service.status();
+        let inserted = status.count("frame_sets_inserted");
         println!(
-            "ingest into n = {n}: {ingest} frame sets in {total:.2} s = {:.0} frame sets/s (published in {published:.2} s; dropped {})",
-            ingest as f64 / total,
+            "ingest into n = {n}: {inserted} of {ingest} frame sets inserted in {total:.2} s = {:.0} frame sets/s \
+             (published in {published:.2} s, {} journaled; dropped {})",
+            inserted as f64 / total,
+            status.count("frame_sets_journaled"),
             status.dropped_total()
         );
         robot.close().await.unwrap();
