@@ -104,11 +104,22 @@ fn main() {
         let t = Instant::now();
         publish_sets(&robot, &sets).await;
         let published = t.elapsed().as_secs_f64();
-        // Until every frame set is in, or 90 s: the rate is what got in by then.
-        while service.status().count("frame_sets_inserted") < ingest as u64 && t.elapsed().as_secs_f64() < 90.0 {
-            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        // Until every frame set is in, or nothing has moved for 2 s (samples dropped under
+        // backpressure are counted, and their frame sets never come): the rate is up to the
+        // last insertion.
+        let (mut last, mut last_at) = (0, t.elapsed().as_secs_f64());
+        loop {
+            let inserted = service.status().count("frame_sets_inserted");
+            let now = t.elapsed().as_secs_f64();
+            if inserted != last {
+                (last, last_at) = (inserted, now);
+            }
+            if inserted >= ingest as u64 || now - last_at > 2.0 {
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(5)).await;
         }
-        let total = t.elapsed().as_secs_f64();
+        let total = last_at;
         let status = service.status();
         let inserted = status.count("frame_sets_inserted");
         println!(
