@@ -43,6 +43,8 @@ enum Command {
     Bench(cmd::bench::Args),
     /// Show a recording or a roadmap in Rerun: masks, the manifold, collisions, paths, the scree plot.
     View(cmd::view::Args),
+    /// The live service over zenoh: learn from camera streams, watch obstacles, answer plan requests, publish paths.
+    Serve(cmd::serve::Args),
 }
 
 fn main() -> ExitCode {
@@ -58,6 +60,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => cmd::eval::run(&ctx, &args),
         Command::Bench(args) => cmd::bench::run(&ctx, &args),
         Command::View(args) => cmd::view::run(&ctx, &args),
+        Command::Serve(args) => cmd::serve::run(&ctx, &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
