@@ -16,7 +16,8 @@ fn jitter(src: &Path, dst: &Path, offset_ns: &[i64]) -> usize {
     options.sync.require_tracked_points = false;
     let sets: Vec<_> = FrameSetReader::open(src, options).unwrap().map(Result::unwrap).collect();
     let file = std::fs::File::create(dst).unwrap();
-    let writer_options = WriterOptions { image_format: ImageFormat::Ros2CompressedJpeg(90), ..WriterOptions::default() };
+    let writer_options =
+        WriterOptions { image_format: ImageFormat::Ros2CompressedJpeg(90), ..WriterOptions::default() };
     let mut w = RecordingWriter::new(std::io::BufWriter::new(file), writer_options).unwrap();
     for mut fs in sets.clone() {
         for (view, off) in fs.views.iter_mut().zip(offset_ns) {
@@ -56,15 +57,7 @@ fn one_shot_jpeg_captures_with_jittered_stamps_plan_end_to_end() {
     // The side camera 6 ms late on the obstacle capture, 3 ms early on the query captures.
     assert_eq!(jitter(&p("obs0.mcap"), &p("obs.mcap"), &[0, 6_000_000]), 1);
     assert_eq!(jitter(&p("q0.mcap"), &p("q.mcap"), &[0, -3_000_000]), 2);
-    vrm_ok(&[
-        "-q",
-        "build",
-        arg(&p("rec.mcap")),
-        "--background",
-        arg(&p("bg.mcap")),
-        "--out",
-        arg(&p("crs.vrm")),
-    ]);
+    vrm_ok(&["-q", "build", arg(&p("rec.mcap")), "--background", arg(&p("bg.mcap")), "--out", arg(&p("crs.vrm"))]);
     let plan = |extra: &[&str]| {
         let mut a = vec![
             "-q",

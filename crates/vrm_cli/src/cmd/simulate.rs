@@ -136,7 +136,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let sim = Simulator::new(scenario).with_context(|| format!("setting up scenario {}", args.scenario))?;
     let started = Instant::now();
     let joint_names = sim.joint_names();
-    let options = WriterOptions { image_format: args.image_format.format(args.jpeg_quality), ..WriterOptions::default() };
+    let options =
+        WriterOptions { image_format: args.image_format.format(args.jpeg_quality), ..WriterOptions::default() };
     let mut files = Vec::new();
 
     let bar = progress::bar(ctx.quiet, args.samples as u64, "rendering");

@@ -102,9 +102,10 @@ fn view(ctx: &Context, args: &Args, rerun: &Arc<RerunObserver>) -> anyhow::Resul
         rerun.log_roadmap(&roadmap, true)?;
         roadmap
     } else {
-        let ingest = args.source.ingest_options()?;
+        let working = PreprocessConfig::default();
+        let ingest = args.source.ingest_options()?.at_working_size(working.width, working.height);
         let mut source = McapSource::open(&args.input, ingest.clone())?;
-        let preprocess = PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() };
+        let preprocess = PreprocessConfig { links: source.info().link_colors.clone(), ..working };
         let config = BuildConfig {
             options: BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() },
             preprocess,
@@ -124,14 +125,20 @@ fn view(ctx: &Context, args: &Args, rerun: &Arc<RerunObserver>) -> anyhow::Resul
         .with_context(|| format!("{}: the roadmap cannot answer plans", args.input.display()))?
         .with_observers(Observers::new().with(rerun.clone()));
 
+    // One-shot query captures: the same tolerance, decoded at the roadmap's working size.
+    let (width, height) =
+        service.with_state(|s| (s.roadmap().params.preprocess.width, s.roadmap().params.preprocess.height));
+    let queries =
+        crate::cmd::source::QueryArgs { tolerance_ms: args.source.tolerance_ms, full_decode: args.source.full_decode }
+            .ingest_options(width, height)?;
     if let Some(obstacles) = &args.obstacles {
-        let scene = McapSource::read_nth(obstacles, 0, McapSource::query_options(Default::default()))?;
+        let scene = McapSource::read_nth(obstacles, 0, queries.clone())?;
         let update = service.set_obstacles(&scene, &obstacles.display().to_string())?;
         print_line(&format!("obstacles: {} of {nodes} nodes collide", update.colliding_nodes))?;
     }
     if let (Some(start), Some(goal)) = (&args.start, &args.goal) {
-        let start_fs = McapSource::read_nth(start, args.start_index, McapSource::query_options(Default::default()))?;
-        let goal_fs = McapSource::read_nth(goal, args.goal_index, McapSource::query_options(Default::default()))?;
+        let start_fs = McapSource::read_nth(start, args.start_index, queries.clone())?;
+        let goal_fs = McapSource::read_nth(goal, args.goal_index, queries.clone())?;
         let response = service
             .plan(&PlanQuery::new(Pose::Images(start_fs), Pose::Images(goal_fs)))
             .with_context(|| format!("planning from {} to {}", start.display(), goal.display()))?;
