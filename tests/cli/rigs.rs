@@ -58,17 +58,18 @@ fn one_shot_jpeg_captures_with_jittered_stamps_plan_end_to_end() {
     assert_eq!(jitter(&p("obs0.mcap"), &p("obs.mcap"), &[0, 6_000_000]), 1);
     assert_eq!(jitter(&p("q0.mcap"), &p("q.mcap"), &[0, -3_000_000]), 2);
     vrm_ok(&["-q", "build", arg(&p("rec.mcap")), "--background", arg(&p("bg.mcap")), "--out", arg(&p("crs.vrm"))]);
+    let (roadmap, obstacles, queries) = (p("crs.vrm"), p("obs.mcap"), p("q.mcap"));
     let plan = |extra: &[&str]| {
         let mut a = vec![
             "-q",
             "plan",
-            arg(&p("crs.vrm")),
+            arg(&roadmap),
             "--obstacles",
-            arg(&p("obs.mcap")),
+            arg(&obstacles),
             "--start",
-            arg(&p("q.mcap")),
+            arg(&queries),
             "--goal",
-            arg(&p("q.mcap")),
+            arg(&queries),
             "--goal-index",
             "1",
             "--json",

@@ -490,8 +490,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
         Ok(())
     }
 
-    /// Ends the current chunk and flushes the underlying writer, so that a reader following
-    /// the growing file sees every message written so far.
+    /// Ends the current chunk and flushes the underlying writer, so that every message
+    /// written so far is in the file: a reader following the growing file sees it, and a
+    /// journal keeps it when the process is killed (see [`crate::reader`]).
     pub fn flush(&mut self) -> Result<(), WriteError> {
         self.mcap()?.flush().map_err(mcap_err("flush"))
     }
@@ -513,13 +514,6 @@ impl<W: Write + Seek> RecordingWriter<W> {
             }
         }
         Ok(())
-    }
-
-    /// Ends the current chunk and flushes the underlying writer, so that every message
-    /// written so far is in the file (a journal that must survive the process being killed:
-    /// a reader of the unfinished file gets these messages, see [`crate::reader`]).
-    pub fn flush(&mut self) -> Result<(), WriteError> {
-        self.mcap()?.flush().map_err(mcap_err("flush"))
     }
 
     /// Writes the summary, indexes and footer, and returns the underlying writer.
