@@ -29,6 +29,13 @@ echo "== vrm plan: around the bundled obstacles between two bundled query images
   --goal recordings/crs_a465/queries.mcap --goal-index 1 --local-planner lts \
   --limited-joints waist,shoulder,elbow --out-path "$out/crs_a465-path.mcap"
 echo
+echo "== vrm view: the same plan with the masks, the manifold and the scree, saved for the Rerun viewer"
+"$vrm" view "$out/crs_a465.vrm" --obstacles recordings/crs_a465/obstacles.mcap \
+  --start recordings/crs_a465/queries.mcap --start-index 0 \
+  --goal recordings/crs_a465/queries.mcap --goal-index 1 --limited-joints waist,shoulder,elbow \
+  --save "$out/crs_a465.rrd"
+echo "(open it with: .venv/bin/rerun $out/crs_a465.rrd)"
+echo
 echo "== vrm ik: locate the bundled query images on the planar roadmap (true joints known)"
 "$vrm" ik "$out/planar2.vrm" recordings/planar2/queries.mcap
 echo
