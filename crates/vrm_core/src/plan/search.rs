@@ -5,7 +5,9 @@
 //!   of the candidate path not yet known are validated (in parallel), each result is
 //!   cached, and the search is repeated until a path whose every edge is valid
 //!   is found, or none remains. The result is a shortest path among valid edges, the
-//!   same cost as the eager search.
+//!   same cost as the eager search. The repeated searches are incremental
+//!   ([`IncrementalSearch`]: only the part of the shortest-path tree below the refused
+//!   edges is searched again), with the answers of a from-scratch Dijkstra per round.
 //! - **Eager**: every edge between free nodes is validated first (in parallel), then one
 //!   Dijkstra; for evaluating local planners.
 //!
@@ -14,7 +16,7 @@
 //! attachment edges are checked by the caller's closure `attach_ok(endpoint, node)` (its
 //! local planner for query images). Attachments to colliding nodes are skipped.
 
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::HashMap;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -24,6 +26,7 @@ use super::local::MotionValidator;
 use super::validity::{masks_collide, NodeStatus, ObstacleSet};
 use super::PlanError;
 use crate::roadmap::Roadmap;
+use crate::search::{shortest_to_goal, IncrementalSearch};
 use crate::BitMask;
 
 /// Which end of a query.
@@ -254,8 +257,6 @@ impl std::fmt::Debug for Planner<'_> {
     }
 }
 
-use crate::search::HeapEntry as Entry;
-
 impl Planner<'_> {
     /// Answers `query` with a fresh [`EdgeCache`].
     pub fn plan(&self, query: &Query, attach_ok: &dyn Fn(Endpoint, usize) -> bool) -> Result<Plan, PlanError> {
@@ -357,15 +358,32 @@ impl Planner<'_> {
             None
         };
 
+        // Lazy rounds keep their search (see `crate::search::incremental`): after a
+        // refusal only the part of the shortest-path tree below the refused edges is
+        // searched again; the answers are those of a from-scratch Dijkstra per round.
+        let mut search = match &eager_ok {
+            Some(_) => None,
+            None => {
+                let mut s = IncrementalSearch::new(&roadmap.graph, &start, goal_cost.clone());
+                for (&(a, b), &safe) in &cache.known {
+                    if !safe {
+                        s.refuse(&roadmap.graph, a as usize, b as usize);
+                    }
+                }
+                Some(s)
+            }
+        };
+        let free = |v: usize| self.statuses[v].is_free();
         loop {
             if expired() {
                 return timed_out(plan);
             }
             let t = Instant::now();
-            let found = self.dijkstra(&start, &goal_cost, |u, slot, v| match &eager_ok {
-                Some(ok) => ok[slot],
-                None => cache.get(u, v) != Some(false),
-            });
+            let found = match (&eager_ok, &mut search) {
+                (Some(ok), _) => shortest_to_goal(&roadmap.graph, &start, &goal_cost, free, |_, slot, _| ok[slot]),
+                (None, Some(s)) => s.search(&roadmap.graph, free),
+                (None, None) => None,
+            };
             plan.searches += 1;
             plan.timings.search_us += t.elapsed().as_secs_f64() * 1e6;
             let Some((path, cost)) = found else {
@@ -387,6 +405,11 @@ impl Planner<'_> {
                 plan.edges_validated += 1;
                 plan.edges_rejected += usize::from(!safe);
                 cache.insert(u, v, safe);
+                if !safe {
+                    if let Some(s) = &mut search {
+                        s.refuse(&roadmap.graph, u, v);
+                    }
+                }
             }
             let all_ok = path.windows(2).all(|e| cache.get(e[0], e[1]) == Some(true));
             plan.timings.validate_us += t.elapsed().as_secs_f64() * 1e6;
@@ -453,68 +476,6 @@ impl Planner<'_> {
             }
         }
     }
-
-    /// Multi-source Dijkstra from the start attachments over free nodes and admitted
-    /// edges (`edge_ok(u, csr slot, v)`), to the cheapest `dist + goal_cost`.
-    fn dijkstra(
-        &self,
-        start: &[(usize, f64)],
-        goal_cost: &[f64],
-        edge_ok: impl Fn(usize, usize, usize) -> bool,
-    ) -> Option<(Vec<usize>, f64)> {
-        let graph = &self.roadmap.graph;
-        let n = graph.len();
-        let (offsets, _, _) = graph.csr();
-        let mut dist = vec![f64::INFINITY; n];
-        let mut prev = vec![u32::MAX; n];
-        let mut heap = BinaryHeap::new();
-        for &(s, w) in start {
-            if w < dist[s] {
-                dist[s] = w;
-                heap.push(Entry { dist: w, node: s as u32 });
-            }
-        }
-        let mut best = (f64::INFINITY, usize::MAX);
-        while let Some(Entry { dist: d, node }) = heap.pop() {
-            if d >= best.0 {
-                break;
-            }
-            let u = node as usize;
-            if d > dist[u] {
-                continue;
-            }
-            let total = d + goal_cost[u];
-            if total < best.0 {
-                best = (total, u);
-            }
-            for (idx, (v, w)) in graph.edges_of(u).enumerate() {
-                let vu = v as usize;
-                if !self.statuses[vu].is_free() || !edge_ok(u, offsets[u] + idx, vu) {
-                    continue;
-                }
-                let nd = d + f64::from(w);
-                if nd < dist[vu] {
-                    dist[vu] = nd;
-                    prev[vu] = node;
-                    heap.push(Entry { dist: nd, node: v });
-                }
-            }
-        }
-        if best.1 == usize::MAX {
-            return None;
-        }
-        let mut path = vec![best.1];
-        let mut at = best.1;
-        while prev[at] != u32::MAX {
-            at = prev[at] as usize;
-            path.push(at);
-            if path.len() > n {
-                return None;
-            }
-        }
-        path.reverse();
-        Some((path, best.0))
-    }
 }
 
 fn found_plan(mut plan: Plan, path: Vec<usize>, cost: f64) -> Plan {
@@ -522,4 +483,213 @@ fn found_plan(mut plan: Plan, path: Vec<usize>, cost: f64) -> Plan {
     plan.path = path;
     plan.cost = cost;
     plan
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BinaryHeap;
+
+    use super::*;
+    use crate::features::{FeatureMatrix, Metric};
+    use crate::knn::{exact_l2, ExactOptions};
+    use crate::plan::{check_nodes, FnValidator};
+    use crate::preprocess::{PreprocessConfig, ProcessedFrameSet, ProcessedView};
+    use crate::roadmap::{BuildOptions, Node, RoadmapBuilder, ViewStore};
+    use crate::search::HeapEntry as Entry;
+    use crate::{JointState, RgbImage};
+
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n.max(1) as u64) as usize
+        }
+    }
+
+    /// A roadmap of one 8×8 view whose node `i` is the single pixel `i mod 64`, with the
+    /// exact k-NN graph of `x`.
+    fn roadmap(x: FeatureMatrix, k: usize) -> Roadmap {
+        let frame = |t: i64, px: u32| {
+            let mask = BitMask::from_fn(8, 8, |x, y| y * 8 + x == px);
+            ProcessedFrameSet {
+                time_ns: t,
+                views: vec![ProcessedView {
+                    camera: "cam".into(),
+                    stamp_ns: t,
+                    foreground: RgbImage::new(8, 8),
+                    mask,
+                    links: Vec::new(),
+                    tracked_points: None,
+                }],
+                joints: Some(JointState { names: vec!["j".into()], positions: vec![t as f64] }),
+            }
+        };
+        let n = x.n;
+        let options = BuildOptions { metric: Metric::Joint, k: 1, ..BuildOptions::default() };
+        let mut b = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
+        b.push(&[frame(0, 0), frame(1, 1)]).unwrap();
+        let mut r = b.finish("test", "test", Default::default()).unwrap().0;
+        let mut store = ViewStore::new(8, 8);
+        for i in 0..n {
+            let f = frame(i as i64, (i % 64) as u32);
+            store.push(&f.views[0].foreground, &f.views[0].mask).unwrap();
+        }
+        r.graph = exact_l2(&x, k, &ExactOptions::default()).unwrap();
+        r.nodes = (0..n as i64).map(|t| Node { time_ns: t, joints: None }).collect();
+        r.joint_names = Vec::new();
+        r.views = vec![store];
+        r.tracked = None;
+        r.features = x;
+        r.params.k = k;
+        r
+    }
+
+    /// The lazy planner as it was before the incremental search (commit 9e5e8d9):
+    /// Dijkstra from scratch every round. Returns `(status, path, cost, validated,
+    /// rejected, searches)`.
+    fn reference(
+        p: &Planner<'_>,
+        start: &[(usize, f64)],
+        goal_cost: &[f64],
+        cache: &mut EdgeCache,
+    ) -> (PlanStatus, Vec<usize>, f64, usize, usize, usize) {
+        let graph = &p.roadmap.graph;
+        let n = graph.len();
+        let dijkstra = |cache: &EdgeCache| -> Option<(Vec<usize>, f64)> {
+            let mut dist = vec![f64::INFINITY; n];
+            let mut prev = vec![u32::MAX; n];
+            let mut heap = BinaryHeap::new();
+            for &(s, w) in start {
+                if w < dist[s] {
+                    dist[s] = w;
+                    heap.push(Entry { dist: w, node: s as u32 });
+                }
+            }
+            let mut best = (f64::INFINITY, usize::MAX);
+            while let Some(Entry { dist: d, node }) = heap.pop() {
+                if d >= best.0 {
+                    break;
+                }
+                let u = node as usize;
+                if d > dist[u] {
+                    continue;
+                }
+                let total = d + goal_cost[u];
+                if total < best.0 {
+                    best = (total, u);
+                }
+                for (v, w) in graph.edges_of(u) {
+                    let vu = v as usize;
+                    if !p.statuses[vu].is_free() || cache.get(u, vu) == Some(false) {
+                        continue;
+                    }
+                    let nd = d + f64::from(w);
+                    if nd < dist[vu] {
+                        dist[vu] = nd;
+                        prev[vu] = node;
+                        heap.push(Entry { dist: nd, node: v });
+                    }
+                }
+            }
+            if best.1 == usize::MAX {
+                return None;
+            }
+            let mut path = vec![best.1];
+            let mut at = best.1;
+            while prev[at] != u32::MAX {
+                at = prev[at] as usize;
+                path.push(at);
+            }
+            path.reverse();
+            Some((path, best.0))
+        };
+        let (mut validated, mut rejected, mut searches) = (0, 0, 0);
+        loop {
+            searches += 1;
+            let Some((path, cost)) = dijkstra(cache) else {
+                return (PlanStatus::NoPath, Vec::new(), 0.0, validated, rejected, searches);
+            };
+            for e in path.windows(2) {
+                if cache.get(e[0], e[1]).is_none() {
+                    let safe = p.validator.is_safe(p.roadmap, p.obstacles, e[0], e[1]).unwrap();
+                    validated += 1;
+                    rejected += usize::from(!safe);
+                    cache.insert(e[0], e[1], safe);
+                }
+            }
+            if path.windows(2).all(|e| cache.get(e[0], e[1]) == Some(true)) {
+                return (PlanStatus::Found, path, cost, validated, rejected, searches);
+            }
+        }
+    }
+
+    fn yes(_: Endpoint, _: usize) -> bool {
+        true
+    }
+
+    /// The lazy planner against the old from-scratch planner on random roadmaps
+    /// (points anywhere, on a grid with equal costs, and with duplicates), random
+    /// colliding nodes, a validator refusing about a third of the edges, and a cache
+    /// shared by consecutive queries: the same status, path, cost and counts.
+    #[test]
+    fn lazy_plans_equal_the_from_scratch_planner() {
+        let mut rng = Rng(0x0bad_cafe);
+        let (mut found, mut detours) = (0, 0);
+        for trial in 0..60 {
+            let n = 150 + rng.below(250);
+            let pts: Vec<f32> = match trial % 3 {
+                0 => (0..2 * n).map(|_| rng.below(1 << 20) as f32 / 4096.0).collect(),
+                1 => (0..n).flat_map(|i| [(i % 20) as f32, (i / 20) as f32]).collect(),
+                _ => (0..2 * n).map(|i| ((i / 2 % (n / 2)) * 7 % 101 + i % 2 * 13) as f32).collect(),
+            };
+            let r = roadmap(FeatureMatrix::new(n, 2, pts).unwrap(), 3 + rng.below(5));
+            let o = ObstacleSet::for_roadmap(&r, vec![BitMask::from_fn(8, 8, |x, y| (x + 3 * y) % 9 == 0)]).unwrap();
+            let statuses = check_nodes(&r, &o).unwrap();
+            let seed = rng.next();
+            let v = FnValidator::new("hash", move |a, b| {
+                let (a, b) = (a.min(b) as u64, a.max(b) as u64);
+                !(a.wrapping_mul(0x9e37_79b9).wrapping_add(b.wrapping_mul(0x85eb_ca6b)) ^ seed).is_multiple_of(3)
+            });
+            let planner =
+                Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &v, mode: Validation::Lazy };
+            let (mut cache, mut old_cache) = (EdgeCache::new(), EdgeCache::new());
+            for query in 0..6 {
+                let attach = |rng: &mut Rng| -> Vec<(usize, f32)> {
+                    (0..1 + rng.below(4)).map(|_| (rng.below(n), rng.below(4) as f32 * 0.5)).collect()
+                };
+                let q = if query % 3 == 0 {
+                    Query { start: Terminal::Node(rng.below(n)), goal: Terminal::Node(rng.below(n)) }
+                } else {
+                    Query { start: Terminal::attached(attach(&mut rng)), goal: Terminal::attached(attach(&mut rng)) }
+                };
+                let got = planner.plan_cached(&q, &yes, &mut cache).unwrap();
+                // The reference gets the same usable attachments.
+                let mut scratch = Plan::status(PlanStatus::Found);
+                let start = planner.terminal(&q.start, Endpoint::Start, &yes, &mut scratch).unwrap();
+                let goal = planner.terminal(&q.goal, Endpoint::Goal, &yes, &mut scratch).unwrap();
+                let (Ok(start), Ok(goal)) = (start, goal) else {
+                    assert_ne!(got.status, PlanStatus::Found, "trial {trial} query {query}");
+                    continue;
+                };
+                let mut goal_cost = vec![f64::INFINITY; n];
+                for &(g, w) in &goal {
+                    goal_cost[g] = goal_cost[g].min(w);
+                }
+                let want = reference(&planner, &start, &goal_cost, &mut old_cache);
+                let have =
+                    (got.status, got.path.clone(), got.cost, got.edges_validated, got.edges_rejected, got.searches);
+                assert_eq!(have, want, "trial {trial} query {query}");
+                found += usize::from(got.status == PlanStatus::Found);
+                detours += usize::from(got.edges_rejected > 0);
+            }
+            assert_eq!(cache, old_cache, "trial {trial}");
+        }
+        assert!(found > 150 && detours > 100, "{found} found, {detours} with refused edges");
+    }
 }

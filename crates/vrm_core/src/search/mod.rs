@@ -1,5 +1,7 @@
 //! Shortest paths on the roadmap graph: Dijkstra from one node, over the nodes a filter
-//! admits (free nodes, when obstacles have removed some).
+//! admits (free nodes, when obstacles have removed some); and the planner's search from
+//! attached start nodes to attached goal nodes, from scratch ([`shortest_to_goal`]) or
+//! kept up to date while edges are refused ([`IncrementalSearch`], see [`incremental`]).
 //!
 //! ```
 //! use vrm_core::features::FeatureMatrix;
@@ -22,6 +24,10 @@ use std::collections::BinaryHeap;
 
 use crate::knn::KnnGraph;
 
+pub mod incremental;
+
+pub use incremental::{shortest_to_goal, IncrementalSearch, IncrementalStats};
+
 /// Distances and predecessors of a shortest-path tree.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShortestPaths {
@@ -34,7 +40,7 @@ pub struct ShortestPaths {
 }
 
 /// A Dijkstra queue entry: a min-heap on distance, ties by node index (deterministic).
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct HeapEntry {
     pub(crate) dist: f64,
     pub(crate) node: u32,

@@ -1,0 +1,532 @@
+//! Shortest paths from attached start nodes to attached goal nodes, kept up to date while
+//! edges are refused (LazyPRM: the edges of each candidate path are validated, the
+//! invalid ones removed, and the search repeated).
+//!
+//! [`shortest_to_goal`] is one multi-source Dijkstra, run from scratch.
+//! [`IncrementalSearch`] gives the same answers (same cost, same path) without starting
+//! over after each refusal: it keeps the shortest-path tree, the settled set and the
+//! queue of the previous search, and when edges are refused it only resets the nodes
+//! whose tree path used one of them (the subtrees below the refused tree edges), seeds
+//! them again from their settled neighbours outside, and continues the search from the
+//! old queue until the goal is settled again (the deletion repair of Ramalingam and Reps,
+//! specialised to distances that only grow).
+//!
+//! # Why the answers are the same
+//! Both searches compute, in floating point, `dist(v) = min over admitted paths` of the
+//! left-to-right sum of the path's weights (float addition is monotone, so Dijkstra's
+//! argument holds). When no relaxation ever adds a weight that leaves the distance
+//! unchanged (`d + w == d`: a zero or vanishing weight), nodes leave the from-scratch
+//! queue in `(dist, index)` order, and its predecessor of `v` is the first settled node
+//! `u`, in that order, with `dist(u) + w(u, v) == dist(v)` (a start attachment, set
+//! before any node is settled, wins every tie); its goal is the first node, in that
+//! order, of least `dist + goal cost`. That is a function of the admitted graph alone,
+//! and the incremental search maintains exactly that function: it breaks ties between
+//! predecessors by `(dist, index)` explicitly, and between goals the same way. When a
+//! relaxation does add a vanishing weight (duplicate images give zero-weight edges), the
+//! queue order depends on the search's history; the incremental search notices (it
+//! performs, over its lifetime, every relaxation the from-scratch search would) and
+//! answers this and every later search of the query from scratch instead.
+//!
+//! # Cost
+//! A from-scratch search settles every node closer than the goal. A repair touches the
+//! reset subtrees and their borders, and settles only the nodes whose distance changed
+//! (plus the nodes between the old and the new goal distance). For the ITP validator,
+//! which refuses many candidate paths per query, that is most of a query's time saved
+//! (figures in `vrm bench plan`).
+
+use std::collections::BinaryHeap;
+
+use super::HeapEntry as Entry;
+use crate::knn::KnnGraph;
+
+const NONE: u32 = u32::MAX;
+
+/// Multi-source Dijkstra from `start` (`(node, initial distance)`) over the nodes
+/// `node_ok` admits (start nodes are not tested) and the CSR edges `edge_ok(u, slot, v)`
+/// admits, to the cheapest `dist + goal_cost` (`goal_cost[v]` infinite off the goal):
+/// the path from a start node to the goal node, and its cost (`None` when no goal node
+/// is reached). Ties are broken by the queue order, `(dist, index)`.
+pub fn shortest_to_goal(
+    graph: &KnnGraph,
+    start: &[(usize, f64)],
+    goal_cost: &[f64],
+    node_ok: impl Fn(usize) -> bool,
+    edge_ok: impl Fn(usize, usize, usize) -> bool,
+) -> Option<(Vec<usize>, f64)> {
+    let n = graph.len();
+    let (offsets, _, _) = graph.csr();
+    let mut dist = vec![f64::INFINITY; n];
+    let mut prev = vec![NONE; n];
+    let mut heap = BinaryHeap::new();
+    for &(s, w) in start {
+        if s < n && w < dist[s] {
+            dist[s] = w;
+            heap.push(Entry { dist: w, node: s as u32 });
+        }
+    }
+    let mut best = (f64::INFINITY, usize::MAX);
+    while let Some(Entry { dist: d, node }) = heap.pop() {
+        if d >= best.0 {
+            break;
+        }
+        let u = node as usize;
+        if d > dist[u] {
+            continue;
+        }
+        let total = d + goal_cost.get(u).copied().unwrap_or(f64::INFINITY);
+        if total < best.0 {
+            best = (total, u);
+        }
+        for (idx, (v, w)) in graph.edges_of(u).enumerate() {
+            let vu = v as usize;
+            if !node_ok(vu) || !edge_ok(u, offsets[u] + idx, vu) {
+                continue;
+            }
+            let nd = d + f64::from(w);
+            if nd < dist[vu] {
+                dist[vu] = nd;
+                prev[vu] = node;
+                heap.push(Entry { dist: nd, node: v });
+            }
+        }
+    }
+    if best.1 == usize::MAX {
+        return None;
+    }
+    trace(&prev, best.1).map(|path| (path, best.0))
+}
+
+/// The path from the tree's root to `end` along `prev` (`None` on a cycle).
+fn trace(prev: &[u32], end: usize) -> Option<Vec<usize>> {
+    let mut path = vec![end];
+    let mut at = end;
+    while prev[at] != NONE {
+        at = prev[at] as usize;
+        path.push(at);
+        if path.len() > prev.len() {
+            return None;
+        }
+    }
+    path.reverse();
+    Some(path)
+}
+
+/// What an [`IncrementalSearch`] did, for benchmarks and tests.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct IncrementalStats {
+    /// Searches answered.
+    pub searches: usize,
+    /// Of those, answered from scratch (after a vanishing-weight relaxation was seen).
+    pub from_scratch: usize,
+    /// Nodes settled over all searches (a node settled again after a repair counts again).
+    pub settled: usize,
+    /// Nodes reset by repairs.
+    pub reset: usize,
+}
+
+/// The shortest path of one query, kept while edges are refused (see the
+/// [module docs](self)). Make one per query: [`refuse`](Self::refuse) the edges found
+/// invalid, then [`search`](Self::search) again.
+#[derive(Clone, Debug)]
+pub struct IncrementalSearch {
+    /// Start attachments as given (the from-scratch fallback takes them as they are).
+    start: Vec<(usize, f64)>,
+    /// Per node: the least start attachment weight (infinite off the start).
+    source: Vec<f64>,
+    goal_cost: Vec<f64>,
+    goals: Vec<usize>,
+    /// Per CSR slot: the edge was refused.
+    refused: Vec<bool>,
+    /// Refused edges not yet repaired.
+    pending: Vec<(u32, u32)>,
+    dist: Vec<f64>,
+    prev: Vec<u32>,
+    settled: Vec<bool>,
+    heap: BinaryHeap<Entry>,
+    started: bool,
+    /// False once a relaxation added a vanishing weight: from then on, from scratch.
+    exact: bool,
+    mark: Vec<bool>,
+    stack: Vec<u32>,
+    reset: Vec<u32>,
+    border: Vec<u32>,
+    stats: IncrementalStats,
+}
+
+impl IncrementalSearch {
+    /// A search on `graph` from `start` (`(node, initial distance)`) to the cheapest
+    /// `dist + goal_cost` (`goal_cost[v]` infinite off the goal; its length is the graph's).
+    /// Start nodes out of range are ignored, as [`shortest_to_goal`] does.
+    #[must_use]
+    pub fn new(graph: &KnnGraph, start: &[(usize, f64)], goal_cost: Vec<f64>) -> Self {
+        let n = graph.len();
+        let mut source = vec![f64::INFINITY; n];
+        for &(s, w) in start {
+            if s < n && w < source[s] {
+                source[s] = w;
+            }
+        }
+        let mut goal_cost = goal_cost;
+        goal_cost.resize(n, f64::INFINITY);
+        let goals = (0..n).filter(|&g| goal_cost[g] < f64::INFINITY).collect();
+        Self {
+            start: start.to_vec(),
+            source,
+            goal_cost,
+            goals,
+            refused: vec![false; graph.csr().1.len()],
+            pending: Vec::new(),
+            dist: vec![f64::INFINITY; n],
+            prev: vec![NONE; n],
+            settled: vec![false; n],
+            heap: BinaryHeap::new(),
+            started: false,
+            exact: true,
+            mark: vec![false; n],
+            stack: Vec::new(),
+            reset: Vec::new(),
+            border: Vec::new(),
+            stats: IncrementalStats::default(),
+        }
+    }
+
+    /// What the search did so far.
+    #[must_use]
+    pub fn stats(&self) -> IncrementalStats {
+        self.stats
+    }
+
+    /// True when the edge `(u, v)` has been refused.
+    #[must_use]
+    pub fn is_refused(&self, graph: &KnnGraph, u: usize, v: usize) -> bool {
+        slot_of(graph, u, v).is_some_and(|s| self.refused[s])
+    }
+
+    /// Removes the edge `(u, v)` (both directions) from the graph the next searches see;
+    /// a pair that is not an edge of `graph` is ignored.
+    pub fn refuse(&mut self, graph: &KnnGraph, u: usize, v: usize) {
+        let (Some(a), Some(b)) = (slot_of(graph, u, v), slot_of(graph, v, u)) else {
+            return;
+        };
+        if self.refused[a] && self.refused[b] {
+            return;
+        }
+        self.refused[a] = true;
+        self.refused[b] = true;
+        self.pending.push((u as u32, v as u32));
+    }
+
+    /// The shortest path over the nodes `node_ok` admits (the same for every search of
+    /// the query) and the edges not refused: the path from a start node to the goal
+    /// node and its cost, `None` when the goal cannot be reached. Equals
+    /// [`shortest_to_goal`] on the same graph.
+    pub fn search(&mut self, graph: &KnnGraph, node_ok: impl Fn(usize) -> bool) -> Option<(Vec<usize>, f64)> {
+        self.stats.searches += 1;
+        if self.exact {
+            if self.started {
+                self.repair(graph, &node_ok);
+            } else {
+                self.started = true;
+                for (s, &w) in self.source.iter().enumerate() {
+                    if w < f64::INFINITY {
+                        self.dist[s] = w;
+                        self.heap.push(Entry { dist: w, node: s as u32 });
+                    }
+                }
+            }
+            let best = self.run(graph, &node_ok);
+            if self.exact {
+                let (cost, end) = best?;
+                return trace(&self.prev, end).map(|path| (path, cost));
+            }
+        }
+        self.stats.from_scratch += 1;
+        let refused = &self.refused;
+        shortest_to_goal(graph, &self.start, &self.goal_cost, node_ok, |_, slot, _| !refused[slot])
+    }
+
+    /// The cheapest settled goal node `(dist + goal cost, node)`; ties by `(dist, index)`.
+    fn consider(&self, best: &mut Option<(f64, usize)>, u: usize) {
+        let total = self.dist[u] + self.goal_cost[u];
+        if total == f64::INFINITY {
+            return;
+        }
+        let better = match *best {
+            None => true,
+            Some((b, g)) => total < b || (total == b && self.before(u, g)),
+        };
+        if better {
+            *best = Some((total, u));
+        }
+    }
+
+    /// True when `u` precedes `p` in the from-scratch queue order `(dist, index)`.
+    fn before(&self, u: usize, p: usize) -> bool {
+        let (du, dp) = (self.dist[u], self.dist[p]);
+        du < dp || (du == dp && u < p)
+    }
+
+    /// Settles nodes from the queue until the cheapest goal is settled and nothing left
+    /// in the queue could tie with it.
+    fn run(&mut self, graph: &KnnGraph, node_ok: &impl Fn(usize) -> bool) -> Option<(f64, usize)> {
+        let mut best = None;
+        for i in 0..self.goals.len() {
+            let g = self.goals[i];
+            if self.settled[g] {
+                self.consider(&mut best, g);
+            }
+        }
+        while let Some(&Entry { dist: d, node }) = self.heap.peek() {
+            if best.is_some_and(|(b, _)| d > b) {
+                break;
+            }
+            self.heap.pop();
+            let u = node as usize;
+            if self.settled[u] || d != self.dist[u] {
+                continue;
+            }
+            self.settled[u] = true;
+            self.stats.settled += 1;
+            self.consider(&mut best, u);
+            self.relax(graph, node_ok, u, false);
+            if !self.exact {
+                return None;
+            }
+        }
+        best
+    }
+
+    /// Relaxes the admitted edges of the settled node `u` (only into marked nodes when
+    /// `marked_only`), breaking ties between predecessors by `(dist, index)`.
+    fn relax(&mut self, graph: &KnnGraph, node_ok: &impl Fn(usize) -> bool, u: usize, marked_only: bool) {
+        let (offsets, adj, weights) = graph.csr();
+        let d = self.dist[u];
+        for slot in offsets[u]..offsets[u + 1] {
+            let v = adj[slot] as usize;
+            if self.refused[slot] || (marked_only && !self.mark[v]) || !node_ok(v) {
+                continue;
+            }
+            let nd = d + f64::from(weights[slot]);
+            if nd <= d {
+                // A vanishing weight: the queue order may leave (dist, index) order.
+                self.exact = false;
+            }
+            if self.settled[v] {
+                continue;
+            }
+            if nd < self.dist[v] {
+                self.dist[v] = nd;
+                self.prev[v] = u as u32;
+                self.heap.push(Entry { dist: nd, node: v as u32 });
+            } else if nd == self.dist[v] {
+                let p = self.prev[v];
+                if p != NONE && self.before(u, p as usize) {
+                    self.prev[v] = u as u32;
+                }
+            }
+        }
+    }
+
+    /// Resets the subtrees below the refused tree edges and seeds them again from their
+    /// start weights and their settled neighbours outside.
+    fn repair(&mut self, graph: &KnnGraph, node_ok: &impl Fn(usize) -> bool) {
+        if self.pending.is_empty() {
+            return;
+        }
+        self.stack.clear();
+        self.reset.clear();
+        for i in 0..self.pending.len() {
+            let (a, b) = self.pending[i];
+            for (x, y) in [(a, b), (b, a)] {
+                if self.prev[y as usize] == x && !self.mark[y as usize] {
+                    self.mark[y as usize] = true;
+                    self.stack.push(y);
+                }
+            }
+        }
+        self.pending.clear();
+        while let Some(x) = self.stack.pop() {
+            self.reset.push(x);
+            for &y in graph.neighbors(x as usize) {
+                if self.prev[y as usize] == x && !self.mark[y as usize] {
+                    self.mark[y as usize] = true;
+                    self.stack.push(y);
+                }
+            }
+        }
+        self.stats.reset += self.reset.len();
+        for &x in &self.reset {
+            let x = x as usize;
+            self.dist[x] = self.source[x];
+            self.prev[x] = NONE;
+            self.settled[x] = false;
+        }
+        // The border: settled nodes outside the reset set next to it. Their distances
+        // are final; their edges into the reset set are relaxed again.
+        self.border.clear();
+        for i in 0..self.reset.len() {
+            let x = self.reset[i] as usize;
+            for &z in graph.neighbors(x) {
+                let z = z as usize;
+                if !self.mark[z] && self.settled[z] {
+                    // Use `settled` as the border's visited flag while collecting.
+                    self.settled[z] = false;
+                    self.border.push(z as u32);
+                }
+            }
+        }
+        for &z in &self.border {
+            self.settled[z as usize] = true;
+        }
+        for i in 0..self.border.len() {
+            let z = self.border[i] as usize;
+            self.relax(graph, node_ok, z, true);
+        }
+        for i in 0..self.reset.len() {
+            let x = self.reset[i] as usize;
+            self.mark[x] = false;
+            if self.dist[x] < f64::INFINITY {
+                self.heap.push(Entry { dist: self.dist[x], node: x as u32 });
+            }
+        }
+    }
+}
+
+/// The CSR slot of the edge `u → v` (neighbours are sorted).
+fn slot_of(graph: &KnnGraph, u: usize, v: usize) -> Option<usize> {
+    if u >= graph.len() || v > u32::MAX as usize {
+        return None;
+    }
+    let (offsets, _, _) = graph.csr();
+    graph.neighbors(u).binary_search(&(v as u32)).ok().map(|i| offsets[u] + i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::FeatureMatrix;
+    use crate::knn::{exact_l2, ExactOptions};
+
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n.max(1) as u64) as usize
+        }
+    }
+
+    /// `n ≤ 256` random points in 2-D: on a grid (many exactly equal path costs), with
+    /// duplicates (zero-weight edges), or anywhere.
+    fn graph(rng: &mut Rng, n: usize, k: usize, kind: usize) -> KnnGraph {
+        let pts: Vec<f32> = match kind {
+            0 => {
+                // Distinct cells of a 16 × 16 grid (unit weights: many equal path costs).
+                let mut cells: Vec<usize> = (0..256).collect();
+                for i in (1..cells.len()).rev() {
+                    cells.swap(i, rng.below(i + 1));
+                }
+                cells[..n].iter().flat_map(|&c| [(c % 16) as f32, (c / 16) as f32]).collect()
+            }
+            1 => {
+                let base: Vec<f32> = (0..n).map(|_| rng.below(1000) as f32 / 10.0).collect();
+                (0..2 * n).map(|i| base[(i / 2 + i % 2 * 7) % (n / 2).max(1)]).collect()
+            }
+            _ => (0..2 * n).map(|_| rng.below(1 << 20) as f32 / 4096.0).collect(),
+        };
+        exact_l2(&FeatureMatrix::new(n, 2, pts).unwrap(), k, &ExactOptions::default()).unwrap()
+    }
+
+    /// The lazy loop of the planner with a refusal oracle: each round's path is
+    /// validated, its refused edges removed, until a path survives or none is left.
+    /// The reference runs `shortest_to_goal` from scratch every round.
+    #[test]
+    fn incremental_equals_from_scratch_under_refusals() {
+        let mut rng = Rng(0x5eed_1234);
+        let (mut rounds, mut repaired, mut fallbacks, mut ties) = (0usize, 0usize, 0usize, 0usize);
+        for trial in 0..1500 {
+            let kind = trial % 3;
+            let n = 20 + rng.below(120);
+            let k = 2 + rng.below(6);
+            let g = graph(&mut rng, n, k, kind);
+            let free: Vec<bool> = (0..n).map(|_| rng.below(10) != 0).collect();
+            let node_ok = |v: usize| free[v];
+            let start: Vec<(usize, f64)> =
+                (0..1 + rng.below(3)).map(|_| (rng.below(n), rng.below(4) as f64 * 0.5)).collect();
+            let mut goal_cost = vec![f64::INFINITY; n];
+            for _ in 0..1 + rng.below(3) {
+                goal_cost[rng.below(n)] = rng.below(4) as f64 * 0.25;
+            }
+            let seed = rng.next();
+            let bad = |a: usize, b: usize| {
+                let (a, b) = (a.min(b) as u64, a.max(b) as u64);
+                (a.wrapping_mul(0x9e37_79b9).wrapping_add(b.wrapping_mul(0x85eb_ca6b)) ^ seed).is_multiple_of(3)
+            };
+            let mut inc = IncrementalSearch::new(&g, &start, goal_cost.clone());
+            let mut refused = std::collections::HashSet::new();
+            for round in 0.. {
+                let want = shortest_to_goal(&g, &start, &goal_cost, node_ok, |u, _, v| {
+                    !refused.contains(&(u.min(v), u.max(v)))
+                });
+                let got = inc.search(&g, node_ok);
+                assert_eq!(got, want, "trial {trial} (kind {kind}, n {n}) round {round}");
+                rounds += 1;
+                let Some((path, _)) = want else { break };
+                let refusals: Vec<(usize, usize)> =
+                    path.windows(2).map(|e| (e[0], e[1])).filter(|&(a, b)| bad(a, b)).collect();
+                if refusals.is_empty() {
+                    break;
+                }
+                for (a, b) in refusals {
+                    refused.insert((a.min(b), a.max(b)));
+                    inc.refuse(&g, a, b);
+                    assert!(inc.is_refused(&g, b, a));
+                }
+                repaired += 1;
+            }
+            let s = inc.stats();
+            fallbacks += usize::from(s.from_scratch > 0);
+            ties += usize::from(kind == 0 && s.from_scratch == 0 && s.searches > 1);
+        }
+        // The cases the comparison must cover: many repaired searches, graphs full of
+        // equal costs answered incrementally, and zero-weight graphs answered from scratch.
+        eprintln!("{rounds} rounds, {repaired} repaired, {ties} tied, {fallbacks} fallbacks");
+        assert!(rounds > 2000 && repaired > 1000, "{rounds} rounds, {repaired} with refusals");
+        assert!(ties > 50, "{ties} tied-cost queries repaired incrementally");
+        assert!(fallbacks > 20, "{fallbacks} queries fell back to from-scratch");
+    }
+
+    #[test]
+    fn refused_tree_edges_reroute_by_hand() {
+        // Points 0, 1, 2, 3 on a line at unit spacing and 4 at (1.5, 1). Under k = 2 the
+        // graph's edges are 0-1, 1-2, 2-3, 0-4, 1-4, 2-4 and 3-4 (worked out by hand).
+        let x = FeatureMatrix::new(5, 2, vec![0.0, 0.0, 1.0, 0.0, 2.0, 0.0, 3.0, 0.0, 1.5, 1.0]).unwrap();
+        let g = exact_l2(&x, 2, &ExactOptions::default()).unwrap();
+        assert_eq!(g.edge_count(), 7);
+        let mut goal = vec![f64::INFINITY; 5];
+        goal[3] = 0.0;
+        let mut s = IncrementalSearch::new(&g, &[(0, 0.0)], goal);
+        let (path, cost) = s.search(&g, |_| true).unwrap();
+        assert_eq!((path, cost), (vec![0, 1, 2, 3], 3.0));
+        // Without 1-2: 0-4-3 (2·√3.25 = 3.61) beats 0-1-4-2-3 (2 + 2·√1.25 = 4.24).
+        s.refuse(&g, 2, 1);
+        let (path, cost) = s.search(&g, |_| true).unwrap();
+        assert_eq!(path, vec![0, 4, 3]);
+        assert!((cost - 2.0 * 3.25f64.sqrt()).abs() < 1e-5, "{cost}");
+        // Without 4-3 as well: 0-4-2-3 (√3.25 + √1.25 + 1 = 3.92).
+        s.refuse(&g, 4, 3);
+        let (path, cost) = s.search(&g, |_| true).unwrap();
+        assert_eq!(path, vec![0, 4, 2, 3]);
+        assert!((cost - (3.25f64.sqrt() + 1.25f64.sqrt() + 1.0)).abs() < 1e-5, "{cost}");
+        // Node 3's last edge gone: unreachable.
+        s.refuse(&g, 2, 3);
+        assert_eq!(s.search(&g, |_| true), None);
+        assert_eq!(s.stats().from_scratch, 0);
+        assert!(s.stats().reset > 0);
+    }
+}
