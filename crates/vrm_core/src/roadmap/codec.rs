@@ -121,6 +121,19 @@ impl<'a> Decoder<'a> {
         Self { data, at: 0 }
     }
 
+    /// Bytes read so far (the offset of the next read in the section).
+    #[must_use]
+    pub fn position(&self) -> usize {
+        self.at
+    }
+
+    /// A count, then that many values of `size` bytes, as raw little-endian bytes (for
+    /// readers that use them in place).
+    pub fn raw_values(&mut self, size: usize, what: &'static str) -> Result<&'a [u8], DecodeError> {
+        let n = self.len(what)?;
+        self.take((n as u64).saturating_mul(size as u64), what)
+    }
+
     /// True when every byte was read.
     #[must_use]
     pub fn is_done(&self) -> bool {

@@ -10,21 +10,45 @@
 //! | 12 | 4 | number of sections `s` |
 //! | 16 | 24·s | directory: tag (4 bytes ASCII), reserved u32, offset u64, length u64 |
 //! | … | … | section payloads, each starting on an 8-byte boundary |
-//! | end − 16 | 4 | CRC-32 of each section, folded: CRC-32 over the directory and the payloads |
-//! | end − 12 | 4 | reserved (0) |
+//! | end − 16 | 4 | CRC-32 of everything after the magic up to here (the whole file) |
+//! | end − 12 | 4 | CRC-32 of the index: the header after the magic, the directory and the `CRCS` section; 0 in files written before it |
 //! | end − 8 | 8 | magic `VRMEND\0\0` |
 //!
+//! The last section, `CRCS`, holds the CRC-32 of every [`CHUNK`]-byte piece of every other
+//! section (a `u64` chunk size, then the pieces' CRCs as `u32`, section after section in
+//! directory order). With it a reader can open a file without reading all of it
+//! ([`MappedFile`]: the file is memory-mapped, the index is checked on opening, and each
+//! piece of a section is checked the first time it is used), and check pieces in parallel.
+//! Readers that do not know `CRCS` ignore it (sections are found by tag) and check the
+//! whole-file CRC as before; a file without it (or with a 0 index CRC) is checked whole
+//! on opening.
+//!
 //! A file that is cut short misses the end magic and is reported as truncated with its
-//! length; any flipped bit fails the checksum; another format version is named in the error.
+//! length; any flipped bit fails a checksum (the whole-file one for [`decode`] and
+//! [`read`]; for a [`MappedFile`], the index on opening or the piece when it is checked,
+//! an error naming the section); another format version is named in the error.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::Arc;
+
+use rayon::prelude::*;
 
 const MAGIC: &[u8; 8] = b"VRMROADM";
 const END_MAGIC: &[u8; 8] = b"VRMEND\0\0";
 const HEADER: usize = 16;
 const DIR_ENTRY: usize = 24;
 const TRAILER: usize = 16;
+/// A section's tag and its bytes in the file.
+type Entry = ([u8; 4], std::ops::Range<usize>);
+/// A section's pieces' stored checksums and their check states.
+type Pieces = (Vec<u32>, Vec<AtomicU8>);
+
+/// The tag of the section of piece checksums.
+pub const CRCS_TAG: [u8; 4] = *b"CRCS";
+/// Bytes per checksummed piece of a section (the last piece of a section may be shorter).
+pub const CHUNK: usize = 1 << 16;
 
 /// Errors reading or writing a roadmap file; each names the file.
 #[derive(Debug, thiserror::Error)]
@@ -71,6 +95,23 @@ pub enum RoadmapFileError {
         /// Computed over the content.
         found: u32,
         /// Stored in the trailer.
+        stored: u32,
+    },
+    /// A piece of a section does not match its checksum (found when the piece is
+    /// first used, for a [`MappedFile`]).
+    #[error("{path}: roadmap file is corrupted: section {tag}, bytes {start}..{end}: checksum {found:08x} != stored {stored:08x}")]
+    SectionChecksum {
+        /// The file.
+        path: PathBuf,
+        /// The section's tag (`index` for the header, directory and piece checksums).
+        tag: String,
+        /// First byte of the piece, in the section.
+        start: usize,
+        /// End of the piece, in the section.
+        end: usize,
+        /// Computed over the piece.
+        found: u32,
+        /// Stored in the file.
         stored: u32,
     },
     /// A section is missing or its content does not decode.
@@ -152,50 +193,104 @@ pub fn encode(version: u32, sections: &[Section]) -> Vec<u8> {
 }
 
 /// Writes the file layout to `out`, section by section (no copy of the whole file is
-/// made), computing the checksum as it goes.
+/// made), computing the checksums as it goes; the `CRCS` section of piece checksums is
+/// added last.
 pub fn write_to(out: &mut impl Write, version: u32, sections: &[([u8; 4], Body<'_>)]) -> std::io::Result<()> {
-    let dir_end = HEADER + DIR_ENTRY * sections.len();
-    let mut offsets = Vec::with_capacity(sections.len());
+    let pieces: usize = sections.iter().map(|(_, b)| b.len().div_ceil(CHUNK)).sum();
+    let crcs_len = 8 + 4 * pieces;
+    let count = sections.len() + 1;
+    let dir_end = HEADER + DIR_ENTRY * count;
+    let mut offsets = Vec::with_capacity(count);
     let mut at = align8(dir_end);
-    for (_, body) in sections {
+    for len in sections.iter().map(|(_, b)| b.len()).chain([crcs_len]) {
         offsets.push(at);
-        at = align8(at + body.len());
+        at = align8(at + len);
     }
     let mut head = Vec::with_capacity(dir_end);
     head.extend_from_slice(MAGIC);
     head.extend_from_slice(&version.to_le_bytes());
-    head.extend_from_slice(&(sections.len() as u32).to_le_bytes());
-    for ((tag, body), &off) in sections.iter().zip(&offsets) {
-        head.extend_from_slice(tag);
+    head.extend_from_slice(&(count as u32).to_le_bytes());
+    let tags_lens = sections.iter().map(|(t, b)| (*t, b.len())).chain([(CRCS_TAG, crcs_len)]);
+    for ((tag, len), &off) in tags_lens.zip(&offsets) {
+        head.extend_from_slice(&tag);
         head.extend_from_slice(&0u32.to_le_bytes());
         head.extend_from_slice(&(off as u64).to_le_bytes());
-        head.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        head.extend_from_slice(&(len as u64).to_le_bytes());
     }
-    let mut crc = Crc32::new();
-    // The checksum covers everything after the magic.
+    // The whole-file checksum covers everything after the magic; the index checksum the
+    // header after the magic, the directory and the piece checksums.
+    let mut whole = crc32fast::Hasher::new();
+    let mut index = crc32fast::Hasher::new();
     out.write_all(&head)?;
-    crc.update(&head[MAGIC.len()..]);
-    let mut put = |bytes: &[u8]| -> std::io::Result<()> {
-        crc.update(bytes);
-        out.write_all(bytes)
-    };
+    whole.update(&head[MAGIC.len()..]);
+    index.update(&head[MAGIC.len()..]);
+    let mut crcs: Vec<u8> = Vec::with_capacity(crcs_len);
+    crcs.extend_from_slice(&(CHUNK as u64).to_le_bytes());
     let mut written = dir_end;
     let zeros = [0u8; 8];
     for ((_, body), &off) in sections.iter().zip(&offsets) {
-        put(&zeros[..off - written])?;
+        out.write_all(&zeros[..off - written])?;
+        whole.update(&zeros[..off - written]);
+        let mut piece = crc32fast::Hasher::new();
+        let mut fill = 0usize;
+        let mut put = |mut bytes: &[u8]| -> std::io::Result<()> {
+            whole.update(bytes);
+            out.write_all(bytes)?;
+            while !bytes.is_empty() {
+                let take = (CHUNK - fill).min(bytes.len());
+                piece.update(&bytes[..take]);
+                fill += take;
+                bytes = &bytes[take..];
+                if fill == CHUNK {
+                    let done = std::mem::replace(&mut piece, crc32fast::Hasher::new());
+                    crcs.extend_from_slice(&done.finalize().to_le_bytes());
+                    fill = 0;
+                }
+            }
+            Ok(())
+        };
         body.write(&mut put)?;
+        if fill > 0 {
+            crcs.extend_from_slice(&piece.finalize().to_le_bytes());
+        }
         written = off + body.len();
     }
-    put(&zeros[..at - written])?;
+    let off = offsets[count - 1];
+    out.write_all(&zeros[..off - written])?;
+    whole.update(&zeros[..off - written]);
+    out.write_all(&crcs)?;
+    whole.update(&crcs);
+    index.update(&crcs);
+    written = off + crcs.len();
+    out.write_all(&zeros[..at - written])?;
+    whole.update(&zeros[..at - written]);
     let mut trailer = Vec::with_capacity(TRAILER);
-    trailer.extend_from_slice(&crc.finish().to_le_bytes());
-    trailer.extend_from_slice(&0u32.to_le_bytes());
+    trailer.extend_from_slice(&whole.finalize().to_le_bytes());
+    trailer.extend_from_slice(&index.finalize().to_le_bytes());
     trailer.extend_from_slice(END_MAGIC);
     out.write_all(&trailer)
 }
 
-/// Decodes a file's bytes into its sections, checking magic, version, length and checksum.
+/// Decodes a file's bytes into its sections (the `CRCS` section of piece checksums is
+/// not returned), checking magic, version, length and the whole-file checksum.
 pub fn decode(path: &Path, bytes: &[u8], version: u32) -> Result<Vec<Section>, RoadmapFileError> {
+    check_frame(path, bytes, version)?;
+    let stored = u32_at(bytes, bytes.len() - TRAILER);
+    let computed = whole_crc(bytes);
+    if computed != stored {
+        return Err(RoadmapFileError::Checksum { path: path.to_path_buf(), found: computed, stored });
+    }
+    let sections = directory(path, bytes)?;
+    check_index(path, bytes, &sections)?;
+    Ok(sections
+        .into_iter()
+        .filter(|(tag, _)| *tag != CRCS_TAG)
+        .map(|(tag, range)| Section { tag, data: bytes[range].to_vec() })
+        .collect())
+}
+
+/// Checks the magic, the version and the end marker.
+fn check_frame(path: &Path, bytes: &[u8], version: u32) -> Result<(), RoadmapFileError> {
     let len = bytes.len() as u64;
     let truncated = |what: &str| RoadmapFileError::Truncated { path: path.to_path_buf(), len, what: what.to_string() };
     if bytes.len() < 8 || &bytes[..8] != MAGIC {
@@ -214,18 +309,64 @@ pub fn decode(path: &Path, bytes: &[u8], version: u32) -> Result<Vec<Section>, R
     if bytes.len() < HEADER + TRAILER || &bytes[bytes.len() - 8..] != END_MAGIC {
         return Err(truncated("the end marker is missing"));
     }
-    let body = &bytes[..bytes.len() - TRAILER];
-    let stored = u32_at(bytes, bytes.len() - TRAILER);
-    let computed = crc32(&body[8..]);
-    if computed != stored {
-        return Err(RoadmapFileError::Checksum { path: path.to_path_buf(), found: computed, stored });
+    Ok(())
+}
+
+/// The CRC-32 of everything after the magic up to the trailer, in parallel pieces.
+fn whole_crc(bytes: &[u8]) -> u32 {
+    let body = &bytes[MAGIC.len()..bytes.len() - TRAILER];
+    let parts: Vec<crc32fast::Hasher> = body
+        .par_chunks(CHUNK)
+        .map(|c| {
+            let mut h = crc32fast::Hasher::new();
+            h.update(c);
+            h
+        })
+        .collect();
+    let mut all = crc32fast::Hasher::new();
+    for p in &parts {
+        all.combine(p);
     }
+    all.finalize()
+}
+
+/// Checks the index checksum of a file with a `CRCS` section; returns whether it has one.
+fn check_index(path: &Path, bytes: &[u8], sections: &[Entry]) -> Result<bool, RoadmapFileError> {
+    let Some((_, r)) = sections.iter().find(|(t, _)| *t == CRCS_TAG) else {
+        return Ok(false);
+    };
+    let dir_end = HEADER + DIR_ENTRY * sections.len();
+    let mut index = crc32fast::Hasher::new();
+    index.update(&bytes[MAGIC.len()..dir_end]);
+    index.update(&bytes[r.clone()]);
+    let found = index.finalize();
+    let stored = u32_at(bytes, bytes.len() - TRAILER + 4);
+    if found != stored {
+        return Err(RoadmapFileError::SectionChecksum {
+            path: path.to_path_buf(),
+            tag: "index".into(),
+            start: 0,
+            end: dir_end,
+            found,
+            stored,
+        });
+    }
+    Ok(true)
+}
+
+/// The directory: each section's tag and byte range, checked to lie inside the file.
+fn directory(path: &Path, bytes: &[u8]) -> Result<Vec<Entry>, RoadmapFileError> {
+    let len = bytes.len() as u64;
+    let body_end = bytes.len() - TRAILER;
     let count = u32_at(bytes, 12) as usize;
-    let dir_end = count
-        .checked_mul(DIR_ENTRY)
-        .and_then(|d| d.checked_add(HEADER))
-        .filter(|&d| d <= body.len())
-        .ok_or_else(|| truncated("the section directory is incomplete"))?;
+    let dir_end =
+        count.checked_mul(DIR_ENTRY).and_then(|d| d.checked_add(HEADER)).filter(|&d| d <= body_end).ok_or_else(
+            || RoadmapFileError::Truncated {
+                path: path.to_path_buf(),
+                len,
+                what: "the section directory is incomplete".into(),
+            },
+        )?;
     let mut sections = Vec::with_capacity(count);
     for i in 0..count {
         let e = HEADER + i * DIR_ENTRY;
@@ -237,15 +378,218 @@ pub fn decode(path: &Path, bytes: &[u8], version: u32) -> Result<Vec<Section>, R
             .ok()
             .zip(usize::try_from(n).ok())
             .and_then(|(o, n)| Some(o..o.checked_add(n)?))
-            .filter(|r| r.start >= dir_end && r.end <= body.len())
+            .filter(|r| r.start >= dir_end && r.end <= body_end)
             .ok_or_else(|| RoadmapFileError::Section {
                 path: path.to_path_buf(),
                 tag: tag_name(tag),
                 what: format!("offset {off} + length {n} lies outside the file"),
             })?;
-        sections.push(Section { tag, data: bytes[range].to_vec() });
+        sections.push((tag, range));
     }
     Ok(sections)
+}
+
+/// A roadmap file opened without reading all of it: memory-mapped, its frame and index
+/// checked on opening, each [`CHUNK`]-byte piece of a section checked against its
+/// checksum the first time it is asked for ([`check`](Self::check)); a file written
+/// before piece checksums existed is checked whole on opening.
+///
+/// The map is read-only and private to this process; as with any memory-mapped file,
+/// another process truncating or rewriting the file in place while it is open is not
+/// supported (vrm itself replaces roadmap files atomically, by renaming a new file over
+/// the old one, which leaves an open map intact).
+pub struct MappedFile {
+    path: PathBuf,
+    map: memmap2::Mmap,
+    sections: Vec<Entry>,
+    /// Per section: its pieces' stored checksums and whether each was checked (0 not
+    /// yet, 1 good, 2 bad); `None` when the whole file was checked on opening.
+    pieces: Option<Vec<Pieces>>,
+}
+
+impl std::fmt::Debug for MappedFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MappedFile")
+            .field("path", &self.path)
+            .field("len", &self.map.len())
+            .field("sections", &self.sections.iter().map(|(t, r)| (tag_name(*t), r.len())).collect::<Vec<_>>())
+            .finish_non_exhaustive()
+    }
+}
+
+impl MappedFile {
+    /// Maps `path` and checks its frame (magic, version, end marker), its directory and
+    /// its index checksum (or, for a file without piece checksums, the whole file).
+    pub fn open(path: &Path, version: u32) -> Result<Arc<Self>, RoadmapFileError> {
+        let io = |source| RoadmapFileError::Io { path: path.to_path_buf(), source };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        if len < (HEADER + TRAILER) as u64 {
+            // Too short to map usefully; the checks name what is missing.
+            let bytes = std::fs::read(path).map_err(io)?;
+            check_frame(path, &bytes, version)?;
+            return Err(RoadmapFileError::Truncated { path: path.to_path_buf(), len, what: "no section fits".into() });
+        }
+        // SAFETY: the map is read-only and private; the file is not modified through it.
+        // See the type's docs for files changed by other processes while mapped.
+        #[allow(unsafe_code)]
+        let map = unsafe { memmap2::MmapOptions::new().map(&file) }.map_err(io)?;
+        let bytes: &[u8] = &map;
+        check_frame(path, bytes, version)?;
+        let whole = |bytes: &[u8]| {
+            let stored = u32_at(bytes, bytes.len() - TRAILER);
+            let found = whole_crc(bytes);
+            if found == stored {
+                Ok(())
+            } else {
+                Err(RoadmapFileError::Checksum { path: path.to_path_buf(), found, stored })
+            }
+        };
+        let sections = match directory(path, bytes) {
+            Ok(s) => s,
+            Err(e) => {
+                // A damaged directory is reported as the corruption it is.
+                whole(bytes)?;
+                return Err(e);
+            }
+        };
+        let pieces = if check_index(path, bytes, &sections)? {
+            let crcs = sections.iter().find(|(t, _)| *t == CRCS_TAG).map_or(&[][..], |(_, r)| &bytes[r.clone()]);
+            Some(piece_table(path, crcs, &sections)?)
+        } else {
+            whole(bytes)?;
+            None
+        };
+        let sections = sections.into_iter().filter(|(t, _)| *t != CRCS_TAG).collect();
+        Ok(Arc::new(Self { path: path.to_path_buf(), map, sections, pieces }))
+    }
+
+    /// The file.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The tags of the sections, in file order (without `CRCS`).
+    #[must_use]
+    pub fn tags(&self) -> Vec<[u8; 4]> {
+        self.sections.iter().map(|(t, _)| *t).collect()
+    }
+
+    /// The bytes of section `tag`, not yet checked (see [`check`](Self::check)).
+    #[must_use]
+    pub fn unchecked(&self, tag: [u8; 4]) -> Option<&[u8]> {
+        self.sections.iter().find(|(t, _)| *t == tag).map(|(_, r)| &self.map[r.clone()])
+    }
+
+    /// Where section `tag` starts in the file.
+    pub(crate) fn section_start(&self, tag: [u8; 4]) -> Option<usize> {
+        self.sections.iter().find(|(t, _)| *t == tag).map(|(_, r)| r.start)
+    }
+
+    /// Bytes of the file (not checked); empty out of range.
+    pub(crate) fn bytes(&self, range: std::ops::Range<usize>) -> &[u8] {
+        self.map.get(range).unwrap_or_default()
+    }
+
+    /// The bytes of section `tag`, every piece checked.
+    pub fn checked(&self, tag: [u8; 4]) -> Result<Option<&[u8]>, RoadmapFileError> {
+        let Some(data) = self.unchecked(tag) else {
+            return Ok(None);
+        };
+        self.check(tag, 0..data.len())?;
+        Ok(Some(data))
+    }
+
+    /// Checks the pieces of section `tag` that hold the bytes `range` of it (in
+    /// parallel; each piece only once); the error names the section and the piece.
+    pub fn check(&self, tag: [u8; 4], range: std::ops::Range<usize>) -> Result<(), RoadmapFileError> {
+        self.check_many(&[(tag, range)])
+    }
+
+    /// [`check`](Self::check) for several ranges at once (all their pieces in parallel).
+    pub fn check_many(&self, ranges: &[([u8; 4], std::ops::Range<usize>)]) -> Result<(), RoadmapFileError> {
+        let Some(pieces) = &self.pieces else {
+            return Ok(());
+        };
+        let mut todo = Vec::new();
+        for (tag, range) in ranges {
+            let Some(s) = self.sections.iter().position(|(t, _)| t == tag) else {
+                continue;
+            };
+            let len = self.sections[s].1.len();
+            if range.start >= range.end.min(len) {
+                continue;
+            }
+            let (first, last) = (range.start / CHUNK, (range.end.min(len) - 1) / CHUNK);
+            for p in first..=last {
+                if pieces[s].1[p].load(Ordering::Acquire) != 1 {
+                    todo.push((s, p));
+                }
+            }
+        }
+        todo.sort_unstable();
+        todo.dedup();
+        let bad = todo
+            .par_iter()
+            .filter_map(|&(s, p)| {
+                let (tag, r) = &self.sections[s];
+                let start = p * CHUNK;
+                let end = (start + CHUNK).min(r.len());
+                let found = crc32fast::hash(&self.map[r.start + start..r.start + end]);
+                let stored = pieces[s].0[p];
+                let ok = found == stored;
+                pieces[s].1[p].store(if ok { 1 } else { 2 }, Ordering::Release);
+                (!ok).then(|| (s, p, tag_name(*tag), start, end, found, stored))
+            })
+            .min_by_key(|b| (b.0, b.1));
+        match bad {
+            None => Ok(()),
+            Some((_, _, tag, start, end, found, stored)) => {
+                Err(RoadmapFileError::SectionChecksum { path: self.path.clone(), tag, start, end, found, stored })
+            }
+        }
+    }
+
+    /// Checks every piece of every section.
+    pub fn check_all(&self) -> Result<(), RoadmapFileError> {
+        let all: Vec<_> = self.sections.iter().map(|(t, r)| (*t, 0..r.len())).collect();
+        self.check_many(&all)
+    }
+
+    /// The sections as owned [`Section`]s, every piece checked.
+    pub fn to_sections(&self) -> Result<Vec<Section>, RoadmapFileError> {
+        self.check_all()?;
+        Ok(self.sections.iter().map(|(tag, r)| Section { tag: *tag, data: self.map[r.clone()].to_vec() }).collect())
+    }
+}
+
+/// Splits the `CRCS` payload into each section's piece checksums.
+fn piece_table(path: &Path, crcs: &[u8], sections: &[Entry]) -> Result<Vec<Pieces>, RoadmapFileError> {
+    let bad = |what: String| RoadmapFileError::Section { path: path.to_path_buf(), tag: tag_name(CRCS_TAG), what };
+    if crcs.len() < 8 || u64_at(crcs, 0) != CHUNK as u64 {
+        return Err(bad(format!("piece size is not {CHUNK} bytes")));
+    }
+    let mut at = 8;
+    let mut out = Vec::with_capacity(sections.len());
+    for (tag, r) in sections {
+        if *tag == CRCS_TAG {
+            out.push((Vec::new(), Vec::new()));
+            continue;
+        }
+        let count = r.len().div_ceil(CHUNK);
+        let end = at + 4 * count;
+        if end > crcs.len() {
+            return Err(bad(format!("no checksums for section {}", tag_name(*tag))));
+        }
+        let stored: Vec<u32> = (0..count).map(|i| u32_at(crcs, at + 4 * i)).collect();
+        out.push((stored, (0..count).map(|_| AtomicU8::new(0)).collect()));
+        at = end;
+    }
+    if at != crcs.len() {
+        return Err(bad(format!("{} bytes of checksums for {} expected", crcs.len(), at)));
+    }
+    Ok(out)
 }
 
 /// Writes the sections to `path` atomically.
@@ -273,10 +617,10 @@ pub fn write_bodies(path: &Path, version: u32, sections: &[([u8; 4], Body<'_>)])
     result.map_err(io)
 }
 
-/// Reads and checks a roadmap file.
+/// Reads and checks a roadmap file (every section; see [`MappedFile`] to read only
+/// what is used).
 pub fn read(path: &Path, version: u32) -> Result<Vec<Section>, RoadmapFileError> {
-    let bytes = std::fs::read(path).map_err(|source| RoadmapFileError::Io { path: path.to_path_buf(), source })?;
-    decode(path, &bytes, version)
+    MappedFile::open(path, version)?.to_sections()
 }
 
 /// The tag as text, for messages.
@@ -301,84 +645,33 @@ fn u64_at(b: &[u8], at: usize) -> u64 {
     u64::from_le_bytes(a)
 }
 
-/// CRC-32 (IEEE 802.3, reflected, as zlib), slicing by 8.
+/// CRC-32 (IEEE 802.3, reflected, as zlib), by `crc32fast`.
 #[must_use]
 pub fn crc32(data: &[u8]) -> u32 {
-    let mut crc = Crc32::new();
-    crc.update(data);
-    crc.finish()
+    crc32fast::hash(data)
 }
 
 /// A running CRC-32 over data given piece by piece.
-#[derive(Debug, Clone, Copy)]
-pub struct Crc32(u32);
-
-impl Default for Crc32 {
-    fn default() -> Self {
-        Self::new()
-    }
-}
+#[derive(Debug, Clone, Default)]
+pub struct Crc32(crc32fast::Hasher);
 
 impl Crc32 {
     /// The CRC of nothing yet.
     #[must_use]
     pub fn new() -> Self {
-        Self(!0)
+        Self(crc32fast::Hasher::new())
     }
 
     /// The CRC of everything given so far.
     #[must_use]
     pub fn finish(self) -> u32 {
-        !self.0
+        self.0.finalize()
     }
 
     /// Adds `data`.
     pub fn update(&mut self, data: &[u8]) {
-        self.0 = crc_update(self.0, data);
+        self.0.update(data);
     }
-}
-
-fn crc_update(state: u32, data: &[u8]) -> u32 {
-    let tables = crc_tables();
-    let mut crc = state;
-    let mut chunks = data.chunks_exact(8);
-    for c in &mut chunks {
-        let lo = crc ^ u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-        let hi = u32::from_le_bytes([c[4], c[5], c[6], c[7]]);
-        crc = tables[7][(lo & 0xff) as usize]
-            ^ tables[6][(lo >> 8 & 0xff) as usize]
-            ^ tables[5][(lo >> 16 & 0xff) as usize]
-            ^ tables[4][(lo >> 24) as usize]
-            ^ tables[3][(hi & 0xff) as usize]
-            ^ tables[2][(hi >> 8 & 0xff) as usize]
-            ^ tables[1][(hi >> 16 & 0xff) as usize]
-            ^ tables[0][(hi >> 24) as usize];
-    }
-    for &b in chunks.remainder() {
-        crc = tables[0][((crc ^ u32::from(b)) & 0xff) as usize] ^ (crc >> 8);
-    }
-    crc
-}
-
-fn crc_tables() -> &'static [[u32; 256]; 8] {
-    static TABLES: std::sync::OnceLock<[[u32; 256]; 8]> = std::sync::OnceLock::new();
-    TABLES.get_or_init(|| {
-        let mut t = [[0u32; 256]; 8];
-        for i in 0..256u32 {
-            let mut c = i;
-            for _ in 0..8 {
-                c = if c & 1 == 1 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
-            }
-            t[0][i as usize] = c;
-        }
-        for i in 0..256 {
-            for k in 1..8 {
-                let prev = t[k - 1][i];
-                t[k][i] = t[0][(prev & 0xff) as usize] ^ (prev >> 8);
-            }
-        }
-        t
-    })
 }
 
 #[cfg(test)]
@@ -444,5 +737,126 @@ mod tests {
         assert!(msg.contains("old.vrm") && msg.contains("version 2") && msg.contains("version 3"), "{msg}");
         let err = decode(Path::new("a.png"), b"\x89PNG\r\n\x1a\n....", 3).unwrap_err();
         assert!(err.to_string().contains("not a vrm roadmap"), "{err}");
+    }
+
+    /// The layout as written before piece checksums: no `CRCS`, index field 0.
+    fn old_layout(version: u32, sections: &[Section]) -> Vec<u8> {
+        let dir_end = HEADER + DIR_ENTRY * sections.len();
+        let mut out = Vec::new();
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&version.to_le_bytes());
+        out.extend_from_slice(&(sections.len() as u32).to_le_bytes());
+        let mut at = align8(dir_end);
+        let mut offsets = Vec::new();
+        for s in sections {
+            out.extend_from_slice(&s.tag);
+            out.extend_from_slice(&0u32.to_le_bytes());
+            out.extend_from_slice(&(at as u64).to_le_bytes());
+            out.extend_from_slice(&(s.data.len() as u64).to_le_bytes());
+            offsets.push(at);
+            at = align8(at + s.data.len());
+        }
+        for (s, &off) in sections.iter().zip(&offsets) {
+            out.resize(off, 0);
+            out.extend_from_slice(&s.data);
+        }
+        out.resize(at, 0);
+        let crc = crc32(&out[8..]);
+        out.extend_from_slice(&crc.to_le_bytes());
+        out.extend_from_slice(&0u32.to_le_bytes());
+        out.extend_from_slice(END_MAGIC);
+        out
+    }
+
+    #[test]
+    fn mapped_file_checks_the_index_on_opening_and_each_piece_on_use() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.vrm");
+        // A section of several pieces, so that one piece can be checked alone.
+        let big: Vec<u8> = (0..CHUNK * 2 + 77).map(|i| (i * 31 % 251) as u8).collect();
+        let mut sections = sample();
+        sections.push(Section { tag: *b"BIGS", data: big.clone() });
+        write(&path, 1, &sections).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        let m = MappedFile::open(&path, 1).unwrap();
+        assert_eq!(m.to_sections().unwrap(), sections);
+        assert_eq!(m.checked(*b"HEAD").unwrap(), Some(&b"{\"k\":10}"[..]));
+        assert_eq!(m.unchecked(*b"NONE"), None);
+
+        // Which bytes a piece checksum covers: the payloads of the sections. The header,
+        // the directory and CRCS are covered by the index checksum.
+        let entries = directory(&path, &good).unwrap();
+        let payload = |at: usize| entries.iter().any(|(t, r)| *t != CRCS_TAG && r.contains(&at));
+        let indexed = |at: usize| {
+            (8..HEADER + DIR_ENTRY * entries.len()).contains(&at)
+                || entries.iter().any(|(t, r)| *t == CRCS_TAG && r.contains(&at))
+                || (good.len() - 12..good.len() - 8).contains(&at)
+        };
+        let (mut at_open, mut at_use) = (0, 0);
+        // Every 5th byte of the small sections, the start and end of the big one, and the
+        // index and trailer.
+        let (_, big_range) = entries.iter().find(|(t, _)| t == b"BIGS").unwrap().clone();
+        let positions = (0..big_range.start + 64)
+            .step_by(5)
+            .chain((big_range.end - 64..good.len()).step_by(3))
+            .chain([big_range.start + CHUNK + 1000]);
+        for at in positions {
+            let mut b = good.clone();
+            b[at] ^= 0x04;
+            std::fs::write(&path, &b).unwrap();
+            match MappedFile::open(&path, 1) {
+                Err(e) => {
+                    assert!(indexed(at) || at < 16 || at >= good.len() - 16, "flip at {at} failed opening: {e}");
+                    at_open += 1;
+                }
+                Ok(m) if payload(at) => {
+                    let e = m.check_all().unwrap_err();
+                    let msg = e.to_string();
+                    assert!(msg.contains("m.vrm") && msg.contains("corrupted") && msg.contains("section"), "{msg}");
+                    at_use += 1;
+                }
+                Ok(m) => {
+                    // Padding between sections, and the whole-file checksum, which only
+                    // `read` uses: not data.
+                    assert!(m.check_all().is_ok(), "flip at {at}");
+                    assert!(read(&path, 1).is_err() || !payload(at), "flip at {at}");
+                }
+            }
+        }
+        assert!(at_open > 20 && at_use > 100, "{at_open} at opening, {at_use} on use");
+        // A flipped byte in the big section's second piece: the first piece still
+        // checks, the second names the section and its bytes.
+        let mut b = good.clone();
+        let (_, r) = entries.iter().find(|(t, _)| t == b"BIGS").unwrap();
+        b[r.start + CHUNK + 5] ^= 1;
+        std::fs::write(&path, &b).unwrap();
+        let m = MappedFile::open(&path, 1).unwrap();
+        m.check(*b"BIGS", 0..CHUNK).unwrap();
+        let msg = m.check(*b"BIGS", CHUNK..CHUNK + 10).unwrap_err().to_string();
+        assert!(msg.contains("section BIGS") && msg.contains(&format!("bytes {}..{}", CHUNK, 2 * CHUNK)), "{msg}");
+        // And again (the result is kept, not forgotten).
+        assert!(m.checked(*b"BIGS").is_err());
+    }
+
+    #[test]
+    fn files_without_piece_checksums_are_checked_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.vrm");
+        let old = old_layout(1, &sample());
+        std::fs::write(&path, &old).unwrap();
+        assert_eq!(read(&path, 1).unwrap(), sample());
+        assert_eq!(MappedFile::open(&path, 1).unwrap().to_sections().unwrap(), sample());
+        let mut b = old.clone();
+        b[old.len() - 40] ^= 2;
+        std::fs::write(&path, &b).unwrap();
+        let msg = MappedFile::open(&path, 1).unwrap_err().to_string();
+        assert!(msg.contains("old.vrm") && msg.contains("corrupted"), "{msg}");
+        // Truncated and empty files are named as such.
+        std::fs::write(&path, &old[..old.len() - 1]).unwrap();
+        assert!(MappedFile::open(&path, 1).unwrap_err().to_string().contains("truncated"));
+        std::fs::write(&path, b"VRMRO").unwrap();
+        assert!(MappedFile::open(&path, 1).unwrap_err().to_string().contains("truncated"));
+        std::fs::write(&path, b"").unwrap();
+        assert!(MappedFile::open(&path, 1).unwrap_err().to_string().contains("not a vrm roadmap"));
     }
 }

@@ -3,14 +3,16 @@
 //! encoding as the sections of a roadmap [`file`](super::file).
 
 use std::path::Path;
+use std::sync::{Arc, OnceLock};
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::features::{FeatureMatrix, Metric, RpConfig, ShiTomasiParams, StFeatures, ViewWeighting};
 use crate::knn::{KeyKind, KnnGraph};
 use crate::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
 use crate::roadmap::codec::{DecodeError, Decoder, Encoder};
-use crate::roadmap::file::{self, RoadmapFileError, Section};
+use crate::roadmap::file::{self, MappedFile, RoadmapFileError, Section};
 use crate::{BitMask, RgbImage, TrackedPoint};
 
 /// The roadmap file format this build writes and reads.
@@ -80,14 +82,139 @@ pub struct Node {
 /// The foreground of every node in one view: bit-packed masks (one after another) and the
 /// RGB of the mask pixels in raster order, so that each foreground image is exact and
 /// costs its mask plus 3 bytes per robot pixel.
+///
+/// A store read by [`Roadmap::load`] or [`Roadmap::open`] uses the file's bytes in place
+/// (memory-mapped): its masks were checked against their checksums on loading; after
+/// `open`, its colours (which planning does not read) are checked on first use. [`try_foreground`](Self::try_foreground)
+/// reports colours that fail their check as the error naming the file and section;
+/// [`foreground`](Self::foreground), which cannot fail, then gives the mask's pixels
+/// black. Changing a store ([`push`](Self::push), [`append`](Self::append)) copies it
+/// into memory first.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ViewStore {
     width: u32,
     height: u32,
     words_per_mask: usize,
-    masks: Vec<u64>,
+    masks: Words,
     color_offsets: Vec<u64>,
-    colors: Vec<u8>,
+    colors: Colors,
+}
+
+/// Mask words, in memory or in place in a mapped roadmap file (8-byte aligned there).
+#[derive(Clone)]
+enum Words {
+    Owned(Vec<u64>),
+    Mapped(Arc<MappedFile>, std::ops::Range<usize>),
+}
+
+impl Words {
+    fn get(&self) -> &[u64] {
+        match self {
+            Self::Owned(v) => v,
+            // The range was checked to be 8-byte aligned and a multiple of 8 long.
+            Self::Mapped(f, r) => bytemuck::try_cast_slice(f.bytes(r.clone())).unwrap_or_default(),
+        }
+    }
+
+    fn owned(&mut self) -> &mut Vec<u64> {
+        if let Self::Mapped(..) = self {
+            *self = Self::Owned(self.get().to_vec());
+        }
+        match self {
+            Self::Owned(v) => v,
+            Self::Mapped(..) => {
+                *self = Self::Owned(Vec::new());
+                self.owned()
+            }
+        }
+    }
+}
+
+impl PartialEq for Words {
+    fn eq(&self, other: &Self) -> bool {
+        self.get() == other.get()
+    }
+}
+
+impl Eq for Words {}
+
+impl std::fmt::Debug for Words {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} mask words{}", self.get().len(), if matches!(self, Self::Mapped(..)) { " (mapped)" } else { "" })
+    }
+}
+
+/// Colour bytes, in memory or in place in a mapped roadmap file, checked on first use.
+#[derive(Clone)]
+enum Colors {
+    Owned(Vec<u8>),
+    Mapped {
+        file: Arc<MappedFile>,
+        /// The section and the bytes in it.
+        tag: [u8; 4],
+        in_section: std::ops::Range<usize>,
+        /// The bytes in the file.
+        at: std::ops::Range<usize>,
+        /// Whether they match their checksums, once checked.
+        good: Arc<OnceLock<bool>>,
+    },
+}
+
+impl Colors {
+    /// The bytes, unchecked.
+    fn raw(&self) -> &[u8] {
+        match self {
+            Self::Owned(v) => v,
+            Self::Mapped { file, at, .. } => file.bytes(at.clone()),
+        }
+    }
+
+    /// The bytes, checked; the error names the file and section.
+    fn checked(&self) -> Result<&[u8], RoadmapFileError> {
+        match self {
+            Self::Owned(v) => Ok(v),
+            Self::Mapped { file, tag, in_section, at, good } => {
+                if *good.get_or_init(|| file.check(*tag, in_section.clone()).is_ok()) {
+                    Ok(file.bytes(at.clone()))
+                } else {
+                    file.check(*tag, in_section.clone())?;
+                    // Checked bad once, checked good now: cannot happen for a read-only map.
+                    Ok(file.bytes(at.clone()))
+                }
+            }
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.raw().len()
+    }
+
+    fn owned(&mut self) -> Result<&mut Vec<u8>, RoadmapFileError> {
+        if let Self::Mapped { .. } = self {
+            *self = Self::Owned(self.checked()?.to_vec());
+        }
+        match self {
+            Self::Owned(v) => Ok(v),
+            Self::Mapped { .. } => {
+                *self = Self::Owned(Vec::new());
+                self.owned()
+            }
+        }
+    }
+}
+
+impl PartialEq for Colors {
+    fn eq(&self, other: &Self) -> bool {
+        self.raw() == other.raw()
+    }
+}
+
+impl Eq for Colors {}
+
+impl std::fmt::Debug for Colors {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} colour bytes{}", self.len(), if matches!(self, Self::Mapped { .. }) { " (mapped)" } else { "" })
+    }
 }
 
 impl ViewStore {
@@ -98,9 +225,9 @@ impl ViewStore {
             width,
             height,
             words_per_mask: BitMask::new(width, height).words().len(),
-            masks: Vec::new(),
+            masks: Words::Owned(Vec::new()),
             color_offsets: vec![0],
-            colors: Vec::new(),
+            colors: Colors::Owned(Vec::new()),
         }
     }
 
@@ -137,7 +264,7 @@ impl ViewStore {
     /// Every mask's words, node after node (for O(n) collision sweeps).
     #[must_use]
     pub fn all_mask_words(&self) -> &[u64] {
-        &self.masks
+        self.masks.get()
     }
 
     /// Appends a node's foreground image and mask; `None` when the sizes do not fit.
@@ -148,7 +275,8 @@ impl ViewStore {
         {
             return None;
         }
-        self.masks.extend_from_slice(mask.words());
+        let colors = self.colors.owned().ok()?;
+        self.masks.owned().extend_from_slice(mask.words());
         let raw = foreground.as_raw();
         for y in 0..self.height {
             for (wi, &word) in mask.row(y).iter().enumerate() {
@@ -157,35 +285,53 @@ impl ViewStore {
                     let x = wi as u32 * 64 + bits.trailing_zeros();
                     bits &= bits - 1;
                     let p = (y as usize * self.width as usize + x as usize) * 3;
-                    self.colors.extend_from_slice(&raw[p..p + 3]);
+                    colors.extend_from_slice(&raw[p..p + 3]);
                 }
             }
         }
-        self.color_offsets.push(self.colors.len() as u64);
+        self.color_offsets.push(colors.len() as u64);
         Some(())
     }
 
     /// The mask words of node `i`.
     #[must_use]
     pub fn mask_words(&self, i: usize) -> &[u64] {
-        &self.masks[i * self.words_per_mask..(i + 1) * self.words_per_mask]
+        &self.masks.get()[i * self.words_per_mask..(i + 1) * self.words_per_mask]
     }
 
     /// The mask of node `i` (`None` out of range).
     #[must_use]
     pub fn mask(&self, i: usize) -> Option<BitMask> {
-        let words = self.masks.get(i * self.words_per_mask..(i + 1) * self.words_per_mask)?;
+        let words = self.masks.get().get(i * self.words_per_mask..(i + 1) * self.words_per_mask)?;
         let mut mask = BitMask::new(self.width, self.height);
         mask.words_mut().copy_from_slice(words);
         Some(mask)
     }
 
-    /// The foreground image of node `i` (zero off the mask).
+    /// The foreground image of node `i` (zero off the mask); for a store whose colours
+    /// fail their checksum (see the [type docs](Self)), the mask's pixels are black.
     #[must_use]
     pub fn foreground(&self, i: usize) -> RgbImage {
+        self.paint(i, self.colors.checked().unwrap_or_default())
+    }
+
+    /// The foreground image of node `i`; for a store read from a roadmap file whose
+    /// colours fail their checksum, the error naming the file and section.
+    pub fn try_foreground(&self, i: usize) -> Result<RgbImage, RoadmapFileError> {
+        Ok(self.paint(i, self.colors.checked()?))
+    }
+
+    /// Checks the colours against their checksums (a no-op for a store in memory).
+    pub fn check_colors(&self) -> Result<(), RoadmapFileError> {
+        self.colors.checked().map(|_| ())
+    }
+
+    fn paint(&self, i: usize, all: &[u8]) -> RgbImage {
         let mut img = RgbImage::new(self.width, self.height);
-        let start = self.color_offsets[i] as usize;
-        let colors = &self.colors[start..self.color_offsets[i + 1] as usize];
+        let (Some(&start), Some(&end)) = (self.color_offsets.get(i), self.color_offsets.get(i + 1)) else {
+            return img;
+        };
+        let colors = all.get(start as usize..end as usize).unwrap_or_default();
         let Some(mask) = self.mask(i) else {
             return img;
         };
@@ -209,15 +355,19 @@ impl ViewStore {
         img
     }
 
-    /// Appends every node of `other` (a store of the same size).
+    /// Appends every node of `other` (a store of the same size); `None` when the sizes
+    /// differ or either store's colours fail their checksum ([`check_colors`](Self::check_colors)
+    /// names the error).
     #[must_use]
     pub fn append(&mut self, other: &Self) -> Option<()> {
         if (other.width, other.height) != (self.width, self.height) {
             return None;
         }
-        let base = self.colors.len() as u64;
-        self.masks.extend_from_slice(&other.masks);
-        self.colors.extend_from_slice(&other.colors);
+        let theirs = other.colors.checked().ok()?;
+        let colors = self.colors.owned().ok()?;
+        let base = colors.len() as u64;
+        colors.extend_from_slice(theirs);
+        self.masks.owned().extend_from_slice(other.masks.get());
         self.color_offsets.extend(other.color_offsets.iter().skip(1).map(|o| o + base));
         Some(())
     }
@@ -225,17 +375,48 @@ impl ViewStore {
     fn encode(&self, e: &mut Encoder) {
         e.u32(self.width);
         e.u32(self.height);
-        e.u64s(&self.masks);
+        e.u64s(self.masks.get());
         e.u64s(&self.color_offsets);
-        e.bytes(&self.colors);
+        e.bytes(self.colors.raw());
     }
 
-    fn decode(d: &mut Decoder<'_>, n: usize) -> Result<Self, String> {
+    /// Reads one view of the `VIEW` section; with `mapped` (the file, the section's tag
+    /// and where it starts in the file), the masks and colours stay in the file (masks
+    /// copied only when not 8-byte aligned there). Also returns where the colours lie in
+    /// the section.
+    fn decode(
+        d: &mut Decoder<'_>,
+        n: usize,
+        mapped: Option<(&Arc<MappedFile>, [u8; 4], usize)>,
+    ) -> Result<(Self, std::ops::Range<usize>), String> {
         let width = d.u32("view width").map_err(|e| e.to_string())?;
         let height = d.u32("view height").map_err(|e| e.to_string())?;
-        let masks = d.u64s("masks").map_err(|e| e.to_string())?;
+        let masks_at = d.position() + 8;
+        let raw_masks = d.raw_values(8, "masks").map_err(|e| e.to_string())?;
         let color_offsets = d.u64s("colour offsets").map_err(|e| e.to_string())?;
-        let colors = d.bytes("colours").map_err(|e| e.to_string())?.to_vec();
+        let colors_at = d.position() + 8;
+        let raw_colors = d.bytes("colours").map_err(|e| e.to_string())?;
+        let in_section = colors_at..colors_at + raw_colors.len();
+        let copy = || raw_masks.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().unwrap_or_default())).collect();
+        let (masks, colors) = match mapped {
+            Some((file, tag, start)) => {
+                let at = start + masks_at..start + masks_at + raw_masks.len();
+                let masks = if bytemuck::try_cast_slice::<u8, u64>(file.bytes(at.clone())).is_ok() {
+                    Words::Mapped(Arc::clone(file), at)
+                } else {
+                    Words::Owned(copy())
+                };
+                let colors = Colors::Mapped {
+                    file: Arc::clone(file),
+                    tag,
+                    in_section: in_section.clone(),
+                    at: start + in_section.start..start + in_section.end,
+                    good: Arc::new(OnceLock::new()),
+                };
+                (masks, colors)
+            }
+            None => (Words::Owned(copy()), Colors::Owned(raw_colors.to_vec())),
+        };
         let store = Self {
             width,
             height,
@@ -244,24 +425,42 @@ impl ViewStore {
             color_offsets,
             colors,
         };
-        if store.masks.len() != n * store.words_per_mask || store.color_offsets.len() != n + 1 {
+        store.validate(n)?;
+        Ok((store, in_section))
+    }
+
+    /// Checks that the store holds `n` nodes whose colour offsets rise, end at the colour
+    /// count and match each mask's pixel count, and whose masks have no bit outside the
+    /// image (in parallel over the nodes, without copying a mask).
+    fn validate(&self, n: usize) -> Result<(), String> {
+        let (width, height) = (self.width, self.height);
+        let words = self.masks.get();
+        if words.len() != n * self.words_per_mask || self.color_offsets.len() != n + 1 {
             return Err(format!("{width}x{height} view does not hold {n} nodes"));
         }
-        // Offsets must rise, end at the colour count and match each mask's pixel count.
-        for i in 0..n {
-            let (a, b) = (store.color_offsets[i], store.color_offsets[i + 1]);
-            let pixels: u64 = store.mask_words(i).iter().map(|w| u64::from(w.count_ones())).sum();
-            if b < a || b - a != 3 * pixels {
-                return Err(format!("node {i}: colours do not match its mask"));
-            }
-            if BitMask::from_words(width, height, store.mask_words(i).to_vec()).is_none() {
-                return Err(format!("node {i}: mask has bits outside the image"));
-            }
+        let per_row = width.div_ceil(64) as usize;
+        let tail = width % 64;
+        let outside = if tail == 0 { 0 } else { !((1u64 << tail) - 1) };
+        let bad = (0..n).into_par_iter().find_first(|&i| {
+            let mask = &words[i * self.words_per_mask..(i + 1) * self.words_per_mask];
+            let (a, b) = (self.color_offsets[i], self.color_offsets[i + 1]);
+            let pixels: u64 = mask.iter().map(|w| u64::from(w.count_ones())).sum();
+            let stray =
+                per_row > 0 && outside != 0 && mask.chunks_exact(per_row).any(|row| row[per_row - 1] & outside != 0);
+            b < a || b - a != 3 * pixels || stray
+        });
+        if let Some(i) = bad {
+            let mask = &words[i * self.words_per_mask..(i + 1) * self.words_per_mask];
+            return Err(if BitMask::from_words(width, height, mask.to_vec()).is_none() {
+                format!("node {i}: mask has bits outside the image")
+            } else {
+                format!("node {i}: colours do not match its mask")
+            });
         }
-        if store.color_offsets.last().copied() != Some(store.colors.len() as u64) {
+        if self.color_offsets.last().copied() != Some(self.colors.len() as u64) {
             return Err("colour offsets do not end at the colour count".into());
         }
-        Ok(store)
+        Ok(())
     }
 }
 
@@ -498,12 +697,22 @@ impl Roadmap {
 
     /// Decodes a roadmap from file sections; `path` names the file in errors.
     pub fn from_sections(path: &Path, sections: &[Section]) -> Result<Self, RoadmapFileError> {
+        let find = |tag: &[u8; 4]| sections.iter().find(|s| &s.tag == tag).map(|s| s.data.as_slice());
+        Self::decode(path, &find, None)
+    }
+
+    /// Decodes a roadmap from its sections' bytes (`find`); with `mapped`, the views'
+    /// masks and colours stay in the mapped file.
+    fn decode<'a>(
+        path: &Path,
+        find: &dyn Fn(&[u8; 4]) -> Option<&'a [u8]>,
+        mapped: Option<&Arc<MappedFile>>,
+    ) -> Result<Self, RoadmapFileError> {
         let err = |tag: &str, what: String| RoadmapFileError::Section {
             path: path.to_path_buf(),
             tag: tag.to_string(),
             what,
         };
-        let find = |tag: &[u8; 4]| sections.iter().find(|s| &s.tag == tag).map(|s| s.data.as_slice());
         let need = |tag: &[u8; 4]| find(tag).ok_or_else(|| err(&file::tag_name(*tag), "missing".into()));
         let de = |tag: &'static str| move |e: DecodeError| err(tag, e.to_string());
 
@@ -538,7 +747,9 @@ impl Roadmap {
         }
         let mut views = Vec::with_capacity(count);
         for c in &header.params.cameras {
-            let v = ViewStore::decode(&mut d, n).map_err(|e| err("VIEW", format!("camera {}: {e}", c.name)))?;
+            let at = mapped.and_then(|f| Some((f, *b"VIEW", f.section_start(*b"VIEW")?)));
+            let (v, _) =
+                ViewStore::decode(&mut d, n, at).map_err(|e| err("VIEW", format!("camera {}: {e}", c.name)))?;
             if (v.width, v.height) != (c.width, c.height) {
                 return Err(err(
                     "VIEW",
@@ -567,7 +778,20 @@ impl Roadmap {
         let mut d = Decoder::new(need(b"FEAT")?);
         let fn_ = d.len("rows").map_err(de("FEAT"))?;
         let dim = d.len("dim").map_err(de("FEAT"))?;
-        let data = d.f32s("values").map_err(de("FEAT"))?;
+        let raw = d.raw_values(4, "values").map_err(de("FEAT"))?;
+        // The largest section: copied in parallel pieces (straight from the bytes where
+        // they are aligned, as in a mapped file).
+        let mut data = vec![0f32; raw.len() / 4];
+        match bytemuck::try_cast_slice::<u8, f32>(raw) {
+            Ok(values) => data.par_chunks_mut(1 << 16).zip(values.par_chunks(1 << 16)).for_each(|(o, i)| {
+                o.copy_from_slice(i);
+            }),
+            Err(_) => data.par_chunks_mut(1 << 16).zip(raw.par_chunks(4 << 16)).for_each(|(o, i)| {
+                for (v, c) in o.iter_mut().zip(i.chunks_exact(4)) {
+                    *v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                }
+            }),
+        }
         let features = FeatureMatrix::new(fn_, dim, data).map_err(|e| err("FEAT", e.to_string()))?;
         if fn_ != n && !(fn_ == 0 && dim == 0) {
             return Err(err("FEAT", format!("{fn_} feature rows for {n} nodes")));
@@ -654,6 +878,8 @@ impl Roadmap {
     /// [`to_sections`](Self::to_sections), but the features are encoded as they are
     /// written, not copied first.
     pub fn save(&self, path: &Path) -> Result<(), RoadmapFileError> {
+        // Colours still in a mapped file are checked first: never re-checksum damage.
+        self.check()?;
         let sections = self.sections_but_features(false);
         let mut bodies: Vec<([u8; 4], file::Body<'_>)> =
             sections.iter().map(|s| (s.tag, file::Body::Bytes(&s.data))).collect();
@@ -665,9 +891,189 @@ impl Roadmap {
         file::write_bodies(path, FORMAT_VERSION, &bodies)
     }
 
-    /// Reads a roadmap file, checking its version and checksum.
+    /// Reads a roadmap file, checking its version and every checksum. The file is
+    /// memory-mapped and checked in parallel pieces; the views' masks and colours are
+    /// used in place, not copied (see [`ViewStore`]).
     pub fn load(path: &Path) -> Result<Self, RoadmapFileError> {
-        let sections = file::read(path, FORMAT_VERSION)?;
-        Self::from_sections(path, &sections)
+        Self::load_checking(path, true)
+    }
+
+    /// Reads a roadmap file as [`load`](Self::load) does, but leaves the views' colours
+    /// (which planning does not read; most of the file for image roadmaps) to be checked
+    /// on first use: [`ViewStore::try_foreground`] and [`check`](Self::check) report
+    /// damage there as the error naming the file and section (`img-l2` roadmaps, whose
+    /// metric's vectors the colours are, are checked whole).
+    pub fn open(path: &Path) -> Result<Self, RoadmapFileError> {
+        Self::load_checking(path, false)
+    }
+
+    fn load_checking(path: &Path, all_colors: bool) -> Result<Self, RoadmapFileError> {
+        let file = MappedFile::open(path, FORMAT_VERSION)?;
+        let header: Option<Header> = file.checked(*b"HEAD")?.and_then(|h| serde_json::from_slice(h).ok());
+        let colors_now = all_colors || header.as_ref().is_none_or(|h| h.params.metric == Metric::ImgL2);
+        // Every section but the views' colours is checked now, all pieces in parallel.
+        let mut ranges: Vec<([u8; 4], std::ops::Range<usize>)> =
+            file.tags().into_iter().filter(|t| t != b"VIEW" && t != b"HEAD").map(|t| (t, 0..usize::MAX)).collect();
+        if let Some(view) = file.unchecked(*b"VIEW") {
+            match color_ranges(view).filter(|_| !colors_now) {
+                Some(colors) => {
+                    let mut at = 0;
+                    for c in colors {
+                        ranges.push((*b"VIEW", at..c.start));
+                        at = c.end;
+                    }
+                    ranges.push((*b"VIEW", at..view.len()));
+                }
+                None => ranges.push((*b"VIEW", 0..view.len())),
+            }
+        }
+        file.check_many(&ranges)?;
+        let find = |tag: &[u8; 4]| file.unchecked(*tag);
+        Self::decode(path, &find, Some(&file))
+    }
+
+    /// Checks what [`open`](Self::open) left to check on first use (the views'
+    /// colours); the error names the file and section. A no-op for a roadmap in memory.
+    pub fn check(&self) -> Result<(), RoadmapFileError> {
+        self.views.iter().try_for_each(ViewStore::check_colors)
+    }
+}
+
+/// Where each view's colours lie in the `VIEW` section, read from its (unchecked) length
+/// fields; `None` when they do not describe the section.
+fn color_ranges(view: &[u8]) -> Option<Vec<std::ops::Range<usize>>> {
+    let mut d = Decoder::new(view);
+    let count = d.len("views").ok()?;
+    let mut out = Vec::with_capacity(count.min(64));
+    for _ in 0..count {
+        d.u32("width").ok()?;
+        d.u32("height").ok()?;
+        d.raw_values(8, "masks").ok()?;
+        d.raw_values(8, "colour offsets").ok()?;
+        let at = d.position() + 8;
+        let colors = d.bytes("colours").ok()?;
+        out.push(at..at + colors.len());
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preprocess::{ProcessedFrameSet, ProcessedView};
+    use crate::roadmap::{BuildOptions, RoadmapBuilder};
+    use crate::JointState;
+
+    /// 300 nodes, two 70×50 views (masks not a whole number of words per row), each mask
+    /// a 30×20 block whose place depends on the node, coloured by position (each view's
+    /// colours span several checksummed pieces).
+    fn sample() -> Roadmap {
+        let frame = |i: usize| ProcessedFrameSet {
+            time_ns: i as i64,
+            views: ["a", "b"]
+                .iter()
+                .enumerate()
+                .map(|(v, cam)| {
+                    let (x0, y0) = (((i * 7 + v * 13) % 40) as u32, ((i * 3 + v) % 30) as u32);
+                    let mask =
+                        BitMask::from_fn(70, 50, |x, y| (x0..x0 + 30).contains(&x) && (y0..y0 + 20).contains(&y));
+                    let mut fg = RgbImage::new(70, 50);
+                    for y in 0..50 {
+                        for x in 0..70 {
+                            if mask.get(x, y) {
+                                fg.put(x, y, [x as u8 * 3, y as u8 * 5, (i % 251) as u8]);
+                            }
+                        }
+                    }
+                    ProcessedView {
+                        camera: (*cam).into(),
+                        stamp_ns: i as i64,
+                        foreground: fg,
+                        mask,
+                        links: Vec::new(),
+                        tracked_points: None,
+                    }
+                })
+                .collect(),
+            joints: Some(JointState { names: vec!["j".into()], positions: vec![i as f64 * 0.01] }),
+        };
+        let options = BuildOptions { metric: Metric::Joint, k: 4, ..BuildOptions::default() };
+        let mut b = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
+        b.push(&(0..300).map(frame).collect::<Vec<_>>()).unwrap();
+        b.finish("test", "test", Default::default()).unwrap().0
+    }
+
+    fn section_range(bytes: &[u8], tag: &[u8; 4]) -> std::ops::Range<usize> {
+        let count = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        (0..count)
+            .map(|i| 16 + 24 * i)
+            .find(|&e| &bytes[e..e + 4] == tag)
+            .map(|e| {
+                let off = u64::from_le_bytes(bytes[e + 8..e + 16].try_into().unwrap()) as usize;
+                let len = u64::from_le_bytes(bytes[e + 16..e + 24].try_into().unwrap()) as usize;
+                off..off + len
+            })
+            .unwrap()
+    }
+
+    #[test]
+    fn loaded_roadmaps_equal_the_saved_one_and_damage_names_the_section() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.vrm");
+        let r = sample();
+        r.save(&path).unwrap();
+        let loaded = Roadmap::load(&path).unwrap();
+        assert_eq!(loaded, r);
+        assert_eq!(Roadmap::open(&path).unwrap(), r);
+        assert_eq!(Roadmap::from_sections(&path, &file::read(&path, FORMAT_VERSION).unwrap()).unwrap(), r);
+        for i in [0, 17, 299] {
+            assert_eq!(loaded.views[1].foreground(i), r.views[1].foreground(i));
+            assert_eq!(loaded.views[0].mask(i), r.views[0].mask(i));
+        }
+        // Saving the loaded roadmap writes the same bytes; so does a loaded, grown one's
+        // copy of the first part (push copies the mapped store into memory).
+        let again = dir.path().join("again.vrm");
+        loaded.save(&again).unwrap();
+        assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&path).unwrap());
+        let mut grown = loaded.views[0].clone();
+        grown.push(&r.views[0].foreground(3), &r.views[0].mask(3).unwrap()).unwrap();
+        assert_eq!((grown.len(), grown.foreground(300)), (301, r.views[0].foreground(3)));
+
+        let good = std::fs::read(&path).unwrap();
+        let view = section_range(&good, b"VIEW");
+        let colors = color_ranges(&good[view.clone()]).unwrap();
+        let damaged = |at: usize, name: &str| {
+            let mut b = good.clone();
+            b[at] ^= 0x20;
+            let p = dir.path().join(name);
+            std::fs::write(&p, &b).unwrap();
+            p
+        };
+        // A colour byte of view 1: `load` refuses the file; `open` reads it and reports
+        // the damage when the colours are used.
+        let p = damaged(view.start + (colors[1].start + colors[1].end) / 2, "colours.vrm");
+        let msg = Roadmap::load(&p).unwrap_err().to_string();
+        assert!(msg.contains("colours.vrm") && msg.contains("section VIEW") && msg.contains("corrupted"), "{msg}");
+        let opened = Roadmap::open(&p).unwrap();
+        let msg = opened.check().unwrap_err().to_string();
+        assert!(msg.contains("colours.vrm") && msg.contains("section VIEW") && msg.contains("corrupted"), "{msg}");
+        assert!(opened.views[1].try_foreground(0).is_err());
+        assert!(opened.views[0].try_foreground(0).is_ok());
+        let black = opened.views[1].foreground(0);
+        assert!(black.as_raw().iter().all(|&c| c == 0));
+        assert!(opened.save(&dir.path().join("resaved.vrm")).is_err());
+        assert_eq!(opened.views[1].mask(0), r.views[1].mask(0));
+        // A mask byte, a feature byte, a graph byte: refused by both, naming the section.
+        for (at, tag) in [
+            (view.start + 40, "VIEW"),
+            (section_range(&good, b"FEAT").start + 30, "FEAT"),
+            (section_range(&good, b"GRPH").end - 3, "GRPH"),
+        ] {
+            let p = damaged(at, "other.vrm");
+            for result in [Roadmap::load(&p), Roadmap::open(&p)] {
+                let msg = result.unwrap_err().to_string();
+                assert!(msg.contains("other.vrm") && msg.contains(&format!("section {tag}")), "{msg}");
+            }
+        }
     }
 }
