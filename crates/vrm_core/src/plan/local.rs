@@ -46,9 +46,10 @@ pub trait MotionValidator: Sync {
     /// True when the edge `(u, v)` is safe against `obstacles`. The default builds the
     /// swept image and applies [`edge_is_safe`].
     fn is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
-        let mut out = swept_buffers(roadmap);
-        self.swept(roadmap, u, v, &mut out)?;
-        Ok(edge_is_safe(&out, obstacles))
+        with_swept_buffers(roadmap, |out| {
+            self.swept(roadmap, u, v, out)?;
+            Ok(edge_is_safe(out, obstacles))
+        })
     }
 
     /// Fills `out` with the swept image of the attachment edge from the external `pose`
@@ -72,9 +73,10 @@ pub trait MotionValidator: Sync {
         pose: &PoseImage,
         node: usize,
     ) -> Result<bool, PlanError> {
-        let mut out = swept_buffers(roadmap);
-        self.swept_to_pose(roadmap, pose, node, &mut out)?;
-        Ok(edge_is_safe(&out, obstacles))
+        with_swept_buffers(roadmap, |out| {
+            self.swept_to_pose(roadmap, pose, node, out)?;
+            Ok(edge_is_safe(out, obstacles))
+        })
     }
 }
 
@@ -116,6 +118,55 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
 #[must_use]
 pub fn swept_buffers(roadmap: &Roadmap) -> Vec<BitMask> {
     roadmap.views.iter().map(|v| BitMask::new(v.width(), v.height())).collect()
+}
+
+thread_local! {
+    /// Each thread's swept buffers, reused from edge to edge (the validators fill them
+    /// whole: `u ∪ v` first, then their sweep).
+    static SWEPT: std::cell::RefCell<Vec<BitMask>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// Each thread's scratch for ITP's hulls.
+    static HULLS: std::cell::RefCell<HullScratch> = std::cell::RefCell::new(HullScratch::default());
+}
+
+/// Buffers of ITP's sweep, reused from edge to edge.
+#[derive(Default)]
+struct HullScratch {
+    links: Vec<u16>,
+    pairs: Vec<(TrackedPoint, TrackedPoint)>,
+    pu: Vec<[f32; 2]>,
+    pv: Vec<[f32; 2]>,
+    points: Vec<[f32; 2]>,
+    pts: Vec<[f32; 2]>,
+    hull: Vec<[f32; 2]>,
+}
+
+/// Sets every pixel of `mask` (in place).
+fn fill_all(mask: &mut BitMask) {
+    let (w, per_row) = (mask.width(), mask.words_per_row() as usize);
+    let last = if w % 64 == 0 { !0 } else { (1u64 << (w % 64)) - 1 };
+    for row in mask.words_mut().chunks_exact_mut(per_row.max(1)) {
+        row.fill(!0);
+        if let Some(l) = row.last_mut() {
+            *l = last;
+        }
+    }
+}
+
+/// Runs `f` with this thread's swept buffers for `roadmap` (one mask per view, the
+/// views' sizes), made once per thread and view sizes instead of once per edge; a
+/// nested call (a validator that validates inside its sweep) gets fresh buffers.
+pub fn with_swept_buffers<R>(roadmap: &Roadmap, f: impl FnOnce(&mut [BitMask]) -> R) -> R {
+    SWEPT.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut bufs) => {
+            let fits = bufs.len() == roadmap.views.len()
+                && bufs.iter().zip(&roadmap.views).all(|(m, v)| (m.width(), m.height()) == (v.width(), v.height()));
+            if !fits {
+                *bufs = swept_buffers(roadmap);
+            }
+            f(&mut bufs)
+        }
+        Err(_) => f(&mut swept_buffers(roadmap)),
+    })
 }
 
 /// True unless the swept image overlaps the obstacle in every view (see the
@@ -185,15 +236,7 @@ impl MotionValidator for NoneValidator {
     fn is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
-        let node_free = |i: usize| -> Result<bool, PlanError> {
-            let masks = roadmap
-                .views
-                .iter()
-                .map(|view| view.mask(i).ok_or(PlanError::NodeOutOfRange { node: i, len: view.len() }))
-                .collect::<Result<Vec<BitMask>, _>>()?;
-            Ok(!masks_collide(&masks, obstacles))
-        };
-        Ok(node_free(u)? && node_free(v)?)
+        Ok(!node_collides(roadmap, obstacles, u) && !node_collides(roadmap, obstacles, v))
     }
 
     /// Attachment edges are not checked either (the pose has its own status, and the
@@ -208,6 +251,39 @@ impl MotionValidator for NoneValidator {
         check_node(roadmap, node)?;
         Ok(true)
     }
+}
+
+/// True when node `i`'s masks (read in place) collide with `obstacles` under the
+/// multi-view rule, as [`masks_collide`] decides for copies of them; obstacles that do not
+/// fit the roadmap's views collide (the conservative answer, as there).
+fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, i: usize) -> bool {
+    let fits = obstacles.len() == roadmap.views.len()
+        && obstacles
+            .masks()
+            .iter()
+            .zip(&roadmap.views)
+            .all(|(o, v)| (o.width(), o.height()) == (v.width(), v.height()));
+    if !fits {
+        return true;
+    }
+    if obstacles.is_clear() {
+        return false;
+    }
+    roadmap.views.iter().zip(obstacles.masks()).enumerate().all(|(v, (view, o))| {
+        let Some(b) = obstacles.bounding_box(v) else {
+            return false;
+        };
+        let wpr = o.words_per_row() as usize;
+        let (w0, w1) = (b.x0 as usize / 64, b.x1 as usize / 64);
+        let (a, ob) = (view.mask_words(i), o.words());
+        (b.y0 as usize..=b.y1 as usize).any(|y| {
+            let r = y * wpr;
+            match (a.get(r + w0..=r + w1), ob.get(r + w0..=r + w1)) {
+                (Some(ra), Some(rb)) => ra.iter().zip(rb).any(|(x, z)| x & z != 0),
+                _ => false,
+            }
+        })
+    })
 }
 
 /// Interpolation on the local tangent space, by the paper's superimposition shortcut:
@@ -253,8 +329,23 @@ impl MotionValidator for Lts {
 
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         start_swept(roadmap, u, v, out)?;
-        let support = Self::support(roadmap, u, v);
-        or_node_masks(roadmap, &support[2..], out)?;
+        // The common neighbours of `X^(u,v)` (as `support`), merged in place.
+        let (a, b) = (roadmap.graph.neighbors(u), roadmap.graph.neighbors(v));
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() && j < b.len() {
+            match a[i].cmp(&b[j]) {
+                std::cmp::Ordering::Less => i += 1,
+                std::cmp::Ordering::Greater => j += 1,
+                std::cmp::Ordering::Equal => {
+                    let q = a[i] as usize;
+                    if q != u && q != v {
+                        or_node_masks(roadmap, &[q], out)?;
+                    }
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
         Ok(())
     }
 
@@ -337,7 +428,21 @@ pub fn draw_segment(mask: &mut BitMask, a: [f32; 2], b: [f32; 2], radius: f32) {
 /// within `max(radius, 0.5)` pixels of it (coordinates as [`draw_segment`]). One point
 /// draws a disc, two a stroke. Non-finite points are skipped.
 pub fn fill_hull(mask: &mut BitMask, points: &[[f32; 2]], radius: f32) {
-    let hull = convex_hull(points.iter().copied().filter(|p| p[0].is_finite() && p[1].is_finite()).collect());
+    fill_hull_with(mask, points, radius, &mut Vec::new(), &mut Vec::new());
+}
+
+/// [`fill_hull`] with the point and hull buffers given (reused by ITP from edge to edge).
+fn fill_hull_with(
+    mask: &mut BitMask,
+    points: &[[f32; 2]],
+    radius: f32,
+    pts: &mut Vec<[f32; 2]>,
+    hull: &mut Vec<[f32; 2]>,
+) {
+    pts.clear();
+    pts.extend(points.iter().copied().filter(|p| p[0].is_finite() && p[1].is_finite()));
+    convex_hull_into(pts, hull);
+    let hull = &hull[..];
     match hull.len() {
         0 => return,
         1 => return draw_segment(mask, hull[0], hull[0], radius),
@@ -393,19 +498,20 @@ fn orientation_triangle(pts: &[[f32; 2]]) -> Option<[usize; 3]> {
 }
 
 /// Andrew's monotone chain: the hull counter-clockwise (in x-right, y-down pixel
-/// coordinates: positive cross products), without repeated or collinear points.
-fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
+/// coordinates: positive cross products), without repeated or collinear points, into
+/// `hull` (`pts` is sorted and deduplicated in place).
+fn convex_hull_into(pts: &mut Vec<[f32; 2]>, hull: &mut Vec<[f32; 2]>) {
     pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     pts.dedup();
+    hull.clear();
     if pts.len() < 3 {
-        return pts;
+        hull.extend_from_slice(pts);
+        return;
     }
-    let mut hull: Vec<[f32; 2]> = Vec::with_capacity(2 * pts.len());
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f32; 2]>> =
-            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
-        for &p in iter {
+        for k in 0..pts.len() {
+            let p = if pass == 0 { pts[k] } else { pts[pts.len() - 1 - k] };
             while hull.len() >= start + 2 && signed_area(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
                 hull.pop();
             }
@@ -413,7 +519,6 @@ fn convex_hull(mut pts: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
         }
         hull.pop();
     }
-    hull
 }
 
 /// The robot's half-thickness in the images, pixels: per view, twice the mean distance
@@ -550,25 +655,40 @@ impl Itp {
     /// grouped by `link`, matched by index between the two poses), the hull of its
     /// points in both poses; the whole image when a link cannot be bounded that way.
     fn sweep(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint]) {
-        let mut links: Vec<u16> = a.iter().map(|p| p.link).collect();
-        links.sort_unstable();
-        links.dedup();
-        for link in links {
-            let pairs: Vec<(&TrackedPoint, &TrackedPoint)> =
-                a.iter().zip(b).filter(|(p, q)| p.link == link && q.link == link).collect();
-            if !self.sweep_is_bounded(&pairs) {
-                *mask = BitMask::from_fn(mask.width(), mask.height(), |_, _| true);
+        HULLS.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut scratch) => self.sweep_with(mask, a, b, &mut scratch),
+            Err(_) => self.sweep_with(mask, a, b, &mut HullScratch::default()),
+        });
+    }
+
+    fn sweep_with(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) {
+        s.links.clear();
+        s.links.extend(a.iter().map(|p| p.link));
+        s.links.sort_unstable();
+        s.links.dedup();
+        for li in 0..s.links.len() {
+            let link = s.links[li];
+            s.pairs.clear();
+            s.pairs.extend(a.iter().zip(b).filter(|(p, q)| p.link == link && q.link == link).map(|(p, q)| (*p, *q)));
+            if !self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv) {
+                fill_all(mask);
                 return;
             }
-            let hull_points: Vec<[f32; 2]> = pairs.iter().flat_map(|(p, q)| [[p.u, p.v], [q.u, q.v]]).collect();
-            fill_hull(mask, &hull_points, self.radius);
+            s.points.clear();
+            s.points.extend(s.pairs.iter().flat_map(|(p, q)| [[p.u, p.v], [q.u, q.v]]));
+            fill_hull_with(mask, &s.points, self.radius, &mut s.pts, &mut s.hull);
         }
     }
 
     /// False when one link's points, `(in u, in v)`, move in a way the hull of their
     /// positions does not bound: the link turns too far in the image, turns over out of
     /// it, or shows its other side.
-    fn sweep_is_bounded(&self, pairs: &[(&TrackedPoint, &TrackedPoint)]) -> bool {
+    fn sweep_is_bounded(
+        &self,
+        pairs: &[(TrackedPoint, TrackedPoint)],
+        pu: &mut Vec<[f32; 2]>,
+        pv: &mut Vec<[f32; 2]>,
+    ) -> bool {
         let Some(&(pa, qa)) = pairs.first() else {
             return true;
         };
@@ -590,8 +710,11 @@ impl Itp {
         // of the triangle of three of them: the first, the one farthest from it, and the
         // one farthest from the line through those two (chosen in `u`, the same points
         // in `v`).
-        let (pu, pv): (Vec<[f32; 2]>, Vec<[f32; 2]>) = pairs.iter().map(|(p, q)| ([p.u, p.v], [q.u, q.v])).unzip();
-        if let Some([i0, i1, i2]) = orientation_triangle(&pu) {
+        pu.clear();
+        pv.clear();
+        pu.extend(pairs.iter().map(|(p, _)| [p.u, p.v]));
+        pv.extend(pairs.iter().map(|(_, q)| [q.u, q.v]));
+        if let Some([i0, i1, i2]) = orientation_triangle(pu) {
             let (area_u, area_v) = (signed_area(pu[i0], pu[i1], pu[i2]), signed_area(pv[i0], pv[i1], pv[i2]));
             if area_u.abs() >= self.min_flip_area_px
                 && area_v.abs() >= self.min_flip_area_px
