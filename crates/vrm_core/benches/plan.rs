@@ -9,6 +9,14 @@
 //! - `update_after_1px_move`: `ValidityChecker::update` after both obstacles move one
 //!   pixel (only nodes whose boxes touch the changed region are rechecked).
 //!
+//! - `load`: `Roadmap::load` / `Roadmap::open` of that roadmap saved with 2,000-dimension
+//!   features (the size of an rp-l2 roadmap: about 400 MB), from the page cache;
+//! - `lazy_search`: a lazy plan query on a 20,000-node 3-D k-NN graph whose validator
+//!   refuses a third of the edges (many rounds): the incremental search against
+//!   Dijkstra from scratch every round (the planner before it);
+//! - `dijkstra_ours` / `dijkstra_petgraph`, `components_ours` / `components_petgraph`:
+//!   the graph code against `petgraph` on the same graph.
+//!
 //! `cargo bench -p vrm_core --bench plan`; `vrm bench plan` measures the same on a
 //! simulated CRS A465 roadmap, with plan queries.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
@@ -17,9 +25,11 @@ use std::sync::OnceLock;
 
 use divan::Bencher;
 use vrm_core::features::Metric;
+use vrm_core::knn::{exact_l2, ExactOptions, KnnGraph};
 use vrm_core::plan::{check_nodes, draw_segment, ObstacleSet, ValidityChecker};
 use vrm_core::preprocess::{PreprocessConfig, ProcessedFrameSet, ProcessedView};
 use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
+use vrm_core::search::{dijkstra, shortest_to_goal, IncrementalSearch};
 use vrm_core::{BitMask, JointState, RgbImage};
 
 const SIDE: u32 = 100;
@@ -114,6 +124,132 @@ fn update_after_1px_move(bencher: Bencher) {
         checker.update(r, b.clone()).unwrap();
         checker
     });
+}
+
+/// The bench roadmap with 2,000-dimension features, saved once to a temporary file.
+fn saved() -> &'static std::path::Path {
+    static FILE: OnceLock<(tempfile::TempDir, std::path::PathBuf)> = OnceLock::new();
+    &FILE
+        .get_or_init(|| {
+            let mut r = roadmap().clone();
+            let mut rng = Rng(11);
+            let dim = 2000;
+            let data = (0..r.len() * dim).map(|_| rng.below(1000) as f32 * 1e-3).collect();
+            r.features = vrm_core::features::FeatureMatrix::new(r.len(), dim, data).unwrap();
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("bench.vrm");
+            r.save(&path).unwrap();
+            (dir, path)
+        })
+        .1
+}
+
+#[divan::bench(sample_count = 10)]
+fn load(bencher: Bencher) {
+    let path = saved();
+    bencher.bench(|| Roadmap::load(path).unwrap());
+}
+
+#[divan::bench(sample_count = 10)]
+fn open(bencher: Bencher) {
+    let path = saved();
+    bencher.bench(|| Roadmap::open(path).unwrap());
+}
+
+/// 20,000 random points in the unit cube, k = 10.
+fn cube_graph() -> &'static KnnGraph {
+    static G: OnceLock<KnnGraph> = OnceLock::new();
+    G.get_or_init(|| {
+        let mut rng = Rng(3);
+        let data = (0..n() * 3).map(|_| rng.below(1 << 20) as f32 / (1 << 20) as f32).collect();
+        let x = vrm_core::features::FeatureMatrix::new(n(), 3, data).unwrap();
+        exact_l2(&x, 10, &ExactOptions::default()).unwrap()
+    })
+}
+
+/// Edges refused by the lazy bench's validator: a third, by a hash of the pair.
+fn refused(a: usize, b: usize) -> bool {
+    let (a, b) = (a.min(b) as u64, a.max(b) as u64);
+    (a.wrapping_mul(0x9e37_79b9).wrapping_add(b.wrapping_mul(0x85eb_ca6b)) ^ 0x5bd1).is_multiple_of(3)
+}
+
+/// The lazy loop of the planner, with `search` answering each round.
+fn lazy_rounds(g: &KnnGraph, mut search: impl FnMut(&[(usize, usize)]) -> Option<(Vec<usize>, f64)>) -> usize {
+    let mut rounds = 0;
+    let mut new = Vec::new();
+    while let Some((path, _)) = search(&new) {
+        rounds += 1;
+        new = path.windows(2).map(|e| (e[0], e[1])).filter(|&(a, b)| refused(a, b)).collect();
+        if new.is_empty() {
+            break;
+        }
+    }
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| eprintln!("lazy bench query: {rounds} rounds on {} nodes", g.len()));
+    rounds
+}
+
+fn lazy_query(g: &KnnGraph) -> (Vec<(usize, f64)>, Vec<f64>) {
+    let mut goal = vec![f64::INFINITY; g.len()];
+    goal[g.len() - 1] = 0.0;
+    (vec![(0, 0.0)], goal)
+}
+
+#[divan::bench(sample_count = 10)]
+fn lazy_search_incremental(bencher: Bencher) {
+    let g = cube_graph();
+    let (start, goal) = lazy_query(g);
+    bencher.bench(|| {
+        let mut s = IncrementalSearch::new(g, &start, goal.clone());
+        lazy_rounds(g, |new| {
+            for &(a, b) in new {
+                s.refuse(g, a, b);
+            }
+            s.search(g, |_| true)
+        })
+    });
+}
+
+#[divan::bench(sample_count = 10)]
+fn lazy_search_from_scratch(bencher: Bencher) {
+    let g = cube_graph();
+    let (start, goal) = lazy_query(g);
+    bencher.bench(|| {
+        let mut known = std::collections::HashSet::new();
+        lazy_rounds(g, |new| {
+            known.extend(new.iter().map(|&(a, b)| (a.min(b), a.max(b))));
+            shortest_to_goal(g, &start, &goal, |_| true, |u, _, v| !known.contains(&(u.min(v), u.max(v))))
+        })
+    });
+}
+
+#[divan::bench(sample_count = 20)]
+fn dijkstra_ours(bencher: Bencher) {
+    let g = cube_graph();
+    bencher.bench(|| dijkstra(g, 0, |_| true).dist[g.len() - 1]);
+}
+
+#[divan::bench(sample_count = 20)]
+fn dijkstra_petgraph(bencher: Bencher) {
+    let g = cube_graph();
+    let pg = petgraph::graph::UnGraph::<(), f64, u32>::from_edges(g.edges().map(|(a, b, w)| (a, b, f64::from(w))));
+    bencher.bench(|| {
+        let d = petgraph::algo::dijkstra(&pg, petgraph::graph::NodeIndex::new(0), None, |e| *e.weight());
+        d.get(&petgraph::graph::NodeIndex::new(g.len() - 1)).copied()
+    });
+}
+
+#[divan::bench(sample_count = 20)]
+fn components_ours(bencher: Bencher) {
+    let g = cube_graph();
+    bencher.bench(|| g.connected_components().count);
+}
+
+#[divan::bench(sample_count = 20)]
+fn components_petgraph(bencher: Bencher) {
+    let g = cube_graph();
+    let pg = petgraph::graph::UnGraph::<(), f32, u32>::from_edges(g.edges());
+    bencher.bench(|| petgraph::algo::connected_components(&pg));
 }
 
 fn main() {
