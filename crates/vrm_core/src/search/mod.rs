@@ -19,6 +19,12 @@
 //! assert!(tree.dist[3].is_infinite());
 //! ```
 
+// Why not `petgraph`: `cargo bench -p vrm_core --bench plan -- dijkstra` (20,000 nodes of a
+// 3-D k-NN graph, k = 10, release, machine load ~7 on 2 cores): this Dijkstra 4.10 ms
+// median against `petgraph::algo::dijkstra` 8.11 ms (a HashMap of distances, no
+// predecessors, no node filter, no multi-source or early exit at the goal, which the
+// planner needs). Ours stays; `petgraph` is only a dev-dependency, for that comparison.
+
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
