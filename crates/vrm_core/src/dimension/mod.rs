@@ -2,7 +2,7 @@
 //!
 //! For a sample of points `i`, the neighbourhood `{x_i} ∪ kNN(i)` (`m = k + 1` points,
 //! from a [`KnnGraph`]'s directed lists) is centred on its mean and its `m × m` Gram
-//! matrix diagonalised ([`symmetric_eigen`], Jacobi): the eigenvalues `λ_1 ≥ λ_2 ≥ …` are
+//! matrix diagonalised ([`symmetric_eigen`], nalgebra): the eigenvalues `λ_1 ≥ λ_2 ≥ …` are
 //! the local principal variances (times `m`). The residual of dimension `d` is the
 //! fraction of variance the first `d` components leave unexplained,
 //! `r(d) = Σ_{j > d} λ_j / Σ_j λ_j`, averaged over the sampled points ([`Scree`];
@@ -33,7 +33,7 @@
 //! assert_eq!(estimate_dof(&scree, DofRule::default()), 1);
 //! ```
 
-mod jacobi;
+mod eigen;
 
 use rayon::prelude::*;
 
@@ -41,7 +41,7 @@ use crate::features::hash::hash3;
 use crate::features::FeatureMatrix;
 use crate::knn::KnnGraph;
 
-pub use jacobi::{symmetric_eigen, SymmetricEigen};
+pub use eigen::{symmetric_eigen, SymmetricEigen};
 
 /// Errors of the dimension estimate.
 #[derive(Debug, thiserror::Error)]
@@ -52,6 +52,12 @@ pub enum DimensionError {
     /// A value is NaN or infinite.
     #[error("matrix has a value that is not finite")]
     NotFinite,
+    /// The eigen-solver did not converge (not seen on finite symmetric matrices).
+    #[error("the eigen-decomposition of a {order}x{order} matrix did not converge")]
+    NoConvergence {
+        /// Order of the matrix.
+        order: usize,
+    },
 }
 
 /// Options of [`local_pca_scree`].

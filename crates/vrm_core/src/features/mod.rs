@@ -43,6 +43,7 @@ mod itp;
 mod joint;
 mod projection;
 mod shi_tomasi;
+mod simd;
 
 use serde::{Deserialize, Serialize};
 

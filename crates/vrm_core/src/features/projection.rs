@@ -19,8 +19,11 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::hash::{normal, uniform};
+use std::borrow::Borrow;
+
+use super::hash::{normal, row_key};
 use super::image::layout;
+use super::simd::sparse_row;
 use super::{FeatureError, FeatureMatrix, ViewWeighting};
 use crate::RgbImage;
 
@@ -71,19 +74,129 @@ impl RpConfig {
 
 #[derive(Clone, Debug)]
 enum Storage {
-    /// Nonzeros of input coordinate `i`: `cols[ptr[i]..ptr[i+1]]`, values `vals[..]`.
-    Sparse { ptr: Vec<usize>, cols: Vec<u32>, vals: Vec<f32> },
+    /// Nonzeros of input coordinate `i`: `entries[ptr[i]..ptr[i+1]]`, each `column << 1 |
+    /// negative`; every nonzero is `±value`.
+    Sparse { ptr: Vec<u32>, entries: Entries, value: f32 },
     /// Row-major `D × k`.
     Dense(Vec<f32>),
     /// Nothing stored: each input coordinate's entries are generated when it is used
     /// (the same counter-based values in the same order, so the same results to the
     /// bit). For a few query images, whose few nonzero pixels touch a few rows.
     OnTheFly {
-        /// Sparse: entry probability `1/s` and magnitude; `None` for Gaussian.
-        sparse: Option<(f64, f32)>,
+        /// Sparse: the thresholds of [`SparseRule`] and the magnitude; `None` for Gaussian.
+        sparse: Option<(SparseRule, f32)>,
         /// `1/sqrt(k)` (Gaussian).
         inv_sqrt_k: f64,
     },
+}
+
+/// The sparse entries, two bytes each when `2k` fits in 16 bits (`k ≤ 32768`): the
+/// matrix of three 100×100 views and `k = 2000` is then 1.2 MB, within a core's L2.
+#[derive(Clone, Debug)]
+enum Entries {
+    Narrow(Vec<u16>),
+    Wide(Vec<u32>),
+}
+
+impl Entries {
+    fn len(&self) -> usize {
+        match self {
+            Self::Narrow(e) => e.len(),
+            Self::Wide(e) => e.len(),
+        }
+    }
+}
+
+/// A packed sparse entry `column << 1 | negative`.
+trait Entry: Copy {
+    fn column(self) -> usize;
+    /// The sign bit of an `f32` to flip: `1 << 31` for a negative entry, else 0.
+    fn sign(self) -> u32;
+}
+
+impl Entry for u16 {
+    #[inline(always)]
+    fn column(self) -> usize {
+        usize::from(self >> 1)
+    }
+    #[inline(always)]
+    fn sign(self) -> u32 {
+        u32::from(self & 1) << 31
+    }
+}
+
+impl Entry for u32 {
+    #[inline(always)]
+    fn column(self) -> usize {
+        (self >> 1) as usize
+    }
+    #[inline(always)]
+    fn sign(self) -> u32 {
+        (self & 1) << 31
+    }
+}
+
+/// Which hashed uniforms `u = m · 2⁻⁵³` become entries: `u < p = 1/s` (`m < below`), negative
+/// when `u ≥ p/2` (`m ≥ half`). In integers the comparisons are exact: `m < p · 2⁵³ ⇔ m <
+/// ceil(p · 2⁵³)` for an integer `m`, and scaling by a power of two is exact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct SparseRule {
+    below: u64,
+    half: u64,
+}
+
+impl SparseRule {
+    fn new(s: f64) -> Self {
+        let p = 1.0 / s;
+        let scale = (1u64 << 53) as f64;
+        Self { below: (p * scale).ceil() as u64, half: (0.5 * p * scale).ceil() as u64 }
+    }
+
+    /// The nonzeros of row `i` (packed as [`Entry`]) appended to `out`.
+    fn row(self, seed: u64, i: usize, k: usize, out: &mut Vec<u32>) {
+        sparse_row(row_key(seed, i as u64), k, self.below, self.half, out);
+    }
+}
+
+/// `out[column] ±= product` for the entries of one input coordinate. `x - y` and `x + (-y)`
+/// are the same IEEE operation, and `value · (−v) = −(value · v)`: this adds exactly what
+/// `out[c] += value * entry` with signed entries adds.
+#[inline(always)]
+fn scatter<E: Entry>(entries: &[E], product: f32, out: &mut [f32]) {
+    let bits = product.to_bits();
+    for &e in entries {
+        if let Some(o) = out.get_mut(e.column()) {
+            *o += f32::from_bits(bits ^ e.sign());
+        }
+    }
+}
+
+/// Calls `f(byte index, byte)` for every nonzero byte of `raw`, in order; eight pixels
+/// (three words) of zeros are skipped at a time (foreground images are mostly zero).
+#[inline(always)]
+fn for_each_nonzero(raw: &[u8], mut f: impl FnMut(usize, u8)) {
+    let mut chunks = raw.chunks_exact(24);
+    let mut base = 0;
+    for chunk in chunks.by_ref() {
+        let word = |a: usize| {
+            let mut w = [0u8; 8];
+            w.copy_from_slice(&chunk[a..a + 8]);
+            u64::from_ne_bytes(w)
+        };
+        if word(0) | word(8) | word(16) != 0 {
+            for (t, &b) in chunk.iter().enumerate() {
+                if b != 0 {
+                    f(base + t, b);
+                }
+            }
+        }
+        base += 24;
+    }
+    for (t, &b) in chunks.remainder().iter().enumerate() {
+        if b != 0 {
+            f(base + t, b);
+        }
+    }
 }
 
 /// A `D → k` random projection (see the module docs).
@@ -109,7 +222,7 @@ impl RandomProjection {
             ProjectionKind::Gaussian => None,
             ProjectionKind::Sparse(density) => {
                 let s = sparse_s(density, input_dim)?;
-                Some((1.0 / s, (s.sqrt() * inv_sqrt_k) as f32))
+                Some((SparseRule::new(s), (s.sqrt() * inv_sqrt_k) as f32))
             }
         };
         Ok(Self { input_dim, config: *config, storage: Storage::OnTheFly { sparse, inv_sqrt_k } })
@@ -135,35 +248,48 @@ impl RandomProjection {
             }
             ProjectionKind::Sparse(density) => {
                 let s = sparse_s(density, input_dim)?;
-                let p = 1.0 / s;
+                let rule = SparseRule::new(s);
                 let value = (s.sqrt() * inv_sqrt_k) as f32;
-                let rows: Vec<(Vec<u32>, Vec<f32>)> = (0..input_dim)
+                // Rows in blocks, in parallel; each block's entries and row lengths.
+                const ROWS: usize = 1024;
+                let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..input_dim.div_ceil(ROWS))
                     .into_par_iter()
-                    .map(|i| {
-                        let mut cols = Vec::new();
-                        let mut vals = Vec::new();
-                        for j in 0..k {
-                            let u = uniform(seed, i as u64, j as u64);
-                            if u < p {
-                                cols.push(j as u32);
-                                // Lower half positive, upper half negative: P = 1/(2s) each.
-                                vals.push(if u < 0.5 * p { value } else { -value });
-                            }
+                    .map(|b| {
+                        let rows = b * ROWS..((b + 1) * ROWS).min(input_dim);
+                        let mut lens = Vec::with_capacity(rows.len());
+                        let mut entries = Vec::with_capacity(rows.len() * (k as f64 / s).ceil() as usize + 16);
+                        for i in rows {
+                            let before = entries.len();
+                            rule.row(seed, i, k, &mut entries);
+                            lens.push((entries.len() - before) as u32);
                         }
-                        (cols, vals)
+                        (lens, entries)
                     })
                     .collect();
-                let mut ptr = Vec::with_capacity(input_dim + 1);
-                ptr.push(0);
-                let total: usize = rows.iter().map(|r| r.0.len()).sum();
-                let mut cols = Vec::with_capacity(total);
-                let mut vals = Vec::with_capacity(total);
-                for (c, v) in rows {
-                    cols.extend(c);
-                    vals.extend(v);
-                    ptr.push(cols.len());
+                let total: usize = blocks.iter().map(|b| b.1.len()).sum();
+                if u32::try_from(total).is_err() {
+                    return Err(FeatureError::Parameter(format!(
+                        "a sparse projection of {input_dim} x {k} with {total} nonzeros (at most 2^32 - 1)"
+                    )));
                 }
-                Storage::Sparse { ptr, cols, vals }
+                let mut ptr = Vec::with_capacity(input_dim + 1);
+                ptr.push(0u32);
+                let mut at = 0u32;
+                for len in blocks.iter().flat_map(|b| &b.0) {
+                    at += len;
+                    ptr.push(at);
+                }
+                let entries = if k <= 1 << 15 {
+                    // Every packed entry is below 2k <= 2^16.
+                    Entries::Narrow(blocks.iter().flat_map(|b| &b.1).map(|&e| e as u16).collect())
+                } else {
+                    let mut all = Vec::with_capacity(total);
+                    for b in &blocks {
+                        all.extend_from_slice(&b.1);
+                    }
+                    Entries::Wide(all)
+                };
+                Storage::Sparse { ptr, entries, value }
             }
         };
         Ok(Self { input_dim, config: *config, storage })
@@ -191,21 +317,23 @@ impl RandomProjection {
     #[must_use]
     pub fn nonzeros(&self) -> usize {
         match &self.storage {
-            Storage::Sparse { vals, .. } => vals.len(),
+            Storage::Sparse { entries, .. } => entries.len(),
             Storage::Dense(m) => m.len(),
             Storage::OnTheFly { .. } => 0,
         }
     }
 
-    /// `out += value · R[i, :]` (the contribution of input coordinate `i`).
+    /// `out += value · R[i, :]` (the contribution of input coordinate `i`); `scratch`
+    /// holds the generated entries of an on-the-fly sparse row.
     #[inline]
-    fn add_coordinate(&self, i: usize, value: f32, out: &mut [f32]) {
+    fn add_coordinate(&self, i: usize, value: f32, out: &mut [f32], scratch: &mut Vec<u32>) {
         let k = self.config.dim;
         match &self.storage {
-            Storage::Sparse { ptr, cols, vals } => {
-                let (a, b) = (ptr[i], ptr[i + 1]);
-                for (&c, &v) in cols[a..b].iter().zip(&vals[a..b]) {
-                    out[c as usize] += value * v;
+            Storage::Sparse { ptr, entries, value: v } => {
+                let (a, b) = (ptr[i] as usize, ptr[i + 1] as usize);
+                match entries {
+                    Entries::Narrow(e) => scatter(&e[a..b], value * v, out),
+                    Entries::Wide(e) => scatter(&e[a..b], value * v, out),
                 }
             }
             Storage::Dense(m) => {
@@ -213,14 +341,10 @@ impl RandomProjection {
                     *o += value * r;
                 }
             }
-            &Storage::OnTheFly { sparse: Some((p, magnitude)), .. } => {
-                let seed = self.config.seed;
-                for (j, o) in out.iter_mut().enumerate() {
-                    let u = uniform(seed, i as u64, j as u64);
-                    if u < p {
-                        *o += value * if u < 0.5 * p { magnitude } else { -magnitude };
-                    }
-                }
+            &Storage::OnTheFly { sparse: Some((rule, magnitude)), .. } => {
+                scratch.clear();
+                rule.row(self.config.seed, i, k, scratch);
+                scatter(scratch, value * magnitude, out);
             }
             &Storage::OnTheFly { sparse: None, inv_sqrt_k } => {
                 let seed = self.config.seed;
@@ -235,33 +359,41 @@ impl RandomProjection {
     pub fn project(&self, x: &[f32], out: &mut [f32]) -> Result<(), FeatureError> {
         self.check(x.len(), out.len())?;
         out.fill(0.0);
+        let mut scratch = Vec::new();
         for (i, &v) in x.iter().enumerate() {
             if v != 0.0 {
-                self.add_coordinate(i, v, out);
+                self.add_coordinate(i, v, out, &mut scratch);
             }
         }
         Ok(())
     }
 
     /// Projects the concatenated vector of `views` (as [`super::image_vector`] with
-    /// `weights`) without building it: only nonzero bytes are visited.
-    pub fn project_views(&self, views: &[RgbImage], weights: &[f32], out: &mut [f32]) -> Result<(), FeatureError> {
-        self.check(super::views_dim(views), out.len())?;
+    /// `weights`) without building it: only nonzero bytes are visited, in coordinate
+    /// order, so each output is the same sum in the same order as [`project`](Self::project)'s.
+    pub fn project_views<V: Borrow<RgbImage>>(
+        &self,
+        views: &[V],
+        weights: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), FeatureError> {
+        let dim: usize = views.iter().map(|v| v.borrow().as_raw().len()).sum();
+        self.check(dim, out.len())?;
         out.fill(0.0);
         let mut off = 0;
+        let mut scratch = Vec::new();
         for (view, &w) in views.iter().zip(weights) {
             let s = w / 255.0;
-            let raw = view.as_raw();
-            // Whole zero pixels are skipped three bytes at a time.
-            for (px, rgb) in raw.chunks_exact(3).enumerate() {
-                if rgb == [0, 0, 0] {
-                    continue;
+            let raw = view.borrow().as_raw();
+            match &self.storage {
+                // The hot path, monomorphised per entry width.
+                Storage::Sparse { ptr, entries: Entries::Narrow(e), value } => {
+                    project_sparse(raw, off, s, *value, ptr, e, out);
                 }
-                for (c, &b) in rgb.iter().enumerate() {
-                    if b != 0 {
-                        self.add_coordinate(off + px * 3 + c, f32::from(b) * s, out);
-                    }
+                Storage::Sparse { ptr, entries: Entries::Wide(e), value } => {
+                    project_sparse(raw, off, s, *value, ptr, e, out);
                 }
+                _ => for_each_nonzero(raw, |t, b| self.add_coordinate(off + t, f32::from(b) * s, out, &mut scratch)),
             }
             off += raw.len();
         }
@@ -307,6 +439,15 @@ fn sparse_s(density: SparseDensity, input_dim: usize) -> Result<f64, FeatureErro
     }
 }
 
+/// `out += R[off + t, :] · (byte_t · s)` for the nonzero bytes `t` of one view.
+fn project_sparse<E: Entry>(raw: &[u8], off: usize, s: f32, value: f32, ptr: &[u32], e: &[E], out: &mut [f32]) {
+    let rows = &ptr[off..off + raw.len() + 1];
+    for_each_nonzero(raw, |t, b| {
+        let (a, z) = (rows[t] as usize, rows[t + 1] as usize);
+        scatter(&e[a..z], f32::from(b) * s * value, out);
+    });
+}
+
 /// The `rp-l2` features: the random projection of each sample's `img-l2` vector,
 /// computed from the images directly (the `D`-vectors are never materialised).
 pub fn rp_l2_features<S: AsRef<[RgbImage]> + Sync>(
@@ -328,6 +469,7 @@ pub fn rp_l2_features<S: AsRef<[RgbImage]> + Sync>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::features::hash::uniform;
     use crate::features::img_l2_features;
 
     fn sq(a: &[f32], b: &[f32]) -> f64 {
@@ -352,6 +494,71 @@ mod tests {
         }
         let bad = RpConfig { kind: ProjectionKind::Sparse(SparseDensity::Fixed(0.5)), ..RpConfig::default() };
         assert!(RandomProjection::on_the_fly(d, &bad).is_err());
+    }
+
+    /// The projection as the module docs define it, entry by entry in coordinate order:
+    /// `out[j] += (byte · w / 255) · R[i, j]` with `R[i, j] = ±sqrt(s)/sqrt(k)` when
+    /// `uniform(seed, i, j) < 1/s` (positive below `1/(2s)`).
+    fn reference_sparse(views: &[RgbImage], weights: &[f32], config: &RpConfig, s: f64) -> Vec<f32> {
+        let k = config.dim;
+        let p = 1.0 / s;
+        let magnitude = (s.sqrt() / (k as f64).sqrt()) as f32;
+        let mut out = vec![0.0f32; k];
+        let mut i = 0u64;
+        for (view, &w) in views.iter().zip(weights) {
+            let scale = w / 255.0;
+            for &b in view.as_raw() {
+                if b != 0 {
+                    let value = f32::from(b) * scale;
+                    for (j, o) in out.iter_mut().enumerate() {
+                        let u = uniform(config.seed, i, j as u64);
+                        if u < p {
+                            *o += value * if u < 0.5 * p { magnitude } else { -magnitude };
+                        }
+                    }
+                }
+                i += 1;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn sparse_projection_equals_the_definition_to_the_bit() {
+        // Three views of different sizes, foreground blobs of varied colours, odd tails.
+        let mut views = vec![RgbImage::new(13, 7), RgbImage::new(9, 9), RgbImage::new(5, 3)];
+        for (v, view) in views.iter_mut().enumerate() {
+            for y in 0..view.height() {
+                for x in 0..view.width() {
+                    if uniform(v as u64, u64::from(x), u64::from(y)) < 0.4 {
+                        let c = |t: u64| (uniform(9, u64::from(x * 31 + y), t) * 256.0) as u8;
+                        view.put(x, y, [c(0), c(1), c(2) / 4]);
+                    }
+                }
+            }
+        }
+        let d: usize = views.iter().map(|v| v.as_raw().len()).sum();
+        for (k, density, weights) in [
+            (300, SparseDensity::SqrtDim, [1.0f32, 1.0, 1.0]),
+            (64, SparseDensity::Achlioptas, [0.7, 1.3, 2.0]),
+            (1, SparseDensity::Fixed(1.0), [1.0, 1.0, 1.0]),
+            (40_000, SparseDensity::SqrtDim, [1.0, 0.5, 1.0]),
+        ] {
+            let config = RpConfig { dim: k, kind: ProjectionKind::Sparse(density), seed: 3 };
+            let s = sparse_s(density, d).unwrap();
+            let want = reference_sparse(&views, &weights, &config, s);
+            for rp in [RandomProjection::new(d, &config).unwrap(), RandomProjection::on_the_fly(d, &config).unwrap()] {
+                let mut got = vec![f32::NAN; k];
+                rp.project_views(&views, &weights, &mut got).unwrap();
+                let same = got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "k {k} {density:?}: {:?} vs {:?}", &got[..k.min(6)], &want[..k.min(6)]);
+                // Views by reference give the same.
+                let refs: Vec<&RgbImage> = views.iter().collect();
+                let mut again = vec![0.0f32; k];
+                rp.project_views(&refs, &weights, &mut again).unwrap();
+                assert_eq!(again, got);
+            }
+        }
     }
 
     /// Synthetic "foreground" vectors: a random ~15 % of coordinates nonzero.

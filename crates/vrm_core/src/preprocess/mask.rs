@@ -151,10 +151,19 @@ pub(crate) fn foreground_mask_full(
     if background.width() != w || background.height() != h {
         return Err(size_error(background.width(), background.height(), w, h));
     }
-    let mut words = threshold(image, background, params, &mut scratch.exceed);
+    let mut mask = BitMask::new(w, h);
+    let wpr = w.div_ceil(64) as usize;
+    if mask.words().len() != wpr * h as usize {
+        return Err(PreprocessError::InvalidConfig(format!(
+            "foreground mask of a {w}x{h} image: {} words, expected {}",
+            mask.words().len(),
+            wpr * h as usize
+        )));
+    }
+    let words = mask.words_mut();
+    threshold(image, background, params, &mut scratch.exceed, words);
     if let Some(ov) = color_override {
         if ov.pixels.width() == w && ov.pixels.height() == h {
-            let wpr = w.div_ceil(64) as usize;
             let raw = image.as_raw();
             for y in 0..h as usize {
                 for (wi, &word) in ov.pixels.row(y as u32).iter().enumerate() {
@@ -180,24 +189,13 @@ pub(crate) fn foreground_mask_full(
     if params.min_component > 1 {
         // Remove foreground components of fewer than `min_component` pixels.
         let eight = params.connectivity == Connectivity::Eight;
-        scratch.runs.prune(&mut words, w, h, false, eight, params.min_component as usize, false);
+        scratch.runs.prune(words, w, h, false, eight, params.min_component as usize, false);
     }
     if params.max_hole > 0 {
         // Fill background components of at most `max_hole` pixels off the border.
         let eight = params.connectivity.dual() == Connectivity::Eight;
-        scratch.runs.prune(&mut words, w, h, true, eight, params.max_hole as usize + 1, true);
+        scratch.runs.prune(words, w, h, true, eight, params.max_hole as usize + 1, true);
     }
-    let mut mask = BitMask::new(image.width(), image.height());
-    if mask.words().len() != words.len() {
-        return Err(PreprocessError::InvalidConfig(format!(
-            "foreground mask of a {}x{} image: {} words, expected {}",
-            image.width(),
-            image.height(),
-            words.len(),
-            mask.words().len()
-        )));
-    }
-    mask.words_mut().copy_from_slice(&words);
     Ok(mask)
 }
 
@@ -253,60 +251,50 @@ fn size_error(expected_width: u32, expected_height: u32, width: u32, height: u32
     PreprocessError::ImageSize { expected_width, expected_height, width, height }
 }
 
-/// The raw foreground bits (before clean-up), packed row-major with word-aligned rows.
-/// Sizes are checked by the caller.
-fn threshold(image: &RgbImage, background: &RgbImage, params: &ForegroundParams, exceed: &mut Vec<u8>) -> Vec<u64> {
+/// The raw foreground bits (before clean-up), packed row-major with word-aligned rows into
+/// `words` (`ceil(w / 64) · h` words, zero on entry). Sizes are checked by the caller.
+fn threshold(
+    image: &RgbImage,
+    background: &RgbImage,
+    params: &ForegroundParams,
+    exceed: &mut Vec<u8>,
+    words: &mut [u64],
+) {
     let w = image.width() as usize;
-    let h = image.height() as usize;
     let wpr = w.div_ceil(64);
-    let mut words = vec![0u64; wpr * h];
     if w == 0 {
-        return words;
+        return;
     }
     let (img, bg) = (image.as_raw(), background.as_raw());
+    let n = img.len();
+    exceed.resize(n, 0);
+    let (ex, img, bg) = (&mut exceed[..n], &img[..n], &bg[..n]);
     match params.distance {
         ColorDistance::MaxChannel => {
             // max(|d|) > t  <=>  some channel's |d| > t: a byte-wise pass (vectorises),
             // then an OR over each pixel's three bytes.
             let Ok(t) = u8::try_from(params.threshold) else {
-                return words;
+                return;
             };
-            let n = img.len();
-            exceed.resize(n, 0);
-            let (ex, img, bg) = (&mut exceed[..n], &img[..n], &bg[..n]);
             for i in 0..n {
                 // |a - b| as two saturating subtractions, equal-length slices: vectorises.
                 let (a, b) = (img[i], bg[i]);
                 ex[i] = u8::from((a.saturating_sub(b) | b.saturating_sub(a)) > t);
             }
-            pack_any_channel(&mut words, w, wpr, exceed);
         }
         ColorDistance::Euclidean => {
+            // The decision of each pixel in its first byte, zero in the other two: the same
+            // packing as above then takes it.
             let t2 = u32::from(params.threshold) * u32::from(params.threshold);
-            exceed.resize(img.len(), 0);
-            for ((e, &a), &b) in exceed.iter_mut().zip(img).zip(bg) {
-                *e = a.abs_diff(b);
+            for ((e, a), b) in ex.chunks_exact_mut(3).zip(img.chunks_exact(3)).zip(bg.chunks_exact(3)) {
+                let d = [0, 1, 2].map(|c| u32::from(a[c].abs_diff(b[c])));
+                e[0] = u8::from(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > t2);
+                e[1] = 0;
+                e[2] = 0;
             }
-            pack_rows(&mut words, w, wpr, exceed, |p| {
-                let (d0, d1, d2) = (u32::from(p[0]), u32::from(p[1]), u32::from(p[2]));
-                u8::from(d0 * d0 + d1 * d1 + d2 * d2 > t2)
-            });
         }
     }
-    words
-}
-
-/// Sets bit `x` of row `y` when `pixel(&samples[3 * (y * w + x)..][..3])` is 1.
-fn pack_rows(words: &mut [u64], w: usize, wpr: usize, samples: &[u8], pixel: impl Fn(&[u8]) -> u8) {
-    for (row, wrow) in samples.chunks_exact(3 * w).zip(words.chunks_exact_mut(wpr)) {
-        for (chunk, word) in row.chunks(3 * 64).zip(wrow.iter_mut()) {
-            let mut bits = 0u64;
-            for (i, p) in chunk.chunks_exact(3).enumerate() {
-                bits |= u64::from(pixel(p)) << i;
-            }
-            *word = bits;
-        }
-    }
+    pack_any_channel(words, w, wpr, ex);
 }
 
 /// Sets bit `x` of row `y` when any of the three 0/1 bytes of pixel `(x, y)` in `exceed`

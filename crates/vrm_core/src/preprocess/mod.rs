@@ -50,7 +50,6 @@ mod mask;
 mod resize;
 mod segment;
 
-use std::borrow::Cow;
 use std::cell::RefCell;
 
 use rayon::prelude::*;
@@ -63,6 +62,7 @@ pub use mask::{
     foreground_image, foreground_mask, foreground_mask_with, ColorDistance, Connectivity, ForegroundParams,
     ForegroundScratch,
 };
+use resize::AreaResizer;
 pub use resize::{resize_area, resize_mask, MaskResize};
 pub use segment::{segment_links, LinkColor};
 
@@ -232,8 +232,25 @@ struct CameraBackground {
     always_robot: Option<BitMask>,
 }
 
+/// A thread's working memory: nothing is allocated per view once it has seen one view of
+/// each size (the foreground image, which the result owns, aside).
+#[derive(Debug)]
+struct Scratch {
+    foreground: ForegroundScratch,
+    /// The last resize's weights, and its output and row buffers.
+    resizer: Option<AreaResizer>,
+    resized: RgbImage,
+    row: Vec<u32>,
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self { foreground: ForegroundScratch::default(), resizer: None, resized: RgbImage::new(0, 0), row: Vec::new() }
+    }
+}
+
 thread_local! {
-    static SCRATCH: RefCell<ForegroundScratch> = RefCell::new(ForegroundScratch::default());
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
 }
 
 /// Turns frame sets into working-resolution foreground images and masks (see the module
@@ -300,15 +317,18 @@ impl Preprocessor {
 
     /// Processes one view.
     pub fn process_view(&self, view: &View) -> Result<ProcessedView, PreprocessError> {
-        let (bg, small) = self.working_image(&view.camera, &view.image)?;
+        let bg = self.background(&view.camera, &view.image)?;
         let params = &self.config.foreground;
         let ov = self.color_override(bg);
-        let (mask, foreground) = with_scratch(|s| mask::foreground_with(&small, &bg.working, params, ov.as_ref(), s))?;
-        let links = if self.config.links.is_empty() {
-            Vec::new()
-        } else {
-            segment_links(&small, &mask, &self.config.links, self.config.link_tolerance)?
-        };
+        let (mask, foreground, links) = self.with_working_image(&view.image, |small, s| {
+            let (mask, foreground) = mask::foreground_with(small, &bg.working, params, ov.as_ref(), s)?;
+            let links = if self.config.links.is_empty() {
+                Vec::new()
+            } else {
+                segment_links(small, &mask, &self.config.links, self.config.link_tolerance)?
+            };
+            Ok::<_, PreprocessError>((mask, foreground, links))
+        })?;
         let (sx, sy) = (
             self.config.width as f32 / view.image.width() as f32,
             self.config.height as f32 / view.image.height() as f32,
@@ -330,10 +350,12 @@ impl Preprocessor {
     /// The foreground mask of `image` (a camera image of `camera`) at the working
     /// resolution: the same as [`ProcessedView::mask`].
     pub fn foreground_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
-        let (bg, small) = self.working_image(camera, image)?;
+        let bg = self.background(camera, image)?;
         let params = &self.config.foreground;
         let ov = self.color_override(bg);
-        with_scratch(|s| mask::foreground_mask_full(&small, &bg.working, params, ov.as_ref(), s))
+        self.with_working_image(image, |small, s| {
+            mask::foreground_mask_full(small, &bg.working, params, ov.as_ref(), s)
+        })
     }
 
     /// Always-robot pixels are decided by link colour, when both are known.
@@ -361,15 +383,20 @@ impl Preprocessor {
         let full = bg.model.image();
         let params = &self.config.foreground;
         let mut mask = if full.width() == image.width() && full.height() == image.height() {
-            let m = with_scratch(|s| foreground_mask_with(image, full, params, s))?;
+            let m = with_scratch(|s| foreground_mask_with(image, full, params, &mut s.foreground))?;
             resize_mask(&m, self.config.width, self.config.height, MaskResize::Any)
         } else {
-            let (_, small) = self.working_image(camera, image)?;
-            with_scratch(|s| foreground_mask_with(&small, &bg.working, params, s))?
+            self.with_working_image(image, |small, s| foreground_mask_with(small, &bg.working, params, s))?
         };
         if let Some(always) = &bg.always_robot {
-            let cleared = BitMask::from_fn(mask.width(), mask.height(), |x, y| mask.get(x, y) && !always.get(x, y));
-            mask = cleared;
+            if (always.width(), always.height()) == (mask.width(), mask.height()) {
+                // Same size, same word layout: clear the always-robot pixels word by word.
+                for (m, &a) in mask.words_mut().iter_mut().zip(always.words()) {
+                    *m &= !a;
+                }
+            } else {
+                mask = BitMask::from_fn(mask.width(), mask.height(), |x, y| mask.get(x, y) && !always.get(x, y));
+            }
         }
         Ok(mask)
     }
@@ -392,19 +419,24 @@ impl Preprocessor {
         Ok(bg)
     }
 
-    fn working_image<'a>(
-        &self,
-        camera: &str,
-        image: &'a RgbImage,
-    ) -> Result<(&CameraBackground, Cow<'a, RgbImage>), PreprocessError> {
-        let bg = self.background(camera, image)?;
+    /// Runs `f` with `image` at the working resolution — `image` itself when it has that
+    /// size (no resize, no copy), else resized into this thread's buffer by its cached
+    /// [`AreaResizer`] — and this thread's foreground scratch.
+    fn with_working_image<T>(&self, image: &RgbImage, f: impl FnOnce(&RgbImage, &mut ForegroundScratch) -> T) -> T {
         let (w, h) = (self.config.width, self.config.height);
-        let small = if image.width() == w && image.height() == h {
-            Cow::Borrowed(image)
-        } else {
-            Cow::Owned(resize_area(image, w, h))
-        };
-        Ok((bg, small))
+        with_scratch(|s| {
+            if (image.width(), image.height()) == (w, h) {
+                return f(image, &mut s.foreground);
+            }
+            let source = (image.width(), image.height());
+            let resizer = match s.resizer.take() {
+                Some(r) if r.source_size() == source && r.output_size() == (w, h) => r,
+                _ => AreaResizer::new(source.0, source.1, w, h),
+            };
+            resizer.resize_into(image, &mut s.resized, &mut s.row);
+            s.resizer = Some(resizer);
+            f(&s.resized, &mut s.foreground)
+        })
     }
 }
 
@@ -418,10 +450,10 @@ fn same_camera_size(a: (u32, u32), b: (u32, u32)) -> bool {
 }
 
 /// Runs `f` with this thread's scratch memory (a fresh one if it is already in use).
-fn with_scratch<T>(f: impl FnOnce(&mut ForegroundScratch) -> T) -> T {
+fn with_scratch<T>(f: impl FnOnce(&mut Scratch) -> T) -> T {
     SCRATCH.with(|cell| match cell.try_borrow_mut() {
         Ok(mut s) => f(&mut s),
-        Err(_) => f(&mut ForegroundScratch::default()),
+        Err(_) => f(&mut Scratch::default()),
     })
 }
 

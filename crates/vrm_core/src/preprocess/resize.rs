@@ -64,6 +64,11 @@ impl AxisWeights {
         Self { first, offsets, weights }
     }
 
+    /// The most source pixels any destination pixel takes.
+    fn max_taps(&self) -> usize {
+        self.offsets.windows(2).map(|w| (w[1] - w[0]) as usize).max().unwrap_or(0)
+    }
+
     /// `(first source index, weights)` of destination pixel `i`.
     fn taps(&self, i: usize) -> (usize, &[u32]) {
         let a = self.offsets[i] as usize;
@@ -78,23 +83,248 @@ impl AxisWeights {
 /// image of the requested size; a zero requested size gives an empty image.
 #[must_use]
 pub fn resize_area(src: &RgbImage, width: u32, height: u32) -> RgbImage {
-    let (sw, sh) = (src.width(), src.height());
-    if sw == width && sh == height {
+    if (src.width(), src.height()) == (width, height) {
         return src.clone();
     }
     let mut out = RgbImage::new(width, height);
-    if sw == 0 || sh == 0 || width == 0 || height == 0 {
-        return out;
-    }
-    let xw = AxisWeights::new(sw, width);
-    let yw = AxisWeights::new(sh, height);
-    // The vertical sums are integers up to 255 * src_height: exact in f32 below 2^24.
-    if 255 * u64::from(sh) < 1 << 24 {
-        area_kernel::<f32>(src, &xw, &yw, &mut out);
-    } else {
-        area_kernel::<f64>(src, &xw, &yw, &mut out);
-    }
+    AreaResizer::new(src.width(), src.height(), width, height).resize_into(src, &mut out, &mut Vec::new());
     out
+}
+
+/// Column taps of the integer kernel: every output pixel takes exactly `taps` source
+/// pixels from `first[x] / 3` on, with weights `weights[x * taps..][..taps]` (zero-padded).
+#[derive(Debug, Clone)]
+struct ColumnTaps {
+    taps: usize,
+    first: Vec<usize>,
+    weights: Vec<u32>,
+}
+
+/// How one size is resized to another.
+#[derive(Debug, Clone)]
+enum Plan {
+    /// Equal sizes.
+    Copy,
+    /// A zero size on either side: the output is black (or empty).
+    Black,
+    /// The integer kernel (at most 2^23 source pixels).
+    Integer { div: Divider, columns: ColumnTaps },
+    /// The floating-point kernel otherwise.
+    Float,
+}
+
+/// An exact area resize from one size to another, its weights computed once: resizing into
+/// a caller's image and row buffer allocates nothing (when the image already has the
+/// output size). The preprocessor keeps one per thread.
+#[derive(Debug, Clone)]
+pub(crate) struct AreaResizer {
+    src: (u32, u32),
+    dst: (u32, u32),
+    xw: AxisWeights,
+    yw: AxisWeights,
+    plan: Plan,
+}
+
+impl AreaResizer {
+    /// The resize of `src_width × src_height` images to `width × height`.
+    pub(crate) fn new(src_width: u32, src_height: u32, width: u32, height: u32) -> Self {
+        let (src, dst) = ((src_width, src_height), (width, height));
+        let empty = src_width == 0 || src_height == 0 || width == 0 || height == 0;
+        let (xw, yw) = if empty {
+            (AxisWeights::new(1, 1), AxisWeights::new(1, 1))
+        } else {
+            (AxisWeights::new(src_width, width), AxisWeights::new(src_height, height))
+        };
+        let plan = if src == dst {
+            Plan::Copy
+        } else if empty {
+            Plan::Black
+        } else {
+            let taps = xw.max_taps();
+            match Divider::new(u64::from(src_width) * u64::from(src_height)) {
+                Some(div) => {
+                    let mut first = Vec::with_capacity(width as usize);
+                    let mut weights = vec![0u32; width as usize * taps];
+                    for (ox, w) in weights.chunks_exact_mut(taps).enumerate() {
+                        let (i0, ws) = xw.taps(ox);
+                        first.push(i0 * 3);
+                        w[..ws.len()].copy_from_slice(ws);
+                    }
+                    Plan::Integer { div, columns: ColumnTaps { taps, first, weights } }
+                }
+                _ => Plan::Float,
+            }
+        };
+        Self { src, dst, xw, yw, plan }
+    }
+
+    /// Source size this resizer is for.
+    pub(crate) fn source_size(&self) -> (u32, u32) {
+        self.src
+    }
+
+    /// Output size.
+    pub(crate) fn output_size(&self) -> (u32, u32) {
+        self.dst
+    }
+
+    /// Resizes `src` (of [`source_size`](Self::source_size); another size is resized by a
+    /// fresh resizer) into `out`, which is reallocated only when it is not of the output
+    /// size; `row` is the kernel's row buffer.
+    pub(crate) fn resize_into(&self, src: &RgbImage, out: &mut RgbImage, row: &mut Vec<u32>) {
+        if (src.width(), src.height()) != self.src {
+            return Self::new(src.width(), src.height(), self.dst.0, self.dst.1).resize_into(src, out, row);
+        }
+        if (out.width(), out.height()) != self.dst {
+            *out = RgbImage::new(self.dst.0, self.dst.1);
+        }
+        match &self.plan {
+            Plan::Copy => out.as_raw_mut().copy_from_slice(src.as_raw()),
+            Plan::Black => out.as_raw_mut().fill(0),
+            Plan::Integer { div, columns } => match columns.taps {
+                1 => integer_kernel::<1>(src, columns, &self.yw, div, out, row),
+                2 => integer_kernel::<2>(src, columns, &self.yw, div, out, row),
+                3 => integer_kernel::<3>(src, columns, &self.yw, div, out, row),
+                4 => integer_kernel::<4>(src, columns, &self.yw, div, out, row),
+                5 => integer_kernel::<5>(src, columns, &self.yw, div, out, row),
+                6 => integer_kernel::<6>(src, columns, &self.yw, div, out, row),
+                7 => integer_kernel::<7>(src, columns, &self.yw, div, out, row),
+                8 => integer_kernel::<8>(src, columns, &self.yw, div, out, row),
+                _ => integer_kernel_any(src, columns, &self.yw, div, out, row),
+            },
+            Plan::Float => float_kernel(src, &self.xw, &self.yw, out),
+        }
+    }
+}
+
+/// The floating-point kernel, for sources of more than 2^23 pixels.
+fn float_kernel(src: &RgbImage, xw: &AxisWeights, yw: &AxisWeights, out: &mut RgbImage) {
+    // The vertical sums are integers up to 255 * src_height: exact in f32 below 2^24.
+    if 255 * u64::from(src.height()) < 1 << 24 {
+        area_kernel::<f32>(src, xw, yw, out);
+    } else {
+        area_kernel::<f64>(src, xw, yw, out);
+    }
+}
+
+/// Exact `floor((n + half) / total)` for `n <= 255 · total` by one multiply and shift:
+/// with `2^shift >= 256 · total²` and `magic = ceil(2^shift / total) = (2^shift + e) / total`
+/// (`0 <= e < total`), `n' · magic / 2^shift = n' / total + n' · e / (total · 2^shift)` and the
+/// second term is below `1 / total` for every `n' = n + half < 256 · total`, so the floor is
+/// the quotient's. The product stays below 2^64 while `shift <= 55`, i.e. for `total <= 2^23`.
+#[derive(Debug, Clone, Copy)]
+struct Divider {
+    half: u64,
+    magic: u64,
+    shift: u32,
+}
+
+impl Divider {
+    fn new(total: u64) -> Option<Self> {
+        if total == 0 || total > 1 << 23 {
+            return None;
+        }
+        // Smallest shift with 2^shift >= 256 · total².
+        let need = 256 * total * total;
+        let shift = 64 - (need - 1).leading_zeros();
+        let magic = (1u64 << shift).div_ceil(total);
+        Some(Self { half: total / 2, magic, shift })
+    }
+
+    #[inline(always)]
+    fn mean(&self, sum: u32) -> u8 {
+        (((u64::from(sum) + self.half) * self.magic) >> self.shift) as u8
+    }
+}
+
+/// The integer kernel: per output row, the covered source rows are accumulated in `u32`
+/// (at most `255 · src_height`; contiguous, vectorises), then every output pixel takes
+/// exactly `T` column taps (padded with zero weights: constant trip counts, no per-pixel
+/// slices), and the exact rounded mean is a multiply and a shift ([`Divider`]). Sums are
+/// at most `255 · 2^23 < 2^32`. The same result as [`area_kernel`], which is exact.
+fn integer_kernel<const T: usize>(
+    src: &RgbImage,
+    columns: &ColumnTaps,
+    yw: &AxisWeights,
+    div: &Divider,
+    out: &mut RgbImage,
+    vacc: &mut Vec<u32>,
+) {
+    let sw = src.width() as usize;
+    let raw = src.as_raw();
+    let src_row_len = sw * 3;
+    let dst_row_len = out.width() as usize * 3;
+    // The padded taps of the last columns read the T spare zero pixels at the end.
+    vacc.clear();
+    vacc.resize(src_row_len + 3 * T, 0);
+    let columns = columns.first.iter().zip(columns.weights.chunks_exact(T));
+    for (oy, out_row) in out.as_raw_mut().chunks_exact_mut(dst_row_len).enumerate() {
+        vertical_pass(raw, src_row_len, yw, oy, &mut vacc[..src_row_len]);
+        for (px, (&base, w)) in out_row.chunks_exact_mut(3).zip(columns.clone()) {
+            let Ok(w) = <&[u32; T]>::try_from(w) else { continue };
+            let v = &vacc[base..base + 3 * T];
+            let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+            for t in 0..T {
+                r += w[t] * v[3 * t];
+                g += w[t] * v[3 * t + 1];
+                b += w[t] * v[3 * t + 2];
+            }
+            px[0] = div.mean(r);
+            px[1] = div.mean(g);
+            px[2] = div.mean(b);
+        }
+    }
+}
+
+/// Output row `oy`'s vertical sums: `acc = Σ_k wy_k · source row (j0 + k)`, at most
+/// `255 · src_height` (contiguous; vectorises).
+#[inline(always)]
+fn vertical_pass(raw: &[u8], src_row_len: usize, yw: &AxisWeights, oy: usize, acc: &mut [u32]) {
+    let (j0, wys) = yw.taps(oy);
+    for (k, &wy) in wys.iter().enumerate() {
+        let row = &raw[(j0 + k) * src_row_len..(j0 + k + 1) * src_row_len];
+        if k == 0 {
+            for (a, &p) in acc.iter_mut().zip(row) {
+                *a = wy * u32::from(p);
+            }
+        } else {
+            for (a, &p) in acc.iter_mut().zip(row) {
+                *a += wy * u32::from(p);
+            }
+        }
+    }
+}
+
+/// [`integer_kernel`] for any number of column taps (downscaling by more than 8).
+fn integer_kernel_any(
+    src: &RgbImage,
+    columns: &ColumnTaps,
+    yw: &AxisWeights,
+    div: &Divider,
+    out: &mut RgbImage,
+    vacc: &mut Vec<u32>,
+) {
+    let taps = columns.taps;
+    let src_row_len = src.width() as usize * 3;
+    let dst_row_len = out.width() as usize * 3;
+    vacc.clear();
+    vacc.resize(src_row_len + 3 * taps, 0);
+    for (oy, out_row) in out.as_raw_mut().chunks_exact_mut(dst_row_len).enumerate() {
+        vertical_pass(src.as_raw(), src_row_len, yw, oy, &mut vacc[..src_row_len]);
+        for (px, (&base, w)) in
+            out_row.chunks_exact_mut(3).zip(columns.first.iter().zip(columns.weights.chunks_exact(taps)))
+        {
+            let mut sum = [0u32; 3];
+            for (p, &wt) in vacc[base..base + 3 * taps].chunks_exact(3).zip(w) {
+                for c in 0..3 {
+                    sum[c] += wt * p[c];
+                }
+            }
+            for c in 0..3 {
+                px[c] = div.mean(sum[c]);
+            }
+        }
+    }
 }
 
 /// Accumulator of the vertical pass: holds integers exactly (see [`resize_area`]).
@@ -343,6 +573,68 @@ mod tests {
         assert_eq!(resize_area(&RgbImage::new(0, 0), 2, 2), RgbImage::new(2, 2));
         assert_eq!(resize_area(&RgbImage::new(3, 3), 0, 4).pixel_count(), 0);
         assert_eq!(resize_mask(&BitMask::new(0, 3), 2, 2, MaskResize::Any), BitMask::new(2, 2));
+    }
+
+    #[test]
+    fn divider_is_exact() {
+        let check = |total: u64, n: u32| {
+            let d = Divider::new(total).unwrap();
+            assert_eq!(u64::from(d.mean(n)), (u64::from(n) + total / 2) / total, "{n} / {total}");
+        };
+        for total in 1..=300u64 {
+            for n in 0..=(255 * total) as u32 {
+                check(total, n);
+            }
+        }
+        // Large totals: the ends, multiples of the total and their neighbours.
+        for total in [9216u64, 10_000, 65_536, 307_200, 2_073_600, (1 << 23) - 1, 1 << 23] {
+            for q in (0..=255u64).step_by(17).chain([254, 255]) {
+                for n in [q * total, q * total + total / 2, (q * total + total / 2).saturating_sub(1), q * total + 1] {
+                    if n <= 255 * total {
+                        check(total, n as u32);
+                    }
+                }
+            }
+        }
+        assert!(Divider::new(0).is_none() && Divider::new((1 << 23) + 1).is_none());
+    }
+
+    #[test]
+    fn integer_kernel_equals_the_float_kernel() {
+        // Pseudo-random images through every tap count and ratio class: identity, integer
+        // up and down, fractional up (96 -> 100) and down, mixed axes.
+        let mut seed = 0x1234_5678_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let sizes = [
+            (96, 96, 100, 100),
+            (100, 100, 96, 96),
+            (200, 100, 100, 100),
+            (640, 480, 100, 100),
+            (7, 5, 3, 2),
+            (3, 3, 2, 2),
+            (2, 2, 7, 9),
+            (13, 1, 5, 4),
+            (50, 50, 100, 100),
+            (101, 99, 100, 100),
+            (333, 20, 100, 7),
+            (1000, 30, 47, 10),
+            (640, 480, 64, 64),
+        ];
+        for (sw, sh, w, h) in sizes {
+            let data = (0..sw * sh * 3).map(|_| (next() >> 24) as u8).collect();
+            let img = RgbImage::from_raw(sw, sh, data).unwrap();
+            let mut want = RgbImage::new(w, h);
+            float_kernel(&img, &AxisWeights::new(sw, w), &AxisWeights::new(sh, h), &mut want);
+            assert_eq!(resize_area(&img, w, h), want, "{sw}x{sh} -> {w}x{h}");
+            // Extremes: all 255 (the largest sums) and all 0.
+            let white = RgbImage::filled(sw, sh, [255, 255, 255]);
+            assert_eq!(resize_area(&white, w, h), RgbImage::filled(w, h, [255, 255, 255]));
+        }
     }
 
     #[test]

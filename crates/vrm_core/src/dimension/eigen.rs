@@ -1,4 +1,12 @@
-//! Cyclic Jacobi eigen-solver for small dense symmetric matrices (`m ≤ 64` intended).
+//! Eigen-decomposition of small dense symmetric matrices (the local-PCA Gram matrices,
+//! `m = k + 1 ≤ 64` typically), by nalgebra's [`nalgebra::SymmetricEigen`]
+//! (Householder tridiagonalisation, then implicit symmetric QR steps).
+//!
+//! nalgebra replaced a hand-written cyclic Jacobi solver. The eigenvalues agree to
+//! rounding (`≤ 1e-12` relative on the tests below); the residual variances of a scree,
+//! which sum them, differ in the last digits only.
+
+use nalgebra::DMatrix;
 
 use super::DimensionError;
 
@@ -12,85 +20,42 @@ pub struct SymmetricEigen {
     /// Eigenvectors, row-major `m × m`: column `c` (entries `vectors[r * m + c]`) is the
     /// unit eigenvector of `values[c]`.
     pub vectors: Vec<f64>,
-    /// Sweeps used.
-    pub sweeps: usize,
 }
 
-/// Eigenvalues and eigenvectors of the symmetric `m × m` row-major matrix `a` (only
-/// the upper triangle is read; it is mirrored). Cyclic Jacobi rotations (Rutishauser's
-/// formulation) until the off-diagonal mass is below `1e-15` of the total (≤ 100 sweeps).
-pub fn symmetric_eigen(a: &[f64], m: usize) -> Result<SymmetricEigen, DimensionError> {
+/// Iterations of the QR steps before [`DimensionError::NoConvergence`] (nalgebra's own
+/// default is "no limit"); a 64×64 matrix takes a few hundred at most.
+const MAX_ITERATIONS: usize = 100_000;
+
+/// The matrix nalgebra takes: `a` row-major, upper triangle mirrored.
+fn checked_matrix(a: &[f64], m: usize) -> Result<DMatrix<f64>, DimensionError> {
     if a.len() != m * m {
         return Err(DimensionError::Shape(format!("{} values for a {m}x{m} matrix", a.len())));
     }
     if a.iter().any(|v| !v.is_finite()) {
         return Err(DimensionError::NotFinite);
     }
-    let mut s = vec![0.0f64; m * m];
-    for r in 0..m {
-        for c in r..m {
-            s[r * m + c] = a[r * m + c];
-            s[c * m + r] = a[r * m + c];
-        }
+    Ok(DMatrix::from_fn(m, m, |r, c| if r <= c { a[r * m + c] } else { a[c * m + r] }))
+}
+
+/// Eigenvalues and eigenvectors of the symmetric `m × m` row-major matrix `a` (only
+/// the upper triangle is read; it is mirrored).
+pub fn symmetric_eigen(a: &[f64], m: usize) -> Result<SymmetricEigen, DimensionError> {
+    let matrix = checked_matrix(a, m)?;
+    if m == 0 {
+        return Ok(SymmetricEigen { m, values: Vec::new(), vectors: Vec::new() });
     }
-    let mut v = vec![0.0f64; m * m];
-    for i in 0..m {
-        v[i * m + i] = 1.0;
-    }
-    let total: f64 = s.iter().map(|x| x * x).sum();
-    let mut sweeps = 0;
-    while sweeps < 100 {
-        let off: f64 = (0..m)
-            .flat_map(|r| (0..m).filter(move |&c| c != r).map(move |c| (r, c)))
-            .map(|(r, c)| s[r * m + c] * s[r * m + c])
-            .sum();
-        if off <= 1e-30 * total.max(f64::MIN_POSITIVE) || off == 0.0 {
-            break;
-        }
-        sweeps += 1;
-        for p in 0..m {
-            for q in p + 1..m {
-                let apq = s[p * m + q];
-                if apq == 0.0 {
-                    continue;
-                }
-                let (app, aqq) = (s[p * m + p], s[q * m + q]);
-                let theta = (aqq - app) / (2.0 * apq);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let sn = t * c;
-                // S ← Jᵀ S J with J the rotation in the (p, q) plane.
-                for k in 0..m {
-                    let (skp, skq) = (s[k * m + p], s[k * m + q]);
-                    s[k * m + p] = c * skp - sn * skq;
-                    s[k * m + q] = sn * skp + c * skq;
-                }
-                for k in 0..m {
-                    let (spk, sqk) = (s[p * m + k], s[q * m + k]);
-                    s[p * m + k] = c * spk - sn * sqk;
-                    s[q * m + k] = sn * spk + c * sqk;
-                }
-                s[p * m + q] = 0.0;
-                s[q * m + p] = 0.0;
-                for k in 0..m {
-                    let (vkp, vkq) = (v[k * m + p], v[k * m + q]);
-                    v[k * m + p] = c * vkp - sn * vkq;
-                    v[k * m + q] = sn * vkp + c * vkq;
-                }
-            }
-        }
-    }
+    let eig = nalgebra::SymmetricEigen::try_new(matrix, f64::EPSILON, MAX_ITERATIONS)
+        .ok_or(DimensionError::NoConvergence { order: m })?;
     let mut order: Vec<usize> = (0..m).collect();
-    order.sort_by(|&i, &j| s[j * m + j].total_cmp(&s[i * m + i]).then(i.cmp(&j)));
-    let values = order.iter().map(|&i| s[i * m + i]).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]).then(i.cmp(&j)));
+    let values = order.iter().map(|&i| eig.eigenvalues[i]).collect();
     let mut vectors = vec![0.0; m * m];
     for (c, &i) in order.iter().enumerate() {
         for r in 0..m {
-            vectors[r * m + c] = v[r * m + i];
+            vectors[r * m + c] = eig.eigenvectors[(r, i)];
         }
     }
-    Ok(SymmetricEigen { m, values, vectors, sweeps })
+    Ok(SymmetricEigen { m, values, vectors })
 }
 
 #[cfg(test)]
