@@ -27,6 +27,28 @@ fn env(name: &str, default: usize) -> usize {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
+/// CPU time of this thread, ns (`/proc/thread-self/schedstat`, Linux): wall-clock figures
+/// on a shared machine mostly measure the other processes.
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// CPU time of the whole process (every thread), seconds (`/proc/self/stat`, clock ticks
+/// of 10 ms).
+fn process_cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let fields: Vec<&str> = s.rsplit(')').next()?.split_whitespace().collect();
+            let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+            Some(ticks / 100.0)
+        })
+        .unwrap_or(0.0)
+}
+
 fn n() -> usize {
     env("VRM_BENCH_N", 500)
 }
@@ -114,12 +136,13 @@ fn resize(b: Bencher) {
     let (side, work) = (side(), work());
     let images: Vec<RgbImage> = (0..200).map(|i| frame_image(i, 0, side)).collect();
     b.bench(|| {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), thread_cpu_ns());
         for img in &images {
             divan::black_box(resize_area(img, work, work));
         }
         let us = t.elapsed().as_secs_f64() * 1e6 / images.len() as f64;
-        eprintln!("[resize] {side}x{side} -> {work}x{work}: {us:.2} us/image");
+        let cpu = (thread_cpu_ns() - c) as f64 / 1e3 / images.len() as f64;
+        eprintln!("[resize] {side}x{side} -> {work}x{work}: {us:.2} us/image (cpu {cpu:.2} us)");
     });
 }
 
@@ -129,19 +152,21 @@ fn process(b: Bencher) {
     let frames = frames(n, side);
     let pre = preprocessor(side, work);
     b.bench(|| {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), thread_cpu_ns());
         for f in &frames {
             divan::black_box(pre.process(f).unwrap());
         }
         let one = t.elapsed().as_secs_f64();
+        let one_cpu = (thread_cpu_ns() - c) as f64 / 1e9;
         let t = Instant::now();
         divan::black_box(pre.process_all(&frames).unwrap());
         let all = t.elapsed().as_secs_f64();
         let views = (n * CAMERAS.len()) as f64;
         eprintln!(
-            "[process] {n} x 3 views {side}x{side} -> {work}x{work}: 1 thread {:.2} us/view, rayon ({} threads) \
-             {:.3} s ({:.2} us/view)",
+            "[process] {n} x 3 views {side}x{side} -> {work}x{work}: 1 thread {:.2} us/view (cpu {:.2} us), rayon \
+             ({} threads) {:.3} s ({:.2} us/view)",
             one * 1e6 / views,
+            one_cpu * 1e6 / views,
             rayon::current_num_threads(),
             all,
             all * 1e6 / views
@@ -162,16 +187,16 @@ fn project(b: Bencher) {
     let nonzero: usize = samples.iter().flatten().map(|v| v.as_raw().iter().filter(|&&b| b != 0).count()).sum();
     let d = CAMERAS.len() * (work * work * 3) as usize;
     b.bench(|| {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), process_cpu_s());
         let rp = RandomProjection::new(d, &RpConfig::with_dim(dim)).unwrap();
-        let gen = t.elapsed().as_secs_f64();
+        let (gen, gen_cpu) = (t.elapsed().as_secs_f64(), process_cpu_s() - c);
         divan::black_box(rp);
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), process_cpu_s());
         let x = rp_l2_features(&samples, ViewWeighting::Concatenate, &RpConfig::with_dim(dim)).unwrap();
-        let all = t.elapsed().as_secs_f64();
+        let (all, all_cpu) = (t.elapsed().as_secs_f64(), process_cpu_s() - c);
         eprintln!(
-            "[project] n={n} D={d} -> {dim} ({:.1} % nonzero bytes): matrix {gen:.3} s, rp_l2_features (matrix \
-             included) {all:.3} s ({} threads)",
+            "[project] n={n} D={d} -> {dim} ({:.1} % nonzero bytes): matrix {gen:.3} s (cpu {gen_cpu:.2} s), \
+             rp_l2_features (matrix included) {all:.3} s (cpu {all_cpu:.2} s; {} threads)",
             100.0 * nonzero as f64 / (n * d) as f64,
             rayon::current_num_threads()
         );

@@ -7,14 +7,19 @@
 //! - [`ProjectionKind::Sparse`] (default): entries `±sqrt(s)` with probability `1/(2s)`
 //!   each, 0 otherwise (Achlioptas 2003 for `s = 3`; Li, Hastie & Church 2006 "very
 //!   sparse" for `s = sqrt(D)`, the default). Stored as a per-input-coordinate list of
-//!   nonzeros (`D · k / s` entries: 350 k for `D = 30 000, k = 2000`), so projecting costs
-//!   `nnz(x) · k / s` multiply-adds.
+//!   nonzeros (`D · k / s` entries: 350 k for `D = 30 000, k = 2000`), each two bytes
+//!   (column and sign; every nonzero has the same magnitude), so projecting costs
+//!   `nnz(x) · k / s` additions into the output. Making it costs `D · k` hashes (180 M for
+//!   three 100×100 views), vectorised (`features::simd`). (Padding every row to a fixed
+//!   length, so that the scatter loop's exit is predicted, was tried: no measurable gain.)
 //! - [`ProjectionKind::Gaussian`]: `N(0, 1)` entries, as in the paper; dense `D × k`
 //!   (240 MB for `D = 30 000, k = 2000`), `nnz(x) · k` multiply-adds.
 //!
 //! The matrix is a pure function of `(seed, D, k, kind)`: entry `(i, j)` comes from the
 //! counter-based hash of `(seed, i, j)` ([`super::hash`]). Only nonzero input values are
-//! visited (foreground images are mostly zero).
+//! visited (foreground images are mostly zero), in coordinate order: every output is the
+//! same sequence of `f32` additions as the definition's, so the features do not depend on
+//! the storage (stored, on the fly) or the CPU, to the bit.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -502,7 +507,7 @@ mod tests {
     fn reference_sparse(views: &[RgbImage], weights: &[f32], config: &RpConfig, s: f64) -> Vec<f32> {
         let k = config.dim;
         let p = 1.0 / s;
-        let magnitude = (s.sqrt() / (k as f64).sqrt()) as f32;
+        let magnitude = (s.sqrt() * (1.0 / (k as f64).sqrt())) as f32;
         let mut out = vec![0.0f32; k];
         let mut i = 0u64;
         for (view, &w) in views.iter().zip(weights) {

@@ -19,9 +19,21 @@
 //!
 //! The filter is separable: per output row, a vertical pass accumulates the covered source
 //! rows into a row buffer (contiguous, vectorised), then a horizontal pass applies the
-//! column weights. The sums are integers held exactly in floating point (f32 below 2^24,
-//! else f64), so the result is that of exact integer arithmetic. Allocation is per call
-//! (one row buffer and the weight tables), never per pixel.
+//! column weights. Everything is integer arithmetic (`u32` sums, at most `255 · 2^23`), and
+//! the rounded mean is one multiply and shift by a precomputed reciprocal that is exact for
+//! every possible sum (`Divider`); each output pixel takes a fixed number of column taps
+//! (zero-padded), so the loops have constant trip counts. Sources above 2^23 pixels use
+//! the floating-point kernel (sums held exactly in f32/f64, one exact f64 division per
+//! value). The weights are made once per size pair (`AreaResizer`, which the
+//! preprocessor caches per thread with its output and row buffers: no allocation per
+//! view); [`resize_area`] makes them per call.
+//!
+//! Measured (`cargo bench -p vrm_core --bench ingest`, `resize`, thread CPU time, best of
+//! 3, on the 2-core machine at load 6–7): 96×96 → 100×100 takes 36 µs per image, the f64
+//! kernel this replaced 94 µs. `fast_image_resize` (SIMD convolutions with fixed-point
+//! weights) was not benchmarked against it yet; adopting it would also have to show the
+//! same bytes as this exact area mean, or state the difference. When the working size
+//! equals the camera's nothing is resized at all (the preprocessor borrows the image).
 
 use crate::image::RgbImage;
 use crate::mask::BitMask;
