@@ -12,13 +12,13 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
+use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
 use vrm_core::{FrameSet, RgbImage};
 
 use crate::error::PipelineError;
 use crate::observer::{FrameSetsPreprocessed, Observer, RoadmapBuilt, Stage};
-use crate::source::FrameSetSource;
+use crate::source::{FrameSetSource, SourceProgress};
 
 /// Frame sets preprocessed per parallel batch.
 pub const BATCH: usize = 256;
@@ -156,6 +156,23 @@ pub fn median_background(source: &mut dyn FrameSetSource) -> Result<BackgroundSe
     Ok(set)
 }
 
+/// The next batch of up to [`BATCH`] frame sets (the buffered ones first) and the source's
+/// progress after it; an empty batch at the end.
+fn read_batch(
+    source: &mut dyn FrameSetSource,
+    pending: &mut std::vec::IntoIter<FrameSet>,
+) -> Result<(Vec<FrameSet>, SourceProgress), PipelineError> {
+    let mut batch: Vec<FrameSet> = Vec::with_capacity(BATCH);
+    batch.extend(pending.by_ref().take(BATCH));
+    while batch.len() < BATCH {
+        match source.next_frame_set() {
+            Some(fs) => batch.push(fs?),
+            None => break,
+        }
+    }
+    Ok((batch, source.progress()))
+}
+
 /// Builds the roadmap of `source` in one pass (see the [module docs](self)).
 pub fn build_roadmap(
     source: &mut dyn FrameSetSource,
@@ -209,35 +226,38 @@ pub fn build_roadmap(
         .map_err(PipelineError::preprocess(format!("{name}: the background models")))?;
     let started = Instant::now();
     observer.stage_started(Stage::Reading);
+    // Reading overlaps preprocessing: while a batch is preprocessed and its features
+    // extracted (in parallel), the next one is read (decoded) on another rayon worker. The
+    // batches, and the order of everything the builder and the observer see, are those
+    // of reading and processing one batch after the other.
     let mut pending = buffered.into_iter();
-    let mut batch: Vec<FrameSet> = Vec::with_capacity(BATCH);
+    let mut next = read_batch(source, &mut pending)?;
     let mut index = 0u64;
-    loop {
-        batch.extend(pending.by_ref().take(BATCH));
-        while batch.len() < BATCH {
-            match source.next_frame_set() {
-                Some(fs) => batch.push(fs?),
-                None => break,
-            }
-        }
-        if batch.is_empty() {
-            break;
-        }
-        let processed = batch
-            .par_iter()
-            .map(|fs| {
-                pre.process(fs).map_err(PipelineError::preprocess(format!("{name}: frame set at {} ns", fs.time_ns)))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        builder.push(&processed).map_err(build_err(&name))?;
+    while !next.0.is_empty() {
+        let (batch, progress) = next;
+        let (read, processed) = rayon::join(
+            || read_batch(source, &mut pending),
+            || -> Result<Vec<ProcessedFrameSet>, PipelineError> {
+                let processed = batch
+                    .par_iter()
+                    .map(|fs| {
+                        pre.process(fs)
+                            .map_err(PipelineError::preprocess(format!("{name}: frame set at {} ns", fs.time_ns)))
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                builder.push(&processed).map_err(build_err(&name))?;
+                Ok(processed)
+            },
+        );
+        let processed = processed?;
         observer.frame_sets_preprocessed(&FrameSetsPreprocessed {
             first_index: index,
             raw: &batch,
             processed: &processed,
-            progress: source.progress(),
+            progress,
         });
         index += batch.len() as u64;
-        batch.clear();
+        next = read?;
     }
     observer.stage_finished(Stage::Reading);
     let read_ms = ms(started);
