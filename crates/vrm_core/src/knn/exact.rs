@@ -48,7 +48,12 @@ pub const SUB: usize = 64;
 /// The data of an exact L2 search: rows, their squared norms, the kernel, and the order
 /// in which rows are blocked (`order[position] = row`).
 pub(crate) struct Prepared<'a> {
+    /// Rows `[0, split)`, row-major.
     pub(crate) x: &'a [f32],
+    /// Rows `[split, n)`, row-major (empty unless made by [`Prepared::split`]).
+    tail: &'a [f32],
+    /// The first row held by `tail`.
+    split: usize,
     pub(crate) n: usize,
     pub(crate) dim: usize,
     /// Squared norms by row.
@@ -85,13 +90,35 @@ const ABSENT: u32 = u32::MAX;
 
 impl<'a> Prepared<'a> {
     pub(crate) fn new(x: &'a [f32], n: usize, dim: usize, isa: Isa, skip_zero: bool) -> Self {
+        Self::split(x, &[], n, dim, isa, skip_zero)
+    }
+
+    /// The rows of `head` (`n_head` rows) followed by those of `tail`, without copying
+    /// them into one matrix (an insertion reads the roadmap's rows and the new ones where
+    /// they are). Every value is the one [`new`](Self::new) on the concatenation gives.
+    pub(crate) fn split(
+        head: &'a [f32],
+        tail: &'a [f32],
+        n_head: usize,
+        dim: usize,
+        isa: Isa,
+        skip_zero: bool,
+    ) -> Self {
+        let n = n_head + tail.len().checked_div(dim).unwrap_or(0);
         let nsub = dim.div_ceil(SUB);
         let words = nsub.div_ceil(64);
+        let row_of = |i: usize| {
+            if i < n_head {
+                &head[i * dim..(i + 1) * dim]
+            } else {
+                &tail[(i - n_head) * dim..(i - n_head + 1) * dim]
+            }
+        };
         // Per row, bit g set when coordinates [g·SUB, (g+1)·SUB) are not all zero.
         let mut row_bits = vec![0u64; n * words];
         if dim > 0 && words > 0 {
             row_bits.par_chunks_mut(words).enumerate().for_each(|(i, bits)| {
-                for (g, sub) in x[i * dim..(i + 1) * dim].chunks(SUB).enumerate() {
+                for (g, sub) in row_of(i).chunks(SUB).enumerate() {
                     let any = sub.iter().fold(0u32, |acc, v| acc | (v.to_bits() & 0x7FFF_FFFF));
                     if !skip_zero || any != 0 {
                         bits[g / 64] |= 1 << (g % 64);
@@ -100,7 +127,9 @@ impl<'a> Prepared<'a> {
             });
         }
         let mut p = Self {
-            x,
+            x: head,
+            tail,
+            split: n_head,
             n,
             dim,
             norms: Vec::new(),
@@ -150,7 +179,11 @@ impl<'a> Prepared<'a> {
 
     /// Blocks rows in a locality order (similar rows together, so that zero panels are
     /// frequent); exact, the pairs and their values are unchanged.
+    /// Only for rows held in one matrix (a split one keeps its order).
     pub(crate) fn reorder_for_locality(&mut self) {
+        if !self.tail.is_empty() {
+            return;
+        }
         self.order = super::order::locality_order(self.x, self.n, self.dim);
         self.compute_masks();
     }
@@ -216,7 +249,7 @@ impl<'a> Prepared<'a> {
         let (mr, nr) = (self.isa.mr(), self.isa.nr());
         let (sa, bits_a) = count(mr);
         let (sb, bits_b) = count(nr);
-        let limit = self.x.len() / 2;
+        let limit = (self.x.len() + self.tail.len()) / 2;
         if nsub == 0 || sa * SUB * mr > limit || sb * SUB * nr > limit {
             return;
         }
@@ -256,7 +289,7 @@ impl<'a> Prepared<'a> {
                             continue;
                         }
                         let row = self.order[pos] as usize;
-                        let src = &self.x[row * self.dim + ka..row * self.dim + kb];
+                        let src = &self.row(row)[ka..kb];
                         for (kk, &v) in src.iter().enumerate() {
                             out[kk * w + r] = v;
                         }
@@ -272,7 +305,12 @@ impl<'a> Prepared<'a> {
     }
 
     fn row(&self, i: usize) -> &[f32] {
-        &self.x[i * self.dim..(i + 1) * self.dim]
+        if i < self.split {
+            &self.x[i * self.dim..(i + 1) * self.dim]
+        } else {
+            let t = i - self.split;
+            &self.tail[t * self.dim..(t + 1) * self.dim]
+        }
     }
 
     /// `‖x_i − x_j‖` computed directly over the sub-chunks nonzero in either row
@@ -359,12 +397,11 @@ impl Scratch {
 /// `dst[k·w + r]` — only the sub-chunks set in `mask` (the others are never read);
 /// positions past `n` are zero.
 fn pack_panel(p: &Prepared<'_>, pos0: usize, k0: usize, kc: usize, w: usize, mask: u8, dst: &mut [f32]) {
-    let (x, dim) = (p.x, p.dim);
     for r in 0..w {
         let pos = pos0 + r;
         let src = (pos < p.n).then(|| {
             let row = p.order[pos] as usize;
-            &x[row * dim + k0..row * dim + k0 + kc]
+            &p.row(row)[k0..k0 + kc]
         });
         let mut t = 0;
         while t * SUB < kc {
@@ -472,7 +509,7 @@ fn pack_a_block(p: &Prepared<'_>, a0: usize, a1: usize, s: &mut Scratch) {
             let pos = a0 + pi * mr + r;
             if pos < a1 {
                 let row = p.order[pos] as usize;
-                for (k, &v) in p.x[row * dim..(row + 1) * dim].iter().enumerate() {
+                for (k, &v) in p.row(row).iter().enumerate() {
                     out[k * mr + r] = v;
                 }
             } else {
@@ -497,7 +534,7 @@ fn pack_b_range(p: &Prepared<'_>, b0: usize, b1: usize) -> Vec<f32> {
                 break;
             }
             let row = p.order[pos] as usize;
-            for (k, &v) in p.x[row * dim..(row + 1) * dim].iter().enumerate() {
+            for (k, &v) in p.row(row).iter().enumerate() {
                 out[k * nr + r] = v;
             }
         }

@@ -461,16 +461,21 @@ impl KnnGraph {
     /// A few new rows: scanned against all rows without blocking or packing, with the
     /// kernel's own chains (so the result is still the rebuild's, bit for bit).
     fn insert_direct(&mut self, features: &FeatureMatrix, isa: Isa) {
-        let (n_old, n_new, k) = (self.n, features.n, self.k);
-        let norms: Vec<f32> = (0..n_new).into_par_iter().map(|j| kernel::norm_sq(isa, features.row(j))).collect();
+        self.insert_direct_rows(features.n, &|i| features.row(i), isa);
+    }
+
+    /// [`insert_direct`](Self::insert_direct) on rows `[0, n_new)` given by `row`.
+    fn insert_direct_rows<'r>(&mut self, n_new: usize, row: &(dyn Fn(usize) -> &'r [f32] + Sync), isa: Isa) {
+        let (n_old, k) = (self.n, self.k);
+        let norms: Vec<f32> = (0..n_new).into_par_iter().map(|j| kernel::norm_sq(isa, row(j))).collect();
         let mut fresh = TopK::new(n_new, k);
         for i in n_old..n_new {
-            let xi = features.row(i);
+            let xi = row(i);
             let cand: Vec<(u32, f32)> = (0..n_new)
                 .into_par_iter()
                 .filter(|&j| j < n_old || j > i)
                 .map(|j| {
-                    let dot = kernel::dot(isa, xi, features.row(j));
+                    let dot = kernel::dot(isa, xi, row(j));
                     (j as u32, (norms[i] + norms[j] - 2.0 * dot).max(0.0))
                 })
                 .collect();
@@ -479,7 +484,50 @@ impl KnnGraph {
                 fresh.push(j as usize, d2, i as u32);
             }
         }
-        self.merge_new(fresh, n_new, Some(&|i, j| kernel::l2_direct(features.row(i), features.row(j))));
+        self.merge_new(fresh, n_new, Some(&|i, j| kernel::l2_direct(row(i), row(j))));
+    }
+
+    /// The graph with the rows of `new` added after those of `old` (the rows the graph
+    /// was built on), computed beside `self` without concatenating the two matrices: what
+    /// [`insert_l2`](Self::insert_l2) on the concatenation makes (so [`exact_l2`] on all
+    /// rows, bit for bit). The live service computes a grown graph this way while the
+    /// current one keeps answering.
+    pub fn inserted_l2(
+        &self,
+        old: &FeatureMatrix,
+        new: &FeatureMatrix,
+        options: &ExactOptions,
+    ) -> Result<Self, KnnError> {
+        if self.key_kind != KeyKind::SquaredL2 {
+            return Err(KnnError::Insert("the graph was not built by exact_l2".into()));
+        }
+        if old.n != self.n {
+            return Err(KnnError::Insert(format!("{} feature rows for a graph of {} nodes", old.n, self.n)));
+        }
+        check(old, options.check_finite)?;
+        check(new, options.check_finite)?;
+        let mut grown = self.clone();
+        if new.n == 0 {
+            return Ok(grown);
+        }
+        if old.n > 0 && new.dim != old.dim {
+            return Err(KnnError::Insert(format!("{} feature dimensions, the graph's have {}", new.dim, old.dim)));
+        }
+        let n_all = old.n + new.n;
+        if n_all >= u32::MAX as usize {
+            return Err(KnnError::TooManyPoints(n_all));
+        }
+        let isa = pick_isa(options)?;
+        let row = |i: usize| if i < old.n { old.row(i) } else { new.row(i - old.n) };
+        if new.n <= DIRECT_INSERT_MAX {
+            grown.insert_direct_rows(n_all, &row, isa);
+            return Ok(grown);
+        }
+        let mut p = exact::Prepared::split(&old.data, &new.data, old.n, new.dim, isa, options.skip_zero_blocks);
+        p.prepack();
+        let fresh = exact::insert(&p, grown.k, grown.n);
+        grown.merge_new(fresh, n_all, Some(&|i, j| p.direct(i, j)));
+        Ok(grown)
     }
 
     /// Adds nodes `[self.len(), n_new)` to a graph built by [`brute_force`] with the same

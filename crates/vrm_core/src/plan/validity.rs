@@ -337,6 +337,25 @@ impl NodeBoxes {
         Self { views, boxes }
     }
 
+    /// Adds the boxes of the nodes of `roadmap` past the ones held (nodes appended to it
+    /// since), in parallel; the others are kept.
+    fn extend(&mut self, roadmap: &Roadmap) {
+        let views = roadmap.views.len();
+        let (start, end) = (self.boxes.len(), roadmap.len() * views);
+        if views != self.views || end <= start {
+            return;
+        }
+        let added: Vec<Option<PixelBox>> = (start..end)
+            .into_par_iter()
+            .map(|k| {
+                let (i, v) = (k / views, k % views);
+                let view = &roadmap.views[v];
+                PixelBox::of_words(view.mask_words(i), view.width().div_ceil(64) as usize)
+            })
+            .collect();
+        self.boxes.extend(added);
+    }
+
     /// Number of nodes.
     #[must_use]
     pub fn len(&self) -> usize {
@@ -424,6 +443,35 @@ impl ValidityChecker {
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         self.obstacles = obstacles;
         Ok(UpdateReport { rechecked, changed: flipped })
+    }
+
+    /// Takes in the nodes appended to `roadmap` since the checker was made or last
+    /// extended (a live roadmap grown by [`Roadmap::insert`]): their boxes and statuses
+    /// against the current obstacles, `O(new nodes)`; the other nodes keep theirs, which
+    /// the appended nodes cannot change. Equals [`ValidityChecker::new`] on the grown
+    /// roadmap with the same obstacles. Returns how many nodes were added; an error (the
+    /// roadmap has fewer nodes than the checker, or other views) leaves it unchanged.
+    pub fn extend(&mut self, roadmap: &Roadmap) -> Result<usize, PlanError> {
+        check_masks(roadmap, &self.obstacles.masks)?;
+        let start = self.statuses.len();
+        if roadmap.len() < start || (self.boxes.views > 0 && self.boxes.len() != start) {
+            return Err(PlanError::Length { what: "validity checker", expected: roadmap.len(), actual: start });
+        }
+        if roadmap.views.len() != self.boxes.views {
+            return Err(PlanError::ViewCount {
+                what: "validity checker",
+                expected: self.boxes.views,
+                actual: roadmap.views.len(),
+            });
+        }
+        self.boxes.extend(roadmap);
+        let (obstacles, boxes) = (&self.obstacles, &self.boxes);
+        let added: Vec<NodeStatus> = (start..roadmap.len())
+            .into_par_iter()
+            .map(|i| status(node_collides(roadmap, obstacles, Some(boxes), i)))
+            .collect();
+        self.statuses.extend(added);
+        Ok(roadmap.len() - start)
     }
 
     /// Every node's status.

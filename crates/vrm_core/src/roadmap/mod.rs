@@ -12,6 +12,9 @@ pub mod codec;
 pub mod file;
 mod model;
 
-pub use build::{BuildError, BuildOptions, BuildReport, BuildTimings, QueryFeatures, RoadmapBuilder, RECALL_SAMPLE};
+pub use build::{
+    BuildError, BuildOptions, BuildReport, BuildTimings, PreparedInsertion, QueryFeatures, RoadmapBuilder,
+    RECALL_SAMPLE,
+};
 pub use file::{RoadmapFileError, Section};
 pub use model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore, FORMAT_VERSION};
