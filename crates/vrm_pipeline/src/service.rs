@@ -18,6 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, PoisonError, RwLock, RwLockReadGuard};
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vrm_core::features::circular_distance;
 use vrm_core::plan::{
@@ -267,10 +268,10 @@ impl PlanState {
         Ok(report)
     }
 
-    /// Preprocesses query frame sets (`what[i]` names each in errors).
+    /// Preprocesses query frame sets (`what[i]` names each in errors), in parallel.
     pub fn preprocess(&self, frames: &[FrameSet], what: &[String]) -> Result<Vec<ProcessedFrameSet>, PipelineError> {
         frames
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(i, fs)| {
                 let name = what.get(i).map_or_else(|| format!("query {i}"), Clone::clone);
@@ -691,29 +692,42 @@ impl PlanService {
     }
 
     /// Inserts frame sets into the roadmap (its k-NN graph updated as a rebuild would
-    /// make it) and rechecks the nodes against the current obstacles.
+    /// make it) and checks the new nodes against the current obstacles.
+    ///
+    /// Plans go on meanwhile: the frame sets are preprocessed and the grown graph is
+    /// computed under the read lock, beside the current state
+    /// ([`Roadmap::prepare_insert`]); the write lock is held only to append the new nodes
+    /// and swap the graph in ([`Roadmap::apply_insert`], amortised `O(batch)`) and to
+    /// check the new nodes ([`ValidityChecker::extend`], `O(batch)`).
     pub fn insert(&self, frames: &[FrameSet], what: &str) -> Result<InsertReport, PipelineError> {
         if frames.is_empty() {
             let nodes = self.read().roadmap.len();
             return Ok(InsertReport { first_node: nodes, count: 0, nodes });
         }
         let _writer = self.writer.lock().unwrap_or_else(PoisonError::into_inner);
-        let processed = {
+        let build = |source| PipelineError::Build { source_name: what.to_owned(), source };
+        let prepared = {
             let state = self.read();
             let names: Vec<String> = (0..frames.len()).map(|i| format!("{what}: frame set {i}")).collect();
-            state.preprocess(frames, &names)?
+            let processed = state.preprocess(frames, &names)?;
+            state.roadmap.prepare_insert(&processed).map_err(build)?
         };
-        let mut state = self.state.write().unwrap_or_else(PoisonError::into_inner);
-        let first_node = state.roadmap.len();
-        state
-            .roadmap
-            .insert(&processed)
-            .map_err(|source| PipelineError::Build { source_name: what.to_owned(), source })?;
-        let obstacles = state.checker.obstacles().clone();
-        state.checker =
-            ValidityChecker::new(&state.roadmap, obstacles).map_err(PipelineError::plan("checking the new nodes"))?;
-        let nodes = state.roadmap.len();
+        let (first_node, nodes) = {
+            let mut state = self.state.write().unwrap_or_else(PoisonError::into_inner);
+            let first_node = state.roadmap.len();
+            state.roadmap.apply_insert(prepared).map_err(build)?;
+            let PlanState { roadmap, checker, .. } = &mut *state;
+            if let Err(e) = checker.extend(roadmap) {
+                // Cannot happen (the insertion keeps the views); should it, the checker
+                // is made anew so that it always covers every node.
+                tracing::warn!("extending the validity checker: {e}; checking every node");
+                *checker = ValidityChecker::new(roadmap, checker.obstacles().clone())
+                    .map_err(PipelineError::plan("checking the new nodes"))?;
+            }
+            (first_node, state.roadmap.len())
+        };
         self.inserted.fetch_add(frames.len() as u64, Ordering::Relaxed);
+        let state = self.read();
         self.observers.frame_sets_inserted(&FrameSetsInserted {
             roadmap: &state.roadmap,
             first_node,

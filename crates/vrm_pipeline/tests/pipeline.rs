@@ -357,3 +357,62 @@ fn a_scene_without_a_roadmap_camera_is_an_error_naming_it() {
     .to_string();
     assert!(err.contains("rrt"), "{err}");
 }
+
+#[test]
+fn inserted_nodes_are_checked_as_a_fresh_checker_would() {
+    use vrm_core::plan::ValidityChecker;
+    let (sim, roadmap) = planar2_roadmap(300);
+    let models = backgrounds(&sim);
+    let config = BuildConfig {
+        options: BuildOptions { k: 10, ..BuildOptions::default() },
+        preprocess: PreprocessConfig { links: link_colors(sim.robot_colors()), ..PreprocessConfig::default() },
+    };
+    let service = PlanService::new(roadmap, ServiceOptions::default()).unwrap();
+    service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    // Batches of 3 and 1 (the direct path) and 60, 36 (the blocked one): 400 nodes.
+    let more = frames(&sim, 100, 47);
+    for (a, b) in [(0, 3), (3, 4), (4, 64), (64, 100)] {
+        let report = service.insert(&more[a..b], "live").unwrap();
+        assert_eq!((report.first_node, report.count), (300 + a, b - a));
+    }
+    // The independent truth: a checker made anew on the grown roadmap, and a rebuild.
+    let mut all = frames(&sim, 300, 3);
+    all.extend(more);
+    let mut source = VecSource::new("simulated planar2", all);
+    let bg = Background::Models { models, description: "simulated empty scene".into() };
+    let rebuilt = build_roadmap(&mut source, bg, &config, &NoObserver).unwrap().roadmap;
+    let verdicts = |s: &PlanState, checker: &ValidityChecker| -> Vec<bool> {
+        s.with_validator(None, |v| {
+            s.roadmap()
+                .graph
+                .edges()
+                .filter(|&(u, w, _)| u >= 300 || w >= 300)
+                .map(|(u, w, _)| {
+                    let (u, w) = (u as usize, w as usize);
+                    checker.is_free(u)
+                        && checker.is_free(w)
+                        && v.is_safe(s.roadmap(), checker.obstacles(), u, w).unwrap()
+                })
+                .collect()
+        })
+        .unwrap()
+    };
+    let check = |what: &str| {
+        service.with_state(|s| {
+            assert_eq!(s.roadmap().graph, rebuilt.graph, "{what}: insertion equals a rebuild");
+            let fresh = ValidityChecker::new(s.roadmap(), s.checker().obstacles().clone()).unwrap();
+            assert_eq!(s.checker().statuses(), fresh.statuses(), "{what}: node statuses");
+            assert_eq!(s.checker().boxes(), fresh.boxes(), "{what}: node boxes");
+            let new = &fresh.statuses()[300..];
+            assert!(new.iter().any(|st| st.is_free()) && new.iter().any(|st| !st.is_free()), "{what}: {new:?}");
+            let (ours, theirs) = (verdicts(s, s.checker()), verdicts(s, &fresh));
+            assert_eq!(ours, theirs, "{what}: edge verdicts");
+            assert!(ours.iter().any(|&ok| ok) && ours.iter().any(|&ok| !ok), "{what}: {} edges", ours.len());
+        });
+    };
+    check("after insertion");
+    // An obstacle update after the insertion rechecks through the extended boxes.
+    let masks: Vec<_> = service.with_state(|s| s.checker().obstacles().masks().iter().map(|m| m.dilated(6)).collect());
+    service.set_obstacle_masks(masks).unwrap();
+    check("after a later obstacle update");
+}
