@@ -629,7 +629,9 @@ impl Roadmap {
     /// The metric's distance from a query to node `i`.
     #[must_use]
     pub fn query_distance(&self, query: &QueryFeatures, i: usize) -> f32 {
-        let l2 = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
+        // 16 partial sums (vectorised; one sequential sum is latency-bound), the same
+        // direct distance as the graph's edge weights.
+        let l2 = crate::knn::kernel::l2_direct;
         match query {
             QueryFeatures::Vector(q) if self.params.metric == Metric::Joint => joint_distance(q, self.features.row(i)),
             QueryFeatures::Vector(q) => l2(q, self.features.row(i)),
@@ -688,7 +690,7 @@ impl Roadmap {
         if self.params.metric == Metric::ImgL2 {
             // The node's image vector is made once for all queries.
             let x = self.node_vector(i);
-            let l2 = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
+            let l2 = crate::knn::kernel::l2_direct;
             return queries
                 .iter()
                 .map(|q| match (q, &x) {
