@@ -722,3 +722,348 @@ fn joint_limit_guard_rejects_edges_that_go_the_long_way_round() {
     pose.joints = None;
     assert!(limited.pose_edge_is_safe(&r, &o, &pose, 0).unwrap());
 }
+
+/// The bounding box of `m`'s set pixels, pixel by pixel.
+fn brute_box(m: &BitMask) -> Option<PixelBox> {
+    let mut b: Option<PixelBox> = None;
+    for y in 0..m.height() {
+        for x in 0..m.width() {
+            if m.get(x, y) {
+                b = Some(match b {
+                    None => PixelBox { x0: x, y0: y, x1: x, y1: y },
+                    Some(p) => PixelBox { x0: p.x0.min(x), y0: p.y0.min(y), x1: p.x1.max(x), y1: p.y1.max(y) },
+                });
+            }
+        }
+    }
+    b
+}
+
+/// True when the two rectangles share a pixel, pixel by pixel.
+fn brute_intersects(a: &PixelBox, b: &PixelBox) -> bool {
+    (a.y0..=a.y1).any(|y| (a.x0..=a.x1).any(|x| (b.x0..=b.x1).contains(&x) && (b.y0..=b.y1).contains(&y)))
+}
+
+#[test]
+fn pixel_boxes_intersect_and_join_by_hand_and_by_brute_force() {
+    let b = |x0, y0, x1, y1| PixelBox { x0, y0, x1, y1 };
+    // Sharing one corner pixel, one column, nothing (apart by a pixel in x, then in y).
+    assert!(b(0, 0, 2, 2).intersects(&b(2, 2, 5, 5)));
+    assert!(b(3, 0, 3, 9).intersects(&b(0, 4, 9, 4)));
+    assert!(!b(0, 0, 2, 2).intersects(&b(3, 0, 5, 2)));
+    assert!(!b(0, 0, 2, 2).intersects(&b(0, 3, 2, 5)));
+    assert!(!b(3, 0, 5, 2).intersects(&b(0, 0, 2, 2)));
+    assert!(!b(0, 3, 2, 5).intersects(&b(0, 0, 2, 2)));
+    assert_eq!(b(1, 5, 2, 6).union(&b(4, 0, 7, 3)), b(1, 0, 7, 6));
+    assert_eq!(b(4, 0, 7, 3).union(&b(1, 5, 2, 6)), b(1, 0, 7, 6));
+    let mut rng = Rng(0x51ed_2701_aa17_0b3c);
+    let random_box = |rng: &mut Rng| {
+        let (x0, y0) = (rng.below(10), rng.below(10));
+        b(x0, y0, x0 + rng.below(4), y0 + rng.below(4))
+    };
+    let (mut hits, mut misses) = (0, 0);
+    for _ in 0..2000 {
+        let (p, q) = (random_box(&mut rng), random_box(&mut rng));
+        let want = brute_intersects(&p, &q);
+        assert_eq!(p.intersects(&q), want, "{p:?} {q:?}");
+        if want {
+            hits += 1;
+        } else {
+            misses += 1;
+        }
+        let u = p.union(&q);
+        // The union contains both and is the smallest box that does.
+        assert_eq!(u, b(p.x0.min(q.x0), p.y0.min(q.y0), p.x1.max(q.x1), p.y1.max(q.y1)));
+    }
+    assert!(hits > 100 && misses > 100, "both outcomes drawn: {hits} {misses}");
+    // Boxes of masks, word by word, against the pixels; rows with several set words.
+    for (w, h) in [(130u32, 23u32), (64, 5), (7, 9)] {
+        for _ in 0..50 {
+            let m = random_rect(&mut rng, w, h, 40);
+            assert_eq!(PixelBox::of_mask(&m), brute_box(&m), "{w}x{h}");
+        }
+        assert_eq!(PixelBox::of_mask(&BitMask::new(w, h)), None);
+        let last = BitMask::from_fn(w, h, |x, y| (x, y) == (w - 1, h - 1) || (x, y) == (w / 2, 1));
+        assert_eq!(PixelBox::of_mask(&last), Some(b(w / 2, 1, w - 1, h - 1)));
+    }
+    assert_eq!(PixelBox::of_words(&[u64::MAX], 0), None);
+}
+
+#[test]
+fn validity_checker_agrees_with_brute_force_on_random_masks() {
+    let (w, h) = (130, 23);
+    let mut rng = Rng(0x0dd5_eed5_1234_5678);
+    let n = 120;
+    let masks: Vec<Vec<BitMask>> = (0..n)
+        .map(|i| {
+            (0..2).map(|_| if i % 11 == 0 { BitMask::new(w, h) } else { random_rect(&mut rng, w, h, 20) }).collect()
+        })
+        .collect();
+    let r = roadmap(&masks, line(n), 2);
+    let boxes = NodeBoxes::new(&r);
+    assert_eq!(boxes.len(), n);
+    assert!(!boxes.is_empty());
+    for (i, node) in masks.iter().enumerate() {
+        for (v, m) in node.iter().enumerate() {
+            assert_eq!(boxes.get(i, v), brute_box(m), "node {i} view {v}");
+        }
+        assert_eq!(boxes.get(i, 2), None, "no third view");
+    }
+    assert_eq!(boxes.get(n, 0), None);
+    let mut no_nodes = roadmap(&masks[..2], line(2), 1);
+    no_nodes.nodes.clear();
+    assert!(NodeBoxes::new(&no_nodes).is_empty());
+    assert_eq!(NodeBoxes::new(&no_nodes).len(), 0);
+    let brute_collides = |obstacles: &[BitMask], i: usize| masks[i].iter().zip(obstacles).all(|(m, o)| m.overlaps(o));
+    let mut obstacles = vec![random_rect(&mut rng, w, h, 40), random_rect(&mut rng, w, h, 40)];
+    let set = ObstacleSet::for_roadmap(&r, obstacles.clone()).unwrap();
+    assert_eq!((set.len(), set.is_empty(), set.masks()), (2, false, &obstacles[..]));
+    let mut checker = ValidityChecker::new(&r, set.clone()).unwrap();
+    assert_eq!(checker.boxes(), &boxes);
+    assert!(!checker.is_free(n), "out of range is not free");
+    let (mut changed_total, mut free_seen, mut colliding_seen) = (0, 0, 0);
+    for round in 0..40 {
+        let before: Vec<NodeStatus> = checker.statuses().to_vec();
+        let old = ObstacleSet::from_masks(obstacles.clone());
+        let v = round % 2;
+        obstacles[v] = if round % 7 == 3 {
+            BitMask::new(w, h)
+        } else {
+            let mut m = obstacles[v].clone();
+            m.union_with(&random_rect(&mut rng, w, h, 12));
+            let hole = random_rect(&mut rng, w, h, 15);
+            BitMask::from_fn(w, h, |x, y| m.get(x, y) && !hole.get(x, y))
+        };
+        let new = ObstacleSet::for_roadmap(&r, obstacles.clone()).unwrap();
+        // The changed region is the box of the pixels that differ, per view.
+        let region = old.changed_region(&new).unwrap();
+        for (u, reg) in region.iter().enumerate() {
+            let diff = BitMask::from_fn(w, h, |x, y| old.masks()[u].get(x, y) != obstacles[u].get(x, y));
+            assert_eq!(*reg, brute_box(&diff), "round {round} view {u}");
+        }
+        let report = checker.update(&r, new.clone()).unwrap();
+        assert_eq!(checker.obstacles(), &new);
+        // Rechecked: exactly the nodes whose box touches the changed region in some view.
+        let touched = (0..n)
+            .filter(|&i| {
+                region.iter().enumerate().any(|(u, reg)| {
+                    reg.is_some_and(|c| brute_box(&masks[i][u]).is_some_and(|b| brute_intersects(&b, &c)))
+                })
+            })
+            .count();
+        assert_eq!(report.rechecked, touched, "round {round}");
+        let changed = (0..n).filter(|&i| before[i] != checker.statuses()[i]).count();
+        assert_eq!(report.changed, changed, "round {round}");
+        changed_total += changed;
+        #[allow(clippy::needless_range_loop)] // node i of masks, the checker and the set
+        for i in 0..n {
+            let collides = brute_collides(&obstacles, i);
+            assert_eq!(checker.is_free(i), !collides, "round {round} node {i}");
+            assert_eq!(checker.statuses()[i].is_free(), !collides);
+            assert_eq!(masks_collide(&masks[i], &new), collides, "round {round} node {i}");
+            if collides {
+                colliding_seen += 1;
+            } else {
+                free_seen += 1;
+            }
+        }
+        assert_eq!(checker.free_count(), (0..n).filter(|&i| !brute_collides(&obstacles, i)).count());
+        assert_eq!(new.is_clear(), obstacles.iter().any(BitMask::is_empty));
+        for (u, o) in obstacles.iter().enumerate() {
+            assert_eq!(new.bounding_box(u), brute_box(o));
+        }
+    }
+    assert_eq!(ObstacleSet::from_masks(obstacles.clone()).bounding_box(2), None);
+    assert!(
+        changed_total > 10 && free_seen > 100 && colliding_seen > 100,
+        "{changed_total} {free_seen} {colliding_seen}"
+    );
+    // No view: nothing to test, nothing collides.
+    let none = ObstacleSet::from_masks(Vec::new());
+    assert!(none.is_empty() && none.is_clear());
+    assert_eq!(none.len(), 0);
+    // Updates that do not fit: another view count, another size, another roadmap.
+    let one = ObstacleSet::from_masks(vec![BitMask::new(w, h)]);
+    assert!(matches!(
+        checker.obstacles().changed_region(&one),
+        Err(PlanError::ViewCount { expected: 2, actual: 1, .. })
+    ));
+    let sizes = ObstacleSet::from_masks(vec![BitMask::new(w, h), BitMask::new(w, h + 1)]);
+    let err = checker.obstacles().changed_region(&sizes).unwrap_err();
+    assert!(
+        matches!(err, PlanError::MaskSize { ref camera, expected: (130, 23), actual: (130, 24) } if camera == "view 1"),
+        "{err}"
+    );
+    let other = roadmap(&masks[..n - 1], line(n - 1), 2);
+    let err = checker.update(&other, ObstacleSet::empty(&other)).unwrap_err();
+    assert!(matches!(err, PlanError::Length { expected, actual, .. } if expected == n - 1 && actual == n), "{err}");
+    let err = ValidityChecker::new(&r, sizes).unwrap_err();
+    assert!(err.to_string().contains("cam1"), "{err}");
+    let err = check_nodes(&r, &one).unwrap_err();
+    assert!(matches!(err, PlanError::ViewCount { expected: 2, actual: 1, .. }), "{err}");
+}
+
+/// Squared distance from `p` to the segment `a–b`, in f64.
+fn segment_dist2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (a[0] + t * dx - p[0]).powi(2) + (a[1] + t * dy - p[1]).powi(2)
+}
+
+/// Squared distance from `p` to the convex hull of `pts` (0 inside), by brute force: a
+/// hull edge has every point on its left (or on it); inside is left of every hull edge.
+fn hull_dist2(p: [f64; 2], pts: &[[f64; 2]]) -> f64 {
+    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    let mut edges = Vec::new();
+    for (i, &a) in pts.iter().enumerate() {
+        for (j, &b) in pts.iter().enumerate() {
+            if i != j && a != b && pts.iter().all(|&c| cross(a, b, c) >= 0.0) {
+                edges.push((a, b));
+            }
+        }
+    }
+    let nearest = pts.iter().map(|&a| segment_dist2(p, a, a)).fold(f64::INFINITY, f64::min);
+    let to_edges = edges.iter().map(|&(a, b)| segment_dist2(p, a, b)).fold(nearest, f64::min);
+    let area_spanned = pts.iter().any(|&a| pts.iter().any(|&b| pts.iter().any(|&c| cross(a, b, c).abs() > 1e-9)));
+    if area_spanned && edges.iter().all(|&(a, b)| cross(a, b, p) >= 0.0) {
+        0.0
+    } else {
+        to_edges
+    }
+}
+
+/// Checks `mask` against the reference distance `dist2(pixel centre)`: pixels clearly
+/// within `r` (a slack for the f32 arithmetic) are set, pixels clearly outside are not.
+fn assert_drawn(mask: &BitMask, r: f64, dist2: impl Fn([f64; 2]) -> f64, what: &str) -> (usize, usize) {
+    let r2 = r * r;
+    let (mut inside, mut outside) = (0, 0);
+    for y in 0..mask.height() {
+        for x in 0..mask.width() {
+            let d2 = dist2([f64::from(x) + 0.5, f64::from(y) + 0.5]);
+            if d2 <= r2 - 1e-3 {
+                assert!(mask.get(x, y), "{what}: ({x}, {y}) at distance² {d2} ≤ {r2} is not drawn");
+                inside += 1;
+            } else if d2 > r2 + 1e-3 {
+                assert!(!mask.get(x, y), "{what}: ({x}, {y}) at distance² {d2} > {r2} is drawn");
+                outside += 1;
+            }
+        }
+    }
+    (inside, outside)
+}
+
+#[test]
+fn draw_segment_and_fill_hull_agree_with_brute_force_distances() {
+    let mut rng = Rng(0x7e57_5e9e_a11d_0c0a);
+    // Coordinates on a 1/8 px lattice from 4 px outside the 24x16 mask to 4 px beyond it.
+    let coord = |rng: &mut Rng, len: u32| (rng.below(8 * (len + 8)) as f32) / 8.0 - 4.0;
+    let (mut inside, mut outside, mut clipped) = (0, 0, 0);
+    for case in 0..300 {
+        let a = [coord(&mut rng, 24), coord(&mut rng, 16)];
+        let b = if case % 10 == 0 { a } else { [coord(&mut rng, 24), coord(&mut rng, 16)] };
+        let radius = rng.below(13) as f32 / 4.0; // 0 to 3 px: below 0.5 draws at 0.5
+        let mut m = BitMask::new(24, 16);
+        draw_segment(&mut m, a, b, radius);
+        let r = f64::from(radius.max(0.5));
+        let (a64, b64) = (a.map(f64::from), b.map(f64::from));
+        let (i, o) = assert_drawn(&m, r, |p| segment_dist2(p, a64, b64), &format!("segment {a:?}-{b:?} r {radius}"));
+        inside += i;
+        outside += o;
+        let off = |p: [f32; 2]| p[0] < 0.0 || p[1] < 0.0 || p[0] > 24.0 || p[1] > 16.0;
+        clipped += usize::from((off(a) || off(b)) && i > 0);
+    }
+    assert!(inside > 1000 && outside > 1000 && clipped > 20, "{inside} {outside} {clipped}");
+    // Hulls of 1 to 7 points.
+    let (mut inside, mut outside) = (0, 0);
+    for case in 0..200 {
+        let pts: Vec<[f32; 2]> = (0..1 + case % 7).map(|_| [coord(&mut rng, 24), coord(&mut rng, 16)]).collect();
+        let radius = rng.below(9) as f32 / 4.0;
+        let mut m = BitMask::new(24, 16);
+        fill_hull(&mut m, &pts, radius);
+        let r = f64::from(radius.max(0.5));
+        let p64: Vec<[f64; 2]> = pts.iter().map(|p| p.map(f64::from)).collect();
+        let (i, o) = assert_drawn(&m, r, |p| hull_dist2(p, &p64), &format!("hull {pts:?} r {radius}"));
+        inside += i;
+        outside += o;
+    }
+    assert!(inside > 3000 && outside > 3000, "{inside} {outside}");
+    // Non-finite ends draw nothing; an empty mask takes no pixel.
+    let mut m = BitMask::new(8, 8);
+    draw_segment(&mut m, [f32::NAN, 1.0], [2.0, 2.0], 1.0);
+    draw_segment(&mut m, [1.0, 1.0], [2.0, f32::INFINITY], 1.0);
+    assert!(m.is_empty());
+    draw_segment(&mut m, [1.5, 1.5], [1.5, 1.5], f32::NAN);
+    assert_eq!(m, pixel(8, 8, 1, 1), "a non-finite radius draws the thinnest stroke");
+    let mut empty = BitMask::new(0, 0);
+    draw_segment(&mut empty, [0.0, 0.0], [3.0, 3.0], 2.0);
+    fill_hull(&mut empty, &[[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]], 2.0);
+    assert_eq!(empty.count(), 0);
+}
+
+#[test]
+fn validators_check_their_nodes_and_endpoints() {
+    // Node i's mask is column 2i of a 10x3 image; the obstacle is node 4's column, row 1.
+    let mut r = five_line();
+    let o = ObstacleSet::for_roadmap(&r, vec![BitMask::from_fn(10, 3, |x, y| x == 8 && y == 1)]).unwrap();
+    // None rejects an edge with a colliding end, whichever end it is.
+    assert!(!NoneValidator.is_safe(&r, &o, 3, 4).unwrap());
+    assert!(!NoneValidator.is_safe(&r, &o, 4, 3).unwrap());
+    assert!(NoneValidator.is_safe(&r, &o, 2, 3).unwrap());
+    for bad in [(0, 5), (5, 0)] {
+        assert!(matches!(NoneValidator.is_safe(&r, &o, bad.0, bad.1), Err(PlanError::NodeOutOfRange { node: 5, .. })));
+        assert!(Lts.is_safe(&r, &o, bad.0, bad.1).is_err());
+    }
+    // The default attachment sweep is the pose's mask and the node's (None keeps it).
+    let camera = r.params.cameras[0].name.clone();
+    let pose = PoseImage::new(&r, &processed(&camera, BitMask::from_fn(10, 3, |x, y| x == 1 && y == 2), None)).unwrap();
+    let mut out = swept_buffers(&r);
+    NoneValidator.swept_to_pose(&r, &pose, 3, &mut out).unwrap();
+    assert_eq!(out[0], BitMask::from_fn(10, 3, |x, y| x == 6 || (x == 1 && y == 2)));
+    assert!(NoneValidator.pose_edge_is_safe(&r, &o, &pose, 4).unwrap(), "None does not check attachments");
+    assert!(NoneValidator.pose_edge_is_safe(&r, &o, &pose, 5).is_err());
+    // Support of a node pair outside the graph: just the pair.
+    assert_eq!(Lts::support(&r, 0, 7), vec![0, 7]);
+    assert_eq!(Lts::support(&r, 7, 0), vec![7, 0]);
+    // A node is checked against the node list, the graph and every view.
+    assert!(check_node(&r, 4).is_ok() && check_node(&r, 5).is_err());
+    r.nodes.push(Node { time_ns: 9, joints: None });
+    assert!(matches!(check_node(&r, 5), Err(PlanError::NodeOutOfRange { node: 5, len: 6 })), "not in the graph");
+    let mut r = five_line();
+    r.views[0] = {
+        let mut s = ViewStore::new(10, 3);
+        for i in 0..4 {
+            s.push(&RgbImage::new(10, 3), &BitMask::from_fn(10, 3, |x, _| x == 2 * i)).unwrap();
+        }
+        s
+    };
+    assert!(check_node(&r, 3).is_ok());
+    assert!(check_node(&r, 4).is_err(), "not in the view");
+}
+
+#[test]
+fn itp_by_name_takes_the_turn_limit() {
+    // The link turns 90 degrees between the two nodes (as in the test above).
+    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 12, 2)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    let tp = |u: f32, v: f32| TrackedPoint { link: 0, u, v, visible: true };
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5), tp(2.5, 8.5)]);
+    store.push(&[tp(12.5, 2.5), tp(18.5, 2.5)]);
+    r.tracked = Some(vec![store]);
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 19, 19)]).unwrap();
+    let strict = validator_by_name("itp", SweepOptions::default()).unwrap();
+    let lenient =
+        validator_by_name("itp", SweepOptions { max_turn: 100f32.to_radians(), ..SweepOptions::default() }).unwrap();
+    assert!(!strict.is_safe(&r, &o, 0, 1).unwrap());
+    assert!(lenient.is_safe(&r, &o, 0, 1).unwrap());
+    // And the stroke radius: a thicker stroke reaches an obstacle pixel a thin one misses.
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5, 2.5), tp(2.5, 8.5)]);
+    store.push(&[tp(12.5, 2.5), tp(12.5, 8.5)]);
+    r.tracked = Some(vec![store]);
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 7, 11)]).unwrap();
+    let thin = validator_by_name("itp", SweepOptions { radius: 0.5, ..SweepOptions::default() }).unwrap();
+    let thick = validator_by_name("itp", SweepOptions { radius: 3.0, ..SweepOptions::default() }).unwrap();
+    assert!(thin.is_safe(&r, &o, 0, 1).unwrap() && !thick.is_safe(&r, &o, 0, 1).unwrap());
+}
