@@ -1,7 +1,10 @@
 //! `vrm eval plan`: plans on random start/goal images judged by the simulator's ground
 //! truth (a joint-space reference planner and the gold-standard edge check).
 
+use std::f64::consts::{PI, TAU};
+
 use serde_json::Value;
+use vrm_sim::{JointKind, Simulator};
 
 use crate::common::{vrm_err, vrm_ok};
 
@@ -115,4 +118,234 @@ fn eval_at_20000_nodes_itp_paths_are_collision_free() {
         assert!(count(itp, "found") > 0);
         assert!(count(itp, "collision_free") as f64 >= 0.99 * count(itp, "found") as f64, "{scenario}: {itp}");
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// The CI-sized evaluation of planar3, scara and crs_a465 (issue 17): the claims each
+// scenario supports at a size that runs in the test profile in about a minute, every path
+// re-judged by the test's own check of the simulator's geometry.
+
+/// The test's own gold standard, independent of the binary's (`Simulator::edge_is_safe`):
+/// true when some pose along the motion from `a` to `b` collides, the poses at most
+/// `step` apart (continuous joints move the short way round, limited joints linearly:
+/// the way the robot moves), both ends included.
+fn motion_collides(sim: &Simulator, a: &[f64], b: &[f64], step: f64) -> bool {
+    assert_eq!((a.len(), b.len()), (sim.dof(), sim.dof()), "a path pose has the robot's joints");
+    let delta: Vec<f64> = sim
+        .joints()
+        .iter()
+        .zip(a.iter().zip(b))
+        .map(|(j, (x, y))| match j.kind {
+            JointKind::Continuous => (y - x + PI).rem_euclid(TAU) - PI,
+            _ => y - x,
+        })
+        .collect();
+    let travel = delta.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+    let steps = ((travel / step).ceil() as usize).max(1);
+    (0..=steps).any(|i| {
+        let t = i as f64 / steps as f64;
+        let q: Vec<f64> = a.iter().zip(&delta).map(|(x, d)| x + t * d).collect();
+        sim.collides(&q)
+    })
+}
+
+/// Edges of a path (`path_joints`: start, nodes, goal) on which a joint with limits moves
+/// more than half a turn: the images show such a joint the short way round, the robot
+/// moves it the long way.
+fn long_way_edges(sim: &Simulator, chain: &[Vec<f64>]) -> usize {
+    let limited: Vec<bool> = sim.joints().iter().map(|j| !matches!(j.kind, JointKind::Continuous)).collect();
+    chain
+        .windows(2)
+        .filter(|w| w[0].iter().zip(&w[1]).zip(&limited).any(|((x, y), &l)| l && (x - y).abs() > PI))
+        .count()
+}
+
+fn joints_of(pair: &Value) -> Vec<Vec<f64>> {
+    pair["path_joints"]
+        .as_array()
+        .unwrap_or_else(|| panic!("path_joints missing in {pair}"))
+        .iter()
+        .map(|q| q.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+        .collect()
+}
+
+/// What the test's own check says of one planner's paths.
+#[derive(Debug, Default)]
+struct OwnVerdict {
+    found: usize,
+    /// Paths whose every node and edge is free at a quarter of the gold step.
+    collision_free: usize,
+    /// Edges where a limited joint goes the long way round, over all paths.
+    long_way_edges: usize,
+    /// Paths with such an edge that collide by the finer check.
+    long_way_colliding: usize,
+}
+
+/// Re-judges every path of planner `p` of report `r` with [`motion_collides`] at a quarter
+/// of the gold-standard step and checks the report against it: the edges the report calls
+/// unsafe collide, the nodes it counts as colliding collide, and a path is collision-free
+/// in the report exactly when it is by the finer check.
+fn own_verdict(sim: &Simulator, r: &Value, p: &Value) -> OwnVerdict {
+    let scenario = r["scenario"].as_str().unwrap();
+    let name = p["local_planner"].as_str().unwrap();
+    let fine = 0.25f64.to_radians();
+    let mut v = OwnVerdict::default();
+    for pair in p["pairs"].as_array().unwrap() {
+        let chain = joints_of(pair);
+        if pair["status"] != "found" {
+            assert!(chain.is_empty(), "{scenario} {name}: joints without a path: {pair}");
+            continue;
+        }
+        v.found += 1;
+        assert_eq!(chain.len() as u64, count(pair, "path_nodes") + 2, "{scenario} {name}: start, nodes, goal");
+        let colliding_nodes = chain[1..chain.len() - 1].iter().filter(|q| sim.collides(q)).count();
+        assert_eq!(count(pair, "colliding_nodes") as usize, colliding_nodes, "{scenario} {name}: {pair}");
+        let unsafe_edges: Vec<u64> = (0..chain.len() - 1)
+            .filter(|&e| motion_collides(sim, &chain[e], &chain[e + 1], fine))
+            .map(|e| e as u64)
+            .collect();
+        let reported: Vec<u64> =
+            pair["unsafe_edges_at"].as_array().unwrap().iter().map(|e| e.as_u64().unwrap()).collect();
+        assert!(
+            reported.iter().all(|e| unsafe_edges.contains(e)),
+            "{scenario} {name}: the report rejects edges {reported:?}, the finer check {unsafe_edges:?}"
+        );
+        let free = unsafe_edges.is_empty() && colliding_nodes == 0;
+        let reported_free = reported.is_empty() && count(pair, "colliding_nodes") == 0;
+        assert_eq!(
+            reported_free, free,
+            "{scenario} {name}: the report calls the path free: {reported_free}, the finer check: {free} (unsafe edges {unsafe_edges:?}) {pair}"
+        );
+        v.collision_free += usize::from(free);
+        let long = long_way_edges(sim, &chain);
+        v.long_way_edges += long;
+        v.long_way_colliding += usize::from(long > 0 && !free);
+    }
+    assert_eq!(count(p, "found") as usize, v.found, "{scenario} {name}");
+    assert_eq!(count(p, "collision_free") as usize, v.collision_free, "{scenario} {name}");
+    v
+}
+
+/// One scenario of the CI-sized evaluation and the bounds it is held to there.
+struct CiEval {
+    scenario: &'static str,
+    samples: usize,
+    pairs: usize,
+    /// ITP's paths among the solvable pairs, at least (a fraction).
+    itp_success_floor: f64,
+    /// Truly free roadmap nodes the images call colliding, below (a fraction).
+    false_collision_ceiling: f64,
+}
+
+fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
+    let (samples, pairs) = (e.samples.to_string(), e.pairs.to_string());
+    let mut args =
+        vec!["-q", "eval", "plan", e.scenario, "--samples", &samples, "--pairs", &pairs, "--local-planners", planners];
+    args.extend_from_slice(extra);
+    args.push("--json");
+    serde_json::from_str(vrm_ok(&args).trim()).unwrap()
+}
+
+/// The claims of one scenario at its CI size.
+fn ci_eval(e: &CiEval) -> Value {
+    let sim = Simulator::builtin(e.scenario).unwrap();
+    let r = run_eval(e, "none,itp,gold", &[]);
+    let s = e.scenario;
+    assert_eq!(count(&r, "pairs") as usize, e.pairs);
+    assert_eq!(r["joint_limits_declared"], true);
+    assert_eq!(count(&r, "missed_collisions"), 0, "{s}: free images are free poses");
+    let false_rate = r["false_collision_rate"].as_f64().unwrap();
+    assert!(
+        false_rate < e.false_collision_ceiling,
+        "{s}: false-collision rate {false_rate} ≥ {}",
+        e.false_collision_ceiling
+    );
+    let solvable = count(&r, "solvable");
+    let verdicts: Vec<(String, OwnVerdict)> = r["planners"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["local_planner"].as_str().unwrap().to_string(), own_verdict(&sim, &r, p)))
+        .collect();
+    fn of<'a>(verdicts: &'a [(String, OwnVerdict)], name: &str) -> &'a OwnVerdict {
+        verdicts.iter().find(|(n, _)| n == name).map(|(_, v)| v).unwrap_or_else(|| panic!("no verdict of {name}"))
+    }
+    let verdict = |name: &str| of(&verdicts, name);
+    let (itp, gold, none) = (planner(&r, "itp"), planner(&r, "gold"), planner(&r, "none"));
+    eprintln!(
+        "{s} at {} nodes: false-collision rate {:.1} %, {solvable}/{} pairs solvable; found (collision-free): none {} ({}), itp {} ({}, {} on solvable), gold {} ({})",
+        e.samples,
+        100.0 * false_rate,
+        e.pairs,
+        count(none, "found"),
+        count(none, "collision_free"),
+        count(itp, "found"),
+        count(itp, "collision_free"),
+        count(itp, "found_solvable"),
+        count(gold, "found"),
+        count(gold, "collision_free"),
+    );
+    // The gold standard on the nodes' joints: every path free by the finer check too.
+    assert_eq!(verdict("gold").collision_free, verdict("gold").found, "{s}: {gold}");
+    assert_eq!(count(gold, "found_unsolvable"), 0, "{s}: gold joins no pair the reference planner cannot");
+    // ITP: every returned path is collision-free, and it finds enough of them.
+    assert_eq!(verdict("itp").collision_free, verdict("itp").found, "{s}: {itp}");
+    let success = itp["success_rate"].as_f64().unwrap();
+    assert!(success >= e.itp_success_floor, "{s}: ITP success {success} below {}: {itp}", e.itp_success_floor);
+    // The joint-limit guard (limits declared, the default): no image planner's path moves a
+    // limited joint the long way round.
+    for name in ["none", "itp"] {
+        assert_eq!(verdict(name).long_way_edges, 0, "{s}: {name} goes the long way round");
+    }
+    r
+}
+
+/// planar3 at 6,000 nodes. At 3,000 ITP finds no path at all: the 3-torus is sampled so
+/// sparsely that between most neighbours some link turns more than ITP's 30° in the
+/// image, so the view cannot bound the sweep and the edge is refused (13 of 20 pairs
+/// `no_path`, 7 not attached); at 6,000 it finds 6 of 20, every one collision-free.
+const PLANAR3: CiEval =
+    CiEval { scenario: "planar3", samples: 6000, pairs: 20, itp_success_floor: 0.2, false_collision_ceiling: 0.05 };
+/// scara at 3,000 nodes (measured: ITP 8 of 20 found, false-collision rate 5.4 %).
+const SCARA: CiEval =
+    CiEval { scenario: "scara", samples: 3000, pairs: 20, itp_success_floor: 0.3, false_collision_ceiling: 0.08 };
+/// crs_a465 at 3,000 nodes (measured: ITP 5 of 20, false-collision rate 29.3 %: the
+/// cylinder stands between the side camera and the column).
+const CRS: CiEval =
+    CiEval { scenario: "crs_a465", samples: 3000, pairs: 20, itp_success_floor: 0.15, false_collision_ceiling: 0.35 };
+
+#[test]
+fn ci_eval_planar3() {
+    let r = ci_eval(&PLANAR3);
+    // Without a local planner some path sweeps through an obstacle: the check can fail.
+    let none = planner(&r, "none");
+    assert!(count(none, "collision_free") < count(none, "found"), "{none}");
+}
+
+#[test]
+fn ci_eval_scara() {
+    ci_eval(&SCARA);
+}
+
+/// crs_a465, and its joint limits end to end. Declared (the default), no image planner's
+/// path moves a limited joint the long way round (checked in [`ci_eval`]). Undeclared,
+/// the images' short way is taken for the robot's motion: the waist's ±175° leaves poses
+/// 10° apart in the image 350° apart in the joint, and returned paths take such edges
+/// and collide (measured: 16 long-way edges on `none`'s paths, 5 on ITP's, one ITP path
+/// through an obstacle).
+#[test]
+fn ci_eval_crs_a465_and_its_joint_limits() {
+    let r = ci_eval(&CRS);
+    let none = planner(&r, "none");
+    assert!(count(none, "collision_free") < count(none, "found"), "{none}");
+    let sim = Simulator::builtin("crs_a465").unwrap();
+    // The reference grid only decides `solvable`, which this run does not judge: coarse.
+    let r = run_eval(&CRS, "none,itp", &["--no-joint-limits", "--grid-deg", "6"]);
+    assert_eq!(r["joint_limits_declared"], false);
+    let verdicts: Vec<OwnVerdict> =
+        r["planners"].as_array().unwrap().iter().map(|p| own_verdict(&sim, &r, p)).collect();
+    let long: usize = verdicts.iter().map(|v| v.long_way_edges).sum();
+    let colliding: usize = verdicts.iter().map(|v| v.long_way_colliding).sum();
+    eprintln!("crs_a465 without declared limits: {long} long-way edges, {colliding} such paths collide");
+    assert!(long > 0 && colliding > 0, "undeclared, some path goes the long way round into an obstacle: {r}");
 }

@@ -103,6 +103,9 @@ struct PairOutcome {
     unsafe_edges_at: Vec<usize>,
     /// Path nodes that collide in truth.
     colliding_nodes: usize,
+    /// The joints along a found path (empty otherwise): the start pose, each path node's
+    /// recorded joints, the goal pose; so a reader can check the path on its own.
+    path_joints: Vec<Vec<f64>>,
     /// Roadmap edges validated, rejected, and graph searches run.
     edges_validated: usize,
     edges_rejected: usize,
@@ -306,7 +309,7 @@ impl Judge<'_> {
             let t = Instant::now();
             let plan = planner.plan_poses(&images[2 * p], &images[2 * p + 1], &mut cache)?;
             let plan_ms = elapsed_ms(t);
-            let (mut unsafe_edges_at, mut colliding_nodes) = (Vec::new(), 0);
+            let (mut unsafe_edges_at, mut colliding_nodes, mut path_joints) = (Vec::new(), 0, Vec::new());
             if plan.status == PlanStatus::Found {
                 let mut chain: Vec<&[f64]> = vec![&self.poses[2 * p]];
                 for &n in &plan.path {
@@ -318,6 +321,7 @@ impl Judge<'_> {
                 unsafe_edges_at = (0..chain.len() - 1)
                     .filter(|&e| !self.sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP))
                     .collect();
+                path_joints = chain.iter().map(|q| q.to_vec()).collect();
             }
             outcomes.push(PairOutcome {
                 pair: p,
@@ -328,6 +332,7 @@ impl Judge<'_> {
                 unsafe_edges: unsafe_edges_at.len(),
                 unsafe_edges_at,
                 colliding_nodes,
+                path_joints,
                 edges_validated: plan.edges_validated,
                 edges_rejected: plan.edges_rejected,
                 searches: plan.searches,
