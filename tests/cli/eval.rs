@@ -239,8 +239,18 @@ struct CiEval {
 
 fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
     let (samples, pairs) = (e.samples.to_string(), e.pairs.to_string());
-    let mut args =
-        vec!["-q", "eval", "plan", e.scenario, "--samples", &samples, "--pairs", &pairs, "--local-planners", planners];
+    let mut args = vec![
+        "-q",
+        "eval",
+        "plan",
+        e.scenario,
+        "--samples",
+        samples.as_str(),
+        "--pairs",
+        pairs.as_str(),
+        "--local-planners",
+        planners,
+    ];
     args.extend_from_slice(extra);
     args.push("--json");
     serde_json::from_str(vrm_ok(&args).trim()).unwrap()
