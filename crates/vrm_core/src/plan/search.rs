@@ -495,22 +495,9 @@ mod tests {
     use crate::plan::{check_nodes, FnValidator};
     use crate::preprocess::{PreprocessConfig, ProcessedFrameSet, ProcessedView};
     use crate::roadmap::{BuildOptions, Node, RoadmapBuilder, ViewStore};
+    use crate::search::incremental::tests::Rng;
     use crate::search::HeapEntry as Entry;
     use crate::{JointState, RgbImage};
-
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            self.0
-        }
-        fn below(&mut self, n: usize) -> usize {
-            (self.next() % n.max(1) as u64) as usize
-        }
-    }
 
     /// A roadmap of one 8×8 view whose node `i` is the single pixel `i mod 64`, with the
     /// exact k-NN graph of `x`.

@@ -402,21 +402,23 @@ fn slot_of(graph: &KnnGraph, u: usize, v: usize) -> Option<usize> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::features::FeatureMatrix;
     use crate::knn::{exact_l2, ExactOptions};
 
-    struct Rng(u64);
+    /// Deterministic xorshift64 for the random graphs of the search tests (also used by
+    /// plan/search.rs's tests).
+    pub(crate) struct Rng(pub(crate) u64);
 
     impl Rng {
-        fn next(&mut self) -> u64 {
+        pub(crate) fn next(&mut self) -> u64 {
             self.0 ^= self.0 << 13;
             self.0 ^= self.0 >> 7;
             self.0 ^= self.0 << 17;
             self.0
         }
-        fn below(&mut self, n: usize) -> usize {
+        pub(crate) fn below(&mut self, n: usize) -> usize {
             (self.next() % n.max(1) as u64) as usize
         }
     }
