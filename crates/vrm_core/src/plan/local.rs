@@ -302,6 +302,21 @@ impl Lts {
         if u >= roadmap.graph.len() || v >= roadmap.graph.len() {
             return out;
         }
+        let Ok(()) = Self::for_each_common_neighbor(roadmap, u, v, |q| {
+            out.push(q);
+            Ok::<(), std::convert::Infallible>(())
+        });
+        out
+    }
+
+    /// Calls `f` with each common neighbour of `u` and `v` other than themselves,
+    /// ascending (one merge of the two sorted neighbour lists, no allocation).
+    fn for_each_common_neighbor<E>(
+        roadmap: &Roadmap,
+        u: usize,
+        v: usize,
+        mut f: impl FnMut(usize) -> Result<(), E>,
+    ) -> Result<(), E> {
         let (a, b) = (roadmap.graph.neighbors(u), roadmap.graph.neighbors(v));
         let (mut i, mut j) = (0, 0);
         while i < a.len() && j < b.len() {
@@ -311,14 +326,14 @@ impl Lts {
                 std::cmp::Ordering::Equal => {
                     let q = a[i] as usize;
                     if q != u && q != v {
-                        out.push(q);
+                        f(q)?;
                     }
                     i += 1;
                     j += 1;
                 }
             }
         }
-        out
+        Ok(())
     }
 }
 
@@ -330,23 +345,7 @@ impl MotionValidator for Lts {
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         start_swept(roadmap, u, v, out)?;
         // The common neighbours of `X^(u,v)` (as `support`), merged in place.
-        let (a, b) = (roadmap.graph.neighbors(u), roadmap.graph.neighbors(v));
-        let (mut i, mut j) = (0, 0);
-        while i < a.len() && j < b.len() {
-            match a[i].cmp(&b[j]) {
-                std::cmp::Ordering::Less => i += 1,
-                std::cmp::Ordering::Greater => j += 1,
-                std::cmp::Ordering::Equal => {
-                    let q = a[i] as usize;
-                    if q != u && q != v {
-                        or_node_masks(roadmap, &[q], out)?;
-                    }
-                    i += 1;
-                    j += 1;
-                }
-            }
-        }
-        Ok(())
+        Self::for_each_common_neighbor(roadmap, u, v, |q| or_node_masks(roadmap, &[q], out))
     }
 
     /// The pose's neighbourhood is the nodes it is attached to, so `X^(pose, node)` is
