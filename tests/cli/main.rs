@@ -4,6 +4,7 @@
 mod build;
 mod common;
 mod eval;
+mod eval_paper;
 mod ik;
 mod ingest;
 mod inspect;

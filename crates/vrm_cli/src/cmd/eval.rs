@@ -29,6 +29,13 @@ use crate::cmd::plan::SweepArgs;
 use crate::cmd::{simulated, Context};
 use crate::output::{print_json, print_line};
 
+mod density;
+mod edges;
+mod ompl;
+mod plot;
+mod table3;
+mod torus;
+
 /// Arguments of `vrm eval`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -42,6 +49,15 @@ pub enum What {
     /// Plans between random start and goal images on a simulated scenario with obstacles,
     /// judged by a joint-space planner and the gold-standard edge check on the true geometry.
     Plan(PlanArgs),
+    /// The paper's Table III: bad edges left by each local planner under each metric
+    /// (planar 3-link arm, gold standard at 1°), beside the paper's values.
+    Table3(table3::Table3Args),
+    /// The unsafe-edge fraction against the number of samples, per metric and local
+    /// planner (the paper's empirical-analysis figure): CSV and PNG plots.
+    Density(density::DensityArgs),
+    /// The 2-link arm's torus (the paper's Fig. 1): graph vs torus geodesics (Spearman),
+    /// the DOF and scree plot, a 3-D Isomap embedding (CSV, PLY, PNG, .rrd).
+    Torus(torus::TorusArgs),
 }
 
 /// Arguments of `vrm eval plan`.
@@ -83,6 +99,10 @@ pub struct PlanArgs {
     /// Print the report as one JSON object (with every pair's outcome).
     #[arg(long)]
     pub json: bool,
+    /// Also write the runs as an OMPL benchmark log (one planner per local planner, one
+    /// run per pair), for `ompl_benchmark_statistics` and Planner Arena.
+    #[arg(long, value_name = "FILE")]
+    pub ompl_log: Option<std::path::PathBuf>,
     #[command(flatten)]
     pub rerun: vrm_rerun::RerunOutput,
 }
@@ -101,6 +121,9 @@ struct PairOutcome {
     unsafe_edges: usize,
     /// Their places along the path: 0 = the start's attachment edge, `path_nodes` = the goal's.
     unsafe_edges_at: Vec<usize>,
+    /// Length of the path in joint space, radians (true start, nodes, true goal; each
+    /// step the shortest way round): 0 unless found.
+    joint_length: f64,
     /// Path nodes that collide in truth.
     colliding_nodes: usize,
     /// Roadmap edges validated, rejected, and graph searches run.
@@ -161,6 +184,9 @@ struct Report {
 pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     match &args.what {
         What::Plan(a) => run_plan(ctx, a),
+        What::Table3(a) => table3::run(ctx, a),
+        What::Density(a) => density::run(ctx, a),
+        What::Torus(a) => torus::run(ctx, a),
     }
 }
 
@@ -260,6 +286,9 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         planners.push(planner_report(name, outcomes));
     }
     timings.insert("plans", elapsed_ms(started));
+    if let Some(path) = &args.ompl_log {
+        ompl::write_plan_log(path, args, &sim, roadmap.len(), &poses, &planners)?;
+    }
 
     let report = Report {
         scenario: sim.scenario().name.clone(),
@@ -306,7 +335,7 @@ impl Judge<'_> {
             let t = Instant::now();
             let plan = planner.plan_poses(&images[2 * p], &images[2 * p + 1], &mut cache)?;
             let plan_ms = elapsed_ms(t);
-            let (mut unsafe_edges_at, mut colliding_nodes) = (Vec::new(), 0);
+            let (mut unsafe_edges_at, mut colliding_nodes, mut joint_length) = (Vec::new(), 0, 0.0);
             if plan.status == PlanStatus::Found {
                 let mut chain: Vec<&[f64]> = vec![&self.poses[2 * p]];
                 for &n in &plan.path {
@@ -315,6 +344,7 @@ impl Judge<'_> {
                     chain.push(q);
                 }
                 chain.push(&self.poses[2 * p + 1]);
+                joint_length = chain.windows(2).map(|w| ompl::joint_step(self.sim, w[0], w[1])).sum();
                 unsafe_edges_at = (0..chain.len() - 1)
                     .filter(|&e| !self.sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP))
                     .collect();
@@ -327,6 +357,7 @@ impl Judge<'_> {
                 cost: plan.cost,
                 unsafe_edges: unsafe_edges_at.len(),
                 unsafe_edges_at,
+                joint_length,
                 colliding_nodes,
                 edges_validated: plan.edges_validated,
                 edges_rejected: plan.edges_rejected,
