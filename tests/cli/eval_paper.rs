@@ -129,7 +129,8 @@ fn density_more_samples_fewer_bad_edges() {
 }
 
 /// The torus: graph distances of the joint roadmap follow the flat torus, the image
-/// roadmap's the workspace-induced one; 2 DOF; the embedding files.
+/// roadmap's the workspace-induced one; 2 DOF (at 1,000 samples rp-l2's scree reads 3);
+/// the embedding files, and the shoulder circle is Isomap's first plane.
 #[test]
 fn torus_correlations_and_embedding() {
     let dir = tempfile::tempdir().unwrap();
@@ -139,7 +140,7 @@ fn torus_correlations_and_embedding() {
         "eval",
         "torus",
         "--samples",
-        "1000",
+        "2000",
         "--metrics",
         "joint,rp-l2",
         "--isomap-metric",
@@ -165,6 +166,16 @@ fn torus_correlations_and_embedding() {
         assert_eq!(m["components"], 1, "{m}");
     }
     assert_eq!(report["isomap_nodes"], 500);
+    let variance: Vec<f64> =
+        report["isomap_variance"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(
+        variance.iter().all(|v| (0.0..=1.0).contains(v)) && variance.iter().sum::<f64>() <= 1.0 + 1e-9,
+        "{variance:?}"
+    );
+    assert!(
+        variance[0] > 0.3 && variance[1] > 0.3,
+        "the first two Isomap components carry the shoulder circle: {variance:?}"
+    );
     let csv = std::fs::read_to_string(out.join("isomap.csv")).unwrap();
     assert_eq!(csv.lines().count(), 501);
     let ply = std::fs::read_to_string(out.join("isomap.ply")).unwrap();

@@ -89,7 +89,8 @@ struct Report {
     metrics: Vec<MetricResult>,
     isomap_metric: String,
     isomap_nodes: usize,
-    /// Fraction of the doubly centred geodesic matrix's energy in its first 3 components.
+    /// Each component's share of the positive eigenvalues among the 8 of largest
+    /// magnitude of the doubly centred squared-geodesic matrix.
     isomap_variance: [f64; 3],
     outputs: Vec<String>,
     total_ms: f64,
@@ -378,44 +379,60 @@ fn isomap(roadmap: &Roadmap, count: usize) -> anyhow::Result<(Vec<usize>, Vec<[f
             b[i * m + j] = -0.5 * (b[i * m + j] - row_mean[i] - row_mean[j] + total);
         }
     }
-    let trace: f64 = (0..m).map(|i| b[i * m + i]).sum();
-    // Orthogonal iteration on 3 vectors from a fixed start.
-    let mut v: Vec<[f64; 3]> = (0..m)
-        .map(|i| [((i * 7919) % 1009) as f64, ((i * 104_729) % 1013) as f64, ((i * 1299) % 1019) as f64])
-        .collect();
-    orthonormalise(&mut v);
-    let mut values = [0.0; 3];
-    for _ in 0..300 {
-        let mut w: Vec<[f64; 3]> = (0..m)
+    // Orthogonal iteration on R vectors from a fixed start converges to the eigenvectors
+    // of largest |eigenvalue|; geodesic distances are not Euclidean, so some of those
+    // are negative. Rayleigh-Ritz on that subspace, then the 3 largest eigenvalues.
+    const R: usize = 8;
+    let r = R.min(m);
+    let mut v: Vec<Vec<f64>> =
+        (0..m).map(|i| (0..r).map(|c| (((i + 1) * (7919 + 104_729 * c)) % 1009) as f64 - 504.0).collect()).collect();
+    orthonormalise(&mut v, r);
+    let multiply = |v: &[Vec<f64>]| -> Vec<Vec<f64>> {
+        (0..m)
             .into_par_iter()
             .map(|i| {
                 let row = &b[i * m..(i + 1) * m];
-                let mut acc = [0.0; 3];
-                for (x, vj) in row.iter().zip(&v) {
-                    for c in 0..3 {
+                let mut acc = vec![0.0; r];
+                for (x, vj) in row.iter().zip(v) {
+                    for c in 0..r {
                         acc[c] += x * vj[c];
                     }
                 }
                 acc
             })
-            .collect();
-        for c in 0..3 {
-            values[c] = v.iter().zip(&w).map(|(a, b)| a[c] * b[c]).sum();
-        }
-        orthonormalise(&mut w);
+            .collect()
+    };
+    for _ in 0..200 {
+        let mut w = multiply(&v);
+        orthonormalise(&mut w, r);
         v = w;
     }
-    let coords = v
-        .iter()
-        .map(|x| [x[0] * values[0].max(0.0).sqrt(), x[1] * values[1].max(0.0).sqrt(), x[2] * values[2].max(0.0).sqrt()])
-        .collect();
-    let share = |x: f64| if trace > 0.0 { x.max(0.0) / trace } else { 0.0 };
-    Ok((nodes, coords, [share(values[0]), share(values[1]), share(values[2])]))
+    let bv = multiply(&v);
+    let mut h = vec![0.0; r * r];
+    for a in 0..r {
+        for c in 0..r {
+            h[a * r + c] = v.iter().zip(&bv).map(|(x, y)| x[a] * y[c]).sum();
+        }
+    }
+    let eig = vrm_core::dimension::symmetric_eigen(&h, r).map_err(|e| anyhow::anyhow!("Isomap: {e}"))?;
+    // The positive spectrum's energy, for the shares: the trace counts negative values too.
+    let positive: f64 = eig.values.iter().filter(|&&x| x > 0.0).sum();
+    let mut coords = vec![[0.0f64; 3]; m];
+    let mut share = [0.0; 3];
+    for (d, item) in share.iter_mut().enumerate().take(3.min(r)) {
+        let lambda = eig.values[d].max(0.0);
+        *item = if positive > 0.0 { lambda / positive } else { 0.0 };
+        for (i, c) in coords.iter_mut().enumerate() {
+            let x: f64 = (0..r).map(|a| v[i][a] * eig.vectors[a * r + d]).sum();
+            c[d] = x * lambda.sqrt();
+        }
+    }
+    Ok((nodes, coords, share))
 }
 
-/// Gram-Schmidt on the 3 columns of `v`.
-fn orthonormalise(v: &mut [[f64; 3]]) {
-    for c in 0..3 {
+/// Gram-Schmidt on the first `r` columns of `v`.
+fn orthonormalise(v: &mut [Vec<f64>], r: usize) {
+    for c in 0..r {
         for p in 0..c {
             let dot: f64 = v.iter().map(|x| x[c] * x[p]).sum();
             for x in v.iter_mut() {
