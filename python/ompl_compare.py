@@ -120,8 +120,10 @@ class PlanarArm:
         return any(core_distance(b, o) <= rb + ro for b, rb in bodies for o, ro in self.obstacles)
 
     def edge_is_safe(self, a, b, step):
-        """The gold standard: shortest way round per joint, steps of at most `step`."""
-        delta = [((y - x + math.pi) % TAU) - math.pi for x, y in zip(a, b)]
+        """The gold standard on an unrolled path: the straight joint motion from a to b
+        (in the unrolled box that is the motion the robot makes, wrapping included),
+        steps of at most `step` per joint."""
+        delta = [y - x for x, y in zip(a, b)]
         n = max(1, math.ceil(max(abs(d) for d in delta) / step))
         return all(not self.collides([x + d * i / n for x, d in zip(a, delta)]) for i in range(n + 1))
 
@@ -194,10 +196,7 @@ def main():
             if exact:
                 path = pdef.getSolutionPath()
                 qs = [[path.getState(k)[j] for j in range(dof)] for k in range(path.getStateCount())]
-                length = sum(
-                    math.sqrt(sum((((y - x + math.pi) % TAU) - math.pi) ** 2 for x, y in zip(a, b)))
-                    for a, b in zip(qs, qs[1:])
-                )
+                length = sum(math.sqrt(sum((y - x) ** 2 for x, y in zip(a, b))) for a, b in zip(qs, qs[1:]))
                 states = len(qs)
                 correct = all(arm.edge_is_safe(a, b, step) for a, b in zip(qs, qs[1:]))
             pd = ob.PlannerData(si)
