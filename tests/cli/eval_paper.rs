@@ -153,6 +153,8 @@ fn torus_correlations_and_embedding() {
         "48",
         "--out",
         arg(&out),
+        "--rerun-save",
+        arg(&out.join("torus.rrd")),
         "--json",
     ]));
     let metric =
@@ -185,6 +187,28 @@ fn torus_correlations_and_embedding() {
         let bytes = std::fs::read(out.join(png)).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png} is not a PNG");
     }
+    // The embedding as a Rerun recording, read back by Rerun's own reader (rerun-sdk).
+    let rrd = python_json(&[repo().join("python/rrd_check.py"), out.join("torus.rrd")]);
+    assert_eq!(rrd["verify"]["ok"], true, "rerun rrd verify: {}", rrd["verify"]["output"]);
+    assert_eq!(rrd["application_ids"], serde_json::json!(["vrm"]));
+    let nodes = &rrd["entities"]["/isomap/nodes"];
+    assert_eq!(nodes["archetypes"], serde_json::json!(["Points3D"]), "{rrd}");
+    assert_eq!(nodes["static"], true, "{nodes}");
+    assert_eq!(nodes["last"]["Points3D:positions"], 500, "{nodes}");
+    assert_eq!(nodes["last"]["Points3D:colors"], 500, "{nodes}");
+}
+
+/// Runs the pinned Python with `args` and parses its standard output as JSON.
+fn python_json(args: &[PathBuf]) -> Value {
+    let out = Command::new(python()).args(args).output().expect("running python");
+    assert!(
+        out.status.success(),
+        "{:?} failed:\nstdout:\n{}\nstderr:\n{}",
+        args,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the script prints JSON")
 }
 
 fn python() -> PathBuf {
@@ -227,19 +251,7 @@ fn ompl_benchmark_log_round_trip() {
         arg(&log),
         "--json",
     ]));
-    let out = Command::new(python())
-        .arg(repo().join("python/ompl_log_check.py"))
-        .arg(&log)
-        .arg(&db)
-        .output()
-        .expect("running python");
-    assert!(
-        out.status.success(),
-        "ompl_log_check.py failed:\nstdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let db: Value = serde_json::from_slice(&out.stdout).expect("ompl_log_check.py prints JSON");
+    let db = python_json(&[repo().join("python/ompl_log_check.py"), log, db]);
     let experiments = db["experiments"].as_array().unwrap();
     assert_eq!(experiments.len(), 1, "{db}");
     assert_eq!(experiments[0]["name"], "vrm_eval_plan_planar3");
