@@ -550,9 +550,12 @@ impl PlanService {
         Ok(Self::from_state(PlanState::new(roadmap, options)?))
     }
 
-    /// A service over a roadmap file.
+    /// A service over a roadmap file, read by [`Roadmap::open`]: the file is mapped and
+    /// checked, but the views' colours (which only JNST, insertion of image metrics and
+    /// picture output read) are checked on first use, where damage is the error naming
+    /// the file and section.
     pub fn open(path: &Path, options: ServiceOptions) -> Result<Self, PipelineError> {
-        let roadmap = Roadmap::load(path)?;
+        let roadmap = Roadmap::open(path)?;
         if roadmap.backgrounds.is_empty() {
             return Err(PipelineError::NoBackgrounds { roadmap: path.display().to_string() });
         }

@@ -416,3 +416,54 @@ fn inserted_nodes_are_checked_as_a_fresh_checker_would() {
     service.set_obstacle_masks(masks).unwrap();
     check("after a later obstacle update");
 }
+
+/// `PlanService::open` maps the file and leaves the views' colours to first use: a
+/// roadmap file whose colours are damaged still answers plans that read none (the
+/// default local planner), and JNST, which reads them, fails with the error naming the
+/// file and section — never with black images.
+#[test]
+fn a_service_on_a_file_with_damaged_colours_plans_and_names_the_damage_where_they_are_read() {
+    let (sim, roadmap) = planar2_roadmap(400);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("planar2.vrm");
+    roadmap.save(&path).unwrap();
+    let good = std::fs::read(&path).unwrap();
+    // A colour byte: one whose damage `load` refuses and `open` accepts (the colours are
+    // most of the file for an image roadmap, so a few tries find one).
+    let damaged = dir.path().join("damaged.vrm");
+    let at = (1..40)
+        .map(|i| good.len() * i / 40)
+        .find(|&at| {
+            let mut bytes = good.clone();
+            bytes[at] ^= 0x20;
+            std::fs::write(&damaged, &bytes).unwrap();
+            Roadmap::load(&damaged).is_err() && Roadmap::open(&damaged).is_ok()
+        })
+        .expect("no colour byte found");
+    let msg = Roadmap::load(&damaged).unwrap_err().to_string();
+    assert!(msg.contains("damaged.vrm") && msg.contains("section VIEW"), "byte {at}: {msg}");
+
+    let service = PlanService::open(&damaged, ServiceOptions::default()).unwrap();
+    service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    let free: Vec<usize> = (0..400).filter(|&i| service.with_state(|s| s.checker().is_free(i))).collect();
+    assert!(free.len() > 100, "{} free nodes", free.len());
+    let (start, goal) = (Pose::Node(free[0]), Pose::Node(free[free.len() / 2]));
+    let plain = service.plan(&PlanQuery::new(start.clone(), goal.clone())).unwrap();
+    assert_ne!(plain.status, PlanStatus::Timeout);
+    let healthy = PlanService::open(&path, ServiceOptions::default()).unwrap();
+    healthy.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    let reference = healthy.plan(&PlanQuery::new(start.clone(), goal.clone())).unwrap();
+    assert_eq!(
+        (plain.status, plain.path.iter().map(|p| p.node).collect::<Vec<_>>()),
+        (reference.status, reference.path.iter().map(|p| p.node).collect::<Vec<_>>()),
+        "the damaged file's service plans as the healthy one's"
+    );
+    let jnst = PlanQuery { local_planner: Some("jnst".into()), ..PlanQuery::new(start.clone(), goal.clone()) };
+    assert!(healthy.plan(&jnst).is_ok());
+    let err = service.plan(&jnst).unwrap_err();
+    let msg = std::iter::successors(Some(&err as &dyn std::error::Error), |e| e.source())
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join(": ");
+    assert!(msg.contains("damaged.vrm") && msg.contains("section VIEW") && msg.contains("corrupted"), "{msg}");
+}

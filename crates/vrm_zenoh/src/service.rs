@@ -249,7 +249,7 @@ impl VrmService {
         let counters = Arc::new(Counters::default());
         let file = config.roadmap.file.clone();
         let roadmap = if file.exists() {
-            Some(Roadmap::load(&file).map_err(|e| ServeError::Pipeline { path: file.clone(), source: e.into() })?)
+            Some(Roadmap::open(&file).map_err(|e| ServeError::Pipeline { path: file.clone(), source: e.into() })?)
         } else if config.roadmap.learn {
             None
         } else {

@@ -189,7 +189,7 @@ fn write_path(roadmap: &Roadmap, pre: &Preprocessor, path: &[usize], out: &Path)
                 .iter()
                 .zip(&roadmap.views)
                 .map(|(c, store)| {
-                    let fg = store.foreground(node);
+                    let fg = store.try_foreground(node)?;
                     let mask = store.mask(node).with_context(|| format!("path node {node} is not in the roadmap"))?;
                     let mut image =
                         pre.working_background(&c.name).cloned().unwrap_or_else(|| RgbImage::new(c.width, c.height));

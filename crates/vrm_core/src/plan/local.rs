@@ -854,7 +854,7 @@ impl Jnst {
 /// knows link colours (its link masks are re-segmented from the stored foreground, as
 /// the preprocessor segmented them), else the whole foreground as one set.
 fn compute_features(roadmap: &Roadmap, i: usize, params: &ShiTomasiParams) -> Result<StFeatures, PlanError> {
-    let images = roadmap.foregrounds(i);
+    let images = roadmap.try_foregrounds(i)?;
     let config = &roadmap.params.preprocess;
     let links: Vec<Vec<BitMask>> = if config.links.is_empty() {
         Vec::new()

@@ -110,6 +110,9 @@ pub enum PlanError {
         /// The weight.
         weight: f32,
     },
+    /// Roadmap data read on first use (a mapped file's colours) fail their checksum.
+    #[error(transparent)]
+    RoadmapFile(#[from] crate::roadmap::RoadmapFileError),
     /// A validator needs data the roadmap does not have.
     #[error("local planner {validator} needs {what}, which the roadmap does not have")]
     Missing {

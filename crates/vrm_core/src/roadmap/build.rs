@@ -46,6 +46,9 @@ pub enum BuildError {
     /// The dimension estimate failed.
     #[error(transparent)]
     Dimension(#[from] crate::dimension::DimensionError),
+    /// Stored node data read on first use (a mapped file's colours) fail their checksum.
+    #[error(transparent)]
+    File(#[from] super::RoadmapFileError),
 }
 
 /// What to build.
@@ -455,13 +458,13 @@ impl RoadmapBuilder {
         let dim: usize = sizes.iter().map(|(w, h)| *w as usize * *h as usize * 3).sum();
         let mut x = FeatureMatrix::zeros(n, dim);
         x.data.par_chunks_exact_mut(dim.max(1)).enumerate().try_for_each(|(i, row)| {
-            let images: Vec<_> = self
+            let images = self
                 .views
                 .iter()
                 .zip(&sizes)
-                .map(|(v, &(w, h))| crate::preprocess::resize_area(&v.foreground(i), w, h))
-                .collect();
-            image_vector(&images, &self.weights, row)
+                .map(|(v, &(w, h))| Ok(crate::preprocess::resize_area(&v.try_foreground(i)?, w, h)))
+                .collect::<Result<Vec<_>, BuildError>>()?;
+            Ok::<_, BuildError>(image_vector(&images, &self.weights, row)?)
         })?;
         Ok(x)
     }
@@ -472,8 +475,8 @@ impl RoadmapBuilder {
         let dim: usize = self.views.iter().map(|v| v.width() as usize * v.height() as usize * 3).sum();
         let mut x = FeatureMatrix::zeros(n, dim);
         x.data.par_chunks_exact_mut(dim.max(1)).enumerate().try_for_each(|(i, row)| {
-            let images: Vec<_> = self.views.iter().map(|v| v.foreground(i)).collect();
-            image_vector(&images, &self.weights, row)
+            let images = self.views.iter().map(|v| v.try_foreground(i)).collect::<Result<Vec<_>, _>>()?;
+            Ok::<_, BuildError>(image_vector(&images, &self.weights, row)?)
         })?;
         Ok(x)
     }

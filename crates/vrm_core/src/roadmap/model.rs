@@ -601,10 +601,18 @@ impl Roadmap {
         self.nodes.is_empty()
     }
 
-    /// The foreground images of node `i`, one per view.
+    /// The foreground images of node `i`, one per view (black where a mapped store's
+    /// colours fail their checksum; see [`try_foregrounds`](Self::try_foregrounds)).
     #[must_use]
     pub fn foregrounds(&self, i: usize) -> Vec<RgbImage> {
         self.views.iter().map(|v| v.foreground(i)).collect()
+    }
+
+    /// The foreground images of node `i`, one per view; for a roadmap read by
+    /// [`open`](Self::open) whose colours fail their checksum, the error naming the file
+    /// and section.
+    pub fn try_foregrounds(&self, i: usize) -> Result<Vec<RgbImage>, RoadmapFileError> {
+        self.views.iter().map(|v| v.try_foreground(i)).collect()
     }
 
     /// Encodes the roadmap as file sections.
