@@ -14,13 +14,22 @@ Writes an OMPL benchmark log (one experiment, one planner per --planners entry,
 geometric_<name>, one run per pair) and prints a JSON summary. Each run's path is
 checked afterwards by the gold standard (joint interpolation at 1 degree).
 
-The default planner is RRTConnect: with ompl 2.0.1 from PyPI, PRM and PRM* with a
-Python validity checker hang in solve() once the problem is not trivial (PRM grows its
-roadmap in a second thread that calls back into Python; the likely cause is that solve
-holds the GIL meanwhile), and LazyPRM has no Python binding. PRM's single-threaded
-growRoadmap does work from Python.
+Planners: RRTConnect (single query: a new tree per pair, --time seconds each) and PRM /
+PRM* (OMPL's PRMstar), which are multi-query roadmap planners like vrm: one roadmap per
+planner, grown once by OMPL's own single-threaded `growRoadmap` for --roadmap-time
+seconds, then each pair is a query on it (its time: `solve` adding the start and every
+goal image as milestones, plus further `growRoadmap` steps of 0.1 s while the query is
+not solved, up to --time). `solve` is always given an already expired termination
+condition: with ompl 2.0.1 from PyPI, PRM's `solve` runs the roadmap construction or the
+solution check in a second thread, which hangs once it calls the Python validity checker
+(the binding holds the GIL while solve waits); with an expired condition that thread
+returns at once, `solve` adds the query's milestones in the calling thread, and returns
+the shortest roadmap path (A*) from the start towards the goal, reported as an
+"approximate" solution -- it is a solution exactly when it ends at a goal state, which
+is how it is judged here. LazyPRM has no Python binding in ompl 2.0.1.
 
 Usage: python ompl_compare.py PAIRS_JSON SCENARIO_TOML OUT_LOG [--time 1.0] [--seed 1]
+       [--planners RRTConnect,PRM,PRMstar] [--roadmap-time 30]
 """
 
 import argparse
@@ -137,6 +146,52 @@ def goal_images(goal, low, high):
     return images
 
 
+SINGLE_QUERY = {"RRTConnect"}
+ROADMAP = {"PRM", "PRMstar"}
+
+
+def space_information(arm, dof, low, high, step):
+    """The unrolled joint box with the true geometry as validity checker, motions
+    checked at about the gold standard's step."""
+    space = ob.RealVectorStateSpace(dof)
+    bounds = ob.RealVectorBounds(dof)
+    bounds.setLow(low)
+    bounds.setHigh(high)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: not arm.collides([s[j] for j in range(dof)]))
+    si.setStateValidityCheckingResolution(step / space.getMaximumExtent())
+    si.setup()
+    return si
+
+
+def solution_joints(pdef, dof):
+    path = pdef.getSolutionPath()
+    return [[path.getState(k)[j] for j in range(dof)] for k in range(path.getStateCount())]
+
+
+def roadmap_query(planner, pdef, images, dof, time_limit):
+    """One query on a PRM roadmap (see the module docs): the path's joints when the
+    roadmap joins the start to a goal image within `time_limit` seconds, else None."""
+    expired = ob.timedPlannerTerminationCondition(0.0)
+    started = time.time()
+    planner.setProblemDefinition(pdef)  # PRM: also clears the previous query
+    # Each solve adds the start once and one more goal image as a milestone.
+    for _ in images:
+        planner.solve(expired)
+    while True:
+        if pdef.hasSolution():
+            qs = solution_joints(pdef, dof)
+            end = qs[-1]
+            if any(max(abs(a - b) for a, b in zip(end, img)) < 1e-9 for img in images):
+                return qs
+        if time.time() - started >= time_limit:
+            return None
+        planner.growRoadmap(0.1)
+        pdef.clearSolutionPaths()
+        planner.solve(expired)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("pairs")
@@ -144,7 +199,8 @@ def main():
     parser.add_argument("log")
     parser.add_argument("--time", type=float, default=1.0, help="seconds per run")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--planners", default="RRTConnect", help="OMPL geometric planners (PRM and PRM* hang with a Python checker, see the module docs)")
+    parser.add_argument("--planners", default="RRTConnect,PRM,PRMstar", help="OMPL geometric planners: RRTConnect, PRM, PRMstar")
+    parser.add_argument("--roadmap-time", type=float, default=30.0, help="seconds of roadmap growth before PRM's first query")
     args = parser.parse_args()
     with open(args.pairs) as f:
         pairs = json.load(f)
@@ -157,45 +213,51 @@ def main():
         ou.RNG.setSeed(args.seed)
 
     low, high = -TAU, TAU
-    results = {}
+    results, roadmaps = {}, {}
     started = time.time()
     for name in args.planners.split(","):
+        if name not in SINGLE_QUERY and name not in ROADMAP:
+            raise SystemExit(f"ompl_compare.py: planner {name!r}: use RRTConnect, PRM or PRMstar")
+        si = space_information(arm, dof, low, high, step)
+        planner = None
+        if name in ROADMAP:
+            planner = getattr(og, name)(si)
+            planner.setProblemDefinition(ob.ProblemDefinition(si))
+            planner.setup()
+            arm.checks = 0
+            t = time.time()
+            planner.growRoadmap(args.roadmap_time)
+            roadmaps[name] = {"time_s": time.time() - t, "milestones": planner.milestoneCount(), "checks": arm.checks}
         runs = []
         for i, pair in enumerate(pairs["pairs"]):
-            space = ob.RealVectorStateSpace(dof)
-            bounds = ob.RealVectorBounds(dof)
-            bounds.setLow(low)
-            bounds.setHigh(high)
-            space.setBounds(bounds)
-            si = ob.SpaceInformation(space)
-            si.setStateValidityChecker(lambda s: not arm.collides([s[j] for j in range(dof)]))
-            # Motion checks at about the gold standard's 1 degree.
-            si.setStateValidityCheckingResolution(step / space.getMaximumExtent())
-            si.setup()
+            if name in SINGLE_QUERY:
+                si = space_information(arm, dof, low, high, step)
             pdef = ob.ProblemDefinition(si)
             start = si.allocState()
             for j in range(dof):
                 start[j] = pair["start"][j]
             pdef.addStartState(start)
             goals = ob.GoalStates(si)
-            for img in goal_images(pair["goal"], low, high):
+            images = goal_images(pair["goal"], low, high)
+            for img in images:
                 g = si.allocState()
                 for j in range(dof):
                     g[j] = img[j]
                 goals.addState(g)
             pdef.setGoal(goals)
-            planner = getattr(og, name)(si)
-            planner.setProblemDefinition(pdef)
-            planner.setup()
             arm.checks = 0
             t = time.time()
-            status = planner.solve(args.time)
+            if name in SINGLE_QUERY:
+                planner = getattr(og, name)(si)
+                planner.setProblemDefinition(pdef)
+                planner.setup()
+                planner.solve(args.time)
+                qs = solution_joints(pdef, dof) if pdef.hasExactSolution() else None
+            else:
+                qs = roadmap_query(planner, pdef, images, dof, args.time)
             elapsed = time.time() - t
-            exact = pdef.hasExactSolution() if hasattr(pdef, "hasExactSolution") else str(status) == "Exact solution"
             length, states, correct = float("nan"), 0, False
-            if exact:
-                path = pdef.getSolutionPath()
-                qs = [[path.getState(k)[j] for j in range(dof)] for k in range(path.getStateCount())]
+            if qs is not None:
                 length = sum(math.sqrt(sum((y - x) ** 2 for x, y in zip(a, b))) for a, b in zip(qs, qs[1:]))
                 states = len(qs)
                 correct = all(arm.edge_is_safe(a, b, step) for a, b in zip(qs, qs[1:]))
@@ -204,11 +266,11 @@ def main():
             runs.append(
                 {
                     "time": elapsed,
-                    "solved": bool(exact),
+                    "solved": qs is not None,
                     "length": length,
                     "graph_states": pd.numVertices(),
                     "correct": bool(correct),
-                    "status": 6 if exact else 4,
+                    "status": 6 if qs is not None else 4,
                     "checks": arm.checks,
                     "path_states": states,
                     "solvable": (pairs.get("solvable") or [None] * len(pairs["pairs"]))[i],
@@ -216,7 +278,7 @@ def main():
             )
         results[name] = runs
     total = time.time() - started
-    write_log(args, pairs, results, total)
+    write_log(args, pairs, results, roadmaps, total)
     summary = {}
     for name, runs in results.items():
         solvable = [r for r in runs if r["solvable"]]
@@ -230,11 +292,12 @@ def main():
             "mean_time_s": sum(r["time"] for r in runs) / max(1, len(runs)),
             "mean_length_rad": sum(r["length"] for r in found) / max(1, len(found)) if found else None,
             "mean_collision_checks": sum(r["checks"] for r in runs) / max(1, len(runs)),
+            "roadmap": roadmaps.get(name),
         }
     print(json.dumps({"time_limit_s": args.time, "planners": summary}))
 
 
-def write_log(args, pairs, results, total):
+def write_log(args, pairs, results, roadmaps, total):
     props = [
         "time REAL",
         "solved BOOLEAN",
@@ -267,7 +330,11 @@ def write_log(args, pairs, results, total):
         f"{len(results)} planners",
     ]
     for name, runs in results.items():
-        lines += [f"geometric_{name}", "0 common properties", f"{len(props)} properties for each run", *props]
+        common = []
+        if name in roadmaps:
+            r = roadmaps[name]
+            common = [f"roadmap_time REAL = {r['time_s']}", f"roadmap_milestones INTEGER = {r['milestones']}"]
+        lines += [f"geometric_{name}", f"{len(common)} common properties", *common, f"{len(props)} properties for each run", *props]
         lines.append(f"{len(runs)} runs")
         for r in runs:
             vals = [

@@ -3,7 +3,7 @@ into its SQLite database and prints what the database holds, as one JSON object:
 the experiments (name, run count, seed, the experiment properties vrm writes) and per
 planner the number of runs, their `solved` column and their `status` values.
 
-Usage: python ompl_log_check.py LOG DB
+Usage: python ompl_log_check.py LOG [LOG ...] DB   (several logs go into one database)
 """
 
 import json
@@ -23,9 +23,11 @@ def read(db):
         )
     ]
     planners = {}
+    columns = {row[1] for row in c.execute("PRAGMA table_info(runs)")}
+    validated = "runs.edges_validated" if "edges_validated" in columns else "NULL"  # only vrm's logs have it
     for name, solved, status, correct, length, states, validated in c.execute(
-        """SELECT plannerConfigs.name, runs.solved, runs.status, runs.correct_solution,
-                  runs.solution_length, runs.graph_states, runs.edges_validated
+        f"""SELECT plannerConfigs.name, runs.solved, runs.status, runs.correct_solution,
+                  runs.solution_length, runs.graph_states, {validated}
            FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id ORDER BY runs.id"""
     ):
         p = planners.setdefault(
@@ -44,9 +46,11 @@ def read(db):
 
 
 def main():
-    log, db = sys.argv[1], sys.argv[2]
-    # OMPL's own command line, exactly as a user runs it: ompl_benchmark_statistics -d DB LOG
-    sys.argv = ["ompl_benchmark_statistics", "-d", db, log]
+    if len(sys.argv) < 3:
+        raise SystemExit(__doc__)
+    logs, db = sys.argv[1:-1], sys.argv[-1]
+    # OMPL's own command line, exactly as a user runs it: ompl_benchmark_statistics -d DB LOG...
+    sys.argv = ["ompl_benchmark_statistics", "-d", db, *logs]
     saved = sys.stdout
     sys.stdout = sys.stderr  # it prints progress; stdout is ours
     try:

@@ -251,7 +251,7 @@ fn ompl_benchmark_log_round_trip() {
         arg(&log),
         "--json",
     ]));
-    let db = python_json(&[repo().join("python/ompl_log_check.py"), log, db]);
+    let db = python_json(&[repo().join("python/ompl_log_check.py"), log.clone(), db]);
     let experiments = db["experiments"].as_array().unwrap();
     assert_eq!(experiments.len(), 1, "{db}");
     assert_eq!(experiments[0]["name"], "vrm_eval_plan_planar3");
@@ -297,4 +297,38 @@ fn ompl_benchmark_log_round_trip() {
         }
     }
     assert!(solved_somewhere > 0, "no pair solved by any planner: {report}");
+
+    // The model-based baseline on the same pairs (python/ompl_compare.py: OMPL's
+    // RRTConnect and PRM with the true geometry), its log in one database with vrm's.
+    let ompl_log = dir.path().join("ompl.log");
+    let pairs = PathBuf::from(format!("{}.pairs.json", log.display()));
+    let scenario = repo().join("recordings/scenarios/planar3.toml");
+    let summary = python_json(&[
+        repo().join("python/ompl_compare.py"),
+        pairs,
+        scenario,
+        ompl_log.clone(),
+        "--planners".into(),
+        "RRTConnect,PRM".into(),
+        "--roadmap-time".into(),
+        "2".into(),
+        "--time".into(),
+        "1".into(),
+    ]);
+    let both = python_json(&[repo().join("python/ompl_log_check.py"), log, ompl_log, dir.path().join("both.db")]);
+    let planners = both["planners"].as_object().unwrap();
+    assert_eq!(planners.len(), 3 + 2, "vrm's three and OMPL's two planners: {both}");
+    for name in ["RRTConnect", "PRM"] {
+        let s = &summary["planners"][name];
+        let runs = &planners[&format!("geometric_{name}")];
+        assert_eq!((s["runs"].as_u64(), runs["runs"].as_u64()), (Some(6), Some(6)), "{name}: {s} {runs}");
+        let solved: u64 = runs["solved"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum();
+        assert_eq!(Some(solved), s["solved"].as_u64(), "{name}: the database's solved column and the summary");
+        // OMPL checks motions with the true geometry at the gold standard's step, so its
+        // paths pass the gold standard.
+        assert_eq!(s["correct"], s["solved"], "{name}: {s}");
+        assert!(solved >= 3, "{name} solved {solved} of 6 pairs with the true geometry: {s}");
+    }
+    let prm = &summary["planners"]["PRM"]["roadmap"];
+    assert!(prm["milestones"].as_u64().unwrap() > 10, "PRM's roadmap: {prm}");
 }
