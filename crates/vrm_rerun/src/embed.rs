@@ -56,7 +56,7 @@ impl Embedding {
                     data.extend_from_slice(&[a.cos(), a.sin()]);
                 }
             }
-            let c = FeatureMatrix { n, dim: 2 * f.dim, data };
+            let c = FeatureMatrix { n, dim: 2 * f.dim, data: data.into() };
             let (positions, variances) = principal_3d(n, c.dim, |i| c.row(i));
             return Self { positions, variances, source: "joint angles (cos, sin)" };
         }

@@ -68,7 +68,7 @@ mod tests {
         let a = JointState { names: vec!["a".into(), "b".into()], positions: vec![1.0, 2.0] };
         let b = JointState { names: vec!["b".into(), "a".into()], positions: vec![4.0, 3.0] };
         let m = joint_features(&[a, b]).unwrap();
-        assert_eq!(m.data, vec![1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(*m.data, [1.0, 2.0, 3.0, 4.0]);
         let c = JointState { names: vec!["a".into(), "c".into()], positions: vec![0.0, 0.0] };
         assert!(joint_features(&[m_state(), c]).is_err());
     }

@@ -36,6 +36,7 @@
 //! assert_eq!((rp.n, rp.dim), (2, 64));
 //! ```
 
+mod data;
 pub mod hash;
 mod hausdorff;
 mod image;
@@ -47,6 +48,7 @@ mod simd;
 
 use serde::{Deserialize, Serialize};
 
+pub use data::{FeatureData, SharedBytes};
 pub use hausdorff::{hausdorff, st_distance, st_embedding, st_features, StFeatures};
 pub use image::{image_vector, img_l2_features, views_dim};
 pub use itp::itp_features;
@@ -95,13 +97,22 @@ pub struct FeatureMatrix {
     pub n: usize,
     /// Columns (feature dimension).
     pub dim: usize,
-    /// Row-major values.
-    pub data: Vec<f32>,
+    /// Row-major values (in memory, or in place in a mapped roadmap file).
+    pub data: FeatureData,
 }
 
 impl FeatureMatrix {
     /// Wraps row-major data; fails when `data.len() != n * dim`.
     pub fn new(n: usize, dim: usize, data: Vec<f32>) -> Result<Self, FeatureError> {
+        if Some(data.len()) != n.checked_mul(dim) {
+            return Err(FeatureError::Shape { n, dim, actual: data.len() });
+        }
+        Ok(Self { n, dim, data: data.into() })
+    }
+
+    /// An `n × dim` matrix over values read in place (see [`FeatureData::shared`]);
+    /// fails when `data.len() != n * dim`.
+    pub fn from_data(n: usize, dim: usize, data: FeatureData) -> Result<Self, FeatureError> {
         if Some(data.len()) != n.checked_mul(dim) {
             return Err(FeatureError::Shape { n, dim, actual: data.len() });
         }
@@ -111,7 +122,7 @@ impl FeatureMatrix {
     /// An `n × dim` matrix of zeros.
     #[must_use]
     pub fn zeros(n: usize, dim: usize) -> Self {
-        Self { n, dim, data: vec![0.0; n * dim] }
+        Self { n, dim, data: vec![0.0; n * dim].into() }
     }
 
     /// Stacks rows of equal length.
@@ -128,7 +139,7 @@ impl FeatureMatrix {
             }
             data.extend_from_slice(r);
         }
-        Ok(Self { n: rows.len(), dim, data })
+        Ok(Self { n: rows.len(), dim, data: data.into() })
     }
 
     /// Row `i` (panics when `i >= n`).
@@ -151,7 +162,7 @@ impl FeatureMatrix {
         if row.len() != self.dim {
             return Err(FeatureError::InputDim { expected: self.dim, actual: row.len() });
         }
-        self.data.extend_from_slice(row);
+        self.data.to_mut().extend_from_slice(row);
         self.n += 1;
         Ok(())
     }

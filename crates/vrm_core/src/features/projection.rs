@@ -640,7 +640,7 @@ mod tests {
             let via = rp.project_matrix(&x).unwrap();
             assert_eq!((direct.n, direct.dim), (1, 50));
             assert_eq!(direct.data.len(), via.data.len());
-            for (a, b) in direct.data.iter().zip(&via.data) {
+            for (a, b) in direct.data.iter().zip(via.data.iter()) {
                 assert!((a - b).abs() < 1e-5);
             }
         }

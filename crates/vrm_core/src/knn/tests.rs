@@ -187,7 +187,7 @@ fn result_does_not_depend_on_thread_count() {
 fn errors_and_trivial_sizes() {
     let x = float_matrix(5, 2, 1);
     assert!(matches!(exact_l2(&x, 0, &ExactOptions::default()), Err(KnnError::ZeroK)));
-    let bad = FeatureMatrix { n: 3, dim: 2, data: vec![0.0; 5] };
+    let bad = FeatureMatrix { n: 3, dim: 2, data: vec![0.0; 5].into() };
     assert!(matches!(exact_l2(&bad, 1, &ExactOptions::default()), Err(KnnError::Shape { .. })));
     let nan = FeatureMatrix::new(2, 1, vec![0.0, f32::NAN]).unwrap();
     assert!(matches!(exact_l2(&nan, 1, &ExactOptions::default()), Err(KnnError::NotFinite { row: 1, col: 0 })));
@@ -361,10 +361,10 @@ fn incremental_insertion_equals_rebuild_l2() {
             vec![256, 512, 620],
             vec![2, 3, 9, 16, 17, 600, 601, 603, 611, 619, 620],
         ] {
-            let first = FeatureMatrix { n: splits[0], dim: x.dim, data: x.data[..splits[0] * x.dim].to_vec() };
+            let first = FeatureMatrix { n: splits[0], dim: x.dim, data: x.data[..splits[0] * x.dim].to_vec().into() };
             let mut g = exact_l2(&first, 7, &opts).unwrap();
             for &s in &splits[1..] {
-                let part = FeatureMatrix { n: s, dim: x.dim, data: x.data[..s * x.dim].to_vec() };
+                let part = FeatureMatrix { n: s, dim: x.dim, data: x.data[..s * x.dim].to_vec().into() };
                 g.insert_l2(&part, &opts).unwrap();
             }
             assert_eq!(g, full, "{isa:?} {splits:?}");
@@ -377,15 +377,15 @@ fn incremental_insertion_equals_rebuild_on_reordered_sparse_images() {
     let a = arm(900, 24, 4);
     let x = img_l2_features(&a.images, ViewWeighting::Concatenate).unwrap();
     let full = exact_l2(&x, 6, &ExactOptions { reorder: Reorder::Always, ..Default::default() }).unwrap();
-    let first = FeatureMatrix { n: 550, dim: x.dim, data: x.data[..550 * x.dim].to_vec() };
+    let first = FeatureMatrix { n: 550, dim: x.dim, data: x.data[..550 * x.dim].to_vec().into() };
     let mut g = exact_l2(&first, 6, &ExactOptions::default()).unwrap();
     g.insert_l2(&x, &ExactOptions::default()).unwrap();
     assert_eq!(g, full);
     // One image at a time (the direct path).
-    let first = FeatureMatrix { n: 890, dim: x.dim, data: x.data[..890 * x.dim].to_vec() };
+    let first = FeatureMatrix { n: 890, dim: x.dim, data: x.data[..890 * x.dim].to_vec().into() };
     let mut g = exact_l2(&first, 6, &ExactOptions::default()).unwrap();
     for s in 891..=900 {
-        let part = FeatureMatrix { n: s, dim: x.dim, data: x.data[..s * x.dim].to_vec() };
+        let part = FeatureMatrix { n: s, dim: x.dim, data: x.data[..s * x.dim].to_vec().into() };
         g.insert_l2(&part, &ExactOptions::default()).unwrap();
     }
     assert_eq!(g, full);

@@ -807,7 +807,7 @@ impl Roadmap {
             views,
             tracked,
             has_tracked,
-            rows: rows.data,
+            rows: rows.data.into_vec(),
             st: st_all,
             features,
             graph: Some(graph),
@@ -856,7 +856,7 @@ impl Roadmap {
         }
         self.nodes.extend(nodes);
         if vectors {
-            self.features.data.extend_from_slice(&rows);
+            self.features.data.to_mut().extend_from_slice(&rows);
             self.features.n += rows.len().checked_div(self.features.dim).unwrap_or(0);
         }
         if let Some(st) = st {

@@ -674,6 +674,13 @@ impl Crc32 {
     }
 }
 
+/// A mapped file's bytes outlive the feature matrices read in place from them.
+impl crate::features::SharedBytes for MappedFile {
+    fn shared_bytes(&self) -> &[u8] {
+        &self.map
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,7 +8,9 @@ use std::sync::{Arc, OnceLock};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::features::{FeatureMatrix, Metric, RpConfig, ShiTomasiParams, StFeatures, ViewWeighting};
+use crate::features::{
+    FeatureData, FeatureMatrix, Metric, RpConfig, SharedBytes, ShiTomasiParams, StFeatures, ViewWeighting,
+};
 use crate::knn::{KeyKind, KnnGraph};
 use crate::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
 use crate::roadmap::codec::{DecodeError, Decoder, Encoder};
@@ -786,21 +788,27 @@ impl Roadmap {
         let mut d = Decoder::new(need(b"FEAT")?);
         let fn_ = d.len("rows").map_err(de("FEAT"))?;
         let dim = d.len("dim").map_err(de("FEAT"))?;
+        let values_at = d.position() + 8;
         let raw = d.raw_values(4, "values").map_err(de("FEAT"))?;
-        // The largest section: copied in parallel pieces (straight from the bytes where
-        // they are aligned, as in a mapped file).
-        let mut data = vec![0f32; raw.len() / 4];
-        match bytemuck::try_cast_slice::<u8, f32>(raw) {
-            Ok(values) => data.par_chunks_mut(1 << 16).zip(values.par_chunks(1 << 16)).for_each(|(o, i)| {
-                o.copy_from_slice(i);
-            }),
-            Err(_) => data.par_chunks_mut(1 << 16).zip(raw.par_chunks(4 << 16)).for_each(|(o, i)| {
-                for (v, c) in o.iter_mut().zip(i.chunks_exact(4)) {
-                    *v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-                }
-            }),
-        }
-        let features = FeatureMatrix::new(fn_, dim, data).map_err(|e| err("FEAT", e.to_string()))?;
+        // The largest section: read in place from a mapped file (checked on opening),
+        // else copied in parallel pieces.
+        let shared = mapped.and_then(|f| {
+            let start = f.section_start(*b"FEAT")? + values_at;
+            FeatureData::shared(Arc::clone(f) as Arc<dyn SharedBytes>, start..start + raw.len())
+        });
+        let data = match shared {
+            Some(data) => data,
+            None => {
+                let mut data = vec![0f32; raw.len() / 4];
+                data.par_chunks_mut(1 << 16).zip(raw.par_chunks(4 << 16)).for_each(|(o, i)| {
+                    for (v, c) in o.iter_mut().zip(i.chunks_exact(4)) {
+                        *v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                    }
+                });
+                FeatureData::from(data)
+            }
+        };
+        let features = FeatureMatrix::from_data(fn_, dim, data).map_err(|e| err("FEAT", e.to_string()))?;
         if fn_ != n && !(fn_ == 0 && dim == 0) {
             return Err(err("FEAT", format!("{fn_} feature rows for {n} nodes")));
         }
@@ -1032,6 +1040,14 @@ mod tests {
         r.save(&path).unwrap();
         let loaded = Roadmap::load(&path).unwrap();
         assert_eq!(loaded, r);
+        // The features are read in place from the mapped file, not copied; growing the
+        // roadmap copies them first.
+        assert!(loaded.features.n > 0 && loaded.features.data.is_shared(), "{:?}", loaded.features.data);
+        assert!(!r.features.data.is_shared());
+        let mut changed = loaded.features.clone();
+        changed.push_row(&vec![0.5; changed.dim]).unwrap();
+        assert!(!changed.data.is_shared() && changed.n == r.features.n + 1);
+        assert_eq!(changed.row(3), r.features.row(3));
         assert_eq!(Roadmap::open(&path).unwrap(), r);
         assert_eq!(Roadmap::from_sections(&path, &file::read(&path, FORMAT_VERSION).unwrap()).unwrap(), r);
         for i in [0, 17, 299] {
