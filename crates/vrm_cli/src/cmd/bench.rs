@@ -6,21 +6,33 @@
 //! - `plan`: on a simulated CRS A465 roadmap of `--nodes` nodes (two 100×100 views, rp-l2):
 //!   the obstacle check of every node (full, and the incremental update after the obstacle
 //!   moves), and plan queries (featurise start and goal images, attach them, lazy LTS,
-//!   search).
+//!   search); loading that roadmap from a file (`Roadmap::load`, which checks every
+//!   checksum, and `Roadmap::open`, which leaves the colours to first use) and making
+//!   the plan state of it, as a cold `vrm plan` does (file in the page cache); and ITP
+//!   queries on a simulated planar3 roadmap of `--nodes` nodes (lazy validation with the
+//!   incremental search).
+//! - `build`: `vrm build --metric rp-l2` end to end (median background, link colours from
+//!   the recording's metadata, as the command's defaults) on a simulated recording of
+//!   three 96×96 ROS 2 `sensor_msgs/msg/Image` rgb8 cameras (the CRS A465 with a third,
+//!   oblique camera), `--build-frames` frame sets written to a temporary file first.
 
 use std::io::Cursor;
 use std::time::Instant;
 
 use anyhow::Context as _;
 use rayon::prelude::*;
+use vrm_core::features::Metric;
 use vrm_core::plan::{check_nodes, ObstacleSet, PlanStatus, PoseImage, ValidityChecker};
 use vrm_core::preprocess::{BackgroundSet, PreprocessConfig, Preprocessor};
 use vrm_core::roadmap::BuildOptions;
 use vrm_core::{BitMask, FrameSet};
-use vrm_mcap::writer::{RecordingWriter, WriterOptions};
+use vrm_mcap::writer::{ImageFormat, RecordingWriter, WriterOptions, RECORDING_METADATA};
 use vrm_mcap::{FrameSetReader, IngestOptions};
-use vrm_pipeline::{elapsed_ms, PlanQuery, PlanState, Pose, ServiceOptions};
-use vrm_sim::Simulator;
+use vrm_pipeline::{
+    build_roadmap, elapsed_ms, Background, BuildConfig, FrameSetSource as _, McapSource, NoObserver, PlanQuery,
+    PlanState, Pose, ServiceOptions,
+};
+use vrm_sim::{CameraSpec, Scenario, Simulator};
 
 use crate::cmd::{simulated, Context};
 use crate::output::{print_json, print_line};
@@ -37,6 +49,9 @@ pub struct Args {
     /// Roadmap nodes for the `plan` stage.
     #[arg(long, default_value_t = 20_000)]
     pub nodes: usize,
+    /// Frame sets of the `build` stage's recording.
+    #[arg(long, default_value_t = 3000)]
+    pub build_frames: usize,
     /// Plan queries (random free start/goal pairs) for the `plan` stage.
     #[arg(long, default_value_t = 20)]
     pub queries: usize,
@@ -59,6 +74,8 @@ pub enum Stage {
     Ingest,
     /// Obstacle checks and plan queries on a simulated CRS A465 roadmap.
     Plan,
+    /// `vrm build --metric rp-l2` of a three-camera 96x96 ROS 2 rgb8 recording.
+    Build,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -102,7 +119,11 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             rates,
         ));
     }
-    let timings = if matches!(args.stage, Stage::All | Stage::Plan) { plan_timings(ctx, args)? } else { Vec::new() };
+    let mut timings =
+        if matches!(args.stage, Stage::All | Stage::Plan) { plan_timings(ctx, args)? } else { Vec::new() };
+    if matches!(args.stage, Stage::All | Stage::Build) {
+        timings.extend(build_timings(args)?);
+    }
     if args.json {
         return print_json(&serde_json::json!({ "throughput": results, "latency": timings }));
     }
@@ -216,14 +237,177 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         found += usize::from(response.status == PlanStatus::Found);
     }
     let n = state.roadmap().len();
+    let mut out = load_timings(state.roadmap(), runs)?;
+    out.extend(itp_timings(ctx, args)?);
+    out.splice(
+        0..0,
+        [
+            latency(format!("obstacle check, full ({n} nodes x {views} views)"), full),
+            latency(format!("obstacle check, new checker ({n} x {views})"), fresh),
+            latency(format!("obstacle update after a 1 px move ({n} x {views})"), update),
+            latency(format!("plan query, lazy lts ({n} nodes, {found}/{} found)", args.queries), query_ms),
+            latency("  of which: preprocess, featurise, k nearest free nodes, pose images".into(), featurise_ms),
+            latency("  of which: attachment checks".into(), attach_ms),
+            latency("  of which: lazy lts search and validation".into(), search_ms),
+        ],
+    );
+    Ok(out)
+}
+
+/// Loading `roadmap` from a file (in the page cache) and making its plan state, as a cold
+/// `vrm plan` does before its query.
+fn load_timings(roadmap: &vrm_core::roadmap::Roadmap, runs: usize) -> anyhow::Result<Vec<Latency>> {
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("bench.vrm");
+    roadmap.save(&path)?;
+    let bytes = std::fs::metadata(&path)?.len();
+    let (mut load, mut open, mut state_ms) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..runs {
+        let t = Instant::now();
+        let loaded = vrm_core::roadmap::Roadmap::load(&path)?;
+        load.push(elapsed_ms(t));
+        anyhow::ensure!(loaded.len() == roadmap.len(), "loaded {} of {} nodes", loaded.len(), roadmap.len());
+        let t = Instant::now();
+        let opened = vrm_core::roadmap::Roadmap::open(&path)?;
+        open.push(elapsed_ms(t));
+        let t = Instant::now();
+        let options = ServiceOptions { k: opened.params.k, ..ServiceOptions::default() };
+        let _state = PlanState::new(opened, options)?;
+        state_ms.push(elapsed_ms(t));
+    }
+    let n = roadmap.len();
+    let mb = bytes as f64 / 1e6;
     Ok(vec![
-        latency(format!("obstacle check, full ({n} nodes x {views} views)"), full),
-        latency(format!("obstacle check, new checker ({n} x {views})"), fresh),
-        latency(format!("obstacle update after a 1 px move ({n} x {views})"), update),
-        latency(format!("plan query, lazy lts ({n} nodes, {found}/{} found)", args.queries), query_ms),
-        latency("  of which: preprocess, featurise, k nearest free nodes, pose images".into(), featurise_ms),
-        latency("  of which: attachment checks".into(), attach_ms),
-        latency("  of which: lazy lts search and validation".into(), search_ms),
+        latency(format!("load roadmap file, every checksum ({n} nodes, {mb:.0} MB)"), load),
+        latency(format!("open roadmap file, colours on first use ({n} nodes)"), open),
+        latency(format!("  then the plan state (node boxes, background models) ({n} nodes)"), state_ms),
+    ])
+}
+
+/// ITP queries on a simulated planar3 roadmap of `args.nodes` nodes around the scenario's
+/// obstacles, between rendered images of random free poses.
+fn itp_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
+    let sim = Simulator::builtin("planar3")?;
+    let roadmap = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
+    let options = ServiceOptions { k: roadmap.params.k, local_planner: "itp".into(), ..ServiceOptions::default() };
+    let mut state = PlanState::new(roadmap, options)?;
+    let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the planar3 obstacle images")?;
+    state.set_obstacle_masks(masks)?;
+    let names = sim.joint_names();
+    let frames: Vec<FrameSet> = sim
+        .sample_configurations(200 * args.queries, 0x0017_e9c4)
+        .into_iter()
+        .enumerate()
+        .map(|(i, q)| sim.render_frame(i, q, 7).to_frame_set(sim.frame_time_ns(0, i), &names))
+        .filter(|fs| {
+            state
+                .preprocessor()
+                .process(fs)
+                .ok()
+                .and_then(|p| PoseImage::new(state.roadmap(), &p).ok())
+                .is_some_and(|pose| !pose.collides(state.checker().obstacles()))
+        })
+        .take(2 * args.queries)
+        .collect();
+    anyhow::ensure!(frames.len() == 2 * args.queries, "too few free planar3 poses for {} queries", args.queries);
+    let (mut query_ms, mut search_ms, mut validate_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut found, mut rounds) = (0, 0);
+    for pair in frames.chunks_exact(2) {
+        let t = Instant::now();
+        let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
+        let response = state.plan(&query)?;
+        query_ms.push(elapsed_ms(t));
+        let part = |key: &str| response.timings_ms.get(key).copied().unwrap_or(0.0);
+        search_ms.push(part("search"));
+        validate_ms.push(part("validate"));
+        found += usize::from(response.status == PlanStatus::Found);
+        rounds += response.edges_rejected;
+    }
+    let n = state.roadmap().len();
+    Ok(vec![
+        latency(
+            format!(
+                "plan query, lazy itp, planar3 ({n} nodes, {found}/{} found, {rounds} edges refused)",
+                args.queries
+            ),
+            query_ms,
+        ),
+        latency("  of which: incremental search".into(), search_ms),
+        latency("  of which: itp validation".into(), validate_ms),
+    ])
+}
+
+/// The CRS A465 with a third camera (oblique, from behind the other two), every camera at
+/// `side × side`.
+fn three_camera_crs(side: u32) -> anyhow::Result<Simulator> {
+    let mut scenario = Scenario::builtin("crs_a465")?;
+    let third = scenario.cameras.first().cloned().map(|camera| match camera {
+        CameraSpec::Perspective(mut p) => {
+            p.name = "oblique".into();
+            p.position = [-2.0, 2.0, 1.8];
+            p.fov_y_deg = 40.0;
+            CameraSpec::Perspective(p)
+        }
+        other => other,
+    });
+    scenario.cameras.extend(third);
+    scenario.set_resolution(side, side);
+    scenario.name = "crs3".into();
+    scenario.set_origin("builtin:crs_a465 with an oblique third camera");
+    Ok(Simulator::new(scenario)?)
+}
+
+/// `vrm build --metric rp-l2` end to end (source opened, median background, preprocessing,
+/// features, k-NN, dimension; not the save) on a three-camera 96x96 ROS 2 rgb8 recording.
+fn build_timings(args: &Args) -> anyhow::Result<Vec<Latency>> {
+    anyhow::ensure!(args.build_frames >= 2, "--build-frames must be at least 2");
+    let sim = three_camera_crs(96)?;
+    let names = sim.joint_names();
+    let dir = tempfile::tempdir().context("a temporary directory for the build benchmark")?;
+    let path = dir.path().join("crs3_96_ros2.mcap");
+    {
+        let file = std::io::BufWriter::new(
+            std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?,
+        );
+        let options = WriterOptions { image_format: ImageFormat::Ros2Image, ..WriterOptions::default() };
+        let mut writer = RecordingWriter::new(file, options)?;
+        let colors = serde_json::to_string(&sim.robot_colors())?;
+        writer.write_metadata(RECORDING_METADATA, [("robot_colors".to_string(), colors)].into())?;
+        let mut frames = sim.frames(args.build_frames, 1);
+        loop {
+            let batch: Vec<_> = frames.by_ref().take(256).collect();
+            if batch.is_empty() {
+                break;
+            }
+            let sets: Vec<FrameSet> =
+                batch.iter().map(|f| f.to_frame_set(sim.frame_time_ns(0, f.index), &names)).collect();
+            writer.write_frame_sets(&sets)?;
+        }
+        writer.finish()?;
+    }
+    let n = args.build_frames;
+    let (mut total, mut read, mut features, mut knn, mut dimension) = (vec![], vec![], vec![], vec![], vec![]);
+    for _ in 0..args.repeat {
+        let t = Instant::now();
+        let mut source = McapSource::open(&path, IngestOptions::default())?;
+        let preprocess = PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() };
+        let options = BuildOptions { metric: Metric::RpL2, ..BuildOptions::default() };
+        let built =
+            build_roadmap(&mut source, Background::median(), &BuildConfig { options, preprocess }, &NoObserver)?;
+        total.push(elapsed_ms(t));
+        anyhow::ensure!(built.summary.nodes == n, "built {} of {n} nodes", built.summary.nodes);
+        let s = &built.summary.timings_ms;
+        read.push(s.background + s.read_and_preprocess);
+        features.push(s.features);
+        knn.push(s.knn);
+        dimension.push(s.dimension);
+    }
+    Ok(vec![
+        latency(format!("build rp-l2, {n} x 3 views 96x96 ros2 rgb8 (median bg)"), total),
+        latency("  of which: read, background, preprocess".into(), read),
+        latency("  of which: features (projection)".into(), features),
+        latency("  of which: k-NN graph".into(), knn),
+        latency("  of which: dimension estimate".into(), dimension),
     ])
 }
 
