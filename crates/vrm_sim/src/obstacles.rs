@@ -409,9 +409,12 @@ mod tests {
         }
         let area: f64 = (0..4).map(|i| v[i].cross(v[(i + 1) % 4])).sum::<f64>() * 0.5;
         assert!((area - 1.0).abs() < 1e-12, "{area}");
+        // The same corners, only in the other order.
+        assert!(sq.iter().all(|p| v.iter().any(|a| a.x == p[0] && a.y == p[1])), "{v:?}");
         // An already counter-clockwise square is kept as given.
         let ccw: Vec<[f64; 2]> = sq.iter().rev().copied().collect();
         let kept = convex_ccw(&ccw).unwrap();
+        assert_eq!(kept.len(), 4, "{kept:?}");
         assert!(kept.iter().zip(&ccw).all(|(a, b)| a.x == b[0] && a.y == b[1]), "{kept:?}");
         let dart = [[0.0, 0.0], [2.0, 1.0], [0.0, 2.0], [0.5, 1.0]];
         assert!(convex_ccw(&dart).is_none());

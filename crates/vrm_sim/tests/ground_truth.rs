@@ -271,6 +271,7 @@ fn free_samples_and_queries() {
         assert!(!sim.collides(&q));
         let queries = sim.queries(4, 9).unwrap();
         assert_eq!(queries, sim.queries(4, 9).unwrap());
+        assert_eq!(queries.len(), 4, "{name}");
         assert!(queries.iter().all(|f| !sim.collides(&f.joints)));
         assert!(queries.iter().all(|f| f.views.iter().all(|v| v.obstacle_mask.is_empty())));
     }

@@ -195,6 +195,7 @@ mod tests {
         assert_eq!(f.sets.len(), 2);
         assert_eq!(f.sets[0].len(), 4);
         assert!(f.sets[0].iter().all(|p| p[0] < 17.0 && p[1] < 17.0));
+        assert_eq!(f.sets[1].len(), 4, "the second square's corners: {:?}", f.sets[1]);
         assert!(f.sets[1].iter().all(|p| p[0] > 18.0 && p[1] > 23.0));
         let whole = st_features(&[img], &[], &ShiTomasiParams { max_corners: 0, ..params }).unwrap();
         assert_eq!(whole.sets.len(), 1);

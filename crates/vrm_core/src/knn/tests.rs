@@ -49,6 +49,7 @@ fn assert_same_distances(
     tol: f64,
     what: &str,
 ) {
+    assert_eq!(g.len(), want.len(), "{what}");
     for (i, w) in want.iter().enumerate() {
         let got: Vec<Neighbor> = g.knn(i).collect();
         assert_eq!(got.len(), w.len(), "{what}: node {i}");
@@ -228,6 +229,7 @@ fn query_matches_naive_and_respects_filter() {
         })
         .collect();
     all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert_eq!(got.len(), 5, "k = 5 of the 100 odd rows: {got:?}");
     for (g, w) in got.iter().zip(&all) {
         assert_eq!(g.id, w.1);
         assert!((f64::from(g.dist) - w.0).abs() < 1e-4);
