@@ -1,6 +1,7 @@
 //! `vrm plan` and the validity checker, judged by the simulator's exact geometry. On the
-//! bundled 2,000-node roadmap the gold-standard check of the path edges is reported;
-//! `tests/cli/eval.rs` asserts it over random pairs (`vrm eval plan`).
+//! bundled 2,000-node roadmap the gold-standard check of the planned edges is asserted
+//! for the three bundled query pairs; `tests/cli/eval.rs` asserts it over random pairs
+//! (`vrm eval plan`).
 
 use vrm_core::plan::{ObstacleSet, ValidityChecker};
 use vrm_core::preprocess::Preprocessor;
@@ -108,6 +109,23 @@ fn no_node_the_images_call_free_collides() {
     }
 }
 
+/// True when a joint with limits moves more than half a turn from `a` to `b`: the images
+/// show that joint the short way round, the robot moves it the long way.
+fn long_way(sim: &Simulator, a: &[f64], b: &[f64]) -> bool {
+    sim.joints()
+        .iter()
+        .zip(a.iter().zip(b))
+        .any(|(j, (x, y))| !matches!(j.kind, vrm_sim::JointKind::Continuous) && (x - y).abs() > std::f64::consts::PI)
+}
+
+/// LTS and ITP between the bundled query pairs, judged by the simulator: every path node is
+/// free, and every planned edge (node to node, the roadmap's joints) that the gold standard
+/// (1° steps, limited joints moved linearly as the robot moves them) calls unsafe is one on
+/// which a limited joint goes the long way round, the motion the joint-limit guard refuses.
+/// With `--limited-joints` declared no such edge is left, so no planned edge is unsafe.
+/// Measured at these 2,000 nodes: undeclared, ITP's path for (0, 1) crosses the waist's
+/// ±175° stop twice (edges 6 and 7 between nodes, both unsafe), LTS's paths are safe;
+/// declared, LTS finds (0, 1) and (2, 3) on 10 safe edges, ITP finds none of the three.
 #[test]
 fn plans_between_the_bundled_queries_pass_only_free_nodes() {
     let dir = tempfile::tempdir().unwrap();
@@ -116,51 +134,91 @@ fn plans_between_the_bundled_queries_pass_only_free_nodes() {
     let roadmap = Roadmap::load(&roadmap_path).unwrap();
     let sim = Simulator::builtin("crs_a465").unwrap();
     let queries = "recordings/crs_a465/queries.mcap";
-    let mut found = 0;
-    for (s, g) in [(0, 1), (2, 3), (4, 5)] {
-        for planner in ["lts", "itp"] {
-            let out = vrm_ok(&[
-                "-q",
-                "plan",
-                arg(&roadmap_path),
-                "--obstacles",
-                "recordings/crs_a465/obstacles.mcap",
-                "--start",
-                queries,
-                "--start-index",
-                &s.to_string(),
-                "--goal",
-                queries,
-                "--goal-index",
-                &g.to_string(),
-                "--local-planner",
-                planner,
-                "--json",
-            ]);
-            let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-            for key in ["status", "local_planner", "cost", "path", "timings_ms"] {
-                assert!(!v[key].is_null(), "{key} missing: {v}");
+    let query_joints: Vec<Vec<f64>> = FrameSetReader::open(repo().join(queries), IngestOptions::default())
+        .unwrap()
+        .map(|fs| fs.unwrap().joints.expect("the bundled queries carry their joints").positions)
+        .collect();
+    assert_eq!(query_joints.len(), 6, "three start/goal pairs");
+    let step = 1f64.to_radians();
+    // (limits declared, paths found, unsafe planned edges, long-way planned edges)
+    let mut tally = Vec::new();
+    for limits in [false, true] {
+        let (mut found, mut unsafe_edges, mut long_edges) = (0, 0, 0);
+        for (s, g) in [(0usize, 1usize), (2, 3), (4, 5)] {
+            for planner in ["lts", "itp"] {
+                let (si, gi) = (s.to_string(), g.to_string());
+                let mut args = vec![
+                    "-q",
+                    "plan",
+                    arg(&roadmap_path),
+                    "--obstacles",
+                    "recordings/crs_a465/obstacles.mcap",
+                    "--start",
+                    queries,
+                    "--start-index",
+                    &si,
+                    "--goal",
+                    queries,
+                    "--goal-index",
+                    &gi,
+                    "--local-planner",
+                    planner,
+                    "--json",
+                ];
+                if limits {
+                    args.extend(["--limited-joints", "waist,shoulder,elbow"]);
+                }
+                let v: serde_json::Value = serde_json::from_str(vrm_ok(&args).trim()).unwrap();
+                for key in ["status", "local_planner", "cost", "path", "timings_ms"] {
+                    assert!(!v[key].is_null(), "{key} missing: {v}");
+                }
+                let what = format!("({s}, {g}) {planner}, limits declared: {limits}");
+                if v["status"] != "found" {
+                    eprintln!("{what}: {}", v["status"]);
+                    continue;
+                }
+                found += 1;
+                let nodes: Vec<usize> =
+                    v["path"].as_array().unwrap().iter().map(|p| p["node"].as_u64().unwrap() as usize).collect();
+                assert!(!nodes.is_empty(), "{what}: a found path has nodes: {v}");
+                let joints: Vec<Vec<f64>> = nodes.iter().map(|&n| roadmap.nodes[n].joints.clone().unwrap()).collect();
+                for (q, n) in joints.iter().zip(&nodes) {
+                    assert!(!sim.collides(q), "{what}: path node {n} collides");
+                }
+                let unsafe_at: Vec<usize> =
+                    (0..joints.len() - 1).filter(|&e| !sim.edge_is_safe(&joints[e], &joints[e + 1], step)).collect();
+                let long_at: Vec<usize> =
+                    (0..joints.len() - 1).filter(|&e| long_way(&sim, &joints[e], &joints[e + 1])).collect();
+                // The start and goal attachments are judged by the images alone; the
+                // query's pose against the attached node's is reported, not asserted: the
+                // cameras cannot always tell the CRS's mirrored branch (issue 12).
+                let (start_edge, goal_edge) = (
+                    sim.edge_is_safe(&query_joints[s], &joints[0], step),
+                    sim.edge_is_safe(&joints[joints.len() - 1], &query_joints[g], step),
+                );
+                eprintln!(
+                    "{what}: {} nodes, planned edges unsafe by the gold standard {unsafe_at:?} of {}, long way round {long_at:?}; start/goal attachments safe: {start_edge}/{goal_edge}",
+                    nodes.len(),
+                    nodes.len() - 1
+                );
+                assert!(
+                    unsafe_at.iter().all(|e| long_at.contains(e)),
+                    "{what}: planned edges {unsafe_at:?} are unsafe by the gold standard, only {long_at:?} go the long way round"
+                );
+                unsafe_edges += unsafe_at.len();
+                long_edges += long_at.len();
             }
-            if v["status"] != "found" {
-                eprintln!("queries ({s}, {g}) with {planner}: {}", v["status"]);
-                continue;
-            }
-            found += 1;
-            let nodes: Vec<usize> =
-                v["path"].as_array().unwrap().iter().map(|p| p["node"].as_u64().unwrap() as usize).collect();
-            let joints: Vec<Vec<f64>> = nodes.iter().map(|&n| roadmap.nodes[n].joints.clone().unwrap()).collect();
-            for q in &joints {
-                assert!(!sim.collides(q), "({s}, {g}) {planner}: a path node collides");
-            }
-            let unsafe_edges = joints.windows(2).filter(|w| !sim.edge_is_safe(&w[0], &w[1], 1f64.to_radians())).count();
-            eprintln!(
-                "queries ({s}, {g}) with {planner}: {} nodes, {unsafe_edges} of {} edges unsafe by the gold standard",
-                nodes.len(),
-                nodes.len().saturating_sub(1)
-            );
         }
+        tally.push((limits, found, unsafe_edges, long_edges));
     }
-    assert!(found >= 3, "at least half of the plans are found ({found} of 6)");
+    eprintln!("(limits declared, found, unsafe planned edges, long-way planned edges): {tally:?}");
+    let [(_, found_free, unsafe_free, _), (_, found_limited, unsafe_limited, long_limited)] = tally[..] else {
+        unreachable!()
+    };
+    assert!(found_free >= 3 && found_limited >= 2, "plans found: {tally:?}");
+    assert_eq!((long_limited, unsafe_limited), (0, 0), "limits declared: no edge goes the long way round: {tally:?}");
+    // Undeclared, the images' short way is taken for the robot's: the gold standard sees it.
+    assert!(unsafe_free > 0, "undeclared limits: some planned edge crosses the waist's stop: {tally:?}");
 }
 
 #[test]
