@@ -22,20 +22,28 @@ fn median_error(
     truth: &[Vec<f64>],
     mirror: Option<Mirror>,
 ) -> f64 {
+    ik_errors(roadmap, queries, truth, mirror).0
+}
+
+/// The medians of [`median_error`]: of the IK estimate, and of the nearest node's joints
+/// (the estimate without interpolation: the roadmap's own resolution).
+fn ik_errors(
+    roadmap: &std::path::Path,
+    queries: &std::path::Path,
+    truth: &[Vec<f64>],
+    mirror: Option<Mirror>,
+) -> (f64, f64) {
+    let nodes = vrm_core::roadmap::Roadmap::load(roadmap).unwrap().nodes;
     let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
     let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), truth.len(), "one JSON object per query");
-    let mut errors = Vec::new();
-    for (line, q) in lines.iter().zip(truth) {
-        let weights: f64 = line["neighbors"].as_array().unwrap().iter().map(|n| n["weight"].as_f64().unwrap()).sum();
-        assert!((weights - 1.0).abs() < 1e-9, "weights sum to 1: {line}");
-        let est: Vec<f64> =
-            line["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let error = |est: &[f64], q: &[f64]| -> Vec<f64> {
         let err = |t: &[f64]| -> Vec<f64> {
             est.iter().zip(t).map(|(e, t)| vrm_core::features::circular_distance(*e, *t).to_degrees()).collect()
         };
+        assert_eq!(est.len(), q.len(), "an estimate per joint");
         let direct = err(q);
-        let chosen = match mirror {
+        match mirror {
             Some(m) => {
                 let other = err(&m(q));
                 if other.iter().sum::<f64>() < direct.iter().sum::<f64>() {
@@ -45,11 +53,24 @@ fn median_error(
                 }
             }
             None => direct,
-        };
-        errors.extend(chosen);
+        }
+    };
+    let (mut errors, mut nearest) = (Vec::new(), Vec::new());
+    for (line, q) in lines.iter().zip(truth) {
+        let neighbors = line["neighbors"].as_array().unwrap();
+        let weights: f64 = neighbors.iter().map(|n| n["weight"].as_f64().unwrap()).sum();
+        assert!((weights - 1.0).abs() < 1e-9, "weights sum to 1: {line}");
+        let est: Vec<f64> =
+            line["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        errors.extend(error(&est, q));
+        let first = neighbors[0]["node"].as_u64().unwrap() as usize;
+        nearest.extend(error(nodes[first].joints.as_ref().unwrap(), q));
     }
-    errors.sort_by(f64::total_cmp);
-    errors[errors.len() / 2]
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    (median(errors), median(nearest))
 }
 
 fn simulate_queries(scenario: &str, dir: &std::path::Path, n: usize) -> (std::path::PathBuf, Vec<Vec<f64>>) {
@@ -58,7 +79,8 @@ fn simulate_queries(scenario: &str, dir: &std::path::Path, n: usize) -> (std::pa
     let truth = vrm_mcap::FrameSetReader::open(&path, vrm_mcap::IngestOptions::default())
         .unwrap()
         .map(|fs| fs.unwrap().joints.unwrap().positions)
-        .collect();
+        .collect::<Vec<_>>();
+    assert_eq!(truth.len(), n, "{scenario}: every query pose read back");
     (path, truth)
 }
 
@@ -66,10 +88,14 @@ fn simulate_queries(scenario: &str, dir: &std::path::Path, n: usize) -> (std::pa
 fn visual_ik_recovers_the_joints_of_new_images() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
-    // (scenario, metric, bound on the median error in degrees at 2,000 nodes, against
-    // the recorded pose)
-    for (scenario, metric, bound, n) in
-        [("planar2", "rp-l2", 2.0, 200), ("planar2", "img-l2", 2.0, 40), ("crs_a465", "rp-l2", 8.0, 200)]
+    // (scenario, metric, bound on the median error in degrees at 2,000 nodes against the
+    // recorded pose, bound on it as a fraction of the nearest node's median error, queries).
+    // planar2's 2° is the target of the 20,000-node test (`ik_at_20000_nodes_is_within_two_degrees`)
+    // at a tenth of its nodes, where the nearest node alone is 2.4° off: only the
+    // interpolation between nodes brings it under 2° (measured: rp-l2 0.87° against 2.43°,
+    // img-l2 0.90° against 2.46°; crs_a465 5.22° against 7.16°).
+    for (scenario, metric, bound, gain, n) in
+        [("planar2", "rp-l2", 2.0, 0.5, 200), ("planar2", "img-l2", 2.0, 0.5, 40), ("crs_a465", "rp-l2", 8.0, 0.9, 200)]
     {
         let roadmap = dir.path().join(format!("{scenario}-{metric}.vrm"));
         vrm_ok(&[
@@ -84,7 +110,8 @@ fn visual_ik_recovers_the_joints_of_new_images() {
             arg(&roadmap),
         ]);
         let (queries, truth) = simulate_queries(scenario, dir.path(), n);
-        let median = median_error(&roadmap, &queries, &truth, None);
+        let (median, nearest) = ik_errors(&roadmap, &queries, &truth, None);
+        eprintln!("{scenario} {metric}: median joint error of the nearest node {nearest:.2} deg");
         if scenario == "crs_a465" {
             let modulo = median_error(&roadmap, &queries, &truth, Some(crs_mirror as Mirror));
             eprintln!("{scenario} {metric}: median joint error {modulo:.2} deg modulo the mirror symmetry");
@@ -92,6 +119,11 @@ fn visual_ik_recovers_the_joints_of_new_images() {
         eprintln!("{scenario} {metric}: median joint error {median:.2} deg over {n} new poses (2,000 nodes)");
         if median > bound {
             failures.push(format!("{scenario} {metric}: median error {median:.2} > {bound} deg"));
+        }
+        if median > gain * nearest {
+            failures.push(format!(
+                "{scenario} {metric}: median error {median:.2} deg, more than {gain} of the nearest node's {nearest:.2} deg"
+            ));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
