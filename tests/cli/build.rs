@@ -233,6 +233,19 @@ fn save_and_load_give_the_same_roadmap_and_damage_is_reported() {
     assert!(err.contains("flipped.vrm") && err.contains("corrupted"), "{err}");
 }
 
+/// Entries of the exact graph's k-NN lists that the other graph's lists have, and how many
+/// there are.
+fn shared_neighbours(exact: &Roadmap, other: &Roadmap) -> (usize, usize) {
+    assert_eq!(exact.len(), other.len());
+    let (mut kept, mut total) = (0, 0);
+    for i in 0..exact.len() {
+        let theirs = other.graph.knn_ids(i);
+        total += exact.graph.knn_ids(i).len();
+        kept += exact.graph.knn_ids(i).iter().filter(|j| theirs.contains(j)).count();
+    }
+    (kept, total)
+}
+
 #[test]
 fn approximate_and_reranked_graphs_report_their_recall() {
     let dir = tempfile::tempdir().unwrap();
@@ -283,6 +296,32 @@ fn approximate_and_reranked_graphs_report_their_recall() {
     let recall = st["recall"].as_f64().unwrap();
     eprintln!("planar2 st-hausdorff re-ranking recall {recall:.4}");
     assert!(recall > 0.9 && recall <= 1.0, "{st}");
+    // Independently: against the exact graph (every pair's Hausdorff sum, `--st-candidates 0`).
+    let out = vrm_ok(&[
+        "-q",
+        "build",
+        "recordings/planar2/roadmap.mcap",
+        "--background",
+        "recordings/planar2/background.mcap",
+        "--metric",
+        "st-hausdorff",
+        "--st-candidates",
+        "0",
+        "--out",
+        arg(&dir.path().join("s-exact.vrm")),
+        "--json",
+    ]);
+    let st_exact: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(st_exact["recall"].is_null(), "the exact graph reports no estimate: {st_exact}");
+    let e = Roadmap::load(&dir.path().join("s-exact.vrm")).unwrap();
+    let a = Roadmap::load(&dir.path().join("s.vrm")).unwrap();
+    let (kept, total) = shared_neighbours(&e, &a);
+    let list_recall = kept as f64 / total as f64;
+    eprintln!("planar2 st-hausdorff re-ranked: {kept} of {total} exact k-NN list entries kept ({list_recall:.4})");
+    // 80 candidates = 8 k: the re-ranking's documented recall of at least 0.99 (measured:
+    // 19,997 of 20,000, three nodes with one tenth neighbour missed).
+    assert!(list_recall > 0.99, "st-hausdorff re-ranking recall {list_recall} against the exact graph");
+    assert!((list_recall - recall).abs() < 0.05, "estimate {recall} against {list_recall}");
 }
 
 #[test]
