@@ -57,9 +57,17 @@ fn eval_plan_judges_paths_by_the_gold_standard() {
         let statuses: u64 = p["statuses"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
         assert_eq!(statuses, 12);
     }
-    // The gold standard as the local planner: every path it returns passes the
-    // gold-standard check, and it joins no pair the reference planner cannot.
+    // The gold standard as the local planner: every path it returns passes the test's own
+    // check at a quarter of its step (not the `edge_is_safe` it plans with), and it joins
+    // no pair the reference planner cannot. The report agrees with that check, path by path.
+    let sim = Simulator::builtin("planar2").unwrap();
+    for p in r["planners"].as_array().unwrap() {
+        own_verdict(&sim, &r, p);
+    }
     let gold = planner(&r, "gold");
+    let own = own_verdict(&sim, &r, gold);
+    assert!(own.found >= 6, "gold finds half the pairs or more (measured 9 of 12): {gold}");
+    assert_eq!(own.collision_free, own.found, "gold's paths by the finer check: {gold}");
     assert_eq!(count(gold, "collision_free"), count(gold, "found"));
     assert_eq!(count(gold, "found_unsolvable"), 0);
     // No local planner: some path sweeps through an obstacle (the check can fail).
