@@ -243,6 +243,8 @@ struct CiEval {
     itp_success_floor: f64,
     /// Truly free roadmap nodes the images call colliding, below (a fraction).
     false_collision_ceiling: f64,
+    /// The reference grid's cell, degrees: it only decides which pairs are solvable.
+    grid_deg: &'static str,
 }
 
 fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
@@ -259,6 +261,9 @@ fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
         "--local-planners",
         planners,
     ];
+    if !extra.contains(&"--grid-deg") {
+        args.extend(["--grid-deg", e.grid_deg]);
+    }
     args.extend_from_slice(extra);
     args.push("--json");
     serde_json::from_str(vrm_ok(&args).trim()).unwrap()
@@ -318,19 +323,43 @@ fn ci_eval(e: &CiEval) -> Value {
     r
 }
 
+// The reference grid: 5° cells for planar3 and crs_a465 instead of the default 3°. It
+// decides only `solvable` (and so `found_unsolvable` and the success rates); at 3°, 4°,
+// 5° and 6° it gave the same report (all 20 pairs solvable, the same found_solvable per
+// planner), and at 5° it costs 1.3 s instead of 6.3 s on planar3, 4.1 s instead of 18.7 s
+// on crs_a465 (117 x 60 x 74 cells of three-dimensional collision checks at 3°).
+
 /// planar3 at 6,000 nodes. At 3,000 ITP finds no path at all: the 3-torus is sampled so
 /// sparsely that between most neighbours some link turns more than ITP's 30° in the
 /// image, so the view cannot bound the sweep and the edge is refused (13 of 20 pairs
 /// `no_path`, 7 not attached); at 6,000 it finds 6 of 20, every one collision-free.
-const PLANAR3: CiEval =
-    CiEval { scenario: "planar3", samples: 6000, pairs: 20, itp_success_floor: 0.2, false_collision_ceiling: 0.05 };
+const PLANAR3: CiEval = CiEval {
+    scenario: "planar3",
+    samples: 6000,
+    pairs: 20,
+    itp_success_floor: 0.2,
+    false_collision_ceiling: 0.05,
+    grid_deg: "5",
+};
 /// scara at 3,000 nodes (measured: ITP 8 of 20 found, false-collision rate 5.4 %).
-const SCARA: CiEval =
-    CiEval { scenario: "scara", samples: 3000, pairs: 20, itp_success_floor: 0.3, false_collision_ceiling: 0.08 };
+const SCARA: CiEval = CiEval {
+    scenario: "scara",
+    samples: 3000,
+    pairs: 20,
+    itp_success_floor: 0.3,
+    false_collision_ceiling: 0.08,
+    grid_deg: "3",
+};
 /// crs_a465 at 3,000 nodes (measured: ITP 5 of 20, false-collision rate 29.3 %: the
 /// cylinder stands between the side camera and the column).
-const CRS: CiEval =
-    CiEval { scenario: "crs_a465", samples: 3000, pairs: 20, itp_success_floor: 0.15, false_collision_ceiling: 0.35 };
+const CRS: CiEval = CiEval {
+    scenario: "crs_a465",
+    samples: 3000,
+    pairs: 20,
+    itp_success_floor: 0.15,
+    false_collision_ceiling: 0.35,
+    grid_deg: "5",
+};
 
 #[test]
 fn ci_eval_planar3() {
@@ -357,8 +386,9 @@ fn ci_eval_crs_a465_and_its_joint_limits() {
     let none = planner(&r, "none");
     assert!(count(none, "collision_free") < count(none, "found"), "{none}");
     let sim = Simulator::builtin("crs_a465").unwrap();
-    // The reference grid only decides `solvable`, which this run does not judge: coarse.
-    let r = run_eval(&CRS, "none,itp", &["--no-joint-limits", "--grid-deg", "6"]);
+    // The reference grid only decides `solvable`, which this run does not judge: coarse
+    // (0.2 s at 12°, 1.6 s at 6°).
+    let r = run_eval(&CRS, "none,itp", &["--no-joint-limits", "--grid-deg", "12"]);
     assert_eq!(r["joint_limits_declared"], false);
     let verdicts: Vec<OwnVerdict> =
         r["planners"].as_array().unwrap().iter().map(|p| own_verdict(&sim, &r, p)).collect();
