@@ -89,11 +89,13 @@ fn python_mcap_reads_what_we_write() {
             assert_eq!(t["schema_name"], "vrm.TrackedPoints");
             assert_eq!(t["schema_encoding"], "jsonschema");
             assert_eq!(t["message_encoding"], "json");
+            assert_eq!((&t["count"], &t["stats_count"]), (&Value::from(5), &Value::from(5)), "{ctx}");
         }
         let j = find("/joint_states");
         assert_eq!(j["schema_name"], "sensor_msgs/msg/JointState");
         assert_eq!(j["schema_encoding"], "ros2msg");
         assert_eq!(j["message_encoding"], "cdr");
+        assert_eq!((&j["count"], &j["stats_count"]), (&Value::from(5), &Value::from(5)), "{ctx}");
         assert_eq!(chans.len(), 5, "{ctx}");
 
         // Images: pixels, size, stamps, frame_id.
