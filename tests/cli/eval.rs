@@ -183,6 +183,8 @@ struct OwnVerdict {
     found: usize,
     /// Paths whose every node and edge is free at a quarter of the gold step.
     collision_free: usize,
+    /// The pairs whose path collides by the finer check.
+    colliding_pairs: Vec<u64>,
     /// Edges where a limited joint goes the long way round, over all paths.
     long_way_edges: usize,
     /// Paths with such an edge that collide by the finer check.
@@ -225,6 +227,9 @@ fn own_verdict(sim: &Simulator, r: &Value, p: &Value) -> OwnVerdict {
             "{scenario} {name}: the report calls the path free: {reported_free}, the finer check: {free} (unsafe edges {unsafe_edges:?}) {pair}"
         );
         v.collision_free += usize::from(free);
+        if !free {
+            v.colliding_pairs.push(count(pair, "pair"));
+        }
         let long = long_way_edges(sim, &chain);
         v.long_way_edges += long;
         v.long_way_colliding += usize::from(long > 0 && !free);
@@ -309,16 +314,25 @@ fn ci_eval(e: &CiEval) -> Value {
         count(gold, "collision_free"),
     );
     // The gold standard on the nodes' joints: every path free by the finer check too.
-    assert_eq!(verdict("gold").collision_free, verdict("gold").found, "{s}: {gold}");
+    let (g, i) = (verdict("gold"), verdict("itp"));
+    assert_eq!(
+        g.collision_free, g.found,
+        "{s}: gold's paths of pairs {:?} collide by the test's 0.25° check: {gold}",
+        g.colliding_pairs
+    );
     assert_eq!(count(gold, "found_unsolvable"), 0, "{s}: gold joins no pair the reference planner cannot");
     // ITP: every returned path is collision-free, and it finds enough of them.
-    assert_eq!(verdict("itp").collision_free, verdict("itp").found, "{s}: {itp}");
+    assert_eq!(
+        i.collision_free, i.found,
+        "{s}: ITP returned {} paths, those of pairs {:?} collide by the test's 0.25° check: {itp}",
+        i.found, i.colliding_pairs
+    );
     let success = itp["success_rate"].as_f64().unwrap();
     assert!(success >= e.itp_success_floor, "{s}: ITP success {success} below {}: {itp}", e.itp_success_floor);
     // The joint-limit guard (limits declared, the default): no image planner's path moves a
     // limited joint the long way round.
     for name in ["none", "itp"] {
-        assert_eq!(verdict(name).long_way_edges, 0, "{s}: {name} goes the long way round");
+        assert_eq!(verdict(name).long_way_edges, 0, "{s}: {name}'s path edges move a limited joint the long way round");
     }
     r
 }
