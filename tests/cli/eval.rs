@@ -57,9 +57,17 @@ fn eval_plan_judges_paths_by_the_gold_standard() {
         let statuses: u64 = p["statuses"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
         assert_eq!(statuses, 12);
     }
-    // The gold standard as the local planner: every path it returns passes the
-    // gold-standard check, and it joins no pair the reference planner cannot.
+    // The gold standard as the local planner: every path it returns passes the test's own
+    // check at a quarter of its step (not the `edge_is_safe` it plans with), and it joins
+    // no pair the reference planner cannot. The report agrees with that check, path by path.
+    let sim = Simulator::builtin("planar2").unwrap();
+    for p in r["planners"].as_array().unwrap() {
+        own_verdict(&sim, &r, p);
+    }
     let gold = planner(&r, "gold");
+    let own = own_verdict(&sim, &r, gold);
+    assert!(own.found >= 6, "gold finds half the pairs or more (measured 9 of 12): {gold}");
+    assert_eq!(own.collision_free, own.found, "gold's paths by the finer check: {gold}");
     assert_eq!(count(gold, "collision_free"), count(gold, "found"));
     assert_eq!(count(gold, "found_unsolvable"), 0);
     // No local planner: some path sweeps through an obstacle (the check can fail).
@@ -175,6 +183,8 @@ struct OwnVerdict {
     found: usize,
     /// Paths whose every node and edge is free at a quarter of the gold step.
     collision_free: usize,
+    /// The pairs whose path collides by the finer check.
+    colliding_pairs: Vec<u64>,
     /// Edges where a limited joint goes the long way round, over all paths.
     long_way_edges: usize,
     /// Paths with such an edge that collide by the finer check.
@@ -217,6 +227,9 @@ fn own_verdict(sim: &Simulator, r: &Value, p: &Value) -> OwnVerdict {
             "{scenario} {name}: the report calls the path free: {reported_free}, the finer check: {free} (unsafe edges {unsafe_edges:?}) {pair}"
         );
         v.collision_free += usize::from(free);
+        if !free {
+            v.colliding_pairs.push(count(pair, "pair"));
+        }
         let long = long_way_edges(sim, &chain);
         v.long_way_edges += long;
         v.long_way_colliding += usize::from(long > 0 && !free);
@@ -235,6 +248,8 @@ struct CiEval {
     itp_success_floor: f64,
     /// Truly free roadmap nodes the images call colliding, below (a fraction).
     false_collision_ceiling: f64,
+    /// The reference grid's cell, degrees: it only decides which pairs are solvable.
+    grid_deg: &'static str,
 }
 
 fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
@@ -251,6 +266,9 @@ fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
         "--local-planners",
         planners,
     ];
+    if !extra.contains(&"--grid-deg") {
+        args.extend(["--grid-deg", e.grid_deg]);
+    }
     args.extend_from_slice(extra);
     args.push("--json");
     serde_json::from_str(vrm_ok(&args).trim()).unwrap()
@@ -296,33 +314,66 @@ fn ci_eval(e: &CiEval) -> Value {
         count(gold, "collision_free"),
     );
     // The gold standard on the nodes' joints: every path free by the finer check too.
-    assert_eq!(verdict("gold").collision_free, verdict("gold").found, "{s}: {gold}");
+    let (g, i) = (verdict("gold"), verdict("itp"));
+    assert_eq!(
+        g.collision_free, g.found,
+        "{s}: gold's paths of pairs {:?} collide by the test's 0.25° check: {gold}",
+        g.colliding_pairs
+    );
     assert_eq!(count(gold, "found_unsolvable"), 0, "{s}: gold joins no pair the reference planner cannot");
     // ITP: every returned path is collision-free, and it finds enough of them.
-    assert_eq!(verdict("itp").collision_free, verdict("itp").found, "{s}: {itp}");
+    assert_eq!(
+        i.collision_free, i.found,
+        "{s}: ITP returned {} paths, those of pairs {:?} collide by the test's 0.25° check: {itp}",
+        i.found, i.colliding_pairs
+    );
     let success = itp["success_rate"].as_f64().unwrap();
     assert!(success >= e.itp_success_floor, "{s}: ITP success {success} below {}: {itp}", e.itp_success_floor);
     // The joint-limit guard (limits declared, the default): no image planner's path moves a
     // limited joint the long way round.
     for name in ["none", "itp"] {
-        assert_eq!(verdict(name).long_way_edges, 0, "{s}: {name} goes the long way round");
+        assert_eq!(verdict(name).long_way_edges, 0, "{s}: {name}'s path edges move a limited joint the long way round");
     }
     r
 }
+
+// The reference grid: 5° cells for planar3 and crs_a465 instead of the default 3°. It
+// decides only `solvable` (and so `found_unsolvable` and the success rates); at 3°, 4°,
+// 5° and 6° it gave the same report (all 20 pairs solvable, the same found_solvable per
+// planner), and at 5° it costs 1.3 s instead of 6.3 s on planar3, 4.1 s instead of 18.7 s
+// on crs_a465 (117 x 60 x 74 cells of three-dimensional collision checks at 3°).
 
 /// planar3 at 6,000 nodes. At 3,000 ITP finds no path at all: the 3-torus is sampled so
 /// sparsely that between most neighbours some link turns more than ITP's 30° in the
 /// image, so the view cannot bound the sweep and the edge is refused (13 of 20 pairs
 /// `no_path`, 7 not attached); at 6,000 it finds 6 of 20, every one collision-free.
-const PLANAR3: CiEval =
-    CiEval { scenario: "planar3", samples: 6000, pairs: 20, itp_success_floor: 0.2, false_collision_ceiling: 0.05 };
+const PLANAR3: CiEval = CiEval {
+    scenario: "planar3",
+    samples: 6000,
+    pairs: 20,
+    itp_success_floor: 0.2,
+    false_collision_ceiling: 0.05,
+    grid_deg: "5",
+};
 /// scara at 3,000 nodes (measured: ITP 8 of 20 found, false-collision rate 5.4 %).
-const SCARA: CiEval =
-    CiEval { scenario: "scara", samples: 3000, pairs: 20, itp_success_floor: 0.3, false_collision_ceiling: 0.08 };
+const SCARA: CiEval = CiEval {
+    scenario: "scara",
+    samples: 3000,
+    pairs: 20,
+    itp_success_floor: 0.3,
+    false_collision_ceiling: 0.08,
+    grid_deg: "3",
+};
 /// crs_a465 at 3,000 nodes (measured: ITP 5 of 20, false-collision rate 29.3 %: the
 /// cylinder stands between the side camera and the column).
-const CRS: CiEval =
-    CiEval { scenario: "crs_a465", samples: 3000, pairs: 20, itp_success_floor: 0.15, false_collision_ceiling: 0.35 };
+const CRS: CiEval = CiEval {
+    scenario: "crs_a465",
+    samples: 3000,
+    pairs: 20,
+    itp_success_floor: 0.15,
+    false_collision_ceiling: 0.35,
+    grid_deg: "5",
+};
 
 #[test]
 fn ci_eval_planar3() {
@@ -349,8 +400,9 @@ fn ci_eval_crs_a465_and_its_joint_limits() {
     let none = planner(&r, "none");
     assert!(count(none, "collision_free") < count(none, "found"), "{none}");
     let sim = Simulator::builtin("crs_a465").unwrap();
-    // The reference grid only decides `solvable`, which this run does not judge: coarse.
-    let r = run_eval(&CRS, "none,itp", &["--no-joint-limits", "--grid-deg", "6"]);
+    // The reference grid only decides `solvable`, which this run does not judge: coarse
+    // (0.2 s at 12°, 1.6 s at 6°).
+    let r = run_eval(&CRS, "none,itp", &["--no-joint-limits", "--grid-deg", "12"]);
     assert_eq!(r["joint_limits_declared"], false);
     let verdicts: Vec<OwnVerdict> =
         r["planners"].as_array().unwrap().iter().map(|p| own_verdict(&sim, &r, p)).collect();
