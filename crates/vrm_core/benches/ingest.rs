@@ -127,7 +127,7 @@ fn preprocessor(side: u32, work: u32) -> Preprocessor {
     for (c, name) in CAMERAS.iter().enumerate() {
         set.insert(*name, BackgroundModel::from_image(background(c, side)));
     }
-    let config = PreprocessConfig { width: work, height: work, ..PreprocessConfig::default() };
+    let config = PreprocessConfig::fixed(work, work);
     Preprocessor::new(config, set).unwrap()
 }
 

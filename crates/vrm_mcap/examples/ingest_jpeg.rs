@@ -30,9 +30,12 @@ fn cpu_s() -> f64 {
     (tick(11) + tick(12)) / 100.0
 }
 
-fn options(scaled: bool, oversampling: u32, config: &PreprocessConfig) -> IngestOptions {
+/// The fixed working size this example measures at.
+const WORK: (u32, u32) = (100, 100);
+
+fn options(scaled: bool, oversampling: u32) -> IngestOptions {
     let decode = if scaled {
-        DecodeOptions { oversampling, ..DecodeOptions::working_size(config.width, config.height) }
+        DecodeOptions { oversampling, ..DecodeOptions::working_size(WORK.0, WORK.1) }
     } else {
         DecodeOptions::default()
     };
@@ -59,13 +62,13 @@ fn main() {
     let oversampling: u32 = args.iter().position(|a| a == "--oversampling").map_or(1, |i| args[i + 1].parse().unwrap());
     let only_scaled = args.iter().any(|a| a == "--only-scaled");
     let (rec, bg, scenario) = (&args[0], &args[1], &args[2]);
-    let config = PreprocessConfig::default();
-    println!("{rec}: working size {}x{}, rayon threads {}", config.width, config.height, rayon::current_num_threads());
+    let config = PreprocessConfig::fixed(WORK.0, WORK.1);
+    println!("{rec}: working size {}x{}, rayon threads {}", WORK.0, WORK.1, rayon::current_num_threads());
     for scaled in [false, true] {
         if only_scaled && !scaled {
             continue;
         }
-        let opts = options(scaled, oversampling, &config);
+        let opts = options(scaled, oversampling);
         let label = if scaled { "DCT-scaled" } else { "full decode" };
         let mut best_ingest = f64::INFINITY;
         let mut best_total = f64::INFINITY;
@@ -127,10 +130,9 @@ fn main() {
                 let p = pre.process(fs).unwrap();
                 let sim = &sim;
                 let cams = &cams;
-                let config = &config;
                 p.views.into_iter().map(move |v| {
                     let c = cams.iter().position(|n| *n == v.camera).unwrap();
-                    let truth = resize_mask(&sim.robot_mask(&q, c), config.width, config.height, MaskResize::Majority);
+                    let truth = resize_mask(&sim.robot_mask(&q, c), WORK.0, WORK.1, MaskResize::Majority);
                     v.mask.iou(&truth)
                 })
             })

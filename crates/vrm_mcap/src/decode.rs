@@ -13,6 +13,7 @@
 use std::io::Cursor;
 
 use prost::Message as _;
+use vrm_core::preprocess::WorkingSize;
 use vrm_core::{JointState, RgbImage, TrackedPoint};
 
 use crate::cdr;
@@ -296,25 +297,41 @@ pub fn compressed_dimensions(format: &str, data: &[u8]) -> Result<(u32, u32), De
 
 /// What a JPEG is decoded for: the size it is used at, and how much larger than that the
 /// decoded image must be when the DCT scales do not hit that size exactly.
+///
+/// With a [`WorkingSize::Native`] working size (each camera at its own size, capped by the
+/// factor `f`), the size follows from the image's own header; the DCT scale is the largest of
+/// 1/8, 1/4, 1/2 that divides `f` (1280×720 → 128×72 with `f` = 10 decodes at 1/2, 1024×768
+/// → 128×96 at 1/8, 640×480 → 128×96 with `f` = 5 in full: a 1/4 decode would have to be
+/// averaged by 1.25, which blurs the masks, IoU 0.854 against 0.886 in `tests/rigs.rs`), and
+/// the decoded image is brought to exactly the working size by the exact area average (what
+/// the preprocessing would do), so that the frame sets carry each camera at its working size
+/// and everything downstream (background estimation, preprocessing) sees one size per camera.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct JpegTarget {
-    /// The working size `(width, height)` the image is used at.
-    pub working_size: (u32, u32),
+    /// The working size the image is used at.
+    pub working_size: WorkingSize,
     /// The decoded image is at least this many times the working size (in both dimensions)
     /// unless a DCT scale gives exactly the working size; 0 counts as 1.
     pub oversampling: u32,
 }
 
 /// The JPEG DCT scale denominator (1, 2, 4 or 8) for a `width × height` image decoded for
-/// `target`: the `d` whose size ([`jpeg_scaled_size`]) is exactly the working size, else the
-/// largest `d` whose size is at least `oversampling ×` the working size in both dimensions, else
-/// 1 (also when `target` is `None`).
+/// `target`: for a fixed working size, the `d` whose size ([`jpeg_scaled_size`]) is exactly the
+/// working size, else the largest `d` whose size is at least `oversampling ×` the working size in
+/// both dimensions, else 1 (also when `target` is `None`); for a native one, the largest `d`
+/// dividing the camera's downscaling factor (see [`JpegTarget`]).
 #[must_use]
 pub fn jpeg_scale_denominator(width: u32, height: u32, target: Option<JpegTarget>) -> u32 {
     let Some(t) = target else {
         return 1;
     };
-    let (ww, wh) = t.working_size;
+    if let WorkingSize::Native { max_side } = t.working_size {
+        // Integer-friendly: the largest scale that divides the camera's downscaling factor,
+        // so the DCT-scaled image is averaged to the working size by whole pixel blocks.
+        let f = width.max(height).div_ceil(max_side.max(1)).max(1);
+        return [8u32, 4, 2].into_iter().find(|&d| f.is_multiple_of(d)).unwrap_or(1);
+    }
+    let (ww, wh) = t.working_size.for_source(width, height);
     if let Some(d) = [8u32, 4, 2].into_iter().find(|&d| jpeg_scaled_size(width, height, d) == (ww, wh)) {
         return d;
     }
@@ -395,12 +412,14 @@ pub fn decode_compressed_scaled(
         let d = jpeg_scale_denominator(source_size.0, source_size.1, target);
         let (tw, th) = jpeg_scaled_size(source_size.0, source_size.1, d);
         let image = if d == 1 { image } else { vrm_core::preprocess::resize_area(&image, tw, th) };
+        let image = to_native_working_size(image, source_size, target);
         return Ok(ScaledImage { image, source_size });
     };
     let d = jpeg_scale_denominator(w, h, target);
-    let target = jpeg_scaled_size(w, h, d);
+    let scaled = jpeg_scaled_size(w, h, d);
     if d > 1 && precision == 8 && (components == 1 || components == 3) {
-        if let Some(image) = jpeg_decode_dct_scaled(data, target, components) {
+        if let Some(image) = jpeg_decode_dct_scaled(data, scaled, components) {
+            let image = to_native_working_size(image, (w, h), target);
             return Ok(ScaledImage { image, source_size: (w, h) });
         }
     }
@@ -410,8 +429,23 @@ pub fn decode_compressed_scaled(
     if (image.width(), image.height()) != (w, h) {
         return Err(err("data", format!("JPEG: header says {w}x{h}, decoded {}x{}", image.width(), image.height())));
     }
-    let image = if d == 1 { image } else { vrm_core::preprocess::resize_area(&image, target.0, target.1) };
+    let image = if d == 1 { image } else { vrm_core::preprocess::resize_area(&image, scaled.0, scaled.1) };
+    let image = to_native_working_size(image, (w, h), target);
     Ok(ScaledImage { image, source_size: (w, h) })
+}
+
+/// With a native working size, `image` (decoded from a `source` image) averaged to exactly
+/// the camera's working size; else `image` as it is.
+fn to_native_working_size(image: RgbImage, source: (u32, u32), target: Option<JpegTarget>) -> RgbImage {
+    let Some(JpegTarget { working_size: working @ WorkingSize::Native { .. }, .. }) = target else {
+        return image;
+    };
+    let (ww, wh) = working.for_source(source.0, source.1);
+    if (image.width(), image.height()) == (ww, wh) {
+        image
+    } else {
+        vrm_core::preprocess::resize_area(&image, ww, wh)
+    }
 }
 
 /// `jpeg-decoder` with DCT scaling to exactly `target`; `None` when it fails or gives

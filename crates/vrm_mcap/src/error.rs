@@ -113,6 +113,34 @@ pub enum IngestError {
         /// New height.
         height: u32,
     },
+    /// A camera's images are not the size the caller expects of that camera (e.g. a query
+    /// image of another size than the roadmap's camera).
+    #[error(
+        "{file}: topic {topic} at {time_ns} ns: camera `{camera}` image is {width}x{height}, but the camera is \
+         {expected_width}x{expected_height} (worked at {working_width}x{working_height})"
+    )]
+    CameraSize {
+        /// File.
+        file: String,
+        /// Topic.
+        topic: String,
+        /// The camera.
+        camera: String,
+        /// Stamp of the offending image.
+        time_ns: i64,
+        /// The expected width.
+        expected_width: u32,
+        /// The expected height.
+        expected_height: u32,
+        /// The camera's working width.
+        working_width: u32,
+        /// The camera's working height.
+        working_height: u32,
+        /// The image's width (as encoded).
+        width: u32,
+        /// The image's height (as encoded).
+        height: u32,
+    },
     /// An option has an invalid value.
     #[error("invalid option {option}: {reason}")]
     Option {

@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 use serde::Serialize;
+use vrm_core::preprocess::{PreprocessConfig, WorkingSize};
 use vrm_core::{FrameSet, JointState, TrackedPoint};
 
 use crate::decode::{self, DecodeError};
@@ -30,7 +31,15 @@ impl IngestOptions {
     /// that size allows (unless [`DecodeOptions::full_decode`]).
     #[must_use]
     pub fn at_working_size(mut self, width: u32, height: u32) -> Self {
-        self.decode.working_size = Some((width, height));
+        self.decode.working_size = Some(WorkingSize::Fixed { width, height });
+        self
+    }
+
+    /// The same options for images preprocessed with `config`: its working size (fixed, or
+    /// each camera's native size capped; see [`DecodeOptions`]).
+    #[must_use]
+    pub fn for_preprocess(mut self, config: &PreprocessConfig) -> Self {
+        self.decode.working_size = Some(config.working_size());
         self
     }
 }
@@ -63,10 +72,18 @@ impl IngestOptions {
 /// options records the decoded size as its source size (vrm_core's preprocessor also accepts
 /// a camera's images at a DCT scale of its background model's size, and the other way round).
 /// [`IngestStats::image_sizes`] gives both sizes per camera.
+///
+/// With a [`WorkingSize::Native`] working size, each JPEG camera's working size follows from
+/// its images' own size and the decoded image is brought to exactly that size (see
+/// [`decode::JpegTarget`]); the frame sets then carry such a camera at its working size.
+///
+/// [`camera_source_size`](Self::camera_source_size) names the size each camera's images must
+/// have (as encoded): another size is [`IngestError::CameraSize`], naming the camera and
+/// both sizes (queries against a roadmap's cameras).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct DecodeOptions {
-    /// Working size `(width, height)` of every camera; `None` decodes in full.
-    pub working_size: Option<(u32, u32)>,
+    /// Working size of every camera; `None` decodes in full.
+    pub working_size: Option<WorkingSize>,
     /// Working size per camera name (as in the frame sets), overriding
     /// [`working_size`](Self::working_size).
     pub camera_working_size: BTreeMap<String, (u32, u32)>,
@@ -75,11 +92,20 @@ pub struct DecodeOptions {
     pub oversampling: u32,
     /// Decode every image in full, whatever the working size.
     pub full_decode: bool,
+    /// The size `(width, height)` each named camera's images must have, as encoded (or the
+    /// camera's working size: an image already at it).
+    pub camera_source_size: BTreeMap<String, (u32, u32)>,
 }
 
 impl Default for DecodeOptions {
     fn default() -> Self {
-        Self { working_size: None, camera_working_size: BTreeMap::new(), oversampling: 1, full_decode: false }
+        Self {
+            working_size: None,
+            camera_working_size: BTreeMap::new(),
+            oversampling: 1,
+            full_decode: false,
+            camera_source_size: BTreeMap::new(),
+        }
     }
 }
 
@@ -87,7 +113,7 @@ impl DecodeOptions {
     /// Every camera used at `width × height`.
     #[must_use]
     pub fn working_size(width: u32, height: u32) -> Self {
-        Self { working_size: Some((width, height)), ..Self::default() }
+        Self { working_size: Some(WorkingSize::Fixed { width, height }), ..Self::default() }
     }
 
     /// What camera `name`'s JPEG images are decoded for (`None`: in full).
@@ -96,7 +122,10 @@ impl DecodeOptions {
         if self.full_decode {
             return None;
         }
-        let working_size = self.camera_working_size.get(name).copied().or(self.working_size)?;
+        let working_size = match self.camera_working_size.get(name) {
+            Some(&(width, height)) => WorkingSize::Fixed { width, height },
+            None => self.working_size?,
+        };
         Some(decode::JpegTarget { working_size, oversampling: self.oversampling })
     }
 }
@@ -539,6 +568,29 @@ impl<R: Read + Seek> FrameSetReader<R> {
                 Decoded::Image { cam, stamp, result } => match result {
                     Err(e) => self.undecodable(topic, stamp, &e),
                     Ok(scaled) => {
+                        let camera = &self.cameras[cam];
+                        if let Some(&(ew, eh)) = self.options.decode.camera_source_size.get(&camera.name) {
+                            let decode = &self.options.decode;
+                            let working = decode
+                                .camera_working_size
+                                .get(&camera.name)
+                                .copied()
+                                .unwrap_or_else(|| decode.working_size.map_or((ew, eh), |w| w.for_source(ew, eh)));
+                            if scaled.source_size != (ew, eh) && scaled.source_size != working {
+                                return Err(IngestError::CameraSize {
+                                    file: self.stream.file().to_owned(),
+                                    topic: topic.clone(),
+                                    camera: camera.name.clone(),
+                                    time_ns: stamp,
+                                    expected_width: ew,
+                                    expected_height: eh,
+                                    working_width: working.0,
+                                    working_height: working.1,
+                                    width: scaled.source_size.0,
+                                    height: scaled.source_size.1,
+                                });
+                            }
+                        }
                         let img = scaled.image;
                         let sizes = ImageSizes { source: scaled.source_size, decoded: (img.width(), img.height()) };
                         let camera = &mut self.cameras[cam];

@@ -344,6 +344,16 @@ fn jpeg_is_decoded_at_the_dct_scale_of_the_working_size() {
 /// 100×100) with `decode`; with `average_to`, every decoded image is first area-averaged to that
 /// size (the baseline a DCT-scaled decode replaces). Also returns the decoded size.
 fn mean_iou(decode: DecodeOptions, average_to: Option<(u32, u32)>) -> (f64, (u32, u32)) {
+    mean_iou_at(decode, average_to, &PreprocessConfig::fixed(100, 100), (100, 100))
+}
+
+/// [`mean_iou`] preprocessed with `config`, against the truth averaged (majority) to `working`.
+fn mean_iou_at(
+    decode: DecodeOptions,
+    average_to: Option<(u32, u32)>,
+    config: &PreprocessConfig,
+    working: (u32, u32),
+) -> (f64, (u32, u32)) {
     let mut scenario = vrm_sim::Scenario::resolve("planar3").unwrap();
     scenario.set_resolution(640, 480);
     let sim = vrm_sim::Simulator::new(scenario).unwrap();
@@ -361,7 +371,6 @@ fn mean_iou(decode: DecodeOptions, average_to: Option<(u32, u32)>) -> (f64, (u32
         joints: None,
     };
     let format = jpeg(ImageFormat::FoxgloveCompressedJpeg(90));
-    let config = PreprocessConfig::default();
     let options = IngestOptions { decode, ..Default::default() };
     let average = |img: &RgbImage| match average_to {
         Some((w, h)) => vrm_core::preprocess::resize_area(img, w, h),
@@ -380,7 +389,8 @@ fn mean_iou(decode: DecodeOptions, average_to: Option<(u32, u32)>) -> (f64, (u32
     for (fs, frame) in read.iter().zip(&frames) {
         for (view, truth) in fs.views.iter().zip(&frame.views) {
             let mask = pre.foreground_mask(&view.camera, &average(&view.image)).unwrap();
-            let truth = resize_mask(&truth.robot_mask, config.width, config.height, MaskResize::Majority);
+            assert_eq!((mask.width(), mask.height()), working);
+            let truth = resize_mask(&truth.robot_mask, working.0, working.1, MaskResize::Majority);
             total += mask.iou(&truth);
             n += 1.0;
         }
@@ -408,12 +418,76 @@ fn masks_from_dct_scaled_jpeg_against_the_truth() {
     assert!(quarter >= full - 0.03, "{quarter} vs {full}");
 }
 
+/// The default working size (each camera native, capped at a long side of 128): a 640×480
+/// JPEG camera is worked at 128×96 (4:3 kept), decoded in full (the factor 5 has no DCT scale)
+/// and averaged to exactly that size while reading; its masks match the truth at 128×96 as
+/// well as those of a full decode preprocessed later.
+#[test]
+fn native_working_size_of_a_640x480_jpeg_camera() {
+    let config = PreprocessConfig::default();
+    let native = IngestOptions::default().for_preprocess(&config).decode;
+    let (full, full_size) = mean_iou_at(DecodeOptions::default(), None, &config, (128, 96));
+    let (scaled, scaled_size) = mean_iou_at(native, None, &config, (128, 96));
+    eprintln!("mask IoU vs truth at 128x96, 640x480 JPEG q90: full decode {full:.4}; native decode {scaled:.4}");
+    assert_eq!((full_size, scaled_size), ((640, 480), (128, 96)));
+    assert!(full > 0.8, "full decoding: IoU {full}");
+    assert!((scaled - full).abs() <= 0.005, "{scaled} vs {full}");
+}
+
+/// Native decoding of one camera, tracked points at the decoded size, and a camera whose
+/// images are not the expected size: an error naming the camera and both sizes.
+#[test]
+fn native_decode_and_the_camera_size_check() {
+    let (w, h) = (640u32, 480u32);
+    let points = vec![TrackedPoint { link: 0, u: 320.0, v: 100.0, visible: true }];
+    let sets: Vec<FrameSet> = (0..3i64)
+        .map(|k| FrameSet {
+            time_ns: T0 + k * 100_000_000,
+            views: vec![View {
+                camera: "jpg".into(),
+                stamp_ns: T0 + k * 100_000_000,
+                image: common::pattern(w, h, k, 0),
+                tracked_points: Some(points.clone()),
+            }],
+            joints: None,
+        })
+        .collect();
+    let native = IngestOptions::default().for_preprocess(&PreprocessConfig::default());
+    let bytes = write(&sets, jpeg(ImageFormat::FoxgloveCompressedJpeg(90)));
+    let (got, stats) = read_with(&bytes, native.clone()).unwrap();
+    assert_eq!(stats.image_sizes.get("jpg"), Some(&ImageSizes { source: (w, h), decoded: (128, 96) }));
+    let view = &got[0].views[0];
+    assert_eq!((view.image.width(), view.image.height()), (128, 96));
+    assert_eq!(view.tracked_points.as_ref().unwrap()[0].u, 64.0);
+    // The decoded image is the exact area average of the full decode.
+    let full = read_with(&bytes, IngestOptions::default()).unwrap().0;
+    assert_eq!(view.image, vrm_core::preprocess::resize_area(&full[0].views[0].image, 128, 96));
+    // PNG stays at its own size (the preprocessing averages it down).
+    let png = write(&sets, jpeg(ImageFormat::FoxgloveCompressedPng));
+    let (got, _) = read_with(&png, native.clone()).unwrap();
+    assert_eq!(got, sets);
+    // The expected size passes; another is an error naming the camera and both sizes.
+    let mut checked = native;
+    checked.decode.camera_source_size.insert("jpg".into(), (640, 480));
+    assert!(read_with(&bytes, checked.clone()).is_ok());
+    checked.decode.camera_source_size.insert("jpg".into(), (320, 240));
+    let err = read_with(&bytes, checked).unwrap_err().to_string();
+    assert!(err.contains("camera `jpg` image is 640x480, but the camera is 320x240 (worked at 106x80)"), "{err}");
+}
+
 #[test]
 fn jpeg_scale_rule() {
+    use vrm_core::preprocess::WorkingSize;
     use vrm_mcap::decode::{jpeg_scale_denominator, jpeg_scaled_size as size, JpegTarget};
-    let t = |w, h, oversampling| Some(JpegTarget { working_size: (w, h), oversampling });
+    let t = |width, height, oversampling| {
+        Some(JpegTarget { working_size: WorkingSize::Fixed { width, height }, oversampling })
+    };
     let d = |w, h, target| jpeg_scale_denominator(w, h, target);
     assert_eq!(d(640, 480, None), 1);
+    // Native: the largest scale dividing the downscaling factor.
+    let native = Some(JpegTarget { working_size: WorkingSize::Native { max_side: 128 }, oversampling: 1 });
+    assert_eq!([d(640, 480, native), d(1280, 720, native), d(1024, 768, native), d(100, 100, native)], [1, 2, 8, 1]);
+    assert_eq!([d(512, 384, native), d(1920, 1080, native)], [4, 1]);
     assert_eq!(d(640, 480, t(100, 100, 1)), 4);
     assert_eq!(d(640, 480, t(100, 100, 2)), 2);
     assert_eq!(d(640, 480, t(100, 100, 4)), 1);

@@ -265,7 +265,15 @@ pub fn build_roadmap(
     observer.stage_started(Stage::Graph);
     let built = builder.finish(&name, &description, models);
     observer.stage_finished(Stage::Graph);
-    let (roadmap, report) = built.map_err(build_err(&name))?;
+    let (mut roadmap, report) = built.map_err(build_err(&name))?;
+    // The encoded size of each camera's images, where the source knows it (JPEG decoded at a
+    // reduced scale); the builder took it from the background models.
+    let sizes = source.camera_sizes();
+    for c in &mut roadmap.params.cameras {
+        if let Some(&(w, h)) = sizes.get(&c.name) {
+            c.source_size = Some([w, h]);
+        }
+    }
     let components = roadmap.graph.connected_components();
     let t = &report.timings;
     let summary = BuildSummary {

@@ -189,9 +189,10 @@ impl PlanState {
         }
         let limited = roadmap.joint_names.iter().map(|n| options.limited_joints.contains(n)).collect();
         let sweep = options.sweep.options(&roadmap)?;
-        let pre = Preprocessor::new(roadmap.params.preprocess.clone(), roadmap.backgrounds.clone()).map_err(
-            PipelineError::preprocess(format!("{}: the roadmap's background models", roadmap.params.source)),
-        )?;
+        let pre = roadmap.preprocessor().map_err(PipelineError::preprocess(format!(
+            "{}: the roadmap's background models",
+            roadmap.params.source
+        )))?;
         let checker = ValidityChecker::new(&roadmap, ObstacleSet::empty(&roadmap))
             .map_err(PipelineError::plan("checking the roadmap's nodes"))?;
         Ok(Self { roadmap, pre, checker, sweep, limited, options, version: 0 })

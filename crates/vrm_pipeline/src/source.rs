@@ -59,6 +59,13 @@ pub trait FrameSetSource: Send {
     fn dropped(&self) -> u64 {
         0
     }
+
+    /// The size `(width, height)` of each camera's images as the source received them (e.g.
+    /// encoded JPEG, before reduced-scale decoding), for the cameras it knows so far; empty
+    /// when the images are delivered at their own size.
+    fn camera_sizes(&self) -> BTreeMap<String, (u32, u32)> {
+        BTreeMap::new()
+    }
 }
 
 /// Frame sets already in memory (queries, tests, batches received elsewhere).
@@ -201,6 +208,10 @@ impl McapSource {
 impl FrameSetSource for McapSource {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn camera_sizes(&self) -> BTreeMap<String, (u32, u32)> {
+        self.reader.stats().image_sizes.iter().map(|(name, s)| (name.clone(), s.source)).collect()
     }
 
     fn next_frame_set(&mut self) -> Option<Result<FrameSet, SourceError>> {

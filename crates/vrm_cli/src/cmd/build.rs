@@ -36,9 +36,12 @@ pub struct Args {
     /// metadata when it declares them, `none` uses none.
     #[arg(long, default_value = "auto")]
     pub link_colors: String,
-    /// Working resolution of every view, WIDTHxHEIGHT.
-    #[arg(long, default_value = "100x100", value_parser = crate::cmd::simulate::parse_resolution)]
-    pub resolution: (u32, u32),
+    /// Working resolution of every view, WIDTHxHEIGHT (aspect ratio not kept). Default: each
+    /// camera at its own size and aspect ratio, never upsampled, and a camera whose long side
+    /// exceeds 128 px downscaled by the integer factor f = ceil(long side / 128) to
+    /// (width / f, height / f): 640x480 -> 128x96, 1280x720 -> 128x72, 100x100 stays.
+    #[arg(long, value_parser = crate::cmd::simulate::parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
     /// Random-projection dimensions (rp-l2).
     #[arg(long, default_value_t = 2000)]
     pub rp_dim: usize,
@@ -106,8 +109,11 @@ fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
         "none" => Vec::new(),
         text => pipeline::parse_link_colors(text)?,
     };
-    let preprocess =
-        PreprocessConfig { width: args.resolution.0, height: args.resolution.1, links, ..PreprocessConfig::default() };
+    let working = match args.resolution {
+        Some((w, h)) => PreprocessConfig::fixed(w, h),
+        None => PreprocessConfig::default(),
+    };
+    let preprocess = PreprocessConfig { links, ..working };
     let options = BuildOptions {
         metric: args.metric,
         k: args.k,
@@ -127,7 +133,8 @@ fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
 pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let total = Instant::now();
     // JPEG frames are decoded at the DCT scale the working resolution allows.
-    let ingest = args.source.ingest_options()?.at_working_size(args.resolution.0, args.resolution.1);
+    let working = args.resolution.map_or_else(PreprocessConfig::default, |(w, h)| PreprocessConfig::fixed(w, h));
+    let ingest = args.source.ingest_options()?.for_preprocess(&working);
     // The recording is opened once: its metadata (link colours) and frames in one pass.
     let mut source = McapSource::open(&args.recording, ingest.clone())?;
     let config = config(args, &source)?;

@@ -38,9 +38,10 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let service = PlanService::open(&args.roadmap, ServiceOptions::default())
         .with_context(|| format!("{}: the roadmap cannot locate poses", args.roadmap.display()))?
         .with_observers(observers);
-    let (width, height) =
-        service.with_state(|s| (s.roadmap().params.preprocess.width, s.roadmap().params.preprocess.height));
-    let frames = McapSource::read_all(&args.queries, args.source.ingest_options()?.at_working_size(width, height))?;
+    // Decoded at the roadmap's working sizes; each camera's images at the roadmap camera's size.
+    let ingest = args.source.ingest_options()?;
+    let ingest = service.with_state(|s| crate::cmd::source::roadmap_queries(ingest, s.roadmap()));
+    let frames = McapSource::read_all(&args.queries, ingest)?;
     anyhow::ensure!(!frames.is_empty(), "{}: no complete query frame set", args.queries.display());
     let located = service.locate(&frames, args.k, &args.queries.display().to_string())?;
     if let Some(rerun) = rerun {

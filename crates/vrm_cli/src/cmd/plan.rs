@@ -118,9 +118,7 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
         .with_context(|| format!("{}: the roadmap cannot answer this plan", args.roadmap.display()))?
         .with_observers(observers);
 
-    let (width, height) =
-        service.with_state(|s| (s.roadmap().params.preprocess.width, s.roadmap().params.preprocess.height));
-    let ingest = args.query.ingest_options(width, height)?;
+    let ingest = service.with_state(|s| args.query.ingest_options(s.roadmap()))?;
     let started = Instant::now();
     let scene = McapSource::read_nth(&args.obstacles, 0, ingest.clone())?;
     let update = service.set_obstacles(&scene, &args.obstacles.display().to_string())?;

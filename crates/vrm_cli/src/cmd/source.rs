@@ -1,6 +1,7 @@
 //! Options shared by every subcommand that reads a recording: which cameras, how to sync
 //! them, which time range, and what to do with corrupt chunks.
 
+use vrm_core::roadmap::Roadmap;
 use vrm_mcap::{DecodeOptions, FollowOptions, IngestOptions, ReadOptions, SyncOptions};
 
 /// How to read a recording (flattened into each subcommand's arguments).
@@ -78,7 +79,7 @@ impl RecordingArgs {
                 require_joints: !self.allow_missing_joints,
                 ..SyncOptions::default()
             },
-            // The caller sets the working size (`IngestOptions::at_working_size`).
+            // The caller sets the working size (`IngestOptions::for_preprocess`).
             decode: DecodeOptions { full_decode: self.full_decode, ..DecodeOptions::default() },
         })
     }
@@ -99,9 +100,10 @@ pub struct QueryArgs {
 }
 
 impl QueryArgs {
-    /// The reader options for query recordings of a roadmap whose working size is
-    /// `width × height`.
-    pub fn ingest_options(&self, width: u32, height: u32) -> anyhow::Result<IngestOptions> {
+    /// The reader options for query recordings of `roadmap`: decoded at its working size, and
+    /// each camera's images required at the roadmap camera's recorded size (another size is
+    /// an error naming the camera and both sizes).
+    pub fn ingest_options(&self, roadmap: &Roadmap) -> anyhow::Result<IngestOptions> {
         let recording = RecordingArgs {
             cameras: None,
             tolerance_ms: self.tolerance_ms,
@@ -113,6 +115,16 @@ impl QueryArgs {
             quiet_s: 5.0,
             full_decode: self.full_decode,
         };
-        Ok(recording.ingest_options()?.at_working_size(width, height))
+        Ok(roadmap_queries(recording.ingest_options()?, roadmap))
     }
+}
+
+/// `options` for query recordings of `roadmap`: decoded for its preprocessing, and each
+/// camera's images required at the roadmap camera's recorded size.
+pub fn roadmap_queries(options: IngestOptions, roadmap: &Roadmap) -> IngestOptions {
+    let mut options = options.for_preprocess(&roadmap.params.preprocess);
+    options.decode.camera_working_size =
+        roadmap.params.cameras.iter().map(|c| (c.name.clone(), (c.width, c.height))).collect();
+    options.decode.camera_source_size = roadmap.camera_sizes();
+    options
 }

@@ -103,7 +103,7 @@ fn view(ctx: &Context, args: &Args, rerun: &Arc<RerunObserver>) -> anyhow::Resul
         roadmap
     } else {
         let working = PreprocessConfig::default();
-        let ingest = args.source.ingest_options()?.at_working_size(working.width, working.height);
+        let ingest = args.source.ingest_options()?.for_preprocess(&working);
         let mut source = McapSource::open(&args.input, ingest.clone())?;
         let preprocess = PreprocessConfig { links: source.info().link_colors.clone(), ..working };
         let config = BuildConfig {
@@ -126,11 +126,9 @@ fn view(ctx: &Context, args: &Args, rerun: &Arc<RerunObserver>) -> anyhow::Resul
         .with_observers(Observers::new().with(rerun.clone()));
 
     // One-shot query captures: the same tolerance, decoded at the roadmap's working size.
-    let (width, height) =
-        service.with_state(|s| (s.roadmap().params.preprocess.width, s.roadmap().params.preprocess.height));
-    let queries =
-        crate::cmd::source::QueryArgs { tolerance_ms: args.source.tolerance_ms, full_decode: args.source.full_decode }
-            .ingest_options(width, height)?;
+    let query_args =
+        crate::cmd::source::QueryArgs { tolerance_ms: args.source.tolerance_ms, full_decode: args.source.full_decode };
+    let queries = service.with_state(|s| query_args.ingest_options(s.roadmap()))?;
     if let Some(obstacles) = &args.obstacles {
         let scene = McapSource::read_nth(obstacles, 0, queries.clone())?;
         let update = service.set_obstacles(&scene, &obstacles.display().to_string())?;

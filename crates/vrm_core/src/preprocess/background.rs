@@ -35,7 +35,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::resize::{resize_area, resize_mask, MaskResize};
-use super::PreprocessError;
+use super::{PreprocessError, WorkingSize};
 use crate::frame::FrameSet;
 use crate::image::RgbImage;
 use crate::mask::BitMask;
@@ -395,12 +395,12 @@ pub(crate) fn is_robot_colored(px: &[u8], colors: &[[u8; 3]], tolerance: u16) ->
 }
 
 /// One [`BackgroundEstimator`] per camera, fed whole frame sets: each view is resized to
-/// the working resolution before it is sampled, and the camera's source image size is
-/// remembered so that later views of another size are rejected.
+/// its camera's working resolution (from the camera's first image, see [`WorkingSize`])
+/// before it is sampled, and the camera's source image size is remembered so that later
+/// views of another size are rejected.
 #[derive(Clone, Debug)]
 pub struct BackgroundSetEstimator {
-    width: u32,
-    height: u32,
+    working: WorkingSize,
     max_samples: usize,
     robot_colors: Vec<[u8; 3]>,
     tolerance: u16,
@@ -412,7 +412,14 @@ impl BackgroundSetEstimator {
     /// `max_samples` frames.
     #[must_use]
     pub fn new(width: u32, height: u32, max_samples: usize) -> Self {
-        Self { width, height, max_samples, robot_colors: Vec::new(), tolerance: 0, cameras: BTreeMap::new() }
+        Self::with_working_size(WorkingSize::Fixed { width, height }, max_samples)
+    }
+
+    /// Estimators at each camera's working resolution as `working` gives it for the camera's
+    /// first image, each keeping at most `max_samples` frames.
+    #[must_use]
+    pub fn with_working_size(working: WorkingSize, max_samples: usize) -> Self {
+        Self { working, max_samples, robot_colors: Vec::new(), tolerance: 0, cameras: BTreeMap::new() }
     }
 
     /// The same estimator, ignoring samples within `tolerance` of any of `robot_colors`
@@ -435,10 +442,13 @@ impl BackgroundSetEstimator {
                 .entry(view.camera.clone())
                 .or_insert_with(|| (w, h, BackgroundEstimator::new(self.max_samples)));
             if (entry.0, entry.1) != (w, h) {
+                let (working_width, working_height) = self.working.for_source(entry.0, entry.1);
                 first_error.get_or_insert(PreprocessError::SizeMismatch {
                     camera: view.camera.clone(),
                     expected_width: entry.0,
                     expected_height: entry.1,
+                    working_width,
+                    working_height,
                     width: w,
                     height: h,
                 });
@@ -450,7 +460,8 @@ impl BackgroundSetEstimator {
                 est.pushed += 1;
                 continue;
             }
-            let small = resize_area(&view.image, self.width, self.height);
+            let (ww, wh) = self.working.for_source(w, h);
+            let small = resize_area(&view.image, ww, wh);
             est.push(&small)?;
         }
         first_error.map_or(Ok(()), Err)

@@ -1,8 +1,12 @@
 //! Preprocessing: from camera views to working-resolution foreground images and masks.
 //!
 //! Per view, the [`Preprocessor`]
-//! 1. resizes the image to the working resolution (default 100×100) by exact area
-//!    averaging ([`resize_area`]);
+//! 1. resizes the image to its camera's working resolution by exact area averaging
+//!    ([`resize_area`]). By default each camera keeps its own size and aspect ratio and is
+//!    never upsampled; a camera whose long side exceeds [`DEFAULT_MAX_SIDE`] (128 px) is
+//!    downscaled by the integer factor `f = ceil(long side / 128)` to `(w / f, h / f)`
+//!    (640×480 → 128×96, 1280×720 → 128×72, 100×100 stays): [`WorkingSize`]. A fixed size
+//!    for every camera (`width`/`height` of [`PreprocessConfig`]) overrides it;
 //! 2. compares it with that camera's background model (given images of the empty scene,
 //!    or the per-pixel median of sampled frames: [`BackgroundModel`], [`BackgroundSet`],
 //!    [`BackgroundEstimator`], [`BackgroundSetEstimator`]);
@@ -79,19 +83,24 @@ pub enum PreprocessError {
         /// The camera.
         camera: String,
     },
-    /// A view's image size differs from the size its camera's background was made from (and
-    /// neither is the other at a JPEG DCT scale of 1/2, 1/4 or 1/8).
+    /// A view's image size is not its camera's: neither the camera's source size (the size
+    /// its background model was made from, or the roadmap's record of it), nor that at a JPEG
+    /// DCT scale of 1/2, 1/4 or 1/8, nor the camera's working size.
     #[error(
-        "camera `{camera}`: image is {width}x{height}, but its background model is for \
-         {expected_width}x{expected_height} images"
+        "camera `{camera}`: image is {width}x{height}, but the camera's images are \
+         {expected_width}x{expected_height} (worked at {working_width}x{working_height})"
     )]
     SizeMismatch {
         /// The camera.
         camera: String,
-        /// Width the background model was made from.
+        /// Width of the camera's images.
         expected_width: u32,
-        /// Height the background model was made from.
+        /// Height of the camera's images.
         expected_height: u32,
+        /// The camera's working width.
+        working_width: u32,
+        /// The camera's working height.
+        working_height: u32,
         /// Width of the offending image.
         width: u32,
         /// Height of the offending image.
@@ -114,15 +123,73 @@ pub enum PreprocessError {
     InvalidConfig(String),
 }
 
+/// The default cap on a camera's working long side, pixels (see [`WorkingSize::Native`]).
+pub const DEFAULT_MAX_SIDE: u32 = 128;
+
+/// How a camera's working resolution follows from the size of its images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorkingSize {
+    /// Every camera at `width × height` (aspect ratio not kept; may upsample).
+    Fixed {
+        /// Working width, pixels.
+        width: u32,
+        /// Working height, pixels.
+        height: u32,
+    },
+    /// Each camera at its own size and aspect ratio, never upsampled: a `w × h` camera whose
+    /// long side `L` exceeds `max_side` is downscaled by the integer factor
+    /// `f = ceil(L / max_side)` to `(w / f, h / f)` (rounded down, at least 1 pixel).
+    Native {
+        /// The largest working long side, pixels.
+        max_side: u32,
+    },
+}
+
+impl WorkingSize {
+    /// The working size of a camera whose images are `width × height`.
+    ///
+    /// Native sizes are idempotent: the working size of a working size is itself.
+    ///
+    /// ```
+    /// use vrm_core::preprocess::WorkingSize;
+    /// let native = WorkingSize::Native { max_side: 128 };
+    /// assert_eq!(native.for_source(640, 480), (128, 96));
+    /// assert_eq!(native.for_source(1280, 720), (128, 72));
+    /// assert_eq!(native.for_source(100, 100), (100, 100));
+    /// assert_eq!(native.for_source(129, 40), (64, 20));
+    /// assert_eq!(WorkingSize::Fixed { width: 100, height: 100 }.for_source(640, 480), (100, 100));
+    /// ```
+    #[must_use]
+    pub fn for_source(self, width: u32, height: u32) -> (u32, u32) {
+        match self {
+            Self::Fixed { width, height } => (width, height),
+            Self::Native { max_side } => {
+                let f = width.max(height).div_ceil(max_side.max(1)).max(1);
+                ((width / f).max(1), (height / f).max(1))
+            }
+        }
+    }
+}
+
 /// Preprocessing parameters. Every field has a default, so a config file needs only the
 /// fields it changes (unknown fields are rejected).
+///
+/// The working resolution: by default (`width` and `height` absent) each camera is worked at
+/// its native size capped at `max_side` ([`WorkingSize::Native`]); with both set, every camera
+/// at `width × height` ([`WorkingSize::Fixed`]). Roadmaps written before native sizes existed
+/// store `"width":100,"height":100` and so still mean a fixed 100×100.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PreprocessConfig {
-    /// Working width per view, pixels; default 100.
-    pub width: u32,
-    /// Working height per view, pixels; default 100.
-    pub height: u32,
+    /// Fixed working width of every camera, pixels; default none (native).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub width: Option<u32>,
+    /// Fixed working height of every camera, pixels; default none (native).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub height: Option<u32>,
+    /// Largest working long side of a camera at its native size, pixels; default
+    /// [`DEFAULT_MAX_SIDE`] (128). Unused with a fixed `width`/`height`.
+    pub max_side: u32,
     /// Foreground threshold and clean-up; defaults in [`ForegroundParams`].
     pub foreground: ForegroundParams,
     /// Link colours for link segmentation; default none (no link masks).
@@ -138,8 +205,9 @@ pub struct PreprocessConfig {
 impl Default for PreprocessConfig {
     fn default() -> Self {
         Self {
-            width: 100,
-            height: 100,
+            width: None,
+            height: None,
+            max_side: DEFAULT_MAX_SIDE,
             foreground: ForegroundParams::default(),
             links: Vec::new(),
             link_tolerance: 60,
@@ -149,13 +217,48 @@ impl Default for PreprocessConfig {
 }
 
 impl PreprocessConfig {
-    /// Checks the parameters (non-zero working resolution, at least 2 background samples).
+    /// The default configuration with every camera at a fixed `width × height`.
+    #[must_use]
+    pub fn fixed(width: u32, height: u32) -> Self {
+        Self { width: Some(width), height: Some(height), ..Self::default() }
+    }
+
+    /// How working sizes follow from camera sizes (fixed when `width` is set; call
+    /// [`validate`](Self::validate) first for a config that may set only one of them).
+    #[must_use]
+    pub fn working_size(&self) -> WorkingSize {
+        match (self.width, self.height) {
+            (Some(width), Some(height)) => WorkingSize::Fixed { width, height },
+            (Some(width), None) => WorkingSize::Fixed { width, height: width },
+            (None, Some(height)) => WorkingSize::Fixed { width: height, height },
+            (None, None) => WorkingSize::Native { max_side: self.max_side },
+        }
+    }
+
+    /// The working size of a camera whose images are `width × height`.
+    #[must_use]
+    pub fn working_size_for(&self, width: u32, height: u32) -> (u32, u32) {
+        self.working_size().for_source(width, height)
+    }
+
+    /// Checks the parameters (both or neither of `width` and `height`, a non-zero working
+    /// resolution, at least 2 background samples).
     pub fn validate(&self) -> Result<(), PreprocessError> {
-        if self.width == 0 || self.height == 0 {
-            return Err(PreprocessError::InvalidConfig(format!(
-                "working resolution must be non-zero, got {}x{}",
-                self.width, self.height
-            )));
+        match (self.width, self.height) {
+            (Some(w), Some(h)) if w == 0 || h == 0 => {
+                return Err(PreprocessError::InvalidConfig(format!(
+                    "working resolution must be non-zero, got {w}x{h}"
+                )));
+            }
+            (Some(_), None) | (None, Some(_)) => {
+                return Err(PreprocessError::InvalidConfig(
+                    "a fixed working resolution needs both width and height".into(),
+                ));
+            }
+            (None, None) if self.max_side == 0 => {
+                return Err(PreprocessError::InvalidConfig("max_side must be non-zero".into()));
+            }
+            _ => {}
         }
         if self.background_samples < 2 {
             return Err(PreprocessError::InvalidConfig(format!(
@@ -166,13 +269,14 @@ impl PreprocessConfig {
         Ok(())
     }
 
-    /// A per-camera background estimator at this working resolution, keeping
-    /// `background_samples` frames and ignoring samples within `link_tolerance` of a
-    /// configured link colour (see [`BackgroundEstimator::finish_excluding`]).
+    /// A per-camera background estimator at this working resolution (each camera's from its
+    /// first image), keeping `background_samples` frames and ignoring samples within
+    /// `link_tolerance` of a configured link colour (see
+    /// [`BackgroundEstimator::finish_excluding`]).
     #[must_use]
     pub fn background_estimator(&self) -> BackgroundSetEstimator {
         let colors = self.links.iter().map(|l| l.rgb).collect();
-        BackgroundSetEstimator::new(self.width, self.height, self.background_samples)
+        BackgroundSetEstimator::with_working_size(self.working_size(), self.background_samples)
             .excluding(colors, self.link_tolerance)
     }
 }
@@ -192,7 +296,7 @@ pub struct ProcessedView {
     /// One mask per configured link colour, in configuration order; empty when no link
     /// colours are configured.
     pub links: Vec<BitMask>,
-    /// Tracked points rescaled to the working resolution (`u * width / source_width`,
+    /// Tracked points rescaled to the working resolution (`u * working_width / image_width`,
     /// same for `v`), when the source view had them.
     pub tracked_points: Option<Vec<TrackedPoint>>,
 }
@@ -224,6 +328,10 @@ impl ProcessedFrameSet {
 /// A camera's background as the preprocessor uses it.
 #[derive(Debug, Clone)]
 struct CameraBackground {
+    /// The camera's images are this size (the model's source size, or the roadmap's record).
+    source: (u32, u32),
+    /// The camera's working size.
+    size: (u32, u32),
     /// At the working resolution.
     working: RgbImage,
     /// As given (kept when larger than the working resolution, for obstacle masks).
@@ -264,12 +372,24 @@ pub struct Preprocessor {
 
 impl Preprocessor {
     /// A preprocessor with one background model per camera; the models are resized to
-    /// the working resolution here, once.
+    /// each camera's working resolution (from the model's source size) here, once.
     pub fn new(config: PreprocessConfig, backgrounds: BackgroundSet) -> Result<Self, PreprocessError> {
+        Self::with_camera_sizes(config, backgrounds, &std::collections::BTreeMap::new())
+    }
+
+    /// [`new`](Self::new), with the size of each camera's images where it is known apart from
+    /// the background models (a roadmap records it: `CameraView::source_size`). A camera's
+    /// working size follows from that size, and its images must have it (or a JPEG DCT scale
+    /// of it, or the working size itself).
+    pub fn with_camera_sizes(
+        config: PreprocessConfig,
+        backgrounds: BackgroundSet,
+        camera_sizes: &std::collections::BTreeMap<String, (u32, u32)>,
+    ) -> Result<Self, PreprocessError> {
         config.validate()?;
         let mut map = std::collections::BTreeMap::new();
         for (camera, model) in backgrounds.iter() {
-            let (sw, sh) = model.source_size();
+            let (sw, sh) = camera_sizes.get(camera).copied().unwrap_or_else(|| model.source_size());
             let img = model.image();
             if sw == 0 || sh == 0 || img.width() == 0 || img.height() == 0 {
                 return Err(PreprocessError::InvalidConfig(format!(
@@ -278,10 +398,13 @@ impl Preprocessor {
                     img.height()
                 )));
             }
-            let working = resize_area(img, config.width, config.height);
-            let always_robot =
-                model.always_robot().map(|m| resize_mask(m, config.width, config.height, MaskResize::Majority));
-            map.insert(camera.to_owned(), CameraBackground { working, model: model.clone(), always_robot });
+            let (ww, wh) = config.working_size_for(sw, sh);
+            let working = resize_area(img, ww, wh);
+            let always_robot = model.always_robot().map(|m| resize_mask(m, ww, wh, MaskResize::Majority));
+            map.insert(
+                camera.to_owned(),
+                CameraBackground { source: (sw, sh), size: (ww, wh), working, model: model.clone(), always_robot },
+            );
         }
         let link_colors = config.links.iter().map(|l| l.rgb).collect();
         Ok(Self { config, link_colors, backgrounds: map })
@@ -291,6 +414,18 @@ impl Preprocessor {
     #[must_use]
     pub fn config(&self) -> &PreprocessConfig {
         &self.config
+    }
+
+    /// The working size `(width, height)` of `camera`.
+    #[must_use]
+    pub fn working_size(&self, camera: &str) -> Option<(u32, u32)> {
+        self.backgrounds.get(camera).map(|b| b.size)
+    }
+
+    /// The size `(width, height)` of `camera`'s images, as this preprocessor expects them.
+    #[must_use]
+    pub fn source_size(&self, camera: &str) -> Option<(u32, u32)> {
+        self.backgrounds.get(camera).map(|b| b.source)
     }
 
     /// The background of `camera` at the working resolution.
@@ -320,7 +455,7 @@ impl Preprocessor {
         let bg = self.background(&view.camera, &view.image)?;
         let params = &self.config.foreground;
         let ov = self.color_override(bg);
-        let (mask, foreground, links) = self.with_working_image(&view.image, |small, s| {
+        let (mask, foreground, links) = self.with_working_image(bg.size, &view.image, |small, s| {
             let (mask, foreground) = mask::foreground_with(small, &bg.working, params, ov.as_ref(), s)?;
             let links = if self.config.links.is_empty() {
                 Vec::new()
@@ -329,10 +464,7 @@ impl Preprocessor {
             };
             Ok::<_, PreprocessError>((mask, foreground, links))
         })?;
-        let (sx, sy) = (
-            self.config.width as f32 / view.image.width() as f32,
-            self.config.height as f32 / view.image.height() as f32,
-        );
+        let (sx, sy) = (bg.size.0 as f32 / view.image.width() as f32, bg.size.1 as f32 / view.image.height() as f32);
         let tracked_points = view
             .tracked_points
             .as_ref()
@@ -353,7 +485,7 @@ impl Preprocessor {
         let bg = self.background(camera, image)?;
         let params = &self.config.foreground;
         let ov = self.color_override(bg);
-        self.with_working_image(image, |small, s| {
+        self.with_working_image(bg.size, image, |small, s| {
             mask::foreground_mask_full(small, &bg.working, params, ov.as_ref(), s)
         })
     }
@@ -384,9 +516,9 @@ impl Preprocessor {
         let params = &self.config.foreground;
         let mut mask = if full.width() == image.width() && full.height() == image.height() {
             let m = with_scratch(|s| foreground_mask_with(image, full, params, &mut s.foreground))?;
-            resize_mask(&m, self.config.width, self.config.height, MaskResize::Any)
+            resize_mask(&m, bg.size.0, bg.size.1, MaskResize::Any)
         } else {
-            self.with_working_image(image, |small, s| foreground_mask_with(small, &bg.working, params, s))?
+            self.with_working_image(bg.size, image, |small, s| foreground_mask_with(small, &bg.working, params, s))?
         };
         if let Some(always) = &bg.always_robot {
             if (always.width(), always.height()) == (mask.width(), mask.height()) {
@@ -406,12 +538,16 @@ impl Preprocessor {
             .backgrounds
             .get(camera)
             .ok_or_else(|| PreprocessError::MissingBackground { camera: camera.to_owned() })?;
-        let (sw, sh) = bg.model.source_size();
-        if !same_camera_size((image.width(), image.height()), (sw, sh)) {
+        let size = (image.width(), image.height());
+        let fits =
+            size == bg.size || same_camera_size(size, bg.source) || same_camera_size(size, bg.model.source_size());
+        if !fits {
             return Err(PreprocessError::SizeMismatch {
                 camera: camera.to_owned(),
-                expected_width: sw,
-                expected_height: sh,
+                expected_width: bg.source.0,
+                expected_height: bg.source.1,
+                working_width: bg.size.0,
+                working_height: bg.size.1,
                 width: image.width(),
                 height: image.height(),
             });
@@ -419,11 +555,15 @@ impl Preprocessor {
         Ok(bg)
     }
 
-    /// Runs `f` with `image` at the working resolution — `image` itself when it has that
-    /// size (no resize, no copy), else resized into this thread's buffer by its cached
+    /// Runs `f` with `image` at the working resolution `(w, h)` — `image` itself when it has
+    /// that size (no resize, no copy), else resized into this thread's buffer by its cached
     /// [`AreaResizer`] — and this thread's foreground scratch.
-    fn with_working_image<T>(&self, image: &RgbImage, f: impl FnOnce(&RgbImage, &mut ForegroundScratch) -> T) -> T {
-        let (w, h) = (self.config.width, self.config.height);
+    fn with_working_image<T>(
+        &self,
+        (w, h): (u32, u32),
+        image: &RgbImage,
+        f: impl FnOnce(&RgbImage, &mut ForegroundScratch) -> T,
+    ) -> T {
         with_scratch(|s| {
             if (image.width(), image.height()) == (w, h) {
                 return f(image, &mut s.foreground);
@@ -550,9 +690,12 @@ mod tests {
         assert_eq!(z.tracked_points.as_ref().unwrap()[0], TrackedPoint { link: 1, u: 50.0, v: 20.0, visible: true });
         let a = out.view("alpha").unwrap();
         assert!(a.mask.is_empty());
-        assert_eq!(a.foreground, RgbImage::new(100, 100));
-        assert_eq!(a.links, vec![BitMask::new(100, 100)]);
-        assert_eq!(a.tracked_points.as_ref().unwrap()[0], TrackedPoint { link: 0, u: 75.0, v: 20.0, visible: false });
+        // A 200x100 camera beside a 100x100 one: worked at 100x50 (aspect kept, long side
+        // capped at 128 by the factor 2), its tracked points scaled by 1/2 both ways.
+        assert_eq!(pre.working_size("alpha"), Some((100, 50)));
+        assert_eq!(a.foreground, RgbImage::new(100, 50));
+        assert_eq!(a.links, vec![BitMask::new(100, 50)]);
+        assert_eq!(a.tracked_points.as_ref().unwrap()[0], TrackedPoint { link: 0, u: 75.0, v: 10.0, visible: false });
         // Parallel processing gives the same result.
         let all = pre.process_all(&[frames.clone(), frames]).unwrap();
         assert_eq!(all[0], out);
@@ -572,11 +715,18 @@ mod tests {
         assert_eq!(err, PreprocessError::MissingBackground { camera: "right".into() });
         assert_eq!(err.to_string(), "no background model for camera `right`");
         let err = pre.process_view(&view("left", RgbImage::new(640, 480))).unwrap_err().to_string();
-        assert_eq!(err, "camera `left`: image is 640x480, but its background model is for 64x48 images");
+        assert_eq!(err, "camera `left`: image is 640x480, but the camera's images are 64x48 (worked at 64x48)");
         assert!(pre.obstacle_mask("left", &RgbImage::new(1, 1)).unwrap_err().to_string().contains("`left`"));
         // Invalid configurations and empty backgrounds.
-        let zero = PreprocessConfig { width: 0, ..PreprocessConfig::default() };
+        let zero = PreprocessConfig::fixed(0, 100);
         assert!(Preprocessor::new(zero, BackgroundSet::new()).unwrap_err().to_string().contains("0x100"));
+        let half = PreprocessConfig { width: Some(100), ..PreprocessConfig::default() };
+        assert!(Preprocessor::new(half, BackgroundSet::new())
+            .unwrap_err()
+            .to_string()
+            .contains("both width and height"));
+        let no_side = PreprocessConfig { max_side: 0, ..PreprocessConfig::default() };
+        assert!(Preprocessor::new(no_side, BackgroundSet::new()).unwrap_err().to_string().contains("max_side"));
         let empty = BackgroundSet::new().with("void", BackgroundModel::from_image(RgbImage::new(0, 0)));
         let err = Preprocessor::new(PreprocessConfig::default(), empty).unwrap_err().to_string();
         assert!(err.contains("`void`"), "{err}");
@@ -711,7 +861,25 @@ mod tests {
     fn config_defaults_and_partial_deserialization() {
         use serde::de::value::{Error, MapDeserializer};
         let c = PreprocessConfig::default();
-        assert_eq!((c.width, c.height, c.link_tolerance, c.background_samples), (100, 100, 60, 128));
+        assert_eq!((c.width, c.height, c.max_side, c.link_tolerance, c.background_samples), (None, None, 128, 60, 128));
+        assert_eq!(c.working_size(), WorkingSize::Native { max_side: 128 });
+        // A config written before native sizes (a roadmap's HEAD: `params.preprocess`) keeps
+        // its fixed size; the default writes no width/height; unknown fields are rejected.
+        let old: PreprocessConfig = serde_json::from_str(
+            r#"{"width":100,"height":100,"foreground":{"threshold":20,"min_component":5,"max_hole":5,
+                "distance":"max_channel","connectivity":"eight"},"links":[],"link_tolerance":60,
+                "background_samples":128}"#,
+        )
+        .unwrap();
+        assert_eq!(old, PreprocessConfig::fixed(100, 100));
+        assert_eq!(old.working_size(), WorkingSize::Fixed { width: 100, height: 100 });
+        assert_eq!(old.working_size_for(640, 480), (100, 100));
+        let json = serde_json::to_string(&c).unwrap();
+        assert!(json.starts_with(r#"{"max_side":128,"#), "{json}");
+        assert_eq!(serde_json::from_str::<PreprocessConfig>(&json).unwrap(), c);
+        let fixed = serde_json::to_string(&PreprocessConfig::fixed(64, 48)).unwrap();
+        assert!(fixed.starts_with(r#"{"width":64,"height":48,"max_side":128,"#), "{fixed}");
+        assert!(serde_json::from_str::<PreprocessConfig>(r#"{"widht":100}"#).is_err());
         let f = ForegroundParams::default();
         assert_eq!((f.threshold, f.min_component, f.max_hole), (20, 5, 5));
         assert_eq!((f.distance, f.connectivity), (ColorDistance::MaxChannel, Connectivity::Eight));

@@ -192,7 +192,12 @@ impl RoadmapBuilder {
         let cameras: Vec<CameraView> = first
             .views
             .iter()
-            .map(|v| CameraView { name: v.camera.clone(), width: v.foreground.width(), height: v.foreground.height() })
+            .map(|v| CameraView {
+                name: v.camera.clone(),
+                width: v.foreground.width(),
+                height: v.foreground.height(),
+                source_size: None,
+            })
             .collect();
         if cameras.is_empty() {
             return Err(BuildError::Frame { time_ns: first.time_ns, what: "no views".into() });
@@ -417,10 +422,19 @@ impl RoadmapBuilder {
         timings.dimension_ms = start.elapsed().as_secs_f64() * 1e3;
         let dimension =
             DimensionEstimate { residual: scree.residual.clone(), estimated_dof, neighborhoods: scree.used };
+        // Each camera's image size, from its background model (a caller that knows the
+        // encoded size, e.g. of JPEG decoded at a reduced scale, sets it afterwards).
+        let mut cameras = self.cameras.clone().unwrap_or_default();
+        for c in &mut cameras {
+            c.source_size = backgrounds.get(&c.name).map(|m| {
+                let (w, h) = m.source_size();
+                [w, h]
+            });
+        }
         let params = BuildParams {
             metric: options.metric,
             k: options.k,
-            cameras: self.cameras.clone().unwrap_or_default(),
+            cameras,
             preprocess: self.preprocess.clone(),
             view_weighting: options.view_weighting,
             rp: options.rp,

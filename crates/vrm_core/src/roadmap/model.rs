@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::features::{FeatureMatrix, Metric, RpConfig, ShiTomasiParams, StFeatures, ViewWeighting};
 use crate::knn::{KeyKind, KnnGraph};
-use crate::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
+use crate::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
 use crate::roadmap::codec::{DecodeError, Decoder, Encoder};
 use crate::roadmap::file::{self, MappedFile, RoadmapFileError, Section};
 use crate::{BitMask, RgbImage, TrackedPoint};
@@ -18,7 +18,7 @@ use crate::{BitMask, RgbImage, TrackedPoint};
 /// The roadmap file format this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
 
-/// One camera of the roadmap, at the working resolution.
+/// One camera of the roadmap: its working resolution and the size of its images.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CameraView {
     /// Camera name.
@@ -27,6 +27,10 @@ pub struct CameraView {
     pub width: u32,
     /// Working height, pixels.
     pub height: u32,
+    /// `[width, height]` of the camera's images (as encoded in the recording, before any
+    /// reduced-scale JPEG decoding); absent in roadmaps written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source_size: Option<[u32; 2]>,
 }
 
 /// Everything that decided how the roadmap was built.
@@ -599,6 +603,36 @@ impl Roadmap {
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
+    }
+
+    /// The recorded image size of each camera that has one (see [`CameraView::source_size`]).
+    #[must_use]
+    pub fn camera_sizes(&self) -> std::collections::BTreeMap<String, (u32, u32)> {
+        self.params.cameras.iter().filter_map(|c| c.source_size.map(|[w, h]| (c.name.clone(), (w, h)))).collect()
+    }
+
+    /// The preprocessor of this roadmap's cameras: its preprocessing parameters and
+    /// backgrounds, each camera's images expected at their recorded size (see
+    /// [`Preprocessor::with_camera_sizes`]).
+    /// A camera whose working size so derived is not its views' size is an error naming it.
+    pub fn preprocessor(&self) -> Result<Preprocessor, crate::preprocess::PreprocessError> {
+        let pre = Preprocessor::with_camera_sizes(
+            self.params.preprocess.clone(),
+            self.backgrounds.clone(),
+            &self.camera_sizes(),
+        )?;
+        for c in &self.params.cameras {
+            if let Some((w, h)) = pre.working_size(&c.name) {
+                if (w, h) != (c.width, c.height) {
+                    return Err(crate::preprocess::PreprocessError::InvalidConfig(format!(
+                        "camera `{}`: its views are {}x{}, but its background and image size give a \
+                         working size of {w}x{h}",
+                        c.name, c.width, c.height
+                    )));
+                }
+            }
+        }
+        Ok(pre)
     }
 
     /// The foreground images of node `i`, one per view (black where a mapped store's
