@@ -571,7 +571,7 @@ impl Roadmap {
         // A few queries touch a few rows of the projection; many are cheaper with it made.
         one.projection = self.cached_projection(queries.len() > QUERIES_ON_THE_FLY)?;
         one.push(queries)?;
-        if one.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
+        if !same_views(one.cameras.as_deref(), &self.params.cameras) {
             let found: Vec<String> = query
                 .views
                 .iter()
@@ -757,7 +757,7 @@ impl Roadmap {
         fresh.projection = self.cached_projection(true)?;
         fresh.push(frames)?;
         let bad = |what: String| BuildError::Frame { time_ns: first.time_ns, what };
-        if fresh.cameras.as_deref() != Some(self.params.cameras.as_slice()) {
+        if !same_views(fresh.cameras.as_deref(), &self.params.cameras) {
             return Err(bad("the frame sets' cameras or sizes differ from the roadmap's".into()));
         }
         if fresh.joint_names.clone().unwrap_or_default() != self.joint_names {
@@ -921,4 +921,13 @@ impl PreparedInsertion {
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }
+}
+
+/// True when `found` are the roadmap's `cameras` by name and working size (their recorded
+/// source size is the roadmap's business, not the frame sets').
+fn same_views(found: Option<&[CameraView]>, cameras: &[CameraView]) -> bool {
+    found.is_some_and(|f| {
+        f.len() == cameras.len()
+            && f.iter().zip(cameras).all(|(a, b)| (&a.name, a.width, a.height) == (&b.name, b.width, b.height))
+    })
 }
