@@ -108,7 +108,7 @@ fn main() {
         let port = common::port();
         let mut config = serve_config(port, &file, true);
         config.roadmap.checkpoint_every_sets = u64::MAX;
-        config.roadmap.insert_batch = 256;
+        config.roadmap.insert_batch = vrm_zenoh::config::DEFAULT_INSERT_BATCH;
         let service = VrmService::start(config).await.unwrap();
         let robot = client(port, &[]).await.unwrap();
         let sets = frame_sets(&sim, ingest, 13, 5_000_000_000_000);

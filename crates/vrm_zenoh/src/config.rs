@@ -17,6 +17,7 @@
 //! background = "median"               # or an MCAP recording of the empty scene
 //! metric = "rp-l2"
 //! k = 10
+//! insert_batch = 1024                 # at most this many queued frame sets inserted at once
 //!
 //! [[cameras]]
 //! name = "top"
@@ -40,6 +41,11 @@ use crate::trajectory::TrajectoryTiming;
 
 /// The default listen endpoint: loopback only.
 pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+/// The default `roadmap.insert_batch` (and `queues.frame_sets`): at 20,000 nodes an insertion
+/// costs about 0.4 s whatever its size, so ingest reaches 500 frame sets/s only in batches of
+/// several hundred.
+pub const DEFAULT_INSERT_BATCH: usize = 1024;
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -138,7 +144,10 @@ pub struct RoadmapConfig {
     /// Neighbours per node of the first build.
     #[serde(default = "default_k")]
     pub k: usize,
-    /// Frame sets inserted per batch (larger batches insert faster).
+    /// At most this many frame sets inserted at once: the learner takes what is queued, up
+    /// to this many, so a slow stream inserts each set as it comes and a fast one in large
+    /// batches. Each insertion passes once over every node (about 0.4 s at 20,000 nodes), so
+    /// the batch is what lets ingest keep up with a fast stream.
     #[serde(default = "default_insert_batch")]
     pub insert_batch: usize,
 }
@@ -162,7 +171,7 @@ fn default_k() -> usize {
     10
 }
 fn default_insert_batch() -> usize {
-    64
+    DEFAULT_INSERT_BATCH
 }
 
 /// Frame sync of the live streams.
@@ -190,7 +199,10 @@ impl Default for SyncConfig {
 pub struct QueueConfig {
     /// Samples (images, joint states) waiting to be decoded and synchronised.
     pub samples: usize,
-    /// Frame sets waiting to be inserted (learn mode).
+    /// Frame sets waiting to be inserted (learn mode); the next batch is taken from here, so
+    /// it should be at least `roadmap.insert_batch`. Memory: this many frame sets' decoded
+    /// images (1024 sets of two 100×100 rgb8 cameras: 60 MB; of three 640×480: 2.8 GB, so lower
+    /// both for large cameras).
     pub frame_sets: usize,
     /// Plan requests waiting for a planner; more are refused with an error reply.
     pub plans: usize,
@@ -205,7 +217,7 @@ pub struct QueueConfig {
 
 impl Default for QueueConfig {
     fn default() -> Self {
-        Self { samples: 1024, frame_sets: 256, plans: 64, obstacles: 16, block_ms: 50, planners: 2 }
+        Self { samples: 1024, frame_sets: DEFAULT_INSERT_BATCH, plans: 64, obstacles: 16, block_ms: 50, planners: 2 }
     }
 }
 
