@@ -115,32 +115,8 @@ pub enum IngestError {
     },
     /// A camera's images are not the size the caller expects of that camera (e.g. a query
     /// image of another size than the roadmap's camera).
-    #[error(
-        "{file}: topic {topic} at {time_ns} ns: camera `{camera}` image is {width}x{height}, but the camera is \
-         {expected_width}x{expected_height} (worked at {working_width}x{working_height})"
-    )]
-    CameraSize {
-        /// File.
-        file: String,
-        /// Topic.
-        topic: String,
-        /// The camera.
-        camera: String,
-        /// Stamp of the offending image.
-        time_ns: i64,
-        /// The expected width.
-        expected_width: u32,
-        /// The expected height.
-        expected_height: u32,
-        /// The camera's working width.
-        working_width: u32,
-        /// The camera's working height.
-        working_height: u32,
-        /// The image's width (as encoded).
-        width: u32,
-        /// The image's height (as encoded).
-        height: u32,
-    },
+    #[error(transparent)]
+    CameraSize(Box<CameraSizeError>),
     /// An option has an invalid value.
     #[error("invalid option {option}: {reason}")]
     Option {
@@ -149,4 +125,34 @@ pub enum IngestError {
         /// Why.
         reason: String,
     },
+}
+
+/// A camera's image of another size than the caller expects of that camera
+/// ([`IngestError::CameraSize`]; boxed, so that every `Result<_, IngestError>` stays small).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{file}: topic {topic} at {time_ns} ns: camera `{camera}` image is {width}x{height}, but the camera is \
+     {expected_width}x{expected_height} (worked at {working_width}x{working_height})"
+)]
+pub struct CameraSizeError {
+    /// File.
+    pub file: String,
+    /// Topic.
+    pub topic: String,
+    /// The camera.
+    pub camera: String,
+    /// Stamp of the offending image.
+    pub time_ns: i64,
+    /// The expected width.
+    pub expected_width: u32,
+    /// The expected height.
+    pub expected_height: u32,
+    /// The camera's working width.
+    pub working_width: u32,
+    /// The camera's working height.
+    pub working_height: u32,
+    /// The image's width (as encoded).
+    pub width: u32,
+    /// The image's height (as encoded).
+    pub height: u32,
 }

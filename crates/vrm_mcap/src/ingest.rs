@@ -10,7 +10,7 @@ use vrm_core::preprocess::{PreprocessConfig, WorkingSize};
 use vrm_core::{FrameSet, JointState, TrackedPoint};
 
 use crate::decode::{self, DecodeError};
-use crate::error::IngestError;
+use crate::error::{CameraSizeError, IngestError};
 use crate::reader::{ChannelInfo, Diagnostic, MessageStream, Poll, RawMessage, ReadMode, ReadOptions};
 use crate::sync::{plan_sync, SyncOptions, SyncPlan, SyncStats, Syncer};
 
@@ -577,7 +577,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
                                 .copied()
                                 .unwrap_or_else(|| decode.working_size.map_or((ew, eh), |w| w.for_source(ew, eh)));
                             if scaled.source_size != (ew, eh) && scaled.source_size != working {
-                                return Err(IngestError::CameraSize {
+                                return Err(IngestError::CameraSize(Box::new(CameraSizeError {
                                     file: self.stream.file().to_owned(),
                                     topic: topic.clone(),
                                     camera: camera.name.clone(),
@@ -588,7 +588,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
                                     working_height: working.1,
                                     width: scaled.source_size.0,
                                     height: scaled.source_size.1,
-                                });
+                                })));
                             }
                         }
                         let img = scaled.image;

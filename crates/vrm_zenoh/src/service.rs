@@ -59,9 +59,9 @@ pub enum ServeError {
     Pipeline {
         /// The roadmap file.
         path: PathBuf,
-        /// The cause.
+        /// The cause (boxed: pipeline errors carry file, camera and sizes).
         #[source]
-        source: vrm_pipeline::PipelineError,
+        source: Box<vrm_pipeline::PipelineError>,
     },
     /// The journal.
     #[error(transparent)]
@@ -249,7 +249,10 @@ impl VrmService {
         let counters = Arc::new(Counters::default());
         let file = config.roadmap.file.clone();
         let roadmap = if file.exists() {
-            Some(Roadmap::open(&file).map_err(|e| ServeError::Pipeline { path: file.clone(), source: e.into() })?)
+            Some(
+                Roadmap::open(&file)
+                    .map_err(|e| ServeError::Pipeline { path: file.clone(), source: Box::new(e.into()) })?,
+            )
         } else if config.roadmap.learn {
             None
         } else {
@@ -309,7 +312,7 @@ impl VrmService {
         });
         if let Some(roadmap) = roadmap {
             let service = make_service(roadmap, &publisher)
-                .map_err(|source| ServeError::Pipeline { path: file.clone(), source })?;
+                .map_err(|source| ServeError::Pipeline { path: file.clone(), source: Box::new(source) })?;
             *shared.plan.write().unwrap_or_else(PoisonError::into_inner) = Some(service);
         }
 
