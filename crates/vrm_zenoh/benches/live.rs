@@ -16,6 +16,12 @@
 //!   on the same roadmap); insertion of 256 frame sets: preprocess 11 ms, prepare (outside
 //!   the write lock) 745 ms, append + checker extension 0.2 ms plus a one-off 160 MB
 //!   reallocation of the feature rows -> ~280 frame sets/s at that load.
+//! - session 21, this bench in the bench profile, quiet machine (load < 1), n = 20,000, 50
+//!   plans, 2,000 frame sets published as fast as the link takes them (0.5 s): plan round
+//!   trip median 24.1 / 32.2 ms (p90 30.0 / 36.4; featurise 21-26 ms of it); ingest 731 /
+//!   718 frame sets/s at the default insert batch and frame-set queue of 1024 (3-5 samples
+//!   dropped under backpressure, counted), against 178 frame sets/s (126 dropped) with the
+//!   old defaults of 64 and 256.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
 #[path = "../tests/common/mod.rs"]
