@@ -61,6 +61,9 @@ fn image(i: usize, w: u32, h: u32) -> RgbImage {
     img
 }
 
+/// `(width, height)`, pixels.
+type Size = (u32, u32);
+
 /// Best seconds per image of `f` over 7 rounds of `images`.
 fn best_per_image(images: &[RgbImage], mut f: impl FnMut(&RgbImage)) -> f64 {
     (0..7)
@@ -76,7 +79,7 @@ fn best_per_image(images: &[RgbImage], mut f: impl FnMut(&RgbImage)) -> f64 {
 
 fn main() {
     let native = PreprocessConfig::default();
-    let cases: [((u32, u32), (u32, u32), &str); 5] = [
+    let cases: [(Size, Size, &str); 5] = [
         ((640, 480), native.working_size_for(640, 480), "640x480 camera, native (factor 5)"),
         ((1280, 720), native.working_size_for(1280, 720), "1280x720 camera, native (factor 10)"),
         ((256, 192), native.working_size_for(256, 192), "256x192 camera, native (factor 2)"),
