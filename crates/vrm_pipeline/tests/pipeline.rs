@@ -467,3 +467,66 @@ fn a_service_on_a_file_with_damaged_colours_plans_and_names_the_damage_where_the
         .join(": ");
     assert!(msg.contains("damaged.vrm") && msg.contains("section VIEW") && msg.contains("corrupted"), "{msg}");
 }
+
+/// ITP's screen — edges proved unsafe from their tracked points alone, which the lazy search
+/// refuses without drawing their sweeps — refuses only edges ITP's validation refuses, most
+/// of them; and the lazy planner with it returns the eager planner's answers (every edge
+/// validated, nothing screened) on planar3.
+#[test]
+fn itp_screens_only_edges_it_refuses_and_plans_as_the_eager_planner() {
+    let sim = Simulator::builtin("planar3").unwrap();
+    let config = BuildConfig {
+        options: BuildOptions { k: 10, ..BuildOptions::default() },
+        preprocess: PreprocessConfig { links: link_colors(sim.robot_colors()), ..PreprocessConfig::default() },
+    };
+    let mut source = VecSource::new("simulated planar3", frames(&sim, 6000, 3));
+    let background = Background::Models { models: backgrounds(&sim), description: "simulated empty scene".into() };
+    let roadmap = build_roadmap(&mut source, background, &config, &NoObserver).unwrap().roadmap;
+    let itp = |validation| ServiceOptions { local_planner: "itp".into(), validation, ..ServiceOptions::default() };
+    let lazy = PlanService::new(roadmap.clone(), itp(vrm_core::plan::Validation::Lazy)).unwrap();
+    let eager = PlanService::new(roadmap, itp(vrm_core::plan::Validation::Eager)).unwrap();
+    for service in [&lazy, &eager] {
+        service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    }
+    let (edges, screened, refused) = lazy
+        .with_state(|s| {
+            s.with_validator(Some("itp"), |v| {
+                let (r, checker) = (s.roadmap(), s.checker());
+                let (mut edges, mut screened, mut refused) = (0, 0, 0);
+                for u in (0..r.len()).filter(|&u| checker.is_free(u)) {
+                    for (w, _) in r.graph.edges_of(u) {
+                        let w = w as usize;
+                        if !checker.is_free(w) {
+                            continue;
+                        }
+                        let cheap = v.refuses_cheaply(r, checker.obstacles(), u, w);
+                        let safe = v.is_safe(r, checker.obstacles(), u, w).unwrap();
+                        assert!(!(cheap && safe), "edge {u} → {w}: screened out, but ITP passes it");
+                        edges += 1;
+                        screened += usize::from(cheap);
+                        refused += usize::from(!safe);
+                    }
+                }
+                (edges, screened, refused)
+            })
+        })
+        .unwrap();
+    eprintln!(
+        "planar3 6,000 nodes: {edges} directed edges between free nodes, ITP refuses {refused}, screens {screened}"
+    );
+    assert!(screened * 2 > refused, "the screen finds most refusals: {screened} of {refused}");
+    let poses = free_pose_images(&sim, 32, 17);
+    let mut found = 0;
+    for pair in poses.chunks_exact(2) {
+        let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
+        let (a, b) = (lazy.plan(&query).unwrap(), eager.plan(&query).unwrap());
+        assert_eq!(a.status, b.status);
+        let nodes = |r: &vrm_pipeline::PlanResponse| r.path.iter().map(|p| p.node).collect::<Vec<_>>();
+        assert_eq!(nodes(&a), nodes(&b));
+        assert!((a.cost - b.cost).abs() <= 1e-9 * b.cost.max(1.0), "{} vs {}", a.cost, b.cost);
+        assert!(a.edges_validated <= b.edges_validated, "{} > {}", a.edges_validated, b.edges_validated);
+        found += usize::from(a.status == PlanStatus::Found);
+    }
+    // Measured: 2 of 16 (at 6,000 nodes most planar3 pairs are not joined by ITP).
+    assert!(found >= 2, "ITP found {found} of 16 paths at 6,000 nodes: too few to compare paths");
+}

@@ -52,6 +52,16 @@ pub trait MotionValidator: Sync {
         })
     }
 
+    /// True when the edge `(u, v)` is certainly unsafe against `obstacles` by a test that
+    /// draws nothing: the lazy search asks it of every edge it relaxes (so it must cost far
+    /// less than [`is_safe`](Self::is_safe)) and never relaxes an edge it refuses, so it may
+    /// refuse only edges that `is_safe` refuses. False when unsure, and for nodes out of
+    /// range (`is_safe` reports those). The default knows nothing.
+    fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
+        let _ = (roadmap, obstacles, u, v);
+        false
+    }
+
     /// Fills `out` with the swept image of the attachment edge from the external `pose`
     /// to roadmap node `node`. The default is the superimposition `pose ∪ node`.
     fn swept_to_pose(
@@ -138,6 +148,15 @@ struct HullScratch {
     points: Vec<[f32; 2]>,
     pts: Vec<[f32; 2]>,
     hull: Vec<[f32; 2]>,
+}
+
+impl HullScratch {
+    /// The points of link `self.links[li]` in `a` and `b`, matched by index, into `pairs`.
+    fn link_pairs(&mut self, li: usize, a: &[TrackedPoint], b: &[TrackedPoint]) {
+        let link = self.links[li];
+        self.pairs.clear();
+        self.pairs.extend(a.iter().zip(b).filter(|(p, q)| p.link == link && q.link == link).map(|(p, q)| (*p, *q)));
+    }
 }
 
 /// Sets every pixel of `mask` (in place).
@@ -661,22 +680,38 @@ impl Itp {
     }
 
     fn sweep_with(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) {
-        s.links.clear();
-        s.links.extend(a.iter().map(|p| p.link));
-        s.links.sort_unstable();
-        s.links.dedup();
+        if !self.links_bounded_with(a, b, s) {
+            fill_all(mask);
+            return;
+        }
         for li in 0..s.links.len() {
-            let link = s.links[li];
-            s.pairs.clear();
-            s.pairs.extend(a.iter().zip(b).filter(|(p, q)| p.link == link && q.link == link).map(|(p, q)| (*p, *q)));
-            if !self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv) {
-                fill_all(mask);
-                return;
-            }
+            s.link_pairs(li, a, b);
             s.points.clear();
             s.points.extend(s.pairs.iter().flat_map(|(p, q)| [[p.u, p.v], [q.u, q.v]]));
             fill_hull_with(mask, &s.points, self.radius, &mut s.pts, &mut s.hull);
         }
+    }
+
+    /// True when every link's sweep between the view's points `a` (in `u`) and `b` (in `v`)
+    /// is bounded by the hull of its points ([`sweep_is_bounded`](Self::sweep_is_bounded));
+    /// leaves the view's links in `s.links`.
+    fn links_bounded_with(&self, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) -> bool {
+        s.links.clear();
+        s.links.extend(a.iter().map(|p| p.link));
+        s.links.sort_unstable();
+        s.links.dedup();
+        (0..s.links.len()).all(|li| {
+            s.link_pairs(li, a, b);
+            self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv)
+        })
+    }
+
+    /// [`links_bounded_with`](Self::links_bounded_with) with the thread's scratch.
+    fn links_bounded(&self, a: &[TrackedPoint], b: &[TrackedPoint]) -> bool {
+        HULLS.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut scratch) => self.links_bounded_with(a, b, &mut scratch),
+            Err(_) => self.links_bounded_with(a, b, &mut HullScratch::default()),
+        })
     }
 
     /// False when one link's points, `(in u, in v)`, move in a way the hull of their
@@ -732,6 +767,28 @@ impl Itp {
 impl MotionValidator for Itp {
     fn name(&self) -> &str {
         "itp"
+    }
+
+    /// Refused without drawing: in every view some link's sweep is unbounded (its swept
+    /// image is the whole image) and the view has an obstacle, so the edge overlaps the
+    /// obstacle in every view. Most of the edges ITP refuses are such (a link turns more
+    /// than [`max_turn`](Self::max_turn)), and telling them costs a few comparisons of
+    /// tracked points instead of a raster per view.
+    fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
+        let Some(tracked) = roadmap.tracked.as_ref() else {
+            return false;
+        };
+        if tracked.is_empty()
+            || tracked.len() != roadmap.views.len()
+            || obstacles.masks().len() != tracked.len()
+            || tracked.iter().any(|t| u >= t.len() || v >= t.len())
+        {
+            return false;
+        }
+        tracked
+            .iter()
+            .zip(obstacles.masks())
+            .all(|(t, o)| !o.is_empty() && !self.links_bounded(t.points(u), t.points(v)))
     }
 
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
@@ -990,6 +1047,14 @@ impl MotionValidator for JointLimitGuard<'_> {
             return Ok(false);
         }
         self.inner.is_safe(roadmap, obstacles, u, v)
+    }
+
+    fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
+        if check_node(roadmap, u).is_err() || check_node(roadmap, v).is_err() {
+            return false;
+        }
+        let joints = |i: usize| roadmap.nodes[i].joints.as_deref();
+        !self.moves_the_short_way(joints(u), joints(v)) || self.inner.refuses_cheaply(roadmap, obstacles, u, v)
     }
 
     fn swept_to_pose(

@@ -158,6 +158,10 @@ pub struct Plan {
     pub edges_validated: usize,
     /// Of those, the ones found unsafe.
     pub edges_rejected: usize,
+    /// Edges the lazy search refused without asking the validator to validate them: its
+    /// cheap test ([`MotionValidator::refuses_cheaply`]) proved them unsafe when they were
+    /// first relaxed (each direction counts).
+    pub edges_screened: usize,
     /// Attachment edges checked by `attach_ok`.
     pub attachments_checked: usize,
     /// Of those, the ones rejected.
@@ -176,6 +180,7 @@ impl Plan {
             cost: 0.0,
             edges_validated: 0,
             edges_rejected: 0,
+            edges_screened: 0,
             attachments_checked: 0,
             attachments_rejected: 0,
             searches: 0,
@@ -381,7 +386,12 @@ impl Planner<'_> {
             let t = Instant::now();
             let found = match (&eager_ok, &mut search) {
                 (Some(ok), _) => shortest_to_goal(&roadmap.graph, &start, &goal_cost, free, |_, slot, _| ok[slot]),
-                (None, Some(s)) => s.search(&roadmap.graph, free),
+                (None, Some(s)) => {
+                    let screen = |u: usize, v: usize| self.validator.refuses_cheaply(roadmap, self.obstacles, u, v);
+                    let found = s.search_screened(&roadmap.graph, free, screen);
+                    plan.edges_screened = s.stats().screened;
+                    found
+                }
                 (None, None) => None,
             };
             plan.searches += 1;

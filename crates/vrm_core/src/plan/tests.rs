@@ -1057,6 +1057,13 @@ fn itp_by_name_takes_the_turn_limit() {
         validator_by_name("itp", SweepOptions { max_turn: 100f32.to_radians(), ..SweepOptions::default() }).unwrap();
     assert!(!strict.is_safe(&r, &o, 0, 1).unwrap());
     assert!(lenient.is_safe(&r, &o, 0, 1).unwrap());
+    // The screen sees the turn without drawing: refused by the strict limit, not by the
+    // lenient one, and never against an empty obstacle view (nothing to hit there).
+    assert!(strict.refuses_cheaply(&r, &o, 0, 1) && strict.refuses_cheaply(&r, &o, 1, 0));
+    assert!(!lenient.refuses_cheaply(&r, &o, 0, 1));
+    let nothing = ObstacleSet::for_roadmap(&r, vec![BitMask::new(20, 20)]).unwrap();
+    assert!(!strict.refuses_cheaply(&r, &nothing, 0, 1) && strict.is_safe(&r, &nothing, 0, 1).unwrap());
+    assert!(!strict.refuses_cheaply(&r, &o, 0, 7), "a node out of range is is_safe's error to report");
     // And the stroke radius: a thicker stroke reaches an obstacle pixel a thin one misses.
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5), tp(2.5, 8.5)]);

@@ -122,6 +122,9 @@ pub struct IncrementalStats {
     pub settled: usize,
     /// Nodes reset by repairs.
     pub reset: usize,
+    /// Edges refused by the screen of [`search_screened`](IncrementalSearch::search_screened)
+    /// when first relaxed (each direction counts).
+    pub screened: usize,
 }
 
 /// The shortest path of one query, kept while edges are refused (see the
@@ -137,6 +140,8 @@ pub struct IncrementalSearch {
     goals: Vec<usize>,
     /// Per CSR slot: the edge was refused.
     refused: Vec<bool>,
+    /// Per CSR slot: the screen of [`search_screened`](Self::search_screened) was asked.
+    screened: Vec<bool>,
     /// Refused edges not yet repaired.
     pending: Vec<(u32, u32)>,
     dist: Vec<f64>,
@@ -175,6 +180,7 @@ impl IncrementalSearch {
             goal_cost,
             goals,
             refused: vec![false; graph.csr().1.len()],
+            screened: vec![false; graph.csr().1.len()],
             pending: Vec::new(),
             dist: vec![f64::INFINITY; n],
             prev: vec![NONE; n],
@@ -221,10 +227,25 @@ impl IncrementalSearch {
     /// node and its cost, `None` when the goal cannot be reached. Equals
     /// [`shortest_to_goal`] on the same graph.
     pub fn search(&mut self, graph: &KnnGraph, node_ok: impl Fn(usize) -> bool) -> Option<(Vec<usize>, f64)> {
+        self.search_screened(graph, node_ok, |_, _| false)
+    }
+
+    /// [`search`](Self::search), where an edge `u → v` that `screen(u, v)` refuses when it is
+    /// first relaxed is refused as if by [`refuse`](Self::refuse) (in that direction; the
+    /// other direction is screened when relaxed). A screen costs one call per edge relaxed
+    /// and, unlike a refusal after the search, no repair: the edge never entered the tree.
+    /// Give every search of a query the same `screen`. Equals [`shortest_to_goal`] over the
+    /// edges neither refused nor screened out.
+    pub fn search_screened(
+        &mut self,
+        graph: &KnnGraph,
+        node_ok: impl Fn(usize) -> bool,
+        screen: impl Fn(usize, usize) -> bool,
+    ) -> Option<(Vec<usize>, f64)> {
         self.stats.searches += 1;
         if self.exact {
             if self.started {
-                self.repair(graph, &node_ok);
+                self.repair(graph, &node_ok, &screen);
             } else {
                 self.started = true;
                 for (s, &w) in self.source.iter().enumerate() {
@@ -234,7 +255,7 @@ impl IncrementalSearch {
                     }
                 }
             }
-            let best = self.run(graph, &node_ok);
+            let best = self.run(graph, &node_ok, &screen);
             if self.exact {
                 let (cost, end) = best?;
                 return trace(&self.prev, end).map(|path| (path, cost));
@@ -242,7 +263,7 @@ impl IncrementalSearch {
         }
         self.stats.from_scratch += 1;
         let refused = &self.refused;
-        shortest_to_goal(graph, &self.start, &self.goal_cost, node_ok, |_, slot, _| !refused[slot])
+        shortest_to_goal(graph, &self.start, &self.goal_cost, node_ok, |u, slot, v| !refused[slot] && !screen(u, v))
     }
 
     /// The cheapest settled goal node `(dist + goal cost, node)`; ties by `(dist, index)`.
@@ -268,7 +289,12 @@ impl IncrementalSearch {
 
     /// Settles nodes from the queue until the cheapest goal is settled and nothing left
     /// in the queue could tie with it.
-    fn run(&mut self, graph: &KnnGraph, node_ok: &impl Fn(usize) -> bool) -> Option<(f64, usize)> {
+    fn run(
+        &mut self,
+        graph: &KnnGraph,
+        node_ok: &impl Fn(usize) -> bool,
+        screen: &impl Fn(usize, usize) -> bool,
+    ) -> Option<(f64, usize)> {
         let mut best = None;
         for i in 0..self.goals.len() {
             let g = self.goals[i];
@@ -288,7 +314,7 @@ impl IncrementalSearch {
             self.settled[u] = true;
             self.stats.settled += 1;
             self.consider(&mut best, u);
-            self.relax(graph, node_ok, u, false);
+            self.relax(graph, node_ok, screen, u, false);
             if !self.exact {
                 return None;
             }
@@ -298,13 +324,28 @@ impl IncrementalSearch {
 
     /// Relaxes the admitted edges of the settled node `u` (only into marked nodes when
     /// `marked_only`), breaking ties between predecessors by `(dist, index)`.
-    fn relax(&mut self, graph: &KnnGraph, node_ok: &impl Fn(usize) -> bool, u: usize, marked_only: bool) {
+    fn relax(
+        &mut self,
+        graph: &KnnGraph,
+        node_ok: &impl Fn(usize) -> bool,
+        screen: &impl Fn(usize, usize) -> bool,
+        u: usize,
+        marked_only: bool,
+    ) {
         let (offsets, adj, weights) = graph.csr();
         let d = self.dist[u];
         for slot in offsets[u]..offsets[u + 1] {
             let v = adj[slot] as usize;
             if self.refused[slot] || (marked_only && !self.mark[v]) || !node_ok(v) {
                 continue;
+            }
+            if !self.screened[slot] {
+                self.screened[slot] = true;
+                if screen(u, v) {
+                    self.refused[slot] = true;
+                    self.stats.screened += 1;
+                    continue;
+                }
             }
             let nd = d + f64::from(weights[slot]);
             if nd <= d {
@@ -329,7 +370,7 @@ impl IncrementalSearch {
 
     /// Resets the subtrees below the refused tree edges and seeds them again from their
     /// start weights and their settled neighbours outside.
-    fn repair(&mut self, graph: &KnnGraph, node_ok: &impl Fn(usize) -> bool) {
+    fn repair(&mut self, graph: &KnnGraph, node_ok: &impl Fn(usize) -> bool, screen: &impl Fn(usize, usize) -> bool) {
         if self.pending.is_empty() {
             return;
         }
@@ -380,7 +421,7 @@ impl IncrementalSearch {
         }
         for i in 0..self.border.len() {
             let z = self.border[i] as usize;
-            self.relax(graph, node_ok, z, true);
+            self.relax(graph, node_ok, screen, z, true);
         }
         for i in 0..self.reset.len() {
             let x = self.reset[i] as usize;
@@ -444,13 +485,24 @@ pub(crate) mod tests {
         exact_l2(&FeatureMatrix::new(n, 2, pts).unwrap(), k, &ExactOptions::default()).unwrap()
     }
 
-    /// The lazy loop of the planner with a refusal oracle: each round's path is
-    /// validated, its refused edges removed, until a path survives or none is left.
-    /// The reference runs `shortest_to_goal` from scratch every round.
-    #[test]
-    fn incremental_equals_from_scratch_under_refusals() {
-        let mut rng = Rng(0x5eed_1234);
-        let (mut rounds, mut repaired, mut fallbacks, mut ties) = (0usize, 0usize, 0usize, 0usize);
+    /// What [`lazy_loop_against_from_scratch`] covered.
+    #[derive(Default)]
+    struct Covered {
+        rounds: usize,
+        repaired: usize,
+        ties: usize,
+        fallbacks: usize,
+        screened: usize,
+    }
+
+    /// The lazy loop of the planner with a refusal oracle on 1,500 random graphs: each
+    /// round's path is validated, its refused edges removed, until a path survives or none
+    /// is left; with `screen`, also a directed screen (`u → v` refused when first relaxed,
+    /// as [`IncrementalSearch::search_screened`] does). The reference runs
+    /// `shortest_to_goal` from scratch every round, over the same edges.
+    fn lazy_loop_against_from_scratch(seed: u64, screen: bool) -> Covered {
+        let mut rng = Rng(seed);
+        let mut c = Covered::default();
         for trial in 0..1500 {
             let kind = trial % 3;
             let n = 20 + rng.below(120);
@@ -469,16 +521,21 @@ pub(crate) mod tests {
                 let (a, b) = (a.min(b) as u64, a.max(b) as u64);
                 (a.wrapping_mul(0x9e37_79b9).wrapping_add(b.wrapping_mul(0x85eb_ca6b)) ^ seed).is_multiple_of(3)
             };
+            // Directed: `u → v` and `v → u` are screened apart.
+            let screened = |u: usize, v: usize| {
+                screen && ((u as u64).wrapping_mul(0x2545_f491).wrapping_add(v as u64) ^ seed).is_multiple_of(4)
+            };
             let mut inc = IncrementalSearch::new(&g, &start, goal_cost.clone());
             let mut refused = std::collections::HashSet::new();
             for round in 0.. {
                 let want = shortest_to_goal(&g, &start, &goal_cost, node_ok, |u, _, v| {
-                    !refused.contains(&(u.min(v), u.max(v)))
+                    !refused.contains(&(u.min(v), u.max(v))) && !screened(u, v)
                 });
-                let got = inc.search(&g, node_ok);
+                let got = if screen { inc.search_screened(&g, node_ok, screened) } else { inc.search(&g, node_ok) };
                 assert_eq!(got, want, "trial {trial} (kind {kind}, n {n}) round {round}");
-                rounds += 1;
+                c.rounds += 1;
                 let Some((path, _)) = want else { break };
+                assert!(path.windows(2).all(|e| !screened(e[0], e[1])), "a screened edge on the path");
                 let refusals: Vec<(usize, usize)> =
                     path.windows(2).map(|e| (e[0], e[1])).filter(|&(a, b)| bad(a, b)).collect();
                 if refusals.is_empty() {
@@ -489,18 +546,38 @@ pub(crate) mod tests {
                     inc.refuse(&g, a, b);
                     assert!(inc.is_refused(&g, b, a));
                 }
-                repaired += 1;
+                c.repaired += 1;
             }
             let s = inc.stats();
-            fallbacks += usize::from(s.from_scratch > 0);
-            ties += usize::from(kind == 0 && s.from_scratch == 0 && s.searches > 1);
+            c.fallbacks += usize::from(s.from_scratch > 0);
+            c.ties += usize::from(kind == 0 && s.from_scratch == 0 && s.searches > 1);
+            c.screened += s.screened;
         }
+        eprintln!(
+            "{} rounds, {} repaired, {} tied, {} fallbacks, {} edges screened",
+            c.rounds, c.repaired, c.ties, c.fallbacks, c.screened
+        );
+        c
+    }
+
+    #[test]
+    fn incremental_equals_from_scratch_under_refusals() {
+        let c = lazy_loop_against_from_scratch(0x5eed_1234, false);
         // The cases the comparison must cover: many repaired searches, graphs full of
         // equal costs answered incrementally, and zero-weight graphs answered from scratch.
-        eprintln!("{rounds} rounds, {repaired} repaired, {ties} tied, {fallbacks} fallbacks");
-        assert!(rounds > 2000 && repaired > 1000, "{rounds} rounds, {repaired} with refusals");
-        assert!(ties > 50, "{ties} tied-cost queries repaired incrementally");
-        assert!(fallbacks > 20, "{fallbacks} queries fell back to from-scratch");
+        assert!(c.rounds > 2000 && c.repaired > 1000, "{} rounds, {} with refusals", c.rounds, c.repaired);
+        assert!(c.ties > 50, "{} tied-cost queries repaired incrementally", c.ties);
+        assert!(c.fallbacks > 20, "{} queries fell back to from-scratch", c.fallbacks);
+        assert_eq!(c.screened, 0);
+    }
+
+    #[test]
+    fn screened_search_equals_from_scratch_over_the_edges_it_admits() {
+        let c = lazy_loop_against_from_scratch(0x5c4e_e9ed, true);
+        assert!(c.rounds > 1500 && c.repaired > 500, "{} rounds, {} with refusals", c.rounds, c.repaired);
+        assert!(c.ties > 30, "{} tied-cost queries repaired incrementally", c.ties);
+        assert!(c.fallbacks > 20, "{} queries fell back to from-scratch", c.fallbacks);
+        assert!(c.screened > 5000, "{} edges screened", c.screened);
     }
 
     #[test]
