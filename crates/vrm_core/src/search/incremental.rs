@@ -339,14 +339,6 @@ impl IncrementalSearch {
             if self.refused[slot] || (marked_only && !self.mark[v]) || !node_ok(v) {
                 continue;
             }
-            if !self.screened[slot] {
-                self.screened[slot] = true;
-                if screen(u, v) {
-                    self.refused[slot] = true;
-                    self.stats.screened += 1;
-                    continue;
-                }
-            }
             let nd = d + f64::from(weights[slot]);
             if nd <= d {
                 // A vanishing weight: the queue order may leave (dist, index) order.
@@ -355,15 +347,26 @@ impl IncrementalSearch {
             if self.settled[v] {
                 continue;
             }
-            if nd < self.dist[v] {
-                self.dist[v] = nd;
-                self.prev[v] = u as u32;
-                self.heap.push(Entry { dist: nd, node: v as u32 });
-            } else if nd == self.dist[v] {
-                let p = self.prev[v];
-                if p != NONE && self.before(u, p as usize) {
-                    self.prev[v] = u as u32;
+            let improves = nd < self.dist[v];
+            let p = self.prev[v];
+            let wins_tie = !improves && nd == self.dist[v] && p != NONE && self.before(u, p as usize);
+            if !improves && !wins_tie {
+                // Admitted or not, the edge changes nothing: its screen can wait until it
+                // would (most relaxations are such, and the screen is the dearer test).
+                continue;
+            }
+            if !self.screened[slot] {
+                self.screened[slot] = true;
+                if screen(u, v) {
+                    self.refused[slot] = true;
+                    self.stats.screened += 1;
+                    continue;
                 }
+            }
+            self.prev[v] = u as u32;
+            if improves {
+                self.dist[v] = nd;
+                self.heap.push(Entry { dist: nd, node: v as u32 });
             }
         }
     }
