@@ -92,6 +92,40 @@ fn eval_plan_rejects_bad_arguments() {
     assert!(err.contains("cells"), "{err}");
 }
 
+/// The cameras as a user's recording has them (issue 12): `--resolution` gives the cameras
+/// that size (a 4:3 camera is worked at its own 128x96, a 640x480 one at 128x96 too), and
+/// `--jpeg-quality` sends every image through a JPEG encode and decode, which changes what
+/// the masks see (JPEG q75's ringing around the robot and the obstacles shows as foreground:
+/// more nodes collide) but never frees a node that collides in truth.
+#[test]
+fn eval_plan_takes_the_cameras_of_a_users_recording() {
+    let run = |extra: &[&str]| -> Value {
+        let mut args = vec!["-q", "eval", "plan", "planar2", "--samples", "800", "--pairs", "4"];
+        args.extend_from_slice(&["--local-planners", "none,gold", "--json"]);
+        args.extend_from_slice(extra);
+        serde_json::from_str(vrm_ok(&args).trim()).unwrap()
+    };
+    let rendered = run(&["--resolution", "128x96"]);
+    let jpeg = run(&["--resolution", "128x96", "--jpeg-quality", "75"]);
+    let large = run(&["--resolution", "640x480", "--jpeg-quality", "90"]);
+    for (r, images, camera) in
+        [(&rendered, "rendered", [128, 96]), (&jpeg, "jpeg q75", [128, 96]), (&large, "jpeg q90", [640, 480])]
+    {
+        assert_eq!(r["images"], images, "{r}");
+        assert_eq!(r["camera_sizes"], serde_json::json!([camera]), "{images}");
+        assert_eq!(r["working_sizes"], serde_json::json!([[128, 96]]), "{images}");
+        assert_eq!(count(r, "missed_collisions"), 0, "{images}: free images are free poses");
+    }
+    assert!(
+        count(&jpeg, "colliding_nodes") > count(&rendered, "colliding_nodes"),
+        "JPEG's artefacts show as foreground: {} vs {} colliding nodes",
+        jpeg["colliding_nodes"],
+        rendered["colliding_nodes"]
+    );
+    let err = vrm_err(&["-q", "eval", "plan", "planar2", "--jpeg-quality", "0"]);
+    assert!(err.contains("--jpeg-quality"), "{err}");
+}
+
 /// The issue's evaluation at the paper's size: 50 random pairs per scenario on 20,000-node
 /// roadmaps; ITP's returned paths are at least 99 % collision-free by the gold standard.
 /// Slow in a debug build (minutes):

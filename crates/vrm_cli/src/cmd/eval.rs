@@ -96,6 +96,19 @@ pub struct PlanArgs {
     /// Validate every edge before searching instead of lazily.
     #[arg(long)]
     pub eager: bool,
+    /// The cameras as a user's recording has them: every image (frames, background,
+    /// obstacles, queries) through a JPEG encode at this quality and the decode `vrm build`
+    /// does, as for `vrm simulate --image-format jpeg --jpeg-quality Q`. Default: the
+    /// rendered pixels (what PNG and raw recordings carry).
+    #[arg(long, value_name = "Q", value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub jpeg_quality: Option<u8>,
+    /// Override the scenario's pixel noise (standard deviation, in 8-bit levels).
+    #[arg(long, value_name = "SIGMA")]
+    pub noise: Option<f64>,
+    /// Override every camera's resolution, WIDTHxHEIGHT (e.g. 128x96 for 4:3, or 640x480,
+    /// which the default preprocessing works at 128x96).
+    #[arg(long, value_parser = crate::cmd::simulate::parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
     /// Print the report as one JSON object (with every pair's outcome).
     #[arg(long)]
     pub json: bool,
@@ -164,6 +177,17 @@ struct Report {
     metric: String,
     k: usize,
     cameras: Vec<String>,
+    /// How the images reached the pipeline (`rendered`, `jpeg q75`).
+    images: String,
+    /// Pixel noise of the rendering (standard deviation, 8-bit levels).
+    noise_sigma: f64,
+    /// Per camera: `[width, height]` of its images and of its working resolution.
+    camera_sizes: Vec<[u32; 2]>,
+    working_sizes: Vec<[u32; 2]>,
+    /// The roadmap's estimated number of degrees of freedom (local-PCA scree) and the
+    /// scenario's.
+    estimated_dof: Option<usize>,
+    dof: usize,
     sweep_radius_px: f32,
     margin_px: u32,
     /// Whether the image local planners were told which joints have limits.
@@ -203,7 +227,18 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             "unknown local planner {name:?} (none, lts, itp, jnst, gold)"
         );
     }
-    let scenario = Scenario::resolve(&args.scenario)?;
+    let mut scenario = Scenario::resolve(&args.scenario)?;
+    if let Some(sigma) = args.noise {
+        anyhow::ensure!(
+            sigma.is_finite() && sigma >= 0.0,
+            "--noise must be a finite standard deviation >= 0, got {sigma}"
+        );
+        scenario.noise_sigma = sigma;
+    }
+    if let Some((w, h)) = args.resolution {
+        scenario.set_resolution(w, h);
+    }
+    let codec = args.jpeg_quality.map_or(simulated::Codec::Rendered, |quality| simulated::Codec::Jpeg { quality });
     let sim = Simulator::new(scenario)?;
     anyhow::ensure!(!sim.obstacles().is_empty(), "scenario {}: has no obstacles to plan around", sim.scenario().name);
     let mut timings = BTreeMap::new();
@@ -211,8 +246,12 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     // The roadmap, as `vrm simulate --background` + `vrm build --background`.
     let started = Instant::now();
     let options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
-    let roadmap = simulated::roadmap(ctx.quiet, &sim, args.samples, args.seed, options)?;
+    let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec)?;
     timings.insert("roadmap", elapsed_ms(started));
+    let estimated_dof = roadmap.dimension.as_ref().map(|d| d.estimated_dof);
+    let camera_sizes: Vec<[u32; 2]> =
+        sim.render_background().iter().map(|v| [v.image.width(), v.image.height()]).collect();
+    let working_sizes: Vec<[u32; 2]> = roadmap.params.cameras.iter().map(|c| [c.width, c.height]).collect();
 
     // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`. The image
     // local planners are told which joints have limits, as a URDF's limit tags would.
@@ -230,7 +269,8 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         validation: if args.eager { Validation::Eager } else { Validation::Lazy },
     };
     let mut state = PlanState::new(roadmap, service_options)?;
-    let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the scenario's obstacle images")?;
+    let obstacle_scene = codec.frame_set(simulated::obstacle_scene(&sim))?;
+    let masks = state.obstacle_masks(&obstacle_scene, "the scenario's obstacle images")?;
     state.set_obstacle_masks(masks)?;
     timings.insert("obstacles", elapsed_ms(started));
     let roadmap = state.roadmap();
@@ -264,7 +304,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         .enumerate()
         .map(|(i, q)| {
             let frame = sim.render_frame(i, q.clone(), args.seed ^ 0x05ee_d0f9_a125);
-            let fs = frame.to_frame_set(sim.frame_time_ns(0, i), &joint_names);
+            let fs = codec.frame_set(frame.to_frame_set(sim.frame_time_ns(0, i), &joint_names))?;
             pre.process(&fs).with_context(|| format!("query pose {i}"))
         })
         .collect::<anyhow::Result<_>>()?;
@@ -300,6 +340,12 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         metric: args.metric.to_string(),
         k: args.k,
         cameras: sim.camera_names(),
+        images: codec.describe(),
+        noise_sigma: sim.scenario().noise_sigma,
+        camera_sizes,
+        working_sizes,
+        estimated_dof,
+        dof: sim.dof(),
         sweep_radius_px: state.sweep().radius,
         margin_px: args.sweep.margin_px,
         joint_limits_declared: !args.no_joint_limits,
@@ -414,6 +460,16 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
         r.colliding_nodes,
         r.missed_collisions,
         100.0 * r.false_collision_rate
+    ))?;
+    let sizes = |v: &[[u32; 2]]| v.iter().map(|[w, h]| format!("{w}x{h}")).collect::<Vec<_>>().join(", ");
+    print_line(&format!(
+        "images {} (noise σ {}), cameras {} worked at {}; estimated DOF {} (the scenario has {})",
+        r.images,
+        r.noise_sigma,
+        sizes(&r.camera_sizes),
+        sizes(&r.working_sizes),
+        r.estimated_dof.map_or("-".to_string(), |d| d.to_string()),
+        r.dof
     ))?;
     print_line(&format!(
         "reference grid {:?} cells, {} components; {} of {} random pairs solvable in truth; stroke radius {:.2} px",

@@ -7,7 +7,9 @@ use std::sync::Arc;
 
 use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
 use vrm_core::roadmap::{BuildOptions, Roadmap};
-use vrm_core::{FrameSet, View};
+use vrm_core::{FrameSet, RgbImage, View};
+use vrm_mcap::decode::{decode_compressed_scaled, JpegTarget};
+use vrm_mcap::writer::encode_jpeg;
 use vrm_pipeline::{
     build_roadmap, link_colors, Background, BuildConfig, FrameSetSource, Observers, SourceError, SourceInfo,
     SourceProgress, BATCH,
@@ -15,6 +17,54 @@ use vrm_pipeline::{
 use vrm_sim::Simulator;
 
 use crate::progress::ProgressObserver;
+
+/// How the simulated cameras' images reach the pipeline.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Codec {
+    /// As rendered (what a PNG or raw recording carries).
+    #[default]
+    Rendered,
+    /// Through a JPEG encode at `quality` and the decode `vrm build` does for the default
+    /// preprocessing (at a DCT scale where the camera's working size allows), as a recording
+    /// of `vrm simulate --image-format jpeg --jpeg-quality Q` is read.
+    Jpeg {
+        /// JPEG quality, 1-100.
+        quality: u8,
+    },
+}
+
+impl Codec {
+    /// `image` as the pipeline receives it from a camera named `camera`.
+    pub fn image(self, camera: &str, image: RgbImage) -> anyhow::Result<RgbImage> {
+        match self {
+            Codec::Rendered => Ok(image),
+            Codec::Jpeg { quality } => {
+                let bytes = encode_jpeg(&image, quality).map_err(|e| anyhow::anyhow!("camera {camera}: {e}"))?;
+                let target = JpegTarget { working_size: PreprocessConfig::default().working_size(), oversampling: 1 };
+                let decoded = decode_compressed_scaled("jpeg", &bytes, Some(target))
+                    .map_err(|e| anyhow::anyhow!("camera {camera}: decoding its JPEG: {e}"))?;
+                Ok(decoded.image)
+            }
+        }
+    }
+
+    /// Every view of `frame_set` through [`image`](Self::image).
+    pub fn frame_set(self, mut frame_set: FrameSet) -> anyhow::Result<FrameSet> {
+        for view in &mut frame_set.views {
+            let image = std::mem::replace(&mut view.image, RgbImage::new(0, 0));
+            view.image = self.image(&view.camera, image)?;
+        }
+        Ok(frame_set)
+    }
+
+    /// A short description (`rendered`, `jpeg q75`).
+    pub fn describe(self) -> String {
+        match self {
+            Codec::Rendered => "rendered".into(),
+            Codec::Jpeg { quality } => format!("jpeg q{quality}"),
+        }
+    }
+}
 
 /// `samples` simulated frame sets of stream `seed`, as a source that declares the
 /// robot's colours (as a simulated recording's metadata does).
@@ -24,6 +74,7 @@ pub struct SimSource<'a> {
     joint_names: Vec<String>,
     info: SourceInfo,
     delivered: u64,
+    codec: Codec,
 }
 
 impl<'a> SimSource<'a> {
@@ -42,7 +93,15 @@ impl<'a> SimSource<'a> {
             joint_names: sim.joint_names(),
             info,
             delivered: 0,
+            codec: Codec::Rendered,
         }
+    }
+
+    /// The same source with its images through `codec`.
+    #[must_use]
+    pub fn with_codec(mut self, codec: Codec) -> Self {
+        self.codec = codec;
+        self
     }
 }
 
@@ -54,7 +113,12 @@ impl FrameSetSource for SimSource<'_> {
     fn next_frame_set(&mut self) -> Option<Result<FrameSet, SourceError>> {
         let frame = self.frames.next()?;
         self.delivered += 1;
-        Some(Ok(frame.to_frame_set(self.sim.frame_time_ns(0, frame.index), &self.joint_names)))
+        let frame_set = frame.to_frame_set(self.sim.frame_time_ns(0, frame.index), &self.joint_names);
+        Some(
+            self.codec
+                .frame_set(frame_set)
+                .map_err(|e| SourceError::new(self.info.name.clone(), format!("frame set {}: {e:#}", frame.index))),
+        )
     }
 
     fn progress(&self) -> SourceProgress {
@@ -71,12 +135,25 @@ pub fn roadmap(
     seed: u64,
     options: BuildOptions,
 ) -> anyhow::Result<Roadmap> {
-    let mut source = SimSource::new(sim, samples, seed);
+    roadmap_through(quiet, sim, samples, seed, options, Codec::Rendered)
+}
+
+/// [`roadmap`], every image (frames and background) through `codec`.
+pub fn roadmap_through(
+    quiet: bool,
+    sim: &Simulator,
+    samples: usize,
+    seed: u64,
+    options: BuildOptions,
+    codec: Codec,
+) -> anyhow::Result<Roadmap> {
+    let mut source = SimSource::new(sim, samples, seed).with_codec(codec);
     let config = BuildConfig {
         options,
         preprocess: PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() },
     };
-    let background = Background::Models { models: backgrounds(sim), description: "simulated empty scene".into() };
+    let background =
+        Background::Models { models: backgrounds_through(sim, codec)?, description: "simulated empty scene".into() };
     let observers = Observers::new().with(Arc::new(ProgressObserver::new(quiet, None, Some(samples as u64))));
     Ok(build_roadmap(&mut source, background, &config, &observers)?.roadmap)
 }
@@ -88,6 +165,16 @@ pub fn backgrounds(sim: &Simulator) -> BackgroundSet {
         set.insert(view.camera, BackgroundModel::from_image(view.image));
     }
     set
+}
+
+/// [`backgrounds`], the images through `codec`.
+pub fn backgrounds_through(sim: &Simulator, codec: Codec) -> anyhow::Result<BackgroundSet> {
+    let mut set = BackgroundSet::new();
+    for view in sim.render_background() {
+        let image = codec.image(&view.camera, view.image)?;
+        set.insert(view.camera, BackgroundModel::from_image(image));
+    }
+    Ok(set)
 }
 
 /// The scenario's obstacles as the cameras see them (without the robot): the frame set
