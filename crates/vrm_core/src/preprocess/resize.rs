@@ -119,6 +119,9 @@ enum Plan {
     Copy,
     /// A zero size on either side: the output is black (or empty).
     Black,
+    /// Integer factors `fx × fy` on both axes (downscaling, or one axis equal): plain
+    /// block sums, the same means as the integer kernel's (see [`block_kernel`]).
+    Block { fx: usize, fy: usize, div: Divider },
     /// The integer kernel (at most 2^23 source pixels).
     Integer { div: Divider, columns: ColumnTaps },
     /// The floating-point kernel otherwise.
@@ -147,10 +150,14 @@ impl AreaResizer {
         } else {
             (AxisWeights::new(src_width, width), AxisWeights::new(src_height, height))
         };
+        let block = !empty && src_width % width == 0 && src_height % height == 0;
+        let block_div = if block { Divider::new(u64::from((src_width / width) * (src_height / height))) } else { None };
         let plan = if src == dst {
             Plan::Copy
         } else if empty {
             Plan::Black
+        } else if let Some(div) = block_div {
+            Plan::Block { fx: (src_width / width) as usize, fy: (src_height / height) as usize, div }
         } else {
             let taps = xw.max_taps();
             match Divider::new(u64::from(src_width) * u64::from(src_height)) {
@@ -193,6 +200,7 @@ impl AreaResizer {
         match &self.plan {
             Plan::Copy => out.as_raw_mut().copy_from_slice(src.as_raw()),
             Plan::Black => out.as_raw_mut().fill(0),
+            Plan::Block { fx, fy, div } => block_kernel(src, *fx, *fy, div, out, row),
             Plan::Integer { div, columns } => match columns.taps {
                 1 => integer_kernel::<1>(src, columns, &self.yw, div, out, row),
                 2 => integer_kernel::<2>(src, columns, &self.yw, div, out, row),
@@ -280,6 +288,48 @@ fn integer_kernel<const T: usize>(
                 r += w[t] * v[3 * t];
                 g += w[t] * v[3 * t + 1];
                 b += w[t] * v[3 * t + 2];
+            }
+            px[0] = div.mean(r);
+            px[1] = div.mean(g);
+            px[2] = div.mean(b);
+        }
+    }
+}
+
+/// Integer factors: output pixel `(x, y)` is the rounded mean of the `fx × fy` block at
+/// `(x·fx, y·fy)`. Every coverage weight of the general kernels is then the same (`w` along
+/// x, `h` along y), so their mean `floor((w·h·S + ⌊w·h·F/2⌋) / (w·h·F))` of a block sum `S`
+/// over `F = fx·fy` pixels equals `floor((S + ⌊F/2⌋) / F)` (both round up exactly when
+/// `S mod F ≥ ⌈F/2⌉`): the same bytes, from plain sums — no multiplies, rows summed as
+/// they are laid out (vectorises), then `fx` pixels per output pixel.
+///
+/// Measured (`cargo bench -p vrm_core --bench resize_crates`): see that bench's header
+/// for this kernel against the general one and `fast_image_resize`.
+fn block_kernel(src: &RgbImage, fx: usize, fy: usize, div: &Divider, out: &mut RgbImage, acc: &mut Vec<u32>) {
+    let row_len = src.width() as usize * 3;
+    let dst_row_len = out.width() as usize * 3;
+    let raw = src.as_raw();
+    acc.clear();
+    acc.resize(row_len, 0);
+    for (oy, out_row) in out.as_raw_mut().chunks_exact_mut(dst_row_len).enumerate() {
+        let rows = &raw[oy * fy * row_len..(oy + 1) * fy * row_len];
+        let mut rows = rows.chunks_exact(row_len);
+        if let Some(first) = rows.next() {
+            for (a, &p) in acc.iter_mut().zip(first) {
+                *a = u32::from(p);
+            }
+        }
+        for row in rows {
+            for (a, &p) in acc.iter_mut().zip(row) {
+                *a += u32::from(p);
+            }
+        }
+        for (px, block) in out_row.chunks_exact_mut(3).zip(acc.chunks_exact(3 * fx)) {
+            let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+            for p in block.chunks_exact(3) {
+                r += p[0];
+                g += p[1];
+                b += p[2];
             }
             px[0] = div.mean(r);
             px[1] = div.mean(g);
@@ -636,7 +686,18 @@ mod tests {
             (333, 20, 100, 7),
             (1000, 30, 47, 10),
             (640, 480, 64, 64),
+            // Integer factors (the block kernel): native working sizes and mixed axes.
+            (640, 480, 128, 96),
+            (1280, 720, 128, 72),
+            (256, 192, 128, 96),
+            (12, 9, 4, 9),
+            (12, 9, 12, 3),
+            (30, 20, 1, 1),
         ];
+        for (sw, sh, w, h) in &sizes[sizes.len() - 6..] {
+            let r = AreaResizer::new(*sw, *sh, *w, *h);
+            assert!(matches!(r.plan, Plan::Block { .. }), "{sw}x{sh} -> {w}x{h} takes the block kernel");
+        }
         for (sw, sh, w, h) in sizes {
             let data = (0..sw * sh * 3).map(|_| (next() >> 24) as u8).collect();
             let img = RgbImage::from_raw(sw, sh, data).unwrap();
