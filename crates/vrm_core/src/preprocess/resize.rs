@@ -150,7 +150,7 @@ impl AreaResizer {
         } else {
             (AxisWeights::new(src_width, width), AxisWeights::new(src_height, height))
         };
-        let block = !empty && src_width % width == 0 && src_height % height == 0;
+        let block = !empty && src_width.is_multiple_of(width) && src_height.is_multiple_of(height);
         let block_div = if block { Divider::new(u64::from((src_width / width) * (src_height / height))) } else { None };
         let plan = if src == dst {
             Plan::Copy
