@@ -14,11 +14,16 @@
 //!
 //! `cargo bench -p vrm_core --bench resize_crates`
 //!
-//! Session 21, quiet machine (µs per image, ours / crate, largest difference in levels):
-//! 640x480 → 128x96 446 / 231 (0); 1280x720 → 128x72 1178 / 321 (1); 256x192 → 128x96
-//! 84 / 63 (1); 96x96 → 100x100 47 / 36 (87: the crate's box filter is no area average when
-//! upsampling); 128x96 → 100x100 62 / 41 (82). The crate is 1.3-3.7x faster and, for the
-//! integer factors of native working sizes, equal to ours within one level.
+//! Session 21, µs per image, ours / crate (largest difference in levels):
+//! - the general integer kernel, load 1: 640x480 → 128x96 446 / 231 (0); 1280x720 → 128x72
+//!   1178 / 321 (1); 256x192 → 128x96 84 / 63 (1); 96x96 → 100x100 47 / 36 (87: the crate's
+//!   box filter is no area average when upsampling); 128x96 → 100x100 62 / 41 (82);
+//! - with the block kernel for integer factors (`Plan::Block`, same bytes as before), load 2:
+//!   640x480 → 128x96 237 / 208; 1280x720 → 128x72 819 / 356; 256x192 → 128x96 57 / 58;
+//!   96x96 → 100x100 45 / 34; 128x96 → 100x100 61 / 38.
+//!
+//! So the crate is faster (1.1-2.3x on the native integer factors) and within one level
+//! of the exact mean there, but not an area average for fixed non-integer sizes.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;

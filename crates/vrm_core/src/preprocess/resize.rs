@@ -30,10 +30,13 @@
 //!
 //! Measured (`cargo bench -p vrm_core --bench ingest`, `resize`, thread CPU time, best of
 //! 3, on the 2-core machine at load 6–7): 96×96 → 100×100 takes 36 µs per image, the f64
-//! kernel this replaced 94 µs. `fast_image_resize` (SIMD convolutions with fixed-point
-//! weights) was not benchmarked against it yet; adopting it would also have to show the
-//! same bytes as this exact area mean, or state the difference. When the working size
-//! equals the camera's nothing is resized at all (the preprocessor borrows the image).
+//! kernel this replaced 94 µs. Integer factors (the native working sizes: 640×480 → 128×96)
+//! take plain block sums with the same bytes ([`block_kernel`]). Against `fast_image_resize`
+//! 6.2 (`cargo bench -p vrm_core --bench resize_crates`, figures in its header): the crate's
+//! box convolution is 1.1–2.3× faster on integer factors and within one level of this exact
+//! mean there, but no area average for fixed non-integer sizes (up to 87 levels off at
+//! 96×96 → 100×100). When the working size equals the camera's nothing is resized at all
+//! (the preprocessor borrows the image).
 
 use crate::image::RgbImage;
 use crate::mask::BitMask;
