@@ -205,23 +205,7 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
 
     // Plan queries between rendered images of random poses that are free in the images
     // (a query whose start collides is answered before any search).
-    let names = sim.joint_names();
-    let frames: Vec<FrameSet> = sim
-        .sample_configurations(200 * args.queries, 0x000b_e9c4)
-        .into_iter()
-        .enumerate()
-        .map(|(i, q)| sim.render_frame(i, q, 7).to_frame_set(sim.frame_time_ns(0, i), &names))
-        .filter(|fs| {
-            state
-                .preprocessor()
-                .process(fs)
-                .ok()
-                .and_then(|p| PoseImage::new(state.roadmap(), &p).ok())
-                .is_some_and(|pose| !pose.collides(state.checker().obstacles()))
-        })
-        .take(2 * args.queries)
-        .collect();
-    anyhow::ensure!(frames.len() == 2 * args.queries, "too few free poses for {} queries", args.queries);
+    let frames = free_pose_frames(&sim, &state, 2 * args.queries, 0x000b_e9c4)?;
     let mut query_ms = Vec::with_capacity(args.queries);
     let (mut featurise_ms, mut attach_ms, mut search_ms) = (Vec::new(), Vec::new(), Vec::new());
     let mut found = 0;
@@ -252,6 +236,29 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         ],
     );
     Ok(out)
+}
+
+/// `count` rendered images of random poses (sample stream `seed`) that are free in the
+/// images of `state` (a query whose start collides is answered before any search).
+fn free_pose_frames(sim: &Simulator, state: &PlanState, count: usize, seed: u64) -> anyhow::Result<Vec<FrameSet>> {
+    let names = sim.joint_names();
+    let frames: Vec<FrameSet> = sim
+        .sample_configurations(100 * count, seed)
+        .into_iter()
+        .enumerate()
+        .map(|(i, q)| sim.render_frame(i, q, 7).to_frame_set(sim.frame_time_ns(0, i), &names))
+        .filter(|fs| {
+            state
+                .preprocessor()
+                .process(fs)
+                .ok()
+                .and_then(|p| PoseImage::new(state.roadmap(), &p).ok())
+                .is_some_and(|pose| !pose.collides(state.checker().obstacles()))
+        })
+        .take(count)
+        .collect();
+    anyhow::ensure!(frames.len() == count, "too few free {} poses for {count} query images", sim.scenario().name);
+    Ok(frames)
 }
 
 /// Loading `roadmap` from a file (in the page cache) and making its plan state, as a cold
@@ -293,23 +300,7 @@ fn itp_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the planar3 obstacle images")?;
     state.set_obstacle_masks(masks)?;
-    let names = sim.joint_names();
-    let frames: Vec<FrameSet> = sim
-        .sample_configurations(200 * args.queries, 0x0017_e9c4)
-        .into_iter()
-        .enumerate()
-        .map(|(i, q)| sim.render_frame(i, q, 7).to_frame_set(sim.frame_time_ns(0, i), &names))
-        .filter(|fs| {
-            state
-                .preprocessor()
-                .process(fs)
-                .ok()
-                .and_then(|p| PoseImage::new(state.roadmap(), &p).ok())
-                .is_some_and(|pose| !pose.collides(state.checker().obstacles()))
-        })
-        .take(2 * args.queries)
-        .collect();
-    anyhow::ensure!(frames.len() == 2 * args.queries, "too few free planar3 poses for {} queries", args.queries);
+    let frames = free_pose_frames(&sim, &state, 2 * args.queries, 0x0017_e9c4)?;
     let (mut query_ms, mut search_ms, mut validate_ms) = (Vec::new(), Vec::new(), Vec::new());
     let (mut found, mut rounds) = (0, 0);
     for pair in frames.chunks_exact(2) {
