@@ -102,7 +102,7 @@ impl PoseImage {
 impl Planner<'_> {
     /// Plans from the image `start` to the image `goal`: both checked against the
     /// obstacles, their attachment edges checked by the planner's validator
-    /// ([`MotionValidator::pose_edge_is_safe`]), then the search of
+    /// ([`MotionValidator::pose_edge_is_safe`](super::MotionValidator::pose_edge_is_safe)), then the search of
     /// [`plan_cached`](Self::plan_cached). An attachment edge the validator cannot check
     /// (e.g. the pose does not fit the roadmap) is an error, not a rejected edge.
     pub fn plan_poses(&self, start: &PoseImage, goal: &PoseImage, cache: &mut EdgeCache) -> Result<Plan, PlanError> {

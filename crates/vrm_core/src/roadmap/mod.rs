@@ -5,7 +5,7 @@
 //!   colours under them), the metric's features, the symmetric k-NN graph and the
 //!   estimated number of degrees of freedom.
 //! - [`Roadmap::save`] / [`Roadmap::load`] use the versioned, checksummed, atomically
-//!   written container of [`file`].
+//!   written container of [`file`](mod@file).
 
 mod build;
 pub mod codec;

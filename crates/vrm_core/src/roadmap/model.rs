@@ -545,7 +545,7 @@ impl TrackedStore {
     }
 }
 
-/// The Visual Roadmap: see the [module docs](self).
+/// The Visual Roadmap: see the [module docs](crate::roadmap).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Roadmap {
     /// How it was built.
