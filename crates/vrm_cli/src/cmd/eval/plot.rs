@@ -46,24 +46,14 @@ pub fn line_plot(
     y_desc: &str,
     series: &[Series],
 ) -> anyhow::Result<()> {
-    register_font();
     let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let y1 = series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).fold(0.0f64, f64::max);
     anyhow::ensure!(x0.is_finite() && x1.is_finite() && x0 > 0.0, "{title}: nothing to plot");
     let (x0, x1) = (x0 / 1.15, x1 * 1.15);
     let y1 = if y1 > 0.0 { y1 * 1.1 } else { 1.0 };
-    let mut buf = vec![255u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, (FONT, 20))
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d((x0..x1).log_scale(), 0.0..y1)
-            .map_err(plot_error)?;
+    render_png(path, size, title, |builder| {
+        let mut chart = builder.build_cartesian_2d((x0..x1).log_scale(), 0.0..y1).map_err(plot_error)?;
         chart
             .configure_mesh()
             .x_desc(x_desc)
@@ -89,9 +79,8 @@ pub fn line_plot(
             .border_style(BLACK)
             .draw()
             .map_err(plot_error)?;
-        root.present().map_err(plot_error)?;
-    }
-    write_png(path, size, &buf)
+        Ok(())
+    })
 }
 
 /// A log axis's label: only at 1, 2 and 5 times a power of ten (the others crowd).
@@ -114,20 +103,10 @@ pub fn bar_plot(
     values: &[f64],
     highlight: Option<usize>,
 ) -> anyhow::Result<()> {
-    register_font();
     anyhow::ensure!(!values.is_empty(), "{title}: nothing to plot");
     let y1 = values.iter().copied().fold(0.0f64, f64::max).max(1e-9) * 1.1;
-    let mut buf = vec![255u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, (FONT, 20))
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.5..values.len() as f64 + 0.5, 0.0..y1)
-            .map_err(plot_error)?;
+    render_png(path, size, title, |builder| {
+        let mut chart = builder.build_cartesian_2d(0.5..values.len() as f64 + 0.5, 0.0..y1).map_err(plot_error)?;
         chart
             .configure_mesh()
             .x_desc(x_desc)
@@ -146,9 +125,8 @@ pub fn bar_plot(
                 Rectangle::new([(x - 0.35, 0.0), (x + 0.35, v)], color.filled())
             }))
             .map_err(plot_error)?;
-        root.present().map_err(plot_error)?;
-    }
-    write_png(path, size, &buf)
+        Ok(())
+    })
 }
 
 /// A scatter plot of `points` coloured by `hue` in [0, 1) (a cyclic colour wheel).
@@ -160,28 +138,38 @@ pub fn scatter_plot(
     points: &[(f64, f64)],
     hue: &[f64],
 ) -> anyhow::Result<()> {
-    register_font();
     anyhow::ensure!(!points.is_empty() && hue.len() == points.len(), "{title}: nothing to plot");
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for &(x, y) in points {
         (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
     }
     let (px, py) = (0.05 * (x1 - x0).max(1e-9), 0.05 * (y1 - y0).max(1e-9));
-    let mut buf = vec![255u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, (FONT, 20))
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x0 - px..x1 + px, y0 - py..y1 + py)
-            .map_err(plot_error)?;
+    render_png(path, size, title, |builder| {
+        let mut chart = builder.build_cartesian_2d(x0 - px..x1 + px, y0 - py..y1 + py).map_err(plot_error)?;
         chart.configure_mesh().x_desc(axes.0).y_desc(axes.1).label_style((FONT, 14)).draw().map_err(plot_error)?;
         chart
             .draw_series(points.iter().zip(hue).map(|(&p, &h)| Circle::new(p, 2, HSLColor(h, 0.8, 0.45).filled())))
             .map_err(plot_error)?;
+        Ok(())
+    })
+}
+
+/// Draws a chart titled `title` into `path` (PNG, `size` pixels): `draw` gets the chart
+/// builder with the plots' common caption, margin and label areas, and sets up its axes.
+fn render_png(
+    path: &Path,
+    size: (u32, u32),
+    title: &str,
+    draw: impl FnOnce(&mut ChartBuilder<'_, '_, BitMapBackend<'_>>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    register_font();
+    let mut buf = vec![255u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut builder = ChartBuilder::on(&root);
+        builder.caption(title, (FONT, 20)).margin(14).x_label_area_size(44).y_label_area_size(64);
+        draw(&mut builder)?;
         root.present().map_err(plot_error)?;
     }
     write_png(path, size, &buf)
