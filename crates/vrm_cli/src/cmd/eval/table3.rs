@@ -162,6 +162,31 @@ fn cells(graphs: &[GraphTally], planners: &[String]) -> Vec<Cell> {
     out
 }
 
+/// A markdown table into `s`: a row per local planner, a column per metric, each cell
+/// `cell` of that planner's and metric's result (`–` where there is none).
+fn planner_metric_table(
+    s: &mut String,
+    r: &Report,
+    planners: &[String],
+    metrics: &[&str],
+    cell: impl Fn(&Cell) -> String,
+) {
+    let _ = writeln!(s, "| local planner | {} |", metrics.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(metrics.len()));
+    for name in planners {
+        let mut row = format!("| {name} |");
+        for m in metrics {
+            match r.cells.iter().find(|c| &c.local_planner == name && c.metric == *m) {
+                Some(c) => {
+                    let _ = write!(row, " {} |", cell(c));
+                }
+                None => row.push_str(" – |"),
+            }
+        }
+        let _ = writeln!(s, "{row}");
+    }
+}
+
 fn markdown(r: &Report, planners: &[String]) -> String {
     let mut s = String::new();
     let metrics: Vec<&str> = r.graphs.iter().map(|g| g.metric.as_str()).collect();
@@ -171,36 +196,12 @@ fn markdown(r: &Report, planners: &[String]) -> String {
         r.scenario, r.samples, r.k, r.seed, r.gold_step_deg
     );
     let _ = writeln!(s, "Each cell: ours % (paper %), the {DEFINITION}.\n");
-    let _ = writeln!(s, "| local planner | {} |", metrics.join(" | "));
-    let _ = writeln!(s, "|---|{}", "---|".repeat(metrics.len()));
-    for name in planners {
-        let mut row = format!("| {name} |");
-        for m in &metrics {
-            match r.cells.iter().find(|c| &c.local_planner == name && c.metric == *m) {
-                Some(c) => {
-                    let paper = c.paper_pct.map_or_else(|| "–".to_owned(), |p| format!("{p:.2}"));
-                    let _ = write!(row, " {:.2} ({paper}) |", c.unsafe_pct);
-                }
-                None => row.push_str(" – |"),
-            }
-        }
-        let _ = writeln!(s, "{row}");
-    }
+    planner_metric_table(&mut s, r, planners, &metrics, |c| {
+        let paper = c.paper_pct.map_or_else(|| "–".to_owned(), |p| format!("{p:.2}"));
+        format!("{:.2} ({paper})", c.unsafe_pct)
+    });
     let _ = writeln!(s, "\nSafe edges rejected (% of the safe edges between free nodes; the paper gives none):\n");
-    let _ = writeln!(s, "| local planner | {} |", metrics.join(" | "));
-    let _ = writeln!(s, "|---|{}", "---|".repeat(metrics.len()));
-    for name in planners {
-        let mut row = format!("| {name} |");
-        for m in &metrics {
-            match r.cells.iter().find(|c| &c.local_planner == name && c.metric == *m) {
-                Some(c) => {
-                    let _ = write!(row, " {:.2} |", c.safe_rejected_pct);
-                }
-                None => row.push_str(" – |"),
-            }
-        }
-        let _ = writeln!(s, "{row}");
-    }
+    planner_metric_table(&mut s, r, planners, &metrics, |c| format!("{:.2}", c.safe_rejected_pct));
     let _ = writeln!(s, "\n| metric | nodes | colliding nodes | missed collisions | graph edges | edges between free nodes | unsafe among them | time (s) |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for g in &r.graphs {
