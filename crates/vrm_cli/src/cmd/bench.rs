@@ -30,7 +30,7 @@ use vrm_mcap::writer::{ImageFormat, RecordingWriter, WriterOptions, RECORDING_ME
 use vrm_mcap::{FrameSetReader, IngestOptions};
 use vrm_pipeline::{
     build_roadmap, elapsed_ms, Background, BuildConfig, FrameSetSource as _, McapSource, NoObserver, PlanQuery,
-    PlanState, Pose, ServiceOptions,
+    PlanResponse, PlanState, Pose, ServiceOptions,
 };
 use vrm_sim::{CameraSpec, Scenario, Simulator};
 
@@ -206,20 +206,12 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     // Plan queries between rendered images of random poses that are free in the images
     // (a query whose start collides is answered before any search).
     let frames = free_pose_frames(&sim, &state, 2 * args.queries, 0x000b_e9c4)?;
-    let mut query_ms = Vec::with_capacity(args.queries);
-    let (mut featurise_ms, mut attach_ms, mut search_ms) = (Vec::new(), Vec::new(), Vec::new());
-    let mut found = 0;
-    for pair in frames.chunks_exact(2) {
-        let t = Instant::now();
-        let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
-        let response = state.plan(&query)?;
-        query_ms.push(elapsed_ms(t));
-        let part = |key: &str| response.timings_ms.get(key).copied().unwrap_or(0.0);
-        featurise_ms.push(part("featurise"));
-        attach_ms.push(part("attach"));
-        search_ms.push(part("search") + part("validate"));
-        found += usize::from(response.status == PlanStatus::Found);
-    }
+    let plans = timed_plans(&state, &frames)?;
+    let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
+    let featurise_ms = plans.iter().map(|p| part(&p.1, "featurise")).collect();
+    let attach_ms = plans.iter().map(|p| part(&p.1, "attach")).collect();
+    let search_ms = plans.iter().map(|p| part(&p.1, "search") + part(&p.1, "validate")).collect();
+    let found = plans.iter().filter(|p| p.1.status == PlanStatus::Found).count();
     let n = state.roadmap().len();
     let mut out = load_timings(state.roadmap(), runs)?;
     out.extend(itp_timings(ctx, args)?);
@@ -236,6 +228,25 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         ],
     );
     Ok(out)
+}
+
+/// Plans a query between each pair of `frames` (start, goal, start, ...): the wall time of
+/// each, ms, and its answer.
+fn timed_plans(state: &PlanState, frames: &[FrameSet]) -> anyhow::Result<Vec<(f64, PlanResponse)>> {
+    frames
+        .chunks_exact(2)
+        .map(|pair| {
+            let t = Instant::now();
+            let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
+            let response = state.plan(&query)?;
+            Ok((elapsed_ms(t), response))
+        })
+        .collect()
+}
+
+/// Stage `key` of a plan answer's timings, ms (0 when absent).
+fn part(response: &PlanResponse, key: &str) -> f64 {
+    response.timings_ms.get(key).copied().unwrap_or(0.0)
 }
 
 /// `count` rendered images of random poses (sample stream `seed`) that are free in the
@@ -301,19 +312,12 @@ fn itp_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the planar3 obstacle images")?;
     state.set_obstacle_masks(masks)?;
     let frames = free_pose_frames(&sim, &state, 2 * args.queries, 0x0017_e9c4)?;
-    let (mut query_ms, mut search_ms, mut validate_ms) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut found, mut rounds) = (0, 0);
-    for pair in frames.chunks_exact(2) {
-        let t = Instant::now();
-        let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
-        let response = state.plan(&query)?;
-        query_ms.push(elapsed_ms(t));
-        let part = |key: &str| response.timings_ms.get(key).copied().unwrap_or(0.0);
-        search_ms.push(part("search"));
-        validate_ms.push(part("validate"));
-        found += usize::from(response.status == PlanStatus::Found);
-        rounds += response.edges_rejected;
-    }
+    let plans = timed_plans(&state, &frames)?;
+    let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
+    let search_ms = plans.iter().map(|p| part(&p.1, "search")).collect();
+    let validate_ms = plans.iter().map(|p| part(&p.1, "validate")).collect();
+    let found = plans.iter().filter(|p| p.1.status == PlanStatus::Found).count();
+    let rounds: usize = plans.iter().map(|p| p.1.edges_rejected).sum();
     let n = state.roadmap().len();
     Ok(vec![
         latency(
