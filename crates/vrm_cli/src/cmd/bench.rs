@@ -432,7 +432,7 @@ fn crs_recording(frames: usize) -> anyhow::Result<(Vec<u8>, BackgroundSet)> {
         }
         writer.finish()?;
     }
-    Ok((bytes, simulated::backgrounds(&sim)))
+    Ok((bytes, simulated::backgrounds(&sim, simulated::Codec::Rendered)?))
 }
 
 /// Frame sets per second through decode + sync + foreground masks.

@@ -153,22 +153,13 @@ pub fn roadmap_through(
         preprocess: PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() },
     };
     let background =
-        Background::Models { models: backgrounds_through(sim, codec)?, description: "simulated empty scene".into() };
+        Background::Models { models: backgrounds(sim, codec)?, description: "simulated empty scene".into() };
     let observers = Observers::new().with(Arc::new(ProgressObserver::new(quiet, None, Some(samples as u64))));
     Ok(build_roadmap(&mut source, background, &config, &observers)?.roadmap)
 }
 
-/// The background model of every camera: its image of the empty scene.
-pub fn backgrounds(sim: &Simulator) -> BackgroundSet {
-    let mut set = BackgroundSet::new();
-    for view in sim.render_background() {
-        set.insert(view.camera, BackgroundModel::from_image(view.image));
-    }
-    set
-}
-
-/// [`backgrounds`], the images through `codec`.
-pub fn backgrounds_through(sim: &Simulator, codec: Codec) -> anyhow::Result<BackgroundSet> {
+/// The background model of every camera: its image of the empty scene, through `codec`.
+pub fn backgrounds(sim: &Simulator, codec: Codec) -> anyhow::Result<BackgroundSet> {
     let mut set = BackgroundSet::new();
     for view in sim.render_background() {
         let image = codec.image(&view.camera, view.image)?;
