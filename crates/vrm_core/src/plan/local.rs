@@ -150,7 +150,23 @@ struct HullScratch {
     hull: Vec<[f32; 2]>,
 }
 
+/// `f` with the thread's [`HULLS`] scratch (a fresh one when it is in use).
+fn with_hulls<R>(f: impl FnOnce(&mut HullScratch) -> R) -> R {
+    HULLS.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut scratch) => f(&mut scratch),
+        Err(_) => f(&mut HullScratch::default()),
+    })
+}
+
 impl HullScratch {
+    /// The links of the view's points `a`, sorted, once each, into `links`.
+    fn collect_links(&mut self, a: &[TrackedPoint]) {
+        self.links.clear();
+        self.links.extend(a.iter().map(|p| p.link));
+        self.links.sort_unstable();
+        self.links.dedup();
+    }
+
     /// The points of link `self.links[li]` in `a` and `b`, matched by index, into `pairs`.
     fn link_pairs(&mut self, li: usize, a: &[TrackedPoint], b: &[TrackedPoint]) {
         let link = self.links[li];
@@ -673,19 +689,17 @@ impl Itp {
     /// grouped by `link`, matched by index between the two poses), the hull of its
     /// points in both poses; the whole image when a link cannot be bounded that way.
     fn sweep(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint]) {
-        HULLS.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut scratch) => self.sweep_with(mask, a, b, &mut scratch),
-            Err(_) => self.sweep_with(mask, a, b, &mut HullScratch::default()),
-        });
+        with_hulls(|s| self.sweep_with(mask, a, b, s));
     }
 
     fn sweep_with(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) {
-        if !self.links_bounded_with(a, b, s) {
-            fill_all(mask);
-            return;
-        }
+        s.collect_links(a);
         for li in 0..s.links.len() {
             s.link_pairs(li, a, b);
+            if !self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv) {
+                fill_all(mask);
+                return;
+            }
             s.points.clear();
             s.points.extend(s.pairs.iter().flat_map(|(p, q)| [[p.u, p.v], [q.u, q.v]]));
             fill_hull_with(mask, &s.points, self.radius, &mut s.pts, &mut s.hull);
@@ -693,24 +707,15 @@ impl Itp {
     }
 
     /// True when every link's sweep between the view's points `a` (in `u`) and `b` (in `v`)
-    /// is bounded by the hull of its points ([`sweep_is_bounded`](Self::sweep_is_bounded));
-    /// leaves the view's links in `s.links`.
-    fn links_bounded_with(&self, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) -> bool {
-        s.links.clear();
-        s.links.extend(a.iter().map(|p| p.link));
-        s.links.sort_unstable();
-        s.links.dedup();
-        (0..s.links.len()).all(|li| {
-            s.link_pairs(li, a, b);
-            self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv)
-        })
-    }
-
-    /// [`links_bounded_with`](Self::links_bounded_with) with the thread's scratch.
+    /// is bounded by the hull of its points ([`sweep_is_bounded`](Self::sweep_is_bounded)),
+    /// the test [`sweep_with`](Self::sweep_with) makes before drawing each link.
     fn links_bounded(&self, a: &[TrackedPoint], b: &[TrackedPoint]) -> bool {
-        HULLS.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut scratch) => self.links_bounded_with(a, b, &mut scratch),
-            Err(_) => self.links_bounded_with(a, b, &mut HullScratch::default()),
+        with_hulls(|s| {
+            s.collect_links(a);
+            (0..s.links.len()).all(|li| {
+                s.link_pairs(li, a, b);
+                self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv)
+            })
         })
     }
 
