@@ -31,7 +31,7 @@ use std::time::Instant;
 use fast_image_resize::images::{Image, ImageRef};
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 use vrm_core::features::hash::uniform;
-use vrm_core::preprocess::{resize_area, PreprocessConfig};
+use vrm_core::preprocess::{resize_area, AreaResizer, PreprocessConfig};
 use vrm_core::RgbImage;
 
 /// A tiled background with a few thick strokes over it (the kind of image the cameras give).
@@ -91,12 +91,20 @@ fn main() {
         ((96, 96), (100, 100), "96x96 camera at a fixed 100x100 (the old default)"),
         ((128, 96), (100, 100), "128x96 camera at a fixed 100x100"),
     ];
-    println!("| case | ours (µs/image) | fast_image_resize box (µs/image) | ours / crate | largest difference |");
-    println!("|---|---|---|---|---|");
+    println!(
+        "| case | ours, reused resizer (µs/image) | ours, resize_area per call | fast_image_resize box (µs/image) | ours / crate | largest difference |"
+    );
+    println!("|---|---|---|---|---|---|");
     for ((sw, sh), (ww, wh), what) in cases {
         let images: Vec<RgbImage> = (0..200).map(|i| image(i, sw, sh)).collect();
-        let ours_t = best_per_image(&images, |img| {
+        let ours_call_t = best_per_image(&images, |img| {
             std::hint::black_box(resize_area(img, ww, wh));
+        });
+        let ours_resizer = AreaResizer::new(sw, sh, ww, wh);
+        let (mut ours_out, mut row) = (RgbImage::new(ww, wh), Vec::new());
+        let ours_t = best_per_image(&images, |img| {
+            ours_resizer.resize_into(img, &mut ours_out, &mut row);
+            std::hint::black_box(ours_out.as_raw());
         });
         let mut resizer = Resizer::new();
         let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Box));
@@ -116,8 +124,9 @@ fn main() {
             }
         }
         println!(
-            "| {what} → {ww}x{wh} | {:.1} | {:.1} | {:.2} | {diff} |",
+            "| {what} → {ww}x{wh} | {:.1} | {:.1} | {:.1} | {:.2} | {diff} |",
             ours_t * 1e6,
+            ours_call_t * 1e6,
             theirs_t * 1e6,
             ours_t / theirs_t.max(1e-12),
         );

@@ -66,8 +66,7 @@ pub use mask::{
     foreground_image, foreground_mask, foreground_mask_with, ColorDistance, Connectivity, ForegroundParams,
     ForegroundScratch,
 };
-use resize::AreaResizer;
-pub use resize::{resize_area, resize_mask, MaskResize};
+pub use resize::{resize_area, resize_mask, AreaResizer, MaskResize};
 pub use segment::{segment_links, LinkColor};
 
 use crate::frame::{FrameSet, JointState, TrackedPoint, View};

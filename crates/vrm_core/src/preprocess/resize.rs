@@ -135,7 +135,7 @@ enum Plan {
 /// a caller's image and row buffer allocates nothing (when the image already has the
 /// output size). The preprocessor keeps one per thread.
 #[derive(Debug, Clone)]
-pub(crate) struct AreaResizer {
+pub struct AreaResizer {
     src: (u32, u32),
     dst: (u32, u32),
     xw: AxisWeights,
@@ -145,7 +145,8 @@ pub(crate) struct AreaResizer {
 
 impl AreaResizer {
     /// The resize of `src_width × src_height` images to `width × height`.
-    pub(crate) fn new(src_width: u32, src_height: u32, width: u32, height: u32) -> Self {
+    #[must_use]
+    pub fn new(src_width: u32, src_height: u32, width: u32, height: u32) -> Self {
         let (src, dst) = ((src_width, src_height), (width, height));
         let empty = src_width == 0 || src_height == 0 || width == 0 || height == 0;
         let (xw, yw) = if empty {
@@ -181,19 +182,21 @@ impl AreaResizer {
     }
 
     /// Source size this resizer is for.
-    pub(crate) fn source_size(&self) -> (u32, u32) {
+    #[must_use]
+    pub fn source_size(&self) -> (u32, u32) {
         self.src
     }
 
     /// Output size.
-    pub(crate) fn output_size(&self) -> (u32, u32) {
+    #[must_use]
+    pub fn output_size(&self) -> (u32, u32) {
         self.dst
     }
 
     /// Resizes `src` (of [`source_size`](Self::source_size); another size is resized by a
     /// fresh resizer) into `out`, which is reallocated only when it is not of the output
     /// size; `row` is the kernel's row buffer.
-    pub(crate) fn resize_into(&self, src: &RgbImage, out: &mut RgbImage, row: &mut Vec<u32>) {
+    pub fn resize_into(&self, src: &RgbImage, out: &mut RgbImage, row: &mut Vec<u32>) {
         if (src.width(), src.height()) != self.src {
             return Self::new(src.width(), src.height(), self.dst.0, self.dst.1).resize_into(src, out, row);
         }
@@ -303,41 +306,145 @@ fn integer_kernel<const T: usize>(
 /// `(x·fx, y·fy)`. Every coverage weight of the general kernels is then the same (`w` along
 /// x, `h` along y), so their mean `floor((w·h·S + ⌊w·h·F/2⌋) / (w·h·F))` of a block sum `S`
 /// over `F = fx·fy` pixels equals `floor((S + ⌊F/2⌋) / F)` (both round up exactly when
-/// `S mod F ≥ ⌈F/2⌉`): the same bytes, from plain sums — no multiplies, rows summed as
-/// they are laid out (vectorises), then `fx` pixels per output pixel.
+/// `S mod F ≥ ⌈F/2⌉`): the same bytes, from plain sums — no multiplies.
+///
+/// Per output row the `fy` source rows are summed as they are laid out, in `u16` lanes
+/// while `255 · fy` fits (`fy ≤ 257`, every native working size), else in `u32`; then each
+/// output pixel adds its `fx` column sums (a constant trip count for `fx ≤ 10`). The loops
+/// are plain Rust compiled twice, for the baseline CPU and with AVX2 (16 lanes of `u16`
+/// adds), and the best one this CPU runs is chosen at run time; both compute the same
+/// integers.
 ///
 /// Measured (`cargo bench -p vrm_core --bench resize_crates`): see that bench's header
 /// for this kernel against the general one and `fast_image_resize`.
+#[allow(unsafe_code)]
 fn block_kernel(src: &RgbImage, fx: usize, fy: usize, div: &Divider, out: &mut RgbImage, acc: &mut Vec<u32>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the feature the function is compiled for.
+            unsafe { block_kernel_avx2(src, fx, fy, div, out, acc) };
+            return;
+        }
+    }
+    block_kernel_portable(src, fx, fy, div, out, acc);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn block_kernel_avx2(src: &RgbImage, fx: usize, fy: usize, div: &Divider, out: &mut RgbImage, acc: &mut Vec<u32>) {
+    block_kernel_portable(src, fx, fy, div, out, acc);
+}
+
+#[inline(always)]
+fn block_kernel_portable(src: &RgbImage, fx: usize, fy: usize, div: &Divider, out: &mut RgbImage, acc: &mut Vec<u32>) {
     let row_len = src.width() as usize * 3;
+    if fy <= 257 {
+        // `u16` lanes: the buffer of `u32` holds two per element.
+        acc.clear();
+        acc.resize(row_len.div_ceil(2), 0);
+        let lanes: &mut [u16] = bytemuck::cast_slice_mut(acc.as_mut_slice());
+        block_rows(src, fx, fy, div, out, &mut lanes[..row_len]);
+    } else {
+        acc.clear();
+        acc.resize(row_len, 0);
+        block_rows(src, fx, fy, div, out, acc.as_mut_slice());
+    }
+}
+
+/// A column-sum lane of [`block_rows`]: `u16` or `u32`.
+trait Lane: Copy + Into<u32> {
+    fn from_u8(v: u8) -> Self;
+    fn add_u8(self, v: u8) -> Self;
+}
+
+impl Lane for u16 {
+    #[inline(always)]
+    fn from_u8(v: u8) -> Self {
+        u16::from(v)
+    }
+    #[inline(always)]
+    fn add_u8(self, v: u8) -> Self {
+        self.wrapping_add(u16::from(v))
+    }
+}
+
+impl Lane for u32 {
+    #[inline(always)]
+    fn from_u8(v: u8) -> Self {
+        u32::from(v)
+    }
+    #[inline(always)]
+    fn add_u8(self, v: u8) -> Self {
+        self.wrapping_add(u32::from(v))
+    }
+}
+
+/// The block kernel over lanes `L` (`acc` is one source row long; column sums of at most
+/// `255 · fy`, which the caller chose `L` to hold).
+#[inline(always)]
+fn block_rows<L: Lane>(src: &RgbImage, fx: usize, fy: usize, div: &Divider, out: &mut RgbImage, acc: &mut [L]) {
+    let row_len = acc.len();
     let dst_row_len = out.width() as usize * 3;
     let raw = src.as_raw();
-    acc.clear();
-    acc.resize(row_len, 0);
     for (oy, out_row) in out.as_raw_mut().chunks_exact_mut(dst_row_len).enumerate() {
         let rows = &raw[oy * fy * row_len..(oy + 1) * fy * row_len];
         let mut rows = rows.chunks_exact(row_len);
         if let Some(first) = rows.next() {
             for (a, &p) in acc.iter_mut().zip(first) {
-                *a = u32::from(p);
+                *a = L::from_u8(p);
             }
         }
         for row in rows {
             for (a, &p) in acc.iter_mut().zip(row) {
-                *a += u32::from(p);
+                *a = a.add_u8(p);
             }
         }
-        for (px, block) in out_row.chunks_exact_mut(3).zip(acc.chunks_exact(3 * fx)) {
-            let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
-            for p in block.chunks_exact(3) {
-                r += p[0];
-                g += p[1];
-                b += p[2];
-            }
-            px[0] = div.mean(r);
-            px[1] = div.mean(g);
-            px[2] = div.mean(b);
+        match fx {
+            1 => block_columns::<L, 1>(acc, div, out_row),
+            2 => block_columns::<L, 2>(acc, div, out_row),
+            3 => block_columns::<L, 3>(acc, div, out_row),
+            4 => block_columns::<L, 4>(acc, div, out_row),
+            5 => block_columns::<L, 5>(acc, div, out_row),
+            6 => block_columns::<L, 6>(acc, div, out_row),
+            7 => block_columns::<L, 7>(acc, div, out_row),
+            8 => block_columns::<L, 8>(acc, div, out_row),
+            9 => block_columns::<L, 9>(acc, div, out_row),
+            10 => block_columns::<L, 10>(acc, div, out_row),
+            _ => block_columns_any(acc, fx, div, out_row),
         }
+    }
+}
+
+/// One output row from its column sums: each pixel the rounded mean of `FX` pixels' sums.
+#[inline(always)]
+fn block_columns<L: Lane, const FX: usize>(acc: &[L], div: &Divider, out_row: &mut [u8]) {
+    for (px, block) in out_row.chunks_exact_mut(3).zip(acc.chunks_exact(3 * FX)) {
+        let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+        for t in 0..FX {
+            r += block[3 * t].into();
+            g += block[3 * t + 1].into();
+            b += block[3 * t + 2].into();
+        }
+        px[0] = div.mean(r);
+        px[1] = div.mean(g);
+        px[2] = div.mean(b);
+    }
+}
+
+/// [`block_columns`] for any factor.
+#[inline(always)]
+fn block_columns_any<L: Lane>(acc: &[L], fx: usize, div: &Divider, out_row: &mut [u8]) {
+    for (px, block) in out_row.chunks_exact_mut(3).zip(acc.chunks_exact(3 * fx)) {
+        let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+        for p in block.chunks_exact(3) {
+            r += p[0].into();
+            g += p[1].into();
+            b += p[2].into();
+        }
+        px[0] = div.mean(r);
+        px[1] = div.mean(g);
+        px[2] = div.mean(b);
     }
 }
 
@@ -696,8 +803,11 @@ mod tests {
             (12, 9, 4, 9),
             (12, 9, 12, 3),
             (30, 20, 1, 1),
+            // Column sums in u16 up to their limit (257 rows of 255), and in u32 beyond.
+            (6, 514, 2, 2),
+            (4, 600, 2, 1),
         ];
-        for (sw, sh, w, h) in &sizes[sizes.len() - 6..] {
+        for (sw, sh, w, h) in &sizes[sizes.len() - 8..] {
             let r = AreaResizer::new(*sw, *sh, *w, *h);
             assert!(matches!(r.plan, Plan::Block { .. }), "{sw}x{sh} -> {w}x{h} takes the block kernel");
         }
@@ -710,6 +820,12 @@ mod tests {
             // Extremes: all 255 (the largest sums) and all 0.
             let white = RgbImage::filled(sw, sh, [255, 255, 255]);
             assert_eq!(resize_area(&white, w, h), RgbImage::filled(w, h, [255, 255, 255]));
+            // The baseline build of the block kernel gives the bytes of the one this CPU runs.
+            if let Plan::Block { fx, fy, div } = AreaResizer::new(sw, sh, w, h).plan {
+                let mut portable = RgbImage::new(w, h);
+                block_kernel_portable(&img, fx, fy, &div, &mut portable, &mut Vec::new());
+                assert_eq!(portable, want, "{sw}x{sh} -> {w}x{h}, baseline block kernel");
+            }
         }
     }
 
