@@ -22,8 +22,14 @@
 //!   640x480 → 128x96 237 / 208; 1280x720 → 128x72 819 / 356; 256x192 → 128x96 57 / 58;
 //!   96x96 → 100x100 45 / 34; 128x96 → 100x100 61 / 38.
 //!
-//! So the crate is faster (1.1-2.3x on the native integer factors) and within one level
-//! of the exact mean there, but not an area average for fixed non-integer sizes.
+//! - session 22, the block kernel summing rows in u16 lanes and compiled for AVX2 too,
+//!   load below 1, ours with a reused resizer / ours through resize_area / the crate:
+//!   640x480 → 128x96 103 / 105 / 245; 1280x720 → 128x72 148 / 157 / 396; 256x192 → 128x96
+//!   22 / 32 / 41; 96x96 → 100x100 33 / 41 / 28; 128x96 → 100x100 45 / 42 / 27 (the same
+//!   run's old kernel through resize_area: 148, 356, 42 on the three integer factors).
+//!
+//! So ours is faster (1.8-2.7x) and exact on the native integer factors; the crate is faster
+//! on fixed non-integer sizes but no area average there: vrm keeps its own kernel.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;
