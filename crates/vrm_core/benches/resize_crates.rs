@@ -3,8 +3,9 @@
 //!
 //! For each case (a camera size and the working size the preprocessing gives it), the time
 //! per image of
-//! - `vrm_core::preprocess::resize_area` (exact area average, integer kernel, one call per
-//!   image as the public function is used), and
+//! - `vrm_core::preprocess::AreaResizer` (exact area average; one resizer, output and row
+//!   buffer reused, as the preprocessor keeps them per thread), and `resize_area` (the
+//!   same, its weights and output made per call), and
 //! - `fast_image_resize` 6.2 with its box convolution (`ResizeAlg::Convolution(Box)`, the
 //!   area average; one `Resizer` reused, the source borrowed, the destination reused),
 //!
