@@ -14,6 +14,10 @@
 //! - `lazy_search`: a lazy plan query on a 20,000-node 3-D k-NN graph whose validator
 //!   refuses a third of the edges (many rounds): the incremental search against
 //!   Dijkstra from scratch every round (the planner before it);
+//! - `validate_edges` (`none`, `lts`, `itp`): 4,000 edges of a 3,000-node roadmap of a
+//!   planar 2-link arm (two 100×100 views, tracked points on the links) validated one
+//!   after the other against one obstacle per view;
+//! - `plan_query` (`none`, `lts`, `itp`): a lazy plan query on that roadmap;
 //! - `dijkstra_ours` / `dijkstra_petgraph`, `components_ours` / `components_petgraph`:
 //!   the graph code against `petgraph` on the same graph.
 //!
@@ -26,11 +30,14 @@ use std::sync::OnceLock;
 use divan::Bencher;
 use vrm_core::features::Metric;
 use vrm_core::knn::{exact_l2, ExactOptions, KnnGraph};
-use vrm_core::plan::{check_nodes, draw_segment, ObstacleSet, ValidityChecker};
+use vrm_core::plan::{
+    check_nodes, draw_segment, validator_by_name, ObstacleSet, Planner, Query, SweepOptions, Terminal, Validation,
+    ValidityChecker,
+};
 use vrm_core::preprocess::{PreprocessConfig, ProcessedFrameSet, ProcessedView};
 use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
 use vrm_core::search::{dijkstra, shortest_to_goal, IncrementalSearch};
-use vrm_core::{BitMask, JointState, RgbImage};
+use vrm_core::{BitMask, JointState, RgbImage, TrackedPoint};
 
 const SIDE: u32 = 100;
 
@@ -250,6 +257,121 @@ fn components_petgraph(bencher: Bencher) {
     let g = cube_graph();
     let pg = petgraph::graph::UnGraph::<(), f32, u32>::from_edges(g.edges());
     bencher.bench(|| petgraph::algo::connected_components(&pg));
+}
+
+/// Nodes of the arm roadmap of the validator benches (`VRM_BENCH_ARM_N`, default 3000).
+fn arm_n() -> usize {
+    std::env::var("VRM_BENCH_ARM_N").ok().and_then(|v| v.parse().ok()).unwrap_or(3000)
+}
+
+/// A planar 2-link arm at random joint angles, seen by two 100×100 cameras (the second
+/// mirrored and shifted), its links drawn 3 px thick with 6 tracked points per link on
+/// their axes; k = 10 joint-space graph.
+fn arm_roadmap() -> &'static Roadmap {
+    static ROADMAP: OnceLock<Roadmap> = OnceLock::new();
+    ROADMAP.get_or_init(|| {
+        let mut rng = Rng(5);
+        let options = BuildOptions { metric: Metric::Joint, k: 10, ..BuildOptions::default() };
+        let mut builder = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
+        let frames: Vec<ProcessedFrameSet> = (0..arm_n())
+            .map(|i| {
+                let q = [rng.below(6283) as f64 * 1e-3, rng.below(6283) as f64 * 1e-3 - std::f64::consts::PI];
+                let views = [("front", 1.0f32, 0.0f32), ("side", -1.0, 6.0)]
+                    .iter()
+                    .map(|&(camera, mirror, shift)| {
+                        let base = [50.0 + shift, 55.0f32];
+                        let elbow = [base[0] + mirror * 24.0 * q[0].cos() as f32, base[1] + 24.0 * q[0].sin() as f32];
+                        let a = q[0] + q[1];
+                        let tip = [elbow[0] + mirror * 20.0 * a.cos() as f32, elbow[1] + 20.0 * a.sin() as f32];
+                        let mut mask = BitMask::new(SIDE, SIDE);
+                        draw_segment(&mut mask, base, elbow, 3.0);
+                        draw_segment(&mut mask, elbow, tip, 3.0);
+                        let mut foreground = RgbImage::new(SIDE, SIDE);
+                        for y in 0..SIDE {
+                            for x in 0..SIDE {
+                                if mask.get(x, y) {
+                                    foreground.put(x, y, [200, 40, 40]);
+                                }
+                            }
+                        }
+                        let mut points = Vec::new();
+                        for (link, (p, r)) in [(base, elbow), (elbow, tip)].into_iter().enumerate() {
+                            for s in 0..6 {
+                                let t = s as f32 / 5.0;
+                                let (u, v) = (p[0] + t * (r[0] - p[0]), p[1] + t * (r[1] - p[1]));
+                                points.push(TrackedPoint { link: link as u16, u, v, visible: true });
+                            }
+                        }
+                        ProcessedView {
+                            camera: camera.into(),
+                            stamp_ns: i as i64,
+                            foreground,
+                            mask,
+                            links: Vec::new(),
+                            tracked_points: Some(points),
+                        }
+                    })
+                    .collect();
+                ProcessedFrameSet {
+                    time_ns: i as i64,
+                    views,
+                    joints: Some(JointState { names: vec!["q1".into(), "q2".into()], positions: q.to_vec() }),
+                }
+            })
+            .collect();
+        for chunk in frames.chunks(1024) {
+            builder.push(chunk).unwrap();
+        }
+        builder.finish("bench", "bench", Default::default()).unwrap().0
+    })
+}
+
+/// One 14×14 obstacle per view of the arm roadmap, inside the arm's reach.
+fn arm_obstacles() -> ObstacleSet {
+    let rect = |x0: u32, y0: u32| {
+        BitMask::from_fn(SIDE, SIDE, |x, y| (x0..x0 + 14).contains(&x) && (y0..y0 + 14).contains(&y))
+    };
+    ObstacleSet::for_roadmap(arm_roadmap(), vec![rect(62, 62), rect(24, 60)]).unwrap()
+}
+
+const VALIDATORS: [&str; 3] = ["none", "lts", "itp"];
+
+/// The first 4,000 edges of the arm roadmap validated one after the other on this
+/// thread (`is_safe`), per validator.
+#[divan::bench(args = VALIDATORS, sample_count = 10)]
+fn validate_edges(bencher: Bencher, name: &str) {
+    let r = arm_roadmap();
+    let o = arm_obstacles();
+    let validator = validator_by_name(name, SweepOptions { radius: 3.0, ..SweepOptions::default() }).unwrap();
+    let edges: Vec<(usize, usize)> = r.graph.edges().take(4000).map(|(a, b, _)| (a as usize, b as usize)).collect();
+    bencher.bench(|| edges.iter().filter(|&&(a, b)| validator.is_safe(r, &o, a, b).unwrap()).count());
+}
+
+/// A lazy plan query between two far nodes of the arm roadmap, per validator.
+#[divan::bench(args = VALIDATORS, sample_count = 10)]
+fn plan_query(bencher: Bencher, name: &str) {
+    let r = arm_roadmap();
+    let o = arm_obstacles();
+    let statuses = check_nodes(r, &o).unwrap();
+    let validator = validator_by_name(name, SweepOptions { radius: 3.0, ..SweepOptions::default() }).unwrap();
+    // The free nodes nearest to two far poses: the elbow straight, the shoulder at 0.5
+    // and at 3.6 rad.
+    let nearest_free = |q: [f64; 2]| {
+        let d = |i: usize| r.nodes[i].joints.as_deref().map_or(f64::INFINITY, |j| (j[0] - q[0]).hypot(j[1] - q[1]));
+        (0..r.len()).filter(|&i| statuses[i].is_free()).min_by(|&a, &b| d(a).total_cmp(&d(b))).unwrap()
+    };
+    let (start, goal) = (nearest_free([0.5, 0.0]), nearest_free([3.6, 0.0]));
+    let planner =
+        Planner { roadmap: r, statuses: &statuses, obstacles: &o, validator: &*validator, mode: Validation::Lazy };
+    let query = Query { start: Terminal::Node(start), goal: Terminal::Node(goal) };
+    let p = planner.plan(&query, &|_, _| true).unwrap();
+    eprintln!(
+        "plan bench query ({name}): {:?}, {} nodes, {} edges validated",
+        p.status,
+        p.path.len(),
+        p.edges_validated
+    );
+    bencher.bench(|| planner.plan(&query, &|_, _| true).unwrap().path.len());
 }
 
 fn main() {
