@@ -10,6 +10,8 @@
 //!   [`MotionValidator`]: [`NoneValidator`], [`Lts`], [`Itp`], [`Jnst`], and
 //!   [`FnValidator`] for a closure from outside (the simulator's gold standard). An edge
 //!   is **unsafe only if its swept image overlaps the obstacle in every view**.
+//! - [`raster`]: the pixel geometry the validators draw with: thick segments
+//!   ([`draw_segment`]), grown convex hulls ([`fill_hull`]), the distance transform.
 //! - [`pose`]: [`PoseImage`], a start or goal image attached to its nearest nodes; its
 //!   attachment edges are checked by the same validators.
 //! - [`search`]: the [`Planner`]: lazy (LazyPRM, default) or eager edge validation,
@@ -44,6 +46,7 @@
 
 pub mod local;
 pub mod pose;
+pub mod raster;
 pub mod search;
 pub mod validity;
 

@@ -337,23 +337,6 @@ fn itp_cannot_bound_a_link_that_turns_or_shows_its_other_side() {
 }
 
 #[test]
-fn fill_hull_fills_points_strokes_and_polygons() {
-    let mut m = BitMask::new(12, 12);
-    fill_hull(&mut m, &[[5.5, 5.5]], 0.5);
-    assert_eq!(m, pixel(12, 12, 5, 5));
-    let mut m = BitMask::new(12, 12);
-    fill_hull(&mut m, &[[1.5, 1.5], [9.5, 1.5], [5.5, 1.5]], 0.5);
-    assert_eq!(m, BitMask::from_fn(12, 12, |x, y| y == 1 && (1..=9).contains(&x)));
-    // A triangle with its vertices in any order, duplicates and a non-finite point.
-    let mut m = BitMask::new(12, 12);
-    fill_hull(&mut m, &[[10.5, 1.5], [1.5, 1.5], [f32::NAN, 0.0], [1.5, 10.5], [1.5, 1.5]], 0.5);
-    assert_eq!(m, BitMask::from_fn(12, 12, |x, y| x >= 1 && y >= 1 && x + y <= 11));
-    let mut m = BitMask::new(12, 12);
-    fill_hull(&mut m, &[], 3.0);
-    assert!(m.is_empty());
-}
-
-#[test]
 fn robot_half_width_of_a_band_is_its_half_height() {
     // Every node is a horizontal band 5 px tall (half-width 2.5) across a 40 px image.
     let masks: Vec<Vec<BitMask>> =
@@ -901,104 +884,6 @@ fn validity_checker_agrees_with_brute_force_on_random_masks() {
     assert!(err.to_string().contains("cam1"), "{err}");
     let err = check_nodes(&r, &one).unwrap_err();
     assert!(matches!(err, PlanError::ViewCount { expected: 2, actual: 1, .. }), "{err}");
-}
-
-/// Squared distance from `p` to the segment `a–b`, in f64.
-fn segment_dist2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
-    (a[0] + t * dx - p[0]).powi(2) + (a[1] + t * dy - p[1]).powi(2)
-}
-
-/// Squared distance from `p` to the convex hull of `pts` (0 inside), by brute force: a
-/// hull edge has every point on its left (or on it); inside is left of every hull edge.
-fn hull_dist2(p: [f64; 2], pts: &[[f64; 2]]) -> f64 {
-    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-    let mut edges = Vec::new();
-    for (i, &a) in pts.iter().enumerate() {
-        for (j, &b) in pts.iter().enumerate() {
-            if i != j && a != b && pts.iter().all(|&c| cross(a, b, c) >= 0.0) {
-                edges.push((a, b));
-            }
-        }
-    }
-    let nearest = pts.iter().map(|&a| segment_dist2(p, a, a)).fold(f64::INFINITY, f64::min);
-    let to_edges = edges.iter().map(|&(a, b)| segment_dist2(p, a, b)).fold(nearest, f64::min);
-    let area_spanned = pts.iter().any(|&a| pts.iter().any(|&b| pts.iter().any(|&c| cross(a, b, c).abs() > 1e-9)));
-    if area_spanned && edges.iter().all(|&(a, b)| cross(a, b, p) >= 0.0) {
-        0.0
-    } else {
-        to_edges
-    }
-}
-
-/// Checks `mask` against the reference distance `dist2(pixel centre)`: pixels clearly
-/// within `r` (a slack for the f32 arithmetic) are set, pixels clearly outside are not.
-fn assert_drawn(mask: &BitMask, r: f64, dist2: impl Fn([f64; 2]) -> f64, what: &str) -> (usize, usize) {
-    let r2 = r * r;
-    let (mut inside, mut outside) = (0, 0);
-    for y in 0..mask.height() {
-        for x in 0..mask.width() {
-            let d2 = dist2([f64::from(x) + 0.5, f64::from(y) + 0.5]);
-            if d2 <= r2 - 1e-3 {
-                assert!(mask.get(x, y), "{what}: ({x}, {y}) at distance² {d2} ≤ {r2} is not drawn");
-                inside += 1;
-            } else if d2 > r2 + 1e-3 {
-                assert!(!mask.get(x, y), "{what}: ({x}, {y}) at distance² {d2} > {r2} is drawn");
-                outside += 1;
-            }
-        }
-    }
-    (inside, outside)
-}
-
-#[test]
-fn draw_segment_and_fill_hull_agree_with_brute_force_distances() {
-    let mut rng = Rng(0x7e57_5e9e_a11d_0c0a);
-    // Coordinates on a 1/8 px lattice from 4 px outside the 24x16 mask to 4 px beyond it.
-    let coord = |rng: &mut Rng, len: u32| (rng.below(8 * (len + 8)) as f32) / 8.0 - 4.0;
-    let (mut inside, mut outside, mut clipped) = (0, 0, 0);
-    for case in 0..300 {
-        let a = [coord(&mut rng, 24), coord(&mut rng, 16)];
-        let b = if case % 10 == 0 { a } else { [coord(&mut rng, 24), coord(&mut rng, 16)] };
-        let radius = rng.below(13) as f32 / 4.0; // 0 to 3 px: below 0.5 draws at 0.5
-        let mut m = BitMask::new(24, 16);
-        draw_segment(&mut m, a, b, radius);
-        let r = f64::from(radius.max(0.5));
-        let (a64, b64) = (a.map(f64::from), b.map(f64::from));
-        let (i, o) = assert_drawn(&m, r, |p| segment_dist2(p, a64, b64), &format!("segment {a:?}-{b:?} r {radius}"));
-        inside += i;
-        outside += o;
-        let off = |p: [f32; 2]| p[0] < 0.0 || p[1] < 0.0 || p[0] > 24.0 || p[1] > 16.0;
-        clipped += usize::from((off(a) || off(b)) && i > 0);
-    }
-    assert!(inside > 1000 && outside > 1000 && clipped > 20, "{inside} {outside} {clipped}");
-    // Hulls of 1 to 7 points.
-    let (mut inside, mut outside) = (0, 0);
-    for case in 0..200 {
-        let pts: Vec<[f32; 2]> = (0..1 + case % 7).map(|_| [coord(&mut rng, 24), coord(&mut rng, 16)]).collect();
-        let radius = rng.below(9) as f32 / 4.0;
-        let mut m = BitMask::new(24, 16);
-        fill_hull(&mut m, &pts, radius);
-        let r = f64::from(radius.max(0.5));
-        let p64: Vec<[f64; 2]> = pts.iter().map(|p| p.map(f64::from)).collect();
-        let (i, o) = assert_drawn(&m, r, |p| hull_dist2(p, &p64), &format!("hull {pts:?} r {radius}"));
-        inside += i;
-        outside += o;
-    }
-    assert!(inside > 3000 && outside > 3000, "{inside} {outside}");
-    // Non-finite ends draw nothing; an empty mask takes no pixel.
-    let mut m = BitMask::new(8, 8);
-    draw_segment(&mut m, [f32::NAN, 1.0], [2.0, 2.0], 1.0);
-    draw_segment(&mut m, [1.0, 1.0], [2.0, f32::INFINITY], 1.0);
-    assert!(m.is_empty());
-    draw_segment(&mut m, [1.5, 1.5], [1.5, 1.5], f32::NAN);
-    assert_eq!(m, pixel(8, 8, 1, 1), "a non-finite radius draws the thinnest stroke");
-    let mut empty = BitMask::new(0, 0);
-    draw_segment(&mut empty, [0.0, 0.0], [3.0, 3.0], 2.0);
-    fill_hull(&mut empty, &[[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]], 2.0);
-    assert_eq!(empty.count(), 0);
 }
 
 #[test]

@@ -1,0 +1,287 @@
+//! [`Itp`]: ideal tracked points, the hull of each link's points in both poses; and
+//! [`robot_half_width`], the growth of those hulls.
+
+use rayon::prelude::*;
+
+use super::{start_pose_swept, start_swept, MotionValidator};
+use crate::plan::pose::PoseImage;
+use crate::plan::raster::{fill_all, fill_hull_with, inside_distance, orientation_triangle, signed_area};
+use crate::plan::validity::ObstacleSet;
+use crate::plan::PlanError;
+use crate::roadmap::Roadmap;
+use crate::{BitMask, TrackedPoint};
+
+/// Ideal tracked points: per view, `u ∪ v` plus, for every link, the convex hull of
+/// that link's tracked points in `u` and in `v`, grown by [`radius`](Self::radius). As the
+/// points move from their place in `u` to their place in `v`, the link between them
+/// stays inside that hull; the growth covers the link's body around its points.
+///
+/// That holds while the points move on nearly straight lines, i.e. while no link turns
+/// much in the image. A link whose direction (from its first tracked point to any other
+/// of its points) turns by more than [`max_turn`](Self::max_turn) between `u` and `v`
+/// breaks it: two poses can look alike while the motion between them swings a link
+/// through half a turn (a planar arm folded over itself, seen from above). In such a
+/// view the sweep is unknown, so the view's swept image is the whole image: that view
+/// cannot prove the edge safe, and the other views decide (the every-view rule). The
+/// same holds when a link turns over out of the image plane: a triangle of its points is
+/// mirrored, or most of its points change visibility.
+///
+/// Points are ideal (tracked through occlusion: their positions are used whether or not
+/// they are seen; the `visible` flag only feeds the visibility test); needs
+/// `roadmap.tracked` (and, for an attachment edge, the pose's tracked points; without
+/// them the attachment edge is checked by superimposition).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Itp {
+    /// Half-thickness of the link bodies, pixels (see [`robot_half_width`]).
+    pub radius: f32,
+    /// Largest turn of a link in the image, radians, that the straight-line sweep is
+    /// trusted for (default 30°).
+    pub max_turn: f32,
+    /// Point pairs closer than this in the image, pixels, have no reliable direction and
+    /// are not tested for turning (default 3).
+    pub min_link_px: f32,
+    /// Largest fraction of a link's points that may change visibility between `u` and
+    /// `v` (default 0.3; 1 disables the test). A link that turns its other side to the
+    /// camera hides the points it showed, with no turn in the image.
+    pub max_visibility_flips: f32,
+    /// A link whose points span a triangle of at least this doubled area (px², in both
+    /// poses) whose orientation is mirrored between `u` and `v` has turned over out of
+    /// the image plane (default 4; points on one line span none and are not tested).
+    pub min_flip_area_px: f32,
+}
+
+impl Default for Itp {
+    fn default() -> Self {
+        Self::new(1.0)
+    }
+}
+
+impl Itp {
+    /// ITP with strokes of half-thickness `radius` pixels and the default turn limit.
+    #[must_use]
+    pub fn new(radius: f32) -> Self {
+        Self {
+            radius,
+            max_turn: 30f32.to_radians(),
+            min_link_px: 3.0,
+            max_visibility_flips: 0.3,
+            min_flip_area_px: 4.0,
+        }
+    }
+
+    /// Draws the sweep of one view into `mask` (which holds `u ∪ v`): per link (points
+    /// grouped by `link`, matched by index between the two poses), the hull of its
+    /// points in both poses; the whole image when a link cannot be bounded that way.
+    fn sweep(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint]) {
+        with_hulls(|s| self.sweep_with(mask, a, b, s));
+    }
+
+    fn sweep_with(&self, mask: &mut BitMask, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) {
+        s.collect_links(a);
+        for li in 0..s.links.len() {
+            s.link_pairs(li, a, b);
+            if !self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv) {
+                fill_all(mask);
+                return;
+            }
+            s.points.clear();
+            s.points.extend(s.pairs.iter().flat_map(|(p, q)| [[p.u, p.v], [q.u, q.v]]));
+            fill_hull_with(mask, &s.points, self.radius, &mut s.pts, &mut s.hull);
+        }
+    }
+
+    /// True when every link's sweep between the view's points `a` (in `u`) and `b` (in `v`)
+    /// is bounded by the hull of its points ([`sweep_is_bounded`](Self::sweep_is_bounded)),
+    /// the test [`sweep_with`](Self::sweep_with) makes before drawing each link.
+    fn links_bounded(&self, a: &[TrackedPoint], b: &[TrackedPoint]) -> bool {
+        with_hulls(|s| {
+            s.collect_links(a);
+            (0..s.links.len()).all(|li| {
+                s.link_pairs(li, a, b);
+                self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv)
+            })
+        })
+    }
+
+    /// False when one link's points, `(in u, in v)`, move in a way the hull of their
+    /// positions does not bound: the link turns too far in the image, turns over out of
+    /// it, or shows its other side.
+    fn sweep_is_bounded(
+        &self,
+        pairs: &[(TrackedPoint, TrackedPoint)],
+        pu: &mut Vec<[f32; 2]>,
+        pv: &mut Vec<[f32; 2]>,
+    ) -> bool {
+        let Some(&(pa, qa)) = pairs.first() else {
+            return true;
+        };
+        // The link is rigid: the vector from its first point to any other turns with it
+        // (in the image, up to foreshortening).
+        for &(p, q) in &pairs[1..] {
+            let du = [p.u - pa.u, p.v - pa.v];
+            let dv = [q.u - qa.u, q.v - qa.v];
+            let (lu, lv) = (du[0].hypot(du[1]), dv[0].hypot(dv[1]));
+            if lu >= self.min_link_px && lv >= self.min_link_px {
+                let cos = ((du[0] * dv[0] + du[1] * dv[1]) / (lu * lv)).clamp(-1.0, 1.0);
+                if cos.acos() > self.max_turn {
+                    return false;
+                }
+            }
+        }
+        // A motion in the image plane keeps the orientation of the link's points; only a
+        // turn out of the image plane through edge-on mirrors it. The orientation is that
+        // of the triangle of three of them: the first, the one farthest from it, and the
+        // one farthest from the line through those two (chosen in `u`, the same points
+        // in `v`).
+        pu.clear();
+        pv.clear();
+        pu.extend(pairs.iter().map(|(p, _)| [p.u, p.v]));
+        pv.extend(pairs.iter().map(|(_, q)| [q.u, q.v]));
+        if let Some([i0, i1, i2]) = orientation_triangle(pu) {
+            let (area_u, area_v) = (signed_area(pu[i0], pu[i1], pu[i2]), signed_area(pv[i0], pv[i1], pv[i2]));
+            if area_u.abs() >= self.min_flip_area_px
+                && area_v.abs() >= self.min_flip_area_px
+                && (area_u > 0.0) != (area_v > 0.0)
+            {
+                return false;
+            }
+        }
+        // Most of the link's points went out of sight or came into it: the link turned
+        // its other side to the camera, which no image shows as a turn.
+        let flips = pairs.iter().filter(|(p, q)| p.visible != q.visible).count();
+        !(self.max_visibility_flips < 1.0 && flips as f32 > self.max_visibility_flips * pairs.len() as f32)
+    }
+}
+
+impl MotionValidator for Itp {
+    fn name(&self) -> &str {
+        "itp"
+    }
+
+    /// Refused without drawing: in every view some link's sweep is unbounded (its swept
+    /// image is the whole image) and the view has an obstacle, so the edge overlaps the
+    /// obstacle in every view. Most of the edges ITP refuses are such (a link turns more
+    /// than [`max_turn`](Self::max_turn)), and telling them costs a few comparisons of
+    /// tracked points instead of a raster per view.
+    fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
+        let Some(tracked) = roadmap.tracked.as_ref() else {
+            return false;
+        };
+        if tracked.is_empty()
+            || tracked.len() != roadmap.views.len()
+            || obstacles.masks().len() != tracked.len()
+            || tracked.iter().any(|t| u >= t.len() || v >= t.len())
+        {
+            return false;
+        }
+        tracked
+            .iter()
+            .zip(obstacles.masks())
+            .all(|(t, o)| !o.is_empty() && !self.links_bounded(t.points(u), t.points(v)))
+    }
+
+    fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        let tracked =
+            roadmap.tracked.as_ref().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
+        if tracked.len() != roadmap.views.len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
+            return Err(PlanError::Missing { validator: "itp", what: "tracked points for every view and node" });
+        }
+        start_swept(roadmap, u, v, out)?;
+        for (m, t) in out.iter_mut().zip(tracked) {
+            self.sweep(m, t.points(u), t.points(v));
+        }
+        Ok(())
+    }
+
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
+        start_pose_swept(roadmap, pose, node, out)?;
+        let (Some(tracked), Some(own)) = (roadmap.tracked.as_ref(), pose.tracked.as_ref()) else {
+            return Ok(());
+        };
+        for ((m, t), p) in out.iter_mut().zip(tracked).zip(own) {
+            if node < t.len() {
+                self.sweep(m, p, t.points(node));
+            }
+        }
+        Ok(())
+    }
+}
+
+thread_local! {
+    /// Each thread's scratch for ITP's hulls.
+    static HULLS: std::cell::RefCell<HullScratch> = std::cell::RefCell::new(HullScratch::default());
+}
+
+/// Buffers of ITP's sweep, reused from edge to edge.
+#[derive(Default)]
+struct HullScratch {
+    links: Vec<u16>,
+    pairs: Vec<(TrackedPoint, TrackedPoint)>,
+    pu: Vec<[f32; 2]>,
+    pv: Vec<[f32; 2]>,
+    points: Vec<[f32; 2]>,
+    pts: Vec<[f32; 2]>,
+    hull: Vec<[f32; 2]>,
+}
+
+/// `f` with the thread's [`HULLS`] scratch (a fresh one when it is in use).
+fn with_hulls<R>(f: impl FnOnce(&mut HullScratch) -> R) -> R {
+    HULLS.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut scratch) => f(&mut scratch),
+        Err(_) => f(&mut HullScratch::default()),
+    })
+}
+
+impl HullScratch {
+    /// The links of the view's points `a`, sorted, once each, into `links`.
+    fn collect_links(&mut self, a: &[TrackedPoint]) {
+        self.links.clear();
+        self.links.extend(a.iter().map(|p| p.link));
+        self.links.sort_unstable();
+        self.links.dedup();
+    }
+
+    /// The points of link `self.links[li]` in `a` and `b`, matched by index, into `pairs`.
+    fn link_pairs(&mut self, li: usize, a: &[TrackedPoint], b: &[TrackedPoint]) {
+        let link = self.links[li];
+        self.pairs.clear();
+        self.pairs.extend(a.iter().zip(b).filter(|(p, q)| p.link == link && q.link == link).map(|(p, q)| (*p, *q)));
+    }
+}
+
+/// The robot's half-thickness in the images, pixels: per view, twice the mean distance
+/// of a foreground pixel to the background (for a band of half-width `w` that mean is
+/// `w / 2`) over up to `samples` nodes spread over the roadmap, the largest over the
+/// views; at least 0.5. This is the growth of [`Itp`]'s hulls: the links are bodies of
+/// this thickness around their tracked points.
+#[must_use]
+pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
+    let n = roadmap.len();
+    let picks: Vec<usize> = if n == 0 || samples == 0 {
+        Vec::new()
+    } else {
+        let step = (n / samples.min(n)).max(1);
+        (0..n).step_by(step).take(samples).collect()
+    };
+    let mut best = 0.5f32;
+    for view in &roadmap.views {
+        let (sum, count) = picks
+            .par_iter()
+            .filter(|&&i| i < view.len())
+            .map(|&i| {
+                let d = view.mask(i).map(|m| inside_distance(&m)).unwrap_or_default();
+                (d.iter().map(|&x| f64::from(x)).sum::<f64>(), d.iter().filter(|&&x| x > 0.0).count())
+            })
+            .reduce(|| (0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        if count > 0 {
+            best = best.max((2.0 * sum / count as f64) as f32);
+        }
+    }
+    best
+}
