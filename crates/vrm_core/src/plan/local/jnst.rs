@@ -1,5 +1,7 @@
 //! [`Jnst`]: joins of nearest Shi-Tomasi features between the edge's ends.
 
+use std::borrow::Cow;
+
 use rayon::prelude::*;
 
 use super::{start_pose_swept, start_swept, MotionValidator};
@@ -59,14 +61,16 @@ impl Jnst {
         Ok(Self { radius, features: Some(features) })
     }
 
-    fn features_of(&self, roadmap: &Roadmap, i: usize) -> Result<StFeatures, PlanError> {
+    /// Node `i`'s features: borrowed when precomputed or in the roadmap (no copy per
+    /// edge), computed otherwise.
+    fn features_of<'a>(&'a self, roadmap: &'a Roadmap, i: usize) -> Result<Cow<'a, StFeatures>, PlanError> {
         if let Some(f) = self.features.as_ref().and_then(|f| f.get(i)) {
-            return Ok(f.clone());
+            return Ok(Cow::Borrowed(f));
         }
         if let Some(f) = roadmap.st.as_ref().and_then(|f| f.get(i)) {
-            return Ok(f.clone());
+            return Ok(Cow::Borrowed(f));
         }
-        compute_features(roadmap, i, &roadmap.params.shi_tomasi)
+        compute_features(roadmap, i, &roadmap.params.shi_tomasi).map(Cow::Owned)
     }
 
     /// Draws the joins between two feature sets, view by view and link by link.

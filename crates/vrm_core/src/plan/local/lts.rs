@@ -66,7 +66,7 @@ impl MotionValidator for Lts {
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         start_swept(roadmap, u, v, out)?;
         // The common neighbours of `X^(u,v)` (as `support`), merged in place.
-        Self::for_each_common_neighbor(roadmap, u, v, |q| or_node_masks(roadmap, &[q], out))
+        Self::for_each_common_neighbor(roadmap, u, v, |q| or_node_masks(roadmap, std::iter::once(q), out))
     }
 
     /// The pose's neighbourhood is the nodes it is attached to, so `X^(pose, node)` is
@@ -79,29 +79,26 @@ impl MotionValidator for Lts {
         out: &mut [BitMask],
     ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
-        let common: Vec<usize> = if node < roadmap.graph.len() {
-            let neighbours = roadmap.graph.neighbors(node);
-            pose.near
-                .iter()
-                .map(|&(q, _)| q)
-                .filter(|&q| q != node && neighbours.binary_search(&(q as u32)).is_ok())
-                .collect()
-        } else {
-            Vec::new()
-        };
-        or_node_masks(roadmap, &common, out)?;
-        Ok(())
+        let neighbours: &[u32] = if node < roadmap.graph.len() { roadmap.graph.neighbors(node) } else { &[] };
+        let common =
+            pose.near.iter().map(|&(q, _)| q).filter(|&q| q != node && neighbours.binary_search(&(q as u32)).is_ok());
+        or_node_masks(roadmap, common, out)
     }
 }
 
 /// ORs the masks of `nodes` into `out`, view by view, in place; a node out of range is
-/// an error.
-fn or_node_masks(roadmap: &Roadmap, nodes: &[usize], out: &mut [BitMask]) -> Result<(), PlanError> {
-    for &q in nodes {
+/// an error (every node is checked before any is ORed). `nodes` is walked once per view
+/// and once for the checks, so that nothing is collected per edge.
+fn or_node_masks(
+    roadmap: &Roadmap,
+    nodes: impl Iterator<Item = usize> + Clone,
+    out: &mut [BitMask],
+) -> Result<(), PlanError> {
+    for q in nodes.clone() {
         check_node(roadmap, q)?;
     }
     for (v_index, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
-        for &q in nodes {
+        for q in nodes.clone() {
             m.or_words(view.mask_words(q)).map_err(|e| mask_error(roadmap, v_index, e))?;
         }
     }
