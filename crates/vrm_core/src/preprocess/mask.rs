@@ -1,6 +1,11 @@
 //! Foreground masks by colour distance to the background, with a small clean-up, and the
 //! foreground RGB image (background pixels zero).
 //!
+//! One entry point, [`foreground_mask`]: the [`ForegroundOptions`] carry the
+//! [`ForegroundParams`] (decision and clean-up, as configured) and, for pixels whose
+//! background is unknown, a [`ColorOverride`]; a [`ForegroundScratch`] is the working
+//! memory kept between calls.
+//!
 //! # Decision
 //! A pixel is foreground when the distance between its colour and the background's is
 //! **strictly greater** than `threshold`; the distance is either the largest absolute
@@ -103,50 +108,55 @@ impl Default for ForegroundParams {
     }
 }
 
-/// Reusable working memory for [`foreground_mask_with`] (a byte per channel sample and
-/// the run tables of the clean-up); keep one per thread to avoid allocating per frame
-/// (the [`Preprocessor`](super::Preprocessor) does).
+/// Reusable working memory for [`foreground_mask`] (a byte per channel sample and the run
+/// tables of the clean-up); keep one per thread to avoid allocating per frame (the
+/// [`Preprocessor`](super::Preprocessor) does).
 #[derive(Debug, Clone, Default)]
 pub struct ForegroundScratch {
     exceed: Vec<u8>,
     runs: Runs,
 }
 
-/// The foreground mask of `image` against `background` (same size), cleaned up.
+/// Pixels whose background was never seen: decided by colour (robot iff within
+/// `tolerance` of a link colour) instead of by difference to the background.
+#[derive(Debug, Clone, Copy)]
+pub struct ColorOverride<'a> {
+    /// The pixels decided by colour; ignored unless it has the image's size.
+    pub pixels: &'a BitMask,
+    /// The links' colours.
+    pub colors: &'a [[u8; 3]],
+    /// Largest colour distance of a robot pixel to a link colour.
+    pub tolerance: u16,
+}
+
+/// What [`foreground_mask`] computes: the decision and clean-up parameters and, for the
+/// pixels whose background is unknown, a decision by colour. The default is
+/// [`ForegroundParams::default`] without override.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ForegroundOptions<'a> {
+    /// Colour distance, threshold and clean-up (see the [module docs](self)).
+    pub params: ForegroundParams,
+    /// Pixels decided by link colour, before the clean-up; `None`: every pixel by
+    /// difference to the background.
+    pub color_override: Option<ColorOverride<'a>>,
+}
+
+impl From<ForegroundParams> for ForegroundOptions<'_> {
+    fn from(params: ForegroundParams) -> Self {
+        Self { params, color_override: None }
+    }
+}
+
+/// The foreground mask of `image` against `background` (same size), with the
+/// `options`' colour override applied, cleaned up; `scratch` is working memory reused
+/// from call to call.
 pub fn foreground_mask(
     image: &RgbImage,
     background: &RgbImage,
-    params: &ForegroundParams,
-) -> Result<BitMask, PreprocessError> {
-    foreground_mask_with(image, background, params, &mut ForegroundScratch::default())
-}
-
-/// [`foreground_mask`] with caller-provided working memory.
-pub fn foreground_mask_with(
-    image: &RgbImage,
-    background: &RgbImage,
-    params: &ForegroundParams,
+    options: &ForegroundOptions<'_>,
     scratch: &mut ForegroundScratch,
 ) -> Result<BitMask, PreprocessError> {
-    foreground_mask_full(image, background, params, None, scratch)
-}
-
-/// Pixels whose background was never seen: decided by colour (robot iff within
-/// `tolerance` of a link colour) instead of by difference to the background.
-pub(crate) struct ColorOverride<'a> {
-    pub(crate) pixels: &'a BitMask,
-    pub(crate) colors: &'a [[u8; 3]],
-    pub(crate) tolerance: u16,
-}
-
-/// The foreground mask with an optional [`ColorOverride`], applied before the clean-up.
-pub(crate) fn foreground_mask_full(
-    image: &RgbImage,
-    background: &RgbImage,
-    params: &ForegroundParams,
-    color_override: Option<&ColorOverride<'_>>,
-    scratch: &mut ForegroundScratch,
-) -> Result<BitMask, PreprocessError> {
+    let (params, color_override) = (&options.params, options.color_override.as_ref());
     let (w, h) = (image.width(), image.height());
     if background.width() != w || background.height() != h {
         return Err(size_error(background.width(), background.height(), w, h));
@@ -188,28 +198,25 @@ pub(crate) fn foreground_mask_full(
     let (w, h) = (w as usize, h as usize);
     if params.min_component > 1 {
         // Remove foreground components of fewer than `min_component` pixels.
-        let eight = params.connectivity == Connectivity::Eight;
-        scratch.runs.prune(words, w, h, false, eight, params.min_component as usize, false);
+        let specks = Prune {
+            pixels: PixelClass::Set,
+            connectivity: params.connectivity,
+            keep_at: params.min_component as usize,
+            keep_border_touching: false,
+        };
+        scratch.runs.prune(words, w, h, &specks);
     }
     if params.max_hole > 0 {
         // Fill background components of at most `max_hole` pixels off the border.
-        let eight = params.connectivity.dual() == Connectivity::Eight;
-        scratch.runs.prune(words, w, h, true, eight, params.max_hole as usize + 1, true);
+        let holes = Prune {
+            pixels: PixelClass::Clear,
+            connectivity: params.connectivity.dual(),
+            keep_at: params.max_hole as usize + 1,
+            keep_border_touching: true,
+        };
+        scratch.runs.prune(words, w, h, &holes);
     }
     Ok(mask)
-}
-
-/// The foreground mask and the foreground RGB image.
-pub(crate) fn foreground_with(
-    image: &RgbImage,
-    background: &RgbImage,
-    params: &ForegroundParams,
-    color_override: Option<&ColorOverride<'_>>,
-    scratch: &mut ForegroundScratch,
-) -> Result<(BitMask, RgbImage), PreprocessError> {
-    let mask = foreground_mask_full(image, background, params, color_override, scratch)?;
-    let out = foreground_image(image, &mask)?;
-    Ok((mask, out))
 }
 
 /// `image` where `mask` is set, zero elsewhere; black robot pixels become `[1, 1, 1]`
@@ -351,6 +358,28 @@ struct Run {
     x1: u32,
 }
 
+/// The pixels a pass of the clean-up takes components of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PixelClass {
+    /// Set bits: foreground components.
+    Set,
+    /// Clear bits: background components (holes).
+    Clear,
+}
+
+/// One pass of the clean-up: which components are flipped to the other class.
+#[derive(Debug, Clone, Copy)]
+struct Prune {
+    /// The class whose components are taken.
+    pixels: PixelClass,
+    /// How its pixels connect.
+    connectivity: Connectivity,
+    /// Components of fewer pixels are flipped.
+    keep_at: usize,
+    /// Components that touch the image border are kept whatever their size.
+    keep_border_touching: bool,
+}
+
 /// Run-based connected components (union-find over the runs of consecutive rows): the
 /// work is linear in words plus runs, not in pixels.
 #[derive(Debug, Clone, Default)]
@@ -366,25 +395,15 @@ struct Runs {
 }
 
 impl Runs {
-    /// Components of set bits (`invert == false`) or clear bits (`invert == true`) under
-    /// 8- or 4-connectivity; every component with fewer than `keep_at` pixels that does
-    /// not touch the border (when `border_keeps`) is flipped to the other class.
-    #[allow(clippy::too_many_arguments)]
-    fn prune(
-        &mut self,
-        words: &mut [u64],
-        w: usize,
-        h: usize,
-        invert: bool,
-        eight: bool,
-        keep_at: usize,
-        border_keeps: bool,
-    ) {
+    /// Components of `prune.pixels` under `prune.connectivity`; every component with fewer
+    /// than `prune.keep_at` pixels (unless it touches the border and
+    /// `prune.keep_border_touching`) is flipped to the other class.
+    fn prune(&mut self, words: &mut [u64], w: usize, h: usize, prune: &Prune) {
         if w == 0 || h == 0 {
             return;
         }
         let wpr = w.div_ceil(64);
-        self.collect(words, w, h, wpr, invert);
+        self.collect(words, w, h, wpr, prune.pixels);
         let n = self.runs.len();
         self.parent.clear();
         self.parent.extend(0..n as u32);
@@ -396,7 +415,7 @@ impl Runs {
         }
         // Reach: runs [a0, a1) and [b0, b1) in consecutive rows touch when they overlap
         // (4-connectivity) or overlap after growing by one pixel (8-connectivity).
-        let reach = u32::from(eight);
+        let reach = u32::from(prune.connectivity == Connectivity::Eight);
         for y in 1..h {
             let (mut i, pe) = (self.row_start[y - 1] as usize, self.row_start[y] as usize);
             let (mut j, ce) = (self.row_start[y] as usize, self.row_start[y + 1] as usize);
@@ -414,17 +433,18 @@ impl Runs {
         }
         for k in 0..n {
             let root = self.find(k);
-            let small = (self.size[root] as usize) < keep_at;
-            if small && !(border_keeps && self.border[root]) {
+            let small = (self.size[root] as usize) < prune.keep_at;
+            if small && !(prune.keep_border_touching && self.border[root]) {
                 let r = self.runs[k];
                 let row = &mut words[r.y as usize * wpr..(r.y as usize + 1) * wpr];
-                fill_range(row, r.x0 as usize, r.x1 as usize, invert);
+                // Flipped to the other class: clear pixels become set and set ones clear.
+                fill_range(row, r.x0 as usize, r.x1 as usize, prune.pixels == PixelClass::Clear);
             }
         }
     }
 
-    /// Extracts the runs of every row.
-    fn collect(&mut self, words: &[u64], w: usize, h: usize, wpr: usize, invert: bool) {
+    /// Extracts the runs of `pixels` of every row.
+    fn collect(&mut self, words: &[u64], w: usize, h: usize, wpr: usize, pixels: PixelClass) {
         self.runs.clear();
         self.row_start.clear();
         let tail = w % 64;
@@ -434,7 +454,7 @@ impl Runs {
             let mut open: Option<(u32, u32)> = None;
             for wi in 0..wpr {
                 let mut v = words[y * wpr + wi];
-                if invert {
+                if pixels == PixelClass::Clear {
                     v = !v;
                 }
                 if wi + 1 == wpr {
@@ -506,6 +526,11 @@ fn fill_range(row: &mut [u64], x0: usize, x1: usize, value: bool) {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    /// The foreground mask with `params` (no colour override) and fresh working memory.
+    fn mask_of(image: &RgbImage, background: &RgbImage, params: &ForegroundParams) -> Result<BitMask, PreprocessError> {
+        foreground_mask(image, background, &ForegroundOptions::from(*params), &mut ForegroundScratch::default())
+    }
 
     /// Tiny deterministic xorshift64* generator for test noise.
     pub(crate) struct XorShift(pub u64);
@@ -660,7 +685,7 @@ pub(crate) mod tests {
                             }
                         }
                         let bg = RgbImage::new(w, h);
-                        let got = foreground_mask_with(&img, &bg, &params, &mut scratch).unwrap();
+                        let got = foreground_mask(&img, &bg, &ForegroundOptions::from(params), &mut scratch).unwrap();
                         let want = reference_cleanup(&raw, &params);
                         assert_eq!(got, want, "{w}x{h} density {density} {params:?}");
                         checked += 1;
@@ -685,7 +710,7 @@ pub(crate) mod tests {
             no_cleanup(),
             ForegroundParams { distance: ColorDistance::Euclidean, ..ForegroundParams::default() },
         ] {
-            let m = foreground_mask(&img, &bg, &params).unwrap();
+            let m = mask_of(&img, &bg, &params).unwrap();
             assert_eq!(m.iou(&truth), 1.0, "{params:?}");
         }
     }
@@ -703,8 +728,9 @@ pub(crate) mod tests {
             add_noise(&mut bg, 3.0, &mut rng);
             let mut img = draw(&clean_bg, &truth, ROBOT);
             add_noise(&mut img, 3.0, &mut rng);
-            let raw = foreground_mask_with(&img, &bg, &no_cleanup(), &mut scratch).unwrap();
-            let m = foreground_mask_with(&img, &bg, &ForegroundParams::default(), &mut scratch).unwrap();
+            let raw = foreground_mask(&img, &bg, &ForegroundOptions::from(no_cleanup()), &mut scratch).unwrap();
+            let m = foreground_mask(&img, &bg, &ForegroundOptions::from(ForegroundParams::default()), &mut scratch)
+                .unwrap();
             worst_raw = worst_raw.min(raw.iou(&truth));
             worst = worst.min(m.iou(&truth));
         }
@@ -722,8 +748,8 @@ pub(crate) mod tests {
         let truth = BitMask::from_fn(100, 100, shape);
         let mut img = draw(&bg, &truth, [140, 80, 60]);
         add_noise(&mut img, 8.0, &mut rng);
-        let raw = foreground_mask(&img, &bg, &no_cleanup()).unwrap();
-        let m = foreground_mask(&img, &bg, &ForegroundParams::default()).unwrap();
+        let raw = mask_of(&img, &bg, &no_cleanup()).unwrap();
+        let m = mask_of(&img, &bg, &ForegroundParams::default()).unwrap();
         let (iou_raw, iou) = (raw.iou(&truth), m.iou(&truth));
         println!("sigma 8: IoU raw {iou_raw:.5}, cleaned {iou:.5}");
         assert!(iou > iou_raw);
@@ -747,9 +773,9 @@ pub(crate) mod tests {
         for (x, y) in [(12, 10), (20, 17), (17, 13), (16, 13), (18, 13), (17, 12), (17, 14)] {
             img.put(x, y, bg.get(x, y).unwrap());
         }
-        let raw = foreground_mask(&img, &bg, &no_cleanup()).unwrap();
+        let raw = mask_of(&img, &bg, &no_cleanup()).unwrap();
         assert_eq!(raw.count(), truth.count() - 7 + 9);
-        let m = foreground_mask(&img, &bg, &ForegroundParams::default()).unwrap();
+        let m = mask_of(&img, &bg, &ForegroundParams::default()).unwrap();
         assert_eq!(m, truth);
     }
 
@@ -781,7 +807,7 @@ pub(crate) mod tests {
                 }
             }
         }
-        let m = foreground_mask(&img, &bg, &ForegroundParams::default()).unwrap();
+        let m = mask_of(&img, &bg, &ForegroundParams::default()).unwrap();
         assert!((2..7).all(|x| m.get(x, 2)));
         assert!((2..6).all(|x| !m.get(x, 10)));
         assert!(!m.get(14, 5) && !m.get(13, 6));
@@ -799,16 +825,16 @@ pub(crate) mod tests {
             img.put(x, y, [99, 99, 99]);
         }
         let fill = ForegroundParams { min_component: 0, max_hole: 5, ..Default::default() };
-        let m = foreground_mask(&img, &bg, &fill).unwrap();
+        let m = mask_of(&img, &bg, &fill).unwrap();
         // Inside: (4,3), (3,4), (4,4), (5,4), (4,5): a 4-connected hole of 5 pixels.
         assert_eq!(m.count(), 8 + 5);
         // With 4-connected foreground the diamond's corners do not join: the inside leaks
         // (8-connected background) and nothing is filled.
         let four = ForegroundParams { connectivity: Connectivity::Four, ..fill };
-        assert_eq!(foreground_mask(&img, &bg, &four).unwrap().count(), 8);
+        assert_eq!(mask_of(&img, &bg, &four).unwrap().count(), 8);
         // And with 4-connectivity the outline's pixels are 8 separate components: removed.
         let prune = ForegroundParams { min_component: 2, ..four };
-        assert_eq!(foreground_mask(&img, &bg, &prune).unwrap().count(), 0);
+        assert_eq!(mask_of(&img, &bg, &prune).unwrap().count(), 0);
     }
 
     #[test]
@@ -819,10 +845,10 @@ pub(crate) mod tests {
         img.put(1, 0, [121, 100, 100]); // max 21
         img.put(2, 0, [115, 115, 100]); // max 15, euclid 21.2
         let p = ForegroundParams { min_component: 0, max_hole: 0, ..Default::default() };
-        let m = foreground_mask(&img, &bg, &p).unwrap();
+        let m = mask_of(&img, &bg, &p).unwrap();
         assert_eq!((m.get(0, 0), m.get(1, 0), m.get(2, 0)), (false, true, false));
         let e = ForegroundParams { distance: ColorDistance::Euclidean, ..p };
-        let m = foreground_mask(&img, &bg, &e).unwrap();
+        let m = mask_of(&img, &bg, &e).unwrap();
         assert_eq!((m.get(0, 0), m.get(1, 0), m.get(2, 0)), (false, true, true));
     }
 
@@ -838,11 +864,9 @@ pub(crate) mod tests {
                 }
             }
         }
-        let (mask, fg) =
-            foreground_with(&img, &bg, &ForegroundParams::default(), None, &mut ForegroundScratch::default()).unwrap();
+        let mask = mask_of(&img, &bg, &ForegroundParams::default()).unwrap();
         assert_eq!(mask, truth);
-        let from_mask = foreground_image(&img, &mask).unwrap();
-        assert_eq!(from_mask, fg);
+        let fg = foreground_image(&img, &mask).unwrap();
         for y in 0..50 {
             for x in 0..70 {
                 let want = if truth.get(x, y) { img.get(x, y) } else { Some([0, 0, 0]) };
@@ -859,8 +883,7 @@ pub(crate) mod tests {
 
     #[test]
     fn size_mismatch_is_an_error() {
-        let err =
-            foreground_mask(&RgbImage::new(4, 3), &RgbImage::new(4, 4), &Default::default()).unwrap_err().to_string();
+        let err = mask_of(&RgbImage::new(4, 3), &RgbImage::new(4, 4), &Default::default()).unwrap_err().to_string();
         assert!(err.contains("4x3") && err.contains("4x4"), "{err}");
     }
 }

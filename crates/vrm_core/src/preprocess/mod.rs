@@ -63,7 +63,7 @@ pub use background::{
     BackgroundEstimator, BackgroundModel, BackgroundSet, BackgroundSetEstimator, DEFAULT_MAX_SAMPLES,
 };
 pub use mask::{
-    foreground_image, foreground_mask, foreground_mask_with, ColorDistance, Connectivity, ForegroundParams,
+    foreground_image, foreground_mask, ColorDistance, ColorOverride, Connectivity, ForegroundOptions, ForegroundParams,
     ForegroundScratch,
 };
 use resize::AreaResizer;
@@ -453,10 +453,10 @@ impl Preprocessor {
     /// Processes one view.
     pub fn process_view(&self, view: &View) -> Result<ProcessedView, PreprocessError> {
         let bg = self.background(&view.camera, &view.image)?;
-        let params = &self.config.foreground;
-        let ov = self.color_override(bg);
+        let options = ForegroundOptions { params: self.config.foreground, color_override: self.color_override(bg) };
         let (mask, foreground, links) = self.with_working_image(bg.size, &view.image, |small, s| {
-            let (mask, foreground) = mask::foreground_with(small, &bg.working, params, ov.as_ref(), s)?;
+            let mask = foreground_mask(small, &bg.working, &options, s)?;
+            let foreground = foreground_image(small, &mask)?;
             let links = if self.config.links.is_empty() {
                 Vec::new()
             } else {
@@ -483,18 +483,15 @@ impl Preprocessor {
     /// resolution: the same as [`ProcessedView::mask`].
     pub fn foreground_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
-        let params = &self.config.foreground;
-        let ov = self.color_override(bg);
-        self.with_working_image(bg.size, image, |small, s| {
-            mask::foreground_mask_full(small, &bg.working, params, ov.as_ref(), s)
-        })
+        let options = ForegroundOptions { params: self.config.foreground, color_override: self.color_override(bg) };
+        self.with_working_image(bg.size, image, |small, s| foreground_mask(small, &bg.working, &options, s))
     }
 
     /// Always-robot pixels are decided by link colour, when both are known.
-    fn color_override<'a>(&'a self, bg: &'a CameraBackground) -> Option<mask::ColorOverride<'a>> {
+    fn color_override<'a>(&'a self, bg: &'a CameraBackground) -> Option<ColorOverride<'a>> {
         match (&bg.always_robot, self.link_colors.is_empty()) {
             (Some(pixels), false) => {
-                Some(mask::ColorOverride { pixels, colors: &self.link_colors, tolerance: self.config.link_tolerance })
+                Some(ColorOverride { pixels, colors: &self.link_colors, tolerance: self.config.link_tolerance })
             }
             _ => None,
         }
@@ -513,12 +510,12 @@ impl Preprocessor {
     pub fn obstacle_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
-        let params = &self.config.foreground;
+        let options = ForegroundOptions::from(self.config.foreground);
         let mut mask = if full.width() == image.width() && full.height() == image.height() {
-            let m = with_scratch(|s| foreground_mask_with(image, full, params, &mut s.foreground))?;
+            let m = with_scratch(|s| foreground_mask(image, full, &options, &mut s.foreground))?;
             resize_mask(&m, bg.size.0, bg.size.1, MaskResize::Any)
         } else {
-            self.with_working_image(bg.size, image, |small, s| foreground_mask_with(small, &bg.working, params, s))?
+            self.with_working_image(bg.size, image, |small, s| foreground_mask(small, &bg.working, &options, s))?
         };
         if let Some(always) = &bg.always_robot {
             if (always.width(), always.height()) == (mask.width(), mask.height()) {
@@ -967,11 +964,12 @@ mod tests {
             let us = best(&mut || {
                 for f in &frames {
                     for v in &f.views {
-                        std::hint::black_box(foreground_mask_with(&v.image, &bg, &params, &mut scratch).unwrap());
+                        let options = ForegroundOptions::from(params);
+                        std::hint::black_box(foreground_mask(&v.image, &bg, &options, &mut scratch).unwrap());
                     }
                 }
             });
-            println!("  foreground_mask_with, {name}: {us:.2} us/view");
+            println!("  foreground_mask, {name}: {us:.2} us/view");
         }
         let links = PreprocessConfig {
             links: vec![LinkColor { name: "a".into(), rgb: ROBOT }, LinkColor { name: "b".into(), rgb: [30, 60, 230] }],

@@ -92,7 +92,7 @@ pub fn segment_links(
 mod tests {
     use super::*;
     use crate::preprocess::mask::tests::{add_noise, textured, XorShift};
-    use crate::preprocess::mask::{foreground_mask, ForegroundParams};
+    use crate::preprocess::mask::{foreground_mask, ForegroundOptions, ForegroundScratch};
 
     fn links() -> Vec<LinkColor> {
         vec![
@@ -122,7 +122,8 @@ mod tests {
         let mut noisy = img.clone();
         add_noise(&mut noisy, 3.0, &mut XorShift(7));
         for frame in [&img, &noisy] {
-            let mask = foreground_mask(frame, &bg, &ForegroundParams::default()).unwrap();
+            let mask =
+                foreground_mask(frame, &bg, &ForegroundOptions::default(), &mut ForegroundScratch::default()).unwrap();
             let mut both = upper.clone();
             both.union_with(&fore);
             assert_eq!(mask, both);
