@@ -134,7 +134,7 @@ pub struct ColorOverride<'a> {
 /// [`ForegroundParams::default`] without override.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ForegroundOptions<'a> {
-    /// Colour distance, threshold and clean-up (see the [module docs](self)).
+    /// Colour distance, threshold and clean-up sizes and connectivity.
     pub params: ForegroundParams,
     /// Pixels decided by link colour, before the clean-up; `None`: every pixel by
     /// difference to the background.
