@@ -10,6 +10,12 @@
 //!
 //! Vector features are a row-major [`FeatureMatrix`] of `f32`.
 //!
+//! Each metric is one [`RoadmapMetric`] implementation, one file under
+//! [`metrics`] (`img_l2.rs`, `rp_l2.rs`, `joint.rs`, `itp_l2.rs`, `st_hausdorff.rs`),
+//! named in one place, the [registry](metrics::registry) behind [`Metric`]: the roadmap's
+//! builder, insertion and queries dispatch on the metric's [`FeatureForm`], never on the
+//! metric. See [`metrics`] for adding one.
+//!
 //! # Views in the joint manifold
 //! Several cameras observe the robot at once; a sample is the tuple of its views. The
 //! image metrics concatenate the views' vectors ([`ViewWeighting::Concatenate`], the
@@ -42,6 +48,7 @@ mod hausdorff;
 mod image;
 mod itp;
 mod joint;
+pub mod metrics;
 mod projection;
 mod shi_tomasi;
 mod simd;
@@ -53,6 +60,7 @@ pub use hausdorff::{hausdorff, st_distance, st_embedding, st_features, StFeature
 pub use image::{image_vector, img_l2_features, views_dim};
 pub use itp::itp_features;
 pub use joint::{circular_distance, joint_distance, joint_features};
+pub use metrics::{FeatureForm, FeatureSetup, FrameFeatures, Metric, PointSetDistance, RoadmapMetric, VectorDistance};
 pub use projection::{rp_l2_features, ProjectionKind, RandomProjection, RpConfig, SparseDensity};
 pub use shi_tomasi::{good_features_to_track, grey_from_rgb, min_eigenvalue_map, GreyImage, ShiTomasiParams};
 
@@ -182,59 +190,6 @@ pub enum ViewWeighting {
     Concatenate,
     /// View `v` scaled by `sqrt(mean pixel count / P_v)`: each view weighs equally.
     EqualArea,
-}
-
-/// The metrics of the paper's Table I.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Metric {
-    /// L2 on the flattened foreground images.
-    ImgL2,
-    /// L2 on random projections of the foreground images.
-    RpL2,
-    /// Sum of circular joint-angle distances.
-    Joint,
-    /// L2 on the concatenated ideal tracked points.
-    ItpL2,
-    /// Sum over links of the Hausdorff distances of Shi-Tomasi features.
-    StHausdorff,
-}
-
-impl Metric {
-    /// Every metric, in Table I's order.
-    pub const ALL: [Self; 5] = [Self::ImgL2, Self::RpL2, Self::Joint, Self::ItpL2, Self::StHausdorff];
-
-    /// The short name: `img-l2`, `rp-l2`, `joint`, `itp-l2`, `st-hausdorff`.
-    #[must_use]
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::ImgL2 => "img-l2",
-            Self::RpL2 => "rp-l2",
-            Self::Joint => "joint",
-            Self::ItpL2 => "itp-l2",
-            Self::StHausdorff => "st-hausdorff",
-        }
-    }
-
-    /// True for metrics that are L2 on a [`FeatureMatrix`] (exact GEMM k-NN).
-    #[must_use]
-    pub const fn is_l2(self) -> bool {
-        matches!(self, Self::ImgL2 | Self::RpL2 | Self::ItpL2)
-    }
-}
-
-impl std::fmt::Display for Metric {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Metric {
-    type Err = FeatureError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
-            FeatureError::Parameter(format!("unknown metric {s:?} (img-l2, rp-l2, joint, itp-l2, st-hausdorff)"))
-        })
-    }
 }
 
 #[cfg(test)]

@@ -9,14 +9,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
-use crate::features::st_distance;
 use crate::features::{
-    image_vector, joint_distance, st_embedding, st_features, FeatureMatrix, Metric, RandomProjection, RpConfig,
-    ShiTomasiParams, StFeatures, ViewWeighting,
+    image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RandomProjection, RoadmapMetric,
+    RpConfig, ShiTomasiParams, StFeatures, VectorDistance, ViewWeighting,
 };
-use crate::knn::{
-    brute_force, exact_l2, nn_descent, sampled_recall, st_hausdorff, ExactOptions, KnnGraph, NnDescentOptions, StMode,
-};
+use crate::knn::{brute_force, exact_l2, nn_descent, rerank, sampled_recall, ExactOptions, KnnGraph, NnDescentOptions};
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore};
 
@@ -138,11 +135,9 @@ pub struct RoadmapBuilder {
     has_tracked: Option<bool>,
     nodes: Vec<Node>,
     joint_names: Option<Vec<String>>,
-    projection: Option<RandomProjection>,
     weights: Vec<f32>,
-    rows: Vec<f32>,
-    dim: usize,
-    st: Vec<StFeatures>,
+    /// The metric's features of the frame sets so far.
+    features: FrameFeatures,
     timings: BuildTimings,
 }
 
@@ -152,12 +147,17 @@ impl RoadmapBuilder {
         if options.k == 0 {
             return Err(BuildError::Invalid("k must be at least 1".into()));
         }
-        if options.metric == Metric::StHausdorff && options.st_candidates != 0 && options.st_candidates < options.k {
+        let metric = options.metric.implementation();
+        if matches!(metric.form(), FeatureForm::PointSets(_))
+            && options.st_candidates != 0
+            && options.st_candidates < options.k
+        {
             return Err(BuildError::Invalid(format!(
-                "st-hausdorff needs at least k = {} candidates, got {}",
-                options.k, options.st_candidates
+                "{} needs at least k = {} candidates, got {}",
+                options.metric, options.k, options.st_candidates
             )));
         }
+        metric.check_options(&options)?;
         Ok(Self {
             options,
             preprocess,
@@ -167,11 +167,8 @@ impl RoadmapBuilder {
             has_tracked: None,
             nodes: Vec::new(),
             joint_names: None,
-            projection: None,
             weights: Vec::new(),
-            rows: Vec::new(),
-            dim: 0,
-            st: Vec::new(),
+            features: FrameFeatures::default(),
             timings: BuildTimings::default(),
         })
     }
@@ -205,33 +202,9 @@ impl RoadmapBuilder {
         self.views = cameras.iter().map(|c| ViewStore::new(c.width, c.height)).collect();
         self.tracked = cameras.iter().map(|_| TrackedStore::new()).collect();
         self.weights = view_weights(&cameras, self.options.view_weighting);
-        let input_dim = image_dim(&cameras);
-        match self.options.metric {
-            Metric::RpL2 => {
-                let rp = match self.projection.take() {
-                    Some(rp) if rp.input_dim() == input_dim => rp,
-                    _ => RandomProjection::new(input_dim, &self.options.rp)?,
-                };
-                self.dim = rp.output_dim();
-                self.projection = Some(rp);
-            }
-            Metric::Joint => {
-                let names = first.joints.as_ref().map(|j| j.names.clone()).ok_or_else(|| {
-                    BuildError::Invalid("the joint metric needs joint states; the recording has none".into())
-                })?;
-                self.dim = names.len();
-            }
-            Metric::ItpL2 => {
-                let count: usize = first.views.iter().map(|v| v.tracked_points.as_ref().map_or(0, Vec::len)).sum();
-                if count == 0 {
-                    return Err(BuildError::Invalid(
-                        "the itp-l2 metric needs tracked points; the recording has none".into(),
-                    ));
-                }
-                self.dim = 2 * count;
-            }
-            Metric::ImgL2 | Metric::StHausdorff => {}
-        }
+        let setup =
+            FeatureSetup { options: &self.options, view_weights: &self.weights, image_dim: image_dim(&cameras) };
+        self.options.metric.implementation().start(first, &setup, &mut self.features)?;
         self.joint_names = first.joints.as_ref().map(|j| j.names.clone());
         self.has_tracked = Some(first.views.iter().all(|v| v.tracked_points.is_some()));
         self.cameras = Some(cameras);
@@ -276,68 +249,18 @@ impl RoadmapBuilder {
         if self.cameras.is_none() {
             self.init(first)?;
         }
+        let metric = self.options.metric.implementation();
         for fs in frames {
             self.check(fs)?;
-            if self.options.metric == Metric::ItpL2 {
-                let count: usize = fs.views.iter().map(|v| v.tracked_points.as_ref().map_or(0, Vec::len)).sum();
-                if 2 * count != self.dim {
-                    return Err(BuildError::Frame {
-                        time_ns: fs.time_ns,
-                        what: format!("{count} tracked points, earlier frame sets had {}", self.dim / 2),
-                    });
-                }
-            }
+            metric.check_frame(fs, &self.features)?;
         }
-        // Features of the batch, in parallel.
-        let metric = self.options.metric;
-        let dim = self.dim;
-        let weights = &self.weights;
-        let projection = self.projection.as_ref();
-        let st_params = &self.options.shi_tomasi;
-        match metric {
-            Metric::RpL2 => {
-                let rp = projection.ok_or_else(|| BuildError::Invalid("projection missing".into()))?;
-                let mut rows = vec![0.0f32; frames.len() * dim];
-                rows.par_chunks_exact_mut(dim.max(1)).zip(frames.par_iter()).try_for_each(|(row, fs)| {
-                    let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
-                    rp.project_views(&images, weights, row)
-                })?;
-                self.rows.extend_from_slice(&rows);
-            }
-            Metric::Joint => {
-                for fs in frames {
-                    if let Some(j) = &fs.joints {
-                        self.rows.extend(j.positions.iter().map(|&p| p as f32));
-                    }
-                }
-            }
-            Metric::ItpL2 => {
-                for fs in frames {
-                    for v in &fs.views {
-                        for p in v.tracked_points.iter().flatten() {
-                            self.rows.push(p.u);
-                            self.rows.push(p.v);
-                        }
-                    }
-                }
-            }
-            Metric::StHausdorff => {
-                let feats = frames
-                    .par_iter()
-                    .map(|fs| {
-                        let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
-                        let links: Vec<Vec<_>> = if fs.views.iter().all(|v| !v.links.is_empty()) {
-                            fs.views.iter().map(|v| v.links.clone()).collect()
-                        } else {
-                            Vec::new()
-                        };
-                        st_features(&images, &links, st_params)
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
-                self.st.extend(feats);
-            }
-            Metric::ImgL2 => {}
-        }
+        // Features of the batch (in parallel where the metric can).
+        let setup = FeatureSetup {
+            options: &self.options,
+            view_weights: &self.weights,
+            image_dim: image_dim(self.cameras.as_deref().unwrap_or_default()),
+        };
+        metric.extract(frames, &setup, &mut self.features)?;
         for fs in frames {
             for ((store, tracked), v) in self.views.iter_mut().zip(&mut self.tracked).zip(&fs.views) {
                 store.push(&v.foreground, &v.mask).ok_or_else(|| BuildError::Frame {
@@ -369,53 +292,55 @@ impl RoadmapBuilder {
         let mut timings = self.timings.clone();
         let options = &self.options;
         let start = Instant::now();
-        let (features, st, graph) = match options.metric {
-            Metric::ImgL2 => {
+        let form = options.metric.implementation().form();
+        let (features, st, graph) = match form {
+            FeatureForm::Foregrounds => {
                 let x = self.image_features()?;
                 let g = l2_graph(&x, options)?;
                 (x, None, g)
             }
-            Metric::RpL2 | Metric::ItpL2 => {
-                let x = FeatureMatrix::new(n, self.dim, std::mem::take(&mut self.rows))?;
-                let g = l2_graph(&x, options)?;
-                (x, None, g)
-            }
-            Metric::Joint => {
-                let x = FeatureMatrix::new(n, self.dim, std::mem::take(&mut self.rows))?;
-                let g = brute_force(n, options.k, |i, j| joint_distance(x.row(i), x.row(j)))?;
-                (x, None, g)
-            }
-            Metric::StHausdorff => {
-                let mode = if options.st_candidates == 0 {
-                    StMode::Exact
-                } else {
-                    StMode::Rerank { candidates: options.st_candidates }
+            FeatureForm::Vectors(distance) => {
+                let x = FeatureMatrix::new(n, self.features.dim, std::mem::take(&mut self.features.rows))?;
+                let g = match distance {
+                    VectorDistance::L2 => l2_graph(&x, options)?,
+                    VectorDistance::Other(d) => brute_force(n, options.k, |i, j| d(x.row(i), x.row(j)))?,
                 };
-                let g = st_hausdorff(&self.st, options.k, mode)?;
-                let emb = st_embedding(&self.st)?;
-                (emb, Some(self.st.clone()), g)
+                (x, None, g)
+            }
+            FeatureForm::PointSets(sets) => {
+                let samples = &self.features.point_sets;
+                let dist = |i: usize, j: usize| (sets.distance)(&samples[i], &samples[j]);
+                let emb = (sets.embedding)(samples)?;
+                let g = if options.st_candidates == 0 {
+                    brute_force(samples.len(), options.k, dist)?
+                } else {
+                    // Candidates from the embedding's exact L2 k-NN, re-ranked.
+                    let candidates = exact_l2(&emb, options.st_candidates.max(options.k), &ExactOptions::default())?;
+                    rerank(&candidates, options.k, dist)?
+                };
+                (emb, Some(samples.clone()), g)
             }
         };
         timings.knn_ms = start.elapsed().as_secs_f64() * 1e3;
-        let recall = match options.metric {
-            Metric::ImgL2 | Metric::RpL2 | Metric::ItpL2 if options.approximate => {
+        let recall = match form {
+            FeatureForm::Foregrounds | FeatureForm::Vectors(VectorDistance::L2) if options.approximate => {
                 let x = &features;
                 Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| {
                     x.row(i).iter().zip(x.row(j)).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt()
                 }))
             }
-            Metric::StHausdorff if options.st_candidates > 0 => {
-                let st = &self.st;
-                Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| st_distance(&st[i], &st[j])))
+            FeatureForm::PointSets(sets) if options.st_candidates > 0 => {
+                let samples = &self.features.point_sets;
+                Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| (sets.distance)(&samples[i], &samples[j])))
             }
             _ => None,
         };
         let start = Instant::now();
-        let dim_features = match options.metric {
-            Metric::ImgL2 | Metric::RpL2 | Metric::StHausdorff if options.dimension_resolution > 0 => {
-                self.smooth_features(options.dimension_resolution)?
-            }
-            _ => features.clone(),
+        let image_metric = options.metric.implementation().is_image_metric();
+        let dim_features = if image_metric && options.dimension_resolution > 0 {
+            self.smooth_features(options.dimension_resolution)?
+        } else {
+            features.clone()
         };
         let scree = local_pca_scree(&dim_features, &graph, &options.scree)?;
         let estimated_dof = estimate_dof(&scree, options.dof_rule);
@@ -445,8 +370,8 @@ impl RoadmapBuilder {
             background: background.to_string(),
             generator: format!("vrm_core {}", env!("CARGO_PKG_VERSION")),
         };
-        // img-l2's vectors are the foregrounds themselves: not stored twice.
-        let stored = if options.metric == Metric::ImgL2 { FeatureMatrix::default() } else { features };
+        // Vectors that are the foregrounds themselves (img-l2) are not stored twice.
+        let stored = if matches!(form, FeatureForm::Foregrounds) { FeatureMatrix::default() } else { features };
         let roadmap = Roadmap {
             params,
             joint_names: self.joint_names.clone().unwrap_or_default(),
@@ -458,7 +383,9 @@ impl RoadmapBuilder {
             graph,
             dimension: Some(dimension),
             backgrounds,
-            projection: super::model::ProjectionCache(self.projection.take().map(Into::into).unwrap_or_default()),
+            projection: super::model::ProjectionCache(
+                self.features.projection.take().map(Into::into).unwrap_or_default(),
+            ),
         };
         Ok((roadmap, BuildReport { timings, recall }))
     }
@@ -569,7 +496,7 @@ impl Roadmap {
         };
         let mut one = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
         // A few queries touch a few rows of the projection; many are cheaper with it made.
-        one.projection = self.cached_projection(queries.len() > QUERIES_ON_THE_FLY)?;
+        one.features.projection = self.cached_projection(queries.len() > QUERIES_ON_THE_FLY)?;
         one.push(queries)?;
         if !same_views(one.cameras.as_deref(), &self.params.cameras) {
             let found: Vec<String> = query
@@ -584,22 +511,28 @@ impl Roadmap {
                 what: format!("views [{}], the roadmap has [{}]", found.join(", "), want.join(", ")),
             });
         }
-        Ok(match self.params.metric {
-            Metric::ImgL2 => {
+        Ok(match self.metric().form() {
+            FeatureForm::Foregrounds => {
                 let x = one.image_features()?;
                 (0..x.n).map(|i| QueryFeatures::Image(x.row(i).to_vec())).collect()
             }
-            Metric::RpL2 | Metric::ItpL2 | Metric::Joint => {
-                if one.dim != self.features.dim {
+            FeatureForm::Vectors(_) => {
+                let dim = one.features.dim;
+                if dim != self.features.dim {
                     return Err(BuildError::Frame {
                         time_ns: query.time_ns,
-                        what: format!("{} feature values, the roadmap has {}", one.dim, self.features.dim),
+                        what: format!("{dim} feature values, the roadmap has {}", self.features.dim),
                     });
                 }
-                one.rows.chunks_exact(one.dim.max(1)).map(|r| QueryFeatures::Vector(r.to_vec())).collect()
+                one.features.rows.chunks_exact(dim.max(1)).map(|r| QueryFeatures::Vector(r.to_vec())).collect()
             }
-            Metric::StHausdorff => one.st.into_iter().map(QueryFeatures::Shapes).collect(),
+            FeatureForm::PointSets(_) => one.features.point_sets.into_iter().map(QueryFeatures::Shapes).collect(),
         })
+    }
+
+    /// The implementation of the roadmap's metric.
+    fn metric(&self) -> &'static dyn RoadmapMetric {
+        self.params.metric.implementation()
     }
 
     /// The roadmap's random projection (`rp-l2`; `None` for other metrics). The one the
@@ -607,7 +540,7 @@ impl Roadmap {
     /// frames) makes it and keeps it, while a few queries use one that generates its
     /// entries as it goes (the same values, nothing to make first).
     fn cached_projection(&self, bulk: bool) -> Result<Option<RandomProjection>, BuildError> {
-        if self.params.metric != Metric::RpL2 {
+        if !self.metric().uses_projection() {
             return Ok(None);
         }
         if let Some(rp) = self.projection.0.get() {
@@ -627,15 +560,15 @@ impl Roadmap {
     /// `st-hausdorff`, which has no vectors).
     #[must_use]
     pub fn node_vector(&self, i: usize) -> Option<Vec<f32>> {
-        match self.params.metric {
-            Metric::ImgL2 => {
+        match self.metric().form() {
+            FeatureForm::Foregrounds => {
                 let images = self.foregrounds(i);
                 let mut out = vec![0.0; images.iter().map(|v| v.as_raw().len()).sum()];
                 image_vector(&images, &self.view_weights(), &mut out).ok()?;
                 Some(out)
             }
-            Metric::StHausdorff => None,
-            _ => (i < self.features.n).then(|| self.features.row(i).to_vec()),
+            FeatureForm::PointSets(_) => None,
+            FeatureForm::Vectors(_) => (i < self.features.n).then(|| self.features.row(i).to_vec()),
         }
     }
 
@@ -649,13 +582,19 @@ impl Roadmap {
         // 16 partial sums (vectorised; one sequential sum is latency-bound), the same
         // direct distance as the graph's edge weights.
         let l2 = crate::knn::kernel::l2_direct;
+        let form = self.metric().form();
         match query {
-            QueryFeatures::Vector(q) if self.params.metric == Metric::Joint => joint_distance(q, self.features.row(i)),
-            QueryFeatures::Vector(q) => l2(q, self.features.row(i)),
+            QueryFeatures::Vector(q) => match form {
+                FeatureForm::Vectors(VectorDistance::Other(d)) => d(q, self.features.row(i)),
+                _ => l2(q, self.features.row(i)),
+            },
             QueryFeatures::Image(q) => self.node_vector(i).map_or(f32::INFINITY, |x| l2(q, &x)),
-            QueryFeatures::Shapes(q) => {
-                self.st.as_ref().and_then(|st| st.get(i)).map_or(f32::INFINITY, |s| st_distance(q, s))
-            }
+            QueryFeatures::Shapes(q) => match form {
+                FeatureForm::PointSets(sets) => {
+                    self.st.as_ref().and_then(|st| st.get(i)).map_or(f32::INFINITY, |s| (sets.distance)(q, s))
+                }
+                _ => f32::INFINITY,
+            },
         }
     }
 
@@ -704,7 +643,7 @@ impl Roadmap {
 
     /// The metric's distances from each query to node `i`.
     fn query_distances(&self, queries: &[QueryFeatures], i: usize) -> Vec<f32> {
-        if self.params.metric == Metric::ImgL2 {
+        if matches!(self.metric().form(), FeatureForm::Foregrounds) {
             // The node's image vector is made once for all queries.
             let x = self.node_vector(i);
             let l2 = crate::knn::kernel::l2_direct;
@@ -754,7 +693,7 @@ impl Roadmap {
             });
         };
         let mut fresh = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        fresh.projection = self.cached_projection(true)?;
+        fresh.features.projection = self.cached_projection(true)?;
         fresh.push(frames)?;
         let bad = |what: String| BuildError::Frame { time_ns: first.time_ns, what };
         if !same_views(fresh.cameras.as_deref(), &self.params.cameras) {
@@ -768,9 +707,13 @@ impl Roadmap {
         if !sizes_ok {
             return Err(bad("view sizes differ from the roadmap's".into()));
         }
-        let metric = self.params.metric;
-        if matches!(metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint) && fresh.dim != self.features.dim {
-            return Err(bad(format!("{} feature dimensions, the roadmap has {}", fresh.dim, self.features.dim)));
+        let form = self.metric().form();
+        let vectors = matches!(form, FeatureForm::Vectors(_));
+        if vectors && fresh.features.dim != self.features.dim {
+            return Err(bad(format!(
+                "{} feature dimensions, the roadmap has {}",
+                fresh.features.dim, self.features.dim
+            )));
         }
         let nodes = std::mem::take(&mut fresh.nodes);
         let views = std::mem::take(&mut fresh.views);
@@ -778,13 +721,18 @@ impl Roadmap {
         let has_tracked = fresh.has_tracked == Some(true);
         let count = nodes.len();
         let n_new = base_len + count;
-        let vectors = matches!(metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint);
-        let rows = FeatureMatrix::new(if vectors { count } else { 0 }, fresh.dim, std::mem::take(&mut fresh.rows))?;
+        let rows = FeatureMatrix::new(
+            if vectors { count } else { 0 },
+            fresh.features.dim,
+            std::mem::take(&mut fresh.features.rows),
+        )?;
         let mut st_all = None;
         let mut features = None;
-        let graph = match metric {
-            Metric::RpL2 | Metric::ItpL2 => self.graph.inserted_l2(&self.features, &rows, &ExactOptions::default())?,
-            Metric::ImgL2 => {
+        let graph = match form {
+            FeatureForm::Vectors(VectorDistance::L2) => {
+                self.graph.inserted_l2(&self.features, &rows, &ExactOptions::default())?
+            }
+            FeatureForm::Foregrounds => {
                 // The vectors are the stored foregrounds, exactly as the build made them.
                 let mut all_views = self.views.clone();
                 for (store, new) in all_views.iter_mut().zip(&views) {
@@ -798,19 +746,19 @@ impl Roadmap {
                 graph.insert_l2(&x, &ExactOptions::default())?;
                 graph
             }
-            Metric::Joint => {
+            FeatureForm::Vectors(VectorDistance::Other(d)) => {
                 let x = &self.features;
                 let row = |i: usize| if i < base_len { x.row(i) } else { rows.row(i - base_len) };
                 let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| joint_distance(row(i), row(j)))?;
+                graph.insert_with(n_new, |i, j| d(row(i), row(j)))?;
                 graph
             }
-            Metric::StHausdorff => {
+            FeatureForm::PointSets(sets) => {
                 let mut st = self.st.clone().unwrap_or_default();
-                st.extend(std::mem::take(&mut fresh.st));
+                st.extend(std::mem::take(&mut fresh.features.point_sets));
                 let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| st_distance(&st[i], &st[j]))?;
-                features = Some(st_embedding(&st)?);
+                graph.insert_with(n_new, |i, j| (sets.distance)(&st[i], &st[j]))?;
+                features = Some((sets.embedding)(&st)?);
                 st_all = Some(st);
                 graph
             }
@@ -850,7 +798,7 @@ impl Roadmap {
         if !fits {
             return Err(changed("view stores of other sizes or counts".into()));
         }
-        let vectors = matches!(self.params.metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint);
+        let vectors = matches!(self.metric().form(), FeatureForm::Vectors(_));
         if vectors && rows.len() != nodes.len() * self.features.dim {
             return Err(changed(format!("{} feature values for {} nodes", rows.len(), nodes.len())));
         }

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::features::{
-    FeatureData, FeatureMatrix, Metric, RpConfig, SharedBytes, ShiTomasiParams, StFeatures, ViewWeighting,
+    FeatureData, FeatureForm, FeatureMatrix, Metric, RpConfig, SharedBytes, ShiTomasiParams, StFeatures, ViewWeighting,
 };
 use crate::knn::{KeyKind, KnnGraph};
 use crate::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, Preprocessor};
@@ -960,7 +960,10 @@ impl Roadmap {
     fn load_checking(path: &Path, all_colors: bool) -> Result<Self, RoadmapFileError> {
         let file = MappedFile::open(path, FORMAT_VERSION)?;
         let header: Option<Header> = file.checked(*b"HEAD")?.and_then(|h| serde_json::from_slice(h).ok());
-        let colors_now = all_colors || header.as_ref().is_none_or(|h| h.params.metric == Metric::ImgL2);
+        let colors_now = all_colors
+            || header
+                .as_ref()
+                .is_none_or(|h| matches!(h.params.metric.implementation().form(), FeatureForm::Foregrounds));
         // Every section but the views' colours is checked now, all pieces in parallel.
         let mut ranges: Vec<([u8; 4], std::ops::Range<usize>)> =
             file.tags().into_iter().filter(|t| t != b"VIEW" && t != b"HEAD").map(|t| (t, 0..usize::MAX)).collect();
