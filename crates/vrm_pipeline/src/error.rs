@@ -3,7 +3,7 @@
 
 use vrm_core::plan::PlanError;
 use vrm_core::preprocess::PreprocessError;
-use vrm_core::roadmap::{BuildError, RoadmapFileError};
+use vrm_core::roadmap::{BuildError, QueryError, RoadmapFileError};
 
 /// A source could not deliver a frame set (the cause names the file and the record).
 #[derive(Debug, thiserror::Error)]
@@ -55,7 +55,7 @@ pub enum PipelineError {
         what: String,
         /// Why.
         #[source]
-        source: BuildError,
+        source: QueryError,
     },
     /// Planning inputs do not fit the roadmap.
     #[error("{what}")]

@@ -1,7 +1,8 @@
-//! Building a roadmap from preprocessed frame sets: features per metric as the frames
-//! stream in (a random projection is applied frame by frame, so the full-size image
-//! vectors of `rp-l2` never exist all at once), then the k-NN graph and the intrinsic
-//! dimension.
+//! Building a roadmap from preprocessed frame sets: the metric's features as the frames
+//! stream in ([`RoadmapMetric::extract`](crate::features::RoadmapMetric::extract) per batch; a random projection is applied frame
+//! by frame, so the full-size image vectors of `rp-l2` never exist all at once), then
+//! the k-NN graph chosen by the metric's [`FeatureForm`] and the intrinsic dimension.
+//! Written once against the trait: no metric is named here.
 
 use std::time::Instant;
 
@@ -10,8 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
 use crate::features::{
-    image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RandomProjection, RoadmapMetric,
-    RpConfig, ShiTomasiParams, StFeatures, VectorDistance, ViewWeighting,
+    image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RpConfig, ShiTomasiParams,
+    VectorDistance, ViewWeighting,
 };
 use crate::knn::{brute_force, exact_l2, nn_descent, rerank, sampled_recall, ExactOptions, KnnGraph, NnDescentOptions};
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
@@ -129,15 +130,21 @@ pub const RECALL_SAMPLE: usize = 200;
 pub struct RoadmapBuilder {
     options: BuildOptions,
     preprocess: PreprocessConfig,
-    cameras: Option<Vec<CameraView>>,
-    views: Vec<ViewStore>,
-    tracked: Vec<TrackedStore>,
-    has_tracked: Option<bool>,
-    nodes: Vec<Node>,
-    joint_names: Option<Vec<String>>,
+    /// The cameras, from the first frame set.
+    pub(super) cameras: Option<Vec<CameraView>>,
+    /// Per view, the foregrounds so far.
+    pub(super) views: Vec<ViewStore>,
+    /// Per view, the tracked points so far.
+    pub(super) tracked: Vec<TrackedStore>,
+    /// Whether every view of the first frame set had tracked points.
+    pub(super) has_tracked: Option<bool>,
+    /// The nodes so far.
+    pub(super) nodes: Vec<Node>,
+    /// Joint names, from the first frame set.
+    pub(super) joint_names: Option<Vec<String>>,
     weights: Vec<f32>,
     /// The metric's features of the frame sets so far.
-    features: FrameFeatures,
+    pub(super) features: FrameFeatures,
     timings: BuildTimings,
 }
 
@@ -410,8 +417,9 @@ impl RoadmapBuilder {
         Ok(x)
     }
 
-    /// The `img-l2` vectors of every node, from the stored foregrounds.
-    fn image_features(&self) -> Result<FeatureMatrix, BuildError> {
+    /// The image vectors of every node ([`FeatureForm::Foregrounds`]), from the stored
+    /// foregrounds.
+    pub(super) fn image_features(&self) -> Result<FeatureMatrix, BuildError> {
         let n = self.nodes.len();
         let dim: usize = self.views.iter().map(|v| v.width() as usize * v.height() as usize * 3).sum();
         let mut x = FeatureMatrix::zeros(n, dim);
@@ -425,7 +433,7 @@ impl RoadmapBuilder {
 
 /// Per-view scale of the image vectors (see [`ViewWeighting`]); the builder and query
 /// featuring share it so that a query's vector matches the nodes' exactly.
-fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> Vec<f32> {
+pub(super) fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> Vec<f32> {
     let pixels: Vec<usize> = cameras.iter().map(|c| c.width as usize * c.height as usize).collect();
     let mean = pixels.iter().sum::<usize>() as f32 / pixels.len().max(1) as f32;
     pixels
@@ -446,24 +454,19 @@ fn l2_graph(x: &FeatureMatrix, options: &BuildOptions) -> Result<KnnGraph, Build
     })
 }
 
-/// A query frame set (start, goal, an IK query) under the roadmap's metric.
-#[derive(Clone, Debug, PartialEq)]
-pub enum QueryFeatures {
-    /// `rp-l2`, `itp-l2` or `joint`: the vector the roadmap's features are rows of.
-    Vector(Vec<f32>),
-    /// `img-l2`: the foreground image vector (the nodes' are made from their stores).
-    Image(Vec<f32>),
-    /// `st-hausdorff`: the Shi-Tomasi point sets.
-    Shapes(StFeatures),
-}
-
 /// Values of the foreground RGB of every view together: the random projection's input.
-fn image_dim(cameras: &[CameraView]) -> usize {
+pub(super) fn image_dim(cameras: &[CameraView]) -> usize {
     cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum()
 }
 
-/// Up to this many query frame sets are projected with entries generated on the fly.
-const QUERIES_ON_THE_FLY: usize = 16;
+/// True when `found` are the roadmap's `cameras` by name and working size (their recorded
+/// source size is the roadmap's business, not the frame sets').
+pub(super) fn same_views(found: Option<&[CameraView]>, cameras: &[CameraView]) -> bool {
+    found.is_some_and(|f| {
+        f.len() == cameras.len()
+            && f.iter().zip(cameras).all(|(a, b)| (&a.name, a.width, a.height) == (&b.name, b.width, b.height))
+    })
+}
 
 impl Roadmap {
     /// The options the roadmap was built with (scree options at their defaults).
@@ -480,402 +483,4 @@ impl Roadmap {
             ..BuildOptions::default()
         }
     }
-
-    /// The features of a preprocessed query frame set, extracted exactly as the
-    /// roadmap's own frames were. Its cameras and sizes must be the roadmap's.
-    pub fn query_features(&self, query: &ProcessedFrameSet) -> Result<QueryFeatures, BuildError> {
-        let mut all = self.query_features_all(std::slice::from_ref(query))?;
-        all.pop().ok_or(BuildError::TooFew(0))
-    }
-
-    /// [`query_features`](Self::query_features) of many queries at once (the random
-    /// projection is made once for all of them).
-    pub fn query_features_all(&self, queries: &[ProcessedFrameSet]) -> Result<Vec<QueryFeatures>, BuildError> {
-        let Some(query) = queries.first() else {
-            return Ok(Vec::new());
-        };
-        let mut one = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        // A few queries touch a few rows of the projection; many are cheaper with it made.
-        one.features.projection = self.cached_projection(queries.len() > QUERIES_ON_THE_FLY)?;
-        one.push(queries)?;
-        if !same_views(one.cameras.as_deref(), &self.params.cameras) {
-            let found: Vec<String> = query
-                .views
-                .iter()
-                .map(|v| format!("{} {}x{}", v.camera, v.foreground.width(), v.foreground.height()))
-                .collect();
-            let want: Vec<String> =
-                self.params.cameras.iter().map(|c| format!("{} {}x{}", c.name, c.width, c.height)).collect();
-            return Err(BuildError::Frame {
-                time_ns: query.time_ns,
-                what: format!("views [{}], the roadmap has [{}]", found.join(", "), want.join(", ")),
-            });
-        }
-        Ok(match self.metric().form() {
-            FeatureForm::Foregrounds => {
-                let x = one.image_features()?;
-                (0..x.n).map(|i| QueryFeatures::Image(x.row(i).to_vec())).collect()
-            }
-            FeatureForm::Vectors(_) => {
-                let dim = one.features.dim;
-                if dim != self.features.dim {
-                    return Err(BuildError::Frame {
-                        time_ns: query.time_ns,
-                        what: format!("{dim} feature values, the roadmap has {}", self.features.dim),
-                    });
-                }
-                one.features.rows.chunks_exact(dim.max(1)).map(|r| QueryFeatures::Vector(r.to_vec())).collect()
-            }
-            FeatureForm::PointSets(_) => one.features.point_sets.into_iter().map(QueryFeatures::Shapes).collect(),
-        })
-    }
-
-    /// The implementation of the roadmap's metric.
-    fn metric(&self) -> &'static dyn RoadmapMetric {
-        self.params.metric.implementation()
-    }
-
-    /// The roadmap's random projection (`rp-l2`; `None` for other metrics). The one the
-    /// build made is kept; a loaded roadmap has none, and then `bulk` work (inserting
-    /// frames) makes it and keeps it, while a few queries use one that generates its
-    /// entries as it goes (the same values, nothing to make first).
-    fn cached_projection(&self, bulk: bool) -> Result<Option<RandomProjection>, BuildError> {
-        if !self.metric().uses_projection() {
-            return Ok(None);
-        }
-        if let Some(rp) = self.projection.0.get() {
-            return Ok(Some(rp.clone()));
-        }
-        let input_dim = image_dim(&self.params.cameras);
-        if !bulk {
-            return Ok(Some(RandomProjection::on_the_fly(input_dim, &self.params.rp)?));
-        }
-        let rp = RandomProjection::new(input_dim, &self.params.rp)?;
-        // Another thread may have made it meanwhile: the same projection either way.
-        let _ = self.projection.0.set(rp.clone());
-        Ok(Some(rp))
-    }
-
-    /// The vector of node `i` that the query's vector is compared with (`None` for
-    /// `st-hausdorff`, which has no vectors).
-    #[must_use]
-    pub fn node_vector(&self, i: usize) -> Option<Vec<f32>> {
-        match self.metric().form() {
-            FeatureForm::Foregrounds => {
-                let images = self.foregrounds(i);
-                let mut out = vec![0.0; images.iter().map(|v| v.as_raw().len()).sum()];
-                image_vector(&images, &self.view_weights(), &mut out).ok()?;
-                Some(out)
-            }
-            FeatureForm::PointSets(_) => None,
-            FeatureForm::Vectors(_) => (i < self.features.n).then(|| self.features.row(i).to_vec()),
-        }
-    }
-
-    fn view_weights(&self) -> Vec<f32> {
-        view_weights(&self.params.cameras, self.params.view_weighting)
-    }
-
-    /// The metric's distance from a query to node `i`.
-    #[must_use]
-    pub fn query_distance(&self, query: &QueryFeatures, i: usize) -> f32 {
-        // 16 partial sums (vectorised; one sequential sum is latency-bound), the same
-        // direct distance as the graph's edge weights.
-        let l2 = crate::knn::kernel::l2_direct;
-        let form = self.metric().form();
-        match query {
-            QueryFeatures::Vector(q) => match form {
-                FeatureForm::Vectors(VectorDistance::Other(d)) => d(q, self.features.row(i)),
-                _ => l2(q, self.features.row(i)),
-            },
-            QueryFeatures::Image(q) => self.node_vector(i).map_or(f32::INFINITY, |x| l2(q, &x)),
-            QueryFeatures::Shapes(q) => match form {
-                FeatureForm::PointSets(sets) => {
-                    self.st.as_ref().and_then(|st| st.get(i)).map_or(f32::INFINITY, |s| (sets.distance)(q, s))
-                }
-                _ => f32::INFINITY,
-            },
-        }
-    }
-
-    /// The `k` nearest nodes to a query among those `allowed` admits, nearest first
-    /// (ties by index).
-    #[must_use]
-    pub fn nearest(
-        &self,
-        query: &QueryFeatures,
-        k: usize,
-        allowed: impl Fn(usize) -> bool + Sync,
-    ) -> Vec<crate::knn::Neighbor> {
-        self.nearest_all(std::slice::from_ref(query), k, allowed).pop().unwrap_or_default()
-    }
-
-    /// [`nearest`](Self::nearest) for many queries in one pass over the nodes (each
-    /// node's vector is read once for all of them).
-    #[must_use]
-    pub fn nearest_all(
-        &self,
-        queries: &[QueryFeatures],
-        k: usize,
-        allowed: impl Fn(usize) -> bool + Sync,
-    ) -> Vec<Vec<crate::knn::Neighbor>> {
-        let per_node: Vec<(u32, Vec<f32>)> = (0..self.len())
-            .into_par_iter()
-            .filter(|&i| allowed(i))
-            .map(|i| (i as u32, self.query_distances(queries, i)))
-            .collect();
-        (0..queries.len())
-            .map(|q| {
-                let mut all: Vec<crate::knn::Neighbor> =
-                    per_node.iter().map(|(id, d)| crate::knn::Neighbor { id: *id, dist: d[q] }).collect();
-                let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| {
-                    a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id))
-                };
-                if k < all.len() {
-                    all.select_nth_unstable_by(k, order);
-                    all.truncate(k);
-                }
-                all.sort_by(order);
-                all
-            })
-            .collect()
-    }
-
-    /// The metric's distances from each query to node `i`.
-    fn query_distances(&self, queries: &[QueryFeatures], i: usize) -> Vec<f32> {
-        if matches!(self.metric().form(), FeatureForm::Foregrounds) {
-            // The node's image vector is made once for all queries.
-            let x = self.node_vector(i);
-            let l2 = crate::knn::kernel::l2_direct;
-            return queries
-                .iter()
-                .map(|q| match (q, &x) {
-                    (QueryFeatures::Image(q), Some(x)) => l2(q, x),
-                    _ => f32::INFINITY,
-                })
-                .collect();
-        }
-        queries.iter().map(|q| self.query_distance(q, i)).collect()
-    }
-
-    /// Adds frame sets to the roadmap without rebuilding it (the live service grows its
-    /// roadmap this way): their features are extracted as [`RoadmapBuilder`] does, their
-    /// k-NN lists are computed against every node, existing lists are updated where a new
-    /// node enters them, and the adjacency is re-symmetrised. For the exact metrics
-    /// (`img-l2`, `rp-l2`, `itp-l2`, `joint`, and `st-hausdorff` built with 0 candidates)
-    /// the result equals a rebuild on all frame sets. The dimension estimate is kept.
-    ///
-    /// The same as [`prepare_insert`](Self::prepare_insert) then
-    /// [`apply_insert`](Self::apply_insert).
-    pub fn insert(&mut self, frames: &[ProcessedFrameSet]) -> Result<(), BuildError> {
-        let prepared = self.prepare_insert(frames)?;
-        self.apply_insert(prepared)
-    }
-
-    /// Everything [`insert`](Self::insert) computes, made beside the roadmap (which is
-    /// only read, so it keeps answering meanwhile): the new nodes' stores and features
-    /// and the grown k-NN graph. Nothing of the roadmap is copied for the vector metrics
-    /// (`rp-l2`, `itp-l2`, `joint`) but its graph (`O(n·k)`); `st-hausdorff` recomputes
-    /// its embedding of all nodes and `img-l2` its image vectors of all nodes, as before.
-    pub fn prepare_insert(&self, frames: &[ProcessedFrameSet]) -> Result<PreparedInsertion, BuildError> {
-        let base_len = self.len();
-        let Some(first) = frames.first() else {
-            return Ok(PreparedInsertion {
-                base_len,
-                nodes: Vec::new(),
-                views: Vec::new(),
-                tracked: Vec::new(),
-                has_tracked: self.tracked.is_some(),
-                rows: Vec::new(),
-                st: None,
-                features: None,
-                graph: None,
-            });
-        };
-        let mut fresh = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        fresh.features.projection = self.cached_projection(true)?;
-        fresh.push(frames)?;
-        let bad = |what: String| BuildError::Frame { time_ns: first.time_ns, what };
-        if !same_views(fresh.cameras.as_deref(), &self.params.cameras) {
-            return Err(bad("the frame sets' cameras or sizes differ from the roadmap's".into()));
-        }
-        if fresh.joint_names.clone().unwrap_or_default() != self.joint_names {
-            return Err(bad("the frame sets' joints differ from the roadmap's".into()));
-        }
-        let sizes_ok = fresh.views.len() == self.views.len()
-            && fresh.views.iter().zip(&self.views).all(|(a, b)| (a.width(), a.height()) == (b.width(), b.height()));
-        if !sizes_ok {
-            return Err(bad("view sizes differ from the roadmap's".into()));
-        }
-        let form = self.metric().form();
-        let vectors = matches!(form, FeatureForm::Vectors(_));
-        if vectors && fresh.features.dim != self.features.dim {
-            return Err(bad(format!(
-                "{} feature dimensions, the roadmap has {}",
-                fresh.features.dim, self.features.dim
-            )));
-        }
-        let nodes = std::mem::take(&mut fresh.nodes);
-        let views = std::mem::take(&mut fresh.views);
-        let tracked = std::mem::take(&mut fresh.tracked);
-        let has_tracked = fresh.has_tracked == Some(true);
-        let count = nodes.len();
-        let n_new = base_len + count;
-        let rows = FeatureMatrix::new(
-            if vectors { count } else { 0 },
-            fresh.features.dim,
-            std::mem::take(&mut fresh.features.rows),
-        )?;
-        let mut st_all = None;
-        let mut features = None;
-        let graph = match form {
-            FeatureForm::Vectors(VectorDistance::L2) => {
-                self.graph.inserted_l2(&self.features, &rows, &ExactOptions::default())?
-            }
-            FeatureForm::Foregrounds => {
-                // The vectors are the stored foregrounds, exactly as the build made them.
-                let mut all_views = self.views.clone();
-                for (store, new) in all_views.iter_mut().zip(&views) {
-                    store.append(new).ok_or_else(|| bad("view sizes differ from the roadmap's".into()))?;
-                }
-                let mut all_nodes = self.nodes.clone();
-                all_nodes.extend(nodes.iter().cloned());
-                let all = RoadmapBuilder { views: all_views, nodes: all_nodes, ..fresh };
-                let x = all.image_features()?;
-                let mut graph = self.graph.clone();
-                graph.insert_l2(&x, &ExactOptions::default())?;
-                graph
-            }
-            FeatureForm::Vectors(VectorDistance::Other(d)) => {
-                let x = &self.features;
-                let row = |i: usize| if i < base_len { x.row(i) } else { rows.row(i - base_len) };
-                let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| d(row(i), row(j)))?;
-                graph
-            }
-            FeatureForm::PointSets(sets) => {
-                let mut st = self.st.clone().unwrap_or_default();
-                st.extend(std::mem::take(&mut fresh.features.point_sets));
-                let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| (sets.distance)(&st[i], &st[j]))?;
-                features = Some((sets.embedding)(&st)?);
-                st_all = Some(st);
-                graph
-            }
-        };
-        Ok(PreparedInsertion {
-            base_len,
-            nodes,
-            views,
-            tracked,
-            has_tracked,
-            rows: rows.data.into_vec(),
-            st: st_all,
-            features,
-            graph: Some(graph),
-        })
-    }
-
-    /// Appends what [`prepare_insert`](Self::prepare_insert) made from this roadmap: the
-    /// new nodes, their stores and feature rows (amortised `O(batch)`), and swaps in the
-    /// grown graph. An error (the roadmap changed since, or the stores do not fit) leaves
-    /// the roadmap unchanged.
-    pub fn apply_insert(&mut self, prepared: PreparedInsertion) -> Result<(), BuildError> {
-        let PreparedInsertion { base_len, nodes, views, tracked, has_tracked, rows, st, features, graph } = prepared;
-        let Some(graph) = graph else {
-            return Ok(());
-        };
-        let changed = |what: String| BuildError::Invalid(format!("the prepared insertion does not fit: {what}"));
-        if self.len() != base_len || self.graph.len() != base_len {
-            return Err(changed(format!("it was made for {base_len} nodes, the roadmap has {}", self.len())));
-        }
-        if graph.len() != base_len + nodes.len() {
-            return Err(changed(format!("{} graph nodes for {} nodes", graph.len(), base_len + nodes.len())));
-        }
-        let fits = views.len() == self.views.len()
-            && views.iter().zip(&self.views).all(|(a, b)| (a.width(), a.height()) == (b.width(), b.height()))
-            && views.iter().all(|v| v.len() == nodes.len());
-        if !fits {
-            return Err(changed("view stores of other sizes or counts".into()));
-        }
-        let vectors = matches!(self.metric().form(), FeatureForm::Vectors(_));
-        if vectors && rows.len() != nodes.len() * self.features.dim {
-            return Err(changed(format!("{} feature values for {} nodes", rows.len(), nodes.len())));
-        }
-        // Checked: nothing below fails.
-        for (store, new) in self.views.iter_mut().zip(&views) {
-            store.append(new).ok_or_else(|| changed("view sizes".into()))?;
-        }
-        let tracked_ok = self.tracked.is_some() == has_tracked;
-        if let Some(stores) = &mut self.tracked {
-            for (store, new) in stores.iter_mut().zip(&tracked) {
-                store.append(new);
-            }
-        }
-        if !tracked_ok {
-            // Tracked points only for some nodes would misalign the stores: drop them.
-            self.tracked = None;
-        }
-        self.nodes.extend(nodes);
-        if vectors {
-            self.features.data.to_mut().extend_from_slice(&rows);
-            self.features.n += rows.len().checked_div(self.features.dim).unwrap_or(0);
-        }
-        if let Some(st) = st {
-            self.st = Some(st);
-        }
-        if let Some(features) = features {
-            self.features = features;
-        }
-        self.graph = graph;
-        Ok(())
-    }
-}
-
-/// An insertion computed beside a roadmap by [`Roadmap::prepare_insert`], to be appended by
-/// [`Roadmap::apply_insert`] to the same roadmap.
-#[derive(Debug)]
-pub struct PreparedInsertion {
-    base_len: usize,
-    nodes: Vec<Node>,
-    views: Vec<ViewStore>,
-    tracked: Vec<TrackedStore>,
-    has_tracked: bool,
-    /// The new nodes' feature rows (vector metrics).
-    rows: Vec<f32>,
-    /// `st-hausdorff`: the point sets of all nodes.
-    st: Option<Vec<StFeatures>>,
-    /// `st-hausdorff`: the embedding of all nodes.
-    features: Option<FeatureMatrix>,
-    /// The grown graph (`None`: nothing to insert).
-    graph: Option<KnnGraph>,
-}
-
-impl PreparedInsertion {
-    /// The first new node (the roadmap's size it was made for).
-    #[must_use]
-    pub fn first_node(&self) -> usize {
-        self.base_len
-    }
-
-    /// New nodes.
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.nodes.len()
-    }
-
-    /// True when it adds nothing.
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.nodes.is_empty()
-    }
-}
-
-/// True when `found` are the roadmap's `cameras` by name and working size (their recorded
-/// source size is the roadmap's business, not the frame sets').
-fn same_views(found: Option<&[CameraView]>, cameras: &[CameraView]) -> bool {
-    found.is_some_and(|f| {
-        f.len() == cameras.len()
-            && f.iter().zip(cameras).all(|(a, b)| (&a.name, a.width, a.height) == (&b.name, b.width, b.height))
-    })
 }

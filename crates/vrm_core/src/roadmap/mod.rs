@@ -1,20 +1,31 @@
-//! The Visual Roadmap: building it from preprocessed frame sets and keeping it in a file.
+//! The Visual Roadmap, one module per job:
 //!
-//! - [`RoadmapBuilder`] takes [`ProcessedFrameSet`](crate::preprocess::ProcessedFrameSet)s
-//!   and builds a [`Roadmap`]: nodes, per-view foregrounds (bit-packed masks and the
-//!   colours under them), the metric's features, the symmetric k-NN graph and the
-//!   estimated number of degrees of freedom.
-//! - [`Roadmap::save`] / [`Roadmap::load`] use the versioned, checksummed, atomically
-//!   written container of [`file`](mod@file).
+//! - [`model`](Roadmap): the roadmap itself: nodes, per-view foreground stores
+//!   ([`ViewStore`], [`TrackedStore`]), the metric's features, the k-NN graph, the
+//!   estimated number of degrees of freedom and the build parameters.
+//! - building ([`RoadmapBuilder`]): [`ProcessedFrameSet`](crate::preprocess::ProcessedFrameSet)s
+//!   → the metric's features (see [`crate::features::metrics`]) → the symmetric k-NN graph
+//!   → the dimension estimate; failures are [`BuildError`]s.
+//! - queries ([`Roadmap::query_features`], [`Roadmap::nearest`]): a start, goal or IK
+//!   frame set featured as the nodes were, and its nearest nodes; failures are
+//!   [`QueryError`]s.
+//! - insertion ([`Roadmap::insert`], or [`Roadmap::prepare_insert`] beside the roadmap
+//!   then [`Roadmap::apply_insert`]): growing the roadmap without rebuilding it.
+//! - the file: [`Roadmap::save`] / [`Roadmap::load`] / [`Roadmap::open`] encode the
+//!   roadmap as sections ([`sections`](Roadmap::to_sections)) of the versioned,
+//!   checksummed, atomically written container of [`file`](mod@file).
 
 mod build;
 pub mod codec;
 pub mod file;
+mod insert;
 mod model;
+mod query;
+mod sections;
+mod store;
 
-pub use build::{
-    BuildError, BuildOptions, BuildReport, BuildTimings, PreparedInsertion, QueryFeatures, RoadmapBuilder,
-    RECALL_SAMPLE,
-};
+pub use build::{BuildError, BuildOptions, BuildReport, BuildTimings, RoadmapBuilder, RECALL_SAMPLE};
 pub use file::{RoadmapFileError, Section};
+pub use insert::PreparedInsertion;
 pub use model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore, FORMAT_VERSION};
+pub use query::{QueryError, QueryFeatures};
