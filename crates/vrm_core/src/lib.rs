@@ -9,6 +9,26 @@
 //! - [`FrameSet`]: one [`View`] per camera at one instant, with optional [`JointState`] and
 //!   [`TrackedPoint`]s.
 //!
+//! Where things are:
+//! - [`features`]: feature extraction per metric; [`features::metrics`] holds the
+//!   [`RoadmapMetric`](features::RoadmapMetric) trait, one file per metric and the
+//!   registry behind [`Metric`](features::Metric).
+//! - [`knn`]: the exact blocked L2 k-NN kernel (GEMM), brute force, re-ranking, NN-descent,
+//!   the symmetric graph and its incremental growth.
+//! - [`roadmap`]: the model ([`Roadmap`](roadmap::Roadmap)), the builder, queries,
+//!   insertion and the file, one module each.
+//! - [`preprocess`], [`dimension`], [`search`], [`plan`], [`ik`]: preprocessing, the
+//!   intrinsic dimension, graph search, planning and visual inverse kinematics.
+//!
+//! # Adding a metric
+//! One file under `features/metrics/` implementing
+//! [`RoadmapMetric`](features::RoadmapMetric) (its [`FeatureForm`](features::FeatureForm)
+//! chooses the k-NN path: L2 vectors take the GEMM kernel, other vector distances brute
+//! force, point sets are re-ranked from a declared embedding), its `mod` line, and one
+//! line in [`features::metrics::registry`]; the builder, insertion and queries need no
+//! change. The test-only `rp-l1` metric (`features/metrics/rp_l1.rs`) is the template,
+//! test included; ARCHITECTURE.md ("Adding a metric") walks through it.
+//!
 //! ```
 //! use vrm_core::{BitMask, RgbImage};
 //!

@@ -1,5 +1,5 @@
 //! The metrics as the roadmap uses them: one [`RoadmapMetric`] implementation per file,
-//! and the [registry](registry) that names them ([`Metric`]).
+//! and the [`registry`] that names them ([`Metric`]).
 //!
 //! The builder, insertion and queries ([`crate::roadmap`]) are written once against this
 //! trait. A metric says
@@ -13,7 +13,7 @@
 //!
 //! # Adding a metric
 //! One file here with a unit struct implementing [`RoadmapMetric`], its `mod` line, and
-//! one line in the [registry](registry) (`Variant = "name" => file::Struct;`, which also
+//! one line in the [`registry`] (`Variant = "name" => file::Struct;`, which also
 //! gives the [`Metric`] variant, its name and its parsing). The test-only `rp-l1`
 //! (`rp_l1.rs`: L1 on the random projections) is the template: it builds a roadmap end to
 //! end and checks its graph against a brute-force L1 k-NN.
