@@ -30,10 +30,10 @@ fn build(recording: &str, background: &str, metric: &str, out: &Path) -> serde_j
 /// Spearman correlation between graph shortest-path distances and the true geodesic
 /// distances on the flat torus of fully rotating joints, over every pair from 40 sources.
 fn torus_correlation(roadmap: &Roadmap) -> f64 {
-    let joints: Vec<&Vec<f64>> = roadmap.nodes.iter().map(|n| n.joints.as_ref().unwrap()).collect();
+    let joints: Vec<&Vec<f64>> = roadmap.nodes().iter().map(|n| n.joints.as_ref().unwrap()).collect();
     let (mut graph_d, mut true_d) = (Vec::new(), Vec::new());
     for source in (0..roadmap.len()).step_by(roadmap.len() / 40) {
-        let tree = dijkstra(&roadmap.graph, source, |_| true);
+        let tree = dijkstra(roadmap.graph(), source, |_| true);
         for (target, d) in tree.dist.iter().enumerate() {
             if target == source {
                 continue;
@@ -134,10 +134,10 @@ impl TorusGeodesics {
 
 /// Like [`torus_correlation`], against the workspace-induced geodesics.
 fn induced_torus_correlation(roadmap: &Roadmap, geo: &TorusGeodesics) -> f64 {
-    let joints: Vec<&Vec<f64>> = roadmap.nodes.iter().map(|n| n.joints.as_ref().unwrap()).collect();
+    let joints: Vec<&Vec<f64>> = roadmap.nodes().iter().map(|n| n.joints.as_ref().unwrap()).collect();
     let (mut graph_d, mut true_d) = (Vec::new(), Vec::new());
     for source in (0..roadmap.len()).step_by(roadmap.len() / 40) {
-        let tree = dijkstra(&roadmap.graph, source, |_| true);
+        let tree = dijkstra(roadmap.graph(), source, |_| true);
         let field = geo.from(geo.cell(joints[source]));
         for (target, d) in tree.dist.iter().enumerate() {
             if target != source {
@@ -164,7 +164,7 @@ fn the_planar2_roadmap_has_the_structure_of_the_torus() {
             assert!(!summary[key].is_null(), "{key} missing: {summary}");
         }
         let roadmap = Roadmap::load(&out).unwrap();
-        assert_eq!(roadmap.graph.edge_count() as u64, summary["edges"].as_u64().unwrap());
+        assert_eq!(roadmap.graph().edge_count() as u64, summary["edges"].as_u64().unwrap());
         let rho = induced_torus_correlation(&roadmap, &geodesics);
         let (induced, flat) = (rho, torus_correlation(&roadmap));
         eprintln!(
@@ -239,9 +239,9 @@ fn shared_neighbours(exact: &Roadmap, other: &Roadmap) -> (usize, usize) {
     assert_eq!(exact.len(), other.len());
     let (mut kept, mut total) = (0, 0);
     for i in 0..exact.len() {
-        let theirs = other.graph.knn_ids(i);
-        total += exact.graph.knn_ids(i).len();
-        kept += exact.graph.knn_ids(i).iter().filter(|j| theirs.contains(j)).count();
+        let theirs = other.graph().knn_ids(i);
+        total += exact.graph().knn_ids(i).len();
+        kept += exact.graph().knn_ids(i).iter().filter(|j| theirs.contains(j)).count();
     }
     (kept, total)
 }
@@ -278,9 +278,9 @@ fn approximate_and_reranked_graphs_report_their_recall() {
     assert_eq!(e.len(), a.len());
     let (mut kept, mut total) = (0usize, 0usize);
     for i in 0..e.len() {
-        let approx_neighbours = a.graph.neighbors(i);
-        total += e.graph.neighbors(i).len();
-        kept += e.graph.neighbors(i).iter().filter(|j| approx_neighbours.contains(j)).count();
+        let approx_neighbours = a.graph().neighbors(i);
+        total += e.graph().neighbors(i).len();
+        kept += e.graph().neighbors(i).iter().filter(|j| approx_neighbours.contains(j)).count();
     }
     assert!(total >= e.len() * 10, "the exact graph has at least k edges per node");
     let edge_recall = kept as f64 / total as f64;
@@ -386,10 +386,10 @@ fn inserting_frame_sets_equals_rebuilding() {
         grown.insert(&frames[450..451]).unwrap();
         grown.insert(&frames[451..]).unwrap();
         assert_eq!(grown.len(), 600);
-        assert!(grown.graph == rebuilt.graph, "{metric}: inserted graph differs from the rebuilt one");
-        assert!(grown.features == rebuilt.features, "{metric}: features differ");
-        assert!(grown.views == rebuilt.views && grown.nodes == rebuilt.nodes, "{metric}: nodes differ");
-        assert!(grown.tracked == rebuilt.tracked, "{metric}: tracked points differ");
+        assert!(grown.graph() == rebuilt.graph(), "{metric}: inserted graph differs from the rebuilt one");
+        assert!(grown.features() == rebuilt.features(), "{metric}: features differ");
+        assert!(grown.views() == rebuilt.views() && grown.nodes() == rebuilt.nodes(), "{metric}: nodes differ");
+        assert!(grown.tracked() == rebuilt.tracked(), "{metric}: tracked points differ");
     }
 }
 

@@ -33,7 +33,7 @@ fn ik_errors(
     truth: &[Vec<f64>],
     mirror: Option<Mirror>,
 ) -> (f64, f64) {
-    let nodes = vrm_core::roadmap::Roadmap::load(roadmap).unwrap().nodes;
+    let nodes = vrm_core::roadmap::Roadmap::load(roadmap).unwrap().into_parts().nodes;
     let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
     let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), truth.len(), "one JSON object per query");

@@ -35,7 +35,7 @@ fn node_truth(scenario: &str, roadmap: &Roadmap) -> (usize, f64) {
 /// whole image, so a node collides iff it overlaps the obstacle in that one view.
 fn node_truth_with(scenario: &str, roadmap: &Roadmap, only_view: Option<usize>) -> (usize, f64) {
     let sim = Simulator::builtin(scenario).unwrap();
-    let pre = Preprocessor::new(roadmap.params.preprocess.clone(), roadmap.backgrounds.clone()).unwrap();
+    let pre = Preprocessor::new(roadmap.params().preprocess.clone(), roadmap.backgrounds().clone()).unwrap();
     let mut options = IngestOptions::default();
     options.sync.require_joints = false;
     let scene = FrameSetReader::open(repo().join(format!("recordings/{scenario}/obstacles.mcap")), options)
@@ -44,7 +44,7 @@ fn node_truth_with(scenario: &str, roadmap: &Roadmap, only_view: Option<usize>) 
         .unwrap()
         .unwrap();
     let masks = roadmap
-        .params
+        .params()
         .cameras
         .iter()
         // The margin of `vrm plan` (1 px).
@@ -59,7 +59,7 @@ fn node_truth_with(scenario: &str, roadmap: &Roadmap, only_view: Option<usize>) 
         .collect();
     let checker = ValidityChecker::new(roadmap, ObstacleSet::for_roadmap(roadmap, masks).unwrap()).unwrap();
     let (mut missed, mut false_collisions, mut truly_free) = (0, 0, 0);
-    for (i, node) in roadmap.nodes.iter().enumerate() {
+    for (i, node) in roadmap.nodes().iter().enumerate() {
         let collides = sim.collides(node.joints.as_ref().unwrap());
         if checker.is_free(i) && collides {
             missed += 1;
@@ -92,8 +92,8 @@ fn no_node_the_images_call_free_collides() {
         // the bundled cylinder stands between the side camera and the column).
         let ceiling = if scenario == "planar2" { 0.05 } else { 0.35 };
         assert!(false_rate < ceiling, "{scenario}: false-collision rate {false_rate} above {ceiling}");
-        if roadmap.params.cameras.len() > 1 {
-            for (v, camera) in roadmap.params.cameras.iter().enumerate() {
+        if roadmap.params().cameras.len() > 1 {
+            for (v, camera) in roadmap.params().cameras.iter().enumerate() {
                 let (missed, rate) = node_truth_with(scenario, &roadmap, Some(v));
                 eprintln!(
                     "{scenario}: with the {} view alone: {missed} missed, false-collision rate {:.1} %",
@@ -181,7 +181,7 @@ fn plans_between_the_bundled_queries_pass_only_free_nodes() {
                 let nodes: Vec<usize> =
                     v["path"].as_array().unwrap().iter().map(|p| p["node"].as_u64().unwrap() as usize).collect();
                 assert!(!nodes.is_empty(), "{what}: a found path has nodes: {v}");
-                let joints: Vec<Vec<f64>> = nodes.iter().map(|&n| roadmap.nodes[n].joints.clone().unwrap()).collect();
+                let joints: Vec<Vec<f64>> = nodes.iter().map(|&n| roadmap.nodes()[n].joints.clone().unwrap()).collect();
                 for (q, n) in joints.iter().zip(&nodes) {
                     assert!(!sim.collides(q), "{what}: path node {n} collides");
                 }
@@ -235,7 +235,7 @@ fn bad_plan_input_is_a_status_or_a_clear_error() {
     // A start whose pose collides: a roadmap frame set that the exact geometry says
     // collides and that the images see overlapping the obstacle in both views.
     let colliding = (0..roadmap.len())
-        .find(|&i| sim.collides(roadmap.nodes[i].joints.as_ref().unwrap()))
+        .find(|&i| sim.collides(roadmap.nodes()[i].joints.as_ref().unwrap()))
         .expect("some sampled pose collides");
     let out = vrm_ok(&[
         "-q",

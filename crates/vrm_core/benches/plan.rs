@@ -131,11 +131,13 @@ fn saved() -> &'static std::path::Path {
     static FILE: OnceLock<(tempfile::TempDir, std::path::PathBuf)> = OnceLock::new();
     &FILE
         .get_or_init(|| {
-            let mut r = roadmap().clone();
+            let mut r = roadmap().clone().into_parts();
             let mut rng = Rng(11);
             let dim = 2000;
-            let data = (0..r.len() * dim).map(|_| rng.below(1000) as f32 * 1e-3).collect();
-            r.features = vrm_core::features::FeatureMatrix::new(r.len(), dim, data).unwrap();
+            let n = r.nodes.len();
+            let data = (0..n * dim).map(|_| rng.below(1000) as f32 * 1e-3).collect();
+            r.features = vrm_core::features::FeatureMatrix::new(n, dim, data).unwrap();
+            let r = vrm_core::roadmap::Roadmap::from_parts(r).unwrap();
             let dir = tempfile::tempdir().unwrap();
             let path = dir.path().join("bench.vrm");
             r.save(&path).unwrap();

@@ -269,24 +269,22 @@ pub fn build_roadmap(
     // The encoded size of each camera's images, where the source knows it (JPEG decoded at a
     // reduced scale); the builder took it from the background models.
     let sizes = source.camera_sizes();
-    for c in &mut roadmap.params.cameras {
-        if let Some(&(w, h)) = sizes.get(&c.name) {
-            c.source_size = Some([w, h]);
-        }
+    for (camera, &(w, h)) in &sizes {
+        roadmap.set_source_size(camera, [w, h]);
     }
-    let components = roadmap.graph.connected_components();
+    let components = roadmap.graph().connected_components();
     let t = &report.timings;
     let summary = BuildSummary {
         source: name,
         metric: config.options.metric.to_string(),
         k: config.options.k,
-        cameras: roadmap.params.cameras.iter().map(|c| c.name.clone()).collect(),
+        cameras: roadmap.params().cameras.iter().map(|c| c.name.clone()).collect(),
         nodes: roadmap.len(),
-        edges: roadmap.graph.edge_count(),
+        edges: roadmap.graph().edge_count(),
         components: components.count,
         largest_component: components.sizes().into_iter().max().unwrap_or(0),
-        estimated_dof: roadmap.dimension.as_ref().map(|d| d.estimated_dof),
-        residual_variance: roadmap.dimension.as_ref().map(|d| d.residual.clone()).unwrap_or_default(),
+        estimated_dof: roadmap.dimension().map(|d| d.estimated_dof),
+        residual_variance: roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default(),
         recall: report.recall,
         dropped_frame_sets: source.dropped(),
         background_frame_sets,

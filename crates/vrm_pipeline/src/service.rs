@@ -176,22 +176,22 @@ enum Resolved {
 impl PlanState {
     /// The state of `roadmap` without obstacles.
     pub fn new(roadmap: Roadmap, options: ServiceOptions) -> Result<Self, PipelineError> {
-        if roadmap.backgrounds.is_empty() {
-            return Err(PipelineError::NoBackgrounds { roadmap: roadmap.params.source.clone() });
+        if roadmap.backgrounds().is_empty() {
+            return Err(PipelineError::NoBackgrounds { roadmap: roadmap.params().source.clone() });
         }
         if options.k == 0 {
             return Err(PipelineError::Invalid("k (nodes a start or goal is attached to) must be at least 1".into()));
         }
         validator_by_name(&options.local_planner, SweepOptions::default())
             .ok_or_else(|| PipelineError::UnknownPlanner { name: options.local_planner.clone() })?;
-        if let Some(unknown) = options.limited_joints.iter().find(|n| !roadmap.joint_names.contains(n)) {
-            return Err(PipelineError::UnknownJoint { joint: unknown.clone(), have: roadmap.joint_names.clone() });
+        if let Some(unknown) = options.limited_joints.iter().find(|n| !roadmap.joint_names().contains(n)) {
+            return Err(PipelineError::UnknownJoint { joint: unknown.clone(), have: roadmap.joint_names().to_vec() });
         }
-        let limited = roadmap.joint_names.iter().map(|n| options.limited_joints.contains(n)).collect();
+        let limited = roadmap.joint_names().iter().map(|n| options.limited_joints.contains(n)).collect();
         let sweep = options.sweep.options(&roadmap)?;
         let pre = roadmap.preprocessor().map_err(PipelineError::preprocess(format!(
             "{}: the roadmap's background models",
-            roadmap.params.source
+            roadmap.params().source
         )))?;
         let checker = ValidityChecker::new(&roadmap, ObstacleSet::empty(&roadmap))
             .map_err(PipelineError::plan("checking the roadmap's nodes"))?;
@@ -240,7 +240,7 @@ impl PlanState {
     pub fn obstacle_masks(&self, scene: &FrameSet, what: &str) -> Result<Vec<BitMask>, PipelineError> {
         let have: Vec<String> = scene.cameras().map(str::to_owned).collect();
         self.roadmap
-            .params
+            .params()
             .cameras
             .iter()
             .map(|c| {
@@ -343,16 +343,16 @@ impl PlanState {
     }
 
     fn nearest_joint_node(&self, q: &[f64], what: &str) -> Result<usize, PipelineError> {
-        if self.roadmap.joint_names.len() != q.len() {
+        if self.roadmap.joint_names().len() != q.len() {
             return Err(PipelineError::Invalid(format!(
                 "{what}: {} joint positions, the roadmap has {} joints ({})",
                 q.len(),
-                self.roadmap.joint_names.len(),
-                self.roadmap.joint_names.join(", ")
+                self.roadmap.joint_names().len(),
+                self.roadmap.joint_names().join(", ")
             )));
         }
         let mut best: Option<(f64, usize)> = None;
-        for (i, node) in self.roadmap.nodes.iter().enumerate() {
+        for (i, node) in self.roadmap.nodes().iter().enumerate() {
             let Some(joints) = &node.joints else { continue };
             let d: f64 = joints.iter().zip(q).map(|(a, b)| circular_distance(*a, *b).powi(2)).sum();
             if best.is_none_or(|(bd, _)| d < bd) {
@@ -438,11 +438,11 @@ impl PlanState {
     }
 
     fn path_node(&self, node: usize) -> Option<PathNode> {
-        let n = self.roadmap.nodes.get(node)?;
+        let n = self.roadmap.nodes().get(node)?;
         Some(PathNode {
             node,
             time_ns: n.time_ns,
-            joints: n.joints.clone().map(|positions| Joints { names: self.roadmap.joint_names.clone(), positions }),
+            joints: n.joints.clone().map(|positions| Joints { names: self.roadmap.joint_names().to_vec(), positions }),
         })
     }
 
@@ -472,7 +472,7 @@ impl PlanState {
             .enumerate()
             .map(|(index, ((fs, p), features))| {
                 let estimate = vrm_core::ik::locate(&self.roadmap, features, k);
-                let truth = fs.joints.as_ref().filter(|j| j.names == self.roadmap.joint_names);
+                let truth = fs.joints.as_ref().filter(|j| j.names == self.roadmap.joint_names());
                 let max_error_deg = estimate.joints.as_ref().zip(truth).map(|(est, t)| {
                     est.iter()
                         .zip(&t.positions)
@@ -485,7 +485,7 @@ impl PlanState {
                     neighbors: estimate.neighbors.iter().map(|w| Neighbor { node: w.node, weight: w.weight }).collect(),
                     joints: estimate
                         .joints
-                        .map(|positions| Joints { names: self.roadmap.joint_names.clone(), positions }),
+                        .map(|positions| Joints { names: self.roadmap.joint_names().to_vec(), positions }),
                     max_error_deg,
                 };
                 (p, result)
@@ -557,7 +557,7 @@ impl PlanService {
     /// the file and section.
     pub fn open(path: &Path, options: ServiceOptions) -> Result<Self, PipelineError> {
         let roadmap = Roadmap::open(path)?;
-        if roadmap.backgrounds.is_empty() {
+        if roadmap.backgrounds().is_empty() {
             return Err(PipelineError::NoBackgrounds { roadmap: path.display().to_string() });
         }
         Self::new(roadmap, options)
@@ -751,7 +751,7 @@ impl PlanService {
         let state = self.read();
         ServiceStatus {
             nodes: state.roadmap.len(),
-            edges: state.roadmap.graph.edge_count(),
+            edges: state.roadmap.graph().edge_count(),
             free_nodes: state.checker.free_count(),
             obstacles_version: state.version,
             plans_answered: self.plans.load(Ordering::Relaxed),

@@ -121,7 +121,7 @@ fn build_reads_the_recording_once_and_equals_the_two_pass_build() {
     assert!(read <= size, "read {read} bytes of a {size}-byte file: more than one pass");
     assert!(read * 10 >= size * 9, "read only {read} of {size} bytes");
     assert_eq!(one.summary.background_frame_sets, Some(300));
-    assert!(!one.roadmap.backgrounds.is_empty(), "the roadmap comes back with its backgrounds");
+    assert!(!one.roadmap.backgrounds().is_empty(), "the roadmap comes back with its backgrounds");
 
     // Two passes, as before: the median of a first full read, then the build.
     let mut estimator = config.preprocess.background_estimator();
@@ -152,7 +152,7 @@ fn build_reads_the_recording_once_and_equals_the_two_pass_build() {
     ];
     assert_eq!(events, expected_head);
     assert_eq!(one.summary.nodes, 300);
-    assert_eq!(one.summary.edges, one.roadmap.graph.edge_count());
+    assert_eq!(one.summary.edges, one.roadmap.graph().edge_count());
 }
 
 #[test]
@@ -170,7 +170,7 @@ fn a_small_median_buffer_takes_the_background_from_the_first_frames() {
     for fs in &sets[..40] {
         estimator.push(fs).unwrap();
     }
-    assert_eq!(built.roadmap.backgrounds, estimator.finish());
+    assert_eq!(built.roadmap.backgrounds(), &estimator.finish());
 }
 
 #[test]
@@ -337,7 +337,7 @@ fn inserted_frame_sets_grow_the_roadmap_as_a_rebuild_would() {
     assert_eq!((report.first_node, report.count, report.nodes), (400, 100, 500));
     let full = build(all);
     service.with_state(|s| {
-        assert_eq!(s.roadmap().graph, full.graph, "insertion equals a rebuild");
+        assert_eq!(s.roadmap().graph(), full.graph(), "insertion equals a rebuild");
         assert_eq!(s.checker().statuses().len(), 500);
     });
 }
@@ -384,7 +384,7 @@ fn inserted_nodes_are_checked_as_a_fresh_checker_would() {
     let verdicts = |s: &PlanState, checker: &ValidityChecker| -> Vec<bool> {
         s.with_validator(None, |v| {
             s.roadmap()
-                .graph
+                .graph()
                 .edges()
                 .filter(|&(u, w, _)| u >= 300 || w >= 300)
                 .map(|(u, w, _)| {
@@ -399,7 +399,7 @@ fn inserted_nodes_are_checked_as_a_fresh_checker_would() {
     };
     let check = |what: &str| {
         service.with_state(|s| {
-            assert_eq!(s.roadmap().graph, rebuilt.graph, "{what}: insertion equals a rebuild");
+            assert_eq!(s.roadmap().graph(), rebuilt.graph(), "{what}: insertion equals a rebuild");
             let fresh = ValidityChecker::new(s.roadmap(), s.checker().obstacles().clone()).unwrap();
             assert_eq!(s.checker().statuses(), fresh.statuses(), "{what}: node statuses");
             assert_eq!(s.checker().boxes(), fresh.boxes(), "{what}: node boxes");
@@ -494,7 +494,7 @@ fn itp_screens_only_edges_it_refuses_and_plans_as_the_eager_planner() {
                 let (r, checker) = (s.roadmap(), s.checker());
                 let (mut edges, mut screened, mut refused) = (0, 0, 0);
                 for u in (0..r.len()).filter(|&u| checker.is_free(u)) {
-                    for (w, _) in r.graph.edges_of(u) {
+                    for (w, _) in r.graph().edges_of(u) {
                         let w = w as usize;
                         if !checker.is_free(w) {
                             continue;

@@ -76,7 +76,7 @@ fn build(sim: &Simulator, rec: &Path, bg: &Path, preprocess: PreprocessConfig) -
 /// averaged (majority) to the view's size.
 fn mask_iou(roadmap: &Roadmap, frames: &[SimFrame], c: usize) -> (f64, f64) {
     assert_eq!(roadmap.len(), frames.len());
-    let (w, h) = (roadmap.params.cameras[c].width, roadmap.params.cameras[c].height);
+    let (w, h) = (roadmap.params().cameras[c].width, roadmap.params().cameras[c].height);
     let ious: Vec<f64> = frames
         .iter()
         .enumerate()
@@ -87,14 +87,14 @@ fn mask_iou(roadmap: &Roadmap, frames: &[SimFrame], c: usize) -> (f64, f64) {
             } else {
                 resize_mask(truth, w, h, MaskResize::Majority)
             };
-            roadmap.views[c].mask(i).unwrap().iou(&truth)
+            roadmap.views()[c].mask(i).unwrap().iou(&truth)
         })
         .collect();
     (ious.iter().sum::<f64>() / ious.len() as f64, ious.iter().copied().fold(f64::INFINITY, f64::min))
 }
 
 fn cameras(roadmap: &Roadmap) -> Vec<(String, u32, u32, Option<[u32; 2]>)> {
-    roadmap.params.cameras.iter().map(|c| (c.name.clone(), c.width, c.height, c.source_size)).collect()
+    roadmap.params().cameras.iter().map(|c| (c.name.clone(), c.width, c.height, c.source_size)).collect()
 }
 
 #[test]
@@ -148,7 +148,7 @@ fn cameras_of_different_sizes_and_images_of_the_wrong_size() {
     });
     // The obstacle scene at the cameras' sizes (JPEG, read as `vrm plan` reads it) is fine.
     let mut query_ingest =
-        McapSource::query_options(IngestOptions::default().for_preprocess(&roadmap.params.preprocess));
+        McapSource::query_options(IngestOptions::default().for_preprocess(&roadmap.params().preprocess));
     query_ingest.decode.camera_source_size = roadmap.camera_sizes();
     let obstacles = dir.path().join("obstacles.mcap");
     write_jpeg(&obstacles, &[scene(&sim, sim.render_obstacles())]);
@@ -223,12 +223,12 @@ fn an_old_fixed_size_head_still_means_fixed() {
 
     let loaded = Roadmap::load(&old).unwrap();
     let want = PreprocessConfig { links: link_colors(sim.robot_colors()), ..PreprocessConfig::fixed(100, 100) };
-    assert_eq!(loaded.params.preprocess, want);
+    assert_eq!(loaded.params().preprocess, want);
     assert_eq!(cameras(&loaded), [("top".to_string(), 100, 100, None)]);
-    assert_eq!(loaded.views, roadmap.views);
+    assert_eq!(loaded.views(), roadmap.views());
     let service = PlanService::open(&old, ServiceOptions::default()).unwrap();
     // A query read as `vrm ik` reads it (the roadmap's working size), located at 100x100.
-    let ingest = McapSource::query_options(IngestOptions::default().for_preprocess(&loaded.params.preprocess));
+    let ingest = McapSource::query_options(IngestOptions::default().for_preprocess(&loaded.params().preprocess));
     let queries = McapSource::read_all(&rec, ingest).unwrap();
     let processed = service.with_state(|s| s.preprocess(&queries[..2], &["q0".into(), "q1".into()])).unwrap();
     let mask: &BitMask = &processed[0].views[0].mask;

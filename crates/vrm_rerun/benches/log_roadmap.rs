@@ -83,12 +83,14 @@ fn roadmap() -> &'static Roadmap {
                 batch.clear();
             }
         }
-        let (mut roadmap, _) = builder.finish("bench", "none", vrm_core::preprocess::BackgroundSet::new()).unwrap();
+        let (roadmap, _) = builder.finish("bench", "none", vrm_core::preprocess::BackgroundSet::new()).unwrap();
         let dim = 2000;
         let data: Vec<f32> = (0..N * dim).map(|j| unit(j as u64 ^ 0xABCD) as f32).collect();
-        roadmap.features = FeatureMatrix::new(N, dim, data).unwrap();
-        roadmap.params.metric = Metric::RpL2;
-        eprintln!("bench roadmap: {} nodes, {} edges", roadmap.len(), roadmap.graph.edge_count());
+        let mut parts = roadmap.into_parts();
+        parts.features = FeatureMatrix::new(N, dim, data).unwrap();
+        parts.params.metric = Metric::RpL2;
+        let roadmap = Roadmap::from_parts(parts).unwrap();
+        eprintln!("bench roadmap: {} nodes, {} edges", roadmap.len(), roadmap.graph().edge_count());
         roadmap
     })
 }

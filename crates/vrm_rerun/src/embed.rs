@@ -47,8 +47,8 @@ impl Embedding {
     #[must_use]
     pub fn of_roadmap(roadmap: &Roadmap) -> Self {
         let n = roadmap.len();
-        let f = &roadmap.features;
-        if roadmap.params.metric == Metric::Joint && f.n == n && f.dim > 0 {
+        let f = roadmap.features();
+        if roadmap.params().metric == Metric::Joint && f.n == n && f.dim > 0 {
             // Angles are circular: each joint becomes (cos, sin), so a turn closes a loop.
             let mut data = Vec::with_capacity(n * 2 * f.dim);
             for i in 0..n {
@@ -60,7 +60,7 @@ impl Embedding {
             let (positions, variances) = principal_3d(n, c.dim, |i| c.row(i));
             return Self { positions, variances, source: "joint angles (cos, sin)" };
         }
-        if roadmap.params.metric != Metric::ImgL2 && f.n == n && f.dim > 0 {
+        if roadmap.params().metric != Metric::ImgL2 && f.n == n && f.dim > 0 {
             let (positions, variances) = principal_3d(n, f.dim, |i| f.row(i));
             return Self { positions, variances, source: "metric features" };
         }
@@ -74,13 +74,13 @@ impl Embedding {
 fn mask_vectors(roadmap: &Roadmap) -> FeatureMatrix {
     let n = roadmap.len();
     let grids: Vec<(u32, u32)> =
-        roadmap.views.iter().map(|v| (v.width().clamp(1, MASK_CELLS), v.height().clamp(1, MASK_CELLS))).collect();
+        roadmap.views().iter().map(|v| (v.width().clamp(1, MASK_CELLS), v.height().clamp(1, MASK_CELLS))).collect();
     let dim: usize = grids.iter().map(|&(gx, gy)| (gx * gy) as usize).sum();
     let mut out = FeatureMatrix::zeros(n, dim);
     for i in 0..n {
         let row = &mut out.data[i * dim..(i + 1) * dim];
         let mut base = 0;
-        for (view, &(gx, gy)) in roadmap.views.iter().zip(&grids) {
+        for (view, &(gx, gy)) in roadmap.views().iter().zip(&grids) {
             let (w, h) = (view.width(), view.height());
             if view.len() != n {
                 base += (gx * gy) as usize;

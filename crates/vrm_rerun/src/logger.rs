@@ -311,7 +311,7 @@ impl RoadmapLogger {
     /// Declares the roadmap's cameras if [`Self::log_cameras`] was not called.
     pub fn log_roadmap(&self, roadmap: &Roadmap) -> Result<RoadmapLogged, RerunError> {
         if self.state().cameras.is_empty() {
-            let names: Vec<String> = roadmap.params.cameras.iter().map(|c| c.name.clone()).collect();
+            let names: Vec<String> = roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
             self.log_cameras(&names)?;
         }
         let n = roadmap.len();
@@ -322,11 +322,11 @@ impl RoadmapLogger {
             st.path.clear();
             st.located.clear();
             st.backgrounds = roadmap
-                .params
+                .params()
                 .cameras
                 .iter()
                 .map(|c| {
-                    roadmap.backgrounds.get(&c.name).map(|b| {
+                    roadmap.backgrounds().get(&c.name).map(|b| {
                         let img = b.image();
                         if (img.width(), img.height()) == (c.width, c.height) {
                             img.clone()
@@ -340,14 +340,14 @@ impl RoadmapLogger {
         let pos = &embedding.positions;
 
         // Edges: all, or each node's nearest m k-NN edges.
-        let total_edges = roadmap.graph.edge_count();
+        let total_edges = roadmap.graph().edge_count();
         let thinned = total_edges > self.options.max_edges;
         let mut strips: Vec<[[f32; 3]; 2]> = Vec::with_capacity(total_edges.min(self.options.max_edges));
         if thinned {
             let m = (self.options.max_edges / n.max(1)).max(1);
             let mut seen = std::collections::HashSet::new();
             for i in 0..n {
-                for &j in roadmap.graph.knn_ids(i).iter().filter(|&&j| (j as usize) < n).take(m) {
+                for &j in roadmap.graph().knn_ids(i).iter().filter(|&&j| (j as usize) < n).take(m) {
                     let key = (i.min(j as usize), i.max(j as usize));
                     if seen.insert(key) {
                         strips.push([pos[key.0], pos[key.1]]);
@@ -355,7 +355,7 @@ impl RoadmapLogger {
                 }
             }
         } else {
-            for (a, b, _) in roadmap.graph.edges() {
+            for (a, b, _) in roadmap.graph().edges() {
                 if let (Some(&pa), Some(&pb)) = (pos.get(a as usize), pos.get(b as usize)) {
                     strips.push([pa, pb]);
                 }
@@ -377,12 +377,12 @@ impl RoadmapLogger {
             // The nodes (with their colours) follow in `log_nodes`.
             let e = paths::ROADMAP_GRAPH;
             let edges: Vec<(String, String)> =
-                roadmap.graph.edges().map(|(a, b, _)| (a.to_string(), b.to_string())).collect();
+                roadmap.graph().edges().map(|(a, b, _)| (a.to_string(), b.to_string())).collect();
             self.rec.log_static(e, &GraphEdges::new(edges).with_undirected_edges()).map_err(log_err(e))?;
         }
 
         // Scree.
-        if let Some(dim) = &roadmap.dimension {
+        if let Some(dim) = roadmap.dimension() {
             let e = paths::DIMENSION_SCREE;
             let abscissa: Vec<f64> = (1..=dim.residual.len()).map(|d| d as f64).collect();
             self.rec
@@ -406,7 +406,7 @@ impl RoadmapLogger {
             }
         }
 
-        let components = roadmap.graph.connected_components().count;
+        let components = roadmap.graph().connected_components().count;
         let mut rows = vec![
             ("nodes".to_owned(), n.to_string()),
             ("edges".to_owned(), total_edges.to_string()),
@@ -422,11 +422,11 @@ impl RoadmapLogger {
                 },
             ),
             ("connected components".to_owned(), components.to_string()),
-            ("metric".to_owned(), format!("{:?}, k = {}", roadmap.params.metric, roadmap.params.k)),
+            ("metric".to_owned(), format!("{:?}, k = {}", roadmap.params().metric, roadmap.params().k)),
             (
                 "cameras".to_owned(),
                 roadmap
-                    .params
+                    .params()
                     .cameras
                     .iter()
                     .map(|c| format!("{} ({}×{})", c.name, c.width, c.height))
@@ -441,7 +441,7 @@ impl RoadmapLogger {
                 ),
             ),
         ];
-        if let Some(dim) = &roadmap.dimension {
+        if let Some(dim) = roadmap.dimension() {
             rows.push(("estimated DOF".to_owned(), dim.estimated_dof.to_string()));
         }
         rows.push((
@@ -588,19 +588,19 @@ impl RoadmapLogger {
             let st = self.state();
             (st.cameras.iter().map(|(_, p)| p.clone()).collect::<Vec<_>>(), st.backgrounds.clone())
         };
-        if parts.len() != roadmap.views.len() {
+        if parts.len() != roadmap.views().len() {
             return Err(RerunError::Shape {
                 what: "cameras (roadmap views)",
-                expected: roadmap.views.len(),
+                expected: roadmap.views().len(),
                 actual: parts.len(),
             });
         }
         for &i in nodes {
-            let Some(node) = roadmap.nodes.get(i) else {
+            let Some(node) = roadmap.nodes().get(i) else {
                 return Err(RerunError::PathNode { step: i, node: i, nodes: roadmap.len() });
             };
             self.set_frame_time(i as u64, node.time_ns);
-            for (v, (view, part)) in roadmap.views.iter().zip(&parts).enumerate() {
+            for (v, (view, part)) in roadmap.views().iter().zip(&parts).enumerate() {
                 let Some(mask) = view.mask(i) else { continue };
                 let img = composite(&view.foreground(i), &mask, backgrounds.get(v).and_then(Option::as_ref));
                 let e = paths::camera_image(part);
@@ -660,7 +660,7 @@ impl RoadmapLogger {
                         .with_class_ids([node_class::PATH]),
                 )
                 .map_err(log_err(e))?;
-            for (v, (view, part)) in roadmap.views.iter().zip(&parts).enumerate() {
+            for (v, (view, part)) in roadmap.views().iter().zip(&parts).enumerate() {
                 let Some(mask) = view.mask(node) else { continue };
                 let img = composite(&view.foreground(node), &mask, backgrounds.get(v).and_then(Option::as_ref));
                 let e = paths::path_image(part);

@@ -106,7 +106,7 @@ impl RerunObserver {
         if self.logger.logged_nodes() == Some(roadmap.len()) {
             return Ok(());
         }
-        let cameras: Vec<String> = roadmap.params.cameras.iter().map(|c| c.name.clone()).collect();
+        let cameras: Vec<String> = roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
         self.declare_cameras(&cameras)?;
         self.logger.log_roadmap(roadmap)?;
         if node_images {

@@ -79,7 +79,7 @@ fn scene(samples: usize) -> Scene {
     }
     let (roadmap, _) = builder.finish("simulated", "simulated empty scene", backgrounds).unwrap();
     let obstacles: Vec<BitMask> = roadmap
-        .params
+        .params()
         .cameras
         .iter()
         .map(|c| {
@@ -90,7 +90,7 @@ fn scene(samples: usize) -> Scene {
     let statuses = check_nodes(&roadmap, &ObstacleSet::for_roadmap(&roadmap, obstacles.clone()).unwrap()).unwrap();
     let free = |i: usize| statuses[i].is_free();
     let start = (0..roadmap.len()).find(|&i| free(i)).unwrap();
-    let tree = dijkstra(&roadmap.graph, start, free);
+    let tree = dijkstra(roadmap.graph(), start, free);
     // The free node farthest (in hops) that the start reaches.
     let path = (0..roadmap.len())
         .filter_map(|t| path_to(&tree, t))
@@ -128,7 +128,7 @@ fn rrd_reads_back_with_rerun_sdk() {
     {
         let rec = rerun::RecordingStreamBuilder::new(vrm_rerun::APPLICATION_ID).save(&file).unwrap();
         let logger = RoadmapLogger::new(rec, LogOptions::default());
-        let cameras: Vec<String> = s.roadmap.params.cameras.iter().map(|c| c.name.clone()).collect();
+        let cameras: Vec<String> = s.roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
         logger.log_cameras(&cameras).unwrap();
         logger.send_blueprint(true).unwrap();
         for (i, (raw, p)) in s.frames.iter().take(frames_logged).enumerate() {
@@ -152,7 +152,7 @@ fn rrd_reads_back_with_rerun_sdk() {
     assert_eq!(v["application_ids"][0], "vrm");
 
     let n = s.roadmap.len() as u64;
-    let edges = s.roadmap.graph.edge_count() as u64;
+    let edges = s.roadmap.graph().edge_count() as u64;
     let colliding = s.statuses.iter().filter(|st| !st.is_free()).count() as u64;
     assert!(colliding > 0 && colliding < n, "the obstacles must remove some nodes, not all: {colliding}/{n}");
 
@@ -166,7 +166,7 @@ fn rrd_reads_back_with_rerun_sdk() {
         let fg = entity(&v, &format!("/cameras/{cam}/foreground"));
         assert_eq!(archetypes(fg), ["SegmentationImage"]);
         assert_eq!(fg["rows"], img["rows"]);
-        let (w, h) = s.roadmap.params.cameras.iter().find(|c| c.name == cam).map(|c| (c.width, c.height)).unwrap();
+        let (w, h) = s.roadmap.params().cameras.iter().find(|c| c.name == cam).map(|c| (c.width, c.height)).unwrap();
         assert_eq!(fg["values"]["SegmentationImage:format"], serde_json::json!({"width": w, "height": h}));
         for e in [format!("/cameras/{cam}/obstacle"), format!("/path/{cam}/obstacle")] {
             let ob = entity(&v, &e);
@@ -211,7 +211,7 @@ fn rrd_reads_back_with_rerun_sdk() {
     assert!(text.contains(&format!("| nodes | {n} |")) && text.contains("(all)"), "{text}");
 
     // The scree plot and the estimated DOF.
-    let dim = s.roadmap.dimension.as_ref().unwrap();
+    let dim = s.roadmap.dimension().unwrap();
     let scree = entity(&v, "/dimension/scree");
     assert_eq!(archetypes(scree), ["BarChart"]);
     assert_eq!(scree["values"]["BarChart:values"]["len"], dim.residual.len() as u64);
@@ -249,7 +249,7 @@ fn large_roadmaps_thin_edges_and_say_so() {
     let m = (100 / n).max(1);
     let mut want = std::collections::BTreeSet::new();
     for i in 0..n {
-        for &j in s.roadmap.graph.knn_ids(i).iter().filter(|&&j| (j as usize) < n).take(m) {
+        for &j in s.roadmap.graph().knn_ids(i).iter().filter(|&&j| (j as usize) < n).take(m) {
             want.insert((i.min(j as usize), i.max(j as usize)));
         }
     }

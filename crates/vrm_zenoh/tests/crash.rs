@@ -100,7 +100,7 @@ async fn sigkill_while_learning_then_restart_recovers_every_frame_set() {
     let rm = vrm_core::roadmap::Roadmap::load(&file).unwrap();
     let checkpointed = rm.len();
     assert_eq!(checkpointed as u64 + replayed, 70, "checkpoint {checkpointed} + replayed {replayed}");
-    for (node, fs) in rm.nodes.iter().zip(&sets) {
+    for (node, fs) in rm.nodes().iter().zip(&sets) {
         assert_eq!(node.time_ns, fs.time_ns);
         assert_eq!(node.joints.as_ref(), Some(&fs.joints.as_ref().unwrap().positions));
     }

@@ -74,7 +74,7 @@ async fn frames_published_by_a_robot_grow_the_roadmap() {
     // The new nodes are the published frame sets: their times and joints (the simulator's).
     let plan = service.plan_service().unwrap();
     plan.with_state(|s| {
-        let nodes = &s.roadmap().nodes[60..];
+        let nodes = &s.roadmap().nodes()[60..];
         for (node, fs) in nodes.iter().zip(&live) {
             assert_eq!(node.time_ns, fs.time_ns);
             assert_eq!(node.joints.as_ref(), Some(&fs.joints.as_ref().unwrap().positions));

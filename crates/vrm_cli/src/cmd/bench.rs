@@ -173,12 +173,12 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     anyhow::ensure!(args.queries > 0, "--queries must be at least 1");
     let sim = Simulator::builtin("crs_a465")?;
     let roadmap = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
-    let options = ServiceOptions { k: roadmap.params.k, ..ServiceOptions::default() };
+    let options = ServiceOptions { k: roadmap.params().k, ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the CRS A465 obstacle images")?;
     let roadmap = state.roadmap();
     let n = roadmap.len();
-    let views = roadmap.views.len();
+    let views = roadmap.views().len();
     let obstacles = ObstacleSet::for_roadmap(roadmap, masks.clone())?;
     // The same obstacles moved one pixel to the right in every view.
     let moved = ObstacleSet::for_roadmap(
@@ -289,7 +289,7 @@ fn load_timings(roadmap: &vrm_core::roadmap::Roadmap, runs: usize) -> anyhow::Re
         let opened = vrm_core::roadmap::Roadmap::open(&path)?;
         open.push(elapsed_ms(t));
         let t = Instant::now();
-        let options = ServiceOptions { k: opened.params.k, ..ServiceOptions::default() };
+        let options = ServiceOptions { k: opened.params().k, ..ServiceOptions::default() };
         let _state = PlanState::new(opened, options)?;
         state_ms.push(elapsed_ms(t));
     }
@@ -307,7 +307,7 @@ fn load_timings(roadmap: &vrm_core::roadmap::Roadmap, runs: usize) -> anyhow::Re
 fn itp_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     let sim = Simulator::builtin("planar3")?;
     let roadmap = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
-    let options = ServiceOptions { k: roadmap.params.k, local_planner: "itp".into(), ..ServiceOptions::default() };
+    let options = ServiceOptions { k: roadmap.params().k, local_planner: "itp".into(), ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the planar3 obstacle images")?;
     state.set_obstacle_masks(masks)?;

@@ -248,10 +248,10 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     let options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
     let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec)?;
     timings.insert("roadmap", elapsed_ms(started));
-    let estimated_dof = roadmap.dimension.as_ref().map(|d| d.estimated_dof);
+    let estimated_dof = roadmap.dimension().map(|d| d.estimated_dof);
     let camera_sizes: Vec<[u32; 2]> =
         sim.render_background().iter().map(|v| [v.image.width(), v.image.height()]).collect();
-    let working_sizes: Vec<[u32; 2]> = roadmap.params.cameras.iter().map(|c| [c.width, c.height]).collect();
+    let working_sizes: Vec<[u32; 2]> = roadmap.params().cameras.iter().map(|c| [c.width, c.height]).collect();
 
     // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`. The image
     // local planners are told which joints have limits, as a URDF's limit tags would.
@@ -282,7 +282,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         rerun.finish()?;
     }
     let truth: Vec<bool> =
-        roadmap.nodes.par_iter().map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q))).collect();
+        roadmap.nodes().par_iter().map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q))).collect();
     let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
     let truly_free = truth.iter().filter(|&&c| !c).count();
     let false_collisions = (0..roadmap.len()).filter(|&i| !checker.is_free(i) && !truth[i]).count();
@@ -389,7 +389,7 @@ impl Judge<'_> {
             if plan.status == PlanStatus::Found {
                 let mut chain: Vec<&[f64]> = vec![&self.poses[2 * p]];
                 for &n in &plan.path {
-                    let q = self.roadmap.nodes[n].joints.as_deref().context("roadmap node without joints")?;
+                    let q = self.roadmap.nodes()[n].joints.as_deref().context("roadmap node without joints")?;
                     colliding_nodes += usize::from(self.sim.collides(q));
                     chain.push(q);
                 }
@@ -532,7 +532,7 @@ impl MotionValidator for Gold<'_> {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
         let missing = PlanError::Missing { validator: "gold", what: "joint states" };
-        match (&roadmap.nodes[u].joints, &roadmap.nodes[v].joints) {
+        match (&roadmap.nodes()[u].joints, &roadmap.nodes()[v].joints) {
             (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
             _ => Err(missing),
         }
@@ -546,7 +546,7 @@ impl MotionValidator for Gold<'_> {
         node: usize,
     ) -> Result<bool, PlanError> {
         check_node(roadmap, node)?;
-        match (&pose.joints, &roadmap.nodes[node].joints) {
+        match (&pose.joints, &roadmap.nodes()[node].joints) {
             (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
             _ => {
                 // Without joints, the superimposition of the two images.

@@ -166,21 +166,21 @@ struct RoadmapInfo {
 /// `vrm inspect robot.vrm`: what a roadmap file holds.
 fn inspect_roadmap(args: &Args) -> anyhow::Result<()> {
     let roadmap = vrm_core::roadmap::Roadmap::load(&args.recording)?;
-    let components = roadmap.graph.connected_components();
+    let components = roadmap.graph().connected_components();
     let info = RoadmapInfo {
         file: args.recording.display().to_string(),
         bytes: std::fs::metadata(&args.recording).map(|m| m.len()).unwrap_or(0),
         format_version: vrm_core::roadmap::FORMAT_VERSION,
         nodes: roadmap.len(),
-        edges: roadmap.graph.edge_count(),
+        edges: roadmap.graph().edge_count(),
         components: components.count,
         largest_component: components.sizes().into_iter().max().unwrap_or(0),
-        joint_names: roadmap.joint_names.clone(),
-        estimated_dof: roadmap.dimension.as_ref().map(|d| d.estimated_dof),
-        residual_variance: roadmap.dimension.as_ref().map(|d| d.residual.clone()).unwrap_or_default(),
-        tracked_points: roadmap.tracked.is_some(),
-        time_span_ns: roadmap.nodes.first().zip(roadmap.nodes.last()).map(|(a, b)| (a.time_ns, b.time_ns)),
-        params: roadmap.params.clone(),
+        joint_names: roadmap.joint_names().to_vec(),
+        estimated_dof: roadmap.dimension().map(|d| d.estimated_dof),
+        residual_variance: roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default(),
+        tracked_points: roadmap.tracked().is_some(),
+        time_span_ns: roadmap.nodes().first().zip(roadmap.nodes().last()).map(|(a, b)| (a.time_ns, b.time_ns)),
+        params: roadmap.params().clone(),
     };
     if args.json {
         return print_json(&info);

@@ -178,14 +178,14 @@ fn write_path(roadmap: &Roadmap, pre: &Preprocessor, path: &[usize], out: &Path)
     let mut file = AtomicFile::create(out)?;
     {
         let mut writer = RecordingWriter::new(file.writer(), WriterOptions::default())?;
-        let start = roadmap.nodes.first().map_or(0, |n| n.time_ns);
+        let start = roadmap.nodes().first().map_or(0, |n| n.time_ns);
         for (step, &node) in path.iter().enumerate() {
             let time_ns = start + step as i64 * 100_000_000;
             let views = roadmap
-                .params
+                .params()
                 .cameras
                 .iter()
-                .zip(&roadmap.views)
+                .zip(roadmap.views())
                 .map(|(c, store)| {
                     let fg = store.try_foreground(node)?;
                     let mask = store.mask(node).with_context(|| format!("path node {node} is not in the roadmap"))?;
@@ -203,10 +203,10 @@ fn write_path(roadmap: &Roadmap, pre: &Preprocessor, path: &[usize], out: &Path)
                     Ok(View { camera: c.name.clone(), stamp_ns: time_ns, image, tracked_points: None })
                 })
                 .collect::<anyhow::Result<_>>()?;
-            let joints = roadmap.nodes[node]
+            let joints = roadmap.nodes()[node]
                 .joints
                 .clone()
-                .map(|positions| JointState { names: roadmap.joint_names.clone(), positions });
+                .map(|positions| JointState { names: roadmap.joint_names().to_vec(), positions });
             writer.write_frame_set(&FrameSet { time_ns, views, joints })?;
         }
         writer.finish()?;

@@ -122,9 +122,9 @@ impl QueryArgs {
 /// `options` for query recordings of `roadmap`: decoded for its preprocessing, and each
 /// camera's images required at the roadmap camera's recorded size.
 pub fn roadmap_queries(options: IngestOptions, roadmap: &Roadmap) -> IngestOptions {
-    let mut options = options.for_preprocess(&roadmap.params.preprocess);
+    let mut options = options.for_preprocess(&roadmap.params().preprocess);
     options.decode.camera_working_size =
-        roadmap.params.cameras.iter().map(|c| (c.name.clone(), (c.width, c.height))).collect();
+        roadmap.params().cameras.iter().map(|c| (c.name.clone(), (c.width, c.height))).collect();
     options.decode.camera_source_size = roadmap.camera_sizes();
     options
 }

@@ -69,7 +69,7 @@ pub fn locate(roadmap: &Roadmap, query: &QueryFeatures, k: usize) -> IkEstimate 
         .collect();
     let joints = neighbors
         .iter()
-        .map(|w| roadmap.nodes.get(w.node).and_then(|n| n.joints.clone()))
+        .map(|w| roadmap.nodes().get(w.node).and_then(|n| n.joints.clone()))
         .collect::<Option<Vec<Vec<f64>>>>()
         .filter(|j| !j.is_empty())
         .map(|per_node| {

@@ -127,7 +127,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
 /// One empty mask per view of `roadmap`, the buffers [`MotionValidator::swept`] fills.
 #[must_use]
 pub fn swept_buffers(roadmap: &Roadmap) -> Vec<BitMask> {
-    roadmap.views.iter().map(|v| BitMask::new(v.width(), v.height())).collect()
+    roadmap.views().iter().map(|v| BitMask::new(v.width(), v.height())).collect()
 }
 
 thread_local! {
@@ -193,8 +193,8 @@ fn fill_all(mask: &mut BitMask) {
 pub fn with_swept_buffers<R>(roadmap: &Roadmap, f: impl FnOnce(&mut [BitMask]) -> R) -> R {
     SWEPT.with(|cell| match cell.try_borrow_mut() {
         Ok(mut bufs) => {
-            let fits = bufs.len() == roadmap.views.len()
-                && bufs.iter().zip(&roadmap.views).all(|(m, v)| (m.width(), m.height()) == (v.width(), v.height()));
+            let fits = bufs.len() == roadmap.views().len()
+                && bufs.iter().zip(roadmap.views()).all(|(m, v)| (m.width(), m.height()) == (v.width(), v.height()));
             if !fits {
                 *bufs = swept_buffers(roadmap);
             }
@@ -217,7 +217,7 @@ fn start_swept(roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Re
     check_node(roadmap, u)?;
     check_node(roadmap, v)?;
     check_view_masks(roadmap, "swept buffers", out)?;
-    for (v_index, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
+    for (v_index, (m, view)) in out.iter_mut().zip(roadmap.views()).enumerate() {
         m.set_union_of_words(view.mask_words(u), view.mask_words(v)).map_err(|e| mask_error(roadmap, v_index, e))?;
     }
     Ok(())
@@ -228,7 +228,7 @@ fn start_pose_swept(roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut 
     check_node(roadmap, node)?;
     check_view_masks(roadmap, "swept buffers", out)?;
     check_view_masks(roadmap, "pose masks", &pose.masks)?;
-    for (v_index, ((m, view), p)) in out.iter_mut().zip(&roadmap.views).zip(&pose.masks).enumerate() {
+    for (v_index, ((m, view), p)) in out.iter_mut().zip(roadmap.views()).zip(&pose.masks).enumerate() {
         m.set_union_of_words(p.words(), view.mask_words(node)).map_err(|e| mask_error(roadmap, v_index, e))?;
     }
     Ok(())
@@ -242,7 +242,7 @@ fn mask_error(roadmap: &Roadmap, view: usize, e: crate::mask::MaskWordsError) ->
 
 /// An error unless `i` is a node of the roadmap, its graph and every view.
 pub fn check_node(roadmap: &Roadmap, i: usize) -> Result<(), PlanError> {
-    if i >= roadmap.len() || i >= roadmap.graph.len() || roadmap.views.iter().any(|v| i >= v.len()) {
+    if i >= roadmap.len() || i >= roadmap.graph().len() || roadmap.views().iter().any(|v| i >= v.len()) {
         return Err(PlanError::NodeOutOfRange { node: i, len: roadmap.len() });
     }
     Ok(())
@@ -292,11 +292,11 @@ impl MotionValidator for NoneValidator {
 /// multi-view rule, as [`masks_collide`] decides for copies of them; obstacles that do not
 /// fit the roadmap's views collide (the conservative answer, as there).
 fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, i: usize) -> bool {
-    let fits = obstacles.len() == roadmap.views.len()
+    let fits = obstacles.len() == roadmap.views().len()
         && obstacles
             .masks()
             .iter()
-            .zip(&roadmap.views)
+            .zip(roadmap.views())
             .all(|(o, v)| (o.width(), o.height()) == (v.width(), v.height()));
     if !fits {
         return true;
@@ -304,7 +304,7 @@ fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, i: usize) -> bool {
     if obstacles.is_clear() {
         return false;
     }
-    roadmap.views.iter().zip(obstacles.masks()).enumerate().all(|(v, (view, o))| {
+    roadmap.views().iter().zip(obstacles.masks()).enumerate().all(|(v, (view, o))| {
         let Some(b) = obstacles.bounding_box(v) else {
             return false;
         };
@@ -334,7 +334,7 @@ impl Lts {
     #[must_use]
     pub fn support(roadmap: &Roadmap, u: usize, v: usize) -> Vec<usize> {
         let mut out = vec![u, v];
-        if u >= roadmap.graph.len() || v >= roadmap.graph.len() {
+        if u >= roadmap.graph().len() || v >= roadmap.graph().len() {
             return out;
         }
         let Ok(()) = Self::for_each_common_neighbor(roadmap, u, v, |q| {
@@ -352,7 +352,7 @@ impl Lts {
         v: usize,
         mut f: impl FnMut(usize) -> Result<(), E>,
     ) -> Result<(), E> {
-        let (a, b) = (roadmap.graph.neighbors(u), roadmap.graph.neighbors(v));
+        let (a, b) = (roadmap.graph().neighbors(u), roadmap.graph().neighbors(v));
         let (mut i, mut j) = (0, 0);
         while i < a.len() && j < b.len() {
             match a[i].cmp(&b[j]) {
@@ -393,8 +393,8 @@ impl MotionValidator for Lts {
         out: &mut [BitMask],
     ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
-        let common: Vec<usize> = if node < roadmap.graph.len() {
-            let neighbours = roadmap.graph.neighbors(node);
+        let common: Vec<usize> = if node < roadmap.graph().len() {
+            let neighbours = roadmap.graph().neighbors(node);
             pose.near
                 .iter()
                 .map(|&(q, _)| q)
@@ -414,7 +414,7 @@ fn or_node_masks(roadmap: &Roadmap, nodes: &[usize], out: &mut [BitMask]) -> Res
     for &q in nodes {
         check_node(roadmap, q)?;
     }
-    for (v_index, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
+    for (v_index, (m, view)) in out.iter_mut().zip(roadmap.views()).enumerate() {
         for &q in nodes {
             m.or_words(view.mask_words(q)).map_err(|e| mask_error(roadmap, v_index, e))?;
         }
@@ -570,7 +570,7 @@ pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
         (0..n).step_by(step).take(samples).collect()
     };
     let mut best = 0.5f32;
-    for view in &roadmap.views {
+    for view in roadmap.views() {
         let (sum, count) = picks
             .par_iter()
             .filter(|&&i| i < view.len())
@@ -780,11 +780,11 @@ impl MotionValidator for Itp {
     /// than [`max_turn`](Self::max_turn)), and telling them costs a few comparisons of
     /// tracked points instead of a raster per view.
     fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
-        let Some(tracked) = roadmap.tracked.as_ref() else {
+        let Some(tracked) = roadmap.tracked() else {
             return false;
         };
         if tracked.is_empty()
-            || tracked.len() != roadmap.views.len()
+            || tracked.len() != roadmap.views().len()
             || obstacles.masks().len() != tracked.len()
             || tracked.iter().any(|t| u >= t.len() || v >= t.len())
         {
@@ -797,9 +797,8 @@ impl MotionValidator for Itp {
     }
 
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
-        let tracked =
-            roadmap.tracked.as_ref().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
-        if tracked.len() != roadmap.views.len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
+        let tracked = roadmap.tracked().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
+        if tracked.len() != roadmap.views().len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
             return Err(PlanError::Missing { validator: "itp", what: "tracked points for every view and node" });
         }
         start_swept(roadmap, u, v, out)?;
@@ -817,7 +816,7 @@ impl MotionValidator for Itp {
         out: &mut [BitMask],
     ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
-        let (Some(tracked), Some(own)) = (roadmap.tracked.as_ref(), pose.tracked.as_ref()) else {
+        let (Some(tracked), Some(own)) = (roadmap.tracked(), pose.tracked.as_ref()) else {
             return Ok(());
         };
         for ((m, t), p) in out.iter_mut().zip(tracked).zip(own) {
@@ -864,10 +863,10 @@ impl Jnst {
     /// A JNST validator whose features are computed once for every node now (in
     /// parallel) from `roadmap.st` when present, else from the foregrounds.
     pub fn precompute(roadmap: &Roadmap, radius: f32) -> Result<Self, PlanError> {
-        let features = match &roadmap.st {
-            Some(st) => st.clone(),
+        let features = match roadmap.st() {
+            Some(st) => st.to_vec(),
             None => {
-                let params = roadmap.params.shi_tomasi;
+                let params = roadmap.params().shi_tomasi;
                 (0..roadmap.len())
                     .into_par_iter()
                     .map(|i| compute_features(roadmap, i, &params))
@@ -881,10 +880,10 @@ impl Jnst {
         if let Some(f) = self.features.as_ref().and_then(|f| f.get(i)) {
             return Ok(f.clone());
         }
-        if let Some(f) = roadmap.st.as_ref().and_then(|f| f.get(i)) {
+        if let Some(f) = roadmap.st().and_then(|f| f.get(i)) {
             return Ok(f.clone());
         }
-        compute_features(roadmap, i, &roadmap.params.shi_tomasi)
+        compute_features(roadmap, i, &roadmap.params().shi_tomasi)
     }
 
     /// Draws the joins between two feature sets, view by view and link by link.
@@ -917,12 +916,12 @@ impl Jnst {
 /// the preprocessor segmented them), else the whole foreground as one set.
 fn compute_features(roadmap: &Roadmap, i: usize, params: &ShiTomasiParams) -> Result<StFeatures, PlanError> {
     let images = roadmap.try_foregrounds(i)?;
-    let config = &roadmap.params.preprocess;
+    let config = &roadmap.params().preprocess;
     let links: Vec<Vec<BitMask>> = if config.links.is_empty() {
         Vec::new()
     } else {
         roadmap
-            .views
+            .views()
             .iter()
             .zip(&images)
             .map(|(view, image)| {
@@ -1047,7 +1046,7 @@ impl MotionValidator for JointLimitGuard<'_> {
     fn is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
-        let joints = |i: usize| roadmap.nodes[i].joints.as_deref();
+        let joints = |i: usize| roadmap.nodes()[i].joints.as_deref();
         if !self.moves_the_short_way(joints(u), joints(v)) {
             return Ok(false);
         }
@@ -1058,7 +1057,7 @@ impl MotionValidator for JointLimitGuard<'_> {
         if check_node(roadmap, u).is_err() || check_node(roadmap, v).is_err() {
             return false;
         }
-        let joints = |i: usize| roadmap.nodes[i].joints.as_deref();
+        let joints = |i: usize| roadmap.nodes()[i].joints.as_deref();
         !self.moves_the_short_way(joints(u), joints(v)) || self.inner.refuses_cheaply(roadmap, obstacles, u, v)
     }
 
@@ -1080,7 +1079,7 @@ impl MotionValidator for JointLimitGuard<'_> {
         node: usize,
     ) -> Result<bool, PlanError> {
         check_node(roadmap, node)?;
-        if !self.moves_the_short_way(pose.joints.as_deref(), roadmap.nodes[node].joints.as_deref()) {
+        if !self.moves_the_short_way(pose.joints.as_deref(), roadmap.nodes()[node].joints.as_deref()) {
             return Ok(false);
         }
         self.inner.pose_edge_is_safe(roadmap, obstacles, pose, node)

@@ -41,11 +41,11 @@ impl PoseImage {
     /// Prepares a preprocessed frame set for `roadmap`: its views are matched to the
     /// roadmap's cameras by name and must have their sizes. The error names the camera.
     pub fn new(roadmap: &Roadmap, query: &ProcessedFrameSet) -> Result<Self, PlanError> {
-        let mut masks = Vec::with_capacity(roadmap.views.len());
-        let mut foregrounds = Vec::with_capacity(roadmap.views.len());
-        let mut tracked = Vec::with_capacity(roadmap.views.len());
-        let mut links = Vec::with_capacity(roadmap.views.len());
-        for (vi, store) in roadmap.views.iter().enumerate() {
+        let mut masks = Vec::with_capacity(roadmap.views().len());
+        let mut foregrounds = Vec::with_capacity(roadmap.views().len());
+        let mut tracked = Vec::with_capacity(roadmap.views().len());
+        let mut links = Vec::with_capacity(roadmap.views().len());
+        for (vi, store) in roadmap.views().iter().enumerate() {
             let camera = camera_name(roadmap, vi);
             let view = query
                 .view(&camera)
@@ -65,7 +65,7 @@ impl PoseImage {
         // views have link masks, i.e. the preprocessing knows link colours.
         let per_link = links.iter().all(|l| !l.is_empty());
         let links = if per_link { links } else { Vec::new() };
-        let st = st_features(&foregrounds, &links, &roadmap.params.shi_tomasi).map_err(PlanError::Features)?;
+        let st = st_features(&foregrounds, &links, &roadmap.params().shi_tomasi).map_err(PlanError::Features)?;
         Ok(Self {
             masks,
             foregrounds,

@@ -298,7 +298,7 @@ impl Planner<'_> {
         };
         let roadmap = self.roadmap;
         let n = roadmap.len();
-        if self.statuses.len() != n || roadmap.graph.len() != n {
+        if self.statuses.len() != n || roadmap.graph().len() != n {
             return Err(PlanError::Length { what: "node statuses", expected: n, actual: self.statuses.len() });
         }
         super::validity::check_masks(roadmap, self.obstacles.masks())?;
@@ -327,7 +327,7 @@ impl Planner<'_> {
 
         let eager_ok = if self.mode == Validation::Eager {
             let t = Instant::now();
-            let (offsets, adj, _) = roadmap.graph.csr();
+            let (offsets, adj, _) = roadmap.graph().csr();
             let results: Vec<Result<bool, PlanError>> = (0..adj.len())
                 .into_par_iter()
                 .map(|slot| {
@@ -353,7 +353,7 @@ impl Planner<'_> {
             }
             // Mirror into both directions' slots.
             for u in 0..n {
-                for (idx, (v, _)) in roadmap.graph.edges_of(u).enumerate() {
+                for (idx, (v, _)) in roadmap.graph().edges_of(u).enumerate() {
                     ok[offsets[u] + idx] = cache.get(u, v as usize) == Some(true);
                 }
             }
@@ -369,10 +369,10 @@ impl Planner<'_> {
         let mut search = match &eager_ok {
             Some(_) => None,
             None => {
-                let mut s = IncrementalSearch::new(&roadmap.graph, &start, goal_cost.clone());
+                let mut s = IncrementalSearch::new(roadmap.graph(), &start, goal_cost.clone());
                 for (&(a, b), &safe) in &cache.known {
                     if !safe {
-                        s.refuse(&roadmap.graph, a as usize, b as usize);
+                        s.refuse(roadmap.graph(), a as usize, b as usize);
                     }
                 }
                 Some(s)
@@ -385,10 +385,10 @@ impl Planner<'_> {
             }
             let t = Instant::now();
             let found = match (&eager_ok, &mut search) {
-                (Some(ok), _) => shortest_to_goal(&roadmap.graph, &start, &goal_cost, free, |_, slot, _| ok[slot]),
+                (Some(ok), _) => shortest_to_goal(roadmap.graph(), &start, &goal_cost, free, |_, slot, _| ok[slot]),
                 (None, Some(s)) => {
                     let screen = |u: usize, v: usize| self.validator.refuses_cheaply(roadmap, self.obstacles, u, v);
-                    let found = s.search_screened(&roadmap.graph, free, screen);
+                    let found = s.search_screened(roadmap.graph(), free, screen);
                     plan.edges_screened = s.stats().screened;
                     found
                 }
@@ -417,7 +417,7 @@ impl Planner<'_> {
                 cache.insert(u, v, safe);
                 if !safe {
                     if let Some(s) = &mut search {
-                        s.refuse(&roadmap.graph, u, v);
+                        s.refuse(roadmap.graph(), u, v);
                     }
                 }
             }
@@ -531,12 +531,13 @@ mod tests {
         let options = BuildOptions { metric: Metric::Joint, k: 1, ..BuildOptions::default() };
         let mut b = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
         b.push(&[frame(0, 0), frame(1, 1)]).unwrap();
-        let mut r = b.finish("test", "test", Default::default()).unwrap().0;
+        let r = b.finish("test", "test", Default::default()).unwrap().0;
         let mut store = ViewStore::new(8, 8);
         for i in 0..n {
             let f = frame(i as i64, (i % 64) as u32);
             store.push(&f.views[0].foreground, &f.views[0].mask).unwrap();
         }
+        let mut r = r.into_parts();
         r.graph = exact_l2(&x, k, &ExactOptions::default()).unwrap();
         r.nodes = (0..n as i64).map(|t| Node { time_ns: t, joints: None }).collect();
         r.joint_names = Vec::new();
@@ -544,7 +545,7 @@ mod tests {
         r.tracked = None;
         r.features = x;
         r.params.k = k;
-        r
+        Roadmap::from_parts(r).unwrap()
     }
 
     /// The lazy planner as it was before the incremental search (commit 9e5e8d9):
@@ -556,7 +557,7 @@ mod tests {
         goal_cost: &[f64],
         cache: &mut EdgeCache,
     ) -> (PlanStatus, Vec<usize>, f64, usize, usize, usize) {
-        let graph = &p.roadmap.graph;
+        let graph = p.roadmap.graph();
         let n = graph.len();
         let dijkstra = |cache: &EdgeCache| -> Option<(Vec<usize>, f64)> {
             let mut dist = vec![f64::INFINITY; n];

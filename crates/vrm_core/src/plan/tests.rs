@@ -64,7 +64,7 @@ fn roadmap(masks: &[Vec<BitMask>], x: FeatureMatrix, k: usize) -> Roadmap {
         }
     }
     assert_eq!(stores.len(), views);
-    let mut r = base_roadmap(&sizes);
+    let mut r = base_roadmap(&sizes).into_parts();
     assert_eq!(r.params.cameras.len(), views);
     r.graph = exact_l2(&x, k, &ExactOptions::default()).unwrap();
     r.nodes = (0..masks.len() as i64).map(|t| Node { time_ns: t, joints: None }).collect();
@@ -74,7 +74,7 @@ fn roadmap(masks: &[Vec<BitMask>], x: FeatureMatrix, k: usize) -> Roadmap {
     r.features = x;
     r.st = None;
     r.params.k = k;
-    r
+    Roadmap::from_parts(r).unwrap()
 }
 
 fn line(n: usize) -> FeatureMatrix {
@@ -210,11 +210,11 @@ fn five_line() -> Roadmap {
 fn lts_swept_mask_is_the_union_of_common_neighbours() {
     let r = five_line();
     // k = 2 lists: 0:{1,2} 1:{0,2} 2:{1,3} 3:{2,4} 4:{3,2}; symmetric:
-    assert_eq!(r.graph.neighbors(0), &[1, 2]);
-    assert_eq!(r.graph.neighbors(1), &[0, 2]);
-    assert_eq!(r.graph.neighbors(2), &[0, 1, 3, 4]);
-    assert_eq!(r.graph.neighbors(3), &[2, 4]);
-    assert_eq!(r.graph.neighbors(4), &[2, 3]);
+    assert_eq!(r.graph().neighbors(0), &[1, 2]);
+    assert_eq!(r.graph().neighbors(1), &[0, 2]);
+    assert_eq!(r.graph().neighbors(2), &[0, 1, 3, 4]);
+    assert_eq!(r.graph().neighbors(3), &[2, 4]);
+    assert_eq!(r.graph().neighbors(4), &[2, 3]);
     // X^(1,2) = {1, 2} ∪ {0}; X^(2,3) = {2, 3} ∪ {4}; X^(0,1) = {0, 1} ∪ {2}.
     assert_eq!(Lts::support(&r, 1, 2), vec![1, 2, 0]);
     assert_eq!(Lts::support(&r, 2, 3), vec![2, 3, 4]);
@@ -272,7 +272,7 @@ fn itp_sweeps_the_hull_of_each_links_points() {
     let mut store = TrackedStore::new();
     store.push(&[tp(0, 2.5, 2.5), tp(0, 2.5, 8.5)]);
     store.push(&[tp(0, 12.5, 2.5), tp(0, 12.5, 8.5)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
     // Pixel centres x + 0.5 in [2.5, 12.5], y + 0.5 in [2.5, 8.5]: 11 x 7 pixels.
     assert_eq!(out[0], BitMask::from_fn(20, 20, |x, y| (2..=12).contains(&x) && (2..=8).contains(&y)));
@@ -288,7 +288,7 @@ fn itp_sweeps_the_hull_of_each_links_points() {
     let mut store = TrackedStore::new();
     store.push(&[tp(0, 2.5, 2.5), tp(0, 2.5, 4.5), tp(1, 2.5, 14.5), tp(1, 2.5, 16.5)]);
     store.push(&[tp(0, 6.5, 2.5), tp(0, 6.5, 4.5), tp(1, 6.5, 14.5), tp(1, 6.5, 16.5)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
     assert!(out[0].get(4, 3) && out[0].get(4, 15) && !out[0].get(4, 9));
 }
@@ -302,7 +302,7 @@ fn itp_cannot_bound_a_link_that_turns_or_shows_its_other_side() {
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5, true), tp(2.5, 8.5, true)]);
     store.push(&[tp(12.5, 2.5, true), tp(18.5, 2.5, true)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     let mut out = swept_buffers(&r);
     Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
     assert_eq!(out[0].count(), 400, "the view cannot bound the sweep");
@@ -316,7 +316,7 @@ fn itp_cannot_bound_a_link_that_turns_or_shows_its_other_side() {
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5, true), tp(2.5, 8.5, true)]);
     store.push(&[tp(12.5, 2.5, false), tp(12.5, 8.5, false)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
     assert_eq!(out[0].count(), 400);
     let blind = Itp { max_visibility_flips: 1.0, ..Itp::new(0.5) };
@@ -331,7 +331,7 @@ fn itp_cannot_bound_a_link_that_turns_or_shows_its_other_side() {
     let mut side = TrackedStore::new();
     side.push(&[tp(0.5, 0.5, true), tp(0.5, 6.5, true)]);
     side.push(&[tp(1.5, 0.5, true), tp(1.5, 6.5, true)]);
-    r2.tracked = Some(vec![front, side]);
+    r2.with_parts_unchecked(|p| p.tracked = Some(vec![front, side]));
     let o2 = ObstacleSet::for_roadmap(&r2, vec![pixel(20, 20, 19, 19), pixel(20, 20, 19, 19)]).unwrap();
     assert!(Itp::new(0.5).is_safe(&r2, &o2, 0, 1).unwrap());
 }
@@ -395,7 +395,7 @@ fn pose_images_check_cameras_and_plan_through_their_attachments() {
     // Five nodes on row 0 of a 5x2 image; the obstacle is node 2's pixel.
     let masks: Vec<Vec<BitMask>> = (0..5).map(|i| vec![pixel(5, 2, i, 0)]).collect();
     let r = roadmap(&masks, line(5), 1);
-    let camera = r.params.cameras[0].name.clone();
+    let camera = r.params().cameras[0].name.clone();
     assert!(matches!(
         PoseImage::new(&r, &processed("elsewhere", pixel(5, 2, 0, 1), None)),
         Err(PlanError::MissingView { ref camera, time_ns: 5 }) if camera == "cam0"
@@ -442,7 +442,7 @@ fn pose_images_check_cameras_and_plan_through_their_attachments() {
 #[test]
 fn lts_attachment_support_is_the_attached_neighbours_of_the_node() {
     let r = five_line();
-    let camera = r.params.cameras[0].name.clone();
+    let camera = r.params().cameras[0].name.clone();
     // A pose attached to nodes 1 and 3 (both neighbours of node 2) and 4 (also one).
     let pose = PoseImage::new(&r, &processed(&camera, BitMask::from_fn(10, 3, |x, y| x == 5 && y == 0), None))
         .unwrap()
@@ -466,8 +466,8 @@ fn itp_attachment_uses_the_poses_tracked_points_when_it_has_them() {
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5), tp(2.5, 8.5)]);
     store.push(&[tp(12.5, 2.5), tp(12.5, 8.5)]);
-    r.tracked = Some(vec![store]);
-    let camera = r.params.cameras[0].name.clone();
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
+    let camera = r.params().cameras[0].name.clone();
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 7, 5)]).unwrap();
     let with =
         PoseImage::new(&r, &processed(&camera, pixel(20, 20, 2, 2), Some(vec![tp(2.5, 2.5), tp(2.5, 8.5)]))).unwrap();
@@ -481,10 +481,12 @@ fn itp_attachment_uses_the_poses_tracked_points_when_it_has_them() {
 fn jnst_joins_each_feature_to_the_nearest_of_the_other_node() {
     let masks = vec![vec![BitMask::new(20, 20)], vec![BitMask::new(20, 20)]];
     let mut r = roadmap(&masks, line(2), 1);
-    r.st = Some(vec![
-        StFeatures { sets: vec![vec![[2.5, 2.5]]], penalties: vec![28.0] },
-        StFeatures { sets: vec![vec![[2.5, 12.5], [15.5, 2.5]]], penalties: vec![28.0] },
-    ]);
+    r.with_parts_unchecked(|p| {
+        p.st = Some(vec![
+            StFeatures { sets: vec![vec![[2.5, 2.5]]], penalties: vec![28.0] },
+            StFeatures { sets: vec![vec![[2.5, 12.5], [15.5, 2.5]]], penalties: vec![28.0] },
+        ]);
+    });
     let mut out = swept_buffers(&r);
     let jnst = Jnst::new(0.5);
     jnst.swept(&r, 0, 1, &mut out).unwrap();
@@ -520,7 +522,7 @@ fn grid() -> Roadmap {
     let pts: Vec<f32> = (0..9).flat_map(|i| [(i % 3) as f32, (i / 3) as f32]).collect();
     let masks: Vec<Vec<BitMask>> = (0..9).map(|i| vec![pixel(3, 3, i % 3, i / 3)]).collect();
     let r = roadmap(&masks, FeatureMatrix::new(9, 2, pts).unwrap(), 2);
-    assert_eq!(r.graph.edge_count(), 12);
+    assert_eq!(r.graph().edge_count(), 12);
     r
 }
 
@@ -589,7 +591,7 @@ fn lazy_equals_eager_on_random_graphs_with_attachments() {
                 assert!(p.path.iter().all(|&i| statuses[i].is_free()));
                 let mut cost = 0.0;
                 for e in p.path.windows(2) {
-                    let w = r.graph.edges_of(e[0]).find(|&(j, _)| j as usize == e[1]).map(|(_, w)| f64::from(w));
+                    let w = r.graph().edges_of(e[0]).find(|&(j, _)| j as usize == e[1]).map(|(_, w)| f64::from(w));
                     cost += w.unwrap();
                     assert!(v.is_safe(&r, &o, e[0], e[1]).unwrap());
                 }
@@ -681,7 +683,7 @@ fn itp_cannot_bound_a_link_that_turns_over() {
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5), tp(14.5, 2.5), tp(8.5, 3.7)]);
     store.push(&[tp(2.5, 8.5), tp(14.5, 8.5), tp(8.5, 7.3)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     let mut out = swept_buffers(&r);
     Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
     assert_eq!(out[0].count(), 400);
@@ -693,7 +695,7 @@ fn itp_cannot_bound_a_link_that_turns_over() {
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5), tp(14.5, 2.5), tp(8.5, 3.7)]);
     store.push(&[tp(2.5, 8.5), tp(14.5, 8.5), tp(8.5, 9.7)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     Itp::new(0.5).swept(&r, 0, 1, &mut out).unwrap();
     assert!(out[0].count() < 150);
 }
@@ -702,9 +704,9 @@ fn itp_cannot_bound_a_link_that_turns_over() {
 fn joint_limit_guard_rejects_edges_that_go_the_long_way_round() {
     let masks: Vec<Vec<BitMask>> = (0..3).map(|i| vec![pixel(5, 2, i, 0)]).collect();
     let mut r = roadmap(&masks, line(3), 1);
-    r.nodes[0].joints = Some(vec![3.0]);
-    r.nodes[1].joints = Some(vec![-3.0]);
-    r.nodes[2].joints = Some(vec![2.0]);
+    r.with_parts_unchecked(|p| p.nodes[0].joints = Some(vec![3.0]));
+    r.with_parts_unchecked(|p| p.nodes[1].joints = Some(vec![-3.0]));
+    r.with_parts_unchecked(|p| p.nodes[2].joints = Some(vec![2.0]));
     let o = ObstacleSet::empty(&r);
     let limited = JointLimitGuard::new(&NoneValidator, vec![true]);
     let free = JointLimitGuard::new(&NoneValidator, vec![false]);
@@ -714,7 +716,7 @@ fn joint_limit_guard_rejects_edges_that_go_the_long_way_round() {
     assert!(limited.is_safe(&r, &o, 0, 2).unwrap());
     assert_eq!(limited.name(), "none");
     // Attachment edges use the pose's recorded joints.
-    let camera = r.params.cameras[0].name.clone();
+    let camera = r.params().cameras[0].name.clone();
     let mut pose = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 4, 1), None)).unwrap();
     pose.joints = Some(vec![-2.9]);
     assert!(!limited.pose_edge_is_safe(&r, &o, &pose, 0).unwrap());
@@ -811,7 +813,7 @@ fn validity_checker_agrees_with_brute_force_on_random_masks() {
     }
     assert_eq!(boxes.get(n, 0), None);
     let mut no_nodes = roadmap(&masks[..2], line(2), 1);
-    no_nodes.nodes.clear();
+    no_nodes.with_parts_unchecked(|p| p.nodes.clear());
     assert!(NodeBoxes::new(&no_nodes).is_empty());
     assert_eq!(NodeBoxes::new(&no_nodes).len(), 0);
     let brute_collides = |obstacles: &[BitMask], i: usize| masks[i].iter().zip(obstacles).all(|(m, o)| m.overlaps(o));
@@ -1015,7 +1017,7 @@ fn validators_check_their_nodes_and_endpoints() {
         assert!(Lts.is_safe(&r, &o, bad.0, bad.1).is_err());
     }
     // The default attachment sweep is the pose's mask and the node's (None keeps it).
-    let camera = r.params.cameras[0].name.clone();
+    let camera = r.params().cameras[0].name.clone();
     let pose = PoseImage::new(&r, &processed(&camera, BitMask::from_fn(10, 3, |x, y| x == 1 && y == 2), None)).unwrap();
     let mut out = swept_buffers(&r);
     NoneValidator.swept_to_pose(&r, &pose, 3, &mut out).unwrap();
@@ -1027,16 +1029,18 @@ fn validators_check_their_nodes_and_endpoints() {
     assert_eq!(Lts::support(&r, 7, 0), vec![7, 0]);
     // A node is checked against the node list, the graph and every view.
     assert!(check_node(&r, 4).is_ok() && check_node(&r, 5).is_err());
-    r.nodes.push(Node { time_ns: 9, joints: None });
+    r.with_parts_unchecked(|p| p.nodes.push(Node { time_ns: 9, joints: None }));
     assert!(matches!(check_node(&r, 5), Err(PlanError::NodeOutOfRange { node: 5, len: 6 })), "not in the graph");
     let mut r = five_line();
-    r.views[0] = {
-        let mut s = ViewStore::new(10, 3);
-        for i in 0..4 {
-            s.push(&RgbImage::new(10, 3), &BitMask::from_fn(10, 3, |x, _| x == 2 * i)).unwrap();
-        }
-        s
-    };
+    r.with_parts_unchecked(|p| {
+        p.views[0] = {
+            let mut s = ViewStore::new(10, 3);
+            for i in 0..4 {
+                s.push(&RgbImage::new(10, 3), &BitMask::from_fn(10, 3, |x, _| x == 2 * i)).unwrap();
+            }
+            s
+        };
+    });
     assert!(check_node(&r, 3).is_ok());
     assert!(check_node(&r, 4).is_err(), "not in the view");
 }
@@ -1050,7 +1054,7 @@ fn itp_by_name_takes_the_turn_limit() {
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5), tp(2.5, 8.5)]);
     store.push(&[tp(12.5, 2.5), tp(18.5, 2.5)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 19, 19)]).unwrap();
     let strict = validator_by_name("itp", SweepOptions::default()).unwrap();
     let lenient =
@@ -1068,7 +1072,7 @@ fn itp_by_name_takes_the_turn_limit() {
     let mut store = TrackedStore::new();
     store.push(&[tp(2.5, 2.5), tp(2.5, 8.5)]);
     store.push(&[tp(12.5, 2.5), tp(12.5, 8.5)]);
-    r.tracked = Some(vec![store]);
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(20, 20, 7, 11)]).unwrap();
     let thin = validator_by_name("itp", SweepOptions { radius: 0.5, ..SweepOptions::default() }).unwrap();
     let thick = validator_by_name("itp", SweepOptions { radius: 3.0, ..SweepOptions::default() }).unwrap();

@@ -130,7 +130,7 @@ impl ObstacleSet {
     /// No obstacle in any view of `roadmap` (every node is free).
     #[must_use]
     pub fn empty(roadmap: &Roadmap) -> Self {
-        Self::from_masks(roadmap.views.iter().map(|v| BitMask::new(v.width(), v.height())).collect())
+        Self::from_masks(roadmap.views().iter().map(|v| BitMask::new(v.width(), v.height())).collect())
     }
 
     /// Number of views.
@@ -220,10 +220,10 @@ pub(crate) fn check_masks(roadmap: &Roadmap, masks: &[BitMask]) -> Result<(), Pl
 /// An error unless `masks` (called `what` in the error) has one mask per roadmap view,
 /// each of its view's size.
 pub(crate) fn check_view_masks(roadmap: &Roadmap, what: &'static str, masks: &[BitMask]) -> Result<(), PlanError> {
-    if masks.len() != roadmap.views.len() {
-        return Err(PlanError::ViewCount { what, expected: roadmap.views.len(), actual: masks.len() });
+    if masks.len() != roadmap.views().len() {
+        return Err(PlanError::ViewCount { what, expected: roadmap.views().len(), actual: masks.len() });
     }
-    for (v, (m, view)) in masks.iter().zip(&roadmap.views).enumerate() {
+    for (v, (m, view)) in masks.iter().zip(roadmap.views()).enumerate() {
         if (m.width(), m.height()) != (view.width(), view.height()) {
             return Err(PlanError::MaskSize {
                 camera: camera_name(roadmap, v),
@@ -237,7 +237,7 @@ pub(crate) fn check_view_masks(roadmap: &Roadmap, what: &'static str, masks: &[B
 
 /// The name of view `v`'s camera (`view {v}` when the parameters do not name it).
 pub(crate) fn camera_name(roadmap: &Roadmap, v: usize) -> String {
-    roadmap.params.cameras.get(v).map_or_else(|| format!("view {v}"), |c| c.name.clone())
+    roadmap.params().cameras.get(v).map_or_else(|| format!("view {v}"), |c| c.name.clone())
 }
 
 /// Whether a roadmap node is free or collides with the obstacles.
@@ -285,7 +285,7 @@ fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, boxes: Option<&Node
     if obstacles.is_clear() {
         return false;
     }
-    roadmap.views.iter().enumerate().all(|(v, view)| {
+    roadmap.views().iter().enumerate().all(|(v, view)| {
         let Some(ob) = obstacles.boxes.get(v).copied().flatten() else {
             return false;
         };
@@ -325,12 +325,12 @@ impl NodeBoxes {
     /// The boxes of every node of `roadmap`, in parallel.
     #[must_use]
     pub fn new(roadmap: &Roadmap) -> Self {
-        let views = roadmap.views.len();
+        let views = roadmap.views().len();
         let boxes = (0..roadmap.len() * views)
             .into_par_iter()
             .map(|k| {
                 let (i, v) = (k / views, k % views);
-                let view = &roadmap.views[v];
+                let view = &roadmap.views()[v];
                 PixelBox::of_words(view.mask_words(i), view.width().div_ceil(64) as usize)
             })
             .collect();
@@ -340,7 +340,7 @@ impl NodeBoxes {
     /// Adds the boxes of the nodes of `roadmap` past the ones held (nodes appended to it
     /// since), in parallel; the others are kept.
     fn extend(&mut self, roadmap: &Roadmap) {
-        let views = roadmap.views.len();
+        let views = roadmap.views().len();
         let (start, end) = (self.boxes.len(), roadmap.len() * views);
         if views != self.views || end <= start {
             return;
@@ -349,7 +349,7 @@ impl NodeBoxes {
             .into_par_iter()
             .map(|k| {
                 let (i, v) = (k / views, k % views);
-                let view = &roadmap.views[v];
+                let view = &roadmap.views()[v];
                 PixelBox::of_words(view.mask_words(i), view.width().div_ceil(64) as usize)
             })
             .collect();
@@ -457,11 +457,11 @@ impl ValidityChecker {
         if roadmap.len() < start || (self.boxes.views > 0 && self.boxes.len() != start) {
             return Err(PlanError::Length { what: "validity checker", expected: roadmap.len(), actual: start });
         }
-        if roadmap.views.len() != self.boxes.views {
+        if roadmap.views().len() != self.boxes.views {
             return Err(PlanError::ViewCount {
                 what: "validity checker",
                 expected: self.boxes.views,
-                actual: roadmap.views.len(),
+                actual: roadmap.views().len(),
             });
         }
         self.boxes.extend(roadmap);

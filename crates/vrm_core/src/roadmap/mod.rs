@@ -2,7 +2,10 @@
 //!
 //! - [`model`](Roadmap): the roadmap itself: nodes, per-view foreground stores
 //!   ([`ViewStore`], [`TrackedStore`]), the metric's features, the k-NN graph, the
-//!   estimated number of degrees of freedom and the build parameters.
+//!   estimated number of degrees of freedom and the build parameters. Its parts are
+//!   private (read through accessors); a roadmap comes only from the builder, a file or
+//!   the checked [`Roadmap::from_parts`], so every one has one entry per node in each
+//!   part.
 //! - building ([`RoadmapBuilder`]): [`ProcessedFrameSet`](crate::preprocess::ProcessedFrameSet)s
 //!   → the metric's features (see [`crate::features::metrics`]) → the symmetric k-NN graph
 //!   → the dimension estimate; failures are [`BuildError`]s.
@@ -27,5 +30,8 @@ mod store;
 pub use build::{BuildError, BuildOptions, BuildReport, BuildTimings, RoadmapBuilder, RECALL_SAMPLE};
 pub use file::{RoadmapFileError, Section};
 pub use insert::PreparedInsertion;
-pub use model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore, FORMAT_VERSION};
+pub use model::{
+    BuildParams, CameraView, DimensionEstimate, InconsistentRoadmap, Node, Roadmap, RoadmapParts, TrackedStore,
+    ViewStore, FORMAT_VERSION,
+};
 pub use query::{QueryError, QueryFeatures};

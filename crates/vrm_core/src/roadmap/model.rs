@@ -80,34 +80,60 @@ pub struct Node {
 }
 
 /// The Visual Roadmap: see the [module docs](crate::roadmap).
+///
+/// Its parts are read through accessors and never changed from outside: a roadmap is
+/// made by the builder, read from a file or put together by [`from_parts`](Self::from_parts),
+/// each of which checks that the parts describe the same nodes (every view store, tracked
+/// store, feature row and point set has one entry per node, views match the cameras,
+/// the graph has the nodes), so no use needs to check it again.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Roadmap {
+    pub(super) params: BuildParams,
+    pub(super) joint_names: Vec<String>,
+    pub(super) nodes: Vec<Node>,
+    pub(super) views: Vec<ViewStore>,
+    pub(super) tracked: Option<Vec<TrackedStore>>,
+    pub(super) features: FeatureMatrix,
+    pub(super) st: Option<Vec<StFeatures>>,
+    pub(super) graph: KnnGraph,
+    pub(super) dimension: Option<DimensionEstimate>,
+    pub(super) backgrounds: BackgroundSet,
+    /// The `rp-l2` projection, made once on the first query and kept (it is a function
+    /// of the parameters, so it is neither saved nor compared).
+    pub(super) projection: ProjectionCache,
+}
+
+/// The parts of a [`Roadmap`], for [`Roadmap::from_parts`] (which checks them) and
+/// [`Roadmap::into_parts`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoadmapParts {
     /// How it was built.
     pub params: BuildParams,
     /// Joint names, when the recording had joint states.
     pub joint_names: Vec<String>,
     /// The nodes, in recording order.
     pub nodes: Vec<Node>,
-    /// Per view, every node's foreground.
+    /// Per view (camera), every node's foreground.
     pub views: Vec<ViewStore>,
     /// Per view, every node's tracked points, when the recording had them.
     pub tracked: Option<Vec<TrackedStore>>,
-    /// The metric's vectors (`rp-l2`, `joint`, `itp-l2`; the embedding for
-    /// `st-hausdorff`); empty for `img-l2`, whose vectors are the foregrounds themselves.
+    /// The metric's vectors, one row per node (`rp-l2`, `joint`, `itp-l2`; the embedding
+    /// for `st-hausdorff`); empty for `img-l2`, whose vectors are the foregrounds.
     pub features: FeatureMatrix,
     /// Shi-Tomasi point sets per node (`st-hausdorff`).
     pub st: Option<Vec<StFeatures>>,
-    /// The symmetric k-NN graph.
+    /// The symmetric k-NN graph of the nodes.
     pub graph: KnnGraph,
     /// The estimated number of degrees of freedom.
     pub dimension: Option<DimensionEstimate>,
-    /// The background model of every camera, so that query images (start, goal,
-    /// obstacles, IK) are preprocessed exactly as the roadmap's frames were.
+    /// The background model of every camera.
     pub backgrounds: BackgroundSet,
-    /// The `rp-l2` projection, made once on the first query and kept (it is a function
-    /// of the parameters, so it is neither saved nor compared).
-    pub(crate) projection: ProjectionCache,
 }
+
+/// Parts that do not describe one roadmap (see [`Roadmap::from_parts`]).
+#[derive(Debug, thiserror::Error)]
+#[error("inconsistent roadmap: {0}")]
+pub struct InconsistentRoadmap(pub String);
 
 /// A lazily made random projection; every cache equals every other.
 #[derive(Clone, Debug, Default)]
@@ -120,6 +146,111 @@ impl PartialEq for ProjectionCache {
 }
 
 impl Roadmap {
+    /// A roadmap of `parts`, checked: one entry per node in every view store, tracked
+    /// store, feature matrix (or none at all) and point-set list, and in the graph; views
+    /// of the cameras' sizes; joint positions of the joint names' count.
+    pub fn from_parts(parts: RoadmapParts) -> Result<Self, InconsistentRoadmap> {
+        check_parts(&parts)?;
+        let RoadmapParts { params, joint_names, nodes, views, tracked, features, st, graph, dimension, backgrounds } =
+            parts;
+        Ok(Self {
+            params,
+            joint_names,
+            nodes,
+            views,
+            tracked,
+            features,
+            st,
+            graph,
+            dimension,
+            backgrounds,
+            projection: ProjectionCache::default(),
+        })
+    }
+
+    /// The roadmap's parts (to change some and put them together again with
+    /// [`from_parts`](Self::from_parts)).
+    #[must_use]
+    pub fn into_parts(self) -> RoadmapParts {
+        let Self { params, joint_names, nodes, views, tracked, features, st, graph, dimension, backgrounds, .. } = self;
+        RoadmapParts { params, joint_names, nodes, views, tracked, features, st, graph, dimension, backgrounds }
+    }
+
+    /// How it was built.
+    #[must_use]
+    pub fn params(&self) -> &BuildParams {
+        &self.params
+    }
+
+    /// Joint names, when the recording had joint states (else empty).
+    #[must_use]
+    pub fn joint_names(&self) -> &[String] {
+        &self.joint_names
+    }
+
+    /// The nodes, in recording order.
+    #[must_use]
+    pub fn nodes(&self) -> &[Node] {
+        &self.nodes
+    }
+
+    /// Per view (camera, in [`BuildParams::cameras`] order), every node's foreground.
+    #[must_use]
+    pub fn views(&self) -> &[ViewStore] {
+        &self.views
+    }
+
+    /// Per view, every node's tracked points, when the recording had them.
+    #[must_use]
+    pub fn tracked(&self) -> Option<&[TrackedStore]> {
+        self.tracked.as_deref()
+    }
+
+    /// The metric's vectors, one row per node (`rp-l2`, `joint`, `itp-l2`; the embedding
+    /// for `st-hausdorff`); empty for `img-l2`, whose vectors are the foregrounds
+    /// themselves.
+    #[must_use]
+    pub fn features(&self) -> &FeatureMatrix {
+        &self.features
+    }
+
+    /// Shi-Tomasi point sets per node (`st-hausdorff`).
+    #[must_use]
+    pub fn st(&self) -> Option<&[StFeatures]> {
+        self.st.as_deref()
+    }
+
+    /// The symmetric k-NN graph of the nodes.
+    #[must_use]
+    pub fn graph(&self) -> &KnnGraph {
+        &self.graph
+    }
+
+    /// The estimated number of degrees of freedom and its scree.
+    #[must_use]
+    pub fn dimension(&self) -> Option<&DimensionEstimate> {
+        self.dimension.as_ref()
+    }
+
+    /// The background model of every camera, so that query images (start, goal,
+    /// obstacles, IK) are preprocessed exactly as the roadmap's frames were.
+    #[must_use]
+    pub fn backgrounds(&self) -> &BackgroundSet {
+        &self.backgrounds
+    }
+
+    /// Records the size of `camera`'s images as encoded in the recording (see
+    /// [`CameraView::source_size`]); false when the roadmap has no such camera.
+    pub fn set_source_size(&mut self, camera: &str, size: [u32; 2]) -> bool {
+        match self.params.cameras.iter_mut().find(|c| c.name == camera) {
+            Some(c) => {
+                c.source_size = Some(size);
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Number of nodes.
     #[must_use]
     pub fn len(&self) -> usize {
@@ -174,5 +305,73 @@ impl Roadmap {
     /// and section.
     pub fn try_foregrounds(&self, i: usize) -> Result<Vec<RgbImage>, RoadmapFileError> {
         self.views.iter().map(|v| v.try_foreground(i)).collect()
+    }
+}
+
+/// The checks of [`Roadmap::from_parts`].
+fn check_parts(p: &RoadmapParts) -> Result<(), InconsistentRoadmap> {
+    let n = p.nodes.len();
+    let bad = |what: String| Err(InconsistentRoadmap(what));
+    if p.views.len() != p.params.cameras.len() {
+        return bad(format!("{} view stores for {} cameras", p.views.len(), p.params.cameras.len()));
+    }
+    for (v, c) in p.views.iter().zip(&p.params.cameras) {
+        if (v.width(), v.height()) != (c.width, c.height) || v.len() != n {
+            return bad(format!(
+                "camera {}: a store of {} {}x{} foregrounds for {n} nodes of {}x{}",
+                c.name,
+                v.len(),
+                v.width(),
+                v.height(),
+                c.width,
+                c.height
+            ));
+        }
+    }
+    if let Some(tracked) = &p.tracked {
+        if tracked.len() != p.views.len() || tracked.iter().any(|t| t.len() != n) {
+            return bad(format!("tracked points of {} views do not describe {n} nodes", tracked.len()));
+        }
+    }
+    if p.features.n != n && !(p.features.n == 0 && p.features.dim == 0) {
+        return bad(format!("{} feature rows for {n} nodes", p.features.n));
+    }
+    if let Some(st) = &p.st {
+        if st.len() != n {
+            return bad(format!("{} point-set samples for {n} nodes", st.len()));
+        }
+    }
+    if p.graph.len() != n {
+        return bad(format!("a graph of {} nodes for {n} nodes", p.graph.len()));
+    }
+    let dof = p.joint_names.len();
+    if let Some(i) = p.nodes.iter().position(|node| node.joints.as_ref().is_some_and(|j| j.len() != dof)) {
+        return bad(format!("node {i}: joint positions for other than {dof} joints"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+impl Roadmap {
+    /// Tests only: changes the parts in place, unchecked (tests of the guards that
+    /// planning keeps make roadmaps whose parts disagree).
+    pub(crate) fn with_parts_unchecked(&mut self, change: impl FnOnce(&mut RoadmapParts)) {
+        let mut parts = self.clone().into_parts();
+        change(&mut parts);
+        let RoadmapParts { params, joint_names, nodes, views, tracked, features, st, graph, dimension, backgrounds } =
+            parts;
+        *self = Self {
+            params,
+            joint_names,
+            nodes,
+            views,
+            tracked,
+            features,
+            st,
+            graph,
+            dimension,
+            backgrounds,
+            projection: ProjectionCache::default(),
+        };
     }
 }

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::model::{BuildParams, DimensionEstimate, Node, ProjectionCache, Roadmap, FORMAT_VERSION};
+use super::model::{BuildParams, DimensionEstimate, Node, Roadmap, RoadmapParts, FORMAT_VERSION};
 use super::store::{TrackedStore, ViewStore};
 use crate::features::{FeatureData, FeatureForm, FeatureMatrix, SharedBytes, StFeatures};
 use crate::knn::{KeyKind, KnnGraph};
@@ -291,7 +291,9 @@ impl Roadmap {
         }
         let graph = KnnGraph::from_directed(gn, k, kind, keys, ids, dist).map_err(|e| err("GRPH", e.to_string()))?;
 
-        Ok(Self {
+        // Every section was checked against the node count above; the parts are checked
+        // together once more, so that no use of a loaded roadmap needs to.
+        Self::from_parts(RoadmapParts {
             params: header.params,
             joint_names: header.joint_names,
             nodes,
@@ -302,8 +304,8 @@ impl Roadmap {
             graph,
             dimension: header.dimension,
             backgrounds,
-            projection: ProjectionCache::default(),
         })
+        .map_err(|e| err("HEAD", e.0))
     }
 
     /// Writes the roadmap to `path` atomically. The bytes are those of
@@ -451,6 +453,23 @@ mod tests {
                 off..off + len
             })
             .unwrap()
+    }
+
+    #[test]
+    fn from_parts_refuses_parts_that_describe_other_nodes() {
+        let r = sample();
+        assert_eq!(Roadmap::from_parts(r.clone().into_parts()).unwrap(), r);
+        let refused = |change: &dyn Fn(&mut RoadmapParts)| {
+            let mut parts = r.clone().into_parts();
+            change(&mut parts);
+            Roadmap::from_parts(parts).unwrap_err().to_string()
+        };
+        assert!(refused(&|p| drop(p.nodes.pop())).contains("for 299 nodes"));
+        assert!(refused(&|p| drop(p.views.pop())).contains("1 view stores for 2 cameras"));
+        assert!(refused(&|p| p.views[0] = ViewStore::new(70, 50)).contains("camera a"));
+        assert!(refused(&|p| p.features = FeatureMatrix::zeros(3, 1)).contains("3 feature rows"));
+        assert!(refused(&|p| p.st = Some(Vec::new())).contains("0 point-set samples"));
+        assert!(refused(&|p| p.joint_names.clear()).contains("node 0: joint positions"));
     }
 
     #[test]

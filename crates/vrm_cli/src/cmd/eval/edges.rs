@@ -122,7 +122,7 @@ pub fn tally(
     timings.insert("obstacles".to_owned(), elapsed_ms(started));
     let roadmap = state.roadmap();
     let checker = state.checker();
-    let joints = |i: usize| roadmap.nodes[i].joints.as_deref().context("a roadmap node without joints");
+    let joints = |i: usize| roadmap.nodes()[i].joints.as_deref().context("a roadmap node without joints");
 
     let truth: Vec<bool> = (0..roadmap.len())
         .into_par_iter()
@@ -130,7 +130,7 @@ pub fn tally(
         .collect::<anyhow::Result<_>>()?;
     let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
     let candidates: Vec<(usize, usize)> = roadmap
-        .graph
+        .graph()
         .edges()
         .map(|(u, v, _)| (u as usize, v as usize))
         .filter(|&(u, v)| checker.is_free(u) && checker.is_free(v))
@@ -144,7 +144,7 @@ pub fn tally(
     timings.insert("gold_standard".to_owned(), elapsed_ms(started));
     let unsafe_candidates = gold.iter().filter(|&&safe| !safe).count();
 
-    let limited: Vec<bool> = roadmap.joint_names.iter().map(|n| limited_joints.contains(n)).collect();
+    let limited: Vec<bool> = roadmap.joint_names().iter().map(|n| limited_joints.contains(n)).collect();
     let mut tallies = Vec::with_capacity(planners.len());
     for name in planners {
         let started = Instant::now();
@@ -167,7 +167,7 @@ pub fn tally(
         metric: metric.to_string(),
         nodes: roadmap.len(),
         seed,
-        edges: roadmap.graph.edge_count(),
+        edges: roadmap.graph().edge_count(),
         colliding_nodes: roadmap.len() - checker.free_count(),
         missed_collisions: missed,
         candidate_edges: candidates.len(),
@@ -214,7 +214,7 @@ fn judge(
 /// The roadmap's nodes' joints, for experiments that need them all.
 pub fn node_joints(roadmap: &Roadmap) -> anyhow::Result<Vec<&[f64]>> {
     roadmap
-        .nodes
+        .nodes()
         .iter()
         .enumerate()
         .map(|(i, n)| n.joints.as_deref().with_context(|| format!("roadmap node {i} has no joints")))

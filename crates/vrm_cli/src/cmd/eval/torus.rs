@@ -125,7 +125,7 @@ pub fn run(ctx: &Context, args: &TorusArgs) -> anyhow::Result<()> {
         if args.metrics.contains(&metric) {
             let (induced, flat, pairs) = correlations(&roadmap, &geodesics, args.sources)?;
             let (scree, dof) =
-                roadmap.dimension.as_ref().map_or((Vec::new(), None), |d| (d.residual.clone(), Some(d.estimated_dof)));
+                roadmap.dimension().map_or((Vec::new(), None), |d| (d.residual.clone(), Some(d.estimated_dof)));
             let png = args.out.join(format!("scree_{metric}.png"));
             if !scree.is_empty() {
                 bar_plot(
@@ -143,7 +143,7 @@ pub fn run(ctx: &Context, args: &TorusArgs) -> anyhow::Result<()> {
                 spearman_induced: induced,
                 spearman_flat: flat,
                 pairs,
-                components: roadmap.graph.connected_components().sizes().len(),
+                components: roadmap.graph().connected_components().sizes().len(),
                 estimated_dof: dof,
                 scree,
                 scree_png: png.display().to_string(),
@@ -317,7 +317,7 @@ fn correlations(roadmap: &Roadmap, geo: &InducedTorus, sources: usize) -> anyhow
         .collect::<Vec<_>>()
         .into_par_iter()
         .map(|s| {
-            let tree = dijkstra(&roadmap.graph, s, |_| true);
+            let tree = dijkstra(roadmap.graph(), s, |_| true);
             let field = geo.from(geo.cell(joints[s]));
             let (mut graph, mut induced, mut flat) = (Vec::new(), Vec::new(), Vec::new());
             for (t, d) in tree.dist.iter().enumerate() {
@@ -357,7 +357,7 @@ fn isomap(roadmap: &Roadmap, count: usize) -> anyhow::Result<(Vec<usize>, Vec<[f
     let rows: Vec<Vec<f64>> = nodes
         .par_iter()
         .map(|&s| {
-            let tree = dijkstra(&roadmap.graph, s, |_| true);
+            let tree = dijkstra(roadmap.graph(), s, |_| true);
             nodes.iter().map(|&t| tree.dist[t]).collect()
         })
         .collect();

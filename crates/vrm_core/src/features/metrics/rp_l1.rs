@@ -117,10 +117,10 @@ mod tests {
                 row
             })
             .collect();
-        assert_eq!((roadmap.len(), roadmap.features.n, roadmap.features.dim), (60, 60, 32));
+        assert_eq!((roadmap.len(), roadmap.features().n, roadmap.features().dim), (60, 60, 32));
         for (i, row) in rows.iter().enumerate() {
-            assert_eq!(roadmap.features.row(i), &row[..]);
-            let got: Vec<(u32, f32)> = roadmap.graph.knn(i).map(|nb| (nb.id, nb.dist)).collect();
+            assert_eq!(roadmap.features().row(i), &row[..]);
+            let got: Vec<(u32, f32)> = roadmap.graph().knn(i).map(|nb| (nb.id, nb.dist)).collect();
             assert_eq!(got, brute_force_l1(&rows, i, k), "node {i}");
         }
 
@@ -141,6 +141,6 @@ mod tests {
         let more: Vec<_> = (60..75).map(frame).collect();
         loaded.insert(&more).unwrap();
         let all: Vec<_> = frames.iter().chain(&more).cloned().collect();
-        assert_eq!(loaded.graph, build(&all, &options).graph, "insertion equals a rebuild");
+        assert_eq!(loaded.graph(), build(&all, &options).graph(), "insertion equals a rebuild");
     }
 }
