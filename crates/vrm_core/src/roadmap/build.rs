@@ -1,8 +1,10 @@
 //! Building a roadmap from preprocessed frame sets: the metric's features as the frames
-//! stream in ([`RoadmapMetric::extract`](crate::features::RoadmapMetric::extract) per batch; a random projection is applied frame
+//! stream in ([`RoadmapMetric::extract`] per batch; a random projection is applied frame
 //! by frame, so the full-size image vectors of `rp-l2` never exist all at once), then
 //! the k-NN graph chosen by the metric's [`FeatureForm`] and the intrinsic dimension.
 //! Written once against the trait: no metric is named here.
+//!
+//! [`RoadmapMetric::extract`]: crate::features::RoadmapMetric::extract
 
 use std::time::Instant;
 
