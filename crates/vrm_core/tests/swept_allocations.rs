@@ -157,12 +157,12 @@ fn validating_edges_allocates_nothing_after_a_warm_up() {
     let rect =
         |x0: u32, y0: u32| BitMask::from_fn(SIDE, SIDE, |x, y| (x0..x0 + 9).contains(&x) && (y0..y0 + 9).contains(&y));
     let o = ObstacleSet::for_roadmap(&r, vec![rect(40, 40), rect(15, 38)]).unwrap();
-    let edges: Vec<(usize, usize)> = r.graph.edges().map(|(a, b, _)| (a as usize, b as usize)).collect();
+    let edges: Vec<(usize, usize)> = r.graph().edges().map(|(a, b, _)| (a as usize, b as usize)).collect();
     assert!(edges.len() > 1000, "{} edges", edges.len());
     // A start pose attached to node 0 and its neighbours.
     let near: Vec<(usize, f32)> =
-        std::iter::once(0).chain(r.graph.neighbors(0).iter().map(|&q| q as usize)).map(|q| (q, 0.1)).collect();
-    let q0 = r.nodes[0].joints.clone().unwrap();
+        std::iter::once(0).chain(r.graph().neighbors(0).iter().map(|&q| q as usize)).map(|q| (q, 0.1)).collect();
+    let q0 = r.nodes()[0].joints.clone().unwrap();
     let pose = PoseImage::new(&r, &arm(-1, [q0[0] + 0.05, q0[1] - 0.05])).unwrap().attach_to(near.clone());
 
     let sweep = SweepOptions { radius: 2.0, ..SweepOptions::default() };

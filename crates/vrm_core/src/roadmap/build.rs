@@ -1,7 +1,10 @@
-//! Building a roadmap from preprocessed frame sets: features per metric as the frames
-//! stream in (a random projection is applied frame by frame, so the full-size image
-//! vectors of `rp-l2` never exist all at once), then the k-NN graph and the intrinsic
-//! dimension.
+//! Building a roadmap from preprocessed frame sets: the metric's features as the frames
+//! stream in ([`RoadmapMetric::extract`] per batch; a random projection is applied frame
+//! by frame, so the full-size image vectors of `rp-l2` never exist all at once), then
+//! the k-NN graph chosen by the metric's [`FeatureForm`] and the intrinsic dimension.
+//! Written once against the trait: no metric is named here.
+//!
+//! [`RoadmapMetric::extract`]: crate::features::RoadmapMetric::extract
 
 use std::time::Instant;
 
@@ -9,14 +12,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
-use crate::features::st_distance;
 use crate::features::{
-    image_vector, joint_distance, st_embedding, st_features, FeatureMatrix, Metric, RandomProjection, RpConfig,
-    ShiTomasiParams, StFeatures, ViewWeighting,
+    image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RpConfig, ShiTomasiParams,
+    VectorDistance, ViewWeighting,
 };
-use crate::knn::{
-    brute_force, exact_l2, nn_descent, sampled_recall, st_hausdorff, ExactOptions, KnnGraph, NnDescentOptions, StMode,
-};
+use crate::knn::{brute_force, exact_l2, nn_descent, rerank, sampled_recall, ExactOptions, KnnGraph, NnDescentOptions};
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore};
 
@@ -132,17 +132,21 @@ pub const RECALL_SAMPLE: usize = 200;
 pub struct RoadmapBuilder {
     options: BuildOptions,
     preprocess: PreprocessConfig,
-    cameras: Option<Vec<CameraView>>,
-    views: Vec<ViewStore>,
-    tracked: Vec<TrackedStore>,
-    has_tracked: Option<bool>,
-    nodes: Vec<Node>,
-    joint_names: Option<Vec<String>>,
-    projection: Option<RandomProjection>,
+    /// The cameras, from the first frame set.
+    pub(super) cameras: Option<Vec<CameraView>>,
+    /// Per view, the foregrounds so far.
+    pub(super) views: Vec<ViewStore>,
+    /// Per view, the tracked points so far.
+    pub(super) tracked: Vec<TrackedStore>,
+    /// Whether every view of the first frame set had tracked points.
+    pub(super) has_tracked: Option<bool>,
+    /// The nodes so far.
+    pub(super) nodes: Vec<Node>,
+    /// Joint names, from the first frame set.
+    pub(super) joint_names: Option<Vec<String>>,
     weights: Vec<f32>,
-    rows: Vec<f32>,
-    dim: usize,
-    st: Vec<StFeatures>,
+    /// The metric's features of the frame sets so far.
+    pub(super) features: FrameFeatures,
     timings: BuildTimings,
 }
 
@@ -152,12 +156,17 @@ impl RoadmapBuilder {
         if options.k == 0 {
             return Err(BuildError::Invalid("k must be at least 1".into()));
         }
-        if options.metric == Metric::StHausdorff && options.st_candidates != 0 && options.st_candidates < options.k {
+        let metric = options.metric.implementation();
+        if matches!(metric.form(), FeatureForm::PointSets(_))
+            && options.st_candidates != 0
+            && options.st_candidates < options.k
+        {
             return Err(BuildError::Invalid(format!(
-                "st-hausdorff needs at least k = {} candidates, got {}",
-                options.k, options.st_candidates
+                "{} needs at least k = {} candidates, got {}",
+                options.metric, options.k, options.st_candidates
             )));
         }
+        metric.check_options(&options)?;
         Ok(Self {
             options,
             preprocess,
@@ -167,11 +176,8 @@ impl RoadmapBuilder {
             has_tracked: None,
             nodes: Vec::new(),
             joint_names: None,
-            projection: None,
             weights: Vec::new(),
-            rows: Vec::new(),
-            dim: 0,
-            st: Vec::new(),
+            features: FrameFeatures::default(),
             timings: BuildTimings::default(),
         })
     }
@@ -205,33 +211,9 @@ impl RoadmapBuilder {
         self.views = cameras.iter().map(|c| ViewStore::new(c.width, c.height)).collect();
         self.tracked = cameras.iter().map(|_| TrackedStore::new()).collect();
         self.weights = view_weights(&cameras, self.options.view_weighting);
-        let input_dim = image_dim(&cameras);
-        match self.options.metric {
-            Metric::RpL2 => {
-                let rp = match self.projection.take() {
-                    Some(rp) if rp.input_dim() == input_dim => rp,
-                    _ => RandomProjection::new(input_dim, &self.options.rp)?,
-                };
-                self.dim = rp.output_dim();
-                self.projection = Some(rp);
-            }
-            Metric::Joint => {
-                let names = first.joints.as_ref().map(|j| j.names.clone()).ok_or_else(|| {
-                    BuildError::Invalid("the joint metric needs joint states; the recording has none".into())
-                })?;
-                self.dim = names.len();
-            }
-            Metric::ItpL2 => {
-                let count: usize = first.views.iter().map(|v| v.tracked_points.as_ref().map_or(0, Vec::len)).sum();
-                if count == 0 {
-                    return Err(BuildError::Invalid(
-                        "the itp-l2 metric needs tracked points; the recording has none".into(),
-                    ));
-                }
-                self.dim = 2 * count;
-            }
-            Metric::ImgL2 | Metric::StHausdorff => {}
-        }
+        let setup =
+            FeatureSetup { options: &self.options, view_weights: &self.weights, image_dim: image_dim(&cameras) };
+        self.options.metric.implementation().start(first, &setup, &mut self.features)?;
         self.joint_names = first.joints.as_ref().map(|j| j.names.clone());
         self.has_tracked = Some(first.views.iter().all(|v| v.tracked_points.is_some()));
         self.cameras = Some(cameras);
@@ -276,68 +258,18 @@ impl RoadmapBuilder {
         if self.cameras.is_none() {
             self.init(first)?;
         }
+        let metric = self.options.metric.implementation();
         for fs in frames {
             self.check(fs)?;
-            if self.options.metric == Metric::ItpL2 {
-                let count: usize = fs.views.iter().map(|v| v.tracked_points.as_ref().map_or(0, Vec::len)).sum();
-                if 2 * count != self.dim {
-                    return Err(BuildError::Frame {
-                        time_ns: fs.time_ns,
-                        what: format!("{count} tracked points, earlier frame sets had {}", self.dim / 2),
-                    });
-                }
-            }
+            metric.check_frame(fs, &self.features)?;
         }
-        // Features of the batch, in parallel.
-        let metric = self.options.metric;
-        let dim = self.dim;
-        let weights = &self.weights;
-        let projection = self.projection.as_ref();
-        let st_params = &self.options.shi_tomasi;
-        match metric {
-            Metric::RpL2 => {
-                let rp = projection.ok_or_else(|| BuildError::Invalid("projection missing".into()))?;
-                let mut rows = vec![0.0f32; frames.len() * dim];
-                rows.par_chunks_exact_mut(dim.max(1)).zip(frames.par_iter()).try_for_each(|(row, fs)| {
-                    let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
-                    rp.project_views(&images, weights, row)
-                })?;
-                self.rows.extend_from_slice(&rows);
-            }
-            Metric::Joint => {
-                for fs in frames {
-                    if let Some(j) = &fs.joints {
-                        self.rows.extend(j.positions.iter().map(|&p| p as f32));
-                    }
-                }
-            }
-            Metric::ItpL2 => {
-                for fs in frames {
-                    for v in &fs.views {
-                        for p in v.tracked_points.iter().flatten() {
-                            self.rows.push(p.u);
-                            self.rows.push(p.v);
-                        }
-                    }
-                }
-            }
-            Metric::StHausdorff => {
-                let feats = frames
-                    .par_iter()
-                    .map(|fs| {
-                        let images: Vec<_> = fs.views.iter().map(|v| v.foreground.clone()).collect();
-                        let links: Vec<Vec<_>> = if fs.views.iter().all(|v| !v.links.is_empty()) {
-                            fs.views.iter().map(|v| v.links.clone()).collect()
-                        } else {
-                            Vec::new()
-                        };
-                        st_features(&images, &links, st_params)
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
-                self.st.extend(feats);
-            }
-            Metric::ImgL2 => {}
-        }
+        // Features of the batch (in parallel where the metric can).
+        let setup = FeatureSetup {
+            options: &self.options,
+            view_weights: &self.weights,
+            image_dim: image_dim(self.cameras.as_deref().unwrap_or_default()),
+        };
+        metric.extract(frames, &setup, &mut self.features)?;
         for fs in frames {
             for ((store, tracked), v) in self.views.iter_mut().zip(&mut self.tracked).zip(&fs.views) {
                 store.push(&v.foreground, &v.mask).ok_or_else(|| BuildError::Frame {
@@ -369,53 +301,55 @@ impl RoadmapBuilder {
         let mut timings = self.timings.clone();
         let options = &self.options;
         let start = Instant::now();
-        let (features, st, graph) = match options.metric {
-            Metric::ImgL2 => {
+        let form = options.metric.implementation().form();
+        let (features, st, graph) = match form {
+            FeatureForm::Foregrounds => {
                 let x = self.image_features()?;
                 let g = l2_graph(&x, options)?;
                 (x, None, g)
             }
-            Metric::RpL2 | Metric::ItpL2 => {
-                let x = FeatureMatrix::new(n, self.dim, std::mem::take(&mut self.rows))?;
-                let g = l2_graph(&x, options)?;
-                (x, None, g)
-            }
-            Metric::Joint => {
-                let x = FeatureMatrix::new(n, self.dim, std::mem::take(&mut self.rows))?;
-                let g = brute_force(n, options.k, |i, j| joint_distance(x.row(i), x.row(j)))?;
-                (x, None, g)
-            }
-            Metric::StHausdorff => {
-                let mode = if options.st_candidates == 0 {
-                    StMode::Exact
-                } else {
-                    StMode::Rerank { candidates: options.st_candidates }
+            FeatureForm::Vectors(distance) => {
+                let x = FeatureMatrix::new(n, self.features.dim, std::mem::take(&mut self.features.rows))?;
+                let g = match distance {
+                    VectorDistance::L2 => l2_graph(&x, options)?,
+                    VectorDistance::Other(d) => brute_force(n, options.k, |i, j| d(x.row(i), x.row(j)))?,
                 };
-                let g = st_hausdorff(&self.st, options.k, mode)?;
-                let emb = st_embedding(&self.st)?;
-                (emb, Some(self.st.clone()), g)
+                (x, None, g)
+            }
+            FeatureForm::PointSets(sets) => {
+                let samples = &self.features.point_sets;
+                let dist = |i: usize, j: usize| (sets.distance)(&samples[i], &samples[j]);
+                let emb = (sets.embedding)(samples)?;
+                let g = if options.st_candidates == 0 {
+                    brute_force(samples.len(), options.k, dist)?
+                } else {
+                    // Candidates from the embedding's exact L2 k-NN, re-ranked.
+                    let candidates = exact_l2(&emb, options.st_candidates.max(options.k), &ExactOptions::default())?;
+                    rerank(&candidates, options.k, dist)?
+                };
+                (emb, Some(samples.clone()), g)
             }
         };
         timings.knn_ms = start.elapsed().as_secs_f64() * 1e3;
-        let recall = match options.metric {
-            Metric::ImgL2 | Metric::RpL2 | Metric::ItpL2 if options.approximate => {
+        let recall = match form {
+            FeatureForm::Foregrounds | FeatureForm::Vectors(VectorDistance::L2) if options.approximate => {
                 let x = &features;
                 Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| {
                     x.row(i).iter().zip(x.row(j)).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt()
                 }))
             }
-            Metric::StHausdorff if options.st_candidates > 0 => {
-                let st = &self.st;
-                Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| st_distance(&st[i], &st[j])))
+            FeatureForm::PointSets(sets) if options.st_candidates > 0 => {
+                let samples = &self.features.point_sets;
+                Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| (sets.distance)(&samples[i], &samples[j])))
             }
             _ => None,
         };
         let start = Instant::now();
-        let dim_features = match options.metric {
-            Metric::ImgL2 | Metric::RpL2 | Metric::StHausdorff if options.dimension_resolution > 0 => {
-                self.smooth_features(options.dimension_resolution)?
-            }
-            _ => features.clone(),
+        let image_metric = options.metric.implementation().is_image_metric();
+        let dim_features = if image_metric && options.dimension_resolution > 0 {
+            self.smooth_features(options.dimension_resolution)?
+        } else {
+            features.clone()
         };
         let scree = local_pca_scree(&dim_features, &graph, &options.scree)?;
         let estimated_dof = estimate_dof(&scree, options.dof_rule);
@@ -445,8 +379,8 @@ impl RoadmapBuilder {
             background: background.to_string(),
             generator: format!("vrm_core {}", env!("CARGO_PKG_VERSION")),
         };
-        // img-l2's vectors are the foregrounds themselves: not stored twice.
-        let stored = if options.metric == Metric::ImgL2 { FeatureMatrix::default() } else { features };
+        // Vectors that are the foregrounds themselves (img-l2) are not stored twice.
+        let stored = if matches!(form, FeatureForm::Foregrounds) { FeatureMatrix::default() } else { features };
         let roadmap = Roadmap {
             params,
             joint_names: self.joint_names.clone().unwrap_or_default(),
@@ -458,7 +392,9 @@ impl RoadmapBuilder {
             graph,
             dimension: Some(dimension),
             backgrounds,
-            projection: super::model::ProjectionCache(self.projection.take().map(Into::into).unwrap_or_default()),
+            projection: super::model::ProjectionCache(
+                self.features.projection.take().map(Into::into).unwrap_or_default(),
+            ),
         };
         Ok((roadmap, BuildReport { timings, recall }))
     }
@@ -483,8 +419,9 @@ impl RoadmapBuilder {
         Ok(x)
     }
 
-    /// The `img-l2` vectors of every node, from the stored foregrounds.
-    fn image_features(&self) -> Result<FeatureMatrix, BuildError> {
+    /// The image vectors of every node ([`FeatureForm::Foregrounds`]), from the stored
+    /// foregrounds.
+    pub(super) fn image_features(&self) -> Result<FeatureMatrix, BuildError> {
         let n = self.nodes.len();
         let dim: usize = self.views.iter().map(|v| v.width() as usize * v.height() as usize * 3).sum();
         let mut x = FeatureMatrix::zeros(n, dim);
@@ -498,7 +435,7 @@ impl RoadmapBuilder {
 
 /// Per-view scale of the image vectors (see [`ViewWeighting`]); the builder and query
 /// featuring share it so that a query's vector matches the nodes' exactly.
-fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> Vec<f32> {
+pub(super) fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> Vec<f32> {
     let pixels: Vec<usize> = cameras.iter().map(|c| c.width as usize * c.height as usize).collect();
     let mean = pixels.iter().sum::<usize>() as f32 / pixels.len().max(1) as f32;
     pixels
@@ -519,24 +456,19 @@ fn l2_graph(x: &FeatureMatrix, options: &BuildOptions) -> Result<KnnGraph, Build
     })
 }
 
-/// A query frame set (start, goal, an IK query) under the roadmap's metric.
-#[derive(Clone, Debug, PartialEq)]
-pub enum QueryFeatures {
-    /// `rp-l2`, `itp-l2` or `joint`: the vector the roadmap's features are rows of.
-    Vector(Vec<f32>),
-    /// `img-l2`: the foreground image vector (the nodes' are made from their stores).
-    Image(Vec<f32>),
-    /// `st-hausdorff`: the Shi-Tomasi point sets.
-    Shapes(StFeatures),
-}
-
 /// Values of the foreground RGB of every view together: the random projection's input.
-fn image_dim(cameras: &[CameraView]) -> usize {
+pub(super) fn image_dim(cameras: &[CameraView]) -> usize {
     cameras.iter().map(|c| c.width as usize * c.height as usize * 3).sum()
 }
 
-/// Up to this many query frame sets are projected with entries generated on the fly.
-const QUERIES_ON_THE_FLY: usize = 16;
+/// True when `found` are the roadmap's `cameras` by name and working size (their recorded
+/// source size is the roadmap's business, not the frame sets').
+pub(super) fn same_views(found: Option<&[CameraView]>, cameras: &[CameraView]) -> bool {
+    found.is_some_and(|f| {
+        f.len() == cameras.len()
+            && f.iter().zip(cameras).all(|(a, b)| (&a.name, a.width, a.height) == (&b.name, b.width, b.height))
+    })
+}
 
 impl Roadmap {
     /// The options the roadmap was built with (scree options at their defaults).
@@ -553,381 +485,4 @@ impl Roadmap {
             ..BuildOptions::default()
         }
     }
-
-    /// The features of a preprocessed query frame set, extracted exactly as the
-    /// roadmap's own frames were. Its cameras and sizes must be the roadmap's.
-    pub fn query_features(&self, query: &ProcessedFrameSet) -> Result<QueryFeatures, BuildError> {
-        let mut all = self.query_features_all(std::slice::from_ref(query))?;
-        all.pop().ok_or(BuildError::TooFew(0))
-    }
-
-    /// [`query_features`](Self::query_features) of many queries at once (the random
-    /// projection is made once for all of them).
-    pub fn query_features_all(&self, queries: &[ProcessedFrameSet]) -> Result<Vec<QueryFeatures>, BuildError> {
-        let Some(query) = queries.first() else {
-            return Ok(Vec::new());
-        };
-        let mut one = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        // A few queries touch a few rows of the projection; many are cheaper with it made.
-        one.projection = self.cached_projection(queries.len() > QUERIES_ON_THE_FLY)?;
-        one.push(queries)?;
-        if !same_views(one.cameras.as_deref(), &self.params.cameras) {
-            let found: Vec<String> = query
-                .views
-                .iter()
-                .map(|v| format!("{} {}x{}", v.camera, v.foreground.width(), v.foreground.height()))
-                .collect();
-            let want: Vec<String> =
-                self.params.cameras.iter().map(|c| format!("{} {}x{}", c.name, c.width, c.height)).collect();
-            return Err(BuildError::Frame {
-                time_ns: query.time_ns,
-                what: format!("views [{}], the roadmap has [{}]", found.join(", "), want.join(", ")),
-            });
-        }
-        Ok(match self.params.metric {
-            Metric::ImgL2 => {
-                let x = one.image_features()?;
-                (0..x.n).map(|i| QueryFeatures::Image(x.row(i).to_vec())).collect()
-            }
-            Metric::RpL2 | Metric::ItpL2 | Metric::Joint => {
-                if one.dim != self.features.dim {
-                    return Err(BuildError::Frame {
-                        time_ns: query.time_ns,
-                        what: format!("{} feature values, the roadmap has {}", one.dim, self.features.dim),
-                    });
-                }
-                one.rows.chunks_exact(one.dim.max(1)).map(|r| QueryFeatures::Vector(r.to_vec())).collect()
-            }
-            Metric::StHausdorff => one.st.into_iter().map(QueryFeatures::Shapes).collect(),
-        })
-    }
-
-    /// The roadmap's random projection (`rp-l2`; `None` for other metrics). The one the
-    /// build made is kept; a loaded roadmap has none, and then `bulk` work (inserting
-    /// frames) makes it and keeps it, while a few queries use one that generates its
-    /// entries as it goes (the same values, nothing to make first).
-    fn cached_projection(&self, bulk: bool) -> Result<Option<RandomProjection>, BuildError> {
-        if self.params.metric != Metric::RpL2 {
-            return Ok(None);
-        }
-        if let Some(rp) = self.projection.0.get() {
-            return Ok(Some(rp.clone()));
-        }
-        let input_dim = image_dim(&self.params.cameras);
-        if !bulk {
-            return Ok(Some(RandomProjection::on_the_fly(input_dim, &self.params.rp)?));
-        }
-        let rp = RandomProjection::new(input_dim, &self.params.rp)?;
-        // Another thread may have made it meanwhile: the same projection either way.
-        let _ = self.projection.0.set(rp.clone());
-        Ok(Some(rp))
-    }
-
-    /// The vector of node `i` that the query's vector is compared with (`None` for
-    /// `st-hausdorff`, which has no vectors).
-    #[must_use]
-    pub fn node_vector(&self, i: usize) -> Option<Vec<f32>> {
-        match self.params.metric {
-            Metric::ImgL2 => {
-                let images = self.foregrounds(i);
-                let mut out = vec![0.0; images.iter().map(|v| v.as_raw().len()).sum()];
-                image_vector(&images, &self.view_weights(), &mut out).ok()?;
-                Some(out)
-            }
-            Metric::StHausdorff => None,
-            _ => (i < self.features.n).then(|| self.features.row(i).to_vec()),
-        }
-    }
-
-    fn view_weights(&self) -> Vec<f32> {
-        view_weights(&self.params.cameras, self.params.view_weighting)
-    }
-
-    /// The metric's distance from a query to node `i`.
-    #[must_use]
-    pub fn query_distance(&self, query: &QueryFeatures, i: usize) -> f32 {
-        // 16 partial sums (vectorised; one sequential sum is latency-bound), the same
-        // direct distance as the graph's edge weights.
-        let l2 = crate::knn::kernel::l2_direct;
-        match query {
-            QueryFeatures::Vector(q) if self.params.metric == Metric::Joint => joint_distance(q, self.features.row(i)),
-            QueryFeatures::Vector(q) => l2(q, self.features.row(i)),
-            QueryFeatures::Image(q) => self.node_vector(i).map_or(f32::INFINITY, |x| l2(q, &x)),
-            QueryFeatures::Shapes(q) => {
-                self.st.as_ref().and_then(|st| st.get(i)).map_or(f32::INFINITY, |s| st_distance(q, s))
-            }
-        }
-    }
-
-    /// The `k` nearest nodes to a query among those `allowed` admits, nearest first
-    /// (ties by index).
-    #[must_use]
-    pub fn nearest(
-        &self,
-        query: &QueryFeatures,
-        k: usize,
-        allowed: impl Fn(usize) -> bool + Sync,
-    ) -> Vec<crate::knn::Neighbor> {
-        self.nearest_all(std::slice::from_ref(query), k, allowed).pop().unwrap_or_default()
-    }
-
-    /// [`nearest`](Self::nearest) for many queries in one pass over the nodes (each
-    /// node's vector is read once for all of them).
-    #[must_use]
-    pub fn nearest_all(
-        &self,
-        queries: &[QueryFeatures],
-        k: usize,
-        allowed: impl Fn(usize) -> bool + Sync,
-    ) -> Vec<Vec<crate::knn::Neighbor>> {
-        let per_node: Vec<(u32, Vec<f32>)> = (0..self.len())
-            .into_par_iter()
-            .filter(|&i| allowed(i))
-            .map(|i| (i as u32, self.query_distances(queries, i)))
-            .collect();
-        (0..queries.len())
-            .map(|q| {
-                let mut all: Vec<crate::knn::Neighbor> =
-                    per_node.iter().map(|(id, d)| crate::knn::Neighbor { id: *id, dist: d[q] }).collect();
-                let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| {
-                    a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id))
-                };
-                if k < all.len() {
-                    all.select_nth_unstable_by(k, order);
-                    all.truncate(k);
-                }
-                all.sort_by(order);
-                all
-            })
-            .collect()
-    }
-
-    /// The metric's distances from each query to node `i`.
-    fn query_distances(&self, queries: &[QueryFeatures], i: usize) -> Vec<f32> {
-        if self.params.metric == Metric::ImgL2 {
-            // The node's image vector is made once for all queries.
-            let x = self.node_vector(i);
-            let l2 = crate::knn::kernel::l2_direct;
-            return queries
-                .iter()
-                .map(|q| match (q, &x) {
-                    (QueryFeatures::Image(q), Some(x)) => l2(q, x),
-                    _ => f32::INFINITY,
-                })
-                .collect();
-        }
-        queries.iter().map(|q| self.query_distance(q, i)).collect()
-    }
-
-    /// Adds frame sets to the roadmap without rebuilding it (the live service grows its
-    /// roadmap this way): their features are extracted as [`RoadmapBuilder`] does, their
-    /// k-NN lists are computed against every node, existing lists are updated where a new
-    /// node enters them, and the adjacency is re-symmetrised. For the exact metrics
-    /// (`img-l2`, `rp-l2`, `itp-l2`, `joint`, and `st-hausdorff` built with 0 candidates)
-    /// the result equals a rebuild on all frame sets. The dimension estimate is kept.
-    ///
-    /// The same as [`prepare_insert`](Self::prepare_insert) then
-    /// [`apply_insert`](Self::apply_insert).
-    pub fn insert(&mut self, frames: &[ProcessedFrameSet]) -> Result<(), BuildError> {
-        let prepared = self.prepare_insert(frames)?;
-        self.apply_insert(prepared)
-    }
-
-    /// Everything [`insert`](Self::insert) computes, made beside the roadmap (which is
-    /// only read, so it keeps answering meanwhile): the new nodes' stores and features
-    /// and the grown k-NN graph. Nothing of the roadmap is copied for the vector metrics
-    /// (`rp-l2`, `itp-l2`, `joint`) but its graph (`O(n·k)`); `st-hausdorff` recomputes
-    /// its embedding of all nodes and `img-l2` its image vectors of all nodes, as before.
-    pub fn prepare_insert(&self, frames: &[ProcessedFrameSet]) -> Result<PreparedInsertion, BuildError> {
-        let base_len = self.len();
-        let Some(first) = frames.first() else {
-            return Ok(PreparedInsertion {
-                base_len,
-                nodes: Vec::new(),
-                views: Vec::new(),
-                tracked: Vec::new(),
-                has_tracked: self.tracked.is_some(),
-                rows: Vec::new(),
-                st: None,
-                features: None,
-                graph: None,
-            });
-        };
-        let mut fresh = RoadmapBuilder::new(self.build_options(), self.params.preprocess.clone())?;
-        fresh.projection = self.cached_projection(true)?;
-        fresh.push(frames)?;
-        let bad = |what: String| BuildError::Frame { time_ns: first.time_ns, what };
-        if !same_views(fresh.cameras.as_deref(), &self.params.cameras) {
-            return Err(bad("the frame sets' cameras or sizes differ from the roadmap's".into()));
-        }
-        if fresh.joint_names.clone().unwrap_or_default() != self.joint_names {
-            return Err(bad("the frame sets' joints differ from the roadmap's".into()));
-        }
-        let sizes_ok = fresh.views.len() == self.views.len()
-            && fresh.views.iter().zip(&self.views).all(|(a, b)| (a.width(), a.height()) == (b.width(), b.height()));
-        if !sizes_ok {
-            return Err(bad("view sizes differ from the roadmap's".into()));
-        }
-        let metric = self.params.metric;
-        if matches!(metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint) && fresh.dim != self.features.dim {
-            return Err(bad(format!("{} feature dimensions, the roadmap has {}", fresh.dim, self.features.dim)));
-        }
-        let nodes = std::mem::take(&mut fresh.nodes);
-        let views = std::mem::take(&mut fresh.views);
-        let tracked = std::mem::take(&mut fresh.tracked);
-        let has_tracked = fresh.has_tracked == Some(true);
-        let count = nodes.len();
-        let n_new = base_len + count;
-        let vectors = matches!(metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint);
-        let rows = FeatureMatrix::new(if vectors { count } else { 0 }, fresh.dim, std::mem::take(&mut fresh.rows))?;
-        let mut st_all = None;
-        let mut features = None;
-        let graph = match metric {
-            Metric::RpL2 | Metric::ItpL2 => self.graph.inserted_l2(&self.features, &rows, &ExactOptions::default())?,
-            Metric::ImgL2 => {
-                // The vectors are the stored foregrounds, exactly as the build made them.
-                let mut all_views = self.views.clone();
-                for (store, new) in all_views.iter_mut().zip(&views) {
-                    store.append(new).ok_or_else(|| bad("view sizes differ from the roadmap's".into()))?;
-                }
-                let mut all_nodes = self.nodes.clone();
-                all_nodes.extend(nodes.iter().cloned());
-                let all = RoadmapBuilder { views: all_views, nodes: all_nodes, ..fresh };
-                let x = all.image_features()?;
-                let mut graph = self.graph.clone();
-                graph.insert_l2(&x, &ExactOptions::default())?;
-                graph
-            }
-            Metric::Joint => {
-                let x = &self.features;
-                let row = |i: usize| if i < base_len { x.row(i) } else { rows.row(i - base_len) };
-                let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| joint_distance(row(i), row(j)))?;
-                graph
-            }
-            Metric::StHausdorff => {
-                let mut st = self.st.clone().unwrap_or_default();
-                st.extend(std::mem::take(&mut fresh.st));
-                let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| st_distance(&st[i], &st[j]))?;
-                features = Some(st_embedding(&st)?);
-                st_all = Some(st);
-                graph
-            }
-        };
-        Ok(PreparedInsertion {
-            base_len,
-            nodes,
-            views,
-            tracked,
-            has_tracked,
-            rows: rows.data.into_vec(),
-            st: st_all,
-            features,
-            graph: Some(graph),
-        })
-    }
-
-    /// Appends what [`prepare_insert`](Self::prepare_insert) made from this roadmap: the
-    /// new nodes, their stores and feature rows (amortised `O(batch)`), and swaps in the
-    /// grown graph. An error (the roadmap changed since, or the stores do not fit) leaves
-    /// the roadmap unchanged.
-    pub fn apply_insert(&mut self, prepared: PreparedInsertion) -> Result<(), BuildError> {
-        let PreparedInsertion { base_len, nodes, views, tracked, has_tracked, rows, st, features, graph } = prepared;
-        let Some(graph) = graph else {
-            return Ok(());
-        };
-        let changed = |what: String| BuildError::Invalid(format!("the prepared insertion does not fit: {what}"));
-        if self.len() != base_len || self.graph.len() != base_len {
-            return Err(changed(format!("it was made for {base_len} nodes, the roadmap has {}", self.len())));
-        }
-        if graph.len() != base_len + nodes.len() {
-            return Err(changed(format!("{} graph nodes for {} nodes", graph.len(), base_len + nodes.len())));
-        }
-        let fits = views.len() == self.views.len()
-            && views.iter().zip(&self.views).all(|(a, b)| (a.width(), a.height()) == (b.width(), b.height()))
-            && views.iter().all(|v| v.len() == nodes.len());
-        if !fits {
-            return Err(changed("view stores of other sizes or counts".into()));
-        }
-        let vectors = matches!(self.params.metric, Metric::RpL2 | Metric::ItpL2 | Metric::Joint);
-        if vectors && rows.len() != nodes.len() * self.features.dim {
-            return Err(changed(format!("{} feature values for {} nodes", rows.len(), nodes.len())));
-        }
-        // Checked: nothing below fails.
-        for (store, new) in self.views.iter_mut().zip(&views) {
-            store.append(new).ok_or_else(|| changed("view sizes".into()))?;
-        }
-        let tracked_ok = self.tracked.is_some() == has_tracked;
-        if let Some(stores) = &mut self.tracked {
-            for (store, new) in stores.iter_mut().zip(&tracked) {
-                store.append(new);
-            }
-        }
-        if !tracked_ok {
-            // Tracked points only for some nodes would misalign the stores: drop them.
-            self.tracked = None;
-        }
-        self.nodes.extend(nodes);
-        if vectors {
-            self.features.data.to_mut().extend_from_slice(&rows);
-            self.features.n += rows.len().checked_div(self.features.dim).unwrap_or(0);
-        }
-        if let Some(st) = st {
-            self.st = Some(st);
-        }
-        if let Some(features) = features {
-            self.features = features;
-        }
-        self.graph = graph;
-        Ok(())
-    }
-}
-
-/// An insertion computed beside a roadmap by [`Roadmap::prepare_insert`], to be appended by
-/// [`Roadmap::apply_insert`] to the same roadmap.
-#[derive(Debug)]
-pub struct PreparedInsertion {
-    base_len: usize,
-    nodes: Vec<Node>,
-    views: Vec<ViewStore>,
-    tracked: Vec<TrackedStore>,
-    has_tracked: bool,
-    /// The new nodes' feature rows (vector metrics).
-    rows: Vec<f32>,
-    /// `st-hausdorff`: the point sets of all nodes.
-    st: Option<Vec<StFeatures>>,
-    /// `st-hausdorff`: the embedding of all nodes.
-    features: Option<FeatureMatrix>,
-    /// The grown graph (`None`: nothing to insert).
-    graph: Option<KnnGraph>,
-}
-
-impl PreparedInsertion {
-    /// The first new node (the roadmap's size it was made for).
-    #[must_use]
-    pub fn first_node(&self) -> usize {
-        self.base_len
-    }
-
-    /// New nodes.
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.nodes.len()
-    }
-
-    /// True when it adds nothing.
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.nodes.is_empty()
-    }
-}
-
-/// True when `found` are the roadmap's `cameras` by name and working size (their recorded
-/// source size is the roadmap's business, not the frame sets').
-fn same_views(found: Option<&[CameraView]>, cameras: &[CameraView]) -> bool {
-    found.is_some_and(|f| {
-        f.len() == cameras.len()
-            && f.iter().zip(cameras).all(|(a, b)| (&a.name, a.width, a.height) == (&b.name, b.width, b.height))
-    })
 }

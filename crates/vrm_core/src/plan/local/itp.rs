@@ -28,7 +28,7 @@ use crate::{BitMask, TrackedPoint};
 ///
 /// Points are ideal (tracked through occlusion: their positions are used whether or not
 /// they are seen; the `visible` flag only feeds the visibility test); needs
-/// `roadmap.tracked` (and, for an attachment edge, the pose's tracked points; without
+/// `roadmap.tracked()` (and, for an attachment edge, the pose's tracked points; without
 /// them the attachment edge is checked by superimposition).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Itp {
@@ -164,11 +164,11 @@ impl MotionValidator for Itp {
     /// than [`max_turn`](Self::max_turn)), and telling them costs a few comparisons of
     /// tracked points instead of a raster per view.
     fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
-        let Some(tracked) = roadmap.tracked.as_ref() else {
+        let Some(tracked) = roadmap.tracked() else {
             return false;
         };
         if tracked.is_empty()
-            || tracked.len() != roadmap.views.len()
+            || tracked.len() != roadmap.views().len()
             || obstacles.masks().len() != tracked.len()
             || tracked.iter().any(|t| u >= t.len() || v >= t.len())
         {
@@ -182,8 +182,8 @@ impl MotionValidator for Itp {
 
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         let tracked =
-            roadmap.tracked.as_ref().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
-        if tracked.len() != roadmap.views.len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
+            roadmap.tracked().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
+        if tracked.len() != roadmap.views().len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
             return Err(PlanError::Missing { validator: "itp", what: "tracked points for every view and node" });
         }
         start_swept(roadmap, u, v, out)?;
@@ -201,7 +201,7 @@ impl MotionValidator for Itp {
         out: &mut [BitMask],
     ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
-        let (Some(tracked), Some(own)) = (roadmap.tracked.as_ref(), pose.tracked.as_ref()) else {
+        let (Some(tracked), Some(own)) = (roadmap.tracked(), pose.tracked.as_ref()) else {
             return Ok(());
         };
         for ((m, t), p) in out.iter_mut().zip(tracked).zip(own) {
@@ -270,7 +270,7 @@ pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
         (0..n).step_by(step).take(samples).collect()
     };
     let mut best = 0.5f32;
-    for view in &roadmap.views {
+    for view in roadmap.views() {
         let (sum, count) = picks
             .par_iter()
             .filter(|&&i| i < view.len())

@@ -46,12 +46,12 @@ impl Jnst {
     }
 
     /// A JNST validator whose features are computed once for every node now (in
-    /// parallel) from `roadmap.st` when present, else from the foregrounds.
+    /// parallel) from `roadmap.st()` when present, else from the foregrounds.
     pub fn precompute(roadmap: &Roadmap, radius: f32) -> Result<Self, PlanError> {
-        let features = match &roadmap.st {
-            Some(st) => st.clone(),
+        let features = match roadmap.st() {
+            Some(st) => st.to_vec(),
             None => {
-                let params = roadmap.params.shi_tomasi;
+                let params = roadmap.params().shi_tomasi;
                 (0..roadmap.len())
                     .into_par_iter()
                     .map(|i| compute_features(roadmap, i, &params))
@@ -67,10 +67,10 @@ impl Jnst {
         if let Some(f) = self.features.as_ref().and_then(|f| f.get(i)) {
             return Ok(Cow::Borrowed(f));
         }
-        if let Some(f) = roadmap.st.as_ref().and_then(|f| f.get(i)) {
+        if let Some(f) = roadmap.st().and_then(|f| f.get(i)) {
             return Ok(Cow::Borrowed(f));
         }
-        compute_features(roadmap, i, &roadmap.params.shi_tomasi).map(Cow::Owned)
+        compute_features(roadmap, i, &roadmap.params().shi_tomasi).map(Cow::Owned)
     }
 
     /// Draws the joins between two feature sets, view by view and link by link.
@@ -103,12 +103,12 @@ impl Jnst {
 /// the preprocessor segmented them), else the whole foreground as one set.
 fn compute_features(roadmap: &Roadmap, i: usize, params: &ShiTomasiParams) -> Result<StFeatures, PlanError> {
     let images = roadmap.try_foregrounds(i)?;
-    let config = &roadmap.params.preprocess;
+    let config = &roadmap.params().preprocess;
     let links: Vec<Vec<BitMask>> = if config.links.is_empty() {
         Vec::new()
     } else {
         roadmap
-            .views
+            .views()
             .iter()
             .zip(&images)
             .map(|(view, image)| {

@@ -50,7 +50,7 @@ impl MotionValidator for JointLimitGuard<'_> {
     fn is_safe(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
-        let joints = |i: usize| roadmap.nodes[i].joints.as_deref();
+        let joints = |i: usize| roadmap.nodes()[i].joints.as_deref();
         if !self.moves_the_short_way(joints(u), joints(v)) {
             return Ok(false);
         }
@@ -61,7 +61,7 @@ impl MotionValidator for JointLimitGuard<'_> {
         if check_node(roadmap, u).is_err() || check_node(roadmap, v).is_err() {
             return false;
         }
-        let joints = |i: usize| roadmap.nodes[i].joints.as_deref();
+        let joints = |i: usize| roadmap.nodes()[i].joints.as_deref();
         !self.moves_the_short_way(joints(u), joints(v)) || self.inner.refuses_cheaply(roadmap, obstacles, u, v)
     }
 
@@ -83,7 +83,7 @@ impl MotionValidator for JointLimitGuard<'_> {
         node: usize,
     ) -> Result<bool, PlanError> {
         check_node(roadmap, node)?;
-        if !self.moves_the_short_way(pose.joints.as_deref(), roadmap.nodes[node].joints.as_deref()) {
+        if !self.moves_the_short_way(pose.joints.as_deref(), roadmap.nodes()[node].joints.as_deref()) {
             return Ok(false);
         }
         self.inner.pose_edge_is_safe(roadmap, obstacles, pose, node)

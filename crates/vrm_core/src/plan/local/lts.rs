@@ -20,7 +20,7 @@ impl Lts {
     #[must_use]
     pub fn support(roadmap: &Roadmap, u: usize, v: usize) -> Vec<usize> {
         let mut out = vec![u, v];
-        if u >= roadmap.graph.len() || v >= roadmap.graph.len() {
+        if u >= roadmap.graph().len() || v >= roadmap.graph().len() {
             return out;
         }
         let Ok(()) = Self::for_each_common_neighbor(roadmap, u, v, |q| {
@@ -38,7 +38,7 @@ impl Lts {
         v: usize,
         mut f: impl FnMut(usize) -> Result<(), E>,
     ) -> Result<(), E> {
-        let (a, b) = (roadmap.graph.neighbors(u), roadmap.graph.neighbors(v));
+        let (a, b) = (roadmap.graph().neighbors(u), roadmap.graph().neighbors(v));
         let (mut i, mut j) = (0, 0);
         while i < a.len() && j < b.len() {
             match a[i].cmp(&b[j]) {
@@ -79,7 +79,7 @@ impl MotionValidator for Lts {
         out: &mut [BitMask],
     ) -> Result<(), PlanError> {
         start_pose_swept(roadmap, pose, node, out)?;
-        let neighbours: &[u32] = if node < roadmap.graph.len() { roadmap.graph.neighbors(node) } else { &[] };
+        let neighbours: &[u32] = if node < roadmap.graph().len() { roadmap.graph().neighbors(node) } else { &[] };
         let common =
             pose.near.iter().map(|&(q, _)| q).filter(|&q| q != node && neighbours.binary_search(&(q as u32)).is_ok());
         or_node_masks(roadmap, common, out)
@@ -97,7 +97,7 @@ fn or_node_masks(
     for q in nodes.clone() {
         check_node(roadmap, q)?;
     }
-    for (v_index, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
+    for (v_index, (m, view)) in out.iter_mut().zip(roadmap.views()).enumerate() {
         for q in nodes.clone() {
             m.or_words(view.mask_words(q)).map_err(|e| mask_error(roadmap, v_index, e))?;
         }

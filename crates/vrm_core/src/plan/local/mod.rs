@@ -191,7 +191,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
 /// One empty mask per view of `roadmap`, the buffers [`MotionValidator::swept`] fills.
 #[must_use]
 pub fn swept_buffers(roadmap: &Roadmap) -> Vec<BitMask> {
-    roadmap.views.iter().map(|v| BitMask::new(v.width(), v.height())).collect()
+    roadmap.views().iter().map(|v| BitMask::new(v.width(), v.height())).collect()
 }
 
 thread_local! {
@@ -206,8 +206,8 @@ thread_local! {
 pub fn with_swept_buffers<R>(roadmap: &Roadmap, f: impl FnOnce(&mut [BitMask]) -> R) -> R {
     SWEPT.with(|cell| match cell.try_borrow_mut() {
         Ok(mut bufs) => {
-            let fits = bufs.len() == roadmap.views.len()
-                && bufs.iter().zip(&roadmap.views).all(|(m, v)| (m.width(), m.height()) == (v.width(), v.height()));
+            let fits = bufs.len() == roadmap.views().len()
+                && bufs.iter().zip(roadmap.views()).all(|(m, v)| (m.width(), m.height()) == (v.width(), v.height()));
             if !fits {
                 *bufs = swept_buffers(roadmap);
             }
@@ -230,7 +230,7 @@ fn start_swept(roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Re
     check_node(roadmap, u)?;
     check_node(roadmap, v)?;
     check_view_masks(roadmap, "swept buffers", out)?;
-    for (v_index, (m, view)) in out.iter_mut().zip(&roadmap.views).enumerate() {
+    for (v_index, (m, view)) in out.iter_mut().zip(roadmap.views()).enumerate() {
         m.set_union_of_words(view.mask_words(u), view.mask_words(v)).map_err(|e| mask_error(roadmap, v_index, e))?;
     }
     Ok(())
@@ -241,7 +241,7 @@ fn start_pose_swept(roadmap: &Roadmap, pose: &PoseImage, node: usize, out: &mut 
     check_node(roadmap, node)?;
     check_view_masks(roadmap, "swept buffers", out)?;
     check_view_masks(roadmap, "pose masks", &pose.masks)?;
-    for (v_index, ((m, view), p)) in out.iter_mut().zip(&roadmap.views).zip(&pose.masks).enumerate() {
+    for (v_index, ((m, view), p)) in out.iter_mut().zip(roadmap.views()).zip(&pose.masks).enumerate() {
         m.set_union_of_words(p.words(), view.mask_words(node)).map_err(|e| mask_error(roadmap, v_index, e))?;
     }
     Ok(())
@@ -255,7 +255,7 @@ fn mask_error(roadmap: &Roadmap, view: usize, e: crate::mask::MaskWordsError) ->
 
 /// An error unless `i` is a node of the roadmap, its graph and every view.
 pub fn check_node(roadmap: &Roadmap, i: usize) -> Result<(), PlanError> {
-    if i >= roadmap.len() || i >= roadmap.graph.len() || roadmap.views.iter().any(|v| i >= v.len()) {
+    if i >= roadmap.len() || i >= roadmap.graph().len() || roadmap.views().iter().any(|v| i >= v.len()) {
         return Err(PlanError::NodeOutOfRange { node: i, len: roadmap.len() });
     }
     Ok(())

@@ -51,11 +51,11 @@ impl MotionValidator for NoneValidator {
 /// multi-view rule, as [`masks_collide`] decides for copies of them; obstacles that do not
 /// fit the roadmap's views collide (the conservative answer, as there).
 fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, i: usize) -> bool {
-    let fits = obstacles.len() == roadmap.views.len()
+    let fits = obstacles.len() == roadmap.views().len()
         && obstacles
             .masks()
             .iter()
-            .zip(&roadmap.views)
+            .zip(roadmap.views())
             .all(|(o, v)| (o.width(), o.height()) == (v.width(), v.height()));
     if !fits {
         return true;
@@ -63,7 +63,7 @@ fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, i: usize) -> bool {
     if obstacles.is_clear() {
         return false;
     }
-    roadmap.views.iter().zip(obstacles.masks()).enumerate().all(|(v, (view, o))| {
+    roadmap.views().iter().zip(obstacles.masks()).enumerate().all(|(v, (view, o))| {
         let Some(b) = obstacles.bounding_box(v) else {
             return false;
         };
