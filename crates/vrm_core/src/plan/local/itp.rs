@@ -181,8 +181,7 @@ impl MotionValidator for Itp {
     }
 
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
-        let tracked =
-            roadmap.tracked().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
+        let tracked = roadmap.tracked().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
         if tracked.len() != roadmap.views().len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
             return Err(PlanError::Missing { validator: "itp", what: "tracked points for every view and node" });
         }
