@@ -345,7 +345,7 @@ fn validate_edges(bencher: Bencher, name: &str) {
     let r = arm_roadmap();
     let o = arm_obstacles();
     let validator = validator_by_name(name, SweepOptions { radius: 3.0, ..SweepOptions::default() }).unwrap();
-    let edges: Vec<(usize, usize)> = r.graph.edges().take(4000).map(|(a, b, _)| (a as usize, b as usize)).collect();
+    let edges: Vec<(usize, usize)> = r.graph().edges().take(4000).map(|(a, b, _)| (a as usize, b as usize)).collect();
     bencher.bench(|| edges.iter().filter(|&&(a, b)| validator.is_safe(r, &o, a, b).unwrap()).count());
 }
 
@@ -359,7 +359,7 @@ fn plan_query(bencher: Bencher, name: &str) {
     // The free nodes nearest to two far poses: the elbow straight, the shoulder at 0.5
     // and at 3.6 rad.
     let nearest_free = |q: [f64; 2]| {
-        let d = |i: usize| r.nodes[i].joints.as_deref().map_or(f64::INFINITY, |j| (j[0] - q[0]).hypot(j[1] - q[1]));
+        let d = |i: usize| r.nodes()[i].joints.as_deref().map_or(f64::INFINITY, |j| (j[0] - q[0]).hypot(j[1] - q[1]));
         (0..r.len()).filter(|&i| statuses[i].is_free()).min_by(|&a, &b| d(a).total_cmp(&d(b))).unwrap()
     };
     let (start, goal) = (nearest_free([0.5, 0.0]), nearest_free([3.6, 0.0]));

@@ -29,6 +29,15 @@
 //! change. The test-only `rp-l1` metric (`features/metrics/rp_l1.rs`) is the template,
 //! test included; ARCHITECTURE.md ("Adding a metric") walks through it.
 //!
+//! # Adding a local planner
+//! One file under `plan/local/` implementing [`MotionValidator`](plan::MotionValidator):
+//! its `swept` fills the caller's buffers in place (the every-view rule of the default
+//! `is_safe` does the rest; draw with [`plan::raster`], allocate nothing per edge), its
+//! `mod` and `pub use` lines, and its name in [`validator_by_name`](plan::validator_by_name).
+//! The module docs of [`plan::local`] have a test template; ARCHITECTURE.md ("Adding a
+//! local planner") lists the tests it joins, among them the allocation count of
+//! `tests/swept_allocations.rs`.
+//!
 //! ```
 //! use vrm_core::{BitMask, RgbImage};
 //!

@@ -78,7 +78,7 @@
 //! let roadmap = vrm_core::roadmap::Roadmap::load(std::path::Path::new("robot.vrm"))?;
 //! let rec = rerun::RecordingStreamBuilder::new(vrm_rerun::APPLICATION_ID).save("robot.rrd")?;
 //! let logger = RoadmapLogger::new(rec, LogOptions::default());
-//! let cameras: Vec<String> = roadmap.params.cameras.iter().map(|c| c.name.clone()).collect();
+//! let cameras: Vec<String> = roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
 //! logger.log_cameras(&cameras)?;
 //! logger.send_blueprint(false)?;
 //! let drawn = logger.log_roadmap(&roadmap)?;
