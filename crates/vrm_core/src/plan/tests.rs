@@ -706,6 +706,48 @@ fn joint_limit_guard_rejects_edges_that_go_the_long_way_round() {
     assert!(limited.pose_edge_is_safe(&r, &o, &pose, 1).unwrap());
     pose.joints = None;
     assert!(limited.pose_edge_is_safe(&r, &o, &pose, 0).unwrap());
+    // Its swept images are the inner planner's, for roadmap and attachment edges.
+    let (mut got, mut want) = (swept_buffers(&r), swept_buffers(&r));
+    limited.swept(&r, 0, 1, &mut got).unwrap();
+    NoneValidator.swept(&r, 0, 1, &mut want).unwrap();
+    assert_eq!(got, want);
+    assert_eq!(got[0].count(), 2, "u ∪ v");
+    limited.swept_to_pose(&r, &pose, 1, &mut got).unwrap();
+    NoneValidator.swept_to_pose(&r, &pose, 1, &mut want).unwrap();
+    assert_eq!(got, want);
+    assert_eq!(got[0].count(), 2, "node ∪ pose");
+    // The cheap refusal: the long way round, or whatever the inner planner refuses
+    // cheaply; never for a node outside the roadmap (left to is_safe's error).
+    assert!(limited.refuses_cheaply(&r, &o, 0, 1));
+    assert!(!limited.refuses_cheaply(&r, &o, 0, 2));
+    assert!(!free.refuses_cheaply(&r, &o, 0, 1));
+    assert!(!limited.refuses_cheaply(&r, &o, 0, r.len()));
+    assert!(!limited.refuses_cheaply(&r, &o, r.len(), 0));
+    let refusing = FnRefusing;
+    let guarded = JointLimitGuard::new(&refusing, vec![true]);
+    assert!(guarded.refuses_cheaply(&r, &o, 0, 2), "the inner planner's cheap refusal");
+    assert!(guarded.refuses_cheaply(&r, &o, 0, 1));
+}
+
+/// A planner that refuses every edge cheaply (and so by `is_safe`).
+struct FnRefusing;
+
+impl MotionValidator for FnRefusing {
+    fn name(&self) -> &str {
+        "refusing"
+    }
+
+    fn swept(&self, _roadmap: &Roadmap, _u: usize, _v: usize, _out: &mut [BitMask]) -> Result<(), PlanError> {
+        Err(PlanError::NoSweptImage { validator: "refusing".into() })
+    }
+
+    fn is_safe(&self, _roadmap: &Roadmap, _obstacles: &ObstacleSet, _u: usize, _v: usize) -> Result<bool, PlanError> {
+        Ok(false)
+    }
+
+    fn refuses_cheaply(&self, _roadmap: &Roadmap, _obstacles: &ObstacleSet, _u: usize, _v: usize) -> bool {
+        true
+    }
 }
 
 /// The bounding box of `m`'s set pixels, pixel by pixel.
@@ -962,4 +1004,22 @@ fn itp_by_name_takes_the_turn_limit() {
     let thin = validator_by_name("itp", SweepOptions { radius: 0.5, ..SweepOptions::default() }).unwrap();
     let thick = validator_by_name("itp", SweepOptions { radius: 3.0, ..SweepOptions::default() }).unwrap();
     assert!(thin.is_safe(&r, &o, 0, 1).unwrap() && !thick.is_safe(&r, &o, 0, 1).unwrap());
+}
+
+#[test]
+fn fn_validator_is_named_has_no_swept_image_and_asks_its_closure() {
+    let r = grid();
+    let o = ObstacleSet::empty(&r);
+    let v = FnValidator::new("gold", |u, v| (u.min(v), u.max(v)) != (1, 2));
+    assert_eq!(v.name(), "gold");
+    assert_eq!(format!("{v:?}"), "FnValidator { name: \"gold\", .. }");
+    let mut out = swept_buffers(&r);
+    match v.swept(&r, 0, 1, &mut out) {
+        Err(PlanError::NoSweptImage { validator }) => assert_eq!(validator, "gold"),
+        other => panic!("a closure has no swept image, got {other:?}"),
+    }
+    assert!(v.is_safe(&r, &o, 0, 1).unwrap());
+    assert!(!v.is_safe(&r, &o, 2, 1).unwrap(), "the closure's answer, either order");
+    assert!(v.is_safe(&r, &o, 0, r.len()).is_err(), "a node outside the roadmap is an error");
+    assert!(v.is_safe(&r, &o, r.len(), 0).is_err(), "either end");
 }
