@@ -151,9 +151,14 @@ impl Roadmap {
     /// of the cameras' sizes; joint positions of the joint names' count.
     pub fn from_parts(parts: RoadmapParts) -> Result<Self, InconsistentRoadmap> {
         check_parts(&parts)?;
+        Ok(Self::assemble(parts))
+    }
+
+    /// The roadmap of `parts` as they are (no projection made yet); callers check them.
+    fn assemble(parts: RoadmapParts) -> Self {
         let RoadmapParts { params, joint_names, nodes, views, tracked, features, st, graph, dimension, backgrounds } =
             parts;
-        Ok(Self {
+        Self {
             params,
             joint_names,
             nodes,
@@ -165,7 +170,7 @@ impl Roadmap {
             dimension,
             backgrounds,
             projection: ProjectionCache::default(),
-        })
+        }
     }
 
     /// The roadmap's parts (to change some and put them together again with
@@ -358,20 +363,6 @@ impl Roadmap {
     pub(crate) fn with_parts_unchecked(&mut self, change: impl FnOnce(&mut RoadmapParts)) {
         let mut parts = self.clone().into_parts();
         change(&mut parts);
-        let RoadmapParts { params, joint_names, nodes, views, tracked, features, st, graph, dimension, backgrounds } =
-            parts;
-        *self = Self {
-            params,
-            joint_names,
-            nodes,
-            views,
-            tracked,
-            features,
-            st,
-            graph,
-            dimension,
-            backgrounds,
-            projection: ProjectionCache::default(),
-        };
+        *self = Self::assemble(parts);
     }
 }
