@@ -261,6 +261,41 @@ fn none_never_rejects_free_endpoints_but_the_union_can_collide() {
 }
 
 #[test]
+fn none_checks_each_endpoint_in_place_on_masks_of_several_words() {
+    // 130 px wide: three words per row (the last partial), so the row offset and the
+    // obstacle box's word range decide which words are read.
+    let (w, h) = (130, 23);
+    let mut rng = Rng(0x6e6f_6e65_2d77_6964);
+    let n = 60;
+    let masks: Vec<Vec<BitMask>> = (0..n).map(|_| (0..2).map(|_| random_rect(&mut rng, w, h, 30)).collect()).collect();
+    let r = roadmap(&masks, line(n), 2);
+    let collides = |obstacles: &[BitMask], i: usize| masks[i].iter().zip(obstacles).all(|(m, o)| m.overlaps(o));
+    let (mut safe, mut unsafe_) = (0, 0);
+    for round in 0..20 {
+        let obstacles = vec![random_rect(&mut rng, w, h, 50), random_rect(&mut rng, w, h, 50)];
+        let o = ObstacleSet::for_roadmap(&r, obstacles.clone()).unwrap();
+        for u in 0..n {
+            let v = (u * 7 + round) % n;
+            let expected = !collides(&obstacles, u) && !collides(&obstacles, v);
+            assert_eq!(NoneValidator.is_safe(&r, &o, u, v).unwrap(), expected, "round {round} edge {u}-{v}");
+            if expected {
+                safe += 1;
+            } else {
+                unsafe_ += 1;
+            }
+        }
+    }
+    assert!(safe > 100 && unsafe_ > 100, "{safe} safe, {unsafe_} unsafe");
+    // Obstacles that do not fit the views collide (the conservative answer): one view
+    // too few (its one mask of the right size), or a view of another size.
+    let short = ObstacleSet::from_masks(vec![BitMask::from_fn(w, h, |_, _| true)]);
+    let other_size = ObstacleSet::from_masks(vec![BitMask::new(w, h), BitMask::new(w, h + 1)]);
+    for (name, o) in [("short", &short), ("other size", &other_size)] {
+        assert!((0..n).all(|u| !NoneValidator.is_safe(&r, o, u, (u + 1) % n).unwrap()), "{name}");
+    }
+}
+
+#[test]
 fn itp_sweeps_the_hull_of_each_links_points() {
     // A link of two points translated 10 px to the right: its sweep is the rectangle
     // between its two positions.

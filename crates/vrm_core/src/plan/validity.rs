@@ -279,6 +279,15 @@ pub fn masks_collide(masks: &[BitMask], obstacles: &ObstacleSet) -> bool {
         .all(|((m, o), b)| b.is_some_and(|b| overlaps_in(m.words(), o.words(), o.words_per_row() as usize, &b)))
 }
 
+/// True when node `i`'s masks (read in place) collide with `obstacles` under the
+/// multi-view rule, as [`masks_collide`] decides for copies of them: obstacles that do not
+/// fit the roadmap's views (another view count or size) collide, the conservative answer.
+pub(crate) fn node_collides_in_place(roadmap: &Roadmap, obstacles: &ObstacleSet, i: usize) -> bool {
+    let fits = obstacles.len() == roadmap.views().len()
+        && obstacles.masks.iter().zip(roadmap.views()).all(|(o, v)| (o.width(), o.height()) == (v.width(), v.height()));
+    !fits || node_collides(roadmap, obstacles, None, i)
+}
+
 /// True when node `i` of `roadmap` collides with `obstacles` (whose view count and sizes
 /// the caller has checked).
 fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, boxes: Option<&NodeBoxes>, i: usize) -> bool {
