@@ -348,42 +348,6 @@ pub fn jpeg_scaled_size(width: u32, height: u32, d: u32) -> (u32, u32) {
     (width.div_ceil(d), height.div_ceil(d))
 }
 
-/// Frame header of a JPEG: (width, height, components, precision), from its SOF marker.
-fn jpeg_frame_header(data: &[u8]) -> Option<(u32, u32, u8, u8)> {
-    if !data.starts_with(&[0xFF, 0xD8]) {
-        return None;
-    }
-    let mut i = 2usize;
-    loop {
-        // Skip fill bytes, then read the marker.
-        while *data.get(i)? != 0xFF {
-            i += 1;
-        }
-        while *data.get(i)? == 0xFF {
-            i += 1;
-        }
-        let marker = *data.get(i)?;
-        i += 1;
-        match marker {
-            0xD8 | 0x01 | 0xD0..=0xD7 => continue,
-            0xD9 | 0xDA => return None,
-            _ => {}
-        }
-        let len = usize::from(u16::from_be_bytes([*data.get(i)?, *data.get(i + 1)?]));
-        let is_sof = matches!(marker, 0xC0..=0xCF) && !matches!(marker, 0xC4 | 0xC8 | 0xCC);
-        if is_sof {
-            let precision = *data.get(i + 2)?;
-            let height = u16::from_be_bytes([*data.get(i + 3)?, *data.get(i + 4)?]);
-            let width = u16::from_be_bytes([*data.get(i + 5)?, *data.get(i + 6)?]);
-            let components = *data.get(i + 7)?;
-            // Baseline, extended or progressive Huffman DCT only (not lossless or arithmetic).
-            let dct = matches!(marker, 0xC0..=0xC2);
-            return dct.then_some((u32::from(width), u32::from(height), components, precision));
-        }
-        i = i.checked_add(len)?;
-    }
-}
-
 /// A decoded image and the size of the image it was decoded from (they differ when a JPEG
 /// was decoded at a reduced DCT scale).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -392,6 +356,9 @@ pub struct ScaledImage {
     pub image: RgbImage,
     /// Width and height of the encoded image.
     pub source_size: (u32, u32),
+    /// The JPEG quality the image was encoded at, as estimated from its quantisation
+    /// tables ([`crate::jpeg::quality`]); `None` for PNG and raw pixels.
+    pub jpeg_quality: Option<u8>,
 }
 
 /// Decodes a compressed image for `target` (see [`ImagePayload::to_rgb_scaled`]).
@@ -400,12 +367,14 @@ pub fn decode_compressed_scaled(
     data: &[u8],
     target: Option<JpegTarget>,
 ) -> Result<ScaledImage, DecodeError> {
-    if target.is_none() || sniff(format, data)? != CompressedFormat::Jpeg {
+    let is_jpeg = sniff(format, data)? == CompressedFormat::Jpeg;
+    let jpeg_quality = if is_jpeg { crate::jpeg::quality(data) } else { None };
+    if target.is_none() || !is_jpeg {
         let image = decode_compressed(format, data)?;
         let source_size = (image.width(), image.height());
-        return Ok(ScaledImage { image, source_size });
+        return Ok(ScaledImage { image, source_size, jpeg_quality });
     }
-    let Some((w, h, components, precision)) = jpeg_frame_header(data) else {
+    let Some((w, h, components, precision)) = crate::jpeg::frame_header(data) else {
         // Not a DCT JPEG we can scale (lossless, arithmetic, odd header): decode in full.
         let image = decode_compressed(format, data)?;
         let source_size = (image.width(), image.height());
@@ -413,14 +382,14 @@ pub fn decode_compressed_scaled(
         let (tw, th) = jpeg_scaled_size(source_size.0, source_size.1, d);
         let image = if d == 1 { image } else { vrm_core::preprocess::resize_area(&image, tw, th) };
         let image = to_native_working_size(image, source_size, target);
-        return Ok(ScaledImage { image, source_size });
+        return Ok(ScaledImage { image, source_size, jpeg_quality });
     };
     let d = jpeg_scale_denominator(w, h, target);
     let scaled = jpeg_scaled_size(w, h, d);
     if d > 1 && precision == 8 && (components == 1 || components == 3) {
         if let Some(image) = jpeg_decode_dct_scaled(data, scaled, components) {
             let image = to_native_working_size(image, (w, h), target);
-            return Ok(ScaledImage { image, source_size: (w, h) });
+            return Ok(ScaledImage { image, source_size: (w, h), jpeg_quality });
         }
     }
     // Full decode, then the exact area average to the same size the DCT scaling gives, so a
@@ -431,7 +400,7 @@ pub fn decode_compressed_scaled(
     }
     let image = if d == 1 { image } else { vrm_core::preprocess::resize_area(&image, scaled.0, scaled.1) };
     let image = to_native_working_size(image, (w, h), target);
-    Ok(ScaledImage { image, source_size: (w, h) })
+    Ok(ScaledImage { image, source_size: (w, h), jpeg_quality })
 }
 
 /// With a native working size, `image` (decoded from a `source` image) averaged to exactly
@@ -529,7 +498,7 @@ impl ImagePayload<'_> {
             ImagePayload::Raw { .. } => {
                 let image = self.to_rgb()?;
                 let source_size = (image.width(), image.height());
-                Ok(ScaledImage { image, source_size })
+                Ok(ScaledImage { image, source_size, jpeg_quality: None })
             }
         }
     }
@@ -539,6 +508,18 @@ impl ImagePayload<'_> {
         match self {
             ImagePayload::Raw { width, height, .. } => Ok((*width, *height)),
             ImagePayload::Compressed { format, data } => compressed_dimensions(format, data),
+        }
+    }
+
+    /// The JPEG quality of a JPEG payload, as estimated from its quantisation tables
+    /// ([`crate::jpeg::quality`]); `None` for PNG and raw pixels.
+    #[must_use]
+    pub fn jpeg_quality(&self) -> Option<u8> {
+        match self {
+            ImagePayload::Compressed { format, data } if sniff(format, data) == Ok(CompressedFormat::Jpeg) => {
+                crate::jpeg::quality(data)
+            }
+            _ => None,
         }
     }
 

@@ -157,6 +157,9 @@ pub struct IngestStats {
     pub ignored_image_topics: BTreeMap<String, u64>,
     /// Image sizes per camera (encoded and decoded; see [`DecodeOptions`]).
     pub image_sizes: BTreeMap<String, ImageSizes>,
+    /// Per JPEG camera, the lowest JPEG quality of its images so far, as estimated from
+    /// their quantisation tables ([`crate::jpeg::quality`]); PNG and raw cameras are absent.
+    pub jpeg_quality: BTreeMap<String, u8>,
     /// Corrupt chunks skipped.
     pub skipped_chunks: usize,
     /// Reader diagnostics (truncation, skipped chunks, cameras that appeared too late).
@@ -194,6 +197,8 @@ struct Camera {
     target: Option<decode::JpegTarget>,
     /// (source, decoded) size of the first image.
     size: Option<ImageSizes>,
+    /// The lowest JPEG quality of its images so far.
+    jpeg_quality: Option<u8>,
 }
 
 enum Decoded {
@@ -404,6 +409,9 @@ impl<R: Read + Seek> FrameSetReader<R> {
             if let Some(sizes) = c.size {
                 self.stats.image_sizes.insert(c.name.clone(), sizes);
             }
+            if let Some(q) = c.jpeg_quality {
+                self.stats.jpeg_quality.insert(c.name.clone(), q);
+            }
         }
         if let Some(s) = &self.syncer {
             self.stats.sync = s.stats().clone();
@@ -469,7 +477,13 @@ impl<R: Read + Seek> FrameSetReader<R> {
             .iter()
             .map(|t| {
                 let name = camera_name(t);
-                Camera { topic: t.clone(), target: self.options.decode.target(&name), name, size: None }
+                Camera {
+                    topic: t.clone(),
+                    target: self.options.decode.target(&name),
+                    name,
+                    size: None,
+                    jpeg_quality: None,
+                }
             })
             .collect();
         let mut joint_topics: Vec<&Arc<ChannelInfo>> =
@@ -594,6 +608,9 @@ impl<R: Read + Seek> FrameSetReader<R> {
                         let img = scaled.image;
                         let sizes = ImageSizes { source: scaled.source_size, decoded: (img.width(), img.height()) };
                         let camera = &mut self.cameras[cam];
+                        if let Some(q) = scaled.jpeg_quality {
+                            camera.jpeg_quality = Some(camera.jpeg_quality.map_or(q, |old| old.min(q)));
+                        }
                         match camera.size {
                             None => camera.size = Some(sizes),
                             Some(old) if old != sizes => {

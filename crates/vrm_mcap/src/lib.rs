@@ -85,6 +85,7 @@ pub mod decode;
 pub mod error;
 pub mod ingest;
 pub mod inspect;
+pub mod jpeg;
 pub mod json;
 pub mod reader;
 pub mod schema;

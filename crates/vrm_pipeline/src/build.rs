@@ -222,8 +222,6 @@ pub fn build_roadmap(
     observer.background_ready(&models);
     let background_ms = ms(started);
 
-    let pre = Preprocessor::new(config.preprocess.clone(), models.clone())
-        .map_err(PipelineError::preprocess(format!("{name}: the background models")))?;
     let started = Instant::now();
     observer.stage_started(Stage::Reading);
     // Reading overlaps preprocessing: while a batch is preprocessed and its features
@@ -232,6 +230,19 @@ pub fn build_roadmap(
     // of reading and processing one batch after the other.
     let mut pending = buffered.into_iter();
     let mut next = read_batch(source, &mut pending)?;
+    // JPEG cameras (their quality is known from the first images read) get a foreground
+    // threshold above the codec's error; the roadmap records their quality, so that its
+    // queries and obstacle images are thresholded alike. A quality the configuration gives
+    // is kept.
+    let mut preprocess = config.preprocess.clone();
+    for (camera, quality) in source.camera_jpeg_quality() {
+        preprocess.jpeg_quality.entry(camera).or_insert(quality);
+    }
+    if preprocess != config.preprocess {
+        builder = RoadmapBuilder::new(config.options.clone(), preprocess.clone()).map_err(build_err(&name))?;
+    }
+    let pre = Preprocessor::new(preprocess, models.clone())
+        .map_err(PipelineError::preprocess(format!("{name}: the background models")))?;
     let mut index = 0u64;
     while !next.0.is_empty() {
         let (batch, progress) = next;

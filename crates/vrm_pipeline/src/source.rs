@@ -66,6 +66,14 @@ pub trait FrameSetSource: Send {
     fn camera_sizes(&self) -> BTreeMap<String, (u32, u32)> {
         BTreeMap::new()
     }
+
+    /// The JPEG quality of each JPEG camera's images (the lowest seen so far, estimated from
+    /// their quantisation tables: `vrm_mcap::jpeg::quality`), for the cameras it knows so
+    /// far; empty for lossless images. The build raises these cameras' foreground threshold
+    /// above the codec's error (`PreprocessConfig::jpeg_quality`).
+    fn camera_jpeg_quality(&self) -> BTreeMap<String, u8> {
+        BTreeMap::new()
+    }
 }
 
 /// Frame sets already in memory (queries, tests, batches received elsewhere).
@@ -212,6 +220,10 @@ impl FrameSetSource for McapSource {
 
     fn camera_sizes(&self) -> BTreeMap<String, (u32, u32)> {
         self.reader.stats().image_sizes.iter().map(|(name, s)| (name.clone(), s.source)).collect()
+    }
+
+    fn camera_jpeg_quality(&self) -> BTreeMap<String, u8> {
+        self.reader.stats().jpeg_quality.clone()
     }
 
     fn next_frame_set(&mut self) -> Option<Result<FrameSet, SourceError>> {

@@ -34,9 +34,13 @@ fn simulator(scenario: &str, sizes: &[(u32, u32)]) -> Simulator {
 }
 
 fn write_jpeg(path: &Path, sets: &[FrameSet]) {
+    write_jpeg_at(path, sets, QUALITY);
+}
+
+fn write_jpeg_at(path: &Path, sets: &[FrameSet], quality: u8) {
     let file = std::fs::File::create(path).unwrap();
     let options =
-        WriterOptions { image_format: ImageFormat::FoxgloveCompressedJpeg(QUALITY), ..WriterOptions::default() };
+        WriterOptions { image_format: ImageFormat::FoxgloveCompressedJpeg(quality), ..WriterOptions::default() };
     let mut w = RecordingWriter::new(std::io::BufWriter::new(file), options).unwrap();
     w.write_frame_sets(sets).unwrap();
     w.finish().unwrap();
@@ -50,12 +54,22 @@ fn scene(sim: &Simulator, views: Vec<vrm_sim::RenderedView>) -> FrameSet {
 
 /// A JPEG recording of `n` poses and one of the empty scene, in `dir`; the poses' frames.
 fn recording(sim: &Simulator, dir: &Path, n: usize) -> (std::path::PathBuf, std::path::PathBuf, Vec<SimFrame>) {
+    recording_at(sim, dir, n, QUALITY)
+}
+
+/// [`recording`] at JPEG `quality`.
+fn recording_at(
+    sim: &Simulator,
+    dir: &Path,
+    n: usize,
+    quality: u8,
+) -> (std::path::PathBuf, std::path::PathBuf, Vec<SimFrame>) {
     let names = sim.joint_names();
     let frames: Vec<SimFrame> = sim.frames(n, 11).collect();
     let sets: Vec<FrameSet> = frames.iter().map(|f| f.to_frame_set(sim.frame_time_ns(0, f.index), &names)).collect();
     let (rec, bg) = (dir.join("rec.mcap"), dir.join("bg.mcap"));
-    write_jpeg(&rec, &sets);
-    write_jpeg(&bg, &[scene(sim, sim.render_background())]);
+    write_jpeg_at(&rec, &sets, quality);
+    write_jpeg_at(&bg, &[scene(sim, sim.render_background())], quality);
     (rec, bg, frames)
 }
 
@@ -112,6 +126,51 @@ fn a_jpeg_4_3_recording_builds_at_its_native_aspect() {
     assert_eq!(cameras(&fixed), [("top".to_string(), 100, 100, Some([128, 96]))]);
     let (fixed_mean, _) = mask_iou(&fixed, &frames, 0);
     eprintln!("the same at a fixed 100x100: mean IoU {fixed_mean:.4}");
+}
+
+/// A camera at JPEG quality 75 (its ringing passes the default threshold of 20): the build
+/// finds the quality in the images' tables, records it, and raises the camera's threshold
+/// above the codec's error, so its masks lose the halo; the roadmap's own preprocessor (what
+/// queries and obstacle images go through) thresholds alike.
+#[test]
+fn a_low_quality_jpeg_camera_gets_a_threshold_above_its_codec_error() {
+    let sim = simulator("planar2", &[(128, 96)]);
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, bg, frames) = recording_at(&sim, dir.path(), 120, 75);
+    let roadmap = build(&sim, &rec, &bg, PreprocessConfig::default());
+    let pre = &roadmap.params().preprocess;
+    assert_eq!(pre.jpeg_quality.iter().map(|(c, &q)| (c.as_str(), q)).collect::<Vec<_>>(), [("top", 75)]);
+    assert_eq!(pre.threshold_for("top", (128, 96), (128, 96)), 39);
+    // The same recording with the threshold left at 20 (a configured quality is kept:
+    // quality 100 raises nothing).
+    let mut unraised = PreprocessConfig::default();
+    unraised.jpeg_quality.insert("top".into(), 100);
+    let before = build(&sim, &rec, &bg, unraised);
+    assert_eq!(before.params().preprocess.threshold_for("top", (128, 96), (128, 96)), 20);
+    let ((mean, min), (mean_before, min_before)) = (mask_iou(&roadmap, &frames, 0), mask_iou(&before, &frames, 0));
+    let pixels = |r: &Roadmap| (0..r.len()).map(|i| r.views()[0].mask(i).unwrap().count()).sum::<usize>();
+    let truth: usize = frames.iter().map(|f| f.views[0].robot_mask.count()).sum();
+    eprintln!(
+        "planar2 128x96 JPEG q75: mask IoU vs truth, threshold 39: mean {mean:.4} min {min:.4}, {} px; \
+         threshold 20: mean {mean_before:.4} min {min_before:.4}, {} px; truth {truth} px",
+        pixels(&roadmap),
+        pixels(&before)
+    );
+    assert!(mean > mean_before + 0.02, "raised {mean} against {mean_before}");
+    assert!(pixels(&before) > truth * 11 / 10, "the halo at 20: {} px against {truth}", pixels(&before));
+    assert!(pixels(&roadmap) < pixels(&before), "the halo is gone");
+    // Through the file, node images give the node's own masks again.
+    let path = dir.path().join("roadmap.vrm");
+    roadmap.save(&path).unwrap();
+    let loaded = Roadmap::load(&path).unwrap();
+    assert_eq!(loaded.params().preprocess.jpeg_quality, roadmap.params().preprocess.jpeg_quality);
+    let pre = loaded.preprocessor().unwrap();
+    let query = McapSource::query_options(IngestOptions::default().for_preprocess(&loaded.params().preprocess));
+    for i in [0, 7, 50] {
+        let fs = McapSource::read_nth(&rec, i, query.clone()).unwrap();
+        let mask = pre.foreground_mask("top", &fs.views[0].image).unwrap();
+        assert_eq!(Some(mask), loaded.views()[0].mask(i), "node {i}");
+    }
 }
 
 /// crs_a465 with a 640×480 `front` camera and a 100×100 `side` camera: one roadmap, each
@@ -196,7 +255,7 @@ fn anyhow_chain(e: &dyn std::error::Error) -> String {
 }
 
 /// A roadmap file written before native sizes existed: its HEAD has `"width":100,"height":100`
-/// and neither `max_side` nor the cameras' `source_size`. It loads as the fixed 100×100 it
+/// and neither `max_side`, nor the cameras' JPEG quality, nor their `source_size`. It loads as the fixed 100×100 it
 /// meant (a 128×96 camera still worked at 100×100), and answers queries.
 #[test]
 fn an_old_fixed_size_head_still_means_fixed() {
@@ -214,6 +273,8 @@ fn an_old_fixed_size_head_still_means_fixed() {
     let preprocess = params.get_mut("preprocess").unwrap().as_object_mut().unwrap();
     assert_eq!((preprocess["width"].as_u64(), preprocess["height"].as_u64()), (Some(100), Some(100)));
     assert!(preprocess.remove("max_side").is_some());
+    // Nor the JPEG quality of its cameras (a roadmap without it thresholds at the default).
+    assert_eq!(preprocess.remove("jpeg_quality"), Some(serde_json::json!({ "top": QUALITY })));
     for c in params.get_mut("cameras").unwrap().as_array_mut().unwrap() {
         assert!(c.as_object_mut().unwrap().remove("source_size").is_some());
     }

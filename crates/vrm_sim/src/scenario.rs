@@ -62,9 +62,10 @@ const BUILTIN: &[(&str, &str)] = &[
     ("scara", include_str!("../../../recordings/scenarios/scara.toml")),
     ("mobile", include_str!("../../../recordings/scenarios/mobile.toml")),
     ("crs_a465", include_str!("../../../recordings/scenarios/crs_a465.toml")),
+    ("elbow_3cam", include_str!("../../../recordings/scenarios/elbow_3cam.toml")),
 ];
 
-const BUILTIN_NAMES: &[&str] = &["planar2", "planar3", "scara", "mobile", "crs_a465"];
+const BUILTIN_NAMES: &[&str] = &["planar2", "planar3", "scara", "mobile", "crs_a465", "elbow_3cam"];
 
 /// A complete simulation scenario, deserialized from TOML.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -634,8 +634,14 @@ fn obstacle_loop(shared: &Shared, rx: &flume::Receiver<(String, String, Vec<u8>)
                     continue;
                 };
                 match decode_image(format, &payload) {
-                    Ok((stamp_ns, image)) => {
-                        latest.insert(camera.clone(), View { camera, stamp_ns, image, tracked_points: None });
+                    Ok(decoded) => {
+                        let view = View {
+                            camera: camera.clone(),
+                            stamp_ns: decoded.stamp_ns,
+                            image: decoded.image,
+                            tracked_points: None,
+                        };
+                        latest.insert(camera, view);
                         pending = true;
                     }
                     Err(e) => {

@@ -76,11 +76,22 @@ pub fn sample_queue(
     (SampleQueue { tx, block, counters }, rx)
 }
 
-/// Decodes an image payload of `format`: (stamp ns, RGB image).
-pub fn decode_image(format: ImagePayloadFormat, payload: &[u8]) -> Result<(i64, RgbImage), String> {
+/// A decoded image sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DecodedImage {
+    /// Header stamp, ns.
+    pub stamp_ns: i64,
+    /// The pixels.
+    pub image: RgbImage,
+    /// The JPEG quality of a JPEG payload (estimated from its quantisation tables).
+    pub jpeg_quality: Option<u8>,
+}
+
+/// Decodes an image payload of `format`.
+pub fn decode_image(format: ImagePayloadFormat, payload: &[u8]) -> Result<DecodedImage, String> {
     let msg = parse_image(format.message_kind(), payload).map_err(|e| e.to_string())?;
     let image = msg.payload.to_rgb().map_err(|e| e.to_string())?;
-    Ok((msg.stamp_ns, image))
+    Ok(DecodedImage { stamp_ns: msg.stamp_ns, image, jpeg_quality: msg.payload.jpeg_quality() })
 }
 
 /// Decodes a ROS 2 `sensor_msgs/msg/JointState` CDR payload: (stamp ns, joints).
@@ -89,7 +100,7 @@ pub fn decode_joints(payload: &[u8]) -> Result<(i64, JointState), String> {
 }
 
 enum Decoded {
-    Image(usize, i64, RgbImage),
+    Image(usize, DecodedImage),
     Joints(i64, JointState),
     Bad,
 }
@@ -122,6 +133,8 @@ pub struct ZenohSource {
     delivered: u64,
     batch: usize,
     shared: Arc<std::sync::Mutex<SyncStatus>>,
+    /// The lowest JPEG quality seen per camera.
+    jpeg_quality: std::collections::BTreeMap<String, u8>,
 }
 
 impl std::fmt::Debug for ZenohSource {
@@ -153,6 +166,7 @@ impl ZenohSource {
             delivered: 0,
             batch: 64,
             shared: Arc::default(),
+            jpeg_quality: std::collections::BTreeMap::new(),
         }
     }
 
@@ -187,7 +201,7 @@ impl ZenohSource {
                 Input::Image { camera, key, payload } => {
                     let Some(&format) = self.formats.get(camera) else { return Decoded::Bad };
                     match decode_image(format, &payload) {
-                        Ok((stamp, image)) => Decoded::Image(camera, stamp, image),
+                        Ok(image) => Decoded::Image(camera, image),
                         Err(e) => {
                             self.counters
                                 .malformed(&key, format!("{key}: {format:?} payload of {} bytes: {e}", payload.len()));
@@ -248,8 +262,12 @@ impl FrameSetSource for ZenohSource {
             inputs.extend(self.rx.try_iter().take(self.batch - 1));
             for d in self.decode_batch(inputs) {
                 match d {
-                    Decoded::Image(camera, stamp, image) => {
-                        self.syncer.push_image(camera, stamp, image);
+                    Decoded::Image(camera, image) => {
+                        if let (Some(q), Some(name)) = (image.jpeg_quality, self.info.cameras.get(camera)) {
+                            let lowest = self.jpeg_quality.entry(name.clone()).or_insert(q);
+                            *lowest = (*lowest).min(q);
+                        }
+                        self.syncer.push_image(camera, image.stamp_ns, image.image);
                         self.buffered = true;
                     }
                     Decoded::Joints(stamp, joints) => self.syncer.push_joints(stamp, joints),
@@ -268,5 +286,9 @@ impl FrameSetSource for ZenohSource {
     fn dropped(&self) -> u64 {
         let s = self.syncer.stats();
         s.dropped_sets + s.late.values().sum::<u64>()
+    }
+
+    fn camera_jpeg_quality(&self) -> std::collections::BTreeMap<String, u8> {
+        self.jpeg_quality.clone()
     }
 }

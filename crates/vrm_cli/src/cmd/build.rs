@@ -82,6 +82,20 @@ struct Timings {
     total: f64,
 }
 
+/// How one camera was worked.
+#[derive(Debug, serde::Serialize)]
+struct CameraFormat {
+    name: String,
+    /// `[width, height]` of its images, when recorded.
+    source_size: Option<[u32; 2]>,
+    /// `[width, height]` it was worked at.
+    working_size: [u32; 2],
+    /// The JPEG quality estimated from its images' tables; null for lossless images.
+    jpeg_quality: Option<u8>,
+    /// Its foreground threshold (max-channel difference), raised above a JPEG's error.
+    foreground_threshold: Option<u16>,
+}
+
 #[derive(Debug, serde::Serialize)]
 struct Summary {
     roadmap: String,
@@ -89,6 +103,7 @@ struct Summary {
     metric: String,
     k: usize,
     cameras: Vec<String>,
+    camera_formats: Vec<CameraFormat>,
     nodes: usize,
     edges: usize,
     components: usize,
@@ -152,12 +167,27 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     built.roadmap.save(&args.out)?;
     let save_ms = elapsed_ms(started);
     let s = &built.summary;
+    let pre = built.roadmap.preprocessor()?;
+    let camera_formats = built
+        .roadmap
+        .params()
+        .cameras
+        .iter()
+        .map(|c| CameraFormat {
+            name: c.name.clone(),
+            source_size: c.source_size,
+            working_size: [c.width, c.height],
+            jpeg_quality: built.roadmap.params().preprocess.jpeg_quality.get(&c.name).copied(),
+            foreground_threshold: pre.foreground_threshold(&c.name),
+        })
+        .collect();
     let summary = Summary {
         roadmap: args.out.display().to_string(),
         bytes: std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0),
         metric: s.metric.clone(),
         k: s.k,
         cameras: s.cameras.clone(),
+        camera_formats,
         nodes: s.nodes,
         edges: s.edges,
         components: s.components,
@@ -191,6 +221,15 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         summary.k,
         summary.cameras.join(", ")
     ))?;
+    for c in &summary.camera_formats {
+        let source = c.source_size.map_or_else(String::new, |[w, h]| format!("{w}x{h} images, "));
+        let codec = c.jpeg_quality.map_or_else(String::new, |q| format!(", JPEG quality {q}"));
+        let threshold = c.foreground_threshold.map_or_else(String::new, |t| format!(", foreground threshold {t}"));
+        print_line(&format!(
+            "camera {}: {source}worked at {}x{}{codec}{threshold}",
+            c.name, c.working_size[0], c.working_size[1]
+        ))?;
+    }
     if let Some(dof) = summary.estimated_dof {
         let scree: Vec<String> = summary.residual_variance.iter().map(|r| format!("{r:.3}")).collect();
         print_line(&format!("estimated DOF {dof} (local-PCA residual variance by d: {})", scree.join(" ")))?;

@@ -21,7 +21,7 @@ use vrm_core::plan::{
 };
 use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_core::roadmap::{BuildOptions, Roadmap};
-use vrm_core::BitMask;
+use vrm_core::{BitMask, FrameSet};
 use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions};
 use vrm_sim::{JointGrid, JointKind, Scenario, Simulator};
 
@@ -109,6 +109,17 @@ pub struct PlanArgs {
     /// which the default preprocessing works at 128x96).
     #[arg(long, value_parser = crate::cmd::simulate::parse_resolution)]
     pub resolution: Option<(u32, u32)>,
+    /// Run the evaluation once per camera format and print one matrix: a comma-separated
+    /// list of `rendered` (the scenario's own cameras, as PNG), `jpegQ` (JPEG at quality
+    /// Q), `WxH` (every camera at that size), `noiseS` (pixel noise σ = S), joined by `+`
+    /// (e.g. `rendered,jpeg75+128x96,jpeg90+640x480,noise3`); each row on top of the
+    /// options above.
+    #[arg(long, value_delimiter = ',', value_parser = parse_format)]
+    pub formats: Vec<Format>,
+    /// Nodes on the local chart of each query pose for the visual IK figures (as `vrm ik
+    /// --k`).
+    #[arg(long, default_value_t = 6)]
+    pub ik_k: usize,
     /// Print the report as one JSON object (with every pair's outcome).
     #[arg(long)]
     pub json: bool,
@@ -169,8 +180,62 @@ struct PlannerReport {
     pairs: Vec<PairOutcome>,
 }
 
+/// One camera format of `--formats`: overrides of the codec, the resolution and the noise.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Format {
+    /// As given.
+    pub name: String,
+    /// JPEG quality.
+    pub jpeg_quality: Option<u8>,
+    /// Every camera's resolution.
+    pub resolution: Option<(u32, u32)>,
+    /// Pixel noise.
+    pub noise: Option<f64>,
+}
+
+/// Parses one `--formats` item (see [`PlanArgs::formats`]).
+fn parse_format(text: &str) -> Result<Format, String> {
+    let mut f = Format { name: text.to_string(), ..Format::default() };
+    for part in text.split('+') {
+        if part == "rendered" || part == "png" {
+        } else if let Some(q) = part.strip_prefix("jpeg") {
+            let q: u8 = q.parse().map_err(|_| format!("{part:?}: jpeg needs a quality 1-100, e.g. jpeg75"))?;
+            if !(1..=100).contains(&q) {
+                return Err(format!("{part:?}: JPEG quality must be 1-100"));
+            }
+            f.jpeg_quality = Some(q);
+        } else if let Some(sigma) = part.strip_prefix("noise") {
+            let sigma: f64 = sigma.parse().map_err(|_| format!("{part:?}: noise needs a σ, e.g. noise3"))?;
+            if !(sigma.is_finite() && sigma >= 0.0) {
+                return Err(format!("{part:?}: noise σ must be finite and >= 0"));
+            }
+            f.noise = Some(sigma);
+        } else if part.contains('x') {
+            f.resolution = Some(crate::cmd::simulate::parse_resolution(part)?);
+        } else {
+            return Err(format!("{part:?}: not a format (rendered, jpegQ, WxH, noiseS, joined by +)"));
+        }
+    }
+    Ok(f)
+}
+
+/// Visual IK on the query poses (whose true joints are known).
+#[derive(Debug, serde::Serialize)]
+struct IkReport {
+    /// Nodes on each pose's local chart.
+    k: usize,
+    poses: usize,
+    /// The largest joint error of each pose's estimate, degrees: median, 90th percentile
+    /// and largest over the poses.
+    median_max_error_deg: f64,
+    p90_max_error_deg: f64,
+    max_error_deg: f64,
+}
+
 #[derive(Debug, serde::Serialize)]
 struct Report {
+    /// The `--formats` row, when run as a matrix.
+    format: Option<String>,
     scenario: String,
     samples: usize,
     seed: u64,
@@ -184,6 +249,9 @@ struct Report {
     /// Per camera: `[width, height]` of its images and of its working resolution.
     camera_sizes: Vec<[u32; 2]>,
     working_sizes: Vec<[u32; 2]>,
+    /// Per camera: its foreground threshold (raised above a JPEG's error at the quality
+    /// the build estimated from the images).
+    foreground_thresholds: Vec<u16>,
     /// The roadmap's estimated number of degrees of freedom (local-PCA scree) and the
     /// scenario's.
     estimated_dof: Option<usize>,
@@ -204,6 +272,8 @@ struct Report {
     /// Pairs the reference planner joins.
     solvable: usize,
     planners: Vec<PlannerReport>,
+    /// Visual IK on the start and goal poses.
+    ik: Option<IkReport>,
     timings_ms: BTreeMap<&'static str, f64>,
 }
 
@@ -218,6 +288,45 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
 }
 
 fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
+    if args.formats.is_empty() {
+        let report = plan_report(ctx, args, None)?;
+        if args.json {
+            return print_json(&report);
+        }
+        return print_text(&report);
+    }
+    anyhow::ensure!(
+        args.ompl_log.is_none() && !args.rerun.is_enabled(),
+        "--ompl-log and the Rerun outputs log one run: give them without --formats"
+    );
+    let mut reports = Vec::with_capacity(args.formats.len());
+    for f in &args.formats {
+        let row = PlanArgs {
+            jpeg_quality: f.jpeg_quality.or(args.jpeg_quality),
+            resolution: f.resolution.or(args.resolution),
+            noise: f.noise.or(args.noise),
+            formats: Vec::new(),
+            local_planners: args.local_planners.clone(),
+            scenario: args.scenario.clone(),
+            ompl_log: None,
+            rerun: vrm_rerun::RerunOutput::default(),
+            sweep: args.sweep.clone(),
+            ..*args
+        };
+        let report = plan_report(ctx, &row, Some(&f.name))?;
+        if !args.json {
+            print_line(&format!("== format {} ==", f.name))?;
+            print_text(&report)?;
+        }
+        reports.push(report);
+    }
+    if args.json {
+        return print_json(&reports);
+    }
+    print_matrix(&reports)
+}
+
+fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::Result<Report> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");
     anyhow::ensure!(args.pairs > 0, "--pairs must be at least 1");
     anyhow::ensure!(args.samples >= 2, "--samples must be at least 2");
@@ -299,20 +408,29 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     let poses = free_poses(&sim, 2 * args.pairs, args.seed)?;
     let joint_names = sim.joint_names();
     let pre = state.preprocessor();
-    let processed: Vec<ProcessedFrameSet> = poses
+    let foreground_thresholds: Vec<u16> =
+        roadmap.params().cameras.iter().filter_map(|c| pre.foreground_threshold(&c.name)).collect();
+    let frames: Vec<FrameSet> = poses
         .par_iter()
         .enumerate()
         .map(|(i, q)| {
             let frame = sim.render_frame(i, q.clone(), args.seed ^ 0x05ee_d0f9_a125);
-            let fs = codec.frame_set(frame.to_frame_set(sim.frame_time_ns(0, i), &joint_names))?;
-            pre.process(&fs).with_context(|| format!("query pose {i}"))
+            codec.frame_set(frame.to_frame_set(sim.frame_time_ns(0, i), &joint_names))
         })
+        .collect::<anyhow::Result<_>>()?;
+    let processed: Vec<ProcessedFrameSet> = frames
+        .par_iter()
+        .enumerate()
+        .map(|(i, fs)| pre.process(fs).with_context(|| format!("query pose {i}")))
         .collect::<anyhow::Result<_>>()?;
     let names: Vec<String> = (0..processed.len()).map(|i| format!("query pose {i}")).collect();
     let images = state.pose_images(&processed, &names, args.k)?;
     let solvable: Vec<bool> =
         (0..args.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
     timings.insert("queries", elapsed_ms(started));
+    let started = Instant::now();
+    let ik = ik_report(&state, &frames, args.ik_k)?;
+    timings.insert("ik", elapsed_ms(started));
 
     let mode = state.options().validation;
     let judge = Judge { sim: &sim, roadmap, poses: &poses, solvable: &solvable, quiet: ctx.quiet };
@@ -333,7 +451,8 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         ompl::write_plan_log(path, args, &sim, roadmap.len(), &poses, &planners)?;
     }
 
-    let report = Report {
+    Ok(Report {
+        format: format.map(str::to_string),
         scenario: sim.scenario().name.clone(),
         samples: args.samples,
         seed: args.seed,
@@ -344,6 +463,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         noise_sigma: sim.scenario().noise_sigma,
         camera_sizes,
         working_sizes,
+        foreground_thresholds,
         estimated_dof,
         dof: sim.dof(),
         sweep_radius_px: state.sweep().radius,
@@ -357,12 +477,58 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
         pairs: args.pairs,
         solvable: solvable.iter().filter(|&&s| s).count(),
         planners,
+        ik,
         timings_ms: timings,
-    };
-    if args.json {
-        return print_json(&report);
+    })
+}
+
+/// Visual IK on `frames` (query poses with their true joints): the largest joint error of
+/// each pose's estimate; `None` when the roadmap has no joints.
+fn ik_report(state: &PlanState, frames: &[FrameSet], k: usize) -> anyhow::Result<Option<IkReport>> {
+    anyhow::ensure!(k > 0, "--ik-k must be at least 1");
+    let located = state.locate(frames, k, "query poses")?;
+    let mut errors: Vec<f64> = located.iter().filter_map(|(_, r)| r.max_error_deg).collect();
+    if errors.is_empty() {
+        return Ok(None);
     }
-    print_text(&report)
+    errors.sort_by(f64::total_cmp);
+    let at = |p: f64| errors[((errors.len() - 1) as f64 * p).round() as usize];
+    Ok(Some(IkReport {
+        k,
+        poses: errors.len(),
+        median_max_error_deg: at(0.5),
+        p90_max_error_deg: at(0.9),
+        max_error_deg: errors[errors.len() - 1],
+    }))
+}
+
+/// The `--formats` matrix: one row per format.
+fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
+    print_line("== matrix ==")?;
+    let names: Vec<&str> =
+        reports.first().map(|r| r.planners.iter().map(|p| p.local_planner.as_str()).collect()).unwrap_or_default();
+    let mut header = format!("{:<22} {:>5} {:>9} {:>8} {:>8}", "format", "DOF", "false col", "IK med", "solvable");
+    for n in &names {
+        header.push_str(&format!(" {:>15}", format!("{n} found/free")));
+    }
+    print_line(&header)?;
+    for r in reports {
+        let dof = format!("{}/{}", r.estimated_dof.map_or("-".to_string(), |d| d.to_string()), r.dof);
+        let ik = r.ik.as_ref().map_or("-".to_string(), |ik| format!("{:.1}°", ik.median_max_error_deg));
+        let mut line = format!(
+            "{:<22} {:>5} {:>8.1}% {:>8} {:>8}",
+            r.format.as_deref().unwrap_or(""),
+            dof,
+            100.0 * r.false_collision_rate,
+            ik,
+            r.solvable
+        );
+        for p in &r.planners {
+            line.push_str(&format!(" {:>15}", format!("{}/{}", p.found_solvable, p.collision_free)));
+        }
+        print_line(&line)?;
+    }
+    Ok(())
 }
 
 /// Plans every pair with one planner and judges the paths by the gold standard.
@@ -463,11 +629,12 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
     ))?;
     let sizes = |v: &[[u32; 2]]| v.iter().map(|[w, h]| format!("{w}x{h}")).collect::<Vec<_>>().join(", ");
     print_line(&format!(
-        "images {} (noise σ {}), cameras {} worked at {}; estimated DOF {} (the scenario has {})",
+        "images {} (noise σ {}), cameras {} worked at {} (foreground threshold {}); estimated DOF {} (the scenario has {})",
         r.images,
         r.noise_sigma,
         sizes(&r.camera_sizes),
         sizes(&r.working_sizes),
+        r.foreground_thresholds.iter().map(u16::to_string).collect::<Vec<_>>().join(", "),
         r.estimated_dof.map_or("-".to_string(), |d| d.to_string()),
         r.dof
     ))?;
@@ -475,6 +642,12 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
         "reference grid {:?} cells, {} components; {} of {} random pairs solvable in truth; stroke radius {:.2} px",
         r.grid_cells, r.grid_components, r.solvable, r.pairs, r.sweep_radius_px
     ))?;
+    if let Some(ik) = &r.ik {
+        print_line(&format!(
+            "visual IK (k={}) on {} query poses: largest joint error median {:.2}°, 90 % {:.2}°, max {:.2}°",
+            ik.k, ik.poses, ik.median_max_error_deg, ik.p90_max_error_deg, ik.max_error_deg
+        ))?;
+    }
     print_line("local planner   success (solvable)   found unsolvable   collision-free paths   mean plan")?;
     for p in &r.planners {
         print_line(&format!(

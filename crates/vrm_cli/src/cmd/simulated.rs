@@ -3,6 +3,7 @@
 //! same flow as `vrm simulate --background --obstacles` followed by
 //! `vrm build --background` and `vrm plan --obstacles`, without the files.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
@@ -36,23 +37,44 @@ pub enum Codec {
 impl Codec {
     /// `image` as the pipeline receives it from a camera named `camera`.
     pub fn image(self, camera: &str, image: RgbImage) -> anyhow::Result<RgbImage> {
+        Ok(self.image_and_quality(camera, image)?.0)
+    }
+
+    /// [`image`](Self::image), and the JPEG quality the decoder estimates from the encoded
+    /// image's tables (as a recording's reader does); `None` when rendered.
+    pub fn image_and_quality(self, camera: &str, image: RgbImage) -> anyhow::Result<(RgbImage, Option<u8>)> {
         match self {
-            Codec::Rendered => Ok(image),
+            Codec::Rendered => Ok((image, None)),
             Codec::Jpeg { quality } => {
                 let bytes = encode_jpeg(&image, quality).map_err(|e| anyhow::anyhow!("camera {camera}: {e}"))?;
                 let target = JpegTarget { working_size: PreprocessConfig::default().working_size(), oversampling: 1 };
                 let decoded = decode_compressed_scaled("jpeg", &bytes, Some(target))
                     .map_err(|e| anyhow::anyhow!("camera {camera}: decoding its JPEG: {e}"))?;
-                Ok(decoded.image)
+                Ok((decoded.image, decoded.jpeg_quality))
             }
         }
     }
 
     /// Every view of `frame_set` through [`image`](Self::image).
-    pub fn frame_set(self, mut frame_set: FrameSet) -> anyhow::Result<FrameSet> {
+    pub fn frame_set(self, frame_set: FrameSet) -> anyhow::Result<FrameSet> {
+        self.frame_set_and_quality(frame_set, &mut BTreeMap::new())
+    }
+
+    /// [`frame_set`](Self::frame_set), keeping the lowest JPEG quality per camera in
+    /// `quality`.
+    pub fn frame_set_and_quality(
+        self,
+        mut frame_set: FrameSet,
+        quality: &mut BTreeMap<String, u8>,
+    ) -> anyhow::Result<FrameSet> {
         for view in &mut frame_set.views {
             let image = std::mem::replace(&mut view.image, RgbImage::new(0, 0));
-            view.image = self.image(&view.camera, image)?;
+            let (image, q) = self.image_and_quality(&view.camera, image)?;
+            view.image = image;
+            if let Some(q) = q {
+                let lowest = quality.entry(view.camera.clone()).or_insert(q);
+                *lowest = (*lowest).min(q);
+            }
         }
         Ok(frame_set)
     }
@@ -75,6 +97,7 @@ pub struct SimSource<'a> {
     info: SourceInfo,
     delivered: u64,
     codec: Codec,
+    jpeg_quality: BTreeMap<String, u8>,
 }
 
 impl<'a> SimSource<'a> {
@@ -94,6 +117,7 @@ impl<'a> SimSource<'a> {
             info,
             delivered: 0,
             codec: Codec::Rendered,
+            jpeg_quality: BTreeMap::new(),
         }
     }
 
@@ -116,13 +140,17 @@ impl FrameSetSource for SimSource<'_> {
         let frame_set = frame.to_frame_set(self.sim.frame_time_ns(0, frame.index), &self.joint_names);
         Some(
             self.codec
-                .frame_set(frame_set)
+                .frame_set_and_quality(frame_set, &mut self.jpeg_quality)
                 .map_err(|e| SourceError::new(self.info.name.clone(), format!("frame set {}: {e:#}", frame.index))),
         )
     }
 
     fn progress(&self) -> SourceProgress {
         SourceProgress { frame_sets: self.delivered, bytes_read: 0, total_bytes: None }
+    }
+
+    fn camera_jpeg_quality(&self) -> BTreeMap<String, u8> {
+        self.jpeg_quality.clone()
     }
 }
 

@@ -11,7 +11,9 @@
 //!    or the per-pixel median of sampled frames: [`BackgroundModel`], [`BackgroundSet`],
 //!    [`BackgroundEstimator`], [`BackgroundSetEstimator`]);
 //! 3. thresholds the colour distance into a [`BitMask`] and cleans it up (small
-//!    components removed, pinholes filled: [`ForegroundParams`]);
+//!    components removed, pinholes filled: [`ForegroundParams`]); a JPEG camera's threshold
+//!    is raised above the codec's error at its quality and working resolution
+//!    ([`PreprocessConfig::jpeg_quality`], [`jpeg_foreground_threshold`]);
 //! 4. writes the foreground RGB image — a pixel is non-zero iff it belongs to the robot,
 //!    as the paper's Visual Roadmap assumes ([`foreground_image`]);
 //! 5. optionally splits the mask into one mask per configured link colour
@@ -50,6 +52,7 @@
 //! ```
 
 mod background;
+mod codec;
 mod mask;
 mod resize;
 mod segment;
@@ -62,6 +65,7 @@ use serde::{Deserialize, Serialize};
 pub use background::{
     BackgroundEstimator, BackgroundModel, BackgroundSet, BackgroundSetEstimator, DEFAULT_MAX_SAMPLES,
 };
+pub use codec::{ijg_luminance_steps, jpeg_foreground_threshold, jpeg_working_error, IJG_LUMINANCE, JPEG_ERROR_MARGIN};
 pub use mask::{
     foreground_image, foreground_mask, ColorDistance, ColorOverride, Connectivity, ForegroundOptions, ForegroundParams,
     ForegroundScratch,
@@ -199,6 +203,12 @@ pub struct PreprocessConfig {
     /// Frames a background estimator keeps per camera; default
     /// [`DEFAULT_MAX_SAMPLES`] (128).
     pub background_samples: usize,
+    /// Per camera, the JPEG quality of its images (IJG scale 1–100, as estimated from their
+    /// quantisation tables; `vrm build` records it); default none (lossless images). A JPEG
+    /// camera's foreground threshold is raised above the codec's error at its working
+    /// resolution ([`jpeg_foreground_threshold`]; [`threshold_for`](Self::threshold_for)).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub jpeg_quality: std::collections::BTreeMap<String, u8>,
 }
 
 impl Default for PreprocessConfig {
@@ -211,6 +221,7 @@ impl Default for PreprocessConfig {
             links: Vec::new(),
             link_tolerance: 60,
             background_samples: DEFAULT_MAX_SAMPLES,
+            jpeg_quality: std::collections::BTreeMap::new(),
         }
     }
 }
@@ -238,6 +249,20 @@ impl PreprocessConfig {
     #[must_use]
     pub fn working_size_for(&self, width: u32, height: u32) -> (u32, u32) {
         self.working_size().for_source(width, height)
+    }
+
+    /// The foreground threshold of `camera` when its `source`-sized images are compared with
+    /// the background at `working` size: `foreground.threshold`, raised for a JPEG camera
+    /// (see [`jpeg_quality`](Self::jpeg_quality)) by the factor the images are averaged by.
+    #[must_use]
+    pub fn threshold_for(&self, camera: &str, source: (u32, u32), working: (u32, u32)) -> u16 {
+        let configured = self.foreground.threshold;
+        let Some(&quality) = self.jpeg_quality.get(camera) else {
+            return configured;
+        };
+        let ratio = |s: u32, w: u32| f64::from(s) / f64::from(w.max(1));
+        let factor = ratio(source.0, working.0).min(ratio(source.1, working.1));
+        jpeg_foreground_threshold(quality, factor, configured)
     }
 
     /// Checks the parameters (both or neither of `width` and `height`, a non-zero working
@@ -337,6 +362,12 @@ struct CameraBackground {
     model: BackgroundModel,
     /// The model's always-robot pixels at the working resolution.
     always_robot: Option<BitMask>,
+    /// Foreground parameters at the working resolution (the threshold is the camera's:
+    /// [`PreprocessConfig::threshold_for`]).
+    foreground: ForegroundParams,
+    /// The same at the model's own resolution (obstacle images of that size are
+    /// subtracted there).
+    foreground_full: ForegroundParams,
 }
 
 /// A thread's working memory: nothing is allocated per view once it has seen one view of
@@ -400,9 +431,21 @@ impl Preprocessor {
             let (ww, wh) = config.working_size_for(sw, sh);
             let working = resize_area(img, ww, wh);
             let always_robot = model.always_robot().map(|m| resize_mask(m, ww, wh, MaskResize::Majority));
+            let params = |working| ForegroundParams {
+                threshold: config.threshold_for(camera, (sw, sh), working),
+                ..config.foreground
+            };
             map.insert(
                 camera.to_owned(),
-                CameraBackground { source: (sw, sh), size: (ww, wh), working, model: model.clone(), always_robot },
+                CameraBackground {
+                    source: (sw, sh),
+                    size: (ww, wh),
+                    working,
+                    model: model.clone(),
+                    always_robot,
+                    foreground: params((ww, wh)),
+                    foreground_full: params((img.width(), img.height())),
+                },
             );
         }
         let link_colors = config.links.iter().map(|l| l.rgb).collect();
@@ -425,6 +468,13 @@ impl Preprocessor {
     #[must_use]
     pub fn source_size(&self, camera: &str) -> Option<(u32, u32)> {
         self.backgrounds.get(camera).map(|b| b.source)
+    }
+
+    /// The foreground threshold of `camera` at its working resolution (the configured one,
+    /// raised for a JPEG camera: [`PreprocessConfig::threshold_for`]).
+    #[must_use]
+    pub fn foreground_threshold(&self, camera: &str) -> Option<u16> {
+        self.backgrounds.get(camera).map(|b| b.foreground.threshold)
     }
 
     /// The background of `camera` at the working resolution.
@@ -452,7 +502,7 @@ impl Preprocessor {
     /// Processes one view.
     pub fn process_view(&self, view: &View) -> Result<ProcessedView, PreprocessError> {
         let bg = self.background(&view.camera, &view.image)?;
-        let options = ForegroundOptions { params: self.config.foreground, color_override: self.color_override(bg) };
+        let options = ForegroundOptions { params: bg.foreground, color_override: self.color_override(bg) };
         let (mask, foreground, links) = self.with_working_image(bg.size, &view.image, |small, s| {
             let mask = foreground_mask(small, &bg.working, &options, s)?;
             let foreground = foreground_image(small, &mask)?;
@@ -482,7 +532,7 @@ impl Preprocessor {
     /// resolution: the same as [`ProcessedView::mask`].
     pub fn foreground_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
-        let options = ForegroundOptions { params: self.config.foreground, color_override: self.color_override(bg) };
+        let options = ForegroundOptions { params: bg.foreground, color_override: self.color_override(bg) };
         self.with_working_image(bg.size, image, |small, s| foreground_mask(small, &bg.working, &options, s))
     }
 
@@ -509,11 +559,12 @@ impl Preprocessor {
     pub fn obstacle_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
-        let options = ForegroundOptions::from(self.config.foreground);
         let mut mask = if full.width() == image.width() && full.height() == image.height() {
+            let options = ForegroundOptions::from(bg.foreground_full);
             let m = with_scratch(|s| foreground_mask(image, full, &options, &mut s.foreground))?;
             resize_mask(&m, bg.size.0, bg.size.1, MaskResize::Any)
         } else {
+            let options = ForegroundOptions::from(bg.foreground);
             self.with_working_image(bg.size, image, |small, s| foreground_mask(small, &bg.working, &options, s))?
         };
         if let Some(always) = &bg.always_robot {
