@@ -99,31 +99,61 @@ fn eval_plan_rejects_bad_arguments() {
 /// more nodes collide) but never frees a node that collides in truth.
 #[test]
 fn eval_plan_takes_the_cameras_of_a_users_recording() {
-    let run = |extra: &[&str]| -> Value {
-        let mut args = vec!["-q", "eval", "plan", "planar2", "--samples", "800", "--pairs", "4"];
-        args.extend_from_slice(&["--local-planners", "none,gold", "--json"]);
-        args.extend_from_slice(extra);
-        serde_json::from_str(vrm_ok(&args).trim()).unwrap()
-    };
-    let rendered = run(&["--resolution", "128x96"]);
-    let jpeg = run(&["--resolution", "128x96", "--jpeg-quality", "75"]);
-    let large = run(&["--resolution", "640x480", "--jpeg-quality", "90"]);
-    for (r, images, camera) in
-        [(&rendered, "rendered", [128, 96]), (&jpeg, "jpeg q75", [128, 96]), (&large, "jpeg q90", [640, 480])]
-    {
+    // One command, one row per camera format (`--formats`).
+    let out = vrm_ok(&[
+        "-q",
+        "eval",
+        "plan",
+        "planar2",
+        "--samples",
+        "800",
+        "--pairs",
+        "4",
+        "--local-planners",
+        "none,gold",
+        "--formats",
+        "rendered+128x96,jpeg75+128x96,jpeg90+640x480",
+        "--json",
+    ]);
+    let rows: Vec<Value> = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(rows.len(), 3, "{out}");
+    let (rendered, jpeg, large) = (&rows[0], &rows[1], &rows[2]);
+    // Quality 75 at 128x96 (averaged by nothing) gets a threshold above the codec's error;
+    // quality 90, and quality 90 averaged 5x5 down to 128x96, keep the default 20.
+    for (r, format, images, camera, threshold) in [
+        (rendered, "rendered+128x96", "rendered", [128, 96], 20),
+        (jpeg, "jpeg75+128x96", "jpeg q75", [128, 96], 39),
+        (large, "jpeg90+640x480", "jpeg q90", [640, 480], 20),
+    ] {
+        assert_eq!(r["format"], format, "{r}");
         assert_eq!(r["images"], images, "{r}");
         assert_eq!(r["camera_sizes"], serde_json::json!([camera]), "{images}");
         assert_eq!(r["working_sizes"], serde_json::json!([[128, 96]]), "{images}");
+        assert_eq!(r["foreground_thresholds"], serde_json::json!([threshold]), "{images}");
         assert_eq!(count(r, "missed_collisions"), 0, "{images}: free images are free poses");
+        // Visual IK on the 8 query poses (node spacing at 800 nodes is about 13 degrees).
+        let ik = &r["ik"];
+        assert_eq!(count(ik, "poses"), 8, "{images}: {ik}");
+        let median = ik["median_max_error_deg"].as_f64().unwrap();
+        assert!(median < 6.0, "{images}: IK median {median}°");
+        // Both DOF estimators are reported (800 nodes are too few for either to be right
+        // on every format; the 3,000-node matrix is in issue 12's note).
+        assert!(count(r, "estimated_dof") >= 1, "{images}");
+        let mle = r["dof_mle"].as_f64().unwrap();
+        assert!(mle > 0.0 && mle.is_finite(), "{images}: maximum-likelihood dimension {mle}");
+        assert_eq!(r["residual_variance"].as_array().map(Vec::len), Some(10), "{images}");
     }
-    assert!(
-        count(&jpeg, "colliding_nodes") > count(&rendered, "colliding_nodes"),
-        "JPEG's artefacts show as foreground: {} vs {} colliding nodes",
-        jpeg["colliding_nodes"],
-        rendered["colliding_nodes"]
-    );
+    // With the threshold at 20 the q75 ringing called a fifth of the free nodes colliding
+    // (21 % at 3,000 nodes); above the codec's error it is within a few points of the
+    // rendered images'.
+    let fc = |r: &Value| r["false_collision_rate"].as_f64().unwrap();
+    assert!(fc(jpeg) < fc(rendered) + 0.04, "false collisions: q75 {} against rendered {}", fc(jpeg), fc(rendered));
     let err = vrm_err(&["-q", "eval", "plan", "planar2", "--jpeg-quality", "0"]);
     assert!(err.contains("--jpeg-quality"), "{err}");
+    let err = vrm_err(&["-q", "eval", "plan", "planar2", "--formats", "jpeg75+webp"]);
+    assert!(err.contains("\"webp\": not a format"), "{err}");
+    let err = vrm_err(&["-q", "eval", "plan", "planar2", "--formats", "jpeg0"]);
+    assert!(err.contains("JPEG quality must be 1-100"), "{err}");
 }
 
 /// The issue's evaluation at the paper's size: 50 random pairs per scenario on 20,000-node

@@ -100,6 +100,8 @@ pub struct BuildSummary {
     pub largest_component: usize,
     /// The estimated number of degrees of freedom.
     pub estimated_dof: Option<usize>,
+    /// The maximum-likelihood (Levina–Bickel) dimension, the threshold-free second opinion.
+    pub dimension_mle: Option<f64>,
     /// Local-PCA residual variance by dimension d = 1, 2, ... (the scree).
     pub residual_variance: Vec<f64>,
     /// Recall of an approximate graph; `None` when exact.
@@ -241,7 +243,9 @@ pub fn build_roadmap(
     if preprocess != config.preprocess {
         builder = RoadmapBuilder::new(config.options.clone(), preprocess.clone()).map_err(build_err(&name))?;
     }
-    let pre = Preprocessor::new(preprocess, models.clone())
+    // Each camera's images at the size the source received them (a JPEG decoded at its
+    // working size still came from, and is thresholded as, a camera of its encoded size).
+    let pre = Preprocessor::with_camera_sizes(preprocess, models.clone(), &source.camera_sizes())
         .map_err(PipelineError::preprocess(format!("{name}: the background models")))?;
     let mut index = 0u64;
     while !next.0.is_empty() {
@@ -295,6 +299,7 @@ pub fn build_roadmap(
         components: components.count,
         largest_component: components.sizes().into_iter().max().unwrap_or(0),
         estimated_dof: roadmap.dimension().map(|d| d.estimated_dof),
+        dimension_mle: roadmap.dimension().and_then(|d| d.mle),
         residual_variance: roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default(),
         recall: report.recall,
         dropped_frame_sets: source.dropped(),

@@ -173,6 +173,28 @@ fn a_low_quality_jpeg_camera_gets_a_threshold_above_its_codec_error() {
     }
 }
 
+/// The threshold follows each camera's averaging: at quality 75 a 640×480 camera worked at
+/// 128×96 averages 5×5 pixels and keeps 20, a 100×100 camera worked as it is gets 39; the
+/// nodes were thresholded as the roadmap's own preprocessor thresholds queries.
+#[test]
+fn a_jpeg_camera_averaged_down_keeps_the_default_threshold() {
+    let sim = simulator("crs_a465", &[(640, 480), (100, 100)]);
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, bg, _) = recording_at(&sim, dir.path(), 30, 75);
+    let roadmap = build(&sim, &rec, &bg, PreprocessConfig::default());
+    let pre = roadmap.preprocessor().unwrap();
+    assert_eq!((pre.foreground_threshold("front"), pre.foreground_threshold("side")), (Some(20), Some(39)));
+    let mut query = McapSource::query_options(IngestOptions::default().for_preprocess(&roadmap.params().preprocess));
+    query.decode.camera_source_size = roadmap.camera_sizes();
+    for i in [0, 11, 29] {
+        let fs = McapSource::read_nth(&rec, i, query.clone()).unwrap();
+        for (v, camera) in ["front", "side"].into_iter().enumerate() {
+            let mask = pre.foreground_mask(camera, &fs.views[v].image).unwrap();
+            assert_eq!(Some(mask), roadmap.views()[v].mask(i), "node {i} camera {camera}");
+        }
+    }
+}
+
 /// crs_a465 with a 640×480 `front` camera and a 100×100 `side` camera: one roadmap, each
 /// camera at its own working size; the file keeps both sizes; obstacle and query images of
 /// another size are errors naming the camera and both sizes.

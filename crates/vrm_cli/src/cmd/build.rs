@@ -109,6 +109,8 @@ struct Summary {
     components: usize,
     largest_component: usize,
     estimated_dof: Option<usize>,
+    /// Levina–Bickel's maximum-likelihood dimension (no threshold), beside the scree's.
+    dimension_mle: Option<f64>,
     residual_variance: Vec<f64>,
     /// Recall of an approximate graph (sampled against brute force); null when exact.
     recall: Option<f64>,
@@ -193,6 +195,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         components: s.components,
         largest_component: s.largest_component,
         estimated_dof: s.estimated_dof,
+        dimension_mle: s.dimension_mle,
         residual_variance: s.residual_variance.clone(),
         recall: s.recall,
         dropped_frame_sets: s.dropped_frame_sets,
@@ -232,7 +235,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     }
     if let Some(dof) = summary.estimated_dof {
         let scree: Vec<String> = summary.residual_variance.iter().map(|r| format!("{r:.3}")).collect();
-        print_line(&format!("estimated DOF {dof} (local-PCA residual variance by d: {})", scree.join(" ")))?;
+        let mle = summary.dimension_mle.map_or_else(String::new, |m| format!("; maximum-likelihood dimension {m:.2}"));
+        print_line(&format!("estimated DOF {dof} (local-PCA residual variance by d: {}{mle})", scree.join(" ")))?;
     }
     if let Some(recall) = summary.recall {
         print_line(&format!(

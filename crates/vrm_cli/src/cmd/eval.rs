@@ -14,6 +14,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use rayon::prelude::*;
+use vrm_core::dimension::{estimate_dof, DofRule, Scree};
 use vrm_core::features::Metric;
 use vrm_core::plan::{
     check_node, edge_is_safe, swept_buffers, validator_by_name, EdgeCache, MotionValidator, ObstacleSet, PlanError,
@@ -256,6 +257,12 @@ struct Report {
     /// scenario's.
     estimated_dof: Option<usize>,
     dof: usize,
+    /// The scree behind `estimated_dof` (local-PCA residual variance for d = 1, 2, ...; the
+    /// rule is the smallest d below 0.1), the scree's elbow, and Levina–Bickel's
+    /// maximum-likelihood dimension: the estimators item 3 of issue 12 compares.
+    residual_variance: Vec<f64>,
+    dof_elbow: Option<usize>,
+    dof_mle: Option<f64>,
     sweep_radius_px: f32,
     margin_px: u32,
     /// Whether the image local planners were told which joints have limits.
@@ -358,6 +365,14 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec)?;
     timings.insert("roadmap", elapsed_ms(started));
     let estimated_dof = roadmap.dimension().map(|d| d.estimated_dof);
+    let residual_variance = roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default();
+    let dof_elbow = roadmap.dimension().map(|d| {
+        // Neighbourhoods of the point and its k neighbours (the roadmap's graph).
+        let scree =
+            Scree { residual: d.residual.clone(), used: d.neighborhoods, neighborhood: roadmap.graph().k() + 1 };
+        estimate_dof(&scree, DofRule::Elbow)
+    });
+    let dof_mle = roadmap.dimension().and_then(|d| d.mle);
     let camera_sizes: Vec<[u32; 2]> =
         sim.render_background().iter().map(|v| [v.image.width(), v.image.height()]).collect();
     let working_sizes: Vec<[u32; 2]> = roadmap.params().cameras.iter().map(|c| [c.width, c.height]).collect();
@@ -466,6 +481,9 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         foreground_thresholds,
         estimated_dof,
         dof: sim.dof(),
+        residual_variance,
+        dof_elbow,
+        dof_mle,
         sweep_radius_px: state.sweep().radius,
         margin_px: args.sweep.margin_px,
         joint_limits_declared: !args.no_joint_limits,
@@ -507,7 +525,8 @@ fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
     print_line("== matrix ==")?;
     let names: Vec<&str> =
         reports.first().map(|r| r.planners.iter().map(|p| p.local_planner.as_str()).collect()).unwrap_or_default();
-    let mut header = format!("{:<22} {:>5} {:>9} {:>8} {:>8}", "format", "DOF", "false col", "IK med", "solvable");
+    let mut header =
+        format!("{:<22} {:>5} {:>6} {:>9} {:>8} {:>8}", "format", "DOF", "MLE", "false col", "IK med", "solvable");
     for n in &names {
         header.push_str(&format!(" {:>15}", format!("{n} found/free")));
     }
@@ -515,10 +534,12 @@ fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
     for r in reports {
         let dof = format!("{}/{}", r.estimated_dof.map_or("-".to_string(), |d| d.to_string()), r.dof);
         let ik = r.ik.as_ref().map_or("-".to_string(), |ik| format!("{:.1}°", ik.median_max_error_deg));
+        let mle = r.dof_mle.map_or("-".to_string(), |m| format!("{m:.2}"));
         let mut line = format!(
-            "{:<22} {:>5} {:>8.1}% {:>8} {:>8}",
+            "{:<22} {:>5} {:>6} {:>8.1}% {:>8} {:>8}",
             r.format.as_deref().unwrap_or(""),
             dof,
+            mle,
             100.0 * r.false_collision_rate,
             ik,
             r.solvable
@@ -637,6 +658,13 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
         r.foreground_thresholds.iter().map(u16::to_string).collect::<Vec<_>>().join(", "),
         r.estimated_dof.map_or("-".to_string(), |d| d.to_string()),
         r.dof
+    ))?;
+    let scree: Vec<String> = r.residual_variance.iter().take(6).map(|v| format!("{v:.3}")).collect();
+    print_line(&format!(
+        "DOF estimators: scree r(d) {} (threshold 0.1), elbow {}, maximum likelihood {}",
+        scree.join(" "),
+        r.dof_elbow.map_or("-".to_string(), |d| d.to_string()),
+        r.dof_mle.map_or("-".to_string(), |m| format!("{m:.2}"))
     ))?;
     print_line(&format!(
         "reference grid {:?} cells, {} components; {} of {} random pairs solvable in truth; stroke radius {:.2} px",

@@ -152,6 +152,12 @@ impl FrameSetSource for SimSource<'_> {
     fn camera_jpeg_quality(&self) -> BTreeMap<String, u8> {
         self.jpeg_quality.clone()
     }
+
+    /// The rendered size of each camera (a JPEG camera's images reach the pipeline at its
+    /// working size, as a recording's reader decodes them).
+    fn camera_sizes(&self) -> BTreeMap<String, (u32, u32)> {
+        self.sim.camera_names().into_iter().enumerate().map(|(c, name)| (name, self.sim.resolution(c))).collect()
+    }
 }
 
 /// The roadmap of `samples` simulated frame sets (stream `seed`), with the simulator's

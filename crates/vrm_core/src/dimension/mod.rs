@@ -12,7 +12,14 @@
 //! and noise remain) while `r(d − 1)` keeps a whole tangent direction's share. The
 //! estimate ([`estimate_dof`]) is, by [`DofRule`]:
 //! - `Threshold(t)` (default `t = 0.1`): the smallest `d` with `r(d) < t`;
-//! - `Elbow`: the `d` with the largest drop ratio `r(d − 1) / r(d)` (`r(0) = 1`).
+//! - `Elbow`: the `d` with the largest drop ratio `r(d − 1) / r(d)` (`r(0) = 1`), for
+//!   `d ≤ m − 2` (a neighbourhood of `m` points spans at most `m − 1` dimensions, so
+//!   `r(m − 1)` is zero by rank alone and would always win).
+//!
+//! A second estimator needs no scree and no threshold: [`mle_dimension`], Levina and
+//! Bickel's maximum-likelihood estimate from the distances to the `k` nearest neighbours
+//! (pooled as MacKay and Ghahramani propose): with `T_1 ≤ … ≤ T_k` the distances from a
+//! point, `1 / m̂ = mean over points of (1 / (k − 1)) Σ_{j < k} ln(T_k / T_j)`.
 //!
 //! ```
 //! use vrm_core::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
@@ -111,22 +118,8 @@ pub fn local_pca_scree(
     graph: &KnnGraph,
     options: &ScreeOptions,
 ) -> Result<Scree, DimensionError> {
-    if graph.len() != features.n || features.data.len() != features.n * features.dim {
-        return Err(DimensionError::Shape(format!(
-            "graph of {} nodes, features {}x{} ({} values)",
-            graph.len(),
-            features.n,
-            features.dim,
-            features.data.len()
-        )));
-    }
-    let n = features.n;
-    let mut sample: Vec<usize> = (0..n).collect();
-    if options.samples < n {
-        sample.sort_by_key(|&i| (hash3(options.seed, i as u64, 0), i));
-        sample.truncate(options.samples);
-        sample.sort_unstable();
-    }
+    check_shape(features, graph)?;
+    let sample = sample_points(features.n, options);
     let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
     let m = kk + 1;
     let max_dim = options.max_dim.min(m);
@@ -197,6 +190,83 @@ pub fn local_pca_scree(
     Ok(Scree { residual, used, neighborhood: m })
 }
 
+/// The points `options` samples out of `n` (all when there are fewer), ascending.
+fn sample_points(n: usize, options: &ScreeOptions) -> Vec<usize> {
+    let mut sample: Vec<usize> = (0..n).collect();
+    if options.samples < n {
+        sample.sort_by_key(|&i| (hash3(options.seed, i as u64, 0), i));
+        sample.truncate(options.samples);
+        sample.sort_unstable();
+    }
+    sample
+}
+
+fn check_shape(features: &FeatureMatrix, graph: &KnnGraph) -> Result<(), DimensionError> {
+    if graph.len() != features.n || features.data.len() != features.n * features.dim {
+        return Err(DimensionError::Shape(format!(
+            "graph of {} nodes, features {}x{} ({} values)",
+            graph.len(),
+            features.n,
+            features.dim,
+            features.data.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Levina–Bickel maximum-likelihood intrinsic dimension of `features` (see the
+/// [module docs](self)), over the points and neighbours `options` sample (`neighbors` of
+/// each point's directed list in `graph`, all when 0), as [`local_pca_scree`] samples them:
+/// the distances are recomputed in `features` (the roadmap passes the same smoothed images
+/// as to the scree) and sorted. Points with fewer than 2 neighbours at a positive distance
+/// are skipped; `None` when no point is left.
+///
+/// On roadmaps of images it is the weaker estimator (issue 12's comparison, in the eval
+/// matrix): on the smoothed images the scree reads it underestimates at a few thousand
+/// nodes (a planar 2-link arm at 800 nodes: 0.9), and on the full images it would
+/// overestimate (7.5 there: the L2 distance of silhouettes grows like the square root of
+/// the motion). The roadmap's DOF is the scree's; this is reported beside it.
+pub fn mle_dimension(
+    features: &FeatureMatrix,
+    graph: &KnnGraph,
+    options: &ScreeOptions,
+) -> Result<Option<f64>, DimensionError> {
+    check_shape(features, graph)?;
+    if features.data.iter().any(|v| !v.is_finite()) {
+        return Err(DimensionError::NotFinite);
+    }
+    let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
+    let inverse: Vec<f64> = sample_points(features.n, options)
+        .par_iter()
+        .filter_map(|&i| {
+            let xi = features.row(i);
+            let mut t: Vec<f64> = graph
+                .knn_ids(i)
+                .iter()
+                .take(kk)
+                .map(|&j| {
+                    let d2: f64 =
+                        xi.iter().zip(features.row(j as usize)).map(|(a, b)| f64::from(a - b) * f64::from(a - b)).sum();
+                    d2.sqrt()
+                })
+                .filter(|&d| d > 0.0)
+                .collect();
+            if t.len() < 2 {
+                return None;
+            }
+            t.sort_by(f64::total_cmp);
+            let last = t[t.len() - 1];
+            let logs: f64 = t[..t.len() - 1].iter().map(|&d| (last / d).ln()).sum();
+            Some(logs / (t.len() - 1) as f64)
+        })
+        .collect();
+    if inverse.is_empty() {
+        return Ok(None);
+    }
+    let mean = inverse.iter().sum::<f64>() / inverse.len() as f64;
+    Ok((mean > 0.0).then(|| 1.0 / mean))
+}
+
 /// The number of degrees of freedom the scree indicates (see the module docs); `0` for
 /// an empty scree, `max_dim` when no `d` meets the threshold.
 #[must_use]
@@ -208,9 +278,10 @@ pub fn estimate_dof(scree: &Scree, rule: DofRule) -> usize {
     match rule {
         DofRule::Threshold(t) => r.iter().position(|&v| v < t).map_or(r.len(), |p| p + 1),
         DofRule::Elbow => {
+            let usable = if scree.neighborhood >= 3 { r.len().min(scree.neighborhood - 2) } else { r.len() };
             let mut best = (1, f64::NEG_INFINITY);
             let mut prev = 1.0f64;
-            for (d, &v) in r.iter().enumerate() {
+            for (d, &v) in r.iter().enumerate().take(usable.max(1)) {
                 let ratio = prev / v.max(1e-12);
                 if ratio > best.1 {
                     best = (d + 1, ratio);
@@ -264,6 +335,30 @@ mod tests {
     }
 
     #[test]
+    fn mle_dimension_of_tori_and_by_hand() {
+        for (d, n, k) in [(1, 1000, 10), (2, 3000, 15), (3, 12000, 25)] {
+            let x = torus(n, d, 7);
+            let g = exact_l2(&x, k, &ExactOptions::default()).unwrap();
+            let m = mle_dimension(&x, &g, &ScreeOptions { samples: 500, ..Default::default() }).unwrap().unwrap();
+            eprintln!("{d}-torus: MLE {m:.3}");
+            assert!((m - d as f64).abs() < 0.35, "{d}-torus: {m}");
+        }
+        // By hand: points on a line at 0, 1, 2, 4 (k = 2 from the point at 0: T = 1, 2 →
+        // ln 2 / 1; from 1: T = 1, 1 → 0; from 2: 1, 2 → ln 2; from 4: 2, 3 → ln 1.5).
+        let x = FeatureMatrix::new(4, 1, vec![0.0, 1.0, 2.0, 4.0]).unwrap();
+        let g = exact_l2(&x, 2, &ExactOptions::default()).unwrap();
+        let m = mle_dimension(&x, &g, &ScreeOptions::default()).unwrap().unwrap();
+        let mean = (2f64.ln() + 0.0 + 2f64.ln() + 1.5f64.ln()) / 4.0;
+        assert!((m - 1.0 / mean).abs() < 1e-9, "{m} against {}", 1.0 / mean);
+        // Every point on one spot: no positive distance, no estimate.
+        let same = FeatureMatrix::new(3, 1, vec![5.0; 3]).unwrap();
+        let g = exact_l2(&same, 2, &ExactOptions::default()).unwrap();
+        assert_eq!(mle_dimension(&same, &g, &ScreeOptions::default()).unwrap(), None);
+        let err = mle_dimension(&x, &exact_l2(&same, 2, &ExactOptions::default()).unwrap(), &ScreeOptions::default());
+        assert!(matches!(err, Err(DimensionError::Shape(_))), "{err:?}");
+    }
+
+    #[test]
     fn three_torus_has_three_dof() {
         let (t, e, s) = dof(12000, 3, 25);
         eprintln!("3-torus scree: {:?}", s.residual);
@@ -310,9 +405,11 @@ mod tests {
             let x = arm_images(n, dof, 32);
             let g = exact_l2(&x, 12, &ExactOptions::default()).unwrap();
             let s = local_pca_scree(&x, &g, &ScreeOptions { samples: 300, ..Default::default() }).unwrap();
-            eprintln!("{dof}-link arm images scree: {:?}", &s.residual[..5]);
+            let mle = mle_dimension(&x, &g, &ScreeOptions { samples: 300, ..Default::default() }).unwrap().unwrap();
+            eprintln!("{dof}-link arm images scree: {:?}, MLE {mle:.3}", &s.residual[..5]);
             assert_eq!(estimate_dof(&s, DofRule::Elbow), dof, "{:?}", s.residual);
             assert_eq!(estimate_dof(&s, DofRule::default()), dof, "{:?}", s.residual);
+            assert!((mle - dof as f64).abs() < 0.5, "{dof}-link arm: MLE {mle}");
         }
     }
 
@@ -323,5 +420,9 @@ mod tests {
         assert_eq!(estimate_dof(&s, DofRule::Threshold(0.01)), 4);
         assert_eq!(estimate_dof(&s, DofRule::Elbow), 3);
         assert_eq!(estimate_dof(&Scree { residual: vec![], used: 0, neighborhood: 0 }, DofRule::Elbow), 0);
+        // Neighbourhoods of 5 points span 4 dimensions at most: r(4) = 0 by rank, not an elbow.
+        let rank = Scree { residual: vec![0.2, 0.15, 0.12, 1e-15], used: 1, neighborhood: 5 };
+        assert_eq!(estimate_dof(&rank, DofRule::Elbow), 1);
+        assert_eq!(estimate_dof(&Scree { neighborhood: 0, ..rank.clone() }, DofRule::Elbow), 4);
     }
 }

@@ -11,7 +11,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dimension::{estimate_dof, local_pca_scree, DofRule, ScreeOptions};
+use crate::dimension::{estimate_dof, local_pca_scree, mle_dimension, DofRule, ScreeOptions};
 use crate::features::{
     image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RpConfig, ShiTomasiParams,
     VectorDistance, ViewWeighting,
@@ -353,9 +353,10 @@ impl RoadmapBuilder {
         };
         let scree = local_pca_scree(&dim_features, &graph, &options.scree)?;
         let estimated_dof = estimate_dof(&scree, options.dof_rule);
+        let mle = mle_dimension(&dim_features, &graph, &options.scree)?;
         timings.dimension_ms = start.elapsed().as_secs_f64() * 1e3;
         let dimension =
-            DimensionEstimate { residual: scree.residual.clone(), estimated_dof, neighborhoods: scree.used };
+            DimensionEstimate { residual: scree.residual.clone(), estimated_dof, neighborhoods: scree.used, mle };
         // Each camera's image size, from its background model (a caller that knows the
         // encoded size, e.g. of JPEG decoded at a reduced scale, sets it afterwards).
         let mut cameras = self.cameras.clone().unwrap_or_default();

@@ -68,6 +68,11 @@ pub struct DimensionEstimate {
     pub estimated_dof: usize,
     /// Neighbourhoods averaged.
     pub neighborhoods: usize,
+    /// Levina–Bickel's maximum-likelihood dimension on the same points and neighbours
+    /// ([`crate::dimension::mle_dimension`]), the threshold-free second opinion; absent in
+    /// roadmaps written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mle: Option<f64>,
 }
 
 /// A roadmap node: one frame set of the recording.
