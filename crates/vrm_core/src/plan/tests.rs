@@ -535,6 +535,95 @@ fn jnst_joins_each_feature_to_the_nearest_of_the_other_node() {
     assert_eq!(again, out);
 }
 
+#[test]
+fn jnst_joins_equal_a_brute_force_nearest_feature_drawing() {
+    // Two views of two links each (point sets view-major), random sub-pixel features: each
+    // feature of u is joined to the nearest feature of the same view and link of v and the
+    // other way round, drawn with the public `draw_segment`, on top of u ∪ v.
+    let (w, h) = (40, 30);
+    let mut rng = Rng(0x4a4e_5354_2d62_7275);
+    let mut point = |rng: &mut Rng| [rng.below(w * 16) as f32 / 16.0, rng.below(h * 16) as f32 / 16.0];
+    let mut sets = |rng: &mut Rng| -> StFeatures {
+        let sets: Vec<Vec<[f32; 2]>> =
+            (0..4).map(|s| (0..3 + (s + rng.below(4) as usize) % 5).map(|_| point(rng)).collect()).collect();
+        StFeatures { penalties: vec![28.0; sets.len()], sets }
+    };
+    let masks = vec![vec![rect(w, h, 1, 1, 3, 3), rect(w, h, 30, 20, 33, 22)]; 2];
+    let mut r = roadmap(&masks, line(2), 1);
+    let (fu, fv) = (sets(&mut rng), sets(&mut rng));
+    r.with_parts_unchecked(|p| p.st = Some(vec![fu.clone(), fv.clone()]));
+    let brute_nearest = |p: [f32; 2], set: &[[f32; 2]]| {
+        let d = |q: &[f32; 2]| f64::from(q[0] - p[0]).powi(2) + f64::from(q[1] - p[1]).powi(2);
+        let mut best = set[0];
+        for q in set {
+            if d(q) < d(&best) {
+                best = *q;
+            }
+        }
+        best
+    };
+    for radius in [0.5f32, 2.0] {
+        let mut expected: Vec<BitMask> = masks[0]
+            .iter()
+            .zip(&masks[1])
+            .map(|(a, b)| {
+                let mut m = a.clone();
+                m.union_with(b);
+                m
+            })
+            .collect();
+        for (view, m) in expected.iter_mut().enumerate() {
+            for link in 0..2 {
+                let (a, b) = (&fu.sets[view * 2 + link], &fv.sets[view * 2 + link]);
+                for (from, to) in [(a, b), (b, a)] {
+                    for &p in from {
+                        draw_segment(m, p, brute_nearest(p, to), radius);
+                    }
+                }
+            }
+        }
+        let mut out = swept_buffers(&r);
+        Jnst::new(radius).swept(&r, 0, 1, &mut out).unwrap();
+        assert_eq!(out, expected, "radius {radius}");
+        // Precomputed features, the same radius: the same image.
+        let mut again = swept_buffers(&r);
+        Jnst::precompute(&r, radius).unwrap().swept(&r, 0, 1, &mut again).unwrap();
+        assert_eq!(again, expected, "precomputed, radius {radius}");
+    }
+    // The attachment sweep of a pose: the pose's features joined to the node's alike, on
+    // top of pose ∪ node (one view of two links).
+    let single: Vec<Vec<BitMask>> = masks.iter().map(|m| vec![m[0].clone()]).collect();
+    let mut r1 = roadmap(&single, line(2), 1);
+    let node_st = StFeatures { sets: fv.sets[..2].to_vec(), penalties: vec![28.0; 2] };
+    r1.with_parts_unchecked(|p| p.st = Some(vec![node_st.clone(), node_st.clone()]));
+    let camera = r1.params().cameras[0].name.clone();
+    let mut pose = PoseImage::new(&r1, &processed(&camera, rect(w, h, 10, 10, 12, 14), None)).unwrap();
+    pose.st = StFeatures { sets: fu.sets[..2].to_vec(), penalties: vec![28.0; 2] };
+    let mut expected = pose.masks[0].clone();
+    expected.union_with(&single[1][0]);
+    for link in 0..2 {
+        let (a, b) = (&pose.st.sets[link], &node_st.sets[link]);
+        for (from, to) in [(a, b), (b, a)] {
+            for &p in from {
+                draw_segment(&mut expected, p, brute_nearest(p, to), 1.0);
+            }
+        }
+    }
+    let mut out = swept_buffers(&r1);
+    Jnst::new(1.0).swept_to_pose(&r1, &pose, 1, &mut out).unwrap();
+    assert_eq!(out, [expected], "attachment sweep");
+    // Features computed from two far-apart squares (no `st`): the joins cross the gap
+    // between them, outside u ∪ v.
+    let masks = vec![vec![rect(w, h, 2, 2, 8, 8)], vec![rect(w, h, 28, 18, 35, 25)]];
+    let r = roadmap(&masks, line(2), 1);
+    let mut out = swept_buffers(&r);
+    Jnst::default().swept(&r, 0, 1, &mut out).unwrap();
+    let mut both = masks[0][0].clone();
+    both.union_with(&masks[1][0]);
+    assert_eq!(out[0].intersection_count(&both), both.count());
+    assert!(out[0].count() > both.count() + 20, "joins drawn across the gap: {} vs {}", out[0].count(), both.count());
+}
+
 /// The 3x3 unit grid under k = 2: exactly the 12 grid edges (see `search` tests).
 fn grid() -> Roadmap {
     let pts: Vec<f32> = (0..9).flat_map(|i| [(i % 3) as f32, (i / 3) as f32]).collect();
@@ -1005,6 +1094,13 @@ fn validators_check_their_nodes_and_endpoints() {
     });
     assert!(check_node(&r, 3).is_ok());
     assert!(check_node(&r, 4).is_err(), "not in the view");
+    // Only the graph short: the node list and the view have node 5, the graph does not.
+    let mut r = five_line();
+    r.with_parts_unchecked(|p| {
+        p.nodes.push(Node { time_ns: 9, joints: None });
+        p.views[0].push(&RgbImage::new(10, 3), &BitMask::new(10, 3)).unwrap();
+    });
+    assert!(matches!(check_node(&r, 5), Err(PlanError::NodeOutOfRange { node: 5, len: 6 })), "only the graph");
 }
 
 #[test]
