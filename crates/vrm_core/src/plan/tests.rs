@@ -329,6 +329,94 @@ fn itp_sweeps_the_hull_of_each_links_points() {
 }
 
 #[test]
+fn itp_trusts_a_links_turn_up_to_max_turn_whatever_its_place_and_length() {
+    // One link of two points, off the origin, 12 px long in u and foreshortened to 9 px in
+    // v, translated and turned by θ: bounded (not refused) exactly when θ ≤ max_turn (40°),
+    // at any starting direction; a link shorter than `min_link_px` in either pose is not
+    // judged by its turn.
+    let masks = vec![vec![pixel(64, 48, 30, 20)], vec![pixel(64, 48, 33, 18)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(64, 48, 63, 47)]).unwrap();
+    let itp = Itp { max_turn: 40f32.to_radians(), ..Itp::new(0.5) };
+    let tp = |u: f32, v: f32| TrackedPoint { link: 0, u, v, visible: true };
+    let mut set = |alpha_deg: f32, theta_deg: f32, lu: f32, lv: f32| {
+        let (a, t) = (alpha_deg.to_radians(), (alpha_deg + theta_deg).to_radians());
+        let (pa, qa) = ([30.5f32, 20.5], [33.5f32, 18.5]);
+        let mut store = TrackedStore::new();
+        store.push(&[tp(pa[0], pa[1]), tp(pa[0] + lu * a.cos(), pa[1] + lu * a.sin())]);
+        store.push(&[tp(qa[0], qa[1]), tp(qa[0] + lv * t.cos(), qa[1] + lv * t.sin())]);
+        r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
+        itp.refuses_cheaply(&r, &o, 0, 1)
+    };
+    let mut judged = 0;
+    for alpha in [0.0f32, 37.0, 95.0, 200.0, 300.0] {
+        for (theta, refused) in [(0.0, false), (20.0, false), (35.0, false), (45.0, true), (60.0, true), (-45.0, true)]
+        {
+            assert_eq!(set(alpha, theta, 12.0, 9.0), refused, "α {alpha}° θ {theta}°");
+            judged += 1;
+        }
+        // Too short in v (2 px) or in u: the turn is not judged.
+        assert!(!set(alpha, 90.0, 12.0, 2.0), "α {alpha}°: short in v");
+        assert!(!set(alpha, 90.0, 2.0, 12.0), "α {alpha}°: short in u");
+    }
+    assert_eq!(judged, 30);
+}
+
+#[test]
+fn itp_counts_visibility_flips_against_the_links_points_and_refuses_only_what_it_can_judge() {
+    // A link of 4 collinear points that only translates; `k` of them change visibility.
+    let masks = vec![vec![pixel(40, 20, 5, 5)], vec![pixel(40, 20, 25, 5)]];
+    let mut r = roadmap(&masks, line(2), 1);
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(40, 20, 39, 19)]).unwrap();
+    let tp = |u: f32, visible: bool| TrackedPoint { link: 0, u, v: 5.5, visible };
+    let mut with_flips = |k: usize| {
+        let mut store = TrackedStore::new();
+        store.push(&[tp(5.5, true), tp(8.5, true), tp(11.5, true), tp(14.5, true)]);
+        store.push(&[tp(25.5, k < 1), tp(28.5, k < 2), tp(31.5, k < 3), tp(34.5, true)]);
+        r.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
+        r.clone()
+    };
+    // Half of the points may flip (2 of 4 is not more than half), 3 may not.
+    let half = Itp { max_visibility_flips: 0.5, ..Itp::new(0.5) };
+    for (k, refused) in [(0, false), (1, false), (2, false), (3, true)] {
+        assert_eq!(half.refuses_cheaply(&with_flips(k), &o, 0, 1), refused, "{k} of 4 flipped");
+    }
+    // The default (30 %): one of four (25 %) is fine, two are not; at 1.0 nothing counts.
+    let (itp, blind) = (Itp::new(0.5), Itp { max_visibility_flips: 1.0, ..Itp::new(0.5) });
+    assert!(!itp.refuses_cheaply(&with_flips(1), &o, 0, 1));
+    assert!(itp.refuses_cheaply(&with_flips(2), &o, 0, 1));
+    assert!(!blind.refuses_cheaply(&with_flips(3), &o, 0, 1));
+    // What it cannot judge it does not refuse: no obstacle view, nodes without tracked
+    // points; and `swept` says what is missing.
+    let turned = with_flips(3);
+    assert!(!itp.refuses_cheaply(&turned, &ObstacleSet::from_masks(Vec::new()), 0, 1));
+    assert!(!itp.refuses_cheaply(&turned, &o, 0, 7));
+    let mut short = turned.clone();
+    short.with_parts_unchecked(|p| {
+        let mut store = TrackedStore::new();
+        store.push(&[tp(5.5, true), tp(8.5, true), tp(11.5, true), tp(14.5, true)]);
+        p.tracked = Some(vec![store]);
+    });
+    assert!(!itp.refuses_cheaply(&short, &o, 0, 1), "node 1 has no tracked points");
+    let mut out = swept_buffers(&short);
+    let err = itp.swept(&short, 0, 1, &mut out).unwrap_err();
+    assert!(err.to_string().contains("tracked points for every view and node"), "{err}");
+    let mut no_view = turned.clone();
+    no_view.with_parts_unchecked(|p| p.tracked = Some(Vec::new()));
+    assert!(!itp.refuses_cheaply(&no_view, &o, 0, 1));
+    let err = itp.swept(&no_view, 0, 1, &mut out).unwrap_err();
+    assert!(err.to_string().contains("tracked points for every view and node"), "{err}");
+    let two = vec![vec![pixel(40, 20, 5, 5), pixel(40, 20, 5, 5)], vec![pixel(40, 20, 25, 5), pixel(40, 20, 25, 5)]];
+    let mut r2 = roadmap(&two, line(2), 1);
+    let store = turned.tracked().unwrap()[0].clone();
+    r2.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
+    let o2 = ObstacleSet::for_roadmap(&r2, vec![pixel(40, 20, 39, 19); 2]).unwrap();
+    assert!(!itp.refuses_cheaply(&r2, &o2, 0, 1), "tracked points for one of two views");
+    assert!(itp.swept(&r2, 0, 1, &mut swept_buffers(&r2)).is_err());
+    assert!(!itp.refuses_cheaply(&turned, &o2, 0, 1), "two obstacle views for one");
+}
+
+#[test]
 fn itp_cannot_bound_a_link_that_turns_or_shows_its_other_side() {
     let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 12, 2)]];
     let mut r = roadmap(&masks, line(2), 1);
@@ -542,8 +630,8 @@ fn jnst_joins_equal_a_brute_force_nearest_feature_drawing() {
     // other way round, drawn with the public `draw_segment`, on top of u ∪ v.
     let (w, h) = (40, 30);
     let mut rng = Rng(0x4a4e_5354_2d62_7275);
-    let mut point = |rng: &mut Rng| [rng.below(w * 16) as f32 / 16.0, rng.below(h * 16) as f32 / 16.0];
-    let mut sets = |rng: &mut Rng| -> StFeatures {
+    let point = |rng: &mut Rng| [rng.below(w * 16) as f32 / 16.0, rng.below(h * 16) as f32 / 16.0];
+    let sets = |rng: &mut Rng| -> StFeatures {
         let sets: Vec<Vec<[f32; 2]>> =
             (0..4).map(|s| (0..3 + (s + rng.below(4) as usize) % 5).map(|_| point(rng)).collect()).collect();
         StFeatures { penalties: vec![28.0; sets.len()], sets }
