@@ -470,6 +470,18 @@ fn robot_half_width_of_a_band_is_its_half_height() {
     // Nothing to measure: the minimum.
     let empty: Vec<Vec<BitMask>> = (0..2).map(|_| vec![BitMask::new(8, 8)]).collect();
     assert!((robot_half_width(&roadmap(&empty, line(2), 1), 10) - 0.5).abs() < 1e-6);
+    // Samples spread over the roadmap: of six bands 3, 9, 5, 9, 7, 9 px tall, 3 samples
+    // are nodes 0, 2 and 4 (3, 5 and 7 px); the same as a roadmap of just those three.
+    let heights = [3u32, 9, 5, 9, 7, 9];
+    let band = |h: u32| vec![BitMask::from_fn(40, 20, move |_, y| (2..2 + h).contains(&y))];
+    let six: Vec<Vec<BitMask>> = heights.iter().map(|&h| band(h)).collect();
+    let three: Vec<Vec<BitMask>> = [3, 5, 7].iter().map(|&h| band(h)).collect();
+    let (w6, w3) = (robot_half_width(&roadmap(&six, line(6), 1), 3), robot_half_width(&roadmap(&three, line(3), 1), 3));
+    assert_eq!(w6, w3);
+    let all = robot_half_width(&roadmap(&six, line(6), 1), 6);
+    assert!(all > w6 + 0.3, "all six {all} against the three thin ones {w6}");
+    // No samples asked for: the minimum, not a division by zero.
+    assert!((robot_half_width(&roadmap(&six, line(6), 1), 0) - 0.5).abs() < 1e-6);
 }
 
 fn processed(camera: &str, mask: BitMask, points: Option<Vec<TrackedPoint>>) -> ProcessedFrameSet {
