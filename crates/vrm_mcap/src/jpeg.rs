@@ -109,6 +109,18 @@ pub fn quality(data: &[u8]) -> Option<u8> {
         .or_else(|| (1..=100u8).min_by_key(|&q| energy(&ijg_luminance_steps(q)).abs_diff(own)))
 }
 
+/// Keeps the lowest JPEG quality seen per camera: `quality` of an image of `camera` into
+/// `lowest` (what a source reports as its cameras' quality; the lowest frame decides the
+/// threshold).
+pub fn keep_lowest_quality(lowest: &mut std::collections::BTreeMap<String, u8>, camera: &str, quality: u8) {
+    match lowest.get_mut(camera) {
+        Some(q) => *q = (*q).min(quality),
+        None => {
+            lowest.insert(camera.to_owned(), quality);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,6 +169,15 @@ mod tests {
         assert!(energy(q).abs_diff(64 * 64) <= energy(q + 1).abs_diff(64 * 64), "{q}");
         assert!(energy(q).abs_diff(64 * 64) <= energy(q - 1).abs_diff(64 * 64), "{q}");
         assert!((90..=95).contains(&q), "{q}");
+    }
+
+    #[test]
+    fn the_lowest_quality_per_camera_is_kept() {
+        let mut lowest = std::collections::BTreeMap::new();
+        for (camera, q) in [("a", 80), ("b", 90), ("a", 70), ("a", 75), ("b", 95)] {
+            keep_lowest_quality(&mut lowest, camera, q);
+        }
+        assert_eq!(lowest.into_iter().collect::<Vec<_>>(), [("a".to_string(), 70), ("b".to_string(), 90)]);
     }
 
     #[test]

@@ -264,8 +264,7 @@ impl FrameSetSource for ZenohSource {
                 match d {
                     Decoded::Image(camera, image) => {
                         if let (Some(q), Some(name)) = (image.jpeg_quality, self.info.cameras.get(camera)) {
-                            let lowest = self.jpeg_quality.entry(name.clone()).or_insert(q);
-                            *lowest = (*lowest).min(q);
+                            vrm_mcap::jpeg::keep_lowest_quality(&mut self.jpeg_quality, name, q);
                         }
                         self.syncer.push_image(camera, image.stamp_ns, image.image);
                         self.buffered = true;

@@ -72,8 +72,7 @@ impl Codec {
             let (image, q) = self.image_and_quality(&view.camera, image)?;
             view.image = image;
             if let Some(q) = q {
-                let lowest = quality.entry(view.camera.clone()).or_insert(q);
-                *lowest = (*lowest).min(q);
+                vrm_mcap::jpeg::keep_lowest_quality(quality, &view.camera, q);
             }
         }
         Ok(frame_set)

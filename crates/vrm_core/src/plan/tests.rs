@@ -622,17 +622,24 @@ fn jnst_joins_each_feature_to_the_nearest_of_the_other_node() {
     assert_eq!(m.count(), 11 + 14 - 1);
 
     // Without `st`, features come from the foregrounds; the swept image holds both masks.
-    let masks = vec![vec![rect(24, 24, 3, 3, 10, 10)], vec![rect(24, 24, 8, 8, 16, 16)]];
-    let r = roadmap(&masks, line(2), 1);
-    let mut out = swept_buffers(&r);
-    Jnst::default().swept(&r, 0, 1, &mut out).unwrap();
-    let mut both = masks[0][0].clone();
-    both.union_with(&masks[1][0]);
-    assert_eq!(out[0].intersection_count(&both), both.count());
+    let (r, out, _) = jnst_from_foregrounds(rect(24, 24, 3, 3, 10, 10), rect(24, 24, 8, 8, 16, 16));
     let pre = Jnst::precompute(&r, 1.0).unwrap();
     let mut again = swept_buffers(&r);
     pre.swept(&r, 0, 1, &mut again).unwrap();
     assert_eq!(again, out);
+}
+
+/// A two-node, one-view roadmap of masks `u` and `v` without stored features, JNST's swept
+/// image of its edge (features computed from the foregrounds), and `u ∪ v`, which the
+/// swept image is checked to hold.
+fn jnst_from_foregrounds(u: BitMask, v: BitMask) -> (Roadmap, Vec<BitMask>, BitMask) {
+    let mut both = u.clone();
+    both.union_with(&v);
+    let r = roadmap(&[vec![u], vec![v]], line(2), 1);
+    let mut out = swept_buffers(&r);
+    Jnst::default().swept(&r, 0, 1, &mut out).unwrap();
+    assert_eq!(out[0].intersection_count(&both), both.count(), "the swept image holds u ∪ v");
+    (r, out, both)
 }
 
 #[test]
@@ -714,13 +721,7 @@ fn jnst_joins_equal_a_brute_force_nearest_feature_drawing() {
     assert_eq!(out, [expected], "attachment sweep");
     // Features computed from two far-apart squares (no `st`): the joins cross the gap
     // between them, outside u ∪ v.
-    let masks = vec![vec![rect(w, h, 2, 2, 8, 8)], vec![rect(w, h, 28, 18, 35, 25)]];
-    let r = roadmap(&masks, line(2), 1);
-    let mut out = swept_buffers(&r);
-    Jnst::default().swept(&r, 0, 1, &mut out).unwrap();
-    let mut both = masks[0][0].clone();
-    both.union_with(&masks[1][0]);
-    assert_eq!(out[0].intersection_count(&both), both.count());
+    let (_, out, both) = jnst_from_foregrounds(rect(w, h, 2, 2, 8, 8), rect(w, h, 28, 18, 35, 25));
     assert!(out[0].count() > both.count() + 20, "joins drawn across the gap: {} vs {}", out[0].count(), both.count());
 }
 
