@@ -352,8 +352,111 @@ mod tests {
         let full = BitMask::from_fn(3, 1, |_, _| true);
         assert_eq!(inside_distance(&full), vec![0.5, 0.5, 0.5]);
         fill_all(&mut BitMask::new(0, 0));
-        let mut m = BitMask::new(70, 2);
-        fill_all(&mut m);
-        assert_eq!(m.count(), 140);
+        // Widths below, at and across the 64-pixel words.
+        for w in [1, 63, 64, 65, 70, 128, 130] {
+            let mut m = BitMask::new(w, 3);
+            fill_all(&mut m);
+            assert_eq!(m.count(), 3 * w as usize, "width {w}");
+            assert!((0..3).all(|y| (0..w).all(|x| m.get(x, y))), "width {w}: every pixel set");
+        }
+    }
+
+    /// The octile (chamfer 1/√2) distance from every pixel of `mask` to the nearest pixel
+    /// off it, by brute force over the pixels off the mask and the ring of pixels just
+    /// outside the image, less half a pixel; 0 off the mask.
+    fn octile_reference(mask: &BitMask) -> Vec<f32> {
+        let (w, h) = (mask.width() as i64, mask.height() as i64);
+        let outside: Vec<(i64, i64)> = (-1..=h)
+            .flat_map(|y| (-1..=w).map(move |x| (x, y)))
+            .filter(|&(x, y)| x < 0 || y < 0 || x >= w || y >= h || !mask.get(x as u32, y as u32))
+            .collect();
+        let mut d = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                if !mask.get(x as u32, y as u32) {
+                    d.push(0.0);
+                    continue;
+                }
+                let best = outside
+                    .iter()
+                    .map(|&(ox, oy)| {
+                        let (dx, dy) = ((ox - x).abs() as f64, (oy - y).abs() as f64);
+                        dx.max(dy) - dx.min(dy) + std::f64::consts::SQRT_2 * dx.min(dy)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                d.push((best - 0.5) as f32);
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn inside_distance_agrees_with_the_brute_force_octile_distance() {
+        let mut rng = Rng(0x0c7a_11e5_d157_a9ce);
+        let mut deep = 0;
+        for case in 0..60 {
+            let (w, h) = (1 + rng.below(14), 1 + rng.below(11));
+            // Masks from empty to full, with blobs and holes.
+            let fill = rng.below(11);
+            let mut m = BitMask::from_fn(w, h, |_, _| rng.below(10) < fill);
+            if case % 4 == 0 {
+                m = BitMask::from_fn(w, h, |_, _| true);
+            }
+            let got = inside_distance(&m);
+            let want = octile_reference(&m);
+            assert_eq!(got.len(), want.len());
+            for (i, (g, r)) in got.iter().zip(&want).enumerate() {
+                assert!(
+                    (g - r).abs() < 1e-4,
+                    "{w}x{h} case {case}: pixel ({}, {}) {g} against {r}",
+                    i as u32 % w,
+                    i as u32 / w
+                );
+            }
+            deep += want.iter().filter(|&&v| v > 1.0).count();
+        }
+        assert!(deep > 50, "pixels more than one step inside: {deep}");
+    }
+
+    #[test]
+    fn strokes_that_touch_the_mask_from_outside_draw_their_edge_pixels() {
+        // A stroke of radius 0.5 along the right border x = 8 reaches the centres of the
+        // last column (x = 7.5) exactly, as along the bottom border y = 8 the last row.
+        let mut m = BitMask::new(8, 8);
+        draw_segment(&mut m, [8.0, 2.5], [8.0, 5.5], 0.5);
+        assert_eq!(m, BitMask::from_fn(8, 8, |x, y| x == 7 && (2..=5).contains(&y)));
+        let mut m = BitMask::new(8, 8);
+        draw_segment(&mut m, [2.5, 8.0], [5.5, 8.0], 0.5);
+        assert_eq!(m, BitMask::from_fn(8, 8, |x, y| y == 7 && (2..=5).contains(&x)));
+        // And along the left and top borders.
+        let mut m = BitMask::new(8, 8);
+        draw_segment(&mut m, [0.0, 2.5], [0.0, 5.5], 0.5);
+        draw_segment(&mut m, [2.5, 0.0], [5.5, 0.0], 0.5);
+        assert_eq!(
+            m,
+            BitMask::from_fn(8, 8, |x, y| (x == 0 && (2..=5).contains(&y)) || (y == 0 && (2..=5).contains(&x)))
+        );
+    }
+
+    #[test]
+    fn orientation_triangle_takes_the_farthest_point_and_the_largest_triangle() {
+        let mut rng = Rng(0x3a1e_77b0_95c4_d00d);
+        for case in 0..200 {
+            // Away from the origin, on a 1/4 px lattice (ties are possible and either is right).
+            let n = 3 + (case % 6) as usize;
+            let pts: Vec<[f32; 2]> =
+                (0..n).map(|_| [40.0 + rng.below(200) as f32 / 4.0, 70.0 + rng.below(160) as f32 / 4.0]).collect();
+            let [first, i1, i2] = orientation_triangle(&pts).unwrap();
+            assert_eq!(first, 0);
+            assert!(i1 != 0 && i2 != 0 && i1 != i2 && i1 < n && i2 < n, "{pts:?}: {i1} {i2}");
+            let d2 = |p: [f32; 2]| f64::from(p[0] - pts[0][0]).powi(2) + f64::from(p[1] - pts[0][1]).powi(2);
+            let far = pts[1..].iter().map(|&p| d2(p)).fold(0.0, f64::max);
+            assert_eq!(d2(pts[i1]), far, "{pts:?}: {i1} is not the farthest from the first");
+            let area = |p: [f32; 2]| f64::from(signed_area(pts[0], pts[i1], p).abs());
+            let largest = (1..n).filter(|&i| i != i1).map(|i| area(pts[i])).fold(0.0, f64::max);
+            assert_eq!(area(pts[i2]), largest, "{pts:?}: {i2} does not span the largest triangle");
+        }
+        // The farthest point is the vertical one here (a sum of squares, not a difference).
+        assert_eq!(orientation_triangle(&[[10.0, 10.0], [13.0, 10.0], [10.0, 15.0], [11.0, 11.0]]), Some([0, 2, 1]));
     }
 }
