@@ -73,6 +73,51 @@ fn ik_errors(
     (median(errors), median(nearest))
 }
 
+/// Each query's largest joint error (degrees, sorted) of `vrm ik` on `queries`, from the
+/// estimate and the recorded truth (the binary's own `max_error_deg` must agree), and how
+/// many queries were located on the local chart.
+fn largest_errors(
+    roadmap: &std::path::Path,
+    queries: &std::path::Path,
+    truth: &[Vec<f64>],
+    what: &str,
+) -> (Vec<f64>, usize) {
+    let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
+    let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), truth.len(), "{what}: one result per query");
+    let mut errors: Vec<f64> = lines
+        .iter()
+        .zip(truth)
+        .map(|(line, q)| {
+            let est: Vec<f64> =
+                line["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+            assert_eq!(est.len(), q.len(), "{what}: an estimate per joint");
+            let own = est
+                .iter()
+                .zip(q)
+                .map(|(e, t)| vrm_core::features::circular_distance(*e, *t).to_degrees())
+                .fold(0.0, f64::max);
+            let reported = line["max_error_deg"].as_f64().unwrap();
+            assert!((own - reported).abs() < 1e-6, "{what}: reported {reported} against {own}");
+            own
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    (errors, lines.iter().filter(|l| l["joints_from"] == "chart").count())
+}
+
+/// Simulates `scenario` with `samples` poses (seed 1) and builds its roadmap with the
+/// defaults, in `dir`.
+fn simulated_roadmap(scenario: &str, samples: usize, dir: &std::path::Path) -> std::path::PathBuf {
+    let rec = dir.join(format!("{scenario}-{samples}.mcap"));
+    let bg = dir.join(format!("{scenario}-bg.mcap"));
+    let n = samples.to_string();
+    vrm_ok(&["-q", "simulate", scenario, "--samples", &n, "--seed", "1", "--out", arg(&rec), "--background", arg(&bg)]);
+    let roadmap = dir.join(format!("{scenario}-{samples}.vrm"));
+    vrm_ok(&["-q", "build", arg(&rec), "--background", arg(&bg), "--out", arg(&roadmap)]);
+    roadmap
+}
+
 fn simulate_queries(scenario: &str, dir: &std::path::Path, n: usize) -> (std::path::PathBuf, Vec<Vec<f64>>) {
     let path = dir.join(format!("{scenario}-{n}-queries.mcap"));
     vrm_ok(&["-q", "simulate", scenario, "--samples", &n.to_string(), "--seed", "77", "--out", arg(&path)]);
@@ -92,11 +137,14 @@ fn visual_ik_recovers_the_joints_of_new_images() {
     // recorded pose, bound on it as a fraction of the nearest node's median error, queries).
     // planar2's 2° is the target of the 20,000-node test (`ik_at_20000_nodes_is_within_two_degrees`)
     // at a tenth of its nodes, where the nearest node alone is 2.4° off: only the
-    // interpolation between nodes brings it under 2° (measured: rp-l2 0.87° against 2.43°,
-    // img-l2 0.90° against 2.46°; crs_a465 5.22° against 7.16°).
-    for (scenario, metric, bound, gain, n) in
-        [("planar2", "rp-l2", 2.0, 0.5, 200), ("planar2", "img-l2", 2.0, 0.5, 40), ("crs_a465", "rp-l2", 8.0, 0.9, 200)]
-    {
+    // interpolation between nodes brings it under 2°. Measured on the local chart: rp-l2
+    // 0.47° against 2.43°, img-l2 0.50° against 2.46°; crs_a465 1.17° against 7.16° (the
+    // weighted mean of the nearest nodes' joints, before the chart: 0.87°, 0.90°, 5.22°).
+    for (scenario, metric, bound, gain, n) in [
+        ("planar2", "rp-l2", 1.0, 0.35, 200),
+        ("planar2", "img-l2", 1.0, 0.35, 40),
+        ("crs_a465", "rp-l2", 2.5, 0.35, 200),
+    ] {
         let roadmap = dir.path().join(format!("{scenario}-{metric}.vrm"));
         vrm_ok(&[
             "-q",
@@ -124,6 +172,35 @@ fn visual_ik_recovers_the_joints_of_new_images() {
             failures.push(format!(
                 "{scenario} {metric}: median error {median:.2} deg, more than {gain} of the nearest node's {nearest:.2} deg"
             ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Issue 12's measure of visual IK on 3-D arms: the median over new poses of each pose's
+/// largest joint error, at 3,000 nodes (about 14° between samples on crs_a465), at most
+/// 4° on crs_a465 and on elbow_3cam (three cameras: 640×480 worked at 128×96, 128×96,
+/// 96×96). Measured on 200 poses: crs_a465 2.2°, elbow_3cam 2.4° (the nearest nodes'
+/// weighted mean, before the local chart: 8.2° and 10.7°).
+#[test]
+fn visual_ik_on_3d_arms_is_within_four_degrees_at_3000_nodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    for scenario in ["crs_a465", "elbow_3cam"] {
+        let roadmap = simulated_roadmap(scenario, 3000, dir.path());
+        let (queries, truth) = simulate_queries(scenario, dir.path(), 100);
+        let (errors, charted) = largest_errors(&roadmap, &queries, &truth, scenario);
+        let median = errors[errors.len() / 2];
+        eprintln!(
+            "{scenario}: median largest joint error {median:.2} deg over {} poses ({charted} on the chart), 90 % {:.1} deg",
+            errors.len(),
+            errors[errors.len() * 9 / 10]
+        );
+        if median > 4.0 {
+            failures.push(format!("{scenario}: median largest joint error {median:.2} > 4 deg"));
+        }
+        if charted < errors.len() * 9 / 10 {
+            failures.push(format!("{scenario}: only {charted} of {} poses located on the chart", errors.len()));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
@@ -166,4 +243,25 @@ fn ik_at_20000_nodes_is_within_two_degrees() {
     let median = median_error(&roadmap, &queries, &truth, None);
     eprintln!("planar2 rp-l2 n=20000: median joint error {median:.3} deg");
     assert!(median <= 2.0, "median error {median:.3} > 2 deg");
+}
+
+/// Issue 12's target at 20,000 nodes on the 3-D arms: the median of each new pose's
+/// largest joint error at most 2°. Minutes (elbow_3cam's 640×480 camera):
+/// `cargo test --release -p vrm_cli --test cli ik_on_3d_arms_at_20000 -- --ignored --nocapture`.
+#[test]
+#[ignore = "minutes: 20,000-node roadmaps of two 3-D arms"]
+fn ik_on_3d_arms_at_20000_nodes_is_within_two_degrees() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    for scenario in ["crs_a465", "elbow_3cam"] {
+        let roadmap = simulated_roadmap(scenario, 20000, dir.path());
+        let (queries, truth) = simulate_queries(scenario, dir.path(), 200);
+        let (errors, charted) = largest_errors(&roadmap, &queries, &truth, scenario);
+        let median = errors[errors.len() / 2];
+        eprintln!("{scenario} n=20000: median largest joint error {median:.2} deg ({charted} of 200 on the chart)");
+        if median > 2.0 {
+            failures.push(format!("{scenario}: median largest joint error {median:.2} > 2 deg"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }

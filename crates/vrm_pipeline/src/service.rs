@@ -446,8 +446,9 @@ impl PlanState {
         })
     }
 
-    /// Locates query frame sets on the roadmap (visual IK on the local chart of `k`
-    /// nodes); `what` names the queries in errors.
+    /// Locates query frame sets on the roadmap (visual IK, [`vrm_core::ik::locate`]: the
+    /// `k` nearest nodes reported, the joints on the local chart); `what` names the
+    /// queries in errors.
     pub fn locate(
         &self,
         frames: &[FrameSet],
@@ -471,7 +472,10 @@ impl PlanState {
             .zip(&features)
             .enumerate()
             .map(|(index, ((fs, p), features))| {
-                let estimate = vrm_core::ik::locate(&self.roadmap, features, k);
+                let foregrounds: Vec<vrm_core::image::RgbImage> =
+                    p.views.iter().map(|v| v.foreground.clone()).collect();
+                let options = vrm_core::ik::LocateOptions { k, ..Default::default() };
+                let estimate = vrm_core::ik::locate(&self.roadmap, features, Some(&foregrounds), &options);
                 let truth = fs.joints.as_ref().filter(|j| j.names == self.roadmap.joint_names());
                 let max_error_deg = estimate.joints.as_ref().zip(truth).map(|(est, t)| {
                     est.iter()
@@ -487,6 +491,7 @@ impl PlanState {
                         .joints
                         .map(|positions| Joints { names: self.roadmap.joint_names().to_vec(), positions }),
                     max_error_deg,
+                    joints_from: estimate.joints_from,
                 };
                 (p, result)
             })
@@ -681,7 +686,7 @@ impl PlanService {
         }
     }
 
-    /// Locates query frame sets (visual IK on the local chart of `k` nodes).
+    /// Locates query frame sets (visual IK: see [`PlanState::locate`]).
     pub fn locate(&self, frames: &[FrameSet], k: usize, what: &str) -> Result<Vec<IkResult>, PipelineError> {
         let state = self.read();
         let located = state.locate(frames, k, what)?;

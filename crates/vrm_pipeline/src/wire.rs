@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 
 use base64::Engine as _;
 use serde::{Deserialize, Serialize};
+use vrm_core::ik::JointsSource;
 use vrm_core::plan::PlanStatus;
 use vrm_core::{FrameSet, View};
 
@@ -84,6 +85,10 @@ pub struct IkResult {
     pub joints: Option<Joints>,
     /// When the query carries its true joints: the largest joint error, degrees.
     pub max_error_deg: Option<f64>,
+    /// How the joints were estimated: `chart` (the local chart of the images in the
+    /// joints) or `neighbors` (the nearest nodes' weighted mean); absent without joints.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints_from: Option<JointsSource>,
 }
 
 /// The pixel format of a [`WireImage`].
@@ -345,10 +350,20 @@ mod tests {
             neighbors: vec![Neighbor { node: 17, weight: 0.625 }, Neighbor { node: 912, weight: 0.375 }],
             joints: Some(Joints { names: vec!["j1".into(), "j2".into()], positions: vec![0.5, 1.125] }),
             max_error_deg: None,
+            joints_from: Some(JointsSource::Chart),
         };
-        let golden = r#"{"query":0,"time_ns":1700000000123456789,"neighbors":[{"node":17,"weight":0.625},{"node":912,"weight":0.375}],"joints":{"names":["j1","j2"],"positions":[0.5,1.125]},"max_error_deg":null}"#;
+        let golden = r#"{"query":0,"time_ns":1700000000123456789,"neighbors":[{"node":17,"weight":0.625},{"node":912,"weight":0.375}],"joints":{"names":["j1","j2"],"positions":[0.5,1.125]},"max_error_deg":null,"joints_from":"chart"}"#;
         assert_eq!(serde_json::to_string(&result).unwrap(), golden);
         assert_eq!(serde_json::from_str::<IkResult>(golden).unwrap(), result);
+        // Results of earlier versions (no `joints_from`) still decode; `neighbors` is the
+        // other source's name.
+        let earlier = golden.replace(r#","joints_from":"chart""#, "");
+        assert_eq!(
+            serde_json::from_str::<IkResult>(&earlier).unwrap(),
+            IkResult { joints_from: None, ..result.clone() }
+        );
+        let averaged = IkResult { joints_from: Some(JointsSource::Neighbors), ..result };
+        assert!(serde_json::to_string(&averaged).unwrap().ends_with(r#""joints_from":"neighbors"}"#));
     }
 
     #[test]

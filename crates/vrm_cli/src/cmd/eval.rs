@@ -117,8 +117,7 @@ pub struct PlanArgs {
     /// options above.
     #[arg(long, value_delimiter = ',', value_parser = parse_format)]
     pub formats: Vec<Format>,
-    /// Nodes on the local chart of each query pose for the visual IK figures (as `vrm ik
-    /// --k`).
+    /// Nearest nodes of each query pose for the visual IK figures (as `vrm ik --k`).
     #[arg(long, default_value_t = 6)]
     pub ik_k: usize,
     /// Print the report as one JSON object (with every pair's outcome).

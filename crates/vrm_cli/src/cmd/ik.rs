@@ -18,7 +18,8 @@ pub struct Args {
     pub roadmap: PathBuf,
     /// The query recording: one or more frame sets with the roadmap's cameras.
     pub queries: PathBuf,
-    /// Nodes on the local chart of each query.
+    /// Nearest nodes reported with their weights (and averaged when no local chart can be
+    /// fitted; the chart itself is fitted on the 60 nearest).
     #[arg(long, default_value_t = 6)]
     pub k: usize,
     #[command(flatten)]
@@ -62,8 +63,13 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
             },
         );
         let error = result.max_error_deg.map_or_else(String::new, |e| format!("  (max error {e:.2}°)"));
+        let from = match result.joints_from {
+            Some(vrm_core::ik::JointsSource::Chart) => " on the local chart",
+            Some(vrm_core::ik::JointsSource::Neighbors) => " from the nearest nodes",
+            None => "",
+        };
         print_line(&format!(
-            "query {} at {} ns: {joints}{error}  nodes {}",
+            "query {} at {} ns: {joints}{from}{error}  nodes {}",
             result.query,
             result.time_ns,
             near.join(" ")

@@ -1,15 +1,31 @@
 //! Visual inverse kinematics: locate a new image on the roadmap.
 //!
-//! The query's `k` nearest nodes span a patch of the manifold (a local chart). The query
-//! is written as an affine combination of them with the weights of locally linear
-//! embedding — minimise `‖x − Σ w_j x_j‖²` subject to `Σ w_j = 1`, regularised — then
-//! negative weights are clipped and the rest renormalised, so the estimate stays inside
-//! the patch. When the nodes have joints, the estimated joints are the weighted circular
-//! mean of theirs (`atan2(Σ w sin q, Σ w cos q)` per joint). `st-hausdorff` has no
-//! vectors: its weights are inverse distances.
+//! The query's `k` nearest nodes (by the roadmap's metric) are reported with weights:
+//! those of locally linear embedding — minimise `‖x − Σ w_j x_j‖²` subject to
+//! `Σ w_j = 1`, regularised, negative weights clipped and the rest renormalised (for
+//! `st-hausdorff`, which has no vectors, inverse distances).
+//!
+//! When the nodes have joints, the joints are estimated on the **local chart**
+//! ([`chart_joints`]): an affine model of the images in the joints, fitted on the query's
+//! [`LocateOptions::chart_nodes`] nearest nodes, each weighted by a Gaussian of its
+//! distance, and inverted at the query. The images are the foregrounds blurred by a
+//! Gaussian ([`chart_vector`]): raw silhouettes are not a differentiable function of the
+//! joints, blurred ones are. The nodes are first split into **branches** — groups whose
+//! joints lie within [`ALIAS_RADIUS`] of each other — because images alone may not tell
+//! two poses apart (an arm mirrored through its base looks almost the same); a chart is
+//! fitted on each branch with a wider blur ([`LocateOptions::branch_blur`]), the branch
+//! whose chart explains the query best (smallest residual) is kept, and its chart at the
+//! finer blur gives the joints. Without the query's foregrounds, or when no chart can be
+//! fitted, the joints are the weighted circular mean of the `k` nodes' joints on the
+//! nearest node's branch ([`JointsSource`] says which).
+//!
+//! Measured (issue 12; `vrm ik` on 200 new poses, 3,000 nodes, rp-l2, median of each
+//! pose's largest joint error): crs_a465 8.2° with the weighted mean → 2.2° on the chart,
+//! 41 → 0 poses on the mirrored branch; elbow_3cam (three cameras 640×480, 128×96, 96×96)
+//! 10.7° → 2.2°.
 //!
 //! ```
-//! use vrm_core::ik::{circular_mean, lle_weights};
+//! use vrm_core::ik::{chart_joints, circular_mean, lle_weights};
 //!
 //! // The midpoint of two points is their equal mix.
 //! let w = lle_weights(&[1.0, 0.0], &[vec![0.0, 0.0], vec![2.0, 0.0]], 1e-3);
@@ -17,15 +33,78 @@
 //! // The circular mean of 350 and 10 degrees is 0, not 180.
 //! let m = circular_mean(&[350f64.to_radians(), 10f64.to_radians()], &[0.5, 0.5]);
 //! assert!(m.abs() < 1e-9);
+//! // Images x = (2q, q) of one joint: the chart inverts them between and beyond nodes.
+//! let nodes: Vec<Vec<f32>> = vec![vec![0.0, 0.0], vec![0.2, 0.1], vec![0.4, 0.2]];
+//! let refs: Vec<&[f32]> = nodes.iter().map(Vec::as_slice).collect();
+//! let joints = vec![vec![0.0], vec![0.1], vec![0.2]];
+//! let at = chart_joints(&[0.5, 0.25], &refs, &joints, &[1.0; 3], 2.0).unwrap();
+//! assert!((at.joints[0] - 0.25).abs() < 1e-6);
 //! ```
 
+mod blur;
+mod chart;
+
+use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::image::RgbImage;
 use crate::roadmap::{QueryFeatures, Roadmap};
 
-/// A neighbour whose joints differ from the nearest node's by more than this (radians,
-/// in any joint) is taken for a visual alias and left out of the joint average.
+pub use blur::{blurred_samples, chart_vector};
+pub use chart::{chart_joints, ChartEstimate};
+
+/// Nodes whose joints differ from a branch's first node by no more than this (radians,
+/// in every joint) are on its branch; farther ones are taken for visual aliases.
 pub const ALIAS_RADIUS: f64 = 0.6;
+
+/// How [`locate`] works.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LocateOptions {
+    /// Nearest nodes reported with their weights, and averaged when no chart can be
+    /// fitted (default 6).
+    pub k: usize,
+    /// Nearest nodes the local chart is fitted on (default 60).
+    pub chart_nodes: usize,
+    /// A node at distance `d` from the query weighs `exp(−chart_kernel · (d / d_max)²)`,
+    /// `d_max` the farthest chart node's distance (default 8: the chart's weight is on
+    /// its nearest fifth or so).
+    pub chart_kernel: f64,
+    /// Blur of the chart's images, σ as a fraction of each view's longer side (default
+    /// 0.08: 8 px on a 100 px view).
+    pub chart_blur: f64,
+    /// Blur of the images that choose the branch (default 0.16).
+    pub branch_blur: f64,
+    /// Fewest nodes a branch needs for its chart (default 5).
+    pub min_branch_nodes: usize,
+    /// A chart's solution may lie this many times the chart's extent from its nodes'
+    /// mean (default 1.5; farther is not trusted).
+    pub reach: f64,
+}
+
+impl Default for LocateOptions {
+    fn default() -> Self {
+        Self {
+            k: 6,
+            chart_nodes: 60,
+            chart_kernel: 8.0,
+            chart_blur: 0.08,
+            branch_blur: 0.16,
+            min_branch_nodes: 5,
+            reach: 1.5,
+        }
+    }
+}
+
+/// Where an estimate's joints come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointsSource {
+    /// The local chart of the branch that explains the query best.
+    Chart,
+    /// The weighted circular mean of the nearest nodes' joints (no chart could be fitted,
+    /// or the query's foregrounds were not given).
+    Neighbors,
+}
 
 /// One node of an IK estimate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -45,68 +124,142 @@ pub struct IkEstimate {
     pub neighbors: Vec<Weighted>,
     /// The estimated joints, when the roadmap's nodes have joints.
     pub joints: Option<Vec<f64>>,
+    /// How the joints were estimated (`None` without joints).
+    pub joints_from: Option<JointsSource>,
 }
 
-/// Locates a query among its `k` nearest nodes (see the [module docs](self)).
+/// Locates a query among the roadmap's nodes (see the [module docs](self));
+/// `foregrounds` are the query's preprocessed views (in the roadmap's camera order), for
+/// the local chart.
 #[must_use]
-pub fn locate(roadmap: &Roadmap, query: &QueryFeatures, k: usize) -> IkEstimate {
-    let near = roadmap.nearest(query, k.max(1), |_| true);
+pub fn locate(
+    roadmap: &Roadmap,
+    query: &QueryFeatures,
+    foregrounds: Option<&[RgbImage]>,
+    options: &LocateOptions,
+) -> IkEstimate {
+    let k = options.k.max(1);
+    let wide = roadmap.nearest(query, k.max(options.chart_nodes), |_| true);
+    let near = &wide[..k.min(wide.len())];
     let weights: Vec<f64> = match query {
         QueryFeatures::Vector(q) | QueryFeatures::Image(q) => {
             let nodes: Vec<Vec<f32>> = near.iter().filter_map(|n| roadmap.node_vector(n.id as usize)).collect();
             if nodes.len() == near.len() {
                 lle_weights(q, &nodes, 1e-3)
             } else {
-                inverse_distance(&near)
+                inverse_distance(near)
             }
         }
-        QueryFeatures::Shapes(_) => inverse_distance(&near),
+        QueryFeatures::Shapes(_) => inverse_distance(near),
     };
     let neighbors: Vec<Weighted> = near
         .iter()
         .zip(&weights)
         .map(|(n, &weight)| Weighted { node: n.id as usize, weight, distance: n.dist })
         .collect();
-    let joints = neighbors
+    let joints_of = |id: u32| roadmap.nodes().get(id as usize).and_then(|n| n.joints.clone()).filter(|j| !j.is_empty());
+    let Some(per_node) = near.iter().map(|n| joints_of(n.id)).collect::<Option<Vec<Vec<f64>>>>() else {
+        return IkEstimate { neighbors, joints: None, joints_from: None };
+    };
+    let chart = foregrounds.and_then(|fg| {
+        let wide_joints = wide.iter().map(|n| joints_of(n.id)).collect::<Option<Vec<_>>>()?;
+        chart_estimate(roadmap, &wide, &wide_joints, fg, options)
+    });
+    let (joints, from) = match chart {
+        Some(joints) => (joints, JointsSource::Chart),
+        None => (branch_mean(&per_node, &weights), JointsSource::Neighbors),
+    };
+    IkEstimate { neighbors, joints: Some(joints), joints_from: Some(from) }
+}
+
+/// The weighted circular mean of the nodes' joints on the first node's branch.
+fn branch_mean(per_node: &[Vec<f64>], weights: &[f64]) -> Vec<f64> {
+    // Neighbours in image space that are far from the nearest one in joint space are
+    // visual aliases (poses the cameras cannot tell apart, such as an arm mirrored
+    // through its base): averaging across them would land between the branches, so
+    // only the nearest node's branch is averaged.
+    let branch: Vec<f64> =
+        per_node.iter().zip(weights).map(|(q, &w)| if same_branch(q, &per_node[0]) { w } else { 0.0 }).collect();
+    let total: f64 = branch.iter().sum();
+    let w: Vec<f64> = if total > 0.0 {
+        branch.iter().map(|v| v / total).collect()
+    } else {
+        (0..branch.len()).map(|i| f64::from(u8::from(i == 0))).collect()
+    };
+    let dof = per_node[0].len();
+    (0..dof)
+        .map(|d| {
+            let angles: Vec<f64> = per_node.iter().map(|q| q.get(d).copied().unwrap_or(0.0)).collect();
+            circular_mean(&angles, &w)
+        })
+        .collect()
+}
+
+/// Whether two poses are within [`ALIAS_RADIUS`] of each other in every joint.
+fn same_branch(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| crate::features::circular_distance(*x, *y) <= ALIAS_RADIUS)
+}
+
+/// The joints on the chart of the branch (of the `wide` nodes, nearest first) whose
+/// chart at the branch blur explains the query best, refined at the chart blur; `None`
+/// when no branch has a chart.
+fn chart_estimate(
+    roadmap: &Roadmap,
+    wide: &[crate::knn::Neighbor],
+    joints: &[Vec<f64>],
+    foregrounds: &[RgbImage],
+    options: &LocateOptions,
+) -> Option<Vec<f64>> {
+    let node_images: Vec<Vec<RgbImage>> =
+        wide.iter().map(|n| roadmap.try_foregrounds(n.id as usize).ok()).collect::<Option<_>>()?;
+    let far = f64::from(wide.last()?.dist);
+    let kernel: Vec<f64> = wide
         .iter()
-        .map(|w| roadmap.nodes().get(w.node).and_then(|n| n.joints.clone()))
-        .collect::<Option<Vec<Vec<f64>>>>()
-        .filter(|j| !j.is_empty())
-        .map(|per_node| {
-            // Neighbours in image space that are far from the nearest one in joint space
-            // are visual aliases (poses the cameras cannot tell apart, such as an arm
-            // mirrored through its base): averaging across them would land between the
-            // branches, so only the nearest node's branch is averaged.
-            let branch: Vec<f64> = per_node
-                .iter()
-                .zip(&weights)
-                .map(|(q, &w)| {
-                    let far = q
-                        .iter()
-                        .zip(&per_node[0])
-                        .any(|(a, b)| crate::features::circular_distance(*a, *b) > ALIAS_RADIUS);
-                    if far {
-                        0.0
-                    } else {
-                        w
-                    }
-                })
-                .collect();
-            let total: f64 = branch.iter().sum();
-            let w: Vec<f64> = if total > 0.0 {
-                branch.iter().map(|v| v / total).collect()
-            } else {
-                (0..branch.len()).map(|i| f64::from(u8::from(i == 0))).collect()
-            };
-            let dof = per_node[0].len();
-            (0..dof)
-                .map(|d| {
-                    let angles: Vec<f64> = per_node.iter().map(|q| q.get(d).copied().unwrap_or(0.0)).collect();
-                    circular_mean(&angles, &w)
-                })
-                .collect()
-        });
-    IkEstimate { neighbors, joints }
+        .map(|n| {
+            let d = if far > 0.0 { f64::from(n.dist) / far } else { 0.0 };
+            (-options.chart_kernel * d * d).exp()
+        })
+        .collect();
+    let vectors = |fraction: f64, members: &[usize]| -> Vec<Vec<f32>> {
+        members.par_iter().map(|&i| chart_vector(&node_images[i], fraction)).collect()
+    };
+    let fit = |query: &[f32], vecs: &[Vec<f32>], members: &[usize]| {
+        let refs: Vec<&[f32]> = vecs.iter().map(Vec::as_slice).collect();
+        let js: Vec<Vec<f64>> = members.iter().map(|&i| joints[i].clone()).collect();
+        let ws: Vec<f64> = members.iter().map(|&i| kernel[i]).collect();
+        chart_joints(query, &refs, &js, &ws, options.reach)
+    };
+    let coarse_query = chart_vector(foregrounds, options.branch_blur);
+    let mut best: Option<(f64, Vec<usize>, Vec<f64>)> = None;
+    for members in branches(joints) {
+        if members.len() < options.min_branch_nodes.max(1) {
+            continue;
+        }
+        if let Some(c) = fit(&coarse_query, &vectors(options.branch_blur, &members), &members) {
+            if best.as_ref().is_none_or(|(residual, ..)| c.residual < *residual) {
+                best = Some((c.residual, members, c.joints));
+            }
+        }
+    }
+    let (_, members, coarse) = best?;
+    let fine = fit(&chart_vector(foregrounds, options.chart_blur), &vectors(options.chart_blur, &members), &members);
+    Some(fine.map_or(coarse, |c| c.joints))
+}
+
+/// Splits nodes (nearest first) into branches: the first node not yet on a branch starts
+/// one, with every node not yet on a branch within [`ALIAS_RADIUS`] of it.
+fn branches(joints: &[Vec<f64>]) -> Vec<Vec<usize>> {
+    let mut taken = vec![false; joints.len()];
+    let mut out = Vec::new();
+    while let Some(seed) = taken.iter().position(|t| !t) {
+        let members: Vec<usize> =
+            (0..joints.len()).filter(|&i| !taken[i] && same_branch(&joints[i], &joints[seed])).collect();
+        for &i in &members {
+            taken[i] = true;
+        }
+        out.push(members);
+    }
+    out
 }
 
 fn inverse_distance(near: &[crate::knn::Neighbor]) -> Vec<f64> {
