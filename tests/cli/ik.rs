@@ -107,15 +107,15 @@ fn largest_errors(
 }
 
 /// Simulates `scenario` with `samples` poses (seed 1) and builds its roadmap with the
-/// defaults, in `dir`.
-fn simulated_roadmap(scenario: &str, samples: usize, dir: &std::path::Path) -> std::path::PathBuf {
+/// defaults, in `dir`: the roadmap and `vrm build --json`'s summary.
+fn simulated_roadmap(scenario: &str, samples: usize, dir: &std::path::Path) -> (std::path::PathBuf, serde_json::Value) {
     let rec = dir.join(format!("{scenario}-{samples}.mcap"));
     let bg = dir.join(format!("{scenario}-bg.mcap"));
     let n = samples.to_string();
     vrm_ok(&["-q", "simulate", scenario, "--samples", &n, "--seed", "1", "--out", arg(&rec), "--background", arg(&bg)]);
     let roadmap = dir.join(format!("{scenario}-{samples}.vrm"));
-    vrm_ok(&["-q", "build", arg(&rec), "--background", arg(&bg), "--out", arg(&roadmap)]);
-    roadmap
+    let summary = vrm_ok(&["-q", "build", arg(&rec), "--background", arg(&bg), "--out", arg(&roadmap), "--json"]);
+    (roadmap, serde_json::from_str(summary.trim()).unwrap())
 }
 
 fn simulate_queries(scenario: &str, dir: &std::path::Path, n: usize) -> (std::path::PathBuf, Vec<Vec<f64>>) {
@@ -177,17 +177,30 @@ fn visual_ik_recovers_the_joints_of_new_images() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Issue 12's measure of visual IK on 3-D arms: the median over new poses of each pose's
-/// largest joint error, at 3,000 nodes (about 14° between samples on crs_a465), at most
-/// 4° on crs_a465 and on elbow_3cam (three cameras: 640×480 worked at 128×96, 128×96,
+/// Issue 12 on 3-D arms at 3,000 nodes (about 14° between samples on crs_a465): the
+/// estimated DOF is 3, and visual IK's median over new poses of each pose's largest joint
+/// error is at most 4°, on crs_a465 and on elbow_3cam (three cameras: 640×480 worked at 128×96, 128×96,
 /// 96×96). Measured on 200 poses: crs_a465 2.2°, elbow_3cam 2.4° (the nearest nodes'
 /// weighted mean, before the local chart: 8.2° and 10.7°).
 #[test]
-fn visual_ik_on_3d_arms_is_within_four_degrees_at_3000_nodes() {
+fn three_dof_and_visual_ik_within_four_degrees_on_3d_arms_at_3000_nodes() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
     for scenario in ["crs_a465", "elbow_3cam"] {
-        let roadmap = simulated_roadmap(scenario, 3000, dir.path());
+        let (roadmap, summary) = simulated_roadmap(scenario, 3000, dir.path());
+        // Issue 12's DOF claim on these arms at 3,000 nodes (elbow_3cam read 4 when the
+        // scree was taken on 5x5 area averages: r(3) = 0.105; blurred, 0.081).
+        let residual = &summary["residual_variance"];
+        eprintln!(
+            "{scenario}: estimated DOF {} (r(2) {}, r(3) {})",
+            summary["estimated_dof"], residual[1], residual[2]
+        );
+        if summary["estimated_dof"] != 3 {
+            failures.push(format!(
+                "{scenario}: estimated DOF {} at 3,000 nodes, not 3: {summary}",
+                summary["estimated_dof"]
+            ));
+        }
         let (queries, truth) = simulate_queries(scenario, dir.path(), 100);
         let (errors, charted) = largest_errors(&roadmap, &queries, &truth, scenario);
         let median = errors[errors.len() / 2];
@@ -254,7 +267,7 @@ fn ik_on_3d_arms_at_20000_nodes_is_within_two_degrees() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
     for scenario in ["crs_a465", "elbow_3cam"] {
-        let roadmap = simulated_roadmap(scenario, 20000, dir.path());
+        let (roadmap, _) = simulated_roadmap(scenario, 20000, dir.path());
         let (queries, truth) = simulate_queries(scenario, dir.path(), 200);
         let (errors, charted) = largest_errors(&roadmap, &queries, &truth, scenario);
         let median = errors[errors.len() / 2];

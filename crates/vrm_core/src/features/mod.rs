@@ -42,6 +42,7 @@
 //! assert_eq!((rp.n, rp.dim), (2, 64));
 //! ```
 
+mod blur;
 mod data;
 pub mod hash;
 mod hausdorff;
@@ -55,6 +56,7 @@ mod simd;
 
 use serde::{Deserialize, Serialize};
 
+pub use blur::{blurred_samples, blurred_vector};
 pub use data::{FeatureData, SharedBytes};
 pub use hausdorff::{hausdorff, st_distance, st_embedding, st_features, StFeatures};
 pub use image::{image_vector, img_l2_features, views_dim};

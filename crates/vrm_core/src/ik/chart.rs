@@ -1,7 +1,7 @@
 //! The local chart of visual IK: an affine model of the images in the joints, fitted on
 //! nodes near the query and inverted at the query.
 //!
-//! Near a node, images blurred at the scale of the chart ([`super::blur`]) are to first
+//! Near a node, images blurred at the scale of the chart ([`crate::features::blurred_vector`]) are to first
 //! order an affine function of the joints, `x ≈ x̄ + J (q − q̄)`, with `q̄` and `x̄` the
 //! weighted means of the chart's nodes. With the nodes' joints known, `J` (image
 //! dimensions × joints) is the weighted least-squares fit `J = M S⁻¹`, `S = Σ w Δq Δqᵀ`,

@@ -9,7 +9,7 @@
 //! ([`chart_joints`]): an affine model of the images in the joints, fitted on the query's
 //! [`LocateOptions::chart_nodes`] nearest nodes, each weighted by a Gaussian of its
 //! distance, and inverted at the query. The images are the foregrounds blurred by a
-//! Gaussian ([`chart_vector`]): raw silhouettes are not a differentiable function of the
+//! Gaussian ([`blurred_vector`]): raw silhouettes are not a differentiable function of the
 //! joints, blurred ones are. The nodes are first split into **branches** — groups whose
 //! joints lie within [`ALIAS_RADIUS`] of each other — because images alone may not tell
 //! two poses apart (an arm mirrored through its base looks almost the same); a chart is
@@ -41,16 +41,15 @@
 //! assert!((at.joints[0] - 0.25).abs() < 1e-6);
 //! ```
 
-mod blur;
 mod chart;
 
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::features::blurred_vector;
 use crate::image::RgbImage;
 use crate::roadmap::{QueryFeatures, Roadmap};
 
-pub use blur::{blurred_samples, chart_vector};
 pub use chart::{chart_joints, ChartEstimate};
 
 /// Nodes whose joints differ from a branch's first node by no more than this (radians,
@@ -221,7 +220,7 @@ fn chart_estimate(
         })
         .collect();
     let vectors = |fraction: f64, members: &[usize]| -> Vec<Vec<f32>> {
-        members.par_iter().map(|&i| chart_vector(&node_images[i], fraction)).collect()
+        members.par_iter().map(|&i| blurred_vector(&node_images[i], fraction)).collect()
     };
     let fit = |query: &[f32], vecs: &[Vec<f32>], members: &[usize]| {
         let refs: Vec<&[f32]> = vecs.iter().map(Vec::as_slice).collect();
@@ -229,7 +228,7 @@ fn chart_estimate(
         let ws: Vec<f64> = members.iter().map(|&i| kernel[i]).collect();
         chart_joints(query, &refs, &js, &ws, options.reach)
     };
-    let coarse_query = chart_vector(foregrounds, options.branch_blur);
+    let coarse_query = blurred_vector(foregrounds, options.branch_blur);
     let mut best: Option<(f64, Vec<usize>, Vec<f64>)> = None;
     for members in branches(joints) {
         if members.len() < options.min_branch_nodes.max(1) {
@@ -242,7 +241,7 @@ fn chart_estimate(
         }
     }
     let (_, members, coarse) = best?;
-    let fine = fit(&chart_vector(foregrounds, options.chart_blur), &vectors(options.chart_blur, &members), &members);
+    let fine = fit(&blurred_vector(foregrounds, options.chart_blur), &vectors(options.chart_blur, &members), &members);
     Some(fine.map_or(coarse, |c| c.joints))
 }
 

@@ -11,14 +11,16 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dimension::{estimate_dof, local_pca_scree, mle_dimension, DofRule, ScreeOptions};
+use crate::dimension::{estimate_dof, local_pca_scree, mle_dimension, DofRule, Scree, ScreeOptions};
 use crate::features::{
     image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RpConfig, ShiTomasiParams,
     VectorDistance, ViewWeighting,
 };
 use crate::knn::{brute_force, exact_l2, nn_descent, rerank, sampled_recall, ExactOptions, KnnGraph, NnDescentOptions};
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
-use crate::roadmap::model::{BuildParams, CameraView, DimensionEstimate, Node, Roadmap, TrackedStore, ViewStore};
+use crate::roadmap::model::{
+    BuildParams, CameraView, DimensionEstimate, DimensionScale, Node, Roadmap, TrackedStore, ViewStore,
+};
 
 /// Errors building a roadmap; each names the frame (time) or parameter at fault.
 #[derive(Debug, thiserror::Error)]
@@ -71,15 +73,27 @@ pub struct BuildOptions {
     pub scree: ScreeOptions,
     /// How the estimated DOF is read off the scree.
     pub dof_rule: DofRule,
-    /// For the image metrics (`img-l2`, `rp-l2`, `st-hausdorff`), the scree is computed
-    /// on the foregrounds area-averaged to this many pixels per side and view (default
-    /// 5; 0 = on the metric's own vectors). Images of a moving edge form a manifold that
-    /// is nowhere differentiable (the L2 distance grows as the square root of the
-    /// motion, Donoho & Grimes 2005), so the local PCA of raw foregrounds sees no tangent
-    /// plane and reports far too many dimensions (6 for the planar 2-link arm); smoothed
-    /// at the scale of a neighbourhood the manifold is smooth and its dimension shows.
-    /// The roadmap's neighbourhoods stay those of the metric.
-    pub dimension_resolution: u32,
+    /// For the image metrics (`img-l2`, `rp-l2`, `st-hausdorff`), the scree (and the
+    /// maximum-likelihood dimension) are computed on the foregrounds blurred by a Gaussian
+    /// of σ = a fraction of each view's longer side and sampled every σ pixels
+    /// ([`crate::features::blurred_vector`]), at each of these fractions (default 0.04,
+    /// 0.08, 0.16: 4, 8 and 16 px on a 100 px view); the estimate is the smallest DOF any
+    /// of them reads (ties: the clearest drop `r(d − 1) / r(d)`), and its scree is the
+    /// roadmap's. Empty = on the metric's own vectors.
+    ///
+    /// Images of a moving edge form a manifold that is nowhere differentiable (the L2
+    /// distance grows as the square root of the motion, Donoho & Grimes 2005), so the
+    /// local PCA of raw foregrounds sees no tangent plane and reports far too many
+    /// dimensions (6 for the planar 2-link arm); blurred at the scale of a neighbourhood
+    /// the manifold is smooth and its dimension shows. Which blur is that scale depends on
+    /// how dense the roadmap is, and a blur off that scale only adds dimensions (too fine
+    /// for the neighbourhoods: the edges' non-differentiability; too coarse: detail below
+    /// the blur): measured (issue 12), 0.16 is right at 3,000 nodes and reads 3 DOF for
+    /// the 2-DOF arms at 20,000, where 0.04 and 0.08 are right; 0.04 reads 4–5 on the 3-DOF
+    /// arms at 3,000. (Until issue 12 the scree was taken on 5×5 area averages: a
+    /// three-camera arm read 4 DOF at 3,000 nodes.) The roadmap's neighbourhoods stay those
+    /// of the metric.
+    pub dimension_blurs: Vec<f64>,
     /// For the L2 metrics, an approximate graph by NN-descent (seeded, deterministic)
     /// instead of the exact one: for very large roadmaps (default false).
     pub approximate: bool,
@@ -96,7 +110,7 @@ impl Default for BuildOptions {
             st_candidates: 80,
             scree: ScreeOptions::default(),
             dof_rule: DofRule::default(),
-            dimension_resolution: 5,
+            dimension_blurs: vec![0.04, 0.08, 0.16],
             approximate: false,
         }
     }
@@ -346,17 +360,45 @@ impl RoadmapBuilder {
         };
         let start = Instant::now();
         let image_metric = options.metric.implementation().is_image_metric();
-        let dim_features = if image_metric && options.dimension_resolution > 0 {
-            self.smooth_features(options.dimension_resolution)?
+        let blurs: Vec<Option<f64>> = if image_metric && !options.dimension_blurs.is_empty() {
+            options.dimension_blurs.iter().map(|&b| Some(b)).collect()
         } else {
-            features.clone()
+            vec![None]
         };
-        let scree = local_pca_scree(&dim_features, &graph, &options.scree)?;
-        let estimated_dof = estimate_dof(&scree, options.dof_rule);
-        let mle = mle_dimension(&dim_features, &graph, &options.scree)?;
+        let mut scales = Vec::with_capacity(blurs.len());
+        // (DOF, its drop ratio, scree, MLE, blur) of the scale kept so far.
+        type Kept = (usize, f64, Scree, Option<f64>, Option<f64>);
+        let mut chosen: Option<Kept> = None;
+        for blur in blurs {
+            let blurred;
+            let x = match blur {
+                Some(b) => {
+                    blurred = self.blurred_features(b)?;
+                    &blurred
+                }
+                None => &features,
+            };
+            let scree = local_pca_scree(x, &graph, &options.scree)?;
+            let dof = estimate_dof(&scree, options.dof_rule);
+            let drop = drop_ratio(&scree.residual, dof);
+            scales.push(DimensionScale { blur, estimated_dof: dof, residual: scree.residual.clone() });
+            let better = chosen.as_ref().is_none_or(|(d, r, ..)| dof < *d || (dof == *d && drop > *r));
+            if better {
+                let mle = mle_dimension(x, &graph, &options.scree)?;
+                chosen = Some((dof, drop, scree, mle, blur));
+            }
+        }
+        let (estimated_dof, _, scree, mle, blur) =
+            chosen.ok_or_else(|| BuildError::Invalid("no scale to estimate the dimension at".into()))?;
         timings.dimension_ms = start.elapsed().as_secs_f64() * 1e3;
-        let dimension =
-            DimensionEstimate { residual: scree.residual.clone(), estimated_dof, neighborhoods: scree.used, mle };
+        let dimension = DimensionEstimate {
+            residual: scree.residual.clone(),
+            estimated_dof,
+            neighborhoods: scree.used,
+            mle,
+            blur,
+            scales: if scales.len() > 1 { scales } else { Vec::new() },
+        };
         // Each camera's image size, from its background model (a caller that knows the
         // encoded size, e.g. of JPEG decoded at a reduced scale, sets it afterwards).
         let mut cameras = self.cameras.clone().unwrap_or_default();
@@ -400,24 +442,18 @@ impl RoadmapBuilder {
         Ok((roadmap, BuildReport { timings, recall }))
     }
 
-    /// The foregrounds area-averaged down to `side × side` pixels per view: the vectors
-    /// the intrinsic dimension is estimated on for image metrics (see
-    /// [`BuildOptions::dimension_resolution`]).
-    fn smooth_features(&self, side: u32) -> Result<FeatureMatrix, BuildError> {
-        let n = self.nodes.len();
-        let sizes: Vec<(u32, u32)> = self.views.iter().map(|v| (side.min(v.width()), side.min(v.height()))).collect();
-        let dim: usize = sizes.iter().map(|(w, h)| *w as usize * *h as usize * 3).sum();
-        let mut x = FeatureMatrix::zeros(n, dim);
-        x.data.par_chunks_exact_mut(dim.max(1)).enumerate().try_for_each(|(i, row)| {
-            let images = self
-                .views
-                .iter()
-                .zip(&sizes)
-                .map(|(v, &(w, h))| Ok(crate::preprocess::resize_area(&v.try_foreground(i)?, w, h)))
-                .collect::<Result<Vec<_>, BuildError>>()?;
-            Ok::<_, BuildError>(image_vector(&images, &self.weights, row)?)
-        })?;
-        Ok(x)
+    /// The foregrounds of every node blurred by a Gaussian of σ = `fraction` of each
+    /// view's longer side ([`crate::features::blurred_vector`]): the vectors the intrinsic
+    /// dimension is estimated on for image metrics (see [`BuildOptions::dimension_blurs`]).
+    fn blurred_features(&self, fraction: f64) -> Result<FeatureMatrix, BuildError> {
+        let rows: Vec<Vec<f32>> = (0..self.nodes.len())
+            .into_par_iter()
+            .map(|i| {
+                let images = self.views.iter().map(|v| v.try_foreground(i)).collect::<Result<Vec<_>, _>>()?;
+                Ok(crate::features::blurred_vector(&images, fraction))
+            })
+            .collect::<Result<_, BuildError>>()?;
+        Ok(FeatureMatrix::from_rows(&rows)?)
     }
 
     /// The image vectors of every node ([`FeatureForm::Foregrounds`]), from the stored
@@ -432,6 +468,12 @@ impl RoadmapBuilder {
         })?;
         Ok(x)
     }
+}
+
+/// `r(d − 1) / r(d)` of a scree (`r(0) = 1`): how clearly it drops at `d`.
+fn drop_ratio(residual: &[f64], d: usize) -> f64 {
+    let at = |d: usize| if d == 0 { 1.0 } else { residual.get(d - 1).copied().unwrap_or(0.0) };
+    at(d.saturating_sub(1)) / at(d).max(1e-12)
 }
 
 /// Per-view scale of the image vectors (see [`ViewWeighting`]); the builder and query

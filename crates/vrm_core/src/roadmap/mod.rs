@@ -31,7 +31,7 @@ pub use build::{BuildError, BuildOptions, BuildReport, BuildTimings, RoadmapBuil
 pub use file::{RoadmapFileError, Section};
 pub use insert::PreparedInsertion;
 pub use model::{
-    BuildParams, CameraView, DimensionEstimate, InconsistentRoadmap, Node, Roadmap, RoadmapParts, TrackedStore,
-    ViewStore, FORMAT_VERSION,
+    BuildParams, CameraView, DimensionEstimate, DimensionScale, InconsistentRoadmap, Node, Roadmap, RoadmapParts,
+    TrackedStore, ViewStore, FORMAT_VERSION,
 };
 pub use query::{QueryError, QueryFeatures};

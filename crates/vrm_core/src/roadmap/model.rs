@@ -73,6 +73,25 @@ pub struct DimensionEstimate {
     /// roadmaps written before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mle: Option<f64>,
+    /// The blur the scree was taken at (σ as a fraction of each view's longer side, see
+    /// [`crate::roadmap::BuildOptions::dimension_blurs`]); absent for the metric's own
+    /// vectors and in roadmaps written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blur: Option<f64>,
+    /// The estimate at every blur tried (empty when one was).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scales: Vec<DimensionScale>,
+}
+
+/// The DOF estimate at one blur of [`DimensionEstimate::scales`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DimensionScale {
+    /// σ as a fraction of each view's longer side (`None`: the metric's own vectors).
+    pub blur: Option<f64>,
+    /// The DOF this scree reads.
+    pub estimated_dof: usize,
+    /// Its residual variance fractions for d = 1, 2, ...
+    pub residual: Vec<f64>,
 }
 
 /// A roadmap node: one frame set of the recording.

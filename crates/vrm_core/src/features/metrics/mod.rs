@@ -54,7 +54,7 @@ pub trait RoadmapMetric: Send + Sync + std::fmt::Debug {
     }
 
     /// True for an image metric, whose intrinsic dimension is estimated on the
-    /// smoothed foregrounds (see [`BuildOptions::dimension_resolution`]).
+    /// smoothed foregrounds (see [`BuildOptions::dimension_blurs`]).
     fn is_image_metric(&self) -> bool {
         false
     }

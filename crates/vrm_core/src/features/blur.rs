@@ -1,13 +1,14 @@
-//! The image vectors of the local chart: foregrounds blurred by a Gaussian and sampled
-//! on a grid of the blur's own scale.
+//! Smooth image vectors: foregrounds blurred by a Gaussian and sampled on a grid of the
+//! blur's own scale.
 //!
 //! Images of a moving silhouette are not a differentiable function of the joints (an
-//! edge crossing a pixel changes it by a step), so an affine chart fitted on raw or
-//! block-averaged pixels is biased; blurred by a Gaussian of a few pixels, the images are
-//! smooth at the scale of the roadmap's sample spacing and the chart is accurate (the
-//! measurements are in [`super`]'s docs). Sampling the blurred image every `σ` pixels
-//! keeps what the blur left (a Gaussian of width `σ` passes little above `1 / (2σ)`
-//! cycles a pixel) at `1 / σ²` of the pixels.
+//! edge crossing a pixel changes it by a step; the L2 distance grows as the square root
+//! of the motion, Donoho & Grimes 2005), so neither a local PCA (the intrinsic dimension,
+//! [`crate::dimension`]) nor an affine chart (visual IK, [`crate::ik`]) sees a tangent
+//! plane in raw or block-averaged pixels. Blurred by a Gaussian of a few pixels, the
+//! images are smooth at the scale of the roadmap's sample spacing. Sampling the blurred
+//! image every `σ` pixels keeps what the blur left (a Gaussian of width `σ` passes little
+//! above `1 / (2σ)` cycles a pixel) at `1 / σ²` of the pixels.
 
 use crate::image::RgbImage;
 
@@ -78,10 +79,10 @@ pub fn blurred_samples(image: &RgbImage, sigma: f64) -> Vec<f32> {
     out
 }
 
-/// The chart vector of a frame set's foregrounds: each view blurred with σ = `fraction`
+/// The blurred vector of a frame set's foregrounds: each view blurred with σ = `fraction`
 /// of its longer side ([`blurred_samples`]), the views concatenated in order.
 #[must_use]
-pub fn chart_vector(foregrounds: &[RgbImage], fraction: f64) -> Vec<f32> {
+pub fn blurred_vector(foregrounds: &[RgbImage], fraction: f64) -> Vec<f32> {
     foregrounds.iter().flat_map(|im| blurred_samples(im, fraction * f64::from(im.width().max(im.height())))).collect()
 }
 
@@ -145,11 +146,11 @@ mod tests {
     }
 
     #[test]
-    fn chart_vectors_scale_the_blur_with_each_view() {
+    fn blurred_vectors_scale_the_blur_with_each_view() {
         let small = image(20, 10, |x, _, _| if x < 10 { 200 } else { 0 });
         let large = image(40, 20, |x, _, _| if x < 20 { 200 } else { 0 });
         // σ = 0.1 of the long side: 2 px and 4 px, sampled every 2 and 4 px: 10×5 and 10×5.
-        let v = chart_vector(&[small.clone(), large.clone()], 0.1);
+        let v = blurred_vector(&[small.clone(), large.clone()], 0.1);
         assert_eq!(v.len(), 2 * 10 * 5 * 3);
         assert_eq!(&v[..150], blurred_samples(&small, 2.0).as_slice());
         assert_eq!(&v[150..], blurred_samples(&large, 4.0).as_slice());
