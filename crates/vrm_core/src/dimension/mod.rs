@@ -201,6 +201,21 @@ fn sample_points(n: usize, options: &ScreeOptions) -> Vec<usize> {
     sample
 }
 
+/// The points [`local_pca_scree`] and [`mle_dimension`] read with `options` on `graph`:
+/// the sampled points and their neighbours (ascending, without repeats). Rows of other
+/// points are never read, so a caller may leave them unfilled.
+#[must_use]
+pub fn points_read(graph: &KnnGraph, options: &ScreeOptions) -> Vec<usize> {
+    let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
+    let mut read: Vec<usize> = sample_points(graph.len(), options)
+        .into_iter()
+        .flat_map(|i| std::iter::once(i).chain(graph.knn_ids(i).iter().take(kk).map(|&j| j as usize)))
+        .collect();
+    read.sort_unstable();
+    read.dedup();
+    read
+}
+
 fn check_shape(features: &FeatureMatrix, graph: &KnnGraph) -> Result<(), DimensionError> {
     if graph.len() != features.n || features.data.len() != features.n * features.dim {
         return Err(DimensionError::Shape(format!(

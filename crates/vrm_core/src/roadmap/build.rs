@@ -365,6 +365,7 @@ impl RoadmapBuilder {
         } else {
             vec![None]
         };
+        let read = crate::dimension::points_read(&graph, &options.scree);
         let mut scales = Vec::with_capacity(blurs.len());
         // (DOF, its drop ratio, scree, MLE, blur) of the scale kept so far.
         type Kept = (usize, f64, Scree, Option<f64>, Option<f64>);
@@ -373,7 +374,7 @@ impl RoadmapBuilder {
             let blurred;
             let x = match blur {
                 Some(b) => {
-                    blurred = self.blurred_features(b)?;
+                    blurred = self.blurred_features(b, &read)?;
                     &blurred
                 }
                 None => &features,
@@ -442,18 +443,27 @@ impl RoadmapBuilder {
         Ok((roadmap, BuildReport { timings, recall }))
     }
 
-    /// The foregrounds of every node blurred by a Gaussian of σ = `fraction` of each
-    /// view's longer side ([`crate::features::blurred_vector`]): the vectors the intrinsic
-    /// dimension is estimated on for image metrics (see [`BuildOptions::dimension_blurs`]).
-    fn blurred_features(&self, fraction: f64) -> Result<FeatureMatrix, BuildError> {
-        let rows: Vec<Vec<f32>> = (0..self.nodes.len())
-            .into_par_iter()
-            .map(|i| {
+    /// The foregrounds of the nodes `rows` blurred by a Gaussian of σ = `fraction` of each
+    /// view's longer side ([`crate::features::blurred_vector`]), zero for the other nodes:
+    /// the vectors the intrinsic dimension is estimated on for image metrics (see
+    /// [`BuildOptions::dimension_blurs`]; `rows` = the points the estimate reads).
+    fn blurred_features(&self, fraction: f64, rows: &[usize]) -> Result<FeatureMatrix, BuildError> {
+        let blurred: Vec<(usize, Vec<f32>)> = rows
+            .par_iter()
+            .map(|&i| {
                 let images = self.views.iter().map(|v| v.try_foreground(i)).collect::<Result<Vec<_>, _>>()?;
-                Ok(crate::features::blurred_vector(&images, fraction))
+                Ok((i, crate::features::blurred_vector(&images, fraction)))
             })
             .collect::<Result<_, BuildError>>()?;
-        Ok(FeatureMatrix::from_rows(&rows)?)
+        let dim = blurred.first().map_or(0, |(_, v)| v.len());
+        let mut x = FeatureMatrix::zeros(self.nodes.len(), dim);
+        for (i, v) in blurred {
+            if v.len() != dim {
+                return Err(BuildError::Invalid(format!("node {i}: blurred views of another size")));
+            }
+            x.data[i * dim..(i + 1) * dim].copy_from_slice(&v);
+        }
+        Ok(x)
     }
 
     /// The image vectors of every node ([`FeatureForm::Foregrounds`]), from the stored
