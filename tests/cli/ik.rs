@@ -34,9 +34,7 @@ fn ik_errors(
     mirror: Option<Mirror>,
 ) -> (f64, f64) {
     let nodes = vrm_core::roadmap::Roadmap::load(roadmap).unwrap().into_parts().nodes;
-    let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
-    let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(lines.len(), truth.len(), "one JSON object per query");
+    let lines = ik_results(roadmap, queries, truth.len(), "ik_errors");
     let error = |est: &[f64], q: &[f64]| -> Vec<f64> {
         let err = |t: &[f64]| -> Vec<f64> {
             est.iter().zip(t).map(|(e, t)| vrm_core::features::circular_distance(*e, *t).to_degrees()).collect()
@@ -60,9 +58,7 @@ fn ik_errors(
         let neighbors = line["neighbors"].as_array().unwrap();
         let weights: f64 = neighbors.iter().map(|n| n["weight"].as_f64().unwrap()).sum();
         assert!((weights - 1.0).abs() < 1e-9, "weights sum to 1: {line}");
-        let est: Vec<f64> =
-            line["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-        errors.extend(error(&est, q));
+        errors.extend(error(&estimated_joints(line), q));
         let first = neighbors[0]["node"].as_u64().unwrap() as usize;
         nearest.extend(error(nodes[first].joints.as_ref().unwrap(), q));
     }
@@ -71,6 +67,24 @@ fn ik_errors(
         v[v.len() / 2]
     };
     (median(errors), median(nearest))
+}
+
+/// `vrm ik --json`'s results on `queries`: one JSON object per line, `count` of them.
+fn ik_results(
+    roadmap: &std::path::Path,
+    queries: &std::path::Path,
+    count: usize,
+    what: &str,
+) -> Vec<serde_json::Value> {
+    let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
+    let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), count, "{what}: one JSON object per query");
+    lines
+}
+
+/// The estimated joints of one `vrm ik --json` result.
+fn estimated_joints(line: &serde_json::Value) -> Vec<f64> {
+    line["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
 }
 
 /// Each query's largest joint error (degrees, sorted) of `vrm ik` on `queries`, from the
@@ -82,15 +96,12 @@ fn largest_errors(
     truth: &[Vec<f64>],
     what: &str,
 ) -> (Vec<f64>, usize) {
-    let out = vrm_ok(&["-q", "ik", arg(roadmap), arg(queries), "--json"]);
-    let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(lines.len(), truth.len(), "{what}: one result per query");
+    let lines = ik_results(roadmap, queries, truth.len(), what);
     let mut errors: Vec<f64> = lines
         .iter()
         .zip(truth)
         .map(|(line, q)| {
-            let est: Vec<f64> =
-                line["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+            let est = estimated_joints(line);
             assert_eq!(est.len(), q.len(), "{what}: an estimate per joint");
             let own = est
                 .iter()
@@ -106,13 +117,30 @@ fn largest_errors(
     (errors, lines.iter().filter(|l| l["joints_from"] == "chart").count())
 }
 
-/// Simulates `scenario` with `samples` poses (seed 1) and builds its roadmap with the
-/// defaults, in `dir`: the roadmap and `vrm build --json`'s summary.
-fn simulated_roadmap(scenario: &str, samples: usize, dir: &std::path::Path) -> (std::path::PathBuf, serde_json::Value) {
+/// Simulates `scenario` with `samples` poses and `seed` and builds its roadmap with the
+/// defaults (rp-l2), in `dir`: the roadmap and `vrm build --json`'s summary.
+fn simulated_roadmap(
+    scenario: &str,
+    samples: usize,
+    seed: u64,
+    dir: &std::path::Path,
+) -> (std::path::PathBuf, serde_json::Value) {
     let rec = dir.join(format!("{scenario}-{samples}.mcap"));
     let bg = dir.join(format!("{scenario}-bg.mcap"));
-    let n = samples.to_string();
-    vrm_ok(&["-q", "simulate", scenario, "--samples", &n, "--seed", "1", "--out", arg(&rec), "--background", arg(&bg)]);
+    let (n, seed) = (samples.to_string(), seed.to_string());
+    vrm_ok(&[
+        "-q",
+        "simulate",
+        scenario,
+        "--samples",
+        &n,
+        "--seed",
+        &seed,
+        "--out",
+        arg(&rec),
+        "--background",
+        arg(&bg),
+    ]);
     let roadmap = dir.join(format!("{scenario}-{samples}.vrm"));
     let summary = vrm_ok(&["-q", "build", arg(&rec), "--background", arg(&bg), "--out", arg(&roadmap), "--json"]);
     (roadmap, serde_json::from_str(summary.trim()).unwrap())
@@ -179,15 +207,15 @@ fn visual_ik_recovers_the_joints_of_new_images() {
 
 /// Issue 12 on 3-D arms at 3,000 nodes (about 14° between samples on crs_a465): the
 /// estimated DOF is 3, and visual IK's median over new poses of each pose's largest joint
-/// error is at most 4°, on crs_a465 and on elbow_3cam (three cameras: 640×480 worked at 128×96, 128×96,
-/// 96×96). Measured on 200 poses: crs_a465 2.2°, elbow_3cam 2.4° (the nearest nodes'
+/// error is at most 4°, on crs_a465 and on elbow_3cam (three cameras: 640×480 worked at
+/// 128×96, 128×96, 96×96). Measured on 200 poses: crs_a465 2.2°, elbow_3cam 2.4° (the nearest nodes'
 /// weighted mean, before the local chart: 8.2° and 10.7°).
 #[test]
 fn three_dof_and_visual_ik_within_four_degrees_on_3d_arms_at_3000_nodes() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
     for scenario in ["crs_a465", "elbow_3cam"] {
-        let (roadmap, summary) = simulated_roadmap(scenario, 3000, dir.path());
+        let (roadmap, summary) = simulated_roadmap(scenario, 3000, 1, dir.path());
         // Issue 12's DOF claim on these arms at 3,000 nodes (elbow_3cam read 4 when the
         // scree was taken on 5x5 area averages: r(3) = 0.105; blurred, 0.081).
         let residual = &summary["residual_variance"];
@@ -235,23 +263,7 @@ fn queries_from_other_cameras_are_a_clear_error() {
 #[ignore]
 fn ik_at_20000_nodes_is_within_two_degrees() {
     let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("p2-20k.mcap");
-    let bg = dir.path().join("p2-20k-bg.mcap");
-    vrm_ok(&[
-        "-q",
-        "simulate",
-        "planar2",
-        "--samples",
-        "20000",
-        "--seed",
-        "3",
-        "--out",
-        arg(&rec),
-        "--background",
-        arg(&bg),
-    ]);
-    let roadmap = dir.path().join("p2-20k.vrm");
-    vrm_ok(&["-q", "build", arg(&rec), "--metric", "rp-l2", "--background", arg(&bg), "--out", arg(&roadmap)]);
+    let (roadmap, _) = simulated_roadmap("planar2", 20000, 3, dir.path());
     let (queries, truth) = simulate_queries("planar2", dir.path(), 200);
     let median = median_error(&roadmap, &queries, &truth, None);
     eprintln!("planar2 rp-l2 n=20000: median joint error {median:.3} deg");
@@ -267,7 +279,7 @@ fn ik_on_3d_arms_at_20000_nodes_is_within_two_degrees() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
     for scenario in ["crs_a465", "elbow_3cam"] {
-        let (roadmap, _) = simulated_roadmap(scenario, 20000, dir.path());
+        let (roadmap, _) = simulated_roadmap(scenario, 20000, 1, dir.path());
         let (queries, truth) = simulate_queries(scenario, dir.path(), 200);
         let (errors, charted) = largest_errors(&roadmap, &queries, &truth, scenario);
         let median = errors[errors.len() / 2];

@@ -1,9 +1,9 @@
 //! The local chart of visual IK: an affine model of the images in the joints, fitted on
 //! nodes near the query and inverted at the query.
 //!
-//! Near a node, images blurred at the scale of the chart ([`crate::features::blurred_vector`]) are to first
-//! order an affine function of the joints, `x ≈ x̄ + J (q − q̄)`, with `q̄` and `x̄` the
-//! weighted means of the chart's nodes. With the nodes' joints known, `J` (image
+//! Near a node, images blurred at the scale of the chart
+//! ([`crate::features::blurred_vector`]) are to first order an affine function of the
+//! joints, `x ≈ x̄ + J (q − q̄)`, with `q̄` and `x̄` the weighted means of the chart's nodes. With the nodes' joints known, `J` (image
 //! dimensions × joints) is the weighted least-squares fit `J = M S⁻¹`, `S = Σ w Δq Δqᵀ`,
 //! `M = Σ w Δx Δqᵀ`; the query's joints are the least-squares solution of
 //! `J (q − q̄) = x − x̄`. Unlike a weighted average of the nodes' joints, this reaches
@@ -113,7 +113,7 @@ fn ridge(mut a: DMatrix<f64>) -> Option<DMatrix<f64>> {
 }
 
 /// An angle in `(-π, π]`.
-pub(super) fn wrap(a: f64) -> f64 {
+fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     let w = a.rem_euclid(t);
     if w > std::f64::consts::PI {

@@ -446,7 +446,9 @@ impl RoadmapBuilder {
     /// The foregrounds of the nodes `rows` blurred by a Gaussian of σ = `fraction` of each
     /// view's longer side ([`crate::features::blurred_vector`]), zero for the other nodes:
     /// the vectors the intrinsic dimension is estimated on for image metrics (see
-    /// [`BuildOptions::dimension_blurs`]; `rows` = the points the estimate reads).
+    /// [`BuildOptions::dimension_blurs`]; `rows` = the points the estimate reads). Every
+    /// view gives about `1 / fraction²` samples whatever its size, so the views weigh
+    /// about equally here; the metric's view weighting is not applied.
     fn blurred_features(&self, fraction: f64, rows: &[usize]) -> Result<FeatureMatrix, BuildError> {
         let blurred: Vec<(usize, Vec<f32>)> = rows
             .par_iter()
