@@ -2,11 +2,9 @@
 //! `mcap::Writer`), and the Python-written fixtures decode to the pixels the script states.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::path::PathBuf;
 
-use common::*;
+use crate::common::*;
 use prost::Message as _;
 use vrm_core::RgbImage;
 use vrm_mcap::cdr;

@@ -7,12 +7,10 @@
 //! fails and says how to create the venv.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::path::PathBuf;
 use std::process::Command;
 
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 use vrm_mcap::ImageFormat;
 

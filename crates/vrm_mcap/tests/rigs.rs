@@ -2,14 +2,12 @@
 //! rates, files still being written, and large JPEG frames decoded at the scale they are used.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::collections::BTreeMap;
 use std::io::Cursor;
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::{frame_sets, read_with, write, T0};
+use crate::common::{frame_sets, read_with, write, T0};
 use vrm_core::preprocess::{resize_mask, BackgroundModel, BackgroundSet, MaskResize, PreprocessConfig, Preprocessor};
 use vrm_core::{FrameSet, JointState, RgbImage, TrackedPoint, View};
 use vrm_mcap::{
@@ -31,7 +29,7 @@ fn one_shot(t: i64, offsets_ms: &[i64], joints: bool) -> FrameSet {
             .map(|(c, &ms)| View {
                 camera: format!("cam{c}"),
                 stamp_ns: t + ms * 1_000_000,
-                image: common::pattern(64, 48, t % 7, c),
+                image: crate::common::pattern(64, 48, t % 7, c),
                 tracked_points: None,
             })
             .collect(),
@@ -88,7 +86,7 @@ fn thirty_and_twenty_hz_cameras_pair_nearest_on_the_slow_one() {
     let view = |camera: &str, stamp: i64, c: usize| View {
         camera: camera.into(),
         stamp_ns: stamp,
-        image: common::pattern(8, 6, (stamp / 1_000_000) % 200, c),
+        image: crate::common::pattern(8, 6, (stamp / 1_000_000) % 200, c),
         tracked_points: None,
     };
     let mut events: Vec<(i64, usize)> = fast.iter().map(|&t| (t, 0)).chain(slow.iter().map(|&t| (t, 1))).collect();
@@ -288,7 +286,7 @@ fn jpeg_is_decoded_at_the_dct_scale_of_the_working_size() {
                 .map(|c| View {
                     camera: (*c).into(),
                     stamp_ns: T0 + k * 100_000_000,
-                    image: common::pattern(w, h, k, 0),
+                    image: crate::common::pattern(w, h, k, 0),
                     tracked_points: Some(points.clone()),
                 })
                 .collect(),
@@ -446,7 +444,7 @@ fn native_decode_and_the_camera_size_check() {
             views: vec![View {
                 camera: "jpg".into(),
                 stamp_ns: T0 + k * 100_000_000,
-                image: common::pattern(w, h, k, 0),
+                image: crate::common::pattern(w, h, k, 0),
                 tracked_points: Some(points.clone()),
             }],
             joints: None,

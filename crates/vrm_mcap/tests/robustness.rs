@@ -3,11 +3,9 @@
 //! no-panic fuzz over byte flips and truncations.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::io::Cursor;
 
-use common::*;
+use crate::common::*;
 use prost::Message as _;
 use vrm_mcap::cdr;
 use vrm_mcap::schema::{protobuf as pb, ros2};

@@ -2,11 +2,9 @@
 //! determinism, layout (topics, schemas, metadata).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
 use std::io::Cursor;
 
-use common::*;
+use crate::common::*;
 use vrm_mcap::{
     ChunkCompression, ImageFormat, MessageKind, MessageStream, ReadOptions, RecordingWriter, WriterOptions,
 };

@@ -5,11 +5,9 @@
 //! which makes `child_service` serve until killed.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::process::{Child, Command, Stdio};
 
-use common::*;
+use crate::common::*;
 use vrm_zenoh::{ServeConfig, Status, VrmService};
 
 const CHILD: &str = "VRM_ZENOH_CHILD";
@@ -28,7 +26,7 @@ fn child_service() {
 
 fn spawn_child(config: &ServeConfig) -> Child {
     Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "child_service", "--nocapture", "--test-threads", "1"])
+        .args(["--exact", "crash::child_service", "--nocapture", "--test-threads", "1"])
         .env(CHILD, serde_json::to_string(config).unwrap())
         .stdout(Stdio::null())
         .spawn()

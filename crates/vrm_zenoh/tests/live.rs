@@ -2,9 +2,7 @@
 //! simulated robot publishes, obstacles, plans, the published path, malformed payloads.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use vrm_core::plan::PlanStatus;
 use vrm_pipeline::{PlanRequest, PlanResponse, PoseSpec};
 use vrm_zenoh::trajectory::JointTrajectory;

@@ -5,11 +5,9 @@
 //! fails and says how to make it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::process::Command;
 
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 use vrm_pipeline::{PlanRequest, PoseSpec};
 use vrm_zenoh::trajectory::{JointTrajectory, TrajectoryPoint};

@@ -3,11 +3,9 @@
 //! only `controller` query the plan.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 use vrm_pipeline::{PlanRequest, PoseSpec};
 use vrm_zenoh::{Status, VrmService};
 
