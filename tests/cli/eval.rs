@@ -310,6 +310,8 @@ struct CiEval {
     pairs: usize,
     /// ITP's paths among the solvable pairs, at least (a fraction).
     itp_success_floor: f64,
+    /// Visual ITP's, likewise.
+    vitp_success_floor: f64,
     /// Truly free roadmap nodes the images call colliding, below (a fraction).
     false_collision_ceiling: f64,
     /// The reference grid's cell, degrees: it only decides which pairs are solvable.
@@ -341,7 +343,7 @@ fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
 /// The claims of one scenario at its CI size.
 fn ci_eval(e: &CiEval) -> Value {
     let sim = Simulator::builtin(e.scenario).unwrap();
-    let r = run_eval(e, "none,itp,gold", &[]);
+    let r = run_eval(e, "none,itp,vitp,gold", &[]);
     let s = e.scenario;
     assert_eq!(count(&r, "pairs") as usize, e.pairs);
     assert_eq!(r["joint_limits_declared"], true);
@@ -364,8 +366,9 @@ fn ci_eval(e: &CiEval) -> Value {
     }
     let verdict = |name: &str| of(&verdicts, name);
     let (itp, gold, none) = (planner(&r, "itp"), planner(&r, "gold"), planner(&r, "none"));
+    let vitp = planner(&r, "vitp");
     eprintln!(
-        "{s} at {} nodes: false-collision rate {:.1} %, {solvable}/{} pairs solvable; found (collision-free): none {} ({}), itp {} ({}, {} on solvable), gold {} ({})",
+        "{s} at {} nodes: false-collision rate {:.1} %, {solvable}/{} pairs solvable; found (collision-free): none {} ({}), itp {} ({}, {} on solvable), vitp {} ({}, {} on solvable), gold {} ({})",
         e.samples,
         100.0 * false_rate,
         e.pairs,
@@ -374,6 +377,9 @@ fn ci_eval(e: &CiEval) -> Value {
         count(itp, "found"),
         count(itp, "collision_free"),
         count(itp, "found_solvable"),
+        count(vitp, "found"),
+        count(vitp, "collision_free"),
+        count(vitp, "found_solvable"),
         count(gold, "found"),
         count(gold, "collision_free"),
     );
@@ -393,9 +399,23 @@ fn ci_eval(e: &CiEval) -> Value {
     );
     let success = itp["success_rate"].as_f64().unwrap();
     assert!(success >= e.itp_success_floor, "{s}: ITP success {success} below {}: {itp}", e.itp_success_floor);
+    // Visual ITP (no tracked points: correspondences read from the segmented links): every
+    // returned path is collision-free, and it finds some.
+    let vi = verdict("vitp");
+    assert_eq!(
+        vi.collision_free, vi.found,
+        "{s}: visual ITP returned {} paths, those of pairs {:?} collide by the test's 0.25° check: {vitp}",
+        vi.found, vi.colliding_pairs
+    );
+    let success = vitp["success_rate"].as_f64().unwrap();
+    assert!(
+        success >= e.vitp_success_floor,
+        "{s}: visual ITP success {success} below {}: {vitp}",
+        e.vitp_success_floor
+    );
     // The joint-limit guard (limits declared, the default): no image planner's path moves a
     // limited joint the long way round.
-    for name in ["none", "itp"] {
+    for name in ["none", "itp", "vitp"] {
         assert_eq!(verdict(name).long_way_edges, 0, "{s}: {name}'s path edges move a limited joint the long way round");
     }
     r
@@ -410,31 +430,36 @@ fn ci_eval(e: &CiEval) -> Value {
 /// planar3 at 6,000 nodes. At 3,000 ITP finds no path at all: the 3-torus is sampled so
 /// sparsely that between most neighbours some link turns more than ITP's 30° in the
 /// image, so the view cannot bound the sweep and the edge is refused (13 of 20 pairs
-/// `no_path`, 7 not attached); at 6,000 it finds 6 of 20, every one collision-free.
+/// `no_path`, 7 not attached); at 6,000 it finds 6 of 20, every one collision-free, and
+/// visual ITP 4 of 20.
 const PLANAR3: CiEval = CiEval {
     scenario: "planar3",
     samples: 6000,
     pairs: 20,
     itp_success_floor: 0.2,
+    vitp_success_floor: 0.1,
     false_collision_ceiling: 0.05,
     grid_deg: "5",
 };
-/// scara at 3,000 nodes (measured: ITP 8 of 20 found, false-collision rate 5.4 %).
+/// scara at 3,000 nodes (measured: ITP 8 of 20 found, visual ITP 7, false-collision rate
+/// 5.4 %).
 const SCARA: CiEval = CiEval {
     scenario: "scara",
     samples: 3000,
     pairs: 20,
     itp_success_floor: 0.3,
+    vitp_success_floor: 0.25,
     false_collision_ceiling: 0.08,
     grid_deg: "3",
 };
-/// crs_a465 at 3,000 nodes (measured: ITP 5 of 20, false-collision rate 29.3 %: the
-/// cylinder stands between the side camera and the column).
+/// crs_a465 at 3,000 nodes (measured: ITP 5 of 20, visual ITP 2, false-collision rate
+/// 29.3 %: the cylinder stands between the side camera and the column).
 const CRS: CiEval = CiEval {
     scenario: "crs_a465",
     samples: 3000,
     pairs: 20,
     itp_success_floor: 0.15,
+    vitp_success_floor: 0.05,
     false_collision_ceiling: 0.35,
     grid_deg: "5",
 };

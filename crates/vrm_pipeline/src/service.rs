@@ -22,8 +22,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vrm_core::features::circular_distance;
 use vrm_core::plan::{
-    robot_half_width, validator_by_name, EdgeCache, Endpoint, JointLimitGuard, MotionValidator, ObstacleSet, Plan,
-    PlanError, Planner, PoseImage, Query, SweepOptions, Terminal, Validation, ValidityChecker,
+    robot_half_width, safest_validator_name, validator_by_name, EdgeCache, Endpoint, JointLimitGuard, MotionValidator,
+    ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal, Validation, ValidityChecker,
+    AUTO_VALIDATOR,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
@@ -77,7 +78,9 @@ impl SweepSettings {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServiceOptions {
-    /// The local planner of requests that name none (`none`, `lts`, `itp`, `jnst`).
+    /// The local planner of requests that name none (`none`, `lts`, `itp`, `jnst`,
+    /// `vitp`), or `auto` (the default): the safest the roadmap supports
+    /// ([`safest_validator_name`]), resolved when the roadmap is loaded.
     pub local_planner: String,
     /// Obstacle margin and sweep parameters.
     pub sweep: SweepSettings,
@@ -93,7 +96,7 @@ pub struct ServiceOptions {
 impl Default for ServiceOptions {
     fn default() -> Self {
         Self {
-            local_planner: "lts".into(),
+            local_planner: AUTO_VALIDATOR.into(),
             sweep: SweepSettings::default(),
             limited_joints: Vec::new(),
             k: 10,
@@ -181,6 +184,10 @@ impl PlanState {
         }
         if options.k == 0 {
             return Err(PipelineError::Invalid("k (nodes a start or goal is attached to) must be at least 1".into()));
+        }
+        let mut options = options;
+        if options.local_planner == AUTO_VALIDATOR {
+            options.local_planner = safest_validator_name(&roadmap).to_string();
         }
         validator_by_name(&options.local_planner, SweepOptions::default())
             .ok_or_else(|| PipelineError::UnknownPlanner { name: options.local_planner.clone() })?;
@@ -325,6 +332,18 @@ impl PlanState {
         }
     }
 
+    /// The local planner a request naming `name` gets: the service's default for `None`,
+    /// the safest the roadmap supports for `auto`
+    /// ([`safest_validator_name`]).
+    #[must_use]
+    pub fn local_planner_name<'a>(&'a self, name: Option<&'a str>) -> &'a str {
+        match name {
+            None => &self.options.local_planner,
+            Some(AUTO_VALIDATOR) => safest_validator_name(&self.roadmap),
+            Some(name) => name,
+        }
+    }
+
     /// The motion validator named `name` (the service's default for `None`), guarded by
     /// the declared joint limits; `f` runs with it.
     pub fn with_validator<R>(
@@ -332,7 +351,7 @@ impl PlanState {
         name: Option<&str>,
         f: impl FnOnce(&dyn MotionValidator) -> R,
     ) -> Result<R, PipelineError> {
-        let name = name.unwrap_or(&self.options.local_planner);
+        let name = self.local_planner_name(name);
         let image =
             validator_by_name(name, self.sweep).ok_or_else(|| PipelineError::UnknownPlanner { name: name.into() })?;
         if self.options.limited_joints.is_empty() {
@@ -399,7 +418,7 @@ impl PlanState {
             .collect::<Result<_, _>>()?;
         let featurise_ms = started.elapsed().as_secs_f64() * 1e3;
         let [start, goal] = <[Resolved; 2]>::try_from(ends).map_err(|_| PipelineError::Invalid("two poses".into()))?;
-        let name = query.local_planner.as_deref().unwrap_or(&self.options.local_planner).to_owned();
+        let name = self.local_planner_name(query.local_planner.as_deref()).to_owned();
         let plan = self.with_validator(Some(&name), |validator| {
             plan_between(&self.planner(validator, self.options.validation), validator, &start, &goal, query.deadline)
         })??;

@@ -81,9 +81,9 @@ pub struct PlanArgs {
     /// Neighbours per node, and nodes the start and goal are attached to.
     #[arg(long, default_value_t = 10)]
     pub k: usize,
-    /// Local planners to compare: none, lts, itp, jnst, and gold (the simulator's
+    /// Local planners to compare: none, lts, itp, jnst, vitp, and gold (the simulator's
     /// gold standard on the nodes' recorded joints: the best the roadmap allows).
-    #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst,gold")]
+    #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst,vitp,gold")]
     pub local_planners: Vec<String>,
     /// Cell size of the reference planner's joint-space grid, degrees.
     #[arg(long, default_value_t = 3.0)]

@@ -40,8 +40,10 @@ pub struct Args {
     /// Which frame set of `--goal`.
     #[arg(long, default_value_t = 0)]
     pub goal_index: usize,
-    /// The local planner that checks edges: none, lts, itp or jnst.
-    #[arg(long, default_value = "lts")]
+    /// The local planner that checks edges: none, lts, itp, jnst, vitp, or auto: the
+    /// safest the roadmap supports (itp with tracked points, else vitp with two or more
+    /// link colours, else lts); the output says which ran.
+    #[arg(long, default_value = "auto")]
     pub local_planner: String,
     /// Validate every edge first instead of only those on candidate paths.
     #[arg(long)]
@@ -150,8 +152,10 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     if args.json {
         return print_json(&response);
     }
+    let chosen =
+        if args.local_planner == vrm_core::plan::AUTO_VALIDATOR { ": the safest this roadmap supports" } else { "" };
     print_line(&format!(
-        "{}: {} ({} local planner), {} of {} nodes collide, {} edges validated ({} rejected)",
+        "{}: {} ({} local planner{chosen}), {} of {} nodes collide, {} edges validated ({} rejected)",
         args.roadmap.display(),
         response.status.as_str(),
         response.local_planner,

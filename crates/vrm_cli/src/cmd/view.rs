@@ -51,8 +51,9 @@ pub struct Args {
     /// A plan to show (the JSON `vrm plan --json` prints) instead of planning one.
     #[arg(long, conflicts_with_all = ["start", "goal"])]
     pub plan: Option<PathBuf>,
-    /// The local planner that checks the edges of a planned path: none, lts, itp or jnst.
-    #[arg(long, default_value = "lts")]
+    /// The local planner that checks the edges of a planned path: none, lts, itp, jnst,
+    /// vitp, or auto (the safest the roadmap supports, as `vrm plan`).
+    #[arg(long, default_value = "auto")]
     pub local_planner: String,
     /// Joints with limits (comma-separated, the roadmap's names): edges along which such a
     /// joint would turn more than half a turn are refused, as in `vrm plan`.

@@ -9,10 +9,12 @@
 //! [`pose_edge_is_safe`](super::MotionValidator::pose_edge_is_safe), by the same rule as
 //! a roadmap edge.
 
+use super::local::link_shapes;
 use super::search::{EdgeCache, Endpoint, Plan, Planner, Query, Terminal};
 use super::validity::{camera_name, masks_collide, ObstacleSet};
 use super::PlanError;
 use crate::features::{st_features, StFeatures};
+use crate::plan::LinkShape;
 use crate::preprocess::ProcessedFrameSet;
 use crate::roadmap::Roadmap;
 use crate::{BitMask, RgbImage, TrackedPoint};
@@ -29,6 +31,10 @@ pub struct PoseImage {
     /// Shi-Tomasi features, extracted as the roadmap's nodes' (per link when link
     /// colours are known, else the whole foreground as one set).
     pub st: StFeatures,
+    /// Per view, what [`VisualItp`](crate::plan::VisualItp) reads of each link (pixels,
+    /// hull, centroid, junctions), when the views have link masks (the preprocessing
+    /// knows at least two link colours).
+    pub link_shapes: Option<Vec<Vec<LinkShape>>>,
     /// `(roadmap node, edge weight)`: the nodes it is attached to, nearest first (empty
     /// until [`attach_to`](Self::attach_to)).
     pub near: Vec<(usize, f32)>,
@@ -66,11 +72,14 @@ impl PoseImage {
         let per_link = links.iter().all(|l| !l.is_empty());
         let links = if per_link { links } else { Vec::new() };
         let st = st_features(&foregrounds, &links, &roadmap.params().shi_tomasi).map_err(PlanError::Features)?;
+        let link_shapes =
+            (per_link && links.iter().all(|l| l.len() >= 2)).then(|| links.iter().map(|l| link_shapes(l)).collect());
         Ok(Self {
             masks,
             foregrounds,
             tracked,
             st,
+            link_shapes,
             near: Vec::new(),
             joints: query.joints.as_ref().map(|j| j.positions.clone()),
         })

@@ -130,7 +130,7 @@ pub(super) fn orientation_triangle(pts: &[[f32; 2]]) -> Option<[usize; 3]> {
 /// Andrew's monotone chain: the hull counter-clockwise (in x-right, y-down pixel
 /// coordinates: positive cross products), without repeated or collinear points, into
 /// `hull` (`pts` is sorted and deduplicated in place).
-fn convex_hull_into(pts: &mut Vec<[f32; 2]>, hull: &mut Vec<[f32; 2]>) {
+pub(super) fn convex_hull_into(pts: &mut Vec<[f32; 2]>, hull: &mut Vec<[f32; 2]>) {
     pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     pts.dedup();
     hull.clear();

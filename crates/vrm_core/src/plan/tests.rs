@@ -46,17 +46,27 @@ fn base_roadmap(views: &[(u32, u32)]) -> Roadmap {
 
 /// A roadmap of `masks[i][v]` (node-major) whose graph is the exact k-NN graph of `x`.
 fn roadmap(masks: &[Vec<BitMask>], x: FeatureMatrix, k: usize) -> Roadmap {
+    // A texture, so that Shi-Tomasi finds corners.
+    painted_roadmap(masks, x, k, |_, _, x, y| if (x / 2 + y / 2) % 2 == 0 { [250, 200, 10] } else { [40, 60, 200] })
+}
+
+/// [`roadmap`] with each foreground pixel painted `paint(node, view, x, y)`.
+fn painted_roadmap(
+    masks: &[Vec<BitMask>],
+    x: FeatureMatrix,
+    k: usize,
+    paint: impl Fn(usize, usize, u32, u32) -> [u8; 3],
+) -> Roadmap {
     let views = masks[0].len();
     let sizes: Vec<(u32, u32)> = masks[0].iter().map(|m| (m.width(), m.height())).collect();
     let mut stores: Vec<ViewStore> = sizes.iter().map(|&(w, h)| ViewStore::new(w, h)).collect();
-    for node in masks {
-        for (s, m) in stores.iter_mut().zip(node) {
+    for (i, node) in masks.iter().enumerate() {
+        for (v, (s, m)) in stores.iter_mut().zip(node).enumerate() {
             let mut fg = RgbImage::new(m.width(), m.height());
             for y in 0..m.height() {
                 for x in 0..m.width() {
                     if m.get(x, y) {
-                        // A texture, so that Shi-Tomasi finds corners.
-                        fg.put(x, y, if (x / 2 + y / 2) % 2 == 0 { [250, 200, 10] } else { [40, 60, 200] });
+                        fg.put(x, y, paint(i, v, x, y));
                     }
                 }
             }
@@ -1254,4 +1264,198 @@ fn fn_validator_is_named_has_no_swept_image_and_asks_its_closure() {
     assert!(!v.is_safe(&r, &o, 2, 1).unwrap(), "the closure's answer, either order");
     assert!(v.is_safe(&r, &o, 0, r.len()).is_err(), "a node outside the roadmap is an error");
     assert!(v.is_safe(&r, &o, r.len(), 0).is_err(), "either end");
+}
+
+const LINK_RGB: [[u8; 3]; 3] = [[220, 50, 50], [40, 90, 220], [40, 190, 70]];
+
+/// A roadmap of the link masks `nodes[i][v][l]` (node, view, link), each link painted
+/// in its colour of [`LINK_RGB`], with those link colours; graph: the exact k-NN graph
+/// of nodes on a line.
+fn link_roadmap(nodes: &[Vec<Vec<BitMask>>], k: usize) -> Roadmap {
+    let masks: Vec<Vec<BitMask>> = nodes
+        .iter()
+        .map(|views| {
+            views
+                .iter()
+                .map(|links| {
+                    let mut all = links[0].clone();
+                    links[1..].iter().for_each(|l| all.union_with(l));
+                    all
+                })
+                .collect()
+        })
+        .collect();
+    let r = painted_roadmap(&masks, line(nodes.len()), k, |i, v, x, y| {
+        nodes[i][v].iter().position(|l| l.get(x, y)).map_or([0, 0, 0], |l| LINK_RGB[l])
+    });
+    let mut parts = r.into_parts();
+    let links = nodes[0][0].len();
+    parts.params.preprocess.links = LINK_RGB[..links]
+        .iter()
+        .enumerate()
+        .map(|(i, &rgb)| crate::preprocess::LinkColor { name: format!("link{i}"), rgb })
+        .collect();
+    Roadmap::from_parts(parts).unwrap()
+}
+
+#[test]
+fn link_shapes_read_pixels_hulls_centroids_and_junctions_by_hand() {
+    // Link 0: a bar x 2..=9, y 4..=5; link 1: a post x 10..=11, y 0..=5 touching its right
+    // end; link 2: a square x 12..=13, y 0..=1 touching the post's top only; link 3 unseen.
+    let (w, h) = (16, 8);
+    let masks = [rect(w, h, 2, 4, 9, 5), rect(w, h, 10, 0, 11, 5), rect(w, h, 12, 0, 13, 1), BitMask::new(w, h)];
+    let s = link_shapes(&masks);
+    assert_eq!(s.iter().map(|l| l.pixels).collect::<Vec<_>>(), [16, 12, 4, 0]);
+    assert_eq!(s[0].hull, [[2.5, 4.5], [9.5, 4.5], [9.5, 5.5], [2.5, 5.5]]);
+    assert_eq!((s[0].centroid, s[1].centroid, s[2].centroid), ([6.0, 5.0], [11.0, 3.0], [13.0, 1.0]));
+    // Links 0-1 touch at (9, 4), (9, 5) of link 0 and (10, 3..=5) of link 1 (one pixel
+    // apart, diagonals included): centre ((9.5 * 2 + 10.5 * 3) / 5, (4.5 + 5.5 + 3.5 +
+    // 4.5 + 5.5) / 5).
+    let j01 = [10.1, 4.7];
+    // Links 1-2 at (11, 0..=2) of link 1 and (12, 0..=1) of link 2: ((11.5 * 3 + 12.5 *
+    // 2) / 5, (0.5 + 1.5 + 2.5 + 0.5 + 1.5) / 5).
+    let j12 = [11.9, 1.3];
+    let close = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-5;
+    assert!(s[0].junctions.len() == 1 && s[0].junctions[0].0 == 1 && close(s[0].junctions[0].1, j01), "{:?}", s[0]);
+    // Link 1 lists its neighbours 0 and 2 (both one index away: by index).
+    assert_eq!(s[1].junctions.iter().map(|j| j.0).collect::<Vec<_>>(), [0, 2]);
+    assert!(close(s[1].junctions[0].1, j01) && close(s[1].junctions[1].1, j12), "{:?}", s[1]);
+    assert!(s[3].hull.is_empty() && s[3].junctions.is_empty(), "an unseen link has no shape");
+    // A link touching its neighbour and a link two places away lists the neighbour first.
+    let crossed = [rect(w, h, 0, 0, 3, 0), rect(w, h, 4, 0, 7, 0), rect(w, h, 4, 1, 7, 1)];
+    let c = link_shapes(&crossed);
+    assert_eq!(c[2].junctions.iter().map(|j| j.0).collect::<Vec<_>>(), [1, 0], "{:?}", c[2]);
+    assert_eq!(c[0].junctions.iter().map(|j| j.0).collect::<Vec<_>>(), [1, 2]);
+}
+
+/// A two-link arm in one 40x20 view: link 0 a bar x `x0..=x0+9`, y 9..=10, link 1 a post
+/// on its right end, x `x0+10..=x0+11`, y 3..=10.
+fn arm_at(x0: u32) -> Vec<BitMask> {
+    vec![rect(40, 20, x0, 9, x0 + 9, 10), rect(40, 20, x0 + 10, 3, x0 + 11, 10)]
+}
+
+#[test]
+fn vitp_sweeps_each_links_hull_between_its_two_places() {
+    // The arm moves 4 px right: each link sweeps the hull of its two places.
+    let r = link_roadmap(&[vec![arm_at(5)], vec![arm_at(9)]], 1);
+    let mut out = swept_buffers(&r);
+    for v in [VisualItp::default(), VisualItp::default().precompute(&r).unwrap()] {
+        v.swept(&r, 0, 1, &mut out).unwrap();
+        // Between the post's two places (x 15..=16 and 19..=20), not in u ∪ v.
+        assert!(out[0].get(17, 5) && out[0].get(18, 3), "the post's sweep");
+        assert!(!r.views()[0].mask(0).unwrap().get(17, 5) && !r.views()[0].mask(1).unwrap().get(17, 5));
+        // Above the bar and left of the post: in neither hull (grown by 1 px).
+        assert!(!out[0].get(10, 3) && !out[0].get(3, 9) && !out[0].get(30, 5), "only the hulls");
+        let o = ObstacleSet::for_roadmap(&r, vec![pixel(40, 20, 17, 5)]).unwrap();
+        assert!(!v.is_safe(&r, &o, 0, 1).unwrap(), "the obstacle between the places is hit");
+        assert!(NoneValidator.is_safe(&r, &o, 0, 1).unwrap(), "u ∪ v alone misses it");
+        let far = ObstacleSet::for_roadmap(&r, vec![pixel(40, 20, 30, 5)]).unwrap();
+        assert!(v.is_safe(&r, &far, 0, 1).unwrap());
+    }
+    assert_eq!(validator_by_name("vitp", SweepOptions::default()).unwrap().name(), "vitp");
+}
+
+#[test]
+fn vitp_cannot_bound_a_link_whose_junction_moves_to_its_other_end() {
+    // Link 1 is the same bar in both poses, but link 0 holds it at its left end in u and
+    // at its right end in v: the bar turned by half a turn about its middle, which its
+    // outline cannot show; the vector from its junction to its centroid does.
+    let (w, h) = (30, 10);
+    let bar = rect(w, h, 10, 4, 19, 5);
+    let u = vec![rect(w, h, 7, 4, 9, 5), bar.clone()];
+    let v = vec![rect(w, h, 20, 4, 22, 5), bar.clone()];
+    let r = link_roadmap(&[vec![u.clone()], vec![v]], 1);
+    let mut out = swept_buffers(&r);
+    VisualItp::default().swept(&r, 0, 1, &mut out).unwrap();
+    assert_eq!(out[0].count(), (w * h) as usize, "the view cannot prove the edge safe");
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(w, h, 0, 9)]).unwrap();
+    assert!(!VisualItp::default().is_safe(&r, &o, 0, 1).unwrap());
+    assert!(VisualItp::default().precompute(&r).unwrap().refuses_cheaply(&r, &o, 0, 1));
+    // A link seen in one pose only, or half hidden in one, cannot be bounded either; a
+    // link turning by 20° can (the limit is 30°), by 40° cannot.
+    let post = |x: u32, y0: u32| rect(w, h, x, y0, x + 1, 5);
+    let cases: [(Vec<BitMask>, bool); 4] = [
+        (vec![u[0].clone(), BitMask::new(w, h)], false),
+        (vec![u[0].clone(), rect(w, h, 10, 4, 14, 5)], false),
+        (vec![u[0].clone(), bar.clone()], true),
+        (vec![u[0].clone(), post(10, 0).clone()], false),
+    ];
+    for (i, (links, bounded)) in cases.into_iter().enumerate() {
+        let r = link_roadmap(&[vec![u.clone()], vec![links]], 1);
+        VisualItp::default().swept(&r, 0, 1, &mut out).unwrap();
+        assert_eq!(out[0].count() < (w * h) as usize, bounded, "case {i}");
+    }
+    let turned = |deg: f32| {
+        // Link 1 a thick segment from the junction (10, 5) at `deg` below the horizontal.
+        let (c, s) = (deg.to_radians().cos(), deg.to_radians().sin());
+        let mut m = BitMask::new(40, 30);
+        draw_segment(&mut m, [10.5, 5.0], [10.5 + 16.0 * c, 5.0 + 16.0 * s], 1.0);
+        let base = BitMask::from_fn(40, 30, |x, y| x < 10 && (4..=5).contains(&y));
+        let mut link1 = m;
+        for y in 4..=5 {
+            for x in 0..10 {
+                link1.set(x, y, false);
+            }
+        }
+        vec![base, link1]
+    };
+    for (deg, bounded) in [(20.0, true), (40.0, false)] {
+        let r = link_roadmap(&[vec![turned(0.0)], vec![turned(deg)]], 1);
+        let mut out = swept_buffers(&r);
+        VisualItp::default().swept(&r, 0, 1, &mut out).unwrap();
+        assert_eq!(out[0].count() < 40 * 30, bounded, "a turn of {deg}°");
+    }
+}
+
+#[test]
+fn vitp_needs_two_link_colours_and_attaches_poses_by_their_own_links() {
+    let masks: Vec<Vec<BitMask>> = (0..2).map(|i| vec![pixel(5, 2, i, 0)]).collect();
+    let r = roadmap(&masks, line(2), 1);
+    let err = VisualItp::default().swept(&r, 0, 1, &mut swept_buffers(&r)).unwrap_err();
+    assert!(matches!(err, PlanError::Missing { validator: "vitp", .. }), "{err}");
+    assert!(err.to_string().contains("link"), "{err}");
+
+    // The pose is the arm 4 px right of node 0: its attachment sweeps like an edge.
+    let r = link_roadmap(&[vec![arm_at(5)], vec![arm_at(25)]], 1);
+    let camera = r.params().cameras[0].name.clone();
+    let arm = arm_at(9);
+    let mut frame = processed(&camera, BitMask::new(40, 20), None);
+    let view = &mut frame.views[0];
+    for (l, m) in arm.iter().enumerate() {
+        view.mask.union_with(m);
+        for y in 0..20 {
+            for x in 0..40 {
+                if m.get(x, y) {
+                    view.foreground.put(x, y, LINK_RGB[l]);
+                }
+            }
+        }
+    }
+    let pose = PoseImage::new(&r, &frame).unwrap().attach_to(vec![(0, 1.0)]);
+    let mut out = swept_buffers(&r);
+    VisualItp::default().swept_to_pose(&r, &pose, 0, &mut out).unwrap();
+    assert!(out[0].get(17, 5) && !out[0].get(10, 3) && out[0].count() < 800, "the pose's sweep");
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(40, 20, 17, 5)]).unwrap();
+    assert!(!VisualItp::default().pose_edge_is_safe(&r, &o, &pose, 0).unwrap());
+    assert!(NoneValidator.pose_edge_is_safe(&r, &o, &pose, 0).unwrap());
+}
+
+#[test]
+fn the_safest_local_planner_is_itp_with_tracked_points_else_vitp_with_link_colours_else_lts() {
+    let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 12, 8)]];
+    let plain = roadmap(&masks, line(2), 1);
+    assert_eq!(safest_validator_name(&plain), "lts");
+    let mut linked = link_roadmap(&[vec![arm_at(5)], vec![arm_at(9)]], 1);
+    assert_eq!(safest_validator_name(&linked), "vitp");
+    let tp = |u: f32| TrackedPoint { link: 0, u, v: 2.5, visible: true };
+    let mut store = TrackedStore::new();
+    store.push(&[tp(2.5)]);
+    store.push(&[tp(12.5)]);
+    linked.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
+    assert_eq!(safest_validator_name(&linked), "itp");
+    // Each is a validator by that name.
+    for r in [&plain, &linked] {
+        assert!(validator_by_name(safest_validator_name(r), SweepOptions::default()).is_some());
+    }
+    assert!(validator_by_name(AUTO_VALIDATOR, SweepOptions::default()).is_none(), "auto is resolved, not a validator");
 }

@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
-use vrm_core::plan::{validator_by_name, Jnst, JointLimitGuard, MotionValidator, SweepOptions};
+use vrm_core::plan::{validator_by_name, Jnst, JointLimitGuard, MotionValidator, SweepOptions, VisualItp};
 use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions, SweepSettings};
 use vrm_sim::{JointKind, Simulator};
@@ -19,7 +19,7 @@ use super::{Gold, GOLD_STEP};
 use crate::cmd::simulated;
 
 /// The local planners the experiment knows: the paper's four and the gold standard.
-pub const PLANNERS: [&str; 5] = ["none", "lts", "itp", "jnst", "gold"];
+pub const PLANNERS: [&str; 6] = ["none", "lts", "itp", "jnst", "vitp", "gold"];
 
 /// Checks local planner names.
 pub fn check_planners(names: &[String]) -> anyhow::Result<()> {
@@ -191,6 +191,13 @@ fn judge(
         "gold" => Box::new(Gold { sim }),
         // JNST's features once per node, not once per edge end.
         "jnst" => Box::new(Jnst::precompute(roadmap, sweep.jnst_radius).context("JNST: Shi-Tomasi features")?),
+        // Visual ITP's link shapes likewise.
+        "vitp" => Box::new(
+            VisualItp::default()
+                .with_max_turn(sweep.max_turn)
+                .precompute(roadmap)
+                .context("visual ITP: link shapes")?,
+        ),
         other => validator_by_name(other, sweep).with_context(|| format!("unknown local planner {other:?}"))?,
     };
     let guarded;

@@ -28,7 +28,7 @@
 //! This module holds the trait, [`SweepOptions`], the registry [`validator_by_name`] and
 //! the swept buffers every image validator fills ([`with_swept_buffers`]: one mask per
 //! view, made once per thread and reused from edge to edge); one file per validator:
-//! `none.rs`, `lts.rs`, `itp.rs` (and [`robot_half_width`]), `jnst.rs`, `closure.rs`
+//! `none.rs`, `lts.rs`, `itp.rs` (and [`robot_half_width`]), `jnst.rs`, `vitp.rs`, `closure.rs`
 //! ([`FnValidator`]) and `joint_limits.rs` ([`JointLimitGuard`]). The pixel geometry
 //! they draw with (segments, hulls, the distance transform) is
 //! [`raster`](crate::plan::raster).
@@ -81,6 +81,7 @@ mod jnst;
 mod joint_limits;
 mod lts;
 mod none;
+mod vitp;
 
 pub use closure::FnValidator;
 pub use itp::{robot_half_width, Itp};
@@ -88,6 +89,7 @@ pub use jnst::Jnst;
 pub use joint_limits::JointLimitGuard;
 pub use lts::Lts;
 pub use none::NoneValidator;
+pub use vitp::{link_shapes, LinkShape, VisualItp, LINK_MIN_PIXELS};
 
 pub use super::raster::{draw_segment, fill_hull};
 
@@ -175,7 +177,7 @@ impl Default for SweepOptions {
     }
 }
 
-/// The image validators by name: `none`, `lts`, `itp` and `jnst`; `None` for another
+/// The image validators by name: `none`, `lts`, `itp`, `jnst` and `vitp`; `None` for another
 /// name.
 #[must_use]
 pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn MotionValidator>> {
@@ -184,7 +186,29 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
         "lts" => Some(Box::new(Lts)),
         "itp" => Some(Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) })),
         "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
+        "vitp" => Some(Box::new(VisualItp::default().with_max_turn(sweep.max_turn))),
         _ => None,
+    }
+}
+
+/// The name that asks for the safest local planner a roadmap supports
+/// ([`safest_validator_name`]).
+pub const AUTO_VALIDATOR: &str = "auto";
+
+/// The safest image local planner `roadmap` supports, by the gold standard at 20,000
+/// nodes (docs/results.md): `itp` when every view has tracked points (ideal
+/// correspondences), else `vitp` when the preprocessing knows at least two link colours
+/// (correspondences read from the segmented links), else `lts` (its superimposition
+/// passes fewer unsafe edges than JNST's joins and than `none`).
+#[must_use]
+pub fn safest_validator_name(roadmap: &Roadmap) -> &'static str {
+    let views = roadmap.views().len();
+    if roadmap.tracked().is_some_and(|t| views > 0 && t.len() == views) {
+        "itp"
+    } else if roadmap.params().preprocess.links.len() >= 2 {
+        "vitp"
+    } else {
+        "lts"
     }
 }
 

@@ -1,0 +1,454 @@
+//! [`VisualItp`]: ITP's per-link hulls with the correspondences read from the images
+//! (links segmented by colour), for recordings without tracked points; and
+//! [`LinkShape`], what it reads of each link.
+
+use std::borrow::Cow;
+use std::sync::OnceLock;
+
+use rayon::prelude::*;
+
+use super::{start_pose_swept, start_swept, MotionValidator};
+use crate::plan::pose::PoseImage;
+use crate::plan::raster::{convex_hull_into, fill_all, fill_hull_with};
+use crate::plan::validity::ObstacleSet;
+use crate::plan::PlanError;
+use crate::preprocess::{segment_links, LinkColor};
+use crate::roadmap::Roadmap;
+use crate::{BitMask, RgbImage};
+
+/// A link with fewer pixels in a view is not seen in it.
+pub const LINK_MIN_PIXELS: u32 = 4;
+
+/// What [`VisualItp`] reads of one link in one view: its pixels' convex hull, centroid,
+/// and its junctions with the other links it touches (the centre of the pixels where
+/// the two masks meet: a joint, or the place where the link lies on a static part).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LinkShape {
+    /// The link's pixels in this view.
+    pub pixels: u32,
+    /// Convex hull of the link's pixel centres (pixel coordinates, centres at `x + 0.5`),
+    /// counter-clockwise; empty when the link is not seen.
+    pub hull: Vec<[f32; 2]>,
+    /// Centre of the link's pixels (`[0, 0]` when not seen).
+    pub centroid: [f32; 2],
+    /// `(other link, junction)`: where this link's mask touches another's, the
+    /// neighbours in the link order first (`|other − this|` ascending, then `other`).
+    pub junctions: Vec<(u16, [f32; 2])>,
+}
+
+/// Visual ITP: [`Itp`](super::Itp)'s sweep with its correspondences estimated from the
+/// images. Per view, `u ∪ v` plus, for every link (its pixels segmented by the roadmap's
+/// link colours), the convex hull of the link's pixels in `u` and in `v`, grown by
+/// [`radius`](Self::radius). A convex body that moves without turning sweeps exactly the
+/// hull of its two places, and a link turning by a few degrees adds only a sliver
+/// along its far end.
+///
+/// As for ITP, that holds only while no link turns much, and a mask's outline alone
+/// cannot tell a link turned by half a turn from one that did not move. The points ITP
+/// tracks are read instead from what the images do locate on a link: its junctions with
+/// the links it touches (a joint; the centre of the pixels where the two masks meet)
+/// and its centroid. The vector from its first junction to each of the others and to
+/// its centroid turns and stretches with the link. In a view where some link cannot be
+/// bounded, the view's swept image is the whole image (it cannot prove the edge safe;
+/// the other views decide, by the every-view rule):
+/// - one of those vectors turns by more than [`max_turn`](Self::max_turn), or its length
+///   changes by more than [`max_change`](Self::max_change) (a junction moved along the
+///   link, or the link turned out of the image plane);
+/// - its pixel count changes by more than `max_change` (part of it went out of sight:
+///   hidden by another link, or turned away);
+/// - it is seen in one pose and not the other, touches no other link, or touches other
+///   links in the two poses.
+///
+/// Needs the roadmap's foregrounds and link colours (at least two: a link's junctions
+/// are where it meets another); needs neither tracked points nor joints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VisualItp {
+    /// Growth of the hulls, pixels (default 1: the sliver a turning link adds, and the
+    /// pixel grid).
+    pub radius: f32,
+    /// Largest turn of a link in the image, radians, that its hull is trusted for
+    /// (default 30°, as ITP).
+    pub max_turn: f32,
+    /// Largest relative change of a link's pixel count, or of the length of a vector
+    /// between its points, between the two poses (default 0.35).
+    pub max_change: f32,
+    /// Vectors shorter than this, pixels, have no reliable direction (default 3): they
+    /// are not tested.
+    pub min_link_px: f32,
+    shapes: ShapeCache,
+}
+
+/// One node's link shapes, `[view][link]`.
+type NodeShapes = Vec<Vec<LinkShape>>;
+
+/// The link shapes of the roadmap a [`VisualItp`] checks, node by node, read on first
+/// use (each edge end is segmented once, not once per edge) or all at once
+/// ([`VisualItp::precompute`]). Made for the first roadmap the validator sees; a roadmap
+/// of another size bypasses it.
+#[derive(Clone, Debug, Default)]
+struct ShapeCache(OnceLock<Vec<OnceLock<NodeShapes>>>);
+
+/// Validators are equal by their parameters: the cache only holds what they read.
+impl PartialEq for ShapeCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Default for VisualItp {
+    fn default() -> Self {
+        Self::new(1.0)
+    }
+}
+
+impl VisualItp {
+    /// Visual ITP with hulls grown by `radius` pixels and the default limits; each
+    /// edge end's links are segmented when the edge is checked.
+    #[must_use]
+    pub fn new(radius: f32) -> Self {
+        Self { radius, max_turn: 30f32.to_radians(), max_change: 0.35, min_link_px: 3.0, shapes: ShapeCache::default() }
+    }
+
+    /// `self` with links trusted up to a turn of `max_turn` radians.
+    #[must_use]
+    pub fn with_max_turn(self, max_turn: f32) -> Self {
+        Self { max_turn, ..self }
+    }
+
+    /// `self` with every node's link shapes read now (in parallel), for checking many
+    /// edges (an evaluation of the whole roadmap).
+    pub fn precompute(self, roadmap: &Roadmap) -> Result<Self, PlanError> {
+        let shapes = (0..roadmap.len())
+            .into_par_iter()
+            .map(|i| self.node_shapes(roadmap, i).map(OnceLock::from))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self { shapes: ShapeCache(OnceLock::from(shapes)), ..self })
+    }
+
+    /// Node `i`'s link shapes, `[view][link]`, read from its foregrounds.
+    fn node_shapes(&self, roadmap: &Roadmap, i: usize) -> Result<NodeShapes, PlanError> {
+        let links = chain_links(roadmap)?;
+        let images = roadmap.try_foregrounds(i)?;
+        roadmap
+            .views()
+            .iter()
+            .zip(&images)
+            .map(|(view, image)| {
+                let mask = view.mask(i).ok_or(PlanError::NodeOutOfRange { node: i, len: view.len() })?;
+                view_shapes(image, &mask, links, roadmap.params().preprocess.link_tolerance)
+            })
+            .collect()
+    }
+
+    /// Node `i`'s shapes: from the cache, read into it now, or (for a roadmap the cache
+    /// was not made for) read without keeping them.
+    fn shapes_of<'a>(&'a self, roadmap: &Roadmap, i: usize) -> Result<Cow<'a, [Vec<LinkShape>]>, PlanError> {
+        let cells = self.shapes.0.get_or_init(|| (0..roadmap.len()).map(|_| OnceLock::new()).collect());
+        let Some(cell) = cells.get(i).filter(|_| cells.len() == roadmap.len()) else {
+            return self.node_shapes(roadmap, i).map(Cow::Owned);
+        };
+        if let Some(shapes) = cell.get() {
+            return Ok(Cow::Borrowed(shapes.as_slice()));
+        }
+        let read = self.node_shapes(roadmap, i)?;
+        Ok(Cow::Borrowed(cell.get_or_init(|| read).as_slice()))
+    }
+
+    /// Node `i`'s shapes if already read.
+    fn cached(&self, i: usize) -> Option<&[Vec<LinkShape>]> {
+        self.shapes.0.get()?.get(i)?.get().map(Vec::as_slice)
+    }
+
+    /// True when every link of one view can be bounded by its hull between the shapes
+    /// `a` (in one pose) and `b` (in the other).
+    fn view_bounded(&self, a: &[LinkShape], b: &[LinkShape]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(sa, sb)| self.link_bounded(sa, sb))
+    }
+
+    /// Whether one link can be bounded by its hull between the shapes `a` and `b`, and
+    /// if not, why. The link's points matched between the two poses are its junctions
+    /// with the links it touches in both (the neighbours in the link order first: the
+    /// chain's joints before contacts of links crossing it) and its centroid; the link is
+    /// rigid, so the vector from the first junction to each other point turns and
+    /// stretches with it.
+    fn verdict(&self, a: &LinkShape, b: &LinkShape) -> Verdict {
+        let (seen_a, seen_b) = (a.pixels >= LINK_MIN_PIXELS, b.pixels >= LINK_MIN_PIXELS);
+        if !seen_a && !seen_b {
+            return Verdict::Bounded;
+        }
+        if seen_a != seen_b {
+            return Verdict::Unseen;
+        }
+        if changed(a.pixels as f32, b.pixels as f32, self.max_change) {
+            return Verdict::PixelCount;
+        }
+        // The junctions with the links touched in both poses, in `a`'s order (the same
+        // links in `b`'s order, as both are sorted alike).
+        let (Some(oa), Some(ob)) = (common_junctions(a, b).next(), common_junctions(b, a).next()) else {
+            return Verdict::Junctions;
+        };
+        let others_a = common_junctions(a, b).skip(1).chain([a.centroid]);
+        let others_b = common_junctions(b, a).skip(1).chain([b.centroid]);
+        for (pa, pb) in others_a.zip(others_b) {
+            let da = [pa[0] - oa[0], pa[1] - oa[1]];
+            let db = [pb[0] - ob[0], pb[1] - ob[1]];
+            let (la, lb) = (da[0].hypot(da[1]), db[0].hypot(db[1]));
+            if la.max(lb) < self.min_link_px {
+                continue;
+            }
+            if changed(la, lb, self.max_change) {
+                return Verdict::Length;
+            }
+            let cos = ((da[0] * db[0] + da[1] * db[1]) / (la * lb)).clamp(-1.0, 1.0);
+            if la >= self.min_link_px && lb >= self.min_link_px && cos.acos() > self.max_turn {
+                return Verdict::Turn;
+            }
+        }
+        Verdict::Bounded
+    }
+
+    fn link_bounded(&self, a: &LinkShape, b: &LinkShape) -> bool {
+        self.verdict(a, b) == Verdict::Bounded
+    }
+
+    /// Draws one view's sweep into `mask` (which holds the two poses' union): every
+    /// link's hull of both poses, or the whole image when a link cannot be bounded.
+    fn sweep_view(&self, mask: &mut BitMask, a: &[LinkShape], b: &[LinkShape]) {
+        if !self.view_bounded(a, b) {
+            fill_all(mask);
+            return;
+        }
+        SCRATCH.with(|cell| {
+            let mut fresh = Scratch::default();
+            let mut guard = cell.try_borrow_mut();
+            let s = match guard.as_mut() {
+                Ok(s) => &mut **s,
+                Err(_) => &mut fresh,
+            };
+            for (sa, sb) in a.iter().zip(b) {
+                s.points.clear();
+                s.points.extend(sa.hull.iter().chain(&sb.hull).copied());
+                fill_hull_with(mask, &s.points, self.radius, &mut s.pts, &mut s.hull);
+            }
+        });
+    }
+}
+
+/// Why a link can or cannot be bounded by its hull (see [`VisualItp::verdict`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Verdict {
+    /// It can (or is seen in neither pose).
+    Bounded,
+    /// Seen in one pose only.
+    Unseen,
+    /// Its pixel count changes too much.
+    PixelCount,
+    /// It touches no link in both poses.
+    Junctions,
+    /// A vector between its points stretches or shrinks too much.
+    Length,
+    /// A vector between its points turns too much.
+    Turn,
+}
+
+thread_local! {
+    /// Each thread's hull buffers, reused from edge to edge.
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
+#[derive(Default)]
+struct Scratch {
+    points: Vec<[f32; 2]>,
+    pts: Vec<[f32; 2]>,
+    hull: Vec<[f32; 2]>,
+}
+
+/// The junctions of `s` with the links that `t` touches too, in `s`'s order.
+fn common_junctions<'a>(s: &'a LinkShape, t: &'a LinkShape) -> impl Iterator<Item = [f32; 2]> + 'a {
+    s.junctions.iter().filter(|j| t.junctions.iter().any(|k| k.0 == j.0)).map(|j| j.1)
+}
+
+/// True when `a` and `b` differ by more than `max` of the larger.
+fn changed(a: f32, b: f32, max: f32) -> bool {
+    let hi = a.max(b);
+    hi > 0.0 && (hi - a.min(b)) > max * hi
+}
+
+/// The roadmap's link colours, at least two.
+fn chain_links(roadmap: &Roadmap) -> Result<&[LinkColor], PlanError> {
+    let links = roadmap.params().preprocess.links.as_slice();
+    if links.len() < 2 {
+        return Err(PlanError::Missing {
+            validator: "vitp",
+            what: "the colours of at least two links (vrm build --link-colors)",
+        });
+    }
+    Ok(links)
+}
+
+/// The link shapes of one view: `image`'s foreground pixels (`mask`) segmented by the
+/// link colours `links` within `tolerance`.
+fn view_shapes(
+    image: &RgbImage,
+    mask: &BitMask,
+    links: &[LinkColor],
+    tolerance: u16,
+) -> Result<Vec<LinkShape>, PlanError> {
+    let masks = segment_links(image, mask, links, tolerance).map_err(PlanError::Links)?;
+    Ok(link_shapes(&masks))
+}
+
+/// The shapes of one view's link masks: each link's pixel count, hull, centroid and
+/// junctions with the links it touches (see [`LinkShape`]).
+#[must_use]
+pub fn link_shapes(masks: &[BitMask]) -> Vec<LinkShape> {
+    let seen: Vec<bool> = masks.iter().map(|m| m.count() >= LINK_MIN_PIXELS as usize).collect();
+    let grown: Vec<Option<BitMask>> = masks.iter().zip(&seen).map(|(m, &s)| s.then(|| m.dilated(1))).collect();
+    let mut shapes: Vec<LinkShape> = masks
+        .iter()
+        .zip(&seen)
+        .map(|(m, &s)| LinkShape {
+            pixels: u32::try_from(m.count()).unwrap_or(u32::MAX),
+            hull: if s { pixel_hull(m) } else { Vec::new() },
+            centroid: centre(m).unwrap_or_default(),
+            junctions: Vec::new(),
+        })
+        .collect();
+    for a in 0..masks.len() {
+        for b in a + 1..masks.len() {
+            let (Some(ga), Some(gb)) = (&grown[a], &grown[b]) else { continue };
+            if let Some(j) = contact_centre(&masks[a], gb, &masks[b], ga) {
+                let (ia, ib) = (u16::try_from(a).unwrap_or(u16::MAX), u16::try_from(b).unwrap_or(u16::MAX));
+                shapes[a].junctions.push((ib, j));
+                shapes[b].junctions.push((ia, j));
+            }
+        }
+    }
+    // The neighbours in the link order first (the chain's joints), then by index.
+    for (l, shape) in shapes.iter_mut().enumerate() {
+        shape.junctions.sort_by_key(|&(o, _)| ((o as usize).abs_diff(l), o));
+    }
+    shapes
+}
+
+/// The centre of the mask's pixels; `None` for an empty mask.
+fn centre(mask: &BitMask) -> Option<[f32; 2]> {
+    let (mut sx, mut sy, mut n) = (0f64, 0f64, 0u64);
+    for_each_pixel(mask.words(), mask.words_per_row() as usize, |x, y| {
+        sx += x as f64 + 0.5;
+        sy += y as f64 + 0.5;
+        n += 1;
+    });
+    (n > 0).then(|| [(sx / n as f64) as f32, (sy / n as f64) as f32])
+}
+
+/// Calls `f(x, y)` for every set bit of a mask's `words` (`per_row` words a row).
+fn for_each_pixel(words: &[u64], per_row: usize, mut f: impl FnMut(usize, usize)) {
+    let per_row = per_row.max(1);
+    for (wi, &word) in words.iter().enumerate() {
+        let mut bits = word;
+        while bits != 0 {
+            let bit = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            f((wi % per_row) * 64 + bit, wi / per_row);
+        }
+    }
+}
+
+/// The centre of the pixels where masks `a` and `b` touch: those of `a` in `b` grown by
+/// one pixel (`b_grown`) and those of `b` in `a_grown`; `None` when they do not touch.
+fn contact_centre(a: &BitMask, b_grown: &BitMask, b: &BitMask, a_grown: &BitMask) -> Option<[f32; 2]> {
+    let (mut sx, mut sy, mut n) = (0f64, 0f64, 0u64);
+    let mut both = Vec::with_capacity(a.words().len());
+    for (m, g) in [(a, b_grown), (b, a_grown)] {
+        both.clear();
+        both.extend(m.words().iter().zip(g.words()).map(|(&x, &y)| x & y));
+        for_each_pixel(&both, m.words_per_row() as usize, |x, y| {
+            sx += x as f64 + 0.5;
+            sy += y as f64 + 0.5;
+            n += 1;
+        });
+    }
+    (n > 0).then(|| [(sx / n as f64) as f32, (sy / n as f64) as f32])
+}
+
+/// The convex hull of the mask's pixel centres (from each row's first and last pixel).
+fn pixel_hull(mask: &BitMask) -> Vec<[f32; 2]> {
+    let mut pts = Vec::new();
+    for y in 0..mask.height() {
+        let row = mask.row(y);
+        let first = row.iter().enumerate().find(|(_, &w)| w != 0).map(|(i, w)| i * 64 + w.trailing_zeros() as usize);
+        let last =
+            row.iter().enumerate().rev().find(|(_, &w)| w != 0).map(|(i, w)| i * 64 + 63 - w.leading_zeros() as usize);
+        if let (Some(a), Some(b)) = (first, last) {
+            let yc = y as f32 + 0.5;
+            pts.push([a as f32 + 0.5, yc]);
+            if b != a {
+                pts.push([b as f32 + 0.5, yc]);
+            }
+        }
+    }
+    let mut hull = Vec::new();
+    convex_hull_into(&mut pts, &mut hull);
+    hull
+}
+
+impl MotionValidator for VisualItp {
+    fn name(&self) -> &str {
+        "vitp"
+    }
+
+    /// Refused without drawing: in every view with an obstacle some link cannot be
+    /// bounded (and every view has one), as [`Itp`](super::Itp)'s.
+    fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
+        let (Some(a), Some(b)) = (self.cached(u), self.cached(v)) else {
+            return false;
+        };
+        let masks = obstacles.masks();
+        !masks.is_empty()
+            && masks.len() == a.len()
+            && a.len() == b.len()
+            && a.len() == roadmap.views().len()
+            && masks.iter().zip(a.iter().zip(b)).all(|(o, (sa, sb))| !o.is_empty() && !self.view_bounded(sa, sb))
+    }
+
+    fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        start_swept(roadmap, u, v, out)?;
+        let (a, b) = (self.shapes_of(roadmap, u)?, self.shapes_of(roadmap, v)?);
+        for ((m, sa), sb) in out.iter_mut().zip(a.iter()).zip(b.iter()) {
+            self.sweep_view(m, sa, sb);
+        }
+        Ok(())
+    }
+
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
+        start_pose_swept(roadmap, pose, node, out)?;
+        let links = chain_links(roadmap)?;
+        let b = self.shapes_of(roadmap, node)?;
+        // The pose's own shapes (read once, with the pose), else read now.
+        let read;
+        let a = match &pose.link_shapes {
+            Some(shapes) => shapes.as_slice(),
+            None => {
+                let tolerance = roadmap.params().preprocess.link_tolerance;
+                read = pose
+                    .foregrounds
+                    .iter()
+                    .zip(&pose.masks)
+                    .map(|(image, mask)| view_shapes(image, mask, links, tolerance))
+                    .collect::<Result<Vec<_>, _>>()?;
+                read.as_slice()
+            }
+        };
+        for ((m, sa), sb) in out.iter_mut().zip(a).zip(b.iter()) {
+            self.sweep_view(m, sa, sb);
+        }
+        Ok(())
+    }
+}
