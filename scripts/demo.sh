@@ -32,15 +32,15 @@ echo
 echo "== vrm view: the same plan with the masks, the manifold and the scree, saved for the Rerun viewer"
 "$vrm" view "$out/crs_a465.vrm" --obstacles recordings/crs_a465/obstacles.mcap \
   --start recordings/crs_a465/queries.mcap --start-index 0 \
-  --goal recordings/crs_a465/queries.mcap --goal-index 1 --limited-joints waist,shoulder,elbow \
-  --save "$out/crs_a465.rrd"
+  --goal recordings/crs_a465/queries.mcap --goal-index 1 --local-planner lts \
+  --limited-joints waist,shoulder,elbow --save "$out/crs_a465.rrd"
 echo "(open it with: .venv/bin/rerun $out/crs_a465.rrd)"
 echo
 echo "== vrm ik: locate the bundled query images on the planar roadmap (true joints known)"
 "$vrm" ik "$out/planar2.vrm" recordings/planar2/queries.mcap
 echo
 echo "== vrm eval plan: 20 random start/goal images on planar2, judged by the true geometry"
-"$vrm" eval plan planar2 --samples 3000 --pairs 20 --local-planners none,lts,itp,jnst,gold
+"$vrm" eval plan planar2 --samples 3000 --pairs 20 --local-planners none,lts,itp,jnst,vitp,gold
 echo
 echo "== vrm bench (rendering, decode + sync + masks, obstacle checks and plan queries on this machine)"
 "$vrm" bench --frames 2000 --repeat 2 --nodes 5000 --queries 5
