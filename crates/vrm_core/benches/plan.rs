@@ -14,10 +14,11 @@
 //! - `lazy_search`: a lazy plan query on a 20,000-node 3-D k-NN graph whose validator
 //!   refuses a third of the edges (many rounds): the incremental search against
 //!   Dijkstra from scratch every round (the planner before it);
-//! - `validate_edges` (`none`, `lts`, `itp`): 4,000 edges of a 3,000-node roadmap of a
-//!   planar 2-link arm (two 100×100 views, tracked points on the links) validated one
-//!   after the other against one obstacle per view;
-//! - `plan_query` (`none`, `lts`, `itp`): a lazy plan query on that roadmap;
+//! - `validate_edges` (`none`, `lts`, `itp`, `vitp`): 4,000 edges of a 3,000-node roadmap
+//!   of a planar 2-link arm (two 100×100 views, tracked points on the links, each link in
+//!   its colour) validated one after the other against one obstacle per view (visual
+//!   ITP's link shapes read on first use, then cached);
+//! - `plan_query` (`none`, `lts`, `itp`, `vitp`): a lazy plan query on that roadmap;
 //! - `dijkstra_ours` / `dijkstra_petgraph`, `components_ours` / `components_petgraph`:
 //!   the graph code against `petgraph` on the same graph.
 //!
@@ -34,7 +35,7 @@ use vrm_core::plan::{
     check_nodes, draw_segment, validator_by_name, ObstacleSet, Planner, Query, SweepOptions, Terminal, Validation,
     ValidityChecker,
 };
-use vrm_core::preprocess::{PreprocessConfig, ProcessedFrameSet, ProcessedView};
+use vrm_core::preprocess::{LinkColor, PreprocessConfig, ProcessedFrameSet, ProcessedView};
 use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
 use vrm_core::search::{dijkstra, shortest_to_goal, IncrementalSearch};
 use vrm_core::{BitMask, JointState, RgbImage, TrackedPoint};
@@ -262,19 +263,25 @@ fn components_petgraph(bencher: Bencher) {
 }
 
 /// Nodes of the arm roadmap of the validator benches (`VRM_BENCH_ARM_N`, default 3000).
+/// The arm's link colours: upper arm, forearm.
+const ARM_RGB: [[u8; 3]; 2] = [[200, 40, 40], [40, 90, 220]];
+
 fn arm_n() -> usize {
     std::env::var("VRM_BENCH_ARM_N").ok().and_then(|v| v.parse().ok()).unwrap_or(3000)
 }
 
 /// A planar 2-link arm at random joint angles, seen by two 100×100 cameras (the second
-/// mirrored and shifted), its links drawn 3 px thick with 6 tracked points per link on
-/// their axes; k = 10 joint-space graph.
+/// mirrored and shifted), its links drawn 3 px thick in two colours (the preprocessing's
+/// link colours, for visual ITP) with 6 tracked points per link on their axes; k = 10
+/// joint-space graph.
 fn arm_roadmap() -> &'static Roadmap {
     static ROADMAP: OnceLock<Roadmap> = OnceLock::new();
     ROADMAP.get_or_init(|| {
         let mut rng = Rng(5);
         let options = BuildOptions { metric: Metric::Joint, k: 10, ..BuildOptions::default() };
-        let mut builder = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
+        let links = ARM_RGB.iter().enumerate().map(|(i, &rgb)| LinkColor { name: format!("link{i}"), rgb }).collect();
+        let mut builder =
+            RoadmapBuilder::new(options, PreprocessConfig { links, ..PreprocessConfig::default() }).unwrap();
         let frames: Vec<ProcessedFrameSet> = (0..arm_n())
             .map(|i| {
                 let q = [rng.below(6283) as f64 * 1e-3, rng.below(6283) as f64 * 1e-3 - std::f64::consts::PI];
@@ -285,17 +292,19 @@ fn arm_roadmap() -> &'static Roadmap {
                         let elbow = [base[0] + mirror * 24.0 * q[0].cos() as f32, base[1] + 24.0 * q[0].sin() as f32];
                         let a = q[0] + q[1];
                         let tip = [elbow[0] + mirror * 20.0 * a.cos() as f32, elbow[1] + 20.0 * a.sin() as f32];
-                        let mut mask = BitMask::new(SIDE, SIDE);
-                        draw_segment(&mut mask, base, elbow, 3.0);
+                        let mut upper = BitMask::new(SIDE, SIDE);
+                        draw_segment(&mut upper, base, elbow, 3.0);
+                        let mut mask = upper.clone();
                         draw_segment(&mut mask, elbow, tip, 3.0);
                         let mut foreground = RgbImage::new(SIDE, SIDE);
                         for y in 0..SIDE {
                             for x in 0..SIDE {
                                 if mask.get(x, y) {
-                                    foreground.put(x, y, [200, 40, 40]);
+                                    foreground.put(x, y, ARM_RGB[usize::from(!upper.get(x, y))]);
                                 }
                             }
                         }
+                        let forearm = BitMask::from_fn(SIDE, SIDE, |x, y| mask.get(x, y) && !upper.get(x, y));
                         let mut points = Vec::new();
                         for (link, (p, r)) in [(base, elbow), (elbow, tip)].into_iter().enumerate() {
                             for s in 0..6 {
@@ -309,7 +318,7 @@ fn arm_roadmap() -> &'static Roadmap {
                             stamp_ns: i as i64,
                             foreground,
                             mask,
-                            links: Vec::new(),
+                            links: vec![upper, forearm],
                             tracked_points: Some(points),
                         }
                     })
@@ -336,7 +345,7 @@ fn arm_obstacles() -> ObstacleSet {
     ObstacleSet::for_roadmap(arm_roadmap(), vec![rect(62, 62), rect(24, 60)]).unwrap()
 }
 
-const VALIDATORS: [&str; 3] = ["none", "lts", "itp"];
+const VALIDATORS: [&str; 4] = ["none", "lts", "itp", "vitp"];
 
 /// The first 4,000 edges of the arm roadmap validated one after the other on this
 /// thread (`is_safe`), per validator.
