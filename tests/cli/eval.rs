@@ -431,24 +431,24 @@ fn ci_eval(e: &CiEval) -> Value {
 /// sparsely that between most neighbours some link turns more than ITP's 30° in the
 /// image, so the view cannot bound the sweep and the edge is refused (13 of 20 pairs
 /// `no_path`, 7 not attached); at 6,000 it finds 6 of 20, every one collision-free, and
-/// visual ITP 4 of 20.
+/// so does visual ITP.
 const PLANAR3: CiEval = CiEval {
     scenario: "planar3",
     samples: 6000,
     pairs: 20,
     itp_success_floor: 0.2,
-    vitp_success_floor: 0.1,
+    vitp_success_floor: 0.2,
     false_collision_ceiling: 0.05,
     grid_deg: "5",
 };
-/// scara at 3,000 nodes (measured: ITP 8 of 20 found, visual ITP 7, false-collision rate
-/// 5.4 %).
+/// scara at 3,000 nodes (measured: ITP and visual ITP 8 of 20 found, false-collision
+/// rate 5.4 %).
 const SCARA: CiEval = CiEval {
     scenario: "scara",
     samples: 3000,
     pairs: 20,
     itp_success_floor: 0.3,
-    vitp_success_floor: 0.25,
+    vitp_success_floor: 0.3,
     false_collision_ceiling: 0.08,
     grid_deg: "3",
 };

@@ -13,6 +13,7 @@
 //! | [`Lts`]          | union of the masks of `X^(u,v) = {u, v} ∪ (N(u) ∩ N(v))`       |
 //! | [`Itp`]          | `u ∪ v` plus, per link, the convex hull of its tracked points in `u` and in `v`, grown by the link's half-width |
 //! | [`Jnst`]         | `u ∪ v` plus, per link, each Shi-Tomasi feature joined to the nearest one of the other node, both ways |
+//! | [`VisualItp`]    | `u ∪ v` plus, per link segmented by colour, the convex hull of its pixels in `u` and in `v` (no tracked points) |
 //! | [`FnValidator`]  | none: a closure answers safe / unsafe (e.g. the simulator's gold standard) |
 //!
 //! The same validators check the edges that attach an external start or goal image

@@ -63,8 +63,10 @@ pub struct LinkShape {
 /// are where it meets another); needs neither tracked points nor joints.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VisualItp {
-    /// Growth of the hulls, pixels (default 1: the sliver a turning link adds, and the
-    /// pixel grid).
+    /// Growth of the hulls, pixels (default 0.5: the pixels whose centres lie in the hull
+    /// of the link's pixel centres, i.e. the hull of its pixels; the obstacle masks carry
+    /// the margin. At 1 px the sweeps touched obstacles that the robot passes within two
+    /// pixels of, and fewer paths were found, none safer: docs/results.md).
     pub radius: f32,
     /// Largest turn of a link in the image, radians, that its hull is trusted for
     /// (default 30°, as ITP).
@@ -97,7 +99,7 @@ impl PartialEq for ShapeCache {
 
 impl Default for VisualItp {
     fn default() -> Self {
-        Self::new(1.0)
+        Self::new(0.5)
     }
 }
 
