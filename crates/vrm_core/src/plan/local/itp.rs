@@ -217,20 +217,24 @@ thread_local! {
     static HULLS: std::cell::RefCell<HullScratch> = std::cell::RefCell::new(HullScratch::default());
 }
 
-/// Buffers of ITP's sweep, reused from edge to edge.
+/// Buffers of ITP's sweep (and visual ITP's: `points`, `pts`, `hull`), reused from edge
+/// to edge.
 #[derive(Default)]
-struct HullScratch {
+pub(super) struct HullScratch {
     links: Vec<u16>,
     pairs: Vec<(TrackedPoint, TrackedPoint)>,
     pu: Vec<[f32; 2]>,
     pv: Vec<[f32; 2]>,
-    points: Vec<[f32; 2]>,
-    pts: Vec<[f32; 2]>,
-    hull: Vec<[f32; 2]>,
+    /// The points whose hull is drawn.
+    pub(super) points: Vec<[f32; 2]>,
+    /// `fill_hull_with`'s point buffer.
+    pub(super) pts: Vec<[f32; 2]>,
+    /// `fill_hull_with`'s hull buffer.
+    pub(super) hull: Vec<[f32; 2]>,
 }
 
 /// `f` with the thread's [`HULLS`] scratch (a fresh one when it is in use).
-fn with_hulls<R>(f: impl FnOnce(&mut HullScratch) -> R) -> R {
+pub(super) fn with_hulls<R>(f: impl FnOnce(&mut HullScratch) -> R) -> R {
     HULLS.with(|cell| match cell.try_borrow_mut() {
         Ok(mut scratch) => f(&mut scratch),
         Err(_) => f(&mut HullScratch::default()),

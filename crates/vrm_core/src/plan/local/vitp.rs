@@ -7,6 +7,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
+use super::itp::with_hulls;
 use super::{start_pose_swept, start_swept, MotionValidator};
 use crate::plan::pose::PoseImage;
 use crate::plan::raster::{convex_hull_into, fill_all, fill_hull_with};
@@ -167,50 +168,40 @@ impl VisualItp {
         a.len() == b.len() && a.iter().zip(b).all(|(sa, sb)| self.link_bounded(sa, sb))
     }
 
-    /// Whether one link can be bounded by its hull between the shapes `a` and `b`, and
-    /// if not, why. The link's points matched between the two poses are its junctions
-    /// with the links it touches in both (the neighbours in the link order first: the
-    /// chain's joints before contacts of links crossing it) and its centroid; the link is
-    /// rigid, so the vector from the first junction to each other point turns and
-    /// stretches with it.
-    fn verdict(&self, a: &LinkShape, b: &LinkShape) -> Verdict {
+    /// True when one link can be bounded by its hull between the shapes `a` and `b` (or
+    /// is seen in neither pose). The link's points matched between the two poses are its
+    /// junctions with the links it touches in both (the neighbours in the link order
+    /// first: the chain's joints before contacts of links crossing it) and its centroid;
+    /// the link is rigid, so the vector from the first junction to each other point turns
+    /// and stretches with it.
+    fn link_bounded(&self, a: &LinkShape, b: &LinkShape) -> bool {
         let (seen_a, seen_b) = (a.pixels >= LINK_MIN_PIXELS, b.pixels >= LINK_MIN_PIXELS);
         if !seen_a && !seen_b {
-            return Verdict::Bounded;
+            return true;
         }
-        if seen_a != seen_b {
-            return Verdict::Unseen;
-        }
-        if changed(a.pixels as f32, b.pixels as f32, self.max_change) {
-            return Verdict::PixelCount;
+        // Seen in one pose only, or its pixel count changes too much.
+        if seen_a != seen_b || changed(a.pixels as f32, b.pixels as f32, self.max_change) {
+            return false;
         }
         // The junctions with the links touched in both poses, in `a`'s order (the same
-        // links in `b`'s order, as both are sorted alike).
+        // links in `b`'s order, as both are sorted alike); none: the link is not held.
         let (Some(oa), Some(ob)) = (common_junctions(a, b).next(), common_junctions(b, a).next()) else {
-            return Verdict::Junctions;
+            return false;
         };
         let others_a = common_junctions(a, b).skip(1).chain([a.centroid]);
         let others_b = common_junctions(b, a).skip(1).chain([b.centroid]);
-        for (pa, pb) in others_a.zip(others_b) {
+        others_a.zip(others_b).all(|(pa, pb)| {
             let da = [pa[0] - oa[0], pa[1] - oa[1]];
             let db = [pb[0] - ob[0], pb[1] - ob[1]];
             let (la, lb) = (da[0].hypot(da[1]), db[0].hypot(db[1]));
             if la.max(lb) < self.min_link_px {
-                continue;
+                return true;
             }
-            if changed(la, lb, self.max_change) {
-                return Verdict::Length;
-            }
+            // Stretched or shrunk, or turned, too much.
             let cos = ((da[0] * db[0] + da[1] * db[1]) / (la * lb)).clamp(-1.0, 1.0);
-            if la >= self.min_link_px && lb >= self.min_link_px && cos.acos() > self.max_turn {
-                return Verdict::Turn;
-            }
-        }
-        Verdict::Bounded
-    }
-
-    fn link_bounded(&self, a: &LinkShape, b: &LinkShape) -> bool {
-        self.verdict(a, b) == Verdict::Bounded
+            let turned = la >= self.min_link_px && lb >= self.min_link_px && cos.acos() > self.max_turn;
+            !changed(la, lb, self.max_change) && !turned
+        })
     }
 
     /// Draws one view's sweep into `mask` (which holds the two poses' union): every
@@ -220,13 +211,7 @@ impl VisualItp {
             fill_all(mask);
             return;
         }
-        SCRATCH.with(|cell| {
-            let mut fresh = Scratch::default();
-            let mut guard = cell.try_borrow_mut();
-            let s = match guard.as_mut() {
-                Ok(s) => &mut **s,
-                Err(_) => &mut fresh,
-            };
+        with_hulls(|s| {
             for (sa, sb) in a.iter().zip(b) {
                 s.points.clear();
                 s.points.extend(sa.hull.iter().chain(&sb.hull).copied());
@@ -234,35 +219,6 @@ impl VisualItp {
             }
         });
     }
-}
-
-/// Why a link can or cannot be bounded by its hull (see [`VisualItp::verdict`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Verdict {
-    /// It can (or is seen in neither pose).
-    Bounded,
-    /// Seen in one pose only.
-    Unseen,
-    /// Its pixel count changes too much.
-    PixelCount,
-    /// It touches no link in both poses.
-    Junctions,
-    /// A vector between its points stretches or shrinks too much.
-    Length,
-    /// A vector between its points turns too much.
-    Turn,
-}
-
-thread_local! {
-    /// Each thread's hull buffers, reused from edge to edge.
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
-}
-
-#[derive(Default)]
-struct Scratch {
-    points: Vec<[f32; 2]>,
-    pts: Vec<[f32; 2]>,
-    hull: Vec<[f32; 2]>,
 }
 
 /// The junctions of `s` with the links that `t` touches too, in `s`'s order.
@@ -335,43 +291,52 @@ pub fn link_shapes(masks: &[BitMask]) -> Vec<LinkShape> {
 
 /// The centre of the mask's pixels; `None` for an empty mask.
 fn centre(mask: &BitMask) -> Option<[f32; 2]> {
-    let (mut sx, mut sy, mut n) = (0f64, 0f64, 0u64);
-    for_each_pixel(mask.words(), mask.words_per_row() as usize, |x, y| {
-        sx += x as f64 + 0.5;
-        sy += y as f64 + 0.5;
-        n += 1;
-    });
-    (n > 0).then(|| [(sx / n as f64) as f32, (sy / n as f64) as f32])
-}
-
-/// Calls `f(x, y)` for every set bit of a mask's `words` (`per_row` words a row).
-fn for_each_pixel(words: &[u64], per_row: usize, mut f: impl FnMut(usize, usize)) {
-    let per_row = per_row.max(1);
-    for (wi, &word) in words.iter().enumerate() {
-        let mut bits = word;
-        while bits != 0 {
-            let bit = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            f((wi % per_row) * 64 + bit, wi / per_row);
-        }
-    }
+    let mut sum = CentreSum::default();
+    sum.add(mask.words(), mask.words_per_row() as usize);
+    sum.mean()
 }
 
 /// The centre of the pixels where masks `a` and `b` touch: those of `a` in `b` grown by
 /// one pixel (`b_grown`) and those of `b` in `a_grown`; `None` when they do not touch.
 fn contact_centre(a: &BitMask, b_grown: &BitMask, b: &BitMask, a_grown: &BitMask) -> Option<[f32; 2]> {
-    let (mut sx, mut sy, mut n) = (0f64, 0f64, 0u64);
+    let mut sum = CentreSum::default();
     let mut both = Vec::with_capacity(a.words().len());
     for (m, g) in [(a, b_grown), (b, a_grown)] {
         both.clear();
         both.extend(m.words().iter().zip(g.words()).map(|(&x, &y)| x & y));
-        for_each_pixel(&both, m.words_per_row() as usize, |x, y| {
-            sx += x as f64 + 0.5;
-            sy += y as f64 + 0.5;
-            n += 1;
-        });
+        sum.add(&both, m.words_per_row() as usize);
     }
-    (n > 0).then(|| [(sx / n as f64) as f32, (sy / n as f64) as f32])
+    sum.mean()
+}
+
+/// The sum of pixel centres (`x + 0.5`, `y + 0.5`) of mask words, and their number.
+#[derive(Default)]
+struct CentreSum {
+    x: f64,
+    y: f64,
+    n: u64,
+}
+
+impl CentreSum {
+    /// Adds every set bit of a mask's `words` (`per_row` words a row).
+    fn add(&mut self, words: &[u64], per_row: usize) {
+        let per_row = per_row.max(1);
+        for (wi, &word) in words.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                let bit = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                self.x += ((wi % per_row) * 64 + bit) as f64 + 0.5;
+                self.y += (wi / per_row) as f64 + 0.5;
+                self.n += 1;
+            }
+        }
+    }
+
+    /// The mean centre; `None` when no pixel was added.
+    fn mean(&self) -> Option<[f32; 2]> {
+        (self.n > 0).then(|| [(self.x / self.n as f64) as f32, (self.y / self.n as f64) as f32])
+    }
 }
 
 /// The convex hull of the mask's pixel centres (from each row's first and last pixel).
