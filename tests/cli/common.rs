@@ -41,3 +41,30 @@ pub fn vrm_err(args: &[&str]) -> String {
 pub fn arg(path: &Path) -> &str {
     path.to_str().expect("utf-8 temp path")
 }
+
+/// Rewrites the recording `src` into `dst` with its images as `format`, each frame set
+/// passed through `edit` first (frame sets without joints or tracked points are read
+/// too, as a rig records them); returns the number of frame sets.
+pub fn rewrite_recording(
+    src: &Path,
+    dst: &Path,
+    format: vrm_mcap::writer::ImageFormat,
+    mut edit: impl FnMut(&mut vrm_core::FrameSet),
+) -> usize {
+    use vrm_mcap::writer::{RecordingWriter, WriterOptions};
+    let mut options = vrm_mcap::IngestOptions::default();
+    options.sync.require_joints = false;
+    options.sync.require_tracked_points = false;
+    let file = std::fs::File::create(dst).expect("creating the rewritten recording");
+    let options_out = WriterOptions { image_format: format, ..WriterOptions::default() };
+    let mut w = RecordingWriter::new(std::io::BufWriter::new(file), options_out).expect("an MCAP writer");
+    let mut n = 0;
+    for fs in vrm_mcap::FrameSetReader::open(src, options).expect("reading the recording") {
+        let mut fs = fs.expect("a frame set");
+        edit(&mut fs);
+        w.write_frame_set(&fs).expect("writing a frame set");
+        n += 1;
+    }
+    w.finish().expect("finishing the recording");
+    n
+}

@@ -9,7 +9,7 @@ use vrm_core::roadmap::Roadmap;
 use vrm_mcap::{FrameSetReader, IngestOptions};
 use vrm_sim::Simulator;
 
-use crate::common::{arg, repo, vrm_err, vrm_ok};
+use crate::common::{arg, repo, rewrite_recording, vrm_err, vrm_ok};
 
 fn build(scenario: &str, out: &std::path::Path) {
     vrm_ok(&[
@@ -352,27 +352,6 @@ fn bad_plan_input_is_a_status_or_a_clear_error() {
     assert!(err.contains("--sweep-radius"), "{err}");
 }
 
-/// Rewrites `src` into `dst` without tracked points (as a rig's recording, which has none),
-/// its images as JPEG.
-fn without_tracked_points(src: &std::path::Path, dst: &std::path::Path) -> usize {
-    use vrm_mcap::writer::{ImageFormat, RecordingWriter, WriterOptions};
-    let mut options = IngestOptions::default();
-    options.sync.require_tracked_points = false;
-    let file = std::fs::File::create(dst).unwrap();
-    let writer_options =
-        WriterOptions { image_format: ImageFormat::FoxgloveCompressedJpeg(90), ..WriterOptions::default() };
-    let mut w = RecordingWriter::new(std::io::BufWriter::new(file), writer_options).unwrap();
-    let mut n = 0;
-    for fs in FrameSetReader::open(src, options).unwrap() {
-        let mut fs = fs.unwrap();
-        fs.views.iter_mut().for_each(|v| v.tracked_points = None);
-        w.write_frame_set(&fs).unwrap();
-        n += 1;
-    }
-    w.finish().unwrap();
-    n
-}
-
 #[test]
 fn plan_without_a_local_planner_runs_the_safest_the_roadmap_supports_and_says_which() {
     let dir = tempfile::tempdir().unwrap();
@@ -398,7 +377,12 @@ fn plan_without_a_local_planner_runs_the_safest_the_roadmap_supports_and_says_wh
         "--query-count",
         "2",
     ]);
-    assert_eq!(without_tracked_points(&p("rec.mcap"), &p("rig.mcap")), 600);
+    // As a rig's recording: no tracked points.
+    let jpeg = vrm_mcap::writer::ImageFormat::FoxgloveCompressedJpeg(90);
+    let n = rewrite_recording(&p("rec.mcap"), &p("rig.mcap"), jpeg, |fs| {
+        fs.views.iter_mut().for_each(|v| v.tracked_points = None);
+    });
+    assert_eq!(n, 600);
     let build = |rec: &str, out: &str, extra: &[&str]| {
         let (rec, bg, out) = (p(rec), p("bg.mcap"), p(out));
         let mut a = vec!["-q", "build", arg(&rec), "--background", arg(&bg), "--out", arg(&out)];
@@ -409,13 +393,15 @@ fn plan_without_a_local_planner_runs_the_safest_the_roadmap_supports_and_says_wh
     // The rewritten recording declares no link colours: the user gives them.
     build("rig.mcap", "rig.vrm", &["--link-colors", "220,50,50;40,90,220"]);
     build("rig.mcap", "plain.vrm", &["--link-colors", "none"]);
-    let plan = |roadmap: &str, extra: &[&str]| {
+    // `vrm plan` from query 0 to query 1 on `roadmap`, run by `run` (vrm_ok or vrm_err).
+    let plan_with = |run: fn(&[&str]) -> String, roadmap: &str, extra: &[&str]| {
         let (q, obs, r) = (p("q.mcap"), p("obs.mcap"), p(roadmap));
         let mut a = vec!["-q", "plan", arg(&r), "--obstacles", arg(&obs), "--start", arg(&q), "--goal", arg(&q)];
         a.extend_from_slice(&["--goal-index", "1"]);
         a.extend_from_slice(extra);
-        vrm_ok(&a)
+        run(&a)
     };
+    let plan = |roadmap: &str, extra: &[&str]| plan_with(vrm_ok, roadmap, extra);
     let json = |out: String| -> serde_json::Value { serde_json::from_str(out.trim()).unwrap() };
     for (roadmap, safest) in [("tracked.vrm", "itp"), ("rig.vrm", "vitp"), ("plain.vrm", "lts")] {
         assert_eq!(json(plan(roadmap, &["--json"]))["local_planner"], safest, "{roadmap}");
@@ -427,20 +413,6 @@ fn plan_without_a_local_planner_runs_the_safest_the_roadmap_supports_and_says_wh
     let text = plan("rig.vrm", &["--local-planner", "lts"]);
     assert!(text.contains("(lts local planner)"), "{text}");
     // visual ITP on a roadmap without link colours: the error says what it needs.
-    let err = vrm_err(&[
-        "-q",
-        "plan",
-        arg(&p("plain.vrm")),
-        "--obstacles",
-        arg(&p("obs.mcap")),
-        "--start",
-        arg(&p("q.mcap")),
-        "--goal",
-        arg(&p("q.mcap")),
-        "--goal-index",
-        "1",
-        "--local-planner",
-        "vitp",
-    ]);
+    let err = plan_with(vrm_err, "plain.vrm", &["--local-planner", "vitp"]);
     assert!(err.contains("vitp") && err.contains("link"), "{err}");
 }

@@ -3,30 +3,18 @@
 
 use std::path::Path;
 
-use vrm_mcap::writer::{ImageFormat, RecordingWriter, WriterOptions};
-use vrm_mcap::{FrameSetReader, IngestOptions};
+use vrm_mcap::writer::ImageFormat;
 
-use crate::common::{arg, vrm_err, vrm_ok};
+use crate::common::{arg, rewrite_recording, vrm_err, vrm_ok};
 
 /// Rewrites the one-shot recording `src` into `dst` with camera `v`'s stamps moved by
 /// `offset_ns[v]`, as JPEG.
 fn jitter(src: &Path, dst: &Path, offset_ns: &[i64]) -> usize {
-    let mut options = IngestOptions::default();
-    options.sync.require_joints = false;
-    options.sync.require_tracked_points = false;
-    let sets: Vec<_> = FrameSetReader::open(src, options).unwrap().map(Result::unwrap).collect();
-    let file = std::fs::File::create(dst).unwrap();
-    let writer_options =
-        WriterOptions { image_format: ImageFormat::Ros2CompressedJpeg(90), ..WriterOptions::default() };
-    let mut w = RecordingWriter::new(std::io::BufWriter::new(file), writer_options).unwrap();
-    for mut fs in sets.clone() {
+    rewrite_recording(src, dst, ImageFormat::Ros2CompressedJpeg(90), |fs| {
         for (view, off) in fs.views.iter_mut().zip(offset_ns) {
             view.stamp_ns += off;
         }
-        w.write_frame_set(&fs).unwrap();
-    }
-    w.finish().unwrap();
-    sets.len()
+    })
 }
 
 #[test]
