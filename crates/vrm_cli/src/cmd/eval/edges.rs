@@ -192,12 +192,7 @@ fn judge(
         // JNST's features once per node, not once per edge end.
         "jnst" => Box::new(Jnst::precompute(roadmap, sweep.jnst_radius).context("JNST: Shi-Tomasi features")?),
         // Visual ITP's link shapes likewise.
-        "vitp" => Box::new(
-            VisualItp::default()
-                .with_max_turn(sweep.max_turn)
-                .precompute(roadmap)
-                .context("visual ITP: link shapes")?,
-        ),
+        "vitp" => Box::new(VisualItp::for_sweep(&sweep).precompute(roadmap).context("visual ITP: link shapes")?),
         other => validator_by_name(other, sweep).with_context(|| format!("unknown local planner {other:?}"))?,
     };
     let guarded;

@@ -187,7 +187,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
         "lts" => Some(Box::new(Lts)),
         "itp" => Some(Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) })),
         "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
-        "vitp" => Some(Box::new(VisualItp::default().with_max_turn(sweep.max_turn))),
+        "vitp" => Some(Box::new(VisualItp::for_sweep(&sweep))),
         _ => None,
     }
 }

@@ -112,10 +112,11 @@ impl VisualItp {
         Self { radius, max_turn: 30f32.to_radians(), max_change: 0.35, min_link_px: 3.0, shapes: ShapeCache::default() }
     }
 
-    /// `self` with links trusted up to a turn of `max_turn` radians.
+    /// The visual ITP that [`validator_by_name`](super::validator_by_name) makes for
+    /// `sweep`: the defaults, with links trusted up to a turn of `sweep.max_turn`.
     #[must_use]
-    pub fn with_max_turn(self, max_turn: f32) -> Self {
-        Self { max_turn, ..self }
+    pub fn for_sweep(sweep: &super::SweepOptions) -> Self {
+        Self { max_turn: sweep.max_turn, ..Self::default() }
     }
 
     /// `self` with every node's link shapes read now (in parallel), for checking many
