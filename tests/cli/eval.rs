@@ -348,6 +348,15 @@ fn ci_eval(e: &CiEval) -> Value {
     assert_eq!(count(&r, "pairs") as usize, e.pairs);
     assert_eq!(r["joint_limits_declared"], true);
     assert_eq!(count(&r, "missed_collisions"), 0, "{s}: free images are free poses");
+    // Issue 12's DOF claim at this size (the scree at each blur, and the neighbour shift
+    // that caps the blurs counted, in the message).
+    assert_eq!(
+        count(&r, "estimated_dof") as usize,
+        sim.dof(),
+        "{s}: estimated DOF; scales {} shift {}",
+        r["dimension_scales"],
+        r["dimension_neighbour_shift"]
+    );
     let false_rate = r["false_collision_rate"].as_f64().unwrap();
     assert!(
         false_rate < e.false_collision_ceiling,

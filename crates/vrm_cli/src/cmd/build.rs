@@ -112,6 +112,10 @@ struct Summary {
     /// Levina–Bickel's maximum-likelihood dimension (no threshold), beside the scree's.
     dimension_mle: Option<f64>,
     residual_variance: Vec<f64>,
+    /// The blur the scree was read at (σ as a fraction of each view's longer side), and the
+    /// neighbour shift that caps the blurs counted (`vrm_core::roadmap::BuildOptions`).
+    dimension_blur: Option<f64>,
+    dimension_neighbour_shift: Option<f64>,
     /// Recall of an approximate graph (sampled against brute force); null when exact.
     recall: Option<f64>,
     dropped_frame_sets: u64,
@@ -197,6 +201,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         estimated_dof: s.estimated_dof,
         dimension_mle: s.dimension_mle,
         residual_variance: s.residual_variance.clone(),
+        dimension_blur: built.roadmap.dimension().and_then(|d| d.blur),
+        dimension_neighbour_shift: built.roadmap.dimension().and_then(|d| d.neighbour_shift),
         recall: s.recall,
         dropped_frame_sets: s.dropped_frame_sets,
         timings_ms: Timings {
@@ -236,7 +242,14 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     if let Some(dof) = summary.estimated_dof {
         let scree: Vec<String> = summary.residual_variance.iter().map(|r| format!("{r:.3}")).collect();
         let mle = summary.dimension_mle.map_or_else(String::new, |m| format!("; maximum-likelihood dimension {m:.2}"));
-        print_line(&format!("estimated DOF {dof} (local-PCA residual variance by d: {}{mle})", scree.join(" ")))?;
+        let blur = summary.dimension_blur.map_or_else(String::new, |b| format!(" at blur {b}"));
+        let shift = summary
+            .dimension_neighbour_shift
+            .map_or_else(String::new, |v| format!("; neighbours' outlines {v:.4} of the view apart"));
+        print_line(&format!(
+            "estimated DOF {dof} (local-PCA residual variance by d{blur}: {}{shift}{mle})",
+            scree.join(" ")
+        ))?;
     }
     if let Some(recall) = summary.recall {
         print_line(&format!(

@@ -120,6 +120,10 @@ pub struct PlanArgs {
     /// Nearest nodes of each query pose for the visual IK figures (as `vrm ik --k`).
     #[arg(long, default_value_t = 6)]
     pub ik_k: usize,
+    /// The blurs the DOF estimate reads the scree at (σ as fractions of each view's longer
+    /// side; the report lists every one's scree). Default: the build's.
+    #[arg(long, value_delimiter = ',')]
+    pub dimension_blurs: Option<Vec<f64>>,
     /// Print the report as one JSON object (with every pair's outcome).
     #[arg(long)]
     pub json: bool,
@@ -257,11 +261,18 @@ struct Report {
     estimated_dof: Option<usize>,
     dof: usize,
     /// The scree behind `estimated_dof` (local-PCA residual variance for d = 1, 2, ...; the
-    /// rule is the smallest d below 0.1), the scree's elbow, and Levina–Bickel's
+    /// rule is the smallest d below 0.11), the scree's elbow, and Levina–Bickel's
     /// maximum-likelihood dimension: the estimators item 3 of issue 12 compares.
     residual_variance: Vec<f64>,
     dof_elbow: Option<usize>,
     dof_mle: Option<f64>,
+    /// The blur (σ as a fraction of each view's longer side) the estimate was read at, and
+    /// every blur's scree: the margins of the estimate.
+    dimension_blur: Option<f64>,
+    dimension_scales: Vec<vrm_core::roadmap::DimensionScale>,
+    /// How far the outline moves between a node and its neighbours (fraction of the views'
+    /// longer side): what the blur is matched to.
+    dimension_neighbour_shift: Option<f64>,
     sweep_radius_px: f32,
     margin_px: u32,
     /// Whether the image local planners were told which joints have limits.
@@ -317,6 +328,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             ompl_log: None,
             rerun: vrm_rerun::RerunOutput::default(),
             sweep: args.sweep.clone(),
+            dimension_blurs: args.dimension_blurs.clone(),
             ..*args
         };
         let report = plan_report(ctx, &row, Some(&f.name))?;
@@ -360,7 +372,10 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
 
     // The roadmap, as `vrm simulate --background` + `vrm build --background`.
     let started = Instant::now();
-    let options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
+    let mut options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
+    if let Some(blurs) = &args.dimension_blurs {
+        options.dimension_blurs.clone_from(blurs);
+    }
     let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec)?;
     timings.insert("roadmap", elapsed_ms(started));
     let estimated_dof = roadmap.dimension().map(|d| d.estimated_dof);
@@ -483,6 +498,9 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         residual_variance,
         dof_elbow,
         dof_mle,
+        dimension_blur: roadmap.dimension().and_then(|d| d.blur),
+        dimension_scales: roadmap.dimension().map(|d| d.scales.clone()).unwrap_or_default(),
+        dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
         sweep_radius_px: state.sweep().radius,
         margin_px: args.sweep.margin_px,
         joint_limits_declared: !args.no_joint_limits,
@@ -660,8 +678,10 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
     ))?;
     let scree: Vec<String> = r.residual_variance.iter().take(6).map(|v| format!("{v:.3}")).collect();
     print_line(&format!(
-        "DOF estimators: scree r(d) {} (threshold 0.1), elbow {}, maximum likelihood {}",
+        "DOF estimators: scree r(d) {} (threshold {}{}), elbow {}, maximum likelihood {}",
         scree.join(" "),
+        vrm_core::dimension::DEFAULT_DOF_THRESHOLD,
+        r.dimension_blur.map_or_else(String::new, |b| format!(", read at blur {b}")),
         r.dof_elbow.map_or("-".to_string(), |d| d.to_string()),
         r.dof_mle.map_or("-".to_string(), |m| format!("{m:.2}"))
     ))?;

@@ -11,7 +11,10 @@
 //! On a `d`-dimensional manifold sampled densely enough, `r(d)` is small (only curvature
 //! and noise remain) while `r(d − 1)` keeps a whole tangent direction's share. The
 //! estimate ([`estimate_dof`]) is, by [`DofRule`]:
-//! - `Threshold(t)` (default `t = 0.1`): the smallest `d` with `r(d) < t`;
+//! - `Threshold(t)` (default `t = 0.11`): the smallest `d` with `r(d) < t` (0.11 rather
+//!   than a round 0.1: with the roadmap build's blurs capped by the neighbour shift, the
+//!   value that reads every scenario and camera format of issue 12 right at 3,000 and
+//!   20,000 nodes with the widest margin, docs/results.md "The DOF estimate");
 //! - `Elbow`: the `d` with the largest drop ratio `r(d − 1) / r(d)` (`r(0) = 1`), for
 //!   `d ≤ m − 2` (a neighbourhood of `m` points spans at most `m − 1` dimensions, so
 //!   `r(m − 1)` is zero by rank alone and would always win).
@@ -97,6 +100,9 @@ pub struct Scree {
     pub neighborhood: usize,
 }
 
+/// The default residual threshold of [`DofRule::Threshold`].
+pub const DEFAULT_DOF_THRESHOLD: f64 = 0.11;
+
 /// How [`estimate_dof`] reads the scree.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum DofRule {
@@ -108,7 +114,7 @@ pub enum DofRule {
 
 impl Default for DofRule {
     fn default() -> Self {
-        Self::Threshold(0.1)
+        Self::Threshold(DEFAULT_DOF_THRESHOLD)
     }
 }
 
@@ -190,8 +196,10 @@ pub fn local_pca_scree(
     Ok(Scree { residual, used, neighborhood: m })
 }
 
-/// The points `options` samples out of `n` (all when there are fewer), ascending.
-fn sample_points(n: usize, options: &ScreeOptions) -> Vec<usize> {
+/// The points `options` samples out of `n` (all when there are fewer), ascending: the
+/// points whose neighbourhoods [`local_pca_scree`] and [`mle_dimension`] average.
+#[must_use]
+pub fn sample_points(n: usize, options: &ScreeOptions) -> Vec<usize> {
     let mut sample: Vec<usize> = (0..n).collect();
     if options.samples < n {
         sample.sort_by_key(|&i| (hash3(options.seed, i as u64, 0), i));

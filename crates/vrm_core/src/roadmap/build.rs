@@ -17,6 +17,7 @@ use crate::features::{
     VectorDistance, ViewWeighting,
 };
 use crate::knn::{brute_force, exact_l2, nn_descent, rerank, sampled_recall, ExactOptions, KnnGraph, NnDescentOptions};
+use crate::mask::BitMask;
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
     BuildParams, CameraView, DimensionEstimate, DimensionScale, Node, Roadmap, TrackedStore, ViewStore,
@@ -78,22 +79,31 @@ pub struct BuildOptions {
     /// of σ = a fraction of each view's longer side and sampled every σ pixels
     /// ([`crate::features::blurred_vector`]), at each of these fractions (default 0.04,
     /// 0.08, 0.16: 4, 8 and 16 px on a 100 px view); the estimate is the smallest DOF any
-    /// of them reads (ties: the clearest drop `r(d − 1) / r(d)`), and its scree is the
-    /// roadmap's. Empty = on the metric's own vectors.
+    /// of them that counts reads (ties: the clearest drop `r(d − 1) / r(d)`), and its scree
+    /// is the roadmap's. A blur counts up to [`Self::dimension_blur_cap`] neighbour shifts.
+    /// Empty = on the metric's own vectors.
     ///
     /// Images of a moving edge form a manifold that is nowhere differentiable (the L2
     /// distance grows as the square root of the motion, Donoho & Grimes 2005), so the
     /// local PCA of raw foregrounds sees no tangent plane and reports far too many
     /// dimensions (6 for the planar 2-link arm); blurred at the scale of a neighbourhood
     /// the manifold is smooth and its dimension shows. Which blur is that scale depends on
-    /// how dense the roadmap is, and a blur off that scale only adds dimensions (too fine
-    /// for the neighbourhoods: the edges' non-differentiability; too coarse: detail below
-    /// the blur): measured (issue 12), 0.16 is right at 3,000 nodes and reads 3 DOF for
-    /// the 2-DOF arms at 20,000, where 0.04 and 0.08 are right; 0.04 reads 4–5 on the 3-DOF
-    /// arms at 3,000. (Until issue 12 the scree was taken on 5×5 area averages: a
-    /// three-camera arm read 4 DOF at 3,000 nodes.) The roadmap's neighbourhoods stay those
-    /// of the metric.
+    /// how dense the roadmap is, and a blur off that scale errs: too fine for the
+    /// neighbourhoods, the edges' non-differentiability adds dimensions (0.04 reads 4–5 on
+    /// the 3-DOF arms at 3,000 nodes); much wider than the neighbourhoods' motion, a short
+    /// link's motion drowns under the blur and its dimension is lost (0.16 reads 2 on the
+    /// planar 3-link arm's 640×480 cameras at 20,000 nodes, where the neighbours' outlines
+    /// are 0.0065 of the view apart: 25 shifts), which is what the cap prevents. Measured
+    /// on every scenario and camera format of issue 12 at 3,000 and 20,000 nodes in
+    /// docs/results.md ("The DOF estimate"). (Until issue 12 the scree was taken on 5×5
+    /// area averages: a three-camera arm read 4 DOF at 3,000 nodes.) The roadmap's
+    /// neighbourhoods stay those of the metric.
     pub dimension_blurs: Vec<f64>,
+    /// A blur of [`Self::dimension_blurs`] wider than this many times the roadmap's
+    /// neighbour shift ([`DimensionEstimate::neighbour_shift`]: how far the robot's outline
+    /// moves between neighbours, as a fraction of the view) does not count; the finest
+    /// always does. 0 = every blur counts. Default [`DEFAULT_DIMENSION_BLUR_CAP`].
+    pub dimension_blur_cap: f64,
     /// For the L2 metrics, an approximate graph by NN-descent (seeded, deterministic)
     /// instead of the exact one: for very large roadmaps (default false).
     pub approximate: bool,
@@ -111,6 +121,7 @@ impl Default for BuildOptions {
             scree: ScreeOptions::default(),
             dof_rule: DofRule::default(),
             dimension_blurs: vec![0.04, 0.08, 0.16],
+            dimension_blur_cap: DEFAULT_DIMENSION_BLUR_CAP,
             approximate: false,
         }
     }
@@ -140,6 +151,10 @@ pub struct BuildReport {
 
 /// Nodes whose exact neighbours are found to estimate an approximate graph's recall.
 pub const RECALL_SAMPLE: usize = 200;
+
+/// The default of [`BuildOptions::dimension_blur_cap`]: calibrated on the simulated
+/// scenarios and camera formats of issue 12 (docs/results.md, "The DOF estimate").
+pub const DEFAULT_DIMENSION_BLUR_CAP: f64 = 20.0;
 
 /// Accumulates preprocessed frame sets, then builds the [`Roadmap`].
 #[derive(Debug)]
@@ -366,6 +381,16 @@ impl RoadmapBuilder {
             vec![None]
         };
         let read = crate::dimension::points_read(&graph, &options.scree);
+        let neighbour_shift = if image_metric { self.neighbour_shift(&graph, &options.scree) } else { None };
+        // Blurs much wider than the neighbourhoods' motion only erase the small parts of the
+        // robot (a short link's motion drowns under the blur while its share of the
+        // variance stays): they count only up to `dimension_blur_cap` neighbour shifts;
+        // the finest always counts.
+        let cap = match neighbour_shift {
+            Some(shift) if options.dimension_blur_cap > 0.0 => options.dimension_blur_cap * shift,
+            _ => f64::INFINITY,
+        };
+        let finest = blurs.iter().flatten().copied().fold(f64::INFINITY, f64::min);
         let mut scales = Vec::with_capacity(blurs.len());
         // (DOF, its drop ratio, scree, MLE, blur) of the scale kept so far.
         type Kept = (usize, f64, Scree, Option<f64>, Option<f64>);
@@ -382,8 +407,9 @@ impl RoadmapBuilder {
             let scree = local_pca_scree(x, &graph, &options.scree)?;
             let dof = estimate_dof(&scree, options.dof_rule);
             let drop = drop_ratio(&scree.residual, dof);
-            scales.push(DimensionScale { blur, estimated_dof: dof, residual: scree.residual.clone() });
-            let better = chosen.as_ref().is_none_or(|(d, r, ..)| dof < *d || (dof == *d && drop > *r));
+            let counted = blur.is_none_or(|b| b <= cap || b <= finest);
+            scales.push(DimensionScale { blur, estimated_dof: dof, residual: scree.residual.clone(), counted });
+            let better = counted && chosen.as_ref().is_none_or(|(d, r, ..)| dof < *d || (dof == *d && drop > *r));
             if better {
                 let mle = mle_dimension(x, &graph, &options.scree)?;
                 chosen = Some((dof, drop, scree, mle, blur));
@@ -399,6 +425,7 @@ impl RoadmapBuilder {
             mle,
             blur,
             scales: if scales.len() > 1 { scales } else { Vec::new() },
+            neighbour_shift,
         };
         // Each camera's image size, from its background model (a caller that knows the
         // encoded size, e.g. of JPEG decoded at a reduced scale, sets it afterwards).
@@ -466,6 +493,44 @@ impl RoadmapBuilder {
             x.data[i * dim..(i + 1) * dim].copy_from_slice(&v);
         }
         Ok(x)
+    }
+
+    /// How far the robot's outline moves between a node and its neighbours, as a fraction
+    /// of each view's longer side: for each point the scree samples and each neighbour it
+    /// reads, `|M_i xor M_j| / |∂M_i|` (the pixels where the two masks differ over the
+    /// pixels just outside `M_i`: a shape moved by `v` across its outline differs from
+    /// itself by about its outline times `|v|`), over the view's longer side, averaged over
+    /// the neighbours and the views that see the robot; the median over the points. `None`
+    /// when no sampled point's masks have an outline.
+    fn neighbour_shift(&self, graph: &KnnGraph, scree: &ScreeOptions) -> Option<f64> {
+        let kk = if scree.neighbors == 0 { graph.k() } else { scree.neighbors.min(graph.k()) };
+        let mut shifts: Vec<f64> = crate::dimension::sample_points(self.nodes.len(), scree)
+            .par_iter()
+            .filter_map(|&i| {
+                let mut sum = 0.0;
+                let mut views = 0usize;
+                for v in &self.views {
+                    let Some(mi) = v.mask(i) else { continue };
+                    let outline = mi.dilated(1).count().saturating_sub(mi.count());
+                    let neighbours: Vec<BitMask> =
+                        graph.knn_ids(i).iter().take(kk).filter_map(|&j| v.mask(j as usize)).collect();
+                    if outline == 0 || neighbours.is_empty() {
+                        continue;
+                    }
+                    let differ: usize =
+                        neighbours.iter().map(|mj| mi.union_count(mj) - mi.intersection_count(mj)).sum();
+                    let long_side = f64::from(v.width().max(v.height()));
+                    sum += differ as f64 / neighbours.len() as f64 / outline as f64 / long_side;
+                    views += 1;
+                }
+                (views > 0).then(|| sum / views as f64)
+            })
+            .collect();
+        if shifts.is_empty() {
+            return None;
+        }
+        shifts.sort_by(f64::total_cmp);
+        Some(shifts[shifts.len() / 2])
     }
 
     /// The image vectors of every node ([`FeatureForm::Foregrounds`]), from the stored
@@ -539,5 +604,78 @@ impl Roadmap {
             approximate: self.params.approximate,
             ..BuildOptions::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::Metric;
+    use crate::preprocess::ProcessedView;
+    use crate::RgbImage;
+
+    /// 60 nodes of one 100×50 view: a 10×10 block whose left edge is at x = i, so
+    /// neighbours are one pixel apart.
+    fn sliding_block(options: BuildOptions) -> Roadmap {
+        let frame = |i: usize| {
+            let x0 = i as u32;
+            let mask = BitMask::from_fn(100, 50, |x, y| (x0..x0 + 10).contains(&x) && (20..30).contains(&y));
+            let mut foreground = RgbImage::new(100, 50);
+            for y in 20..30 {
+                for x in x0..x0 + 10 {
+                    foreground.put(x, y, [200, 40, 40]);
+                }
+            }
+            ProcessedFrameSet {
+                time_ns: i as i64,
+                views: vec![ProcessedView {
+                    camera: "top".into(),
+                    stamp_ns: i as i64,
+                    foreground,
+                    mask,
+                    links: Vec::new(),
+                    tracked_points: None,
+                }],
+                joints: Some(crate::JointState { names: vec!["x".into()], positions: vec![f64::from(x0)] }),
+            }
+        };
+        let mut b = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
+        b.push(&(0..60).map(frame).collect::<Vec<_>>()).unwrap();
+        b.finish("test", "test", BackgroundSet::default()).unwrap().0
+    }
+
+    #[test]
+    fn neighbour_shift_is_the_differing_pixels_over_the_outline_and_caps_the_blurs_counted() {
+        // Neighbours one pixel apart: the masks differ in 2 columns of 10 pixels, the
+        // outline just outside the 10×10 block is 12² − 10² = 44 pixels, the view's
+        // longer side 100: 20 / 44 / 100 for every inner node (the two end nodes' second
+        // neighbour is two pixels away), so the median.
+        let options = BuildOptions {
+            metric: Metric::ImgL2,
+            k: 2,
+            dimension_blurs: vec![0.04, 0.08, 0.16],
+            dimension_blur_cap: 25.0,
+            ..BuildOptions::default()
+        };
+        let roadmap = sliding_block(options.clone());
+        let d = roadmap.dimension().unwrap();
+        let shift = d.neighbour_shift.unwrap();
+        assert!((shift - 20.0 / 44.0 / 100.0).abs() < 1e-12, "{shift}");
+        // 25 shifts = 0.114 of the view: 0.16 does not count; the estimate is read at a
+        // blur that does.
+        let counted: Vec<(f64, bool)> = d.scales.iter().map(|s| (s.blur.unwrap(), s.counted)).collect();
+        assert_eq!(counted, vec![(0.04, true), (0.08, true), (0.16, false)]);
+        assert!(d.blur.is_some_and(|b| b < 0.1), "{:?}", d.blur);
+        assert_eq!(d.estimated_dof, d.scales.iter().filter(|s| s.counted).map(|s| s.estimated_dof).min().unwrap());
+        // A cap below every blur: the finest still counts. No cap: all do.
+        let tight = sliding_block(BuildOptions { dimension_blur_cap: 1.0, ..options.clone() });
+        let flags: Vec<bool> = tight.dimension().unwrap().scales.iter().map(|s| s.counted).collect();
+        assert_eq!(flags, vec![true, false, false]);
+        assert_eq!(tight.dimension().unwrap().blur, Some(0.04));
+        let open = sliding_block(BuildOptions { dimension_blur_cap: 0.0, ..options });
+        assert!(open.dimension().unwrap().scales.iter().all(|s| s.counted));
+        // The joint metric reads no images: no shift.
+        let joint = sliding_block(BuildOptions { metric: Metric::Joint, k: 2, ..BuildOptions::default() });
+        assert_eq!(joint.dimension().map(|d| d.neighbour_shift), Some(None));
     }
 }

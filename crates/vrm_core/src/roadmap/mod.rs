@@ -27,7 +27,9 @@ mod query;
 mod sections;
 mod store;
 
-pub use build::{BuildError, BuildOptions, BuildReport, BuildTimings, RoadmapBuilder, RECALL_SAMPLE};
+pub use build::{
+    BuildError, BuildOptions, BuildReport, BuildTimings, RoadmapBuilder, DEFAULT_DIMENSION_BLUR_CAP, RECALL_SAMPLE,
+};
 pub use file::{RoadmapFileError, Section};
 pub use insert::PreparedInsertion;
 pub use model::{

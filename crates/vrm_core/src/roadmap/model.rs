@@ -81,6 +81,12 @@ pub struct DimensionEstimate {
     /// The estimate at every blur tried (empty when one was).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub scales: Vec<DimensionScale>,
+    /// How far the robot's outline moves between a sampled node and its neighbours, as a
+    /// fraction of each view's longer side (see
+    /// [`crate::roadmap::BuildOptions::dimension_blurs`]); absent for non-image metrics and
+    /// in roadmaps written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub neighbour_shift: Option<f64>,
 }
 
 /// The DOF estimate at one blur of [`DimensionEstimate::scales`].
@@ -92,6 +98,15 @@ pub struct DimensionScale {
     pub estimated_dof: usize,
     /// Its residual variance fractions for d = 1, 2, ...
     pub residual: Vec<f64>,
+    /// Whether it counted (a blur wider than the cap of
+    /// [`crate::roadmap::BuildOptions::dimension_blur_cap`] neighbour shifts does not);
+    /// true in roadmaps written before the cap.
+    #[serde(default = "counted_by_default")]
+    pub counted: bool,
+}
+
+fn counted_by_default() -> bool {
+    true
 }
 
 /// A roadmap node: one frame set of the recording.
