@@ -78,7 +78,7 @@ pub struct BuildOptions {
     /// maximum-likelihood dimension) are computed on the foregrounds blurred by a Gaussian
     /// of σ = a fraction of each view's longer side and sampled every σ pixels
     /// ([`crate::features::blurred_vector`]), at each of these fractions (default 0.04,
-    /// 0.08, 0.16: 4, 8 and 16 px on a 100 px view); the estimate is the smallest DOF any
+    /// 0.06, 0.08, 0.11, 0.16: 4 to 16 px on a 100 px view); the estimate is the smallest DOF any
     /// of them that counts reads (ties: the clearest drop `r(d − 1) / r(d)`), and its scree
     /// is the roadmap's. A blur counts up to [`Self::dimension_blur_cap`] neighbour shifts.
     /// Empty = on the metric's own vectors.
@@ -120,7 +120,7 @@ impl Default for BuildOptions {
             st_candidates: 80,
             scree: ScreeOptions::default(),
             dof_rule: DofRule::default(),
-            dimension_blurs: vec![0.04, 0.08, 0.16],
+            dimension_blurs: vec![0.04, 0.06, 0.08, 0.11, 0.16],
             dimension_blur_cap: DEFAULT_DIMENSION_BLUR_CAP,
             approximate: false,
         }
@@ -154,7 +154,7 @@ pub const RECALL_SAMPLE: usize = 200;
 
 /// The default of [`BuildOptions::dimension_blur_cap`]: calibrated on the simulated
 /// scenarios and camera formats of issue 12 (docs/results.md, "The DOF estimate").
-pub const DEFAULT_DIMENSION_BLUR_CAP: f64 = 20.0;
+pub const DEFAULT_DIMENSION_BLUR_CAP: f64 = 22.0;
 
 /// Accumulates preprocessed frame sets, then builds the [`Roadmap`].
 #[derive(Debug)]
