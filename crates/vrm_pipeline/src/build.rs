@@ -104,6 +104,11 @@ pub struct BuildSummary {
     pub dimension_mle: Option<f64>,
     /// Local-PCA residual variance by dimension d = 1, 2, ... (the scree).
     pub residual_variance: Vec<f64>,
+    /// The blur the scree was read at (σ as a fraction of each view's longer side).
+    pub dimension_blur: Option<f64>,
+    /// How far the robot's outline moves between neighbouring nodes (fraction of the
+    /// view), which caps the blurs the estimate counts.
+    pub dimension_neighbour_shift: Option<f64>,
     /// Recall of an approximate graph; `None` when exact.
     pub recall: Option<f64>,
     /// Frame sets the source dropped (incomplete, unsynchronised).
@@ -301,6 +306,8 @@ pub fn build_roadmap(
         estimated_dof: roadmap.dimension().map(|d| d.estimated_dof),
         dimension_mle: roadmap.dimension().and_then(|d| d.mle),
         residual_variance: roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default(),
+        dimension_blur: roadmap.dimension().and_then(|d| d.blur),
+        dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
         recall: report.recall,
         dropped_frame_sets: source.dropped(),
         background_frame_sets,

@@ -201,8 +201,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         estimated_dof: s.estimated_dof,
         dimension_mle: s.dimension_mle,
         residual_variance: s.residual_variance.clone(),
-        dimension_blur: built.roadmap.dimension().and_then(|d| d.blur),
-        dimension_neighbour_shift: built.roadmap.dimension().and_then(|d| d.neighbour_shift),
+        dimension_blur: s.dimension_blur,
+        dimension_neighbour_shift: s.dimension_neighbour_shift,
         recall: s.recall,
         dropped_frame_sets: s.dropped_frame_sets,
         timings_ms: Timings {

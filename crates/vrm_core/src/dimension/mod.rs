@@ -126,7 +126,7 @@ pub fn local_pca_scree(
 ) -> Result<Scree, DimensionError> {
     check_shape(features, graph)?;
     let sample = sample_points(features.n, options);
-    let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
+    let kk = neighbours_used(graph, options);
     let m = kk + 1;
     let max_dim = options.max_dim.min(m);
     let dim = features.dim;
@@ -196,6 +196,17 @@ pub fn local_pca_scree(
     Ok(Scree { residual, used, neighborhood: m })
 }
 
+/// The neighbours of each sampled point that [`local_pca_scree`] and [`mle_dimension`]
+/// read: `options.neighbors`, at most the graph's `k` (all of them for 0).
+#[must_use]
+pub fn neighbours_used(graph: &KnnGraph, options: &ScreeOptions) -> usize {
+    if options.neighbors == 0 {
+        graph.k()
+    } else {
+        options.neighbors.min(graph.k())
+    }
+}
+
 /// The points `options` samples out of `n` (all when there are fewer), ascending: the
 /// points whose neighbourhoods [`local_pca_scree`] and [`mle_dimension`] average.
 #[must_use]
@@ -214,7 +225,7 @@ pub fn sample_points(n: usize, options: &ScreeOptions) -> Vec<usize> {
 /// points are never read, so a caller may leave them unfilled.
 #[must_use]
 pub fn points_read(graph: &KnnGraph, options: &ScreeOptions) -> Vec<usize> {
-    let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
+    let kk = neighbours_used(graph, options);
     let mut read: Vec<usize> = sample_points(graph.len(), options)
         .into_iter()
         .flat_map(|i| std::iter::once(i).chain(graph.knn_ids(i).iter().take(kk).map(|&j| j as usize)))
@@ -258,7 +269,7 @@ pub fn mle_dimension(
     if features.data.iter().any(|v| !v.is_finite()) {
         return Err(DimensionError::NotFinite);
     }
-    let kk = if options.neighbors == 0 { graph.k() } else { options.neighbors.min(graph.k()) };
+    let kk = neighbours_used(graph, options);
     let inverse: Vec<f64> = sample_points(features.n, options)
         .par_iter()
         .filter_map(|&i| {

@@ -17,7 +17,6 @@ use crate::features::{
     VectorDistance, ViewWeighting,
 };
 use crate::knn::{brute_force, exact_l2, nn_descent, rerank, sampled_recall, ExactOptions, KnnGraph, NnDescentOptions};
-use crate::mask::BitMask;
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
     BuildParams, CameraView, DimensionEstimate, DimensionScale, Node, Roadmap, TrackedStore, ViewStore,
@@ -503,22 +502,28 @@ impl RoadmapBuilder {
     /// the neighbours and the views that see the robot; the median over the points. `None`
     /// when no sampled point's masks have an outline.
     fn neighbour_shift(&self, graph: &KnnGraph, scree: &ScreeOptions) -> Option<f64> {
-        let kk = if scree.neighbors == 0 { graph.k() } else { scree.neighbors.min(graph.k()) };
+        let kk = crate::dimension::neighbours_used(graph, scree);
         let mut shifts: Vec<f64> = crate::dimension::sample_points(self.nodes.len(), scree)
             .par_iter()
             .filter_map(|&i| {
+                let ids = graph.knn_ids(i);
+                let neighbours = &ids[..kk.min(ids.len())];
                 let mut sum = 0.0;
                 let mut views = 0usize;
                 for v in &self.views {
                     let Some(mi) = v.mask(i) else { continue };
                     let outline = mi.dilated(1).count().saturating_sub(mi.count());
-                    let neighbours: Vec<BitMask> =
-                        graph.knn_ids(i).iter().take(kk).filter_map(|&j| v.mask(j as usize)).collect();
                     if outline == 0 || neighbours.is_empty() {
                         continue;
                     }
-                    let differ: usize =
-                        neighbours.iter().map(|mj| mi.union_count(mj) - mi.intersection_count(mj)).sum();
+                    // Mask words share one layout per view: the differing pixels are the
+                    // set bits of their xor.
+                    let words = v.mask_words(i);
+                    let differ: u64 = neighbours
+                        .iter()
+                        .flat_map(|&j| words.iter().zip(v.mask_words(j as usize)))
+                        .map(|(a, b)| u64::from((a ^ b).count_ones()))
+                        .sum();
                     let long_side = f64::from(v.width().max(v.height()));
                     sum += differ as f64 / neighbours.len() as f64 / outline as f64 / long_side;
                     views += 1;
@@ -611,6 +616,7 @@ impl Roadmap {
 mod tests {
     use super::*;
     use crate::features::Metric;
+    use crate::mask::BitMask;
     use crate::preprocess::ProcessedView;
     use crate::RgbImage;
 
