@@ -128,6 +128,43 @@ fn density_more_samples_fewer_bad_edges() {
     assert_eq!(csv.lines().count(), 1 + 2 * 3 * 2 * 2, "{csv}");
 }
 
+/// Visual ITP's veto across views on elbow_3cam (three cameras of three sizes), every
+/// edge between free nodes judged by the gold standard: without the veto some view that
+/// sees two mirror poses alike clears edges that collide (measured: 4 of 5,486 passed at
+/// 3,000 nodes); with it none is passed, and nearly every other edge still is
+/// (measured: 5,363).
+#[test]
+fn density_visual_itp_vetoes_mirror_edges_one_view_sees_alike() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = json(&vrm_ok(&[
+        "-q",
+        "eval",
+        "density",
+        "--scenario",
+        "elbow_3cam",
+        "--samples",
+        "3000",
+        "--metrics",
+        "img-l2",
+        "--local-planners",
+        "vitp-each-view,vitp",
+        "--out",
+        arg(&dir.path().join("density")),
+        "--json",
+    ]));
+    let run = &report["runs"][0];
+    let tally = |name: &str| {
+        let p = run["planners"].as_array().unwrap().iter().find(|p| p["local_planner"] == name).unwrap();
+        (p["passed"].as_u64().unwrap(), p["unsafe_passed"].as_u64().unwrap())
+    };
+    let ((each, each_unsafe), (veto, veto_unsafe)) = (tally("vitp-each-view"), tally("vitp"));
+    eprintln!("elbow_3cam at 3,000 nodes: each view {each} passed ({each_unsafe} unsafe), veto {veto} ({veto_unsafe})");
+    assert!(each_unsafe > 0, "without the veto no unsafe edge passes: the check cannot fail here: {run}");
+    assert_eq!(veto_unsafe, 0, "with the veto an unsafe edge passes: {run}");
+    assert!(veto <= each, "the veto only refuses: {run}");
+    assert!(veto * 20 >= each * 19, "the veto refuses more than 5 % of the edges: {run}");
+}
+
 /// The torus: graph distances of the joint roadmap follow the flat torus, the image
 /// roadmap's the workspace-induced one; 2 DOF (at 1,000 samples rp-l2's scree reads 3);
 /// the embedding files, and the shoulder circle is Isomap's first plane.

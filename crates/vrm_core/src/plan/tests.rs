@@ -1408,6 +1408,55 @@ fn vitp_cannot_bound_a_link_whose_junction_moves_to_its_other_end() {
 }
 
 #[test]
+fn vitp_a_link_seen_once_in_one_view_vetoes_the_hulls_of_every_view() {
+    // View 0 sees the arm move 4 px right (bounded). View 1 sees, in `hidden`, the post
+    // in u and not in v (the marker a mirror pose hides); in `turned`, a bar held at its
+    // left end in u and at its right end in v (turned by half a turn).
+    let (w, h) = (40, 20);
+    let full = (w * h) as usize;
+    let bar = rect(w, h, 10, 4, 19, 5);
+    let hidden = (arm_at(5), vec![arm_at(9)[0].clone(), BitMask::new(w, h)]);
+    let turned = (vec![rect(w, h, 7, 4, 9, 5), bar.clone()], vec![rect(w, h, 20, 4, 22, 5), bar]);
+    // The obstacle lies off view 0's hulls and anywhere in view 1.
+    let obstacle = || vec![pixel(w, h, 30, 5), pixel(w, h, 0, 19)];
+    let mut out = swept_buffers(&link_roadmap(&[vec![arm_at(5), arm_at(5)]], 1));
+    for (case, (u1, v1), vetoes) in [("hidden", hidden, [false, true, true]), ("turned", turned, [false, false, true])]
+    {
+        let r = link_roadmap(&[vec![arm_at(5), u1], vec![arm_at(9), v1]], 1);
+        let o = ObstacleSet::for_roadmap(&r, obstacle()).unwrap();
+        for (veto, vetoed) in [ViewVeto::Off, ViewVeto::SeenOnce, ViewVeto::Unbounded].into_iter().zip(vetoes) {
+            for v in
+                [VisualItp::default().with_veto(veto), VisualItp::default().with_veto(veto).precompute(&r).unwrap()]
+            {
+                v.swept(&r, 0, 1, &mut out).unwrap();
+                assert_eq!(out[1].count(), full, "{case} {veto:?}: view 1 cannot bound its link");
+                assert_eq!(out[0].count() == full, vetoed, "{case} {veto:?}: view 0's hulls");
+                assert_eq!(
+                    v.is_safe(&r, &o, 0, 1).unwrap(),
+                    !vetoed,
+                    "{case} {veto:?}: view 0 clears it unless vetoed"
+                );
+            }
+            let cached = VisualItp::default().with_veto(veto).precompute(&r).unwrap();
+            assert_eq!(cached.refuses_cheaply(&r, &o, 0, 1), vetoed, "{case} {veto:?}");
+        }
+        // The post (16 px) is seen once; below the veto's floor that is no evidence.
+        let mut floor = VisualItp::default();
+        floor.veto_min_pixels = 17;
+        assert!(floor.is_safe(&r, &o, 0, 1).unwrap(), "{case}: a link seen once with fewer pixels than the floor");
+        assert_eq!(VisualItp::default().veto_min_pixels, 16);
+        // A view without an obstacle still clears every edge (the every-view rule).
+        let clear = ObstacleSet::for_roadmap(&r, vec![BitMask::new(w, h), pixel(w, h, 0, 19)]).unwrap();
+        assert!(VisualItp::default().with_veto(ViewVeto::Unbounded).is_safe(&r, &clear, 0, 1).unwrap());
+    }
+    assert_eq!(VisualItp::default().veto, ViewVeto::SeenOnce);
+    // Both views bounded: each view's hulls, whatever the veto.
+    let r = link_roadmap(&[vec![arm_at(5), arm_at(5)], vec![arm_at(9), arm_at(9)]], 1);
+    VisualItp::default().with_veto(ViewVeto::Unbounded).swept(&r, 0, 1, &mut out).unwrap();
+    assert!(out.iter().all(|m| m.get(17, 5) && !m.get(30, 5)), "the hulls in both views");
+}
+
+#[test]
 fn vitp_needs_two_link_colours_and_attaches_poses_by_their_own_links() {
     let masks: Vec<Vec<BitMask>> = (0..2).map(|i| vec![pixel(5, 2, i, 0)]).collect();
     let r = roadmap(&masks, line(2), 1);

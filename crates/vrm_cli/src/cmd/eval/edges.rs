@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
-use vrm_core::plan::{validator_by_name, Jnst, JointLimitGuard, MotionValidator, SweepOptions, VisualItp};
+use vrm_core::plan::{validator_by_name, Jnst, JointLimitGuard, MotionValidator, SweepOptions, ViewVeto, VisualItp};
 use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions, SweepSettings};
 use vrm_sim::{JointKind, Simulator};
@@ -18,8 +18,12 @@ use vrm_sim::{JointKind, Simulator};
 use super::{Gold, GOLD_STEP};
 use crate::cmd::simulated;
 
-/// The local planners the experiment knows: the paper's four and the gold standard.
-pub const PLANNERS: [&str; 6] = ["none", "lts", "itp", "jnst", "vitp", "gold"];
+/// The local planners the experiment knows: the paper's four, visual ITP, the gold
+/// standard, and visual ITP with its other vetoes across views ([`ViewVeto`]), to
+/// measure the veto: `vitp-each-view` (none: a link one view cannot bound makes only
+/// that view's sweep the whole image) and `vitp-veto-all` (any link any view cannot
+/// bound makes every view's sweep the whole image).
+pub const PLANNERS: [&str; 8] = ["none", "lts", "itp", "jnst", "vitp", "vitp-each-view", "vitp-veto-all", "gold"];
 
 /// Checks local planner names.
 pub fn check_planners(names: &[String]) -> anyhow::Result<()> {
@@ -193,6 +197,12 @@ fn judge(
         "jnst" => Box::new(Jnst::precompute(roadmap, sweep.jnst_radius).context("JNST: Shi-Tomasi features")?),
         // Visual ITP's link shapes likewise.
         "vitp" => Box::new(VisualItp::for_sweep(&sweep).precompute(roadmap).context("visual ITP: link shapes")?),
+        "vitp-each-view" | "vitp-veto-all" => {
+            let veto = if name == "vitp-each-view" { ViewVeto::Off } else { ViewVeto::Unbounded };
+            Box::new(
+                VisualItp::for_sweep(&sweep).with_veto(veto).precompute(roadmap).context("visual ITP: link shapes")?,
+            )
+        }
         other => validator_by_name(other, sweep).with_context(|| format!("unknown local planner {other:?}"))?,
     };
     let guarded;

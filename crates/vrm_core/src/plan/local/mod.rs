@@ -90,7 +90,7 @@ pub use jnst::Jnst;
 pub use joint_limits::JointLimitGuard;
 pub use lts::Lts;
 pub use none::NoneValidator;
-pub use vitp::{link_shapes, LinkShape, VisualItp, LINK_MIN_PIXELS};
+pub use vitp::{link_shapes, LinkShape, ViewVeto, VisualItp, LINK_MIN_PIXELS, VETO_MIN_PIXELS};
 
 pub use super::raster::{draw_segment, fill_hull};
 
