@@ -92,6 +92,42 @@ fn eval_plan_rejects_bad_arguments() {
     assert!(err.contains("cells"), "{err}");
 }
 
+/// `--dimension-blur-cap` decides which blurs the DOF estimate counts: at 0 every blur, at
+/// a cap far below one neighbour shift only the finest (which always counts); and the
+/// screes themselves do not depend on it.
+#[test]
+fn eval_plan_dimension_blur_cap_decides_which_blurs_count() {
+    let scales = |cap: &str| -> Vec<Value> {
+        let out = vrm_ok(&[
+            "-q",
+            "eval",
+            "plan",
+            "planar2",
+            "--samples",
+            "600",
+            "--pairs",
+            "1",
+            "--local-planners",
+            "gold",
+            "--dimension-blur-cap",
+            cap,
+            "--json",
+        ]);
+        let r: Value = serde_json::from_str(out.trim()).unwrap();
+        r["dimension_scales"].as_array().unwrap().clone()
+    };
+    let (open, tight) = (scales("0"), scales("0.001"));
+    assert!(open.len() >= 2, "{open:?}");
+    assert!(open.iter().all(|s| s["counted"] == true), "cap 0: every blur counts: {open:?}");
+    let counted: Vec<bool> = tight.iter().map(|s| s["counted"] == true).collect();
+    assert!(counted[0] && counted[1..].iter().all(|&c| !c), "a tiny cap: only the finest: {tight:?}");
+    for (a, b) in open.iter().zip(&tight) {
+        assert_eq!(a["residual"], b["residual"], "the cap changes which blurs count, not their screes");
+    }
+    let err = vrm_err(&["-q", "eval", "plan", "planar2", "--dimension-blur-cap=-1"]);
+    assert!(err.contains("--dimension-blur-cap"), "{err}");
+}
+
 /// The cameras as a user's recording has them (issue 12): `--resolution` gives the cameras
 /// that size (a 4:3 camera is worked at its own 128x96, a 640x480 one at 128x96 too), and
 /// `--jpeg-quality` sends every image through a JPEG encode and decode, which changes what
@@ -310,8 +346,8 @@ struct CiEval {
     pairs: usize,
     /// ITP's paths among the solvable pairs, at least (a fraction).
     itp_success_floor: f64,
-    /// Visual ITP's, likewise.
-    vitp_success_floor: f64,
+    /// Visual ITP's, likewise (`None`: it is not held to find any at this size).
+    vitp_success_floor: Option<f64>,
     /// Truly free roadmap nodes the images call colliding, below (a fraction).
     false_collision_ceiling: f64,
     /// The reference grid's cell, degrees: it only decides which pairs are solvable.
@@ -417,11 +453,9 @@ fn ci_eval(e: &CiEval) -> Value {
         vi.found, vi.colliding_pairs
     );
     let success = vitp["success_rate"].as_f64().unwrap();
-    assert!(
-        success >= e.vitp_success_floor,
-        "{s}: visual ITP success {success} below {}: {vitp}",
-        e.vitp_success_floor
-    );
+    if let Some(floor) = e.vitp_success_floor {
+        assert!(success >= floor, "{s}: visual ITP success {success} below {floor}: {vitp}");
+    }
     // The joint-limit guard (limits declared, the default): no image planner's path moves a
     // limited joint the long way round.
     for name in ["none", "itp", "vitp"] {
@@ -446,7 +480,7 @@ const PLANAR3: CiEval = CiEval {
     samples: 6000,
     pairs: 20,
     itp_success_floor: 0.2,
-    vitp_success_floor: 0.2,
+    vitp_success_floor: Some(0.2),
     false_collision_ceiling: 0.05,
     grid_deg: "5",
 };
@@ -457,21 +491,42 @@ const SCARA: CiEval = CiEval {
     samples: 3000,
     pairs: 20,
     itp_success_floor: 0.3,
-    vitp_success_floor: 0.3,
+    vitp_success_floor: Some(0.3),
     false_collision_ceiling: 0.08,
     grid_deg: "3",
 };
-/// crs_a465 at 3,000 nodes (measured: ITP 5 of 20, visual ITP 2, false-collision rate
-/// 29.3 %: the cylinder stands between the side camera and the column).
+/// crs_a465 at 3,000 nodes (measured: ITP 5 of 20, false-collision rate 29.3 %: the
+/// cylinder stands between the side camera and the column). Visual ITP finds none: each
+/// of the two paths it found before its veto across views crossed an edge where one view
+/// sees a link in one pose only and the other view's hulls were trusted
+/// (elbow_3cam holds it to finding paths on three cameras).
 const CRS: CiEval = CiEval {
     scenario: "crs_a465",
     samples: 3000,
     pairs: 20,
     itp_success_floor: 0.15,
-    vitp_success_floor: 0.05,
+    vitp_success_floor: None,
     false_collision_ceiling: 0.35,
     grid_deg: "5",
 };
+
+/// elbow_3cam at 3,000 nodes: three cameras of three sizes, and mirror poses that only
+/// the marker on the upper arm tells apart (measured: ITP 11 of 20, visual ITP 8, every
+/// path collision-free; false-collision rate 8.5 %).
+const ELBOW_3CAM: CiEval = CiEval {
+    scenario: "elbow_3cam",
+    samples: 3000,
+    pairs: 20,
+    itp_success_floor: 0.3,
+    vitp_success_floor: Some(0.25),
+    false_collision_ceiling: 0.12,
+    grid_deg: "5",
+};
+
+#[test]
+fn ci_eval_elbow_3cam() {
+    ci_eval(&ELBOW_3CAM);
+}
 
 #[test]
 fn ci_eval_planar3() {

@@ -124,6 +124,10 @@ pub struct PlanArgs {
     /// side; the report lists every one's scree). Default: the build's.
     #[arg(long, value_delimiter = ',')]
     pub dimension_blurs: Option<Vec<f64>>,
+    /// A blur counts in the DOF estimate up to this many neighbour shifts (0: every blur
+    /// counts), to recalibrate the rule on the reported screes. Default: the build's.
+    #[arg(long, value_name = "SHIFTS")]
+    pub dimension_blur_cap: Option<f64>,
     /// Print the report as one JSON object (with every pair's outcome).
     #[arg(long)]
     pub json: bool,
@@ -375,6 +379,10 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let mut options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
     if let Some(blurs) = &args.dimension_blurs {
         options.dimension_blurs.clone_from(blurs);
+    }
+    if let Some(cap) = args.dimension_blur_cap {
+        anyhow::ensure!(cap.is_finite() && cap >= 0.0, "--dimension-blur-cap {cap}: must be a number of shifts ≥ 0");
+        options.dimension_blur_cap = cap;
     }
     let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec)?;
     timings.insert("roadmap", elapsed_ms(started));
