@@ -21,22 +21,20 @@ fn count(v: &Value, key: &str) -> u64 {
     v[key].as_u64().unwrap_or_else(|| panic!("{key} missing in {v}"))
 }
 
+/// `vrm eval plan <scenario> --samples N --pairs P --local-planners L <extra> --json`,
+/// its report parsed (one object, or an array with `--formats`).
+fn eval_plan(scenario: &str, samples: usize, pairs: usize, planners: &str, extra: &[&str]) -> Value {
+    let (samples, pairs) = (samples.to_string(), pairs.to_string());
+    let mut args =
+        vec!["-q", "eval", "plan", scenario, "--samples", &samples, "--pairs", &pairs, "--local-planners", planners];
+    args.extend_from_slice(extra);
+    args.push("--json");
+    serde_json::from_str(vrm_ok(&args).trim()).unwrap()
+}
+
 #[test]
 fn eval_plan_judges_paths_by_the_gold_standard() {
-    let out = vrm_ok(&[
-        "-q",
-        "eval",
-        "plan",
-        "planar2",
-        "--samples",
-        "1500",
-        "--pairs",
-        "12",
-        "--local-planners",
-        "none,itp,gold",
-        "--json",
-    ]);
-    let r: Value = serde_json::from_str(out.trim()).unwrap();
+    let r = eval_plan("planar2", 1500, 12, "none,itp,gold", &[]);
     assert_eq!(count(&r, "pairs"), 12);
     assert_eq!(count(&r, "missed_collisions"), 0, "free images are free poses");
     assert_eq!(r["grid_cells"], serde_json::json!([120, 120]));
@@ -98,22 +96,7 @@ fn eval_plan_rejects_bad_arguments() {
 #[test]
 fn eval_plan_dimension_blur_cap_decides_which_blurs_count() {
     let scales = |cap: &str| -> Vec<Value> {
-        let out = vrm_ok(&[
-            "-q",
-            "eval",
-            "plan",
-            "planar2",
-            "--samples",
-            "600",
-            "--pairs",
-            "1",
-            "--local-planners",
-            "gold",
-            "--dimension-blur-cap",
-            cap,
-            "--json",
-        ]);
-        let r: Value = serde_json::from_str(out.trim()).unwrap();
+        let r = eval_plan("planar2", 600, 1, "gold", &["--dimension-blur-cap", cap]);
         r["dimension_scales"].as_array().unwrap().clone()
     };
     let (open, tight) = (scales("0"), scales("0.001"));
@@ -136,22 +119,8 @@ fn eval_plan_dimension_blur_cap_decides_which_blurs_count() {
 #[test]
 fn eval_plan_takes_the_cameras_of_a_users_recording() {
     // One command, one row per camera format (`--formats`).
-    let out = vrm_ok(&[
-        "-q",
-        "eval",
-        "plan",
-        "planar2",
-        "--samples",
-        "800",
-        "--pairs",
-        "4",
-        "--local-planners",
-        "none,gold",
-        "--formats",
-        "rendered+128x96,jpeg75+128x96,jpeg90+640x480",
-        "--json",
-    ]);
-    let rows: Vec<Value> = serde_json::from_str(out.trim()).unwrap();
+    let out = eval_plan("planar2", 800, 4, "none,gold", &["--formats", "rendered+128x96,jpeg75+128x96,jpeg90+640x480"]);
+    let rows = out.as_array().unwrap_or_else(|| panic!("--formats: one report per format: {out}"));
     assert_eq!(rows.len(), 3, "{out}");
     let (rendered, jpeg, large) = (&rows[0], &rows[1], &rows[2]);
     // Quality 75 at 128x96 (averaged by nothing) gets a threshold above the codec's error;
@@ -200,20 +169,7 @@ fn eval_plan_takes_the_cameras_of_a_users_recording() {
 #[ignore = "minutes: the full evaluation"]
 fn eval_at_20000_nodes_itp_paths_are_collision_free() {
     for scenario in ["planar3", "scara", "crs_a465"] {
-        let out = vrm_ok(&[
-            "-q",
-            "eval",
-            "plan",
-            scenario,
-            "--samples",
-            "20000",
-            "--pairs",
-            "50",
-            "--local-planners",
-            "itp,gold",
-            "--json",
-        ]);
-        let r: Value = serde_json::from_str(out.trim()).unwrap();
+        let r = eval_plan(scenario, 20000, 50, "itp,gold", &[]);
         let (itp, gold) = (planner(&r, "itp"), planner(&r, "gold"));
         eprintln!(
             "{scenario}: {} solvable; itp found {} ({} collision-free), gold found {}",
@@ -355,25 +311,12 @@ struct CiEval {
 }
 
 fn run_eval(e: &CiEval, planners: &str, extra: &[&str]) -> Value {
-    let (samples, pairs) = (e.samples.to_string(), e.pairs.to_string());
-    let mut args = vec![
-        "-q",
-        "eval",
-        "plan",
-        e.scenario,
-        "--samples",
-        samples.as_str(),
-        "--pairs",
-        pairs.as_str(),
-        "--local-planners",
-        planners,
-    ];
+    let mut args = Vec::with_capacity(extra.len() + 2);
     if !extra.contains(&"--grid-deg") {
         args.extend(["--grid-deg", e.grid_deg]);
     }
     args.extend_from_slice(extra);
-    args.push("--json");
-    serde_json::from_str(vrm_ok(&args).trim()).unwrap()
+    eval_plan(e.scenario, e.samples, e.pairs, planners, &args)
 }
 
 /// The claims of one scenario at its CI size.

@@ -195,10 +195,13 @@ fn judge(
         "gold" => Box::new(Gold { sim }),
         // JNST's features once per node, not once per edge end.
         "jnst" => Box::new(Jnst::precompute(roadmap, sweep.jnst_radius).context("JNST: Shi-Tomasi features")?),
-        // Visual ITP's link shapes likewise.
-        "vitp" => Box::new(VisualItp::for_sweep(&sweep).precompute(roadmap).context("visual ITP: link shapes")?),
-        "vitp-each-view" | "vitp-veto-all" => {
-            let veto = if name == "vitp-each-view" { ViewVeto::Off } else { ViewVeto::Unbounded };
+        // Visual ITP's link shapes likewise (and its veto across views, by name).
+        "vitp" | "vitp-each-view" | "vitp-veto-all" => {
+            let veto = match name {
+                "vitp-each-view" => ViewVeto::Off,
+                "vitp-veto-all" => ViewVeto::Unbounded,
+                _ => ViewVeto::default(),
+            };
             Box::new(
                 VisualItp::for_sweep(&sweep).with_veto(veto).precompute(roadmap).context("visual ITP: link shapes")?,
             )
