@@ -247,11 +247,11 @@ fn lts_swept_mask_is_the_union_of_common_neighbours() {
     assert!(Lts.swept(&r, 2, 3, &mut [BitMask::new(9, 3)]).is_err());
     assert!(!edge_is_safe(&[BitMask::new(9, 3)], &ObstacleSet::empty(&r)));
     assert!(edge_is_safe(&[BitMask::new(10, 3)], &ObstacleSet::empty(&r)));
-    let names: Vec<String> = ["none", "lts", "itp", "jnst"]
+    let names: Vec<String> = ["none", "lts", "itp", "jnst", "vitp", "jseg"]
         .iter()
         .filter_map(|n| validator_by_name(n, SweepOptions::default()).map(|v| v.name().to_string()))
         .collect();
-    assert_eq!(names, ["none", "lts", "itp", "jnst"]);
+    assert_eq!(names, ["none", "lts", "itp", "jnst", "vitp", "jseg"]);
     assert!(validator_by_name("gold", SweepOptions::default()).is_none());
 }
 
@@ -1490,7 +1490,7 @@ fn vitp_needs_two_link_colours_and_attaches_poses_by_their_own_links() {
 }
 
 #[test]
-fn the_safest_local_planner_is_itp_with_tracked_points_else_vitp_with_link_colours_else_lts() {
+fn the_safest_local_planner_is_jseg_with_joints_else_itp_with_tracked_points_else_vitp_with_link_colours_else_lts() {
     let masks = vec![vec![pixel(20, 20, 2, 2)], vec![pixel(20, 20, 12, 8)]];
     let plain = roadmap(&masks, line(2), 1);
     assert_eq!(safest_validator_name(&plain), "lts");
@@ -1502,9 +1502,109 @@ fn the_safest_local_planner_is_itp_with_tracked_points_else_vitp_with_link_colou
     store.push(&[tp(12.5)]);
     linked.with_parts_unchecked(|p| p.tracked = Some(vec![store]));
     assert_eq!(safest_validator_name(&linked), "itp");
+    let jointed = joint_roadmap(&[0.0, 0.1]);
+    assert_eq!(safest_validator_name(&jointed), "jseg");
+    // One node without joints: jseg cannot judge its edges.
+    let mut partly = joint_roadmap(&[0.0, 0.1]);
+    partly.with_parts_unchecked(|p| p.nodes[1].joints = None);
+    assert_ne!(safest_validator_name(&partly), "jseg");
     // Each is a validator by that name.
     for r in [&plain, &linked] {
         assert!(validator_by_name(safest_validator_name(r), SweepOptions::default()).is_some());
     }
     assert!(validator_by_name(AUTO_VALIDATOR, SweepOptions::default()).is_none(), "auto is resolved, not a validator");
+}
+
+/// A one-joint roadmap whose node `i` is at joint position `qs[i]` and whose robot is one
+/// pixel at column `round(q / 0.1) + 10` of a 40×1 image (q in radians; 0.1 rad a pixel).
+fn joint_roadmap(qs: &[f64]) -> Roadmap {
+    let masks: Vec<Vec<BitMask>> = qs.iter().map(|&q| vec![pixel(40, 1, joint_column(q), 0)]).collect();
+    let x = FeatureMatrix::new(qs.len(), 1, qs.iter().map(|&q| q as f32).collect()).unwrap();
+    let mut r = roadmap(&masks, x, 1);
+    r.with_parts_unchecked(|p| {
+        p.joint_names = vec!["j".into()];
+        for (node, &q) in p.nodes.iter_mut().zip(qs) {
+            node.joints = Some(vec![q]);
+        }
+    });
+    r
+}
+
+fn joint_column(q: f64) -> u32 {
+    ((q / 0.1).round() as i64 + 10).clamp(0, 39) as u32
+}
+
+fn columns(m: &BitMask) -> Vec<u32> {
+    (0..m.width()).filter(|&x| m.get(x, 0)).collect()
+}
+
+#[test]
+fn jseg_sweeps_the_nodes_along_the_joint_segment() {
+    // Nodes every 0.1 rad from -0.5 to 1.5, stored in a shuffled order so that node ids say
+    // nothing of the joint order.
+    let mut qs: Vec<f64> = (-5..=15).map(|i| f64::from(i) * 0.1).collect();
+    qs.reverse();
+    qs.swap(3, 17);
+    let r = joint_roadmap(&qs);
+    let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+    let radius = v.radius(&r).unwrap();
+    // The 2nd-nearest other node of an inner node is 0.1 away.
+    assert!((radius - 0.1).abs() < 1e-9, "radius {radius}");
+    let node_at = |q: f64| qs.iter().position(|&x| (x - q).abs() < 1e-9).unwrap();
+    let mut out = swept_buffers(&r);
+    v.swept(&r, node_at(0.0), node_at(0.4), &mut out).unwrap();
+    // Every pose from 0.0 to 0.4, and the nodes one radius beyond each end.
+    assert_eq!(columns(&out[0]), (9..=15).collect::<Vec<_>>());
+    // An obstacle at 0.7 is not crossed by that motion, one at 0.3 is.
+    let far = ObstacleSet::for_roadmap(&r, vec![pixel(40, 1, joint_column(0.7), 0)]).unwrap();
+    let near = ObstacleSet::for_roadmap(&r, vec![pixel(40, 1, joint_column(0.3), 0)]).unwrap();
+    assert!(v.is_safe(&r, &far, node_at(0.0), node_at(0.4)).unwrap());
+    assert!(!v.is_safe(&r, &near, node_at(0.0), node_at(0.4)).unwrap());
+    // LTS judges the same edge by the image neighbourhoods of its ends only (k = 1) and
+    // misses the obstacle in the middle: the case jseg is for.
+    assert!(Lts.is_safe(&r, &near, node_at(0.0), node_at(0.4)).unwrap());
+}
+
+#[test]
+fn jseg_refuses_a_segment_through_poses_never_seen() {
+    // A gap from 0.3 to 0.9: nothing is known of the robot there.
+    let qs: Vec<f64> = [0.0, 0.1, 0.2, 0.3, 0.9, 1.0, 1.1, 1.2].to_vec();
+    let r = joint_roadmap(&qs);
+    let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+    let mut out = swept_buffers(&r);
+    v.swept(&r, 0, 5, &mut out).unwrap();
+    assert_eq!(out[0].count(), 40, "the whole image is the sweep");
+    let anywhere = ObstacleSet::for_roadmap(&r, vec![pixel(40, 1, 39, 0)]).unwrap();
+    assert!(!v.is_safe(&r, &anywhere, 0, 5).unwrap());
+    // Either side of the gap is judged from its nodes.
+    assert!(v.is_safe(&r, &anywhere, 0, 3).unwrap());
+    assert!(v.is_safe(&r, &anywhere, 4, 7).unwrap());
+}
+
+#[test]
+fn jseg_goes_the_short_way_round_a_joint() {
+    // Nodes near +π and -π: the motion from 3.0 to -3.0 passes π (0.28 rad), not 0.
+    let qs = [2.9, 3.0, 3.1, -3.1, -3.0, -2.9, -0.1, 0.0, 0.1];
+    let mut r = joint_roadmap(&qs);
+    // Paint each node at a column of its own, so the sweep says which nodes it took.
+    let masks: Vec<Vec<BitMask>> = (0..qs.len()).map(|i| vec![pixel(40, 1, i as u32 * 4, 0)]).collect();
+    let x = FeatureMatrix::new(qs.len(), 1, qs.iter().map(|&q| q as f32).collect()).unwrap();
+    let painted = roadmap(&masks, x, 1);
+    r.with_parts_unchecked(|p| p.views = painted.views().to_vec());
+    let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+    let mut out = swept_buffers(&r);
+    v.swept(&r, 1, 4, &mut out).unwrap();
+    let taken: Vec<u32> = columns(&out[0]).iter().map(|c| c / 4).collect();
+    assert_eq!(taken, [0, 1, 2, 3, 4, 5], "nodes near ±π only");
+}
+
+#[test]
+fn jseg_needs_joints_on_every_node() {
+    let mut r = joint_roadmap(&[0.0, 0.1, 0.2]);
+    r.with_parts_unchecked(|p| p.nodes[2].joints = None);
+    let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+    let mut out = swept_buffers(&r);
+    let err = v.swept(&r, 0, 1, &mut out).unwrap_err().to_string();
+    assert!(err.contains("jseg") && err.contains("joint"), "{err}");
+    assert!(v.radius(&r).is_none());
 }

@@ -80,6 +80,7 @@ mod closure;
 mod itp;
 mod jnst;
 mod joint_limits;
+mod jseg;
 mod lts;
 mod none;
 mod vitp;
@@ -88,6 +89,7 @@ pub use closure::FnValidator;
 pub use itp::{robot_half_width, Itp};
 pub use jnst::Jnst;
 pub use joint_limits::JointLimitGuard;
+pub use jseg::JointSegment;
 pub use lts::Lts;
 pub use none::NoneValidator;
 pub use vitp::{link_shapes, LinkShape, ViewVeto, VisualItp, LINK_MIN_PIXELS, VETO_MIN_PIXELS};
@@ -178,8 +180,8 @@ impl Default for SweepOptions {
     }
 }
 
-/// The image validators by name: `none`, `lts`, `itp`, `jnst` and `vitp`; `None` for another
-/// name.
+/// The validators by name: `none`, `lts`, `itp`, `jnst`, `vitp` and `jseg`; `None` for
+/// another name.
 #[must_use]
 pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn MotionValidator>> {
     match name {
@@ -188,6 +190,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
         "itp" => Some(Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) })),
         "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
         "vitp" => Some(Box::new(VisualItp::for_sweep(&sweep))),
+        "jseg" => Some(Box::new(JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP))),
         _ => None,
     }
 }
@@ -196,21 +199,49 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
 /// ([`safest_validator_name`]).
 pub const AUTO_VALIDATOR: &str = "auto";
 
-/// The safest image local planner `roadmap` supports, by the gold standard at 20,000
-/// nodes (docs/results.md): `itp` when every view has tracked points (ideal
+/// The safest local planner `roadmap` supports, by the gold standard (docs/results.md):
+/// `jseg` when every node has joint states (the recording's own images along the motion
+/// in joint space), else `itp` when every view has tracked points (ideal
 /// correspondences), else `vitp` when the preprocessing knows at least two link colours
 /// (correspondences read from the segmented links), else `lts` (its superimposition
 /// passes fewer unsafe edges than JNST's joins and than `none`).
 #[must_use]
 pub fn safest_validator_name(roadmap: &Roadmap) -> &'static str {
+    safest_validator(roadmap).name
+}
+
+/// The local planner [`AUTO_VALIDATOR`] resolves to on a roadmap, and why.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ValidatorChoice {
+    /// The validator's name ([`validator_by_name`]).
+    pub name: &'static str,
+    /// What of the roadmap decided it, in a phrase a user reads ("every node has joint
+    /// states").
+    pub reason: &'static str,
+}
+
+/// [`safest_validator_name`] with the reason for the choice.
+#[must_use]
+pub fn safest_validator(roadmap: &Roadmap) -> ValidatorChoice {
     let views = roadmap.views().len();
-    if roadmap.tracked().is_some_and(|t| views > 0 && t.len() == views) {
-        "itp"
+    let joints = roadmap.joint_names().len();
+    let (name, reason) = if joints > 0
+        && !roadmap.is_empty()
+        && roadmap.nodes().iter().all(|n| n.joints.as_ref().is_some_and(|q| q.len() == joints))
+    {
+        ("jseg", "every node has joint states: the recorded images along each motion in joint space")
+    } else if roadmap.tracked().is_some_and(|t| views > 0 && t.len() == views) {
+        ("itp", "no joint states on every node; every view has tracked points")
     } else if roadmap.params().preprocess.links.len() >= 2 {
-        "vitp"
+        ("vitp", "no joint states on every node, no tracked points; the preprocessing knows link colours")
     } else {
-        "lts"
-    }
+        (
+            "lts",
+            "no joint states on every node, no tracked points, no link colours: the image-only planner \
+             (not 99 % collision-free on every eval row: docs/results.md)",
+        )
+    };
+    ValidatorChoice { name, reason }
 }
 
 /// One empty mask per view of `roadmap`, the buffers [`MotionValidator::swept`] fills.

@@ -1,0 +1,371 @@
+//! [`JointSegment`]: the stored images along an edge's segment in joint space.
+
+use std::f64::consts::{PI, TAU};
+use std::sync::OnceLock;
+
+use super::{check_node, start_pose_swept, start_swept, MotionValidator};
+use crate::features::circular_distance;
+use crate::plan::pose::PoseImage;
+use crate::plan::raster::fill_all;
+use crate::plan::PlanError;
+use crate::roadmap::Roadmap;
+use crate::BitMask;
+
+/// Largest number of moving joints the grid index handles (3^d cells are visited per
+/// lookup); a roadmap with more is searched by brute force.
+const GRID_MAX_DIMS: usize = 8;
+
+/// Nodes of the roadmap whose neighbour distances set the radius (a deterministic stride
+/// over the nodes; more nodes than this give the same median to a few percent).
+const RADIUS_SAMPLE: usize = 256;
+
+/// The motion between two poses whose joint positions are known, judged from the
+/// recording's own images of the poses along it.
+///
+/// A robot moving from `u` to `v` passes through the joint positions on the segment
+/// between `q_u` and `q_v` (each joint the short way round; declared joint limits are
+/// [`JointLimitGuard`](super::JointLimitGuard)'s). The roadmap holds images of poses near
+/// that segment: the swept image is `u ∪ v` plus the masks of every node within
+/// [`radius`](Self::radius) (joint space, radians) of a point of the segment, the points
+/// [`step`](Self::step) radii apart. When a point of the segment has no node within the
+/// radius, nothing was seen of the robot there and the sweep is the whole image (the
+/// edge is refused in every view that sees an obstacle).
+///
+/// This is the local tangent space test ([`Lts`](super::Lts)) with the neighbourhood
+/// taken where the robot really goes (in joint space) rather than where the images are
+/// near: an image metric may join poses far apart in joint space (a 3-D arm's mirror
+/// poses, a link hidden in one view) whose common image neighbours say nothing of the
+/// motion between them. It needs joint states on every node (real recordings usually
+/// have them: `/joint_states`); no tracked points, link colours or calibration.
+///
+/// The radius is [`radius_factor`](Self::radius_factor) times the roadmap's joint
+/// spacing: the median, over sampled nodes, of the distance to the `2 d`-th nearest other
+/// node (`d` the number of joints that move in the recording), so it follows the
+/// roadmap's density. Joints that never move are ignored. Start and goal images use their
+/// recorded joints, else those of the node they are nearest to.
+#[derive(Debug, Default)]
+pub struct JointSegment {
+    /// The neighbourhood radius as a multiple of the roadmap's joint spacing.
+    pub radius_factor: f64,
+    /// The distance between consecutive points of the segment, as a multiple of the radius.
+    pub step: f64,
+    index: OnceLock<Option<JointIndex>>,
+}
+
+impl Clone for JointSegment {
+    fn clone(&self) -> Self {
+        Self::new(self.radius_factor, self.step)
+    }
+}
+
+impl JointSegment {
+    /// Default [`radius_factor`](Self::radius_factor).
+    pub const RADIUS_FACTOR: f64 = 1.0;
+    /// Default [`step`](Self::step).
+    pub const STEP: f64 = 0.5;
+
+    /// A validator with the given radius factor and step; its joint index is built from the
+    /// roadmap on first use.
+    #[must_use]
+    pub fn new(radius_factor: f64, step: f64) -> Self {
+        Self { radius_factor, step, index: OnceLock::new() }
+    }
+
+    /// The neighbourhood radius on `roadmap`, radians; `None` when a node has no joints.
+    pub fn radius(&self, roadmap: &Roadmap) -> Option<f64> {
+        self.index(roadmap).map(|i| i.radius)
+    }
+
+    fn index(&self, roadmap: &Roadmap) -> Option<&JointIndex> {
+        self.index.get_or_init(|| JointIndex::new(roadmap, self.radius_factor)).as_ref()
+    }
+
+    fn index_or_error(&self, roadmap: &Roadmap) -> Result<&JointIndex, PlanError> {
+        self.index(roadmap).ok_or(PlanError::Missing { validator: "jseg", what: "joint states on every node" })
+    }
+
+    /// ORs into `out` the masks of the nodes along the segment `a → b` (full joint
+    /// vectors in the roadmap's joint order); false when a point of it has no node near.
+    fn sweep(&self, roadmap: &Roadmap, index: &JointIndex, a: &[f64], b: &[f64], out: &mut [BitMask]) -> bool {
+        let d = index.dims.len();
+        let mut pa = [0.0f64; GRID_MAX_DIMS];
+        let mut diff = [0.0f64; GRID_MAX_DIMS];
+        let mut p = [0.0f64; GRID_MAX_DIMS];
+        let mut len2 = 0.0;
+        for (k, &j) in index.dims.iter().enumerate().take(GRID_MAX_DIMS) {
+            let (x, y) = (a.get(j).copied().unwrap_or(0.0), b.get(j).copied().unwrap_or(0.0));
+            pa[k] = wrap(x);
+            diff[k] = wrap(y - x);
+            len2 += diff[k] * diff[k];
+        }
+        if d > GRID_MAX_DIMS {
+            return self.sweep_brute(roadmap, index, a, b, out);
+        }
+        let spacing = (index.radius * self.step.max(1e-3)).max(1e-9);
+        let steps = (len2.sqrt() / spacing).ceil().max(1.0) as usize;
+        for s in 0..=steps {
+            let t = s as f64 / steps as f64;
+            for k in 0..d {
+                p[k] = wrap(pa[k] + t * diff[k]);
+            }
+            if !index.for_each_near(&p[..d], |node| or_node(roadmap, node, out)) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// [`sweep`](Self::sweep) for more moving joints than the grid handles.
+    fn sweep_brute(&self, roadmap: &Roadmap, index: &JointIndex, a: &[f64], b: &[f64], out: &mut [BitMask]) -> bool {
+        let d = index.dims.len();
+        let diff = |k: usize| {
+            let j = index.dims[k];
+            wrap(b.get(j).copied().unwrap_or(0.0) - a.get(j).copied().unwrap_or(0.0))
+        };
+        let len = (0..d).map(|k| diff(k).powi(2)).sum::<f64>().sqrt();
+        let spacing = (index.radius * self.step.max(1e-3)).max(1e-9);
+        let steps = (len / spacing).ceil().max(1.0) as usize;
+        let r2 = index.radius * index.radius;
+        for s in 0..=steps {
+            let t = s as f64 / steps as f64;
+            let mut any = false;
+            for node in 0..index.len() {
+                let q = index.point(node);
+                let dist2: f64 = (0..d)
+                    .map(|k| {
+                        let j = index.dims[k];
+                        wrap(a.get(j).copied().unwrap_or(0.0) + t * diff(k) - q[k]).powi(2)
+                    })
+                    .sum();
+                if dist2 <= r2 {
+                    any = true;
+                    or_node(roadmap, node, out);
+                }
+            }
+            if !any {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// ORs node `node`'s masks into `out` (sizes were checked by `start_swept`).
+fn or_node(roadmap: &Roadmap, node: usize, out: &mut [BitMask]) {
+    for (m, view) in out.iter_mut().zip(roadmap.views()) {
+        // The buffers and the masks were checked to have one size: an error here cannot
+        // happen, and ignoring it only leaves the sweep smaller by a node it could not read.
+        let _ = m.or_words(view.mask_words(node));
+    }
+}
+
+/// Every mask set: the sweep when the motion is unknown.
+fn fill(out: &mut [BitMask]) {
+    for m in out {
+        fill_all(m);
+    }
+}
+
+impl MotionValidator for JointSegment {
+    fn name(&self) -> &str {
+        "jseg"
+    }
+
+    fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
+        start_swept(roadmap, u, v, out)?;
+        let index = self.index_or_error(roadmap)?;
+        let (Some(a), Some(b)) = (roadmap.nodes()[u].joints.as_deref(), roadmap.nodes()[v].joints.as_deref()) else {
+            return Err(PlanError::Missing { validator: "jseg", what: "joint states on every node" });
+        };
+        if !self.sweep(roadmap, index, a, b, out) {
+            fill(out);
+        }
+        Ok(())
+    }
+
+    fn swept_to_pose(
+        &self,
+        roadmap: &Roadmap,
+        pose: &PoseImage,
+        node: usize,
+        out: &mut [BitMask],
+    ) -> Result<(), PlanError> {
+        start_pose_swept(roadmap, pose, node, out)?;
+        let index = self.index_or_error(roadmap)?;
+        let Some(b) = roadmap.nodes()[node].joints.as_deref() else {
+            return Err(PlanError::Missing { validator: "jseg", what: "joint states on every node" });
+        };
+        let recorded = pose.joints.as_deref().filter(|q| q.len() == roadmap.joint_names().len());
+        let nearest = pose.near.first().and_then(|&(n, _)| roadmap.nodes().get(n)).and_then(|n| n.joints.as_deref());
+        let Some(a) = recorded.or(nearest) else {
+            fill(out);
+            return Ok(());
+        };
+        if recorded.is_none() {
+            check_node(roadmap, pose.near[0].0)?;
+            or_node(roadmap, pose.near[0].0, out);
+        }
+        if !self.sweep(roadmap, index, a, b, out) {
+            fill(out);
+        }
+        Ok(())
+    }
+}
+
+/// `x` wrapped into `[-π, π)`.
+fn wrap(x: f64) -> f64 {
+    (x + PI).rem_euclid(TAU) - PI
+}
+
+/// The nodes' moving joints, wrapped into `[-π, π)`, in a uniform grid of cells at least
+/// one radius wide (periodic in every joint), so the nodes within the radius of a point
+/// are in its cell and the adjacent ones.
+#[derive(Debug)]
+struct JointIndex {
+    /// The joints that move (indices into the roadmap's joint order).
+    dims: Vec<usize>,
+    /// `len × dims` wrapped positions, node-major.
+    points: Vec<f64>,
+    radius: f64,
+    /// Cells per joint (the grid spans `[-π, π)` in each).
+    cells: usize,
+    /// `(cell key, node)`, sorted.
+    keys: Vec<(u64, u32)>,
+}
+
+impl JointIndex {
+    fn new(roadmap: &Roadmap, radius_factor: f64) -> Option<Self> {
+        let joints: Vec<&[f64]> = roadmap.nodes().iter().map(|n| n.joints.as_deref()).collect::<Option<_>>()?;
+        let first = *joints.first()?;
+        if first.is_empty() || joints.iter().any(|q| q.len() != first.len()) {
+            return None;
+        }
+        let dims: Vec<usize> =
+            (0..first.len()).filter(|&j| joints.iter().any(|q| circular_distance(q[j], first[j]) > 1e-9)).collect();
+        let d = dims.len().max(1);
+        let points: Vec<f64> = joints.iter().flat_map(|q| dims.iter().map(|&j| wrap(q[j]))).collect();
+        let mut index = Self { dims, points, radius: 0.0, cells: 1, keys: Vec::new() };
+        index.radius = index.spacing(2 * d) * radius_factor.max(1e-6);
+        if index.dims.is_empty() || index.radius <= 0.0 || !index.radius.is_finite() {
+            // Nothing moves, or every node at one pose: any point within any radius.
+            index.radius = index.radius.max(1e-6);
+        }
+        if index.dims.len() <= GRID_MAX_DIMS {
+            index.cells = ((TAU / index.radius).floor() as usize).clamp(1, 1 << 16);
+            let cells = index.cells as u64;
+            if cells.checked_pow(index.dims.len() as u32).is_some() {
+                index.keys = (0..index.len()).map(|n| (index.key(index.point(n)), n as u32)).collect();
+                index.keys.sort_unstable();
+            }
+        }
+        Some(index)
+    }
+
+    fn len(&self) -> usize {
+        self.points.len() / self.dims.len().max(1)
+    }
+
+    fn point(&self, node: usize) -> &[f64] {
+        let d = self.dims.len();
+        &self.points[node * d..(node + 1) * d]
+    }
+
+    fn cell(&self, x: f64) -> usize {
+        (((x + PI) / TAU * self.cells as f64).floor() as usize).min(self.cells - 1)
+    }
+
+    fn key(&self, p: &[f64]) -> u64 {
+        p.iter().rev().fold(0u64, |key, &x| key * self.cells as u64 + self.cell(x) as u64)
+    }
+
+    /// The median over sampled nodes of the distance to the `m`-th nearest other node.
+    fn spacing(&self, m: usize) -> f64 {
+        let n = self.len();
+        if n < 2 || self.dims.is_empty() {
+            return 0.0;
+        }
+        let stride = n.div_ceil(RADIUS_SAMPLE).max(1);
+        let mut medians: Vec<f64> = Vec::with_capacity(RADIUS_SAMPLE);
+        let mut dist: Vec<f64> = Vec::with_capacity(n);
+        for i in (0..n).step_by(stride) {
+            dist.clear();
+            let p = self.point(i);
+            dist.extend((0..n).filter(|&j| j != i).map(|j| distance2(p, self.point(j))));
+            let k = m.min(dist.len()) - 1;
+            let (_, kth, _) = dist.select_nth_unstable_by(k, f64::total_cmp);
+            medians.push(kth.sqrt());
+        }
+        let mid = medians.len() / 2;
+        let (_, median, _) = medians.select_nth_unstable_by(mid, f64::total_cmp);
+        *median
+    }
+
+    /// Calls `f` with every node within the radius of `p` (wrapped, the moving joints');
+    /// false when there is none.
+    fn for_each_near(&self, p: &[f64], mut f: impl FnMut(usize)) -> bool {
+        let d = self.dims.len();
+        let r2 = self.radius * self.radius;
+        let mut any = false;
+        if self.keys.is_empty() {
+            for node in 0..self.len() {
+                if distance2(p, self.point(node)) <= r2 {
+                    any = true;
+                    f(node);
+                }
+            }
+            return any;
+        }
+        // The cells c - 1, c, c + 1 of each joint (every cell when there are fewer than 3).
+        let span = self.cells.min(3);
+        let mut centre = [0usize; GRID_MAX_DIMS];
+        for k in 0..d {
+            centre[k] = self.cell(p[k]);
+        }
+        let mut offset = [0usize; GRID_MAX_DIMS];
+        let combos = span.pow(d as u32);
+        for _ in 0..combos {
+            let mut key = 0u64;
+            for k in (0..d).rev() {
+                let c = if self.cells < 3 { offset[k] } else { (centre[k] + self.cells + offset[k] - 1) % self.cells };
+                key = key * self.cells as u64 + c as u64;
+            }
+            let lo = self.keys.partition_point(|&(k, _)| k < key);
+            for &(k, node) in &self.keys[lo..] {
+                if k != key {
+                    break;
+                }
+                if distance2(p, self.point(node as usize)) <= r2 {
+                    any = true;
+                    f(node as usize);
+                }
+            }
+            for o in offset.iter_mut().take(d) {
+                *o += 1;
+                if *o < span {
+                    break;
+                }
+                *o = 0;
+            }
+        }
+        any
+    }
+}
+
+/// Squared Euclidean distance of two joint vectors wrapped into `[-π, π)`, each joint the
+/// short way (their difference lies in `(-2π, 2π)`, so one turn added or taken wraps it).
+fn distance2(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d = x - y;
+            let d = if d >= PI {
+                d - TAU
+            } else if d < -PI {
+                d + TAU
+            } else {
+                d
+            };
+            d * d
+        })
+        .sum()
+}
