@@ -15,6 +15,9 @@
 //! single noisy background image (the difference then has σ ≈ 4.2, so 20 is 4.7σ: about
 //! one false pixel per 10 frames of 100×100, which the clean-up then removes).
 //!
+//! A pixel over the threshold whose colour is a darker version of the background's (a
+//! shadow) is background again, before the clean-up: [`ShadowParams`] (on by default).
+//!
 //! # Clean-up
 //! Two passes of connected-component analysis on the bit-packed mask — runs of equal bits
 //! per row, joined across consecutive rows by union-find, so the cost is linear in words
@@ -42,6 +45,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::background::is_robot_colored;
+use super::shadow::{self, ShadowParams};
 use super::PreprocessError;
 use crate::image::RgbImage;
 use crate::mask::BitMask;
@@ -94,6 +98,9 @@ pub struct ForegroundParams {
     pub max_hole: u32,
     /// Connectivity of the foreground (holes use the dual); default 8.
     pub connectivity: Connectivity,
+    /// Shadows of the background's colour are background; on by default
+    /// ([`ShadowParams`]; `{"enabled": false}` turns it off).
+    pub shadow: ShadowParams,
 }
 
 impl Default for ForegroundParams {
@@ -104,6 +111,7 @@ impl Default for ForegroundParams {
             min_component: 5,
             max_hole: 5,
             connectivity: Connectivity::Eight,
+            shadow: ShadowParams::default(),
         }
     }
 }
@@ -114,6 +122,7 @@ impl Default for ForegroundParams {
 #[derive(Debug, Clone, Default)]
 pub struct ForegroundScratch {
     exceed: Vec<u8>,
+    shadow: Vec<u64>,
     runs: Runs,
 }
 
@@ -172,6 +181,7 @@ pub fn foreground_mask(
     }
     let words = mask.words_mut();
     threshold(image, background, params, &mut scratch.exceed, words);
+    shadow::suppress(image, background, params.threshold, &params.shadow, words, &mut scratch.shadow);
     if let Some(ov) = color_override {
         if ov.pixels.width() == w && ov.pixels.height() == h {
             let raw = image.as_raw();

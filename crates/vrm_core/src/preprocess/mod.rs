@@ -56,6 +56,7 @@ mod codec;
 mod mask;
 mod resize;
 mod segment;
+mod shadow;
 
 use std::cell::RefCell;
 
@@ -72,6 +73,7 @@ pub use mask::{
 };
 pub use resize::{resize_area, resize_mask, AreaResizer, MaskResize};
 pub use segment::{segment_links, LinkColor};
+pub use shadow::ShadowParams;
 
 use crate::frame::{FrameSet, JointState, TrackedPoint, View};
 use crate::image::RgbImage;
