@@ -167,6 +167,34 @@ impl PinholeCamera {
     }
 }
 
+impl PinholeCamera {
+    /// Pixel range `(x0, y0, x1, y1)` (exclusive ends) covering the projection of the
+    /// points, with one pixel of margin: the whole image when a point is behind the
+    /// camera, an empty range for no points.
+    #[must_use]
+    pub fn points_range(&self, points: &[V3]) -> (u32, u32, u32, u32) {
+        if points.is_empty() {
+            return (0, 0, 0, 0);
+        }
+        let mut u0 = f64::INFINITY;
+        let mut v0 = f64::INFINITY;
+        let mut u1 = f64::NEG_INFINITY;
+        let mut v1 = f64::NEG_INFINITY;
+        for p in points {
+            match self.project(*p) {
+                Some((u, v, _)) => {
+                    u0 = u0.min(u);
+                    v0 = v0.min(v);
+                    u1 = u1.max(u);
+                    v1 = v1.max(v);
+                }
+                None => return (0, 0, self.width, self.height),
+            }
+        }
+        clamp_range(u0 - 1.0, v0 - 1.0, u1 + 1.0, v1 + 1.0, self.width, self.height)
+    }
+}
+
 /// A camera of either kind.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Camera {

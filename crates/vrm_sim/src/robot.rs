@@ -31,7 +31,7 @@ use std::f64::consts::PI;
 
 use crate::math::{wrap_angle, Iso3, V2, V3};
 use crate::obstacles::Shape2;
-use crate::scenario::{ArmSpec, CrsSpec, MobileSpec, RobotSpec};
+use crate::scenario::{ArmSpec, CrsSpec, LookSpec, MobileSpec, RobotSpec};
 
 /// How a joint moves.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -149,12 +149,27 @@ enum Model {
     },
 }
 
+/// What a scenario's look changes in the robot's bodies: one colour for every link,
+/// joint covers in another, and the decal only with markers.
+#[derive(Clone, Debug, PartialEq)]
+struct BodyLook {
+    link_color: [u8; 3],
+    cover_color: [u8; 3],
+    cover_scale: f64,
+    markers: bool,
+}
+
+/// Half the length of a 3-D joint cover's axis over the radius of its link: the cover
+/// is a drum (a capsule along the joint axis) that sticks out of the link on both sides.
+const COVER_HALF_LENGTH: f64 = 0.5;
+
 /// A robot's kinematics and drawing.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Robot {
     joints: Vec<Joint>,
     model: Model,
     points_per_link: usize,
+    look: Option<BodyLook>,
 }
 
 fn deg_limits(l: [f64; 2]) -> JointKind {
@@ -217,7 +232,21 @@ impl Robot {
                 (joints, Model::Crs { spec: c.clone(), map })
             }
         };
-        Self { joints, model, points_per_link }
+        Self { joints, model, points_per_link, look: None }
+    }
+
+    /// The robot as a look draws it: every link in `link_color`, joint covers (bodies of
+    /// the link after the joint, so they move, occlude and collide with it) in
+    /// `joint_cover_color`, and no decal unless the look keeps markers.
+    #[must_use]
+    pub fn with_look(mut self, look: Option<&LookSpec>) -> Self {
+        self.look = look.map(|l| BodyLook {
+            link_color: l.link_color,
+            cover_color: l.joint_cover_color,
+            cover_scale: l.joint_cover_scale,
+            markers: l.markers,
+        });
+        self
     }
 
     /// The moving joints, in configuration order.
@@ -308,6 +337,18 @@ impl Robot {
         [base.trans, t1.trans, t2.trans, t4.trans, t6.trans, tip]
     }
 
+    /// The rotation axes of shoulder, elbow and wrist pitch (DH z1, z2, z4), unit vectors.
+    fn crs_axes(&self, c: &CrsSpec, q: &[f64]) -> [V3; 3] {
+        let th = self.crs_joint_angles(q).unwrap_or([0.0; 6]);
+        let base = Iso3 { trans: V3::from_array(c.base), ..Iso3::IDENTITY };
+        let h = std::f64::consts::FRAC_PI_2;
+        let t1 = base.compose(&Iso3::dh(th[0], c.d1, 0.0, -h));
+        let t2 = t1.compose(&Iso3::dh(th[1] - h, 0.0, c.a2, 0.0));
+        let t3 = t2.compose(&Iso3::dh(th[2] + h, 0.0, 0.0, h));
+        let t4 = t3.compose(&Iso3::dh(th[3], c.d4, 0.0, -h));
+        [t1.z_axis(), t2.z_axis(), t4.z_axis()]
+    }
+
     /// The shoulder's rotation axis (DH z1) of a CRS configuration, a unit vector.
     fn crs_shoulder_axis(&self, c: &CrsSpec, q: &[f64]) -> V3 {
         let th = self.crs_joint_angles(q).unwrap_or([0.0; 6]);
@@ -320,19 +361,30 @@ impl Robot {
         match &self.model {
             Model::Arm(a) => {
                 let pts = self.arm_points(a, q);
-                let mut bodies = Vec::with_capacity(a.links.len() + 1);
+                let mut bodies = Vec::with_capacity(2 * a.links.len() + 1);
                 if let Some(d) = &a.base_disc {
-                    bodies.push(Body2 { shape: Shape2::Disc { c: pts[0], r: d.radius }, color: d.color, link: None });
+                    let color = self.look.as_ref().map_or(d.color, |l| l.cover_color);
+                    bodies.push(Body2 { shape: Shape2::Disc { c: pts[0], r: d.radius }, color, link: None });
                 }
                 let mut points = Vec::with_capacity(a.links.len() * self.points_per_link);
                 for (i, l) in a.links.iter().enumerate() {
                     let (s, e) = (pts[i], pts[i + 1]);
                     bodies.push(Body2 {
                         shape: Shape2::Capsule { a: s, b: e, r: l.width * 0.5 },
-                        color: l.color,
+                        color: self.look.as_ref().map_or(l.color, |lk| lk.link_color),
                         link: Some(i as u16),
                     });
                     points.extend(self.fractions().map(|f| (i as u16, s + (e - s) * f)));
+                }
+                // Joint covers: a disc on every joint, on top of the links.
+                if let Some(lk) = self.look.as_ref().filter(|lk| lk.cover_scale > 0.0) {
+                    for (i, l) in a.links.iter().enumerate() {
+                        bodies.push(Body2 {
+                            shape: Shape2::Disc { c: pts[i], r: lk.cover_scale * l.width * 0.5 },
+                            color: lk.cover_color,
+                            link: Some(i as u16),
+                        });
+                    }
                 }
                 Pose::Planar { bodies, points }
             }
@@ -344,9 +396,11 @@ impl Robot {
                     Shape2::Polygon(vec![to_world(x0, -hw), to_world(x1, -hw), to_world(x1, hw), to_world(x0, hw)])
                 };
                 let front = hl - m.marker_length;
+                let (body_color, marker_color) =
+                    self.look.as_ref().map_or((m.body_color, m.marker_color), |l| (l.link_color, l.cover_color));
                 let bodies = vec![
-                    Body2 { shape: rect(-hl, hl), color: m.body_color, link: Some(0) },
-                    Body2 { shape: rect(front, hl), color: m.marker_color, link: Some(1) },
+                    Body2 { shape: rect(-hl, hl), color: body_color, link: Some(0) },
+                    Body2 { shape: rect(front, hl), color: marker_color, link: Some(1) },
                 ];
                 let mut points = Vec::with_capacity(2 * self.points_per_link);
                 // Body points along the centre line behind the marker, inset from the ends;
@@ -363,16 +417,36 @@ impl Robot {
                 let segs = [(p[0], p[1]), (p[1], p[2]), (p[2], p[3]), (p[3], p[5])];
                 let mut bodies = Vec::with_capacity(4);
                 let mut points = Vec::with_capacity(4 * self.points_per_link);
+                let look = self.look.as_ref();
+                let markers = look.is_none_or(|l| l.markers);
                 for (i, ((a, b), l)) in segs.iter().zip(&spec.links).enumerate() {
-                    bodies.push(Body3 { a: *a, b: *b, r: l.radius, color: l.color, link: Some(i as u16) });
+                    let color = look.map_or(l.color, |lk| lk.link_color);
+                    bodies.push(Body3 { a: *a, b: *b, r: l.radius, color, link: Some(i as u16) });
                     points.extend(self.fractions().map(|f| (i as u16, *a + (*b - *a) * f)));
                     // The marker belongs to the upper arm: its body and its tracked points
                     // (along its axis) follow the arm's.
-                    if let (1, Some(d)) = (i, &spec.decal) {
+                    if let (1, Some(d), true) = (i, &spec.decal, markers) {
                         let side = self.crs_shoulder_axis(spec, q) * d.offset;
                         let (da, db) = (*a + (*b - *a) * d.along[0] + side, *a + (*b - *a) * d.along[1] + side);
                         bodies.push(Body3 { a: da, b: db, r: d.radius, color: d.color, link: Some(1) });
                         points.extend(self.fractions().map(|f| (1u16, da + (db - da) * f)));
+                    }
+                }
+                // Joint covers: drums along the shoulder, elbow and wrist pitch axes,
+                // belonging to the link after the joint.
+                if let Some(lk) = look.filter(|lk| lk.cover_scale > 0.0) {
+                    let axes = self.crs_axes(spec, q);
+                    let radius = |i: usize| spec.links.get(i).map_or(0.0, |l| l.radius);
+                    for (k, axis) in axes.iter().enumerate() {
+                        let r = radius(k).max(radius(k + 1));
+                        let (c, h) = (p[k + 1], *axis * (COVER_HALF_LENGTH * r));
+                        bodies.push(Body3 {
+                            a: c - h,
+                            b: c + h,
+                            r: lk.cover_scale * r,
+                            color: lk.cover_color,
+                            link: Some(k as u16 + 1),
+                        });
                     }
                 }
                 Pose::Spatial { bodies, points }

@@ -95,6 +95,10 @@ pub struct Scenario {
     /// The obstacle scene of the sample obstacle recording.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
+    /// How the scene looks to a real camera (shading, shadows, textured floor, one
+    /// colour for all links); absent: flat colours, one per link, as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub look: Option<LookSpec>,
     /// The TOML text this scenario was read from.
     #[serde(skip)]
     source: String,
@@ -410,6 +414,133 @@ pub enum BackgroundKind {
     Flat,
 }
 
+/// The realistic look of a scenario: a directional light shading every surface
+/// (Lambert diffuse plus Blinn-Phong specular), cast shadows, a textured floor under a
+/// backdrop, and the robot in one colour with joint covers in another.
+///
+/// Colours are albedos: a surface facing the light fully shows `color × (ambient +
+/// intensity)`, a shadowed one `color × ambient`, so a shadow keeps its chromaticity.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LookSpec {
+    /// The light.
+    #[serde(default)]
+    pub light: LightSpec,
+    /// Weight of the specular highlight of robot links and obstacles (the floor is matte).
+    #[serde(default = "default_specular")]
+    pub specular: f64,
+    /// Blinn-Phong exponent of the highlight.
+    #[serde(default = "default_shininess")]
+    pub shininess: f64,
+    /// Floor texture, in world coordinates (3-D: the plane z = robot base height; 2-D:
+    /// the plane the robot moves in).
+    #[serde(default)]
+    pub floor: FloorKind,
+    /// The floor's two colours (`checker` alternates them, `wood` mixes them along the
+    /// grain, `plain` uses the first).
+    #[serde(default = "default_floor_colors")]
+    pub floor_colors: [[u8; 3]; 2],
+    /// Checker square side, or plank width of `wood`, metres.
+    #[serde(default = "default_floor_tile_m")]
+    pub floor_tile_m: f64,
+    /// 3-D: half the side of the square floor around the robot base, metres; beyond it
+    /// (and above the horizon) cameras see the backdrop.
+    #[serde(default = "default_floor_extent_m")]
+    pub floor_extent_m: f64,
+    /// 3-D: colour of the backdrop (the wall behind the floor), not shaded.
+    #[serde(default = "default_wall_color")]
+    pub wall_color: [u8; 3],
+    /// Colour of every link (the robot's own per-link colours are not used).
+    pub link_color: [u8; 3],
+    /// Colour of the joint covers.
+    pub joint_cover_color: [u8; 3],
+    /// Joint cover radius over the radius of the link it sits on (3-D: drums along the
+    /// joint axes of shoulder, elbow and wrist; 2-D: discs on the joints). 0 = no covers.
+    #[serde(default = "default_cover_scale")]
+    pub joint_cover_scale: f64,
+    /// Keep markers (decals) and tracked points; off, the views have no tracked points
+    /// and the robot carries no decal.
+    #[serde(default)]
+    pub markers: bool,
+    /// 2-D: height of the robot and obstacles above the plane, metres, which sets how far
+    /// their drop shadows fall from them.
+    #[serde(default = "default_height_m")]
+    pub height_m: f64,
+    /// JPEG quality (1–100) these cameras deliver their images at. The simulator renders
+    /// the raw pixels; a recording writer is meant to encode them at this quality.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jpeg_quality: Option<u8>,
+}
+
+/// A directional light (the sun, or a far lamp).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightSpec {
+    /// Direction from the scene towards the light (need not be unit length; its z must
+    /// be positive: the light comes from above).
+    #[serde(default = "default_light_direction")]
+    pub direction: [f64; 3],
+    /// Strength of the direct light.
+    #[serde(default = "default_light_intensity")]
+    pub intensity: f64,
+    /// Strength of the ambient light (what shadows keep).
+    #[serde(default = "default_ambient")]
+    pub ambient: f64,
+}
+
+impl Default for LightSpec {
+    fn default() -> Self {
+        Self { direction: default_light_direction(), intensity: default_light_intensity(), ambient: default_ambient() }
+    }
+}
+
+/// Floor textures of a look.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FloorKind {
+    /// Squares of the two colours.
+    Checker,
+    /// Planks along x with a wavy grain between the two colours.
+    Wood,
+    /// One colour.
+    #[default]
+    Plain,
+}
+
+fn default_specular() -> f64 {
+    0.35
+}
+fn default_shininess() -> f64 {
+    40.0
+}
+fn default_floor_colors() -> [[u8; 3]; 2] {
+    [[200, 200, 200], [150, 150, 150]]
+}
+fn default_floor_tile_m() -> f64 {
+    0.25
+}
+fn default_floor_extent_m() -> f64 {
+    2.5
+}
+fn default_wall_color() -> [u8; 3] {
+    [170, 170, 165]
+}
+fn default_cover_scale() -> f64 {
+    1.3
+}
+fn default_height_m() -> f64 {
+    0.05
+}
+fn default_light_direction() -> [f64; 3] {
+    [0.4, -0.3, 1.0]
+}
+fn default_light_intensity() -> f64 {
+    0.7
+}
+fn default_ambient() -> f64 {
+    0.35
+}
+
 /// An obstacle, tagged by `kind`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -493,6 +624,16 @@ impl RobotSpec {
         matches!(self, Self::CrsA465(_))
     }
 
+    /// Height of the floor and the point it is centred on: the base of a 3-D robot
+    /// (the plane z = 0 around the origin for planar ones).
+    #[must_use]
+    pub fn floor(&self) -> (f64, crate::math::V3) {
+        match self {
+            Self::CrsA465(c) => (c.base[2], crate::math::V3::from_array(c.base)),
+            _ => (0.0, crate::math::V3::default()),
+        }
+    }
+
     /// The colours of the moving links, in link-index order.
     #[must_use]
     pub fn link_colors(&self) -> Vec<[u8; 3]> {
@@ -522,6 +663,43 @@ impl RobotSpec {
 }
 
 impl Scenario {
+    /// Colour of each moving link as drawn: the robot's own colours, or with a look its
+    /// `link_color` for every link (the mobile robot's front band takes the cover colour).
+    /// With a look these are albedos: shading changes the pixels around them.
+    #[must_use]
+    pub fn drawn_link_colors(&self) -> Vec<[u8; 3]> {
+        let own = self.robot.link_colors();
+        match &self.look {
+            None => own,
+            Some(l) => match &self.robot {
+                RobotSpec::Mobile(_) => vec![l.link_color, l.joint_cover_color],
+                _ => vec![l.link_color; own.len()],
+            },
+        }
+    }
+
+    /// Every colour the robot is drawn with (see [`RobotSpec::all_colors`]); with a look,
+    /// the link and joint cover colours, and the decal's when markers are on.
+    #[must_use]
+    pub fn drawn_robot_colors(&self) -> Vec<[u8; 3]> {
+        let Some(l) = &self.look else {
+            return self.robot.all_colors();
+        };
+        let mut colors = vec![l.link_color, l.joint_cover_color];
+        if let (RobotSpec::CrsA465(c), true) = (&self.robot, l.markers) {
+            if let Some(d) = &c.decal {
+                colors.push(d.color);
+            }
+        }
+        colors
+    }
+
+    /// The JPEG quality the scenario's cameras deliver (its look's `jpeg_quality`).
+    #[must_use]
+    pub fn jpeg_quality(&self) -> Option<u8> {
+        self.look.as_ref().and_then(|l| l.jpeg_quality)
+    }
+
     /// The scenario compiled into the crate under `name` (see [`Scenario::builtin_names`]).
     ///
     /// # Errors
@@ -622,6 +800,51 @@ impl Scenario {
     #[must_use]
     pub fn frame_interval_ns(&self) -> i64 {
         (self.frame_interval_ms * 1e6).round() as i64
+    }
+
+    fn validate_look(&self, look: &LookSpec) -> Result<(), SimError> {
+        let non_negative = |field: &str, v: f64| -> Result<(), SimError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(self.invalid(format!("look.{field}"), format!("must be a number >= 0, got {v}")))
+            }
+        };
+        let positive = |field: &str, v: f64| -> Result<(), SimError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(self.invalid(format!("look.{field}"), format!("must be positive, got {v}")))
+            }
+        };
+        let d = look.light.direction;
+        if !d.iter().all(|v| v.is_finite()) {
+            return Err(self.invalid("look.light.direction", "must be finite"));
+        }
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if n < 1e-9 || d[2] / n < 0.05 {
+            return Err(self.invalid(
+                "look.light.direction",
+                "must point up towards the light (z > 0, at least 3 degrees above the horizon)",
+            ));
+        }
+        non_negative("light.intensity", look.light.intensity)?;
+        non_negative("light.ambient", look.light.ambient)?;
+        non_negative("specular", look.specular)?;
+        positive("shininess", look.shininess)?;
+        positive("floor_tile_m", look.floor_tile_m)?;
+        positive("floor_extent_m", look.floor_extent_m)?;
+        non_negative("joint_cover_scale", look.joint_cover_scale)?;
+        if look.joint_cover_scale > 4.0 {
+            return Err(self.invalid("look.joint_cover_scale", "must be at most 4"));
+        }
+        non_negative("height_m", look.height_m)?;
+        if let Some(q) = look.jpeg_quality {
+            if !(1..=100).contains(&q) {
+                return Err(self.invalid("look.jpeg_quality", format!("must be between 1 and 100, got {q}")));
+            }
+        }
+        Ok(())
     }
 
     fn invalid(&self, field: impl Into<String>, message: impl Into<String>) -> SimError {
@@ -824,7 +1047,10 @@ impl Scenario {
         if self.background.palette_size < 2 || self.background.palette_size > 64 {
             return Err(self.invalid("background.palette_size", "must be between 2 and 64"));
         }
-        let robot_colors = self.robot.all_colors();
+        if let Some(look) = &self.look {
+            self.validate_look(look)?;
+        }
+        let robot_colors = self.drawn_robot_colors();
         for (i, o) in self.obstacles.iter().enumerate() {
             let f = |s: &str| format!("obstacles[{i}].{s}");
             if o.is_spatial() != spatial {

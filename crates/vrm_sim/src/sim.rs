@@ -12,6 +12,7 @@ use vrm_core::{BitMask, FrameSet, JointState, RgbImage, TrackedPoint, View};
 use crate::camera::Camera;
 use crate::collision::{capsule_hits_solid, shapes_intersect};
 use crate::error::SimError;
+use crate::look::{render_planar, render_spatial, static_planar, static_spatial, LookFrame, Shader, StaticLook};
 use crate::math::{mix_seed, V3};
 use crate::obstacles::{Obstacle, Shape2, Solid3};
 use crate::raster::{cast_bodies, cast_solids, draw_shape, paint_owners};
@@ -42,6 +43,10 @@ pub struct RenderedView {
     pub robot_mask: BitMask,
     /// Pixels that show an obstacle (empty for [`Scene::Robot`]).
     pub obstacle_mask: BitMask,
+    /// Pixels of the floor, background or an obstacle that the robot's cast shadow
+    /// darkens: lit if the robot were absent (disjoint from `robot_mask`). Empty for
+    /// scenarios without a look.
+    pub shadow_mask: BitMask,
     /// The tracked points of every moving link, link-major, as seen by this camera.
     pub tracked_points: Vec<TrackedPoint>,
 }
@@ -86,6 +91,8 @@ struct Layers {
     obstacle_mask: BitMask,
     /// 3-D only: obstacle depth per pixel.
     obstacle_depth: Vec<f64>,
+    /// With a look: the static views without and with the obstacles.
+    look: Option<(StaticLook, StaticLook)>,
 }
 
 /// Salt for per-frame noise seeds.
@@ -107,6 +114,9 @@ pub struct Simulator {
     solids: Vec<Solid3>,
     layers: Vec<Layers>,
     noise: Option<Normal<f64>>,
+    shader: Option<Shader>,
+    /// 3-D obstacles with their colours (what a look shades and casts shadows with).
+    colored_solids: Vec<(Solid3, [u8; 3])>,
 }
 
 impl Simulator {
@@ -118,7 +128,8 @@ impl Simulator {
     /// camera sees no robot pixel in any of [`VISIBILITY_SAMPLES`] sampled configurations.
     pub fn new(scenario: Scenario) -> Result<Self, SimError> {
         scenario.validate()?;
-        let robot = Robot::from_spec(&scenario.robot, scenario.tracked_points_per_link);
+        let robot =
+            Robot::from_spec(&scenario.robot, scenario.tracked_points_per_link).with_look(scenario.look.as_ref());
         let cameras: Vec<Camera> = scenario.cameras.iter().map(Camera::from_spec).collect();
         let mut obstacles = Vec::with_capacity(scenario.obstacles.len());
         for (i, o) in scenario.obstacles.iter().enumerate() {
@@ -135,12 +146,44 @@ impl Simulator {
                 Obstacle::Planar { .. } => None,
             })
             .collect();
+        let colored_solids: Vec<(Solid3, [u8; 3])> = obstacles
+            .iter()
+            .filter_map(|o| match o {
+                Obstacle::Spatial { solid, color } => Some((solid.clone(), *color)),
+                Obstacle::Planar { .. } => None,
+            })
+            .collect();
+        let shapes: Vec<(Shape2, [u8; 3])> = obstacles
+            .iter()
+            .filter_map(|o| match o {
+                Obstacle::Planar { shape, color } => Some((shape.clone(), *color)),
+                Obstacle::Spatial { .. } => None,
+            })
+            .collect();
+        let shader = scenario.look.as_ref().map(Shader::new);
+        let (floor_z, floor_centre) = scenario.robot.floor();
         let mut avoid = scenario.robot.all_colors();
         avoid.extend(scenario.obstacles.iter().map(crate::scenario::ObstacleSpec::color));
         let layers = cameras
             .iter()
             .enumerate()
             .map(|(ci, cam)| {
+                if let Some(sh) = &shader {
+                    let (plain, with) = match cam {
+                        Camera::Ortho(c) => (static_planar(c, sh, &[]), static_planar(c, sh, &shapes)),
+                        Camera::Pinhole(c) => (
+                            static_spatial(c, sh, floor_z, floor_centre, &[]),
+                            static_spatial(c, sh, floor_z, floor_centre, &colored_solids),
+                        ),
+                    };
+                    return Layers {
+                        background: plain.image.clone(),
+                        with_obstacles: with.image.clone(),
+                        obstacle_mask: with.obstacle_mask.clone(),
+                        obstacle_depth: Vec::new(),
+                        look: Some((plain, with)),
+                    };
+                }
                 let (w, h) = cam.resolution();
                 let bg = background(&scenario.background, ci, w, h, &avoid);
                 let mut with = bg.clone();
@@ -165,11 +208,11 @@ impl Simulator {
                         depth = cast_solids(c, &colored, &mut with, &mut mask);
                     }
                 }
-                Layers { background: bg, with_obstacles: with, obstacle_mask: mask, obstacle_depth: depth }
+                Layers { background: bg, with_obstacles: with, obstacle_mask: mask, obstacle_depth: depth, look: None }
             })
             .collect();
         let noise = if scenario.noise_sigma > 0.0 { Normal::new(0.0, scenario.noise_sigma).ok() } else { None };
-        let sim = Self { scenario, robot, cameras, obstacles, solids, layers, noise };
+        let sim = Self { scenario, robot, cameras, obstacles, solids, layers, noise, shader, colored_solids };
         sim.check_cameras_see_robot()?;
         Ok(sim)
     }
@@ -272,7 +315,7 @@ impl Simulator {
     /// Colour of each moving link, by link index (the `link` of tracked points).
     #[must_use]
     pub fn link_colors(&self) -> Vec<[u8; 3]> {
-        self.scenario.robot.link_colors()
+        self.scenario.drawn_link_colors()
     }
 
     /// Every colour the robot is drawn with: the moving links' colours (in link order)
@@ -281,7 +324,7 @@ impl Simulator {
     /// background.
     #[must_use]
     pub fn robot_colors(&self) -> Vec<[u8; 3]> {
-        self.scenario.robot.all_colors()
+        self.scenario.drawn_robot_colors()
     }
 
     /// `(width, height)` of camera `camera`; `(0, 0)` for an unknown index.
@@ -432,6 +475,7 @@ impl Simulator {
                     image: if obstacles { layer.with_obstacles.clone() } else { layer.background.clone() },
                     robot_mask: BitMask::new(w, h),
                     obstacle_mask: if obstacles { layer.obstacle_mask.clone() } else { BitMask::new(w, h) },
+                    shadow_mask: BitMask::new(w, h),
                     tracked_points: Vec::new(),
                 }
             })
@@ -443,6 +487,50 @@ impl Simulator {
         let layer = &self.layers[ci];
         let (w, h) = cam.resolution();
         let with_obstacles = scene == Scene::RobotAndObstacles;
+        if let (Some(shader), Some((plain, with))) = (&self.shader, &layer.look) {
+            let st = if with_obstacles { with } else { plain };
+            let solids: &[(Solid3, [u8; 3])] = if with_obstacles { &self.colored_solids } else { &[] };
+            let markers = self.scenario.look.as_ref().is_some_and(|l| l.markers);
+            let (frame, tracked_points) = match (cam, pose) {
+                (Camera::Ortho(c), Pose::Planar { bodies, points }) => {
+                    let f = render_planar(c, shader, st, bodies);
+                    let tp = if markers { tracked_points_2d(c, bodies, points) } else { Vec::new() };
+                    (f, tp)
+                }
+                (Camera::Pinhole(c), Pose::Spatial { bodies, points }) => {
+                    let f = render_spatial(c, shader, st, bodies, solids, self.scenario.robot.floor().0);
+                    let plain_solids: &[Solid3] = if with_obstacles { &self.solids } else { &[] };
+                    let tp =
+                        if markers { tracked_points_3d(c, bodies, plain_solids, &f.owner, points) } else { Vec::new() };
+                    (f, tp)
+                }
+                // Validation pairs planar robots with orthographic cameras and 3-D robots
+                // with pinhole cameras.
+                _ => (
+                    LookFrame {
+                        image: st.image.clone(),
+                        robot_mask: BitMask::new(w, h),
+                        shadow_mask: BitMask::new(w, h),
+                        owner: Vec::new(),
+                    },
+                    Vec::new(),
+                ),
+            };
+            let LookFrame { mut image, robot_mask, shadow_mask, .. } = frame;
+            let obstacle_mask =
+                if with_obstacles { minus(&layer.obstacle_mask, &robot_mask) } else { BitMask::new(w, h) };
+            if let (Some(normal), Some(seed)) = (&self.noise, noise_seed) {
+                add_noise(&mut image, normal, seed);
+            }
+            return RenderedView {
+                camera: self.scenario.cameras[ci].name().to_owned(),
+                image,
+                robot_mask,
+                obstacle_mask,
+                shadow_mask,
+                tracked_points,
+            };
+        }
         let mut image = if with_obstacles { layer.with_obstacles.clone() } else { layer.background.clone() };
         let mut robot_mask = BitMask::new(w, h);
         let tracked_points = match (cam, pose) {
@@ -486,6 +574,7 @@ impl Simulator {
             image,
             robot_mask,
             obstacle_mask,
+            shadow_mask: BitMask::new(w, h),
             tracked_points,
         }
     }
@@ -559,6 +648,11 @@ pub fn check_samples(samples: usize) -> Result<usize, SimError> {
     } else {
         Ok(samples)
     }
+}
+
+/// The pixels of `a` that are not in `b` (same size).
+fn minus(a: &BitMask, b: &BitMask) -> BitMask {
+    BitMask::from_fn(a.width(), a.height(), |x, y| a.get(x, y) && !b.get(x, y))
 }
 
 fn add_noise(image: &mut RgbImage, normal: &Normal<f64>, seed: u64) {

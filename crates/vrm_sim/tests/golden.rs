@@ -42,10 +42,6 @@ fn hash_view(h: &mut Fnv, v: &RenderedView) {
 
 /// Hash of a scenario's rendering: three frames of the robot alone (with noise when the
 /// scenario has it), the background, the obstacles, and two poses with the obstacles.
-fn scenario_hash(name: &str) -> u64 {
-    sim_hash(&Simulator::builtin(name).unwrap())
-}
-
 fn sim_hash(sim: &Simulator) -> u64 {
     let mut h = Fnv::new();
     for f in sim.frames(3, 7) {
@@ -77,7 +73,7 @@ const GOLDEN: &[(&str, u64)] = &[
 fn builtins_without_a_look_render_byte_identically() {
     let mut got = Vec::new();
     for (name, _) in GOLDEN {
-        got.push((*name, scenario_hash(name)));
+        got.push((*name, sim_hash(&Simulator::builtin(name).unwrap())));
     }
     let report: Vec<String> = got.iter().map(|(n, h)| format!("(\"{n}\", 0x{h:016x}),")).collect();
     for ((name, want), (_, h)) in GOLDEN.iter().zip(&got) {
@@ -96,5 +92,14 @@ fn noisy_builtins_render_byte_identically() {
         );
         let sim = Simulator::new(Scenario::from_toml_str(&text, "noisy").unwrap()).unwrap();
         assert_eq!(sim_hash(&sim), want, "{name} with noise: 0x{:016x}", sim_hash(&sim));
+    }
+}
+#[test]
+fn golden_list_covers_every_builtin_without_a_look() {
+    for name in Scenario::builtin_names() {
+        let s = Scenario::builtin(name).unwrap();
+        if s.look.is_none() {
+            assert!(GOLDEN.iter().any(|(n, _)| n == name), "{name} has no golden hash");
+        }
     }
 }
