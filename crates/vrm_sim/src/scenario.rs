@@ -63,9 +63,12 @@ const BUILTIN: &[(&str, &str)] = &[
     ("mobile", include_str!("../../../recordings/scenarios/mobile.toml")),
     ("crs_a465", include_str!("../../../recordings/scenarios/crs_a465.toml")),
     ("elbow_3cam", include_str!("../../../recordings/scenarios/elbow_3cam.toml")),
+    ("industrial_2cam", include_str!("../../../recordings/scenarios/industrial_2cam.toml")),
+    ("industrial_3cam", include_str!("../../../recordings/scenarios/industrial_3cam.toml")),
 ];
 
-const BUILTIN_NAMES: &[&str] = &["planar2", "planar3", "scara", "mobile", "crs_a465", "elbow_3cam"];
+const BUILTIN_NAMES: &[&str] =
+    &["planar2", "planar3", "scara", "mobile", "crs_a465", "elbow_3cam", "industrial_2cam", "industrial_3cam"];
 
 /// A complete simulation scenario, deserialized from TOML.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -108,6 +108,11 @@ fn planar_projection_of_the_tip_by_hand() {
 fn tracked_points_land_on_their_links() {
     for name in Scenario::builtin_names() {
         let sim = Simulator::builtin(name).unwrap();
+        if sim.scenario().look.as_ref().is_some_and(|l| !l.markers) {
+            // A look without markers has no tracked points.
+            assert!(sim.frames(3, 3).all(|f| f.views.iter().all(|v| v.tracked_points.is_empty())), "{name}");
+            continue;
+        }
         let (mut visible, mut total) = (0usize, 0usize);
         for frame in sim.frames(60, 3) {
             // Colours of each link's bodies (a link may have a marker of its own colour).
@@ -310,6 +315,11 @@ fn determinism_same_seed_same_frames() {
 fn every_builtin_renders_exact_masks() {
     for name in Scenario::builtin_names() {
         let sim = Simulator::builtin(name).unwrap();
+        if sim.scenario().look.is_some() {
+            // Shadows and pixel noise change pixels outside the masks: tests/look.rs
+            // checks what a look's pixels and masks must be.
+            continue;
+        }
         let background = sim.render_background();
         let obstacles = sim.render_obstacles();
         assert_eq!(background.len(), sim.camera_names().len());
@@ -458,7 +468,14 @@ fn culled_rendering_matches_brute_force() {
                                 top_body_at(bodies, p).map(|i| bodies[i].color)
                             }
                             (Camera::Pinhole(c), Pose::Spatial { bodies, .. }) => {
-                                match first_hit(c.position, c.pixel_ray(x, y), bodies, &[]) {
+                                let rd = c.pixel_ray(x, y);
+                                match first_hit(c.position, rd, bodies, &[]) {
+                                    // A look's floor (z = 0 here) hides what is below it.
+                                    Some(Hit::Body(i)) if sim.scenario().look.is_some() => {
+                                        let b = &bodies[i];
+                                        let t = vrm_sim::obstacles::ray_capsule(c.position, rd, b.a, b.b, b.r).unwrap();
+                                        (c.position.z + t * rd.z >= 0.0).then_some(b.color)
+                                    }
                                     Some(Hit::Body(i)) => Some(bodies[i].color),
                                     _ => None,
                                 }
@@ -466,7 +483,8 @@ fn culled_rendering_matches_brute_force() {
                             _ => unreachable!(),
                         };
                         assert_eq!(view.robot_mask.get(x, y), expect.is_some(), "{name} {x},{y}");
-                        if let Some(c) = expect {
+                        // A look shades the bodies: only the mask is exact there.
+                        if let (Some(c), None) = (expect, &sim.scenario().look) {
                             assert_eq!(view.image.get(x, y), Some(c));
                         }
                     }
