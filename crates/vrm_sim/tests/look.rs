@@ -1,5 +1,6 @@
 //! The realistic look (`[look]`): shading, cast shadows and their ground truth, checked
 //! against independent geometry.
+#![allow(clippy::unwrap_used, clippy::panic, reason = "the helpers fail the test that calls them")]
 
 use std::path::Path;
 
@@ -31,5 +32,277 @@ fn write_doc_pictures() {
     let sim = Simulator::builtin("industrial_3cam").unwrap();
     for v in sim.render(&[-0.4, 0.6, 0.8], Scene::RobotAndObstacles, 1) {
         write_png(&Path::new("/tmp").join(format!("industrial_3cam_{}.png", v.camera)), &v.image).unwrap();
+    }
+}
+
+use vrm_sim::camera::{Camera, PinholeCamera};
+use vrm_sim::math::V3;
+use vrm_sim::raster::{first_hit, Hit};
+use vrm_sim::{Pose, Scenario};
+
+/// A builtin with its pixel noise switched off (exact pixel values).
+fn noise_free(name: &str) -> Simulator {
+    let mut s = Scenario::builtin(name).unwrap();
+    s.noise_sigma = 0.0;
+    Simulator::new(s).unwrap()
+}
+
+fn pinhole(sim: &Simulator, ci: usize) -> &PinholeCamera {
+    match &sim.cameras()[ci] {
+        Camera::Pinhole(c) => c,
+        Camera::Ortho(_) => panic!("a 3-D scenario has pinhole cameras"),
+    }
+}
+
+fn bodies(sim: &Simulator, q: &[f64]) -> Vec<vrm_sim::Body3> {
+    match sim.pose(q) {
+        Pose::Spatial { bodies, .. } => bodies,
+        Pose::Planar { .. } => panic!("a 3-D scenario has 3-D bodies"),
+    }
+}
+
+fn light(sim: &Simulator) -> V3 {
+    V3::from_array(sim.scenario().look.as_ref().unwrap().light.direction).normalized()
+}
+
+/// The floor point a pixel sees (z = 0 within the floor's extent), by ray-plane
+/// intersection.
+fn floor_point(sim: &Simulator, cam: &PinholeCamera, x: u32, y: u32) -> Option<V3> {
+    let extent = sim.scenario().look.as_ref().unwrap().floor_extent_m;
+    let rd = cam.pixel_ray(x, y);
+    if rd.z >= 0.0 {
+        return None;
+    }
+    let p = cam.position + rd * (-cam.position.z / rd.z);
+    (p.x.abs() <= extent && p.y.abs() <= extent).then_some(p)
+}
+
+fn sum(c: [u8; 3]) -> f64 {
+    c.iter().map(|&v| f64::from(v)).sum()
+}
+
+fn chroma(c: [u8; 3]) -> [f64; 3] {
+    let s = sum(c).max(1.0);
+    c.map(|v| f64::from(v) / s)
+}
+
+#[test]
+fn industrial_scenarios_parse_and_their_collision_truth_is_mixed() {
+    use rand::SeedableRng;
+    for name in ["industrial_2cam", "industrial_3cam"] {
+        let sim = Simulator::builtin(name).unwrap();
+        assert_eq!(sim.joint_names(), ["waist", "shoulder", "elbow"], "{name}: three of six axes move");
+        let look = sim.scenario().look.as_ref().unwrap();
+        assert!(!look.markers);
+        assert_eq!(sim.link_colors(), vec![look.link_color; 4], "{name}: one colour for every link");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let hits = (0..400).filter(|_| sim.collides(&sim.sample_configuration(&mut rng))).count();
+        assert!((20..=300).contains(&hits), "{name}: {hits}/400 configurations collide");
+        // Joint states are recorded with every frame.
+        let f = sim.frames(1, 3).next().unwrap();
+        let set = f.to_frame_set(0, &sim.joint_names());
+        assert_eq!(set.joints.unwrap().positions, f.joints);
+    }
+    let two = Simulator::builtin("industrial_2cam").unwrap();
+    assert_eq!(two.camera_names(), ["front", "side"]);
+    assert_eq!((two.resolution(0), two.resolution(1)), ((320, 240), (320, 240)));
+    assert_eq!(two.scenario().jpeg_quality(), Some(85));
+    let three = Simulator::builtin("industrial_3cam").unwrap();
+    assert_eq!([three.resolution(0), three.resolution(1), three.resolution(2)], [(160, 120), (128, 96), (96, 96)]);
+}
+
+/// A small ball on the elbow axis, just outside the links but inside the elbow's cover,
+/// collides with the arm only because of the cover.
+#[test]
+fn joint_covers_are_part_of_the_collision_geometry() {
+    let base = Scenario::builtin("industrial_2cam").unwrap();
+    let sim = Simulator::new(base.clone()).unwrap();
+    // Upright arm: the elbow at (0, 0, d1 + a2), its axis horizontal.
+    let q = [0.0, 0.0, 0.0];
+    let fk = sim.forward_kinematics(&q);
+    let elbow = V3::from_array(fk[2]);
+    let cover = bodies(&sim, &q).into_iter().rev().find(|b| ((b.a + b.b) * 0.5 - elbow).norm() < 1e-9).unwrap();
+    let axis = (cover.b - cover.a).normalized();
+    // The ball spans 0.085–0.095 m from the elbow along its axis: outside both links
+    // (radius 0.06 and 0.05), inside the cover (half axis 0.03 + radius 0.072).
+    let c = elbow + axis * 0.09;
+    let text = base.toml_text().replacen(
+        "[[obstacles]]",
+        &format!(
+            "[[obstacles]]\nkind = \"sphere\"\ncenter = [{}, {}, {}]\nradius = 0.005\ncolor = [10, 200, 10]\n\n[[obstacles]]",
+            c.x, c.y, c.z
+        ),
+        1,
+    );
+    let with_covers = Simulator::new(Scenario::from_toml_str(&text, "ball.toml").unwrap()).unwrap();
+    assert!(with_covers.collides(&q), "the cover touches the ball");
+    let look_start = text.find("[look]").unwrap();
+    let look_end = text[look_start..].find("[look.light]").unwrap() + look_start;
+    let light_end = text[look_end..].find("ambient").unwrap() + look_end;
+    let light_end = text[light_end..].find('\n').map_or(text.len(), |i| i + light_end);
+    let bare = format!("{}{}", &text[..look_start], &text[light_end..]);
+    let links_only = Simulator::new(Scenario::from_toml_str(&bare, "bare.toml").unwrap()).unwrap();
+    assert!(links_only.scenario().look.is_none());
+    assert!(!links_only.collides(&q), "the links alone miss the ball");
+}
+
+/// On the column of the upright arm, a pixel whose surface faces the light is brighter
+/// than one facing away; the one facing away shows exactly the ambient part.
+#[test]
+fn shading_follows_the_surface_normal() {
+    let sim = noise_free("industrial_2cam");
+    let q = [0.0, 0.0, 0.0];
+    let view = &sim.render(&q, Scene::Robot, 0)[0];
+    let cam = pinhole(&sim, 0);
+    let l = light(&sim);
+    let column = &bodies(&sim, &q)[0];
+    let look = sim.scenario().look.as_ref().unwrap();
+    let (mut best, mut worst) = ((f64::NEG_INFINITY, [0u8; 3]), (f64::INFINITY, [0u8; 3]));
+    for y in 0..cam.height {
+        for x in 0..cam.width {
+            let rd = cam.pixel_ray(x, y);
+            if !matches!(first_hit(cam.position, rd, &bodies(&sim, &q), &[]), Some(Hit::Body(0))) {
+                continue;
+            }
+            let t = vrm_sim::obstacles::ray_capsule(cam.position, rd, column.a, column.b, column.r).unwrap();
+            let p = cam.position + rd * t;
+            if !(0.03..0.2).contains(&p.z) {
+                continue;
+            }
+            assert!(view.robot_mask.get(x, y));
+            let n = V3::new(p.x, p.y, 0.0).normalized();
+            let ndl = n.dot(l);
+            let px = view.image.get(x, y).unwrap();
+            if ndl > best.0 {
+                best = (ndl, px);
+            }
+            if ndl < worst.0 {
+                worst = (ndl, px);
+            }
+        }
+    }
+    assert!(best.0 > 0.3 && worst.0 < -0.1, "the camera sees both sides: {best:?} {worst:?}");
+    assert!(sum(best.1) > sum(worst.1) + 60.0, "{best:?} {worst:?}");
+    let ambient = look.light.ambient;
+    for (k, &c) in look.link_color.iter().enumerate() {
+        let want = f64::from(c) * ambient;
+        assert!((f64::from(worst.1[k]) - want).abs() <= 1.0, "away from the light: {worst:?}, want {want}");
+    }
+}
+
+/// The robot's shadow on the floor: exactly the non-robot floor pixels whose ray towards
+/// the light meets a robot body, each darker than the lit floor by the ratio of ambient
+/// to ambient plus direct light, with the same chromaticity.
+#[test]
+fn shadow_mask_is_where_the_robot_blocks_the_light() {
+    let sim = noise_free("industrial_2cam");
+    let look = sim.scenario().look.as_ref().unwrap();
+    let l = light(&sim);
+    let lit_floor = look.light.ambient + look.light.intensity * l.z;
+    let ratio = look.light.ambient / lit_floor;
+    let background = sim.render_background();
+    for q in [[0.0, 1.2, 0.3], [2.0, -0.9, -0.5], [-1.0, 0.4, 1.1]] {
+        let bodies = bodies(&sim, &q);
+        let views = sim.render(&q, Scene::Robot, 0);
+        let mut shadowed = 0;
+        for (ci, (view, bg)) in views.iter().zip(&background).enumerate() {
+            let cam = pinhole(&sim, ci);
+            assert!(!view.shadow_mask.overlaps(&view.robot_mask));
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    if view.robot_mask.get(x, y) {
+                        continue;
+                    }
+                    let in_shadow = view.shadow_mask.get(x, y);
+                    let Some(p) = floor_point(&sim, cam, x, y) else {
+                        assert!(!in_shadow, "the backdrop takes no shadow");
+                        continue;
+                    };
+                    let blocked = first_hit(p + V3::new(0.0, 0.0, 1e-7), l, &bodies, &[]).is_some();
+                    assert_eq!(in_shadow, blocked, "{q:?} camera {ci} pixel {x},{y}");
+                    let (px, lit) = (view.image.get(x, y).unwrap(), bg.image.get(x, y).unwrap());
+                    if !in_shadow {
+                        assert_eq!(px, lit, "outside robot and shadow the background is unchanged");
+                        continue;
+                    }
+                    shadowed += 1;
+                    assert!(sum(px) < sum(lit) * 0.7, "{px:?} vs lit {lit:?}");
+                    for k in 0..3 {
+                        let want = f64::from(lit[k]) * ratio;
+                        assert!((f64::from(px[k]) - want).abs() <= 1.5, "{px:?} vs lit {lit:?} x {ratio}");
+                        assert!((chroma(px)[k] - chroma(lit)[k]).abs() < 0.02, "{px:?} vs {lit:?}");
+                    }
+                }
+            }
+        }
+        assert!(shadowed > 200, "{q:?}: {shadowed} shadow pixels");
+    }
+}
+
+/// The obstacles' shadows fall on the floor in the obstacle scene (not in the robot
+/// alone scene), and the robot's shadow mask stays off the robot with obstacles too.
+#[test]
+fn obstacles_cast_shadows_and_masks_stay_disjoint() {
+    for name in ["industrial_2cam", "industrial_3cam"] {
+        let sim = noise_free(name);
+        let l = light(&sim);
+        let solids: Vec<_> = sim
+            .obstacles()
+            .iter()
+            .filter_map(|o| match o {
+                vrm_sim::obstacles::Obstacle::Spatial { solid, .. } => Some(solid.clone()),
+                vrm_sim::obstacles::Obstacle::Planar { .. } => None,
+            })
+            .collect();
+        let (bg, ob) = (sim.render_background(), sim.render_obstacles());
+        let mut shadow = 0;
+        for (ci, (b, o)) in bg.iter().zip(&ob).enumerate() {
+            let cam = pinhole(&sim, ci);
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    if o.obstacle_mask.get(x, y) {
+                        continue;
+                    }
+                    let differs = b.image.get(x, y) != o.image.get(x, y);
+                    let blocked = floor_point(&sim, cam, x, y)
+                        .is_some_and(|p| first_hit(p + V3::new(0.0, 0.0, 1e-7), l, &[], &solids).is_some());
+                    assert_eq!(differs, blocked, "{name} camera {ci} pixel {x},{y}");
+                    shadow += usize::from(blocked);
+                }
+            }
+        }
+        assert!(shadow > 50, "{name}: {shadow} pixels of obstacle shadow");
+        for (i, q) in sim.sample_configurations(10, 4).iter().enumerate() {
+            for v in sim.render(q, Scene::RobotAndObstacles, i as u64) {
+                assert!(!v.shadow_mask.overlaps(&v.robot_mask), "{name}");
+                assert!(!v.obstacle_mask.overlaps(&v.robot_mask), "{name}");
+                assert!(v.tracked_points.is_empty(), "no markers, no tracked points");
+            }
+        }
+    }
+}
+
+#[test]
+fn looks_render_deterministically() {
+    for name in ["industrial_2cam", "industrial_3cam"] {
+        let a: Vec<_> = Simulator::builtin(name).unwrap().frames(3, 5).collect();
+        let b: Vec<_> = Simulator::builtin(name).unwrap().frames(3, 5).collect();
+        assert_eq!(a, b, "{name}: same seed, same bytes");
+        let c: Vec<_> = Simulator::builtin(name).unwrap().frames(3, 6).collect();
+        assert_ne!(a[0].views[0].image, c[0].views[0].image, "{name}: another seed, other frames");
+    }
+}
+
+#[test]
+fn scenarios_without_a_look_have_no_shadow_mask() {
+    for name in Scenario::builtin_names() {
+        let sim = Simulator::builtin(name).unwrap();
+        if sim.scenario().look.is_some() {
+            continue;
+        }
+        let q = sim.mid_configuration();
+        for v in sim.render(&q, Scene::RobotAndObstacles, 0) {
+            assert!(v.shadow_mask.is_empty(), "{name}");
+        }
     }
 }
