@@ -306,3 +306,128 @@ fn scenarios_without_a_look_have_no_shadow_mask() {
         }
     }
 }
+
+/// Robot and obstacles shadow each other: obstacle pixels in the robot's shadow mask are
+/// points whose light ray meets the robot, and robot pixels whose light ray meets an
+/// obstacle show only the ambient part of the link colour.
+#[test]
+fn robot_and_obstacles_shadow_each_other() {
+    let sim = noise_free("industrial_2cam");
+    let look = sim.scenario().look.as_ref().unwrap();
+    let l = light(&sim);
+    let solids: Vec<_> = sim
+        .obstacles()
+        .iter()
+        .filter_map(|o| match o {
+            vrm_sim::obstacles::Obstacle::Spatial { solid, .. } => Some(solid.clone()),
+            vrm_sim::obstacles::Obstacle::Planar { .. } => None,
+        })
+        .collect();
+    let ambient = look.link_color.map(|c| f64::from(c) * look.light.ambient);
+    let (mut on_obstacle, mut robot_in_shade) = (0, 0);
+    for (i, q) in sim.sample_configurations(60, 8).iter().enumerate() {
+        let bodies = bodies(&sim, q);
+        for (ci, v) in sim.render(q, Scene::RobotAndObstacles, i as u64).iter().enumerate() {
+            let cam = pinhole(&sim, ci);
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    let rd = cam.pixel_ray(x, y);
+                    if v.obstacle_mask.get(x, y) && v.shadow_mask.get(x, y) {
+                        let t = solids.iter().filter_map(|s| s.ray(cam.position, rd)).fold(f64::INFINITY, f64::min);
+                        let p = cam.position + rd * t;
+                        // Off the surface a little, towards the light.
+                        assert!(first_hit(p + l * 1e-6, l, &bodies, &[]).is_some(), "{q:?} camera {ci} {x},{y}");
+                        on_obstacle += 1;
+                    }
+                    if v.robot_mask.get(x, y) {
+                        let Some(Hit::Body(k)) = first_hit(cam.position, rd, &bodies, &solids) else { continue };
+                        let b = &bodies[k];
+                        if b.color != look.link_color {
+                            continue;
+                        }
+                        let t = vrm_sim::obstacles::ray_capsule(cam.position, rd, b.a, b.b, b.r).unwrap();
+                        let p = cam.position + rd * t;
+                        // A surface facing the light (normal from the axis) that an obstacle hides
+                        // from it.
+                        let axis = b.b - b.a;
+                        let along = ((p - b.a).dot(axis) / axis.norm2()).clamp(0.0, 1.0);
+                        let faces = (p - (b.a + axis * along)).dot(l) > 0.0;
+                        if faces && solids.iter().any(|s| s.ray(p + l * 1e-6, l).is_some()) {
+                            let px = v.image.get(x, y).unwrap();
+                            for k in 0..3 {
+                                assert!((f64::from(px[k]) - ambient[k]).abs() <= 1.0, "{px:?} vs {ambient:?}");
+                            }
+                            robot_in_shade += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(on_obstacle > 0, "no pose of 60 shadows the obstacle");
+    assert!(robot_in_shade > 0, "no pose of 60 puts a link in the obstacle's shadow");
+}
+
+/// planar2 with a look: links shaded as half-cylinders, a drop shadow offset towards the
+/// light's horizontal opposite, masks disjoint.
+#[test]
+fn planar_look_shades_links_and_drops_a_shadow() {
+    let text = Scenario::builtin("planar2").unwrap().toml_text().to_owned()
+        + "\n[look]\nfloor = \"checker\"\nfloor_tile_m = 0.2\nlink_color = [150, 190, 225]\n\
+           joint_cover_color = [240, 130, 30]\nheight_m = 0.06\n\n[look.light]\ndirection = [0.5, -0.3, 1.0]\n";
+    let sim = Simulator::new(Scenario::from_toml_str(&text, "planar_look.toml").unwrap()).unwrap();
+    let look = sim.scenario().look.as_ref().unwrap();
+    let l = light(&sim);
+    let off = vrm_sim::math::V2::new(l.x, l.y) * (look.height_m / l.z);
+    let Camera::Ortho(cam) = &sim.cameras()[0] else { panic!("planar scenes have orthographic cameras") };
+    let q = [0.3, 1.1];
+    let Pose::Planar { bodies, .. } = sim.pose(&q) else { panic!("planar pose") };
+    let v = &sim.render(&q, Scene::Robot, 0)[0];
+    let bg = &sim.render_background()[0];
+    assert!(!v.shadow_mask.is_empty());
+    assert!(!v.shadow_mask.overlaps(&v.robot_mask));
+    assert!(v.tracked_points.is_empty());
+    for y in 0..cam.height {
+        for x in 0..cam.width {
+            let p = cam.unproject(f64::from(x) + 0.5, f64::from(y) + 0.5);
+            let robot = bodies.iter().any(|b| b.shape.contains(p));
+            assert_eq!(v.robot_mask.get(x, y), robot);
+            let shadow = !robot && bodies.iter().any(|b| b.shape.contains(p + off));
+            assert_eq!(v.shadow_mask.get(x, y), shadow, "{x},{y}");
+            if shadow {
+                assert!(sum(v.image.get(x, y).unwrap()) < sum(bg.image.get(x, y).unwrap()) * 0.7);
+            }
+        }
+    }
+    // Across the first link: the side whose normal leans towards the light is brighter
+    // than the other.
+    let vrm_sim::obstacles::Shape2::Capsule { a, b, r } = bodies[0].shape else { panic!("links are capsules") };
+    let mid = (a + b) * 0.5;
+    let dir = (b - a) * (1.0 / (b - a).norm());
+    let side = vrm_sim::math::V2::new(-dir.y, dir.x);
+    let towards = if side.dot(vrm_sim::math::V2::new(l.x, l.y)) > 0.0 { side } else { side * -1.0 };
+    let pixel = |p: vrm_sim::math::V2| {
+        let (u, w) = cam.project(p);
+        v.image.get(u as u32, w as u32).unwrap()
+    };
+    let (lit, dark) = (pixel(mid + towards * (0.6 * r)), pixel(mid - towards * (0.6 * r)));
+    assert!(sum(lit) > sum(dark) + 20.0, "{lit:?} {dark:?}");
+}
+
+#[test]
+fn bad_looks_are_named() {
+    let base = Scenario::builtin("industrial_2cam").unwrap().toml_text().to_owned();
+    let err = |text: &str| Scenario::from_toml_str(text, "l.toml").unwrap_err().to_string();
+    let e = err(&base.replacen("direction = [0.55, -0.35, 1.0]", "direction = [0.55, -0.35, -1.0]", 1));
+    assert!(e.contains("look.light.direction") && e.contains("up"), "{e}");
+    let e = err(&base.replacen("jpeg_quality = 85", "jpeg_quality = 0", 1));
+    assert!(e.contains("look.jpeg_quality"), "{e}");
+    let e = err(&base.replacen("floor = \"checker\"", "floor = \"marble\"", 1));
+    assert!(e.contains("marble"), "{e}");
+    let e = err(&base.replacen("floor_tile_m = 0.30", "floor_tile_m = 0.30\nshadows = true", 1));
+    assert!(e.contains("shadows"), "{e}");
+    let e = err(&base.replacen("floor_tile_m = 0.30", "floor_tile_m = -1.0", 1));
+    assert!(e.contains("look.floor_tile_m"), "{e}");
+    let e = err(&base.replacen("color = [205, 175, 95]", "color = [240, 130, 30]", 1));
+    assert!(e.contains("obstacles[0].color"), "an obstacle in the cover colour: {e}");
+}
