@@ -17,22 +17,21 @@ fn write_png(path: &Path, image: &RgbImage) -> Result<(), Box<dyn std::error::Er
     Ok(())
 }
 
-/// Writes pictures of an industrial_2cam frame (both views, with the obstacle) and an
-/// industrial_3cam frame to `docs/img/` (`cargo test -p vrm_sim --test look -- --ignored`).
+/// Writes pictures of an industrial_2cam frame (both views, with the obstacle) and the
+/// front view of an industrial_3cam frame to `docs/img/`
+/// (`cargo test -p vrm_sim --test look -- --ignored`).
 #[test]
 #[ignore = "writes the documentation's pictures"]
 fn write_doc_pictures() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/img");
     std::fs::create_dir_all(&dir).unwrap();
     let sim = Simulator::builtin("industrial_2cam").unwrap();
-    let q = [0.6, 0.5, 0.9];
-    for v in sim.render(&q, Scene::RobotAndObstacles, 1) {
+    for v in sim.render(&[1.3, 0.75, 0.7], Scene::RobotAndObstacles, 1) {
         write_png(&dir.join(format!("industrial_2cam_{}.png", v.camera)), &v.image).unwrap();
     }
     let sim = Simulator::builtin("industrial_3cam").unwrap();
-    for v in sim.render(&[-0.4, 0.6, 0.8], Scene::RobotAndObstacles, 1) {
-        write_png(&Path::new("/tmp").join(format!("industrial_3cam_{}.png", v.camera)), &v.image).unwrap();
-    }
+    let front = &sim.render(&[-0.4, 0.6, 0.8], Scene::RobotAndObstacles, 1)[0];
+    write_png(&dir.join("industrial_3cam_front.png"), &front.image).unwrap();
 }
 
 use vrm_sim::camera::{Camera, PinholeCamera};
