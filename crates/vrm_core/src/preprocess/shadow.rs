@@ -68,8 +68,11 @@ pub struct ShadowParams {
     /// Additional chromaticity tolerance, percent of the shadow's brightness `α|B|`;
     /// default 5.
     pub chroma_brightness_percent: u16,
-    /// A shadow candidate next to a pixel that stays foreground is foreground; default true.
-    pub keep_rim: bool,
+    /// Passes of the outline rule: a shadow candidate next to a pixel that stays foreground,
+    /// with a colour between that pixel's and the background's (or another such
+    /// neighbour's), stays foreground; each pass grows the outline by a pixel; default 2
+    /// (0: no outline rule).
+    pub rim_passes: u8,
 }
 
 impl Default for ShadowParams {
@@ -80,7 +83,7 @@ impl Default for ShadowParams {
             max_brightness_percent: 100,
             chroma_threshold_percent: 100,
             chroma_brightness_percent: 5,
-            keep_rim: true,
+            rim_passes: 2,
         }
     }
 }
@@ -110,10 +113,14 @@ impl ShadowParams {
         }
         // CD² = |I|² − (I·B)² / |B|² (Cauchy–Schwarz: never negative).
         let cd2 = (ii * bb).saturating_sub(ib * ib) as f64 / bb as f64;
-        let brightness = ib as f64 / (bb as f64).sqrt();
-        let tol = f64::from(self.chroma_threshold_percent) / 100.0 * f64::from(threshold)
-            + f64::from(self.chroma_brightness_percent) / 100.0 * brightness;
+        let tol = self.tolerance(threshold, ib as f64 / (bb as f64).sqrt());
         cd2 <= tol * tol
+    }
+
+    /// The chromaticity tolerance for a colour of brightness (RGB norm) `brightness`.
+    fn tolerance(&self, threshold: u16, brightness: f64) -> f64 {
+        f64::from(self.chroma_threshold_percent) / 100.0 * f64::from(threshold)
+            + f64::from(self.chroma_brightness_percent) / 100.0 * brightness
     }
 }
 
@@ -159,14 +166,13 @@ pub(crate) fn suppress(
     if !any {
         return;
     }
-    if params.keep_rim {
+    let rgb = |raw: &[u8], x: usize, y: usize| -> Option<[f64; 3]> {
+        let p = 3 * (y * w + x);
+        raw.get(p..p + 3).map(|v| [f64::from(v[0]), f64::from(v[1]), f64::from(v[2])])
+    };
+    for _ in 0..params.rim_passes {
         // A candidate touching a pixel that stays foreground, and whose colour is a blend of
         // that pixel's and the background's, is that pixel's object's outline: it stays.
-        let tol = f64::from(params.chroma_threshold_percent) / 100.0 * f64::from(threshold);
-        let rgb = |raw: &[u8], x: usize, y: usize| -> Option<[f64; 3]> {
-            let p = 3 * (y * w + x);
-            raw.get(p..p + 3).map(|v| [f64::from(v[0]), f64::from(v[1]), f64::from(v[2])])
-        };
         let hard = |x: usize, y: usize| -> bool {
             let (i, bit) = (y * wpr + x / 64, x % 64);
             (words[i] & !candidates[i]) >> bit & 1 == 1
@@ -182,17 +188,33 @@ pub(crate) fn suppress(
                 let (Some(px), Some(b)) = (rgb(img, x, y), rgb(bg, x, y)) else {
                     continue;
                 };
-                let blend = (y.saturating_sub(1)..(y + 2).min(h)).any(|ny| {
-                    (x.saturating_sub(1)..(x + 2).min(w)).any(|nx| {
-                        (nx, ny) != (x, y)
-                            && hard(nx, ny)
-                            && rgb(img, nx, ny).is_some_and(|n| segment_distance(px, b, n) <= tol)
-                    })
+                let tol = params.tolerance(threshold, (px[0] * px[0] + px[1] * px[1] + px[2] * px[2]).sqrt());
+                let mut hard_colors = [[0.0f64; 3]; 8];
+                let mut n = 0;
+                for ny in y.saturating_sub(1)..(y + 2).min(h) {
+                    for nx in x.saturating_sub(1)..(x + 2).min(w) {
+                        if (nx, ny) != (x, y) && hard(nx, ny) {
+                            if let Some(c) = rgb(img, nx, ny) {
+                                hard_colors[n] = c;
+                                n += 1;
+                            }
+                        }
+                    }
+                }
+                let hard_colors = &hard_colors[..n];
+                // A blend of a foreground neighbour with the background, or of two
+                // foreground neighbours (where two parts of the robot meet).
+                let blend = hard_colors.iter().enumerate().any(|(k, &a)| {
+                    segment_distance(px, b, a) <= tol
+                        || hard_colors[k + 1..].iter().any(|&c| segment_distance(px, a, c) <= tol)
                 });
                 if blend {
                     rim.push((i, bit));
                 }
             }
+        }
+        if rim.is_empty() {
+            break;
         }
         for (i, bit) in rim {
             candidates[i] &= !(1 << bit);
@@ -387,8 +409,14 @@ mod tests {
         }
     }
 
-    fn shade(rgb: [u8; 3], s: f64) -> [u8; 3] {
-        rgb.map(|v| (f64::from(v) * s).round() as u8)
+    /// `rgb` scaled by `s` per channel (rounded, clamped).
+    fn scaled(rgb: [u8; 3], s: [f64; 3]) -> [u8; 3] {
+        std::array::from_fn(|c| (f64::from(rgb[c]) * s[c]).round().clamp(0.0, 255.0) as u8)
+    }
+
+    /// The test's shadow: [`SHADE`] of the lit colour, same chromaticity.
+    fn shade(rgb: [u8; 3]) -> [u8; 3] {
+        scaled(rgb, [SHADE; 3])
     }
 
     /// Images of a `w × h` camera (the 256×192 layout scaled): the empty floor, the floor
@@ -402,7 +430,7 @@ mod tests {
         shadow: BitMask,
     }
 
-    fn scene(w: u32, h: u32, robot: &dyn Fn(f64, f64) -> Option<[u8; 3]>) -> Scene {
+    fn scene(w: u32, h: u32, robot: &dyn Fn(f64, f64) -> Option<[u8; 3]>, shade: &dyn Fn([u8; 3]) -> [u8; 3]) -> Scene {
         let s = 256.0 / f64::from(w);
         let at = |x: u32, y: u32| ((f64::from(x) + 0.5) * s, (f64::from(y) + 0.5) * s);
         let mut background = RgbImage::new(w, h);
@@ -412,7 +440,7 @@ mod tests {
             for x in 0..w {
                 let (fx, fy) = at(x, y);
                 let lit = floor(fx, fy);
-                let floor_here = if in_shadow(fx, fy) { shade(lit, SHADE) } else { lit };
+                let floor_here = if in_shadow(fx, fy) { shade(lit) } else { lit };
                 background.put(x, y, lit);
                 shadow_only.put(x, y, floor_here);
                 frame.put(x, y, robot(fx, fy).unwrap_or(floor_here));
@@ -453,10 +481,13 @@ mod tests {
         part as f64 / whole.max(1) as f64
     }
 
-    /// Figures of one camera setting: the robot's IoU with truth, the fraction of true
-    /// shadow pixels called foreground, and the fraction of all pixels called foreground
-    /// in a shadow-only frame (frames, and obstacle masks of the same images).
-    #[derive(Debug)]
+    /// What one camera setting gives, at the working resolution: the robot's IoU with the
+    /// majority-coverage truth (whole mask, and outside the true shadow), the fraction of
+    /// true shadow pixels called foreground, the fraction of all pixels called foreground
+    /// in the shadow-only frame; the same frame as an obstacle image (the robot's colours
+    /// standing in for an obstacle with its shadow): IoU with the any-coverage truth (the
+    /// obstacle path downscales conservatively) and shadow fraction.
+    #[derive(Debug, Clone, Copy)]
     struct Figures {
         robot_iou: f64,
         robot_iou_off_shadow: f64,
@@ -466,28 +497,44 @@ mod tests {
         obstacle_shadow_fg: f64,
     }
 
-    fn measure(source: (u32, u32), quality: Option<u8>, shadow: ShadowParams, seed: u64) -> Figures {
+    /// A camera setting: source size and JPEG quality (`None`: lossless).
+    type Setting = ((u32, u32), Option<u8>);
+
+    /// Worked at 128×96 from 256×192 (area-averaged by 2) and at 128×96 itself, lossless
+    /// and at JPEG qualities 85 and 75.
+    const SETTINGS: [Setting; 6] = [
+        ((256, 192), None),
+        ((256, 192), Some(85)),
+        ((256, 192), Some(75)),
+        ((128, 96), None),
+        ((128, 96), Some(85)),
+        ((128, 96), Some(75)),
+    ];
+
+    fn measure(
+        (source, quality): Setting,
+        shade: &dyn Fn([u8; 3]) -> [u8; 3],
+        shadow: ShadowParams,
+        seed: u64,
+    ) -> Figures {
         let mut rng = XorShift(seed);
-        let sc = scene(source.0, source.1, &robot_part);
+        let sc = scene(source.0, source.1, &robot_part, shade);
         let bg = camera(&sc.background, quality, &mut rng);
         let frame = camera(&sc.frame, quality, &mut rng);
         let shadow_only = camera(&sc.shadow_only, quality, &mut rng);
         let pre = preprocessor(bg, quality, shadow);
         let (ww, wh) = pre.working_size("cam").unwrap();
         let robot = resize_mask(&sc.robot, ww, wh, MaskResize::Majority);
-        // Working pixels wholly in the visible shadow.
+        let robot_any = resize_mask(&sc.robot, ww, wh, MaskResize::Any);
+        // Working pixels mostly in the visible shadow and clear of the robot.
         let shadow_truth = {
-            let any_robot = resize_mask(&sc.robot, ww, wh, MaskResize::Any);
-            let all_shadow = resize_mask(&sc.shadow, ww, wh, MaskResize::Majority);
-            BitMask::from_fn(ww, wh, |x, y| all_shadow.get(x, y) && !any_robot.get(x, y))
+            let mostly_shadow = resize_mask(&sc.shadow, ww, wh, MaskResize::Majority);
+            BitMask::from_fn(ww, wh, |x, y| mostly_shadow.get(x, y) && !robot_any.get(x, y))
         };
         let outside = |m: &BitMask| BitMask::from_fn(ww, wh, |x, y| m.get(x, y) && !shadow_truth.get(x, y));
         let m = pre.foreground_mask("cam", &frame).unwrap();
         let s = pre.foreground_mask("cam", &shadow_only).unwrap();
-        // The same images as obstacle images (an "obstacle" of the robot's colours and its
-        // shadow): conservative downscaling, so compared with any-coverage truth.
         let o = pre.obstacle_mask("cam", &frame).unwrap();
-        let robot_any = resize_mask(&sc.robot, ww, wh, MaskResize::Any);
         Figures {
             robot_iou: m.iou(&robot),
             robot_iou_off_shadow: outside(&m).iou(&robot),
@@ -498,23 +545,221 @@ mod tests {
         }
     }
 
-    #[test]
-    fn shadow_figures_probe() {
-        for (source, quality) in [
-            ((256, 192), None),
-            ((256, 192), Some(85)),
-            ((256, 192), Some(75)),
-            ((128, 96), Some(85)),
-            ((128, 96), Some(75)),
-        ] {
-            for (name, p) in [
-                ("off", ShadowParams::off()),
-                ("on, no rim", ShadowParams { keep_rim: false, ..ShadowParams::default() }),
-                ("on", ShadowParams::default()),
-            ] {
-                let f = measure(source, quality, p, 7);
-                println!("{source:?} q{quality:?} {name}: {f:.4?}");
-            }
+    /// The worst of each figure over seeds 1–4 (lowest IoU, highest fraction; for `off`, the
+    /// lowest shadow fractions too, which its assertions bound from below).
+    fn worst(setting: Setting, shade: &dyn Fn([u8; 3]) -> [u8; 3], shadow: ShadowParams) -> Figures {
+        let all: Vec<Figures> = (1..=4).map(|seed| measure(setting, shade, shadow, seed)).collect();
+        let min = |f: fn(&Figures) -> f64| all.iter().map(f).fold(f64::INFINITY, f64::min);
+        let max = |f: fn(&Figures) -> f64| all.iter().map(f).fold(0.0, f64::max);
+        let on = shadow.enabled;
+        Figures {
+            robot_iou: min(|f| f.robot_iou),
+            robot_iou_off_shadow: min(|f| f.robot_iou_off_shadow),
+            shadow_fg: if on { max(|f| f.shadow_fg) } else { min(|f| f.shadow_fg) },
+            shadow_only_fg: if on { max(|f| f.shadow_only_fg) } else { min(|f| f.shadow_only_fg) },
+            obstacle_iou: min(|f| f.obstacle_iou),
+            obstacle_shadow_fg: if on { max(|f| f.obstacle_shadow_fg) } else { min(|f| f.obstacle_shadow_fg) },
         }
+    }
+
+    fn report(label: &str, (source, quality): Setting, f: &Figures) {
+        let q = quality.map_or("lossless".to_owned(), |q| format!("JPEG q{q}"));
+        println!(
+            "{label:>9} {}x{} {q:>8}: robot IoU {:.3} (off shadow {:.3}), shadow fg {:5.1} %, shadow-only fg \
+             {:4.2} %; obstacle IoU {:.3}, shadow {:5.1} %",
+            source.0,
+            source.1,
+            f.robot_iou,
+            f.robot_iou_off_shadow,
+            100.0 * f.shadow_fg,
+            100.0 * f.shadow_only_fg,
+            f.obstacle_iou,
+            100.0 * f.obstacle_shadow_fg
+        );
+    }
+
+    #[test]
+    fn shadow_is_background_and_the_robot_stays() {
+        for setting in SETTINGS {
+            let off = worst(setting, &shade, ShadowParams::off());
+            let on = worst(setting, &shade, ShadowParams::default());
+            report("off", setting, &off);
+            report("default", setting, &on);
+            // Without the test the shadow is foreground (so this test can fail), and the
+            // robot itself is found.
+            assert!(off.shadow_fg >= 0.5 && off.obstacle_shadow_fg >= 0.5, "{setting:?} {off:?}");
+            assert!(off.shadow_only_fg > 0.05, "{setting:?} {off:?}");
+            assert!(off.robot_iou_off_shadow >= 0.9, "{setting:?} {off:?}");
+            // With it (the default) the shadow is background, the robot is kept, and a
+            // shadow-only change of the scene adds no foreground.
+            assert!(on.shadow_fg <= 0.02 && on.obstacle_shadow_fg <= 0.02, "{setting:?} {on:?}");
+            assert!(on.robot_iou >= 0.9 && on.obstacle_iou >= 0.9, "{setting:?} {on:?}");
+            assert!(on.shadow_only_fg <= 0.005, "{setting:?} {on:?}");
+            // Removing the shadow does not cost robot pixels outside it.
+            assert!(on.robot_iou_off_shadow >= off.robot_iou_off_shadow - 0.02, "{setting:?} {on:?} {off:?}");
+        }
+    }
+
+    #[test]
+    fn the_outline_rule_keeps_blended_outlines() {
+        // Without the outline rule the grey link's blended outline (a darker version of the
+        // floor) and JPEG-blended outlines of the coloured parts are shadow candidates and
+        // are peeled off; with it they stay, and the shadow stays background.
+        let no_rim = ShadowParams { rim_passes: 0, ..ShadowParams::default() };
+        for setting in SETTINGS {
+            let (bare, rim) = (worst(setting, &shade, no_rim), worst(setting, &shade, ShadowParams::default()));
+            report("no outline", setting, &bare);
+            let grey_bare = part_recall(setting, no_rim, LINK_GREY);
+            let grey_rim = part_recall(setting, ShadowParams::default(), LINK_GREY);
+            println!("   grey link recall: {grey_bare:.3} without the outline rule, {grey_rim:.3} with it");
+            assert!(grey_rim >= 0.99 && grey_rim >= grey_bare, "{setting:?}: {grey_rim} {grey_bare}");
+            assert!(rim.shadow_fg <= 0.02, "{setting:?} {rim:?}");
+        }
+        // Area averaging by 2 blends the grey link's outline: the rule is what keeps it.
+        let blended = part_recall(((256, 192), None), no_rim, LINK_GREY);
+        assert!(blended < 0.9, "{blended}");
+    }
+
+    #[test]
+    fn tinted_shadow_is_background() {
+        // Shadows lit by bluish ambient light: 55 % of the lit colour, blue 8 % stronger
+        // than red; the brightness-proportional tolerance absorbs the hue shift (the
+        // outline band where the shadow meets the robot is a little wider: up to 3 %).
+        let bluish = |rgb: [u8; 3]| scaled(rgb, [0.53, 0.55, 0.57]);
+        for setting in SETTINGS {
+            let on = worst(setting, &bluish, ShadowParams::default());
+            report("bluish", setting, &on);
+            assert!(on.shadow_fg <= 0.03 && on.shadow_only_fg <= 0.005, "{setting:?} {on:?}");
+            assert!(on.robot_iou >= 0.9, "{setting:?} {on:?}");
+        }
+    }
+
+    /// The fraction of the majority-coverage truth of the robot part drawn in `color` found
+    /// in the mask, worst over seeds 1–2.
+    fn part_recall(setting: Setting, shadow: ShadowParams, color: [u8; 3]) -> f64 {
+        recall_of(setting, shadow, &robot_part, &|c| c == color)
+    }
+
+    /// The fraction of the majority-coverage truth of the robot pixels whose colour passes
+    /// `which`, with the robot `robot`, found in the mask, worst over seeds 1–2.
+    fn recall_of(
+        (source, quality): Setting,
+        shadow: ShadowParams,
+        robot: &dyn Fn(f64, f64) -> Option<[u8; 3]>,
+        which: &dyn Fn([u8; 3]) -> bool,
+    ) -> f64 {
+        (1..=2)
+            .map(|seed| {
+                let mut rng = XorShift(seed);
+                let sc = scene(source.0, source.1, robot, &shade);
+                let pre = preprocessor(camera(&sc.background, quality, &mut rng), quality, shadow);
+                let m = pre.foreground_mask("cam", &camera(&sc.frame, quality, &mut rng)).unwrap();
+                let (ww, wh) = (m.width(), m.height());
+                let s = 256.0 / f64::from(source.0);
+                let part = BitMask::from_fn(source.0, source.1, |x, y| {
+                    robot((f64::from(x) + 0.5) * s, (f64::from(y) + 0.5) * s).is_some_and(which)
+                });
+                let truth = resize_mask(&part, ww, wh, MaskResize::Majority);
+                fraction(m.intersection_count(&truth), truth.count())
+            })
+            .fold(1.0, f64::min)
+    }
+
+    #[test]
+    fn grey_links_failure_mode_measured() {
+        // The grey link drawn as exactly `k` times the floor behind it (a darker version of
+        // the floor: by colour, a shadow), and as a neutral grey of level `g`; the orange and
+        // blue parts as before. Recall of the grey link, 256×192 lossless and at q85.
+        let exact = |k: f64| {
+            move |x: f64, y: f64| match robot_part(x, y) {
+                Some(LINK_GREY) => Some(scaled(floor(x, y), [k; 3])),
+                other => other,
+            }
+        };
+        let neutral = |g: u8| {
+            move |x: f64, y: f64| match robot_part(x, y) {
+                Some(LINK_GREY) => Some([g, g, g]),
+                other => other,
+            }
+        };
+        let grey = |c: [u8; 3]| c != COVER_ORANGE && c != LINK_BLUE;
+        for setting in [((256, 192), None), ((256, 192), Some(85))] {
+            let mut line = String::new();
+            for k in [0.2, 0.3, 0.35, 0.45, 0.55, 0.7, 0.85] {
+                let r = recall_of(setting, ShadowParams::default(), &exact(k), &grey);
+                line += &format!(" k {k}: {r:.2}");
+                if k <= 0.3 {
+                    assert!(r >= 0.9, "{setting:?} k {k}: {r}");
+                }
+                if (0.45..=0.85).contains(&k) {
+                    // The documented failure: an exact darker version of the floor within
+                    // [min_brightness, 1) is background but for its outline.
+                    assert!(r < 0.5, "{setting:?} k {k}: {r}");
+                }
+                let off = recall_of(setting, ShadowParams::off(), &exact(k), &grey);
+                line += &format!(" (off {off:.2})");
+                if k <= 0.7 {
+                    // Without the test the link is found (at 0.85 the floor's contrast is
+                    // near the threshold and blended outline pixels fall below it).
+                    assert!(off >= 0.9, "{setting:?} k {k} off: {off}");
+                }
+            }
+            println!("{setting:?} grey link = k x floor, recall:{line}");
+            let mut line = String::new();
+            for g in [40u8, 70, 90, 110, 130, 160] {
+                let r = recall_of(setting, ShadowParams::default(), &neutral(g), &grey);
+                line += &format!(" {g}: {r:.2}");
+                if g <= 70 {
+                    assert!(r >= 0.9, "{setting:?} grey {g}: {r}");
+                }
+            }
+            println!("{setting:?} neutral grey link over the white/light-blue floor, recall:{line}");
+        }
+    }
+
+    #[test]
+    fn shadow_test_by_hand() {
+        let p = ShadowParams::default();
+        let white = [200, 200, 200];
+        // α 0.55, no chromaticity change: shadow.
+        assert!(p.is_shadow([110, 110, 110], white, 20));
+        // α 0.3: too dark for a shadow (a dark link); α 0.41: a shadow.
+        assert!(!p.is_shadow([60, 60, 60], white, 20));
+        assert!(p.is_shadow([82, 82, 82], white, 20));
+        // Orange over white: α 0.7 but CD 116.
+        assert!(!p.is_shadow([230, 120, 70], white, 20));
+        // CD by hand: [100, 120, 110] over white has α 0.55 and CD sqrt(200) = 14.1; the
+        // tolerance is 20 + 5 % of |αB| = 20 + 0.05 · 190.5 = 29.5 at threshold 20, and 5 +
+        // 9.5 = 14.5 at threshold 5, 3 + 9.5 = 12.5 at threshold 3.
+        assert!(p.is_shadow([100, 120, 110], white, 20));
+        assert!(p.is_shadow([100, 120, 110], white, 5));
+        assert!(!p.is_shadow([100, 120, 110], white, 3));
+        // Brighter is a highlight: foreground unless max_brightness allows it.
+        assert!(!p.is_shadow([240, 240, 240], white, 20));
+        let highlights = ShadowParams { max_brightness_percent: 130, ..p };
+        assert!(highlights.is_shadow([240, 240, 240], white, 20));
+        // Nothing is a shadow of black.
+        assert!(!p.is_shadow([0, 0, 0], [0, 0, 0], 20));
+        assert!(!ShadowParams::off().enabled);
+    }
+
+    #[test]
+    fn shadow_config_defaults_and_old_files() {
+        // A foreground section written before the shadow test loads with it on (the
+        // default); a config can turn it off or change one field; typos are rejected.
+        let old: ForegroundParams = serde_json::from_str(
+            r#"{"threshold":20,"min_component":5,"max_hole":5,"distance":"max_channel","connectivity":"eight"}"#,
+        )
+        .unwrap();
+        assert_eq!(old, ForegroundParams::default());
+        assert_eq!(old.shadow, ShadowParams::default());
+        let off: ForegroundParams = serde_json::from_str(r#"{"shadow":{"enabled":false}}"#).unwrap();
+        assert_eq!(off.shadow, ShadowParams::off());
+        let p: ShadowParams = serde_json::from_str(r#"{"min_brightness_percent":50}"#).unwrap();
+        assert_eq!(p, ShadowParams { min_brightness_percent: 50, ..ShadowParams::default() });
+        assert!(serde_json::from_str::<ShadowParams>(r#"{"enable":false}"#).is_err());
+        let json = serde_json::to_string(&ForegroundParams::default()).unwrap();
+        assert!(json.contains(r#""shadow":{"enabled":true,"min_brightness_percent":40,"#), "{json}");
+        assert_eq!(serde_json::from_str::<ForegroundParams>(&json).unwrap(), ForegroundParams::default());
     }
 }
