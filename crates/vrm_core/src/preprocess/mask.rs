@@ -45,7 +45,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::background::is_robot_colored;
-use super::shadow::{self, ShadowParams};
+use super::shadow::{self, RobotColors, ShadowParams};
 use super::PreprocessError;
 use crate::image::RgbImage;
 use crate::mask::BitMask;
@@ -148,11 +148,13 @@ pub struct ForegroundOptions<'a> {
     /// Pixels decided by link colour, before the clean-up; `None`: every pixel by
     /// difference to the background.
     pub color_override: Option<ColorOverride<'a>>,
+    /// The robot's colours, which are never shadow ([`ShadowParams`]); `None`: none known.
+    pub robot_colors: Option<RobotColors<'a>>,
 }
 
 impl From<ForegroundParams> for ForegroundOptions<'_> {
     fn from(params: ForegroundParams) -> Self {
-        Self { params, color_override: None }
+        Self { params, color_override: None, robot_colors: None }
     }
 }
 
@@ -181,7 +183,8 @@ pub fn foreground_mask(
     }
     let words = mask.words_mut();
     threshold(image, background, params, &mut scratch.exceed, words);
-    shadow::suppress(image, background, params.threshold, &params.shadow, words, &mut scratch.shadow);
+    let robot_colors = options.robot_colors.as_ref();
+    shadow::suppress(image, background, params.threshold, &params.shadow, robot_colors, words, &mut scratch.shadow);
     if let Some(ov) = color_override {
         if ov.pixels.width() == w && ov.pixels.height() == h {
             let raw = image.as_raw();

@@ -73,7 +73,7 @@ pub use mask::{
 };
 pub use resize::{resize_area, resize_mask, AreaResizer, MaskResize};
 pub use segment::{segment_links, LinkColor};
-pub use shadow::ShadowParams;
+pub use shadow::{RobotColors, ShadowParams};
 
 use crate::frame::{FrameSet, JointState, TrackedPoint, View};
 use crate::image::RgbImage;
@@ -504,7 +504,11 @@ impl Preprocessor {
     /// Processes one view.
     pub fn process_view(&self, view: &View) -> Result<ProcessedView, PreprocessError> {
         let bg = self.background(&view.camera, &view.image)?;
-        let options = ForegroundOptions { params: bg.foreground, color_override: self.color_override(bg) };
+        let options = ForegroundOptions {
+            params: bg.foreground,
+            color_override: self.color_override(bg),
+            robot_colors: self.robot_colors(),
+        };
         let (mask, foreground, links) = self.with_working_image(bg.size, &view.image, |small, s| {
             let mask = foreground_mask(small, &bg.working, &options, s)?;
             let foreground = foreground_image(small, &mask)?;
@@ -534,8 +538,18 @@ impl Preprocessor {
     /// resolution: the same as [`ProcessedView::mask`].
     pub fn foreground_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
-        let options = ForegroundOptions { params: bg.foreground, color_override: self.color_override(bg) };
+        let options = ForegroundOptions {
+            params: bg.foreground,
+            color_override: self.color_override(bg),
+            robot_colors: self.robot_colors(),
+        };
         self.with_working_image(bg.size, image, |small, s| foreground_mask(small, &bg.working, &options, s))
+    }
+
+    /// The link colours, which are never shadow, when configured.
+    fn robot_colors(&self) -> Option<RobotColors<'_>> {
+        (!self.link_colors.is_empty())
+            .then(|| RobotColors { colors: &self.link_colors, tolerance: self.config.link_tolerance })
     }
 
     /// Always-robot pixels are decided by link colour, when both are known.

@@ -49,7 +49,18 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::background::is_robot_colored;
 use crate::image::RgbImage;
+
+/// The robot's known colours (the configured link colours): a pixel within `tolerance`
+/// (Euclidean RGB) of one is never a shadow.
+#[derive(Debug, Clone, Copy)]
+pub struct RobotColors<'a> {
+    /// The links' colours.
+    pub colors: &'a [[u8; 3]],
+    /// Largest colour distance of a robot pixel to a link colour.
+    pub tolerance: u16,
+}
 
 /// Parameters of the shadow test (see the [module docs](self)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -132,6 +143,7 @@ pub(crate) fn suppress(
     background: &RgbImage,
     threshold: u16,
     params: &ShadowParams,
+    robot_colors: Option<&RobotColors<'_>>,
     words: &mut [u64],
     candidates: &mut Vec<u64>,
 ) {
@@ -157,7 +169,8 @@ pub(crate) fn suppress(
             let (Some(px), Some(b)) = (img.get(p..p + 3), bg.get(p..p + 3)) else {
                 continue;
             };
-            if params.is_shadow([px[0], px[1], px[2]], [b[0], b[1], b[2]], threshold) {
+            let known = robot_colors.is_some_and(|r| is_robot_colored(px, r.colors, r.tolerance));
+            if !known && params.is_shadow([px[0], px[1], px[2]], [b[0], b[1], b[2]], threshold) {
                 *cand |= 1 << bit;
                 any = true;
             }
@@ -238,7 +251,7 @@ fn segment_distance(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
 mod tests {
     use super::super::mask::tests::{add_noise, XorShift};
     use super::super::{
-        ijg_luminance_steps, resize_mask, BackgroundModel, BackgroundSet, ForegroundParams, MaskResize,
+        ijg_luminance_steps, resize_mask, BackgroundModel, BackgroundSet, ForegroundParams, LinkColor, MaskResize,
         PreprocessConfig, Preprocessor,
     };
     use super::*;
@@ -465,9 +478,18 @@ mod tests {
         quality.map_or(img.clone(), |q| jpeg_round_trip(&img, q))
     }
 
-    fn preprocessor(background: RgbImage, quality: Option<u8>, shadow: ShadowParams) -> Preprocessor {
+    /// A preprocessor for camera `cam` with `background`, at JPEG `quality`, with link
+    /// colours `links` (none: no link colours known).
+    fn preprocessor(
+        background: RgbImage,
+        quality: Option<u8>,
+        shadow: ShadowParams,
+        links: &[[u8; 3]],
+    ) -> Preprocessor {
+        let links = links.iter().enumerate().map(|(i, &rgb)| LinkColor { name: format!("link{i}"), rgb }).collect();
         let mut config = PreprocessConfig {
             foreground: ForegroundParams { shadow, ..ForegroundParams::default() },
+            links,
             ..PreprocessConfig::default()
         };
         if let Some(q) = quality {
@@ -522,7 +544,7 @@ mod tests {
         let bg = camera(&sc.background, quality, &mut rng);
         let frame = camera(&sc.frame, quality, &mut rng);
         let shadow_only = camera(&sc.shadow_only, quality, &mut rng);
-        let pre = preprocessor(bg, quality, shadow);
+        let pre = preprocessor(bg, quality, shadow, &[]);
         let (ww, wh) = pre.working_size("cam").unwrap();
         let robot = resize_mask(&sc.robot, ww, wh, MaskResize::Majority);
         let robot_any = resize_mask(&sc.robot, ww, wh, MaskResize::Any);
@@ -637,14 +659,16 @@ mod tests {
     /// The fraction of the majority-coverage truth of the robot part drawn in `color` found
     /// in the mask, worst over seeds 1–2.
     fn part_recall(setting: Setting, shadow: ShadowParams, color: [u8; 3]) -> f64 {
-        recall_of(setting, shadow, &robot_part, &|c| c == color)
+        recall_of(setting, shadow, &[], &robot_part, &|c| c == color)
     }
 
     /// The fraction of the majority-coverage truth of the robot pixels whose colour passes
-    /// `which`, with the robot `robot`, found in the mask, worst over seeds 1–2.
+    /// `which`, with the robot `robot` and link colours `links`, found in the mask, worst
+    /// over seeds 1–2.
     fn recall_of(
         (source, quality): Setting,
         shadow: ShadowParams,
+        links: &[[u8; 3]],
         robot: &dyn Fn(f64, f64) -> Option<[u8; 3]>,
         which: &dyn Fn([u8; 3]) -> bool,
     ) -> f64 {
@@ -652,7 +676,7 @@ mod tests {
             .map(|seed| {
                 let mut rng = XorShift(seed);
                 let sc = scene(source.0, source.1, robot, &shade);
-                let pre = preprocessor(camera(&sc.background, quality, &mut rng), quality, shadow);
+                let pre = preprocessor(camera(&sc.background, quality, &mut rng), quality, shadow, links);
                 let m = pre.foreground_mask("cam", &camera(&sc.frame, quality, &mut rng)).unwrap();
                 let (ww, wh) = (m.width(), m.height());
                 let s = 256.0 / f64::from(source.0);
@@ -686,7 +710,7 @@ mod tests {
         for setting in [((256, 192), None), ((256, 192), Some(85))] {
             let mut line = String::new();
             for k in [0.2, 0.3, 0.35, 0.45, 0.55, 0.7, 0.85] {
-                let r = recall_of(setting, ShadowParams::default(), &exact(k), &grey);
+                let r = recall_of(setting, ShadowParams::default(), &[], &exact(k), &grey);
                 line += &format!(" k {k}: {r:.2}");
                 if k <= 0.3 {
                     assert!(r >= 0.9, "{setting:?} k {k}: {r}");
@@ -696,7 +720,7 @@ mod tests {
                     // [min_brightness, 1) is background but for its outline.
                     assert!(r < 0.5, "{setting:?} k {k}: {r}");
                 }
-                let off = recall_of(setting, ShadowParams::off(), &exact(k), &grey);
+                let off = recall_of(setting, ShadowParams::off(), &[], &exact(k), &grey);
                 line += &format!(" (off {off:.2})");
                 if k <= 0.7 {
                     // Without the test the link is found (at 0.85 the floor's contrast is
@@ -707,11 +731,15 @@ mod tests {
             println!("{setting:?} grey link = k x floor, recall:{line}");
             let mut line = String::new();
             for g in [40u8, 70, 90, 110, 130, 160] {
-                let r = recall_of(setting, ShadowParams::default(), &neutral(g), &grey);
-                line += &format!(" {g}: {r:.2}");
+                let r = recall_of(setting, ShadowParams::default(), &[], &neutral(g), &grey);
+                // With the link colours configured, the link's own colour is never shadow.
+                let known = [COVER_ORANGE, LINK_BLUE, [g, g, g]];
+                let with_links = recall_of(setting, ShadowParams::default(), &known, &neutral(g), &grey);
+                line += &format!(" {g}: {r:.2} (links known {with_links:.2})");
                 if g <= 70 {
                     assert!(r >= 0.9, "{setting:?} grey {g}: {r}");
                 }
+                assert!(with_links >= 0.9, "{setting:?} grey {g}, links known: {with_links}");
             }
             println!("{setting:?} neutral grey link over the white/light-blue floor, recall:{line}");
         }
