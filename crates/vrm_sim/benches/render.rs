@@ -1,4 +1,4 @@
-//! Rendering throughput at 100×100: one frame set = every camera's image, robot mask,
+//! Rendering throughput (100×100 unless the scenario says otherwise): one frame set = every camera's image, robot mask,
 //! obstacle mask and tracked points.
 //!
 //! `cargo bench -p vrm_sim` — single-thread figures are `*_frame` (time per frame set),
@@ -58,6 +58,22 @@ fn crs_a465_two_view_frame(bencher: Bencher) {
 #[divan::bench]
 fn crs_a465_two_view_batch_parallel(bencher: Bencher) {
     parallel(bencher, "crs_a465");
+}
+
+/// The realistic look: two shaded 320×240 views with cast shadows.
+#[divan::bench]
+fn industrial_2cam_frame(bencher: Bencher) {
+    single(bencher, "industrial_2cam");
+}
+
+#[divan::bench]
+fn industrial_2cam_batch_parallel(bencher: Bencher) {
+    parallel(bencher, "industrial_2cam");
+}
+
+#[divan::bench]
+fn industrial_3cam_frame(bencher: Bencher) {
+    single(bencher, "industrial_3cam");
 }
 
 #[divan::bench]

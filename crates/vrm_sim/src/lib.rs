@@ -7,7 +7,8 @@
 //!
 //! Robots ([`RobotSpec`]): a planar arm with N revolute links, a SCARA, a mobile robot
 //! (x, y, heading) and the CRS A465 (3-D, six revolute joints from its DH lengths, the
-//! first three moving by default). Scenarios are TOML files
+//! first three moving by default; with other DH lengths and fixed wrist angles it stands
+//! for other six-axis industrial arms). Scenarios are TOML files
 //! (`recordings/scenarios/*.toml`, also compiled in: [`Scenario::builtin`]).
 //!
 //! Key types:
@@ -18,6 +19,15 @@
 //! - [`JointGrid`]: a reference planner on the true geometry (a joint-space grid whose
 //!   free cells are labelled by connected component), to judge plans made from images.
 //! - [`SimError`]: every failure, naming the file, field or camera.
+//!
+//! A scenario's optional `[look]` ([`LookSpec`], rendered by [`look`]) makes the images
+//! what real cameras see: a directional light with Lambert and Blinn-Phong shading from
+//! per-pixel normals of the exact geometry, cast shadows of robot and obstacles on the
+//! floor and on each other, a world-space textured floor under a backdrop, every link in
+//! one colour with joint covers in another, and no markers or tracked points;
+//! [`RenderedView::shadow_mask`] is the ground truth of the robot's shadow. Scenarios
+//! without a look render exactly as they always did. The builtins `industrial_2cam` and
+//! `industrial_3cam` have looks.
 //!
 //! Rendering has no anti-aliasing (a pixel is inside a shape iff its centre is), so
 //! masks are exact; 2-D scenes use per-pixel inside tests in each shape's bounding box,

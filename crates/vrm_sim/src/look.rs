@@ -14,8 +14,8 @@
 //!
 //! The static part (floor and obstacles with the obstacles' shadows) is computed once per
 //! camera; a frame ray casts the robot, shades its pixels and re-shades only the pixels
-//! its shadow can reach: the projection of the robot's bounding box extruded along the
-//! light down to the floor.
+//! its shadow can reach: for each body, the projection of its bounding box extruded
+//! along the light down to the floor, where only that body is tested.
 
 use vrm_core::{BitMask, RgbImage};
 
@@ -206,33 +206,6 @@ fn solids_block(p: V3, l: V3, solids: &[(Solid3, [u8; 3])], skip: Option<usize>)
     solids.iter().enumerate().any(|(i, (s, _))| Some(i) != skip && s.ray(p, l).is_some())
 }
 
-/// Axis-aligned bounding box of capsules.
-fn bodies_bbox(bodies: &[Body3]) -> Option<(V3, V3)> {
-    bodies.iter().fold(None, |acc, b| {
-        let rr = V3::new(b.r, b.r, b.r);
-        let (lo, hi) = (b.a.min(b.b) - rr, b.a.max(b.b) + rr);
-        Some(acc.map_or((lo, hi), |(l, h): (V3, V3)| (l.min(lo), h.max(hi))))
-    })
-}
-
-/// True when the ray `o + t d` (t > 0) meets the box `[lo, hi]`.
-fn ray_hits_box(o: V3, d: V3, lo: V3, hi: V3) -> bool {
-    let mut t0: f64 = 0.0;
-    let mut t1 = f64::INFINITY;
-    for (oi, di, l, h) in [(o.x, d.x, lo.x, hi.x), (o.y, d.y, lo.y, hi.y), (o.z, d.z, lo.z, hi.z)] {
-        if di.abs() < 1e-300 {
-            if oi < l || oi > h {
-                return false;
-            }
-        } else {
-            let (ta, tb) = ((l - oi) / di, (h - oi) / di);
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
-        }
-    }
-    t0 <= t1
-}
-
 /// The static view of a pinhole camera: the floor at height `floor_z` around `centre`,
 /// the solids (drawn in their colours as albedos) and their shadows.
 #[must_use]
@@ -351,28 +324,31 @@ pub fn render_spatial(
         data[i * 3..i * 3 + 3].copy_from_slice(&c);
         robot_mask.set(x, y, true);
     }
-    if let Some((lo, hi)) = bodies_bbox(bodies) {
-        // Everything the robot can shadow lies between its box and the floor along the
-        // light: the box and its corners slid down the light onto the floor.
-        let mut corners = Vec::with_capacity(16);
+    // Everything a body can shadow lies between its box and the floor along the light:
+    // within the projection of the box's corners and the corners slid down the light
+    // onto the floor. Each body is tested only in its own region.
+    for b in bodies {
+        let rr = V3::new(b.r, b.r, b.r);
+        let (lo, hi) = (b.a.min(b.b) - rr, b.a.max(b.b) + rr);
+        let mut corners = [V3::default(); 16];
         for c in 0..8 {
             let p = V3::new(
                 if c & 1 == 0 { lo.x } else { hi.x },
                 if c & 2 == 0 { lo.y } else { hi.y },
                 if c & 4 == 0 { lo.z } else { hi.z },
             );
-            corners.push(p);
-            corners.push(p - l * ((p.z - floor_z).max(0.0) / l.z.max(1e-9)));
+            corners[2 * c] = p;
+            corners[2 * c + 1] = p - l * ((p.z - floor_z).max(0.0) / l.z.max(1e-9));
         }
         let (x0, y0, x1, y1) = cam.points_range(&corners);
         for y in y0..y1 {
             for x in x0..x1 {
                 let i = y as usize * wu + x as usize;
-                if owner[i] != 0 || !st.receives.get(x, y) {
+                if owner[i] != 0 || !st.receives.get(x, y) || shadow_mask.get(x, y) {
                     continue;
                 }
                 let p = st.point[i];
-                if ray_hits_box(p, l, lo, hi) && bodies_block(p, l, bodies, None) {
+                if ray_capsule(p, l, b.a, b.b, b.r).is_some() {
                     data[i * 3..i * 3 + 3].copy_from_slice(&st.ambient[i]);
                     shadow_mask.set(x, y, true);
                 }

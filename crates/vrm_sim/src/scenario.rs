@@ -47,6 +47,26 @@
 //! center = [0.55, 0.35]            #      box {center, size, yaw_deg},
 //! radius = 0.12                    #      cylinder {center = [x, y], radius, z_min, z_max}
 //! color = [240, 200, 20]           # every obstacle has a colour distinct from the robot's
+//!
+//! [look]                           # optional: how real cameras see the scene (absent:
+//!                                  # flat colours, one per link, as above)
+//! floor = "checker"                # checker | wood | plain (default plain)
+//! floor_colors = [[175, 205, 235], [245, 245, 245]]
+//! floor_tile_m = 0.3               # checker square / wood plank width, metres
+//! floor_extent_m = 3.0             # 3-D: half side of the floor square around the base
+//! wall_color = [200, 200, 195]     # 3-D: the backdrop beyond the floor
+//! link_color = [150, 190, 225]     # required: every link
+//! joint_cover_color = [240, 130, 30]   # required: the joint covers
+//! joint_cover_scale = 1.2          # cover radius / link radius (0 = no covers)
+//! specular = 0.35                  # Blinn-Phong weight (robot and obstacles)
+//! shininess = 40.0
+//! markers = false                  # default: no decal, no tracked points
+//! height_m = 0.05                  # 2-D: height of robot and obstacles (drop shadows)
+//! jpeg_quality = 85                # optional: the quality the cameras deliver JPEG at
+//! [look.light]
+//! direction = [0.55, -0.35, 1.0]   # towards the light, z > 0
+//! intensity = 0.75
+//! ambient = 0.35
 //! ```
 
 use std::path::Path;
@@ -423,6 +443,8 @@ pub enum BackgroundKind {
 ///
 /// Colours are albedos: a surface facing the light fully shows `color × (ambient +
 /// intensity)`, a shadowed one `color × ambient`, so a shadow keeps its chromaticity.
+/// Under a look the floor replaces the `[background]` texture, and the robot's own link,
+/// decal and base colours give way to `link_color` and `joint_cover_color`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LookSpec {
@@ -1182,6 +1204,7 @@ mod tests {
             assert_eq!(again.robot, s.robot);
             assert_eq!(again.cameras, s.cameras);
             assert_eq!(again.obstacles, s.obstacles);
+            assert_eq!(again.look, s.look);
         }
     }
 }

@@ -47,7 +47,8 @@ pub struct RenderedView {
     /// darkens: lit if the robot were absent (disjoint from `robot_mask`). Empty for
     /// scenarios without a look.
     pub shadow_mask: BitMask,
-    /// The tracked points of every moving link, link-major, as seen by this camera.
+    /// The tracked points of every moving link, link-major, as seen by this camera
+    /// (none under a look without markers).
     pub tracked_points: Vec<TrackedPoint>,
 }
 
@@ -63,7 +64,9 @@ pub struct SimFrame {
 }
 
 impl SimFrame {
-    /// The frame as the pipeline's [`FrameSet`], every view stamped `time_ns`.
+    /// The frame as the pipeline's [`FrameSet`], every view stamped `time_ns`. Views
+    /// without tracked points (a look without markers) carry none (`None`), as a real
+    /// camera's images do.
     #[must_use]
     pub fn to_frame_set(&self, time_ns: i64, joint_names: &[String]) -> FrameSet {
         FrameSet {
@@ -75,7 +78,7 @@ impl SimFrame {
                     camera: v.camera.clone(),
                     stamp_ns: time_ns,
                     image: v.image.clone(),
-                    tracked_points: Some(v.tracked_points.clone()),
+                    tracked_points: (!v.tracked_points.is_empty()).then(|| v.tracked_points.clone()),
                 })
                 .collect(),
             joints: Some(JointState { names: joint_names.to_vec(), positions: self.joints.clone() }),

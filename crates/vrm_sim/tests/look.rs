@@ -101,6 +101,7 @@ fn industrial_scenarios_parse_and_their_collision_truth_is_mixed() {
         let f = sim.frames(1, 3).next().unwrap();
         let set = f.to_frame_set(0, &sim.joint_names());
         assert_eq!(set.joints.unwrap().positions, f.joints);
+        assert!(set.views.iter().all(|v| v.tracked_points.is_none()), "{name}: no tracked points");
     }
     let two = Simulator::builtin("industrial_2cam").unwrap();
     assert_eq!(two.camera_names(), ["front", "side"]);
