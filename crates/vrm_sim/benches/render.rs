@@ -66,6 +66,27 @@ fn industrial_2cam_frame(bencher: Bencher) {
     single(bencher, "industrial_2cam");
 }
 
+/// The same without pixel noise: the cost of shading and shadows alone.
+#[divan::bench]
+#[allow(clippy::panic, reason = "a benchmark cannot run without its scenario")]
+fn industrial_2cam_noise_free_frame(bencher: Bencher) {
+    let mut scenario = match vrm_sim::Scenario::builtin("industrial_2cam") {
+        Ok(s) => s,
+        Err(e) => panic!("builtin scenario industrial_2cam: {e}"),
+    };
+    scenario.noise_sigma = 0.0;
+    let sim = match Simulator::new(scenario) {
+        Ok(s) => s,
+        Err(e) => panic!("industrial_2cam without noise: {e}"),
+    };
+    let qs = sim.sample_configurations(1024, 1);
+    let mut i = 0;
+    bencher.counter(ItemsCount::new(1usize)).bench_local(|| {
+        i = (i + 1) % qs.len();
+        sim.render(&qs[i], Scene::Robot, i as u64)
+    });
+}
+
 #[divan::bench]
 fn industrial_2cam_batch_parallel(bencher: Bencher) {
     parallel(bencher, "industrial_2cam");

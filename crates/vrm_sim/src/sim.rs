@@ -3,7 +3,7 @@
 
 use std::collections::VecDeque;
 
-use rand::{Rng, SeedableRng};
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
@@ -118,6 +118,8 @@ pub struct Simulator {
     layers: Vec<Layers>,
     noise: Option<Normal<f64>>,
     shader: Option<Shader>,
+    /// With a look and noise: rounded Gaussian samples the noise is drawn from.
+    noise_table: Vec<i16>,
     /// 3-D obstacles with their colours (what a look shades and casts shadows with).
     colored_solids: Vec<(Solid3, [u8; 3])>,
 }
@@ -215,7 +217,12 @@ impl Simulator {
             })
             .collect();
         let noise = if scenario.noise_sigma > 0.0 { Normal::new(0.0, scenario.noise_sigma).ok() } else { None };
-        let sim = Self { scenario, robot, cameras, obstacles, solids, layers, noise, shader, colored_solids };
+        let noise_table = match (&noise, &shader) {
+            (Some(normal), Some(_)) => noise_table(normal),
+            _ => Vec::new(),
+        };
+        let sim =
+            Self { scenario, robot, cameras, obstacles, solids, layers, noise, shader, noise_table, colored_solids };
         sim.check_cameras_see_robot()?;
         Ok(sim)
     }
@@ -522,8 +529,8 @@ impl Simulator {
             let LookFrame { mut image, robot_mask, shadow_mask, .. } = frame;
             let obstacle_mask =
                 if with_obstacles { minus(&layer.obstacle_mask, &robot_mask) } else { BitMask::new(w, h) };
-            if let (Some(normal), Some(seed)) = (&self.noise, noise_seed) {
-                add_noise(&mut image, normal, seed);
+            if let (false, Some(seed)) = (self.noise_table.is_empty(), noise_seed) {
+                add_table_noise(&mut image, &self.noise_table, seed);
             }
             return RenderedView {
                 camera: self.scenario.cameras[ci].name().to_owned(),
@@ -656,6 +663,31 @@ pub fn check_samples(samples: usize) -> Result<usize, SimError> {
 /// The pixels of `a` that are not in `b` (same size).
 fn minus(a: &BitMask, b: &BitMask) -> BitMask {
     BitMask::from_fn(a.width(), a.height(), |x, y| a.get(x, y) && !b.get(x, y))
+}
+
+/// Entries of a look's noise table (indexed by 16 random bits).
+const NOISE_TABLE_LEN: usize = 1 << 16;
+
+/// 65,536 draws of the scenario's Gaussian, rounded to 8-bit levels (a fixed stream).
+fn noise_table(normal: &Normal<f64>) -> Vec<i16> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x7AB1_E000_0000_0003);
+    (0..NOISE_TABLE_LEN).map(|_| normal.sample(&mut rng).round().clamp(-255.0, 255.0) as i16).collect()
+}
+
+/// Pixel noise of a look: each byte gets a draw from `table` picked by 16 bits of a
+/// ChaCha8 stream seeded with `seed`. Pixels are whole levels, so adding a rounded draw
+/// is adding the draw and rounding; this is the Gaussian's distribution up to the
+/// table's sampling error at a few times less cost than sampling it per byte.
+fn add_table_noise(image: &mut RgbImage, table: &[i16], seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mask = table.len().saturating_sub(1);
+    for chunk in image.as_raw_mut().chunks_mut(4) {
+        let r = rng.next_u64();
+        for (k, b) in chunk.iter_mut().enumerate() {
+            let n = table.get((r >> (16 * k)) as usize & mask).copied().unwrap_or(0);
+            *b = (i16::from(*b) + n).clamp(0, 255) as u8;
+        }
+    }
 }
 
 fn add_noise(image: &mut RgbImage, normal: &Normal<f64>, seed: u64) {

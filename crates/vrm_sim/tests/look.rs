@@ -431,3 +431,32 @@ fn bad_looks_are_named() {
     let e = err(&base.replacen("color = [205, 175, 95]", "color = [240, 130, 30]", 1));
     assert!(e.contains("obstacles[0].color"), "an obstacle in the cover colour: {e}");
 }
+
+/// A look's pixel noise has the scenario's standard deviation and no bias.
+#[test]
+fn look_noise_has_the_scenarios_sigma() {
+    let noisy = Simulator::builtin("industrial_2cam").unwrap();
+    let sigma = noisy.scenario().noise_sigma;
+    assert!(sigma > 0.0);
+    let clean = noise_free("industrial_2cam");
+    let q = [0.4, 0.3, 0.5];
+    let (a, b) = (noisy.render(&q, Scene::Robot, 3), clean.render(&q, Scene::Robot, 3));
+    let (mut n, mut s1, mut s2) = (0.0, 0.0, 0.0);
+    for (va, vb) in a.iter().zip(&b) {
+        for (&x, &y) in va.image.as_raw().iter().zip(vb.image.as_raw()) {
+            if (10..=245).contains(&y) {
+                let d = f64::from(x) - f64::from(y);
+                n += 1.0;
+                s1 += d;
+                s2 += d * d;
+            }
+        }
+    }
+    let mean = s1 / n;
+    let sd = (s2 / n - mean * mean).sqrt();
+    // Rounding to whole levels adds a variance of about 1/12.
+    let want = (sigma * sigma + 1.0 / 12.0).sqrt();
+    assert!(mean.abs() < 0.05, "mean {mean}");
+    assert!((sd - want).abs() < 0.05 * want, "sd {sd}, want {want}");
+    assert_ne!(a[0].image, noisy.render(&q, Scene::Robot, 4)[0].image, "another seed, other noise");
+}
