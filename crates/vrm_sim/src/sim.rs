@@ -39,7 +39,8 @@ pub struct RenderedView {
     /// The image (with noise when the scenario has `noise_sigma > 0`).
     pub image: RgbImage,
     /// Pixels that show the robot (exact: pixel centres inside the robot's silhouette,
-    /// minus what obstacles hide in a 3-D scene with obstacles).
+    /// joint covers included, minus what obstacles hide in a 3-D scene with obstacles and,
+    /// under a look, what is below the floor).
     pub robot_mask: BitMask,
     /// Pixels that show an obstacle (empty for [`Scene::Robot`]).
     pub obstacle_mask: BitMask,

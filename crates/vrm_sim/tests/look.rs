@@ -460,3 +460,24 @@ fn look_noise_has_the_scenarios_sigma() {
     assert!((sd - want).abs() < 0.05 * want, "sd {sd}, want {want}");
     assert_ne!(a[0].image, noisy.render(&q, Scene::Robot, 4)[0].image, "another seed, other noise");
 }
+
+/// Without a decal the fixed, bent wrist tells apart the configurations
+/// `(waist, shoulder, elbow)` and `(waist + 180°, -shoulder, -elbow)`, which put column,
+/// upper arm and forearm in the same place: the tool tip is elsewhere.
+#[test]
+fn the_bent_wrist_breaks_the_mirror_symmetry() {
+    use std::f64::consts::PI;
+    for name in ["industrial_2cam", "industrial_3cam"] {
+        let sim = Simulator::builtin(name).unwrap();
+        for q in sim.sample_configurations(50, 12) {
+            let w = if q[0] > 0.0 { q[0] - PI } else { q[0] + PI };
+            let m = [w, -q[1], -q[2]];
+            let (a, b) = (sim.forward_kinematics(&q), sim.forward_kinematics(&m));
+            let d = |i: usize| {
+                ((a[i][0] - b[i][0]).powi(2) + (a[i][1] - b[i][1]).powi(2) + (a[i][2] - b[i][2]).powi(2)).sqrt()
+            };
+            assert!(d(3) < 1e-9, "{name}: the wrist centre is the same");
+            assert!(d(5) > 0.05, "{name} {q:?}: tool tips {} m apart", d(5));
+        }
+    }
+}
