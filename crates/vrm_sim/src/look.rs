@@ -198,7 +198,24 @@ pub fn solid_normal(s: &Solid3, p: V3) -> V3 {
 
 /// True when the ray from `p` towards the light meets a body other than `skip`.
 fn bodies_block(p: V3, l: V3, bodies: &[Body3], skip: Option<usize>) -> bool {
-    bodies.iter().enumerate().any(|(i, b)| Some(i) != skip && ray_capsule(p, l, b.a, b.b, b.r).is_some())
+    bodies.iter().enumerate().any(|(i, b)| Some(i) != skip && ray_meets_capsule(p, l, b))
+}
+
+/// True when the unit ray `p + t l` (t > 0) meets the capsule; a test against the
+/// capsule's bounding sphere first rejects most rays cheaply.
+fn ray_meets_capsule(p: V3, l: V3, b: &Body3) -> bool {
+    let centre = (b.a + b.b) * 0.5;
+    let radius = (b.b - b.a).norm() * 0.5 + b.r;
+    let d = centre - p;
+    let along = d.dot(l);
+    let d2 = d.norm2();
+    if along < 0.0 && d2 > radius * radius {
+        return false;
+    }
+    if d2 - along.max(0.0).powi(2) > radius * radius {
+        return false;
+    }
+    ray_capsule(p, l, b.a, b.b, b.r).is_some()
 }
 
 /// True when the ray from `p` towards the light meets a solid other than `skip`.
@@ -348,7 +365,7 @@ pub fn render_spatial(
                     continue;
                 }
                 let p = st.point[i];
-                if ray_capsule(p, l, b.a, b.b, b.r).is_some() {
+                if ray_meets_capsule(p, l, b) {
                     data[i * 3..i * 3 + 3].copy_from_slice(&st.ambient[i]);
                     shadow_mask.set(x, y, true);
                 }
