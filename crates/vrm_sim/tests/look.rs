@@ -481,3 +481,21 @@ fn the_bent_wrist_breaks_the_mirror_symmetry() {
         }
     }
 }
+
+/// Every camera of the industrial scenarios sees the whole arm in every sampled pose: no
+/// robot pixel on the image border.
+#[test]
+fn industrial_cameras_see_the_whole_arm() {
+    for name in ["industrial_2cam", "industrial_3cam"] {
+        let sim = Simulator::builtin(name).unwrap();
+        for (i, q) in sim.sample_configurations(200, 2).iter().enumerate() {
+            for v in sim.render(q, Scene::Robot, i as u64) {
+                let m = &v.robot_mask;
+                let (w, h) = (m.width(), m.height());
+                let edge =
+                    (0..w).any(|x| m.get(x, 0) || m.get(x, h - 1)) || (0..h).any(|y| m.get(0, y) || m.get(w - 1, y));
+                assert!(!m.is_empty() && !edge, "{name} camera {} at {q:?}", v.camera);
+            }
+        }
+    }
+}
