@@ -499,3 +499,31 @@ fn industrial_cameras_see_the_whole_arm() {
         }
     }
 }
+
+/// A look that keeps markers keeps the decal and the tracked points: every visible point
+/// falls on a robot pixel of its own link.
+#[test]
+fn a_look_with_markers_keeps_decal_and_tracked_points() {
+    let text = Scenario::builtin("crs_a465").unwrap().toml_text().to_owned()
+        + "\n[look]\nfloor = \"checker\"\nlink_color = [150, 190, 225]\njoint_cover_color = [240, 130, 30]\nmarkers = true\n";
+    let sim = Simulator::new(Scenario::from_toml_str(&text, "markers.toml").unwrap()).unwrap();
+    assert!(sim.robot_colors().contains(&[200, 60, 200]), "the decal keeps its colour");
+    let (mut visible, mut total) = (0, 0);
+    for f in sim.frames(10, 4) {
+        let pose = bodies(&sim, &f.joints);
+        assert!(pose.iter().any(|b| b.color == [200, 60, 200]));
+        for (ci, v) in f.views.iter().enumerate() {
+            let cam = pinhole(&sim, ci);
+            assert_eq!(v.tracked_points.len(), 4 * 4 + 4, "four links and the decal, four points each");
+            for p in v.tracked_points.iter().filter(|p| p.visible) {
+                let (x, y) = (p.u.floor() as u32, p.v.floor() as u32);
+                assert!(v.robot_mask.get(x, y));
+                let hit = first_hit(cam.position, cam.pixel_ray(x, y), &pose, &[]);
+                assert!(matches!(hit, Some(Hit::Body(k)) if pose[k].link == Some(p.link)), "{p:?}");
+                visible += 1;
+            }
+            total += v.tracked_points.len();
+        }
+    }
+    assert!(visible * 2 > total, "{visible} of {total} visible");
+}
