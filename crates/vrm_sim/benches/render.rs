@@ -1,4 +1,4 @@
-//! Rendering throughput at 100×100: one frame set = every camera's image, robot mask,
+//! Rendering throughput (100×100 unless the scenario says otherwise): one frame set = every camera's image, robot mask,
 //! obstacle mask and tracked points.
 //!
 //! `cargo bench -p vrm_sim` — single-thread figures are `*_frame` (time per frame set),
@@ -58,6 +58,43 @@ fn crs_a465_two_view_frame(bencher: Bencher) {
 #[divan::bench]
 fn crs_a465_two_view_batch_parallel(bencher: Bencher) {
     parallel(bencher, "crs_a465");
+}
+
+/// The realistic look: two shaded 320×240 views with cast shadows.
+#[divan::bench]
+fn industrial_2cam_frame(bencher: Bencher) {
+    single(bencher, "industrial_2cam");
+}
+
+/// The same without pixel noise: the cost of shading and shadows alone.
+#[divan::bench]
+#[allow(clippy::panic, reason = "a benchmark cannot run without its scenario")]
+fn industrial_2cam_noise_free_frame(bencher: Bencher) {
+    let mut scenario = match vrm_sim::Scenario::builtin("industrial_2cam") {
+        Ok(s) => s,
+        Err(e) => panic!("builtin scenario industrial_2cam: {e}"),
+    };
+    scenario.noise_sigma = 0.0;
+    let sim = match Simulator::new(scenario) {
+        Ok(s) => s,
+        Err(e) => panic!("industrial_2cam without noise: {e}"),
+    };
+    let qs = sim.sample_configurations(1024, 1);
+    let mut i = 0;
+    bencher.counter(ItemsCount::new(1usize)).bench_local(|| {
+        i = (i + 1) % qs.len();
+        sim.render(&qs[i], Scene::Robot, i as u64)
+    });
+}
+
+#[divan::bench]
+fn industrial_2cam_batch_parallel(bencher: Bencher) {
+    parallel(bencher, "industrial_2cam");
+}
+
+#[divan::bench]
+fn industrial_3cam_frame(bencher: Bencher) {
+    single(bencher, "industrial_3cam");
 }
 
 #[divan::bench]

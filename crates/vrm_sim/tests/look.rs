@@ -101,6 +101,7 @@ fn industrial_scenarios_parse_and_their_collision_truth_is_mixed() {
         let f = sim.frames(1, 3).next().unwrap();
         let set = f.to_frame_set(0, &sim.joint_names());
         assert_eq!(set.joints.unwrap().positions, f.joints);
+        assert!(set.views.iter().all(|v| v.tracked_points.is_none()), "{name}: no tracked points");
     }
     let two = Simulator::builtin("industrial_2cam").unwrap();
     assert_eq!(two.camera_names(), ["front", "side"]);
@@ -429,4 +430,100 @@ fn bad_looks_are_named() {
     assert!(e.contains("look.floor_tile_m"), "{e}");
     let e = err(&base.replacen("color = [205, 175, 95]", "color = [240, 130, 30]", 1));
     assert!(e.contains("obstacles[0].color"), "an obstacle in the cover colour: {e}");
+}
+
+/// A look's pixel noise has the scenario's standard deviation and no bias.
+#[test]
+fn look_noise_has_the_scenarios_sigma() {
+    let noisy = Simulator::builtin("industrial_2cam").unwrap();
+    let sigma = noisy.scenario().noise_sigma;
+    assert!(sigma > 0.0);
+    let clean = noise_free("industrial_2cam");
+    let q = [0.4, 0.3, 0.5];
+    let (a, b) = (noisy.render(&q, Scene::Robot, 3), clean.render(&q, Scene::Robot, 3));
+    let (mut n, mut s1, mut s2) = (0.0, 0.0, 0.0);
+    for (va, vb) in a.iter().zip(&b) {
+        for (&x, &y) in va.image.as_raw().iter().zip(vb.image.as_raw()) {
+            if (10..=245).contains(&y) {
+                let d = f64::from(x) - f64::from(y);
+                n += 1.0;
+                s1 += d;
+                s2 += d * d;
+            }
+        }
+    }
+    let mean = s1 / n;
+    let sd = (s2 / n - mean * mean).sqrt();
+    // Rounding to whole levels adds a variance of about 1/12.
+    let want = (sigma * sigma + 1.0 / 12.0).sqrt();
+    assert!(mean.abs() < 0.05, "mean {mean}");
+    assert!((sd - want).abs() < 0.05 * want, "sd {sd}, want {want}");
+    assert_ne!(a[0].image, noisy.render(&q, Scene::Robot, 4)[0].image, "another seed, other noise");
+}
+
+/// Without a decal the fixed, bent wrist tells apart the configurations
+/// `(waist, shoulder, elbow)` and `(waist + 180°, -shoulder, -elbow)`, which put column,
+/// upper arm and forearm in the same place: the tool tip is elsewhere.
+#[test]
+fn the_bent_wrist_breaks_the_mirror_symmetry() {
+    use std::f64::consts::PI;
+    for name in ["industrial_2cam", "industrial_3cam"] {
+        let sim = Simulator::builtin(name).unwrap();
+        for q in sim.sample_configurations(50, 12) {
+            let w = if q[0] > 0.0 { q[0] - PI } else { q[0] + PI };
+            let m = [w, -q[1], -q[2]];
+            let (a, b) = (sim.forward_kinematics(&q), sim.forward_kinematics(&m));
+            let d = |i: usize| {
+                ((a[i][0] - b[i][0]).powi(2) + (a[i][1] - b[i][1]).powi(2) + (a[i][2] - b[i][2]).powi(2)).sqrt()
+            };
+            assert!(d(3) < 1e-9, "{name}: the wrist centre is the same");
+            assert!(d(5) > 0.05, "{name} {q:?}: tool tips {} m apart", d(5));
+        }
+    }
+}
+
+/// Every camera of the industrial scenarios sees the whole arm in every sampled pose: no
+/// robot pixel on the image border.
+#[test]
+fn industrial_cameras_see_the_whole_arm() {
+    for name in ["industrial_2cam", "industrial_3cam"] {
+        let sim = Simulator::builtin(name).unwrap();
+        for (i, q) in sim.sample_configurations(200, 2).iter().enumerate() {
+            for v in sim.render(q, Scene::Robot, i as u64) {
+                let m = &v.robot_mask;
+                let (w, h) = (m.width(), m.height());
+                let edge =
+                    (0..w).any(|x| m.get(x, 0) || m.get(x, h - 1)) || (0..h).any(|y| m.get(0, y) || m.get(w - 1, y));
+                assert!(!m.is_empty() && !edge, "{name} camera {} at {q:?}", v.camera);
+            }
+        }
+    }
+}
+
+/// A look that keeps markers keeps the decal and the tracked points: every visible point
+/// falls on a robot pixel of its own link.
+#[test]
+fn a_look_with_markers_keeps_decal_and_tracked_points() {
+    let text = Scenario::builtin("crs_a465").unwrap().toml_text().to_owned()
+        + "\n[look]\nfloor = \"checker\"\nlink_color = [150, 190, 225]\njoint_cover_color = [240, 130, 30]\nmarkers = true\n";
+    let sim = Simulator::new(Scenario::from_toml_str(&text, "markers.toml").unwrap()).unwrap();
+    assert!(sim.robot_colors().contains(&[200, 60, 200]), "the decal keeps its colour");
+    let (mut visible, mut total) = (0, 0);
+    for f in sim.frames(10, 4) {
+        let pose = bodies(&sim, &f.joints);
+        assert!(pose.iter().any(|b| b.color == [200, 60, 200]));
+        for (ci, v) in f.views.iter().enumerate() {
+            let cam = pinhole(&sim, ci);
+            assert_eq!(v.tracked_points.len(), 4 * 4 + 4, "four links and the decal, four points each");
+            for p in v.tracked_points.iter().filter(|p| p.visible) {
+                let (x, y) = (p.u.floor() as u32, p.v.floor() as u32);
+                assert!(v.robot_mask.get(x, y));
+                let hit = first_hit(cam.position, cam.pixel_ray(x, y), &pose, &[]);
+                assert!(matches!(hit, Some(Hit::Body(k)) if pose[k].link == Some(p.link)), "{p:?}");
+                visible += 1;
+            }
+            total += v.tracked_points.len();
+        }
+    }
+    assert!(visible * 2 > total, "{visible} of {total} visible");
 }
