@@ -10,10 +10,13 @@
 //! 2. compares it with that camera's background model (given images of the empty scene,
 //!    or the per-pixel median of sampled frames: [`BackgroundModel`], [`BackgroundSet`],
 //!    [`BackgroundEstimator`], [`BackgroundSetEstimator`]);
-//! 3. thresholds the colour distance into a [`BitMask`] and cleans it up (small
-//!    components removed, pinholes filled: [`ForegroundParams`]); a JPEG camera's threshold
-//!    is raised above the codec's error at its quality and working resolution
-//!    ([`PreprocessConfig::jpeg_quality`], [`jpeg_foreground_threshold`]);
+//! 3. thresholds the colour distance into a [`BitMask`], returns shadows cast on the
+//!    background to the background (a darker pixel of the background's chromaticity:
+//!    [`ShadowParams`], on by default; the link colours are never shadow) and cleans the
+//!    mask up (small components removed, pinholes filled: [`ForegroundParams`]); a JPEG
+//!    camera's threshold is raised above the codec's error at its quality and working
+//!    resolution ([`PreprocessConfig::jpeg_quality`], [`jpeg_foreground_threshold`]), and
+//!    the shadow test's chromaticity tolerance with it;
 //! 4. writes the foreground RGB image — a pixel is non-zero iff it belongs to the robot,
 //!    as the paper's Visual Roadmap assumes ([`foreground_image`]);
 //! 5. optionally splits the mask into one mask per configured link colour
@@ -571,7 +574,8 @@ impl Preprocessor {
     /// collision checking. Otherwise (e.g. an estimated background, kept only at the
     /// working resolution) it is computed at the working resolution. Pixels of the
     /// model's always-robot mask are never obstacle: their background is unknown and the
-    /// robot occupies them anyway.
+    /// robot occupies them anyway. Shadows cast by the obstacles are not obstacle (the
+    /// camera's [`ShadowParams`]; see there for obstacles that look like a shadow).
     pub fn obstacle_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
@@ -1025,6 +1029,7 @@ mod tests {
             ("threshold + small components", ForegroundParams { max_hole: 0, ..Default::default() }),
             ("threshold + components + holes", ForegroundParams::default()),
             ("euclidean, full clean-up", ForegroundParams { distance: ColorDistance::Euclidean, ..Default::default() }),
+            ("full clean-up, shadow test off", ForegroundParams { shadow: ShadowParams::off(), ..Default::default() }),
         ];
         for (name, params) in stages {
             let us = best(&mut || {

@@ -28,24 +28,42 @@
 //! chromaticity (highlights, a lamp switched on) are background too; the default keeps
 //! them foreground.
 //!
-//! # Rim
+//! # Known robot colours
+//! A pixel within the link tolerance of a configured link colour is never a shadow (the
+//! [`Preprocessor`](super::Preprocessor) passes its `links` for frames; recordings carry
+//! them). On the simulator's flat scenes the dark bases (`[35, 35, 40]`, `[45, 45, 50]`)
+//! are a darker version of the darkest palette tiles (`α` ≈ 0.4–0.5): without link colours
+//! 1–10 % of such a base is called shadow, with them the masks are the threshold's.
+//!
+//! # Outline rule
 //! Area averaging to the working resolution blends a link's boundary pixels with the
 //! floor, and a blend of a grey link with a lighter floor of the same hue is itself a
-//! darker version of the floor: the test alone would peel such a link's outline. With
-//! `keep_rim` (the default) a shadow candidate that touches (8-neighbourhood) a pixel that
-//! stays foreground is kept as foreground: a link's outline survives, and a true shadow
-//! only keeps a one-pixel band where it touches the robot or obstacle casting it.
+//! darker version of the floor; a JPEG camera's 4:2:0 chroma also blurs the hue of a
+//! coloured link's outline, and of the seam between two parts, towards grey. The test alone
+//! peels those outlines off (at 256×192 → 128×96, 18 % of a 5-pixel-wide grey link). So a
+//! shadow candidate stays foreground when it touches (8-neighbourhood) a pixel that
+//! stays foreground and its colour lies within the chromaticity tolerance of the RGB
+//! segment from that neighbour's colour to the background's (a blend of the two), or to
+//! another such neighbour's (a blend of two parts). A true shadow pixel next to the robot
+//! is not such a blend (it is a darker background, not a mix with the link's colour), so
+//! the shadow stays background. The rule runs in `rim_passes` passes (default 2), each
+//! growing the kept outline by a pixel; more passes recover more JPEG-blurred seams but let
+//! more of a shadow that touches the robot through (on the tests' scene at JPEG quality
+//! 75, worked at the source size: 0.4 %, 1.1 % and 2.4 % of the shadow for 1, 2 and 4
+//! passes).
 //!
 //! # Failure mode
 //! By colour alone a surface that is exactly a darker version of the floor behind it is a
 //! shadow: a grey link over a grey or white floor with `α ≥ min_brightness` (a mid-grey
 //! `[110, 110, 110]` over a white `[240, 240, 240]` floor: `α` = 0.46) disappears from the
-//! mask, and so does an obstacle of that colour from the obstacle mask. Links and
-//! obstacles darker than `min_brightness` of the floor (a dark grey `[70, 70, 75]` over a
-//! white floor: `α` ≈ 0.3), or of another hue than the floor (any saturated colour, and
-//! grey over a coloured floor when its `CD` exceeds the tolerance), are unaffected. Where
-//! that matters, turn the test off (`"shadow": {"enabled": false}`) or lower
-//! `max_brightness`/raise `min_brightness` around the scene's shadows.
+//! mask but for its outline, unless its colour is a configured link colour; an obstacle of
+//! that colour disappears from the obstacle mask (no colours guard obstacles), which lets
+//! the planner through it. Links and obstacles darker than `min_brightness` of the floor (a
+//! dark grey `[70, 70, 75]` over a white floor: `α` ≈ 0.3), or of another hue than the
+//! floor (any saturated colour, and grey over a coloured floor when its `CD` exceeds the
+//! tolerance), are unaffected. A shadow darker than `min_brightness` of the lit floor
+//! stays foreground. Where that matters, turn the test off (`"shadow": {"enabled": false}`)
+//! or narrow `[min_brightness_percent, max_brightness_percent]` around the scene's shadows.
 
 use serde::{Deserialize, Serialize};
 
@@ -743,6 +761,89 @@ mod tests {
             }
             println!("{setting:?} neutral grey link over the white/light-blue floor, recall:{line}");
         }
+    }
+
+    #[test]
+    fn flat_scenarios_without_shadows_are_unchanged() {
+        // The simulator's flat look: tiles of muted palette colours (grey levels 75–185,
+        // each channel within ±18 of it) behind links of its scenarios' colours, sensor
+        // noise of σ 3, no shadows. Saturated colours and markers are found as before; the
+        // dark base colours (35–45 grey) are a darker version of the darkest tiles, found
+        // as before when the link colours are configured (as recordings carry them).
+        let saturated: [[u8; 3]; 8] = [
+            [220, 50, 50],
+            [40, 90, 220],
+            [40, 190, 70],
+            [200, 60, 200],
+            [230, 120, 30],
+            [30, 150, 200],
+            [60, 200, 90],
+            [240, 200, 20],
+        ];
+        let dark: [[u8; 3]; 2] = [[35, 35, 40], [45, 45, 50]];
+        let colors: Vec<[u8; 3]> = saturated.iter().chain(&dark).copied().collect();
+        let (w, h, tile) = (200u32, 160u32, 10u32);
+        let mut rng = XorShift(3);
+        let mut tiles = Vec::new();
+        let l1 = |a: [u8; 3], b: [u8; 3]| (0..3).map(|c| u32::from(a[c].abs_diff(b[c]))).sum::<u32>();
+        for t in 0..(w / tile) * (h / tile) {
+            let g = 75 + (t * 37 % 111) as i32;
+            // As the simulator does: palette colours at L1 distance ≥ 90 from every robot colour.
+            let c = loop {
+                let c: [u8; 3] = std::array::from_fn(|_| (g + (rng.next_u64() % 37) as i32 - 18).clamp(0, 255) as u8);
+                if colors.iter().all(|&r| l1(r, c) >= 90) {
+                    break c;
+                }
+            };
+            tiles.push(c);
+        }
+        let bg = RgbImage::from_raw(
+            w,
+            h,
+            (0..w * h).flat_map(|i| tiles[((i / w / tile) * (w / tile) + (i % w) / tile) as usize]).collect(),
+        )
+        .unwrap();
+        // Each colour as a bar 8 px wide crossing every tile row, on its own column band.
+        let part = |x: u32, _y: u32| -> Option<usize> {
+            let band = x / 20;
+            ((4..12).contains(&(x % 20)) && (band as usize) < colors.len()).then_some(band as usize)
+        };
+        let mut frame = bg.clone();
+        for y in 0..h {
+            for x in 0..w {
+                if let Some(k) = part(x, y) {
+                    frame.put(x, y, colors[k]);
+                }
+            }
+        }
+        let mut noisy_bg = bg.clone();
+        add_noise(&mut noisy_bg, 3.0, &mut rng);
+        add_noise(&mut frame, 3.0, &mut rng);
+        let mask = |shadow: ShadowParams, links: &[[u8; 3]]| {
+            preprocessor(noisy_bg.clone(), None, shadow, links).foreground_mask("cam", &frame).unwrap()
+        };
+        let off = mask(ShadowParams::off(), &[]);
+        let on = mask(ShadowParams::default(), &[]);
+        let on_links = mask(ShadowParams::default(), &colors);
+        let (ww, wh) = (off.width(), off.height());
+        let s = f64::from(w) / f64::from(ww);
+        let truth = |k: usize| {
+            let src = BitMask::from_fn(w, h, |x, y| part(x, y) == Some(k));
+            resize_mask(&src, ww, wh, MaskResize::Majority)
+        };
+        assert!(s >= 1.0);
+        for (k, &c) in colors.iter().enumerate() {
+            let t = truth(k);
+            let r = |m: &BitMask| fraction(m.intersection_count(&t), t.count());
+            println!("{c:?}: recall off {:.3}, on {:.3}, on with link colours {:.3}", r(&off), r(&on), r(&on_links));
+            assert!(r(&off) >= 0.99, "{c:?}");
+            assert!(r(&on_links) >= r(&off), "{c:?}");
+            if k < saturated.len() {
+                assert!(r(&on) >= r(&off), "{c:?}");
+            }
+        }
+        // With the link colours known, the masks are the threshold's.
+        assert_eq!(on_links, off);
     }
 
     #[test]
