@@ -98,8 +98,12 @@ pub struct ForegroundParams {
     pub max_hole: u32,
     /// Connectivity of the foreground (holes use the dual); default 8.
     pub connectivity: Connectivity,
-    /// Shadows of the background's colour are background; on by default
-    /// ([`ShadowParams`]; `{"enabled": false}` turns it off).
+    /// Shadows of the background's colour are background ([`ShadowParams`]): on in
+    /// [`ForegroundParams::default`], so everything built now has it (and records it);
+    /// `{"enabled": false}` turns it off. Absent from a stored configuration, it is off: the
+    /// file was written before the shadow test, and its roadmap's queries are then
+    /// preprocessed as its frames were.
+    #[serde(default = "ShadowParams::off")]
     pub shadow: ShadowParams,
 }
 

@@ -938,7 +938,10 @@ mod tests {
                 "background_samples":128}"#,
         )
         .unwrap();
-        assert_eq!(old, PreprocessConfig::fixed(100, 100));
+        // Written before the shadow test: it stays off for that roadmap.
+        let mut want = PreprocessConfig::fixed(100, 100);
+        want.foreground.shadow = ShadowParams::off();
+        assert_eq!(old, want);
         assert_eq!(old.working_size(), WorkingSize::Fixed { width: 100, height: 100 });
         assert_eq!(old.working_size_for(640, 480), (100, 100));
         let json = serde_json::to_string(&c).unwrap();
@@ -954,7 +957,7 @@ mod tests {
             [("threshold", 30u32), ("max_hole", 0)].into_iter(),
         ))
         .unwrap();
-        assert_eq!(partial, ForegroundParams { threshold: 30, max_hole: 0, ..f });
+        assert_eq!(partial, ForegroundParams { threshold: 30, max_hole: 0, shadow: ShadowParams::off(), ..f });
         let typo = ForegroundParams::deserialize(MapDeserializer::<_, Error>::new([("treshold", 30u32)].into_iter()));
         assert!(typo.is_err());
     }

@@ -874,16 +874,19 @@ mod tests {
 
     #[test]
     fn shadow_config_defaults_and_old_files() {
-        // A foreground section written before the shadow test loads with it on (the
-        // default); a config can turn it off or change one field; typos are rejected.
+        // A foreground section written before the shadow test loads with it off (as its
+        // roadmap was built); the default has it on and writes it; a config can turn it off
+        // or change one field; typos are rejected.
         let old: ForegroundParams = serde_json::from_str(
             r#"{"threshold":20,"min_component":5,"max_hole":5,"distance":"max_channel","connectivity":"eight"}"#,
         )
         .unwrap();
-        assert_eq!(old, ForegroundParams::default());
-        assert_eq!(old.shadow, ShadowParams::default());
+        assert_eq!(old, ForegroundParams { shadow: ShadowParams::off(), ..ForegroundParams::default() });
+        assert!(ForegroundParams::default().shadow.enabled);
         let off: ForegroundParams = serde_json::from_str(r#"{"shadow":{"enabled":false}}"#).unwrap();
         assert_eq!(off.shadow, ShadowParams::off());
+        let on: ForegroundParams = serde_json::from_str(r#"{"shadow":{}}"#).unwrap();
+        assert_eq!(on, ForegroundParams::default());
         let p: ShadowParams = serde_json::from_str(r#"{"min_brightness_percent":50}"#).unwrap();
         assert_eq!(p, ShadowParams { min_brightness_percent: 50, ..ShadowParams::default() });
         assert!(serde_json::from_str::<ShadowParams>(r#"{"enable":false}"#).is_err());
