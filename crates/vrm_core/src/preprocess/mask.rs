@@ -45,7 +45,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::background::is_robot_colored;
-use super::shadow::{self, RobotColors, ShadowParams};
+use super::shadow::{self, RobotColors, ShadowParams, ShadowScratch};
 use super::PreprocessError;
 use crate::image::RgbImage;
 use crate::mask::BitMask;
@@ -126,7 +126,7 @@ impl Default for ForegroundParams {
 #[derive(Debug, Clone, Default)]
 pub struct ForegroundScratch {
     exceed: Vec<u8>,
-    shadow: Vec<u64>,
+    shadow: ShadowScratch,
     runs: Runs,
 }
 

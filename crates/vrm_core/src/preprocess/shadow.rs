@@ -46,7 +46,7 @@
 //! segment from that neighbour's colour to the background's (a blend of the two), or to
 //! another such neighbour's (a blend of two parts). A true shadow pixel next to the robot
 //! is not such a blend (it is a darker background, not a mix with the link's colour), so
-//! the shadow stays background. The rule runs in `rim_passes` passes (default 2), each
+//! the shadow stays background. The rule runs in `outline_passes` passes (default 2), each
 //! growing the kept outline by a pixel; more passes recover more JPEG-blurred seams but let
 //! more of a shadow that touches the robot through (on the tests' scene at JPEG quality
 //! 75, worked at the source size: 0.4 %, 1.1 % and 2.4 % of the shadow for 1, 2 and 4
@@ -101,7 +101,7 @@ pub struct ShadowParams {
     /// with a colour between that pixel's and the background's (or another such
     /// neighbour's), stays foreground; each pass grows the outline by a pixel; default 2
     /// (0: no outline rule).
-    pub rim_passes: u8,
+    pub outline_passes: u8,
 }
 
 impl Default for ShadowParams {
@@ -112,7 +112,7 @@ impl Default for ShadowParams {
             max_brightness_percent: 100,
             chroma_threshold_percent: 100,
             chroma_brightness_percent: 5,
-            rim_passes: 2,
+            outline_passes: 2,
         }
     }
 }
@@ -153,9 +153,18 @@ impl ShadowParams {
     }
 }
 
+/// Working memory of [`suppress`], kept between frames.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ShadowScratch {
+    /// Shadow candidates, in the mask's word layout.
+    candidates: Vec<u64>,
+    /// Candidates an outline pass keeps: (word index, bit).
+    outline: Vec<(usize, u32)>,
+}
+
 /// Clears the shadow pixels among the set bits of `words` (the mask of `image` against
-/// `background`, rows of `ceil(w / 64)` words), for the foreground threshold `threshold`;
-/// `candidates` is working memory. Sizes are checked by the caller.
+/// `background`, rows of `ceil(w / 64)` words), for the foreground threshold `threshold`.
+/// Sizes are checked by the caller.
 pub(crate) fn suppress(
     image: &RgbImage,
     background: &RgbImage,
@@ -163,7 +172,7 @@ pub(crate) fn suppress(
     params: &ShadowParams,
     robot_colors: Option<&RobotColors<'_>>,
     words: &mut [u64],
-    candidates: &mut Vec<u64>,
+    scratch: &mut ShadowScratch,
 ) {
     if !params.enabled {
         return;
@@ -174,6 +183,7 @@ pub(crate) fn suppress(
         return;
     }
     let (img, bg) = (image.as_raw(), background.as_raw());
+    let ShadowScratch { candidates, outline } = scratch;
     candidates.clear();
     candidates.resize(words.len(), 0);
     let mut any = false;
@@ -201,14 +211,15 @@ pub(crate) fn suppress(
         let p = 3 * (y * w + x);
         raw.get(p..p + 3).map(|v| [f64::from(v[0]), f64::from(v[1]), f64::from(v[2])])
     };
-    for _ in 0..params.rim_passes {
+    for _ in 0..params.outline_passes {
         // A candidate touching a pixel that stays foreground, and whose colour is a blend of
-        // that pixel's and the background's, is that pixel's object's outline: it stays.
+        // that pixel's and the background's (or of two such pixels'), is the outline of
+        // that pixel's object: it stays.
         let hard = |x: usize, y: usize| -> bool {
             let (i, bit) = (y * wpr + x / 64, x % 64);
             (words[i] & !candidates[i]) >> bit & 1 == 1
         };
-        let mut rim = Vec::new();
+        outline.clear();
         for (i, &cand) in candidates.iter().enumerate() {
             let (y, wi) = (i / wpr, i % wpr);
             let mut bits = cand;
@@ -240,14 +251,14 @@ pub(crate) fn suppress(
                         || hard_colors[k + 1..].iter().any(|&c| segment_distance(px, a, c) <= tol)
                 });
                 if blend {
-                    rim.push((i, bit));
+                    outline.push((i, bit));
                 }
             }
         }
-        if rim.is_empty() {
+        if outline.is_empty() {
             break;
         }
-        for (i, bit) in rim {
+        for &(i, bit) in outline.iter() {
             candidates[i] &= !(1 << bit);
         }
     }
@@ -645,7 +656,7 @@ mod tests {
         // Without the outline rule the grey link's blended outline (a darker version of the
         // floor) and JPEG-blended outlines of the coloured parts are shadow candidates and
         // are peeled off; with it they stay, and the shadow stays background.
-        let no_rim = ShadowParams { rim_passes: 0, ..ShadowParams::default() };
+        let no_rim = ShadowParams { outline_passes: 0, ..ShadowParams::default() };
         for setting in SETTINGS {
             let (bare, rim) = (worst(setting, &shade, no_rim), worst(setting, &shade, ShadowParams::default()));
             report("no outline", setting, &bare);
