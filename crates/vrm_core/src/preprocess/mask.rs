@@ -45,7 +45,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::background::is_robot_colored;
-use super::shadow::{self, RobotColors, ShadowParams};
+use super::shadow::{self, RobotColors, ShadowParams, ShadowScratch};
 use super::PreprocessError;
 use crate::image::RgbImage;
 use crate::mask::BitMask;
@@ -98,8 +98,12 @@ pub struct ForegroundParams {
     pub max_hole: u32,
     /// Connectivity of the foreground (holes use the dual); default 8.
     pub connectivity: Connectivity,
-    /// Shadows of the background's colour are background; on by default
-    /// ([`ShadowParams`]; `{"enabled": false}` turns it off).
+    /// Shadows of the background's colour are background ([`ShadowParams`]): on in
+    /// [`ForegroundParams::default`], so everything built now has it (and records it);
+    /// `{"enabled": false}` turns it off. Absent from a stored configuration, it is off: the
+    /// file was written before the shadow test, and its roadmap's queries are then
+    /// preprocessed as its frames were.
+    #[serde(default = "ShadowParams::off")]
     pub shadow: ShadowParams,
 }
 
@@ -122,7 +126,7 @@ impl Default for ForegroundParams {
 #[derive(Debug, Clone, Default)]
 pub struct ForegroundScratch {
     exceed: Vec<u8>,
-    shadow: Vec<u64>,
+    shadow: ShadowScratch,
     runs: Runs,
 }
 

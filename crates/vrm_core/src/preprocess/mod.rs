@@ -10,10 +10,13 @@
 //! 2. compares it with that camera's background model (given images of the empty scene,
 //!    or the per-pixel median of sampled frames: [`BackgroundModel`], [`BackgroundSet`],
 //!    [`BackgroundEstimator`], [`BackgroundSetEstimator`]);
-//! 3. thresholds the colour distance into a [`BitMask`] and cleans it up (small
-//!    components removed, pinholes filled: [`ForegroundParams`]); a JPEG camera's threshold
-//!    is raised above the codec's error at its quality and working resolution
-//!    ([`PreprocessConfig::jpeg_quality`], [`jpeg_foreground_threshold`]);
+//! 3. thresholds the colour distance into a [`BitMask`], returns shadows cast on the
+//!    background to the background (a darker pixel of the background's chromaticity:
+//!    [`ShadowParams`], on by default; the link colours are never shadow) and cleans the
+//!    mask up (small components removed, pinholes filled: [`ForegroundParams`]); a JPEG
+//!    camera's threshold is raised above the codec's error at its quality and working
+//!    resolution ([`PreprocessConfig::jpeg_quality`], [`jpeg_foreground_threshold`]), and
+//!    the shadow test's chromaticity tolerance with it;
 //! 4. writes the foreground RGB image — a pixel is non-zero iff it belongs to the robot,
 //!    as the paper's Visual Roadmap assumes ([`foreground_image`]);
 //! 5. optionally splits the mask into one mask per configured link colour
@@ -571,7 +574,8 @@ impl Preprocessor {
     /// collision checking. Otherwise (e.g. an estimated background, kept only at the
     /// working resolution) it is computed at the working resolution. Pixels of the
     /// model's always-robot mask are never obstacle: their background is unknown and the
-    /// robot occupies them anyway.
+    /// robot occupies them anyway. Shadows cast by the obstacles are not obstacle (the
+    /// camera's [`ShadowParams`]; see there for obstacles that look like a shadow).
     pub fn obstacle_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
@@ -934,7 +938,10 @@ mod tests {
                 "background_samples":128}"#,
         )
         .unwrap();
-        assert_eq!(old, PreprocessConfig::fixed(100, 100));
+        // Written before the shadow test: it stays off for that roadmap.
+        let mut want = PreprocessConfig::fixed(100, 100);
+        want.foreground.shadow = ShadowParams::off();
+        assert_eq!(old, want);
         assert_eq!(old.working_size(), WorkingSize::Fixed { width: 100, height: 100 });
         assert_eq!(old.working_size_for(640, 480), (100, 100));
         let json = serde_json::to_string(&c).unwrap();
@@ -950,7 +957,7 @@ mod tests {
             [("threshold", 30u32), ("max_hole", 0)].into_iter(),
         ))
         .unwrap();
-        assert_eq!(partial, ForegroundParams { threshold: 30, max_hole: 0, ..f });
+        assert_eq!(partial, ForegroundParams { threshold: 30, max_hole: 0, shadow: ShadowParams::off(), ..f });
         let typo = ForegroundParams::deserialize(MapDeserializer::<_, Error>::new([("treshold", 30u32)].into_iter()));
         assert!(typo.is_err());
     }
@@ -1025,6 +1032,7 @@ mod tests {
             ("threshold + small components", ForegroundParams { max_hole: 0, ..Default::default() }),
             ("threshold + components + holes", ForegroundParams::default()),
             ("euclidean, full clean-up", ForegroundParams { distance: ColorDistance::Euclidean, ..Default::default() }),
+            ("full clean-up, shadow test off", ForegroundParams { shadow: ShadowParams::off(), ..Default::default() }),
         ];
         for (name, params) in stages {
             let us = best(&mut || {
