@@ -574,17 +574,23 @@ impl Preprocessor {
     /// collision checking. Otherwise (e.g. an estimated background, kept only at the
     /// working resolution) it is computed at the working resolution. Pixels of the
     /// model's always-robot mask are never obstacle: their background is unknown and the
-    /// robot occupies them anyway. Shadows cast by the obstacles are not obstacle (the
-    /// camera's [`ShadowParams`]; see there for obstacles that look like a shadow).
+    /// robot occupies them anyway. Shadows cast by the obstacles are obstacle unless
+    /// [`ShadowParams::obstacles`] says otherwise: a missing obstacle pixel can let a path
+    /// through, an extra one only refuses poses near it.
     pub fn obstacle_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
+        // The shadow test runs on obstacle images only when asked for (`ShadowParams::obstacles`).
+        let for_obstacles = |mut params: ForegroundParams| {
+            params.shadow.enabled &= params.shadow.obstacles;
+            ForegroundOptions::from(params)
+        };
         let mut mask = if full.width() == image.width() && full.height() == image.height() {
-            let options = ForegroundOptions::from(bg.foreground_full);
+            let options = for_obstacles(bg.foreground_full);
             let m = with_scratch(|s| foreground_mask(image, full, &options, &mut s.foreground))?;
             resize_mask(&m, bg.size.0, bg.size.1, MaskResize::Any)
         } else {
-            let options = ForegroundOptions::from(bg.foreground);
+            let options = for_obstacles(bg.foreground);
             self.with_working_image(bg.size, image, |small, s| foreground_mask(small, &bg.working, &options, s))?
         };
         if let Some(always) = &bg.always_robot {
