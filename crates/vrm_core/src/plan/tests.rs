@@ -247,7 +247,7 @@ fn lts_swept_mask_is_the_union_of_common_neighbours() {
     assert!(Lts.swept(&r, 2, 3, &mut [BitMask::new(9, 3)]).is_err());
     assert!(!edge_is_safe(&[BitMask::new(9, 3)], &ObstacleSet::empty(&r)));
     assert!(edge_is_safe(&[BitMask::new(10, 3)], &ObstacleSet::empty(&r)));
-    let names: Vec<String> = ["none", "lts", "itp", "jnst", "vitp", "jseg"]
+    let names: Vec<String> = VALIDATOR_NAMES
         .iter()
         .filter_map(|n| validator_by_name(n, SweepOptions::default()).map(|v| v.name().to_string()))
         .collect();
@@ -1567,10 +1567,12 @@ fn jseg_sweeps_the_nodes_along_the_joint_segment() {
 
 #[test]
 fn jseg_refuses_a_segment_through_poses_never_seen() {
-    // A gap from 0.3 to 0.9: nothing is known of the robot there.
-    let qs: Vec<f64> = [0.0, 0.1, 0.2, 0.3, 0.9, 1.0, 1.1, 1.2].to_vec();
+    // A gap from 0.3 to 1.5: nothing is known of the robot there (the radius is 0.2, its
+    // largest fallback 0.4, and the gap's middle 0.6 from either side).
+    let qs: Vec<f64> = [0.0, 0.1, 0.2, 0.3, 1.5, 1.6, 1.7, 1.8].to_vec();
     let r = joint_roadmap(&qs);
     let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+    assert!((v.radius(&r).unwrap() - 0.2).abs() < 1e-9);
     let mut out = swept_buffers(&r);
     v.swept(&r, 0, 5, &mut out).unwrap();
     assert_eq!(out[0].count(), 40, "the whole image is the sweep");
@@ -1579,6 +1581,20 @@ fn jseg_refuses_a_segment_through_poses_never_seen() {
     // Either side of the gap is judged from its nodes.
     assert!(v.is_safe(&r, &anywhere, 0, 3).unwrap());
     assert!(v.is_safe(&r, &anywhere, 4, 7).unwrap());
+}
+
+#[test]
+fn jseg_judges_a_sparse_spot_from_the_poses_around_it() {
+    // Nodes every 0.1 but for a gap from 0.3 to 0.6: the radius is 0.1, and the points in
+    // the gap are within 1.5 radii of a node on either side.
+    let qs: Vec<f64> = [-0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.6, 0.7, 0.8, 0.9, 1.0].to_vec();
+    let r = joint_roadmap(&qs);
+    let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+    assert!((v.radius(&r).unwrap() - 0.1).abs() < 1e-9);
+    let mut out = swept_buffers(&r);
+    v.swept(&r, 4, 7, &mut out).unwrap();
+    // From 0.2 to 0.7: the nodes within a radius of the ends and those beside the gap.
+    assert_eq!(columns(&out[0]), [11, 12, 13, 16, 17, 18]);
 }
 
 #[test]

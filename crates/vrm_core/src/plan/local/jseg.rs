@@ -15,6 +15,11 @@ use crate::BitMask;
 /// lookup); a roadmap with more is searched by brute force.
 const GRID_MAX_DIMS: usize = 8;
 
+/// Where a point of a segment has no node within the radius, the larger radii (multiples of
+/// it) tried in turn before the sweep is the whole image: a sparse spot of the recording
+/// is judged from the nearest poses seen around it rather than refused outright.
+const FALLBACK_RADII: [f64; 2] = [1.5, 2.0];
+
 /// Nodes of the roadmap whose neighbour distances set the radius (a deterministic stride
 /// over the nodes; more nodes than this give the same median to a few percent).
 const RADIUS_SAMPLE: usize = 256;
@@ -300,11 +305,17 @@ impl JointIndex {
         *median
     }
 
-    /// Calls `f` with every node within the radius of `p` (wrapped, the moving joints');
-    /// false when there is none.
+    /// Calls `f` with every node within the radius of `p` (wrapped, the moving joints'), or
+    /// where there is none, within the smallest of [`FALLBACK_RADII`] times the radius that
+    /// has one; false when none of them has a node.
     fn for_each_near(&self, p: &[f64], mut f: impl FnMut(usize)) -> bool {
+        std::iter::once(1.0).chain(FALLBACK_RADII).any(|scale| self.for_each_within(p, scale * self.radius, &mut f))
+    }
+
+    /// Calls `f` with every node within `radius` of `p`; false when there is none.
+    fn for_each_within(&self, p: &[f64], radius: f64, f: &mut impl FnMut(usize)) -> bool {
         let d = self.dims.len();
-        let r2 = self.radius * self.radius;
+        let r2 = radius * radius;
         let mut any = false;
         if self.keys.is_empty() {
             for node in 0..self.len() {
@@ -315,8 +326,12 @@ impl JointIndex {
             }
             return any;
         }
-        // The cells c - 1, c, c + 1 of each joint (every cell when there are fewer than 3).
-        let span = self.cells.min(3);
+        // The cells c - reach ..= c + reach of each joint, `reach` cells covering the radius
+        // (every cell when that is all of them).
+        let width = TAU / self.cells as f64;
+        let reach = ((radius / width).ceil() as usize).max(1);
+        let all = 2 * reach + 1 >= self.cells;
+        let span = if all { self.cells } else { 2 * reach + 1 };
         let mut centre = [0usize; GRID_MAX_DIMS];
         for k in 0..d {
             centre[k] = self.cell(p[k]);
@@ -326,7 +341,7 @@ impl JointIndex {
         for _ in 0..combos {
             let mut key = 0u64;
             for k in (0..d).rev() {
-                let c = if self.cells < 3 { offset[k] } else { (centre[k] + self.cells + offset[k] - 1) % self.cells };
+                let c = if all { offset[k] } else { (centre[k] + self.cells + offset[k] - reach) % self.cells };
                 key = key * self.cells as u64 + c as u64;
             }
             let lo = self.keys.partition_point(|&(k, _)| k < key);

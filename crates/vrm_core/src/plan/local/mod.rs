@@ -180,8 +180,10 @@ impl Default for SweepOptions {
     }
 }
 
-/// The validators by name: `none`, `lts`, `itp`, `jnst`, `vitp` and `jseg`; `None` for
-/// another name.
+/// The names [`validator_by_name`] knows, in the order help texts list them.
+pub const VALIDATOR_NAMES: [&str; 6] = ["none", "lts", "itp", "jnst", "vitp", "jseg"];
+
+/// The validators by name ([`VALIDATOR_NAMES`]); `None` for another name.
 #[must_use]
 pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn MotionValidator>> {
     match name {
