@@ -295,6 +295,37 @@ fn own_verdict(sim: &Simulator, r: &Value, p: &Value) -> OwnVerdict {
     v
 }
 
+/// A robot that looks real (shading, cast shadows, one link colour with joint covers, a
+/// checker floor, JPEG q85, no markers) at the defaults: `auto` picks the joint-segment
+/// planner from the recorded joint states, its paths are collision-free by this test's own
+/// check, starts and goals free in truth are attached, and the foreground is the robot
+/// rather than its shadow.
+#[test]
+fn a_realistic_arm_is_planned_safely_at_the_defaults() {
+    let scenario = "industrial_2cam";
+    let r = eval_plan(scenario, 1500, 16, "auto,lts", &["--grid-deg", "6"]);
+    let sim = Simulator::builtin(scenario).unwrap();
+    assert_eq!(r["images"], "jpeg q85", "the scenario's cameras deliver JPEG");
+    assert_eq!(count(&r, "missed_collisions"), 0, "free images are free poses");
+    let auto = planner(&r, "auto");
+    assert_eq!(auto["resolved"], "jseg", "recorded joint states decide auto");
+    let own = own_verdict(&sim, &r, auto);
+    assert_eq!(own.collision_free, own.found, "auto's paths collide: pairs {:?}", own.colliding_pairs);
+    let solvable = count(&r, "solvable");
+    assert!(solvable >= 10, "{r}");
+    assert!(count(auto, "found_solvable") * 10 >= solvable * 6, "auto solves too few: {auto}");
+    // Starts and goals free in truth are refused no more often than by the true
+    // silhouettes (plus one image of slack for the masks' outlines).
+    let (refused, limit) = (count(&r, "query_false_collisions"), count(&r, "query_silhouette_collisions"));
+    assert!(refused <= limit + 1, "{refused} free starts/goals refused, {limit} by the true silhouettes");
+    for c in r["camera_masks"].as_array().unwrap() {
+        let iou = c["iou_mean"].as_f64().unwrap();
+        let shadow = c["shadow_called_foreground"].as_f64().unwrap();
+        assert!(count(c, "shadow_pixels") > 0, "the robot casts a shadow: {c}");
+        assert!(iou >= 0.75 && shadow <= 0.25, "the foreground is the robot, not its shadow: {c}");
+    }
+}
+
 /// One scenario of the CI-sized evaluation and the bounds it is held to there.
 struct CiEval {
     scenario: &'static str,

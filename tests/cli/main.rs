@@ -8,6 +8,7 @@ mod eval_paper;
 mod ik;
 mod ingest;
 mod inspect;
+mod look;
 mod plan;
 mod rigs;
 mod simulate;

@@ -377,11 +377,14 @@ fn plan_without_a_local_planner_runs_the_safest_the_roadmap_supports_and_says_wh
         "--query-count",
         "2",
     ]);
-    // As a rig's recording: no tracked points.
+    // As a rig's recording: no tracked points, no joint states; and a recording with
+    // tracked points but no joint states.
     let jpeg = vrm_mcap::writer::ImageFormat::FoxgloveCompressedJpeg(90);
     let n = rewrite_recording(&p("rec.mcap"), &p("rig.mcap"), jpeg, |fs| {
         fs.views.iter_mut().for_each(|v| v.tracked_points = None);
+        fs.joints = None;
     });
+    assert_eq!(rewrite_recording(&p("rec.mcap"), &p("points.mcap"), jpeg, |fs| fs.joints = None), n);
     assert_eq!(n, 600);
     let build = |rec: &str, out: &str, extra: &[&str]| {
         let (rec, bg, out) = (p(rec), p("bg.mcap"), p(out));
@@ -389,7 +392,8 @@ fn plan_without_a_local_planner_runs_the_safest_the_roadmap_supports_and_says_wh
         a.extend_from_slice(extra);
         vrm_ok(&a);
     };
-    build("rec.mcap", "tracked.vrm", &[]);
+    build("rec.mcap", "jointed.vrm", &[]);
+    build("points.mcap", "tracked.vrm", &[]);
     // The rewritten recording declares no link colours: the user gives them.
     build("rig.mcap", "rig.vrm", &["--link-colors", "220,50,50;40,90,220"]);
     build("rig.mcap", "plain.vrm", &["--link-colors", "none"]);
@@ -403,10 +407,16 @@ fn plan_without_a_local_planner_runs_the_safest_the_roadmap_supports_and_says_wh
     };
     let plan = |roadmap: &str, extra: &[&str]| plan_with(vrm_ok, roadmap, extra);
     let json = |out: String| -> serde_json::Value { serde_json::from_str(out.trim()).unwrap() };
-    for (roadmap, safest) in [("tracked.vrm", "itp"), ("rig.vrm", "vitp"), ("plain.vrm", "lts")] {
+    for (roadmap, safest, why) in [
+        ("jointed.vrm", "jseg", "every node has joint states"),
+        ("tracked.vrm", "itp", "every view has tracked points"),
+        ("rig.vrm", "vitp", "the preprocessing knows link colours"),
+        ("plain.vrm", "lts", "no link colours"),
+    ] {
         assert_eq!(json(plan(roadmap, &["--json"]))["local_planner"], safest, "{roadmap}");
         let text = plan(roadmap, &[]);
-        assert!(text.contains(&format!("({safest} local planner: the safest this roadmap supports)")), "{text}");
+        assert!(text.contains(&format!("({safest} local planner: the safest this roadmap supports, as ")), "{text}");
+        assert!(text.contains(why), "{roadmap}: the reason is given: {text}");
     }
     // Named, it is the one named (and the text does not claim a choice).
     assert_eq!(json(plan("rig.vrm", &["--local-planner", "jnst", "--json"]))["local_planner"], "jnst");

@@ -104,7 +104,7 @@ pub enum PipelineError {
         count: usize,
     },
     /// An unknown local planner name.
-    #[error("unknown local planner {name:?} (none, lts, itp, jnst)")]
+    #[error("unknown local planner {name:?} (auto, {})", vrm_core::plan::VALIDATOR_NAMES.join(", "))]
     UnknownPlanner {
         /// The name.
         name: String,

@@ -22,9 +22,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vrm_core::features::circular_distance;
 use vrm_core::plan::{
-    robot_half_width, safest_validator_name, validator_by_name, EdgeCache, Endpoint, JointLimitGuard, MotionValidator,
-    ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal, Validation, ValidityChecker,
-    AUTO_VALIDATOR,
+    robot_half_width, safest_validator, safest_validator_name, validator_by_name, EdgeCache, Endpoint, JointLimitGuard,
+    MotionValidator, ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal, Validation,
+    ValidityChecker, AUTO_VALIDATOR,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
@@ -154,6 +154,12 @@ pub struct ServiceStatus {
     pub poses_located: u64,
     /// Frame sets inserted.
     pub frame_sets_inserted: u64,
+    /// The local planner plans use.
+    #[serde(default)]
+    pub local_planner: String,
+    /// Why it is that one (what of the roadmap decided `auto`, or that it was named).
+    #[serde(default)]
+    pub local_planner_reason: String,
 }
 
 /// One consistent state: the roadmap, its preprocessor and the obstacles' validity
@@ -167,6 +173,8 @@ pub struct PlanState {
     sweep: SweepOptions,
     limited: Vec<bool>,
     options: ServiceOptions,
+    /// Why [`ServiceOptions::local_planner`] is the one it is.
+    planner_reason: &'static str,
     version: u64,
 }
 
@@ -186,8 +194,11 @@ impl PlanState {
             return Err(PipelineError::Invalid("k (nodes a start or goal is attached to) must be at least 1".into()));
         }
         let mut options = options;
+        let mut planner_reason = "named in the options";
         if options.local_planner == AUTO_VALIDATOR {
-            options.local_planner = safest_validator_name(&roadmap).to_string();
+            let choice = safest_validator(&roadmap);
+            options.local_planner = choice.name.to_string();
+            planner_reason = choice.reason;
         }
         validator_by_name(&options.local_planner, SweepOptions::default())
             .ok_or_else(|| PipelineError::UnknownPlanner { name: options.local_planner.clone() })?;
@@ -202,7 +213,7 @@ impl PlanState {
         )))?;
         let checker = ValidityChecker::new(&roadmap, ObstacleSet::empty(&roadmap))
             .map_err(PipelineError::plan("checking the roadmap's nodes"))?;
-        Ok(Self { roadmap, pre, checker, sweep, limited, options, version: 0 })
+        Ok(Self { roadmap, pre, checker, sweep, limited, options, planner_reason, version: 0 })
     }
 
     /// The roadmap.
@@ -233,6 +244,13 @@ impl PlanState {
     #[must_use]
     pub fn options(&self) -> &ServiceOptions {
         &self.options
+    }
+
+    /// Why the options' local planner is the one plans use: what of the roadmap decided
+    /// it when `auto` was asked for ([`safest_validator`]), else that it was named.
+    #[must_use]
+    pub fn local_planner_reason(&self) -> &'static str {
+        self.planner_reason
     }
 
     /// The obstacle state's version.
@@ -782,6 +800,8 @@ impl PlanService {
             plan_errors: self.plan_errors.load(Ordering::Relaxed),
             poses_located: self.located.load(Ordering::Relaxed),
             frame_sets_inserted: self.inserted.load(Ordering::Relaxed),
+            local_planner: state.options.local_planner.clone(),
+            local_planner_reason: state.planner_reason.to_string(),
         }
     }
 }

@@ -497,6 +497,32 @@ pub struct LookSpec {
     pub jpeg_quality: Option<u8>,
 }
 
+impl LookSpec {
+    /// The look of an industrial arm as cameras see it: light-blue links with orange joint
+    /// covers on a light-blue and white checker floor, one light casting shadows, JPEG at
+    /// quality 85 (the look of the `industrial_2cam` scenario, for any scenario: `vrm
+    /// simulate --look realistic`).
+    #[must_use]
+    pub fn realistic() -> Self {
+        Self {
+            light: LightSpec { direction: [0.55, -0.35, 1.0], intensity: 0.65, ambient: 0.45 },
+            specular: default_specular(),
+            shininess: default_shininess(),
+            floor: FloorKind::Checker,
+            floor_colors: [[175, 205, 235], [245, 245, 245]],
+            floor_tile_m: 0.30,
+            floor_extent_m: 3.0,
+            wall_color: [200, 200, 195],
+            link_color: [150, 190, 225],
+            joint_cover_color: [240, 130, 30],
+            joint_cover_scale: 1.2,
+            markers: false,
+            height_m: default_height_m(),
+            jpeg_quality: Some(85),
+        }
+    }
+}
+
 /// A directional light (the sun, or a far lamp).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -121,6 +121,8 @@ impl Shared {
             status.edges = s.edges;
             status.free_nodes = s.free_nodes;
             status.obstacles_version = s.obstacles_version;
+            status.local_planner = s.local_planner;
+            status.local_planner_reason = s.local_planner_reason;
         }
         if self.stopped.load(Ordering::Relaxed) {
             status.state = "stopped".into();

@@ -114,6 +114,12 @@ pub struct Status {
     pub free_nodes: usize,
     /// The obstacle state's version.
     pub obstacles_version: u64,
+    /// The local planner plans use (empty before the first build).
+    #[serde(default)]
+    pub local_planner: String,
+    /// Why it is that one (what of the roadmap decided `auto`, or that it was named).
+    #[serde(default)]
+    pub local_planner_reason: String,
     /// Frame sets collected towards the first build (learn mode without a roadmap).
     pub initial_frame_sets: usize,
     /// Counters (see [`Counters`] for each).

@@ -36,6 +36,10 @@ pub struct Args {
     /// metadata when it declares them, `none` uses none.
     #[arg(long, default_value = "auto")]
     pub link_colors: String,
+    /// Foreground without the shadow test: darker pixels of the background's colour (a cast
+    /// shadow) stay foreground. By default they are background.
+    #[arg(long)]
+    pub no_shadow_test: bool,
     /// Working resolution of every view, WIDTHxHEIGHT (aspect ratio not kept). Default: each
     /// camera at its own size and aspect ratio, never upsampled, and a camera whose long side
     /// exceeds 128 px downscaled by the integer factor f = ceil(long side / 128) to
@@ -134,7 +138,8 @@ fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
         Some((w, h)) => PreprocessConfig::fixed(w, h),
         None => PreprocessConfig::default(),
     };
-    let preprocess = PreprocessConfig { links, ..working };
+    let mut preprocess = PreprocessConfig { links, ..working };
+    preprocess.foreground.shadow.enabled = !args.no_shadow_test;
     let options = BuildOptions {
         metric: args.metric,
         k: args.k,

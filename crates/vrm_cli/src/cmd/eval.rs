@@ -17,14 +17,14 @@ use rayon::prelude::*;
 use vrm_core::dimension::{estimate_dof, DofRule, Scree};
 use vrm_core::features::Metric;
 use vrm_core::plan::{
-    check_node, edge_is_safe, swept_buffers, validator_by_name, EdgeCache, MotionValidator, ObstacleSet, PlanError,
-    PlanStatus, Planner, PoseImage, SweepOptions, Validation,
+    check_node, edge_is_safe, safest_validator_name, swept_buffers, validator_by_name, EdgeCache, MotionValidator,
+    ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions, Validation, AUTO_VALIDATOR, VALIDATOR_NAMES,
 };
 use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_core::{BitMask, FrameSet};
 use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions};
-use vrm_sim::{JointGrid, JointKind, Scenario, Simulator};
+use vrm_sim::{JointGrid, JointKind, RenderedView, Scenario, Scene, SimFrame, Simulator};
 
 use crate::cmd::plan::SweepArgs;
 use crate::cmd::{simulated, Context};
@@ -32,6 +32,7 @@ use crate::output::{print_json, print_line};
 
 mod density;
 mod edges;
+mod masks;
 mod ompl;
 mod plot;
 mod table3;
@@ -81,10 +82,18 @@ pub struct PlanArgs {
     /// Neighbours per node, and nodes the start and goal are attached to.
     #[arg(long, default_value_t = 10)]
     pub k: usize,
-    /// Local planners to compare: none, lts, itp, jnst, vitp, and gold (the simulator's
+    /// Local planners to compare: none, lts, itp, jnst, vitp, jseg, auto (the one `vrm
+    /// plan` picks, reported with its pick), and gold (the simulator's
     /// gold standard on the nodes' recorded joints: the best the roadmap allows).
     #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst,vitp,gold")]
     pub local_planners: Vec<String>,
+    /// The scene's look (as `vrm simulate --look`); default: the scenario's own.
+    #[arg(long, value_enum)]
+    pub look: Option<crate::cmd::simulate::LookArg>,
+    /// Foreground without the shadow test (pixels of the background's colour, darker, stay
+    /// foreground): the comparison for the shadow test's effect.
+    #[arg(long)]
+    pub no_shadow_test: bool,
     /// Cell size of the reference planner's joint-space grid, degrees.
     #[arg(long, default_value_t = 3.0)]
     pub grid_deg: f64,
@@ -100,7 +109,8 @@ pub struct PlanArgs {
     /// The cameras as a user's recording has them: every image (frames, background,
     /// obstacles, queries) through a JPEG encode at this quality and the decode `vrm build`
     /// does, as for `vrm simulate --image-format jpeg --jpeg-quality Q`. Default: the
-    /// rendered pixels (what PNG and raw recordings carry).
+    /// scenario's look's JPEG quality when it declares one, else the rendered pixels (what PNG
+    /// and raw recordings carry).
     #[arg(long, value_name = "Q", value_parser = clap::value_parser!(u8).range(1..=100))]
     pub jpeg_quality: Option<u8>,
     /// Override the scenario's pixel noise (standard deviation, in 8-bit levels).
@@ -171,6 +181,8 @@ struct PairOutcome {
 #[derive(Debug, serde::Serialize)]
 struct PlannerReport {
     local_planner: String,
+    /// The local planner `auto` picked (`None` for a named one).
+    resolved: Option<String>,
     /// Found paths among the solvable pairs.
     found_solvable: usize,
     /// `found_solvable / solvable`.
@@ -287,6 +299,20 @@ struct Report {
     missed_collisions: usize,
     /// Truly free nodes called colliding, as a fraction of the truly free nodes.
     false_collision_rate: f64,
+    /// Truly free nodes whose true silhouettes overlap the true obstacles in every view, as
+    /// a fraction of the truly free nodes: the silhouette test's own limit.
+    silhouette_false_collision_rate: f64,
+    /// Start and goal poses (all free in truth), those vrm calls colliding (a plan refuses
+    /// them as `start_in_collision` / `goal_in_collision`) and those whose true silhouettes
+    /// overlap the true obstacles in every view.
+    query_poses: usize,
+    query_false_collisions: usize,
+    query_silhouette_collisions: usize,
+    /// Per camera, the query poses' foreground masks against the true robot masks.
+    camera_masks: Vec<masks::CameraMasks>,
+    /// Per camera, the obstacle mask's IoU with the true obstacle mask (at the camera's
+    /// resolution; the obstacle mask is grown by the sweep margin later, not here).
+    obstacle_iou: Vec<f64>,
     grid_cells: Vec<usize>,
     grid_components: usize,
     pairs: usize,
@@ -354,8 +380,9 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     anyhow::ensure!(args.samples >= 2, "--samples must be at least 2");
     for name in &args.local_planners {
         anyhow::ensure!(
-            name == "gold" || validator_by_name(name, SweepOptions::default()).is_some(),
-            "unknown local planner {name:?} (none, lts, itp, jnst, gold)"
+            name == "gold" || name == AUTO_VALIDATOR || validator_by_name(name, SweepOptions::default()).is_some(),
+            "unknown local planner {name:?} ({}, auto, gold)",
+            VALIDATOR_NAMES.join(", ")
         );
     }
     let mut scenario = Scenario::resolve(&args.scenario)?;
@@ -369,7 +396,13 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     if let Some((w, h)) = args.resolution {
         scenario.set_resolution(w, h);
     }
-    let codec = args.jpeg_quality.map_or(simulated::Codec::Rendered, |quality| simulated::Codec::Jpeg { quality });
+    if let Some(look) = args.look {
+        look.apply(&mut scenario);
+    }
+    let codec = args
+        .jpeg_quality
+        .or(scenario.jpeg_quality())
+        .map_or(simulated::Codec::Rendered, |quality| simulated::Codec::Jpeg { quality });
     let sim = Simulator::new(scenario)?;
     anyhow::ensure!(!sim.obstacles().is_empty(), "scenario {}: has no obstacles to plan around", sim.scenario().name);
     let mut timings = BTreeMap::new();
@@ -384,7 +417,8 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         anyhow::ensure!(cap.is_finite() && cap >= 0.0, "--dimension-blur-cap {cap}: must be a number of shifts ≥ 0");
         options.dimension_blur_cap = cap;
     }
-    let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec)?;
+    let shadow = vrm_core::preprocess::ShadowParams { enabled: !args.no_shadow_test, ..Default::default() };
+    let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec, shadow)?;
     timings.insert("roadmap", elapsed_ms(started));
     let estimated_dof = roadmap.dimension().map(|d| d.estimated_dof);
     let residual_variance = roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default();
@@ -417,6 +451,12 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let mut state = PlanState::new(roadmap, service_options)?;
     let obstacle_scene = codec.frame_set(simulated::obstacle_scene(&sim))?;
     let masks = state.obstacle_masks(&obstacle_scene, "the scenario's obstacle images")?;
+    let true_obstacles = sim.render_obstacles();
+    let obstacle_iou: Vec<f64> = masks
+        .iter()
+        .zip(&true_obstacles)
+        .map(|(m, t)| t.obstacle_mask.iou(&masks::resample(m, t.obstacle_mask.width(), t.obstacle_mask.height())))
+        .collect();
     state.set_obstacle_masks(masks)?;
     timings.insert("obstacles", elapsed_ms(started));
     let roadmap = state.roadmap();
@@ -432,6 +472,15 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
     let truly_free = truth.iter().filter(|&&c| !c).count();
     let false_collisions = (0..roadmap.len()).filter(|&i| !checker.is_free(i) && !truth[i]).count();
+    // What a silhouette test with the true masks calls colliding among the truly free nodes.
+    let started = Instant::now();
+    let silhouette_false_collisions = roadmap
+        .nodes()
+        .par_iter()
+        .filter_map(|n| n.joints.as_deref())
+        .filter(|q| !sim.collides(q) && masks::silhouettes_collide(&sim.render(q, Scene::Robot, 0), &true_obstacles))
+        .count();
+    timings.insert("silhouettes", elapsed_ms(started));
 
     // The reference planner on the true geometry.
     let started = Instant::now();
@@ -447,13 +496,14 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let pre = state.preprocessor();
     let foreground_thresholds: Vec<u16> =
         roadmap.params().cameras.iter().filter_map(|c| pre.foreground_threshold(&c.name)).collect();
-    let frames: Vec<FrameSet> = poses
+    let rendered: Vec<SimFrame> = poses
         .par_iter()
         .enumerate()
-        .map(|(i, q)| {
-            let frame = sim.render_frame(i, q.clone(), args.seed ^ 0x05ee_d0f9_a125);
-            codec.frame_set(frame.to_frame_set(sim.frame_time_ns(0, i), &joint_names))
-        })
+        .map(|(i, q)| sim.render_frame(i, q.clone(), args.seed ^ 0x05ee_d0f9_a125))
+        .collect();
+    let frames: Vec<FrameSet> = rendered
+        .par_iter()
+        .map(|frame| codec.frame_set(frame.to_frame_set(sim.frame_time_ns(0, frame.index), &joint_names)))
         .collect::<anyhow::Result<_>>()?;
     let processed: Vec<ProcessedFrameSet> = frames
         .par_iter()
@@ -462,6 +512,12 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         .collect::<anyhow::Result<_>>()?;
     let names: Vec<String> = (0..processed.len()).map(|i| format!("query pose {i}")).collect();
     let images = state.pose_images(&processed, &names, args.k)?;
+    let rendered_views: Vec<Vec<RenderedView>> = rendered.into_iter().map(|f| f.views).collect();
+    let camera_masks = masks::compare(&processed, &rendered_views);
+    // Query poses are free in truth: those called colliding are refused as starts or goals.
+    let query_false_collisions = images.iter().filter(|im| im.collides(checker.obstacles())).count();
+    let query_silhouette_collisions =
+        rendered_views.iter().filter(|views| masks::silhouettes_collide(views, &true_obstacles)).count();
     let solvable: Vec<bool> =
         (0..args.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
     timings.insert("queries", elapsed_ms(started));
@@ -474,14 +530,20 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let started = Instant::now();
     let mut planners = Vec::new();
     for name in &args.local_planners {
+        let resolved = if name == AUTO_VALIDATOR { safest_validator_name(roadmap) } else { name.as_str() };
         let outcomes = if name == "gold" {
             let gold = Gold { sim: &sim };
             judge.pairs(name, &state.planner(&gold, mode), &images)?
         } else {
-            state
-                .with_validator(Some(name), |validator| judge.pairs(name, &state.planner(validator, mode), &images))??
+            state.with_validator(Some(resolved), |validator| {
+                judge.pairs(name, &state.planner(validator, mode), &images)
+            })??
         };
-        planners.push(planner_report(name, outcomes));
+        let mut report = planner_report(name, outcomes);
+        if name == AUTO_VALIDATOR {
+            report.resolved = Some(resolved.to_string());
+        }
+        planners.push(report);
     }
     timings.insert("plans", elapsed_ms(started));
     if let Some(path) = &args.ompl_log {
@@ -515,6 +577,16 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         colliding_nodes: roadmap.len() - checker.free_count(),
         missed_collisions: missed,
         false_collision_rate: if truly_free == 0 { 0.0 } else { false_collisions as f64 / truly_free as f64 },
+        silhouette_false_collision_rate: if truly_free == 0 {
+            0.0
+        } else {
+            silhouette_false_collisions as f64 / truly_free as f64
+        },
+        query_poses: poses.len(),
+        query_false_collisions,
+        query_silhouette_collisions,
+        camera_masks,
+        obstacle_iou,
         grid_cells: grid.dims().to_vec(),
         grid_components: grid.components(),
         pairs: args.pairs,
@@ -550,8 +622,10 @@ fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
     print_line("== matrix ==")?;
     let names: Vec<&str> =
         reports.first().map(|r| r.planners.iter().map(|p| p.local_planner.as_str()).collect()).unwrap_or_default();
-    let mut header =
-        format!("{:<22} {:>5} {:>6} {:>9} {:>8} {:>8}", "format", "DOF", "MLE", "false col", "IK med", "solvable");
+    let mut header = format!(
+        "{:<22} {:>5} {:>6} {:>13} {:>9} {:>8} {:>8}",
+        "format", "DOF", "MLE", "false col/sil", "queries", "IK med", "solvable"
+    );
     for n in &names {
         header.push_str(&format!(" {:>15}", format!("{n} found/free")));
     }
@@ -561,11 +635,12 @@ fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
         let ik = r.ik.as_ref().map_or("-".to_string(), |ik| format!("{:.1}°", ik.median_max_error_deg));
         let mle = r.dof_mle.map_or("-".to_string(), |m| format!("{m:.2}"));
         let mut line = format!(
-            "{:<22} {:>5} {:>6} {:>8.1}% {:>8} {:>8}",
+            "{:<22} {:>5} {:>6} {:>13} {:>9} {:>8} {:>8}",
             r.format.as_deref().unwrap_or(""),
             dof,
             mle,
-            100.0 * r.false_collision_rate,
+            format!("{:.1}/{:.1}%", 100.0 * r.false_collision_rate, 100.0 * r.silhouette_false_collision_rate),
+            format!("{}/{}", r.query_false_collisions, r.query_silhouette_collisions),
             ik,
             r.solvable
         );
@@ -649,6 +724,7 @@ fn planner_report(name: &str, pairs: Vec<PairOutcome>) -> PlannerReport {
     }
     PlannerReport {
         local_planner: name.to_string(),
+        resolved: None,
         found_solvable,
         success_rate: if solvable == 0 { 0.0 } else { found_solvable as f64 / solvable as f64 },
         found_unsolvable,
@@ -673,6 +749,28 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
         r.missed_collisions,
         100.0 * r.false_collision_rate
     ))?;
+    print_line(&format!(
+        "free poses called colliding: nodes {:.1} % (true silhouettes {:.1} %), starts and goals {} of {} (true silhouettes {})",
+        100.0 * r.false_collision_rate,
+        100.0 * r.silhouette_false_collision_rate,
+        r.query_false_collisions,
+        r.query_poses,
+        r.query_silhouette_collisions
+    ))?;
+    print_line(&format!(
+        "obstacle masks: IoU with the true obstacle masks {}",
+        r.obstacle_iou.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", ")
+    ))?;
+    for c in &r.camera_masks {
+        print_line(&format!(
+            "foreground of {} on {} query images: IoU with the true robot mask mean {:.3}, min {:.3}; shadow pixels called robot {}",
+            c.camera,
+            c.images,
+            c.iou_mean,
+            c.iou_min,
+            c.shadow_called_foreground.map_or("- (no shadow)".to_string(), |f| format!("{:.1} % of {}", 100.0 * f, c.shadow_pixels))
+        ))?;
+    }
     let sizes = |v: &[[u32; 2]]| v.iter().map(|[w, h]| format!("{w}x{h}")).collect::<Vec<_>>().join(", ");
     print_line(&format!(
         "images {} (noise σ {}), cameras {} worked at {} (foreground threshold {}); estimated DOF {} (the scenario has {})",
@@ -705,9 +803,13 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
     }
     print_line("local planner   success (solvable)   found unsolvable   collision-free paths   mean plan")?;
     for p in &r.planners {
+        let name = match &p.resolved {
+            Some(r) => format!("{} ({r})", p.local_planner),
+            None => p.local_planner.clone(),
+        };
         print_line(&format!(
             "{:<15} {:>3}/{:<3} = {:>5.1} %   {:>16}   {:>3}/{:<3} = {:>5.1} %   {:>7.1} ms",
-            p.local_planner,
+            name,
             p.found_solvable,
             r.solvable,
             100.0 * p.success_rate,

@@ -15,7 +15,9 @@ use vrm_core::preprocess::Preprocessor;
 use vrm_core::roadmap::Roadmap;
 use vrm_core::{FrameSet, JointState, RgbImage, View};
 use vrm_mcap::writer::{RecordingWriter, WriterOptions};
-use vrm_pipeline::{elapsed_ms, McapSource, Observers, PlanQuery, PlanService, Pose, ServiceOptions, SweepSettings};
+use vrm_pipeline::{
+    elapsed_ms, McapSource, Observers, PlanQuery, PlanService, PlanState, Pose, ServiceOptions, SweepSettings,
+};
 
 use crate::cmd::Context;
 use crate::output::{print_json, print_line, AtomicFile};
@@ -40,9 +42,10 @@ pub struct Args {
     /// Which frame set of `--goal`.
     #[arg(long, default_value_t = 0)]
     pub goal_index: usize,
-    /// The local planner that checks edges: none, lts, itp, jnst, vitp, or auto: the
-    /// safest the roadmap supports (itp with tracked points, else vitp with two or more
-    /// link colours, else lts); the output says which ran.
+    /// The local planner that checks edges: none, lts, itp, jnst, vitp, jseg, or auto: the
+    /// safest the roadmap supports (jseg when every node has joint states, else itp with
+    /// tracked points, else vitp with two or more link colours, else lts); the output says
+    /// which ran and why.
     #[arg(long, default_value = "auto")]
     pub local_planner: String,
     /// Validate every edge first instead of only those on candidate paths.
@@ -152,8 +155,12 @@ pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     if args.json {
         return print_json(&response);
     }
-    let chosen =
-        if args.local_planner == vrm_core::plan::AUTO_VALIDATOR { ": the safest this roadmap supports" } else { "" };
+    let reason = service.with_state(PlanState::local_planner_reason);
+    let chosen = if args.local_planner == vrm_core::plan::AUTO_VALIDATOR {
+        format!(": the safest this roadmap supports, as {reason}")
+    } else {
+        String::new()
+    };
     print_line(&format!(
         "{}: {} ({} local planner{chosen}), {} of {} nodes collide, {} edges validated ({} rejected)",
         args.roadmap.display(),

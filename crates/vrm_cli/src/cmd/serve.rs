@@ -51,6 +51,9 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
                 "vrm serve: robot {robot}, {} ({} nodes); plan queries on vrm/{robot}/plan, paths on vrm/{robot}/path; Ctrl-C stops",
                 s.mode, s.nodes
             );
+            if !s.local_planner.is_empty() {
+                eprintln!("vrm serve: local planner {} ({})", s.local_planner, s.local_planner_reason);
+            }
         }
         let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
             .context("installing the SIGTERM handler")?;

@@ -48,12 +48,19 @@ pub struct Args {
     /// Number of query frame sets (consecutive pairs are start and goal).
     #[arg(long, default_value_t = 4)]
     pub query_count: usize,
-    /// Image message type on `/<camera>/image`.
-    #[arg(long, value_enum, default_value_t = ImageFormatArg::Png)]
-    pub image_format: ImageFormatArg,
-    /// JPEG quality (1-100) of `--image-format jpeg` and `ros2-jpeg`.
-    #[arg(long, default_value_t = vrm_mcap::writer::DEFAULT_JPEG_QUALITY, value_parser = clap::value_parser!(u8).range(1..=100))]
-    pub jpeg_quality: u8,
+    /// Image message type on `/<camera>/image`. Default: `ros2-jpeg` at the scenario's
+    /// JPEG quality when its look declares one (cameras that deliver JPEG), else `png`.
+    #[arg(long, value_enum)]
+    pub image_format: Option<ImageFormatArg>,
+    /// JPEG quality (1-100) of `--image-format jpeg` and `ros2-jpeg`. Default: the
+    /// scenario's, else 90.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub jpeg_quality: Option<u8>,
+    /// How the scene looks: `realistic` (shading, cast shadows, a checker floor, one link
+    /// colour with joint covers, no markers, JPEG 85: as `industrial_2cam`) or `flat` (the
+    /// flat-shaded, shadowless rendering with markers). Default: the scenario's own.
+    #[arg(long, value_enum)]
+    pub look: Option<LookArg>,
     /// Override the scenario's pixel noise (standard deviation, in 8-bit levels).
     #[arg(long)]
     pub noise: Option<f64>,
@@ -78,6 +85,25 @@ pub enum ImageFormatArg {
     Jpeg,
     /// ROS 2 `sensor_msgs/msg/CompressedImage` (CDR), JPEG at `--jpeg-quality`.
     Ros2Jpeg,
+}
+
+/// `--look`: a look for any scenario.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LookArg {
+    /// [`vrm_sim::LookSpec::realistic`].
+    Realistic,
+    /// No look: flat shading, no shadows, markers.
+    Flat,
+}
+
+impl LookArg {
+    /// Sets `scenario`'s look.
+    pub fn apply(self, scenario: &mut Scenario) {
+        scenario.look = match self {
+            LookArg::Realistic => Some(vrm_sim::LookSpec::realistic()),
+            LookArg::Flat => None,
+        };
+    }
 }
 
 impl ImageFormatArg {
@@ -126,8 +152,11 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     if let Some((w, h)) = args.resolution {
         scenario.set_resolution(w, h);
     }
+    if let Some(look) = args.look {
+        look.apply(&mut scenario);
+    }
     // The metadata carries the scenario as simulated: the source text, or the edited one.
-    let scenario_toml = if args.noise.is_some() || args.resolution.is_some() {
+    let scenario_toml = if args.noise.is_some() || args.resolution.is_some() || args.look.is_some() {
         scenario.to_toml()?
     } else {
         scenario.toml_text().to_string()
@@ -136,8 +165,14 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let sim = Simulator::new(scenario).with_context(|| format!("setting up scenario {}", args.scenario))?;
     let started = Instant::now();
     let joint_names = sim.joint_names();
-    let options =
-        WriterOptions { image_format: args.image_format.format(args.jpeg_quality), ..WriterOptions::default() };
+    let scenario_quality = sim.scenario().jpeg_quality();
+    let quality = args.jpeg_quality.or(scenario_quality).unwrap_or(vrm_mcap::writer::DEFAULT_JPEG_QUALITY);
+    let image_format = args.image_format.unwrap_or(if scenario_quality.is_some() {
+        ImageFormatArg::Ros2Jpeg
+    } else {
+        ImageFormatArg::Png
+    });
+    let options = WriterOptions { image_format: image_format.format(quality), ..WriterOptions::default() };
     let mut files = Vec::new();
 
     let bar = progress::bar(ctx.quiet, args.samples as u64, "rendering");
@@ -254,12 +289,16 @@ fn metadata(sim: &Simulator, args: &Args, scenario_toml: &str, role: &str) -> BT
         ("cameras".to_string(), sim.camera_names().join(",")),
     ]);
     // Ground truth a user would otherwise configure: the robot's colours (moving links in
-    // link order, then static parts), for link segmentation and background estimation.
-    if let Ok(colors) = serde_json::to_string(&sim.link_colors()) {
-        meta.insert("link_colors".to_string(), colors);
-    }
-    if let Ok(colors) = serde_json::to_string(&sim.robot_colors()) {
-        meta.insert("robot_colors".to_string(), colors);
+    // link order, then static parts), for link segmentation and background estimation. A
+    // scenario with a look is a recording as a camera makes it: one link colour, nothing
+    // declared.
+    if sim.scenario().look.is_none() {
+        if let Ok(colors) = serde_json::to_string(&sim.link_colors()) {
+            meta.insert("link_colors".to_string(), colors);
+        }
+        if let Ok(colors) = serde_json::to_string(&sim.robot_colors()) {
+            meta.insert("robot_colors".to_string(), colors);
+        }
     }
     if role == "roadmap" {
         meta.insert("samples".to_string(), args.samples.to_string());

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig};
+use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, ShadowParams};
 use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_core::{FrameSet, RgbImage, View};
 use vrm_mcap::decode::{decode_compressed_scaled, JpegTarget};
@@ -106,7 +106,8 @@ impl<'a> SimSource<'a> {
             name: format!("simulated {}", sim.scenario().name),
             cameras: sim.camera_names(),
             joint_names: sim.joint_names(),
-            link_colors: link_colors(sim.robot_colors()),
+            // A scenario with a look records as a camera does: no colours declared.
+            link_colors: if sim.scenario().look.is_none() { link_colors(sim.robot_colors()) } else { Vec::new() },
             expected_frame_sets: Some(samples as u64),
         };
         Self {
@@ -168,10 +169,11 @@ pub fn roadmap(
     seed: u64,
     options: BuildOptions,
 ) -> anyhow::Result<Roadmap> {
-    roadmap_through(quiet, sim, samples, seed, options, Codec::Rendered)
+    roadmap_through(quiet, sim, samples, seed, options, Codec::Rendered, ShadowParams::default())
 }
 
-/// [`roadmap`], every image (frames and background) through `codec`.
+/// [`roadmap`], every image (frames and background) through `codec`, the foreground's
+/// shadow test set to `shadow`.
 pub fn roadmap_through(
     quiet: bool,
     sim: &Simulator,
@@ -179,12 +181,12 @@ pub fn roadmap_through(
     seed: u64,
     options: BuildOptions,
     codec: Codec,
+    shadow: ShadowParams,
 ) -> anyhow::Result<Roadmap> {
     let mut source = SimSource::new(sim, samples, seed).with_codec(codec);
-    let config = BuildConfig {
-        options,
-        preprocess: PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() },
-    };
+    let mut preprocess = PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() };
+    preprocess.foreground.shadow = shadow;
+    let config = BuildConfig { options, preprocess };
     let background =
         Background::Models { models: backgrounds(sim, codec)?, description: "simulated empty scene".into() };
     let observers = Observers::new().with(Arc::new(ProgressObserver::new(quiet, None, Some(samples as u64))));

@@ -52,7 +52,7 @@ pub struct Args {
     #[arg(long, conflicts_with_all = ["start", "goal"])]
     pub plan: Option<PathBuf>,
     /// The local planner that checks the edges of a planned path: none, lts, itp, jnst,
-    /// vitp, or auto (the safest the roadmap supports, as `vrm plan`).
+    /// vitp, jseg, or auto (the safest the roadmap supports, as `vrm plan`).
     #[arg(long, default_value = "auto")]
     pub local_planner: String,
     /// Joints with limits (comma-separated, the roadmap's names): edges along which such a
@@ -125,6 +125,8 @@ fn view(ctx: &Context, args: &Args, rerun: &Arc<RerunObserver>) -> anyhow::Resul
     let service = PlanService::new(roadmap, options)
         .with_context(|| format!("{}: the roadmap cannot answer plans", args.input.display()))?
         .with_observers(Observers::new().with(rerun.clone()));
+    let planner = service.status();
+    print_line(&format!("local planner {} ({})", planner.local_planner, planner.local_planner_reason))?;
 
     // One-shot query captures: the same tolerance, decoded at the roadmap's working size.
     let query_args =

@@ -574,13 +574,12 @@ impl Preprocessor {
     /// collision checking. Otherwise (e.g. an estimated background, kept only at the
     /// working resolution) it is computed at the working resolution. Pixels of the
     /// model's always-robot mask are never obstacle: their background is unknown and the
-    /// robot occupies them anyway. Shadows cast by the obstacles are obstacle unless
-    /// [`ShadowParams::obstacles`] says otherwise: a missing obstacle pixel can let a path
-    /// through, an extra one only refuses poses near it.
+    /// robot occupies them anyway. Shadows cast by the obstacles are not obstacle unless
+    /// [`ShadowParams::obstacles`] is off (see there for obstacles that look like a shadow).
     pub fn obstacle_mask(&self, camera: &str, image: &RgbImage) -> Result<BitMask, PreprocessError> {
         let bg = self.background(camera, image)?;
         let full = bg.model.image();
-        // The shadow test runs on obstacle images only when asked for (`ShadowParams::obstacles`).
+        // The shadow test runs on obstacle images unless `ShadowParams::obstacles` is off.
         let for_obstacles = |mut params: ForegroundParams| {
             params.shadow.enabled &= params.shadow.obstacles;
             ForegroundOptions::from(params)

@@ -57,9 +57,9 @@
 //! shadow: a grey link over a grey or white floor with `α ≥ min_brightness` (a mid-grey
 //! `[110, 110, 110]` over a white `[240, 240, 240]` floor: `α` = 0.46) disappears from the
 //! mask but for its outline, unless its colour is a configured link colour; an obstacle of
-//! that colour would disappear from the obstacle mask (no colours guard obstacles) and let
-//! the planner through it, which is why obstacle images are not tested unless
-//! [`ShadowParams::obstacles`] asks for it. Links and obstacles darker than `min_brightness` of the floor (a
+//! that colour disappears from the obstacle mask (no colours guard obstacles) and lets the
+//! planner through it: for such obstacles turn the test off on obstacle images
+//! ([`ShadowParams::obstacles`]). Links and obstacles darker than `min_brightness` of the floor (a
 //! dark grey `[70, 70, 75]` over a white floor: `α` ≈ 0.3), or of another hue than the
 //! floor (any saturated colour, and grey over a coloured floor when its `CD` exceeds the
 //! tolerance), are unaffected. A shadow darker than `min_brightness` of the lit floor
@@ -103,10 +103,11 @@ pub struct ShadowParams {
     /// neighbour's), stays foreground; each pass grows the outline by a pixel; default 2
     /// (0: no outline rule).
     pub outline_passes: u8,
-    /// The test on obstacle images too; default false: an obstacle's shadow counts as
-    /// obstacle. Missing obstacle pixels let a path through the obstacle while extra ones
-    /// only refuse poses near it, and an obstacle coloured like a darker floor (see the
-    /// failure mode) would vanish from its mask, so obstacles keep the conservative rule.
+    /// The test on obstacle images too; default true. Off, an obstacle's cast shadow is
+    /// obstacle: the conservative side for an obstacle coloured like a darker floor (see the
+    /// failure mode), which the test would erase from its mask, at the price of refusing
+    /// every pose whose robot covers the obstacle's shadow in every view (a shadow that
+    /// falls where the robot stands refuses them all).
     pub obstacles: bool,
 }
 
@@ -119,7 +120,7 @@ impl Default for ShadowParams {
             chroma_threshold_percent: 100,
             chroma_brightness_percent: 5,
             outline_passes: 2,
-            obstacles: false,
+            obstacles: true,
         }
     }
 }
@@ -640,14 +641,14 @@ mod tests {
     fn shadow_is_background_and_the_robot_stays() {
         for setting in SETTINGS {
             let off = worst(setting, &shade, ShadowParams::off());
-            let on = worst(setting, &shade, ShadowParams { obstacles: true, ..ShadowParams::default() });
-            let default = worst(setting, &shade, ShadowParams::default());
+            let on = worst(setting, &shade, ShadowParams::default());
+            let frames_only = worst(setting, &shade, ShadowParams { obstacles: false, ..ShadowParams::default() });
             report("off", setting, &off);
-            report("obstacles", setting, &on);
-            // By default an obstacle's shadow is obstacle (the conservative side); frames
-            // are tested the same with or without the test on obstacles.
-            assert!(default.obstacle_shadow_fg >= 0.5, "{setting:?} {default:?}");
-            assert_eq!((default.robot_iou, default.shadow_fg), (on.robot_iou, on.shadow_fg));
+            report("default", setting, &on);
+            // Off on obstacle images, an obstacle's shadow is obstacle; frames are tested
+            // the same either way.
+            assert!(frames_only.obstacle_shadow_fg >= 0.5, "{setting:?} {frames_only:?}");
+            assert_eq!((frames_only.robot_iou, frames_only.shadow_fg), (on.robot_iou, on.shadow_fg));
             // Without the test the shadow is foreground (so this test can fail), and the
             // robot itself is found.
             assert!(off.shadow_fg >= 0.5 && off.obstacle_shadow_fg >= 0.5, "{setting:?} {off:?}");

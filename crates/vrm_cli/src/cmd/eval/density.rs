@@ -42,7 +42,7 @@ pub struct DensityArgs {
     /// The metrics.
     #[arg(long, value_delimiter = ',', default_value = "img-l2,rp-l2,joint,itp-l2,st-hausdorff")]
     pub metrics: Vec<Metric>,
-    /// The local planners: none, lts, itp, jnst, vitp, gold; and vitp-each-view (no veto
+    /// The local planners: none, lts, itp, jnst, vitp, jseg, gold; and vitp-each-view (no veto
     /// across views) or vitp-veto-all (a veto for every reason), to measure visual ITP's veto.
     #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst")]
     pub local_planners: Vec<String>,

@@ -18,12 +18,13 @@ use vrm_sim::{JointKind, Simulator};
 use super::{Gold, GOLD_STEP};
 use crate::cmd::simulated;
 
-/// The local planners the experiment knows: the paper's four, visual ITP, the gold
+/// The local planners the experiment knows: the paper's four, visual ITP, jseg, the gold
 /// standard, and visual ITP with its other vetoes across views ([`ViewVeto`]), to
 /// measure the veto: `vitp-each-view` (none: a link one view cannot bound makes only
 /// that view's sweep the whole image) and `vitp-veto-all` (any link any view cannot
 /// bound makes every view's sweep the whole image).
-pub const PLANNERS: [&str; 8] = ["none", "lts", "itp", "jnst", "vitp", "vitp-each-view", "vitp-veto-all", "gold"];
+pub const PLANNERS: [&str; 9] =
+    ["none", "lts", "itp", "jnst", "vitp", "jseg", "vitp-each-view", "vitp-veto-all", "gold"];
 
 /// Checks local planner names.
 pub fn check_planners(names: &[String]) -> anyhow::Result<()> {

@@ -37,7 +37,7 @@ pub struct Table3Args {
     /// The metrics (columns).
     #[arg(long, value_delimiter = ',', default_value = "img-l2,rp-l2,joint,itp-l2,st-hausdorff")]
     pub metrics: Vec<Metric>,
-    /// The local planners (rows): none, lts, itp, jnst, vitp, vitp-each-view, vitp-veto-all
+    /// The local planners (rows): none, lts, itp, jnst, vitp, jseg, vitp-each-view, vitp-veto-all
     /// (see `vrm eval density`), and `gold`, the gold standard itself (it leaves none).
     #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst,gold")]
     pub local_planners: Vec<String>,
