@@ -23,8 +23,8 @@ use serde::{Deserialize, Serialize};
 use vrm_core::features::circular_distance;
 use vrm_core::plan::{
     robot_half_width, safest_validator, safest_validator_name, validator_by_name, EdgeCache, Endpoint, JointLimitGuard,
-    MotionValidator, ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal, Validation,
-    ValidityChecker, AUTO_VALIDATOR,
+    JointSegment, MotionValidator, ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal,
+    Validation, ValidityChecker, AUTO_VALIDATOR,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
@@ -47,11 +47,14 @@ pub struct SweepSettings {
     /// ITP: the largest turn of a link in the image, degrees, that its straight-line
     /// sweep is trusted for (default 30).
     pub max_turn_deg: f64,
+    /// jseg: the neighbourhood radius as a multiple of the roadmap's joint spacing
+    /// (default 1).
+    pub jseg_radius: f64,
 }
 
 impl Default for SweepSettings {
     fn default() -> Self {
-        Self { margin_px: 1, radius_px: None, max_turn_deg: 30.0 }
+        Self { margin_px: 1, radius_px: None, max_turn_deg: 30.0, jseg_radius: JointSegment::RADIUS_FACTOR }
     }
 }
 
@@ -66,9 +69,15 @@ impl SweepSettings {
         if !(self.max_turn_deg.is_finite() && self.max_turn_deg >= 0.0) {
             return Err(PipelineError::Invalid("the largest turn must be a non-negative number of degrees".into()));
         }
+        if !(self.jseg_radius.is_finite() && self.jseg_radius > 0.0) {
+            return Err(PipelineError::Invalid(
+                "the jseg radius must be a positive multiple of the joint spacing".into(),
+            ));
+        }
         Ok(SweepOptions {
             radius: self.radius_px.unwrap_or_else(|| robot_half_width(roadmap, 200)),
             max_turn: (self.max_turn_deg as f32).to_radians(),
+            jseg_radius: self.jseg_radius,
             ..SweepOptions::default()
         })
     }

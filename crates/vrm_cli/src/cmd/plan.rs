@@ -90,6 +90,11 @@ pub struct SweepArgs {
     /// the edge safe.
     #[arg(long, default_value_t = 30.0)]
     pub max_turn_deg: f64,
+    /// jseg: the neighbourhood of each point of an edge's joint-space segment, as a
+    /// multiple of the roadmap's joint spacing (smaller: a tighter sweep, more edges
+    /// refused where the recording is sparse).
+    #[arg(long, default_value_t = 1.0)]
+    pub jseg_radius: f64,
 }
 
 impl SweepArgs {
@@ -103,7 +108,12 @@ impl SweepArgs {
             self.max_turn_deg.is_finite() && self.max_turn_deg >= 0.0,
             "--max-turn-deg must be a non-negative number of degrees"
         );
-        Ok(SweepSettings { margin_px: self.margin_px, radius_px: self.sweep_radius, max_turn_deg: self.max_turn_deg })
+        Ok(SweepSettings {
+            margin_px: self.margin_px,
+            radius_px: self.sweep_radius,
+            max_turn_deg: self.max_turn_deg,
+            jseg_radius: self.jseg_radius,
+        })
     }
 }
 

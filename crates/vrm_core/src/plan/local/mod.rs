@@ -172,11 +172,19 @@ pub struct SweepOptions {
     /// ITP: the largest turn of a link in the image, radians, that its straight-line
     /// sweep is trusted for (see [`Itp`]).
     pub max_turn: f32,
+    /// jseg: the neighbourhood radius as a multiple of the roadmap's joint spacing (see
+    /// [`JointSegment`]).
+    pub jseg_radius: f64,
 }
 
 impl Default for SweepOptions {
     fn default() -> Self {
-        Self { radius: 1.0, jnst_radius: 1.0, max_turn: Itp::new(1.0).max_turn }
+        Self {
+            radius: 1.0,
+            jnst_radius: 1.0,
+            max_turn: Itp::new(1.0).max_turn,
+            jseg_radius: JointSegment::RADIUS_FACTOR,
+        }
     }
 }
 
@@ -192,7 +200,7 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
         "itp" => Some(Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) })),
         "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
         "vitp" => Some(Box::new(VisualItp::for_sweep(&sweep))),
-        "jseg" => Some(Box::new(JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP))),
+        "jseg" => Some(Box::new(JointSegment::new(sweep.jseg_radius, JointSegment::STEP))),
         _ => None,
     }
 }
