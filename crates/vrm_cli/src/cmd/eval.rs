@@ -477,8 +477,10 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let silhouette_false_collisions = roadmap
         .nodes()
         .par_iter()
-        .filter_map(|n| n.joints.as_deref())
-        .filter(|q| !sim.collides(q) && masks::silhouettes_collide(&sim.render(q, Scene::Robot, 0), &true_obstacles))
+        .zip(&truth)
+        .filter(|&(_, &collides)| !collides)
+        .filter_map(|(n, _)| n.joints.as_deref())
+        .filter(|q| masks::silhouettes_collide(&sim.render(q, Scene::Robot, 0), &true_obstacles))
         .count();
     timings.insert("silhouettes", elapsed_ms(started));
 
