@@ -99,6 +99,7 @@ fn the_foreground_is_the_robot_and_not_its_shadow() {
             let apart = vrm_core::BitMask::from_fn(w, h, |x, y| truth.shadow_mask.get(x, y) && !near_robot(x, y));
             let shadow = apart.count();
             let shadow_fg = apart.intersection_count(&up);
+            eprintln!("{scenario} {}: IoU {iou:.3}, {shadow_fg} of {shadow} shadow pixels called robot", view.camera);
             assert!(shadow > 50, "{scenario} {}: {shadow} shadow pixels apart from the robot", view.camera);
             // The grey arm of industrial_3cam in front of a light grey wall is a darker
             // version of the wall (the shadow test's documented failure mode, measured in

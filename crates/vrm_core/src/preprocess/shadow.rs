@@ -59,18 +59,27 @@
 //! surface behind it: a grey link over a white floor, a dark base over a dark tile, an
 //! obstacle of the floor's hue. Texture can: a shadow scales the light, so it keeps the
 //! background's texture (the checker's edges, the wood's grain) scaled by one factor,
-//! while an opaque object covers it with its own, uniform or shaded, colour. So the
-//! candidates are grouped into *surfaces* (8-connected, brightness distortion `α`
-//! continuous within `surface_step_percent` between neighbours: a link beside its own
-//! shadow is two surfaces), and every candidate's window (radius `texture_radius`, the
-//! candidates of its surface in it) is read by two models, the shadow `I = sB` (one
-//! scale for the window) and the object `I = const`, by their squared residuals: where
-//! the background's texture as a shadow would show it exceeds a quarter of the
-//! threshold, the window reads *shadow* when the object model's residual is at least four
-//! times the shadow model's (and itself above that floor), *object* when the shadow model
-//! fits no better than a constant. A surface is shadow when at least two of its windows
-//! read shadow and object readings are fewer than a quarter of those; every other
-//! surface stays foreground.
+//! while an opaque object covers it with its own, uniform or shaded, colour. Every
+//! candidate's window (radius `texture_radius`; the candidates in it whose `α` is within
+//! `surface_step_percent` of the centre's, one surface) is read by two models, the shadow
+//! `I = sB` (one scale for the window) and the object `I = const`, by their squared
+//! residuals: where the background's texture as a shadow would show it exceeds a quarter
+//! of the threshold, the window reads *shadow* when the object model's residual is at
+//! least four times the shadow model's (and itself above that floor), *object* when the
+//! shadow model fits no better than a constant. Then a candidate is shadow when
+//! - its *surface* is: candidates grouped 8-connected, either within the band of `α`
+//!   around the frame's shadow brightness `ŝ` (the median `α` of the windows that read
+//!   shadow; the band's half-width three interquartile ranges of those, between
+//!   `shadow_band_percent` and twice that) with one shadow reading, or with `α`
+//!   continuous within `surface_step_percent` between neighbours and two shadow readings;
+//!   in both cases object readings fewer than a quarter of the shadow readings; or
+//! - in one of `penumbra_passes` passes it touches a shadow pixel and is its blended edge
+//!   (brighter than `ŝ` and touching the lit background), continues its brightness
+//!   (within the band's half-width), or is surrounded by it (five of eight neighbours).
+//!
+//! A link beside its own shadow, the link shaded so that `α` is continuous, is one
+//! surface: its object readings (where it crosses the texture, `I` stays and `B` steps)
+//! keep the whole surface foreground.
 //!
 //! The safe side of every doubt is foreground: a shadow on a uniform surface (a plain
 //! wall, the inside of a large tile) has no texture to read and stays foreground, which
@@ -129,9 +138,16 @@ pub struct ShadowParams {
     /// Radius in pixels of the window in which a shadow candidate's texture is read; default
     /// 2 (5×5). 0: no texture evidence, the colour test alone decides (see the module docs).
     pub texture_radius: u8,
-    /// Step of the brightness distortion `α`, percent, between neighbouring candidates that
-    /// separates two surfaces (a link beside its shadow); default 12.
+    /// Largest difference of brightness distortion `α` (percent) between a window's centre
+    /// and the candidates read with it (one surface); default 12.
     pub surface_step_percent: u16,
+    /// Half-width of the band of `α` around the frame's shadow brightness that a shadow
+    /// surface lies in, percent, at least (three times the readings' interquartile range,
+    /// up to twice this); default 4.
+    pub shadow_band_percent: u16,
+    /// Passes that add a shadow's blended edge: candidates brighter than the shadow between
+    /// a shadow pixel and the lit background; default 2.
+    pub penumbra_passes: u8,
     /// The test on obstacle images too; default true. Off, an obstacle's cast shadow is
     /// obstacle: the conservative side for an obstacle that is a darker copy of the floor's
     /// texture (see the failure mode), which the test would erase from its mask, at the price of refusing
@@ -151,6 +167,8 @@ impl Default for ShadowParams {
             outline_passes: 2,
             texture_radius: 2,
             surface_step_percent: 12,
+            shadow_band_percent: 4,
+            penumbra_passes: 2,
             obstacles: true,
         }
     }
@@ -203,12 +221,18 @@ pub(crate) struct ShadowScratch {
     alpha: Vec<f32>,
     /// Per pixel: the candidate's texture evidence.
     evidence: Vec<Evidence>,
-    /// Per pixel: the candidate's surface (component) index, `u32::MAX` before labelling.
-    surface: Vec<u32>,
-    /// Pixels of the surface being labelled.
+    /// Per pixel: not a candidate, in the shadow's band (unseen, seen) or shadow.
+    state: Vec<u8>,
+    /// Per pixel: visited by the labelling of `α`-continuous surfaces.
+    seen: Vec<bool>,
+    /// Pixels of the surface being labelled, to visit.
     stack: Vec<usize>,
     /// Pixels of the surface being labelled, in visiting order.
     members: Vec<usize>,
+    /// `α` of the windows that read shadow.
+    readings: Vec<f32>,
+    /// Pixels a penumbra pass adds.
+    penumbra: Vec<usize>,
 }
 
 /// What a candidate's window says of the surface under it.
@@ -294,63 +318,76 @@ fn window_evidence(c: &Candidates<'_>, (x, y): (usize, usize), r: usize, step: f
     }
 }
 
-/// Keeps as shadow candidates only the surfaces whose texture says shadow: candidates are
-/// grouped into surfaces (8-connected, `α` continuous within `surface_step_percent`), and a
-/// surface stays a candidate when at least two of its pixels' windows read a shadow and
-/// object readings are fewer than a quarter of those; every other surface is foreground
-/// (a uniform background cannot tell a shadow from an object of its colour, and the safe
-/// side of that doubt is foreground).
+/// Keeps as shadow candidates only what the frame's texture shows to be shadow (see the
+/// [module docs](self)); every other candidate is foreground, and all of them are when no
+/// window reads shadow.
 fn keep_textured_shadows(
     img: &[u8],
     bg: &[u8],
     (w, h, wpr): (usize, usize, usize),
     threshold: u16,
     params: &ShadowParams,
+    words: &[u64],
     scratch: &mut ShadowScratch,
 ) {
-    let ShadowScratch { candidates, alpha, evidence, surface, stack, members, .. } = scratch;
+    let ShadowScratch { candidates, alpha, evidence, state, seen, stack, members, readings, penumbra, .. } = scratch;
     let r = usize::from(params.texture_radius);
+    let step = f32::from(params.surface_step_percent) / 100.0;
     alpha.clear();
     alpha.resize(w * h, 0.0);
     evidence.clear();
     evidence.resize(w * h, Evidence::None);
-    surface.clear();
-    surface.resize(w * h, u32::MAX);
-    let is_candidate = |candidates: &[u64], x: usize, y: usize| candidates[y * wpr + x / 64] >> (x % 64) & 1 == 1;
-    let step = f32::from(params.surface_step_percent) / 100.0;
-    for (i, &word) in candidates.iter().enumerate() {
+    let set_bits = |word: u64, i: usize| {
         let (y, wi) = (i / wpr, i % wpr);
-        let mut bits = word;
-        while bits != 0 {
-            let bit = bits.trailing_zeros();
-            bits &= bits - 1;
-            let x = wi * 64 + bit as usize;
-            let p = 3 * (y * w + x);
-            let (Some(px), Some(b)) = (img.get(p..p + 3), bg.get(p..p + 3)) else {
+        std::iter::successors((word != 0).then_some(word), |&b| {
+            let b = b & (b - 1);
+            (b != 0).then_some(b)
+        })
+        .map(move |b| y * w + wi * 64 + b.trailing_zeros() as usize)
+    };
+    for (i, &word) in candidates.iter().enumerate() {
+        for p in set_bits(word, i) {
+            let (Some(px), Some(b)) = (img.get(3 * p..3 * p + 3), bg.get(3 * p..3 * p + 3)) else {
                 continue;
             };
             let dot = |a: &[u8], c: &[u8]| -> f64 { (0..3).map(|k| f64::from(a[k]) * f64::from(c[k])).sum() };
             let bb = dot(b, b);
-            alpha[y * w + x] = if bb > 0.0 { (dot(px, b) / bb) as f32 } else { 0.0 };
+            alpha[p] = if bb > 0.0 { (dot(px, b) / bb) as f32 } else { 0.0 };
         }
     }
     let view = Candidates { img, bg, words: candidates, alpha, w, h, wpr };
+    readings.clear();
     for (i, &word) in candidates.iter().enumerate() {
-        let (y, wi) = (i / wpr, i % wpr);
-        let mut bits = word;
-        while bits != 0 {
-            let bit = bits.trailing_zeros();
-            bits &= bits - 1;
-            let x = wi * 64 + bit as usize;
-            evidence[y * w + x] = window_evidence(&view, (x, y), r, step, threshold);
+        for p in set_bits(word, i) {
+            evidence[p] = window_evidence(&view, (p % w, p / w), r, step, threshold);
+            if evidence[p] == Evidence::Shadow {
+                readings.push(alpha[p]);
+            }
         }
     }
-    let mut next = 0u32;
+    if readings.is_empty() {
+        candidates.iter_mut().for_each(|c| *c = 0);
+        return;
+    }
+    readings.sort_by(f32::total_cmp);
+    let n = readings.len();
+    let shadow_alpha = readings[n / 2];
+    let band_min = f32::from(params.shadow_band_percent) / 100.0;
+    let band = (3.0 * (readings[3 * n / 4] - readings[n / 4])).clamp(band_min, 2.0 * band_min);
+    let is_set = |v: &[u64], p: usize| v[p / w * wpr + (p % w) / 64] >> (p % w % 64) & 1 == 1;
+    // 0: not a candidate; 1: in the band; 2: in the band, seen; 3: shadow.
+    state.clear();
+    state.extend((0..w * h).map(|p| u8::from(is_set(candidates, p) && (alpha[p] - shadow_alpha).abs() <= band)));
+    let neighbours = move |p: usize| {
+        let (x, y) = (p % w, p / w);
+        (y.saturating_sub(1)..(y + 2).min(h))
+            .flat_map(move |qy| (x.saturating_sub(1)..(x + 2).min(w)).map(move |qx| qy * w + qx))
+    };
     for start in 0..w * h {
-        if surface[start] != u32::MAX || !is_candidate(candidates, start % w, start / w) {
+        if state[start] != 1 {
             continue;
         }
-        surface[start] = next;
+        state[start] = 2;
         stack.clear();
         members.clear();
         stack.push(start);
@@ -362,24 +399,78 @@ fn keep_textured_shadows(
                 Evidence::Object => object += 1,
                 Evidence::None => {}
             }
-            let (x, y) = (p % w, p / w);
-            for qy in y.saturating_sub(1)..(y + 2).min(h) {
-                for qx in x.saturating_sub(1)..(x + 2).min(w) {
-                    let q = qy * w + qx;
-                    if surface[q] == u32::MAX && is_candidate(candidates, qx, qy) && (alpha[q] - alpha[p]).abs() <= step
-                    {
-                        surface[q] = next;
-                        stack.push(q);
-                    }
+            for q in neighbours(p) {
+                if state[q] == 1 {
+                    state[q] = 2;
+                    stack.push(q);
                 }
             }
         }
-        next = next.wrapping_add(1);
-        if shadow < 2 || 4 * object >= shadow {
+        if shadow >= 1 && 4 * object < shadow {
             for &p in members.iter() {
-                let (x, y) = (p % w, p / w);
-                candidates[y * wpr + x / 64] &= !(1u64 << (x % 64));
+                state[p] = 3;
             }
+        }
+    }
+    // Surfaces of `α` continuous within `surface_step_percent` (the band's surfaces and the
+    // candidates that continue them) read as shadow by at least two windows, with object
+    // readings fewer than a quarter of those, are shadow too.
+    seen.clear();
+    seen.resize(w * h, false);
+    for start in 0..w * h {
+        if seen[start] || !is_set(candidates, start) {
+            continue;
+        }
+        seen[start] = true;
+        stack.clear();
+        members.clear();
+        stack.push(start);
+        let (mut shadow, mut object) = (0usize, 0usize);
+        while let Some(p) = stack.pop() {
+            members.push(p);
+            match evidence[p] {
+                Evidence::Shadow => shadow += 1,
+                Evidence::Object => object += 1,
+                Evidence::None => {}
+            }
+            for q in neighbours(p) {
+                if !seen[q] && is_set(candidates, q) && (alpha[q] - alpha[p]).abs() <= step {
+                    seen[q] = true;
+                    stack.push(q);
+                }
+            }
+        }
+        if shadow >= 2 && 4 * object < shadow {
+            for &p in members.iter() {
+                state[p] = 3;
+            }
+        }
+    }
+    for _ in 0..params.penumbra_passes {
+        penumbra.clear();
+        for p in 0..w * h {
+            if state[p] == 3 || !is_set(candidates, p) {
+                continue;
+            }
+            let shadow_neighbours = neighbours(p).filter(|&q| state[q] == 3).count();
+            // A blend of the shadow and the lit floor, a noisy pixel inside the shadow, or
+            // one whose brightness continues a shadow neighbour's.
+            let edge = shadow_neighbours > 0 && alpha[p] > shadow_alpha && neighbours(p).any(|q| !is_set(words, q));
+            let continues = neighbours(p).any(|q| state[q] == 3 && (alpha[q] - alpha[p]).abs() <= band);
+            if edge || continues || shadow_neighbours >= 5 {
+                penumbra.push(p);
+            }
+        }
+        if penumbra.is_empty() {
+            break;
+        }
+        for &p in penumbra.iter() {
+            state[p] = 3;
+        }
+    }
+    for (p, &s) in state.iter().enumerate() {
+        if s != 3 {
+            candidates[p / w * wpr + (p % w) / 64] &= !(1u64 << (p % w % 64));
         }
     }
 }
@@ -430,7 +521,7 @@ pub(crate) fn suppress(
         return;
     }
     if params.texture_radius > 0 {
-        keep_textured_shadows(img, bg, (w, h, wpr), threshold, params, scratch);
+        keep_textured_shadows(img, bg, (w, h, wpr), threshold, params, words, scratch);
     }
     let ShadowScratch { candidates, outline, .. } = scratch;
     let rgb = |raw: &[u8], x: usize, y: usize| -> Option<[f64; 3]> {
@@ -874,10 +965,8 @@ mod tests {
             assert!(off.robot_iou_off_shadow >= 0.9, "{setting:?} {off:?}");
             // With it (the default) the shadow is background, the robot is kept, and a
             // shadow-only change of the scene adds no foreground.
-            // (Pieces of shadow inside one tile, or cut off by a blended outline, have no
-            // texture to read and stay foreground: the safe side, up to 5 % at JPEG
-            // quality 75, whose threshold hides the checker's faint texture in the shadow.)
-            let bound = if setting.1 == Some(75) { 0.05 } else { 0.02 };
+            // (Pieces of shadow that carry no texture stay foreground: the safe side.)
+            let bound = 0.02;
             assert!(on.shadow_fg <= bound && on.obstacle_shadow_fg <= bound, "{setting:?} {on:?}");
             assert!(on.robot_iou >= 0.9 && on.obstacle_iou >= 0.9, "{setting:?} {on:?}");
             assert!(on.shadow_only_fg <= 0.005, "{setting:?} {on:?}");
@@ -919,14 +1008,13 @@ mod tests {
     fn tinted_shadow_is_background() {
         // Shadows lit by bluish ambient light: 55 % of the lit colour, blue 8 % stronger
         // than red; the brightness-proportional tolerance absorbs the hue shift (the
-        // outline band where the shadow meets the robot is a little wider: up to 5 % at
-        // JPEG quality 75).
+        // outline band where the shadow meets the robot is a little wider: up to 3 %).
         let bluish = |rgb: [u8; 3]| scaled(rgb, [0.53, 0.55, 0.57]);
         for setting in SETTINGS {
             let on = worst(setting, &bluish, ShadowParams::default());
             report("bluish", setting, &on);
-            assert!(on.shadow_fg <= 0.05 && on.shadow_only_fg <= 0.005, "{setting:?} {on:?}");
-            assert!(on.robot_iou >= 0.88, "{setting:?} {on:?}");
+            assert!(on.shadow_fg <= 0.03 && on.shadow_only_fg <= 0.005, "{setting:?} {on:?}");
+            assert!(on.robot_iou >= 0.9, "{setting:?} {on:?}");
         }
     }
 
@@ -989,12 +1077,13 @@ mod tests {
                 if k <= 0.3 {
                     assert!(r >= 0.9, "{setting:?} k {k}: {r}");
                 }
-                if (0.45..=0.85).contains(&k) {
-                    // The documented failure: an exact darker version of the floor within
-                    // [min_brightness, 1) is background but for its outline.
+                let off = recall_of(setting, ShadowParams::off(), &[], &exact(k), &grey);
+                if (0.45..=0.7).contains(&k) {
+                    // The documented failure: an exact darker copy of the floor's texture
+                    // within [min_brightness, 1) is a shadow by colour and by texture, and
+                    // is background but for its outline.
                     assert!(r < 0.5, "{setting:?} k {k}: {r}");
                 }
-                let off = recall_of(setting, ShadowParams::off(), &[], &exact(k), &grey);
                 line += &format!(" (off {off:.2})");
                 if k <= 0.7 {
                     // Without the test the link is found (at 0.85 the floor's contrast is
