@@ -221,9 +221,9 @@ pub(crate) struct ShadowScratch {
     alpha: Vec<f32>,
     /// Per pixel: the candidate's texture evidence.
     evidence: Vec<Evidence>,
-    /// Per pixel: not a candidate, in the shadow's band (unseen, seen) or shadow.
-    state: Vec<u8>,
-    /// Per pixel: visited by the labelling of `α`-continuous surfaces.
+    /// Per pixel: the candidate is shadow.
+    shadow: Vec<bool>,
+    /// Per pixel: visited by the labelling of surfaces.
     seen: Vec<bool>,
     /// Pixels of the surface being labelled, to visit.
     stack: Vec<usize>,
@@ -318,6 +318,10 @@ fn window_evidence(c: &Candidates<'_>, (x, y): (usize, usize), r: usize, step: f
     }
 }
 
+/// Whether two neighbouring pixels (the same pixel: whether it starts a surface) belong to
+/// one surface.
+type Joins<'a> = dyn Fn(usize, usize) -> bool + 'a;
+
 /// Keeps as shadow candidates only what the frame's texture shows to be shadow (see the
 /// [module docs](self)); every other candidate is foreground, and all of them are when no
 /// window reads shadow.
@@ -330,7 +334,7 @@ fn keep_textured_shadows(
     words: &[u64],
     scratch: &mut ShadowScratch,
 ) {
-    let ShadowScratch { candidates, alpha, evidence, state, seen, stack, members, readings, penumbra, .. } = scratch;
+    let ShadowScratch { candidates, alpha, evidence, shadow, seen, stack, members, readings, penumbra, .. } = scratch;
     let r = usize::from(params.texture_radius);
     let step = f32::from(params.surface_step_percent) / 100.0;
     alpha.clear();
@@ -375,88 +379,64 @@ fn keep_textured_shadows(
     let band_min = f32::from(params.shadow_band_percent) / 100.0;
     let band = (3.0 * (readings[3 * n / 4] - readings[n / 4])).clamp(band_min, 2.0 * band_min);
     let is_set = |v: &[u64], p: usize| v[p / w * wpr + (p % w) / 64] >> (p % w % 64) & 1 == 1;
-    // 0: not a candidate; 1: in the band; 2: in the band, seen; 3: shadow.
-    state.clear();
-    state.extend((0..w * h).map(|p| u8::from(is_set(candidates, p) && (alpha[p] - shadow_alpha).abs() <= band)));
     let neighbours = move |p: usize| {
         let (x, y) = (p % w, p / w);
         (y.saturating_sub(1)..(y + 2).min(h))
             .flat_map(move |qy| (x.saturating_sub(1)..(x + 2).min(w)).map(move |qx| qy * w + qx))
     };
-    for start in 0..w * h {
-        if state[start] != 1 {
-            continue;
-        }
-        state[start] = 2;
-        stack.clear();
-        members.clear();
-        stack.push(start);
-        let (mut shadow, mut object) = (0usize, 0usize);
-        while let Some(p) = stack.pop() {
-            members.push(p);
-            match evidence[p] {
-                Evidence::Shadow => shadow += 1,
-                Evidence::Object => object += 1,
-                Evidence::None => {}
+    shadow.clear();
+    shadow.resize(w * h, false);
+    // Surfaces within the band around the shadow's brightness with one shadow reading, and
+    // surfaces of `α` continuous within `surface_step_percent` with two.
+    let in_band = |p: usize| is_set(candidates, p) && (alpha[p] - shadow_alpha).abs() <= band;
+    let surfaces: [(&Joins<'_>, usize); 2] = [
+        (&|p, q| in_band(p) && in_band(q), 1),
+        (&|p, q| is_set(candidates, p) && is_set(candidates, q) && (alpha[q] - alpha[p]).abs() <= step, 2),
+    ];
+    for (joins, min_readings) in surfaces {
+        seen.clear();
+        seen.resize(w * h, false);
+        for start in 0..w * h {
+            if seen[start] || !joins(start, start) {
+                continue;
             }
-            for q in neighbours(p) {
-                if state[q] == 1 {
-                    state[q] = 2;
-                    stack.push(q);
+            seen[start] = true;
+            stack.clear();
+            members.clear();
+            stack.push(start);
+            let (mut shadow_readings, mut object_readings) = (0usize, 0usize);
+            while let Some(p) = stack.pop() {
+                members.push(p);
+                match evidence[p] {
+                    Evidence::Shadow => shadow_readings += 1,
+                    Evidence::Object => object_readings += 1,
+                    Evidence::None => {}
+                }
+                for q in neighbours(p) {
+                    if !seen[q] && joins(p, q) {
+                        seen[q] = true;
+                        stack.push(q);
+                    }
                 }
             }
-        }
-        if shadow >= 1 && 4 * object < shadow {
-            for &p in members.iter() {
-                state[p] = 3;
-            }
-        }
-    }
-    // Surfaces of `α` continuous within `surface_step_percent` (the band's surfaces and the
-    // candidates that continue them) read as shadow by at least two windows, with object
-    // readings fewer than a quarter of those, are shadow too.
-    seen.clear();
-    seen.resize(w * h, false);
-    for start in 0..w * h {
-        if seen[start] || !is_set(candidates, start) {
-            continue;
-        }
-        seen[start] = true;
-        stack.clear();
-        members.clear();
-        stack.push(start);
-        let (mut shadow, mut object) = (0usize, 0usize);
-        while let Some(p) = stack.pop() {
-            members.push(p);
-            match evidence[p] {
-                Evidence::Shadow => shadow += 1,
-                Evidence::Object => object += 1,
-                Evidence::None => {}
-            }
-            for q in neighbours(p) {
-                if !seen[q] && is_set(candidates, q) && (alpha[q] - alpha[p]).abs() <= step {
-                    seen[q] = true;
-                    stack.push(q);
+            if shadow_readings >= min_readings && 4 * object_readings < shadow_readings {
+                for &p in members.iter() {
+                    shadow[p] = true;
                 }
-            }
-        }
-        if shadow >= 2 && 4 * object < shadow {
-            for &p in members.iter() {
-                state[p] = 3;
             }
         }
     }
     for _ in 0..params.penumbra_passes {
         penumbra.clear();
         for p in 0..w * h {
-            if state[p] == 3 || !is_set(candidates, p) {
+            if shadow[p] || !is_set(candidates, p) {
                 continue;
             }
-            let shadow_neighbours = neighbours(p).filter(|&q| state[q] == 3).count();
+            let shadow_neighbours = neighbours(p).filter(|&q| shadow[q]).count();
             // A blend of the shadow and the lit floor, a noisy pixel inside the shadow, or
             // one whose brightness continues a shadow neighbour's.
             let edge = shadow_neighbours > 0 && alpha[p] > shadow_alpha && neighbours(p).any(|q| !is_set(words, q));
-            let continues = neighbours(p).any(|q| state[q] == 3 && (alpha[q] - alpha[p]).abs() <= band);
+            let continues = neighbours(p).any(|q| shadow[q] && (alpha[q] - alpha[p]).abs() <= band);
             if edge || continues || shadow_neighbours >= 5 {
                 penumbra.push(p);
             }
@@ -465,11 +445,11 @@ fn keep_textured_shadows(
             break;
         }
         for &p in penumbra.iter() {
-            state[p] = 3;
+            shadow[p] = true;
         }
     }
-    for (p, &s) in state.iter().enumerate() {
-        if s != 3 {
+    for (p, &s) in shadow.iter().enumerate() {
+        if !s {
             candidates[p / w * wpr + (p % w) / 64] &= !(1u64 << (p % w % 64));
         }
     }
