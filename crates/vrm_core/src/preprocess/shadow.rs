@@ -86,8 +86,7 @@
 //! can only refuse poses, never let the planner through an obstacle or lose a link. On
 //! the tests' checker scene a neutral grey link of any level from 40 to 160 over the white
 //! and light-blue floor is found whole (by colour alone, levels 90–160 lose up to 99 % of
-//! it), and 0–5 % of the shadow stays foreground (the most at JPEG quality 75, whose
-//! threshold hides the checker's faint texture in the shadow).
+//! it), and at most 2 % of the shadow stays foreground (3 % of a bluish-tinted one).
 //!
 //! # Failure mode
 //! An object that is exactly a darker copy of the texture behind it (a translucent
@@ -247,6 +246,11 @@ enum Evidence {
     Object,
 }
 
+/// Pixel `(x, y)` of a mask in words (rows of `wpr` words).
+fn bit(words: &[u64], wpr: usize, x: usize, y: usize) -> bool {
+    words[y * wpr + x / 64] >> (x % 64) & 1 == 1
+}
+
 /// The pixels, image geometry and candidates [`window_evidence`] reads.
 struct Candidates<'a> {
     img: &'a [u8],
@@ -260,7 +264,7 @@ struct Candidates<'a> {
 
 impl Candidates<'_> {
     fn contains(&self, x: usize, y: usize) -> bool {
-        self.words[y * self.wpr + x / 64] >> (x % 64) & 1 == 1
+        bit(self.words, self.wpr, x, y)
     }
 }
 
@@ -378,7 +382,7 @@ fn keep_textured_shadows(
     let shadow_alpha = readings[n / 2];
     let band_min = f32::from(params.shadow_band_percent) / 100.0;
     let band = (3.0 * (readings[3 * n / 4] - readings[n / 4])).clamp(band_min, 2.0 * band_min);
-    let is_set = |v: &[u64], p: usize| v[p / w * wpr + (p % w) / 64] >> (p % w % 64) & 1 == 1;
+    let is_set = |v: &[u64], p: usize| bit(v, wpr, p % w, p / w);
     let neighbours = move |p: usize| {
         let (x, y) = (p % w, p / w);
         (y.saturating_sub(1)..(y + 2).min(h))
