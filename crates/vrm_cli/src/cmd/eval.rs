@@ -278,7 +278,8 @@ struct Report {
     dof: usize,
     /// The scree behind `estimated_dof` (local-PCA residual variance for d = 1, 2, ...; the
     /// rule is the smallest d below 0.11), the scree's elbow, and Levina–Bickel's
-    /// maximum-likelihood dimension: the estimators item 3 of issue 12 compares.
+    /// maximum-likelihood dimension: the three estimators compared in docs/results.md
+    /// ("The DOF estimate across robots, camera formats and densities").
     residual_variance: Vec<f64>,
     dof_elbow: Option<usize>,
     dof_mle: Option<f64>,

@@ -93,9 +93,9 @@ pub struct BuildOptions {
     /// link's motion drowns under the blur and its dimension is lost (0.16 reads 2 on the
     /// planar 3-link arm's 640×480 cameras at 20,000 nodes, where the neighbours' outlines
     /// are 0.0065 of the view apart: 25 shifts), which is what the cap prevents. Measured
-    /// on every scenario and camera format of issue 12 at 3,000 and 20,000 nodes in
-    /// docs/results.md ("The DOF estimate"). (Until issue 12 the scree was taken on 5×5
-    /// area averages: a three-camera arm read 4 DOF at 3,000 nodes.) The roadmap's
+    /// on every simulated scenario and camera format at 3,000 and 20,000 nodes in
+    /// docs/results.md ("The DOF estimate"). (A scree of 5×5 area averages instead of
+    /// blurs read 4 DOF for a three-camera arm at 3,000 nodes.) The roadmap's
     /// neighbourhoods stay those of the metric.
     pub dimension_blurs: Vec<f64>,
     /// A blur of [`Self::dimension_blurs`] wider than this many times the roadmap's
@@ -152,7 +152,7 @@ pub struct BuildReport {
 pub const RECALL_SAMPLE: usize = 200;
 
 /// The default of [`BuildOptions::dimension_blur_cap`]: calibrated on the simulated
-/// scenarios and camera formats of issue 12 (docs/results.md, "The DOF estimate").
+/// scenarios and camera formats (docs/results.md, "The DOF estimate").
 pub const DEFAULT_DIMENSION_BLUR_CAP: f64 = 22.0;
 
 /// Accumulates preprocessed frame sets, then builds the [`Roadmap`].
