@@ -5,9 +5,8 @@
 //! around every edge the robot makes, the quantised DCT coefficients ring, and at low
 //! quality that ringing passes the default foreground threshold (a max-channel difference
 //! of 20). The masks then grow by a halo, obstacles grow the same way, and free poses are
-//! called colliding (at quality 75 and 128×96, 21 % of the free planar-arm nodes; see
-//! issue 12's evaluation). The threshold of such a camera is raised above the codec's own
-//! error instead:
+//! called colliding (how many: docs/performance.md, "Foreground halo of JPEG cameras").
+//! The threshold of such a camera is raised above the codec's own error instead:
 //!
 //! - the error is modelled as a uniform quantisation error on each of the 64 luminance
 //!   coefficients of a block (variance `step² / 12`, the steps of the IJG tables at the

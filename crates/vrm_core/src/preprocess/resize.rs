@@ -28,21 +28,19 @@
 //! preprocessor caches per thread with its output and row buffers: no allocation per
 //! view); [`resize_area`] makes them per call.
 //!
-//! Measured (`cargo bench -p vrm_core --bench ingest`, `resize`, thread CPU time, best of
-//! 3, on the 2-core machine at load 6–7): 96×96 → 100×100 takes 36 µs per image, the f64
-//! kernel this replaced 94 µs. Integer factors (the native working sizes: 640×480 → 128×96)
+//! The integer kernel is faster than an f64 one (`cargo bench -p vrm_core --bench ingest`,
+//! stage `resize`; figures in docs/performance.md, "Area resize: integer against
+//! floating-point kernel"). Integer factors (the native working sizes: 640×480 → 128×96)
 //! take plain block sums with the same bytes ([`block_kernel`]).
 //!
 //! # Why not a resize crate
 //! Against `fast_image_resize` 6.2 with its box convolution (`cargo bench -p vrm_core
-//! --bench resize_crates`, session 22, load below 1, µs per image, ours with a reused
-//! [`AreaResizer`] / the crate with a reused `Resizer`): 640×480 → 128×96 103 / 245,
-//! 1280×720 → 128×72 148 / 396, 256×192 → 128×96 22 / 41 — this kernel is 1.8–2.7× faster
-//! on the integer factors and exact, where the crate's fixed-point weights are up to one
-//! level off. For fixed non-integer sizes (96×96 → 100×100: 33 / 28; 128×96 → 100×100:
-//! 45 / 27) the crate is faster but no area average (up to 87 levels off), so it could not
-//! replace this kernel there either. When the working size equals the camera's nothing is
-//! resized at all (the preprocessor borrows the image).
+//! --bench resize_crates`; figures in docs/performance.md, "Area resize against
+//! `fast_image_resize`") this kernel is faster on the integer factors and exact, where the
+//! crate's fixed-point weights are up to one level off. For fixed non-integer sizes the
+//! crate is faster but its box filter is no area average, so it could not replace this
+//! kernel there either. When the working size equals the camera's nothing is resized at
+//! all (the preprocessor borrows the image).
 
 use crate::image::RgbImage;
 use crate::mask::BitMask;
