@@ -1,5 +1,5 @@
-//! Our area resize against the `fast_image_resize` crate (issue 14: keep a hand-written
-//! piece only where a benchmark shows the crate slower in a hot path).
+//! Our area resize against the `fast_image_resize` crate: a hand-written kernel is kept
+//! only where a benchmark shows the crate slower in a hot path.
 //!
 //! For each case (a camera size and the working size the preprocessing gives it), the time
 //! per image of
@@ -13,24 +13,10 @@
 //! between the two outputs (ours is exact to rounding; the crate rounds its fixed-point
 //! weights).
 //!
-//! `cargo bench -p vrm_core --bench resize_crates`
-//!
-//! Session 21, µs per image, ours / crate (largest difference in levels):
-//! - the general integer kernel, load 1: 640x480 → 128x96 446 / 231 (0); 1280x720 → 128x72
-//!   1178 / 321 (1); 256x192 → 128x96 84 / 63 (1); 96x96 → 100x100 47 / 36 (87: the crate's
-//!   box filter is no area average when upsampling); 128x96 → 100x100 62 / 41 (82);
-//! - with the block kernel for integer factors (`Plan::Block`, same bytes as before), load 2:
-//!   640x480 → 128x96 237 / 208; 1280x720 → 128x72 819 / 356; 256x192 → 128x96 57 / 58;
-//!   96x96 → 100x100 45 / 34; 128x96 → 100x100 61 / 38.
-//!
-//! - session 22, the block kernel summing rows in u16 lanes and compiled for AVX2 too,
-//!   load below 1, ours with a reused resizer / ours through resize_area / the crate:
-//!   640x480 → 128x96 103 / 105 / 245; 1280x720 → 128x72 148 / 157 / 396; 256x192 → 128x96
-//!   22 / 32 / 41; 96x96 → 100x100 33 / 41 / 28; 128x96 → 100x100 45 / 42 / 27 (the same
-//!   run's old kernel through resize_area: 148, 356, 42 on the three integer factors).
-//!
-//! So ours is faster (1.8-2.7x) and exact on the native integer factors; the crate is faster
-//! on fixed non-integer sizes but no area average there: vrm keeps its own kernel.
+//! `cargo bench -p vrm_core --bench resize_crates`. The figures are in docs/performance.md
+//! ("Area resize against `fast_image_resize`"): ours is faster and exact on the native
+//! integer factors; the crate is faster on fixed non-integer sizes but no area average
+//! there, so vrm keeps its own kernel.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;

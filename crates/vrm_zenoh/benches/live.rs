@@ -6,22 +6,8 @@
 //!
 //! `cargo bench -p vrm_zenoh --bench live` (the roadmap is cached in the target directory).
 //!
-//! Figures (2-core machine shared with other builds; the load is part of each figure):
-//! - session 18, dev profile (`cargo test --bench live`), load ~8: plan round trip 90.4 ms
-//!   median (86.5 ms of it featurise); ingest 186 frame sets/s (`PlanService::insert` 435 ms
-//!   per call at n ~ 20,000 whatever the batch).
-//! - session 19: this bench was not run in release (its release build did not finish in the
-//!   session). A release probe of the same vrm_core calls at n = 20,000, load 5-7: nearest
-//!   free nodes of a start/goal pair 28-74 ms (median ~40; the old sequential sum 92-151 ms
-//!   on the same roadmap); insertion of 256 frame sets: preprocess 11 ms, prepare (outside
-//!   the write lock) 745 ms, append + checker extension 0.2 ms plus a one-off 160 MB
-//!   reallocation of the feature rows -> ~280 frame sets/s at that load.
-//! - session 21, this bench in the bench profile, quiet machine (load < 1), n = 20,000, 50
-//!   plans, 2,000 frame sets published as fast as the link takes them (0.5 s): plan round
-//!   trip median 24.1 / 32.2 ms (p90 30.0 / 36.4; featurise 21-26 ms of it); ingest 731 /
-//!   718 frame sets/s at the default insert batch and frame-set queue of 1024 (3-5 samples
-//!   dropped under backpressure, counted), against 178 frame sets/s (126 dropped) with the
-//!   old defaults of 64 and 256.
+//! The figures, with the profile and the machine's load of each run, are in
+//! docs/performance.md ("Live service on loopback").
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
 #[path = "../tests/common/mod.rs"]

@@ -13,7 +13,7 @@
 //! estimate ([`estimate_dof`]) is, by [`DofRule`]:
 //! - `Threshold(t)` (default `t = 0.11`): the smallest `d` with `r(d) < t` (0.11 rather
 //!   than a round 0.1: with the roadmap build's blurs capped by the neighbour shift, the
-//!   value that reads every scenario and camera format of issue 12 right at 3,000 and
+//!   value that reads every simulated scenario and camera format right at 3,000 and
 //!   20,000 nodes with the widest margin, docs/results.md "The DOF estimate");
 //! - `Elbow`: the `d` with the largest drop ratio `r(d − 1) / r(d)` (`r(0) = 1`), for
 //!   `d ≤ m − 2` (a neighbourhood of `m` points spans at most `m − 1` dimensions, so
@@ -255,11 +255,12 @@ fn check_shape(features: &FeatureMatrix, graph: &KnnGraph) -> Result<(), Dimensi
 /// as to the scree) and sorted. Points with fewer than 2 neighbours at a positive distance
 /// are skipped; `None` when no point is left.
 ///
-/// On roadmaps of images it is the weaker estimator (issue 12's comparison, in the eval
-/// matrix): on the smoothed images the scree reads it underestimates at a few thousand
-/// nodes (a planar 2-link arm at 800 nodes: 0.9), and on the full images it would
-/// overestimate (7.5 there: the L2 distance of silhouettes grows like the square root of
-/// the motion). The roadmap's DOF is the scree's; this is reported beside it.
+/// On roadmaps of images it is the weaker estimator (the MLE column of docs/results.md,
+/// "The DOF estimate"; docs/performance.md, "Levina–Bickel dimension on roadmaps of
+/// images"): on the smoothed images the scree reads it underestimates at a few thousand
+/// nodes, and on the full images it would overestimate (the L2 distance of silhouettes
+/// grows like the square root of the motion). The roadmap's DOF is the scree's; this is
+/// reported beside it.
 pub fn mle_dimension(
     features: &FeatureMatrix,
     graph: &KnnGraph,

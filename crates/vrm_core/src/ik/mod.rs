@@ -19,10 +19,9 @@
 //! fitted, the joints are the weighted circular mean of the `k` nodes' joints on the
 //! nearest node's branch ([`JointsSource`] says which).
 //!
-//! Measured (issue 12; `vrm ik` on 200 new poses, 3,000 nodes, rp-l2, median of each
-//! pose's largest joint error): crs_a465 8.2° with the weighted mean → 2.2° on the chart,
-//! 41 → 0 poses on the mirrored branch; elbow_3cam (three cameras 640×480, 128×96, 96×96)
-//! 10.7° → 2.2°.
+//! How much the chart gains over the weighted mean, and how many poses the branch choice
+//! keeps off the mirrored branch, is measured in docs/performance.md ("Visual IK: the
+//! local chart against the weighted mean").
 //!
 //! ```
 //! use vrm_core::ik::{chart_joints, circular_mean, lle_weights};
