@@ -111,7 +111,7 @@ fn eval_plan_dimension_blur_cap_decides_which_blurs_count() {
     assert!(err.contains("--dimension-blur-cap"), "{err}");
 }
 
-/// The cameras as a user's recording has them (issue 12): `--resolution` gives the cameras
+/// The cameras as a user's recording has them: `--resolution` gives the cameras
 /// that size (a 4:3 camera is worked at its own 128x96, a 640x480 one at 128x96 too), and
 /// `--jpeg-quality` sends every image through a JPEG encode and decode, which changes what
 /// the masks see (JPEG q75's ringing around the robot and the obstacles shows as foreground:
@@ -142,7 +142,7 @@ fn eval_plan_takes_the_cameras_of_a_users_recording() {
         let median = ik["median_max_error_deg"].as_f64().unwrap();
         assert!(median < 6.0, "{images}: IK median {median}°");
         // Both DOF estimators are reported (800 nodes are too few for either to be right
-        // on every format; the 3,000-node matrix is in issue 12's note).
+        // on every format; the 3,000-node matrix is in docs/results.md, "The DOF estimate").
         assert!(count(r, "estimated_dof") >= 1, "{images}");
         let mle = r["dof_mle"].as_f64().unwrap();
         assert!(mle > 0.0 && mle.is_finite(), "{images}: maximum-likelihood dimension {mle}");
@@ -185,7 +185,7 @@ fn eval_at_20000_nodes_itp_paths_are_collision_free() {
 }
 
 // ---------------------------------------------------------------------------------------
-// The CI-sized evaluation of planar3, scara and crs_a465 (issue 17): the claims each
+// The CI-sized evaluation of planar3, scara and crs_a465: the claims each
 // scenario supports at a size that runs in the test profile in about a minute, every path
 // re-judged by the test's own check of the simulator's geometry.
 
@@ -360,7 +360,7 @@ fn ci_eval(e: &CiEval) -> Value {
     assert_eq!(count(&r, "pairs") as usize, e.pairs);
     assert_eq!(r["joint_limits_declared"], true);
     assert_eq!(count(&r, "missed_collisions"), 0, "{s}: free images are free poses");
-    // Issue 12's DOF claim at this size (the scree at each blur, and the neighbour shift
+    // The DOF claim at this size (the scree at each blur, and the neighbour shift
     // that caps the blurs counted, in the message).
     assert_eq!(
         count(&r, "estimated_dof") as usize,

@@ -205,7 +205,7 @@ fn visual_ik_recovers_the_joints_of_new_images() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Issue 12 on 3-D arms at 3,000 nodes (about 14° between samples on crs_a465): the
+/// On 3-D arms at 3,000 nodes (about 14° between samples on crs_a465): the
 /// estimated DOF is 3, and visual IK's median over new poses of each pose's largest joint
 /// error is at most 4°, on crs_a465 and on elbow_3cam (three cameras: 640×480 worked at
 /// 128×96, 128×96, 96×96). Measured on 200 poses: crs_a465 2.2°, elbow_3cam 2.4° (the nearest nodes'
@@ -216,8 +216,8 @@ fn three_dof_and_visual_ik_within_four_degrees_on_3d_arms_at_3000_nodes() {
     let mut failures = Vec::new();
     for scenario in ["crs_a465", "elbow_3cam"] {
         let (roadmap, summary) = simulated_roadmap(scenario, 3000, 1, dir.path());
-        // Issue 12's DOF claim on these arms at 3,000 nodes (elbow_3cam read 4 when the
-        // scree was taken on 5x5 area averages: r(3) = 0.105; blurred, 0.081).
+        // The DOF claim on these arms at 3,000 nodes (elbow_3cam reads 4 on a scree of 5x5
+        // area averages: r(3) = 0.105; blurred, 0.081).
         let residual = &summary["residual_variance"];
         eprintln!(
             "{scenario}: estimated DOF {} (r(2) {}, r(3) {})",
@@ -270,7 +270,7 @@ fn ik_at_20000_nodes_is_within_two_degrees() {
     assert!(median <= 2.0, "median error {median:.3} > 2 deg");
 }
 
-/// Issue 12's target at 20,000 nodes on the 3-D arms: the median of each new pose's
+/// Visual IK's target at 20,000 nodes on the 3-D arms: the median of each new pose's
 /// largest joint error at most 2°. Minutes (elbow_3cam's 640×480 camera):
 /// `cargo test --release -p vrm_cli --test cli ik_on_3d_arms_at_20000 -- --ignored --nocapture`.
 #[test]

@@ -191,7 +191,7 @@ fn plans_between_the_bundled_queries_pass_only_free_nodes() {
                     (0..joints.len() - 1).filter(|&e| long_way(&sim, &joints[e], &joints[e + 1])).collect();
                 // The start and goal attachments are judged by the images alone; the
                 // query's pose against the attached node's is reported, not asserted: the
-                // cameras cannot always tell the CRS's mirrored branch (issue 12). Measured:
+                // cameras cannot always tell the CRS's mirrored branch. Measured:
                 // (2, 3)'s start (150°, 57°, 50°) attaches to a node at (11°, -50°, -52°),
                 // shoulder and elbow negated, and the straight joint motion between them
                 // collides.

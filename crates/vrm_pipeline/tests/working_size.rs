@@ -1,4 +1,4 @@
-//! Working resolution from the camera (issue 12, item 1), end to end on simulated JPEG
+//! Working resolution from the camera, end to end on simulated JPEG
 //! recordings: each camera at its native size and aspect (long side capped at 128), cameras
 //! of different sizes in one roadmap, images of another size than the roadmap's camera
 //! refused with the camera and both sizes named, and roadmaps written before native sizes
