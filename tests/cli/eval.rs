@@ -161,7 +161,7 @@ fn eval_plan_takes_the_cameras_of_a_users_recording() {
     assert!(err.contains("JPEG quality must be 1-100"), "{err}");
 }
 
-/// The evaluation at the paper's size: 50 random pairs per scenario on 20,000-node
+/// The evaluation at the paper's size: 50 random pairs per scenario on 20,000-node
 /// roadmaps; ITP's returned paths are at least 99 % collision-free by the gold standard.
 /// Slow in a debug build (minutes):
 /// `cargo test --release -p vrm_cli --test cli eval_at_20000 -- --ignored --nocapture`.

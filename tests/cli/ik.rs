@@ -257,7 +257,7 @@ fn queries_from_other_cameras_are_a_clear_error() {
     assert!(err.contains("front") || err.contains("camera"), "{err}");
 }
 
-/// The target at the paper's size: n = 20,000 planar2 nodes, median error ≤ 2°.
+/// Visual IK's target at the paper's size: n = 20,000 planar2 nodes, median error ≤ 2°.
 /// Slow in a debug build: `cargo test --release -p vrm_cli --test cli ik_at_20000 -- --ignored`.
 #[test]
 #[ignore]

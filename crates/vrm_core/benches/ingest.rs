@@ -1,7 +1,7 @@
 //! Preprocessing and projection benchmarks (divan): the per-frame work of `vrm build`.
 //!
 //! Sizes from the environment (small defaults so `cargo bench` stays quick):
-//! - `VRM_BENCH_N` frame sets (default 500; the case is 3000),
+//! - `VRM_BENCH_N` frame sets (default 500; a 3,000-frame-set recording is a realistic case),
 //! - `VRM_BENCH_SIDE` camera side (default 96), `VRM_BENCH_WORK` working side (default 100),
 //! - `VRM_BENCH_RP_DIM` projection dimension (default 2000).
 //!
