@@ -20,7 +20,7 @@
 //!   validity checker, and answers [`PlanQuery`]s and IK from several threads at once,
 //!   while obstacles are updated or nodes inserted; [`PlanState`] is one consistent state.
 //! - [`wire`]: the serde types of requests and answers ([`PlanRequest`],
-//!   [`PlanResponse`], [`IkResult`]): DESIGN.md §4.
+//!   [`PlanResponse`], [`IkResult`]): docs/wire.md.
 //!
 //! # Example
 //!

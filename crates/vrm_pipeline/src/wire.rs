@@ -1,6 +1,6 @@
 //! The wire types: plan requests and responses and IK results, as `vrm plan --json`,
 //! `vrm ik --json` and the live service (zenoh) exchange them. The JSON of
-//! [`PlanResponse`] and [`IkResult`] is DESIGN.md §4 (more fields may be added; these
+//! [`PlanResponse`] and [`IkResult`] is docs/wire.md (more fields may be added; these
 //! keep their names and meaning); a golden test pins each.
 
 use std::collections::BTreeMap;
@@ -33,7 +33,7 @@ pub struct PathNode {
     pub joints: Option<Joints>,
 }
 
-/// The answer to a plan request (DESIGN.md §4).
+/// The answer to a plan request (docs/wire.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlanResponse {
     /// `found`, `no_path`, `start_in_collision`, `goal_in_collision`,
@@ -72,7 +72,7 @@ pub struct Neighbor {
     pub weight: f64,
 }
 
-/// Visual inverse kinematics of one query frame set (DESIGN.md §4).
+/// Visual inverse kinematics of one query frame set (docs/wire.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IkResult {
     /// The query's index in its recording.
@@ -300,7 +300,7 @@ pub fn encode_base64(bytes: &[u8]) -> String {
 
 #[cfg(test)]
 mod tests {
-    //! Golden JSON: the contract of DESIGN.md §4 cannot drift without failing here.
+    //! Golden JSON: the contract of docs/wire.md cannot drift without failing here.
     #![allow(clippy::unwrap_used)]
 
     use super::*;

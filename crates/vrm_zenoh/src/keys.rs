@@ -1,14 +1,15 @@
-//! Every key expression `vrm serve` uses, built in this one module, each with its payload.
+//! Every key expression `vrm serve` uses, built in this one module, each with its payload
+//! (the whole contract, with every JSON field and error reply: docs/wire.md).
 //!
 //! | key expression | direction | payload |
 //! |---|---|---|
 //! | a camera's key (see [`ros2_topic_key`]) | subscribed | one image per sample, in the camera's [`ImagePayloadFormat`] |
 //! | the joint-state key (see [`ros2_topic_key`]) | subscribed | ROS 2 `sensor_msgs/msg/JointState`, CDR with the 4-byte encapsulation header |
 //! | `vrm/<robot>/obstacles/<camera>` ([`Keys::obstacles`]) | subscribed | an image of the scene with the obstacles, in the camera's payload format |
-//! | `vrm/<robot>/plan` ([`Keys::plan`]) | queryable | query payload: a `PlanRequest` as JSON; reply: the `PlanResponse` as JSON (DESIGN.md §4); errors as `reply_err` with a UTF-8 message |
+//! | `vrm/<robot>/plan` ([`Keys::plan`]) | queryable | query payload: a `PlanRequest` as JSON; reply: the `PlanResponse` as JSON (docs/wire.md); errors as `reply_err` with a UTF-8 message |
 //! | `vrm/<robot>/path` ([`Keys::path`]) | published | the `PlanResponse` JSON of every answered plan whose status is `found` |
 //! | `vrm/<robot>/path/joint_trajectory` ([`Keys::joint_trajectory`]) | published | the same path as ROS 2 `trajectory_msgs/msg/JointTrajectory` CDR ([`crate::trajectory`]), when the roadmap has joints |
-//! | `vrm/<robot>/status` ([`Keys::status`]) | published | a [`crate::Status`] as JSON (counts, drops, roadmap size) |
+//! | `vrm/<robot>/status` ([`Keys::status`]) | published; queryable | a [`crate::Status`] as JSON (counts, drops, roadmap size) |
 //! | `vrm/<robot>/alive` ([`Keys::liveliness`]) | liveliness token | none: present while the service runs |
 //!
 //! Camera input comes either from a ROS 2 robot behind `zenoh-bridge-ros2dds` (which routes a
@@ -124,7 +125,7 @@ impl Keys {
         key(format!("vrm/{}/plan", self.robot))
     }
 
-    /// `vrm/<robot>/path`: every found path, as the `PlanResponse` JSON (DESIGN.md §4).
+    /// `vrm/<robot>/path`: every found path, as the `PlanResponse` JSON (docs/wire.md).
     pub fn path(&self) -> Result<KeyExpr<'static>, KeyError> {
         key(format!("vrm/{}/path", self.robot))
     }
@@ -136,7 +137,8 @@ impl Keys {
         key(format!("vrm/{}/path/joint_trajectory", self.robot))
     }
 
-    /// `vrm/<robot>/status`: a [`crate::Status`] JSON, published periodically.
+    /// `vrm/<robot>/status`: a [`crate::Status`] JSON, published periodically and the reply
+    /// to a query on the key.
     pub fn status(&self) -> Result<KeyExpr<'static>, KeyError> {
         key(format!("vrm/{}/status", self.robot))
     }
