@@ -4,7 +4,16 @@
 # the bundled obstacles between two bundled query images, and visual IK.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build -q --locked -p vrm_cli
+# Not quiet: on a fresh clone the first build compiles the whole dependency tree (rerun and
+# zenoh among it) and would otherwise print nothing for many minutes.
+if [ ! -x target/debug/vrm ]; then
+  echo "== cargo build -p vrm_cli: the first build compiles about 580 crates and takes many"
+  echo "   minutes (about 20 on a 2-core machine); later runs reuse target/"
+else
+  echo "== cargo build -p vrm_cli (up to date unless the sources changed)"
+fi
+cargo build --locked -p vrm_cli
+echo
 vrm=target/debug/vrm
 for rec in recordings/crs_a465/roadmap.mcap recordings/crs_a465/obstacles.mcap \
            recordings/crs_a465/queries.mcap recordings/planar2/roadmap.mcap; do
