@@ -50,11 +50,20 @@ pub struct SweepSettings {
     /// jseg: the neighbourhood radius as a multiple of the roadmap's joint spacing
     /// (default 1).
     pub jseg_radius: f64,
+    /// jseg: near an end whose image is known, the neighbourhood as a multiple of the
+    /// distance to that end (default 1.5; 0: the full radius everywhere).
+    pub jseg_end_factor: f64,
 }
 
 impl Default for SweepSettings {
     fn default() -> Self {
-        Self { margin_px: 1, radius_px: None, max_turn_deg: 30.0, jseg_radius: JointSegment::RADIUS_FACTOR }
+        Self {
+            margin_px: 1,
+            radius_px: None,
+            max_turn_deg: 30.0,
+            jseg_radius: JointSegment::RADIUS_FACTOR,
+            jseg_end_factor: JointSegment::END_FACTOR,
+        }
     }
 }
 
@@ -74,10 +83,16 @@ impl SweepSettings {
                 "the jseg radius must be a positive multiple of the joint spacing".into(),
             ));
         }
+        if !(self.jseg_end_factor.is_finite() && self.jseg_end_factor >= 0.0) {
+            return Err(PipelineError::Invalid(
+                "the jseg end factor must be a non-negative multiple of the distance to an end".into(),
+            ));
+        }
         Ok(SweepOptions {
             radius: self.radius_px.unwrap_or_else(|| robot_half_width(roadmap, 200)),
             max_turn: (self.max_turn_deg as f32).to_radians(),
             jseg_radius: self.jseg_radius,
+            jseg_end_factor: self.jseg_end_factor,
             ..SweepOptions::default()
         })
     }
@@ -339,11 +354,27 @@ impl PlanState {
             what: format!("{}: featuring the images", (0..processed.len()).map(name).collect::<Vec<_>>().join(" and ")),
             source,
         })?;
-        let near = self.roadmap.nearest_all(&features, k, |i| self.checker.is_free(i));
+        let free = |i: usize| self.checker.is_free(i);
+        let near = self.roadmap.nearest_all(&features, k, free);
         Ok(poses
             .into_iter()
             .zip(near)
-            .map(|(pose, n)| pose.attach_to(n.iter().map(|x| (x.id as usize, x.dist)).collect()))
+            .zip(&features)
+            .map(|((pose, n), f)| {
+                let mut attach: Vec<(usize, f32)> = n.iter().map(|x| (x.id as usize, x.dist)).collect();
+                // A pose with recorded joints is also offered the nodes nearest in joint
+                // space: where the robot is, which an image metric may place among poses
+                // that look alike but lie elsewhere (a mirror pose, a link hidden in a view).
+                if let Some(q) = &pose.joints {
+                    for i in self.roadmap.nearest_by_joints(q, k, free) {
+                        if !attach.iter().any(|&(j, _)| j == i) {
+                            attach.push((i, self.roadmap.query_distance(f, i)));
+                        }
+                    }
+                }
+                attach.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+                pose.attach_to(attach)
+            })
             .collect())
     }
 

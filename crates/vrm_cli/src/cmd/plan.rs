@@ -95,6 +95,11 @@ pub struct SweepArgs {
     /// refused where the recording is sparse).
     #[arg(long, default_value_t = 1.0)]
     pub jseg_radius: f64,
+    /// jseg: near an end whose image is known (a node, a start or goal with recorded
+    /// joints), the neighbourhood as a multiple of the distance to that end rather than
+    /// the radius (0: the radius everywhere, which refuses more starts beside obstacles).
+    #[arg(long, default_value_t = vrm_core::plan::JointSegment::END_FACTOR)]
+    pub jseg_end_factor: f64,
 }
 
 impl SweepArgs {
@@ -113,6 +118,7 @@ impl SweepArgs {
             radius_px: self.sweep_radius,
             max_turn_deg: self.max_turn_deg,
             jseg_radius: self.jseg_radius,
+            jseg_end_factor: self.jseg_end_factor,
         })
     }
 }

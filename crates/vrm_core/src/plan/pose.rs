@@ -38,8 +38,10 @@ pub struct PoseImage {
     /// `(roadmap node, edge weight)`: the nodes it is attached to, nearest first (empty
     /// until [`attach_to`](Self::attach_to)).
     pub near: Vec<(usize, f32)>,
-    /// The joint positions recorded with the image, if any (planning never needs them;
-    /// an evaluation's ground truth may).
+    /// The joint positions recorded with the image, in the roadmap's joint order (`None`
+    /// when the image has none or they do not name the roadmap's joints): where the robot
+    /// is, for the validators that read joints and for attaching the pose to the nodes
+    /// nearest in joint space.
     pub joints: Option<Vec<f64>>,
 }
 
@@ -81,7 +83,7 @@ impl PoseImage {
             st,
             link_shapes,
             near: Vec::new(),
-            joints: query.joints.as_ref().map(|j| j.positions.clone()),
+            joints: query.joints.as_ref().and_then(|j| in_roadmap_order(roadmap.joint_names(), j)),
         })
     }
 
@@ -97,6 +99,15 @@ impl PoseImage {
     pub fn collides(&self, obstacles: &ObstacleSet) -> bool {
         masks_collide(&self.masks, obstacles)
     }
+}
+
+/// The positions of `state` in the order of `names`; `None` unless `state` names each of
+/// them once, with a position for every name.
+fn in_roadmap_order(names: &[String], state: &crate::JointState) -> Option<Vec<f64>> {
+    if names.is_empty() || state.names.len() != state.positions.len() || state.names.len() != names.len() {
+        return None;
+    }
+    names.iter().map(|n| state.names.iter().position(|m| m == n).map(|i| state.positions[i])).collect()
 }
 
 impl PoseImage {

@@ -522,7 +522,8 @@ fn processed(camera: &str, mask: BitMask, points: Option<Vec<TrackedPoint>>) -> 
 fn pose_images_check_cameras_and_plan_through_their_attachments() {
     // Five nodes on row 0 of a 5x2 image; the obstacle is node 2's pixel.
     let masks: Vec<Vec<BitMask>> = (0..5).map(|i| vec![pixel(5, 2, i, 0)]).collect();
-    let r = roadmap(&masks, line(5), 1);
+    let mut r = roadmap(&masks, line(5), 1);
+    r.with_parts_unchecked(|p| p.joint_names = vec!["j".into()]);
     let camera = r.params().cameras[0].name.clone();
     assert!(matches!(
         PoseImage::new(&r, &processed("elsewhere", pixel(5, 2, 0, 1), None)),
@@ -536,6 +537,13 @@ fn pose_images_check_cameras_and_plan_through_their_attachments() {
     let planner = Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &Lts, mode: Validation::Lazy };
     let start = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 0, 1), None)).unwrap().attach_to(vec![(0, 1.0)]);
     assert_eq!(start.joints.as_deref(), Some(&[0.25][..]));
+    // Joints are kept in the roadmap's order, and only when they name the roadmap's joints.
+    let mut two = processed(&camera, pixel(5, 2, 0, 1), None);
+    two.joints = Some(JointState { names: vec!["b".into(), "a".into()], positions: vec![2.0, 1.0] });
+    let mut r2 = roadmap(&masks, line(5), 1);
+    r2.with_parts_unchecked(|p| p.joint_names = vec!["a".into(), "b".into()]);
+    assert_eq!(PoseImage::new(&r2, &two).unwrap().joints.as_deref(), Some(&[1.0, 2.0][..]));
+    assert_eq!(PoseImage::new(&r, &two).unwrap().joints, None, "joints the roadmap does not have");
     assert!(!start.collides(&o));
     let goal = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 1, 1), None)).unwrap().attach_to(vec![(1, 0.5)]);
     let p = planner.plan_poses(&start, &goal, &mut EdgeCache::new()).unwrap();
@@ -1553,7 +1561,12 @@ fn jseg_sweeps_the_nodes_along_the_joint_segment() {
     let node_at = |q: f64| qs.iter().position(|&x| (x - q).abs() < 1e-9).unwrap();
     let mut out = swept_buffers(&r);
     v.swept(&r, node_at(0.0), node_at(0.4), &mut out).unwrap();
-    // Every pose from 0.0 to 0.4, and the nodes one radius beyond each end.
+    // Every pose from 0.0 to 0.4: near the ends, whose images are known, the neighbourhood
+    // shrinks to the distance from the end, so no node beyond them is taken.
+    assert_eq!(columns(&out[0]), (10..=14).collect::<Vec<_>>());
+    // With the full radius everywhere, the nodes one radius beyond each end too.
+    let full = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP).with_end_factor(0.0);
+    full.swept(&r, node_at(0.0), node_at(0.4), &mut out).unwrap();
     assert_eq!(columns(&out[0]), (9..=15).collect::<Vec<_>>());
     // An obstacle at 0.7 is not crossed by that motion, one at 0.3 is.
     let far = ObstacleSet::for_roadmap(&r, vec![pixel(40, 1, joint_column(0.7), 0)]).unwrap();
@@ -1593,8 +1606,34 @@ fn jseg_judges_a_sparse_spot_from_the_poses_around_it() {
     assert!((v.radius(&r).unwrap() - 0.1).abs() < 1e-9);
     let mut out = swept_buffers(&r);
     v.swept(&r, 4, 7, &mut out).unwrap();
-    // From 0.2 to 0.7: the nodes within a radius of the ends and those beside the gap.
-    assert_eq!(columns(&out[0]), [11, 12, 13, 16, 17, 18]);
+    // From 0.2 to 0.7: the ends and the nodes beside the gap, judged from the larger radius.
+    assert_eq!(columns(&out[0]), [12, 13, 16, 17]);
+}
+
+#[test]
+fn jseg_attaches_a_start_beside_an_obstacle_when_it_moves_away() {
+    // Nodes every 0.1 from -0.5 to 1.0; the obstacle is the robot's pixel at -0.1.
+    let qs: Vec<f64> = (-5..=10).map(|i| f64::from(i) * 0.1).collect();
+    let r = joint_roadmap(&qs);
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(40, 1, joint_column(-0.1), 0)]).unwrap();
+    let node_at = |q: f64| qs.iter().position(|&x| (x - q).abs() < 1e-9).unwrap();
+    let camera = r.params().cameras[0].name.clone();
+    let mut frame = processed(&camera, pixel(40, 1, joint_column(0.0), 0), None);
+    frame.joints = Some(JointState { names: vec!["j".into()], positions: vec![0.0] });
+    let pose = PoseImage::new(&r, &frame).unwrap();
+    assert!(!pose.collides(&o));
+    let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+    // The robot at 0.0 moving to 0.3 never reaches -0.1: attached, although a node one
+    // radius from the start collides.
+    assert!(v.pose_edge_is_safe(&r, &o, &pose, node_at(0.3)).unwrap());
+    let full = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP).with_end_factor(0.0);
+    assert!(!full.pose_edge_is_safe(&r, &o, &pose, node_at(0.3)).unwrap());
+    // Moving to -0.3 passes -0.1: refused.
+    assert!(!v.pose_edge_is_safe(&r, &o, &pose, node_at(-0.3)).unwrap());
+    // Without recorded joints the start is placed at its nearest node, not known exactly:
+    // the full neighbourhood there.
+    let unknown = PoseImage { joints: None, ..pose }.attach_to(vec![(node_at(0.0), 0.0)]);
+    assert!(!v.pose_edge_is_safe(&r, &o, &unknown, node_at(0.3)).unwrap());
 }
 
 #[test]
@@ -1611,7 +1650,7 @@ fn jseg_goes_the_short_way_round_a_joint() {
     let mut out = swept_buffers(&r);
     v.swept(&r, 1, 4, &mut out).unwrap();
     let taken: Vec<u32> = columns(&out[0]).iter().map(|c| c / 4).collect();
-    assert_eq!(taken, [0, 1, 2, 3, 4, 5], "nodes near ±π only");
+    assert_eq!(taken, [1, 2, 3, 4], "the nodes on the way through ±π, none near 0");
 }
 
 #[test]
@@ -1623,4 +1662,15 @@ fn jseg_needs_joints_on_every_node() {
     let err = v.swept(&r, 0, 1, &mut out).unwrap_err().to_string();
     assert!(err.contains("jseg") && err.contains("joint"), "{err}");
     assert!(v.radius(&r).is_none());
+}
+
+#[test]
+fn nearest_by_joints_goes_the_short_way_and_skips_what_is_not_allowed() {
+    let qs = [3.1, -3.1, 0.0, 0.2, 1.0];
+    let r = joint_roadmap(&qs);
+    // From 3.0: 3.1 (0.1 away), then -3.1 (0.18 the short way round), never 0.0.
+    assert_eq!(r.nearest_by_joints(&[3.0], 2, |_| true), [0, 1]);
+    assert_eq!(r.nearest_by_joints(&[0.09], 3, |i| i != 2), [3, 4, 0]);
+    assert!(r.nearest_by_joints(&[0.0, 1.0], 2, |_| true).is_empty(), "not the roadmap's joints");
+    assert!(r.nearest_by_joints(&[f64::NAN], 2, |_| true).is_empty());
 }

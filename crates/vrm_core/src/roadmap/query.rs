@@ -229,6 +229,36 @@ impl Roadmap {
             .collect()
     }
 
+    /// The `k` nodes nearest to the joint positions `joints` (the roadmap's joint order,
+    /// each joint the short way round) among those `allowed` admits, nearest first (ties by
+    /// index); empty when `joints` does not have the roadmap's joints or a node has none.
+    #[must_use]
+    pub fn nearest_by_joints(&self, joints: &[f64], k: usize, allowed: impl Fn(usize) -> bool + Sync) -> Vec<usize> {
+        if joints.len() != self.joint_names.len() || joints.iter().any(|x| !x.is_finite()) {
+            return Vec::new();
+        }
+        let dist: Option<Vec<(f64, usize)>> = (0..self.len())
+            .into_par_iter()
+            .filter(|&i| allowed(i))
+            .map(|i| {
+                let q = self.nodes[i].joints.as_deref().filter(|q| q.len() == joints.len())?;
+                let d2: f64 =
+                    q.iter().zip(joints).map(|(&a, &b)| crate::features::circular_distance(a, b).powi(2)).sum();
+                Some((d2, i))
+            })
+            .collect();
+        let Some(mut dist) = dist else {
+            return Vec::new();
+        };
+        let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        if k < dist.len() {
+            dist.select_nth_unstable_by(k, order);
+            dist.truncate(k);
+        }
+        dist.sort_by(order);
+        dist.into_iter().map(|(_, i)| i).collect()
+    }
+
     /// The metric's distances from each query to node `i`.
     fn query_distances(&self, queries: &[QueryFeatures], i: usize) -> Vec<f32> {
         if matches!(self.metric().form(), FeatureForm::Foregrounds) {

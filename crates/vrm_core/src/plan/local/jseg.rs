@@ -48,18 +48,31 @@ const RADIUS_SAMPLE: usize = 256;
 /// node (`d` the number of joints that move in the recording), so it follows the
 /// roadmap's density. Joints that never move are ignored. Start and goal images use their
 /// recorded joints, else those of the node they are nearest to.
+///
+/// Near an end whose image is known (a node, or a start or goal with recorded joints) the
+/// neighbourhood is [`end_factor`](Self::end_factor) times the distance to that end rather
+/// than the radius: the robot a little way along the segment looks like the end's image,
+/// which is in the sweep, and the poses a radius to the side of the end are not on the
+/// motion. A start beside an obstacle is then attached to the nodes it moves away from the
+/// obstacle to, not refused because a node a radius behind it collides; the balls still
+/// cover the whole segment (each reaches back to the end), so a motion towards the
+/// obstacle takes in the colliding nodes on its way.
 #[derive(Debug, Default)]
 pub struct JointSegment {
     /// The neighbourhood radius as a multiple of the roadmap's joint spacing.
     pub radius_factor: f64,
     /// The distance between consecutive points of the segment, as a multiple of the radius.
     pub step: f64,
+    /// Near an end whose image is known (a node, a pose with recorded joints), the
+    /// neighbourhood radius as a multiple of the distance to that end (0: the full radius
+    /// everywhere).
+    pub end_factor: f64,
     index: OnceLock<Option<JointIndex>>,
 }
 
 impl Clone for JointSegment {
     fn clone(&self) -> Self {
-        Self::new(self.radius_factor, self.step)
+        Self { end_factor: self.end_factor, ..Self::new(self.radius_factor, self.step) }
     }
 }
 
@@ -68,12 +81,20 @@ impl JointSegment {
     pub const RADIUS_FACTOR: f64 = 1.0;
     /// Default [`step`](Self::step).
     pub const STEP: f64 = 0.5;
+    /// Default [`end_factor`](Self::end_factor).
+    pub const END_FACTOR: f64 = 1.5;
 
     /// A validator with the given radius factor and step; its joint index is built from the
     /// roadmap on first use.
     #[must_use]
     pub fn new(radius_factor: f64, step: f64) -> Self {
-        Self { radius_factor, step, index: OnceLock::new() }
+        Self { radius_factor, step, end_factor: Self::END_FACTOR, index: OnceLock::new() }
+    }
+
+    /// This validator with [`end_factor`](Self::end_factor) `factor`.
+    #[must_use]
+    pub fn with_end_factor(self, factor: f64) -> Self {
+        Self { end_factor: factor, ..self }
     }
 
     /// The neighbourhood radius on `roadmap`, radians; `None` when a node has no joints.
@@ -91,7 +112,19 @@ impl JointSegment {
 
     /// ORs into `out` the masks of the nodes along the segment `a → b` (full joint
     /// vectors in the roadmap's joint order); false when a point of it has no node near.
-    fn sweep(&self, roadmap: &Roadmap, index: &JointIndex, a: &[f64], b: &[f64], out: &mut [BitMask]) -> bool {
+    /// `known` says which ends are poses whose own images are already in `out`: near such
+    /// an end the neighbourhood shrinks to [`end_factor`](Self::end_factor) times the
+    /// distance to it (the robot there differs little from the image seen at the end), and
+    /// a point with no node that near is covered by the end's image.
+    fn sweep(
+        &self,
+        roadmap: &Roadmap,
+        index: &JointIndex,
+        a: &[f64],
+        b: &[f64],
+        known: [bool; 2],
+        out: &mut [BitMask],
+    ) -> bool {
         let d = index.dims.len();
         let mut pa = [0.0f64; GRID_MAX_DIMS];
         let mut diff = [0.0f64; GRID_MAX_DIMS];
@@ -107,13 +140,22 @@ impl JointSegment {
             return self.sweep_brute(roadmap, index, a, b, out);
         }
         let spacing = (index.radius * self.step.max(1e-3)).max(1e-9);
-        let steps = (len2.sqrt() / spacing).ceil().max(1.0) as usize;
+        let len = len2.sqrt();
+        let steps = (len / spacing).ceil().max(1.0) as usize;
         for s in 0..=steps {
             let t = s as f64 / steps as f64;
             for k in 0..d {
                 p[k] = wrap(pa[k] + t * diff[k]);
             }
-            if !index.for_each_near(&p[..d], |node| or_node(roadmap, node, out)) {
+            let to_known = [t * len, (1.0 - t) * len]
+                .into_iter()
+                .zip(known)
+                .filter_map(|(dist, k)| k.then_some(dist))
+                .fold(f64::INFINITY, f64::min);
+            let near = self.end_factor * to_known;
+            if self.end_factor > 0.0 && near < index.radius {
+                index.for_each_within(&p[..d], near, &mut |node| or_node(roadmap, node, out));
+            } else if !index.for_each_near(&p[..d], |node| or_node(roadmap, node, out)) {
                 return false;
             }
         }
@@ -182,7 +224,7 @@ impl MotionValidator for JointSegment {
         let (Some(a), Some(b)) = (roadmap.nodes()[u].joints.as_deref(), roadmap.nodes()[v].joints.as_deref()) else {
             return Err(PlanError::Missing { validator: "jseg", what: "joint states on every node" });
         };
-        if !self.sweep(roadmap, index, a, b, out) {
+        if !self.sweep(roadmap, index, a, b, [true, true], out) {
             fill(out);
         }
         Ok(())
@@ -210,7 +252,7 @@ impl MotionValidator for JointSegment {
             check_node(roadmap, pose.near[0].0)?;
             or_node(roadmap, pose.near[0].0, out);
         }
-        if !self.sweep(roadmap, index, a, b, out) {
+        if !self.sweep(roadmap, index, a, b, [recorded.is_some(), true], out) {
             fill(out);
         }
         Ok(())

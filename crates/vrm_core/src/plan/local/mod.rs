@@ -175,6 +175,9 @@ pub struct SweepOptions {
     /// jseg: the neighbourhood radius as a multiple of the roadmap's joint spacing (see
     /// [`JointSegment`]).
     pub jseg_radius: f64,
+    /// jseg: near an end whose image is known, the neighbourhood as a multiple of the
+    /// distance to that end (see [`JointSegment::end_factor`]; 0: the full radius).
+    pub jseg_end_factor: f64,
 }
 
 impl Default for SweepOptions {
@@ -184,6 +187,7 @@ impl Default for SweepOptions {
             jnst_radius: 1.0,
             max_turn: Itp::new(1.0).max_turn,
             jseg_radius: JointSegment::RADIUS_FACTOR,
+            jseg_end_factor: JointSegment::END_FACTOR,
         }
     }
 }
@@ -200,7 +204,9 @@ pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn Moti
         "itp" => Some(Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) })),
         "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
         "vitp" => Some(Box::new(VisualItp::for_sweep(&sweep))),
-        "jseg" => Some(Box::new(JointSegment::new(sweep.jseg_radius, JointSegment::STEP))),
+        "jseg" => Some(Box::new(
+            JointSegment::new(sweep.jseg_radius, JointSegment::STEP).with_end_factor(sweep.jseg_end_factor),
+        )),
         _ => None,
     }
 }
