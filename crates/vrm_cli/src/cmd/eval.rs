@@ -145,6 +145,11 @@ pub struct PlanArgs {
     /// run per pair), for `ompl_benchmark_statistics` and Planner Arena.
     #[arg(long, value_name = "FILE")]
     pub ompl_log: Option<std::path::PathBuf>,
+    /// Also write PNG pictures of the masks into this directory: the first query poses'
+    /// renders beside vrm's foreground against the true robot mask and its cast shadow,
+    /// and the obstacle images beside the obstacle masks against the true obstacles.
+    #[arg(long, value_name = "DIR")]
+    pub mask_pictures: Option<std::path::PathBuf>,
     #[command(flatten)]
     pub rerun: vrm_rerun::RerunOutput,
 }
@@ -309,11 +314,21 @@ struct Report {
     query_poses: usize,
     query_false_collisions: usize,
     query_silhouette_collisions: usize,
+    /// The query poses called colliding by the overlap test at the cameras' resolution
+    /// with one side's masks taken from the truth: vrm's foregrounds against the true
+    /// obstacles, and the true robot against vrm's obstacle masks (neither grown by the
+    /// margin), to tell which masks make the false collisions.
+    query_collisions_true_obstacles: usize,
+    query_collisions_true_robot: usize,
     /// Per camera, the query poses' foreground masks against the true robot masks.
     camera_masks: Vec<masks::CameraMasks>,
     /// Per camera, the obstacle mask's IoU with the true obstacle mask (at the camera's
     /// resolution; the obstacle mask is grown by the sweep margin later, not here).
     obstacle_iou: Vec<f64>,
+    /// Per camera, the fraction of the true obstacle's pixels the obstacle mask covers, and
+    /// the mask's pixels outside the true obstacle as a fraction of the true obstacle's.
+    obstacle_recall: Vec<f64>,
+    obstacle_excess: Vec<f64>,
     grid_cells: Vec<usize>,
     grid_components: usize,
     pairs: usize,
@@ -357,6 +372,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             local_planners: args.local_planners.clone(),
             scenario: args.scenario.clone(),
             ompl_log: None,
+            mask_pictures: args.mask_pictures.as_ref().map(|d| d.join(&f.name)),
             rerun: vrm_rerun::RerunOutput::default(),
             sweep: args.sweep.clone(),
             dimension_blurs: args.dimension_blurs.clone(),
@@ -458,6 +474,20 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         .zip(&true_obstacles)
         .map(|(m, t)| t.obstacle_mask.iou(&masks::resample(m, t.obstacle_mask.width(), t.obstacle_mask.height())))
         .collect();
+    let obstacles_at_camera: Vec<BitMask> = masks
+        .iter()
+        .zip(&true_obstacles)
+        .map(|(m, t)| masks::resample(m, t.obstacle_mask.width(), t.obstacle_mask.height()))
+        .collect();
+    let (obstacle_recall, obstacle_excess): (Vec<f64>, Vec<f64>) = obstacles_at_camera
+        .iter()
+        .zip(&true_obstacles)
+        .map(|(m, t)| {
+            let truth = t.obstacle_mask.count().max(1) as f64;
+            let inside = t.obstacle_mask.intersection_count(m) as f64;
+            (inside / truth, (m.count() as f64 - inside) / truth)
+        })
+        .unzip();
     state.set_obstacle_masks(masks)?;
     timings.insert("obstacles", elapsed_ms(started));
     let roadmap = state.roadmap();
@@ -517,10 +547,38 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let images = state.pose_images(&processed, &names, args.k)?;
     let rendered_views: Vec<Vec<RenderedView>> = rendered.into_iter().map(|f| f.views).collect();
     let camera_masks = masks::compare(&processed, &rendered_views);
+    if let Some(dir) = &args.mask_pictures {
+        masks::write_pictures(dir, 4, &processed, &rendered_views, checker.obstacles().masks(), &true_obstacles)?;
+    }
     // Query poses are free in truth: those called colliding are refused as starts or goals.
     let query_false_collisions = images.iter().filter(|im| im.collides(checker.obstacles())).count();
     let query_silhouette_collisions =
         rendered_views.iter().filter(|views| masks::silhouettes_collide(views, &true_obstacles)).count();
+    let overlap_everywhere = |robot: &[BitMask], obstacles: &[&BitMask]| {
+        !robot.is_empty() && robot.len() == obstacles.len() && robot.iter().zip(obstacles).all(|(r, o)| r.overlaps(o))
+    };
+    let true_obstacle_masks: Vec<&BitMask> = true_obstacles.iter().map(|t| &t.obstacle_mask).collect();
+    let query_collisions_true_obstacles = processed
+        .iter()
+        .zip(&rendered_views)
+        .filter(|(p, views)| {
+            let fg: Vec<BitMask> = p
+                .views
+                .iter()
+                .zip(views.iter())
+                .map(|(v, r)| masks::resample(&v.mask, r.robot_mask.width(), r.robot_mask.height()))
+                .collect();
+            overlap_everywhere(&fg, &true_obstacle_masks)
+        })
+        .count();
+    let vrm_obstacle_masks: Vec<&BitMask> = obstacles_at_camera.iter().collect();
+    let query_collisions_true_robot = rendered_views
+        .iter()
+        .filter(|views| {
+            let robot: Vec<BitMask> = views.iter().map(|r| r.robot_mask.clone()).collect();
+            overlap_everywhere(&robot, &vrm_obstacle_masks)
+        })
+        .count();
     let solvable: Vec<bool> =
         (0..args.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
     timings.insert("queries", elapsed_ms(started));
@@ -588,8 +646,12 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         query_poses: poses.len(),
         query_false_collisions,
         query_silhouette_collisions,
+        query_collisions_true_obstacles,
+        query_collisions_true_robot,
         camera_masks,
         obstacle_iou,
+        obstacle_recall,
+        obstacle_excess,
         grid_cells: grid.dims().to_vec(),
         grid_components: grid.components(),
         pairs: args.pairs,
@@ -761,8 +823,15 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
         r.query_silhouette_collisions
     ))?;
     print_line(&format!(
-        "obstacle masks: IoU with the true obstacle masks {}",
-        r.obstacle_iou.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", ")
+        "  of the starts and goals, colliding with the true obstacles {}, the true robot colliding with vrm's obstacles {}",
+        r.query_collisions_true_obstacles, r.query_collisions_true_robot
+    ))?;
+    let list = |v: &[f64]| v.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", ");
+    print_line(&format!(
+        "obstacle masks: IoU with the true obstacle masks {}; true obstacle covered {}; pixels outside it {} of its area",
+        list(&r.obstacle_iou),
+        list(&r.obstacle_recall),
+        list(&r.obstacle_excess)
     ))?;
     for c in &r.camera_masks {
         print_line(&format!(

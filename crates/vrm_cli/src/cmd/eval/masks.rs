@@ -50,6 +50,73 @@ pub fn compare(processed: &[ProcessedFrameSet], rendered: &[Vec<RenderedView>]) 
         .collect()
 }
 
+/// Colours of the mask pictures ([`write_pictures`]).
+const AGREED: [u8; 3] = [210, 210, 210];
+const SHADOW_CALLED_FOREGROUND: [u8; 3] = [240, 200, 0];
+const FALSE_FOREGROUND: [u8; 3] = [230, 40, 40];
+const MISSED: [u8; 3] = [40, 90, 240];
+const SHADOW: [u8; 3] = [70, 70, 70];
+
+/// One picture of a rendered view beside vrm's mask against the truth, at the camera's
+/// resolution scaled up to at least 320 pixels wide: grey where both say foreground,
+/// blue where vrm misses it, red where vrm calls the background foreground, yellow where
+/// that background is the cast shadow, dark grey for the shadow vrm left out. `truth` is the
+/// true robot (or obstacle) mask, `shadow` the true cast shadow.
+pub fn picture(image: &vrm_core::RgbImage, mask: &BitMask, truth: &BitMask, shadow: &BitMask) -> (u32, u32, Vec<u8>) {
+    let (w, h) = (image.width(), image.height());
+    let fg = resample(mask, w, h);
+    let scale = 320u32.div_ceil(w.max(1)).max(1);
+    let gap = 4 * scale;
+    let (pw, ph) = (2 * w * scale + gap, h * scale);
+    let mut rgb = vec![255u8; (pw * ph * 3) as usize];
+    for y in 0..ph {
+        for x in 0..w * scale {
+            let (sx, sy) = (x / scale, y / scale);
+            let left = image.get(sx, sy).unwrap_or([0, 0, 0]);
+            let right = match (fg.get(sx, sy), truth.get(sx, sy), shadow.get(sx, sy)) {
+                (true, true, _) => AGREED,
+                (false, true, _) => MISSED,
+                (true, false, true) => SHADOW_CALLED_FOREGROUND,
+                (true, false, false) => FALSE_FOREGROUND,
+                (false, false, true) => SHADOW,
+                (false, false, false) => [0, 0, 0],
+            };
+            for (px, c) in [(x, left), (x + w * scale + gap, right)] {
+                let i = 3 * (y * pw + px) as usize;
+                rgb[i..i + 3].copy_from_slice(&c);
+            }
+        }
+    }
+    (pw, ph, rgb)
+}
+
+/// Writes [`picture`]s into `dir`: `query<i>_<camera>.png` for the first `count` query
+/// poses (the robot's mask) and `obstacles_<camera>.png` (the obstacle masks).
+pub fn write_pictures(
+    dir: &std::path::Path,
+    count: usize,
+    processed: &[ProcessedFrameSet],
+    rendered: &[Vec<RenderedView>],
+    obstacle_masks: &[BitMask],
+    obstacles: &[RenderedView],
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+    let write = |name: String, (w, h, rgb): (u32, u32, Vec<u8>)| super::plot::write_png(&dir.join(name), (w, h), &rgb);
+    for (i, (p, views)) in processed.iter().zip(rendered).take(count).enumerate() {
+        for (pv, rv) in p.views.iter().zip(views) {
+            write(
+                format!("query{i}_{}.png", rv.camera),
+                picture(&rv.image, &pv.mask, &rv.robot_mask, &rv.shadow_mask),
+            )?;
+        }
+    }
+    for (m, t) in obstacle_masks.iter().zip(obstacles) {
+        let no_shadow = BitMask::new(t.image.width(), t.image.height());
+        write(format!("obstacles_{}.png", t.camera), picture(&t.image, m, &t.obstacle_mask, &no_shadow))?;
+    }
+    Ok(())
+}
+
 /// Whether the true robot silhouettes overlap the true obstacles in every view: what a
 /// silhouette test with perfect masks calls colliding.
 pub fn silhouettes_collide(robot: &[RenderedView], obstacles: &[RenderedView]) -> bool {
