@@ -313,7 +313,12 @@ fn a_realistic_arm_is_planned_safely_at_the_defaults() {
     assert_eq!(own.collision_free, own.found, "auto's paths collide: pairs {:?}", own.colliding_pairs);
     let solvable = count(&r, "solvable");
     assert!(solvable >= 10, "{r}");
-    assert!(count(auto, "found_solvable") * 10 >= solvable * 6, "auto solves too few: {auto}");
+    assert!(count(auto, "found_solvable") * 10 >= solvable * 9, "auto solves too few: {auto}");
+    // A start or goal the images call free is attached: jseg judges its attachment edges
+    // from where the robot is (its recorded joints), not from the poses around it.
+    for status in ["start_not_attached", "goal_not_attached"] {
+        assert!(auto["statuses"].get(status).is_none(), "auto: {status} on a free start/goal: {auto}");
+    }
     // Starts and goals free in truth are refused no more often than by the true
     // silhouettes (plus one image of slack for the masks' outlines).
     let (refused, limit) = (count(&r, "query_false_collisions"), count(&r, "query_silhouette_collisions"));
