@@ -65,7 +65,7 @@ pub struct JointSegment {
     pub step: f64,
     /// Near an end whose image is known (a node, a pose with recorded joints), the
     /// neighbourhood radius as a multiple of the distance to that end (0: the full radius
-    /// everywhere).
+    /// everywhere, as on roadmaps of more moving joints than the grid index handles).
     pub end_factor: f64,
     index: OnceLock<Option<JointIndex>>,
 }
