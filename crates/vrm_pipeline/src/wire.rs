@@ -182,8 +182,8 @@ pub struct PlanRequest {
     pub start: PoseSpec,
     /// Where it ends.
     pub goal: PoseSpec,
-    /// The local planner (`none`, `lts`, `itp`, `jnst`, `vitp`, or `auto`: the safest the
-    /// roadmap supports); the service's default when absent.
+    /// The local planner (`none`, `lts`, `itp`, `jnst`, `vitp`, `jseg`, or `auto`: the
+    /// safest the roadmap supports); the service's default when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub local_planner: Option<String>,
     /// A deadline, milliseconds from receipt; past it the status is `timeout`.

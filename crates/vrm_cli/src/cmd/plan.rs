@@ -65,7 +65,7 @@ pub struct Args {
     /// Write the path's images (roadmap foregrounds over the background) as an MCAP file.
     #[arg(long)]
     pub out_path: Option<PathBuf>,
-    /// Print the result as one JSON object (DESIGN.md §4).
+    /// Print the result as one JSON object (docs/wire.md).
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
