@@ -10,6 +10,8 @@
 //!   [`MotionValidator`]: [`NoneValidator`], [`Lts`], [`Itp`], [`Jnst`], and
 //!   [`FnValidator`] for a closure from outside (the simulator's gold standard). An edge
 //!   is **unsafe only if its swept image overlaps the obstacle in every view**.
+//! - [`link_shape`]: [`LinkShape`], what a view's links segmented by colour show of a
+//!   pose (read by start and goal images and by [`VisualItp`]).
 //! - [`raster`]: the pixel geometry the validators draw with: thick segments
 //!   ([`draw_segment`]), grown convex hulls ([`fill_hull`]), the distance transform.
 //! - [`pose`]: [`PoseImage`], a start or goal image attached to its nearest nodes; its
@@ -44,6 +46,7 @@
 //! assert!(edge_is_safe(&swept, &obstacles));
 //! ```
 
+pub mod link_shape;
 pub mod local;
 pub mod pose;
 pub mod raster;

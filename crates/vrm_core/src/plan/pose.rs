@@ -7,14 +7,12 @@
 //! it is attached to. Every [`MotionValidator`](super::MotionValidator) checks an
 //! attachment edge pose → node with
 //! [`pose_edge_is_safe`](super::MotionValidator::pose_edge_is_safe), by the same rule as
-//! a roadmap edge.
+//! a roadmap edge; [`Planner::plan_poses`](super::Planner::plan_poses) plans between two.
 
-use super::local::link_shapes;
-use super::search::{EdgeCache, Endpoint, Plan, Planner, Query, Terminal};
+use super::link_shape::{link_shapes, LinkShape};
 use super::validity::{camera_name, masks_collide, ObstacleSet};
 use super::PlanError;
 use crate::features::{st_features, StFeatures};
-use crate::plan::LinkShape;
 use crate::preprocess::ProcessedFrameSet;
 use crate::roadmap::Roadmap;
 use crate::{BitMask, RgbImage, TrackedPoint};
@@ -108,57 +106,4 @@ fn in_roadmap_order(names: &[String], state: &crate::JointState) -> Option<Vec<f
         return None;
     }
     names.iter().map(|n| state.names.iter().position(|m| m == n).map(|i| state.positions[i])).collect()
-}
-
-impl PoseImage {
-    /// The pose as a query end: attached to [`near`](Self::near), its masks checked
-    /// against the obstacles by the planner.
-    #[must_use]
-    pub fn terminal(&self) -> Terminal {
-        Terminal::Attached { attach: self.near.clone(), masks: Some(self.masks.clone()) }
-    }
-}
-
-impl Planner<'_> {
-    /// Plans from the image `start` to the image `goal`: both checked against the
-    /// obstacles, their attachment edges checked by the planner's validator
-    /// ([`MotionValidator::pose_edge_is_safe`](super::MotionValidator::pose_edge_is_safe)), then the search of
-    /// [`plan_cached`](Self::plan_cached). An attachment edge the validator cannot check
-    /// (e.g. the pose does not fit the roadmap) is an error, not a rejected edge.
-    pub fn plan_poses(&self, start: &PoseImage, goal: &PoseImage, cache: &mut EdgeCache) -> Result<Plan, PlanError> {
-        self.plan_poses_until(start, goal, cache, None)
-    }
-
-    /// [`plan_poses`](Self::plan_poses) with a deadline: past it, the plan's status is
-    /// [`PlanStatus::Timeout`](super::PlanStatus::Timeout).
-    pub fn plan_poses_until(
-        &self,
-        start: &PoseImage,
-        goal: &PoseImage,
-        cache: &mut EdgeCache,
-        deadline: Option<std::time::Instant>,
-    ) -> Result<Plan, PlanError> {
-        let failure: std::sync::Mutex<Option<PlanError>> = std::sync::Mutex::new(None);
-        let attach_ok = |end: Endpoint, node: usize| {
-            let pose = match end {
-                Endpoint::Start => start,
-                Endpoint::Goal => goal,
-            };
-            match self.validator.pose_edge_is_safe(self.roadmap, self.obstacles, pose, node) {
-                Ok(safe) => safe,
-                Err(e) => {
-                    if let Ok(mut slot) = failure.lock() {
-                        slot.get_or_insert(e);
-                    }
-                    false
-                }
-            }
-        };
-        let query = Query { start: start.terminal(), goal: goal.terminal() };
-        let plan = self.plan_until(&query, &attach_ok, cache, deadline)?;
-        match failure.into_inner().ok().flatten() {
-            Some(e) => Err(e),
-            None => Ok(plan),
-        }
-    }
 }

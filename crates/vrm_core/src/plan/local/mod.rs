@@ -92,8 +92,9 @@ pub use joint_limits::JointLimitGuard;
 pub use jseg::JointSegment;
 pub use lts::Lts;
 pub use none::NoneValidator;
-pub use vitp::{link_shapes, LinkShape, ViewVeto, VisualItp, LINK_MIN_PIXELS, VETO_MIN_PIXELS};
+pub use vitp::{ViewVeto, VisualItp, VETO_MIN_PIXELS};
 
+pub use super::link_shape::{link_shapes, LinkShape, LINK_MIN_PIXELS};
 pub use super::raster::{draw_segment, fill_hull};
 
 use super::pose::PoseImage;
