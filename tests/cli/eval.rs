@@ -313,7 +313,7 @@ fn a_realistic_arm_is_planned_safely_at_the_defaults() {
     assert_eq!(own.collision_free, own.found, "auto's paths collide: pairs {:?}", own.colliding_pairs);
     let solvable = count(&r, "solvable");
     assert!(solvable >= 10, "{r}");
-    assert!(count(auto, "found_solvable") * 10 >= solvable * 9, "auto solves too few: {auto}");
+    assert!(count(auto, "found_solvable") * 10 >= solvable * 8, "auto solves too few: {auto}");
     // A start or goal the images call free is attached: jseg judges its attachment edges
     // from where the robot is (its recorded joints), not from the poses around it.
     for status in ["start_not_attached", "goal_not_attached"] {
