@@ -17,8 +17,9 @@ use rayon::prelude::*;
 use vrm_core::dimension::{estimate_dof, DofRule, Scree};
 use vrm_core::features::Metric;
 use vrm_core::plan::{
-    check_node, edge_is_safe, safest_validator_name, swept_buffers, validator_by_name, EdgeCache, MotionValidator,
-    ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions, Validation, AUTO_VALIDATOR, VALIDATOR_NAMES,
+    check_node, edge_is_safe, masks_collide, safest_validator_name, swept_buffers, validator_by_name, EdgeCache,
+    MotionValidator, ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions, Validation, AUTO_VALIDATOR,
+    VALIDATOR_NAMES,
 };
 use vrm_core::preprocess::ProcessedFrameSet;
 use vrm_core::roadmap::{BuildOptions, Roadmap};
@@ -469,16 +470,13 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let obstacle_scene = codec.frame_set(simulated::obstacle_scene(&sim))?;
     let masks = state.obstacle_masks(&obstacle_scene, "the scenario's obstacle images")?;
     let true_obstacles = sim.render_obstacles();
-    let obstacle_iou: Vec<f64> = masks
-        .iter()
-        .zip(&true_obstacles)
-        .map(|(m, t)| t.obstacle_mask.iou(&masks::resample(m, t.obstacle_mask.width(), t.obstacle_mask.height())))
-        .collect();
     let obstacles_at_camera: Vec<BitMask> = masks
         .iter()
         .zip(&true_obstacles)
         .map(|(m, t)| masks::resample(m, t.obstacle_mask.width(), t.obstacle_mask.height()))
         .collect();
+    let obstacle_iou: Vec<f64> =
+        obstacles_at_camera.iter().zip(&true_obstacles).map(|(m, t)| t.obstacle_mask.iou(m)).collect();
     let (obstacle_recall, obstacle_excess): (Vec<f64>, Vec<f64>) = obstacles_at_camera
         .iter()
         .zip(&true_obstacles)
@@ -554,10 +552,9 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     let query_false_collisions = images.iter().filter(|im| im.collides(checker.obstacles())).count();
     let query_silhouette_collisions =
         rendered_views.iter().filter(|views| masks::silhouettes_collide(views, &true_obstacles)).count();
-    let overlap_everywhere = |robot: &[BitMask], obstacles: &[&BitMask]| {
-        !robot.is_empty() && robot.len() == obstacles.len() && robot.iter().zip(obstacles).all(|(r, o)| r.overlaps(o))
-    };
-    let true_obstacle_masks: Vec<&BitMask> = true_obstacles.iter().map(|t| &t.obstacle_mask).collect();
+    // The planner's own overlap test, with one side's masks from the truth.
+    let true_obstacle_set = ObstacleSet::from_masks(true_obstacles.iter().map(|t| t.obstacle_mask.clone()).collect());
+    let vrm_obstacle_set = ObstacleSet::from_masks(obstacles_at_camera);
     let query_collisions_true_obstacles = processed
         .iter()
         .zip(&rendered_views)
@@ -568,15 +565,14 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
                 .zip(views.iter())
                 .map(|(v, r)| masks::resample(&v.mask, r.robot_mask.width(), r.robot_mask.height()))
                 .collect();
-            overlap_everywhere(&fg, &true_obstacle_masks)
+            masks_collide(&fg, &true_obstacle_set)
         })
         .count();
-    let vrm_obstacle_masks: Vec<&BitMask> = obstacles_at_camera.iter().collect();
     let query_collisions_true_robot = rendered_views
         .iter()
         .filter(|views| {
             let robot: Vec<BitMask> = views.iter().map(|r| r.robot_mask.clone()).collect();
-            overlap_everywhere(&robot, &vrm_obstacle_masks)
+            masks_collide(&robot, &vrm_obstacle_set)
         })
         .count();
     let solvable: Vec<bool> =
