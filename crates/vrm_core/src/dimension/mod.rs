@@ -42,6 +42,7 @@
 //! assert!(scree.residual[0] < 0.01);
 //! assert_eq!(estimate_dof(&scree, DofRule::default()), 1);
 //! ```
+#![allow(unsafe_code)]
 
 mod eigen;
 
@@ -125,11 +126,53 @@ pub fn local_pca_scree(
     options: &ScreeOptions,
 ) -> Result<Scree, DimensionError> {
     check_shape(features, graph)?;
-    let sample = sample_points(features.n, options);
+    scree_of_rows(features.dim, &|i| features.row(i), graph, options)
+}
+
+/// [`local_pca_scree`] on rows given in place of a matrix: `row(i)` is node `i`'s vector
+/// (`dim` values) for every point [`points_read`] names; no other row is asked for.
+pub fn local_pca_scree_of<'a>(
+    dim: usize,
+    row: &(dyn Fn(usize) -> Option<&'a [f32]> + Sync),
+    graph: &KnnGraph,
+    options: &ScreeOptions,
+) -> Result<Scree, DimensionError> {
+    check_rows(dim, row, graph, options, false)?;
+    scree_of_rows(dim, &|i| row(i).unwrap_or_default(), graph, options)
+}
+
+/// Checks that `row` gives every point [`points_read`] names a row of `dim` values (and
+/// only finite ones when `finite`).
+fn check_rows<'a>(
+    dim: usize,
+    row: &(dyn Fn(usize) -> Option<&'a [f32]> + Sync),
+    graph: &KnnGraph,
+    options: &ScreeOptions,
+    finite: bool,
+) -> Result<(), DimensionError> {
+    for i in points_read(graph, options) {
+        match row(i) {
+            Some(r) if r.len() == dim => {
+                if finite && r.iter().any(|v| !v.is_finite()) {
+                    return Err(DimensionError::NotFinite);
+                }
+            }
+            _ => return Err(DimensionError::Shape(format!("no row of {dim} values for point {i}"))),
+        }
+    }
+    Ok(())
+}
+
+fn scree_of_rows<'a>(
+    dim: usize,
+    row: &(dyn Fn(usize) -> &'a [f32] + Sync),
+    graph: &KnnGraph,
+    options: &ScreeOptions,
+) -> Result<Scree, DimensionError> {
+    let sample = sample_points(graph.len(), options);
     let kk = neighbours_used(graph, options);
     let m = kk + 1;
     let max_dim = options.max_dim.min(m);
-    let dim = features.dim;
     let per_point: Vec<Option<Vec<f64>>> = sample
         .par_iter()
         .map_init(
@@ -143,7 +186,7 @@ pub fn local_pca_scree(
                 }
                 let mut mean = vec![0.0f64; dim];
                 for &j in &ids {
-                    for (s, &v) in mean.iter_mut().zip(features.row(j)) {
+                    for (s, &v) in mean.iter_mut().zip(row(j)) {
                         *s += f64::from(v);
                     }
                 }
@@ -151,7 +194,7 @@ pub fn local_pca_scree(
                     *s /= mm as f64;
                 }
                 for (r, &j) in ids.iter().enumerate() {
-                    for ((o, &v), mu) in local[r * dim..(r + 1) * dim].iter_mut().zip(features.row(j)).zip(&mean) {
+                    for ((o, &v), mu) in local[r * dim..(r + 1) * dim].iter_mut().zip(row(j)).zip(&mean) {
                         *o = f64::from(v) - mu;
                     }
                 }
@@ -159,7 +202,7 @@ pub fn local_pca_scree(
                     for b in a..mm {
                         let ra = &local[a * dim..(a + 1) * dim];
                         let rb = &local[b * dim..(b + 1) * dim];
-                        let d: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+                        let d = dot(ra, rb);
                         gram[a * mm + b] = d;
                         gram[b * mm + a] = d;
                     }
@@ -270,18 +313,34 @@ pub fn mle_dimension(
     if features.data.iter().any(|v| !v.is_finite()) {
         return Err(DimensionError::NotFinite);
     }
+    Ok(mle_of_rows(&|i| features.row(i), graph, options))
+}
+
+/// [`mle_dimension`] on rows given in place of a matrix, as [`local_pca_scree_of`] reads
+/// them (every point [`points_read`] names, of one length, finite).
+pub fn mle_dimension_of<'a>(
+    dim: usize,
+    row: &(dyn Fn(usize) -> Option<&'a [f32]> + Sync),
+    graph: &KnnGraph,
+    options: &ScreeOptions,
+) -> Result<Option<f64>, DimensionError> {
+    check_rows(dim, row, graph, options, true)?;
+    Ok(mle_of_rows(&|i| row(i).unwrap_or_default(), graph, options))
+}
+
+fn mle_of_rows<'a>(row: &(dyn Fn(usize) -> &'a [f32] + Sync), graph: &KnnGraph, options: &ScreeOptions) -> Option<f64> {
     let kk = neighbours_used(graph, options);
-    let inverse: Vec<f64> = sample_points(features.n, options)
+    let inverse: Vec<f64> = sample_points(graph.len(), options)
         .par_iter()
         .filter_map(|&i| {
-            let xi = features.row(i);
+            let xi = row(i);
             let mut t: Vec<f64> = graph
                 .knn_ids(i)
                 .iter()
                 .take(kk)
                 .map(|&j| {
                     let d2: f64 =
-                        xi.iter().zip(features.row(j as usize)).map(|(a, b)| f64::from(a - b) * f64::from(a - b)).sum();
+                        xi.iter().zip(row(j as usize)).map(|(a, b)| f64::from(a - b) * f64::from(a - b)).sum();
                     d2.sqrt()
                 })
                 .filter(|&d| d > 0.0)
@@ -296,10 +355,29 @@ pub fn mle_dimension(
         })
         .collect();
     if inverse.is_empty() {
-        return Ok(None);
+        return None;
     }
     let mean = inverse.iter().sum::<f64>() / inverse.len() as f64;
-    Ok((mean > 0.0).then(|| 1.0 / mean))
+    (mean > 0.0).then(|| 1.0 / mean)
+}
+
+/// `Σ a_i b_i` in eight lanes summed in a fixed order: compiled a second time with AVX2,
+/// chosen at run time; both give the same value.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the feature the function is compiled for.
+            return unsafe { dot_avx2(a, b) };
+        }
+    }
+    crate::features::dot_in_lanes(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
+    crate::features::dot_in_lanes(a, b)
 }
 
 /// The number of degrees of freedom the scree indicates (see the module docs); `0` for
@@ -391,6 +469,25 @@ mod tests {
         assert_eq!(mle_dimension(&same, &g, &ScreeOptions::default()).unwrap(), None);
         let err = mle_dimension(&x, &exact_l2(&same, 2, &ExactOptions::default()).unwrap(), &ScreeOptions::default());
         assert!(matches!(err, Err(DimensionError::Shape(_))), "{err:?}");
+    }
+
+    #[test]
+    fn rows_given_in_place_read_as_the_matrix_and_a_missing_one_is_named() {
+        let x = torus(1500, 2, 3);
+        let g = exact_l2(&x, 12, &ExactOptions::default()).unwrap();
+        let opts = ScreeOptions { samples: 100, ..Default::default() };
+        let read = points_read(&g, &opts);
+        assert!(read.len() < x.n, "the sample reads {} of {} points", read.len(), x.n);
+        // Only the rows read are offered.
+        let row = |i: usize| read.binary_search(&i).is_ok().then(|| x.row(i));
+        assert_eq!(local_pca_scree_of(x.dim, &row, &g, &opts).unwrap(), local_pca_scree(&x, &g, &opts).unwrap());
+        assert_eq!(mle_dimension_of(x.dim, &row, &g, &opts).unwrap(), mle_dimension(&x, &g, &opts).unwrap());
+        let missing = read[read.len() / 2];
+        let holed = |i: usize| (i != missing).then(|| x.row(i));
+        let err = local_pca_scree_of(x.dim, &holed, &g, &opts).unwrap_err().to_string();
+        assert!(err.contains(&format!("point {missing}")), "{err}");
+        let err = mle_dimension_of(x.dim + 1, &row, &g, &opts).unwrap_err().to_string();
+        assert!(err.contains(&format!("{} values", x.dim + 1)), "{err}");
     }
 
     #[test]

@@ -9,7 +9,18 @@
 //! images are smooth at the scale of the roadmap's sample spacing. Sampling the blurred
 //! image every `σ` pixels keeps what the blur left (a Gaussian of width `σ` passes little
 //! above `1 / (2σ)` cycles a pixel) at `1 / σ²` of the pixels.
+//!
+//! # Cost
+//! The blur is separable: a pass down the columns at each sampled row (a weighted sum of
+//! whole rows, contiguous and vectorised), then a pass along that row at the sampled
+//! columns. Foregrounds are zero off the robot, so the first pass reads each row only
+//! over its extent of nonzero pixels (and not at all when it has none), and the second
+//! skips the samples whose window meets no such pixel. The image is converted once for
+//! all the blurs of [`blurred_vectors`].
 
+#![allow(unsafe_code)]
+
+use super::simd::dot_in_lanes;
 use crate::image::RgbImage;
 
 /// The Gaussian blur of `image` (σ = `sigma` pixels, borders extended) sampled at the
@@ -17,73 +28,207 @@ use crate::image::RgbImage;
 /// interleaved, `0..=255`. Only the sampled rows and columns are computed.
 #[must_use]
 pub fn blurred_samples(image: &RgbImage, sigma: f64) -> Vec<f32> {
-    let (w, h) = (image.width() as usize, image.height() as usize);
-    if w == 0 || h == 0 {
-        return Vec::new();
-    }
-    let sigma = if sigma.is_finite() { sigma.max(0.0) } else { 0.0 };
-    let step = (sigma.round() as usize).max(1);
-    let radius = (3.0 * sigma).ceil() as usize;
-    let kernel: Vec<f32> = if sigma > 0.0 {
-        let k: Vec<f64> = (0..=2 * radius)
-            .map(|i| {
-                let d = i as f64 - radius as f64;
-                (-(d * d) / (2.0 * sigma * sigma)).exp()
-            })
-            .collect();
-        let total: f64 = k.iter().sum();
-        k.iter().map(|v| (v / total) as f32).collect()
-    } else {
-        vec![1.0]
-    };
-    let xs: Vec<usize> = (step / 2..w).step_by(step).collect();
-    let ys: Vec<usize> = (step / 2..h).step_by(step).collect();
-    // One line (a row, or a column of the first pass), extended at both ends by the
-    // border values, convolved at the sampled positions.
-    let mut padded = vec![0.0f32; w.max(h) + 2 * radius];
-    let mut convolve = |line: &mut dyn Iterator<Item = f32>, len: usize, at: &[usize], out: &mut Vec<f32>| {
-        for (i, v) in line.enumerate() {
-            padded[radius + i] = v;
-        }
-        let (first, last) = (padded[radius], padded[radius + len - 1]);
-        padded[..radius].fill(first);
-        padded[radius + len..len + 2 * radius].fill(last);
-        for &p in at {
-            out.push(padded[p..p + kernel.len()].iter().zip(&kernel).map(|(a, b)| a * b).sum());
-        }
-    };
-    let raw = image.as_raw();
-    let mut out = vec![0.0f32; ys.len() * xs.len() * 3];
-    let mut rows = Vec::with_capacity(h * xs.len());
-    let mut column = Vec::with_capacity(ys.len());
-    for c in 0..3 {
-        // The first pass along every row, at the sampled columns: `rows[y * xs + xi]`.
-        rows.clear();
-        for y in 0..h {
-            convolve(
-                &mut raw[y * w * 3..(y + 1) * w * 3].iter().skip(c).step_by(3).map(|&v| f32::from(v)),
-                w,
-                &xs,
-                &mut rows,
-            );
-        }
-        // The second pass down each sampled column, at the sampled rows.
-        for xi in 0..xs.len() {
-            column.clear();
-            convolve(&mut (0..h).map(|y| rows[y * xs.len() + xi]), h, &ys, &mut column);
-            for (yi, v) in column.iter().enumerate() {
-                out[(yi * xs.len() + xi) * 3 + c] = *v;
-            }
-        }
-    }
-    out
+    with_loaded(image, |loaded| loaded.blurred(&Kernel::new(sigma)))
 }
 
 /// The blurred vector of a frame set's foregrounds: each view blurred with σ = `fraction`
 /// of its longer side ([`blurred_samples`]), the views concatenated in order.
 #[must_use]
 pub fn blurred_vector(foregrounds: &[RgbImage], fraction: f64) -> Vec<f32> {
-    foregrounds.iter().flat_map(|im| blurred_samples(im, fraction * f64::from(im.width().max(im.height())))).collect()
+    blurred_vectors(foregrounds, &[fraction]).pop().unwrap_or_default()
+}
+
+/// [`blurred_vector`] at each of `fractions` (in that order), reading each image once.
+#[must_use]
+pub fn blurred_vectors(foregrounds: &[RgbImage], fractions: &[f64]) -> Vec<Vec<f32>> {
+    let mut out = vec![Vec::new(); fractions.len()];
+    for image in foregrounds {
+        let long_side = f64::from(image.width().max(image.height()));
+        with_loaded(image, |loaded| {
+            for (o, &fraction) in out.iter_mut().zip(fractions) {
+                o.extend(loaded.blurred(&Kernel::new(fraction * long_side)));
+            }
+        });
+    }
+    out
+}
+
+thread_local! {
+    /// Each thread's image buffer, reused from image to image.
+    static LOADED: std::cell::RefCell<SparseImage> = const {
+        std::cell::RefCell::new(SparseImage::EMPTY)
+    };
+}
+
+/// Runs `f` on `image` loaded into this thread's buffer.
+fn with_loaded<T>(image: &RgbImage, f: impl FnOnce(&SparseImage) -> T) -> T {
+    LOADED.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut loaded) => {
+            loaded.load(image);
+            f(&loaded)
+        }
+        // Only reached if `f` blurred again on this thread: a buffer of its own.
+        Err(_) => {
+            let mut loaded = SparseImage::EMPTY;
+            loaded.load(image);
+            f(&loaded)
+        }
+    })
+}
+
+/// A normalised Gaussian of `2 radius + 1` taps and the step its samples are taken at.
+struct Kernel {
+    taps: Vec<f32>,
+    radius: usize,
+    step: usize,
+}
+
+impl Kernel {
+    fn new(sigma: f64) -> Self {
+        let sigma = if sigma.is_finite() { sigma.max(0.0) } else { 0.0 };
+        let step = (sigma.round() as usize).max(1);
+        let radius = (3.0 * sigma).ceil() as usize;
+        let taps = if sigma > 0.0 {
+            let k: Vec<f64> = (0..=2 * radius)
+                .map(|i| {
+                    let d = i as f64 - radius as f64;
+                    (-(d * d) / (2.0 * sigma * sigma)).exp()
+                })
+                .collect();
+            let total: f64 = k.iter().sum();
+            k.iter().map(|v| (v / total) as f32).collect()
+        } else {
+            vec![1.0]
+        };
+        Self { taps, radius, step }
+    }
+}
+
+/// An RGB image as `f32` values (RGB interleaved) over each row's extent of nonzero
+/// pixels, with the extents.
+struct SparseImage {
+    width: usize,
+    height: usize,
+    values: Vec<f32>,
+    /// First and last column of a nonzero pixel in each row (any channel).
+    rows: Vec<Option<(usize, usize)>>,
+}
+
+impl SparseImage {
+    const EMPTY: Self = Self { width: 0, height: 0, values: Vec::new(), rows: Vec::new() };
+
+    /// Loads `image`: its rows' extents, and its values over them (values outside the
+    /// extents are left as they were and never read).
+    fn load(&mut self, image: &RgbImage) {
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        (self.width, self.height) = (w, h);
+        self.values.resize(w * h * 3, 0.0);
+        self.rows.clear();
+        self.rows.resize(h, None);
+        for (y, row) in image.as_raw().chunks_exact(3 * w.max(1)).take(h).enumerate() {
+            // The first and last nonzero byte, as pixels.
+            let extent = row.iter().position(|&b| b != 0).zip(row.iter().rposition(|&b| b != 0));
+            let extent = extent.map(|(first, last)| (first / 3, last / 3));
+            if let Some((lo, hi)) = extent {
+                let at = y * w * 3;
+                for (o, &v) in self.values[at + lo * 3..at + (hi + 1) * 3].iter_mut().zip(&row[lo * 3..(hi + 1) * 3]) {
+                    *o = f32::from(v);
+                }
+            }
+            self.rows[y] = extent;
+        }
+    }
+
+    /// The blurred samples (see [`blurred_samples`]): down the columns at each sampled
+    /// row first (a weighted sum of whole rows, over their nonzero extents), then along
+    /// that row at the sampled columns. Compiled a second time with AVX2, chosen at run
+    /// time; both compute the same floats (no fused multiply-add, sums in the same order).
+    fn blurred(&self, kernel: &Kernel) -> Vec<f32> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has the feature the function is compiled for.
+                return unsafe { self.blurred_avx2(kernel) };
+            }
+        }
+        self.blurred_portable(kernel)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn blurred_avx2(&self, kernel: &Kernel) -> Vec<f32> {
+        self.blurred_portable(kernel)
+    }
+
+    #[inline(always)]
+    fn blurred_portable(&self, kernel: &Kernel) -> Vec<f32> {
+        let (w, h) = (self.width, self.height);
+        if w == 0 || h == 0 {
+            return Vec::new();
+        }
+        let (r, taps) = (kernel.radius, kernel.taps.as_slice());
+        let xs: Vec<usize> = (kernel.step / 2..w).step_by(kernel.step).collect();
+        let ys: Vec<usize> = (kernel.step / 2..h).step_by(kernel.step).collect();
+        let mut out = vec![0.0f32; ys.len() * xs.len() * 3];
+        let row_len = 3 * w;
+        let mut middle = vec![0.0f32; row_len];
+        // One channel of the middle row, border extended by `r` values at both ends.
+        let mut lines = [vec![0.0f32; w + 2 * r], vec![0.0f32; w + 2 * r], vec![0.0f32; w + 2 * r]];
+        let clamp = |y: usize, t: usize| (y + t).saturating_sub(r).min(h - 1);
+        for (yi, &y) in ys.iter().enumerate() {
+            // The first pass: Σ_t taps[t] · row(y − r + t), rows clamped to the image
+            // (the taps of one clamped row summed), over the rows' extents.
+            let mut extent: Option<(usize, usize)> = None;
+            let mut t = 0;
+            while t < taps.len() {
+                let source = clamp(y, t);
+                let mut weight = taps[t];
+                while t + 1 < taps.len() && clamp(y, t + 1) == source {
+                    t += 1;
+                    weight += taps[t];
+                }
+                t += 1;
+                let Some((lo, hi)) = self.rows[source] else { continue };
+                let at = source * row_len;
+                axpy(&mut middle[lo * 3..(hi + 1) * 3], &self.values[at + lo * 3..at + (hi + 1) * 3], weight);
+                extent = Some(extent.map_or((lo, hi), |(a, b)| (a.min(lo), b.max(hi))));
+            }
+            let Some((lo, hi)) = extent else { continue };
+            // The second pass along the row, border extended, at the sampled columns
+            // whose window meets the extent.
+            for (c, line) in lines.iter_mut().enumerate() {
+                line[..r].fill(middle[c]);
+                line[r + w..].fill(middle[row_len - 3 + c]);
+                for (o, px) in line[r..r + w].iter_mut().zip(middle.chunks_exact(3)) {
+                    *o = px[c];
+                }
+            }
+            for (xi, &x) in xs.iter().enumerate() {
+                if window_meets(x, r, w, lo, hi) {
+                    let o = (yi * xs.len() + xi) * 3;
+                    for (c, line) in lines.iter().enumerate() {
+                        out[o + c] = dot_in_lanes(&line[x..x + taps.len()], taps);
+                    }
+                }
+            }
+            middle[lo * 3..(hi + 1) * 3].fill(0.0);
+        }
+        out
+    }
+}
+
+/// True when the window `at − r ..= at + r` of a line of `len` values (clamped to it, as
+/// the extended border reads) meets the nonzero span `lo..=hi`.
+fn window_meets(at: usize, r: usize, len: usize, lo: usize, hi: usize) -> bool {
+    at.saturating_sub(r) <= hi && (at + r).min(len - 1) >= lo
+}
+
+/// `out += weight · values` (vectorised by the compiler).
+#[inline(always)]
+fn axpy(out: &mut [f32], values: &[f32], weight: f32) {
+    for (o, &v) in out.iter_mut().zip(values) {
+        *o += weight * v;
+    }
 }
 
 #[cfg(test)]
@@ -102,47 +247,81 @@ mod tests {
         RgbImage::from_raw(w, h, data).unwrap()
     }
 
+    /// The blurred samples by the definition: a direct two-dimensional Gaussian with the
+    /// border extended, in f64.
+    fn direct(im: &RgbImage, sigma: f64) -> Vec<f64> {
+        let (w, h) = (im.width(), im.height());
+        let step = (sigma.round() as u32).max(1);
+        let r = (3.0 * sigma).ceil() as i64;
+        let g = |d: i64| {
+            if sigma > 0.0 {
+                (-(d * d) as f64 / (2.0 * sigma * sigma)).exp()
+            } else {
+                f64::from(u8::from(d == 0))
+            }
+        };
+        let norm: f64 = (-r..=r).map(g).sum::<f64>().powi(2);
+        let mut want = Vec::new();
+        for y in (step / 2..h).step_by(step as usize) {
+            for x in (step / 2..w).step_by(step as usize) {
+                for c in 0..3 {
+                    let mut acc = 0.0;
+                    for dy in -r..=r {
+                        for dx in -r..=r {
+                            let xx = (i64::from(x) + dx).clamp(0, i64::from(w) - 1) as u32;
+                            let yy = (i64::from(y) + dy).clamp(0, i64::from(h) - 1) as u32;
+                            acc += g(dx) * g(dy) * f64::from(im.get(xx, yy).unwrap()[c]);
+                        }
+                    }
+                    want.push(acc / norm);
+                }
+            }
+        }
+        want
+    }
+
+    fn assert_close(got: &[f32], want: &[f64], what: &str) {
+        assert_eq!(got.len(), want.len(), "{what}");
+        for (a, b) in got.iter().zip(want) {
+            assert!((f64::from(*a) - b).abs() < 1e-3, "{what}: {a} against {b}");
+        }
+    }
+
     #[test]
     fn blurred_samples_agree_with_a_direct_two_dimensional_gaussian() {
         let im = image(23, 17, |x, y, c| ((x * 37 + y * 11 + c as u32 * 101) % 256) as u8);
         for sigma in [0.0, 1.0, 2.6, 4.0] {
-            let got = blurred_samples(&im, sigma);
-            let step = (sigma.round() as u32).max(1);
-            let r = (3.0 * sigma).ceil() as i64;
-            let g = |d: i64| {
-                if sigma > 0.0 {
-                    (-(d * d) as f64 / (2.0 * sigma * sigma)).exp()
-                } else {
-                    f64::from(u8::from(d == 0))
-                }
-            };
-            let norm: f64 = (-r..=r).map(g).sum::<f64>().powi(2);
-            let mut want = Vec::new();
-            for y in (step / 2..17).step_by(step as usize) {
-                for x in (step / 2..23).step_by(step as usize) {
-                    for c in 0..3 {
-                        let mut acc = 0.0;
-                        for dy in -r..=r {
-                            for dx in -r..=r {
-                                let xx = (i64::from(x) + dx).clamp(0, 22) as u32;
-                                let yy = (i64::from(y) + dy).clamp(0, 16) as u32;
-                                acc += g(dx) * g(dy) * f64::from(im.get(xx, yy).unwrap()[c]);
-                            }
-                        }
-                        want.push(acc / norm);
-                    }
-                }
-            }
-            assert_eq!(got.len(), want.len(), "sigma {sigma}");
-            for (a, b) in got.iter().zip(&want) {
-                assert!((f64::from(*a) - b).abs() < 1e-3, "sigma {sigma}: {a} against {b}");
-            }
+            assert_close(&blurred_samples(&im, sigma), &direct(&im, sigma), &format!("sigma {sigma}"));
         }
         // A constant image stays constant; an empty one has no samples.
         let flat = blurred_samples(&image(9, 9, |_, _, _| 77), 2.0);
         assert_eq!(flat.len(), 4 * 4 * 3, "samples at 1, 3, 5, 7 of 9");
         assert!(flat.iter().all(|v| (v - 77.0).abs() < 1e-3), "{flat:?}");
         assert!(blurred_samples(&image(0, 0, |_, _, _| 0), 2.0).is_empty());
+    }
+
+    #[test]
+    fn sparse_foregrounds_blur_as_the_definition_says() {
+        // Foreground as the roadmap stores it: zero off the robot. A blob on the left
+        // border (read by the extended border), one in the middle, a pixel lit in one
+        // channel only, rows and whole sampled columns without any.
+        let im = image(31, 22, |x, y, c| match (x, y) {
+            (0..=2, 3..=7) => 180 + c as u8 * 20,
+            (12..=17, 9..=13) => ((x * 13 + y * 7) % 200) as u8 + 30,
+            (29, 20) if c == 1 => 255,
+            _ => 0,
+        });
+        for sigma in [0.6, 1.0, 2.6, 4.0, 7.5] {
+            assert_close(&blurred_samples(&im, sigma), &direct(&im, sigma), &format!("sparse, sigma {sigma}"));
+        }
+        let empty = blurred_samples(&image(12, 8, |_, _, _| 0), 2.0);
+        assert!(!empty.is_empty() && empty.iter().all(|&v| v == 0.0));
+        // Several blurs at once are each blur alone.
+        let both = blurred_vectors(std::slice::from_ref(&im), &[0.05, 0.1]);
+        assert_eq!(
+            both,
+            vec![blurred_vector(std::slice::from_ref(&im), 0.05), blurred_vector(std::slice::from_ref(&im), 0.1)]
+        );
     }
 
     #[test]

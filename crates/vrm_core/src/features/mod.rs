@@ -56,7 +56,7 @@ mod simd;
 
 use serde::{Deserialize, Serialize};
 
-pub use blur::{blurred_samples, blurred_vector};
+pub use blur::{blurred_samples, blurred_vector, blurred_vectors};
 pub use data::{FeatureData, SharedBytes};
 pub use hausdorff::{hausdorff, st_distance, st_embedding, st_features, StFeatures};
 pub use image::{image_vector, img_l2_features, views_dim};
@@ -65,6 +65,7 @@ pub use joint::{circular_distance, joint_distance, joint_features};
 pub use metrics::{FeatureForm, FeatureSetup, FrameFeatures, Metric, PointSetDistance, RoadmapMetric, VectorDistance};
 pub use projection::{rp_l2_features, ProjectionKind, RandomProjection, RpConfig, SparseDensity};
 pub use shi_tomasi::{good_features_to_track, grey_from_rgb, min_eigenvalue_map, GreyImage, ShiTomasiParams};
+pub(crate) use simd::dot_in_lanes;
 
 /// Errors of the feature extractors.
 #[derive(Debug, thiserror::Error)]

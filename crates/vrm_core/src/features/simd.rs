@@ -71,6 +71,29 @@ fn sparse_row_portable(key: u64, k: usize, below: u64, half: u64, out: &mut Vec<
     }
 }
 
+/// `Σ a_i b_i` in eight lanes summed in a fixed order: the compiler vectorises it at the
+/// width the caller is compiled for, and every width gives the same value (no fused
+/// multiply-add, the lanes' order fixed here). Inlined into its callers, which compile it
+/// again for AVX2 where they choose that at run time.
+#[inline(always)]
+pub(crate) fn dot_in_lanes<T>(a: &[T], b: &[T]) -> T
+where
+    T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<Output = T>,
+{
+    let mut lanes = [T::default(); 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let mut tail = T::default();
+    for (&x, &y) in ca.remainder().iter().zip(cb.remainder()) {
+        tail = tail + x * y;
+    }
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            lanes[l] = lanes[l] + x[l] * y[l];
+        }
+    }
+    ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5])) + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7])) + tail
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -262,12 +262,6 @@ struct Candidates<'a> {
     wpr: usize,
 }
 
-impl Candidates<'_> {
-    fn contains(&self, x: usize, y: usize) -> bool {
-        bit(self.words, self.wpr, x, y)
-    }
-}
-
 /// Texture evidence of candidate `(x, y)` from the candidates of its surface (`α` within
 /// `step` of its own) in the window of radius `r` around it: the shadow model `I = sB`
 /// (one scale `s` for the window) against the object model `I = const`, by their squared
@@ -280,8 +274,10 @@ fn window_evidence(c: &Candidates<'_>, (x, y): (usize, usize), r: usize, step: f
     let (mut n, mut ii, mut ib, mut bb) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let (mut si, mut sb) = ([0.0f64; 3], [0.0f64; 3]);
     for qy in y.saturating_sub(r)..(y + r + 1).min(h) {
+        let row = c.words.get(qy * c.wpr..(qy + 1) * c.wpr).unwrap_or_default();
         for qx in x.saturating_sub(r)..(x + r + 1).min(w) {
-            if !c.contains(qx, qy) || (c.alpha[qy * w + qx] - centre).abs() > step {
+            let candidate = row.get(qx / 64).is_some_and(|word| word >> (qx % 64) & 1 == 1);
+            if !candidate || (c.alpha[qy * w + qx] - centre).abs() > step {
                 continue;
             }
             let p = 3 * (qy * w + qx);
@@ -452,9 +448,11 @@ fn keep_textured_shadows(
             shadow[p] = true;
         }
     }
-    for (p, &s) in shadow.iter().enumerate() {
-        if !s {
-            candidates[p / w * wpr + (p % w) / 64] &= !(1u64 << (p % w % 64));
+    for (row, words) in shadow.chunks_exact(w.max(1)).zip(candidates.chunks_exact_mut(wpr.max(1))) {
+        for (x, &s) in row.iter().enumerate() {
+            if !s {
+                words[x / 64] &= !(1u64 << (x % 64));
+            }
         }
     }
 }

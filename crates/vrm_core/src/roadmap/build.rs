@@ -11,7 +11,9 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dimension::{estimate_dof, local_pca_scree, mle_dimension, DofRule, Scree, ScreeOptions};
+use crate::dimension::{
+    estimate_dof, local_pca_scree, local_pca_scree_of, mle_dimension, mle_dimension_of, DofRule, Scree, ScreeOptions,
+};
 use crate::features::{
     image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RpConfig, ShiTomasiParams,
     VectorDistance, ViewWeighting,
@@ -103,6 +105,10 @@ pub struct BuildOptions {
     /// moves between neighbours, as a fraction of the view) does not count; the finest
     /// always does. 0 = every blur counts. Default [`DEFAULT_DIMENSION_BLUR_CAP`].
     pub dimension_blur_cap: f64,
+    /// Also compute the scree of the blurs that do not count (they are reported in
+    /// [`DimensionEstimate::scales`] beside the others; the estimate is the same). Default
+    /// false: a blur that cannot change the estimate costs nothing.
+    pub dimension_uncounted: bool,
     /// For the L2 metrics, an approximate graph by NN-descent (seeded, deterministic)
     /// instead of the exact one: for very large roadmaps (default false).
     pub approximate: bool,
@@ -121,6 +127,7 @@ impl Default for BuildOptions {
             dof_rule: DofRule::default(),
             dimension_blurs: vec![0.04, 0.06, 0.08, 0.11, 0.16],
             dimension_blur_cap: DEFAULT_DIMENSION_BLUR_CAP,
+            dimension_uncounted: false,
             approximate: false,
         }
     }
@@ -390,27 +397,34 @@ impl RoadmapBuilder {
             _ => f64::INFINITY,
         };
         let finest = blurs.iter().flatten().copied().fold(f64::INFINITY, f64::min);
+        let counts = |blur: Option<f64>| blur.is_none_or(|b| b <= cap || b <= finest);
+        let blurs: Vec<Option<f64>> = blurs.into_iter().filter(|&b| options.dimension_uncounted || counts(b)).collect();
+        let fractions: Vec<f64> = blurs.iter().flatten().copied().collect();
+        let blurred = if fractions.is_empty() { None } else { Some(self.blurred_features(&fractions, &read)?) };
         let mut scales = Vec::with_capacity(blurs.len());
         // (DOF, its drop ratio, scree, MLE, blur) of the scale kept so far.
         type Kept = (usize, f64, Scree, Option<f64>, Option<f64>);
         let mut chosen: Option<Kept> = None;
-        for blur in blurs {
-            let blurred;
-            let x = match blur {
-                Some(b) => {
-                    blurred = self.blurred_features(b, &read)?;
-                    &blurred
+        // Either every entry of `blurs` is a blur (the `blurred` matrices, in order) or the
+        // one entry is `None` (the metric's own vectors).
+        for (at, blur) in blurs.into_iter().enumerate() {
+            let (scree, mle) = match (blur, &blurred) {
+                (Some(_), Some(b)) => {
+                    let (dim, row) = (b.dims[at], move |i: usize| b.row(at, i));
+                    (local_pca_scree_of(dim, &row, &graph, &options.scree)?, Some((dim, row)))
                 }
-                None => &features,
+                _ => (local_pca_scree(&features, &graph, &options.scree)?, None),
             };
-            let scree = local_pca_scree(x, &graph, &options.scree)?;
             let dof = estimate_dof(&scree, options.dof_rule);
             let drop = drop_ratio(&scree.residual, dof);
-            let counted = blur.is_none_or(|b| b <= cap || b <= finest);
+            let counted = counts(blur);
             scales.push(DimensionScale { blur, estimated_dof: dof, residual: scree.residual.clone(), counted });
             let better = counted && chosen.as_ref().is_none_or(|(d, r, ..)| dof < *d || (dof == *d && drop > *r));
             if better {
-                let mle = mle_dimension(x, &graph, &options.scree)?;
+                let mle = match mle {
+                    Some((dim, row)) => mle_dimension_of(dim, &row, &graph, &options.scree)?,
+                    None => mle_dimension(&features, &graph, &options.scree)?,
+                };
                 chosen = Some((dof, drop, scree, mle, blur));
             }
         }
@@ -469,29 +483,36 @@ impl RoadmapBuilder {
         Ok((roadmap, BuildReport { timings, recall }))
     }
 
-    /// The foregrounds of the nodes `rows` blurred by a Gaussian of σ = `fraction` of each
-    /// view's longer side ([`crate::features::blurred_vector`]), zero for the other nodes:
-    /// the vectors the intrinsic dimension is estimated on for image metrics (see
-    /// [`BuildOptions::dimension_blurs`]; `rows` = the points the estimate reads). Every
-    /// view gives about `1 / fraction²` samples whatever its size, so the views weigh
-    /// about equally here; the metric's view weighting is not applied.
-    fn blurred_features(&self, fraction: f64, rows: &[usize]) -> Result<FeatureMatrix, BuildError> {
-        let blurred: Vec<(usize, Vec<f32>)> = rows
+    /// The foregrounds of the nodes `rows` blurred by a Gaussian of σ = each of
+    /// `fractions` of each view's longer side ([`crate::features::blurred_vectors`]): the
+    /// vectors the intrinsic dimension is estimated on for image metrics (see
+    /// [`BuildOptions::dimension_blurs`]; `rows` = the points the estimate reads, the only
+    /// ones computed). Every view gives about `1 / fraction²` samples whatever its size, so
+    /// the views weigh about equally here; the metric's view weighting is not applied.
+    fn blurred_features(&self, fractions: &[f64], rows: &[usize]) -> Result<BlurredRows, BuildError> {
+        let blurred: Vec<Vec<Vec<f32>>> = rows
             .par_iter()
             .map(|&i| {
                 let images = self.views.iter().map(|v| v.try_foreground(i)).collect::<Result<Vec<_>, _>>()?;
-                Ok((i, crate::features::blurred_vector(&images, fraction)))
+                Ok(crate::features::blurred_vectors(&images, fractions))
             })
             .collect::<Result<_, BuildError>>()?;
-        let dim = blurred.first().map_or(0, |(_, v)| v.len());
-        let mut x = FeatureMatrix::zeros(self.nodes.len(), dim);
-        for (i, v) in blurred {
-            if v.len() != dim {
-                return Err(BuildError::Invalid(format!("node {i}: blurred views of another size")));
+        let dims: Vec<usize> =
+            blurred.first().map_or_else(|| vec![0; fractions.len()], |b| b.iter().map(Vec::len).collect());
+        let mut data: Vec<Vec<f32>> = dims.iter().map(|d| Vec::with_capacity(d * rows.len())).collect();
+        for (&i, scales) in rows.iter().zip(blurred) {
+            for ((d, v), &dim) in data.iter_mut().zip(scales).zip(&dims) {
+                if v.len() != dim {
+                    return Err(BuildError::Invalid(format!("node {i}: blurred views of another size")));
+                }
+                d.extend_from_slice(&v);
             }
-            x.data[i * dim..(i + 1) * dim].copy_from_slice(&v);
         }
-        Ok(x)
+        let mut index = vec![u32::MAX; self.nodes.len()];
+        for (r, &i) in rows.iter().enumerate() {
+            index[i] = r as u32;
+        }
+        Ok(BlurredRows { dims, data, index })
     }
 
     /// How far the robot's outline moves between a node and its neighbours, as a fraction
@@ -549,6 +570,25 @@ impl RoadmapBuilder {
             Ok::<_, BuildError>(image_vector(&images, &self.weights, row)?)
         })?;
         Ok(x)
+    }
+}
+
+/// The blurred vectors of the nodes the dimension estimate reads, one matrix per blur.
+struct BlurredRows {
+    /// Values per row, per blur.
+    dims: Vec<usize>,
+    /// Row-major, per blur: the rows in the order of `index`.
+    data: Vec<Vec<f32>>,
+    /// Node → row (`u32::MAX`: not computed).
+    index: Vec<u32>,
+}
+
+impl BlurredRows {
+    /// Node `i`'s vector at blur `scale`, `None` when it was not computed.
+    fn row(&self, scale: usize, i: usize) -> Option<&[f32]> {
+        let r = *self.index.get(i)? as usize;
+        let dim = *self.dims.get(scale)?;
+        self.data.get(scale)?.get(r * dim..(r + 1) * dim)
     }
 }
 
@@ -661,6 +701,7 @@ mod tests {
             k: 2,
             dimension_blurs: vec![0.04, 0.08, 0.16],
             dimension_blur_cap: 25.0,
+            dimension_uncounted: true,
             ..BuildOptions::default()
         };
         let roadmap = sliding_block(options.clone());
@@ -678,8 +719,14 @@ mod tests {
         let flags: Vec<bool> = tight.dimension().unwrap().scales.iter().map(|s| s.counted).collect();
         assert_eq!(flags, vec![true, false, false]);
         assert_eq!(tight.dimension().unwrap().blur, Some(0.04));
-        let open = sliding_block(BuildOptions { dimension_blur_cap: 0.0, ..options });
+        let open = sliding_block(BuildOptions { dimension_blur_cap: 0.0, ..options.clone() });
         assert!(open.dimension().unwrap().scales.iter().all(|s| s.counted));
+        // Without the uncounted blurs: the same estimate, and only the blurs that count.
+        let lean = sliding_block(BuildOptions { dimension_uncounted: false, ..options });
+        let l = lean.dimension().unwrap();
+        let blurs: Vec<f64> = l.scales.iter().map(|s| s.blur.unwrap()).collect();
+        assert_eq!(blurs, vec![0.04, 0.08]);
+        assert_eq!((l.estimated_dof, l.blur, &l.residual, l.mle), (d.estimated_dof, d.blur, &d.residual, d.mle));
         // The joint metric reads no images: no shift.
         let joint = sliding_block(BuildOptions { metric: Metric::Joint, k: 2, ..BuildOptions::default() });
         assert_eq!(joint.dimension().map(|d| d.neighbour_shift), Some(None));
