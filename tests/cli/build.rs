@@ -411,3 +411,35 @@ fn inspect_describes_a_roadmap_file_and_rejects_other_versions() {
     let err = vrm_err(&["-q", "inspect", arg(&other)]);
     assert!(err.contains("future.vrm") && err.contains("version 99"), "{err}");
 }
+
+#[test]
+fn a_video_recording_s_graph_is_reported_as_following_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let share = |motion: &str| {
+        let rec = dir.path().join(format!("{motion}.mcap"));
+        let bg = dir.path().join(format!("{motion}_bg.mcap"));
+        vrm_ok(&[
+            "-q",
+            "simulate",
+            "planar2",
+            "--motion",
+            motion,
+            "--samples",
+            "400",
+            "--image-format",
+            "raw",
+            "--out",
+            arg(&rec),
+            "--background",
+            arg(&bg),
+        ]);
+        let out = dir.path().join(format!("{motion}.vrm"));
+        let summary = build(arg(&rec), arg(&bg), "rp-l2", &out);
+        summary["temporal_neighbours"].as_f64().unwrap()
+    };
+    let (video, random) = (share("video"), share("random"));
+    // Independent poses: about 2k / n of the entries are near in time by chance (0.05).
+    assert!(random < 0.12, "random poses: {random}");
+    // A video at 4° a frame: most of each node's neighbours are the frames beside it.
+    assert!(video > 0.5, "video: {video}");
+}

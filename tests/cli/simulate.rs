@@ -177,3 +177,48 @@ fn every_image_format_carries_the_same_pixels() {
     assert_eq!(decoded[0], decoded[1], "png and raw decode to the same frame sets");
     assert_eq!(decoded[0], decoded[2], "png and ROS 2 Image decode to the same frame sets");
 }
+
+#[test]
+fn a_video_recording_moves_a_few_degrees_a_frame_at_its_frame_rate() {
+    use vrm_mcap::{FrameSetReader, IngestOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("video.mcap");
+    vrm_ok(&[
+        "-q",
+        "simulate",
+        "planar2",
+        "--motion",
+        "video",
+        "--joint-step-deg",
+        "3",
+        "--fps",
+        "25",
+        "--samples",
+        "300",
+        "--image-format",
+        "ros2-jpeg",
+        "--out",
+        arg(&path),
+    ]);
+    // Read back as a user's recording: ROS 2 CompressedImage and JointState, synchronised.
+    let frames: Vec<_> =
+        FrameSetReader::open(&path, IngestOptions::default()).unwrap().collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.len(), 300);
+    let joints: Vec<Vec<f64>> = frames.iter().map(|f| f.joints.as_ref().unwrap().positions.clone()).collect();
+    let mut largest = 0.0f64;
+    for (w, t) in joints.windows(2).zip(frames.windows(2)) {
+        assert_eq!(t[1].time_ns - t[0].time_ns, 40_000_000, "25 fps");
+        for (a, b) in w[0].iter().zip(&w[1]) {
+            // planar2's joints rotate fully: the short way round.
+            let d = ((b - a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI).abs();
+            assert!(d <= 3f64.to_radians() + 1e-6, "a joint moved {}° between frames", d.to_degrees());
+            largest = largest.max(d);
+        }
+    }
+    assert!(largest > 2.9f64.to_radians(), "the largest step is {}°", largest.to_degrees());
+    // Video options without a video, and a frame rate that is not one, are refused.
+    let err = vrm_err(&["-q", "simulate", "planar2", "--joint-step-deg", "2", "--out", arg(&path)]);
+    assert!(err.contains("--motion video"), "{err}");
+    let err = vrm_err(&["-q", "simulate", "planar2", "--motion", "video", "--fps", "0", "--out", arg(&path)]);
+    assert!(err.contains("--fps"), "{err}");
+}

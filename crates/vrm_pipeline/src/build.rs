@@ -109,6 +109,10 @@ pub struct BuildSummary {
     /// How far the robot's outline moves between neighbouring nodes (fraction of the
     /// view), which caps the blurs the estimate counts.
     pub dimension_neighbour_shift: Option<f64>,
+    /// The share of the k-NN lists' entries that are among the node's `k` frames before
+    /// and after it in the recording ([`vrm_core::knn::KnnGraph::index_window_share`]):
+    /// near 0 for independent poses, near 1 when a video's frames only find each other.
+    pub temporal_neighbours: Option<f64>,
     /// Recall of an approximate graph; `None` when exact.
     pub recall: Option<f64>,
     /// Frame sets the source dropped (incomplete, unsynchronised).
@@ -308,6 +312,7 @@ pub fn build_roadmap(
         residual_variance: roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default(),
         dimension_blur: roadmap.dimension().and_then(|d| d.blur),
         dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
+        temporal_neighbours: roadmap.graph().index_window_share(config.options.k),
         recall: report.recall,
         dropped_frame_sets: source.dropped(),
         background_frame_sets,

@@ -69,6 +69,7 @@ pub mod collision;
 pub mod error;
 pub mod look;
 pub mod math;
+pub mod motion;
 pub mod obstacles;
 pub mod raster;
 pub mod reference;
@@ -80,6 +81,7 @@ pub mod truth;
 
 pub use bench::render_throughput;
 pub use error::SimError;
+pub use motion::MotionSpec;
 pub use reference::JointGrid;
 pub use robot::{Body2, Body3, Joint, JointKind, Pose, Robot};
 pub use scenario::{CameraSpec, FloorKind, LightSpec, LookSpec, ObstacleSpec, RobotSpec, Scenario};

@@ -48,6 +48,10 @@
 //! radius = 0.12                    #      cylinder {center = [x, y], radius, z_min, z_max}
 //! color = [240, 200, 20]           # every obstacle has a colour distinct from the robot's
 //!
+//! [motion]                         # optional: how the poses follow one another
+//! kind = "video"                   # random (default) | video: see `crate::motion`
+//! joint_step_deg = 4.0
+//!
 //! [look]                           # optional: how real cameras see the scene (absent:
 //!                                  # flat colours, one per link, as above)
 //! floor = "checker"                # checker | wood | plain (default plain)
@@ -74,6 +78,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::motion::MotionSpec;
 
 /// `(name, TOML text)` of the scenarios compiled into the crate.
 const BUILTIN: &[(&str, &str)] = &[
@@ -122,12 +127,20 @@ pub struct Scenario {
     /// colour for all links); absent: flat colours, one per link, as before.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub look: Option<LookSpec>,
+    /// How the recording's poses follow one another ([`crate::motion`]; default: each
+    /// one drawn at random).
+    #[serde(default, skip_serializing_if = "is_random")]
+    pub motion: MotionSpec,
     /// The TOML text this scenario was read from.
     #[serde(skip)]
     source: String,
     /// Where the text came from (file path or `builtin:<name>`), for error messages.
     #[serde(skip)]
     origin: String,
+}
+
+fn is_random(motion: &MotionSpec) -> bool {
+    *motion == MotionSpec::Random
 }
 
 fn default_frame_interval_ms() -> f64 {
@@ -931,6 +944,9 @@ impl Scenario {
         }
         if !(self.frame_interval_ms.is_finite() && self.frame_interval_ms > 0.0) {
             return Err(self.invalid("frame_interval_ms", format!("must be positive, got {}", self.frame_interval_ms)));
+        }
+        if let Err((field, message)) = self.motion.check() {
+            return Err(self.invalid(field, message));
         }
         if self.tracked_points_per_link == 0 || self.tracked_points_per_link > 64 {
             return Err(self.invalid("tracked_points_per_link", "must be between 1 and 64"));

@@ -14,6 +14,7 @@ use crate::collision::{capsule_hits_solid, shapes_intersect};
 use crate::error::SimError;
 use crate::look::{render_planar, render_spatial, static_planar, static_spatial, LookFrame, Shader, StaticLook};
 use crate::math::{mix_seed, V3};
+use crate::motion::Trajectory;
 use crate::obstacles::{Obstacle, Shape2, Solid3};
 use crate::raster::{cast_bodies, cast_solids, draw_shape, paint_owners};
 use crate::robot::{Joint, Pose, Robot};
@@ -611,15 +612,16 @@ impl Simulator {
         (0..samples).map(|_| self.sample_configuration(&mut rng)).collect()
     }
 
-    /// `samples` frames of the robot alone at random configurations, in index order.
-    /// Configurations come from a ChaCha8 stream seeded with `seed` and frame `i`'s noise
-    /// from `(seed, i)`, so the frames depend only on the seed; rendering runs in rayon
-    /// batches of 64.
+    /// `samples` frames of the robot alone, in index order, at configurations the
+    /// scenario's [`crate::MotionSpec`] makes (random ones, or a video's). Configurations come
+    /// from a ChaCha8 stream seeded with `seed` and frame `i`'s noise from `(seed, i)`, so
+    /// the frames depend only on the seed; rendering runs in rayon batches of 64.
     #[must_use]
     pub fn frames(&self, samples: usize, seed: u64) -> Frames<'_> {
         Frames {
             sim: self,
             rng: ChaCha8Rng::seed_from_u64(seed),
+            motion: Trajectory::new(self.scenario.motion.clone()),
             seed,
             next: 0,
             total: samples,
@@ -704,6 +706,7 @@ fn add_noise(image: &mut RgbImage, normal: &Normal<f64>, seed: u64) {
 pub struct Frames<'a> {
     sim: &'a Simulator,
     rng: ChaCha8Rng,
+    motion: Trajectory,
     seed: u64,
     next: usize,
     total: usize,
@@ -728,7 +731,7 @@ impl Iterator for Frames<'_> {
             let n = self.batch.min(self.total - self.next);
             let start = self.next;
             let qs: Vec<(usize, Vec<f64>)> =
-                (0..n).map(|k| (start + k, self.sim.sample_configuration(&mut self.rng))).collect();
+                (0..n).map(|k| (start + k, self.motion.next_pose(self.sim, &mut self.rng))).collect();
             self.next += n;
             let sim = self.sim;
             let seed = self.seed;

@@ -120,6 +120,8 @@ struct Summary {
     /// neighbour shift that caps the blurs counted (`vrm_core::roadmap::BuildOptions`).
     dimension_blur: Option<f64>,
     dimension_neighbour_shift: Option<f64>,
+    /// The share of k-NN entries among a node's k frames before and after it.
+    temporal_neighbours: Option<f64>,
     /// Recall of an approximate graph (sampled against brute force); null when exact.
     recall: Option<f64>,
     dropped_frame_sets: u64,
@@ -208,6 +210,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         residual_variance: s.residual_variance.clone(),
         dimension_blur: s.dimension_blur,
         dimension_neighbour_shift: s.dimension_neighbour_shift,
+        temporal_neighbours: s.temporal_neighbours,
         recall: s.recall,
         dropped_frame_sets: s.dropped_frame_sets,
         timings_ms: Timings {
@@ -254,6 +257,18 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         print_line(&format!(
             "estimated DOF {dof} (local-PCA residual variance by d{blur}: {}{shift}{mle})",
             scree.join(" ")
+        ))?;
+    }
+    if let Some(share) = summary.temporal_neighbours {
+        let note = if share > 0.5 {
+            ": the graph follows the recording more than the robot's configuration space; record passes that cross"
+        } else {
+            ""
+        };
+        print_line(&format!(
+            "k-NN lists: {:.1} % of the entries are a node's {} frames before or after it{note}",
+            100.0 * share,
+            summary.k
         ))?;
     }
     if let Some(recall) = summary.recall {

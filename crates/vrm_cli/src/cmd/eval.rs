@@ -51,7 +51,7 @@ pub struct Args {
 pub enum What {
     /// Plans between random start and goal images on a simulated scenario with obstacles,
     /// judged by a joint-space planner and the gold-standard edge check on the true geometry.
-    Plan(PlanArgs),
+    Plan(Box<PlanArgs>),
     /// The paper's Table III: bad edges left by each local planner under each metric
     /// (planar 3-link arm, gold standard at 1°), beside the paper's values.
     Table3(table3::Table3Args),
@@ -91,6 +91,8 @@ pub struct PlanArgs {
     /// The scene's look (as `vrm simulate --look`); default: the scenario's own.
     #[arg(long, value_enum)]
     pub look: Option<crate::cmd::simulate::LookArg>,
+    #[command(flatten)]
+    pub motion: crate::cmd::simulate::MotionArgs,
     /// Foreground without the shadow test (pixels of the background's colour, darker, stay
     /// foreground): the comparison for the shadow test's effect.
     #[arg(long)]
@@ -377,6 +379,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             rerun: vrm_rerun::RerunOutput::default(),
             sweep: args.sweep.clone(),
             dimension_blurs: args.dimension_blurs.clone(),
+            motion: args.motion.clone(),
             ..*args
         };
         let report = plan_report(ctx, &row, Some(&f.name))?;
@@ -417,6 +420,7 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     if let Some(look) = args.look {
         look.apply(&mut scenario);
     }
+    args.motion.apply(&mut scenario)?;
     let codec = args
         .jpeg_quality
         .or(scenario.jpeg_quality())
@@ -427,7 +431,9 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
 
     // The roadmap, as `vrm simulate --background` + `vrm build --background`.
     let started = Instant::now();
-    let mut options = BuildOptions { metric: args.metric, k: args.k, ..BuildOptions::default() };
+    // Every blur's scree is reported (docs/results.md, "The DOF estimate", reads them all).
+    let mut options =
+        BuildOptions { metric: args.metric, k: args.k, dimension_uncounted: true, ..BuildOptions::default() };
     if let Some(blurs) = &args.dimension_blurs {
         options.dimension_blurs.clone_from(blurs);
     }

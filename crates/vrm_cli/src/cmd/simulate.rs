@@ -67,6 +67,8 @@ pub struct Args {
     /// Override every camera's resolution, as WIDTHxHEIGHT (default: the scenario's).
     #[arg(long, value_parser = parse_resolution)]
     pub resolution: Option<(u32, u32)>,
+    #[command(flatten)]
+    pub motion: MotionArgs,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -85,6 +87,90 @@ pub enum ImageFormatArg {
     Jpeg,
     /// ROS 2 `sensor_msgs/msg/CompressedImage` (CDR), JPEG at `--jpeg-quality`.
     Ros2Jpeg,
+}
+
+/// How the recording's poses follow one another (`vrm simulate`, `vrm eval`).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct MotionArgs {
+    /// `random` (independent poses) or `video` (frames along a continuous motion between
+    /// random poses, as a video of the robot moving). Default: the scenario's own.
+    #[arg(long, value_enum)]
+    pub motion: Option<MotionArg>,
+    /// Video: the largest revolute joint change between two frames, degrees (default 4).
+    #[arg(long)]
+    pub joint_step_deg: Option<f64>,
+    /// Video: frames the robot holds each pose it reaches (default 0).
+    #[arg(long)]
+    pub pause_frames: Option<usize>,
+    /// Video: cycle through this many poses, as a robot running a program (default 0: a
+    /// new random pose each time).
+    #[arg(long)]
+    pub program_poses: Option<usize>,
+    /// Frames per second of the recording (its stamps); default: the scenario's frame
+    /// interval (10 fps unless it says otherwise).
+    #[arg(long)]
+    pub fps: Option<f64>,
+}
+
+/// `--motion`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MotionArg {
+    /// Independent random poses.
+    Random,
+    /// A continuous motion ([`vrm_sim::MotionSpec::Video`]).
+    Video,
+}
+
+impl MotionArgs {
+    /// True when any option is given (the scenario is edited).
+    pub fn any(&self) -> bool {
+        self.motion.is_some()
+            || self.joint_step_deg.is_some()
+            || self.pause_frames.is_some()
+            || self.program_poses.is_some()
+            || self.fps.is_some()
+    }
+
+    /// Applies the options to `scenario`; the video options need a video (given here or
+    /// by the scenario).
+    pub fn apply(&self, scenario: &mut Scenario) -> anyhow::Result<()> {
+        match self.motion {
+            Some(MotionArg::Random) => scenario.motion = vrm_sim::MotionSpec::Random,
+            Some(MotionArg::Video) if !scenario.motion.is_video() => {
+                scenario.motion = vrm_sim::MotionSpec::video(vrm_sim::motion::DEFAULT_JOINT_STEP_DEG);
+            }
+            _ => {}
+        }
+        let video_options =
+            self.joint_step_deg.is_some() || self.pause_frames.is_some() || self.program_poses.is_some();
+        match &mut scenario.motion {
+            vrm_sim::MotionSpec::Video { joint_step_deg, pause_frames, program_poses, .. } => {
+                if let Some(step) = self.joint_step_deg {
+                    if !(step.is_finite() && step > 0.0) {
+                        bail!("--joint-step-deg must be a positive number of degrees, got {step}");
+                    }
+                    *joint_step_deg = step;
+                }
+                if let Some(p) = self.pause_frames {
+                    *pause_frames = p;
+                }
+                if let Some(p) = self.program_poses {
+                    *program_poses = p;
+                }
+            }
+            vrm_sim::MotionSpec::Random if video_options => {
+                bail!("--joint-step-deg, --pause-frames and --program-poses describe a video: add --motion video");
+            }
+            vrm_sim::MotionSpec::Random => {}
+        }
+        if let Some(fps) = self.fps {
+            if !(fps.is_finite() && fps > 0.0) {
+                bail!("--fps must be a positive number of frames per second, got {fps}");
+            }
+            scenario.frame_interval_ms = 1000.0 / fps;
+        }
+        Ok(())
+    }
 }
 
 /// `--look`: a look for any scenario.
@@ -155,8 +241,10 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     if let Some(look) = args.look {
         look.apply(&mut scenario);
     }
+    args.motion.apply(&mut scenario)?;
     // The metadata carries the scenario as simulated: the source text, or the edited one.
-    let scenario_toml = if args.noise.is_some() || args.resolution.is_some() || args.look.is_some() {
+    let scenario_toml = if args.noise.is_some() || args.resolution.is_some() || args.look.is_some() || args.motion.any()
+    {
         scenario.to_toml()?
     } else {
         scenario.toml_text().to_string()

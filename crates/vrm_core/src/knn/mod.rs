@@ -394,6 +394,22 @@ impl KnnGraph {
         &row[..len]
     }
 
+    /// The share of the directed k-NN entries `j` of nodes `i` with `|i − j| ≤ window`:
+    /// for nodes in recording order, how much of each node's list is the frames just
+    /// before and after it (a video's frames are each other's nearest neighbours, and a
+    /// roadmap of such lists is a chain along the recording). About `2·window / n` for
+    /// independent poses; `None` for a graph without entries.
+    #[must_use]
+    pub fn index_window_share(&self, window: usize) -> Option<f64> {
+        let (mut near, mut all) = (0usize, 0usize);
+        for i in 0..self.n {
+            let ids = self.knn_ids(i);
+            all += ids.len();
+            near += ids.iter().filter(|&&j| (j as usize).abs_diff(i) <= window).count();
+        }
+        (all > 0).then(|| near as f64 / all as f64)
+    }
+
     /// Connected components (union–find over the edges).
     #[must_use]
     pub fn connected_components(&self) -> Components {

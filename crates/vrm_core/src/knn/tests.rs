@@ -438,3 +438,26 @@ fn nn_descent_recall_and_determinism() {
     let small = float_matrix(6, 3, 2);
     assert_eq!(nn_descent(&small, 9, &opts).unwrap(), exact_l2(&small, 9, &ExactOptions::default()).unwrap());
 }
+
+#[test]
+fn index_window_share_counts_the_list_entries_near_in_recording_order() {
+    // Points on a line in recording order: each one's 2 nearest are the frames beside it.
+    let line: Vec<Vec<f32>> = (0..50).map(|i| vec![i as f32]).collect();
+    let g = exact_l2(&FeatureMatrix::from_rows(&line).unwrap(), 2, &ExactOptions::default()).unwrap();
+    assert_eq!(g.index_window_share(2), Some(1.0));
+    // By hand: the end node 0 has neighbours 1 and 2; with a window of 1 only 1 is near. The
+    // inner nodes have both neighbours at distance 1, node 49 has 48 and 47.
+    assert_eq!(g.index_window_share(1), Some(98.0 / 100.0));
+    // The same points in a scrambled order: few neighbours are near in the recording.
+    let order: Vec<usize> = {
+        let mut o: Vec<usize> = (0..50).collect();
+        o.sort_by_key(|&i| (uniform(3, i as u64, 0) * 1e9) as u64);
+        o
+    };
+    let scrambled: Vec<Vec<f32>> = order.iter().map(|&i| vec![i as f32]).collect();
+    let s = exact_l2(&FeatureMatrix::from_rows(&scrambled).unwrap(), 2, &ExactOptions::default()).unwrap();
+    let share = s.index_window_share(2).unwrap();
+    assert!(share < 0.3, "{share}");
+    let empty = exact_l2(&FeatureMatrix::from_rows(&[vec![0.0f32]]).unwrap(), 2, &ExactOptions::default()).unwrap();
+    assert_eq!(empty.index_window_share(2), None);
+}
