@@ -17,7 +17,7 @@ checked afterwards by the gold standard (joint interpolation at 1 degree).
 Planners: RRTConnect (single query: a new tree per pair, --time seconds each) and PRM /
 PRM* (OMPL's PRMstar), which are multi-query roadmap planners like vrm: one roadmap per
 planner, grown once by OMPL's own single-threaded `growRoadmap` for --roadmap-time
-seconds, then each pair is a query on it (its time: `solve` adding the start and every
+seconds (or to --roadmap-milestones milestones, whatever the machine's load), then each pair is a query on it (its time: `solve` adding the start and every
 goal image as milestones, plus further `growRoadmap` steps of 0.1 s while the query is
 not solved, up to --time). `solve` is always given an already expired termination
 condition: with ompl 2.0.1 from PyPI, PRM's `solve` runs the roadmap construction or the
@@ -29,7 +29,7 @@ the shortest roadmap path (A*) from the start towards the goal, reported as an
 is how it is judged here. LazyPRM has no Python binding in ompl 2.0.1.
 
 Usage: python ompl_compare.py PAIRS_JSON SCENARIO_TOML OUT_LOG [--time 1.0] [--seed 1]
-       [--planners RRTConnect,PRM,PRMstar] [--roadmap-time 30]
+       [--planners RRTConnect,PRM,PRMstar] [--roadmap-time 30 | --roadmap-milestones N]
 """
 
 import argparse
@@ -201,6 +201,12 @@ def main():
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--planners", default="RRTConnect,PRM,PRMstar", help="OMPL geometric planners: RRTConnect, PRM, PRMstar")
     parser.add_argument("--roadmap-time", type=float, default=30.0, help="seconds of roadmap growth before PRM's first query")
+    parser.add_argument(
+        "--roadmap-milestones",
+        type=int,
+        default=None,
+        help="grow PRM's roadmap to this many milestones instead of for --roadmap-time (the same roadmap however loaded the machine is)",
+    )
     args = parser.parse_args()
     with open(args.pairs) as f:
         pairs = json.load(f)
@@ -226,7 +232,11 @@ def main():
             planner.setup()
             arm.checks = 0
             t = time.time()
-            planner.growRoadmap(args.roadmap_time)
+            if args.roadmap_milestones is None:
+                planner.growRoadmap(args.roadmap_time)
+            else:
+                enough = args.roadmap_milestones
+                planner.growRoadmapPtc(ob.PlannerTerminationCondition(lambda: planner.milestoneCount() >= enough))
             roadmaps[name] = {"time_s": time.time() - t, "milestones": planner.milestoneCount(), "checks": arm.checks}
         runs = []
         for i, pair in enumerate(pairs["pairs"]):

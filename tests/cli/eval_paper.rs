@@ -347,8 +347,9 @@ fn ompl_benchmark_log_round_trip() {
         ompl_log.clone(),
         "--planners".into(),
         "RRTConnect,PRM".into(),
-        "--roadmap-time".into(),
-        "2".into(),
+        // A roadmap of a fixed size, not of a fixed time: the same on a loaded machine.
+        "--roadmap-milestones".into(),
+        "400".into(),
         "--time".into(),
         "1".into(),
     ]);
@@ -367,5 +368,5 @@ fn ompl_benchmark_log_round_trip() {
         assert!(solved >= 3, "{name} solved {solved} of 6 pairs with the true geometry: {s}");
     }
     let prm = &summary["planners"]["PRM"]["roadmap"];
-    assert!(prm["milestones"].as_u64().unwrap() > 10, "PRM's roadmap: {prm}");
+    assert!(prm["milestones"].as_u64().unwrap() >= 400, "PRM's roadmap: {prm}");
 }
