@@ -20,6 +20,9 @@
 //! - [`rerank`]: candidates from a cheap embedding's exact k-NN, re-ranked by the real
 //!   distance (`st-hausdorff`); [`recall`] measures it against an exact graph.
 //! - [`nn_descent`]: approximate, for very large `n` (seeded, deterministic).
+//! - [`knn_outside_l2`] / [`knn_outside_with`]: exact k-NN of chosen nodes outside a range
+//!   of frames each (a window, or the node's own pass of a motion: [`pass_around`]): the
+//!   DOF estimate's neighbourhoods on a video.
 //! - [`st_hausdorff`]: the `st-hausdorff` graph, exact or re-ranked ([`StMode`]).
 //! - [`KnnGraph::insert_l2`] / [`KnnGraph::insert_with`]: incremental insertion, equal
 //!   to a rebuild.
@@ -46,6 +49,7 @@
 //! ```
 
 mod brute;
+mod coverage;
 mod descent;
 mod exact;
 pub mod kernel;
@@ -53,6 +57,7 @@ mod order;
 mod parts;
 mod rerank;
 mod topk;
+mod windowed;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -60,10 +65,14 @@ use serde::{Deserialize, Serialize};
 use crate::features::FeatureMatrix;
 
 pub use brute::brute_force;
+pub use coverage::Coverage;
 pub use descent::{nn_descent, NnDescentOptions};
 pub use exact::KC;
 pub use kernel::Isa;
 pub use rerank::{recall, rerank, sampled_recall, st_hausdorff, StMode};
+pub use windowed::{
+    knn_across_passes, knn_across_passes_l2, knn_outside_l2, knn_outside_with, pass_around, window_around, PointOutside,
+};
 
 use topk::{TopK, EMPTY};
 
