@@ -12,3 +12,4 @@ mod look;
 mod plan;
 mod rigs;
 mod simulate;
+mod video;

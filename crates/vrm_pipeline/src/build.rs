@@ -109,10 +109,17 @@ pub struct BuildSummary {
     /// How far the robot's outline moves between neighbouring nodes (fraction of the
     /// view), which caps the blurs the estimate counts.
     pub dimension_neighbour_shift: Option<f64>,
+    /// The frames each of the estimate's neighbourhoods left out on average, when they were
+    /// taken outside each node's own stretch of the recording (a video,
+    /// [`vrm_core::roadmap::DimensionWindow`]); `None` when they were the graph's own.
+    pub dimension_left_out_frames: Option<f64>,
     /// The share of the k-NN lists' entries that are among the node's `k` frames before
     /// and after it in the recording ([`vrm_core::knn::KnnGraph::index_window_share`]):
     /// near 0 for independent poses, near 1 when a video's frames only find each other.
     pub temporal_neighbours: Option<f64>,
+    /// How evenly the roadmap covers its space ([`vrm_core::knn::KnnGraph::coverage`],
+    /// window `k` frames).
+    pub coverage: Option<vrm_core::knn::Coverage>,
     /// Recall of an approximate graph; `None` when exact.
     pub recall: Option<f64>,
     /// Frame sets the source dropped (incomplete, unsynchronised).
@@ -312,7 +319,9 @@ pub fn build_roadmap(
         residual_variance: roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default(),
         dimension_blur: roadmap.dimension().and_then(|d| d.blur),
         dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
+        dimension_left_out_frames: roadmap.dimension().and_then(|d| d.left_out_frames),
         temporal_neighbours: roadmap.graph().index_window_share(config.options.k),
+        coverage: roadmap.graph().coverage(config.options.k),
         recall: report.recall,
         dropped_frame_sets: source.dropped(),
         background_frame_sets,

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use vrm_core::features::{Metric, ProjectionKind, RpConfig};
 use vrm_core::preprocess::PreprocessConfig;
-use vrm_core::roadmap::BuildOptions;
+use vrm_core::roadmap::{BuildOptions, DimensionWindow};
 use vrm_pipeline::{build_roadmap, elapsed_ms, BuildConfig, FrameSetSource as _, McapSource, Observers};
 
 use crate::cmd::pipeline::{self, BackgroundSource};
@@ -63,6 +63,13 @@ pub struct Args {
     /// recordings; its recall is estimated and reported.
     #[arg(long)]
     pub approximate: bool,
+    /// The DOF estimate's neighbourhoods on a video: `auto` (when the k-NN lists follow the
+    /// recording, each sampled node's neighbours taken outside its own pass of the motion,
+    /// at most one from each other pass; the graph's own otherwise), `passes` (so, whatever
+    /// the recording) or a number of frames each side to leave out (0: the graph's own
+    /// neighbourhoods).
+    #[arg(long, default_value = "auto", value_parser = parse_dimension_window)]
+    pub dimension_window: DimensionWindow,
     /// The roadmap file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -120,8 +127,10 @@ struct Summary {
     /// neighbour shift that caps the blurs counted (`vrm_core::roadmap::BuildOptions`).
     dimension_blur: Option<f64>,
     dimension_neighbour_shift: Option<f64>,
+    dimension_left_out_frames: Option<f64>,
     /// The share of k-NN entries among a node's k frames before and after it.
     temporal_neighbours: Option<f64>,
+    coverage: Option<vrm_core::knn::Coverage>,
     /// Recall of an approximate graph (sampled against brute force); null when exact.
     recall: Option<f64>,
     dropped_frame_sets: u64,
@@ -130,6 +139,38 @@ struct Summary {
 
 /// The build configuration these arguments ask for, with the source's declared link
 /// colours for `--link-colors auto`.
+/// One line on how evenly a roadmap covers its space (`vrm build`, `vrm inspect`), with
+/// advice when a region is sparse or only a chain of frames.
+pub fn coverage_line(c: &vrm_core::knn::Coverage) -> String {
+    let advice = if c.chain_share > 0.2 || c.sparse_share > 0.05 {
+        format!("; record more around node {} and passes that cross", c.sparsest_node)
+    } else {
+        String::new()
+    };
+    format!(
+        "coverage: neighbourhood radius median {:.3}, 90 % {:.3}, max {:.3} (node {}); {:.1} % of the nodes in sparse regions (radius above twice the median), {:.1} % near only their own {} frames before and after{advice}",
+        c.radius_median,
+        c.radius_p90,
+        c.radius_max,
+        c.sparsest_node,
+        100.0 * c.sparse_share,
+        100.0 * c.chain_share,
+        c.window
+    )
+}
+
+/// `--dimension-window`: `auto`, `passes` or a number of frames.
+pub fn parse_dimension_window(s: &str) -> Result<DimensionWindow, String> {
+    match s {
+        "auto" => Ok(DimensionWindow::Auto),
+        "passes" => Ok(DimensionWindow::Passes),
+        n => n
+            .parse()
+            .map(DimensionWindow::Frames)
+            .map_err(|_| format!("{n:?}: expected auto, passes or a number of frames")),
+    }
+}
+
 fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
     let links = match args.link_colors.as_str() {
         "auto" => source.info().link_colors.clone(),
@@ -152,6 +193,7 @@ fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
         },
         st_candidates: args.st_candidates,
         approximate: args.approximate,
+        dimension_window: args.dimension_window,
         ..BuildOptions::default()
     };
     Ok(BuildConfig { options, preprocess })
@@ -210,7 +252,9 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         residual_variance: s.residual_variance.clone(),
         dimension_blur: s.dimension_blur,
         dimension_neighbour_shift: s.dimension_neighbour_shift,
+        dimension_left_out_frames: s.dimension_left_out_frames,
         temporal_neighbours: s.temporal_neighbours,
+        coverage: s.coverage.clone(),
         recall: s.recall,
         dropped_frame_sets: s.dropped_frame_sets,
         timings_ms: Timings {
@@ -254,8 +298,11 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         let shift = summary
             .dimension_neighbour_shift
             .map_or_else(String::new, |v| format!("; neighbours' outlines {v:.4} of the view apart"));
+        let hoods = summary.dimension_left_out_frames.map_or_else(String::new, |f| {
+            format!("; neighbours taken outside each node's own stretch of the recording ({f:.0} frames left out on average)")
+        });
         print_line(&format!(
-            "estimated DOF {dof} (local-PCA residual variance by d{blur}: {}{shift}{mle})",
+            "estimated DOF {dof} (local-PCA residual variance by d{blur}: {}{shift}{mle}{hoods})",
             scree.join(" ")
         ))?;
     }
@@ -270,6 +317,9 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             100.0 * share,
             summary.k
         ))?;
+    }
+    if let Some(c) = &summary.coverage {
+        print_line(&coverage_line(c))?;
     }
     if let Some(recall) = summary.recall {
         print_line(&format!(

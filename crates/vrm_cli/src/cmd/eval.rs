@@ -141,6 +141,9 @@ pub struct PlanArgs {
     /// counts), to recalibrate the rule on the reported screes. Default: the build's.
     #[arg(long, value_name = "SHIFTS")]
     pub dimension_blur_cap: Option<f64>,
+    /// The DOF estimate's neighbourhoods on a video (as `vrm build --dimension-window`).
+    #[arg(long, default_value = "auto", value_parser = crate::cmd::build::parse_dimension_window)]
+    pub dimension_window: vrm_core::roadmap::DimensionWindow,
     /// Print the report as one JSON object (with every pair's outcome).
     #[arg(long)]
     pub json: bool,
@@ -298,6 +301,11 @@ struct Report {
     /// How far the outline moves between a node and its neighbours (fraction of the views'
     /// longer side): what the blur is matched to.
     dimension_neighbour_shift: Option<f64>,
+    /// The frames the estimate's neighbourhoods left out on average (a video: each point's
+    /// own pass of the motion), and the share of the graph's k-NN entries that are a node's
+    /// own `k` frames before or after it.
+    dimension_left_out_frames: Option<f64>,
+    temporal_neighbours: Option<f64>,
     sweep_radius_px: f32,
     margin_px: u32,
     /// Whether the image local planners were told which joints have limits.
@@ -432,8 +440,13 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
     // The roadmap, as `vrm simulate --background` + `vrm build --background`.
     let started = Instant::now();
     // Every blur's scree is reported (docs/results.md, "The DOF estimate", reads them all).
-    let mut options =
-        BuildOptions { metric: args.metric, k: args.k, dimension_uncounted: true, ..BuildOptions::default() };
+    let mut options = BuildOptions {
+        metric: args.metric,
+        k: args.k,
+        dimension_uncounted: true,
+        dimension_window: args.dimension_window,
+        ..BuildOptions::default()
+    };
     if let Some(blurs) = &args.dimension_blurs {
         options.dimension_blurs.clone_from(blurs);
     }
@@ -634,6 +647,8 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         dimension_blur: roadmap.dimension().and_then(|d| d.blur),
         dimension_scales: roadmap.dimension().map(|d| d.scales.clone()).unwrap_or_default(),
         dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
+        dimension_left_out_frames: roadmap.dimension().and_then(|d| d.left_out_frames),
+        temporal_neighbours: roadmap.graph().index_window_share(args.k),
         sweep_radius_px: state.sweep().radius,
         margin_px: args.sweep.margin_px,
         joint_limits_declared: !args.no_joint_limits,
@@ -865,6 +880,16 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
         r.dof_elbow.map_or("-".to_string(), |d| d.to_string()),
         r.dof_mle.map_or("-".to_string(), |m| format!("{m:.2}"))
     ))?;
+    if let Some(share) = r.temporal_neighbours {
+        print_line(&format!(
+            "k-NN lists: {:.1} % of the entries are a node's {} frames before or after it{}",
+            100.0 * share,
+            r.k,
+            r.dimension_left_out_frames.map_or_else(String::new, |f| format!(
+                "; the DOF estimate's neighbourhoods left out {f:.0} frames around each node"
+            ))
+        ))?;
+    }
     print_line(&format!(
         "reference grid {:?} cells, {} components; {} of {} random pairs solvable in truth; stroke radius {:.2} px",
         r.grid_cells, r.grid_components, r.solvable, r.pairs, r.sweep_radius_px

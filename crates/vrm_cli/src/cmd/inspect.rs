@@ -161,6 +161,10 @@ struct RoadmapInfo {
     residual_variance: Vec<f64>,
     tracked_points: bool,
     time_span_ns: Option<(i64, i64)>,
+    /// How evenly the nodes cover their space; the share of k-NN entries that are a node's
+    /// own `k` frames before or after it.
+    coverage: Option<vrm_core::knn::Coverage>,
+    temporal_neighbours: Option<f64>,
 }
 
 /// `vrm inspect robot.vrm`: what a roadmap file holds.
@@ -181,6 +185,8 @@ fn inspect_roadmap(args: &Args) -> anyhow::Result<()> {
         tracked_points: roadmap.tracked().is_some(),
         time_span_ns: roadmap.nodes().first().zip(roadmap.nodes().last()).map(|(a, b)| (a.time_ns, b.time_ns)),
         params: roadmap.params().clone(),
+        coverage: roadmap.graph().coverage(roadmap.params().k),
+        temporal_neighbours: roadmap.graph().index_window_share(roadmap.params().k),
     };
     if args.json {
         return print_json(&info);
@@ -204,6 +210,17 @@ fn inspect_roadmap(args: &Args) -> anyhow::Result<()> {
     if let Some(dof) = info.estimated_dof {
         let scree: Vec<String> = info.residual_variance.iter().map(|r| format!("{r:.3}")).collect();
         let _ = writeln!(s, "DOF         {dof} (residual variance by d: {})", scree.join(" "));
+    }
+    if let Some(share) = info.temporal_neighbours {
+        let _ = writeln!(
+            s,
+            "k-NN lists  {:.1} % of the entries are a node's {} frames before or after it",
+            100.0 * share,
+            p.k
+        );
+    }
+    if let Some(c) = &info.coverage {
+        let _ = writeln!(s, "{}", crate::cmd::build::coverage_line(c));
     }
     let joints = if info.joint_names.is_empty() { "none".to_string() } else { info.joint_names.join(", ") };
     let _ = writeln!(s, "joints      {joints}");

@@ -18,7 +18,10 @@ use crate::features::{
     image_vector, FeatureForm, FeatureMatrix, FeatureSetup, FrameFeatures, Metric, RpConfig, ShiTomasiParams,
     VectorDistance, ViewWeighting,
 };
-use crate::knn::{brute_force, exact_l2, nn_descent, rerank, sampled_recall, ExactOptions, KnnGraph, NnDescentOptions};
+use crate::knn::{
+    brute_force, exact_l2, knn_across_passes, knn_across_passes_l2, knn_outside_l2, knn_outside_with, nn_descent,
+    pass_around, rerank, sampled_recall, window_around, ExactOptions, KnnGraph, NnDescentOptions, PointOutside,
+};
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
     BuildParams, CameraView, DimensionEstimate, DimensionScale, Node, Roadmap, TrackedStore, ViewStore,
@@ -109,10 +112,46 @@ pub struct BuildOptions {
     /// [`DimensionEstimate::scales`] beside the others; the estimate is the same). Default
     /// false: a blur that cannot change the estimate costs nothing.
     pub dimension_uncounted: bool,
+    /// Which nodes the DOF estimate's neighbourhoods leave out (default
+    /// [`DimensionWindow::Auto`]).
+    pub dimension_window: DimensionWindow,
     /// For the L2 metrics, an approximate graph by NN-descent (seeded, deterministic)
     /// instead of the exact one: for very large roadmaps (default false).
     pub approximate: bool,
 }
+
+/// The neighbourhoods of the DOF estimate on recordings of continuous motion.
+///
+/// A video's frames are each other's nearest neighbours, so a node's k-NN list is mostly
+/// the frames just before and after it: a stretch of one curve, whose local PCA reads one
+/// dimension along it whatever the robot's DOF. Leaving out a point's own stretch of the
+/// recording (Theiler's window for time series) is not enough: its nearest frames on
+/// another pass lie along that pass's curve too. Taking at most one neighbour from each
+/// pass of the motion ([`crate::knn::knn_across_passes`]) gives each sampled point `k`
+/// neighbours from `k` passes that come near it, across the configuration space's other
+/// directions; the scree and the maximum-likelihood dimension read those. The roadmap's
+/// graph is not changed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DimensionWindow {
+    /// [`DimensionWindow::Passes`] when more than [`VIDEO_TEMPORAL_SHARE`] of the graph's
+    /// k-NN entries are a node's own `k` frames before or after it (a video); the graph's
+    /// own neighbourhoods otherwise.
+    #[default]
+    Auto,
+    /// Each point's own pass left out ([`crate::knn::pass_around`]: out to where the motion
+    /// comes back towards it, or is half the median distance between frames far apart in
+    /// the recording from it), and at most one neighbour from each other pass, whatever the
+    /// recording.
+    Passes,
+    /// This many frames each side left out, the rest the nearest (0: the graph's own
+    /// neighbourhoods).
+    Frames(usize),
+}
+
+/// The share of k-NN entries among a node's `k` frames before and after it above which
+/// [`DimensionWindow::Auto`] reads the recording as a video: about `2k / n` for
+/// independent poses (under 0.01 at a few thousand nodes), near half or more for a video.
+pub const VIDEO_TEMPORAL_SHARE: f64 = 0.1;
 
 impl Default for BuildOptions {
     fn default() -> Self {
@@ -128,6 +167,7 @@ impl Default for BuildOptions {
             dimension_blurs: vec![0.04, 0.06, 0.08, 0.11, 0.16],
             dimension_blur_cap: DEFAULT_DIMENSION_BLUR_CAP,
             dimension_uncounted: false,
+            dimension_window: DimensionWindow::Auto,
             approximate: false,
         }
     }
@@ -386,8 +426,20 @@ impl RoadmapBuilder {
         } else {
             vec![None]
         };
-        let read = crate::dimension::points_read(&graph, &options.scree);
-        let neighbour_shift = if image_metric { self.neighbour_shift(&graph, &options.scree) } else { None };
+        let video = graph.index_window_share(options.k).is_some_and(|s| s > VIDEO_TEMPORAL_SHARE);
+        let leave_out = match options.dimension_window {
+            DimensionWindow::Auto if video => Some(DimensionWindow::Passes),
+            DimensionWindow::Auto | DimensionWindow::Frames(0) => None,
+            other => Some(other),
+        };
+        let windowed = match leave_out {
+            Some(how) => neighbourhoods_outside(&features, &form, &graph, options, how)?,
+            None => None,
+        };
+        // The neighbourhoods every part of the estimate reads.
+        let hoods = windowed.as_ref().map_or(&graph, |(g, _)| g);
+        let read = crate::dimension::points_read(hoods, &options.scree);
+        let neighbour_shift = if image_metric { self.neighbour_shift(hoods, &options.scree) } else { None };
         // Blurs much wider than the neighbourhoods' motion only erase the small parts of the
         // robot (a short link's motion drowns under the blur while its share of the
         // variance stays): they count only up to `dimension_blur_cap` neighbour shifts;
@@ -411,9 +463,9 @@ impl RoadmapBuilder {
             let (scree, mle) = match (blur, &blurred) {
                 (Some(_), Some(b)) => {
                     let (dim, row) = (b.dims[at], move |i: usize| b.row(at, i));
-                    (local_pca_scree_of(dim, &row, &graph, &options.scree)?, Some((dim, row)))
+                    (local_pca_scree_of(dim, &row, hoods, &options.scree)?, Some((dim, row)))
                 }
-                _ => (local_pca_scree(&features, &graph, &options.scree)?, None),
+                _ => (local_pca_scree(&features, hoods, &options.scree)?, None),
             };
             let dof = estimate_dof(&scree, options.dof_rule);
             let drop = drop_ratio(&scree.residual, dof);
@@ -422,8 +474,8 @@ impl RoadmapBuilder {
             let better = counted && chosen.as_ref().is_none_or(|(d, r, ..)| dof < *d || (dof == *d && drop > *r));
             if better {
                 let mle = match mle {
-                    Some((dim, row)) => mle_dimension_of(dim, &row, &graph, &options.scree)?,
-                    None => mle_dimension(&features, &graph, &options.scree)?,
+                    Some((dim, row)) => mle_dimension_of(dim, &row, hoods, &options.scree)?,
+                    None => mle_dimension(&features, hoods, &options.scree)?,
                 };
                 chosen = Some((dof, drop, scree, mle, blur));
             }
@@ -439,6 +491,7 @@ impl RoadmapBuilder {
             blur,
             scales: if scales.len() > 1 { scales } else { Vec::new() },
             neighbour_shift,
+            left_out_frames: windowed.as_ref().map(|(_, frames)| *frames),
         };
         // Each camera's image size, from its background model (a caller that knows the
         // encoded size, e.g. of JPEG decoded at a reduced scale, sets it afterwards).
@@ -592,6 +645,62 @@ impl BlurredRows {
     }
 }
 
+/// The DOF estimate's neighbourhoods leaving out frames as `how` says
+/// ([`DimensionWindow`]): each point the scree samples with its nearest nodes outside its
+/// range of frames (for [`DimensionWindow::Passes`], at most one a pass), as many as the
+/// estimate reads of `graph`'s lists, by the metric the graph was built with (L2 on
+/// `features`: the vectors, the foregrounds or a point-set metric's embedding, which the
+/// graph's candidates come from; the metric's own distance for the other vector metrics). Also the mean number of frames a point left out.
+/// `None` when fewer than half the points have `k` nodes outside their range.
+fn neighbourhoods_outside(
+    features: &FeatureMatrix,
+    form: &FeatureForm,
+    graph: &KnnGraph,
+    options: &BuildOptions,
+    how: DimensionWindow,
+) -> Result<Option<(KnnGraph, f64)>, BuildError> {
+    let n = graph.len();
+    let k = crate::dimension::neighbours_used(graph, &options.scree).max(1);
+    let dist = |i: usize, j: usize| match form {
+        FeatureForm::Vectors(VectorDistance::Other(d)) => d(features.row(i), features.row(j)),
+        _ => crate::knn::kernel::l2_direct(features.row(i), features.row(j)),
+    };
+    let sample = crate::dimension::sample_points(n, &options.scree);
+    // Half the median distance between frames far apart in the recording (each sampled
+    // point and the one half the sample later): a pass ends there, its farther frames
+    // being as far as unrelated ones.
+    let mut apart: Vec<f32> =
+        (0..sample.len()).map(|t| dist(sample[t], sample[(t + sample.len() / 2) % sample.len()])).collect();
+    apart.sort_by(f32::total_cmp);
+    let reach = 0.5 * apart.get(apart.len() / 2).copied().unwrap_or(f32::INFINITY);
+    let points: Vec<PointOutside> = sample
+        .par_iter()
+        .map(|&i| {
+            let range = match how {
+                DimensionWindow::Frames(w) => window_around(n, i, w),
+                DimensionWindow::Auto | DimensionWindow::Passes => pass_around(n, i, reach, |j| dist(i, j)),
+            };
+            (i, range)
+        })
+        .collect();
+    let left_out = points.iter().map(|(_, r)| r.len() as f64).sum::<f64>() / points.len().max(1) as f64;
+    let hoods = if matches!(how, DimensionWindow::Frames(_)) {
+        match form {
+            FeatureForm::Vectors(VectorDistance::Other(_)) => knn_outside_with(n, &points, k, dist)?,
+            _ => knn_outside_l2(features, &points, k, &ExactOptions::default())?,
+        }
+    } else {
+        let pass = |j: usize| pass_around(n, j, reach, |m| dist(j, m));
+        match form {
+            FeatureForm::Vectors(VectorDistance::Other(_)) => knn_across_passes(n, &points, k, dist, pass)?,
+            _ => knn_across_passes_l2(features, &points, k, pass, &ExactOptions::default())?,
+        }
+    };
+    // A motion that never comes back (one sweep) leaves points nothing outside their pass.
+    let full = points.iter().filter(|(i, _)| hoods.knn_ids(*i).len() == k).count();
+    Ok((2 * full >= points.len()).then_some((hoods, left_out)))
+}
+
 /// `r(d − 1) / r(d)` of a scree (`r(0) = 1`): how clearly it drops at `d`.
 fn drop_ratio(residual: &[f64], d: usize) -> f64 {
     let at = |d: usize| if d == 0 { 1.0 } else { residual.get(d - 1).copied().unwrap_or(0.0) };
@@ -702,6 +811,8 @@ mod tests {
             dimension_blurs: vec![0.04, 0.08, 0.16],
             dimension_blur_cap: 25.0,
             dimension_uncounted: true,
+            // The graph's own neighbourhoods (the block's one sweep is a video).
+            dimension_window: DimensionWindow::Frames(0),
             ..BuildOptions::default()
         };
         let roadmap = sliding_block(options.clone());
@@ -722,11 +833,31 @@ mod tests {
         let open = sliding_block(BuildOptions { dimension_blur_cap: 0.0, ..options.clone() });
         assert!(open.dimension().unwrap().scales.iter().all(|s| s.counted));
         // Without the uncounted blurs: the same estimate, and only the blurs that count.
-        let lean = sliding_block(BuildOptions { dimension_uncounted: false, ..options });
+        let lean = sliding_block(BuildOptions { dimension_uncounted: false, ..options.clone() });
         let l = lean.dimension().unwrap();
         let blurs: Vec<f64> = l.scales.iter().map(|s| s.blur.unwrap()).collect();
         assert_eq!(blurs, vec![0.04, 0.08]);
         assert_eq!((l.estimated_dof, l.blur, &l.residual, l.mle), (d.estimated_dof, d.blur, &d.residual, d.mle));
+        // Auto reads the block's sweep as a video: each point leaves out its own pass, the
+        // frames up to half the distance of frames far apart (the block a few pixels
+        // away), and the sweep still has one dimension.
+        let auto = sliding_block(BuildOptions { dimension_window: DimensionWindow::Auto, ..options.clone() });
+        let a = auto.dimension().unwrap();
+        assert!(a.left_out_frames.is_some_and(|f| f > 2.0 && f < 20.0), "{:?}", a.left_out_frames);
+        assert_eq!((a.estimated_dof, d.estimated_dof), (1, 1));
+        assert_eq!(d.left_out_frames, None);
+        // A window wider than the recording leaves no node outside: the graph's own
+        // neighbourhoods are kept.
+        let wide = sliding_block(BuildOptions { dimension_window: DimensionWindow::Frames(100), ..options.clone() });
+        let wd = wide.dimension().unwrap();
+        assert_eq!((wd.left_out_frames, &wd.residual), (None, &d.residual));
+        // A window of 3 frames: each point leaves out 7 (fewer at the ends), the shift is
+        // measured on the neighbours beyond them.
+        let windowed = sliding_block(BuildOptions { dimension_window: DimensionWindow::Frames(3), ..options });
+        let w = windowed.dimension().unwrap();
+        let left_out = w.left_out_frames.unwrap();
+        assert!(left_out > 6.0 && left_out <= 7.0, "{left_out}");
+        assert!(w.neighbour_shift.unwrap() > 3.5 * shift, "{:?} vs {shift}", w.neighbour_shift);
         // The joint metric reads no images: no shift.
         let joint = sliding_block(BuildOptions { metric: Metric::Joint, k: 2, ..BuildOptions::default() });
         assert_eq!(joint.dimension().map(|d| d.neighbour_shift), Some(None));

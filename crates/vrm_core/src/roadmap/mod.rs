@@ -28,7 +28,8 @@ mod sections;
 mod store;
 
 pub use build::{
-    BuildError, BuildOptions, BuildReport, BuildTimings, RoadmapBuilder, DEFAULT_DIMENSION_BLUR_CAP, RECALL_SAMPLE,
+    BuildError, BuildOptions, BuildReport, BuildTimings, DimensionWindow, RoadmapBuilder, DEFAULT_DIMENSION_BLUR_CAP,
+    RECALL_SAMPLE, VIDEO_TEMPORAL_SHARE,
 };
 pub use file::{RoadmapFileError, Section};
 pub use insert::PreparedInsertion;

@@ -88,6 +88,11 @@ pub struct DimensionEstimate {
     /// in roadmaps written before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub neighbour_shift: Option<f64>,
+    /// The frames each neighbourhood left out, on average, when the estimate took each
+    /// point's neighbours outside its own stretch of the recording
+    /// ([`crate::roadmap::DimensionWindow`]: a video); absent when they were the graph's own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_out_frames: Option<f64>,
 }
 
 /// The DOF estimate at one blur of [`DimensionEstimate::scales`].
