@@ -38,6 +38,7 @@ pub fn layout(cameras: &[String], with_path: bool) -> Blueprint {
     let manifold = Spatial3DView::new("manifold").with_origin(paths::ROADMAP).with_contents([
         format!("+ {}", paths::ROADMAP_NODES),
         format!("+ {}", paths::ROADMAP_EDGES),
+        format!("+ {}", paths::ROADMAP_TRAJECTORY),
         format!("+ {}", paths::ROADMAP_PATH),
         format!("+ {}", paths::ROADMAP_PATH_CURSOR),
         format!("+ {}", paths::ROADMAP_LOCATED),

@@ -31,6 +31,7 @@
 //! | `roadmap` | AnnotationContext | static | node classes: 1 free, 2 colliding (black), 3 start, 4 goal, 5 path |
 //! | `roadmap/nodes` | Points3D | static | every node at its [`Embedding`] position, class by status |
 //! | `roadmap/edges` | LineStrips3D | static | the graph's edges; thinned above [`LogOptions::max_edges`] (said in `roadmap/info`) |
+//! | `roadmap/trajectory` | LineStrips3D | static | the recorded motion: consecutive frame sets joined where they are graph neighbours, one strip a run |
 //! | `roadmap/path` | LineStrips3D | static | the planned path through the embedding |
 //! | `roadmap/path_cursor` | Points3D | `path_step` | the node at the current path step |
 //! | `roadmap/located` | Points3D | static | poses located by visual IK, at the weighted mean of their neighbours' positions |

@@ -84,6 +84,11 @@ pub struct RoadmapLogged {
     pub thinned: bool,
     /// True when the graph was also logged as GraphNodes/GraphEdges.
     pub graph: bool,
+    /// Consecutive frame sets of the recording that are graph neighbours: the steps of
+    /// the recorded motion drawn on `roadmap/trajectory`.
+    pub trajectory_steps: usize,
+    /// The runs of such steps, one line strip each.
+    pub trajectory_runs: usize,
 }
 
 #[derive(Default)]
@@ -372,6 +377,38 @@ impl RoadmapLogger {
             )
             .map_err(log_err(e))?;
 
+        // The recorded motion: nodes are in recording order, and consecutive frame sets that
+        // are graph neighbours are one step of it (a video's frames are; independent poses'
+        // rarely). Each run of such steps is one strip.
+        let mut runs: Vec<Vec<[f32; 3]>> = Vec::new();
+        let mut run: Vec<[f32; 3]> = Vec::new();
+        let mut trajectory_steps = 0;
+        for i in 0..n.saturating_sub(1) {
+            let step = roadmap.graph().neighbors(i).binary_search(&((i + 1) as u32)).is_ok();
+            if step {
+                if run.is_empty() {
+                    run.push(pos[i]);
+                }
+                run.push(pos[i + 1]);
+                trajectory_steps += 1;
+            } else if !run.is_empty() {
+                runs.push(std::mem::take(&mut run));
+            }
+        }
+        if !run.is_empty() {
+            runs.push(run);
+        }
+        let trajectory_runs = runs.len();
+        let e = paths::ROADMAP_TRAJECTORY;
+        self.rec
+            .log_static(
+                e,
+                &LineStrips3D::new(runs)
+                    .with_colors([Rgba32::from_rgb(60, 160, 220)])
+                    .with_radii([rerun::Radius::new_ui_points(1.5)]),
+            )
+            .map_err(log_err(e))?;
+
         let graph = n <= self.options.max_graph_nodes;
         if graph {
             // The nodes (with their colours) follow in `log_nodes`.
@@ -445,6 +482,15 @@ impl RoadmapLogger {
             rows.push(("estimated DOF".to_owned(), dim.estimated_dof.to_string()));
         }
         rows.push((
+            "recorded trajectory".to_owned(),
+            format!(
+                "{trajectory_steps} of {} consecutive frame sets are neighbours, in {trajectory_runs} runs \
+                 (drawn on {})",
+                n.saturating_sub(1),
+                paths::ROADMAP_TRAJECTORY
+            ),
+        ));
+        rows.push((
             "graph view".to_owned(),
             if graph { "yes".to_owned() } else { format!("no (more than {} nodes)", self.options.max_graph_nodes) },
         ));
@@ -454,7 +500,15 @@ impl RoadmapLogger {
 
         self.state().embedding = Some(embedding);
         self.log_nodes(graph)?;
-        Ok(RoadmapLogged { nodes: n, edges: total_edges, edges_shown, thinned, graph })
+        Ok(RoadmapLogged {
+            nodes: n,
+            edges: total_edges,
+            edges_shown,
+            thinned,
+            graph,
+            trajectory_steps,
+            trajectory_runs,
+        })
     }
 
     /// Per-node classes from the statuses and the last path.

@@ -16,6 +16,9 @@ pub const ROADMAP: &str = "roadmap";
 pub const ROADMAP_NODES: &str = "roadmap/nodes";
 /// LineStrips3D: the graph's edges (thinned on large roadmaps, see [`ROADMAP_INFO`]).
 pub const ROADMAP_EDGES: &str = "roadmap/edges";
+/// LineStrips3D: the recorded motion through the embedding, consecutive frame sets joined
+/// where they are graph neighbours (one strip a run of them).
+pub const ROADMAP_TRAJECTORY: &str = "roadmap/trajectory";
 /// LineStrips3D: the planned path through the embedding.
 pub const ROADMAP_PATH: &str = "roadmap/path";
 /// Points3D on [`PATH_STEP`]: the node at the current path step.

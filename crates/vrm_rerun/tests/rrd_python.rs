@@ -54,7 +54,10 @@ struct Scene {
 
 /// A simulated CRS A465 roadmap (two cameras), its obstacles and a path between free nodes.
 fn scene(samples: usize) -> Scene {
-    let sim = Simulator::builtin("crs_a465").unwrap();
+    scene_of(&Simulator::builtin("crs_a465").unwrap(), samples)
+}
+
+fn scene_of(sim: &Simulator, samples: usize) -> Scene {
     let links = sim
         .robot_colors()
         .into_iter()
@@ -197,6 +200,12 @@ fn rrd_reads_back_with_rerun_sdk() {
     let edges_e = entity(&v, "/roadmap/edges");
     assert_eq!(archetypes(edges_e), ["LineStrips3D"]);
     assert_eq!(count(edges_e, "LineStrips3D:strips"), edges);
+    // The recorded trajectory: one strip a run of consecutive frame sets that are graph
+    // neighbours (either one in the other's k-NN list).
+    let (_, runs) = trajectory_runs(&s.roadmap);
+    let trajectory = entity(&v, "/roadmap/trajectory");
+    assert_eq!(archetypes(trajectory), ["LineStrips3D"]);
+    assert_eq!(trajectory["last"]["LineStrips3D:strips"].as_u64().unwrap_or(0), runs);
     let path_e = entity(&v, "/roadmap/path");
     assert_eq!(path_e["values"]["LineStrips3D:strips"], serde_json::json!([path_len]));
     let cursor = entity(&v, "/roadmap/path_cursor");
@@ -236,6 +245,49 @@ fn rrd_reads_back_with_rerun_sdk() {
     ] {
         assert!(views.iter().any(|(c, o)| c == want.0 && o == want.1), "view {want:?} missing: {views:?}");
     }
+}
+
+/// Steps and runs of the recorded motion, from the directed k-NN lists.
+fn trajectory_runs(roadmap: &Roadmap) -> (u64, u64) {
+    let g = roadmap.graph();
+    let (mut steps, mut runs, mut in_run) = (0u64, 0u64, false);
+    for i in 0..roadmap.len().saturating_sub(1) {
+        let step = g.knn_ids(i).contains(&(i as u32 + 1)) || g.knn_ids(i + 1).contains(&(i as u32));
+        steps += u64::from(step);
+        runs += u64::from(step && !in_run);
+        in_run = step;
+    }
+    (steps, runs)
+}
+
+#[test]
+fn a_video_s_recorded_motion_is_drawn_on_the_manifold() {
+    let mut scenario = Simulator::builtin("crs_a465").unwrap().scenario().clone();
+    scenario.motion = vrm_sim::MotionSpec::video(4.0);
+    let s = scene_of(&Simulator::new(scenario).unwrap(), 150);
+    let random = scene(150);
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("video.rrd");
+    let drawn = {
+        let rec = rerun::RecordingStreamBuilder::new(vrm_rerun::APPLICATION_ID).save(&file).unwrap();
+        let logger = RoadmapLogger::new(rec, LogOptions::default());
+        let drawn = logger.log_roadmap(&s.roadmap).unwrap();
+        logger.finish().unwrap();
+        drawn
+    };
+    let (steps, runs) = trajectory_runs(&s.roadmap);
+    assert_eq!((drawn.trajectory_steps as u64, drawn.trajectory_runs as u64), (steps, runs));
+    // At 4° a frame nearly every frame is its successor's neighbour; independent poses
+    // are by chance, about 2k / n of them (0.13: some 20 of 149 steps).
+    assert!(steps >= 140, "video: {steps} of 149 steps");
+    let chance = trajectory_runs(&random.roadmap).0;
+    assert!(chance <= 37, "random poses: {chance} of 149 steps");
+    let v = rrd_check(&file);
+    assert!(v["verify"]["ok"].as_bool().unwrap(), "rerun rrd verify failed: {}", v["verify"]["output"]);
+    let trajectory = entity(&v, "/roadmap/trajectory");
+    assert_eq!(count(trajectory, "LineStrips3D:strips"), runs);
+    let text = entity(&v, "/roadmap/info")["values"]["TextDocument:text"].as_str().unwrap().to_owned();
+    assert!(text.contains(&format!("{steps} of 149 consecutive frame sets are neighbours")), "{text}");
 }
 
 #[test]
