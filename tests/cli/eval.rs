@@ -161,6 +161,32 @@ fn eval_plan_takes_the_cameras_of_a_users_recording() {
     assert!(err.contains("JPEG quality must be 1-100"), "{err}");
 }
 
+/// `--formats` rows of a video beside independent poses: the video's k-NN lists follow the
+/// recording (a slower video more so), and its plans are judged as the others are.
+#[test]
+fn eval_plan_rows_of_a_video_beside_independent_poses() {
+    let out = eval_plan("planar2", 800, 4, "jseg,gold", &["--formats", "random,video4,video2+jpeg90"]);
+    let rows = out.as_array().unwrap_or_else(|| panic!("--formats: one report per format: {out}"));
+    assert_eq!(rows.len(), 3, "{out}");
+    let temporal = |r: &Value| r["temporal_neighbours"].as_f64().unwrap();
+    let (random, video, slow) = (&rows[0], &rows[1], &rows[2]);
+    // Independent poses: about 2k / n of the entries by chance (0.025); a video at 4° a
+    // frame, most; at 2° and JPEG, more.
+    assert!(temporal(random) < 0.1, "{random}");
+    assert!(temporal(video) > 0.3 && temporal(slow) > temporal(video), "{} {}", temporal(video), temporal(slow));
+    assert_eq!(slow["images"], "jpeg q90", "{slow}");
+    for r in rows {
+        assert_eq!(count(r, "missed_collisions"), 0, "{}: free images are free poses", r["format"]);
+        for p in r["planners"].as_array().unwrap() {
+            assert_eq!(p["found"], p["collision_free"], "{}: {p}", r["format"]);
+        }
+    }
+    let err = vrm_err(&["-q", "eval", "plan", "planar2", "--formats", "video0"]);
+    assert!(err.contains("must be positive"), "{err}");
+    let err = vrm_err(&["-q", "eval", "plan", "planar2", "--formats", "videox"]);
+    assert!(err.contains("video takes degrees a frame"), "{err}");
+}
+
 /// The evaluation at the paper's size: 50 random pairs per scenario on 20,000-node
 /// roadmaps; ITP's returned paths are at least 99 % collision-free by the gold standard.
 /// Slow in a debug build (minutes):

@@ -125,8 +125,9 @@ pub struct PlanArgs {
     pub resolution: Option<(u32, u32)>,
     /// Run the evaluation once per camera format and print one matrix: a comma-separated
     /// list of `rendered` (the scenario's own cameras, as PNG), `jpegQ` (JPEG at quality
-    /// Q), `WxH` (every camera at that size), `noiseS` (pixel noise σ = S), joined by `+`
-    /// (e.g. `rendered,jpeg75+128x96,jpeg90+640x480,noise3`); each row on top of the
+    /// Q), `WxH` (every camera at that size), `noiseS` (pixel noise σ = S), `random` or
+    /// `video` / `videoD` (the recording's motion, D degrees a frame), joined by `+` (e.g.
+    /// `rendered,jpeg75+128x96,jpeg90+640x480,noise3,video4`); each row on top of the
     /// options above.
     #[arg(long, value_delimiter = ',', value_parser = parse_format)]
     pub formats: Vec<Format>,
@@ -222,6 +223,10 @@ pub struct Format {
     pub resolution: Option<(u32, u32)>,
     /// Pixel noise.
     pub noise: Option<f64>,
+    /// Independent poses or a video.
+    pub motion: Option<crate::cmd::simulate::MotionArg>,
+    /// A video's largest joint change between frames, degrees.
+    pub joint_step_deg: Option<f64>,
 }
 
 /// Parses one `--formats` item (see [`PlanArgs::formats`]).
@@ -241,10 +246,25 @@ fn parse_format(text: &str) -> Result<Format, String> {
                 return Err(format!("{part:?}: noise σ must be finite and >= 0"));
             }
             f.noise = Some(sigma);
+        } else if part == "random" {
+            f.motion = Some(crate::cmd::simulate::MotionArg::Random);
+        } else if let Some(step) = part.strip_prefix("video") {
+            f.motion = Some(crate::cmd::simulate::MotionArg::Video);
+            if !step.is_empty() {
+                let step: f64 = step
+                    .parse()
+                    .map_err(|_| format!("{part:?}: video takes degrees a frame, e.g. video4 (or video alone)"))?;
+                if !(step.is_finite() && step > 0.0) {
+                    return Err(format!("{part:?}: a video's degrees a frame must be positive"));
+                }
+                f.joint_step_deg = Some(step);
+            }
         } else if part.contains('x') {
             f.resolution = Some(crate::cmd::simulate::parse_resolution(part)?);
         } else {
-            return Err(format!("{part:?}: not a format (rendered, jpegQ, WxH, noiseS, joined by +)"));
+            return Err(format!(
+                "{part:?}: not a format (rendered, jpegQ, WxH, noiseS, random, video or videoD, joined by +)"
+            ));
         }
     }
     Ok(f)
@@ -387,7 +407,14 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             rerun: vrm_rerun::RerunOutput::default(),
             sweep: args.sweep.clone(),
             dimension_blurs: args.dimension_blurs.clone(),
-            motion: args.motion.clone(),
+            motion: match f.motion {
+                Some(motion) => crate::cmd::simulate::MotionArgs {
+                    motion: Some(motion),
+                    joint_step_deg: f.joint_step_deg.or(args.motion.joint_step_deg),
+                    ..args.motion.clone()
+                },
+                None => args.motion.clone(),
+            },
             ..*args
         };
         let report = plan_report(ctx, &row, Some(&f.name))?;
@@ -705,8 +732,8 @@ fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
     let names: Vec<&str> =
         reports.first().map(|r| r.planners.iter().map(|p| p.local_planner.as_str()).collect()).unwrap_or_default();
     let mut header = format!(
-        "{:<22} {:>5} {:>6} {:>13} {:>9} {:>8} {:>8}",
-        "format", "DOF", "MLE", "false col/sil", "queries", "IK med", "solvable"
+        "{:<22} {:>5} {:>6} {:>8} {:>13} {:>9} {:>8} {:>8}",
+        "format", "DOF", "MLE", "temporal", "false col/sil", "queries", "IK med", "solvable"
     );
     for n in &names {
         header.push_str(&format!(" {:>15}", format!("{n} found/free")));
@@ -716,11 +743,13 @@ fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
         let dof = format!("{}/{}", r.estimated_dof.map_or("-".to_string(), |d| d.to_string()), r.dof);
         let ik = r.ik.as_ref().map_or("-".to_string(), |ik| format!("{:.1}°", ik.median_max_error_deg));
         let mle = r.dof_mle.map_or("-".to_string(), |m| format!("{m:.2}"));
+        let temporal = r.temporal_neighbours.map_or("-".to_string(), |t| format!("{:.1}%", 100.0 * t));
         let mut line = format!(
-            "{:<22} {:>5} {:>6} {:>13} {:>9} {:>8} {:>8}",
+            "{:<22} {:>5} {:>6} {:>8} {:>13} {:>9} {:>8} {:>8}",
             r.format.as_deref().unwrap_or(""),
             dof,
             mle,
+            temporal,
             format!("{:.1}/{:.1}%", 100.0 * r.false_collision_rate, 100.0 * r.silhouette_false_collision_rate),
             format!("{}/{}", r.query_false_collisions, r.query_silhouette_collisions),
             ik,

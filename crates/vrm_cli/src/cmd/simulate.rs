@@ -113,7 +113,8 @@ pub struct MotionArgs {
 }
 
 /// `--motion`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum MotionArg {
     /// Independent random poses.
     Random,
