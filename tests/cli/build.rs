@@ -415,31 +415,37 @@ fn inspect_describes_a_roadmap_file_and_rejects_other_versions() {
 #[test]
 fn a_video_recording_s_graph_is_reported_as_following_the_recording() {
     let dir = tempfile::tempdir().unwrap();
-    let share = |motion: &str| {
-        let rec = dir.path().join(format!("{motion}.mcap"));
-        let bg = dir.path().join(format!("{motion}_bg.mcap"));
-        vrm_ok(&[
-            "-q",
-            "simulate",
-            "planar2",
-            "--motion",
-            motion,
-            "--samples",
-            "400",
-            "--image-format",
-            "raw",
-            "--out",
-            arg(&rec),
-            "--background",
-            arg(&bg),
-        ]);
-        let out = dir.path().join(format!("{motion}.vrm"));
+    let summary = |motion: &str, step: &str| {
+        let name = format!("{motion}{step}");
+        let rec = dir.path().join(format!("{name}.mcap"));
+        let bg = dir.path().join(format!("{name}_bg.mcap"));
+        let mut args =
+            vec!["-q", "simulate", "planar2", "--motion", motion, "--samples", "400", "--image-format", "raw"];
+        if motion == "video" {
+            args.extend(["--joint-step-deg", step]);
+        }
+        args.extend(["--out", arg(&rec), "--background", arg(&bg)]);
+        vrm_ok(&args);
+        let out = dir.path().join(format!("{name}.vrm"));
         let summary = build(arg(&rec), arg(&bg), "rp-l2", &out);
-        summary["temporal_neighbours"].as_f64().unwrap()
+        // `vrm inspect` reads the same report back from the roadmap file.
+        let info: serde_json::Value =
+            serde_json::from_str(vrm_ok(&["-q", "inspect", arg(&out), "--json"]).trim()).unwrap();
+        assert_eq!(info["coverage"], summary["coverage"], "{name}");
+        assert_eq!(info["temporal_neighbours"], summary["temporal_neighbours"], "{name}");
+        let text = vrm_ok(&["-q", "inspect", arg(&out)]);
+        assert!(text.contains("coverage: neighbourhood radius median"), "{name}: {text}");
+        summary
     };
-    let (video, random) = (share("video"), share("random"));
-    // Independent poses: about 2k / n of the entries are near in time by chance (0.05).
-    assert!(random < 0.12, "random poses: {random}");
-    // A video at 4° a frame: most of each node's neighbours are the frames beside it.
-    assert!(video > 0.5, "video: {video}");
+    let (video, slow, random) = (summary("video", "4"), summary("video", "1"), summary("random", ""));
+    let share = |s: &serde_json::Value| s["temporal_neighbours"].as_f64().unwrap();
+    let chains = |s: &serde_json::Value| s["coverage"]["chain_share"].as_f64().unwrap();
+    // Independent poses: about 2k / n of the entries are near in time by chance (0.05),
+    // and no node is near only its own frames.
+    assert!(share(&random) < 0.12, "random poses: {random}");
+    assert!(chains(&random) < 0.01, "random poses: {random}");
+    // A video at 4° a frame: most of each node's neighbours are the frames beside it. At 1°
+    // the 400 frames are a few passes that seldom meet: most nodes see only their own.
+    assert!(share(&video) > 0.5, "video: {video}");
+    assert!(chains(&slow) > 0.5 && chains(&slow) > 2.0 * chains(&video), "1° {slow} against 4° {video}");
 }

@@ -137,8 +137,6 @@ struct Summary {
     timings_ms: Timings,
 }
 
-/// The build configuration these arguments ask for, with the source's declared link
-/// colours for `--link-colors auto`.
 /// One line on how evenly a roadmap covers its space (`vrm build`, `vrm inspect`), with
 /// advice when a region is sparse or only a chain of frames.
 pub fn coverage_line(c: &vrm_core::knn::Coverage) -> String {
@@ -171,6 +169,8 @@ pub fn parse_dimension_window(s: &str) -> Result<DimensionWindow, String> {
     }
 }
 
+/// The build configuration these arguments ask for, with the source's declared link
+/// colours for `--link-colors auto`.
 fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
     let links = match args.link_colors.as_str() {
         "auto" => source.info().link_colors.clone(),
