@@ -305,11 +305,10 @@ where
             let mut list = nearest_across_passes(&mut candidates, k, &pass);
             if list.len() < k {
                 // The kernel's candidates ran out: every node outside the range.
-                let norm = |j: usize| kernel::norm_sq(isa, row(j));
-                let ni = norm(*i);
+                let norms = &prepared.norms;
                 let mut all: Vec<(f32, u32)> = (0..n)
                     .filter(|j| !own.contains(j))
-                    .map(|j| ((ni + norm(j) - 2.0 * kernel::dot(isa, row(*i), row(j))).max(0.0), j as u32))
+                    .map(|j| ((norms[*i] + norms[j] - 2.0 * kernel::dot(isa, row(*i), row(j))).max(0.0), j as u32))
                     .collect();
                 list = nearest_across_passes(&mut all, k, &pass);
             }
