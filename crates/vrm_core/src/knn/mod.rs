@@ -20,9 +20,11 @@
 //! - [`rerank`]: candidates from a cheap embedding's exact k-NN, re-ranked by the real
 //!   distance (`st-hausdorff`); [`recall`] measures it against an exact graph.
 //! - [`nn_descent`]: approximate, for very large `n` (seeded, deterministic).
-//! - [`knn_outside_l2`] / [`knn_outside_with`]: exact k-NN of chosen nodes outside a range
-//!   of frames each (a window, or the node's own pass of a motion: [`pass_around`]): the
-//!   DOF estimate's neighbourhoods on a video.
+//! - [`knn_across_passes_l2`] / [`knn_across_passes`]: exact k-NN of chosen nodes outside
+//!   a range of frames each (the node's own pass of a motion, [`pass_around`]), at most one
+//!   from each other pass: the DOF estimate's neighbourhoods on a video;
+//!   [`knn_outside_l2`] / [`knn_outside_with`] the same with every other node eligible
+//!   (a fixed window, [`window_around`]).
 //! - [`st_hausdorff`]: the `st-hausdorff` graph, exact or re-ranked ([`StMode`]).
 //! - [`KnnGraph::insert_l2`] / [`KnnGraph::insert_with`]: incremental insertion, equal
 //!   to a rebuild.

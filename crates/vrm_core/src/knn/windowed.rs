@@ -12,13 +12,9 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use super::topk::{TopK, EMPTY};
+use super::topk::EMPTY;
 use super::{check, exact, kernel, pick_isa, ExactOptions, KeyKind, KnnError, KnnGraph};
 use crate::features::FeatureMatrix;
-
-/// Query rows scanned together against each row of the matrix: the row is read from
-/// memory once for all of them.
-const QUERY_BLOCK: usize = 8;
 
 /// Candidates per neighbour [`knn_across_passes`] sorts first (more when its choice does
 /// not complete among them).
@@ -85,50 +81,7 @@ pub fn knn_outside_l2(
     k: usize,
     options: &ExactOptions,
 ) -> Result<KnnGraph, KnnError> {
-    if k == 0 {
-        return Err(KnnError::ZeroK);
-    }
-    check(features, options.check_finite)?;
-    let n = features.n;
-    let points = check_points(n, points)?;
-    let isa = pick_isa(options)?;
-    let norms: Vec<f32> = (0..n).into_par_iter().map(|j| kernel::norm_sq(isa, features.row(j))).collect();
-    // Top-k of each block of query points, computed independently (the result does not
-    // depend on the blocking: each pair's key is one expression).
-    let blocks: Vec<TopK> = points
-        .par_chunks(QUERY_BLOCK)
-        .map(|queries| {
-            let mut top = TopK::new(queries.len(), k);
-            for j in 0..n {
-                let row = features.row(j);
-                for (q, (i, skip)) in queries.iter().enumerate() {
-                    if skip.contains(&j) {
-                        continue;
-                    }
-                    let dot = kernel::dot(isa, features.row(*i), row);
-                    top.push(q, (norms[*i] + norms[j] - 2.0 * dot).max(0.0), j as u32);
-                }
-            }
-            top
-        })
-        .collect();
-    let mut keys = vec![f32::INFINITY; n * k];
-    let mut ids = vec![EMPTY; n * k];
-    let mut dist = vec![f32::INFINITY; n * k];
-    for (queries, top) in points.chunks(QUERY_BLOCK).zip(blocks) {
-        for (q, (i, _)) in queries.iter().enumerate() {
-            let (row_keys, row_ids) = top.row(q);
-            for (t, (&key, &j)) in row_keys.iter().zip(row_ids).enumerate() {
-                if j == EMPTY {
-                    break;
-                }
-                keys[i * k + t] = key;
-                ids[i * k + t] = j;
-                dist[i * k + t] = kernel::l2_direct(features.row(*i), features.row(j as usize));
-            }
-        }
-    }
-    KnnGraph::from_directed(n, k, KeyKind::SquaredL2, keys, ids, dist)
+    knn_across_passes_l2(features, points, k, alone, options)
 }
 
 /// [`knn_outside_l2`] under any symmetric distance `dist(i, j)` (ranked by it, ties by
@@ -138,38 +91,47 @@ pub fn knn_outside_with<F>(n: usize, points: &[PointOutside], k: usize, dist: F)
 where
     F: Fn(usize, usize) -> f32 + Sync,
 {
+    knn_across_passes(n, points, k, dist, alone)
+}
+
+/// A node's own "pass" when every node may be chosen: itself.
+fn alone(j: usize) -> Range<usize> {
+    j..j + 1
+}
+
+/// The checks of every search here: `k ≥ 1`, ids that fit `u32` for `rows` rows, and
+/// `points` within the `n` nodes, each range holding its node (sorted, one per node).
+fn checked(n: usize, rows: usize, points: &[PointOutside], k: usize) -> Result<Vec<PointOutside>, KnnError> {
     if k == 0 {
         return Err(KnnError::ZeroK);
     }
-    if n >= u32::MAX as usize {
+    if rows >= u32::MAX as usize {
         return Err(KnnError::TooManyPoints(n));
     }
-    let points = check_points(n, points)?;
-    let lists: Vec<Vec<(f32, u32)>> = points
-        .par_iter()
-        .map(|(i, skip)| {
-            let mut top = TopK::new(1, k);
-            for j in (0..n).filter(|j| !skip.contains(j)) {
-                let d = dist(*i, j);
-                if d.is_nan() {
-                    return Err(KnnError::NanDistance(*i, j));
-                }
-                top.push(0, d, j as u32);
-            }
-            let (keys, ids) = top.row(0);
-            Ok(keys.iter().zip(ids).take_while(|(_, &j)| j != EMPTY).map(|(&d, &j)| (d, j)).collect())
-        })
-        .collect::<Result<_, _>>()?;
+    check_points(n, points)
+}
+
+/// The graph over `n` nodes whose directed lists are `lists` (key, node; nearest first)
+/// at `points` and empty elsewhere, each entry's distance `dist(i, j, key)`.
+fn graph_of_lists(
+    n: usize,
+    k: usize,
+    points: &[PointOutside],
+    lists: Vec<Vec<(f32, u32)>>,
+    kind: KeyKind,
+    dist: impl Fn(usize, usize, f32) -> f32,
+) -> Result<KnnGraph, KnnError> {
     let mut keys = vec![f32::INFINITY; n * k];
     let mut ids = vec![EMPTY; n * k];
+    let mut dists = vec![f32::INFINITY; n * k];
     for ((i, _), list) in points.iter().zip(lists) {
-        for (t, (d, j)) in list.into_iter().enumerate() {
-            keys[i * k + t] = d;
+        for (t, (key, j)) in list.into_iter().enumerate() {
+            keys[i * k + t] = key;
             ids[i * k + t] = j;
+            dists[i * k + t] = dist(*i, j as usize, key);
         }
     }
-    let dist = keys.clone();
-    KnnGraph::from_directed(n, k, KeyKind::Distance, keys, ids, dist)
+    KnnGraph::from_directed(n, k, kind, keys, ids, dists)
 }
 
 /// For each node `i` of `points`, its `k` nearest nodes under `dist` outside its range,
@@ -190,13 +152,7 @@ where
     F: Fn(usize, usize) -> f32 + Sync,
     P: Fn(usize) -> Range<usize> + Sync,
 {
-    if k == 0 {
-        return Err(KnnError::ZeroK);
-    }
-    if n >= u32::MAX as usize {
-        return Err(KnnError::TooManyPoints(n));
-    }
-    let points = check_points(n, points)?;
+    let points = checked(n, n, points, k)?;
     let lists: Vec<Vec<(f32, u32)>> = points
         .par_iter()
         .map(|(i, own)| {
@@ -211,16 +167,7 @@ where
             Ok(nearest_across_passes(&mut order, k, &pass))
         })
         .collect::<Result<_, _>>()?;
-    let mut keys = vec![f32::INFINITY; n * k];
-    let mut ids = vec![EMPTY; n * k];
-    for ((i, _), list) in points.iter().zip(lists) {
-        for (t, (d, j)) in list.into_iter().enumerate() {
-            keys[i * k + t] = d;
-            ids[i * k + t] = j;
-        }
-    }
-    let dist = keys.clone();
-    KnnGraph::from_directed(n, k, KeyKind::Distance, keys, ids, dist)
+    graph_of_lists(n, k, &points, lists, KeyKind::Distance, |_, _, d| d)
 }
 
 /// The greedy choice of [`knn_across_passes`] among `candidates` (distance or key, node):
@@ -261,7 +208,7 @@ fn nearest_across_passes(
 
 /// [`knn_across_passes`] under L2 on `features` (ranked as [`super::exact_l2`] ranks,
 /// distances recomputed directly): each point's nearest candidates by the blocked GEMM
-/// kernel, its own range's length plus [`PASSES_POOL`] a neighbour of them, and a scan of
+/// kernel, its own range's length plus 16 a neighbour of them, and a scan of
 /// every node for a point whose choice does not complete among them.
 pub fn knn_across_passes_l2<P>(
     features: &FeatureMatrix,
@@ -278,10 +225,7 @@ where
     }
     check(features, options.check_finite)?;
     let (n, dim) = (features.n, features.dim);
-    if n + points.len() >= u32::MAX as usize {
-        return Err(KnnError::TooManyPoints(n));
-    }
-    let points = check_points(n, points)?;
+    let points = checked(n, n + points.len(), points, k)?;
     let isa = pick_isa(options)?;
     // The points' rows again after the matrix: the kernel's lists of new rows against all.
     let tail: Vec<f32> = points.iter().flat_map(|(i, _)| features.row(*i).iter().copied()).collect();
@@ -315,17 +259,7 @@ where
             list
         })
         .collect();
-    let mut keys = vec![f32::INFINITY; n * k];
-    let mut ids = vec![EMPTY; n * k];
-    let mut dist = vec![f32::INFINITY; n * k];
-    for ((i, _), list) in points.iter().zip(lists) {
-        for (t, (key, j)) in list.into_iter().enumerate() {
-            keys[i * k + t] = key;
-            ids[i * k + t] = j;
-            dist[i * k + t] = kernel::l2_direct(row(*i), row(j as usize));
-        }
-    }
-    KnnGraph::from_directed(n, k, KeyKind::SquaredL2, keys, ids, dist)
+    graph_of_lists(n, k, &points, lists, KeyKind::SquaredL2, |i, j, _| kernel::l2_direct(row(i), row(j)))
 }
 
 #[cfg(test)]
