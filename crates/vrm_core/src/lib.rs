@@ -19,6 +19,7 @@
 //!   insertion and the file, one module each.
 //! - [`preprocess`], [`dimension`], [`search`], [`plan`], [`ik`]: preprocessing, the
 //!   intrinsic dimension, graph search, planning and visual inverse kinematics.
+//! - [`embed`]: the graph laid out in 3-D by its geodesics (landmark Isomap), for display.
 //!
 //! # Adding a metric
 //! One file under `features/metrics/` implementing
@@ -50,6 +51,7 @@
 //! ```
 
 pub mod dimension;
+pub mod embed;
 pub mod features;
 pub mod frame;
 pub mod ik;
