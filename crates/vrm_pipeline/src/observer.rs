@@ -100,6 +100,8 @@ pub struct FrameSetsInserted<'a> {
     pub first_node: usize,
     /// New nodes.
     pub count: usize,
+    /// The frame sets as they were given (the source images).
+    pub frames: &'a [FrameSet],
 }
 
 /// A sink of stage events; every method does nothing by default.
@@ -159,6 +161,11 @@ impl Observers {
     pub fn with(mut self, observer: Arc<dyn Observer>) -> Self {
         self.push(observer);
         self
+    }
+
+    /// Adds every observer of `others`, in their order.
+    pub fn extend(&mut self, others: &Observers) {
+        self.0.extend(others.0.iter().cloned());
     }
 
     /// Number of observers.

@@ -818,6 +818,7 @@ impl PlanService {
             roadmap: &state.roadmap,
             first_node,
             count: nodes - first_node,
+            frames,
         });
         Ok(InsertReport { first_node, count: nodes - first_node, nodes })
     }

@@ -21,8 +21,8 @@ use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_core::{FrameSet, View};
 use vrm_mcap::IngestOptions;
 use vrm_pipeline::{
-    build_roadmap, median_background, Background, BuildConfig, FrameSetSource, McapSource, NoObserver, Observer,
-    Observers, PlanAnswered, PlanRequest, PlanService, ServiceOptions, VecSource,
+    build_roadmap, median_background, Background, BuildConfig, FrameSetSource, McapSource, Observer, Observers,
+    PlanAnswered, PlanRequest, PlanService, ServiceOptions, VecSource,
 };
 use zenoh::bytes::Encoding;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -94,6 +94,9 @@ struct Shared {
     initial: AtomicUsize,
     sync: Arc<Mutex<SyncStatus>>,
     stopped: AtomicBool,
+    /// Observers besides the path publisher (e.g. a Rerun logger): they see the first build,
+    /// every insertion, obstacle change and plan.
+    observers: Observers,
 }
 
 impl Shared {
@@ -244,6 +247,12 @@ impl VrmService {
     /// defaults), loads the roadmap or prepares learning (journal replay), declares every
     /// entity and starts the threads. Must run inside a multi-thread tokio runtime.
     pub async fn start(config: ServeConfig) -> Result<Self, ServeError> {
+        Self::start_observed(config, Observers::new()).await
+    }
+
+    /// [`Self::start`], with `observers` attached to the service's pipeline besides the path
+    /// publisher: the first build of learn mode, every insertion, obstacle change and plan.
+    pub async fn start_observed(config: ServeConfig, observers: Observers) -> Result<Self, ServeError> {
         config.validate()?;
         let keys = Keys::new(&config.robot)?;
         let zconfig = config.zenoh_config()?;
@@ -311,9 +320,10 @@ impl VrmService {
             sync: Arc::default(),
             stopped: AtomicBool::new(false),
             config: config.clone(),
+            observers,
         });
         if let Some(roadmap) = roadmap {
-            let service = make_service(roadmap, &publisher)
+            let service = make_service(roadmap, &publisher, &shared.observers)
                 .map_err(|source| ServeError::Pipeline { path: file.clone(), source: Box::new(source) })?;
             *shared.plan.write().unwrap_or_else(PoisonError::into_inner) = Some(service);
         }
@@ -560,9 +570,12 @@ impl VrmService {
 fn make_service(
     roadmap: Roadmap,
     publisher: &Arc<PathPublisher>,
+    others: &Observers,
 ) -> Result<Arc<PlanService>, vrm_pipeline::PipelineError> {
     let observer: Arc<dyn Observer> = Arc::clone(publisher) as Arc<dyn Observer>;
-    let service = PlanService::new(roadmap, ServiceOptions::default())?.with_observers(Observers::new().with(observer));
+    let mut observers = Observers::new().with(observer);
+    observers.extend(others);
+    let service = PlanService::new(roadmap, ServiceOptions::default())?.with_observers(observers);
     Ok(Arc::new(service))
 }
 
@@ -807,9 +820,9 @@ impl Learner {
             let options = BuildOptions { metric: metric?, k: config.k, ..BuildOptions::default() };
             let build = BuildConfig { options, ..BuildConfig::default() };
             let mut source = VecSource::new(format!("live vrm/{}", self.shared.keys.robot()), sets.clone());
-            build_roadmap(&mut source as &mut dyn FrameSetSource, background, &build, &NoObserver)
+            build_roadmap(&mut source as &mut dyn FrameSetSource, background, &build, &self.shared.observers)
         });
-        match built.and_then(|b| make_service(b.roadmap, &self.publisher)) {
+        match built.and_then(|b| make_service(b.roadmap, &self.publisher, &self.shared.observers)) {
             Ok(service) => {
                 *self.shared.plan.write().unwrap_or_else(PoisonError::into_inner) = Some(service);
                 self.shared.counters.frame_sets_inserted.fetch_add(count, Ordering::Relaxed);
