@@ -10,6 +10,11 @@ prints what it holds as JSON, for crates/vrm_rerun/tests/rrd_python.rs to assert
   timelines, number of rows, per component the instance count in the last row (by row id),
   and for some components the values of the last row (class-id histogram, points per line
   strip, text, bar-chart length, image size) and the range of each timeline.
+- `series`: per entity with Scalars, every value in row order (the live service's time series).
+- `preservation`: when `/roadmap/edges` holds every edge (not thinned), the mean fraction of a
+  node's graph neighbours (from the edges' end points) among its nearest nodes in the logged
+  `/roadmap/nodes` positions, over at most 500 nodes: how well the drawn embedding keeps the
+  roadmap's neighbourhoods, computed here independently of vrm.
 - `views`: the blueprint's views: class and origin.
 """
 
@@ -61,6 +66,7 @@ def summarise_value(component: str, value):
 def read_store(reader: RrdReader, store) -> dict:
     entities: dict = {}
     last_row: dict = {}  # (entity, component) -> (row id, value)
+    series: dict = {}  # entity -> [(row id, value)]
     for chunk in reader.stream(store=store):
         e = chunk.entity_path
         info = entities.setdefault(
@@ -95,16 +101,57 @@ def read_store(reader: RrdReader, store) -> dict:
                     key = (e, comp)
                     if key not in last_row or row_ids[r] > last_row[key][0]:
                         last_row[key] = (row_ids[r], v)
-    for (e, comp), (_, v) in last_row.items():
+                    if comp == "Scalars:scalars":
+                        series.setdefault(e, []).append((row_ids[r], v[0] if isinstance(v, list) else v))
+                    if e in ("/roadmap/nodes", "/roadmap/edges") and comp in ("Points3D:positions", "LineStrips3D:strips"):
+                        key = (e, "full")
+                        if key not in last_row or row_ids[r] > last_row[key][0]:
+                            last_row[key] = (row_ids[r], v)
+    full = {e: v for (e, comp), (_, v) in last_row.items() if comp == "full"}
+    for (e, comp), (_, v) in list(last_row.items()):
+        if comp == "full":
+            continue
         entities[e]["last"][comp] = len(v) if isinstance(v, list) else 1
         s = summarise_value(comp, v)
         if s is not None:
             entities[e]["values"][comp] = s
+    for e, values in series.items():
+        entities[e]["series"] = [v for _, v in sorted(values, key=lambda rv: rv[0])]
+    if "/roadmap/nodes" in full and "/roadmap/edges" in full:
+        entities["/roadmap/nodes"]["preservation"] = preservation(full["/roadmap/nodes"], full["/roadmap/edges"])
     for info in entities.values():
         info["archetypes"] = sorted(info["archetypes"])
         info["timelines"] = sorted(info["timelines"])
         info["time_range"] = {k: list(v) for k, v in info["time_range"].items()}
     return entities
+
+
+def preservation(positions, strips):
+    """Mean share of each node's graph neighbours among its nearest points (see the docs)."""
+    import numpy as np
+
+    pos = np.asarray(positions, dtype=np.float64)
+    index = {tuple(p): i for i, p in enumerate(positions)}
+    neighbours = [set() for _ in positions]
+    for s in strips:
+        a, b = index.get(tuple(s[0])), index.get(tuple(s[-1]))
+        if a is None or b is None or a == b:
+            continue
+        neighbours[a].add(b)
+        neighbours[b].add(a)
+    n = len(positions)
+    m = min(500, n)
+    shares = []
+    for t in range(m):
+        i = t * n // m
+        nb = neighbours[i]
+        if not nb:
+            continue
+        d = ((pos - pos[i]) ** 2).sum(axis=1)
+        d[i] = np.inf
+        near = set(np.argsort(d, kind="stable")[: len(nb)].tolist())
+        shares.append(len(nb & near) / len(nb))
+    return sum(shares) / len(shares) if shares else None
 
 
 def main() -> None:

@@ -125,8 +125,8 @@ fn roadmap_20k_to_rrd_file(bencher: divan::Bencher) {
     eprintln!("rrd size: {} bytes", std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0));
 }
 
-#[divan::bench(sample_count = 3, sample_size = 1)]
-fn embedding_20k_by_2000(bencher: divan::Bencher) {
+#[divan::bench(sample_count = 3, sample_size = 1, args = [vrm_rerun::EmbeddingMethod::Isomap, vrm_rerun::EmbeddingMethod::Pca])]
+fn embedding_20k(bencher: divan::Bencher, method: vrm_rerun::EmbeddingMethod) {
     let r = roadmap();
-    bencher.bench(|| divan::black_box(vrm_rerun::Embedding::of_roadmap(r)));
+    bencher.bench(|| divan::black_box(vrm_rerun::Embedding::of_roadmap(r, method)));
 }

@@ -21,7 +21,10 @@ use std::path::PathBuf;
 
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
+use crate::color::ColorBy;
+use crate::embed::EmbeddingMethod;
 use crate::error::RerunError;
+use crate::logger::LogOptions;
 
 /// The application id of every vrm recording.
 pub const APPLICATION_ID: &str = "vrm";
@@ -82,6 +85,28 @@ impl RerunOutput {
     }
 }
 
+/// `--embedding isomap|pca` and `--color-by auto|time|joint[:NAME]`: how the roadmap is
+/// drawn in the manifold view.
+#[derive(Clone, Debug, Default, PartialEq, Eq, clap::Args)]
+pub struct RerunStyle {
+    /// How the roadmap is laid out in 3-D: `isomap` (by the roadmap's own geodesics,
+    /// landmark Isomap) or `pca` (the first three principal components of the features).
+    #[arg(long, default_value = "isomap", help_heading = "Rerun")]
+    pub embedding: EmbeddingMethod,
+    /// What the nodes are coloured by: `auto` (the first joint when joints are recorded, else
+    /// time), `time`, `joint` (the first), `joint:NAME` or `joint:INDEX`.
+    #[arg(long, default_value = "auto", help_heading = "Rerun")]
+    pub color_by: ColorBy,
+}
+
+impl RerunStyle {
+    /// `base` with this style.
+    #[must_use]
+    pub fn options(&self, base: LogOptions) -> LogOptions {
+        LogOptions { embedding: self.embedding, color_by: self.color_by.clone(), ..base }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -104,5 +129,21 @@ mod tests {
         let url = Cmd::try_parse_from(["x", "--rerun-connect", "rerun+http://127.0.0.1:9000/proxy"]).unwrap();
         assert_eq!(url.rerun.rerun_connect.as_deref(), Some("rerun+http://127.0.0.1:9000/proxy"));
         assert!(Cmd::try_parse_from(["x", "--rerun-save", "a.rrd", "--rerun-spawn"]).is_err());
+    }
+
+    #[derive(clap::Parser, Debug)]
+    struct Styled {
+        #[command(flatten)]
+        style: RerunStyle,
+    }
+
+    #[test]
+    fn style_defaults_and_choices() {
+        let d = Styled::try_parse_from(["x"]).unwrap();
+        assert_eq!(d.style, RerunStyle::default());
+        let s = Styled::try_parse_from(["x", "--embedding", "pca", "--color-by", "joint:elbow"]).unwrap();
+        assert_eq!(s.style.embedding, EmbeddingMethod::Pca);
+        assert_eq!(s.style.color_by, ColorBy::Joint("elbow".into()));
+        assert!(Styled::try_parse_from(["x", "--embedding", "tsne"]).is_err());
     }
 }

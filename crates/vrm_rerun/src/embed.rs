@@ -1,53 +1,122 @@
-//! A deterministic 3-D embedding of the roadmap for display: the first three principal
-//! components of the nodes' vectors.
+//! A deterministic 3-D embedding of the roadmap for display, by one of two methods
+//! ([`EmbeddingMethod`]):
 //!
-//! The vectors are the roadmap's own metric features when it has them (`rp-l2`, `joint`,
-//! `itp-l2`, and the candidate embedding of `st-hausdorff`). For `img-l2`, whose vectors are
-//! the full foreground images, they are the foreground masks block-averaged to at most
-//! [`MASK_CELLS`]` × `[`MASK_CELLS`] cells per view (the fraction of robot pixels in each
-//! cell): cheap to make from the bit-packed masks and close to what `img-l2` compares.
+//! - **`isomap`** (the default): the roadmap's own k-NN graph laid out by its geodesics
+//!   ([`vrm_core::embed::landmark_isomap`], 64 landmarks): distances in the view follow
+//!   shortest paths on the roadmap, so the configuration space's shape shows (the torus of a
+//!   2-link arm, the paper's Figure 3). Roadmaps without edges fall back to `pca`.
+//! - **`pca`**: the first three principal components of the nodes' vectors. The vectors are
+//!   the roadmap's own metric features when it has them (`rp-l2`, `joint`, `itp-l2`, and the
+//!   candidate embedding of `st-hausdorff`). For `img-l2`, whose vectors are the full
+//!   foreground images, they are the foreground masks block-averaged to at most
+//!   [`MASK_CELLS`]` × `[`MASK_CELLS`] cells per view (the fraction of robot pixels in each
+//!   cell). The axes are fitted on at most [`FIT_ROWS`] nodes at an even stride, by orthogonal
+//!   (subspace) iteration from a fixed start, [`ITERATIONS`] steps, then a Rayleigh–Ritz
+//!   rotation ([`vrm_core::dimension::symmetric_eigen`]) so that axis 1 carries the most
+//!   variance; each axis's sign puts its largest-magnitude entry on the positive side. For the
+//!   `joint` metric each angle becomes its (cos, sin) pair first, so that a joint that turns
+//!   all the way round closes a loop. Vectors of fewer than three dimensions get zeros in the
+//!   missing coordinates.
 //!
-//! The principal axes are fitted on at most [`FIT_ROWS`] nodes taken at an even stride (all
-//! nodes of a smaller roadmap), by orthogonal (subspace) iteration on the centred rows from
-//! a fixed start, [`ITERATIONS`] steps, then a Rayleigh–Ritz rotation so that axis 1 carries
-//! the most variance; each axis's sign is fixed so that its largest-magnitude entry is
-//! positive. Every node is then projected onto the axes and the result is divided by the
-//! standard deviation along axis 1, so the cloud has a radius of a few units whatever the
-//! metric's scale. Same roadmap, same embedding, bit for bit.
-//!
-//! For the `joint` metric each angle becomes its (cos, sin) pair first, so that a joint
-//! that turns all the way round closes a loop, as it does in the images.
-//!
-//! A roadmap whose vectors have fewer than three dimensions (a 2-joint `joint` metric)
-//! gets zeros in the missing coordinates.
+//! Either way the result is divided by the spread along axis 1, so the cloud has a radius of
+//! a few units whatever the metric's scale. Same roadmap, same embedding, bit for bit.
 
+use vrm_core::dimension::symmetric_eigen;
+use vrm_core::embed::{landmark_isomap, neighbourhood_preservation, IsomapOptions};
 use vrm_core::features::{FeatureMatrix, Metric};
 use vrm_core::roadmap::Roadmap;
 
-/// At most this many rows are used to fit the axes.
+/// At most this many rows are used to fit the principal axes.
 pub const FIT_ROWS: usize = 2000;
 /// Steps of orthogonal iteration.
 pub const ITERATIONS: usize = 40;
 /// `img-l2` masks are averaged to at most this many cells per side and view.
 pub const MASK_CELLS: u32 = 16;
+/// Nodes sampled for [`Embedding::preservation`].
+pub const PRESERVATION_SAMPLES: usize = 500;
+
+/// How the roadmap is laid out in 3-D.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EmbeddingMethod {
+    /// Landmark Isomap on the roadmap's graph (its geodesics).
+    #[default]
+    Isomap,
+    /// The first three principal components of the nodes' vectors.
+    Pca,
+}
+
+impl EmbeddingMethod {
+    /// The name on the command line and in `roadmap/info`.
+    #[must_use]
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Isomap => "isomap",
+            Self::Pca => "pca",
+        }
+    }
+}
+
+impl std::fmt::Display for EmbeddingMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for EmbeddingMethod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "isomap" => Ok(Self::Isomap),
+            "pca" => Ok(Self::Pca),
+            other => Err(format!("unknown embedding {other:?} (isomap or pca)")),
+        }
+    }
+}
 
 /// The 3-D embedding of every node.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Embedding {
     /// One position per node, in node order.
     pub positions: Vec<[f32; 3]>,
-    /// The variance along each axis (before scaling), largest first.
+    /// The variance along each axis (PCA) or the MDS eigenvalues (Isomap), before scaling,
+    /// largest first.
     pub variances: [f64; 3],
-    /// What the vectors were, in words (shown in the viewer).
-    pub source: &'static str,
+    /// The method that made it (Isomap falls back to PCA on a graph without edges).
+    pub method: EmbeddingMethod,
+    /// What was embedded, in words (shown in the viewer).
+    pub source: String,
 }
 
 impl Embedding {
-    /// The embedding of `roadmap`'s nodes (see the [module docs](self)).
+    /// The embedding of `roadmap`'s nodes by `method` (see the [module docs](self)).
     #[must_use]
-    pub fn of_roadmap(roadmap: &Roadmap) -> Self {
+    pub fn of_roadmap(roadmap: &Roadmap, method: EmbeddingMethod) -> Self {
+        let graph = roadmap.graph();
+        if method == EmbeddingMethod::Isomap && graph.len() == roadmap.len() && graph.edge_count() > 0 {
+            let options = IsomapOptions::default();
+            if let Ok(e) = landmark_isomap(graph, &options) {
+                return Self {
+                    positions: e.positions,
+                    variances: e.eigenvalues,
+                    method,
+                    source: format!(
+                        "graph geodesics of the {} k-NN graph (landmark Isomap, {} landmarks, {} component{})",
+                        roadmap.params().metric,
+                        e.landmarks,
+                        e.components,
+                        if e.components == 1 { "" } else { "s" }
+                    ),
+                };
+            }
+        }
+        Self::principal(roadmap)
+    }
+
+    /// The first three principal components.
+    fn principal(roadmap: &Roadmap) -> Self {
         let n = roadmap.len();
         let f = roadmap.features();
+        let method = EmbeddingMethod::Pca;
         if roadmap.params().metric == Metric::Joint && f.n == n && f.dim > 0 {
             // Angles are circular: each joint becomes (cos, sin), so a turn closes a loop.
             let mut data = Vec::with_capacity(n * 2 * f.dim);
@@ -58,15 +127,32 @@ impl Embedding {
             }
             let c = FeatureMatrix { n, dim: 2 * f.dim, data: data.into() };
             let (positions, variances) = principal_3d(n, c.dim, |i| c.row(i));
-            return Self { positions, variances, source: "joint angles (cos, sin)" };
+            return Self {
+                positions,
+                variances,
+                method,
+                source: "principal components of the joint angles (cos, sin)".into(),
+            };
         }
         if roadmap.params().metric != Metric::ImgL2 && f.n == n && f.dim > 0 {
             let (positions, variances) = principal_3d(n, f.dim, |i| f.row(i));
-            return Self { positions, variances, source: "metric features" };
+            return Self { positions, variances, method, source: "principal components of the metric features".into() };
         }
         let m = mask_vectors(roadmap);
         let (positions, variances) = principal_3d(n, m.dim, |i| m.row(i));
-        Self { positions, variances, source: "foreground masks (block-averaged)" }
+        Self {
+            positions,
+            variances,
+            method,
+            source: "principal components of the foreground masks (block-averaged)".into(),
+        }
+    }
+
+    /// The mean fraction of a node's graph neighbours among its nearest points in the
+    /// embedding ([`neighbourhood_preservation`], [`PRESERVATION_SAMPLES`] nodes).
+    #[must_use]
+    pub fn preservation(&self, roadmap: &Roadmap) -> f64 {
+        neighbourhood_preservation(roadmap.graph(), &self.positions, PRESERVATION_SAMPLES)
     }
 }
 
@@ -150,53 +236,6 @@ fn orthonormalise(v: &mut [Vec<f64>]) -> usize {
     k
 }
 
-/// Symmetric 3×3 (or smaller) eigen-decomposition by cyclic Jacobi: eigenvalues and the
-/// eigenvectors as columns, sorted by decreasing eigenvalue.
-fn jacobi(mut a: Vec<Vec<f64>>) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let k = a.len();
-    let mut q: Vec<Vec<f64>> = (0..k).map(|i| (0..k).map(|j| f64::from(u8::from(i == j))).collect()).collect();
-    for _ in 0..50 {
-        let off: f64 =
-            (0..k).flat_map(|i| (0..k).filter(move |&j| j != i).map(move |j| (i, j))).map(|(i, j)| a[i][j].abs()).sum();
-        if off < 1e-300 {
-            break;
-        }
-        for p in 0..k {
-            for r in p + 1..k {
-                if a[p][r].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = (a[r][r] - a[p][p]) / (2.0 * a[p][r]);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for row in a.iter_mut() {
-                    let (x, y) = (row[p], row[r]);
-                    row[p] = c * x - s * y;
-                    row[r] = s * x + c * y;
-                }
-                let (low, high) = a.split_at_mut(r);
-                for (x, y) in low[p].iter_mut().zip(high[0].iter_mut()) {
-                    let (u, w) = (*x, *y);
-                    *x = c * u - s * w;
-                    *y = s * u + c * w;
-                }
-                for row in q.iter_mut() {
-                    let (x, y) = (row[p], row[r]);
-                    row[p] = c * x - s * y;
-                    row[r] = s * x + c * y;
-                }
-            }
-        }
-    }
-    let mut order: Vec<usize> = (0..k).collect();
-    order.sort_by(|&i, &j| a[j][j].total_cmp(&a[i][i]).then(i.cmp(&j)));
-    let values = order.iter().map(|&i| a[i][i]).collect();
-    let vectors = order.iter().map(|&i| (0..k).map(|r| q[r][i]).collect()).collect();
-    (values, vectors)
-}
-
 /// The first three principal components of the `n` rows given by `row` (each `dim` long).
 fn principal_3d<'a>(n: usize, dim: usize, row: impl Fn(usize) -> &'a [f32] + Sync) -> (Vec<[f32; 3]>, [f64; 3]) {
     if n == 0 || dim == 0 {
@@ -257,7 +296,19 @@ fn principal_3d<'a>(n: usize, dim: usize, row: impl Fn(usize) -> &'a [f32] + Syn
     let b: Vec<Vec<f64>> = (0..k_used)
         .map(|i| (0..k_used).map(|j| y[i].iter().zip(&y[j]).map(|(a, c)| a * c).sum::<f64>() / m as f64).collect())
         .collect();
-    let (values, vectors) = jacobi(b);
+    let flat: Vec<f64> = b.iter().flatten().copied().collect();
+    let (values, vectors) = match symmetric_eigen(&flat, k_used) {
+        Ok(e) => {
+            let vectors: Vec<Vec<f64>> =
+                (0..k_used).map(|c| (0..k_used).map(|r| e.vectors[r * k_used + c]).collect()).collect();
+            (e.values, vectors)
+        }
+        // Not seen on a finite symmetric matrix of order 3; the iterated axes as they are.
+        Err(_) => (
+            (0..k_used).map(|i| b[i][i]).collect(),
+            (0..k_used).map(|i| (0..k_used).map(|j| f64::from(u8::from(i == j))).collect()).collect(),
+        ),
+    };
     let mut axes: Vec<Vec<f64>> = vectors
         .iter()
         .map(|e| {
@@ -337,12 +388,5 @@ mod tests {
         assert_eq!(var[2], 0.0);
         assert!(pos.iter().all(|p| p[2] == 0.0));
         assert!(var[0] > var[1] && var[1] > 0.0, "{var:?}");
-    }
-
-    #[test]
-    fn jacobi_diagonalises() {
-        let (vals, vecs) = jacobi(vec![vec![2.0, 1.0], vec![1.0, 2.0]]);
-        assert!((vals[0] - 3.0).abs() < 1e-12 && (vals[1] - 1.0).abs() < 1e-12, "{vals:?}");
-        assert!((vecs[0][0].abs() - 0.5f64.sqrt()).abs() < 1e-12);
     }
 }

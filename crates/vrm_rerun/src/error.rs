@@ -37,6 +37,10 @@ pub enum RerunError {
         /// What was given.
         actual: usize,
     },
+    /// A choice of the command line that this roadmap cannot follow (e.g. colouring by a
+    /// joint it did not record).
+    #[error("{0}")]
+    Choice(String),
     /// A path names a node the roadmap does not have.
     #[error("path step {step}: node {node} is not in the roadmap ({nodes} nodes)")]
     PathNode {

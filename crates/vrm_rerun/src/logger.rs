@@ -1,18 +1,21 @@
 //! [`RoadmapLogger`]: logging vrm_core's types (frame sets, masks, roadmaps, node statuses,
 //! paths) to a Rerun [`RecordingStream`] under the entity paths of [`crate::paths`].
 
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
+use rerun::external::arrow;
 use rerun::{
-    AnnotationContext, BarChart, GraphEdges, GraphNodes, Image, LineStrips3D, Points3D, RecordingStream, Rgba32,
-    SegmentationImage, TextDocument,
+    AnnotationContext, AnyValues, AsComponents, BarChart, EncodedImage, GraphEdges, GraphNodes, Image, LineStrips3D,
+    Points3D, RecordingStream, Rgba32, Scalars, SegmentationImage, TextDocument,
 };
 use vrm_core::plan::NodeStatus;
 use vrm_core::preprocess::{resize_area, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
 use vrm_core::{BitMask, FrameSet, RgbImage};
 
-use crate::embed::Embedding;
+use crate::blueprint::LayoutOptions;
+use crate::color::{node_colors, ColorBy};
+use crate::embed::{Embedding, EmbeddingMethod};
 use crate::error::{log_err, RerunError};
 use crate::paths;
 
@@ -24,6 +27,10 @@ pub mod mask_class {
     pub const ROBOT: u16 = 1;
     /// An obstacle.
     pub const OBSTACLE: u16 = 2;
+    /// The robot's outline (opaque, so the mask reads at a glance over any image).
+    pub const ROBOT_EDGE: u16 = 3;
+    /// An obstacle's outline.
+    pub const OBSTACLE_EDGE: u16 = 4;
 }
 
 /// Node classes of `roadmap/nodes` (the annotation context at `roadmap` names and colours them).
@@ -63,11 +70,24 @@ pub struct LogOptions {
     /// At most about this many frame sets (recording) or nodes (roadmap) get their images
     /// logged; the rest are sampled at an even stride.
     pub max_images: usize,
+    /// How the roadmap is laid out in 3-D.
+    pub embedding: EmbeddingMethod,
+    /// What the nodes are coloured by.
+    pub color_by: ColorBy,
+    /// JPEG quality of the source images under `sources/`.
+    pub source_jpeg_quality: u8,
 }
 
 impl Default for LogOptions {
     fn default() -> Self {
-        Self { max_edges: 40_000, max_graph_nodes: 500, max_images: 300 }
+        Self {
+            max_edges: 40_000,
+            max_graph_nodes: 500,
+            max_images: 300,
+            embedding: EmbeddingMethod::default(),
+            color_by: ColorBy::default(),
+            source_jpeg_quality: 85,
+        }
     }
 }
 
@@ -89,6 +109,12 @@ pub struct RoadmapLogged {
     pub trajectory_steps: usize,
     /// The runs of such steps, one line strip each.
     pub trajectory_runs: usize,
+    /// The layout's method (Isomap falls back to PCA on a graph without edges).
+    pub embedding: EmbeddingMethod,
+    /// The mean fraction of a node's graph neighbours among its nearest points in the layout.
+    pub preservation: f64,
+    /// What the nodes are coloured by, in words.
+    pub colors: String,
 }
 
 #[derive(Default)]
@@ -106,6 +132,32 @@ struct State {
     backgrounds: Vec<Option<RgbImage>>,
     /// Located poses: embedding position and label.
     located: Vec<([f32; 3], String)>,
+    /// Per node: its colour when free and not on the path.
+    node_colors: Vec<[u8; 3]>,
+    /// Live: nodes when the roadmap was last laid out anew, and when the node cloud was
+    /// last logged.
+    laid_out: usize,
+    relogged: usize,
+}
+
+/// Live: the roadmap is laid out anew once it has this many times the nodes it had when it
+/// was last laid out (so the layouts of a growing roadmap cost a constant factor of one).
+pub const LIVE_RELAYOUT_GROWTH: f64 = 1.5;
+/// Live: the node cloud (new nodes placed among their neighbours) is logged again once the
+/// roadmap has this many times the nodes of the last cloud logged.
+pub const LIVE_RELOG_GROWTH: f64 = 1.05;
+
+/// What [`RoadmapLogger::log_inserted`] logged.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Inserted {
+    /// The roadmap was laid out anew and logged whole.
+    pub relaid: bool,
+    /// New nodes placed among their neighbours.
+    pub placed: usize,
+    /// The node cloud was logged again.
+    pub relogged: bool,
+    /// The last new node's images were logged.
+    pub images: bool,
 }
 
 /// Logs vrm's data to one Rerun recording. `&self` methods, safe to share between threads
@@ -113,6 +165,9 @@ struct State {
 pub struct RoadmapLogger {
     rec: RecordingStream,
     options: LogOptions,
+    /// Live: what is static for a finished roadmap is logged on [`paths::WALL_TIME`] instead,
+    /// so the viewer shows the roadmap as it grows.
+    live: bool,
     state: Mutex<State>,
 }
 
@@ -122,10 +177,12 @@ impl std::fmt::Debug for RoadmapLogger {
     }
 }
 
+/// A mask as a segmentation image: its pixels `class` (a translucent fill), the pixels on
+/// its border (a 4-neighbour outside the mask or the image) the class's opaque outline.
 fn mask_segmentation(mask: &BitMask, class: u16) -> SegmentationImage {
     let (w, h) = (mask.width(), mask.height());
     let mut data = vec![0u8; w as usize * h as usize];
-    let class = class as u8;
+    let edge = if class == mask_class::OBSTACLE { mask_class::OBSTACLE_EDGE } else { mask_class::ROBOT_EDGE };
     for y in 0..h {
         for (wi, &word) in mask.row(y).iter().enumerate() {
             let mut bits = word;
@@ -133,14 +190,47 @@ fn mask_segmentation(mask: &BitMask, class: u16) -> SegmentationImage {
                 let x = wi as u32 * 64 + bits.trailing_zeros();
                 bits &= bits - 1;
                 if x < w {
-                    data[y as usize * w as usize + x as usize] = class;
+                    let border = x == 0
+                        || y == 0
+                        || x + 1 == w
+                        || y + 1 == h
+                        || !mask.get(x - 1, y)
+                        || !mask.get(x + 1, y)
+                        || !mask.get(x, y - 1)
+                        || !mask.get(x, y + 1);
+                    data[y as usize * w as usize + x as usize] = if border { edge as u8 } else { class as u8 };
                 }
             }
         }
     }
     SegmentationImage::new(data, rerun::components::ImageFormat::segmentation([w, h], rerun::ChannelDatatype::U8))
-        .with_opacity(0.5)
-        .with_draw_order(if class == mask_class::OBSTACLE as u8 { 2.0 } else { 1.0 })
+        .with_opacity(1.0)
+        .with_draw_order(if class == mask_class::OBSTACLE { 2.0 } else { 1.0 })
+}
+
+/// The mask classes' names and colours: fills translucent, outlines opaque.
+fn mask_annotations() -> AnnotationContext {
+    AnnotationContext::new([
+        (mask_class::NONE, "none", Rgba32::from_unmultiplied_rgba(0, 0, 0, 0)),
+        (mask_class::ROBOT, "robot", Rgba32::from_unmultiplied_rgba(0, 255, 120, 90)),
+        (mask_class::OBSTACLE, "obstacle", Rgba32::from_unmultiplied_rgba(255, 40, 200, 110)),
+        (mask_class::ROBOT_EDGE, "robot outline", Rgba32::from_rgb(0, 255, 120)),
+        (mask_class::OBSTACLE_EDGE, "obstacle outline", Rgba32::from_rgb(255, 40, 200)),
+    ])
+}
+
+/// An image as JPEG for `sources/` (camera images are several times the working size; JPEG is
+/// what most cameras send anyway).
+fn jpeg_image(image: &RgbImage, quality: u8) -> Option<EncodedImage> {
+    let mut bytes = Vec::new();
+    let mut encoder = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality.clamp(1, 100));
+    encoder.encode(image.as_raw(), image.width(), image.height(), image::ExtendedColorType::Rgb8).ok()?;
+    Some(EncodedImage::from_file_contents(bytes).with_media_type(rerun::MediaType::JPEG))
+}
+
+/// Now, in nanoseconds since the epoch (the live service's timeline).
+fn wall_clock_ns() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64)
 }
 
 fn rgb_image(image: &RgbImage) -> Image {
@@ -205,7 +295,33 @@ impl RoadmapLogger {
     /// A logger on `rec`.
     #[must_use]
     pub fn new(rec: RecordingStream, options: LogOptions) -> Self {
-        Self { rec, options, state: Mutex::new(State::default()) }
+        Self { rec, options, live: false, state: Mutex::new(State::default()) }
+    }
+
+    /// A logger for a live roadmap: the roadmap, obstacles, statuses, paths and tables are
+    /// logged on [`paths::WALL_TIME`] (now, at each call), not as static data.
+    #[must_use]
+    pub fn live(rec: RecordingStream, options: LogOptions) -> Self {
+        Self { rec, options, live: true, state: Mutex::new(State::default()) }
+    }
+
+    /// True for a [`Self::live`] logger.
+    #[must_use]
+    pub fn is_live(&self) -> bool {
+        self.live
+    }
+
+    /// Logs what a finished roadmap logs as static: static, or at the wall clock when live.
+    fn put(&self, entity: &str, archetype: &impl AsComponents) -> Result<(), RerunError> {
+        if self.live {
+            self.rec.reset_time();
+            self.rec.set_timestamp_nanos_since_epoch(paths::WALL_TIME, wall_clock_ns());
+            let logged = self.rec.log(entity, archetype).map_err(log_err(entity));
+            self.rec.reset_time();
+            logged
+        } else {
+            self.rec.log_static(entity, archetype).map_err(log_err(entity))
+        }
     }
 
     /// The recording stream.
@@ -235,11 +351,7 @@ impl RoadmapLogger {
     pub fn log_cameras(&self, cameras: &[String]) -> Result<(), RerunError> {
         let parts = paths::camera_parts(cameras);
         self.state().cameras = cameras.iter().cloned().zip(parts).collect();
-        let masks = AnnotationContext::new([
-            (mask_class::NONE, "none", Rgba32::from_unmultiplied_rgba(0, 0, 0, 0)),
-            (mask_class::ROBOT, "robot", Rgba32::from_rgb(0, 220, 90)),
-            (mask_class::OBSTACLE, "obstacle", Rgba32::from_rgb(240, 30, 30)),
-        ]);
+        let masks = mask_annotations();
         for parent in [paths::CAMERAS, paths::PATH] {
             self.rec.log_static(parent, &masks).map_err(log_err(parent))?;
         }
@@ -249,9 +361,9 @@ impl RoadmapLogger {
     }
 
     /// Sends the viewer layout for the declared cameras (see [`crate::blueprint`]).
-    pub fn send_blueprint(&self, with_path: bool) -> Result<(), RerunError> {
+    pub fn send_blueprint(&self, layout: LayoutOptions) -> Result<(), RerunError> {
         let parts: Vec<String> = self.state().cameras.iter().map(|(_, p)| p.clone()).collect();
-        let bp = crate::blueprint::layout(&parts, with_path);
+        let bp = crate::blueprint::layout(&parts, LayoutOptions { live: self.live, ..layout });
         bp.send(&self.rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true })
             .map_err(RerunError::Blueprint)
     }
@@ -260,11 +372,15 @@ impl RoadmapLogger {
         self.rec.reset_time();
         self.rec.set_time_sequence(paths::FRAME, index as i64);
         self.rec.set_timestamp_nanos_since_epoch(paths::TIME, time_ns);
+        if self.live {
+            self.rec.set_timestamp_nanos_since_epoch(paths::WALL_TIME, wall_clock_ns());
+        }
     }
 
     /// Logs frame set `index` of a recording at its own time: per camera the image (the raw
     /// image resized to the working resolution when `raw` is given, else the foreground)
-    /// and the foreground mask. Cameras not declared by [`Self::log_cameras`] are skipped.
+    /// and the foreground mask, and with `raw` the source image as recorded (JPEG, under
+    /// `sources/`). Cameras not declared by [`Self::log_cameras`] are skipped.
     pub fn log_frame_set(
         &self,
         index: u64,
@@ -275,7 +391,12 @@ impl RoadmapLogger {
         for view in &processed.views {
             let Some(part) = self.camera_part_of(&view.camera) else { continue };
             let (w, h) = (view.foreground.width(), view.foreground.height());
-            let image = match raw.and_then(|r| r.view(&view.camera)) {
+            let source = raw.and_then(|r| r.view(&view.camera));
+            if let Some(encoded) = source.and_then(|v| jpeg_image(&v.image, self.options.source_jpeg_quality)) {
+                let e = paths::source_image(&part);
+                self.rec.log(e.as_str(), &encoded).map_err(log_err(&e))?;
+            }
+            let image = match source {
                 Some(v) if (v.image.width(), v.image.height()) == (w, h) => v.image.clone(),
                 Some(v) => resize_area(&v.image, w, h),
                 None => view.foreground.clone(),
@@ -303,7 +424,7 @@ impl RoadmapLogger {
         for (part, mask) in parts.iter().zip(masks) {
             let seg = mask_segmentation(mask, mask_class::OBSTACLE);
             for e in [paths::camera_obstacle(part), paths::path_obstacle(part)] {
-                self.rec.log_static(e.as_str(), &seg).map_err(log_err(&e))?;
+                self.put(e.as_str(), &seg)?;
             }
         }
         self.state().obstacles = masks.to_vec();
@@ -320,9 +441,11 @@ impl RoadmapLogger {
             self.log_cameras(&names)?;
         }
         let n = roadmap.len();
-        let embedding = Embedding::of_roadmap(roadmap);
+        let embedding = Embedding::of_roadmap(roadmap, self.options.embedding);
+        let colors = node_colors(roadmap, &self.options.color_by).map_err(RerunError::Choice)?;
         {
             let mut st = self.state();
+            st.node_colors = colors.colors;
             st.colliding = vec![false; n];
             st.path.clear();
             st.located.clear();
@@ -342,6 +465,7 @@ impl RoadmapLogger {
                 })
                 .collect();
         }
+        let preservation = embedding.preservation(roadmap);
         let pos = &embedding.positions;
 
         // Edges: all, or each node's nearest m k-NN edges.
@@ -367,15 +491,12 @@ impl RoadmapLogger {
             }
         }
         let edges_shown = strips.len();
-        let e = paths::ROADMAP_EDGES;
-        self.rec
-            .log_static(
-                e,
-                &LineStrips3D::new(strips)
-                    .with_colors([Rgba32::from_unmultiplied_rgba(150, 150, 150, 40)])
-                    .with_radii([rerun::Radius::new_ui_points(0.3)]),
-            )
-            .map_err(log_err(e))?;
+        self.put(
+            paths::ROADMAP_EDGES,
+            &LineStrips3D::new(strips)
+                .with_colors([Rgba32::from_unmultiplied_rgba(150, 150, 150, 40)])
+                .with_radii([rerun::Radius::new_ui_points(0.3)]),
+        )?;
 
         // The recorded motion: nodes are in recording order, and consecutive frame sets that
         // are graph neighbours are one step of it (a video's frames are; independent poses'
@@ -399,15 +520,12 @@ impl RoadmapLogger {
             runs.push(run);
         }
         let trajectory_runs = runs.len();
-        let e = paths::ROADMAP_TRAJECTORY;
-        self.rec
-            .log_static(
-                e,
-                &LineStrips3D::new(runs)
-                    .with_colors([Rgba32::from_rgb(60, 160, 220)])
-                    .with_radii([rerun::Radius::new_ui_points(1.5)]),
-            )
-            .map_err(log_err(e))?;
+        self.put(
+            paths::ROADMAP_TRAJECTORY,
+            &LineStrips3D::new(runs)
+                .with_colors([Rgba32::from_rgb(60, 160, 220)])
+                .with_radii([rerun::Radius::new_ui_points(1.5)]),
+        )?;
 
         let graph = n <= self.options.max_graph_nodes;
         if graph {
@@ -415,31 +533,25 @@ impl RoadmapLogger {
             let e = paths::ROADMAP_GRAPH;
             let edges: Vec<(String, String)> =
                 roadmap.graph().edges().map(|(a, b, _)| (a.to_string(), b.to_string())).collect();
-            self.rec.log_static(e, &GraphEdges::new(edges).with_undirected_edges()).map_err(log_err(e))?;
+            self.put(e, &GraphEdges::new(edges).with_undirected_edges())?;
         }
 
         // Scree.
         if let Some(dim) = roadmap.dimension() {
-            let e = paths::DIMENSION_SCREE;
             let abscissa: Vec<f64> = (1..=dim.residual.len()).map(|d| d as f64).collect();
-            self.rec
-                .log_static(
-                    e,
-                    &BarChart::new(dim.residual.as_slice())
-                        .with_abscissa(abscissa.as_slice())
-                        .with_color(Rgba32::from_rgb(120, 120, 120)),
-                )
-                .map_err(log_err(e))?;
+            self.put(
+                paths::DIMENSION_SCREE,
+                &BarChart::new(dim.residual.as_slice())
+                    .with_abscissa(abscissa.as_slice())
+                    .with_color(Rgba32::from_rgb(120, 120, 120)),
+            )?;
             if let Some(&r) = dim.estimated_dof.checked_sub(1).and_then(|d| dim.residual.get(d)) {
-                let e = paths::DIMENSION_ESTIMATED_DOF;
-                self.rec
-                    .log_static(
-                        e,
-                        &BarChart::new([r].as_slice())
-                            .with_abscissa([dim.estimated_dof as f64].as_slice())
-                            .with_color(Rgba32::from_rgb(255, 140, 0)),
-                    )
-                    .map_err(log_err(e))?;
+                self.put(
+                    paths::DIMENSION_ESTIMATED_DOF,
+                    &BarChart::new([r].as_slice())
+                        .with_abscissa([dim.estimated_dof as f64].as_slice())
+                        .with_color(Rgba32::from_rgb(255, 140, 0)),
+                )?;
             }
         }
 
@@ -459,7 +571,7 @@ impl RoadmapLogger {
                 },
             ),
             ("connected components".to_owned(), components.to_string()),
-            ("metric".to_owned(), format!("{:?}, k = {}", roadmap.params().metric, roadmap.params().k)),
+            ("metric".to_owned(), format!("{}, k = {}", roadmap.params().metric, roadmap.params().k)),
             (
                 "cameras".to_owned(),
                 roadmap
@@ -473,8 +585,25 @@ impl RoadmapLogger {
             (
                 "embedding".to_owned(),
                 format!(
-                    "first 3 principal components of the {}; variances {:.3e}, {:.3e}, {:.3e}",
-                    embedding.source, embedding.variances[0], embedding.variances[1], embedding.variances[2]
+                    "{}: {}; {} {:.3e}, {:.3e}, {:.3e}",
+                    embedding.method,
+                    embedding.source,
+                    if embedding.method == EmbeddingMethod::Isomap { "MDS eigenvalues" } else { "variances" },
+                    embedding.variances[0],
+                    embedding.variances[1],
+                    embedding.variances[2]
+                ),
+            ),
+            (
+                "neighbourhoods kept".to_owned(),
+                format!("{preservation:.3} (mean share of a node's graph neighbours among its nearest points in the view)"),
+            ),
+            ("node colours".to_owned(), colors.legend.clone()),
+            (
+                "node details".to_owned(),
+                format!(
+                    "hover a node: its id, recording time and joints; its images are on the `{}` timeline (sampled nodes)",
+                    paths::NODE
                 ),
             ),
         ];
@@ -495,11 +624,12 @@ impl RoadmapLogger {
             if graph { "yes".to_owned() } else { format!("no (more than {} nodes)", self.options.max_graph_nodes) },
         ));
         let md = format!("# Roadmap\n\n{}", markdown_table(&rows));
-        let e = paths::ROADMAP_INFO;
-        self.rec.log_static(e, &TextDocument::from_markdown(md)).map_err(log_err(e))?;
+        self.put(paths::ROADMAP_INFO, &TextDocument::from_markdown(md))?;
 
+        let method = embedding.method;
         self.state().embedding = Some(embedding);
         self.log_nodes(graph)?;
+        self.log_node_details(roadmap)?;
         Ok(RoadmapLogged {
             nodes: n,
             edges: total_edges,
@@ -508,7 +638,34 @@ impl RoadmapLogger {
             graph,
             trajectory_steps,
             trajectory_runs,
+            embedding: method,
+            preservation,
+            colors: colors.legend,
         })
+    }
+
+    /// Per node of `roadmap/nodes`, the details the viewer shows on hover: `node` (its id),
+    /// `time_s` (seconds since the first node), and per recorded joint `joint <name> (deg)`.
+    pub(crate) fn log_node_details(&self, roadmap: &Roadmap) -> Result<(), RerunError> {
+        use arrow::array::{ArrayRef, Float64Array, UInt32Array};
+        let nodes = roadmap.nodes();
+        let t0 = nodes.iter().map(|n| n.time_ns).min().unwrap_or(0);
+        let ids: ArrayRef = Arc::new(UInt32Array::from_iter_values(0..nodes.len() as u32));
+        let times: ArrayRef = Arc::new(Float64Array::from_iter_values(
+            nodes.iter().map(|n| (n.time_ns.saturating_sub(t0)) as f64 * 1e-9),
+        ));
+        let mut details =
+            AnyValues::default().with_component_from_data("node", ids).with_component_from_data("time_s", times);
+        for (j, name) in roadmap.joint_names().iter().enumerate() {
+            let values: ArrayRef = Arc::new(Float64Array::from_iter(
+                nodes.iter().map(|n| n.joints.as_ref().and_then(|q| q.get(j)).map(|a| a.to_degrees())),
+            ));
+            // A joint name makes a non-empty identifier with the prefix.
+            if let Ok(field) = rerun::ComponentIdentifier::try_new(format!("joint {name} (deg)")) {
+                details = details.with_component_from_data(field, values);
+            }
+        }
+        self.put(paths::ROADMAP_NODES, &details)
     }
 
     /// Per-node classes from the statuses and the last path.
@@ -546,24 +703,29 @@ impl RoadmapLogger {
                 })
             })
             .collect();
-        let e = paths::ROADMAP_NODES;
-        self.rec
-            .log_static(
-                e,
-                &Points3D::new(emb.positions.iter().copied()).with_class_ids(classes.iter().copied()).with_radii(radii),
-            )
-            .map_err(log_err(e))?;
+        // Free nodes in their own colour (joint or time); colliding, start, goal and path
+        // nodes in their class's.
+        let colors: Vec<Rgba32> = classes
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| {
+                let [r, g, b] = match st.node_colors.get(i) {
+                    Some(&own) if c == node_class::FREE => own,
+                    _ => node_color(c),
+                };
+                Rgba32::from_rgb(r, g, b)
+            })
+            .collect();
+        self.put(
+            paths::ROADMAP_NODES,
+            &Points3D::new(emb.positions.iter().copied())
+                .with_class_ids(classes.iter().copied())
+                .with_colors(colors.iter().copied())
+                .with_radii(radii),
+        )?;
         if graph {
-            let e = paths::ROADMAP_GRAPH;
             let ids: Vec<String> = (0..classes.len()).map(|i| i.to_string()).collect();
-            let colors: Vec<Rgba32> = classes
-                .iter()
-                .map(|&c| {
-                    let [r, g, b] = node_color(c);
-                    Rgba32::from_rgb(r, g, b)
-                })
-                .collect();
-            self.rec.log_static(e, &GraphNodes::new(ids).with_colors(colors)).map_err(log_err(e))?;
+            self.put(paths::ROADMAP_GRAPH, &GraphNodes::new(ids).with_colors(colors))?;
         }
         Ok(())
     }
@@ -602,16 +764,13 @@ impl RoadmapLogger {
                 st.located.iter().map(|l| l.1.clone()).collect::<Vec<_>>(),
             )
         };
-        let e = paths::ROADMAP_LOCATED;
-        self.rec
-            .log_static(
-                e,
-                &Points3D::new(positions)
-                    .with_labels(labels)
-                    .with_colors([Rgba32::from_rgb(200, 0, 200)])
-                    .with_radii([rerun::Radius::new_ui_points(5.0)]),
-            )
-            .map_err(log_err(e))
+        self.put(
+            paths::ROADMAP_LOCATED,
+            &Points3D::new(positions)
+                .with_labels(labels)
+                .with_colors([Rgba32::from_rgb(200, 0, 200)])
+                .with_radii([rerun::Radius::new_ui_points(5.0)]),
+        )
     }
 
     fn graph_logged(&self) -> bool {
@@ -635,8 +794,9 @@ impl RoadmapLogger {
     }
 
     /// Logs images of roadmap nodes: per camera, the node's foreground over the camera's
-    /// background and its foreground mask, on `frame` = node index and `time` = the node's
-    /// recording time. Pass [`sample_indices`]`(n, max_images)` for a large roadmap.
+    /// background and its foreground mask, on `frame` and `node` = node index and `time` = the
+    /// node's recording time, with the node marked on the embedding (`roadmap/node_cursor`).
+    /// Pass [`sample_indices`]`(n, max_images)` for a large roadmap.
     pub fn log_node_images(&self, roadmap: &Roadmap, nodes: &[usize]) -> Result<(), RerunError> {
         let (parts, backgrounds) = {
             let st = self.state();
@@ -654,6 +814,20 @@ impl RoadmapLogger {
                 return Err(RerunError::PathNode { step: i, node: i, nodes: roadmap.len() });
             };
             self.set_frame_time(i as u64, node.time_ns);
+            self.rec.set_time_sequence(paths::NODE, i as i64);
+            let at = self.state().embedding.as_ref().and_then(|e| e.positions.get(i).copied());
+            if let Some(at) = at {
+                let e = paths::ROADMAP_NODE_CURSOR;
+                self.rec
+                    .log(
+                        e,
+                        &Points3D::new([at])
+                            .with_radii([rerun::Radius::new_ui_points(8.0)])
+                            .with_colors([Rgba32::from_rgb(255, 255, 255)])
+                            .with_labels([format!("node {i}")]),
+                    )
+                    .map_err(log_err(e))?;
+            }
             for (v, (view, part)) in roadmap.views().iter().zip(&parts).enumerate() {
                 let Some(mask) = view.mask(i) else { continue };
                 let img = composite(&view.foreground(i), &mask, backgrounds.get(v).and_then(Option::as_ref));
@@ -665,6 +839,107 @@ impl RoadmapLogger {
         }
         self.rec.reset_time();
         Ok(())
+    }
+
+    /// Live: logs frame sets just inserted into `roadmap` (nodes `first_node..first_node +
+    /// count`; `frames` as received, for the source images). The first call, and any call
+    /// once the roadmap has grown by half since it was last laid out, logs the whole roadmap
+    /// anew ([`Self::log_roadmap`]); otherwise the new nodes are placed at the mean position of
+    /// their neighbours already placed (`roadmap/inserted` shows them, the node cloud is logged
+    /// again once it has grown by [`LIVE_RELOG_GROWTH`]). With `images`, the last new node's
+    /// images, mask and source image are logged too. `live/nodes` gets the node count.
+    pub fn log_inserted(
+        &self,
+        roadmap: &Roadmap,
+        first_node: usize,
+        count: usize,
+        frames: &[FrameSet],
+        images: bool,
+    ) -> Result<Inserted, RerunError> {
+        let n = roadmap.len();
+        let (laid_out, placed) = {
+            let st = self.state();
+            (st.laid_out, st.embedding.as_ref().map_or(0, |e| e.positions.len()))
+        };
+        let relayout = laid_out == 0 || n as f64 >= laid_out as f64 * LIVE_RELAYOUT_GROWTH || placed != first_node;
+        let mut inserted = Inserted { relaid: relayout, ..Inserted::default() };
+        if relayout {
+            self.log_roadmap(roadmap)?;
+            let mut st = self.state();
+            st.laid_out = n;
+            st.relogged = n;
+        } else {
+            let colors = node_colors(roadmap, &self.options.color_by).map_err(RerunError::Choice)?;
+            let (new, relog) = {
+                let mut st = self.state();
+                let Some(emb) = st.embedding.as_mut() else {
+                    return Err(RerunError::Shape { what: "roadmap logged before insertion", expected: 1, actual: 0 });
+                };
+                let mut new = Vec::with_capacity(count);
+                for i in first_node..(first_node + count).min(n) {
+                    let mut sum = [0.0f64; 3];
+                    let mut m = 0usize;
+                    for &j in roadmap.graph().neighbors(i) {
+                        if let Some(q) = emb.positions.get(j as usize) {
+                            for (a, &b) in sum.iter_mut().zip(q) {
+                                *a += f64::from(b);
+                            }
+                            m += 1;
+                        }
+                    }
+                    let at = if m > 0 {
+                        sum.map(|a| (a / m as f64) as f32)
+                    } else {
+                        emb.positions.last().copied().unwrap_or([0.0; 3])
+                    };
+                    emb.positions.push(at);
+                    new.push(at);
+                }
+                st.node_colors = colors.colors;
+                st.colliding.resize(n, false);
+                let relog = n as f64 >= st.relogged as f64 * LIVE_RELOG_GROWTH;
+                if relog {
+                    st.relogged = n;
+                }
+                (new, relog)
+            };
+            inserted.placed = new.len();
+            self.put(
+                paths::ROADMAP_INSERTED,
+                &Points3D::new(new)
+                    .with_colors([Rgba32::from_rgb(255, 255, 255)])
+                    .with_radii([rerun::Radius::new_ui_points(5.0)]),
+            )?;
+            if relog {
+                self.log_nodes(self.graph_logged())?;
+                self.log_node_details(roadmap)?;
+                inserted.relogged = true;
+            }
+        }
+        self.put(paths::LIVE_NODES, &Scalars::single(n as f64))?;
+        if images && count > 0 && n > 0 {
+            let last = (first_node + count).min(n) - 1;
+            self.log_node_images(roadmap, &[last])?;
+            if let (Some(fs), Some(node)) = (frames.last(), roadmap.nodes().get(last)) {
+                self.set_frame_time(last as u64, node.time_ns);
+                let parts: Vec<(String, String)> = self.state().cameras.clone();
+                for (camera, part) in &parts {
+                    let Some(view) = fs.view(camera) else { continue };
+                    if let Some(encoded) = jpeg_image(&view.image, self.options.source_jpeg_quality) {
+                        let e = paths::source_image(part);
+                        self.rec.log(e.as_str(), &encoded).map_err(log_err(&e))?;
+                    }
+                }
+                self.rec.reset_time();
+            }
+            inserted.images = true;
+        }
+        Ok(inserted)
+    }
+
+    /// Logs one value of a time series under `live/` at the wall clock.
+    pub fn log_scalar(&self, entity: &str, value: f64) -> Result<(), RerunError> {
+        self.put(entity, &Scalars::single(value))
     }
 
     /// Logs a path of roadmap nodes: the polyline on the embedding (`roadmap/path`, static),
@@ -692,19 +967,24 @@ impl RoadmapLogger {
             }
             (positions, st.cameras.iter().map(|(_, p)| p.clone()).collect::<Vec<_>>(), st.backgrounds.clone())
         };
-        let e = paths::ROADMAP_PATH;
-        self.rec
-            .log_static(
-                e,
-                &LineStrips3D::new([positions.clone()])
-                    .with_colors([Rgba32::from_rgb(255, 170, 0)])
-                    .with_radii([rerun::Radius::new_ui_points(4.0)]),
-            )
-            .map_err(log_err(e))?;
+        self.put(
+            paths::ROADMAP_PATH,
+            &LineStrips3D::new([positions.clone()])
+                .with_colors([Rgba32::from_rgb(255, 170, 0)])
+                .with_radii([rerun::Radius::new_ui_points(4.0)]),
+        )?;
+        if self.live {
+            // The cloud now holds nodes placed since the last layout: their details too.
+            self.log_node_details(roadmap)?;
+        }
+        let wall = self.live.then(wall_clock_ns);
         self.log_nodes(self.graph_logged())?;
         for (step, &node) in path.iter().enumerate() {
             self.rec.reset_time();
             self.rec.set_time_sequence(paths::PATH_STEP, step as i64);
+            if let Some(t) = wall {
+                self.rec.set_timestamp_nanos_since_epoch(paths::WALL_TIME, t);
+            }
             let e = paths::ROADMAP_PATH_CURSOR;
             self.rec
                 .log(
@@ -730,9 +1010,10 @@ impl RoadmapLogger {
         Ok(())
     }
 
-    /// Logs a markdown document (e.g. build or plan statistics) at `entity`, static.
+    /// Logs a markdown document (e.g. build or plan statistics) at `entity`, static (live: at
+    /// the wall clock).
     pub fn log_markdown(&self, entity: &str, markdown: &str) -> Result<(), RerunError> {
-        self.rec.log_static(entity, &TextDocument::from_markdown(markdown)).map_err(log_err(entity))
+        self.put(entity, &TextDocument::from_markdown(markdown))
     }
 
     /// Logs `title` and a two-column table of `rows` as markdown at `entity`, static.

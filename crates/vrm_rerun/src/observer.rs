@@ -11,6 +11,13 @@
 //! - `pose_located`: the pose on the embedding (`roadmap/located`) and `stats/ik`;
 //! - `frame_sets_inserted`: the roadmap again.
 //!
+//! A live observer ([`RerunObserver::live`], what `vrm serve --rerun-save` attaches) logs the
+//! roadmap on the `wall_time` timeline instead of as static data, and on `frame_sets_inserted`
+//! the new nodes among their neighbours ([`RoadmapLogger::log_inserted`]: the roadmap laid out
+//! anew each time it has grown by half, so layouts cost a constant factor of one), the last new
+//! frame set's images at most once per [`LiveOptions::image_interval`], and the `live/` time
+//! series (nodes, insertion rate, colliding nodes, plan time).
+//!
 //! A roadmap that was not built under the observer (a command that loads a roadmap file) is
 //! logged on the first event that carries it, with sampled node images.
 //!
@@ -20,6 +27,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use vrm_core::roadmap::Roadmap;
 use vrm_pipeline::{
@@ -27,6 +35,7 @@ use vrm_pipeline::{
     RoadmapBuilt, SourceInfo,
 };
 
+use crate::blueprint::LayoutOptions;
 use crate::logger::{frame_sampled, sample_indices, LogOptions, RoadmapLogger};
 use crate::{paths, RerunError, RerunOutput};
 
@@ -36,6 +45,8 @@ pub struct RerunObserver {
     logger: RoadmapLogger,
     /// Whether the blueprint has the path row.
     with_path: bool,
+    /// The live service's rates and counters (`None`: a command that ends).
+    live: Option<Live>,
     cameras_declared: AtomicBool,
     expected_frame_sets: Mutex<Option<u64>>,
     first_error: Mutex<Option<RerunError>>,
@@ -50,6 +61,21 @@ impl RerunObserver {
         Self {
             logger: RoadmapLogger::new(rec, options),
             with_path,
+            live: None,
+            cameras_declared: AtomicBool::new(false),
+            expected_frame_sets: Mutex::new(None),
+            first_error: Mutex::new(None),
+            ik_rows: Mutex::new(Vec::new()),
+        }
+    }
+
+    /// An observer of the live service (see the [module docs](self)), logging to `rec`.
+    #[must_use]
+    pub fn live(rec: rerun::RecordingStream, options: LogOptions, live: LiveOptions) -> Self {
+        Self {
+            logger: RoadmapLogger::live(rec, options),
+            with_path: true,
+            live: Some(Live { options: live, counters: Mutex::new(LiveCounters::default()) }),
             cameras_declared: AtomicBool::new(false),
             expected_frame_sets: Mutex::new(None),
             first_error: Mutex::new(None),
@@ -92,12 +118,19 @@ impl RerunObserver {
         }
     }
 
-    fn declare_cameras(&self, cameras: &[String]) -> Result<(), RerunError> {
+    /// Declares the cameras and sends the layout, once; `with_sources`: the recording's frames
+    /// (and so the source images) will be logged.
+    fn declare_cameras(&self, cameras: &[String], with_sources: bool) -> Result<(), RerunError> {
         if cameras.is_empty() || self.cameras_declared.swap(true, Ordering::SeqCst) {
             return Ok(());
         }
         self.logger.log_cameras(cameras)?;
-        self.logger.send_blueprint(self.with_path)
+        let layout = LayoutOptions {
+            with_path: self.with_path,
+            with_sources: with_sources || self.live.is_some(),
+            live: self.live.is_some(),
+        };
+        self.logger.send_blueprint(layout)
     }
 
     /// Logs `roadmap` (and images of sampled nodes when `node_images`) unless it is the one
@@ -107,7 +140,7 @@ impl RerunObserver {
             return Ok(());
         }
         let cameras: Vec<String> = roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
-        self.declare_cameras(&cameras)?;
+        self.declare_cameras(&cameras, false)?;
         self.logger.log_roadmap(roadmap)?;
         if node_images {
             self.logger.log_node_images(roadmap, &sample_indices(roadmap.len(), self.logger.options().max_images))?;
@@ -134,14 +167,14 @@ fn timings_rows(timings: &[(&str, f64)]) -> Vec<(String, String)> {
 impl Observer for RerunObserver {
     fn source_opened(&self, info: &SourceInfo) {
         *self.expected_frame_sets.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = info.expected_frame_sets;
-        self.keep(self.declare_cameras(&info.cameras));
+        self.keep(self.declare_cameras(&info.cameras, true));
     }
 
     fn frame_sets_preprocessed(&self, event: &FrameSetsPreprocessed<'_>) {
         let result = (|| {
             if let Some(first) = event.processed.first() {
                 let cameras: Vec<String> = first.cameras().map(str::to_owned).collect();
-                self.declare_cameras(&cameras)?;
+                self.declare_cameras(&cameras, !event.raw.is_empty())?;
             }
             let expected = *self.expected_frame_sets.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
             for (i, processed) in event.processed.iter().enumerate() {
@@ -191,7 +224,13 @@ impl Observer for RerunObserver {
         let result = (|| {
             self.log_roadmap(event.roadmap, true)?;
             self.logger.log_obstacles(event.masks)?;
-            self.logger.log_statuses(event.statuses)
+            self.logger.log_statuses(event.statuses)?;
+            if self.live.is_some() {
+                self.logger.log_node_details(event.roadmap)?;
+                let colliding = event.statuses.iter().filter(|s| !s.is_free()).count();
+                self.logger.log_scalar(paths::LIVE_COLLIDING, colliding as f64)?;
+            }
+            Ok(())
         })();
         self.keep(result);
     }
@@ -219,6 +258,10 @@ impl Observer for RerunObserver {
             }
             let timings: Vec<(&str, f64)> = r.timings_ms.iter().map(|(k, v)| (k.as_str(), *v)).collect();
             rows.extend(timings_rows(&timings));
+            if let (Some(live), Some(&total)) = (&self.live, r.timings_ms.get("total")) {
+                live.lock().plans += 1;
+                self.logger.log_scalar(paths::LIVE_PLAN_MS, total)?;
+            }
             self.logger.log_table(paths::STATS_PLAN, "Plan", &rows)
         })();
         self.keep(result);
@@ -247,6 +290,102 @@ impl Observer for RerunObserver {
     }
 
     fn frame_sets_inserted(&self, event: &FrameSetsInserted<'_>) {
-        self.keep(self.log_roadmap(event.roadmap, false));
+        let Some(live) = &self.live else {
+            self.keep(self.log_roadmap(event.roadmap, false));
+            return;
+        };
+        let result = (|| {
+            let cameras: Vec<String> = event.roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
+            self.declare_cameras(&cameras, true)?;
+            let now = Instant::now();
+            let (images, rate) = {
+                let mut c = live.lock();
+                let images = c.last_images.is_none_or(|t| now.duration_since(t) >= live.options.image_interval);
+                if images {
+                    c.last_images = Some(now);
+                }
+                let rate = c.last_insert.map(|t| event.count as f64 / now.duration_since(t).as_secs_f64().max(1e-3));
+                c.last_insert = Some(now);
+                (images, rate)
+            };
+            let started = Instant::now();
+            let logged =
+                self.logger.log_inserted(event.roadmap, event.first_node, event.count, event.frames, images)?;
+            if let Some(rate) = rate {
+                self.logger.log_scalar(paths::LIVE_INSERT_RATE, rate)?;
+            }
+            let table = {
+                let mut c = live.lock();
+                c.frame_sets += event.count as u64;
+                c.batches += 1;
+                if logged.relaid {
+                    c.layouts += 1;
+                    c.last_layout_ms = started.elapsed().as_secs_f64() * 1e3;
+                }
+                images.then(|| c.rows(event.roadmap.len()))
+            };
+            if let Some(rows) = table {
+                self.logger.log_table(paths::STATS_LIVE, "Live service", &rows)?;
+            }
+            Ok(())
+        })();
+        self.keep(result);
+    }
+}
+
+/// Rates of the live observer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LiveOptions {
+    /// At most one inserted frame set's images per this interval (default 1 s): a 30 Hz
+    /// stream stays a few hundred MB an hour.
+    pub image_interval: Duration,
+}
+
+impl Default for LiveOptions {
+    fn default() -> Self {
+        Self { image_interval: Duration::from_secs(1) }
+    }
+}
+
+#[derive(Debug)]
+struct Live {
+    options: LiveOptions,
+    counters: Mutex<LiveCounters>,
+}
+
+impl Live {
+    fn lock(&self) -> std::sync::MutexGuard<'_, LiveCounters> {
+        self.counters.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+#[derive(Debug, Default)]
+struct LiveCounters {
+    frame_sets: u64,
+    batches: u64,
+    layouts: u64,
+    last_layout_ms: f64,
+    plans: u64,
+    last_images: Option<Instant>,
+    last_insert: Option<Instant>,
+}
+
+impl LiveCounters {
+    fn rows(&self, nodes: usize) -> Vec<(String, String)> {
+        vec![
+            ("nodes".to_owned(), nodes.to_string()),
+            (
+                "frame sets inserted (logged here)".to_owned(),
+                format!("{} in {} batches", self.frame_sets, self.batches),
+            ),
+            (
+                "layouts".to_owned(),
+                format!(
+                    "{} (the roadmap is laid out anew each time it grows by half; the last took {:.0} ms)",
+                    self.layouts, self.last_layout_ms
+                ),
+            ),
+            ("plans answered".to_owned(), self.plans.to_string()),
+        ]
     }
 }

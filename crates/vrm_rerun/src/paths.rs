@@ -7,6 +7,11 @@ pub const FRAME: &str = "frame";
 pub const TIME: &str = "time";
 /// Sequence timeline: the step along a planned path.
 pub const PATH_STEP: &str = "path_step";
+/// Sequence timeline: the roadmap node whose images are shown (sampled nodes; a node's id is
+/// in its hover details on [`ROADMAP_NODES`]).
+pub const NODE: &str = "node";
+/// Timestamp timeline of the live service: the wall-clock time of each event.
+pub const WALL_TIME: &str = "wall_time";
 
 /// Parent of every camera's entities; carries the mask classes' annotation context.
 pub const CAMERAS: &str = "cameras";
@@ -23,6 +28,11 @@ pub const ROADMAP_TRAJECTORY: &str = "roadmap/trajectory";
 pub const ROADMAP_PATH: &str = "roadmap/path";
 /// Points3D on [`PATH_STEP`]: the node at the current path step.
 pub const ROADMAP_PATH_CURSOR: &str = "roadmap/path_cursor";
+/// Points3D on [`NODE`]: the node whose images the camera views show.
+pub const ROADMAP_NODE_CURSOR: &str = "roadmap/node_cursor";
+/// Points3D on [`WALL_TIME`] (live service): the nodes of the last inserted batch, at the
+/// mean position of their neighbours.
+pub const ROADMAP_INSERTED: &str = "roadmap/inserted";
 /// Points3D: poses located by visual IK, at the weighted mean of their neighbours.
 pub const ROADMAP_LOCATED: &str = "roadmap/located";
 /// GraphNodes + GraphEdges: the graph itself, for small roadmaps only.
@@ -43,6 +53,20 @@ pub const STATS_PLAN: &str = "stats/plan";
 pub const STATS_IK: &str = "stats/ik";
 /// Parent of the path's per-camera image sequences.
 pub const PATH: &str = "path";
+/// Parent of the cameras' source images (EncodedImage, JPEG, at the recorded resolution).
+pub const SOURCES: &str = "sources";
+/// Parent of the live service's time series (Scalars on [`WALL_TIME`]).
+pub const LIVE: &str = "live";
+/// Scalars: roadmap nodes.
+pub const LIVE_NODES: &str = "live/nodes";
+/// Scalars: frame sets inserted per second (over the last batch).
+pub const LIVE_INSERT_RATE: &str = "live/inserted_per_s";
+/// Scalars: nodes colliding with the current obstacles.
+pub const LIVE_COLLIDING: &str = "live/colliding";
+/// Scalars: plan round trip inside the service, ms.
+pub const LIVE_PLAN_MS: &str = "live/plan_ms";
+/// TextDocument (markdown): the live service's counters.
+pub const STATS_LIVE: &str = "stats/live";
 
 /// A camera name as one entity-path part: characters other than ASCII letters, digits,
 /// `-` and `_` become `_` (`cam/left` → `cam_left`).
@@ -73,6 +97,12 @@ pub fn camera_parts(cameras: &[String]) -> Vec<String> {
         out.push(part);
     }
     out
+}
+
+/// `sources/<camera>`: the camera's source image as recorded (full resolution, JPEG).
+#[must_use]
+pub fn source_image(part: &str) -> String {
+    format!("{SOURCES}/{part}")
 }
 
 /// `cameras/<camera>`: the origin of a camera's 2-D view.

@@ -133,7 +133,7 @@ fn rrd_reads_back_with_rerun_sdk() {
         let logger = RoadmapLogger::new(rec, LogOptions::default());
         let cameras: Vec<String> = s.roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
         logger.log_cameras(&cameras).unwrap();
-        logger.send_blueprint(true).unwrap();
+        logger.send_blueprint(vrm_rerun::blueprint::LayoutOptions { with_path: true, ..Default::default() }).unwrap();
         for (i, (raw, p)) in s.frames.iter().take(frames_logged).enumerate() {
             logger.log_frame_set(i as u64, Some(raw), p).unwrap();
         }
@@ -295,7 +295,7 @@ fn large_roadmaps_thin_edges_and_say_so() {
     let s = scene(80);
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("thin.rrd");
-    let options = LogOptions { max_edges: 100, max_graph_nodes: 10, max_images: 5 };
+    let options = LogOptions { max_edges: 100, max_graph_nodes: 10, max_images: 5, ..LogOptions::default() };
     let n = s.roadmap.len();
     // Independent count: distinct undirected pairs among each node's first m k-NN entries.
     let m = (100 / n).max(1);
