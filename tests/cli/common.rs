@@ -68,3 +68,32 @@ pub fn rewrite_recording(
     w.finish().expect("finishing the recording");
     n
 }
+
+/// Runs the pinned Python with `args` and parses its standard output as JSON.
+pub fn python_json(args: &[PathBuf]) -> serde_json::Value {
+    let out = Command::new(python()).args(args).output().expect("running python");
+    assert!(
+        out.status.success(),
+        "{:?} failed:\nstdout:\n{}\nstderr:\n{}",
+        args,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the script prints JSON")
+}
+
+/// The Python of the interop checks (rerun-sdk, OMPL): `$VRM_PYTHON`, else `<repo>/.venv/bin/python`.
+pub fn python() -> PathBuf {
+    let hint = format!(
+        "create the venv with `bash {}/scripts/python-env.sh` (it prints the interpreter to set as VRM_PYTHON)",
+        repo().display()
+    );
+    if let Some(p) = std::env::var_os("VRM_PYTHON") {
+        let p = PathBuf::from(p);
+        assert!(p.exists(), "VRM_PYTHON={} does not exist; {hint}", p.display());
+        return p;
+    }
+    let p = repo().join(".venv/bin/python");
+    assert!(p.exists(), "no Python for the interop checks (VRM_PYTHON unset, {} missing): {hint}", p.display());
+    p
+}

@@ -3,11 +3,10 @@
 //! log read back by OMPL's own `ompl_benchmark_statistics`.
 
 use std::path::PathBuf;
-use std::process::Command;
 
 use serde_json::Value;
 
-use crate::common::{arg, repo, vrm_ok};
+use crate::common::{arg, python_json, repo, vrm_ok};
 
 fn json(text: &str) -> Value {
     serde_json::from_str(text.trim()).expect("--json prints one JSON object")
@@ -233,34 +232,6 @@ fn torus_correlations_and_embedding() {
     assert_eq!(nodes["static"], true, "{nodes}");
     assert_eq!(nodes["last"]["Points3D:positions"], 500, "{nodes}");
     assert_eq!(nodes["last"]["Points3D:colors"], 500, "{nodes}");
-}
-
-/// Runs the pinned Python with `args` and parses its standard output as JSON.
-fn python_json(args: &[PathBuf]) -> Value {
-    let out = Command::new(python()).args(args).output().expect("running python");
-    assert!(
-        out.status.success(),
-        "{:?} failed:\nstdout:\n{}\nstderr:\n{}",
-        args,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("the script prints JSON")
-}
-
-fn python() -> PathBuf {
-    let hint = format!(
-        "create the venv with `bash {}/scripts/python-env.sh` (it prints the interpreter to set as VRM_PYTHON)",
-        repo().display()
-    );
-    if let Some(p) = std::env::var_os("VRM_PYTHON") {
-        let p = PathBuf::from(p);
-        assert!(p.exists(), "VRM_PYTHON={} does not exist; {hint}", p.display());
-        return p;
-    }
-    let p = repo().join(".venv/bin/python");
-    assert!(p.exists(), "no Python for the OMPL test (VRM_PYTHON unset, {} missing): {hint}", p.display());
-    p
 }
 
 /// `vrm eval plan --ompl-log` read back by OMPL's `ompl_benchmark_statistics`: one

@@ -13,3 +13,4 @@ mod plan;
 mod rigs;
 mod simulate;
 mod video;
+mod viewer;

@@ -5,7 +5,11 @@
 
 use std::path::PathBuf;
 
+use std::sync::Arc;
+
 use anyhow::Context as _;
+use vrm_pipeline::Observers;
+use vrm_rerun::{LiveOptions, LogOptions, RerunObserver};
 use vrm_zenoh::{ServeConfig, VrmService};
 
 use crate::cmd::Context;
@@ -21,6 +25,16 @@ pub struct Args {
     /// Print the final status as JSON on stdout when stopped.
     #[arg(long)]
     pub json: bool,
+    /// With a Rerun output: log at most one inserted frame set's images per this many seconds.
+    #[arg(long, default_value_t = 1.0, value_name = "S", help_heading = "Rerun")]
+    pub rerun_image_interval: f64,
+    /// Log the live service to Rerun: frame sets as they are inserted, the roadmap as it
+    /// grows, obstacle changes and the colliding nodes, each plan with its path, on the
+    /// `wall_time` timeline.
+    #[command(flatten)]
+    pub rerun: vrm_rerun::RerunOutput,
+    #[command(flatten)]
+    pub style: vrm_rerun::RerunStyle,
 }
 
 /// Reads and checks a `vrm.toml`.
@@ -38,13 +52,31 @@ pub fn load_config(path: &std::path::Path) -> anyhow::Result<ServeConfig> {
 pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let config = load_config(&args.config)?;
     let robot = config.robot.clone();
+    anyhow::ensure!(
+        args.rerun_image_interval.is_finite() && args.rerun_image_interval >= 0.0,
+        "--rerun-image-interval must be a number of seconds ≥ 0, not {}",
+        args.rerun_image_interval
+    );
+    let rerun = match args.rerun.open(&format!("vrm serve {robot}"))? {
+        Some(rec) => {
+            let live = LiveOptions { image_interval: std::time::Duration::from_secs_f64(args.rerun_image_interval) };
+            Some(Arc::new(RerunObserver::live(rec, args.style.options(LogOptions::default()), live)))
+        }
+        None => None,
+    };
+    let mut observers = Observers::new();
+    if let Some(r) = &rerun {
+        observers.push(r.clone());
+    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("vrm-serve")
         .build()
         .context("starting the async runtime")?;
     let status = runtime.block_on(async move {
-        let service = VrmService::start(config).await.with_context(|| format!("starting the service of {robot}"))?;
+        let service = VrmService::start_observed(config, observers)
+            .await
+            .with_context(|| format!("starting the service of {robot}"))?;
         if !ctx.quiet {
             let s = service.status();
             eprintln!(
@@ -62,7 +94,11 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             _ = term.recv() => {}
         }
         service.close().await.context("stopping the service")
-    })?;
+    });
+    // The Rerun output is completed even when the service failed.
+    let finished = rerun.as_ref().map_or(Ok(()), |r| r.finish().context("writing the Rerun output"));
+    let status = status?;
+    finished?;
     if args.json {
         crate::output::print_json(&status)?;
     } else if !ctx.quiet {

@@ -74,6 +74,8 @@ pub struct Args {
     #[command(flatten)]
     pub source: RecordingArgs,
     #[command(flatten)]
+    pub style: vrm_rerun::RerunStyle,
+    #[command(flatten)]
     pub rerun: vrm_rerun::rerun::clap::RerunArgs,
 }
 
@@ -89,7 +91,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     let plans = args.start.is_some() || args.plan.is_some();
     let (rec, _serve_guard) = args.rerun.init(vrm_rerun::APPLICATION_ID).context("opening the Rerun output")?;
     rec.send_recording_name(format!("vrm view {}", args.input.display())).context("naming the Rerun recording")?;
-    let options = LogOptions { max_images: args.max_images, ..LogOptions::default() };
+    let options = args.style.options(LogOptions { max_images: args.max_images, ..LogOptions::default() });
     let rerun = Arc::new(RerunObserver::new(rec, options, plans));
     let result = view(ctx, args, &rerun);
     // The stream is flushed and the .rrd completed even when the view failed half way.
