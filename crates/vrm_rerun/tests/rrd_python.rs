@@ -164,7 +164,7 @@ fn rrd_reads_back_with_rerun_sdk() {
         let img = entity(&v, &format!("/cameras/{cam}/image"));
         assert_eq!(archetypes(img), ["Image"]);
         assert_eq!(img["rows"], (frames_logged + node_images.len() + s.path.len()) as u64);
-        assert_eq!(img["timelines"], serde_json::json!(["frame", "log_time", "path_step", "time"]));
+        assert_eq!(img["timelines"], serde_json::json!(["frame", "log_time", "node", "path_step", "time"]));
         assert_eq!(img["time_range"]["frame"], serde_json::json!([0, node_images.last().copied().unwrap()]));
         let fg = entity(&v, &format!("/cameras/{cam}/foreground"));
         assert_eq!(archetypes(fg), ["SegmentationImage"]);
