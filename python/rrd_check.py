@@ -7,7 +7,7 @@ prints what it holds as JSON, for crates/vrm_rerun/tests/rrd_python.rs to assert
   its exit status and output.
 - `recordings`, `blueprints`: the stores in the file.
 - `entities`: per entity path of the recording store: archetypes, whether it is static,
-  timelines, number of rows, per component the instance count in the last row (by row id),
+  timelines, number of chunks and of rows, per component the instance count in the last row (by row id),
   and for some components the values of the last row (class-id histogram, points per line
   strip, text, bar-chart length, image size) and the range of each timeline.
 - `series`: per entity with Scalars, every value in row order (the live service's time series).
@@ -70,8 +70,9 @@ def read_store(reader: RrdReader, store) -> dict:
     for chunk in reader.stream(store=store):
         e = chunk.entity_path
         info = entities.setdefault(
-            e, {"archetypes": set(), "static": chunk.is_static, "timelines": set(), "rows": 0, "last": {}, "values": {}, "time_range": {}}
+            e, {"archetypes": set(), "static": chunk.is_static, "timelines": set(), "chunks": 0, "rows": 0, "last": {}, "values": {}, "time_range": {}}
         )
+        info["chunks"] += 1
         info["static"] = info["static"] and chunk.is_static
         info["rows"] += chunk.num_rows
         rb = chunk.to_record_batch()

@@ -76,35 +76,32 @@ fn view_of_a_roadmap_file_marks_the_shown_node() {
 }
 
 /// Simulated planar2 frame sets as a ROS 2 robot behind zenoh-bridge-ros2dds sends them.
-fn messages(n: usize) -> Vec<(Vec<u8>, Vec<u8>)> {
-    let sim = Simulator::new(Scenario::resolve("planar2").unwrap()).unwrap();
+fn messages(sim: &Simulator, n: usize) -> impl Iterator<Item = (Vec<u8>, Vec<u8>)> + '_ {
     let names = sim.joint_names();
-    sim.frames(n, 5)
-        .map(|f| {
-            let fs = f.to_frame_set(sim.frame_time_ns(1_700_000_000_000_000_000, f.index), &names);
-            let v = &fs.views[0];
-            let image = cdr::Image {
-                header: cdr::Header { stamp: cdr::Time::from_ns(v.stamp_ns).unwrap(), frame_id: &v.camera },
-                height: v.image.height(),
-                width: v.image.width(),
-                encoding: "rgb8",
-                is_bigendian: 0,
-                step: v.image.width() * 3,
-                data: v.image.as_raw(),
-            }
-            .encode();
-            let j = fs.joints.as_ref().unwrap();
-            let joints = cdr::JointState {
-                header: cdr::Header { stamp: cdr::Time::from_ns(fs.time_ns).unwrap(), frame_id: "" },
-                name: j.names.iter().map(String::as_str).collect(),
-                position: j.positions.clone(),
-                velocity: vec![],
-                effort: vec![],
-            }
-            .encode();
-            (image, joints)
-        })
-        .collect()
+    sim.frames(n, 5).map(move |f| {
+        let fs = f.to_frame_set(sim.frame_time_ns(1_700_000_000_000_000_000, f.index), &names);
+        let v = &fs.views[0];
+        let image = cdr::Image {
+            header: cdr::Header { stamp: cdr::Time::from_ns(v.stamp_ns).unwrap(), frame_id: &v.camera },
+            height: v.image.height(),
+            width: v.image.width(),
+            encoding: "rgb8",
+            is_bigendian: 0,
+            step: v.image.width() * 3,
+            data: v.image.as_raw(),
+        }
+        .encode();
+        let j = fs.joints.as_ref().unwrap();
+        let joints = cdr::JointState {
+            header: cdr::Header { stamp: cdr::Time::from_ns(fs.time_ns).unwrap(), frame_id: "" },
+            name: j.names.iter().map(String::as_str).collect(),
+            position: j.positions.clone(),
+            velocity: vec![],
+            effort: vec![],
+        }
+        .encode();
+        (image, joints)
+    })
 }
 
 struct Service(Child);
@@ -129,8 +126,23 @@ async fn status(session: &zenoh::Session) -> Option<Value> {
 /// A live run: `vrm serve --rerun-save` in learn mode over real zenoh, `sets` frame sets
 /// published at `rate_hz`, one plan asked (node 0 to the last), then SIGTERM. Returns the
 /// .rrd read back, the plan's answer, and the node count the status reported before the plan.
-async fn live_run(dir: &Path, sets: usize, rate_hz: f64, image_interval: &str) -> (Value, Value, u64, u64) {
+async fn live_run(
+    dir: &Path,
+    sets: usize,
+    rate_hz: f64,
+    image_interval: &str,
+    batch: usize,
+) -> (Value, Value, u64, u64) {
     let port = free_port();
+    // The empty scene, as a user records it before the robot moves in (a median over the
+    // first frame sets keeps the robot's base, which every obstacle image then differs from).
+    let background = dir.join("background.mcap");
+    vrm_ok(
+        &["-q", "simulate", "planar2", "--samples", "1", "--seed", "5", "--out", arg(&dir.join("one.mcap"))]
+            .into_iter()
+            .chain(["--background", arg(&background)])
+            .collect::<Vec<_>>(),
+    );
     let config = dir.join("vrm.toml");
     let mut f = std::fs::File::create(&config).unwrap();
     write!(
@@ -143,7 +155,10 @@ status_period_ms = 100
 file = "arm1.vrm"
 learn = true
 initial_frame_sets = 30
-insert_batch = 16
+background = "background.mcap"
+insert_batch = {batch}
+checkpoint_every_sets = 1000000000
+checkpoint_every_s = 1e9
 
 [[cameras]]
 name = "top"
@@ -189,17 +204,24 @@ topic = "/joint_states"
     }
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let publish_start = Instant::now();
-    for (i, (img, js)) in messages(sets).into_iter().enumerate() {
+    let sim = Simulator::new(Scenario::resolve("planar2").unwrap()).unwrap();
+    for (i, (img, js)) in messages(&sim, sets).enumerate() {
         joints.put(js).await.unwrap();
         image.put(img).await.unwrap();
         // Paced as a camera streams, not a burst.
         let due = publish_start + period * (i as u32 + 1);
         tokio::time::sleep(due.saturating_duration_since(Instant::now())).await;
     }
+    // Until (nearly) every set is in, or nothing has moved for 10 s (a service that dropped
+    // some under load says so in its status; the small test asserts the counts).
+    let (mut seen, mut since) = (0u64, Instant::now());
     let nodes = loop {
         let s = status(&session).await;
         let inserted = s.as_ref().and_then(|s| s["counts"]["frame_sets_inserted"].as_u64()).unwrap_or(0);
-        if inserted as usize >= sets - 2 {
+        if inserted != seen {
+            (seen, since) = (inserted, Instant::now());
+        }
+        if inserted as usize >= sets - 2 || (inserted > 0 && since.elapsed() > Duration::from_secs(10)) {
             break s.and_then(|s| s["nodes"].as_u64()).unwrap_or(0);
         }
         assert!(publish_start.elapsed() < Duration::from_secs_f64(240.0 + sets as f64 / rate_hz), "status {s:?}");
@@ -217,6 +239,32 @@ topic = "/joint_states"
     let reply = replies.recv_async().await.unwrap();
     let answer: Value = serde_json::from_slice(&reply.result().unwrap().payload().to_bytes()).unwrap();
     assert_eq!(answer["status"], "found", "{answer}");
+
+    // Then an obstacle, as the camera sees the scene with it.
+    let obstacle = sim.render_obstacles().remove(0);
+    let payload = cdr::Image {
+        header: cdr::Header { stamp: cdr::Time::from_ns(0).unwrap(), frame_id: &obstacle.camera },
+        height: obstacle.image.height(),
+        width: obstacle.image.width(),
+        encoding: "rgb8",
+        is_bigendian: 0,
+        step: obstacle.image.width() * 3,
+        data: obstacle.image.as_raw(),
+    }
+    .encode();
+    let publisher = session.declare_publisher("vrm/arm1/obstacles/top").await.unwrap();
+    while !publisher.matching_status().await.unwrap().matching() {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    publisher.put(payload).await.unwrap();
+    loop {
+        let s = status(&session).await;
+        if s.as_ref().and_then(|s| s["counts"]["obstacles_applied"].as_u64()).unwrap_or(0) >= 1 {
+            break;
+        }
+        assert!(publish_start.elapsed() < Duration::from_secs_f64(300.0 + sets as f64 / rate_hz), "status {s:?}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
     session.close().await.unwrap();
 
     let pid = service.0.id().to_string();
@@ -242,7 +290,7 @@ topic = "/joint_states"
 async fn serve_rerun_save_logs_the_live_service() {
     const SETS: usize = 150;
     let dir = tempfile::tempdir().unwrap();
-    let (out, answer, nodes, _) = live_run(dir.path(), SETS, 100.0, "0").await;
+    let (out, answer, nodes, _) = live_run(dir.path(), SETS, 100.0, "0", 16).await;
     if let Some(keep) = std::env::var_os("VRM_KEEP_RRD") {
         std::fs::copy(dir.path().join("live.rrd"), keep).unwrap();
     }
@@ -276,22 +324,42 @@ async fn serve_rerun_save_logs_the_live_service() {
     assert_eq!(path["values"]["LineStrips3D:strips"][0].as_u64(), Some(steps), "{path}");
     assert!(e["/stats/plan"]["values"]["TextDocument:text"].as_str().unwrap().contains("| request id | rr |"));
     assert!(e["/stats/live"]["rows"].as_u64().unwrap_or(0) >= 1);
+    // The obstacle: its mask on the wall clock, the colliding nodes black in the last cloud, and
+    // their count as a series.
+    let mask = &e["/cameras/top/obstacle"];
+    assert!(mask["timelines"].as_array().unwrap().iter().any(|t| t == "wall_time"), "{mask}");
+    let colliding = e["/live/colliding"]["series"][0].as_f64().unwrap_or(0.0);
+    assert!(colliding > 0.0 && colliding < last, "{}", e["/live/colliding"]);
+    let classes = &roadmap["values"]["Points3D:class_ids"];
+    // (A node of the earlier path keeps the path's colour.)
+    let black = classes["2"].as_f64().unwrap_or(0.0);
+    assert!(black <= colliding && black + steps as f64 >= colliding, "colliding nodes drawn black: {classes}");
     let kinds: Vec<&str> = out["views"].as_array().unwrap().iter().filter_map(|v| v["class"].as_str()).collect();
     assert!(kinds.contains(&"TimeSeries"), "{kinds:?}");
 }
 
-/// The size of the live service's recording: 3,600 frame sets at 30 Hz (two minutes) with the
-/// default image interval (1 s); prints the bytes and the share of the last node cloud. Run
-/// by hand: `cargo test --release -p vrm_cli --test cli serve_rerun_save_size -- --ignored --nocapture`.
+/// The size of the live service's recording: `VRM_LIVE_SETS` frame sets (default 3,600: two
+/// minutes; 108,000 is an hour) at 30 Hz with the default image interval (1 s); prints the
+/// bytes, the chunks and what was logged. Run by hand:
+/// `cargo test -p vrm_cli --test cli serve_rerun_save_size -- --ignored --nocapture`.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "two minutes of a 30 Hz stream; measures the .rrd size, run by hand"]
 async fn serve_rerun_save_size_per_hour() {
     let dir = tempfile::tempdir().unwrap();
-    let (out, _, nodes, bytes) = live_run(dir.path(), 3600, 30.0, "1").await;
-    let e = &out["entities"];
+    let sets = std::env::var("VRM_LIVE_SETS").ok().and_then(|v| v.parse().ok()).unwrap_or(3600);
+    let (out, _, nodes, bytes) = live_run(dir.path(), sets, 30.0, "1", 1024).await;
+    let e = out["entities"].as_object().unwrap();
+    let chunks: u64 = e.values().map(|v| v["chunks"].as_u64().unwrap_or(0)).sum();
     println!(
-        "{nodes} nodes, {bytes} bytes; roadmap/info rows {}, images {}, node clouds {}",
-        e["/roadmap/info"]["rows"], e["/cameras/top/image"]["rows"], e["/roadmap/nodes"]["rows"]
+        "{sets} sets at 30 Hz: {nodes} nodes, {bytes} bytes, {} entities, {chunks} chunks; layouts {}, images {}, \
+         node clouds {}",
+        e.len(),
+        e["/roadmap/info"]["rows"],
+        e["/cameras/top/image"]["rows"],
+        e["/roadmap/nodes"]["rows"]
     );
+    if let Some(keep) = std::env::var_os("VRM_KEEP_RRD") {
+        std::fs::copy(dir.path().join("live.rrd"), keep).unwrap();
+    }
     assert!(bytes > 0);
 }

@@ -1,4 +1,5 @@
-//! Logging a 20,000-node roadmap with its edges (target: at most 5 s).
+//! Logging a roadmap of 20,000 nodes (`VRM_BENCH_NODES`, e.g. 100000) with its edges
+//! (target at 20,000: at most 5 s).
 //!
 //! The roadmap: a simulated 2-link arm on a torus of joint angles, two 100×100 views whose
 //! masks are the two links drawn as thick segments, the `joint` metric's k = 10 graph
@@ -9,7 +10,8 @@
 //! file (flushed, footer written).
 //!
 //! Run: `cargo bench -p vrm_rerun --bench log_roadmap` (or `--profile dev` to reuse the test
-//! build). Measured on the 2-core development machine, shared with other builds, dev profile
+//! build); `VRM_BENCH_NODES=100000 cargo bench -p vrm_rerun --bench log_roadmap` for 100,000.
+//! The figures of the geodesic layout are in docs/results.md ("The Rerun view"). Measured on the 2-core development machine, shared with other builds, dev profile
 //! (dependencies at opt-level 2): embedding 1.11 s, everything into memory 1.06 s, into an
 //! `.rrd` file 1.11 s (median of 3; 113,878 edges, 40,000 drawn).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -22,8 +24,12 @@ use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
 use vrm_core::{BitMask, JointState, RgbImage};
 use vrm_rerun::{sample_indices, LogOptions, RoadmapLogger};
 
-const N: usize = 20_000;
 const SIZE: u32 = 100;
+
+/// Nodes of the bench roadmap: `VRM_BENCH_NODES`, default 20,000.
+fn nodes() -> usize {
+    std::env::var("VRM_BENCH_NODES").ok().and_then(|v| v.parse().ok()).unwrap_or(20_000)
+}
 
 fn main() {
     divan::main();
@@ -66,11 +72,12 @@ fn arm_view(camera: &str, q: [f64; 2], tilt: f64) -> ProcessedView {
 fn roadmap() -> &'static Roadmap {
     static R: OnceLock<Roadmap> = OnceLock::new();
     R.get_or_init(|| {
+        let n = nodes();
         let options = BuildOptions { metric: Metric::Joint, ..BuildOptions::default() };
         let mut builder = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
         let names = vec!["j1".to_owned(), "j2".to_owned()];
         let mut batch = Vec::new();
-        for i in 0..N {
+        for i in 0..n {
             let q = [unit(2 * i as u64) * std::f64::consts::TAU, unit(2 * i as u64 + 1) * std::f64::consts::TAU];
             let t = 1_700_000_000_000_000_000 + i as i64 * 100_000_000;
             batch.push(ProcessedFrameSet {
@@ -85,9 +92,9 @@ fn roadmap() -> &'static Roadmap {
         }
         let (roadmap, _) = builder.finish("bench", "none", vrm_core::preprocess::BackgroundSet::new()).unwrap();
         let dim = 2000;
-        let data: Vec<f32> = (0..N * dim).map(|j| unit(j as u64 ^ 0xABCD) as f32).collect();
+        let data: Vec<f32> = (0..n * dim).map(|j| unit(j as u64 ^ 0xABCD) as f32).collect();
         let mut parts = roadmap.into_parts();
-        parts.features = FeatureMatrix::new(N, dim, data).unwrap();
+        parts.features = FeatureMatrix::new(n, dim, data).unwrap();
         parts.params.metric = Metric::RpL2;
         let roadmap = Roadmap::from_parts(parts).unwrap();
         eprintln!("bench roadmap: {} nodes, {} edges", roadmap.len(), roadmap.graph().edge_count());
@@ -105,7 +112,7 @@ fn log_all(rec: rerun::RecordingStream) {
 }
 
 #[divan::bench(sample_count = 3, sample_size = 1)]
-fn roadmap_20k_to_memory(bencher: divan::Bencher) {
+fn roadmap_to_memory(bencher: divan::Bencher) {
     roadmap();
     bencher.bench(|| {
         let (rec, storage) = rerun::RecordingStreamBuilder::new("bench").memory().unwrap();
@@ -115,7 +122,7 @@ fn roadmap_20k_to_memory(bencher: divan::Bencher) {
 }
 
 #[divan::bench(sample_count = 3, sample_size = 1)]
-fn roadmap_20k_to_rrd_file(bencher: divan::Bencher) {
+fn roadmap_to_rrd_file(bencher: divan::Bencher) {
     roadmap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bench.rrd");
@@ -126,7 +133,7 @@ fn roadmap_20k_to_rrd_file(bencher: divan::Bencher) {
 }
 
 #[divan::bench(sample_count = 3, sample_size = 1, args = [vrm_rerun::EmbeddingMethod::Isomap, vrm_rerun::EmbeddingMethod::Pca])]
-fn embedding_20k(bencher: divan::Bencher, method: vrm_rerun::EmbeddingMethod) {
+fn embedding(bencher: divan::Bencher, method: vrm_rerun::EmbeddingMethod) {
     let r = roadmap();
     bencher.bench(|| divan::black_box(vrm_rerun::Embedding::of_roadmap(r, method)));
 }

@@ -304,8 +304,16 @@ impl Observer for RerunObserver {
                 if images {
                     c.last_images = Some(now);
                 }
-                let rate = c.last_insert.map(|t| event.count as f64 / now.duration_since(t).as_secs_f64().max(1e-3));
-                c.last_insert = Some(now);
+                // Frame sets per second over windows of at least a second (one value each).
+                let start = *c.window_start.get_or_insert(now);
+                c.window_count += event.count as u64;
+                let span = now.duration_since(start).as_secs_f64();
+                let rate = (span >= 1.0).then(|| {
+                    let r = c.window_count as f64 / span;
+                    c.window_start = Some(now);
+                    c.window_count = 0;
+                    r
+                });
                 (images, rate)
             };
             let started = Instant::now();
@@ -367,7 +375,9 @@ struct LiveCounters {
     last_layout_ms: f64,
     plans: u64,
     last_images: Option<Instant>,
-    last_insert: Option<Instant>,
+    /// The insertion-rate window: its start and the frame sets inserted since.
+    window_start: Option<Instant>,
+    window_count: u64,
 }
 
 impl LiveCounters {

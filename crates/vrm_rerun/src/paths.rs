@@ -59,7 +59,7 @@ pub const SOURCES: &str = "sources";
 pub const LIVE: &str = "live";
 /// Scalars: roadmap nodes.
 pub const LIVE_NODES: &str = "live/nodes";
-/// Scalars: frame sets inserted per second (over the last batch).
+/// Scalars: frame sets inserted per second (over windows of at least a second).
 pub const LIVE_INSERT_RATE: &str = "live/inserted_per_s";
 /// Scalars: nodes colliding with the current obstacles.
 pub const LIVE_COLLIDING: &str = "live/colliding";
