@@ -5,7 +5,7 @@
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
     /// The MCAP writer failed.
-    #[error("writing MCAP ({context}): {source}")]
+    #[error("writing MCAP ({context})")]
     Mcap {
         /// What was being written (topic, record).
         context: String,
@@ -45,7 +45,7 @@ pub enum WriteError {
 #[derive(Debug, thiserror::Error)]
 pub enum IngestError {
     /// Reading the file failed.
-    #[error("{file}: I/O error: {source}")]
+    #[error("{file}: I/O error")]
     Io {
         /// File.
         file: String,

@@ -12,7 +12,7 @@ pub enum SimError {
         known: String,
     },
     /// A scenario file could not be read.
-    #[error("cannot read scenario file {path}: {source}")]
+    #[error("cannot read scenario file {path}")]
     Io {
         /// The file.
         path: String,

@@ -62,7 +62,7 @@ pub enum ConfigError {
         reason: String,
     },
     /// The zenoh configuration file cannot be read.
-    #[error("zenoh configuration {path}: {source}")]
+    #[error("zenoh configuration {path}")]
     ZenohFile {
         /// The file.
         path: PathBuf,
@@ -71,7 +71,7 @@ pub enum ConfigError {
         source: zenoh::Error,
     },
     /// A zenoh configuration key cannot be set.
-    #[error("zenoh configuration key `{key}`: {source}")]
+    #[error("zenoh configuration key `{key}`")]
     ZenohKey {
         /// The key.
         key: &'static str,

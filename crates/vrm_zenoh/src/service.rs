@@ -33,7 +33,7 @@ use crate::config::{ConfigError, ServeConfig};
 use crate::journal::{Checkpoint, CheckpointState, Journal, JournalError, JournalWriter};
 use crate::keys::{ImagePayloadFormat, KeyError, Keys};
 use crate::source::{decode_image, sample_queue, Input, SyncSettings, ZenohSource};
-use crate::status::{inc, Counters, Status, SyncStatus};
+use crate::status::{inc, with_causes, Counters, Status, SyncStatus};
 use crate::trajectory::{JointTrajectory, TrajectoryTiming};
 
 /// A failure to start (or stop) the service.
@@ -180,10 +180,10 @@ impl Observer for PathPublisher {
                 Ok(()) => inc(&self.counters.paths_published),
                 Err(e) => {
                     inc(&self.counters.publish_errors);
-                    self.counters.error(format!("publishing on {}: {e}", self.path.key_expr()));
+                    self.counters.error(format!("publishing on {}: {}", self.path.key_expr(), with_causes(&*e)));
                 }
             },
-            Err(e) => self.counters.error(format!("path JSON: {e}")),
+            Err(e) => self.counters.error(format!("path JSON: {}", with_causes(&e))),
         }
         let Some(trajectory) = Self::trajectory(response, self.timing) else { return };
         match trajectory.and_then(|t| t.encode()) {
@@ -191,10 +191,10 @@ impl Observer for PathPublisher {
                 Ok(()) => inc(&self.counters.trajectories_published),
                 Err(e) => {
                     inc(&self.counters.publish_errors);
-                    self.counters.error(format!("publishing on {}: {e}", self.trajectory.key_expr()));
+                    self.counters.error(format!("publishing on {}: {}", self.trajectory.key_expr(), with_causes(&*e)));
                 }
             },
-            Err(e) => self.counters.error(format!("joint trajectory of the path: {e}")),
+            Err(e) => self.counters.error(format!("joint trajectory of the path: {}", with_causes(&e))),
         }
     }
 }
@@ -592,7 +592,7 @@ fn planner_loop(shared: &Shared, rx: &flume::Receiver<Query>) {
         };
         if let Err(e) = sent {
             inc(&shared.counters.publish_errors);
-            shared.counters.error(format!("replying on {}: {e}", query.key_expr()));
+            shared.counters.error(format!("replying on {}: {}", query.key_expr(), with_causes(&*e)));
         }
     }
 }
@@ -681,7 +681,7 @@ fn obstacle_loop(shared: &Shared, rx: &flume::Receiver<(String, String, Vec<u8>)
             format!("obstacle images on {}", shared.keys.obstacles_all().map(|k| k.to_string()).unwrap_or_default());
         match service.set_obstacles(&scene, &what) {
             Ok(_) => inc(&shared.counters.obstacles_applied),
-            Err(e) => shared.counters.error(format!("{what}: {e}")),
+            Err(e) => shared.counters.error(format!("{what}: {}", with_causes(&e))),
         }
         pending = false;
     }
@@ -700,7 +700,7 @@ fn ingest_loop(
         let fs = match item {
             Ok(fs) => fs,
             Err(e) => {
-                shared.counters.error(format!("live source: {e}"));
+                shared.counters.error(format!("live source: {}", with_causes(&e)));
                 continue;
             }
         };
@@ -711,22 +711,22 @@ fn ingest_loop(
                 Ok(new) => {
                     let previous = std::mem::replace(&mut writer, new);
                     if let Err(e) = previous.finish() {
-                        shared.counters.error(format!("closing journal {}: {e}", old.display()));
+                        shared.counters.error(format!("closing journal {}: {}", old.display(), with_causes(&e)));
                     }
                 }
-                Err(e) => shared.counters.error(format!("rotating the journal: {e}")),
+                Err(e) => shared.counters.error(format!("rotating the journal: {}", with_causes(&e))),
             }
         }
         match writer.append(&fs) {
             Ok(_) => inc(&shared.counters.frame_sets_journaled),
-            Err(e) => shared.counters.error(format!("{e}")),
+            Err(e) => shared.counters.error(format!("{}", with_causes(&e))),
         }
         if tx.send(fs).is_err() {
             break;
         }
     }
     if let Err(e) = writer.finish() {
-        shared.counters.error(format!("closing the journal: {e}"));
+        shared.counters.error(format!("closing the journal: {}", with_causes(&e)));
     }
 }
 
@@ -781,7 +781,7 @@ impl Learner {
                                 Ok(_) => inc(&self.shared.counters.frame_sets_inserted),
                                 Err(e) => {
                                     inc(&self.shared.counters.frame_sets_rejected);
-                                    self.shared.counters.error(format!("{what}: {e}"));
+                                    self.shared.counters.error(format!("{what}: {}", with_causes(&e)));
                                 }
                             }
                         }
@@ -830,7 +830,7 @@ impl Learner {
                 self.maybe_checkpoint(true);
             }
             Err(e) => {
-                self.shared.counters.error(format!("the first build of {count} frame sets: {e}"));
+                self.shared.counters.error(format!("the first build of {count} frame sets: {}", with_causes(&e)));
                 // Keep them: the next frame sets retry the build with more.
                 self.pending = sets;
             }
@@ -866,7 +866,7 @@ impl Learner {
                 inc(&self.shared.counters.checkpoints);
                 self.rotate.store(true, Ordering::Release);
                 if let Err(e) = self.journal.prune(self.seq) {
-                    self.shared.counters.error(format!("pruning the journal: {e}"));
+                    self.shared.counters.error(format!("pruning the journal: {}", with_causes(&e)));
                 }
             }
             Err(e) => self.shared.counters.error(format!("checkpoint: {e}")),

@@ -185,3 +185,16 @@ impl Counters {
         (counts, malformed, last)
     }
 }
+
+/// An error and its causes on one line, `outer: cause: root cause` (the status's error list is
+/// one line per error; each error says only its own part, its causes are its sources).
+pub(crate) fn with_causes(e: &(dyn std::error::Error + '_)) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
+}

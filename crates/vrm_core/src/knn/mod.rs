@@ -112,7 +112,7 @@ pub enum KnnError {
     #[error("cannot insert: {0}")]
     Insert(String),
     /// Features of a non-vector metric are inconsistent.
-    #[error("features: {0}")]
+    #[error("the metric's features are inconsistent")]
     Features(#[from] crate::features::FeatureError),
     /// A distance evaluated to NaN.
     #[error("distance of {0} and {1} is NaN")]

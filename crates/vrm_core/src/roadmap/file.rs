@@ -54,7 +54,7 @@ pub const CHUNK: usize = 1 << 16;
 #[derive(Debug, thiserror::Error)]
 pub enum RoadmapFileError {
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
