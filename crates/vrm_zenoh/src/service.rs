@@ -719,7 +719,7 @@ fn ingest_loop(
         }
         match writer.append(&fs) {
             Ok(_) => inc(&shared.counters.frame_sets_journaled),
-            Err(e) => shared.counters.error(format!("{}", with_causes(&e))),
+            Err(e) => shared.counters.error(with_causes(&e)),
         }
         if tx.send(fs).is_err() {
             break;
