@@ -28,7 +28,9 @@
 #   optipng               shrinks the PNG
 #
 # Environment: RERUN=path (the viewer; default .venv/bin/rerun, else rerun on PATH),
-# SHOT=screen|viewer (default screen), COLORS=N (palette size, default 256; 0: full colour).
+# SHOT=screen|viewer (default screen), COLORS=N (palette size, default 256; 0: full colour),
+# POINTER=X,Y (SHOT=screen: the pointer there before the capture, to show a hover; needs
+# xdotool), CLICK=1 (with POINTER: click there, selecting what is under it).
 set -euo pipefail
 
 usage() {
@@ -154,6 +156,15 @@ if [ "$shot" = screen ]; then
     fi
     sleep 1
   done
+  if [ -n "${POINTER:-}" ]; then
+    # Hover: the pointer at x,y for a second first (the viewer shows what is under it).
+    command -v xdotool >/dev/null || fail "POINTER needs xdotool (apt-get install xdotool)"
+    DISPLAY="$display" xdotool mousemove "${POINTER%,*}" "${POINTER#*,}"
+    sleep 1
+    # CLICK=1: select what is under the pointer (the selection panel shows its components).
+    [ -z "${CLICK:-}" ] || DISPLAY="$display" xdotool click 1
+    sleep 3
+  fi
   xwd -root -silent -display "$display" >"$tmp/screen.xwd"
   "$convert" "xwd:$tmp/screen.xwd" -alpha off "$tmp/full.png"
 else

@@ -15,8 +15,8 @@
 
 use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
-    BarChartView, Blueprint, BlueprintPanel, ContainerLike, GraphView, Horizontal, SelectionPanel, Spatial2DView,
-    Spatial3DView, Tabs, TextDocumentView, TimePanel, TimeSeriesView, Vertical,
+    BarChartView, Blueprint, BlueprintPanel, ContainerLike, GraphView, Horizontal, Spatial2DView, Spatial3DView, Tabs,
+    TextDocumentView, TimePanel, TimeSeriesView, Vertical,
 };
 
 use crate::paths;
@@ -92,14 +92,13 @@ pub fn layout(cameras: &[String], options: LayoutOptions) -> Blueprint {
     } else {
         paths::FRAME
     };
-    // The views get the window: the blueprint and selection panels start collapsed (hover
-    // shows a node's details without them), the time panel as its play bar; the live service
-    // follows the newest data.
+    // The views get most of the window: the blueprint panel starts collapsed, the time panel
+    // as its play bar; the selection panel stays, as it lists a clicked node's details (id,
+    // time, joints). The live service follows the newest data.
     let time = TimePanel::new().with_timeline(timeline).with_state(PanelState::Collapsed);
     let time = if options.live { time.with_play_state(PlayState::Following) } else { time };
     Blueprint::new(Vertical::new(rows).with_row_shares(shares))
         .with_auto_views(false)
         .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
         .with_time_panel(time)
 }

@@ -35,7 +35,7 @@
 //! | `cameras/<cam>/obstacle` | SegmentationImage | static | the obstacle mask (class 2, outline 4) |
 //! | `sources/<cam>` | EncodedImage (JPEG) | `frame`, `time` | the source image as recorded, when the recording's frames are logged |
 //! | `roadmap` | AnnotationContext | static | node classes: 1 free, 2 colliding (black), 3 start, 4 goal, 5 path |
-//! | `roadmap/nodes` | Points3D + `node`, `time_s`, `joint <name> (deg)` | static | every node at its [`Embedding`] position, class by status, free nodes coloured by [`ColorBy`]; the extra columns are each node's details on hover |
+//! | `roadmap/nodes` | Points3D + `node`, `time_s`, `joint <name> (deg)` | static | every node at its [`Embedding`] position, class by status, free nodes coloured by [`ColorBy`]; the extra columns are each node's details (the selection panel lists them for a clicked node) |
 //! | `roadmap/node_cursor` | Points3D | `node` | the node whose images are shown |
 //! | `roadmap/inserted` | Points3D | `wall_time` | live: the nodes of the last inserted batch |
 //! | `roadmap/edges` | LineStrips3D | static | the graph's edges; thinned above [`LogOptions::max_edges`] (said in `roadmap/info`) |

@@ -602,7 +602,7 @@ impl RoadmapLogger {
             (
                 "node details".to_owned(),
                 format!(
-                    "hover a node: its id, recording time and joints; its images are on the `{}` timeline (sampled nodes)",
+                    "click a node: its id, recording time and joints (selection panel); its images are on the `{}` timeline (sampled nodes)",
                     paths::NODE
                 ),
             ),
@@ -644,7 +644,7 @@ impl RoadmapLogger {
         })
     }
 
-    /// Per node of `roadmap/nodes`, the details the viewer shows on hover: `node` (its id),
+    /// Per node of `roadmap/nodes`, the details the viewer lists for a selected node: `node` (its id),
     /// `time_s` (seconds since the first node), and per recorded joint `joint <name> (deg)`.
     pub(crate) fn log_node_details(&self, roadmap: &Roadmap) -> Result<(), RerunError> {
         use arrow::array::{ArrayRef, Float64Array, UInt32Array};

@@ -8,7 +8,7 @@ pub const TIME: &str = "time";
 /// Sequence timeline: the step along a planned path.
 pub const PATH_STEP: &str = "path_step";
 /// Sequence timeline: the roadmap node whose images are shown (sampled nodes; a node's id is
-/// in its hover details on [`ROADMAP_NODES`]).
+/// in its details on [`ROADMAP_NODES`]).
 pub const NODE: &str = "node";
 /// Timestamp timeline of the live service: the wall-clock time of each event.
 pub const WALL_TIME: &str = "wall_time";
