@@ -151,31 +151,31 @@ fn embed_component(graph: &KnnGraph, nodes: &[usize], count: usize) -> Result<La
     let Some(&first) = nodes.first() else {
         return Ok(Layout { coords: Vec::new(), eigenvalues: [0.0; 3], landmarks: 0 });
     };
-    // Max–min landmarks; `min_dist` over the component's members.
-    // The member farthest by `d(t)` (finite values only; ties: the smallest node), and
-    // that distance.
+    // Max–min landmarks, kept as positions in the member list; `min_dist` over the members.
+    // The member position farthest by `d(t)` (finite values only; ties: the smallest node),
+    // and that distance.
     let far = |d: &dyn Fn(usize) -> f64| -> (usize, f64) {
-        let mut best = (nodes[0], f64::NEG_INFINITY);
-        for (t, &i) in nodes.iter().enumerate() {
+        let mut best = (0, f64::NEG_INFINITY);
+        for t in 0..nodes.len() {
             let v = d(t);
             if v.is_finite() && v > best.1 {
-                best = (i, v);
+                best = (t, v);
             }
         }
         best
     };
     let start = dijkstra(graph, first, |_| true);
     let mut landmark = far(&|t| start.dist[nodes[t]]).0;
-    let mut landmarks = Vec::with_capacity(count);
+    let mut at = Vec::with_capacity(count);
     let mut rows: Vec<Vec<f64>> = Vec::with_capacity(count);
     let mut min_dist = vec![f64::INFINITY; nodes.len()];
     for _ in 0..count {
-        let tree = dijkstra(graph, landmark, |_| true);
+        let tree = dijkstra(graph, nodes[landmark], |_| true);
         let row: Vec<f64> = nodes.iter().map(|&i| tree.dist[i]).collect();
         for (m, &d) in min_dist.iter_mut().zip(&row) {
             *m = m.min(d);
         }
-        landmarks.push(landmark);
+        at.push(landmark);
         rows.push(row);
         let (next, gap) = far(&|t| min_dist[t]);
         if gap <= 0.0 {
@@ -183,9 +183,7 @@ fn embed_component(graph: &KnnGraph, nodes: &[usize], count: usize) -> Result<La
         }
         landmark = next;
     }
-    let l = landmarks.len();
-    // Landmark positions within the member list, for Δ.
-    let at: Vec<usize> = landmarks.iter().map(|lm| nodes.binary_search(lm).unwrap_or(0)).collect();
+    let l = at.len();
     let mut delta = vec![0.0f64; l * l];
     for a in 0..l {
         for b in 0..l {
