@@ -392,9 +392,8 @@ impl RoadmapLogger {
             let Some(part) = self.camera_part_of(&view.camera) else { continue };
             let (w, h) = (view.foreground.width(), view.foreground.height());
             let source = raw.and_then(|r| r.view(&view.camera));
-            if let Some(encoded) = source.and_then(|v| jpeg_image(&v.image, self.options.source_jpeg_quality)) {
-                let e = paths::source_image(&part);
-                self.rec.log(e.as_str(), &encoded).map_err(log_err(&e))?;
+            if let Some(v) = source {
+                self.log_source(&part, &v.image)?;
             }
             let image = match source {
                 Some(v) if (v.image.width(), v.image.height()) == (w, h) => v.image.clone(),
@@ -408,6 +407,14 @@ impl RoadmapLogger {
         }
         self.rec.reset_time();
         Ok(())
+    }
+
+    /// Logs a camera's source image (JPEG) under `sources/<part>` at the current time; an image
+    /// the encoder refuses is skipped.
+    fn log_source(&self, part: &str, image: &RgbImage) -> Result<(), RerunError> {
+        let Some(encoded) = jpeg_image(image, self.options.source_jpeg_quality) else { return Ok(()) };
+        let e = paths::source_image(part);
+        self.rec.log(e.as_str(), &encoded).map_err(log_err(&e))
     }
 
     /// Logs the obstacle masks (one per declared camera, in order) as static segmentation
@@ -924,10 +931,8 @@ impl RoadmapLogger {
                 self.set_frame_time(last as u64, node.time_ns);
                 let parts: Vec<(String, String)> = self.state().cameras.clone();
                 for (camera, part) in &parts {
-                    let Some(view) = fs.view(camera) else { continue };
-                    if let Some(encoded) = jpeg_image(&view.image, self.options.source_jpeg_quality) {
-                        let e = paths::source_image(part);
-                        self.rec.log(e.as_str(), &encoded).map_err(log_err(&e))?;
+                    if let Some(view) = fs.view(camera) {
+                        self.log_source(part, &view.image)?;
                     }
                 }
                 self.rec.reset_time();
