@@ -75,22 +75,27 @@ fn view_of_a_roadmap_file_marks_the_shown_node() {
     assert!(err.contains("joint wrist") && err.contains("j1"), "{err}");
 }
 
+/// An image as ROS 2 `sensor_msgs/msg/Image` (rgb8) CDR.
+fn ros2_image(camera: &str, stamp_ns: i64, image: &vrm_core::RgbImage) -> Vec<u8> {
+    cdr::Image {
+        header: cdr::Header { stamp: cdr::Time::from_ns(stamp_ns).unwrap(), frame_id: camera },
+        height: image.height(),
+        width: image.width(),
+        encoding: "rgb8",
+        is_bigendian: 0,
+        step: image.width() * 3,
+        data: image.as_raw(),
+    }
+    .encode()
+}
+
 /// Simulated planar2 frame sets as a ROS 2 robot behind zenoh-bridge-ros2dds sends them.
 fn messages(sim: &Simulator, n: usize) -> impl Iterator<Item = (Vec<u8>, Vec<u8>)> + '_ {
     let names = sim.joint_names();
     sim.frames(n, 5).map(move |f| {
         let fs = f.to_frame_set(sim.frame_time_ns(1_700_000_000_000_000_000, f.index), &names);
         let v = &fs.views[0];
-        let image = cdr::Image {
-            header: cdr::Header { stamp: cdr::Time::from_ns(v.stamp_ns).unwrap(), frame_id: &v.camera },
-            height: v.image.height(),
-            width: v.image.width(),
-            encoding: "rgb8",
-            is_bigendian: 0,
-            step: v.image.width() * 3,
-            data: v.image.as_raw(),
-        }
-        .encode();
+        let image = ros2_image(&v.camera, v.stamp_ns, &v.image);
         let j = fs.joints.as_ref().unwrap();
         let joints = cdr::JointState {
             header: cdr::Header { stamp: cdr::Time::from_ns(fs.time_ns).unwrap(), frame_id: "" },
@@ -242,16 +247,7 @@ topic = "/joint_states"
 
     // Then an obstacle, as the camera sees the scene with it.
     let obstacle = sim.render_obstacles().remove(0);
-    let payload = cdr::Image {
-        header: cdr::Header { stamp: cdr::Time::from_ns(0).unwrap(), frame_id: &obstacle.camera },
-        height: obstacle.image.height(),
-        width: obstacle.image.width(),
-        encoding: "rgb8",
-        is_bigendian: 0,
-        step: obstacle.image.width() * 3,
-        data: obstacle.image.as_raw(),
-    }
-    .encode();
+    let payload = ros2_image(&obstacle.camera, 0, &obstacle.image);
     let publisher = session.declare_publisher("vrm/arm1/obstacles/top").await.unwrap();
     while !publisher.matching_status().await.unwrap().matching() {
         tokio::time::sleep(Duration::from_millis(50)).await;
