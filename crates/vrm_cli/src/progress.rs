@@ -105,3 +105,47 @@ impl vrm_pipeline::Observer for ProgressObserver {
         }
     }
 }
+
+/// The evaluation's progress ([`vrm_eval::Progress`]) as bars and spinners.
+pub struct EvalProgress {
+    quiet: bool,
+}
+
+impl EvalProgress {
+    /// Bars on stderr; nothing with `quiet`.
+    pub fn new(quiet: bool) -> Self {
+        Self { quiet }
+    }
+}
+
+impl vrm_eval::Progress for EvalProgress {
+    fn build(&self, frame_sets: u64) -> vrm_pipeline::Observers {
+        vrm_pipeline::Observers::new().with(std::sync::Arc::new(ProgressObserver::new(
+            self.quiet,
+            None,
+            Some(frame_sets),
+        )))
+    }
+
+    fn task(&self, label: &str, total: Option<u64>) -> Box<dyn vrm_eval::Task> {
+        Box::new(Task(match total {
+            Some(len) => bar(self.quiet, len, label),
+            None => spinner(self.quiet, label),
+        }))
+    }
+}
+
+/// A bar or spinner cleared when the task ends.
+struct Task(ProgressBar);
+
+impl vrm_eval::Task for Task {
+    fn advance(&self, steps: u64) {
+        self.0.inc(steps);
+    }
+}
+
+impl Drop for Task {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
+}

@@ -1,6 +1,26 @@
 //! Errors of writing and reading recordings. Messages name the file, topic, time (ns) and
 //! field where they are known.
 
+/// Why an image or a message could not be encoded.
+#[derive(Debug, thiserror::Error)]
+pub enum EncodeError {
+    /// The JPEG encoder (the `image` crate) failed.
+    #[error("JPEG encoder")]
+    Jpeg(#[source] Box<image::ImageError>),
+    /// The PNG encoder failed.
+    #[error("PNG encoder")]
+    Png(#[source] png::EncodingError),
+    /// A row of the image does not fit the message's 32-bit step.
+    #[error("image {width} pixels wide: its row does not fit a 32-bit step")]
+    TooWide {
+        /// The image's width.
+        width: u32,
+    },
+    /// The tracked points could not be written as JSON.
+    #[error("tracked points as JSON")]
+    Json(#[source] serde_json::Error),
+}
+
 /// An error while writing a recording.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
@@ -13,15 +33,16 @@ pub enum WriteError {
         #[source]
         source: mcap::McapError,
     },
-    /// An image could not be encoded.
-    #[error("encoding the image of topic {topic} at {stamp_ns} ns: {reason}")]
+    /// An image or a tracked-points message could not be encoded.
+    #[error("encoding the message of topic {topic} at {stamp_ns} ns")]
     Encode {
         /// Topic.
         topic: String,
         /// Image stamp.
         stamp_ns: i64,
         /// Why.
-        reason: String,
+        #[source]
+        source: EncodeError,
     },
     /// A time cannot be represented in the field of the message format.
     #[error("topic {topic}: time {stamp_ns} ns does not fit field `{field}`")]

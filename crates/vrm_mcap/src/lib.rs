@@ -92,7 +92,7 @@ pub mod schema;
 pub mod sync;
 pub mod writer;
 
-pub use error::{CameraSizeError, IngestError, WriteError};
+pub use error::{CameraSizeError, EncodeError, IngestError, WriteError};
 pub use ingest::{camera_name, DecodeOptions, FrameSetReader, ImageSizes, IngestOptions, IngestStats};
 pub use inspect::{inspect, inspect_reader, InspectOptions, Inspection};
 pub use reader::{ChannelInfo, Diagnostic, FollowOptions, MessageStream, Poll, RawMessage, ReadMode, ReadOptions};

@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use vrm_core::{FrameSet, RgbImage, View};
 
 use crate::cdr;
-use crate::error::WriteError;
+use crate::error::{EncodeError, WriteError};
 use crate::json::{base64_encode, TrackedPointsMessage};
 use crate::schema::{self, json as json_schema, protobuf as pb, ros2};
 
@@ -166,24 +166,24 @@ fn check_camera(name: &str) -> Result<(), WriteError> {
 }
 
 /// Encodes an RGB image as JPEG at `quality` (1–100; the `image` crate's encoder).
-pub fn encode_jpeg(image: &RgbImage, quality: u8) -> Result<Vec<u8>, String> {
+pub fn encode_jpeg(image: &RgbImage, quality: u8) -> Result<Vec<u8>, EncodeError> {
     let mut out = Vec::with_capacity(image.pixel_count() / 4 + 1024);
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality.clamp(1, 100))
         .encode(image.as_raw(), image.width(), image.height(), image::ExtendedColorType::Rgb8)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| EncodeError::Jpeg(Box::new(e)))?;
     Ok(out)
 }
 
 /// Encodes an RGB image as PNG (8-bit RGB, fast deterministic compression).
-pub fn encode_png(image: &RgbImage) -> Result<Vec<u8>, String> {
+pub fn encode_png(image: &RgbImage) -> Result<Vec<u8>, EncodeError> {
     let mut out = Vec::with_capacity(image.pixel_count() + 1024);
     let mut enc = png::Encoder::new(&mut out, image.width(), image.height());
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_compression(png::Compression::Fast);
-    let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(image.as_raw()).map_err(|e| e.to_string())?;
-    w.finish().map_err(|e| e.to_string())?;
+    let mut w = enc.write_header().map_err(EncodeError::Png)?;
+    w.write_image_data(image.as_raw()).map_err(EncodeError::Png)?;
+    w.finish().map_err(EncodeError::Png)?;
     Ok(out)
 }
 
@@ -193,14 +193,14 @@ fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError>
     let step = img.width().checked_mul(3).ok_or_else(|| WriteError::Encode {
         topic: topic(),
         stamp_ns: view.stamp_ns,
-        reason: "width too large".into(),
+        source: EncodeError::TooWide { width: img.width() },
     })?;
     Ok(match format {
         ImageFormat::FoxgloveCompressedPng => {
-            let data = encode_png(img).map_err(|reason| WriteError::Encode {
+            let data = encode_png(img).map_err(|source| WriteError::Encode {
                 topic: topic(),
                 stamp_ns: view.stamp_ns,
-                reason,
+                source,
             })?;
             pb::CompressedImage {
                 timestamp: Some(pb::Timestamp::from_ns(view.stamp_ns)),
@@ -211,10 +211,10 @@ fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError>
             .encode_to_vec()
         }
         ImageFormat::FoxgloveCompressedJpeg(quality) => {
-            let data = encode_jpeg(img, quality).map_err(|reason| WriteError::Encode {
+            let data = encode_jpeg(img, quality).map_err(|source| WriteError::Encode {
                 topic: topic(),
                 stamp_ns: view.stamp_ns,
-                reason,
+                source,
             })?;
             pb::CompressedImage {
                 timestamp: Some(pb::Timestamp::from_ns(view.stamp_ns)),
@@ -230,10 +230,10 @@ fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError>
                 stamp_ns: view.stamp_ns,
                 field: "header.stamp.sec",
             })?;
-            let data = encode_jpeg(img, quality).map_err(|reason| WriteError::Encode {
+            let data = encode_jpeg(img, quality).map_err(|source| WriteError::Encode {
                 topic: topic(),
                 stamp_ns: view.stamp_ns,
-                reason,
+                source,
             })?;
             cdr::CompressedImage { header: cdr::Header { stamp, frame_id: &view.camera }, format: "jpeg", data: &data }
                 .encode()
@@ -281,7 +281,7 @@ fn encode_set(set: &FrameSet, format: ImageFormat) -> Result<EncodedSet, WriteEr
                 Some(serde_json::to_vec(&msg).map_err(|e| WriteError::Encode {
                     topic: tracked_points_topic(&view.camera),
                     stamp_ns: view.stamp_ns,
-                    reason: e.to_string(),
+                    source: EncodeError::Json(e),
                 })?)
             }
         };

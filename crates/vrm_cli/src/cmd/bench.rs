@@ -34,8 +34,11 @@ use vrm_pipeline::{
 };
 use vrm_sim::{CameraSpec, Scenario, Simulator};
 
-use crate::cmd::{simulated, Context};
+use vrm_eval::source as simulated;
+
+use crate::cmd::Context;
 use crate::output::{print_json, print_line};
+use crate::progress::EvalProgress;
 
 /// Arguments of `vrm bench`.
 #[derive(Debug, clap::Args)]
@@ -172,7 +175,7 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     anyhow::ensure!(args.nodes >= 2, "--nodes must be at least 2");
     anyhow::ensure!(args.queries > 0, "--queries must be at least 1");
     let sim = Simulator::builtin("crs_a465")?;
-    let roadmap = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
+    let roadmap = simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?;
     let options = ServiceOptions { k: roadmap.params().k, ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the CRS A465 obstacle images")?;
@@ -306,7 +309,7 @@ fn load_timings(roadmap: &vrm_core::roadmap::Roadmap, runs: usize) -> anyhow::Re
 /// obstacles, between rendered images of random free poses.
 fn itp_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     let sim = Simulator::builtin("planar3")?;
-    let roadmap = simulated::roadmap(ctx.quiet, &sim, args.nodes, 1, BuildOptions::default())?;
+    let roadmap = simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?;
     let options = ServiceOptions { k: roadmap.params().k, local_planner: "itp".into(), ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the planar3 obstacle images")?;

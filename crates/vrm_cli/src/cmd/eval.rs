@@ -1,40 +1,19 @@
-//! `vrm eval`: measures the method against the simulator's ground truth.
-//!
-//! `vrm eval plan SCENARIO` builds a roadmap from simulated images (the same pipeline as
-//! `vrm simulate` + `vrm build`, in memory), places the scenario's obstacles, draws
-//! random free start and goal poses, renders them, and plans between their images with
-//! each local planner. It reports, per local planner: the success rate on the pairs a
-//! joint-space reference planner on the true geometry can join ([`vrm_sim::JointGrid`]),
-//! and the fraction of returned paths that are collision-free by the gold standard
-//! (every edge, attachment edges from the true start and to the true goal included,
-//! interpolated in joint space at 1°).
-
-use std::collections::BTreeMap;
-use std::time::Instant;
+//! `vrm eval`: measures the method against the simulator's ground truth. The
+//! experiments are `vrm_eval`'s; this module parses their options, prints their reports
+//! and writes their files (tables, CSV, plots, OMPL logs, mask pictures, `.rrd`).
 
 use anyhow::Context as _;
-use rayon::prelude::*;
-use vrm_core::dimension::{estimate_dof, DofRule, Scree};
 use vrm_core::features::Metric;
-use vrm_core::plan::{
-    check_node, edge_is_safe, masks_collide, safest_validator_name, swept_buffers, validator_by_name, EdgeCache,
-    MotionValidator, ObstacleSet, PlanError, PlanStatus, Planner, PoseImage, SweepOptions, Validation, AUTO_VALIDATOR,
-    VALIDATOR_NAMES,
-};
-use vrm_core::preprocess::ProcessedFrameSet;
-use vrm_core::roadmap::{BuildOptions, Roadmap};
-use vrm_core::{BitMask, FrameSet};
-use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions};
-use vrm_sim::{JointGrid, JointKind, RenderedView, Scenario, Scene, SimFrame, Simulator};
+use vrm_core::plan::Validation;
+use vrm_eval::plan::{Evaluation, Options, Report};
+use vrm_sim::Scenario;
 
 use crate::cmd::plan::SweepArgs;
-use crate::cmd::{simulated, Context};
+use crate::cmd::Context;
 use crate::output::{print_json, print_line};
+use crate::progress::EvalProgress;
 
 mod density;
-mod edges;
-mod masks;
-mod ompl;
 mod plot;
 mod table3;
 mod torus;
@@ -161,57 +140,6 @@ pub struct PlanArgs {
     pub rerun: vrm_rerun::RerunOutput,
 }
 
-/// The gold-standard step, radians (the paper's 1°).
-const GOLD_STEP: f64 = 0.017_453_292_519_943_295;
-
-#[derive(Debug, serde::Serialize)]
-struct PairOutcome {
-    pair: usize,
-    solvable: bool,
-    status: PlanStatus,
-    path_nodes: usize,
-    cost: f64,
-    /// Edges of the path (attachment edges included) the gold standard rejects.
-    unsafe_edges: usize,
-    /// Their places along the path: 0 = the start's attachment edge, `path_nodes` = the goal's.
-    unsafe_edges_at: Vec<usize>,
-    /// Length of the path in joint space, radians (true start, nodes, true goal; each
-    /// step the shortest way round): 0 unless found.
-    joint_length: f64,
-    /// Path nodes that collide in truth.
-    colliding_nodes: usize,
-    /// The joints along a found path (empty otherwise): the start pose, each path node's
-    /// recorded joints, the goal pose; so a reader can check the path on its own.
-    path_joints: Vec<Vec<f64>>,
-    /// Roadmap edges validated, rejected, and graph searches run.
-    edges_validated: usize,
-    edges_rejected: usize,
-    searches: usize,
-    plan_ms: f64,
-}
-
-#[derive(Debug, serde::Serialize)]
-struct PlannerReport {
-    local_planner: String,
-    /// The local planner `auto` picked (`None` for a named one).
-    resolved: Option<String>,
-    /// Found paths among the solvable pairs.
-    found_solvable: usize,
-    /// `found_solvable / solvable`.
-    success_rate: f64,
-    /// Paths returned for pairs the reference planner cannot join.
-    found_unsolvable: usize,
-    /// Returned paths (all pairs).
-    found: usize,
-    /// Returned paths whose every node and edge is collision-free in truth.
-    collision_free: usize,
-    /// `collision_free / found` (1 when nothing was found).
-    collision_free_rate: f64,
-    statuses: BTreeMap<PlanStatus, usize>,
-    mean_plan_ms: f64,
-    pairs: Vec<PairOutcome>,
-}
-
 /// One camera format of `--formats`: overrides of the codec, the resolution and the noise.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Format {
@@ -270,107 +198,6 @@ fn parse_format(text: &str) -> Result<Format, String> {
     Ok(f)
 }
 
-/// Visual IK on the query poses (whose true joints are known).
-#[derive(Debug, serde::Serialize)]
-struct IkReport {
-    /// Nodes on each pose's local chart.
-    k: usize,
-    poses: usize,
-    /// The largest joint error of each pose's estimate, degrees: median, 90th percentile
-    /// and largest over the poses.
-    median_max_error_deg: f64,
-    p90_max_error_deg: f64,
-    max_error_deg: f64,
-}
-
-#[derive(Debug, serde::Serialize)]
-struct Report {
-    /// The `--formats` row, when run as a matrix.
-    format: Option<String>,
-    scenario: String,
-    samples: usize,
-    seed: u64,
-    metric: String,
-    k: usize,
-    cameras: Vec<String>,
-    /// How the images reached the pipeline (`rendered`, `jpeg q75`).
-    images: String,
-    /// Pixel noise of the rendering (standard deviation, 8-bit levels).
-    noise_sigma: f64,
-    /// Per camera: `[width, height]` of its images and of its working resolution.
-    camera_sizes: Vec<[u32; 2]>,
-    working_sizes: Vec<[u32; 2]>,
-    /// Per camera: its foreground threshold (raised above a JPEG's error at the quality
-    /// the build estimated from the images).
-    foreground_thresholds: Vec<u16>,
-    /// The roadmap's estimated number of degrees of freedom (local-PCA scree) and the
-    /// scenario's.
-    estimated_dof: Option<usize>,
-    dof: usize,
-    /// The scree behind `estimated_dof` (local-PCA residual variance for d = 1, 2, ...; the
-    /// rule is the smallest d below 0.11), the scree's elbow, and Levina–Bickel's
-    /// maximum-likelihood dimension: the three estimators compared in docs/results.md
-    /// ("The DOF estimate across robots, camera formats and densities").
-    residual_variance: Vec<f64>,
-    dof_elbow: Option<usize>,
-    dof_mle: Option<f64>,
-    /// The blur (σ as a fraction of each view's longer side) the estimate was read at, and
-    /// every blur's scree: the margins of the estimate.
-    dimension_blur: Option<f64>,
-    dimension_scales: Vec<vrm_core::roadmap::DimensionScale>,
-    /// How far the outline moves between a node and its neighbours (fraction of the views'
-    /// longer side): what the blur is matched to.
-    dimension_neighbour_shift: Option<f64>,
-    /// The frames the estimate's neighbourhoods left out on average (a video: each point's
-    /// own pass of the motion), and the share of the graph's k-NN entries that are a node's
-    /// own `k` frames before or after it.
-    dimension_left_out_frames: Option<f64>,
-    temporal_neighbours: Option<f64>,
-    sweep_radius_px: f32,
-    margin_px: u32,
-    /// Whether the image local planners were told which joints have limits.
-    joint_limits_declared: bool,
-    /// Roadmap nodes whose images overlap the obstacles in every view.
-    colliding_nodes: usize,
-    /// Nodes called free that collide in truth (the Visual Collision Theorem says 0).
-    missed_collisions: usize,
-    /// Truly free nodes called colliding, as a fraction of the truly free nodes.
-    false_collision_rate: f64,
-    /// Truly free nodes whose true silhouettes overlap the true obstacles in every view, as
-    /// a fraction of the truly free nodes: the silhouette test's own limit.
-    silhouette_false_collision_rate: f64,
-    /// Start and goal poses (all free in truth), those vrm calls colliding (a plan refuses
-    /// them as `start_in_collision` / `goal_in_collision`) and those whose true silhouettes
-    /// overlap the true obstacles in every view.
-    query_poses: usize,
-    query_false_collisions: usize,
-    query_silhouette_collisions: usize,
-    /// The query poses called colliding by the overlap test at the cameras' resolution
-    /// with one side's masks taken from the truth: vrm's foregrounds against the true
-    /// obstacles, and the true robot against vrm's obstacle masks (neither grown by the
-    /// margin), to tell which masks make the false collisions.
-    query_collisions_true_obstacles: usize,
-    query_collisions_true_robot: usize,
-    /// Per camera, the query poses' foreground masks against the true robot masks.
-    camera_masks: Vec<masks::CameraMasks>,
-    /// Per camera, the obstacle mask's IoU with the true obstacle mask (at the camera's
-    /// resolution; the obstacle mask is grown by the sweep margin later, not here).
-    obstacle_iou: Vec<f64>,
-    /// Per camera, the fraction of the true obstacle's pixels the obstacle mask covers, and
-    /// the mask's pixels outside the true obstacle as a fraction of the true obstacle's.
-    obstacle_recall: Vec<f64>,
-    obstacle_excess: Vec<f64>,
-    grid_cells: Vec<usize>,
-    grid_components: usize,
-    pairs: usize,
-    /// Pairs the reference planner joins.
-    solvable: usize,
-    planners: Vec<PlannerReport>,
-    /// Visual IK on the start and goal poses.
-    ik: Option<IkReport>,
-    timings_ms: BTreeMap<&'static str, f64>,
-}
-
 /// Runs `vrm eval`.
 pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     match &args.what {
@@ -383,11 +210,21 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
 
 fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     if args.formats.is_empty() {
-        let report = plan_report(ctx, args, None)?;
-        if args.json {
-            return print_json(&report);
+        let evaluation = evaluate(ctx, args, None)?;
+        if let Some(path) = &args.ompl_log {
+            write_ompl_log(path, &options(args, None)?, &evaluation)?;
         }
-        return print_text(&report);
+        if let Some(rerun) = vrm_rerun::RerunObserver::from_output(&args.rerun, "vrm eval plan", false)? {
+            let (roadmap, checker) = (evaluation.state.roadmap(), evaluation.state.checker());
+            rerun.log_roadmap(roadmap, true)?;
+            rerun.logger().log_obstacles(checker.obstacles().masks())?;
+            rerun.logger().log_statuses(checker.statuses())?;
+            rerun.finish()?;
+        }
+        if args.json {
+            return print_json(&evaluation.report);
+        }
+        return print_text(&evaluation.report);
     }
     anyhow::ensure!(
         args.ompl_log.is_none() && !args.rerun.is_enabled(),
@@ -417,7 +254,7 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
             },
             ..*args
         };
-        let report = plan_report(ctx, &row, Some(&f.name))?;
+        let report = evaluate(ctx, &row, Some(&f.name))?.report;
         if !args.json {
             print_line(&format!("== format {} ==", f.name))?;
             print_text(&report)?;
@@ -430,17 +267,11 @@ fn run_plan(ctx: &Context, args: &PlanArgs) -> anyhow::Result<()> {
     print_matrix(&reports)
 }
 
-fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::Result<Report> {
-    anyhow::ensure!(args.k > 0, "--k must be at least 1");
-    anyhow::ensure!(args.pairs > 0, "--pairs must be at least 1");
-    anyhow::ensure!(args.samples >= 2, "--samples must be at least 2");
-    for name in &args.local_planners {
-        anyhow::ensure!(
-            name == "gold" || name == AUTO_VALIDATOR || validator_by_name(name, SweepOptions::default()).is_some(),
-            "unknown local planner {name:?} ({}, auto, gold)",
-            VALIDATOR_NAMES.join(", ")
-        );
-    }
+/// The number of query poses whose mask pictures `--mask-pictures` writes.
+const MASK_PICTURES: usize = 4;
+
+/// The evaluation's options from the command line: the scenario with its overrides.
+fn options(args: &PlanArgs, format: Option<&str>) -> anyhow::Result<Options> {
     let mut scenario = Scenario::resolve(&args.scenario)?;
     if let Some(sigma) = args.noise {
         anyhow::ensure!(
@@ -456,274 +287,69 @@ fn plan_report(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::
         look.apply(&mut scenario);
     }
     args.motion.apply(&mut scenario)?;
-    let codec = args
-        .jpeg_quality
-        .or(scenario.jpeg_quality())
-        .map_or(simulated::Codec::Rendered, |quality| simulated::Codec::Jpeg { quality });
-    let sim = Simulator::new(scenario)?;
-    anyhow::ensure!(!sim.obstacles().is_empty(), "scenario {}: has no obstacles to plan around", sim.scenario().name);
-    let mut timings = BTreeMap::new();
-
-    // The roadmap, as `vrm simulate --background` + `vrm build --background`.
-    let started = Instant::now();
-    // Every blur's scree is reported (docs/results.md, "The DOF estimate", reads them all).
-    let mut options = BuildOptions {
+    Ok(Options {
+        scenario_given: args.scenario.clone(),
+        format: format.map(str::to_string),
+        samples: args.samples,
+        pairs: args.pairs,
+        seed: args.seed,
         metric: args.metric,
         k: args.k,
-        dimension_uncounted: true,
-        dimension_window: args.dimension_window,
-        ..BuildOptions::default()
-    };
-    if let Some(blurs) = &args.dimension_blurs {
-        options.dimension_blurs.clone_from(blurs);
-    }
-    if let Some(cap) = args.dimension_blur_cap {
-        anyhow::ensure!(cap.is_finite() && cap >= 0.0, "--dimension-blur-cap {cap}: must be a number of shifts ≥ 0");
-        options.dimension_blur_cap = cap;
-    }
-    let shadow = vrm_core::preprocess::ShadowParams { enabled: !args.no_shadow_test, ..Default::default() };
-    let roadmap = simulated::roadmap_through(ctx.quiet, &sim, args.samples, args.seed, options, codec, shadow)?;
-    timings.insert("roadmap", elapsed_ms(started));
-    let estimated_dof = roadmap.dimension().map(|d| d.estimated_dof);
-    let residual_variance = roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default();
-    let dof_elbow = roadmap.dimension().map(|d| {
-        // Neighbourhoods of the point and its k neighbours (the roadmap's graph).
-        let scree =
-            Scree { residual: d.residual.clone(), used: d.neighborhoods, neighborhood: roadmap.graph().k() + 1 };
-        estimate_dof(&scree, DofRule::Elbow)
-    });
-    let dof_mle = roadmap.dimension().and_then(|d| d.mle);
-    let camera_sizes: Vec<[u32; 2]> =
-        sim.render_background().iter().map(|v| [v.image.width(), v.image.height()]).collect();
-    let working_sizes: Vec<[u32; 2]> = roadmap.params().cameras.iter().map(|c| [c.width, c.height]).collect();
-
-    // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`. The image
-    // local planners are told which joints have limits, as a URDF's limit tags would.
-    let started = Instant::now();
-    let limited_joints = if args.no_joint_limits {
-        Vec::new()
-    } else {
-        sim.joints().iter().filter(|j| !matches!(j.kind, JointKind::Continuous)).map(|j| j.name.clone()).collect()
-    };
-    let service_options = ServiceOptions {
-        local_planner: "lts".into(),
+        local_planners: args.local_planners.clone(),
+        jpeg_quality: args.jpeg_quality,
+        shadow_test: !args.no_shadow_test,
+        grid_deg: args.grid_deg,
         sweep: args.sweep.settings()?,
-        limited_joints,
-        k: args.k,
+        joint_limits: !args.no_joint_limits,
         validation: if args.eager { Validation::Eager } else { Validation::Lazy },
-    };
-    let mut state = PlanState::new(roadmap, service_options)?;
-    let obstacle_scene = codec.frame_set(simulated::obstacle_scene(&sim))?;
-    let masks = state.obstacle_masks(&obstacle_scene, "the scenario's obstacle images")?;
-    let true_obstacles = sim.render_obstacles();
-    let obstacles_at_camera: Vec<BitMask> = masks
-        .iter()
-        .zip(&true_obstacles)
-        .map(|(m, t)| masks::resample(m, t.obstacle_mask.width(), t.obstacle_mask.height()))
-        .collect();
-    let obstacle_iou: Vec<f64> =
-        obstacles_at_camera.iter().zip(&true_obstacles).map(|(m, t)| t.obstacle_mask.iou(m)).collect();
-    let (obstacle_recall, obstacle_excess): (Vec<f64>, Vec<f64>) = obstacles_at_camera
-        .iter()
-        .zip(&true_obstacles)
-        .map(|(m, t)| {
-            let truth = t.obstacle_mask.count().max(1) as f64;
-            let inside = t.obstacle_mask.intersection_count(m) as f64;
-            (inside / truth, (m.count() as f64 - inside) / truth)
-        })
-        .unzip();
-    state.set_obstacle_masks(masks)?;
-    timings.insert("obstacles", elapsed_ms(started));
-    let roadmap = state.roadmap();
-    let checker = state.checker();
-    if let Some(rerun) = vrm_rerun::RerunObserver::from_output(&args.rerun, "vrm eval plan", false)? {
-        rerun.log_roadmap(roadmap, true)?;
-        rerun.logger().log_obstacles(checker.obstacles().masks())?;
-        rerun.logger().log_statuses(checker.statuses())?;
-        rerun.finish()?;
-    }
-    let truth: Vec<bool> =
-        roadmap.nodes().par_iter().map(|n| n.joints.as_ref().is_some_and(|q| sim.collides(q))).collect();
-    let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
-    let truly_free = truth.iter().filter(|&&c| !c).count();
-    let false_collisions = (0..roadmap.len()).filter(|&i| !checker.is_free(i) && !truth[i]).count();
-    // What a silhouette test with the true masks calls colliding among the truly free nodes.
-    let started = Instant::now();
-    let silhouette_false_collisions = roadmap
-        .nodes()
-        .par_iter()
-        .zip(&truth)
-        .filter(|&(_, &collides)| !collides)
-        .filter_map(|(n, _)| n.joints.as_deref())
-        .filter(|q| masks::silhouettes_collide(&sim.render(q, Scene::Robot, 0), &true_obstacles))
-        .count();
-    timings.insert("silhouettes", elapsed_ms(started));
-
-    // The reference planner on the true geometry.
-    let started = Instant::now();
-    let spinner = crate::progress::spinner(ctx.quiet, "reference grid");
-    let grid = JointGrid::new(&sim, args.grid_deg.to_radians())?;
-    spinner.finish_and_clear();
-    timings.insert("reference_grid", elapsed_ms(started));
-
-    // Start and goal poses: free in truth, rendered and preprocessed like any query.
-    let started = Instant::now();
-    let poses = free_poses(&sim, 2 * args.pairs, args.seed)?;
-    let joint_names = sim.joint_names();
-    let pre = state.preprocessor();
-    let foreground_thresholds: Vec<u16> =
-        roadmap.params().cameras.iter().filter_map(|c| pre.foreground_threshold(&c.name)).collect();
-    let rendered: Vec<SimFrame> = poses
-        .par_iter()
-        .enumerate()
-        .map(|(i, q)| sim.render_frame(i, q.clone(), args.seed ^ 0x05ee_d0f9_a125))
-        .collect();
-    let frames: Vec<FrameSet> = rendered
-        .par_iter()
-        .map(|frame| codec.frame_set(frame.to_frame_set(sim.frame_time_ns(0, frame.index), &joint_names)))
-        .collect::<anyhow::Result<_>>()?;
-    let processed: Vec<ProcessedFrameSet> = frames
-        .par_iter()
-        .enumerate()
-        .map(|(i, fs)| pre.process(fs).with_context(|| format!("query pose {i}")))
-        .collect::<anyhow::Result<_>>()?;
-    let names: Vec<String> = (0..processed.len()).map(|i| format!("query pose {i}")).collect();
-    let images = state.pose_images(&processed, &names, args.k)?;
-    let rendered_views: Vec<Vec<RenderedView>> = rendered.into_iter().map(|f| f.views).collect();
-    let camera_masks = masks::compare(&processed, &rendered_views);
-    if let Some(dir) = &args.mask_pictures {
-        masks::write_pictures(dir, 4, &processed, &rendered_views, checker.obstacles().masks(), &true_obstacles)?;
-    }
-    // Query poses are free in truth: those called colliding are refused as starts or goals.
-    let query_false_collisions = images.iter().filter(|im| im.collides(checker.obstacles())).count();
-    let query_silhouette_collisions =
-        rendered_views.iter().filter(|views| masks::silhouettes_collide(views, &true_obstacles)).count();
-    // The planner's own overlap test, with one side's masks from the truth.
-    let true_obstacle_set = ObstacleSet::from_masks(true_obstacles.iter().map(|t| t.obstacle_mask.clone()).collect());
-    let vrm_obstacle_set = ObstacleSet::from_masks(obstacles_at_camera);
-    let query_collisions_true_obstacles = processed
-        .iter()
-        .zip(&rendered_views)
-        .filter(|(p, views)| {
-            let fg: Vec<BitMask> = p
-                .views
-                .iter()
-                .zip(views.iter())
-                .map(|(v, r)| masks::resample(&v.mask, r.robot_mask.width(), r.robot_mask.height()))
-                .collect();
-            masks_collide(&fg, &true_obstacle_set)
-        })
-        .count();
-    let query_collisions_true_robot = rendered_views
-        .iter()
-        .filter(|views| {
-            let robot: Vec<BitMask> = views.iter().map(|r| r.robot_mask.clone()).collect();
-            masks_collide(&robot, &vrm_obstacle_set)
-        })
-        .count();
-    let solvable: Vec<bool> =
-        (0..args.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
-    timings.insert("queries", elapsed_ms(started));
-    let started = Instant::now();
-    let ik = ik_report(&state, &frames, args.ik_k)?;
-    timings.insert("ik", elapsed_ms(started));
-
-    let mode = state.options().validation;
-    let judge = Judge { sim: &sim, roadmap, poses: &poses, solvable: &solvable, quiet: ctx.quiet };
-    let started = Instant::now();
-    let mut planners = Vec::new();
-    for name in &args.local_planners {
-        let resolved = if name == AUTO_VALIDATOR { safest_validator_name(roadmap) } else { name.as_str() };
-        let outcomes = if name == "gold" {
-            let gold = Gold { sim: &sim };
-            judge.pairs(name, &state.planner(&gold, mode), &images)?
-        } else {
-            state.with_validator(Some(resolved), |validator| {
-                judge.pairs(name, &state.planner(validator, mode), &images)
-            })??
-        };
-        let mut report = planner_report(name, outcomes);
-        if name == AUTO_VALIDATOR {
-            report.resolved = Some(resolved.to_string());
-        }
-        planners.push(report);
-    }
-    timings.insert("plans", elapsed_ms(started));
-    if let Some(path) = &args.ompl_log {
-        ompl::write_plan_log(path, args, &sim, roadmap.len(), &poses, &planners)?;
-    }
-
-    Ok(Report {
-        format: format.map(str::to_string),
-        scenario: sim.scenario().name.clone(),
-        samples: args.samples,
-        seed: args.seed,
-        metric: args.metric.to_string(),
-        k: args.k,
-        cameras: sim.camera_names(),
-        images: codec.describe(),
-        noise_sigma: sim.scenario().noise_sigma,
-        camera_sizes,
-        working_sizes,
-        foreground_thresholds,
-        estimated_dof,
-        dof: sim.dof(),
-        residual_variance,
-        dof_elbow,
-        dof_mle,
-        dimension_blur: roadmap.dimension().and_then(|d| d.blur),
-        dimension_scales: roadmap.dimension().map(|d| d.scales.clone()).unwrap_or_default(),
-        dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
-        dimension_left_out_frames: roadmap.dimension().and_then(|d| d.left_out_frames),
-        temporal_neighbours: roadmap.graph().index_window_share(args.k),
-        sweep_radius_px: state.sweep().radius,
-        margin_px: args.sweep.margin_px,
-        joint_limits_declared: !args.no_joint_limits,
-        colliding_nodes: roadmap.len() - checker.free_count(),
-        missed_collisions: missed,
-        false_collision_rate: if truly_free == 0 { 0.0 } else { false_collisions as f64 / truly_free as f64 },
-        silhouette_false_collision_rate: if truly_free == 0 {
-            0.0
-        } else {
-            silhouette_false_collisions as f64 / truly_free as f64
-        },
-        query_poses: poses.len(),
-        query_false_collisions,
-        query_silhouette_collisions,
-        query_collisions_true_obstacles,
-        query_collisions_true_robot,
-        camera_masks,
-        obstacle_iou,
-        obstacle_recall,
-        obstacle_excess,
-        grid_cells: grid.dims().to_vec(),
-        grid_components: grid.components(),
-        pairs: args.pairs,
-        solvable: solvable.iter().filter(|&&s| s).count(),
-        planners,
-        ik,
-        timings_ms: timings,
+        ik_k: args.ik_k,
+        dimension_blurs: args.dimension_blurs.clone(),
+        dimension_blur_cap: args.dimension_blur_cap,
+        dimension_window: args.dimension_window,
+        mask_pictures: if args.mask_pictures.is_some() { MASK_PICTURES } else { 0 },
+        ..Options::new(scenario)
     })
 }
 
-/// Visual IK on `frames` (query poses with their true joints): the largest joint error of
-/// each pose's estimate; `None` when the roadmap has no joints.
-fn ik_report(state: &PlanState, frames: &[FrameSet], k: usize) -> anyhow::Result<Option<IkReport>> {
-    anyhow::ensure!(k > 0, "--ik-k must be at least 1");
-    let located = state.locate(frames, k, "query poses")?;
-    let mut errors: Vec<f64> = located.iter().filter_map(|(_, r)| r.max_error_deg).collect();
-    if errors.is_empty() {
-        return Ok(None);
+/// Runs one evaluation and writes its mask pictures.
+fn evaluate(ctx: &Context, args: &PlanArgs, format: Option<&str>) -> anyhow::Result<Evaluation> {
+    let options = options(args, format)?;
+    let evaluation = vrm_eval::plan::evaluate(&options, &EvalProgress::new(ctx.quiet)).map_err(with_flags)?;
+    if let Some(dir) = &args.mask_pictures {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (name, image) in &evaluation.pictures {
+            plot::write_png(&dir.join(name), (image.width(), image.height()), image.as_raw())?;
+        }
     }
-    errors.sort_by(f64::total_cmp);
-    let at = |p: f64| errors[((errors.len() - 1) as f64 * p).round() as usize];
-    Ok(Some(IkReport {
-        k,
-        poses: errors.len(),
-        median_max_error_deg: at(0.5),
-        p90_max_error_deg: at(0.9),
-        max_error_deg: errors[errors.len() - 1],
-    }))
+    Ok(evaluation)
+}
+
+/// Writes the runs as an OMPL benchmark log at `path`, and `<path>.pairs.json` beside it.
+fn write_ompl_log(path: &std::path::Path, options: &Options, evaluation: &Evaluation) -> anyhow::Result<()> {
+    let (log, pairs) = vrm_eval::ompl::plan_log(options, evaluation);
+    write_file(path, log.as_bytes())?;
+    let mut sidecar = path.as_os_str().to_owned();
+    sidecar.push(".pairs.json");
+    write_file(std::path::Path::new(&sidecar), serde_json::to_string_pretty(&pairs)?.as_bytes())
+}
+
+/// An evaluation's error as the command line says it: an option out of range by its flag
+/// (the options' fields are the flags' names with `_` for `-`).
+pub fn with_flags(e: vrm_eval::EvalError) -> anyhow::Error {
+    match e {
+        vrm_eval::EvalError::Option { option, reason } => {
+            anyhow::anyhow!("--{}: {reason}", option.replace('_', "-"))
+        }
+        other => other.into(),
+    }
+}
+
+/// Writes `bytes` to `path` atomically.
+pub fn write_file(path: &std::path::Path, bytes: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut file = crate::output::AtomicFile::create(path)?;
+    file.writer().write_all(bytes).with_context(|| format!("writing {}", path.display()))?;
+    file.commit()
 }
 
 /// The `--formats` matrix: one row per format.
@@ -761,91 +387,6 @@ fn print_matrix(reports: &[Report]) -> anyhow::Result<()> {
         print_line(&line)?;
     }
     Ok(())
-}
-
-/// Plans every pair with one planner and judges the paths by the gold standard.
-struct Judge<'a> {
-    sim: &'a Simulator,
-    roadmap: &'a Roadmap,
-    poses: &'a [Vec<f64>],
-    solvable: &'a [bool],
-    quiet: bool,
-}
-
-impl Judge<'_> {
-    fn pairs(&self, name: &str, planner: &Planner<'_>, images: &[PoseImage]) -> anyhow::Result<Vec<PairOutcome>> {
-        let pairs = self.solvable.len();
-        let bar = crate::progress::bar(self.quiet, pairs as u64, &format!("plans ({name})"));
-        let mut cache = EdgeCache::new();
-        let mut outcomes = Vec::with_capacity(pairs);
-        for p in 0..pairs {
-            let t = Instant::now();
-            let plan = planner.plan_poses(&images[2 * p], &images[2 * p + 1], &mut cache)?;
-            let plan_ms = elapsed_ms(t);
-            let (mut unsafe_edges_at, mut colliding_nodes, mut joint_length, mut path_joints) =
-                (Vec::new(), 0, 0.0, Vec::new());
-            if plan.status == PlanStatus::Found {
-                let mut chain: Vec<&[f64]> = vec![&self.poses[2 * p]];
-                for &n in &plan.path {
-                    let q = self.roadmap.nodes()[n].joints.as_deref().context("roadmap node without joints")?;
-                    colliding_nodes += usize::from(self.sim.collides(q));
-                    chain.push(q);
-                }
-                chain.push(&self.poses[2 * p + 1]);
-                joint_length = chain.windows(2).map(|w| ompl::joint_step(self.sim, w[0], w[1])).sum();
-                unsafe_edges_at = (0..chain.len() - 1)
-                    .filter(|&e| !self.sim.edge_is_safe(chain[e], chain[e + 1], GOLD_STEP))
-                    .collect();
-                path_joints = chain.iter().map(|q| q.to_vec()).collect();
-            }
-            outcomes.push(PairOutcome {
-                pair: p,
-                solvable: self.solvable[p],
-                status: plan.status,
-                path_nodes: plan.path.len(),
-                cost: plan.cost,
-                unsafe_edges: unsafe_edges_at.len(),
-                unsafe_edges_at,
-                joint_length,
-                colliding_nodes,
-                path_joints,
-                edges_validated: plan.edges_validated,
-                edges_rejected: plan.edges_rejected,
-                searches: plan.searches,
-                plan_ms,
-            });
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
-        Ok(outcomes)
-    }
-}
-
-fn planner_report(name: &str, pairs: Vec<PairOutcome>) -> PlannerReport {
-    let solvable = pairs.iter().filter(|p| p.solvable).count();
-    let found_of =
-        |f: &dyn Fn(&PairOutcome) -> bool| pairs.iter().filter(|p| p.status == PlanStatus::Found && f(p)).count();
-    let found_solvable = found_of(&|p| p.solvable);
-    let found_unsolvable = found_of(&|p| !p.solvable);
-    let found = found_of(&|_| true);
-    let collision_free = found_of(&|p| p.unsafe_edges == 0 && p.colliding_nodes == 0);
-    let mut statuses = BTreeMap::new();
-    for p in &pairs {
-        *statuses.entry(p.status).or_insert(0) += 1;
-    }
-    PlannerReport {
-        local_planner: name.to_string(),
-        resolved: None,
-        found_solvable,
-        success_rate: if solvable == 0 { 0.0 } else { found_solvable as f64 / solvable as f64 },
-        found_unsolvable,
-        found,
-        collision_free,
-        collision_free_rate: if found == 0 { 1.0 } else { collision_free as f64 / found as f64 },
-        statuses,
-        mean_plan_ms: pairs.iter().map(|p| p.plan_ms).sum::<f64>() / pairs.len().max(1) as f64,
-        pairs,
-    }
 }
 
 fn print_text(r: &Report) -> anyhow::Result<()> {
@@ -949,69 +490,4 @@ fn print_text(r: &Report) -> anyhow::Result<()> {
         ))?;
     }
     Ok(())
-}
-
-/// `count` configurations that are free in truth, from a sample stream derived from
-/// `seed` (so the pairs differ from the roadmap's frames).
-fn free_poses(sim: &Simulator, count: usize, seed: u64) -> anyhow::Result<Vec<Vec<f64>>> {
-    let draw = count.saturating_mul(200).max(1000);
-    let poses: Vec<Vec<f64>> = sim
-        .sample_configurations(draw, seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x000e_7a19_a125)
-        .into_iter()
-        .filter(|q| !sim.collides(q) && sim.robot().above_floor(q))
-        .take(count)
-        .collect();
-    anyhow::ensure!(
-        poses.len() == count,
-        "scenario {}: only {} free poses in {draw} samples",
-        sim.scenario().name,
-        poses.len()
-    );
-    Ok(poses)
-}
-
-/// The simulator's gold standard as a local planner: an edge is safe when every pose
-/// interpolated in joint space at 1° between the two nodes' recorded joints is free
-/// (attachment edges: from the pose's recorded joints).
-struct Gold<'a> {
-    sim: &'a Simulator,
-}
-
-impl MotionValidator for Gold<'_> {
-    fn name(&self) -> &str {
-        "gold"
-    }
-
-    fn swept(&self, _roadmap: &Roadmap, _u: usize, _v: usize, _out: &mut [BitMask]) -> Result<(), PlanError> {
-        Err(PlanError::NoSweptImage { validator: "gold".into() })
-    }
-
-    fn is_safe(&self, roadmap: &Roadmap, _obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
-        check_node(roadmap, u)?;
-        check_node(roadmap, v)?;
-        let missing = PlanError::Missing { validator: "gold", what: "joint states" };
-        match (&roadmap.nodes()[u].joints, &roadmap.nodes()[v].joints) {
-            (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
-            _ => Err(missing),
-        }
-    }
-
-    fn pose_edge_is_safe(
-        &self,
-        roadmap: &Roadmap,
-        obstacles: &ObstacleSet,
-        pose: &PoseImage,
-        node: usize,
-    ) -> Result<bool, PlanError> {
-        check_node(roadmap, node)?;
-        match (&pose.joints, &roadmap.nodes()[node].joints) {
-            (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
-            _ => {
-                // Without joints, the superimposition of the two images.
-                let mut out = swept_buffers(roadmap);
-                self.swept_to_pose(roadmap, pose, node, &mut out)?;
-                Ok(edge_is_safe(&out, obstacles))
-            }
-        }
-    }
 }

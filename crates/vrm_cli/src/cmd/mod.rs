@@ -9,7 +9,6 @@ pub mod pipeline;
 pub mod plan;
 pub mod serve;
 pub mod simulate;
-pub mod simulated;
 pub mod source;
 pub mod view;
 

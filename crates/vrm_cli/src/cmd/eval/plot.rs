@@ -185,5 +185,5 @@ pub fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> anyhow::Result<()
         writer.write_image_data(rgb).map_err(|e| anyhow::anyhow!("{}: PNG data: {e}", path.display()))?;
         writer.finish().map_err(|e| anyhow::anyhow!("{}: PNG: {e}", path.display()))?;
     }
-    super::table3::write_file(path, &bytes)
+    super::write_file(path, &bytes)
 }

@@ -1,29 +1,19 @@
-//! `vrm eval torus`: the paper's Fig. 1 on the planar 2-link arm, whose configuration
-//! space is a torus. Per metric: Spearman's rank correlation between the roadmap's
-//! graph distances and the true geodesic distances on the torus — under the metric the
-//! images see (workspace-induced: the root-mean-square displacement of points along the
-//! links, by Dijkstra on a fine grid of the torus) and under the flat torus (unit weight
-//! per joint) — and the estimated DOF with its scree plot. Then a 3-D Isomap embedding
-//! of one roadmap (graph geodesics, classical MDS), the paper's Fig. 1d, as CSV, PLY,
-//! PNG scatter plots coloured by each joint, and optionally an `.rrd`.
+//! `vrm eval torus`: the paper's Fig. 1 on the planar 2-link arm ([`vrm_eval::torus`]).
+//! Writes torus.json, torus.csv, a scree plot per metric and the Isomap embedding as CSV,
+//! PLY and PNG scatter plots coloured by each joint, and optionally an `.rrd`.
 
-use std::collections::BinaryHeap;
-use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::time::Instant;
 
-use rayon::prelude::*;
-use vrm_core::features::{circular_distance, Metric};
-use vrm_core::roadmap::{BuildOptions, Roadmap};
-use vrm_core::search::{dijkstra, spearman};
-use vrm_pipeline::elapsed_ms;
-use vrm_sim::{Scenario, Simulator};
+use anyhow::Context as _;
+use vrm_core::features::Metric;
+use vrm_eval::torus::{angle_hue, embedding_csv, embedding_ply, hue_rgb, Embedding, MetricResult, Options, Report};
+use vrm_sim::Scenario;
 
-use super::edges::node_joints;
 use super::plot::{bar_plot, scatter_plot};
-use super::table3::write_file;
-use crate::cmd::{simulated, Context};
+use super::write_file;
+use crate::cmd::Context;
 use crate::output::{print_json, print_line};
+use crate::progress::EvalProgress;
 
 /// Arguments of `vrm eval torus`.
 #[derive(Debug, clap::Args)]
@@ -65,32 +55,24 @@ pub struct TorusArgs {
     pub rerun: vrm_rerun::RerunOutput,
 }
 
-#[derive(Debug, serde::Serialize)]
-struct MetricResult {
-    metric: String,
-    /// Spearman against the workspace-induced torus geodesics.
-    spearman_induced: f64,
-    /// Spearman against the flat torus (unit weight per joint).
-    spearman_flat: f64,
-    /// Pairs correlated.
-    pairs: usize,
-    components: usize,
-    estimated_dof: Option<usize>,
-    scree: Vec<f64>,
+/// One metric as torus.json has it: the experiment's, with its scree plot's file.
+#[derive(serde::Serialize)]
+struct PrintedMetric<'a> {
+    #[serde(flatten)]
+    result: &'a MetricResult,
     scree_png: String,
 }
 
-#[derive(Debug, serde::Serialize)]
-struct Report {
-    scenario: String,
+/// torus.json: the experiment's report with the files written.
+#[derive(serde::Serialize)]
+struct Printed<'a> {
+    scenario: &'a str,
     samples: usize,
     seed: u64,
     k: usize,
-    metrics: Vec<MetricResult>,
-    isomap_metric: String,
+    metrics: Vec<PrintedMetric<'a>>,
+    isomap_metric: &'a str,
     isomap_nodes: usize,
-    /// Each component's share of the positive eigenvalues among the 8 of largest
-    /// magnitude of the doubly centred squared-geodesic matrix.
     isomap_variance: [f64; 3],
     outputs: Vec<String>,
     total_ms: f64,
@@ -98,71 +80,50 @@ struct Report {
 
 /// Runs `vrm eval torus`.
 pub fn run(ctx: &Context, args: &TorusArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(args.k > 0, "--k must be at least 1");
-    anyhow::ensure!(args.samples >= 10, "--samples must be at least 10");
-    anyhow::ensure!(args.sources >= 2 && args.grid >= 8, "--sources must be at least 2 and --grid at least 8");
-    anyhow::ensure!(args.isomap_nodes >= 4, "--isomap-nodes must be at least 4");
-    let started = Instant::now();
-    let sim = Simulator::new(Scenario::resolve(&args.scenario)?)?;
-    anyhow::ensure!(
-        sim.dof() == 2,
-        "scenario {}: {} joints; the torus experiment needs the 2-link arm (planar2)",
-        sim.scenario().name,
-        sim.dof()
-    );
-    std::fs::create_dir_all(&args.out).map_err(|e| anyhow::anyhow!("creating {}: {e}", args.out.display()))?;
-    let geodesics = InducedTorus::new(&sim, args.grid);
-    let mut metrics = Vec::new();
-    let mut outputs = Vec::new();
-    let mut isomap_roadmap = None;
-    let mut wanted = args.metrics.clone();
-    if !wanted.contains(&args.isomap_metric) {
-        wanted.push(args.isomap_metric);
-    }
-    for &metric in &wanted {
-        let options = BuildOptions { metric, k: args.k, ..BuildOptions::default() };
-        let roadmap = simulated::roadmap(ctx.quiet, &sim, args.samples, args.seed, options)?;
-        if args.metrics.contains(&metric) {
-            let (induced, flat, pairs) = correlations(&roadmap, &geodesics, args.sources)?;
-            let (scree, dof) =
-                roadmap.dimension().map_or((Vec::new(), None), |d| (d.residual.clone(), Some(d.estimated_dof)));
-            let png = args.out.join(format!("scree_{metric}.png"));
-            if !scree.is_empty() {
-                bar_plot(
-                    &png,
-                    (700, 450),
-                    &format!("{}: local-PCA scree, {metric} (estimated DOF {})", sim.scenario().name, dof.unwrap_or(0)),
-                    "dimension d",
-                    "residual variance r(d)",
-                    &scree,
-                    dof,
-                )?;
-            }
-            metrics.push(MetricResult {
-                metric: metric.to_string(),
-                spearman_induced: induced,
-                spearman_flat: flat,
-                pairs,
-                components: roadmap.graph().connected_components().sizes().len(),
-                estimated_dof: dof,
-                scree,
-                scree_png: png.display().to_string(),
-            });
+    let options = Options {
+        scenario: Scenario::resolve(&args.scenario)?,
+        samples: args.samples,
+        seed: args.seed,
+        k: args.k,
+        metrics: args.metrics.clone(),
+        isomap_metric: args.isomap_metric,
+        isomap_nodes: args.isomap_nodes,
+        sources: args.sources,
+        grid: args.grid,
+    };
+    let (report, embedding) =
+        vrm_eval::torus::run(&options, &EvalProgress::new(ctx.quiet)).map_err(super::with_flags)?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let mut metrics = Vec::with_capacity(report.metrics.len());
+    for m in &report.metrics {
+        let png = args.out.join(format!("scree_{}.png", m.metric));
+        if !m.scree.is_empty() {
+            bar_plot(
+                &png,
+                (700, 450),
+                &format!(
+                    "{}: local-PCA scree, {} (estimated DOF {})",
+                    report.scenario,
+                    m.metric,
+                    m.estimated_dof.unwrap_or(0)
+                ),
+                "dimension d",
+                "residual variance r(d)",
+                &m.scree,
+                m.estimated_dof,
+            )?;
         }
-        if metric == args.isomap_metric {
-            isomap_roadmap = Some(roadmap);
-        }
+        metrics.push(PrintedMetric { result: m, scree_png: png.display().to_string() });
     }
-    let roadmap = isomap_roadmap.ok_or_else(|| anyhow::anyhow!("no roadmap for the Isomap metric"))?;
-    let (nodes, coords, variance) = isomap(&roadmap, args.isomap_nodes)?;
-    let joints = node_joints(&roadmap)?;
-    outputs.extend(write_embedding(args, &sim, &nodes, &coords, &joints)?);
+    let outputs = write_embedding(args, &report, &embedding)?;
     if let Some(rec) = args.rerun.open("vrm eval torus")? {
-        let positions: Vec<[f32; 3]> = coords.iter().map(|c| [c[0] as f32, c[1] as f32, c[2] as f32]).collect();
-        let colors: Vec<vrm_rerun::rerun::Color> = nodes
+        let positions: Vec<[f32; 3]> =
+            embedding.coords.iter().map(|c| [c[0] as f32, c[1] as f32, c[2] as f32]).collect();
+        let colors: Vec<vrm_rerun::rerun::Color> = embedding
+            .joints
             .iter()
-            .map(|&i| {
-                let [r, g, b] = hue_rgb(angle_hue(joints[i][0]));
+            .map(|q| {
+                let [r, g, b] = hue_rgb(angle_hue(q[0]));
                 vrm_rerun::rerun::Color::from_rgb(r, g, b)
             })
             .collect();
@@ -175,35 +136,22 @@ pub fn run(ctx: &Context, args: &TorusArgs) -> anyhow::Result<()> {
         rec.flush_blocking()?;
         rec.finalize_deferred_sinks();
     }
-    let report = Report {
-        scenario: sim.scenario().name.clone(),
-        samples: args.samples,
-        seed: args.seed,
-        k: args.k,
+    let printed = Printed {
+        scenario: &report.scenario,
+        samples: report.samples,
+        seed: report.seed,
+        k: report.k,
         metrics,
-        isomap_metric: args.isomap_metric.to_string(),
-        isomap_nodes: nodes.len(),
-        isomap_variance: variance,
+        isomap_metric: &report.isomap_metric,
+        isomap_nodes: report.isomap_nodes,
+        isomap_variance: report.isomap_variance,
         outputs,
-        total_ms: elapsed_ms(started),
+        total_ms: report.total_ms,
     };
-    write_file(&args.out.join("torus.json"), serde_json::to_string_pretty(&report)?.as_bytes())?;
-    let mut csv = String::from("metric,spearman_induced,spearman_flat,pairs,components,estimated_dof\n");
-    for m in &report.metrics {
-        let _ = writeln!(
-            csv,
-            "{},{:.4},{:.4},{},{},{}",
-            m.metric,
-            m.spearman_induced,
-            m.spearman_flat,
-            m.pairs,
-            m.components,
-            m.estimated_dof.map_or_else(String::new, |d| d.to_string())
-        );
-    }
-    write_file(&args.out.join("torus.csv"), csv.as_bytes())?;
+    write_file(&args.out.join("torus.json"), serde_json::to_string_pretty(&printed)?.as_bytes())?;
+    write_file(&args.out.join("torus.csv"), vrm_eval::torus::csv(&report).as_bytes())?;
     if args.json {
-        return print_json(&report);
+        return print_json(&printed);
     }
     print_line(&format!("{}: {} nodes, k = {}, seed {}", report.scenario, report.samples, report.k, report.seed))?;
     print_line("metric         Spearman (workspace-induced)  Spearman (flat torus)  DOF")?;
@@ -227,286 +175,24 @@ pub fn run(ctx: &Context, args: &TorusArgs) -> anyhow::Result<()> {
     ))
 }
 
-/// Geodesic distances on the torus of a 2-link arm under the metric the images see: the
-/// root-mean-square workspace displacement of 8 points along each link, by Dijkstra on
-/// a `g × g` grid with 16 moves per cell.
-struct InducedTorus {
-    g: usize,
-    /// Per cell, the link points (x, y).
-    points: Vec<Vec<[f64; 2]>>,
-}
-
-impl InducedTorus {
-    fn new(sim: &Simulator, g: usize) -> Self {
-        let points = (0..g * g)
-            .into_par_iter()
-            .map(|c| {
-                let q = [Self::angle(g, c / g), Self::angle(g, c % g)];
-                let fk = sim.forward_kinematics(&q);
-                fk.windows(2)
-                    .flat_map(|w| {
-                        (1..=8).map(move |s| {
-                            let t = f64::from(s) / 8.0;
-                            [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])]
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
-        Self { g, points }
-    }
-
-    fn angle(g: usize, i: usize) -> f64 {
-        -std::f64::consts::PI + (i as f64 + 0.5) * std::f64::consts::TAU / g as f64
-    }
-
-    fn cell(&self, q: &[f64]) -> usize {
-        let c = |a: f64| {
-            let t = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU;
-            ((t * self.g as f64) as usize).min(self.g - 1)
-        };
-        c(q[0]) * self.g + c(q[1])
-    }
-
-    fn step(&self, a: usize, b: usize) -> f64 {
-        let (pa, pb) = (&self.points[a], &self.points[b]);
-        let ms: f64 = pa.iter().zip(pb).map(|(p, q)| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sum::<f64>()
-            / pa.len() as f64;
-        ms.sqrt()
-    }
-
-    /// Distances from `source` (a cell) to every cell.
-    fn from(&self, source: usize) -> Vec<f64> {
-        let g = self.g as i64;
-        let moves: Vec<(i64, i64)> = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]
-            .iter()
-            .flat_map(|&(a, b)| [(a, b), (-a, -b)])
-            .collect();
-        let mut dist = vec![f64::INFINITY; self.g * self.g];
-        let mut heap = BinaryHeap::new();
-        dist[source] = 0.0;
-        heap.push((std::cmp::Reverse(0u64), source));
-        while let Some((std::cmp::Reverse(bits), c)) = heap.pop() {
-            let d = f64::from_bits(bits);
-            if d > dist[c] {
-                continue;
-            }
-            let (ci, cj) = ((c / self.g) as i64, (c % self.g) as i64);
-            for &(di, dj) in &moves {
-                let n = ((ci + di).rem_euclid(g) * g + (cj + dj).rem_euclid(g)) as usize;
-                let nd = d + self.step(c, n);
-                if nd < dist[n] {
-                    dist[n] = nd;
-                    heap.push((std::cmp::Reverse(nd.to_bits()), n));
-                }
-            }
-        }
-        dist
-    }
-}
-
-/// `(induced, flat, pairs)`: Spearman of graph distances from `sources` evenly spaced
-/// nodes to every other reachable node, against both torus geodesics.
-fn correlations(roadmap: &Roadmap, geo: &InducedTorus, sources: usize) -> anyhow::Result<(f64, f64, usize)> {
-    let joints = node_joints(roadmap)?;
-    let n = roadmap.len();
-    let step = (n / sources).max(1);
-    let per_source: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..n)
-        .step_by(step)
-        .take(sources)
-        .collect::<Vec<_>>()
-        .into_par_iter()
-        .map(|s| {
-            let tree = dijkstra(roadmap.graph(), s, |_| true);
-            let field = geo.from(geo.cell(joints[s]));
-            let (mut graph, mut induced, mut flat) = (Vec::new(), Vec::new(), Vec::new());
-            for (t, d) in tree.dist.iter().enumerate() {
-                if t == s || !d.is_finite() {
-                    continue;
-                }
-                graph.push(*d);
-                induced.push(field[geo.cell(joints[t])]);
-                flat.push(
-                    joints[s].iter().zip(joints[t]).map(|(a, b)| circular_distance(*a, *b).powi(2)).sum::<f64>().sqrt(),
-                );
-            }
-            (graph, induced, flat)
-        })
-        .collect();
-    let (mut graph, mut induced, mut flat) = (Vec::new(), Vec::new(), Vec::new());
-    for (g, i, f) in per_source {
-        graph.extend(g);
-        induced.extend(i);
-        flat.extend(f);
-    }
-    let rho = |truth: &[f64]| {
-        spearman(&graph, truth).ok_or_else(|| anyhow::anyhow!("Spearman: fewer than two pairs or constant distances"))
-    };
-    Ok((rho(&induced)?, rho(&flat)?, graph.len()))
-}
-
-/// Isomap: graph geodesics between `count` evenly spaced nodes (Dijkstra on the whole
-/// graph), classical MDS to 3 dimensions by deterministic orthogonal iteration.
-/// Returns the nodes, their coordinates, and each component's share of the positive
-/// spectrum's energy.
-#[allow(clippy::type_complexity)]
-fn isomap(roadmap: &Roadmap, count: usize) -> anyhow::Result<(Vec<usize>, Vec<[f64; 3]>, [f64; 3])> {
-    let n = roadmap.len();
-    let m = count.min(n);
-    let nodes: Vec<usize> = (0..m).map(|i| i * n / m).collect();
-    let rows: Vec<Vec<f64>> = nodes
-        .par_iter()
-        .map(|&s| {
-            let tree = dijkstra(roadmap.graph(), s, |_| true);
-            nodes.iter().map(|&t| tree.dist[t]).collect()
-        })
-        .collect();
-    if let Some(bad) = rows.iter().position(|r| r.iter().any(|d| !d.is_finite())) {
-        anyhow::bail!("Isomap: the graph is not connected (node {} does not reach every embedded node)", nodes[bad]);
-    }
-    // B = -1/2 J D² J, symmetrised against rounding of the two directions.
-    let mut b = vec![0.0f64; m * m];
-    for i in 0..m {
-        for j in 0..m {
-            let d = 0.5 * (rows[i][j] + rows[j][i]);
-            b[i * m + j] = d * d;
-        }
-    }
-    let row_mean: Vec<f64> = (0..m).map(|i| b[i * m..(i + 1) * m].iter().sum::<f64>() / m as f64).collect();
-    let total = row_mean.iter().sum::<f64>() / m as f64;
-    for i in 0..m {
-        for j in 0..m {
-            b[i * m + j] = -0.5 * (b[i * m + j] - row_mean[i] - row_mean[j] + total);
-        }
-    }
-    // Orthogonal iteration on R vectors from a fixed start converges to the eigenvectors
-    // of largest |eigenvalue|; geodesic distances are not Euclidean, so some of those
-    // are negative. Rayleigh-Ritz on that subspace, then the 3 largest eigenvalues.
-    const R: usize = 8;
-    let r = R.min(m);
-    let mut v: Vec<Vec<f64>> =
-        (0..m).map(|i| (0..r).map(|c| (((i + 1) * (7919 + 104_729 * c)) % 1009) as f64 - 504.0).collect()).collect();
-    orthonormalise(&mut v, r);
-    let multiply = |v: &[Vec<f64>]| -> Vec<Vec<f64>> {
-        (0..m)
-            .into_par_iter()
-            .map(|i| {
-                let row = &b[i * m..(i + 1) * m];
-                let mut acc = vec![0.0; r];
-                for (x, vj) in row.iter().zip(v) {
-                    for c in 0..r {
-                        acc[c] += x * vj[c];
-                    }
-                }
-                acc
-            })
-            .collect()
-    };
-    for _ in 0..200 {
-        let mut w = multiply(&v);
-        orthonormalise(&mut w, r);
-        v = w;
-    }
-    let bv = multiply(&v);
-    let mut h = vec![0.0; r * r];
-    for a in 0..r {
-        for c in 0..r {
-            h[a * r + c] = v.iter().zip(&bv).map(|(x, y)| x[a] * y[c]).sum();
-        }
-    }
-    let eig = vrm_core::dimension::symmetric_eigen(&h, r).map_err(|e| anyhow::anyhow!("Isomap: {e}"))?;
-    // The positive spectrum's energy, for the shares: the trace counts negative values too.
-    let positive: f64 = eig.values.iter().filter(|&&x| x > 0.0).sum();
-    let mut coords = vec![[0.0f64; 3]; m];
-    let mut share = [0.0; 3];
-    for (d, item) in share.iter_mut().enumerate().take(3.min(r)) {
-        let lambda = eig.values[d].max(0.0);
-        *item = if positive > 0.0 { lambda / positive } else { 0.0 };
-        for (i, c) in coords.iter_mut().enumerate() {
-            let x: f64 = (0..r).map(|a| v[i][a] * eig.vectors[a * r + d]).sum();
-            c[d] = x * lambda.sqrt();
-        }
-    }
-    Ok((nodes, coords, share))
-}
-
-/// Gram-Schmidt on the first `r` columns of `v`.
-fn orthonormalise(v: &mut [Vec<f64>], r: usize) {
-    for c in 0..r {
-        for p in 0..c {
-            let dot: f64 = v.iter().map(|x| x[c] * x[p]).sum();
-            for x in v.iter_mut() {
-                x[c] -= dot * x[p];
-            }
-        }
-        let norm = v.iter().map(|x| x[c] * x[c]).sum::<f64>().sqrt();
-        if norm > 0.0 {
-            for x in v.iter_mut() {
-                x[c] /= norm;
-            }
-        }
-    }
-}
-
-/// A joint angle as a hue in [0, 1).
-fn angle_hue(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU
-}
-
-/// A fully saturated colour of hue `h` in [0, 1).
-fn hue_rgb(h: f64) -> [u8; 3] {
-    let x = h.rem_euclid(1.0) * 6.0;
-    let f = x - x.floor();
-    let (r, g, b) = match x as u32 {
-        0 => (1.0, f, 0.0),
-        1 => (1.0 - f, 1.0, 0.0),
-        2 => (0.0, 1.0, f),
-        3 => (0.0, 1.0 - f, 1.0),
-        4 => (f, 0.0, 1.0),
-        _ => (1.0, 0.0, 1.0 - f),
-    };
-    [(r * 230.0) as u8, (g * 230.0) as u8, (b * 230.0) as u8]
-}
-
-fn write_embedding(
-    args: &TorusArgs,
-    sim: &Simulator,
-    nodes: &[usize],
-    coords: &[[f64; 3]],
-    joints: &[&[f64]],
-) -> anyhow::Result<Vec<String>> {
+/// Writes the embedding as CSV, PLY and four scatter plots; returns the files.
+fn write_embedding(args: &TorusArgs, report: &Report, e: &Embedding) -> anyhow::Result<Vec<String>> {
     let mut out = Vec::new();
-    let mut csv = String::from("node,x,y,z,theta1,theta2\n");
-    for (&i, c) in nodes.iter().zip(coords) {
-        let _ = writeln!(csv, "{i},{:.6},{:.6},{:.6},{:.6},{:.6}", c[0], c[1], c[2], joints[i][0], joints[i][1]);
-    }
     let path = args.out.join("isomap.csv");
-    write_file(&path, csv.as_bytes())?;
+    write_file(&path, embedding_csv(e).as_bytes())?;
     out.push(path.display().to_string());
-    let mut ply = format!(
-        "ply\nformat ascii 1.0\ncomment vrm eval torus: Isomap of the {} roadmap ({}), coloured by joint 1\n\
-         element vertex {}\nproperty float x\nproperty float y\nproperty float z\n\
-         property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
-        sim.scenario().name,
-        args.isomap_metric,
-        nodes.len()
-    );
-    for (&i, c) in nodes.iter().zip(coords) {
-        let [r, g, b] = hue_rgb(angle_hue(joints[i][0]));
-        let _ = writeln!(ply, "{:.6} {:.6} {:.6} {r} {g} {b}", c[0], c[1], c[2]);
-    }
     let path = args.out.join("isomap.ply");
-    write_file(&path, ply.as_bytes())?;
+    write_file(&path, embedding_ply(report, e).as_bytes())?;
     out.push(path.display().to_string());
     for (j, name) in [(0usize, "theta1"), (1, "theta2")] {
-        let hue: Vec<f64> = nodes.iter().map(|&i| angle_hue(joints[i][j])).collect();
+        let hue: Vec<f64> = e.joints.iter().map(|q| angle_hue(q[j])).collect();
         for (a, b, axes) in [(0usize, 1usize, ("Isomap 1", "Isomap 2")), (0, 2, ("Isomap 1", "Isomap 3"))] {
-            let points: Vec<(f64, f64)> = coords.iter().map(|c| (c[a], c[b])).collect();
+            let points: Vec<(f64, f64)> = e.coords.iter().map(|c| (c[a], c[b])).collect();
             let path = args.out.join(format!("isomap_{}{}_{name}.png", a + 1, b + 1));
             scatter_plot(
                 &path,
                 (700, 650),
-                &format!("{} Isomap ({}), coloured by {name}", sim.scenario().name, args.isomap_metric),
+                &format!("{} Isomap ({}), coloured by {name}", report.scenario, args.isomap_metric),
                 axes,
                 &points,
                 &hue,

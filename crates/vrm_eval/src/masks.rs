@@ -3,22 +3,25 @@
 //! silhouette test would call colliding (the method's own limit).
 
 use vrm_core::preprocess::ProcessedFrameSet;
-use vrm_core::BitMask;
+use vrm_core::{BitMask, RgbImage};
 use vrm_sim::RenderedView;
 
 /// One camera's foreground against the true robot masks over a set of images.
 #[derive(Debug, serde::Serialize)]
 pub struct CameraMasks {
+    /// The camera.
     pub camera: String,
     /// Images compared.
     pub images: usize,
     /// Intersection over union of the foreground (resampled to the camera's resolution)
     /// and the true robot mask: mean and smallest over the images.
     pub iou_mean: f64,
+    /// See `iou_mean`.
     pub iou_min: f64,
     /// Pixels in the robot's cast shadow (true), summed over the images, and the fraction
     /// of them the foreground calls robot (`None` when the scene casts no shadow).
     pub shadow_pixels: u64,
+    /// See `shadow_pixels`.
     pub shadow_called_foreground: Option<f64>,
 }
 
@@ -50,7 +53,7 @@ pub fn compare(processed: &[ProcessedFrameSet], rendered: &[Vec<RenderedView>]) 
         .collect()
 }
 
-/// Colours of the mask pictures ([`write_pictures`]).
+/// Colours of the mask pictures ([`picture`]).
 const AGREED: [u8; 3] = [210, 210, 210];
 const SHADOW_CALLED_FOREGROUND: [u8; 3] = [240, 200, 0];
 const FALSE_FOREGROUND: [u8; 3] = [230, 40, 40];
@@ -62,7 +65,7 @@ const SHADOW: [u8; 3] = [70, 70, 70];
 /// blue where vrm misses it, red where vrm calls the background foreground, yellow where
 /// that background is the cast shadow, dark grey for the shadow vrm left out. `truth` is the
 /// true robot (or obstacle) mask, `shadow` the true cast shadow.
-pub fn picture(image: &vrm_core::RgbImage, mask: &BitMask, truth: &BitMask, shadow: &BitMask) -> (u32, u32, Vec<u8>) {
+pub fn picture(image: &vrm_core::RgbImage, mask: &BitMask, truth: &BitMask, shadow: &BitMask) -> RgbImage {
     let (w, h) = (image.width(), image.height());
     let fg = resample(mask, w, h);
     let scale = 320u32.div_ceil(w.max(1)).max(1);
@@ -87,34 +90,33 @@ pub fn picture(image: &vrm_core::RgbImage, mask: &BitMask, truth: &BitMask, shad
             }
         }
     }
-    (pw, ph, rgb)
+    // The buffer is `pw × ph × 3` by construction, so `from_raw` accepts it.
+    RgbImage::from_raw(pw, ph, rgb).unwrap_or_else(|_| RgbImage::new(pw, ph))
 }
 
-/// Writes [`picture`]s into `dir`: `query<i>_<camera>.png` for the first `count` query
-/// poses (the robot's mask) and `obstacles_<camera>.png` (the obstacle masks).
-pub fn write_pictures(
-    dir: &std::path::Path,
+/// [`picture`]s by file name: `query<i>_<camera>.png` for the first `count` query poses
+/// (the robot's mask) and `obstacles_<camera>.png` (the obstacle masks).
+pub fn pictures(
     count: usize,
     processed: &[ProcessedFrameSet],
     rendered: &[Vec<RenderedView>],
     obstacle_masks: &[BitMask],
     obstacles: &[RenderedView],
-) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
-    let write = |name: String, (w, h, rgb): (u32, u32, Vec<u8>)| super::plot::write_png(&dir.join(name), (w, h), &rgb);
+) -> Vec<(String, RgbImage)> {
+    let mut out = Vec::new();
     for (i, (p, views)) in processed.iter().zip(rendered).take(count).enumerate() {
         for (pv, rv) in p.views.iter().zip(views) {
-            write(
+            out.push((
                 format!("query{i}_{}.png", rv.camera),
                 picture(&rv.image, &pv.mask, &rv.robot_mask, &rv.shadow_mask),
-            )?;
+            ));
         }
     }
     for (m, t) in obstacle_masks.iter().zip(obstacles) {
         let no_shadow = BitMask::new(t.image.width(), t.image.height());
-        write(format!("obstacles_{}.png", t.camera), picture(&t.image, m, &t.obstacle_mask, &no_shadow))?;
+        out.push((format!("obstacles_{}.png", t.camera), picture(&t.image, m, &t.obstacle_mask, &no_shadow)));
     }
-    Ok(())
+    out
 }
 
 /// Whether the true robot silhouettes overlap the true obstacles in every view: what a

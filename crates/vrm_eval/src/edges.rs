@@ -1,22 +1,21 @@
 //! The paper's edge experiment (its §VI): a roadmap of simulated images, the scenario's
 //! obstacles applied (colliding nodes pruned by mask overlap), then every edge between
 //! free nodes judged by each local planner and by the gold standard (joint-space
-//! interpolation at 1° on the true geometry). Shared by `vrm eval table3` and
-//! `vrm eval density`.
+//! interpolation at 1° on the true geometry). Shared by [`table3`](crate::table3) and
+//! [`density`](crate::density).
 
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
 use vrm_core::plan::{validator_by_name, Jnst, JointLimitGuard, MotionValidator, SweepOptions, ViewVeto, VisualItp};
-use vrm_core::roadmap::{BuildOptions, Roadmap};
+use vrm_core::roadmap::BuildOptions;
 use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions, SweepSettings};
-use vrm_sim::{JointKind, Simulator};
+use vrm_sim::Simulator;
 
-use super::{Gold, GOLD_STEP};
-use crate::cmd::simulated;
+use crate::gold::{fraction, limited_joints, node_joints, Gold, GOLD_STEP};
+use crate::{source, EvalError, Progress};
 
 /// The local planners the experiment knows: the paper's four, visual ITP, jseg, the gold
 /// standard, and visual ITP with its other vetoes across views ([`ViewVeto`]), to
@@ -27,10 +26,12 @@ pub const PLANNERS: [&str; 9] =
     ["none", "lts", "itp", "jnst", "vitp", "jseg", "vitp-each-view", "vitp-veto-all", "gold"];
 
 /// Checks local planner names.
-pub fn check_planners(names: &[String]) -> anyhow::Result<()> {
-    anyhow::ensure!(!names.is_empty(), "no local planner given");
+pub fn check_planners(names: &[String]) -> Result<(), EvalError> {
+    crate::error::ensure(!names.is_empty(), "local_planners", "no local planner given")?;
     for name in names {
-        anyhow::ensure!(PLANNERS.contains(&name.as_str()), "unknown local planner {name:?} ({})", PLANNERS.join(", "));
+        if !PLANNERS.contains(&name.as_str()) {
+            return Err(EvalError::UnknownPlanner { name: name.clone(), known: PLANNERS.join(", ") });
+        }
     }
     Ok(())
 }
@@ -87,20 +88,12 @@ impl GraphTally {
     }
 }
 
-fn fraction(part: usize, whole: usize) -> f64 {
-    if whole == 0 {
-        0.0
-    } else {
-        part as f64 / whole as f64
-    }
-}
-
 /// Builds the roadmap of `samples` frames of `sim` (stream `seed`) under `metric`,
 /// applies the scenario's obstacles, and judges every edge between free nodes with each
 /// of `planners` and the gold standard.
 #[allow(clippy::too_many_arguments)]
 pub fn tally(
-    quiet: bool,
+    progress: &dyn Progress,
     sim: &Simulator,
     samples: usize,
     seed: u64,
@@ -108,31 +101,26 @@ pub fn tally(
     k: usize,
     planners: &[String],
     sweep: SweepSettings,
-) -> anyhow::Result<GraphTally> {
+) -> Result<GraphTally, EvalError> {
     let mut timings = BTreeMap::new();
     let started = Instant::now();
     let options = BuildOptions { metric, k, ..BuildOptions::default() };
-    let roadmap = simulated::roadmap(quiet, sim, samples, seed, options)
-        .with_context(|| format!("building the {metric} roadmap of {samples} frames"))?;
+    let roadmap = source::roadmap(progress, sim, samples, seed, options)?;
     timings.insert("roadmap".to_owned(), elapsed_ms(started));
 
     let started = Instant::now();
-    let limited_joints: Vec<String> =
-        sim.joints().iter().filter(|j| !matches!(j.kind, JointKind::Continuous)).map(|j| j.name.clone()).collect();
+    let limited_joints = limited_joints(sim);
     let service_options =
         ServiceOptions { sweep, limited_joints: limited_joints.clone(), k, ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, service_options)?;
-    let masks = state.obstacle_masks(&simulated::obstacle_scene(sim), "the scenario's obstacle images")?;
+    let masks = state.obstacle_masks(&source::obstacle_scene(sim), "the scenario's obstacle images")?;
     state.set_obstacle_masks(masks)?;
     timings.insert("obstacles".to_owned(), elapsed_ms(started));
     let roadmap = state.roadmap();
     let checker = state.checker();
-    let joints = |i: usize| roadmap.nodes()[i].joints.as_deref().context("a roadmap node without joints");
+    let joints = node_joints(roadmap)?;
 
-    let truth: Vec<bool> = (0..roadmap.len())
-        .into_par_iter()
-        .map(|i| joints(i).map(|q| sim.collides(q)))
-        .collect::<anyhow::Result<_>>()?;
+    let truth: Vec<bool> = joints.par_iter().map(|q| sim.collides(q)).collect();
     let missed = (0..roadmap.len()).filter(|&i| checker.is_free(i) && truth[i]).count();
     let candidates: Vec<(usize, usize)> = roadmap
         .graph()
@@ -142,10 +130,8 @@ pub fn tally(
         .collect();
 
     let started = Instant::now();
-    let gold: Vec<bool> = candidates
-        .par_iter()
-        .map(|&(u, v)| -> anyhow::Result<bool> { Ok(sim.edge_is_safe(joints(u)?, joints(v)?, GOLD_STEP)) })
-        .collect::<anyhow::Result<_>>()?;
+    let gold: Vec<bool> =
+        candidates.par_iter().map(|&(u, v)| sim.edge_is_safe(joints[u], joints[v], GOLD_STEP)).collect();
     timings.insert("gold_standard".to_owned(), elapsed_ms(started));
     let unsafe_candidates = gold.iter().filter(|&&safe| !safe).count();
 
@@ -189,26 +175,32 @@ fn judge(
     name: &str,
     limited: &[bool],
     edges: &[(usize, usize)],
-) -> anyhow::Result<Vec<bool>> {
+) -> Result<Vec<bool>, EvalError> {
     let roadmap = state.roadmap();
     let sweep: SweepOptions = state.sweep();
-    let image: Box<dyn MotionValidator + '_> = match name {
-        "gold" => Box::new(Gold { sim }),
-        // JNST's features once per node, not once per edge end.
-        "jnst" => Box::new(Jnst::precompute(roadmap, sweep.jnst_radius).context("JNST: Shi-Tomasi features")?),
-        // Visual ITP's link shapes likewise (and its veto across views, by name).
-        "vitp" | "vitp-each-view" | "vitp-veto-all" => {
-            let veto = match name {
-                "vitp-each-view" => ViewVeto::Off,
-                "vitp-veto-all" => ViewVeto::Unbounded,
-                _ => ViewVeto::default(),
-            };
-            Box::new(
-                VisualItp::for_sweep(&sweep).with_veto(veto).precompute(roadmap).context("visual ITP: link shapes")?,
-            )
-        }
-        other => validator_by_name(other, sweep).with_context(|| format!("unknown local planner {other:?}"))?,
-    };
+    let image: Box<dyn MotionValidator + '_> =
+        match name {
+            "gold" => Box::new(Gold { sim }),
+            // JNST's features once per node, not once per edge end.
+            "jnst" => Box::new(Jnst::precompute(roadmap, sweep.jnst_radius).map_err(|source| EvalError::Planner {
+                planner: name.into(),
+                edge: None,
+                source: Box::new(source),
+            })?),
+            // Visual ITP's link shapes likewise (and its veto across views, by name).
+            "vitp" | "vitp-each-view" | "vitp-veto-all" => {
+                let veto = match name {
+                    "vitp-each-view" => ViewVeto::Off,
+                    "vitp-veto-all" => ViewVeto::Unbounded,
+                    _ => ViewVeto::default(),
+                };
+                Box::new(VisualItp::for_sweep(&sweep).with_veto(veto).precompute(roadmap).map_err(|source| {
+                    EvalError::Planner { planner: name.into(), edge: None, source: Box::new(source) }
+                })?)
+            }
+            other => validator_by_name(other, sweep)
+                .ok_or_else(|| EvalError::UnknownPlanner { name: other.into(), known: PLANNERS.join(", ") })?,
+        };
     let guarded;
     let validator: &dyn MotionValidator = if name != "gold" && limited.iter().any(|&l| l) {
         guarded = JointLimitGuard::new(image.as_ref(), limited.to_vec());
@@ -220,19 +212,11 @@ fn judge(
     edges
         .par_iter()
         .map(|&(u, v)| {
-            validator
-                .is_safe(roadmap, obstacles, u, v)
-                .with_context(|| format!("local planner {name}: edge ({u}, {v})"))
+            validator.is_safe(roadmap, obstacles, u, v).map_err(|source| EvalError::Planner {
+                planner: name.into(),
+                edge: Some((u, v)),
+                source: Box::new(source),
+            })
         })
-        .collect()
-}
-
-/// The roadmap's nodes' joints, for experiments that need them all.
-pub fn node_joints(roadmap: &Roadmap) -> anyhow::Result<Vec<&[f64]>> {
-    roadmap
-        .nodes()
-        .iter()
-        .enumerate()
-        .map(|(i, n)| n.joints.as_deref().with_context(|| format!("roadmap node {i} has no joints")))
         .collect()
 }

@@ -1,10 +1,9 @@
-//! The simulator as a pipeline source, for the commands that measure the method
-//! (`vrm eval`, `vrm bench plan`): roadmaps and obstacle scenes made in memory by the
-//! same flow as `vrm simulate --background --obstacles` followed by
-//! `vrm build --background` and `vrm plan --obstacles`, without the files.
+//! The simulator as a pipeline source, for what measures the method (`vrm eval`,
+//! `vrm bench plan`): roadmaps and obstacle scenes made in memory by the same flow as
+//! `vrm simulate --background --obstacles` followed by `vrm build --background` and
+//! `vrm plan --obstacles`, without the files.
 
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
 use vrm_core::preprocess::{BackgroundModel, BackgroundSet, PreprocessConfig, ShadowParams};
 use vrm_core::roadmap::{BuildOptions, Roadmap};
@@ -12,12 +11,11 @@ use vrm_core::{FrameSet, RgbImage, View};
 use vrm_mcap::decode::{decode_compressed_scaled, JpegTarget};
 use vrm_mcap::writer::encode_jpeg;
 use vrm_pipeline::{
-    build_roadmap, link_colors, Background, BuildConfig, FrameSetSource, Observers, SourceError, SourceInfo,
-    SourceProgress, BATCH,
+    build_roadmap, link_colors, Background, BuildConfig, FrameSetSource, SourceError, SourceInfo, SourceProgress, BATCH,
 };
 use vrm_sim::Simulator;
 
-use crate::progress::ProgressObserver;
+use crate::{EvalError, Progress};
 
 /// How the simulated cameras' images reach the pipeline.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -36,27 +34,28 @@ pub enum Codec {
 
 impl Codec {
     /// `image` as the pipeline receives it from a camera named `camera`.
-    pub fn image(self, camera: &str, image: RgbImage) -> anyhow::Result<RgbImage> {
+    pub fn image(self, camera: &str, image: RgbImage) -> Result<RgbImage, EvalError> {
         Ok(self.image_and_quality(camera, image)?.0)
     }
 
     /// [`image`](Self::image), and the JPEG quality the decoder estimates from the encoded
     /// image's tables (as a recording's reader does); `None` when rendered.
-    pub fn image_and_quality(self, camera: &str, image: RgbImage) -> anyhow::Result<(RgbImage, Option<u8>)> {
+    pub fn image_and_quality(self, camera: &str, image: RgbImage) -> Result<(RgbImage, Option<u8>), EvalError> {
         match self {
             Codec::Rendered => Ok((image, None)),
             Codec::Jpeg { quality } => {
-                let bytes = encode_jpeg(&image, quality).map_err(|e| anyhow::anyhow!("camera {camera}: {e}"))?;
+                let bytes = encode_jpeg(&image, quality)
+                    .map_err(|source| EvalError::Encode { camera: camera.to_owned(), source })?;
                 let target = JpegTarget { working_size: PreprocessConfig::default().working_size(), oversampling: 1 };
                 let decoded = decode_compressed_scaled("jpeg", &bytes, Some(target))
-                    .map_err(|e| anyhow::anyhow!("camera {camera}: decoding its JPEG: {e}"))?;
+                    .map_err(|source| EvalError::Decode { camera: camera.to_owned(), source })?;
                 Ok((decoded.image, decoded.jpeg_quality))
             }
         }
     }
 
     /// Every view of `frame_set` through [`image`](Self::image).
-    pub fn frame_set(self, frame_set: FrameSet) -> anyhow::Result<FrameSet> {
+    pub fn frame_set(self, frame_set: FrameSet) -> Result<FrameSet, EvalError> {
         self.frame_set_and_quality(frame_set, &mut BTreeMap::new())
     }
 
@@ -66,7 +65,7 @@ impl Codec {
         self,
         mut frame_set: FrameSet,
         quality: &mut BTreeMap<String, u8>,
-    ) -> anyhow::Result<FrameSet> {
+    ) -> Result<FrameSet, EvalError> {
         for view in &mut frame_set.views {
             let image = std::mem::replace(&mut view.image, RgbImage::new(0, 0));
             let (image, q) = self.image_and_quality(&view.camera, image)?;
@@ -141,7 +140,7 @@ impl FrameSetSource for SimSource<'_> {
         Some(
             self.codec
                 .frame_set_and_quality(frame_set, &mut self.jpeg_quality)
-                .map_err(|e| SourceError::new(self.info.name.clone(), format!("frame set {}: {e:#}", frame.index))),
+                .map_err(|e| SourceError::new(format!("{}, frame set {}", self.info.name, frame.index), e)),
         )
     }
 
@@ -161,40 +160,41 @@ impl FrameSetSource for SimSource<'_> {
 }
 
 /// The roadmap of `samples` simulated frame sets (stream `seed`), with the simulator's
-/// empty scene as the background and its robot colours declared.
+/// empty scene as the background and its robot colours declared; the build's progress to
+/// `progress`.
 pub fn roadmap(
-    quiet: bool,
+    progress: &dyn Progress,
     sim: &Simulator,
     samples: usize,
     seed: u64,
     options: BuildOptions,
-) -> anyhow::Result<Roadmap> {
-    roadmap_through(quiet, sim, samples, seed, options, Codec::Rendered, ShadowParams::default())
+) -> Result<Roadmap, EvalError> {
+    roadmap_through(progress, sim, samples, seed, options, Codec::Rendered, ShadowParams::default())
 }
 
 /// [`roadmap`], every image (frames and background) through `codec`, the foreground's
 /// shadow test set to `shadow`.
 pub fn roadmap_through(
-    quiet: bool,
+    progress: &dyn Progress,
     sim: &Simulator,
     samples: usize,
     seed: u64,
     options: BuildOptions,
     codec: Codec,
     shadow: ShadowParams,
-) -> anyhow::Result<Roadmap> {
+) -> Result<Roadmap, EvalError> {
     let mut source = SimSource::new(sim, samples, seed).with_codec(codec);
     let mut preprocess = PreprocessConfig { links: source.info().link_colors.clone(), ..PreprocessConfig::default() };
     preprocess.foreground.shadow = shadow;
     let config = BuildConfig { options, preprocess };
     let background =
         Background::Models { models: backgrounds(sim, codec)?, description: "simulated empty scene".into() };
-    let observers = Observers::new().with(Arc::new(ProgressObserver::new(quiet, None, Some(samples as u64))));
+    let observers = progress.build(samples as u64);
     Ok(build_roadmap(&mut source, background, &config, &observers)?.roadmap)
 }
 
 /// The background model of every camera: its image of the empty scene, through `codec`.
-pub fn backgrounds(sim: &Simulator, codec: Codec) -> anyhow::Result<BackgroundSet> {
+pub fn backgrounds(sim: &Simulator, codec: Codec) -> Result<BackgroundSet, EvalError> {
     let mut set = BackgroundSet::new();
     for view in sim.render_background() {
         let image = codec.image(&view.camera, view.image)?;

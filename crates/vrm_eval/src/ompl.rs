@@ -12,12 +12,8 @@
 //! `path nodes INTEGER`. `vrm eval plan` has no per-run time limit: the log says 0.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
-use vrm_core::plan::PlanStatus;
-use vrm_sim::Simulator;
-
-use super::{PlanArgs, PlannerReport};
+use vrm_core::plan::{PlanStatus, Validation};
 
 /// OMPL's `ompl::base::PlannerStatus` names, in its enum order (the `status` values).
 pub const OMPL_STATUS: [&str; 10] = [
@@ -48,12 +44,19 @@ pub fn ompl_status(status: PlanStatus) -> usize {
 
 /// One run (one start/goal pair with one local planner).
 pub struct Run {
+    /// Planning time, seconds.
     pub time_s: f64,
+    /// How the plan ended.
     pub status: PlanStatus,
+    /// The path's length in joint space, radians.
     pub joint_length: f64,
+    /// Every node and edge free by the gold standard.
     pub correct: bool,
+    /// Roadmap edges validated.
     pub edges_validated: usize,
+    /// The reference planner joins the pair.
     pub solvable: bool,
+    /// Nodes on the path.
     pub path_nodes: usize,
 }
 
@@ -63,11 +66,17 @@ pub struct Experiment<'a> {
     pub name: String,
     /// Free text: what was run.
     pub setup: String,
+    /// The random seed.
     pub seed: u64,
+    /// Roadmap nodes asked for.
     pub samples: usize,
+    /// The roadmap's metric.
     pub metric: &'a str,
+    /// Neighbours per node.
     pub k: usize,
+    /// Roadmap nodes built.
     pub graph_states: usize,
+    /// Time spent on all runs, seconds.
     pub total_time_s: f64,
     /// `(local planner, runs)`.
     pub planners: Vec<(String, Vec<Run>)>,
@@ -138,30 +147,13 @@ pub fn log_text(e: &Experiment<'_>) -> String {
     s
 }
 
-/// Writes the log to `path`.
-pub fn write(path: &Path, e: &Experiment<'_>) -> anyhow::Result<()> {
-    super::table3::write_file(path, log_text(e).as_bytes())
-}
-
-/// The joint-space length of the step `a` → `b` as the robot moves it (shortest way
-/// round for fully rotating joints, straight for limited ones): the L2 norm of the
-/// joints' travels.
-pub fn joint_step(sim: &Simulator, a: &[f64], b: &[f64]) -> f64 {
-    sim.joints().iter().zip(a.iter().zip(b)).map(|(j, (x, y))| j.kind.travel(*x, *y).powi(2)).sum::<f64>().sqrt()
-}
-
-/// Writes `vrm eval plan`'s runs as an OMPL benchmark log.
-/// Beside the log, `<FILE>.pairs.json` holds the pairs' true start and goal joints and
-/// the scenario, for a model-based planner to be run on the same queries
-/// (`python/ompl_compare.py`).
-pub fn write_plan_log(
-    path: &Path,
-    args: &PlanArgs,
-    sim: &Simulator,
-    nodes: usize,
-    poses: &[Vec<f64>],
-    planners: &[PlannerReport],
-) -> anyhow::Result<()> {
+/// `vrm eval plan`'s runs as an OMPL benchmark log, and beside it the pairs' true start
+/// and goal joints and the scenario (the `<FILE>.pairs.json` the CLI writes next to the
+/// log), for a model-based planner to be run on the same queries (`python/ompl_compare.py`).
+pub fn plan_log(options: &crate::plan::Options, evaluation: &crate::plan::Evaluation) -> (String, serde_json::Value) {
+    let sim = &evaluation.sim;
+    let planners = &evaluation.report.planners;
+    let nodes = evaluation.state.roadmap().len();
     let scenario = sim.scenario().name.as_str();
     let total_ms: f64 = planners.iter().flat_map(|p| p.pairs.iter().map(|o| o.plan_ms)).sum();
     let experiment = Experiment {
@@ -171,17 +163,17 @@ pub fn write_plan_log(
              {nodes} simulated images, start and goal given as images; solution length in joint space (radians); \
              correct solution = every node and edge free by the gold standard (joint interpolation at 1 degree); \
              no time limit per run (0).",
-            args.samples,
-            args.pairs,
-            args.seed,
-            args.metric,
-            args.k,
-            if args.eager { " --eager" } else { "" },
+            options.samples,
+            options.pairs,
+            options.seed,
+            options.metric,
+            options.k,
+            if options.validation == Validation::Eager { " --eager" } else { "" },
         ),
-        seed: args.seed,
-        samples: args.samples,
-        metric: args.metric.name(),
-        k: args.k,
+        seed: options.seed,
+        samples: options.samples,
+        metric: options.metric.name(),
+        k: options.k,
         graph_states: nodes,
         total_time_s: total_ms / 1e3,
         planners: planners
@@ -204,19 +196,16 @@ pub fn write_plan_log(
             })
             .collect(),
     };
-    write(path, &experiment)?;
     let pairs = serde_json::json!({
-        "scenario": args.scenario,
+        "scenario": options.scenario_given,
         "scenario_name": scenario,
         "joint_names": sim.joint_names(),
-        "seed": args.seed,
-        "gold_step_rad": super::GOLD_STEP,
-        "pairs": poses.chunks(2).map(|p| serde_json::json!({"start": p.first(), "goal": p.get(1)})).collect::<Vec<_>>(),
+        "seed": options.seed,
+        "gold_step_rad": crate::GOLD_STEP,
+        "pairs": evaluation.poses.chunks(2).map(|p| serde_json::json!({"start": p.first(), "goal": p.get(1)})).collect::<Vec<_>>(),
         "solvable": planners.first().map(|p| p.pairs.iter().map(|o| o.solvable).collect::<Vec<_>>()),
     });
-    let mut sidecar = path.as_os_str().to_owned();
-    sidecar.push(".pairs.json");
-    super::table3::write_file(Path::new(&sidecar), serde_json::to_string_pretty(&pairs)?.as_bytes())
+    (log_text(&experiment), pairs)
 }
 
 fn hostname() -> String {
