@@ -31,7 +31,7 @@ pub struct Options {
     pub k: usize,
     /// The metrics.
     pub metrics: Vec<Metric>,
-    /// The local planners, of [`PLANNERS`](crate::edges::PLANNERS).
+    /// The local planners, of [`planner_names`](crate::edges::planner_names).
     pub local_planners: Vec<String>,
     /// The local planners' sweep.
     pub sweep: SweepSettings,

@@ -9,7 +9,9 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use vrm_core::features::Metric;
-use vrm_core::plan::{validator_by_name, Jnst, JointLimitGuard, MotionValidator, SweepOptions, ViewVeto, VisualItp};
+use vrm_core::plan::{
+    validator_by_name, Jnst, JointLimitGuard, MotionValidator, SweepOptions, ViewVeto, VisualItp, VALIDATOR_NAMES,
+};
 use vrm_core::roadmap::BuildOptions;
 use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions, SweepSettings};
 use vrm_sim::Simulator;
@@ -17,20 +19,35 @@ use vrm_sim::Simulator;
 use crate::gold::{fraction, limited_joints, node_joints, Gold, GOLD_STEP};
 use crate::{source, EvalError, Progress};
 
-/// The local planners the experiment knows: the paper's four, visual ITP, jseg, the gold
-/// standard, and visual ITP with its other vetoes across views ([`ViewVeto`]), to
-/// measure the veto: `vitp-each-view` (none: a link one view cannot bound makes only
-/// that view's sweep the whole image) and `vitp-veto-all` (any link any view cannot
-/// bound makes every view's sweep the whole image).
-pub const PLANNERS: [&str; 9] =
-    ["none", "lts", "itp", "jnst", "vitp", "jseg", "vitp-each-view", "vitp-veto-all", "gold"];
+/// The local planners the edge experiment knows beyond the registry's
+/// ([`LOCAL_PLANNERS`](vrm_core::plan::LOCAL_PLANNERS)), with what each checks: visual ITP
+/// with its other vetoes across views ([`ViewVeto`]), to measure the veto, and the gold
+/// standard.
+pub const VARIANTS: [(&str, &str); 3] = [
+    (
+        "vitp-each-view",
+        "visual ITP without the veto across views: a link one view cannot bound makes only that view's sweep \
+         the whole image",
+    ),
+    (
+        "vitp-veto-all",
+        "visual ITP vetoing for any reason: any link any view cannot bound makes every view's sweep the whole image",
+    ),
+    (crate::gold::GOLD, crate::gold::GOLD_SUMMARY),
+];
+
+/// Every local planner the edge experiment knows: the registry's, then [`VARIANTS`].
+pub fn planner_names() -> Vec<&'static str> {
+    VALIDATOR_NAMES.iter().copied().chain(VARIANTS.iter().map(|(name, _)| *name)).collect()
+}
 
 /// Checks local planner names.
 pub fn check_planners(names: &[String]) -> Result<(), EvalError> {
     crate::error::ensure(!names.is_empty(), "local_planners", "no local planner given")?;
+    let known = planner_names();
     for name in names {
-        if !PLANNERS.contains(&name.as_str()) {
-            return Err(EvalError::UnknownPlanner { name: name.clone(), known: PLANNERS.join(", ") });
+        if !known.contains(&name.as_str()) {
+            return Err(EvalError::UnknownPlanner { name: name.clone(), known: known.join(", ") });
         }
     }
     Ok(())
@@ -180,7 +197,7 @@ fn judge(
     let sweep: SweepOptions = state.sweep();
     let image: Box<dyn MotionValidator + '_> =
         match name {
-            "gold" => Box::new(Gold { sim }),
+            crate::gold::GOLD => Box::new(Gold { sim }),
             // JNST's features once per node, not once per edge end.
             "jnst" => Box::new(Jnst::precompute(roadmap, sweep.jnst_radius).map_err(|source| EvalError::Planner {
                 planner: name.into(),
@@ -199,10 +216,10 @@ fn judge(
                 })?)
             }
             other => validator_by_name(other, sweep)
-                .ok_or_else(|| EvalError::UnknownPlanner { name: other.into(), known: PLANNERS.join(", ") })?,
+                .ok_or_else(|| EvalError::UnknownPlanner { name: other.into(), known: planner_names().join(", ") })?,
         };
     let guarded;
-    let validator: &dyn MotionValidator = if name != "gold" && limited.iter().any(|&l| l) {
+    let validator: &dyn MotionValidator = if name != crate::gold::GOLD && limited.iter().any(|&l| l) {
         guarded = JointLimitGuard::new(image.as_ref(), limited.to_vec());
         &guarded
     } else {

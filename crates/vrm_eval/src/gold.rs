@@ -8,6 +8,13 @@ use vrm_sim::{JointKind, Simulator};
 
 use crate::EvalError;
 
+/// The gold standard's name as a local planner.
+pub const GOLD: &str = "gold";
+
+/// What the gold standard checks, for help texts.
+pub const GOLD_SUMMARY: &str =
+    "the gold standard on the nodes' recorded joints: joint-space interpolation at 1° on the true geometry";
+
 /// The gold-standard step, radians (the paper's 1°).
 pub const GOLD_STEP: f64 = 0.017_453_292_519_943_295;
 
@@ -21,17 +28,17 @@ pub struct Gold<'a> {
 
 impl MotionValidator for Gold<'_> {
     fn name(&self) -> &str {
-        "gold"
+        GOLD
     }
 
     fn swept(&self, _roadmap: &Roadmap, _u: usize, _v: usize, _out: &mut [BitMask]) -> Result<(), PlanError> {
-        Err(PlanError::NoSweptImage { validator: "gold".into() })
+        Err(PlanError::NoSweptImage { validator: GOLD.into() })
     }
 
     fn is_safe(&self, roadmap: &Roadmap, _obstacles: &ObstacleSet, u: usize, v: usize) -> Result<bool, PlanError> {
         check_node(roadmap, u)?;
         check_node(roadmap, v)?;
-        let missing = PlanError::Missing { validator: "gold", what: "joint states" };
+        let missing = PlanError::Missing { validator: GOLD, what: "joint states" };
         match (&roadmap.nodes()[u].joints, &roadmap.nodes()[v].joints) {
             (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
             _ => Err(missing),

@@ -26,8 +26,13 @@ use vrm_pipeline::{elapsed_ms, PlanState, ServiceOptions, SweepSettings};
 use vrm_sim::{JointGrid, RenderedView, Scenario, Scene, SimFrame, Simulator};
 
 use crate::error::ensure;
-use crate::gold::{fraction, free_poses, joint_step, limited_joints, Gold, GOLD_STEP};
+use crate::gold::{fraction, free_poses, joint_step, limited_joints, Gold, GOLD, GOLD_STEP, GOLD_SUMMARY};
 use crate::{masks, source, Codec, EvalError, Progress};
+
+/// The names [`Options::local_planners`] takes beyond the registry's
+/// ([`LOCAL_PLANNERS`](vrm_core::plan::LOCAL_PLANNERS)), with what each is.
+pub const EXTRA: [(&str, &str); 2] =
+    [(AUTO_VALIDATOR, "the one `vrm plan` picks on the roadmap, reported with its pick"), (GOLD, GOLD_SUMMARY)];
 
 /// What [`evaluate`] runs.
 #[derive(Clone, Debug)]
@@ -91,7 +96,7 @@ impl Options {
             seed: 1,
             metric: Metric::RpL2,
             k: 10,
-            local_planners: ["none", "lts", "itp", "jnst", "vitp", "gold"].map(String::from).to_vec(),
+            local_planners: ["none", "lts", "itp", "jnst", "vitp", GOLD].map(String::from).to_vec(),
             jpeg_quality: None,
             shadow_test: true,
             grid_deg: 3.0,
@@ -322,10 +327,11 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
     ensure(args.samples >= 2, "samples", "must be at least 2")?;
     ensure(args.ik_k > 0, "ik_k", "must be at least 1")?;
     for name in &args.local_planners {
-        if !(name == "gold" || name == AUTO_VALIDATOR || validator_by_name(name, SweepOptions::default()).is_some()) {
+        if !(name == GOLD || name == AUTO_VALIDATOR || validator_by_name(name, SweepOptions::default()).is_some()) {
+            let known = VALIDATOR_NAMES.iter().chain(EXTRA.iter().map(|(name, _)| name));
             return Err(EvalError::UnknownPlanner {
                 name: name.clone(),
-                known: format!("{}, auto, gold", VALIDATOR_NAMES.join(", ")),
+                known: known.copied().collect::<Vec<_>>().join(", "),
             });
         }
     }
@@ -499,7 +505,7 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
     let mut planners = Vec::new();
     for name in &args.local_planners {
         let resolved = if name == AUTO_VALIDATOR { safest_validator_name(roadmap) } else { name.as_str() };
-        let outcomes = if name == "gold" {
+        let outcomes = if name == GOLD {
             let gold = Gold { sim: &sim };
             judge.pairs(name, &state.planner(&gold, mode), &images)?
         } else {

@@ -30,7 +30,7 @@ pub struct Options {
     pub k: usize,
     /// The metrics (columns).
     pub metrics: Vec<Metric>,
-    /// The local planners (rows), of [`PLANNERS`](crate::edges::PLANNERS).
+    /// The local planners (rows), of [`planner_names`](crate::edges::planner_names).
     pub local_planners: Vec<String>,
     /// The local planners' sweep.
     pub sweep: SweepSettings,

@@ -8,7 +8,7 @@ use vrm_core::plan::Validation;
 use vrm_eval::plan::{Evaluation, Options, Report};
 use vrm_sim::Scenario;
 
-use crate::cmd::plan::SweepArgs;
+use crate::cmd::plan::{local_planner_help, local_planner_long_help, SweepArgs};
 use crate::cmd::Context;
 use crate::output::{print_json, print_line};
 use crate::progress::EvalProgress;
@@ -62,10 +62,13 @@ pub struct PlanArgs {
     /// Neighbours per node, and nodes the start and goal are attached to.
     #[arg(long, default_value_t = 10)]
     pub k: usize,
-    /// Local planners to compare: none, lts, itp, jnst, vitp, jseg, auto (the one `vrm
-    /// plan` picks, reported with its pick), and gold (the simulator's
-    /// gold standard on the nodes' recorded joints: the best the roadmap allows).
-    #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst,vitp,gold")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "none,lts,itp,jnst,vitp,gold",
+        help = local_planner_help("Local planners to compare", &vrm_eval::plan::EXTRA),
+        long_help = local_planner_long_help("Local planners to compare", &vrm_eval::plan::EXTRA)
+    )]
     pub local_planners: Vec<String>,
     /// The scene's look (as `vrm simulate --look`); default: the scenario's own.
     #[arg(long, value_enum)]

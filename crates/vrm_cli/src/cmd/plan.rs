@@ -42,11 +42,12 @@ pub struct Args {
     /// Which frame set of `--goal`.
     #[arg(long, default_value_t = 0)]
     pub goal_index: usize,
-    /// The local planner that checks edges: none, lts, itp, jnst, vitp, jseg, or auto: the
-    /// safest the roadmap supports (jseg when every node has joint states, else itp with
-    /// tracked points, else vitp with two or more link colours, else lts); the output says
-    /// which ran and why.
-    #[arg(long, default_value = "auto")]
+    #[arg(
+        long,
+        default_value = "auto",
+        help = local_planner_help("The local planner that checks edges", &[AUTO]),
+        long_help = local_planner_long_help("The local planner that checks edges", &[AUTO])
+    )]
     pub local_planner: String,
     /// Validate every edge first instead of only those on candidate paths.
     #[arg(long)]
@@ -123,6 +124,36 @@ impl SweepArgs {
     }
 }
 
+/// `auto` as the `--local-planner` options describe it.
+pub const AUTO: (&str, &str) = (
+    vrm_core::plan::AUTO_VALIDATOR,
+    "the safest the roadmap supports (jseg when every node has joint states, else itp with tracked points, else \
+     vitp with two or more link colours, else lts); the output says which ran and why",
+);
+
+/// The short help of a `--local-planner(s)` option: `lead`, then the names of the
+/// local-planner registry and of `extra`.
+pub fn local_planner_help(lead: &str, extra: &[(&str, &str)]) -> String {
+    let names: Vec<&str> =
+        vrm_core::plan::VALIDATOR_NAMES.iter().copied().chain(extra.iter().map(|(name, _)| *name)).collect();
+    format!("{lead}: {}", names.join(", "))
+}
+
+/// The long help of a `--local-planner(s)` option: `lead`, then each local planner of the
+/// registry with what it checks and what the roadmap must hold for it, then `extra`.
+pub fn local_planner_long_help(lead: &str, extra: &[(&str, &str)]) -> String {
+    let mut text = format!("{lead}:");
+    for p in &vrm_core::plan::LOCAL_PLANNERS {
+        text.push_str(&format!("\n  {:<15} {}", p.name, p.summary));
+        if let Some(needs) = p.needs {
+            text.push_str(&format!("; needs {needs}"));
+        }
+    }
+    for (name, summary) in extra {
+        text.push_str(&format!("\n  {name:<15} {summary}"));
+    }
+    text
+}
 /// Runs `vrm plan`.
 pub fn run(_ctx: &Context, args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.k > 0, "--k must be at least 1");

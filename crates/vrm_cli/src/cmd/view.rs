@@ -26,6 +26,9 @@ use crate::cmd::Context;
 use crate::output::print_line;
 use crate::progress::ProgressObserver;
 
+/// What `--local-planner` is for.
+const LEAD: &str = "The local planner that checks the edges of a planned path";
+
 /// Arguments of `vrm view`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -51,9 +54,12 @@ pub struct Args {
     /// A plan to show (the JSON `vrm plan --json` prints) instead of planning one.
     #[arg(long, conflicts_with_all = ["start", "goal"])]
     pub plan: Option<PathBuf>,
-    /// The local planner that checks the edges of a planned path: none, lts, itp, jnst,
-    /// vitp, jseg, or auto (the safest the roadmap supports, as `vrm plan`).
-    #[arg(long, default_value = "auto")]
+    #[arg(
+        long,
+        default_value = "auto",
+        help = crate::cmd::plan::local_planner_help(LEAD, &[crate::cmd::plan::AUTO]),
+        long_help = crate::cmd::plan::local_planner_long_help(LEAD, &[crate::cmd::plan::AUTO])
+    )]
     pub local_planner: String,
     /// Joints with limits (comma-separated, the roadmap's names): edges along which such a
     /// joint would turn more than half a turn are refused, as in `vrm plan`.

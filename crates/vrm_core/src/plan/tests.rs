@@ -247,12 +247,22 @@ fn lts_swept_mask_is_the_union_of_common_neighbours() {
     assert!(Lts.swept(&r, 2, 3, &mut [BitMask::new(9, 3)]).is_err());
     assert!(!edge_is_safe(&[BitMask::new(9, 3)], &ObstacleSet::empty(&r)));
     assert!(edge_is_safe(&[BitMask::new(10, 3)], &ObstacleSet::empty(&r)));
+}
+
+#[test]
+fn the_registry_makes_each_validator_under_its_own_name() {
     let names: Vec<String> = VALIDATOR_NAMES
         .iter()
         .filter_map(|n| validator_by_name(n, SweepOptions::default()).map(|v| v.name().to_string()))
         .collect();
     assert_eq!(names, ["none", "lts", "itp", "jnst", "vitp", "jseg"]);
+    assert_eq!(validator_names(), "none, lts, itp, jnst, vitp, jseg");
+    for entry in &LOCAL_PLANNERS {
+        assert_eq!(entry.validator(&SweepOptions::default()).name(), entry.name);
+        assert!(!entry.summary.is_empty());
+    }
     assert!(validator_by_name("gold", SweepOptions::default()).is_none());
+    assert!(validator_by_name(AUTO_VALIDATOR, SweepOptions::default()).is_none());
 }
 
 #[test]

@@ -12,7 +12,7 @@ use vrm_sim::Scenario;
 
 use super::plot::{line_plot, Series};
 use super::write_file;
-use crate::cmd::plan::SweepArgs;
+use crate::cmd::plan::{local_planner_help, local_planner_long_help, SweepArgs};
 use crate::cmd::Context;
 use crate::output::{print_json, print_line};
 use crate::progress::EvalProgress;
@@ -38,9 +38,13 @@ pub struct DensityArgs {
     /// The metrics.
     #[arg(long, value_delimiter = ',', default_value = "img-l2,rp-l2,joint,itp-l2,st-hausdorff")]
     pub metrics: Vec<Metric>,
-    /// The local planners: none, lts, itp, jnst, vitp, jseg, gold; and vitp-each-view (no veto
-    /// across views) or vitp-veto-all (a veto for every reason), to measure visual ITP's veto.
-    #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "none,lts,itp,jnst",
+        help = local_planner_help("The local planners", &vrm_eval::edges::VARIANTS),
+        long_help = local_planner_long_help("The local planners", &vrm_eval::edges::VARIANTS)
+    )]
     pub local_planners: Vec<String>,
     #[command(flatten)]
     pub sweep: SweepArgs,

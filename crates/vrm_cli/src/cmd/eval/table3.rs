@@ -9,7 +9,7 @@ use vrm_eval::table3::{csv, markdown, Options};
 use vrm_sim::Scenario;
 
 use super::write_file;
-use crate::cmd::plan::SweepArgs;
+use crate::cmd::plan::{local_planner_help, local_planner_long_help, SweepArgs};
 use crate::cmd::Context;
 use crate::output::{print_json, print_line};
 use crate::progress::EvalProgress;
@@ -32,9 +32,13 @@ pub struct Table3Args {
     /// The metrics (columns).
     #[arg(long, value_delimiter = ',', default_value = "img-l2,rp-l2,joint,itp-l2,st-hausdorff")]
     pub metrics: Vec<Metric>,
-    /// The local planners (rows): none, lts, itp, jnst, vitp, jseg, vitp-each-view, vitp-veto-all
-    /// (see `vrm eval density`), and `gold`, the gold standard itself (it leaves none).
-    #[arg(long, value_delimiter = ',', default_value = "none,lts,itp,jnst,gold")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "none,lts,itp,jnst,gold",
+        help = local_planner_help("The local planners (rows)", &vrm_eval::edges::VARIANTS),
+        long_help = local_planner_long_help("The local planners (rows)", &vrm_eval::edges::VARIANTS)
+    )]
     pub local_planners: Vec<String>,
     #[command(flatten)]
     pub sweep: SweepArgs,

@@ -26,7 +26,7 @@
 //!
 //! # Layout
 //!
-//! This module holds the trait, [`SweepOptions`], the registry [`validator_by_name`] and
+//! This module holds the trait, [`SweepOptions`], the registry [`LOCAL_PLANNERS`] and
 //! the swept buffers every image validator fills ([`with_swept_buffers`]: one mask per
 //! view, made once per thread and reused from edge to edge); one file per validator:
 //! `none.rs`, `lts.rs`, `itp.rs` (and [`robot_half_width`]), `jnst.rs`, `vitp.rs`, `closure.rs`
@@ -54,9 +54,10 @@
 //!      `pose ∪ node`, from `start_pose_swept`).
 //! 2. `mod <name>;` and `pub use <name>::<Type>;` below, and the type in the
 //!    `pub use local::{..}` of [`plan`](crate::plan).
-//! 3. Its name in [`validator_by_name`] (a parameter of its sweep goes in
-//!    [`SweepOptions`]), and in the list of names the test
-//!    `lts_swept_mask_is_the_union_of_common_neighbours` asserts.
+//! 3. Its entry in [`LOCAL_PLANNERS`] (name, summary, what the roadmap must hold, and its
+//!    constructor; a parameter of its sweep goes in [`SweepOptions`]): every front end's
+//!    help text and error, the service and the evaluation read the registry. Add the name
+//!    to the list the test `the_registry_makes_each_validator_under_its_own_name` asserts.
 //! 4. Its tests in `plan/tests.rs`, which has the roadmap helpers (`roadmap(masks,
 //!    features, k)`, `five_line()`, `line`, `pixel`, `rect`); an image validator also
 //!    goes in the validator list of `crates/vrm_core/tests/swept_allocations.rs`, which
@@ -193,23 +194,101 @@ impl Default for SweepOptions {
     }
 }
 
-/// The names [`validator_by_name`] knows, in the order help texts list them.
-pub const VALIDATOR_NAMES: [&str; 6] = ["none", "lts", "itp", "jnst", "vitp", "jseg"];
+/// One local planner of the registry ([`LOCAL_PLANNERS`]): its name, what it sweeps, what
+/// the roadmap must hold, and how it is made from the sweep's options.
+#[derive(Clone, Copy)]
+pub struct LocalPlannerEntry {
+    /// The name front ends and the plan output use (`lts`).
+    pub name: &'static str,
+    /// What it checks, in a phrase for help texts.
+    pub summary: &'static str,
+    /// What the roadmap must hold for it (`None`: any roadmap).
+    pub needs: Option<&'static str>,
+    make: fn(&SweepOptions) -> Box<dyn MotionValidator>,
+}
 
-/// The validators by name ([`VALIDATOR_NAMES`]); `None` for another name.
+impl LocalPlannerEntry {
+    /// The validator, with the parameters of `sweep` it reads.
+    #[must_use]
+    pub fn validator(&self, sweep: &SweepOptions) -> Box<dyn MotionValidator> {
+        (self.make)(sweep)
+    }
+}
+
+impl std::fmt::Debug for LocalPlannerEntry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LocalPlannerEntry")
+            .field("name", &self.name)
+            .field("needs", &self.needs)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Every local planner a front end can name, in the order help texts list them: the one
+/// registry that [`validator_by_name`], [`VALIDATOR_NAMES`], the CLI's help texts and
+/// errors, the service's errors and the evaluation's lists read.
+pub const LOCAL_PLANNERS: [LocalPlannerEntry; 6] = [
+    LocalPlannerEntry {
+        name: "none",
+        summary: "the endpoints only (no check along the edge)",
+        needs: None,
+        make: |_| Box::new(NoneValidator),
+    },
+    LocalPlannerEntry {
+        name: "lts",
+        summary: "the images of the nodes both ends share as neighbours (the paper's LTS)",
+        needs: None,
+        make: |_| Box::new(Lts),
+    },
+    LocalPlannerEntry {
+        name: "itp",
+        summary: "each link's tracked points swept between the ends (the paper's ITP)",
+        needs: Some("tracked points in every view"),
+        make: |sweep| Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) }),
+    },
+    LocalPlannerEntry {
+        name: "jnst",
+        summary: "each Shi-Tomasi feature joined to its nearest at the other end (the paper's JNST)",
+        needs: None,
+        make: |sweep| Box::new(Jnst::new(sweep.jnst_radius)),
+    },
+    LocalPlannerEntry {
+        name: "vitp",
+        summary: "each link segmented by colour swept between the ends (visual ITP)",
+        needs: Some("two or more link colours"),
+        make: |sweep| Box::new(VisualItp::for_sweep(sweep)),
+    },
+    LocalPlannerEntry {
+        name: "jseg",
+        summary: "the recorded images along the edge's segment in joint space",
+        needs: Some("joint states on every node"),
+        make: |sweep| {
+            Box::new(JointSegment::new(sweep.jseg_radius, JointSegment::STEP).with_end_factor(sweep.jseg_end_factor))
+        },
+    },
+];
+
+/// The names of [`LOCAL_PLANNERS`], in order.
+pub const VALIDATOR_NAMES: [&str; LOCAL_PLANNERS.len()] = {
+    let mut names = [""; LOCAL_PLANNERS.len()];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = LOCAL_PLANNERS[i].name;
+        i += 1;
+    }
+    names
+};
+
+/// The validators by name ([`LOCAL_PLANNERS`]); `None` for another name.
 #[must_use]
 pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn MotionValidator>> {
-    match name {
-        "none" => Some(Box::new(NoneValidator)),
-        "lts" => Some(Box::new(Lts)),
-        "itp" => Some(Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) })),
-        "jnst" => Some(Box::new(Jnst::new(sweep.jnst_radius))),
-        "vitp" => Some(Box::new(VisualItp::for_sweep(&sweep))),
-        "jseg" => Some(Box::new(
-            JointSegment::new(sweep.jseg_radius, JointSegment::STEP).with_end_factor(sweep.jseg_end_factor),
-        )),
-        _ => None,
-    }
+    LOCAL_PLANNERS.iter().find(|p| p.name == name).map(|p| p.validator(&sweep))
+}
+
+/// The registry's names joined for a help text or an error: `none, lts, itp, jnst, vitp, jseg`.
+#[must_use]
+pub fn validator_names() -> String {
+    VALIDATOR_NAMES.join(", ")
 }
 
 /// The name that asks for the safest local planner a roadmap supports
