@@ -191,14 +191,7 @@ fn embed_component(graph: &KnnGraph, nodes: &[usize], count: usize) -> Result<La
             delta[a * l + b] = d * d;
         }
     }
-    let mean: Vec<f64> = (0..l).map(|b| (0..l).map(|a| delta[a * l + b]).sum::<f64>() / l as f64).collect();
-    let total = mean.iter().sum::<f64>() / l as f64;
-    let mut gram = vec![0.0f64; l * l];
-    for a in 0..l {
-        for b in 0..l {
-            gram[a * l + b] = -0.5 * (delta[a * l + b] - mean[a] - mean[b] + total);
-        }
-    }
+    let DoubleCentred { gram, mean } = double_centre(&delta, l);
     let eig = symmetric_eigen(&gram, l)?;
     let mut eigenvalues = [0.0f64; 3];
     // Per axis: the pseudo-inverse row v_k / sqrt(λ_k), signed so that the landmark with
@@ -230,6 +223,32 @@ fn embed_component(graph: &KnnGraph, nodes: &[usize], count: usize) -> Result<La
         })
         .collect();
     Ok(Layout { coords, eigenvalues, landmarks: l })
+}
+
+/// Classical MDS's inner-product matrix of a symmetric `m × m` matrix of squared distances
+/// (row-major), and its column means.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DoubleCentred {
+    /// `B = -½ H Δ H` (`H` the centring matrix), row-major `m × m`: its eigenvectors of
+    /// largest eigenvalue, scaled by their roots, are the MDS coordinates.
+    pub gram: Vec<f64>,
+    /// The mean of each column of `Δ` (`δ_μ` of distance-based triangulation).
+    pub mean: Vec<f64>,
+}
+
+/// Double-centres the squared distances `squared` (`m × m`, row-major, symmetric): the
+/// step of classical MDS that both the landmark layout and a full Isomap take.
+#[must_use]
+pub fn double_centre(squared: &[f64], m: usize) -> DoubleCentred {
+    let mean: Vec<f64> = (0..m).map(|b| (0..m).map(|a| squared[a * m + b]).sum::<f64>() / m as f64).collect();
+    let total = mean.iter().sum::<f64>() / m as f64;
+    let mut gram = vec![0.0f64; m * m];
+    for a in 0..m {
+        for b in 0..m {
+            gram[a * m + b] = -0.5 * (squared[a * m + b] - mean[a] - mean[b] + total);
+        }
+    }
+    DoubleCentred { gram, mean }
 }
 
 /// How well a layout keeps the graph's neighbourhoods: over `samples` nodes at an even
@@ -286,6 +305,22 @@ mod tests {
         let dim = points[0].len();
         let data: Vec<f32> = points.iter().flatten().copied().collect();
         exact_l2(&FeatureMatrix::new(points.len(), dim, data).unwrap(), k, &ExactOptions::default()).unwrap()
+    }
+
+    /// Three points on a line at 0, 1 and 3: B = -½ H Δ H is the Gram matrix of the
+    /// centred points (-4/3, -1/3, 5/3), by hand.
+    #[test]
+    fn double_centring_gives_the_gram_matrix_of_the_centred_points() {
+        let x = [0.0f64, 1.0, 3.0];
+        let squared: Vec<f64> = (0..9).map(|k| (x[k / 3] - x[k % 3]).powi(2)).collect();
+        let DoubleCentred { gram, mean } = double_centre(&squared, 3);
+        let c = [-4.0 / 3.0, -1.0 / 3.0, 5.0 / 3.0];
+        for a in 0..3 {
+            for b in 0..3 {
+                assert!((gram[a * 3 + b] - c[a] * c[b]).abs() < 1e-12, "{a},{b}: {}", gram[a * 3 + b]);
+            }
+        }
+        assert!((mean[0] - 10.0 / 3.0).abs() < 1e-12 && (mean[2] - 13.0 / 3.0).abs() < 1e-12, "{mean:?}");
     }
 
     /// A flat grid in 3-D whose graph geodesics are (nearly) its Euclidean distances:

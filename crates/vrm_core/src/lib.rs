@@ -62,6 +62,7 @@ pub mod plan;
 pub mod preprocess;
 pub mod roadmap;
 pub mod search;
+pub mod union_find;
 
 pub use frame::{FrameSet, JointState, TrackedPoint, View};
 pub use image::RgbImage;

@@ -318,21 +318,15 @@ fn isomap(roadmap: &Roadmap, count: usize) -> Result<(Vec<usize>, Vec<[f64; 3]>,
             format!("Isomap: the graph is not connected (node {} does not reach every embedded node)", nodes[bad]),
         ));
     }
-    // B = -1/2 J D² J, symmetrised against rounding of the two directions.
-    let mut b = vec![0.0f64; m * m];
+    // B = -1/2 J D² J, D symmetrised against rounding of the two directions.
+    let mut squared = vec![0.0f64; m * m];
     for i in 0..m {
         for j in 0..m {
             let d = 0.5 * (rows[i][j] + rows[j][i]);
-            b[i * m + j] = d * d;
+            squared[i * m + j] = d * d;
         }
     }
-    let row_mean: Vec<f64> = (0..m).map(|i| b[i * m..(i + 1) * m].iter().sum::<f64>() / m as f64).collect();
-    let total = row_mean.iter().sum::<f64>() / m as f64;
-    for i in 0..m {
-        for j in 0..m {
-            b[i * m + j] = -0.5 * (b[i * m + j] - row_mean[i] - row_mean[j] + total);
-        }
-    }
+    let b = vrm_core::embed::double_centre(&squared, m).gram;
     // Orthogonal iteration on R vectors from a fixed start converges to the eigenvectors
     // of largest |eigenvalue|; geodesic distances are not Euclidean, so some of those
     // are negative. Rayleigh-Ritz on that subspace, then the 3 largest eigenvalues.

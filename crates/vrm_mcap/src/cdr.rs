@@ -6,6 +6,19 @@
 //! CDR, written; `00 00 00 00` big-endian is also read). Primitives are aligned to their size
 //! relative to the end of that header; strings are a `u32` length that counts the trailing
 //! NUL, then the bytes and the NUL; sequences are a `u32` count then the elements.
+//!
+//! # Why not a crate
+//!
+//! rerun's `re_cdr` (in the dependency tree through rerun) decodes the same messages with
+//! serde and borrows the pixels as this decoder does; `benches/cdr.rs` runs both on a
+//! 640×480 rgb8 `Image` and a 7-joint `JointState`, and the figures are in
+//! docs/performance.md ("CDR"): `re_cdr` is faster per message, and both take tens to
+//! hundreds of nanoseconds, next to the tenth of a millisecond and more that reading the
+//! image a message carries takes. It is not used because it needs Rust 1.92 where this crate
+//! promises the workspace's 1.89 (`scripts/msrv.sh`), and because a malformed message from a
+//! remote peer is reported here by field and byte offset ([`CdrError`]), which the service
+//! and the readers pass on, where serde's errors say "unexpected end of input". The three
+//! messages are a hundred lines; the choice is worth revisiting when the MSRV reaches 1.92.
 
 /// A CDR decoding failure: which field, at which byte offset of the message, and why.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

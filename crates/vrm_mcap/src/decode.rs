@@ -115,7 +115,7 @@ pub fn parse_image(kind: MessageKind, data: &[u8]) -> Result<ImageMessage<'_>, D
         }
         MessageKind::FoxgloveRawImageJson => {
             let m: JsonRawImage = serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
-            let pixels = base64_decode(&m.data).map_err(|e| err("data", e))?;
+            let pixels = base64_decode(&m.data).map_err(|e| err("data", format!("invalid base64: {e}")))?;
             Ok(ImageMessage {
                 stamp_ns: m.timestamp.map_or(Some(0), |t| t.to_ns()).ok_or_else(|| err("timestamp", "out of range"))?,
                 frame_id: m.frame_id,
@@ -132,7 +132,7 @@ pub fn parse_image(kind: MessageKind, data: &[u8]) -> Result<ImageMessage<'_>, D
         MessageKind::FoxgloveCompressedImageJson => {
             let m: JsonCompressedImage =
                 serde_json::from_slice(data).map_err(|e| err("message", format!("JSON: {e}")))?;
-            let bytes = base64_decode(&m.data).map_err(|e| err("data", e))?;
+            let bytes = base64_decode(&m.data).map_err(|e| err("data", format!("invalid base64: {e}")))?;
             Ok(ImageMessage {
                 stamp_ns: m.timestamp.map_or(Some(0), |t| t.to_ns()).ok_or_else(|| err("timestamp", "out of range"))?,
                 frame_id: m.frame_id,

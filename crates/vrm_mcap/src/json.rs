@@ -183,13 +183,13 @@ pub fn base64_encode(data: &[u8]) -> String {
 
 /// Decodes standard or URL-safe base64 (padding optional, ASCII whitespace — space, tab,
 /// CR, LF — ignored) with the `base64` crate. A text with `-` or `_` is read as URL-safe.
-pub fn base64_decode(s: &str) -> Result<Vec<u8>, String> {
+pub fn base64_decode(s: &str) -> Result<Vec<u8>, base64::DecodeError> {
     let space = |b: &u8| matches!(b, b' ' | b'\n' | b'\r' | b'\t');
     let bytes = s.as_bytes();
     let compact: Cow<'_, [u8]> =
         if bytes.iter().any(space) { bytes.iter().copied().filter(|b| !space(b)).collect() } else { bytes.into() };
     let engine = if compact.iter().any(|&b| b == b'-' || b == b'_') { &URL_SAFE_LENIENT } else { &STANDARD_LENIENT };
-    engine.decode(&compact).map_err(|e| format!("invalid base64: {e}"))
+    engine.decode(&compact)
 }
 
 #[cfg(test)]

@@ -5,7 +5,6 @@
 
 use std::collections::BTreeMap;
 
-use base64::Engine as _;
 use serde::{Deserialize, Serialize};
 use vrm_core::ik::JointsSource;
 use vrm_core::plan::PlanStatus;
@@ -276,26 +275,20 @@ impl PlanRequest {
     }
 }
 
-/// Base64 (standard alphabet, padded) for byte fields.
+/// Base64 for byte fields: written standard and padded, read as `vrm_mcap`'s JSON
+/// messages are (standard or URL-safe, padding optional, whitespace ignored).
 mod base64_bytes {
-    use base64::engine::general_purpose::STANDARD;
-    use base64::Engine as _;
     use serde::{Deserialize, Deserializer, Serializer};
+    use vrm_mcap::json::{base64_decode, base64_encode};
 
     pub fn serialize<S: Serializer>(bytes: &[u8], s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(&STANDARD.encode(bytes))
+        s.serialize_str(&base64_encode(bytes))
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
         let text = String::deserialize(d)?;
-        STANDARD.decode(text.as_bytes()).map_err(serde::de::Error::custom)
+        base64_decode(&text).map_err(serde::de::Error::custom)
     }
-}
-
-/// Encodes bytes as the wire's base64.
-#[must_use]
-pub fn encode_base64(bytes: &[u8]) -> String {
-    base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
 #[cfg(test)]

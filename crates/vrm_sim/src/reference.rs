@@ -88,7 +88,7 @@ impl<'a> JointGrid<'a> {
                 })
             })
             .collect();
-        let mut sets = UnionFind::new(total);
+        let mut sets = vrm_core::union_find::UnionFind::new(total);
         for (i, &bits) in joins.iter().enumerate() {
             for d in 0..grid.dims.len() {
                 if bits & (1 << d) != 0 {
@@ -235,38 +235,6 @@ impl<'a> JointGrid<'a> {
         let next = self.wrap_coord(d, coords[d] as i64 + 1)?;
         coords[d] = next;
         Some(self.index(&coords))
-    }
-}
-
-/// Disjoint sets with path halving and union by size.
-struct UnionFind {
-    parent: Vec<usize>,
-    size: Vec<u32>,
-}
-
-impl UnionFind {
-    fn new(n: usize) -> Self {
-        Self { parent: (0..n).collect(), size: vec![1; n] }
-    }
-
-    fn find(&mut self, mut i: usize) -> usize {
-        while self.parent[i] != i {
-            self.parent[i] = self.parent[self.parent[i]];
-            i = self.parent[i];
-        }
-        i
-    }
-
-    fn union(&mut self, a: usize, b: usize) {
-        let (mut a, mut b) = (self.find(a), self.find(b));
-        if a == b {
-            return;
-        }
-        if self.size[a] < self.size[b] {
-            std::mem::swap(&mut a, &mut b);
-        }
-        self.parent[b] = a;
-        self.size[a] += self.size[b];
     }
 }
 

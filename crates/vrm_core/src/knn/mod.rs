@@ -425,29 +425,17 @@ impl KnnGraph {
     #[must_use]
     pub fn connected_components(&self) -> Components {
         let n = self.n;
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(parent: &mut [u32], mut x: u32) -> u32 {
-            while parent[x as usize] != x {
-                let p = parent[x as usize];
-                parent[x as usize] = parent[p as usize];
-                x = p;
-            }
-            x
-        }
+        // A root is its component's smallest node, so labels follow node order.
+        let mut sets = crate::union_find::UnionFind::new(n);
         for i in 0..n {
             for &j in self.neighbors(i) {
-                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
-                if a != b {
-                    // The smaller root wins, so a root is its component's smallest node.
-                    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                    parent[hi as usize] = lo;
-                }
+                sets.union(i, j as usize);
             }
         }
         let mut labels = vec![u32::MAX; n];
         let mut count = 0usize;
         for i in 0..n {
-            let r = find(&mut parent, i as u32) as usize;
+            let r = sets.find(i);
             if labels[r] == u32::MAX {
                 labels[r] = count as u32;
                 count += 1;

@@ -49,6 +49,7 @@ use super::shadow::{self, RobotColors, ShadowParams, ShadowScratch};
 use super::PreprocessError;
 use crate::image::RgbImage;
 use crate::mask::BitMask;
+use crate::union_find::UnionFind;
 
 /// Colour distance used to compare a pixel with the background.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -404,7 +405,7 @@ struct Runs {
     runs: Vec<Run>,
     /// Index of the first run of each row, plus one past the last.
     row_start: Vec<u32>,
-    parent: Vec<u32>,
+    sets: UnionFind,
     /// Component size (valid at roots).
     size: Vec<u32>,
     /// Component touches the image border (valid at roots).
@@ -422,8 +423,7 @@ impl Runs {
         let wpr = w.div_ceil(64);
         self.collect(words, w, h, wpr, prune.pixels);
         let n = self.runs.len();
-        self.parent.clear();
-        self.parent.extend(0..n as u32);
+        self.sets.reset(n);
         self.size.clear();
         self.border.clear();
         for r in &self.runs {
@@ -449,7 +449,7 @@ impl Runs {
             }
         }
         for k in 0..n {
-            let root = self.find(k);
+            let root = self.sets.find(k);
             let small = (self.size[root] as usize) < prune.keep_at;
             if small && !(prune.keep_border_touching && self.border[root]) {
                 let r = self.runs[k];
@@ -500,26 +500,13 @@ impl Runs {
         self.row_start.push(self.runs.len() as u32);
     }
 
-    fn find(&mut self, mut k: usize) -> usize {
-        while self.parent[k] as usize != k {
-            let p = self.parent[k] as usize;
-            self.parent[k] = self.parent[p];
-            k = p;
-        }
-        k
-    }
-
     fn union(&mut self, a: usize, b: usize) {
-        let (ra, rb) = (self.find(a), self.find(b));
-        if ra == rb {
-            return;
+        // The smaller run index is the root (deterministic); its size and border flag
+        // take the absorbed set's.
+        if let Some((root, child)) = self.sets.union(a, b) {
+            self.size[root] += self.size[child];
+            self.border[root] |= self.border[child];
         }
-        // Attach the larger index to the smaller: deterministic and keeps trees shallow
-        // enough for the few hundred runs of a mask.
-        let (root, child) = if ra < rb { (ra, rb) } else { (rb, ra) };
-        self.parent[child] = root as u32;
-        self.size[root] += self.size[child];
-        self.border[root] |= self.border[child];
     }
 }
 
