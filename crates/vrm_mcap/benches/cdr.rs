@@ -109,16 +109,3 @@ fn joint_state_re_cdr(bencher: divan::Bencher) {
         re_cdr::from_bytes::<SerdeJointState<'_>, re_cdr::LittleEndian>(black_box(&msg[4..])).unwrap().0.position.len()
     });
 }
-
-/// Both decoders read the same fields from the same bytes.
-#[test]
-fn both_decoders_agree() {
-    let msg = image_message();
-    let ours = Image::decode(&msg).unwrap();
-    let theirs = re_cdr::from_bytes::<SerdeImage<'_>, re_cdr::LittleEndian>(&msg[4..]).unwrap().0;
-    assert_eq!(ours.data, theirs.data);
-    let msg = joint_message();
-    let ours = JointState::decode(&msg).unwrap();
-    let theirs = re_cdr::from_bytes::<SerdeJointState<'_>, re_cdr::LittleEndian>(&msg[4..]).unwrap().0;
-    assert_eq!(ours.position, theirs.position);
-}

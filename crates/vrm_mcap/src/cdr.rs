@@ -19,6 +19,7 @@
 //! remote peer is reported here by field and byte offset ([`CdrError`]), which the service
 //! and the readers pass on, where serde's errors say "unexpected end of input". The three
 //! messages are a hundred lines; the choice is worth revisiting when the MSRV reaches 1.92.
+//! `re_cdr` is the independent reader of the messages written here (`tests/cdr_peer.rs`).
 
 /// A CDR decoding failure: which field, at which byte offset of the message, and why.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

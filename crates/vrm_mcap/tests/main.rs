@@ -4,6 +4,7 @@
 
 mod common;
 
+mod cdr_peer;
 mod decoders;
 mod python_reader;
 mod rigs;
