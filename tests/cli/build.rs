@@ -217,7 +217,8 @@ fn save_and_load_give_the_same_roadmap_and_damage_is_reported() {
         assert_eq!(Roadmap::load(&again).unwrap(), first, "{metric}");
         let (a, b) = (std::fs::read(&out).unwrap(), std::fs::read(&again).unwrap());
         assert!(a == b, "{metric}: saving the loaded roadmap gives other bytes");
-        let in_memory = vrm_core::roadmap::file::encode(vrm_core::roadmap::FORMAT_VERSION, &first.to_sections());
+        let in_memory =
+            vrm_core::roadmap::file::encode(vrm_core::roadmap::FORMAT_VERSION, &first.to_sections().unwrap());
         assert!(in_memory == a, "{metric}: save() streams other bytes than to_sections() encodes");
     }
     let good = std::fs::read(dir.path().join("rp-l2.vrm")).unwrap();

@@ -1,5 +1,6 @@
 //! vrm's CDR messages read by an independent decoder: rerun's `re_cdr` (serde), on the
 //! messages vrm writes and on messages with row padding, empty sequences and big values.
+#![allow(clippy::unwrap_used)]
 
 use serde::Deserialize;
 use vrm_mcap::cdr::{CompressedImage, Header, Image, JointState, Time};

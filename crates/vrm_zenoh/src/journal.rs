@@ -63,6 +63,15 @@ pub enum JournalError {
         /// Why.
         reason: String,
     },
+    /// The checkpoint file is not a checkpoint's JSON, or one could not be written as JSON.
+    #[error("journal {path}: checkpoint JSON")]
+    CheckpointJson {
+        /// The file.
+        path: PathBuf,
+        /// serde_json's error.
+        #[source]
+        source: serde_json::Error,
+    },
 }
 
 /// Which journaled frame sets a roadmap file holds.
@@ -169,9 +178,9 @@ impl Journal {
     pub fn checkpoint(&self) -> Result<Option<Checkpoint>, JournalError> {
         let path = self.checkpoint_path();
         match std::fs::read(&path) {
-            Ok(bytes) => serde_json::from_slice(&bytes)
-                .map(Some)
-                .map_err(|e| JournalError::Checkpoint { path, reason: format!("not a checkpoint: {e}") }),
+            Ok(bytes) => {
+                serde_json::from_slice(&bytes).map(Some).map_err(|source| JournalError::CheckpointJson { path, source })
+            }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(io(&path, "reading")(e)),
         }
@@ -181,7 +190,7 @@ impl Journal {
     pub fn write_checkpoint(&self, checkpoint: &Checkpoint) -> Result<(), JournalError> {
         let path = self.checkpoint_path();
         let bytes = serde_json::to_vec_pretty(checkpoint)
-            .map_err(|e| JournalError::Checkpoint { path: path.clone(), reason: e.to_string() })?;
+            .map_err(|source| JournalError::CheckpointJson { path: path.clone(), source })?;
         write_atomic(&path, &bytes)
     }
 

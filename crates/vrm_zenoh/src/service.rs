@@ -853,11 +853,10 @@ impl Learner {
         let next =
             Checkpoint { current: CheckpointState { covered: self.seq, nodes }, previous: self.checkpoint.current };
         let file = config.file.clone();
-        let result = self
-            .journal
-            .write_checkpoint(&next)
-            .map_err(|e| e.to_string())
-            .and_then(|()| service.save(&file).map_err(|e| format!("saving {}: {e}", file.display())));
+        let result =
+            self.journal.write_checkpoint(&next).map_err(|e| with_causes(&e)).and_then(|()| {
+                service.save(&file).map_err(|e| format!("saving {}: {}", file.display(), with_causes(&e)))
+            });
         match result {
             Ok(()) => {
                 self.checkpoint = next;

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use rayon::prelude::*;
 use vrm_core::{FrameSet, JointState, RgbImage};
-use vrm_mcap::decode::{decode_joint_state, parse_image};
+use vrm_mcap::decode::{decode_joint_state, parse_image, DecodeError};
 use vrm_mcap::sync::{SyncOptions, Syncer};
 use vrm_mcap::MessageKind;
 use vrm_pipeline::{FrameSetSource, SourceError, SourceInfo, SourceProgress};
@@ -88,15 +88,15 @@ pub struct DecodedImage {
 }
 
 /// Decodes an image payload of `format`.
-pub fn decode_image(format: ImagePayloadFormat, payload: &[u8]) -> Result<DecodedImage, String> {
-    let msg = parse_image(format.message_kind(), payload).map_err(|e| e.to_string())?;
-    let image = msg.payload.to_rgb().map_err(|e| e.to_string())?;
+pub fn decode_image(format: ImagePayloadFormat, payload: &[u8]) -> Result<DecodedImage, DecodeError> {
+    let msg = parse_image(format.message_kind(), payload)?;
+    let image = msg.payload.to_rgb()?;
     Ok(DecodedImage { stamp_ns: msg.stamp_ns, image, jpeg_quality: msg.payload.jpeg_quality() })
 }
 
 /// Decodes a ROS 2 `sensor_msgs/msg/JointState` CDR payload: (stamp ns, joints).
-pub fn decode_joints(payload: &[u8]) -> Result<(i64, JointState), String> {
-    decode_joint_state(MessageKind::Ros2JointState, payload).map_err(|e| e.to_string())
+pub fn decode_joints(payload: &[u8]) -> Result<(i64, JointState), DecodeError> {
+    decode_joint_state(MessageKind::Ros2JointState, payload)
 }
 
 enum Decoded {

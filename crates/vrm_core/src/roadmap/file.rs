@@ -124,6 +124,27 @@ pub enum RoadmapFileError {
         /// What is wrong.
         what: String,
     },
+    /// A section's content is rejected by the decoder of what it holds (JSON, the codec,
+    /// the feature matrix, the graph): the decoder's error is the source.
+    #[error("{path}: section {tag} does not decode")]
+    SectionContent {
+        /// The file.
+        path: PathBuf,
+        /// The section's tag.
+        tag: String,
+        /// The decoder's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// The roadmap's header could not be encoded as JSON for `path`.
+    #[error("{path}: encoding the roadmap's header")]
+    Header {
+        /// The file being written.
+        path: PathBuf,
+        /// serde_json's error.
+        #[source]
+        source: serde_json::Error,
+    },
 }
 
 /// One tagged section of a roadmap file.

@@ -26,21 +26,21 @@ struct Header {
 }
 
 impl Roadmap {
-    /// Encodes the roadmap as file sections.
-    #[must_use]
-    pub fn to_sections(&self) -> Vec<Section> {
+    /// Encodes the roadmap as file sections (an error only if its header does not encode as
+    /// JSON).
+    pub fn to_sections(&self) -> Result<Vec<Section>, serde_json::Error> {
         self.sections_but_features(true)
     }
 
     /// Every section; the features (`FEAT`, the largest) only when `with_features`.
-    fn sections_but_features(&self, with_features: bool) -> Vec<Section> {
+    fn sections_but_features(&self, with_features: bool) -> Result<Vec<Section>, serde_json::Error> {
         let header = Header {
             params: self.params.clone(),
             joint_names: self.joint_names.clone(),
             dimension: self.dimension.clone(),
             nodes: self.nodes.len(),
         };
-        let mut sections = vec![Section { tag: *b"HEAD", data: serde_json::to_vec(&header).unwrap_or_default() }];
+        let mut sections = vec![Section { tag: *b"HEAD", data: serde_json::to_vec(&header)? }];
         let mut e = Encoder::new();
         e.i64s(&self.nodes.iter().map(|n| n.time_ns).collect::<Vec<_>>());
         let dof = self.joint_names.len();
@@ -111,7 +111,7 @@ impl Roadmap {
             e.f32s(&self.features.data);
             sections.push(Section { tag: *b"FEAT", data: e.finish() });
         }
-        sections
+        Ok(sections)
     }
 
     /// Decodes a roadmap from file sections; `path` names the file in errors.
@@ -133,9 +133,14 @@ impl Roadmap {
             what,
         };
         let need = |tag: &[u8; 4]| find(tag).ok_or_else(|| err(&file::tag_name(*tag), "missing".into()));
-        let de = |tag: &'static str| move |e: DecodeError| err(tag, e.to_string());
+        let content = |tag: &str, source: Box<dyn std::error::Error + Send + Sync>| RoadmapFileError::SectionContent {
+            path: path.to_path_buf(),
+            tag: tag.to_string(),
+            source,
+        };
+        let de = |tag: &'static str| move |e: DecodeError| content(tag, Box::new(e));
 
-        let header: Header = serde_json::from_slice(need(b"HEAD")?).map_err(|e| err("HEAD", e.to_string()))?;
+        let header: Header = serde_json::from_slice(need(b"HEAD")?).map_err(|e| content("HEAD", Box::new(e)))?;
         let n = header.nodes;
 
         let mut d = Decoder::new(need(b"NODE")?);
@@ -224,7 +229,7 @@ impl Roadmap {
                 FeatureData::from(data)
             }
         };
-        let features = FeatureMatrix::from_data(fn_, dim, data).map_err(|e| err("FEAT", e.to_string()))?;
+        let features = FeatureMatrix::from_data(fn_, dim, data).map_err(|e| content("FEAT", Box::new(e)))?;
         if fn_ != n && !(fn_ == 0 && dim == 0) {
             return Err(err("FEAT", format!("{fn_} feature rows for {n} nodes")));
         }
@@ -289,7 +294,7 @@ impl Roadmap {
         if gn != n {
             return Err(err("GRPH", format!("graph of {gn} nodes for {n} nodes")));
         }
-        let graph = KnnGraph::from_directed(gn, k, kind, keys, ids, dist).map_err(|e| err("GRPH", e.to_string()))?;
+        let graph = KnnGraph::from_directed(gn, k, kind, keys, ids, dist).map_err(|e| content("GRPH", Box::new(e)))?;
 
         // Every section was checked against the node count above; the parts are checked
         // together once more, so that no use of a loaded roadmap needs to.
@@ -314,7 +319,9 @@ impl Roadmap {
     pub fn save(&self, path: &Path) -> Result<(), RoadmapFileError> {
         // Colours still in a mapped file are checked first: never re-checksum damage.
         self.check()?;
-        let sections = self.sections_but_features(false);
+        let sections = self
+            .sections_but_features(false)
+            .map_err(|source| RoadmapFileError::Header { path: path.to_path_buf(), source })?;
         let mut bodies: Vec<([u8; 4], file::Body<'_>)> =
             sections.iter().map(|s| (s.tag, file::Body::Bytes(&s.data))).collect();
         // FEAT goes last, where to_sections puts it.
