@@ -9,4 +9,5 @@ mod decoders;
 mod python_reader;
 mod rigs;
 mod robustness;
+mod ros2_serializer;
 mod writer;

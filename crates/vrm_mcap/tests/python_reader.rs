@@ -14,11 +14,11 @@ use crate::common::*;
 use serde_json::Value;
 use vrm_mcap::ImageFormat;
 
-fn repo() -> PathBuf {
+pub(crate) fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn python() -> PathBuf {
+pub(crate) fn python() -> PathBuf {
     let hint = format!(
         "create the venv with\n  python3 -m venv {0}/.venv && {0}/.venv/bin/pip install -r {0}/python/requirements.txt",
         repo().display()

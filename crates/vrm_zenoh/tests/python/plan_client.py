@@ -1,6 +1,7 @@
 """A controller written with eclipse-zenoh (Python): asks `vrm serve` for a plan and takes the
 path it publishes, both as DESIGN.md JSON and as a ROS 2 JointTrajectory (decoded with
-mcap-ros2-support, see decode_trajectory.py). Prints one JSON object.
+mcap-ros2-support, see decode_trajectory.py, and with rclpy's deserialize_message). Prints one
+JSON object.
 
 usage: plan_client.py ENDPOINT ROBOT REQUEST.json
 """
@@ -12,8 +13,21 @@ import zenoh
 
 from decode_trajectory import DEFINITION
 from mcap_ros2._dynamic import generate_dynamic
+from rclpy.serialization import deserialize_message
+from trajectory_msgs.msg import JointTrajectory
 
 TIMEOUT_S = 60.0
+
+
+def summary(msg) -> dict:
+    """The joints and times of a JointTrajectory, whichever decoder made it."""
+    return {
+        "joint_names": list(msg.joint_names),
+        "points": [
+            {"positions": list(p.positions), "time_from_start": [p.time_from_start.sec, p.time_from_start.nanosec]}
+            for p in msg.points
+        ],
+    }
 
 
 def main() -> None:
@@ -52,17 +66,10 @@ def main() -> None:
         if replies and "ok" in replies[0] and replies[0]["ok"].get("status") == "found":
             out["path"] = json.loads(paths.get(timeout=TIMEOUT_S))
             decode = generate_dynamic("trajectory_msgs/msg/JointTrajectory", DEFINITION)
-            msg = decode["trajectory_msgs/msg/JointTrajectory"](trajectories.get(timeout=TIMEOUT_S))
-            out["trajectory"] = {
-                "joint_names": list(msg.joint_names),
-                "points": [
-                    {
-                        "positions": list(p.positions),
-                        "time_from_start": [p.time_from_start.sec, p.time_from_start.nanosec],
-                    }
-                    for p in msg.points
-                ],
-            }
+            cdr = trajectories.get(timeout=TIMEOUT_S)
+            out["trajectory"] = summary(decode["trajectory_msgs/msg/JointTrajectory"](cdr))
+            # ROS 2's own deserializer on the same bytes.
+            out["trajectory_rclpy"] = summary(deserialize_message(cdr, JointTrajectory))
         listener.undeclare()
         json.dump(out, sys.stdout)
 
