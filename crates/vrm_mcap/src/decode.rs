@@ -210,6 +210,20 @@ impl PixelEncoding {
     }
 }
 
+/// The most pixels an image may have (33,554,432: an 8K UHD camera's 7680 × 4320 fits). A
+/// message's header is checked against it before anything is decoded or allocated, so that a
+/// kilobyte that claims a gigapixel image is refused at once instead of decoded for seconds.
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 25;
+
+/// `Err` naming `field` when `width × height` passes [`MAX_IMAGE_PIXELS`].
+fn check_pixels(field: &str, width: u32, height: u32) -> Result<(), DecodeError> {
+    let pixels = u64::from(width) * u64::from(height);
+    if pixels > MAX_IMAGE_PIXELS {
+        return Err(err(field, format!("{width}x{height} image: more than the {MAX_IMAGE_PIXELS} pixels vrm decodes")));
+    }
+    Ok(())
+}
+
 /// Converts raw pixels to RGB (see the module docs for the rules).
 pub fn raw_to_rgb(
     width: u32,
@@ -225,6 +239,7 @@ pub fn raw_to_rgb(
     if w == 0 || h == 0 {
         return Err(err("width", format!("empty image {width}x{height}")));
     }
+    check_pixels("width", width, height)?;
     let row = w.checked_mul(enc.bytes_per_pixel()).ok_or_else(|| err("width", "too large"))?;
     let step = if step == 0 { row } else { step as usize };
     if step < row {
@@ -368,6 +383,9 @@ pub fn decode_compressed_scaled(
     target: Option<JpegTarget>,
 ) -> Result<ScaledImage, DecodeError> {
     let is_jpeg = sniff(format, data)? == CompressedFormat::Jpeg;
+    if let Some((w, h, ..)) = if is_jpeg { crate::jpeg::frame_header(data) } else { None } {
+        check_pixels("data", w, h)?;
+    }
     let jpeg_quality = if is_jpeg { crate::jpeg::quality(data) } else { None };
     if target.is_none() || !is_jpeg {
         let image = decode_compressed(format, data)?;
@@ -445,6 +463,9 @@ pub fn decode_compressed(format: &str, data: &[u8]) -> Result<RgbImage, DecodeEr
     match sniff(format, data)? {
         CompressedFormat::Png => decode_png(data),
         CompressedFormat::Jpeg => {
+            if let Some((w, h, ..)) = crate::jpeg::frame_header(data) {
+                check_pixels("data", w, h)?;
+            }
             let img = image::load_from_memory_with_format(data, image::ImageFormat::Jpeg)
                 .map_err(|e| err("data", format!("JPEG: {e}")))?;
             let rgb = img.to_rgb8();
@@ -459,6 +480,7 @@ fn decode_png(data: &[u8]) -> Result<RgbImage, DecodeError> {
     let mut dec = png::Decoder::new(Cursor::new(data));
     dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
     let mut reader = dec.read_info().map_err(perr)?;
+    check_pixels("data", reader.info().width, reader.info().height)?;
     let size = reader.output_buffer_size().ok_or_else(|| err("data", "PNG: image too large"))?;
     let mut buf = vec![0; size];
     let info = reader.next_frame(&mut buf).map_err(perr)?;
@@ -589,6 +611,32 @@ mod tests {
         }
         let be = raw_to_rgb(2, 1, "mono16", 4, true, &[0x12, 0x34, 0xAB, 0xFF]).unwrap();
         assert_eq!(be.as_raw(), &[0x12, 0x12, 0x12, 0xAB, 0xAB, 0xAB]);
+    }
+
+    /// A kilobyte JPEG whose frame header claims 65407 × 65535 pixels (what the fuzz target
+    /// found taking 20 s to decode at 1/8 scale): refused before decoding, on every path.
+    #[test]
+    fn images_past_the_pixel_limit_are_refused_from_their_headers() {
+        let img = RgbImage::filled(16, 8, [90, 120, 200]);
+        let mut jpeg = crate::writer::encode_jpeg(&img, 80).unwrap();
+        let sof = jpeg.windows(2).position(|w| w == [0xFF, 0xC0]).unwrap();
+        // SOF0: marker, length (2), precision (1), height (2), width (2).
+        jpeg[sof + 5..sof + 9].copy_from_slice(&[0xFF, 0xFF, 0xFF, 0x7F]);
+        let target = JpegTarget {
+            working_size: vrm_core::preprocess::PreprocessConfig::default().working_size(),
+            oversampling: 1,
+        };
+        for result in [
+            decode_compressed("jpeg", &jpeg).map(|_| ()),
+            decode_compressed_scaled("jpeg", &jpeg, Some(target)).map(|_| ()),
+        ] {
+            let e = result.unwrap_err().to_string();
+            assert!(e.contains("65407x65535") && e.contains("pixels"), "{e}");
+        }
+        let e = raw_to_rgb(1 << 16, 1 << 10, "mono8", 0, false, &[0; 16]).unwrap_err().to_string();
+        assert!(e.contains("pixels"), "{e}");
+        // At the limit's side: a real image decodes.
+        assert!(raw_to_rgb(4096, 1, "mono8", 0, false, &[7; 4096]).is_ok());
     }
 
     #[test]

@@ -142,8 +142,8 @@ impl WireImage {
         let err = |source| PipelineError::WireImage { camera: self.camera.clone(), source };
         match self.encoding {
             ImageEncoding::Rgb8 => {
-                vrm_mcap::decode::raw_to_rgb(self.width, self.height, "rgb8", self.width * 3, false, &self.data)
-                    .map_err(err)
+                // Step 0: rows are packed (`raw_to_rgb` computes their length without overflow).
+                vrm_mcap::decode::raw_to_rgb(self.width, self.height, "rgb8", 0, false, &self.data).map_err(err)
             }
             ImageEncoding::Png => vrm_mcap::decode::decode_compressed("png", &self.data).map_err(err),
             ImageEncoding::Jpeg => vrm_mcap::decode::decode_compressed("jpeg", &self.data).map_err(err),
@@ -260,7 +260,10 @@ impl PlanRequest {
     pub fn into_query(self, received: std::time::Instant) -> Result<PlanQuery, PipelineError> {
         let deadline = match self.timeout_ms {
             None => None,
-            Some(ms) if ms.is_finite() && ms >= 0.0 => Some(received + std::time::Duration::from_secs_f64(ms / 1e3)),
+            // A timeout past what a `Duration` or an `Instant` holds is no deadline.
+            Some(ms) if ms.is_finite() && ms >= 0.0 => {
+                std::time::Duration::try_from_secs_f64(ms / 1e3).ok().and_then(|d| received.checked_add(d))
+            }
             Some(ms) => {
                 return Err(PipelineError::Invalid(format!("timeout_ms must be a non-negative number, got {ms}")))
             }
@@ -424,5 +427,26 @@ mod tests {
             r#"{"start":{"kind":"images","images":[{"camera":"a","encoding":"rgb8","data":"***"}]},"goal":{"kind":"node","node":1}}"#,
         );
         assert!(bad.is_err());
+    }
+
+    /// Inputs the fuzz targets found panicking: a timeout past what a `Duration` holds is
+    /// no deadline, and an rgb8 image whose row does not fit `u32` is an error.
+    #[test]
+    fn huge_timeouts_and_widths_are_answered_not_panicked_on() {
+        let request: PlanRequest = serde_json::from_str(
+            r#"{"start":{"kind":"node","node":1},"goal":{"kind":"node","node":2},"timeout_ms":1e300}"#,
+        )
+        .unwrap();
+        assert_eq!(request.into_query(std::time::Instant::now()).unwrap().deadline, None);
+        let wide = WireImage {
+            camera: "front".into(),
+            stamp_ns: 0,
+            encoding: ImageEncoding::Rgb8,
+            width: 1 << 31,
+            height: 1,
+            data: vec![0; 6],
+        };
+        let err = wide.decode().unwrap_err().to_string();
+        assert!(err.contains("front"), "{err}");
     }
 }
