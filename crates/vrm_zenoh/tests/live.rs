@@ -233,3 +233,89 @@ async fn malformed_payloads_are_counted_and_answered_and_the_service_keeps_servi
     service.close().await.unwrap();
     controller.close().await.unwrap();
 }
+
+/// Thousands of malformed payloads on each subscribed key (camera, joint states, an obstacle
+/// camera) and hundreds on the plan queryable: every one counted by its key or answered with
+/// an error, none inserted, and the service answers a valid plan and learns good frame sets
+/// afterwards.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn thousands_of_malformed_payloads_on_every_key_are_counted_by_key() {
+    use zenoh::qos::CongestionControl;
+    const PER_KEY: u64 = 2000;
+    const BURST: u64 = 200;
+    const QUERIES: usize = 300;
+    let sim = sim();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("arm1.vrm");
+    roadmap(&sim, frame_sets(&sim, 60, 4, 1_000_000_000_000)).save(&file).unwrap();
+    let port = port();
+    let service = VrmService::start(serve_config(port, &file, true)).await.unwrap();
+    let controller = client(port, &[]).await.unwrap();
+
+    // Malformed versions of real messages: every strict prefix (cut in the header, the
+    // strings or the pixels) and random bytes after a bad encapsulation header.
+    let good = frame_sets(&sim, 1, 9, 3_000_000_000_000);
+    let (images, joints) = ros2_messages(&good[0]);
+    let (image, joint) = (images[0].clone(), joints.unwrap());
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let mut malformed = |valid: &[u8], k: u64| -> Vec<u8> {
+        if k.is_multiple_of(2) {
+            valid[..(next() % valid.len() as u64) as usize].to_vec()
+        } else {
+            let mut bytes: Vec<u8> = (0..next() % 300).map(|_| next() as u8).collect();
+            bytes.splice(0..0, [0x7f, 0x7f, 0x00, 0x00]);
+            bytes
+        }
+    };
+    let keys = ["top/image".to_string(), "joint_states".to_string(), format!("vrm/{ROBOT}/obstacles/top")];
+    for key in &keys {
+        let publisher =
+            controller.declare_publisher(key.clone()).congestion_control(CongestionControl::Block).await.unwrap();
+        wait_matching(&publisher).await;
+        let valid: &[u8] = if key == "joint_states" { &joint } else { &image };
+        for k in 0..PER_KEY {
+            publisher.put(malformed(valid, k)).await.unwrap();
+            // In bursts, each counted before the next: the queues never fill, so every
+            // payload is decoded and counted rather than dropped.
+            if (k + 1).is_multiple_of(BURST) {
+                wait_for(&format!("{} malformed on {key}", k + 1), || {
+                    service.status().malformed.get(key).copied().unwrap_or(0) > k
+                })
+                .await;
+            }
+        }
+    }
+    let status = service.status();
+    for key in &keys {
+        assert_eq!(status.malformed.get(key), Some(&PER_KEY), "{key}: {status:?}");
+    }
+    let dropped = status.count("samples_dropped_queue_full") + status.count("obstacles_dropped_queue_full");
+    assert_eq!(dropped, 0, "{status:?}");
+    assert_eq!(status.count("frame_sets_inserted"), 0, "nothing malformed inserted");
+    assert_eq!(status.nodes, 60);
+
+    // The plan queryable: truncated and corrupted requests, each answered with an error.
+    let request = node_request(0, 1);
+    for k in 0..QUERIES {
+        let payload = malformed(&request, k as u64);
+        let r = plan(&controller, payload).await;
+        assert_eq!(r.len(), 1, "query {k}: one reply");
+        assert!(r[0].is_err(), "query {k}: a malformed request is an error reply: {r:?}");
+    }
+    assert_eq!(service.status().count("plans_failed"), QUERIES as u64);
+
+    // Still serving.
+    let r = plan(&controller, node_request(0, 1)).await;
+    assert!(r[0].is_ok(), "{r:?}");
+    publish_sets(&controller, &frame_sets(&sim, 5, 5, 2_000_000_000_000)).await;
+    wait_for("5 inserted", || service.status().count("frame_sets_inserted") == 5).await;
+    assert_eq!(service.status().nodes, 65);
+    service.close().await.unwrap();
+    controller.close().await.unwrap();
+}
