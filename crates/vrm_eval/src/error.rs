@@ -108,6 +108,12 @@ pub enum EvalError {
         #[source]
         source: vrm_core::dimension::DimensionError,
     },
+    /// The roadmap's graph does not join the nodes an experiment embeds.
+    #[error("the roadmap's graph is not connected: node {node} does not reach every embedded node")]
+    NotConnected {
+        /// A node that does not reach the others.
+        node: usize,
+    },
     /// Rank correlation had too few pairs or constant distances.
     #[error("Spearman: fewer than two pairs or constant distances")]
     Spearman,

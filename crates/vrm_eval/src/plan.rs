@@ -321,12 +321,11 @@ pub struct Report {
 /// Evaluates planning on `options.scenario` (see the [module docs](self)); the builds'
 /// and the plans' progress to `progress`.
 pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation, EvalError> {
-    let args = options;
-    ensure(args.k > 0, "k", "must be at least 1")?;
-    ensure(args.pairs > 0, "pairs", "must be at least 1")?;
-    ensure(args.samples >= 2, "samples", "must be at least 2")?;
-    ensure(args.ik_k > 0, "ik_k", "must be at least 1")?;
-    for name in &args.local_planners {
+    ensure(options.k > 0, "k", "must be at least 1")?;
+    ensure(options.pairs > 0, "pairs", "must be at least 1")?;
+    ensure(options.samples >= 2, "samples", "must be at least 2")?;
+    ensure(options.ik_k > 0, "ik_k", "must be at least 1")?;
+    for name in &options.local_planners {
         if !(name == GOLD || name == AUTO_VALIDATOR || validator_by_name(name, SweepOptions::default()).is_some()) {
             let known = VALIDATOR_NAMES.iter().chain(EXTRA.iter().map(|(name, _)| name));
             return Err(EvalError::UnknownPlanner {
@@ -335,9 +334,11 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
             });
         }
     }
-    let codec =
-        args.jpeg_quality.or(args.scenario.jpeg_quality()).map_or(Codec::Rendered, |quality| Codec::Jpeg { quality });
-    let sim = Simulator::new(args.scenario.clone())?;
+    let codec = options
+        .jpeg_quality
+        .or(options.scenario.jpeg_quality())
+        .map_or(Codec::Rendered, |quality| Codec::Jpeg { quality });
+    let sim = Simulator::new(options.scenario.clone())?;
     if sim.obstacles().is_empty() {
         return Err(EvalError::NoObstacles { scenario: sim.scenario().name.clone() });
     }
@@ -346,22 +347,22 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
     // The roadmap, as `vrm simulate --background` + `vrm build --background`.
     let started = Instant::now();
     // Every blur's scree is reported (docs/results.md, "The DOF estimate", reads them all).
-    let mut options = BuildOptions {
-        metric: args.metric,
-        k: args.k,
+    let mut build = BuildOptions {
+        metric: options.metric,
+        k: options.k,
         dimension_uncounted: true,
-        dimension_window: args.dimension_window,
+        dimension_window: options.dimension_window,
         ..BuildOptions::default()
     };
-    if let Some(blurs) = &args.dimension_blurs {
-        options.dimension_blurs.clone_from(blurs);
+    if let Some(blurs) = &options.dimension_blurs {
+        build.dimension_blurs.clone_from(blurs);
     }
-    if let Some(cap) = args.dimension_blur_cap {
+    if let Some(cap) = options.dimension_blur_cap {
         ensure(cap.is_finite() && cap >= 0.0, "dimension_blur_cap", "must be a number of shifts ≥ 0")?;
-        options.dimension_blur_cap = cap;
+        build.dimension_blur_cap = cap;
     }
-    let shadow = vrm_core::preprocess::ShadowParams { enabled: args.shadow_test, ..Default::default() };
-    let roadmap = source::roadmap_through(progress, &sim, args.samples, args.seed, options, codec, shadow)?;
+    let shadow = vrm_core::preprocess::ShadowParams { enabled: options.shadow_test, ..Default::default() };
+    let roadmap = source::roadmap_through(progress, &sim, options.samples, options.seed, build, codec, shadow)?;
     timings.insert("roadmap", elapsed_ms(started));
     let estimated_dof = roadmap.dimension().map(|d| d.estimated_dof);
     let residual_variance = roadmap.dimension().map(|d| d.residual.clone()).unwrap_or_default();
@@ -379,13 +380,13 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
     // The obstacles, as `vrm simulate --obstacles` + `vrm plan --obstacles`. The image
     // local planners are told which joints have limits, as a URDF's limit tags would.
     let started = Instant::now();
-    let limited_joints = if args.joint_limits { limited_joints(&sim) } else { Vec::new() };
+    let limited_joints = if options.joint_limits { limited_joints(&sim) } else { Vec::new() };
     let service_options = ServiceOptions {
         local_planner: "lts".into(),
-        sweep: args.sweep,
+        sweep: options.sweep,
         limited_joints,
-        k: args.k,
-        validation: args.validation,
+        k: options.k,
+        validation: options.validation,
     };
     let mut state = PlanState::new(roadmap, service_options)?;
     let obstacle_scene = codec.frame_set(source::obstacle_scene(&sim))?;
@@ -431,13 +432,13 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
     // The reference planner on the true geometry.
     let started = Instant::now();
     let spinner = progress.task("reference grid", None);
-    let grid = JointGrid::new(&sim, args.grid_deg.to_radians())?;
+    let grid = JointGrid::new(&sim, options.grid_deg.to_radians())?;
     drop(spinner);
     timings.insert("reference_grid", elapsed_ms(started));
 
     // Start and goal poses: free in truth, rendered and preprocessed like any query.
     let started = Instant::now();
-    let poses = free_poses(&sim, 2 * args.pairs, args.seed)?;
+    let poses = free_poses(&sim, 2 * options.pairs, options.seed)?;
     let joint_names = sim.joint_names();
     let pre = state.preprocessor();
     let foreground_thresholds: Vec<u16> =
@@ -445,7 +446,7 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
     let rendered: Vec<SimFrame> = poses
         .par_iter()
         .enumerate()
-        .map(|(i, q)| sim.render_frame(i, q.clone(), args.seed ^ 0x05ee_d0f9_a125))
+        .map(|(i, q)| sim.render_frame(i, q.clone(), options.seed ^ 0x05ee_d0f9_a125))
         .collect();
     let frames: Vec<FrameSet> = rendered
         .par_iter()
@@ -457,11 +458,17 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
         .map(|(pose, fs)| pre.process(fs).map_err(|source| EvalError::Preprocess { pose, source }))
         .collect::<Result<_, EvalError>>()?;
     let names: Vec<String> = (0..processed.len()).map(|i| format!("query pose {i}")).collect();
-    let images = state.pose_images(&processed, &names, args.k)?;
+    let images = state.pose_images(&processed, &names, options.k)?;
     let rendered_views: Vec<Vec<RenderedView>> = rendered.into_iter().map(|f| f.views).collect();
     let camera_masks = masks::compare(&processed, &rendered_views);
-    let pictures = if args.mask_pictures > 0 {
-        masks::pictures(args.mask_pictures, &processed, &rendered_views, checker.obstacles().masks(), &true_obstacles)
+    let pictures = if options.mask_pictures > 0 {
+        masks::pictures(
+            options.mask_pictures,
+            &processed,
+            &rendered_views,
+            checker.obstacles().masks(),
+            &true_obstacles,
+        )
     } else {
         Vec::new()
     };
@@ -493,17 +500,17 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
         })
         .count();
     let solvable: Vec<bool> =
-        (0..args.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
+        (0..options.pairs).into_par_iter().map(|p| grid.connected(&poses[2 * p], &poses[2 * p + 1])).collect();
     timings.insert("queries", elapsed_ms(started));
     let started = Instant::now();
-    let ik = ik_report(&state, &frames, args.ik_k)?;
+    let ik = ik_report(&state, &frames, options.ik_k)?;
     timings.insert("ik", elapsed_ms(started));
 
     let mode = state.options().validation;
     let judge = Judge { sim: &sim, roadmap, poses: &poses, solvable: &solvable, progress };
     let started = Instant::now();
     let mut planners = Vec::new();
-    for name in &args.local_planners {
+    for name in &options.local_planners {
         let resolved = if name == AUTO_VALIDATOR { safest_validator_name(roadmap) } else { name.as_str() };
         let outcomes = if name == GOLD {
             let gold = Gold { sim: &sim };
@@ -522,12 +529,12 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
     timings.insert("plans", elapsed_ms(started));
 
     let report = Report {
-        format: args.format.clone(),
+        format: options.format.clone(),
         scenario: sim.scenario().name.clone(),
-        samples: args.samples,
-        seed: args.seed,
-        metric: args.metric.to_string(),
-        k: args.k,
+        samples: options.samples,
+        seed: options.seed,
+        metric: options.metric.to_string(),
+        k: options.k,
         cameras: sim.camera_names(),
         images: codec.describe(),
         noise_sigma: sim.scenario().noise_sigma,
@@ -543,10 +550,10 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
         dimension_scales: roadmap.dimension().map(|d| d.scales.clone()).unwrap_or_default(),
         dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
         dimension_left_out_frames: roadmap.dimension().and_then(|d| d.left_out_frames),
-        temporal_neighbours: roadmap.graph().index_window_share(args.k),
+        temporal_neighbours: roadmap.graph().index_window_share(options.k),
         sweep_radius_px: state.sweep().radius,
-        margin_px: args.sweep.margin_px,
-        joint_limits_declared: args.joint_limits,
+        margin_px: options.sweep.margin_px,
+        joint_limits_declared: options.joint_limits,
         colliding_nodes: roadmap.len() - checker.free_count(),
         missed_collisions: missed,
         false_collision_rate: if truly_free == 0 { 0.0 } else { false_collisions as f64 / truly_free as f64 },
@@ -566,7 +573,7 @@ pub fn evaluate(options: &Options, progress: &dyn Progress) -> Result<Evaluation
         obstacle_excess,
         grid_cells: grid.dims().to_vec(),
         grid_components: grid.components(),
-        pairs: args.pairs,
+        pairs: options.pairs,
         solvable: solvable.iter().filter(|&&s| s).count(),
         planners,
         ik,

@@ -313,10 +313,7 @@ fn isomap(roadmap: &Roadmap, count: usize) -> Result<(Vec<usize>, Vec<[f64; 3]>,
         })
         .collect();
     if let Some(bad) = rows.iter().position(|r| r.iter().any(|d| !d.is_finite())) {
-        return Err(EvalError::option(
-            "isomap_metric",
-            format!("Isomap: the graph is not connected (node {} does not reach every embedded node)", nodes[bad]),
-        ));
+        return Err(EvalError::NotConnected { node: nodes[bad] });
     }
     // B = -1/2 J D² J, D symmetrised against rounding of the two directions.
     let mut squared = vec![0.0f64; m * m];
