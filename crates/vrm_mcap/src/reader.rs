@@ -37,6 +37,27 @@ use serde::Serialize;
 use crate::error::IngestError;
 use crate::schema::MessageKind;
 
+/// Why a record's body does not parse.
+#[derive(Debug, thiserror::Error)]
+enum RecordError {
+    /// The mcap crate's error.
+    #[error(transparent)]
+    Mcap(#[from] mcap::McapError),
+    /// The mcap crate panicked on the body (0.26 slices an attachment's body before
+    /// checking that it holds its CRC): a malformed record all the same.
+    #[error("malformed record (its fields run past its end)")]
+    Malformed,
+}
+
+/// `mcap::parse_record`, with a panic of the mcap crate on a malformed body turned into an
+/// error: a damaged recording is an error naming the file and byte, never a crash.
+fn parse_record(opcode: u8, body: &[u8]) -> Result<Record<'_>, RecordError> {
+    match std::panic::catch_unwind(|| mcap::parse_record(opcode, body)) {
+        Ok(result) => Ok(result?),
+        Err(_) => Err(RecordError::Malformed),
+    }
+}
+
 /// Options of [`MessageStream`].
 #[derive(Clone, Debug)]
 pub struct ReadOptions {
@@ -244,8 +265,16 @@ fn record_name(op: u8) -> &'static str {
         0x04 => "channel",
         0x05 => "message",
         0x06 => "chunk",
+        0x07 => "message index",
+        0x08 => "chunk index",
+        0x09 => "attachment",
+        0x0A => "attachment index",
+        0x0B => "statistics",
         0x0C => "metadata",
-        _ => "record",
+        0x0D => "metadata index",
+        0x0E => "summary offset",
+        0x0F => "data end",
+        _ => "unknown",
     }
 }
 
@@ -458,7 +487,7 @@ impl<R: Read + Seek> MessageStream<R> {
                 }
                 Ok(LinearReadEvent::Record { opcode, data }) => {
                     if opcode == 0x03 || opcode == 0x04 {
-                        match mcap::parse_record(opcode, data) {
+                        match parse_record(opcode, data) {
                             Ok(r) => found.push(r.into_owned()),
                             Err(_) => break,
                         }
@@ -517,7 +546,7 @@ impl<R: Read + Seek> MessageStream<R> {
     fn read_record_at(&mut self, offset: u64, length: u64) -> Result<Option<Record<'static>>, IngestError> {
         self.read_raw_at(offset, length)?;
         let op = self.buf[0];
-        mcap::parse_record(op, &self.buf[9..]).map(|r| Some(r.into_owned())).map_err(|e| IngestError::Format {
+        parse_record(op, &self.buf[9..]).map(|r| Some(r.into_owned())).map_err(|e| IngestError::Format {
             file: self.file.clone(),
             offset,
             reason: format!("{} record: {e}", record_name(op)),
@@ -549,8 +578,8 @@ impl<R: Read + Seek> MessageStream<R> {
                     input = &input[k..];
                 }
                 LinearReadEvent::Record { opcode, data } => {
-                    let r = mcap::parse_record(opcode, data)
-                        .map_err(|e| fail(format!("{} record: {e}", record_name(opcode))))?;
+                    let r =
+                        parse_record(opcode, data).map_err(|e| fail(format!("{} record: {e}", record_name(opcode))))?;
                     records.push(r.into_owned());
                 }
             }
@@ -822,7 +851,7 @@ impl<R: Read + Seek> MessageStream<R> {
                 }
                 continue;
             }
-            let record = match mcap::parse_record(opcode, &data[9..]) {
+            let record = match parse_record(opcode, &data[9..]) {
                 Ok(r) => r,
                 Err(e) => {
                     lin.done = true;

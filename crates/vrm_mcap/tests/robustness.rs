@@ -551,3 +551,25 @@ fn fuzz_message_decoders_never_panic() {
         assert!(r.is_ok(), "decoder input variant {v} panicked: {data:?}");
     }
 }
+
+/// A 69-byte file whose attachment record is shorter than its fields (what the `recording`
+/// fuzz target found making the mcap crate 0.26 panic): an error naming the file and the
+/// record's byte, not a crash.
+#[test]
+fn a_short_attachment_record_is_an_error_not_a_panic() {
+    let bytes: [u8; 69] = [
+        0x89, 0x4d, 0x43, 0x41, 0x50, 0x30, 0x0d, 0x0a, 0x09, 0x32, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x12,
+        0x10, 0x2e, 0x12, 0x12, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x06, 0x00, 0x00, 0x00, 0x0f, 0x00, 0x00,
+        0x00, 0x00, 0x00, 0x00, 0x00, 0x08, 0x00, 0x00, 0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x09, 0x00, 0x00,
+        0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd2, 0x00,
+    ];
+    let reader = FrameSetReader::new(Cursor::new(&bytes[..]), "short-attachment.mcap", IngestOptions::default());
+    let err = match reader {
+        Err(e) => e.to_string(),
+        Ok(mut r) => match r.next() {
+            Some(Err(e)) => e.to_string(),
+            other => panic!("a malformed attachment must be an error, got {other:?}"),
+        },
+    };
+    assert!(err.contains("short-attachment.mcap") && err.contains("byte 8: attachment record"), "{err}");
+}
