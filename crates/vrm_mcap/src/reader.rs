@@ -43,15 +43,21 @@ enum RecordError {
     /// The mcap crate's error.
     #[error(transparent)]
     Mcap(#[from] mcap::McapError),
-    /// The mcap crate panicked on the body (0.26 slices an attachment's body before
-    /// checking that it holds its CRC): a malformed record all the same.
+    /// The mcap crate panicked on the body: a malformed record all the same.
     #[error("malformed record (its fields run past its end)")]
     Malformed,
 }
 
-/// `mcap::parse_record`, with a panic of the mcap crate on a malformed body turned into an
-/// error: a damaged recording is an error naming the file and byte, never a crash.
+/// `mcap::parse_record`, except for attachments, which vrm does not read: they stay
+/// unparsed (`Record::Unknown`), since the mcap crate 0.26 panics on an attachment whose
+/// body is shorter than its fields. Any other panic of the crate on a malformed body is
+/// turned into an error: a damaged recording is an error naming the file and byte, never a
+/// crash.
 fn parse_record(opcode: u8, body: &[u8]) -> Result<Record<'_>, RecordError> {
+    const ATTACHMENT: u8 = 0x09;
+    if opcode == ATTACHMENT {
+        return Ok(Record::Unknown { opcode, data: std::borrow::Cow::Borrowed(body) });
+    }
     match std::panic::catch_unwind(|| mcap::parse_record(opcode, body)) {
         Ok(result) => Ok(result?),
         Err(_) => Err(RecordError::Malformed),

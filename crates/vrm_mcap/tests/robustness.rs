@@ -553,8 +553,8 @@ fn fuzz_message_decoders_never_panic() {
 }
 
 /// A 69-byte file whose attachment record is shorter than its fields (what the `recording`
-/// fuzz target found making the mcap crate 0.26 panic): an error naming the file and the
-/// record's byte, not a crash.
+/// fuzz target found making the mcap crate 0.26 panic): vrm reads no attachments, so it is
+/// skipped, and the file (which holds no frame set) is an error naming it, not a crash.
 #[test]
 fn a_short_attachment_record_is_an_error_not_a_panic() {
     let bytes: [u8; 69] = [
@@ -571,5 +571,6 @@ fn a_short_attachment_record_is_an_error_not_a_panic() {
             other => panic!("a malformed attachment must be an error, got {other:?}"),
         },
     };
-    assert!(err.contains("short-attachment.mcap") && err.contains("byte 8: attachment record"), "{err}");
+    assert!(err.contains("short-attachment.mcap"), "{err}");
+    assert!(err.contains("no channels and no messages"), "the attachment is skipped, not what is wrong: {err}");
 }
