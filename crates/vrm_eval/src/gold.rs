@@ -1,7 +1,8 @@
 //! The simulator's ground truth as the evaluation uses it: the gold standard as a local
 //! planner, free poses for queries, and the joints behind every roadmap node.
 
-use vrm_core::plan::{check_node, edge_is_safe, swept_buffers, MotionValidator, ObstacleSet, PlanError, PoseImage};
+use vrm_core::plan::local::with_swept_buffers;
+use vrm_core::plan::{check_node, edge_is_safe, MotionValidator, ObstacleSet, PlanError, PoseImage};
 use vrm_core::roadmap::Roadmap;
 use vrm_core::BitMask;
 use vrm_sim::{JointKind, Simulator};
@@ -55,12 +56,12 @@ impl MotionValidator for Gold<'_> {
         check_node(roadmap, node)?;
         match (&pose.joints, &roadmap.nodes()[node].joints) {
             (Some(a), Some(b)) => Ok(self.sim.edge_is_safe(a, b, GOLD_STEP)),
-            _ => {
-                // Without joints, the superimposition of the two images.
-                let mut out = swept_buffers(roadmap);
-                self.swept_to_pose(roadmap, pose, node, &mut out)?;
-                Ok(edge_is_safe(&out, obstacles))
-            }
+            // Without joints, the superimposition of the two images, in this thread's
+            // buffers (as the trait's default does).
+            _ => with_swept_buffers(roadmap, |out| {
+                self.swept_to_pose(roadmap, pose, node, out)?;
+                Ok(edge_is_safe(out, obstacles))
+            }),
         }
     }
 }

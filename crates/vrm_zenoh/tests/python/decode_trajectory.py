@@ -36,11 +36,9 @@ uint32 nanosec
 """
 
 
-def main() -> None:
-    data = open(sys.argv[1], "rb").read()
-    decoders = generate_dynamic("trajectory_msgs/msg/JointTrajectory", DEFINITION)
-    msg = decoders["trajectory_msgs/msg/JointTrajectory"](data)
-    out = {
+def trajectory_json(msg) -> dict:
+    """A decoded JointTrajectory as JSON, whichever decoder made it (mcap_ros2's or rclpy's)."""
+    return {
         "stamp": [msg.header.stamp.sec, msg.header.stamp.nanosec],
         "frame_id": msg.header.frame_id,
         "joint_names": list(msg.joint_names),
@@ -55,7 +53,12 @@ def main() -> None:
             for p in msg.points
         ],
     }
-    json.dump(out, sys.stdout)
+
+
+def main() -> None:
+    data = open(sys.argv[1], "rb").read()
+    decoders = generate_dynamic("trajectory_msgs/msg/JointTrajectory", DEFINITION)
+    json.dump(trajectory_json(decoders["trajectory_msgs/msg/JointTrajectory"](data)), sys.stdout)
 
 
 if __name__ == "__main__":

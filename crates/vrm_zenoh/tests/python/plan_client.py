@@ -11,23 +11,12 @@ import sys
 
 import zenoh
 
-from decode_trajectory import DEFINITION
+from decode_trajectory import DEFINITION, trajectory_json
 from mcap_ros2._dynamic import generate_dynamic
 from rclpy.serialization import deserialize_message
 from trajectory_msgs.msg import JointTrajectory
 
 TIMEOUT_S = 60.0
-
-
-def summary(msg) -> dict:
-    """The joints and times of a JointTrajectory, whichever decoder made it."""
-    return {
-        "joint_names": list(msg.joint_names),
-        "points": [
-            {"positions": list(p.positions), "time_from_start": [p.time_from_start.sec, p.time_from_start.nanosec]}
-            for p in msg.points
-        ],
-    }
 
 
 def main() -> None:
@@ -67,9 +56,9 @@ def main() -> None:
             out["path"] = json.loads(paths.get(timeout=TIMEOUT_S))
             decode = generate_dynamic("trajectory_msgs/msg/JointTrajectory", DEFINITION)
             cdr = trajectories.get(timeout=TIMEOUT_S)
-            out["trajectory"] = summary(decode["trajectory_msgs/msg/JointTrajectory"](cdr))
+            out["trajectory"] = trajectory_json(decode["trajectory_msgs/msg/JointTrajectory"](cdr))
             # ROS 2's own deserializer on the same bytes.
-            out["trajectory_rclpy"] = summary(deserialize_message(cdr, JointTrajectory))
+            out["trajectory_rclpy"] = trajectory_json(deserialize_message(cdr, JointTrajectory))
         listener.undeclare()
         json.dump(out, sys.stdout)
 
