@@ -315,6 +315,9 @@ pub struct FrameSetReader<R: Read + Seek> {
     extra_diagnostics: Vec<Diagnostic>,
     ended: bool,
     failed: bool,
+    /// A read error met after messages: returned once the frame sets decided from the
+    /// messages before it have been.
+    stream_error: Option<IngestError>,
     any_message: bool,
 }
 
@@ -373,6 +376,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
             extra_diagnostics: Vec::new(),
             ended: false,
             failed: false,
+            stream_error: None,
             any_message: false,
         }
     }
@@ -678,7 +682,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
         let cameras = self.options.sync.cameras.clone();
         let mut end = false;
         loop {
-            match self.stream.poll_message()? {
+            match self.poll() {
                 Poll::Message(m) => {
                     self.any_message = true;
                     self.warmup.push(m);
@@ -696,6 +700,11 @@ impl<R: Read + Seek> FrameSetReader<R> {
                     }
                     self.stream.wait();
                 }
+            }
+        }
+        if !self.any_message {
+            if let Some(e) = self.stream_error.take() {
+                return Err(e);
             }
         }
         self.start_sync()?;
@@ -724,7 +733,7 @@ impl<R: Read + Seek> FrameSetReader<R> {
         let mut end = false;
         let mut bytes = 0usize;
         while batch.len() < batch_size && bytes < MAX_BATCH_BYTES {
-            match self.stream.poll_message()? {
+            match self.poll() {
                 Poll::Message(m) => {
                     bytes += m.data.len();
                     batch.push(m);
@@ -750,6 +759,18 @@ impl<R: Read + Seek> FrameSetReader<R> {
         Ok(())
     }
 
+    /// The next message; a read error ends the input here (kept in `stream_error`), so
+    /// that the messages before it still make their frame sets.
+    fn poll(&mut self) -> Poll {
+        match self.stream.poll_message() {
+            Ok(p) => p,
+            Err(e) => {
+                self.stream_error = Some(e);
+                Poll::End
+            }
+        }
+    }
+
     /// The input ended: decides what is buffered; an error when not one set came out.
     fn end(&mut self) -> Result<(), IngestError> {
         self.ended = true;
@@ -757,6 +778,9 @@ impl<R: Read + Seek> FrameSetReader<R> {
             s.finish(&mut self.out);
         }
         self.refresh_stats();
+        if self.stream_error.is_some() {
+            return Ok(());
+        }
         let st = &self.stats.sync;
         if st.complete_sets == 0 {
             let images: u64 = st.images.values().sum();
@@ -841,6 +865,12 @@ impl<R: Read + Seek> Iterator for FrameSetReader<R> {
             if let Some(mut fs) = self.out.pop_front() {
                 self.rescale_points(&mut fs);
                 return Some(Ok(fs));
+            }
+            if self.ended {
+                if let Some(e) = self.stream_error.take() {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
             }
             if self.ended || self.failed {
                 return None;

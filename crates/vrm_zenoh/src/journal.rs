@@ -12,11 +12,28 @@
 //!
 //! A restart replays every journaled frame set past the checkpoint ([`Journal::replay`]) and
 //! deletes the files the checkpoint covers entirely.
+//!
+//! What each failure leaves, and what a restart makes of it (tests/crash.rs):
+//! - a kill in the middle of an append: a file ending inside the frame set's chunk (a torn
+//!   tail); every frame set before it is replayed, the torn one is lost, the next file
+//!   continues the numbering;
+//! - a kill between `checkpoint.json` and the roadmap file, or during the roadmap's save
+//!   (written to a temporary file and renamed into place): the roadmap file has the previous
+//!   state, which the checkpoint names, and the journal is replayed from there; the save's
+//!   temporary file is removed at the start;
+//! - a file damaged in the middle: the frame sets before the damage are replayed, the file is
+//!   kept as `<name>.damaged`, and the damage is reported (counted, and in the status);
+//! - a full disk: the failed append is cut back ([`JournalWriter::abandon`]) and the frame set
+//!   is not learned, so that the roadmap never holds one the journal does not.
+//!
+//! Appends are flushed to the operating system, not synced to the disk: a killed process
+//! loses nothing flushed, a power cut may lose the last seconds.
 
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use crate::status::with_causes;
 use serde::{Deserialize, Serialize};
 use vrm_core::FrameSet;
 use vrm_mcap::{ChunkCompression, FrameSetReader, ImageFormat, IngestOptions, RecordingWriter, WriterOptions};
@@ -140,6 +157,37 @@ pub struct JournalWriter {
     path: PathBuf,
     writer: RecordingWriter<BufWriter<File>>,
     next_seq: u64,
+    /// The file's length after the last frame set appended whole.
+    good_len: u64,
+}
+
+/// What [`Journal::replay`] found.
+#[derive(Debug, Default)]
+pub struct Replay {
+    /// Every journaled frame set numbered `covered` or later, with its number, in order.
+    pub sets: Vec<(u64, FrameSet)>,
+    /// The number the next frame set gets.
+    pub next: u64,
+    /// One line a file that was torn or damaged: what was replayed from it and why no more.
+    pub damage: Vec<String>,
+}
+
+/// What [`Journal::read_file`] read from one file.
+#[derive(Debug, Default)]
+pub struct FileContents {
+    /// The frame sets, in order.
+    pub sets: Vec<FrameSet>,
+    /// Why the reading stopped before the file's end, if it did.
+    pub damage: Option<FileDamage>,
+}
+
+/// Why a journal file was not read to its end.
+#[derive(Debug)]
+pub struct FileDamage {
+    /// A torn tail: the file ends inside a record (a kill or a full disk mid-append).
+    pub torn: bool,
+    /// What, and how many frame sets were read before it.
+    pub reason: String,
 }
 
 impl std::fmt::Debug for JournalWriter {
@@ -214,39 +262,86 @@ impl Journal {
         Ok(files)
     }
 
-    /// The frame sets of one file, in order. A file killed mid-write gives every frame set
-    /// flushed before; a file too short to hold the MCAP header (killed at creation) is empty.
-    pub fn read_file(&self, file: &JournalFile, options: &IngestOptions) -> Result<Vec<FrameSet>, JournalError> {
+    /// The frame sets of one file, in order, and what stopped the reading short.
+    ///
+    /// A file killed mid-append gives every frame set flushed before and notes the torn
+    /// tail; a file too short to hold the MCAP header (killed at creation) is empty. A file
+    /// unreadable from some record on (a bad chunk, a damaged header) gives the frame sets
+    /// before that record and notes the damage; it is not an error, so that one damaged file
+    /// does not keep the service from starting.
+    pub fn read_file(&self, file: &JournalFile, options: &IngestOptions) -> Result<FileContents, JournalError> {
         let len = std::fs::metadata(&file.path).map_err(io(&file.path, "reading"))?.len();
         if len < 64 {
-            return Ok(Vec::new());
+            return Ok(FileContents::default());
         }
-        let reader = FrameSetReader::open(&file.path, options.clone())
-            .map_err(|source| JournalError::Read { path: file.path.clone(), source })?;
-        reader.collect::<Result<Vec<_>, _>>().map_err(|source| JournalError::Read { path: file.path.clone(), source })
+        let mut reader = match FrameSetReader::open(&file.path, options.clone()) {
+            Ok(r) => r,
+            Err(e) => {
+                let reason = format!("unreadable ({}): no frame set replayed from it", with_causes(&e));
+                return Ok(FileContents { sets: Vec::new(), damage: Some(FileDamage { torn: false, reason }) });
+            }
+        };
+        let mut sets = Vec::new();
+        let mut damage = None;
+        for item in reader.by_ref() {
+            match item {
+                Ok(fs) => sets.push(fs),
+                Err(e) => {
+                    let reason = format!(
+                        "unreadable from frame set {} on ({}): {} frame sets replayed from it",
+                        file.first + sets.len() as u64,
+                        with_causes(&e),
+                        sets.len()
+                    );
+                    damage = Some(FileDamage { torn: false, reason });
+                    break;
+                }
+            }
+        }
+        if damage.is_none() {
+            // An unfinished file ends at a record's end (no summary): only bytes past the
+            // last whole record make a torn tail.
+            let torn =
+                reader.stats().diagnostics.iter().find(|d| d.code == "truncated" && d.offset.is_some_and(|o| o < len));
+            if let Some(d) = torn {
+                let reason = format!("torn tail ({}): {} frame sets replayed from it", d.message, sets.len());
+                damage = Some(FileDamage { torn: true, reason });
+            }
+        }
+        Ok(FileContents { sets, damage })
     }
 
-    /// Every journaled frame set numbered `covered` or later, with its number, in order;
-    /// also the number the next frame set gets.
-    pub fn replay(&self, covered: u64, options: &IngestOptions) -> Result<(Vec<(u64, FrameSet)>, u64), JournalError> {
-        let mut out = Vec::new();
-        let mut next = covered;
+    /// Every journaled frame set numbered `covered` or later, with its number, in order; the
+    /// number the next frame set gets; and what was torn or damaged. A damaged file (not a
+    /// torn tail, which every kill mid-append leaves) is renamed `<name>.damaged` and kept:
+    /// the next file may take its number.
+    pub fn replay(&self, covered: u64, options: &IngestOptions) -> Result<Replay, JournalError> {
+        let mut out = Replay { next: covered, ..Replay::default() };
         let files = self.files()?;
         for (i, file) in files.iter().enumerate() {
             if files.get(i + 1).is_some_and(|n| n.first <= covered) {
                 continue; // entirely covered
             }
-            let sets = self.read_file(file, options)?;
-            let count = sets.len() as u64;
-            for (k, fs) in sets.into_iter().enumerate() {
+            let contents = self.read_file(file, options)?;
+            let count = contents.sets.len() as u64;
+            for (k, fs) in contents.sets.into_iter().enumerate() {
                 let seq = file.first + k as u64;
                 if seq >= covered {
-                    out.push((seq, fs));
+                    out.sets.push((seq, fs));
                 }
             }
-            next = next.max(file.first + count);
+            out.next = out.next.max(file.first + count);
+            if let Some(d) = contents.damage {
+                let mut line = format!("journal {}: {}", file.path.display(), d.reason);
+                if !d.torn {
+                    let aside = file.path.with_extension("mcap.damaged");
+                    std::fs::rename(&file.path, &aside).map_err(io(&file.path, "setting a damaged file aside"))?;
+                    line.push_str(&format!("; kept as {}", aside.display()));
+                }
+                out.damage.push(line);
+            }
         }
-        Ok((out, next))
+        Ok(out)
     }
 
     /// Deletes the files holding only frame sets numbered below `covered`.
@@ -276,19 +371,42 @@ impl Journal {
             seq: first,
             source,
         })?;
-        Ok(JournalWriter { path, writer, next_seq: first })
+        Ok(JournalWriter { path, writer, next_seq: first, good_len: 0 })
     }
 }
 
 impl JournalWriter {
-    /// Appends a frame set and flushes it to the file; returns its number.
+    /// Appends a frame set and flushes it to the file; returns its number. After an error
+    /// the file may end inside the frame set: [`abandon`](Self::abandon) the writer.
     pub fn append(&mut self, fs: &FrameSet) -> Result<u64, JournalError> {
         let seq = self.next_seq;
         let err = |source| JournalError::Write { path: self.path.clone(), seq, source };
         self.writer.write_frame_set(fs).map_err(err)?;
         self.writer.flush().map_err(|source| JournalError::Write { path: self.path.clone(), seq, source })?;
+        let len = std::fs::metadata(&self.path).map_err(io(&self.path, "reading the length of"))?.len();
+        #[cfg(feature = "failpoints")]
+        fail::fail_point!("journal-append-torn", |_| {
+            // A kill in the middle of writing this frame set: the file ends half way into it.
+            let mid = self.good_len + (len - self.good_len) / 2;
+            let _ = std::fs::OpenOptions::new().write(true).open(&self.path).and_then(|f| f.set_len(mid));
+            std::process::abort()
+        });
+        self.good_len = len;
         self.next_seq += 1;
         Ok(seq)
+    }
+
+    /// Closes a writer whose last append failed: the file is cut back to the frame sets
+    /// appended whole (no summary), as a kill would have left it but without the torn tail.
+    pub fn abandon(self) -> Result<(), JournalError> {
+        let Self { path, writer, good_len, .. } = self;
+        // mcap's writer writes its summary when dropped (errors ignored); the cut removes it.
+        drop(writer);
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(&path)
+            .and_then(|f| f.set_len(good_len))
+            .map_err(io(&path, "cutting back after a failed append"))
     }
 
     /// The number the next frame set gets.
@@ -345,17 +463,132 @@ mod tests {
         }
         // Not finished: as after a SIGKILL (the BufWriter is flushed per set).
         std::mem::forget(w);
-        let (sets, next) = j.replay(0, &options()).unwrap();
-        assert_eq!(next, 5);
-        assert_eq!(sets.iter().map(|s| s.1.clone()).collect::<Vec<_>>(), (0..5).map(set).collect::<Vec<_>>());
+        let r = j.replay(0, &options()).unwrap();
+        assert_eq!(r.next, 5);
+        assert!(r.damage.is_empty(), "{:?}", r.damage);
+        assert_eq!(r.sets.iter().map(|s| s.1.clone()).collect::<Vec<_>>(), (0..5).map(set).collect::<Vec<_>>());
+        let next = r.next;
         let mut w = j.create(next).unwrap();
         w.append(&set(5)).unwrap();
         w.finish().unwrap();
-        let (sets, next) = j.replay(3, &options()).unwrap();
-        assert_eq!(sets.iter().map(|s| s.0).collect::<Vec<_>>(), [3, 4, 5]);
-        assert_eq!(next, 6);
+        let r = j.replay(3, &options()).unwrap();
+        assert_eq!(r.sets.iter().map(|s| s.0).collect::<Vec<_>>(), [3, 4, 5]);
+        assert_eq!(r.next, 6);
         assert_eq!(j.prune(5).unwrap(), 1);
         assert_eq!(j.files().unwrap().len(), 1);
+    }
+
+    /// A journal of `n` sets in one unfinished file, and the file's length after each append.
+    fn journal_of(n: i64) -> (tempfile::TempDir, Journal, Vec<u64>) {
+        let dir = tempfile::tempdir().unwrap();
+        let j = Journal::open(dir.path()).unwrap();
+        let mut w = j.create(0).unwrap();
+        let lens = (0..n)
+            .map(|k| {
+                w.append(&set(k)).unwrap();
+                std::fs::metadata(w.path()).unwrap().len()
+            })
+            .collect();
+        std::mem::forget(w); // as after a kill
+        (dir, j, lens)
+    }
+
+    #[test]
+    fn a_kill_at_any_byte_of_an_append_replays_every_set_before_it() {
+        let (dir, _j, lens) = journal_of(5);
+        let file = dir.path().join("journal-000000000000.mcap");
+        let bytes = std::fs::read(&file).unwrap();
+        assert_eq!(bytes.len() as u64, lens[4]);
+        let mut last = 4;
+        for cut in lens[3]..=lens[4] {
+            let d = tempfile::tempdir().unwrap();
+            std::fs::write(d.path().join("journal-000000000000.mcap"), &bytes[..cut as usize]).unwrap();
+            let j = Journal::open(d.path()).unwrap();
+            let r = j.replay(0, &options()).unwrap();
+            let n = r.sets.len();
+            // The fifth set is back only once its chunk is whole; never a set that is not one.
+            assert!(n == 4 || n == 5, "cut at {cut}: {n} sets");
+            assert!(n >= last, "cut at {cut}: {n} sets after {last} at a shorter cut");
+            last = n;
+            assert_eq!(
+                r.sets.iter().map(|s| s.1.clone()).collect::<Vec<_>>(),
+                (0..n as i64).map(set).collect::<Vec<_>>()
+            );
+            assert_eq!(r.sets.iter().map(|s| s.0).collect::<Vec<_>>(), (0..n as u64).collect::<Vec<_>>());
+            assert_eq!(r.next, n as u64, "cut at {cut}");
+            if cut > lens[3] && cut < lens[4] && n == 4 {
+                assert_eq!(r.damage.len(), 1, "cut at {cut}: {:?}", r.damage);
+                assert!(r.damage[0].contains("torn tail"), "{}", r.damage[0]);
+            }
+            // A torn tail is not set aside: the next file continues the numbering beside it.
+            assert!(j.files().unwrap().len() == 1);
+        }
+        assert_eq!(last, 5);
+        // After a cut half way into the fifth set, the restart's file continues at 4.
+        let d = tempfile::tempdir().unwrap();
+        let mid = (lens[3] + lens[4]) / 2;
+        std::fs::write(d.path().join("journal-000000000000.mcap"), &bytes[..mid as usize]).unwrap();
+        let j = Journal::open(d.path()).unwrap();
+        let r = j.replay(0, &options()).unwrap();
+        assert_eq!(r.next, 4);
+        let mut w = j.create(r.next).unwrap();
+        w.append(&set(40)).unwrap();
+        w.finish().unwrap();
+        let r = j.replay(0, &options()).unwrap();
+        assert_eq!(r.sets.iter().map(|s| s.0).collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
+        assert_eq!(r.sets[4].1, set(40));
+    }
+
+    #[test]
+    fn a_damaged_file_replays_the_sets_before_the_damage_and_is_kept_aside() {
+        let (dir, j, lens) = journal_of(6);
+        let file = dir.path().join("journal-000000000000.mcap");
+        let mut bytes = std::fs::read(&file).unwrap();
+        // Garbage over the middle of the third set's bytes.
+        let mid = ((lens[1] + lens[2]) / 2) as usize;
+        for b in &mut bytes[mid - 8..mid + 8] {
+            *b ^= 0xA5;
+        }
+        std::fs::write(&file, &bytes).unwrap();
+        let r = j.replay(0, &options()).unwrap();
+        assert_eq!(r.sets.iter().map(|s| s.1.clone()).collect::<Vec<_>>(), (0..2).map(set).collect::<Vec<_>>());
+        assert_eq!(r.next, 2);
+        assert_eq!(r.damage.len(), 1, "{:?}", r.damage);
+        assert!(r.damage[0].contains("unreadable from frame set 2 on"), "{}", r.damage[0]);
+        assert!(r.damage[0].contains("kept as"), "{}", r.damage[0]);
+        // Kept for the user under another name; the next file can take number 2.
+        assert!(!file.exists());
+        assert_eq!(std::fs::read(dir.path().join("journal-000000000000.mcap.damaged")).unwrap(), bytes);
+        assert!(j.files().unwrap().is_empty());
+        let mut w = j.create(r.next).unwrap();
+        w.append(&set(2)).unwrap();
+        w.finish().unwrap();
+        let r = j.replay(0, &options()).unwrap();
+        assert_eq!(r.sets.iter().map(|s| s.0).collect::<Vec<_>>(), [2]);
+        assert!(r.damage.is_empty());
+    }
+
+    #[test]
+    fn an_abandoned_writer_leaves_the_sets_appended_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let j = Journal::open(dir.path()).unwrap();
+        let mut w = j.create(0).unwrap();
+        for k in 0..3 {
+            w.append(&set(k)).unwrap();
+        }
+        let path = w.path().to_path_buf();
+        let whole = std::fs::metadata(&path).unwrap().len();
+        // As after a failed append: bytes of a set that did not make it past the last one.
+        {
+            use std::io::Write as _;
+            let mut f = std::fs::OpenOptions::new().append(true).open(&path).unwrap();
+            f.write_all(&[0x06, 1, 2, 3]).unwrap();
+        }
+        w.abandon().unwrap();
+        assert_eq!(std::fs::metadata(&path).unwrap().len(), whole);
+        let r = j.replay(0, &options()).unwrap();
+        assert_eq!(r.sets.iter().map(|s| s.1.clone()).collect::<Vec<_>>(), (0..3).map(set).collect::<Vec<_>>());
+        assert!(r.damage.is_empty(), "{:?}", r.damage);
     }
 
     #[test]

@@ -291,7 +291,23 @@ impl VrmService {
                 }
             };
             let covered = checkpoint.covered(nodes, journal.dir())?;
-            let (replay, next) = journal.replay(covered, &ingest_options(&config))?;
+            // A save killed before its rename leaves its temporary file: never a roadmap.
+            match vrm_core::roadmap::file::remove_stale_partials(&file) {
+                Ok(removed) => {
+                    for p in removed {
+                        tracing::info!("removed {}, left by a save of the roadmap that did not complete", p.display());
+                    }
+                }
+                Err(e) => {
+                    counters.error(format!("removing unfinished saves of {}: {}", file.display(), with_causes(&e)))
+                }
+            }
+            let replayed = journal.replay(covered, &ingest_options(&config))?;
+            for line in &replayed.damage {
+                inc(&counters.journal_files_damaged);
+                counters.error(line.clone());
+            }
+            let (replay, next) = (replayed.sets, replayed.next);
             let writer = journal.create(next)?;
             let checkpoint =
                 Checkpoint { current: CheckpointState { covered, nodes: nodes.unwrap_or(0) }, ..checkpoint };
@@ -687,15 +703,20 @@ fn obstacle_loop(shared: &Shared, rx: &flume::Receiver<(String, String, Vec<u8>)
     }
 }
 
-/// Sync, journal, hand on.
+/// Sync, journal, hand on. Only a frame set the journal holds goes on to be learned: the
+/// roadmap never holds one that a restart could not rebuild, and the journal's numbers stay
+/// the learner's. While the journal cannot be written (a full disk), frame sets are counted
+/// as `frame_sets_not_journaled` and a new journal file is tried for each.
 fn ingest_loop(
     shared: &Shared,
     mut source: ZenohSource,
     journal: Journal,
-    mut writer: JournalWriter,
+    writer: JournalWriter,
     rotate: &AtomicBool,
     tx: &flume::Sender<FrameSet>,
 ) {
+    let mut next_seq = writer.next_seq();
+    let mut writer = Some(writer);
     while let Some(item) = source.next_frame_set() {
         let fs = match item {
             Ok(fs) => fs,
@@ -705,28 +726,46 @@ fn ingest_loop(
             }
         };
         if rotate.swap(false, Ordering::AcqRel) {
-            let next = writer.next_seq();
-            let old = writer.path().to_path_buf();
-            match journal.create(next) {
-                Ok(new) => {
-                    let previous = std::mem::replace(&mut writer, new);
-                    if let Err(e) = previous.finish() {
-                        shared.counters.error(format!("closing journal {}: {}", old.display(), with_causes(&e)));
-                    }
+            if let Some(old) = writer.take() {
+                let path = old.path().to_path_buf();
+                if let Err(e) = old.finish() {
+                    shared.counters.error(format!("closing journal {}: {}", path.display(), with_causes(&e)));
                 }
-                Err(e) => shared.counters.error(format!("rotating the journal: {}", with_causes(&e))),
             }
         }
-        match writer.append(&fs) {
-            Ok(_) => inc(&shared.counters.frame_sets_journaled),
-            Err(e) => shared.counters.error(with_causes(&e)),
+        if writer.is_none() {
+            match journal.create(next_seq) {
+                Ok(w) => writer = Some(w),
+                Err(e) => shared.counters.error(format!("starting a journal file: {}", with_causes(&e))),
+            }
         }
-        if tx.send(fs).is_err() {
-            break;
+        let Some(w) = writer.as_mut() else {
+            inc(&shared.counters.frame_sets_not_journaled);
+            continue;
+        };
+        match w.append(&fs) {
+            Ok(seq) => {
+                next_seq = seq + 1;
+                inc(&shared.counters.frame_sets_journaled);
+                if tx.send(fs).is_err() {
+                    break;
+                }
+            }
+            Err(e) => {
+                inc(&shared.counters.frame_sets_not_journaled);
+                shared.counters.error(format!("{} (not learned)", with_causes(&e)));
+                if let Some(broken) = writer.take() {
+                    if let Err(e) = broken.abandon() {
+                        shared.counters.error(with_causes(&e));
+                    }
+                }
+            }
         }
     }
-    if let Err(e) = writer.finish() {
-        shared.counters.error(format!("closing the journal: {}", with_causes(&e)));
+    if let Some(w) = writer {
+        if let Err(e) = w.finish() {
+            shared.counters.error(format!("closing the journal: {}", with_causes(&e)));
+        }
     }
 }
 
@@ -853,10 +892,14 @@ impl Learner {
         let next =
             Checkpoint { current: CheckpointState { covered: self.seq, nodes }, previous: self.checkpoint.current };
         let file = config.file.clone();
-        let result =
-            self.journal.write_checkpoint(&next).map_err(|e| with_causes(&e)).and_then(|()| {
-                service.save(&file).map_err(|e| format!("saving {}: {}", file.display(), with_causes(&e)))
-            });
+        let result = self.journal.write_checkpoint(&next).map_err(|e| with_causes(&e)).and_then(|()| {
+            #[cfg(feature = "failpoints")]
+            {
+                fail::fail_point!("checkpoint-between-files", |_| std::process::abort());
+                fail::fail_point!("roadmap-save-torn", |_| save_torn_and_abort(&service, &file));
+            }
+            service.save(&file).map_err(|e| format!("saving {}: {}", file.display(), with_causes(&e)))
+        });
         match result {
             Ok(()) => {
                 self.checkpoint = next;
@@ -871,4 +914,19 @@ impl Learner {
             Err(e) => self.shared.counters.error(format!("checkpoint: {e}")),
         }
     }
+}
+
+/// A kill in the middle of saving the roadmap: its temporary file holds half of the new
+/// bytes, the roadmap file is untouched.
+#[cfg(feature = "failpoints")]
+fn save_torn_and_abort(service: &PlanService, file: &std::path::Path) -> ! {
+    let whole = file.with_extension("whole");
+    if service.save(&whole).is_ok() {
+        if let Ok(bytes) = std::fs::read(&whole) {
+            let partial = vrm_core::roadmap::file::partial_path(file, std::process::id());
+            let _ = std::fs::write(partial, &bytes[..bytes.len() / 2]);
+        }
+        let _ = std::fs::remove_file(&whole);
+    }
+    std::process::abort()
 }

@@ -19,6 +19,10 @@ pub struct Counters {
     pub frame_sets_synced: AtomicU64,
     /// Frame sets appended to the journal.
     pub frame_sets_journaled: AtomicU64,
+    /// Frame sets the journal could not be written for (a full disk): not learned.
+    pub frame_sets_not_journaled: AtomicU64,
+    /// Journal files found torn or damaged at the start (each also in `last_errors`).
+    pub journal_files_damaged: AtomicU64,
     /// Frame sets inserted into the roadmap (initial build included).
     pub frame_sets_inserted: AtomicU64,
     /// Frame sets the roadmap refused (cameras, sizes or joints differ from the roadmap's).
@@ -139,7 +143,7 @@ impl Status {
         self.counts.get(name).copied().unwrap_or(0)
     }
 
-    /// Every drop: samples, sync, obstacles, refused plans.
+    /// Every drop: samples, sync, obstacles, refused plans, frame sets not journaled.
     #[must_use]
     pub fn dropped_total(&self) -> u64 {
         self.count("samples_dropped_queue_full")
@@ -148,6 +152,7 @@ impl Status {
             + self.count("obstacles_dropped_queue_full")
             + self.count("plans_refused_busy")
             + self.count("frame_sets_ignored")
+            + self.count("frame_sets_not_journaled")
     }
 }
 
@@ -161,6 +166,8 @@ impl Counters {
             ("samples_dropped_queue_full", &self.samples_dropped_queue_full),
             ("frame_sets_synced", &self.frame_sets_synced),
             ("frame_sets_journaled", &self.frame_sets_journaled),
+            ("frame_sets_not_journaled", &self.frame_sets_not_journaled),
+            ("journal_files_damaged", &self.journal_files_damaged),
             ("frame_sets_inserted", &self.frame_sets_inserted),
             ("frame_sets_rejected", &self.frame_sets_rejected),
             ("frame_sets_replayed", &self.frame_sets_replayed),

@@ -4,47 +4,9 @@
 
 use crate::common::*;
 use vrm_core::plan::PlanStatus;
-use vrm_pipeline::{PlanRequest, PlanResponse, PoseSpec};
+use vrm_pipeline::PlanResponse;
 use vrm_zenoh::trajectory::JointTrajectory;
 use vrm_zenoh::VrmService;
-use zenoh::query::QueryTarget;
-
-/// Sends a plan request (raw payload) and returns the replies: Ok(JSON) or Err(message).
-async fn plan(session: &zenoh::Session, payload: Vec<u8>) -> Vec<Result<PlanResponse, String>> {
-    let querier = session.declare_querier(format!("vrm/{ROBOT}/plan")).target(QueryTarget::All).await.unwrap();
-    let listener = querier.matching_listener().await.unwrap();
-    if !querier.matching_status().await.unwrap().matching() {
-        tokio::time::timeout(TIMEOUT, async {
-            while let Ok(s) = listener.recv_async().await {
-                if s.matching() {
-                    return;
-                }
-            }
-        })
-        .await
-        .expect("the plan queryable never matched");
-    }
-    let replies = querier.get().payload(payload).await.unwrap();
-    let mut out = Vec::new();
-    while let Ok(reply) = replies.recv_async().await {
-        out.push(match reply.result() {
-            Ok(sample) => Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap()),
-            Err(err) => Err(err.payload().try_to_string().unwrap().into_owned()),
-        });
-    }
-    out
-}
-
-fn node_request(start: usize, goal: usize) -> Vec<u8> {
-    let r = PlanRequest {
-        start: PoseSpec::Node { node: start },
-        goal: PoseSpec::Node { node: goal },
-        local_planner: None,
-        timeout_ms: None,
-        id: Some("t".into()),
-    };
-    serde_json::to_vec(&r).unwrap()
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn frames_published_by_a_robot_grow_the_roadmap() {

@@ -622,9 +622,7 @@ pub fn write(path: &Path, version: u32, sections: &[Section]) -> Result<(), Road
 /// Writes sections given as [`Body`]s to `path` atomically.
 pub fn write_bodies(path: &Path, version: u32, sections: &[([u8; 4], Body<'_>)]) -> Result<(), RoadmapFileError> {
     let io = |source| RoadmapFileError::Io { path: path.to_path_buf(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| Path::new("."));
-    let name = path.file_name().map_or_else(|| "roadmap".into(), |n| n.to_string_lossy().into_owned());
-    let temp = dir.join(format!(".{name}.partial-{}", std::process::id()));
+    let temp = partial_path(path, std::process::id());
     let result = (|| {
         let mut file = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&temp)?);
         write_to(&mut file, version, sections)?;
@@ -636,6 +634,47 @@ pub fn write_bodies(path: &Path, version: u32, sections: &[([u8; 4], Body<'_>)])
         let _ = std::fs::remove_file(&temp);
     }
     result.map_err(io)
+}
+
+/// The temporary file [`write_bodies`] writes `path`'s bytes to before renaming it into
+/// place: `.<name>.partial-<pid>` beside it. A process killed during a save leaves it behind.
+#[must_use]
+pub fn partial_path(path: &Path, pid: u32) -> std::path::PathBuf {
+    let (dir, name) = dir_and_name(path);
+    dir.join(format!(".{name}.partial-{pid}"))
+}
+
+fn dir_and_name(path: &Path) -> (&Path, String) {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| Path::new("."));
+    let name = path.file_name().map_or_else(|| "roadmap".into(), |n| n.to_string_lossy().into_owned());
+    (dir, name)
+}
+
+/// Deletes the temporary files of saves of `path` that never completed (see
+/// [`partial_path`]) and returns them. Call it only where no other process is saving `path`.
+pub fn remove_stale_partials(path: &Path) -> Result<Vec<std::path::PathBuf>, RoadmapFileError> {
+    let (dir, name) = dir_and_name(path);
+    let io = |source| RoadmapFileError::Io { path: dir.to_path_buf(), source };
+    let prefix = format!(".{name}.partial-");
+    let mut removed = Vec::new();
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
+        Err(e) => return Err(io(e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(io)?;
+        let stale = entry
+            .file_name()
+            .to_str()
+            .and_then(|n| n.strip_prefix(&prefix))
+            .is_some_and(|pid| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()));
+        if stale {
+            std::fs::remove_file(entry.path()).map_err(io)?;
+            removed.push(entry.path());
+        }
+    }
+    Ok(removed)
 }
 
 /// Reads and checks a roadmap file (every section; see [`MappedFile`] to read only
@@ -712,6 +751,28 @@ mod tests {
             Section { tag: *b"EMPT", data: vec![] },
             Section { tag: *b"DATA", data: (0..=255u8).cycle().take(1001).collect() },
         ]
+    }
+
+    #[test]
+    fn stale_partial_saves_are_removed_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("arm1.vrm");
+        write(&path, 1, &sample()).unwrap();
+        let stale = partial_path(&path, 4242);
+        assert_eq!(stale, dir.path().join(".arm1.vrm.partial-4242"));
+        std::fs::write(&stale, b"half a roadmap").unwrap();
+        // Not a save's temporary file of this roadmap: kept.
+        let others = [".arm1.vrm.partial-", ".arm1.vrm.partial-12x", ".arm2.vrm.partial-7", "arm1.vrm.partial-7"];
+        for name in others {
+            std::fs::write(dir.path().join(name), b"x").unwrap();
+        }
+        assert_eq!(remove_stale_partials(&path).unwrap(), vec![stale.clone()]);
+        assert!(!stale.exists());
+        for name in others {
+            assert!(dir.path().join(name).exists(), "{name}");
+        }
+        assert_eq!(read(&path, 1).unwrap(), sample());
+        assert!(remove_stale_partials(&dir.path().join("missing/arm1.vrm")).unwrap().is_empty());
     }
 
     #[test]

@@ -10,10 +10,12 @@ use vrm_core::roadmap::{BuildOptions, Roadmap};
 use vrm_core::FrameSet;
 use vrm_mcap::cdr;
 use vrm_pipeline::{build_roadmap, link_colors, Background, BuildConfig, NoObserver, VecSource};
+use vrm_pipeline::{PlanRequest, PlanResponse, PoseSpec};
 use vrm_sim::{Scenario, Simulator};
 use vrm_zenoh::keys::ImagePayloadFormat;
 use vrm_zenoh::{CameraConfig, JointsConfig, RoadmapConfig, ServeConfig};
 use zenoh::pubsub::Publisher;
+use zenoh::query::QueryTarget;
 use zenoh::Session;
 
 /// Generous bound on waiting for the service (a slow shared machine); never a sleep.
@@ -217,4 +219,41 @@ pub fn python() -> PathBuf {
 
 pub fn python_script(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/python").join(name)
+}
+
+/// Sends a plan request (raw payload) and returns the replies: Ok(JSON) or Err(message).
+pub async fn plan(session: &zenoh::Session, payload: Vec<u8>) -> Vec<Result<PlanResponse, String>> {
+    let querier = session.declare_querier(format!("vrm/{ROBOT}/plan")).target(QueryTarget::All).await.unwrap();
+    let listener = querier.matching_listener().await.unwrap();
+    if !querier.matching_status().await.unwrap().matching() {
+        tokio::time::timeout(TIMEOUT, async {
+            while let Ok(s) = listener.recv_async().await {
+                if s.matching() {
+                    return;
+                }
+            }
+        })
+        .await
+        .expect("the plan queryable never matched");
+    }
+    let replies = querier.get().payload(payload).await.unwrap();
+    let mut out = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        out.push(match reply.result() {
+            Ok(sample) => Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap()),
+            Err(err) => Err(err.payload().try_to_string().unwrap().into_owned()),
+        });
+    }
+    out
+}
+
+pub fn node_request(start: usize, goal: usize) -> Vec<u8> {
+    let r = PlanRequest {
+        start: PoseSpec::Node { node: start },
+        goal: PoseSpec::Node { node: goal },
+        local_planner: None,
+        timeout_ms: None,
+        id: Some("t".into()),
+    };
+    serde_json::to_vec(&r).unwrap()
 }
