@@ -6,6 +6,7 @@
 mod common;
 
 mod crash;
+mod fleet;
 mod live;
 mod python_interop;
 mod security;

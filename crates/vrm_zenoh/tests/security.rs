@@ -107,6 +107,145 @@ async fn the_acl_lets_only_the_controller_query_the_plan() {
     service.close().await.unwrap();
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_robot_user_cannot_query_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let (service, port) = start(dir.path()).await;
+    let robot = client(port, &[("transport/auth/usrpwd", &credentials("robot", "robot-secret"))]).await.unwrap();
+    let answers = get(&robot, &format!("vrm/{ROBOT}/plan"), request(), Duration::from_secs(3)).await;
+    assert!(answers.is_empty(), "{answers:?}");
+    assert_eq!(service.status().count("plans_received"), 0);
+    // The controller's, on the same service, is answered: the refusal is the ACL's.
+    let controller =
+        client(port, &[("transport/auth/usrpwd", &credentials("controller", "controller-secret"))]).await.unwrap();
+    let answers = get(&controller, &format!("vrm/{ROBOT}/plan"), request(), Duration::from_secs(60)).await;
+    assert!(answers.len() == 1 && answers[0].is_ok(), "{answers:?}");
+    robot.close().await.unwrap();
+    controller.close().await.unwrap();
+    service.close().await.unwrap();
+}
+
+/// The viewer's status query, retried until answered: once it is, the session has the
+/// service's declarations, and every put sent before it on the link has reached the service.
+async fn status_answered(session: &zenoh::Session) {
+    let start = std::time::Instant::now();
+    while get(session, &format!("vrm/{ROBOT}/status"), vec![], Duration::from_secs(10)).await.len() != 1 {
+        assert!(start.elapsed() < TIMEOUT, "the status query was never answered");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_viewer_cannot_put_on_the_camera_joint_or_obstacle_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = sim();
+    let file = dir.path().join("arm1.vrm");
+    roadmap(&sim, frame_sets(&sim, 40, 7, 1_000_000_000_000)).save(&file).unwrap();
+    let port = port();
+    // Learning, so that the camera and joint keys are subscribed.
+    let mut config = serve_config(port, &file, true);
+    config.zenoh_config = Some(locked_down(dir.path(), port));
+    let service = VrmService::start(config).await.unwrap();
+    let viewer = client(port, &[("transport/auth/usrpwd", &credentials("viewer", "viewer-secret"))]).await.unwrap();
+    let robot = client(port, &[("transport/auth/usrpwd", &credentials("robot", "robot-secret"))]).await.unwrap();
+    let fs = &frame_sets(&sim, 1, 8, 2_000_000_000_000)[0];
+    let (images, joints) = ros2_messages(fs);
+    let joints = joints.unwrap();
+    let obstacle_key = format!("vrm/{ROBOT}/obstacles/top");
+    let obstacle = ros2_messages(&vrm_core::FrameSet {
+        time_ns: 0,
+        views: sim
+            .render_obstacles()
+            .into_iter()
+            .map(|v| vrm_core::View { camera: v.camera, stamp_ns: 0, image: v.image, tracked_points: None })
+            .collect(),
+        joints: None,
+    })
+    .0;
+    let received = |s: &Status| {
+        (
+            s.count("images_received"),
+            s.count("joint_states_received"),
+            s.count("obstacles_received"),
+            s.obstacles_version,
+        )
+    };
+
+    status_answered(&viewer).await;
+    for _ in 0..5 {
+        viewer.put("top/image", images[0].clone()).await.unwrap();
+        viewer.put("joint_states", joints.clone()).await.unwrap();
+        viewer.put(&obstacle_key, obstacle[0].clone()).await.unwrap();
+    }
+    status_answered(&viewer).await;
+    let after_viewer = service.status();
+    assert_eq!(received(&after_viewer), (0, 0, 0, 0), "{after_viewer:?}");
+    assert_eq!(after_viewer.nodes, 40);
+
+    // The same puts from the robot user are taken: what refused the viewer's is the ACL.
+    for (key, payload) in [("top/image", &images[0]), ("joint_states", &joints), (obstacle_key.as_str(), &obstacle[0])]
+    {
+        let publisher = robot.declare_publisher(key.to_owned()).await.unwrap();
+        wait_matching(&publisher).await;
+        for _ in 0..5 {
+            publisher.put(payload.clone()).await.unwrap();
+        }
+    }
+    wait_for("the robot's puts received", || {
+        let r = received(&service.status());
+        r.0 == 5 && r.1 == 5 && r.2 == 5 && r.3 >= 1
+    })
+    .await;
+    viewer.close().await.unwrap();
+    robot.close().await.unwrap();
+    service.close().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn without_a_configuration_the_service_listens_on_loopback_only_and_does_not_scout() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = sim();
+    let file = dir.path().join("arm1.vrm");
+    roadmap(&sim, frame_sets(&sim, 40, 7, 1_000_000_000_000)).save(&file).unwrap();
+    // The defaults, as `vrm serve` reads a configuration that sets no zenoh configuration or listener.
+    let config: vrm_zenoh::ServeConfig = serde_json::from_value(serde_json::json!({
+        "robot": ROBOT,
+        "roadmap": { "file": file },
+        "cameras": [{ "name": "top", "topic": "/top/image", "format": "ros2_image" }],
+    }))
+    .unwrap();
+    assert!(config.zenoh_config.is_none());
+    let z = config.zenoh_config().unwrap();
+    assert_eq!(z.get_json("listen/endpoints").unwrap().replace(' ', ""), r#"["tcp/127.0.0.1:7447"]"#);
+    assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "false");
+    assert_eq!(z.get_json("scouting/gossip/enabled").unwrap(), "false");
+
+    // Live, on a free port: reachable on loopback, refused on the machine's other address.
+    let port = port();
+    let mut config = config;
+    config.listen = vec![endpoint(port)];
+    let service = VrmService::start(config).await.unwrap();
+    let s = client(port, &[]).await.unwrap();
+    s.close().await.unwrap();
+    match outward_address() {
+        Some(ip) => {
+            let refused = std::net::TcpStream::connect_timeout(&(ip, port).into(), Duration::from_secs(2));
+            assert!(refused.is_err(), "the service accepted a connection on {ip}:{port}");
+        }
+        None => eprintln!("no address but loopback on this machine: only the loopback side was checked"),
+    }
+    service.close().await.unwrap();
+}
+
+/// The address this machine would send from to the outside (no packet is sent), if it has one
+/// other than loopback.
+fn outward_address() -> Option<std::net::IpAddr> {
+    let socket = std::net::UdpSocket::bind("0.0.0.0:0").ok()?;
+    socket.connect("10.255.255.255:9").ok()?;
+    let ip = socket.local_addr().ok()?.ip();
+    (!ip.is_loopback() && !ip.is_unspecified()).then_some(ip)
+}
+
 #[test]
 fn the_readme_shows_the_tested_configuration() {
     let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();

@@ -223,7 +223,12 @@ pub fn python_script(name: &str) -> PathBuf {
 
 /// Sends a plan request (raw payload) and returns the replies: Ok(JSON) or Err(message).
 pub async fn plan(session: &zenoh::Session, payload: Vec<u8>) -> Vec<Result<PlanResponse, String>> {
-    let querier = session.declare_querier(format!("vrm/{ROBOT}/plan")).target(QueryTarget::All).await.unwrap();
+    plan_robot(session, ROBOT, payload).await
+}
+
+/// [`plan`] on the robot `robot`'s plan key.
+pub async fn plan_robot(session: &zenoh::Session, robot: &str, payload: Vec<u8>) -> Vec<Result<PlanResponse, String>> {
+    let querier = session.declare_querier(format!("vrm/{robot}/plan")).target(QueryTarget::All).await.unwrap();
     let listener = querier.matching_listener().await.unwrap();
     if !querier.matching_status().await.unwrap().matching() {
         tokio::time::timeout(TIMEOUT, async {
@@ -256,4 +261,22 @@ pub fn node_request(start: usize, goal: usize) -> Vec<u8> {
         id: Some("t".into()),
     };
     serde_json::to_vec(&r).unwrap()
+}
+
+/// The zenoh router of the fleet tests: `$VRM_ZENOHD`, else `<repo>/.tools/zenohd/bin/zenohd`
+/// (what `scripts/zenohd.sh` installs), else `zenohd` on the PATH.
+pub fn zenohd() -> PathBuf {
+    let hint = "install zenohd 1.10.2 with `bash scripts/zenohd.sh` (cargo install zenohd --version 1.10.2 --locked --root .tools/zenohd) or set VRM_ZENOHD";
+    if let Some(p) = std::env::var_os("VRM_ZENOHD").filter(|p| !p.is_empty()) {
+        let p = PathBuf::from(p);
+        assert!(p.exists(), "VRM_ZENOHD={} does not exist; {hint}", p.display());
+        return p;
+    }
+    let local = repo().join(".tools/zenohd/bin/zenohd");
+    if local.exists() {
+        return local;
+    }
+    let on_path = std::env::var_os("PATH")
+        .and_then(|paths| std::env::split_paths(&paths).map(|d| d.join("zenohd")).find(|p| p.exists()));
+    on_path.unwrap_or_else(|| panic!("no zenohd for the fleet test: {hint}"))
 }
