@@ -378,9 +378,41 @@ impl<'a> JointState<'a> {
     }
 }
 
+/// `std_msgs/msg/String`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StringMsg<'a> {
+    /// The text.
+    pub data: &'a str,
+}
+
+impl<'a> StringMsg<'a> {
+    /// Encodes to CDR.
+    #[must_use]
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = CdrWriter::with_capacity(self.data.len() + 8);
+        w.string(self.data);
+        w.finish()
+    }
+
+    /// Decodes from CDR.
+    pub fn decode(data: &'a [u8]) -> Result<Self, CdrError> {
+        let mut r = CdrReader::new(data)?;
+        Ok(Self { data: r.string("data")? })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn string_layout_and_round_trip() {
+        let bytes = StringMsg { data: "{\"a\":1}" }.encode();
+        // Header, length 8 (7 bytes and the NUL), the bytes, the NUL.
+        assert_eq!(bytes, [&[0, 1, 0, 0, 8, 0, 0, 0][..], b"{\"a\":1}", &[0]].concat());
+        assert_eq!(StringMsg::decode(&bytes).unwrap().data, "{\"a\":1}");
+        assert!(StringMsg::decode(&bytes[..9]).is_err());
+    }
 
     #[test]
     fn joint_state_layout_and_round_trip() {

@@ -268,10 +268,18 @@ fn encode_image(view: &View, format: ImageFormat) -> Result<Vec<u8>, WriteError>
     })
 }
 
-fn encode_set(set: &FrameSet, format: ImageFormat) -> Result<EncodedSet, WriteError> {
+/// Encodes a frame set; `one_instant` stamps every view with the set's time instead of its own.
+fn encode_set(set: &FrameSet, format: ImageFormat, one_instant: bool) -> Result<EncodedSet, WriteError> {
     let mut views = Vec::with_capacity(set.views.len());
     for view in &set.views {
         check_camera(&view.camera)?;
+        let restamped;
+        let view = if one_instant && view.stamp_ns != set.time_ns {
+            restamped = View { stamp_ns: set.time_ns, ..view.clone() };
+            &restamped
+        } else {
+            view
+        };
         let log_time = log_time(|| image_topic(&view.camera), view.stamp_ns)?;
         let image = encode_image(view, format)?;
         let points = match &view.tracked_points {
@@ -499,7 +507,16 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     /// Writes one frame set: an image per view, its tracked points, the joint state.
     pub fn write_frame_set(&mut self, set: &FrameSet) -> Result<(), WriteError> {
-        let encoded = encode_set(set, self.options.image_format)?;
+        let encoded = encode_set(set, self.options.image_format, false)?;
+        self.write_encoded(encoded)
+    }
+
+    /// Writes a frame set with every view stamped with the set's time (`time_ns`), so that
+    /// a reader's sync groups exactly these views into one set again, however far apart
+    /// their own stamps were (within the sync tolerance that made the set). The live
+    /// service's journal writes this way.
+    pub fn write_frame_set_as_one_instant(&mut self, set: &FrameSet) -> Result<(), WriteError> {
+        let encoded = encode_set(set, self.options.image_format, true)?;
         self.write_encoded(encoded)
     }
 
@@ -508,7 +525,8 @@ impl<W: Write + Seek> RecordingWriter<W> {
     pub fn write_frame_sets(&mut self, sets: &[FrameSet]) -> Result<(), WriteError> {
         let format = self.options.image_format;
         for batch in sets.chunks(self.options.batch_size.max(1)) {
-            let encoded: Vec<EncodedSet> = batch.par_iter().map(|s| encode_set(s, format)).collect::<Result<_, _>>()?;
+            let encoded: Vec<EncodedSet> =
+                batch.par_iter().map(|s| encode_set(s, format, false)).collect::<Result<_, _>>()?;
             for e in encoded {
                 self.write_encoded(e)?;
             }

@@ -511,6 +511,7 @@ impl PlanState {
             timings_ms,
             id,
             obstacles_version: self.version,
+            nodes: self.roadmap.len(),
         }
     }
 

@@ -60,6 +60,10 @@ pub struct PlanResponse {
     /// Which obstacle state answered (it counts obstacle updates, from 0).
     #[serde(default)]
     pub obstacles_version: u64,
+    /// The roadmap's node count when it answered (a learning service grows it): with
+    /// `obstacles_version`, the state the answer is the answer of.
+    #[serde(default)]
+    pub nodes: usize,
 }
 
 /// A neighbour of a located pose and its interpolation weight.
@@ -322,8 +326,9 @@ mod tests {
             timings_ms: BTreeMap::from([("attach".into(), 0.5), ("search".into(), 1.25)]),
             id: None,
             obstacles_version: 2,
+            nodes: 2000,
         };
-        let golden = r#"{"status":"found","local_planner":"lts","sweep_radius_px":1.5,"cost":12.75,"path":[{"node":1742,"time_ns":1700000000123456789,"joints":{"names":["j1","j2"],"positions":[0.125,-1.5]}},{"node":3,"time_ns":5,"joints":null}],"colliding_nodes":7,"edges_validated":4,"edges_rejected":1,"timings_ms":{"attach":0.5,"search":1.25},"obstacles_version":2}"#;
+        let golden = r#"{"status":"found","local_planner":"lts","sweep_radius_px":1.5,"cost":12.75,"path":[{"node":1742,"time_ns":1700000000123456789,"joints":{"names":["j1","j2"],"positions":[0.125,-1.5]}},{"node":3,"time_ns":5,"joints":null}],"colliding_nodes":7,"edges_validated":4,"edges_rejected":1,"timings_ms":{"attach":0.5,"search":1.25},"obstacles_version":2,"nodes":2000}"#;
         assert_eq!(serde_json::to_string(&response).unwrap(), golden);
         assert_eq!(serde_json::from_str::<PlanResponse>(golden).unwrap(), response);
         for (status, name) in [

@@ -29,6 +29,14 @@
 //!
 //! [sync]
 //! tolerance_ms = 10.0
+//!
+//! [queues]                            # each bounded in items and in bytes
+//! samples = 1024                      # samples waiting to be decoded ...
+//! samples_mb = 256.0                  # ... and at most this many MB of their payloads
+//! frame_sets = 1024                   # frame sets waiting to be learned ...
+//! frame_sets_mb = 512.0               # ... and at most this many MB of their images
+//! plans = 64                          # plan requests waiting; more are refused (error reply) ...
+//! plans_mb = 256.0                    # ... as are those past this many MB of requests
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -193,6 +201,29 @@ impl Default for SyncConfig {
     }
 }
 
+/// The ROS 2 middleware the robot's nodes use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RosMiddleware {
+    /// `zenoh-bridge-ros2dds` (DDS nodes): a topic `/a/b` on the key `a/b`, raw CDR.
+    #[default]
+    Bridge,
+    /// rmw_zenoh (`RMW_IMPLEMENTATION=rmw_zenoh_cpp`): topic keys with domain, type name and
+    /// hash, an attachment on every sample, liveliness tokens that ROS 2 tools list; the
+    /// joint trajectory and a plan topic pair are offered as ROS 2 topics too.
+    RmwZenoh,
+}
+
+/// `[ros]`: how ROS 2 nodes reach the service.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RosConfig {
+    /// `bridge` (default) or `rmw_zenoh`.
+    pub middleware: RosMiddleware,
+    /// The ROS domain (`ROS_DOMAIN_ID`), used by rmw_zenoh.
+    pub domain_id: u32,
+}
+
 /// Queue sizes and the backpressure policy.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -213,11 +244,29 @@ pub struct QueueConfig {
     pub block_ms: u64,
     /// Plan requests answered at once.
     pub planners: usize,
+    /// The sample queue holds at most this many MB (10⁶ bytes) of payloads.
+    pub samples_mb: f64,
+    /// The frame-set queue holds at most this many MB of decoded images (three 640×480 rgb8
+    /// cameras: 0.92 MB a frame set).
+    pub frame_sets_mb: f64,
+    /// The plan queue holds at most this many MB of requests (images in a request count);
+    /// more are refused with an error reply.
+    pub plans_mb: f64,
 }
 
 impl Default for QueueConfig {
     fn default() -> Self {
-        Self { samples: 1024, frame_sets: DEFAULT_INSERT_BATCH, plans: 64, obstacles: 16, block_ms: 50, planners: 2 }
+        Self {
+            samples: 1024,
+            frame_sets: DEFAULT_INSERT_BATCH,
+            plans: 64,
+            obstacles: 16,
+            block_ms: 50,
+            planners: 2,
+            samples_mb: 256.0,
+            frame_sets_mb: 512.0,
+            plans_mb: 256.0,
+        }
     }
 }
 
@@ -233,9 +282,13 @@ pub struct ServeConfig {
     /// Listen endpoints when the zenoh configuration sets none (default: loopback only).
     #[serde(default = "default_listen")]
     pub listen: Vec<String>,
-    /// Prefix of ROS topic keys (`zenoh-bridge-ros2dds` namespace).
+    /// Prefix of ROS topic keys (`zenoh-bridge-ros2dds` namespace; with rmw_zenoh, the
+    /// topics' namespace).
     #[serde(default)]
     pub ros_namespace: Option<String>,
+    /// How ROS 2 nodes reach the service.
+    #[serde(default)]
+    pub ros: RosConfig,
     /// The roadmap.
     pub roadmap: RoadmapConfig,
     /// Camera streams, in roadmap view order.
@@ -301,8 +354,19 @@ impl ServeConfig {
         what: String,
         topic: &Option<String>,
         key: &Option<String>,
+        ros_type: Option<&keys::RosType>,
     ) -> Result<KeyExpr<'static>, ConfigError> {
         match (topic, key) {
+            (Some(t), None) if self.ros.middleware == RosMiddleware::RmwZenoh => {
+                let Some(ty) = ros_type else {
+                    return Err(field(
+                        what,
+                        "a foxglove format is not a ROS 2 message type: with ros.middleware = \"rmw_zenoh\" give a `key` or a ROS 2 format",
+                    ));
+                };
+                let name = keys::ros_topic_name(self.ros_namespace.as_deref(), t);
+                Ok(keys::rmw_zenoh_topic_key(self.ros.domain_id, &name, ty, true)?)
+            }
             (Some(t), None) => Ok(keys::ros2_topic_key(self.ros_namespace.as_deref(), t)?),
             (None, Some(k)) => Ok(keys::verbatim(k)?),
             _ => Err(field(what, "give exactly one of `topic` (a ROS topic) or `key` (a zenoh key)")),
@@ -312,14 +376,16 @@ impl ServeConfig {
     /// The key of camera `index`.
     pub fn camera_key(&self, index: usize) -> Result<KeyExpr<'static>, ConfigError> {
         let c = self.cameras.get(index).ok_or_else(|| field("cameras", format!("no camera {index}")))?;
-        self.stream_key(format!("cameras[{index}] ({})", c.name), &c.topic, &c.key)
+        self.stream_key(format!("cameras[{index}] ({})", c.name), &c.topic, &c.key, c.format.ros_type())
     }
 
     /// The key of the joint states, when configured.
     pub fn joints_key(&self) -> Result<Option<KeyExpr<'static>>, ConfigError> {
         match &self.joints {
             None => Ok(None),
-            Some(j) => self.stream_key("joints".into(), &j.topic, &j.key).map(Some),
+            Some(j) => {
+                self.stream_key("joints".into(), &j.topic, &j.key, Some(&keys::ros_types::JOINT_STATE)).map(Some)
+            }
         }
     }
 
@@ -351,6 +417,15 @@ impl ServeConfig {
                 return Err(field(name, "must be at least 1"));
             }
         }
+        for (name, v) in [
+            ("queues.samples_mb", q.samples_mb),
+            ("queues.frame_sets_mb", q.frame_sets_mb),
+            ("queues.plans_mb", q.plans_mb),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(field(name, "must be a positive number of MB"));
+            }
+        }
         if !(self.sync.tolerance_ms.is_finite() && self.sync.tolerance_ms >= 0.0) {
             return Err(field("sync.tolerance_ms", "must be ≥ 0"));
         }
@@ -358,6 +433,17 @@ impl ServeConfig {
             return Err(field("roadmap.initial_frame_sets", "must be at least 2"));
         }
         Ok(())
+    }
+
+    /// How the journal is read back ([`Journal::replay`](crate::journal::Journal::replay)):
+    /// the live sync's tolerance, joints required when they are subscribed.
+    #[must_use]
+    pub fn journal_read_options(&self) -> vrm_mcap::IngestOptions {
+        let mut o = vrm_mcap::IngestOptions::default();
+        o.sync.tolerance_ns = Some((self.sync.tolerance_ms * 1e6) as i64);
+        o.sync.require_joints = self.joints.is_some();
+        o.sync.require_tracked_points = false;
+        o
     }
 
     /// The zenoh configuration: the user's file (or zenoh's defaults), then the secure defaults
@@ -401,4 +487,38 @@ pub fn secure_defaults(
         set(&mut config, "scouting/gossip/enabled", "false")?;
     }
     Ok(config)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(middleware: RosMiddleware, format: &str) -> ServeConfig {
+        serde_json::from_value(serde_json::json!({
+            "robot": "arm1",
+            "ros_namespace": "/bot",
+            "ros": { "middleware": middleware, "domain_id": 7 },
+            "roadmap": { "file": "arm1.vrm" },
+            "cameras": [{ "name": "top", "topic": "/top/image", "format": format }],
+            "joints": { "topic": "/joint_states" },
+        }))
+        .unwrap()
+    }
+
+    #[test]
+    fn topics_map_to_the_keys_of_the_chosen_middleware() {
+        let bridge = config(RosMiddleware::Bridge, "ros2_image");
+        assert_eq!(bridge.camera_key(0).unwrap().as_str(), "bot/top/image");
+        assert_eq!(bridge.joints_key().unwrap().unwrap().as_str(), "bot/joint_states");
+        let rmw = config(RosMiddleware::RmwZenoh, "ros2_compressed_image");
+        assert_eq!(rmw.camera_key(0).unwrap().as_str(), "7/bot/top/image/sensor_msgs::msg::dds_::CompressedImage_/*");
+        assert_eq!(
+            rmw.joints_key().unwrap().unwrap().as_str(),
+            "7/bot/joint_states/sensor_msgs::msg::dds_::JointState_/*"
+        );
+        rmw.validate().unwrap();
+        // A foxglove payload has no ROS 2 type to put in the key.
+        let err = config(RosMiddleware::RmwZenoh, "foxglove_raw_image").validate().unwrap_err().to_string();
+        assert!(err.contains("cameras[0]") && err.contains("rmw_zenoh"), "{err}");
+    }
 }

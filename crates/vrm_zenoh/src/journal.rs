@@ -381,7 +381,8 @@ impl JournalWriter {
     pub fn append(&mut self, fs: &FrameSet) -> Result<u64, JournalError> {
         let seq = self.next_seq;
         let err = |source| JournalError::Write { path: self.path.clone(), seq, source };
-        self.writer.write_frame_set(fs).map_err(err)?;
+        // One instant for all views: the replay's sync regroups exactly this set's views.
+        self.writer.write_frame_set_as_one_instant(fs).map_err(err)?;
         self.writer.flush().map_err(|source| JournalError::Write { path: self.path.clone(), seq, source })?;
         let len = std::fs::metadata(&self.path).map_err(io(&self.path, "reading the length of"))?.len();
         #[cfg(feature = "failpoints")]
@@ -589,6 +590,44 @@ mod tests {
         let r = j.replay(0, &options()).unwrap();
         assert_eq!(r.sets.iter().map(|s| s.1.clone()).collect::<Vec<_>>(), (0..3).map(set).collect::<Vec<_>>());
         assert!(r.damage.is_empty(), "{:?}", r.damage);
+    }
+
+    #[test]
+    fn a_set_whose_views_were_stamped_apart_replays_as_the_same_views() {
+        let view = |camera: &str, stamp_ns: i64, shade: u8| View {
+            camera: camera.into(),
+            stamp_ns,
+            image: RgbImage::filled(4, 3, [shade, 0, 0]),
+            tracked_points: None,
+        };
+        let joints = |k: f64| Some(JointState { names: vec!["j1".into()], positions: vec![k] });
+        let ms = 1_000_000;
+        // The live sync took `side` 5 ms after `front` into the first set (tolerance 10 ms);
+        // it is nearer the second set's `front`, 1 ms later.
+        let first = FrameSet {
+            time_ns: 1000 * ms,
+            views: vec![view("front", 1000 * ms, 1), view("side", 1005 * ms, 2)],
+            joints: joints(0.1),
+        };
+        let second = FrameSet {
+            time_ns: 1006 * ms,
+            views: vec![view("front", 1006 * ms, 3), view("side", 1006 * ms, 4)],
+            joints: joints(0.2),
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let j = Journal::open(dir.path()).unwrap();
+        let mut w = j.create(0).unwrap();
+        w.append(&first).unwrap();
+        w.append(&second).unwrap();
+        w.finish().unwrap();
+        let r = j.replay(0, &options()).unwrap();
+        let shades = |fs: &FrameSet| fs.views.iter().map(|v| (v.camera.clone(), v.image.get(0, 0))).collect::<Vec<_>>();
+        assert_eq!(r.sets.len(), 2);
+        for ((_, got), want) in r.sets.iter().zip([&first, &second]) {
+            assert_eq!(got.time_ns, want.time_ns);
+            assert_eq!(got.joints, want.joints);
+            assert_eq!(shades(got), shades(want));
+        }
     }
 
     #[test]

@@ -74,6 +74,132 @@ pub fn ros2_topic_key(namespace: Option<&str>, topic: &str) -> Result<KeyExpr<'s
     key(text)
 }
 
+/// A ROS 2 message type as rmw_zenoh names it in keys: its DDS type name and its type hash
+/// (`RIHS01_` and the SHA-256 of its type description, as rosidl computes it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RosType {
+    /// `sensor_msgs/msg/Image`.
+    pub name: &'static str,
+    /// `sensor_msgs::msg::dds_::Image_`.
+    pub dds_name: &'static str,
+    /// `RIHS01_d31d…`.
+    pub hash: &'static str,
+}
+
+/// The ROS 2 types vrm reads and writes over rmw_zenoh. The hashes are those of ROS 2
+/// Kilted's interface packages (the `type_hashes` rosidl writes beside each `.msg`; checked
+/// against them in tests/python_interop.rs); they have not changed since Iron.
+pub mod ros_types {
+    use super::RosType;
+
+    /// `sensor_msgs/msg/Image`.
+    pub const IMAGE: RosType = RosType {
+        name: "sensor_msgs/msg/Image",
+        dds_name: "sensor_msgs::msg::dds_::Image_",
+        hash: "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47",
+    };
+    /// `sensor_msgs/msg/CompressedImage`.
+    pub const COMPRESSED_IMAGE: RosType = RosType {
+        name: "sensor_msgs/msg/CompressedImage",
+        dds_name: "sensor_msgs::msg::dds_::CompressedImage_",
+        hash: "RIHS01_15640771531571185e2efc8a100baf923961a4d15d5569652e6cb6691e8e371a",
+    };
+    /// `sensor_msgs/msg/JointState`.
+    pub const JOINT_STATE: RosType = RosType {
+        name: "sensor_msgs/msg/JointState",
+        dds_name: "sensor_msgs::msg::dds_::JointState_",
+        hash: "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e",
+    };
+    /// `trajectory_msgs/msg/JointTrajectory`.
+    pub const JOINT_TRAJECTORY: RosType = RosType {
+        name: "trajectory_msgs/msg/JointTrajectory",
+        dds_name: "trajectory_msgs::msg::dds_::JointTrajectory_",
+        hash: "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e",
+    };
+    /// `std_msgs/msg/String`.
+    pub const STRING: RosType = RosType {
+        name: "std_msgs/msg/String",
+        dds_name: "std_msgs::msg::dds_::String_",
+        hash: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
+    };
+
+    /// Every one of them.
+    pub const ALL: [RosType; 5] = [IMAGE, COMPRESSED_IMAGE, JOINT_STATE, JOINT_TRAJECTORY, STRING];
+}
+
+/// A ROS 2 topic's fully qualified name: `namespace` and `topic` joined, with one leading `/`.
+#[must_use]
+pub fn ros_topic_name(namespace: Option<&str>, topic: &str) -> String {
+    let topic = topic.trim_matches('/');
+    match namespace.map(|n| n.trim_matches('/')).filter(|n| !n.is_empty()) {
+        Some(ns) => format!("/{ns}/{topic}"),
+        None => format!("/{topic}"),
+    }
+}
+
+/// The key rmw_zenoh publishes a topic's samples on: `<domain>/<topic without its leading
+/// slash>/<DDS type name>/<type hash>`; `any_hash` puts `*` for the hash (what vrm
+/// subscribes to, so that a publisher whose interface package hashes the type differently
+/// still matches).
+///
+/// ```
+/// # use vrm_zenoh::keys::{rmw_zenoh_topic_key, ros_types};
+/// let k = rmw_zenoh_topic_key(0, "/top/image", &ros_types::IMAGE, false)?;
+/// assert_eq!(k.as_str(), format!("0/top/image/sensor_msgs::msg::dds_::Image_/{}", ros_types::IMAGE.hash));
+/// # Ok::<(), vrm_zenoh::keys::KeyError>(())
+/// ```
+pub fn rmw_zenoh_topic_key(
+    domain: u32,
+    topic: &str,
+    ty: &RosType,
+    any_hash: bool,
+) -> Result<KeyExpr<'static>, KeyError> {
+    let hash = if any_hash { "*" } else { ty.hash };
+    key(format!("{domain}/{}/{}/{hash}", topic.trim_matches('/'), ty.dds_name))
+}
+
+/// What an rmw_zenoh liveliness token announces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RosEntity {
+    /// A node (`NN`).
+    Node,
+    /// A publisher (`MP`).
+    Publisher,
+    /// A subscription (`MS`).
+    Subscription,
+}
+
+/// The rmw_zenoh liveliness token of a node or of one of its publishers or subscriptions:
+/// `@ros2_lv/<domain>/<session id>/<node id>/<entity id>/<NN|MP|MS>/<enclave>/<namespace>/<node>`
+/// and, for a publisher or subscription, `/<topic>/<DDS type>/<type hash>/<QoS>`, each name
+/// with its `/` written `%` (the empty namespace and the root enclave are `%`). `qos` is
+/// rmw_zenoh's QoS string; every field empty (`::,:,:,:,,`) is ROS 2's default profile
+/// (reliable, volatile, keep last 10).
+pub fn rmw_zenoh_liveliness_key(
+    domain: u32,
+    zid: &str,
+    node_id: u32,
+    entity_id: u32,
+    entity: RosEntity,
+    node: &str,
+    topic: Option<(&str, &RosType, &str)>,
+) -> Result<KeyExpr<'static>, KeyError> {
+    let mangle = |s: &str| s.replace('/', "%");
+    let kind = match entity {
+        RosEntity::Node => "NN",
+        RosEntity::Publisher => "MP",
+        RosEntity::Subscription => "MS",
+    };
+    let mut text = format!("@ros2_lv/{domain}/{zid}/{node_id}/{entity_id}/{kind}/%/%/{}", mangle(node));
+    if let Some((name, ty, qos)) = topic {
+        text.push_str(&format!("/{}/{}/{}/{qos}", mangle(name), ty.dds_name, ty.hash));
+    }
+    key(text)
+}
+
+/// rmw_zenoh's QoS string of ROS 2's default profile (every field at its default).
+pub const RMW_ZENOH_DEFAULT_QOS: &str = "::,:,:,:,,";
+
 /// A key given verbatim in the configuration (checked).
 pub fn verbatim(text: &str) -> Result<KeyExpr<'static>, KeyError> {
     key(text.to_owned())
@@ -96,6 +222,33 @@ impl Keys {
     #[must_use]
     pub fn robot(&self) -> &str {
         &self.robot
+    }
+
+    /// The ROS 2 topic the path's JointTrajectory is published on with rmw_zenoh:
+    /// `/vrm/<robot>/joint_trajectory`.
+    #[must_use]
+    pub fn ros_joint_trajectory_topic(&self) -> String {
+        format!("/vrm/{}/joint_trajectory", self.robot)
+    }
+
+    /// The ROS 2 topic a node publishes plan requests on with rmw_zenoh (`std_msgs/msg/String`,
+    /// the request's JSON): `/vrm/<robot>/plan_request`.
+    #[must_use]
+    pub fn ros_plan_request_topic(&self) -> String {
+        format!("/vrm/{}/plan_request", self.robot)
+    }
+
+    /// The ROS 2 topic every answer to those is published on (`std_msgs/msg/String`, the
+    /// response's JSON, or `{"error": …, "id": …}`): `/vrm/<robot>/plan_response`.
+    #[must_use]
+    pub fn ros_plan_response_topic(&self) -> String {
+        format!("/vrm/{}/plan_response", self.robot)
+    }
+
+    /// The ROS 2 node name the service's rmw_zenoh entities belong to: `vrm_<robot>`.
+    #[must_use]
+    pub fn ros_node_name(&self) -> String {
+        format!("vrm_{}", self.robot)
     }
 
     /// `vrm/<robot>/obstacles/<camera>`: an obstacle image of one camera, in that camera's
@@ -165,6 +318,16 @@ pub enum ImagePayloadFormat {
 }
 
 impl ImagePayloadFormat {
+    /// The ROS 2 message type of this format (`None` for the foxglove ones).
+    #[must_use]
+    pub fn ros_type(self) -> Option<&'static RosType> {
+        match self {
+            Self::Ros2Image => Some(&ros_types::IMAGE),
+            Self::Ros2CompressedImage => Some(&ros_types::COMPRESSED_IMAGE),
+            Self::FoxgloveRawImage | Self::FoxgloveCompressedImage => None,
+        }
+    }
+
     /// The decoder of `vrm_mcap` for this format.
     #[must_use]
     pub fn message_kind(self) -> MessageKind {

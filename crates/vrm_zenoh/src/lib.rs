@@ -52,9 +52,12 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod budget;
 pub mod config;
 pub mod journal;
 pub mod keys;
+pub mod rmw;
+mod ros;
 pub mod service;
 pub mod source;
 pub mod status;

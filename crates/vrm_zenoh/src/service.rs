@@ -29,9 +29,13 @@ use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::query::{Query, Queryable};
 use zenoh::{Session, Wait};
 
+use crate::budget::{ByteBudget, Held, QueueBytes};
+use crate::config::RosMiddleware;
 use crate::config::{ConfigError, ServeConfig};
 use crate::journal::{Checkpoint, CheckpointState, Journal, JournalError, JournalWriter};
 use crate::keys::{ImagePayloadFormat, KeyError, Keys};
+use crate::rmw::RosPublisher;
+use crate::ros::RosNode;
 use crate::source::{decode_image, sample_queue, Input, SyncSettings, ZenohSource};
 use crate::status::{inc, with_causes, Counters, Status, SyncStatus};
 use crate::trajectory::{JointTrajectory, TrajectoryTiming};
@@ -97,6 +101,31 @@ struct Shared {
     /// Observers besides the path publisher (e.g. a Rerun logger): they see the first build,
     /// every insertion, obstacle change and plan.
     observers: Observers,
+    budgets: Budgets,
+}
+
+/// The byte bounds of the queues (`queues.*_mb`).
+struct Budgets {
+    samples: Arc<ByteBudget>,
+    frame_sets: Arc<ByteBudget>,
+    plans: Arc<ByteBudget>,
+}
+
+impl Budgets {
+    fn new(q: &crate::config::QueueConfig) -> Self {
+        Self {
+            samples: ByteBudget::megabytes(q.samples_mb),
+            frame_sets: ByteBudget::megabytes(q.frame_sets_mb),
+            plans: ByteBudget::megabytes(q.plans_mb),
+        }
+    }
+
+    fn usage(&self) -> BTreeMap<String, QueueBytes> {
+        [("samples", &self.samples), ("frame_sets", &self.frame_sets), ("plans", &self.plans)]
+            .into_iter()
+            .map(|(name, b)| (name.to_owned(), b.usage()))
+            .collect()
+    }
 }
 
 impl Shared {
@@ -115,6 +144,7 @@ impl Shared {
             sync: self.sync.lock().unwrap_or_else(PoisonError::into_inner).clone(),
             malformed,
             last_errors,
+            queues: self.budgets.usage(),
             ..Status::default()
         };
         if let Some(plan) = self.plan_service() {
@@ -140,6 +170,8 @@ impl Shared {
 pub struct PathPublisher {
     path: Publisher<'static>,
     trajectory: Publisher<'static>,
+    /// The same trajectory on its rmw_zenoh topic, with `ros.middleware = "rmw_zenoh"`.
+    ros_trajectory: Option<Arc<RosPublisher>>,
     timing: TrajectoryTiming,
     counters: Arc<Counters>,
 }
@@ -187,13 +219,25 @@ impl Observer for PathPublisher {
         }
         let Some(trajectory) = Self::trajectory(response, self.timing) else { return };
         match trajectory.and_then(|t| t.encode()) {
-            Ok(cdr) => match self.trajectory.put(cdr).encoding(Encoding::APPLICATION_CDR).wait() {
-                Ok(()) => inc(&self.counters.trajectories_published),
-                Err(e) => {
-                    inc(&self.counters.publish_errors);
-                    self.counters.error(format!("publishing on {}: {}", self.trajectory.key_expr(), with_causes(&*e)));
+            Ok(cdr) => {
+                if let Some(ros) = &self.ros_trajectory {
+                    if let Err(e) = ros.put(cdr.clone()) {
+                        inc(&self.counters.publish_errors);
+                        self.counters.error(format!("publishing on {}: {}", ros.key_expr(), with_causes(&*e)));
+                    }
                 }
-            },
+                match self.trajectory.put(cdr).encoding(Encoding::APPLICATION_CDR).wait() {
+                    Ok(()) => inc(&self.counters.trajectories_published),
+                    Err(e) => {
+                        inc(&self.counters.publish_errors);
+                        self.counters.error(format!(
+                            "publishing on {}: {}",
+                            self.trajectory.key_expr(),
+                            with_causes(&*e)
+                        ));
+                    }
+                }
+            }
             Err(e) => self.counters.error(format!("joint trajectory of the path: {}", with_causes(&e))),
         }
     }
@@ -207,6 +251,8 @@ pub struct VrmService {
     subscribers: Vec<Subscriber<()>>,
     queryables: Vec<Queryable<()>>,
     token: Option<zenoh::liveliness::LivelinessToken>,
+    /// The rmw_zenoh node, with `ros.middleware = "rmw_zenoh"`.
+    ros: Option<RosNode>,
     threads: Vec<(&'static str, JoinHandle<()>)>,
     status_task: Option<tokio::task::JoinHandle<()>>,
 }
@@ -232,14 +278,6 @@ struct LearnStart {
     replay: Vec<FrameSet>,
     covered: u64,
     checkpoint: Checkpoint,
-}
-
-fn ingest_options(config: &ServeConfig) -> IngestOptions {
-    let mut o = IngestOptions::default();
-    o.sync.tolerance_ns = Some((config.sync.tolerance_ms * 1e6) as i64);
-    o.sync.require_joints = config.joints.is_some();
-    o.sync.require_tracked_points = false;
-    o
 }
 
 impl VrmService {
@@ -302,7 +340,7 @@ impl VrmService {
                     counters.error(format!("removing unfinished saves of {}: {}", file.display(), with_causes(&e)))
                 }
             }
-            let replayed = journal.replay(covered, &ingest_options(&config))?;
+            let replayed = journal.replay(covered, &config.journal_read_options())?;
             for line in &replayed.damage {
                 inc(&counters.journal_files_damaged);
                 counters.error(line.clone());
@@ -317,6 +355,10 @@ impl VrmService {
             None
         };
 
+        let mut ros = match config.ros.middleware {
+            RosMiddleware::RmwZenoh => Some(RosNode::declare(&session, config.ros.domain_id, &keys).await?),
+            RosMiddleware::Bridge => None,
+        };
         let path_pub = session.declare_publisher(keys.path()?).await.map_err(zerr("declaring the path publisher"))?;
         let traj_pub = session
             .declare_publisher(keys.joint_trajectory()?)
@@ -325,6 +367,7 @@ impl VrmService {
         let publisher = Arc::new(PathPublisher {
             path: path_pub,
             trajectory: traj_pub,
+            ros_trajectory: ros.as_ref().map(|r| Arc::clone(&r.trajectory)),
             timing: config.trajectory,
             counters: Arc::clone(&counters),
         });
@@ -337,6 +380,7 @@ impl VrmService {
             stopped: AtomicBool::new(false),
             config: config.clone(),
             observers,
+            budgets: Budgets::new(&config.queues),
         });
         if let Some(roadmap) = roadmap {
             let service = make_service(roadmap, &publisher, &shared.observers)
@@ -374,7 +418,9 @@ impl VrmService {
         }
 
         // Plans.
-        let (plan_tx, plan_rx) = flume::bounded::<Query>(config.queues.plans);
+        let (plan_tx, plan_rx) = flume::bounded::<(Query, Held)>(config.queues.plans);
+        let plans_budget = Arc::clone(&shared.budgets.plans);
+        let plans_mb = config.queues.plans_mb;
         for _ in 0..config.queues.planners {
             let shared2 = Arc::clone(&shared);
             let rx = plan_rx.clone();
@@ -387,10 +433,29 @@ impl VrmService {
                 .declare_queryable(keys.plan()?)
                 .callback(move |query| {
                     inc(&counters2.plans_received);
-                    if let Err(flume::TrySendError::Full(query)) = plan_tx.try_send(query) {
+                    let bytes = query.payload().map_or(0, |p| p.len());
+                    let refused = match plans_budget.try_reserve(bytes) {
+                        None => Some((
+                            query,
+                            format!(
+                                "busy: the queued plan requests hold {:.1} MB, and this one of {:.1} MB does not fit in queues.plans_mb = {plans_mb}; try again",
+                                plans_budget.usage().bytes as f64 / 1e6,
+                                bytes as f64 / 1e6
+                            ),
+                        )),
+                        Some(held) => match plan_tx.try_send((query, held)) {
+                            Ok(()) => None,
+                            Err(flume::TrySendError::Full((query, _)) | flume::TrySendError::Disconnected((query, _))) => {
+                                let msg = format!(
+                                    "busy: {} plan requests are queued (queues.plans); try again",
+                                    plan_tx.capacity().unwrap_or(0)
+                                );
+                                Some((query, msg))
+                            }
+                        },
+                    };
+                    if let Some((query, msg)) = refused {
                         inc(&counters2.plans_refused_busy);
-                        let msg =
-                            format!("busy: {} plan requests are queued; try again", plan_tx.capacity().unwrap_or(0));
                         handle2.spawn(async move {
                             let _ = query.reply_err(msg).await;
                         });
@@ -399,6 +464,32 @@ impl VrmService {
                 .await
                 .map_err(zerr("declaring the plan queryable"))?;
             queryables.push(q);
+        }
+
+        // Plans as a ROS 2 topic pair (rmw_zenoh): requests queued like the queryable's,
+        // answered by their own thread.
+        if let Some(ros) = ros.as_mut() {
+            let topic = keys.ros_plan_request_topic();
+            let ty = &crate::keys::ros_types::STRING;
+            let key = ros.subscription_key(&topic, ty)?;
+            let (tx, rx) = flume::bounded::<(String, Vec<u8>)>(config.queues.plans);
+            let counters2 = Arc::clone(&counters);
+            let sub = session
+                .declare_subscriber(key.clone())
+                .callback(move |sample| {
+                    inc(&counters2.plans_received);
+                    let item = (sample.key_expr().as_str().to_owned(), sample.payload().to_bytes().into_owned());
+                    if tx.try_send(item).is_err() {
+                        inc(&counters2.plans_refused_busy);
+                    }
+                })
+                .await
+                .map_err(zerr(format!("declaring the plan request subscriber on {key}")))?;
+            subscribers.push(sub);
+            ros.announce_subscription(&session, &topic, ty).await?;
+            let shared2 = Arc::clone(&shared);
+            let response = Arc::clone(&ros.plan_response);
+            threads.push(spawn("ros-planner", move || ros_planner_loop(&shared2, &rx, &response))?);
         }
 
         // Status: a queryable and a periodic publication.
@@ -439,6 +530,7 @@ impl VrmService {
             let (queue, rx) = sample_queue(
                 config.queues.samples,
                 Duration::from_millis(config.queues.block_ms),
+                Arc::clone(&shared.budgets.samples),
                 Arc::clone(&counters),
             );
             let cameras: Vec<(String, ImagePayloadFormat)> =
@@ -452,7 +544,7 @@ impl VrmService {
             };
             let source = ZenohSource::new(format!("zenoh vrm/{}", keys.robot()), rx, settings, Arc::clone(&counters));
             let source = source.with_shared_sync_status(Arc::clone(&shared.sync));
-            let (set_tx, set_rx) = flume::bounded::<FrameSet>(config.queues.frame_sets);
+            let (set_tx, set_rx) = flume::bounded::<(FrameSet, Held)>(config.queues.frame_sets);
             let rotate = Arc::new(AtomicBool::new(false));
             let LearnStart { journal, writer, replay, covered, checkpoint } = start;
             {
@@ -492,6 +584,11 @@ impl VrmService {
                     .await
                     .map_err(zerr(format!("declaring the camera subscriber on {key}")))?;
                 subscribers.push(sub);
+                let camera = &config.cameras[i];
+                if let (Some(ros), Some(topic), Some(ty)) = (ros.as_mut(), &camera.topic, camera.format.ros_type()) {
+                    let name = crate::keys::ros_topic_name(config.ros_namespace.as_deref(), topic);
+                    ros.announce_subscription(&session, &name, ty).await?;
+                }
             }
             if let Some(key) = config.joints_key()? {
                 let q = queue.clone();
@@ -506,6 +603,11 @@ impl VrmService {
                     .await
                     .map_err(zerr(format!("declaring the joint-state subscriber on {key}")))?;
                 subscribers.push(sub);
+                if let (Some(ros), Some(topic)) = (ros.as_mut(), config.joints.as_ref().and_then(|j| j.topic.as_ref()))
+                {
+                    let name = crate::keys::ros_topic_name(config.ros_namespace.as_deref(), topic);
+                    ros.announce_subscription(&session, &name, &crate::keys::ros_types::JOINT_STATE).await?;
+                }
             }
             drop(queue);
         }
@@ -521,6 +623,7 @@ impl VrmService {
             subscribers,
             queryables,
             token: Some(token),
+            ros,
             threads,
             status_task: Some(status_task),
         })
@@ -556,6 +659,9 @@ impl VrmService {
     pub async fn close(mut self) -> Result<Status, ServeError> {
         if let Some(t) = self.token.take() {
             t.undeclare().await.map_err(zerr("undeclaring the liveliness token"))?;
+        }
+        if let Some(ros) = self.ros.take() {
+            ros.undeclare().await?;
         }
         for s in self.subscribers.drain(..) {
             s.undeclare().await.map_err(zerr("undeclaring a subscriber"))?;
@@ -596,8 +702,9 @@ fn make_service(
 }
 
 /// Answers plan queries until the queryable is gone.
-fn planner_loop(shared: &Shared, rx: &flume::Receiver<Query>) {
-    while let Ok(query) = rx.recv() {
+fn planner_loop(shared: &Shared, rx: &flume::Receiver<(Query, Held)>) {
+    // The request's bytes stay in the plan queue's budget until it is answered.
+    while let Ok((query, _held)) = rx.recv() {
         let answer = answer_plan(shared, &query);
         let sent = match answer {
             Ok(json) => query.reply(query.key_expr().clone(), json).encoding(Encoding::APPLICATION_JSON).wait(),
@@ -613,14 +720,50 @@ fn planner_loop(shared: &Shared, rx: &flume::Receiver<Query>) {
     }
 }
 
+/// Answers the plan requests of the ROS 2 topic pair: each `std_msgs/msg/String` request's
+/// answer (the response JSON, or `{"error": …, "id": …}`) published on the response topic.
+fn ros_planner_loop(shared: &Shared, rx: &flume::Receiver<(String, Vec<u8>)>, response: &RosPublisher) {
+    while let Ok((key, payload)) = rx.recv() {
+        let answer = match vrm_mcap::cdr::StringMsg::decode(&payload) {
+            Ok(msg) => answer_plan_bytes(shared, &key, msg.data.as_bytes()).map_err(|e| {
+                let id = serde_json::from_str::<serde_json::Value>(msg.data).ok().and_then(|v| v.get("id").cloned());
+                (e, id)
+            }),
+            Err(e) => {
+                let msg = format!("{key}: not a std_msgs/msg/String CDR ({} bytes): {e}", payload.len());
+                shared.counters.malformed(&key, msg.clone());
+                Err((msg, None))
+            }
+        };
+        let json = match answer {
+            Ok(json) => json,
+            Err((message, id)) => {
+                inc(&shared.counters.plans_failed);
+                serde_json::json!({ "error": message, "id": id }).to_string().into_bytes()
+            }
+        };
+        let text = String::from_utf8_lossy(&json);
+        if let Err(e) = response.put(vrm_mcap::cdr::StringMsg { data: &text }.encode()) {
+            inc(&shared.counters.publish_errors);
+            shared.counters.error(format!("publishing on {}: {}", response.key_expr(), with_causes(&*e)));
+        }
+    }
+}
+
 fn answer_plan(shared: &Shared, query: &Query) -> Result<Vec<u8>, String> {
     let key = query.key_expr().as_str().to_owned();
     let Some(payload) = query.payload() else {
         shared.counters.malformed(&key, format!("{key}: a plan query without a payload"));
         return Err(format!("{key}: the query needs a PlanRequest JSON payload"));
     };
-    let bytes = payload.to_bytes();
-    let request: PlanRequest = match serde_json::from_slice(&bytes) {
+    answer_plan_bytes(shared, &key, &payload.to_bytes())
+}
+
+/// Answers one plan request's JSON `bytes`, received on `key`: the response JSON, or the
+/// error message.
+fn answer_plan_bytes(shared: &Shared, key: &str, bytes: &[u8]) -> Result<Vec<u8>, String> {
+    let key = key.to_owned();
+    let request: PlanRequest = match serde_json::from_slice(bytes) {
         Ok(r) => r,
         Err(e) => {
             let msg = format!("{key}: the payload ({} bytes) is not a PlanRequest JSON: {e}", bytes.len());
@@ -713,7 +856,7 @@ fn ingest_loop(
     journal: Journal,
     writer: JournalWriter,
     rotate: &AtomicBool,
-    tx: &flume::Sender<FrameSet>,
+    tx: &flume::Sender<(FrameSet, Held)>,
 ) {
     let mut next_seq = writer.next_seq();
     let mut writer = Some(writer);
@@ -747,7 +890,19 @@ fn ingest_loop(
             Ok(seq) => {
                 next_seq = seq + 1;
                 inc(&shared.counters.frame_sets_journaled);
-                if tx.send(fs).is_err() {
+                // Waits (backpressure on the sample queue) while the queued frame sets hold
+                // queues.frame_sets_mb.
+                let bytes = fs.views.iter().map(|v| v.image.as_raw().len()).sum();
+                let held = loop {
+                    if let Some(h) = shared.budgets.frame_sets.reserve(bytes, Duration::from_millis(200)) {
+                        break Some(h);
+                    }
+                    if tx.is_disconnected() {
+                        break None;
+                    }
+                };
+                let Some(held) = held else { break };
+                if tx.send((fs, held)).is_err() {
                     break;
                 }
             }
@@ -783,7 +938,7 @@ struct Learner {
 }
 
 impl Learner {
-    fn run(mut self, replay: Vec<FrameSet>, rx: &flume::Receiver<FrameSet>) {
+    fn run(mut self, replay: Vec<FrameSet>, rx: &flume::Receiver<(FrameSet, Held)>) {
         let batch = self.shared.config.roadmap.insert_batch;
         for chunk in replay.chunks(batch) {
             self.take(chunk.to_vec());
@@ -791,8 +946,9 @@ impl Learner {
         loop {
             match rx.recv_timeout(Duration::from_millis(200)) {
                 Ok(first) => {
-                    let mut sets = vec![first];
-                    sets.extend(rx.try_iter().take(batch - 1));
+                    // The sets' bytes leave the frame-set queue's budget once inserted.
+                    let (sets, _held): (Vec<FrameSet>, Vec<Held>) =
+                        std::iter::once(first).chain(rx.try_iter().take(batch - 1)).unzip();
                     self.take(sets);
                 }
                 Err(flume::RecvTimeoutError::Timeout) => {}

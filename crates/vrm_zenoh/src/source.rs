@@ -14,6 +14,7 @@ use vrm_mcap::sync::{SyncOptions, Syncer};
 use vrm_mcap::MessageKind;
 use vrm_pipeline::{FrameSetSource, SourceError, SourceInfo, SourceProgress};
 
+use crate::budget::{ByteBudget, Held};
 use crate::keys::ImagePayloadFormat;
 use crate::status::{inc, Counters, SyncStatus};
 
@@ -38,42 +39,66 @@ pub enum Input {
     },
 }
 
+impl Input {
+    /// The payload's size, bytes.
+    #[must_use]
+    pub fn bytes(&self) -> usize {
+        match self {
+            Self::Image { payload, .. } | Self::Joints { payload, .. } => payload.len(),
+        }
+    }
+}
+
+/// A queued sample and the bytes it holds in the queue's budget (released once decoded).
+pub type QueuedInput = (Input, Held);
+
 /// The producer side of the bounded sample queue.
 #[derive(Clone, Debug)]
 pub struct SampleQueue {
-    tx: flume::Sender<Input>,
+    tx: flume::Sender<QueuedInput>,
     block: Duration,
+    budget: Arc<ByteBudget>,
     counters: Arc<Counters>,
 }
 
 impl SampleQueue {
-    /// Enqueues `input`. A full queue holds the caller (the zenoh receive thread of the
-    /// publisher's link: backpressure) up to the configured time, then the sample is dropped
-    /// and counted (`samples_dropped_queue_full`). Returns whether it was queued.
+    /// Enqueues `input`. A queue full (in samples or in bytes) holds the caller (the zenoh
+    /// receive thread of the publisher's link: backpressure) up to the configured time, then
+    /// the sample is dropped and counted (`samples_dropped_queue_full`). Returns whether it
+    /// was queued.
     pub fn push(&self, input: Input) -> bool {
-        match self.tx.try_send(input) {
+        let start = std::time::Instant::now();
+        let Some(held) = self.budget.reserve(input.bytes(), self.block) else {
+            inc(&self.counters.samples_dropped_queue_full);
+            return false;
+        };
+        match self.tx.try_send((input, held)) {
             Ok(()) => true,
-            Err(flume::TrySendError::Full(input)) => match self.tx.send_timeout(input, self.block) {
-                Ok(()) => true,
-                Err(_) => {
-                    inc(&self.counters.samples_dropped_queue_full);
-                    false
+            Err(flume::TrySendError::Full(item)) => {
+                match self.tx.send_timeout(item, self.block.saturating_sub(start.elapsed())) {
+                    Ok(()) => true,
+                    Err(_) => {
+                        inc(&self.counters.samples_dropped_queue_full);
+                        false
+                    }
                 }
-            },
+            }
             Err(flume::TrySendError::Disconnected(_)) => false,
         }
     }
 }
 
-/// A bounded sample queue of `capacity` and its [`SampleQueue`] producer.
+/// A sample queue bounded by `capacity` samples and by `budget`, and its [`SampleQueue`]
+/// producer.
 #[must_use]
 pub fn sample_queue(
     capacity: usize,
     block: Duration,
+    budget: Arc<ByteBudget>,
     counters: Arc<Counters>,
-) -> (SampleQueue, flume::Receiver<Input>) {
+) -> (SampleQueue, flume::Receiver<QueuedInput>) {
     let (tx, rx) = flume::bounded(capacity.max(1));
-    (SampleQueue { tx, block, counters }, rx)
+    (SampleQueue { tx, block, budget, counters }, rx)
 }
 
 /// A decoded image sample.
@@ -122,7 +147,7 @@ pub struct SyncSettings {
 
 /// The live source (see the [module docs](self)).
 pub struct ZenohSource {
-    rx: flume::Receiver<Input>,
+    rx: flume::Receiver<QueuedInput>,
     syncer: Syncer,
     out: VecDeque<FrameSet>,
     formats: Vec<ImagePayloadFormat>,
@@ -149,7 +174,12 @@ impl std::fmt::Debug for ZenohSource {
 impl ZenohSource {
     /// A source named `name` over the queue `rx` (see [`SyncSettings`]).
     #[must_use]
-    pub fn new(name: String, rx: flume::Receiver<Input>, settings: SyncSettings, counters: Arc<Counters>) -> Self {
+    pub fn new(
+        name: String,
+        rx: flume::Receiver<QueuedInput>,
+        settings: SyncSettings,
+        counters: Arc<Counters>,
+    ) -> Self {
         let SyncSettings { cameras, has_joints, tolerance_ns, reorder_window_ns, idle } = settings;
         let options = SyncOptions { reorder_window_ns, require_joints: has_joints, ..SyncOptions::default() };
         let names: Vec<String> = cameras.iter().map(|c| c.0.clone()).collect();
@@ -194,10 +224,11 @@ impl ZenohSource {
         }
     }
 
-    fn decode_batch(&self, inputs: Vec<Input>) -> Vec<Decoded> {
+    /// Decodes the samples; each one's bytes leave the queue's budget once it is decoded.
+    fn decode_batch(&self, inputs: Vec<QueuedInput>) -> Vec<Decoded> {
         inputs
             .into_par_iter()
-            .map(|input| match input {
+            .map(|(input, _held)| match input {
                 Input::Image { camera, key, payload } => {
                     let Some(&format) = self.formats.get(camera) else { return Decoded::Bad };
                     match decode_image(format, &payload) {

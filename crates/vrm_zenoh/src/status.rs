@@ -134,6 +134,9 @@ pub struct Status {
     pub malformed: BTreeMap<String, u64>,
     /// Recent errors.
     pub last_errors: Vec<String>,
+    /// Bytes held by the sample, frame-set and plan queues, their peaks and bounds.
+    #[serde(default)]
+    pub queues: BTreeMap<String, crate::budget::QueueBytes>,
 }
 
 impl Status {

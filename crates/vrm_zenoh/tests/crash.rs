@@ -476,7 +476,7 @@ async fn a_full_disk_is_reported_plans_go_on_and_nothing_journaled_is_lost() {
     let expected: Vec<_> = sets[..40 + journaled_while_full as usize].iter().chain(&sets[60..]).cloned().collect();
     // The journal holds every frame set it counted, equal to what was published.
     let journal = vrm_zenoh::journal::Journal::open(&config.journal_dir()).unwrap();
-    let replay = journal.replay(40, &vrm_mcap::IngestOptions::default()).unwrap();
+    let replay = journal.replay(40, &config.journal_read_options()).unwrap();
     assert!(replay.damage.is_empty(), "{:?}", replay.damage);
     let journaled: Vec<_> = replay.sets.into_iter().map(|(_, fs)| fs).collect();
     assert_eq!(journaled.len(), expected.len() - 40);

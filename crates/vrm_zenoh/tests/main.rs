@@ -9,4 +9,5 @@ mod crash;
 mod fleet;
 mod live;
 mod python_interop;
+mod rmw_zenoh;
 mod security;

@@ -78,6 +78,7 @@ pub fn serve_config(port: u16, roadmap_file: &Path, learn: bool) -> ServeConfig 
         zenoh_config: None,
         listen: vec![endpoint(port)],
         ros_namespace: None,
+        ros: Default::default(),
         roadmap: RoadmapConfig {
             file: roadmap_file.to_path_buf(),
             learn,

@@ -1,0 +1,151 @@
+//! `ros.middleware = "rmw_zenoh"`: a ROS 2 node as rmw_zenoh puts it on the wire reaches the
+//! service without a bridge. No rmw_zenoh can be installed here (no wheel of it), so the node
+//! is `tests/python/rmw_zenoh_node.py`, written from rmw_zenoh's design and source with
+//! independent tools: rclpy serializes and deserializes every message, the type hashes are
+//! the ones rosidl wrote in the Python environment, eclipse-zenoh's serializer makes and reads
+//! the attachments, the xxhash package computes the GIDs.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::process::Command;
+
+use base64::Engine as _;
+use serde_json::Value;
+use vrm_zenoh::config::{RosConfig, RosMiddleware};
+use vrm_zenoh::keys::{self, ros_types, RosEntity, RMW_ZENOH_DEFAULT_QOS};
+use vrm_zenoh::VrmService;
+
+use crate::common::*;
+
+#[test]
+fn the_type_hashes_are_the_ones_rosidl_computed() {
+    let out = Command::new(python()).arg(python_script("rmw_zenoh_node.py")).arg("hashes").output().unwrap();
+    assert!(out.status.success(), "rmw_zenoh_node.py hashes:\n{}", String::from_utf8_lossy(&out.stderr));
+    let rosidl: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for ty in ros_types::ALL {
+        assert_eq!(rosidl[ty.name].as_str(), Some(ty.hash), "{}", ty.name);
+        let (pkg, name) = ty.name.split_once("/msg/").unwrap();
+        assert_eq!(ty.dds_name, format!("{pkg}::msg::dds_::{name}_"));
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_ros2_node_on_rmw_zenoh_feeds_the_service_and_plans_over_ros_topics() {
+    let sim = sim();
+    let dir = tempfile::tempdir().unwrap();
+    let port = port();
+    let mut config = serve_config(port, &dir.path().join("arm1.vrm"), true);
+    config.ros = RosConfig { middleware: RosMiddleware::RmwZenoh, domain_id: 0 };
+    config.roadmap.initial_frame_sets = 40;
+    let service = VrmService::start(config).await.unwrap();
+
+    let sets = frame_sets(&sim, 60, 41, 1_000_000_000_000);
+    let (w, h) = (sets[0].views[0].image.width(), sets[0].views[0].image.height());
+    let frames: Vec<Value> = sets
+        .iter()
+        .map(|fs| {
+            let j = fs.joints.as_ref().unwrap();
+            serde_json::json!({
+                "t_ns": fs.time_ns,
+                "rgb_b64": base64::engine::general_purpose::STANDARD.encode(fs.views[0].image.as_raw()),
+                "names": j.names,
+                "positions": j.positions,
+            })
+        })
+        .collect();
+    let goals: Vec<usize> = vec![7, 19, 33, 52];
+    let spec = serde_json::json!({
+        "robot": ROBOT, "domain": 0, "camera_topic": "/top/image", "joint_topic": "/joint_states",
+        "width": w, "height": h, "frames": frames, "goals": goals,
+    });
+    let file = dir.path().join("frames.json");
+    std::fs::write(&file, serde_json::to_vec(&spec).unwrap()).unwrap();
+    let out = tokio::task::spawn_blocking(move || {
+        Command::new(python())
+            .arg(python_script("rmw_zenoh_node.py"))
+            .arg("run")
+            .arg(endpoint(port))
+            .arg(&file)
+            .output()
+    })
+    .await
+    .unwrap()
+    .unwrap();
+    assert!(out.status.success(), "rmw_zenoh_node.py run:\n{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+
+    // The node and its entities, as a ROS 2 tool lists them.
+    let zid = service.session().zid().to_string();
+    let node = "vrm_arm1";
+    let entity = |id, kind, topic: &str, ty| {
+        keys::rmw_zenoh_liveliness_key(0, &zid, 0, id, kind, node, Some((topic, ty, RMW_ZENOH_DEFAULT_QOS)))
+            .unwrap()
+            .to_string()
+    };
+    let mut want = vec![
+        keys::rmw_zenoh_liveliness_key(0, &zid, 0, 0, RosEntity::Node, node, None).unwrap().to_string(),
+        entity(1, RosEntity::Publisher, "/vrm/arm1/joint_trajectory", &ros_types::JOINT_TRAJECTORY),
+        entity(2, RosEntity::Publisher, "/vrm/arm1/plan_response", &ros_types::STRING),
+        entity(3, RosEntity::Subscription, "/vrm/arm1/plan_request", &ros_types::STRING),
+        entity(4, RosEntity::Subscription, "/top/image", &ros_types::IMAGE),
+        entity(5, RosEntity::Subscription, "/joint_states", &ros_types::JOINT_STATE),
+    ];
+    let mut got: Vec<String> = v["tokens"].as_array().unwrap().iter().map(|t| t.as_str().unwrap().to_owned()).collect();
+    want.sort();
+    got.sort();
+    assert_eq!(got, want);
+    assert!(want[0].starts_with(&format!("@ros2_lv/0/{zid}/0/")));
+    assert!(got
+        .iter()
+        .any(|t| t.contains("/MS/%/%/vrm_arm1/%top%image/sensor_msgs::msg::dds_::Image_/RIHS01_d31d41a9")));
+
+    // Every frame reached the roadmap through the rmw_zenoh keys.
+    let status = service.status();
+    assert_eq!(status.count("images_received"), 60, "{status:?}");
+    assert_eq!(status.count("joint_states_received"), 60, "{status:?}");
+    assert_eq!(status.nodes, 60, "{status:?}");
+    // Malformed: only the request that is not JSON, sent on purpose below.
+    let request_key = keys::rmw_zenoh_topic_key(0, "/vrm/arm1/plan_request", &ros_types::STRING, false).unwrap();
+    assert_eq!(status.malformed, [(request_key.to_string(), 1)].into_iter().collect(), "{status:?}");
+
+    // One answer per request on the response topic, its id echoed.
+    let answers = v["responses"].as_array().unwrap();
+    assert_eq!(answers.len(), goals.len() + 2, "{answers:?}");
+    let by_id =
+        |id: &str| answers.iter().find(|a| a["id"] == id).unwrap_or_else(|| panic!("no answer {id}: {answers:?}"));
+    let mut found = Vec::new();
+    for g in &goals {
+        let a = by_id(&format!("ros-{g}"));
+        assert!(a.get("status").is_some(), "{a}");
+        if a["status"] == "found" {
+            found.push(a.clone());
+        }
+    }
+    assert!(!found.is_empty(), "no path found: {answers:?}");
+    assert!(by_id("ros-bad")["error"].as_str().unwrap().contains("999999"), "{answers:?}");
+    let unparsable = answers.iter().find(|a| a["id"].is_null()).unwrap();
+    assert!(unparsable["error"].as_str().unwrap().contains("not a PlanRequest JSON"), "{unparsable}");
+
+    // Each found path's JointTrajectory, as rclpy deserializes it: the path's joints.
+    let trajectories = v["trajectories"].as_array().unwrap();
+    assert_eq!(trajectories.len(), found.len());
+    for (t, a) in trajectories.iter().zip(&found) {
+        let path: Vec<&Value> = a["path"].as_array().unwrap().iter().map(|n| &n["joints"]["positions"]).collect();
+        let points = t["points"].as_array().unwrap();
+        assert_eq!(points.len(), path.len());
+        for (p, q) in points.iter().zip(path) {
+            assert_eq!(p, q);
+        }
+        assert_eq!(t["joint_names"], a["path"][0]["joints"]["names"]);
+    }
+    // The attachments: sequence numbers from 1, and the GID the xxhash package computes from
+    // the publisher's liveliness token.
+    for (k, t) in trajectories.iter().enumerate() {
+        let a = t["attachment"].as_array().unwrap();
+        assert_eq!(a[0], k as u64 + 1);
+        assert!(a[1].as_i64().unwrap() > 1_700_000_000_000_000_000);
+        assert_eq!(a[2], v["trajectory_gid"]);
+    }
+    let seqs: Vec<u64> = v["response_attachments"].as_array().unwrap().iter().map(|a| a[0].as_u64().unwrap()).collect();
+    assert_eq!(seqs, (1..=seqs.len() as u64).collect::<Vec<_>>());
+    service.close().await.unwrap();
+}
