@@ -19,6 +19,7 @@ import numpy as np
 from PIL import Image as PILImage
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import CompressedImage, Image, JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 STAMP = (1_700_000_123, 456_789_012)
@@ -122,6 +123,12 @@ def joint_state_case() -> dict:
     }
 
 
+def string_case(text: str) -> dict:
+    msg = String()
+    msg.data = text
+    return {"name": f"String of {len(text.encode())} bytes", "kind": "string", "cdr": b64(serialize_message(msg)), "data": text}
+
+
 def messages() -> list:
     cases = [
         image_case("rgb8", 5, 3, 0),
@@ -135,6 +142,8 @@ def messages() -> list:
         compressed_case("png", 32, 24),
         compressed_case("jpeg", 64, 48),
         joint_state_case(),
+        string_case('{"start": {"kind": "node", "node": 0}, "id": "é✓"}'),
+        string_case(""),
     ]
     for c in cases:
         c["stamp_ns"] = STAMP[0] * 1_000_000_000 + STAMP[1]

@@ -1,8 +1,10 @@
 //! ROS 2's own serializer as the judge: `sensor_msgs/msg/Image` (rgb8, bgr8, rgba8, bgra8,
 //! mono8, mono16 in both byte orders, with and without row padding), `CompressedImage` (PNG,
-//! JPEG) and `JointState`, serialized by rclpy (`python/ros2_check.py`, ROS 2 Kilted's wheels
-//! pinned in `python/requirements.txt`), decoded by vrm's decoders; the pixels are compared
-//! with the RGB the script computes on its own (Pillow for PNG and JPEG).
+//! JPEG), `JointState` and `std_msgs/msg/String` (the plan topics over rmw_zenoh), serialized
+//! by rclpy (`python/ros2_check.py`, ROS 2 Kilted's wheels pinned in
+//! `python/requirements.txt`), decoded by vrm's decoders; the pixels are compared with the RGB
+//! the script computes on its own (Pillow for PNG and JPEG), and vrm's String encoding is
+//! rclpy's byte for byte.
 //!
 //! The interpreter is `$VRM_PYTHON`, else `<repo>/.venv/bin/python`; without it the test
 //! fails and says how to create the venv.
@@ -34,7 +36,7 @@ fn bytes(v: &Value) -> Vec<u8> {
 #[test]
 fn messages_serialized_by_rclpy_decode_to_the_pixels_and_joints_they_hold() {
     let cases = rclpy_messages();
-    assert_eq!(cases.len(), 11, "every case of ros2_check.py");
+    assert_eq!(cases.len(), 13, "every case of ros2_check.py");
     for case in &cases {
         let name = case["name"].as_str().unwrap();
         let cdr = bytes(&case["cdr"]);
@@ -64,6 +66,12 @@ fn messages_serialized_by_rclpy_decode_to_the_pixels_and_joints_they_hold() {
                 let positions: Vec<f64> =
                     case["positions"].as_array().unwrap().iter().map(|p| p.as_f64().unwrap()).collect();
                 assert_eq!(joints.positions, positions, "{name}: bit for bit");
+            }
+            "string" => {
+                let text = case["data"].as_str().unwrap();
+                let msg = vrm_mcap::cdr::StringMsg::decode(&cdr).unwrap_or_else(|e| panic!("{name}: {e}"));
+                assert_eq!(msg.data, text, "{name}");
+                assert_eq!(vrm_mcap::cdr::StringMsg { data: text }.encode(), cdr, "{name}: vrm's encoding is rclpy's");
             }
             other => panic!("{name}: unknown kind {other}"),
         }
