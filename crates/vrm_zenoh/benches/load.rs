@@ -51,19 +51,6 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-fn image_message(camera: &str, stamp_ns: i64, image: &vrm_core::RgbImage) -> Vec<u8> {
-    cdr::Image {
-        header: cdr::Header { stamp: cdr::Time::from_ns(stamp_ns).unwrap(), frame_id: camera },
-        height: image.height(),
-        width: image.width(),
-        encoding: "rgb8",
-        is_bigendian: 0,
-        step: image.width() * 3,
-        data: image.as_raw(),
-    }
-    .encode()
-}
-
 fn peak_rss_mb() -> f64 {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     status
@@ -163,7 +150,7 @@ fn main() {
                     .encode();
                     joints.put(js).await.unwrap();
                     for (p, v) in pubs.iter().zip(&fs.views) {
-                        p.put(image_message(&v.camera, stamp, &v.image)).await.unwrap();
+                        p.put(ros2_image(&v.camera, stamp, &v.image)).await.unwrap();
                     }
                     k += 1;
                 }
@@ -194,7 +181,7 @@ fn main() {
                 }
                 let mut shown = vec![true; cameras.len()];
                 for (i, p) in pubs.iter().enumerate() {
-                    p.put(image_message(&cameras[i], 0, &obstacle_views[i].image)).await.unwrap();
+                    p.put(ros2_image(&cameras[i], 0, &obstacle_views[i].image)).await.unwrap();
                 }
                 let wait_version = |v: u64| {
                     let plan = Arc::clone(&plan);
@@ -216,7 +203,7 @@ fn main() {
                     tick.tick().await;
                     shown[c] = !shown[c];
                     let image = if shown[c] { &obstacle_views[c].image } else { &empty_views[c].image };
-                    pubs[c].put(image_message(&cameras[c], 0, image)).await.unwrap();
+                    pubs[c].put(ros2_image(&cameras[c], 0, image)).await.unwrap();
                     version += 1;
                     wait_version(version).await;
                     versions.lock().unwrap().insert(version, shown.clone());

@@ -30,8 +30,7 @@ use zenoh::query::{Query, Queryable};
 use zenoh::{Session, Wait};
 
 use crate::budget::{ByteBudget, Held, QueueBytes};
-use crate::config::RosMiddleware;
-use crate::config::{ConfigError, ServeConfig};
+use crate::config::{ConfigError, RosMiddleware, ServeConfig};
 use crate::journal::{Checkpoint, CheckpointState, Journal, JournalError, JournalWriter};
 use crate::keys::{ImagePayloadFormat, KeyError, Keys};
 use crate::rmw::RosPublisher;

@@ -148,22 +148,7 @@ pub async fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
 /// A frame set's messages as a ROS 2 robot behind zenoh-bridge-ros2dds publishes them:
 /// `sensor_msgs/msg/Image` (rgb8) per view, `sensor_msgs/msg/JointState`.
 pub fn ros2_messages(fs: &FrameSet) -> (Vec<Vec<u8>>, Option<Vec<u8>>) {
-    let images = fs
-        .views
-        .iter()
-        .map(|v| {
-            cdr::Image {
-                header: cdr::Header { stamp: cdr::Time::from_ns(v.stamp_ns).unwrap(), frame_id: &v.camera },
-                height: v.image.height(),
-                width: v.image.width(),
-                encoding: "rgb8",
-                is_bigendian: 0,
-                step: v.image.width() * 3,
-                data: v.image.as_raw(),
-            }
-            .encode()
-        })
-        .collect();
+    let images = fs.views.iter().map(|v| ros2_image(&v.camera, v.stamp_ns, &v.image)).collect();
     let joints = fs.joints.as_ref().map(|j| {
         cdr::JointState {
             header: cdr::Header { stamp: cdr::Time::from_ns(fs.time_ns).unwrap(), frame_id: "" },
@@ -175,6 +160,20 @@ pub fn ros2_messages(fs: &FrameSet) -> (Vec<Vec<u8>>, Option<Vec<u8>>) {
         .encode()
     });
     (images, joints)
+}
+
+/// An image as ROS 2 `sensor_msgs/msg/Image` (rgb8) CDR, stamped `stamp_ns`.
+pub fn ros2_image(camera: &str, stamp_ns: i64, image: &vrm_core::RgbImage) -> Vec<u8> {
+    cdr::Image {
+        header: cdr::Header { stamp: cdr::Time::from_ns(stamp_ns).unwrap(), frame_id: camera },
+        height: image.height(),
+        width: image.width(),
+        encoding: "rgb8",
+        is_bigendian: 0,
+        step: image.width() * 3,
+        data: image.as_raw(),
+    }
+    .encode()
 }
 
 /// Publishes frame sets as the robot would (images on `top/image`, joints on `joint_states`),
