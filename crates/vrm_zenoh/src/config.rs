@@ -404,6 +404,16 @@ impl ServeConfig {
             self.camera_key(i)?;
         }
         self.joints_key()?;
+        let ros_name = |c: char| c.is_ascii_alphanumeric() || c == '_';
+        if self.ros.middleware == RosMiddleware::RmwZenoh && !self.robot.chars().all(ros_name) {
+            return Err(field(
+                "robot",
+                format!(
+                    "{:?}: with ros.middleware = \"rmw_zenoh\" the robot name is part of the ROS 2 node name vrm_<robot> and of the topics /vrm/<robot>/…: letters, digits and _ only",
+                    self.robot
+                ),
+            ));
+        }
         let q = &self.queues;
         for (name, v) in [
             ("queues.samples", q.samples),
@@ -517,6 +527,12 @@ mod tests {
             "7/bot/joint_states/sensor_msgs::msg::dds_::JointState_/*"
         );
         rmw.validate().unwrap();
+        let mut dashed = config(RosMiddleware::RmwZenoh, "ros2_image");
+        dashed.robot = "arm-1".into();
+        let err = dashed.validate().unwrap_err().to_string();
+        assert!(err.contains("robot") && err.contains("vrm_<robot>"), "{err}");
+        dashed.ros.middleware = RosMiddleware::Bridge;
+        dashed.validate().unwrap();
         // A foxglove payload has no ROS 2 type to put in the key.
         let err = config(RosMiddleware::RmwZenoh, "foxglove_raw_image").validate().unwrap_err().to_string();
         assert!(err.contains("cameras[0]") && err.contains("rmw_zenoh"), "{err}");

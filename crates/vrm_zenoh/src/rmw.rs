@@ -62,6 +62,29 @@ pub fn parse_attachment(bytes: &[u8]) -> Option<Attachment> {
     })
 }
 
+/// Counts the samples that never arrived, from the sequence numbers in the attachments of
+/// each publisher (by GID): rmw_zenoh numbers a publisher's samples 1, 2, 3, …, so a jump
+/// from `n` to `n + 1 + k` is `k` samples lost on the way (dropped by a congested link at the
+/// sender, say). A number at or below the last one (a restarted publisher) starts it again.
+#[derive(Debug, Default)]
+pub struct SequenceGaps {
+    last: std::sync::Mutex<std::collections::HashMap<[u8; 16], i64>>,
+}
+
+impl SequenceGaps {
+    /// The samples missing before the one whose attachment is `attachment` (0 when it is not
+    /// rmw_zenoh's).
+    pub fn observe(&self, attachment: &[u8]) -> u64 {
+        let Some(a) = parse_attachment(attachment) else { return 0 };
+        let mut last = self.last.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let previous = last.insert(a.gid, a.sequence_number);
+        match previous {
+            Some(p) if a.sequence_number > p => u64::try_from(a.sequence_number - p - 1).unwrap_or(0),
+            _ => 0,
+        }
+    }
+}
+
 fn now_ns() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -123,6 +146,18 @@ mod tests {
         assert_eq!(parse_attachment(&a), Some(Attachment { sequence_number: 5, source_timestamp_ns: 7, gid }));
         assert_eq!(parse_attachment(&a[..32]), None);
         assert_eq!(parse_attachment(b""), None);
+    }
+
+    #[test]
+    fn sequence_gaps_are_counted_per_publisher() {
+        let gaps = SequenceGaps::default();
+        let (a, b) = ([1u8; 16], [2u8; 16]);
+        let seen = |seq: i64, gid: &[u8; 16]| gaps.observe(&attachment(seq, 0, gid));
+        assert_eq!([seen(1, &a), seen(2, &a), seen(5, &a)], [0, 0, 2]);
+        assert_eq!([seen(1, &b), seen(3, &b)], [0, 1]);
+        // A restarted publisher counts from 1 again: no loss.
+        assert_eq!([seen(1, &a), seen(2, &a)], [0, 0]);
+        assert_eq!(gaps.observe(b"not rmw_zenoh's"), 0);
     }
 
     #[test]

@@ -33,7 +33,7 @@ use crate::budget::{ByteBudget, Held, QueueBytes};
 use crate::config::{ConfigError, RosMiddleware, ServeConfig};
 use crate::journal::{Checkpoint, CheckpointState, Journal, JournalError, JournalWriter};
 use crate::keys::{ImagePayloadFormat, KeyError, Keys};
-use crate::rmw::RosPublisher;
+use crate::rmw::{RosPublisher, SequenceGaps};
 use crate::ros::RosNode;
 use crate::source::{decode_image, sample_queue, Input, SyncSettings, ZenohSource};
 use crate::status::{inc, with_causes, Counters, Status, SyncStatus};
@@ -569,14 +569,24 @@ impl VrmService {
                 };
                 threads.push(spawn("learner", move || learner.run(replay, &set_rx))?);
             }
+            // rmw_zenoh's sequence numbers say what the link lost before it reached us.
+            let gaps = (config.ros.middleware == RosMiddleware::RmwZenoh).then(|| Arc::new(SequenceGaps::default()));
+            let count_gaps =
+                move |counters: &Counters, sample: &zenoh::sample::Sample, gaps: &Option<Arc<SequenceGaps>>| {
+                    if let (Some(g), Some(a)) = (gaps, sample.attachment()) {
+                        counters.samples_lost_upstream.fetch_add(g.observe(&a.to_bytes()), Ordering::Relaxed);
+                    }
+                };
             for i in 0..config.cameras.len() {
                 let key = config.camera_key(i)?;
                 let q = queue.clone();
                 let counters2 = Arc::clone(&counters);
+                let gaps2 = gaps.clone();
                 let sub = session
                     .declare_subscriber(key.clone())
                     .callback(move |sample| {
                         inc(&counters2.images_received);
+                        count_gaps(&counters2, &sample, &gaps2);
                         let key = sample.key_expr().as_str().to_owned();
                         q.push(Input::Image { camera: i, key, payload: sample.payload().to_bytes().into_owned() });
                     })
@@ -592,10 +602,12 @@ impl VrmService {
             if let Some(key) = config.joints_key()? {
                 let q = queue.clone();
                 let counters2 = Arc::clone(&counters);
+                let gaps2 = gaps.clone();
                 let sub = session
                     .declare_subscriber(key.clone())
                     .callback(move |sample| {
                         inc(&counters2.joint_states_received);
+                        count_gaps(&counters2, &sample, &gaps2);
                         let key = sample.key_expr().as_str().to_owned();
                         q.push(Input::Joints { key, payload: sample.payload().to_bytes().into_owned() });
                     })

@@ -15,6 +15,8 @@ pub struct Counters {
     pub joint_states_received: AtomicU64,
     /// Samples dropped because the sample queue stayed full (after the backpressure wait).
     pub samples_dropped_queue_full: AtomicU64,
+    /// Samples that never arrived, from the gaps in rmw_zenoh publishers' sequence numbers.
+    pub samples_lost_upstream: AtomicU64,
     /// Frame sets that came out of the sync.
     pub frame_sets_synced: AtomicU64,
     /// Frame sets appended to the journal.
@@ -156,6 +158,7 @@ impl Status {
             + self.count("plans_refused_busy")
             + self.count("frame_sets_ignored")
             + self.count("frame_sets_not_journaled")
+            + self.count("samples_lost_upstream")
     }
 }
 
@@ -167,6 +170,7 @@ impl Counters {
             ("images_received", &self.images_received),
             ("joint_states_received", &self.joint_states_received),
             ("samples_dropped_queue_full", &self.samples_dropped_queue_full),
+            ("samples_lost_upstream", &self.samples_lost_upstream),
             ("frame_sets_synced", &self.frame_sets_synced),
             ("frame_sets_journaled", &self.frame_sets_journaled),
             ("frame_sets_not_journaled", &self.frame_sets_not_journaled),

@@ -103,6 +103,8 @@ async fn a_ros2_node_on_rmw_zenoh_feeds_the_service_and_plans_over_ros_topics() 
     assert_eq!(status.count("images_received"), 60, "{status:?}");
     assert_eq!(status.count("joint_states_received"), 60, "{status:?}");
     assert_eq!(status.nodes, 60, "{status:?}");
+    // The node numbered its 11th image 14: three lost on the way, counted from the attachments.
+    assert_eq!(status.count("samples_lost_upstream"), 3, "{status:?}");
     // Malformed: only the request that is not JSON, sent on purpose below.
     let request_key = keys::rmw_zenoh_topic_key(0, "/vrm/arm1/plan_request", &ros_types::STRING, false).unwrap();
     assert_eq!(status.malformed, [(request_key.to_string(), 1)].into_iter().collect(), "{status:?}");

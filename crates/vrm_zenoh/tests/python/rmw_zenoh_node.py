@@ -110,9 +110,9 @@ def run(endpoint: str, path: str) -> dict:
         pub = session.declare_publisher(topic_key(domain, topic, ty), congestion_control=zenoh.CongestionControl.BLOCK)
         publishers[topic] = [pub, gid(lv), 0]
 
-    def put(topic: str, payload: bytes) -> None:
+    def put(topic: str, payload: bytes, skip: int = 0) -> None:
         p = publishers[topic]
-        p[2] += 1
+        p[2] += 1 + skip
         p[0].put(payload, attachment=attachment(p[2], time.time_ns(), p[1]))
 
     # The service's node, as a ROS 2 tool discovers it.
@@ -126,7 +126,7 @@ def run(endpoint: str, path: str) -> dict:
         time.sleep(0.2)
     time.sleep(0.5)
 
-    for fr in spec["frames"]:
+    for k, fr in enumerate(spec["frames"]):
         sec, nsec = divmod(fr["t_ns"], 1_000_000_000)
         js = JointState()
         js.header.stamp.sec, js.header.stamp.nanosec = sec, nsec
@@ -138,7 +138,8 @@ def run(endpoint: str, path: str) -> dict:
         img.header.frame_id = "top"
         img.height, img.width, img.encoding, img.step = spec["height"], spec["width"], "rgb8", spec["width"] * 3
         img.data = base64.b64decode(fr["rgb_b64"])
-        put(spec["camera_topic"], serialize_message(img))
+        # As if the link had lost three images before the 11th: its sequence number says so.
+        put(spec["camera_topic"], serialize_message(img), skip=3 if k == 10 else 0)
 
     # Until the service has learned every frame (its own status key).
     status = {}
