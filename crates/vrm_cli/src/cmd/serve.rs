@@ -73,6 +73,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         .thread_name("vrm-serve")
         .build()
         .context("starting the async runtime")?;
+    let ros = (config.ros.middleware == vrm_zenoh::config::RosMiddleware::RmwZenoh).then_some(config.ros.domain_id);
     let status = runtime.block_on(async move {
         let service = VrmService::start_observed(config, observers)
             .await
@@ -85,6 +86,16 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             );
             if !s.local_planner.is_empty() {
                 eprintln!("vrm serve: local planner {} ({})", s.local_planner, s.local_planner_reason);
+            }
+            if let Some(domain) = ros {
+                let keys = service.keys();
+                eprintln!(
+                    "vrm serve: ROS 2 node {} on rmw_zenoh, domain {domain}: trajectories on {}, plan requests on {} answered on {} (std_msgs/msg/String JSON)",
+                    keys.ros_node_name(),
+                    keys.ros_joint_trajectory_topic(),
+                    keys.ros_plan_request_topic(),
+                    keys.ros_plan_response_topic()
+                );
             }
         }
         let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
