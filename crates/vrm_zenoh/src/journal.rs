@@ -4,8 +4,9 @@
 //! Layout of the journal directory:
 //! - `journal-<first>.mcap`: frame sets numbered from `<first>` (12 digits) in arrival order,
 //!   written by `vrm_mcap`'s [`RecordingWriter`] (`foxglove.RawImage`, lz4 chunks, one chunk
-//!   flushed per frame set). A new file is started at every start of the service and after
-//!   every checkpoint.
+//!   flushed per frame set, every view stamped with its set's time so that the replay's sync
+//!   regroups exactly the views the live sync put together). A new file is started at every
+//!   start of the service and after every checkpoint.
 //! - `checkpoint.json` ([`Checkpoint`]): which frame sets the roadmap file holds. It is
 //!   written (atomically) *before* the roadmap file, naming both the new and the previous
 //!   state; the roadmap's node count on restart says which of the two the file has.
