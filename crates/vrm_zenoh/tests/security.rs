@@ -29,10 +29,16 @@ fn credentials(user: &str, password: &str) -> String {
     format!("{{ user: \"{user}\", password: \"{password}\" }}")
 }
 
-async fn start(dir: &std::path::Path) -> (VrmService, u16) {
+/// A 40-node planar2 roadmap saved as `<dir>/arm1.vrm`.
+fn saved_roadmap(dir: &std::path::Path) -> std::path::PathBuf {
     let sim = sim();
     let file = dir.join("arm1.vrm");
     roadmap(&sim, frame_sets(&sim, 40, 7, 1_000_000_000_000)).save(&file).unwrap();
+    file
+}
+
+async fn start(dir: &std::path::Path) -> (VrmService, u16) {
+    let file = saved_roadmap(dir);
     let port = port();
     let mut config = serve_config(port, &file, false);
     config.zenoh_config = Some(locked_down(dir, port));
@@ -139,8 +145,7 @@ async fn status_answered(session: &zenoh::Session) {
 async fn a_viewer_cannot_put_on_the_camera_joint_or_obstacle_keys() {
     let dir = tempfile::tempdir().unwrap();
     let sim = sim();
-    let file = dir.path().join("arm1.vrm");
-    roadmap(&sim, frame_sets(&sim, 40, 7, 1_000_000_000_000)).save(&file).unwrap();
+    let file = saved_roadmap(dir.path());
     let port = port();
     // Learning, so that the camera and joint keys are subscribed.
     let mut config = serve_config(port, &file, true);
@@ -204,9 +209,7 @@ async fn a_viewer_cannot_put_on_the_camera_joint_or_obstacle_keys() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn without_a_configuration_the_service_listens_on_loopback_only_and_does_not_scout() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = sim();
-    let file = dir.path().join("arm1.vrm");
-    roadmap(&sim, frame_sets(&sim, 40, 7, 1_000_000_000_000)).save(&file).unwrap();
+    let file = saved_roadmap(dir.path());
     // The defaults, as `vrm serve` reads a configuration that sets no zenoh configuration or listener.
     let config: vrm_zenoh::ServeConfig = serde_json::from_value(serde_json::json!({
         "robot": ROBOT,
