@@ -10,6 +10,7 @@ mod ingest;
 mod inspect;
 mod look;
 mod plan;
+mod ros2_e2e;
 mod rigs;
 mod simulate;
 mod video;
