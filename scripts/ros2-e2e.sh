@@ -84,7 +84,7 @@ EOF
 
 say "simulating $frames frame sets of crs_a465 (two cameras, ROS 2 Image and JointState)"
 "$vrm" simulate crs_a465 --samples "$frames" --seed 7 --image-format ros2 \
-    --out "$work/rec.mcap" --background "$work/bg.mcap" -q
+    --out "$work/rec.mcap" --background "$work/bg.mcap" -q >&2
 
 # DDS discovery at ROS 2's default range (the subnet, multicast): FastDDS (rclpy) and
 # CycloneDDS (the bridge) did not find each other with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.

@@ -9,6 +9,7 @@
 //! | `vrm/<robot>/plan` ([`Keys::plan`]) | queryable | query payload: a `PlanRequest` as JSON; reply: the `PlanResponse` as JSON (docs/wire.md); errors as `reply_err` with a UTF-8 message |
 //! | `vrm/<robot>/path` ([`Keys::path`]) | published | the `PlanResponse` JSON of every answered plan whose status is `found` |
 //! | `vrm/<robot>/path/joint_trajectory` ([`Keys::joint_trajectory`]) | published | the same path as ROS 2 `trajectory_msgs/msg/JointTrajectory` CDR ([`crate::trajectory`]), when the roadmap has joints |
+//! | `vrm/<robot>/plan_request`, `vrm/<robot>/plan_response` (the bridge's keys of [`Keys::ros_plan_request_topic`] and [`Keys::ros_plan_response_topic`]) | subscribed; published | behind zenoh-bridge-ros2dds, the plan as ROS 2 `std_msgs/msg/String` CDR: a `PlanRequest` JSON, its answer |
 //! | `vrm/<robot>/status` ([`Keys::status`]) | published; queryable | a [`crate::Status`] as JSON (counts, drops, roadmap size) |
 //! | `vrm/<robot>/alive` ([`Keys::liveliness`]) | liveliness token | none: present while the service runs |
 //!
@@ -231,8 +232,8 @@ impl Keys {
         format!("/vrm/{}/joint_trajectory", self.robot)
     }
 
-    /// The ROS 2 topic a node publishes plan requests on with rmw_zenoh (`std_msgs/msg/String`,
-    /// the request's JSON): `/vrm/<robot>/plan_request`.
+    /// The ROS 2 topic a node publishes plan requests on, on rmw_zenoh or behind the bridge
+    /// (`std_msgs/msg/String`, the request's JSON): `/vrm/<robot>/plan_request`.
     #[must_use]
     pub fn ros_plan_request_topic(&self) -> String {
         format!("/vrm/{}/plan_request", self.robot)

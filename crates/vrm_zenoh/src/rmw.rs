@@ -91,11 +91,14 @@ fn now_ns() -> i64 {
         .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
 }
 
-/// A publisher on an rmw_zenoh topic key: every sample CDR with rmw_zenoh's attachment
-/// (sequence numbers from 1, the publisher's GID from its liveliness key).
+/// A publisher of ROS 2 CDR messages: on an rmw_zenoh topic key, every sample with
+/// rmw_zenoh's attachment (sequence numbers from 1, the publisher's GID from its liveliness
+/// key); on the key zenoh-bridge-ros2dds routes a topic on, the bare CDR (the bridge adds
+/// nothing either).
 pub struct RosPublisher {
     publisher: Publisher<'static>,
-    gid: [u8; 16],
+    /// `None` on a bridge's key.
+    gid: Option<[u8; 16]>,
     sequence: AtomicI64,
 }
 
@@ -109,7 +112,13 @@ impl RosPublisher {
     /// Wraps `publisher`, whose liveliness token is `liveliness_key`.
     #[must_use]
     pub fn new(publisher: Publisher<'static>, liveliness_key: &KeyExpr<'_>) -> Self {
-        Self { publisher, gid: gid(liveliness_key.as_str()), sequence: AtomicI64::new(0) }
+        Self { publisher, gid: Some(gid(liveliness_key.as_str())), sequence: AtomicI64::new(0) }
+    }
+
+    /// Wraps `publisher` on a key zenoh-bridge-ros2dds routes to a ROS 2 topic.
+    #[must_use]
+    pub fn bridged(publisher: Publisher<'static>) -> Self {
+        Self { publisher, gid: None, sequence: AtomicI64::new(0) }
     }
 
     /// The key it publishes on.
@@ -120,12 +129,14 @@ impl RosPublisher {
 
     /// Publishes one CDR message.
     pub fn put(&self, cdr: Vec<u8>) -> zenoh::Result<()> {
-        let seq = self.sequence.fetch_add(1, Ordering::Relaxed) + 1;
-        self.publisher
-            .put(cdr)
-            .encoding(Encoding::APPLICATION_CDR)
-            .attachment(attachment(seq, now_ns(), &self.gid).to_vec())
-            .wait()
+        let put = self.publisher.put(cdr).encoding(Encoding::APPLICATION_CDR);
+        match &self.gid {
+            Some(gid) => {
+                let seq = self.sequence.fetch_add(1, Ordering::Relaxed) + 1;
+                put.attachment(attachment(seq, now_ns(), gid).to_vec()).wait()
+            }
+            None => put.wait(),
+        }
     }
 }
 

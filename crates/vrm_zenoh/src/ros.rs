@@ -4,8 +4,9 @@
 //! so that `ros2 node list` / `ros2 topic list` show them and rmw_zenoh subscriptions match.
 //!
 //! The plan is offered as a topic pair of `std_msgs/msg/String` (the request's JSON on
-//! `/vrm/<robot>/plan_request`, every answer on `/vrm/<robot>/plan_response`), not as a ROS 2
-//! service: a service needs a `.srv` type of vrm's, built into an interface package on every
+//! `/vrm/<robot>/plan_request`, every answer on `/vrm/<robot>/plan_response`; behind
+//! zenoh-bridge-ros2dds the same pair on the bridge's keys, declared by the service), not as a
+//! ROS 2 service: a service needs a `.srv` type of vrm's, built into an interface package on every
 //! machine that calls it, and its hash; the topic pair needs nothing a ROS 2 install lacks,
 //! and a request's `id` comes back in its answer.
 

@@ -169,7 +169,8 @@ impl Shared {
 pub struct PathPublisher {
     path: Publisher<'static>,
     trajectory: Publisher<'static>,
-    /// The same trajectory on its rmw_zenoh topic, with `ros.middleware = "rmw_zenoh"`.
+    /// The same trajectory on its rmw_zenoh topic (`ros.middleware = "rmw_zenoh"`), or on the
+    /// key a bridge with a namespace (`ros_namespace`) routes `/vrm/<robot>/path/joint_trajectory` on.
     ros_trajectory: Option<Arc<RosPublisher>>,
     timing: TrajectoryTiming,
     counters: Arc<Counters>,
@@ -366,7 +367,22 @@ impl VrmService {
         let publisher = Arc::new(PathPublisher {
             path: path_pub,
             trajectory: traj_pub,
-            ros_trajectory: ros.as_ref().map(|r| Arc::clone(&r.trajectory)),
+            ros_trajectory: match (
+                ros.as_ref(),
+                config.ros_namespace.as_deref().filter(|n| !n.trim_matches('/').is_empty()),
+            ) {
+                (Some(r), _) => Some(Arc::clone(&r.trajectory)),
+                // A bridge with a namespace routes the ROS 2 topic on the key under it.
+                (None, Some(ns)) => {
+                    let key = crate::keys::ros2_topic_key(Some(ns), &format!("/{}", keys.joint_trajectory()?))?;
+                    let publisher = session
+                        .declare_publisher(key.clone())
+                        .await
+                        .map_err(zerr(format!("declaring the joint trajectory publisher on {key}")))?;
+                    Some(Arc::new(RosPublisher::bridged(publisher)))
+                }
+                (None, None) => None,
+            },
             timing: config.trajectory,
             counters: Arc::clone(&counters),
         });
@@ -465,12 +481,23 @@ impl VrmService {
             queryables.push(q);
         }
 
-        // Plans as a ROS 2 topic pair (rmw_zenoh): requests queued like the queryable's,
-        // answered by their own thread.
-        if let Some(ros) = ros.as_mut() {
+        // Plans as a ROS 2 topic pair, on rmw_zenoh's keys or on the keys the bridge routes
+        // the two topics on: requests queued like the queryable's, answered by their own thread.
+        {
             let topic = keys.ros_plan_request_topic();
             let ty = &crate::keys::ros_types::STRING;
-            let key = ros.subscription_key(&topic, ty)?;
+            let (key, response) = match ros.as_ref() {
+                Some(ros) => (ros.subscription_key(&topic, ty)?, Arc::clone(&ros.plan_response)),
+                None => {
+                    let ns = config.ros_namespace.as_deref();
+                    let response_key = crate::keys::ros2_topic_key(ns, &keys.ros_plan_response_topic())?;
+                    let publisher = session
+                        .declare_publisher(response_key.clone())
+                        .await
+                        .map_err(zerr(format!("declaring the plan response publisher on {response_key}")))?;
+                    (crate::keys::ros2_topic_key(ns, &topic)?, Arc::new(RosPublisher::bridged(publisher)))
+                }
+            };
             let (tx, rx) = flume::bounded::<(String, Vec<u8>)>(config.queues.plans);
             let counters2 = Arc::clone(&counters);
             let sub = session
@@ -485,9 +512,10 @@ impl VrmService {
                 .await
                 .map_err(zerr(format!("declaring the plan request subscriber on {key}")))?;
             subscribers.push(sub);
-            ros.announce_subscription(&session, &topic, ty).await?;
+            if let Some(ros) = ros.as_mut() {
+                ros.announce_subscription(&session, &topic, ty).await?;
+            }
             let shared2 = Arc::clone(&shared);
-            let response = Arc::clone(&ros.plan_response);
             threads.push(spawn("ros-planner", move || ros_planner_loop(&shared2, &rx, &response))?);
         }
 

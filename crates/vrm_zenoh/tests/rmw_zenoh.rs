@@ -3,10 +3,12 @@
 //! is `tests/python/rmw_zenoh_node.py`, written from rmw_zenoh's design and source with
 //! independent tools: rclpy serializes and deserializes every message, the type hashes are
 //! the ones rosidl wrote in the Python environment, eclipse-zenoh's serializer makes and reads
-//! the attachments, the xxhash package computes the GIDs.
+//! the attachments, the xxhash package computes the GIDs. The last tests: the same ROS 2
+//! topics behind zenoh-bridge-ros2dds (`ros.middleware = "bridge"`), on the bridge's keys.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::process::Command;
+use std::time::Duration;
 
 use base64::Engine as _;
 use serde_json::Value;
@@ -149,5 +151,91 @@ async fn a_ros2_node_on_rmw_zenoh_feeds_the_service_and_plans_over_ros_topics() 
     }
     let seqs: Vec<u64> = v["response_attachments"].as_array().unwrap().iter().map(|a| a[0].as_u64().unwrap()).collect();
     assert_eq!(seqs, (1..=seqs.len() as u64).collect::<Vec<_>>());
+    service.close().await.unwrap();
+}
+
+/// `std_msgs/msg/String` CDR by hand: the little-endian encapsulation header, the length
+/// with the terminating NUL, the bytes, the NUL.
+fn string_cdr(text: &str) -> Vec<u8> {
+    let mut out = vec![0, 1, 0, 0];
+    out.extend_from_slice(&(text.len() as u32 + 1).to_le_bytes());
+    out.extend_from_slice(text.as_bytes());
+    out.push(0);
+    out
+}
+
+fn string_of_cdr(cdr: &[u8]) -> String {
+    assert_eq!(&cdr[..4], &[0, 1, 0, 0]);
+    let len = u32::from_le_bytes(cdr[4..8].try_into().unwrap()) as usize;
+    assert_eq!(cdr[8 + len - 1], 0, "NUL-terminated");
+    String::from_utf8(cdr[8..8 + len - 1].to_vec()).unwrap()
+}
+
+/// Behind zenoh-bridge-ros2dds (the default middleware) the plan topic pair is on the keys the
+/// bridge routes `/vrm/<robot>/plan_request` and `/plan_response` on, bare CDR both ways (the
+/// real bridge: `scripts/ros2-e2e.sh`).
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn behind_the_bridge_the_plan_topic_pair_answers_on_the_bridges_keys() {
+    plan_over_bridge_keys(None).await;
+}
+
+/// A bridge configured with a namespace routes every ROS 2 topic under it: the pair and the
+/// trajectory too.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn behind_a_namespaced_bridge_the_pair_and_the_trajectory_are_under_the_namespace() {
+    plan_over_bridge_keys(Some("bot1")).await;
+}
+
+async fn plan_over_bridge_keys(namespace: Option<&str>) {
+    let sim = sim();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("arm1.vrm");
+    roadmap(&sim, frame_sets(&sim, 40, 7, 1_000_000_000_000)).save(&file).unwrap();
+    let port = port();
+    let mut config = serve_config(port, &file, false);
+    assert_eq!(config.ros.middleware, RosMiddleware::Bridge);
+    config.ros_namespace = namespace.map(str::to_owned);
+    let prefix = namespace.map_or(String::new(), |n| format!("{n}/"));
+    let service = VrmService::start(config).await.unwrap();
+    let session = client(port, &[]).await.unwrap();
+    let answers = session.declare_subscriber(format!("{prefix}vrm/arm1/plan_response")).await.unwrap();
+    let trajectories = session.declare_subscriber(format!("{prefix}vrm/arm1/path/joint_trajectory")).await.unwrap();
+    let requests = session.declare_publisher(format!("{prefix}vrm/arm1/plan_request")).await.unwrap();
+    wait_matching(&requests).await;
+    let mut got = Vec::new();
+    for (id, request) in [
+        ("ok", r#"{"start": {"kind": "node", "node": 3}, "goal": {"kind": "node", "node": 30}, "id": "ok"}"#),
+        ("bad", r#"{"start": {"kind": "node", "node": 3}, "goal": {"kind": "node", "node": 999999}, "id": "bad"}"#),
+    ] {
+        // The service's subscriber may match a moment after the publisher sees it: resend
+        // until the answer comes.
+        let answer = tokio::time::timeout(TIMEOUT, async {
+            loop {
+                requests.put(string_cdr(request)).await.unwrap();
+                if let Ok(Ok(sample)) = tokio::time::timeout(Duration::from_secs(2), answers.recv_async()).await {
+                    return sample;
+                }
+            }
+        })
+        .await
+        .expect("an answer on the plan response key");
+        assert!(answer.attachment().is_none(), "the bridge's samples carry no attachment");
+        let json: Value = serde_json::from_str(&string_of_cdr(&answer.payload().to_bytes())).unwrap();
+        assert_eq!(json["id"], id, "{json}");
+        got.push(json);
+    }
+    assert_eq!(got[0]["status"], "found", "{}", got[0]);
+    assert!(got[1]["error"].as_str().unwrap().contains("999999"), "{}", got[1]);
+    // The found path's trajectory, on the ROS 2 topic's key: one point per path node, each
+    // at its node's joints (XCDR1: header, stamp, frame_id, names, then the points).
+    let sample = tokio::time::timeout(TIMEOUT, trajectories.recv_async()).await.unwrap().unwrap();
+    let cdr = sample.payload().to_bytes();
+    let path = got[0]["path"].as_array().unwrap();
+    let first: Vec<f64> =
+        path[0]["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let bytes: Vec<u8> = first.iter().flat_map(|v| v.to_le_bytes()).collect();
+    assert!(cdr.windows(bytes.len()).any(|w| w == bytes.as_slice()), "the start's joints are in the trajectory");
+    assert!(service.status().count("plans_received") >= 2);
+    session.close().await.unwrap();
     service.close().await.unwrap();
 }

@@ -96,6 +96,13 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
                     keys.ros_plan_request_topic(),
                     keys.ros_plan_response_topic()
                 );
+            } else {
+                let keys = service.keys();
+                eprintln!(
+                    "vrm serve: behind zenoh-bridge-ros2dds: trajectories on the ROS 2 topic /vrm/{robot}/path/joint_trajectory, plan requests on {} answered on {} (std_msgs/msg/String JSON)",
+                    keys.ros_plan_request_topic(),
+                    keys.ros_plan_response_topic()
+                );
             }
         }
         let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())

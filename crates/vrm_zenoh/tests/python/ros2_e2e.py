@@ -4,9 +4,10 @@ rmw_fastrtps_cpp), with `vrm serve` reached through zenoh-plugin-ros2dds.
 - node `vrm_e2e_camera` publishes every sensor_msgs Image / CompressedImage / JointState
   message of an MCAP recording on its topic, in the recording's order, as the bytes the
   recording holds (rclpy publishes serialized messages as they are);
-- node `vrm_e2e_listener` subscribes to the path's trajectory_msgs/msg/JointTrajectory topic;
-- a zenoh controller (eclipse-zenoh) waits until the service has learned every frame set
-  and asks it for a plan between two nodes.
+- node `vrm_e2e_listener` subscribes to the path's trajectory_msgs/msg/JointTrajectory topic
+  and, once the service has learned every frame set (its status, read with eclipse-zenoh),
+  asks for a plan between two nodes on the std_msgs/msg/String topic pair
+  `/vrm/<robot>/plan_request` / `plan_response`.
 
 It checks what came back against the recording itself: the trajectory ROS 2 received
 (deserialized by rclpy) has the recording's joint names, one point per node of the path, and
@@ -28,6 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CompressedImage, Image, JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 TYPES = {
@@ -89,6 +91,9 @@ def main() -> int:
     trajectories: "queue.Queue[JointTrajectory]" = queue.Queue()
     trajectory_topic = f"/vrm/{robot}/path/joint_trajectory"
     sub = listener.create_subscription(JointTrajectory, trajectory_topic, trajectories.put, 10)
+    answers: "queue.Queue[String]" = queue.Queue()
+    plan_request = listener.create_publisher(String, f"/vrm/{robot}/plan_request", 10)
+    plan_response = listener.create_subscription(String, f"/vrm/{robot}/plan_response", answers.put, 10)
     conf = zenoh.Config.from_json5(
         json.dumps(
             {
@@ -105,8 +110,9 @@ def main() -> int:
         # trajectory subscription its writer.
         wait_for("the bridge to subscribe to every topic",
                  lambda: all(p.get_subscription_count() > 0 for p in publishers.values()), [camera, listener])
-        wait_for(f"the bridge to publish {trajectory_topic}", lambda: sub.get_publisher_count() > 0,
-                 [camera, listener])
+        wait_for(f"the bridge to publish {trajectory_topic} and the plan responses",
+                 lambda: sub.get_publisher_count() > 0 and plan_response.get_publisher_count() > 0
+                 and plan_request.get_subscription_count() > 0, [camera, listener])
         matched_s = time.monotonic() - started
         log(f"routes matched after {matched_s:.1f} s; publishing {len(messages)} messages")
         published = time.monotonic()
@@ -134,11 +140,24 @@ def main() -> int:
             return max(abs(a - b) for a, b in zip(joints[j].position, joints[0].position))
         start_node, goal_node = 0, max(range(1, nodes), key=far)
         request = {"start": {"kind": "node", "node": start_node}, "goal": {"kind": "node", "node": goal_node}, "id": "e2e"}
-        replies = []
-        for reply in session.get(f"vrm/{robot}/plan", payload=json.dumps(request), timeout=60.0):
-            replies.append(json.loads(reply.ok.payload.to_bytes()) if reply.ok is not None else {"error": reply.err.payload.to_string()})
-        if not replies or replies[0].get("status") != "found":
-            raise SystemExit(f"ros2_e2e: plan {start_node} -> {goal_node}: {json.dumps(replies)}")
+        # The plan asked by a ROS 2 node: the request's JSON as a std_msgs/msg/String on the
+        # request topic, the answer on the response topic (both through the bridge).
+        answer = None
+        message = String()
+        message.data = json.dumps(request)
+        deadline = time.monotonic() + 60.0
+        while answer is None and time.monotonic() < deadline:
+            plan_request.publish(message)
+            until = time.monotonic() + 2.0
+            while answer is None and time.monotonic() < until:
+                rclpy.spin_once(listener, timeout_sec=0.1)
+                try:
+                    answer = json.loads(answers.get_nowait().data)
+                except queue.Empty:
+                    pass
+        if answer is None or answer.get("status") != "found":
+            raise SystemExit(f"ros2_e2e: plan {start_node} -> {goal_node} on {plan_request.topic_name}: {answer}")
+        replies = [answer]
         trajectory = None
         deadline = time.monotonic() + 30.0
         while trajectory is None and time.monotonic() < deadline:
