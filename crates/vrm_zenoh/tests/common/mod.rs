@@ -122,7 +122,18 @@ pub async fn client(port: u16, extra: &[(&str, &str)]) -> zenoh::Result<Session>
 /// Waits until `p` has a matching subscriber.
 pub async fn wait_matching(p: &Publisher<'_>) {
     let listener = p.matching_listener().await.unwrap();
-    if p.matching_status().await.unwrap().matching() {
+    let now = p.matching_status().await.unwrap().matching();
+    until_matched(now, &listener, "no subscriber matched").await;
+}
+
+/// Returns when `matched_now`, or else when `listener` reports a match; panics with `what`
+/// after [`TIMEOUT`].
+async fn until_matched(
+    matched_now: bool,
+    listener: &zenoh::handlers::FifoChannelHandler<zenoh::matching::MatchingStatus>,
+    what: &str,
+) {
+    if matched_now {
         return;
     }
     tokio::time::timeout(TIMEOUT, async {
@@ -133,7 +144,7 @@ pub async fn wait_matching(p: &Publisher<'_>) {
         }
     })
     .await
-    .expect("no subscriber matched");
+    .expect(what);
 }
 
 /// Waits until `cond` holds, re-checking when the service has had time to move on.
@@ -230,17 +241,8 @@ pub async fn plan(session: &zenoh::Session, payload: Vec<u8>) -> Vec<Result<Plan
 pub async fn plan_robot(session: &zenoh::Session, robot: &str, payload: Vec<u8>) -> Vec<Result<PlanResponse, String>> {
     let querier = session.declare_querier(format!("vrm/{robot}/plan")).target(QueryTarget::All).await.unwrap();
     let listener = querier.matching_listener().await.unwrap();
-    if !querier.matching_status().await.unwrap().matching() {
-        tokio::time::timeout(TIMEOUT, async {
-            while let Ok(s) = listener.recv_async().await {
-                if s.matching() {
-                    return;
-                }
-            }
-        })
-        .await
-        .expect("the plan queryable never matched");
-    }
+    let now = querier.matching_status().await.unwrap().matching();
+    until_matched(now, &listener, "the plan queryable never matched").await;
     let replies = querier.get().payload(payload).await.unwrap();
     let mut out = Vec::new();
     while let Ok(reply) = replies.recv_async().await {
