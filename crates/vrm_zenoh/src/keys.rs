@@ -232,6 +232,14 @@ impl Keys {
         format!("/vrm/{}/joint_trajectory", self.robot)
     }
 
+    /// The ROS 2 topic the path's JointTrajectory reaches behind zenoh-bridge-ros2dds:
+    /// `/vrm/<robot>/path/joint_trajectory`, the topic of [`Self::joint_trajectory`]'s key (under
+    /// the bridge's namespace when it has one).
+    #[must_use]
+    pub fn ros_bridged_joint_trajectory_topic(&self) -> String {
+        format!("/vrm/{}/path/joint_trajectory", self.robot)
+    }
+
     /// The ROS 2 topic a node publishes plan requests on, on rmw_zenoh or behind the bridge
     /// (`std_msgs/msg/String`, the request's JSON): `/vrm/<robot>/plan_request`.
     #[must_use]
@@ -288,7 +296,7 @@ impl Keys {
     /// `trajectory_msgs/msg/JointTrajectory` CDR (see [`crate::trajectory`]); a ROS 2 controller
     /// takes it through `zenoh-bridge-ros2dds` as the topic `/vrm/<robot>/path/joint_trajectory`.
     pub fn joint_trajectory(&self) -> Result<KeyExpr<'static>, KeyError> {
-        key(format!("vrm/{}/path/joint_trajectory", self.robot))
+        ros2_topic_key(None, &self.ros_bridged_joint_trajectory_topic())
     }
 
     /// `vrm/<robot>/status`: a [`crate::Status`] JSON, published periodically and the reply
@@ -351,6 +359,10 @@ mod tests {
         assert_eq!(k.plan().unwrap().as_str(), "vrm/arm1/plan");
         assert_eq!(k.path().unwrap().as_str(), "vrm/arm1/path");
         assert_eq!(k.joint_trajectory().unwrap().as_str(), "vrm/arm1/path/joint_trajectory");
+        assert_eq!(
+            ros2_topic_key(Some("bot1"), &k.ros_bridged_joint_trajectory_topic()).unwrap().as_str(),
+            "bot1/vrm/arm1/path/joint_trajectory"
+        );
         assert_eq!(k.status().unwrap().as_str(), "vrm/arm1/status");
         assert_eq!(k.liveliness().unwrap().as_str(), "vrm/arm1/alive");
         assert_eq!(k.obstacles("top").unwrap().as_str(), "vrm/arm1/obstacles/top");

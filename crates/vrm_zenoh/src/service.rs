@@ -374,7 +374,7 @@ impl VrmService {
                 (Some(r), _) => Some(Arc::clone(&r.trajectory)),
                 // A bridge with a namespace routes the ROS 2 topic on the key under it.
                 (None, Some(ns)) => {
-                    let key = crate::keys::ros2_topic_key(Some(ns), &format!("/{}", keys.joint_trajectory()?))?;
+                    let key = crate::keys::ros2_topic_key(Some(ns), &keys.ros_bridged_joint_trajectory_topic())?;
                     let publisher = session
                         .declare_publisher(key.clone())
                         .await

@@ -99,7 +99,8 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
             } else {
                 let keys = service.keys();
                 eprintln!(
-                    "vrm serve: behind zenoh-bridge-ros2dds: trajectories on the ROS 2 topic /vrm/{robot}/path/joint_trajectory, plan requests on {} answered on {} (std_msgs/msg/String JSON)",
+                    "vrm serve: behind zenoh-bridge-ros2dds: trajectories on the ROS 2 topic {}, plan requests on {} answered on {} (std_msgs/msg/String JSON)",
+                    keys.ros_bridged_joint_trajectory_topic(),
                     keys.ros_plan_request_topic(),
                     keys.ros_plan_response_topic()
                 );
