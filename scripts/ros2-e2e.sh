@@ -31,15 +31,15 @@ t0=$(date +%s)
 bridge_dir="$root/.tools/ros2dds-bridge"
 bridge="$bridge_dir/bin/vrm-ros2dds-bridge"
 if ! [ -x "$bridge" ]; then
-    [ "$check_only" = 1 ] && skip "no $bridge (scripts/ros2-e2e.sh without --check builds it: cmake and about 15 minutes)"
+    [ "$check_only" = 1 ] && skip "no $bridge (scripts/ros2-e2e.sh without --check builds it: cmake, libclang and about 8 minutes)"
     # CycloneDDS is built with cmake; its Rust bindings are generated with libclang.
     if ! command -v cmake >/dev/null || ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1; then
         say "installing cmake and libclang-dev"
         apt-get install -y cmake libclang-dev >&2 || { apt-get update >&2 && apt-get install -y cmake libclang-dev >&2; }
     fi
     say "building the zenoh-plugin-ros2dds bridge into $bridge_dir"
-    cargo install --locked --path tools/ros2dds-bridge --root "$bridge_dir" \
-        --target-dir "$root/.tools/ros2dds-bridge-target" >&2
+    # In a temporary target directory, which cargo removes afterwards (1.1 GB).
+    cargo install --locked --path tools/ros2dds-bridge --root "$bridge_dir" >&2
 fi
 t_bridge=$(date +%s)
 
