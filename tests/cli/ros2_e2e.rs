@@ -21,7 +21,10 @@ fn rclpy_images_reach_vrm_serve_through_the_ros2dds_bridge_and_the_trajectory_re
         .expect("running scripts/ros2-e2e.sh");
     let stderr = String::from_utf8_lossy(&out.stderr);
     if out.status.code() == Some(77) {
-        eprintln!("SKIPPED: {}", stderr.trim());
+        // Written to the stderr handle itself, which the test harness does not capture, so
+        // that a passing run's log says the chain was skipped and why.
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), "{}", stderr.trim());
         return;
     }
     let stdout = String::from_utf8_lossy(&out.stdout);

@@ -423,7 +423,7 @@ impl Drop for SmallDisk {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_full_disk_is_reported_plans_go_on_and_nothing_journaled_is_lost() {
     let Some(disk) = SmallDisk::mount(16 << 20) else {
-        eprintln!("SKIPPED a_full_disk_is_reported_plans_go_on_and_nothing_journaled_is_lost: cannot mount a tmpfs here (needs root or CAP_SYS_ADMIN)");
+        say_skipped("a_full_disk_is_reported_plans_go_on_and_nothing_journaled_is_lost: cannot mount a tmpfs here (needs root or CAP_SYS_ADMIN)");
         return;
     };
     let sets = frame_sets(&sim(), 70, 16, 1_000_000_000_000);

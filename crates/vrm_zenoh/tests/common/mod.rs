@@ -282,3 +282,11 @@ pub fn zenohd() -> PathBuf {
         .and_then(|paths| std::env::split_paths(&paths).map(|d| d.join("zenohd")).find(|p| p.exists()));
     on_path.unwrap_or_else(|| panic!("no zenohd for the fleet test: {hint}"))
 }
+
+/// Says on the terminal that a test was skipped and why. Written to the stderr handle itself,
+/// which the test harness does not capture (it captures `eprintln!`), so the line shows in a
+/// passing run's log.
+pub fn say_skipped(why: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr(), "SKIPPED {why}");
+}
