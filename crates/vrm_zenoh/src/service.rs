@@ -25,6 +25,7 @@ use vrm_pipeline::{
     PlanAnswered, PlanRequest, PlanService, ServiceOptions, VecSource,
 };
 use zenoh::bytes::Encoding;
+use zenoh::key_expr::KeyExpr;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::query::{Query, Queryable};
 use zenoh::{Session, Wait};
@@ -375,11 +376,7 @@ impl VrmService {
                 // A bridge with a namespace routes the ROS 2 topic on the key under it.
                 (None, Some(ns)) => {
                     let key = crate::keys::ros2_topic_key(Some(ns), &keys.ros_bridged_joint_trajectory_topic())?;
-                    let publisher = session
-                        .declare_publisher(key.clone())
-                        .await
-                        .map_err(zerr(format!("declaring the joint trajectory publisher on {key}")))?;
-                    Some(Arc::new(RosPublisher::bridged(publisher)))
+                    Some(bridged_publisher(&session, key, "joint trajectory").await?)
                 }
                 (None, None) => None,
             },
@@ -491,11 +488,8 @@ impl VrmService {
                 None => {
                     let ns = config.ros_namespace.as_deref();
                     let response_key = crate::keys::ros2_topic_key(ns, &keys.ros_plan_response_topic())?;
-                    let publisher = session
-                        .declare_publisher(response_key.clone())
-                        .await
-                        .map_err(zerr(format!("declaring the plan response publisher on {response_key}")))?;
-                    (crate::keys::ros2_topic_key(ns, &topic)?, Arc::new(RosPublisher::bridged(publisher)))
+                    let response = bridged_publisher(&session, response_key, "plan response").await?;
+                    (crate::keys::ros2_topic_key(ns, &topic)?, response)
                 }
             };
             let (tx, rx) = flume::bounded::<(String, Vec<u8>)>(config.queues.plans);
@@ -757,6 +751,20 @@ fn planner_loop(shared: &Shared, rx: &flume::Receiver<(Query, Held)>) {
             shared.counters.error(format!("replying on {}: {}", query.key_expr(), with_causes(&*e)));
         }
     }
+}
+
+/// A publisher of ROS 2 CDR on `key`, a key zenoh-bridge-ros2dds routes to a ROS 2 topic
+/// (`what` names it in the error).
+async fn bridged_publisher(
+    session: &Session,
+    key: KeyExpr<'static>,
+    what: &str,
+) -> Result<Arc<RosPublisher>, ServeError> {
+    let publisher = session
+        .declare_publisher(key.clone())
+        .await
+        .map_err(zerr(format!("declaring the {what} publisher on {key}")))?;
+    Ok(Arc::new(RosPublisher::bridged(publisher)))
 }
 
 /// Answers the plan requests of the ROS 2 topic pair: each `std_msgs/msg/String` request's
