@@ -226,15 +226,22 @@ async fn plan_over_bridge_keys(namespace: Option<&str>) {
     }
     assert_eq!(got[0]["status"], "found", "{}", got[0]);
     assert!(got[1]["error"].as_str().unwrap().contains("999999"), "{}", got[1]);
-    // The found path's trajectory, on the ROS 2 topic's key: one point per path node, each
-    // at its node's joints (XCDR1: header, stamp, frame_id, names, then the points).
+    // The found path's trajectory, on the ROS 2 topic's key: each path node's joints, as
+    // little-endian doubles, in the path's order (XCDR1 points, after header and names).
     let sample = tokio::time::timeout(TIMEOUT, trajectories.recv_async()).await.unwrap().unwrap();
     let cdr = sample.payload().to_bytes();
-    let path = got[0]["path"].as_array().unwrap();
-    let first: Vec<f64> =
-        path[0]["joints"]["positions"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-    let bytes: Vec<u8> = first.iter().flat_map(|v| v.to_le_bytes()).collect();
-    assert!(cdr.windows(bytes.len()).any(|w| w == bytes.as_slice()), "the start's joints are in the trajectory");
+    let mut at = 0;
+    for node in got[0]["path"].as_array().unwrap() {
+        let bytes: Vec<u8> = node["joints"]["positions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|v| v.as_f64().unwrap().to_le_bytes())
+            .collect();
+        let found = cdr[at..].windows(bytes.len()).position(|w| w == bytes.as_slice());
+        at += found.unwrap_or_else(|| panic!("node {} not in the trajectory after byte {at}", node["node"]))
+            + bytes.len();
+    }
     assert!(service.status().count("plans_received") >= 2);
     session.close().await.unwrap();
     service.close().await.unwrap();
