@@ -385,6 +385,7 @@ fn build_timings(args: &Args) -> anyhow::Result<Vec<Latency>> {
     }
     let n = args.build_frames;
     let (mut total, mut read, mut features, mut knn, mut dimension) = (vec![], vec![], vec![], vec![], vec![]);
+    let mut dofs = Vec::new();
     for _ in 0..args.repeat {
         let t = Instant::now();
         let mut source = McapSource::open(&path, IngestOptions::default())?;
@@ -399,9 +400,12 @@ fn build_timings(args: &Args) -> anyhow::Result<Vec<Latency>> {
         features.push(s.features);
         knn.push(s.knn);
         dimension.push(s.dimension);
+        dofs.extend(built.summary.estimated_dof);
     }
+    dofs.dedup();
+    let dof = dofs.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ");
     Ok(vec![
-        latency(format!("build rp-l2, {n} x 3 views 96x96 ros2 rgb8 (median bg)"), total),
+        latency(format!("build rp-l2, {n} x 3 views 96x96 ros2 rgb8 (median bg; DOF {dof} of 3)"), total),
         latency("  of which: read, background, preprocess".into(), read),
         latency("  of which: features (projection)".into(), features),
         latency("  of which: k-NN graph".into(), knn),

@@ -361,11 +361,15 @@ fn mle_of_rows<'a>(row: &(dyn Fn(usize) -> &'a [f32] + Sync), graph: &KnnGraph, 
     (mean > 0.0).then(|| 1.0 / mean)
 }
 
-/// `Σ a_i b_i` in eight lanes summed in a fixed order: compiled a second time with AVX2,
-/// chosen at run time; both give the same value.
+/// `Σ a_i b_i` in eight lanes summed in a fixed order: compiled again with AVX2 and with
+/// AVX-512, chosen at run time; all give the same value.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
     {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the feature the function is compiled for.
+            return unsafe { dot_avx512(a, b) };
+        }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has the feature the function is compiled for.
             return unsafe { dot_avx2(a, b) };
@@ -377,6 +381,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
+    crate::features::dot_in_lanes(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn dot_avx512(a: &[f64], b: &[f64]) -> f64 {
     crate::features::dot_in_lanes(a, b)
 }
 
@@ -411,6 +421,29 @@ mod tests {
     use super::*;
     use crate::features::hash::{normal, uniform};
     use crate::knn::{exact_l2, ExactOptions};
+
+    #[test]
+    fn every_compiled_dot_gives_the_portable_bits() {
+        for len in [0usize, 1, 7, 8, 9, 64, 1003] {
+            let a: Vec<f64> = (0..len).map(|t| normal(3, 1, t as u64) * 1e3).collect();
+            let b: Vec<f64> = (0..len).map(|t| normal(3, 2, t as u64)).collect();
+            let want = crate::features::dot_in_lanes(&a, &b);
+            let direct: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert!((want - direct).abs() <= 1e-9 * (1.0 + direct.abs()), "{want} against {direct}");
+            assert_eq!(dot(&a, &b).to_bits(), want.to_bits(), "length {len}");
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has the feature.
+                    assert_eq!(unsafe { dot_avx2(&a, &b) }.to_bits(), want.to_bits(), "avx2, length {len}");
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has the feature.
+                    assert_eq!(unsafe { dot_avx512(&a, &b) }.to_bits(), want.to_bits(), "avx512, length {len}");
+                }
+            }
+        }
+    }
 
     /// `n` points of a `d`-torus embedded nonlinearly in R^50: the torus's flat
     /// coordinates `(cos θ_j, sin θ_j)` through a fixed random linear map, then `tanh`.

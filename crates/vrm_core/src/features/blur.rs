@@ -53,6 +53,44 @@ pub fn blurred_vectors(foregrounds: &[RgbImage], fractions: &[f64]) -> Vec<Vec<f
     out
 }
 
+/// A foreground kept as the roadmap stores it: its bit mask ([`crate::BitMask`]'s layout,
+/// `ceil(width / 64)` words a row) and the colours of the mask's pixels in row-major
+/// order, RGB (3 bytes a pixel). Zero off the mask.
+#[derive(Clone, Copy, Debug)]
+pub struct MaskedColors<'a> {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// The mask's words, row-major.
+    pub mask: &'a [u64],
+    /// The mask pixels' colours; pixels past the end of this are black.
+    pub colors: &'a [u8],
+}
+
+/// [`blurred_vectors`] of foregrounds kept as masks and colours: the same floats, without
+/// painting each foreground into a whole image first.
+#[must_use]
+pub fn blurred_vectors_masked(foregrounds: &[MaskedColors<'_>], fractions: &[f64]) -> Vec<Vec<f32>> {
+    let mut out = vec![Vec::new(); fractions.len()];
+    for image in foregrounds {
+        let long_side = f64::from(image.width.max(image.height));
+        LOADED.with(|cell| {
+            let mut own = SparseImage::EMPTY;
+            let mut borrowed = cell.try_borrow_mut();
+            let loaded = match borrowed.as_deref_mut() {
+                Ok(l) => l,
+                Err(_) => &mut own,
+            };
+            loaded.load_masked(image);
+            for (o, &fraction) in out.iter_mut().zip(fractions) {
+                o.extend(loaded.blurred(&Kernel::new(fraction * long_side)));
+            }
+        });
+    }
+    out
+}
+
 thread_local! {
     /// Each thread's image buffer, reused from image to image.
     static LOADED: std::cell::RefCell<SparseImage> = const {
@@ -139,13 +177,66 @@ impl SparseImage {
         }
     }
 
+    /// Loads a foreground kept as a mask and colours: each row's extent is that of its
+    /// mask pixels, the values over it zero but at the mask's pixels. A mask pixel may be
+    /// black, so an extent may be wider than that of the nonzero pixels [`Self::load`]
+    /// finds; the extra values are zeros, which change no sum, so the blurs are the same.
+    fn load_masked(&mut self, image: &MaskedColors<'_>) {
+        let (w, h) = (image.width as usize, image.height as usize);
+        let words_per_row = w.div_ceil(64);
+        (self.width, self.height) = (w, h);
+        self.values.resize(w * h * 3, 0.0);
+        self.rows.clear();
+        self.rows.resize(h, None);
+        if words_per_row == 0 {
+            return;
+        }
+        let mut c = 0usize;
+        for (y, words) in image.mask.chunks_exact(words_per_row).take(h).enumerate() {
+            let Some(first) = words.iter().position(|&m| m != 0) else { continue };
+            let last = words.iter().rposition(|&m| m != 0).unwrap_or(first);
+            let lo = first * 64 + words[first].trailing_zeros() as usize;
+            // Bits past the width (never set in a well-formed mask) are not pixels.
+            let hi = (last * 64 + 63 - words[last].leading_zeros() as usize).min(w - 1);
+            if lo > hi {
+                continue;
+            }
+            let at = y * w * 3;
+            let line = &mut self.values[at + lo * 3..at + (hi + 1) * 3];
+            line.fill(0.0);
+            for (wi, &word) in words.iter().enumerate().take(last + 1).skip(first) {
+                let mut bits = word;
+                while bits != 0 {
+                    let x = wi * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if x > hi {
+                        break;
+                    }
+                    if let (Some(o), Some(rgb)) =
+                        (line.get_mut((x - lo) * 3..(x - lo) * 3 + 3), image.colors.get(c..c + 3))
+                    {
+                        for (o, &v) in o.iter_mut().zip(rgb) {
+                            *o = f32::from(v);
+                        }
+                    }
+                    c += 3;
+                }
+            }
+            self.rows[y] = Some((lo, hi));
+        }
+    }
+
     /// The blurred samples (see [`blurred_samples`]): down the columns at each sampled
     /// row first (a weighted sum of whole rows, over their nonzero extents), then along
-    /// that row at the sampled columns. Compiled a second time with AVX2, chosen at run
-    /// time; both compute the same floats (no fused multiply-add, sums in the same order).
+    /// that row at the sampled columns. Compiled again with AVX2 and with AVX-512, chosen
+    /// at run time; all compute the same floats (no fused multiply-add, sums in the same order).
     fn blurred(&self, kernel: &Kernel) -> Vec<f32> {
         #[cfg(target_arch = "x86_64")]
         {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has the feature the function is compiled for.
+                return unsafe { self.blurred_avx512(kernel) };
+            }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has the feature the function is compiled for.
                 return unsafe { self.blurred_avx2(kernel) };
@@ -157,6 +248,12 @@ impl SparseImage {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn blurred_avx2(&self, kernel: &Kernel) -> Vec<f32> {
+        self.blurred_portable(kernel)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn blurred_avx512(&self, kernel: &Kernel) -> Vec<f32> {
         self.blurred_portable(kernel)
     }
 
@@ -333,5 +430,87 @@ mod tests {
         assert_eq!(v.len(), 2 * 10 * 5 * 3);
         assert_eq!(&v[..150], blurred_samples(&small, 2.0).as_slice());
         assert_eq!(&v[150..], blurred_samples(&large, 4.0).as_slice());
+    }
+
+    #[test]
+    fn masked_foregrounds_blur_to_the_same_floats_as_painted_ones() {
+        // 70 px wide: two mask words a row. A disc with black pixels inside it, rows
+        // without any pixel above and below, and a column at the far right edge.
+        let (w, h) = (70u32, 31u32);
+        let inside = |x: u32, y: u32| {
+            let (dx, dy) = (f64::from(x) - 40.0, f64::from(y) - 15.0);
+            (dx * dx + dy * dy < 144.0 && y > 2 && y < 28) || (x == w - 1 && (10..20).contains(&y))
+        };
+        let colour = |x: u32, y: u32, c: usize| {
+            if (x + y) % 5 == 0 {
+                0
+            } else {
+                ((x * 13 + y * 7 + c as u32 * 50) % 255) as u8
+            }
+        };
+        let painted = image(w, h, |x, y, c| if inside(x, y) { colour(x, y, c) } else { 0 });
+        let mask = crate::BitMask::from_fn(w, h, inside);
+        let mut colors = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                if inside(x, y) {
+                    colors.extend((0..3).map(|c| colour(x, y, c)));
+                }
+            }
+        }
+        let masked = MaskedColors { width: w, height: h, mask: mask.words(), colors: &colors };
+        let fractions = [0.0, 0.02, 0.05, 0.11, 0.3];
+        let want = blurred_vectors(std::slice::from_ref(&painted), &fractions);
+        let got = blurred_vectors_masked(&[masked], &fractions);
+        assert_eq!(got.len(), want.len());
+        for ((g, e), f) in got.iter().zip(&want).zip(fractions) {
+            assert!(!e.is_empty() && e.iter().any(|&v| v > 0.0), "blur {f}: nothing to compare");
+            let same = g.len() == e.len() && g.iter().zip(e).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "blur {f}: the masked load differs");
+        }
+        // Colours cut short: the pixels past them are black, as the store paints them.
+        let short = MaskedColors { colors: &colors[..colors.len() / 2], ..masked };
+        let mut half = painted.clone();
+        let mut seen = 0;
+        for y in 0..h {
+            for x in 0..w {
+                if inside(x, y) {
+                    seen += 3;
+                    if seen > colors.len() / 2 / 3 * 3 {
+                        half.put(x, y, [0, 0, 0]);
+                    }
+                }
+            }
+        }
+        assert_eq!(blurred_vectors_masked(&[short], &[0.05]), blurred_vectors(std::slice::from_ref(&half), &[0.05]),);
+    }
+
+    #[test]
+    fn every_compiled_blur_gives_the_portable_bits() {
+        let im = image(
+            97,
+            61,
+            |x, y, c| if (x + 2 * y) % 7 < 3 { 0 } else { ((x * 31 + y * 17 + c as u32 * 91) % 256) as u8 },
+        );
+        let mut loaded = SparseImage::EMPTY;
+        loaded.load(&im);
+        let bits = |v: Vec<f32>| v.into_iter().map(f32::to_bits).collect::<Vec<_>>();
+        for sigma in [0.0, 1.0, 3.84, 7.3, 15.4] {
+            let kernel = Kernel::new(sigma);
+            let want = bits(loaded.blurred_portable(&kernel));
+            assert!(!want.is_empty());
+            assert_eq!(bits(loaded.blurred(&kernel)), want, "sigma {sigma}");
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has the feature.
+                    assert_eq!(bits(unsafe { loaded.blurred_avx2(&kernel) }), want, "avx2, sigma {sigma}");
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has the feature.
+                    assert_eq!(bits(unsafe { loaded.blurred_avx512(&kernel) }), want, "avx512, sigma {sigma}");
+                }
+            }
+        }
     }
 }

@@ -56,7 +56,7 @@ mod simd;
 
 use serde::{Deserialize, Serialize};
 
-pub use blur::{blurred_samples, blurred_vector, blurred_vectors};
+pub use blur::{blurred_samples, blurred_vector, blurred_vectors, blurred_vectors_masked, MaskedColors};
 pub use data::{FeatureData, SharedBytes};
 pub use hausdorff::{hausdorff, st_distance, st_embedding, st_features, StFeatures};
 pub use image::{image_vector, img_l2_features, views_dim};

@@ -82,10 +82,10 @@ pub struct BuildOptions {
     /// maximum-likelihood dimension) are computed on the foregrounds blurred by a Gaussian
     /// of σ = a fraction of each view's longer side and sampled every σ pixels
     /// ([`crate::features::blurred_vector`]), at each of these fractions (default 0.04,
-    /// 0.06, 0.08, 0.11, 0.16: 4 to 16 px on a 100 px view); the estimate is the smallest DOF any
-    /// of them that counts reads (ties: the clearest drop `r(d − 1) / r(d)`), and its scree
-    /// is the roadmap's. A blur counts up to [`Self::dimension_blur_cap`] neighbour shifts.
-    /// Empty = on the metric's own vectors.
+    /// 0.06, 0.08, 0.11, 0.16: 4 to 16 px on a 100 px view); the estimate is the DOF the
+    /// widest of them that counts reads, and its scree is the roadmap's. A blur counts up
+    /// to [`Self::dimension_blur_cap`] neighbour shifts; only the one that decides is
+    /// computed (unless [`Self::dimension_uncounted`]). Empty = on the metric's own vectors.
     ///
     /// Images of a moving edge form a manifold that is nowhere differentiable (the L2
     /// distance grows as the square root of the motion, Donoho & Grimes 2005), so the
@@ -108,9 +108,9 @@ pub struct BuildOptions {
     /// moves between neighbours, as a fraction of the view) does not count; the finest
     /// always does. 0 = every blur counts. Default [`DEFAULT_DIMENSION_BLUR_CAP`].
     pub dimension_blur_cap: f64,
-    /// Also compute the scree of the blurs that do not count (they are reported in
-    /// [`DimensionEstimate::scales`] beside the others; the estimate is the same). Default
-    /// false: a blur that cannot change the estimate costs nothing.
+    /// Also compute the scree of every blur that does not decide (they are reported in
+    /// [`DimensionEstimate::scales`], each marked whether it counts; the estimate is the
+    /// same). Default false: a blur that cannot change the estimate costs nothing.
     pub dimension_uncounted: bool,
     /// Which nodes the DOF estimate's neighbourhoods leave out (default
     /// [`DimensionWindow::Auto`]).
@@ -450,12 +450,17 @@ impl RoadmapBuilder {
         };
         let finest = blurs.iter().flatten().copied().fold(f64::INFINITY, f64::min);
         let counts = |blur: Option<f64>| blur.is_none_or(|b| b <= cap || b <= finest);
-        let blurs: Vec<Option<f64>> = blurs.into_iter().filter(|&b| options.dimension_uncounted || counts(b)).collect();
+        // The widest blur that counts decides: the smoothest the neighbourhoods' motion
+        // allows (`None` for the metric's own vectors).
+        let decisive = blurs.iter().copied().filter(|&b| counts(b)).flatten().reduce(f64::max);
+        let decides = |blur: Option<f64>| blur == decisive;
+        let blurs: Vec<Option<f64>> =
+            blurs.into_iter().filter(|&b| decides(b) || (options.dimension_uncounted && b.is_some())).collect();
         let fractions: Vec<f64> = blurs.iter().flatten().copied().collect();
         let blurred = if fractions.is_empty() { None } else { Some(self.blurred_features(&fractions, &read)?) };
         let mut scales = Vec::with_capacity(blurs.len());
-        // (DOF, its drop ratio, scree, MLE, blur) of the scale kept so far.
-        type Kept = (usize, f64, Scree, Option<f64>, Option<f64>);
+        // (DOF, scree, MLE, blur) of the scale that decides.
+        type Kept = (usize, Scree, Option<f64>, Option<f64>);
         let mut chosen: Option<Kept> = None;
         // Either every entry of `blurs` is a blur (the `blurred` matrices, in order) or the
         // one entry is `None` (the metric's own vectors).
@@ -468,19 +473,21 @@ impl RoadmapBuilder {
                 _ => (local_pca_scree(&features, hoods, &options.scree)?, None),
             };
             let dof = estimate_dof(&scree, options.dof_rule);
-            let drop = drop_ratio(&scree.residual, dof);
-            let counted = counts(blur);
-            scales.push(DimensionScale { blur, estimated_dof: dof, residual: scree.residual.clone(), counted });
-            let better = counted && chosen.as_ref().is_none_or(|(d, r, ..)| dof < *d || (dof == *d && drop > *r));
-            if better {
+            scales.push(DimensionScale {
+                blur,
+                estimated_dof: dof,
+                residual: scree.residual.clone(),
+                counted: counts(blur),
+            });
+            if decides(blur) {
                 let mle = match mle {
                     Some((dim, row)) => mle_dimension_of(dim, &row, hoods, &options.scree)?,
                     None => mle_dimension(&features, hoods, &options.scree)?,
                 };
-                chosen = Some((dof, drop, scree, mle, blur));
+                chosen = Some((dof, scree, mle, blur));
             }
         }
-        let (estimated_dof, _, scree, mle, blur) =
+        let (estimated_dof, scree, mle, blur) =
             chosen.ok_or_else(|| BuildError::Invalid("no scale to estimate the dimension at".into()))?;
         timings.dimension_ms = start.elapsed().as_secs_f64() * 1e3;
         let dimension = DimensionEstimate {
@@ -546,8 +553,12 @@ impl RoadmapBuilder {
         let blurred: Vec<Vec<Vec<f32>>> = rows
             .par_iter()
             .map(|&i| {
-                let images = self.views.iter().map(|v| v.try_foreground(i)).collect::<Result<Vec<_>, _>>()?;
-                Ok(crate::features::blurred_vectors(&images, fractions))
+                let mut images = Vec::with_capacity(self.views.len());
+                for v in &self.views {
+                    let image = v.try_masked_colors(i)?;
+                    images.push(image.ok_or_else(|| BuildError::Invalid(format!("node {i}: not in every view")))?);
+                }
+                Ok(crate::features::blurred_vectors_masked(&images, fractions))
             })
             .collect::<Result<_, BuildError>>()?;
         let dims: Vec<usize> =
@@ -701,12 +712,6 @@ fn neighbourhoods_outside(
     Ok((2 * full >= points.len()).then_some((hoods, left_out)))
 }
 
-/// `r(d − 1) / r(d)` of a scree (`r(0) = 1`): how clearly it drops at `d`.
-fn drop_ratio(residual: &[f64], d: usize) -> f64 {
-    let at = |d: usize| if d == 0 { 1.0 } else { residual.get(d - 1).copied().unwrap_or(0.0) };
-    at(d.saturating_sub(1)) / at(d).max(1e-12)
-}
-
 /// Per-view scale of the image vectors (see [`ViewWeighting`]); the builder and query
 /// featuring share it so that a query's vector matches the nodes' exactly.
 pub(super) fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> Vec<f32> {
@@ -819,12 +824,13 @@ mod tests {
         let d = roadmap.dimension().unwrap();
         let shift = d.neighbour_shift.unwrap();
         assert!((shift - 20.0 / 44.0 / 100.0).abs() < 1e-12, "{shift}");
-        // 25 shifts = 0.114 of the view: 0.16 does not count; the estimate is read at a
-        // blur that does.
+        // 25 shifts = 0.114 of the view: 0.16 does not count; the estimate is read at the
+        // widest blur that does, and is its DOF and scree.
         let counted: Vec<(f64, bool)> = d.scales.iter().map(|s| (s.blur.unwrap(), s.counted)).collect();
         assert_eq!(counted, vec![(0.04, true), (0.08, true), (0.16, false)]);
-        assert!(d.blur.is_some_and(|b| b < 0.1), "{:?}", d.blur);
-        assert_eq!(d.estimated_dof, d.scales.iter().filter(|s| s.counted).map(|s| s.estimated_dof).min().unwrap());
+        assert_eq!(d.blur, Some(0.08));
+        let decisive = &d.scales[1];
+        assert_eq!((d.estimated_dof, &d.residual), (decisive.estimated_dof, &decisive.residual));
         // A cap below every blur: the finest still counts. No cap: all do.
         let tight = sliding_block(BuildOptions { dimension_blur_cap: 1.0, ..options.clone() });
         let flags: Vec<bool> = tight.dimension().unwrap().scales.iter().map(|s| s.counted).collect();
@@ -832,11 +838,12 @@ mod tests {
         assert_eq!(tight.dimension().unwrap().blur, Some(0.04));
         let open = sliding_block(BuildOptions { dimension_blur_cap: 0.0, ..options.clone() });
         assert!(open.dimension().unwrap().scales.iter().all(|s| s.counted));
-        // Without the uncounted blurs: the same estimate, and only the blurs that count.
+        assert_eq!(open.dimension().unwrap().blur, Some(0.16));
+        // Without the other blurs: the same estimate, from the one blur that decides (no
+        // list of scales for a single one).
         let lean = sliding_block(BuildOptions { dimension_uncounted: false, ..options.clone() });
         let l = lean.dimension().unwrap();
-        let blurs: Vec<f64> = l.scales.iter().map(|s| s.blur.unwrap()).collect();
-        assert_eq!(blurs, vec![0.04, 0.08]);
+        assert!(l.scales.is_empty(), "{:?}", l.scales);
         assert_eq!((l.estimated_dof, l.blur, &l.residual, l.mle), (d.estimated_dof, d.blur, &d.residual, d.mle));
         // Auto reads the block's sweep as a video: each point leaves out its own pass, the
         // frames up to half the distance of frames far apart (the block a few pixels

@@ -78,8 +78,9 @@ pub struct DimensionEstimate {
     /// vectors and in roadmaps written before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub blur: Option<f64>,
-    /// The estimate at every blur tried (empty when one was): the blurs that count, and
-    /// the others when [`crate::roadmap::BuildOptions::dimension_uncounted`] asks for them.
+    /// The estimate at every blur tried (empty when one was: the widest that counts, which
+    /// decides), all of them when [`crate::roadmap::BuildOptions::dimension_uncounted`]
+    /// asks for them.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub scales: Vec<DimensionScale>,
     /// How far the robot's outline moves between a sampled node and its neighbours, as a

@@ -6,6 +6,7 @@ use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
+use crate::features::MaskedColors;
 use crate::roadmap::codec::{Decoder, Encoder};
 use crate::roadmap::file::{MappedFile, RoadmapFileError};
 #[cfg(doc)]
@@ -252,6 +253,21 @@ impl ViewStore {
     /// colours fail their checksum, the error naming the file and section.
     pub fn try_foreground(&self, i: usize) -> Result<RgbImage, RoadmapFileError> {
         Ok(self.paint(i, self.colors.checked()?))
+    }
+
+    /// Node `i`'s foreground as the store keeps it, its mask and its mask pixels' colours
+    /// (`None` out of range); for a store read from a roadmap file whose colours fail their
+    /// checksum, the error naming the file and section.
+    pub fn try_masked_colors(&self, i: usize) -> Result<Option<MaskedColors<'_>>, RoadmapFileError> {
+        let all = self.colors.checked()?;
+        let (Some(&start), Some(&end)) = (self.color_offsets.get(i), self.color_offsets.get(i + 1)) else {
+            return Ok(None);
+        };
+        let Some(mask) = self.masks.get().get(i * self.words_per_mask..(i + 1) * self.words_per_mask) else {
+            return Ok(None);
+        };
+        let colors = all.get(start as usize..end as usize).unwrap_or_default();
+        Ok(Some(MaskedColors { width: self.width, height: self.height, mask, colors }))
     }
 
     /// Checks the colours against their checksums (a no-op for a store in memory).
