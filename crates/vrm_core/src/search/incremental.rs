@@ -45,13 +45,15 @@ const NONE: u32 = u32::MAX;
 /// `node_ok` admits (start nodes are not tested) and the CSR edges `edge_ok(u, slot, v)`
 /// admits, to the cheapest `dist + goal_cost` (`goal_cost[v]` infinite off the goal):
 /// the path from a start node to the goal node, and its cost (`None` when no goal node
-/// is reached). Ties are broken by the queue order, `(dist, index)`.
+/// is reached). Ties are broken by the queue order, `(dist, index)`. `edge_ok` is asked
+/// only about the edges that would lower their end's distance (the others change nothing),
+/// so a caller may remember its answers.
 pub fn shortest_to_goal(
     graph: &KnnGraph,
     start: &[(usize, f64)],
     goal_cost: &[f64],
     node_ok: impl Fn(usize) -> bool,
-    edge_ok: impl Fn(usize, usize, usize) -> bool,
+    mut edge_ok: impl FnMut(usize, usize, usize) -> bool,
 ) -> Option<(Vec<usize>, f64)> {
     let n = graph.len();
     let (offsets, _, _) = graph.csr();
@@ -79,11 +81,10 @@ pub fn shortest_to_goal(
         }
         for (idx, (v, w)) in graph.edges_of(u).enumerate() {
             let vu = v as usize;
-            if !node_ok(vu) || !edge_ok(u, offsets[u] + idx, vu) {
-                continue;
-            }
             let nd = d + f64::from(w);
-            if nd < dist[vu] {
+            // An edge that would not lower the distance changes nothing, admitted or
+            // not: `edge_ok` (the dearer test) is asked only about the others.
+            if nd < dist[vu] && node_ok(vu) && edge_ok(u, offsets[u] + idx, vu) {
                 dist[vu] = nd;
                 prev[vu] = node;
                 heap.push(Entry { dist: nd, node: v });
@@ -262,8 +263,23 @@ impl IncrementalSearch {
             }
         }
         self.stats.from_scratch += 1;
-        let refused = &self.refused;
-        shortest_to_goal(graph, &self.start, &self.goal_cost, node_ok, |u, slot, v| !refused[slot] && !screen(u, v))
+        // Each edge is screened once over the query's searches, as in the incremental
+        // ones: a refusal is kept with the edges refused by validation.
+        let (refused, screened, stats) = (&mut self.refused, &mut self.screened, &mut self.stats);
+        shortest_to_goal(graph, &self.start, &self.goal_cost, node_ok, |u, slot, v| {
+            if refused[slot] {
+                return false;
+            }
+            if !screened[slot] {
+                screened[slot] = true;
+                if screen(u, v) {
+                    refused[slot] = true;
+                    stats.screened += 1;
+                    return false;
+                }
+            }
+            true
+        })
     }
 
     /// The cheapest settled goal node `(dist + goal cost, node)`; ties by `(dist, index)`.
@@ -496,6 +512,10 @@ pub(crate) mod tests {
         ties: usize,
         fallbacks: usize,
         screened: usize,
+        /// Directed edges the screen was asked about (each once).
+        screen_calls: usize,
+        /// Of those, in queries that fell back to from-scratch searches.
+        fallback_screen_calls: usize,
     }
 
     /// The lazy loop of the planner with a refusal oracle on 1,500 random graphs: each
@@ -528,13 +548,20 @@ pub(crate) mod tests {
             let screened = |u: usize, v: usize| {
                 screen && ((u as u64).wrapping_mul(0x2545_f491).wrapping_add(v as u64) ^ seed).is_multiple_of(4)
             };
+            // How often the search asked the screen about each directed edge: once at most
+            // over the query's rounds, incremental or from scratch.
+            let asked = std::cell::RefCell::new(std::collections::HashMap::<(usize, usize), usize>::new());
+            let counted = |u: usize, v: usize| {
+                *asked.borrow_mut().entry((u, v)).or_default() += 1;
+                screened(u, v)
+            };
             let mut inc = IncrementalSearch::new(&g, &start, goal_cost.clone());
             let mut refused = std::collections::HashSet::new();
             for round in 0.. {
                 let want = shortest_to_goal(&g, &start, &goal_cost, node_ok, |u, _, v| {
                     !refused.contains(&(u.min(v), u.max(v))) && !screened(u, v)
                 });
-                let got = if screen { inc.search_screened(&g, node_ok, screened) } else { inc.search(&g, node_ok) };
+                let got = if screen { inc.search_screened(&g, node_ok, counted) } else { inc.search(&g, node_ok) };
                 assert_eq!(got, want, "trial {trial} (kind {kind}, n {n}) round {round}");
                 c.rounds += 1;
                 let Some((path, _)) = want else { break };
@@ -551,7 +578,11 @@ pub(crate) mod tests {
                 }
                 c.repaired += 1;
             }
+            let twice: Vec<_> = asked.borrow().iter().filter(|(_, &n)| n > 1).map(|(e, _)| *e).collect();
+            assert!(twice.is_empty(), "trial {trial}: edges screened more than once: {twice:?}");
             let s = inc.stats();
+            c.screen_calls += asked.borrow().len();
+            c.fallback_screen_calls += if s.from_scratch > 0 { asked.borrow().len() } else { 0 };
             c.fallbacks += usize::from(s.from_scratch > 0);
             c.ties += usize::from(kind == 0 && s.from_scratch == 0 && s.searches > 1);
             c.screened += s.screened;
@@ -581,6 +612,8 @@ pub(crate) mod tests {
         assert!(c.ties > 30, "{} tied-cost queries repaired incrementally", c.ties);
         assert!(c.fallbacks > 20, "{} queries fell back to from-scratch", c.fallbacks);
         assert!(c.screened > 5000, "{} edges screened", c.screened);
+        assert!(c.fallback_screen_calls > 1000, "{} screen calls in from-scratch queries", c.fallback_screen_calls);
+        assert!(c.screen_calls >= c.screened);
     }
 
     #[test]
