@@ -442,7 +442,7 @@ mod tests {
             (dx * dx + dy * dy < 144.0 && y > 2 && y < 28) || (x == w - 1 && (10..20).contains(&y))
         };
         let colour = |x: u32, y: u32, c: usize| {
-            if (x + y) % 5 == 0 {
+            if (x + y).is_multiple_of(5) {
                 0
             } else {
                 ((x * 13 + y * 7 + c as u32 * 50) % 255) as u8
