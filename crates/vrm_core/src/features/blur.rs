@@ -41,16 +41,10 @@ pub fn blurred_vector(foregrounds: &[RgbImage], fraction: f64) -> Vec<f32> {
 /// [`blurred_vector`] at each of `fractions` (in that order), reading each image once.
 #[must_use]
 pub fn blurred_vectors(foregrounds: &[RgbImage], fractions: &[f64]) -> Vec<Vec<f32>> {
-    let mut out = vec![Vec::new(); fractions.len()];
-    for image in foregrounds {
-        let long_side = f64::from(image.width().max(image.height()));
-        with_loaded(image, |loaded| {
-            for (o, &fraction) in out.iter_mut().zip(fractions) {
-                o.extend(loaded.blurred(&Kernel::new(fraction * long_side)));
-            }
-        });
-    }
-    out
+    blur_each(foregrounds, fractions, |image, loaded| {
+        loaded.load(image);
+        f64::from(image.width().max(image.height()))
+    })
 }
 
 /// A foreground kept as the roadmap stores it: its bit mask ([`crate::BitMask`]'s layout,
@@ -72,17 +66,19 @@ pub struct MaskedColors<'a> {
 /// painting each foreground into a whole image first.
 #[must_use]
 pub fn blurred_vectors_masked(foregrounds: &[MaskedColors<'_>], fractions: &[f64]) -> Vec<Vec<f32>> {
+    blur_each(foregrounds, fractions, |image, loaded| {
+        loaded.load_masked(image);
+        f64::from(image.width.max(image.height))
+    })
+}
+
+/// Each image loaded by `load` (which returns its longer side) into this thread's buffer
+/// and blurred at each of `fractions` of that side, the views concatenated per fraction.
+fn blur_each<I>(images: &[I], fractions: &[f64], load: impl Fn(&I, &mut SparseImage) -> f64) -> Vec<Vec<f32>> {
     let mut out = vec![Vec::new(); fractions.len()];
-    for image in foregrounds {
-        let long_side = f64::from(image.width.max(image.height));
-        LOADED.with(|cell| {
-            let mut own = SparseImage::EMPTY;
-            let mut borrowed = cell.try_borrow_mut();
-            let loaded = match borrowed.as_deref_mut() {
-                Ok(l) => l,
-                Err(_) => &mut own,
-            };
-            loaded.load_masked(image);
+    for image in images {
+        with_buffer(|loaded| {
+            let long_side = load(image, loaded);
             for (o, &fraction) in out.iter_mut().zip(fractions) {
                 o.extend(loaded.blurred(&Kernel::new(fraction * long_side)));
             }
@@ -98,19 +94,22 @@ thread_local! {
     };
 }
 
+/// Runs `f` on this thread's image buffer (a fresh one if `f` is already running on it).
+fn with_buffer<T>(f: impl FnOnce(&mut SparseImage) -> T) -> T {
+    LOADED.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut loaded) => f(&mut loaded),
+        Err(_) => {
+            let mut own = SparseImage::EMPTY;
+            f(&mut own)
+        }
+    })
+}
+
 /// Runs `f` on `image` loaded into this thread's buffer.
 fn with_loaded<T>(image: &RgbImage, f: impl FnOnce(&SparseImage) -> T) -> T {
-    LOADED.with(|cell| match cell.try_borrow_mut() {
-        Ok(mut loaded) => {
-            loaded.load(image);
-            f(&loaded)
-        }
-        // Only reached if `f` blurred again on this thread: a buffer of its own.
-        Err(_) => {
-            let mut loaded = SparseImage::EMPTY;
-            loaded.load(image);
-            f(&loaded)
-        }
+    with_buffer(|loaded| {
+        loaded.load(image);
+        f(loaded)
     })
 }
 
