@@ -95,51 +95,12 @@ impl Itp {
     /// the test [`sweep_with`](Self::sweep_with) makes before drawing each link.
     fn links_bounded(&self, a: &[TrackedPoint], b: &[TrackedPoint]) -> bool {
         with_hulls(|s| {
-            if let Some(bounded) = self.runs_bounded(a, b, s) {
-                return bounded;
-            }
-            self.grouped_bounded(a, b, s)
+            s.collect_links(a);
+            (0..s.links.len()).all(|li| {
+                s.link_pairs(li, a, b);
+                self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv)
+            })
         })
-    }
-
-    /// [`links_bounded`](Self::links_bounded) for points in any order: each link's pairs
-    /// gathered by a pass over all points.
-    fn grouped_bounded(&self, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) -> bool {
-        s.collect_links(a);
-        (0..s.links.len()).all(|li| {
-            s.link_pairs(li, a, b);
-            self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv)
-        })
-    }
-
-    /// [`links_bounded`](Self::links_bounded) when each link's points are one run of
-    /// consecutive points, at the same indices in `a` and `b` (as trackers and the
-    /// simulator list them): each run is a link's pairs, in the order
-    /// [`HullScratch::link_pairs`] collects them, without a pass over every point per link.
-    /// `None` when the points are not laid out so (a link in two runs, or the links of
-    /// `a` and `b` differ at an index): the caller groups them.
-    fn runs_bounded(&self, a: &[TrackedPoint], b: &[TrackedPoint], s: &mut HullScratch) -> Option<bool> {
-        if a.len() != b.len() {
-            return None;
-        }
-        s.links.clear();
-        let mut start = 0;
-        let mut bounded = true;
-        while start < a.len() {
-            let link = a[start].link;
-            let end = a[start..].iter().position(|p| p.link != link).map_or(a.len(), |e| start + e);
-            if s.links.contains(&link) || b[start..end].iter().any(|q| q.link != link) {
-                return None;
-            }
-            s.links.push(link);
-            if bounded {
-                s.pairs.clear();
-                s.pairs.extend(a[start..end].iter().copied().zip(b[start..end].iter().copied()));
-                bounded = self.sweep_is_bounded(&s.pairs, &mut s.pu, &mut s.pv);
-            }
-            start = end;
-        }
-        Some(bounded)
     }
 
     /// False when one link's points, `(in u, in v)`, move in a way the hull of their
@@ -338,70 +299,4 @@ pub fn robot_half_width(roadmap: &Roadmap, samples: usize) -> f32 {
         }
     }
     best
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Deterministic pseudo-random numbers in `[0, 1)`.
-    fn uniform(state: &mut u64) -> f32 {
-        *state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-        (*state >> 40) as f32 / (1u64 << 24) as f32
-    }
-
-    #[test]
-    fn links_in_runs_are_judged_as_the_grouping_pass_judges_them() {
-        let itp = Itp::new(1.0);
-        let mut state = 7u64;
-        let (mut refused, mut fallbacks) = (0, 0);
-        for case in 0..3000 {
-            // 1–4 links of 1–5 points each, in runs; the second pose turns, moves and
-            // hides points by random amounts (some past the limits).
-            let links = 1 + case % 4;
-            let mut a = Vec::new();
-            let mut b = Vec::new();
-            for link in 0..links as u16 {
-                let count = 1 + (uniform(&mut state) * 5.0) as usize;
-                let turn = (uniform(&mut state) - 0.5) * 2.0;
-                let (cx, cy) = (20.0 + 60.0 * uniform(&mut state), 20.0 + 60.0 * uniform(&mut state));
-                for _ in 0..count {
-                    let (x, y) = (12.0 * (uniform(&mut state) - 0.5), 12.0 * (uniform(&mut state) - 0.5));
-                    let visible = uniform(&mut state) > 0.2;
-                    a.push(TrackedPoint { link, u: cx + x, v: cy + y, visible });
-                    let (c, s) = (turn.cos(), turn.sin());
-                    let flips = uniform(&mut state) > 0.85;
-                    b.push(TrackedPoint {
-                        link,
-                        u: cx + 3.0 + c * x - s * y,
-                        v: cy + s * x + c * y,
-                        visible: visible != flips,
-                    });
-                }
-            }
-            let mut s = HullScratch::default();
-            let grouped = itp.grouped_bounded(&a, &b, &mut s);
-            assert_eq!(itp.runs_bounded(&a, &b, &mut s), Some(grouped), "case {case}");
-            refused += usize::from(!grouped);
-            // The same points with one link split in two runs, or with links differing
-            // between the poses: not laid out in runs, left to the grouping pass.
-            if links > 1 && a.len() > 2 {
-                let mut split = a.clone();
-                let last = split.len() - 1;
-                split[last].link = split[0].link;
-                let mut split_b = b.clone();
-                split_b[last].link = split_b[0].link;
-                if split.windows(2).any(|w| w[0].link != w[1].link) && split[last - 1].link != split[0].link {
-                    assert_eq!(itp.runs_bounded(&split, &split_b, &mut s), None, "case {case}: split");
-                    fallbacks += 1;
-                }
-            }
-            let mut other = b.clone();
-            other[0].link += 100;
-            assert_eq!(itp.runs_bounded(&a, &other, &mut s), None, "case {case}: links differ");
-            assert_eq!(itp.links_bounded(&a, &other), itp.grouped_bounded(&a, &other, &mut s));
-        }
-        assert!(refused > 300 && refused < 2700, "{refused} of 3000 refused: both outcomes must be covered");
-        assert!(fallbacks > 500, "{fallbacks}");
-    }
 }
