@@ -180,7 +180,7 @@ fn arm_roadmap(by_link: bool) -> Roadmap {
 fn validating_edges_allocates_nothing_after_a_warm_up() {
     let sweep = SweepOptions { radius: 2.0, ..SweepOptions::default() };
     let textured = arm_roadmap(false);
-    let mut validators: Vec<(&str, Box<dyn MotionValidator>)> =
+    let mut validators: Vec<(&str, Box<dyn MotionValidator + Send>)> =
         ["none", "lts", "itp", "jseg"].iter().map(|&n| (n, validator_by_name(n, sweep).unwrap())).collect();
     validators.push(("jnst (precomputed)", Box::new(Jnst::precompute(&textured, 1.0).unwrap())));
     for (name, v) in &validators {

@@ -15,7 +15,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, PoisonError, RwLock, RwLockReadGuard};
+use std::sync::{Mutex, OnceLock, PoisonError, RwLock, RwLockReadGuard};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -24,7 +24,7 @@ use vrm_core::features::circular_distance;
 use vrm_core::plan::{
     robot_half_width, safest_validator, safest_validator_name, validator_by_name, EdgeCache, Endpoint, JointLimitGuard,
     JointSegment, MotionValidator, ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal,
-    Validation, ValidityChecker, AUTO_VALIDATOR,
+    Validation, ValidityChecker, AUTO_VALIDATOR, LOCAL_PLANNERS,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
@@ -200,6 +200,39 @@ pub struct PlanState {
     /// Why [`ServiceOptions::local_planner`] is the one it is.
     planner_reason: &'static str,
     version: u64,
+    validators: Validators,
+}
+
+/// The local planners of one roadmap, each made on its first query and kept for the next:
+/// a validator may index the roadmap on first use (jseg's joint grid, a pass over every
+/// node), which a warm query must not pay again. Valid for one roadmap and sweep: a
+/// clone, and an insertion, start with none made.
+#[derive(Default)]
+struct Validators {
+    made: [OnceLock<Box<dyn MotionValidator + Send>>; LOCAL_PLANNERS.len()],
+}
+
+impl Validators {
+    /// The validator named `name` (one of [`LOCAL_PLANNERS`]), made with `sweep` on first use.
+    fn get(&self, name: &str, sweep: SweepOptions) -> Option<&dyn MotionValidator> {
+        let i = LOCAL_PLANNERS.iter().position(|p| p.name == name)?;
+        let made = self.made.get(i)?;
+        Some(made.get_or_init(|| LOCAL_PLANNERS[i].validator(&sweep)).as_ref())
+    }
+}
+
+impl Clone for Validators {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl std::fmt::Debug for Validators {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let made: Vec<&str> =
+            self.made.iter().zip(&LOCAL_PLANNERS).filter(|(m, _)| m.get().is_some()).map(|(_, p)| p.name).collect();
+        f.debug_struct("Validators").field("made", &made).finish()
+    }
 }
 
 /// A start or goal resolved against the roadmap.
@@ -237,7 +270,17 @@ impl PlanState {
         )))?;
         let checker = ValidityChecker::new(&roadmap, ObstacleSet::empty(&roadmap))
             .map_err(PipelineError::plan("checking the roadmap's nodes"))?;
-        Ok(Self { roadmap, pre, checker, sweep, limited, options, planner_reason, version: 0 })
+        Ok(Self {
+            roadmap,
+            pre,
+            checker,
+            sweep,
+            limited,
+            options,
+            planner_reason,
+            version: 0,
+            validators: Validators::default(),
+        })
     }
 
     /// The roadmap.
@@ -411,11 +454,11 @@ impl PlanState {
     ) -> Result<R, PipelineError> {
         let name = self.local_planner_name(name);
         let image =
-            validator_by_name(name, self.sweep).ok_or_else(|| PipelineError::UnknownPlanner { name: name.into() })?;
+            self.validators.get(name, self.sweep).ok_or_else(|| PipelineError::UnknownPlanner { name: name.into() })?;
         if self.options.limited_joints.is_empty() {
-            return Ok(f(image.as_ref()));
+            return Ok(f(image));
         }
-        let guarded = JointLimitGuard::new(image.as_ref(), self.limited.clone());
+        let guarded = JointLimitGuard::new(image, self.limited.clone());
         Ok(f(&guarded))
     }
 
@@ -802,6 +845,8 @@ impl PlanService {
         let (first_node, nodes) = {
             let mut state = self.state.write().unwrap_or_else(PoisonError::into_inner);
             let first_node = state.roadmap.len();
+            // The validators index the roadmap as it was (jseg's grid and radius).
+            state.validators = Validators::default();
             state.roadmap.apply_insert(prepared).map_err(build)?;
             let PlanState { roadmap, checker, .. } = &mut *state;
             if let Err(e) = checker.extend(roadmap) {

@@ -369,6 +369,17 @@ fn inserted_nodes_are_checked_as_a_fresh_checker_would() {
     };
     let service = PlanService::new(roadmap, ServiceOptions::default()).unwrap();
     service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    // The service's validator used before the insertions (jseg indexes the roadmap it first
+    // sees): after them it must judge as one made for the grown roadmap.
+    let before = service.with_state(|s| {
+        s.with_validator(None, |v| {
+            let (u, w, _) = s.roadmap().graph().edges().next().unwrap();
+            v.is_safe(s.roadmap(), s.checker().obstacles(), u as usize, w as usize).unwrap();
+            v.name().to_owned()
+        })
+        .unwrap()
+    });
+    assert_eq!(before, "jseg", "the planar2 roadmap has joints: auto picks jseg");
     // Batches of 3 and 1 (the direct path) and 60, 36 (the blocked one): 400 nodes.
     let more = frames(&sim, 100, 47);
     for (a, b) in [(0, 3), (3, 4), (4, 64), (64, 100)] {
@@ -381,21 +392,16 @@ fn inserted_nodes_are_checked_as_a_fresh_checker_would() {
     let mut source = VecSource::new("simulated planar2", all);
     let bg = Background::Models { models, description: "simulated empty scene".into() };
     let rebuilt = build_roadmap(&mut source, bg, &config, &NoObserver).unwrap().roadmap;
-    let verdicts = |s: &PlanState, checker: &ValidityChecker| -> Vec<bool> {
-        s.with_validator(None, |v| {
-            s.roadmap()
-                .graph()
-                .edges()
-                .filter(|&(u, w, _)| u >= 300 || w >= 300)
-                .map(|(u, w, _)| {
-                    let (u, w) = (u as usize, w as usize);
-                    checker.is_free(u)
-                        && checker.is_free(w)
-                        && v.is_safe(s.roadmap(), checker.obstacles(), u, w).unwrap()
-                })
-                .collect()
-        })
-        .unwrap()
+    let verdicts = |s: &PlanState, checker: &ValidityChecker, v: &dyn vrm_core::plan::MotionValidator| -> Vec<bool> {
+        s.roadmap()
+            .graph()
+            .edges()
+            .filter(|&(u, w, _)| u >= 300 || w >= 300)
+            .map(|(u, w, _)| {
+                let (u, w) = (u as usize, w as usize);
+                checker.is_free(u) && checker.is_free(w) && v.is_safe(s.roadmap(), checker.obstacles(), u, w).unwrap()
+            })
+            .collect()
     };
     let check = |what: &str| {
         service.with_state(|s| {
@@ -405,7 +411,9 @@ fn inserted_nodes_are_checked_as_a_fresh_checker_would() {
             assert_eq!(s.checker().boxes(), fresh.boxes(), "{what}: node boxes");
             let new = &fresh.statuses()[300..];
             assert!(new.iter().any(|st| st.is_free()) && new.iter().any(|st| !st.is_free()), "{what}: {new:?}");
-            let (ours, theirs) = (verdicts(s, s.checker()), verdicts(s, &fresh));
+            let ours = s.with_validator(None, |v| verdicts(s, s.checker(), v)).unwrap();
+            let made = vrm_core::plan::validator_by_name(s.local_planner_name(None), s.sweep()).unwrap();
+            let theirs = verdicts(s, &fresh, made.as_ref());
             assert_eq!(ours, theirs, "{what}: edge verdicts");
             assert!(ours.iter().any(|&ok| ok) && ours.iter().any(|&ok| !ok), "{what}: {} edges", ours.len());
         });

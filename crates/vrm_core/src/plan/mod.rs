@@ -57,10 +57,10 @@ pub mod validity;
 mod tests;
 
 pub use local::{
-    check_node, draw_segment, edge_is_safe, fill_hull, link_shapes, robot_half_width, safest_validator,
-    safest_validator_name, swept_buffers, validator_by_name, validator_names, FnValidator, Itp, Jnst, JointLimitGuard,
-    JointSegment, LinkShape, LocalPlannerEntry, Lts, MotionValidator, NoneValidator, SweepOptions, ValidatorChoice,
-    ViewVeto, VisualItp, AUTO_VALIDATOR, LOCAL_PLANNERS, VALIDATOR_NAMES,
+    check_node, draw_segment, edge_is_safe, fill_hull, link_shapes, roadmap_supports, robot_half_width,
+    safest_validator, safest_validator_name, swept_buffers, validator_by_name, validator_names, FnValidator, Itp, Jnst,
+    JointLimitGuard, JointSegment, LinkShape, LocalPlannerEntry, Lts, MotionValidator, NoneValidator, SweepOptions,
+    ValidatorChoice, ViewVeto, VisualItp, AUTO_VALIDATOR, LOCAL_PLANNERS, VALIDATOR_NAMES,
 };
 pub use pose::PoseImage;
 pub use search::{EdgeCache, Endpoint, Plan, PlanStatus, PlanTimings, Planner, Query, Terminal, Validation};

@@ -204,13 +204,13 @@ pub struct LocalPlannerEntry {
     pub summary: &'static str,
     /// What the roadmap must hold for it (`None`: any roadmap).
     pub needs: Option<&'static str>,
-    make: fn(&SweepOptions) -> Box<dyn MotionValidator>,
+    make: fn(&SweepOptions) -> Box<dyn MotionValidator + Send>,
 }
 
 impl LocalPlannerEntry {
     /// The validator, with the parameters of `sweep` it reads.
     #[must_use]
-    pub fn validator(&self, sweep: &SweepOptions) -> Box<dyn MotionValidator> {
+    pub fn validator(&self, sweep: &SweepOptions) -> Box<dyn MotionValidator + Send> {
         (self.make)(sweep)
     }
 }
@@ -281,7 +281,7 @@ pub const VALIDATOR_NAMES: [&str; LOCAL_PLANNERS.len()] = {
 
 /// The validators by name ([`LOCAL_PLANNERS`]); `None` for another name.
 #[must_use]
-pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn MotionValidator>> {
+pub fn validator_by_name(name: &str, sweep: SweepOptions) -> Option<Box<dyn MotionValidator + Send>> {
     LOCAL_PLANNERS.iter().find(|p| p.name == name).map(|p| p.validator(&sweep))
 }
 
@@ -319,16 +319,11 @@ pub struct ValidatorChoice {
 /// [`safest_validator_name`] with the reason for the choice.
 #[must_use]
 pub fn safest_validator(roadmap: &Roadmap) -> ValidatorChoice {
-    let views = roadmap.views().len();
-    let joints = roadmap.joint_names().len();
-    let (name, reason) = if joints > 0
-        && !roadmap.is_empty()
-        && roadmap.nodes().iter().all(|n| n.joints.as_ref().is_some_and(|q| q.len() == joints))
-    {
+    let (name, reason) = if roadmap_supports(roadmap, "jseg") {
         ("jseg", "every node has joint states: the recorded images along each motion in joint space")
-    } else if roadmap.tracked().is_some_and(|t| views > 0 && t.len() == views) {
+    } else if roadmap_supports(roadmap, "itp") {
         ("itp", "no joint states on every node; every view has tracked points")
-    } else if roadmap.params().preprocess.links.len() >= 2 {
+    } else if roadmap_supports(roadmap, "vitp") {
         ("vitp", "no joint states on every node, no tracked points; the preprocessing knows link colours")
     } else {
         (
@@ -338,6 +333,26 @@ pub fn safest_validator(roadmap: &Roadmap) -> ValidatorChoice {
         )
     };
     ValidatorChoice { name, reason }
+}
+
+/// True when `roadmap` holds what the local planner `name` needs (its
+/// [`LocalPlannerEntry::needs`]): joint states on every node for `jseg`, tracked points in
+/// every view for `itp`, two or more link colours for `vitp`; the others need nothing.
+/// False for a name not in [`LOCAL_PLANNERS`].
+#[must_use]
+pub fn roadmap_supports(roadmap: &Roadmap, name: &str) -> bool {
+    let views = roadmap.views().len();
+    let joints = roadmap.joint_names().len();
+    match name {
+        "jseg" => {
+            joints > 0
+                && !roadmap.is_empty()
+                && roadmap.nodes().iter().all(|n| n.joints.as_ref().is_some_and(|q| q.len() == joints))
+        }
+        "itp" => roadmap.tracked().is_some_and(|t| views > 0 && t.len() == views),
+        "vitp" => roadmap.params().preprocess.links.len() >= 2,
+        other => LOCAL_PLANNERS.iter().any(|p| p.name == other),
+    }
 }
 
 /// One empty mask per view of `roadmap`, the buffers [`MotionValidator::swept`] fills.
