@@ -602,8 +602,8 @@ mod tests {
         Roadmap::from_parts(r).unwrap()
     }
 
-    /// The lazy planner as it was before the incremental search (commit 9e5e8d9):
-    /// Dijkstra from scratch every round. Returns `(status, path, cost, validated,
+    /// The lazy planner without the incremental search: Dijkstra from scratch every
+    /// round (edge costs floored as every search floors them). Returns `(status, path, cost, validated,
     /// rejected, searches)`.
     fn reference(
         p: &Planner<'_>,
@@ -641,7 +641,8 @@ mod tests {
                     if !p.statuses[vu].is_free() || cache.get(u, vu) == Some(false) {
                         continue;
                     }
-                    let nd = d + f64::from(w);
+                    // The searches' cost of an edge: its weight, at least the floor.
+                    let nd = d + crate::search::edge_cost(w);
                     if nd < dist[vu] {
                         dist[vu] = nd;
                         prev[vu] = node;

@@ -13,17 +13,17 @@
 //!
 //! # Why the answers are the same
 //! Both searches compute, in floating point, `dist(v) = min over admitted paths` of the
-//! left-to-right sum of the path's weights (float addition is monotone, so Dijkstra's
-//! argument holds). When no relaxation ever adds a weight that leaves the distance
-//! unchanged (`d + w == d`: a zero or vanishing weight), nodes leave the from-scratch
+//! left-to-right sum of the path's edge costs ([`edge_cost`](super::edge_cost): the weight,
+//! at least [`MIN_EDGE_COST`](super::MIN_EDGE_COST); float addition is monotone, so
+//! Dijkstra's argument holds). When no relaxation ever adds a cost that leaves the distance
+//! unchanged (`d + w == d`: a vanishing cost, on distances past about 10⁹), nodes leave the from-scratch
 //! queue in `(dist, index)` order, and its predecessor of `v` is the first settled node
 //! `u`, in that order, with `dist(u) + w(u, v) == dist(v)` (a start attachment, set
 //! before any node is settled, wins every tie); its goal is the first node, in that
 //! order, of least `dist + goal cost`. That is a function of the admitted graph alone,
 //! and the incremental search maintains exactly that function: it breaks ties between
 //! predecessors by `(dist, index)` explicitly, and between goals the same way. When a
-//! relaxation does add a vanishing weight (duplicate images give zero-weight edges), the
-//! queue order depends on the search's history; the incremental search notices (it
+//! relaxation does add a vanishing cost, the queue order depends on the search's history; the incremental search notices (it
 //! performs, over its lifetime, every relaxation the from-scratch search would) and
 //! answers this and every later search of the query from scratch instead.
 //!
@@ -36,7 +36,7 @@
 
 use std::collections::BinaryHeap;
 
-use super::HeapEntry as Entry;
+use super::{edge_cost, HeapEntry as Entry};
 use crate::knn::KnnGraph;
 
 const NONE: u32 = u32::MAX;
@@ -81,7 +81,7 @@ pub fn shortest_to_goal(
         }
         for (idx, (v, w)) in graph.edges_of(u).enumerate() {
             let vu = v as usize;
-            let nd = d + f64::from(w);
+            let nd = d + edge_cost(w);
             // An edge that would not lower the distance changes nothing, admitted or
             // not: `edge_ok` (the dearer test) is asked only about the others.
             if nd < dist[vu] && node_ok(vu) && edge_ok(u, offsets[u] + idx, vu) {
@@ -355,7 +355,7 @@ impl IncrementalSearch {
             if self.refused[slot] || (marked_only && !self.mark[v]) || !node_ok(v) {
                 continue;
             }
-            let nd = d + f64::from(weights[slot]);
+            let nd = d + edge_cost(weights[slot]);
             if nd <= d {
                 // A vanishing weight: the queue order may leave (dist, index) order.
                 self.exact = false;
@@ -511,6 +511,9 @@ pub(crate) mod tests {
         repaired: usize,
         ties: usize,
         fallbacks: usize,
+        /// Queries on graphs with duplicate points (zero-weight edges) and small distances,
+        /// repaired incrementally (no fallback).
+        duplicates_repaired: usize,
         screened: usize,
         /// Directed edges the screen was asked about (each once).
         screen_calls: usize,
@@ -533,8 +536,12 @@ pub(crate) mod tests {
             let g = graph(&mut rng, n, k, kind);
             let free: Vec<bool> = (0..n).map(|_| rng.below(10) != 0).collect();
             let node_ok = |v: usize| free[v];
+            // Half the graphs with duplicates start at distances so large that the
+            // floor of a zero-weight edge's cost vanishes (the fallback's case).
+            let far = kind == 1 && trial % 2 == 1;
+            let offset = if far { 1e12 } else { 0.0 };
             let start: Vec<(usize, f64)> =
-                (0..1 + rng.below(3)).map(|_| (rng.below(n), rng.below(4) as f64 * 0.5)).collect();
+                (0..1 + rng.below(3)).map(|_| (rng.below(n), offset + rng.below(4) as f64 * 0.5)).collect();
             let mut goal_cost = vec![f64::INFINITY; n];
             for _ in 0..1 + rng.below(3) {
                 goal_cost[rng.below(n)] = rng.below(4) as f64 * 0.25;
@@ -584,6 +591,8 @@ pub(crate) mod tests {
             c.screen_calls += asked.borrow().len();
             c.fallback_screen_calls += if s.from_scratch > 0 { asked.borrow().len() } else { 0 };
             c.fallbacks += usize::from(s.from_scratch > 0);
+            c.duplicates_repaired += usize::from(kind == 1 && !far && s.from_scratch == 0 && s.searches > 1);
+            assert!(far || s.from_scratch == 0, "trial {trial}: a search from scratch at small distances");
             c.ties += usize::from(kind == 0 && s.from_scratch == 0 && s.searches > 1);
             c.screened += s.screened;
         }
@@ -598,9 +607,11 @@ pub(crate) mod tests {
     fn incremental_equals_from_scratch_under_refusals() {
         let c = lazy_loop_against_from_scratch(0x5eed_1234, false);
         // The cases the comparison must cover: many repaired searches, graphs full of
-        // equal costs answered incrementally, and zero-weight graphs answered from scratch.
+        // equal costs answered incrementally, zero-weight graphs answered incrementally at
+        // small distances and from scratch where the floor's cost vanishes.
         assert!(c.rounds > 2000 && c.repaired > 1000, "{} rounds, {} with refusals", c.rounds, c.repaired);
         assert!(c.ties > 50, "{} tied-cost queries repaired incrementally", c.ties);
+        assert!(c.duplicates_repaired > 20, "{} zero-weight queries repaired incrementally", c.duplicates_repaired);
         assert!(c.fallbacks > 20, "{} queries fell back to from-scratch", c.fallbacks);
         assert_eq!(c.screened, 0);
     }
@@ -610,6 +621,7 @@ pub(crate) mod tests {
         let c = lazy_loop_against_from_scratch(0x5c4e_e9ed, true);
         assert!(c.rounds > 1500 && c.repaired > 500, "{} rounds, {} with refusals", c.rounds, c.repaired);
         assert!(c.ties > 30, "{} tied-cost queries repaired incrementally", c.ties);
+        assert!(c.duplicates_repaired > 20, "{} zero-weight queries repaired incrementally", c.duplicates_repaired);
         assert!(c.fallbacks > 20, "{} queries fell back to from-scratch", c.fallbacks);
         assert!(c.screened > 5000, "{} edges screened", c.screened);
         assert!(c.fallback_screen_calls > 1000, "{} screen calls in from-scratch queries", c.fallback_screen_calls);

@@ -34,6 +34,22 @@ pub mod incremental;
 
 pub use incremental::{shortest_to_goal, IncrementalSearch, IncrementalStats};
 
+/// The least cost the planner's searches ([`shortest_to_goal`], [`IncrementalSearch`]) add
+/// for an edge: an edge's weight below it (duplicate images give zero-weight edges) counts
+/// as this. A zero weight leaves a distance unchanged, which ties Dijkstra's queue order to
+/// the search's history and sends the incremental search back to searches from scratch;
+/// with the floor every edge lengthens a path (up to distances of about 10⁹, past which the
+/// incremental search still falls back). Far below the distance between any two distinct
+/// images of the metrics; a path's cost grows by at most this per zero-weight edge.
+pub const MIN_EDGE_COST: f64 = 1e-6;
+
+/// The cost the planner's searches add for an edge of weight `w` ([`MIN_EDGE_COST`]).
+#[inline]
+#[must_use]
+pub fn edge_cost(w: f32) -> f64 {
+    f64::from(w).max(MIN_EDGE_COST)
+}
+
 /// Distances and predecessors of a shortest-path tree.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShortestPaths {
