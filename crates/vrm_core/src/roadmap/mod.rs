@@ -37,4 +37,4 @@ pub use model::{
     BuildParams, CameraView, DimensionEstimate, DimensionScale, InconsistentRoadmap, Node, Roadmap, RoadmapParts,
     TrackedStore, ViewStore, FORMAT_VERSION,
 };
-pub use query::{QueryError, QueryFeatures};
+pub use query::{QueryError, QueryFeatures, GRAPH_SEARCH_BEAM, GRAPH_SEARCH_MIN_NODES};

@@ -67,6 +67,29 @@ pub enum QueryFeatures {
 
 /// Up to this many query frame sets are projected with entries generated on the fly.
 const QUERIES_ON_THE_FLY: usize = 16;
+
+/// Roadmaps of at least this many nodes locate a query by a beam search on their graph
+/// ([`Roadmap::nearest_by_graph`]) rather than by reading every node's features: at
+/// 100,000 nodes of 2,000 random projections that scan reads 800 MB per query.
+pub const GRAPH_SEARCH_MIN_NODES: usize = 50_000;
+
+/// The beam of [`Roadmap::nearest_all`]'s graph search: the nodes kept as the nearest
+/// seen so far (at least `k`).
+pub const GRAPH_SEARCH_BEAM: usize = 64;
+
+/// Entry points of the graph search: the nearest of its stride sample.
+const GRAPH_SEARCH_ENTRIES: usize = 8;
+
+/// The `k` nearest of `all`, nearest first, ties by index.
+fn nearest_first(mut all: Vec<crate::knn::Neighbor>, k: usize) -> Vec<crate::knn::Neighbor> {
+    let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id));
+    if k < all.len() {
+        all.select_nth_unstable_by(k, order);
+        all.truncate(k);
+    }
+    all.sort_by(order);
+    all
+}
 impl Roadmap {
     /// The features of a preprocessed query frame set, extracted exactly as the
     /// roadmap's own frames were. Its cameras and sizes must be the roadmap's.
@@ -198,10 +221,29 @@ impl Roadmap {
         self.nearest_all(std::slice::from_ref(query), k, allowed).pop().unwrap_or_default()
     }
 
-    /// [`nearest`](Self::nearest) for many queries in one pass over the nodes (each
-    /// node's vector is read once for all of them).
+    /// [`nearest`](Self::nearest) for many queries. On a roadmap of at least
+    /// [`GRAPH_SEARCH_MIN_NODES`] nodes each query is located by a beam search on the graph
+    /// ([`nearest_by_graph`](Self::nearest_by_graph): it reads a few thousand nodes'
+    /// features, not all of them); on a smaller one, by one pass over every node
+    /// ([`nearest_by_scan`](Self::nearest_by_scan), exact).
     #[must_use]
     pub fn nearest_all(
+        &self,
+        queries: &[QueryFeatures],
+        k: usize,
+        allowed: impl Fn(usize) -> bool + Sync,
+    ) -> Vec<Vec<crate::knn::Neighbor>> {
+        if self.len() < GRAPH_SEARCH_MIN_NODES || self.graph().len() != self.len() {
+            return self.nearest_by_scan(queries, k, allowed);
+        }
+        queries.par_iter().map(|q| self.nearest_by_graph(q, k, GRAPH_SEARCH_BEAM, &allowed)).collect()
+    }
+
+    /// The exact `k` nearest nodes to each query among those `allowed` admits, nearest
+    /// first (ties by index), by one pass over the nodes (each node's features are read
+    /// once for all the queries).
+    #[must_use]
+    pub fn nearest_by_scan(
         &self,
         queries: &[QueryFeatures],
         k: usize,
@@ -214,19 +256,100 @@ impl Roadmap {
             .collect();
         (0..queries.len())
             .map(|q| {
-                let mut all: Vec<crate::knn::Neighbor> =
+                let all: Vec<crate::knn::Neighbor> =
                     per_node.iter().map(|(id, d)| crate::knn::Neighbor { id: *id, dist: d[q] }).collect();
-                let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| {
-                    a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id))
-                };
-                if k < all.len() {
-                    all.select_nth_unstable_by(k, order);
-                    all.truncate(k);
-                }
-                all.sort_by(order);
-                all
+                nearest_first(all, k)
             })
             .collect()
+    }
+
+    /// The `k` nearest nodes to `query` among those `allowed` admits, nearest first (ties
+    /// by index), found by a beam search on the roadmap's graph: the best few of a stride
+    /// sample of about `4 √n` nodes are the entry points, then the `beam` nearest nodes
+    /// seen so far are expanded, neighbour by neighbour, until the nearest unexpanded one
+    /// is farther than all of them (the search of HNSW's layer 0, on the k-NN graph the
+    /// roadmap already has). Nodes that `allowed` refuses are walked through but not
+    /// returned; when fewer than `k` allowed nodes were seen the beam is doubled, and past
+    /// a quarter of the nodes the answer is [`nearest_by_scan`](Self::nearest_by_scan)'s.
+    /// Approximate: a node nearer than those returned can be missed where the graph does
+    /// not lead to it (the recall is measured by `vrm bench plan`).
+    #[must_use]
+    pub fn nearest_by_graph(
+        &self,
+        query: &QueryFeatures,
+        k: usize,
+        beam: usize,
+        allowed: &(impl Fn(usize) -> bool + Sync),
+    ) -> Vec<crate::knn::Neighbor> {
+        use crate::knn::Neighbor;
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+
+        let n = self.len().min(self.graph().len());
+        if k == 0 || n == 0 {
+            return Vec::new();
+        }
+        // `(distance bits, node)`: distances are non-negative (or infinite), so their bits
+        // order as the floats do.
+        let key = |d: f32, i: usize| (if d.is_nan() { f32::INFINITY } else { d.max(0.0) }.to_bits(), i as u32);
+        let sample = ((4.0 * (n as f64).sqrt()) as usize).clamp(64.min(n), n);
+        let stride = (n / sample).max(1);
+        let mut seeds: Vec<(u32, u32)> =
+            (0..sample).into_par_iter().map(|j| j * stride).map(|i| key(self.query_distance(query, i), i)).collect();
+        seeds.sort_unstable();
+        let mut beam = beam.max(k).max(1);
+        loop {
+            let mut visited = vec![0u64; n.div_ceil(64)];
+            let mut seen = |i: usize| {
+                let (w, b) = (i / 64, 1u64 << (i % 64));
+                let was = visited[w] & b != 0;
+                visited[w] |= b;
+                was
+            };
+            let mut candidates: BinaryHeap<Reverse<(u32, u32)>> = BinaryHeap::new();
+            let mut nearest: BinaryHeap<(u32, u32)> = BinaryHeap::new();
+            let mut found: Vec<Neighbor> = Vec::new();
+            for &(d, i) in seeds.iter().take(GRAPH_SEARCH_ENTRIES) {
+                seen(i as usize);
+                candidates.push(Reverse((d, i)));
+                nearest.push((d, i));
+                if allowed(i as usize) {
+                    found.push(Neighbor { id: i, dist: f32::from_bits(d) });
+                }
+            }
+            while nearest.len() > beam {
+                nearest.pop();
+            }
+            while let Some(Reverse((d, u))) = candidates.pop() {
+                if nearest.len() >= beam && nearest.peek().is_some_and(|&(far, _)| d > far) {
+                    break;
+                }
+                for &v in self.graph().neighbors(u as usize) {
+                    let vi = v as usize;
+                    if vi >= n || seen(vi) {
+                        continue;
+                    }
+                    let dv = key(self.query_distance(query, vi), vi);
+                    if allowed(vi) {
+                        found.push(Neighbor { id: v, dist: f32::from_bits(dv.0) });
+                    }
+                    if nearest.len() < beam || nearest.peek().is_some_and(|&far| dv < far) {
+                        candidates.push(Reverse(dv));
+                        nearest.push(dv);
+                        if nearest.len() > beam {
+                            nearest.pop();
+                        }
+                    }
+                }
+            }
+            if found.len() >= k || beam >= n / 4 {
+                if found.len() < k {
+                    return self.nearest_by_scan(std::slice::from_ref(query), k, allowed).pop().unwrap_or_default();
+                }
+                return nearest_first(found, k);
+            }
+            beam *= 2;
+        }
     }
 
     /// The `k` nodes nearest to the joint positions `joints` (the roadmap's joint order,
@@ -274,5 +397,78 @@ impl Roadmap {
                 .collect();
         }
         queries.iter().map(|q| self.query_distance(q, i)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::Metric;
+    use crate::mask::BitMask;
+    use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedView};
+    use crate::roadmap::BuildOptions;
+    use crate::search::incremental::tests::Rng;
+    use crate::{JointState, RgbImage};
+
+    /// `n` frame sets of random poses of three joints (one 8×8 view each) built under the
+    /// joint metric: a 3-D torus whose k-NN graph the builder makes.
+    fn torus(n: usize, rng: &mut Rng) -> Roadmap {
+        let frames: Vec<ProcessedFrameSet> = (0..n)
+            .map(|i| {
+                let q: Vec<f64> = (0..3).map(|_| rng.below(1 << 16) as f64 / 65536.0 * std::f64::consts::TAU).collect();
+                ProcessedFrameSet {
+                    time_ns: i as i64,
+                    views: vec![ProcessedView {
+                        camera: "cam".into(),
+                        stamp_ns: i as i64,
+                        foreground: RgbImage::new(8, 8),
+                        mask: BitMask::from_fn(8, 8, |x, y| (y * 8 + x) as usize == i % 64),
+                        links: Vec::new(),
+                        tracked_points: None,
+                    }],
+                    joints: Some(JointState { names: vec!["a".into(), "b".into(), "c".into()], positions: q }),
+                }
+            })
+            .collect();
+        let options = BuildOptions { metric: Metric::Joint, k: 10, ..BuildOptions::default() };
+        let mut b = RoadmapBuilder::new(options, PreprocessConfig::default()).unwrap();
+        b.push(&frames).unwrap();
+        b.finish("test", "test", BackgroundSet::default()).unwrap().0
+    }
+
+    #[test]
+    fn graph_search_finds_the_scans_nearest_nodes() {
+        let mut rng = Rng(0x6a7f_5eed);
+        let r = torus(6000, &mut rng);
+        let queries: Vec<QueryFeatures> = (0..60)
+            .map(|_| {
+                QueryFeatures::Vector(
+                    (0..3).map(|_| rng.below(1 << 16) as f32 / 65536.0 * std::f32::consts::TAU).collect(),
+                )
+            })
+            .collect();
+        // A slab of the torus is not allowed (the nodes an obstacle removes); a third of
+        // the queries lie in it, so their nearest allowed nodes are at its border.
+        let allowed = |i: usize| r.features.row(i)[0] > 1.0;
+        let k = 10;
+        let exact = r.nearest_by_scan(&queries, k, allowed);
+        let (mut hits, mut total) = (0, 0);
+        for (q, want) in queries.iter().zip(&exact) {
+            let got = r.nearest_by_graph(q, k, GRAPH_SEARCH_BEAM, &allowed);
+            assert_eq!(got.len(), k);
+            assert!(got.iter().all(|g| allowed(g.id as usize)), "a node not allowed was returned");
+            assert!(got.windows(2).all(|w| w[0].dist <= w[1].dist), "not nearest first");
+            // Each distance is the node's own, as the scan computes it.
+            assert!(got.iter().all(|g| g.dist == r.query_distance(q, g.id as usize)));
+            hits += got.iter().filter(|g| want.iter().any(|w| w.id == g.id)).count();
+            total += k;
+            // A beam as wide as the roadmap explores the whole (connected) graph: exact.
+            assert_eq!(&r.nearest_by_graph(q, k, r.len(), &allowed), want);
+        }
+        let recall = hits as f64 / total as f64;
+        eprintln!("graph search recall {recall:.4} over {} queries", queries.len());
+        assert!(recall >= 0.95, "recall {recall}");
+        // Nothing allowed: the search gives up on the graph and the scan finds nothing.
+        assert!(r.nearest_by_graph(&queries[0], k, GRAPH_SEARCH_BEAM, &|_| false).is_empty());
     }
 }
