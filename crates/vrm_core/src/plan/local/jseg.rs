@@ -325,23 +325,35 @@ impl JointIndex {
         p.iter().rev().fold(0u64, |key, &x| key * self.cells as u64 + self.cell(x) as u64)
     }
 
-    /// The median over sampled nodes of the distance to the `m`-th nearest other node.
+    /// The median over sampled nodes of the distance to the `m`-th nearest other node (each
+    /// sampled node's `m` nearest kept while its pass over the nodes runs; the samples in
+    /// parallel).
     fn spacing(&self, m: usize) -> f64 {
+        use rayon::prelude::*;
         let n = self.len();
         if n < 2 || self.dims.is_empty() {
             return 0.0;
         }
+        let m = m.clamp(1, n - 1);
         let stride = n.div_ceil(RADIUS_SAMPLE).max(1);
-        let mut medians: Vec<f64> = Vec::with_capacity(RADIUS_SAMPLE);
-        let mut dist: Vec<f64> = Vec::with_capacity(n);
-        for i in (0..n).step_by(stride) {
-            dist.clear();
-            let p = self.point(i);
-            dist.extend((0..n).filter(|&j| j != i).map(|j| distance2(p, self.point(j))));
-            let k = m.min(dist.len()) - 1;
-            let (_, kth, _) = dist.select_nth_unstable_by(k, f64::total_cmp);
-            medians.push(kth.sqrt());
-        }
+        let samples: Vec<usize> = (0..n).step_by(stride).collect();
+        let mut medians: Vec<f64> = samples
+            .into_par_iter()
+            .map(|i| {
+                let p = self.point(i);
+                // The `m` least squared distances so far, ascending.
+                let mut best = vec![f64::INFINITY; m];
+                for j in (0..n).filter(|&j| j != i) {
+                    let d = distance2(p, self.point(j));
+                    if d < best[m - 1] {
+                        let at = best.partition_point(|&b| b <= d);
+                        best.pop();
+                        best.insert(at, d);
+                    }
+                }
+                best[m - 1].sqrt()
+            })
+            .collect();
         let mid = medians.len() / 2;
         let (_, median, _) = medians.select_nth_unstable_by(mid, f64::total_cmp);
         *median
