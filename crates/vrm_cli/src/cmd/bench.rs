@@ -3,10 +3,12 @@
 //! - `render`: the simulator (images, masks and tracked points of every camera).
 //! - `ingest`: a two-camera 100×100 PNG recording (the CRS A465 sample's format) read from
 //!   memory: decode + sync + foreground masks, end to end.
-//! - `plan`: on a simulated CRS A465 roadmap of `--nodes` nodes (two 100×100 views, rp-l2):
-//!   the obstacle check of every node (full, and the incremental update after the obstacle
-//!   moves), and plan queries (featurise start and goal images, attach them, lazy LTS,
-//!   search); loading that roadmap from a file (`Roadmap::load`, which checks every
+//! - `plan`: on a simulated CRS A465 roadmap of `--nodes` nodes (two 100×100 views, rp-l2),
+//!   or the one `--roadmap` names: the obstacle check of every node (full, and the
+//!   incremental update after the obstacle moves); plan queries (featurise start and goal
+//!   images, attach them, lazy validation, search) with the local planner `auto` picks and
+//!   with each other one it could pick that the roadmap supports; locating the query
+//!   images among the free nodes by the graph search against the scan; loading that roadmap from a file (`Roadmap::load`, which checks every
 //!   checksum, and `Roadmap::open`, which leaves the colours to first use) and making
 //!   the plan state of it, as a cold `vrm plan` does (file in the page cache); and ITP
 //!   queries on a simulated planar3 roadmap of `--nodes` nodes (lazy validation with the
@@ -22,7 +24,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use rayon::prelude::*;
 use vrm_core::features::Metric;
-use vrm_core::plan::{check_nodes, ObstacleSet, PlanStatus, PoseImage, ValidityChecker};
+use vrm_core::plan::{check_nodes, roadmap_supports, ObstacleSet, PlanStatus, PoseImage, ValidityChecker};
 use vrm_core::preprocess::{BackgroundSet, PreprocessConfig, Preprocessor};
 use vrm_core::roadmap::BuildOptions;
 use vrm_core::{BitMask, FrameSet};
@@ -52,6 +54,11 @@ pub struct Args {
     /// Roadmap nodes for the `plan` stage.
     #[arg(long, default_value_t = 20_000)]
     pub nodes: usize,
+    /// The `plan` stage's CRS A465 roadmap from a file (as `vrm simulate crs_a465` and
+    /// `vrm build` make it) instead of one built for the run; the planar3 ITP roadmap is
+    /// then built with the file's node count.
+    #[arg(long, value_name = "FILE")]
+    pub roadmap: Option<std::path::PathBuf>,
     /// Frame sets of the `build` stage's recording.
     #[arg(long, default_value_t = 3000)]
     pub build_frames: usize,
@@ -170,12 +177,23 @@ fn latency(name: String, mut ms: Vec<f64>) -> Latency {
     }
 }
 
-/// Obstacle checks and plan queries on a simulated CRS A465 roadmap of `args.nodes` nodes.
+/// Obstacle checks and plan queries on a simulated CRS A465 roadmap of `args.nodes` nodes
+/// (or the one of `args.roadmap`).
 fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     anyhow::ensure!(args.nodes >= 2, "--nodes must be at least 2");
     anyhow::ensure!(args.queries > 0, "--queries must be at least 1");
     let sim = Simulator::builtin("crs_a465")?;
-    let roadmap = simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?;
+    let roadmap = match &args.roadmap {
+        Some(path) => vrm_core::roadmap::Roadmap::open(path)
+            .with_context(|| format!("opening the bench's roadmap {}", path.display()))?,
+        None => simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?,
+    };
+    let cameras: Vec<String> = roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
+    anyhow::ensure!(
+        cameras == sim.camera_names(),
+        "the bench's roadmap has cameras {cameras:?}; the crs_a465 scenario's are {:?}",
+        sim.camera_names()
+    );
     let options = ServiceOptions { k: roadmap.params().k, ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the CRS A465 obstacle images")?;
@@ -205,42 +223,108 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         update.push(elapsed_ms(t));
     }
     state.set_obstacle_masks(masks)?;
+    let mut out = vec![
+        latency(format!("obstacle check, full ({n} nodes x {views} views)"), full),
+        latency(format!("obstacle check, new checker ({n} x {views})"), fresh),
+        latency(format!("obstacle update after a 1 px move ({n} x {views})"), update),
+    ];
 
     // Plan queries between rendered images of random poses that are free in the images
-    // (a query whose start collides is answered before any search).
+    // (a query whose start collides is answered before any search): with the planner
+    // `auto` picks, then with each other one it could pick that the roadmap supports.
     let frames = free_pose_frames(&sim, &state, 2 * args.queries, 0x000b_e9c4)?;
-    let plans = timed_plans(&state, &frames)?;
-    let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
-    let featurise_ms = plans.iter().map(|p| part(&p.1, "featurise")).collect();
-    let attach_ms = plans.iter().map(|p| part(&p.1, "attach")).collect();
-    let search_ms = plans.iter().map(|p| part(&p.1, "search") + part(&p.1, "validate")).collect();
-    let found = plans.iter().filter(|p| p.1.status == PlanStatus::Found).count();
-    let n = state.roadmap().len();
-    let mut out = load_timings(state.roadmap(), runs)?;
-    out.extend(itp_timings(ctx, args)?);
-    out.splice(
-        0..0,
-        [
-            latency(format!("obstacle check, full ({n} nodes x {views} views)"), full),
-            latency(format!("obstacle check, new checker ({n} x {views})"), fresh),
-            latency(format!("obstacle update after a 1 px move ({n} x {views})"), update),
-            latency(format!("plan query, lazy lts ({n} nodes, {found}/{} found)", args.queries), query_ms),
-            latency("  of which: preprocess, featurise, k nearest free nodes, pose images".into(), featurise_ms),
-            latency("  of which: attachment checks".into(), attach_ms),
-            latency("  of which: lazy lts search and validation".into(), search_ms),
-        ],
+    let auto = state.options().local_planner.clone();
+    let mut planners = vec![auto.clone()];
+    planners.extend(
+        ["itp", "vitp", "lts"]
+            .into_iter()
+            .filter(|p| *p != auto && roadmap_supports(state.roadmap(), p))
+            .map(str::to_owned),
     );
+    for planner in &planners {
+        let plans = timed_plans(&state, &frames, planner)?;
+        let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
+        let found = plans.iter().filter(|p| p.1.status == PlanStatus::Found).count();
+        let mut validated: Vec<usize> = plans.iter().map(|p| p.1.edges_validated).collect();
+        validated.sort_unstable();
+        let picked = if *planner == auto { ", auto's pick" } else { "" };
+        out.push(latency(
+            format!(
+                "plan query, lazy {planner}{picked} ({n} nodes, {found}/{} found, edges validated median {} max {})",
+                args.queries,
+                validated.get(validated.len() / 2).copied().unwrap_or(0),
+                validated.last().copied().unwrap_or(0),
+            ),
+            query_ms,
+        ));
+        if *planner == auto {
+            let featurise_ms = plans.iter().map(|p| part(&p.1, "featurise")).collect();
+            let attach_ms = plans.iter().map(|p| part(&p.1, "attach")).collect();
+            out.extend([
+                latency("  of which: preprocess, featurise, k nearest free nodes, pose images".into(), featurise_ms),
+                latency("  of which: attachment checks".into(), attach_ms),
+            ]);
+        }
+        let search_ms = plans.iter().map(|p| part(&p.1, "search")).collect();
+        let validate_ms = plans.iter().map(|p| part(&p.1, "validate")).collect();
+        out.extend([
+            latency("  of which: search".into(), search_ms),
+            latency(format!("  of which: {planner} validation"), validate_ms),
+        ]);
+    }
+    out.extend(nearest_timings(&state, &frames)?);
+    out.extend(load_timings(state.roadmap(), runs)?);
+    out.extend(itp_timings(ctx, args, n)?);
     Ok(out)
 }
 
-/// Plans a query between each pair of `frames` (start, goal, start, ...): the wall time of
-/// each, ms, and its answer.
-fn timed_plans(state: &PlanState, frames: &[FrameSet]) -> anyhow::Result<Vec<(f64, PlanResponse)>> {
+/// Locating the query images among the free nodes: the beam search on the graph against
+/// the scan of every node (its recall, and each one's time per image).
+fn nearest_timings(state: &PlanState, frames: &[FrameSet]) -> anyhow::Result<Vec<Latency>> {
+    let roadmap = state.roadmap();
+    let names: Vec<String> = (0..frames.len()).map(|i| format!("query image {i}")).collect();
+    let processed = state.preprocess(frames, &names)?;
+    let features = roadmap.query_features_all(&processed)?;
+    let k = state.options().k;
+    let free = |i: usize| state.checker().is_free(i);
+    let (mut graph_ms, mut scan_ms) = (Vec::new(), Vec::new());
+    let (mut hits, mut total) = (0usize, 0usize);
+    for f in &features {
+        let t = Instant::now();
+        let got = roadmap.nearest_by_graph(f, k, vrm_core::roadmap::GRAPH_SEARCH_BEAM, &free);
+        graph_ms.push(elapsed_ms(t));
+        let t = Instant::now();
+        let want = roadmap.nearest_by_scan(std::slice::from_ref(f), k, free).pop().unwrap_or_default();
+        scan_ms.push(elapsed_ms(t));
+        hits += got.iter().filter(|g| want.iter().any(|w| w.id == g.id)).count();
+        total += want.len();
+    }
+    let recall = hits as f64 / total.max(1) as f64;
+    let n = roadmap.len();
+    Ok(vec![
+        latency(
+            format!(
+                "k nearest free nodes, graph search (beam {}; recall {recall:.3} of the scan's, {} images)",
+                vrm_core::roadmap::GRAPH_SEARCH_BEAM,
+                features.len()
+            ),
+            graph_ms,
+        ),
+        latency(format!("k nearest free nodes, scan of all {n} nodes"), scan_ms),
+    ])
+}
+
+/// Plans a query between each pair of `frames` (start, goal, start, ...) with the local
+/// planner `planner`: the wall time of each, ms, and its answer.
+fn timed_plans(state: &PlanState, frames: &[FrameSet], planner: &str) -> anyhow::Result<Vec<(f64, PlanResponse)>> {
     frames
         .chunks_exact(2)
         .map(|pair| {
             let t = Instant::now();
-            let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
+            let query = PlanQuery {
+                local_planner: Some(planner.to_owned()),
+                ..PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()))
+            };
             let response = state.plan(&query)?;
             Ok((elapsed_ms(t), response))
         })
@@ -305,17 +389,17 @@ fn load_timings(roadmap: &vrm_core::roadmap::Roadmap, runs: usize) -> anyhow::Re
     ])
 }
 
-/// ITP queries on a simulated planar3 roadmap of `args.nodes` nodes around the scenario's
+/// ITP queries on a simulated planar3 roadmap of `nodes` nodes around the scenario's
 /// obstacles, between rendered images of random free poses.
-fn itp_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
+fn itp_timings(ctx: &Context, args: &Args, nodes: usize) -> anyhow::Result<Vec<Latency>> {
     let sim = Simulator::builtin("planar3")?;
-    let roadmap = simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?;
+    let roadmap = simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, nodes, 1, BuildOptions::default())?;
     let options = ServiceOptions { k: roadmap.params().k, local_planner: "itp".into(), ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the planar3 obstacle images")?;
     state.set_obstacle_masks(masks)?;
     let frames = free_pose_frames(&sim, &state, 2 * args.queries, 0x0017_e9c4)?;
-    let plans = timed_plans(&state, &frames)?;
+    let plans = timed_plans(&state, &frames, "itp")?;
     let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
     let search_ms = plans.iter().map(|p| part(&p.1, "search")).collect();
     let validate_ms = plans.iter().map(|p| part(&p.1, "validate")).collect();
