@@ -8,9 +8,10 @@
 //!   incremental update after the obstacle moves); plan queries (featurise start and goal
 //!   images, attach them, lazy validation, search) with the local planner `auto` picks and
 //!   with each other one it could pick that the roadmap supports; locating the query
-//!   images among the free nodes by the graph search against the scan; loading that roadmap from a file (`Roadmap::load`, which checks every
-//!   checksum, and `Roadmap::open`, which leaves the colours to first use) and making
-//!   the plan state of it, as a cold `vrm plan` does (file in the page cache); and ITP
+//!   images among the free nodes by the graph search against the scan; loading that
+//!   roadmap from a file (`Roadmap::load`, which checks every checksum, and
+//!   `Roadmap::open`, which leaves the colours to first use) and making the plan state of
+//!   it, as a cold `vrm plan` does (file in the page cache); and, without `--roadmap`, ITP
 //!   queries on a simulated planar3 roadmap of `--nodes` nodes (lazy validation with the
 //!   incremental search).
 //! - `build`: `vrm build --metric rp-l2` end to end (median background, link colours from
@@ -55,8 +56,8 @@ pub struct Args {
     #[arg(long, default_value_t = 20_000)]
     pub nodes: usize,
     /// The `plan` stage's CRS A465 roadmap from a file (as `vrm simulate crs_a465` and
-    /// `vrm build` make it) instead of one built for the run; the planar3 ITP roadmap is
-    /// then built with the file's node count.
+    /// `vrm build` make it) instead of one built for the run; only that roadmap is then
+    /// measured (not the planar3 ITP queries).
     #[arg(long, value_name = "FILE")]
     pub roadmap: Option<std::path::PathBuf>,
     /// Frame sets of the `build` stage's recording.
@@ -274,7 +275,9 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     }
     out.extend(nearest_timings(&state, &frames)?);
     out.extend(load_timings(state.roadmap(), runs)?);
-    out.extend(itp_timings(ctx, args, n)?);
+    if args.roadmap.is_none() {
+        out.extend(itp_timings(ctx, args)?);
+    }
     Ok(out)
 }
 
@@ -389,11 +392,11 @@ fn load_timings(roadmap: &vrm_core::roadmap::Roadmap, runs: usize) -> anyhow::Re
     ])
 }
 
-/// ITP queries on a simulated planar3 roadmap of `nodes` nodes around the scenario's
+/// ITP queries on a simulated planar3 roadmap of `args.nodes` nodes around the scenario's
 /// obstacles, between rendered images of random free poses.
-fn itp_timings(ctx: &Context, args: &Args, nodes: usize) -> anyhow::Result<Vec<Latency>> {
+fn itp_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     let sim = Simulator::builtin("planar3")?;
-    let roadmap = simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, nodes, 1, BuildOptions::default())?;
+    let roadmap = simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?;
     let options = ServiceOptions { k: roadmap.params().k, local_planner: "itp".into(), ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the planar3 obstacle images")?;

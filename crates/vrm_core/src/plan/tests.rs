@@ -1051,6 +1051,18 @@ fn pixel_boxes_intersect_and_join_by_hand_and_by_brute_force() {
         } else {
             misses += 1;
         }
+        // The intersection is exactly the pixels both hold.
+        match p.intersection(&q) {
+            None => assert!(!want, "{p:?} {q:?}"),
+            Some(i) => {
+                for y in 0..16 {
+                    for x in 0..16 {
+                        let inside = |r: &PixelBox| (r.x0..=r.x1).contains(&x) && (r.y0..=r.y1).contains(&y);
+                        assert_eq!(inside(&i), inside(&p) && inside(&q), "{p:?} {q:?} at ({x}, {y})");
+                    }
+                }
+            }
+        }
         let u = p.union(&q);
         // The union contains both and is the smallest box that does.
         assert_eq!(u, b(p.x0.min(q.x0), p.y0.min(q.y0), p.x1.max(q.x1), p.y1.max(q.y1)));

@@ -42,6 +42,17 @@ impl PixelBox {
         self.x0 <= other.x1 && other.x0 <= self.x1 && self.y0 <= other.y1 && other.y0 <= self.y1
     }
 
+    /// The pixels the two rectangles share, or `None` when they share none.
+    #[must_use]
+    pub fn intersection(&self, other: &Self) -> Option<Self> {
+        self.intersects(other).then(|| Self {
+            x0: self.x0.max(other.x0),
+            y0: self.y0.max(other.y0),
+            x1: self.x1.min(other.x1),
+            y1: self.y1.min(other.y1),
+        })
+    }
+
     /// The smallest rectangle containing both.
     #[must_use]
     pub fn union(&self, other: &Self) -> Self {
@@ -298,13 +309,20 @@ fn node_collides(roadmap: &Roadmap, obstacles: &ObstacleSet, boxes: Option<&Node
         let Some(ob) = obstacles.boxes.get(v).copied().flatten() else {
             return false;
         };
-        if let Some(nb) = boxes {
-            match nb.get(i, v) {
-                Some(b) if b.intersects(&ob) => {}
-                _ => return false,
-            }
-        }
-        overlaps_in(view.mask_words(i), obstacles.masks[v].words(), obstacles.masks[v].words_per_row() as usize, &ob)
+        // With the node's box known, only the pixels both boxes share can overlap.
+        let within = match boxes {
+            Some(nb) => match nb.get(i, v).and_then(|b| b.intersection(&ob)) {
+                Some(shared) => shared,
+                None => return false,
+            },
+            None => ob,
+        };
+        overlaps_in(
+            view.mask_words(i),
+            obstacles.masks[v].words(),
+            obstacles.masks[v].words_per_row() as usize,
+            &within,
+        )
     })
 }
 
