@@ -60,7 +60,8 @@ pub struct Args {
     #[arg(long, default_value_t = 80)]
     pub st_candidates: usize,
     /// An approximate k-NN graph (NN-descent) for the L2 metrics, for very large
-    /// recordings; its recall is estimated and reported.
+    /// recordings (rp-l2: descent on the first 256 projections, then two rounds on all of
+    /// them); its recall is estimated and reported.
     #[arg(long)]
     pub approximate: bool,
     /// The DOF estimate's neighbourhoods on a video: `auto` (when the k-NN lists follow the

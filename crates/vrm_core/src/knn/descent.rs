@@ -91,9 +91,25 @@ pub fn nn_descent(features: &FeatureMatrix, k: usize, options: &NnDescentOptions
             }
         }
     }
+    descend(&p, &mut top, &mut flags, sample, options.seed, options.max_iterations, options.delta);
+    Ok(KnnGraph::from_topk(top, n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
+}
+
+/// The iterations of NN-descent on the lists `top` (`flags`: which entries are new), at
+/// most `iterations`, stopping when fewer than `delta · n · k` entries changed.
+fn descend(
+    p: &Prepared<'_>,
+    top: &mut TopK,
+    flags: &mut [bool],
+    sample: usize,
+    seed: u64,
+    iterations: usize,
+    delta: f64,
+) {
+    let (n, k) = (top.rows(), top.k);
     let mut new_lists: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut old_lists: Vec<Vec<u32>> = vec![Vec::new(); n];
-    for iter in 0..options.max_iterations {
+    for iter in 0..iterations {
         for l in new_lists.iter_mut().chain(old_lists.iter_mut()) {
             l.clear();
         }
@@ -128,7 +144,7 @@ pub fn nn_descent(features: &FeatureMatrix, k: usize, options: &NnDescentOptions
                 rev_old[j as usize].push(i as u32);
             }
         }
-        let salt = options.seed ^ (iter as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let salt = seed ^ (iter as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         for (j, l) in rev_new.iter_mut().chain(rev_old.iter_mut()).enumerate() {
             if l.len() > sample {
                 l.sort_unstable_by_key(|&i| hash3(salt, j as u64, u64::from(i)));
@@ -167,14 +183,67 @@ pub fn nn_descent(features: &FeatureMatrix, k: usize, options: &NnDescentOptions
                 .collect();
             for list in proposals {
                 for (u, v, d) in list {
-                    changed += usize::from(push_flagged(&mut top, &mut flags, u as usize, d, v));
-                    changed += usize::from(push_flagged(&mut top, &mut flags, v as usize, d, u));
+                    changed += usize::from(push_flagged(top, flags, u as usize, d, v));
+                    changed += usize::from(push_flagged(top, flags, v as usize, d, u));
                 }
             }
         }
-        if (changed as f64) < options.delta * (n * k) as f64 {
+        if (changed as f64) < delta * (n * k) as f64 {
             break;
         }
     }
+}
+
+/// Iterations of descent by the full distance after [`nn_descent_prefix`]'s on the prefix.
+const PREFIX_REFINEMENTS: usize = 2;
+
+/// NN-descent on the first `prefix` coordinates of `features`, then each node's `k`
+/// nearest by the full distance among its neighbours in that graph (`candidates` per node
+/// and their reverse edges). For random-projection features the first coordinates are
+/// themselves a random projection of the same input (Johnson–Lindenstrauss: distances kept
+/// to a few percent at a few hundred coordinates), so the descent's many distances cost
+/// `prefix / dim` of theirs, and the full distances are computed only for the candidates.
+/// Not for features whose coordinates are not such a projection (raw pixels, points):
+/// there the prefix says little of the distance. With `prefix ≥ dim` it is
+/// [`nn_descent`]. Deterministic, as [`nn_descent`].
+pub fn nn_descent_prefix(
+    features: &FeatureMatrix,
+    k: usize,
+    prefix: usize,
+    candidates: usize,
+    options: &NnDescentOptions,
+) -> Result<KnnGraph, KnnError> {
+    if k == 0 {
+        return Err(KnnError::ZeroK);
+    }
+    check(features, options.exact.check_finite)?;
+    let (n, dim) = (features.n, features.dim);
+    let candidates = candidates.max(k);
+    if prefix == 0 || prefix >= dim || n <= candidates + 1 {
+        return nn_descent(features, k, options);
+    }
+    let reduced: Vec<f32> = features.data.chunks_exact(dim).flat_map(|row| row[..prefix].iter().copied()).collect();
+    let coarse = nn_descent(&FeatureMatrix::new(n, prefix, reduced)?, candidates, options)?;
+    let isa = pick_isa(&options.exact)?;
+    let p = Prepared::new(&features.data, n, dim, isa, false);
+    let rows: Vec<Vec<(f32, u32)>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            coarse.neighbors(i).iter().map(|&j| (p.direct_sq_f32(i.min(j as usize), i.max(j as usize)), j)).collect()
+        })
+        .collect();
+    drop(coarse);
+    // A node's neighbours in the coarse graph are distinct and not itself.
+    let mut top = TopK::new(n, k);
+    for (i, row) in rows.into_iter().enumerate() {
+        for (d, j) in row {
+            top.push(i, d, j);
+        }
+    }
+    // Then descent by the full distance from those lists, every entry new: the few pairs
+    // the prefix ranked wrong are mended by their neighbours' neighbours.
+    let mut flags = vec![true; n * k];
+    let sample = if options.sample == 0 { k } else { options.sample };
+    descend(&p, &mut top, &mut flags, sample, options.seed ^ 1, PREFIX_REFINEMENTS, options.delta);
     Ok(KnnGraph::from_topk(top, n, KeyKind::SquaredL2, Some(&|i, j| p.direct(i, j))))
 }

@@ -68,7 +68,7 @@ use crate::features::FeatureMatrix;
 
 pub use brute::brute_force;
 pub use coverage::Coverage;
-pub use descent::{nn_descent, NnDescentOptions};
+pub use descent::{nn_descent, nn_descent_prefix, NnDescentOptions};
 pub use exact::KC;
 pub use kernel::Isa;
 pub use rerank::{recall, rerank, sampled_recall, st_hausdorff, StMode};

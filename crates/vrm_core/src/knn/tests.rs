@@ -440,6 +440,49 @@ fn nn_descent_recall_and_determinism() {
 }
 
 #[test]
+fn nn_descent_on_a_projection_prefix_keeps_the_recall_of_the_full_descent() {
+    // The 24-D manifold of the test above under a Gaussian random projection to 1,024
+    // coordinates (Box-Muller of the counter hash): every prefix of the coordinates is
+    // itself a random projection, which the prefix descent relies on.
+    let n = 3000;
+    let (d_in, d_out) = (24usize, 1024usize);
+    let gauss = |a: u64, b: u64| {
+        let (u1, u2) = (uniform(77, a, 2 * b).max(1e-12), uniform(77, a, 2 * b + 1));
+        ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+    };
+    let r: Vec<f32> = (0..d_in * d_out).map(|e| gauss(e as u64, 0) / (d_out as f32).sqrt()).collect();
+    let rows: Vec<Vec<f32>> = (0..n)
+        .map(|i| {
+            let t: Vec<f64> = (0..3).map(|c| uniform(21, i as u64, c) * std::f64::consts::TAU).collect();
+            let p: Vec<f32> = (0..d_in)
+                .map(|d| {
+                    let a = t[d % 3] * (1 + d / 8) as f64;
+                    (if d % 2 == 0 { a.cos() } else { a.sin() }) as f32
+                })
+                .collect();
+            (0..d_out).map(|o| (0..d_in).map(|d| p[d] * r[d * d_out + o]).sum()).collect()
+        })
+        .collect();
+    let x = FeatureMatrix::from_rows(&rows).unwrap();
+    let exact = exact_l2(&x, 10, &ExactOptions::default()).unwrap();
+    let opts = NnDescentOptions { seed: 5, ..Default::default() };
+    let full = recall(&nn_descent(&x, 10, &opts).unwrap(), &exact);
+    let approx = nn_descent_prefix(&x, 10, 128, 10, &opts).unwrap();
+    let r = recall(&approx, &exact);
+    eprintln!("prefix nn-descent recall (n={n}, k=10, 128 of 1024 coordinates): {r}, full descent {full}");
+    assert!(r > 0.9 && r > full - 0.05, "recall {r}, full descent {full}");
+    assert_eq!(approx, nn_descent_prefix(&x, 10, 128, 10, &opts).unwrap());
+    assert_symmetric_csr(&approx);
+    // Its weights are the full distances.
+    for (u, v, w) in approx.edges().take(200) {
+        let d: f32 = x.row(u as usize).iter().zip(x.row(v as usize)).map(|(a, b)| (a - b) * (a - b)).sum();
+        assert!((w - d.sqrt()).abs() <= 1e-4 * d.sqrt().max(1.0), "edge {u}-{v}: {w} against {}", d.sqrt());
+    }
+    // A prefix as long as the features: the full descent.
+    assert_eq!(nn_descent_prefix(&x, 10, 1024, 10, &opts).unwrap(), nn_descent(&x, 10, &opts).unwrap());
+}
+
+#[test]
 fn index_window_share_counts_the_list_entries_near_in_recording_order() {
     // Points on a line in recording order: each one's 2 nearest are the frames beside it.
     let line: Vec<Vec<f32>> = (0..50).map(|i| vec![i as f32]).collect();

@@ -20,7 +20,8 @@ use crate::features::{
 };
 use crate::knn::{
     brute_force, exact_l2, knn_across_passes, knn_across_passes_l2, knn_outside_l2, knn_outside_with, nn_descent,
-    pass_around, rerank, sampled_recall, window_around, ExactOptions, KnnGraph, NnDescentOptions, PointOutside,
+    nn_descent_prefix, pass_around, rerank, sampled_recall, window_around, ExactOptions, KnnGraph, NnDescentOptions,
+    PointOutside,
 };
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
@@ -726,10 +727,20 @@ pub(super) fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> 
         .collect()
 }
 
-/// The exact (or, when asked, NN-descent) L2 k-NN graph.
+/// Coordinates of random-projection features that the approximate k-NN's descent reads
+/// ([`nn_descent_prefix`]), when the features have at least four times as many.
+const DESCENT_PREFIX: usize = 256;
+
+/// The exact (or, when asked, NN-descent) L2 k-NN graph. Random projections of many
+/// coordinates descend on their first [`DESCENT_PREFIX`] and keep the nearest of twice `k`
+/// candidates by the full distance.
 fn l2_graph(x: &FeatureMatrix, options: &BuildOptions) -> Result<KnnGraph, BuildError> {
     Ok(if options.approximate {
-        nn_descent(x, options.k, &NnDescentOptions::default())?
+        if options.metric == Metric::RpL2 && x.dim >= 4 * DESCENT_PREFIX {
+            nn_descent_prefix(x, options.k, DESCENT_PREFIX, options.k, &NnDescentOptions::default())?
+        } else {
+            nn_descent(x, options.k, &NnDescentOptions::default())?
+        }
     } else {
         exact_l2(x, options.k, &ExactOptions::default())?
     })
