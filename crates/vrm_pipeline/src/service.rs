@@ -377,7 +377,7 @@ impl PlanState {
 
     /// Start or goal images as poses attached to their `k` nearest free nodes: each is
     /// checked against the roadmap's cameras first (the error names `what[i]`), then all
-    /// are featured and located in one pass.
+    /// are featured together and located ([`Roadmap::nearest_all`]).
     pub fn pose_images(
         &self,
         processed: &[ProcessedFrameSet],
