@@ -160,9 +160,138 @@ pub(crate) fn dot(isa: Isa, a: &[f32], b: &[f32]) -> f32 {
     }
 }
 
+/// Rows per panel of [`pack_lanes`] / [`dot_lanes`].
+pub(crate) const LANES: usize = 16;
+
+/// `rows` (each `dim` long) interleaved in panels of [`LANES`] rows: panel `p` holds
+/// coordinate `t` of its rows at `[p·dim·LANES + t·LANES ..][..LANES]`; missing rows of
+/// the last panel are zeros.
+pub(crate) fn pack_lanes(rows: &[&[f32]], dim: usize) -> Vec<f32> {
+    let panels = rows.len().div_ceil(LANES);
+    let mut packed = vec![0.0f32; panels * dim * LANES];
+    for (r, row) in rows.iter().enumerate() {
+        let base = (r / LANES) * dim * LANES + r % LANES;
+        for (t, &v) in row.iter().take(dim).enumerate() {
+            packed[base + t * LANES] = v;
+        }
+    }
+    packed
+}
+
+/// Old rows [`dot_lanes`] reads at once (each packed value loaded serves all of them).
+pub(crate) const LANE_ROWS: usize = 4;
+
+/// The dot products of each of `rows` (at most [`LANE_ROWS`], each `dim` long) with
+/// every row packed by [`pack_lanes`]: `out[r·stride + p]` for row `r` and packed row
+/// `p`, where `stride` is every lane of every panel. Each is the same chain as
+/// [`dot`]`(isa, rows[r], packed row p)`, so each pair's value is the blocked kernel's.
+pub(crate) fn dot_lanes(isa: Isa, rows: &[&[f32]], packed: &[f32], out: &mut [f32]) {
+    let Some(dim) = rows.first().map(|r| r.len()) else {
+        return;
+    };
+    let panels = packed.len().checked_div(dim * LANES).unwrap_or(0);
+    let stride = panels * LANES;
+    let packed = &packed[..panels * dim * LANES];
+    let rows = &rows[..rows.len().min(LANE_ROWS)];
+    let out = &mut out[..rows.len() * stride];
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma") => {
+            match <&[&[f32]; LANE_ROWS]>::try_from(rows) {
+                Ok(four) if four.iter().all(|r| r.len() == dim) => {
+                    let panels_ptr = packed.as_ptr();
+                    let row_ptrs = four.map(<[f32]>::as_ptr);
+                    // SAFETY: AVX-512F and FMA are supported (checked above); each row has
+                    // `dim` values, `packed` has `panels` panels of `dim × LANES` (sliced
+                    // above) and `out` has `LANE_ROWS × stride` values with `stride =
+                    // panels × LANES` (sliced above): the kernel's reads and writes.
+                    unsafe { x86::dot_lanes4_avx512(row_ptrs, dim, panels_ptr, panels, out.as_mut_ptr(), stride) }
+                }
+                // SAFETY: as above; the function only indexes the slices it is given.
+                _ => unsafe { x86::dot_lanes_avx512(rows, packed, out) },
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 | Isa::Avx2
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") =>
+        {
+            // SAFETY: AVX2 and FMA are supported (checked above); as above.
+            unsafe { x86::dot_lanes_avx2(rows, packed, out) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 | Isa::Avx2 if std::arch::is_x86_feature_detected!("fma") => {
+            // SAFETY: FMA is supported (checked above); as above.
+            unsafe { x86::dot_lanes_fma(rows, packed, out) }
+        }
+        _ => dot_lanes_body(rows, packed, out, |x, y, acc| acc + x * y),
+    }
+}
+
+/// [`dot_lanes`] with the chain step `step(row_t, packed_t, acc)`: [`LANE_ROWS`] rows
+/// against two panels at a time (their 2·16 chains each), then the last panel; fewer
+/// rows one by one.
+#[inline(always)]
+fn dot_lanes_body(rows: &[&[f32]], packed: &[f32], out: &mut [f32], step: impl Fn(f32, f32, f32) -> f32 + Copy) {
+    let dim = rows.first().map_or(0, |r| r.len());
+    let width = dim * LANES;
+    let stride = packed.len().checked_div(width).unwrap_or(0) * LANES;
+    if let Ok(four) = <&[&[f32]; LANE_ROWS]>::try_from(rows) {
+        lanes_block::<LANE_ROWS>(four, packed, out, stride, step);
+    } else {
+        for (r, row) in rows.iter().enumerate() {
+            lanes_block::<1>(&[row], packed, &mut out[r * stride..(r + 1) * stride], stride, step);
+        }
+    }
+}
+
+/// `R` rows against every panel, two panels at a time: `2·R` vectors of chains.
+#[inline(always)]
+fn lanes_block<const R: usize>(
+    rows: &[&[f32]; R],
+    packed: &[f32],
+    out: &mut [f32],
+    stride: usize,
+    step: impl Fn(f32, f32, f32) -> f32 + Copy,
+) {
+    let dim = rows[0].len();
+    let width = dim * LANES;
+    let rows: [&[f32]; R] = std::array::from_fn(|r| &rows[r][..dim.min(rows[r].len())]);
+    let mut p = 0;
+    while p * width < packed.len() {
+        let pair = (p + 1) * width < packed.len();
+        let a = &packed[p * width..(p + 1) * width];
+        let b = if pair { &packed[(p + 1) * width..(p + 2) * width] } else { a };
+        let mut acc = [[[0.0f32; LANES]; 2]; R];
+        for (t, (ya, yb)) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)).enumerate() {
+            let ya: &[f32; LANES] = ya.try_into().unwrap_or(&[0.0; LANES]);
+            let yb: &[f32; LANES] = yb.try_into().unwrap_or(&[0.0; LANES]);
+            for (row, lanes) in rows.iter().zip(acc.iter_mut()) {
+                let x = row.get(t).copied().unwrap_or(0.0);
+                for l in 0..LANES {
+                    lanes[0][l] = step(x, ya[l], lanes[0][l]);
+                    lanes[1][l] = step(x, yb[l], lanes[1][l]);
+                }
+            }
+        }
+        for (r, lanes) in acc.iter().enumerate() {
+            let at = r * stride + p * LANES;
+            out[at..at + LANES].copy_from_slice(&lanes[0]);
+            if pair {
+                out[at + LANES..at + 2 * LANES].copy_from_slice(&lanes[1]);
+            }
+        }
+        p += if pair { 2 } else { 1 };
+    }
+}
+
 /// `‖a − b‖` computed directly (differences first, 16 f32 partial sums, then f64): the
 /// accurate distance used for edge weights, free of the GEMM identity's cancellation.
 pub(crate) fn l2_direct(a: &[f32], b: &[f32]) -> f32 {
+    l2_sq_direct(a, b).sqrt() as f32
+}
+
+/// The square of [`l2_direct`], in f64 (NN-descent's keys, rounded to f32).
+pub(crate) fn l2_sq_direct(a: &[f32], b: &[f32]) -> f64 {
     const L: usize = 16;
     let mut acc = [0.0f32; L];
     let (ca, cb) = (a.chunks_exact(L), b.chunks_exact(L));
@@ -179,7 +308,7 @@ pub(crate) fn l2_direct(a: &[f32], b: &[f32]) -> f32 {
         tail += d * d;
     }
     // The same association as the blocked path's direct distance (bit-identical).
-    (acc.iter().map(|&v| f64::from(v)).sum::<f64>() + tail).sqrt() as f32
+    acc.iter().map(|&v| f64::from(v)).sum::<f64>() + tail
 }
 
 fn micro_portable(kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) {
@@ -210,7 +339,7 @@ fn micro_portable(kc: usize, ap: &[f32], bp: &[f32], c: &mut [f32], ldc: usize) 
 mod x86 {
     use std::arch::x86_64::{
         __m256, __m512, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps, _mm512_fmadd_ps,
-        _mm512_loadu_ps, _mm512_set1_ps, _mm512_storeu_ps,
+        _mm512_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
     };
 
     /// 8×32 AVX-512 micro-kernel.
@@ -301,6 +430,92 @@ mod x86 {
         acc
     }
 
+    /// [`super::dot_lanes`] of four rows on AVX-512: four panels at a time, 16 `zmm`
+    /// accumulators (each packed vector loaded once for the four rows, each row value
+    /// broadcast once for the four panels), then the remaining panels one by one. Each
+    /// lane is the sequential fused chain of [`dot_fma`].
+    ///
+    /// # Safety
+    /// The CPU supports AVX-512F and FMA; `rows[r]` points to `dim` values, `packed` to
+    /// `panels · dim · 16` and `out` to `4 · stride` with `stride ≥ panels · 16`.
+    #[target_feature(enable = "avx512f,fma")]
+    pub(super) unsafe fn dot_lanes4_avx512(
+        rows: [*const f32; 4],
+        dim: usize,
+        packed: *const f32,
+        panels: usize,
+        out: *mut f32,
+        stride: usize,
+    ) {
+        let width = dim * 16;
+        let mut p = 0;
+        while p + 4 <= panels {
+            let base = packed.add(p * width);
+            let mut c = [_mm512_setzero_ps(); 16];
+            for t in 0..dim {
+                let y = [
+                    _mm512_loadu_ps(base.add(t * 16)),
+                    _mm512_loadu_ps(base.add(width + t * 16)),
+                    _mm512_loadu_ps(base.add(2 * width + t * 16)),
+                    _mm512_loadu_ps(base.add(3 * width + t * 16)),
+                ];
+                for r in 0..4 {
+                    let x = _mm512_set1_ps(*rows[r].add(t));
+                    for q in 0..4 {
+                        c[r * 4 + q] = _mm512_fmadd_ps(x, y[q], c[r * 4 + q]);
+                    }
+                }
+            }
+            for r in 0..4 {
+                for q in 0..4 {
+                    _mm512_storeu_ps(out.add(r * stride + (p + q) * 16), c[r * 4 + q]);
+                }
+            }
+            p += 4;
+        }
+        while p < panels {
+            let base = packed.add(p * width);
+            let mut c = [_mm512_setzero_ps(); 4];
+            for t in 0..dim {
+                let y = _mm512_loadu_ps(base.add(t * 16));
+                for r in 0..4 {
+                    c[r] = _mm512_fmadd_ps(_mm512_set1_ps(*rows[r].add(t)), y, c[r]);
+                }
+            }
+            for r in 0..4 {
+                _mm512_storeu_ps(out.add(r * stride + p * 16), c[r]);
+            }
+            p += 1;
+        }
+    }
+
+    /// [`super::dot_lanes`]' fused chains, vectorised for AVX-512.
+    ///
+    /// # Safety
+    /// The CPU supports AVX-512F and FMA.
+    #[target_feature(enable = "avx512f,fma")]
+    pub(super) unsafe fn dot_lanes_avx512(rows: &[&[f32]], packed: &[f32], out: &mut [f32]) {
+        super::dot_lanes_body(rows, packed, out, |x, y, acc| x.mul_add(y, acc));
+    }
+
+    /// [`super::dot_lanes`]' fused chains, vectorised for AVX2.
+    ///
+    /// # Safety
+    /// The CPU supports AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn dot_lanes_avx2(rows: &[&[f32]], packed: &[f32], out: &mut [f32]) {
+        super::dot_lanes_body(rows, packed, out, |x, y, acc| x.mul_add(y, acc));
+    }
+
+    /// [`super::dot_lanes`]' fused chains with FMA only.
+    ///
+    /// # Safety
+    /// The CPU supports FMA.
+    #[target_feature(enable = "fma")]
+    pub(super) unsafe fn dot_lanes_fma(rows: &[&[f32]], packed: &[f32], out: &mut [f32]) {
+        super::dot_lanes_body(rows, packed, out, |x, y, acc| x.mul_add(y, acc));
+    }
+
     /// Sequential fused chain `Σ a_k b_k`.
     ///
     /// # Safety
@@ -318,6 +533,42 @@ mod x86 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lane_dots_are_the_single_dots_bit_for_bit() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut value = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % 2001) as f32 / 1000.0 - 1.0
+        };
+        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().filter(|i| i.is_available()) {
+            for (dim, count) in [(1usize, 1usize), (37, 5), (300, 64), (2000, 70)] {
+                let rows: Vec<Vec<f32>> = (0..count).map(|_| (0..dim).map(|_| value()).collect()).collect();
+                let refs: Vec<&[f32]> = rows.iter().map(Vec::as_slice).collect();
+                let packed = pack_lanes(&refs, dim);
+                let stride = count.div_ceil(LANES) * LANES;
+                for m in [1, 3, LANE_ROWS] {
+                    let olds: Vec<Vec<f32>> = (0..m).map(|_| (0..dim).map(|_| value()).collect()).collect();
+                    let old_refs: Vec<&[f32]> = olds.iter().map(Vec::as_slice).collect();
+                    let mut out = vec![f32::NAN; m * stride];
+                    dot_lanes(isa, &old_refs, &packed, &mut out);
+                    for (o, a) in olds.iter().enumerate() {
+                        let out = &out[o * stride..(o + 1) * stride];
+                        for (r, row) in rows.iter().enumerate() {
+                            assert_eq!(
+                                out[r].to_bits(),
+                                dot(isa, a, row).to_bits(),
+                                "{isa:?} dim {dim} {m} rows, {o}·{r}"
+                            );
+                        }
+                        assert!(out[count..].iter().all(|&v| v == 0.0), "padding lanes are zero");
+                    }
+                }
+            }
+        }
+    }
 
     fn naive(kc: usize, mr: usize, nr: usize, ap: &[f32], bp: &[f32]) -> Vec<f64> {
         let mut c = vec![0.0f64; mr * nr];

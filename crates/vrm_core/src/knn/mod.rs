@@ -2,7 +2,7 @@
 //!
 //! Nodes `i` and `j` are joined when either is among the other's `k` nearest (the
 //! paper's §"Visual Roadmap"); the edge weight is their distance. [`KnnGraph`] keeps both
-//! the symmetric adjacency (CSR, neighbour lists sorted by index) and every node's
+//! the symmetric adjacency (one segment of slots per node, neighbours sorted by index) and every node's
 //! directed k-NN list (ids + distances, ascending, exact ties broken by the smaller
 //! index), which is what [incremental insertion](KnnGraph::insert_l2) updates.
 //!
@@ -50,10 +50,12 @@
 //! assert_eq!((nn.id, nn.dist), (4, 1.0));
 //! ```
 
+mod adjacency;
 mod brute;
 mod coverage;
 mod descent;
 mod exact;
+mod grow;
 pub mod kernel;
 mod order;
 mod parts;
@@ -70,12 +72,14 @@ pub use brute::brute_force;
 pub use coverage::Coverage;
 pub use descent::{nn_descent, nn_descent_prefix, NnDescentOptions};
 pub use exact::KC;
+pub use grow::{row_norms, GraphInsertion, IN_PLACE_INSERT_MAX};
 pub use kernel::Isa;
 pub use rerank::{recall, rerank, sampled_recall, st_hausdorff, StMode};
 pub use windowed::{
     knn_across_passes, knn_across_passes_l2, knn_outside_l2, knn_outside_with, pass_around, window_around, PointOutside,
 };
 
+use adjacency::Adjacency;
 use topk::{TopK, EMPTY};
 
 /// Errors of the k-NN builders.
@@ -207,10 +211,8 @@ pub struct KnnGraph {
     knn_ids: Vec<u32>,
     /// Distances of the directed entries (for L2: recomputed directly, not from the key).
     knn_dist: Vec<f32>,
-    /// CSR of the symmetric adjacency.
-    offsets: Vec<usize>,
-    adj: Vec<u32>,
-    weights: Vec<f32>,
+    /// The symmetric adjacency.
+    adj: Adjacency,
 }
 
 impl KnnGraph {
@@ -224,9 +226,7 @@ impl KnnGraph {
             knn_keys: top.keys,
             knn_ids: top.ids,
             knn_dist: Vec::new(),
-            offsets: Vec::new(),
-            adj: Vec::new(),
-            weights: Vec::new(),
+            adj: Adjacency::default(),
         };
         g.compute_distances(x, None);
         g.symmetrise();
@@ -316,9 +316,7 @@ impl KnnGraph {
             }
             offsets.push(adj.len());
         }
-        self.offsets = offsets;
-        self.adj = adj;
-        self.weights = weights;
+        self.adj = Adjacency::from_csr(&offsets, adj, weights);
     }
 
     /// Number of nodes.
@@ -348,13 +346,13 @@ impl KnnGraph {
     /// Neighbours of `i` in the symmetric graph, ascending by index.
     #[must_use]
     pub fn neighbors(&self, i: usize) -> &[u32] {
-        &self.adj[self.offsets[i]..self.offsets[i + 1]]
+        self.adj.neighbors(i)
     }
 
     /// Edge weights (distances) of `i`'s neighbours, aligned with [`neighbors`](Self::neighbors).
     #[must_use]
     pub fn weights(&self, i: usize) -> &[f32] {
-        &self.weights[self.offsets[i]..self.offsets[i + 1]]
+        self.adj.weights(i)
     }
 
     /// `(neighbour, weight)` pairs of `i` in the symmetric graph.
@@ -365,13 +363,13 @@ impl KnnGraph {
     /// Degree of `i` in the symmetric graph.
     #[must_use]
     pub fn degree(&self, i: usize) -> usize {
-        self.offsets[i + 1] - self.offsets[i]
+        self.adj.degree(i)
     }
 
     /// Number of undirected edges.
     #[must_use]
     pub fn edge_count(&self) -> usize {
-        self.adj.len() / 2
+        self.adj.live() / 2
     }
 
     /// Every undirected edge once, as `(i, j, weight)` with `i < j`.
@@ -381,10 +379,20 @@ impl KnnGraph {
         })
     }
 
-    /// The CSR arrays `(offsets, neighbours, weights)`.
+    /// The slots of `i`'s edges in [`slot_arrays`](Self::slot_arrays): the entries of
+    /// [`neighbors`](Self::neighbors) and [`weights`](Self::weights). A slot names a
+    /// directed edge until the graph next changes (an insertion).
     #[must_use]
-    pub fn csr(&self) -> (&[usize], &[u32], &[f32]) {
-        (&self.offsets, &self.adj, &self.weights)
+    pub fn edge_slots(&self, i: usize) -> std::ops::Range<usize> {
+        self.adj.slots(i)
+    }
+
+    /// Every slot's neighbour and weight (see [`edge_slots`](Self::edge_slots)); slots of
+    /// no node's edges hold neighbour `u32::MAX`. Per-edge state of a search is an array
+    /// of this length.
+    #[must_use]
+    pub fn slot_arrays(&self) -> (&[u32], &[f32]) {
+        self.adj.arrays()
     }
 
     /// `i`'s directed k-NN list, nearest first (`min(k, n − 1)` entries for exact graphs).

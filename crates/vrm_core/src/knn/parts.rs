@@ -42,17 +42,8 @@ impl KnnGraph {
                 )));
             }
         }
-        let mut g = Self {
-            n,
-            k,
-            key_kind,
-            knn_keys: keys,
-            knn_ids: ids,
-            knn_dist: dist,
-            offsets: Vec::new(),
-            adj: Vec::new(),
-            weights: Vec::new(),
-        };
+        let mut g =
+            Self { n, k, key_kind, knn_keys: keys, knn_ids: ids, knn_dist: dist, adj: super::Adjacency::default() };
         g.symmetrise();
         Ok(g)
     }

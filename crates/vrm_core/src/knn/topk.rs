@@ -15,7 +15,7 @@ pub(crate) struct TopK {
 }
 
 #[inline]
-fn less(ka: f32, ia: u32, kb: f32, ib: u32) -> bool {
+pub(crate) fn less(ka: f32, ia: u32, kb: f32, ib: u32) -> bool {
     ka < kb || (ka == kb && ia < ib)
 }
 

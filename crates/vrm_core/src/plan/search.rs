@@ -328,34 +328,25 @@ impl Planner<'_> {
 
         let eager_ok = if self.mode == Validation::Eager {
             let t = Instant::now();
-            let (offsets, adj, _) = roadmap.graph().csr();
-            let results: Vec<Result<bool, PlanError>> = (0..adj.len())
-                .into_par_iter()
-                .map(|slot| {
-                    let u = offsets.partition_point(|&o| o <= slot) - 1;
-                    let v = adj[slot] as usize;
-                    if u > v || !self.statuses[u].is_free() || !self.statuses[v].is_free() {
-                        return Ok(false);
-                    }
-                    self.validator.is_safe(roadmap, self.obstacles, u, v)
-                })
+            let graph = roadmap.graph();
+            let edges: Vec<(usize, usize)> = (0..n)
+                .flat_map(|u| graph.neighbors(u).iter().map(move |&v| (u, v as usize)))
+                .filter(|&(u, v)| u < v && self.statuses[u].is_free() && self.statuses[v].is_free())
                 .collect();
-            let mut ok = vec![false; adj.len()];
-            for (slot, r) in results.into_iter().enumerate() {
-                let u = offsets.partition_point(|&o| o <= slot) - 1;
-                let v = adj[slot] as usize;
-                if u > v || !self.statuses[u].is_free() || !self.statuses[v].is_free() {
-                    continue;
-                }
+            let results: Vec<Result<bool, PlanError>> =
+                edges.par_iter().map(|&(u, v)| self.validator.is_safe(roadmap, self.obstacles, u, v)).collect();
+            for (&(u, v), r) in edges.iter().zip(results) {
                 let safe = r?;
                 plan.edges_validated += 1;
                 plan.edges_rejected += usize::from(!safe);
                 cache.insert(u, v, safe);
             }
             // Mirror into both directions' slots.
+            let mut ok = vec![false; graph.slot_arrays().0.len()];
             for u in 0..n {
-                for (idx, (v, _)) in roadmap.graph().edges_of(u).enumerate() {
-                    ok[offsets[u] + idx] = cache.get(u, v as usize) == Some(true);
+                let first = graph.edge_slots(u).start;
+                for (idx, &v) in graph.neighbors(u).iter().enumerate() {
+                    ok[first + idx] = cache.get(u, v as usize) == Some(true);
                 }
             }
             plan.timings.validate_us += t.elapsed().as_secs_f64() * 1e6;

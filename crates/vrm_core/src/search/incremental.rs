@@ -56,7 +56,6 @@ pub fn shortest_to_goal(
     mut edge_ok: impl FnMut(usize, usize, usize) -> bool,
 ) -> Option<(Vec<usize>, f64)> {
     let n = graph.len();
-    let (offsets, _, _) = graph.csr();
     let mut dist = vec![f64::INFINITY; n];
     let mut prev = vec![NONE; n];
     let mut heap = BinaryHeap::new();
@@ -84,7 +83,7 @@ pub fn shortest_to_goal(
             let nd = d + edge_cost(w);
             // An edge that would not lower the distance changes nothing, admitted or
             // not: `edge_ok` (the dearer test) is asked only about the others.
-            if nd < dist[vu] && node_ok(vu) && edge_ok(u, offsets[u] + idx, vu) {
+            if nd < dist[vu] && node_ok(vu) && edge_ok(u, graph.edge_slots(u).start + idx, vu) {
                 dist[vu] = nd;
                 prev[vu] = node;
                 heap.push(Entry { dist: nd, node: v });
@@ -180,8 +179,8 @@ impl IncrementalSearch {
             source,
             goal_cost,
             goals,
-            refused: vec![false; graph.csr().1.len()],
-            screened: vec![false; graph.csr().1.len()],
+            refused: vec![false; graph.slot_arrays().0.len()],
+            screened: vec![false; graph.slot_arrays().0.len()],
             pending: Vec::new(),
             dist: vec![f64::INFINITY; n],
             prev: vec![NONE; n],
@@ -348,9 +347,9 @@ impl IncrementalSearch {
         u: usize,
         marked_only: bool,
     ) {
-        let (offsets, adj, weights) = graph.csr();
+        let (adj, weights) = graph.slot_arrays();
         let d = self.dist[u];
-        for slot in offsets[u]..offsets[u + 1] {
+        for slot in graph.edge_slots(u) {
             let v = adj[slot] as usize;
             if self.refused[slot] || (marked_only && !self.mark[v]) || !node_ok(v) {
                 continue;
@@ -452,13 +451,12 @@ impl IncrementalSearch {
     }
 }
 
-/// The CSR slot of the edge `u → v` (neighbours are sorted).
+/// The slot of the edge `u → v` (neighbours are sorted).
 fn slot_of(graph: &KnnGraph, u: usize, v: usize) -> Option<usize> {
     if u >= graph.len() || v > u32::MAX as usize {
         return None;
     }
-    let (offsets, _, _) = graph.csr();
-    graph.neighbors(u).binary_search(&(v as u32)).ok().map(|i| offsets[u] + i)
+    graph.neighbors(u).binary_search(&(v as u32)).ok().map(|i| graph.edge_slots(u).start + i)
 }
 
 #[cfg(test)]
