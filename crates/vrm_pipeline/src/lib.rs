@@ -62,7 +62,10 @@ pub use observer::{
     FrameSetsInserted, FrameSetsPreprocessed, NoObserver, Observer, Observers, ObstaclesApplied, PlanAnswered,
     PoseLocated, RoadmapBuilt, Stage,
 };
-pub use service::{InsertReport, ObstacleUpdate, PlanService, PlanState, ServiceOptions, ServiceStatus, SweepSettings};
+pub use service::{
+    InsertReport, ObstacleUpdate, PendingInsertion, PlanService, PlanState, ServiceOptions, ServiceStatus,
+    SweepSettings,
+};
 pub use source::{link_colors, FrameSetSource, McapSource, SourceInfo, SourceProgress, VecSource};
 pub use wire::{
     IkResult, ImageEncoding, Joints, Neighbor, PathNode, PlanQuery, PlanRequest, PlanResponse, Pose, PoseSpec,

@@ -157,6 +157,13 @@ pub struct InsertReport {
     pub count: usize,
     /// Nodes now.
     pub nodes: usize,
+    /// Time to preprocess the frame sets and compute the graph's growth beside the
+    /// roadmap (plans go on meanwhile), milliseconds.
+    #[serde(default)]
+    pub prepare_ms: f64,
+    /// Time the roadmap was held for writing (plans wait), milliseconds.
+    #[serde(default)]
+    pub apply_ms: f64,
 }
 
 /// The service's counters.
@@ -822,53 +829,46 @@ impl PlanService {
     }
 
     /// Inserts frame sets into the roadmap (its k-NN graph updated as a rebuild would
-    /// make it) and checks the new nodes against the current obstacles.
-    ///
-    /// Plans go on meanwhile: the frame sets are preprocessed and the grown graph is
-    /// computed under the read lock, beside the current state
-    /// ([`Roadmap::prepare_insert`]); the write lock is held only to append the new nodes
-    /// and swap the graph in ([`Roadmap::apply_insert`], amortised `O(batch)`) and to
-    /// check the new nodes ([`ValidityChecker::extend`], `O(batch)`).
+    /// make it) and checks the new nodes against the current obstacles: the same as
+    /// [`prepare_insert`](Self::prepare_insert) then [`PendingInsertion::commit`].
     pub fn insert(&self, frames: &[FrameSet], what: &str) -> Result<InsertReport, PipelineError> {
-        if frames.is_empty() {
-            let nodes = self.read().roadmap.len();
-            return Ok(InsertReport { first_node: nodes, count: 0, nodes });
-        }
-        let _writer = self.writer.lock().unwrap_or_else(PoisonError::into_inner);
-        let build = |source| PipelineError::Build { source_name: what.to_owned(), source };
-        let prepared = {
+        self.prepare_insert(frames, what)?.commit()
+    }
+
+    /// The first half of an insertion: the frame sets preprocessed and the graph's growth
+    /// computed under the read lock, beside the current state
+    /// ([`Roadmap::prepare_insert`]), so plans go on meanwhile and after it until
+    /// [`PendingInsertion::commit`]. Other writers (obstacle updates, insertions) wait
+    /// for the commit or the drop of the pending insertion.
+    pub fn prepare_insert<'a>(
+        &'a self,
+        frames: &'a [FrameSet],
+        what: &str,
+    ) -> Result<PendingInsertion<'a>, PipelineError> {
+        let started = Instant::now();
+        let writer = self.writer.lock().unwrap_or_else(PoisonError::into_inner);
+        let prepared = if frames.is_empty() {
+            None
+        } else {
             let state = self.read();
             let names: Vec<String> = (0..frames.len()).map(|i| format!("{what}: frame set {i}")).collect();
             let processed = state.preprocess(frames, &names)?;
-            state.roadmap.prepare_insert(&processed).map_err(build)?
+            Some(
+                state
+                    .roadmap
+                    .prepare_insert(&processed)
+                    .map_err(|source| PipelineError::Build { source_name: what.to_owned(), source })?,
+            )
         };
-        let (first_node, nodes) = {
-            let mut state = self.state.write().unwrap_or_else(PoisonError::into_inner);
-            let first_node = state.roadmap.len();
-            // The validators index the roadmap as it was (jseg's grid and radius).
-            state.validators = Validators::default();
-            state.roadmap.apply_insert(prepared).map_err(build)?;
-            let PlanState { roadmap, checker, .. } = &mut *state;
-            if let Err(e) = checker.extend(roadmap) {
-                // Cannot happen (the insertion keeps the views); should it, the checker
-                // is made anew so that it always covers every node.
-                tracing::warn!("extending the validity checker: {e}; checking every node");
-                *checker = ValidityChecker::new(roadmap, checker.obstacles().clone())
-                    .map_err(PipelineError::plan("checking the new nodes"))?;
-            }
-            (first_node, state.roadmap.len())
-        };
-        self.inserted.fetch_add(frames.len() as u64, Ordering::Relaxed);
-        let state = self.read();
-        self.observers.frame_sets_inserted(&FrameSetsInserted {
-            roadmap: &state.roadmap,
-            first_node,
-            count: nodes - first_node,
+        Ok(PendingInsertion {
+            service: self,
+            _writer: writer,
             frames,
-        });
-        Ok(InsertReport { first_node, count: nodes - first_node, nodes })
+            what: what.to_owned(),
+            prepared,
+            prepare_ms: started.elapsed().as_secs_f64() * 1e3,
+        })
     }
-
     /// Saves the roadmap (atomically: temp file and rename).
     pub fn save(&self, path: &Path) -> Result<(), PipelineError> {
         Ok(self.read().roadmap.save(path)?)
@@ -890,5 +890,73 @@ impl PlanService {
             local_planner: state.options.local_planner.clone(),
             local_planner_reason: state.planner_reason.to_string(),
         }
+    }
+}
+
+/// An insertion prepared by [`PlanService::prepare_insert`], not yet visible to plans.
+#[derive(Debug)]
+pub struct PendingInsertion<'a> {
+    service: &'a PlanService,
+    /// Held until the commit: writers compute from the latest state.
+    _writer: std::sync::MutexGuard<'a, ()>,
+    frames: &'a [FrameSet],
+    what: String,
+    prepared: Option<vrm_core::roadmap::PreparedInsertion>,
+    prepare_ms: f64,
+}
+
+impl PendingInsertion<'_> {
+    /// New nodes it adds.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.prepared.as_ref().map_or(0, vrm_core::roadmap::PreparedInsertion::len)
+    }
+
+    /// True when it adds nothing.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Makes the insertion visible: under the write lock, the new nodes appended and the
+    /// graph's growth written in ([`Roadmap::apply_insert`]: `O(batch)` plus the k-NN
+    /// lists that change), and the new nodes checked against the current obstacles
+    /// ([`ValidityChecker::extend`], `O(batch)`).
+    pub fn commit(self) -> Result<InsertReport, PipelineError> {
+        let Self { service, _writer, frames, what, prepared, prepare_ms } = self;
+        let Some(prepared) = prepared else {
+            let nodes = service.read().roadmap.len();
+            return Ok(InsertReport { first_node: nodes, count: 0, nodes, prepare_ms, apply_ms: 0.0 });
+        };
+        let applying = Instant::now();
+        let (first_node, nodes) = {
+            let mut state = service.state.write().unwrap_or_else(PoisonError::into_inner);
+            let first_node = state.roadmap.len();
+            // The validators index the roadmap as it was (jseg's grid and radius).
+            state.validators = Validators::default();
+            state
+                .roadmap
+                .apply_insert(prepared)
+                .map_err(|source| PipelineError::Build { source_name: what.clone(), source })?;
+            let PlanState { roadmap, checker, .. } = &mut *state;
+            if let Err(e) = checker.extend(roadmap) {
+                // Cannot happen (the insertion keeps the views); should it, the checker
+                // is made anew so that it always covers every node.
+                tracing::warn!("extending the validity checker: {e}; checking every node");
+                *checker = ValidityChecker::new(roadmap, checker.obstacles().clone())
+                    .map_err(PipelineError::plan("checking the new nodes"))?;
+            }
+            (first_node, state.roadmap.len())
+        };
+        let apply_ms = applying.elapsed().as_secs_f64() * 1e3;
+        service.inserted.fetch_add(frames.len() as u64, Ordering::Relaxed);
+        let state = service.read();
+        service.observers.frame_sets_inserted(&FrameSetsInserted {
+            roadmap: &state.roadmap,
+            first_node,
+            count: nodes - first_node,
+            frames,
+        });
+        Ok(InsertReport { first_node, count: nodes - first_node, nodes, prepare_ms, apply_ms })
     }
 }

@@ -343,6 +343,30 @@ fn inserted_frame_sets_grow_the_roadmap_as_a_rebuild_would() {
 }
 
 #[test]
+fn a_plan_is_answered_while_an_insertion_is_held() {
+    let (sim, roadmap) = planar2_roadmap(300);
+    let service = PlanService::new(roadmap, ServiceOptions::default()).unwrap();
+    let more = frames(&sim, 40, 59);
+    let query = PlanQuery::new(Pose::Node(0), Pose::Node(299));
+    let before = service.plan(&query).unwrap();
+    assert_eq!(before.status, PlanStatus::Found);
+    // The insertion is prepared (its graph growth computed) and held uncommitted while
+    // another thread plans: the plan is answered on the roadmap as it was.
+    let pending = service.prepare_insert(&more, "live").unwrap();
+    assert_eq!(pending.len(), 40);
+    let (during, nodes_during) = std::thread::scope(|scope| {
+        scope.spawn(|| (service.plan(&query).unwrap(), service.status().nodes)).join().unwrap()
+    });
+    assert_eq!(nodes_during, 300);
+    assert_eq!((during.status, &during.path), (before.status, &before.path));
+    let report = pending.commit().unwrap();
+    assert_eq!((report.first_node, report.count, report.nodes), (300, 40, 340));
+    assert!(report.prepare_ms > 0.0 && report.apply_ms >= 0.0, "{report:?}");
+    assert_eq!(service.status().nodes, 340);
+    assert_eq!(service.plan(&PlanQuery::new(Pose::Node(0), Pose::Node(339))).unwrap().status, PlanStatus::Found);
+}
+
+#[test]
 fn a_scene_without_a_roadmap_camera_is_an_error_naming_it() {
     let (_sim, roadmap) = planar2_roadmap(200);
     let service = PlanService::new(roadmap, ServiceOptions::default()).unwrap();

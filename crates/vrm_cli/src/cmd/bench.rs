@@ -14,6 +14,12 @@
 //!   it, as a cold `vrm plan` does (file in the page cache); and, without `--roadmap`, ITP
 //!   queries on a simulated planar3 roadmap of `--nodes` nodes (lazy validation with the
 //!   incremental search).
+//! - `insert`: live insertion through the plan service into the same CRS A465 roadmap
+//!   (`--nodes`, or `--roadmap`), with its obstacles set: `--insert-frames` new rendered
+//!   frame sets in batches of `--batch` (preprocess, features, the graph's growth beside
+//!   the roadmap, then the write-locked commit and the new nodes' obstacle check), with a
+//!   second thread planning between old nodes throughout (a plan every 50 ms); frame sets per second, each
+//!   batch's time and how long plans were held, and the plans' latency meanwhile.
 //! - `build`: `vrm build --metric rp-l2` end to end (median background, link colours from
 //!   the recording's metadata, as the command's defaults) on a simulated recording of
 //!   three 96×96 ROS 2 `sensor_msgs/msg/Image` rgb8 cameras (the CRS A465 with a third,
@@ -32,8 +38,8 @@ use vrm_core::{BitMask, FrameSet};
 use vrm_mcap::writer::{ImageFormat, RecordingWriter, WriterOptions, RECORDING_METADATA};
 use vrm_mcap::{FrameSetReader, IngestOptions};
 use vrm_pipeline::{
-    build_roadmap, elapsed_ms, Background, BuildConfig, FrameSetSource as _, McapSource, NoObserver, PlanQuery,
-    PlanResponse, PlanState, Pose, ServiceOptions,
+    build_roadmap, elapsed_ms, Background, BuildConfig, FrameSetSource as _, InsertReport, McapSource, NoObserver,
+    PlanQuery, PlanResponse, PlanService, PlanState, Pose, ServiceOptions,
 };
 use vrm_sim::{CameraSpec, Scenario, Simulator};
 
@@ -60,6 +66,12 @@ pub struct Args {
     /// measured (not the planar3 ITP queries).
     #[arg(long, value_name = "FILE")]
     pub roadmap: Option<std::path::PathBuf>,
+    /// Frame sets inserted by the `insert` stage.
+    #[arg(long, default_value_t = 640)]
+    pub insert_frames: usize,
+    /// Frame sets per insertion of the `insert` stage.
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
     /// Frame sets of the `build` stage's recording.
     #[arg(long, default_value_t = 3000)]
     pub build_frames: usize,
@@ -85,6 +97,8 @@ pub enum Stage {
     Ingest,
     /// Obstacle checks and plan queries on a simulated CRS A465 roadmap.
     Plan,
+    /// Live insertion into a simulated CRS A465 roadmap, with plans meanwhile.
+    Insert,
     /// `vrm build --metric rp-l2` of a three-camera 96x96 ROS 2 rgb8 recording.
     Build,
 }
@@ -132,6 +146,11 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
     }
     let mut timings =
         if matches!(args.stage, Stage::All | Stage::Plan) { plan_timings(ctx, args)? } else { Vec::new() };
+    if matches!(args.stage, Stage::All | Stage::Insert) {
+        let (rate, latencies) = insert_timings(ctx, args)?;
+        results.push(rate);
+        timings.extend(latencies);
+    }
     if matches!(args.stage, Stage::All | Stage::Build) {
         timings.extend(build_timings(args)?);
     }
@@ -183,18 +202,7 @@ fn latency(name: String, mut ms: Vec<f64>) -> Latency {
 fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     anyhow::ensure!(args.nodes >= 2, "--nodes must be at least 2");
     anyhow::ensure!(args.queries > 0, "--queries must be at least 1");
-    let sim = Simulator::builtin("crs_a465")?;
-    let roadmap = match &args.roadmap {
-        Some(path) => vrm_core::roadmap::Roadmap::open(path)
-            .with_context(|| format!("opening the bench's roadmap {}", path.display()))?,
-        None => simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?,
-    };
-    let cameras: Vec<String> = roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
-    anyhow::ensure!(
-        cameras == sim.camera_names(),
-        "the bench's roadmap has cameras {cameras:?}; the crs_a465 scenario's are {:?}",
-        sim.camera_names()
-    );
+    let (sim, roadmap) = crs_roadmap(ctx, args)?;
     let options = ServiceOptions { k: roadmap.params().k, ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
     let masks = state.obstacle_masks(&simulated::obstacle_scene(&sim), "the CRS A465 obstacle images")?;
@@ -279,6 +287,123 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         out.extend(itp_timings(ctx, args)?);
     }
     Ok(out)
+}
+
+/// The CRS A465 scenario and the bench's roadmap of it: `args.roadmap`, or one simulated
+/// and built of `args.nodes` nodes.
+fn crs_roadmap(ctx: &Context, args: &Args) -> anyhow::Result<(Simulator, vrm_core::roadmap::Roadmap)> {
+    let sim = Simulator::builtin("crs_a465")?;
+    let roadmap = match &args.roadmap {
+        Some(path) => vrm_core::roadmap::Roadmap::open(path)
+            .with_context(|| format!("opening the bench's roadmap {}", path.display()))?,
+        None => simulated::roadmap(&EvalProgress::new(ctx.quiet), &sim, args.nodes, 1, BuildOptions::default())?,
+    };
+    let cameras: Vec<String> = roadmap.params().cameras.iter().map(|c| c.name.clone()).collect();
+    anyhow::ensure!(
+        cameras == sim.camera_names(),
+        "the bench's roadmap has cameras {cameras:?}; the crs_a465 scenario's are {:?}",
+        sim.camera_names()
+    );
+    Ok((sim, roadmap))
+}
+
+/// The pause between the `insert` stage's plans, ms.
+const PLAN_INTERVAL_MS: u64 = 50;
+
+/// Live insertion through the plan service (see the module docs): the frame sets per
+/// second, and the latencies of the batches and of the plans answered meanwhile.
+fn insert_timings(ctx: &Context, args: &Args) -> anyhow::Result<(Measurement, Vec<Latency>)> {
+    anyhow::ensure!(args.batch > 0 && args.insert_frames > 0, "--batch and --insert-frames must be at least 1");
+    let (sim, roadmap) = crs_roadmap(ctx, args)?;
+    let n = roadmap.len();
+    anyhow::ensure!(n >= 2, "the bench's roadmap has {n} nodes");
+    let options = ServiceOptions { k: roadmap.params().k, ..ServiceOptions::default() };
+    let service = PlanService::new(roadmap, options)?;
+    service.set_obstacles(&simulated::obstacle_scene(&sim), "the CRS A465 obstacle images")?;
+    let names = sim.joint_names();
+    let frames: Vec<FrameSet> = sim
+        .sample_configurations(args.insert_frames, 0x1a5e_77ed)
+        .into_iter()
+        .enumerate()
+        .map(|(i, q)| sim.render_frame(i, q, 11).to_frame_set(sim.frame_time_ns(0, n + i), &names))
+        .collect();
+    let query = PlanQuery::new(Pose::Node(0), Pose::Node(n - 1));
+    // The first batch alone (it makes the feature norms and copies mapped stores), then
+    // half of the rest alone, then the other half with plans meanwhile.
+    let b = args.batch;
+    let (first, rest) = frames.split_at(b.min(frames.len()));
+    let (alone, planned) = rest.split_at((rest.len() / 2).div_ceil(b) * b);
+    let insert = |batches: &[FrameSet]| -> anyhow::Result<Vec<(f64, InsertReport)>> {
+        batches
+            .chunks(b)
+            .enumerate()
+            .map(|(i, batch)| {
+                let t = Instant::now();
+                let report = service.insert(batch, &format!("bench batch {i}"))?;
+                Ok((elapsed_ms(t), report))
+            })
+            .collect()
+    };
+    let first = insert(first)?;
+    let alone = insert(alone)?;
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let (planned, plan_ms) = std::thread::scope(|scope| {
+        let planner = scope.spawn(|| {
+            let mut ms = Vec::new();
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                let t = Instant::now();
+                service.plan(&query)?;
+                ms.push(elapsed_ms(t));
+                // A steady stream of plans, not a second core's worth of them.
+                std::thread::sleep(std::time::Duration::from_millis(PLAN_INTERVAL_MS));
+            }
+            anyhow::Ok(ms)
+        });
+        let reports = insert(planned);
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        let plan_ms = planner.join().map_err(|_| anyhow::anyhow!("the planning thread panicked"))?;
+        anyhow::Ok((reports?, plan_ms?))
+    })?;
+    let inserted: usize = [&first, &alone, &planned].iter().flat_map(|r| r.iter()).map(|r| r.1.count).sum();
+    anyhow::ensure!(inserted == frames.len(), "inserted {inserted} of {} frame sets", frames.len());
+    let rate = |reports: &[(f64, InsertReport)]| {
+        let ms: f64 = reports.iter().map(|r| r.0).sum();
+        reports.iter().map(|r| r.1.count).sum::<usize>() as f64 / (ms / 1e3).max(1e-9)
+    };
+    let mut out = vec![latency(
+        format!("insert a batch of {b} into {n} nodes, the first (norms, stores copied)"),
+        vec![first[0].0],
+    )];
+    for (what, reports) in [("alone", &alone), ("with plans meanwhile", &planned)] {
+        if reports.is_empty() {
+            continue;
+        }
+        out.extend([
+            latency(
+                format!("insert a batch of {b}, {what} ({:.0} frame sets/s)", rate(reports)),
+                reports.iter().map(|r| r.0).collect(),
+            ),
+            latency(
+                "  of which: preprocess, features, graph growth (plans go on)".into(),
+                reports.iter().map(|r| r.1.prepare_ms).collect(),
+            ),
+            latency("  of which: commit (plans wait)".into(), reports.iter().map(|r| r.1.apply_ms).collect()),
+        ]);
+    }
+    out.push(latency(
+        format!("plan query between two old nodes during the insertions ({} answered)", plan_ms.len()),
+        plan_ms,
+    ));
+    let measured = if alone.is_empty() { &first } else { &alone };
+    Ok((
+        measurement(
+            format!("insert into {n} nodes, batches of {b}"),
+            measured.iter().map(|r| r.1.count).sum(),
+            rayon::current_num_threads(),
+            vec![rate(measured)],
+        ),
+        out,
+    ))
 }
 
 /// Locating the query images among the free nodes: the beam search on the graph against

@@ -540,6 +540,7 @@ impl RoadmapBuilder {
             projection: super::model::ProjectionCache(
                 self.features.projection.take().map(Into::into).unwrap_or_default(),
             ),
+            norms: super::model::NormCache::default(),
         };
         Ok((roadmap, BuildReport { timings, recall }))
     }

@@ -5,9 +5,9 @@
 use super::build::{same_views, BuildError, RoadmapBuilder};
 use super::model::{Node, TrackedStore, ViewStore};
 use crate::features::{FeatureForm, FeatureMatrix, StFeatures, VectorDistance};
-use crate::knn::{ExactOptions, KnnGraph};
+use crate::knn::{row_norms, ExactOptions, GraphInsertion, KnnGraph, IN_PLACE_INSERT_MAX};
 use crate::preprocess::ProcessedFrameSet;
-use crate::roadmap::Roadmap;
+use crate::roadmap::{Roadmap, GRAPH_SEARCH_BEAM};
 
 impl Roadmap {
     /// Adds frame sets to the roadmap without rebuilding it (the live service grows its
@@ -26,9 +26,18 @@ impl Roadmap {
 
     /// Everything [`insert`](Self::insert) computes, made beside the roadmap (which is
     /// only read, so it keeps answering meanwhile): the new nodes' stores and features
-    /// and the grown k-NN graph. Nothing of the roadmap is copied for the vector metrics
-    /// (`rp-l2`, `itp-l2`, `joint`) but its graph (`O(n·k)`); `st-hausdorff` recomputes
-    /// its embedding of all nodes and `img-l2` its image vectors of all nodes, as before.
+    /// and the graph's growth.
+    ///
+    /// For the vector metrics (`rp-l2`, `itp-l2`, `joint`) and batches of at most
+    /// [`IN_PLACE_INSERT_MAX`] frame sets, the growth is an edit of the graph
+    /// ([`GraphInsertion`]) and nothing of the roadmap's size is allocated. For an exact
+    /// graph it costs `b·n` distances for `b` frame sets, each old feature row read once
+    /// (the first insertion into an L2 graph also computes every row's norm, kept for the
+    /// next ones), and equals a rebuild. For an approximate (`--approximate`) L2 graph the
+    /// new rows' neighbours are found by searching the graph
+    /// ([`KnnGraph::insertion_l2_by_search`], beam [`GRAPH_SEARCH_BEAM`]): about
+    /// `b·(4√n + beam·degree)` distances. Larger batches merge into a copy of the graph. `st-hausdorff` recomputes its embedding of all nodes and
+    /// `img-l2` its image vectors of all nodes.
     pub fn prepare_insert(&self, frames: &[ProcessedFrameSet]) -> Result<PreparedInsertion, BuildError> {
         let base_len = self.len();
         let Some(first) = frames.first() else {
@@ -41,6 +50,7 @@ impl Roadmap {
                 rows: Vec::new(),
                 st: None,
                 features: None,
+                norms: NormUpdate::Keep,
                 graph: None,
             });
         };
@@ -80,9 +90,38 @@ impl Roadmap {
         )?;
         let mut st_all = None;
         let mut features = None;
+        let in_place = count <= IN_PLACE_INSERT_MAX;
+        let mut norms = NormUpdate::Drop;
         let graph = match form {
+            FeatureForm::Vectors(VectorDistance::L2) if in_place && self.params.approximate => {
+                let options = ExactOptions::default();
+                Growth::InPlace(self.graph.insertion_l2_by_search(
+                    &self.features,
+                    &rows,
+                    GRAPH_SEARCH_BEAM,
+                    &options,
+                )?)
+            }
+            FeatureForm::Vectors(VectorDistance::L2) if in_place => {
+                let options = ExactOptions::default();
+                let fresh_norms = match &self.norms.0 {
+                    Some(cached) if cached.len() == base_len => None,
+                    _ => Some(row_norms(&self.features, &options)?),
+                };
+                let old = fresh_norms.as_deref().or(self.norms.0.as_deref()).unwrap_or_default();
+                let growth = self.graph.insertion_l2(&self.features, old, &rows, &options)?;
+                let new_norms = row_norms(&rows, &options)?;
+                norms = match fresh_norms {
+                    Some(mut all) => {
+                        all.extend(new_norms);
+                        NormUpdate::Replace(all)
+                    }
+                    None => NormUpdate::Extend(new_norms),
+                };
+                Growth::InPlace(growth)
+            }
             FeatureForm::Vectors(VectorDistance::L2) => {
-                self.graph.inserted_l2(&self.features, &rows, &ExactOptions::default())?
+                Growth::Whole(self.graph.inserted_l2(&self.features, &rows, &ExactOptions::default())?)
             }
             FeatureForm::Foregrounds => {
                 // The vectors are the stored foregrounds, exactly as the build made them.
@@ -97,23 +136,27 @@ impl Roadmap {
                 let x = fresh.image_features()?;
                 let mut graph = self.graph.clone();
                 graph.insert_l2(&x, &ExactOptions::default())?;
-                graph
+                Growth::Whole(graph)
             }
             FeatureForm::Vectors(VectorDistance::Other(d)) => {
                 let x = &self.features;
                 let row = |i: usize| if i < base_len { x.row(i) } else { rows.row(i - base_len) };
-                let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| d(row(i), row(j)))?;
-                graph
+                let dist = |i: usize, j: usize| d(row(i), row(j));
+                if in_place {
+                    Growth::InPlace(self.graph.insertion_with(n_new, dist)?)
+                } else {
+                    let mut graph = self.graph.clone();
+                    graph.insert_with(n_new, dist)?;
+                    Growth::Whole(graph)
+                }
             }
             FeatureForm::PointSets(sets) => {
                 let mut st = self.st.clone().unwrap_or_default();
                 st.extend(std::mem::take(&mut fresh.features.point_sets));
-                let mut graph = self.graph.clone();
-                graph.insert_with(n_new, |i, j| (sets.distance)(&st[i], &st[j]))?;
+                let growth = self.graph.insertion_with(n_new, |i, j| (sets.distance)(&st[i], &st[j]))?;
                 features = Some((sets.embedding)(&st)?);
                 st_all = Some(st);
-                graph
+                Growth::InPlace(growth)
             }
         };
         Ok(PreparedInsertion {
@@ -125,6 +168,7 @@ impl Roadmap {
             rows: rows.data.into_vec(),
             st: st_all,
             features,
+            norms,
             graph: Some(graph),
         })
     }
@@ -134,7 +178,8 @@ impl Roadmap {
     /// grown graph. An error (the roadmap changed since, or the stores do not fit) leaves
     /// the roadmap unchanged.
     pub fn apply_insert(&mut self, prepared: PreparedInsertion) -> Result<(), BuildError> {
-        let PreparedInsertion { base_len, nodes, views, tracked, has_tracked, rows, st, features, graph } = prepared;
+        let PreparedInsertion { base_len, nodes, views, tracked, has_tracked, rows, st, features, norms, graph } =
+            prepared;
         let Some(graph) = graph else {
             return Ok(());
         };
@@ -142,8 +187,12 @@ impl Roadmap {
         if self.len() != base_len || self.graph.len() != base_len {
             return Err(changed(format!("it was made for {base_len} nodes, the roadmap has {}", self.len())));
         }
-        if graph.len() != base_len + nodes.len() {
-            return Err(changed(format!("{} graph nodes for {} nodes", graph.len(), base_len + nodes.len())));
+        let graph_nodes = match &graph {
+            Growth::InPlace(g) => (g.first_node() == base_len).then_some(g.nodes()),
+            Growth::Whole(g) => Some(g.len()),
+        };
+        if graph_nodes != Some(base_len + nodes.len()) {
+            return Err(changed(format!("a graph of {graph_nodes:?} nodes for {} nodes", base_len + nodes.len())));
         }
         let fits = views.len() == self.views.len()
             && views.iter().zip(&self.views).all(|(a, b)| (a.width(), a.height()) == (b.width(), b.height()))
@@ -156,6 +205,10 @@ impl Roadmap {
             return Err(changed(format!("{} feature values for {} nodes", rows.len(), nodes.len())));
         }
         // Checked: nothing below fails.
+        match graph {
+            Growth::InPlace(growth) => self.graph.apply_insertion(growth).map_err(|e| changed(e.to_string()))?,
+            Growth::Whole(grown) => self.graph = grown,
+        }
         for (store, new) in self.views.iter_mut().zip(&views) {
             store.append(new).ok_or_else(|| changed("view sizes".into()))?;
         }
@@ -180,7 +233,16 @@ impl Roadmap {
         if let Some(features) = features {
             self.features = features;
         }
-        self.graph = graph;
+        match norms {
+            NormUpdate::Keep => {}
+            NormUpdate::Drop => self.norms.0 = None,
+            NormUpdate::Replace(all) => self.norms.0 = Some(all),
+            NormUpdate::Extend(new) => {
+                if let Some(cached) = &mut self.norms.0 {
+                    cached.extend(new);
+                }
+            }
+        }
         Ok(())
     }
 }
@@ -200,8 +262,32 @@ pub struct PreparedInsertion {
     st: Option<Vec<StFeatures>>,
     /// `st-hausdorff`: the embedding of all nodes.
     features: Option<FeatureMatrix>,
-    /// The grown graph (`None`: nothing to insert).
-    graph: Option<KnnGraph>,
+    /// What becomes of the cached feature norms.
+    norms: NormUpdate,
+    /// The graph's growth (`None`: nothing to insert).
+    graph: Option<Growth>,
+}
+
+/// How a prepared insertion grows the graph.
+#[derive(Debug)]
+enum Growth {
+    /// An edit written into the graph.
+    InPlace(GraphInsertion),
+    /// The whole grown graph, swapped in.
+    Whole(KnnGraph),
+}
+
+/// What an insertion does to [`Roadmap`]'s cached feature norms.
+#[derive(Debug)]
+enum NormUpdate {
+    /// Nothing (nothing inserted).
+    Keep,
+    /// They no longer describe the features.
+    Drop,
+    /// Every node's, computed for this insertion.
+    Replace(Vec<f32>),
+    /// The new nodes', after the cached ones.
+    Extend(Vec<f32>),
 }
 
 impl PreparedInsertion {

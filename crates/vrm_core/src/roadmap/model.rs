@@ -147,6 +147,9 @@ pub struct Roadmap {
     /// The `rp-l2` projection, made once on the first query and kept (it is a function
     /// of the parameters, so it is neither saved nor compared).
     pub(super) projection: ProjectionCache,
+    /// The feature rows' squared norms for insertion into an L2 graph, made on the first
+    /// insertion and extended by each (not saved, not compared).
+    pub(super) norms: NormCache,
 }
 
 /// The parts of a [`Roadmap`], for [`Roadmap::from_parts`] (which checks them) and
@@ -185,6 +188,17 @@ pub struct InconsistentRoadmap(pub String);
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ProjectionCache(pub(crate) std::sync::OnceLock<crate::features::RandomProjection>);
 
+/// Lazily computed squared row norms ([`crate::knn::row_norms`]); every cache equals
+/// every other.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct NormCache(pub(crate) Option<Vec<f32>>);
+
+impl PartialEq for NormCache {
+    fn eq(&self, _other: &Self) -> bool {
+        true
+    }
+}
+
 impl PartialEq for ProjectionCache {
     fn eq(&self, _other: &Self) -> bool {
         true
@@ -216,6 +230,7 @@ impl Roadmap {
             dimension,
             backgrounds,
             projection: ProjectionCache::default(),
+            norms: NormCache::default(),
         }
     }
 
