@@ -478,12 +478,12 @@ mod x86 {
             let mut c = [_mm512_setzero_ps(); 4];
             for t in 0..dim {
                 let y = _mm512_loadu_ps(base.add(t * 16));
-                for r in 0..4 {
-                    c[r] = _mm512_fmadd_ps(_mm512_set1_ps(*rows[r].add(t)), y, c[r]);
+                for (acc, row) in c.iter_mut().zip(rows) {
+                    *acc = _mm512_fmadd_ps(_mm512_set1_ps(*row.add(t)), y, *acc);
                 }
             }
-            for r in 0..4 {
-                _mm512_storeu_ps(out.add(r * stride + p * 16), c[r]);
+            for (r, acc) in c.iter().enumerate() {
+                _mm512_storeu_ps(out.add(r * stride + p * 16), *acc);
             }
             p += 1;
         }
