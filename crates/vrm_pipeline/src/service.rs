@@ -213,7 +213,8 @@ pub struct PlanState {
 /// The local planners of one roadmap, each made on its first query and kept for the next:
 /// a validator may index the roadmap on first use (jseg's joint grid, a pass over every
 /// node), which a warm query must not pay again. Valid for one roadmap and sweep: a
-/// clone, and an insertion, start with none made.
+/// clone starts with none made, and an insertion keeps those that take in the new nodes
+/// ([`MotionValidator::roadmap_grew`]).
 #[derive(Default)]
 struct Validators {
     made: [OnceLock<Box<dyn MotionValidator + Send>>; LOCAL_PLANNERS.len()],
@@ -225,6 +226,16 @@ impl Validators {
         let i = LOCAL_PLANNERS.iter().position(|p| p.name == name)?;
         let made = self.made.get(i)?;
         Some(made.get_or_init(|| LOCAL_PLANNERS[i].validator(&sweep)).as_ref())
+    }
+
+    /// After nodes were appended to `roadmap`: each validator made takes them in, or is
+    /// dropped (made anew on its next use).
+    fn roadmap_grew(&mut self, roadmap: &Roadmap) {
+        for made in &mut self.made {
+            if made.get_mut().is_some_and(|v| !v.roadmap_grew(roadmap)) {
+                *made = OnceLock::new();
+            }
+        }
     }
 }
 
@@ -932,13 +943,13 @@ impl PendingInsertion<'_> {
         let (first_node, nodes) = {
             let mut state = service.state.write().unwrap_or_else(PoisonError::into_inner);
             let first_node = state.roadmap.len();
-            // The validators index the roadmap as it was (jseg's grid and radius).
-            state.validators = Validators::default();
             state
                 .roadmap
                 .apply_insert(prepared)
                 .map_err(|source| PipelineError::Build { source_name: what.clone(), source })?;
-            let PlanState { roadmap, checker, .. } = &mut *state;
+            let PlanState { roadmap, checker, validators, .. } = &mut *state;
+            // The validators index the roadmap as it was (jseg's joint grid).
+            validators.roadmap_grew(roadmap);
             if let Err(e) = checker.extend(roadmap) {
                 // Cannot happen (the insertion keeps the views); should it, the checker
                 // is made anew so that it always covers every node.

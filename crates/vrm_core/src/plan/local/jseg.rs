@@ -20,6 +20,11 @@ const GRID_MAX_DIMS: usize = 8;
 /// is judged from the nearest poses seen around it rather than refused outright.
 const FALLBACK_RADII: [f64; 2] = [1.5, 2.0];
 
+/// Growth of the roadmap past which a kept joint index is rebuilt with the radius of the
+/// grown roadmap (below it, new nodes are added to the index and the radius is kept: the
+/// density it follows changes by less than this).
+const RADIUS_REGROWTH: f64 = 1.25;
+
 /// Nodes of the roadmap whose neighbour distances set the radius (a deterministic stride
 /// over the nodes; more nodes than this give the same median to a few percent).
 const RADIUS_SAMPLE: usize = 256;
@@ -67,12 +72,18 @@ pub struct JointSegment {
     /// neighbourhood radius as a multiple of the distance to that end (0: the full radius
     /// everywhere, as on roadmaps of more moving joints than the grid index handles).
     pub end_factor: f64,
+    /// The radius in radians instead of one derived from the roadmap.
+    fixed_radius: Option<f64>,
     index: OnceLock<Option<JointIndex>>,
 }
 
 impl Clone for JointSegment {
     fn clone(&self) -> Self {
-        Self { end_factor: self.end_factor, ..Self::new(self.radius_factor, self.step) }
+        Self {
+            end_factor: self.end_factor,
+            fixed_radius: self.fixed_radius,
+            ..Self::new(self.radius_factor, self.step)
+        }
     }
 }
 
@@ -88,7 +99,14 @@ impl JointSegment {
     /// roadmap on first use.
     #[must_use]
     pub fn new(radius_factor: f64, step: f64) -> Self {
-        Self { radius_factor, step, end_factor: Self::END_FACTOR, index: OnceLock::new() }
+        Self { radius_factor, step, end_factor: Self::END_FACTOR, fixed_radius: None, index: OnceLock::new() }
+    }
+
+    /// This validator with the neighbourhood radius `radius` (radians) on every roadmap,
+    /// instead of [`radius_factor`](Self::radius_factor) times the roadmap's spacing.
+    #[must_use]
+    pub fn with_radius(self, radius: f64) -> Self {
+        Self { fixed_radius: Some(radius), index: OnceLock::new(), ..self }
     }
 
     /// This validator with [`end_factor`](Self::end_factor) `factor`.
@@ -103,7 +121,7 @@ impl JointSegment {
     }
 
     fn index(&self, roadmap: &Roadmap) -> Option<&JointIndex> {
-        self.index.get_or_init(|| JointIndex::new(roadmap, self.radius_factor)).as_ref()
+        self.index.get_or_init(|| JointIndex::new(roadmap, self.radius_factor, self.fixed_radius)).as_ref()
     }
 
     fn index_or_error(&self, roadmap: &Roadmap) -> Result<&JointIndex, PlanError> {
@@ -214,6 +232,22 @@ fn fill(out: &mut [BitMask]) {
 }
 
 impl MotionValidator for JointSegment {
+    /// New nodes join the joint index (the radius kept) until the roadmap has grown by a
+    /// quarter since the radius was measured; then the index is rebuilt on next use.
+    fn roadmap_grew(&mut self, roadmap: &Roadmap) -> bool {
+        let keep = match self.index.get_mut() {
+            None => return true,
+            Some(None) => false,
+            Some(Some(index)) => {
+                (roadmap.len() as f64) < index.measured_on as f64 * RADIUS_REGROWTH && index.extend(roadmap)
+            }
+        };
+        if !keep {
+            self.index = OnceLock::new();
+        }
+        true
+    }
+
     fn name(&self) -> &str {
         "jseg"
     }
@@ -278,10 +312,14 @@ struct JointIndex {
     cells: usize,
     /// `(cell key, node)`, sorted.
     keys: Vec<(u64, u32)>,
+    /// Keys of nodes added since (sorted), merged into `keys` once they are an eighth of them.
+    recent: Vec<(u64, u32)>,
+    /// Nodes the radius was measured on.
+    measured_on: usize,
 }
 
 impl JointIndex {
-    fn new(roadmap: &Roadmap, radius_factor: f64) -> Option<Self> {
+    fn new(roadmap: &Roadmap, radius_factor: f64, fixed_radius: Option<f64>) -> Option<Self> {
         let joints: Vec<&[f64]> = roadmap.nodes().iter().map(|n| n.joints.as_deref()).collect::<Option<_>>()?;
         let first = *joints.first()?;
         if first.is_empty() || joints.iter().any(|q| q.len() != first.len()) {
@@ -291,8 +329,19 @@ impl JointIndex {
             (0..first.len()).filter(|&j| joints.iter().any(|q| circular_distance(q[j], first[j]) > 1e-9)).collect();
         let d = dims.len().max(1);
         let points: Vec<f64> = joints.iter().flat_map(|q| dims.iter().map(|&j| wrap(q[j]))).collect();
-        let mut index = Self { dims, points, radius: 0.0, cells: 1, keys: Vec::new() };
-        index.radius = index.spacing(2 * d) * radius_factor.max(1e-6);
+        let mut index = Self {
+            dims,
+            points,
+            radius: 0.0,
+            cells: 1,
+            keys: Vec::new(),
+            recent: Vec::new(),
+            measured_on: joints.len(),
+        };
+        index.radius = match fixed_radius {
+            Some(r) => r,
+            None => index.spacing(2 * d) * radius_factor.max(1e-6),
+        };
         if index.dims.is_empty() || index.radius <= 0.0 || !index.radius.is_finite() {
             // Nothing moves, or every node at one pose: any point within any radius.
             index.radius = index.radius.max(1e-6);
@@ -310,6 +359,43 @@ impl JointIndex {
 
     fn len(&self) -> usize {
         self.points.len() / self.dims.len().max(1)
+    }
+
+    /// Adds the nodes of `roadmap` past the indexed ones; false when the index cannot hold
+    /// them as a rebuild would (a node without the joints, or moving a joint that no
+    /// indexed node moves), and leaves it unchanged then.
+    fn extend(&mut self, roadmap: &Roadmap) -> bool {
+        let nodes = roadmap.nodes();
+        let (from, d) = (self.len(), self.dims.len());
+        if nodes.len() < from || d == 0 {
+            return nodes.len() == from;
+        }
+        let Some(first) = nodes.first().and_then(|n| n.joints.as_deref()) else {
+            return false;
+        };
+        let mut points = Vec::with_capacity((nodes.len() - from) * d);
+        for node in &nodes[from..] {
+            let Some(q) = node.joints.as_deref().filter(|q| q.len() == first.len()) else {
+                return false;
+            };
+            let still = (0..q.len()).filter(|j| !self.dims.contains(j));
+            if still.into_iter().any(|j| circular_distance(q[j], first[j]) > 1e-9) {
+                return false;
+            }
+            points.extend(self.dims.iter().map(|&j| wrap(q[j])));
+        }
+        self.points.extend(points);
+        if !self.keys.is_empty() {
+            let mut added: Vec<(u64, u32)> = (from..self.len()).map(|n| (self.key(self.point(n)), n as u32)).collect();
+            added.sort_unstable();
+            self.recent.extend(added);
+            self.recent.sort_unstable();
+            if self.recent.len() > self.keys.len() / 8 {
+                self.keys.append(&mut self.recent);
+                self.keys.sort_unstable();
+            }
+        }
+        true
     }
 
     fn point(&self, node: usize) -> &[f64] {
@@ -398,14 +484,16 @@ impl JointIndex {
                 let c = if all { offset[k] } else { (centre[k] + self.cells + offset[k] - reach) % self.cells };
                 key = key * self.cells as u64 + c as u64;
             }
-            let lo = self.keys.partition_point(|&(k, _)| k < key);
-            for &(k, node) in &self.keys[lo..] {
-                if k != key {
-                    break;
-                }
-                if distance2(p, self.point(node as usize)) <= r2 {
-                    any = true;
-                    f(node as usize);
+            for keys in [&self.keys, &self.recent] {
+                let lo = keys.partition_point(|&(k, _)| k < key);
+                for &(k, node) in &keys[lo..] {
+                    if k != key {
+                        break;
+                    }
+                    if distance2(p, self.point(node as usize)) <= r2 {
+                        any = true;
+                        f(node as usize);
+                    }
                 }
             }
             for o in offset.iter_mut().take(d) {

@@ -159,6 +159,14 @@ pub trait MotionValidator: Sync {
             Ok(edge_is_safe(out, obstacles))
         })
     }
+
+    /// Takes in the nodes appended to `roadmap` since the validator last saw it (the live
+    /// service's insertions), so that it judges the grown roadmap without being made anew;
+    /// false when it cannot, and a new one must be made. The default cannot.
+    fn roadmap_grew(&mut self, roadmap: &Roadmap) -> bool {
+        let _ = roadmap;
+        false
+    }
 }
 
 /// How the image validators draw their sweeps.
