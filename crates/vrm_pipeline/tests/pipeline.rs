@@ -366,6 +366,93 @@ fn a_plan_is_answered_while_an_insertion_is_held() {
     assert_eq!(service.plan(&PlanQuery::new(Pose::Node(0), Pose::Node(339))).unwrap().status, PlanStatus::Found);
 }
 
+/// A small insertion keeps the service's jseg validator and adds the new nodes to its
+/// joint index (its radius kept): it judges every edge of the grown roadmap as a jseg
+/// made anew on it with that radius does.
+#[test]
+fn a_kept_jseg_validator_takes_in_the_inserted_nodes() {
+    use vrm_core::plan::{JointSegment, MotionValidator, ValidityChecker};
+    let (sim, roadmap) = planar2_roadmap(300);
+    let radius = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP).radius(&roadmap).unwrap();
+    let service = PlanService::new(roadmap, ServiceOptions::default()).unwrap();
+    service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    let sweep = service.with_state(|s| {
+        s.with_validator(None, |v| {
+            let (u, w, _) = s.roadmap().graph().edges().next().unwrap();
+            v.is_safe(s.roadmap(), s.checker().obstacles(), u as usize, w as usize).unwrap();
+            assert_eq!(v.name(), "jseg");
+        })
+        .unwrap();
+        s.sweep()
+    });
+    let more = frames(&sim, 40, 61);
+    for batch in more.chunks(8) {
+        service.insert(batch, "live").unwrap();
+    }
+    service.with_state(|s| {
+        assert_eq!(s.roadmap().len(), 340);
+        let made = JointSegment::new(sweep.jseg_radius, JointSegment::STEP)
+            .with_end_factor(sweep.jseg_end_factor)
+            .with_radius(radius);
+        let fresh = ValidityChecker::new(s.roadmap(), s.checker().obstacles().clone()).unwrap();
+        let verdicts = |v: &dyn MotionValidator| -> Vec<bool> {
+            s.roadmap()
+                .graph()
+                .edges()
+                .filter(|&(u, w, _)| u >= 300 || w >= 300)
+                .map(|(u, w, _)| v.is_safe(s.roadmap(), fresh.obstacles(), u as usize, w as usize).unwrap())
+                .collect()
+        };
+        let ours = s.with_validator(None, |v| verdicts(v)).unwrap();
+        let theirs = verdicts(&made);
+        assert_eq!(ours, theirs);
+        assert!(ours.iter().any(|&ok| ok) && ours.iter().any(|&ok| !ok), "{} edges", ours.len());
+    });
+}
+
+/// Insertion into an approximate (`--approximate`) roadmap finds the new nodes' neighbours
+/// by searching its graph: the grown graph keeps the recall of the exact graph of all the
+/// frame sets, and the adjacency is the symmetrisation of its lists.
+#[test]
+fn frame_sets_inserted_into_an_approximate_roadmap_keep_its_recall() {
+    use vrm_core::features::Metric;
+    use vrm_core::knn::{recall, KnnGraph};
+    let sim = Simulator::builtin("planar2").unwrap();
+    let all = frames(&sim, 900, 37);
+    let models = backgrounds(&sim);
+    let build = |sets: Vec<FrameSet>, approximate: bool| {
+        let config = BuildConfig {
+            options: BuildOptions { k: 8, metric: Metric::RpL2, approximate, ..BuildOptions::default() },
+            preprocess: PreprocessConfig::default(),
+        };
+        let mut source = VecSource::new("planar2", sets);
+        let bg = Background::Models { models: models.clone(), description: "empty".into() };
+        build_roadmap(&mut source, bg, &config, &NoObserver).unwrap().roadmap
+    };
+    let service = PlanService::new(build(all[..700].to_vec(), true), ServiceOptions::default()).unwrap();
+    for batch in all[700..].chunks(50) {
+        service.insert(batch, "live").unwrap();
+    }
+    let exact = build(all, false);
+    service.with_state(|s| {
+        let graph = s.roadmap().graph();
+        assert_eq!(graph.len(), 900);
+        let r = recall(graph, exact.graph());
+        let (mut hit, mut total) = (0, 0);
+        for i in 700..900 {
+            total += exact.graph().knn_ids(i).len();
+            hit += exact.graph().knn_ids(i).iter().filter(|j| graph.knn_ids(i).contains(j)).count();
+        }
+        let inserted = hit as f64 / total as f64;
+        assert!(r >= 0.95 && inserted >= 0.9, "recall {r:.3}, {inserted:.3} of the inserted nodes' lists");
+        let (keys, ids, dist) = graph.directed_parts();
+        let again =
+            KnnGraph::from_directed(900, graph.k(), graph.key_kind(), keys.to_vec(), ids.to_vec(), dist.to_vec())
+                .unwrap();
+        assert_eq!(graph, &again);
+    });
+}
+
 #[test]
 fn a_scene_without_a_roadmap_camera_is_an_error_naming_it() {
     let (_sim, roadmap) = planar2_roadmap(200);
