@@ -453,6 +453,33 @@ fn frame_sets_inserted_into_an_approximate_roadmap_keep_its_recall() {
     });
 }
 
+/// A service on a mapped roadmap file copies the mapped stores beside the roadmap when it
+/// first inserts (not while plans wait): the grown roadmap is the one a service on the
+/// loaded file grows, and the commit is not where the copy happens.
+#[test]
+fn insertion_into_a_mapped_roadmap_equals_insertion_into_a_loaded_one() {
+    let (sim, roadmap) = planar2_roadmap(300);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("planar2.vrm");
+    roadmap.save(&path).unwrap();
+    let mapped = PlanService::open(&path, ServiceOptions::default()).unwrap();
+    let loaded = PlanService::new(Roadmap::load(&path).unwrap(), ServiceOptions::default()).unwrap();
+    assert!(mapped.with_state(|s| s.roadmap().views().iter().all(|v| v.is_mapped())));
+    let more = frames(&sim, 30, 67);
+    for batch in more.chunks(10) {
+        mapped.insert(batch, "live").unwrap();
+        loaded.insert(batch, "live").unwrap();
+    }
+    mapped.with_state(|m| {
+        loaded.with_state(|l| {
+            assert!(m.roadmap().views().iter().all(|v| !v.is_mapped()));
+            assert_eq!(m.roadmap(), l.roadmap());
+            assert_eq!(m.roadmap().len(), 330);
+            assert_eq!(m.roadmap().views()[0].foreground(329), l.roadmap().views()[0].foreground(329));
+        })
+    });
+}
+
 #[test]
 fn a_scene_without_a_roadmap_camera_is_an_error_naming_it() {
     let (_sim, roadmap) = planar2_roadmap(200);

@@ -371,7 +371,10 @@ fn insert_timings(ctx: &Context, args: &Args) -> anyhow::Result<(Measurement, Ve
         reports.iter().map(|r| r.1.count).sum::<usize>() as f64 / (ms / 1e3).max(1e-9)
     };
     let mut out = vec![latency(
-        format!("insert a batch of {b} into {n} nodes, the first (norms, stores copied)"),
+        format!(
+            "insert a batch of {b} into {n} nodes, the first (mapped stores copied; commit {:.1} ms)",
+            first[0].1.apply_ms
+        ),
         vec![first[0].0],
     )];
     for (what, reports) in [("alone", &alone), ("with plans meanwhile", &planned)] {

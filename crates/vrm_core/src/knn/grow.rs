@@ -203,15 +203,7 @@ impl KnnGraph {
     where
         F: Fn(usize, usize) -> f32 + Sync,
     {
-        if self.key_kind != KeyKind::Distance {
-            return Err(KnnError::Insert("the graph was not built by brute_force".into()));
-        }
-        if n_new < self.n {
-            return Err(KnnError::Insert(format!("{n_new} < {} nodes", self.n)));
-        }
-        if n_new >= u32::MAX as usize {
-            return Err(KnnError::TooManyPoints(n_new));
-        }
+        self.check_distance_growth(n_new)?;
         let n_old = self.n;
         // Pairs evaluated as dist(min, max), as the build does.
         let stride = lane_stride(n_new - n_old);

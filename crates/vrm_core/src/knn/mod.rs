@@ -559,6 +559,18 @@ impl KnnGraph {
     where
         F: Fn(usize, usize) -> f32 + Sync,
     {
+        self.check_distance_growth(n_new)?;
+        if n_new == self.n {
+            return Ok(());
+        }
+        let fresh = brute::insert_topk(self.n, n_new, self.k, &dist)?;
+        self.merge_new(fresh, n_new, None);
+        Ok(())
+    }
+
+    /// Whether this graph can grow to `n_new` nodes under a distance of
+    /// [`brute_force`]'s.
+    fn check_distance_growth(&self, n_new: usize) -> Result<(), KnnError> {
         if self.key_kind != KeyKind::Distance {
             return Err(KnnError::Insert("the graph was not built by brute_force".into()));
         }
@@ -568,11 +580,6 @@ impl KnnGraph {
         if n_new >= u32::MAX as usize {
             return Err(KnnError::TooManyPoints(n_new));
         }
-        if n_new == self.n {
-            return Ok(());
-        }
-        let fresh = brute::insert_topk(self.n, n_new, self.k, &dist)?;
-        self.merge_new(fresh, n_new, None);
         Ok(())
     }
 

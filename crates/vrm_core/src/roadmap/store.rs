@@ -304,6 +304,13 @@ impl ViewStore {
         img
     }
 
+    /// Whether the masks or colours are read in place from a mapped file (the first
+    /// [`append`](Self::append) copies them into memory).
+    #[must_use]
+    pub fn is_mapped(&self) -> bool {
+        matches!(self.masks, Words::Mapped(..)) || matches!(self.colors, Colors::Mapped { .. })
+    }
+
     /// Appends every node of `other` (a store of the same size); `None` when the sizes
     /// differ or either store's colours fail their checksum ([`check_colors`](Self::check_colors)
     /// names the error).
