@@ -453,9 +453,8 @@ fn frame_sets_inserted_into_an_approximate_roadmap_keep_its_recall() {
     });
 }
 
-/// A service on a mapped roadmap file copies the mapped stores beside the roadmap when it
-/// first inserts (not while plans wait): the grown roadmap is the one a service on the
-/// loaded file grows, and the commit is not where the copy happens.
+/// A service on a mapped roadmap file copies the mapped stores into memory when it first
+/// inserts: the grown roadmap is the one a service on the loaded file grows.
 #[test]
 fn insertion_into_a_mapped_roadmap_equals_insertion_into_a_loaded_one() {
     let (sim, roadmap) = planar2_roadmap(300);

@@ -36,10 +36,7 @@ impl Roadmap {
     /// next ones), and equals a rebuild. For an approximate (`--approximate`) L2 graph the
     /// new rows' neighbours are found by searching the graph
     /// ([`KnnGraph::insertion_l2_by_search`], beam [`GRAPH_SEARCH_BEAM`]): about
-    /// `b·(4√n + beam·degree)` distances. Larger batches merge into a copy of the graph.
-    /// Stores read in place from a mapped file (feature rows, masks, colours) are copied
-    /// into memory here, once, so that [`apply_insert`](Self::apply_insert) never copies
-    /// the roadmap. `st-hausdorff` recomputes its embedding of all nodes and
+    /// `b·(4√n + beam·degree)` distances. Larger batches merge into a copy of the graph. `st-hausdorff` recomputes its embedding of all nodes and
     /// `img-l2` its image vectors of all nodes.
     pub fn prepare_insert(&self, frames: &[ProcessedFrameSet]) -> Result<PreparedInsertion, BuildError> {
         let base_len = self.len();
@@ -53,8 +50,6 @@ impl Roadmap {
                 rows: Vec::new(),
                 st: None,
                 features: None,
-                grown_views: Vec::new(),
-                grown_features: None,
                 norms: NormUpdate::Keep,
                 graph: None,
             });
@@ -95,26 +90,6 @@ impl Roadmap {
         )?;
         let mut st_all = None;
         let mut features = None;
-        // Stores read in place from a mapped file are copied into memory here, beside the
-        // roadmap, rather than by the append under the write lock.
-        let grown_views: Vec<Option<ViewStore>> = self
-            .views
-            .iter()
-            .zip(&views)
-            .map(|(store, new)| {
-                store.is_mapped().then(|| {
-                    let mut grown = store.clone();
-                    grown.append(new).map(|()| grown)
-                })
-            })
-            .map(|grown| grown.map(|g| g.ok_or_else(|| bad("view sizes differ from the roadmap's".into()))).transpose())
-            .collect::<Result<_, _>>()?;
-        let grown_features = (vectors && self.features.data.is_shared()).then(|| {
-            let mut all = Vec::with_capacity(self.features.data.len() + rows.data.len());
-            all.extend_from_slice(&self.features.data);
-            all.extend_from_slice(&rows.data);
-            all
-        });
         let in_place = count <= IN_PLACE_INSERT_MAX;
         let mut norms = NormUpdate::Drop;
         let graph = match form {
@@ -193,8 +168,6 @@ impl Roadmap {
             rows: rows.data.into_vec(),
             st: st_all,
             features,
-            grown_views,
-            grown_features,
             norms,
             graph: Some(graph),
         })
@@ -205,20 +178,8 @@ impl Roadmap {
     /// grown graph. An error (the roadmap changed since, or the stores do not fit) leaves
     /// the roadmap unchanged.
     pub fn apply_insert(&mut self, prepared: PreparedInsertion) -> Result<(), BuildError> {
-        let PreparedInsertion {
-            base_len,
-            nodes,
-            views,
-            tracked,
-            has_tracked,
-            rows,
-            st,
-            features,
-            grown_views,
-            grown_features,
-            norms,
-            graph,
-        } = prepared;
+        let PreparedInsertion { base_len, nodes, views, tracked, has_tracked, rows, st, features, norms, graph } =
+            prepared;
         let Some(graph) = graph else {
             return Ok(());
         };
@@ -236,11 +197,7 @@ impl Roadmap {
         let fits = views.len() == self.views.len()
             && views.iter().zip(&self.views).all(|(a, b)| (a.width(), a.height()) == (b.width(), b.height()))
             && views.iter().all(|v| v.len() == nodes.len());
-        let grown_fit = grown_views.len() == self.views.len()
-            && grown_views.iter().zip(&self.views).all(|(g, store)| {
-                g.as_ref().is_none_or(|g| g.len() == base_len + nodes.len() && g.width() == store.width())
-            });
-        if !fits || !grown_fit {
+        if !fits {
             return Err(changed("view stores of other sizes or counts".into()));
         }
         let vectors = matches!(self.metric().form(), FeatureForm::Vectors(_));
@@ -252,11 +209,8 @@ impl Roadmap {
             Growth::InPlace(growth) => self.graph.apply_insertion(growth).map_err(|e| changed(e.to_string()))?,
             Growth::Whole(grown) => self.graph = grown,
         }
-        for ((store, new), grown) in self.views.iter_mut().zip(&views).zip(grown_views) {
-            match grown {
-                Some(grown) => *store = grown,
-                None => store.append(new).ok_or_else(|| changed("view sizes".into()))?,
-            }
+        for (store, new) in self.views.iter_mut().zip(&views) {
+            store.append(new).ok_or_else(|| changed("view sizes".into()))?;
         }
         let tracked_ok = self.tracked.is_some() == has_tracked;
         if let Some(stores) = &mut self.tracked {
@@ -270,10 +224,7 @@ impl Roadmap {
         }
         self.nodes.extend(nodes);
         if vectors {
-            match grown_features {
-                Some(all) => self.features.data = all.into(),
-                None => self.features.data.to_mut().extend_from_slice(&rows),
-            }
+            self.features.data.to_mut().extend_from_slice(&rows);
             self.features.n += rows.len().checked_div(self.features.dim).unwrap_or(0);
         }
         if let Some(st) = st {
@@ -311,11 +262,6 @@ pub struct PreparedInsertion {
     st: Option<Vec<StFeatures>>,
     /// `st-hausdorff`: the embedding of all nodes.
     features: Option<FeatureMatrix>,
-    /// The views whose stores are mapped from a file, copied with the new nodes appended
-    /// (`None`: the store is in memory and is appended to).
-    grown_views: Vec<Option<ViewStore>>,
-    /// The feature rows with the new ones, when the roadmap's are mapped from a file.
-    grown_features: Option<Vec<f32>>,
     /// What becomes of the cached feature norms.
     norms: NormUpdate,
     /// The graph's growth (`None`: nothing to insert).
