@@ -74,7 +74,7 @@ pub use descent::{nn_descent, nn_descent_prefix, NnDescentOptions};
 pub use exact::KC;
 pub use grow::{row_norms, GraphInsertion, IN_PLACE_INSERT_MAX};
 pub use kernel::Isa;
-pub use rerank::{recall, rerank, sampled_recall, st_hausdorff, StMode};
+pub use rerank::{recall, rerank, sampled_recall, sampled_recall_l2, st_hausdorff, StMode};
 pub use windowed::{
     knn_across_passes, knn_across_passes_l2, knn_outside_l2, knn_outside_with, pass_around, window_around, PointOutside,
 };
@@ -112,6 +112,14 @@ pub enum KnnError {
     /// The requested kernel does not run on this CPU.
     #[error("kernel {0:?} is not available on this CPU")]
     KernelUnavailable(Isa),
+    /// A feature matrix given for a graph with another number of nodes.
+    #[error("{rows} feature rows for a graph of {nodes} nodes")]
+    Rows {
+        /// Rows of the feature matrix.
+        rows: usize,
+        /// Nodes of the graph.
+        nodes: usize,
+    },
     /// Incremental insertion with an incompatible graph or feature matrix.
     #[error("cannot insert: {0}")]
     Insert(String),

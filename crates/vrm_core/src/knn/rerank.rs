@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use super::topk::{TopK, EMPTY};
-use super::{brute_force, exact_l2, ExactOptions, KeyKind, KnnError, KnnGraph};
+use super::{brute_force, check, exact_l2, kernel, pick_isa, ExactOptions, FeatureMatrix, KeyKind, KnnError, KnnGraph};
 use crate::features::{st_distance, st_embedding, StFeatures};
 
 /// How [`st_hausdorff`] builds the graph.
@@ -108,11 +108,7 @@ where
 {
     let n = approx.len();
     let k = approx.k();
-    let mut nodes: Vec<usize> = (0..n).collect();
-    if sample < n {
-        nodes.sort_by_key(|&i| (crate::features::hash::hash3(seed, i as u64, 1), i));
-        nodes.truncate(sample);
-    }
+    let nodes = recall_sample(n, sample, seed);
     let (hit, total) = nodes
         .par_iter()
         .map(|&i| {
@@ -123,10 +119,8 @@ where
                     row.push(0, d, j as u32);
                 }
             }
-            let a = approx.knn_ids(i);
             let exact: Vec<u32> = row.ids.iter().copied().filter(|&j| j != EMPTY).collect();
-            let hit = exact.iter().filter(|j| a.contains(j)).count();
-            (hit, exact.len())
+            listed(approx, i, &exact)
         })
         .reduce(|| (0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
     if total == 0 {
@@ -134,4 +128,90 @@ where
     } else {
         hit as f64 / total as f64
     }
+}
+
+/// [`sampled_recall`] of an L2 graph over the rows of `features`, the exact neighbours
+/// found by the blocked kernel in one pass over the rows: each row is read once against
+/// the whole sample (packed in panels, [`kernel::dot_lanes`]), instead of once per
+/// sampled node. Squared distances are the exact kernel's (`‖a‖² + ‖b‖² − 2a·b`), ties by
+/// index; the same nodes are sampled as by [`sampled_recall`] with the same seed.
+pub fn sampled_recall_l2(
+    approx: &KnnGraph,
+    features: &FeatureMatrix,
+    sample: usize,
+    seed: u64,
+    options: &ExactOptions,
+) -> Result<f64, KnnError> {
+    let (n, k) = (approx.len(), approx.k());
+    check(features, false)?;
+    if features.n != n {
+        return Err(KnnError::Rows { rows: features.n, nodes: n });
+    }
+    if k == 0 || n < 2 {
+        return Ok(1.0);
+    }
+    let isa = pick_isa(options)?;
+    let nodes = recall_sample(n, sample, seed);
+    let rows: Vec<&[f32]> = nodes.iter().map(|&i| features.row(i)).collect();
+    let norms: Vec<f32> = rows.iter().map(|r| kernel::norm_sq(isa, r)).collect();
+    let packed = kernel::pack_lanes(&rows, features.dim);
+    let stride = nodes.len().div_ceil(kernel::LANES) * kernel::LANES;
+    // Each sampled node's k + 1 nearest, itself among them (at distance 0, or tied with a
+    // duplicate of it), so that its k nearest others remain once it is taken out.
+    const CHUNK: usize = 1024;
+    let top = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut top = TopK::new(nodes.len(), k + 1);
+            let mut out = vec![0.0f32; kernel::LANE_ROWS * stride];
+            let end = ((c + 1) * CHUNK).min(n);
+            for j in (c * CHUNK..end).step_by(kernel::LANE_ROWS) {
+                let count = kernel::LANE_ROWS.min(end - j);
+                let old: [&[f32]; kernel::LANE_ROWS] = std::array::from_fn(|r| features.row(j + r.min(count - 1)));
+                kernel::dot_lanes(isa, &old[..count], &packed, &mut out);
+                for (r, dots) in out.chunks_exact(stride).take(count).enumerate() {
+                    let nj = kernel::norm_sq(isa, old[r]);
+                    for (s, (&dot, &ns)) in dots.iter().zip(&norms).enumerate() {
+                        let d = (ns + nj - 2.0 * dot).max(0.0);
+                        if !d.is_nan() {
+                            top.push(s, d, (j + r) as u32);
+                        }
+                    }
+                }
+            }
+            top
+        })
+        .reduce(
+            || TopK::new(nodes.len(), k + 1),
+            |mut a, b| {
+                a.merge(&b);
+                a
+            },
+        );
+    let (hit, total) = nodes
+        .iter()
+        .enumerate()
+        .map(|(s, &i)| {
+            let exact: Vec<u32> =
+                top.row(s).1.iter().copied().filter(|&j| j != EMPTY && j as usize != i).take(k).collect();
+            listed(approx, i, &exact)
+        })
+        .fold((0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+    Ok(if total == 0 { 1.0 } else { hit as f64 / total as f64 })
+}
+
+/// The nodes [`sampled_recall`] reads: `sample` of the `n` by a seeded hash (all when fewer).
+fn recall_sample(n: usize, sample: usize, seed: u64) -> Vec<usize> {
+    let mut nodes: Vec<usize> = (0..n).collect();
+    if sample < n {
+        nodes.sort_by_key(|&i| (crate::features::hash::hash3(seed, i as u64, 1), i));
+        nodes.truncate(sample);
+    }
+    nodes
+}
+
+/// How many of `exact` node `i`'s list in `approx` holds, and how many there are.
+fn listed(approx: &KnnGraph, i: usize, exact: &[u32]) -> (usize, usize) {
+    let a = approx.knn_ids(i);
+    (exact.iter().filter(|j| a.contains(j)).count(), exact.len())
 }

@@ -440,6 +440,45 @@ fn nn_descent_recall_and_determinism() {
 }
 
 #[test]
+fn the_blocked_sampled_recall_equals_the_recall_against_the_exact_graph() {
+    // Rows on a coarse grid (exact ties) with every 7th row a duplicate of the one before.
+    let mut x = int_matrix(1500, 40, 6, 3);
+    for i in (7..x.n).step_by(7) {
+        let prev = x.row(i - 1).to_vec();
+        x.data[i * x.dim..(i + 1) * x.dim].copy_from_slice(&prev);
+    }
+    let k = 8;
+    // A descent stopped early, so that its lists miss some neighbours.
+    let opts = NnDescentOptions { seed: 2, max_iterations: 1, ..Default::default() };
+    let approx = nn_descent(&x, k, &opts).unwrap();
+    for isa in isas() {
+        let options = ExactOptions { isa: Some(isa), ..Default::default() };
+        let exact = exact_l2(&x, k, &options).unwrap();
+        let full = recall(&approx, &exact);
+        assert!(full < 0.999, "the early descent should miss neighbours: {full}");
+        // Sampling every node: each node's k nearest others, as the exact graph lists them.
+        let all = sampled_recall_l2(&approx, &x, x.n, 0, &options).unwrap();
+        assert_eq!(all, full, "{isa:?}");
+        assert_eq!(sampled_recall_l2(&exact, &x, x.n, 0, &options).unwrap(), 1.0);
+        // A sample: the same nodes as the scan with the same seed, so the same estimate.
+        let scan = sampled_recall(&approx, 200, 4, |i, j| exact_dist(&x, isa, i, j));
+        assert_eq!(sampled_recall_l2(&approx, &x, 200, 4, &options).unwrap(), scan, "{isa:?}");
+    }
+    let wrong = float_matrix(10, 40, 1);
+    assert!(matches!(
+        sampled_recall_l2(&approx, &wrong, 5, 0, &ExactOptions::default()),
+        Err(KnnError::Rows { rows: 10, nodes: 1500 })
+    ));
+}
+
+/// The squared distance of rows `i` and `j` as the exact kernel computes it
+/// (`‖a‖² + ‖b‖² − 2a·b`).
+fn exact_dist(x: &FeatureMatrix, isa: Isa, i: usize, j: usize) -> f32 {
+    let (a, b) = (x.row(i), x.row(j));
+    (kernel::norm_sq(isa, a) + kernel::norm_sq(isa, b) - 2.0 * kernel::dot(isa, a, b)).max(0.0)
+}
+
+#[test]
 fn nn_descent_on_a_projection_prefix_keeps_the_recall_of_the_full_descent() {
     // The 24-D manifold of the test above under a Gaussian random projection to 1,024
     // coordinates (Box-Muller of the counter hash): every prefix of the coordinates is

@@ -20,8 +20,8 @@ use crate::features::{
 };
 use crate::knn::{
     brute_force, exact_l2, knn_across_passes, knn_across_passes_l2, knn_outside_l2, knn_outside_with, nn_descent,
-    nn_descent_prefix, pass_around, rerank, sampled_recall, window_around, ExactOptions, KnnGraph, NnDescentOptions,
-    PointOutside,
+    nn_descent_prefix, pass_around, rerank, sampled_recall, sampled_recall_l2, window_around, ExactOptions, KnnGraph,
+    NnDescentOptions, PointOutside,
 };
 use crate::preprocess::{BackgroundSet, PreprocessConfig, ProcessedFrameSet};
 use crate::roadmap::model::{
@@ -406,13 +406,10 @@ impl RoadmapBuilder {
                 (emb, Some(samples.clone()), g)
             }
         };
-        timings.knn_ms = start.elapsed().as_secs_f64() * 1e3;
+        // The k-NN stage includes the estimate of an approximate graph's recall.
         let recall = match form {
             FeatureForm::Foregrounds | FeatureForm::Vectors(VectorDistance::L2) if options.approximate => {
-                let x = &features;
-                Some(sampled_recall(&graph, RECALL_SAMPLE, 0, |i, j| {
-                    x.row(i).iter().zip(x.row(j)).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt()
-                }))
+                Some(sampled_recall_l2(&graph, &features, RECALL_SAMPLE, 0, &ExactOptions::default())?)
             }
             FeatureForm::PointSets(sets) if options.st_candidates > 0 => {
                 let samples = &self.features.point_sets;
@@ -420,6 +417,7 @@ impl RoadmapBuilder {
             }
             _ => None,
         };
+        timings.knn_ms = start.elapsed().as_secs_f64() * 1e3;
         let start = Instant::now();
         let image_metric = options.metric.implementation().is_image_metric();
         let blurs: Vec<Option<f64>> = if image_metric && !options.dimension_blurs.is_empty() {

@@ -93,6 +93,136 @@ impl Encoder {
     }
 }
 
+/// A piece of a section as [`PieceEncoder`] gives it: bytes encoded there, or a large
+/// array borrowed where it lies, written little-endian when the section is written.
+#[derive(Debug, Clone)]
+pub enum Piece<'a> {
+    /// Encoded bytes.
+    Owned(Vec<u8>),
+    /// Bytes as they are.
+    Bytes(&'a [u8]),
+    /// `u64` values.
+    Words(&'a [u64]),
+    /// `f32` values.
+    Floats(&'a [f32]),
+}
+
+impl Piece<'_> {
+    /// Its length in bytes.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        match self {
+            Self::Owned(v) => v.len(),
+            Self::Bytes(v) => v.len(),
+            Self::Words(v) => 8 * v.len(),
+            Self::Floats(v) => 4 * v.len(),
+        }
+    }
+
+    /// Whether it has no bytes.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Gives its bytes to `put`, arrays in pieces of 64 KiB (never a copy of the whole).
+    pub fn write(&self, put: &mut dyn FnMut(&[u8]) -> std::io::Result<()>) -> std::io::Result<()> {
+        fn chunked<T: Copy, const N: usize>(
+            values: &[T],
+            le: impl Fn(T) -> [u8; N],
+            put: &mut dyn FnMut(&[u8]) -> std::io::Result<()>,
+        ) -> std::io::Result<()> {
+            let mut buf = Vec::with_capacity(64 * 1024);
+            for chunk in values.chunks(64 * 1024 / N) {
+                buf.clear();
+                for &v in chunk {
+                    buf.extend_from_slice(&le(v));
+                }
+                put(&buf)?;
+            }
+            Ok(())
+        }
+        match self {
+            Self::Owned(v) => put(v),
+            Self::Bytes(v) => put(v),
+            Self::Words(v) => chunked(v, u64::to_le_bytes, put),
+            Self::Floats(v) => chunked(v, f32::to_le_bytes, put),
+        }
+    }
+}
+
+/// Encodes a section as [`Piece`]s: what [`Encoder`] would write, with the large arrays
+/// borrowed instead of copied, so that a section can be written to a file without a copy
+/// of it in memory.
+#[derive(Debug, Default)]
+pub struct PieceEncoder<'a> {
+    small: Encoder,
+    pieces: Vec<Piece<'a>>,
+}
+
+impl<'a> PieceEncoder<'a> {
+    /// An empty encoder.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The encoder of the small values at the current end.
+    pub fn small(&mut self) -> &mut Encoder {
+        &mut self.small
+    }
+
+    /// Raw bytes with their length first ([`Encoder::bytes`]), borrowed.
+    pub fn bytes(&mut self, v: &'a [u8]) {
+        self.small.len(v.len());
+        self.push(Piece::Bytes(v));
+    }
+
+    /// `u64` values, count first ([`Encoder::u64s`]), borrowed.
+    pub fn u64s(&mut self, v: &'a [u64]) {
+        self.small.len(v.len());
+        self.push(Piece::Words(v));
+    }
+
+    /// `f32` values, count first ([`Encoder::f32s`]), borrowed.
+    pub fn f32s(&mut self, v: &'a [f32]) {
+        self.small.len(v.len());
+        self.push(Piece::Floats(v));
+    }
+
+    fn push(&mut self, piece: Piece<'a>) {
+        self.flush();
+        self.pieces.push(piece);
+    }
+
+    fn flush(&mut self) {
+        if !self.small.buf.is_empty() {
+            self.pieces.push(Piece::Owned(std::mem::take(&mut self.small.buf)));
+        }
+    }
+
+    /// The pieces, in order.
+    #[must_use]
+    pub fn finish(mut self) -> Vec<Piece<'a>> {
+        self.flush();
+        self.pieces
+    }
+}
+
+/// The bytes of `pieces` one after the other.
+#[must_use]
+pub fn concat(pieces: &[Piece<'_>]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(pieces.iter().map(Piece::len).sum());
+    for p in pieces {
+        // Writing into a Vec cannot fail.
+        let _ = p.write(&mut |b| {
+            out.extend_from_slice(b);
+            Ok(())
+        });
+    }
+    out
+}
+
 /// Reads what [`Encoder`] wrote; every read is bounds-checked.
 #[derive(Debug)]
 pub struct Decoder<'a> {
@@ -229,6 +359,33 @@ impl<'a> Decoder<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pieces_are_the_bytes_the_encoder_writes() {
+        // Arrays longer than one 64 KiB write, so that they are written in several pieces.
+        let words: Vec<u64> = (0..20_000u64).map(|i| i.wrapping_mul(0x9E37_79B9_7F4A_7C15)).collect();
+        let floats: Vec<f32> = (0..40_000).map(|i| i as f32 * 0.25 - 7.0).collect();
+        let bytes: Vec<u8> = (0..70_000u32).map(|i| (i % 251) as u8).collect();
+        let mut e = Encoder::new();
+        e.u32(9);
+        e.u64s(&words);
+        e.u64s(&[1, 2]);
+        e.bytes(&bytes);
+        e.f32s(&floats);
+        e.f32s(&[]);
+        let mut p = PieceEncoder::new();
+        p.small().u32(9);
+        p.u64s(&words);
+        p.small().u64s(&[1, 2]);
+        p.bytes(&bytes);
+        p.f32s(&floats);
+        p.f32s(&[]);
+        let pieces = p.finish();
+        assert_eq!(pieces.iter().filter(|p| !matches!(p, Piece::Owned(_))).count(), 4);
+        let want = e.finish();
+        assert_eq!(pieces.iter().map(Piece::len).sum::<usize>(), want.len());
+        assert_eq!(concat(&pieces), want);
+    }
 
     #[test]
     fn round_trip_and_bounds() {

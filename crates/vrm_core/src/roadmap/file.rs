@@ -35,6 +35,8 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::codec::Piece;
+
 const MAGIC: &[u8; 8] = b"VRMROADM";
 const END_MAGIC: &[u8; 8] = b"VRMEND\0\0";
 const HEADER: usize = 16;
@@ -156,49 +158,29 @@ pub struct Section {
     pub data: Vec<u8>,
 }
 
-/// The content of a section being written: bytes, or a matrix of `f32` encoded on the
-/// fly (as [`codec::Encoder`](super::codec::Encoder) would: rows, dim, then the values
-/// count-prefixed) so that the roadmap's largest array is never copied to be saved.
+/// The content of a section being written: bytes, or pieces written one after the other
+/// (a section encoded around the roadmap's large arrays, which are never copied to be
+/// saved: see [`PieceEncoder`](super::codec::PieceEncoder)).
 #[derive(Debug, Clone, Copy)]
 pub enum Body<'a> {
     /// Bytes as they are.
     Bytes(&'a [u8]),
-    /// `rows × dim` values, row-major.
-    Matrix {
-        /// Rows.
-        rows: usize,
-        /// Values per row.
-        dim: usize,
-        /// The values.
-        values: &'a [f32],
-    },
+    /// Pieces, in order.
+    Pieces(&'a [Piece<'a>]),
 }
 
 impl Body<'_> {
     fn len(&self) -> usize {
         match self {
             Self::Bytes(b) => b.len(),
-            Self::Matrix { values, .. } => 24 + 4 * values.len(),
+            Self::Pieces(p) => p.iter().map(Piece::len).sum(),
         }
     }
 
     fn write(&self, put: &mut dyn FnMut(&[u8]) -> std::io::Result<()>) -> std::io::Result<()> {
         match self {
             Self::Bytes(b) => put(b),
-            Self::Matrix { rows, dim, values } => {
-                put(&(*rows as u64).to_le_bytes())?;
-                put(&(*dim as u64).to_le_bytes())?;
-                put(&(values.len() as u64).to_le_bytes())?;
-                let mut buf = Vec::with_capacity(64 * 1024);
-                for chunk in values.chunks(16 * 1024) {
-                    buf.clear();
-                    for v in chunk {
-                        buf.extend_from_slice(&v.to_le_bytes());
-                    }
-                    put(&buf)?;
-                }
-                Ok(())
-            }
+            Self::Pieces(pieces) => pieces.iter().try_for_each(|p| p.write(put)),
         }
     }
 }

@@ -12,7 +12,7 @@ use super::store::{TrackedStore, ViewStore};
 use crate::features::{FeatureData, FeatureForm, FeatureMatrix, SharedBytes, StFeatures};
 use crate::knn::{KeyKind, KnnGraph};
 use crate::preprocess::{BackgroundModel, BackgroundSet};
-use crate::roadmap::codec::{DecodeError, Decoder, Encoder};
+use crate::roadmap::codec::{self, DecodeError, Decoder, Encoder, Piece, PieceEncoder};
 use crate::roadmap::file::{self, MappedFile, RoadmapFileError, Section};
 use crate::{BitMask, RgbImage};
 
@@ -29,11 +29,36 @@ impl Roadmap {
     /// Encodes the roadmap as file sections (an error only if its header does not encode as
     /// JSON).
     pub fn to_sections(&self) -> Result<Vec<Section>, serde_json::Error> {
-        self.sections_but_features(true)
+        Ok(self
+            .section_pieces()?
+            .into_iter()
+            .map(|(tag, pieces)| Section { tag, data: codec::concat(&pieces) })
+            .collect())
     }
 
-    /// Every section; the features (`FEAT`, the largest) only when `with_features`.
-    fn sections_but_features(&self, with_features: bool) -> Result<Vec<Section>, serde_json::Error> {
+    /// Every section as the pieces it is written from: the views' masks and colours and the
+    /// features borrowed where they lie, everything else encoded.
+    fn section_pieces(&self) -> Result<Vec<([u8; 4], Vec<Piece<'_>>)>, serde_json::Error> {
+        let mut sections =
+            self.small_sections()?.into_iter().map(|s| (s.tag, vec![Piece::Owned(s.data)])).collect::<Vec<_>>();
+        let mut e = PieceEncoder::new();
+        e.small().len(self.views.len());
+        for v in &self.views {
+            v.encode(&mut e);
+        }
+        // VIEW follows NODE, the second section.
+        sections.insert(2, (*b"VIEW", e.finish()));
+        // The features, the largest section, go last.
+        let mut e = PieceEncoder::new();
+        e.small().len(self.features.n);
+        e.small().len(self.features.dim);
+        e.f32s(&self.features.data);
+        sections.push((*b"FEAT", e.finish()));
+        Ok(sections)
+    }
+
+    /// The sections but the views and the features, encoded.
+    fn small_sections(&self) -> Result<Vec<Section>, serde_json::Error> {
         let header = Header {
             params: self.params.clone(),
             joint_names: self.joint_names.clone(),
@@ -51,12 +76,6 @@ impl Roadmap {
             e.f64s(&flat);
         }
         sections.push(Section { tag: *b"NODE", data: e.finish() });
-        let mut e = Encoder::new();
-        e.len(self.views.len());
-        for v in &self.views {
-            v.encode(&mut e);
-        }
-        sections.push(Section { tag: *b"VIEW", data: e.finish() });
         if let Some(tracked) = &self.tracked {
             let mut e = Encoder::new();
             e.len(tracked.len());
@@ -103,14 +122,6 @@ impl Roadmap {
         e.u32s(ids);
         e.f32s(dist);
         sections.push(Section { tag: *b"GRPH", data: e.finish() });
-        // The features, the largest section, go last (`save` streams them).
-        if with_features {
-            let mut e = Encoder::new();
-            e.len(self.features.n);
-            e.len(self.features.dim);
-            e.f32s(&self.features.data);
-            sections.push(Section { tag: *b"FEAT", data: e.finish() });
-        }
         Ok(sections)
     }
 
@@ -319,16 +330,10 @@ impl Roadmap {
     pub fn save(&self, path: &Path) -> Result<(), RoadmapFileError> {
         // Colours still in a mapped file are checked first: never re-checksum damage.
         self.check()?;
-        let sections = self
-            .sections_but_features(false)
-            .map_err(|source| RoadmapFileError::Header { path: path.to_path_buf(), source })?;
-        let mut bodies: Vec<([u8; 4], file::Body<'_>)> =
-            sections.iter().map(|s| (s.tag, file::Body::Bytes(&s.data))).collect();
-        // FEAT goes last, where to_sections puts it.
-        bodies.push((
-            *b"FEAT",
-            file::Body::Matrix { rows: self.features.n, dim: self.features.dim, values: &self.features.data },
-        ));
+        let sections =
+            self.section_pieces().map_err(|source| RoadmapFileError::Header { path: path.to_path_buf(), source })?;
+        let bodies: Vec<([u8; 4], file::Body<'_>)> =
+            sections.iter().map(|(tag, pieces)| (*tag, file::Body::Pieces(pieces))).collect();
         file::write_bodies(path, FORMAT_VERSION, &bodies)
     }
 
@@ -487,6 +492,9 @@ mod tests {
         r.save(&path).unwrap();
         let loaded = Roadmap::load(&path).unwrap();
         assert_eq!(loaded, r);
+        // The save streams the views and the features from where they lie; its bytes are
+        // those of the sections encoded in memory.
+        assert_eq!(std::fs::read(&path).unwrap(), file::encode(FORMAT_VERSION, &r.to_sections().unwrap()));
         // The features are read in place from the mapped file, not copied; growing the
         // roadmap copies them first.
         assert!(loaded.features.n > 0 && loaded.features.data.is_shared(), "{:?}", loaded.features.data);

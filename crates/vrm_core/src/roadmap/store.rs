@@ -7,7 +7,7 @@ use std::sync::{Arc, OnceLock};
 use rayon::prelude::*;
 
 use crate::features::MaskedColors;
-use crate::roadmap::codec::{Decoder, Encoder};
+use crate::roadmap::codec::{Decoder, Encoder, PieceEncoder};
 use crate::roadmap::file::{MappedFile, RoadmapFileError};
 #[cfg(doc)]
 use crate::roadmap::Roadmap;
@@ -328,11 +328,12 @@ impl ViewStore {
         Some(())
     }
 
-    pub(super) fn encode(&self, e: &mut Encoder) {
-        e.u32(self.width);
-        e.u32(self.height);
+    /// Encodes the view, its masks and colours borrowed (the largest part of a roadmap file).
+    pub(super) fn encode<'a>(&'a self, e: &mut PieceEncoder<'a>) {
+        e.small().u32(self.width);
+        e.small().u32(self.height);
         e.u64s(self.masks.get());
-        e.u64s(&self.color_offsets);
+        e.small().u64s(&self.color_offsets);
         e.bytes(self.colors.raw());
     }
 
