@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use super::kernel::{self, Isa};
 use super::topk::{less, TopK, EMPTY};
-use super::{check, pick_isa, ExactOptions, KeyKind, KnnError, KnnGraph};
+use super::{beam_search, check, pick_isa, ExactOptions, KeyKind, KnnError, KnnGraph};
 use crate::features::FeatureMatrix;
 
 /// Batches of at most this many nodes are inserted in place ([`GraphInsertion`]); larger
@@ -169,10 +169,20 @@ impl KnnGraph {
                     .filter(|&j| j < n_old && seen.insert(j as u32))
                     .map(|j| (key(q, j), j as u32))
                     .collect();
-                let mut entries = out.clone();
-                entries.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                entries.truncate(ENTRIES);
-                search(self, &entries, beam, &mut seen, &mut out, |j| key(q, j));
+                let nearest = out.len().min(ENTRIES);
+                let by_key = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+                if nearest > 0 && nearest < out.len() {
+                    out.select_nth_unstable_by(nearest - 1, by_key);
+                }
+                let entries: [(f32, u32); ENTRIES] = std::array::from_fn(|e| out.get(e).copied().unwrap_or_default());
+                beam_search(
+                    self,
+                    &entries[..nearest],
+                    beam,
+                    |v| !seen.insert(v),
+                    |j| key(q, j as usize),
+                    |v, d| out.push((d, v)),
+                );
                 out
             })
             .collect();
@@ -418,45 +428,6 @@ impl KnnGraph {
 
 /// Entry points of [`KnnGraph::insertion_l2_by_search`]'s search: the nearest of the sample.
 const ENTRIES: usize = 8;
-
-/// Best-first search of `graph` from `entries` (`(key, node)`, ascending) keeping the
-/// `beam` nearest: every node measured on the way (not in `seen`) is appended to `out`
-/// with its key `key(node)`.
-fn search(
-    graph: &KnnGraph,
-    entries: &[(f32, u32)],
-    beam: usize,
-    seen: &mut std::collections::HashSet<u32>,
-    out: &mut Vec<(f32, u32)>,
-    key: impl Fn(usize) -> f32,
-) {
-    use std::cmp::Reverse;
-    use std::collections::BinaryHeap;
-    // `(key bits, node)`: keys are non-negative, so their bits order as the floats do.
-    let bits = |d: f32| if d.is_nan() { f32::INFINITY } else { d.max(0.0) }.to_bits();
-    let mut candidates: BinaryHeap<Reverse<(u32, u32)>> = entries.iter().map(|&(d, j)| Reverse((bits(d), j))).collect();
-    let mut nearest: BinaryHeap<(u32, u32)> = entries.iter().map(|&(d, j)| (bits(d), j)).collect();
-    while let Some(Reverse((d, u))) = candidates.pop() {
-        if nearest.len() >= beam && nearest.peek().is_some_and(|&(far, _)| d > far) {
-            break;
-        }
-        for &v in graph.neighbors(u as usize) {
-            if !seen.insert(v) {
-                continue;
-            }
-            let dv = key(v as usize);
-            out.push((dv, v));
-            let e = (bits(dv), v);
-            if nearest.len() < beam || nearest.peek().is_some_and(|&far| e < far) {
-                candidates.push(Reverse(e));
-                nearest.push(e);
-                if nearest.len() > beam {
-                    nearest.pop();
-                }
-            }
-        }
-    }
-}
 
 /// Keys per old row in [`Pairs::old_new`]'s output: every lane of the batch's panels.
 fn lane_stride(count: usize) -> usize {

@@ -51,6 +51,7 @@
 //! ```
 
 mod adjacency;
+mod beam;
 mod brute;
 mod coverage;
 mod descent;
@@ -68,6 +69,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::features::FeatureMatrix;
 
+pub(crate) use beam::{beam_search, sanitized};
 pub use brute::brute_force;
 pub use coverage::Coverage;
 pub use descent::{nn_descent, nn_descent_prefix, NnDescentOptions};

@@ -36,8 +36,9 @@ impl Roadmap {
     /// next ones), and equals a rebuild. For an approximate (`--approximate`) L2 graph the
     /// new rows' neighbours are found by searching the graph
     /// ([`KnnGraph::insertion_l2_by_search`], beam [`GRAPH_SEARCH_BEAM`]): about
-    /// `b·(4√n + beam·degree)` distances. Larger batches merge into a copy of the graph. `st-hausdorff` recomputes its embedding of all nodes and
-    /// `img-l2` its image vectors of all nodes.
+    /// `b·(4√n + beam·degree)` distances. Larger batches merge into a copy of the graph.
+    /// `st-hausdorff` recomputes its embedding of all nodes and `img-l2` its image vectors
+    /// of all nodes.
     pub fn prepare_insert(&self, frames: &[ProcessedFrameSet]) -> Result<PreparedInsertion, BuildError> {
         let base_len = self.len();
         let Some(first) = frames.first() else {

@@ -281,67 +281,52 @@ impl Roadmap {
         beam: usize,
         allowed: &(impl Fn(usize) -> bool + Sync),
     ) -> Vec<crate::knn::Neighbor> {
-        use crate::knn::Neighbor;
-        use std::cmp::Reverse;
-        use std::collections::BinaryHeap;
+        use crate::knn::{beam_search, sanitized, Neighbor};
 
         let n = self.len().min(self.graph().len());
         if k == 0 || n == 0 {
             return Vec::new();
         }
-        // `(distance bits, node)`: distances are non-negative (or infinite), so their bits
-        // order as the floats do.
-        let key = |d: f32, i: usize| (if d.is_nan() { f32::INFINITY } else { d.max(0.0) }.to_bits(), i as u32);
         let sample = ((4.0 * (n as f64).sqrt()) as usize).clamp(64.min(n), n);
         let stride = (n / sample).max(1);
-        let mut seeds: Vec<(u32, u32)> =
-            (0..sample).into_par_iter().map(|j| j * stride).map(|i| key(self.query_distance(query, i), i)).collect();
-        seeds.sort_unstable();
+        let mut seeds: Vec<(f32, u32)> = (0..sample)
+            .into_par_iter()
+            .map(|j| j * stride)
+            .map(|i| (sanitized(self.query_distance(query, i)), i as u32))
+            .collect();
+        seeds.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let entries = &seeds[..seeds.len().min(GRAPH_SEARCH_ENTRIES)];
         let mut beam = beam.max(k).max(1);
         loop {
             let mut visited = vec![0u64; n.div_ceil(64)];
-            let mut seen = |i: usize| {
-                let (w, b) = (i / 64, 1u64 << (i % 64));
-                let was = visited[w] & b != 0;
-                visited[w] |= b;
-                was
-            };
-            let mut candidates: BinaryHeap<Reverse<(u32, u32)>> = BinaryHeap::new();
-            let mut nearest: BinaryHeap<(u32, u32)> = BinaryHeap::new();
             let mut found: Vec<Neighbor> = Vec::new();
-            for &(d, i) in seeds.iter().take(GRAPH_SEARCH_ENTRIES) {
-                seen(i as usize);
-                candidates.push(Reverse((d, i)));
-                nearest.push((d, i));
+            for &(d, i) in entries {
+                visited[i as usize / 64] |= 1 << (i % 64);
                 if allowed(i as usize) {
-                    found.push(Neighbor { id: i, dist: f32::from_bits(d) });
+                    found.push(Neighbor { id: i, dist: d });
                 }
             }
-            while nearest.len() > beam {
-                nearest.pop();
-            }
-            while let Some(Reverse((d, u))) = candidates.pop() {
-                if nearest.len() >= beam && nearest.peek().is_some_and(|&(far, _)| d > far) {
-                    break;
-                }
-                for &v in self.graph().neighbors(u as usize) {
+            beam_search(
+                self.graph(),
+                entries,
+                beam,
+                |v| {
                     let vi = v as usize;
-                    if vi >= n || seen(vi) {
-                        continue;
+                    if vi >= n {
+                        return true;
                     }
-                    let dv = key(self.query_distance(query, vi), vi);
-                    if allowed(vi) {
-                        found.push(Neighbor { id: v, dist: f32::from_bits(dv.0) });
+                    let (w, b) = (vi / 64, 1u64 << (vi % 64));
+                    let was = visited[w] & b != 0;
+                    visited[w] |= b;
+                    was
+                },
+                |v| self.query_distance(query, v as usize),
+                |v, d| {
+                    if allowed(v as usize) {
+                        found.push(Neighbor { id: v, dist: sanitized(d) });
                     }
-                    if nearest.len() < beam || nearest.peek().is_some_and(|&far| dv < far) {
-                        candidates.push(Reverse(dv));
-                        nearest.push(dv);
-                        if nearest.len() > beam {
-                            nearest.pop();
-                        }
-                    }
-                }
-            }
+                },
+            );
             if found.len() >= k || beam >= n / 4 {
                 if found.len() < k {
                     return self.nearest_by_scan(std::slice::from_ref(query), k, allowed).pop().unwrap_or_default();

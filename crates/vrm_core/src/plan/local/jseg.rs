@@ -388,11 +388,10 @@ impl JointIndex {
         if !self.keys.is_empty() {
             let mut added: Vec<(u64, u32)> = (from..self.len()).map(|n| (self.key(self.point(n)), n as u32)).collect();
             added.sort_unstable();
-            self.recent.extend(added);
-            self.recent.sort_unstable();
+            merge_sorted(&mut self.recent, &added);
             if self.recent.len() > self.keys.len() / 8 {
-                self.keys.append(&mut self.recent);
-                self.keys.sort_unstable();
+                let recent = std::mem::take(&mut self.recent);
+                merge_sorted(&mut self.keys, &recent);
             }
         }
         true
@@ -525,4 +524,46 @@ fn distance2(a: &[f64], b: &[f64]) -> f64 {
             d * d
         })
         .sum()
+}
+
+/// Merges the sorted `b` into the sorted `a` in place, from the back: one pass, no sort
+/// and no allocation beyond `a`'s growth.
+fn merge_sorted<T: Ord + Copy>(a: &mut Vec<T>, b: &[T]) {
+    let (mut i, mut j) = (a.len(), b.len());
+    a.extend_from_slice(b);
+    let mut w = a.len();
+    while j > 0 {
+        w -= 1;
+        if i > 0 && a[i - 1] > b[j - 1] {
+            a[w] = a[i - 1];
+            i -= 1;
+        } else {
+            a[w] = b[j - 1];
+            j -= 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merging_sorted_keys_equals_sorting_them_together() {
+        for (la, lb, seed) in [(0, 5, 1u64), (7, 0, 2), (40, 13, 3), (13, 40, 4), (200, 200, 5)] {
+            let mut state = seed;
+            let mut next = || {
+                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                (state >> 40, (state >> 8) as u32)
+            };
+            let mut a: Vec<(u64, u32)> = (0..la).map(|_| next()).collect();
+            let mut b: Vec<(u64, u32)> = (0..lb).map(|_| next()).collect();
+            a.sort_unstable();
+            b.sort_unstable();
+            let mut want = [a.clone(), b.clone()].concat();
+            want.sort_unstable();
+            merge_sorted(&mut a, &b);
+            assert_eq!(a, want, "{la} + {lb}");
+        }
+    }
 }
