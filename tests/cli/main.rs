@@ -1,6 +1,7 @@
 //! End-to-end tests: the `vrm` binary on simulated and bundled recordings.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure is a panic
 
+mod bench;
 mod build;
 mod common;
 mod eval;

@@ -78,6 +78,10 @@ pub struct Args {
     /// Plan queries (random free start/goal pairs) for the `plan` stage.
     #[arg(long, default_value_t = 20)]
     pub queries: usize,
+    /// Local planners the `plan` stage times, in order (`auto`: the one `auto` picks on the
+    /// roadmap); those the roadmap does not support are left out.
+    #[arg(long, value_delimiter = ',', default_value = "auto,itp,vitp,lts")]
+    pub local_planners: Vec<String>,
     /// Repetitions; the best is reported (least disturbed by other work on the machine).
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
@@ -202,6 +206,12 @@ fn latency(name: String, mut ms: Vec<f64>) -> Latency {
 fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     anyhow::ensure!(args.nodes >= 2, "--nodes must be at least 2");
     anyhow::ensure!(args.queries > 0, "--queries must be at least 1");
+    for name in &args.local_planners {
+        anyhow::ensure!(
+            name == "auto" || vrm_core::plan::LOCAL_PLANNERS.iter().any(|p| p.name == name),
+            "--local-planners: no local planner is called {name:?}"
+        );
+    }
     let (sim, roadmap) = crs_roadmap(ctx, args)?;
     let options = ServiceOptions { k: roadmap.params().k, ..ServiceOptions::default() };
     let mut state = PlanState::new(roadmap, options)?;
@@ -239,17 +249,17 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
     ];
 
     // Plan queries between rendered images of random poses that are free in the images
-    // (a query whose start collides is answered before any search): with the planner
-    // `auto` picks, then with each other one it could pick that the roadmap supports.
+    // (a query whose start collides is answered before any search), with each planner
+    // asked for that the roadmap supports (`auto`: the one it picks).
     let frames = free_pose_frames(&sim, &state, 2 * args.queries, 0x000b_e9c4)?;
     let auto = state.options().local_planner.clone();
-    let mut planners = vec![auto.clone()];
-    planners.extend(
-        ["itp", "vitp", "lts"]
-            .into_iter()
-            .filter(|p| *p != auto && roadmap_supports(state.roadmap(), p))
-            .map(str::to_owned),
-    );
+    let mut planners: Vec<String> = Vec::new();
+    for name in &args.local_planners {
+        let name = if name == "auto" { auto.clone() } else { name.clone() };
+        if !planners.contains(&name) && (name == auto || roadmap_supports(state.roadmap(), &name)) {
+            planners.push(name);
+        }
+    }
     for planner in &planners {
         let plans = timed_plans(&state, &frames, planner)?;
         let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
@@ -282,7 +292,7 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         ]);
     }
     out.extend(nearest_timings(&state, &frames)?);
-    out.extend(load_timings(state.roadmap(), runs)?);
+    out.extend(load_timings(state.roadmap(), args.roadmap.as_deref(), runs)?);
     if args.roadmap.is_none() {
         out.extend(itp_timings(ctx, args)?);
     }
@@ -492,10 +502,22 @@ fn free_pose_frames(sim: &Simulator, state: &PlanState, count: usize, seed: u64)
 
 /// Loading `roadmap` from a file (in the page cache) and making its plan state, as a cold
 /// `vrm plan` does before its query.
-fn load_timings(roadmap: &vrm_core::roadmap::Roadmap, runs: usize) -> anyhow::Result<Vec<Latency>> {
+/// Loading and opening the roadmap's file: `file` when the roadmap came from one (no copy
+/// of a large roadmap is written), else a file saved for the purpose.
+fn load_timings(
+    roadmap: &vrm_core::roadmap::Roadmap,
+    file: Option<&std::path::Path>,
+    runs: usize,
+) -> anyhow::Result<Vec<Latency>> {
     let dir = tempfile::tempdir()?;
-    let path = dir.path().join("bench.vrm");
-    roadmap.save(&path)?;
+    let path = match file {
+        Some(file) => file.to_path_buf(),
+        None => {
+            let path = dir.path().join("bench.vrm");
+            roadmap.save(&path)?;
+            path
+        }
+    };
     let bytes = std::fs::metadata(&path)?.len();
     let (mut load, mut open, mut state_ms) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..runs {
