@@ -22,9 +22,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vrm_core::features::circular_distance;
 use vrm_core::plan::{
-    robot_half_width, safest_validator, safest_validator_name, validator_by_name, EdgeCache, Endpoint, JointLimitGuard,
-    JointSegment, MotionValidator, ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal,
-    Validation, ValidityChecker, AUTO_VALIDATOR, LOCAL_PLANNERS,
+    robot_half_width, safest_validator, safest_validator_name, EdgeCache, Endpoint, JointLimitGuard, JointSegment,
+    MotionValidator, ObstacleSet, Plan, PlanError, Planner, PoseImage, Query, SweepOptions, Terminal, Validation,
+    ValidityChecker, AUTO_VALIDATOR, LOCAL_PLANNERS,
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
@@ -275,8 +275,9 @@ impl PlanState {
             options.local_planner = choice.name.to_string();
             planner_reason = choice.reason;
         }
-        validator_by_name(&options.local_planner, SweepOptions::default())
-            .ok_or_else(|| PipelineError::UnknownPlanner { name: options.local_planner.clone() })?;
+        if !LOCAL_PLANNERS.iter().any(|p| p.name == options.local_planner) {
+            return Err(PipelineError::UnknownPlanner { name: options.local_planner.clone() });
+        }
         if let Some(unknown) = options.limited_joints.iter().find(|n| !roadmap.joint_names().contains(n)) {
             return Err(PipelineError::UnknownJoint { joint: unknown.clone(), have: roadmap.joint_names().to_vec() });
         }
@@ -288,17 +289,12 @@ impl PlanState {
         )))?;
         let checker = ValidityChecker::new(&roadmap, ObstacleSet::empty(&roadmap))
             .map_err(PipelineError::plan("checking the roadmap's nodes"))?;
-        Ok(Self {
-            roadmap,
-            pre,
-            checker,
-            sweep,
-            limited,
-            options,
-            planner_reason,
-            version: 0,
-            validators: Validators::default(),
-        })
+        // The default planner is made and indexed now, not by the first query.
+        let validators = Validators::default();
+        if let Some(v) = validators.get(&options.local_planner, sweep) {
+            v.warm(&roadmap);
+        }
+        Ok(Self { roadmap, pre, checker, sweep, limited, options, planner_reason, version: 0, validators })
     }
 
     /// The roadmap.

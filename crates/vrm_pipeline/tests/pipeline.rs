@@ -366,6 +366,19 @@ fn a_plan_is_answered_while_an_insertion_is_held() {
     assert_eq!(service.plan(&PlanQuery::new(Pose::Node(0), Pose::Node(339))).unwrap().status, PlanStatus::Found);
 }
 
+/// The service makes its default planner when it starts, so that the first query does not
+/// pay jseg's index; the other planners are made on first use.
+#[test]
+fn the_default_planner_is_made_when_the_service_starts() {
+    let (_, roadmap) = planar2_roadmap(120);
+    let service = PlanService::new(roadmap.clone(), ServiceOptions::default()).unwrap();
+    let made = service.with_state(|s| format!("{s:?}"));
+    assert!(made.contains(r#"Validators { made: ["jseg"] }"#), "{made}");
+    let options = ServiceOptions { local_planner: "lts".into(), ..ServiceOptions::default() };
+    let made = PlanService::new(roadmap, options).unwrap().with_state(|s| format!("{s:?}"));
+    assert!(made.contains(r#"Validators { made: ["lts"] }"#), "{made}");
+}
+
 /// A small insertion keeps the service's jseg validator and adds the new nodes to its
 /// joint index (its radius kept): it judges every edge of the grown roadmap as a jseg
 /// made anew on it with that radius does.

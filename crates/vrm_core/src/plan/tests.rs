@@ -1547,7 +1547,7 @@ fn the_safest_local_planner_is_jseg_with_joints_else_itp_with_tracked_points_els
 
 /// A one-joint roadmap whose node `i` is at joint position `qs[i]` and whose robot is one
 /// pixel at column `round(q / 0.1) + 10` of a 40×1 image (q in radians; 0.1 rad a pixel).
-fn joint_roadmap(qs: &[f64]) -> Roadmap {
+pub(super) fn joint_roadmap(qs: &[f64]) -> Roadmap {
     let masks: Vec<Vec<BitMask>> = qs.iter().map(|&q| vec![pixel(40, 1, joint_column(q), 0)]).collect();
     let x = FeatureMatrix::new(qs.len(), 1, qs.iter().map(|&q| q as f32).collect()).unwrap();
     let mut r = roadmap(&masks, x, 1);

@@ -232,6 +232,10 @@ fn fill(out: &mut [BitMask]) {
 }
 
 impl MotionValidator for JointSegment {
+    fn warm(&self, roadmap: &Roadmap) {
+        let _ = self.index(roadmap);
+    }
+
     /// New nodes join the joint index (the radius kept) until the roadmap has grown by a
     /// quarter since the radius was measured; then the index is rebuilt on next use.
     fn roadmap_grew(&mut self, roadmap: &Roadmap) -> bool {
@@ -547,6 +551,15 @@ fn merge_sorted<T: Ord + Copy>(a: &mut Vec<T>, b: &[T]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn warming_builds_the_joint_index() {
+        let roadmap = crate::plan::tests::joint_roadmap(&[0.0, 0.1, 0.2, 0.3]);
+        let v = JointSegment::new(JointSegment::RADIUS_FACTOR, JointSegment::STEP);
+        assert!(v.index.get().is_none());
+        v.warm(&roadmap);
+        assert!(v.index.get().is_some_and(Option::is_some));
+    }
 
     #[test]
     fn merging_sorted_keys_equals_sorting_them_together() {

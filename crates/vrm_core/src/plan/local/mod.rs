@@ -167,6 +167,13 @@ pub trait MotionValidator: Sync {
         let _ = roadmap;
         false
     }
+
+    /// Builds now what the validator would index on its first use of `roadmap` (jseg's
+    /// joint grid), so that a service's first query does not pay it. The default has
+    /// nothing to build.
+    fn warm(&self, roadmap: &Roadmap) {
+        let _ = roadmap;
+    }
 }
 
 /// How the image validators draw their sweeps.
