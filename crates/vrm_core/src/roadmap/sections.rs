@@ -16,6 +16,9 @@ use crate::roadmap::codec::{self, DecodeError, Decoder, Encoder, Piece, PieceEnc
 use crate::roadmap::file::{self, MappedFile, RoadmapFileError, Section};
 use crate::{BitMask, RgbImage};
 
+/// A section's tag and the pieces it is written from.
+type SectionPieces<'a> = ([u8; 4], Vec<Piece<'a>>);
+
 /// The JSON header section.
 #[derive(Serialize, Deserialize)]
 struct Header {
@@ -38,7 +41,7 @@ impl Roadmap {
 
     /// Every section as the pieces it is written from: the views' masks and colours and the
     /// features borrowed where they lie, everything else encoded.
-    fn section_pieces(&self) -> Result<Vec<([u8; 4], Vec<Piece<'_>>)>, serde_json::Error> {
+    fn section_pieces(&self) -> Result<Vec<SectionPieces<'_>>, serde_json::Error> {
         let mut sections =
             self.small_sections()?.into_iter().map(|s| (s.tag, vec![Piece::Owned(s.data)])).collect::<Vec<_>>();
         let mut e = PieceEncoder::new();
