@@ -289,12 +289,26 @@ impl PlanState {
         )))?;
         let checker = ValidityChecker::new(&roadmap, ObstacleSet::empty(&roadmap))
             .map_err(PipelineError::plan("checking the roadmap's nodes"))?;
-        // The default planner is made and indexed now, not by the first query.
-        let validators = Validators::default();
-        if let Some(v) = validators.get(&options.local_planner, sweep) {
-            v.warm(&roadmap);
+        Ok(Self {
+            roadmap,
+            pre,
+            checker,
+            sweep,
+            limited,
+            options,
+            planner_reason,
+            version: 0,
+            validators: Validators::default(),
+        })
+    }
+
+    /// Makes the default planner now and builds what it indexes on first use (jseg's joint
+    /// grid), so that the first query does not pay it: for a service about to answer
+    /// queries (one-shot commands leave it to the query, or to no query at all).
+    pub fn warm_default_planner(&self) {
+        if let Some(v) = self.validators.get(&self.options.local_planner, self.sweep) {
+            v.warm(&self.roadmap);
         }
-        Ok(Self { roadmap, pre, checker, sweep, limited, options, planner_reason, version: 0, validators })
     }
 
     /// The roadmap.
@@ -726,6 +740,11 @@ impl PlanService {
 
     fn read(&self) -> RwLockReadGuard<'_, PlanState> {
         self.state.read().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// [`PlanState::warm_default_planner`] on the current state.
+    pub fn warm_default_planner(&self) {
+        self.read().warm_default_planner();
     }
 
     /// Runs `f` on the current state (a read lock is held meanwhile).

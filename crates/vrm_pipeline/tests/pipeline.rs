@@ -366,17 +366,20 @@ fn a_plan_is_answered_while_an_insertion_is_held() {
     assert_eq!(service.plan(&PlanQuery::new(Pose::Node(0), Pose::Node(339))).unwrap().status, PlanStatus::Found);
 }
 
-/// The service makes its default planner when it starts, so that the first query does not
-/// pay jseg's index; the other planners are made on first use.
+/// A service warmed before its first query has made its default planner (and built
+/// jseg's index, see the jseg tests); one that is not makes it on first use.
 #[test]
-fn the_default_planner_is_made_when_the_service_starts() {
+fn a_warmed_service_has_made_its_default_planner() {
     let (_, roadmap) = planar2_roadmap(120);
+    let made = |service: &PlanService| service.with_state(|s| format!("{s:?}"));
     let service = PlanService::new(roadmap.clone(), ServiceOptions::default()).unwrap();
-    let made = service.with_state(|s| format!("{s:?}"));
-    assert!(made.contains(r#"Validators { made: ["jseg"] }"#), "{made}");
+    assert!(made(&service).contains("Validators { made: [] }"), "{}", made(&service));
+    service.warm_default_planner();
+    assert!(made(&service).contains(r#"Validators { made: ["jseg"] }"#), "{}", made(&service));
     let options = ServiceOptions { local_planner: "lts".into(), ..ServiceOptions::default() };
-    let made = PlanService::new(roadmap, options).unwrap().with_state(|s| format!("{s:?}"));
-    assert!(made.contains(r#"Validators { made: ["lts"] }"#), "{made}");
+    let service = PlanService::new(roadmap, options).unwrap();
+    service.warm_default_planner();
+    assert!(made(&service).contains(r#"Validators { made: ["lts"] }"#), "{}", made(&service));
 }
 
 /// A small insertion keeps the service's jseg validator and adds the new nodes to its

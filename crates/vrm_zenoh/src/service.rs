@@ -731,6 +731,7 @@ fn make_service(
     let mut observers = Observers::new().with(observer);
     observers.extend(others);
     let service = PlanService::new(roadmap, ServiceOptions::default())?.with_observers(observers);
+    service.warm_default_planner();
     Ok(Arc::new(service))
 }
 
