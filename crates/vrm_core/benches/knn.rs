@@ -12,7 +12,11 @@
 //! - `rp_project`: images → sparse random projection (the `rp-l2` features);
 //! - `rp_knn`: (a) rp-l2 features → exact k-NN graph;
 //! - `img_knn`: (b) img-l2 foreground vectors → exact k-NN graph (zero-block skipping);
-//! - `kernel_dense`: (c) dense random `n × rp_dim`, skipping off: the kernel's rate.
+//! - `kernel_dense`: (c) dense random `n × rp_dim`, skipping off: the kernel's rate;
+//! - `rp_nn_descent`: the approximate graph, with its recall;
+//! - `rp_insert_exact`, `rp_insert_by_search`: live insertion of `VRM_BENCH_BATCH` rows
+//!   (default 64) into the exact graph and into the NN-descent graph;
+//! - `rp_sampled_recall`: the build's recall estimate on 200 sampled nodes.
 //!
 //! Each prints GFLOP/s as `2·n²·D / t` (the rate of an unsymmetric GEMM doing the same
 //! job; the kernel computes about half of it thanks to symmetry) to stderr.
@@ -200,5 +204,78 @@ fn rp_nn_descent(b: Bencher) {
             vrm_core::knn::recall(&g, &exact)
         );
         g
+    });
+}
+
+/// Live insertion of `VRM_BENCH_BATCH` (default 64) new rp-l2 rows into the exact graph
+/// of the others: the growth computed beside the graph (each old row read once against
+/// the batch), then written in place. Prints frame sets/s.
+#[divan::bench(sample_count = 1, sample_size = 1)]
+fn rp_insert_exact(b: Bencher) {
+    let (n, dim, batch) = (n(), rp_dim(), env("VRM_BENCH_BATCH", 64));
+    let all = rp_features(n + batch, side(), dim);
+    let old = FeatureMatrix::new(n, dim, all.data[..n * dim].to_vec()).unwrap();
+    let new = FeatureMatrix::new(batch, dim, all.data[n * dim..].to_vec()).unwrap();
+    let opts = ExactOptions::default();
+    let graph = exact_l2(&old, k(), &opts).unwrap();
+    let norms = vrm_core::knn::row_norms(&old, &opts).unwrap();
+    b.bench(|| {
+        let mut grown = graph.clone();
+        let t = Instant::now();
+        let growth = grown.insertion_l2(&old, &norms, &new, &opts).unwrap();
+        let prepared = t.elapsed().as_secs_f64();
+        grown.apply_insertion(growth).unwrap();
+        let secs = t.elapsed().as_secs_f64();
+        eprintln!(
+            "[rp_insert_exact] {batch} rows into n={n} dim={dim} k={}: {:.1} ms (growth {:.1} ms), {:.0} rows/s",
+            k(),
+            secs * 1e3,
+            prepared * 1e3,
+            batch as f64 / secs
+        );
+        grown
+    });
+}
+
+/// Live insertion of `VRM_BENCH_BATCH` (default 64) new rp-l2 rows into an NN-descent
+/// graph, each row's neighbours found by a beam search of the graph (beam 64).
+#[divan::bench(sample_count = 1, sample_size = 1)]
+fn rp_insert_by_search(b: Bencher) {
+    let (n, dim, batch) = (n(), rp_dim(), env("VRM_BENCH_BATCH", 64));
+    let all = rp_features(n + batch, side(), dim);
+    let old = FeatureMatrix::new(n, dim, all.data[..n * dim].to_vec()).unwrap();
+    let new = FeatureMatrix::new(batch, dim, all.data[n * dim..].to_vec()).unwrap();
+    let graph = vrm_core::knn::nn_descent(&old, k(), &vrm_core::knn::NnDescentOptions::default()).unwrap();
+    b.bench(|| {
+        let mut grown = graph.clone();
+        let t = Instant::now();
+        let growth = grown.insertion_l2_by_search(&old, &new, 64, &ExactOptions::default()).unwrap();
+        grown.apply_insertion(growth).unwrap();
+        let secs = t.elapsed().as_secs_f64();
+        eprintln!(
+            "[rp_insert_by_search] {batch} rows into n={n} dim={dim} k={}: {:.1} ms, {:.0} rows/s",
+            k(),
+            secs * 1e3,
+            batch as f64 / secs
+        );
+        grown
+    });
+}
+
+/// The build's recall estimate of an NN-descent graph: 200 sampled nodes' exact
+/// neighbours, found in one blocked pass over the rows.
+#[divan::bench(sample_count = 1, sample_size = 1)]
+fn rp_sampled_recall(b: Bencher) {
+    let (n, dim) = (n(), rp_dim());
+    let x = rp_features(n, side(), dim);
+    let graph = vrm_core::knn::nn_descent(&x, k(), &vrm_core::knn::NnDescentOptions::default()).unwrap();
+    b.bench(|| {
+        let t = Instant::now();
+        let r = vrm_core::knn::sampled_recall_l2(&graph, &x, 200, 0, &ExactOptions::default()).unwrap();
+        eprintln!(
+            "[rp_sampled_recall] 200 of n={n} dim={dim}: {:.1} ms, recall {r:.4}",
+            t.elapsed().as_secs_f64() * 1e3
+        );
+        r
     });
 }
