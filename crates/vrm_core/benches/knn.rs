@@ -207,15 +207,21 @@ fn rp_nn_descent(b: Bencher) {
     });
 }
 
+/// The rp-l2 features of `n` frame sets in a roadmap and of `batch` new ones.
+fn old_and_new(n: usize, batch: usize, dim: usize) -> (FeatureMatrix, FeatureMatrix) {
+    let all = rp_features(n + batch, side(), dim);
+    let old = FeatureMatrix::new(n, dim, all.data[..n * dim].to_vec()).unwrap();
+    let new = FeatureMatrix::new(batch, dim, all.data[n * dim..].to_vec()).unwrap();
+    (old, new)
+}
+
 /// Live insertion of `VRM_BENCH_BATCH` (default 64) new rp-l2 rows into the exact graph
 /// of the others: the growth computed beside the graph (each old row read once against
 /// the batch), then written in place. Prints frame sets/s.
 #[divan::bench(sample_count = 1, sample_size = 1)]
 fn rp_insert_exact(b: Bencher) {
     let (n, dim, batch) = (n(), rp_dim(), env("VRM_BENCH_BATCH", 64));
-    let all = rp_features(n + batch, side(), dim);
-    let old = FeatureMatrix::new(n, dim, all.data[..n * dim].to_vec()).unwrap();
-    let new = FeatureMatrix::new(batch, dim, all.data[n * dim..].to_vec()).unwrap();
+    let (old, new) = old_and_new(n, batch, dim);
     let opts = ExactOptions::default();
     let graph = exact_l2(&old, k(), &opts).unwrap();
     let norms = vrm_core::knn::row_norms(&old, &opts).unwrap();
@@ -242,9 +248,7 @@ fn rp_insert_exact(b: Bencher) {
 #[divan::bench(sample_count = 1, sample_size = 1)]
 fn rp_insert_by_search(b: Bencher) {
     let (n, dim, batch) = (n(), rp_dim(), env("VRM_BENCH_BATCH", 64));
-    let all = rp_features(n + batch, side(), dim);
-    let old = FeatureMatrix::new(n, dim, all.data[..n * dim].to_vec()).unwrap();
-    let new = FeatureMatrix::new(batch, dim, all.data[n * dim..].to_vec()).unwrap();
+    let (old, new) = old_and_new(n, batch, dim);
     let graph = vrm_core::knn::nn_descent(&old, k(), &vrm_core::knn::NnDescentOptions::default()).unwrap();
     b.bench(|| {
         let mut grown = graph.clone();
