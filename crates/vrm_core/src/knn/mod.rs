@@ -51,6 +51,7 @@
 //! ```
 
 mod adjacency;
+mod among;
 mod beam;
 mod brute;
 mod coverage;
@@ -69,6 +70,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::features::FeatureMatrix;
 
+pub use among::{knn_among_l2, knn_among_with, subsample};
 pub(crate) use beam::{beam_search, sanitized};
 pub use brute::brute_force;
 pub use coverage::Coverage;

@@ -152,42 +152,9 @@ pub fn sampled_recall_l2(
     }
     let isa = pick_isa(options)?;
     let nodes = recall_sample(n, sample, seed);
-    let rows: Vec<&[f32]> = nodes.iter().map(|&i| features.row(i)).collect();
-    let norms: Vec<f32> = rows.iter().map(|r| kernel::norm_sq(isa, r)).collect();
-    let packed = kernel::pack_lanes(&rows, features.dim);
-    let stride = nodes.len().div_ceil(kernel::LANES) * kernel::LANES;
     // Each sampled node's k + 1 nearest, itself among them (at distance 0, or tied with a
     // duplicate of it), so that its k nearest others remain once it is taken out.
-    const CHUNK: usize = 1024;
-    let top = (0..n.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let mut top = TopK::new(nodes.len(), k + 1);
-            let mut out = vec![0.0f32; kernel::LANE_ROWS * stride];
-            let end = ((c + 1) * CHUNK).min(n);
-            for j in (c * CHUNK..end).step_by(kernel::LANE_ROWS) {
-                let count = kernel::LANE_ROWS.min(end - j);
-                let old: [&[f32]; kernel::LANE_ROWS] = std::array::from_fn(|r| features.row(j + r.min(count - 1)));
-                kernel::dot_lanes(isa, &old[..count], &packed, &mut out);
-                for (r, dots) in out.chunks_exact(stride).take(count).enumerate() {
-                    let nj = kernel::norm_sq(isa, old[r]);
-                    for (s, (&dot, &ns)) in dots.iter().zip(&norms).enumerate() {
-                        let d = (ns + nj - 2.0 * dot).max(0.0);
-                        if !d.is_nan() {
-                            top.push(s, d, (j + r) as u32);
-                        }
-                    }
-                }
-            }
-            top
-        })
-        .reduce(
-            || TopK::new(nodes.len(), k + 1),
-            |mut a, b| {
-                a.merge(&b);
-                a
-            },
-        );
+    let top = nearest_rows_l2(features, &nodes, n, |j| j, k + 1, isa);
     let (hit, total) = nodes
         .iter()
         .enumerate()
@@ -198,6 +165,56 @@ pub fn sampled_recall_l2(
         })
         .fold((0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
     Ok(if total == 0 { 1.0 } else { hit as f64 / total as f64 })
+}
+
+/// The `keep` nearest of `m` candidate rows (`candidate(c)`, `c < m`, a row of `features`)
+/// to each of the rows `queries`, in one pass over the candidates: each candidate row is
+/// read once against all the queries, packed in panels ([`kernel::dot_lanes`]). Keys are
+/// the exact kernel's squared distances (`max(0, ‖a‖² + ‖b‖² − 2a·b)`), ids the candidates'
+/// rows, ties by the smaller row; row `s` of the result is query `s`'s.
+pub(super) fn nearest_rows_l2(
+    features: &FeatureMatrix,
+    queries: &[usize],
+    m: usize,
+    candidate: impl Fn(usize) -> usize + Sync,
+    keep: usize,
+    isa: kernel::Isa,
+) -> TopK {
+    let rows: Vec<&[f32]> = queries.iter().map(|&i| features.row(i)).collect();
+    let norms: Vec<f32> = rows.iter().map(|r| kernel::norm_sq(isa, r)).collect();
+    let packed = kernel::pack_lanes(&rows, features.dim);
+    let stride = queries.len().div_ceil(kernel::LANES) * kernel::LANES;
+    const CHUNK: usize = 1024;
+    (0..m.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut top = TopK::new(queries.len(), keep);
+            let mut out = vec![0.0f32; kernel::LANE_ROWS * stride];
+            let end = ((c + 1) * CHUNK).min(m);
+            for at in (c * CHUNK..end).step_by(kernel::LANE_ROWS) {
+                let count = kernel::LANE_ROWS.min(end - at);
+                let ids: [usize; kernel::LANE_ROWS] = std::array::from_fn(|r| candidate(at + r.min(count - 1)));
+                let old: [&[f32]; kernel::LANE_ROWS] = std::array::from_fn(|r| features.row(ids[r]));
+                kernel::dot_lanes(isa, &old[..count], &packed, &mut out);
+                for (r, dots) in out.chunks_exact(stride).take(count).enumerate() {
+                    let nj = kernel::norm_sq(isa, old[r]);
+                    for (s, (&dot, &ns)) in dots.iter().zip(&norms).enumerate() {
+                        let d = (ns + nj - 2.0 * dot).max(0.0);
+                        if !d.is_nan() {
+                            top.push(s, d, ids[r] as u32);
+                        }
+                    }
+                }
+            }
+            top
+        })
+        .reduce(
+            || TopK::new(queries.len(), keep),
+            |mut a, b| {
+                a.merge(&b);
+                a
+            },
+        )
 }
 
 /// The nodes [`sampled_recall`] reads: `sample` of the `n` by a seeded hash (all when fewer).

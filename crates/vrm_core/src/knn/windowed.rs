@@ -113,7 +113,7 @@ fn checked(n: usize, rows: usize, points: &[PointOutside], k: usize) -> Result<V
 
 /// The graph over `n` nodes whose directed lists are `lists` (key, node; nearest first)
 /// at `points` and empty elsewhere, each entry's distance `dist(i, j, key)`.
-fn graph_of_lists(
+pub(super) fn graph_of_lists(
     n: usize,
     k: usize,
     points: &[PointOutside],
