@@ -113,6 +113,10 @@ pub struct BuildSummary {
     /// taken outside each node's own stretch of the recording (a video,
     /// [`vrm_core::roadmap::DimensionWindow`]); `None` when they were the graph's own.
     pub dimension_left_out_frames: Option<f64>,
+    /// The size of the random subsample the estimate's neighbourhoods were drawn from, on
+    /// a roadmap denser than its reference
+    /// ([`vrm_core::roadmap::BuildOptions::dimension_reference_nodes`]).
+    pub dimension_neighbours_among: Option<usize>,
     /// The share of the k-NN lists' entries that are among the node's `k` frames before
     /// and after it in the recording ([`vrm_core::knn::KnnGraph::index_window_share`]):
     /// near 0 for independent poses, near 1 when a video's frames only find each other.
@@ -320,6 +324,7 @@ pub fn build_roadmap(
         dimension_blur: roadmap.dimension().and_then(|d| d.blur),
         dimension_neighbour_shift: roadmap.dimension().and_then(|d| d.neighbour_shift),
         dimension_left_out_frames: roadmap.dimension().and_then(|d| d.left_out_frames),
+        dimension_neighbours_among: roadmap.dimension().and_then(|d| d.neighbours_among),
         temporal_neighbours: roadmap.graph().index_window_share(config.options.k),
         coverage: roadmap.graph().coverage(config.options.k),
         recall: report.recall,

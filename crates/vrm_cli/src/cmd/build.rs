@@ -71,6 +71,11 @@ pub struct Args {
     /// neighbourhoods).
     #[arg(long, default_value = "auto", value_parser = parse_dimension_window)]
     pub dimension_window: DimensionWindow,
+    /// On a roadmap of more nodes than this, the DOF estimate reads its neighbourhoods
+    /// among a random subsample of this many nodes: the density its threshold was
+    /// calibrated at (0: always the graph's own lists).
+    #[arg(long, value_name = "NODES", default_value_t = vrm_core::roadmap::DEFAULT_DIMENSION_REFERENCE_NODES)]
+    pub dimension_reference_nodes: usize,
     /// The roadmap file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -129,6 +134,7 @@ struct Summary {
     dimension_blur: Option<f64>,
     dimension_neighbour_shift: Option<f64>,
     dimension_left_out_frames: Option<f64>,
+    dimension_neighbours_among: Option<usize>,
     /// The share of k-NN entries among a node's k frames before and after it.
     temporal_neighbours: Option<f64>,
     coverage: Option<vrm_core::knn::Coverage>,
@@ -195,6 +201,7 @@ fn config(args: &Args, source: &McapSource) -> anyhow::Result<BuildConfig> {
         st_candidates: args.st_candidates,
         approximate: args.approximate,
         dimension_window: args.dimension_window,
+        dimension_reference_nodes: args.dimension_reference_nodes,
         ..BuildOptions::default()
     };
     Ok(BuildConfig { options, preprocess })
@@ -254,6 +261,7 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         dimension_blur: s.dimension_blur,
         dimension_neighbour_shift: s.dimension_neighbour_shift,
         dimension_left_out_frames: s.dimension_left_out_frames,
+        dimension_neighbours_among: s.dimension_neighbours_among,
         temporal_neighbours: s.temporal_neighbours,
         coverage: s.coverage.clone(),
         recall: s.recall,
@@ -302,8 +310,11 @@ pub fn run(ctx: &Context, args: &Args) -> anyhow::Result<()> {
         let hoods = summary.dimension_left_out_frames.map_or_else(String::new, |f| {
             format!("; neighbours taken outside each node's own stretch of the recording ({f:.0} frames left out on average)")
         });
+        let among = summary.dimension_neighbours_among.map_or_else(String::new, |m| {
+            format!("; neighbours drawn among a random {m} of the nodes, the density the estimate is calibrated at")
+        });
         print_line(&format!(
-            "estimated DOF {dof} (local-PCA residual variance by d{blur}: {}{shift}{mle}{hoods})",
+            "estimated DOF {dof} (local-PCA residual variance by d{blur}: {}{shift}{mle}{hoods}{among})",
             scree.join(" ")
         ))?;
     }

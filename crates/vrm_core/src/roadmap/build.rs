@@ -116,6 +116,18 @@ pub struct BuildOptions {
     /// Which nodes the DOF estimate's neighbourhoods leave out (default
     /// [`DimensionWindow::Auto`]).
     pub dimension_window: DimensionWindow,
+    /// On a roadmap of more nodes than this, the DOF estimate reads each sampled point's
+    /// neighbours among a seeded random subsample of this many nodes
+    /// ([`crate::knn::subsample`], [`crate::knn::knn_among_l2`]) instead of the graph's own
+    /// lists: the neighbourhoods of a roadmap of that density, the density the estimate's
+    /// threshold and blur cap were calibrated at (3,000 and 20,000 nodes). Denser
+    /// neighbourhoods move less between neighbours, so the cap lets only finer blurs count,
+    /// and camera noise (JPEG) takes a larger share of their variance: the three-camera
+    /// JPEG arm reads 4 DOF on its own graph at 100,000 nodes. Not applied when the
+    /// neighbourhoods leave out each point's pass of a video ([`DimensionWindow`]).
+    /// 0 = always the graph's own. Default [`DEFAULT_DIMENSION_REFERENCE_NODES`].
+    #[serde(default = "default_dimension_reference_nodes")]
+    pub dimension_reference_nodes: usize,
     /// For the L2 metrics, an approximate graph by NN-descent (seeded, deterministic)
     /// instead of the exact one: for very large roadmaps (default false).
     pub approximate: bool,
@@ -169,9 +181,18 @@ impl Default for BuildOptions {
             dimension_blur_cap: DEFAULT_DIMENSION_BLUR_CAP,
             dimension_uncounted: false,
             dimension_window: DimensionWindow::Auto,
+            dimension_reference_nodes: DEFAULT_DIMENSION_REFERENCE_NODES,
             approximate: false,
         }
     }
+}
+
+/// The default of [`BuildOptions::dimension_reference_nodes`]: the largest roadmap the DOF
+/// estimate was calibrated on (docs/results.md, "The DOF estimate").
+pub const DEFAULT_DIMENSION_REFERENCE_NODES: usize = 20_000;
+
+fn default_dimension_reference_nodes() -> usize {
+    DEFAULT_DIMENSION_REFERENCE_NODES
 }
 
 /// Time spent in each stage, milliseconds.
@@ -435,8 +456,14 @@ impl RoadmapBuilder {
             Some(how) => neighbourhoods_outside(&features, &form, &graph, options, how)?,
             None => None,
         };
+        let reference = options.dimension_reference_nodes;
+        let thinned = if windowed.is_none() && reference > 0 && graph.len() > reference {
+            Some(neighbourhoods_among(&features, &form, &graph, options)?)
+        } else {
+            None
+        };
         // The neighbourhoods every part of the estimate reads.
-        let hoods = windowed.as_ref().map_or(&graph, |(g, _)| g);
+        let hoods = windowed.as_ref().map(|(g, _)| g).or(thinned.as_ref()).unwrap_or(&graph);
         let read = crate::dimension::points_read(hoods, &options.scree);
         let neighbour_shift = if image_metric { self.neighbour_shift(hoods, &options.scree) } else { None };
         // Blurs much wider than the neighbourhoods' motion only erase the small parts of the
@@ -498,6 +525,7 @@ impl RoadmapBuilder {
             scales: if scales.len() > 1 { scales } else { Vec::new() },
             neighbour_shift,
             left_out_frames: windowed.as_ref().map(|(_, frames)| *frames),
+            neighbours_among: thinned.as_ref().map(|_| reference),
         };
         // Each camera's image size, from its background model (a caller that knows the
         // encoded size, e.g. of JPEG decoded at a reduced scale, sets it afterwards).
@@ -712,6 +740,27 @@ fn neighbourhoods_outside(
     Ok((2 * full >= points.len()).then_some((hoods, left_out)))
 }
 
+/// For each point the DOF estimate samples, its neighbours among a seeded subsample of
+/// [`BuildOptions::dimension_reference_nodes`] nodes, by the distance
+/// [`neighbourhoods_outside`] reads (see the option).
+fn neighbourhoods_among(
+    features: &FeatureMatrix,
+    form: &FeatureForm,
+    graph: &KnnGraph,
+    options: &BuildOptions,
+) -> Result<KnnGraph, BuildError> {
+    let n = graph.len();
+    let k = crate::dimension::neighbours_used(graph, &options.scree).max(1);
+    let points = crate::dimension::sample_points(n, &options.scree);
+    let members = crate::knn::subsample(n, options.dimension_reference_nodes, options.scree.seed);
+    Ok(match form {
+        FeatureForm::Vectors(VectorDistance::Other(d)) => {
+            crate::knn::knn_among_with(n, &points, &members, k, |i, j| d(features.row(i), features.row(j)))?
+        }
+        _ => crate::knn::knn_among_l2(features, &points, &members, k, &ExactOptions::default())?,
+    })
+}
+
 /// Per-view scale of the image vectors (see [`ViewWeighting`]); the builder and query
 /// featuring share it so that a query's vector matches the nodes' exactly.
 pub(super) fn view_weights(cameras: &[CameraView], weighting: ViewWeighting) -> Vec<f32> {
@@ -878,5 +927,35 @@ mod tests {
         // The joint metric reads no images: no shift.
         let joint = sliding_block(BuildOptions { metric: Metric::Joint, k: 2, ..BuildOptions::default() });
         assert_eq!(joint.dimension().map(|d| d.neighbour_shift), Some(None));
+    }
+
+    #[test]
+    fn a_roadmap_denser_than_the_reference_reads_neighbourhoods_of_a_subsample() {
+        let options = BuildOptions {
+            metric: Metric::ImgL2,
+            k: 2,
+            dimension_blurs: vec![0.04],
+            dimension_window: DimensionWindow::Frames(0),
+            ..BuildOptions::default()
+        };
+        let own = sliding_block(options.clone());
+        let o = own.dimension().unwrap();
+        assert_eq!(o.neighbours_among, None, "60 nodes are under the default reference");
+        // A reference of 15 of the 60 nodes: each point's neighbours are the nearest of a
+        // quarter of the blocks, about four pixels away instead of one; the sweep still has
+        // one dimension, and the graph itself is not changed.
+        let thinned = sliding_block(BuildOptions { dimension_reference_nodes: 15, ..options.clone() });
+        let t = thinned.dimension().unwrap();
+        assert_eq!(t.neighbours_among, Some(15));
+        assert_eq!((t.estimated_dof, o.estimated_dof), (1, 1));
+        let (shift, own_shift) = (t.neighbour_shift.unwrap(), o.neighbour_shift.unwrap());
+        assert!(shift > 2.0 * own_shift, "{shift} against {own_shift}");
+        assert_eq!(thinned.graph(), own.graph());
+        // 0 and a reference at least the roadmap's size: the graph's own lists.
+        for reference in [0, 60] {
+            let same = sliding_block(BuildOptions { dimension_reference_nodes: reference, ..options.clone() });
+            let s = same.dimension().unwrap();
+            assert_eq!((s.neighbours_among, &s.residual), (None, &o.residual), "reference {reference}");
+        }
     }
 }

@@ -29,7 +29,7 @@ mod store;
 
 pub use build::{
     BuildError, BuildOptions, BuildReport, BuildTimings, DimensionWindow, RoadmapBuilder, DEFAULT_DIMENSION_BLUR_CAP,
-    RECALL_SAMPLE, VIDEO_TEMPORAL_SHARE,
+    DEFAULT_DIMENSION_REFERENCE_NODES, RECALL_SAMPLE, VIDEO_TEMPORAL_SHARE,
 };
 pub use file::{RoadmapFileError, Section};
 pub use insert::PreparedInsertion;

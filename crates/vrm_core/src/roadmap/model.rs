@@ -94,6 +94,12 @@ pub struct DimensionEstimate {
     /// ([`crate::roadmap::DimensionWindow`]: a video); absent when they were the graph's own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub left_out_frames: Option<f64>,
+    /// The size of the random subsample the neighbourhoods were drawn from, on a roadmap
+    /// denser than the estimate's reference
+    /// ([`crate::roadmap::BuildOptions::dimension_reference_nodes`]); absent when they were
+    /// the graph's own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub neighbours_among: Option<usize>,
 }
 
 /// The DOF estimate at one blur of [`DimensionEstimate::scales`].
