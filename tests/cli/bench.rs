@@ -36,4 +36,13 @@ fn bench_plan_times_the_planners_asked_for() {
         .collect();
     // In the order asked, each once; jseg (`auto`'s pick here) was not asked for.
     assert_eq!(planners, ["lts", "itp"], "{names:?}");
+    // Each warmed before its queries are timed.
+    let warmed: Vec<&str> =
+        names.iter().filter_map(|n| n.strip_prefix("warm ")).map(|n| n.split(' ').next().unwrap()).collect();
+    assert_eq!(warmed, ["lts", "itp"], "{names:?}");
+    for p in ["lts", "itp"] {
+        let warm = names.iter().position(|n| n.starts_with(&format!("warm {p} "))).unwrap();
+        let query = names.iter().position(|n| n.starts_with(&format!("plan query, lazy {p} "))).unwrap();
+        assert_eq!(query, warm + 1, "{names:?}");
+    }
 }

@@ -306,9 +306,17 @@ impl PlanState {
     /// grid), so that the first query does not pay it: for a service about to answer
     /// queries (one-shot commands leave it to the query, or to no query at all).
     pub fn warm_default_planner(&self) {
-        if let Some(v) = self.validators.get(&self.options.local_planner, self.sweep) {
-            v.warm(&self.roadmap);
-        }
+        self.warm_planner(&self.options.local_planner);
+    }
+
+    /// Makes the local planner `name` now and builds what it indexes on first use (jseg's
+    /// joint grid, ITP's bounded views per edge); false when no local planner is called so.
+    pub fn warm_planner(&self, name: &str) -> bool {
+        let Some(v) = self.validators.get(name, self.sweep) else {
+            return false;
+        };
+        v.warm(&self.roadmap);
+        true
     }
 
     /// The roadmap.

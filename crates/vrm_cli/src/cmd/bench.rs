@@ -261,6 +261,10 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         }
     }
     for planner in &planners {
+        // Warm, as `vrm serve` warms its default planner: the queries are then warm ones.
+        let t = Instant::now();
+        anyhow::ensure!(state.warm_planner(planner), "no local planner is called {planner:?}");
+        out.push(latency(format!("warm {planner} (what it indexes on first use)"), vec![elapsed_ms(t)]));
         let plans = timed_plans(&state, &frames, planner)?;
         let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
         let found = plans.iter().filter(|p| p.1.status == PlanStatus::Found).count();

@@ -1278,6 +1278,73 @@ fn itp_by_name_takes_the_turn_limit() {
     assert!(thin.is_safe(&r, &o, 0, 1).unwrap() && !thick.is_safe(&r, &o, 0, 1).unwrap());
 }
 
+/// Remembering which views bound each edge's sweep changes no answer of the screen, on
+/// every edge of a roadmap whose link turns by a different angle at every node, in two
+/// views (one of them turning half as much): before and after warming, and on a roadmap
+/// it was not made for.
+#[test]
+fn itp_remembering_its_bounds_screens_every_edge_as_computing_them() {
+    let n = 12;
+    let masks: Vec<Vec<BitMask>> = (0..n).map(|i| vec![pixel(40, 40, 5 + i as u32, 5); 2]).collect();
+    let mut r = roadmap(&masks, line(n), 3);
+    let tp = |u: f32, v: f32| TrackedPoint { link: 0, u, v, visible: true };
+    // Node i's link points 14° more turned than node i − 1's in the front view, 11° more in
+    // the side view: an edge between nodes three apart turns 42° and 33° (past the 30° that
+    // ITP trusts in both views), one between nodes two apart 28° and 22°.
+    let store = |step: f32| {
+        let mut s = TrackedStore::new();
+        for i in 0..n {
+            let a = (step * i as f32).to_radians();
+            s.push(&[tp(20.0, 20.0), tp(20.0 + 10.0 * a.cos(), 20.0 + 10.0 * a.sin())]);
+        }
+        s
+    };
+    r.with_parts_unchecked(|p| p.tracked = Some(vec![store(14.0), store(11.0)]));
+    let o = ObstacleSet::for_roadmap(&r, vec![pixel(40, 40, 39, 39); 2]).unwrap();
+    let plain = Itp::new(1.0);
+    let edges: Vec<(usize, usize)> =
+        (0..n).flat_map(|u| r.graph().neighbors(u).iter().map(move |&v| (u, v as usize))).collect();
+    let truth: Vec<bool> = edges.iter().map(|&(u, v)| plain.refuses_cheaply(&r, &o, u, v)).collect();
+    for (&(u, v), &t) in edges.iter().zip(&truth) {
+        assert_eq!(t, u.abs_diff(v) >= 3, "edge {u}-{v}");
+    }
+    let refused = truth.iter().filter(|&&t| t).count();
+    assert!(refused > 0 && refused < edges.len(), "{refused} of {} edges refused", edges.len());
+    let lazy = Itp::new(1.0).remembering();
+    for round in 0..2 {
+        let got: Vec<bool> = edges.iter().map(|&(u, v)| lazy.refuses_cheaply(&r, &o, u, v)).collect();
+        assert_eq!(got, truth, "round {round}");
+    }
+    let warmed = Itp::new(1.0).remembering();
+    warmed.warm(&r);
+    let got: Vec<bool> = edges.iter().map(|&(u, v)| warmed.refuses_cheaply(&r, &o, u, v)).collect();
+    assert_eq!(got, truth);
+    // An obstacle-free view proves every edge safe, remembered or not.
+    let one = ObstacleSet::for_roadmap(&r, vec![pixel(40, 40, 39, 39), BitMask::new(40, 40)]).unwrap();
+    assert!(edges.iter().all(|&(u, v)| !warmed.refuses_cheaply(&r, &one, u, v)));
+    // A roadmap of another size: computed, not read from the memo of the first.
+    let mut small = roadmap(&masks[..6], line(6), 2);
+    let mut turned = TrackedStore::new();
+    for i in 0..6 {
+        let a = (40.0 * i as f32).to_radians();
+        turned.push(&[tp(20.0, 20.0), tp(20.0 + 10.0 * a.cos(), 20.0 + 10.0 * a.sin())]);
+    }
+    small.with_parts_unchecked(|p| p.tracked = Some(vec![turned.clone(), turned]));
+    let os = ObstacleSet::for_roadmap(&small, vec![pixel(40, 40, 39, 39); 2]).unwrap();
+    for u in 0..6 {
+        for &v in small.graph().neighbors(u) {
+            let v = v as usize;
+            assert_eq!(warmed.refuses_cheaply(&small, &os, u, v), plain.refuses_cheaply(&small, &os, u, v), "{u}-{v}");
+            assert!(plain.refuses_cheaply(&small, &os, u, v), "40° a node: every edge turns too far");
+        }
+    }
+    // Grown, the memo is dropped and made again for the grown roadmap.
+    let mut grown = warmed.clone();
+    assert!(grown.roadmap_grew(&r));
+    let got: Vec<bool> = edges.iter().map(|&(u, v)| grown.refuses_cheaply(&r, &o, u, v)).collect();
+    assert_eq!(got, truth);
+}
+
 #[test]
 fn fn_validator_is_named_has_no_swept_image_and_asks_its_closure() {
     let r = grid();
@@ -1394,13 +1461,22 @@ fn vitp_cannot_bound_a_link_whose_junction_moves_to_its_other_end() {
     let bar = rect(w, h, 10, 4, 19, 5);
     let u = vec![rect(w, h, 7, 4, 9, 5), bar.clone()];
     let v = vec![rect(w, h, 20, 4, 22, 5), bar.clone()];
-    let r = link_roadmap(&[vec![u.clone()], vec![v]], 1);
+    let r = link_roadmap(&[vec![u.clone()], vec![v.clone()]], 1);
     let mut out = swept_buffers(&r);
     VisualItp::default().swept(&r, 0, 1, &mut out).unwrap();
     assert_eq!(out[0].count(), (w * h) as usize, "the view cannot prove the edge safe");
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(w, h, 0, 9)]).unwrap();
     assert!(!VisualItp::default().is_safe(&r, &o, 0, 1).unwrap());
     assert!(VisualItp::default().precompute(&r).unwrap().refuses_cheaply(&r, &o, 0, 1));
+    // A roadmap grown by a node keeps the shapes read: the screen still refuses the edge
+    // without reading them again, and knows the new node once an edge of it was checked.
+    let mut read = VisualItp::default().precompute(&r).unwrap();
+    let grown = link_roadmap(&[vec![u.clone()], vec![v], vec![u.clone()]], 1);
+    assert!(read.roadmap_grew(&grown));
+    assert!(read.refuses_cheaply(&grown, &o, 0, 1), "nodes 0 and 1 are the same: their shapes were kept");
+    assert!(!read.refuses_cheaply(&grown, &o, 2, 1), "the new node is not read until asked for");
+    assert!(!read.is_safe(&grown, &o, 2, 1).unwrap());
+    assert!(read.refuses_cheaply(&grown, &o, 2, 1));
     // A link seen in one pose only, or half hidden in one, cannot be bounded either; a
     // link turning by 20° can (the limit is 30°), by 40° cannot.
     let post = |x: u32, y0: u32| rect(w, h, x, y0, x + 1, 5);

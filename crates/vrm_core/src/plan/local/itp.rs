@@ -1,6 +1,9 @@
 //! [`Itp`]: ideal tracked points, the hull of each link's points in both poses; and
 //! [`robot_half_width`], the growth of those hulls.
 
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
 
 use super::{start_pose_swept, start_swept, MotionValidator};
@@ -30,7 +33,7 @@ use crate::{BitMask, TrackedPoint};
 /// they are seen; the `visible` flag only feeds the visibility test); needs
 /// `roadmap.tracked()` (and, for an attachment edge, the pose's tracked points; without
 /// them the attachment edge is checked by superimposition).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Itp {
     /// Half-thickness of the link bodies, pixels (see [`robot_half_width`]).
     pub radius: f32,
@@ -48,6 +51,68 @@ pub struct Itp {
     /// poses) whose orientation is mirrored between `u` and `v` has turned over out of
     /// the image plane (default 4; points on one line span none and are not tested).
     pub min_flip_area_px: f32,
+    /// Which views cannot bound each edge's sweep, remembered for one roadmap when
+    /// [`remembering`](Self::remembering) asked for it (off otherwise).
+    pub(crate) bounds: BoundsMemo,
+}
+
+/// Which views cannot bound an edge's sweep ([`Itp::links_bounded`]), per slot of one
+/// roadmap's graph (bit `j`: view `j`; [`KNOWN`] once computed), kept as the search's screen
+/// asks: a property of the roadmap alone (the obstacles only decide which views matter), so
+/// each edge's tracked points are compared once over all the queries, not once per query.
+/// Made for the first roadmap the validator screens (its node and slot counts); edges of
+/// another are computed without being kept. A clone starts empty.
+#[derive(Default)]
+pub(crate) struct BoundsMemo {
+    on: bool,
+    table: OnceLock<BoundsTable>,
+}
+
+struct BoundsTable {
+    nodes: usize,
+    slots: usize,
+    cells: Vec<AtomicU8>,
+}
+
+/// A remembered cell's mark.
+const KNOWN: u8 = 0x80;
+/// Views a cell holds (the bits below [`KNOWN`]).
+const MEMO_VIEWS: usize = 7;
+
+/// The switch and the table's size, not its cells.
+impl std::fmt::Debug for BoundsMemo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BoundsMemo").field("on", &self.on).field("slots", &self.table.get().map(|t| t.slots)).finish()
+    }
+}
+
+impl Clone for BoundsMemo {
+    fn clone(&self) -> Self {
+        Self { on: self.on, table: OnceLock::new() }
+    }
+}
+
+/// Validators are equal by their parameters: the memo only holds what they compute.
+impl PartialEq for BoundsMemo {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl BoundsMemo {
+    /// The table for `roadmap` (made on first use), `None` when off or made for another.
+    fn table(&self, roadmap: &Roadmap) -> Option<&BoundsTable> {
+        if !self.on || roadmap.views().len() > MEMO_VIEWS {
+            return None;
+        }
+        let (nodes, slots) = (roadmap.graph().len(), roadmap.graph().slot_arrays().0.len());
+        let table = self.table.get_or_init(|| BoundsTable {
+            nodes,
+            slots,
+            cells: (0..slots).map(|_| AtomicU8::new(0)).collect(),
+        });
+        (table.nodes == nodes && table.slots == slots).then_some(table)
+    }
 }
 
 impl Default for Itp {
@@ -66,7 +131,51 @@ impl Itp {
             min_link_px: 3.0,
             max_visibility_flips: 0.3,
             min_flip_area_px: 4.0,
+            bounds: BoundsMemo::default(),
         }
+    }
+
+    /// `self`, remembering for each edge of the roadmap it is used with which views cannot
+    /// bound the edge's sweep (see [`BoundsMemo`]): for a validator kept with one roadmap,
+    /// as [`validator_by_name`](super::validator_by_name) makes them for a planning service,
+    /// whose queries then screen each edge once. A memo made for a roadmap is dropped when
+    /// it grows ([`MotionValidator::roadmap_grew`]).
+    #[must_use]
+    pub fn remembering(self) -> Self {
+        Self { bounds: BoundsMemo { on: true, table: OnceLock::new() }, ..self }
+    }
+
+    /// The views (bit `j`: view `j`) in which some link's sweep between `u` and `v` is
+    /// unbounded, of the views `0..tracked.len()`.
+    fn unbounded_views(&self, tracked: &[crate::roadmap::TrackedStore], u: usize, v: usize) -> u8 {
+        tracked
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| !self.links_bounded(t.points(u), t.points(v)))
+            .fold(0u8, |bits, (j, _)| bits | (1 << j))
+    }
+
+    /// [`unbounded_views`](Self::unbounded_views) through the memo, when it holds the
+    /// roadmap and `(u, v)` is an edge of its graph.
+    fn remembered_unbounded(
+        &self,
+        roadmap: &Roadmap,
+        tracked: &[crate::roadmap::TrackedStore],
+        u: usize,
+        v: usize,
+    ) -> Option<u8> {
+        let table = self.bounds.table(roadmap)?;
+        let graph = roadmap.graph();
+        let adj = graph.slot_arrays().0;
+        let slot = graph.edge_slots(u).find(|&s| adj[s] as usize == v)?;
+        let cell = table.cells.get(slot)?;
+        let known = cell.load(Ordering::Relaxed);
+        if known & KNOWN != 0 {
+            return Some(known & !KNOWN);
+        }
+        let bits = self.unbounded_views(tracked, u, v);
+        cell.store(bits | KNOWN, Ordering::Relaxed);
+        Some(bits)
     }
 
     /// Draws the sweep of one view into `mask` (which holds `u ∪ v`): per link (points
@@ -186,12 +295,46 @@ impl MotionValidator for Itp {
         {
             return false;
         }
-        tracked
-            .iter()
-            .zip(obstacles.masks())
-            .all(|(t, o)| !o.is_empty() && !self.links_bounded(t.points(u), t.points(v)))
+        // Nothing to hit in a view without an obstacle: it proves the edge safe.
+        if (0..tracked.len()).any(|j| obstacles.bounding_box(j).is_none()) {
+            return false;
+        }
+        let every = (1u16 << tracked.len()) - 1;
+        match self.remembered_unbounded(roadmap, tracked, u, v) {
+            Some(bits) => u16::from(bits) == every,
+            None => tracked.iter().all(|t| !self.links_bounded(t.points(u), t.points(v))),
+        }
     }
 
+    /// With [`remembering`](Itp::remembering): every edge's unbounded views computed now
+    /// (in parallel), so that a service's first queries do not screen edge by edge.
+    fn warm(&self, roadmap: &Roadmap) {
+        let (Some(table), Some(tracked)) = (self.bounds.table(roadmap), roadmap.tracked()) else {
+            return;
+        };
+        let graph = roadmap.graph();
+        let n = graph.len();
+        if tracked.len() != roadmap.views().len() || tracked.iter().any(|t| t.len() < n) {
+            return;
+        }
+        let adj = graph.slot_arrays().0;
+        (0..n).into_par_iter().for_each(|u| {
+            for slot in graph.edge_slots(u) {
+                let v = adj[slot] as usize;
+                let cell = &table.cells[slot];
+                if v < n && cell.load(Ordering::Relaxed) & KNOWN == 0 {
+                    cell.store(self.unbounded_views(tracked, u, v) | KNOWN, Ordering::Relaxed);
+                }
+            }
+        });
+    }
+
+    /// The memo was made for the roadmap before it grew: it is dropped (made again on the
+    /// next screen); nothing else depends on the roadmap.
+    fn roadmap_grew(&mut self, _roadmap: &Roadmap) -> bool {
+        self.bounds = self.bounds.clone();
+        true
+    }
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         let tracked = roadmap.tracked().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
         if tracked.len() != roadmap.views().len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {

@@ -259,7 +259,7 @@ pub const LOCAL_PLANNERS: [LocalPlannerEntry; 6] = [
         name: "itp",
         summary: "each link's tracked points swept between the ends (the paper's ITP)",
         needs: Some("tracked points in every view"),
-        make: |sweep| Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) }),
+        make: |sweep| Box::new(Itp { max_turn: sweep.max_turn, ..Itp::new(sweep.radius) }.remembering()),
     },
     LocalPlannerEntry {
         name: "jnst",

@@ -369,6 +369,17 @@ impl MotionValidator for VisualItp {
         "vitp"
     }
 
+    /// The nodes' shapes do not change as nodes are appended: the cache keeps them and
+    /// gains an empty cell per new node (a roadmap that shrank starts a new cache).
+    fn roadmap_grew(&mut self, roadmap: &Roadmap) -> bool {
+        match self.shapes.0.get_mut() {
+            Some(cells) if cells.len() <= roadmap.len() => cells.resize_with(roadmap.len(), OnceLock::new),
+            Some(_) => self.shapes = ShapeCache::default(),
+            None => {}
+        }
+        true
+    }
+
     /// Refused without drawing: every view has an obstacle and no view's sweep is
     /// trusted (with the veto: some link cannot be bounded in some view).
     fn refuses_cheaply(&self, roadmap: &Roadmap, obstacles: &ObstacleSet, u: usize, v: usize) -> bool {
