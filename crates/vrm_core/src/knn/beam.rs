@@ -7,6 +7,26 @@ use std::collections::BinaryHeap;
 
 use super::KnnGraph;
 
+/// Entry points a search starts from: the nearest of its [`entry_sample`].
+pub(crate) const ENTRIES: usize = 8;
+
+/// The sample whose nearest nodes a search enters by: `(count, stride)`, every
+/// `stride`-th of the `n` nodes, about `4√n` of them (at least 64, or all).
+pub(crate) fn entry_sample(n: usize) -> (usize, usize) {
+    let count = ((4.0 * (n as f64).sqrt()) as usize).clamp(64.min(n), n);
+    (count, n.checked_div(count).unwrap_or(1).max(1))
+}
+
+/// Moves the [`ENTRIES`] nearest of the `(key, node)` pairs `measured` (ties by node) to
+/// its front, in no particular order, and returns how many those are.
+pub(crate) fn nearest_entries(measured: &mut [(f32, u32)]) -> usize {
+    let nearest = measured.len().min(ENTRIES);
+    if nearest > 0 && nearest < measured.len() {
+        measured.select_nth_unstable_by(nearest - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    }
+    nearest
+}
+
 /// Best-first search of `graph` from `entries` (`(key, node)`, any order) that keeps the
 /// `beam` nearest nodes measured and stops when the nearest candidate left is farther
 /// than all of them. Each neighbour of a node taken from the candidates that `seen` had
@@ -51,7 +71,7 @@ pub(crate) fn beam_search(
 }
 
 /// A distance as bits that order as the distances do (NaN as infinity, negatives as 0).
-pub(crate) fn order_bits(d: f32) -> u32 {
+fn order_bits(d: f32) -> u32 {
     sanitized(d).to_bits()
 }
 

@@ -10,7 +10,9 @@ use rayon::prelude::*;
 
 use super::kernel::{self, Isa};
 use super::topk::{less, TopK, EMPTY};
-use super::{beam_search, check, pick_isa, ExactOptions, KeyKind, KnnError, KnnGraph};
+use super::{
+    beam_search, check, entry_sample, nearest_entries, pick_isa, ExactOptions, KeyKind, KnnError, KnnGraph, ENTRIES,
+};
 use crate::features::FeatureMatrix;
 
 /// Batches of at most this many nodes are inserted in place ([`GraphInsertion`]); larger
@@ -155,8 +157,7 @@ impl KnnGraph {
         }
         let row = |i: usize| if i < n_old { old.row(i) } else { new.row(i - n_old) };
         let key = |i: usize, j: usize| kernel::l2_sq_direct(row(i.min(j)), row(i.max(j))) as f32;
-        let sample = ((4.0 * (n_old as f64).sqrt()) as usize).clamp(64.min(n_old), n_old);
-        let stride = n_old.checked_div(sample).unwrap_or(1).max(1);
+        let (sample, stride) = entry_sample(n_old);
         let beam = beam.max(k).max(1);
         // Per new row: every old row the search measured, with its key.
         let measured: Vec<Vec<(f32, u32)>> = (0..count)
@@ -169,11 +170,7 @@ impl KnnGraph {
                     .filter(|&j| j < n_old && seen.insert(j as u32))
                     .map(|j| (key(q, j), j as u32))
                     .collect();
-                let nearest = out.len().min(ENTRIES);
-                let by_key = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-                if nearest > 0 && nearest < out.len() {
-                    out.select_nth_unstable_by(nearest - 1, by_key);
-                }
+                let nearest = nearest_entries(&mut out);
                 let entries: [(f32, u32); ENTRIES] = std::array::from_fn(|e| out.get(e).copied().unwrap_or_default());
                 beam_search(
                     self,
@@ -425,9 +422,6 @@ impl KnnGraph {
         Ok(())
     }
 }
-
-/// Entry points of [`KnnGraph::insertion_l2_by_search`]'s search: the nearest of the sample.
-const ENTRIES: usize = 8;
 
 /// Keys per old row in [`Pairs::old_new`]'s output: every lane of the batch's panels.
 fn lane_stride(count: usize) -> usize {

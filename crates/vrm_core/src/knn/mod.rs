@@ -71,7 +71,7 @@ use serde::{Deserialize, Serialize};
 use crate::features::FeatureMatrix;
 
 pub use among::{knn_among_l2, knn_among_with, subsample};
-pub(crate) use beam::{beam_search, sanitized};
+pub(crate) use beam::{beam_search, entry_sample, nearest_entries, sanitized, ENTRIES};
 pub use brute::brute_force;
 pub use coverage::Coverage;
 pub use descent::{nn_descent, nn_descent_prefix, NnDescentOptions};

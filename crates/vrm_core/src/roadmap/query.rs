@@ -77,9 +77,6 @@ pub const GRAPH_SEARCH_MIN_NODES: usize = 50_000;
 /// seen so far (at least `k`).
 pub const GRAPH_SEARCH_BEAM: usize = 64;
 
-/// Entry points of the graph search: the nearest of its stride sample.
-const GRAPH_SEARCH_ENTRIES: usize = 8;
-
 /// The `k` nearest of `all`, nearest first, ties by index.
 fn nearest_first(mut all: Vec<crate::knn::Neighbor>, k: usize) -> Vec<crate::knn::Neighbor> {
     let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id));
@@ -281,21 +278,20 @@ impl Roadmap {
         beam: usize,
         allowed: &(impl Fn(usize) -> bool + Sync),
     ) -> Vec<crate::knn::Neighbor> {
-        use crate::knn::{beam_search, sanitized, Neighbor};
+        use crate::knn::{beam_search, entry_sample, nearest_entries, sanitized, Neighbor};
 
         let n = self.len().min(self.graph().len());
         if k == 0 || n == 0 {
             return Vec::new();
         }
-        let sample = ((4.0 * (n as f64).sqrt()) as usize).clamp(64.min(n), n);
-        let stride = (n / sample).max(1);
+        let (sample, stride) = entry_sample(n);
         let mut seeds: Vec<(f32, u32)> = (0..sample)
             .into_par_iter()
             .map(|j| j * stride)
             .map(|i| (sanitized(self.query_distance(query, i)), i as u32))
             .collect();
-        seeds.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let entries = &seeds[..seeds.len().min(GRAPH_SEARCH_ENTRIES)];
+        let nearest = nearest_entries(&mut seeds);
+        let entries = &seeds[..nearest];
         let mut beam = beam.max(k).max(1);
         loop {
             let mut visited = vec![0u64; n.div_ceil(64)];
