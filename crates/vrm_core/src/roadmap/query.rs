@@ -78,10 +78,14 @@ pub const GRAPH_SEARCH_MIN_NODES: usize = 50_000;
 pub const GRAPH_SEARCH_BEAM: usize = 64;
 
 /// The `k` nearest of `all`, nearest first, ties by index.
-fn nearest_first(mut all: Vec<crate::knn::Neighbor>, k: usize) -> Vec<crate::knn::Neighbor> {
-    let order = |a: &crate::knn::Neighbor, b: &crate::knn::Neighbor| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id));
+fn nearest_first(all: Vec<crate::knn::Neighbor>, k: usize) -> Vec<crate::knn::Neighbor> {
+    first_by(all, k, |a, b| a.dist.total_cmp(&b.dist).then(a.id.cmp(&b.id)))
+}
+
+/// The `k` first of `all` under `order`, in that order.
+fn first_by<T>(mut all: Vec<T>, k: usize, order: impl Fn(&T, &T) -> std::cmp::Ordering) -> Vec<T> {
     if k < all.len() {
-        all.select_nth_unstable_by(k, order);
+        all.select_nth_unstable_by(k, &order);
         all.truncate(k);
     }
     all.sort_by(order);
@@ -351,16 +355,10 @@ impl Roadmap {
                 Some((d2, i))
             })
             .collect();
-        let Some(mut dist) = dist else {
+        let Some(dist) = dist else {
             return Vec::new();
         };
-        let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-        if k < dist.len() {
-            dist.select_nth_unstable_by(k, order);
-            dist.truncate(k);
-        }
-        dist.sort_by(order);
-        dist.into_iter().map(|(_, i)| i).collect()
+        first_by(dist, k, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))).into_iter().map(|(_, i)| i).collect()
     }
 
     /// The metric's distances from each query to node `i`.
