@@ -115,6 +115,20 @@ impl BoundsMemo {
     }
 }
 
+impl BoundsTable {
+    /// Slot `slot`'s unbounded views: remembered, or `compute`d now and kept.
+    fn get_or_compute(&self, slot: usize, compute: impl FnOnce() -> u8) -> Option<u8> {
+        let cell = self.cells.get(slot)?;
+        let known = cell.load(Ordering::Relaxed);
+        if known & KNOWN != 0 {
+            return Some(known & !KNOWN);
+        }
+        let bits = compute();
+        cell.store(bits | KNOWN, Ordering::Relaxed);
+        Some(bits)
+    }
+}
+
 impl Default for Itp {
     fn default() -> Self {
         Self::new(1.0)
@@ -168,14 +182,7 @@ impl Itp {
         let graph = roadmap.graph();
         let adj = graph.slot_arrays().0;
         let slot = graph.edge_slots(u).find(|&s| adj[s] as usize == v)?;
-        let cell = table.cells.get(slot)?;
-        let known = cell.load(Ordering::Relaxed);
-        if known & KNOWN != 0 {
-            return Some(known & !KNOWN);
-        }
-        let bits = self.unbounded_views(tracked, u, v);
-        cell.store(bits | KNOWN, Ordering::Relaxed);
-        Some(bits)
+        table.get_or_compute(slot, || self.unbounded_views(tracked, u, v))
     }
 
     /// Draws the sweep of one view into `mask` (which holds `u ∪ v`): per link (points
@@ -321,9 +328,8 @@ impl MotionValidator for Itp {
         (0..n).into_par_iter().for_each(|u| {
             for slot in graph.edge_slots(u) {
                 let v = adj[slot] as usize;
-                let cell = &table.cells[slot];
-                if v < n && cell.load(Ordering::Relaxed) & KNOWN == 0 {
-                    cell.store(self.unbounded_views(tracked, u, v) | KNOWN, Ordering::Relaxed);
+                if v < n {
+                    table.get_or_compute(slot, || self.unbounded_views(tracked, u, v));
                 }
             }
         });
@@ -335,6 +341,7 @@ impl MotionValidator for Itp {
         self.bounds = self.bounds.clone();
         true
     }
+
     fn swept(&self, roadmap: &Roadmap, u: usize, v: usize, out: &mut [BitMask]) -> Result<(), PlanError> {
         let tracked = roadmap.tracked().ok_or(PlanError::Missing { validator: "itp", what: "tracked points" })?;
         if tracked.len() != roadmap.views().len() || tracked.iter().any(|t| u >= t.len() || v >= t.len()) {
