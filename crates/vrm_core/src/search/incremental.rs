@@ -36,6 +36,7 @@
 
 use std::collections::BinaryHeap;
 
+use super::landmarks::GoalBound;
 use super::{edge_cost, HeapEntry as Entry};
 use crate::knn::KnnGraph;
 
@@ -53,16 +54,69 @@ pub fn shortest_to_goal(
     start: &[(usize, f64)],
     goal_cost: &[f64],
     node_ok: impl Fn(usize) -> bool,
+    edge_ok: impl FnMut(usize, usize, usize) -> bool,
+) -> Option<(Vec<usize>, f64)> {
+    shortest_to_goal_by(graph, start, goal_cost, node_ok, edge_ok, &|_| 0.0)
+}
+
+/// [`shortest_to_goal`] as A*: the search settles nodes in the order of their distance
+/// plus `bound`'s potential ([`GoalBound`], a lower bound of the cost to the goal), so it
+/// settles the nodes towards the goal rather than every node closer than it. The same
+/// cost as [`shortest_to_goal`] (a path of another order may win a tie).
+pub fn shortest_to_goal_towards(
+    graph: &KnnGraph,
+    start: &[(usize, f64)],
+    goal_cost: &[f64],
+    node_ok: impl Fn(usize) -> bool,
+    edge_ok: impl FnMut(usize, usize, usize) -> bool,
+    bound: &GoalBound<'_>,
+) -> Option<(Vec<usize>, f64)> {
+    let found = shortest_to_goal_by(graph, start, goal_cost, node_ok, edge_ok, &|v| bound.at(v))?;
+    let (path, _) = found;
+    let cost = path_cost(graph, start, goal_cost, &path)?;
+    Some((path, cost))
+}
+
+/// The cost of a reduced edge: `cost + π(v) − π(u)`, never negative (a potential that is
+/// consistent leaves it at least a share of `cost`; see [`super::landmarks`]). Without a
+/// potential, `cost` itself.
+#[inline]
+fn reduced(cost: f64, pu: f64, pv: f64) -> f64 {
+    (cost + pv - pu).max(0.0)
+}
+
+/// The goal cost of a node of potential `p`, reduced as its edges are.
+#[inline]
+fn reduced_goal(cost: f64, p: f64) -> f64 {
+    if cost < f64::INFINITY {
+        (cost - p).max(0.0)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// [`shortest_to_goal`] on the costs reduced by the potential `pi` (zero: the costs); the
+/// cost returned is the reduced one.
+fn shortest_to_goal_by(
+    graph: &KnnGraph,
+    start: &[(usize, f64)],
+    goal_cost: &[f64],
+    node_ok: impl Fn(usize) -> bool,
     mut edge_ok: impl FnMut(usize, usize, usize) -> bool,
+    pi: &dyn Fn(usize) -> f64,
 ) -> Option<(Vec<usize>, f64)> {
     let n = graph.len();
     let mut dist = vec![f64::INFINITY; n];
     let mut prev = vec![NONE; n];
     let mut heap = BinaryHeap::new();
     for &(s, w) in start {
-        if s < n && w < dist[s] {
-            dist[s] = w;
-            heap.push(Entry { dist: w, node: s as u32 });
+        if s >= n {
+            continue;
+        }
+        let key = w + pi(s);
+        if key < dist[s] {
+            dist[s] = key;
+            heap.push(Entry { dist: key, node: s as u32 });
         }
     }
     let mut best = (f64::INFINITY, usize::MAX);
@@ -74,13 +128,14 @@ pub fn shortest_to_goal(
         if d > dist[u] {
             continue;
         }
-        let total = d + goal_cost.get(u).copied().unwrap_or(f64::INFINITY);
+        let pu = pi(u);
+        let total = d + reduced_goal(goal_cost.get(u).copied().unwrap_or(f64::INFINITY), pu);
         if total < best.0 {
             best = (total, u);
         }
         for (idx, (v, w)) in graph.edges_of(u).enumerate() {
             let vu = v as usize;
-            let nd = d + edge_cost(w);
+            let nd = d + reduced(edge_cost(w), pu, pi(vu));
             // An edge that would not lower the distance changes nothing, admitted or
             // not: `edge_ok` (the dearer test) is asked only about the others.
             if nd < dist[vu] && node_ok(vu) && edge_ok(u, graph.edge_slots(u).start + idx, vu) {
@@ -94,6 +149,19 @@ pub fn shortest_to_goal(
         return None;
     }
     trace(&prev, best.1).map(|path| (path, best.0))
+}
+
+/// The cost of `path` as a search without a potential sums it: its start weight (the
+/// least of its first node's), each edge's cost and its last node's goal cost, left to
+/// right. `None` when a step is not an edge of `graph`.
+fn path_cost(graph: &KnnGraph, start: &[(usize, f64)], goal_cost: &[f64], path: &[usize]) -> Option<f64> {
+    let (&first, &last) = (path.first()?, path.last()?);
+    let mut cost = start.iter().filter(|&&(s, _)| s == first).map(|&(_, w)| w).fold(f64::INFINITY, f64::min);
+    for e in path.windows(2) {
+        let slot = slot_of(graph, e[0], e[1])?;
+        cost += edge_cost(graph.slot_arrays().1[slot]);
+    }
+    Some(cost + goal_cost.get(last).copied().unwrap_or(f64::INFINITY))
 }
 
 /// The path from the tree's root to `end` along `prev` (`None` on a cycle).
@@ -131,12 +199,16 @@ pub struct IncrementalStats {
 /// [module docs](self)). Make one per query: [`refuse`](Self::refuse) the edges found
 /// invalid, then [`search`](Self::search) again.
 #[derive(Clone, Debug)]
-pub struct IncrementalSearch {
+pub struct IncrementalSearch<'a> {
     /// Start attachments as given (the from-scratch fallback takes them as they are).
     start: Vec<(usize, f64)>,
-    /// Per node: the least start attachment weight (infinite off the start).
+    /// Per node: the least start attachment weight plus the node's potential (infinite
+    /// off the start).
     source: Vec<f64>,
     goal_cost: Vec<f64>,
+    /// The A* potential ([`with_bound`](Self::with_bound)); distances are then reduced
+    /// distances, `dist + π`.
+    potential: Option<GoalBound<'a>>,
     goals: Vec<usize>,
     /// Per CSR slot: the edge was refused.
     refused: Vec<bool>,
@@ -158,17 +230,34 @@ pub struct IncrementalSearch {
     stats: IncrementalStats,
 }
 
-impl IncrementalSearch {
+impl<'a> IncrementalSearch<'a> {
     /// A search on `graph` from `start` (`(node, initial distance)`) to the cheapest
     /// `dist + goal_cost` (`goal_cost[v]` infinite off the goal; its length is the graph's).
     /// Start nodes out of range are ignored, as [`shortest_to_goal`] does.
     #[must_use]
     pub fn new(graph: &KnnGraph, start: &[(usize, f64)], goal_cost: Vec<f64>) -> Self {
+        Self::make(graph, start, goal_cost, None)
+    }
+
+    /// [`new`](Self::new) as A*, guided by `bound` (a lower bound of the cost to the goal,
+    /// [`Landmarks::towards`](super::Landmarks::towards) the same goals): it settles the
+    /// nodes towards the goal rather than every node closer than it, and answers every
+    /// search as [`shortest_to_goal_towards`] does (the cost of [`shortest_to_goal`]).
+    #[must_use]
+    pub fn with_bound(graph: &KnnGraph, start: &[(usize, f64)], goal_cost: Vec<f64>, bound: GoalBound<'a>) -> Self {
+        Self::make(graph, start, goal_cost, Some(bound))
+    }
+
+    fn make(graph: &KnnGraph, start: &[(usize, f64)], goal_cost: Vec<f64>, potential: Option<GoalBound<'a>>) -> Self {
         let n = graph.len();
         let mut source = vec![f64::INFINITY; n];
         for &(s, w) in start {
-            if s < n && w < source[s] {
-                source[s] = w;
+            if s >= n {
+                continue;
+            }
+            let key = w + potential.as_ref().map_or(0.0, |p| p.at(s));
+            if key < source[s] {
+                source[s] = key;
             }
         }
         let mut goal_cost = goal_cost;
@@ -178,6 +267,7 @@ impl IncrementalSearch {
             start: start.to_vec(),
             source,
             goal_cost,
+            potential,
             goals,
             refused: vec![false; graph.slot_arrays().0.len()],
             screened: vec![false; graph.slot_arrays().0.len()],
@@ -258,14 +348,18 @@ impl IncrementalSearch {
             let best = self.run(graph, &node_ok, &screen);
             if self.exact {
                 let (cost, end) = best?;
-                return trace(&self.prev, end).map(|path| (path, cost));
+                let path = trace(&self.prev, end)?;
+                return match self.potential {
+                    None => Some((path, cost)),
+                    Some(_) => path_cost(graph, &self.start, &self.goal_cost, &path).map(|cost| (path, cost)),
+                };
             }
         }
         self.stats.from_scratch += 1;
         // Each edge is screened once over the query's searches, as in the incremental
         // ones: a refusal is kept with the edges refused by validation.
         let (refused, screened, stats) = (&mut self.refused, &mut self.screened, &mut self.stats);
-        shortest_to_goal(graph, &self.start, &self.goal_cost, node_ok, |u, slot, v| {
+        let edge_ok = |u: usize, slot: usize, v: usize| {
             if refused[slot] {
                 return false;
             }
@@ -278,12 +372,26 @@ impl IncrementalSearch {
                 }
             }
             true
-        })
+        };
+        match &self.potential {
+            None => shortest_to_goal(graph, &self.start, &self.goal_cost, node_ok, edge_ok),
+            Some(p) => {
+                let found = shortest_to_goal_by(graph, &self.start, &self.goal_cost, node_ok, edge_ok, &|v| p.at(v))?;
+                let cost = path_cost(graph, &self.start, &self.goal_cost, &found.0)?;
+                Some((found.0, cost))
+            }
+        }
     }
 
-    /// The cheapest settled goal node `(dist + goal cost, node)`; ties by `(dist, index)`.
-    fn consider(&self, best: &mut Option<(f64, usize)>, u: usize) {
-        let total = self.dist[u] + self.goal_cost[u];
+    /// The potential of `v` (0 without one).
+    fn pi(&self, v: usize) -> f64 {
+        self.potential.as_ref().map_or(0.0, |p| p.at(v))
+    }
+
+    /// The cheapest settled goal node `(dist + goal cost, node)`, of potential `pu`; ties by
+    /// `(dist, index)`.
+    fn consider(&self, best: &mut Option<(f64, usize)>, u: usize, pu: f64) {
+        let total = self.dist[u] + reduced_goal(self.goal_cost[u], pu);
         if total == f64::INFINITY {
             return;
         }
@@ -314,7 +422,8 @@ impl IncrementalSearch {
         for i in 0..self.goals.len() {
             let g = self.goals[i];
             if self.settled[g] {
-                self.consider(&mut best, g);
+                let pg = self.pi(g);
+                self.consider(&mut best, g, pg);
             }
         }
         while let Some(&Entry { dist: d, node }) = self.heap.peek() {
@@ -328,7 +437,8 @@ impl IncrementalSearch {
             }
             self.settled[u] = true;
             self.stats.settled += 1;
-            self.consider(&mut best, u);
+            let pu = self.pi(u);
+            self.consider(&mut best, u, pu);
             self.relax(graph, node_ok, screen, u, false);
             if !self.exact {
                 return None;
@@ -349,12 +459,14 @@ impl IncrementalSearch {
     ) {
         let (adj, weights) = graph.slot_arrays();
         let d = self.dist[u];
+        let pu = self.pi(u);
         for slot in graph.edge_slots(u) {
             let v = adj[slot] as usize;
             if self.refused[slot] || (marked_only && !self.mark[v]) || !node_ok(v) {
                 continue;
             }
-            let nd = d + edge_cost(weights[slot]);
+            let pv = self.pi(v);
+            let nd = d + reduced(edge_cost(weights[slot]), pu, pv);
             if nd <= d {
                 // A vanishing weight: the queue order may leave (dist, index) order.
                 self.exact = false;
@@ -464,6 +576,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::features::FeatureMatrix;
     use crate::knn::{exact_l2, ExactOptions};
+    use crate::search::Landmarks;
 
     /// Deterministic xorshift64 for the random graphs of the search tests (also used by
     /// plan/search.rs's tests).
@@ -517,14 +630,18 @@ pub(crate) mod tests {
         screen_calls: usize,
         /// Of those, in queries that fell back to from-scratch searches.
         fallback_screen_calls: usize,
+        /// Rounds whose A* path was compared with the plain search's cost.
+        guided: usize,
     }
 
     /// The lazy loop of the planner with a refusal oracle on 1,500 random graphs: each
     /// round's path is validated, its refused edges removed, until a path survives or none
     /// is left; with `screen`, also a directed screen (`u → v` refused when first relaxed,
     /// as [`IncrementalSearch::search_screened`] does). The reference runs
-    /// `shortest_to_goal` from scratch every round, over the same edges.
-    fn lazy_loop_against_from_scratch(seed: u64, screen: bool) -> Covered {
+    /// `shortest_to_goal` from scratch every round, over the same edges. With `landmarks`
+    /// both are A* towards the goals (a few landmarks per graph), and every round's cost
+    /// is also checked against the plain search's.
+    fn lazy_loop_against_from_scratch(seed: u64, screen: bool, landmarks: bool) -> Covered {
         let mut rng = Rng(seed);
         let mut c = Covered::default();
         for trial in 0..1500 {
@@ -560,12 +677,38 @@ pub(crate) mod tests {
                 *asked.borrow_mut().entry((u, v)).or_default() += 1;
                 screened(u, v)
             };
-            let mut inc = IncrementalSearch::new(&g, &start, goal_cost.clone());
+            let table = Landmarks::compute(&g, 1 + trial % 6, trial as u64);
+            let goals: Vec<(usize, f64)> =
+                (0..n).filter(|&v| goal_cost[v] < f64::INFINITY).map(|v| (v, goal_cost[v])).collect();
+            let bound = table.towards(&goals);
+            let mut inc = if landmarks {
+                IncrementalSearch::with_bound(&g, &start, goal_cost.clone(), bound.clone())
+            } else {
+                IncrementalSearch::new(&g, &start, goal_cost.clone())
+            };
             let mut refused = std::collections::HashSet::new();
             for round in 0.. {
-                let want = shortest_to_goal(&g, &start, &goal_cost, node_ok, |u, _, v| {
-                    !refused.contains(&(u.min(v), u.max(v))) && !screened(u, v)
-                });
+                let admitted =
+                    |u: usize, _: usize, v: usize| !refused.contains(&(u.min(v), u.max(v))) && !screened(u, v);
+                let plain = shortest_to_goal(&g, &start, &goal_cost, node_ok, admitted);
+                let want = if landmarks {
+                    let towards = shortest_to_goal_towards(&g, &start, &goal_cost, node_ok, admitted, &bound);
+                    // The same cost as the plain search (a tie may pick another path).
+                    match (&towards, &plain) {
+                        (Some((_, a)), Some((_, b))) => {
+                            assert!(
+                                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                                "trial {trial} round {round}: {a} vs {b}"
+                            );
+                            c.guided += 1;
+                        }
+                        (None, None) => {}
+                        _ => panic!("trial {trial} round {round}: {towards:?} vs {plain:?}"),
+                    }
+                    towards
+                } else {
+                    plain
+                };
                 let got = if screen { inc.search_screened(&g, node_ok, counted) } else { inc.search(&g, node_ok) };
                 assert_eq!(got, want, "trial {trial} (kind {kind}, n {n}) round {round}");
                 c.rounds += 1;
@@ -603,7 +746,7 @@ pub(crate) mod tests {
 
     #[test]
     fn incremental_equals_from_scratch_under_refusals() {
-        let c = lazy_loop_against_from_scratch(0x5eed_1234, false);
+        let c = lazy_loop_against_from_scratch(0x5eed_1234, false, false);
         // The cases the comparison must cover: many repaired searches, graphs full of
         // equal costs answered incrementally, zero-weight graphs answered incrementally at
         // small distances and from scratch where the floor's cost vanishes.
@@ -616,7 +759,7 @@ pub(crate) mod tests {
 
     #[test]
     fn screened_search_equals_from_scratch_over_the_edges_it_admits() {
-        let c = lazy_loop_against_from_scratch(0x5c4e_e9ed, true);
+        let c = lazy_loop_against_from_scratch(0x5c4e_e9ed, true, false);
         assert!(c.rounds > 1500 && c.repaired > 500, "{} rounds, {} with refusals", c.rounds, c.repaired);
         assert!(c.ties > 30, "{} tied-cost queries repaired incrementally", c.ties);
         assert!(c.duplicates_repaired > 20, "{} zero-weight queries repaired incrementally", c.duplicates_repaired);
@@ -624,6 +767,41 @@ pub(crate) mod tests {
         assert!(c.screened > 5000, "{} edges screened", c.screened);
         assert!(c.fallback_screen_calls > 1000, "{} screen calls in from-scratch queries", c.fallback_screen_calls);
         assert!(c.screen_calls >= c.screened);
+    }
+
+    #[test]
+    fn landmark_guided_search_equals_its_from_scratch_and_the_plain_cost() {
+        for screen in [false, true] {
+            let c = lazy_loop_against_from_scratch(0xa1_7000 + u64::from(screen), screen, true);
+            assert!(c.rounds > 1500 && c.repaired > 500, "{} rounds, {} with refusals", c.rounds, c.repaired);
+            assert!(c.guided > 1000, "{} rounds compared with the plain search", c.guided);
+            assert!(c.ties > 30, "{} tied-cost queries repaired incrementally", c.ties);
+            assert!(c.duplicates_repaired > 20, "{} zero-weight queries repaired incrementally", c.duplicates_repaired);
+            assert!(c.fallbacks > 20, "{} queries fell back to from-scratch", c.fallbacks);
+        }
+    }
+
+    #[test]
+    fn landmark_guided_search_settles_fewer_nodes() {
+        // A 60 × 60 grid, start and goal at opposite ends of a row: Dijkstra settles
+        // every node closer than the goal (about half the grid); A* with landmarks at the
+        // corners settles little more than the row.
+        let side = 60usize;
+        let pts: Vec<f32> = (0..side * side).flat_map(|i| [(i % side) as f32, (i / side) as f32]).collect();
+        let g = exact_l2(&FeatureMatrix::new(side * side, 2, pts).unwrap(), 4, &ExactOptions::default()).unwrap();
+        let (s, t) = (30 * side, 30 * side + side - 1);
+        let mut goal = vec![f64::INFINITY; side * side];
+        goal[t] = 0.0;
+        let table = Landmarks::compute(&g, 8, 1);
+        let mut plain = IncrementalSearch::new(&g, &[(s, 0.0)], goal.clone());
+        let mut guided = IncrementalSearch::with_bound(&g, &[(s, 0.0)], goal, table.towards(&[(t, 0.0)]));
+        let (a, b) = (plain.search(&g, |_| true).unwrap(), guided.search(&g, |_| true).unwrap());
+        assert_eq!(a.1, (side - 1) as f64);
+        assert_eq!(b.1, a.1);
+        assert_eq!(b.0.len(), side);
+        let (ps, gs) = (plain.stats().settled, guided.stats().settled);
+        assert!(ps > side * side / 3, "plain settled {ps}");
+        assert!(gs < 4 * side, "guided settled {gs}, plain {ps}");
     }
 
     #[test]

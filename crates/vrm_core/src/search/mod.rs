@@ -1,7 +1,9 @@
 //! Shortest paths on the roadmap graph: Dijkstra from one node, over the nodes a filter
 //! admits (free nodes, when obstacles have removed some); and the planner's search from
 //! attached start nodes to attached goal nodes, from scratch ([`shortest_to_goal`]) or
-//! kept up to date while edges are refused ([`IncrementalSearch`], see [`incremental`]).
+//! kept up to date while edges are refused ([`IncrementalSearch`], see [`incremental`]);
+//! either as A* towards the goal with landmark lower bounds ([`Landmarks`], see
+//! [`landmarks`]).
 //!
 //! ```
 //! use vrm_core::features::FeatureMatrix;
@@ -31,8 +33,10 @@ use std::collections::BinaryHeap;
 use crate::knn::KnnGraph;
 
 pub mod incremental;
+pub mod landmarks;
 
-pub use incremental::{shortest_to_goal, IncrementalSearch, IncrementalStats};
+pub use incremental::{shortest_to_goal, shortest_to_goal_towards, IncrementalSearch, IncrementalStats};
+pub use landmarks::{GoalBound, Landmarks, DEFAULT_LANDMARKS};
 
 /// The least cost the planner's searches ([`shortest_to_goal`], [`IncrementalSearch`]) add
 /// for an edge: an edge's weight below it (duplicate images give zero-weight edges) counts
