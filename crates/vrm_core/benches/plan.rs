@@ -372,8 +372,14 @@ fn plan_query(bencher: Bencher, name: &str) {
         (0..r.len()).filter(|&i| statuses[i].is_free()).min_by(|&a, &b| d(a).total_cmp(&d(b))).unwrap()
     };
     let (start, goal) = (nearest_free([0.5, 0.0]), nearest_free([3.6, 0.0]));
-    let planner =
-        Planner { roadmap: r, statuses: &statuses, obstacles: &o, validator: &*validator, mode: Validation::Lazy };
+    let planner = Planner {
+        roadmap: r,
+        statuses: &statuses,
+        obstacles: &o,
+        validator: &*validator,
+        mode: Validation::Lazy,
+        landmarks: None,
+    };
     let query = Query { start: Terminal::Node(start), goal: Terminal::Node(goal) };
     let p = planner.plan(&query, &|_, _| true).unwrap();
     eprintln!(

@@ -27,7 +27,7 @@ use super::pose::PoseImage;
 use super::validity::{masks_collide, NodeStatus, ObstacleSet};
 use super::PlanError;
 use crate::roadmap::Roadmap;
-use crate::search::{shortest_to_goal, IncrementalSearch};
+use crate::search::{shortest_to_goal, IncrementalSearch, Landmarks};
 use crate::BitMask;
 
 /// Which end of a query.
@@ -169,6 +169,13 @@ pub struct Plan {
     pub attachments_rejected: usize,
     /// Dijkstra searches run.
     pub searches: usize,
+    /// Nodes the lazy searches settled (a node settled again after a repair counts
+    /// again); 0 for eager validation.
+    #[serde(default)]
+    pub nodes_settled: usize,
+    /// Whether the lazy search ran as A* on landmark bounds ([`Planner::landmarks`]).
+    #[serde(default)]
+    pub guided: bool,
     /// Time spent.
     pub timings: PlanTimings,
 }
@@ -185,6 +192,8 @@ impl Plan {
             attachments_checked: 0,
             attachments_rejected: 0,
             searches: 0,
+            nodes_settled: 0,
+            guided: false,
             timings: PlanTimings::default(),
         }
     }
@@ -252,6 +261,10 @@ pub struct Planner<'a> {
     pub validator: &'a dyn MotionValidator,
     /// Lazy (default) or eager edge validation.
     pub mode: Validation,
+    /// Landmark distances on the roadmap's graph ([`Landmarks::compute`]): the lazy search
+    /// runs as A* towards the goal, which settles far fewer nodes on a large roadmap and
+    /// finds a path of the same cost. Ignored when they do not fit the graph.
+    pub landmarks: Option<&'a Landmarks>,
 }
 
 impl std::fmt::Debug for Planner<'_> {
@@ -361,7 +374,14 @@ impl Planner<'_> {
         let mut search = match &eager_ok {
             Some(_) => None,
             None => {
-                let mut s = IncrementalSearch::new(roadmap.graph(), &start, goal_cost.clone());
+                let graph = roadmap.graph();
+                let mut s = match self.landmarks.filter(|l| l.fits(graph)) {
+                    Some(table) => {
+                        plan.guided = true;
+                        IncrementalSearch::with_bound(graph, &start, goal_cost.clone(), table.towards(&goal))
+                    }
+                    None => IncrementalSearch::new(graph, &start, goal_cost.clone()),
+                };
                 for (&(a, b), &safe) in &cache.known {
                     if !safe {
                         s.refuse(roadmap.graph(), a as usize, b as usize);
@@ -382,6 +402,7 @@ impl Planner<'_> {
                     let screen = |u: usize, v: usize| self.validator.refuses_cheaply(roadmap, self.obstacles, u, v);
                     let found = s.search_screened(roadmap.graph(), free, screen);
                     plan.edges_screened = s.stats().screened;
+                    plan.nodes_settled = s.stats().settled;
                     found
                 }
                 (None, None) => None,
@@ -700,8 +721,14 @@ mod tests {
                 let (a, b) = (a.min(b) as u64, a.max(b) as u64);
                 !(a.wrapping_mul(0x9e37_79b9).wrapping_add(b.wrapping_mul(0x85eb_ca6b)) ^ seed).is_multiple_of(3)
             });
-            let planner =
-                Planner { roadmap: &r, statuses: &statuses, obstacles: &o, validator: &v, mode: Validation::Lazy };
+            let planner = Planner {
+                roadmap: &r,
+                statuses: &statuses,
+                obstacles: &o,
+                validator: &v,
+                mode: Validation::Lazy,
+                landmarks: None,
+            };
             let (mut cache, mut old_cache) = (EdgeCache::new(), EdgeCache::new());
             for query in 0..6 {
                 let attach = |rng: &mut Rng| -> Vec<(usize, f32)> {
