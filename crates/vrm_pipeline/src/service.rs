@@ -15,7 +15,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, OnceLock, PoisonError, RwLock, RwLockReadGuard};
+use std::sync::{Arc, Mutex, OnceLock, PoisonError, RwLock, RwLockReadGuard};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -28,6 +28,7 @@ use vrm_core::plan::{
 };
 use vrm_core::preprocess::{Preprocessor, ProcessedFrameSet};
 use vrm_core::roadmap::Roadmap;
+use vrm_core::search::{Landmarks, DEFAULT_LANDMARKS};
 use vrm_core::{BitMask, FrameSet};
 
 use crate::error::PipelineError;
@@ -208,6 +209,9 @@ pub struct PlanState {
     planner_reason: &'static str,
     version: u64,
     validators: Validators,
+    /// The search's landmark distances ([`warm_search`](Self::warm_search)); dropped when
+    /// the roadmap grows.
+    landmarks: OnceLock<Arc<Landmarks>>,
 }
 
 /// The local planners of one roadmap, each made on its first query and kept for the next:
@@ -299,14 +303,32 @@ impl PlanState {
             planner_reason,
             version: 0,
             validators: Validators::default(),
+            landmarks: OnceLock::new(),
         })
     }
 
     /// Makes the default planner now and builds what it indexes on first use (jseg's joint
-    /// grid), so that the first query does not pay it: for a service about to answer
-    /// queries (one-shot commands leave it to the query, or to no query at all).
+    /// grid), and computes the search's landmark distances ([`warm_search`](Self::warm_search)),
+    /// so that the first query does not pay it: for a service about to answer queries
+    /// (one-shot commands leave it to the query, or to no query at all).
     pub fn warm_default_planner(&self) {
+        self.warm_search();
         self.warm_planner(&self.options.local_planner);
+    }
+
+    /// Computes the search's landmark distances now ([`Landmarks`], once per roadmap until
+    /// it grows), so that plans search as A* towards their goal: on a large roadmap they
+    /// settle a small part of the nodes a plain search would. Plans made before (or after
+    /// an insertion, until the next call) search without them, for the same cost.
+    pub fn warm_search(&self) -> &Landmarks {
+        self.landmarks.get_or_init(|| Arc::new(Landmarks::compute(self.roadmap.graph(), DEFAULT_LANDMARKS, 0)))
+    }
+
+    /// The search's landmark distances, when [`warm_search`](Self::warm_search) computed
+    /// them for the roadmap as it is.
+    #[must_use]
+    pub fn landmarks(&self) -> Option<&Landmarks> {
+        self.landmarks.get().map(AsRef::as_ref).filter(|l| l.fits(self.roadmap.graph()))
     }
 
     /// Makes the local planner `name` now and builds what it indexes on first use (jseg's
@@ -466,6 +488,7 @@ impl PlanState {
             obstacles: self.checker.obstacles(),
             validator,
             mode,
+            landmarks: self.landmarks(),
         }
     }
 
@@ -591,6 +614,8 @@ impl PlanState {
             id,
             obstacles_version: self.version,
             nodes: self.roadmap.len(),
+            nodes_settled: plan.nodes_settled,
+            search_guided: plan.guided,
         }
     }
 
@@ -753,6 +778,13 @@ impl PlanService {
     /// [`PlanState::warm_default_planner`] on the current state.
     pub fn warm_default_planner(&self) {
         self.read().warm_default_planner();
+    }
+
+    /// [`PlanState::warm_search`] on the current state (nothing when its landmark distances
+    /// are computed): a learning service calls it when no frame sets are waiting, after
+    /// an insertion dropped them. Plans go on meanwhile; a commit waits for it.
+    pub fn warm_search(&self) {
+        self.read().warm_search();
     }
 
     /// Runs `f` on the current state (a read lock is held meanwhile).
@@ -970,9 +1002,11 @@ impl PendingInsertion<'_> {
                 .roadmap
                 .apply_insert(prepared)
                 .map_err(|source| PipelineError::Build { source_name: what.clone(), source })?;
-            let PlanState { roadmap, checker, validators, .. } = &mut *state;
-            // The validators index the roadmap as it was (jseg's joint grid).
+            let PlanState { roadmap, checker, validators, landmarks, .. } = &mut *state;
+            // The validators index the roadmap as it was (jseg's joint grid), the landmark
+            // distances its graph.
             validators.roadmap_grew(roadmap);
+            *landmarks = OnceLock::new();
             if let Err(e) = checker.extend(roadmap) {
                 // Cannot happen (the insertion keeps the views); should it, the checker
                 // is made anew so that it always covers every node.

@@ -64,6 +64,14 @@ pub struct PlanResponse {
     /// `obstacles_version`, the state the answer is the answer of.
     #[serde(default)]
     pub nodes: usize,
+    /// Nodes the search settled over its rounds (a node settled again after a repair
+    /// counts again).
+    #[serde(default)]
+    pub nodes_settled: usize,
+    /// Whether the search was A* towards the goal on the roadmap's landmark distances
+    /// (a warmed service), else a plain Dijkstra: the same path cost either way.
+    #[serde(default)]
+    pub search_guided: bool,
 }
 
 /// A neighbour of a located pose and its interpolation weight.
@@ -327,8 +335,10 @@ mod tests {
             id: None,
             obstacles_version: 2,
             nodes: 2000,
+            nodes_settled: 37,
+            search_guided: true,
         };
-        let golden = r#"{"status":"found","local_planner":"lts","sweep_radius_px":1.5,"cost":12.75,"path":[{"node":1742,"time_ns":1700000000123456789,"joints":{"names":["j1","j2"],"positions":[0.125,-1.5]}},{"node":3,"time_ns":5,"joints":null}],"colliding_nodes":7,"edges_validated":4,"edges_rejected":1,"timings_ms":{"attach":0.5,"search":1.25},"obstacles_version":2,"nodes":2000}"#;
+        let golden = r#"{"status":"found","local_planner":"lts","sweep_radius_px":1.5,"cost":12.75,"path":[{"node":1742,"time_ns":1700000000123456789,"joints":{"names":["j1","j2"],"positions":[0.125,-1.5]}},{"node":3,"time_ns":5,"joints":null}],"colliding_nodes":7,"edges_validated":4,"edges_rejected":1,"timings_ms":{"attach":0.5,"search":1.25},"obstacles_version":2,"nodes":2000,"nodes_settled":37,"search_guided":true}"#;
         assert_eq!(serde_json::to_string(&response).unwrap(), golden);
         assert_eq!(serde_json::from_str::<PlanResponse>(golden).unwrap(), response);
         for (status, name) in [

@@ -382,6 +382,47 @@ fn a_warmed_service_has_made_its_default_planner() {
     assert!(made(&service).contains(r#"Validators { made: ["lts"] }"#), "{}", made(&service));
 }
 
+/// A warmed service searches as A* on its landmark distances: between the same rendered
+/// poses, around the same obstacles, each plan has the cost of the plain search's (the
+/// same status, a path free in truth) and settles fewer nodes in all; an insertion drops
+/// the landmarks (the next plans search plainly) until the next warm.
+#[test]
+fn a_warmed_service_searches_towards_the_goal_for_the_same_cost() {
+    let (sim, roadmap) = planar2_roadmap(1500);
+    let plain = PlanService::new(roadmap.clone(), ServiceOptions::default()).unwrap();
+    let guided = PlanService::new(roadmap, ServiceOptions::default()).unwrap();
+    guided.warm_default_planner();
+    for service in [&plain, &guided] {
+        service.set_obstacles(&obstacle_scene(&sim), "obstacles").unwrap();
+    }
+    let poses = free_pose_images(&sim, 16, 23);
+    let (mut settled_plain, mut settled_guided, mut found) = (0, 0, 0);
+    for pair in poses.chunks_exact(2) {
+        let query = PlanQuery::new(Pose::Images(pair[0].clone()), Pose::Images(pair[1].clone()));
+        let (a, b) = (plain.plan(&query).unwrap(), guided.plan(&query).unwrap());
+        assert_eq!(a.status, b.status);
+        if a.status != PlanStatus::Found {
+            continue;
+        }
+        found += 1;
+        assert!(!a.search_guided && b.search_guided);
+        assert!((a.cost - b.cost).abs() <= 1e-9 * a.cost, "{} vs {}", a.cost, b.cost);
+        for p in &b.path {
+            assert!(!sim.collides(&p.joints.as_ref().unwrap().positions), "path node {} collides", p.node);
+        }
+        settled_plain += a.nodes_settled;
+        settled_guided += b.nodes_settled;
+    }
+    assert!(found >= 4, "found {found} of 8");
+    assert!(settled_guided < settled_plain, "settled {settled_guided} guided, {settled_plain} plain");
+    guided.insert(&frames(&sim, 8, 71), "live").unwrap();
+    assert!(guided.with_state(|s| s.landmarks().is_none()));
+    let after = guided.plan(&PlanQuery::new(Pose::Node(0), Pose::Node(1507))).unwrap();
+    assert!(!after.search_guided || after.status != PlanStatus::Found);
+    guided.warm_default_planner();
+    assert_eq!(guided.with_state(|s| s.landmarks().map(|l| l.nodes().len())), Some(16));
+}
+
 /// A small insertion keeps the service's jseg validator and adds the new nodes to its
 /// joint index (its radius kept): it judges every edge of the grown roadmap as a jseg
 /// made anew on it with that radius does.

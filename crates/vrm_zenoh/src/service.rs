@@ -999,7 +999,13 @@ impl Learner {
                         std::iter::once(first).chain(rx.try_iter().take(batch - 1)).unzip();
                     self.take(sets);
                 }
-                Err(flume::RecvTimeoutError::Timeout) => {}
+                Err(flume::RecvTimeoutError::Timeout) => {
+                    // No frame sets waiting: the search's landmark distances, which the
+                    // last insertion dropped, are computed again.
+                    if let Some(service) = self.shared.plan_service() {
+                        service.warm_search();
+                    }
+                }
                 Err(flume::RecvTimeoutError::Disconnected) => break,
             }
             self.maybe_checkpoint(false);
