@@ -36,13 +36,14 @@ fn bench_plan_times_the_planners_asked_for() {
         .collect();
     // In the order asked, each once; jseg (`auto`'s pick here) was not asked for.
     assert_eq!(planners, ["lts", "itp"], "{names:?}");
-    // Each warmed before its queries are timed.
+    // Each warmed before its queries are timed; the first also timed with the plain search
+    // before the search's landmarks are computed.
     let warmed: Vec<&str> =
         names.iter().filter_map(|n| n.strip_prefix("warm ")).map(|n| n.split(' ').next().unwrap()).collect();
-    assert_eq!(warmed, ["lts", "itp"], "{names:?}");
-    for p in ["lts", "itp"] {
-        let warm = names.iter().position(|n| n.starts_with(&format!("warm {p} "))).unwrap();
-        let query = names.iter().position(|n| n.starts_with(&format!("plan query, lazy {p} "))).unwrap();
-        assert_eq!(query, warm + 1, "{names:?}");
-    }
+    assert_eq!(warmed, ["lts", "search", "itp"], "{names:?}");
+    let at = |prefix: &str| names.iter().position(|n| n.starts_with(prefix)).unwrap();
+    assert_eq!(at("plan query without landmarks, lazy lts "), at("warm lts ") + 1, "{names:?}");
+    assert_eq!(at("plan query, lazy lts "), at("warm search ") + 1, "{names:?}");
+    assert_eq!(at("plan query, lazy itp "), at("warm itp ") + 1, "{names:?}");
+    assert!(names.iter().all(|n| !n.starts_with("plan query") || n.contains("nodes settled median")), "{names:?}");
 }

@@ -260,26 +260,44 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
             planners.push(name);
         }
     }
-    for planner in &planners {
+    let mut plain = Vec::new();
+    for (i, planner) in planners.iter().enumerate() {
         // Warm, as `vrm serve` warms its default planner: the queries are then warm ones.
         let t = Instant::now();
         anyhow::ensure!(state.warm_planner(planner), "no local planner is called {planner:?}");
         out.push(latency(format!("warm {planner} (what it indexes on first use)"), vec![elapsed_ms(t)]));
+        if i == 0 {
+            // The first planner's queries with the plain search too, before the landmarks
+            // `vrm serve` computes when it warms.
+            plain = timed_plans(&state, &frames, planner)?;
+            out.push(plan_latency(&format!("plan query without landmarks, lazy {planner}"), n, &plain, args.queries));
+            out.push(latency("  of which: search".into(), plain.iter().map(|p| part(&p.1, "search")).collect()));
+            let t = Instant::now();
+            let landmarks = state.warm_search().nodes().len();
+            out.push(latency(format!("warm search ({landmarks} landmarks' distances)"), vec![elapsed_ms(t)]));
+        }
         let plans = timed_plans(&state, &frames, planner)?;
-        let query_ms: Vec<f64> = plans.iter().map(|p| p.0).collect();
-        let found = plans.iter().filter(|p| p.1.status == PlanStatus::Found).count();
-        let mut validated: Vec<usize> = plans.iter().map(|p| p.1.edges_validated).collect();
-        validated.sort_unstable();
+        // Every query that got as far as a search (its start and goal attached).
+        let searched = |p: &PlanResponse| matches!(p.status, PlanStatus::Found | PlanStatus::NoPath);
+        anyhow::ensure!(
+            plans.iter().all(|p| !searched(&p.1) || p.1.search_guided),
+            "a plan of {planner} searched without the landmarks"
+        );
+        // The landmarks change the order nodes are settled in, not the cost of the path.
+        if i == 0 {
+            for (a, b) in plain.iter().zip(&plans) {
+                anyhow::ensure!(
+                    a.1.status == b.1.status && (a.1.cost - b.1.cost).abs() <= 1e-6 * a.1.cost.max(1.0),
+                    "{planner} with landmarks: {:?} cost {}, without: {:?} cost {}",
+                    b.1.status,
+                    b.1.cost,
+                    a.1.status,
+                    a.1.cost
+                );
+            }
+        }
         let picked = if *planner == auto { ", auto's pick" } else { "" };
-        out.push(latency(
-            format!(
-                "plan query, lazy {planner}{picked} ({n} nodes, {found}/{} found, edges validated median {} max {})",
-                args.queries,
-                validated.get(validated.len() / 2).copied().unwrap_or(0),
-                validated.last().copied().unwrap_or(0),
-            ),
-            query_ms,
-        ));
+        out.push(plan_latency(&format!("plan query, lazy {planner}{picked}"), n, &plans, args.queries));
         if *planner == auto {
             let featurise_ms = plans.iter().map(|p| part(&p.1, "featurise")).collect();
             let attach_ms = plans.iter().map(|p| part(&p.1, "attach")).collect();
@@ -301,6 +319,26 @@ fn plan_timings(ctx: &Context, args: &Args) -> anyhow::Result<Vec<Latency>> {
         out.extend(itp_timings(ctx, args)?);
     }
     Ok(out)
+}
+
+/// The latency line `what` of a planner's timed plans: found, edges validated and nodes
+/// settled.
+fn plan_latency(what: &str, n: usize, plans: &[(f64, PlanResponse)], queries: usize) -> Latency {
+    let found = plans.iter().filter(|p| p.1.status == PlanStatus::Found).count();
+    let median = |mut v: Vec<usize>| {
+        v.sort_unstable();
+        (v.get(v.len() / 2).copied().unwrap_or(0), v.last().copied().unwrap_or(0))
+    };
+    let validated = median(plans.iter().map(|p| p.1.edges_validated).collect());
+    let settled = median(plans.iter().map(|p| p.1.nodes_settled).collect());
+    latency(
+        format!(
+            "{what} ({n} nodes, {found}/{queries} found, edges validated median {} max {}, \
+             nodes settled median {} max {})",
+            validated.0, validated.1, settled.0, settled.1
+        ),
+        plans.iter().map(|p| p.0).collect(),
+    )
 }
 
 /// The CRS A465 scenario and the bench's roadmap of it: `args.roadmap`, or one simulated
