@@ -780,11 +780,26 @@ impl PlanService {
         self.read().warm_default_planner();
     }
 
-    /// [`PlanState::warm_search`] on the current state (nothing when its landmark distances
-    /// are computed): a learning service calls it when no frame sets are waiting, after
-    /// an insertion dropped them. Plans go on meanwhile; a commit waits for it.
+    /// [`PlanState::warm_search`] for the current state, computed on a copy of its graph
+    /// outside the lock (nothing when its landmark distances are there): a learning
+    /// service calls it when no frame sets are waiting, after an insertion dropped them.
+    /// Plans and insertions go on meanwhile; a table an insertion made stale on the way is
+    /// not kept.
     pub fn warm_search(&self) {
-        self.read().warm_search();
+        let graph = {
+            let state = self.read();
+            if state.landmarks().is_some() {
+                return;
+            }
+            state.roadmap.graph().clone()
+        };
+        let table = Landmarks::compute(&graph, DEFAULT_LANDMARKS, 0);
+        let state = self.read();
+        // An insertion adds nodes: a table of the graph as it was does not fit the new one.
+        if table.fits(state.roadmap.graph()) {
+            // Set once: a concurrent warm may have set the same table first.
+            let _ = state.landmarks.set(Arc::new(table));
+        }
     }
 
     /// Runs `f` on the current state (a read lock is held meanwhile).

@@ -77,39 +77,63 @@ pub struct Landmarks {
 
 impl Landmarks {
     /// Chooses `count` landmarks on `graph` (at most its node count) and computes every
-    /// node's distance from each. The first is a node picked by `seed`; each next one is
-    /// the node farthest from those chosen (a node none of them reaches first, so that
-    /// every component gets landmarks), ties by index.
+    /// node's distance from each. The first is a node picked by `seed`, the second the
+    /// node farthest from it; then two at a time (their Dijkstras run in parallel): the
+    /// node farthest from those chosen (one none of them reaches first, so that every
+    /// component gets landmarks), and the node farthest from those and from it by the
+    /// landmark bound. Ties by index.
     #[must_use]
     pub fn compute(graph: &KnnGraph, count: usize, seed: u64) -> Self {
         let started = Instant::now();
         let n = graph.len();
         let count = count.min(n);
-        let mut nodes = Vec::with_capacity(count);
+        let mut nodes: Vec<u32> = Vec::with_capacity(count);
         let mut dist = vec![f32::INFINITY; n * count];
         // Per node: the least distance from the landmarks chosen so far.
         let mut nearest = vec![f64::INFINITY; n];
-        for l in 0..count {
-            let next = if l == 0 {
+        let farthest = |score: &dyn Fn(usize) -> f64| {
+            let mut best = 0usize;
+            for v in 1..n {
+                if score(v) > score(best) {
+                    best = v;
+                }
+            }
+            best
+        };
+        while nodes.len() < count {
+            let chosen = nodes.len();
+            let first = if chosen == 0 {
                 (hash3(seed, 0x4c41_4e44, n as u64) % n as u64) as usize
             } else {
-                // Unreached nodes first (their distance is infinite), then the farthest.
-                let mut best = 0usize;
-                for v in 1..n {
-                    if nearest[v] > nearest[best] {
-                        best = v;
-                    }
-                }
-                best
+                farthest(&|v| nearest[v])
             };
-            nodes.push(next as u32);
-            let tree = dijkstra(graph, next, |_| true);
-            for (v, &d) in tree.dist.iter().enumerate() {
-                dist[v * count + l] = d as f32;
-                nearest[v] = nearest[v].min(d);
+            // The second of a pair: far from the chosen landmarks and, by their bound, from
+            // the first (its own distances are not known yet).
+            // None when no node is known to be away from both (the first lies where no
+            // chosen landmark reaches): the next round's first is then far from it.
+            let second = (chosen >= 2 && chosen + 1 < count)
+                .then(|| {
+                    let row = |v: usize| &dist[v * count..v * count + chosen];
+                    let score =
+                        |v: usize| if v == first { 0.0 } else { nearest[v].min(bound_between(row(first), row(v))) };
+                    let best = farthest(&score);
+                    (score(best) > 0.0).then_some(best)
+                })
+                .flatten();
+            let (a, b) = rayon::join(
+                || dijkstra(graph, first, |_| true).dist,
+                || second.map(|s| dijkstra(graph, s, |_| true).dist),
+            );
+            for (node, tree) in std::iter::once((first, a)).chain(second.zip(b)) {
+                let l = nodes.len();
+                nodes.push(node as u32);
+                for (v, &d) in tree.iter().enumerate() {
+                    dist[v * count + l] = d as f32;
+                    nearest[v] = nearest[v].min(d);
+                }
+                // A landmark's own distance is zero: never chosen again.
+                nearest[node] = 0.0;
             }
-            // A landmark's own distance is zero: never chosen again.
-            nearest[next] = 0.0;
         }
         Self {
             nodes,
@@ -288,9 +312,9 @@ mod tests {
                     to_goal[v] = to_goal[v].min(d + c);
                 }
             }
-            for v in 0..n {
+            for (v, &cost) in to_goal.iter().enumerate() {
                 let p = pi.at(v);
-                assert!(p >= 0.0 && (p <= to_goal[v] || to_goal[v].is_infinite()), "trial {trial} node {v}");
+                assert!(p >= 0.0 && (p <= cost || cost.is_infinite()), "trial {trial} node {v}");
                 for (u, w) in g.edges_of(v) {
                     let c = crate::search::edge_cost(w);
                     let reduced = c + pi.at(u as usize) - p;
