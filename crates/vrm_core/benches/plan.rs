@@ -32,8 +32,7 @@ use divan::Bencher;
 use vrm_core::features::Metric;
 use vrm_core::knn::{exact_l2, ExactOptions, KnnGraph};
 use vrm_core::plan::{
-    check_nodes, draw_segment, validator_by_name, ObstacleSet, Planner, Query, SweepOptions, Terminal, Validation,
-    ValidityChecker,
+    check_nodes, draw_segment, validator_by_name, ObstacleSet, Planner, Query, SweepOptions, Terminal, ValidityChecker,
 };
 use vrm_core::preprocess::{LinkColor, PreprocessConfig, ProcessedFrameSet, ProcessedView};
 use vrm_core::roadmap::{BuildOptions, Roadmap, RoadmapBuilder};
@@ -372,14 +371,7 @@ fn plan_query(bencher: Bencher, name: &str) {
         (0..r.len()).filter(|&i| statuses[i].is_free()).min_by(|&a, &b| d(a).total_cmp(&d(b))).unwrap()
     };
     let (start, goal) = (nearest_free([0.5, 0.0]), nearest_free([3.6, 0.0]));
-    let planner = Planner {
-        roadmap: r,
-        statuses: &statuses,
-        obstacles: &o,
-        validator: &*validator,
-        mode: Validation::Lazy,
-        landmarks: None,
-    };
+    let planner = Planner::lazy(r, &statuses, &o, &*validator);
     let query = Query { start: Terminal::Node(start), goal: Terminal::Node(goal) };
     let p = planner.plan(&query, &|_, _| true).unwrap();
     eprintln!(

@@ -276,7 +276,18 @@ impl std::fmt::Debug for Planner<'_> {
     }
 }
 
-impl Planner<'_> {
+impl<'a> Planner<'a> {
+    /// A lazy planner without landmarks (set the fields for others).
+    #[must_use]
+    pub fn lazy(
+        roadmap: &'a Roadmap,
+        statuses: &'a [NodeStatus],
+        obstacles: &'a ObstacleSet,
+        validator: &'a dyn MotionValidator,
+    ) -> Self {
+        Self { roadmap, statuses, obstacles, validator, mode: Validation::Lazy, landmarks: None }
+    }
+
     /// Answers `query` with a fresh [`EdgeCache`].
     pub fn plan(&self, query: &Query, attach_ok: &dyn Fn(Endpoint, usize) -> bool) -> Result<Plan, PlanError> {
         self.plan_cached(query, attach_ok, &mut EdgeCache::new())
@@ -721,14 +732,7 @@ mod tests {
                 let (a, b) = (a.min(b) as u64, a.max(b) as u64);
                 !(a.wrapping_mul(0x9e37_79b9).wrapping_add(b.wrapping_mul(0x85eb_ca6b)) ^ seed).is_multiple_of(3)
             });
-            let planner = Planner {
-                roadmap: &r,
-                statuses: &statuses,
-                obstacles: &o,
-                validator: &v,
-                mode: Validation::Lazy,
-                landmarks: None,
-            };
+            let planner = Planner::lazy(&r, &statuses, &o, &v);
             let (mut cache, mut old_cache) = (EdgeCache::new(), EdgeCache::new());
             for query in 0..6 {
                 let attach = |rng: &mut Rng| -> Vec<(usize, f32)> {

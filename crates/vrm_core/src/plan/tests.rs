@@ -544,14 +544,7 @@ fn pose_images_check_cameras_and_plan_through_their_attachments() {
 
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(5, 2, 2, 0)]).unwrap();
     let statuses = check_nodes(&r, &o).unwrap();
-    let planner = Planner {
-        roadmap: &r,
-        statuses: &statuses,
-        obstacles: &o,
-        validator: &Lts,
-        mode: Validation::Lazy,
-        landmarks: None,
-    };
+    let planner = Planner::lazy(&r, &statuses, &o, &Lts);
     let start = PoseImage::new(&r, &processed(&camera, pixel(5, 2, 0, 1), None)).unwrap().attach_to(vec![(0, 1.0)]);
     assert_eq!(start.joints.as_deref(), Some(&[0.25][..]));
     // Joints are kept in the roadmap's order, and only when they name the roadmap's joints.
@@ -780,14 +773,7 @@ fn lazy_search_goes_around_an_invalid_edge_and_equals_eager() {
     let statuses = check_nodes(&r, &o).unwrap();
     let v = FnValidator::new("gold", |u, v| (u.min(v), u.max(v)) != (1, 2));
     let q = Query { start: Terminal::Node(0), goal: Terminal::Node(2) };
-    let planner = Planner {
-        roadmap: &r,
-        statuses: &statuses,
-        obstacles: &o,
-        validator: &v,
-        mode: Validation::Lazy,
-        landmarks: None,
-    };
+    let planner = Planner::lazy(&r, &statuses, &o, &v);
     let lazy = planner.plan(&q, &yes).unwrap();
     assert_eq!(lazy.status, PlanStatus::Found);
     assert!((lazy.cost - 4.0).abs() < 1e-6, "{}", lazy.cost);
@@ -830,14 +816,7 @@ fn lazy_equals_eager_on_random_graphs_with_attachments() {
             start: Terminal::attached(vec![(rng.below(n as u32) as usize, 0.5), (rng.below(n as u32) as usize, 0.25)]),
             goal: Terminal::attached(vec![(rng.below(n as u32) as usize, 0.75)]),
         };
-        let planner = Planner {
-            roadmap: &r,
-            statuses: &statuses,
-            obstacles: &o,
-            validator: &v,
-            mode: Validation::Lazy,
-            landmarks: None,
-        };
+        let planner = Planner::lazy(&r, &statuses, &o, &v);
         let lazy = planner.plan(&q, &yes).unwrap();
         let eager = Planner { mode: Validation::Eager, ..planner }.plan(&q, &yes).unwrap();
         assert_eq!(lazy.status, eager.status, "trial {trial}");
@@ -882,14 +861,7 @@ fn no_path_when_the_only_way_collides() {
     let r = roadmap(&masks, line(5), 1);
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(5, 1, 2, 0)]).unwrap();
     let statuses = check_nodes(&r, &o).unwrap();
-    let planner = Planner {
-        roadmap: &r,
-        statuses: &statuses,
-        obstacles: &o,
-        validator: &Lts,
-        mode: Validation::Lazy,
-        landmarks: None,
-    };
+    let planner = Planner::lazy(&r, &statuses, &o, &Lts);
     let q = Query { start: Terminal::Node(0), goal: Terminal::Node(4) };
     let p = planner.plan(&q, &yes).unwrap();
     assert_eq!(p.status, PlanStatus::NoPath);
@@ -913,14 +885,7 @@ fn start_and_goal_in_collision_or_not_attached() {
     let r = roadmap(&masks, line(5), 1);
     let o = ObstacleSet::for_roadmap(&r, vec![pixel(5, 2, 2, 0)]).unwrap();
     let statuses = check_nodes(&r, &o).unwrap();
-    let planner = Planner {
-        roadmap: &r,
-        statuses: &statuses,
-        obstacles: &o,
-        validator: &NoneValidator,
-        mode: Validation::Lazy,
-        landmarks: None,
-    };
+    let planner = Planner::lazy(&r, &statuses, &o, &NoneValidator);
     let run = |start: Terminal, goal: Terminal| planner.plan(&Query { start, goal }, &yes).unwrap().status;
     assert_eq!(run(Terminal::Node(2), Terminal::Node(0)), PlanStatus::StartInCollision);
     assert_eq!(run(Terminal::Node(0), Terminal::Node(2)), PlanStatus::GoalInCollision);
