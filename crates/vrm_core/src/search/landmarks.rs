@@ -261,14 +261,19 @@ mod tests {
     use super::*;
     use crate::search::incremental::tests::Rng;
 
+    /// A k-NN graph (k 3–7) of 30–229 random points in the plane, and its size.
+    fn random_graph(rng: &mut Rng) -> (usize, KnnGraph) {
+        let n = 30 + rng.below(200);
+        let pts: Vec<f32> = (0..2 * n).map(|_| rng.below(1 << 16) as f32 / 256.0).collect();
+        let x = crate::features::FeatureMatrix::new(n, 2, pts).unwrap();
+        (n, crate::knn::exact_l2(&x, 3 + rng.below(5), &crate::knn::ExactOptions::default()).unwrap())
+    }
+
     #[test]
     fn bounds_are_below_the_distances_and_tight_along_a_landmark() {
         let mut rng = Rng(0x1a4d);
         for trial in 0..40 {
-            let n = 30 + rng.below(200);
-            let pts: Vec<f32> = (0..2 * n).map(|_| rng.below(1 << 16) as f32 / 256.0).collect();
-            let x = crate::features::FeatureMatrix::new(n, 2, pts).unwrap();
-            let g = crate::knn::exact_l2(&x, 3 + rng.below(5), &crate::knn::ExactOptions::default()).unwrap();
+            let (n, g) = random_graph(&mut rng);
             let lm = Landmarks::compute(&g, 1 + rng.below(8), trial);
             assert!(lm.fits(&g));
             // Distinct landmarks, as many as asked for.
@@ -298,10 +303,7 @@ mod tests {
     fn the_potential_is_a_consistent_lower_bound_towards_the_goals() {
         let mut rng = Rng(0x90a1);
         for trial in 0..40 {
-            let n = 30 + rng.below(200);
-            let pts: Vec<f32> = (0..2 * n).map(|_| rng.below(1 << 16) as f32 / 256.0).collect();
-            let x = crate::features::FeatureMatrix::new(n, 2, pts).unwrap();
-            let g = crate::knn::exact_l2(&x, 3 + rng.below(5), &crate::knn::ExactOptions::default()).unwrap();
+            let (n, g) = random_graph(&mut rng);
             let lm = Landmarks::compute(&g, 4, trial);
             let goals: Vec<(usize, f64)> = (0..1 + rng.below(4)).map(|_| (rng.below(n), rng.below(8) as f64)).collect();
             let pi = lm.towards(&goals);
