@@ -775,9 +775,13 @@ impl PlanService {
         self.state.read().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// [`PlanState::warm_default_planner`] on the current state.
+    /// [`PlanState::warm_default_planner`] on the current state, its landmark distances
+    /// computed outside the lock ([`warm_search`](Self::warm_search)), so that an insertion
+    /// meanwhile does not wait for them.
     pub fn warm_default_planner(&self) {
-        self.read().warm_default_planner();
+        self.warm_search();
+        let state = self.read();
+        state.warm_planner(&state.options.local_planner);
     }
 
     /// [`PlanState::warm_search`] for the current state, computed on a copy of its graph
